@@ -1,0 +1,22 @@
+"""Obstacle geometry: shapes, a compiled world, signed distances, swept clearance, ray casting.
+
+Everything works on batches (``(N, 2)`` points, ``(N, K)`` rays) in float64. The world queries run
+numba kernels with a broad-phase cull; each has a plain NumPy ``*_reference`` twin used by the
+tests.
+"""
+
+from hybridnav.geometry._pairwise import pairwise_disc_clearance, swept_pairwise_disc_clearance
+from hybridnav.geometry._shapes import Circle, Polygon, Segment, Shape, polygon_problem
+from hybridnav.geometry._world import BOUNDS_ID, World
+
+__all__ = [
+    "BOUNDS_ID",
+    "Circle",
+    "Polygon",
+    "Segment",
+    "Shape",
+    "World",
+    "pairwise_disc_clearance",
+    "polygon_problem",
+    "swept_pairwise_disc_clearance",
+]
