@@ -1,0 +1,23 @@
+"""Controllers (architectures) by family; importing this package registers every built-in type."""
+
+from hybridnav.controllers._registry import (
+    CONTROLLERS,
+    ControllerConfig,
+    GoalConfig,
+    RobotBuild,
+    controller_config_class,
+    register_controller,
+)
+
+# Built-in controller types register themselves on import (one line per family).
+from hybridnav.controllers import open_loop as _open_loop  # noqa: E402,F401
+from hybridnav.controllers import point as _point  # noqa: E402,F401
+
+__all__ = [
+    "CONTROLLERS",
+    "ControllerConfig",
+    "GoalConfig",
+    "RobotBuild",
+    "controller_config_class",
+    "register_controller",
+]

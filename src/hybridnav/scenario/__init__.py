@@ -1,0 +1,16 @@
+"""Scenario files: schema, loader and builder."""
+
+from hybridnav.scenario._build import RobotGroup, build_groups, build_world
+from hybridnav.scenario._load import Scenario, load_scenario, robot_copy_names, scenario_from_dict
+from hybridnav.scenario._schema import ScenarioSpec
+
+__all__ = [
+    "RobotGroup",
+    "Scenario",
+    "ScenarioSpec",
+    "build_groups",
+    "build_world",
+    "load_scenario",
+    "robot_copy_names",
+    "scenario_from_dict",
+]

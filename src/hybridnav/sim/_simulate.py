@@ -1,0 +1,733 @@
+"""The batched fixed-step simulator.
+
+Each ``robots`` entry of a scenario becomes a *group* whose state is one array of shape
+``(runs * count, nx)`` (run-major). Groups are integrated in turn each step, all against the
+snapshot of every robot's pose at the step start (so the order of groups does not matter);
+guards are evaluated at the end of the step in each automaton's priority order, repeatedly until
+no guard fires (a jump at the same instant), and at ``t = 0``.
+
+Without ``controller.period`` the controller and its sensors are evaluated at every integrator
+stage (the continuous closed loop); with a period they are sampled and held (zero-order hold).
+Sensor noise is drawn once per step from each run's own generator
+(``SeedSequence(seed).spawn(runs)[i]``), in blocks, so results never depend on the batch size.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from hybridnav.errors import NumericalError, ScenarioError, ZenoError
+from hybridnav.hybrid import AT_GOAL, Context
+from hybridnav.sim._trace import Event, Trace
+
+__all__ = ["simulate"]
+
+_NOISE_BLOCK = 256
+
+
+@dataclass
+class _Noise:
+    """Per-run standard-normal draws for one sensor of one group, refilled in blocks."""
+
+    rngs: list[np.random.Generator]
+    shape: tuple[int, int]  # (count, K)
+    block: np.ndarray | None = None
+    pos: int = _NOISE_BLOCK
+
+    def next(self) -> np.ndarray:
+        if self.pos >= _NOISE_BLOCK:
+            count, k = self.shape
+            self.block = np.stack([g.standard_normal((_NOISE_BLOCK, count, k)) for g in self.rngs], axis=1)
+            self.pos = 0
+        assert self.block is not None
+        out = self.block[self.pos].reshape(-1, self.shape[1])
+        self.pos += 1
+        return out
+
+
+@dataclass
+class _GroupState:
+    group: Any
+    offset: int  # index of the group's first robot among all robots of a run
+    runs: int
+    x: np.ndarray
+    z: np.ndarray
+    q: np.ndarray
+    u_prev: np.ndarray
+    mode_names: tuple[str, ...]
+    run_of: np.ndarray  # (n,) run index of each robot
+    member: np.ndarray  # (n,) copy index within the group
+    noises: dict[str, _Noise] = field(default_factory=dict)
+    step_noise: dict[str, np.ndarray] = field(default_factory=dict)
+    held_u: np.ndarray | None = None
+    held_zdot: np.ndarray | None = None
+    hold_steps: int = 0
+    at_goal: int = -1
+    leader_index: int = -1  # global robot index of the leader within a run
+    # online metrics
+    min_clear: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    t_collision: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    collision_with: list[str | None] = field(default_factory=list)
+    path_length: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    switches: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    t_goal: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    switch_times: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    lyap_prev: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    lyap_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    diag: list[dict[str, Any]] = field(default_factory=list)
+    last_u: np.ndarray | None = None
+    last_lyap: np.ndarray | None = None
+    cached_ctx: Context | None = None  # end-of-step readings, reused as the next step's first stage
+
+    @property
+    def n(self) -> int:
+        return self.x.shape[0]
+
+    @property
+    def controller(self) -> Any:
+        return self.group.controller
+
+    @property
+    def model(self) -> Any:
+        return self.group.model
+
+
+def _sample_starts(group: Any, rngs: list[np.random.Generator]) -> np.ndarray:
+    count = group.count
+    if count == 1 or not np.any(group.start_box > 0):
+        return np.tile(group.start, (len(rngs) * count, 1))
+    draws = [g.uniform(-1.0, 1.0, size=(count, 3)) for g in rngs]
+    return group.start + np.concatenate(draws, axis=0) * group.start_box
+
+
+def simulate(
+    scenario: Any,
+    *,
+    runs: int = 1,
+    seed: int | None = None,
+    every: int = 1,
+    record: bool = True,
+    on_failure: str = "raise",
+    progress: Callable[[float], None] | None = None,
+    duration: float | None = None,
+) -> Trace:
+    """Simulate ``runs`` independent copies of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        From :func:`hybridnav.load_scenario`.
+    runs : int
+        Independent copies simulated together (batch); robots of one copy interact, copies never.
+    seed : int, optional
+        Overrides ``sim.seed``. Run ``i`` draws from ``SeedSequence(seed).spawn(runs)[i]``.
+    every : int
+        Record every ``every``-th step (metrics never depend on it).
+    record : bool
+        ``False`` records only the first and final samples (for campaigns).
+    on_failure : {"raise", "mark"}
+        On a non-finite state or Zeno behaviour: raise :class:`NumericalError` (with the partial
+        trace as ``.trace``) or mark the run failed and go on with the others.
+    progress : callable, optional
+        Called with the fraction done, about every 1 %.
+    duration : float, optional
+        Overrides ``sim.duration``.
+
+    Returns
+    -------
+    Trace
+    """
+    if runs < 1:
+        raise ValueError(f"runs must be >= 1, got {runs}")
+    if every < 1:
+        raise ValueError(f"every must be >= 1, got {every}")
+    if on_failure not in ("raise", "mark"):
+        raise ValueError(f"on_failure must be 'raise' or 'mark', got {on_failure!r}")
+    engine = _Engine(scenario, runs=runs, seed=seed, every=every, record=record,
+                     on_failure=on_failure, progress=progress, duration=duration)
+    return engine.run()
+
+
+class _Engine:
+    def __init__(self, scenario: Any, *, runs: int, seed: int | None, every: int, record: bool,
+                 on_failure: str, progress: Callable[[float], None] | None, duration: float | None):
+        from hybridnav.scenario import build_groups, build_world
+
+        self.scenario = scenario
+        sim = scenario.spec.sim
+        self.sim = sim
+        self.runs = runs
+        self.dt = sim.dt
+        self.duration = duration if duration is not None else sim.duration
+        self.n_steps = int(round(self.duration / self.dt))
+        self.every = every
+        self.record_all = record
+        self.on_failure = on_failure
+        self.progress = progress
+        self.world = build_world(scenario.spec.world)
+        self.groups = build_groups(scenario, self.world)
+        seed = sim.seed if seed is None else seed
+        self.rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(runs)]
+        self.robot_names = tuple(n for g in self.groups for n in g.names)
+        self.M = len(self.robot_names)
+        self.radii = np.concatenate([np.full(g.count, g.model.radius) for g in self.groups])
+        self.events: list[Event] = []
+        self.done = np.zeros(runs, bool)
+        self.stop_reason: list[str | None] = [None] * runs
+        self.t_end = np.full(runs, np.nan)
+        self.failure: list[dict[str, Any] | None] = [None] * runs
+        self.states: list[_GroupState] = []
+        offset = 0
+        for gi, group in enumerate(self.groups):
+            self.states.append(self._init_group(gi, group, offset))
+            offset += group.count
+        self.has_goal = np.array([st.controller.goal_radius is not None for st in self.states for _ in range(st.group.count)])
+        self._records: list[tuple[float, list[np.ndarray]]] = []
+        self.n_recorded = np.zeros(runs, dtype=np.int64)
+
+    # ------------------------------------------------------------------ set-up
+    def _init_group(self, gi: int, group: Any, offset: int) -> _GroupState:
+        ctrl = group.controller
+        model = group.model
+        spec_path = f"robots[{gi}]"
+        if self.sim.integrator == "exact" and not model.has_exact_step:
+            raise ScenarioError(f"integrator 'exact' needs a kinematic model; robot model is {group.spec.model!r}",
+                                path="sim.integrator", file=self.scenario.source)
+        missing = [s for s in ctrl.sensors if s not in group.sensors]
+        if missing:
+            raise ScenarioError(f"controller {ctrl.type!r} reads sensor(s) {missing} the robot does not carry "
+                                f"(it has {sorted(group.sensors)})", path=f"{spec_path}.sensors", file=self.scenario.source)
+        if ctrl.output_kind == "force" and model.input_kind != "force":
+            raise ScenarioError(f"controller {ctrl.type!r} outputs force and torque; it needs model 'dynamic_unicycle', "
+                                f"got {group.spec.model!r}", path=f"{spec_path}.model", file=self.scenario.source)
+        hold = 0
+        if ctrl.period is not None:
+            hold = int(round(ctrl.period / self.dt))
+            if hold < 1 or abs(hold * self.dt - ctrl.period) > 1e-9 * max(1.0, ctrl.period):
+                raise ScenarioError(f"period {ctrl.period:g} must be a whole multiple of sim.dt = {self.dt:g}",
+                                    path=f"{spec_path}.controller.period", file=self.scenario.source)
+        runs, count = self.runs, group.count
+        n = runs * count
+        poses = _sample_starts(group, self.rngs)
+        x = model.initial_state(poses)
+        mode_names = ctrl.automaton.mode_names
+        st = _GroupState(
+            group=group, offset=offset, runs=runs, x=x, z=np.zeros((n, ctrl.nz)), q=np.zeros(n, np.int64),
+            u_prev=model.initial_input(n), mode_names=mode_names,
+            run_of=np.repeat(np.arange(runs), count), member=np.tile(np.arange(count), runs), hold_steps=hold,
+            at_goal=mode_names.index(AT_GOAL) if AT_GOAL in mode_names else -1,
+        )
+        if ctrl.leader is not None:
+            st.leader_index = self.robot_names_index(ctrl.leader)
+        for name in ctrl.sensors:
+            sensor = group.sensors[name]
+            if sensor.noise_std > 0:
+                st.noises[name] = _Noise(self.rngs, (count, len(sensor.rays)))
+        st.min_clear = np.full(n, np.inf)
+        st.t_collision = np.full(n, np.nan)
+        st.collision_with = [None] * n
+        st.path_length = np.zeros(n)
+        st.switches = np.zeros(n, np.int64)
+        st.t_goal = np.full(n, np.nan)
+        st.switch_times = np.full((n, self.sim.zeno_switches), -np.inf)
+        st.lyap_prev = np.full(n, np.nan)
+        st.lyap_in = np.full((n, len(mode_names)), np.nan)
+        st.diag = [{"lyapunov_increases": 0, "max_lyapunov_increase": 0.0, "first_increase_t": None,
+                    "mlf_violations": [], "min_dwell": None, "last_switch_t": None} for _ in range(n)]
+        return st
+
+    def robot_names_index(self, name: str) -> int:
+        return [n for g in self.groups for n in g.names].index(name)
+
+    # ------------------------------------------------------------------ evaluation
+    def _snapshot(self) -> np.ndarray:
+        """Every robot's full kinematic data at the step start: ``(runs, M, 5)`` x, y, theta, v, omega."""
+        snap = np.zeros((self.runs, self.M, 5))
+        for st in self.states:
+            c = st.group.count
+            sp = st.model.speeds(st.x, st.u_prev)
+            snap[:, st.offset:st.offset + c, :3] = st.x[:, :3].reshape(self.runs, c, 3)
+            snap[:, st.offset:st.offset + c, 3:] = sp.reshape(self.runs, c, 2)
+        return snap
+
+    def _discs(self, st: _GroupState, snap: np.ndarray) -> np.ndarray | None:
+        if self.M == 1:
+            return None
+        discs = np.empty((self.runs, self.M, 3))
+        discs[..., :2] = snap[..., :2]
+        discs[..., 2] = self.radii
+        per_robot = np.repeat(discs, st.group.count, axis=0)  # (n, M, 3)
+        per_robot[np.arange(st.n), st.offset + st.member, 2] = 0.0  # a robot does not see itself
+        return per_robot
+
+    def _context(self, st: _GroupState, t: float, x: np.ndarray, z: np.ndarray, snap: np.ndarray,
+                 discs: np.ndarray | None) -> Context:
+        ranges: dict[str, np.ndarray] = {}
+        ray_poses: dict[str, np.ndarray] = {}
+        for name in st.controller.sensors:
+            sensor = st.group.sensors[name]
+            ranges[name] = sensor.measure(x[:, :3], self.world, discs=discs, noise=st.step_noise.get(name))
+            ray_poses[name] = sensor.ray_poses(x[:, :3])
+        peers: dict[str, np.ndarray] = {}
+        if st.leader_index >= 0:
+            peers["leader_state"] = snap[st.run_of, st.leader_index]
+            prev = getattr(self, "_prev_snap", None)
+            if prev is not None:
+                peers["leader_accel"] = (snap[st.run_of, st.leader_index, 3:] - prev[st.run_of, st.leader_index, 3:]) / self.dt
+            else:
+                peers["leader_accel"] = np.zeros((st.n, 2))
+        return Context(t=t, x=x, z=z, ranges=ranges, ray_poses=ray_poses, peers=peers,
+                       index=st.member, world=self.world, dt=self.dt)
+
+    def _flow(self, st: _GroupState, ctx: Context, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = ctx.n
+        u = np.zeros((n, 2))
+        zdot = np.zeros((n, st.controller.nz))
+        stopped = np.zeros(n, bool)
+        for mi, mode in enumerate(st.controller.automaton.modes):
+            mask = q == mi
+            if not mask.any():
+                continue
+            if mode.flow is None:
+                stopped |= mask
+                continue
+            sub = ctx if mask.all() else ctx.subset(mask)
+            um, zm = mode.flow(sub)
+            u[mask] = um
+            if zm is not None:
+                zdot[mask] = zm
+        velocity_cmd = st.controller.output_kind == "velocity"
+        if st.model.input_kind == "force":
+            if velocity_cmd:
+                u = st.model.velocity_command_to_force(ctx.x, u)
+            elif stopped.any():
+                u[stopped] = st.model.velocity_command_to_force(ctx.x[stopped], np.zeros((int(stopped.sum()), 2)))
+        return u, zdot
+
+    def _derivative(self, st: _GroupState, t: float, x: np.ndarray, z: np.ndarray, snap: np.ndarray,
+                    discs: np.ndarray | None, held: bool, ctx: Context | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if held:
+            u_cmd, zdot = st.held_u, st.held_zdot
+        else:
+            if ctx is None:
+                ctx = self._context(st, t, x, z, snap, discs)
+            u_cmd, zdot = self._flow(st, ctx, st.q)
+        u = st.model.apply_limits(u_cmd, st.u_prev, self.dt)
+        return st.model.f(x, u), zdot, u
+
+    def _step_group(self, st: _GroupState, k: int, t: float, snap: np.ndarray, discs: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        dt = self.dt
+        for name, noise in st.noises.items():
+            st.step_noise[name] = noise.next()
+        held = False
+        first_ctx = st.cached_ctx
+        if st.hold_steps:
+            if k % st.hold_steps == 0:
+                ctx = first_ctx if first_ctx is not None else self._context(st, t, st.x, st.z, snap, discs)
+                st.held_u, st.held_zdot = self._flow(st, ctx, st.q)
+            held = True
+        x, z = st.x, st.z
+        integ = self.sim.integrator
+        k1x, k1z, u0 = self._derivative(st, t, x, z, snap, discs, held, first_ctx)
+        if integ == "euler":
+            x1, z1 = x + dt * k1x, z + dt * k1z
+        elif integ == "exact":
+            x1, z1 = st.model.exact_step(x, u0, dt), z + dt * k1z
+        else:
+            h = dt / 2
+            k2x, k2z, _ = self._derivative(st, t + h, x + h * k1x, z + h * k1z, snap, discs, held)
+            k3x, k3z, _ = self._derivative(st, t + h, x + h * k2x, z + h * k2z, snap, discs, held)
+            k4x, k4z, _ = self._derivative(st, t + dt, x + dt * k3x, z + dt * k3z, snap, discs, held)
+            x1 = x + dt / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
+            z1 = z + dt / 6 * (k1z + 2 * k2z + 2 * k3z + k4z)
+        return x1, z1, u0
+
+    # ------------------------------------------------------------------ guards
+    def _lyapunov(self, st: _GroupState, ctx: Context, q: np.ndarray) -> np.ndarray:
+        out = np.full(ctx.n, np.nan)
+        for mi, mode in enumerate(st.controller.automaton.modes):
+            if mode.lyapunov is None:
+                continue
+            mask = q == mi
+            if mask.any():
+                out[mask] = mode.lyapunov(ctx if mask.all() else ctx.subset(mask))
+        return out
+
+    def _jumps(self, st: _GroupState, t: float, ctx: Context, active: np.ndarray) -> Context:
+        """Fire guards until none holds; log events; return the context with updated ``z``."""
+        ctrl = st.controller
+        transitions = ctrl.automaton.transitions
+        names = st.mode_names
+        jumps_now = np.zeros(st.n, np.int64)
+        for _ in range(self.sim.max_jumps_per_instant + 1):
+            fired = np.zeros(st.n, bool)
+            new_q = st.q.copy()
+            z = ctx.z.copy()
+            for tr in transitions:
+                src = np.array([tr.leaves(m) for m in names])
+                cand = active & ~fired & src[st.q]
+                if not cand.any():
+                    continue
+                sub = ctx.subset(cand)
+                hit = np.asarray(tr.guard(sub), bool)
+                if not hit.any():
+                    continue
+                idx = np.flatnonzero(cand)[hit]
+                sub_hit = sub.subset(hit)
+                if tr.reset is not None:
+                    z[idx] = tr.reset(sub_hit)
+                details = list(tr.detail(sub_hit)) if tr.detail is not None else [""] * idx.size
+                target = names.index(tr.target)
+                for j, i in enumerate(idx):
+                    self.events.append(Event(run=int(st.run_of[i]), t=t, robot=st.group.names[st.member[i]],
+                                             source=names[st.q[i]], target=tr.target, reason=tr.reason,
+                                             detail=details[j] if j < len(details) else ""))
+                new_q[idx] = target
+                fired[idx] = True
+            if not fired.any():
+                return ctx
+            st.q = new_q
+            ctx = replace(ctx, z=z)
+            jumps_now += fired
+            self._after_switch(st, t, ctx, np.flatnonzero(fired))
+            if (jumps_now > self.sim.max_jumps_per_instant).any():
+                i = int(np.flatnonzero(jumps_now > self.sim.max_jumps_per_instant)[0])
+                raise ZenoError(f"more than {self.sim.max_jumps_per_instant} mode switches at one instant (Zeno)",
+                                t=t, robot=st.group.names[st.member[i]], mode=names[st.q[i]])
+        return ctx
+
+    def _after_switch(self, st: _GroupState, t: float, ctx: Context, idx: np.ndarray) -> None:
+        """Switch bookkeeping: counts, dwell, Zeno window, Lyapunov values at switch-in."""
+        st.switches[idx] += 1
+        sub = ctx.subset(np.isin(np.arange(st.n), idx))
+        v_in = self._lyapunov(st, sub, st.q[idx])
+        rtol, atol = self.sim_rtol, self.sim_atol
+        n_ev = idx.size
+        for j, i in enumerate(idx):
+            ev = self.events[-n_ev + j]
+            self.events[-n_ev + j] = replace(ev, lyapunov_in=float(v_in[j]))
+            d = st.diag[i]
+            if d["last_switch_t"] is not None:
+                dwell = t - d["last_switch_t"]
+                d["min_dwell"] = dwell if d["min_dwell"] is None else min(d["min_dwell"], dwell)
+            d["last_switch_t"] = t
+            mi = st.q[i]
+            prev = st.lyap_in[i, mi]
+            if np.isfinite(v_in[j]):
+                if np.isfinite(prev) and v_in[j] > prev * (1 + rtol) + atol:
+                    d["mlf_violations"].append({"t": t, "mode": st.mode_names[mi], "previous": float(prev),
+                                                "value": float(v_in[j])})
+                st.lyap_in[i, mi] = v_in[j]
+        st.lyap_prev[idx] = v_in
+        # Zeno window: K switches within W seconds
+        times = st.switch_times
+        times[idx, 1:] = times[idx, :-1]
+        times[idx, 0] = t
+        bad = idx[(t - times[idx, -1]) <= self.sim.zeno_window]
+        if bad.size:
+            i = int(bad[0])
+            raise ZenoError(f"{self.sim.zeno_switches} mode switches within {self.sim.zeno_window:g} s (Zeno behaviour)",
+                            t=t, robot=st.group.names[st.member[i]], mode=st.mode_names[st.q[i]])
+
+    # ------------------------------------------------------------------ main loop
+    @property
+    def sim_rtol(self) -> float:
+        return self.sim.lyapunov_rtol
+
+    @property
+    def sim_atol(self) -> float:
+        return self.sim.lyapunov_atol
+
+    def _end_of_step(self, t: float, snap: np.ndarray) -> None:
+        """Sensors at the new state, goal and guard evaluation, Lyapunov tracking."""
+        for st in self.states:
+            active = ~self.done[st.run_of]
+            discs = self._discs(st, snap) if st.controller.sensors else None
+            ctx = self._context(st, t, st.x, st.z, snap, discs)
+            ctx = self._jumps(st, t, ctx, active)
+            st.z = ctx.z
+            if st.at_goal >= 0:
+                newly = (st.q == st.at_goal) & np.isnan(st.t_goal)
+                st.t_goal[newly] = t
+            v = self._lyapunov(st, ctx, st.q)
+            same = np.isfinite(v) & np.isfinite(st.lyap_prev) & active
+            inc = same & (v > st.lyap_prev * (1 + self.sim_rtol) + self.sim_atol)
+            for i in np.flatnonzero(inc):
+                d = st.diag[i]
+                d["lyapunov_increases"] += 1
+                d["max_lyapunov_increase"] = max(d["max_lyapunov_increase"], float(v[i] - st.lyap_prev[i]))
+                if d["first_increase_t"] is None:
+                    d["first_increase_t"] = t
+            st.lyap_prev = np.where(active, v, st.lyap_prev)
+            st.last_lyap = v
+            st.cached_ctx = None if st.noises else ctx
+
+    def _collisions(self, t: float, p0: list[np.ndarray], first: bool) -> None:
+        runs = self.runs
+        for st, x0 in zip(self.states, p0):
+            active = ~self.done[st.run_of]
+            r = st.model.radius
+            if first:
+                clear, owner = self.world.disc_clearance(st.x[:, :2], np.full(st.n, r))
+            else:
+                clear, owner = self.world.swept_disc_clearance(x0[:, :2], st.x[:, :2], np.full(st.n, r))
+                st.path_length += np.where(active, np.hypot(*(st.x[:, :2] - x0[:, :2]).T), 0.0)
+            self._update_clearance(st, t, clear, owner, active, lambda o: self.world.obstacle_ids[o])
+        if self.M > 1:
+            from hybridnav.geometry import pairwise_disc_clearance, swept_pairwise_disc_clearance
+
+            c1 = np.zeros((runs, self.M, 2))
+            c0 = np.zeros((runs, self.M, 2))
+            for st, x0 in zip(self.states, p0):
+                c = st.group.count
+                c1[:, st.offset:st.offset + c] = st.x[:, :2].reshape(runs, c, 2)
+                c0[:, st.offset:st.offset + c] = x0[:, :2].reshape(runs, c, 2)
+            if first:
+                clear, other = pairwise_disc_clearance(c1, self.radii)
+            else:
+                clear, other = swept_pairwise_disc_clearance(c0, c1, self.radii)
+            for st in self.states:
+                c = st.group.count
+                cl = clear[:, st.offset:st.offset + c].reshape(-1)
+                ot = other[:, st.offset:st.offset + c].reshape(-1)
+                active = ~self.done[st.run_of]
+                self._update_clearance(st, t, cl, ot, active, lambda o: self.robot_names[o])
+
+    @staticmethod
+    def _update_clearance(st: _GroupState, t: float, clear: np.ndarray, owner: np.ndarray, active: np.ndarray,
+                          label: Callable[[int], str]) -> None:
+        better = active & (clear < st.min_clear)
+        st.min_clear = np.where(better, clear, st.min_clear)
+        hit = active & (clear < 0) & np.isnan(st.t_collision)
+        for i in np.flatnonzero(hit):
+            st.t_collision[i] = t
+            st.collision_with[i] = label(int(owner[i])) if owner[i] >= 0 else None
+
+    def _record(self, t: float) -> None:
+        cols = []
+        for st in self.states:
+            sp = st.model.speeds(st.x, st.last_u) if st.last_u is not None else st.model.speeds(st.x, st.u_prev)
+            cols.append((st, st.x[:, :3].copy(), sp.copy(), st.q.copy(), (st.last_lyap if st.last_lyap is not None else np.full(st.n, np.nan)).copy()))
+        self._records.append((t, cols))
+        self.n_recorded[~self.done] += 1
+
+    def _patch_recorded_inputs(self, t: float, new: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                               x_before: list[np.ndarray]) -> None:
+        """A sample at ``t`` shows the input applied from ``t`` on, known only after this step."""
+        if not self._records or self._records[-1][0] != t:
+            return
+        for (st, _, sp, _, _), (_, _, u0), x0 in zip(self._records[-1][1], new, x_before):
+            active = ~self.done[st.run_of]
+            sp[active] = st.model.speeds(x0, u0)[active]
+
+    def _check_finite(self, t: float) -> None:
+        for st in self.states:
+            bad = ~(np.isfinite(st.x).all(axis=1) & np.isfinite(st.z).all(axis=1)) & ~self.done[st.run_of]
+            if not bad.any():
+                continue
+            for i in np.flatnonzero(bad):
+                run = int(st.run_of[i])
+                if self.done[run]:
+                    continue
+                info = {"t": t, "robot": st.group.names[st.member[i]], "mode": st.mode_names[st.q[i]],
+                        "message": "the state became non-finite (NaN or infinity)", "kind": "non_finite"}
+                self._fail(run, info)
+            # keep the frozen runs' states finite so later arithmetic stays quiet
+            st.x[bad] = np.nan_to_num(st.x[bad])
+            st.z[bad] = np.nan_to_num(st.z[bad])
+
+    def _fail(self, run: int, info: dict[str, Any]) -> None:
+        self.failure[run] = info
+        self._finish(run, "numerical_failure", info["t"])
+        if self.on_failure == "raise":
+            self._pending_error = info
+
+    def _finish(self, run: int, reason: str, t: float) -> None:
+        if not self.done[run]:
+            self.done[run] = True
+            self.stop_reason[run] = reason
+            self.t_end[run] = t
+
+    def _check_stops(self, t: float, last: bool) -> None:
+        stop_goal = self.sim.stop == "goal_reached"
+        reached = np.zeros((self.runs, self.M), bool)
+        collided = np.zeros(self.runs, bool)
+        for st in self.states:
+            c = st.group.count
+            if st.at_goal >= 0:
+                reached[:, st.offset:st.offset + c] = (st.q == st.at_goal).reshape(self.runs, c)
+            collided |= (~np.isnan(st.t_collision)).reshape(self.runs, c).any(axis=1)
+        for run in np.flatnonzero(~self.done):
+            if self.sim.on_collision == "stop" and collided[run]:
+                self._finish(run, "collision", t)
+            elif stop_goal and self.has_goal.any() and reached[run][self.has_goal].all():
+                self._finish(run, "goal_reached", t)
+            elif last:
+                self._finish(run, "duration", t)
+
+    def run(self) -> Trace:
+        self._pending_error: dict[str, Any] | None = None
+        dt = self.dt
+        t = 0.0
+        snap = self._snapshot()
+        self._prev_snap = None
+        error: Exception | None = None
+        try:
+            for st in self.states:
+                ctx0 = self._context(st, 0.0, st.x, st.z, snap, self._discs(st, snap) if st.controller.sensors else None)
+                st.z = st.controller.initial_state(st.x, ctx0)
+                st.q = st.controller.initial_mode(replace(ctx0, z=st.z)).astype(np.int64)
+                v0 = self._lyapunov(st, replace(ctx0, z=st.z), st.q)
+                st.lyap_in[np.arange(st.n), st.q] = v0
+                st.lyap_prev = v0
+            self._end_of_step(0.0, snap)
+            self._collisions(0.0, [st.x.copy() for st in self.states], first=True)
+            self._check_stops(0.0, last=False)
+            self._record(0.0)
+            report_every = max(1, self.n_steps // 100)
+            for k in range(self.n_steps):
+                if self.done.all():
+                    break
+                self._prev_snap = snap if k > 0 else None
+                x_before = [st.x.copy() for st in self.states]
+                new = []
+                for st in self.states:
+                    discs = self._discs(st, snap) if st.controller.sensors else None
+                    new.append(self._step_group(st, k, t, snap, discs))
+                self._patch_recorded_inputs(t, new, x_before)
+                t = (k + 1) * dt
+                for st, (x1, z1, u0), x0 in zip(self.states, new, x_before):
+                    active = ~self.done[st.run_of]
+                    st.x = np.where(active[:, None], x1, x0)
+                    st.z = np.where(active[:, None], z1, st.z)
+                    st.u_prev = np.where(active[:, None], u0, st.u_prev)
+                    st.last_u = st.u_prev
+                    st.cached_ctx = None
+                self._check_finite(t)
+                if self._pending_error is not None:
+                    break
+                self._prev_snap = snap
+                snap = self._snapshot()
+                self._end_of_step(t, snap)
+                self._collisions(t, x_before, first=False)
+                ended_before = self.done.copy()
+                self._check_stops(t, last=k == self.n_steps - 1)
+                if self.record_all and ((k + 1) % self.every == 0 or (self.done & ~ended_before).any()):
+                    self._record(t)
+                elif (self.done & ~ended_before).any():
+                    self._record(t)
+                if self.progress is not None and (k + 1) % report_every == 0:
+                    self.progress((k + 1) / self.n_steps)
+        except ZenoError as exc:
+            error = exc
+            info = {"t": exc.t, "robot": exc.robot, "mode": exc.mode, "message": exc.message, "kind": "zeno"}
+            run = self._run_of_robot_error(exc)
+            self.failure[run] = info
+            self._finish(run, "zeno", exc.t if exc.t is not None else t)
+            if self.on_failure == "raise":
+                self._pending_error = info
+        if not self._records or self._records[-1][0] != t:
+            self._record(t)
+        for run in np.flatnonzero(~self.done):
+            self._finish(run, "duration", t)
+        trace = self._trace()
+        if self._pending_error is not None and self.on_failure == "raise":
+            info = self._pending_error
+            cls = ZenoError if info.get("kind") == "zeno" else NumericalError
+            err = cls(info["message"], t=info["t"], robot=info["robot"], mode=info["mode"])
+            err.trace = trace  # type: ignore[attr-defined]
+            raise err from error
+        return trace
+
+    def _run_of_robot_error(self, exc: NumericalError) -> int:
+        # the first run whose robot of that name is not finished
+        for st in self.states:
+            if exc.robot in st.group.names:
+                k = st.group.names.index(exc.robot)
+                for run in range(self.runs):
+                    if not self.done[run]:
+                        i = run * st.group.count + k
+                        if st.mode_names[st.q[i]] == exc.mode:
+                            return run
+        return int(np.flatnonzero(~self.done)[0]) if (~self.done).any() else 0
+
+    def _trace(self) -> Trace:
+        runs, M = self.runs, self.M
+        S = len(self._records)
+        pose = np.zeros((runs, M, S, 3))
+        speed = np.zeros((runs, M, S, 2))
+        mode = np.zeros((runs, M, S), np.int16)
+        lyap = np.full((runs, M, S), np.nan)
+        times = np.array([r[0] for r in self._records])
+        for s, (_, cols) in enumerate(self._records):
+            for st, xs, sp, q, v in cols:
+                c = st.group.count
+                sl = slice(st.offset, st.offset + c)
+                pose[:, sl, s] = xs.reshape(runs, c, 3)
+                speed[:, sl, s] = sp.reshape(runs, c, 2)
+                mode[:, sl, s] = q.reshape(runs, c)
+                lyap[:, sl, s] = v.reshape(runs, c)
+        # samples after a run's end repeat its final sample
+        n_rec = np.minimum(self.n_recorded, S)
+        for run in range(runs):
+            last = max(int(n_rec[run]) - 1, 0)
+            pose[run, :, last + 1:] = pose[run, :, last:last + 1]
+            speed[run, :, last + 1:] = speed[run, :, last:last + 1]
+            mode[run, :, last + 1:] = mode[run, :, last:last + 1]
+            lyap[run, :, last + 1:] = lyap[run, :, last:last + 1]
+        pose[..., 2] = np.unwrap(pose[..., 2], axis=-1) if S > 1 else pose[..., 2]
+        mode_names = tuple(st.mode_names for st in self.states for _ in range(st.group.count))
+        metrics = tuple(self._metrics(run, pose) for run in range(runs))
+        return Trace(
+            t=times, robot_names=self.robot_names, pose=pose, speed=speed, mode=mode, lyapunov=lyap,
+            mode_names=mode_names, n_recorded=n_rec, events=tuple(self.events), metrics=metrics,
+            failure=tuple(self.failure), scenario_name=self.scenario.name, scenario_sha256=self.scenario.sha256,
+            dt=self.dt, every=self.every, scenario=self.scenario,
+        )
+
+    def _metrics(self, run: int, pose: np.ndarray) -> dict[str, dict[str, Any]]:
+        out: dict[str, dict[str, Any]] = {}
+        for st in self.states:
+            c = st.group.count
+            for k in range(c):
+                i = run * c + k
+                m = st.offset + k
+                has_goal = st.at_goal >= 0
+                reached = bool(has_goal and not math.isnan(st.t_goal[i]))
+                d = st.diag[i]
+                final = pose[run, m, max(int(self.n_recorded[run]) - 1, 0)]
+                t_end = float(self.t_end[run])
+                out[st.group.names[k]] = {
+                    "reached_goal": reached if has_goal else None,
+                    "t_goal": _num(st.t_goal[i]) if reached else None,
+                    "collided": bool(st.min_clear[i] < 0),
+                    "t_collision": _num(st.t_collision[i]),
+                    "collision_with": st.collision_with[i],
+                    "min_clearance": _num(st.min_clear[i]),
+                    "switches": int(st.switches[i]),
+                    "path_length": float(st.path_length[i]),
+                    "final": [float(v) for v in final],
+                    "t_end": t_end,
+                    "stop_reason": self.stop_reason[run],
+                    "diagnostics": {
+                        "switches_per_second": float(st.switches[i] / t_end) if t_end > 0 else 0.0,
+                        "min_dwell_time": d["min_dwell"],
+                        "lyapunov_increases": d["lyapunov_increases"],
+                        "max_lyapunov_increase": d["max_lyapunov_increase"],
+                        "first_lyapunov_increase_t": d["first_increase_t"],
+                        "mlf_violations": d["mlf_violations"],
+                        "mlf_satisfied": not d["mlf_violations"],
+                    },
+                }
+        return out
+
+
+def _num(value: float) -> float | None:
+    """A finite float, or ``None`` (strict JSON has no NaN or infinity)."""
+    v = float(value)
+    return v if math.isfinite(v) else None
