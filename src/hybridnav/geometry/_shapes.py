@@ -35,7 +35,7 @@ def _read_only(values: object, shape: tuple[int | None, ...], what: str) -> np.n
     if array.ndim != len(shape) or any(
         want is not None and got != want for got, want in zip(array.shape, shape)
     ):
-        wanted = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
+        wanted = str(tuple("n" if s is None else s for s in shape)).replace("'", "")
         raise ScenarioError(f"{what} must have shape {wanted}, got shape {array.shape}")
     if not np.all(np.isfinite(array)):
         raise ScenarioError(f"{what} must be finite, got {array.tolist()!r}")
@@ -79,9 +79,10 @@ def polygon_problem(points: object) -> str | None:
     """Say what is wrong with a polygon, or return None when it is a valid simple polygon.
 
     A valid polygon has at least 3 vertices (not repeating the first one at the end: rings are
-    closed automatically), no two consecutive vertices equal, a non-negligible area, and edges
-    that meet only at shared vertices (no self-intersection, no edge folding back on its
-    neighbour). Convex and non-convex polygons of either orientation are fine.
+    closed automatically), no two consecutive vertices equal, vertices not all on one line, a
+    non-negligible area, and non-adjacent edges that do not meet (no self-intersection, no
+    vertex touching another edge; an edge folding back on its neighbour also makes its
+    neighbours meet). Convex and non-convex polygons of either orientation are fine.
 
     Parameters
     ----------
@@ -125,23 +126,10 @@ def polygon_problem(points: object) -> str | None:
                 "polygons are closed automatically, so leave it out"
             )
         return f"polygon points {i} and {j} are the same point {vertices[i].tolist()}"
-    area = 0.5 * float(np.sum(vertices[:, 0] * following[:, 1] - following[:, 0] * vertices[:, 1]))
     extent = float(np.ptp(vertices, axis=0).max())
-    if abs(area) <= _RELATIVE_TOLERANCE * extent * extent:
-        return f"polygon has zero area (area {area:.3g}): its points are (nearly) collinear"
-    # Adjacent edges folding back on each other (a 180-degree spike).
-    incoming = vertices - np.roll(vertices, 1, axis=0)
-    outgoing = following - vertices
-    cross = incoming[:, 0] * outgoing[:, 1] - incoming[:, 1] * outgoing[:, 0]
-    dot = np.sum(incoming * outgoing, axis=1)
-    lengths = np.hypot(*incoming.T) * np.hypot(*outgoing.T)
-    folded = np.flatnonzero((np.abs(cross) <= _RELATIVE_TOLERANCE * lengths) & (dot < 0))
-    if folded.size:
-        i = int(folded[0])
-        return (
-            f"polygon edges meeting at point {i} {vertices[i].tolist()} fold back on each "
-            "other: the polygon crosses itself"
-        )
+    centred = vertices - vertices.mean(axis=0)
+    if np.linalg.svd(centred, compute_uv=False)[-1] <= _RELATIVE_TOLERANCE * extent:
+        return "polygon has zero area: its points are (nearly) collinear"
     # Non-adjacent edge pairs must not meet at all.
     first, second = np.triu_indices(n, k=2)
     not_adjacent = ~((first == 0) & (second == n - 1))
@@ -160,6 +148,9 @@ def polygon_problem(points: object) -> str | None:
             f"polygon edges {i} (vertices {i}-{(i + 1) % n}) and {j} (vertices "
             f"{j}-{(j + 1) % n}) intersect: the polygon crosses itself"
         )
+    area = 0.5 * float(np.sum(vertices[:, 0] * following[:, 1] - following[:, 0] * vertices[:, 1]))
+    if abs(area) <= _RELATIVE_TOLERANCE * extent * extent:
+        return f"polygon has (nearly) zero area ({area:.3g}) for its size {extent:.3g}"
     return None
 
 

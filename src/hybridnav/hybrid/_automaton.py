@@ -192,6 +192,8 @@ class Controller:
     goal_radius: float | None = None
     output_kind: str = "velocity"
     leader: str | None = None
+    #: callables ``(trace, out_dir, run) -> list of Path`` that write extra output files of a run
+    output_writers: tuple[Callable[..., Any], ...] = ()
 
     @property
     def nz(self) -> int:

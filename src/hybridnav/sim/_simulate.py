@@ -115,6 +115,8 @@ def simulate(
     on_failure: str = "raise",
     progress: Callable[[float], None] | None = None,
     duration: float | None = None,
+    run_ids: Any = None,
+    initial_poses: np.ndarray | None = None,
 ) -> Trace:
     """Simulate ``runs`` independent copies of a scenario.
 
@@ -137,6 +139,11 @@ def simulate(
         Called with the fraction done, about every 1 %.
     duration : float, optional
         Overrides ``sim.duration``.
+    run_ids : sequence of int, optional
+        Identity of each run (default ``0 .. runs-1``): run ``i`` draws its randomness from
+        ``SeedSequence(seed, spawn_key=(run_ids[i],))``, so a run gives the same result in any batch.
+    initial_poses : ndarray of shape (runs, M, 3), optional
+        Start poses of every robot of every run (instead of ``start``/``start_box``).
 
     Returns
     -------
@@ -148,14 +155,20 @@ def simulate(
         raise ValueError(f"every must be >= 1, got {every}")
     if on_failure not in ("raise", "mark"):
         raise ValueError(f"on_failure must be 'raise' or 'mark', got {on_failure!r}")
-    engine = _Engine(scenario, runs=runs, seed=seed, every=every, record=record,
-                     on_failure=on_failure, progress=progress, duration=duration)
+    if run_ids is None:
+        run_ids = range(runs)
+    run_ids = [int(i) for i in run_ids]
+    if len(run_ids) != runs:
+        raise ValueError(f"run_ids has {len(run_ids)} entries for runs={runs}")
+    engine = _Engine(scenario, runs=runs, seed=seed, every=every, record=record, on_failure=on_failure,
+                     progress=progress, duration=duration, run_ids=run_ids, initial_poses=initial_poses)
     return engine.run()
 
 
 class _Engine:
     def __init__(self, scenario: Any, *, runs: int, seed: int | None, every: int, record: bool,
-                 on_failure: str, progress: Callable[[float], None] | None, duration: float | None):
+                 on_failure: str, progress: Callable[[float], None] | None, duration: float | None,
+                 run_ids: list[int], initial_poses: np.ndarray | None):
         from hybridnav.scenario import build_groups, build_world
 
         self.scenario = scenario
@@ -172,9 +185,13 @@ class _Engine:
         self.world = build_world(scenario.spec.world)
         self.groups = build_groups(scenario, self.world)
         seed = sim.seed if seed is None else seed
-        self.rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(runs)]
+        self.rngs = [np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,))) for i in run_ids]
+        self.initial_poses = initial_poses
         self.robot_names = tuple(n for g in self.groups for n in g.names)
         self.M = len(self.robot_names)
+        if initial_poses is not None and np.shape(initial_poses) != (runs, self.M, 3):
+            raise ValueError(f"initial_poses must have shape (runs, robots, 3) = {(runs, self.M, 3)}, "
+                             f"got {np.shape(initial_poses)}")
         self.radii = np.concatenate([np.full(g.count, g.model.radius) for g in self.groups])
         self.events: list[Event] = []
         self.done = np.zeros(runs, bool)
@@ -213,7 +230,10 @@ class _Engine:
                                     path=f"{spec_path}.controller.period", file=self.scenario.source)
         runs, count = self.runs, group.count
         n = runs * count
-        poses = _sample_starts(group, self.rngs)
+        if self.initial_poses is not None:
+            poses = np.asarray(self.initial_poses, float)[:, offset:offset + count].reshape(n, 3)
+        else:
+            poses = _sample_starts(group, self.rngs)
         x = model.initial_state(poses)
         mode_names = ctrl.automaton.mode_names
         st = _GroupState(
@@ -512,7 +532,8 @@ class _Engine:
         cols = []
         for st in self.states:
             sp = st.model.speeds(st.x, st.last_u) if st.last_u is not None else st.model.speeds(st.x, st.u_prev)
-            cols.append((st, st.x[:, :3].copy(), sp.copy(), st.q.copy(), (st.last_lyap if st.last_lyap is not None else np.full(st.n, np.nan)).copy()))
+            cols.append((st, st.x[:, :3].copy(), sp.copy(), st.q.copy(),
+                         (st.last_lyap if st.last_lyap is not None else np.full(st.n, np.nan)).copy(), st.z.copy()))
         self._records.append((t, cols))
         self.n_recorded[~self.done] += 1
 
@@ -521,7 +542,7 @@ class _Engine:
         """A sample at ``t`` shows the input applied from ``t`` on, known only after this step."""
         if not self._records or self._records[-1][0] != t:
             return
-        for (st, _, sp, _, _), (_, _, u0), x0 in zip(self._records[-1][1], new, x_before):
+        for (st, _, sp, _, _, _), (_, _, u0), x0 in zip(self._records[-1][1], new, x_before):
             active = ~self.done[st.run_of]
             sp[active] = st.model.speeds(x0, u0)[active]
 
@@ -664,10 +685,12 @@ class _Engine:
         mode = np.zeros((runs, M, S), np.int16)
         lyap = np.full((runs, M, S), np.nan)
         times = np.array([r[0] for r in self._records])
+        zs = [np.zeros((runs, st.group.count, S, st.controller.nz)) for st in self.states]
         for s, (_, cols) in enumerate(self._records):
-            for st, xs, sp, q, v in cols:
+            for gi, (st, xs, sp, q, v, z) in enumerate(cols):
                 c = st.group.count
                 sl = slice(st.offset, st.offset + c)
+                zs[gi][:, :, s] = z.reshape(runs, c, -1)
                 pose[:, sl, s] = xs.reshape(runs, c, 3)
                 speed[:, sl, s] = sp.reshape(runs, c, 2)
                 mode[:, sl, s] = q.reshape(runs, c)
@@ -680,14 +703,21 @@ class _Engine:
             speed[run, :, last + 1:] = speed[run, :, last:last + 1]
             mode[run, :, last + 1:] = mode[run, :, last:last + 1]
             lyap[run, :, last + 1:] = lyap[run, :, last:last + 1]
+            for z in zs:
+                z[run, :, last + 1:] = z[run, :, last:last + 1]
         pose[..., 2] = np.unwrap(pose[..., 2], axis=-1) if S > 1 else pose[..., 2]
         mode_names = tuple(st.mode_names for st in self.states for _ in range(st.group.count))
         metrics = tuple(self._metrics(run, pose) for run in range(runs))
+        controller_state = tuple(z[:, k] for st, z in zip(self.states, zs) for k in range(st.group.count))
+        writers = tuple(w for st in self.states for w in st.controller.output_writers)
         return Trace(
             t=times, robot_names=self.robot_names, pose=pose, speed=speed, mode=mode, lyapunov=lyap,
             mode_names=mode_names, n_recorded=n_rec, events=tuple(self.events), metrics=metrics,
             failure=tuple(self.failure), scenario_name=self.scenario.name, scenario_sha256=self.scenario.sha256,
             dt=self.dt, every=self.every, scenario=self.scenario,
+            controller_state=controller_state,
+            controller_state_names=tuple(st.controller.state_names for st in self.states for _ in range(st.group.count)),
+            extras={"writers": tuple(dict.fromkeys(writers))} if writers else {},
         )
 
     def _metrics(self, run: int, pose: np.ndarray) -> dict[str, dict[str, Any]]:

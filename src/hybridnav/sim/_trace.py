@@ -65,8 +65,11 @@ class Trace:
         Per run, per robot name, the metrics of ``summary.json``.
     failure : tuple of (dict or None)
         Per run, the numerical failure that stopped it (``t``, ``robot``, ``mode``, ``message``).
-    extras : dict of str to ndarray
-        Architecture-specific recorded data, e.g. ``supervisor_state (runs, M, S)``.
+    controller_state : tuple of ndarray, one of shape (runs, S, nz) per robot
+        Recorded controller states ``z`` (names in ``controller_state_names``).
+    extras : dict
+        ``"writers"``: callables ``(trace, out_dir, run) -> list of Path`` writing extra output
+        files (from the controllers' ``output_writers``).
     """
 
     t: np.ndarray
@@ -86,6 +89,8 @@ class Trace:
     every: int = 1
     extras: dict[str, Any] = field(default_factory=dict)
     scenario: Any = None
+    controller_state: tuple[np.ndarray, ...] = ()
+    controller_state_names: tuple[tuple[str, ...], ...] = ()
 
     @property
     def runs(self) -> int:
