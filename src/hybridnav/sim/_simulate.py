@@ -394,7 +394,7 @@ class _Engine:
                 if not cand.any():
                     continue
                 sub = ctx.subset(cand)
-                hit = np.asarray(tr.guard(sub), bool)
+                hit = np.broadcast_to(np.asarray(tr.guard(sub), bool), (sub.n,))
                 if not hit.any():
                     continue
                 idx = np.flatnonzero(cand)[hit]
@@ -528,14 +528,16 @@ class _Engine:
             st.t_collision[i] = t
             st.collision_with[i] = label(int(owner[i])) if owner[i] >= 0 else None
 
-    def _record(self, t: float) -> None:
+    def _record(self, t: float, counted: np.ndarray) -> None:
+        """Append a sample; it is valid for the runs in ``counted (runs,)`` (those still going at
+        the start of the step, so a run's final state is its last valid sample)."""
         cols = []
         for st in self.states:
             sp = st.model.speeds(st.x, st.last_u) if st.last_u is not None else st.model.speeds(st.x, st.u_prev)
             cols.append((st, st.x[:, :3].copy(), sp.copy(), st.q.copy(),
                          (st.last_lyap if st.last_lyap is not None else np.full(st.n, np.nan)).copy(), st.z.copy()))
         self._records.append((t, cols))
-        self.n_recorded[~self.done] += 1
+        self.n_recorded[counted] += 1
 
     def _patch_recorded_inputs(self, t: float, new: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
                                x_before: list[np.ndarray]) -> None:
@@ -609,7 +611,7 @@ class _Engine:
             self._end_of_step(0.0, snap)
             self._collisions(0.0, [st.x.copy() for st in self.states], first=True)
             self._check_stops(0.0, last=False)
-            self._record(0.0)
+            self._record(0.0, np.ones(self.runs, bool))
             report_every = max(1, self.n_steps // 100)
             for k in range(self.n_steps):
                 if self.done.all():
@@ -617,9 +619,10 @@ class _Engine:
                 self._prev_snap = snap if k > 0 else None
                 x_before = [st.x.copy() for st in self.states]
                 new = []
-                for st in self.states:
-                    discs = self._discs(st, snap) if st.controller.sensors else None
-                    new.append(self._step_group(st, k, t, snap, discs))
+                with np.errstate(over="ignore", invalid="ignore"):  # non-finite states are reported below
+                    for st in self.states:
+                        discs = self._discs(st, snap) if st.controller.sensors else None
+                        new.append(self._step_group(st, k, t, snap, discs))
                 self._patch_recorded_inputs(t, new, x_before)
                 t = (k + 1) * dt
                 for st, (x1, z1, u0), x0 in zip(self.states, new, x_before):
@@ -638,10 +641,9 @@ class _Engine:
                 self._collisions(t, x_before, first=False)
                 ended_before = self.done.copy()
                 self._check_stops(t, last=k == self.n_steps - 1)
-                if self.record_all and ((k + 1) % self.every == 0 or (self.done & ~ended_before).any()):
-                    self._record(t)
-                elif (self.done & ~ended_before).any():
-                    self._record(t)
+                ended_now = (self.done & ~ended_before).any()
+                if ended_now or (self.record_all and (k + 1) % self.every == 0):
+                    self._record(t, ~ended_before)
                 if self.progress is not None and (k + 1) % report_every == 0:
                     self.progress((k + 1) / self.n_steps)
         except ZenoError as exc:
@@ -653,7 +655,7 @@ class _Engine:
             if self.on_failure == "raise":
                 self._pending_error = info
         if not self._records or self._records[-1][0] != t:
-            self._record(t)
+            self._record(t, ~self.done)
         for run in np.flatnonzero(~self.done):
             self._finish(run, "duration", t)
         trace = self._trace()
