@@ -1,0 +1,273 @@
+"""Engines run batches and hand back their results, in any order; only the caller writes the store.
+
+- :class:`SerialEngine`: in this process, one batch after another (for tests and debugging).
+- :class:`LocalEngine`: every core through worker processes (``concurrent.futures``); a worker
+  process that dies is replaced and its batch run again.
+- :class:`DaskEngine`: a ``dask.distributed`` cluster; the scheduler reruns the batch of a worker
+  that died elsewhere.
+
+Each engine keeps only a few batches in flight beyond one per worker, so memory stays bounded
+and an interruption loses little.
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import signal
+import threading
+import time
+import uuid
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from hybridnav.campaign._batch import BatchResult, BatchTask, limit_threads, run_batch
+from hybridnav.campaign._spec import Campaign
+from hybridnav.errors import DependencyNotInstalled, HybridnavError
+
+__all__ = ["Engine", "SerialEngine", "LocalEngine", "DaskEngine", "make_engine", "ENGINES"]
+
+ENGINES = ("local", "dask", "serial")
+
+
+class Engine:
+    """Runs batches of one campaign; :meth:`run` yields each :class:`BatchResult` once."""
+
+    name = "engine"
+    workers = 1
+
+    def run(self, campaign: Campaign, tasks: Iterable[BatchTask]) -> Iterator[BatchResult]:  # pragma: no cover
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release processes and connections."""
+
+    def __enter__(self) -> Engine:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class SerialEngine(Engine):
+    """Every batch in the calling process, in order."""
+
+    name = "serial"
+
+    def run(self, campaign: Campaign, tasks: Iterable[BatchTask]) -> Iterator[BatchResult]:
+        for task in tasks:
+            previous = limit_threads(1)
+            try:
+                result = run_batch(campaign, task)
+            finally:
+                limit_threads(previous)
+            yield result
+
+
+# ---------------------------------------------------------------------------- local processes
+
+_WORKER_CAMPAIGN: Campaign | None = None
+
+
+def _watch_coordinator(coordinator: int, parent: int) -> None:
+    """End this worker when the coordinator is gone (``kill -9``): no orphans keep computing."""
+    while True:
+        time.sleep(0.5)
+        try:
+            os.kill(coordinator, 0)
+        except OSError:
+            os._exit(1)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+def _init_worker(campaign: Campaign, coordinator: int) -> None:
+    global _WORKER_CAMPAIGN
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the coordinator's to handle
+    limit_threads()
+    _WORKER_CAMPAIGN = campaign
+    threading.Thread(target=_watch_coordinator, args=(coordinator, os.getppid()), daemon=True).start()
+
+
+def _run_in_worker(task: BatchTask) -> BatchResult:
+    if _WORKER_CAMPAIGN is None:  # pragma: no cover - the initializer always runs first
+        raise RuntimeError("worker process was not initialised with a campaign")
+    return run_batch(_WORKER_CAMPAIGN, task)
+
+
+class LocalEngine(Engine):
+    """Batches as tasks of a pool of worker processes on this machine.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Worker processes (default: the number of cores).
+    max_restarts : int
+        How often a pool whose worker died is replaced before giving up.
+    """
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None, *, max_restarts: int = 3):
+        if workers is not None and workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self.workers = workers or os.cpu_count() or 1
+        self.max_restarts = max_restarts
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _new_pool(self, campaign: Campaign) -> ProcessPoolExecutor:
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["hybridnav.campaign._batch", "hybridnav.sim", "hybridnav.controllers"])
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_init_worker,
+                                   initargs=(campaign, os.getpid()))
+
+    def run(self, campaign: Campaign, tasks: Iterable[BatchTask]) -> Iterator[BatchResult]:
+        pending: collections.deque[BatchTask] = collections.deque(tasks)
+        if not pending:
+            return
+        window = 2 * self.workers
+        inflight: dict[Future[BatchResult], BatchTask] = {}
+        restarts = 0
+        results_since_start = 0
+        self._pool = self._new_pool(campaign)
+        try:
+            while pending or inflight:
+                while pending and len(inflight) < window:
+                    task = pending.popleft()
+                    inflight[self._pool.submit(_run_in_worker, task)] = task
+                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                broken = False
+                for future in done:
+                    task = inflight.pop(future)
+                    try:
+                        result = future.result()
+                    except BrokenProcessPool:
+                        pending.appendleft(task)
+                        broken = True
+                        continue
+                    results_since_start += 1
+                    yield result
+                if broken:
+                    if not results_since_start:
+                        raise HybridnavError(
+                            "the worker processes could not start or died before finishing a batch; a script "
+                            "that runs a campaign with the local engine needs the `if __name__ == \"__main__\":` "
+                            "guard (as every multiprocessing program); or use engine 'serial'")
+                    restarts += 1
+                    results_since_start = 0
+                    if restarts > self.max_restarts:
+                        raise HybridnavError(f"worker processes died {restarts} times (out of memory?); "
+                                             "the store keeps every finished run: run the command again to resume")
+                    for task in inflight.values():
+                        pending.appendleft(task)
+                    inflight.clear()
+                    self._shutdown(graceful=False)
+                    self._pool = self._new_pool(campaign)
+            self._shutdown(graceful=True)
+        finally:
+            self._shutdown(graceful=False)
+
+    def _shutdown(self, *, graceful: bool) -> None:
+        """Stop the pool: let idle workers exit, or (interrupted, failed) stop running batches now."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        if graceful:
+            pool.shutdown(wait=True)
+            return
+        processes = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+        for process in processes:
+            process.join(timeout=5)
+
+    def close(self) -> None:
+        self._shutdown(graceful=False)
+
+
+# ---------------------------------------------------------------------------- dask
+
+
+def _run_on_dask_worker(campaign: Campaign, task: BatchTask) -> BatchResult:
+    limit_threads()
+    return run_batch(campaign, task)
+
+
+class DaskEngine(Engine):
+    """Batches as tasks of a ``dask.distributed`` cluster.
+
+    Parameters
+    ----------
+    scheduler : str or distributed.Client
+        The scheduler's address (``tcp://host:8786``) or a connected client. The workers need
+        hybridnav installed (same version).
+    timeout : float
+        Seconds to wait for the scheduler.
+    """
+
+    name = "dask"
+
+    def __init__(self, scheduler: Any, *, timeout: float = 30.0):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise DependencyNotInstalled("distributed", "dask", "the dask engine") from None
+        if isinstance(scheduler, Client):
+            self.client, self._own = scheduler, False
+        else:
+            try:
+                self.client, self._own = Client(scheduler, timeout=timeout), True
+            except (OSError, TimeoutError) as exc:
+                raise HybridnavError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+
+    @property
+    def workers(self) -> int:  # type: ignore[override]
+        return max(1, sum(self.client.nthreads().values()))
+
+    def run(self, campaign: Campaign, tasks: Iterable[BatchTask]) -> Iterator[BatchResult]:
+        from distributed import as_completed
+
+        pending: collections.deque[BatchTask] = collections.deque(tasks)
+        if not pending:
+            return
+        session = uuid.uuid4().hex[:8]
+
+        def submit(task: BatchTask) -> Any:
+            return self.client.submit(_run_on_dask_worker, campaign, task, pure=False,
+                                      key=f"hybridnav-batch-{campaign.sha256[:10]}-{session}-{task.key}")
+
+        first = [submit(pending.popleft()) for _ in range(min(len(pending), 2 * self.workers + 2))]
+        stream = as_completed(first)
+        try:
+            for future in stream:
+                result = future.result()
+                future.release()
+                if pending:
+                    stream.add(submit(pending.popleft()))
+                yield result
+        finally:
+            for future in list(stream.futures):
+                future.cancel()
+
+    def close(self) -> None:
+        if self._own:
+            self.client.close()
+
+
+def make_engine(name: str, *, workers: int | None = None, scheduler: Any = None) -> Engine:
+    """The engine called ``name`` (``local``, ``dask`` with ``scheduler``, or ``serial``)."""
+    if name == "local":
+        return LocalEngine(workers)
+    if name == "serial":
+        return SerialEngine()
+    if name == "dask":
+        if scheduler is None:
+            raise ValueError("the dask engine needs a scheduler address (--scheduler tcp://HOST:8786)")
+        return DaskEngine(scheduler)
+    raise ValueError(f"unknown engine {name!r}; one of {', '.join(ENGINES)}")

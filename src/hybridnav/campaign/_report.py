@@ -1,0 +1,262 @@
+"""Summaries of a campaign store: success rate, time and clearance percentiles, switch statistics,
+overall and by varied parameter; and figures of the same."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hybridnav.campaign._store import read_store
+
+__all__ = ["StoreSummary", "summarize_store", "plot_store", "parameter_columns"]
+
+#: At most this many distinct values are listed one by one; more are binned into quartiles.
+MAX_LEVELS = 12
+
+
+@dataclass(frozen=True)
+class StoreSummary:
+    """A campaign store summarised.
+
+    Attributes
+    ----------
+    text : str
+        The printed table.
+    data : dict
+        The same numbers (strict JSON): ``overall`` and ``by`` (parameter -> list of groups).
+    """
+
+    text: str
+    data: dict[str, Any]
+
+
+def _num(values: list[Any]) -> np.ndarray:
+    return np.array([np.nan if v is None else float(v) for v in values], dtype=float)
+
+
+def _stats(rows: list[dict[str, Any]], has_goal: bool) -> dict[str, Any]:
+    n = len(rows)
+    done = [r for r in rows if r["status"] == "done"]
+    out: dict[str, Any] = {"runs": n, "failed": n - len(done)}
+    if has_goal:
+        reached = sum(1 for r in done if r["reached_goal"] == 1)
+        out["success_rate"] = reached / n if n else None
+    else:
+        out["success_rate"] = None
+    out["collision_rate"] = (sum(1 for r in done if r["collided"] == 1) / n) if n else None
+    t_goal = _num([r["t_goal"] for r in done if r["reached_goal"] == 1])
+    clear = _num([r["min_clearance"] for r in done])
+    clear = clear[np.isfinite(clear)]
+    switches = _num([r["switches"] for r in done])
+    rate = _num([r["switches_per_second"] for r in done])
+    out["t_goal"] = _percentiles(t_goal, (5, 50, 95))
+    out["min_clearance"] = {**_percentiles(clear, (5, 50)), "min": float(clear.min()) if clear.size else None}
+    out["switches"] = {"mean": float(switches.mean()) if switches.size else None,
+                       "p95": float(np.percentile(switches, 95)) if switches.size else None,
+                       "max": int(switches.max()) if switches.size else None}
+    rate = rate[np.isfinite(rate)]
+    out["switches_per_second"] = float(rate.mean()) if rate.size else None
+    return out
+
+
+def _percentiles(values: np.ndarray, qs: tuple[int, ...]) -> dict[str, float | None]:
+    values = values[np.isfinite(values)]
+    if not values.size:
+        return {f"p{q}": None for q in qs}
+    return {f"p{q}": float(v) for q, v in zip(qs, np.percentile(values, qs))}
+
+
+def parameter_columns(meta: dict[str, Any], rows: list[dict[str, Any]]) -> dict[str, list[Any]]:
+    """Scalar columns of the varied parameters: numbers as they are, vectors by component
+    (``robots[0].start[1]``); values that are neither (obstacle fields) are left out."""
+    out: dict[str, list[Any]] = {}
+    for key in meta["keys"]:
+        values = [r["params"].get(key) for r in rows]
+        present = [v for v in values if v is not None]
+        if not present:
+            continue
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present):
+            out[key] = values
+        elif all(isinstance(v, list) and v and all(isinstance(c, (int, float)) for c in v) for v in present) \
+                and len({len(v) for v in present}) == 1:
+            for k in range(len(present[0])):
+                out[f"{key}[{k}]"] = [None if v is None else v[k] for v in values]
+        elif all(isinstance(v, (str, bool)) for v in present):
+            out[key] = values
+    return out
+
+
+def _groups(values: list[Any]) -> list[tuple[str, np.ndarray]]:
+    """``(label, row mask)`` per level, or per quartile bin when there are many numeric levels."""
+    levels = sorted({json.dumps(v) for v in values if v is not None})
+    if len(levels) <= MAX_LEVELS:
+        keys = [json.dumps(v) for v in values]
+        return [(_label(json.loads(lv)), np.array([k == lv for k in keys])) for lv in levels]
+    x = _num(values)
+    edges = np.unique(np.nanpercentile(x, [0, 25, 50, 75, 100]))
+    groups = []
+    for i in range(len(edges) - 1):
+        lo, hi = edges[i], edges[i + 1]
+        mask = (x >= lo) & ((x < hi) if i < len(edges) - 2 else (x <= hi))
+        groups.append((f"[{lo:.4g}, {hi:.4g}{')' if i < len(edges) - 2 else ']'}", mask))
+    return groups
+
+
+def _label(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def _pct(value: float | None) -> str:
+    return "-" if value is None else f"{100 * value:.1f}%"
+
+
+def _f(value: float | None, spec: str = ".3g") -> str:
+    return "-" if value is None or (isinstance(value, float) and not math.isfinite(value)) else format(value, spec)
+
+
+_HEADER = ("runs", "success", "collided", "t_goal p5/p50/p95 (s)", "clearance p5/p50/min (m)",
+           "switches mean/p95/max", "switch/s")
+
+
+def _row(label: str, s: dict[str, Any]) -> tuple[str, ...]:
+    t, c, w = s["t_goal"], s["min_clearance"], s["switches"]
+    return (label, str(s["runs"]) + (f" ({s['failed']} failed)" if s["failed"] else ""), _pct(s["success_rate"]),
+            _pct(s["collision_rate"]), f"{_f(t['p5'])}/{_f(t['p50'])}/{_f(t['p95'])}",
+            f"{_f(c['p5'])}/{_f(c['p50'])}/{_f(c['min'])}",
+            f"{_f(w['mean'], '.2f')}/{_f(w['p95'], '.3g')}/{_f(w['max'], 'd') if w['max'] is not None else '-'}",
+            _f(s["switches_per_second"], ".3g"))
+
+
+def _table(rows: list[tuple[str, ...]]) -> list[str]:
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    return ["  ".join(cell.ljust(w) if i == 0 else cell.rjust(w) for i, (cell, w) in enumerate(zip(r, widths))).rstrip()
+            for r in rows]
+
+
+def summarize_store(path: str | Path, *, by: list[str] | None = None) -> StoreSummary:
+    """Summarise a store: overall and by each varied parameter (or only those in ``by``).
+
+    Raises
+    ------
+    ScenarioError
+        Not a store, or a ``by`` name that is not a varied parameter.
+    """
+    from hybridnav.errors import ScenarioError
+
+    meta, rows = read_store(path)
+    has_goal = any(r["reached_goal"] is not None for r in rows)
+    params = parameter_columns(meta, rows)
+    if by:
+        unknown = [b for b in by if b not in params]
+        if unknown:
+            raise ScenarioError(f"--by {unknown[0]!r} is not a varied parameter of this store; "
+                                f"known: {', '.join(params) or 'none'}", file=str(path))
+        params = {k: params[k] for k in by}
+    total = meta["total_runs"]
+    counts = {"done": sum(r["status"] == "done" for r in rows), "failed": sum(r["status"] == "failed" for r in rows)}
+    lines = [f"campaign {meta['name']!r} ({path}): {len(rows)} of {total} runs stored "
+             f"({counts['done']} done, {counts['failed']} failed" + (f", {total - len(rows)} to run)" if len(rows) < total else ")"),
+             f"varied: {', '.join(meta['keys'])}", ""]
+    data: dict[str, Any] = {"name": meta["name"], "total_runs": total, "stored": len(rows), **counts,
+                            "overall": _stats(rows, has_goal), "by": {}}
+    if not rows:
+        return StoreSummary("\n".join(lines + ["no runs stored yet"]), data)
+    table = [("", *_HEADER), _row("all runs", data["overall"])]
+    lines += _table(table)
+    reasons: dict[str, int] = {}
+    for r in rows:
+        reasons[r["stop_reason"] or r["status"]] = reasons.get(r["stop_reason"] or r["status"], 0) + 1
+    lines += ["", "stop reasons: " + ", ".join(f"{k} {v}" for k, v in sorted(reasons.items()))]
+    data["stop_reasons"] = reasons
+    for key, values in params.items():
+        groups = _groups(values)
+        if len(groups) < 2:
+            continue
+        table = [(f"by {key}", *_HEADER)]
+        entries = []
+        for label, mask in groups:
+            sub = [r for r, m in zip(rows, mask) if m]
+            s = _stats(sub, has_goal)
+            entries.append({"group": label, **s})
+            table.append(("  " + label, *_row(label, s)[1:]))
+        data["by"][key] = entries
+        lines += [""] + _table(table)
+    return StoreSummary("\n".join(lines), data)
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_")
+
+
+def plot_store(path: str | Path, out_dir: str | Path, *, fmt: str = "png") -> list[Path]:
+    """Figures of a store in ``out_dir``: ``outcomes`` (histograms of goal time, clearance and
+    switches), ``by_<parameter>`` (success rate and median goal time per group) and ``starts``
+    (start positions coloured by outcome) when start poses vary."""
+    from hybridnav.viz import require_matplotlib, save_figure
+
+    plt = require_matplotlib()
+    meta, rows = read_store(path)
+    out_dir = Path(out_dir)
+    written: list[Path] = []
+    if not rows:
+        return written
+    done = [r for r in rows if r["status"] == "done"]
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    for ax, (column, label) in zip(axes, (("t_goal", "time to goal (s)"), ("min_clearance", "min clearance (m)"),
+                                          ("switches", "switches"))):
+        x = _num([r[column] for r in done])
+        x = x[np.isfinite(x)]
+        if x.size:
+            ax.hist(x, bins=min(40, max(5, int(np.sqrt(x.size)))), color="tab:blue", alpha=0.8)
+        ax.set_xlabel(label)
+        ax.set_ylabel("runs")
+    fig.suptitle(f"{meta['name']}: {len(rows)} runs")
+    written.append(save_figure(fig, out_dir / f"outcomes.{fmt}"))
+    has_goal = any(r["reached_goal"] is not None for r in rows)
+    params = parameter_columns(meta, rows)
+    for key, values in params.items():
+        groups = _groups(values)
+        if len(groups) < 2:
+            continue
+        stats = [_stats([r for r, m in zip(rows, mask) if m], has_goal) for _, mask in groups]
+        fig, ax = plt.subplots(figsize=(6, 3.4))
+        labels = [g[0] for g in groups]
+        pos = np.arange(len(labels))
+        if has_goal:
+            ax.bar(pos, [100 * (s["success_rate"] or 0.0) for s in stats], color="tab:green", alpha=0.7)
+            ax.set_ylabel("success (%)")
+            ax2 = ax.twinx()
+            ax2.plot(pos, [np.nan if s["t_goal"]["p50"] is None else s["t_goal"]["p50"] for s in stats], "o-",
+                     color="tab:blue")
+            ax2.set_ylabel("median time to goal (s)")
+        else:
+            ax.bar(pos, [np.nan if s["min_clearance"]["p50"] is None else s["min_clearance"]["p50"] for s in stats])
+            ax.set_ylabel("median min clearance (m)")
+        ax.set_xticks(pos, labels, rotation=30, ha="right")
+        ax.set_xlabel(key)
+        written.append(save_figure(fig, out_dir / f"by_{_safe(key)}.{fmt}"))
+    start_keys = [k for k in params if re.fullmatch(r"robots\[\d+\]\.start\[0\]", k)]
+    for key in start_keys[:1]:
+        xs = _num(params[key])
+        ys = _num(params[key[:-3] + "[1]"]) if key[:-3] + "[1]" in params else None
+        if ys is None:
+            continue
+        ok = np.array([r["status"] == "done" and r["collided"] != 1 and (r["reached_goal"] == 1 or not has_goal)
+                       for r in rows])
+        fig, ax = plt.subplots(figsize=(5, 5))
+        ax.scatter(xs[ok], ys[ok], s=6, color="tab:green", label="reached goal" if has_goal else "no collision")
+        ax.scatter(xs[~ok], ys[~ok], s=6, color="tab:red", label="failed")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("start x (m)")
+        ax.set_ylabel("start y (m)")
+        ax.legend(loc="best", fontsize=8)
+        written.append(save_figure(fig, out_dir / f"starts.{fmt}"))
+    return written

@@ -1,0 +1,451 @@
+"""Seeded sampling of a campaign: variants (world and gains) and per-run start poses.
+
+Every value depends only on the campaign's seed and the variant or run id: variant ``v`` draws from
+``SeedSequence(seed, spawn_key=(1, v))`` and run ``r`` from ``SeedSequence(seed, spawn_key=(2, r))``
+(the simulator's own noise stream for run ``r`` is ``spawn_key=(r,)``), so a run gets the same
+values in any batch, on any engine, and when a campaign is resumed.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hybridnav.campaign._spec import (
+    Campaign,
+    Factor,
+    RandomObstacles,
+    format_path,
+    get_path,
+    grid_values,
+    set_path,
+)
+from hybridnav.errors import ScenarioError
+from hybridnav.scenario._types import parse_angle
+
+__all__ = ["Variant", "build_variant", "check_campaign", "sample_starts", "variant_of_run", "run_rng", "variant_rng"]
+
+_VARIANT_STREAM = 1
+_RUN_STREAM = 2
+#: attempts at a variant whose random values give an invalid scenario, and at a free start pose
+MAX_ATTEMPTS = 100
+
+
+def variant_rng(campaign: Campaign, variant: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(campaign.seed, spawn_key=(_VARIANT_STREAM, variant)))
+
+
+def run_rng(campaign: Campaign, run_id: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(campaign.seed, spawn_key=(_RUN_STREAM, run_id)))
+
+
+def variant_of_run(campaign: Campaign, run_id: int) -> int:
+    return run_id // campaign.runs_per_variant
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    return value
+
+
+def _angles_to_numbers(value: Any) -> Any:
+    """``"30 deg"`` -> radians, recursively; other values unchanged."""
+    if isinstance(value, str):
+        try:
+            return float(parse_angle(value))
+        except ValueError:
+            return value
+    if isinstance(value, (list, tuple)):
+        return [_angles_to_numbers(v) for v in value]
+    return value
+
+
+# ---------------------------------------------------------------------------- drawing
+
+
+def _as_array(value: Any, shape: tuple[int, ...], where: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    try:
+        return np.broadcast_to(arr, shape).astype(float)
+    except ValueError:
+        raise ValueError(f"{where} has {arr.size} values but the varied value has shape {list(shape) or 'scalar'}") from None
+
+
+def _draw(factor: Factor, base: np.ndarray, rng: np.random.Generator, copies: int | None = None) -> np.ndarray:
+    """One draw of a random factor, shaped like ``base`` (``(copies,) + base.shape`` for copies)."""
+    shape = base.shape
+    size = shape if copies is None else (copies, *shape)
+    if factor.uniform is not None:
+        low = _as_array(factor.uniform.low, shape, "uniform.low")
+        high = _as_array(factor.uniform.high, shape, "uniform.high")
+        return rng.uniform(low, high, size=size)
+    if factor.box is not None:
+        center = base if factor.box.center is None else _as_array(factor.box.center, shape, "box.center")
+        half = _as_array(factor.box.half_widths, shape, "box.half_widths")
+        return center + rng.uniform(-1.0, 1.0, size=size) * half
+    if factor.normal is not None:
+        mean = base if factor.normal.mean is None else _as_array(factor.normal.mean, shape, "normal.mean")
+        std = _as_array(factor.normal.std, shape, "normal.std")
+        return mean + rng.standard_normal(size=size) * std
+    raise TypeError(f"factor of kind {factor.kind!r} is not random")
+
+
+def _check_distribution(factor: Factor, base: np.ndarray) -> None:
+    """Raise ValueError when the distribution's parameters do not fit ``base``'s shape or are bad."""
+    shape = base.shape
+    if factor.uniform is not None:
+        low = _as_array(factor.uniform.low, shape, "uniform.low")
+        high = _as_array(factor.uniform.high, shape, "uniform.high")
+        if np.any(low > high):
+            raise ValueError(f"uniform.low must not exceed uniform.high; got {low.tolist()} and {high.tolist()}")
+    elif factor.box is not None:
+        half = _as_array(factor.box.half_widths, shape, "box.half_widths")
+        if factor.box.center is not None:
+            _as_array(factor.box.center, shape, "box.center")
+        if np.any(half < 0):
+            raise ValueError(f"box.half_widths must be >= 0; got {half.tolist()}")
+    elif factor.normal is not None:
+        std = _as_array(factor.normal.std, shape, "normal.std")
+        if factor.normal.mean is not None:
+            _as_array(factor.normal.mean, shape, "normal.mean")
+        if np.any(std < 0):
+            raise ValueError(f"normal.std must be >= 0; got {std.tolist()}")
+
+
+def random_obstacle_field(spec: RandomObstacles, rng: np.random.Generator, keep_out: np.ndarray,
+                          first_id: int) -> list[dict[str, Any]]:
+    """Draw ``spec.count`` obstacles in ``spec.region`` clear of the ``keep_out`` discs.
+
+    Parameters
+    ----------
+    keep_out : ndarray of shape (K, 3)
+        ``x, y, radius`` of discs (robot bodies at their starts, goals) no obstacle may touch.
+    first_id : int
+        Obstacles get ids ``random<first_id>``, ``random<first_id + 1>``...
+
+    Raises
+    ------
+    ValueError
+        When no free place is found for an obstacle in 1000 attempts.
+    """
+    (x0, y0), (x1, y1) = spec.region
+    lo, hi = spec.size_range
+    placed: list[tuple[float, float, float]] = []
+    out: list[dict[str, Any]] = []
+    for k in range(spec.count):
+        for _ in range(1000):
+            cx, cy = rng.uniform((x0, y0), (x1, y1))
+            size = rng.uniform(lo, hi) if hi > lo else lo
+            shape = spec.shape if spec.shape != "mixed" else ("circle" if rng.random() < 0.5 else "square")
+            phi = rng.uniform(0.0, 0.5 * math.pi) if (shape == "square" and spec.rotate) else 0.0
+            bound = size if shape == "circle" else size * math.sqrt(2.0)
+            if keep_out.size and np.any(np.hypot(keep_out[:, 0] - cx, keep_out[:, 1] - cy)
+                                        < bound + keep_out[:, 2] + spec.margin):
+                continue
+            if spec.min_gap is not None and any(math.hypot(px - cx, py - cy) < bound + pr + spec.min_gap
+                                                for px, py, pr in placed):
+                continue
+            break
+        else:
+            raise ValueError(f"found no free place for random obstacle {k + 1} of {spec.count} in 1000 attempts "
+                             "(region too small or too crowded around starts and goals)")
+        placed.append((cx, cy, bound))
+        oid = f"random{first_id + k}"
+        if shape == "circle":
+            out.append({"circle": {"center": [float(cx), float(cy)], "radius": float(size)}, "id": oid})
+        else:
+            c, s = math.cos(phi), math.sin(phi)
+            corners = [(1, 1), (-1, 1), (-1, -1), (1, -1)]
+            pts = [[float(cx + size * (c * a - s * b)), float(cy + size * (s * a + c * b))] for a, b in corners]
+            out.append({"polygon": {"points": pts}, "id": oid})
+    return out
+
+
+# ---------------------------------------------------------------------------- variants
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One world-and-gains variant of a campaign, shared by its runs.
+
+    Attributes
+    ----------
+    index : int
+    scenario : Scenario or None
+        The validated scenario (``None`` when no valid one was drawn: see ``error``).
+    data : dict
+        The scenario dict it was validated from.
+    params : dict
+        Variant-level varied values by factor key (JSON-able).
+    error : str or None
+        Why no valid scenario could be made for this variant.
+    """
+
+    index: int
+    scenario: Any
+    data: dict[str, Any]
+    params: dict[str, Any]
+    error: str | None = None
+
+    @property
+    def sha256(self) -> str:
+        return self.scenario.sha256 if self.scenario is not None else ""
+
+
+def _keep_out(campaign: Campaign, data: dict[str, Any]) -> np.ndarray:
+    discs = []
+    for robot, radius in zip(campaign.resolved["robots"], campaign.robot_radii):
+        start = robot["start"]
+        discs.append((float(start[0]), float(start[1]), float(radius)))
+    for gx, gy in campaign.goals:
+        discs.append((gx, gy, 0.0))
+    return np.array(discs, float).reshape(-1, 3)
+
+
+def _variant_data(campaign: Campaign, index: int, rng: np.random.Generator) -> tuple[dict[str, Any], dict[str, Any]]:
+    data = copy.deepcopy(campaign.scenario)
+    params: dict[str, Any] = {}
+    point = index // campaign.sweep.variants
+    values = grid_values(campaign, campaign.world_grid, point)
+    n_random_obstacles = 0
+    for i, factor in enumerate(campaign.sweep.vary):
+        if campaign.is_start_factor(i):
+            continue
+        key = campaign.keys[i]
+        parts = campaign.paths[i]
+        if factor.is_grid:
+            value = values[i]
+        elif factor.random_obstacles is not None:
+            world = data.setdefault("world", {}) or {}
+            data["world"] = world
+            obstacles = world.setdefault("obstacles", []) or []
+            world["obstacles"] = obstacles
+            field = random_obstacle_field(factor.random_obstacles, rng, _keep_out(campaign, data),
+                                          first_id=n_random_obstacles)
+            n_random_obstacles += len(field)
+            obstacles.extend(field)
+            params[key] = field
+            continue
+        else:
+            assert parts is not None  # noqa: S101 - a path is required for these kinds (validated)
+            base = np.asarray(get_path(campaign.resolved, parts), dtype=float)
+            value = _jsonable(_draw(factor, base, rng))
+        assert parts is not None  # noqa: S101
+        set_path(data, parts, copy.deepcopy(value))
+        params[key] = _jsonable(_angles_to_numbers(value))
+    return data, params
+
+
+def build_variant(campaign: Campaign, index: int) -> Variant:
+    """The scenario of variant ``index``: grid values set, variant-level random values drawn.
+
+    When random values make the scenario invalid (an obstacle on a start, a gain out of range)
+    the variant is drawn again from the same stream, up to :data:`MAX_ATTEMPTS` times.
+    """
+    from hybridnav.scenario import scenario_from_dict
+
+    rng = variant_rng(campaign, index)
+    has_random = any(not f.is_grid and not campaign.is_start_factor(i) for i, f in enumerate(campaign.sweep.vary))
+    last_error = ""
+    data: dict[str, Any] = {}
+    params: dict[str, Any] = {}
+    for _ in range(MAX_ATTEMPTS if has_random else 1):
+        try:
+            data, params = _variant_data(campaign, index, rng)
+            scenario = scenario_from_dict(data, source=campaign.source)
+        except (ScenarioError, ValueError) as exc:
+            last_error = str(exc)
+            continue
+        return Variant(index=index, scenario=scenario, data=data, params=params)
+    return Variant(index=index, scenario=None, data=data, params=params,
+                   error=f"no valid scenario for variant {index}"
+                         + (f" in {MAX_ATTEMPTS} draws" if has_random else "") + f": {last_error}")
+
+
+# ---------------------------------------------------------------------------- starts
+
+
+def _start_factors(campaign: Campaign) -> list[int]:
+    return [i for i in range(len(campaign.sweep.vary)) if campaign.is_start_factor(i)]
+
+
+def needs_initial_poses(campaign: Campaign) -> bool:
+    """Runs get explicit start poses when a factor varies a start."""
+    return bool(_start_factors(campaign))
+
+
+def _draw_starts(campaign: Campaign, run_id: int, rng: np.random.Generator,
+                 grid: dict[int, Any]) -> tuple[list[np.ndarray], dict[str, Any]]:
+    """One attempt at every robots entry's start poses ``(count, 3)`` for run ``run_id``."""
+    starts = []
+    for robot, count in zip(campaign.resolved["robots"], campaign.robot_counts):
+        pose = np.tile(np.asarray(robot["start"], float), (count, 1))
+        box = robot.get("start_box")
+        if count > 1 and box is not None:
+            pose = pose + rng.uniform(-1.0, 1.0, size=(count, 3)) * np.array([box["x"], box["y"], box["theta"]])
+        starts.append(pose)
+    params: dict[str, Any] = {}
+    for i in _start_factors(campaign):
+        factor = campaign.sweep.vary[i]
+        parts = campaign.paths[i]
+        assert parts is not None  # noqa: S101 - start factors have a path
+        robot_index = int(parts[1])
+        count = campaign.robot_counts[robot_index]
+        sub = parts[3:]  # () for the whole pose, (k,) for one component
+        base = np.asarray(campaign.resolved["robots"][robot_index]["start"], float)
+        base = base[sub] if sub else base
+        if factor.is_grid:
+            value = np.asarray(_angles_to_numbers(grid[i]), float)
+            drawn = np.broadcast_to(value, (count, *base.shape))
+        else:
+            drawn = _draw(factor, base, rng, copies=count)
+        if sub:
+            starts[robot_index][:, sub[0]] = drawn.reshape(count)
+        else:
+            starts[robot_index][:] = drawn.reshape(count, 3)
+        value = drawn[0] if count == 1 else drawn
+        params[campaign.keys[i]] = _jsonable(value)
+    return starts, params
+
+
+def sample_starts(campaign: Campaign, variant: Variant, run_ids: list[int]) -> tuple[np.ndarray | None, list[dict[str, Any]]]:
+    """Start poses of runs of one variant and their varied start values.
+
+    With ``reject_overlapping_starts``, a run whose start overlaps an obstacle of its variant's
+    world is drawn again from its own stream (up to :data:`MAX_ATTEMPTS` times; then the last draw
+    is kept and the run starts in collision).
+
+    Returns
+    -------
+    initial_poses : ndarray of shape (runs, M, 3), or None
+        ``None`` when no factor varies a start (the simulator then samples ``start_box`` itself).
+    params : list of dict
+        Per run, the start factors' values by key.
+    """
+    if not needs_initial_poses(campaign):
+        return None, [{} for _ in run_ids]
+    from hybridnav.scenario import build_world
+
+    world = build_world(variant.scenario.spec.world) if campaign.sweep.reject_overlapping_starts else None
+    radii = np.concatenate([np.full(c, r) for c, r in zip(campaign.robot_counts, campaign.robot_radii)])
+    rngs = [run_rng(campaign, r) for r in run_ids]
+    grids = [grid_values(campaign, campaign.start_grid, (r % campaign.runs_per_variant) // campaign.sweep.samples)
+             for r in run_ids]
+    poses = np.zeros((len(run_ids), len(radii), 3))
+    params: list[dict[str, Any]] = [{} for _ in run_ids]
+    pending = np.arange(len(run_ids))
+    for _ in range(MAX_ATTEMPTS):
+        for j in pending:
+            starts, params[j] = _draw_starts(campaign, run_ids[j], rngs[j], grids[j])
+            poses[j] = np.concatenate(starts, axis=0)
+        if world is None or not len(world.obstacle_ids):
+            break
+        clearance, _ = world.disc_clearance(poses[pending, :, :2].reshape(-1, 2), np.tile(radii, len(pending)))
+        bad = (clearance.reshape(len(pending), -1) < 0).any(axis=1)
+        pending = pending[bad]
+        if not pending.size:
+            break
+    return poses, params
+
+
+# ---------------------------------------------------------------------------- validation
+
+
+def _suggest(parts: tuple[str | int, ...], resolved: dict[str, Any]) -> str:
+    for cut in range(len(parts) - 1, 0, -1):
+        try:
+            parent = get_path(resolved, parts[:cut])
+        except LookupError:
+            continue
+        key = parts[cut]
+        if isinstance(parent, dict) and isinstance(key, str):
+            close = difflib.get_close_matches(key, [str(k) for k in parent], n=3, cutoff=0.6)
+            if close:
+                return f"; did you mean {' or '.join(format_path(parts[:cut] + (c,)) for c in close)}?"
+            return f"; {format_path(parts[:cut])} has: {', '.join(str(k) for k in parent)}"
+        break
+    return ""
+
+
+def check_campaign(campaign: Campaign) -> None:
+    """Check every factor against the scenario; raise one :class:`ScenarioError` listing the problems."""
+    from hybridnav.scenario import scenario_from_dict
+
+    issues: list[tuple[str, str]] = []
+    for i, factor in enumerate(campaign.sweep.vary):
+        parts = campaign.paths[i]
+        where = f"sweep.vary[{i}]"
+        if parts is None:
+            continue
+        try:
+            base_value = get_path(campaign.resolved, parts)
+        except LookupError as exc:
+            issues.append((f"{where}.path", f"{exc}{_suggest(parts, campaign.resolved)}"))
+            continue
+        if campaign.is_start_factor(i):
+            robot = int(parts[1]) if isinstance(parts[1], int) else None
+            if robot is None or len(parts) > 4:
+                issues.append((f"{where}.path", "a start path is robots[i].start or robots[i].start[k]"))
+                continue
+        if factor.is_grid:
+            points = factor.grid_points()
+            for j, value in enumerate(points[:50]):
+                data = copy.deepcopy(campaign.scenario)
+                try:
+                    set_path(data, parts, copy.deepcopy(value))
+                    scenario_from_dict(data)
+                except LookupError as exc:
+                    issues.append((f"{where}.path", str(exc)))
+                    break
+                except ScenarioError as exc:
+                    at = f"{where}.values[{j}]" if factor.values is not None else f"{where}.grid"
+                    issues.append((at, f"value {value!r} at {format_path(parts)} makes the scenario invalid: {exc}"))
+                    break
+                if campaign.is_start_factor(i):
+                    try:
+                        np.broadcast_to(np.asarray(_angles_to_numbers(value), float), np.shape(base_value))
+                    except (ValueError, TypeError):
+                        issues.append((f"{where}.values[{j}]", f"a start value must be shaped like "
+                                       f"{base_value!r}; got {value!r}"))
+                        break
+            continue
+        if factor.random_obstacles is not None:
+            continue
+        try:
+            base = np.asarray(base_value, dtype=float)
+        except (TypeError, ValueError):
+            issues.append((f"{where}.path", f"{format_path(parts)} is {base_value!r}, not a number or a list of numbers; "
+                           "random values need numbers (use 'values' for other kinds)"))
+            continue
+        try:
+            _check_distribution(factor, base)
+        except ValueError as exc:
+            issues.append((f"{where}.{factor.kind}", str(exc)))
+    if issues:
+        _raise(issues, campaign.source)
+    first = build_variant(campaign, 0)
+    if first.error is not None:
+        random_at = [f"sweep.vary[{i}]" for i, f in enumerate(campaign.sweep.vary)
+                     if not f.is_grid and not campaign.is_start_factor(i)]
+        _raise([(random_at[-1] if random_at else "sweep.vary", first.error)], campaign.source)
+
+
+def _raise(issues: list[tuple[str, str]], file: str | None) -> None:
+    if len(issues) == 1:
+        raise ScenarioError(issues[0][1], path=issues[0][0], file=file)
+    lines = [f"{len(issues)} problems:"] + [f"  {p}: {m}" for p, m in issues]
+    err = ScenarioError("\n".join(lines), file=file)
+    err.issues = issues  # type: ignore[attr-defined]
+    raise err
