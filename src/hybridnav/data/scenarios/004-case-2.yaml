@@ -1,0 +1,34 @@
+version: 1
+name: 004-case-2
+description: >
+  Seed 004 (Cernega & Solea, ICANN 2010), simulation case II (Figs. 6-9): the leader drives straight
+  at theta1 = 45 deg, v1 = 0.4 m/s [D: the paper gives only the heading] from (0, 0); the follower
+  starts at (-1, -1, 0) and keeps d_d = 1 m, psi_d = 120 deg with the sliding-mode law sampled every
+  Ts = 0.1 s under the sonar supervisor. Both robots are Pioneer 3-DX. Gains: SPEC 4.6 [D] defaults.
+  Reported: d and psi errors -> 0; SPEC 4.7: v2 -> 0.4, omega2 -> 0, theta2 -> 45 deg.
+world:
+  obstacles: []
+robots:
+  - name: leader
+    model: diffdrive
+    preset: pioneer3dx
+    start: [0.0, 0.0, 45 deg]
+    controller:
+      type: open_loop
+      v: 0.4
+      omega: 0.0
+  - name: follower
+    model: diffdrive
+    preset: pioneer3dx
+    start: [-1.0, -1.0, 0.0]
+    controller:
+      type: formation_follower
+      leader: leader
+      distance: 1.0
+      bearing: 120 deg
+      period: 0.1
+sim:
+  dt: 0.01
+  duration: 20.0
+  integrator: rk4
+  stop: duration
