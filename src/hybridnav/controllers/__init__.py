@@ -12,6 +12,7 @@ from hybridnav.controllers._registry import (
 # Built-in controller types register themselves on import (one line per family).
 from hybridnav.controllers import open_loop as _open_loop  # noqa: E402,F401
 from hybridnav.controllers import point as _point  # noqa: E402,F401
+from hybridnav.controllers import formation as _formation  # noqa: E402,F401
 
 __all__ = [
     "CONTROLLERS",
