@@ -55,8 +55,14 @@ def test_transitions_are_stored_sorted_and_lists_are_accepted():
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"transitions": (("idle", "start", "nowhere"),)}, "transitions[0]: unknown target state 'nowhere'"),
-        ({"transitions": (("limbo", "start", "busy"),)}, "transitions[0]: unknown source state 'limbo'"),
+        (
+            {"transitions": (("idle", "start", "nowhere"),)},
+            "transitions[0]: unknown target state 'nowhere'",
+        ),
+        (
+            {"transitions": (("limbo", "start", "busy"),)},
+            "transitions[0]: unknown source state 'limbo'",
+        ),
         ({"transitions": (("idle", "jump", "busy"),)}, "transitions[0]: unknown event 'jump'"),
         (
             {"transitions": (("idle", "start", "busy"), ("idle", "start", "down"))},
@@ -100,8 +106,14 @@ def test_empty_automaton_and_restriction():
     e = Automaton.empty(("a", "b"), controllable=("a",))
     assert e.is_empty and e.initial is None and e.transition_table().shape == (0, 2)
     with pytest.raises(ScenarioError, match="initial=None"):
-        Automaton(states=(), events=(), controllable=frozenset(), transitions=(), initial="q",
-                  marked=frozenset())
+        Automaton(
+            states=(),
+            events=(),
+            controllable=frozenset(),
+            transitions=(),
+            initial="q",
+            marked=frozenset(),
+        )
     g = machine()
     assert g.restricted(["busy", "down"]).is_empty
     r = g.restricted(["idle", "busy"])
@@ -161,6 +173,8 @@ def test_read_gen_errors(tmp_path):
 def test_missing_faudes_raises_dependency_not_installed(monkeypatch):
     monkeypatch.setattr(bridge, "_FAUDES", None)
     monkeypatch.setitem(sys.modules, "faudes", None)
-    with pytest.raises(DependencyNotInstalled, match=re.escape("pip install 'hybridnav[des]'")) as info:
+    with pytest.raises(
+        DependencyNotInstalled, match=re.escape("pip install 'hybridnav[des]'")
+    ) as info:
         write_gen(machine(), "unused.gen")
     assert info.value.package == "faudes" and "supervisor synthesis" in str(info.value)

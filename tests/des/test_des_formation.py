@@ -11,13 +11,13 @@ from hybridnav.des import Automaton
 from hybridnav.des import _reference as ref
 from hybridnav.des.formation import (
     PAPER_STATES,
+    STORED_AUTOMATA,
     PhaseKind,
     component_states,
     reconstructed_model,
     reconstructed_phases,
     reconstructed_supervisor,
     stored_automaton,
-    STORED_AUTOMATA,
     synthesize_follower_supervisor,
 )
 from hybridnav.errors import HybridnavError
@@ -56,8 +56,19 @@ def test_reconstruction_is_the_documented_22_state_automaton():
     counts = Counter(e for _, e, _ in g.transitions)
     # documented comparison with the OCR label counts of Fig. 3
     # (ec0 1, ec1 6, ec2 7, ec3 6, ec4 1, eu1 9, eu3 4)
-    assert counts == {"ec0": 1, "ec1": 6, "ec2": 7, "ec3": 6, "ec4": 1, "eu1": 7, "eu3": 5,
-                      "e1": 1, "eu2": 1, "eu4": 7, "stop": 1}
+    assert counts == {
+        "ec0": 1,
+        "ec1": 6,
+        "ec2": 7,
+        "ec3": 6,
+        "ec4": 1,
+        "eu1": 7,
+        "eu3": 5,
+        "e1": 1,
+        "eu2": 1,
+        "eu4": 7,
+        "stop": 1,
+    }
     assert g.successor("q21", "ec3") == "q22" and des.reachable(g, "q22")
 
 
@@ -91,9 +102,14 @@ def test_synthesised_supervisor_properties(result):
     assert result.nonblocking and des.is_nonblocking(sup)
     assert result.forbidden_reachable_in_plant and not result.forbidden_reachable
     sizes = result.sizes()
-    assert sizes == {"plant_states": 41, "plant_transitions": 121, "spec_states": 4,
-                     "spec_transitions": 18, "supervisor_states": 35,
-                     "supervisor_transitions": 95}
+    assert sizes == {
+        "plant_states": 41,
+        "plant_transitions": 131,
+        "spec_states": 4,
+        "spec_transitions": 18,
+        "supervisor_states": 35,
+        "supervisor_transitions": 100,
+    }
     assert 0 < result.seconds < 1.0
     # the supervisor restricts the plant: it is not the plant itself
     assert des.language_included(sup, plant) and not des.language_included(plant, sup)
@@ -133,7 +149,8 @@ def test_the_specification_is_what_removes_the_collision(result):
     plant = result.plant
     tuples = component_states(plant, result.components)
     moving_on_intruder = [
-        s for s, t in zip(plant.states, tuples)
+        s
+        for s, t in zip(plant.states, tuples)
         if t and t[4] == "occupied" and plant.successor(s, "ec3") is not None
     ]
     assert moving_on_intruder  # the plant can collide ...
@@ -143,23 +160,43 @@ def test_the_specification_is_what_removes_the_collision(result):
             assert result.supervisor.successor(s, "ec3") is None
 
 
+def test_what_the_supervisor_disables(result):
+    plant, sup = result.plant, result.supervisor
+    plant_state = dict(zip(component_states(plant, result.components), plant.states))
+    disabled = Counter()
+    for s, t in zip(sup.states, component_states(sup, result.components)):
+        for e in plant.enabled(plant_state[t]) - sup.enabled(s):
+            disabled[e, result.labels[sup.state_index(s)]] += 1
+    t_m = ("q5", "q6", "q8", "q9", "q11", "q12", "q14", "q15", "q17", "q18", "q19")
+    assert disabled == {("ec3", "q21"): 10, **{("stop", q): 1 for q in t_m}}
+
+
 def test_compare_synthesised_with_reconstruction(result):
     sup, rec = result.supervisor, reconstructed_supervisor()
     c = des.compare(sup, rec)
     assert not c.first_in_second and not c.second_in_first
     label = dict(zip(sup.states, result.labels))
-    groups = {(d.kind, d.only_in, label[d.first_state], d.second_state, d.event)
-              for d in c.differences}
+    groups = {
+        (d.kind, d.only_in, label[d.first_state], d.second_state, d.event) for d in c.differences
+    }
     # the differences documented in hybridnav.des.formation._synthesis / the report
     t_states = ("q5", "q8", "q11", "q14", "q17")
     expected = {("event", "second", "q1", "q1", "ec0"), ("event", "second", "q1", "q1", "e1")}
     expected |= {("event", "first", q, q, e) for q in t_states for e in ("eu1", "eu4")}
     expected |= {("event", "first", "q21", "q21", e) for e in ("ec1", "eu1", "eu4")}
+    m_states = ("q6", "q9", "q12", "q15", "q18")
+    expected |= {("event", "first", q, q, "ec3") for q in m_states}
     assert groups == expected
     # apart from q1 (e1/ec0 order), the paper's supervisor is contained in the synthesised one
-    started = des.sync(rec, Automaton.build(
-        transitions=[("s0", "e1", "s1"), ("s1", "ec0", "s2")], initial="s0", marked=["s2"],
-        events=["e1", "ec0"]))
+    started = des.sync(
+        rec,
+        Automaton.build(
+            transitions=[("s0", "e1", "s1"), ("s1", "ec0", "s2")],
+            initial="s0",
+            marked=["s2"],
+            events=["e1", "ec0"],
+        ),
+    )
     assert des.language_included(started, sup)
     assert des.language_included(started, sup, marked=True)
 

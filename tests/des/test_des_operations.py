@@ -29,11 +29,17 @@ def small_factory() -> tuple[Automaton, Automaton]:
     """Two machines and a one-slot buffer (Wonham's small factory)."""
     m1 = Automaton.build(
         transitions=[("I", "s1", "W"), ("W", "f1", "I"), ("W", "b1", "D"), ("D", "r1", "I")],
-        initial="I", marked=["I"], controllable=["s1", "r1"], name="M1",
+        initial="I",
+        marked=["I"],
+        controllable=["s1", "r1"],
+        name="M1",
     )
     m2 = Automaton.build(
         transitions=[("I", "s2", "W"), ("W", "f2", "I"), ("W", "b2", "D"), ("D", "r2", "I")],
-        initial="I", marked=["I"], controllable=["s2", "r2"], name="M2",
+        initial="I",
+        marked=["I"],
+        controllable=["s2", "r2"],
+        name="M2",
     )
     buffer = Automaton.build(
         transitions=[("E", "f1", "F"), ("F", "s2", "E")], initial="E", marked=["E"], name="B"
@@ -56,10 +62,13 @@ def test_small_factory_known_result():
 def test_supcon_is_the_nonblocking_synthesis():
     plant = Automaton.build(
         transitions=[("a", "c1", "b"), ("b", "c1", "dead"), ("b", "c2", "a")],
-        initial="a", marked=["a"], controllable=["c1", "c2"],
+        initial="a",
+        marked=["a"],
+        controllable=["c1", "c2"],
     )
-    anything = Automaton.build(transitions=[("z", "c1", "z"), ("z", "c2", "z")], initial="z",
-                               marked=["z"])
+    anything = Automaton.build(
+        transitions=[("z", "c1", "z"), ("z", "c2", "z")], initial="z", marked=["z"]
+    )
     sup = des.supcon(plant, anything)
     assert sup.n_states == 2 and des.is_nonblocking(sup)
     assert not des.is_nonblocking(plant)
@@ -131,12 +140,17 @@ def test_reachability_operations_match_reference(a):
 @given(automata(prefix="p", min_events=2), st.data())
 def test_is_controllable_matches_reference(plant, data):
     # candidate: the plant with some arcs removed (so L(candidate) ⊆ L(plant))
-    keep = data.draw(st.lists(st.booleans(), min_size=plant.n_transitions,
-                              max_size=plant.n_transitions))
+    keep = data.draw(
+        st.lists(st.booleans(), min_size=plant.n_transitions, max_size=plant.n_transitions)
+    )
     candidate = Automaton(
-        states=plant.states, events=plant.events, controllable=plant.controllable,
+        states=plant.states,
+        events=plant.events,
+        controllable=plant.controllable,
         transitions=tuple(t for t, k in zip(plant.transitions, keep) if k),
-        initial=plant.initial, marked=plant.marked, name="candidate",
+        initial=plant.initial,
+        marked=plant.marked,
+        name="candidate",
     )
     assert des.is_controllable(plant, candidate) == ref.is_controllable(plant, candidate)
 

@@ -51,7 +51,10 @@ def readings(*hits: tuple[int, float]) -> np.ndarray:
         (((5, 1.0), (6, 1.1)), 5),
         (((3, 1.0), (4, 0.45)), 6),  # 0.45 < min_distance
         ((), 7),
-        (((3, 1.0), (4, 1.2), (2, 1.1)), 2),  # nearest reading 1.0 on 3: pairs (3,4),(2,3); partner 1.1 < 1.2
+        (
+            ((3, 1.0), (4, 1.2), (2, 1.1)),
+            2,
+        ),  # nearest reading 1.0 on 3: pairs (3,4),(2,3); partner 1.1 < 1.2
         (((2, 1.5), (3, 1.5), (5, 0.9), (6, 1.4)), 5),  # the nearer pair wins
         (((3, 1.0),), 1),
         (((2, 1.0),), 2),
@@ -70,7 +73,9 @@ def test_sonar_case_options_and_errors():
     lone = readings((3, 1.0))[None]
     assert sonar_case(lone, detect_range=2, min_distance=0.5, require_both=True).tolist() == [7]
     both = np.stack([readings((3, 1.0), (4, 1.0)), readings((3, 0.2))])
-    got = sonar_case(both, detect_range=2, min_distance=0.5, leader_visible=np.array([False, False]))
+    got = sonar_case(
+        both, detect_range=2, min_distance=0.5, leader_visible=np.array([False, False])
+    )
     assert got.tolist() == [7, 6]  # not visible -> search, but the sphere has priority
     assert got.dtype == np.int8
     with pytest.raises(ScenarioError, match=r"shape \(N, 6\)"):
@@ -84,8 +89,13 @@ def test_sonar_case_options_and_errors():
 
 
 @settings(max_examples=100, deadline=None)
-@given(arrays(float, st.tuples(st.integers(1, 8), st.just(6)),
-              elements=st.one_of(st.floats(0.05, 4.0), st.just(np.inf))))
+@given(
+    arrays(
+        float,
+        st.tuples(st.integers(1, 8), st.just(6)),
+        elements=st.one_of(st.floats(0.05, 4.0), st.just(np.inf)),
+    )
+)
 def test_sonar_case_batch_equals_loop_and_respects_the_sphere(r):
     batch = sonar_case(r, detect_range=2.0, min_distance=0.5)
     loop = [sonar_case(row[None], detect_range=2.0, min_distance=0.5)[0] for row in r]
@@ -102,7 +112,16 @@ def test_first_cycle_per_case(runtime):
     assert runtime.event_sequence(fired[1]) == ("e1", "ec0", "ec4", "ec2", "eu3", "ec2", "ec3")
     assert runtime.event_sequence(fired[5]) == ("e1", "ec0", "ec4", "eu1")
     assert runtime.event_sequence(fired[6]) == (
-        "e1", "ec0", "ec4", "ec2", "eu3", "eu3", "eu3", "eu3", "eu2")
+        "e1",
+        "ec0",
+        "ec4",
+        "ec2",
+        "eu3",
+        "eu3",
+        "eu3",
+        "eu3",
+        "eu2",
+    )
     ref = runtime.reference(q)
     assert ref["mode"].tolist() == ["tracking"] * 5 + ["stopped", "searching"]
     assert ref["bearing_offset"].tolist() == [0, 1, -1, 2, -2, 0, 0]
@@ -112,13 +131,19 @@ def test_first_cycle_per_case(runtime):
 
 def test_intrusion_while_moving_stops_and_resumes(runtime):
     q, _ = runtime.advance(runtime.initial_states(2), np.array([2, 2]), np.ones(2, bool))
-    q, fired = runtime.advance(q, np.array([6, 6]), np.ones(2, bool), other_leader=np.array([False, True]))
+    q, fired = runtime.advance(
+        q, np.array([6, 6]), np.ones(2, bool), other_leader=np.array([False, True])
+    )
     assert runtime.labels(q).tolist() == ["q20", "q20"]
     assert runtime.event_sequence(fired[0]) == ("eu1", "stop")
     assert runtime.event_sequence(fired[1]) == ("eu4", "stop")
     rows = runtime.log_rows(0.3, np.full(2, _index_of(runtime, "q9")), fired, robots=["f1", "f2"])
-    assert rows == [(0.3, "f1", "q21", "eu1"), (0.3, "f1", "q20", "stop"),
-                    (0.3, "f2", "q21", "eu4"), (0.3, "f2", "q20", "stop")]
+    assert rows == [
+        (0.3, "f1", "q21", "eu1"),
+        (0.3, "f1", "q20", "stop"),
+        (0.3, "f2", "q21", "eu4"),
+        (0.3, "f2", "q20", "stop"),
+    ]
     q, fired = runtime.advance(q, np.array([3, 7]), np.array([True, False]))
     assert runtime.labels(q).tolist() == ["q12", "q2"]
     assert runtime.event_sequence(fired[1]) == ("ec2", "eu3")
@@ -162,9 +187,13 @@ def test_bad_inputs(runtime):
 def test_a_supervisor_that_disables_a_needed_event_is_reported():
     sup = reconstructed_supervisor()
     crippled = type(sup)(
-        states=sup.states, events=sup.events, controllable=sup.controllable,
+        states=sup.states,
+        events=sup.events,
+        controllable=sup.controllable,
         transitions=tuple(t for t in sup.transitions if t != ("q21", "stop", "q20")),
-        initial=sup.initial, marked=sup.marked, name="no_stop",
+        initial=sup.initial,
+        marked=sup.marked,
+        name="no_stop",
     )
     rt = SupervisorRuntime(crippled, reconstructed_phases())
     q, _ = rt.advance(rt.initial_states(1), np.array([1]), True)
@@ -219,7 +248,9 @@ class RuntimeMachine(RuleBasedStateMachine):
                 assert ev != "ec3" or rt.phases[sup.state_index(state)].kind == PhaseKind.PLAN
                 state = nxt
             assert sup.state_index(state) == self.q[i]
-            assert rt.state_labels[self.q[i]] == expected_label(kinds[i], int(case[i]), bool(valid[i]))
+            assert rt.state_labels[self.q[i]] == expected_label(
+                kinds[i], int(case[i]), bool(valid[i])
+            )
             intrusion = "eu4" if other[i] else "eu1"
             moving = kinds[i] in (PhaseKind.MOVE, PhaseKind.LOST)
             assert (intrusion in events) == (case[i] == 6 and (valid[i] or moving))
@@ -239,7 +270,9 @@ class RuntimeMachine(RuleBasedStateMachine):
     def reference_matches_state(self):
         ref = self.runtime.reference(self.q)
         labels = self.runtime.labels(self.q).tolist()
-        for label, mode, offset, stop in zip(labels, ref["mode"], ref["bearing_offset"], ref["stop"]):
+        for label, mode, offset, stop in zip(
+            labels, ref["mode"], ref["bearing_offset"], ref["stop"]
+        ):
             assert mode in MODES
             if label in M_STATES:
                 assert mode == "tracking" and offset == (0, 1, -1, 2, -2)[M_STATES.index(label)]

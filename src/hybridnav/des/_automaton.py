@@ -22,7 +22,7 @@ Transition = tuple[str, str, str]
 """One arc ``(source state, event, target state)``."""
 
 NAME_PATTERN = re.compile(r"^[A-Za-z_][A-Za-z0-9_.|:#\-]*$")
-"""State and event names: one libFAUDES token (a letter or ``_`` first, so never read as an index)."""
+"""State and event names: one libFAUDES token (letter or ``_`` first, never read as an index)."""
 
 
 def _check_name(name: Any, path: str) -> str:
@@ -118,7 +118,9 @@ class Automaton:
             src, ev, dst = arc
             for role, value, table in (("source", src, state_index), ("target", dst, state_index)):
                 if value not in table:
-                    raise ScenarioError(f"unknown {role} state {value!r} in {tuple(arc)}", path=path)
+                    raise ScenarioError(
+                        f"unknown {role} state {value!r} in {tuple(arc)}", path=path
+                    )
             if ev not in event_index:
                 raise ScenarioError(f"unknown event {ev!r} in {tuple(arc)}", path=path)
             key = (state_index[src], event_index[ev])
@@ -138,9 +140,7 @@ class Automaton:
         unknown = sorted(marked - state_index.keys())
         if unknown:
             raise ScenarioError(f"unknown marked states {unknown}", path=f"{where}.marked")
-        arcs = tuple(
-            (states[s], events[e], states[d]) for (s, e), d in sorted(delta.items())
-        )
+        arcs = tuple((states[s], events[e], states[d]) for (s, e), d in sorted(delta.items()))
         object.__setattr__(self, "states", states)
         object.__setattr__(self, "events", events)
         object.__setattr__(self, "controllable", controllable)
@@ -274,7 +274,9 @@ class Automaton:
         """The sub-automaton on the states ``keep`` (order kept); empty if it loses the initial."""
         kept = frozenset(keep)
         if self.initial not in kept:
-            return Automaton.empty(self.events, controllable=self.controllable, name=name or self.name)
+            return Automaton.empty(
+                self.events, controllable=self.controllable, name=name or self.name
+            )
         return Automaton(
             states=tuple(s for s in self.states if s in kept),
             events=self.events,

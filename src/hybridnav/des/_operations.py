@@ -116,7 +116,7 @@ def sync(*automata: Automaton, name: str | None = None) -> Automaton:
 
 
 def supcon(plant: Automaton, spec: Automaton, *, name: str | None = None) -> Automaton:
-    """Supremal controllable nonblocking sublanguage of ``Lm(plant) ∩ Lm(spec)`` (libFAUDES ``SupCon``).
+    """Supremal controllable nonblocking sublanguage of ``Lm(plant) ∩ Lm(spec)`` (``SupCon``).
 
     libFAUDES ``SupCon`` is the nonblocking synthesis (``SupConNB`` in older releases;
     ``SupConClosed`` is the prefix-closed variant). Its states are pairs ``plant|spec``.
@@ -218,7 +218,7 @@ def trim(a: Automaton) -> Automaton:
 
 
 def minimize(a: Automaton) -> Automaton:
-    """A state-minimal automaton with the same generated and marked languages (libFAUDES ``StateMin``).
+    """A state-minimal automaton with the same languages ``L`` and ``Lm`` (libFAUDES ``StateMin``).
 
     Applied to the accessible part; the merged states are called ``s1``, ``s2``, … (libFAUDES
     numbering), listed in breadth-first order.
@@ -250,7 +250,7 @@ def _closed(a: Automaton) -> Any:
 
 
 def language_included(a: Automaton, b: Automaton, *, marked: bool = False) -> bool:
-    """``L(a) ⊆ L(b)`` or, with ``marked=True``, ``Lm(a) ⊆ Lm(b)`` (libFAUDES ``LanguageInclusion``).
+    """``L(a) ⊆ L(b)``, or ``Lm(a) ⊆ Lm(b)`` with ``marked=True`` (libFAUDES ``LanguageInclusion``).
 
     Events only one automaton has count as never occurring in the other.
     """

@@ -48,9 +48,7 @@ def _product(automata: Sequence[Automaton], name: str) -> tuple[Automaton, list[
         return Automaton.empty(events, controllable=controllable, name=name), []
     adjacency = [a.successors() for a in automata]
     ev_maps = [{e: a.event_index(e) for e in a.events} for a in automata]
-    deltas = [
-        [dict(adj[s]) for s in range(a.n_states)] for a, adj in zip(automata, adjacency)
-    ]
+    deltas = [[dict(adj[s]) for s in range(a.n_states)] for a, adj in zip(automata, adjacency)]
     start = tuple(a.state_index(a.initial) for a in automata)  # type: ignore[arg-type]
     index = {start: 0}
     order = [start]
@@ -176,7 +174,8 @@ def is_nonblocking(a: Automaton) -> bool:
 def _same_alphabet(plant: Automaton, other: Automaton, what: str) -> None:
     if set(plant.events) != set(other.events):
         raise ScenarioError(
-            f"{what}: alphabets differ (only in plant: {sorted(set(plant.events) - set(other.events))}, "
+            f"{what}: alphabets differ (only in plant: "
+            f"{sorted(set(plant.events) - set(other.events))}, "
             f"only in {other.name!r}: {sorted(set(other.events) - set(plant.events))})"
         )
 
@@ -215,7 +214,7 @@ def is_controllable(plant: Automaton, sup: Automaton) -> bool:
 
 
 def supcon(plant: Automaton, spec: Automaton) -> Automaton:
-    """Supremal controllable nonblocking sublanguage of ``Lm(spec) ∩ Lm(plant)``, as a trim automaton.
+    """Supremal controllable nonblocking sublanguage of ``Lm(spec) ∩ Lm(plant)`` (trim automaton).
 
     ``spec``'s alphabet must be a subset of the plant's (missing events are self-looped, i.e.
     the spec does not restrict them). Returns the empty automaton when no supervisor exists.

@@ -26,7 +26,7 @@ A cycle ends after ec3, on reaching LOST or STOPPED, or after a sonar error in R
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Literal
+from typing import Literal, NoReturn
 
 import numpy as np
 
@@ -123,7 +123,9 @@ class SupervisorRuntime:
                 path="search_mode",
             )
         if not np.isfinite(alpha_deg) or not 0.0 < alpha_deg < 90.0:
-            raise ScenarioError(f"alpha_deg must be in (0, 90); got {alpha_deg!r}", path="alpha_deg")
+            raise ScenarioError(
+                f"alpha_deg must be in (0, 90); got {alpha_deg!r}", path="alpha_deg"
+            )
         self.supervisor = supervisor
         self.phases = phases
         self.alpha = float(np.deg2rad(alpha_deg))
@@ -144,6 +146,72 @@ class SupervisorRuntime:
         mode[self._kind == PhaseKind.LOST] = MODES.index(search_mode)
         self._mode = mode
         self._offset = offset
+        self._choice = self._choice_table()
+        self._ends = self._end_table()
+
+    def _choice_table(self) -> np.ndarray:
+        """Event each phase calls for (module docstring table), for every input combination.
+
+        Returns
+        -------
+        ndarray of shape (n_states, 8, 2, 2, 2), int16
+            ``[state, case, sonar_valid, other_leader, fresh]`` → event index, -1 where the
+            cycle has ended (``fresh`` = first event of the cycle). Case index 0 is unused.
+        """
+        ev = self._ev
+        q, c, v, o, f = np.meshgrid(
+            np.arange(len(self.phases)), np.arange(8), [0, 1], [0, 1], [0, 1], indexing="ij"
+        )
+        kind, k = self._kind[q], self._case[q]
+        v, o, f = v.astype(bool), o.astype(bool), f.astype(bool)
+        intrusion = np.where(o, ev["eu4"], ev["eu1"])
+        e1_enabled = self.transitions[q, ev["e1"]] >= 0
+        choice = np.select(
+            [
+                kind == PhaseKind.INIT,
+                kind == PhaseKind.READ,
+                kind == PhaseKind.CHECK,
+                kind == PhaseKind.PAIR,
+                kind == PhaseKind.PLAN,
+                ((kind == PhaseKind.MOVE) | (kind == PhaseKind.LOST)) & f,
+                kind == PhaseKind.INTRUSION,
+                (kind == PhaseKind.STOPPED) & f,
+            ],
+            [
+                np.where(e1_enabled & f, ev["e1"], ev["ec0"]),  # e1 once, then ec0
+                np.where(v, ev["ec4"], ev["eu3"]),
+                np.where(c == CASE_STOP, intrusion, ev["ec2"]),
+                np.where(
+                    c == k, ev["ec2"], np.where((k == 5) & (c == CASE_SEARCH), ev["eu2"], ev["eu3"])
+                ),
+                ev["ec3"],
+                np.where(c == CASE_STOP, intrusion, ev["ec1"]),
+                np.where(self.transitions[q, ev["stop"]] >= 0, ev["stop"], ev["ec1"]),
+                ev["ec2"],
+            ],
+            default=-1,
+        )
+        choice[:, 0] = -1
+        return choice.astype(np.int16)
+
+    def _end_table(self) -> np.ndarray:
+        """``(n_states, n_events)`` bool: firing this event here ends the cycle."""
+        ev = self._ev
+        target_kind = np.where(
+            self.transitions >= 0, self._kind[np.maximum(self.transitions, 0)], -1
+        )
+        ends = (target_kind == PhaseKind.LOST) | (target_kind == PhaseKind.STOPPED)
+        ends[:, ev["ec3"]] = True
+        ends[:, ev["eu3"]] |= target_kind[:, ev["eu3"]] == PhaseKind.READ
+        return ends
+
+    def _refuse(self, robot: int, state: int, choice: int, case: int) -> NoReturn:
+        event = self.event_names[choice] if choice >= 0 else "none"
+        raise HybridnavError(
+            f"supervisor {self.supervisor.name!r}: robot {robot} in state "
+            f"{self.state_names[state]!r} ({self.state_labels[state]}, phase "
+            f"{PhaseKind(self._kind[state]).name}) with case {case}: event {event} is not enabled"
+        )
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -258,81 +326,35 @@ class SupervisorRuntime:
         n = q.shape[0]
         c = np.asarray(case)
         if c.shape != (n,) or not np.issubdtype(c.dtype, np.integer):
-            raise ScenarioError(f"case must be an int array of shape ({n},); got {c.shape}", path="case")
+            raise ScenarioError(
+                f"case must be an int array of shape ({n},); got {c.shape}", path="case"
+            )
         if ((c < 1) | (c > CASE_SEARCH)).any():
             raise ScenarioError(f"case must be in 1..7; got {np.unique(c).tolist()}", path="case")
-        valid = np.broadcast_to(np.asarray(sonar_valid, dtype=bool), (n,))
+        valid = np.broadcast_to(np.asarray(sonar_valid, dtype=bool).astype(np.intp), (n,))
         other = (
-            np.zeros(n, dtype=bool)
+            np.zeros(n, dtype=np.intp)
             if other_leader is None
-            else np.broadcast_to(np.asarray(other_leader, dtype=bool), (n,))
+            else np.broadcast_to(np.asarray(other_leader, dtype=bool).astype(np.intp), (n,))
         )
-        ev = self._ev
         fired = np.full((n, MAX_EVENTS_PER_CYCLE), -1, dtype=np.int16)
-        active = np.ones(n, dtype=bool)
-        fresh = np.ones(n, dtype=bool)
-        e1_done = np.zeros(n, dtype=bool)
+        active = np.arange(n)
+        fresh = np.ones(n, dtype=np.intp)
         for step in range(MAX_EVENTS_PER_CYCLE):
-            idx = np.flatnonzero(active)
-            if idx.size == 0:
+            if active.size == 0:
                 break
-            qi = q[idx]
-            kind = self._kind[qi]
-            k = self._case[qi]
-            ci, vi, oi, fr = c[idx], valid[idx], other[idx], fresh[idx]
-            intrusion = np.where(oi, ev["eu4"], ev["eu1"])
-            table_row = self.transitions[qi]
-            choice = np.select(
-                [
-                    kind == PhaseKind.INIT,
-                    kind == PhaseKind.READ,
-                    kind == PhaseKind.CHECK,
-                    kind == PhaseKind.PAIR,
-                    kind == PhaseKind.PLAN,
-                    ((kind == PhaseKind.MOVE) | (kind == PhaseKind.LOST)) & fr,
-                    kind == PhaseKind.INTRUSION,
-                    (kind == PhaseKind.STOPPED) & fr,
-                ],
-                [
-                    np.where((table_row[:, ev["e1"]] >= 0) & ~e1_done[idx], ev["e1"], ev["ec0"]),
-                    np.where(vi, ev["ec4"], ev["eu3"]),
-                    np.where(ci == CASE_STOP, intrusion, ev["ec2"]),
-                    np.where(
-                        ci == k,
-                        ev["ec2"],
-                        np.where((k == 5) & (ci == CASE_SEARCH), ev["eu2"], ev["eu3"]),
-                    ),
-                    ev["ec3"],
-                    np.where(ci == CASE_STOP, intrusion, ev["ec1"]),
-                    np.where(table_row[:, ev["stop"]] >= 0, ev["stop"], ev["ec1"]),
-                    ev["ec2"],
-                ],
-                default=-1,
-            )
-            target = np.where(choice >= 0, table_row[np.arange(idx.size), np.maximum(choice, 0)], -1)
-            bad = target < 0
-            if bad.any():
-                j = int(np.flatnonzero(bad)[0])
-                event = self.event_names[choice[j]] if choice[j] >= 0 else "none"
-                raise HybridnavError(
-                    f"supervisor {self.supervisor.name!r}: robot {int(idx[j])} in state "
-                    f"{self.state_names[qi[j]]!r} ({self.state_labels[qi[j]]}, phase "
-                    f"{PhaseKind(kind[j]).name}) with case {int(ci[j])}: event {event} is not enabled"
-                )
-            q[idx] = target
-            fired[idx, step] = choice
-            e1_done[idx] |= choice == ev["e1"]
-            fresh[idx] = False
-            new_kind = self._kind[target]
-            done = (
-                (choice == ev["ec3"])
-                | (new_kind == PhaseKind.LOST)
-                | (new_kind == PhaseKind.STOPPED)
-                | ((choice == ev["eu3"]) & (new_kind == PhaseKind.READ))
-            )
-            active[idx[done]] = False
-        if active.any():
-            j = int(np.flatnonzero(active)[0])
+            qa = q[active]
+            choice = self._choice[qa, c[active], valid[active], other[active], fresh[active]]
+            target = np.where(choice >= 0, self.transitions[qa, np.maximum(choice, 0)], -1)
+            if (target < 0).any():
+                j = int(np.flatnonzero(target < 0)[0])
+                self._refuse(int(active[j]), int(qa[j]), int(choice[j]), int(c[active][j]))
+            q[active] = target
+            fired[active, step] = choice
+            fresh[active] = 0
+            active = active[~self._ends[qa, choice]]
+        if active.size:
+            j = int(active[0])
             raise HybridnavError(
                 f"supervisor {self.supervisor.name!r}: robot {j} did not finish its cycle within "
                 f"{MAX_EVENTS_PER_CYCLE} events (state {self.state_labels[q[j]]})"
@@ -392,7 +414,9 @@ class SupervisorRuntime:
     def _states(self, states: np.ndarray) -> np.ndarray:
         q = np.asarray(states)
         if q.ndim != 1 or not np.issubdtype(q.dtype, np.integer):
-            raise ScenarioError(f"states must be a 1-D int array; got {q.dtype} {q.shape}", path="states")
+            raise ScenarioError(
+                f"states must be a 1-D int array; got {q.dtype} {q.shape}", path="states"
+            )
         if ((q < 0) | (q >= len(self.phases))).any():
             raise ScenarioError(
                 f"state indices must be in 0..{len(self.phases) - 1}", path="states"

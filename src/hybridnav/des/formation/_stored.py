@@ -32,7 +32,7 @@ STORED_AUTOMATA: dict[str, Callable[[], Automaton]] = {
 
 
 def stored_automaton(name: str) -> Automaton:
-    """Read ``<name>.gen`` from :data:`SUPERVISOR_DIR` (``name`` a key of :data:`STORED_AUTOMATA`)."""
+    """Read ``<name>.gen`` from :data:`SUPERVISOR_DIR` (a key of :data:`STORED_AUTOMATA`)."""
     if name not in STORED_AUTOMATA:
         raise ScenarioError(f"unknown stored automaton {name!r}; known: {sorted(STORED_AUTOMATA)}")
     return read_gen(SUPERVISOR_DIR / f"{name}.gen")

@@ -21,9 +21,10 @@ Components (controllable events ``ec*``, ``stop``; uncontrollable ``e1``, ``eu*`
     sel_k, lost -ec1/stop-> idle; ready -eu1/eu4-> idle (case 6 at the nearest-limit check);
     sel_k, lost -eu1/eu4-> self; idle -eu3/ec2-> idle. Marked: idle.
 ``motion`` (robot motion phases)
-    halted -ec3-> driving (one motion command per segment); driving -ec1-> halted (segment done, distance
-    respected); halted -eu2-> searching (the search manoeuvre starts when the leader is lost);
-    searching -ec1-> halted; driving, searching, halted -stop-> halted. Marked: halted.
+    halted -ec3-> driving; driving -ec3-> driving (a new motion command: keep moving);
+    driving -ec1-> halted (segment done, distance respected); halted -eu2-> searching (the
+    search manoeuvre starts when the leader is lost); searching -ec1-> halted;
+    driving, searching, halted -stop-> halted. Marked: halted.
 ``sphere`` (obstacles and other leaders in the sensitivity sphere)
     clear -eu1/eu4-> occupied (uncontrollable); occupied -eu1/eu4-> occupied;
     clear -ec3/ec4-> clear; occupied -ec4-> clear (a fresh valid reading re-evaluates the sphere);
@@ -42,6 +43,26 @@ Specification:
 
 "Every cycle returns to sonar reading" is the marking: the plant's marked states are those with
 the sonar reading and the leader tracker idle, and SupCon's result is nonblocking.
+
+Result (libFAUDES 2.34f): plant 41 states / 131 transitions (7 of them with a collision),
+specification 4 / 18, supervisor 35 / 100 (15 states when minimised; the paper's 22-state
+supervisor minimises to 12), controllable and nonblocking, collision unreachable. Compared with the
+plant the supervisor disables ec3 in the 10 intrusion states (T_k or M_k with something inside the
+sphere — the paper's "ec3 disabled in q21") and stop in the 11 states without an intrusion
+(T_k, M_k, q19).
+
+Differences from the reconstruction (``compare(sup, reconstructed_supervisor())``; neither
+language contains the other):
+
+* only in the reconstruction: q1's e1 self-loop lets ec0 come before e1 and e1 repeat (an
+  artefact of keeping 22 states); the plant orders e1 then ec0 once. Prefixed with "e1 ec0", the
+  reconstruction's generated and marked languages are contained in the synthesised ones — the
+  synthesised supervisor is the more permissive;
+* only in the synthesised supervisor: eu1/eu4 in T_k (an obstacle or another leader can enter the
+  sphere while the trajectory is computed; Fig. 3 samples the sphere only in q3 and during
+  motion) leading to an intrusion state; ec3 in M_k (a repeated motion command while moving,
+  harmless while the sphere is free); and in q21, ec1 (closing the cycle — the robot halts anyway
+  and the next reading re-checks the sphere) and further eu1/eu4.
 """
 
 from __future__ import annotations
@@ -136,6 +157,7 @@ def _motion() -> Automaton:
     return Automaton.build(
         transitions=[
             ("halted", "ec3", "driving"),
+            ("driving", "ec3", "driving"),
             ("driving", "ec1", "halted"),
             ("halted", "eu2", "searching"),
             ("searching", "ec1", "halted"),
@@ -252,7 +274,8 @@ def component_states(
             if d in tuples:
                 if tuples[d] != tn:
                     raise HybridnavError(
-                        f"{automaton.name}: state {automaton.states[d]!r} is reached with component "
+                        f"{automaton.name}: state {automaton.states[d]!r} is reached with "
+                        "component "
                         f"states {tuples[d]} and {tn}"
                     )
                 continue
