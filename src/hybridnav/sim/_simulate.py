@@ -34,7 +34,7 @@ _NOISE_BLOCK = 256
 class _Noise:
     """Per-run standard-normal draws for one sensor of one group, refilled in blocks."""
 
-    rngs: list[np.random.Generator]
+    engine: Any  # gives .rngs, one generator per run
     shape: tuple[int, int]  # (count, K)
     block: np.ndarray | None = None
     pos: int = _NOISE_BLOCK
@@ -42,7 +42,7 @@ class _Noise:
     def next(self) -> np.ndarray:
         if self.pos >= _NOISE_BLOCK:
             count, k = self.shape
-            self.block = np.stack([g.standard_normal((_NOISE_BLOCK, count, k)) for g in self.rngs], axis=1)
+            self.block = np.stack([g.standard_normal((_NOISE_BLOCK, count, k)) for g in self.engine.rngs], axis=1)
             self.pos = 0
         assert self.block is not None
         out = self.block[self.pos].reshape(-1, self.shape[1])
@@ -79,7 +79,12 @@ class _GroupState:
     switch_times: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     lyap_prev: np.ndarray = field(default_factory=lambda: np.zeros(0))
     lyap_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    diag: list[dict[str, Any]] = field(default_factory=list)
+    lyap_increases: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    max_lyap_increase: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    first_increase_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    min_dwell: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    last_switch_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    mlf_violations: dict[int, list[dict[str, Any]]] = field(default_factory=dict)
     last_u: np.ndarray | None = None
     last_lyap: np.ndarray | None = None
     cached_ctx: Context | None = None  # end-of-step readings, reused as the next step's first stage
@@ -99,8 +104,6 @@ class _GroupState:
 
 def _sample_starts(group: Any, rngs: list[np.random.Generator]) -> np.ndarray:
     count = group.count
-    if count == 1 or not np.any(group.start_box > 0):
-        return np.tile(group.start, (len(rngs) * count, 1))
     draws = [g.uniform(-1.0, 1.0, size=(count, 3)) for g in rngs]
     return group.start + np.concatenate(draws, axis=0) * group.start_box
 
@@ -185,7 +188,9 @@ class _Engine:
         self.world = build_world(scenario.spec.world)
         self.groups = build_groups(scenario, self.world)
         seed = sim.seed if seed is None else seed
-        self.rngs = [np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i,))) for i in run_ids]
+        self.seed = seed
+        self.run_ids = run_ids
+        self._rngs: list[np.random.Generator] | None = None
         self.initial_poses = initial_poses
         self.robot_names = tuple(n for g in self.groups for n in g.names)
         self.M = len(self.robot_names)
@@ -232,6 +237,8 @@ class _Engine:
         n = runs * count
         if self.initial_poses is not None:
             poses = np.asarray(self.initial_poses, float)[:, offset:offset + count].reshape(n, 3)
+        elif count == 1 or not np.any(group.start_box > 0):
+            poses = np.tile(group.start, (n, 1))
         else:
             poses = _sample_starts(group, self.rngs)
         x = model.initial_state(poses)
@@ -247,7 +254,7 @@ class _Engine:
         for name in ctrl.sensors:
             sensor = group.sensors[name]
             if sensor.noise_std > 0:
-                st.noises[name] = _Noise(self.rngs, (count, len(sensor.rays)))
+                st.noises[name] = _Noise(self, (count, len(sensor.rays)))
         st.min_clear = np.full(n, np.inf)
         st.t_collision = np.full(n, np.nan)
         st.collision_with = [None] * n
@@ -257,9 +264,19 @@ class _Engine:
         st.switch_times = np.full((n, self.sim.zeno_switches), -np.inf)
         st.lyap_prev = np.full(n, np.nan)
         st.lyap_in = np.full((n, len(mode_names)), np.nan)
-        st.diag = [{"lyapunov_increases": 0, "max_lyapunov_increase": 0.0, "first_increase_t": None,
-                    "mlf_violations": [], "min_dwell": None, "last_switch_t": None} for _ in range(n)]
+        st.lyap_increases = np.zeros(n, np.int64)
+        st.max_lyap_increase = np.zeros(n)
+        st.first_increase_t = np.full(n, np.nan)
+        st.min_dwell = np.full(n, np.inf)
+        st.last_switch_t = np.full(n, np.nan)
         return st
+
+    @property
+    def rngs(self) -> list[np.random.Generator]:
+        """One generator per run, ``SeedSequence(seed, spawn_key=(run_id,))`` (made on first use)."""
+        if self._rngs is None:
+            self._rngs = [np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(i,))) for i in self.run_ids]
+        return self._rngs
 
     def robot_names_index(self, name: str) -> int:
         return [n for g in self.groups for n in g.names].index(name)
@@ -393,12 +410,12 @@ class _Engine:
                 cand = active & ~fired & src[st.q]
                 if not cand.any():
                     continue
-                sub = ctx.subset(cand)
+                sub = ctx if cand.all() else ctx.subset(cand)
                 hit = np.broadcast_to(np.asarray(tr.guard(sub), bool), (sub.n,))
                 if not hit.any():
                     continue
                 idx = np.flatnonzero(cand)[hit]
-                sub_hit = sub.subset(hit)
+                sub_hit = sub if hit.all() else sub.subset(hit)
                 if tr.reset is not None:
                     z[idx] = tr.reset(sub_hit)
                 details = list(tr.detail(sub_hit)) if tr.detail is not None else [""] * idx.size
@@ -428,20 +445,18 @@ class _Engine:
         v_in = self._lyapunov(st, sub, st.q[idx])
         rtol, atol = self.sim_rtol, self.sim_atol
         n_ev = idx.size
+        dwell = t - st.last_switch_t[idx]
+        st.min_dwell[idx] = np.fmin(st.min_dwell[idx], dwell)
+        st.last_switch_t[idx] = t
         for j, i in enumerate(idx):
             ev = self.events[-n_ev + j]
             self.events[-n_ev + j] = replace(ev, lyapunov_in=float(v_in[j]))
-            d = st.diag[i]
-            if d["last_switch_t"] is not None:
-                dwell = t - d["last_switch_t"]
-                d["min_dwell"] = dwell if d["min_dwell"] is None else min(d["min_dwell"], dwell)
-            d["last_switch_t"] = t
             mi = st.q[i]
             prev = st.lyap_in[i, mi]
             if np.isfinite(v_in[j]):
                 if np.isfinite(prev) and v_in[j] > prev * (1 + rtol) + atol:
-                    d["mlf_violations"].append({"t": t, "mode": st.mode_names[mi], "previous": float(prev),
-                                                "value": float(v_in[j])})
+                    st.mlf_violations.setdefault(int(i), []).append(
+                        {"t": t, "mode": st.mode_names[mi], "previous": float(prev), "value": float(v_in[j])})
                 st.lyap_in[i, mi] = v_in[j]
         st.lyap_prev[idx] = v_in
         # Zeno window: K switches within W seconds
@@ -477,26 +492,28 @@ class _Engine:
             v = self._lyapunov(st, ctx, st.q)
             same = np.isfinite(v) & np.isfinite(st.lyap_prev) & active
             inc = same & (v > st.lyap_prev * (1 + self.sim_rtol) + self.sim_atol)
-            for i in np.flatnonzero(inc):
-                d = st.diag[i]
-                d["lyapunov_increases"] += 1
-                d["max_lyapunov_increase"] = max(d["max_lyapunov_increase"], float(v[i] - st.lyap_prev[i]))
-                if d["first_increase_t"] is None:
-                    d["first_increase_t"] = t
+            if inc.any():
+                st.lyap_increases += inc
+                st.max_lyap_increase = np.where(inc, np.fmax(st.max_lyap_increase, v - st.lyap_prev), st.max_lyap_increase)
+                st.first_increase_t = np.where(inc & np.isnan(st.first_increase_t), t, st.first_increase_t)
             st.lyap_prev = np.where(active, v, st.lyap_prev)
             st.last_lyap = v
             st.cached_ctx = None if st.noises else ctx
 
     def _collisions(self, t: float, p0: list[np.ndarray], first: bool) -> None:
         runs = self.runs
+        empty_world = self.world.circles.shape[0] == 0 and self.world.edges.shape[0] == 0
         for st, x0 in zip(self.states, p0):
             active = ~self.done[st.run_of]
             r = st.model.radius
+            if not first:
+                st.path_length += np.where(active, np.hypot(*(st.x[:, :2] - x0[:, :2]).T), 0.0)
+            if empty_world:
+                continue
             if first:
                 clear, owner = self.world.disc_clearance(st.x[:, :2], np.full(st.n, r))
             else:
                 clear, owner = self.world.swept_disc_clearance(x0[:, :2], st.x[:, :2], np.full(st.n, r))
-                st.path_length += np.where(active, np.hypot(*(st.x[:, :2] - x0[:, :2]).T), 0.0)
             self._update_clearance(st, t, clear, owner, active, lambda o: self.world.obstacle_ids[o])
         if self.M > 1:
             from hybridnav.geometry import pairwise_disc_clearance, swept_pairwise_disc_clearance
@@ -585,13 +602,13 @@ class _Engine:
             if st.at_goal >= 0:
                 reached[:, st.offset:st.offset + c] = (st.q == st.at_goal).reshape(self.runs, c)
             collided |= (~np.isnan(st.t_collision)).reshape(self.runs, c).any(axis=1)
-        for run in np.flatnonzero(~self.done):
-            if self.sim.on_collision == "stop" and collided[run]:
-                self._finish(run, "collision", t)
-            elif stop_goal and self.has_goal.any() and reached[run][self.has_goal].all():
-                self._finish(run, "goal_reached", t)
-            elif last:
-                self._finish(run, "duration", t)
+        going = ~self.done
+        by_collision = going & collided if self.sim.on_collision == "stop" else np.zeros(self.runs, bool)
+        by_goal = going & ~by_collision & (stop_goal and self.has_goal.any()) & reached[:, self.has_goal].all(axis=1)
+        by_time = going & ~by_collision & ~by_goal & last
+        for mask, reason in ((by_collision, "collision"), (by_goal, "goal_reached"), (by_time, "duration")):
+            for run in np.flatnonzero(mask):
+                self._finish(run, reason, t)
 
     def run(self) -> Trace:
         self._pending_error: dict[str, Any] | None = None
@@ -699,7 +716,7 @@ class _Engine:
                 lyap[:, sl, s] = v.reshape(runs, c)
         # samples after a run's end repeat its final sample
         n_rec = np.minimum(self.n_recorded, S)
-        for run in range(runs):
+        for run in np.flatnonzero(n_rec < S):
             last = max(int(n_rec[run]) - 1, 0)
             pose[run, :, last + 1:] = pose[run, :, last:last + 1]
             speed[run, :, last + 1:] = speed[run, :, last:last + 1]
@@ -709,7 +726,9 @@ class _Engine:
                 z[run, :, last + 1:] = z[run, :, last:last + 1]
         pose[..., 2] = np.unwrap(pose[..., 2], axis=-1) if S > 1 else pose[..., 2]
         mode_names = tuple(st.mode_names for st in self.states for _ in range(st.group.count))
-        metrics = tuple(self._metrics(run, pose) for run in range(runs))
+        final_index = np.maximum(n_rec - 1, 0)
+        finals = pose[np.arange(runs), :, final_index].tolist()  # (runs, M, 3)
+        metrics = self._all_metrics(finals)
         controller_state = tuple(z[:, k] for st, z in zip(self.states, zs) for k in range(st.group.count))
         writers = tuple(w for st in self.states for w in st.controller.output_writers)
         return Trace(
@@ -722,44 +741,49 @@ class _Engine:
             extras={"writers": tuple(dict.fromkeys(writers))} if writers else {},
         )
 
-    def _metrics(self, run: int, pose: np.ndarray) -> dict[str, dict[str, Any]]:
-        out: dict[str, dict[str, Any]] = {}
+    def _all_metrics(self, finals: list[list[list[float]]]) -> tuple[dict[str, dict[str, Any]], ...]:
+        """Per run, the ``summary.json`` robot entries (columns converted once, then zipped)."""
+        out: list[dict[str, dict[str, Any]]] = [{} for _ in range(self.runs)]
+        t_end = self.t_end.tolist()
         for st in self.states:
             c = st.group.count
-            for k in range(c):
-                i = run * c + k
-                m = st.offset + k
-                has_goal = st.at_goal >= 0
-                reached = bool(has_goal and not math.isnan(st.t_goal[i]))
-                d = st.diag[i]
-                final = pose[run, m, max(int(self.n_recorded[run]) - 1, 0)]
-                t_end = float(self.t_end[run])
-                out[st.group.names[k]] = {
-                    "reached_goal": reached if has_goal else None,
-                    "t_goal": _num(st.t_goal[i]) if reached else None,
-                    "collided": bool(st.min_clear[i] < 0),
-                    "t_collision": _num(st.t_collision[i]),
+            has_goal = st.at_goal >= 0
+            reached = (~np.isnan(st.t_goal)).tolist() if has_goal else [None] * st.n
+            cols = {
+                "t_goal": _nums(st.t_goal), "collided": (st.min_clear < 0).tolist(),
+                "t_collision": _nums(st.t_collision), "min_clearance": _nums(st.min_clear),
+                "switches": st.switches.tolist(), "path_length": st.path_length.tolist(),
+                "min_dwell": _nums(st.min_dwell), "increases": st.lyap_increases.tolist(),
+                "max_increase": st.max_lyap_increase.tolist(), "first_increase": _nums(st.first_increase_t),
+            }
+            for i in range(st.n):
+                run, k = divmod(i, c)
+                te = t_end[run]
+                out[run][st.group.names[k]] = {
+                    "reached_goal": reached[i],
+                    "t_goal": cols["t_goal"][i] if reached[i] else None,
+                    "collided": cols["collided"][i],
+                    "t_collision": cols["t_collision"][i],
                     "collision_with": st.collision_with[i],
-                    "min_clearance": _num(st.min_clear[i]),
-                    "switches": int(st.switches[i]),
-                    "path_length": float(st.path_length[i]),
-                    "final": [float(v) for v in final],
-                    "t_end": t_end,
+                    "min_clearance": cols["min_clearance"][i],
+                    "switches": cols["switches"][i],
+                    "path_length": cols["path_length"][i],
+                    "final": finals[run][st.offset + k],
+                    "t_end": te,
                     "stop_reason": self.stop_reason[run],
                     "diagnostics": {
-                        "switches_per_second": float(st.switches[i] / t_end) if t_end > 0 else 0.0,
-                        "min_dwell_time": d["min_dwell"],
-                        "lyapunov_increases": d["lyapunov_increases"],
-                        "max_lyapunov_increase": d["max_lyapunov_increase"],
-                        "first_lyapunov_increase_t": d["first_increase_t"],
-                        "mlf_violations": d["mlf_violations"],
-                        "mlf_satisfied": not d["mlf_violations"],
+                        "switches_per_second": cols["switches"][i] / te if te > 0 else 0.0,
+                        "min_dwell_time": cols["min_dwell"][i],
+                        "lyapunov_increases": cols["increases"][i],
+                        "max_lyapunov_increase": cols["max_increase"][i],
+                        "first_lyapunov_increase_t": cols["first_increase"][i],
+                        "mlf_violations": st.mlf_violations.get(i, []),
+                        "mlf_satisfied": i not in st.mlf_violations,
                     },
                 }
-        return out
+        return tuple(out)
 
 
-def _num(value: float) -> float | None:
-    """A finite float, or ``None`` (strict JSON has no NaN or infinity)."""
-    v = float(value)
-    return v if math.isfinite(v) else None
+def _nums(values: np.ndarray) -> list[float | None]:
+    """Finite floats, ``None`` elsewhere (strict JSON has no NaN or infinity)."""
+    return [v if math.isfinite(v) else None for v in values.tolist()]
