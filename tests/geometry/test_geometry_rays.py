@@ -187,3 +187,32 @@ def test_batch_equals_loop_and_directions_equal_angles():
 def test_bad_ray_inputs_raise(kwargs, error, fragment):
     with pytest.raises(error, match=fragment):
         World().cast_rays(**kwargs)
+
+
+@settings(max_examples=40, deadline=None)
+@given(worlds(max_each=4), st.integers(0, 2**32 - 1))
+def test_body_rays_equal_world_rays(world, seed):
+    """The fused body-frame path forms the same world rays as an explicit transform."""
+    rng = np.random.default_rng(seed)
+    poses = np.column_stack([rng.uniform(-8, 8, (40, 2)), rng.uniform(-7, 7, 40)])
+    body = np.column_stack([rng.normal(0, 0.2, (12, 2)), rng.uniform(-4, 4, 12)])
+    max_range = rng.uniform(0.05, 6.0, 12)
+    discs = np.concatenate([rng.uniform(-8, 8, (40, 2, 2)), rng.uniform(-0.3, 1.0, (40, 2, 1))], axis=2)
+    c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+    origins = np.stack(
+        [poses[:, 0:1] + c * body[:, 0] - s * body[:, 1], poses[:, 1:2] + s * body[:, 0] + c * body[:, 1]],
+        axis=-1,
+    )
+    angles = poses[:, 2:3] + body[:, 2]
+    got = world.cast_body_rays(poses, body, max_range, discs)
+    want = world.cast_rays_reference(origins, angles, max_range, discs)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+
+
+def test_bad_body_ray_inputs_raise():
+    with pytest.raises(ValueError, match=r"poses must have shape \(N, 3\)"):
+        World().cast_body_rays(np.zeros((2, 2)), np.zeros((3, 3)), 1.0)
+    with pytest.raises(ValueError, match=r"body_rays must have shape \(K, 3\)"):
+        World().cast_body_rays(np.zeros((2, 3)), np.zeros((3, 2)), 1.0)
+    with pytest.raises(ValueError, match="max_range"):
+        World().cast_body_rays(np.zeros((2, 3)), np.zeros((3, 3)), np.ones(2))

@@ -28,7 +28,12 @@ from hybridnav.geometry._primitives import (
     segment_segment_distance,
 )
 
-__all__ = ["cast_rays_kernel", "signed_distance_kernel", "swept_clearance_kernel"]
+__all__ = [
+    "cast_body_rays_kernel",
+    "cast_rays_kernel",
+    "signed_distance_kernel",
+    "swept_clearance_kernel",
+]
 
 
 @njit(cache=True, inline="always")
@@ -170,6 +175,114 @@ def swept_clearance_kernel(
     return clearance_out, owner_out
 
 
+#: Robots per parallel work item (scratch arrays are allocated once per item).
+_CHUNK = 64
+
+
+@njit(cache=True)
+def _cast_robot(
+    i,
+    ox,
+    oy,
+    ux,
+    uy,
+    max_range,
+    discs,
+    circles,
+    edges,
+    n_shape_edges,
+    loop_start,
+    loop_stop,
+    loop_closed,
+    loop_bound,
+    bounds,
+    has_bounds,
+    near_circles,
+    near_loops,
+    out,
+):  # pragma: no cover - compiled
+    """Cast the K rays of robot i (origins ox, oy; unit directions ux, uy) into out[i]."""
+    k_rays = ox.shape[0]
+    # Broad phase: one circle around all of this robot's rays.
+    centre_x = 0.0
+    centre_y = 0.0
+    for k in range(k_rays):
+        centre_x += ox[k]
+        centre_y += oy[k]
+    centre_x /= k_rays
+    centre_y /= k_rays
+    reach = 0.0
+    for k in range(k_rays):
+        dx = ox[k] - centre_x
+        dy = oy[k] - centre_y
+        reach = max(reach, math.sqrt(dx * dx + dy * dy) + max_range[k])
+    reach += CULL_MARGIN
+    n_near_circles = 0
+    for j in range(circles.shape[0]):
+        dx = circles[j, 0] - centre_x
+        dy = circles[j, 1] - centre_y
+        limit = reach + circles[j, 2]
+        if dx * dx + dy * dy <= limit * limit:
+            near_circles[n_near_circles] = j
+            n_near_circles += 1
+    n_near_loops = 0
+    for j in range(loop_start.shape[0]):
+        dx = loop_bound[j, 0] - centre_x
+        dy = loop_bound[j, 1] - centre_y
+        limit = reach + loop_bound[j, 2]
+        if dx * dx + dy * dy <= limit * limit:
+            near_loops[n_near_loops] = j
+            n_near_loops += 1
+    # Narrow phase, ray by ray.
+    for k in range(k_rays):
+        x = ox[k]
+        y = oy[k]
+        u = ux[k]
+        v = uy[k]
+        length = max_range[k]
+        best = length
+        if has_bounds and not (bounds[0] <= x <= bounds[2] and bounds[1] <= y <= bounds[3]):
+            best = 0.0
+        for q in range(n_near_circles):
+            if best == 0.0:
+                break
+            j = near_circles[q]
+            best = min(best, ray_circle_hit(x, y, u, v, circles[j, 0], circles[j, 1], circles[j, 2]))
+        for m in range(discs.shape[1]):
+            if best == 0.0:
+                break
+            if discs[i, m, 2] > 0.0:
+                best = min(best, ray_circle_hit(x, y, u, v, discs[i, m, 0], discs[i, m, 1], discs[i, m, 2]))
+        for q in range(n_near_loops):
+            if best == 0.0:
+                break
+            j = near_loops[q]
+            # this ray's own cull: its segment o -> o + best u against the bounding circle
+            cx = loop_bound[j, 0] - x
+            cy = loop_bound[j, 1] - y
+            along = min(max(cx * u + cy * v, 0.0), best)
+            gap_x = cx - along * u
+            gap_y = cy - along * v
+            limit = loop_bound[j, 2] + CULL_MARGIN
+            if gap_x * gap_x + gap_y * gap_y > limit * limit:
+                continue
+            if loop_closed[j] and cx * cx + cy * cy <= limit * limit:
+                inside = False
+                for e in range(loop_start[j], loop_stop[j]):
+                    if crosses_rightward(x, y, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]):
+                        inside = not inside
+                if inside:
+                    best = 0.0
+                    break
+            for e in range(loop_start[j], loop_stop[j]):
+                best = min(best, ray_edge_hit(x, y, u, v, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]))
+        for e in range(n_shape_edges, edges.shape[0]):
+            if best == 0.0:
+                break
+            best = min(best, ray_edge_hit(x, y, u, v, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]))
+        out[i, k] = best
+
+
 @njit(cache=True, parallel=True)
 def cast_rays_kernel(
     origins,
@@ -194,89 +307,72 @@ def cast_rays_kernel(
     """
     n = origins.shape[0]
     k_rays = origins.shape[1]
-    n_circles = circles.shape[0]
-    n_loops = loop_start.shape[0]
-    n_edges = edges.shape[0]
     out = np.empty((n, k_rays))
-    for i in prange(n):
-        # Broad phase: one circle around all of this robot's rays.
-        centre_x = 0.0
-        centre_y = 0.0
-        for k in range(k_rays):
-            centre_x += origins[i, k, 0]
-            centre_y += origins[i, k, 1]
-        centre_x /= k_rays
-        centre_y /= k_rays
-        reach = 0.0
-        for k in range(k_rays):
-            dx = origins[i, k, 0] - centre_x
-            dy = origins[i, k, 1] - centre_y
-            reach = max(reach, math.sqrt(dx * dx + dy * dy) + max_range[i, k])
-        reach += CULL_MARGIN
-        near_circles = np.empty(n_circles, dtype=np.int64)
-        n_near_circles = 0
-        for j in range(n_circles):
-            dx = circles[j, 0] - centre_x
-            dy = circles[j, 1] - centre_y
-            if math.sqrt(dx * dx + dy * dy) - circles[j, 2] <= reach:
-                near_circles[n_near_circles] = j
-                n_near_circles += 1
-        near_loops = np.empty(n_loops, dtype=np.int64)
-        n_near_loops = 0
-        for j in range(n_loops):
-            dx = loop_bound[j, 0] - centre_x
-            dy = loop_bound[j, 1] - centre_y
-            if math.sqrt(dx * dx + dy * dy) - loop_bound[j, 2] <= reach:
-                near_loops[n_near_loops] = j
-                n_near_loops += 1
-        # Narrow phase, ray by ray.
-        for k in range(k_rays):
-            ox = origins[i, k, 0]
-            oy = origins[i, k, 1]
-            ux = directions[i, k, 0]
-            uy = directions[i, k, 1]
-            best = max_range[i, k]
-            if has_bounds and not (bounds[0] <= ox <= bounds[2] and bounds[1] <= oy <= bounds[3]):
-                best = 0.0
-            for q in range(n_near_circles):
-                if best == 0.0:
-                    break
-                j = near_circles[q]
-                best = min(best, ray_circle_hit(ox, oy, ux, uy, circles[j, 0], circles[j, 1], circles[j, 2]))
-            for m in range(discs.shape[1]):
-                if best == 0.0:
-                    break
-                if discs[i, m, 2] > 0.0:
-                    best = min(
-                        best,
-                        ray_circle_hit(ox, oy, ux, uy, discs[i, m, 0], discs[i, m, 1], discs[i, m, 2]),
-                    )
-            for q in range(n_near_loops):
-                if best == 0.0:
-                    break
-                j = near_loops[q]
-                if loop_closed[j]:
-                    dx = ox - loop_bound[j, 0]
-                    dy = oy - loop_bound[j, 1]
-                    if math.sqrt(dx * dx + dy * dy) <= loop_bound[j, 2] + CULL_MARGIN:
-                        inside = False
-                        for e in range(loop_start[j], loop_stop[j]):
-                            if crosses_rightward(ox, oy, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]):
-                                inside = not inside
-                        if inside:
-                            best = 0.0
-                            break
-                for e in range(loop_start[j], loop_stop[j]):
-                    best = min(
-                        best,
-                        ray_edge_hit(ox, oy, ux, uy, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]),
-                    )
-            for e in range(n_shape_edges, n_edges):
-                if best == 0.0:
-                    break
-                best = min(
-                    best,
-                    ray_edge_hit(ox, oy, ux, uy, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]),
-                )
-            out[i, k] = best
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        near_circles = np.empty(circles.shape[0], dtype=np.int64)
+        near_loops = np.empty(loop_start.shape[0], dtype=np.int64)
+        ox = np.empty(k_rays)
+        oy = np.empty(k_rays)
+        ux = np.empty(k_rays)
+        uy = np.empty(k_rays)
+        reach = np.empty(k_rays)
+        for i in range(chunk * _CHUNK, min(n, (chunk + 1) * _CHUNK)):
+            for k in range(k_rays):
+                ox[k] = origins[i, k, 0]
+                oy[k] = origins[i, k, 1]
+                ux[k] = directions[i, k, 0]
+                uy[k] = directions[i, k, 1]
+                reach[k] = max_range[i, k]
+            _cast_robot(
+                i, ox, oy, ux, uy, reach, discs, circles, edges, n_shape_edges, loop_start,
+                loop_stop, loop_closed, loop_bound, bounds, has_bounds, near_circles, near_loops, out,
+            )
+    return out
+
+
+@njit(cache=True, parallel=True)
+def cast_body_rays_kernel(
+    poses,
+    body_rays,
+    body_directions,
+    max_range,
+    discs,
+    circles,
+    edges,
+    n_shape_edges,
+    loop_start,
+    loop_stop,
+    loop_closed,
+    loop_bound,
+    bounds,
+    has_bounds,
+):  # pragma: no cover - compiled
+    """First-hit ranges (N, K) of rays fixed on robot bodies.
+
+    ``poses`` (N, 3) [x, y, theta]; ``body_rays`` (K, 3) [x, y, angle] in the body frame with
+    ``body_directions`` (K, 2) = [cos(angle), sin(angle)]; ``max_range`` (K,). The world-frame
+    rays are formed here, as in ``RangeRing.ray_poses``, so no (N, K) temporaries are needed.
+    """
+    n = poses.shape[0]
+    k_rays = body_rays.shape[0]
+    out = np.empty((n, k_rays))
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        near_circles = np.empty(circles.shape[0], dtype=np.int64)
+        near_loops = np.empty(loop_start.shape[0], dtype=np.int64)
+        ox = np.empty(k_rays)
+        oy = np.empty(k_rays)
+        ux = np.empty(k_rays)
+        uy = np.empty(k_rays)
+        for i in range(chunk * _CHUNK, min(n, (chunk + 1) * _CHUNK)):
+            cos_theta = math.cos(poses[i, 2])
+            sin_theta = math.sin(poses[i, 2])
+            for k in range(k_rays):
+                ox[k] = poses[i, 0] + cos_theta * body_rays[k, 0] - sin_theta * body_rays[k, 1]
+                oy[k] = poses[i, 1] + sin_theta * body_rays[k, 0] + cos_theta * body_rays[k, 1]
+                ux[k] = cos_theta * body_directions[k, 0] - sin_theta * body_directions[k, 1]
+                uy[k] = sin_theta * body_directions[k, 0] + cos_theta * body_directions[k, 1]
+            _cast_robot(
+                i, ox, oy, ux, uy, max_range, discs, circles, edges, n_shape_edges, loop_start,
+                loop_stop, loop_closed, loop_bound, bounds, has_bounds, near_circles, near_loops, out,
+            )
     return out

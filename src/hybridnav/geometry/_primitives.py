@@ -98,9 +98,10 @@ def ray_edge_hit(ox, oy, ux, uy, ax, ay, bx, by):  # pragma: no cover - compiled
     wx = ax - ox
     wy = ay - oy
     denominator = ux * ey - uy * ex
-    edge_length = math.sqrt(ex * ex + ey * ey)
     offset = wx * uy - wy * ux
-    if abs(denominator) <= PARALLEL_TOLERANCE * edge_length:
+    edge_length2 = ex * ex + ey * ey
+    if denominator * denominator <= PARALLEL_TOLERANCE * PARALLEL_TOLERANCE * edge_length2:
+        edge_length = math.sqrt(edge_length2)
         w_length = math.sqrt(wx * wx + wy * wy)
         if abs(offset) > COLLINEAR_TOLERANCE * (edge_length + w_length):
             return math.inf

@@ -190,9 +190,10 @@ def _ray_edge_hits(ox, oy, ux, uy, ax, ay, bx, by):
     wx = ax - ox
     wy = ay - oy
     denominator = ux * ey - uy * ex
-    edge_length = np.sqrt(ex * ex + ey * ey)
     offset = wx * uy - wy * ux
-    parallel = np.abs(denominator) <= PARALLEL_TOLERANCE * edge_length
+    edge_length2 = ex * ex + ey * ey
+    edge_length = np.sqrt(edge_length2)
+    parallel = denominator * denominator <= PARALLEL_TOLERANCE * PARALLEL_TOLERANCE * edge_length2
     safe = np.where(parallel, 1.0, denominator)
     s = offset / safe
     t = (wx * ey - wy * ex) / safe

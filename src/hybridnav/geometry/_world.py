@@ -379,7 +379,9 @@ class World:
             theta = np.asarray(angles, dtype=np.float64)
             if theta.ndim != 2:
                 raise ValueError(f"angles must have shape (N, K), got shape {theta.shape}")
-            unit = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+            unit = np.empty((*theta.shape, 2))
+            np.cos(theta, out=unit[..., 0])
+            np.sin(theta, out=unit[..., 1])
         n, k = unit.shape[:2]
         start = np.asarray(origins, dtype=np.float64)
         if start.shape == (n, 2):
@@ -400,16 +402,20 @@ class World:
             ) from None
         if np.any(reach < 0) or np.any(np.isnan(reach)):
             raise ValueError("max_range must be >= 0")
-        if discs is None:
-            others = np.zeros((n, 0, 3))
-        else:
-            others = np.asarray(discs, dtype=np.float64)
-            if others.ndim == 2 and others.shape[-1] == 3:
-                others = np.broadcast_to(others, (n, *others.shape))
-            if others.ndim != 3 or others.shape[0] != n or others.shape[2] != 3:
-                raise ValueError(f"discs must have shape ({n}, M, 3), got shape {others.shape}")
-            others = _kernel_array(others)
+        others = self._discs(discs, n)
         return start, _kernel_array(unit), reach, others
+
+    @staticmethod
+    def _discs(discs: Any, n: int) -> np.ndarray:
+        """Discs as a (N, M, 3) kernel array; (M, 3) is shared by all robots."""
+        if discs is None:
+            return np.zeros((n, 0, 3))
+        others = np.asarray(discs, dtype=np.float64)
+        if others.ndim == 2 and others.shape[-1] == 3:
+            others = np.broadcast_to(others, (n, *others.shape))
+        if others.ndim != 3 or others.shape[0] != n or others.shape[2] != 3:
+            raise ValueError(f"discs must have shape ({n}, M, 3), got shape {others.shape}")
+        return _kernel_array(others)
 
     def cast_rays(
         self,
@@ -450,6 +456,62 @@ class World:
             unit,
             reach,
             others,
+            self.circles,
+            self.edges,
+            self.n_shape_edges,
+            self.loop_start,
+            self.loop_stop,
+            self.loop_closed,
+            self.loop_bound,
+            self.bounds,
+            self.has_bounds,
+        )
+
+    def cast_body_rays(
+        self, poses: Any, body_rays: Any, max_range: Any, discs: Any = None
+    ) -> np.ndarray:
+        """Cast rays fixed on robot bodies: the fused path behind ``RangeRing.measure``.
+
+        Same results as :meth:`cast_rays` on the world-frame rays (to rounding: the heading's
+        cosine and sine are taken inside the kernel), without (N, K) temporaries.
+
+        Parameters
+        ----------
+        poses : array_like of shape (N, 3)
+            Robot poses [x, y, theta].
+        body_rays : array_like of shape (K, 3)
+            [x, y, angle] of each ray in the body frame (x forward, y left).
+        max_range : float or array_like of shape (K,)
+        discs : array_like of shape (N, M, 3), optional
+            As in :meth:`cast_rays`.
+
+        Returns
+        -------
+        ranges : ndarray of shape (N, K)
+        """
+        pose = np.asarray(poses, dtype=np.float64)
+        if pose.ndim != 2 or pose.shape[1] != 3:
+            raise ValueError(f"poses must have shape (N, 3) [x, y, theta], got shape {pose.shape}")
+        rays = np.asarray(body_rays, dtype=np.float64)
+        if rays.ndim != 2 or rays.shape[1] != 3:
+            raise ValueError(f"body_rays must have shape (K, 3) [x, y, angle], got shape {rays.shape}")
+        n, k = pose.shape[0], rays.shape[0]
+        reach = np.asarray(max_range, dtype=np.float64)
+        try:
+            reach = _kernel_array(np.broadcast_to(reach, (k,)))
+        except ValueError:
+            raise ValueError(
+                f"max_range must be a scalar or have shape ({k},), got shape {reach.shape}"
+            ) from None
+        if np.any(reach < 0) or np.any(np.isnan(reach)):
+            raise ValueError("max_range must be >= 0")
+        body_directions = np.column_stack([np.cos(rays[:, 2]), np.sin(rays[:, 2])])
+        return _kernels.cast_body_rays_kernel(
+            _kernel_array(pose),
+            _kernel_array(rays),
+            _kernel_array(body_directions),
+            reach,
+            self._discs(discs, n),
             self.circles,
             self.edges,
             self.n_shape_edges,

@@ -186,9 +186,7 @@ class RangeRing:
         ndarray of shape (N, K)
             Ranges from each ray's own origin, clipped to [min_range, max_range].
         """
-        pose = _as_poses(poses)
-        origins, directions = self._world_rays(pose)
-        ranges = world.cast_rays(origins, None, self.max_range, discs, directions=directions)
+        ranges = world.cast_body_rays(_as_poses(poses), self.rays, self.max_range, discs)
         if noise is not None:
             draws = np.asarray(noise, dtype=np.float64)
             if draws.shape != ranges.shape:
