@@ -1,0 +1,31 @@
+version: 1
+name: 001-tracking-regularized
+description: >
+  Seed 001 (Benzerrouk, Adouane, Martinet et al. ~2009) Figs. 16-18: trajectory tracking of the
+  line y = 0 with limit-cycle avoidance and the regularized automaton (Fig. 6: TT -> OA -> GTG to
+  the virtual target P on the line at R_s + eps from Q -> TT once at P with V_TT <= V_in). The paper's numbers are not legible; this is the SPEC §1.4 [D]
+  scene: start (0, 0.3, 0); obstacle Q = (5, 0) with R_O = 0.4 and xi = 0.3 (R_s = 0.7);
+  K = 0.5; k1 = k2 = 2; eps = 0.3; v_max = 0.5; K_theta = k_theta = 2; delta_P = 0.05; OA omega = 8 (theta_d - theta) (no feed-forward); R_c = R_s. The robot
+  radius 0.15 m is a [D] choice (xi covers "robot size + margin"). dt = 5 ms: the reference switch
+  times are reproduced to the hundredth of a second at this step (at 10 ms they drift by up to 0.07 s).
+world:
+  obstacles:
+    - circle: {center: [5.0, 0.0], radius: 0.4}
+      id: Q
+robots:
+  - name: robot
+    model: unicycle
+    radius: 0.15
+    start: [0.0, 0.3, 0.0]
+    controller:
+      type: tracking_limit_cycle
+      reference: {line: [0.0, 1.0, 0.0]}
+      speed: 0.5
+      switching: regularized
+      gains: {k1: 2.0, k2: 2.0, Kp: 8.0, heading_feedforward: false, xi: 0.3, epsilon: 0.3,
+              v_max: 0.5, K_theta: 2.0, k_theta: 2.0, delta_P: 0.05}
+sim:
+  dt: 0.005
+  duration: 25.0
+  integrator: rk4
+  stop: duration
