@@ -1,0 +1,339 @@
+"""Path following with a controlled virtual target (Lapierre, Zapata, Lepinay 2007; SPEC §003.1-3).
+
+The virtual target ``P = p(s)`` is a controller state moved by ``s' = u cos(psi) + k1 s1``; it
+is not the robot's projection, so the ``y1 = 1/c_c`` singularity of projection-based path
+following does not exist. With the approach angle ``delta(y1, u) = -theta_a tanh(k_delta y1 u)``
+the kinematic law (7)
+
+    psi'_d = delta' - gamma y1 u (sin psi - sin delta)/(psi - delta) - k2 (psi - delta)
+    r_d    = psi'_d + c_c s'
+
+gives ``V1' = -k1 s1^2 + y1 u sin(delta) - (k2/gamma)(psi - delta)^2 <= 0`` for
+``V1 = (s1^2 + y1^2)/2 + (psi - delta)^2 / (2 gamma)``. The dynamic extension (backstepping,
+SPEC §003.3 [C]) drives the speed and turn-rate errors ``e_u = u - u_d``, ``e_r = r - r_d``
+with ``F = m (u_d' - k4 e_u)`` and ``N = Iz (r_d' - k3 e_r - (psi - delta)/gamma)``, so that
+``V2 = V1 + (e_r^2 + e_u^2)/2`` is non-increasing. ``r_d'`` is computed analytically along the
+closed-loop vector field (never from past samples).
+
+Every function is pure and batched: arrays of shape ``(N,)`` in, a dict of ``(N,)`` arrays out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hybridnav.errors import ScenarioError
+from hybridnav.paths import Path, wrap_angle
+
+__all__ = [
+    "PathFollowingGains",
+    "FrenetState",
+    "frenet_state",
+    "approach_angle",
+    "heading_cross_term",
+    "lyapunov_v1",
+    "path_following_kinematic",
+    "path_following_dynamic",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class PathFollowingGains:
+    """Gains of the path-following laws (7) and the dynamic extension.
+
+    Parameters
+    ----------
+    k1 : float, default 1.0
+        Target pull ``k1`` (``k_s`` of the combined law): ``s' = u cos(psi) + k1 s1``.
+    k2 : float, default 1.0
+        Heading gain ``k2`` (``K_rPF``).
+    gamma : float, default 1.0
+        Weight ``gamma`` of the heading term of ``V1``.
+    theta_a : float, default pi/4
+        Largest approach angle, ``0 < theta_a <= pi/2``.
+    k_delta : float, default 1.0
+        Approach-angle slope ``k_delta``.
+    k3 : float, default 2.0
+        Turn-rate error gain of the dynamic law [D].
+    k4 : float, default 1.0
+        Speed error gain of the dynamic law [D].
+    gamma_term : bool, default True
+        Include the cross term ``gamma y1 u (sin psi - sin delta)/(psi - delta)`` of (7). The
+        combined DVZ law as printed (49-50) lacks it; without it ``V1' <= 0`` is not guaranteed.
+    """
+
+    k1: float = 1.0
+    k2: float = 1.0
+    gamma: float = 1.0
+    theta_a: float = math.pi / 4
+    k_delta: float = 1.0
+    k3: float = 2.0
+    k4: float = 1.0
+    gamma_term: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("k1", "k2", "gamma", "k_delta", "k3", "k4"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ScenarioError(f"gain {name} must be a finite number > 0; got {value!r}", path=name)
+        if not (isinstance(self.theta_a, (int, float)) and 0.0 < self.theta_a <= math.pi / 2):
+            raise ScenarioError(f"theta_a must lie in (0, pi/2]; got {self.theta_a!r}", path="theta_a")
+
+
+@dataclass(frozen=True, slots=True)
+class FrenetState:
+    """Serret-Frenet errors of robots with respect to their virtual targets (all shape (N,)).
+
+    Attributes
+    ----------
+    s1, y1 : ndarray
+        Offsets along the path tangent and the left normal at the target (m).
+    psi : ndarray
+        Relative heading ``wrap(theta - theta_c)`` (rad).
+    curvature, curvature_rate : ndarray
+        ``c_c(s)`` (1/m) and ``g_c(s)`` (1/m^2) at the target.
+    target : ndarray of shape (N, 2)
+        Target point ``p(s)``.
+    """
+
+    s1: np.ndarray
+    y1: np.ndarray
+    psi: np.ndarray
+    curvature: np.ndarray
+    curvature_rate: np.ndarray
+    target: np.ndarray
+
+
+def frenet_state(x: Any, y: Any, theta: Any, s: Any, path: Path) -> FrenetState:
+    """Frenet errors of poses ``(x, y, theta)`` (each shape (N,)) with respect to ``p(s)``."""
+    x, y, theta = (np.asarray(v, dtype=float) for v in (x, y, theta))
+    p, theta_c, c_c, g_c = path.sample(s)
+    dx, dy = x - p[..., 0], y - p[..., 1]
+    cos_c, sin_c = np.cos(theta_c), np.sin(theta_c)
+    return FrenetState(
+        s1=cos_c * dx + sin_c * dy,
+        y1=-sin_c * dx + cos_c * dy,
+        psi=wrap_angle(theta - theta_c),
+        curvature=c_c,
+        curvature_rate=g_c,
+        target=p,
+    )
+
+
+def approach_angle(y1: Any, u: Any, gains: PathFollowingGains) -> tuple[np.ndarray, np.ndarray]:
+    """``delta = -theta_a tanh(k_delta y1 u)`` and its partial ``d delta / d(y1 u)``.
+
+    Parameters
+    ----------
+    y1, u : array_like of shape (N,)
+    gains : PathFollowingGains
+
+    Returns
+    -------
+    delta : ndarray of shape (N,)
+    slope : ndarray of shape (N,)
+        ``-theta_a k_delta sech^2(k_delta y1 u)``, so ``delta' = slope (u y1' + y1 u')``.
+    """
+    w = gains.k_delta * np.asarray(y1, dtype=float) * np.asarray(u, dtype=float)
+    th = np.tanh(w)
+    return -gains.theta_a * th, -gains.theta_a * gains.k_delta * (1.0 - th * th)
+
+
+def _sinc_with_derivative(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``sin(h)/h`` and its derivative ``(h cos h - sin h)/h^2``, accurate near ``h = 0``."""
+    sinc = np.sinc(h / math.pi)
+    small = np.abs(h) < 0.1
+    safe = np.where(small, 1.0, h)
+    h2 = h * h
+    series = h * (-1.0 / 3.0 + h2 * (1.0 / 30.0 + h2 * (-1.0 / 840.0 + h2 / 45360.0)))
+    exact = (safe * np.cos(safe) - np.sin(safe)) / (safe * safe)
+    return sinc, np.where(small, series, exact)
+
+
+def heading_cross_term(psi: Any, delta: Any) -> np.ndarray:
+    """``(sin psi - sin delta)/(psi - delta)`` as ``cos((psi+delta)/2) sinc((psi-delta)/2)``.
+
+    Parameters
+    ----------
+    psi, delta : array_like of shape (N,)
+
+    Returns
+    -------
+    ndarray of shape (N,)
+    """
+    psi, delta = np.asarray(psi, dtype=float), np.asarray(delta, dtype=float)
+    return np.cos(0.5 * (psi + delta)) * np.sinc(0.5 * (psi - delta) / math.pi)
+
+
+def lyapunov_v1(s1: Any, y1: Any, psi: Any, delta: Any, gamma: float) -> np.ndarray:
+    """``V1 = (s1^2 + y1^2)/2 + (psi - delta)^2 / (2 gamma)``, shape (N,)."""
+    s1, y1, e = (np.asarray(v, dtype=float) for v in (s1, y1, np.asarray(psi) - np.asarray(delta)))
+    return 0.5 * (s1 * s1 + y1 * y1) + 0.5 * e * e / gamma
+
+
+def _kinematic_terms(fs: FrenetState, u: np.ndarray, u_dot: np.ndarray, gains: PathFollowingGains
+                     ) -> dict[str, np.ndarray]:
+    """First-order terms of law (7) for speed ``u`` and speed rate ``u_dot``."""
+    s_dot = u * np.cos(fs.psi) + gains.k1 * fs.s1
+    y1_dot = -fs.curvature * s_dot * fs.s1 + u * np.sin(fs.psi)
+    delta, slope = approach_angle(fs.y1, u, gains)
+    delta_dot = slope * (u * y1_dot + fs.y1 * u_dot)
+    error = fs.psi - delta
+    cross = heading_cross_term(fs.psi, delta)
+    cross_feedback = gains.gamma * fs.y1 * u * cross if gains.gamma_term else np.zeros_like(u)
+    psi_dot_d = delta_dot - cross_feedback - gains.k2 * error
+    return {
+        "s_dot": s_dot,
+        "y1_dot": y1_dot,
+        "delta": delta,
+        "delta_dot": delta_dot,
+        "heading_error": error,
+        "cross": cross,
+        "psi_dot_d": psi_dot_d,
+        "r_d": psi_dot_d + fs.curvature * s_dot,
+    }
+
+
+def path_following_kinematic(x: Any, y: Any, theta: Any, s: Any, u: Any, u_dot: Any, path: Path,
+                             gains: PathFollowingGains) -> dict[str, np.ndarray]:
+    """Kinematic path-following law (7) for a unicycle driven by ``(u, r)``.
+
+    Parameters
+    ----------
+    x, y, theta : array_like of shape (N,)
+        Robot pose (m, m, rad).
+    s : array_like of shape (N,)
+        Virtual-target arc length (controller state).
+    u, u_dot : array_like of shape (N,) or float
+        Forward speed (> 0 for convergence, assumption A.3) and its time derivative.
+    path : Path
+    gains : PathFollowingGains
+
+    Returns
+    -------
+    dict of str to ndarray of shape (N,)
+        ``s_dot`` (target rate; integrate it and clamp ``s`` with ``path.clamp``), ``r`` (turn
+        rate command, unsaturated), ``V1``, ``s1``, ``y1``, ``psi``, ``delta``, ``delta_dot``,
+        ``y1_dot``, ``heading_error`` (``psi - delta``), ``psi_dot_d``, ``curvature``.
+    """
+    fs = frenet_state(x, y, theta, s, path)
+    u = np.broadcast_to(np.asarray(u, dtype=float), fs.s1.shape)
+    u_dot = np.broadcast_to(np.asarray(u_dot, dtype=float), fs.s1.shape)
+    terms = _kinematic_terms(fs, u, u_dot, gains)
+    return {
+        "s_dot": terms["s_dot"],
+        "r": terms["r_d"],
+        "V1": lyapunov_v1(fs.s1, fs.y1, fs.psi, terms["delta"], gains.gamma),
+        "s1": fs.s1,
+        "y1": fs.y1,
+        "psi": fs.psi,
+        "delta": terms["delta"],
+        "delta_dot": terms["delta_dot"],
+        "y1_dot": terms["y1_dot"],
+        "heading_error": terms["heading_error"],
+        "psi_dot_d": terms["psi_dot_d"],
+        "curvature": fs.curvature,
+    }
+
+
+def _desired_turn_rate_derivative(fs: FrenetState, u: np.ndarray, a: np.ndarray, a_dot: np.ndarray,
+                                  r: np.ndarray, terms: dict[str, np.ndarray],
+                                  gains: PathFollowingGains) -> np.ndarray:
+    """Time derivative of ``r_d`` along the closed-loop vector field.
+
+    ``a = u'`` and ``a_dot = u''`` are the speed derivatives the dynamic law imposes; ``psi'`` is
+    taken from the measured turn rate ``r``.
+    """
+    s1, y1, psi, c, g = fs.s1, fs.y1, fs.psi, fs.curvature, fs.curvature_rate
+    k1, kd, ta = gains.k1, gains.k_delta, gains.theta_a
+    s_dot, y1_dot = terms["s_dot"], terms["y1_dot"]
+    delta, delta_dot, error = terms["delta"], terms["delta_dot"], terms["heading_error"]
+    cos_p, sin_p = np.cos(psi), np.sin(psi)
+
+    psi_dot = r - c * s_dot
+    c_dot = g * s_dot
+    s1_dot = -s_dot * (1.0 - c * y1) + u * cos_p
+    s_ddot = a * cos_p - u * sin_p * psi_dot + k1 * s1_dot
+    y1_ddot = (-c_dot * s_dot * s1 - c * s_ddot * s1 - c * s_dot * s1_dot
+               + a * sin_p + u * cos_p * psi_dot)
+    w = kd * y1 * u
+    w_dot = kd * (y1_dot * u + y1 * a)
+    w_ddot = kd * (y1_ddot * u + 2.0 * y1_dot * a + y1 * a_dot)
+    th = np.tanh(w)
+    sech2 = 1.0 - th * th
+    delta_ddot = -ta * sech2 * (w_ddot - 2.0 * th * w_dot * w_dot)
+    error_dot = psi_dot - delta_dot
+    if gains.gamma_term:
+        mean = 0.5 * (psi + delta)
+        sinc, sinc_slope = _sinc_with_derivative(0.5 * error)
+        cross = terms["cross"]
+        cross_dot = (-np.sin(mean) * sinc * 0.5 * (psi_dot + delta_dot)
+                     + np.cos(mean) * sinc_slope * 0.5 * error_dot)
+        feedback_dot = gains.gamma * (y1_dot * u * cross + y1 * a * cross + y1 * u * cross_dot)
+    else:
+        feedback_dot = np.zeros_like(u)
+    return delta_ddot - feedback_dot - gains.k2 * error_dot + c_dot * s_dot + c * s_ddot
+
+
+def path_following_dynamic(x: Any, y: Any, theta: Any, u: Any, r: Any, s: Any, path: Path,
+                           gains: PathFollowingGains, m: float, Iz: float, *, u_d: Any = 1.0,
+                           u_d_dot: Any = 0.0, u_d_ddot: Any = 0.0) -> dict[str, np.ndarray]:
+    """Dynamic path-following law (backstepping of (7), SPEC §003.3 [C]).
+
+    For the dynamic unicycle ``u' = F/m``, ``r' = N/Iz``:
+    ``F = m (u_d' - k4 e_u)``, ``N = Iz (r_d' - k3 e_r - (psi - delta)/gamma)``, which gives
+    ``V2' = -k1 s1^2 + y1 u sin(delta) - (k2/gamma)(psi-delta)^2 - k3 e_r^2 - k4 e_u^2 <= 0``.
+
+    Parameters
+    ----------
+    x, y, theta, u, r : array_like of shape (N,)
+        Robot state (pose, forward speed, turn rate).
+    s : array_like of shape (N,)
+        Virtual-target arc length (controller state).
+    path : Path
+    gains : PathFollowingGains
+    m, Iz : float
+        Mass (kg) and moment of inertia (kg m^2).
+    u_d, u_d_dot, u_d_ddot : array_like of shape (N,) or float
+        Desired speed profile (C^2, ``u_d >= u_min > 0``) and its first two derivatives.
+
+    Returns
+    -------
+    dict of str to ndarray of shape (N,)
+        ``s_dot``, ``F``, ``N``, ``V1``, ``V2``, ``e_u``, ``e_r``, ``r_d``, ``r_d_dot``,
+        ``u_dot`` (= F/m), ``s1``, ``y1``, ``psi``, ``delta``, ``heading_error``.
+    """
+    fs = frenet_state(x, y, theta, s, path)
+    shape = fs.s1.shape
+    u, r, u_d, u_d_dot, u_d_ddot = (np.broadcast_to(np.asarray(v, dtype=float), shape)
+                                    for v in (u, r, u_d, u_d_dot, u_d_ddot))
+    e_u = u - u_d
+    a = u_d_dot - gains.k4 * e_u  # u' once F is applied
+    a_dot = u_d_ddot - gains.k4 * (a - u_d_dot)
+    terms = _kinematic_terms(fs, u, a, gains)
+    r_d = terms["r_d"]
+    e_r = r - r_d
+    r_d_dot = _desired_turn_rate_derivative(fs, u, a, a_dot, r, terms, gains)
+    error = terms["heading_error"]
+    v1 = lyapunov_v1(fs.s1, fs.y1, fs.psi, terms["delta"], gains.gamma)
+    return {
+        "s_dot": terms["s_dot"],
+        "F": m * a,
+        "N": Iz * (r_d_dot - gains.k3 * e_r - error / gains.gamma),
+        "V1": v1,
+        "V2": v1 + 0.5 * (e_r * e_r + e_u * e_u),
+        "e_u": e_u,
+        "e_r": e_r,
+        "r_d": r_d,
+        "r_d_dot": r_d_dot,
+        "u_dot": a,
+        "s1": fs.s1,
+        "y1": fs.y1,
+        "psi": fs.psi,
+        "delta": terms["delta"],
+        "heading_error": error,
+    }

@@ -1,0 +1,609 @@
+"""Reference paths parameterised by arc length: lines, circles and smoothed waypoint polylines.
+
+Every path gives, for arc lengths ``s`` of any shape ``(...)``, the point ``(..., 2)``, the
+tangent angle ``theta_c``, the signed curvature ``c_c = d theta_c / ds`` (positive when the path
+turns left) and its rate ``g_c = d c_c / ds`` -- the quantities of the Serret-Frenet model of
+seed 003 (SPEC §003.1). It also projects points onto itself, optionally near a hint so that a
+tracked projection never jumps to another branch of the path, and gives the Frenet errors of a
+point with respect to a path point:
+
+    s1 =  cos(theta_c) (X - x_p) + sin(theta_c) (Y - y_p)      (along the tangent)
+    y1 = -sin(theta_c) (X - x_p) + cos(theta_c) (Y - y_p)      (positive left of travel)
+
+``WaypointPath`` joins straight segments by symmetric pairs of clothoids (Euler spirals), so its
+curvature is continuous (piecewise linear in ``s``), its straight parts stay exactly straight
+and ``s`` is the exact arc length (the clothoids are evaluated with Fresnel integrals).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+from scipy.special import fresnel
+
+from hybridnav.errors import ScenarioError
+
+__all__ = ["Path", "LinePath", "CirclePath", "WaypointPath", "wrap_angle"]
+
+
+def wrap_angle(angle: Any) -> np.ndarray:
+    """Map angles to (-pi, pi].
+
+    Parameters
+    ----------
+    angle : array_like of shape (...)
+
+    Returns
+    -------
+    ndarray of shape (...)
+    """
+    return -((-np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi)
+
+
+class Path:
+    """Base of the reference paths: shared Frenet helpers over the geometry of a subclass.
+
+    Subclasses implement :meth:`sample` and :meth:`project`; ``length`` is the arc length
+    (``inf`` for a line), ``periodic`` says whether ``s`` wraps (a circle), and ``s_min``,
+    ``s_max`` are the ends used by :meth:`clamp`.
+    """
+
+    __slots__ = ()
+    periodic: ClassVar[bool] = False
+
+    @property
+    def length(self) -> float:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    @property
+    def s_min(self) -> float:
+        """Lower end of the arc length (``-inf`` for lines and circles)."""
+        return -math.inf
+
+    @property
+    def s_max(self) -> float:
+        """Upper end of the arc length (``inf`` for lines and circles)."""
+        return math.inf
+
+    def sample(self, s: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Point, heading, curvature and curvature rate at ``s`` in one evaluation.
+
+        Parameters
+        ----------
+        s : array_like of shape (...)
+            Arc lengths (m).
+
+        Returns
+        -------
+        point : ndarray of shape (..., 2)
+        heading : ndarray of shape (...)
+            Tangent angle ``theta_c`` (rad), continuous in ``s`` (not wrapped).
+        curvature : ndarray of shape (...)
+            ``c_c`` (1/m), positive for a left turn.
+        curvature_rate : ndarray of shape (...)
+            ``g_c = dc_c/ds`` (1/m^2); right-continuous where it jumps.
+        """
+        raise NotImplementedError  # pragma: no cover - abstract
+
+    def project(self, points: Any, s_hint: Any = None, *, window: float = 1.0) -> np.ndarray:
+        """Arc length of the closest path point.
+
+        Parameters
+        ----------
+        points : array_like of shape (N, 2)
+        s_hint : array_like of shape (N,), optional
+            Previous projections. With a hint, the search is local: it follows the distance
+            downhill from the hint (at most ``window`` metres away), so a tracked projection
+            never jumps between branches of the path. Without a hint, the global minimum.
+        window : float, default 1.0
+            Largest distance (m) a hinted projection may move from its hint.
+
+        Returns
+        -------
+        s : ndarray of shape (N,)
+        """
+        raise NotImplementedError  # pragma: no cover - abstract
+
+    def point(self, s: Any) -> np.ndarray:
+        """Path point ``p(s)``, shape ``(..., 2)``."""
+        return self.sample(s)[0]
+
+    def heading(self, s: Any) -> np.ndarray:
+        """Tangent angle ``theta_c(s)`` (rad), shape ``(...)``."""
+        return self.sample(s)[1]
+
+    def curvature(self, s: Any) -> np.ndarray:
+        """Signed curvature ``c_c(s)`` (1/m), shape ``(...)``."""
+        return self.sample(s)[2]
+
+    def curvature_rate(self, s: Any) -> np.ndarray:
+        """Curvature rate ``g_c(s) = dc_c/ds`` (1/m^2), shape ``(...)``."""
+        return self.sample(s)[3]
+
+    def clamp(self, s: Any) -> np.ndarray:
+        """``s`` limited to ``[s_min, s_max]`` (the identity for lines and circles)."""
+        return np.clip(np.asarray(s, dtype=float), self.s_min, self.s_max)
+
+    def frenet(self, points: Any, s: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Frenet errors ``(s1, y1)`` of ``points`` with respect to the path point at ``s``.
+
+        Parameters
+        ----------
+        points : array_like of shape (N, 2)
+        s : array_like of shape (N,)
+
+        Returns
+        -------
+        s1 : ndarray of shape (N,)
+            Offset along the tangent at ``s`` (positive ahead of the path point).
+        y1 : ndarray of shape (N,)
+            Offset along the left normal (positive left of travel).
+        """
+        q = np.asarray(points, dtype=float)
+        p, theta_c, _, _ = self.sample(s)
+        dx = q[..., 0] - p[..., 0]
+        dy = q[..., 1] - p[..., 1]
+        cos_c, sin_c = np.cos(theta_c), np.sin(theta_c)
+        return cos_c * dx + sin_c * dy, -sin_c * dx + cos_c * dy
+
+    def signed_offset(self, points: Any, s_hint: Any = None) -> np.ndarray:
+        """Signed distance to the path at the projection, positive left of travel.
+
+        Parameters
+        ----------
+        points : array_like of shape (N, 2)
+        s_hint : array_like of shape (N,), optional
+            As in :meth:`project`.
+
+        Returns
+        -------
+        ndarray of shape (N,)
+        """
+        return self.frenet(points, self.project(points, s_hint))[1]
+
+
+# ---------------------------------------------------------------------------------------------
+# Line
+# ---------------------------------------------------------------------------------------------
+
+
+def _finite_float(value: Any, name: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"{name} must be a number; got {value!r}") from None
+    if not math.isfinite(number):
+        raise ScenarioError(f"{name} must be finite; got {number!r}")
+    return number
+
+
+@dataclass(frozen=True, slots=True)
+class LinePath(Path):
+    """The infinite line ``a x + b y + c = 0``, travelled along ``(b, -a)``.
+
+    ``s = 0`` at the foot of the origin's perpendicular; ``signed_offset`` is
+    ``(a x + b y + c) / sqrt(a^2 + b^2)`` (positive left of travel, as in CONTRACT §0).
+
+    Parameters
+    ----------
+    a, b, c : float
+        Line coefficients, ``(a, b) != (0, 0)``.
+    """
+
+    a: float
+    b: float
+    c: float
+
+    def __post_init__(self) -> None:
+        for name in ("a", "b", "c"):
+            object.__setattr__(self, name, _finite_float(getattr(self, name), f"line {name}"))
+        if self.a == 0.0 and self.b == 0.0:
+            raise ScenarioError("a line [a, b, c] needs (a, b) != (0, 0); got a = b = 0")
+
+    @property
+    def length(self) -> float:
+        return math.inf
+
+    @property
+    def _norm(self) -> float:
+        return math.hypot(self.a, self.b)
+
+    @property
+    def direction(self) -> np.ndarray:
+        """Unit travel direction ``(b, -a) / sqrt(a^2 + b^2)``, shape ``(2,)``."""
+        return np.array([self.b, -self.a]) / self._norm
+
+    @property
+    def foot(self) -> np.ndarray:
+        """The point of ``s = 0``: the foot of the perpendicular from the origin, shape ``(2,)``."""
+        return -self.c * np.array([self.a, self.b]) / self._norm**2
+
+    def sample(self, s: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        s = np.asarray(s, dtype=float)
+        point = self.foot + s[..., None] * self.direction
+        heading = np.full(s.shape, math.atan2(-self.a, self.b))
+        zeros = np.zeros(s.shape)
+        return point, heading, zeros, zeros.copy()
+
+    def project(self, points: Any, s_hint: Any = None, *, window: float = 1.0) -> np.ndarray:
+        q = np.asarray(points, dtype=float)
+        return (q - self.foot) @ self.direction
+
+    def signed_offset(self, points: Any, s_hint: Any = None) -> np.ndarray:
+        q = np.asarray(points, dtype=float)
+        return (self.a * q[..., 0] + self.b * q[..., 1] + self.c) / self._norm
+
+
+# ---------------------------------------------------------------------------------------------
+# Circle
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class CirclePath(Path):
+    """A circle travelled counter-clockwise (``direction="ccw"``) or clockwise (``"cw"``).
+
+    ``s = 0`` at ``center + (radius, 0)``; ``s`` is not wrapped (``point`` is periodic with
+    period ``length = 2 pi radius``), so a virtual target can go round several times. The
+    curvature is ``+1/radius`` (ccw) or ``-1/radius`` (cw).
+
+    Parameters
+    ----------
+    center : array_like of shape (2,)
+    radius : float
+        Positive radius (m).
+    direction : {"ccw", "cw"}
+    """
+
+    center: tuple[float, float]
+    radius: float
+    direction: str = "ccw"
+    periodic: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        try:
+            cx, cy = self.center  # type: ignore[misc]
+        except (TypeError, ValueError):
+            raise ScenarioError(f"circle center must be [x, y]; got {self.center!r}") from None
+        object.__setattr__(
+            self, "center", (_finite_float(cx, "circle center x"), _finite_float(cy, "circle center y"))
+        )
+        radius = _finite_float(self.radius, "circle radius")
+        if radius <= 0.0:
+            raise ScenarioError(f"circle radius must be > 0; got {radius!r}")
+        object.__setattr__(self, "radius", radius)
+        if self.direction not in ("ccw", "cw"):
+            raise ScenarioError(f"circle direction must be 'ccw' or 'cw'; got {self.direction!r}")
+
+    @property
+    def length(self) -> float:
+        return 2.0 * math.pi * self.radius
+
+    @property
+    def _sense(self) -> float:
+        return 1.0 if self.direction == "ccw" else -1.0
+
+    def sample(self, s: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        s = np.asarray(s, dtype=float)
+        phi = self._sense * s / self.radius
+        point = np.stack(
+            [self.center[0] + self.radius * np.cos(phi), self.center[1] + self.radius * np.sin(phi)],
+            axis=-1,
+        )
+        heading = phi + self._sense * (0.5 * math.pi)
+        curvature = np.full(s.shape, self._sense / self.radius)
+        return point, heading, curvature, np.zeros(s.shape)
+
+    def project(self, points: Any, s_hint: Any = None, *, window: float = 1.0) -> np.ndarray:
+        q = np.asarray(points, dtype=float)
+        phi = np.arctan2(q[..., 1] - self.center[1], q[..., 0] - self.center[0])
+        s_raw = self._sense * self.radius * phi
+        period = self.length
+        if s_hint is None:
+            return np.mod(s_raw, period)
+        hint = np.asarray(s_hint, dtype=float)
+        # the representative of s_raw (mod the period) nearest to the hint
+        return hint + (np.mod(s_raw - hint + 0.5 * period, period) - 0.5 * period)
+
+
+# ---------------------------------------------------------------------------------------------
+# Waypoints smoothed by clothoid pairs
+# ---------------------------------------------------------------------------------------------
+
+_LINE, _SPIRAL_IN, _SPIRAL_OUT = 0, 1, 2
+_MAX_TURN = math.pi - 1e-3  # a corner turning more than this is a reversal (cannot be blended)
+
+
+def _unit_clothoid(sigma: np.ndarray, sharpness: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(int_0^sigma cos(k t^2/2) dt, int_0^sigma sin(k t^2/2) dt)`` for signed sharpness ``k``.
+
+    Where ``k = 0`` the result is the straight line ``(sigma, 0)``.
+    """
+    magnitude = np.abs(sharpness)
+    safe = np.where(magnitude > 0.0, magnitude, 1.0)
+    scale = np.sqrt(safe / math.pi)
+    fresnel_s, fresnel_c = fresnel(scale * sigma)
+    along = np.where(magnitude > 0.0, fresnel_c / scale, sigma)
+    across = np.where(magnitude > 0.0, np.sign(sharpness) * fresnel_s / scale, 0.0)
+    return along, across
+
+
+def _tangent_length_ratio(turn: float) -> float:
+    """Tangent length of a symmetric clothoid pair turning by ``turn`` (> 0), per unit spiral length.
+
+    A spiral of length ``L`` and sharpness ``turn / L^2`` ends at ``(x_e, y_e)`` heading
+    ``turn/2``; its end lies on the corner's bisector when the corner vertex is at distance
+    ``T = x_e + y_e tan(turn/2)`` from the spiral's start.
+    """
+    z = math.sqrt(turn / math.pi)
+    fresnel_s, fresnel_c = fresnel(z)
+    return float(math.sqrt(math.pi / turn) * (fresnel_c + fresnel_s * math.tan(0.5 * turn)))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class WaypointPath(Path):
+    """A polyline through ``points`` whose corners are replaced by clothoid pairs.
+
+    Each interior vertex turning by ``Delta`` gets two mirror-image Euler spirals of length
+    ``L_s`` and sharpness ``Delta / L_s^2``: the curvature ramps linearly from 0 to
+    ``Delta / L_s`` and back, so it is continuous along the whole path and ``g_c`` is piecewise
+    constant. ``L_s = |Delta| * corner_radius`` (the sharpest radius of the blend is then
+    ``corner_radius``) unless the blend would use more than ``max_blend_fraction`` of an
+    adjacent segment, in which case it is shortened to fit (and turns more sharply). The path
+    cuts the corners: it passes near, not through, the interior waypoints, and starts and ends
+    exactly at the first and last waypoints. ``s`` runs over ``[0, length]``; evaluated outside
+    it, the first and last segments are extended straight.
+
+    Parameters
+    ----------
+    points : array_like of shape (n, 2)
+        At least two waypoints; consecutive ones distinct; no corner may reverse the direction
+        (turn of almost pi).
+    corner_radius : float, default 1.0
+        Smallest radius of curvature (m) of a blend that has room.
+    max_blend_fraction : float, default 0.5
+        Largest fraction of a segment one blend may use, in (0, 0.5].
+
+    Attributes
+    ----------
+    piece_start : ndarray of shape (P,)
+        Arc length where each piece (segment or spiral) starts.
+    """
+
+    points: Any
+    corner_radius: float = 1.0
+    max_blend_fraction: float = 0.5
+    piece_start: np.ndarray = field(init=False, repr=False)
+    _kind: np.ndarray = field(init=False, repr=False)
+    _anchor: np.ndarray = field(init=False, repr=False)
+    _anchor_heading: np.ndarray = field(init=False, repr=False)
+    _sharpness: np.ndarray = field(init=False, repr=False)
+    _piece_length: np.ndarray = field(init=False, repr=False)
+    _length: float = field(init=False, repr=False)
+    _grid_s: np.ndarray = field(init=False, repr=False)
+    _grid_points: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        points = self._validated_points()
+        corner_radius = _finite_float(self.corner_radius, "corner_radius")
+        fraction = _finite_float(self.max_blend_fraction, "max_blend_fraction")
+        if corner_radius <= 0.0:
+            raise ScenarioError(f"corner_radius must be > 0; got {corner_radius!r}")
+        if not 0.0 < fraction <= 0.5:
+            raise ScenarioError(f"max_blend_fraction must lie in (0, 0.5]; got {fraction!r}")
+        object.__setattr__(self, "points", points)
+        object.__setattr__(self, "corner_radius", corner_radius)
+        object.__setattr__(self, "max_blend_fraction", fraction)
+
+        chords = np.diff(points, axis=0)
+        seg_length = np.hypot(chords[:, 0], chords[:, 1])
+        seg_heading = np.arctan2(chords[:, 1], chords[:, 0])
+        turns = wrap_angle(np.diff(seg_heading))
+        bad = np.flatnonzero(np.abs(turns) > _MAX_TURN)
+        if bad.size:
+            j = int(bad[0]) + 1
+            raise ScenarioError(
+                f"waypoint {j} reverses the direction (turn of {math.degrees(turns[j - 1]):.2f} deg); "
+                "a smooth path cannot turn back on itself"
+            )
+        # tangent length T and spiral length L_s of every interior corner
+        tangent = np.zeros(len(points))
+        spiral = np.zeros(len(points))
+        for j, turn in enumerate(np.abs(turns), start=1):
+            if turn == 0.0:
+                continue
+            ratio = _tangent_length_ratio(float(turn))
+            room = fraction * min(seg_length[j - 1], seg_length[j])
+            tangent[j] = min(turn * corner_radius * ratio, room)
+            spiral[j] = tangent[j] / ratio
+
+        kind, anchor, anchor_heading, sharpness, piece_length = [], [], [], [], []
+        heading = float(seg_heading[0])
+        for j in range(len(points) - 1):
+            direction = np.array([math.cos(seg_heading[j]), math.sin(seg_heading[j])])
+            start = points[j] + tangent[j] * direction
+            line_length = seg_length[j] - tangent[j] - tangent[j + 1]
+            kind.append(_LINE)
+            anchor.append(start)
+            anchor_heading.append(heading)
+            sharpness.append(0.0)
+            piece_length.append(max(line_length, 0.0))
+            corner = j + 1
+            if corner < len(points) - 1 and spiral[corner] > 0.0:
+                turn = float(turns[corner - 1])
+                k = turn / spiral[corner] ** 2
+                out_direction = np.array([math.cos(seg_heading[corner]), math.sin(seg_heading[corner])])
+                kind += [_SPIRAL_IN, _SPIRAL_OUT]
+                anchor += [points[corner] - tangent[corner] * direction,
+                           points[corner] + tangent[corner] * out_direction]
+                anchor_heading += [heading, heading + turn]
+                sharpness += [k, k]
+                piece_length += [spiral[corner], spiral[corner]]
+            if corner < len(points) - 1:
+                heading += float(turns[corner - 1])
+
+        piece_length_arr = np.array(piece_length)
+        starts = np.concatenate([[0.0], np.cumsum(piece_length_arr)[:-1]])
+        object.__setattr__(self, "piece_start", starts)
+        object.__setattr__(self, "_kind", np.array(kind))
+        object.__setattr__(self, "_anchor", np.array(anchor))
+        object.__setattr__(self, "_anchor_heading", np.array(anchor_heading))
+        object.__setattr__(self, "_sharpness", np.array(sharpness))
+        object.__setattr__(self, "_piece_length", piece_length_arr)
+        object.__setattr__(self, "_length", float(piece_length_arr.sum()))
+        for name in ("piece_start", "_kind", "_anchor", "_anchor_heading", "_sharpness", "_piece_length"):
+            getattr(self, name).flags.writeable = False
+        # dense samples for the global search of `project`
+        spacing = min(0.05, 0.25 * corner_radius, self._length / 64.0)
+        grid_s = np.linspace(0.0, self._length, max(int(math.ceil(self._length / spacing)), 1) + 1)
+        object.__setattr__(self, "_grid_s", grid_s)
+        object.__setattr__(self, "_grid_points", self.sample(grid_s)[0])
+
+    def _validated_points(self) -> np.ndarray:
+        try:
+            points = np.array(self.points, dtype=float)
+        except (TypeError, ValueError):
+            raise ScenarioError("waypoints must be a list of [x, y] pairs") from None
+        if points.ndim != 2 or points.shape[1] != 2 or points.shape[0] < 2:
+            raise ScenarioError(f"waypoints must have shape (n >= 2, 2); got shape {points.shape}")
+        if not np.all(np.isfinite(points)):
+            raise ScenarioError("waypoints must be finite")
+        steps = np.hypot(*np.diff(points, axis=0).T)
+        repeated = np.flatnonzero(steps <= 1e-9)
+        if repeated.size:
+            j = int(repeated[0])
+            raise ScenarioError(f"waypoints {j} and {j + 1} coincide; consecutive waypoints must differ")
+        points.flags.writeable = False
+        return points
+
+    @property
+    def length(self) -> float:
+        return self._length
+
+    @property
+    def s_min(self) -> float:
+        return 0.0
+
+    @property
+    def s_max(self) -> float:
+        return self._length
+
+    @property
+    def sample_spacing(self) -> float:
+        """Spacing (m) of the dense samples used to start projections."""
+        return float(self._grid_s[1] - self._grid_s[0])
+
+    def sample(self, s: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        s = np.asarray(s, dtype=float)
+        piece = np.clip(np.searchsorted(self.piece_start, s, side="right") - 1, 0, len(self._kind) - 1)
+        kind = self._kind[piece]
+        k = self._sharpness[piece]
+        theta0 = self._anchor_heading[piece]
+        anchor = self._anchor[piece]
+        sigma = s - self.piece_start[piece]
+        # spiral-out pieces are evaluated backwards from their end (curvature -k * remaining)
+        out = kind == _SPIRAL_OUT
+        remaining = self._piece_length[piece] - sigma
+        along, across = _unit_clothoid(np.where(out, remaining, sigma), np.where(out, -k, k))
+        sign = np.where(out, -1.0, 1.0)
+        cos0, sin0 = np.cos(theta0), np.sin(theta0)
+        point = np.stack(
+            [anchor[..., 0] + sign * (cos0 * along - sin0 * across),
+             anchor[..., 1] + sign * (sin0 * along + cos0 * across)],
+            axis=-1,
+        )
+        heading = np.where(out, theta0 - 0.5 * k * remaining**2, theta0 + 0.5 * k * sigma**2)
+        curvature = np.where(out, k * remaining, k * sigma)
+        curvature_rate = np.where(out, -k, k)
+        return point, heading, curvature, curvature_rate
+
+    def project(self, points: Any, s_hint: Any = None, *, window: float = 1.0) -> np.ndarray:
+        q = np.asarray(points, dtype=float).reshape(-1, 2)
+        h = self.sample_spacing
+        if s_hint is None:
+            s0 = self._nearest_on_samples(q)
+        else:
+            s0 = self._descend_from_hint(q, np.asarray(s_hint, dtype=float).reshape(-1), window)
+        lower = np.clip(s0 - h, 0.0, self._length)
+        upper = np.clip(s0 + h, 0.0, self._length)
+        if s_hint is not None:
+            hint = np.asarray(s_hint, dtype=float).reshape(-1)
+            lower = np.maximum(lower, hint - window)
+            upper = np.minimum(upper, hint + window)
+        return _refine_projection(self, q, s0, lower, upper)
+
+    def _nearest_on_samples(self, q: np.ndarray) -> np.ndarray:
+        """Global closest point on the polyline of the dense samples (chunked over points)."""
+        a = self._grid_points[:-1]
+        d = np.diff(self._grid_points, axis=0)
+        d2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
+        out = np.empty(len(q))
+        chunk = max(1, 2_000_000 // max(len(a), 1))
+        for start in range(0, len(q), chunk):
+            block = q[start:start + chunk]
+            rel = block[:, None, :] - a[None, :, :]
+            t = np.clip(np.einsum("nij,ij->ni", rel, d) / d2, 0.0, 1.0)
+            gap = rel - t[..., None] * d
+            best = np.argmin(np.einsum("nij,nij->ni", gap, gap), axis=1)
+            rows = np.arange(len(block))
+            out[start:start + chunk] = self._grid_s[best] + t[rows, best] * (
+                self._grid_s[best + 1] - self._grid_s[best]
+            )
+        return out
+
+    def _descend_from_hint(self, q: np.ndarray, hint: np.ndarray, window: float) -> np.ndarray:
+        """Local minimum of the distance reached by walking downhill on a grid from the hint."""
+        h = self.sample_spacing
+        steps = max(int(math.ceil(window / h)), 1)
+        offsets = np.arange(-steps, steps + 1) * (window / steps)
+        hint = np.clip(hint, 0.0, self._length)
+        cand = np.clip(hint[:, None] + offsets[None, :], 0.0, self._length)
+        p = self.sample(cand)[0]
+        dist2 = np.sum((p - q[:, None, :]) ** 2, axis=-1)
+        centre = steps
+        rows = np.arange(len(q))
+        # number of consecutive strictly-downhill grid steps to the right / left of the hint
+        right_down = dist2[:, centre + 1:] < dist2[:, centre:-1]
+        left_down = dist2[:, :centre][:, ::-1] < dist2[:, 1:centre + 1][:, ::-1]
+        n_right = np.where(right_down.all(axis=1), steps, np.argmin(right_down, axis=1))
+        n_left = np.where(left_down.all(axis=1), steps, np.argmin(left_down, axis=1))
+        go_right = right_down[:, 0] & (~left_down[:, 0] | (dist2[:, centre + 1] <= dist2[:, centre - 1]))
+        index = np.where(go_right, centre + n_right, centre - n_left)
+        return cand[rows, index]
+
+
+def _refine_projection(
+    path: Path, q: np.ndarray, s0: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> np.ndarray:
+    """Minimise ``|q - p(s)|^2`` on ``[lower, upper]`` by safeguarded Newton (rtsafe).
+
+    The derivative of ``|q - p(s)|^2 / 2`` is ``-s1`` and the second derivative ``1 - c_c y1``.
+    Where the derivative does not change sign over the bracket, the lower end (increasing
+    distance) or the upper end (decreasing) is the minimum.
+    """
+    s1_lo, _ = path.frenet(q, lower)
+    s1_hi, _ = path.frenet(q, upper)
+    at_lower = -s1_lo >= 0.0
+    at_upper = ~at_lower & (-s1_hi <= 0.0)
+    lo, hi = lower.copy(), upper.copy()
+    s = np.clip(s0, lo, hi)
+    for _ in range(60):
+        p, theta_c, c_c, _ = path.sample(s)
+        dx, dy = q[:, 0] - p[:, 0], q[:, 1] - p[:, 1]
+        s1 = np.cos(theta_c) * dx + np.sin(theta_c) * dy
+        y1 = -np.sin(theta_c) * dx + np.cos(theta_c) * dy
+        slope = -s1
+        lo = np.where(slope < 0.0, s, lo)
+        hi = np.where(slope > 0.0, s, hi)
+        bend = 1.0 - c_c * y1
+        newton = s + s1 / np.where(bend > 0.0, bend, 1.0)
+        inside = (bend > 0.0) & (newton > lo) & (newton < hi)
+        s_next = np.where(inside, newton, 0.5 * (lo + hi))
+        if np.all(np.abs(s_next - s) <= 1e-13 * (1.0 + np.abs(s))):
+            s = s_next
+            break
+        s = s_next
+    return np.where(at_lower, lower, np.where(at_upper, upper, s))
