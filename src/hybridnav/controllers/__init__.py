@@ -13,6 +13,8 @@ from hybridnav.controllers._registry import (
 from hybridnav.controllers import open_loop as _open_loop  # noqa: E402,F401
 from hybridnav.controllers import point as _point  # noqa: E402,F401
 from hybridnav.controllers import formation as _formation  # noqa: E402,F401
+from hybridnav.controllers import reactive as _reactive  # noqa: E402,F401
+from hybridnav.controllers import tracking as _tracking  # noqa: E402,F401
 
 __all__ = [
     "CONTROLLERS",
