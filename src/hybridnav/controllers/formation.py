@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
-from pydantic import field_validator, model_validator
+from pydantic import ValidationInfo, field_validator, model_validator
 
 from hybridnav.controllers._registry import ControllerConfig, RobotBuild, register_controller
 from hybridnav.errors import ScenarioError
@@ -317,6 +317,8 @@ class FormationFollowerConfig(ControllerConfig):
 
     type: Literal["formation_follower"]
     leader: str
+    supervisor: SupervisorSettings = SupervisorSettings()
+    """(Declared before ``distance``, which is checked against its sensitivity sphere.)"""
     distance: PositiveFloat
     """Desired distance d_d from the leader's centre to the hand point (m)."""
     bearing: Angle
@@ -326,7 +328,6 @@ class FormationFollowerConfig(ControllerConfig):
     sensor: str = "pioneer_sonar6"
     """Name of the six-sonar range ring it reads."""
     gains: FormationGains = FormationGains()
-    supervisor: SupervisorSettings = SupervisorSettings()
 
     required: ClassVar[tuple[str, ...]] = ("leader", "distance", "bearing")
     needs_sensor: ClassVar[bool] = True
@@ -338,14 +339,16 @@ class FormationFollowerConfig(ControllerConfig):
             raise ValueError("the leader's name is empty")
         return leader
 
-    @model_validator(mode="after")
-    def _outside_sphere(self) -> FormationFollowerConfig:
-        if self.distance <= self.supervisor.sphere:
+    @field_validator("distance")
+    @classmethod
+    def _outside_sphere(cls, distance: float, info: ValidationInfo) -> float:
+        settings = info.data.get("supervisor")
+        if settings is not None and distance <= settings.sphere:
             raise ValueError(
-                f"distance ({self.distance:g} m) must exceed the sensitivity sphere supervisor.sphere "
-                f"({self.supervisor.sphere:g} m): the follower would stop at its place in the formation"
+                f"must exceed the sensitivity sphere supervisor.sphere ({settings.sphere:g} m), or the "
+                f"follower stops at its place in the formation; got {distance:g}"
             )
-        return self
+        return distance
 
     def warnings(self) -> list[tuple[str, str]]:
         g = self.gains

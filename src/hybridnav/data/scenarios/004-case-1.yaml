@@ -28,7 +28,7 @@ robots:
       bearing: 135 deg
       period: 0.1
 sim:
-  dt: 0.01
+  dt: 0.1
   duration: 20.0
-  integrator: rk4
+  integrator: exact
   stop: duration
