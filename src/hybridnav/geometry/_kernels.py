@@ -20,9 +20,11 @@ from numba import njit, prange
 
 from hybridnav.geometry._primitives import (
     CULL_MARGIN,
+    beyond,
     bounds_signed_distance,
     crosses_rightward,
     point_segment_distance,
+    point_segment_distance2,
     ray_circle_hit,
     ray_edge_hit,
     segment_segment_distance,
@@ -36,7 +38,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _loop_distance_and_parity(px, py, edges, start, stop):  # pragma: no cover - compiled
     """Distance from p to the edges start:stop and the even-odd crossing parity."""
     distance = math.inf
@@ -52,7 +54,17 @@ def _loop_distance_and_parity(px, py, edges, start, stop):  # pragma: no cover -
     return distance, inside
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, inline="always", error_model="numpy")
+def _loop_parity(px, py, edges, start, stop):  # pragma: no cover - compiled
+    """Even-odd crossing parity of p for the edges start:stop (True = inside)."""
+    inside = False
+    for e in range(start, stop):
+        if crosses_rightward(px, py, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]):
+            inside = not inside
+    return inside
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
 def signed_distance_kernel(
     points,
     circles,
@@ -86,10 +98,17 @@ def signed_distance_kernel(
             if value < best or (value == best and circle_owner[j] < who):
                 best = value
                 who = circle_owner[j]
+        # Upper bound on the nearest loop: the distance to any of its vertices.
+        prune2 = math.inf
+        for j in range(loop_owner.shape[0]):
+            dx = px - edges[loop_start[j], 0]
+            dy = py - edges[loop_start[j], 1]
+            prune2 = min(prune2, dx * dx + dy * dy)
+        prune = min(best, math.sqrt(prune2))
         for j in range(loop_owner.shape[0]):
             dx = px - loop_bound[j, 0]
             dy = py - loop_bound[j, 1]
-            if math.sqrt(dx * dx + dy * dy) - loop_bound[j, 2] > best:
+            if beyond(dx * dx + dy * dy, loop_bound[j, 2], min(best, prune)):
                 continue
             value, inside = _loop_distance_and_parity(px, py, edges, loop_start[j], loop_stop[j])
             if loop_closed[j] and inside:
@@ -102,7 +121,7 @@ def signed_distance_kernel(
     return distance_out, owner_out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def swept_clearance_kernel(
     starts,
     ends,
@@ -144,9 +163,23 @@ def swept_clearance_kernel(
             if value < best or (value == best and circle_owner[j] < who):
                 best = value
                 who = circle_owner[j]
+        # Upper bound on the nearest loop's value: the distance to any of its vertices
+        # (the start's distance to any vertex bounds the path's distance to that loop)
+        prune2 = math.inf
         for j in range(loop_owner.shape[0]):
-            reach = point_segment_distance(loop_bound[j, 0], loop_bound[j, 1], p0x, p0y, p1x, p1y)
-            if reach - loop_bound[j, 2] > best:
+            dx = p0x - edges[loop_start[j], 0]
+            dy = p0y - edges[loop_start[j], 1]
+            prune2 = min(prune2, dx * dx + dy * dy)
+        prune = min(best, math.sqrt(prune2))
+        step = math.sqrt((p1x - p0x) ** 2 + (p1y - p0y) ** 2)
+        for j in range(loop_owner.shape[0]):
+            # cheap cull from the start point (the path stays within `step` of it), then exact
+            dx = p0x - loop_bound[j, 0]
+            dy = p0y - loop_bound[j, 1]
+            if beyond(dx * dx + dy * dy, loop_bound[j, 2] + step, min(best, prune)):
+                continue
+            reach2 = point_segment_distance2(loop_bound[j, 0], loop_bound[j, 1], p0x, p0y, p1x, p1y)
+            if beyond(reach2, loop_bound[j, 2], min(best, prune)):
                 continue
             value = math.inf
             for e in range(loop_start[j], loop_stop[j]):
@@ -157,13 +190,11 @@ def swept_clearance_kernel(
                     ),
                 )
             if loop_closed[j]:
-                d0, inside0 = _loop_distance_and_parity(
-                    p0x, p0y, edges, loop_start[j], loop_stop[j]
-                )
-                d1, inside1 = _loop_distance_and_parity(
-                    p1x, p1y, edges, loop_start[j], loop_stop[j]
-                )
+                inside0 = _loop_parity(p0x, p0y, edges, loop_start[j], loop_stop[j])
+                inside1 = _loop_parity(p1x, p1y, edges, loop_start[j], loop_stop[j])
                 if inside0 or inside1 or value == 0.0:
+                    d0, _ = _loop_distance_and_parity(p0x, p0y, edges, loop_start[j], loop_stop[j])
+                    d1, _ = _loop_distance_and_parity(p1x, p1y, edges, loop_start[j], loop_stop[j])
                     signed0 = -d0 if inside0 else d0
                     signed1 = -d1 if inside1 else d1
                     value = min(min(signed0, signed1), 0.0)
@@ -179,7 +210,7 @@ def swept_clearance_kernel(
 _CHUNK = 64
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cast_robot(
     i,
     ox,
@@ -203,6 +234,8 @@ def _cast_robot(
 ):  # pragma: no cover - compiled
     """Cast the K rays of robot i (origins ox, oy; unit directions ux, uy) into out[i]."""
     k_rays = ox.shape[0]
+    if k_rays == 0:
+        return
     # Broad phase: one circle around all of this robot's rays.
     centre_x = 0.0
     centre_y = 0.0
@@ -267,11 +300,7 @@ def _cast_robot(
             if gap_x * gap_x + gap_y * gap_y > limit * limit:
                 continue
             if loop_closed[j] and cx * cx + cy * cy <= limit * limit:
-                inside = False
-                for e in range(loop_start[j], loop_stop[j]):
-                    if crosses_rightward(x, y, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]):
-                        inside = not inside
-                if inside:
+                if _loop_parity(x, y, edges, loop_start[j], loop_stop[j]):
                     best = 0.0
                     break
             for e in range(loop_start[j], loop_stop[j]):
@@ -283,7 +312,7 @@ def _cast_robot(
         out[i, k] = best
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def cast_rays_kernel(
     origins,
     directions,
@@ -330,7 +359,7 @@ def cast_rays_kernel(
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def cast_body_rays_kernel(
     poses,
     body_rays,
