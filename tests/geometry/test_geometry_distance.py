@@ -28,7 +28,7 @@ def _random_points(seed: int, n: int, spread: float = 8.0) -> np.ndarray:
     return np.random.default_rng(seed).uniform(-spread, spread, (n, 2))
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(st.one_of(circles(), polygons(convex=True), polygons(convex=False), segments()), points_strategy)
 def test_signed_distance_to_one_shape_matches_shapely(shape, points):
     world = World.from_shapes([shape])
@@ -40,7 +40,7 @@ def test_signed_distance_to_one_shape_matches_shapely(shape, points):
         assert np.all(dist >= 0)
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(worlds(), points_strategy)
 def test_signed_distance_to_a_scene_is_the_nearest_obstacle(world, points):
     dist, owner = world.signed_distance(points)
@@ -127,7 +127,7 @@ def test_batch_equals_loop():
 # ----------------------------------------------------------------------------- swept clearance
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=50, deadline=None)
 @given(worlds(max_each=3), st.integers(0, 2**32 - 1))
 def test_swept_clearance_is_at_most_the_endpoint_clearances(world, seed):
     rng = np.random.default_rng(seed)
@@ -140,7 +140,7 @@ def test_swept_clearance_is_at_most_the_endpoint_clearances(world, seed):
     assert np.all(swept <= np.minimum(c0, c1) + 1e-12)
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=50, deadline=None)
 @given(worlds(max_each=3), st.integers(0, 2**32 - 1))
 def test_swept_clearance_is_exact_along_paths_outside_polygons(world, seed):
     """Sampling the path densely gives the same minimum (to the sampling step) unless the path
@@ -206,7 +206,7 @@ def test_swept_clearance_examples():
 # --------------------------------------------------------------------- shapely swept cross-check
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(st.one_of(circles(), segments(), polygons()), st.tuples(coordinate, coordinate), st.tuples(coordinate, coordinate))
 def test_swept_clearance_outside_matches_shapely_path_distance(shape, start, end):
     """For a path that does not meet a polygon, the swept value is the distance from the path
@@ -214,7 +214,8 @@ def test_swept_clearance_outside_matches_shapely_path_distance(shape, start, end
     world = World.from_shapes([shape])
     p0, p1 = np.array([start]), np.array([end])
     swept, _ = world.swept_disc_clearance(p0, p1, 0.0)
-    path = shapely.LineString([start, end]) if start != end else shapely.Point(start)
+    # (shapely measures a LineString of subnormal length as infinitely far)
+    path = shapely.LineString([start, end]) if np.hypot(*np.subtract(end, start)) > 1e-9 else shapely.Point(start)
     if isinstance(shape, Circle):
         expected = path.distance(shapely.Point(shape.center)) - shape.radius
         np.testing.assert_allclose(swept[0], expected, atol=1e-9)

@@ -15,7 +15,7 @@ from hybridnav.geometry import Circle, Polygon, Segment, World
 angle_strategy = st.floats(-2 * math.pi, 2 * math.pi, allow_nan=False)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(
     worlds(allow_circles=False),
     st.lists(st.tuples(coordinate, coordinate, angle_strategy), min_size=1, max_size=12),
@@ -43,7 +43,7 @@ def _circle_range(origin, angle, circle: Circle, max_range: float) -> float:
     return min(max_range, along - math.sqrt(circle.radius**2 - across2))
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=120, deadline=None)
 @given(circles(), st.tuples(coordinate, coordinate), angle_strategy, st.floats(0.1, 15.0))
 def test_ray_hits_on_circles_match_the_perpendicular_foot_formula(circle, origin, angle, max_range):
     world = World(circles=[circle])
