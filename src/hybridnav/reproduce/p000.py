@@ -1,0 +1,226 @@
+"""Seed 000 (Azzabi, Regaieg, Adouane, Nasri, ICINCO 2014): reactive navigation with limit cycles.
+
+The simulation part: the SPEC §0.6 [D] scene run with the bare ``D_PRO`` rule (``d_detect = inf``,
+the SPEC §0.7 reference run) and with detection (``d_detect = 1.0`` m), drawn as
+
+- the paths with the obstacle, its circle of influence ``R_I`` (= the limit cycle ``R_c``), the
+  target disc and the switch points;
+- the mode over time (switch moments);
+- the Lyapunov functions ``V1 = d^2/2`` (attraction) and ``V2 = theta_e^2/2`` (avoidance) with
+  the switch-ins marked;
+
+and the SPEC §0.7 checks 1-3 as rows. The verification figures (reachability envelopes) are added
+by :mod:`hybridnav.verify` through :func:`reproduce`; :func:`simulation_figures` is the part that
+needs only the simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hybridnav.data import scenario_path
+from hybridnav.diagnostics import switching_report
+from hybridnav.reproduce._report import PaperResult, Row
+from hybridnav.scenario import load_scenario
+from hybridnav.sim import simulate
+
+__all__ = ["TITLE", "SCENARIOS", "simulation_figures", "reproduce"]
+
+TITLE = "Azzabi et al. 2014 — limit-cycle reactive navigation, hybrid bounding"
+
+#: the two bundled runs: (scenario, label)
+SCENARIOS = (
+    ("000-reactive-limit-cycle-nodetect", "d_detect = inf (reference run)"),
+    ("000-reactive-limit-cycle", "d_detect = 1.0 m"),
+)
+
+_CHECK = "SPEC 000 §0.7"
+_FLOOR = 1e-18  # V below this is drawn at it (log scale; V2 reaches rounding level)
+
+
+def _run(name: str) -> tuple[Any, Any, dict[str, np.ndarray]]:
+    """Simulate a bundled scenario; return the scenario, trace and per-sample quantities."""
+    scenario = load_scenario(scenario_path(name))
+    trace = simulate(scenario)
+    n = int(trace.n_recorded[0])
+    pose = trace.pose[0, 0, :n]
+    cfg = scenario.controllers[0]
+    centre = np.array(scenario.spec.world.obstacles[0].circle.center)
+    r_o = scenario.spec.world.obstacles[0].circle.radius
+    l1 = cfg.gains.l1
+    p = pose[:, :2] + l1 * np.column_stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])])
+    data = {
+        "t": trace.t[:n],
+        "pose": pose,
+        "mode": np.array(trace.mode_labels(0, 0)),
+        "V": trace.lyapunov[0, 0, :n],
+        "D_RO": np.hypot(pose[:, 0] - centre[0], pose[:, 1] - centre[1]),
+        "R_O": np.full(n, r_o),
+        "P_error": np.hypot(p[:, 0] - cfg.goal[0], p[:, 1] - cfg.goal[1]),
+    }
+    return scenario, trace, data
+
+
+def _rows_reference(scenario: Any, trace: Any, data: dict[str, np.ndarray]) -> list[Row]:
+    cfg = scenario.controllers[0]
+    gains = cfg.gains
+    r_i = scenario.spec.robots[0].radius + data["R_O"][0] + gains.margin
+    events = trace.events_of(0)
+    switch_t = [e.t for e in events if e.target != "at_goal"]
+    final = trace.metrics[0]["robot"]["final"]
+    report = switching_report(trace)
+    in_attraction = data["mode"] == "attraction"
+    in_avoidance = data["mode"] == "avoidance"
+    # check 2: theta_e decays as theta_e(0) exp(-Kp t) in q2, i.e. V2(t) = V2(0) exp(-2 Kp t)
+    k0 = int(np.flatnonzero(in_avoidance)[0])
+    k1 = k0 + int(round(1.0 / scenario.spec.sim.dt))
+    decay = data["V"][k1] / data["V"][k0] if data["V"][k0] > 0 else math.nan
+    expected_decay = math.exp(-2.0 * gains.Kp * (data["t"][k1] - data["t"][k0]))
+    last_avoid = int(np.flatnonzero(in_avoidance)[-1])
+    centre_to_target = math.hypot(final[0] - cfg.goal[0], final[1] - cfg.goal[1])
+    min_dro = float(data["D_RO"].min())
+    rows = [
+        Row("000", "reference run: switch times (s)", (0.0, 12.6), tuple(switch_t), "±0.05 s",
+            len(switch_t) == 2 and abs(switch_t[0]) < 0.05 and abs(switch_t[1] - 12.6) < 0.05,
+            f"{_CHECK} check 3: one q1→q2 and one q2→q1 switch for the obstacle"),
+        Row("000", "reference run: min D_RO (m)", 1.02, min_dro, f">= R_I = {r_i:g}", min_dro >= r_i,
+            "the robot converges to the cycle R_c = R_I from outside and never enters it; "
+            "the reported 1.02 is not matched to 0.01 (reconstructed laws; ours passes closest just after the exit)"),
+        Row("000", "reference run: stop (x, y) (m)", (9.85, -0.02), (final[0], final[1]), "±0.01 m",
+            abs(final[0] - 9.85) <= 0.01 and abs(final[1] + 0.02) <= 0.01,
+            f"stops when |P - T| <= goal_radius = {cfg.goal_radius:g} m"),
+        Row("000", "centre-to-target distance at the stop (m)", gains.l1, centre_to_target, "±0.01 m",
+            abs(centre_to_target - gains.l1) <= 0.01, f"{_CHECK} check 1: the centre settles l1 from the target"),
+        Row("000", "q1: increases of V1 = d²/2", 0, sum(1 for i in report.lyapunov_increases if i.mode == "attraction"),
+            "0", not any(i.mode == "attraction" for i in report.lyapunov_increases),
+            f"{_CHECK} check 1: V1 decreases strictly (dV1/dt = -K d²)"),
+        Row("000", "q2: V2(t0 + 1 s) / V2(t0)", expected_decay, decay, "rel. 1e-3",
+            bool(abs(decay - expected_decay) <= 1e-3 * expected_decay),
+            f"{_CHECK} check 2: theta_e = theta_e(0) exp(-Kp t)"),
+        Row("000", "q2: D_RO at the exit of avoidance (m)", r_i, float(data["D_RO"][last_avoid]), "±0.05 m",
+            abs(data["D_RO"][last_avoid] - r_i) <= 0.05, f"{_CHECK} check 2: r → R_c"),
+        Row("000", "MLF condition at switch-ins", "satisfied", "satisfied" if report.mlf_satisfied else "violated",
+            "", report.mlf_satisfied, "V1 and V2 at their switch-ins (see the Lyapunov figure)"),
+    ]
+    return rows
+
+
+def _rows_detection(scenario: Any, trace: Any, data: dict[str, np.ndarray]) -> list[Row]:
+    cfg = scenario.controllers[0]
+    events = trace.events_of(0)
+    first = events[0].t if events else math.nan
+    reach = data["D_RO"] - data["R_O"] <= cfg.d_detect
+    t_reach = float(data["t"][np.flatnonzero(reach)[0]]) if reach.any() else math.nan
+    switch_t = [e.t for e in events if e.target != "at_goal"]
+    return [
+        Row("000", "d_detect = 1 m: first switch (s)", t_reach, first, "same step",
+            abs(first - t_reach) < 0.5 * scenario.spec.sim.dt,
+            f"{_CHECK} check 3: the first switch moves to when D_RO - R_O first reaches 1.0 m"),
+        Row("000", "d_detect = 1 m: switches q1→q2→q1", 2, len(switch_t), "2", len(switch_t) == 2,
+            "one activation of avoidance for the obstacle"),
+        Row("000", "d_detect = 1 m: collision", False, trace.metrics[0]["robot"]["collided"], "",
+            not trace.metrics[0]["robot"]["collided"], ""),
+    ]
+
+
+def _draw_scene(ax: Any, scenario: Any, trace: Any, data: dict[str, np.ndarray], title: str) -> None:
+    from matplotlib.patches import Circle as CirclePatch
+
+    from hybridnav.viz import draw_world
+
+    cfg = scenario.controllers[0]
+    obstacle = scenario.spec.world.obstacles[0].circle
+    r_i = scenario.spec.robots[0].radius + obstacle.radius + cfg.gains.margin
+    draw_world(ax, scenario.spec.world)
+    ax.add_patch(CirclePatch(obstacle.center, r_i, fill=False, ls="--", ec="tab:red", lw=1.0,
+                             label=f"circle of influence R_I = {r_i:g} m"))
+    if cfg.target_radius is not None:
+        ax.add_patch(CirclePatch(cfg.goal, cfg.target_radius, fill=False, ec="tab:green", lw=1.0, label="target R_T"))
+    pose = data["pose"]
+    for mode, colour in (("attraction", "tab:blue"), ("avoidance", "tab:orange")):
+        xy = np.where((data["mode"] == mode)[:, None], pose[:, :2], np.nan)
+        ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.8, label=mode)
+    for e in trace.events_of(0):
+        k = min(int(np.searchsorted(data["t"], e.t)), len(pose) - 1)
+        ax.plot(pose[k, 0], pose[k, 1], "kx", ms=7, mew=1.5)
+        ax.annotate(f"{e.t:.2f} s", pose[k, :2], textcoords="offset points", xytext=(4, 6), fontsize=7)
+    ax.plot(*cfg.goal, "+", color="tab:green", ms=10)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(fontsize=7, loc="lower right")
+
+
+def _figures(out_dir: Path, runs: list[tuple[str, Any, Any, dict[str, np.ndarray]]]) -> list[Path]:
+    from hybridnav.viz import require_matplotlib, save_figure
+
+    plt = require_matplotlib()
+    figures = []
+    fig, axes = plt.subplots(len(runs), 1, figsize=(8, 3.4 * len(runs)), layout="constrained")
+    for ax, (label, scenario, trace, data) in zip(np.atleast_1d(axes), runs):
+        _draw_scene(ax, scenario, trace, data, f"paths, {label} (× = switch)")
+    figures.append(save_figure(fig, out_dir / "paths.png"))
+
+    fig, axes = plt.subplots(len(runs), 1, figsize=(8, 1.8 * len(runs)), sharex=True, layout="constrained")
+    names = ("attraction", "avoidance", "at_goal")
+    for ax, (label, _, trace, data) in zip(np.atleast_1d(axes), runs):
+        ax.step(data["t"], [names.index(m) for m in data["mode"]], where="post", color="k")
+        for e in trace.events_of(0):
+            ax.axvline(e.t, color="tab:red", lw=0.6, ls=":")
+        ax.set_yticks(range(3), names, fontsize=8)
+        ax.set_title(f"switch moments, {label}", fontsize=9)
+    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
+    figures.append(save_figure(fig, out_dir / "switch_moments.png"))
+
+    fig, axes = plt.subplots(len(runs), 1, figsize=(8, 2.8 * len(runs)), sharex=True, layout="constrained")
+    for ax, (label, _, trace, data) in zip(np.atleast_1d(axes), runs):
+        for mode, colour, name in (("attraction", "tab:blue", "V1 = d²/2"), ("avoidance", "tab:orange", "V2 = θe²/2")):
+            v = np.where(data["mode"] == mode, data["V"], np.nan)
+            ax.semilogy(data["t"], np.maximum(v, _FLOOR), color=colour, label=f"{mode}: {name}")
+            ins = [(e.t, e.lyapunov_in) for e in trace.events_of(0) if e.target == mode and np.isfinite(e.lyapunov_in)]
+            if ins:
+                ax.semilogy(*zip(*[(t, max(v_in, _FLOOR)) for t, v_in in ins]), "o", color=colour, ms=5,
+                            mfc="none", mew=1.5)
+        ax.set_title(f"Lyapunov function of the active mode, {label} (○ = switch-in)", fontsize=9)
+        ax.set_ylabel("V")
+        ax.legend(fontsize=7)
+    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
+    figures.append(save_figure(fig, out_dir / "lyapunov.png"))
+    return figures
+
+
+def simulation_figures(out_dir: Path) -> tuple[list[Path], list[Row]]:
+    """Simulate the two bundled seed-000 scenes and draw paths, switch moments and Lyapunov
+    functions into ``out_dir``.
+
+    Returns
+    -------
+    figures : list of Path
+    rows : list of Row
+        SPEC §0.7 checks 1-3, reported vs reproduced.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runs = []
+    rows: list[Row] = []
+    for (name, label), make_rows in zip(SCENARIOS, (_rows_reference, _rows_detection)):
+        scenario, trace, data = _run(name)
+        runs.append((label, scenario, trace, data))
+        rows += make_rows(scenario, trace, data)
+    return _figures(out_dir, runs), rows
+
+
+def reproduce(out_dir: Path) -> PaperResult:
+    figures, rows = simulation_figures(out_dir)
+    notes = [
+        "Scene and several laws are reconstructions (SPEC 000 [R]/[D]): attraction u = -K M⁻¹e at the "
+        "offset point, R_c = R_I, clockwise when the obstacle is right of or on the line robot→target, "
+        "segment filter and nearest obstacle, detection range d_detect. The paper's own figures show "
+        "reachability envelopes only (no legible numbers).",
+    ]
+    return PaperResult("000", TITLE, figures=figures, rows=rows, notes=notes)
