@@ -59,7 +59,7 @@ def run_command(file: Path, store: Path, engine: str, scheduler: str | None, wor
     click.echo(f"{result.new_runs} runs simulated, {result.skipped} already stored; "
                f"{result.done} done, {result.failed} failed of {result.total_runs} "
                f"({result.seconds:.1f} s, {result.runs_per_second:.0f} runs/s, "
-               f"{result.robot_steps / result.seconds / 1e6 if result.seconds else 0:.2f} M robot-steps/s, "
+               f"{result.robot_steps / result.seconds if result.seconds else 0:.3g} robot-steps/s, "
                f"engine {result.engine} x{result.workers}, batches of {result.batch_size})")
     click.echo(f"wrote {store}")
 
