@@ -4,6 +4,7 @@ supervisor in the loop, convoys, bad input, and the SPEC 004 §4.7 acceptance ch
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 
 import numpy as np
@@ -106,7 +107,7 @@ def test_joint_law_realises_the_gao_hung_reaching_law():
     psi_err = np.angle(np.exp(1j * (psi_ref - formation_state(leader, follower, GAINS.l).psi)))
     outside = np.abs(psi_err) > 2 * GAINS.epsilon
     assert outside.sum() > 20
-    sat = lambda x: np.clip(x / GAINS.epsilon, -1, 1)  # noqa: E731
+    sat = lambda x: np.clip(x / GAINS.epsilon, -1, 1)
     np.testing.assert_allclose((s1p - s1m) / (2 * h), -GAINS.p1 * s1 - GAINS.q1 * sat(s1), atol=2e-5)
     np.testing.assert_allclose(((s2p - s2m) / (2 * h))[outside],
                                (-GAINS.p2 * s2 - GAINS.q2 * sat(s2))[outside], atol=2e-5)
@@ -234,7 +235,7 @@ def test_wedge_of_four_converges():
 def _labels(trace, robot: str) -> list[str]:
     rt = supervisor_runtime()
     z = trace.controller_state[trace.robot_index(robot)][0]
-    return [rt.state_labels[int(round(q))] for q in z[: int(trace.n_recorded[0]), 2]]
+    return [rt.state_labels[round(q)] for q in z[: int(trace.n_recorded[0]), 2]]
 
 
 def test_case_6_stops_the_follower():
@@ -292,7 +293,7 @@ def test_obstacle_scenario_stops_then_resumes_and_logs_the_supervisor(tmp_path):
     states = [r["state"] for r in rows]
     assert "q22" not in states  # the supervisor disables ec3 in q21
     moves = {"q6", "q9", "q12", "q15", "q18"}
-    for a, b in zip(rows, rows[1:]):  # after a motion segment the cycle returns to q2 or meets an intrusion
+    for a, b in itertools.pairwise(rows):  # after a motion segment the cycle returns to q2 or meets an intrusion
         if a["state"] in moves and b["t"] != a["t"]:
             assert (b["event"], b["state"]) in {("ec1", "q2"), ("eu1", "q21")}
     intrusions = [i for i, r in enumerate(rows) if r["event"] == "eu1"]

@@ -53,27 +53,36 @@ from typing import Any, ClassVar, Literal, NamedTuple
 import numpy as np
 from pydantic import ValidationInfo, field_validator, model_validator
 
-from hybridnav.controllers._registry import ControllerConfig, RobotBuild, register_controller
+from hybridnav.controllers._registry import (
+    ControllerConfig,
+    RobotBuild,
+    register_controller,
+)
 from hybridnav.errors import ScenarioError
 from hybridnav.hybrid import Context, Controller, HybridAutomaton, Mode, Transition
-from hybridnav.scenario._types import Angle, NonNegativeFloat, PositiveFloat, StrictModel
+from hybridnav.scenario._types import (
+    Angle,
+    NonNegativeFloat,
+    PositiveFloat,
+    StrictModel,
+)
 from hybridnav.xp import numpy_namespace
 
 __all__ = [
-    "FormationGains",
-    "SupervisorSettings",
-    "FormationFollowerConfig",
-    "FormationFollower",
-    "FormationState",
     "FORMATION_STATE_NAMES",
     "SUPERVISOR_COLUMNS",
-    "hand_point",
-    "formation_state",
+    "FormationFollower",
+    "FormationFollowerConfig",
+    "FormationGains",
+    "FormationState",
+    "SupervisorSettings",
+    "formation_errors",
     "formation_matrices",
     "formation_rates",
-    "sliding_mode_acceleration",
+    "formation_state",
+    "hand_point",
     "leader_echoes",
-    "formation_errors",
+    "sliding_mode_acceleration",
     "supervisor_runtime",
     "write_supervisor_csv",
 ]
@@ -85,7 +94,6 @@ FORMATION_STATE_NAMES = ("v_c2", "omega_c2", "supervisor_state", "sonar_case", "
 SUPERVISOR_COLUMNS = ("t", "robot", "state", "event")
 """Columns of ``supervisor.csv``: one row per fired event, ``state`` = the state after it (q1…q22)."""
 
-_MODES = ("tracking", "stopped", "searching", "turning")
 _V, _W, _STATE, _CASE, _VALID, _TARGET = range(6)
 _MIN_DISTANCE = 1e-3  # d is clamped here in divisions (the follower stops long before)
 
@@ -356,12 +364,12 @@ class FormationFollowerConfig(ControllerConfig):
             return []
         critical = g.k_psi * g.epsilon / g.k0
         if g.phi_max is None:
-            return [("gains.phi_max", f"the k0 term is unbounded: on a curved leader path where |phi| exceeds "
+            return [("gains.phi_max", (f"the k0 term is unbounded: on a curved leader path where |phi| exceeds "
                                       f"k_psi*epsilon/k0 = {math.degrees(critical):.3g} deg a zero bearing error is "
-                                      f"unstable and the bearing settles off (SPEC 004 §4.5)")]
+                                      f"unstable and the bearing settles off (SPEC 004 §4.5)"))]
         if g.phi_max >= critical:
-            return [("gains.phi_max", f"phi_max = {g.phi_max:g} rad is not below k_psi*epsilon/k0 = {critical:.3g} rad: "
-                                      f"the bearing gain can vanish on curved leader paths (SPEC 004 §4.5)")]
+            return [("gains.phi_max", (f"phi_max = {g.phi_max:g} rad is not below k_psi*epsilon/k0 = {critical:.3g} rad: "
+                                      f"the bearing gain can vanish on curved leader paths (SPEC 004 §4.5)"))]
         return []
 
     def build(self, robot: RobotBuild) -> FormationFollower:
@@ -392,7 +400,7 @@ class _Cycle(NamedTuple):
     fired: np.ndarray  # (n, E) event indices
     case: np.ndarray  # (n,) sonar case 1..7
     valid: np.ndarray  # (n,) bool
-    mode: np.ndarray  # (n,) index into _MODES
+    mode: np.ndarray  # (n,) index into hybridnav.des.formation.MODES
     offset: np.ndarray  # (n,) bearing offset (rad)
     nearest: np.ndarray  # (n,) nearest reading (m)
     nearest_sonar: np.ndarray  # (n,) its sonar number 1..6
@@ -422,6 +430,9 @@ class FormationFollower(Controller):
         self.runtime = _settings_runtime(self.settings)
         self.state_names = FORMATION_STATE_NAMES
         self.output_writers = (write_supervisor_csv,)
+        from hybridnav.des.formation import MODES
+
+        self._mode_index = {name: MODES.index(name) for name in ("tracking", "stopped", "searching", "turning")}
         lost = "searching" if self.settings.search == "circle" else "turning"
         modes = (
             Mode("tracking", self._track, lyapunov=self._lyapunov),
@@ -451,8 +462,8 @@ class FormationFollower(Controller):
         return z
 
     def _is_sample(self, ctx: Context) -> bool:
-        step = int(round(ctx.t / ctx.dt)) if ctx.dt > 0 else 0
-        hold = max(int(round(self.config.period / ctx.dt)), 1) if ctx.dt > 0 else 1
+        step = round(ctx.t / ctx.dt) if ctx.dt > 0 else 0
+        hold = max(round(self.config.period / ctx.dt), 1) if ctx.dt > 0 else 1
         return step % hold == 0
 
     def sonar_case(self, ctx: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -485,7 +496,7 @@ class FormationFollower(Controller):
                       ref["bearing_offset_rad"].astype(float), nearest, sonar)
 
     def _guard(self, target: str, extra: Any) -> Any:
-        index = _MODES.index(target)
+        index = self._mode_index[target]
 
         def guard(ctx: Context) -> np.ndarray:
             if not self._is_sample(ctx):

@@ -31,7 +31,7 @@ robots:
     model: diffdrive
     preset: pioneer3dx
     start: [3.4, 3.0, -90 deg]
-    controller: {type: open_loop, v: [[0.0, 0.0], [2.0, 0.3]], omega: 0.0}
+    controller: {type: open_loop, v: [[0.0, 0.0], [2.0, 0.3], [16.0, 0.0]], omega: 0.0}
 sim:
   dt: 0.1
   duration: 40.0
