@@ -1,0 +1,184 @@
+"""Throughput of full ``gtg_ao_fw`` navigation at campaign scale (target >= 1 M robot-steps/s).
+
+N = 10 000 Khepera III robots (9-ray IR ring, diffdrive preset) are simulated as N independent runs
+of one batch — the way a campaign batches runs — among 10 square (polygon) obstacles, starts spread
+over the free arena so every mode occurs. Printed, measured side by side in this process:
+
+- hybridnav robot-steps/s over a window of ``--steps`` steps (default 100, rk4, no period: the
+  continuous closed loop, sensors read at every integrator stage);
+- a plain NumPy unicycle loop (go-to-goal law, same N, dt and integrator, no sensing) and the ratio;
+- where the time goes (cProfile): sensing (ray poses + ray casting), controller (mode flows, guards,
+  Lyapunov values), simulator (integration, limits, collision checks, bookkeeping).
+
+    .venv/bin/python benchmarks/bench_gtg_throughput.py [--robots 10000] [--steps 100]
+        [--integrator rk4|euler] [--threads 1] [--no-profile]
+
+``--threads`` sets the compiled kernels' threads (1 = as in a campaign worker). Ratios, not
+absolute times, compare across machines (docs: /work/shared/PERFORMANCE.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import os
+import pstats
+import sys
+import time
+
+import numpy as np
+
+DT = 0.01
+GOAL = (1.0, 1.0)
+
+
+def _gtg_available() -> bool:
+    try:
+        import hybridnav.controllers.egerstedt  # noqa: F401 - registers gtg_ao_fw
+    except ImportError:
+        return False
+    from hybridnav.controllers import CONTROLLERS
+
+    return "gtg_ao_fw" in CONTROLLERS
+
+
+def scenario(integrator: str, steps: int):
+    """The benchmark scenario: 10 squares of side 0.1 m in the unit square, goal (1, 1)."""
+    from hybridnav.campaign._sampling import random_obstacle_field
+    from hybridnav.campaign._spec import RandomObstacles
+    from hybridnav.scenario import scenario_from_dict
+
+    field = RandomObstacles(count=10, region=((0.15, 0.15), (0.85, 0.85)), shape="square", size=0.05, min_gap=0.06)
+    obstacles = random_obstacle_field(field, np.random.default_rng(2), np.array([[0.0, 0.0, 0.0565], [*GOAL, 0.0]]), 0)
+    return scenario_from_dict({
+        "version": 1, "name": "bench-gtg", "world": {"obstacles": obstacles},
+        "robots": [{"name": "k3", "preset": "khepera3", "start": [0.0, 0.0, 0.0],
+                    "controller": {"type": "gtg_ao_fw", "goal": list(GOAL)}}],
+        "sim": {"dt": DT, "duration": steps * DT, "integrator": integrator, "stop": "duration"},
+    })
+
+
+def free_starts(sc, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``(n, 1, 3)`` start poses spread over the free part of the arena."""
+    from hybridnav.scenario import build_world
+
+    world = build_world(sc.spec.world)
+    out = np.empty((0, 3))
+    while len(out) < n:
+        cand = np.column_stack([rng.uniform(-0.1, 1.0, 4 * n), rng.uniform(-0.1, 1.0, 4 * n),
+                                rng.uniform(-np.pi, np.pi, 4 * n)])
+        clear, _ = world.disc_clearance(cand[:, :2], np.full(len(cand), 0.0565))
+        out = np.concatenate([out, cand[clear > 0.01]])
+    return out[:n, None, :]
+
+
+def numpy_unicycle(starts: np.ndarray, steps: int, integrator: str) -> np.ndarray:
+    """Go-to-goal on unicycles written directly in NumPy (no sensing, no switching)."""
+    x = starts.copy()
+    goal = np.array(GOAL)
+
+    def f(x):
+        dx, dy = goal[0] - x[:, 0], goal[1] - x[:, 1]
+        v = np.minimum(0.1, 0.5 * np.hypot(dx, dy))
+        e = np.arctan2(dy, dx) - x[:, 2]
+        w = np.clip(5.0 * np.arctan2(np.sin(e), np.cos(e)), -2.0, 2.0)
+        return np.stack([v * np.cos(x[:, 2]), v * np.sin(x[:, 2]), w], axis=1)
+
+    for _ in range(steps):
+        if integrator == "euler":
+            x = x + DT * f(x)
+        else:
+            k1 = f(x)
+            k2 = f(x + DT / 2 * k1)
+            k3 = f(x + DT / 2 * k2)
+            k4 = f(x + DT * k3)
+            x = x + DT / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+def _cumulative(stats: pstats.Stats, file_part: str, name: str) -> float:
+    return sum(v[3] for (file, _, func), v in stats.stats.items() if file_part in file and func == name)  # type: ignore[attr-defined]
+
+
+def breakdown(sc, starts: np.ndarray) -> dict[str, float]:
+    """Seconds spent in sensing, controller and simulator over one profiled run."""
+    from hybridnav.sim import simulate
+
+    profile = cProfile.Profile()
+    profile.enable()
+    simulate(sc, runs=len(starts), initial_poses=starts, record=False, on_failure="mark")
+    profile.disable()
+    stats = pstats.Stats(profile)
+    total = _cumulative(stats, "sim/_simulate.py", "simulate")
+    sensing = _cumulative(stats, "_range_ring.py", "measure") + _cumulative(stats, "_range_ring.py", "ray_poses")
+    casting = _cumulative(stats, "geometry/_world.py", "cast_body_rays")
+    flows = _cumulative(stats, "sim/_simulate.py", "_flow")
+    guards = _cumulative(stats, "sim/_simulate.py", "_jumps")
+    lyapunov = _cumulative(stats, "sim/_simulate.py", "_lyapunov")
+    collisions = _cumulative(stats, "sim/_simulate.py", "_collisions")
+    limits = _cumulative(stats, "robots/_models.py", "apply_limits")
+    controller = flows + guards + lyapunov
+    out = {"total": total, "sensing": sensing, "ray casting kernel": casting, "controller": controller,
+           "  flows": flows, "  guards": guards, "  lyapunov": lyapunov,
+           "simulator": total - sensing - controller, "  collision checks": collisions, "  input limits": limits}
+    stats.sort_stats("tottime")
+    out["_top"] = stats  # type: ignore[assignment]
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--robots", type=int, default=10_000)
+    parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--integrator", choices=["rk4", "euler"], default="rk4")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--no-profile", action="store_true")
+    args = parser.parse_args()
+    cores = os.cpu_count()
+    print(f"machine: {cores} cores; N = {args.robots} robots (runs of one batch), {args.steps} steps of "
+          f"dt = {DT}, integrator {args.integrator}, kernel threads {args.threads}")
+    if not _gtg_available():
+        print("gtg_ao_fw is not available yet (hybridnav.controllers.egerstedt is missing or does not "
+              "register it): nothing to measure")
+        return
+    from hybridnav.campaign._batch import limit_threads
+    from hybridnav.sim import simulate
+
+    limit_threads(args.threads)
+    sc = scenario(args.integrator, args.steps)
+    starts = free_starts(sc, args.robots, np.random.default_rng(0))
+    simulate(sc, runs=8, initial_poses=starts[:8], record=False, on_failure="mark", duration=3 * DT)  # compile, warm
+    numpy_unicycle(starts[:, 0], 2, args.integrator)
+
+    t = time.perf_counter()
+    trace = simulate(sc, runs=args.robots, initial_poses=starts, record=False, on_failure="mark")
+    hn_seconds = time.perf_counter() - t
+    t = time.perf_counter()
+    numpy_unicycle(starts[:, 0], args.steps, args.integrator)
+    np_seconds = time.perf_counter() - t
+    robot_steps = args.robots * args.steps
+    hn_rate, np_rate = robot_steps / hn_seconds, robot_steps / np_seconds
+    names = trace.mode_names[0]
+    last = trace.mode[:, 0, -1]
+    modes = {names[k]: int((last == k).sum()) for k in np.unique(last)}
+    switches = sum(m["k3"]["switches"] for m in trace.metrics)
+    print(f"hybridnav gtg_ao_fw : {hn_rate / 1e6:8.3f} M robot-steps/s  ({hn_seconds:.2f} s; {switches} switches; "
+          f"final modes {modes})")
+    print(f"NumPy unicycle loop : {np_rate / 1e6:8.3f} M robot-steps/s  ({np_seconds:.2f} s)")
+    print(f"ratio hybridnav / NumPy loop = {hn_rate / np_rate:.3f}; target 1 M robot-steps/s "
+          f"{'met' if hn_rate >= 1e6 else 'NOT met'} ({hn_rate / 1e6:.2f}x of it)")
+    if args.no_profile:
+        return
+    parts = breakdown(sc, starts)
+    total = parts["total"]
+    print(f"\nwhere the time goes (cProfile, {total:.2f} s with profiling overhead):")
+    for key, value in parts.items():
+        if key.startswith("_") or key == "total":
+            continue
+        print(f"  {key:<22s} {value:7.2f} s  {100 * value / total:5.1f} %")
+    print("\ntop functions by own time:")
+    parts["_top"].print_stats(12)  # type: ignore[union-attr]
+
+
+if __name__ == "__main__":
+    sys.exit(main())
