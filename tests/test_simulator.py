@@ -153,3 +153,15 @@ def test_integrators_agree():
     np.testing.assert_allclose(finals["exact"], exact, atol=1e-12)
     np.testing.assert_allclose(finals["rk4"], exact, atol=1e-9)
     np.testing.assert_allclose(finals["euler"], exact, atol=2e-2)
+
+
+def test_theta_unwrapped_in_trace(tmp_path):
+    from hybridnav.io import read_trace_csv, write_run_outputs
+
+    data = _scenario("none")
+    data["robots"][0]["controller"] = {"type": "open_loop", "v": 0.1, "omega": 3.0}
+    trace = simulate(scenario_from_dict(data))
+    write_run_outputs(trace, tmp_path)
+    theta = read_trace_csv(tmp_path / "trace.csv")["theta"]
+    assert theta[-1] == pytest.approx(6.0, abs=0.05)  # 2 s at 3 rad/s, not wrapped
+    assert np.all(np.diff(theta) > 0)
