@@ -87,7 +87,24 @@ def _progress_callback(label: str) -> tuple[Callable[[float], None] | None, Call
     return update, bar.close
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _LazyGroup(click.Group):
+    """A group whose heavier subcommands (``sweep``) are imported only when used."""
+
+    lazy = {"sweep": "hybridnav.campaign.cli:sweep"}
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted([*super().list_commands(ctx), *self.lazy])
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name in self.lazy:
+            import importlib
+
+            module, attr = self.lazy[name].split(":")
+            return getattr(importlib.import_module(module), attr)
+        return super().get_command(ctx, name)
+
+
+@click.group(cls=_LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="hybridnav")
 @click.option("--debug", is_flag=True, help="Show tracebacks of internal errors.")
 def cli(debug: bool) -> None:
@@ -199,17 +216,7 @@ def reproduce(paper: str, out_dir: Path, check: bool) -> None:
         raise CheckFailed(f"{len(bad)} reproduced numbers outside tolerance")
 
 
-def _register_optional_commands() -> None:
-    """Commands that live with their subsystem (``sweep``)."""
-    try:
-        from hybridnav.campaign.cli import sweep
-    except ImportError:
-        return
-    cli.add_command(sweep)
-
-
 def main(argv: list[str] | None = None) -> None:
-    _register_optional_commands()
     cli.main(args=argv, prog_name="hybridnav")
 
 
