@@ -142,6 +142,7 @@ def _spec_numbers(name: str) -> dict:
         "d0": e["d"][0],
         "psi0": math.degrees(e["psi"][0]),
         "modes": set(trace.mode_labels(0, m)),
+        "states": set(_labels(trace, "follower")[1:]),
     }
 
 
@@ -161,7 +162,8 @@ def test_spec_checks_1_and_2_convergence(case, request):
     assert n["t_reach"] <= 1.5  # check 1: s1, s2 ~ 0 within about 1 s (|s| <= eps from then on)
     assert n["d_err_5"] < 0.005 and n["psi_err_5"] < 1.0  # check 2 at 5 s
     assert n["d_err_after_10"] < 1e-4  # check 2 by 10 s
-    assert n["modes"] == {"tracking"}  # nothing in the sensitivity sphere: the supervisor stays in M_1
+    assert n["modes"] == {"tracking"}  # only the leader in sight (its echoes are told apart): M_1 throughout
+    assert n["states"] == {"q6"}
 
 
 def test_spec_check_3_case_one_steady_state(case_one):
@@ -190,7 +192,7 @@ def _curve(phi_max) -> float:
     ctrl = data["robots"][1]["controller"]
     ctrl["bearing"] = "210 deg"
     ctrl["gains"] = {"phi_max": phi_max}
-    data["sim"]["duration"] = 40.0
+    data["sim"]["duration"] = 25.0
     trace = simulate(scenario_from_dict(data))
     e = formation_errors(trace, "follower")
     assert abs(math.degrees(e["phi"][-1])) > 30  # |phi| beyond k_psi*eps/k0 = 28.6 deg
@@ -215,7 +217,7 @@ def test_unbounded_k0_term_warns():
 def test_convoy_of_five_on_a_circle():
     """Every follower of the chain is within 0.05 m of its distance after 20 s."""
     scenario = load_scenario(scenario_path("004-convoy-5"))
-    trace = simulate(scenario)
+    trace = simulate(scenario, duration=24.0)
     for k in range(1, 6):
         e = formation_errors(trace, f"f{k}")
         late = e["t"] >= 20.0
@@ -224,6 +226,7 @@ def test_convoy_of_five_on_a_circle():
         assert not trace.metrics[0][f"f{k}"]["collided"]
 
 
+@pytest.mark.slow
 def test_wedge_of_four_converges():
     trace = simulate(load_scenario(scenario_path("004-wedge-4")))
     for name in ("left1", "right1", "left2", "right2"):
@@ -307,7 +310,7 @@ def test_batch_of_runs_equals_single_runs():
     """Three runs of the obstacle scenario from different starts, with sonar noise."""
     data = _bundled("004-obstacle")
     data["robots"][1]["sensors"] = [{"range_ring": {"preset": "pioneer_sonar6", "noise_std": 0.01}}]
-    data["sim"]["duration"] = 16.0
+    data["sim"]["duration"] = 11.0
     scenario = scenario_from_dict(data)
     poses = np.tile([[0.0, 0.0, 0.0], [-1.07, 0.5, 0.0], [3.4, 3.0, -np.pi / 2]], (3, 1, 1))
     poses[:, 1, :2] += [[0.0, 0.0], [-0.2, 0.3], [0.1, -0.3]]

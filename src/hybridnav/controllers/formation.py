@@ -445,6 +445,7 @@ class FormationFollower(Controller):
                        detail=self._detail),
             Transition(("*",), "stopped", self._guard("stopped", lambda c: ~c.valid), "sonar_error",
                        detail=self._detail),
+            Transition(("*",), "stopped", self._guard("stopped", None), "supervisor_stop", detail=self._detail),
             Transition(("*",), lost, self._guard(lost, None), "leader_lost", reset=self._turn_reset if lost == "turning" else None,
                        detail=self._detail),
             Transition(("searching", "turning"), "tracking", self._guard("tracking", None), "leader_found",
@@ -466,7 +467,7 @@ class FormationFollower(Controller):
         hold = max(round(self.config.period / ctx.dt), 1) if ctx.dt > 0 else 1
         return step % hold == 0
 
-    def sonar_case(self, ctx: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def read_sonars(self, ctx: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Sonar case (n,), validity (n,), nearest reading (n,) and its sonar number (n,)."""
         from hybridnav.des.formation import CASE_SEARCH, sonar_case
 
@@ -481,14 +482,14 @@ class FormationFollower(Controller):
         visible = np.hypot(leader[:, 0] - ctx.x[:, 0], leader[:, 1] - ctx.x[:, 1]) <= s.leader_range
         case = sonar_case(seen, detect_range=s.detect_range, min_distance=s.sphere, leader_visible=visible,
                           require_both=s.require_both)
-        nothing_near = ~(seen < s.detect_range).any(axis=1)
-        case = np.where((case == CASE_SEARCH) & visible & nothing_near, 1, case).astype(np.int8)
+        # no obstacle pair in sight but the leader is there: case 1, move ahead on the nominal references
+        case = np.where((case == CASE_SEARCH) & visible, 1, case).astype(np.int8)
         nearest_sonar = np.argmin(clean, axis=1)
         return case, valid, clean[np.arange(clean.shape[0]), nearest_sonar], nearest_sonar + 1
 
     def cycle(self, ctx: Context) -> _Cycle:
         """One supervisor cycle from the state in ``ctx.z`` and the sonar readings of ``ctx``."""
-        case, valid, nearest, sonar = self.sonar_case(ctx)
+        case, valid, nearest, sonar = self.read_sonars(ctx)
         before = np.rint(ctx.z[:, _STATE]).astype(np.intp)
         state, fired = self.runtime.advance(before, case, valid)
         ref = self.runtime.reference(state)
