@@ -647,7 +647,7 @@ def dvz_law(x: Any, y: Any, theta: Any, s: Any, u_pf: Any, u_oa: Any, u_corner: 
     Parameters
     ----------
     x, y, theta : array_like of shape (N,)
-        Robot pose.
+        Robot pose (scalars broadcast to the N of ``ranges``).
     s, u_pf, u_oa, u_corner : array_like of shape (N,)
         Controller states (:data:`DVZ_STATE_NAMES`); ``u_pf``, ``u_oa`` and ``u_corner`` are
         read clipped to their bounds.
@@ -684,15 +684,15 @@ def dvz_law(x: Any, y: Any, theta: Any, s: Any, u_pf: Any, u_oa: Any, u_corner: 
         ``speed_saturated``.
     """
     pf = gains.path_following()
+    ranges = np.asarray(ranges, dtype=float)
+    shape = ranges.shape[:-1]
+    x, y, theta, s, u_pf, u_oa, u_corner = (np.broadcast_to(np.asarray(v, dtype=float), shape)
+                                            for v in (x, y, theta, s, u_pf, u_oa, u_corner))
     fs = frenet_state(x, y, theta, s, path)
-    shape = fs.s1.shape
-    u_pf, u_oa, u_corner = (np.broadcast_to(np.asarray(v, dtype=float), shape)
-                            for v in (u_pf, u_oa, u_corner))
     u_pf = np.clip(u_pf, 0.0, gains.u_max)
     u_oa = np.clip(u_oa, -gains.u_max, 0.0)
     u_corner = np.clip(u_corner, gains.u_min, gains.u_max)
     corner = np.broadcast_to(np.asarray(corner, dtype=bool), shape)
-    ranges = np.asarray(ranges, dtype=float)
     bearings = ray_bearings(ranges.shape[-1]) if bearings is None else np.asarray(bearings, dtype=float)
     zone_rate = np.broadcast_to(np.asarray(0.0 if turn_rate is None else turn_rate, dtype=float), shape)
 
