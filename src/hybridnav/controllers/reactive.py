@@ -27,17 +27,17 @@ Action selection (transitions, in priority order)
    blocks: its centre projects outside the open segment robot -> target, or ``D_PRO >= R_I``, or
    it is out of sensing range (``D_RO - R_O > d_detect``). The mode invariant of ``avoidance`` is
    :func:`~hybridnav.controllers.limit_cycle.blocking_margin` ``> 0``.
-3. ``nearer_obstacle``: ``avoidance`` -> ``attraction`` when the robot has entered the circle of
-   influence of another blocking obstacle that is nearer (smaller ``D_RO - R_O``) than the avoided
-   one. Transition 4 then fires in the same instant for that obstacle, so the switch of obstacle
-   is logged as two events at one time (avoiding obstacle *i* and avoiding obstacle *j* are
-   different discrete states of the SPEC §0.4 automaton, joined through q1). This extends the
-   one-obstacle automaton of the paper to several obstacles; it never fires when the circles of
-   influence are disjoint.
-4. ``obstacle_blocking``: ``attraction`` -> ``avoidance`` when an obstacle blocks (projection
+3. ``obstacle_blocking``: ``attraction`` -> ``avoidance`` when an obstacle blocks (projection
    inside the segment, ``D_PRO < R_I``, detected); the nearest blocking one (smallest
    ``D_RO - R_O``) is avoided, in the direction fixed at entry -- clockwise when its centre is
-   right of, or on, the directed line robot -> target.
+   right of, or on, the directed line robot -> target. After ``obstacle_cleared`` the guards are
+   evaluated again in the same instant, so the robot may go on at once to avoid the next
+   blocking obstacle (two events at one time).
+
+The avoided obstacle is kept until it no longer blocks (SPEC §0.4): the architecture assumes,
+as the paper does, that circles of influence do not overlap. Where they do, the limit cycle about
+one obstacle can cross the other; grouping such obstacles into one enclosing circle is the
+paper's remedy (Adouane 2009) and is left to the scenario.
 
 The robot state is never reset (identity resets). The controller memory ``z = (obstacle,
 direction)`` (index of the avoided obstacle, -1 in attraction; +1 clockwise, -1
@@ -73,7 +73,6 @@ from hybridnav.controllers.limit_cycle import (
     offset_point,
     perpendicular_distance,
     select_obstacle,
-    surface_distance,
 )
 from hybridnav.hybrid import Context, Controller, Mode, Transition
 from hybridnav.scenario._types import NonNegativeFloat, PositiveFloat, StrictModel
@@ -181,8 +180,6 @@ class ReactiveLimitCycle(Controller):
         transitions = (
             Transition(("avoidance",), "attraction", self._cleared, "obstacle_cleared",
                        detail=self._cleared_detail),
-            Transition(("avoidance",), "attraction", self._nearer, "nearer_obstacle",
-                       detail=self._nearer_detail),
             Transition(("attraction",), "avoidance", self._blocking, "obstacle_blocking",
                        reset=self._enter_avoidance, detail=self._blocking_detail),
         )
@@ -229,28 +226,11 @@ class ReactiveLimitCycle(Controller):
         return 0.5 * heading_error(f1, f2, ctx.x[:, 2], xp) ** 2
 
     # ------------------------------------------------------------------ guards
-    def _margins(self, ctx: Context) -> np.ndarray:
-        """Blocking margin of every obstacle for every robot, shape ``(n, M)``."""
-        c = self.circles
-        return blocking_margin(ctx.x[:, :1], ctx.x[:, 1:2], self.goal[0], self.goal[1], c[None, :, 0], c[None, :, 1],
-                               c[None, :, 2], self.influence[None, :], self.d_detect, xp)
-
     def _cleared(self, ctx: Context) -> np.ndarray:
         _, circle, influence, _ = self._avoided(ctx)
         margin = blocking_margin(ctx.x[:, 0], ctx.x[:, 1], self.goal[0], self.goal[1], circle[:, 0], circle[:, 1],
                                  circle[:, 2], influence, self.d_detect, xp)
         return ~(margin > 0.0)
-
-    def _nearer(self, ctx: Context) -> np.ndarray:
-        if len(self.circles) < 2:
-            return np.zeros(ctx.n, bool)
-        index, circle, _, _ = self._avoided(ctx)
-        c = self.circles
-        surface = surface_distance(ctx.x[:, :1], ctx.x[:, 1:2], c[None, :, 0], c[None, :, 1], c[None, :, 2], xp)
-        inside = (surface + c[None, :, 2] < self.influence[None, :]) & (self._margins(ctx) > 0.0)
-        inside[np.arange(ctx.n), index] = False
-        nearer = inside & (surface < surface[np.arange(ctx.n), index][:, None])
-        return nearer.any(axis=1)
 
     def _blocking(self, ctx: Context) -> np.ndarray:
         index, _ = select_obstacle(ctx.x[:, 0], ctx.x[:, 1], self.goal[0], self.goal[1], self.circles,
@@ -279,11 +259,6 @@ class ReactiveLimitCycle(Controller):
     def _cleared_detail(self, ctx: Context) -> list[str]:
         index = self._avoided(ctx)[0]
         return [f"cleared={self.obstacle_ids[i]} {text}" for i, text in zip(index, self._geometry_text(ctx, index))]
-
-    def _nearer_detail(self, ctx: Context) -> list[str]:
-        index = self._avoided(ctx)[0]
-        return [f"left={self.obstacle_ids[i]} for a nearer obstacle {text}"
-                for i, text in zip(index, self._geometry_text(ctx, index))]
 
 
 @register_controller

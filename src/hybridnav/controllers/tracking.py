@@ -411,6 +411,7 @@ class TrackingLimitCycle(Controller):
         self.speed = float(config.speed)
         self.period = config.period
         self.path = config.reference.build()
+        self._last_projection: tuple[np.ndarray, np.ndarray] | None = None
         self.circles, self.obstacle_ids = obstacle_circles(world)
         #: detection radius R_s of every obstacle, shape (M,)
         self.detection = self.circles[:, 2] + self.gains.xi
@@ -449,9 +450,23 @@ class TrackingLimitCycle(Controller):
             self.automaton = HybridAutomaton(modes, transitions)
 
     # ------------------------------------------------------------------ geometry
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """Arc length of the closest path point to each of ``points (n, 2)``.
+
+        The guards, the Lyapunov function and the next step's first flow evaluation all project
+        the same positions: the last result is kept and reused when the positions are equal
+        (a pure memo; projecting a waypoint path costs a global search).
+        """
+        last = self._last_projection
+        if last is not None and last[0].shape == points.shape and np.array_equal(last[0], points):
+            return last[1]
+        s = self.path.project(points)
+        self._last_projection = (points.copy(), s)
+        return s
+
     def reference(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Projection of the robots onto the path: arc length, point ``(n, 2)``, heading, curvature."""
-        s = self.path.project(x[:, :2])
+        s = self.project(x[:, :2])
         point, heading, curvature, _ = self.path.sample(s)
         return s, point, heading, curvature
 
@@ -474,7 +489,7 @@ class TrackingLimitCycle(Controller):
         return np.hypot(ctx.x[:, 0] - self.end[0], ctx.x[:, 1] - self.end[1])
 
     def goal_reached(self, ctx: Context) -> np.ndarray:
-        s = self.path.project(ctx.x[:, :2])
+        s = self.project(ctx.x[:, :2])
         s1, _ = self.path.frenet(ctx.x[:, :2], s)
         passed = (s >= self.path.s_max) & (s1 > 0.0)
         return (self.goal_error(ctx) <= self.goal_radius) | passed
@@ -492,7 +507,7 @@ class TrackingLimitCycle(Controller):
 
     def _ahead(self, ctx: Context) -> np.ndarray:
         """Whether each obstacle projects onto the path beyond the robot, shape ``(n, M)``."""
-        s_robot = self.path.project(ctx.x[:, :2])
+        s_robot = self.project(ctx.x[:, :2])
         return self.obstacle_s[None, :] > s_robot[:, None]
 
     def initial_state(self, x0: np.ndarray, ctx: Context) -> np.ndarray:
