@@ -26,7 +26,7 @@ from scipy.special import fresnel
 
 from hybridnav.errors import ScenarioError
 
-__all__ = ["Path", "LinePath", "CirclePath", "WaypointPath", "wrap_angle"]
+__all__ = ["CirclePath", "LinePath", "Path", "WaypointPath", "wrap_angle"]
 
 
 def wrap_angle(angle: Any) -> np.ndarray:
@@ -458,7 +458,7 @@ class WaypointPath(Path):
             getattr(self, name).flags.writeable = False
         # dense samples for the global search of `project`
         spacing = min(0.05, 0.25 * corner_radius, self._length / 64.0)
-        grid_s = np.linspace(0.0, self._length, max(int(math.ceil(self._length / spacing)), 1) + 1)
+        grid_s = np.linspace(0.0, self._length, max(math.ceil(self._length / spacing), 1) + 1)
         object.__setattr__(self, "_grid_s", grid_s)
         object.__setattr__(self, "_grid_points", self.sample(grid_s)[0])
 
@@ -557,7 +557,7 @@ class WaypointPath(Path):
     def _descend_from_hint(self, q: np.ndarray, hint: np.ndarray, window: float) -> np.ndarray:
         """Local minimum of the distance reached by walking downhill on a grid from the hint."""
         h = self.sample_spacing
-        steps = max(int(math.ceil(window / h)), 1)
+        steps = max(math.ceil(window / h), 1)
         offsets = np.arange(-steps, steps + 1) * (window / steps)
         hint = np.clip(hint, 0.0, self._length)
         cand = np.clip(hint[:, None] + offsets[None, :], 0.0, self._length)

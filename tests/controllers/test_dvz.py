@@ -467,13 +467,13 @@ def test_initial_state_and_batch_equals_loop():
 
 
 @pytest.mark.parametrize("changes, message", [
-    (dict(K_I=0.0), "K_I must be > 0"),
-    (dict(rho=1.0), "rho must be < 1"),
-    (dict(u_min=1.2), "u_min <= u_d <= u_max"),
-    (dict(corner_exit_eps=0.5), "corner_exit_eps"),
-    (dict(r_c=3.0), "r_c must be <= r_max"),
-    (dict(literal_Id=1), "true or false"),
-    (dict(K_cy=-0.1), "K_cy must be >= 0"),
+    ({"K_I": 0.0}, "K_I must be > 0"),
+    ({"rho": 1.0}, "rho must be < 1"),
+    ({"u_min": 1.2}, "u_min <= u_d <= u_max"),
+    ({"corner_exit_eps": 0.5}, "corner_exit_eps"),
+    ({"r_c": 3.0}, "r_c must be <= r_max"),
+    ({"literal_Id": 1}, "true or false"),
+    ({"K_cy": -0.1}, "K_cy must be >= 0"),
 ])
 def test_gains_are_validated(changes, message):
     with pytest.raises(ScenarioError, match=re.escape(message)):
@@ -491,7 +491,7 @@ def run_scene(circles, t_end, *, path=LINE, gains=GAINS, dt=0.01):
     corner = np.zeros(1, bool)
     log = {key: [] for key in ("u", "r", "s_dot", "y1", "psi", "corner", "clearance", "V1", "s")}
     switches = 0
-    for _ in range(int(round(t_end / dt))):
+    for _ in range(round(t_end / dt)):
         ranges = cast_circles(x, y, theta, BEARINGS, circles)
         out = dvz_law(x, y, theta, s, u_pf, u_oa, u_corner, corner, ranges, path, gains, max_range=D_MAX)
         clearance = min(math.hypot(x[0] - cx, y[0] - cy) - r for cx, cy, r in circles)

@@ -39,7 +39,7 @@ def test_frenet_odes_match_the_geometry(path):
     fs0 = frenet_state(np.array([x0]), np.array([y0]), np.array([th0]), np.array([s0]), path)
 
     def rhs(t, z):
-        X, Y, th, s, s1, y1, psi = z
+        _, _, th, s, s1, y1, psi = z
         c = path.curvature(np.array([s]))[0]
         sd = s_dot(t)
         return [u(t) * math.cos(th), u(t) * math.sin(th), r(t), sd,
@@ -96,7 +96,7 @@ def _rk4_kinematic(path, pose, s0, gains, t_end, dt=0.01, speed=lambda t: (1.0, 
         return np.column_stack([u * np.cos(z[:, 2]), u * np.sin(z[:, 2]), out["r"], out["s_dot"]]), out
 
     history = []
-    for k in range(int(round(t_end / dt))):
+    for k in range(round(t_end / dt)):
         t = k * dt
         k1, out = field(t, z)
         history.append(out)
@@ -120,7 +120,7 @@ CASES = {
 def test_v1_is_non_increasing_and_errors_vanish(case):
     path, pose, s0 = CASES[case]
     t_end = 25.0 if path is not WAYPOINTS else 18.0
-    z, log = _rk4_kinematic(path, pose, s0, GAINS, t_end)
+    _, log = _rk4_kinematic(path, pose, s0, GAINS, t_end)
     v1 = log["V1"][:, 0]
     assert np.diff(v1).max() <= 1e-9 * v1[0]
     assert v1[0] > 1.0
@@ -203,7 +203,9 @@ def _desired(t):
     return 1.0 + 0.3 * np.sin(0.4 * t), 0.12 * np.cos(0.4 * t), -0.048 * np.sin(0.4 * t)
 
 
-def test_desired_turn_rate_derivative_matches_central_difference_along_the_field():
+@pytest.mark.parametrize("gains", [GAINS, replace(GAINS, gamma_term=False, k_delta=2.0)],
+                         ids=["law (7)", "printed, steeper delta"])
+def test_desired_turn_rate_derivative_matches_central_difference_along_the_field(gains):
     rng = np.random.default_rng(11)
     n = 300
     x, y = rng.uniform(-3, 15, (2, n))
@@ -212,25 +214,26 @@ def test_desired_turn_rate_derivative_matches_central_difference_along_the_field
     r = rng.uniform(-1.5, 1.5, n)
     s = rng.uniform(0.5, WAYPOINTS.length - 0.5, n)
     t = 0.9
-    for gains in (GAINS, replace(GAINS, gamma_term=False, k_delta=2.0)):
-        def law(x, y, theta, u, s, t):
-            u_d, u_d_dot, u_d_ddot = _desired(t)
-            return path_following_dynamic(x, y, theta, u, r, s, WAYPOINTS, gains, M, IZ, u_d=u_d,
-                                          u_d_dot=u_d_dot, u_d_ddot=u_d_ddot)
 
-        out = law(x, y, theta, u, s, t)
-        h = 2e-6
+    def law(x, y, theta, u, s, t):
+        u_d, u_d_dot, u_d_ddot = _desired(t)
+        return path_following_dynamic(x, y, theta, u, r, s, WAYPOINTS, gains, M, IZ, u_d=u_d,
+                                      u_d_dot=u_d_dot, u_d_ddot=u_d_ddot)
 
-        def r_d_at(k):
-            return law(x + k * h * u * np.cos(theta), y + k * h * u * np.sin(theta), theta + k * h * r,
-                       u + k * h * out["u_dot"], s + k * h * out["s_dot"], t + k * h)["r_d"]
+    out = law(x, y, theta, u, s, t)
+    h = 2e-6
 
-        numeric = (r_d_at(1) - r_d_at(-1)) / (2 * h)
-        # g_c jumps at piece boundaries; keep samples whose difference stencil stays inside a piece
-        p = WAYPOINTS.piece_start
-        clear = np.min(np.abs(s[:, None] - p[None, :]), axis=1) > 1e-3
-        clear &= np.abs(np.abs(out["psi"]) - math.pi) > 1e-3
-        np.testing.assert_allclose(numeric[clear], out["r_d_dot"][clear], atol=1e-6, rtol=1e-6)
+    def r_d_at(k):
+        return law(x + k * h * u * np.cos(theta), y + k * h * u * np.sin(theta), theta + k * h * r,
+                   u + k * h * out["u_dot"], s + k * h * out["s_dot"], t + k * h)["r_d"]
+
+    numeric = (r_d_at(1) - r_d_at(-1)) / (2 * h)
+    # g_c jumps at piece boundaries; keep samples whose difference stencil stays inside a piece
+    p = WAYPOINTS.piece_start
+    clear = np.min(np.abs(s[:, None] - p[None, :]), axis=1) > 1e-3
+    clear &= np.abs(np.abs(out["psi"]) - math.pi) > 1e-3
+    assert clear.mean() > 0.9
+    np.testing.assert_allclose(numeric[clear], out["r_d_dot"][clear], atol=1e-6, rtol=1e-6)
 
 
 def _rk4_dynamic(path, state, s0, gains, t_end, dt=0.01):
@@ -245,7 +248,7 @@ def _rk4_dynamic(path, state, s0, gains, t_end, dt=0.01):
         return dz, out
 
     history = []
-    for k in range(int(round(t_end / dt))):
+    for k in range(round(t_end / dt)):
         t = k * dt
         k1, out = field(t, z)
         history.append({**out, "s": z[:, 5]})

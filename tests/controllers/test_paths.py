@@ -89,9 +89,9 @@ def test_circle_projection_follows_the_hint_branch():
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    (dict(center=(0, 0), radius=0.0), "radius must be > 0"),
-    (dict(center=(0, 0), radius=1.0, direction="left"), "'ccw' or 'cw'"),
-    (dict(center=(0,), radius=1.0), r"\[x, y\]"),
+    ({"center": (0, 0), "radius": 0.0}, "radius must be > 0"),
+    ({"center": (0, 0), "radius": 1.0, "direction": "left"}, "'ccw' or 'cw'"),
+    ({"center": (0,), "radius": 1.0}, r"\[x, y\]"),
 ])
 def test_circle_rejects_bad_input(kwargs, message):
     with pytest.raises(ScenarioError, match=message):

@@ -36,24 +36,24 @@ from hybridnav.errors import ScenarioError
 from hybridnav.paths import Path
 
 __all__ = [
-    "DVZGains",
     "DVZ_STATE_NAMES",
+    "DVZGains",
     "ZoneShape",
     "ZoneSignature",
+    "blending",
+    "corner_exit_u_oa",
+    "desired_intrusion",
+    "dvz_initial_state",
+    "dvz_law",
+    "intrusion",
+    "intrusion_compiled",
     "ray_bearings",
+    "solve_speed",
+    "solve_speed_compiled",
+    "zone_boundary",
     "zone_shape",
     "zone_signature",
     "zone_signature_partials",
-    "zone_boundary",
-    "intrusion",
-    "intrusion_compiled",
-    "blending",
-    "desired_intrusion",
-    "solve_speed",
-    "solve_speed_compiled",
-    "dvz_law",
-    "dvz_initial_state",
-    "corner_exit_u_oa",
 ]
 
 #: Controller-state columns of the combined law, in order.
@@ -274,7 +274,7 @@ def zone_signature_partials(beta: Any, c_x: Any, c_y: Any, a_x: Any, a_y: Any) -
     dict with keys ``d_h``, ``beta``, ``c_x``, ``c_y``, ``a_x``, ``a_y``
     """
     beta, c_x, c_y, a_x, a_y = (np.asarray(v, dtype=float) for v in (beta, c_x, c_y, a_x, a_y))
-    cos_b, sin_b, A, B, C, root, d = _quadratic(beta, c_x, c_y, a_x, a_y)
+    cos_b, sin_b, _, _, _, root, d = _quadratic(beta, c_x, c_y, a_x, a_y)
     d2 = d * d
 
     def partial(A_p: Any, B_p: Any, C_p: Any) -> np.ndarray:
@@ -409,7 +409,7 @@ def _speed_residual(u: np.ndarray, I: np.ndarray, J_u: np.ndarray, u_pf: np.ndar
 
 
 def _speed_solver_steps(gains: DVZGains) -> int:
-    return 2 * int(math.ceil(math.log2((gains.u_max - gains.u_min) / gains.speed_tol))) + 2
+    return 2 * math.ceil(math.log2((gains.u_max - gains.u_min) / gains.speed_tol)) + 2
 
 
 def solve_speed(u_pf: Any, u_oa: Any, ranges: Any, bearings: Any, gains: DVZGains, *,

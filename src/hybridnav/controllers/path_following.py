@@ -30,14 +30,14 @@ from hybridnav.errors import ScenarioError
 from hybridnav.paths import Path, wrap_angle
 
 __all__ = [
-    "PathFollowingGains",
     "FrenetState",
-    "frenet_state",
+    "PathFollowingGains",
     "approach_angle",
+    "frenet_state",
     "heading_cross_term",
     "lyapunov_v1",
-    "path_following_kinematic",
     "path_following_dynamic",
+    "path_following_kinematic",
 ]
 
 
