@@ -169,9 +169,8 @@ def test_dask_engine_survives_a_killed_worker_long(sweep_dict, tmp_path):
 def test_dask_engine_needs_a_scheduler(write_sweep, sweep_dict, tmp_path):
     from click.testing import CliRunner
 
-    from hybridnav.cli import _register_optional_commands, cli
+    from hybridnav.cli import cli
 
-    _register_optional_commands()
     result = CliRunner().invoke(cli, ["sweep", "run", str(write_sweep(sweep_dict)), "--out",
                                       str(tmp_path / "s.sqlite"), "--engine", "dask"])
     assert result.exit_code == 2 and "--scheduler" in result.output

@@ -69,9 +69,8 @@ def test_summary_of_a_partial_store_counts_what_is_missing(sweep_dict, tmp_path)
 
 
 def test_cli_report_prints_the_table_and_writes_figures_and_json(store, tmp_path):
-    from hybridnav.cli import _register_optional_commands, cli
+    from hybridnav.cli import cli
 
-    _register_optional_commands()
     figures = tmp_path / "figs"
     result = CliRunner().invoke(cli, ["sweep", "report", str(store), "--figures", str(figures), "--json",
                                       str(tmp_path / "r.json")])
@@ -84,17 +83,15 @@ def test_cli_report_prints_the_table_and_writes_figures_and_json(store, tmp_path
 
 
 def test_cli_report_on_a_missing_store_exits_2(tmp_path):
-    from hybridnav.cli import _register_optional_commands, cli
+    from hybridnav.cli import cli
 
-    _register_optional_commands()
     result = CliRunner().invoke(cli, ["sweep", "report", str(tmp_path / "none.sqlite")])
     assert result.exit_code == 2 and "no such store file" in result.output
 
 
 def test_cli_run_end_to_end(sweep_dict, write_sweep, tmp_path):
-    from hybridnav.cli import _register_optional_commands, cli
+    from hybridnav.cli import cli
 
-    _register_optional_commands()
     file = write_sweep(sweep_dict)
     out = tmp_path / "cli.sqlite"
     result = CliRunner().invoke(cli, ["sweep", "run", str(file), "--out", str(out), "--engine", "serial"])

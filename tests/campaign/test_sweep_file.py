@@ -149,9 +149,8 @@ def test_crowded_random_obstacle_field_is_an_error(sweep_dict):
 
 
 def test_cli_exits_2_with_the_field_path_and_no_traceback(write_sweep, sweep_dict, tmp_path):
-    from hybridnav.cli import cli, _register_optional_commands
+    from hybridnav.cli import cli
 
-    _register_optional_commands()
     sweep_dict["sweep"]["vary"][0]["path"] = "robots[0].controller.gains.K_vv"
     file = write_sweep(sweep_dict)
     result = CliRunner().invoke(cli, ["sweep", "run", str(file), "--out", str(tmp_path / "s.sqlite")])

@@ -65,7 +65,7 @@ class BatchResult:
     runs : list of tuple
         ``(run_id, variant, sample, scenario_sha256, params, status, failure, *metric columns)``.
     robot_runs : list of tuple
-        ``(run_id, robot, *metric columns)``, one per robot of each run.
+        ``(run_id, robot, *metric columns)``, one per robot of each run (empty for one robot).
     seconds : float
         Worker time spent on the batch.
     robot_steps : int
@@ -276,6 +276,7 @@ def run_batch(campaign: Campaign, task: BatchTask) -> BatchResult:
         ordered = {k: params[k] for k in campaign.keys if k in params}
         status = "failed" if f is not None else "done"
         rows.append((r, task.variant, s, variant.sha256, _dumps(ordered), status, _dumps(f), *run_columns(m)))
-        for name, rm in m.items():
-            robot_rows.append((r, name, *robot_columns(rm)))
+        if len(m) > 1:  # with one robot the run's columns are the robot's (robot_runs is a view)
+            for name, rm in m.items():
+                robot_rows.append((r, name, *robot_columns(rm)))
     return BatchResult(task, rows, robot_rows, time.perf_counter() - start, robot_steps)

@@ -11,7 +11,8 @@ Tables
     ``failure`` (JSON or NULL), then one column per summary.json metric (see
     :data:`~hybridnav.campaign._batch.METRIC_COLUMNS`).
 ``robot_runs``
-    The same metric columns per robot: primary key ``(run_id, robot)``.
+    The same metric columns per robot: primary key ``(run_id, robot)``. With a single robot this is
+    a view of ``runs`` (the run's columns are the robot's), so nothing is stored twice.
 
 A batch's rows are inserted in one transaction, so a killed campaign loses only the batches that
 were still running, and a run is in the store only when complete. Resuming skips the stored ids.
@@ -69,6 +70,7 @@ class Store:
         self._insert_run = f"INSERT INTO runs ({', '.join(RUN_COLUMNS)}) VALUES ({marks})"
         marks = ", ".join("?" * len(ROBOT_COLUMNS))
         self._insert_robot = f"INSERT INTO robot_runs ({', '.join(ROBOT_COLUMNS)}) VALUES ({marks})"
+        self._robot_table = len(json.loads(meta["robots"])) > 1
         self.write_seconds = 0.0
 
     @property
@@ -90,7 +92,8 @@ class Store:
             self.conn.execute("BEGIN IMMEDIATE")
             try:
                 self.conn.executemany(self._insert_run, runs)
-                self.conn.executemany(self._insert_robot, robots)
+                if self._robot_table:
+                    self.conn.executemany(self._insert_robot, robots)
                 self.conn.execute("COMMIT")
             except BaseException:
                 self.conn.execute("ROLLBACK")
@@ -122,8 +125,13 @@ def _create(conn: sqlite3.Connection, campaign: Campaign, robots: tuple[str, ...
     try:
         conn.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
         conn.execute(f"CREATE TABLE runs ({head_sql}, {metric_sql})")
-        conn.execute(f"CREATE TABLE robot_runs (run_id INTEGER NOT NULL, robot TEXT NOT NULL, {metric_sql}, "
-                     "PRIMARY KEY (run_id, robot))")
+        if len(robots) == 1:
+            metrics = ", ".join(name for name, _ in METRIC_COLUMNS)
+            conn.execute(f"CREATE VIEW robot_runs AS SELECT run_id, {_quote(robots[0])} AS robot, {metrics} "
+                         "FROM runs WHERE status = 'done' OR t_end IS NOT NULL")
+        else:
+            conn.execute(f"CREATE TABLE robot_runs (run_id INTEGER NOT NULL, robot TEXT NOT NULL, {metric_sql}, "
+                         "PRIMARY KEY (run_id, robot))")
         meta = {
             "format": STORE_FORMAT,
             "campaign_sha256": campaign.sha256,
@@ -144,6 +152,11 @@ def _create(conn: sqlite3.Connection, campaign: Campaign, robots: tuple[str, ...
     except BaseException:
         conn.execute("ROLLBACK")
         raise
+
+
+def _quote(text: str) -> str:
+    """An SQL string literal."""
+    return "'" + text.replace("'", "''") + "'"
 
 
 def _check_format(conn: sqlite3.Connection, path: Path) -> dict[str, str]:
