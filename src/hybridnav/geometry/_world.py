@@ -8,13 +8,42 @@ from typing import Any
 import numpy as np
 
 from hybridnav.errors import ScenarioError
-from hybridnav.geometry import _kernels, _reference
+from hybridnav.geometry import _kernels as _compiled
+from hybridnav.geometry import _reference
 from hybridnav.geometry._shapes import Circle, Polygon, Segment, Shape
 
 __all__ = ["World", "BOUNDS_ID"]
 
 #: Obstacle id of the arena walls.
 BOUNDS_ID = "bounds"
+
+#: Below this many points or robots a kernel runs on the calling thread: waking numba's worker
+#: threads costs more than the work (about 1-20 ms per call on a loaded 2-core machine).
+SERIAL_BELOW = 2048
+
+
+class _ThreadAware:
+    """The compiled kernels, each run single-threaded for small batches (first argument's length)."""
+
+    def __getattr__(self, name: str) -> Any:
+        kernel = getattr(_compiled, name)
+
+        def call(*args: Any) -> Any:
+            if len(args[0]) >= SERIAL_BELOW:
+                return kernel(*args)
+            import numba
+
+            previous = numba.get_num_threads()
+            numba.set_num_threads(1)
+            try:
+                return kernel(*args)
+            finally:
+                numba.set_num_threads(previous)
+
+        return call
+
+
+_kernels = _ThreadAware()
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:
