@@ -313,6 +313,7 @@ class _Engine:
         peers: dict[str, np.ndarray] = {}
         if st.leader_index >= 0:
             peers["leader_state"] = snap[st.run_of, st.leader_index]
+            peers["leader_radius"] = np.full(st.n, self.radii[st.leader_index])
             prev = getattr(self, "_prev_snap", None)
             if prev is not None:
                 peers["leader_accel"] = (snap[st.run_of, st.leader_index, 3:] - prev[st.run_of, st.leader_index, 3:]) / self.dt
@@ -359,8 +360,6 @@ class _Engine:
 
     def _step_group(self, st: _GroupState, k: int, t: float, snap: np.ndarray, discs: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         dt = self.dt
-        for name, noise in st.noises.items():
-            st.step_noise[name] = noise.next()
         held = False
         first_ctx = st.cached_ctx
         if st.hold_steps:
@@ -478,9 +477,17 @@ class _Engine:
     def sim_atol(self) -> float:
         return self.sim.lyapunov_atol
 
+    @staticmethod
+    def _draw_noise(st: _GroupState) -> None:
+        """Noise of the readings taken at this instant (guards and the next step's flow share them)."""
+        for name, noise in st.noises.items():
+            st.step_noise[name] = noise.next()
+
     def _end_of_step(self, t: float, snap: np.ndarray) -> None:
         """Sensors at the new state, goal and guard evaluation, Lyapunov tracking."""
         for st in self.states:
+            if t > 0:
+                self._draw_noise(st)
             active = ~self.done[st.run_of]
             discs = self._discs(st, snap) if st.controller.sensors else None
             ctx = self._context(st, t, st.x, st.z, snap, discs)
@@ -498,7 +505,7 @@ class _Engine:
                 st.first_increase_t = np.where(inc & np.isnan(st.first_increase_t), t, st.first_increase_t)
             st.lyap_prev = np.where(active, v, st.lyap_prev)
             st.last_lyap = v
-            st.cached_ctx = None if st.noises else ctx
+            st.cached_ctx = ctx
 
     def _collisions(self, t: float, p0: list[np.ndarray], first: bool) -> None:
         runs = self.runs
@@ -619,6 +626,7 @@ class _Engine:
         error: Exception | None = None
         try:
             for st in self.states:
+                self._draw_noise(st)
                 ctx0 = self._context(st, 0.0, st.x, st.z, snap, self._discs(st, snap) if st.controller.sensors else None)
                 st.z = st.controller.initial_state(st.x, ctx0)
                 st.q = st.controller.initial_mode(replace(ctx0, z=st.z)).astype(np.int64)
