@@ -283,3 +283,16 @@ def test_gains_are_validated():
         PathFollowingGains(k1=0.0)
     with pytest.raises(ScenarioError, match="theta_a"):
         PathFollowingGains(theta_a=2.0)
+
+
+def test_target_stops_at_the_ends_of_a_finite_path():
+    path = WaypointPath([[0, 0], [5, 0]])
+    x = np.array([6.0, -1.0, 2.0])
+    s = np.array([path.length, 0.0, path.length])  # ahead of the end, behind the start, end
+    out = path_following_kinematic(x, np.zeros(3), np.array([0.0, math.pi, math.pi]), s, 1.0, 0.0, path,
+                                   GAINS)
+    np.testing.assert_array_equal(out["s_dot"][:2], 0.0)
+    assert out["s_dot"][2] < 0.0  # may leave the end backwards
+    dynamic = path_following_dynamic(x, np.zeros(3), np.zeros(3), np.ones(3), np.zeros(3), s, path, GAINS, M,
+                                     IZ)
+    assert dynamic["s_dot"][0] == 0.0 and np.all(np.isfinite(dynamic["N"]))

@@ -631,7 +631,7 @@ def dvz_law(x: Any, y: Any, theta: Any, s: Any, u_pf: Any, u_oa: Any, u_corner: 
     Nominal mode::
 
         u     solves u = clip(u_OA + f(I(u)) u_PF, u_min, u_max)
-        s'    = u cos(psi) + k_s s1                       (clamp s at the path ends)
+        s'    = u cos(psi) + k_s s1                       (held at the ends of a finite path)
         u_PF' = u_d' - K_uPF (u - u_d)                     held inside [0, u_max]
         u_OA' = -K_uOA J_u (I - max(I_d, 0))  if I > 0,  -K_uOA_release u_OA  if I = 0,
                                                            held inside [-u_max, 0]

@@ -98,6 +98,8 @@ class FrenetState:
         ``c_c(s)`` (1/m) and ``g_c(s)`` (1/m^2) at the target.
     target : ndarray of shape (N, 2)
         Target point ``p(s)``.
+    at_start, at_end : ndarray of bool
+        The target is at (or past) an end of a finite path; it may not move further out.
     """
 
     s1: np.ndarray
@@ -106,11 +108,13 @@ class FrenetState:
     curvature: np.ndarray
     curvature_rate: np.ndarray
     target: np.ndarray
+    at_start: np.ndarray
+    at_end: np.ndarray
 
 
 def frenet_state(x: Any, y: Any, theta: Any, s: Any, path: Path) -> FrenetState:
     """Frenet errors of poses ``(x, y, theta)`` (each shape (N,)) with respect to ``p(s)``."""
-    x, y, theta = (np.asarray(v, dtype=float) for v in (x, y, theta))
+    x, y, theta, s = (np.asarray(v, dtype=float) for v in (x, y, theta, s))
     p, theta_c, c_c, g_c = path.sample(s)
     dx, dy = x - p[..., 0], y - p[..., 1]
     cos_c, sin_c = np.cos(theta_c), np.sin(theta_c)
@@ -121,6 +125,8 @@ def frenet_state(x: Any, y: Any, theta: Any, s: Any, path: Path) -> FrenetState:
         curvature=c_c,
         curvature_rate=g_c,
         target=p,
+        at_start=s <= path.s_min,
+        at_end=s >= path.s_max,
     )
 
 
@@ -177,8 +183,14 @@ def lyapunov_v1(s1: Any, y1: Any, psi: Any, delta: Any, gamma: float) -> np.ndar
 
 def _kinematic_terms(fs: FrenetState, u: np.ndarray, u_dot: np.ndarray, gains: PathFollowingGains
                      ) -> dict[str, np.ndarray]:
-    """First-order terms of law (7) for speed ``u`` and speed rate ``u_dot``."""
+    """First-order terms of law (7) for speed ``u`` and speed rate ``u_dot``.
+
+    The target rate is held at 0 where the target sits at an end of a finite path and would
+    leave it (SPEC: clamp s to [0, L]).
+    """
     s_dot = u * np.cos(fs.psi) + gains.k1 * fs.s1
+    held = (fs.at_end & (s_dot > 0.0)) | (fs.at_start & (s_dot < 0.0))
+    s_dot = np.where(held, 0.0, s_dot)
     y1_dot = -fs.curvature * s_dot * fs.s1 + u * np.sin(fs.psi)
     delta, slope = approach_angle(fs.y1, u, gains)
     delta_dot = slope * (u * y1_dot + fs.y1 * u_dot)
@@ -188,6 +200,7 @@ def _kinematic_terms(fs: FrenetState, u: np.ndarray, u_dot: np.ndarray, gains: P
     psi_dot_d = delta_dot - cross_feedback - gains.k2 * error
     return {
         "s_dot": s_dot,
+        "target_held": held,
         "y1_dot": y1_dot,
         "delta": delta,
         "delta_dot": delta_dot,
@@ -216,8 +229,8 @@ def path_following_kinematic(x: Any, y: Any, theta: Any, s: Any, u: Any, u_dot: 
     Returns
     -------
     dict of str to ndarray of shape (N,)
-        ``s_dot`` (target rate; integrate it and clamp ``s`` with ``path.clamp``), ``r`` (turn
-        rate command, unsaturated), ``V1``, ``s1``, ``y1``, ``psi``, ``delta``, ``delta_dot``,
+        ``s_dot`` (target rate ``u cos(psi) + k1 s1``, held at 0 where the target would leave
+        a finite path), ``r`` (turn rate command, unsaturated), ``V1``, ``s1``, ``y1``, ``psi``, ``delta``, ``delta_dot``,
         ``y1_dot``, ``heading_error`` (``psi - delta``), ``psi_dot_d``, ``curvature``.
     """
     fs = frenet_state(x, y, theta, s, path)
@@ -257,7 +270,7 @@ def _desired_turn_rate_derivative(fs: FrenetState, u: np.ndarray, a: np.ndarray,
     psi_dot = r - c * s_dot
     c_dot = g * s_dot
     s1_dot = -s_dot * (1.0 - c * y1) + u * cos_p
-    s_ddot = a * cos_p - u * sin_p * psi_dot + k1 * s1_dot
+    s_ddot = np.where(terms["target_held"], 0.0, a * cos_p - u * sin_p * psi_dot + k1 * s1_dot)
     y1_ddot = (-c_dot * s_dot * s1 - c * s_ddot * s1 - c * s_dot * s1_dot
                + a * sin_p + u * cos_p * psi_dot)
     w = kd * y1 * u
