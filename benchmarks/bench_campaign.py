@@ -62,6 +62,8 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=100_000)
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--batch-size", type=int, default=None)
+    parser.add_argument("--repeat", type=int, default=1, help="measure engine / engine + store this many times, "
+                        "alternating")
     args = parser.parse_args()
     from hybridnav.campaign import default_batch_size, sweep_from_dict
 
@@ -71,15 +73,23 @@ def main() -> None:
     steps = 50
     print(f"machine: {os.cpu_count()} cores; {campaign.total_runs} runs of {steps} steps "
           f"({campaign.n_variants} variants), {workers} workers, batches of {batch_size}")
+    bare_times, stored_runs = [], []
     with tempfile.TemporaryDirectory() as tmp:
-        bare, runs = engine_only(campaign, workers, batch_size)
-        stored, size = with_store(campaign, workers, batch_size, Path(tmp))
+        engine_only(sweep_from_dict(sweep(2 * workers)), workers, 1)  # start the fork server, fill caches
+        for _ in range(args.repeat):
+            bare, runs = engine_only(campaign, workers, batch_size)
+            bare_times.append(bare)
+            stored_runs.append(with_store(campaign, workers, batch_size, Path(tmp)))
+    bare = min(bare_times)
+    stored, size = min(stored_runs, key=lambda p: p[0].seconds)
     print(f"engine only     : {bare:7.1f} s  {runs / bare:8.0f} runs/s  {runs * steps / bare / 1e6:.2f} M robot-steps/s")
     print(f"engine + store  : {stored.seconds:7.1f} s  {stored.new_runs / stored.seconds:8.0f} runs/s  "
           f"({stored.done} done, {stored.failed} failed; store {size / 1e6:.1f} MB)")
-    print(f"store overhead  : wall {100 * (stored.seconds - bare) / bare:+.1f} % (noisy: difference of two runs); "
-          f"coordinator writing {stored.write_seconds:.2f} s = {100 * stored.write_seconds / stored.seconds:.1f} % "
-          f"of the wall time (target < 5 %)")
+    print(f"store overhead  : wall {100 * (stored.seconds - bare) / bare:+.1f} % (difference of two runs, best of "
+          f"{args.repeat}); coordinator writing {stored.write_seconds:.2f} s wall, {stored.write_cpu_seconds:.2f} s CPU "
+          f"= {100 * stored.write_cpu_seconds / stored.seconds:.1f} % of the wall time (target < 5 %)")
+    print(f"store write cost: {1e6 * stored.write_cpu_seconds / stored.new_runs:.1f} us CPU per run; compute "
+          f"{1e6 * bare * workers / runs:.0f} us per run per worker")
 
 
 if __name__ == "__main__":

@@ -151,9 +151,13 @@ def _strict(value: Any) -> Any:
 
 
 def _dumps(value: Any) -> str | None:
+    """Strict, compact, key-sorted JSON (NaN and infinity become null)."""
     if value is None:
         return None
-    return json.dumps(_strict(value), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    try:  # the simulator's metrics are plain finite Python values: the fast path
+        return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    except (TypeError, ValueError):
+        return json.dumps(_strict(value), sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
 def _bool(value: Any) -> int | None:

@@ -37,7 +37,9 @@ class CampaignResult:
     seconds : float
         Wall time of the call.
     write_seconds : float
-        Time the coordinator spent writing the store.
+        Wall time the coordinator spent writing the store.
+    write_cpu_seconds : float
+        CPU time of those writes (what the store takes from the workers on a busy machine).
     robot_steps : int
         Robot-steps simulated by this call.
     batches : int
@@ -53,6 +55,7 @@ class CampaignResult:
     done: int
     seconds: float
     write_seconds: float
+    write_cpu_seconds: float
     robot_steps: int
     batches: int
     batch_size: int
@@ -162,6 +165,7 @@ def run_campaign(
         return CampaignResult(
             total_runs=campaign.total_runs, skipped=len(skip), new_runs=new_runs, failed=counts["failed"],
             done=counts["done"], seconds=time.perf_counter() - start, write_seconds=db.write_seconds,
+            write_cpu_seconds=db.write_cpu_seconds,
             robot_steps=robot_steps, batches=len(tasks), batch_size=size, engine=runner.name, workers=runner.workers,
         )
     finally:

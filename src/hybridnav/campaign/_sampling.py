@@ -83,23 +83,40 @@ def _as_array(value: Any, shape: tuple[int, ...], where: str) -> np.ndarray:
         raise ValueError(f"{where} has {arr.size} values but the varied value has shape {list(shape) or 'scalar'}") from None
 
 
+@dataclass(frozen=True)
+class _Distribution:
+    """A random factor's parameters as arrays shaped like the varied value: ``offset + scale * draw``
+    with ``draw`` uniform on [-1, 1] or standard normal."""
+
+    normal: bool
+    offset: np.ndarray
+    scale: np.ndarray
+
+    @classmethod
+    def of(cls, factor: Factor, base: np.ndarray) -> _Distribution:
+        shape = base.shape
+        if factor.uniform is not None:
+            low = _as_array(factor.uniform.low, shape, "uniform.low")
+            high = _as_array(factor.uniform.high, shape, "uniform.high")
+            return cls(False, (low + high) / 2, (high - low) / 2)
+        if factor.box is not None:
+            center = base if factor.box.center is None else _as_array(factor.box.center, shape, "box.center")
+            return cls(False, center.astype(float), _as_array(factor.box.half_widths, shape, "box.half_widths"))
+        if factor.normal is not None:
+            mean = base if factor.normal.mean is None else _as_array(factor.normal.mean, shape, "normal.mean")
+            return cls(True, mean.astype(float), _as_array(factor.normal.std, shape, "normal.std"))
+        raise TypeError(f"factor of kind {factor.kind!r} is not random")
+
+    def draw(self, rng: np.random.Generator, copies: int | None = None) -> np.ndarray:
+        """One draw shaped like the value (``(copies,) + shape`` for copies)."""
+        size = self.offset.shape if copies is None else (copies, *self.offset.shape)
+        unit = rng.standard_normal(size=size) if self.normal else rng.uniform(-1.0, 1.0, size=size)
+        return self.offset + unit * self.scale
+
+
 def _draw(factor: Factor, base: np.ndarray, rng: np.random.Generator, copies: int | None = None) -> np.ndarray:
     """One draw of a random factor, shaped like ``base`` (``(copies,) + base.shape`` for copies)."""
-    shape = base.shape
-    size = shape if copies is None else (copies, *shape)
-    if factor.uniform is not None:
-        low = _as_array(factor.uniform.low, shape, "uniform.low")
-        high = _as_array(factor.uniform.high, shape, "uniform.high")
-        return rng.uniform(low, high, size=size)
-    if factor.box is not None:
-        center = base if factor.box.center is None else _as_array(factor.box.center, shape, "box.center")
-        half = _as_array(factor.box.half_widths, shape, "box.half_widths")
-        return center + rng.uniform(-1.0, 1.0, size=size) * half
-    if factor.normal is not None:
-        mean = base if factor.normal.mean is None else _as_array(factor.normal.mean, shape, "normal.mean")
-        std = _as_array(factor.normal.std, shape, "normal.std")
-        return mean + rng.standard_normal(size=size) * std
-    raise TypeError(f"factor of kind {factor.kind!r} is not random")
+    return _Distribution.of(factor, base).draw(rng, copies)
 
 
 def _check_distribution(factor: Factor, base: np.ndarray) -> None:
@@ -286,9 +303,21 @@ def needs_initial_poses(campaign: Campaign) -> bool:
     return bool(_start_factors(campaign))
 
 
-def _draw_starts(campaign: Campaign, run_id: int, rng: np.random.Generator,
-                 grid: dict[int, Any]) -> tuple[list[np.ndarray], dict[str, Any]]:
-    """One attempt at every robots entry's start poses ``(count, 3)`` for run ``run_id``."""
+def _start_distributions(campaign: Campaign) -> dict[int, _Distribution]:
+    out = {}
+    for i in _start_factors(campaign):
+        factor = campaign.sweep.vary[i]
+        if factor.is_grid:
+            continue
+        parts = campaign.paths[i]
+        base = np.asarray(campaign.resolved["robots"][int(parts[1])]["start"], float)  # type: ignore[index]
+        out[i] = _Distribution.of(factor, base[parts[3:]] if len(parts) > 3 else base)  # type: ignore[arg-type,index]
+    return out
+
+
+def _draw_starts(campaign: Campaign, rng: np.random.Generator, grid: dict[int, Any],
+                 distributions: dict[int, _Distribution]) -> tuple[list[np.ndarray], dict[str, Any]]:
+    """One attempt at every robots entry's start poses ``(count, 3)`` for one run."""
     starts = []
     for robot, count in zip(campaign.resolved["robots"], campaign.robot_counts):
         pose = np.tile(np.asarray(robot["start"], float), (count, 1))
@@ -310,7 +339,7 @@ def _draw_starts(campaign: Campaign, run_id: int, rng: np.random.Generator,
             value = np.asarray(_angles_to_numbers(grid[i]), float)
             drawn = np.broadcast_to(value, (count, *base.shape))
         else:
-            drawn = _draw(factor, base, rng, copies=count)
+            drawn = distributions[i].draw(rng, copies=count)
         if sub:
             starts[robot_index][:, sub[0]] = drawn.reshape(count)
         else:
@@ -345,10 +374,11 @@ def sample_starts(campaign: Campaign, variant: Variant, run_ids: list[int]) -> t
              for r in run_ids]
     poses = np.zeros((len(run_ids), len(radii), 3))
     params: list[dict[str, Any]] = [{} for _ in run_ids]
+    distributions = _start_distributions(campaign)
     pending = np.arange(len(run_ids))
     for _ in range(MAX_ATTEMPTS):
         for j in pending:
-            starts, params[j] = _draw_starts(campaign, run_ids[j], rngs[j], grids[j])
+            starts, params[j] = _draw_starts(campaign, rngs[j], grids[j], distributions)
             poses[j] = np.concatenate(starts, axis=0)
         if world is None or not len(world.obstacle_ids):
             break

@@ -72,6 +72,7 @@ class Store:
         self._insert_robot = f"INSERT INTO robot_runs ({', '.join(ROBOT_COLUMNS)}) VALUES ({marks})"
         self._robot_table = len(json.loads(meta["robots"])) > 1
         self.write_seconds = 0.0
+        self.write_cpu_seconds = 0.0
 
     @property
     def done_ids(self) -> frozenset[int]:
@@ -84,7 +85,7 @@ class Store:
 
     def write(self, result: BatchResult) -> int:
         """Insert a finished batch's rows in one transaction; return how many runs were new."""
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.thread_time()
         new_ids = {row[0] for row in result.runs} - self._done
         runs = [row for row in result.runs if row[0] in new_ids]
         robots = [row for row in result.robot_runs if row[0] in new_ids]
@@ -100,6 +101,7 @@ class Store:
                 raise
             self._done |= new_ids
         self.write_seconds += time.perf_counter() - start
+        self.write_cpu_seconds += time.thread_time() - cpu
         return len(runs)
 
     def counts(self) -> dict[str, int]:
