@@ -51,7 +51,9 @@ about ``Q`` has passed ``theta_end`` (by at most a quarter turn: ``0 <= dir (the
 pi/2``; memoryless, and equivalent to "passes" for a robot that entered upstream) or, with
 ``delta_end`` set, when ``|p - p_end| <= delta_end``; ``new_obstacle`` GTG -> OA when another
 obstacle is within its ``R_s`` and ahead; ``target_reached`` GTG -> TT when
-``|p - P| <= delta_P`` and ``V_TT <= V_in`` (reset ``V_in := V_TT``); ``obstacle_detected``
+``|p - P| <= delta_P`` and ``V_TT <= max(V_in, V_floor)`` (reset ``V_in := V_TT``; the floor,
+``k1 delta_P^2`` by default, only matters when ``V_in`` is below it, e.g. for a start on the
+path: there the MLF condition holds up to ``V_floor``); ``obstacle_detected``
 TT -> OA when ``D_RO <= R_s`` and the obstacle is ahead (its projection on the path is beyond the
 robot's). ``V_in`` starts at ``V_TT(z0)``.
 
@@ -345,6 +347,12 @@ class TrackingLimitCycleGains(StrictModel):
         Radius (m) within which ``P`` counts as reached; default 0.05.
     delta_end : float or None
         Optional radius (m) about the end point that also ends the avoidance; default None (off).
+    V_floor : float or None
+        Floor of the re-entry test ``V_TT <= max(V_in, V_floor)``; default None: ``k1 delta_P^2``,
+        the tracking value of a robot within ``delta_P`` of ``P`` whose heading is within
+        ``sqrt(k1) delta_P`` of the path's. Without it a robot that starts on the path
+        (``V_in = 0``) could never return to tracking: it stops at ``P`` up to ``delta_P`` off the
+        path, and the alignment only approaches its ``V_TT`` from above.
     """
 
     k1: PositiveFloat = 2.0
@@ -359,6 +367,7 @@ class TrackingLimitCycleGains(StrictModel):
     k_theta: PositiveFloat = 2.0
     delta_P: PositiveFloat = 0.05
     delta_end: PositiveFloat | None = None
+    V_floor: NonNegativeFloat | None = None
 
 
 @register_controller
@@ -418,6 +427,9 @@ class TrackingLimitCycle(Controller):
         #: arc length of every obstacle centre's projection onto the path, shape (M,)
         self.obstacle_s = self.path.project(self.circles[:, :2]) if len(self.circles) else np.zeros(0)
         self.regularized = config.switching == "regularized"
+        g = self.gains
+        #: floor of the re-entry test V_TT <= max(V_in, V_floor)
+        self.v_floor = g.V_floor if g.V_floor is not None else g.k1 * g.delta_P**2
         tracking = Mode("tracking", self._tracking_flow, lyapunov=self.tracking_lyapunov)
         avoidance = Mode("avoidance", self._avoidance_flow, lyapunov=self._avoidance_lyapunov)
         if self.regularized:
@@ -619,7 +631,7 @@ class TrackingLimitCycle(Controller):
 
     def _target_reached(self, ctx: Context) -> np.ndarray:
         near = np.hypot(ctx.x[:, 0] - ctx.z[:, _PX], ctx.x[:, 1] - ctx.z[:, _PY]) <= self.gains.delta_P
-        return near & (self.tracking_value(ctx.x) <= ctx.z[:, _VIN])
+        return near & (self.tracking_value(ctx.x) <= np.maximum(ctx.z[:, _VIN], self.v_floor))
 
     def _reenter_tracking(self, ctx: Context) -> np.ndarray:
         z = ctx.z.copy()
@@ -649,4 +661,5 @@ class TrackingLimitCycle(Controller):
 
     def _reentry_detail(self, ctx: Context) -> list[str]:
         value = self.tracking_value(ctx.x)
-        return [f"V_TT={v:.6g} <= V_in={w:.6g}" for v, w in zip(value, ctx.z[:, _VIN])]
+        return [f"V_TT={v:.6g} <= max(V_in={w:.6g}, V_floor={self.v_floor:.6g})"
+                for v, w in zip(value, ctx.z[:, _VIN])]
