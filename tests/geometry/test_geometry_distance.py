@@ -225,3 +225,26 @@ def test_swept_clearance_outside_matches_shapely_path_distance(shape, start, end
         assert swept[0] <= 1e-12
     else:
         np.testing.assert_allclose(swept[0], path.distance(geometry), atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "shape",
+    [
+        Segment([0.0, 0.0], [1.0, 3.25372216]),
+        Segment([0.0, 1.0], [1.0, 2.5]),
+        Polygon([[0.0, 0.0], [1.0, 0.1], [0.3, 2.0]]),
+        Polygon([[-1.3, 0.2], [4.0, -2.0], [3.7, 5.1], [1.0, 0.7], [-2.0, 3.3]]),
+    ],
+)
+def test_queries_at_the_vertices_find_the_shape(shape):
+    """Regression: a point on a vertex lies on the bounding circle of a segment; rounding must
+    not cull the very obstacle that bounds the search."""
+    vertices = np.stack([shape.a, shape.b]) if isinstance(shape, Segment) else shape.points
+    world = World.from_shapes([shape])
+    dist, owner = world.signed_distance(vertices)
+    np.testing.assert_allclose(dist, 0.0, atol=1e-12)
+    np.testing.assert_array_equal(owner, 0)
+    away = vertices + np.array([0.0, -7.0])
+    swept, owner = world.swept_disc_clearance(vertices, away, 0.0)
+    np.testing.assert_allclose(swept, 0.0, atol=1e-12)
+    np.testing.assert_array_equal(owner, 0)

@@ -108,7 +108,7 @@ def signed_distance_kernel(
         for j in range(loop_owner.shape[0]):
             dx = px - loop_bound[j, 0]
             dy = py - loop_bound[j, 1]
-            if beyond(dx * dx + dy * dy, loop_bound[j, 2], min(best, prune)):
+            if beyond(dx * dx + dy * dy, loop_bound[j, 2] + CULL_MARGIN, min(best, prune)):
                 continue
             value, inside = _loop_distance_and_parity(px, py, edges, loop_start[j], loop_stop[j])
             if loop_closed[j] and inside:
@@ -176,10 +176,10 @@ def swept_clearance_kernel(
             # cheap cull from the start point (the path stays within `step` of it), then exact
             dx = p0x - loop_bound[j, 0]
             dy = p0y - loop_bound[j, 1]
-            if beyond(dx * dx + dy * dy, loop_bound[j, 2] + step, min(best, prune)):
+            if beyond(dx * dx + dy * dy, loop_bound[j, 2] + step + CULL_MARGIN, min(best, prune)):
                 continue
             reach2 = point_segment_distance2(loop_bound[j, 0], loop_bound[j, 1], p0x, p0y, p1x, p1y)
-            if beyond(reach2, loop_bound[j, 2], min(best, prune)):
+            if beyond(reach2, loop_bound[j, 2] + CULL_MARGIN, min(best, prune)):
                 continue
             value = math.inf
             for e in range(loop_start[j], loop_stop[j]):

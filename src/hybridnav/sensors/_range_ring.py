@@ -180,6 +180,7 @@ class RangeRing:
         noise : array_like of shape (N, K), optional
             Standard-normal draws from the caller's random stream; the reading becomes
             ``range + noise_std * noise``. Readings at ``max_range`` (no hit) are not noised.
+            Without it the readings are noiseless, whatever ``noise_std``.
 
         Returns
         -------
