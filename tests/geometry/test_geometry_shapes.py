@@ -125,7 +125,7 @@ def test_world_compiles_flat_arrays_and_owners():
         ],
         bounds=((-1, -3), (12, 3.5)),
     )
-    assert world.obstacle_ids == ("wall", "rock", "2", "bounds")
+    assert world.obstacle_ids == ["wall", "rock", "2", "bounds"]
     np.testing.assert_array_equal(world.circles, [[5, 0.3, 0.5]])
     np.testing.assert_array_equal(world.circle_owner, [1])
     assert world.edges.shape == (1 + 3 + 4, 4)
@@ -152,7 +152,7 @@ def test_world_keyword_constructor_orders_circles_polygons_segments():
         circles=[Circle([0, 0], 1, id="c")],
         polygons=[Polygon(SQUARE, id="p")],
     )
-    assert world.obstacle_ids == ("c", "p", "s")
+    assert world.obstacle_ids == ["c", "p", "s"]
     assert not world.has_bounds and world.bounds_owner == -1
 
 

@@ -96,9 +96,9 @@ class World:
     ----------
     shapes : tuple of Shape
         The obstacles, in obstacle-index order.
-    obstacle_ids : tuple of str
+    obstacle_ids : list of str
         One id per obstacle index; the arena walls (if any) come last with id ``"bounds"``.
-        Shapes with an empty id get their index as id.
+        Shapes with an empty id get their index as id. (A fresh list on every access.)
     circles : ndarray of shape (nc, 3)
         [cx, cy, r] of every circle.
     circle_owner : ndarray of shape (nc,)
@@ -121,7 +121,7 @@ class World:
     __slots__ = (
         "shapes",
         "bounds_rectangle",
-        "obstacle_ids",
+        "_obstacle_ids",
         "circles",
         "circle_owner",
         "edges",
@@ -170,6 +170,11 @@ class World:
         world = cls.__new__(cls)
         world._build(list(shapes), bounds)
         return world
+
+    @property
+    def obstacle_ids(self) -> list[str]:
+        """Obstacle id of every obstacle index (see the class docstring)."""
+        return list(self._obstacle_ids)
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"World is immutable; cannot set {name!r}")
@@ -256,7 +261,7 @@ class World:
 
         put("shapes", tuple(shapes))
         put("bounds_rectangle", rectangle)
-        put("obstacle_ids", tuple(ids))
+        put("_obstacle_ids", tuple(ids))
         put("circles", _frozen(np.array(circles, dtype=np.float64).reshape(-1, 3)))
         put("circle_owner", _frozen(np.array(circle_owner, dtype=np.int64)))
         put("edges", _frozen(np.array(edges, dtype=np.float64).reshape(-1, 4)))
