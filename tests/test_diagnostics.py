@@ -180,7 +180,7 @@ class _Schedule(Controller):
     type = "test_switch_schedule"
     state_names = ("count", "level")
 
-    def __init__(self, times: list[float], levels: list[float], initial: float, always: bool):
+    def __init__(self, times: tuple[float, ...], levels: tuple[float, ...], initial: float, always: bool):
         self.times = np.array([*times, np.inf])
         self.levels = np.array([*levels, 0.0])
         self.initial = initial
@@ -213,8 +213,8 @@ class _Schedule(Controller):
 @register_controller
 class _ScheduleConfig(ControllerConfig):
     type: Literal["test_switch_schedule"]
-    times: list[float] = []
-    levels: list[float] = []
+    times: tuple[float, ...] = ()
+    levels: tuple[float, ...] = ()
     initial: float = 1.0
     always: bool = False
 

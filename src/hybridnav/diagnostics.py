@@ -45,6 +45,7 @@ simulator records values after the jumps of ``t = 0``).
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from collections.abc import Sequence
@@ -349,7 +350,7 @@ def switching_report(
     if chatter_window <= 0 or chatter_switches < 2:
         raise ValueError(f"need chatter_window > 0 and chatter_switches >= 2, got {chatter_window}, {chatter_switches}")
     edges = tuple(float(e) for e in dwell_edges)
-    if len(edges) < 2 or any(b <= a for a, b in zip(edges, edges[1:])):
+    if len(edges) < 2 or any(b <= a for a, b in itertools.pairwise(edges)):
         raise ValueError(f"dwell_edges must be increasing with at least two entries, got {list(dwell_edges)}")
     sim = getattr(getattr(trace, "scenario", None), "spec", None)
     sim = getattr(sim, "sim", None)

@@ -50,7 +50,7 @@ def detection():
 def test_reference_run_switches_at_0_and_12_6_s_and_stops_at_9_85(reference):
     """SPEC §0.7 check 3: one q1→q2 and one q2→q1 switch; switches at 0 s and 12.6 s, min D_RO =
     1.02 >= R_I (ours 1.006: reconstructed laws), stop at (9.85, -0.02)."""
-    scenario, trace = reference
+    _scenario, trace = reference
     events = trace.events_of(0)
     assert [(e.source, e.target) for e in events] == [("attraction", "avoidance"), ("avoidance", "attraction"),
                                                       ("attraction", "at_goal")]
@@ -135,7 +135,7 @@ def test_avoidance_flow_converges_to_the_limit_cycle():
 # ------------------------------------------------------------------------------ detection
 def test_detection_moves_the_first_switch_to_d_detect(detection):
     """SPEC §0.7 check 3: with d_detect = 1 m the first switch is when D_RO - R_O first reaches 1."""
-    scenario, trace = detection
+    _scenario, trace = detection
     d_ro = np.hypot(trace.pose[0, 0, :, 0] - 5.0, trace.pose[0, 0, :, 1] - 0.3)
     first = trace.t[np.flatnonzero(d_ro - 0.5 <= 1.0)[0]]
     events = trace.events_of(0)

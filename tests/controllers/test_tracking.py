@@ -4,6 +4,7 @@ with an end, the laws' Lyapunov derivatives, the virtual-target geometry (hypoth
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -175,7 +176,7 @@ def test_several_obstacles_along_the_path():
     assert entered == ["obstacle=a", "obstacle=b", "obstacle=c"]
     report = switching_report(trace)
     v_in = [s.value for s in report.switch_ins if s.mode == "tracking"]
-    assert len(v_in) == 4 and all(b <= a for a, b in zip(v_in, v_in[1:]))
+    assert len(v_in) == 4 and all(b <= a for a, b in itertools.pairwise(v_in))
     assert report.mlf_satisfied and not trace.metrics[0]["r"]["collided"]
     hard = simulate(_scene(obstacles, switching="hard", dt=0.02, duration=32.0))
     report = switching_report(hard)

@@ -80,9 +80,9 @@ from hybridnav.xp import numpy_namespace as xp
 
 __all__ = [
     "DetectRange",
-    "ReactiveLimitCycleGains",
-    "ReactiveLimitCycleConfig",
     "ReactiveLimitCycle",
+    "ReactiveLimitCycleConfig",
+    "ReactiveLimitCycleGains",
     "obstacle_circles",
 ]
 
@@ -282,9 +282,9 @@ class ReactiveLimitCycleConfig(GoalConfig):
     def warnings(self) -> list[tuple[str, str]]:
         out = []
         if self.target_radius is not None and self.gains.l1 >= self.target_radius:
-            out.append(("gains.l1", f"l1 = {self.gains.l1:g} m is not below the target radius "
+            out.append(("gains.l1", (f"l1 = {self.gains.l1:g} m is not below the target radius "
                                     f"{self.target_radius:g} m: the robot centre settles l1 from the target, "
-                                    "outside the target disc"))
+                                    "outside the target disc")))
         return out
 
     def build(self, robot: RobotBuild) -> ReactiveLimitCycle:

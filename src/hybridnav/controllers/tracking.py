@@ -87,16 +87,16 @@ xp = numpy_namespace  # the simulator's namespace for the laws below
 
 __all__ = [
     "ReferenceSpec",
-    "TrackingLimitCycleGains",
-    "TrackingLimitCycleConfig",
     "TrackingLimitCycle",
+    "TrackingLimitCycleConfig",
+    "TrackingLimitCycleGains",
+    "end_point",
+    "go_to_goal_input",
+    "go_to_goal_lyapunov",
     "tracking_errors",
     "tracking_input",
     "tracking_lyapunov",
-    "go_to_goal_input",
-    "go_to_goal_lyapunov",
     "virtual_target",
-    "end_point",
 ]
 
 _GTG_OFFSET = 0.5 * math.pi**2  # bound of theta~^2/2: V_G's approach-phase offset

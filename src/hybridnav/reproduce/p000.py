@@ -28,7 +28,7 @@ from hybridnav.reproduce._report import PaperResult, Row
 from hybridnav.scenario import load_scenario
 from hybridnav.sim import simulate
 
-__all__ = ["TITLE", "SCENARIOS", "simulation_figures", "reproduce"]
+__all__ = ["SCENARIOS", "TITLE", "reproduce", "simulation_figures"]
 
 TITLE = "Azzabi et al. 2014 — limit-cycle reactive navigation, hybrid bounding"
 
@@ -73,11 +73,10 @@ def _rows_reference(scenario: Any, trace: Any, data: dict[str, np.ndarray]) -> l
     switch_t = [e.t for e in events if e.target != "at_goal"]
     final = trace.metrics[0]["robot"]["final"]
     report = switching_report(trace)
-    in_attraction = data["mode"] == "attraction"
     in_avoidance = data["mode"] == "avoidance"
     # check 2: theta_e decays as theta_e(0) exp(-Kp t) in q2, i.e. V2(t) = V2(0) exp(-2 Kp t)
     k0 = int(np.flatnonzero(in_avoidance)[0])
-    k1 = k0 + int(round(1.0 / scenario.spec.sim.dt))
+    k1 = k0 + round(1.0 / scenario.spec.sim.dt)
     decay = data["V"][k1] / data["V"][k0] if data["V"][k0] > 0 else math.nan
     expected_decay = math.exp(-2.0 * gains.Kp * (data["t"][k1] - data["t"][k0]))
     last_avoid = int(np.flatnonzero(in_avoidance)[-1])
@@ -218,9 +217,9 @@ def simulation_figures(out_dir: Path) -> tuple[list[Path], list[Row]]:
 def reproduce(out_dir: Path) -> PaperResult:
     figures, rows = simulation_figures(out_dir)
     notes = [
-        "Scene and several laws are reconstructions (SPEC 000 [R]/[D]): attraction u = -K M⁻¹e at the "
+        ("Scene and several laws are reconstructions (SPEC 000 [R]/[D]): attraction u = -K M⁻¹e at the "
         "offset point, R_c = R_I, clockwise when the obstacle is right of or on the line robot→target, "
         "segment filter and nearest obstacle, detection range d_detect. The paper's own figures show "
-        "reachability envelopes only (no legible numbers).",
+        "reachability envelopes only (no legible numbers)."),
     ]
     return PaperResult("000", TITLE, figures=figures, rows=rows, notes=notes)

@@ -21,7 +21,7 @@ from hybridnav.scenario import load_scenario
 from hybridnav.sim import simulate
 from hybridnav.xp import numpy_namespace
 
-__all__ = ["TITLE", "SCENARIOS", "run_case", "reproduce"]
+__all__ = ["SCENARIOS", "TITLE", "reproduce", "run_case"]
 
 TITLE = "Benzerrouk et al. ~2009 — tracking + limit cycles, regularized switching"
 
@@ -225,11 +225,11 @@ def reproduce(out_dir: Path) -> PaperResult:
     for label, case in cases.items():
         rows += _common_rows(label, case)
     notes = [
-        "The paper's numbers are not legible; the scene and reference runs are the SPEC §1.4 [D] ones. "
+        ("The paper's numbers are not legible; the scene and reference runs are the SPEC §1.4 [D] ones. "
         "Reconstruction choices that reproduce them: OA turn rate ω = Kp(θd ⊖ θ) with Kp = 8 and no dθd/dt "
-        "feed-forward, limit-cycle radius R_c = R_s, clockwise for an obstacle on the path, dt = 5 ms.",
-        f"Tolerances: switch times ±{_T_TOL} s (the reported precision). The V_in undershoot at the GTG→TT "
+        "feed-forward, limit-cycle radius R_c = R_s, clockwise for an obstacle on the path, dt = 5 ms."),
+        (f"Tolerances: switch times ±{_T_TOL} s (the reported precision). The V_in undershoot at the GTG→TT "
         "switch (0.0897 reported) is a sampling effect of the guard V_TT <= V_in: "
-        f"{cases['regularized']['report'].switch_ins[-1].value:.4f} here.",
+        f"{cases['regularized']['report'].switch_ins[-1].value:.4f} here."),
     ]
     return PaperResult("001", TITLE, figures=_figures(out_dir, cases), rows=rows, notes=notes)
