@@ -83,9 +83,19 @@ def _watch_coordinator(coordinator: int, parent: int) -> None:
             os._exit(1)
 
 
+def _end_on_sigterm(signum: int, frame: Any) -> None:
+    """Stopped by the coordinator: release this process's semaphores (else the resource tracker
+    warns about "leaked semaphore objects" at exit), then end at once."""
+    from multiprocessing import util
+
+    util._run_finalizers(0)  # noqa: SLF001 - what a normal exit runs
+    os._exit(1)
+
+
 def _init_worker(campaign: Campaign, coordinator: int) -> None:
     global _WORKER_CAMPAIGN
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the coordinator's to handle
+    signal.signal(signal.SIGTERM, _end_on_sigterm)
     limit_threads()
     _WORKER_CAMPAIGN = campaign
     threading.Thread(target=_watch_coordinator, args=(coordinator, os.getppid()), daemon=True).start()
@@ -186,6 +196,10 @@ class LocalEngine(Engine):
                 process.terminate()
         for process in processes:
             process.join(timeout=5)
+            if process.is_alive():
+                process.kill()
+                process.join()
+        pool.shutdown(wait=True)  # the manager thread sees the dead workers and ends
 
     def close(self) -> None:
         self._shutdown(graceful=False)
