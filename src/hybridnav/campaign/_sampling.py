@@ -23,6 +23,7 @@ from hybridnav.campaign._spec import (
     format_path,
     get_path,
     grid_values,
+    raise_issues,
     set_path,
 )
 from hybridnav.errors import ScenarioError
@@ -241,7 +242,7 @@ def _variant_data(campaign: Campaign, index: int, rng: np.random.Generator) -> t
         if campaign.is_start_factor(i):
             continue
         key = campaign.keys[i]
-        parts = campaign.paths[i]
+        parts = campaign.paths[i] or ()
         if factor.is_grid:
             value = values[i]
         elif factor.random_obstacles is not None:
@@ -256,10 +257,8 @@ def _variant_data(campaign: Campaign, index: int, rng: np.random.Generator) -> t
             params[key] = field
             continue
         else:
-            assert parts is not None  # noqa: S101 - a path is required for these kinds (validated)
             base = np.asarray(get_path(campaign.resolved, parts), dtype=float)
             value = _jsonable(_draw(factor, base, rng))
-        assert parts is not None  # noqa: S101
         set_path(data, parts, copy.deepcopy(value))
         params[key] = _jsonable(_angles_to_numbers(value))
     return data, params
@@ -304,14 +303,15 @@ def needs_initial_poses(campaign: Campaign) -> bool:
 
 
 def _start_distributions(campaign: Campaign) -> dict[int, _Distribution]:
+    """The random start factors' distributions by factor index (computed once per batch)."""
     out = {}
     for i in _start_factors(campaign):
         factor = campaign.sweep.vary[i]
         if factor.is_grid:
             continue
-        parts = campaign.paths[i]
-        base = np.asarray(campaign.resolved["robots"][int(parts[1])]["start"], float)  # type: ignore[index]
-        out[i] = _Distribution.of(factor, base[parts[3:]] if len(parts) > 3 else base)  # type: ignore[arg-type,index]
+        parts = campaign.paths[i] or ()
+        base = np.asarray(campaign.resolved["robots"][int(parts[1])]["start"], float)
+        out[i] = _Distribution.of(factor, base[int(parts[3])] if len(parts) > 3 else base)
     return out
 
 
@@ -328,8 +328,7 @@ def _draw_starts(campaign: Campaign, rng: np.random.Generator, grid: dict[int, A
     params: dict[str, Any] = {}
     for i in _start_factors(campaign):
         factor = campaign.sweep.vary[i]
-        parts = campaign.paths[i]
-        assert parts is not None  # noqa: S101 - start factors have a path
+        parts = campaign.paths[i] or ()
         robot_index = int(parts[1])
         count = campaign.robot_counts[robot_index]
         sub = parts[3:]  # () for the whole pose, (k,) for one component
@@ -464,18 +463,9 @@ def check_campaign(campaign: Campaign) -> None:
         except ValueError as exc:
             issues.append((f"{where}.{factor.kind}", str(exc)))
     if issues:
-        _raise(issues, campaign.source)
+        raise_issues(issues, campaign.source)
     first = build_variant(campaign, 0)
     if first.error is not None:
         random_at = [f"sweep.vary[{i}]" for i, f in enumerate(campaign.sweep.vary)
                      if not f.is_grid and not campaign.is_start_factor(i)]
-        _raise([(random_at[-1] if random_at else "sweep.vary", first.error)], campaign.source)
-
-
-def _raise(issues: list[tuple[str, str]], file: str | None) -> None:
-    if len(issues) == 1:
-        raise ScenarioError(issues[0][1], path=issues[0][0], file=file)
-    lines = [f"{len(issues)} problems:"] + [f"  {p}: {m}" for p, m in issues]
-    err = ScenarioError("\n".join(lines), file=file)
-    err.issues = issues  # type: ignore[attr-defined]
-    raise err
+        raise_issues([(random_at[-1] if random_at else "sweep.vary", first.error)], campaign.source)

@@ -166,7 +166,8 @@ class Factor(StrictModel):
     def grid_points(self) -> list[Any]:
         if self.values is not None:
             return list(self.values)
-        assert self.grid is not None  # noqa: S101 - is_grid checked by callers
+        if self.grid is None:
+            raise TypeError(f"a {self.kind!r} factor has no grid points")
         return self.grid.points()
 
 
@@ -388,7 +389,8 @@ def _issues(exc: ValidationError, prefix: tuple[Any, ...]) -> list[tuple[str, st
     return issues_from_validation_error(exc, SweepSpec, prefix)
 
 
-def _raise_issues(issues: list[tuple[str, str]], file: str | None) -> None:
+def raise_issues(issues: list[tuple[str, str]], file: str | None) -> None:
+    """One :class:`ScenarioError` for one problem, or one listing them all."""
     if len(issues) == 1:
         raise ScenarioError(issues[0][1], path=issues[0][0], file=file)
     lines = [f"{len(issues)} problems:"] + [f"  {p}: {m}" if p else f"  {m}" for p, m in issues]
@@ -460,7 +462,7 @@ def sweep_from_dict(data: Any, *, source: str | None = None) -> Campaign:
     try:
         sweep = SweepSpec.model_validate(data["sweep"])
     except ValidationError as exc:
-        _raise_issues(_issues(exc, ("sweep",)), source)
+        raise_issues(_issues(exc, ("sweep",)), source)
         raise  # unreachable
     base = scenario_from_dict(raw, source=source)
     resolved = base.spec.model_dump(mode="json")
@@ -483,7 +485,7 @@ def sweep_from_dict(data: Any, *, source: str | None = None) -> Campaign:
                 issues.append((f"sweep.vary[{i}].path", f"{format_path(parts)} overlaps sweep.vary[{j}].path "
                                f"({format_path(other)}); vary each value once"))
     if issues:
-        _raise_issues(issues, source)
+        raise_issues(issues, source)
     canonical = _canonical({"scenario": raw, "sweep": sweep.model_dump(mode="json", exclude={"batch_size"})})
     goals = tuple(tuple(float(c) for c in g) for g in (cfg.goal_point() for cfg in base.controllers) if g is not None)
     campaign = Campaign(
