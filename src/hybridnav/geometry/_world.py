@@ -471,9 +471,10 @@ class World:
             direction vectors.
         max_range : float or array_like of shape (K,) or (N, K)
             Reading when nothing is hit within it.
-        discs : array_like of shape (N, M, 3), optional
-            Extra solid discs [cx, cy, r] per robot (other robots' bodies); entries with
-            r <= 0 are ignored (use that to leave out the robot's own body).
+        discs : array_like of shape (N, M, 3) or (M, 3), optional
+            Extra solid discs [cx, cy, r] per robot (other robots' bodies), or one set shared
+            by all; entries with r <= 0 are ignored (use that to leave out the robot's own
+            body).
         directions : array_like of shape (N, K, 2), optional, keyword-only
             Direction vectors (normalised here), instead of ``angles``.
 
