@@ -23,7 +23,7 @@ from hybridnav.campaign._store import RUN_COLUMNS
 from hybridnav.errors import ScenarioError
 from hybridnav.sim import simulate
 
-from conftest import store_rows
+from campaign_helpers import store_rows
 
 
 def _row(store, run_id):

@@ -15,7 +15,7 @@ import pytest
 
 from hybridnav.campaign import DaskEngine, plan_batches, run_campaign, sweep_from_dict
 
-from conftest import store_rows
+from campaign_helpers import SWEEP, store_rows
 
 
 def _long_sweep(sweep_dict, samples: int = 20):
@@ -29,8 +29,6 @@ def _long_sweep(sweep_dict, samples: int = 20):
 @pytest.fixture(scope="module")
 def references(tmp_path_factory):
     """The standard long sweep's store made by the serial and by the local engine (computed once)."""
-    from conftest import SWEEP
-
     c = sweep_from_dict(_long_sweep(copy.deepcopy(SWEEP)))
     folder = tmp_path_factory.mktemp("references")
     serial, local = folder / "serial.sqlite", folder / "local.sqlite"
