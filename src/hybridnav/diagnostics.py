@@ -373,7 +373,11 @@ def switching_report(
     counts = tuple(int(c) for c in np.histogram(dwell, bins=np.array(edges))[0]) if dwell.size else (0,) * (len(edges) - 1)
 
     initial_mode = events[0].source if events and events[0].t <= times[0] else mode_names[int(modes[0])]
-    initial_value = math.nan if events and events[0].t <= times[0] else float(lyap[0])
+    recorded = trace.metrics[run].get(name, {}).get("diagnostics", {}).get("initial_lyapunov") if trace.metrics else None
+    if recorded is not None:
+        initial_value = float(recorded)
+    else:
+        initial_value = math.nan if events and events[0].t <= times[0] else float(lyap[0])
     visits = _visits(initial_mode, events, t_end)
     activations: dict[str, int] = {initial_mode: 1}
     for e in events:
@@ -426,7 +430,8 @@ def _visits(initial_mode: str, events: list[Any], t_end: float) -> tuple[ModeVis
 def _switch_ins(initial_mode: str, initial_value: float, t0: float, events: list[Any], rtol: float, atol: float,
                 key_by_obstacle: bool) -> tuple[tuple[SwitchIn, ...], tuple[MLFViolation, ...]]:
     entries: list[tuple[float, str, float, str, str | None]] = [(t0, initial_mode, initial_value, "initial", None)]
-    entries += [(float(e.t), e.target, float(e.lyapunov_in), e.reason, _obstacle(e.detail)) for e in events]
+    entries += [(float(e.t), e.target, float(e.lyapunov_in), e.reason, e.lyapunov_key or _obstacle(e.detail))
+                for e in events]
     per_obstacle = set()
     if key_by_obstacle:
         by_mode: dict[str, list[str | None]] = {}

@@ -175,7 +175,8 @@ class ReactiveLimitCycle(Controller):
         self.influence = influence_radius(self.robot_radius, self.circles[:, 2], self.gains.margin)
         modes = (
             Mode("attraction", self._attraction_flow, lyapunov=self._attraction_lyapunov),
-            Mode("avoidance", self._avoidance_flow, lyapunov=self._avoidance_lyapunov),
+            Mode("avoidance", self._avoidance_flow, lyapunov=self._avoidance_lyapunov,
+                 lyapunov_key=self._obstacle_key),
         )
         transitions = (
             Transition(("avoidance",), "attraction", self._cleared, "obstacle_cleared",
@@ -248,6 +249,10 @@ class ReactiveLimitCycle(Controller):
         d_pro = perpendicular_distance(ctx.x[:, 0], ctx.x[:, 1], self.goal[0], self.goal[1], c[:, 0], c[:, 1], xp)
         d_ro = np.hypot(ctx.x[:, 0] - c[:, 0], ctx.x[:, 1] - c[:, 1])
         return [f"D_PRO={p:.4f} R_I={r:.4f} D_RO={d:.4f}" for p, r, d in zip(d_pro, self.influence[index], d_ro)]
+
+    def _obstacle_key(self, ctx: Context) -> list[str]:
+        """Each obstacle has its own avoidance Lyapunov function (MLF switch-ins compared per obstacle)."""
+        return [self.obstacle_ids[int(i)] for i in ctx.z[:, 0]]
 
     def _blocking_detail(self, ctx: Context) -> list[str]:
         index, direction = select_obstacle(ctx.x[:, 0], ctx.x[:, 1], self.goal[0], self.goal[1], self.circles,

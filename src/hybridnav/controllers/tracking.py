@@ -431,10 +431,12 @@ class TrackingLimitCycle(Controller):
         #: floor of the re-entry test V_TT <= max(V_in, V_floor)
         self.v_floor = g.V_floor if g.V_floor is not None else g.k1 * g.delta_P**2
         tracking = Mode("tracking", self._tracking_flow, lyapunov=self.tracking_lyapunov)
-        avoidance = Mode("avoidance", self._avoidance_flow, lyapunov=self._avoidance_lyapunov)
+        avoidance = Mode("avoidance", self._avoidance_flow, lyapunov=self._avoidance_lyapunov,
+                         lyapunov_key=self._obstacle_key)
         if self.regularized:
             modes: tuple[Mode, ...] = (tracking, avoidance,
-                                       Mode("go_to_goal", self._gtg_flow, lyapunov=self._gtg_lyapunov))
+                                       Mode("go_to_goal", self._gtg_flow, lyapunov=self._gtg_lyapunov,
+                                            lyapunov_key=self._obstacle_key))
             transitions: tuple[Transition, ...] = (
                 Transition(("avoidance",), "go_to_goal", self._end_passed, "end_point_passed",
                            detail=self._end_detail),
@@ -541,6 +543,10 @@ class TrackingLimitCycle(Controller):
         radius = detection + self.gains.cycle_margin
         f1, f2 = limit_cycle_field(xs, ys, radius, ctx.z[:, _DIR], xp)
         return xs, ys, radius, f1, f2
+
+    def _obstacle_key(self, ctx: Context) -> list[str]:
+        """Avoidance and go-to-goal have one Lyapunov function per obstacle (MLF compared per obstacle)."""
+        return [self.obstacle_ids[int(i)] for i in ctx.z[:, 0]]
 
     def _avoidance_flow(self, ctx: Context) -> tuple[np.ndarray, None]:
         xs, ys, radius, f1, f2 = self._field(ctx)

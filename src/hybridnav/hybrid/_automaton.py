@@ -99,11 +99,16 @@ class Mode:
     lyapunov : callable or None
         ``lyapunov(ctx) -> (n,)``: the mode's Lyapunov function, logged every step and at every
         switch-in for the multiple-Lyapunov-function check.
+    lyapunov_key : callable or None
+        ``lyapunov_key(ctx) -> list of str``: which of the mode's Lyapunov functions a switch-in
+        starts (e.g. the obstacle being avoided); the multiple-Lyapunov-function condition compares
+        switch-in values of the same mode and key only.
     """
 
     name: str
     flow: Flow | None = None
     lyapunov: Lyapunov | None = None
+    lyapunov_key: Callable[[Context], Sequence[str]] | None = None
 
 
 @dataclass(frozen=True)

@@ -78,7 +78,8 @@ class _GroupState:
     t_goal: np.ndarray = field(default_factory=lambda: np.zeros(0))
     switch_times: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     lyap_prev: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    lyap_in: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    lyap_in: dict[tuple[int, int, str], float] = field(default_factory=dict)  # (robot, mode, key) -> V
+    initial_lyapunov: np.ndarray = field(default_factory=lambda: np.zeros(0))
     lyap_increases: np.ndarray = field(default_factory=lambda: np.zeros(0))
     max_lyap_increase: np.ndarray = field(default_factory=lambda: np.zeros(0))
     first_increase_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -263,7 +264,6 @@ class _Engine:
         st.t_goal = np.full(n, np.nan)
         st.switch_times = np.full((n, self.sim.zeno_switches), -np.inf)
         st.lyap_prev = np.full(n, np.nan)
-        st.lyap_in = np.full((n, len(mode_names)), np.nan)
         st.lyap_increases = np.zeros(n, np.int64)
         st.max_lyap_increase = np.zeros(n)
         st.first_increase_t = np.full(n, np.nan)
@@ -394,6 +394,17 @@ class _Engine:
                 out[mask] = mode.lyapunov(ctx if mask.all() else ctx.subset(mask))
         return out
 
+    def _lyapunov_keys(self, st: _GroupState, ctx: Context, q: np.ndarray) -> list[str]:
+        keys = [""] * ctx.n
+        for mi, mode in enumerate(st.controller.automaton.modes):
+            if mode.lyapunov_key is None:
+                continue
+            mask = q == mi
+            if mask.any():
+                for j, key in zip(np.flatnonzero(mask), mode.lyapunov_key(ctx if mask.all() else ctx.subset(mask))):
+                    keys[j] = str(key)
+        return keys
+
     def _jumps(self, st: _GroupState, t: float, ctx: Context, active: np.ndarray) -> Context:
         """Fire guards until none holds; log events; return the context with updated ``z``."""
         ctrl = st.controller
@@ -442,6 +453,7 @@ class _Engine:
         st.switches[idx] += 1
         sub = ctx.subset(np.isin(np.arange(st.n), idx))
         v_in = self._lyapunov(st, sub, st.q[idx])
+        keys = self._lyapunov_keys(st, sub, st.q[idx])
         rtol, atol = self.sim_rtol, self.sim_atol
         n_ev = idx.size
         dwell = t - st.last_switch_t[idx]
@@ -449,14 +461,15 @@ class _Engine:
         st.last_switch_t[idx] = t
         for j, i in enumerate(idx):
             ev = self.events[-n_ev + j]
-            self.events[-n_ev + j] = replace(ev, lyapunov_in=float(v_in[j]))
-            mi = st.q[i]
-            prev = st.lyap_in[i, mi]
+            self.events[-n_ev + j] = replace(ev, lyapunov_in=float(v_in[j]), lyapunov_key=keys[j])
+            slot = (int(i), int(st.q[i]), keys[j])
+            prev = st.lyap_in.get(slot, np.nan)
             if np.isfinite(v_in[j]):
                 if np.isfinite(prev) and v_in[j] > prev * (1 + rtol) + atol:
                     st.mlf_violations.setdefault(int(i), []).append(
-                        {"t": t, "mode": st.mode_names[mi], "previous": float(prev), "value": float(v_in[j])})
-                st.lyap_in[i, mi] = v_in[j]
+                        {"t": t, "mode": st.mode_names[slot[1]], "key": keys[j], "previous": float(prev),
+                         "value": float(v_in[j])})
+                st.lyap_in[slot] = float(v_in[j])
         st.lyap_prev[idx] = v_in
         # Zeno window: K switches within W seconds
         times = st.switch_times
@@ -631,7 +644,9 @@ class _Engine:
                 st.z = st.controller.initial_state(st.x, ctx0)
                 st.q = st.controller.initial_mode(replace(ctx0, z=st.z)).astype(np.int64)
                 v0 = self._lyapunov(st, replace(ctx0, z=st.z), st.q)
-                st.lyap_in[np.arange(st.n), st.q] = v0
+                keys0 = self._lyapunov_keys(st, replace(ctx0, z=st.z), st.q)
+                st.lyap_in = {(i, int(st.q[i]), keys0[i]): float(v0[i]) for i in np.flatnonzero(np.isfinite(v0))}
+                st.initial_lyapunov = v0.copy()
                 st.lyap_prev = v0
             self._end_of_step(0.0, snap)
             self._collisions(0.0, [st.x.copy() for st in self.states], first=True)
@@ -763,6 +778,7 @@ class _Engine:
                 "switches": st.switches.tolist(), "path_length": st.path_length.tolist(),
                 "min_dwell": _nums(st.min_dwell), "increases": st.lyap_increases.tolist(),
                 "max_increase": st.max_lyap_increase.tolist(), "first_increase": _nums(st.first_increase_t),
+                "initial_lyapunov": _nums(st.initial_lyapunov),
             }
             for i in range(st.n):
                 run, k = divmod(i, c)
@@ -782,6 +798,7 @@ class _Engine:
                     "diagnostics": {
                         "switches_per_second": cols["switches"][i] / te if te > 0 else 0.0,
                         "min_dwell_time": cols["min_dwell"][i],
+                        "initial_lyapunov": cols["initial_lyapunov"][i],
                         "lyapunov_increases": cols["increases"][i],
                         "max_lyapunov_increase": cols["max_increase"][i],
                         "first_lyapunov_increase_t": cols["first_increase"][i],

@@ -27,6 +27,8 @@ class Event:
         Free text: obstacle id, direction, values.
     lyapunov_in : float
         The target mode's Lyapunov value at the switch-in (NaN if it has none).
+    lyapunov_key : str
+        Which of the target mode's Lyapunov functions it starts (``Mode.lyapunov_key``), or "".
     """
 
     run: int
@@ -37,6 +39,7 @@ class Event:
     reason: str
     detail: str = ""
     lyapunov_in: float = float("nan")
+    lyapunov_key: str = ""
 
 
 @dataclass(frozen=True)
