@@ -12,6 +12,10 @@ from hybridnav.controllers._registry import (
 # Built-in controller types register themselves on import (one line per family).
 from hybridnav.controllers import open_loop as _open_loop  # noqa: E402,F401
 from hybridnav.controllers import point as _point  # noqa: E402,F401
+from hybridnav.controllers import pose as _pose  # noqa: E402,F401
+from hybridnav.controllers import line as _line  # noqa: E402,F401
+from hybridnav.controllers import circle as _circle  # noqa: E402,F401
+from hybridnav.controllers import egerstedt as _egerstedt  # noqa: E402,F401
 from hybridnav.controllers import formation as _formation  # noqa: E402,F401
 from hybridnav.controllers import reactive as _reactive  # noqa: E402,F401
 from hybridnav.controllers import tracking as _tracking  # noqa: E402,F401

@@ -1,0 +1,683 @@
+"""Egerstedt's navigation: go-to-goal, avoid-obstacle, blending and follow-wall (seed 002 §2.3).
+
+The behaviours are designed for the point model ``p' = u`` and mapped to the unicycle. Here
+``p`` is the robot centre (mapping ``pid``) or the offset point ``P`` at ``offset`` ahead of it
+(mapping ``offset_point``); goal distances, the GTG Lyapunov function and the stop rule use it.
+
+Point-model laws (SPEC §2.3; tags as there)
+
+- **GTG** ``u_GTG = K(e) e``, ``e = x_g - p``, ``K = v0 (1 - exp(-a ||e||^2)) / ||e||`` [R]: the
+  speed is ``v0`` far away and falls to zero at the goal. ``V = ||e||^2 / 2``.
+- **AO** from the IR ring: each reading becomes a world-frame point ``p_i`` (the ray origin plus
+  the range along the ray); every *sensed* point (reading below the sensor's maximum range) is a
+  point obstacle pushing ``K_AO(d_i) (p - p_i)`` with ``K_AO(d) = c / (d (d^2 + eps))`` [R] and
+  ``d_i = ||p - p_i||``; the pushes are summed with sim.I.am's per-sensor gains (``ao_weights``,
+  all 1 for the Khepera III as in sim.I.am). With nothing sensed the remembered wall point
+  stands in (SPEC "Pitfalls": no reading is not a clear shot while following a wall).
+- **Blend** ``u = sigma u_GTG + (1 - sigma) u_AO``, ``sigma(Delta) = 1 - exp(-beta Delta)`` in [0, 1].
+- **FW** along the wall estimated from the sensed points on the wall side only (SPEC "Pitfalls"):
+  two or more points give the wall line through the two nearest, one point is circled, none
+  leaves the remembered wall point to circle. With ``n`` the unit normal from the wall to ``p``
+  and ``d`` the distance, ``u_FW = v0 unit(R(±pi/2) n - k_fw (d - d_fw) n)``: the paper's
+  ``alpha R(∓pi/2) u_AO`` plus a term that holds the distance ``d_fw`` [R]. Clockwise is the
+  geometric clockwise (obstacle on the right, ``R(-pi/2)``); the paper's eqs. 26-27 swap the labels.
+
+Distances in the guards (``Delta``) are IR readings, as in sim.I.am: the smallest reading of the
+ring, measured from the sensors (about the body surface). ``d_fw`` is from the centre to the wall.
+
+Automaton (priority order; SPEC §2.3, Fig. 9 [R])
+
+======================  ===============================================  =================
+from                    guard (reason)                                   to
+======================  ===============================================  =================
+any                     ``||p - x_g|| <= goal_radius`` (goal_reached)    at_goal
+GTG, blended, FW        ``Delta < d_unsafe`` (unsafe)                    avoid_obstacle
+AO                      nothing within ``d_at_obstacle`` (obstacle_cleared)  go_to_goal
+AO                      ``Delta >= d_safe`` (safe_distance)              FW (direction rule)
+GTG, blended            ``Delta <= d_at_obstacle`` and no clear shot     FW (direction rule)
+                        (at_obstacle)
+FW                      ``||p - x_g|| < d_tau - progress_margin`` and    go_to_goal
+                        ``<u_AO, u_GTG> > 0`` (progress_and_clear_shot)
+GTG                     something sensed (obstacle_sensed), if blending  blended
+blended                 nothing sensed (obstacle_cleared)                go_to_goal
+======================  ===============================================  =================
+
+Direction rule: clockwise when ``<u_GTG, R(-pi/2) u_AO> > 0``, otherwise counter-clockwise.
+``d_tau := ||p - x_g||`` when an obstacle episode starts (GTG or blended into FW or AO); AO into FW
+keeps it, so the progress test refers to where the robot first met the obstacle. Entering FW also
+stores the nearest sensed point as the remembered wall point; while following, that memory
+tracks the nearest sensed wall point (``wall' = (p_near - wall) / memory_tau``). GTG is only left
+for FW when the goal lies behind the obstacle (no clear shot), so leaving FW on a clear shot
+does not fire the entry guard again at once.
+
+Unicycle mappings: ``pid`` tracks ``theta_d = atan2(u)`` with the heading PID (derivative on the
+measured heading) and ``v = min(||u||, v0)``; ``offset_point`` uses
+``[v; omega] = [[cos, sin], [-sin/l, cos/l]] u``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import model_validator
+
+from hybridnav.controllers._registry import GoalConfig, RobotBuild, register_controller
+from hybridnav.controllers.pid import PID, PIDGains, turn_rate_limit
+from hybridnav.controllers.point import wrap_angle
+from hybridnav.errors import ScenarioError
+from hybridnav.hybrid import Context, Controller, Mode, Transition
+from hybridnav.scenario._types import NonNegativeFloat, PositiveFloat, StrictModel
+
+__all__ = [
+    "GO_TO_GOAL",
+    "AVOID_OBSTACLE",
+    "BLENDED",
+    "FOLLOW_WALL_CW",
+    "FOLLOW_WALL_CCW",
+    "GtgAoFwGains",
+    "GtgAoFwConfig",
+    "GtgAoFw",
+    "go_to_goal_input",
+    "avoid_obstacle_input",
+    "blend_weight",
+    "blended_input",
+    "wall_estimate",
+    "follow_wall_input",
+    "clockwise_preferred",
+    "sensed_points",
+]
+
+GO_TO_GOAL = "go_to_goal"
+AVOID_OBSTACLE = "avoid_obstacle"
+BLENDED = "blended"
+FOLLOW_WALL_CW = "follow_wall_cw"
+FOLLOW_WALL_CCW = "follow_wall_ccw"
+
+_TINY = 1e-12
+
+# controller state columns
+_I, _F, _DTAU, _WX, _WY = range(5)
+
+
+# --------------------------------------------------------------------------- point-model laws
+def _norm(v: np.ndarray) -> np.ndarray:
+    return np.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1])
+
+
+def go_to_goal_input(p: np.ndarray, goal: np.ndarray, v0: float, a: float) -> np.ndarray:
+    """``u_GTG = v0 (1 - exp(-a ||e||^2)) e / ||e||``, ``e = goal - p``.
+
+    Parameters
+    ----------
+    p : ndarray of shape (n, 2)
+    goal : ndarray of shape (2,)
+    v0, a : float
+
+    Returns
+    -------
+    ndarray of shape (n, 2)
+    """
+    e = goal - p
+    r = _norm(e)
+    gain = v0 * -np.expm1(-a * r * r) / np.maximum(r, _TINY)
+    return e * gain[:, None]
+
+
+def sensed_points(ray_poses: np.ndarray, ranges: np.ndarray, max_range: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame points of the readings and which of them hit something.
+
+    Parameters
+    ----------
+    ray_poses : ndarray of shape (n, K, 3)
+        World-frame ray origins and angles.
+    ranges : ndarray of shape (n, K)
+    max_range : ndarray of shape (K,)
+
+    Returns
+    -------
+    points : ndarray of shape (n, K, 2)
+    sensed : ndarray of shape (n, K), bool
+        Reading below the maximum range.
+    """
+    angle = ray_poses[..., 2]
+    points = np.empty(ranges.shape + (2,))
+    points[..., 0] = ray_poses[..., 0] + ranges * np.cos(angle)
+    points[..., 1] = ray_poses[..., 1] + ranges * np.sin(angle)
+    return points, ranges < max_range
+
+
+def _point_push(p: np.ndarray, q: np.ndarray, c: float, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """``K_AO(d) (p - q)`` with ``K_AO(d) = c / (d (d^2 + eps))`` and ``d = ||p - q||``; ``(..., 2)``, ``(...)``."""
+    e = p - q
+    d = _norm(e)
+    return e * (c / (np.maximum(d, _TINY) * (d * d + eps)))[..., None], d
+
+
+def avoid_obstacle_input(p: np.ndarray, points: np.ndarray, weights: np.ndarray, fallback: np.ndarray,
+                         c: float, eps: float) -> np.ndarray:
+    """Push away from the sensed points: direction of their weighted point-obstacle pushes,
+    size of the push of the nearest one.
+
+    ``u_AO = ||K_AO(d_min) e_min|| unit(sum_i w_i K_AO(d_i) e_i)`` with ``e_i = p - p_i`` and
+    ``K_AO(d) = c / (d (d^2 + eps))``, so ``||u_AO|| = c / (d_min^2 + eps)`` however many rays see
+    the obstacle.
+
+    Parameters
+    ----------
+    p : ndarray of shape (n, 2)
+    points : ndarray of shape (n, K, 2)
+        Reading points.
+    weights : ndarray of shape (n, K)
+        Sensor gain where the ray sensed something, 0 elsewhere.
+    fallback : ndarray of shape (n, 2)
+        Point pushing instead where nothing is sensed (the remembered wall point).
+    c, eps : float
+
+    Returns
+    -------
+    ndarray of shape (n, 2)
+    """
+    pushes, d = _point_push(p[:, None, :], points, c, eps)
+    total = np.einsum("nk,nkj->nj", weights, pushes)
+    seen = weights > 0
+    d_min = np.min(np.where(seen, d, np.inf), axis=1)
+    none = ~seen.any(axis=1)
+    if none.any():
+        total[none], d_min[none] = _point_push(p[none], fallback[none], c, eps)
+    size = c / (d_min * d_min + eps)
+    return total * (size / np.maximum(_norm(total), _TINY))[:, None]
+
+
+def blend_weight(delta: np.ndarray, beta: float) -> np.ndarray:
+    """``sigma(Delta) = 1 - exp(-beta Delta)``, in [0, 1] for ``Delta >= 0``; shape (n,)."""
+    return -np.expm1(-beta * np.maximum(delta, 0.0))
+
+
+def blended_input(u_gtg: np.ndarray, u_ao: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """``sigma u_GTG + (1 - sigma) u_AO``; ``(n, 2)``."""
+    return sigma[:, None] * u_gtg + (1.0 - sigma)[:, None] * u_ao
+
+
+def wall_estimate(p: np.ndarray, points: np.ndarray, candidates: np.ndarray, ranges: np.ndarray,
+                  fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The followed wall: nearest point on it, unit normal towards ``p`` and distance.
+
+    Two or more candidate points: the line through the two with the smallest readings. One: that
+    point. None: ``fallback`` (the remembered wall point).
+
+    Parameters
+    ----------
+    p : ndarray of shape (n, 2)
+    points : ndarray of shape (n, K, 2)
+    candidates : ndarray of shape (n, K), bool
+        Sensed points on the wall side.
+    ranges : ndarray of shape (n, K)
+    fallback : ndarray of shape (n, 2)
+
+    Returns
+    -------
+    foot : ndarray of shape (n, 2)
+    normal : ndarray of shape (n, 2)
+        Unit vector from the wall to ``p``.
+    distance : ndarray of shape (n,)
+    """
+    n = p.shape[0]
+    rows = np.arange(n)
+    keyed = np.where(candidates, ranges, np.inf)
+    order = np.argsort(keyed, axis=1)[:, :2]
+    count = candidates.sum(axis=1)
+    q1 = points[rows, order[:, 0]]
+    q2 = points[rows, order[:, 1]] if points.shape[1] > 1 else q1
+    foot = np.where((count >= 1)[:, None], q1, fallback)
+    chord = q2 - q1
+    length = _norm(chord)
+    line = (count >= 2) & (length > 1e-6)
+    if line.any():
+        t = chord[line] / length[line, None]
+        rel = p[line] - q1[line]
+        foot[line] = q1[line] + t * np.sum(rel * t, axis=1)[:, None]
+    vec = p - foot
+    distance = _norm(vec)
+    normal = vec / np.maximum(distance, _TINY)[:, None]
+    return foot, normal, distance
+
+
+def follow_wall_input(normal: np.ndarray, distance: np.ndarray, side: float, v0: float, d_fw: float,
+                      k_fw: float) -> np.ndarray:
+    """``v0 unit(R(side pi/2) n - k_fw (d - d_fw) n)``.
+
+    Parameters
+    ----------
+    normal : ndarray of shape (n, 2)
+        Unit normal from the wall to the robot.
+    distance : ndarray of shape (n,)
+    side : float
+        +1 counter-clockwise (wall on the left), -1 clockwise (wall on the right).
+    v0, d_fw, k_fw : float
+
+    Returns
+    -------
+    ndarray of shape (n, 2)
+    """
+    tangent = np.stack([-side * normal[:, 1], side * normal[:, 0]], axis=1)
+    u = tangent - (k_fw * (distance - d_fw))[:, None] * normal
+    return u * (v0 / np.maximum(_norm(u), _TINY))[:, None]
+
+
+def clockwise_preferred(u_gtg: np.ndarray, u_ao: np.ndarray) -> np.ndarray:
+    """``<u_GTG, R(-pi/2) u_AO> > 0``: the clockwise wall direction makes progress; shape (n,)."""
+    return u_gtg[:, 0] * u_ao[:, 1] - u_gtg[:, 1] * u_ao[:, 0] > 0
+
+
+# --------------------------------------------------------------------------- configuration
+class GtgAoFwGains(StrictModel):
+    """Gains and thresholds of ``gtg_ao_fw``; defaults are the SPEC's Khepera III working set.
+
+    Attributes
+    ----------
+    v0 : float
+        Cruise speed (m/s); 0.1 in the paper.
+    a : float
+        GTG gain shape (1/m^2) [R]: ``K = v0 (1 - exp(-a ||e||^2)) / ||e||``.
+    c_ao, eps_ao : float
+        AO gain ``K_AO(d) = c_ao / (d (d^2 + eps_ao))`` [R] (m^3/s, m^2).
+    beta : float
+        Blending ``sigma(Delta) = 1 - exp(-beta Delta)`` (1/m).
+    d_at_obstacle, d_unsafe, d_safe : float
+        IR-reading thresholds (m): "at obstacle" (Delta of Fig. 9), "unsafe" (FW or GTG into
+        AO) and the reading at which AO hands back to FW [D]; ``d_unsafe < d_safe <= d_at_obstacle``.
+    d_fw, k_fw : float
+        Wall distance from the centre (m) and the gain of the distance term (1/m).
+    progress_margin : float
+        "Enough progress": ``||p - x_g|| < d_tau - progress_margin`` (m) [D].
+    clear_shot_margin : float
+        "Clear shot" to leave FW: ``<unit(u_AO), unit(u_GTG)> > clear_shot_margin`` [D]; GTG
+        enters FW only when that product is ``<= 0``: the gap is a hysteresis against chattering
+        while the robot slides along a wall parallel to the goal direction.
+    d_blend : float
+        GTG enters the blended mode below this reading (m) and leaves it when nothing is sensed
+        (the reading at the maximum range) [D]: a hysteresis at the edge of the sensor range.
+    memory_tau : float
+        Time constant (s) with which the remembered wall point tracks the nearest sensed one [D].
+    offset : float
+        ``l`` of the offset-point mapping (m) [D].
+    heading : PIDGains
+        Heading PID of the ``pid`` mapping (paper 5 / 0.01 / 0.1).
+    ao_weights : list of float or None
+        Per-sensor gains of AO (sim.I.am: all 1 on the Khepera III); one per ray.
+    """
+
+    v0: PositiveFloat = 0.1
+    a: PositiveFloat = 25.0
+    c_ao: PositiveFloat = 0.002
+    eps_ao: PositiveFloat = 0.01
+    beta: PositiveFloat = 5.0
+    d_at_obstacle: PositiveFloat = 0.13
+    d_unsafe: PositiveFloat = 0.06
+    d_safe: PositiveFloat = 0.08
+    d_fw: PositiveFloat = 0.17
+    k_fw: NonNegativeFloat = 10.0
+    progress_margin: NonNegativeFloat = 0.01
+    clear_shot_margin: NonNegativeFloat = 0.1
+    d_blend: PositiveFloat = 0.18
+    memory_tau: PositiveFloat = 0.05
+    offset: PositiveFloat = 0.05
+    heading: PIDGains = PIDGains(K_p=5.0, K_i=0.01, K_d=0.1)
+    ao_weights: list[NonNegativeFloat] | None = None
+
+    @model_validator(mode="after")
+    def _ordered_thresholds(self) -> GtgAoFwGains:
+        if not self.d_unsafe < self.d_safe <= self.d_at_obstacle:
+            raise ValueError(
+                "the IR thresholds must satisfy d_unsafe < d_safe <= d_at_obstacle (otherwise AO and FW "
+                f"hand the robot back and forth at one instant); got d_unsafe = {self.d_unsafe:g}, "
+                f"d_safe = {self.d_safe:g}, d_at_obstacle = {self.d_at_obstacle:g}")
+        return self
+
+
+def _side_reading(ring: Any, d_fw: float) -> float | None:
+    """Reading of the most sideways ray of the left side while its wall is at ``d_fw``
+    (centre to wall) and parallel to the heading; None if no ray points to the left."""
+    x, y, angle = ring.rays.T
+    left = (np.sin(angle) > 1e-9) & (np.cos(angle) > -1e-9)
+    if not left.any():
+        return None
+    k = int(np.argmax(np.where(left, np.sin(angle), -np.inf)))
+    return float((d_fw - y[k]) / math.sin(angle[k]))
+
+
+@register_controller
+class GtgAoFwConfig(GoalConfig):
+    """``gtg_ao_fw``: Egerstedt's GTG / AO / blended / follow-wall navigation (seed 002).
+
+    ``sensor`` names the range ring read (default ``khepera3``); ``mapping`` is ``pid`` (heading
+    PID, the paper's method 1) or ``offset_point`` (method 2); ``blending: false`` drops the
+    blended mode (Fig. 9 has only GTG, AO and FW).
+    """
+
+    type: Literal["gtg_ao_fw"]
+    sensor: str = "khepera3"
+    mapping: Literal["pid", "offset_point"] = "pid"
+    blending: bool = True
+    gains: GtgAoFwGains = GtgAoFwGains()
+
+    required = ("goal",)
+    needs_sensor = True
+
+    def warnings(self) -> list[tuple[str, str]]:
+        from hybridnav.sensors import PRESETS, range_ring_preset
+
+        g = self.gains
+        out: list[tuple[str, str]] = []
+        if self.mapping == "pid" and g.heading.K_p <= 0:
+            out.append(("gains.heading.K_p", f"K_p > 0 does not hold (K_p = {g.heading.K_p:g}): the heading loop "
+                                             "is unstable"))
+        if self.sensor in PRESETS:
+            ring = range_ring_preset(self.sensor)
+            side = _side_reading(ring, g.d_fw)
+            if side is not None and g.d_unsafe > 0.75 * side:
+                out.append(("gains.d_unsafe",
+                            f"d_unsafe = {g.d_unsafe:g} m is not clearly below the side sensor's reading while "
+                            f"following a wall at d_fw = {g.d_fw:g} m (about {side:.3g} m): AO and FW may livelock"))
+            reach = float(np.min(ring.max_range))
+            if g.d_at_obstacle >= reach:
+                out.append(("gains.d_at_obstacle",
+                            f"d_at_obstacle = {g.d_at_obstacle:g} m is not below the sensor range {reach:g} m: "
+                            "the robot is never 'at an obstacle'"))
+        return out
+
+    def build(self, robot: RobotBuild) -> GtgAoFw:
+        ring = robot.sensors.get(self.sensor)
+        if ring is None:
+            raise ScenarioError(f"controller 'gtg_ao_fw' reads the range sensor {self.sensor!r} but robot "
+                                f"{robot.name!r} carries {sorted(robot.sensors) or 'none'}",
+                                path="controller.sensor")
+        if self.gains.ao_weights is not None and len(self.gains.ao_weights) != ring.n_rays:
+            raise ScenarioError(f"ao_weights has {len(self.gains.ao_weights)} entries; sensor {self.sensor!r} "
+                                f"has {ring.n_rays} rays", path="controller.gains.ao_weights")
+        return GtgAoFw(self, ring, turn_rate_limit(robot.model))
+
+
+# --------------------------------------------------------------------------- the architecture
+class _Perception:
+    """Everything the laws and guards read, computed once per context (shapes ``(n, ...)``)."""
+
+    def __init__(self, ctrl: GtgAoFw, ctx: Context):
+        self.ctrl = ctrl
+        self.ctx = ctx
+        self.p = ctrl.regulated_point(ctx.x)
+        self.ranges = ctx.ranges[ctrl.sensor]
+        self.points, self.sensed = sensed_points(ctx.ray_poses[ctrl.sensor], self.ranges, ctrl.max_range)
+        self.delta = self.ranges.min(axis=1)
+        self.any_sensed = self.sensed.any(axis=1)
+        self._u_gtg: np.ndarray | None = None
+        self._u_ao: np.ndarray | None = None
+
+    @property
+    def wall_memory(self) -> np.ndarray:
+        return self.ctx.z[:, _WX:_WY + 1]
+
+    @property
+    def goal_distance(self) -> np.ndarray:
+        return _norm(self.ctrl.goal - self.p)
+
+    @property
+    def u_gtg(self) -> np.ndarray:
+        if self._u_gtg is None:
+            g = self.ctrl.gains
+            self._u_gtg = go_to_goal_input(self.p, self.ctrl.goal, g.v0, g.a)
+        return self._u_gtg
+
+    @property
+    def u_ao(self) -> np.ndarray:
+        if self._u_ao is None:
+            g = self.ctrl.gains
+            weights = np.where(self.sensed, self.ctrl.ao_weights, 0.0)
+            self._u_ao = avoid_obstacle_input(self.p, self.points, weights, self.wall_memory, g.c_ao, g.eps_ao)
+        return self._u_ao
+
+    @property
+    def shot(self) -> np.ndarray:
+        """``<unit(u_AO), unit(u_GTG)>`` (n,): positive when the goal lies on the free side."""
+        dot = np.sum(self.u_ao * self.u_gtg, axis=1)
+        return dot / np.maximum(_norm(self.u_ao) * _norm(self.u_gtg), _TINY)
+
+    @property
+    def clear_shot(self) -> np.ndarray:
+        """``<unit(u_AO), unit(u_GTG)> > clear_shot_margin`` (n,)."""
+        return self.shot > self.ctrl.gains.clear_shot_margin
+
+    @property
+    def obstacle_distance(self) -> np.ndarray:
+        """Distance from ``p`` to the nearest sensed point, ``inf`` if none (n,)."""
+        d = _norm(self.points - self.p[:, None, :])
+        return np.min(np.where(self.sensed, d, np.inf), axis=1)
+
+    @property
+    def blocking(self) -> np.ndarray:
+        """The nearest sensed point is nearer than the goal (the obstacle can be in the way) (n,)."""
+        return self.obstacle_distance < self.goal_distance
+
+    def nearest_point(self, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest reading point among ``mask (n, K)`` and whether there was one."""
+        keyed = np.where(mask, self.ranges, np.inf)
+        k = np.argmin(keyed, axis=1)
+        return self.points[np.arange(k.size), k], mask.any(axis=1)
+
+
+class GtgAoFw(Controller):
+    """The GTG / AO / blended / FW automaton on one range ring (see the module docstring)."""
+
+    type = "gtg_ao_fw"
+    state_names = ("heading_integral", "heading_filter", "d_tau", "wall_x", "wall_y")
+
+    def __init__(self, config: GtgAoFwConfig, ring: Any, omega_limit: float):
+        self.config = config
+        self.gains = config.gains
+        self.period = config.period
+        self.goal_radius = config.goal_radius
+        self.goal = np.asarray(config.goal, dtype=float)
+        self.sensor = config.sensor
+        self.sensors = (config.sensor,)
+        self.max_range = np.asarray(ring.max_range, dtype=float)
+        angles = ring.rays[:, 2]
+        self.left_side = (np.sin(angles) > 1e-9)[None, :]
+        self.right_side = (np.sin(angles) < -1e-9)[None, :]
+        weights = config.gains.ao_weights
+        self.ao_weights = np.ones(ring.n_rays) if weights is None else np.asarray(weights, dtype=float)
+        self.heading_pid = PID.from_gains(config.gains.heading, default_limit=omega_limit, angular=True)
+        modes = [
+            Mode(GO_TO_GOAL, self._flow_gtg, lyapunov=self._lyapunov_gtg),
+            Mode(AVOID_OBSTACLE, self._flow_ao),
+            Mode(FOLLOW_WALL_CW, self._flow_fw(-1.0)),
+            Mode(FOLLOW_WALL_CCW, self._flow_fw(+1.0)),
+        ]
+        if config.blending:
+            modes.insert(1, Mode(BLENDED, self._flow_blended))
+        approach = (GO_TO_GOAL, BLENDED) if config.blending else (GO_TO_GOAL,)
+        walls = (FOLLOW_WALL_CW, FOLLOW_WALL_CCW)
+        transitions = [
+            Transition(approach, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
+                       reset=self._reset_wall(keep_d_tau=False), detail=self._detail_reading),
+            Transition(walls, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
+                       reset=self._reset_wall(keep_d_tau=True), detail=self._detail_reading),
+            Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_cleared_at_obstacle, "obstacle_cleared",
+                       reset=self._reset_integral, detail=self._detail_reading),
+            Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_safe_goal_closer, "goal_closer_than_obstacle",
+                       reset=self._reset_integral, detail=self._detail_goal_closer),
+            Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CW, self._guard_safe(True), "safe_distance",
+                       reset=self._reset_wall(keep_d_tau=True), detail=self._detail_direction),
+            Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CCW, self._guard_safe(False), "safe_distance",
+                       reset=self._reset_wall(keep_d_tau=True), detail=self._detail_direction),
+            Transition(approach, FOLLOW_WALL_CW, self._guard_at_obstacle(True), "at_obstacle",
+                       reset=self._reset_wall(keep_d_tau=False), detail=self._detail_direction),
+            Transition(approach, FOLLOW_WALL_CCW, self._guard_at_obstacle(False), "at_obstacle",
+                       reset=self._reset_wall(keep_d_tau=False), detail=self._detail_direction),
+            Transition(walls, GO_TO_GOAL, self._guard_progress_clear, "progress_and_clear_shot",
+                       reset=self._reset_integral, detail=self._detail_progress),
+        ]
+        if config.blending:
+            transitions += [
+                Transition((GO_TO_GOAL,), BLENDED, self._guard_sensed_blocking, "obstacle_sensed",
+                           reset=self._reset_integral, detail=self._detail_reading),
+                Transition((BLENDED,), GO_TO_GOAL, self._guard_nothing_sensed, "obstacle_cleared",
+                           reset=self._reset_integral, detail=self._detail_reading),
+                Transition((BLENDED,), GO_TO_GOAL, self._guard_goal_closer, "goal_closer_than_obstacle",
+                           reset=self._reset_integral, detail=self._detail_goal_closer),
+            ]
+        self.automaton = self.with_goal(tuple(modes), tuple(transitions))
+
+    # ------------------------------------------------------------------ geometry
+    def regulated_point(self, x: np.ndarray) -> np.ndarray:
+        """The point-model position ``(n, 2)``: centre, or the offset point."""
+        if self.config.mapping == "pid":
+            return x[:, :2]
+        ell = self.gains.offset
+        return x[:, :2] + ell * np.stack([np.cos(x[:, 2]), np.sin(x[:, 2])], axis=1)
+
+    def perceive(self, ctx: Context) -> _Perception:
+        return _Perception(self, ctx)
+
+    def goal_error(self, ctx: Context) -> np.ndarray:
+        return _norm(self.goal - self.regulated_point(ctx.x))
+
+    def initial_state(self, x0: np.ndarray, ctx: Context) -> np.ndarray:
+        z = np.zeros((x0.shape[0], self.nz))
+        z[:, _F] = x0[:, 2]
+        z[:, _DTAU] = self.goal_error(ctx)
+        z[:, _WX:_WY + 1] = x0[:, :2]
+        return z
+
+    # ------------------------------------------------------------------ flows
+    def _unicycle(self, ctx: Context, u: np.ndarray, zdot: np.ndarray) -> np.ndarray:
+        """``(v, omega) (n, 2)`` from the point-model input ``u (n, 2)``; fills the PID rates."""
+        theta = ctx.x[:, 2]
+        if self.config.mapping == "offset_point":
+            c, s = np.cos(theta), np.sin(theta)
+            ell = self.gains.offset
+            return np.stack([c * u[:, 0] + s * u[:, 1], (c * u[:, 1] - s * u[:, 0]) / ell], axis=1)
+        error = wrap_angle(np.arctan2(u[:, 1], u[:, 0]) - theta)
+        omega, zdot[:, _I], zdot[:, _F] = self.heading_pid.output(error, ctx.z[:, _I], theta, ctx.z[:, _F])
+        return np.stack([np.minimum(_norm(u), self.gains.v0), omega], axis=1)
+
+    def _flow_gtg(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+        zdot = np.zeros_like(ctx.z)
+        u = go_to_goal_input(self.regulated_point(ctx.x), self.goal, self.gains.v0, self.gains.a)
+        return self._unicycle(ctx, u, zdot), zdot
+
+    def _flow_ao(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+        zdot = np.zeros_like(ctx.z)
+        return self._unicycle(ctx, self.perceive(ctx).u_ao, zdot), zdot
+
+    def _flow_blended(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+        zdot = np.zeros_like(ctx.z)
+        seen = self.perceive(ctx)
+        u = blended_input(seen.u_gtg, seen.u_ao, blend_weight(seen.delta, self.gains.beta))
+        return self._unicycle(ctx, u, zdot), zdot
+
+    def _flow_fw(self, side: float) -> Callable[[Context], tuple[np.ndarray, np.ndarray]]:
+        wall_side = self.left_side if side > 0 else self.right_side
+
+        def flow(ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+            g = self.gains
+            zdot = np.zeros_like(ctx.z)
+            seen = self.perceive(ctx)
+            candidates = seen.sensed & wall_side
+            _, normal, distance = wall_estimate(seen.p, seen.points, candidates, seen.ranges, seen.wall_memory)
+            u = follow_wall_input(normal, distance, side, g.v0, g.d_fw, g.k_fw)
+            # the remembered wall point follows the nearest sensed wall point (any point if none)
+            near, found = seen.nearest_point(np.where(candidates.any(axis=1)[:, None], candidates, seen.sensed))
+            zdot[:, _WX:_WY + 1] = np.where(found[:, None], (near - seen.wall_memory) / g.memory_tau, 0.0)
+            return self._unicycle(ctx, u, zdot), zdot
+
+        return flow
+
+    def _lyapunov_gtg(self, ctx: Context) -> np.ndarray:
+        return 0.5 * self.goal_error(ctx) ** 2
+
+    # ------------------------------------------------------------------ guards
+    def _guard_unsafe(self, ctx: Context) -> np.ndarray:
+        return self.perceive(ctx).delta < self.gains.d_unsafe
+
+    def _guard_cleared_at_obstacle(self, ctx: Context) -> np.ndarray:
+        return self.perceive(ctx).delta > self.gains.d_at_obstacle
+
+    def _guard_safe(self, clockwise: bool) -> Callable[[Context], np.ndarray]:
+        def guard(ctx: Context) -> np.ndarray:
+            seen = self.perceive(ctx)
+            ok = (seen.delta >= self.gains.d_safe) & (seen.delta <= self.gains.d_at_obstacle)
+            cw = clockwise_preferred(seen.u_gtg, seen.u_ao)
+            return ok & (cw if clockwise else ~cw)
+
+        return guard
+
+    def _guard_at_obstacle(self, clockwise: bool) -> Callable[[Context], np.ndarray]:
+        def guard(ctx: Context) -> np.ndarray:
+            seen = self.perceive(ctx)
+            at = (seen.delta <= self.gains.d_at_obstacle) & (seen.shot <= 0) & seen.blocking
+            cw = clockwise_preferred(seen.u_gtg, seen.u_ao)
+            return at & (cw if clockwise else ~cw)
+
+        return guard
+
+    def _guard_safe_goal_closer(self, ctx: Context) -> np.ndarray:
+        seen = self.perceive(ctx)
+        return (seen.delta >= self.gains.d_safe) & ~seen.blocking
+
+    def _guard_progress_clear(self, ctx: Context) -> np.ndarray:
+        seen = self.perceive(ctx)
+        progress = seen.goal_distance < ctx.z[:, _DTAU] - self.gains.progress_margin
+        return progress & seen.clear_shot
+
+    def _guard_sensed_blocking(self, ctx: Context) -> np.ndarray:
+        seen = self.perceive(ctx)
+        return (seen.delta < self.gains.d_blend) & seen.blocking
+
+    def _guard_nothing_sensed(self, ctx: Context) -> np.ndarray:
+        return ~self.perceive(ctx).any_sensed
+
+    def _guard_goal_closer(self, ctx: Context) -> np.ndarray:
+        return ~self.perceive(ctx).blocking
+
+    # ------------------------------------------------------------------ resets
+    def _reset_integral(self, ctx: Context) -> np.ndarray:
+        z = ctx.z.copy()
+        z[:, _I] = 0.0
+        return z
+
+    def _reset_wall(self, *, keep_d_tau: bool) -> Callable[[Context], np.ndarray]:
+        def reset(ctx: Context) -> np.ndarray:
+            z = self._reset_integral(ctx)
+            seen = self.perceive(ctx)
+            near, found = seen.nearest_point(seen.sensed)
+            z[:, _WX:_WY + 1] = np.where(found[:, None], near, z[:, _WX:_WY + 1])
+            if not keep_d_tau:
+                z[:, _DTAU] = seen.goal_distance
+            return z
+
+        return reset
+
+    # ------------------------------------------------------------------ event details
+    def _detail_reading(self, ctx: Context) -> list[str]:
+        seen = self.perceive(ctx)
+        k = np.argmin(seen.ranges, axis=1)
+        return [f"reading={d:.4g} m (ray {int(i)})" for d, i in zip(seen.delta, k)]
+
+    def _detail_direction(self, ctx: Context) -> list[str]:
+        seen = self.perceive(ctx)
+        cw = clockwise_preferred(seen.u_gtg, seen.u_ao)
+        return [f"direction={'cw' if c else 'ccw'}, reading={d:.4g} m, distance_to_goal={r:.4g} m"
+                for c, d, r in zip(cw, seen.delta, seen.goal_distance)]
+
+    def _detail_goal_closer(self, ctx: Context) -> list[str]:
+        seen = self.perceive(ctx)
+        return [f"distance_to_goal={r:.4g} m < distance_to_obstacle={o:.4g} m"
+                for r, o in zip(seen.goal_distance, seen.obstacle_distance)]
+
+    def _detail_progress(self, ctx: Context) -> list[str]:
+        seen = self.perceive(ctx)
+        return [f"distance_to_goal={r:.4g} m < d_tau={dt:.4g} m, <unit u_ao, unit u_gtg>={c:.3g}"
+                for r, dt, c in zip(seen.goal_distance, ctx.z[:, _DTAU], seen.shot)]
