@@ -146,6 +146,8 @@ def random_obstacle_field(spec: RandomObstacles, rng: np.random.Generator, keep_
                           first_id: int) -> list[dict[str, Any]]:
     """Draw ``spec.count`` obstacles in ``spec.region`` clear of the ``keep_out`` discs.
 
+    Each obstacle takes the first free one of up to 1024 candidates drawn in blocks of 256.
+
     Parameters
     ----------
     keep_out : ndarray of shape (K, 3)
@@ -156,37 +158,46 @@ def random_obstacle_field(spec: RandomObstacles, rng: np.random.Generator, keep_
     Raises
     ------
     ValueError
-        When no free place is found for an obstacle in 1000 attempts.
+        When no free place is found for an obstacle.
     """
     (x0, y0), (x1, y1) = spec.region
     lo, hi = spec.size_range
-    placed: list[tuple[float, float, float]] = []
+    block = 256
+    placed = np.zeros((0, 3))  # x, y, bounding radius
     out: list[dict[str, Any]] = []
     for k in range(spec.count):
-        for _ in range(1000):
-            cx, cy = rng.uniform((x0, y0), (x1, y1))
-            size = rng.uniform(lo, hi) if hi > lo else lo
-            shape = spec.shape if spec.shape != "mixed" else ("circle" if rng.random() < 0.5 else "square")
-            phi = rng.uniform(0.0, 0.5 * math.pi) if (shape == "square" and spec.rotate) else 0.0
-            bound = size if shape == "circle" else size * math.sqrt(2.0)
-            if keep_out.size and np.any(np.hypot(keep_out[:, 0] - cx, keep_out[:, 1] - cy)
-                                        < bound + keep_out[:, 2] + spec.margin):
-                continue
-            if spec.min_gap is not None and any(math.hypot(px - cx, py - cy) < bound + pr + spec.min_gap
-                                                for px, py, pr in placed):
-                continue
-            break
+        for _ in range(4):
+            centers = rng.uniform((x0, y0), (x1, y1), size=(block, 2))
+            sizes = rng.uniform(lo, hi, size=block) if hi > lo else np.full(block, lo)
+            if spec.shape == "mixed":
+                circle = rng.random(block) < 0.5
+            else:
+                circle = np.full(block, spec.shape == "circle")
+            phis = rng.uniform(0.0, 0.5 * math.pi, size=block) if spec.rotate else np.zeros(block)
+            bounds = np.where(circle, sizes, sizes * math.sqrt(2.0))
+            free = np.ones(block, bool)
+            if keep_out.size:
+                gaps = np.hypot(centers[:, None, 0] - keep_out[None, :, 0], centers[:, None, 1] - keep_out[None, :, 1])
+                free &= (gaps >= bounds[:, None] + keep_out[None, :, 2] + spec.margin).all(axis=1)
+            if spec.min_gap is not None and len(placed):
+                gaps = np.hypot(centers[:, None, 0] - placed[None, :, 0], centers[:, None, 1] - placed[None, :, 1])
+                free &= (gaps >= bounds[:, None] + placed[None, :, 2] + spec.min_gap).all(axis=1)
+            if free.any():
+                j = int(np.argmax(free))
+                break
         else:
-            raise ValueError(f"found no free place for random obstacle {k + 1} of {spec.count} in 1000 attempts "
-                             "(region too small or too crowded around starts and goals)")
-        placed.append((cx, cy, bound))
+            raise ValueError(f"found no free place for random obstacle {k + 1} of {spec.count} in {4 * block} "
+                             "attempts (region too small or too crowded around starts and goals)")
+        cx, cy = (float(c) for c in centers[j])
+        size = float(sizes[j])
+        placed = np.vstack([placed, (cx, cy, bounds[j])])
         oid = f"random{first_id + k}"
-        if shape == "circle":
-            out.append({"circle": {"center": [float(cx), float(cy)], "radius": float(size)}, "id": oid})
+        if circle[j]:
+            out.append({"circle": {"center": [cx, cy], "radius": size}, "id": oid})
         else:
-            c, s = math.cos(phi), math.sin(phi)
+            c, s_ = math.cos(phis[j]), math.sin(phis[j])
             corners = [(1, 1), (-1, 1), (-1, -1), (1, -1)]
-            pts = [[float(cx + size * (c * a - s * b)), float(cy + size * (s * a + c * b))] for a, b in corners]
+            pts = [[cx + size * (c * a - s_ * b), cy + size * (s_ * a + c * b)] for a, b in corners]
             out.append({"polygon": {"points": pts}, "id": oid})
     return out
 
