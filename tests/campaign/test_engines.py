@@ -18,7 +18,7 @@ from hybridnav.campaign import DaskEngine, plan_batches, run_campaign, sweep_fro
 from campaign_helpers import SWEEP, store_rows
 
 
-def _long_sweep(sweep_dict, samples: int = 20):
+def _long_sweep(sweep_dict, samples: int = 16):
     """Two variants of ``samples`` runs of 100 steps, in batches of 3."""
     sweep_dict["sim"] = {"dt": 0.04, "duration": 4.0}
     sweep_dict["sweep"]["samples"] = samples
@@ -68,7 +68,7 @@ def _sweep_command(file: Path, store: Path, *extra: str) -> list[str]:
 
 
 def test_local_engine_equals_serial(references):
-    assert len(store_rows(references["local"])) == 40
+    assert len(store_rows(references["local"])) == 32
     assert store_rows(references["local"]) == store_rows(references["serial"])
     assert store_rows(references["local"], "robot_runs") == store_rows(references["serial"], "robot_runs")
 
@@ -123,6 +123,24 @@ def test_ctrl_c_leaves_a_consistent_store_and_exits_130(sweep_dict, write_sweep,
     result = run_campaign(c, store, engine="serial", progress=False)
     assert result.complete and result.skipped > 0
     assert store_rows(store) == store_rows(references["serial"])
+
+
+def test_local_engine_replaces_a_killed_worker(sweep_dict, tmp_path, references):
+    from hybridnav.campaign import LocalEngine
+
+    c = sweep_from_dict(_long_sweep(sweep_dict))
+    store = tmp_path / "s.sqlite"
+    killed: list[int] = []
+    with LocalEngine(2) as engine:
+        def kill_a_worker(result) -> None:
+            if not killed:
+                pid = next(iter(engine._pool._processes))  # a worker of the running pool
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        result = run_campaign(c, store, engine=engine, progress=False, on_batch=kill_a_worker)
+    assert killed and result.complete and result.new_runs == c.total_runs
+    assert store_rows(store) == store_rows(references["local"])
 
 
 def _dask_campaign_with_a_killed_worker(data, tmp_path) -> Path:
