@@ -350,9 +350,10 @@ class WaypointPath(Path):
     Each interior vertex turning by ``Delta`` gets two mirror-image Euler spirals of length
     ``L_s`` and sharpness ``Delta / L_s^2``: the curvature ramps linearly from 0 to
     ``Delta / L_s`` and back, so it is continuous along the whole path and ``g_c`` is piecewise
-    constant. ``L_s = |Delta| * corner_radius`` (the sharpest radius of the blend is then
-    ``corner_radius``) unless the blend would use more than ``max_blend_fraction`` of an
-    adjacent segment, in which case it is shortened to fit (and turns more sharply). The path
+    constant. ``L_s = max(|Delta|, 1/4) * corner_radius`` (the sharpest radius of the blend is
+    then ``corner_radius``, or larger for turns below 1/4 rad) unless the blend would use more
+    than ``max_blend_fraction`` of an adjacent segment, in which case it is shortened to fit
+    (and turns more sharply). The path
     cuts the corners: it passes near, not through, the interior waypoints, and starts and ends
     exactly at the first and last waypoints. ``s`` runs over ``[0, length]``; evaluated outside
     it, the first and last segments are extended straight.
@@ -383,7 +384,8 @@ class WaypointPath(Path):
     _sharpness: np.ndarray = field(init=False, repr=False)
     _piece_length: np.ndarray = field(init=False, repr=False)
     _length: float = field(init=False, repr=False)
-    _grid_s: np.ndarray = field(init=False, repr=False)
+    _step_limit: np.ndarray = field(init=False, repr=False)
+    _grid_s: tuple[np.ndarray, ...] = field(init=False, repr=False)
     _grid_points: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -417,7 +419,8 @@ class WaypointPath(Path):
                 continue
             ratio = _tangent_length_ratio(float(turn))
             room = fraction * min(seg_length[j - 1], seg_length[j])
-            tangent[j] = min(turn * corner_radius * ratio, room)
+            # L_s = |Delta| R reaches curvature 1/R; small turns get at least R/4 (gentler)
+            tangent[j] = min(max(turn, 0.25) * corner_radius * ratio, room)
             spiral[j] = tangent[j] / ratio
 
         kind, anchor, anchor_heading, sharpness, piece_length = [], [], [], [], []
@@ -456,11 +459,22 @@ class WaypointPath(Path):
         object.__setattr__(self, "_length", float(piece_length_arr.sum()))
         for name in ("piece_start", "_kind", "_anchor", "_anchor_heading", "_sharpness", "_piece_length"):
             getattr(self, name).flags.writeable = False
-        # dense samples for the global search of `project`
-        spacing = min(0.05, 0.25 * corner_radius, self._length / 64.0)
-        grid_s = np.linspace(0.0, self._length, max(math.ceil(self._length / spacing), 1) + 1)
-        object.__setattr__(self, "_grid_s", grid_s)
-        object.__setattr__(self, "_grid_points", self.sample(grid_s)[0])
+        # projection aids: the sharpest curvature of each piece and within 1 m of it (it bounds
+        # the descent's steps), and samples of every piece, denser where it bends more
+        sharpest = np.abs(np.array(sharpness)) * piece_length_arr
+        ends = starts + piece_length_arr
+        near = (starts[None, :] <= ends[:, None] + 1.0) & (ends[None, :] >= starts[:, None] - 1.0)
+        nearby_sharpest = np.where(near, sharpest[None, :], 0.0).max(axis=1)
+        object.__setattr__(self, "_step_limit", 0.25 / np.maximum(nearby_sharpest, 0.25))
+        grids = []
+        for start, length, kappa in zip(starts, piece_length_arr, sharpest, strict=True):
+            if length > 0.0:
+                spacing = min(0.05, 0.1 / max(kappa, 1e-12))
+                grids.append(start + np.linspace(0.0, length, max(math.ceil(length / spacing), 1) + 1))
+        object.__setattr__(self, "_grid_s", tuple(grids))
+        object.__setattr__(self, "_grid_points", self.sample(np.concatenate(grids))[0])
+        self._step_limit.flags.writeable = False
+        self._grid_points.flags.writeable = False
 
     def _validated_points(self) -> np.ndarray:
         try:
@@ -491,14 +505,12 @@ class WaypointPath(Path):
     def s_max(self) -> float:
         return self._length
 
-    @property
-    def sample_spacing(self) -> float:
-        """Spacing (m) of the dense samples used to start projections."""
-        return float(self._grid_s[1] - self._grid_s[0])
+    def _piece(self, s: np.ndarray) -> np.ndarray:
+        return np.clip(np.searchsorted(self.piece_start, s, side="right") - 1, 0, len(self._kind) - 1)
 
     def sample(self, s: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         s = np.asarray(s, dtype=float)
-        piece = np.clip(np.searchsorted(self.piece_start, s, side="right") - 1, 0, len(self._kind) - 1)
+        piece = self._piece(s)
         kind = self._kind[piece]
         k = self._sharpness[piece]
         theta0 = self._anchor_heading[piece]
@@ -522,88 +534,75 @@ class WaypointPath(Path):
 
     def project(self, points: Any, s_hint: Any = None, *, window: float = 1.0) -> np.ndarray:
         q = np.asarray(points, dtype=float).reshape(-1, 2)
-        h = self.sample_spacing
-        if s_hint is None:
-            s0 = self._nearest_on_samples(q)
-        else:
-            s0 = self._descend_from_hint(q, np.asarray(s_hint, dtype=float).reshape(-1), window)
-        lower = np.clip(s0 - h, 0.0, self._length)
-        upper = np.clip(s0 + h, 0.0, self._length)
         if s_hint is not None:
             hint = np.asarray(s_hint, dtype=float).reshape(-1)
-            lower = np.maximum(lower, hint - window)
-            upper = np.minimum(upper, hint + window)
-        return _refine_projection(self, q, s0, lower, upper)
+            lower = np.clip(hint - window, 0.0, self._length)
+            upper = np.clip(hint + window, 0.0, self._length)
+            return self._descend(q, np.clip(hint, lower, upper), lower, upper)
+        # global: descend from the nearest sample of every piece, keep the closest result
+        starts = self._nearest_sample_per_piece(q)
+        n, pieces = starts.shape
+        rows = np.repeat(q, pieces, axis=0)
+        # each descent stays on its own piece (a minimum elsewhere is another piece's business)
+        lower = np.tile([grid[0] for grid in self._grid_s], n)
+        upper = np.tile([min(grid[-1], self._length) for grid in self._grid_s], n)
+        found = self._descend(rows, starts.reshape(-1), lower, upper)
+        gap = rows - self.sample(found)[0]
+        best = np.argmin(np.einsum("ij,ij->i", gap, gap).reshape(n, pieces), axis=1)
+        return found.reshape(n, pieces)[np.arange(n), best]
 
-    def _nearest_on_samples(self, q: np.ndarray) -> np.ndarray:
-        """Global closest point on the polyline of the dense samples (chunked over points)."""
-        a = self._grid_points[:-1]
-        d = np.diff(self._grid_points, axis=0)
-        d2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
-        out = np.empty(len(q))
-        chunk = max(1, 2_000_000 // max(len(a), 1))
-        for start in range(0, len(q), chunk):
-            block = q[start:start + chunk]
-            rel = block[:, None, :] - a[None, :, :]
-            t = np.clip(np.einsum("nij,ij->ni", rel, d) / d2, 0.0, 1.0)
-            gap = rel - t[..., None] * d
-            best = np.argmin(np.einsum("nij,nij->ni", gap, gap), axis=1)
-            rows = np.arange(len(block))
-            out[start:start + chunk] = self._grid_s[best] + t[rows, best] * (
-                self._grid_s[best + 1] - self._grid_s[best]
-            )
+    def _nearest_sample_per_piece(self, q: np.ndarray) -> np.ndarray:
+        """Arc length ``(N, P)`` of the sample nearest to each point within each non-empty piece."""
+        out = np.empty((len(q), len(self._grid_s)))
+        chunk = max(1, 2_000_000 // len(self._grid_points))
+        for first in range(0, len(q), chunk):
+            block = q[first:first + chunk]
+            gap = block[:, None, :] - self._grid_points[None, :, :]
+            dist2 = np.einsum("nij,nij->ni", gap, gap)
+            offset = 0
+            for k, grid in enumerate(self._grid_s):
+                out[first:first + chunk, k] = grid[np.argmin(dist2[:, offset:offset + len(grid)], axis=1)]
+                offset += len(grid)
         return out
 
-    def _descend_from_hint(self, q: np.ndarray, hint: np.ndarray, window: float) -> np.ndarray:
-        """Local minimum of the distance reached by walking downhill on a grid from the hint."""
-        h = self.sample_spacing
-        steps = max(math.ceil(window / h), 1)
-        offsets = np.arange(-steps, steps + 1) * (window / steps)
-        hint = np.clip(hint, 0.0, self._length)
-        cand = np.clip(hint[:, None] + offsets[None, :], 0.0, self._length)
-        p = self.sample(cand)[0]
-        dist2 = np.sum((p - q[:, None, :]) ** 2, axis=-1)
-        centre = steps
-        rows = np.arange(len(q))
-        # number of consecutive strictly-downhill grid steps to the right / left of the hint
-        right_down = dist2[:, centre + 1:] < dist2[:, centre:-1]
-        left_down = dist2[:, :centre][:, ::-1] < dist2[:, 1:centre + 1][:, ::-1]
-        n_right = np.where(right_down.all(axis=1), steps, np.argmin(right_down, axis=1))
-        n_left = np.where(left_down.all(axis=1), steps, np.argmin(left_down, axis=1))
-        go_right = right_down[:, 0] & (~left_down[:, 0] | (dist2[:, centre + 1] <= dist2[:, centre - 1]))
-        index = np.where(go_right, centre + n_right, centre - n_left)
-        return cand[rows, index]
+    def _descend(self, q: np.ndarray, start: np.ndarray, lower: np.ndarray, upper: np.ndarray
+                 ) -> np.ndarray:
+        """Local minimum of ``|q - p(s)|^2`` reached from ``start`` by a monotone descent in
+        ``[lower, upper]``.
 
+        Each step is a Newton step (second derivative ``1 - c_c y1``) where that is positive,
+        else a gradient step ``s1``, at most ``0.25 / max(kappa, 0.25)`` long, ``kappa`` being
+        the sharpest curvature within 1 m, so that it cannot hop over a hill of the distance. A
+        step that does not decrease the distance is halved (except Newton steps below 1e-6 m on a
+        convex stretch, whose decrease rounding may hide). So the result is the local minimum
+        downhill of ``start``.
+        """
 
-def _refine_projection(
-    path: Path, q: np.ndarray, s0: np.ndarray, lower: np.ndarray, upper: np.ndarray
-) -> np.ndarray:
-    """Minimise ``|q - p(s)|^2`` on ``[lower, upper]`` by safeguarded Newton (rtsafe).
+        def evaluate(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            p, theta_c, c_c, _ = self.sample(s)
+            dx, dy = q[:, 0] - p[:, 0], q[:, 1] - p[:, 1]
+            cos_c, sin_c = np.cos(theta_c), np.sin(theta_c)
+            s1 = cos_c * dx + sin_c * dy
+            bend = 1.0 - c_c * (-sin_c * dx + cos_c * dy)
+            convex = bend > 1e-9
+            step = np.where(convex, s1 / np.where(convex, bend, 1.0), s1)
+            limit = self._step_limit[self._piece(s)]
+            return dx * dx + dy * dy, np.clip(step, -limit, limit), convex
 
-    The derivative of ``|q - p(s)|^2 / 2`` is ``-s1`` and the second derivative ``1 - c_c y1``.
-    Where the derivative does not change sign over the bracket, the lower end (increasing
-    distance) or the upper end (decreasing) is the minimum.
-    """
-    s1_lo, _ = path.frenet(q, lower)
-    s1_hi, _ = path.frenet(q, upper)
-    at_lower = -s1_lo >= 0.0
-    at_upper = ~at_lower & (-s1_hi <= 0.0)
-    lo, hi = lower.copy(), upper.copy()
-    s = np.clip(s0, lo, hi)
-    for _ in range(60):
-        p, theta_c, c_c, _ = path.sample(s)
-        dx, dy = q[:, 0] - p[:, 0], q[:, 1] - p[:, 1]
-        s1 = np.cos(theta_c) * dx + np.sin(theta_c) * dy
-        y1 = -np.sin(theta_c) * dx + np.cos(theta_c) * dy
-        slope = -s1
-        lo = np.where(slope < 0.0, s, lo)
-        hi = np.where(slope > 0.0, s, hi)
-        bend = 1.0 - c_c * y1
-        newton = s + s1 / np.where(bend > 0.0, bend, 1.0)
-        inside = (bend > 0.0) & (newton > lo) & (newton < hi)
-        s_next = np.where(inside, newton, 0.5 * (lo + hi))
-        if np.all(np.abs(s_next - s) <= 1e-13 * (1.0 + np.abs(s))):
-            s = s_next
-            break
-        s = s_next
-    return np.where(at_lower, lower, np.where(at_upper, upper, s))
+        s = np.clip(start, lower, upper)
+        dist2, step, convex = evaluate(s)
+        scale = np.ones(len(s))
+        active = np.ones(len(s), dtype=bool)
+        for _ in range(400):
+            trial = np.clip(s + scale * step, lower, upper)
+            active &= np.abs(trial - s) > 1e-15 * (1.0 + np.abs(s))
+            if not np.any(active):
+                break
+            trial_dist2, trial_step, trial_convex = evaluate(trial)
+            accept = active & ((trial_dist2 <= dist2) | (convex & (np.abs(trial - s) < 1e-6)))
+            s = np.where(accept, trial, s)
+            dist2 = np.where(accept, trial_dist2, dist2)
+            step = np.where(accept, trial_step, step)
+            convex = np.where(accept, trial_convex, convex)
+            scale = np.where(accept, 1.0, 0.5 * scale)
+        return s

@@ -185,10 +185,11 @@ def test_random_waypoint_paths_have_continuous_curvature(points, radius):
     assume(_valid_polyline(points))
     path = WaypointPath(points, corner_radius=radius)
     for b in path.piece_start[1:]:
-        p, theta, c, _ = path.sample(np.array([b - 1e-9, b + 1e-9]))
+        p, theta, c, g = path.sample(np.array([b - 1e-9, b + 1e-9]))
         assert np.abs(p[1] - p[0]).max() < 1e-7
-        assert abs(theta[1] - theta[0]) < 1e-7
-        assert abs(c[1] - c[0]) < 1e-6 * max(1.0, np.abs(c).max())
+        assert abs(theta[1] - theta[0]) <= 2e-9 * np.abs(c).max() * (1 + 1e-6) + 1e-10
+        # continuous: the change over the 2e-9 gap is what the (finite) curvature rate allows
+        assert abs(c[1] - c[0]) <= 2e-9 * np.abs(g).max() * (1 + 1e-6) + 1e-10
     inner = np.linspace(0, path.length, 2001)
     away = np.min(np.abs(inner[:, None] - path.piece_start[None, :]), axis=1) > 1e-4
     errors = _finite_difference_checks(path, inner[away])
@@ -208,9 +209,11 @@ def test_global_projection_is_the_closest_point(points, seed):
     best = np.min(np.linalg.norm(q[:, None, :] - dense[None, :, :], axis=-1), axis=1)
     found = np.linalg.norm(q - path.point(s), axis=1)
     assert np.all(found <= best + 1e-9)
-    s1, _ = path.frenet(q, s)
+    s1, y1 = path.frenet(q, s)
     interior = (s > 1e-9) & (s < path.length - 1e-9)
-    assert np.abs(s1[interior]).max(initial=0.0) < 1e-8  # first-order condition
+    # first-order condition, as an error in s: s1 ~ (1 - c_c y1) * (s - s*)
+    bend = np.maximum(np.abs(1.0 - path.curvature(s) * y1), 1.0)
+    assert np.abs(s1[interior] / bend[interior]).max(initial=0.0) < 1e-9
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -225,7 +228,13 @@ def test_hinted_projection_recovers_points_on_normals(points, seed):
     offset = rng.uniform(-0.4, 0.4, 60) * np.minimum(1.0, 1.0 / np.maximum(np.abs(curvature), 1e-9))
     q = p + offset[:, None] * np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
     hint = np.clip(s_true + rng.uniform(-0.3, 0.3, 60), -0.5, path.length + 0.5)
-    np.testing.assert_allclose(path.project(q, hint), s_true, atol=1e-8)
+    # keep the points whose normal foot is downhill of the hint (no hill of the distance between)
+    between = np.clip(hint, 0.0, path.length)[:, None] + np.linspace(0.0, 1.0, 200)[None, :] * (
+        s_true - np.clip(hint, 0.0, path.length))[:, None]
+    dist = np.linalg.norm(path.point(between) - q[:, None, :], axis=-1)
+    downhill = np.all(np.diff(dist, axis=1) <= 1e-12, axis=1)
+    assert downhill.mean() > 0.5
+    np.testing.assert_allclose(path.project(q, hint)[downhill], s_true[downhill], atol=1e-8)
 
 
 def test_hinted_projection_never_jumps_between_close_branches():
