@@ -358,7 +358,7 @@ class Campaign:
         if self.world_grid:
             parts.append(f"{self.n_world_points} grid points")
         if self.sweep.variants > 1:
-            parts.append(f"{self.sweep.variants} random variants each")
+            parts.append(f"{self.sweep.variants} random variants" + (" each" if self.world_grid else ""))
         parts.append(f"{self.runs_per_variant} runs per variant")
         return f"{self.total_runs} runs ({', '.join(parts)})"
 
