@@ -1,0 +1,87 @@
+"""Write docs/controllers.md: every controller type's keys, types and defaults, from the schemas.
+
+    .venv/bin/python scripts/controller_docs.py          # rewrite the file
+    .venv/bin/python scripts/controller_docs.py --check  # exit 1 if it is out of date (tests do this)
+"""
+
+from __future__ import annotations
+
+import inspect
+import sys
+import typing
+from pathlib import Path
+
+from pydantic import BaseModel
+
+OUT = Path(__file__).resolve().parent.parent / "docs" / "controllers.md"
+
+
+def _type_name(tp: object) -> str:
+    """A reader's name of a field type: ``number``, ``[number, number]``, ``one of 'a', 'b'``..."""
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is typing.Annotated:
+        return _type_name(args[0])
+    if origin in (typing.Union, getattr(__import__("types"), "UnionType")):
+        names = [_type_name(a) for a in args if a is not type(None)]
+        return " or ".join(names) + (" or null" if type(None) in args else "")
+    if origin is typing.Literal:
+        return "one of " + ", ".join(repr(a) for a in args)
+    if origin is tuple:
+        return "[" + ", ".join(_type_name(a) for a in args) + "]"
+    if origin is list:
+        return f"list of {_type_name(args[0])}" if args else "list"
+    if origin is dict:
+        return "mapping"
+    if tp is float or tp is int:
+        return "number" if tp is float else "integer"
+    if tp is bool:
+        return "true/false"
+    if tp is str:
+        return "text"
+    return getattr(tp, "__name__", str(tp))
+
+
+def _rows(model: type[BaseModel], prefix: str = "") -> list[tuple[str, str, str, str]]:
+    rows = []
+    for name, info in model.model_fields.items():
+        if name == "type":
+            continue
+        ann = info.annotation
+        nested = [a for a in (typing.get_args(ann) or (ann,)) if isinstance(a, type) and issubclass(a, BaseModel)]
+        default = "required" if info.is_required() else repr(info.default)
+        if nested and not info.is_required():
+            rows.append((prefix + name, nested[0].__name__, "", (nested[0].__doc__ or "").strip().split("\n")[0]))
+            rows.extend(_rows(nested[0], prefix + name + "."))
+        else:
+            rows.append((prefix + name, _type_name(ann), default, info.description or ""))
+    return rows
+
+
+def render() -> str:
+    from hybridnav.controllers import CONTROLLERS
+
+    parts = ["# Controller types and their keys", "",
+             "Generated from the configuration schemas by `scripts/controller_docs.py`; every gain",
+             "has a default (the papers' values, or documented reconstructions [R]/[D]).", ""]
+    for name in sorted(CONTROLLERS):
+        if name.startswith("test_"):
+            continue
+        cls = CONTROLLERS[name]
+        doc = inspect.cleandoc(cls.__doc__ or "")
+        parts += [f"## `{name}`", "", doc, "", "| key | type | default | note |", "|---|---|---|---|"]
+        for key, tp, default, note in _rows(cls):
+            parts.append(f"| `{key}` | {tp.replace('|', '∣')} | {default.replace('|', '∣')} | {note.replace('|', '∣')} |")
+        parts.append("")
+    return "\n".join(parts)
+
+
+def main() -> int:
+    text = render()
+    if "--check" in sys.argv:
+        return 0 if OUT.is_file() and OUT.read_text() == text else 1
+    OUT.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
