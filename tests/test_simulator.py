@@ -165,3 +165,11 @@ def test_theta_unwrapped_in_trace(tmp_path):
     theta = read_trace_csv(tmp_path / "trace.csv")["theta"]
     assert theta[-1] == pytest.approx(6.0, abs=0.05)  # 2 s at 3 rad/s, not wrapped
     assert np.all(np.diff(theta) > 0)
+
+
+def test_zeno_in_a_batch_ends_only_that_run():
+    data = _scenario("none")
+    data["robots"][0]["controller"]["rule"] = "always"
+    trace = simulate(scenario_from_dict(data), runs=3, on_failure="mark")
+    assert all(f is not None and f["kind"] == "zeno" for f in trace.failure)
+    assert [m["r"]["stop_reason"] for m in trace.metrics] == ["zeno"] * 3

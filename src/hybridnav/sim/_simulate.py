@@ -442,11 +442,22 @@ class _Engine:
             ctx = replace(ctx, z=z)
             jumps_now += fired
             self._after_switch(st, t, ctx, np.flatnonzero(fired))
-            if (jumps_now > self.sim.max_jumps_per_instant).any():
-                i = int(np.flatnonzero(jumps_now > self.sim.max_jumps_per_instant)[0])
-                raise ZenoError(f"more than {self.sim.max_jumps_per_instant} mode switches at one instant (Zeno)",
-                                t=t, robot=st.group.names[st.member[i]], mode=names[st.q[i]])
+            for i in np.flatnonzero(jumps_now > self.sim.max_jumps_per_instant):
+                self._zeno(st, int(i), t, f"more than {self.sim.max_jumps_per_instant} mode switches at one instant (Zeno)")
+            active = active & ~self.done[st.run_of]
         return ctx
+
+    def _zeno(self, st: _GroupState, i: int, t: float, message: str) -> None:
+        """Zeno behaviour of robot ``i``: raise, or (``on_failure="mark"``) end only its run."""
+        robot, mode = st.group.names[st.member[i]], st.mode_names[st.q[i]]
+        run = int(st.run_of[i])
+        if self.on_failure == "raise":
+            err = ZenoError(message, t=t, robot=robot, mode=mode)
+            err.run = run  # type: ignore[attr-defined]
+            raise err
+        if not self.done[run]:
+            self.failure[run] = {"t": t, "robot": robot, "mode": mode, "message": message, "kind": "zeno"}
+            self._finish(run, "zeno", t)
 
     def _after_switch(self, st: _GroupState, t: float, ctx: Context, idx: np.ndarray) -> None:
         """Switch bookkeeping: counts, dwell, Zeno window, Lyapunov values at switch-in."""
@@ -475,11 +486,9 @@ class _Engine:
         times = st.switch_times
         times[idx, 1:] = times[idx, :-1]
         times[idx, 0] = t
-        bad = idx[(t - times[idx, -1]) <= self.sim.zeno_window]
-        if bad.size:
-            i = int(bad[0])
-            raise ZenoError(f"{self.sim.zeno_switches} mode switches within {self.sim.zeno_window:g} s (Zeno behaviour)",
-                            t=t, robot=st.group.names[st.member[i]], mode=st.mode_names[st.q[i]])
+        for i in idx[(t - times[idx, -1]) <= self.sim.zeno_window]:
+            self._zeno(st, int(i), t, f"{self.sim.zeno_switches} mode switches within {self.sim.zeno_window:g} s "
+                                      "(Zeno behaviour)")
 
     # ------------------------------------------------------------------ main loop
     @property
@@ -686,14 +695,13 @@ class _Engine:
                     self._record(t, ~ended_before)
                 if self.progress is not None and (k + 1) % report_every == 0:
                     self.progress((k + 1) / self.n_steps)
-        except ZenoError as exc:
+        except ZenoError as exc:  # only with on_failure="raise"
             error = exc
             info = {"t": exc.t, "robot": exc.robot, "mode": exc.mode, "message": exc.message, "kind": "zeno"}
-            run = self._run_of_robot_error(exc)
+            run = getattr(exc, "run", 0)
             self.failure[run] = info
             self._finish(run, "zeno", exc.t if exc.t is not None else t)
-            if self.on_failure == "raise":
-                self._pending_error = info
+            self._pending_error = info
         if not self._records or self._records[-1][0] != t:
             self._record(t, ~self.done)
         for run in np.flatnonzero(~self.done):
@@ -706,18 +714,6 @@ class _Engine:
             err.trace = trace  # type: ignore[attr-defined]
             raise err from error
         return trace
-
-    def _run_of_robot_error(self, exc: NumericalError) -> int:
-        # the first run whose robot of that name is not finished
-        for st in self.states:
-            if exc.robot in st.group.names:
-                k = st.group.names.index(exc.robot)
-                for run in range(self.runs):
-                    if not self.done[run]:
-                        i = run * st.group.count + k
-                        if st.mode_names[st.q[i]] == exc.mode:
-                            return run
-        return int(np.flatnonzero(~self.done)[0]) if (~self.done).any() else 0
 
     def _trace(self) -> Trace:
         runs, M = self.runs, self.M
