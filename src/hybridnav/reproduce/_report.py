@@ -80,6 +80,17 @@ def write_index(out_dir: Path, results: list[PaperResult]) -> Path:
         "<p>Reported numbers are the papers'; reproduced ones come from the bundled scenarios. "
         "Rows marked <i>info</i> compare against reconstructed setups (see notes).</p>",
     ]
+    parts.append("<table><tr><th>paper</th><th>figures</th><th>numbers</th><th>within tolerance</th>"
+                 "<th>outside</th><th>information only</th><th>time (s)</th></tr>")
+    for res in results:
+        ok = sum(r.ok is True for r in res.rows)
+        bad = sum(r.ok is False for r in res.rows)
+        info = sum(r.ok is None for r in res.rows)
+        cls = "bad" if bad else ("ok" if res.rows else "info")
+        parts.append(f"<tr class='{cls}'><td><a href='#p{res.paper}'>{res.paper}: {html.escape(res.title)}</a></td>"
+                     f"<td>{len(res.figures)}</td><td>{len(res.rows)}</td><td>{ok}</td><td>{bad}</td><td>{info}</td>"
+                     f"<td>{res.seconds:.1f}</td></tr>")
+    parts.append("</table>")
     for res in results:
         parts.append(f"<h2 id='p{res.paper}'>{res.paper}: {html.escape(res.title)}</h2>")
         if res.rows:
