@@ -1,0 +1,32 @@
+"""Guaranteed reachability: the hybrid bounding method with validated interval Taylor integration.
+
+The verifier encloses every trajectory of a hybrid closed loop (a :class:`VerifiableSystem`, whose
+fields and guards are the same namespace-generic code the simulator runs) from a box of initial
+states and intervals of parameters, over a finite horizon (SPEC §0.5; Ramdani, Meslem & Candau,
+IEEE TAC 2009). See ``docs/verification.md``.
+"""
+
+from hybridnav.verify._interval import IVal, NotSmooth, backend
+from hybridnav.verify._jet import Jet, ode_taylor
+from hybridnav.verify._namespace import interval_namespace
+from hybridnav.verify._reach import Envelope, StepRecord, reach
+from hybridnav.verify._reactive import reactive_limit_cycle_system
+from hybridnav.verify._system import Box, Chart, Mode, Transition, VerifiableSystem
+
+__all__ = [
+    "Box",
+    "Chart",
+    "Envelope",
+    "IVal",
+    "Jet",
+    "Mode",
+    "NotSmooth",
+    "StepRecord",
+    "Transition",
+    "VerifiableSystem",
+    "backend",
+    "interval_namespace",
+    "ode_taylor",
+    "reach",
+    "reactive_limit_cycle_system",
+]

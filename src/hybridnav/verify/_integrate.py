@@ -1,0 +1,329 @@
+"""Validated interval Taylor integration (the "MIT" of SPEC §0.5), batched over boxes.
+
+A set is kept in Lohner's form ``{c + A r : r in [r]}`` (``c`` a point, ``A`` a float matrix,
+``[r]`` an interval vector), one per batch entry. One step of length ``h``:
+
+1. **Prediction** (Picard–Lindelöf): find ``B`` with ``[z_j] + [0, h] f(B) ⊆ B``, inflating ``B``
+   a few times; then every solution from ``[z_j]`` exists on ``[0, h]`` and stays in ``B``.
+2. **Correction** (mean-value form, Lohner): with Taylor coefficients ``z^[i]`` of order
+   ``K`` (``z^[i]`` at the point ``c``, their Jacobians over the box ``[z_j]``, ``z^[K]`` over
+   ``B``)::
+
+       z_(j+1) ∈ c + sum_(i<K) h^i z^[i](c) + h^K z^[K](B) + (I + sum_(i<K) h^i J^[i]([z_j])) A [r]
+
+   and the new ``A`` is the ``Q`` of a QR factorisation of the midpoint of ``S A`` (columns
+   ordered by the size they carry), which keeps the wrapping effect down; ``Q``'s inverse is
+   enclosed rigorously from ``Q^T Q``.
+
+Everything is interval arithmetic with outward rounding (crival), including ``h^i`` and the sums.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import ival
+import numpy as np
+
+from hybridnav.verify import _kernels as kern
+from hybridnav.verify._interval import IVal, iadd, imul, isub, kernels_enabled, sum_axis
+from hybridnav.verify._jet import ode_taylor
+
+__all__ = ["LohnerSet", "apriori_enclosure", "lohner_step", "direct_step", "StepOutcome"]
+
+IntervalRhs = Callable[[Sequence[IVal]], Sequence[Any]]
+JetRhs = Callable[[Sequence[Any]], Sequence[Any]]
+
+
+@dataclass(frozen=True)
+class LohnerSet:
+    """A batch of sets ``{c + A r}``.
+
+    Attributes
+    ----------
+    center : ndarray of shape (N, d)
+    A : ndarray of shape (N, d, d)
+    r_lo, r_hi : ndarray of shape (N, d)
+    """
+
+    center: np.ndarray
+    A: np.ndarray
+    r_lo: np.ndarray
+    r_hi: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.center.shape[0]
+
+    @staticmethod
+    def from_box(lo: np.ndarray, hi: np.ndarray) -> LohnerSet:
+        """Boxes ``[lo, hi]`` (N, d) as Lohner sets (``A = I``)."""
+        c = IVal.raw(lo, hi).mid
+        r = IVal.raw(lo, hi) - IVal.raw(c, c)
+        N, d = lo.shape
+        return LohnerSet(c, np.broadcast_to(np.eye(d), (N, d, d)).copy(), r.lo, r.hi)
+
+    def box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Interval hull ``c + A [r]``, shape (N, d) each."""
+        return affine_image(self.center, self.A, self.r_lo, self.r_hi)
+
+    def take(self, idx: np.ndarray) -> LohnerSet:
+        return LohnerSet(self.center[idx], self.A[idx], self.r_lo[idx], self.r_hi[idx])
+
+    @staticmethod
+    def concat(parts: Sequence[LohnerSet]) -> LohnerSet:
+        return LohnerSet(*(np.concatenate([getattr(p, f) for p in parts], axis=0)
+                           for f in ("center", "A", "r_lo", "r_hi")))
+
+
+Pair = tuple[np.ndarray, np.ndarray]
+
+
+def matmat(M: Pair, P: Pair) -> Pair:
+    """Interval ``M P``: (N, d, k) x (N, k, m) -> (N, d, m)."""
+    if kernels_enabled():
+        N, d, _ = M[0].shape
+        out = np.empty((N, d, P[0].shape[2])), np.empty((N, d, P[0].shape[2]))
+        kern.imatmul(*(np.ascontiguousarray(a, dtype=float) for a in (*M, *P)), *out)
+        return out
+    prod = imul((M[0][:, :, :, None], M[1][:, :, :, None]), (P[0][:, None, :, :], P[1][:, None, :, :]))
+    return sum_axis(*prod, axis=2)
+
+
+def matvec(M: Pair, v: Pair) -> Pair:
+    """Interval ``M v``: ``M`` (N, d, k), ``v`` (N, k) -> (N, d)."""
+    lo, hi = matmat(M, (v[0][:, :, None], v[1][:, :, None]))
+    return lo[:, :, 0], hi[:, :, 0]
+
+
+def affine_image(c: np.ndarray, A: np.ndarray, r_lo: np.ndarray, r_hi: np.ndarray) -> Pair:
+    """Interval enclosure of ``c + A [r]`` (N, d)."""
+    return iadd((c, c), matvec((A, A), (r_lo, r_hi)))
+
+
+def _eval_interval(rhs: IntervalRhs, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``rhs`` on boxes (N, d) as interval components; returns (N, d) ends (NaN-free or inf)."""
+    N, d = lo.shape
+    out = rhs(tuple(IVal.raw(lo[:, k], hi[:, k]) for k in range(d)))
+    f_lo = np.empty((N, d))
+    f_hi = np.empty((N, d))
+    for k, fk in enumerate(out):
+        if isinstance(fk, IVal):
+            f_lo[:, k] = np.broadcast_to(fk.lo, (N,))
+            f_hi[:, k] = np.broadcast_to(fk.hi, (N,))
+        else:
+            f_lo[:, k] = f_hi[:, k] = float(fk)
+    bad = ~(np.isfinite(f_lo) & np.isfinite(f_hi))
+    f_lo[bad] = -np.inf
+    f_hi[bad] = np.inf
+    return f_lo, f_hi
+
+
+def apriori_enclosure(rhs: IntervalRhs, lo: np.ndarray, hi: np.ndarray, h: float, *,
+                      inflation: float = 0.05, iterations: int = 10) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A box ``B`` holding every solution from ``[lo, hi]`` over ``[0, h]`` (Picard–Lindelöf).
+
+    The trial box is ``[z] + [0, h] f([z])`` widened a little; after each failed test
+    ``[z] + [0, h] f(T) ⊆ T`` the ends that stuck out are pushed out by twice the excess
+    (extrapolating the fixed-point iteration, end by end, so that a small coordinate coupled to a
+    large one gets the room it needs without every coordinate being inflated).
+
+    Parameters
+    ----------
+    rhs : callable
+        The field on interval components.
+    lo, hi : ndarray of shape (N, d)
+        Start boxes.
+    h : float
+        Step length.
+    inflation : float
+        Relative widening of the first trial box.
+    iterations : int
+        Tries before giving up.
+
+    Returns
+    -------
+    B_lo, B_hi : ndarray of shape (N, d)
+    ok : ndarray of bool of shape (N,)
+        Where the enclosure was proved (elsewhere ``B`` is meaningless).
+    """
+    hh = (np.zeros(1), np.full(1, h))
+    f = _eval_interval(rhs, lo, hi)
+    b_lo, b_hi = iadd((lo, hi), imul(hh, f))
+    w = (b_hi - b_lo) * inflation + 1e-13 * (1.0 + np.abs(b_lo) + np.abs(b_hi))
+    t_lo, t_hi = b_lo - w, b_hi + w
+    ok = np.zeros(lo.shape[0], dtype=bool)
+    res_lo, res_hi = t_lo.copy(), t_hi.copy()
+    for _ in range(iterations):
+        f = _eval_interval(rhs, t_lo, t_hi)
+        n_lo, n_hi = iadd((lo, hi), imul(hh, f))
+        inside = np.all((n_lo >= t_lo) & (n_hi <= t_hi), axis=1) & ~ok
+        if np.any(inside):
+            # one refinement: [z] + [0, h] f(N) ⊆ N again (inclusion isotonicity); evaluated on
+            # the whole batch (batched fields may rely on its layout), used where proved
+            f2 = _eval_interval(rhs, n_lo, n_hi)
+            r_lo, r_hi = iadd((lo, hi), imul(hh, f2))
+            res_lo[inside] = np.maximum(r_lo, n_lo)[inside]
+            res_hi[inside] = np.minimum(r_hi, n_hi)[inside]
+            ok |= inside
+        if ok.all():
+            break
+        out_lo = np.maximum(t_lo - n_lo, 0.0)
+        out_hi = np.maximum(n_hi - t_hi, 0.0)
+        t_lo = np.minimum(t_lo, n_lo) - 2.0 * out_lo - 1e-13 * (1.0 + np.abs(t_lo))
+        t_hi = np.maximum(t_hi, n_hi) + 2.0 * out_hi + 1e-13 * (1.0 + np.abs(t_hi))
+    return res_lo, res_hi, ok
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """One validated step for a batch.
+
+    Attributes
+    ----------
+    new : LohnerSet
+        Enclosure at ``t + h``.
+    enclosure_lo, enclosure_hi : ndarray of shape (N, d)
+        A-priori enclosure over ``[t, t + h]``.
+    end_lo, end_hi : ndarray of shape (N, d)
+        Box enclosure at ``t + h`` (tighter than the hull of ``new`` in general).
+    remainder_width : ndarray of shape (N, d)
+        Width of ``h^K z^[K](B)`` (for step-size control).
+    ok : ndarray of bool of shape (N,)
+        Where the step is proved (the a-priori enclosure was found and everything is finite).
+    """
+
+    new: LohnerSet
+    enclosure_lo: np.ndarray
+    enclosure_hi: np.ndarray
+    end_lo: np.ndarray
+    end_hi: np.ndarray
+    remainder_width: np.ndarray
+    ok: np.ndarray
+
+
+def _powers(h: float, K: int) -> tuple[np.ndarray, np.ndarray]:
+    """Enclosures of ``h^i``, ``i = 0..K``, shape (K + 1,)."""
+    lo = np.empty(K + 1)
+    hi = np.empty(K + 1)
+    for i in range(K + 1):
+        r = ival.pown(ival.Interval(h), i)
+        lo[i], hi[i] = r.lo, r.hi
+    return lo, hi
+
+
+def _inverse_enclosure(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """An interval matrix holding ``Q^-1`` for nearly orthogonal ``Q`` (N, d, d).
+
+    With ``E = Q^T Q - I`` (enclosed) and ``delta = ||E||_inf < 1``, ``(Q^T Q)^-1 = I + F`` with
+    ``||F||_inf <= delta / (1 - delta)``, so ``Q^-1 = Q^T + F Q^T`` and
+    ``|(F Q^T)_ij| <= ||F||_inf max_k |Q_jk|``.
+    """
+    N, d, _ = Q.shape
+    Qt = np.ascontiguousarray(np.swapaxes(Q, 1, 2))
+    G = matmat((Qt, Qt), (Q, Q))
+    eye = np.eye(d)
+    E_lo, E_hi = isub(G, (eye, eye))
+    mag = np.maximum(np.abs(E_lo), np.abs(E_hi))
+    delta = np.nextafter(np.max(np.sum(mag, axis=2), axis=1) * (1.0 + 1e-12), np.inf)  # (N,)
+    eta = np.nextafter(delta / (1.0 - delta) * (1.0 + 1e-12), np.inf)
+    bound = np.nextafter(eta[:, None, None] * np.max(np.abs(Q), axis=2)[:, None, :] * (1.0 + 1e-12), np.inf)
+    bound = np.where(delta[:, None, None] < 0.5, bound, np.inf)
+    return np.nextafter(Qt - bound, -np.inf), np.nextafter(Qt + bound, np.inf)
+
+
+def _taylor_sum(rhs: JetRhs, x_lo: np.ndarray, x_hi: np.ndarray, b_lo: np.ndarray, b_hi: np.ndarray,
+                h: float, K: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``[x] + sum_(i<K) h^i z^[i]([x]) + h^K z^[K](B)`` (N, d) and the remainder's width."""
+    N = x_lo.shape[0]
+    c_lo, c_hi = ode_taylor(rhs, np.concatenate([x_lo, b_lo]), np.concatenate([x_hi, b_hi]), K,
+                            duals=False)  # (K + 1, 2N, d, 1)
+    p_lo, p_hi = _powers(h, K)
+    terms_lo = np.concatenate([c_lo[1:K, :N, :, 0], c_lo[K:, N:, :, 0]], axis=0)
+    terms_hi = np.concatenate([c_hi[1:K, :N, :, 0], c_hi[K:, N:, :, 0]], axis=0)
+    t_lo, t_hi = imul((terms_lo, terms_hi), (p_lo[1:, None, None], p_hi[1:, None, None]))
+    v_lo, v_hi = sum_axis(np.concatenate([x_lo[None], t_lo], axis=0),
+                          np.concatenate([x_hi[None], t_hi], axis=0), axis=0)
+    return v_lo, v_hi, t_hi[-1] - t_lo[-1]
+
+
+def direct_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, lo: np.ndarray, hi: np.ndarray, h: float,
+                order: int) -> StepOutcome:
+    """One interval Taylor step from (nearly) point initial conditions, without a mean-value form.
+
+    Used for the bounding systems, which restart from the corners of the box at every step: the
+    width of the result is the remainder's and the rounding's only.
+    """
+    b_lo, b_hi, ok = apriori_enclosure(rhs_interval, lo, hi, h)
+    b_use_lo = np.where(ok[:, None], b_lo, lo)
+    b_use_hi = np.where(ok[:, None], b_hi, hi)
+    v_lo, v_hi, rem_w = _taylor_sum(rhs_jet, lo, hi, b_use_lo, b_use_hi, h, order)
+    v_lo = np.maximum(v_lo, b_use_lo)  # the end state lies in the enclosure too
+    v_hi = np.minimum(v_hi, b_use_hi)
+    ok = ok & np.all(np.isfinite(v_lo) & np.isfinite(v_hi) & (v_lo <= v_hi), axis=1)
+    end_lo = np.where(ok[:, None], v_lo, lo)
+    end_hi = np.where(ok[:, None], v_hi, hi)
+    return StepOutcome(LohnerSet.from_box(end_lo, end_hi), b_lo, b_hi, end_lo, end_hi, rem_w, ok)
+
+
+def lohner_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float,
+                order: int) -> StepOutcome:
+    """One validated Taylor step of order ``order`` for every set of the batch.
+
+    Parameters
+    ----------
+    rhs_interval, rhs_jet : callable
+        The same field, called with interval components and with Jets (in practice one callable
+        serves both).
+    s : LohnerSet
+        Sets at ``t``.
+    h : float
+        Step length.
+    order : int
+        Taylor order ``K >= 2`` (the remainder uses ``z^[K]``).
+
+    Returns
+    -------
+    StepOutcome
+    """
+    N, d = s.center.shape
+    K = order
+    x_lo, x_hi = s.box()
+    b_lo, b_hi, ok = apriori_enclosure(rhs_interval, x_lo, x_hi, h)
+    # values at the point c and over the enclosure B; Jacobians over the box [z_j]
+    b_use_lo = np.where(ok[:, None], b_lo, x_lo)
+    b_use_hi = np.where(ok[:, None], b_hi, x_hi)
+    v_lo, v_hi, rem_w = _taylor_sum(rhs_jet, s.center, s.center, b_use_lo, b_use_hi, h, K)
+    p_lo, p_hi = _powers(h, K)
+    c_lo, c_hi = ode_taylor(rhs_jet, x_lo, x_hi, K - 1, duals=True)  # (K, N, d, 1 + d)
+    # S = I + sum_{i<K} h^i J^[i]([z_j])
+    J_lo = c_lo[1:K, :, :, 1:]
+    J_hi = c_hi[1:K, :, :, 1:]
+    sj_lo, sj_hi = imul((J_lo, J_hi), (p_lo[1:K, None, None, None], p_hi[1:K, None, None, None]))
+    eye = np.broadcast_to(np.eye(d), (1, N, d, d))
+    S = sum_axis(np.concatenate([eye, sj_lo], axis=0), np.concatenate([eye, sj_hi], axis=0), axis=0)
+    SA = matmat(S, (s.A, s.A))
+    # new coordinates: QR of mid(S A), columns ordered by the extent they carry
+    M = IVal.raw(*SA).mid
+    extent = np.linalg.norm(M, axis=1) * np.maximum(np.abs(s.r_lo), np.abs(s.r_hi))
+    perm = np.argsort(-extent, axis=1, kind="stable")
+    Mp = np.take_along_axis(M, perm[:, None, :], axis=2)
+    Q, R = np.linalg.qr(Mp)
+    Q = Q * np.where(np.diagonal(R, axis1=1, axis2=2) < 0, -1.0, 1.0)[:, None, :]
+    Qinv = _inverse_enclosure(Q)
+    c_new = IVal.raw(v_lo, v_hi).mid
+    dv = isub((v_lo, v_hi), (c_new, c_new))
+    C = matmat(Qinv, SA)
+    r_new = iadd(matvec(C, (s.r_lo, s.r_hi)), matvec(Qinv, dv))
+    # end box: (v + S A [r]) ∩ (c' + Q [r'])
+    e1 = iadd((v_lo, v_hi), matvec(SA, (s.r_lo, s.r_hi)))
+    e2 = affine_image(c_new, Q, r_new[0], r_new[1])
+    end_lo = np.maximum(e1[0], e2[0])
+    end_hi = np.minimum(e1[1], e2[1])
+    finite = np.all(np.isfinite(end_lo) & np.isfinite(end_hi) & np.isfinite(r_new[0])
+                    & np.isfinite(r_new[1]), axis=1) & np.all(end_lo <= end_hi, axis=1)
+    ok = ok & finite
+    return StepOutcome(LohnerSet(c_new, Q, r_new[0], r_new[1]), b_lo, b_hi, end_lo, end_hi,
+                       rem_w, ok)

@@ -1,0 +1,324 @@
+"""Interval arrays on crival (``ival``): IEEE 1788 intervals over NumPy arrays, correctly rounded.
+
+:class:`IVal` wraps ``ival.Interval`` so that it mixes with Python floats and with the Taylor
+series of :mod:`hybridnav.verify._jet` under the arithmetic operators (``ival.Interval`` raises on
+unknown operands instead of returning ``NotImplemented``). Every operation goes through crival,
+which rounds each end outward (tightly); the few helpers written here (sums along an axis, the
+midpoint) say how they stay rigorous.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import ival
+import numpy as np
+
+__all__ = ["IVal", "as_ival", "PI", "TWO_PI", "NotSmooth", "backend", "iadd", "isub", "imul",
+           "idiv", "isqr"]
+
+_new = object.__new__
+
+_BACKEND = {"kernels": True}
+
+
+class backend:
+    """Context manager choosing the basic-operation backend: the compiled kernels (default) or
+    crival for everything (the reference the tests compare with).
+
+    >>> with backend(kernels=False):
+    ...     pass
+    """
+
+    def __init__(self, *, kernels: bool):
+        self.kernels = kernels
+        self.saved = _BACKEND["kernels"]
+
+    def __enter__(self) -> backend:
+        _BACKEND["kernels"] = self.kernels
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        _BACKEND["kernels"] = self.saved
+
+
+def kernels_enabled() -> bool:
+    return _BACKEND["kernels"]
+_U = 2.0**-53  # unit roundoff of binary64
+
+
+class NotSmooth(ArithmeticError):
+    """A Taylor series or derivative was asked of a function that is not smooth on the interval
+    (``abs``/``min``/``max`` at a kink, ``wrap_angle`` across ±pi, a division by an interval
+    holding 0)."""
+
+
+def _iv(lo: Any, hi: Any) -> ival.Interval:
+    """An ``ival.Interval`` on two float64 arrays (or floats) without checks."""
+    obj = _new(ival.Interval)
+    obj.lo, obj.hi = lo, hi
+    return obj
+
+
+def ival_op(fn: Any, *args: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Apply a crival function to ``(lo, hi)`` pairs; returns ``(lo, hi)`` as arrays."""
+    r = fn(*(_iv(lo, hi) for lo, hi in args))
+    return np.asarray(r.lo, dtype=float), np.asarray(r.hi, dtype=float)
+
+
+_OPS = {"add": (0, ival.Interval.__add__), "sub": (1, ival.Interval.__sub__),
+        "mul": (2, ival.Interval.__mul__), "div": (3, ival.Interval.__truediv__)}
+
+
+def _pair_op(name: str, a: tuple[np.ndarray, np.ndarray],
+             b: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    code, fn = _OPS[name]
+    if not _BACKEND["kernels"]:
+        return ival_op(fn, a, b)
+    from hybridnav.verify._kernels import elementwise
+
+    alo, ahi = np.asarray(a[0], dtype=float), np.asarray(a[1], dtype=float)
+    blo, bhi = np.asarray(b[0], dtype=float), np.asarray(b[1], dtype=float)
+    shape = np.broadcast_shapes(alo.shape, blo.shape)
+    if alo.shape != shape and alo.size != 1:
+        alo, ahi = np.broadcast_to(alo, shape), np.broadcast_to(ahi, shape)
+    if blo.shape != shape and blo.size != 1:
+        blo, bhi = np.broadcast_to(blo, shape), np.broadcast_to(bhi, shape)
+    olo = np.empty(shape)
+    ohi = np.empty(shape)
+    elementwise(code, np.ascontiguousarray(alo).reshape(-1), np.ascontiguousarray(ahi).reshape(-1),
+                np.ascontiguousarray(blo).reshape(-1), np.ascontiguousarray(bhi).reshape(-1),
+                olo.reshape(-1), ohi.reshape(-1))
+    return olo, ohi
+
+
+def iadd(a, b):
+    """Outward-rounded ``a + b`` on ``(lo, hi)`` pairs (broadcasting)."""
+    return _pair_op("add", a, b)
+
+
+def isub(a, b):
+    """Outward-rounded ``a - b`` on ``(lo, hi)`` pairs (broadcasting)."""
+    return _pair_op("sub", a, b)
+
+
+def imul(a, b):
+    """Outward-rounded ``a * b`` on ``(lo, hi)`` pairs (broadcasting)."""
+    return _pair_op("mul", a, b)
+
+
+def idiv(a, b):
+    """Outward-rounded ``a / b`` on ``(lo, hi)`` pairs (entire where ``b`` holds 0)."""
+    return _pair_op("div", a, b)
+
+
+def isqr(a):
+    """Tight outward-rounded ``a^2`` on a ``(lo, hi)`` pair."""
+    if not _BACKEND["kernels"]:
+        return ival_op(ival.sqr, a)
+    from hybridnav.verify._kernels import elementwise
+
+    alo = np.ascontiguousarray(a[0], dtype=float)
+    ahi = np.ascontiguousarray(a[1], dtype=float)
+    olo = np.empty(alo.shape)
+    ohi = np.empty(alo.shape)
+    elementwise(4, alo.reshape(-1), ahi.reshape(-1), alo.reshape(-1)[:1], ahi.reshape(-1)[:1],
+                olo.reshape(-1), ohi.reshape(-1))
+    return olo, ohi
+
+
+def sum_axis(lo: np.ndarray, hi: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Rigorous outward sum of intervals along ``axis``.
+
+    The float sum ``s`` of ``n`` terms (NumPy's pairwise or recursive summation, round to nearest)
+    is within ``gamma_(n-1) * sum |x_i|`` of the exact sum (Higham, *Accuracy and Stability*, §4.2;
+    additions are exact on underflow). The bound is widened by a factor 2 and each end moved one
+    more ulp outward, so the result encloses the exact sum of every choice of terms.
+    """
+    n = lo.shape[axis]
+    if n == 1:
+        return np.take(lo, 0, axis=axis), np.take(hi, 0, axis=axis)
+    k = 2.0 * n * _U
+    s_lo = np.sum(lo, axis=axis)
+    s_hi = np.sum(hi, axis=axis)
+    e_lo = k * np.sum(np.abs(lo), axis=axis)
+    e_hi = k * np.sum(np.abs(hi), axis=axis)
+    with np.errstate(invalid="ignore"):
+        return (np.nextafter(s_lo - e_lo, -np.inf), np.nextafter(s_hi + e_hi, np.inf))
+
+
+class IVal:
+    """An array of intervals ``[lo, hi]`` (float64 arrays of one shape, or floats).
+
+    Parameters
+    ----------
+    lo, hi : float or array_like
+        Ends; ``hi`` defaults to ``lo`` (a point). Not rounded: give doubles (decimal data belong
+        in the model as the doubles the simulator uses).
+    """
+
+    __slots__ = ("lo", "hi")
+    __array_priority__ = 2000
+
+    def __init__(self, lo: Any, hi: Any = None):
+        lo_a = np.asarray(lo, dtype=float)
+        hi_a = lo_a if hi is None else np.asarray(hi, dtype=float)
+        lo_a, hi_a = np.broadcast_arrays(lo_a, hi_a)
+        if np.any(~(lo_a <= hi_a)):
+            raise ValueError("IVal: every interval needs lo <= hi (no NaN)")
+        self.lo = np.array(lo_a, dtype=float)
+        self.hi = np.array(hi_a, dtype=float)
+
+    @classmethod
+    def raw(cls, lo: np.ndarray, hi: np.ndarray) -> IVal:
+        """Wrap two arrays without copying or checking."""
+        obj = _new(cls)
+        obj.lo, obj.hi = lo, hi
+        return obj
+
+    # ---- shape and measures
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return np.shape(self.lo)
+
+    def __len__(self) -> int:
+        return len(self.lo)
+
+    def __getitem__(self, k: Any) -> IVal:
+        return IVal.raw(self.lo[k], self.hi[k])
+
+    @property
+    def mid(self) -> np.ndarray:
+        """A float inside each interval (``lo + (hi - lo) / 2`` clipped into ``[lo, hi]``)."""
+        with np.errstate(invalid="ignore", over="ignore"):
+            m = 0.5 * self.lo + 0.5 * self.hi
+        return np.clip(np.where(np.isfinite(m), m, 0.0), self.lo, self.hi)
+
+    @property
+    def wid(self) -> np.ndarray:
+        """Width, rounded up."""
+        return np.nextafter(self.hi - self.lo, np.inf)
+
+    @property
+    def rad(self) -> np.ndarray:
+        """Half-width, rounded up."""
+        return np.nextafter(0.5 * (self.hi - self.lo), np.inf)
+
+    @property
+    def mag(self) -> np.ndarray:
+        """``max |x|`` over the interval."""
+        return np.maximum(np.abs(self.lo), np.abs(self.hi))
+
+    def __repr__(self) -> str:
+        return f"IVal(lo={self.lo!r}, hi={self.hi!r})"
+
+    # ---- arithmetic through crival
+    def _bin(self, name: str, other: Any, swap: bool = False) -> Any:
+        if isinstance(other, IVal):
+            o = other
+        elif isinstance(other, (int, float, np.floating, np.integer, np.ndarray)):
+            o = IVal.raw(np.asarray(other, dtype=float), np.asarray(other, dtype=float))
+        else:
+            return NotImplemented
+        a, b = (o, self) if swap else (self, o)
+        lo, hi = _pair_op(name, (a.lo, a.hi), (b.lo, b.hi))
+        return IVal.raw(lo, hi)
+
+    def __add__(self, o: Any) -> Any:
+        return self._bin("add", o)
+
+    def __radd__(self, o: Any) -> Any:
+        return self._bin("add", o, True)
+
+    def __sub__(self, o: Any) -> Any:
+        return self._bin("sub", o)
+
+    def __rsub__(self, o: Any) -> Any:
+        return self._bin("sub", o, True)
+
+    def __mul__(self, o: Any) -> Any:
+        return self._bin("mul", o)
+
+    def __rmul__(self, o: Any) -> Any:
+        return self._bin("mul", o, True)
+
+    def __truediv__(self, o: Any) -> Any:
+        return self._bin("div", o)
+
+    def __rtruediv__(self, o: Any) -> Any:
+        return self._bin("div", o, True)
+
+    def __neg__(self) -> IVal:
+        return IVal.raw(-self.hi, -self.lo)
+
+    def __pos__(self) -> IVal:
+        return self
+
+    def __abs__(self) -> IVal:
+        lo, hi = ival_op(ival.Interval.__abs__, (self.lo, self.hi))
+        return IVal.raw(lo, hi)
+
+    def __pow__(self, p: int) -> IVal:
+        if not isinstance(p, (int, np.integer)) or p < 0:
+            raise TypeError("IVal ** p needs a non-negative integer p")
+        if p == 2:
+            return IVal.raw(*isqr((self.lo, self.hi)))
+        lo, hi = ival_op(lambda x: ival.pown(x, int(p)), (self.lo, self.hi))
+        return IVal.raw(lo, hi)
+
+    # ---- set operations
+    def hull(self, o: IVal) -> IVal:
+        return IVal.raw(np.minimum(self.lo, o.lo), np.maximum(self.hi, o.hi))
+
+    def intersect(self, o: IVal) -> IVal:
+        """Intersection; NaN ends where it is empty."""
+        lo = np.maximum(self.lo, o.lo)
+        hi = np.minimum(self.hi, o.hi)
+        bad = lo > hi
+        return IVal.raw(np.where(bad, np.nan, lo), np.where(bad, np.nan, hi))
+
+    def subset_of(self, o: IVal) -> np.ndarray:
+        return (self.lo >= o.lo) & (self.hi <= o.hi)
+
+
+def as_ival(x: Any) -> IVal:
+    """``x`` as an :class:`IVal` (a float becomes the point interval)."""
+    if isinstance(x, IVal):
+        return x
+    a = np.asarray(x, dtype=float)
+    return IVal.raw(a, a)
+
+
+_PI_HI = math.nextafter(math.pi, math.inf)
+PI = IVal.raw(np.asarray(math.pi), np.asarray(_PI_HI))
+"""An enclosure of pi (``math.pi`` is the double just below it)."""
+TWO_PI = IVal.raw(np.asarray(2.0 * math.pi), np.asarray(2.0 * _PI_HI))
+"""An enclosure of 2 pi."""
+
+
+def unary(name: str, x: IVal) -> IVal:
+    """crival's ``name`` (``sin``, ``cos``, ``exp``, ``sqrt``, ``tanh``, ``atan``...) elementwise."""
+    lo, hi = ival_op(getattr(ival, name), (x.lo, x.hi))
+    return IVal.raw(lo, hi)
+
+
+def binary(name: str, x: IVal, y: IVal) -> IVal:
+    """crival's ``name`` (``atan2``, ``min``, ``max``) elementwise."""
+    lo, hi = ival_op(getattr(ival, name), (x.lo, x.hi), (y.lo, y.hi))
+    return IVal.raw(lo, hi)
+
+
+def wrap_angle_shift(x: IVal) -> tuple[IVal, np.ndarray]:
+    """``x - 2 pi k`` with ``k = round(mid / 2 pi)``, and whether that lies inside (-pi, pi).
+
+    Returns
+    -------
+    shifted : IVal
+    inside : ndarray of bool
+        Where the shifted interval is certainly inside (-pi, pi) (then it is ``wrap_angle(x)``).
+    """
+    k = np.round(x.mid / (2.0 * math.pi))
+    shifted = x - TWO_PI * IVal.raw(k, k)
+    inside = (shifted.lo > -math.pi) & (shifted.hi < math.pi)
+    return shifted, inside

@@ -1,0 +1,112 @@
+"""The interval array namespace: what control laws receive as ``xp`` inside the verifier.
+
+It implements :class:`hybridnav.xp.ArrayNamespace` on :class:`~hybridnav.verify._interval.IVal`
+(interval arrays) and on :class:`~hybridnav.verify._jet.Jet` (Taylor series with interval
+coefficients), dispatching on the argument type; floats are taken as exact points.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+import math
+
+from hybridnav.verify._interval import PI, TWO_PI, IVal, NotSmooth, as_ival, binary, unary, wrap_angle_shift
+from hybridnav.verify._jet import Jet
+
+__all__ = ["interval_namespace"]
+
+
+def _lift_pair(a: Any, b: Any) -> tuple[Jet, Jet]:
+    if isinstance(a, Jet):
+        return a, a._lift(b)
+    return b._lift(a), b
+
+
+class _IntervalNamespace:
+    """Interval (and Taylor-series) versions of the namespace functions."""
+
+    def sin(self, a: Any) -> Any:
+        return a.sin() if isinstance(a, Jet) else unary("sin", as_ival(a))
+
+    def cos(self, a: Any) -> Any:
+        return a.cos() if isinstance(a, Jet) else unary("cos", as_ival(a))
+
+    def sqrt(self, a: Any) -> Any:
+        return a.sqrt() if isinstance(a, Jet) else unary("sqrt", as_ival(a))
+
+    def exp(self, a: Any) -> Any:
+        return a.exp() if isinstance(a, Jet) else unary("exp", as_ival(a))
+
+    def tanh(self, a: Any) -> Any:
+        return a.tanh() if isinstance(a, Jet) else unary("tanh", as_ival(a))
+
+    def atan2(self, y: Any, x: Any) -> Any:
+        if isinstance(y, Jet) or isinstance(x, Jet):
+            yj, xj = _lift_pair(y, x)
+            return yj.atan2_with(xj)
+        return binary("atan2", as_ival(y), as_ival(x))
+
+    def minimum(self, a: Any, b: Any) -> Any:
+        if isinstance(a, Jet) or isinstance(b, Jet):
+            aj, bj = _lift_pair(a, b)
+            return aj.minimum(bj)
+        return binary("min", as_ival(a), as_ival(b))
+
+    def maximum(self, a: Any, b: Any) -> Any:
+        if isinstance(a, Jet) or isinstance(b, Jet):
+            aj, bj = _lift_pair(a, b)
+            return aj.maximum(bj)
+        return binary("max", as_ival(a), as_ival(b))
+
+    def wrap_angle(self, a: Any) -> Any:
+        """``a`` mapped to (-pi, pi]; the whole [-pi, pi] where the interval reaches ±pi after the
+        shift (a Taylor series there raises ``NotSmooth``)."""
+        if isinstance(a, Jet):
+            return a.wrap_angle()
+        shifted, inside = wrap_angle_shift(as_ival(a))
+        return IVal.raw(np.where(inside, shifted.lo, -PI.hi), np.where(inside, shifted.hi, PI.hi))
+
+    def unwrap_like(self, a: Any, ref: Any) -> Any:
+        """``a + 2 pi k`` nearest ``ref``: ``k`` from the midpoints, valid where ``ref - a`` stays
+        within one branch (``|ref - a - 2 pi k| < pi``); elsewhere the hull over the possible
+        ``k``. A Taylor series ``a`` keeps its derivatives (the shift is constant)."""
+        if isinstance(ref, Jet):
+            ref = ref.value()
+        if isinstance(a, Jet):
+            v = a.value()
+            k = _branch(v, as_ival(ref))
+            if k is None:
+                raise NotSmooth("unwrap_like: the branch is not unique on the interval")
+            shift = TWO_PI * IVal.raw(k, k)
+            lo, hi = a.lo.copy(), a.hi.copy()
+            sh = v + shift
+            lo[0, :, 0], hi[0, :, 0] = sh.lo, sh.hi
+            return Jet(lo, hi)
+        a, ref = as_ival(a), as_ival(ref)
+        d = ref - a
+        # k = round(d / 2 pi) is nondecreasing in d: every value for d in [d.lo, d.hi] lies in
+        # [k0, k1] (with slack for the rounding of the division and for ties)
+        k0 = np.floor(d.lo / (2.0 * math.pi) + 0.5 - 1e-9)
+        k1 = np.ceil(d.hi / (2.0 * math.pi) - 0.5 + 1e-9)
+        lo = a + TWO_PI * IVal.raw(k0, k0)
+        hi = a + TWO_PI * IVal.raw(k1, k1)
+        return IVal.raw(np.minimum(lo.lo, hi.lo), np.maximum(lo.hi, hi.hi))
+
+    def __repr__(self) -> str:
+        return "interval_namespace"
+
+
+def _branch(a: IVal, ref: IVal) -> np.ndarray | None:
+    """The unique ``k`` with ``|ref - a - 2 pi k| < pi`` over the intervals, or None."""
+    d = ref - a
+    k = np.round(d.mid / (2.0 * math.pi))
+    ok = (d.lo - 2.0 * math.pi * k > -math.pi + 1e-9) & (d.hi - 2.0 * math.pi * k < math.pi - 1e-9)
+    return k if np.all(ok) else None
+
+
+interval_namespace = _IntervalNamespace()
+"""Intervals and interval Taylor series as an :class:`hybridnav.xp.ArrayNamespace`."""
+

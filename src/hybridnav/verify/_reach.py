@@ -1,0 +1,976 @@
+"""Guaranteed reachability of a :class:`VerifiableSystem` (SPEC §0.5, Algorithms 1–2).
+
+The reachable set is carried as *branches*, one per mode, each a batch of sets (Lohner form or
+boxes) that advance together on a common time grid. One step:
+
+1. every set advances by ``h``: in a bounding mode ``sigma`` by the bracketing system from its
+   box's corners (redone in mode 0 when the signs on the step's enclosure differ from ``sigma``),
+   in mode 0 by the Lohner interval Taylor method (:mod:`._integrate`); the signs on the
+   enclosure select ``sigma`` for the next step (Algorithm 1);
+2. each outgoing transition's margin is evaluated on the step's enclosure with three outcomes:
+   never (the margin's upper bound is ``<= 0``, or its Lie derivative proves it cannot rise
+   through 0), surely (positive on the end box: the set leaves the mode), possibly: the part of
+   the enclosure on the margin's zero level is paved out and enters the target mode, flowing
+   there for up to ``h``; that entry is checked again (a chain of jumps within the step, pruned
+   by what the entry implies about the target's invariant), up to ``max_chain`` jumps;
+3. the step's envelope is the hull of every enclosure, in output coordinates.
+
+When a crossing is possible the step is shortened to ``crossing_step`` (the entry sets are then
+small); sets are bisected when the a-priori enclosure cannot be found, and merged when a branch
+holds more than ``max_boxes``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hybridnav.verify._bounding import bounding_rhs, face_boxes, face_signs
+from hybridnav.verify._integrate import LohnerSet, apriori_enclosure, direct_step, lohner_step
+from hybridnav.verify._interval import IVal, NotSmooth
+from hybridnav.verify._jet import Jet, ode_taylor
+from hybridnav.verify._namespace import interval_namespace as ixp
+from hybridnav.verify._system import Box, Mode, Transition, VerifiableSystem, split_counts
+
+__all__ = ["Envelope", "StepRecord", "reach"]
+
+
+# ----------------------------------------------------------------------------------------------
+# results
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """How one branch advanced in one step (kept when ``reach(..., record=True)``).
+
+    Attributes
+    ----------
+    t0, t1 : float
+    mode : str
+        Mode name.
+    used_bounding : ndarray of bool of shape (N,)
+        Per set: the accepted step used a bounding pair (else mode 0).
+    lower_faces, upper_faces : ndarray of shape (N, d, 2)
+        The ranges of each bound's own coordinate on which the signs were decided (the bounding
+        attempt's enclosure, or the step-start box when the step began in mode 0).
+    box : ndarray of shape (N, d, 2)
+        The range of every coordinate on those faces.
+    """
+
+    t0: float
+    t1: float
+    mode: str
+    used_bounding: np.ndarray
+    lower_faces: np.ndarray
+    upper_faces: np.ndarray
+    box: np.ndarray
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """Boxes enclosing every trajectory of the closed loop from the initial box.
+
+    Attributes
+    ----------
+    state_names : tuple of str
+    t0, t1 : ndarray of shape (S,)
+        Step intervals (``t1[k] == t0[k + 1]``).
+    lo, hi : ndarray of shape (S, n)
+        Enclosure of the states over ``[t0, t1]`` (output coordinates; angles unwrapped).
+    end_lo, end_hi : ndarray of shape (S, n)
+        Enclosure of the states at ``t1``.
+    modes : tuple of tuple of str
+        Mode labels possible in each step.
+    boxes : tuple of (ndarray, ndarray)
+        Per step, the individual enclosures ``(lo (M, n), hi (M, n))`` whose hull is
+        ``lo, hi`` (finer than the hull: used for clearance bounds).
+    horizon : float
+    complete : bool
+        The enclosure reaches the horizon (else ``reason`` says why it stopped).
+    reason : str or None
+    modes_visited : tuple of str
+        Labels in order of first appearance.
+    goal_time : float or None
+        First step end by which every trajectory is in the system's goal mode.
+    diagnostics : mapping
+        Counts and timings (steps, bounding and mode-0 set-steps, redone steps, crossings,
+        largest batch, seconds).
+    records : tuple of StepRecord
+        Empty unless recorded.
+    """
+
+    state_names: tuple[str, ...]
+    t0: np.ndarray
+    t1: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    end_lo: np.ndarray
+    end_hi: np.ndarray
+    modes: tuple[tuple[str, ...], ...]
+    boxes: tuple[tuple[np.ndarray, np.ndarray], ...]
+    horizon: float
+    complete: bool
+    reason: str | None
+    modes_visited: tuple[str, ...]
+    goal_time: float | None
+    diagnostics: Mapping[str, Any] = field(default_factory=dict)
+    records: tuple[StepRecord, ...] = ()
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.t0.shape[0])
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Enclosure ``(lo, hi)`` of the states at time ``t`` (the step containing ``t``)."""
+        k = int(np.searchsorted(self.t1, t, side="left"))
+        if k >= self.n_steps or t < self.t0[0]:
+            raise ValueError(f"Envelope.at: t={t} outside [{self.t0[0]}, {self.t1[-1]}]")
+        if t == self.t1[k]:
+            return self.end_lo[k], self.end_hi[k]
+        return self.lo[k], self.hi[k]
+
+
+class _Failure(Exception):
+    """The step cannot be proved at this step size (retry smaller or split)."""
+
+
+class _Stop(Exception):
+    """The analysis cannot continue (reason in the message)."""
+
+
+# ----------------------------------------------------------------------------------------------
+# per-mode model: the mode's field on augmented components (chart coordinates + uncertain params)
+
+
+class _Model:
+    def __init__(self, system: VerifiableSystem, mode: Mode, fixed: Mapping[str, IVal],
+                 uncertain: Sequence[str]):
+        self.system = system
+        self.mode = mode
+        self.fixed = dict(fixed)
+        self.uncertain = tuple(uncertain)
+        self.n = system.n
+        self.d = self.n + len(self.uncertain)
+
+    def params(self, comps: Sequence[Any]) -> dict[str, Any]:
+        p: dict[str, Any] = dict(self.fixed)
+        p.update(zip(self.uncertain, comps[self.n:]))
+        return p
+
+    def rhs(self, comps: Sequence[Any]) -> tuple[Any, ...]:
+        w = tuple(comps[: self.n])
+        f = self.mode.field(w, self.params(comps), ixp)
+        return tuple(f) + (0.0,) * (self.d - self.n)
+
+    def to_output(self, comps: Sequence[Any]) -> tuple[Any, ...]:
+        """Chart components (+ params) to output components (+ params)."""
+        if self.mode.chart is None:
+            return tuple(comps)
+        z = self.mode.chart.from_chart(tuple(comps[: self.n]), self.params(comps), ixp)
+        return tuple(z) + tuple(comps[self.n:])
+
+    def from_output(self, comps: Sequence[Any]) -> tuple[Any, ...]:
+        if self.mode.chart is None:
+            return tuple(comps)
+        w = self.mode.chart.to_chart(tuple(comps[: self.n]), self.params(comps), ixp)
+        return tuple(w) + tuple(comps[self.n:])
+
+
+def _comps(lo: np.ndarray, hi: np.ndarray) -> tuple[IVal, ...]:
+    return tuple(IVal.raw(lo[:, k], hi[:, k]) for k in range(lo.shape[1]))
+
+
+def _stack(comps: Sequence[Any], N: int) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.empty((N, len(comps)))
+    hi = np.empty((N, len(comps)))
+    for k, c in enumerate(comps):
+        c = c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float))
+        lo[:, k] = np.broadcast_to(c.lo, (N,))
+        hi[:, k] = np.broadcast_to(c.hi, (N,))
+    return lo, hi
+
+
+def _convert(fn: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Interval image of boxes (N, d) under a component map."""
+    out_lo, out_hi = _stack(fn(_comps(lo, hi)), lo.shape[0])
+    bad = ~(np.isfinite(out_lo) & np.isfinite(out_hi))
+    out_lo[bad], out_hi[bad] = -np.inf, np.inf
+    return out_lo, out_hi
+
+
+# ----------------------------------------------------------------------------------------------
+# transitions: effective margins and the parts they are the minimum of
+
+
+class _Edge:
+    """A transition with its effective margin ``min(parts)`` (output components + params)."""
+
+    def __init__(self, index: int, tr: Transition, system: VerifiableSystem, model: _Model):
+        self.index = index
+        self.tr = tr
+        self.model = model  # of the source mode
+        src, tgt = system.mode(tr.source), system.mode(tr.target)
+        self.parts: list[tuple[str, Any]] = []
+        if tr.guard is None:
+            inv = src.invariant
+            self.parts.append(("neg_inv:" + src.name, lambda z, p, xp, f=inv: -f(z, p, xp)))
+        else:
+            self.parts.append(("guard", tr.guard))
+            if tgt.invariant is not None:
+                self.parts.append(("inv:" + tgt.name, tgt.invariant))
+
+    def margin(self, z: Sequence[Any], p: Mapping[str, Any], parts: Sequence[int] | None = None) -> Any:
+        sel = range(len(self.parts)) if parts is None else parts
+        m = None
+        for k in sel:
+            v = self.parts[k][1](tuple(z), p, ixp)
+            m = v if m is None else ixp.minimum(m, v)
+        return m
+
+    def on_chart_boxes(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None) -> IVal:
+        """Margin enclosure (N,) on boxes in the source's chart coordinates."""
+        comps = self.model.to_output(_comps(lo, hi))
+        m = self.margin(comps[: self.model.n], self.model.params(comps), parts)
+        m = m if isinstance(m, IVal) else IVal.raw(np.asarray(m, float), np.asarray(m, float))
+        mlo = np.broadcast_to(m.lo, (lo.shape[0],)).astype(float)
+        mhi = np.broadcast_to(m.hi, (lo.shape[0],)).astype(float)
+        bad = ~(np.isfinite(mlo) & np.isfinite(mhi))
+        return IVal.raw(np.where(bad, -np.inf, mlo), np.where(bad, np.inf, mhi))
+
+    def lie_derivative(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None) -> IVal:
+        """Enclosure (N,) of ``d/dt`` of the margin (or of ``parts``) along the source's flow over
+        the chart boxes (Clarke hull at the kinks of min/max/abs); ``[-inf, inf]`` where it cannot
+        be computed."""
+        N = lo.shape[0]
+        try:
+            c_lo, c_hi = ode_taylor(self.model.rhs, lo, hi, 1, duals=False)  # (2, N, d, 1)
+            jets = tuple(Jet(c_lo[:, :, k, :], c_hi[:, :, k, :]) for k in range(lo.shape[1]))
+            comps = self.model.to_output(jets)
+            m = self.margin(comps[: self.model.n], self.model.params(comps), parts)
+        except (NotSmooth, FloatingPointError):
+            return IVal.raw(np.full(N, -np.inf), np.full(N, np.inf))
+        if not isinstance(m, Jet):
+            return IVal.raw(np.zeros(N), np.zeros(N))
+        dl, dh = m.lo[1, :, 0], m.hi[1, :, 0]
+        bad = ~(np.isfinite(dl) & np.isfinite(dh))
+        return IVal.raw(np.where(bad, -np.inf, dl), np.where(bad, np.inf, dh))
+
+
+# ----------------------------------------------------------------------------------------------
+# branch state
+
+
+@dataclass
+class _Sets:
+    """A batch of sets of one mode."""
+
+    lohner: LohnerSet
+    bounding: np.ndarray  # (N,) bool: sigma known (use a bounding pair next step)
+    take_lower: np.ndarray  # (N, 2, d, d) bool
+    fresh: np.ndarray  # (N,) bool: sigma still to be initialised from the box
+
+    @property
+    def n(self) -> int:
+        return self.lohner.n
+
+    @staticmethod
+    def from_boxes(lo: np.ndarray, hi: np.ndarray) -> _Sets:
+        N, d = lo.shape
+        return _Sets(LohnerSet.from_box(lo, hi), np.zeros(N, bool), np.zeros((N, 2, d, d), bool),
+                     np.ones(N, bool))
+
+    def take(self, idx: np.ndarray) -> _Sets:
+        return _Sets(self.lohner.take(idx), self.bounding[idx], self.take_lower[idx], self.fresh[idx])
+
+    @staticmethod
+    def concat(parts: Sequence[_Sets]) -> _Sets:
+        return _Sets(LohnerSet.concat([p.lohner for p in parts]),
+                     np.concatenate([p.bounding for p in parts]),
+                     np.concatenate([p.take_lower for p in parts]),
+                     np.concatenate([p.fresh for p in parts]))
+
+
+@dataclass
+class _Advance:
+    """One branch advanced by ``h``."""
+
+    sets: _Sets  # at t + h
+    enc_lo: np.ndarray
+    enc_hi: np.ndarray
+    end_lo: np.ndarray
+    end_hi: np.ndarray
+    rem: float  # largest remainder width
+    n_bounding: int
+    n_mode0: int
+    n_redo: int
+    record: StepRecord | None
+
+
+@dataclass
+class _Options:
+    order: int
+    strategy: str
+    h_max: float
+    h_min: float
+    tol: float
+    crossing_step: float
+    guard_depth: int
+    max_boxes: int
+    max_chain: int
+    record: bool
+
+
+def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _Advance:
+    """Algorithms 1–2 for one step of every set of a branch (raises _Failure)."""
+    N, d = sets.n, model.d
+    K = opt.order
+    use_bounding = opt.strategy == "hybrid_bounding" and model.mode.bounding
+    box_lo, box_hi = sets.lohner.box()
+    bounding = sets.bounding.copy()
+    take_lower = sets.take_lower.copy()
+    lower_faces = np.stack([box_lo, box_lo], axis=2)
+    upper_faces = np.stack([box_hi, box_hi], axis=2)
+    face_box = np.stack([box_lo, box_hi], axis=2)
+    if use_bounding and sets.fresh.any():  # initialization(f, [z0], [p]) on the box's faces
+        f = np.flatnonzero(sets.fresh)
+        fl, fh = face_boxes(box_lo[f], box_lo[f], box_hi[f], box_hi[f])
+        try:
+            tl, det = face_signs(model.rhs, fl, fh)
+        except NotSmooth:
+            tl, det = take_lower[f], np.zeros(f.size, bool)
+        take_lower[f], bounding[f] = tl, det
+    if not use_bounding:
+        bounding[:] = False
+    enc_lo = np.empty((N, d))
+    enc_hi = np.empty((N, d))
+    end_lo = np.empty((N, d))
+    end_hi = np.empty((N, d))
+    new_lohner = LohnerSet(sets.lohner.center.copy(), sets.lohner.A.copy(), sets.lohner.r_lo.copy(),
+                           sets.lohner.r_hi.copy())
+    rem = 0.0
+    mode0 = ~bounding
+    redo = np.zeros(N, bool)
+    used_b = np.zeros(N, bool)
+    b_idx = np.flatnonzero(bounding)
+    if b_idx.size:
+        lo_b, hi_b = box_lo[b_idx], box_hi[b_idx]
+        rhs_b = bounding_rhs(model.rhs, take_lower[b_idx])
+        corners = np.concatenate([lo_b, hi_b], axis=1)
+        try:
+            out = direct_step(rhs_b, rhs_b, corners, corners, h, K)
+        except NotSmooth as exc:
+            raise _Failure(str(exc)) from exc
+        if not out.ok.all():
+            raise _Failure("a-priori enclosure of a bounding system not found")
+        # signs on the faces of the step's enclosure [inf lower~, sup upper~]
+        fl, fh = face_boxes(out.enclosure_lo[:, :d], out.enclosure_hi[:, :d],
+                            out.enclosure_lo[:, d:], out.enclosure_hi[:, d:])
+        try:
+            tl, det = face_signs(model.rhs, fl, fh)
+        except NotSmooth:
+            tl, det = take_lower[b_idx], np.zeros(b_idx.size, bool)
+        off = ~np.eye(d, dtype=bool)[None, None]
+        same = det & np.all((tl == take_lower[b_idx]) | ~off, axis=(1, 2, 3))
+        lower_faces[b_idx] = np.stack([out.enclosure_lo[:, :d], out.enclosure_hi[:, :d]], axis=2)
+        upper_faces[b_idx] = np.stack([out.enclosure_lo[:, d:], out.enclosure_hi[:, d:]], axis=2)
+        face_box[b_idx] = np.stack([np.minimum(out.enclosure_lo[:, :d], out.enclosure_lo[:, d:]),
+                                    np.maximum(out.enclosure_hi[:, :d], out.enclosure_hi[:, d:])], axis=2)
+        acc = b_idx[same]
+        a = np.flatnonzero(same)
+        enc_lo[acc] = np.minimum(out.enclosure_lo[a, :d], out.enclosure_lo[a, d:])
+        enc_hi[acc] = np.maximum(out.enclosure_hi[a, :d], out.enclosure_hi[a, d:])
+        lo_new = np.minimum(out.end_lo[a, :d], out.end_lo[a, d:])
+        hi_new = np.maximum(out.end_hi[a, :d], out.end_hi[a, d:])
+        end_lo[acc], end_hi[acc] = lo_new, hi_new
+        if acc.size:
+            fresh_box = LohnerSet.from_box(lo_new, hi_new)
+            new_lohner.center[acc], new_lohner.A[acc] = fresh_box.center, fresh_box.A
+            new_lohner.r_lo[acc], new_lohner.r_hi[acc] = fresh_box.r_lo, fresh_box.r_hi
+            rem = max(rem, float(np.max(out.remainder_width[a])))
+        used_b[acc] = True
+        bad = b_idx[~same]
+        redo[bad] = True
+        mode0[bad] = True
+    z_idx = np.flatnonzero(mode0)
+    if z_idx.size:
+        start = sets.lohner.take(z_idx)
+        if redo.any():  # a redone bounding step starts from its box
+            rb = np.flatnonzero(redo[z_idx])
+            boxes = LohnerSet.from_box(box_lo[z_idx[rb]], box_hi[z_idx[rb]])
+            start = LohnerSet(start.center.copy(), start.A.copy(), start.r_lo.copy(), start.r_hi.copy())
+            start.center[rb], start.A[rb] = boxes.center, boxes.A
+            start.r_lo[rb], start.r_hi[rb] = boxes.r_lo, boxes.r_hi
+        try:
+            out = lohner_step(model.rhs, model.rhs, start, h, K)
+        except NotSmooth as exc:
+            raise _Failure(str(exc)) from exc
+        if not out.ok.all():
+            raise _Failure("a-priori enclosure not found")
+        enc_lo[z_idx], enc_hi[z_idx] = out.enclosure_lo, out.enclosure_hi
+        end_lo[z_idx], end_hi[z_idx] = out.end_lo, out.end_hi
+        new_lohner.center[z_idx], new_lohner.A[z_idx] = out.new.center, out.new.A
+        new_lohner.r_lo[z_idx], new_lohner.r_hi[z_idx] = out.new.r_lo, out.new.r_hi
+        rem = max(rem, float(np.max(out.remainder_width)))
+    # sigma for the next step: signs on the faces of the next box (re-checked after that step)
+    nb = np.zeros(N, bool)
+    ntl = take_lower.copy()
+    if use_bounding:
+        n_lo, n_hi = new_lohner.box()
+        fl, fh = face_boxes(n_lo, n_lo, n_hi, n_hi)
+        try:
+            ntl, nb = face_signs(model.rhs, fl, fh)
+        except NotSmooth:
+            nb = np.zeros(N, bool)
+        # sets that go on in bounding mode are boxes (A = I)
+        sw = np.flatnonzero(nb & mode0)
+        if sw.size:
+            fresh_box = LohnerSet.from_box(end_lo[sw], end_hi[sw])
+            new_lohner.center[sw], new_lohner.A[sw] = fresh_box.center, fresh_box.A
+            new_lohner.r_lo[sw], new_lohner.r_hi[sw] = fresh_box.r_lo, fresh_box.r_hi
+    record = None
+    if opt.record:
+        record = StepRecord(t, t + h, model.mode.name, used_b.copy(), lower_faces, upper_faces, face_box)
+    return _Advance(_Sets(new_lohner, nb, ntl, np.zeros(N, bool)), enc_lo, enc_hi, end_lo, end_hi,
+                    rem, int(used_b.sum()), int(mode0.sum()), int(redo.sum()), record)
+
+
+# ----------------------------------------------------------------------------------------------
+# guard contraction (paving)
+
+
+def _bisect_pieces(owner: np.ndarray, p_lo: np.ndarray, p_hi: np.ndarray,
+                   scale: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Split every piece in two along its widest coordinate (relative to its owner's box)."""
+    rel = (p_hi - p_lo) / scale[owner]
+    k = np.argmax(rel, axis=1)
+    rows = np.arange(owner.size)
+    mid = 0.5 * (p_lo[rows, k] + p_hi[rows, k])
+    a_hi = p_hi.copy()
+    a_hi[rows, k] = mid
+    b_lo = p_lo.copy()
+    b_lo[rows, k] = mid
+    return np.concatenate([owner, owner]), np.concatenate([p_lo, b_lo]), np.concatenate([a_hi, p_hi])
+
+
+def _pieces(lo: np.ndarray, hi: np.ndarray, depth: int, keep_fn: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pave boxes (N, d): bisect ``depth`` times, keeping pieces where ``keep_fn(lo, hi)`` holds."""
+    N = lo.shape[0]
+    scale = np.where(hi - lo > 0, hi - lo, np.inf)
+    owner = np.arange(N)
+    p_lo, p_hi = lo.copy(), hi.copy()
+    for level in range(depth + 1):
+        keep = keep_fn(p_lo, p_hi)
+        owner, p_lo, p_hi = owner[keep], p_lo[keep], p_hi[keep]
+        if level == depth or owner.size == 0:
+            break
+        if not np.any(np.isfinite(scale[owner])):
+            break
+        owner, p_lo, p_hi = _bisect_pieces(owner, p_lo, p_hi, scale)
+    return owner, p_lo, p_hi
+
+
+def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: bool,
+          target: _Model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The part of each chart box (N, d) where the edge may fire, in the target's chart.
+
+    Bisects the boxes ``depth`` times (widest coordinate relative to the box, pieces that cannot
+    fire dropped). With ``boundary`` (a first crossing from a margin ``<= 0``) only pieces that
+    reach the margin's zero level and where its rate along the flow may be ``>= 0`` are kept (at
+    the crossing the margin is 0 and not decreasing); otherwise pieces where it may be positive.
+
+    Returns
+    -------
+    g_lo, g_hi : ndarray of shape (N, d)
+        Hull of the kept pieces, converted to the target mode's chart.
+    any : ndarray of bool of shape (N,)
+        Whether anything was kept.
+    """
+    N, d = lo.shape
+
+    def keep(p_lo: np.ndarray, p_hi: np.ndarray) -> np.ndarray:
+        m = edge.on_chart_boxes(p_lo, p_hi)
+        return (m.hi > 0.0) & (m.lo <= 0.0) if boundary else m.hi > 0.0
+
+    owner, p_lo, p_hi = _pieces(lo, hi, depth, keep)
+    if boundary and owner.size:
+        rising = edge.lie_derivative(p_lo, p_hi).hi >= 0.0
+        owner, p_lo, p_hi = owner[rising], p_lo[rising], p_hi[rising]
+    # to the target's chart (via output coordinates), piece by piece, then hull per owner
+    src = edge.model
+    g_lo = np.full((N, d), np.inf)
+    g_hi = np.full((N, d), -np.inf)
+    if owner.size:
+        o_lo, o_hi = _convert(src.to_output, p_lo, p_hi)
+        t_lo, t_hi = _convert(target.from_output, o_lo, o_hi)
+        np.minimum.at(g_lo, owner, t_lo)
+        np.maximum.at(g_hi, owner, t_hi)
+    has = np.zeros(N, bool)
+    has[owner] = True
+    return g_lo, g_hi, has
+
+
+def _may_rise(edge: _Edge, part: int, lo: np.ndarray, hi: np.ndarray, depth: int) -> np.ndarray:
+    """Whether, in each box (N, d), margin part ``part`` may cross 0 upwards: some piece reaches
+    its zero level with a rate along the flow that may be ``>= 0``. When a part is ``<= 0`` at
+    entry and this is False, it stays ``<= 0`` (so the edge cannot fire) while in the box."""
+    owner, p_lo, p_hi = _pieces(lo, hi, depth, lambda a, b: (lambda m: (m.lo <= 0.0) & (m.hi >= 0.0))(
+        edge.on_chart_boxes(a, b, [part])))
+    out = np.zeros(lo.shape[0], bool)
+    if owner.size:
+        rising = edge.lie_derivative(p_lo, p_hi, [part]).hi >= 0.0
+        out[owner[rising]] = True
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# the main loop
+
+
+@dataclass
+class _Entry:
+    mode: str
+    lo: np.ndarray  # (M, d) in the mode's chart
+    hi: np.ndarray
+    facts: frozenset[tuple[int, int]]  # (edge index, part index) known <= 0 at entry
+    depth: int
+    path: tuple[str, ...] = ()  # modes the chain went through before this one
+
+
+class _Engine:
+    def __init__(self, system: VerifiableSystem, params: Mapping[str, tuple[float, float]],
+                 opt: _Options):
+        self.system = system
+        self.opt = opt
+        unknown = [k for k in params if k not in system.parameters]
+        if unknown:
+            raise ValueError(f"reach: unknown parameters {unknown}; the system has "
+                             f"{sorted(system.parameters)}")
+        self.uncertain = tuple(k for k in system.parameters if k in params)
+        self.p_lo = np.array([float(params[k][0]) for k in self.uncertain])
+        self.p_hi = np.array([float(params[k][1]) for k in self.uncertain])
+        if np.any(~(self.p_lo <= self.p_hi)):
+            raise ValueError(f"reach: parameter intervals need lo <= hi, got {dict(params)}")
+        fixed = {k: IVal.raw(np.asarray(float(v)), np.asarray(float(v)))
+                 for k, v in system.parameters.items() if k not in params}
+        self.models = {m.name: _Model(system, m, fixed, self.uncertain) for m in system.modes}
+        self.edges: list[_Edge] = []
+        for k, tr in enumerate(system.transitions):
+            self.edges.append(_Edge(k, tr, system, self.models[tr.source]))
+        self.out_edges = {m.name: [e for e in self.edges if e.tr.source == m.name] for m in system.modes}
+        self.d = system.n + len(self.uncertain)
+
+    # -- facts implied by entering through an edge (SPEC semantics in _system)
+    def entry_facts(self, edge: _Edge) -> frozenset[tuple[int, int]]:
+        facts = set()
+        target = edge.tr.target
+        tgt = self.system.mode(target)
+        for e in self.out_edges[target]:
+            if tgt.invariant is not None and e.tr.guard is None:
+                facts.add((e.index, 0))  # -inv(target) <= 0: just entered where it holds
+            if edge.tr.guard is None:  # left the source because its invariant failed
+                for k, (name, _) in enumerate(e.parts):
+                    if name == "inv:" + edge.tr.source:
+                        facts.add((e.index, k))
+        return frozenset(facts)
+
+    def process_entries(self, entries: list[_Entry], h: float, zero_time: bool,
+                        stats: dict[str, Any]) -> tuple[dict[str, list[tuple[np.ndarray, np.ndarray]]],
+                                                         list[tuple[np.ndarray, np.ndarray]]]:
+        """Chains of jumps within one step. Returns the boxes each mode receives at the step end
+        and the enclosures (output coordinates) of the entries over the step."""
+        received: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        shown: list[tuple[np.ndarray, np.ndarray]] = []
+        work = list(entries)
+        pool: list[_Entry] = []
+        while work:
+            ent = work.pop()
+            if ent.depth > self.opt.max_chain or ent.mode in ent.path:
+                pool.append(ent)  # a cycle of jumps within the step: enclose it as a whole
+                continue
+            model = self.models[ent.mode]
+            if zero_time:
+                b_lo, b_hi = ent.lo, ent.hi
+            else:
+                b_lo, b_hi, ok = apriori_enclosure(model.rhs, ent.lo, ent.hi, h)
+                if not ok.all():
+                    raise _Failure("a-priori enclosure of an entry set not found")
+            alive = np.ones(ent.lo.shape[0], bool)
+            for edge in self.out_edges[ent.mode]:
+                m = edge.on_chart_boxes(b_lo, b_hi)
+                maybe = m.hi > 0.0
+                for (ei, part) in ent.facts:
+                    if ei != edge.index or not maybe.any():
+                        continue
+                    if zero_time:
+                        maybe[:] = False
+                    else:  # the part is <= 0 at entry: can it rise through 0 in the enclosure?
+                        idx = np.flatnonzero(maybe)
+                        lie = edge.lie_derivative(b_lo[idx], b_hi[idx], [part])
+                        maybe[idx[lie.hi < 0.0]] = False
+                        idx = np.flatnonzero(maybe)
+                        if idx.size:
+                            maybe[idx[~_may_rise(edge, part, b_lo[idx], b_hi[idx], self.opt.guard_depth)]] = False
+                if not maybe.any():
+                    continue
+                alive &= ~(m.lo > 0.0)
+                idx = np.flatnonzero(maybe)
+                g_lo, g_hi, has = _pave(edge, b_lo[idx], b_hi[idx], self.opt.guard_depth, False,
+                                        self.models[edge.tr.target])
+                if has.any():
+                    stats["crossings"] += 1
+                    work.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], self.entry_facts(edge),
+                                       ent.depth + 1, ent.path + (ent.mode,)))
+            out = _convert(model.to_output, b_lo, b_hi)
+            shown.append((out[0][:, : self.system.n], out[1][:, : self.system.n]))
+            if alive.any():
+                received.setdefault(ent.mode, []).append((b_lo[alive], b_hi[alive]))
+        if pool:
+            stats["merged_chains"] += 1
+            self.merge_chain(pool, h, zero_time, received, shown)
+        return received, shown
+
+    def merge_chain(self, pool: list[_Entry], h: float, zero_time: bool,
+                    received: dict[str, list[tuple[np.ndarray, np.ndarray]]],
+                    shown: list[tuple[np.ndarray, np.ndarray]]) -> None:
+        """Jumps may go on within the step: enclose the set under the differential inclusion
+        ``z' in hull{f_m(z)}`` over the modes ``m`` it may visit (a switching trajectory's velocity
+        is always one of them) and place that enclosure in every one of those modes."""
+        n = self.system.n
+        outs = [_convert(self.models[e.mode].to_output, e.lo, e.hi) for e in pool]
+        g_lo = np.concatenate([o[0] for o in outs]).min(axis=0, keepdims=True)
+        g_hi = np.concatenate([o[1] for o in outs]).max(axis=0, keepdims=True)
+        modes = set().union(*[set(e.path) | {e.mode} for e in pool])
+        for _ in range(len(self.system.modes) + 1):
+            missing = [m for m in modes if self.system.mode(m).output_field is None
+                       and self.system.mode(m).chart is not None]
+            if missing:
+                raise _Stop(f"jumps may go on within one step between {sorted(modes)} and mode "
+                            f"{missing[0]!r} has no output_field to enclose them")
+            if zero_time:
+                b_lo, b_hi = g_lo, g_hi
+            else:
+                b_lo, b_hi, ok = apriori_enclosure(self._hull_field(sorted(modes)), g_lo, g_hi, h)
+                if not ok.all():
+                    raise _Failure("a-priori enclosure of a chattering set not found")
+            grown = set(modes)
+            for m in modes:
+                w_lo, w_hi = _convert(self.models[m].from_output, b_lo, b_hi)
+                for edge in self.out_edges[m]:
+                    if edge.tr.target not in grown and (edge.on_chart_boxes(w_lo, w_hi).hi > 0.0).any():
+                        grown.add(edge.tr.target)
+            if grown == modes:
+                break
+            modes = grown
+        shown.append((b_lo[:, :n], b_hi[:, :n]))
+        for m in sorted(modes):
+            w_lo, w_hi = _convert(self.models[m].from_output, b_lo, b_hi)
+            received.setdefault(m, []).append((w_lo, w_hi))
+
+    def _hull_field(self, modes: Sequence[str]):
+        """The interval hull of the output-coordinate fields of ``modes`` (components + params)."""
+        n, d = self.system.n, self.d
+
+        def field(comps: Sequence[Any]) -> tuple[Any, ...]:
+            out = None
+            for m in modes:
+                mode = self.system.mode(m)
+                p = self.models[m].params(comps)
+                f = (mode.output_field or mode.field)(tuple(comps[:n]), p, ixp)
+                f = [c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float))
+                     for c in f]
+                out = f if out is None else [a.hull(b) for a, b in zip(out, f)]
+            return tuple(out) + (0.0,) * (d - n)
+
+        return field
+
+
+def _merge(sets: _Sets, max_boxes: int) -> _Sets:
+    """Hull pairs of neighbouring sets until at most ``max_boxes`` remain."""
+    while sets.n > max_boxes:
+        lo, hi = sets.lohner.box()
+        c = 0.5 * (lo + hi)
+        spread = np.ptp(c, axis=0)
+        order = np.argsort(c[:, int(np.argmax(spread))], kind="stable")
+        pairs = order[: 2 * (sets.n // 2)].reshape(-1, 2)
+        rest = order[2 * (sets.n // 2):]
+        m_lo = np.minimum(lo[pairs[:, 0]], lo[pairs[:, 1]])
+        m_hi = np.maximum(hi[pairs[:, 0]], hi[pairs[:, 1]])
+        merged = _Sets.from_boxes(m_lo, m_hi)
+        sets = _Sets.concat([merged, sets.take(rest)]) if rest.size else merged
+    return sets
+
+
+def _bisect(sets: _Sets) -> _Sets:
+    """Split every set in two along the coordinate of ``r`` carrying the largest extent."""
+    L = sets.lohner
+    extent = np.linalg.norm(L.A, axis=1) * (L.r_hi - L.r_lo)
+    k = np.argmax(extent, axis=1)
+    rows = np.arange(L.n)
+    mid = 0.5 * (L.r_lo[rows, k] + L.r_hi[rows, k])
+    a_hi = L.r_hi.copy()
+    a_hi[rows, k] = mid
+    b_lo = L.r_lo.copy()
+    b_lo[rows, k] = mid
+    lohner = LohnerSet(np.concatenate([L.center, L.center]), np.concatenate([L.A, L.A]),
+                       np.concatenate([L.r_lo, b_lo]), np.concatenate([a_hi, L.r_hi]))
+    N = L.n
+    return _Sets(lohner, np.zeros(2 * N, bool), np.concatenate([sets.take_lower, sets.take_lower]),
+                 np.ones(2 * N, bool))
+
+
+def reach(system: VerifiableSystem, box: Box, horizon: float, *,
+          params: Mapping[str, tuple[float, float]] | None = None, order: int = 5,
+          n_split: int = 1, strategy: str = "hybrid_bounding", h_max: float = 0.1,
+          h_min: float = 1e-5, tol: float = 1e-6, crossing_step: float = 0.01,
+          guard_depth: int = 8, max_boxes: int = 256, max_chain: int = 4,
+          record: bool = False) -> Envelope:
+    """Enclose every trajectory of ``system`` from ``box`` over ``[0, horizon]``.
+
+    Parameters
+    ----------
+    system : VerifiableSystem
+    box : Box
+        Initial states (output coordinates), shape ``(n,)`` ends.
+    horizon : float
+        Final time (s).
+    params : mapping of str to (float, float), optional
+        Uncertain parameters as intervals ``[lo, hi]`` (the others keep their nominal values).
+    order : int
+        Taylor order ``K`` of the validated integration (``>= 2``; 5 by default).
+    n_split : int
+        Initial bisection into about this many sub-boxes (a power of two; coordinates with the
+        widest pieces are split first). The sub-boxes advance together (vectorised).
+    strategy : {"hybrid_bounding", "taylor"}
+        ``"hybrid_bounding"``: Algorithms 1–2 (bounding pairs where the signs are determinate, in
+        modes that allow it; mode 0 elsewhere). ``"taylor"``: mode 0 (Lohner) everywhere.
+    h_max, h_min : float
+        Step-size limits (s).
+    tol : float
+        Allowed width of the Taylor remainder per unit time (step-size control).
+    crossing_step : float
+        Largest step while a guard may be crossed.
+    guard_depth : int
+        Bisections when paving out the part of an enclosure that may jump.
+    max_boxes : int
+        Sets per mode before neighbours are merged.
+    max_chain : int
+        Jumps allowed within one step before the analysis gives up (Zeno protection).
+    record : bool
+        Keep a :class:`StepRecord` per branch and step.
+
+    Returns
+    -------
+    Envelope
+        ``complete`` is False (with a ``reason``) when the enclosure could not be continued.
+    """
+    if strategy not in ("hybrid_bounding", "taylor"):
+        raise ValueError(f"reach: strategy must be 'hybrid_bounding' or 'taylor', got {strategy!r}")
+    if order < 2:
+        raise ValueError(f"reach: order must be >= 2, got {order}")
+    if not horizon > 0:
+        raise ValueError(f"reach: horizon must be > 0, got {horizon}")
+    if box.lo.shape != (system.n,):
+        raise ValueError(f"reach: box has {box.lo.shape[0]} coordinates, the system {system.n}")
+    opt = _Options(order, strategy, h_max, h_min, tol, crossing_step, guard_depth, max_boxes,
+                   max_chain, record)
+    eng = _Engine(system, params or {}, opt)
+    return _run(eng, box, float(horizon), int(n_split))
+
+
+def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
+    system, opt = eng.system, eng.opt
+    n, d = system.n, eng.d
+    wall = time.perf_counter()
+    stats: dict[str, Any] = {"steps": 0, "bounding_set_steps": 0, "mode0_set_steps": 0,
+                             "redone_set_steps": 0, "crossings": 0, "rejected_steps": 0,
+                             "bisections": 0, "merges": 0, "merged_chains": 0, "largest_batch": 0}
+    counts = split_counts(max(1, n_split), box.hi - box.lo)
+    lo0, hi0 = box.split(counts)
+    N0 = lo0.shape[0]
+    aug_lo = np.concatenate([lo0, np.broadcast_to(eng.p_lo, (N0, d - n))], axis=1)
+    aug_hi = np.concatenate([hi0, np.broadcast_to(eng.p_hi, (N0, d - n))], axis=1)
+    init_model = eng.models[system.initial_mode]
+    w_lo, w_hi = _convert(init_model.from_output, aug_lo, aug_hi)
+    # jumps at t = 0: a zero-time chain from the initial mode
+    first = _Entry(system.initial_mode, w_lo, w_hi, frozenset(), 0)
+    t0s: list[float] = []
+    t1s: list[float] = []
+    los: list[np.ndarray] = []
+    his: list[np.ndarray] = []
+    elos: list[np.ndarray] = []
+    ehis: list[np.ndarray] = []
+    step_modes: list[tuple[str, ...]] = []
+    step_boxes: list[tuple[np.ndarray, np.ndarray]] = []
+    records: list[StepRecord] = []
+    visited: list[str] = []
+    reason: str | None = None
+    complete = False
+    goal_time: float | None = None
+    try:
+        received, _ = eng.process_entries([first], 0.0, True, stats)
+    except _Stop as exc:
+        received, reason = {}, str(exc)
+    branches: dict[str, _Sets] = {k: _Sets.from_boxes(np.concatenate([b[0] for b in v]),
+                                                      np.concatenate([b[1] for b in v]))
+                                  for k, v in received.items()}
+    t = 0.0
+    h = min(opt.h_max, horizon)
+    crossing_prev = False
+    while reason is None:
+        if not branches:
+            reason = "no trajectory left (every set left every mode)"
+            break
+        if t >= horizon * (1.0 - 1e-12):
+            complete = True
+            break
+        h = min(h, horizon - t)
+        if crossing_prev:
+            h = min(h, opt.crossing_step)
+        try:
+            result = _step(eng, branches, t, h, stats)
+        except _Failure as exc:
+            stats["rejected_steps"] += 1
+            if h > opt.h_min:
+                h = max(opt.h_min, 0.5 * h)
+                continue
+            total = sum(s.n for s in branches.values())
+            if 2 * total <= opt.max_boxes * max(1, len(branches)):
+                branches = {k: _bisect(s) for k, s in branches.items()}
+                stats["bisections"] += 1
+                h = opt.crossing_step
+                continue
+            reason = f"cannot continue at t={t:.6g}: {exc}"
+            break
+        except _Stop as exc:
+            reason = f"t={t:.6g}: {exc}"
+            break
+        if result is None:  # a crossing at a long step: redo it short
+            stats["rejected_steps"] += 1
+            h = opt.crossing_step
+            crossing_prev = True
+            continue
+        new_branches, enc_boxes, end_boxes, labels, rem, crossing, recs = result
+        if rem > 4.0 * opt.tol * h and h > opt.h_min:  # remainder far too wide: retry shorter
+            stats["rejected_steps"] += 1
+            h = max(opt.h_min, h * min(0.5, max(0.1, (0.9 * opt.tol * h / rem) ** (1.0 / (opt.order - 1)))))
+            continue
+        stats["steps"] += 1
+        records.extend(recs)
+        all_lo = np.concatenate([b[0] for b in enc_boxes])
+        all_hi = np.concatenate([b[1] for b in enc_boxes])
+        t0s.append(t)
+        t1s.append(t + h)
+        los.append(all_lo.min(axis=0))
+        his.append(all_hi.max(axis=0))
+        if end_boxes:
+            elos.append(np.concatenate([b[0] for b in end_boxes]).min(axis=0))
+            ehis.append(np.concatenate([b[1] for b in end_boxes]).max(axis=0))
+        else:
+            elos.append(los[-1])
+            ehis.append(his[-1])
+        step_boxes.append((all_lo, all_hi))
+        step_modes.append(labels)
+        for lab in labels:
+            if lab not in visited:
+                visited.append(lab)
+        t = t + h
+        branches = {k: _merge(s, opt.max_boxes) for k, s in new_branches.items() if s.n}
+        stats["largest_batch"] = max([stats["largest_batch"]] + [s.n for s in branches.values()])
+        if goal_time is None and system.goal_mode is not None and branches and \
+                set(branches) == {system.goal_mode}:
+            goal_time = t
+        crossing_prev = crossing
+        # step-size control from the remainder width
+        if rem > 0:
+            grow = (0.9 * opt.tol * h / rem) ** (1.0 / max(1, opt.order - 1))
+            h = h * min(2.0, max(0.5, grow))
+        else:
+            h = 2.0 * h
+        h = min(max(h, opt.h_min), opt.h_max)
+    stats["seconds"] = time.perf_counter() - wall
+    S = len(t0s)
+    empty = np.zeros((0, n))
+    return Envelope(
+        state_names=system.state_names,
+        t0=np.array(t0s), t1=np.array(t1s),
+        lo=np.array(los) if S else empty, hi=np.array(his) if S else empty,
+        end_lo=np.array(elos) if S else empty, end_hi=np.array(ehis) if S else empty,
+        modes=tuple(step_modes), boxes=tuple(step_boxes), horizon=horizon, complete=complete,
+        reason=None if complete else reason, modes_visited=tuple(visited), goal_time=goal_time,
+        diagnostics=stats, records=tuple(records))
+
+
+def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: dict[str, Any]):
+    """Advance every branch by ``h``; ``None`` when a crossing asks for a shorter step."""
+    system, opt = eng.system, eng.opt
+    n = system.n
+    advances = {k: _advance(eng.models[k], s, h, t, opt) for k, s in branches.items()}
+    entries: list[_Entry] = []
+    kept: dict[str, np.ndarray] = {}
+    crossing = False
+    for k, adv in advances.items():
+        N = adv.enc_lo.shape[0]
+        keep = np.ones(N, bool)
+        for edge in eng.out_edges[k]:
+            m = edge.on_chart_boxes(adv.enc_lo, adv.enc_hi)
+            maybe = m.hi > 0.0
+            if maybe.any():  # a margin <= 0 at t whose rate is <= 0 cannot rise through 0
+                idx = np.flatnonzero(maybe)
+                lie = edge.lie_derivative(adv.enc_lo[idx], adv.enc_hi[idx])
+                maybe[idx[lie.hi < 0.0]] = False
+            if not maybe.any():
+                continue
+            idx = np.flatnonzero(maybe)
+            g_lo, g_hi, has = _pave(edge, adv.enc_lo[idx], adv.enc_hi[idx], opt.guard_depth, True,
+                                    eng.models[edge.tr.target])
+            if not has.any():
+                continue
+            crossing = True
+            if h > opt.crossing_step * (1.0 + 1e-9):
+                return None
+            stats["crossings"] += 1
+            entries.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], eng.entry_facts(edge), 1))
+            m_end = edge.on_chart_boxes(adv.end_lo, adv.end_hi)
+            keep &= ~(m_end.lo > 0.0)
+        kept[k] = keep
+    received, shown = eng.process_entries(entries, h, False, stats)
+    enc_boxes: list[tuple[np.ndarray, np.ndarray]] = []
+    end_boxes: list[tuple[np.ndarray, np.ndarray]] = []
+    labels: list[str] = []
+    new_branches: dict[str, _Sets] = {}
+    rem = 0.0
+    records: list[StepRecord] = []
+    for k, adv in advances.items():
+        model = eng.models[k]
+        o = _convert(model.to_output, adv.enc_lo, adv.enc_hi)
+        enc_boxes.append((o[0][:, :n], o[1][:, :n]))
+        keep = kept[k]
+        if keep.any():
+            e = _convert(model.to_output, adv.end_lo[keep], adv.end_hi[keep])
+            end_boxes.append((e[0][:, :n], e[1][:, :n]))
+            new_branches[k] = adv.sets.take(np.flatnonzero(keep))
+        lab = system.mode(k).display
+        if lab not in labels:
+            labels.append(lab)
+        rem = max(rem, adv.rem)
+        stats["bounding_set_steps"] += adv.n_bounding
+        stats["mode0_set_steps"] += adv.n_mode0
+        stats["redone_set_steps"] += adv.n_redo
+        if adv.record is not None:
+            records.append(adv.record)
+    enc_boxes.extend(shown)
+    for k, boxes in received.items():
+        lo = np.concatenate([b[0] for b in boxes])
+        hi = np.concatenate([b[1] for b in boxes])
+        e = _convert(eng.models[k].to_output, lo, hi)
+        end_boxes.append((e[0][:, :n], e[1][:, :n]))
+        fresh = _Sets.from_boxes(lo, hi)
+        new_branches[k] = _Sets.concat([new_branches[k], fresh]) if k in new_branches else fresh
+        lab = system.mode(k).display
+        if lab not in labels:
+            labels.append(lab)
+    return new_branches, enc_boxes, end_boxes, tuple(labels), rem, crossing, records

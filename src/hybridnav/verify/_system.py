@@ -1,0 +1,243 @@
+"""What the verifier analyses: a hybrid automaton whose fields and guards are xp functions.
+
+A :class:`VerifiableSystem` is written with the same namespace-generic code as the simulator
+(:mod:`hybridnav.xp`): each mode has a vector field, optionally in its own coordinates (a
+:class:`Chart`) and an invariant; each transition has a guard *margin* that is positive where the
+guard holds. Parameters are passed by name in a mapping; the verifier replaces uncertain ones by
+intervals (SPEC §0.5's ``[p]``).
+
+Semantics analysed (the continuous closed loop, CONTRACT §0):
+
+- a trajectory starts in ``initial_mode``; at ``t = 0`` and whenever a transition's *effective
+  margin* becomes positive it jumps (urgent transitions, earlier-listed transitions first when
+  several fire together, resets are the identity);
+- the effective margin of a transition with a guard is ``min(guard, invariant of the target)``
+  (a mode is only entered where its invariant holds); a transition with ``guard=None`` is the
+  *invariant exit* of its source, with margin ``-invariant(source)`` (it fires when the invariant
+  fails).
+
+Boundaries (a margin exactly 0) are always treated as "possibly" by the verifier, so the results
+hold whether a simulator uses strict or non-strict comparisons.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Chart", "Mode", "Transition", "VerifiableSystem", "Box"]
+
+Components = tuple[Any, ...]
+Field = Callable[[Components, Mapping[str, Any], Any], Components]
+Margin = Callable[[Components, Mapping[str, Any], Any], Any]
+
+
+@dataclass(frozen=True)
+class Chart:
+    """Mode coordinates ``w`` for the output state ``z`` (for instance the offset point).
+
+    Attributes
+    ----------
+    to_chart : callable
+        ``to_chart(z, p, xp) -> w`` (tuples of components).
+    from_chart : callable
+        ``from_chart(w, p, xp) -> z``, its inverse.
+    names : tuple of str
+        Names of the chart coordinates (for messages).
+    """
+
+    to_chart: Callable[[Components, Mapping[str, Any], Any], Components]
+    from_chart: Callable[[Components, Mapping[str, Any], Any], Components]
+    names: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One location of the automaton.
+
+    Attributes
+    ----------
+    name : str
+        Unique key (several locations may share a ``label``).
+    field : callable
+        ``field(w, p, xp) -> dw/dt`` in chart coordinates (output coordinates without a chart).
+    label : str
+        The mode name reported in outputs (``attraction``, ``avoidance``...); defaults to ``name``.
+    chart : Chart or None
+        Coordinates the field is written in; ``None`` means the output coordinates.
+    invariant : callable or None
+        ``invariant(z, p, xp) -> margin``, ``>= 0`` while in the mode (output coordinates).
+    output_field : callable or None
+        ``output_field(z, p, xp) -> dz/dt`` in output coordinates: the simulator's form of the
+        same law, used to sample trajectories (defaults to the field through the chart).
+    bounding : bool
+        Whether the hybrid bounding method may replace the full interval method in this mode
+        (worth it for cooperative or triangular fields, such as attraction in offset-point
+        coordinates; Müller's bounds grow fast for rotating fields).
+    """
+
+    name: str
+    field: Field
+    label: str = ""
+    chart: Chart | None = None
+    invariant: Margin | None = None
+    output_field: Field | None = None
+    bounding: bool = True
+
+    @property
+    def display(self) -> str:
+        return self.label or self.name
+
+
+@dataclass(frozen=True)
+class Transition:
+    """A guarded jump (identity reset).
+
+    Attributes
+    ----------
+    source, target : str
+        Mode names.
+    guard : callable or None
+        ``guard(z, p, xp) -> margin`` in output coordinates, positive where the guard holds;
+        ``None`` makes this the invariant exit of ``source``.
+    reason : str
+        Stable identifier (``obstacle_detected``, ``goal_reached``...).
+    """
+
+    source: str
+    target: str
+    guard: Margin | None
+    reason: str
+
+
+@dataclass(frozen=True)
+class VerifiableSystem:
+    """A hybrid closed loop the verifier can enclose.
+
+    Attributes
+    ----------
+    state_names : tuple of str
+        Output coordinates (for a unicycle ``("x", "y", "theta")``).
+    modes : tuple of Mode
+    transitions : tuple of Transition
+        In priority order.
+    initial_mode : str
+    parameters : mapping of str to float
+        Nominal parameter values (exact doubles); uncertain ones are given to
+        :func:`~hybridnav.verify.reach` as intervals.
+    goal_mode : str or None
+        A mode whose entry means the goal is reached (``reaches_goal`` is decided from it).
+    """
+
+    state_names: tuple[str, ...]
+    modes: tuple[Mode, ...]
+    transitions: tuple[Transition, ...]
+    initial_mode: str
+    parameters: Mapping[str, float] = field(default_factory=dict)
+    goal_mode: str | None = None
+
+    def __post_init__(self) -> None:
+        names = [m.name for m in self.modes]
+        if len(set(names)) != len(names):
+            raise ValueError(f"VerifiableSystem: duplicate mode names in {names}")
+        if self.initial_mode not in names:
+            raise ValueError(f"VerifiableSystem: initial_mode {self.initial_mode!r} is not a mode")
+        for tr in self.transitions:
+            for end in (tr.source, tr.target):
+                if end not in names:
+                    raise ValueError(f"VerifiableSystem: transition {tr.reason!r} names unknown "
+                                     f"mode {end!r}")
+            if tr.guard is None and self.mode(tr.source).invariant is None:
+                raise ValueError(f"VerifiableSystem: transition {tr.reason!r} is an invariant exit "
+                                 f"but mode {tr.source!r} has no invariant")
+        if self.goal_mode is not None and self.goal_mode not in names:
+            raise ValueError(f"VerifiableSystem: goal_mode {self.goal_mode!r} is not a mode")
+
+    @property
+    def n(self) -> int:
+        return len(self.state_names)
+
+    def mode(self, name: str) -> Mode:
+        for m in self.modes:
+            if m.name == name:
+                return m
+        raise KeyError(name)
+
+    def outgoing(self, name: str) -> tuple[Transition, ...]:
+        return tuple(t for t in self.transitions if t.source == name)
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned box of initial states.
+
+    Attributes
+    ----------
+    lo, hi : ndarray of shape (n,)
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def __post_init__(self) -> None:
+        lo = np.asarray(self.lo, dtype=float).reshape(-1)
+        hi = np.asarray(self.hi, dtype=float).reshape(-1)
+        if lo.shape != hi.shape or np.any(~(lo <= hi)):
+            raise ValueError(f"Box: need lo <= hi of one shape, got lo={lo}, hi={hi}")
+        object.__setattr__(self, "lo", lo)
+        object.__setattr__(self, "hi", hi)
+
+    @classmethod
+    def around(cls, center: Sequence[float], half_widths: Sequence[float]) -> Box:
+        """``[center - half_widths, center + half_widths]``."""
+        c = np.asarray(center, dtype=float)
+        w = np.asarray(half_widths, dtype=float)
+        if np.any(w < 0):
+            raise ValueError(f"Box.around: half-widths must be >= 0, got {w}")
+        return cls(c - w, c + w)
+
+    @property
+    def center(self) -> np.ndarray:
+        return 0.5 * (self.lo + self.hi)
+
+    def split(self, counts: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        """A regular grid of sub-boxes.
+
+        Parameters
+        ----------
+        counts : sequence of int
+            Pieces per coordinate.
+
+        Returns
+        -------
+        lo, hi : ndarray of shape (prod(counts), n)
+        """
+        counts = [int(c) for c in counts]
+        if len(counts) != self.lo.shape[0] or min(counts) < 1:
+            raise ValueError(f"Box.split: need one positive count per coordinate, got {counts}")
+        edges = [np.linspace(l, h, c + 1) for l, h, c in zip(self.lo, self.hi, counts)]
+        for e, l, h in zip(edges, self.lo, self.hi):  # exact outer ends
+            e[0], e[-1] = l, h
+        grids = np.meshgrid(*[np.arange(c) for c in counts], indexing="ij")
+        idx = np.stack([g.reshape(-1) for g in grids], axis=1)
+        lo = np.stack([edges[k][idx[:, k]] for k in range(len(counts))], axis=1)
+        hi = np.stack([edges[k][idx[:, k] + 1] for k in range(len(counts))], axis=1)
+        return lo, hi
+
+
+def split_counts(n_split: int, widths: np.ndarray) -> list[int]:
+    """Pieces per coordinate for about ``n_split`` sub-boxes, favouring the wide coordinates.
+
+    Repeatedly doubles the coordinate whose pieces are widest (relative to the others).
+    """
+    counts = [1] * len(widths)
+    while int(np.prod(counts)) * 2 <= n_split:
+        rel = [w / c if w > 0 else -1.0 for w, c in zip(widths, counts)]
+        k = int(np.argmax(rel))
+        if rel[k] <= 0:
+            break
+        counts[k] *= 2
+    return counts
