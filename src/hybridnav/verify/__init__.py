@@ -11,10 +11,25 @@ from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace
 from hybridnav.verify._reach import Envelope, StepRecord, reach
 from hybridnav.verify._reactive import reactive_limit_cycle_system
+from hybridnav.verify._simulate import HybridTrajectory, sample_initial_states, simulate_hybrid
 from hybridnav.verify._system import Box, Chart, Mode, Transition, VerifiableSystem
+from hybridnav.verify._verdict import (Verdict, clearance_lower_bound, verdict_document,
+                                       verdict_to_dict, verify_reactive, verify_system,
+                                       write_envelope_csv, write_envelopes_csv)
 
 __all__ = [
     "Box",
+    "HybridTrajectory",
+    "Verdict",
+    "clearance_lower_bound",
+    "sample_initial_states",
+    "simulate_hybrid",
+    "verdict_document",
+    "verdict_to_dict",
+    "verify_reactive",
+    "verify_system",
+    "write_envelope_csv",
+    "write_envelopes_csv",
     "Chart",
     "Envelope",
     "IVal",

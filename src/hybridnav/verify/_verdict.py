@@ -1,0 +1,315 @@
+"""Verdicts (safety, reaching the goal) and the output files of ``hybridnav verify`` (CONTRACT §4).
+
+``safe`` is True only when a positive lower bound on the clearance between the robot's body disc
+and every circular obstacle is proved over the whole enclosure (every step's every box, up to the
+horizon); False only when a sampled trajectory from the box is found colliding; otherwise None with
+a reason. ``reaches_goal`` likewise: True when every trajectory is proved to be in the goal mode
+by the horizon, False with a sampled trajectory that is not, None otherwise.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hybridnav.verify._interval import IVal, isqr, isub, unary
+from hybridnav.verify._reach import Envelope, reach
+from hybridnav.verify._reactive import reactive_limit_cycle_system
+from hybridnav.verify._simulate import sample_initial_states, simulate_hybrid
+from hybridnav.verify._system import Box, VerifiableSystem
+
+__all__ = ["Verdict", "verify_system", "verify_reactive", "verdict_to_dict", "verdict_document",
+           "write_envelope_csv", "write_envelopes_csv", "clearance_lower_bound", "METHOD"]
+
+METHOD = "hybrid bounding, interval Taylor order {order}"
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What could be proved about one robot.
+
+    Attributes
+    ----------
+    safe : bool or None
+    min_clearance_lower_bound : float or None
+        Proved lower bound on the body-to-obstacle clearance over the enclosure (m); None when
+        the enclosure is incomplete.
+    reaches_goal : bool or None
+    modes_visited : tuple of str
+        Mode labels the enclosure may visit, in order of first appearance.
+    reason : str or None
+        Why ``safe`` or ``reaches_goal`` is None (or what the counterexample shows).
+    horizon : float
+    method : str
+    envelope : Envelope or None
+    counterexample : ndarray of shape (n,) or None
+        Initial state of a sampled trajectory that collides (or misses the goal).
+    sample_min_clearance : float or None
+        Smallest clearance over the sampled trajectories (an upper bound on the true minimum).
+    """
+
+    safe: bool | None
+    min_clearance_lower_bound: float | None
+    reaches_goal: bool | None
+    modes_visited: tuple[str, ...]
+    reason: str | None
+    horizon: float
+    method: str
+    envelope: Envelope | None = None
+    counterexample: np.ndarray | None = None
+    sample_min_clearance: float | None = None
+    details: Mapping[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The robot entry of ``verdict.json`` (strict JSON values)."""
+        return verdict_to_dict(self)
+
+
+def _finite(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def verdict_to_dict(v: Verdict) -> dict[str, Any]:
+    """The CONTRACT §4 robot entry: ``safe, min_clearance_lower_bound, reaches_goal,
+    modes_visited, reason`` (no NaN or infinity)."""
+    return {
+        "safe": v.safe,
+        "min_clearance_lower_bound": _finite(v.min_clearance_lower_bound),
+        "reaches_goal": v.reaches_goal,
+        "modes_visited": list(v.modes_visited),
+        "reason": v.reason,
+    }
+
+
+def verdict_document(verdicts: Mapping[str, Verdict], horizon: float, *,
+                     supervisors: Mapping[str, Any] | None = None,
+                     method: str | None = None) -> dict[str, Any]:
+    """The whole ``verdict.json`` document for several robots."""
+    if method is None:
+        methods = {v.method for v in verdicts.values()}
+        method = methods.pop() if len(methods) == 1 else "; ".join(sorted(methods))
+    return {"method": method, "horizon": float(horizon),
+            "robots": {name: verdict_to_dict(v) for name, v in verdicts.items()},
+            "supervisors": dict(supervisors or {})}
+
+
+def clearance_lower_bound(envelope: Envelope, obstacles: np.ndarray, robot_radius: float) -> float:
+    """Proved lower bound on ``|c - o| - R_O - R_R`` over every enclosure box of every step.
+
+    Parameters
+    ----------
+    envelope : Envelope
+        Output coordinates must start with ``x, y``.
+    obstacles : ndarray of shape (M, 3)
+        Circles ``(x, y, radius)``.
+    robot_radius : float
+
+    Returns
+    -------
+    float
+        ``inf`` without obstacles.
+    """
+    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    if obstacles.shape[0] == 0 or not envelope.boxes:
+        return math.inf
+    lo = np.concatenate([b[0] for b in envelope.boxes])
+    hi = np.concatenate([b[1] for b in envelope.boxes])
+    X = (lo[:, 0:1], hi[:, 0:1])
+    Y = (lo[:, 1:2], hi[:, 1:2])
+    ox, oy, ro = (obstacles[None, :, k] for k in range(3))
+    dx = isqr(isub(X, (ox, ox)))
+    dy = isqr(isub(Y, (oy, oy)))
+    d2 = IVal.raw(*dx) + IVal.raw(*dy)
+    dist = unary("sqrt", d2)
+    clear = dist - IVal.raw(ro + 0.0, ro + 0.0) - robot_radius
+    return float(np.min(clear.lo))
+
+
+def _sample_clearance(traj: Any, obstacles: np.ndarray, robot_radius: float, times: np.ndarray) -> float:
+    z = traj.states(times)
+    if obstacles.shape[0] == 0:
+        return math.inf
+    d = np.hypot(z[:, 0:1] - obstacles[None, :, 0], z[:, 1:2] - obstacles[None, :, 1])
+    return float(np.nanmin(d - obstacles[None, :, 2] - robot_radius))
+
+
+def verify_system(system: VerifiableSystem, box: Box, horizon: float, *, obstacles: Any = (),
+                  robot_radius: float = 0.0, params: Mapping[str, tuple[float, float]] | None = None,
+                  samples: int = 32, seed: int = 0, order: int = 5, **reach_options: Any) -> Verdict:
+    """Enclose ``system`` from ``box`` and decide safety and reaching the goal.
+
+    Parameters
+    ----------
+    system : VerifiableSystem
+        Output coordinates ``(x, y, ...)``; ``system.goal_mode`` (if any) decides
+        ``reaches_goal``.
+    box : Box
+        Initial states.
+    horizon : float
+    obstacles : array_like of shape (M, 3)
+        Circular obstacles ``(x, y, radius)``.
+    robot_radius : float
+        Radius of the robot's body disc around ``(x, y)``.
+    params : mapping of str to (float, float), optional
+        Uncertain parameters.
+    samples : int
+        Random trajectories simulated (besides the box's corners and centre) when something
+        cannot be proved, to look for a counterexample.
+    seed : int
+        Seed of the sampling.
+    order : int
+        Taylor order.
+    **reach_options
+        Passed to :func:`~hybridnav.verify.reach` (``n_split``, ``strategy``, ``h_max``...).
+
+    Returns
+    -------
+    Verdict
+    """
+    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    method = METHOD.format(order=order)
+    env = reach(system, box, horizon, params=params, order=order, **reach_options)
+    reasons: list[str] = []
+    bound = clearance_lower_bound(env, obstacles, robot_radius) if env.n_steps else -math.inf
+    safe: bool | None = None
+    if env.complete and bound > 0:
+        safe = True
+    reaches: bool | None = None
+    if system.goal_mode is not None and env.complete and env.goal_time is not None:
+        reaches = True
+    counterexample = None
+    sample_min = None
+    details: dict[str, Any] = {"envelope_complete": env.complete, "steps": env.n_steps}
+    if safe is None or (system.goal_mode is not None and reaches is None):
+        states, pvals = sample_initial_states(box, params=params, grid=2, random=samples,
+                                              rng=np.random.default_rng(seed))
+        times = np.linspace(0.0, horizon, max(200, int(horizon * 200) + 1))
+        missed = None
+        for z0, pv in zip(states, pvals):
+            traj = simulate_hybrid(system, z0, horizon, params=pv)
+            c = _sample_clearance(traj, obstacles, robot_radius, times[times <= traj.t_end])
+            sample_min = c if sample_min is None else min(sample_min, c)
+            if safe is None and c < -1e-9 and counterexample is None:
+                safe = False
+                counterexample = z0.copy()
+            if system.goal_mode is not None and reaches is None and missed is None:
+                if traj.t_end >= horizon and all(e[2] != system.goal_mode for e in traj.events) \
+                        and system.initial_mode != system.goal_mode:
+                    missed = z0.copy()
+        details["samples"] = int(states.shape[0])
+        if safe is False:
+            reasons.append(f"a sampled trajectory from {np.round(counterexample, 6).tolist()} "
+                           f"collides (clearance {sample_min:.4g} m)")
+        elif safe is None:
+            if not env.complete:
+                reasons.append(f"enclosure incomplete: {env.reason}")
+            else:
+                reasons.append(f"clearance lower bound {bound:.4g} m is not positive; no sampled "
+                               f"trajectory collides (smallest sampled clearance {sample_min:.4g} m)")
+        if system.goal_mode is not None and reaches is None:
+            if missed is not None:
+                reaches = False
+                if counterexample is None:
+                    counterexample = missed
+                reasons.append(f"a sampled trajectory from {np.round(missed, 6).tolist()} does not "
+                               f"reach the goal within {horizon} s")
+            else:
+                reasons.append("reaching the goal within the horizon is not proved for every "
+                               "trajectory")
+    if system.goal_mode is None:
+        reasons.append("no goal to reach")
+    return Verdict(safe, bound if env.complete else None, reaches, env.modes_visited,
+                   "; ".join(reasons) if reasons else None, float(horizon), method, env,
+                   counterexample, sample_min, details)
+
+
+def verify_reactive(goal: Sequence[float], obstacles: Any, box: Box, horizon: float, *,
+                    robot_radius: float, K: float = 0.5, l1: float = 0.15, Kp: float = 4.0,
+                    v_avoid: float = 0.4, margin: float = 0.3, d_detect: float = math.inf,
+                    goal_radius: float | None = None,
+                    params: Mapping[str, tuple[float, float]] | None = None,
+                    **options: Any) -> Verdict:
+    """:func:`verify_system` on the seed-000 architecture (attraction / limit-cycle avoidance).
+
+    Parameters
+    ----------
+    goal : (float, float)
+    obstacles : array_like of shape (M, 3)
+        Circles ``(x, y, radius)``.
+    box : Box
+        Initial ``(x, y, theta)``.
+    horizon : float
+    robot_radius, K, l1, Kp, v_avoid, margin, d_detect, goal_radius : float
+        As in :func:`~hybridnav.verify.reactive_limit_cycle_system`.
+    params : mapping, optional
+        Uncertain gains, e.g. ``{"K": (0.45, 0.55)}``.
+    **options
+        Passed to :func:`verify_system` and :func:`~hybridnav.verify.reach`.
+
+    Returns
+    -------
+    Verdict
+    """
+    system = reactive_limit_cycle_system(goal, obstacles, robot_radius=robot_radius, K=K, l1=l1,
+                                         Kp=Kp, v_avoid=v_avoid, margin=margin, d_detect=d_detect,
+                                         goal_radius=goal_radius)
+    return verify_system(system, box, horizon, obstacles=obstacles, robot_radius=robot_radius,
+                         params=params, **options)
+
+
+def _envelope_rows(robot: str, env: Envelope) -> list[list[str]]:
+    rows = []
+    for k in range(env.n_steps):
+        row = [robot, repr(float(env.t0[k])), repr(float(env.t1[k]))]
+        for j in range(len(env.state_names)):
+            row += [repr(float(env.lo[k, j])), repr(float(env.hi[k, j]))]
+        row.append(";".join(env.modes[k]))
+        rows.append(row)
+    return rows
+
+
+def write_envelopes_csv(path: str | os.PathLike[str], envelopes: Mapping[str, Envelope]) -> None:
+    """Write ``envelope.csv`` for several robots, atomically (CONTRACT §4).
+
+    Columns ``robot,t0,t1,<name>_lo,<name>_hi,...,modes`` (``x, y, theta`` for a unicycle); all
+    robots must share the output coordinates.
+    """
+    names: tuple[str, ...] | None = None
+    for env in envelopes.values():
+        if names is None:
+            names = env.state_names
+        elif env.state_names != names:
+            raise ValueError("write_envelopes_csv: robots with different state names "
+                             f"{names} and {env.state_names}")
+    names = names or ("x", "y", "theta")
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["robot", "t0", "t1"] + [f"{n}_{e}" for n in names for e in ("lo", "hi")] + ["modes"])
+    for robot, env in envelopes.items():
+        if not np.all(np.isfinite(env.lo)) or not np.all(np.isfinite(env.hi)):
+            raise ValueError(f"write_envelopes_csv: the envelope of {robot!r} has unbounded rows")
+        w.writerows(_envelope_rows(robot, env))
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".envelope-", suffix=".csv", dir=directory)
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(buf.getvalue())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_envelope_csv(path: str | os.PathLike[str], robot: str, envelope: Envelope) -> None:
+    """Write ``envelope.csv`` for one robot (see :func:`write_envelopes_csv`)."""
+    write_envelopes_csv(path, {robot: envelope})
