@@ -19,6 +19,7 @@ from hybridnav.controllers import egerstedt as _egerstedt  # noqa: E402,F401
 from hybridnav.controllers import formation as _formation  # noqa: E402,F401
 from hybridnav.controllers import reactive as _reactive  # noqa: E402,F401
 from hybridnav.controllers import tracking as _tracking  # noqa: E402,F401
+from hybridnav.controllers import path_dvz as _path_dvz  # noqa: E402,F401
 
 __all__ = [
     "CONTROLLERS",
