@@ -11,7 +11,8 @@ from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace
 from hybridnav.verify._reach import Envelope, StepRecord, reach
 from hybridnav.verify._reactive import reactive_limit_cycle_system
-from hybridnav.verify._simulate import HybridTrajectory, sample_initial_states, simulate_hybrid
+from hybridnav.verify._simulate import (HybridTrajectory, envelope_violations, sample_initial_states,
+                                        simulate_hybrid)
 from hybridnav.verify._system import Box, Chart, Mode, Transition, VerifiableSystem
 from hybridnav.verify._verdict import (Verdict, clearance_lower_bound, verdict_document,
                                        verdict_to_dict, verify_reactive, verify_system,
@@ -22,6 +23,7 @@ __all__ = [
     "HybridTrajectory",
     "Verdict",
     "clearance_lower_bound",
+    "envelope_violations",
     "sample_initial_states",
     "simulate_hybrid",
     "verdict_document",

@@ -176,8 +176,7 @@ def _dual_term(alo, ahi, blo, bhi, i, j, b, c):
     return _add(p0, p1, q0, q1)
 
 
-@_pjit
-def jet_mul(alo, ahi, blo, bhi, olo, ohi):
+def _jet_mul_body(alo, ahi, blo, bhi, olo, ohi):
     """Cauchy product of two Jets with dual coefficients."""
     K1, B, D = olo.shape
     for b in numba.prange(B):
@@ -192,8 +191,7 @@ def jet_mul(alo, ahi, blo, bhi, olo, ohi):
                 ohi[n, b, c] = s1
 
 
-@_pjit
-def jet_square(alo, ahi, olo, ohi):
+def _jet_square_body(alo, ahi, olo, ohi):
     """Cauchy square; the value parts of the diagonal terms ``a_i^2`` are squared tightly."""
     K1, B, D = olo.shape
     for b in numba.prange(B):
@@ -225,8 +223,7 @@ def _dual_div(nlo, nhi, dlo, dhi, qlo, qhi, b, c_n, n):
         qlo[n, b, c], qhi[n, b, c] = _div(g0, g1, dlo[0, b, 0], dhi[0, b, 0])
 
 
-@_pjit
-def jet_div(alo, ahi, blo, bhi, olo, ohi):
+def _jet_div_body(alo, ahi, blo, bhi, olo, ohi):
     """``q = a / b``: ``q_n = (a_n - sum_(k=1..n) b_k q_(n-k)) / b_0`` (dual quotients)."""
     K1, B, D = olo.shape
     for b in numba.prange(B):
@@ -274,8 +271,7 @@ def _chain0(alo, ahi, vlo, vhi, slo, shi, olo, ohi, b):
         olo[0, b, c], ohi[0, b, c] = _mul(slo[b], shi[b], alo[0, b, c], ahi[0, b, c])
 
 
-@_pjit
-def jet_exp(alo, ahi, vlo, vhi, olo, ohi):
+def _jet_exp_body(alo, ahi, vlo, vhi, olo, ohi):
     """``exp`` of a Jet, given the enclosure ``v`` (B,) of ``exp(a_0)``."""
     K1, B, D = olo.shape
     dlo = np.empty((max(K1 - 1, 1), B, D))
@@ -289,8 +285,7 @@ def jet_exp(alo, ahi, vlo, vhi, olo, ohi):
                 olo[n, b, c], ohi[n, b, c] = _div(s0, s1, float(n), float(n))
 
 
-@_pjit
-def jet_sincos(alo, ahi, svlo, svhi, cvlo, cvhi, slo, shi, clo, chi):
+def _jet_sincos_body(alo, ahi, svlo, svhi, cvlo, cvhi, slo, shi, clo, chi):
     """``sin`` and ``cos`` of a Jet, given enclosures of ``sin(a_0)``, ``cos(a_0)`` (B,)."""
     K1, B, D = slo.shape
     dlo = np.empty((max(K1 - 1, 1), B, D))
@@ -312,8 +307,7 @@ def jet_sincos(alo, ahi, svlo, svhi, cvlo, cvhi, slo, shi, clo, chi):
                 clo[n, b, c], chi[n, b, c] = -q1, -q0
 
 
-@_pjit
-def jet_sqrt(alo, ahi, vlo, vhi, olo, ohi):
+def _jet_sqrt_body(alo, ahi, vlo, vhi, olo, ohi):
     """``sqrt`` of a Jet, given the enclosure ``v`` (B,) of ``sqrt(a_0)`` (``a_0 > 0``)."""
     K1, B, D = olo.shape
     two_s0 = np.empty((1, B, D))
@@ -340,8 +334,7 @@ def jet_sqrt(alo, ahi, vlo, vhi, olo, ohi):
             _dual_div(nlo, nhi, two_s0, two_s0h, olo, ohi, b, 0, n)
 
 
-@_pjit
-def jet_tanh(alo, ahi, vlo, vhi, olo, ohi):
+def _jet_tanh_body(alo, ahi, vlo, vhi, olo, ohi):
     """``tanh`` of a Jet, given the enclosure ``v`` (B,) of ``tanh(a_0)``: ``t' = (1 - t^2) a'``."""
     K1, B, D = olo.shape
     dlo = np.empty((max(K1 - 1, 1), B, D))
@@ -404,3 +397,30 @@ def imatmul(alo, ahi, blo, bhi, olo, ohi):
                     s0, s1 = _add(s0, s1, p0, p1)
                 olo[b, i, j] = s0
                 ohi[b, i, j] = s1
+
+
+# Each Jet kernel exists twice: serial, and parallel over the batch (two cores pay off only for
+# large batches; under load, threads on small batches cost more than they save).
+_PARALLEL_FROM = 4096  # (K + 1) * B * D elements
+
+
+def _dual_kernel(body):
+    serial = _jit(body)
+    parallel = _pjit(body)
+
+    def run(*args):
+        out = args[-1]
+        return (parallel if out.size >= _PARALLEL_FROM else serial)(*args)
+
+    run.__doc__ = body.__doc__
+    run.__name__ = body.__name__.strip("_").replace("_body", "")
+    return run
+
+
+jet_mul = _dual_kernel(_jet_mul_body)
+jet_square = _dual_kernel(_jet_square_body)
+jet_div = _dual_kernel(_jet_div_body)
+jet_exp = _dual_kernel(_jet_exp_body)
+jet_sincos = _dual_kernel(_jet_sincos_body)
+jet_sqrt = _dual_kernel(_jet_sqrt_body)
+jet_tanh = _dual_kernel(_jet_tanh_body)

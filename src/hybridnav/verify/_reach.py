@@ -853,12 +853,14 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             h = opt.crossing_step
             crossing_prev = True
             continue
-        new_branches, enc_boxes, end_boxes, labels, rem, crossing, recs = result
+        new_branches, enc_boxes, end_boxes, labels, rem, crossing, recs, counts = result
         if rem > 4.0 * opt.tol * h and h > opt.h_min:  # remainder far too wide: retry shorter
             stats["rejected_steps"] += 1
             h = max(opt.h_min, h * min(0.5, max(0.1, (0.9 * opt.tol * h / rem) ** (1.0 / (opt.order - 1)))))
             continue
         stats["steps"] += 1
+        for key, value in counts.items():
+            stats[key] += value
         records.extend(recs)
         all_lo = np.concatenate([b[0] for b in enc_boxes])
         all_hi = np.concatenate([b[1] for b in enc_boxes])
@@ -944,6 +946,7 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
     new_branches: dict[str, _Sets] = {}
     rem = 0.0
     records: list[StepRecord] = []
+    counts = {"bounding_set_steps": 0, "mode0_set_steps": 0, "redone_set_steps": 0}
     for k, adv in advances.items():
         model = eng.models[k]
         o = _convert(model.to_output, adv.enc_lo, adv.enc_hi)
@@ -957,9 +960,9 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         if lab not in labels:
             labels.append(lab)
         rem = max(rem, adv.rem)
-        stats["bounding_set_steps"] += adv.n_bounding
-        stats["mode0_set_steps"] += adv.n_mode0
-        stats["redone_set_steps"] += adv.n_redo
+        counts["bounding_set_steps"] += adv.n_bounding
+        counts["mode0_set_steps"] += adv.n_mode0
+        counts["redone_set_steps"] += adv.n_redo
         if adv.record is not None:
             records.append(adv.record)
     enc_boxes.extend(shown)
@@ -973,4 +976,4 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         lab = system.mode(k).display
         if lab not in labels:
             labels.append(lab)
-    return new_branches, enc_boxes, end_boxes, tuple(labels), rem, crossing, records
+    return new_branches, enc_boxes, end_boxes, tuple(labels), rem, crossing, records, counts

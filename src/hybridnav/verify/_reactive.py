@@ -13,7 +13,7 @@ Modes (labels in brackets):
 - ``at_goal`` [at_goal] when a ``goal_radius`` is given: the robot stops.
 
 Transitions, in priority order: ``goal_reached`` from every mode (the offset point within
-``goal_radius``); ``obstacle_detected`` from attraction to avoiding obstacle ``i`` when it blocks,
+``goal_radius``); ``obstacle_blocking`` from attraction to avoiding obstacle ``i`` when it blocks,
 is the nearest blocking one and lies on the side matching the direction; ``obstacle_cleared``,
 the invariant exit of each avoidance mode. Every number in the laws is a named parameter, so any
 of them may be given as an interval (``params={"K": (0.45, 0.55)}``).
@@ -194,7 +194,7 @@ def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_
     for o in obs:
         for direction, tag in names.items():
             transitions.append(Transition("attraction", f"avoidance:{o.i}:{tag}",
-                                          _entry_guard(obs, o.i, direction), "obstacle_detected"))
+                                          _entry_guard(obs, o.i, direction), "obstacle_blocking"))
     for o in obs:
         for tag in names.values():
             transitions.append(Transition(f"avoidance:{o.i}:{tag}", "attraction", None, "obstacle_cleared"))

@@ -22,7 +22,7 @@ from hybridnav.errors import ZenoError
 from hybridnav.verify._system import Box, Mode, Transition, VerifiableSystem
 from hybridnav.xp import numpy_namespace as nxp
 
-__all__ = ["HybridTrajectory", "simulate_hybrid", "sample_initial_states"]
+__all__ = ["HybridTrajectory", "simulate_hybrid", "sample_initial_states", "envelope_violations"]
 
 _EPS = 1e-9
 
@@ -225,3 +225,62 @@ def sample_initial_states(box: Box, *, params: Mapping[str, tuple[float, float]]
     P = np.unique(np.asarray(pts, dtype=float), axis=0)
     names = list(params)
     return P[:, :n], [dict(zip(names, row[n:])) for row in P]
+
+
+def envelope_violations(system: VerifiableSystem, box: Box, envelope: Any, *,
+                        params: Mapping[str, tuple[float, float]] | None = None, grid: int = 2,
+                        random: int = 8, seed: int = 0, per_step: int = 3,
+                        tol: float = 1e-7) -> tuple[int, list[str]]:
+    """Check an :class:`~hybridnav.verify.Envelope` against sampled trajectories.
+
+    Trajectories from :func:`sample_initial_states` are simulated by :func:`simulate_hybrid`
+    and compared with each step's enclosure at ``per_step`` times (ends included) and with the
+    enclosure at each step end.
+
+    Parameters
+    ----------
+    system, box : VerifiableSystem, Box
+    envelope : Envelope
+    params : mapping, optional
+        Uncertain parameters (sampled like the states).
+    grid, random, seed : int
+        Sampling (see :func:`sample_initial_states`).
+    per_step : int
+        Times checked per step.
+    tol : float
+        Slack for the sampler's own error (m, rad).
+
+    Returns
+    -------
+    count : int
+        Trajectories simulated.
+    violations : list of str
+        One message per trajectory that leaves the envelope (empty when sound).
+    """
+    env = envelope
+    states, pvals = sample_initial_states(box, params=params, grid=grid, random=random,
+                                          rng=np.random.default_rng(seed))
+    frac = np.linspace(0.0, 1.0, per_step)
+    times = (env.t0[:, None] + (env.t1 - env.t0)[:, None] * frac[None, :]).reshape(-1)
+    step = np.repeat(np.arange(env.n_steps), per_step)
+    out: list[str] = []
+    for z0, pv in zip(states, pvals):
+        traj = simulate_hybrid(system, z0, float(env.t1[-1]), params=pv)
+        sel = times <= traj.t_end
+        z = traj.states(times[sel])
+        lo = env.lo[step[sel]] - tol
+        hi = env.hi[step[sel]] + tol
+        bad = np.flatnonzero(~np.all((z >= lo) & (z <= hi), axis=1))
+        if bad.size:
+            b = bad[0]
+            out.append(f"from {z0.tolist()} (params {pv}) at t={times[sel][b]:.6g}: {z[b].tolist()} "
+                       f"outside [{lo[b].tolist()}, {hi[b].tolist()}]")
+            continue
+        k = np.flatnonzero(env.t1 <= traj.t_end)
+        ze = traj.states(env.t1[k])
+        bad = np.flatnonzero(~np.all((ze >= env.end_lo[k] - tol) & (ze <= env.end_hi[k] + tol), axis=1))
+        if bad.size:
+            b = bad[0]
+            out.append(f"from {z0.tolist()} (params {pv}) at the end of step {k[b]} "
+                       f"(t={env.t1[k[b]]:.6g}): {ze[b].tolist()}")
+    return int(states.shape[0]), out

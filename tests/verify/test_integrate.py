@@ -1,0 +1,154 @@
+"""Validated integration and hybrid bounding on systems with known reachable sets."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+from hybridnav.controllers import limit_cycle as lc
+from hybridnav.verify import Box, Mode, VerifiableSystem, envelope_violations, reach
+from hybridnav.verify._integrate import apriori_enclosure
+from hybridnav.xp import numpy_namespace as nxp
+
+
+def _linear(A: np.ndarray) -> VerifiableSystem:
+    def field(z, p, xp):
+        return (A[0, 0] * z[0] + A[0, 1] * z[1], A[1, 0] * z[0] + A[1, 1] * z[1])
+
+    return VerifiableSystem(("x", "y"), (Mode("m", field),), (), "m", {})
+
+
+def _exact_hull(A: np.ndarray, box: Box, t: float) -> tuple[np.ndarray, np.ndarray]:
+    corners = np.array(list(itertools.product(*zip(box.lo, box.hi))))
+    img = corners @ expm(A * t).T
+    return img.min(axis=0), img.max(axis=0)
+
+
+@pytest.mark.parametrize("strategy", ["hybrid_bounding", "taylor"])
+def test_diagonal_system_is_enclosed_exactly(strategy: str) -> None:
+    A = np.diag([-0.5, -2.0])
+    box = Box(np.array([1.0, -0.2]), np.array([1.2, 0.1]))
+    env = reach(_linear(A), box, 3.0, strategy=strategy, tol=1e-10)
+    lo, hi = _exact_hull(A, box, float(env.t1[-1]))
+    np.testing.assert_allclose(env.end_lo[-1], lo, atol=1e-10)
+    np.testing.assert_allclose(env.end_hi[-1], hi, atol=1e-10)
+
+
+def test_rotation_is_enclosed_by_its_exact_hull() -> None:
+    """Lohner's QR form follows the rotated box: the hull is the exact one (mode 0)."""
+    A = np.array([[0.0, -1.0], [1.0, 0.0]])
+    box = Box(np.array([1.0, 0.0]), np.array([1.2, 0.1]))
+    env = reach(_linear(A), box, 5.0, strategy="taylor", tol=1e-9)
+    for k in (env.n_steps // 2, env.n_steps - 1):
+        lo, hi = _exact_hull(A, box, float(env.t1[k]))
+        assert np.all(env.end_lo[k] <= lo + 1e-12) and np.all(hi <= env.end_hi[k] + 1e-12)
+        np.testing.assert_allclose(env.end_lo[k], lo, atol=1e-6)
+        np.testing.assert_allclose(env.end_hi[k], hi, atol=1e-6)
+
+
+@pytest.mark.parametrize("A", [np.array([[-1.0, 0.5], [0.3, -1.0]]),   # cooperative
+                               np.array([[-1.0, -0.5], [-0.3, -1.0]])])  # competitive
+def test_bounding_pairs_enclose_the_exact_hull(A: np.ndarray) -> None:
+    box = Box(np.array([1.0, 2.0]), np.array([1.1, 2.2]))
+    env = reach(_linear(A), box, 2.0, strategy="hybrid_bounding", tol=1e-10)
+    assert env.diagnostics["bounding_set_steps"] > 0 and env.diagnostics["mode0_set_steps"] == 0
+    lo, hi = _exact_hull(A, box, float(env.t1[-1]))
+    assert np.all(env.end_lo[-1] <= lo + 1e-12) and np.all(hi <= env.end_hi[-1] + 1e-12)
+    np.testing.assert_allclose(env.end_lo[-1], lo, atol=1e-8)  # 2-D: the vertex rule is exact
+    np.testing.assert_allclose(env.end_hi[-1], hi, atol=1e-8)
+
+
+def test_apriori_enclosure_holds_the_flow() -> None:
+    def rhs(c):
+        x, y = c
+        return (y, -1.0 * x - 0.1 * y)
+
+    lo = np.array([[1.0, 0.0], [0.0, -1.0]])
+    hi = lo + 0.05
+    b_lo, b_hi, ok = apriori_enclosure(rhs, lo, hi, 0.2)
+    assert ok.all()
+    for k in range(2):
+        for z0 in itertools.product(*zip(lo[k], hi[k])):
+            sol = solve_ivp(lambda t, z: [z[1], -z[0] - 0.1 * z[1]], (0, 0.2), z0, rtol=1e-11,
+                            atol=1e-13, dense_output=True)
+            zz = sol.sol(np.linspace(0, 0.2, 21)).T
+            assert np.all(zz >= b_lo[k] - 1e-12) and np.all(zz <= b_hi[k] + 1e-12)
+
+
+# ---- SPEC §0.5 / §0.7: attraction in offset-point coordinates
+
+GOAL = (10.0, 0.0)
+K, L1 = 0.5, 0.15
+
+
+def _attraction_system() -> VerifiableSystem:
+    def field(w, p, xp):
+        return lc.attraction_field_offset(*w, p["gx"], p["gy"], p["K"], p["l1"], xp)
+
+    return VerifiableSystem(("x_P", "y_P", "theta"), (Mode("attraction", field),), (), "attraction",
+                            {"gx": GOAL[0], "gy": GOAL[1], "K": K, "l1": L1})
+
+
+def test_offset_point_bounds_equal_the_exact_exponential() -> None:
+    """SPEC §0.7 check 5: the x_P and y_P bounds are x_T + ([x_P0] - x_T) e^(-K t)."""
+    box = Box(np.array([0.1, -0.35, -0.02]), np.array([0.2, -0.3, 0.02]))
+    env = reach(_attraction_system(), box, 5.0, tol=1e-8)
+    e = np.exp(-K * env.t1)
+    for j, target in ((0, GOAL[0]), (1, GOAL[1])):
+        np.testing.assert_allclose(env.end_lo[:, j], target + (box.lo[j] - target) * e, atol=1e-9)
+        np.testing.assert_allclose(env.end_hi[:, j], target + (box.hi[j] - target) * e, atol=1e-9)
+
+
+def test_heading_bounds_are_the_corner_trajectories() -> None:
+    """With determinate signs the vertex rule follows real (corner) trajectories."""
+    box = Box(np.array([0.1, -0.35, 0.05]), np.array([0.2, -0.3, 0.1]))
+    system = _attraction_system()
+    env = reach(system, box, 1.0, tol=1e-9)
+    assert env.diagnostics["mode0_set_steps"] == 0
+    p = system.parameters
+    th = []
+    for z0 in itertools.product(*zip(box.lo, box.hi)):
+        sol = solve_ivp(lambda t, w: lc.attraction_field_offset(*w, p["gx"], p["gy"], p["K"], p["l1"], nxp),
+                        (0, float(env.t1[-1])), z0, rtol=1e-12, atol=1e-14)
+        th.append(sol.y[2, -1])
+    assert env.end_lo[-1, 2] <= min(th) + 1e-12 and max(th) <= env.end_hi[-1, 2] + 1e-12
+    np.testing.assert_allclose([env.end_lo[-1, 2], env.end_hi[-1, 2]], [min(th), max(th)], atol=1e-7)
+
+
+def _determinate(face: np.ndarray) -> bool:
+    """sin and cos keep their signs on [face[0], face[1]] (the partials (K/l1) sin theta and
+    -(K/l1) cos theta of SPEC §0.5)."""
+    lo, hi = face
+    k_sin = np.floor(hi / np.pi) - np.ceil(lo / np.pi)  # multiples of pi inside
+    k_cos = np.floor(hi / np.pi - 0.5) - np.ceil(lo / np.pi - 0.5)
+    return k_sin < 0 and k_cos < 0
+
+
+def test_mode0_is_entered_exactly_on_sign_ambiguous_steps() -> None:
+    """SPEC §0.7 check 4: theta crosses 0, so sin theta changes sign on the theta faces."""
+    box = Box(np.array([0.0, -1.0, -0.3]), np.array([0.05, -0.95, -0.25]))
+    env = reach(_attraction_system(), box, 1.5, record=True, tol=1e-7)
+    used = np.concatenate([r.used_bounding for r in env.records])
+    faces = [(r.lower_faces[i, 2], r.upper_faces[i, 2]) for r in env.records for i in range(r.used_bounding.size)]
+    expected = np.array([_determinate(lf) and _determinate(uf) for lf, uf in faces])
+    assert (~used).any() and used.any()  # both kinds of steps occur
+    np.testing.assert_array_equal(used, expected)
+    count, bad = envelope_violations(_attraction_system(), box, env, random=4)
+    assert not bad, bad[:3]
+
+
+def test_uncertain_gain_is_enclosed() -> None:
+    system = _attraction_system()
+    box = Box(np.array([0.1, 0.3, 0.0]), np.array([0.15, 0.35, 0.05]))
+    params = {"K": (0.45, 0.55)}
+    env = reach(system, box, 2.0, params=params)
+    e_fast, e_slow = np.exp(-0.55 * env.t1[-1]), np.exp(-0.45 * env.t1[-1])
+    # x_P < x_T: the slowest gain keeps the lower bound lowest
+    assert env.end_lo[-1, 0] <= GOAL[0] + (box.lo[0] - GOAL[0]) * e_slow + 1e-12
+    assert env.end_hi[-1, 0] >= GOAL[0] + (box.hi[0] - GOAL[0]) * e_fast - 1e-12
+    count, bad = envelope_violations(system, box, env, params=params, random=6)
+    assert count >= 16 and not bad, bad[:3]
