@@ -43,7 +43,7 @@ BAD = [
     ("world.obstacles.0", {"circle": {"center": [0, 0], "radius": 1.0}}, "robots[0].start", "overlaps obstacle '0'"),
     ("world.obstacles.0", {"circle": {"center": [5, 0], "radius": 1.0}, "id": "wall"}, "robots[0].controller.goal", "inside obstacle 'wall'"),
     ("world.obstacles.0", {"circle": {"center": [5, 0], "radius": 1.0}, "polygon": {"points": [[0, 0], [1, 0], [0, 1]]}}, "world.obstacles[0]", "exactly one"),
-    ("robots.0.controller.type", "move_to_pont", "robots[0].controller.type", "did you mean 'move_to_point'?"),
+    ("robots.0.controller.type", "move_to_pont", "robots[0].controller.type", "did you mean 'move_to_point'"),
     ("robots.0.controller.gains", {"K_v": -1}, "robots[0].controller.gains.K_v", "greater than 0"),
     ("robots.0.controller.gains", {"Kv": 1}, "robots[0].controller.gains.Kv", "did you mean 'K_v'?"),
     ("robots.0.controller.goal", [1.0], "robots[0].controller.goal", ""),

@@ -171,10 +171,11 @@ def _controller_issues(data: dict[str, Any]) -> tuple[list[Any], list[Issue]]:
             continue
         cls = CONTROLLERS.get(kind) if isinstance(kind, str) else None
         if cls is None:
-            close = difflib.get_close_matches(str(kind), list(CONTROLLERS), n=3, cutoff=0.5)
+            known = [name for name in CONTROLLERS if not name.startswith("test_")]
+            close = difflib.get_close_matches(str(kind), known, n=3, cutoff=0.5)
             hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
             issues.append((format_path(prefix + ("type",)),
-                           f"unknown controller type {kind!r}{hint} (known: {', '.join(sorted(CONTROLLERS))})"))
+                           f"unknown controller type {kind!r}{hint} (known: {', '.join(sorted(known))})"))
             continue
         try:
             configs.append(cls.model_validate(raw))
