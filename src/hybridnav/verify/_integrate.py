@@ -288,6 +288,12 @@ def lohner_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: flo
     -------
     StepOutcome
     """
+    with np.errstate(invalid="ignore", over="ignore"):  # failed entries carry inf/NaN, flagged in ok
+        return _lohner_step(rhs_interval, rhs_jet, s, h, order)
+
+
+def _lohner_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float,
+                 order: int) -> StepOutcome:
     N, d = s.center.shape
     K = order
     x_lo, x_hi = s.box()

@@ -778,7 +778,8 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
     opt = _Options(order, strategy, h_max, h_min, tol, crossing_step, guard_depth, max_boxes,
                    max_chain, record)
     eng = _Engine(system, params or {}, opt)
-    return _run(eng, box, float(horizon), int(n_split))
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # unbounded sets are flagged, not warned
+        return _run(eng, box, float(horizon), int(n_split))
 
 
 def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
@@ -918,6 +919,8 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         N = adv.enc_lo.shape[0]
         keep = np.ones(N, bool)
         for edge in eng.out_edges[k]:
+            # sets whose every state has jumped by the step end leave the mode
+            keep &= ~(edge.on_chart_boxes(adv.end_lo, adv.end_hi).lo > 0.0)
             m = edge.on_chart_boxes(adv.enc_lo, adv.enc_hi)
             maybe = m.hi > 0.0
             if maybe.any():  # a margin <= 0 at t whose rate is <= 0 cannot rise through 0
@@ -936,8 +939,6 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
                 return None
             stats["crossings"] += 1
             entries.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], eng.entry_facts(edge), 1))
-            m_end = edge.on_chart_boxes(adv.end_lo, adv.end_hi)
-            keep &= ~(m_end.lo > 0.0)
         kept[k] = keep
     received, shown = eng.process_entries(entries, h, False, stats)
     enc_boxes: list[tuple[np.ndarray, np.ndarray]] = []

@@ -1,0 +1,72 @@
+"""Guaranteed reachability of seed 000: tightness and time (printed, not asserted).
+
+Scene: SPEC §0.6 [D] without its speed limit, started at (2.0, 0, 0) with d_detect = 1.0 m so that
+the switch into avoidance (≈0.43 s) and back to attraction (≈4.4–4.6 s) fall inside the 5 s
+horizon; initial half-widths (0.05, 0.05, 0.02). For N_split = 1, 8, 32:
+
+- time: wall-clock seconds of ``reach`` (after a warm-up run that loads the compiled kernels);
+- tightness: width of the enclosure at t = 5 divided by the width of the hull of a Monte Carlo
+  sample (box corners, face grids and uniform points, ``solve_ivp`` with event location) at
+  t = 5, per coordinate ``x, y, theta``.
+
+Targets (from the issue): tightness <= 1.3 and time <= 5 s on a 2-core machine. For scale: a
+pure-Python Lohner reached 1.3/2.1/1.4 on the attraction mode alone after 121 s with splitting;
+immrax (not validated) 4.8–11.7 s for 1.26/1.25/1.11 (PERFORMANCE.md).
+
+Run: ``.venv/bin/python benchmarks/bench_verify.py [--samples 150] [--splits 1,8,32]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from hybridnav.verify import Box, reach, reactive_limit_cycle_system, sample_initial_states, simulate_hybrid
+
+GOAL = (10.0, 0.0)
+OBSTACLES = [(5.0, 0.3, 0.5)]
+START = (2.0, 0.0, 0.0)
+HALF = (0.05, 0.05, 0.02)
+HORIZON = 5.0
+
+
+def monte_carlo_hull(system, box: Box, samples: int) -> tuple[np.ndarray, np.ndarray, int]:
+    states, _ = sample_initial_states(box, grid=3, random=samples, rng=np.random.default_rng(0))
+    end = np.array([simulate_hybrid(system, z0, HORIZON).states(np.array([HORIZON]))[0] for z0 in states])
+    return end.min(axis=0), end.max(axis=0), int(states.shape[0])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--samples", type=int, default=150, help="uniform Monte Carlo samples")
+    ap.add_argument("--splits", default="1,8,32", help="initial splits to time")
+    ap.add_argument("--tol", type=float, default=1e-5, help="remainder tolerance per unit time")
+    args = ap.parse_args()
+    system = reactive_limit_cycle_system(GOAL, OBSTACLES, robot_radius=0.2, d_detect=1.0,
+                                         goal_radius=0.3)
+    box = Box.around(START, HALF)
+    t = time.perf_counter()
+    mc_lo, mc_hi, count = monte_carlo_hull(system, box, args.samples)
+    print(f"Monte Carlo: {count} trajectories in {time.perf_counter() - t:.1f} s; "
+          f"hull width at t = {HORIZON}: {np.array2string(mc_hi - mc_lo, precision=4)}")
+    reach(system, box, 0.05)  # warm-up: load (or compile, the first time) the kernels
+    print(f"{'N_split':>7} {'time (s)':>9} {'steps':>6} {'sets':>5}  ratio x / y / theta   complete")
+    for n_split in (int(s) for s in args.splits.split(",")):
+        t = time.perf_counter()
+        env = reach(system, box, HORIZON, n_split=n_split, tol=args.tol)
+        elapsed = time.perf_counter() - t
+        if env.complete:
+            width = env.end_hi[-1] - env.end_lo[-1]
+            ratio = " / ".join(f"{r:.2f}" for r in width / (mc_hi - mc_lo))
+            inside = bool(np.all(mc_lo >= env.end_lo[-1]) and np.all(mc_hi <= env.end_hi[-1]))
+        else:
+            ratio, inside = "-", None
+        print(f"{n_split:>7} {elapsed:>9.2f} {env.n_steps:>6} {env.diagnostics['largest_batch']:>5}  "
+              f"{ratio:<20} {env.complete} (Monte Carlo hull inside: {inside})"
+              + ("" if env.complete else f" -- {env.reason}"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,188 @@
+"""Hybrid reachability of whole systems: soundness against sampled trajectories, verdicts, outputs."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from hybridnav.controllers.point import move_to_point_input
+from hybridnav.verify import (Box, Mode, Transition, VerifiableSystem, envelope_violations, reach,
+                              reactive_limit_cycle_system, verdict_document, verify_reactive,
+                              verify_system, write_envelope_csv)
+from hybridnav.xp import numpy_namespace as nxp
+
+GOAL = (10.0, 0.0)
+OBSTACLE = (5.0, 0.3, 0.5)
+
+
+def _scene(d_detect: float = 1.0, goal_radius: float | None = 0.3) -> VerifiableSystem:
+    return reactive_limit_cycle_system(GOAL, [OBSTACLE], robot_radius=0.2, d_detect=d_detect,
+                                       goal_radius=goal_radius)
+
+
+@pytest.fixture(scope="module")
+def through_the_switch():
+    """SPEC §0.6 scene from (2, 0, 0) with d_detect = 1 m: attraction, then avoidance at ≈0.43 s."""
+    system = _scene()
+    box = Box.around([2.0, 0.0, 0.0], [0.05, 0.05, 0.02])
+    return system, box, reach(system, box, 1.0, tol=1e-5)
+
+
+def test_envelope_holds_sampled_trajectories_through_a_switch(through_the_switch) -> None:
+    system, box, env = through_the_switch
+    assert env.complete, env.reason
+    assert env.modes_visited == ("attraction", "avoidance")
+    assert "avoidance" in env.modes[-1] and "attraction" not in env.modes[-1]
+    count, bad = envelope_violations(system, box, env, grid=3, random=6)
+    assert count > 20 and not bad, bad[:3]
+
+
+def test_switch_instant_is_bracketed(through_the_switch) -> None:
+    """Every sampled trajectory switches while both modes are possible in the envelope."""
+    from hybridnav.verify import simulate_hybrid
+
+    system, box, env = through_the_switch
+    both = np.array([("attraction" in m and "avoidance" in m) for m in env.modes])
+    t_lo, t_hi = env.t0[both].min(), env.t1[both].max()
+    for z0 in (box.lo, box.hi, box.center):
+        traj = simulate_hybrid(system, z0, 1.0)
+        (t_switch, src, dst, reason), = traj.events
+        assert (src, reason) == ("attraction", "obstacle_blocking") and dst.startswith("avoidance:0:ccw")
+        assert t_lo <= t_switch <= t_hi
+
+
+def test_initial_jump_at_time_zero_is_enclosed() -> None:
+    """With d_detect = inf the obstacle blocks from t = 0 (SPEC §0.7 reference run)."""
+    system = _scene(d_detect=math.inf)
+    box = Box.around([0.0, 0.0, 0.0], [0.03, 0.03, 0.01])
+    env = reach(system, box, 0.8, tol=1e-5)
+    assert env.complete, env.reason
+    assert env.modes[0] == ("avoidance",)
+    count, bad = envelope_violations(system, box, env, random=4)
+    assert not bad, bad[:3]
+
+
+@settings(max_examples=3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(ox=st.floats(3.0, 5.0), oy=st.floats(-0.6, 0.6), ro=st.floats(0.3, 0.6),
+       y0=st.floats(-0.3, 0.3), th0=st.floats(-0.3, 0.3), w=st.floats(0.005, 0.03),
+       seed=st.integers(0, 1000))
+def test_random_scenes_are_enclosed(ox, oy, ro, y0, th0, w, seed) -> None:
+    system = reactive_limit_cycle_system(GOAL, [(ox, oy, ro)], robot_radius=0.2, d_detect=1.0,
+                                         goal_radius=0.3)
+    box = Box.around([1.0, y0, th0], [w, w, w / 2])
+    env = reach(system, box, 1.2, tol=1e-5)
+    assert env.n_steps > 0
+    count, bad = envelope_violations(system, box, env, random=3, seed=seed)
+    assert not bad, bad[:3]
+
+
+def test_unsafe_scene_is_never_declared_safe() -> None:
+    """A robot too wide for its margin clips the obstacle: safe must be False (or None)."""
+    v = verify_reactive(GOAL, [(3.0, 0.0, 0.5)], Box.around([0.0, 0.0, 0.0], [0.02, 0.02, 0.01]), 3.0,
+                        robot_radius=0.6, margin=-0.5, d_detect=0.2, tol=1e-5, samples=4)
+    assert v.safe is False
+    assert v.counterexample is not None and v.sample_min_clearance < 0
+    assert v.min_clearance_lower_bound is None or v.min_clearance_lower_bound < 0
+
+
+def test_safe_verdict_and_output_files(tmp_path, through_the_switch) -> None:
+    v = verify_reactive(GOAL, [OBSTACLE], Box.around([2.0, 0.0, 0.0], [0.05, 0.05, 0.02]), 1.0,
+                        robot_radius=0.2, d_detect=1.0, goal_radius=0.3, tol=1e-5, samples=2)
+    assert v.safe is True
+    assert 0 < v.min_clearance_lower_bound <= v.sample_min_clearance
+    assert v.reaches_goal is False  # 1 s is too short to reach the target
+    doc = verdict_document({"r1": v}, 1.0)
+    text = json.dumps(doc, allow_nan=False)
+    assert json.loads(text)["robots"]["r1"] == {
+        "safe": True, "min_clearance_lower_bound": v.min_clearance_lower_bound,
+        "reaches_goal": False, "modes_visited": ["attraction", "avoidance"], "reason": v.reason}
+    assert doc["method"] == "hybrid bounding, interval Taylor order 5"
+    path = tmp_path / "envelope.csv"
+    write_envelope_csv(path, "r1", v.envelope)
+    rows = list(csv.reader(path.open()))
+    assert rows[0] == ["robot", "t0", "t1", "x_lo", "x_hi", "y_lo", "y_hi", "theta_lo", "theta_hi", "modes"]
+    assert len(rows) == v.envelope.n_steps + 1
+    assert rows[1][0] == "r1" and float(rows[1][1]) == 0.0
+    assert rows[-1][-1] == "avoidance" and float(rows[-1][2]) == pytest.approx(1.0)
+    assert all(float(r[3]) <= float(r[4]) for r in rows[1:])
+
+
+def test_reaching_the_goal_is_proved() -> None:
+    """Attraction only, close to the target: every trajectory enters at_goal."""
+    v = verify_reactive((1.0, 0.0), [], Box.around([0.0, 0.0, 0.0], [0.02, 0.02, 0.02]), 6.0,
+                        robot_radius=0.2, goal_radius=0.1, tol=1e-5)
+    assert v.reaches_goal is True and v.safe is True
+    assert v.envelope.goal_time is not None and v.envelope.goal_time < 6.0
+    assert v.envelope.modes[-1] == ("at_goal",)
+
+
+def test_plugged_in_move_to_point_law() -> None:
+    """Any xp-written law can be verified: SPEC 002 §2.2 move-to-point, one mode."""
+    def field(z, p, xp):
+        v, w = move_to_point_input(*z, p["gx"], p["gy"], p["K_v"], p["K_h"], xp)
+        return v * xp.cos(z[2]), v * xp.sin(z[2]), w
+
+    def reached(z, p, xp):
+        return p["r"] - xp.sqrt((z[0] - p["gx"]) ** 2 + (z[1] - p["gy"]) ** 2)
+
+    system = VerifiableSystem(("x", "y", "theta"),
+                              (Mode("move_to_point", field), Mode("at_goal", lambda z, p, xp: (0.0, 0.0, 0.0))),
+                              (Transition("move_to_point", "at_goal", reached, "goal_reached"),),
+                              "move_to_point", {"gx": 2.0, "gy": 1.0, "K_v": 0.5, "K_h": 4.0, "r": 0.05},
+                              goal_mode="at_goal")
+    box = Box.around([0.0, 0.0, 0.3], [0.02, 0.02, 0.02])
+    env = reach(system, box, 1.5, strategy="taylor", tol=1e-5)
+    assert env.complete, env.reason
+    count, bad = envelope_violations(system, box, env, random=4)
+    assert not bad, bad[:3]
+    v = verify_system(system, box, 1.5, strategy="taylor", tol=1e-5, samples=2)
+    assert v.safe is True and v.min_clearance_lower_bound == math.inf
+    assert v.reaches_goal is False  # K_v = 0.5 needs longer than 1.5 s
+
+
+def test_system_and_option_validation() -> None:
+    m = Mode("a", lambda z, p, xp: (0.0,))
+    with pytest.raises(ValueError, match="unknown mode 'b'"):
+        VerifiableSystem(("x",), (m,), (Transition("a", "b", None, "r"),), "a")
+    with pytest.raises(ValueError, match="invariant exit"):
+        VerifiableSystem(("x",), (m, Mode("b", m.field)), (Transition("a", "b", None, "r"),), "a")
+    with pytest.raises(ValueError, match="initial_mode"):
+        VerifiableSystem(("x",), (m,), (), "c")
+    system = VerifiableSystem(("x",), (m,), (), "a", {"k": 1.0})
+    box = Box(np.array([0.0]), np.array([1.0]))
+    with pytest.raises(ValueError, match="unknown parameters"):
+        reach(system, box, 1.0, params={"q": (0, 1)})
+    with pytest.raises(ValueError, match="strategy"):
+        reach(system, box, 1.0, strategy="euler")
+    with pytest.raises(ValueError, match="coordinates"):
+        reach(system, Box(np.zeros(2), np.ones(2)), 1.0)
+    with pytest.raises(ValueError, match="lo <= hi"):
+        Box(np.array([1.0]), np.array([0.0]))
+
+
+def test_sampler_semantics_match_the_simulator_rules() -> None:
+    """The sampler's jumps follow the transition margins (CW when the obstacle is right)."""
+    from hybridnav.verify import simulate_hybrid
+
+    system = reactive_limit_cycle_system(GOAL, [(5.0, -0.3, 0.5)], robot_radius=0.2, d_detect=1.0)
+    traj = simulate_hybrid(system, [2.0, 0.0, 0.0], 2.0)
+    assert [e[2] for e in traj.events] == ["avoidance:0:cw"]
+    z = traj.states(np.array([2.0]))[0]
+    assert np.all(np.isfinite(z))
+    assert traj.modes_at(np.array([0.1, 1.9])) == ["attraction", "avoidance:0:cw"]
+    # the sampler's states agree with a plain solve_ivp of the centre law before the switch
+    from scipy.integrate import solve_ivp
+
+    from hybridnav.controllers import limit_cycle as lc
+
+    def f(t, s):
+        return lc.unicycle_field(*s, *lc.attraction_input(*s, *GOAL, 0.5, 0.15, nxp), nxp)
+
+    ref = solve_ivp(f, (0, 0.3), [2.0, 0.0, 0.0], rtol=1e-11, atol=1e-13).y[:, -1]
+    np.testing.assert_allclose(traj.states(np.array([0.3]))[0], ref, atol=1e-8)
