@@ -137,7 +137,7 @@ def _star_polygon(rng: np.random.Generator, centre: np.ndarray, radius: float, c
     if convex:
         radii = np.full(n, radius)
     else:
-        radii = radius * np.where(np.arange(n) % 2 == 0, 1.0, rng.uniform(0.35, 0.7, size=n))
+        radii = radius * np.where(np.arange(n) % 2 == 0, 1.0, rng.uniform(0.55, 0.8, size=n))
     pts = centre + np.stack([radii * np.cos(angles), radii * np.sin(angles)], axis=1)
     if convex:
         from scipy.spatial import ConvexHull

@@ -51,7 +51,7 @@ for FW when the goal lies behind the obstacle (no clear shot), so leaving FW on 
 does not fire the entry guard again at once.
 
 Unicycle mappings: ``pid`` tracks ``theta_d = atan2(u)`` with the heading PID (derivative on the
-measured heading) and ``v = min(||u||, v0)``; ``offset_point`` uses
+measured heading) and ``v = min(||u||, v0) max(cos(theta_d ⊖ theta), 0)``; ``offset_point`` uses
 ``[v; omega] = [[cos, sin], [-sin/l, cos/l]] u``.
 """
 
@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -97,9 +98,11 @@ FOLLOW_WALL_CW = "follow_wall_cw"
 FOLLOW_WALL_CCW = "follow_wall_ccw"
 
 _TINY = 1e-12
+#: half-width (rad) of the band around a heading error of pi where the turn direction is kept [D]
+_ANTIPODE_BAND = 0.3
 
 # controller state columns
-_I, _F, _DTAU, _WX, _WY = range(5)
+_I, _F, _DTAU, _WX, _WY, _SIDE, _SLOT = range(7)
 
 
 # --------------------------------------------------------------------------- point-model laws
@@ -156,6 +159,27 @@ def _point_push(p: np.ndarray, q: np.ndarray, c: float, eps: float) -> tuple[np.
     return e * (c / (np.maximum(d, _TINY) * (d * d + eps)))[..., None], d
 
 
+def _ao_pushes(p: np.ndarray, points: np.ndarray, weights: np.ndarray, c: float,
+               eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted sum of the pushes of the sensed points ``(n, 2)`` and the nearest one's distance ``(n,)``
+    (``inf`` where nothing is sensed)."""
+    pushes, d = _point_push(p[:, None, :], points, c, eps)
+    total = np.einsum("nk,nkj->nj", weights, pushes)
+    return total, np.min(np.where(weights > 0, d, np.inf), axis=1)
+
+
+def _ao_assemble(p: np.ndarray, total: np.ndarray, d_min: np.ndarray, fallback: np.ndarray, c: float,
+                 eps: float) -> np.ndarray:
+    """``||u_AO|| = c / (d_min^2 + eps)`` along ``total``; the fallback point pushes where nothing is sensed."""
+    none = ~np.isfinite(d_min)
+    if none.any():
+        total = total.copy()
+        d_min = d_min.copy()
+        total[none], d_min[none] = _point_push(p[none], fallback[none], c, eps)
+    size = c / (d_min * d_min + eps)
+    return total * (size / np.maximum(_norm(total), _TINY))[:, None]
+
+
 def avoid_obstacle_input(p: np.ndarray, points: np.ndarray, weights: np.ndarray, fallback: np.ndarray,
                          c: float, eps: float) -> np.ndarray:
     """Push away from the sensed points: direction of their weighted point-obstacle pushes,
@@ -180,15 +204,8 @@ def avoid_obstacle_input(p: np.ndarray, points: np.ndarray, weights: np.ndarray,
     -------
     ndarray of shape (n, 2)
     """
-    pushes, d = _point_push(p[:, None, :], points, c, eps)
-    total = np.einsum("nk,nkj->nj", weights, pushes)
-    seen = weights > 0
-    d_min = np.min(np.where(seen, d, np.inf), axis=1)
-    none = ~seen.any(axis=1)
-    if none.any():
-        total[none], d_min[none] = _point_push(p[none], fallback[none], c, eps)
-    size = c / (d_min * d_min + eps)
-    return total * (size / np.maximum(_norm(total), _TINY))[:, None]
+    total, d_min = _ao_pushes(p, points, weights, c, eps)
+    return _ao_assemble(p, total, d_min, fallback, c, eps)
 
 
 def blend_weight(delta: np.ndarray, beta: float) -> np.ndarray:
@@ -291,6 +308,11 @@ class GtgAoFwGains(StrictModel):
         AO) and the reading at which AO hands back to FW [D]; ``d_unsafe < d_safe <= d_at_obstacle``.
     d_fw, k_fw : float
         Wall distance from the centre (m) and the gain of the distance term (1/m).
+    d_wall_max : float
+        Sensed points farther than this from ``p`` are not taken as the followed wall (m) [D]
+        (long-range sensors would otherwise switch to a distant wall when the followed one
+        leaves their view); the blended mode ends when nothing is sensed and the remembered
+        point is farther than this (a ray slipping off a corner for an instant does not end it).
     progress_margin : float
         "Enough progress": ``||p - x_g|| < d_tau - progress_margin`` (m) [D].
     clear_shot_margin : float
@@ -300,6 +322,10 @@ class GtgAoFwGains(StrictModel):
     d_blend : float
         GTG enters the blended mode below this reading (m) and leaves it when nothing is sensed
         (the reading at the maximum range) [D]: a hysteresis at the edge of the sensor range.
+    blocking_margin : float
+        An obstacle is "in the way" (GTG may enter blended or FW) when its nearest sensed point is
+        nearer than the goal by more than this (m); blended and AO hand back to GTG when the goal
+        is nearer than the obstacle [D] (hysteresis).
     memory_tau : float
         Time constant (s) with which the remembered wall point tracks the nearest sensed one [D].
     offset : float
@@ -308,6 +334,9 @@ class GtgAoFwGains(StrictModel):
         Heading PID of the ``pid`` mapping (paper 5 / 0.01 / 0.1).
     ao_weights : list of float or None
         Per-sensor gains of AO (sim.I.am: all 1 on the Khepera III); one per ray.
+    slow_when_turning : bool
+        ``pid`` mapping: scale the speed by ``max(cos(heading error), 0)`` [D], so the robot
+        turns on the spot towards a direction behind it instead of driving on while turning.
     """
 
     v0: PositiveFloat = 0.1
@@ -319,14 +348,17 @@ class GtgAoFwGains(StrictModel):
     d_unsafe: PositiveFloat = 0.06
     d_safe: PositiveFloat = 0.08
     d_fw: PositiveFloat = 0.17
+    d_wall_max: PositiveFloat = 0.3
     k_fw: NonNegativeFloat = 10.0
     progress_margin: NonNegativeFloat = 0.01
     clear_shot_margin: NonNegativeFloat = 0.1
     d_blend: PositiveFloat = 0.18
+    blocking_margin: NonNegativeFloat = 0.02
     memory_tau: PositiveFloat = 0.05
     offset: PositiveFloat = 0.05
     heading: PIDGains = PIDGains(K_p=5.0, K_i=0.01, K_d=0.1)
     ao_weights: list[NonNegativeFloat] | None = None
+    slow_when_turning: bool = True
 
     @model_validator(mode="after")
     def _ordered_thresholds(self) -> GtgAoFwGains:
@@ -402,19 +434,91 @@ class GtgAoFwConfig(GoalConfig):
 
 
 # --------------------------------------------------------------------------- the architecture
+@dataclass
+class _SensorSummary:
+    """Per-robot reductions of one sensing, for all robots of a group (rows = ``slot``).
+
+    Guards are evaluated transition by transition on subsets of the robots; the summary lets
+    them share one computation per state (keyed by time, pose and readings: a pure cache)."""
+
+    t: float
+    x: np.ndarray  # (N, 3)
+    ranges: np.ndarray  # (N, K)
+    valid: np.ndarray  # (N,)
+    delta: np.ndarray  # (N,) smallest reading
+    any_sensed: np.ndarray  # (N,)
+    nearest_distance: np.ndarray  # (N,) from p to the nearest sensed point (inf: none)
+    push_total: np.ndarray  # (N, 2)
+    push_d_min: np.ndarray  # (N,)
+
+    @classmethod
+    def empty(cls, n: int, k: int) -> _SensorSummary:
+        return cls(math.nan, np.full((n, 3), np.nan), np.full((n, k), np.nan), np.zeros(n, bool), np.zeros(n),
+                   np.zeros(n, bool), np.zeros(n), np.zeros((n, 2)), np.zeros(n))
+
+
 class _Perception:
-    """Everything the laws and guards read, computed once per context (shapes ``(n, ...)``)."""
+    """Everything the laws and guards read for the robots of one context (shapes ``(n, ...)``).
+
+    The sensor summary (smallest reading, nearest sensed point, AO pushes) comes from the
+    controller's cache; reading points are computed only when a flow or reset needs them.
+    """
 
     def __init__(self, ctrl: GtgAoFw, ctx: Context):
         self.ctrl = ctrl
         self.ctx = ctx
         self.p = ctrl.regulated_point(ctx.x)
         self.ranges = ctx.ranges[ctrl.sensor]
-        self.points, self.sensed = sensed_points(ctx.ray_poses[ctrl.sensor], self.ranges, ctrl.max_range)
-        self.delta = self.ranges.min(axis=1)
-        self.any_sensed = self.sensed.any(axis=1)
+        self._points: tuple[np.ndarray, np.ndarray] | None = None
         self._u_gtg: np.ndarray | None = None
         self._u_ao: np.ndarray | None = None
+        self._summary: tuple[np.ndarray, ...] | None = None
+
+    def _summary_part(self, i: int) -> np.ndarray:
+        if self._summary is None:
+            self._summary = self.ctrl.sensor_summary(self)
+        return self._summary[i]
+
+    @property
+    def delta(self) -> np.ndarray:
+        """Smallest reading (n,)."""
+        return self._summary_part(0)
+
+    @property
+    def any_sensed(self) -> np.ndarray:
+        """Some reading below the maximum range (n,)."""
+        return self._summary_part(1)
+
+    @property
+    def nearest_distance(self) -> np.ndarray:
+        """Distance from ``p`` to the nearest sensed point, ``inf`` if none (n,)."""
+        return self._summary_part(2)
+
+    @property
+    def push_total(self) -> np.ndarray:
+        """Weighted sum of the sensed points' pushes (n, 2)."""
+        return self._summary_part(3)
+
+    @property
+    def push_d_min(self) -> np.ndarray:
+        """Distance of the nearest pushing point, ``inf`` if none (n,)."""
+        return self._summary_part(4)
+
+    def _reading_points(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._points is None:
+            self._points = self.ctrl.reading_points(self.ctx.x[:, 2], self.ctx.ray_poses[self.ctrl.sensor][..., :2],
+                                                    self.ranges)
+        return self._points
+
+    @property
+    def points(self) -> np.ndarray:
+        """World-frame reading points (n, K, 2)."""
+        return self._reading_points()[0]
+
+    @property
+    def sensed(self) -> np.ndarray:
+        """Readings below the maximum range (n, K)."""
+        return self._reading_points()[1]
 
     @property
     def wall_memory(self) -> np.ndarray:
@@ -435,8 +539,7 @@ class _Perception:
     def u_ao(self) -> np.ndarray:
         if self._u_ao is None:
             g = self.ctrl.gains
-            weights = np.where(self.sensed, self.ctrl.ao_weights, 0.0)
-            self._u_ao = avoid_obstacle_input(self.p, self.points, weights, self.wall_memory, g.c_ao, g.eps_ao)
+            self._u_ao = _ao_assemble(self.p, self.push_total, self.push_d_min, self.wall_memory, g.c_ao, g.eps_ao)
         return self._u_ao
 
     @property
@@ -451,18 +554,29 @@ class _Perception:
         return self.shot > self.ctrl.gains.clear_shot_margin
 
     @property
+    def point_distance(self) -> np.ndarray:
+        """Distance from ``p`` to every reading point (n, K)."""
+        return _norm(self.points - self.p[:, None, :])
+
+    @property
     def obstacle_distance(self) -> np.ndarray:
-        """Distance from ``p`` to the nearest sensed point, ``inf`` if none (n,)."""
-        d = _norm(self.points - self.p[:, None, :])
-        return np.min(np.where(self.sensed, d, np.inf), axis=1)
+        """Distance from ``p`` to the nearest sensed point, or to the remembered point when
+        nothing is sensed (n,)."""
+        return np.where(self.any_sensed, self.nearest_distance, _norm(self.p - self.wall_memory))
 
     @property
     def blocking(self) -> np.ndarray:
-        """The nearest sensed point is nearer than the goal (the obstacle can be in the way) (n,)."""
-        return self.obstacle_distance < self.goal_distance
+        """The obstacle can be in the way: its nearest point is nearer than the goal by more than
+        ``blocking_margin`` (n,). (Entry test; the exit test is :attr:`goal_closer`.)"""
+        return self.obstacle_distance < self.goal_distance - self.ctrl.gains.blocking_margin
+
+    @property
+    def goal_closer(self) -> np.ndarray:
+        """The goal is nearer than the obstacle's nearest point (n,)."""
+        return self.goal_distance < self.obstacle_distance
 
     def nearest_point(self, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Nearest reading point among ``mask (n, K)`` and whether there was one."""
+        """Reading point with the smallest reading among ``mask (n, K)``, and whether there was one."""
         keyed = np.where(mask, self.ranges, np.inf)
         k = np.argmin(keyed, axis=1)
         return self.points[np.arange(k.size), k], mask.any(axis=1)
@@ -472,7 +586,7 @@ class GtgAoFw(Controller):
     """The GTG / AO / blended / FW automaton on one range ring (see the module docstring)."""
 
     type = "gtg_ao_fw"
-    state_names = ("heading_integral", "heading_filter", "d_tau", "wall_x", "wall_y")
+    state_names = ("heading_integral", "heading_filter", "d_tau", "wall_x", "wall_y", "wall_side", "slot")
 
     def __init__(self, config: GtgAoFwConfig, ring: Any, omega_limit: float):
         self.config = config
@@ -486,8 +600,13 @@ class GtgAoFw(Controller):
         angles = ring.rays[:, 2]
         self.left_side = (np.sin(angles) > 1e-9)[None, :]
         self.right_side = (np.sin(angles) < -1e-9)[None, :]
+        self._ray_cos = np.cos(angles)
+        self._ray_sin = np.sin(angles)
+        self._summary = _SensorSummary.empty(0, ring.n_rays)
+        self.noisy = ring.noise_std > 0
         weights = config.gains.ao_weights
         self.ao_weights = np.ones(ring.n_rays) if weights is None else np.asarray(weights, dtype=float)
+        self._ao_numerator = config.gains.c_ao * self.ao_weights
         self.heading_pid = PID.from_gains(config.gains.heading, default_limit=omega_limit, angular=True)
         modes = [
             Mode(GO_TO_GOAL, self._flow_gtg, lyapunov=self._lyapunov_gtg),
@@ -501,28 +620,28 @@ class GtgAoFw(Controller):
         walls = (FOLLOW_WALL_CW, FOLLOW_WALL_CCW)
         transitions = [
             Transition(approach, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
-                       reset=self._reset_wall(keep_d_tau=False), detail=self._detail_reading),
+                       reset=self._reset_wall(keep_d_tau=False, side=0.0), detail=self._detail_reading),
             Transition(walls, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
-                       reset=self._reset_wall(keep_d_tau=True), detail=self._detail_reading),
+                       reset=self._reset_wall(keep_d_tau=True, side=None), detail=self._detail_reading),
             Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_cleared_at_obstacle, "obstacle_cleared",
-                       reset=self._reset_integral, detail=self._detail_reading),
+                       reset=self._reset_episode_end, detail=self._detail_reading),
             Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_safe_goal_closer, "goal_closer_than_obstacle",
-                       reset=self._reset_integral, detail=self._detail_goal_closer),
+                       reset=self._reset_episode_end, detail=self._detail_goal_closer),
             Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CW, self._guard_safe(True), "safe_distance",
-                       reset=self._reset_wall(keep_d_tau=True), detail=self._detail_direction),
+                       reset=self._reset_wall(keep_d_tau=True, side=-1.0), detail=self._detail_direction),
             Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CCW, self._guard_safe(False), "safe_distance",
-                       reset=self._reset_wall(keep_d_tau=True), detail=self._detail_direction),
+                       reset=self._reset_wall(keep_d_tau=True, side=1.0), detail=self._detail_direction),
             Transition(approach, FOLLOW_WALL_CW, self._guard_at_obstacle(True), "at_obstacle",
-                       reset=self._reset_wall(keep_d_tau=False), detail=self._detail_direction),
+                       reset=self._reset_wall(keep_d_tau=False, side=-1.0), detail=self._detail_direction),
             Transition(approach, FOLLOW_WALL_CCW, self._guard_at_obstacle(False), "at_obstacle",
-                       reset=self._reset_wall(keep_d_tau=False), detail=self._detail_direction),
+                       reset=self._reset_wall(keep_d_tau=False, side=1.0), detail=self._detail_direction),
             Transition(walls, GO_TO_GOAL, self._guard_progress_clear, "progress_and_clear_shot",
-                       reset=self._reset_integral, detail=self._detail_progress),
+                       reset=self._reset_episode_end, detail=self._detail_progress),
         ]
         if config.blending:
             transitions += [
                 Transition((GO_TO_GOAL,), BLENDED, self._guard_sensed_blocking, "obstacle_sensed",
-                           reset=self._reset_integral, detail=self._detail_reading),
+                           reset=self._reset_wall(keep_d_tau=True, side=None), detail=self._detail_reading),
                 Transition((BLENDED,), GO_TO_GOAL, self._guard_nothing_sensed, "obstacle_cleared",
                            reset=self._reset_integral, detail=self._detail_reading),
                 Transition((BLENDED,), GO_TO_GOAL, self._guard_goal_closer, "goal_closer_than_obstacle",
@@ -541,6 +660,92 @@ class GtgAoFw(Controller):
     def perceive(self, ctx: Context) -> _Perception:
         return _Perception(self, ctx)
 
+    def reading_points(self, theta: np.ndarray, origin: np.ndarray, ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World-frame reading points ``(n, K, 2)`` and the sensed mask ``(n, K)`` from the
+        headings ``(n,)``, ray origins ``(n, K, 2)`` and readings ``(n, K)`` (as
+        :func:`sensed_points`, with the ray directions rotated from the body frame)."""
+        c = np.cos(theta)[:, None]
+        s = np.sin(theta)[:, None]
+        points = np.empty(ranges.shape + (2,))
+        points[..., 0] = origin[..., 0] + ranges * (c * self._ray_cos - s * self._ray_sin)
+        points[..., 1] = origin[..., 1] + ranges * (s * self._ray_cos + c * self._ray_sin)
+        return points, ranges < self.max_range
+
+    def sensor_summary(self, seen: _Perception) -> tuple[np.ndarray, ...]:
+        """``delta, any_sensed, nearest_distance, push_total, push_d_min`` of the robots of
+        ``seen`` (shapes ``(n,)``, ``(n,)``, ``(n,)``, ``(n, 2)``, ``(n,)``).
+
+        The simulator evaluates each transition's guard on a different subset of the robots; the
+        summary of a robot is kept (row ``slot`` of the controller state) and reused while the
+        time, the pose and (with sensor noise) the readings are exactly the same, so that it is
+        computed once per state. A row that misses is computed and returned directly, so the
+        result never depends on the cache.
+        """
+        ctx = seen.ctx
+        slots = np.clip(ctx.z[:, _SLOT], 0, None).astype(np.intp)
+        cache = self._summary
+        if slots.size and slots.max() >= cache.valid.size:
+            cache = self._summary = _SensorSummary.empty(2 * int(slots.max()) + 1, self.max_range.size)
+        if cache.t != ctx.t:
+            cache.t = ctx.t
+            cache.valid[:] = False
+        pose = ctx.x[:, :3]
+        columns = ("delta", "any_sensed", "nearest_distance", "push_total", "push_d_min")
+        if not cache.valid.any():
+            fresh = self._summarize(ctx.x[:, 2], ctx.ray_poses[self.sensor], seen.ranges, seen.p)
+            out = fresh
+            miss = slice(None)
+        else:
+            hit = cache.valid[slots] & (cache.x[slots] == pose).all(axis=1)
+            if self.noisy:
+                hit &= (cache.ranges[slots] == seen.ranges).all(axis=1)
+            out = [getattr(cache, column)[slots] for column in columns]
+            if hit.all():
+                return tuple(out)
+            miss = ~hit
+            fresh = self._summarize(ctx.x[miss, 2], ctx.ray_poses[self.sensor][miss], seen.ranges[miss], seen.p[miss])
+            for array, value in zip(out, fresh):
+                array[miss] = value
+        rows = slots[miss]
+        for value, column in zip(fresh, columns):
+            getattr(cache, column)[rows] = value
+        cache.x[rows] = pose[miss]
+        if self.noisy:
+            cache.ranges[rows] = seen.ranges[miss]
+        cache.valid[rows] = True
+        return tuple(out)
+
+    def _summarize(self, theta: np.ndarray, ray_poses: np.ndarray, ranges: np.ndarray,
+                   p: np.ndarray) -> list[np.ndarray]:
+        """The sensor summary computed from scratch, in (n, K) components (the hot path; it
+        equals :func:`avoid_obstacle_input`'s pushes and :func:`sensed_points`' points)."""
+        n = ranges.shape[0]
+        sensed = ranges < self.max_range
+        any_sensed = sensed.any(axis=1)
+        nearest = np.full(n, np.inf)
+        total = np.zeros((n, 2))
+        d_min = np.full(n, np.inf)
+        rows = np.flatnonzero(any_sensed)
+        if rows.size:
+            r = ranges[rows]
+            c = np.cos(theta[rows])[:, None]
+            s = np.sin(theta[rows])[:, None]
+            ex = (p[rows, 0, None] - ray_poses[rows, :, 0]) - r * (c * self._ray_cos - s * self._ray_sin)
+            ey = (p[rows, 1, None] - ray_poses[rows, :, 1]) - r * (s * self._ray_cos + c * self._ray_sin)
+            d2 = ex * ex + ey * ey
+            d = np.sqrt(d2)
+            seen = sensed[rows]
+            nearest[rows] = np.min(np.where(seen, d, np.inf), axis=1)
+            g = self.gains
+            coef = np.where(seen, self._ao_numerator / (np.maximum(d, _TINY) * (d2 + g.eps_ao)), 0.0)
+            total[rows, 0] = np.sum(coef * ex, axis=1)
+            total[rows, 1] = np.sum(coef * ey, axis=1)
+            if (self.ao_weights > 0).all():
+                d_min[rows] = nearest[rows]
+            else:
+                d_min[rows] = np.min(np.where(seen & (self.ao_weights > 0), d, np.inf), axis=1)
+        return [ranges.min(axis=1), any_sensed, nearest, total, d_min]
+
     def goal_error(self, ctx: Context) -> np.ndarray:
         return _norm(self.goal - self.regulated_point(ctx.x))
 
@@ -549,6 +754,7 @@ class GtgAoFw(Controller):
         z[:, _F] = x0[:, 2]
         z[:, _DTAU] = self.goal_error(ctx)
         z[:, _WX:_WY + 1] = x0[:, :2]
+        z[:, _SLOT] = np.arange(x0.shape[0])
         return z
 
     # ------------------------------------------------------------------ flows
@@ -560,8 +766,16 @@ class GtgAoFw(Controller):
             ell = self.gains.offset
             return np.stack([c * u[:, 0] + s * u[:, 1], (c * u[:, 1] - s * u[:, 0]) / ell], axis=1)
         error = wrap_angle(np.arctan2(u[:, 1], u[:, 0]) - theta)
+        # near the antipode the wrapped error flips sign from one evaluation to the next (RK
+        # stages), which can freeze the robot; there it keeps turning the way it turns already
+        rate = self.heading_pid.measurement_rate(theta, ctx.z[:, _F])
+        turning = np.where(np.abs(rate) > 1e-6, np.sign(rate), 1.0)
+        error = np.where(np.abs(error) > math.pi - _ANTIPODE_BAND, turning * np.abs(error), error)
         omega, zdot[:, _I], zdot[:, _F] = self.heading_pid.output(error, ctx.z[:, _I], theta, ctx.z[:, _F])
-        return np.stack([np.minimum(_norm(u), self.gains.v0), omega], axis=1)
+        v = np.minimum(_norm(u), self.gains.v0)
+        if self.gains.slow_when_turning:
+            v = v * np.maximum(np.cos(error), 0.0)
+        return np.stack([v, omega], axis=1)
 
     def _flow_gtg(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         zdot = np.zeros_like(ctx.z)
@@ -570,12 +784,15 @@ class GtgAoFw(Controller):
 
     def _flow_ao(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         zdot = np.zeros_like(ctx.z)
-        return self._unicycle(ctx, self.perceive(ctx).u_ao, zdot), zdot
+        seen = self.perceive(ctx)
+        self._track_memory(seen, seen.sensed, zdot)
+        return self._unicycle(ctx, seen.u_ao, zdot), zdot
 
     def _flow_blended(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         zdot = np.zeros_like(ctx.z)
         seen = self.perceive(ctx)
         u = blended_input(seen.u_gtg, seen.u_ao, blend_weight(seen.delta, self.gains.beta))
+        self._track_memory(seen, seen.sensed, zdot)
         return self._unicycle(ctx, u, zdot), zdot
 
     def _flow_fw(self, side: float) -> Callable[[Context], tuple[np.ndarray, np.ndarray]]:
@@ -585,15 +802,18 @@ class GtgAoFw(Controller):
             g = self.gains
             zdot = np.zeros_like(ctx.z)
             seen = self.perceive(ctx)
-            candidates = seen.sensed & wall_side
+            candidates = seen.sensed & wall_side & (seen.point_distance <= g.d_wall_max)
             _, normal, distance = wall_estimate(seen.p, seen.points, candidates, seen.ranges, seen.wall_memory)
             u = follow_wall_input(normal, distance, side, g.v0, g.d_fw, g.k_fw)
-            # the remembered wall point follows the nearest sensed wall point (any point if none)
-            near, found = seen.nearest_point(np.where(candidates.any(axis=1)[:, None], candidates, seen.sensed))
-            zdot[:, _WX:_WY + 1] = np.where(found[:, None], (near - seen.wall_memory) / g.memory_tau, 0.0)
+            self._track_memory(seen, candidates, zdot)
             return self._unicycle(ctx, u, zdot), zdot
 
         return flow
+
+    def _track_memory(self, seen: _Perception, mask: np.ndarray, zdot: np.ndarray) -> None:
+        """The remembered point follows the nearest sensed point among ``mask (n, K)``."""
+        near, found = seen.nearest_point(mask)
+        zdot[:, _WX:_WY + 1] = np.where(found[:, None], (near - seen.wall_memory) / self.gains.memory_tau, 0.0)
 
     def _lyapunov_gtg(self, ctx: Context) -> np.ndarray:
         return 0.5 * self.goal_error(ctx) ** 2
@@ -609,7 +829,8 @@ class GtgAoFw(Controller):
         def guard(ctx: Context) -> np.ndarray:
             seen = self.perceive(ctx)
             ok = (seen.delta >= self.gains.d_safe) & (seen.delta <= self.gains.d_at_obstacle)
-            cw = clockwise_preferred(seen.u_gtg, seen.u_ao)
+            side = ctx.z[:, _SIDE]
+            cw = np.where(side == 0, clockwise_preferred(seen.u_gtg, seen.u_ao), side < 0)
             return ok & (cw if clockwise else ~cw)
 
         return guard
@@ -625,7 +846,7 @@ class GtgAoFw(Controller):
 
     def _guard_safe_goal_closer(self, ctx: Context) -> np.ndarray:
         seen = self.perceive(ctx)
-        return (seen.delta >= self.gains.d_safe) & ~seen.blocking
+        return (seen.delta >= self.gains.d_safe) & seen.goal_closer
 
     def _guard_progress_clear(self, ctx: Context) -> np.ndarray:
         seen = self.perceive(ctx)
@@ -637,18 +858,30 @@ class GtgAoFw(Controller):
         return (seen.delta < self.gains.d_blend) & seen.blocking
 
     def _guard_nothing_sensed(self, ctx: Context) -> np.ndarray:
-        return ~self.perceive(ctx).any_sensed
+        seen = self.perceive(ctx)
+        gone = _norm(seen.p - seen.wall_memory) > self.gains.d_wall_max
+        return ~seen.any_sensed & gone
 
     def _guard_goal_closer(self, ctx: Context) -> np.ndarray:
-        return ~self.perceive(ctx).blocking
+        return self.perceive(ctx).goal_closer
 
     # ------------------------------------------------------------------ resets
     def _reset_integral(self, ctx: Context) -> np.ndarray:
+        """Any switch restarts the heading integral (sim.I.am restarts its controllers)."""
         z = ctx.z.copy()
         z[:, _I] = 0.0
         return z
 
-    def _reset_wall(self, *, keep_d_tau: bool) -> Callable[[Context], np.ndarray]:
+    def _reset_episode_end(self, ctx: Context) -> np.ndarray:
+        """Back to GTG: the obstacle episode ends (no wall side)."""
+        z = self._reset_integral(ctx)
+        z[:, _SIDE] = 0.0
+        return z
+
+    def _reset_wall(self, *, keep_d_tau: bool, side: float | None) -> Callable[[Context], np.ndarray]:
+        """Entering FW or AO: remember the nearest sensed point; a new obstacle episode sets
+        ``d_tau``; ``side`` (+1 ccw, -1 cw, 0 undecided, None kept) is the episode's wall side."""
+
         def reset(ctx: Context) -> np.ndarray:
             z = self._reset_integral(ctx)
             seen = self.perceive(ctx)
@@ -656,6 +889,8 @@ class GtgAoFw(Controller):
             z[:, _WX:_WY + 1] = np.where(found[:, None], near, z[:, _WX:_WY + 1])
             if not keep_d_tau:
                 z[:, _DTAU] = seen.goal_distance
+            if side is not None:
+                z[:, _SIDE] = side
             return z
 
         return reset
@@ -668,7 +903,8 @@ class GtgAoFw(Controller):
 
     def _detail_direction(self, ctx: Context) -> list[str]:
         seen = self.perceive(ctx)
-        cw = clockwise_preferred(seen.u_gtg, seen.u_ao)
+        side = ctx.z[:, _SIDE]
+        cw = np.where(side == 0, clockwise_preferred(seen.u_gtg, seen.u_ao), side < 0)
         return [f"direction={'cw' if c else 'ccw'}, reading={d:.4g} m, distance_to_goal={r:.4g} m"
                 for c, d, r in zip(cw, seen.delta, seen.goal_distance)]
 
