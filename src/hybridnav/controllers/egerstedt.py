@@ -89,6 +89,8 @@ __all__ = [
     "follow_wall_input",
     "clockwise_preferred",
     "sensed_points",
+    "Perception",
+    "replay_perception",
 ]
 
 GO_TO_GOAL = "go_to_goal"
@@ -457,7 +459,7 @@ class _SensorSummary:
                    np.zeros(n, bool), np.zeros(n), np.zeros((n, 2)), np.zeros(n))
 
 
-class _Perception:
+class Perception:
     """Everything the laws and guards read for the robots of one context (shapes ``(n, ...)``).
 
     The sensor summary (smallest reading, nearest sensed point, AO pushes) comes from the
@@ -657,8 +659,8 @@ class GtgAoFw(Controller):
         ell = self.gains.offset
         return x[:, :2] + ell * np.stack([np.cos(x[:, 2]), np.sin(x[:, 2])], axis=1)
 
-    def perceive(self, ctx: Context) -> _Perception:
-        return _Perception(self, ctx)
+    def perceive(self, ctx: Context) -> Perception:
+        return Perception(self, ctx)
 
     def reading_points(self, theta: np.ndarray, origin: np.ndarray, ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World-frame reading points ``(n, K, 2)`` and the sensed mask ``(n, K)`` from the
@@ -671,7 +673,7 @@ class GtgAoFw(Controller):
         points[..., 1] = origin[..., 1] + ranges * (s * self._ray_cos + c * self._ray_sin)
         return points, ranges < self.max_range
 
-    def sensor_summary(self, seen: _Perception) -> tuple[np.ndarray, ...]:
+    def sensor_summary(self, seen: Perception) -> tuple[np.ndarray, ...]:
         """``delta, any_sensed, nearest_distance, push_total, push_d_min`` of the robots of
         ``seen`` (shapes ``(n,)``, ``(n,)``, ``(n,)``, ``(n, 2)``, ``(n,)``).
 
@@ -810,7 +812,7 @@ class GtgAoFw(Controller):
 
         return flow
 
-    def _track_memory(self, seen: _Perception, mask: np.ndarray, zdot: np.ndarray) -> None:
+    def _track_memory(self, seen: Perception, mask: np.ndarray, zdot: np.ndarray) -> None:
         """The remembered point follows the nearest sensed point among ``mask (n, K)``."""
         near, found = seen.nearest_point(mask)
         zdot[:, _WX:_WY + 1] = np.where(found[:, None], (near - seen.wall_memory) / self.gains.memory_tau, 0.0)
@@ -917,3 +919,54 @@ class GtgAoFw(Controller):
         seen = self.perceive(ctx)
         return [f"distance_to_goal={r:.4g} m < d_tau={dt:.4g} m, <unit u_ao, unit u_gtg>={c:.3g}"
                 for r, dt, c in zip(seen.goal_distance, ctx.z[:, _DTAU], seen.shot)]
+
+
+# --------------------------------------------------------------------------- replay
+def replay_perception(trace: Any, samples: Any, *, run: int = 0, robot: int = 0) -> Perception:
+    """What a ``gtg_ao_fw`` robot perceived at recorded samples of a trace (re-measured).
+
+    The readings are measured again at the recorded poses (other robots' bodies included), with
+    the recorded controller state, so guards and laws can be re-evaluated after a run, e.g. to
+    check that every exit from follow-wall had progress and a clear shot. Exact for noise-free
+    sensors and a trace recorded at every step (``every = 1``).
+
+    Parameters
+    ----------
+    trace : Trace
+        From :func:`hybridnav.simulate` of a scenario whose robot ``robot`` runs ``gtg_ao_fw``.
+    samples : array_like of int, shape (s,)
+        Sample indices into ``trace.t``.
+    run, robot : int
+        Which run and which robot (index into ``trace.robot_names``).
+
+    Returns
+    -------
+    Perception
+        For ``s`` "robots" (the samples), with ``ctrl`` the rebuilt controller.
+    """
+    from hybridnav.scenario import build_groups, build_world
+
+    scenario = trace.scenario
+    world = build_world(scenario.spec.world)
+    groups = build_groups(scenario, world)
+    name = trace.robot_names[robot]
+    group = next(g for g in groups if name in g.names)
+    ctrl = group.controller
+    if not isinstance(ctrl, GtgAoFw):
+        raise TypeError(f"robot {name!r} does not run gtg_ao_fw (its controller is {ctrl.type!r})")
+    ring = group.sensors[ctrl.sensor]
+    k = np.asarray(samples, dtype=np.intp).reshape(-1)
+    x = trace.pose[run, robot, k]
+    z = np.array(trace.controller_state[robot][run, k], dtype=float)
+    discs = None
+    if len(trace.robot_names) > 1:
+        radii = np.array([g.model.radius for g in groups for _ in g.names])
+        discs = np.concatenate([trace.pose[run, :, k, :2].transpose(1, 0, 2),
+                                np.broadcast_to(radii, (k.size, radii.size))[..., None]], axis=2)
+        discs[:, robot, 2] = 0.0
+    ranges = ring.measure(x, world, discs=discs)
+    z[:, _SLOT] = np.arange(k.size)
+    ctrl._summary = _SensorSummary.empty(k.size, ring.n_rays)
+    ctx = Context(t=math.nan, x=x, z=z, ranges={ctrl.sensor: ranges}, ray_poses={ctrl.sensor: ring.ray_poses(x)},
+                  world=world, index=np.zeros(k.size, np.intp))
+    return ctrl.perceive(ctx)

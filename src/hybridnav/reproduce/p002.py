@@ -1,39 +1,255 @@
-"""Seed 002 (Armah et al., AJEAS 2014): Corke's controllers and Egerstedt's navigation."""
+"""Seed 002 (Armah et al., AJEAS 2014): Corke's controllers and Egerstedt's navigation.
+
+Every number is produced from a bundled ``002-*`` scenario; each row's note says which parts of
+its set-up are reconstructed ([R]) or chosen here ([D]) — the scenario descriptions say more.
+Tolerances follow SPEC §2.5.
+"""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from hybridnav.data import scenario_path
 from hybridnav.reproduce._report import PaperResult, Row
-from hybridnav.scenario import load_scenario
+from hybridnav.scenario import load_scenario, scenario_from_dict
 from hybridnav.sim import simulate
+
+__all__ = ["reproduce", "follow_wall_exits", "blend_weights"]
 
 TITLE = "Armah et al. 2014 — Corke controllers, Egerstedt GTG/AO/FW navigation"
 
+_FW = ("follow_wall_cw", "follow_wall_ccw")
 
-def _move_to_point(out_dir: Path) -> tuple[list[Path], list[Row]]:
+
+def _paths_figure(trace: Any, title: str, path: Path) -> Path:
     from hybridnav.viz import plot_paths, save_figure
 
+    handle = plot_paths(trace)
+    handle.axes.set_title(title)
+    return save_figure(handle.figure, path)
+
+
+def _move_to_point(out_dir: Path) -> tuple[list[Path], list[Row]]:
     scenario = load_scenario(scenario_path("002-move-to-point"))
     trace = simulate(scenario)
     final = trace.metrics[0]["robot"]["final"]
     goal = np.array(scenario.controllers[0].goal)
     error = float(np.hypot(*(np.array(final[:2]) - goal)))
-    handle = plot_paths(trace)
-    handle.axes.set_title("Move to a point (paper Fig. 21)")
-    fig = save_figure(handle.figure, out_dir / "move_to_point.png")
+    fig = _paths_figure(trace, "Move to a point (paper Fig. 21)", out_dir / "move_to_point.png")
     rows = [
         Row("002", "move to point: final (x, y)", (4.9920, 5.0036), (final[0], final[1]), "info",
-            None, "start heading [R]; limits [D]"),
+            None, "start (5, 9, pi) [R]; K_v = 8 as printed [R]; limits [D]"),
         Row("002", "move to point: final distance to goal (m)", 0.0088, error, "<= 0.01",
             error <= 0.01, "SPEC 002 §2.5 check 1"),
     ]
     return [fig], rows
 
 
+def _pose_polar(trace: Any, goal: np.ndarray, direction: float) -> np.ndarray:
+    from hybridnav.controllers.pose import pose_polar_coordinates
+
+    x = trace.pose[0, 0, : int(trace.n_recorded[0])]
+    rho, alpha, beta = pose_polar_coordinates(x[:, 0], x[:, 1], x[:, 2], goal[0], goal[1], goal[2], direction)
+    return np.stack([rho, alpha, beta], axis=1)
+
+
+def _move_to_pose(out_dir: Path) -> tuple[list[Path], list[Row]]:
+    scenario = load_scenario(scenario_path("002-move-to-pose"))
+    trace = simulate(scenario)
+    cfg = scenario.controllers[0]
+    goal = np.array(cfg.goal, dtype=float)
+    m = trace.metrics[0]["robot"]
+    final = np.array(m["final"])
+    rho = float(np.hypot(*(final[:2] - goal[:2])))
+    heading_error = abs(math.remainder(final[2] - goal[2], 2 * math.pi))
+    direction = float(trace.controller_state[0][0, 0, 0])
+    # without the stop rule (rho, alpha, beta) -> 0
+    data = scenario.spec.model_dump(mode="python")
+    data["robots"][0]["controller"] = {**cfg.model_dump(mode="python"), "stop_at_goal": False}
+    data["sim"].update(duration=20.0, stop="duration")
+    free = simulate(scenario_from_dict(data))
+    polar = _pose_polar(free, goal, direction)
+    # alpha and beta are undefined at rho = 0: judge while rho is still resolved
+    resolved = polar[:, 0] > 1e-9
+    residual = float(np.abs(polar[resolved]).max(axis=1).min())
+    fig = _paths_figure(trace, "Move to a pose (paper Fig. 22), reverse driving", out_dir / "move_to_pose.png")
+    reported = (4.9451, 5.0004, 2.7693)
+    position_gap = float(np.hypot(final[0] - reported[0], final[1] - reported[1]))
+    rows = [
+        Row("002", "move to pose: final (x, y, theta)", reported, tuple(final), "position within 0.01 m",
+            position_gap <= 0.01, "start (9, 5, 0) and goal (5, 5, pi) [R]; Corke limits [D]; reverse driving"),
+        Row("002", "move to pose: rho at the stop (m)", 0.0549, rho, "0.05 ± 0.005 (stop rule rho < 0.05 [R])",
+            abs(rho - 0.05) <= 0.005, "SPEC §2.5 check 2"),
+        Row("002", "move to pose: |theta - theta*| at the stop (rad)", 0.372, heading_error,
+            "> heading_tol 0.05 (not yet converged)", heading_error > 0.05, "SPEC §2.5 check 2"),
+        Row("002", "move to pose without stop rule: smallest max |(rho, alpha, beta)| in 20 s", 0.0, residual,
+            "<= 1e-3", residual <= 1e-3,
+            "SPEC §2.5 check 2, judged while rho > 1e-9 (alpha, beta are undefined at rho = 0); reverse driving"),
+    ]
+    return [fig], rows
+
+
+def _follow_line(out_dir: Path) -> tuple[list[Path], list[Row]]:
+    from hybridnav.controllers.line import line_distance, line_heading
+
+    scenario = load_scenario(scenario_path("002-follow-line"))
+    trace = simulate(scenario)
+    cfg = scenario.controllers[0]
+    x = trace.pose[0, 0, -1]
+    d = float(line_distance(x[0], x[1], cfg.line))
+    heading = abs(math.remainder(x[2] - line_heading(cfg.line), 2 * math.pi))
+    fig = _paths_figure(trace, "Follow a line (paper Fig. 23)", out_dir / "follow_line.png")
+    rows = [
+        Row("002", "follow line: |d| at 20 s (m)", 0.0, abs(d), "< 1e-4", abs(d) < 1e-4,
+            "line (1, -2, 4) and start (8, 5, pi/2) [D]; SPEC §2.5 check 3"),
+        Row("002", "follow line: |theta - theta*| at 20 s (rad)", 0.0, heading, "< 1e-3", heading < 1e-3,
+            "SPEC §2.5 check 3"),
+    ]
+    return [fig], rows
+
+
+def _follow_circle(out_dir: Path) -> tuple[list[Path], list[Row]]:
+    scenario = load_scenario(scenario_path("002-follow-circle"))
+    trace = simulate(scenario)
+    ctrl_cfg = scenario.controllers[0]
+    n = int(trace.n_recorded[0])
+    t = trace.t[:n]
+    x = trace.pose[0, 0, :n]
+    sign = -1.0 if ctrl_cfg.direction == "cw" else 1.0
+    phi = ctrl_cfg.phase + sign * 2 * math.pi * ctrl_cfg.frequency * t
+    target = np.array(ctrl_cfg.center) + ctrl_cfg.radius * np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    error = np.hypot(*(target - x[:, :2]).T) - ctrl_cfg.gains.distance
+    last = t >= t[-1] - 5.0
+    worst = float(np.abs(error[last]).max())
+    speed = float(trace.speed[0, 0, n - 1, 0])
+    integral_speed = float(ctrl_cfg.gains.K_i * trace.controller_state[0][0, n - 1, 0])
+    fig = _paths_figure(trace, "Follow a circle (paper Fig. 24)", out_dir / "follow_circle.png")
+    rows = [
+        Row("002", "follow circle: max |e| over the last 5 s (m)", 0.0, worst, "< 1e-3", worst < 1e-3,
+            "d* = 0.05, K_h = 5, start (0, 0, 0) [D]; SPEC §2.5 check 4"),
+        Row("002", "follow circle: speed held by the integral K_i ∫e (m/s)", speed, integral_speed,
+            "within 2 % of v", abs(integral_speed - speed) <= 0.02 * abs(speed), "SPEC §2.5 check 4"),
+    ]
+    return [fig], rows
+
+
+def follow_wall_exits(trace: Any, *, run: int = 0, robot: int = 0) -> list[dict[str, Any]]:
+    """Every follow-wall exit to GTG of a ``gtg_ao_fw`` robot with the progress and clear-shot
+    values re-evaluated from the trace (``distance``, ``d_tau``, ``shot``, ``progress``, ``clear``)."""
+    from hybridnav.controllers.egerstedt import replay_perception
+
+    name = trace.robot_names[robot]
+    events = [e for e in trace.events_of(run, name) if e.source in _FW and e.target == "go_to_goal"]
+    if not events:
+        return []
+    samples = [int(np.argmin(np.abs(trace.t - e.t))) for e in events]
+    seen = replay_perception(trace, samples, run=run, robot=robot)
+    gains = seen.ctrl.gains
+    d_tau = seen.ctx.z[:, 2]
+    out = []
+    for i, e in enumerate(events):
+        out.append({"t": e.t, "distance": float(seen.goal_distance[i]), "d_tau": float(d_tau[i]),
+                    "shot": float(seen.shot[i]),
+                    "progress": bool(seen.goal_distance[i] < d_tau[i] - gains.progress_margin),
+                    "clear": bool(seen.shot[i] > 0)})
+    return out
+
+
+def blend_weights(trace: Any, *, run: int = 0, robot: int = 0) -> np.ndarray:
+    """``sigma(Delta)`` at every recorded sample in the blended mode (re-measured)."""
+    from hybridnav.controllers.egerstedt import blend_weight, replay_perception
+
+    names = trace.mode_names[robot]
+    if "blended" not in names:
+        return np.zeros(0)
+    n = int(trace.n_recorded[run])
+    samples = np.flatnonzero(trace.mode[run, robot, :n] == names.index("blended"))
+    if samples.size == 0:
+        return np.zeros(0)
+    seen = replay_perception(trace, samples, run=run, robot=robot)
+    return blend_weight(seen.delta, seen.ctrl.gains.beta)
+
+
+def _navigation_checks(trace: Any) -> tuple[dict[str, Any], list[dict[str, Any]], np.ndarray]:
+    m = trace.metrics[0][trace.robot_names[0]]
+    return m, follow_wall_exits(trace), blend_weights(trace)
+
+
+def _navigation(out_dir: Path) -> tuple[list[Path], list[Row], list[str]]:
+    from hybridnav.viz import plot_modes, save_figure
+
+    figures: list[Path] = []
+    rows: list[Row] = []
+    notes: list[str] = []
+    scenario = load_scenario(scenario_path("002-navigation"))
+    trace = simulate(scenario)
+    m, exits, sigma = _navigation_checks(trace)
+    final = np.array(m["final"])
+    goal = np.array(scenario.controllers[0].goal)
+    gap = float(np.hypot(*(final[:2] - goal)))
+    figures.append(_paths_figure(trace, "Navigation, sim.I.am set-up (paper Fig. 25a)", out_dir / "navigation.png"))
+    handle = plot_modes(trace)
+    handle.axes.set_title("Navigation: mode timeline")
+    figures.append(save_figure(handle.figure, out_dir / "navigation_modes.png"))
+    fw_ok = all(e["progress"] and e["clear"] for e in exits)
+    rows += [
+        Row("002", "navigation: final (x, y, theta)", (1.0077, 0.9677, 1.1059), tuple(final), "info", None,
+            "obstacle layout [R]; goal (1, 1) [R]; goal_radius 0.035 [R]; Khepera III working set"),
+        Row("002", "navigation: final distance to (1, 1) (m)", 0.0332, gap, "<= 0.04", gap <= 0.04,
+            "SPEC §2.5 check 6"),
+        Row("002", "navigation: time to the goal (s)", 35.0, m["t_goal"], "about 35 s (info)", None,
+            "the path length depends on the reconstructed layout"),
+        Row("002", "navigation: goal reached without contact", True,
+            bool(m["reached_goal"] and not m["collided"]), "reached, min clearance > 0",
+            bool(m["reached_goal"] and not m["collided"]), f"min clearance {m['min_clearance']:.3f} m; check 5"),
+        Row("002", "navigation: follow-wall left only with progress and clear shot", True, fw_ok,
+            f"all {len(exits)} exits", fw_ok, "re-evaluated from the trace; SPEC §2.5 check 5"),
+        Row("002", "navigation: sigma(Delta) range in the blended mode", "[0, 1]",
+            (float(sigma.min()), float(sigma.max())) if sigma.size else "not blended",
+            "within [0, 1]", bool(sigma.size == 0 or (sigma.min() >= 0 and sigma.max() <= 1)), "check 5"),
+    ]
+    timeline = ", ".join(f"{e.t:.2f} s {e.source} -> {e.target} ({e.reason})" for e in trace.events_of(0))
+    notes.append(f"Navigation mode timeline: {timeline}.")
+
+    x80 = load_scenario(scenario_path("002-navigation-x80sv"))
+    trace = simulate(x80)
+    m, exits, _ = _navigation_checks(trace)
+    final = np.array(m["final"])
+    figures.append(_paths_figure(trace, "Navigation, Dr Robot X80SV (paper Fig. 25b)", out_dir / "navigation_x80sv.png"))
+    rows += [
+        Row("002", "X80SV: final (x, y, theta)", (2.0197, 0.0266, 0.0096), tuple(final), "info", None,
+            "box layout [R]; IR ring [D]; heading PID instead of the motor-level PIDs [R]"),
+        Row("002", "X80SV: target (2, 0) reached without contact", True,
+            bool(m["reached_goal"] and not m["collided"]), "reached, min clearance > 0",
+            bool(m["reached_goal"] and not m["collided"]), f"min clearance {m['min_clearance']:.3f} m"),
+    ]
+    for name, title in (("002-u-trap", "U-shaped trap"), ("002-corridor", "L-shaped corridor"),
+                        ("002-office", "Office floor")):
+        trace = simulate(load_scenario(scenario_path(name)))
+        m, exits, _ = _navigation_checks(trace)
+        ok = bool(m["reached_goal"] and not m["collided"] and all(e["progress"] and e["clear"] for e in exits))
+        figures.append(_paths_figure(trace, f"Navigation: {title} [D]", out_dir / f"{name[4:]}.png"))
+        rows.append(Row("002", f"{title}: goal reached, no contact, FW exits valid", True, ok,
+                        "reached, min clearance > 0", ok,
+                        f"t_goal {m['t_goal']} s, min clearance {m['min_clearance']:.3f} m, {m['switches']} switches"))
+    return figures, rows, notes
+
+
 def reproduce(out_dir: Path) -> PaperResult:
-    figures, rows = _move_to_point(out_dir)
-    return PaperResult("002", TITLE, figures=figures, rows=rows)
+    figures: list[Path] = []
+    rows: list[Row] = []
+    notes = [
+        "Reconstructions: move-to-point start (5, 9, pi); move-to-pose start (9, 5, 0) and goal (5, 5, pi) with "
+        "the stop rule rho < 0.05; line (1, -2, 4) from (8, 5, pi/2); circle d* = 0.05, K_h = 5; navigation "
+        "obstacle layout, goal radius and X80SV sensors. See docs/seed002.md.",
+    ]
+    for part in (_move_to_point, _move_to_pose, _follow_line, _follow_circle):
+        f, r = part(out_dir)
+        figures += f
+        rows += r
+    f, r, n = _navigation(out_dir)
+    return PaperResult("002", TITLE, figures=figures + f, rows=rows + r, notes=notes + n)
