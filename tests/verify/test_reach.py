@@ -186,3 +186,55 @@ def test_sampler_semantics_match_the_simulator_rules() -> None:
 
     ref = solve_ivp(f, (0, 0.3), [2.0, 0.0, 0.0], rtol=1e-11, atol=1e-13).y[:, -1]
     np.testing.assert_allclose(traj.states(np.array([0.3]))[0], ref, atol=1e-8)
+
+
+def test_speed_saturation_modes_are_enclosed() -> None:
+    """|v| <= v_max as extra attraction modes (the bundled seed-000 scene has v_max = 0.6)."""
+    system = reactive_limit_cycle_system(GOAL, [OBSTACLE], robot_radius=0.2, d_detect=1.0,
+                                         goal_radius=0.005, v_max=0.6)
+    box = Box.around([2.5, 0.0, 0.0], [0.03, 0.03, 0.03])
+    env = reach(system, box, 2.0, tol=1e-5)
+    assert env.complete, env.reason
+    assert env.modes_visited == ("attraction", "avoidance")
+    count, bad = envelope_violations(system, box, env, random=4)
+    assert not bad, bad[:3]
+
+
+def _scenario_dict(controller: dict, limits: dict | None = None) -> dict:
+    robot = {"name": "r1", "model": "unicycle", "radius": 0.2, "start": [2.0, 0.0, 0.0],
+             "controller": controller}
+    if limits:
+        robot["limits"] = limits
+    return {"version": 1, "name": "verify-test",
+            "world": {"obstacles": [{"circle": {"center": [5.0, 0.3], "radius": 0.5}, "id": "rock"}]},
+            "robots": [robot], "sim": {"dt": 0.01, "duration": 10.0},
+            "verify": {"horizon": 1.0, "initial_box": {"r1": {"x": 0.03, "y": 0.03, "theta": 0.01}},
+                       "max_splits": 1}}
+
+
+def test_verify_scenario_to_dir_writes_the_contract_files(tmp_path) -> None:
+    from hybridnav.scenario import scenario_from_dict
+    from hybridnav.verify import verify_scenario_to_dir
+
+    sc = scenario_from_dict(_scenario_dict({"type": "reactive_limit_cycle", "goal": [10.0, 0.0],
+                                            "goal_radius": 0.3, "d_detect": 1.0}, {"v_max": 0.6}))
+    doc = verify_scenario_to_dir(sc, tmp_path / "out")
+    r1 = doc["robots"]["r1"]
+    assert r1["safe"] is True and r1["min_clearance_lower_bound"] > 0
+    assert r1["reaches_goal"] is False
+    assert json.loads((tmp_path / "out" / "verdict.json").read_text()) == doc
+    rows = list(csv.reader((tmp_path / "out" / "envelope.csv").open()))
+    assert rows[0][:3] == ["robot", "t0", "t1"] and rows[1][0] == "r1"
+    assert float(rows[-1][2]) == pytest.approx(1.0)
+
+
+def test_unsupported_controllers_get_a_reason(tmp_path) -> None:
+    from hybridnav.scenario import scenario_from_dict
+    from hybridnav.verify import verify_scenario_to_dir
+
+    sc = scenario_from_dict(_scenario_dict({"type": "move_to_point", "goal": [5.0, 5.0]}))
+    doc = verify_scenario_to_dir(sc, tmp_path)
+    assert doc["robots"]["r1"] == {"safe": None, "min_clearance_lower_bound": None,
+                                   "reaches_goal": None, "modes_visited": [],
+                                   "reason": "not supported: controller move_to_point"}
+    assert not (tmp_path / "envelope.csv").exists()

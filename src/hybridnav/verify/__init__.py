@@ -11,6 +11,7 @@ from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace
 from hybridnav.verify._reach import Envelope, StepRecord, reach
 from hybridnav.verify._reactive import reactive_limit_cycle_system
+from hybridnav.verify._scenario import verify_scenario, verify_scenario_to_dir
 from hybridnav.verify._simulate import (HybridTrajectory, envelope_violations, sample_initial_states,
                                         simulate_hybrid)
 from hybridnav.verify._system import Box, Chart, Mode, Transition, VerifiableSystem
@@ -29,6 +30,8 @@ __all__ = [
     "verdict_document",
     "verdict_to_dict",
     "verify_reactive",
+    "verify_scenario",
+    "verify_scenario_to_dir",
     "verify_system",
     "write_envelope_csv",
     "write_envelopes_csv",

@@ -67,6 +67,7 @@ def ival_op(fn: Any, *args: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, 
     return np.asarray(r.lo, dtype=float), np.asarray(r.hi, dtype=float)
 
 
+_F64 = np.dtype(np.float64)
 _OPS = {"add": (0, ival.Interval.__add__), "sub": (1, ival.Interval.__sub__),
         "mul": (2, ival.Interval.__mul__), "div": (3, ival.Interval.__truediv__)}
 
@@ -78,6 +79,17 @@ def _pair_op(name: str, a: tuple[np.ndarray, np.ndarray],
         return ival_op(fn, a, b)
     from hybridnav.verify._kernels import elementwise
 
+    alo, ahi = a
+    blo, bhi = b
+    if (type(alo) is np.ndarray and type(blo) is np.ndarray and alo.dtype == _F64
+            and blo.dtype == _F64 and ahi.dtype == _F64 and bhi.dtype == _F64
+            and (alo.shape == blo.shape or blo.size == 1) and alo.flags.c_contiguous
+            and ahi.flags.c_contiguous and blo.flags.c_contiguous and bhi.flags.c_contiguous):
+        olo = np.empty(alo.shape)  # fast path: same shapes (or a scalar), contiguous float64
+        ohi = np.empty(alo.shape)
+        elementwise(code, alo.reshape(-1), ahi.reshape(-1), blo.reshape(-1), bhi.reshape(-1),
+                    olo.reshape(-1), ohi.reshape(-1))
+        return olo, ohi
     alo, ahi = np.asarray(a[0], dtype=float), np.asarray(a[1], dtype=float)
     blo, bhi = np.asarray(b[0], dtype=float), np.asarray(b[1], dtype=float)
     shape = np.broadcast_shapes(alo.shape, blo.shape)

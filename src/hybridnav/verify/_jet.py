@@ -163,12 +163,13 @@ class Jet:
         Coefficient ends (see the module notes).
     """
 
-    __slots__ = ("lo", "hi")
+    __slots__ = ("lo", "hi", "_sincos")
     __array_priority__ = 3000
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray):
         self.lo = lo
         self.hi = hi
+        self._sincos: tuple[Jet, Jet] | None = None  # sin and cos share one recurrence
 
     # ---- construction
     @staticmethod
@@ -436,10 +437,14 @@ class Jet:
         return Jet(lo[:, 0], hi[:, 0]), Jet(lo[:, 1], hi[:, 1])
 
     def sin(self) -> Jet:
-        return self.sincos()[0]
+        if self._sincos is None:
+            self._sincos = self.sincos()
+        return self._sincos[0]
 
     def cos(self) -> Jet:
-        return self.sincos()[1]
+        if self._sincos is None:
+            self._sincos = self.sincos()
+        return self._sincos[1]
 
     def sqrt(self) -> Jet:
         K = self.order

@@ -689,19 +689,37 @@ class _Engine:
 
 
 def _merge(sets: _Sets, max_boxes: int) -> _Sets:
-    """Hull pairs of neighbouring sets until at most ``max_boxes`` remain."""
-    while sets.n > max_boxes:
-        lo, hi = sets.lohner.box()
-        c = 0.5 * (lo + hi)
-        spread = np.ptp(c, axis=0)
-        order = np.argsort(c[:, int(np.argmax(spread))], kind="stable")
-        pairs = order[: 2 * (sets.n // 2)].reshape(-1, 2)
-        rest = order[2 * (sets.n // 2):]
-        m_lo = np.minimum(lo[pairs[:, 0]], lo[pairs[:, 1]])
-        m_hi = np.maximum(hi[pairs[:, 0]], hi[pairs[:, 1]])
-        merged = _Sets.from_boxes(m_lo, m_hi)
-        sets = _Sets.concat([merged, sets.take(rest)]) if rest.size else merged
-    return sets
+    """Replace pairs of sets by their hull until at most ``max_boxes`` remain, choosing the pairs
+    whose hull adds the least width (relative to the spread of the branch, coordinate by
+    coordinate)."""
+    if sets.n <= max_boxes:
+        return sets
+    lo, hi = sets.lohner.box()
+    scale = np.maximum(hi.max(axis=0) - lo.min(axis=0), 1e-300)
+    # cost of merging i and j: the largest relative width the hull adds to either
+    h_lo = np.minimum(lo[:, None, :], lo[None, :, :])
+    h_hi = np.maximum(hi[:, None, :], hi[None, :, :])
+    grow = (h_hi - h_lo) - np.maximum((hi - lo)[:, None, :], (hi - lo)[None, :, :])
+    cost = np.max(grow / scale, axis=2)
+    iu, ju = np.triu_indices(sets.n, k=1)
+    order = np.argsort(cost[iu, ju], kind="stable")
+    used = np.zeros(sets.n, bool)
+    pairs = []
+    need = sets.n - max_boxes
+    for k in order:
+        i, j = iu[k], ju[k]
+        if used[i] or used[j]:
+            continue
+        used[i] = used[j] = True
+        pairs.append((i, j))
+        if len(pairs) == need:
+            break
+    pairs_a = np.array(pairs)
+    merged = _Sets.from_boxes(np.minimum(lo[pairs_a[:, 0]], lo[pairs_a[:, 1]]),
+                              np.maximum(hi[pairs_a[:, 0]], hi[pairs_a[:, 1]]))
+    rest = np.flatnonzero(~used)
+    out = _Sets.concat([merged, sets.take(rest)]) if rest.size else merged
+    return _merge(out, max_boxes)
 
 
 def _bisect(sets: _Sets) -> _Sets:
@@ -881,6 +899,7 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             if lab not in visited:
                 visited.append(lab)
         t = t + h
+        stats["merges"] += sum(max(0, s.n - opt.max_boxes) for s in new_branches.values())
         branches = {k: _merge(s, opt.max_boxes) for k, s in new_branches.items() if s.n}
         stats["largest_batch"] = max([stats["largest_batch"]] + [s.n for s in branches.values()])
         if goal_time is None and system.goal_mode is not None and branches and \

@@ -58,6 +58,25 @@ def _attraction_centre(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
     return lc.unicycle_field(*z, v, w, xp)
 
 
+def _attraction_speed(z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+    return lc.attraction_input(*z, p["goal_x"], p["goal_y"], p["K"], p["l1"], xp)[0]
+
+
+def _saturated(sign: float):
+    """Attraction with the speed held at ``sign * v_max`` (the turn rate keeps its law)."""
+
+    def field(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        w = lc.attraction_input(*z, p["goal_x"], p["goal_y"], p["K"], p["l1"], xp)[1]
+        return lc.unicycle_field(*z, sign * p["v_max"], w, xp)
+
+    return field
+
+
+def _unsaturated(z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+    v = _attraction_speed(z, p, xp)
+    return xp.minimum(p["v_max"] - v, p["v_max"] + v)
+
+
 def _stopped(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
     return 0.0, 0.0, 0.0
 
@@ -142,7 +161,8 @@ def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_
                                 K: float = 0.5, l1: float = 0.15, Kp: float = 4.0,
                                 v_avoid: float = 0.4, margin: float = 0.3,
                                 d_detect: float = math.inf,
-                                goal_radius: float | None = None) -> VerifiableSystem:
+                                goal_radius: float | None = None,
+                                v_max: float | None = None) -> VerifiableSystem:
     """The seed-000 closed loop as a hybrid automaton for :func:`~hybridnav.verify.reach`.
 
     Parameters
@@ -159,6 +179,11 @@ def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_
         Sensing range for the detection test (m); ``inf`` for the bare ``D_PRO`` rule.
     goal_radius : float or None
         Adds the ``at_goal`` mode (the robot stops once the offset point is within it).
+    v_max : float or None
+        Speed saturation ``|v| <= v_max`` (the robot's limit, applied after the law): attraction
+        is split into ``attraction`` (unsaturated, invariant ``|v_law| < v_max``),
+        ``attraction:saturated`` and ``attraction:reverse`` (``v = ±v_max``, centre coordinates),
+        all labelled ``attraction``. The avoidance speed must be below it.
 
     Returns
     -------
@@ -176,8 +201,21 @@ def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_
     for i, (ox, oy, ro) in enumerate(obst):
         params[f"obstacle{i}_x"], params[f"obstacle{i}_y"], params[f"obstacle{i}_r"] = ox, oy, ro
     obs = [_Obstacle(i, float(d_detect)) for i in range(obst.shape[0])]
-    modes = [Mode("attraction", _attraction_offset, chart=_OFFSET, output_field=_attraction_centre)]
+    attraction_modes = ["attraction"]
     transitions: list[Transition] = []
+    if v_max is None:
+        modes = [Mode("attraction", _attraction_offset, chart=_OFFSET, output_field=_attraction_centre)]
+    else:
+        if not v_max > v_avoid:
+            raise ValueError(f"reactive_limit_cycle_system: v_max={v_max} must exceed v_avoid={v_avoid}")
+        params["v_max"] = float(v_max)
+        modes = [Mode("attraction", _attraction_offset, chart=_OFFSET, output_field=_attraction_centre,
+                      invariant=_unsaturated),
+                 Mode("attraction:saturated", _saturated(1.0), label="attraction",
+                      invariant=lambda z, p, xp: _attraction_speed(z, p, xp) - p["v_max"]),
+                 Mode("attraction:reverse", _saturated(-1.0), label="attraction",
+                      invariant=lambda z, p, xp: -p["v_max"] - _attraction_speed(z, p, xp))]
+        attraction_modes += ["attraction:saturated", "attraction:reverse"]
     names = {1.0: "cw", -1.0: "ccw"}
     for o in obs:
         for direction, tag in names.items():
@@ -193,8 +231,15 @@ def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_
             transitions.append(Transition(m.name, "at_goal", _goal_guard, "goal_reached"))
     for o in obs:
         for direction, tag in names.items():
-            transitions.append(Transition("attraction", f"avoidance:{o.i}:{tag}",
-                                          _entry_guard(obs, o.i, direction), "obstacle_blocking"))
+            for a in attraction_modes:
+                transitions.append(Transition(a, f"avoidance:{o.i}:{tag}",
+                                              _entry_guard(obs, o.i, direction), "obstacle_blocking"))
+    if v_max is not None:  # the saturation switches (identity resets); the target invariants decide
+        one = lambda z, p, xp: 1.0  # noqa: E731
+        transitions += [Transition("attraction", "attraction:saturated", one, "speed_saturated"),
+                        Transition("attraction", "attraction:reverse", one, "speed_saturated"),
+                        Transition("attraction:saturated", "attraction", None, "speed_unsaturated"),
+                        Transition("attraction:reverse", "attraction", None, "speed_unsaturated")]
     for o in obs:
         for tag in names.values():
             transitions.append(Transition(f"avoidance:{o.i}:{tag}", "attraction", None, "obstacle_cleared"))
