@@ -11,44 +11,60 @@ Point-model laws (SPEC §2.3; tags as there)
 - **AO** from the IR ring: each reading becomes a world-frame point ``p_i`` (the ray origin plus
   the range along the ray); every *sensed* point (reading below the sensor's maximum range) is a
   point obstacle pushing ``K_AO(d_i) (p - p_i)`` with ``K_AO(d) = c / (d (d^2 + eps))`` [R] and
-  ``d_i = ||p - p_i||``; the pushes are summed with sim.I.am's per-sensor gains (``ao_weights``,
-  all 1 for the Khepera III as in sim.I.am). With nothing sensed the remembered wall point
-  stands in (SPEC "Pitfalls": no reading is not a clear shot while following a wall).
+  ``d_i = ||p - p_i||``. ``u_AO`` points along the sum of the pushes weighted with sim.I.am's
+  per-sensor gains (``ao_weights``, all 1 for the Khepera III as in sim.I.am) and has the size of
+  the nearest point's push, ``c / (d_min^2 + eps)`` [R]. (sim.I.am sums ``p_i - x`` over all rays,
+  unsensed ones at maximum range included: that vector points forward when nothing is sensed,
+  which would make "nothing sensed" look like a clear shot.) With nothing sensed the remembered
+  wall point pushes instead (SPEC "Pitfalls").
 - **Blend** ``u = sigma u_GTG + (1 - sigma) u_AO``, ``sigma(Delta) = 1 - exp(-beta Delta)`` in [0, 1].
-- **FW** along the wall estimated from the sensed points on the wall side only (SPEC "Pitfalls"):
-  two or more points give the wall line through the two nearest, one point is circled, none
-  leaves the remembered wall point to circle. With ``n`` the unit normal from the wall to ``p``
-  and ``d`` the distance, ``u_FW = v0 unit(R(±pi/2) n - k_fw (d - d_fw) n)``: the paper's
-  ``alpha R(∓pi/2) u_AO`` plus a term that holds the distance ``d_fw`` [R]. Clockwise is the
+- **FW** along the wall estimated from the sensed points on the wall side only (SPEC "Pitfalls"),
+  within ``d_wall_max``: two or more points give the wall line through the two with the smallest
+  readings, one point is circled, none leaves the remembered wall point to circle. With ``n`` the
+  unit normal from the wall to ``p`` and ``d`` the distance,
+  ``u_FW = v0 unit(R(±pi/2) n - k_fw (d - d_fw) n)``: the paper's ``alpha R(∓pi/2) u_AO`` with the
+  wall normal for ``u_AO``, plus a term that holds the distance ``d_fw`` [R]. Clockwise is the
   geometric clockwise (obstacle on the right, ``R(-pi/2)``); the paper's eqs. 26-27 swap the labels.
 
 Distances in the guards (``Delta``) are IR readings, as in sim.I.am: the smallest reading of the
-ring, measured from the sensors (about the body surface). ``d_fw`` is from the centre to the wall.
+ring, measured from the sensors (about the body surface). ``d_fw`` is from ``p`` to the wall.
+"Clear shot" compares unit vectors: ``shot = <unit u_AO, unit u_GTG>``. An obstacle is
+*blocking* when its nearest sensed point is nearer than the goal (by ``blocking_margin``).
 
-Automaton (priority order; SPEC §2.3, Fig. 9 [R])
+Automaton (transitions in priority order; SPEC §2.3, Fig. 9 [R])
 
-======================  ===============================================  =================
-from                    guard (reason)                                   to
-======================  ===============================================  =================
-any                     ``||p - x_g|| <= goal_radius`` (goal_reached)    at_goal
-GTG, blended, FW        ``Delta < d_unsafe`` (unsafe)                    avoid_obstacle
-AO                      nothing within ``d_at_obstacle`` (obstacle_cleared)  go_to_goal
-AO                      ``Delta >= d_safe`` (safe_distance)              FW (direction rule)
-GTG, blended            ``Delta <= d_at_obstacle`` and no clear shot     FW (direction rule)
-                        (at_obstacle)
-FW                      ``||p - x_g|| < d_tau - progress_margin`` and    go_to_goal
-                        ``<u_AO, u_GTG> > 0`` (progress_and_clear_shot)
-GTG                     something sensed (obstacle_sensed), if blending  blended
-blended                 nothing sensed (obstacle_cleared)                go_to_goal
-======================  ===============================================  =================
+=====================  ============================================================  ===============
+from                   guard (``reason``)                                            to
+=====================  ============================================================  ===============
+any                    ``||p - x_g|| <= goal_radius`` (``goal_reached``)             at_goal
+GTG, blended           ``Delta < d_unsafe`` (``unsafe``); new episode                avoid_obstacle
+FW                     ``Delta < d_unsafe`` (``unsafe``)                             avoid_obstacle
+AO                     ``Delta > d_at_obstacle`` (``obstacle_cleared``)              go_to_goal
+AO                     ``Delta >= d_safe`` and the goal nearer than the obstacle     go_to_goal
+                       (``goal_closer_than_obstacle``)
+AO                     ``d_safe <= Delta <= d_at_obstacle`` (``safe_distance``)      FW (episode side)
+GTG, blended           ``Delta <= d_at_obstacle``, ``shot <= 0``, blocking           FW (direction rule)
+                       (``at_obstacle``); new episode
+FW                     ``||p - x_g|| < d_tau - progress_margin`` and                 go_to_goal
+                       ``shot > clear_shot_margin`` (``progress_and_clear_shot``)
+GTG                    ``Delta < d_blend`` and blocking (``obstacle_sensed``)        blended
+blended                nothing sensed and the remembered point beyond ``d_wall_max``  go_to_goal
+                       (``obstacle_cleared``)
+blended                the goal nearer than the obstacle                             go_to_goal
+                       (``goal_closer_than_obstacle``)
+=====================  ============================================================  ===============
 
-Direction rule: clockwise when ``<u_GTG, R(-pi/2) u_AO> > 0``, otherwise counter-clockwise.
-``d_tau := ||p - x_g||`` when an obstacle episode starts (GTG or blended into FW or AO); AO into FW
-keeps it, so the progress test refers to where the robot first met the obstacle. Entering FW also
-stores the nearest sensed point as the remembered wall point; while following, that memory
-tracks the nearest sensed wall point (``wall' = (p_near - wall) / memory_tau``). GTG is only left
-for FW when the goal lies behind the obstacle (no clear shot), so leaving FW on a clear shot
-does not fire the entry guard again at once.
+(without ``blending`` the blended rows and mode are absent). Direction rule: clockwise when
+``<u_GTG, R(-pi/2) u_AO> > 0``, otherwise counter-clockwise. An *obstacle episode* starts when GTG
+or blended enter FW or AO: ``d_tau := ||p - x_g||`` and the wall side is decided there (0 when the
+episode starts in AO). AO hands back to FW on the episode's side (the direction rule if it has
+none yet) and keeps ``d_tau``, so the progress test refers to where the robot met the obstacle.
+Entering FW, AO or blended stores the nearest sensed point as the remembered point; in those modes
+it tracks the nearest sensed (wall-side, in FW) point, ``m' = (p_near - m) / memory_tau``. GTG is
+left for FW only when there is no clear shot (``shot <= 0``) while FW is left only with
+``shot > clear_shot_margin``: the gap keeps a robot that slides along a wall parallel to the goal
+direction from chattering. Every switch restarts the heading integral (sim.I.am restarts its
+controllers).
 
 Unicycle mappings: ``pid`` tracks ``theta_d = atan2(u)`` with the heading PID (derivative on the
 measured heading) and ``v = min(||u||, v0) max(cos(theta_d ⊖ theta), 0)``; ``offset_point`` uses
@@ -645,9 +661,9 @@ class GtgAoFw(Controller):
                 Transition((GO_TO_GOAL,), BLENDED, self._guard_sensed_blocking, "obstacle_sensed",
                            reset=self._reset_wall(keep_d_tau=True, side=None), detail=self._detail_reading),
                 Transition((BLENDED,), GO_TO_GOAL, self._guard_nothing_sensed, "obstacle_cleared",
-                           reset=self._reset_integral, detail=self._detail_reading),
+                           reset=self._reset_episode_end, detail=self._detail_reading),
                 Transition((BLENDED,), GO_TO_GOAL, self._guard_goal_closer, "goal_closer_than_obstacle",
-                           reset=self._reset_integral, detail=self._detail_goal_closer),
+                           reset=self._reset_episode_end, detail=self._detail_goal_closer),
             ]
         self.automaton = self.with_goal(tuple(modes), tuple(transitions))
 
