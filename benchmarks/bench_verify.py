@@ -23,7 +23,13 @@ import time
 
 import numpy as np
 
-from hybridnav.verify import Box, reach, reactive_limit_cycle_system, sample_initial_states, simulate_hybrid
+from hybridnav.verify import (
+    Box,
+    reach,
+    reactive_limit_cycle_system,
+    sample_initial_states,
+    simulate_hybrid,
+)
 
 GOAL = (10.0, 0.0)
 OBSTACLES = [(5.0, 0.3, 0.5)]

@@ -21,7 +21,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-__all__ = ["ArrayNamespace", "numpy_namespace", "wrap_angle", "unwrap_like"]
+__all__ = ["ArrayNamespace", "numpy_namespace", "unwrap_like", "wrap_angle"]
 
 
 def wrap_angle(a: Any) -> Any:

@@ -13,7 +13,12 @@ import math
 import numpy as np
 import pytest
 
-from hybridnav.verify import Box, envelope_violations, reach, reactive_limit_cycle_system
+from hybridnav.verify import (
+    Box,
+    envelope_violations,
+    reach,
+    reactive_limit_cycle_system,
+)
 
 pytestmark = pytest.mark.slow
 

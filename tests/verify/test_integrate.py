@@ -137,7 +137,7 @@ def test_mode0_is_entered_exactly_on_sign_ambiguous_steps() -> None:
     expected = np.array([_determinate(lf) and _determinate(uf) for lf, uf in faces])
     assert (~used).any() and used.any()  # both kinds of steps occur
     np.testing.assert_array_equal(used, expected)
-    count, bad = envelope_violations(_attraction_system(), box, env, random=4)
+    _, bad = envelope_violations(_attraction_system(), box, env, random=4)
     assert not bad, bad[:3]
 
 

@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hybridnav.verify import IVal, Jet, NotSmooth, backend, interval_namespace as ixp, ode_taylor
+from hybridnav.verify import IVal, Jet, NotSmooth, backend, ode_taylor
+from hybridnav.verify import interval_namespace as ixp
 from hybridnav.verify._interval import sum_axis
 
 finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False)

@@ -67,7 +67,6 @@ def test_centre_form_of_attraction_matches_spec() -> None:
 def test_limit_cycle_field_and_jacobian(direction: float) -> None:
     xs, ys = RNG.uniform(-2, 2, 200), RNG.uniform(-2, 2, 200)
     Rc = 1.1
-    F1, F2 = lc.limit_cycle_field(xs, ys, Rc, direction, xp)
     # on the circle the field is tangent; clockwise turns negatively about the centre
     t = np.linspace(0, 2 * np.pi, 50)
     c1, c2 = lc.limit_cycle_field(Rc * np.cos(t), Rc * np.sin(t), Rc, direction, xp)

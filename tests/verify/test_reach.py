@@ -12,9 +12,19 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hybridnav.controllers.point import move_to_point_input
-from hybridnav.verify import (Box, Mode, Transition, VerifiableSystem, envelope_violations, reach,
-                              reactive_limit_cycle_system, verdict_document, verify_reactive,
-                              verify_system, write_envelope_csv)
+from hybridnav.verify import (
+    Box,
+    Mode,
+    Transition,
+    VerifiableSystem,
+    envelope_violations,
+    reach,
+    reactive_limit_cycle_system,
+    verdict_document,
+    verify_reactive,
+    verify_system,
+    write_envelope_csv,
+)
 from hybridnav.xp import numpy_namespace as nxp
 
 GOAL = (10.0, 0.0)
@@ -64,7 +74,7 @@ def test_initial_jump_at_time_zero_is_enclosed() -> None:
     env = reach(system, box, 0.8, tol=1e-5)
     assert env.complete, env.reason
     assert env.modes[0] == ("avoidance",)
-    count, bad = envelope_violations(system, box, env, random=4)
+    _, bad = envelope_violations(system, box, env, random=4)
     assert not bad, bad[:3]
 
 
@@ -78,7 +88,7 @@ def test_random_scenes_are_enclosed(ox, oy, ro, y0, th0, w, seed) -> None:
     box = Box.around([1.0, y0, th0], [w, w, w / 2])
     env = reach(system, box, 1.2, tol=1e-5)
     assert env.n_steps > 0
-    count, bad = envelope_violations(system, box, env, random=3, seed=seed)
+    _, bad = envelope_violations(system, box, env, random=3, seed=seed)
     assert not bad, bad[:3]
 
 
@@ -139,7 +149,7 @@ def test_plugged_in_move_to_point_law() -> None:
     box = Box.around([0.0, 0.0, 0.3], [0.02, 0.02, 0.02])
     env = reach(system, box, 1.5, strategy="taylor", tol=1e-5)
     assert env.complete, env.reason
-    count, bad = envelope_violations(system, box, env, random=4)
+    _, bad = envelope_violations(system, box, env, random=4)
     assert not bad, bad[:3]
     v = verify_system(system, box, 1.5, strategy="taylor", tol=1e-5, samples=2)
     assert v.safe is True and v.min_clearance_lower_bound == math.inf
@@ -196,7 +206,7 @@ def test_speed_saturation_modes_are_enclosed() -> None:
     env = reach(system, box, 2.0, tol=1e-5)
     assert env.complete, env.reason
     assert env.modes_visited == ("attraction", "avoidance")
-    count, bad = envelope_violations(system, box, env, random=4)
+    _, bad = envelope_violations(system, box, env, random=4)
     assert not bad, bad[:3]
 
 

@@ -23,7 +23,7 @@ import numpy as np
 from hybridnav.verify._interval import IVal
 from hybridnav.verify._jet import Jet, ode_taylor
 
-__all__ = ["face_boxes", "face_signs", "bounding_rhs"]
+__all__ = ["bounding_rhs", "face_boxes", "face_signs"]
 
 Rhs = Callable[[Sequence[Any]], Sequence[Any]]
 

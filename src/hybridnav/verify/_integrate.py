@@ -31,7 +31,7 @@ from hybridnav.verify import _kernels as kern
 from hybridnav.verify._interval import IVal, iadd, imul, isub, kernels_enabled, sum_axis
 from hybridnav.verify._jet import ode_taylor
 
-__all__ = ["LohnerSet", "apriori_enclosure", "lohner_step", "direct_step", "StepOutcome"]
+__all__ = ["LohnerSet", "StepOutcome", "apriori_enclosure", "direct_step", "lohner_step"]
 
 IntervalRhs = Callable[[Sequence[IVal]], Sequence[Any]]
 JetRhs = Callable[[Sequence[Any]], Sequence[Any]]
@@ -221,7 +221,7 @@ def _inverse_enclosure(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ``||F||_inf <= delta / (1 - delta)``, so ``Q^-1 = Q^T + F Q^T`` and
     ``|(F Q^T)_ij| <= ||F||_inf max_k |Q_jk|``.
     """
-    N, d, _ = Q.shape
+    d = Q.shape[1]
     Qt = np.ascontiguousarray(np.swapaxes(Q, 1, 2))
     G = matmat((Qt, Qt), (Q, Q))
     eye = np.eye(d)

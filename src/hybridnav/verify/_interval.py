@@ -10,13 +10,24 @@ midpoint) say how they stay rigorous.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Self
 
 import ival
 import numpy as np
 
-__all__ = ["IVal", "as_ival", "PI", "TWO_PI", "NotSmooth", "backend", "iadd", "isub", "imul",
-           "idiv", "isqr"]
+__all__ = [
+    "PI",
+    "TWO_PI",
+    "IVal",
+    "NotSmooth",
+    "as_ival",
+    "backend",
+    "iadd",
+    "idiv",
+    "imul",
+    "isqr",
+    "isub",
+]
 
 _new = object.__new__
 
@@ -35,7 +46,7 @@ class backend:
         self.kernels = kernels
         self.saved = _BACKEND["kernels"]
 
-    def __enter__(self) -> backend:
+    def __enter__(self) -> Self:
         _BACKEND["kernels"] = self.kernels
         return self
 
@@ -170,7 +181,7 @@ class IVal:
         in the model as the doubles the simulator uses).
     """
 
-    __slots__ = ("lo", "hi")
+    __slots__ = ("hi", "lo")
     __array_priority__ = 2000
 
     def __init__(self, lo: Any, hi: Any = None):

@@ -29,8 +29,19 @@ import ival
 import numpy as np
 
 from hybridnav.verify import _kernels as kern
-from hybridnav.verify._interval import (TWO_PI, IVal, NotSmooth, as_ival, iadd, idiv, imul, isub,
-                                        ival_op, kernels_enabled, sum_axis)
+from hybridnav.verify._interval import (
+    TWO_PI,
+    IVal,
+    NotSmooth,
+    as_ival,
+    iadd,
+    idiv,
+    imul,
+    isub,
+    ival_op,
+    kernels_enabled,
+    sum_axis,
+)
 
 __all__ = ["Jet", "ode_taylor"]
 
@@ -163,7 +174,7 @@ class Jet:
         Coefficient ends (see the module notes).
     """
 
-    __slots__ = ("lo", "hi", "_sincos")
+    __slots__ = ("_sincos", "hi", "lo")
     __array_priority__ = 3000
 
     def __init__(self, lo: np.ndarray, hi: np.ndarray):

@@ -17,20 +17,22 @@ Layouts: interval arrays are pairs of float64 arrays ``(lo, hi)``; Jets are ``(K
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
 __all__ = [
     "elementwise",
-    "jet_mul",
-    "jet_square",
+    "imatmul",
     "jet_div",
     "jet_exp",
+    "jet_mul",
+    "jet_scale",
     "jet_sincos",
     "jet_sqrt",
+    "jet_square",
     "jet_tanh",
-    "jet_scale",
-    "imatmul",
 ]
 
 _INF = np.inf
@@ -82,7 +84,7 @@ def _ph(x, y):
 
 @_inline
 def _mul(al, ah, bl, bh):
-    if al != al or ah != ah or bl != bl or bh != bh:
+    if math.isnan(al) or math.isnan(ah) or math.isnan(bl) or math.isnan(bh):
         return np.nan, np.nan
     if al >= 0.0 and bl >= 0.0:  # common sign cases: two products
         return _pl(al, bl), _ph(ah, bh)
@@ -99,7 +101,7 @@ def _mul(al, ah, bl, bh):
 
 @_inline
 def _sqr(al, ah):
-    if al != al or ah != ah:
+    if math.isnan(al) or math.isnan(ah):
         return np.nan, np.nan
     if al >= 0.0:
         return _pl(al, al), _ph(ah, ah)
@@ -125,7 +127,7 @@ def _qh(x, y):
 
 @_inline
 def _div(al, ah, bl, bh):
-    if al != al or ah != ah or bl != bl or bh != bh:
+    if math.isnan(al) or math.isnan(ah) or math.isnan(bl) or math.isnan(bh):
         return np.nan, np.nan
     if bl <= 0.0 <= bh:
         if al == 0.0 and ah == 0.0:

@@ -7,13 +7,21 @@ coefficients), dispatching on the argument type; floats are taken as exact point
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
-import math
-
-from hybridnav.verify._interval import PI, TWO_PI, IVal, NotSmooth, as_ival, binary, unary, wrap_angle_shift
+from hybridnav.verify._interval import (
+    PI,
+    TWO_PI,
+    IVal,
+    NotSmooth,
+    as_ival,
+    binary,
+    unary,
+    wrap_angle_shift,
+)
 from hybridnav.verify._jet import Jet
 
 __all__ = ["interval_namespace"]

@@ -30,11 +30,22 @@ from typing import Any
 import numpy as np
 
 from hybridnav.verify._bounding import bounding_rhs, face_boxes, face_signs
-from hybridnav.verify._integrate import LohnerSet, apriori_enclosure, direct_step, lohner_step
+from hybridnav.verify._integrate import (
+    LohnerSet,
+    apriori_enclosure,
+    direct_step,
+    lohner_step,
+)
 from hybridnav.verify._interval import IVal, NotSmooth
 from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
-from hybridnav.verify._system import Box, Mode, Transition, VerifiableSystem, split_counts
+from hybridnav.verify._system import (
+    Box,
+    Mode,
+    Transition,
+    VerifiableSystem,
+    split_counts,
+)
 
 __all__ = ["Envelope", "StepRecord", "reach"]
 
@@ -517,8 +528,11 @@ def _may_rise(edge: _Edge, part: int, lo: np.ndarray, hi: np.ndarray, depth: int
     """Whether, in each box (N, d), margin part ``part`` may cross 0 upwards: some piece reaches
     its zero level with a rate along the flow that may be ``>= 0``. When a part is ``<= 0`` at
     entry and this is False, it stays ``<= 0`` (so the edge cannot fire) while in the box."""
-    owner, p_lo, p_hi = _pieces(lo, hi, depth, lambda a, b: (lambda m: (m.lo <= 0.0) & (m.hi >= 0.0))(
-        edge.on_chart_boxes(a, b, [part])))
+    def at_zero(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        m = edge.on_chart_boxes(a, b, [part])
+        return (m.lo <= 0.0) & (m.hi >= 0.0)
+
+    owner, p_lo, p_hi = _pieces(lo, hi, depth, at_zero)
     out = np.zeros(lo.shape[0], bool)
     if owner.size:
         rising = edge.lie_derivative(p_lo, p_hi, [part]).hi >= 0.0

@@ -235,7 +235,7 @@ def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_
                 transitions.append(Transition(a, f"avoidance:{o.i}:{tag}",
                                               _entry_guard(obs, o.i, direction), "obstacle_blocking"))
     if v_max is not None:  # the saturation switches (identity resets); the target invariants decide
-        one = lambda z, p, xp: 1.0  # noqa: E731
+        one = lambda z, p, xp: 1.0
         transitions += [Transition("attraction", "attraction:saturated", one, "speed_saturated"),
                         Transition("attraction", "attraction:reverse", one, "speed_saturated"),
                         Transition("attraction:saturated", "attraction", None, "speed_unsaturated"),

@@ -24,7 +24,13 @@ import numpy as np
 from hybridnav.verify._reach import Envelope
 from hybridnav.verify._reactive import reactive_limit_cycle_system
 from hybridnav.verify._system import Box
-from hybridnav.verify._verdict import METHOD, Verdict, verdict_document, verify_system, write_envelopes_csv
+from hybridnav.verify._verdict import (
+    METHOD,
+    Verdict,
+    verdict_document,
+    verify_system,
+    write_envelopes_csv,
+)
 
 __all__ = ["verify_scenario", "verify_scenario_to_dir"]
 

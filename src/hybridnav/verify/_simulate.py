@@ -22,7 +22,7 @@ from hybridnav.errors import ZenoError
 from hybridnav.verify._system import Box, Mode, Transition, VerifiableSystem
 from hybridnav.xp import numpy_namespace as nxp
 
-__all__ = ["HybridTrajectory", "simulate_hybrid", "sample_initial_states", "envelope_violations"]
+__all__ = ["HybridTrajectory", "envelope_violations", "sample_initial_states", "simulate_hybrid"]
 
 _EPS = 1e-9
 

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Chart", "Mode", "Transition", "VerifiableSystem", "Box"]
+__all__ = ["Box", "Chart", "Mode", "Transition", "VerifiableSystem"]
 
 Components = tuple[Any, ...]
 Field = Callable[[Components, Mapping[str, Any], Any], Components]

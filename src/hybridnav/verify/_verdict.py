@@ -26,8 +26,17 @@ from hybridnav.verify._reactive import reactive_limit_cycle_system
 from hybridnav.verify._simulate import sample_initial_states, simulate_hybrid
 from hybridnav.verify._system import Box, VerifiableSystem
 
-__all__ = ["Verdict", "verify_system", "verify_reactive", "verdict_to_dict", "verdict_document",
-           "write_envelope_csv", "write_envelopes_csv", "clearance_lower_bound", "METHOD"]
+__all__ = [
+    "METHOD",
+    "Verdict",
+    "clearance_lower_bound",
+    "verdict_document",
+    "verdict_to_dict",
+    "verify_reactive",
+    "verify_system",
+    "write_envelope_csv",
+    "write_envelopes_csv",
+]
 
 METHOD = "hybrid bounding, interval Taylor order {order}"
 
@@ -200,10 +209,10 @@ def verify_system(system: VerifiableSystem, box: Box, horizon: float, *, obstacl
             if safe is None and c < -1e-9 and counterexample is None:
                 safe = False
                 counterexample = z0.copy()
-            if system.goal_mode is not None and reaches is None and missed is None:
-                if traj.t_end >= horizon and all(e[2] != system.goal_mode for e in traj.events) \
-                        and system.initial_mode != system.goal_mode:
-                    missed = z0.copy()
+            if (system.goal_mode is not None and reaches is None and missed is None
+                    and traj.t_end >= horizon and system.initial_mode != system.goal_mode
+                    and all(e[2] != system.goal_mode for e in traj.events)):
+                missed = z0.copy()
         details["samples"] = int(states.shape[0])
         if safe is False:
             reasons.append(f"a sampled trajectory from {np.round(counterexample, 6).tolist()} "
