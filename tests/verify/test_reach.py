@@ -248,3 +248,14 @@ def test_unsupported_controllers_get_a_reason(tmp_path) -> None:
                                    "reaches_goal": None, "modes_visited": [],
                                    "reason": "not supported: controller move_to_point"}
     assert not (tmp_path / "envelope.csv").exists()
+
+
+def test_top_level_verify_is_callable() -> None:
+    """CONTRACT §5: ``hybridnav.verify(scenario)``, also after ``import hybridnav.verify``."""
+    import hybridnav
+    import hybridnav.verify
+    from hybridnav.scenario import scenario_from_dict
+
+    sc = scenario_from_dict(_scenario_dict({"type": "reactive_limit_cycle", "goal": [10.0, 0.0]}))
+    verdicts = hybridnav.verify(sc)
+    assert set(verdicts) == {"r1"} and verdicts["r1"].safe is True

@@ -6,12 +6,15 @@ states and intervals of parameters, over a finite horizon (SPEC §0.5; Ramdani, 
 IEEE TAC 2009). See ``docs/verification.md``.
 """
 
+import sys as _sys
+import types as _types
+
 from hybridnav.verify._interval import IVal, NotSmooth, backend
 from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace
 from hybridnav.verify._reach import Envelope, StepRecord, reach
 from hybridnav.verify._reactive import reactive_limit_cycle_system
-from hybridnav.verify._scenario import verify_scenario, verify_scenario_to_dir
+from hybridnav.verify._scenario import verify, verify_scenario, verify_scenario_to_dir
 from hybridnav.verify._simulate import (
                                         HybridTrajectory,
                                         envelope_violations,
@@ -54,10 +57,23 @@ __all__ = [
                                         "simulate_hybrid",
                                         "verdict_document",
                                         "verdict_to_dict",
-                                        "verify_reactive",
+                                        "verify",
+    "verify_reactive",
                                         "verify_scenario",
                                         "verify_scenario_to_dir",
                                         "verify_system",
                                         "write_envelope_csv",
                                         "write_envelopes_csv",
 ]
+
+
+class _CallablePackage(_types.ModuleType):
+    """``hybridnav.verify`` is both this package and the CONTRACT's top-level function
+    ``hybridnav.verify(scenario)``; importing the package rebinds the name, so the package itself
+    calls :func:`verify`."""
+
+    def __call__(self, scenario: object) -> dict[str, Verdict]:
+        return verify(scenario)
+
+
+_sys.modules[__name__].__class__ = _CallablePackage

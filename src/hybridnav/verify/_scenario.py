@@ -32,7 +32,7 @@ from hybridnav.verify._verdict import (
     write_envelopes_csv,
 )
 
-__all__ = ["verify_scenario", "verify_scenario_to_dir"]
+__all__ = ["verify", "verify_scenario", "verify_scenario_to_dir"]
 
 _ORDER = 5
 
@@ -130,6 +130,26 @@ def verify_scenario(scenario: Any, *, n_split: int | None = None) -> dict[str, V
                                   "; ".join(reasons) if reasons else None, horizon, v.method,
                                   v.envelope, v.counterexample, v.sample_min_clearance, v.details)
     return out
+
+
+def verify(scenario: Any) -> dict[str, Verdict]:
+    """``hybridnav.verify(scenario)``: the verdict of every robot (CONTRACT §5).
+
+    Parameters
+    ----------
+    scenario : hybridnav.scenario.Scenario or path
+        A loaded scenario, or the path of a scenario file.
+
+    Returns
+    -------
+    dict of str to Verdict
+        By robot name.
+    """
+    if isinstance(scenario, (str, os.PathLike)):
+        from hybridnav.scenario import load_scenario
+
+        scenario = load_scenario(scenario)
+    return verify_scenario(scenario)
 
 
 def verify_scenario_to_dir(scenario: Any, out_dir: str | os.PathLike[str]) -> dict[str, Any]:
