@@ -18,6 +18,7 @@ import math
 from typing import Any, Literal
 
 import numpy as np
+from pydantic import Field
 
 from hybridnav.controllers._registry import ControllerConfig, RobotBuild, register_controller
 from hybridnav.controllers.pid import PID, forward_speed_limit
@@ -54,12 +55,12 @@ class FollowCircleGains(StrictModel):
     """Gains of ``follow_circle``: speed PID 1 / 0.5 / 0 (paper); K_h = 5 and the following
     distance d* = 0.05 m are [D]; ``derivative_filter`` (s) [D]."""
 
-    K_p: Finite = 1.0
-    K_i: NonNegativeFloat = 0.5
-    K_d: NonNegativeFloat = 0.0
-    K_h: Finite = 5.0
-    distance: NonNegativeFloat = 0.05
-    derivative_filter: PositiveFloat = 0.05
+    K_p: Finite = Field(1.0, description="speed PID: proportional gain")
+    K_i: NonNegativeFloat = Field(0.5, description="speed PID: integral gain")
+    K_d: NonNegativeFloat = Field(0.0, description="speed PID: derivative gain")
+    K_h: Finite = Field(5.0, description="heading gain [D]")
+    distance: NonNegativeFloat = Field(0.05, description="following distance d* behind the pursuit point (m) [D]")
+    derivative_filter: PositiveFloat = Field(0.05, description="measurement filter time constant (s) [D]")
 
 
 class FollowCircle(Controller):
@@ -104,8 +105,8 @@ class FollowCircleConfig(ControllerConfig):
     center: Vec2
     radius: PositiveFloat
     frequency: PositiveFloat
-    direction: Literal["ccw", "cw"] = "ccw"
-    phase: Angle = 0.0
+    direction: Literal["ccw", "cw"] = Field("ccw", description="travel direction on the circle")
+    phase: Angle = Field(0.0, description="angle of the pursuit point at t = 0")
     gains: FollowCircleGains = FollowCircleGains()
 
     required = ("center", "radius", "frequency")

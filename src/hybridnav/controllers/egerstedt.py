@@ -79,7 +79,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import model_validator
+from pydantic import Field, model_validator
 
 from hybridnav.controllers._registry import GoalConfig, RobotBuild, register_controller
 from hybridnav.controllers.pid import PID, PIDGains, turn_rate_limit
@@ -262,7 +262,8 @@ def wall_estimate(p: np.ndarray, points: np.ndarray, candidates: np.ndarray, ran
     n = p.shape[0]
     rows = np.arange(n)
     keyed = np.where(candidates, ranges, np.inf)
-    order = np.argsort(keyed, axis=1)[:, :2]
+    # the two smallest readings, the smallest first
+    order = np.argpartition(keyed, 1, axis=1)[:, :2] if keyed.shape[1] > 2 else np.argsort(keyed, axis=1)
     count = candidates.sum(axis=1)
     q1 = points[rows, order[:, 0]]
     q2 = points[rows, order[:, 1]] if points.shape[1] > 1 else q1
@@ -357,26 +358,26 @@ class GtgAoFwGains(StrictModel):
         turns on the spot towards a direction behind it instead of driving on while turning.
     """
 
-    v0: PositiveFloat = 0.1
-    a: PositiveFloat = 25.0
-    c_ao: PositiveFloat = 0.002
-    eps_ao: PositiveFloat = 0.01
-    beta: PositiveFloat = 5.0
-    d_at_obstacle: PositiveFloat = 0.13
-    d_unsafe: PositiveFloat = 0.06
-    d_safe: PositiveFloat = 0.08
-    d_fw: PositiveFloat = 0.17
-    d_wall_max: PositiveFloat = 0.3
-    k_fw: NonNegativeFloat = 10.0
-    progress_margin: NonNegativeFloat = 0.01
-    clear_shot_margin: NonNegativeFloat = 0.1
-    d_blend: PositiveFloat = 0.18
-    blocking_margin: NonNegativeFloat = 0.02
-    memory_tau: PositiveFloat = 0.05
-    offset: PositiveFloat = 0.05
+    v0: PositiveFloat = Field(0.1, description="cruise speed (m/s)")
+    a: PositiveFloat = Field(25.0, description="GTG gain shape K = v0 (1 - exp(-a |e|^2)) / |e| (1/m^2) [R]")
+    c_ao: PositiveFloat = Field(0.002, description="AO gain K_AO = c_ao / (d (d^2 + eps_ao)) (m^3/s) [R]")
+    eps_ao: PositiveFloat = Field(0.01, description="AO gain softening (m^2) [R]")
+    beta: PositiveFloat = Field(5.0, description="blending sigma = 1 - exp(-beta Delta) (1/m)")
+    d_at_obstacle: PositiveFloat = Field(0.13, description="'at obstacle' IR reading Delta (m)")
+    d_unsafe: PositiveFloat = Field(0.06, description="'unsafe' IR reading: into AO (m)")
+    d_safe: PositiveFloat = Field(0.08, description="IR reading at which AO hands back (m) [D]")
+    d_fw: PositiveFloat = Field(0.17, description="wall distance held by FW, centre to wall (m)")
+    d_wall_max: PositiveFloat = Field(0.3, description="farthest point taken as the followed wall (m) [D]")
+    k_fw: NonNegativeFloat = Field(10.0, description="FW distance-keeping gain (1/m)")
+    progress_margin: NonNegativeFloat = Field(0.01, description="enough progress: |p - x_g| < d_tau - margin (m) [D]")
+    clear_shot_margin: NonNegativeFloat = Field(0.1, description="leave FW when <unit u_AO, unit u_GTG> > margin [D]")
+    d_blend: PositiveFloat = Field(0.18, description="GTG into blended below this reading (m) [D]")
+    blocking_margin: NonNegativeFloat = Field(0.02, description="obstacle nearer than the goal by this: in the way (m) [D]")
+    memory_tau: PositiveFloat = Field(0.05, description="time constant of the remembered wall point (s) [D]")
+    offset: PositiveFloat = Field(0.05, description="offset-point distance l (m) [D]")
     heading: PIDGains = PIDGains(K_p=5.0, K_i=0.01, K_d=0.1)
-    ao_weights: list[NonNegativeFloat] | None = None
-    slow_when_turning: bool = True
+    ao_weights: list[NonNegativeFloat] | None = Field(None, description="per-ray AO gains (sim.I.am: all 1)")
+    slow_when_turning: bool = Field(True, description="pid mapping: v scaled by max(cos(heading error), 0) [D]")
 
     @model_validator(mode="after")
     def _ordered_thresholds(self) -> GtgAoFwGains:
@@ -409,9 +410,9 @@ class GtgAoFwConfig(GoalConfig):
     """
 
     type: Literal["gtg_ao_fw"]
-    sensor: str = "khepera3"
-    mapping: Literal["pid", "offset_point"] = "pid"
-    blending: bool = True
+    sensor: str = Field("khepera3", description="name of the range ring read")
+    mapping: Literal["pid", "offset_point"] = Field("pid", description="unicycle mapping: heading PID or offset point")
+    blending: bool = Field(True, description="include the blended mode")
     gains: GtgAoFwGains = GtgAoFwGains()
 
     required = ("goal",)

@@ -19,7 +19,7 @@ import math
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import field_validator
+from pydantic import Field, field_validator
 
 from hybridnav.controllers._registry import ControllerConfig, RobotBuild, register_controller
 from hybridnav.controllers.point import wrap_angle
@@ -60,8 +60,8 @@ def follow_line_lyapunov(x: Any, y: Any, theta: Any, line: tuple[float, float, f
 class FollowLineGains(StrictModel):
     """Gains of ``follow_line`` (paper values K_d = 0.5, K_h = 1)."""
 
-    K_d: Finite = 0.5
-    K_h: Finite = 1.0
+    K_d: Finite = Field(0.5, description="gain on the signed distance d")
+    K_h: Finite = Field(1.0, description="heading gain")
 
 
 class FollowLine(Controller):

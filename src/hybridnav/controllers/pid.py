@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from pydantic import Field
 
 from hybridnav.controllers.point import wrap_angle
 from hybridnav.scenario._types import Finite, NonNegativeFloat, PositiveFloat, StrictModel
@@ -35,11 +36,11 @@ class PIDGains(StrictModel):
     actuator limit of the loop, e.g. the robot's largest turn rate).
     """
 
-    K_p: Finite = 5.0
-    K_i: NonNegativeFloat = 0.01
-    K_d: NonNegativeFloat = 0.1
-    derivative_filter: PositiveFloat = 0.05
-    output_limit: PositiveFloat | None = None
+    K_p: Finite = Field(5.0, description="proportional gain")
+    K_i: NonNegativeFloat = Field(0.01, description="integral gain")
+    K_d: NonNegativeFloat = Field(0.1, description="derivative gain (on the measurement)")
+    derivative_filter: PositiveFloat = Field(0.05, description="measurement filter time constant (s) [D]")
+    output_limit: PositiveFloat | None = Field(None, description="saturation for the anti-windup (default: the actuator limit)")
 
 
 @dataclass(frozen=True, slots=True)

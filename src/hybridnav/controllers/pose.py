@@ -27,6 +27,7 @@ import math
 from typing import Any, Literal
 
 import numpy as np
+from pydantic import Field
 
 from hybridnav.controllers._registry import GoalConfig, RobotBuild, register_controller
 from hybridnav.controllers.point import wrap_angle
@@ -89,9 +90,9 @@ def initial_direction(x: np.ndarray, y: np.ndarray, theta: np.ndarray, goal_x: f
 class MoveToPoseGains(StrictModel):
     """Gains of ``move_to_pose`` (paper values K_rho = 3, K_alpha = 8, K_beta = -3)."""
 
-    K_rho: Finite = 3.0
-    K_alpha: Finite = 8.0
-    K_beta: Finite = -3.0
+    K_rho: Finite = Field(3.0, description="speed gain, v = K_rho rho")
+    K_alpha: Finite = Field(8.0, description="gain on alpha (bearing of the goal)")
+    K_beta: Finite = Field(-3.0, description="gain on beta (goal heading offset)")
 
 
 class MoveToPose(Controller):
@@ -146,9 +147,9 @@ class MoveToPoseConfig(GoalConfig):
 
     type: Literal["move_to_pose"]
     goal: Pose  # type: ignore[assignment]
-    heading_tol: PositiveFloat | None = 0.05
-    stop_at_goal: bool = True
-    direction: Literal["auto", "forward", "reverse"] = "auto"
+    heading_tol: PositiveFloat | None = Field(0.05, description="heading part of the stop rule (rad); null: position only")
+    stop_at_goal: bool = Field(True, description="stop in mode at_goal when the goal is reached")
+    direction: Literal["auto", "forward", "reverse"] = Field("auto", description="auto: reverse when the goal is behind at t = 0")
     gains: MoveToPoseGains = MoveToPoseGains()
 
     required = ("goal",)
