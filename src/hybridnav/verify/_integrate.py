@@ -159,7 +159,8 @@ def apriori_enclosure(rhs: IntervalRhs, lo: np.ndarray, hi: np.ndarray, h: float
     for _ in range(iterations):
         f = _eval_interval(rhs, t_lo, t_hi)
         n_lo, n_hi = iadd((lo, hi), imul(hh, f))
-        inside = np.all((n_lo >= t_lo) & (n_hi <= t_hi), axis=1) & ~ok
+        inside = np.all((n_lo >= t_lo) & (n_hi <= t_hi) & np.isfinite(n_lo) & np.isfinite(n_hi),
+                        axis=1) & ~ok
         if np.any(inside):
             # one refinement: [z] + [0, h] f(N) ⊆ N again (inclusion isotonicity); evaluated on
             # the whole batch (batched fields may rely on its layout), used where proved

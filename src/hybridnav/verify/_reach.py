@@ -517,6 +517,9 @@ def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: boo
     if owner.size:
         o_lo, o_hi = _convert(src.to_output, p_lo, p_hi)
         t_lo, t_hi = _convert(target.from_output, o_lo, o_hi)
+        if not (np.all(np.isfinite(t_lo)) and np.all(np.isfinite(t_hi))):
+            raise _Stop(f"a set entering {target.mode.name!r} cannot be expressed in its "
+                        "coordinates (the enclosure has grown too wide)")
         np.minimum.at(g_lo, owner, t_lo)
         np.maximum.at(g_hi, owner, t_hi)
     has = np.zeros(N, bool)
@@ -682,6 +685,9 @@ class _Engine:
         shown.append((b_lo[:, :n], b_hi[:, :n]))
         for m in sorted(modes):
             w_lo, w_hi = _convert(self.models[m].from_output, b_lo, b_hi)
+            if not (np.all(np.isfinite(w_lo)) and np.all(np.isfinite(w_hi))):
+                raise _Stop(f"jumps may go on within one step between {sorted(modes)} and the set "
+                            f"cannot be expressed in the coordinates of {m!r}")
             received.setdefault(m, []).append((w_lo, w_hi))
 
     def _hull_field(self, modes: Sequence[str]):
