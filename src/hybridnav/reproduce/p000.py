@@ -214,8 +214,102 @@ def simulation_figures(out_dir: Path) -> tuple[list[Path], list[Row]]:
     return _figures(out_dir, runs), rows
 
 
+def verification_figures(out_dir: Path) -> tuple[list[Path], list[Row]]:
+    """The paper's Figs. 6-8: min/max envelopes of x(t), y(t), theta(t) enclosing sampled
+    solutions, and the tube in the plane with the obstacle, on the [D] scene started at
+    (2, 0, 0) so that the switch into avoidance falls inside the 5 s horizon (issue brief).
+
+    The samples come from the fixed-step simulator (RK4, dt = 2 ms) running the same laws from
+    the corners, face centres and random points of the initial box.
+    """
+    import time
+
+    import numpy as np
+
+    from hybridnav.data import scenario_path
+    from hybridnav.scenario import load_scenario
+    from hybridnav.sim import simulate
+    from hybridnav.verify import verify_scenario
+    from hybridnav.viz import draw_world, require_matplotlib, save_figure
+
+    base = load_scenario(scenario_path("000-reactive-limit-cycle"))
+    data = base.spec.model_dump(mode="python")
+    robot = data["robots"][0]
+    robot["start"] = [2.0, 0.0, 0.0]
+    robot["limits"] = None  # the issue's benchmark scene: without the speed limit
+    data["verify"] = {"horizon": 5.0, "initial_box": {robot["name"]: {"x": 0.05, "y": 0.05, "theta": 0.02}},
+                      "max_splits": 8}
+    data["sim"].update({"dt": 0.002, "duration": 5.0, "stop": "duration", "integrator": "rk4"})
+    from hybridnav.scenario import scenario_from_dict
+
+    scenario = scenario_from_dict(data)
+    start = time.perf_counter()
+    verdict = verify_scenario(scenario, n_split=8)[robot["name"]]
+    seconds = time.perf_counter() - start
+    env = verdict.envelope
+    half = np.array([0.05, 0.05, 0.02])
+    rng = np.random.default_rng(0)
+    corners = np.array(np.meshgrid(*[[-1, 0, 1]] * 3)).reshape(3, -1).T
+    unit = np.vstack([corners, rng.uniform(-1, 1, size=(40, 3))])
+    poses = (np.array(robot["start"]) + unit * half)[:, None, :]
+    trace = simulate(scenario, runs=len(poses), initial_poses=poses)
+    t = trace.t
+    samples = trace.pose[:, 0]  # (runs, S, 3)
+    outside = 0
+    if env is not None:
+        k = np.clip(np.searchsorted(env.t1, t, side="left"), 0, len(env.t1) - 1)
+        lo, hi = env.lo[k], env.hi[k]
+        tol = 1e-6
+        inside = (samples >= lo[None] - tol) & (samples <= hi[None] + tol)
+        outside = int((~inside.all(axis=2)).sum())
+    plt = require_matplotlib()
+    figures: list[Path] = []
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    for c, (ax, label) in enumerate(zip(axes, ("x (m)", "y (m)", "θ (rad)"))):
+        if env is not None:
+            tt = np.column_stack([env.t0, env.t1]).ravel()
+            ax.fill_between(tt, np.repeat(env.lo[:, c], 2), np.repeat(env.hi[:, c], 2), color="tab:blue",
+                            alpha=0.3, lw=0, label="enclosure [min, max]")
+        for r in range(samples.shape[0]):
+            ax.plot(t, samples[r, :, c], color="k", lw=0.4, alpha=0.6)
+        ax.set_ylabel(label)
+    axes[0].set_title("Figs. 6-8: envelopes of x, y, θ with sampled solutions (black)")
+    axes[0].legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    figures.append(save_figure(fig, out_dir / "fig6_8_envelopes.png"))
+    fig, ax = plt.subplots(figsize=(7, 4))
+    draw_world(ax, scenario.spec.world)
+    if env is not None:
+        from matplotlib.patches import Rectangle
+
+        for (blo, bhi) in env.boxes[:: max(1, len(env.boxes) // 400)]:
+            blo, bhi = np.atleast_2d(blo), np.atleast_2d(bhi)
+            for a, b in zip(blo, bhi):
+                ax.add_patch(Rectangle((a[0], a[1]), b[0] - a[0], b[1] - a[1], fc="tab:blue", alpha=0.15, lw=0))
+    for r in range(samples.shape[0]):
+        ax.plot(samples[r, :, 0], samples[r, :, 1], color="k", lw=0.4)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title("reachable tube of the robot centre (blue) and sampled paths")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    figures.append(save_figure(fig, out_dir / "fig_tube.png"))
+    rows = [
+        Row("000", "verify: safe (start (2, 0, 0), box 0.05/0.05/0.02, 5 s)", "safe (figures)", verdict.safe,
+            "true", verdict.safe is True, "hybrid bounding, interval Taylor; SPEC 0.7 check 6"),
+        Row("000", "verify: clearance lower bound (m)", "> 0", verdict.min_clearance_lower_bound, "> 0",
+            None if verdict.min_clearance_lower_bound is None else verdict.min_clearance_lower_bound > 0, ""),
+        Row("000", "verify: sampled states outside the enclosure", 0, outside, "0", outside == 0,
+            f"{samples.shape[0]} trajectories from the box, every 2 ms; SPEC 0.7 check 4"),
+        Row("000", "verify: modes visited", "q1, q2", ", ".join(verdict.modes_visited), "info", None,
+            f"{seconds:.1f} s for the enclosure (8 initial splits)"),
+    ]
+    return figures, rows
+
+
 def reproduce(out_dir: Path) -> PaperResult:
     figures, rows = simulation_figures(out_dir)
+    vfigures, vrows = verification_figures(out_dir)
+    figures, rows = figures + vfigures, rows + vrows
     notes = [
         ("Scene and several laws are reconstructions (SPEC 000 [R]/[D]): attraction u = -K M⁻¹e at the "
         "offset point, R_c = R_I, clockwise when the obstacle is right of or on the line robot→target, "
