@@ -172,6 +172,7 @@ def verify_scenario_to_dir(scenario: Any, out_dir: str | os.PathLike[str]) -> di
     if envelopes:
         write_envelopes_csv(out / "envelope.csv", envelopes)
     doc = verdict_document(verdicts, horizon, method=METHOD.format(order=_ORDER))
+    doc["supervisors"] = supervisor_checks(scenario)
     fd, tmp = tempfile.mkstemp(prefix=".verdict-", suffix=".json", dir=out)
     try:
         with os.fdopen(fd, "w") as fh:
@@ -182,3 +183,45 @@ def verify_scenario_to_dir(scenario: Any, out_dir: str | os.PathLike[str]) -> di
             os.unlink(tmp)
         raise
     return doc
+
+
+def supervisor_checks(scenario: Any) -> dict[str, dict[str, Any]]:
+    """Properties of the discrete-event supervisor of every supervised robot (``verdict.json``).
+
+    The follower supervisor is synthesised by libFAUDES (``SupCon`` of the plant composition and
+    the specification, :func:`hybridnav.des.formation.synthesize_follower_supervisor`); with
+    ``supervisor.automaton: reconstructed`` the paper's 22-state reconstruction is checked against
+    its own model instead. ``forbidden_reachable`` is whether the collision state is reachable in
+    the closed loop.
+    """
+    from hybridnav.scenario import robot_copy_names
+
+    out: dict[str, dict[str, Any]] = {}
+    synthesis = None
+    for robot, config in zip(scenario.spec.robots, scenario.controllers):
+        if getattr(config, "type", None) != "formation_follower":
+            continue
+        kind = config.supervisor.automaton
+        if kind == "reconstructed":
+            from hybridnav.des import is_controllable, is_nonblocking, reachable
+            from hybridnav.des.formation import reconstructed_model, reconstructed_supervisor
+
+            model, sup = reconstructed_model(), reconstructed_supervisor()
+            entry = {"automaton": "reconstructed", "controllable": is_controllable(model, sup),
+                     "nonblocking": is_nonblocking(sup), "forbidden_reachable": reachable(sup, "q22"),
+                     "states": sup.n_states, "transitions": sup.n_transitions}
+        else:
+            if synthesis is None:
+                from hybridnav.des.formation import synthesize_follower_supervisor
+
+                synthesis = synthesize_follower_supervisor()
+            sizes = synthesis.sizes()
+            entry = {"automaton": "synthesized", "controllable": bool(synthesis.controllable),
+                     "nonblocking": bool(synthesis.nonblocking),
+                     "forbidden_reachable": bool(synthesis.forbidden_reachable),
+                     "states": sizes["supervisor_states"], "transitions": sizes["supervisor_transitions"],
+                     "plant_states": sizes["plant_states"], "spec_states": sizes["spec_states"],
+                     "synthesis_seconds": float(synthesis.seconds)}
+        for name in robot_copy_names(robot):
+            out[name] = dict(entry)
+    return out
