@@ -62,7 +62,7 @@ from dataclasses import replace
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import model_validator
+from pydantic import Field, model_validator
 
 from hybridnav.controllers._registry import ControllerConfig, RobotBuild, register_controller
 from hybridnav.controllers.dvz import (
@@ -147,37 +147,39 @@ class PathFollowingDVZGains(StrictModel):
     ``r_PF``. See :class:`~hybridnav.controllers.dvz.DVZGains` for every field.
     """
 
-    k_s: PositiveFloat = _DVZ.k_s
-    K_rPF: PositiveFloat = _DVZ.K_rPF
-    K_uPF: PositiveFloat = _DVZ.K_uPF
-    gamma: PositiveFloat = _DVZ.gamma
-    theta_a: Angle = _DVZ.theta_a
-    k_delta: PositiveFloat = _DVZ.k_delta
-    gamma_term: bool = _DVZ.gamma_term
-    K_rOA: PositiveFloat = _DVZ.K_rOA
-    K_uOA: PositiveFloat = _DVZ.K_uOA
-    K_uOA_release: NonNegativeFloat = _DVZ.K_uOA_release
-    K_d: PositiveFloat = _DVZ.K_d
-    sigma_d: PositiveFloat = _DVZ.sigma_d
-    K_I: PositiveFloat = _DVZ.K_I
-    literal_Id: bool = _DVZ.literal_Id
-    oa_feedforward: bool = _DVZ.oa_feedforward
-    u_min: PositiveFloat = _DVZ.u_min
-    u_max: PositiveFloat | None = None
-    r_max: PositiveFloat = _DVZ.r_max
-    K_uCORNER: PositiveFloat = _DVZ.K_uCORNER
-    r_c: PositiveFloat = _DVZ.r_c
-    corner_eps: PositiveFloat = _DVZ.corner_eps
-    corner_exit_eps: PositiveFloat = _DVZ.corner_exit_eps
-    c_xmin: PositiveFloat = _DVZ.c_xmin
-    K_cx: NonNegativeFloat = _DVZ.K_cx
-    c_ymin: PositiveFloat = _DVZ.c_ymin
-    K_cy: NonNegativeFloat = _DVZ.K_cy
-    rho: NonNegativeFloat = _DVZ.rho
-    K_ay: NonNegativeFloat = _DVZ.K_ay
-    speed_tol: PositiveFloat = _DVZ.speed_tol
-    k3: PositiveFloat = _PF.k3
-    k4: PositiveFloat = _PF.k4
+    k_s: PositiveFloat = Field(_DVZ.k_s, description="target pull: s' = u cos(psi) + k_s s1")
+    K_rPF: PositiveFloat = Field(_DVZ.K_rPF, description="heading gain of path following")
+    K_uPF: PositiveFloat = Field(_DVZ.K_uPF, description="speed gain: u_PF' = K_uPF (u_d - u)")
+    gamma: PositiveFloat = Field(_DVZ.gamma, description="weight of the heading term of V1")
+    theta_a: Angle = Field(_DVZ.theta_a, description="largest approach angle, in (0, pi/2]")
+    k_delta: PositiveFloat = Field(_DVZ.k_delta, description="approach-angle slope")
+    gamma_term: bool = Field(_DVZ.gamma_term, description="add the cross term of law (7) to r_PF (V1' <= 0)")
+    K_rOA: PositiveFloat = Field(_DVZ.K_rOA, description="avoidance turn-rate gain")
+    K_uOA: PositiveFloat = Field(_DVZ.K_uOA, description="avoidance speed gain")
+    K_uOA_release: NonNegativeFloat = Field(_DVZ.K_uOA_release,
+                                            description="u_OA' = -K_uOA_release u_OA while the zone is free")
+    K_d: PositiveFloat = Field(_DVZ.K_d, description="desired intrusion amplitude")
+    sigma_d: PositiveFloat = Field(_DVZ.sigma_d, description="desired intrusion slope")
+    K_I: PositiveFloat = Field(_DVZ.K_I, description="blending f(I) = 1/(1 + K_I I)")
+    literal_Id: bool = Field(_DVZ.literal_Id,
+                             description="printed, side-blind I_d = K_d tanh(sigma_d (psi - delta))")
+    oa_feedforward: bool = Field(_DVZ.oa_feedforward, description="add (1 - f)(c_c s' + delta') to r_OA")
+    u_min: PositiveFloat = Field(_DVZ.u_min, description="lowest speed (m/s)")
+    u_max: PositiveFloat | None = Field(None, description="highest speed (m/s); default 1.5 speed")
+    r_max: PositiveFloat = Field(_DVZ.r_max, description="turn-rate bound (rad/s)")
+    K_uCORNER: PositiveFloat = Field(_DVZ.K_uCORNER, description="corner braking: u' = -K_uCORNER (u - u_min)")
+    r_c: PositiveFloat = Field(_DVZ.r_c, description="corner turn rate (rad/s)")
+    corner_eps: PositiveFloat = Field(_DVZ.corner_eps, description="corner entry: I_l and I_r above it")
+    corner_exit_eps: PositiveFloat = Field(_DVZ.corner_exit_eps, description="corner exit: I_l or I_r at most it")
+    c_xmin: PositiveFloat = Field(_DVZ.c_xmin, description="zone: c_x = c_xmin + K_cx u^2 (m)")
+    K_cx: NonNegativeFloat = Field(_DVZ.K_cx, description="zone length growth with speed")
+    c_ymin: PositiveFloat = Field(_DVZ.c_ymin, description="zone: c_y = c_ymin + K_cy |u| (m)")
+    K_cy: NonNegativeFloat = Field(_DVZ.K_cy, description="zone width growth with speed")
+    rho: NonNegativeFloat = Field(_DVZ.rho, description="zone shift ahead: a_x = -rho c_x, rho < 1")
+    K_ay: NonNegativeFloat = Field(_DVZ.K_ay, description="zone lateral shift: a_y = -K_ay r")
+    speed_tol: PositiveFloat = Field(_DVZ.speed_tol, description="tolerance of the implicit speed solve (m/s)")
+    k3: PositiveFloat = Field(_PF.k3, description="dynamic law: turn-rate error gain")
+    k4: PositiveFloat = Field(_PF.k4, description="dynamic law: speed error gain")
 
     @model_validator(mode="after")
     def _consistent(self) -> PathFollowingDVZGains:
@@ -202,11 +204,12 @@ class PathFollowingDVZConfig(ControllerConfig):
     ``dynamic_law`` (dynamic unicycle only): ``backstepping`` (default) or ``velocity_loop``."""
 
     type: Literal["path_following_dvz"]
-    path: DVZPathSpec
-    speed: PositiveFloat
-    sensor: str = "belt32"
-    goal_radius: PositiveFloat = 0.05
-    dynamic_law: Literal["backstepping", "velocity_loop"] = "backstepping"
+    path: DVZPathSpec = Field(description="the path followed (line, circle or waypoints)")
+    speed: PositiveFloat = Field(description="desired speed u_d (m/s)")
+    sensor: str = Field("belt32", description="range ring read: rays from the robot centre, evenly spaced")
+    goal_radius: PositiveFloat = Field(0.05, description="stop within it of a waypoint path's end (m)")
+    dynamic_law: Literal["backstepping", "velocity_loop"] = Field(
+        "backstepping", description="dynamic unicycle: force law in free space, or velocity loop throughout")
     gains: PathFollowingDVZGains = PathFollowingDVZGains()
 
     required = ("path", "speed")

@@ -330,8 +330,8 @@ def reproduce(out_dir: Path) -> PaperResult:
     cases = {label: run_case(name) for label, name in SCENES.items()}
     symmetric = _scenario_data("003-offset-obstacle")
     symmetric["robots"][0]["start"] = [0.0, 0.3, 0.2]
-    gaps = {"reference": mirror_gap(symmetric, literal_Id=False, duration=25.0),
-            "literal": mirror_gap(symmetric, literal_Id=True, duration=25.0)}
+    gaps = {"reference": mirror_gap(symmetric, literal_Id=False, duration=14.0),
+            "literal": mirror_gap(symmetric, literal_Id=True, duration=14.0)}
     notes = [
         ("The paper's scenes and Table 2 gains are not usable (illegible geometry; with the printed gains the "
         "clearance falls below the robot radius, SPEC §5): the SPEC §5 reference set (robust variant) and the "
