@@ -673,7 +673,7 @@ class _Engine:
                         discs = self._discs(st, snap) if st.controller.sensors else None
                         new.append(self._step_group(st, k, t, snap, discs))
                 self._patch_recorded_inputs(t, new, x_before)
-                t = (k + 1) * dt
+                t = round((k + 1) * dt, 12)  # no 11.950000000000001 in the outputs
                 for st, (x1, z1, u0), x0 in zip(self.states, new, x_before):
                     active = ~self.done[st.run_of]
                     st.x = np.where(active[:, None], x1, x0)
