@@ -75,7 +75,7 @@ def main() -> None:
     print(f"cores: {os.cpu_count()}")
     print(f"{'integrator':>10} {'N':>6} {'steps':>6} {'hybridnav':>14} {'hand loop':>14} {'ratio':>6}  max |diff|")
     for integrator in ("euler", "rk4"):
-        for n, steps in ((1, 2000), (100, 1000), (10_000, 100)):
+        for n, steps in ((1, 2000), (100, 1000), (10_000, 500)):
             sc = scenario_from_dict(scenario(integrator, steps))
             starts = np.column_stack([rng.uniform(-3, 0, n), rng.uniform(-3, 0, n), rng.uniform(-3, 3, n)])
             poses = starts[:, None, :]
