@@ -195,35 +195,41 @@ def _entry_holds(ctrl, source: str, target: str, pre: Context, post: Context) ->
     blocking = obstacle < goal_distance - g.blocking_margin
     cw = bool(clockwise_preferred(u_gtg, u_ao)[0])
     side_pre, side_post = pre.z[0, 5], post.z[0, 5]
+    rejoining = np.hypot(*(x[0] - pre.z[0, 6:8])) <= g.d_rejoin
     approach = source in (GO_TO_GOAL, BLENDED)
+    kept = post.z[0, 2] == pre.z[0, 2]
     if target == AT_GOAL:
         return goal_distance <= ctrl.goal_radius
     if target == AVOID_OBSTACLE:
-        kept = post.z[0, 2] == pre.z[0, 2] and side_post == side_pre
-        new_episode = post.z[0, 2] == pytest.approx(goal_distance) and side_post == 0
-        return delta < g.d_unsafe and (new_episode if approach else kept)
+        if approach and not rejoining:  # a new obstacle episode
+            return delta < g.d_unsafe and post.z[0, 2] == pytest.approx(goal_distance) and side_post == 0
+        return delta < g.d_unsafe and kept and side_post == side_pre
     if target in WALLS:
         want_cw = target == FOLLOW_WALL_CW
         if approach:
-            ok = delta <= g.d_at_obstacle and shot <= 0 and blocking and cw == want_cw
-            ok &= post.z[0, 2] == pytest.approx(goal_distance)
+            decided = side_pre < 0 if (rejoining and side_pre != 0) else cw
+            ok = delta <= g.d_at_obstacle and shot <= 0 and blocking and decided == want_cw
+            ok &= kept if rejoining else post.z[0, 2] == pytest.approx(goal_distance)
         else:
             decided = cw if side_pre == 0 else side_pre < 0
-            ok = g.d_safe <= delta <= g.d_at_obstacle and decided == want_cw and post.z[0, 2] == pre.z[0, 2]
+            ok = g.d_safe <= delta <= g.d_at_obstacle and decided == want_cw and kept
         nearest = points[0][np.argmin(np.where(sensed[0], ranges[0], np.inf))]
         return bool(ok and side_post == (-1.0 if want_cw else 1.0) and np.allclose(post.z[0, 3:5], nearest))
     if target == BLENDED:
         return delta < g.d_blend and blocking
     if target == GO_TO_GOAL:
         goal_closer = goal_distance < obstacle
+        exit_recorded = np.allclose(post.z[0, 6:8], x[0])
         if source in WALLS:
-            ok = goal_distance < pre.z[0, 2] - g.progress_margin and shot > g.clear_shot_margin
-        elif source == AVOID_OBSTACLE:
-            ok = delta > g.d_at_obstacle or (delta >= g.d_safe and goal_closer)
-        else:
-            gone = np.hypot(*(x[0] - pre.z[0, 3:5])) > g.d_wall_max
-            ok = (not sensed[0].any() and gone) or goal_closer
-        return bool(ok and side_post == 0)
+            angle = pre.ray_poses["khepera3"][0, :, 2]
+            towards = np.cos(angle - math.atan2(*(ctrl.goal - x[0])[::-1])) > math.cos(g.clear_shot_cone)
+            way_free = towards.any() and not (towards & (ranges[0] < g.d_at_obstacle)).any()
+            return bool(goal_distance < pre.z[0, 2] - g.progress_margin and shot > g.clear_shot_margin and way_free
+                        and exit_recorded)
+        if source == AVOID_OBSTACLE:
+            return bool((delta > g.d_at_obstacle or (delta >= g.d_safe and goal_closer)) and exit_recorded)
+        gone = np.hypot(*(x[0] - pre.z[0, 3:5])) > g.d_wall_max
+        return bool((not sensed[0].any() and gone) or goal_closer)
     raise AssertionError(f"unknown target {target}")
 
 
@@ -240,8 +246,10 @@ def _near_the_box():
                     st.tuples(st.floats(-0.2, 1.3), st.floats(-0.3, 1.3))),
        theta=st.floats(-math.pi, math.pi), d_tau=st.floats(0.0, 2.0),
        mem=st.tuples(st.floats(-0.4, 0.4), st.floats(-0.4, 0.4)),
+       exit_offset=st.one_of(st.none(), st.tuples(st.floats(-0.4, 0.4), st.floats(-0.4, 0.4))),
        side=st.sampled_from([-1.0, 0.0, 1.0]), mode=st.integers(0, 4))
-def test_every_jump_lands_in_a_mode_whose_entry_condition_holds(built, xy, theta, d_tau, mem, side, mode):
+def test_every_jump_lands_in_a_mode_whose_entry_condition_holds(built, xy, theta, d_tau, mem, exit_offset, side,
+                                                               mode):
     ctrl, ring, world = built
     x, y = xy
     clearance, _ = world.disc_clearance(np.array([[x, y]]), 0.0565)
@@ -249,6 +257,8 @@ def test_every_jump_lands_in_a_mode_whose_entry_condition_holds(built, xy, theta
     ctx = _context(ctrl, ring, world, [x, y, theta])
     z = ctx.z.copy()
     z[0, 2], z[0, 3], z[0, 4], z[0, 5] = d_tau, x + mem[0], y + mem[1], side
+    if exit_offset is not None:  # left a wall near here (or not: initial_state puts it far away)
+        z[0, 6], z[0, 7] = x + exit_offset[0], y + exit_offset[1]
     ctx = replace(ctx, z=z)
     names = ctrl.automaton.mode_names
     q = names[mode]

@@ -120,7 +120,9 @@ _TINY = 1e-12
 _ANTIPODE_BAND = 0.3
 
 # controller state columns
-_I, _F, _DTAU, _WX, _WY, _SIDE, _SLOT = range(7)
+_I, _F, _DTAU, _WX, _WY, _SIDE, _EX, _EY, _SLOT = range(9)
+#: exit point before any wall was left (far away: no rejoin)
+_NO_EXIT = 1e9
 
 
 # --------------------------------------------------------------------------- point-model laws
@@ -338,6 +340,12 @@ class GtgAoFwGains(StrictModel):
         "Clear shot" to leave FW: ``<unit(u_AO), unit(u_GTG)> > clear_shot_margin`` [D]; GTG
         enters FW only when that product is ``<= 0``: the gap is a hysteresis against chattering
         while the robot slides along a wall parallel to the goal direction.
+    d_rejoin : float
+        Meeting an obstacle within this distance of the point where the robot last left a wall
+        (FW or AO to GTG) continues that obstacle episode: ``d_tau`` and the wall side are kept
+        (m) [D]. Without it a robot that leaves a wall on a clear shot and meets it again at once
+        would restart the episode at the point of the obstacle nearest the goal, and then circle
+        the obstacle for ever (progress is measured from there).
     d_blend : float
         GTG enters the blended mode below this reading (m) and leaves it when nothing is sensed
         (the reading at the maximum range) [D]: a hysteresis at the edge of the sensor range.
@@ -371,6 +379,8 @@ class GtgAoFwGains(StrictModel):
     k_fw: NonNegativeFloat = Field(10.0, description="FW distance-keeping gain (1/m)")
     progress_margin: NonNegativeFloat = Field(0.01, description="enough progress: |p - x_g| < d_tau - margin (m) [D]")
     clear_shot_margin: NonNegativeFloat = Field(0.1, description="leave FW when <unit u_AO, unit u_GTG> > margin [D]")
+    clear_shot_cone: NonNegativeFloat = Field(0.7, description="rays this near the goal direction must be free to leave FW (rad) [D]")
+    d_rejoin: NonNegativeFloat = Field(0.25, description="a wall met again this near the last exit is the same episode (m) [D]")
     d_blend: PositiveFloat = Field(0.18, description="GTG into blended below this reading (m) [D]")
     blocking_margin: NonNegativeFloat = Field(0.02, description="obstacle nearer than the goal by this: in the way (m) [D]")
     memory_tau: PositiveFloat = Field(0.05, description="time constant of the remembered wall point (s) [D]")
@@ -568,9 +578,23 @@ class Perception:
         return dot / np.maximum(_norm(self.u_ao) * _norm(self.u_gtg), _TINY)
 
     @property
+    def way_free(self) -> np.ndarray:
+        """The way to the goal is seen free: some ray points within ``clear_shot_cone`` of the goal
+        direction, and none of those reads below ``d_at_obstacle`` (n,)."""
+        g = self.ctrl.gains
+        theta = self.ctx.x[:, 2]
+        c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+        to_goal = self.ctrl.goal - self.p
+        unit = to_goal / np.maximum(_norm(to_goal), _TINY)[:, None]
+        dx = c * self.ctrl._ray_cos - s * self.ctrl._ray_sin
+        dy = s * self.ctrl._ray_cos + c * self.ctrl._ray_sin
+        towards = dx * unit[:, 0, None] + dy * unit[:, 1, None] > math.cos(g.clear_shot_cone)
+        return towards.any(axis=1) & ~(towards & (self.ranges < g.d_at_obstacle)).any(axis=1)
+
+    @property
     def clear_shot(self) -> np.ndarray:
-        """``<unit(u_AO), unit(u_GTG)> > clear_shot_margin`` (n,)."""
-        return self.shot > self.ctrl.gains.clear_shot_margin
+        """``<unit(u_AO), unit(u_GTG)> > clear_shot_margin`` and the way to the goal free (n,)."""
+        return (self.shot > self.ctrl.gains.clear_shot_margin) & self.way_free
 
     @property
     def point_distance(self) -> np.ndarray:
@@ -590,6 +614,19 @@ class Perception:
         return self.obstacle_distance < self.goal_distance - self.ctrl.gains.blocking_margin
 
     @property
+    def rejoining(self) -> np.ndarray:
+        """Near the point where the robot last left a wall (within ``d_rejoin``) (n,)."""
+        return _norm(self.p - self.ctx.z[:, _EX:_EY + 1]) <= self.ctrl.gains.d_rejoin
+
+    @property
+    def clockwise(self) -> np.ndarray:
+        """Wall direction on meeting an obstacle from GTG or blended (n,): the episode's side when
+        rejoining the wall just left, otherwise the direction rule."""
+        side = self.ctx.z[:, _SIDE]
+        rule = clockwise_preferred(self.u_gtg, self.u_ao)
+        return np.where(self.rejoining & (side != 0), side < 0, rule)
+
+    @property
     def goal_closer(self) -> np.ndarray:
         """The goal is nearer than the obstacle's nearest point (n,)."""
         return self.goal_distance < self.obstacle_distance
@@ -605,7 +642,8 @@ class GtgAoFw(Controller):
     """The GTG / AO / blended / FW automaton on one range ring (see the module docstring)."""
 
     type = "gtg_ao_fw"
-    state_names = ("heading_integral", "heading_filter", "d_tau", "wall_x", "wall_y", "wall_side", "slot")
+    state_names = ("heading_integral", "heading_filter", "d_tau", "wall_x", "wall_y", "wall_side", "exit_x", "exit_y",
+                   "slot")
 
     def __init__(self, config: GtgAoFwConfig, ring: Any, omega_limit: float):
         self.config = config
@@ -639,32 +677,32 @@ class GtgAoFw(Controller):
         walls = (FOLLOW_WALL_CW, FOLLOW_WALL_CCW)
         transitions = [
             Transition(approach, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
-                       reset=self._reset_wall(keep_d_tau=False, side=0.0), detail=self._detail_reading),
+                       reset=self._reset_wall(episode=True, side=0.0), detail=self._detail_reading),
             Transition(walls, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
-                       reset=self._reset_wall(keep_d_tau=True, side=None), detail=self._detail_reading),
+                       reset=self._reset_wall(episode=False, side=None), detail=self._detail_reading),
             Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_cleared_at_obstacle, "obstacle_cleared",
-                       reset=self._reset_episode_end, detail=self._detail_reading),
+                       reset=self._reset_exit, detail=self._detail_reading),
             Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_safe_goal_closer, "goal_closer_than_obstacle",
-                       reset=self._reset_episode_end, detail=self._detail_goal_closer),
+                       reset=self._reset_exit, detail=self._detail_goal_closer),
             Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CW, self._guard_safe(True), "safe_distance",
-                       reset=self._reset_wall(keep_d_tau=True, side=-1.0), detail=self._detail_direction),
+                       reset=self._reset_wall(episode=False, side=-1.0), detail=self._detail_direction(True)),
             Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CCW, self._guard_safe(False), "safe_distance",
-                       reset=self._reset_wall(keep_d_tau=True, side=1.0), detail=self._detail_direction),
+                       reset=self._reset_wall(episode=False, side=1.0), detail=self._detail_direction(False)),
             Transition(approach, FOLLOW_WALL_CW, self._guard_at_obstacle(True), "at_obstacle",
-                       reset=self._reset_wall(keep_d_tau=False, side=-1.0), detail=self._detail_direction),
+                       reset=self._reset_wall(episode=True, side=-1.0), detail=self._detail_direction(True)),
             Transition(approach, FOLLOW_WALL_CCW, self._guard_at_obstacle(False), "at_obstacle",
-                       reset=self._reset_wall(keep_d_tau=False, side=1.0), detail=self._detail_direction),
+                       reset=self._reset_wall(episode=True, side=1.0), detail=self._detail_direction(False)),
             Transition(walls, GO_TO_GOAL, self._guard_progress_clear, "progress_and_clear_shot",
-                       reset=self._reset_episode_end, detail=self._detail_progress),
+                       reset=self._reset_exit, detail=self._detail_progress),
         ]
         if config.blending:
             transitions += [
                 Transition((GO_TO_GOAL,), BLENDED, self._guard_sensed_blocking, "obstacle_sensed",
-                           reset=self._reset_wall(keep_d_tau=True, side=None), detail=self._detail_reading),
+                           reset=self._reset_wall(episode=False, side=None), detail=self._detail_reading),
                 Transition((BLENDED,), GO_TO_GOAL, self._guard_nothing_sensed, "obstacle_cleared",
-                           reset=self._reset_episode_end, detail=self._detail_reading),
+                           reset=self._reset_integral, detail=self._detail_reading),
                 Transition((BLENDED,), GO_TO_GOAL, self._guard_goal_closer, "goal_closer_than_obstacle",
-                           reset=self._reset_episode_end, detail=self._detail_goal_closer),
+                           reset=self._reset_integral, detail=self._detail_goal_closer),
             ]
         self.automaton = self.with_goal(tuple(modes), tuple(transitions))
 
@@ -773,6 +811,7 @@ class GtgAoFw(Controller):
         z[:, _F] = x0[:, 2]
         z[:, _DTAU] = self.goal_error(ctx)
         z[:, _WX:_WY + 1] = x0[:, :2]
+        z[:, _EX:_EY + 1] = _NO_EXIT
         z[:, _SLOT] = np.arange(x0.shape[0])
         return z
 
@@ -858,8 +897,7 @@ class GtgAoFw(Controller):
         def guard(ctx: Context) -> np.ndarray:
             seen = self.perceive(ctx)
             at = (seen.delta <= self.gains.d_at_obstacle) & (seen.shot <= 0) & seen.blocking
-            cw = clockwise_preferred(seen.u_gtg, seen.u_ao)
-            return at & (cw if clockwise else ~cw)
+            return at & (seen.clockwise if clockwise else ~seen.clockwise)
 
         return guard
 
@@ -891,25 +929,28 @@ class GtgAoFw(Controller):
         z[:, _I] = 0.0
         return z
 
-    def _reset_episode_end(self, ctx: Context) -> np.ndarray:
-        """Back to GTG: the obstacle episode ends (no wall side)."""
+    def _reset_exit(self, ctx: Context) -> np.ndarray:
+        """FW or AO back to GTG: remember where (a wall met again near here is the same episode)."""
         z = self._reset_integral(ctx)
-        z[:, _SIDE] = 0.0
+        z[:, _EX:_EY + 1] = self.regulated_point(ctx.x)
         return z
 
-    def _reset_wall(self, *, keep_d_tau: bool, side: float | None) -> Callable[[Context], np.ndarray]:
-        """Entering FW or AO: remember the nearest sensed point; a new obstacle episode sets
-        ``d_tau``; ``side`` (+1 ccw, -1 cw, 0 undecided, None kept) is the episode's wall side."""
+    def _reset_wall(self, *, episode: bool, side: float | None) -> Callable[[Context], np.ndarray]:
+        """Entering FW, AO or blended: remember the nearest sensed point. ``episode``: GTG or
+        blended meet an obstacle, which starts a new obstacle episode (``d_tau`` := distance to the
+        goal, wall side := ``side``) unless the robot rejoins the wall it has just left.
+        ``side`` (+1 ccw, -1 cw, 0 undecided, None kept) is the wall side set otherwise."""
 
         def reset(ctx: Context) -> np.ndarray:
             z = self._reset_integral(ctx)
             seen = self.perceive(ctx)
             near, found = seen.nearest_point(seen.sensed)
             z[:, _WX:_WY + 1] = np.where(found[:, None], near, z[:, _WX:_WY + 1])
-            if not keep_d_tau:
-                z[:, _DTAU] = seen.goal_distance
+            new = ~seen.rejoining if episode else np.zeros(ctx.n, bool)
+            z[:, _DTAU] = np.where(new, seen.goal_distance, z[:, _DTAU])
             if side is not None:
-                z[:, _SIDE] = side
+                # entering FW decides the side; entering AO from GTG or blended clears it, unless rejoining
+                z[:, _SIDE] = np.where(new, side, z[:, _SIDE]) if side == 0.0 else side
             return z
 
         return reset
@@ -920,12 +961,14 @@ class GtgAoFw(Controller):
         k = np.argmin(seen.ranges, axis=1)
         return [f"reading={d:.4g} m (ray {int(i)})" for d, i in zip(seen.delta, k)]
 
-    def _detail_direction(self, ctx: Context) -> list[str]:
-        seen = self.perceive(ctx)
-        side = ctx.z[:, _SIDE]
-        cw = np.where(side == 0, clockwise_preferred(seen.u_gtg, seen.u_ao), side < 0)
-        return [f"direction={'cw' if c else 'ccw'}, reading={d:.4g} m, distance_to_goal={r:.4g} m"
-                for c, d, r in zip(cw, seen.delta, seen.goal_distance)]
+    def _detail_direction(self, clockwise: bool) -> Callable[[Context], list[str]]:
+        def detail(ctx: Context) -> list[str]:
+            seen = self.perceive(ctx)
+            how = np.where(seen.rejoining, ", rejoining the wall just left", "")
+            return [f"direction={'cw' if clockwise else 'ccw'}, reading={d:.4g} m, distance_to_goal={r:.4g} m{h}"
+                    for d, r, h in zip(seen.delta, seen.goal_distance, how)]
+
+        return detail
 
     def _detail_goal_closer(self, ctx: Context) -> list[str]:
         seen = self.perceive(ctx)
@@ -934,7 +977,7 @@ class GtgAoFw(Controller):
 
     def _detail_progress(self, ctx: Context) -> list[str]:
         seen = self.perceive(ctx)
-        return [f"distance_to_goal={r:.4g} m < d_tau={dt:.4g} m, <unit u_ao, unit u_gtg>={c:.3g}"
+        return [f"distance_to_goal={r:.4g} m < d_tau={dt:.4g} m, <unit u_ao, unit u_gtg>={c:.4f}"
                 for r, dt, c in zip(seen.goal_distance, ctx.z[:, _DTAU], seen.shot)]
 
 

@@ -11,7 +11,7 @@ description: >
   [D] (Delta = 0.35 m, unsafe 0.15 m, d_fw = 0.55 m, a = 2.5 m^-2). Reported: final pose (2.0197
   or 2.00197 [R], 0.0266, 0.0096).
 world:
-  bounds: [[-0.6, -1.2], [2.6, 1.2]]
+  bounds: [[-0.8, -1.8], [2.8, 1.8]]
   obstacles:
     - polygon: {points: [[0.9, -0.3], [1.2, -0.3], [1.2, 0.4], [0.9, 0.4]]}
       id: box
