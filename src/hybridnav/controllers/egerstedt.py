@@ -45,8 +45,9 @@ AO                     ``Delta >= d_safe`` and the goal nearer than the obstacle
 AO                     ``d_safe <= Delta <= d_at_obstacle`` (``safe_distance``)      FW (episode side)
 GTG, blended           ``Delta <= d_at_obstacle``, ``shot <= 0``, blocking           FW (direction rule)
                        (``at_obstacle``); new episode
-FW                     ``||p - x_g|| < d_tau - progress_margin`` and                 go_to_goal
-                       ``shot > clear_shot_margin`` (``progress_and_clear_shot``)
+FW                     ``||p - x_g|| < d_tau - progress_margin``,                    go_to_goal
+                       ``shot > clear_shot_margin`` and the way to the goal seen free
+                       (``progress_and_clear_shot``)
 GTG                    ``Delta < d_blend`` and blocking (``obstacle_sensed``)        blended
 blended                nothing sensed and the remembered point beyond ``d_wall_max``  go_to_goal
                        (``obstacle_cleared``)
@@ -59,6 +60,10 @@ blended                the goal nearer than the obstacle                        
 or blended enter FW or AO: ``d_tau := ||p - x_g||`` and the wall side is decided there (0 when the
 episode starts in AO). AO hands back to FW on the episode's side (the direction rule if it has
 none yet) and keeps ``d_tau``, so the progress test refers to where the robot met the obstacle.
+Leaving FW or AO records the exit point; meeting an obstacle again within ``d_rejoin`` of it
+continues the episode (same ``d_tau`` and side) instead of starting a new one. "Seen free": some ray
+points within ``clear_shot_cone`` of the goal direction and none of those reads below
+``d_at_obstacle``.
 Entering FW, AO or blended stores the nearest sensed point as the remembered point; in those modes
 it tracks the nearest sensed (wall-side, in FW) point, ``m' = (p_near - m) / memory_tau``. GTG is
 left for FW only when there is no clear shot (``shot <= 0``) while FW is left only with
@@ -577,24 +582,28 @@ class Perception:
         dot = np.sum(self.u_ao * self.u_gtg, axis=1)
         return dot / np.maximum(_norm(self.u_ao) * _norm(self.u_gtg), _TINY)
 
-    @property
-    def way_free(self) -> np.ndarray:
+    def way_free(self, rows: np.ndarray | None = None) -> np.ndarray:
         """The way to the goal is seen free: some ray points within ``clear_shot_cone`` of the goal
-        direction, and none of those reads below ``d_at_obstacle`` (n,)."""
+        direction, and none of those reads below ``d_at_obstacle``; for all robots or the boolean
+        ``rows (n,)`` only (shape ``(n,)`` or ``(rows.sum(),)``)."""
         g = self.ctrl.gains
-        theta = self.ctx.x[:, 2]
+        sel = slice(None) if rows is None else rows
+        theta = self.ctx.x[sel, 2]
         c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
-        to_goal = self.ctrl.goal - self.p
+        to_goal = self.ctrl.goal - self.p[sel]
         unit = to_goal / np.maximum(_norm(to_goal), _TINY)[:, None]
         dx = c * self.ctrl._ray_cos - s * self.ctrl._ray_sin
         dy = s * self.ctrl._ray_cos + c * self.ctrl._ray_sin
         towards = dx * unit[:, 0, None] + dy * unit[:, 1, None] > math.cos(g.clear_shot_cone)
-        return towards.any(axis=1) & ~(towards & (self.ranges < g.d_at_obstacle)).any(axis=1)
+        return towards.any(axis=1) & ~(towards & (self.ranges[sel] < g.d_at_obstacle)).any(axis=1)
 
     @property
     def clear_shot(self) -> np.ndarray:
-        """``<unit(u_AO), unit(u_GTG)> > clear_shot_margin`` and the way to the goal free (n,)."""
-        return (self.shot > self.ctrl.gains.clear_shot_margin) & self.way_free
+        """``<unit(u_AO), unit(u_GTG)> > clear_shot_margin`` and the way to the goal seen free (n,)."""
+        clear = self.shot > self.ctrl.gains.clear_shot_margin
+        if clear.any():
+            clear[clear] = self.way_free(clear)
+        return clear
 
     @property
     def point_distance(self) -> np.ndarray:
