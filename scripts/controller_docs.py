@@ -1,7 +1,7 @@
 """Write docs/controllers.md: every controller type's keys, types and defaults, from the schemas.
 
     .venv/bin/python scripts/controller_docs.py          # rewrite the file
-    .venv/bin/python scripts/controller_docs.py --check  # exit 1 if it is out of date (tests do this)
+    .venv/bin/python scripts/controller_docs.py --check  # exit 1 if it is out of date
 """
 
 from __future__ import annotations
