@@ -233,6 +233,11 @@ def avoid_obstacle_input(p: np.ndarray, points: np.ndarray, weights: np.ndarray,
     return _ao_assemble(p, total, d_min, fallback, c, eps)
 
 
+def _unit_dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``<unit a, unit b>`` (0 where either is 0); ``(n, 2)`` each, returns ``(n,)``."""
+    return np.sum(a * b, axis=1) / np.maximum(_norm(a) * _norm(b), _TINY)
+
+
 def blend_weight(delta: np.ndarray, beta: float) -> np.ndarray:
     """``sigma(Delta) = 1 - exp(-beta Delta)``, in [0, 1] for ``Delta >= 0``; shape (n,)."""
     return -np.expm1(-beta * np.maximum(delta, 0.0))
@@ -484,11 +489,19 @@ class _SensorSummary:
     nearest_distance: np.ndarray  # (N,) from p to the nearest sensed point (inf: none)
     push_total: np.ndarray  # (N, 2)
     push_d_min: np.ndarray  # (N,)
+    goal_distance: np.ndarray  # (N,)
+    u_gtg: np.ndarray  # (N, 2)
+    u_ao: np.ndarray  # (N, 2) from the sensed points (0 where none)
+    shot: np.ndarray  # (N,) with that u_ao (0 where none)
+
+    COLUMNS = ("delta", "any_sensed", "nearest_distance", "push_total", "push_d_min", "goal_distance", "u_gtg",
+               "u_ao", "shot")
 
     @classmethod
     def empty(cls, n: int, k: int) -> _SensorSummary:
         return cls(math.nan, np.full((n, 3), np.nan), np.full((n, k), np.nan), np.zeros(n, bool), np.zeros(n),
-                   np.zeros(n, bool), np.zeros(n), np.zeros((n, 2)), np.zeros(n))
+                   np.zeros(n, bool), np.zeros(n), np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros((n, 2)),
+                   np.zeros((n, 2)), np.zeros(n))
 
 
 class Perception:
@@ -504,7 +517,6 @@ class Perception:
         self.p = ctrl.regulated_point(ctx.x)
         self.ranges = ctx.ranges[ctrl.sensor]
         self._points: tuple[np.ndarray, np.ndarray] | None = None
-        self._u_gtg: np.ndarray | None = None
         self._u_ao: np.ndarray | None = None
         self._summary: tuple[np.ndarray, ...] | None = None
 
@@ -560,27 +572,37 @@ class Perception:
 
     @property
     def goal_distance(self) -> np.ndarray:
-        return _norm(self.ctrl.goal - self.p)
+        """``||x_g - p||`` (n,)."""
+        return self._summary_part(5)
 
     @property
     def u_gtg(self) -> np.ndarray:
-        if self._u_gtg is None:
-            g = self.ctrl.gains
-            self._u_gtg = go_to_goal_input(self.p, self.ctrl.goal, g.v0, g.a)
-        return self._u_gtg
+        """``u_GTG`` (n, 2)."""
+        return self._summary_part(6)
 
     @property
     def u_ao(self) -> np.ndarray:
+        """``u_AO`` (n, 2): from the sensed points, or from the remembered point where none pushes."""
         if self._u_ao is None:
-            g = self.ctrl.gains
-            self._u_ao = _ao_assemble(self.p, self.push_total, self.push_d_min, self.wall_memory, g.c_ao, g.eps_ao)
+            u = self._summary_part(7)
+            none = ~np.isfinite(self.push_d_min)
+            if none.any():
+                g = self.ctrl.gains
+                u = u.copy()
+                u[none] = _ao_assemble(self.p[none], self.push_total[none], self.push_d_min[none],
+                                       self.wall_memory[none], g.c_ao, g.eps_ao)
+            self._u_ao = u
         return self._u_ao
 
     @property
     def shot(self) -> np.ndarray:
         """``<unit(u_AO), unit(u_GTG)>`` (n,): positive when the goal lies on the free side."""
-        dot = np.sum(self.u_ao * self.u_gtg, axis=1)
-        return dot / np.maximum(_norm(self.u_ao) * _norm(self.u_gtg), _TINY)
+        shot = self._summary_part(8)
+        none = ~np.isfinite(self.push_d_min)
+        if none.any():
+            shot = shot.copy()
+            shot[none] = _unit_dot(self.u_ao[none], self.u_gtg[none])
+        return shot
 
     def way_free(self, rows: np.ndarray | None = None) -> np.ndarray:
         """The way to the goal is seen free: some ray points within ``clear_shot_cone`` of the goal
@@ -756,7 +778,7 @@ class GtgAoFw(Controller):
             cache.t = ctx.t
             cache.valid[:] = False
         pose = ctx.x[:, :3]
-        columns = ("delta", "any_sensed", "nearest_distance", "push_total", "push_d_min")
+        columns = _SensorSummary.COLUMNS
         if not cache.valid.any():
             fresh = self._summarize(ctx.x[:, 2], ctx.ray_poses[self.sensor], seen.ranges, seen.p)
             out = fresh
@@ -786,11 +808,15 @@ class GtgAoFw(Controller):
         """The sensor summary computed from scratch, in (n, K) components (the hot path; it
         equals :func:`avoid_obstacle_input`'s pushes and :func:`sensed_points`' points)."""
         n = ranges.shape[0]
+        g = self.gains
         sensed = ranges < self.max_range
         any_sensed = sensed.any(axis=1)
         nearest = np.full(n, np.inf)
         total = np.zeros((n, 2))
         d_min = np.full(n, np.inf)
+        u_gtg = go_to_goal_input(p, self.goal, g.v0, g.a)
+        u_ao = np.zeros((n, 2))
+        shot = np.zeros(n)
         rows = np.flatnonzero(any_sensed)
         if rows.size:
             r = ranges[rows]
@@ -802,7 +828,6 @@ class GtgAoFw(Controller):
             d = np.sqrt(d2)
             seen = sensed[rows]
             nearest[rows] = np.min(np.where(seen, d, np.inf), axis=1)
-            g = self.gains
             coef = np.where(seen, self._ao_numerator / (np.maximum(d, _TINY) * (d2 + g.eps_ao)), 0.0)
             total[rows, 0] = np.sum(coef * ex, axis=1)
             total[rows, 1] = np.sum(coef * ey, axis=1)
@@ -810,7 +835,10 @@ class GtgAoFw(Controller):
                 d_min[rows] = nearest[rows]
             else:
                 d_min[rows] = np.min(np.where(seen & (self.ao_weights > 0), d, np.inf), axis=1)
-        return [ranges.min(axis=1), any_sensed, nearest, total, d_min]
+            pushing = rows[np.isfinite(d_min[rows])]
+            u_ao[pushing] = _ao_assemble(p[pushing], total[pushing], d_min[pushing], p[pushing], g.c_ao, g.eps_ao)
+            shot[pushing] = _unit_dot(u_ao[pushing], u_gtg[pushing])
+        return [ranges.min(axis=1), any_sensed, nearest, total, d_min, _norm(self.goal - p), u_gtg, u_ao, shot]
 
     def goal_error(self, ctx: Context) -> np.ndarray:
         return _norm(self.goal - self.regulated_point(ctx.x))
