@@ -155,3 +155,12 @@ def test_period_must_be_multiple_of_dt(base_scenario):
     base_scenario["robots"][0]["controller"]["period"] = 0.015
     with pytest.raises(ScenarioError, match=re.escape("robots[0].controller.period")):
         simulate(scenario_from_dict(base_scenario))
+
+
+def test_enclosed_goal_is_a_warning(write_scenario, base_scenario):
+    base_scenario["world"]["obstacles"] = [
+        {"segment": {"a": [4.0, -1.0], "b": [6.0, -1.0]}}, {"segment": {"a": [6.0, -1.0], "b": [6.0, 1.0]}},
+        {"segment": {"a": [6.0, 1.0], "b": [4.0, 1.0]}}, {"segment": {"a": [4.0, 1.0], "b": [4.0, -1.0]}}]
+    result = CliRunner().invoke(cli, ["validate", str(write_scenario(base_scenario))])
+    assert result.exit_code == 0, result.output
+    assert "robots[0].controller.goal" in result.output and "enclosed" in result.output

@@ -118,11 +118,16 @@ def validate(file: Path) -> None:
     """Check a scenario FILE (schema and geometry) without running it."""
     from hybridnav.scenario import load_scenario
 
+    from hybridnav.worlds import goal_reachability_warnings
+
     scenario = load_scenario(file)
     _print_warnings(scenario)
+    enclosed = goal_reachability_warnings(scenario)  # a grid flood fill: here, not on every load
+    for path, message in enclosed:
+        _echo_err(f"warning: {file}: {path}: {message}")
     n = len(scenario.robot_names)
     click.echo(f"ok: {file}: scenario {scenario.name!r}, {n} robot{'s' if n != 1 else ''}, "
-               f"{len(scenario.spec.world.obstacles)} obstacles, {len(scenario.warnings)} warnings")
+               f"{len(scenario.spec.world.obstacles)} obstacles, {len(scenario.warnings) + len(enclosed)} warnings")
 
 
 @cli.command()

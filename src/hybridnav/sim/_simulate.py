@@ -444,7 +444,7 @@ class _Engine:
             self._after_switch(st, t, ctx, np.flatnonzero(fired))
             for i in np.flatnonzero(jumps_now > self.sim.max_jumps_per_instant):
                 self._zeno(st, int(i), t, f"more than {self.sim.max_jumps_per_instant} mode switches at one instant (Zeno)")
-            active = active & ~self.done[st.run_of]
+            active = active & fired & ~self.done[st.run_of]  # only robots that jumped can jump again now
         return ctx
 
     def _zeno(self, st: _GroupState, i: int, t: float, message: str) -> None:
