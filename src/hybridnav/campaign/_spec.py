@@ -390,13 +390,10 @@ def _issues(exc: ValidationError, prefix: tuple[Any, ...]) -> list[tuple[str, st
 
 
 def raise_issues(issues: list[tuple[str, str]], file: str | None) -> None:
-    """One :class:`ScenarioError` for one problem, or one listing them all."""
-    if len(issues) == 1:
-        raise ScenarioError(issues[0][1], path=issues[0][0], file=file)
-    lines = [f"{len(issues)} problems:"] + [f"  {p}: {m}" if p else f"  {m}" for p, m in issues]
-    err = ScenarioError("\n".join(lines), file=file)
-    err.issues = issues  # type: ignore[attr-defined]
-    raise err
+    """One :class:`ScenarioError` for one problem, or one listing them all (the loader's format)."""
+    from hybridnav.scenario._load import _raise
+
+    _raise(issues, file)
 
 
 def load_sweep(path: str | Path) -> Campaign:
