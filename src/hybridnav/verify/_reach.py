@@ -252,6 +252,38 @@ class _Edge:
         bad = ~(np.isfinite(mlo) & np.isfinite(mhi))
         return IVal.raw(np.where(bad, -np.inf, mlo), np.where(bad, np.inf, mhi))
 
+    def centred(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None) -> IVal:
+        """Margin enclosure (N,) on chart boxes: the natural enclosure intersected with the
+        mean-value form ``m(c) + sum_k [dm/dw_k](box) ([w_k] - c_k)`` about the box centres ``c``.
+
+        The mean-value form is tight where the margin is flat (a near-tangent guard), where the
+        natural form overestimates in proportion to the box width. The gradient comes from the
+        margin code run on Jets with dual parts; where it cannot be formed (a kink of
+        ``min``/``max``/``abs`` inside the box) the natural enclosure is returned.
+        """
+        natural = self.on_chart_boxes(lo, hi, parts)
+        N, d = lo.shape
+        try:
+            jets = Jet.variables(lo, hi, duals=True)
+            comps = self.model.to_output(jets)
+            m = self.margin(comps[: self.model.n], self.model.params(comps), parts)
+        except (NotSmooth, FloatingPointError):
+            return natural
+        if not isinstance(m, Jet):
+            return natural
+        g_lo, g_hi = m.lo[0, :, 1:], m.hi[0, :, 1:]  # (N, d) gradient over the boxes
+        c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
+        mv = self.on_chart_boxes(c, c, parts)
+        for k in range(d):
+            dk = IVal.raw(lo[:, k], lo[:, k]) - IVal.raw(c[:, k], c[:, k])
+            dk = IVal.raw(dk.lo, (IVal.raw(hi[:, k], hi[:, k]) - IVal.raw(c[:, k], c[:, k])).hi)
+            mv = mv + IVal.raw(g_lo[:, k], g_hi[:, k]) * dk
+        ok = np.isfinite(mv.lo) & np.isfinite(mv.hi) & np.all(np.isfinite(g_lo) & np.isfinite(g_hi), axis=1)
+        lo_m = np.where(ok, np.maximum(natural.lo, mv.lo), natural.lo)
+        hi_m = np.where(ok, np.minimum(natural.hi, mv.hi), natural.hi)
+        # both enclose the margin's range, so they intersect; a rounding-level crossing keeps both
+        return IVal.raw(np.minimum(lo_m, hi_m), np.maximum(lo_m, hi_m))
+
     def lie_derivative(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None) -> IVal:
         """Enclosure (N,) of ``d/dt`` of the margin (or of ``parts``) along the source's flow over
         the chart boxes (Clarke hull at the kinks of min/max/abs); ``[-inf, inf]`` where it cannot
@@ -503,7 +535,7 @@ def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: boo
     N, d = lo.shape
 
     def keep(p_lo: np.ndarray, p_hi: np.ndarray) -> np.ndarray:
-        m = edge.on_chart_boxes(p_lo, p_hi)
+        m = edge.centred(p_lo, p_hi)
         return (m.hi > 0.0) & (m.lo <= 0.0) if boundary else m.hi > 0.0
 
     owner, p_lo, p_hi = _pieces(lo, hi, depth, keep)
@@ -959,8 +991,8 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         keep = np.ones(N, bool)
         for edge in eng.out_edges[k]:
             # sets whose every state has jumped by the step end leave the mode
-            keep &= ~(edge.on_chart_boxes(adv.end_lo, adv.end_hi).lo > 0.0)
-            m = edge.on_chart_boxes(adv.enc_lo, adv.enc_hi)
+            keep &= ~(edge.centred(adv.end_lo, adv.end_hi).lo > 0.0)
+            m = edge.centred(adv.enc_lo, adv.enc_hi)
             maybe = m.hi > 0.0
             if maybe.any():  # a margin <= 0 at t whose rate is <= 0 cannot rise through 0
                 idx = np.flatnonzero(maybe)
