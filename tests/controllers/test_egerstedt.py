@@ -23,6 +23,7 @@ from hybridnav.controllers.egerstedt import (
     FOLLOW_WALL_CCW,
     FOLLOW_WALL_CW,
     GO_TO_GOAL,
+    Perception,
     avoid_obstacle_input,
     blend_weight,
     clockwise_preferred,
@@ -144,38 +145,55 @@ def _context(ctrl, ring, world, x, z=None, t=0.0):
     return replace(ctx, z=ctrl.initial_state(x, ctx) if z is None else z)
 
 
-def test_reading_points_match_the_ray_pose_reference(built):
+def test_compiled_sensor_summary_matches_the_numpy_reference(built):
+    """The compiled summary (the hot path) against the NumPy reference and the reading points of
+    :func:`sensed_points`, for robots near, far from and inside sensing range of obstacles."""
     ctrl, ring, world = built
     rng = np.random.default_rng(1)
-    x = np.column_stack([rng.uniform(-0.8, 1.8, 50), rng.uniform(-0.8, 1.8, 50), rng.uniform(-9, 9, 50)])
+    x = np.column_stack([rng.uniform(-0.8, 1.8, 200), rng.uniform(-0.8, 1.8, 200), rng.uniform(-9, 9, 200)])
     ctx = _context(ctrl, ring, world, x)
+    seen = Perception(ctrl, ctx)
+    compiled, reference = ctrl.sensor_summary(seen), ctrl.sensor_summary_reference(seen)
+    assert len(compiled) == len(reference) == len(Perception.PARTS)
+    assert 0 < compiled[1].sum() < 200  # some robots sense something, some do not
+    for name, a, b in zip(Perception.PARTS, compiled, reference):
+        if a.dtype == bool:
+            np.testing.assert_array_equal(a, b, err_msg=name)
+        else:
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14, err_msg=name)
     ref_points, ref_sensed = sensed_points(ctx.ray_poses["khepera3"], ctx.ranges["khepera3"], ring.max_range)
-    points, sensed = ctrl.reading_points(x[:, 2], ctx.ray_poses["khepera3"][..., :2], ctx.ranges["khepera3"])
-    np.testing.assert_allclose(points, ref_points, atol=1e-12)
-    np.testing.assert_array_equal(sensed, ref_sensed)
+    np.testing.assert_allclose(seen.points, ref_points, atol=1e-12)
+    np.testing.assert_array_equal(seen.sensed, ref_sensed)
 
 
-def test_cached_sensor_summary_equals_the_plain_computation(built):
-    """Guards see the summary through a cache keyed by time and pose; subsets, repeated calls and
-    a new time must all give what the reference functions give."""
+def test_perception_of_subsets_equals_the_plain_computation(built):
+    """One perception per context; subsets and contexts with a new controller state read its parts
+    sliced. Every way must give what the reference functions give."""
     ctrl, ring, world = built
     rng = np.random.default_rng(2)
     x = np.column_stack([rng.uniform(0.0, 1.0, 40), rng.uniform(-0.2, 1.2, 40), rng.uniform(-3, 3, 40)])
     ctx = _context(ctrl, ring, world, x)
     g = ctrl.gains
-    for t, mask in ((0.0, rng.uniform(size=40) < 0.5), (0.0, np.ones(40, bool)), (0.0, rng.uniform(size=40) < 0.3),
-                    (0.5, np.ones(40, bool))):
-        sub = replace(ctx, t=t).subset(mask)
+    ctrl.prepare(ctx)
+    moved = ctx.z.copy()
+    moved[:, 3:5] += 0.3  # a new remembered wall point: u_ao and obstacle distances change
+    cases = [(replace(ctx, t=0.5).subset(np.ones(40, bool)), "fresh context"),
+             (ctx.subset(rng.uniform(size=40) < 0.5), "subset of a prepared context"),
+             (ctx.subset(np.arange(40) % 2 == 0).subset(np.arange(20) % 3 == 0), "subset of a subset"),
+             (ctx.with_controller_state(moved), "new controller state"),
+             (ctx.with_controller_state(moved).subset(np.arange(40) % 2 == 0), "new state, then subset")]
+    assert "perception" in cases[1][0].memo and "perception" not in cases[0][0].memo
+    for sub, label in cases:
         seen = ctrl.perceive(sub)
         ranges = sub.ranges["khepera3"]
         points, sensed = sensed_points(sub.ray_poses["khepera3"], ranges, ring.max_range)
         u_ao = avoid_obstacle_input(sub.x[:, :2], points, sensed * 1.0, sub.z[:, 3:5], g.c_ao, g.eps_ao)
-        np.testing.assert_allclose(seen.u_ao, u_ao, rtol=1e-12, atol=1e-15)
-        np.testing.assert_array_equal(seen.delta, ranges.min(axis=1))
+        np.testing.assert_allclose(seen.u_ao, u_ao, rtol=1e-12, atol=1e-15, err_msg=label)
+        np.testing.assert_array_equal(seen.delta, ranges.min(axis=1), err_msg=label)
         d = np.hypot(*(points - sub.x[:, None, :2]).transpose(2, 0, 1))
         expected = np.where(sensed.any(axis=1), np.min(np.where(sensed, d, np.inf), axis=1),
                             np.hypot(*(sub.x[:, :2] - sub.z[:, 3:5]).T))
-        np.testing.assert_allclose(seen.obstacle_distance, expected, rtol=1e-12)
+        np.testing.assert_allclose(seen.obstacle_distance, expected, rtol=1e-12, err_msg=label)
 
 
 # ----------------------------------------------------------------------------- automaton property

@@ -80,12 +80,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
 
+from hybridnav.controllers._egerstedt_kernels import sensor_summary_kernel
 from hybridnav.controllers._registry import GoalConfig, RobotBuild, register_controller
 from hybridnav.controllers.pid import PID, PIDGains, turn_rate_limit
 from hybridnav.controllers.point import wrap_angle
@@ -125,7 +125,7 @@ _TINY = 1e-12
 _ANTIPODE_BAND = 0.3
 
 # controller state columns
-_I, _F, _DTAU, _WX, _WY, _SIDE, _EX, _EY, _SLOT = range(9)
+_I, _F, _DTAU, _WX, _WY, _SIDE, _EX, _EY = range(8)
 #: exit point before any wall was left (far away: no rejoin)
 _NO_EXIT = 1e9
 
@@ -473,57 +473,62 @@ class GtgAoFwConfig(GoalConfig):
 
 
 # --------------------------------------------------------------------------- the architecture
-@dataclass
-class _SensorSummary:
-    """Per-robot reductions of one sensing, for all robots of a group (rows = ``slot``).
-
-    Guards are evaluated transition by transition on subsets of the robots; the summary lets
-    them share one computation per state (keyed by time, pose and readings: a pure cache)."""
-
-    t: float
-    x: np.ndarray  # (N, 3)
-    ranges: np.ndarray  # (N, K)
-    valid: np.ndarray  # (N,)
-    delta: np.ndarray  # (N,) smallest reading
-    any_sensed: np.ndarray  # (N,)
-    nearest_distance: np.ndarray  # (N,) from p to the nearest sensed point (inf: none)
-    push_total: np.ndarray  # (N, 2)
-    push_d_min: np.ndarray  # (N,)
-    goal_distance: np.ndarray  # (N,)
-    u_gtg: np.ndarray  # (N, 2)
-    u_ao: np.ndarray  # (N, 2) from the sensed points (0 where none)
-    shot: np.ndarray  # (N,) with that u_ao (0 where none)
-
-    COLUMNS = ("delta", "any_sensed", "nearest_distance", "push_total", "push_d_min", "goal_distance", "u_gtg",
-               "u_ao", "shot")
-
-    @classmethod
-    def empty(cls, n: int, k: int) -> _SensorSummary:
-        return cls(math.nan, np.full((n, 3), np.nan), np.full((n, k), np.nan), np.zeros(n, bool), np.zeros(n),
-                   np.zeros(n, bool), np.zeros(n), np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros((n, 2)),
-                   np.zeros((n, 2)), np.zeros(n))
-
-
 class Perception:
     """Everything the laws and guards read for the robots of one context (shapes ``(n, ...)``).
 
-    The sensor summary (smallest reading, nearest sensed point, AO pushes) comes from the
-    controller's cache; reading points are computed only when a flow or reset needs them.
+    The sensor summary (smallest reading, nearest sensed point, AO pushes, reading points) is
+    computed on first use, in one compiled pass (:meth:`GtgAoFw.sensor_summary`). One perception
+    per context (:meth:`GtgAoFw.perceive`) serves every flow and guard evaluated on it, and
+    contexts restricted from it read its parts sliced.
     """
+
+    #: parts of the sensor summary, in the order :meth:`GtgAoFw.sensor_summary` returns them
+    PARTS = ("delta", "any_sensed", "nearest_distance", "push_total", "push_d_min", "goal_distance", "u_gtg",
+             "u_ao_sensed", "shot_sensed", "points", "sensed")
 
     def __init__(self, ctrl: GtgAoFw, ctx: Context):
         self.ctrl = ctrl
         self.ctx = ctx
         self.p = ctrl.regulated_point(ctx.x)
         self.ranges = ctx.ranges[ctrl.sensor]
-        self._points: tuple[np.ndarray, np.ndarray] | None = None
         self._u_ao: np.ndarray | None = None
-        self._summary: tuple[np.ndarray, ...] | None = None
+        self._parts: list[np.ndarray | None] = [None] * len(self.PARTS)
+        self._source: tuple[Perception, np.ndarray] | None = None
+
+    def restrict(self, ctx: Context, rows: np.ndarray | None) -> Perception:
+        """This perception for ``ctx``: the robots ``rows`` (indices) of this one, or (``None``) the
+        same robots with a new controller state (what depends on it is recomputed). Lazy: a part
+        computed here is sliced when first read there."""
+        out = Perception.__new__(Perception)
+        out.ctrl, out.ctx, out._u_ao = self.ctrl, ctx, None
+        out.ranges = ctx.ranges[self.ctrl.sensor]
+        if rows is None:
+            out.p, out._parts, out._source = self.p, self._parts, self._source
+        else:
+            out.p = self.p[rows]
+            out._parts = [None] * len(self.PARTS)
+            out._source = (self, rows)
+        return out
+
+    def _inherited(self, i: int) -> np.ndarray | None:
+        """Part ``i`` of the perception this one was restricted from, if computed there."""
+        if self._source is None:
+            return None
+        parent, rows = self._source
+        value = parent._parts[i]
+        if value is None:
+            value = parent._inherited(i)
+        return None if value is None else value[rows]
 
     def _summary_part(self, i: int) -> np.ndarray:
-        if self._summary is None:
-            self._summary = self.ctrl.sensor_summary(self)
-        return self._summary[i]
+        part = self._parts[i]
+        if part is None:
+            part = self._inherited(i)
+            if part is None:
+                self._parts = list(self.ctrl.sensor_summary(self))
+                return self._parts[i]
+            self._parts[i] = part
+        return part
 
     @property
     def delta(self) -> np.ndarray:
@@ -550,21 +555,15 @@ class Perception:
         """Distance of the nearest pushing point, ``inf`` if none (n,)."""
         return self._summary_part(4)
 
-    def _reading_points(self) -> tuple[np.ndarray, np.ndarray]:
-        if self._points is None:
-            self._points = self.ctrl.reading_points(self.ctx.x[:, 2], self.ctx.ray_poses[self.ctrl.sensor][..., :2],
-                                                    self.ranges)
-        return self._points
-
     @property
     def points(self) -> np.ndarray:
         """World-frame reading points (n, K, 2)."""
-        return self._reading_points()[0]
+        return self._summary_part(9)
 
     @property
     def sensed(self) -> np.ndarray:
         """Readings below the maximum range (n, K)."""
-        return self._reading_points()[1]
+        return self._summary_part(10)
 
     @property
     def wall_memory(self) -> np.ndarray:
@@ -673,8 +672,7 @@ class GtgAoFw(Controller):
     """The GTG / AO / blended / FW automaton on one range ring (see the module docstring)."""
 
     type = "gtg_ao_fw"
-    state_names = ("heading_integral", "heading_filter", "d_tau", "wall_x", "wall_y", "wall_side", "exit_x", "exit_y",
-                   "slot")
+    state_names = ("heading_integral", "heading_filter", "d_tau", "wall_x", "wall_y", "wall_side", "exit_x", "exit_y")
 
     def __init__(self, config: GtgAoFwConfig, ring: Any, omega_limit: float):
         self.config = config
@@ -690,8 +688,6 @@ class GtgAoFw(Controller):
         self.right_side = (np.sin(angles) < -1e-9)[None, :]
         self._ray_cos = np.cos(angles)
         self._ray_sin = np.sin(angles)
-        self._summary = _SensorSummary.empty(0, ring.n_rays)
-        self.noisy = ring.noise_std > 0
         weights = config.gains.ao_weights
         self.ao_weights = np.ones(ring.n_rays) if weights is None else np.asarray(weights, dtype=float)
         self._ao_numerator = config.gains.c_ao * self.ao_weights
@@ -745,68 +741,37 @@ class GtgAoFw(Controller):
         ell = self.gains.offset
         return x[:, :2] + ell * np.stack([np.cos(x[:, 2]), np.sin(x[:, 2])], axis=1)
 
-    def perceive(self, ctx: Context) -> Perception:
-        return Perception(self, ctx)
+    def prepare(self, ctx: Context) -> None:
+        """The sensor summary of the whole group, once per context (subsets inherit it)."""
+        self.perceive(ctx)._summary_part(0)
 
-    def reading_points(self, theta: np.ndarray, origin: np.ndarray, ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World-frame reading points ``(n, K, 2)`` and the sensed mask ``(n, K)`` from the
-        headings ``(n,)``, ray origins ``(n, K, 2)`` and readings ``(n, K)`` (as
-        :func:`sensed_points`, with the ray directions rotated from the body frame)."""
-        c = np.cos(theta)[:, None]
-        s = np.sin(theta)[:, None]
-        points = np.empty(ranges.shape + (2,))
-        points[..., 0] = origin[..., 0] + ranges * (c * self._ray_cos - s * self._ray_sin)
-        points[..., 1] = origin[..., 1] + ranges * (s * self._ray_cos + c * self._ray_sin)
-        return points, ranges < self.max_range
+    def perceive(self, ctx: Context) -> Perception:
+        """The perception of the robots of ``ctx``, computed once per context (its memo)."""
+        seen = ctx.memo.get("perception")
+        if seen is None:
+            seen = ctx.memo["perception"] = Perception(self, ctx)
+        return seen
 
     def sensor_summary(self, seen: Perception) -> tuple[np.ndarray, ...]:
-        """``delta, any_sensed, nearest_distance, push_total, push_d_min`` of the robots of
-        ``seen`` (shapes ``(n,)``, ``(n,)``, ``(n,)``, ``(n, 2)``, ``(n,)``).
+        """The parts :attr:`Perception.PARTS` of the robots of ``seen``: ``delta, any_sensed,
+        nearest_distance, push_total, push_d_min, goal_distance, u_gtg, u_ao, shot, points, sensed``
+        (shapes ``(n,)``, ``(n,)``, ``(n,)``, ``(n, 2)``, ``(n,)``, ``(n,)``, ``(n, 2)``, ``(n, 2)``,
+        ``(n,)``, ``(n, K, 2)``, ``(n, K)``; ``u_ao`` and ``shot`` from the sensed points, 0 where
+        none pushes), in one compiled pass: the hot path, equal to :meth:`sensor_summary_reference`
+        to rounding."""
+        g = self.gains
+        return sensor_summary_kernel(
+            seen.ctx.x[:, 2], seen.ctx.ray_poses[self.sensor], seen.ranges, seen.p, self._ray_cos, self._ray_sin,
+            self.max_range, self._ao_numerator, self.ao_weights, self.goal, g.v0, g.a, g.c_ao, g.eps_ao)
 
-        The simulator evaluates each transition's guard on a different subset of the robots; the
-        summary of a robot is kept (row ``slot`` of the controller state) and reused while the
-        time, the pose and (with sensor noise) the readings are exactly the same, so that it is
-        computed once per state. A row that misses is computed and returned directly, so the
-        result never depends on the cache.
-        """
-        ctx = seen.ctx
-        slots = np.clip(ctx.z[:, _SLOT], 0, None).astype(np.intp)
-        cache = self._summary
-        if slots.size and slots.max() >= cache.valid.size:
-            cache = self._summary = _SensorSummary.empty(2 * int(slots.max()) + 1, self.max_range.size)
-        if cache.t != ctx.t:
-            cache.t = ctx.t
-            cache.valid[:] = False
-        pose = ctx.x[:, :3]
-        columns = _SensorSummary.COLUMNS
-        if not cache.valid.any():
-            fresh = self._summarize(ctx.x[:, 2], ctx.ray_poses[self.sensor], seen.ranges, seen.p)
-            out = fresh
-            miss = slice(None)
-        else:
-            hit = cache.valid[slots] & (cache.x[slots] == pose).all(axis=1)
-            if self.noisy:
-                hit &= (cache.ranges[slots] == seen.ranges).all(axis=1)
-            out = [getattr(cache, column)[slots] for column in columns]
-            if hit.all():
-                return tuple(out)
-            miss = ~hit
-            fresh = self._summarize(ctx.x[miss, 2], ctx.ray_poses[self.sensor][miss], seen.ranges[miss], seen.p[miss])
-            for array, value in zip(out, fresh):
-                array[miss] = value
-        rows = slots[miss]
-        for value, column in zip(fresh, columns):
-            getattr(cache, column)[rows] = value
-        cache.x[rows] = pose[miss]
-        if self.noisy:
-            cache.ranges[rows] = seen.ranges[miss]
-        cache.valid[rows] = True
-        return tuple(out)
-
-    def _summarize(self, theta: np.ndarray, ray_poses: np.ndarray, ranges: np.ndarray,
-                   p: np.ndarray) -> list[np.ndarray]:
-        """The sensor summary computed from scratch, in (n, K) components (the hot path; it
-        equals :func:`avoid_obstacle_input`'s pushes and :func:`sensed_points`' points)."""
+    def sensor_summary_reference(self, seen: Perception) -> list[np.ndarray]:
+        """:meth:`sensor_summary` in NumPy, in (n, K) components (it equals
+        :func:`avoid_obstacle_input`'s pushes and :func:`sensed_points`' points)."""
+        theta, ray_poses, ranges, p = seen.ctx.x[:, 2], seen.ctx.ray_poses[self.sensor], seen.ranges, seen.p
+        cos_theta, sin_theta = np.cos(theta)[:, None], np.sin(theta)[:, None]
+        points = np.empty(ranges.shape + (2,))
+        points[..., 0] = ray_poses[..., 0] + ranges * (cos_theta * self._ray_cos - sin_theta * self._ray_sin)
+        points[..., 1] = ray_poses[..., 1] + ranges * (sin_theta * self._ray_cos + cos_theta * self._ray_sin)
         n = ranges.shape[0]
         g = self.gains
         sensed = ranges < self.max_range
@@ -838,7 +803,8 @@ class GtgAoFw(Controller):
             pushing = rows[np.isfinite(d_min[rows])]
             u_ao[pushing] = _ao_assemble(p[pushing], total[pushing], d_min[pushing], p[pushing], g.c_ao, g.eps_ao)
             shot[pushing] = _unit_dot(u_ao[pushing], u_gtg[pushing])
-        return [ranges.min(axis=1), any_sensed, nearest, total, d_min, _norm(self.goal - p), u_gtg, u_ao, shot]
+        return [ranges.min(axis=1), any_sensed, nearest, total, d_min, _norm(self.goal - p), u_gtg, u_ao, shot, points,
+                sensed]
 
     def goal_error(self, ctx: Context) -> np.ndarray:
         return _norm(self.goal - self.regulated_point(ctx.x))
@@ -849,7 +815,6 @@ class GtgAoFw(Controller):
         z[:, _DTAU] = self.goal_error(ctx)
         z[:, _WX:_WY + 1] = x0[:, :2]
         z[:, _EX:_EY + 1] = _NO_EXIT
-        z[:, _SLOT] = np.arange(x0.shape[0])
         return z
 
     # ------------------------------------------------------------------ flows
@@ -1062,8 +1027,6 @@ def replay_perception(trace: Any, samples: Any, *, run: int = 0, robot: int = 0)
                                 np.broadcast_to(radii, (k.size, radii.size))[..., None]], axis=2)
         discs[:, robot, 2] = 0.0
     ranges = ring.measure(x, world, discs=discs)
-    z[:, _SLOT] = np.arange(k.size)
-    ctrl._summary = _SensorSummary.empty(k.size, ring.n_rays)
     ctx = Context(t=math.nan, x=x, z=z, ranges={ctrl.sensor: ranges}, ray_poses={ctrl.sensor: ring.ray_poses(x)},
                   world=world, index=np.zeros(k.size, np.intp))
     return ctrl.perceive(ctx)

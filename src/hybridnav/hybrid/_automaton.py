@@ -49,6 +49,11 @@ class Context:
         The :class:`hybridnav.geometry.World`.
     dt : float
         The integration step.
+    memo : dict
+        Values derived from this context that a controller computes once and reads from several
+        flows, guards or resets (e.g. its perception). Empty in every new context
+        (``dataclasses.replace`` included); :meth:`subset` and :meth:`with_controller_state` carry
+        over the values that have a ``restrict(ctx, rows)`` method.
     """
 
     t: float
@@ -60,22 +65,41 @@ class Context:
     index: np.ndarray | None = None
     world: Any = None
     dt: float = 0.0
+    memo: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def n(self) -> int:
         return self.x.shape[0]
 
     def subset(self, mask: np.ndarray) -> Context:
-        """The same context restricted to the robots where ``mask (n,)`` holds."""
-        return replace(
+        """The same context restricted to the robots where ``mask (n,)`` holds.
+
+        Memo values with a ``restrict(ctx, rows)`` method (row-wise values) are carried over,
+        restricted to those robots (``rows``: their indices); the others are dropped."""
+        rows = np.flatnonzero(mask)  # integer indexing: faster than a boolean mask, per array
+        sub = replace(
             self,
-            x=self.x[mask],
-            z=self.z[mask],
-            ranges={k: v[mask] for k, v in self.ranges.items()},
-            ray_poses={k: v[mask] for k, v in self.ray_poses.items()},
-            peers={k: v[mask] for k, v in self.peers.items()},
-            index=None if self.index is None else self.index[mask],
+            x=self.x[rows],
+            z=self.z[rows],
+            ranges={k: v[rows] for k, v in self.ranges.items()},
+            ray_poses={k: v[rows] for k, v in self.ray_poses.items()},
+            peers={k: v[rows] for k, v in self.peers.items()},
+            index=None if self.index is None else self.index[rows],
         )
+        self._carry_memo(sub, rows)
+        return sub
+
+    def with_controller_state(self, z: np.ndarray) -> Context:
+        """The same robots with controller states ``z (n, nz)``; restrictable memo values are
+        carried over (``restrict(ctx, None)``: they must then drop what depends on ``z``)."""
+        new = replace(self, z=z)
+        self._carry_memo(new, None)
+        return new
+
+    def _carry_memo(self, new: Context, rows: np.ndarray | None) -> None:
+        for key, value in self.memo.items():
+            if hasattr(value, "restrict"):
+                new.memo[key] = value.restrict(new, rows)
 
 
 Flow = Callable[[Context], tuple[np.ndarray, np.ndarray | None]]
@@ -170,7 +194,7 @@ class Controller:
     """Base class of an architecture: a hybrid automaton plus its controller state.
 
     Subclasses set ``type`` and build ``self.automaton``; they may override
-    :meth:`initial_state`, :meth:`initial_mode` and :meth:`goal_error`. Controllers with a goal
+    :meth:`initial_state`, :meth:`initial_mode`, :meth:`goal_error` and :meth:`prepare`. Controllers with a goal
     get the ``at_goal`` mode and a ``goal_reached`` transition from every mode automatically
     (see :meth:`with_goal`).
 
@@ -203,6 +227,11 @@ class Controller:
     @property
     def nz(self) -> int:
         return len(self.state_names)
+
+    def prepare(self, ctx: Context) -> None:
+        """Called by the simulator on each context of the whole group before flows and guards read
+        it: compute into ``ctx.memo`` what several modes share (subsets inherit restrictable
+        values). The default does nothing."""
 
     def initial_state(self, x0: np.ndarray, ctx: Context) -> np.ndarray:
         """Controller state ``(n, nz)`` at ``t = 0`` for robot states ``x0 (n, nx)``."""

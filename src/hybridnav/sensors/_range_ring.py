@@ -160,8 +160,14 @@ class RangeRing:
             wrapped).
         """
         pose = _as_poses(poses)
-        origins, _ = self._world_rays(pose)
-        return np.concatenate([origins, (pose[:, 2:3] + self.rays[:, 2])[..., None]], axis=-1)
+        cos_theta = np.cos(pose[:, 2])[:, None]
+        sin_theta = np.sin(pose[:, 2])[:, None]
+        x, y, angle = self.rays.T
+        out = np.empty((pose.shape[0], self.n_rays, 3))
+        out[..., 0] = pose[:, 0:1] + cos_theta * x - sin_theta * y
+        out[..., 1] = pose[:, 1:2] + sin_theta * x + cos_theta * y
+        out[..., 2] = pose[:, 2:3] + angle
+        return out
 
     def measure(
         self, poses: Any, world: World, discs: Any = None, noise: Any = None

@@ -14,6 +14,7 @@ Sensor noise is drawn once per step from each run's own generator
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -22,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.errors import NumericalError, ScenarioError, ZenoError
-from hybridnav.hybrid import AT_GOAL, Context
+from hybridnav.hybrid import AT_GOAL, Context, Transition
 from hybridnav.sim._trace import Event, Trace
 
 __all__ = ["simulate"]
@@ -319,8 +320,10 @@ class _Engine:
                 peers["leader_accel"] = (snap[st.run_of, st.leader_index, 3:] - prev[st.run_of, st.leader_index, 3:]) / self.dt
             else:
                 peers["leader_accel"] = np.zeros((st.n, 2))
-        return Context(t=t, x=x, z=z, ranges=ranges, ray_poses=ray_poses, peers=peers,
-                       index=st.member, world=self.world, dt=self.dt)
+        ctx = Context(t=t, x=x, z=z, ranges=ranges, ray_poses=ray_poses, peers=peers,
+                      index=st.member, world=self.world, dt=self.dt)
+        st.controller.prepare(ctx)
+        return ctx
 
     def _flow(self, st: _GroupState, ctx: Context, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = ctx.n
@@ -411,37 +414,40 @@ class _Engine:
         transitions = ctrl.automaton.transitions
         names = st.mode_names
         jumps_now = np.zeros(st.n, np.int64)
+        leaves = [np.array([tr.leaves(m) for m in names]) for tr in transitions]
         for _ in range(self.sim.max_jumps_per_instant + 1):
+            rows = np.flatnonzero(active)
+            if rows.size == 0:
+                return ctx
             fired = np.zeros(st.n, bool)
             new_q = st.q.copy()
             z = ctx.z.copy()
-            for tr in transitions:
-                src = np.array([tr.leaves(m) for m in names])
-                cand = active & ~fired & src[st.q]
+            jumped: list[tuple[np.ndarray, Transition, list[str]]] = []
+            # guards are row-wise: each is evaluated on all the robots that may jump at this
+            # instant (one context, so what its memo holds is computed once) and masked
+            sub = ctx if rows.size == st.n else ctx.subset(active)
+            for tr, src in zip(transitions, leaves):
+                cand = ~fired[rows] & src[st.q[rows]]
                 if not cand.any():
                     continue
-                sub = ctx if cand.all() else ctx.subset(cand)
-                hit = np.broadcast_to(np.asarray(tr.guard(sub), bool), (sub.n,))
+                hit = cand & np.broadcast_to(np.asarray(tr.guard(sub), bool), (sub.n,))
                 if not hit.any():
                     continue
-                idx = np.flatnonzero(cand)[hit]
+                idx = rows[hit]
                 sub_hit = sub if hit.all() else sub.subset(hit)
                 if tr.reset is not None:
                     z[idx] = tr.reset(sub_hit)
-                details = list(tr.detail(sub_hit)) if tr.detail is not None else [""] * idx.size
-                target = names.index(tr.target)
-                for j, i in enumerate(idx):
-                    self.events.append(Event(run=int(st.run_of[i]), t=t, robot=st.group.names[st.member[i]],
-                                             source=names[st.q[i]], target=tr.target, reason=tr.reason,
-                                             detail=details[j] if j < len(details) else ""))
-                new_q[idx] = target
+                details = list(tr.detail(sub_hit)) if tr.detail is not None else []
+                jumped.append((idx, tr, details))
+                new_q[idx] = names.index(tr.target)
                 fired[idx] = True
-            if not fired.any():
+            if not jumped:
                 return ctx
+            sources = st.q
             st.q = new_q
-            ctx = replace(ctx, z=z)
+            ctx = ctx.with_controller_state(z)
             jumps_now += fired
-            self._after_switch(st, t, ctx, np.flatnonzero(fired))
+            self._after_switch(st, t, ctx, sources, jumped)
             for i in np.flatnonzero(jumps_now > self.sim.max_jumps_per_instant):
                 self._zeno(st, int(i), t, f"more than {self.sim.max_jumps_per_instant} mode switches at one instant (Zeno)")
             active = active & fired & ~self.done[st.run_of]  # only robots that jumped can jump again now
@@ -459,28 +465,44 @@ class _Engine:
             self.failure[run] = {"t": t, "robot": robot, "mode": mode, "message": message, "kind": "zeno"}
             self._finish(run, "zeno", t)
 
-    def _after_switch(self, st: _GroupState, t: float, ctx: Context, idx: np.ndarray) -> None:
-        """Switch bookkeeping: counts, dwell, Zeno window, Lyapunov values at switch-in."""
+    def _after_switch(self, st: _GroupState, t: float, ctx: Context, sources: np.ndarray,
+                      jumped: list[tuple[np.ndarray, Transition, list[str]]]) -> None:
+        """Switch bookkeeping of the robots that jumped (``jumped``: their indices, transition and
+        details, per transition; ``sources (n,)``: the modes they left): events, counts, dwell,
+        Zeno window, Lyapunov values at switch-in and the multiple-Lyapunov-function check."""
+        idx = np.concatenate([rows for rows, _, _ in jumped])
+        order = np.argsort(idx, kind="stable")
         st.switches[idx] += 1
-        sub = ctx.subset(np.isin(np.arange(st.n), idx))
-        v_in = self._lyapunov(st, sub, st.q[idx])
-        keys = self._lyapunov_keys(st, sub, st.q[idx])
+        mask = np.zeros(st.n, bool)
+        mask[idx] = True
+        sub = ctx.subset(mask)  # rows in increasing index order
+        v_sorted = self._lyapunov(st, sub, st.q[mask])
+        keys_sorted = self._lyapunov_keys(st, sub, st.q[mask])
+        v_in = np.empty(idx.size)
+        v_in[order] = v_sorted
+        keys = [""] * idx.size
+        for j, k in zip(order, keys_sorted):
+            keys[j] = k
+        names, robot_names = st.mode_names, st.group.names
+        j = 0
+        for rows, tr, details in jumped:
+            for i, detail in itertools.zip_longest(rows.tolist(), details[:rows.size], fillvalue=""):
+                self.events.append(Event(run=int(st.run_of[i]), t=t, robot=robot_names[st.member[i]],
+                                         source=names[sources[i]], target=tr.target, reason=tr.reason,
+                                         detail=detail, lyapunov_in=float(v_in[j]), lyapunov_key=keys[j]))
+                j += 1
         rtol, atol = self.sim_rtol, self.sim_atol
-        n_ev = idx.size
         dwell = t - st.last_switch_t[idx]
         st.min_dwell[idx] = np.fmin(st.min_dwell[idx], dwell)
         st.last_switch_t[idx] = t
-        for j, i in enumerate(idx):
-            ev = self.events[-n_ev + j]
-            self.events[-n_ev + j] = replace(ev, lyapunov_in=float(v_in[j]), lyapunov_key=keys[j])
-            slot = (int(i), int(st.q[i]), keys[j])
+        for j in np.flatnonzero(np.isfinite(v_in)):
+            i = int(idx[j])
+            slot = (i, int(st.q[i]), keys[j])
             prev = st.lyap_in.get(slot, np.nan)
-            if np.isfinite(v_in[j]):
-                if np.isfinite(prev) and v_in[j] > prev * (1 + rtol) + atol:
-                    st.mlf_violations.setdefault(int(i), []).append(
-                        {"t": t, "mode": st.mode_names[slot[1]], "key": keys[j], "previous": float(prev),
-                         "value": float(v_in[j])})
-                st.lyap_in[slot] = float(v_in[j])
+            if np.isfinite(prev) and v_in[j] > prev * (1 + rtol) + atol:
+                st.mlf_violations.setdefault(i, []).append(
+                    {"t": t, "mode": names[slot[1]], "key": keys[j], "previous": float(prev), "value": float(v_in[j])})
+            st.lyap_in[slot] = float(v_in[j])
         st.lyap_prev[idx] = v_in
         # Zeno window: K switches within W seconds
         times = st.switch_times
