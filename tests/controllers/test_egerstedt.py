@@ -462,3 +462,39 @@ def test_missing_sensor_and_weights_are_errors():
     s = scenario_from_dict(_scenario({"obstacles": []}, (0, 0, 0), controller={"gains": {"ao_weights": [1.0, 2.0]}}))
     with pytest.raises(ScenarioError, match="ao_weights has 2 entries"):
         simulate(s)
+
+
+# ----------------------------------------------------------------------------- compiled path
+FIELD = {"bounds": [[-0.3, -0.3], [1.3, 1.3]],
+         "obstacles": [{"polygon": {"points": [[0.3, 0.2], [0.5, 0.2], [0.5, 0.45], [0.3, 0.45]]}},
+                       {"polygon": {"points": [[0.6, 0.55], [0.9, 0.6], [0.75, 0.8]]}},
+                       {"circle": {"center": [0.2, 0.75], "radius": 0.1}}]}
+
+
+@pytest.mark.parametrize("controller", [{}, {"mapping": "offset_point"}, {"blending": False},
+                                        {"gains": {"ao_weights": [1, 1, 0, 1, 1, 1, 1, 0, 1]}}],
+                         ids=["pid", "offset_point", "no_blending", "ao_weights"])
+def test_compiled_flows_and_guards_equal_the_automaton(controller, monkeypatch):
+    """``flow_all`` / ``first_transition`` (numba) against the modes' flows and the guards
+    evaluated transition by transition (NumPy): same events and the same trajectories, for robots
+    started all over a field of polygons and a circle (every mode and transition occurs)."""
+    from hybridnav.controllers.egerstedt import GtgAoFw
+    from hybridnav.hybrid import Controller
+
+    scenario = scenario_from_dict(_scenario(FIELD, (0.0, 0.0, 0.0), duration=4.0, controller=controller))
+    world = build_world(scenario.spec.world)
+    rng = np.random.default_rng(5)
+    cand = np.column_stack([rng.uniform(-0.2, 1.2, 600), rng.uniform(-0.2, 1.2, 600), rng.uniform(-np.pi, np.pi, 600)])
+    clear, _ = world.disc_clearance(cand[:, :2], np.full(600, 0.0565))
+    starts = cand[clear > 0.01][:150, None, :]
+    compiled = simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark")
+    monkeypatch.setattr(GtgAoFw, "flow_all", Controller.flow_all)
+    monkeypatch.setattr(GtgAoFw, "first_transition", Controller.first_transition)
+    reference = simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark")
+    reasons = {e.reason for e in reference.events}
+    assert {"unsafe", "at_obstacle", "progress_and_clear_shot", "goal_reached"} <= reasons
+    assert len(compiled.events) == len(reference.events) > 300
+    for a, b in zip(compiled.events, reference.events):
+        assert (a.run, a.t, a.source, a.target, a.reason, a.detail) == (b.run, b.t, b.source, b.target, b.reason, b.detail)
+    np.testing.assert_array_equal(compiled.mode, reference.mode)
+    np.testing.assert_allclose(compiled.pose, reference.pose, rtol=0, atol=1e-9)

@@ -39,6 +39,14 @@ def test_ray_poses_rotate_the_body_frame():
     )
 
 
+@settings(max_examples=30, deadline=None)
+@given(st.sampled_from([khepera3(), belt32(), pioneer_sonar6()]), st.integers(0, 2**32 - 1))
+def test_compiled_ray_poses_equal_the_numpy_reference(ring, seed):
+    rng = np.random.default_rng(seed)
+    poses = np.column_stack([rng.uniform(-5, 5, (40, 2)), rng.uniform(-9, 9, 40)])
+    np.testing.assert_allclose(ring.ray_poses(poses), ring.ray_poses_reference(poses), rtol=0, atol=1e-14)
+
+
 def test_measure_uses_each_rays_own_origin():
     world = World(segments=[Segment([1.0, -5], [1.0, 5])])
     ring = RangeRing(rays=[[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.3, 0.1, math.pi]], max_range=5.0)

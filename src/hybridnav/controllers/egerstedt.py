@@ -85,12 +85,12 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from hybridnav.controllers._egerstedt_kernels import sensor_summary_kernel
+from hybridnav.controllers import _egerstedt_kernels as _k
 from hybridnav.controllers._registry import GoalConfig, RobotBuild, register_controller
 from hybridnav.controllers.pid import PID, PIDGains, turn_rate_limit
 from hybridnav.controllers.point import wrap_angle
 from hybridnav.errors import ScenarioError
-from hybridnav.hybrid import Context, Controller, Mode, Transition
+from hybridnav.hybrid import AT_GOAL, Context, Controller, Mode, Transition
 from hybridnav.scenario._types import NonNegativeFloat, PositiveFloat, StrictModel
 
 __all__ = [
@@ -517,7 +517,7 @@ class Perception:
         parent, rows = self._source
         value = parent._parts[i]
         if value is None:
-            value = parent._inherited(i)
+            value = parent._parts[i] = parent._inherited(i)
         return None if value is None else value[rows]
 
     def _summary_part(self, i: int) -> np.ndarray:
@@ -703,35 +703,41 @@ class GtgAoFw(Controller):
         approach = (GO_TO_GOAL, BLENDED) if config.blending else (GO_TO_GOAL,)
         walls = (FOLLOW_WALL_CW, FOLLOW_WALL_CCW)
         transitions = [
-            Transition(approach, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
-                       reset=self._reset_wall(episode=True, side=0.0), detail=self._detail_reading),
-            Transition(walls, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
-                       reset=self._reset_wall(episode=False, side=None), detail=self._detail_reading),
-            Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_cleared_at_obstacle, "obstacle_cleared",
-                       reset=self._reset_exit, detail=self._detail_reading),
-            Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_safe_goal_closer, "goal_closer_than_obstacle",
-                       reset=self._reset_exit, detail=self._detail_goal_closer),
-            Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CW, self._guard_safe(True), "safe_distance",
-                       reset=self._reset_wall(episode=False, side=-1.0), detail=self._detail_direction(True)),
-            Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CCW, self._guard_safe(False), "safe_distance",
-                       reset=self._reset_wall(episode=False, side=1.0), detail=self._detail_direction(False)),
-            Transition(approach, FOLLOW_WALL_CW, self._guard_at_obstacle(True), "at_obstacle",
-                       reset=self._reset_wall(episode=True, side=-1.0), detail=self._detail_direction(True)),
-            Transition(approach, FOLLOW_WALL_CCW, self._guard_at_obstacle(False), "at_obstacle",
-                       reset=self._reset_wall(episode=True, side=1.0), detail=self._detail_direction(False)),
-            Transition(walls, GO_TO_GOAL, self._guard_progress_clear, "progress_and_clear_shot",
-                       reset=self._reset_exit, detail=self._detail_progress),
+            (_k.UNSAFE, Transition(approach, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
+                 reset=self._reset_wall(episode=True, side=0.0), detail=self._detail_reading)),
+            (_k.UNSAFE, Transition(walls, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
+                 reset=self._reset_wall(episode=False, side=None), detail=self._detail_reading)),
+            (_k.CLEARED_AT_OBSTACLE, Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_cleared_at_obstacle, "obstacle_cleared",
+                 reset=self._reset_exit, detail=self._detail_reading)),
+            (_k.SAFE_GOAL_CLOSER, Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_safe_goal_closer, "goal_closer_than_obstacle",
+                 reset=self._reset_exit, detail=self._detail_goal_closer)),
+            (_k.SAFE_CW, Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CW, self._guard_safe(True), "safe_distance",
+                 reset=self._reset_wall(episode=False, side=-1.0), detail=self._detail_direction(True))),
+            (_k.SAFE_CCW, Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CCW, self._guard_safe(False), "safe_distance",
+                 reset=self._reset_wall(episode=False, side=1.0), detail=self._detail_direction(False))),
+            (_k.AT_OBSTACLE_CW, Transition(approach, FOLLOW_WALL_CW, self._guard_at_obstacle(True), "at_obstacle",
+                 reset=self._reset_wall(episode=True, side=-1.0), detail=self._detail_direction(True))),
+            (_k.AT_OBSTACLE_CCW, Transition(approach, FOLLOW_WALL_CCW, self._guard_at_obstacle(False), "at_obstacle",
+                 reset=self._reset_wall(episode=True, side=1.0), detail=self._detail_direction(False))),
+            (_k.PROGRESS_CLEAR, Transition(walls, GO_TO_GOAL, self._guard_progress_clear, "progress_and_clear_shot",
+                 reset=self._reset_exit, detail=self._detail_progress)),
         ]
         if config.blending:
             transitions += [
-                Transition((GO_TO_GOAL,), BLENDED, self._guard_sensed_blocking, "obstacle_sensed",
-                           reset=self._reset_wall(episode=False, side=None), detail=self._detail_reading),
-                Transition((BLENDED,), GO_TO_GOAL, self._guard_nothing_sensed, "obstacle_cleared",
-                           reset=self._reset_integral, detail=self._detail_reading),
-                Transition((BLENDED,), GO_TO_GOAL, self._guard_goal_closer, "goal_closer_than_obstacle",
-                           reset=self._reset_integral, detail=self._detail_goal_closer),
+                (_k.SENSED_BLOCKING, Transition((GO_TO_GOAL,), BLENDED, self._guard_sensed_blocking, "obstacle_sensed",
+                     reset=self._reset_wall(episode=False, side=None), detail=self._detail_reading)),
+                (_k.NOTHING_SENSED, Transition((BLENDED,), GO_TO_GOAL, self._guard_nothing_sensed, "obstacle_cleared",
+                     reset=self._reset_integral, detail=self._detail_reading)),
+                (_k.GOAL_CLOSER, Transition((BLENDED,), GO_TO_GOAL, self._guard_goal_closer, "goal_closer_than_obstacle",
+                     reset=self._reset_integral, detail=self._detail_goal_closer)),
             ]
-        self.automaton = self.with_goal(tuple(modes), tuple(transitions))
+        self.automaton = self.with_goal(tuple(modes), tuple(tr for _, tr in transitions))
+        # the compiled path: mode and guard kinds in automaton order (the goal transition is first)
+        kind_of_mode = {GO_TO_GOAL: _k.GTG, BLENDED: _k.BLENDED, AVOID_OBSTACLE: _k.AO, FOLLOW_WALL_CW: _k.FW_CW,
+                        FOLLOW_WALL_CCW: _k.FW_CCW, AT_GOAL: _k.STOPPED}
+        self._mode_kinds = np.array([kind_of_mode[m.name] for m in self.automaton.modes])
+        self._guard_kinds = np.array([_k.GOAL_REACHED, *(kind for kind, _ in transitions)])
+        self._leaves = np.array([[tr.leaves(m.name) for m in self.automaton.modes] for tr in self.automaton.transitions])
 
     # ------------------------------------------------------------------ geometry
     def regulated_point(self, x: np.ndarray) -> np.ndarray:
@@ -744,6 +750,29 @@ class GtgAoFw(Controller):
     def prepare(self, ctx: Context) -> None:
         """The sensor summary of the whole group, once per context (subsets inherit it)."""
         self.perceive(ctx)._summary_part(0)
+
+    def flow_all(self, ctx: Context, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every robot's flow in its mode ``q (n,)``, compiled (:func:`_k.flows_kernel`)."""
+        seen, g = self.perceive(ctx), self.gains
+        pid = self.heading_pid
+        return _k.flows_kernel(
+            self._mode_kinds[q], ctx.x, ctx.z, seen.p, seen.ranges, seen.delta, seen.push_d_min, seen.u_gtg,
+            seen._summary_part(7), seen.points, seen.sensed, seen.push_total, self.left_side[0], self.right_side[0],
+            (g.v0, g.c_ao, g.eps_ao, g.beta, g.d_fw, g.k_fw, g.d_wall_max, g.memory_tau, g.offset, _ANTIPODE_BAND,
+             float(g.slow_when_turning)),
+            (pid.K_p, pid.K_i, pid.K_d, pid.tau, pid.output_limit), self.config.mapping == "offset_point")
+
+    def first_transition(self, ctx: Context, q: np.ndarray) -> np.ndarray:
+        """Every robot's first enabled transition from its mode ``q (n,)``, compiled
+        (:func:`_k.first_transition_kernel`)."""
+        seen, g = self.perceive(ctx), self.gains
+        return _k.first_transition_kernel(
+            q, self._leaves, self._guard_kinds, ctx.x, ctx.z, seen.p, seen.ranges, seen.delta, seen.any_sensed,
+            seen.nearest_distance, seen.push_d_min, seen.goal_distance, seen.u_gtg, seen._summary_part(7),
+            seen._summary_part(8), seen.push_total, self.goal, self._ray_cos, self._ray_sin,
+            (float(self.goal_radius), g.d_unsafe, g.d_at_obstacle, g.d_safe, g.d_blend, g.d_wall_max,
+             g.progress_margin, g.clear_shot_margin, math.cos(g.clear_shot_cone), g.d_rejoin, g.blocking_margin,
+             g.c_ao, g.eps_ao))
 
     def perceive(self, ctx: Context) -> Perception:
         """The perception of the robots of ``ctx``, computed once per context (its memo)."""
@@ -760,7 +789,7 @@ class GtgAoFw(Controller):
         none pushes), in one compiled pass: the hot path, equal to :meth:`sensor_summary_reference`
         to rounding."""
         g = self.gains
-        return sensor_summary_kernel(
+        return _k.sensor_summary_kernel(
             seen.ctx.x[:, 2], seen.ctx.ray_poses[self.sensor], seen.ranges, seen.p, self._ray_cos, self._ray_sin,
             self.max_range, self._ao_numerator, self.ao_weights, self.goal, g.v0, g.a, g.c_ao, g.eps_ao)
 

@@ -405,3 +405,20 @@ def cast_body_rays_kernel(
                 loop_stop, loop_closed, loop_bound, bounds, has_bounds, near_circles, near_loops, out,
             )
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def body_ray_poses_kernel(poses, body_rays):  # pragma: no cover - compiled
+    """World-frame ``[x, y, angle]`` (N, K, 3) of rays ``body_rays`` (K, 3) fixed on bodies at
+    ``poses`` (N, 3); the NumPy reference is ``RangeRing.ray_poses_reference``."""
+    n = poses.shape[0]
+    k_rays = body_rays.shape[0]
+    out = np.empty((n, k_rays, 3))
+    for i in range(n):
+        cos_theta = math.cos(poses[i, 2])
+        sin_theta = math.sin(poses[i, 2])
+        for k in range(k_rays):
+            out[i, k, 0] = poses[i, 0] + cos_theta * body_rays[k, 0] - sin_theta * body_rays[k, 1]
+            out[i, k, 1] = poses[i, 1] + sin_theta * body_rays[k, 0] + cos_theta * body_rays[k, 1]
+            out[i, k, 2] = poses[i, 2] + body_rays[k, 2]
+    return out

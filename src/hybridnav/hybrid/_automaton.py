@@ -194,7 +194,8 @@ class Controller:
     """Base class of an architecture: a hybrid automaton plus its controller state.
 
     Subclasses set ``type`` and build ``self.automaton``; they may override
-    :meth:`initial_state`, :meth:`initial_mode`, :meth:`goal_error` and :meth:`prepare`. Controllers with a goal
+    :meth:`initial_state`, :meth:`initial_mode`, :meth:`goal_error` and :meth:`prepare`, and
+    provide compiled equivalents of their automaton (:meth:`flow_all`, :meth:`first_transition`). Controllers with a goal
     get the ``at_goal`` mode and a ``goal_reached`` transition from every mode automatically
     (see :meth:`with_goal`).
 
@@ -232,6 +233,18 @@ class Controller:
         """Called by the simulator on each context of the whole group before flows and guards read
         it: compute into ``ctx.memo`` what several modes share (subsets inherit restrictable
         values). The default does nothing."""
+
+    def flow_all(self, ctx: Context, q: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Optional compiled equivalent of evaluating each mode's flow on its robots: ``(u (n, 2),
+        zdot (n, nz))`` for robots in modes ``q (n,)``, or ``None`` (the default: the simulator
+        evaluates the modes' flows). An override must equal the automaton to rounding (test it)."""
+        return None
+
+    def first_transition(self, ctx: Context, q: np.ndarray) -> np.ndarray | None:
+        """Optional compiled equivalent of testing the transitions in order: for robots in modes
+        ``q (n,)`` the index of the first transition that leaves the robot's mode and whose guard
+        holds, -1 if none; or ``None`` (the default: the simulator evaluates the guards)."""
+        return None
 
     def initial_state(self, x0: np.ndarray, ctx: Context) -> np.ndarray:
         """Controller state ``(n, nz)`` at ``t = 0`` for robot states ``x0 (n, nx)``."""

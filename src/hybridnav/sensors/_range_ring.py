@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hybridnav.errors import ScenarioError
+from hybridnav.geometry._kernels import body_ray_poses_kernel
 
 if TYPE_CHECKING:
     from hybridnav.geometry import World
@@ -159,15 +160,13 @@ class RangeRing:
             [x, y, angle] of each ray in the world frame (angle = theta + body angle, not
             wrapped).
         """
+        return body_ray_poses_kernel(np.ascontiguousarray(_as_poses(poses)), np.ascontiguousarray(self.rays))
+
+    def ray_poses_reference(self, poses: Any) -> np.ndarray:
+        """:meth:`ray_poses` in NumPy (the reference of its compiled kernel)."""
         pose = _as_poses(poses)
-        cos_theta = np.cos(pose[:, 2])[:, None]
-        sin_theta = np.sin(pose[:, 2])[:, None]
-        x, y, angle = self.rays.T
-        out = np.empty((pose.shape[0], self.n_rays, 3))
-        out[..., 0] = pose[:, 0:1] + cos_theta * x - sin_theta * y
-        out[..., 1] = pose[:, 1:2] + sin_theta * x + cos_theta * y
-        out[..., 2] = pose[:, 2:3] + angle
-        return out
+        origins, _ = self._world_rays(pose)
+        return np.concatenate([origins, (pose[:, 2:3] + self.rays[:, 2])[..., None]], axis=-1)
 
     def measure(
         self, poses: Any, world: World, discs: Any = None, noise: Any = None

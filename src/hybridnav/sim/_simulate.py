@@ -327,21 +327,28 @@ class _Engine:
 
     def _flow(self, st: _GroupState, ctx: Context, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = ctx.n
-        u = np.zeros((n, 2))
-        zdot = np.zeros((n, st.controller.nz))
         stopped = np.zeros(n, bool)
-        for mi, mode in enumerate(st.controller.automaton.modes):
-            mask = q == mi
-            if not mask.any():
-                continue
-            if mode.flow is None:
-                stopped |= mask
-                continue
-            sub = ctx if mask.all() else ctx.subset(mask)
-            um, zm = mode.flow(sub)
-            u[mask] = um
-            if zm is not None:
-                zdot[mask] = zm
+        compiled = st.controller.flow_all(ctx, q)
+        if compiled is not None:
+            u, zdot = compiled
+            for mi, mode in enumerate(st.controller.automaton.modes):
+                if mode.flow is None:
+                    stopped |= q == mi
+        else:
+            u = np.zeros((n, 2))
+            zdot = np.zeros((n, st.controller.nz))
+            for mi, mode in enumerate(st.controller.automaton.modes):
+                mask = q == mi
+                if not mask.any():
+                    continue
+                if mode.flow is None:
+                    stopped |= mask
+                    continue
+                sub = ctx if mask.all() else ctx.subset(mask)
+                um, zm = mode.flow(sub)
+                u[mask] = um
+                if zm is not None:
+                    zdot[mask] = zm
         velocity_cmd = st.controller.output_kind == "velocity"
         if st.model.input_kind == "force":
             if velocity_cmd:
@@ -426,11 +433,15 @@ class _Engine:
             # guards are row-wise: each is evaluated on all the robots that may jump at this
             # instant (one context, so what its memo holds is computed once) and masked
             sub = ctx if rows.size == st.n else ctx.subset(active)
-            for tr, src in zip(transitions, leaves):
-                cand = ~fired[rows] & src[st.q[rows]]
-                if not cand.any():
-                    continue
-                hit = cand & np.broadcast_to(np.asarray(tr.guard(sub), bool), (sub.n,))
+            first = ctrl.first_transition(sub, st.q[rows])
+            for ti, (tr, src) in enumerate(zip(transitions, leaves)):
+                if first is not None:
+                    hit = first == ti
+                else:
+                    cand = ~fired[rows] & src[st.q[rows]]
+                    if not cand.any():
+                        continue
+                    hit = cand & np.broadcast_to(np.asarray(tr.guard(sub), bool), (sub.n,))
                 if not hit.any():
                     continue
                 idx = rows[hit]
@@ -484,12 +495,13 @@ class _Engine:
         for j, k in zip(order, keys_sorted):
             keys[j] = k
         names, robot_names = st.mode_names, st.group.names
+        runs, members, left = st.run_of[idx].tolist(), st.member[idx].tolist(), sources[idx].tolist()
+        values = v_in.tolist()
         j = 0
         for rows, tr, details in jumped:
-            for i, detail in itertools.zip_longest(rows.tolist(), details[:rows.size], fillvalue=""):
-                self.events.append(Event(run=int(st.run_of[i]), t=t, robot=robot_names[st.member[i]],
-                                         source=names[sources[i]], target=tr.target, reason=tr.reason,
-                                         detail=detail, lyapunov_in=float(v_in[j]), lyapunov_key=keys[j]))
+            for detail in itertools.islice(itertools.chain(details, itertools.repeat("")), rows.size):
+                self.events.append(Event(runs[j], t, robot_names[members[j]], names[left[j]], tr.target, tr.reason,
+                                         detail, values[j], keys[j]))
                 j += 1
         rtol, atol = self.sim_rtol, self.sim_atol
         dwell = t - st.last_switch_t[idx]
