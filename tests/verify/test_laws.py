@@ -174,3 +174,44 @@ def test_batch_equals_loop() -> None:
     loop = np.array([lc.avoidance_input(x[i:i + 1], y[i:i + 1], th[i:i + 1], 5.0, 0.3, 1.0, -1.0,
                                         0.4, 4.0, xp)[1][0] for i in range(20)])
     np.testing.assert_array_equal(batch, loop)
+
+
+def test_goal_polar_chart_of_attraction_is_the_push_forward_of_the_centre_loop() -> None:
+    """The verifier's attraction chart ``(rho, beta, theta)`` (offset point in polar coordinates
+    about the target): round trip, and the hand-written field equals the push-forward of the
+    centre-coordinate law (``drho/dt = -K rho``, ``dbeta/dt = 0``)."""
+    from hybridnav.verify._reactive import _GOAL_POLAR, _attraction_goal_polar
+
+    x, y, th = _states()
+    p = {"goal_x": GOAL[0], "goal_y": GOAL[1], "K": 0.5, "l1": 0.15}
+    w = np.array(_GOAL_POLAR.to_chart((x, y, th), p, xp))
+    z = np.array(_GOAL_POLAR.from_chart(tuple(w), p, xp))
+    np.testing.assert_allclose(z, np.array([x, y, th]), atol=1e-9)
+    assert np.all(np.abs(w[1] - th) <= np.pi + 1e-12)  # beta on the branch nearest theta
+    v, om = lc.attraction_input(x, y, th, *GOAL, p["K"], p["l1"], xp)
+    f = np.array(lc.unicycle_field(x, y, th, v, om, xp))
+    h = 1e-6
+    up = np.array(_GOAL_POLAR.to_chart(tuple(np.array([x, y, th]) + h * f), p, xp))
+    dn = np.array(_GOAL_POLAR.to_chart(tuple(np.array([x, y, th]) - h * f), p, xp))
+    fd = (up - dn) / (2 * h)
+    fp = np.array(np.broadcast_arrays(*_attraction_goal_polar(tuple(w), p, xp)))
+    ok = (w[0] > 0.5) & (np.abs(np.abs(w[1] - th) - np.pi) > 0.1)
+    np.testing.assert_allclose(fp[:, ok], fd[:, ok], atol=1e-5)
+
+
+def test_goal_polar_chart_encloses_boxes_across_the_atan2_cut() -> None:
+    """Interval image of a box whose direction to the target straddles ±pi stays tight (the
+    angle is taken from both branch cuts) and holds every point of the box."""
+    from hybridnav.verify import IVal, interval_namespace
+    from hybridnav.verify._reactive import _GOAL_POLAR
+
+    p = {"goal_x": 0.0, "goal_y": 0.0, "l1": 0.15}
+    lo = np.array([5.0, -0.05, np.pi - 0.02])
+    hi = np.array([5.1, 0.05, np.pi + 0.02])
+    box = tuple(IVal(lo[k], hi[k]) for k in range(3))
+    rho, beta, th = _GOAL_POLAR.to_chart(box, p, interval_namespace)
+    assert beta.hi - beta.lo < 0.05
+    pts = RNG.uniform(lo, hi, (2000, 3))
+    w = np.array(_GOAL_POLAR.to_chart(tuple(pts.T), p, xp))
+    assert np.all((w[1] >= beta.lo) & (w[1] <= beta.hi))
+    assert np.all((w[0] >= rho.lo) & (w[0] <= rho.hi))

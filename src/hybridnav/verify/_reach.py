@@ -213,6 +213,11 @@ def _convert(fn: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.nd
     return out_lo, out_hi
 
 
+def _offsets(lo: np.ndarray, hi: np.ndarray, c: np.ndarray) -> IVal:
+    """Enclosure of ``[lo, hi] - c`` (outward rounded)."""
+    return IVal.raw((IVal.raw(lo, lo) - IVal.raw(c, c)).lo, (IVal.raw(hi, hi) - IVal.raw(c, c)).hi)
+
+
 # ----------------------------------------------------------------------------------------------
 # transitions: effective margins and the parts they are the minimum of
 
@@ -242,47 +247,106 @@ class _Edge:
             m = v if m is None else ixp.minimum(m, v)
         return m
 
-    def on_chart_boxes(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None) -> IVal:
-        """Margin enclosure (N,) on boxes in the source's chart coordinates."""
-        comps = self.model.to_output(_comps(lo, hi))
-        m = self.margin(comps[: self.model.n], self.model.params(comps), parts)
+    def on_chart_boxes(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
+                       model: _Model | None = None) -> IVal:
+        """Margin enclosure (N,) on boxes in the chart coordinates of ``model`` (the source's by
+        default)."""
+        model = self.model if model is None else model
+        comps = model.to_output(_comps(lo, hi))
+        m = self.margin(comps[: model.n], model.params(comps), parts)
         m = m if isinstance(m, IVal) else IVal.raw(np.asarray(m, float), np.asarray(m, float))
         mlo = np.broadcast_to(m.lo, (lo.shape[0],)).astype(float)
         mhi = np.broadcast_to(m.hi, (lo.shape[0],)).astype(float)
         bad = ~(np.isfinite(mlo) & np.isfinite(mhi))
         return IVal.raw(np.where(bad, -np.inf, mlo), np.where(bad, np.inf, mhi))
 
-    def centred(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None) -> IVal:
+    def gradient(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
+                 model: _Model | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+        """Enclosure ``(g_lo, g_hi)`` (N, d) of the margin's gradient with respect to the chart
+        coordinates of ``model`` over the boxes (AD on the margin code), ``None`` where it cannot
+        be formed (a kink of ``min``/``max``/``abs`` inside a box); non-finite rows are
+        ``[-inf, inf]``."""
+        model = self.model if model is None else model
+        try:
+            jets = Jet.variables(lo, hi, duals=True)
+            comps = model.to_output(jets)
+            m = self.margin(comps[: model.n], model.params(comps), parts)
+        except (NotSmooth, FloatingPointError):
+            return None
+        if not isinstance(m, Jet):
+            return np.zeros(lo.shape), np.zeros(lo.shape)
+        g_lo, g_hi = m.lo[0, :, 1:].copy(), m.hi[0, :, 1:].copy()
+        bad = ~np.all(np.isfinite(g_lo) & np.isfinite(g_hi), axis=1)
+        g_lo[bad], g_hi[bad] = -np.inf, np.inf
+        return g_lo, g_hi
+
+    def centred(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
+                model: _Model | None = None) -> IVal:
         """Margin enclosure (N,) on chart boxes: the natural enclosure intersected with the
         mean-value form ``m(c) + sum_k [dm/dw_k](box) ([w_k] - c_k)`` about the box centres ``c``.
 
         The mean-value form is tight where the margin is flat (a near-tangent guard), where the
-        natural form overestimates in proportion to the box width. The gradient comes from the
-        margin code run on Jets with dual parts; where it cannot be formed (a kink of
-        ``min``/``max``/``abs`` inside the box) the natural enclosure is returned.
+        natural form overestimates in proportion to the box width. Where the gradient cannot be
+        formed the natural enclosure is returned.
         """
-        natural = self.on_chart_boxes(lo, hi, parts)
-        N, d = lo.shape
-        try:
-            jets = Jet.variables(lo, hi, duals=True)
-            comps = self.model.to_output(jets)
-            m = self.margin(comps[: self.model.n], self.model.params(comps), parts)
-        except (NotSmooth, FloatingPointError):
+        natural = self.on_chart_boxes(lo, hi, parts, model)
+        # only the sign matters to the callers: refine where the natural enclosure holds 0
+        idx = np.flatnonzero((natural.lo <= 0.0) & (natural.hi > 0.0))
+        if idx.size == 0:
             return natural
-        if not isinstance(m, Jet):
+        lo, hi = lo[idx], hi[idx]
+        grad = self.gradient(lo, hi, parts, model)
+        if grad is None:
             return natural
-        g_lo, g_hi = m.lo[0, :, 1:], m.hi[0, :, 1:]  # (N, d) gradient over the boxes
+        g_lo, g_hi = grad
         c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
-        mv = self.on_chart_boxes(c, c, parts)
-        for k in range(d):
-            dk = IVal.raw(lo[:, k], lo[:, k]) - IVal.raw(c[:, k], c[:, k])
-            dk = IVal.raw(dk.lo, (IVal.raw(hi[:, k], hi[:, k]) - IVal.raw(c[:, k], c[:, k])).hi)
-            mv = mv + IVal.raw(g_lo[:, k], g_hi[:, k]) * dk
-        ok = np.isfinite(mv.lo) & np.isfinite(mv.hi) & np.all(np.isfinite(g_lo) & np.isfinite(g_hi), axis=1)
-        lo_m = np.where(ok, np.maximum(natural.lo, mv.lo), natural.lo)
-        hi_m = np.where(ok, np.minimum(natural.hi, mv.hi), natural.hi)
-        # both enclose the margin's range, so they intersect; a rounding-level crossing keeps both
-        return IVal.raw(np.minimum(lo_m, hi_m), np.maximum(lo_m, hi_m))
+        mv = self.on_chart_boxes(c, c, parts, model)
+        for k in range(lo.shape[1]):
+            mv = mv + IVal.raw(g_lo[:, k], g_hi[:, k]) * _offsets(lo[:, k], hi[:, k], c[:, k])
+        ok = np.isfinite(mv.lo) & np.isfinite(mv.hi)
+        # both enclose the margin's range on the box, so they intersect
+        out_lo, out_hi = natural.lo.copy(), natural.hi.copy()
+        out_lo[idx] = np.where(ok, np.maximum(natural.lo[idx], mv.lo), natural.lo[idx])
+        out_hi[idx] = np.where(ok, np.minimum(natural.hi[idx], mv.hi), natural.hi[idx])
+        return IVal.raw(out_lo, out_hi)
+
+    def contract_to_zero(self, lo: np.ndarray, hi: np.ndarray, model: _Model,
+                         sweeps: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Shrink boxes (N, d) of ``model``'s chart to a box around their part on the margin's
+        zero level ``{m = 0}`` (interval Newton on the mean-value form, coordinate by coordinate:
+        ``w_k in c_k - (m(c) + sum_(j != k) g_j (w_j - c_j)) / g_k`` where ``0 not in g_k``).
+
+        A first crossing of a continuous margin happens on its zero level, so this is where an
+        entry state lies. Returns the contracted boxes and whether each can still hold a zero.
+        """
+        lo, hi = lo.copy(), hi.copy()
+        N, d = lo.shape
+        alive = np.ones(N, bool)
+        for _ in range(sweeps):
+            grad = self.gradient(lo, hi, None, model)
+            if grad is None:
+                break
+            g_lo, g_hi = grad
+            c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
+            mc = self.on_chart_boxes(c, c, None, model)
+            for k in range(d):
+                gk = IVal.raw(g_lo[:, k], g_hi[:, k])
+                usable = ((gk.lo > 0.0) | (gk.hi < 0.0)) & np.isfinite(mc.lo) & np.isfinite(mc.hi)
+                if not usable.any():
+                    continue
+                rest = mc
+                for j in range(d):
+                    if j != k:
+                        rest = rest + IVal.raw(g_lo[:, j], g_hi[:, j]) * _offsets(lo[:, j], hi[:, j], c[:, j])
+                safe_g = IVal.raw(np.where(usable, gk.lo, 1.0), np.where(usable, gk.hi, 1.0))
+                wk = IVal.raw(c[:, k], c[:, k]) - rest / safe_g
+                ok = usable & np.isfinite(wk.lo) & np.isfinite(wk.hi)
+                new_lo = np.where(ok, np.maximum(lo[:, k], wk.lo), lo[:, k])
+                new_hi = np.where(ok, np.minimum(hi[:, k], wk.hi), hi[:, k])
+                alive &= new_lo <= new_hi
+                lo[:, k] = np.where(alive, new_lo, lo[:, k])
+                hi[:, k] = np.where(alive, new_hi, hi[:, k])
+        return lo, hi, alive
 
     def lie_derivative(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None) -> IVal:
         """Enclosure (N,) of ``d/dt`` of the margin (or of ``parts``) along the source's flow over
@@ -542,6 +606,9 @@ def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: boo
     if boundary and owner.size:
         rising = edge.lie_derivative(p_lo, p_hi).hi >= 0.0
         owner, p_lo, p_hi = owner[rising], p_lo[rising], p_hi[rising]
+    if boundary and owner.size:  # a first crossing lies on the margin's zero level
+        p_lo, p_hi, alive = edge.contract_to_zero(p_lo, p_hi, edge.model)
+        owner, p_lo, p_hi = owner[alive], p_lo[alive], p_hi[alive]
     # to the target's chart (via output coordinates), piece by piece, then hull per owner
     src = edge.model
     g_lo = np.full((N, d), np.inf)
@@ -552,6 +619,9 @@ def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: boo
         if not (np.all(np.isfinite(t_lo)) and np.all(np.isfinite(t_hi))):
             raise _Stop(f"a set entering {target.mode.name!r} cannot be expressed in its "
                         "coordinates (the enclosure has grown too wide)")
+        if boundary:
+            t_lo, t_hi, alive = edge.contract_to_zero(t_lo, t_hi, target)
+            owner, t_lo, t_hi = owner[alive], t_lo[alive], t_hi[alive]
         np.minimum.at(g_lo, owner, t_lo)
         np.maximum.at(g_hi, owner, t_hi)
     has = np.zeros(N, bool)
@@ -990,10 +1060,11 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         N = adv.enc_lo.shape[0]
         keep = np.ones(N, bool)
         for edge in eng.out_edges[k]:
-            # sets whose every state has jumped by the step end leave the mode
-            keep &= ~(edge.centred(adv.end_lo, adv.end_hi).lo > 0.0)
             m = edge.centred(adv.enc_lo, adv.enc_hi)
             maybe = m.hi > 0.0
+            if maybe.any():  # sets whose every state has jumped by the step end leave the mode
+                idx = np.flatnonzero(maybe)
+                keep[idx[edge.centred(adv.end_lo[idx], adv.end_hi[idx]).lo > 0.0]] = False
             if maybe.any():  # a margin <= 0 at t whose rate is <= 0 cannot rise through 0
                 idx = np.flatnonzero(maybe)
                 lie = edge.lie_derivative(adv.enc_lo[idx], adv.enc_hi[idx])

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.controllers import limit_cycle as lc
+from hybridnav.verify._interval import PI, IVal
 from hybridnav.verify._system import Chart, Mode, Transition, VerifiableSystem
 
 __all__ = ["reactive_limit_cycle_system"]
@@ -47,6 +48,46 @@ def _from_offset(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
 
 
 _OFFSET = Chart(_to_offset, _from_offset, ("x_P", "y_P", "theta"))
+
+
+def _angle_near(y: Any, x: Any, ref: Any, xp: Any) -> Any:
+    """``atan2(y, x) + 2 pi k`` nearest ``ref``. On intervals, the angle is also taken from
+    ``atan2(-y, -x) + pi`` (the same angle with its branch cut on the other side) and the two
+    enclosures are intersected, so a box across either cut is still enclosed tightly."""
+    a = xp.unwrap_like(xp.atan2(y, x), ref)
+    if not isinstance(a, IVal):
+        return a
+    b = xp.unwrap_like(xp.atan2(-y, -x) + PI, ref)
+    return IVal.raw(np.maximum(a.lo, b.lo), np.minimum(a.hi, b.hi))
+
+
+def _to_goal_polar(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    x, y, th = z
+    xp_, yp_ = lc.offset_point(x, y, th, p["l1"], xp)
+    dx = p["goal_x"] - xp_
+    dy = p["goal_y"] - yp_
+    return xp.sqrt(dx**2 + dy**2), _angle_near(dy, dx, th, xp), th
+
+
+def _from_goal_polar(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    rho, beta, th = w
+    return (p["goal_x"] - rho * xp.cos(beta) - p["l1"] * xp.cos(th),
+            p["goal_y"] - rho * xp.sin(beta) - p["l1"] * xp.sin(th), th)
+
+
+_GOAL_POLAR = Chart(_to_goal_polar, _from_goal_polar, ("rho", "beta", "theta"))
+
+
+def _attraction_goal_polar(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    """Attraction in polar coordinates of the offset point about the target: ``P = T - rho (cos
+    beta, sin beta)`` (``beta`` the direction from ``P`` to ``T``, on the branch nearest
+    ``theta``). From ``dP/dt = -K (P - T)`` (SPEC §0.2, eq. 8) and ``omega = -(K / l1)(cos theta
+    e_y - sin theta e_x)`` with ``e = P - T``: ``drho/dt = -K rho``, ``dbeta/dt = 0``,
+    ``dtheta/dt = (K / l1) rho sin(beta - theta)``. The offset point moves straight to the
+    target, so a set keeps its direction interval exactly and the heading converges onto it."""
+    rho, beta, th = w
+    K = p["K"]
+    return -K * rho, 0.0, (K / p["l1"]) * rho * xp.sin(beta - th)
 
 
 def _attraction_offset(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
@@ -162,7 +203,8 @@ def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_
                                 v_avoid: float = 0.4, margin: float = 0.3,
                                 d_detect: float = math.inf,
                                 goal_radius: float | None = None,
-                                v_max: float | None = None) -> VerifiableSystem:
+                                v_max: float | None = None,
+                                attraction_chart: str = "goal_polar") -> VerifiableSystem:
     """The seed-000 closed loop as a hybrid automaton for :func:`~hybridnav.verify.reach`.
 
     Parameters
@@ -184,6 +226,12 @@ def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_
         is split into ``attraction`` (unsaturated, invariant ``|v_law| < v_max``),
         ``attraction:saturated`` and ``attraction:reverse`` (``v = ±v_max``, centre coordinates),
         all labelled ``attraction``. The avoidance speed must be below it.
+    attraction_chart : {"goal_polar", "offset"}
+        Coordinates of the attraction mode: ``"goal_polar"`` (default) ``(rho, beta, theta)``,
+        the offset point in polar coordinates about the target, in which a set keeps its
+        direction to the target exactly (the offset point moves straight to it) and the heading
+        converges onto that direction; ``"offset"``: ``(x_P, y_P, theta)`` (SPEC §0.2, eq. 8),
+        exact in ``P`` too but a box there does not follow the direction to the target.
 
     Returns
     -------
@@ -192,6 +240,11 @@ def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_
         goal_y, goal_radius`` and ``obstacle<i>_x, obstacle<i>_y, obstacle<i>_r``.
     """
     obst = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    charts = {"goal_polar": (_GOAL_POLAR, _attraction_goal_polar), "offset": (_OFFSET, _attraction_offset)}
+    if attraction_chart not in charts:
+        raise ValueError(f"reactive_limit_cycle_system: attraction_chart must be one of "
+                         f"{sorted(charts)}, got {attraction_chart!r}")
+    a_chart, a_field = charts[attraction_chart]
     if not (l1 > 0 and K > 0 and Kp > 0):
         raise ValueError(f"reactive_limit_cycle_system: need l1, K, Kp > 0, got {l1}, {K}, {Kp}")
     params: dict[str, float] = {"K": float(K), "l1": float(l1), "Kp": float(Kp),
@@ -204,12 +257,12 @@ def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_
     attraction_modes = ["attraction"]
     transitions: list[Transition] = []
     if v_max is None:
-        modes = [Mode("attraction", _attraction_offset, chart=_OFFSET, output_field=_attraction_centre)]
+        modes = [Mode("attraction", a_field, chart=a_chart, output_field=_attraction_centre)]
     else:
         if not v_max > v_avoid:
             raise ValueError(f"reactive_limit_cycle_system: v_max={v_max} must exceed v_avoid={v_avoid}")
         params["v_max"] = float(v_max)
-        modes = [Mode("attraction", _attraction_offset, chart=_OFFSET, output_field=_attraction_centre,
+        modes = [Mode("attraction", a_field, chart=a_chart, output_field=_attraction_centre,
                       invariant=_unsaturated),
                  Mode("attraction:saturated", _saturated(1.0), label="attraction",
                       invariant=lambda z, p, xp: _attraction_speed(z, p, xp) - p["v_max"]),
