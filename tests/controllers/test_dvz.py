@@ -13,6 +13,8 @@ from hybridnav.controllers.dvz import (
     DVZGains,
     blending,
     corner_exit_u_oa,
+    corner_ranges,
+    corner_ranges_compiled,
     desired_intrusion,
     dvz_initial_state,
     dvz_law,
@@ -229,6 +231,118 @@ def test_compiled_intrusion_equals_the_reference():
     assert np.abs(reference["J_r"]).max() > 0.0
 
 
+# ----------------------------------------------------- corners hidden between two rays (C14)
+
+SPACING = 2 * math.pi / 32
+
+
+def cast_polygon(bearings, vertices, d_max=D_MAX):
+    """Exact ranges from the origin, heading 0, along ``bearings (K,)`` to a closed polygon."""
+    start = np.asarray(vertices, dtype=float)
+    edge = np.roll(start, -1, axis=0) - start
+    ux, uy = np.cos(bearings)[:, None], np.sin(bearings)[:, None]
+    den = ux * edge[None, :, 1] - uy * edge[None, :, 0]
+    safe = np.where(den != 0.0, den, 1.0)
+    t = (start[None, :, 0] * edge[None, :, 1] - start[None, :, 1] * edge[None, :, 0]) / safe
+    along = (start[None, :, 0] * uy - start[None, :, 1] * ux) / safe
+    hit = (den != 0.0) & (t > 0.0) & (along >= 0.0) & (along <= 1.0)
+    return np.minimum(np.where(hit, t, np.inf).min(axis=1), d_max)
+
+
+def corner_polygon(distance, bearing, angle, arm=0.8):
+    """A convex pentagon whose vertex of interior angle ``angle`` points at the origin from
+    ``distance`` along ``bearing``, with edges of length ``arm`` (no other vertex sharper)."""
+    out = np.array([math.cos(bearing), math.sin(bearing)])
+    vertex = distance * out
+    sides = [vertex + arm * np.array([math.cos(bearing + k * angle / 2), math.sin(bearing + k * angle / 2)])
+             for k in (1, -1)]
+    return np.array([vertex, sides[0], sides[0] + arm * out, sides[1] + arm * out, sides[1]])
+
+
+@pytest.mark.parametrize("angle_deg", [75.0, 90.0, 120.0])
+def test_a_corner_between_two_rays_intrudes_at_least_as_much_as_a_dense_belt(angle_deg):
+    polygon = corner_polygon(0.5, 0.5 * SPACING, math.radians(angle_deg))  # midway between rays 0 and 1
+    raw = cast_polygon(BEARINGS, polygon)[None, :]
+    corrected = corner_ranges(raw, BEARINGS, GAINS.min_corner_angle, max_range=D_MAX)
+    dense_bearings = ray_bearings(4096)
+    dense = sense(1.0, cast_polygon(dense_bearings, polygon)[None, :], bearings=dense_bearings)["I"][0]
+    # both edges carry two hits: the neighbouring chords meet at the vertex, so the two rays beside
+    # it read the vertex's own distance, seen along them (0.5 / cos(spacing / 2))
+    seen = 0.5 / math.cos(0.5 * SPACING)
+    assert np.all(raw[0, [0, 1]] > seen + 0.03)
+    np.testing.assert_allclose(corrected[0, [0, 1]], seen, rtol=1e-12)
+    assert sense(1.0, raw)["I"][0] < dense <= sense(1.0, corrected)["I"][0]
+    assert np.all(corrected <= raw)
+
+
+def test_a_corner_beside_a_missed_ray_is_brought_to_its_distance():
+    """The scene that grazed a convex corner by 0.2 mm (random world 27), in the robot's frame:
+    the vertex (0.19979 m) lies 0.13 deg past ray 24, whose neighbour ray 23 misses, and the edge
+    ray 24 hits runs almost along it (2.3 mm further)."""
+    polygon = np.array([[0.05782753, -0.20699304], [0.43071853, -0.69489064], [0.10670751, -1.09905208],
+                        [-0.05968701, -1.11813431], [-0.17216088, -1.0960726], [0.0004419, -0.19979248]])
+    vertex = math.hypot(*polygon[-1])
+    raw = cast_polygon(BEARINGS, polygon)[None, :]
+    corrected = corner_ranges(raw, BEARINGS, GAINS.min_corner_angle, max_range=D_MAX)
+    assert raw[0, 23] == D_MAX and raw.min() > vertex + 2e-3
+    assert vertex - 0.03 < corrected.min() <= vertex
+    # a lone hit (its neighbours miss): a corner of 75 deg may hide up to the next ray, where it is
+    # seen from the hit under sin(75 - 11.25) / sin(75) of the reading
+    lone = np.where(np.arange(32) == 5, 1.0, D_MAX)[None, :]
+    np.testing.assert_allclose(corner_ranges(lone, BEARINGS, math.radians(75.0), max_range=D_MAX)[0, 5],
+                               math.sin(math.radians(75.0) - SPACING) / math.sin(math.radians(75.0)), rtol=1e-12)
+
+
+def test_walls_keep_their_readings_and_circles_barely_move():
+    theta = np.array([0.0, 0.3, -0.5])
+    wall = cast_wall(np.zeros(3), np.zeros(3), theta, BEARINGS, 0.6)
+    np.testing.assert_allclose(corner_ranges(wall, BEARINGS, GAINS.min_corner_angle, max_range=D_MAX), wall,
+                               rtol=1e-12)
+    distances = np.linspace(2.0, 0.25, 10)
+    circles = np.vstack([cast_circles(0.0, 0.0, 0.0, BEARINGS, [(d + 1.0, 0.3, 1.0)]) for d in distances])
+    factor = corner_ranges(circles, BEARINGS, GAINS.min_corner_angle, max_range=D_MAX) / circles
+    # the secant triangle of a circle is second order in the spacing (chords of 0.4 m at 2 m, 0.05 m at 0.25 m)
+    assert np.all(factor <= 1.0) and factor.min() > 0.94
+    assert np.all(factor[distances < 1.0].min(axis=1) > 0.985)
+    np.testing.assert_array_equal(factor[circles == D_MAX], 1.0)  # misses stay misses
+    np.testing.assert_array_equal(corner_ranges(circles, BEARINGS, math.pi, max_range=D_MAX), circles)
+
+
+def test_compiled_corner_ranges_equal_the_reference_in_any_ray_order():
+    rng = np.random.default_rng(21)
+    n = 300
+    theta = rng.uniform(-math.pi, math.pi, n)
+    ranges = np.vstack([
+        cast_circles(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), theta, BEARINGS,
+                     [(1.0, 0.0, 0.4), (0.0, 1.2, 0.5), (-1.5, -0.5, 0.6)]),
+        np.vstack([cast_polygon(BEARINGS, corner_polygon(rng.uniform(0.2, 1.5), rng.uniform(0, 2 * math.pi),
+                                                         rng.uniform(1.2, 2.5))) for _ in range(100)]),
+        rng.uniform(0.1, 6.0, (100, 32)),
+    ])
+    order = rng.permutation(32)
+    for angle in (GAINS.min_corner_angle, math.radians(110.0), 0.3):
+        reference = corner_ranges(ranges, BEARINGS, angle, max_range=D_MAX)
+        compiled = corner_ranges_compiled(ranges[:, order], BEARINGS[order], angle, max_range=D_MAX)
+        np.testing.assert_allclose(compiled, reference[:, order], rtol=1e-12, atol=1e-15)
+        assert np.all(reference <= np.maximum(ranges, 1e-6)) and np.mean(reference < ranges) > 0.1
+
+
+def test_the_law_reads_the_corner_ranges():
+    rng = np.random.default_rng(22)
+    n = 20
+    polygons = np.vstack([cast_polygon(BEARINGS, corner_polygon(rng.uniform(0.3, 1.0), rng.uniform(0, 2 * math.pi),
+                                                                math.radians(80.0))) for _ in range(n)])
+    args = [np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.full(n, 1.0), np.full(n, -0.2),
+            np.full(n, 1.0), np.zeros(n, dtype=bool)]
+    law = dvz_law(*args, polygons, LINE, GAINS, max_range=D_MAX)
+    raw = replace(GAINS, min_corner_angle=math.pi)
+    corrected = corner_ranges(polygons, BEARINGS, GAINS.min_corner_angle, max_range=D_MAX)
+    same = dvz_law(*args, corrected, LINE, raw, max_range=D_MAX)
+    for key in ("u", "r", "I", "J_u", "J_theta", "u_oa_dot"):
+        np.testing.assert_allclose(law[key], same[key], rtol=1e-12, atol=1e-15, err_msg=key)
+    assert np.any(dvz_law(*args, polygons, LINE, raw, max_range=D_MAX)["I"] < law["I"])
+
+
 # ------------------------------------------------------- property 8: blending, free space
 
 
@@ -438,7 +552,7 @@ def test_dynamic_robot_gets_a_speed_command():
     ranges = cast_circles(0.0, 0.0, 0.0, BEARINGS, [(2.0, 0.4, 0.5)])
     out = dvz_law(0.0, 0.0, 0.0, 0.0, 1.2, -0.1, 1.0, False, ranges, LINE, GAINS, max_range=D_MAX,
                   speed=np.array([0.7]), turn_rate=np.array([0.3]))
-    I = sense(0.7, ranges)["I"]
+    I = sense(0.7, corner_ranges(ranges, BEARINGS, GAINS.min_corner_angle, max_range=D_MAX))["I"]
     assert out["I"][0] == pytest.approx(I[0], rel=1e-12)
     assert out["u"][0] == pytest.approx(-0.1 + blending(I, GAINS.K_I)[0] * 1.2, rel=1e-12)
     assert out["u_pf_dot"][0] == pytest.approx(GAINS.K_uPF * (GAINS.u_d - 0.7))
@@ -474,6 +588,8 @@ def test_initial_state_and_batch_equals_loop():
     ({"r_c": 3.0}, "r_c must be <= r_max"),
     ({"literal_Id": 1}, "true or false"),
     ({"K_cy": -0.1}, "K_cy must be >= 0"),
+    ({"min_corner_angle": 0.0}, "min_corner_angle must lie in (0, pi]"),
+    ({"min_corner_angle": 3.5}, "min_corner_angle must lie in (0, pi]"),
 ])
 def test_gains_are_validated(changes, message):
     with pytest.raises(ScenarioError, match=re.escape(message)):

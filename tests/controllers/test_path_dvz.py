@@ -59,6 +59,7 @@ def _scene(**controller) -> dict:
     ({"gains": {"rho": 1.0}}, "controller.gains", "rho must be < 1"),
     ({"gains": {"corner_exit_eps": 0.5}}, "controller.gains", "corner_exit_eps must be <="),
     ({"gains": {"r_c": 3.0}}, "controller.gains", "r_c must be <= r_max"),
+    ({"gains": {"min_corner_angle": "200 deg"}}, "controller.gains", "min_corner_angle must lie in (0, pi]"),
     ({"gains": {"K_rOA": -1.0}}, "controller.gains.K_rOA", "greater than 0"),
     ({"gains": {"K_rOa": 1.0}}, "controller.gains.K_rOa", "did you mean 'K_rOA'"),
     ({"speed": 0.1}, "robots[0].controller", "gains.u_min <= speed <= gains.u_max"),
@@ -94,6 +95,14 @@ def test_the_belt_is_required():
     data["robots"][0]["controller"]["sensor"] = "lidar"
     with pytest.raises(ScenarioError, match="carries \\['khepera3'\\]"):
         simulate(scenario_from_dict(data), duration=0.1)
+
+
+def test_the_corner_angle_must_exceed_the_ray_spacing():
+    with pytest.raises(ScenarioError, match="must exceed the ray spacing 11.25 deg of sensor 'belt32'") as info:
+        simulate(scenario_from_dict(_scene(gains={"min_corner_angle": "10 deg"})), duration=0.1)
+    assert info.value.path == "controller.gains.min_corner_angle"
+    for angle in ("12 deg", math.pi):  # pi reads the raw ranges
+        simulate(scenario_from_dict(_scene(gains={"min_corner_angle": angle})), duration=0.1)
 
 
 # ------------------------------------------------------------------ SPEC §6 properties 9-12

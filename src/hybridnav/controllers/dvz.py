@@ -10,7 +10,9 @@ intrusion ratio ``I = (2 pi / K) sum_i max(d_h - d_I, 0) / d_I`` and its sensiti
     r = r_OA + f(I) r_PF,      u = u_OA + f(I) u_PF,      f(I) = 1/(1 + K_I I)
 
 blends path following (the virtual-target law of :mod:`.path_following`) with avoidance;
-``u_PF`` and ``u_OA`` are integrated controller states. Because the zone depends on ``u``, the
+``u_PF`` and ``u_OA`` are integrated controller states. The combined law reads the belt through
+:func:`corner_ranges`: each hit lowered by the most a convex corner hidden between two rays
+could poke out. Because the zone depends on ``u``, the
 speed equation is implicit; :func:`solve_speed` solves it exactly (bisection) at every
 evaluation. When both sides are intruded (corner, §4.8) the law turns at ``r_c`` and brakes to
 ``u_min``. All functions are pure and batched over robots.
@@ -42,6 +44,8 @@ __all__ = [
     "ZoneSignature",
     "blending",
     "corner_exit_u_oa",
+    "corner_ranges",
+    "corner_ranges_compiled",
     "desired_intrusion",
     "dvz_initial_state",
     "dvz_law",
@@ -61,6 +65,8 @@ DVZ_STATE_NAMES = ("s", "u_pf", "u_oa", "u_corner")
 
 #: Readings closer than this (m) count as this range, so ``I`` stays finite (it is a barrier).
 RANGE_FLOOR = 1e-6
+#: A neighbouring chord within this (relative) of the chord's direction counts as turning away.
+SIDE_TOL = 1e-9
 #: The lateral shift ``|a_y|`` never exceeds this fraction of the largest that keeps the robot
 #: inside the zone.
 LATERAL_SHIFT_LIMIT = 0.9
@@ -75,10 +81,12 @@ class DVZGains:
     (``c_x = 1 + u^2``, ``rho = 0.5``) with a width that grows slightly with the speed
     (``c_y = 0.6 + 0.1 |u|`` instead of a constant 0.6 m): then the zone grows in every
     direction with ``u``, so ``J_u >= 0`` and the implicit speed equation has a single root.
-    Three defaults go beyond SPEC (docs/seed003.md): that width law, the release
-    ``K_uOA_release`` of ``u_OA`` in free space, and the corner hysteresis
-    (``corner_eps = 0.1`` to enter, ``corner_exit_eps = 1e-3`` to leave). Setting
-    ``K_cy = 0``, ``K_uOA_release = 0`` and ``corner_eps = 1e-3`` gives the SPEC's law.
+    Four defaults go beyond SPEC (docs/seed003.md): that width law, the release
+    ``K_uOA_release`` of ``u_OA`` in free space, the corner hysteresis
+    (``corner_eps = 0.1`` to enter, ``corner_exit_eps = 1e-3`` to leave) and the reading of
+    the belt with hidden corners no sharper than ``min_corner_angle = 75 deg``. Setting
+    ``K_cy = 0``, ``K_uOA_release = 0``, ``corner_eps = 1e-3`` and ``min_corner_angle = pi``
+    gives the SPEC's law.
 
     Parameters
     ----------
@@ -112,6 +120,11 @@ class DVZGains:
     c_xmin, K_cx, c_ymin, K_cy, rho, K_ay : float
         Zone law ``c_x = c_xmin + K_cx u^2``, ``c_y = c_ymin + K_cy |u|``, ``a_x = -rho c_x``,
         ``a_y = -K_ay r``.
+    min_corner_angle : float
+        Smallest obstacle vertex angle (rad, in ``(0, pi]``) the scene class admits: the law
+        reads the belt through :func:`corner_ranges`, which lowers each hit by the most a
+        hidden corner no sharper than this could poke out between two rays (docs/seed003.md
+        C14). ``pi`` reads the raw ranges (the SPEC's thin rays).
     speed_tol : float
         Tolerance (m/s) of the implicit speed solve.
     """
@@ -145,6 +158,7 @@ class DVZGains:
     K_cy: float = 0.1
     rho: float = 0.5
     K_ay: float = 0.0
+    min_corner_angle: float = math.radians(75.0)
     speed_tol: float = 1e-12
 
     def __post_init__(self) -> None:
@@ -168,6 +182,9 @@ class DVZGains:
             raise ScenarioError(f"theta_a must lie in (0, pi/2]; got {self.theta_a!r}", path="theta_a")
         if not self.rho < 1.0:
             raise ScenarioError(f"rho must be < 1 (robot inside its zone); got {self.rho!r}", path="rho")
+        if not 0.0 < self.min_corner_angle <= math.pi:
+            raise ScenarioError(f"min_corner_angle must lie in (0, pi] (pi: no corner correction); got "
+                                f"{self.min_corner_angle!r}", path="min_corner_angle")
         if not self.u_min <= self.u_d <= self.u_max:
             raise ScenarioError(
                 f"speeds must satisfy u_min <= u_d <= u_max; got u_min={self.u_min!r}, "
@@ -326,6 +343,312 @@ def zone_boundary(u: Any, r: Any, bearings: Any, gains: DVZGains) -> ZoneSignatu
 def ray_bearings(n_rays: int) -> np.ndarray:
     """The belt's bearings ``beta_i = 2 pi i / n_rays`` (rad), shape ``(n_rays,)``."""
     return 2.0 * math.pi * np.arange(n_rays) / n_rays
+
+
+def _segment_distance(px: Any, py: Any, qx: Any, qy: Any) -> Any:
+    """Distance from the origin to the segments ``[p, q]`` (any broadcast shape)."""
+    ex, ey = qx - px, qy - py
+    length2 = ex * ex + ey * ey
+    t = np.clip(-(px * ex + py * ey) / np.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)
+    return np.hypot(px + t * ex, py + t * ey)
+
+
+def _side_distance(px: Any, py: Any, ax: Any, ay: Any, ux: Any, uy: Any) -> Any:
+    """Distance from the origin to the side leaving ``p`` along ``a``, up to where it crosses the
+    line of the unit ray ``u`` (a half-line if it never does)."""
+    step = ux * ay - uy * ax
+    end = -(ux * py - uy * px) / np.where(step != 0.0, step, 1.0)
+    a2 = np.maximum(ax * ax + ay * ay, 1e-300)
+    t = np.maximum(-(px * ax + py * ay) / a2, 0.0)
+    t = np.where((step != 0.0) & (end > 0.0), np.minimum(t, end), t)
+    return np.hypot(px + t * ax, py + t * ay)
+
+
+def _wedge_nearest(p0x, p0y, p1x, p1y, ax, ay, bx, by, cot_alpha):  # noqa: ANN001, ANN202
+    """Lower bound on the distance from the robot centre to the boundary hidden between the hits
+    ``p0`` (ray ``j``) and ``p1`` (ray ``j + 1``), and the distance to the chord (arrays of any
+    broadcast shape; :func:`_wedge_nearest_one` is the compiled scalar twin).
+
+    ``a`` and ``b`` are the side directions leaving ``p0`` and ``p1`` into the wedge (the
+    neighbouring chords, or the rays themselves towards the centre). The bound is the larger of
+    the nearest point of the triangle they form with the chord (clipped to the wedge; the chord
+    itself when a side turns away from the centre, 0 when the sides diverge) and the nearest
+    point of the lens ``{V in the wedge, in front of the chord, angle p0 V p1 >= alpha}``
+    (``cot_alpha = cot(alpha)``).
+    """
+    cx, cy = p1x - p0x, p1y - p0y
+    length = np.hypot(cx, cy)
+    nx, ny = -cy / np.maximum(length, 1e-300), cx / np.maximum(length, 1e-300)
+    flip = np.where(nx * p0x + ny * p0y > 0.0, -1.0, 1.0)  # the normal points to the robot centre
+    nx, ny = nx * flip, ny * flip
+    m_chord = _segment_distance(p0x, p0y, p1x, p1y)
+    # triangle: the sides meet at the apex X = p0 + s a = p1 + t b
+    det = ax * by - ay * bx
+    safe = np.where(det != 0.0, det, 1.0)
+    s, t = (cx * by - cy * bx) / safe, (cx * ay - cy * ax) / safe
+    xx, xy = p0x + s * ax, p0y + s * ay
+    closes = (det != 0.0) & (s > 0.0) & (t > 0.0) & ((xx - p0x) * nx + (xy - p0y) * ny > 0.0)
+    # a side turning away from the centre (not ahead of the chord) keeps a convex boundary behind it
+    recedes = (ax * nx + ay * ny <= SIDE_TOL * np.hypot(ax, ay)) | (bx * nx + by * ny <= SIDE_TOL * np.hypot(bx, by))
+
+    def clipped(sx, sy, ex, ey, ux, uy):  # noqa: ANN001, ANN202
+        # the segment from s (on one ray) to e, cut where it crosses the other ray (unit u)
+        start, step = ux * sy - uy * sx, ux * (ey - sy) - uy * (ex - sx)
+        u = -start / np.where(step != 0.0, step, 1.0)
+        u = np.where((step != 0.0) & (u > 0.0) & (u < 1.0), u, 1.0)
+        return _segment_distance(sx, sy, sx + u * (ex - sx), sy + u * (ey - sy))
+
+    d0, d1 = np.hypot(p0x, p0y), np.hypot(p1x, p1y)
+    side_0 = clipped(p0x, p0y, xx, xy, p1x / d1, p1y / d1)
+    side_1 = clipped(p1x, p1y, xx, xy, p0x / d0, p0y / d0)
+    m_triangle = np.where(recedes, m_chord, np.where(closes, np.minimum(np.minimum(side_0, side_1), m_chord), 0.0))
+    # lens: the arc of inscribed angle alpha through p0, p1, centre k = mid + n (L/2) cot(alpha)
+    kx = 0.5 * (p0x + p1x) + nx * 0.5 * length * cot_alpha
+    ky = 0.5 * (p0y + p1y) + ny * 0.5 * length * cot_alpha
+    radius = 0.5 * length * np.sqrt(1.0 + cot_alpha * cot_alpha)
+    k_norm = np.hypot(kx, ky)
+    qx, qy = kx - radius * kx / np.maximum(k_norm, 1e-300), ky - radius * ky / np.maximum(k_norm, 1e-300)
+    in_wedge = (p0x * qy - p0y * qx >= 0.0) & (qx * p1y - qy * p1x >= 0.0) & (
+        (qx - p0x) * nx + (qy - p0y) * ny >= 0.0)
+    arc = np.where(in_wedge, k_norm - radius, np.inf)
+    # each ray enters the disc at its second root 2 (e . k) - d, if that lies between 0 and d
+    entry_0 = 2.0 * (p0x * kx + p0y * ky) / np.maximum(d0, 1e-300) - d0
+    entry_1 = 2.0 * (p1x * kx + p1y * ky) / np.maximum(d1, 1e-300) - d1
+    entry_0 = np.where((entry_0 > 0.0) & (entry_0 < d0), entry_0, d0)
+    entry_1 = np.where((entry_1 > 0.0) & (entry_1 < d1), entry_1, d1)
+    m_lens = np.where(k_norm > radius, np.minimum(np.minimum(arc, entry_0), entry_1), 0.0)
+    return np.minimum(np.maximum(m_triangle, m_lens), m_chord), m_chord
+
+
+def _silhouette_factor(min_corner_angle: float, spacing: float) -> float:
+    """Smallest ``rho / d`` for a corner at ``rho`` hidden between a hit at ``d`` and a miss.
+
+    With the corner ``delta`` (``0 < delta < spacing``) past the hit ray, the edge towards the
+    missed ray turns at most ``spacing - delta`` off the corner's bearing, so the edge through
+    the hit meets that bearing at ``gamma >= alpha - spacing + delta`` and
+    ``d / rho = sin(gamma) / sin(gamma - delta) <= sin(alpha - spacing + delta) / sin(alpha - spacing)``.
+    """
+    low = min_corner_angle - spacing
+    if low <= 0.0:
+        return 0.0
+    worst = 1.0 if low <= 0.5 * math.pi <= min_corner_angle else max(math.sin(low), math.sin(min_corner_angle))
+    return min(math.sin(low) / worst, 1.0)
+
+
+def corner_ranges(ranges: Any, bearings: Any, min_corner_angle: float, *, max_range: float = math.inf
+                  ) -> np.ndarray:
+    """Ranges lowered by the most an obstacle can poke out between two rays (docs/seed003.md C14).
+
+    A thin ray misses a convex corner that sits between it and its neighbour: the boundary
+    between two hits ``P_j``, ``P_{j+1}`` may come closer than either reading. For every pair of
+    neighbouring rays that both hit, the boundary between the hits lies (in the wedge between
+    the rays, in front of the chord ``[P_j, P_{j+1}]``)
+
+    - inside the triangle formed by the chord and the extensions of the neighbouring chords
+      ``P_{j-1} P_j`` and ``P_{j+2} P_{j+1}`` (a convex boundary lies inside it; for a polygon
+      whose edges carry two hits each, the apex *is* the vertex); where a neighbour does not
+      hit, the ray itself is the side;
+    - inside the lens of points that see the chord under an angle of at least
+      ``min_corner_angle``: a boundary turning by at most ``pi - min_corner_angle`` between the
+      hits (one vertex no sharper than that) cannot leave it.
+
+    The larger of the two nearest distances, ``m``, against the distance ``m_c`` to the chord
+    gives the wedge's factor ``q = m / m_c`` in ``(0, 1]``: 1 along a straight wall,
+    ``1 - O(spacing^2)`` along a circle, the vertex's own distance for a polygon corner. Each hit
+    is multiplied by the smaller factor of its two wedges, so it only comes closer by the bulge a
+    hidden corner could add to what the chord already shows; misses are kept.
+    ``min_corner_angle = pi`` (or fewer than 4 rays) returns the ranges unchanged.
+
+    Parameters
+    ----------
+    ranges : array_like of shape (N, K)
+        Readings from the robot centre along ``bearings``.
+    bearings : array_like of shape (K,)
+        Evenly spaced bearings over the full circle (rad), in any order.
+    min_corner_angle : float
+        Smallest vertex angle (rad) of the obstacles, in ``(2 pi / K, pi]``.
+    max_range : float, default inf
+        Readings at or beyond it are misses.
+
+    Returns
+    -------
+    ndarray of shape (N, K)
+        Corrected readings, each ``<=`` the reading (misses unchanged).
+    """
+    ranges = np.asarray(ranges, dtype=float)
+    bearings = np.asarray(bearings, dtype=float)
+    if min_corner_angle >= math.pi or bearings.shape[-1] < 4:
+        return ranges
+    order = np.argsort(np.mod(bearings, 2.0 * math.pi))
+    d = np.maximum(ranges[..., order], RANGE_FLOOR)
+    hit = ranges[..., order] < max_range
+    beta = bearings[order]
+    px, py = d * np.cos(beta), d * np.sin(beta)  # (N, K), robot frame
+
+    def ahead(v: np.ndarray, k: int) -> np.ndarray:
+        return np.roll(v, -k, axis=-1)
+
+    # wedge j lies between the sorted rays j and j + 1; its sides leave P_j and P_{j+1} into it
+    qx, qy, q_hit = ahead(px, 1), ahead(py, 1), ahead(hit, 1)
+    ax = np.where(ahead(hit, -1), px - ahead(px, -1), -px)
+    ay = np.where(ahead(hit, -1), py - ahead(py, -1), -py)
+    bx = np.where(ahead(hit, 2), qx - ahead(px, 2), -qx)
+    by = np.where(ahead(hit, 2), qy - ahead(py, 2), -qy)
+    nearest, m_chord = _wedge_nearest(px, py, qx, qy, ax, ay, bx, by, 1.0 / math.tan(min_corner_angle))
+    both = np.maximum(nearest, RANGE_FLOOR) / np.maximum(m_chord, RANGE_FLOOR)
+    # a hit next to a miss: the silhouette corner beyond it, behind its side or within the angle bound
+    d1 = ahead(d, 1)
+    alone = _silhouette_factor(min_corner_angle, 2.0 * math.pi / bearings.shape[-1])
+    open_0 = np.maximum(_side_distance(px, py, ax, ay, qx / d1, qy / d1) / d, alone)
+    open_1 = np.maximum(_side_distance(qx, qy, bx, by, px / d, py / d) / d1, alone)
+    to_first = np.where(hit & q_hit, both, np.where(hit, open_0, 1.0))  # wedge j -> ray j
+    to_second = np.where(hit & q_hit, both, np.where(q_hit, open_1, 1.0))  # wedge j -> ray j + 1
+    factor = np.minimum(np.minimum(to_first, ahead(to_second, -1)), 1.0)
+    out = np.empty_like(ranges)
+    out[..., order] = np.where(hit, np.maximum(d * factor, RANGE_FLOOR), ranges[..., order])
+    return out
+
+
+@njit(cache=True)
+def _segment_distance_one(px, py, qx, qy):  # pragma: no cover - compiled
+    ex = qx - px
+    ey = qy - py
+    length2 = ex * ex + ey * ey
+    t = -(px * ex + py * ey) / (length2 if length2 > 0.0 else 1.0)
+    t = min(max(t, 0.0), 1.0)
+    return math.hypot(px + t * ex, py + t * ey)
+
+
+@njit(cache=True)
+def _side_distance_one(px, py, ax, ay, ux, uy):  # pragma: no cover - compiled
+    step = ux * ay - uy * ax
+    t = max(-(px * ax + py * ay) / max(ax * ax + ay * ay, 1e-300), 0.0)
+    if step != 0.0:
+        end = -(ux * py - uy * px) / step
+        if end > 0.0:
+            t = min(t, end)
+    return math.hypot(px + t * ax, py + t * ay)
+
+
+@njit(cache=True)
+def _clipped_one(sx, sy, ex, ey, ux, uy):  # pragma: no cover - compiled
+    start = ux * sy - uy * sx
+    step = ux * (ey - sy) - uy * (ex - sx)
+    u = 1.0
+    if step != 0.0:
+        cut = -start / step
+        if 0.0 < cut < 1.0:
+            u = cut
+    return _segment_distance_one(sx, sy, sx + u * (ex - sx), sy + u * (ey - sy))
+
+
+@njit(cache=True)
+def _wedge_nearest_one(p0x, p0y, p1x, p1y, ax, ay, bx, by, cot_alpha):  # pragma: no cover - compiled
+    """Scalar twin of :func:`_wedge_nearest`: ``(bound, distance to the chord)``."""
+    cx = p1x - p0x
+    cy = p1y - p0y
+    length = math.hypot(cx, cy)
+    nx = -cy / max(length, 1e-300)
+    ny = cx / max(length, 1e-300)
+    if nx * p0x + ny * p0y > 0.0:
+        nx = -nx
+        ny = -ny
+    m_chord = _segment_distance_one(p0x, p0y, p1x, p1y)
+    det = ax * by - ay * bx
+    safe = det if det != 0.0 else 1.0
+    s = (cx * by - cy * bx) / safe
+    t = (cx * ay - cy * ax) / safe
+    xx = p0x + s * ax
+    xy = p0y + s * ay
+    closes = det != 0.0 and s > 0.0 and t > 0.0 and (xx - p0x) * nx + (xy - p0y) * ny > 0.0
+    recedes = (ax * nx + ay * ny <= SIDE_TOL * math.hypot(ax, ay)) or (
+        bx * nx + by * ny <= SIDE_TOL * math.hypot(bx, by))
+    d0 = math.hypot(p0x, p0y)
+    d1 = math.hypot(p1x, p1y)
+    if recedes:
+        m_triangle = m_chord
+    elif closes:
+        m_triangle = min(_clipped_one(p0x, p0y, xx, xy, p1x / d1, p1y / d1),
+                         _clipped_one(p1x, p1y, xx, xy, p0x / d0, p0y / d0), m_chord)
+    else:
+        m_triangle = 0.0
+    kx = 0.5 * (p0x + p1x) + nx * 0.5 * length * cot_alpha
+    ky = 0.5 * (p0y + p1y) + ny * 0.5 * length * cot_alpha
+    radius = 0.5 * length * math.sqrt(1.0 + cot_alpha * cot_alpha)
+    k_norm = math.hypot(kx, ky)
+    m_lens = 0.0
+    if k_norm > radius:
+        qx = kx - radius * kx / max(k_norm, 1e-300)
+        qy = ky - radius * ky / max(k_norm, 1e-300)
+        m_lens = math.inf
+        if (p0x * qy - p0y * qx >= 0.0 and qx * p1y - qy * p1x >= 0.0
+                and (qx - p0x) * nx + (qy - p0y) * ny >= 0.0):
+            m_lens = k_norm - radius
+        entry_0 = 2.0 * (p0x * kx + p0y * ky) / max(d0, 1e-300) - d0
+        entry_1 = 2.0 * (p1x * kx + p1y * ky) / max(d1, 1e-300) - d1
+        m_lens = min(m_lens, entry_0 if 0.0 < entry_0 < d0 else d0, entry_1 if 0.0 < entry_1 < d1 else d1)
+    return min(max(m_triangle, m_lens), m_chord), m_chord
+
+
+@njit(cache=True)
+def _corner_ranges_kernel(ranges, cos_b, sin_b, order, max_range, cot_alpha, alone):  # pragma: no cover - compiled
+    n, k = ranges.shape
+    out = ranges.copy()
+    d = np.empty(k)
+    hit = np.empty(k, dtype=np.bool_)
+    xs = np.empty(k)
+    ys = np.empty(k)
+    to_first = np.empty(k)
+    to_second = np.empty(k)
+    for i in range(n):
+        for j in range(k):
+            reading = ranges[i, order[j]]
+            d[j] = max(reading, RANGE_FLOOR)
+            hit[j] = reading < max_range
+            xs[j] = d[j] * cos_b[j]
+            ys[j] = d[j] * sin_b[j]
+        for j in range(k):  # wedge j: sorted rays j and j + 1
+            j1 = (j + 1) % k
+            to_first[j] = 1.0
+            to_second[j] = 1.0
+            if not (hit[j] or hit[j1]):
+                continue
+            jm = (j - 1) % k
+            j2 = (j + 2) % k
+            ax = xs[j] - xs[jm] if hit[jm] else -xs[j]
+            ay = ys[j] - ys[jm] if hit[jm] else -ys[j]
+            bx = xs[j1] - xs[j2] if hit[j2] else -xs[j1]
+            by = ys[j1] - ys[j2] if hit[j2] else -ys[j1]
+            if hit[j] and hit[j1]:
+                nearest, m_chord = _wedge_nearest_one(xs[j], ys[j], xs[j1], ys[j1], ax, ay, bx, by, cot_alpha)
+                to_first[j] = max(nearest, RANGE_FLOOR) / max(m_chord, RANGE_FLOOR)
+                to_second[j] = to_first[j]
+            elif hit[j]:
+                to_first[j] = max(_side_distance_one(xs[j], ys[j], ax, ay, xs[j1] / d[j1], ys[j1] / d[j1]) / d[j],
+                                  alone)
+            else:
+                to_second[j] = max(_side_distance_one(xs[j1], ys[j1], bx, by, xs[j] / d[j], ys[j] / d[j]) / d[j1],
+                                   alone)
+        for j in range(k):
+            if hit[j]:
+                scale = min(to_first[j], to_second[(j - 1) % k], 1.0)
+                out[i, order[j]] = max(d[j] * scale, RANGE_FLOOR)
+    return out
+
+def corner_ranges_compiled(ranges: Any, bearings: Any, min_corner_angle: float, *,
+                           max_range: float = math.inf) -> np.ndarray:
+    """Compiled (numba) twin of :func:`corner_ranges`: same arguments, same readings."""
+    ranges = np.asarray(ranges, dtype=float)
+    bearings = np.asarray(bearings, dtype=float)
+    if min_corner_angle >= math.pi or bearings.shape[-1] < 4:
+        return ranges
+    order = np.argsort(np.mod(bearings, 2.0 * math.pi))
+    beta = bearings[order]
+    flat = np.ascontiguousarray(ranges.reshape(-1, ranges.shape[-1]))
+    out = _corner_ranges_kernel(flat, np.cos(beta), np.sin(beta), order, float(max_range),
+                                1.0 / math.tan(min_corner_angle),
+                                _silhouette_factor(min_corner_angle, 2.0 * math.pi / bearings.shape[-1]))
+    return out.reshape(ranges.shape)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -628,6 +951,9 @@ def dvz_law(x: Any, y: Any, theta: Any, s: Any, u_pf: Any, u_oa: Any, u_corner: 
             compiled: bool = True) -> dict[str, np.ndarray]:
     """The combined path-following / DVZ law, nominal (§4.7) or corner (§4.8), for N robots.
 
+    The law reads ``d_I = corner_ranges(ranges, bearings, gains.min_corner_angle)``: every
+    intrusion, sensitivity and guard below uses those readings.
+
     Nominal mode::
 
         u     solves u = clip(u_OA + f(I(u)) u_PF, u_min, u_max)
@@ -694,6 +1020,8 @@ def dvz_law(x: Any, y: Any, theta: Any, s: Any, u_pf: Any, u_oa: Any, u_corner: 
     u_corner = np.clip(u_corner, gains.u_min, gains.u_max)
     corner = np.broadcast_to(np.asarray(corner, dtype=bool), shape)
     bearings = ray_bearings(ranges.shape[-1]) if bearings is None else np.asarray(bearings, dtype=float)
+    ranges = (corner_ranges_compiled if compiled else corner_ranges)(ranges, bearings, gains.min_corner_angle,
+                                                                     max_range=max_range)
     zone_rate = np.broadcast_to(np.asarray(0.0 if turn_rate is None else turn_rate, dtype=float), shape)
 
     # --- speed: measured (dynamic robot), the corner state, or the implicit nominal root

@@ -177,6 +177,10 @@ class PathFollowingDVZGains(StrictModel):
     K_cy: NonNegativeFloat = Field(_DVZ.K_cy, description="zone width growth with speed")
     rho: NonNegativeFloat = Field(_DVZ.rho, description="zone shift ahead: a_x = -rho c_x, rho < 1")
     K_ay: NonNegativeFloat = Field(_DVZ.K_ay, description="zone lateral shift: a_y = -K_ay r")
+    min_corner_angle: Angle = Field(_DVZ.min_corner_angle,
+                                    description="smallest obstacle vertex angle admitted, in (0, pi]: each hit is "
+                                                "lowered by the most such a corner hidden between two rays could poke "
+                                                "out; pi reads the raw ranges")
     speed_tol: PositiveFloat = Field(_DVZ.speed_tol, description="tolerance of the implicit speed solve (m/s)")
     k3: PositiveFloat = Field(_PF.k3, description="dynamic law: turn-rate error gain")
     k4: PositiveFloat = Field(_PF.k4, description="dynamic law: speed error gain")
@@ -187,6 +191,9 @@ class PathFollowingDVZGains(StrictModel):
             raise ValueError(f"theta_a must lie in (0, pi/2]; got {self.theta_a!r}")
         if not self.rho < 1.0:
             raise ValueError(f"rho must be < 1 (the robot must lie inside its zone); got {self.rho!r}")
+        if not 0.0 < self.min_corner_angle <= math.pi:
+            raise ValueError(f"min_corner_angle must lie in (0, pi] (pi: raw ranges, no corner correction); "
+                             f"got {self.min_corner_angle!r}")
         if not self.corner_exit_eps <= self.corner_eps:
             raise ValueError(f"corner_exit_eps must be <= corner_eps = {self.corner_eps!r}; "
                              f"got {self.corner_exit_eps!r}")
@@ -271,6 +278,12 @@ class PathFollowingDVZConfig(ControllerConfig):
             raise ScenarioError(f"the DVZ needs rays from the robot centre, evenly spaced over the full circle "
                                 f"(like 'belt32'); sensor {self.sensor!r} has rays {rays.tolist()}",
                                 path="controller.sensor")
+        angle = self.gains.min_corner_angle
+        if angle < math.pi and angle <= 2.0 * math.pi / k:
+            raise ScenarioError(f"gains.min_corner_angle = {math.degrees(angle):.4g} deg must exceed the ray spacing "
+                                f"{360.0 / k:.4g} deg of sensor {self.sensor!r} (a corner that sharp hides anywhere "
+                                f"between two rays); use a larger angle, or pi to read the raw ranges",
+                                path="controller.gains.min_corner_angle")
         return PathFollowingDVZ(self, ring, robot.model)
 
 
