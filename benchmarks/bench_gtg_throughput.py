@@ -5,13 +5,16 @@ of one batch — the way a campaign batches runs — among 10 square (polygon) o
 over the free arena so every mode occurs. Printed, measured side by side in this process:
 
 - hybridnav robot-steps/s over a window of ``--steps`` steps (default 100, rk4, no period: the
-  continuous closed loop, sensors read at every integrator stage);
+  continuous closed loop, sensors read at every integrator stage; ``--sampled``: the controller
+  sampled every step, ``period = dt``, as on a robot and in sim.I.am), in one process and in
+  ``--processes`` processes side by side (default: one per core, as ``--engine local`` runs a
+  campaign's batches), whose sum is the machine's throughput;
 - a plain NumPy unicycle loop (go-to-goal law, same N, dt and integrator, no sensing) and the ratio;
 - where the time goes (cProfile): sensing (ray poses + ray casting), controller (mode flows, guards,
   Lyapunov values), simulator (integration, limits, collision checks, bookkeeping).
 
     .venv/bin/python benchmarks/bench_gtg_throughput.py [--robots 10000] [--steps 100]
-        [--integrator rk4|euler] [--threads 1] [--no-profile]
+        [--integrator rk4|euler] [--sampled] [--processes P] [--threads 1] [--no-profile]
 
 ``--threads`` sets the compiled kernels' threads (1 = as in a campaign worker). Ratios, not
 absolute times, compare across machines (docs: /work/shared/PERFORMANCE.md).
@@ -42,7 +45,7 @@ def _gtg_available() -> bool:
     return "gtg_ao_fw" in CONTROLLERS
 
 
-def scenario(integrator: str, steps: int):
+def scenario(integrator: str, steps: int, sampled: bool = False):
     """The benchmark scenario: 10 squares of side 0.1 m in the unit square, goal (1, 1)."""
     from hybridnav.campaign._sampling import random_obstacle_field
     from hybridnav.campaign._spec import RandomObstacles
@@ -53,7 +56,7 @@ def scenario(integrator: str, steps: int):
     return scenario_from_dict({
         "version": 1, "name": "bench-gtg", "world": {"obstacles": obstacles},
         "robots": [{"name": "k3", "preset": "khepera3", "start": [0.0, 0.0, 0.0],
-                    "controller": {"type": "gtg_ao_fw", "goal": list(GOAL)}}],
+                    "controller": {"type": "gtg_ao_fw", "goal": list(GOAL), **({"period": DT} if sampled else {})}}],
         "sim": {"dt": DT, "duration": steps * DT, "integrator": integrator, "stop": "duration"},
     })
 
@@ -126,17 +129,50 @@ def breakdown(sc, starts: np.ndarray) -> dict[str, float]:
     return out
 
 
+def _timed_batch(sc, starts: np.ndarray, barrier, results) -> None:
+    """Worker process: warm up, wait for the others, time one batch."""
+    from hybridnav.campaign._batch import limit_threads
+    from hybridnav.sim import simulate
+
+    limit_threads(1)
+    simulate(sc, runs=8, initial_poses=starts[:8], record=False, on_failure="mark", duration=3 * DT)
+    barrier.wait()
+    t = time.perf_counter()
+    simulate(sc, runs=len(starts), initial_poses=starts, record=False, on_failure="mark")
+    results.put(time.perf_counter() - t)
+
+
+def machine_rate(sc, starts: np.ndarray, processes: int) -> tuple[float, float]:
+    """Robot-steps/s of ``processes`` batches of ``starts`` run side by side (fresh processes,
+    as the local engine's workers), and the slowest batch's seconds."""
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    barrier, results = context.Barrier(processes), context.Queue()
+    workers = [context.Process(target=_timed_batch, args=(sc, starts, barrier, results)) for _ in range(processes)]
+    for worker in workers:
+        worker.start()
+    seconds = [results.get() for _ in workers]
+    for worker in workers:
+        worker.join()
+    steps = round(sc.spec.sim.duration / sc.spec.sim.dt)
+    return processes * len(starts) * steps / max(seconds), max(seconds)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--robots", type=int, default=10_000)
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--integrator", choices=["rk4", "euler"], default="rk4")
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--sampled", action="store_true", help="controller period = dt")
+    parser.add_argument("--processes", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--no-profile", action="store_true")
     args = parser.parse_args()
     cores = os.cpu_count()
     print(f"machine: {cores} cores; N = {args.robots} robots (runs of one batch), {args.steps} steps of "
-          f"dt = {DT}, integrator {args.integrator}, kernel threads {args.threads}")
+          f"dt = {DT}, integrator {args.integrator}, {'sampled controller (period = dt)' if args.sampled else 'continuous loop'}, "
+          f"kernel threads {args.threads}")
     if not _gtg_available():
         print("gtg_ao_fw is not available yet (hybridnav.controllers.egerstedt is missing or does not "
               "register it): nothing to measure")
@@ -145,7 +181,7 @@ def main() -> None:
     from hybridnav.sim import simulate
 
     limit_threads(args.threads)
-    sc = scenario(args.integrator, args.steps)
+    sc = scenario(args.integrator, args.steps, args.sampled)
     starts = free_starts(sc, args.robots, np.random.default_rng(0))
     simulate(sc, runs=8, initial_poses=starts[:8], record=False, on_failure="mark", duration=3 * DT)  # compile, warm
     numpy_unicycle(starts[:, 0], 2, args.integrator)
@@ -165,8 +201,11 @@ def main() -> None:
     print(f"hybridnav gtg_ao_fw : {hn_rate / 1e6:8.3f} M robot-steps/s  ({hn_seconds:.2f} s; {switches} switches; "
           f"final modes {modes})")
     print(f"NumPy unicycle loop : {np_rate / 1e6:8.3f} M robot-steps/s  ({np_seconds:.2f} s)")
-    print(f"ratio hybridnav / NumPy loop = {hn_rate / np_rate:.3f}; target 1 M robot-steps/s "
-          f"{'met' if hn_rate >= 1e6 else 'NOT met'} ({hn_rate / 1e6:.2f}x of it)")
+    print(f"ratio hybridnav / NumPy loop = {hn_rate / np_rate:.3f}; one process: {hn_rate / 1e6:.2f}x of 1 M robot-steps/s")
+    if args.processes > 1:
+        rate, seconds = machine_rate(sc, starts, args.processes)
+        print(f"{args.processes} processes side by side: {rate / 1e6:8.3f} M robot-steps/s  (slowest batch {seconds:.2f} s); "
+              f"target 1 M robot-steps/s {'met' if rate >= 1e6 else 'NOT met'} ({rate / 1e6:.2f}x of it)")
     if args.no_profile:
         return
     parts = breakdown(sc, starts)

@@ -406,34 +406,18 @@ def load_sweep(path: str | Path) -> Campaign:
     ScenarioError
         The file is missing or breaks a rule; the message names the field (``sweep.vary[0].path``).
     """
-    from hybridnav.scenario._yaml import YamlProblem, load_yaml_text
+    from hybridnav.scenario._load import read_yaml_file
 
     path = Path(path)
     file = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError("no such file", file=file) from None
-    except IsADirectoryError:
-        raise ScenarioError("is a directory, not a sweep file", file=file) from None
-    except UnicodeDecodeError:
-        raise ScenarioError("is not UTF-8 text (a sweep file is YAML)", file=file) from None
-    except OSError as exc:
-        raise ScenarioError(f"cannot be read ({exc.strerror})", file=file) from None
-    try:
-        data = load_yaml_text(text)
-    except YamlProblem as exc:
-        raise ScenarioError(str(exc), file=file) from None
+    data, _ = read_yaml_file(path, "sweep")
     if isinstance(data, dict) and isinstance(data.get("scenario"), str):
         data = dict(data)
         scenario_file = (path.parent / data.pop("scenario")).resolve()
         try:
-            scenario_data = load_yaml_text(scenario_file.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"cannot read the scenario file {str(scenario_file)!r} ({exc})",
-                                path="scenario", file=file) from None
-        except YamlProblem as exc:
-            raise ScenarioError(f"{scenario_file}: {exc}", path="scenario", file=file) from None
+            scenario_data, _ = read_yaml_file(scenario_file)
+        except ScenarioError as exc:
+            raise ScenarioError(f"the scenario file {exc}", path="scenario", file=file) from None
         if not isinstance(scenario_data, dict):
             raise ScenarioError(f"{scenario_file} is not a scenario mapping", path="scenario", file=file)
         extra = sorted(set(data) - {"sweep"})

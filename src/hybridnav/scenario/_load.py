@@ -83,6 +83,33 @@ def _raise(issues: list[Issue], file: str | None) -> None:
     raise err
 
 
+def read_yaml_file(path: str | Path, what: str = "scenario") -> tuple[Any, bytes]:
+    """The YAML data of a scenario or sweep file and its bytes.
+
+    Raises
+    ------
+    ScenarioError
+        The file is missing, a directory, unreadable, not UTF-8 or not YAML (naming the file).
+    """
+    file = str(path)
+    try:
+        raw_bytes = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError("no such file", file=file) from None
+    except IsADirectoryError:
+        raise ScenarioError(f"is a directory, not a {what} file", file=file) from None
+    except OSError as exc:
+        raise ScenarioError(f"cannot be read ({exc.strerror})", file=file) from None
+    try:
+        text = raw_bytes.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(f"is not UTF-8 text (a {what} file is YAML)", file=file) from None
+    try:
+        return load_yaml_text(text), raw_bytes
+    except YamlProblem as exc:
+        raise ScenarioError(str(exc), file=file) from None
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file.
 
@@ -91,24 +118,8 @@ def load_scenario(path: str | Path) -> Scenario:
     ScenarioError
         The file is missing, empty, not YAML, or breaks a rule; the message names the field.
     """
-    path = Path(path)
     file = str(path)
-    try:
-        raw_bytes = path.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError("no such file", file=file) from None
-    except IsADirectoryError:
-        raise ScenarioError("is a directory, not a scenario file", file=file) from None
-    except OSError as exc:
-        raise ScenarioError(f"cannot be read ({exc.strerror})", file=file) from None
-    try:
-        text = raw_bytes.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ScenarioError("is not UTF-8 text (a scenario is a YAML file)", file=file) from None
-    try:
-        data = load_yaml_text(text)
-    except YamlProblem as exc:
-        raise ScenarioError(str(exc), file=file) from None
+    data, raw_bytes = read_yaml_file(path)
     if data is None:
         raise ScenarioError("is empty; a scenario needs at least 'version', 'name' and 'robots'", file=file)
     scenario = scenario_from_dict(data, source=file)
