@@ -10,12 +10,14 @@ boxes) that advance together on a common time grid. One step:
 2. each outgoing transition's margin is evaluated on the step's enclosure with three outcomes:
    never (the margin's upper bound is ``<= 0``, or its Lie derivative proves it cannot rise
    through 0), surely (positive on the end box: the set leaves the mode), possibly: the part of
-   the enclosure on the margin's zero level is paved out and enters the target mode, flowing
-   there for up to ``h``; that entry is checked again (a chain of jumps within the step, pruned
+   the enclosure on the margin's zero level is paved out, contracted onto that level (interval
+   Newton, in the source's and the target's chart) and enters the target mode, flowing there for
+   up to ``h``; that entry is checked again (a chain of jumps within the step, pruned
    by what the entry implies about the target's invariant), up to ``max_chain`` jumps;
 3. the step's envelope is the hull of every enclosure, in output coordinates.
 
-When a crossing is possible the step is shortened to ``crossing_step`` (the entry sets are then
+Margins are evaluated in the mean-value form intersected with the natural form. When a crossing
+is possible the step is shortened to ``crossing_step`` (the entry sets are then
 small); sets are bisected when the a-priori enclosure cannot be found, and merged when a branch
 holds more than ``max_boxes``.
 """
@@ -521,6 +523,14 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
         end_lo[z_idx], end_hi[z_idx] = out.end_lo, out.end_hi
         new_lohner.center[z_idx], new_lohner.A[z_idx] = out.new.center, out.new.A
         new_lohner.r_lo[z_idx], new_lohner.r_hi[z_idx] = out.new.r_lo, out.new.r_hi
+        # where the QR coordinates mix a coordinate the flow keeps apart (the hull of the new
+        # parallelepiped clearly wider than the end box somewhere), go on from the end box
+        p_lo, p_hi = out.new.box()
+        to_box = z_idx[np.any(out.end_hi - out.end_lo < 0.9 * (p_hi - p_lo), axis=1)]
+        if to_box.size:
+            fresh_box = LohnerSet.from_box(end_lo[to_box], end_hi[to_box])
+            new_lohner.center[to_box], new_lohner.A[to_box] = fresh_box.center, fresh_box.A
+            new_lohner.r_lo[to_box], new_lohner.r_hi[to_box] = fresh_box.r_lo, fresh_box.r_hi
         rem = max(rem, float(np.max(out.remainder_width)))
     # sigma for the next step: signs on the faces of the next box (re-checked after that step)
     nb = np.zeros(N, bool)
@@ -865,8 +875,8 @@ def _bisect(sets: _Sets) -> _Sets:
 def reach(system: VerifiableSystem, box: Box, horizon: float, *,
           params: Mapping[str, tuple[float, float]] | None = None, order: int = 5,
           n_split: int = 1, strategy: str = "hybrid_bounding", h_max: float = 0.2,
-          h_min: float = 1e-5, tol: float = 1e-5, crossing_step: float = 0.01,
-          guard_depth: int = 8, max_boxes: int = 256, max_chain: int = 4,
+          h_min: float = 1e-5, tol: float = 1e-5, crossing_step: float = 0.005,
+          guard_depth: int = 4, max_boxes: int = 64, max_chain: int = 4,
           record: bool = False) -> Envelope:
     """Enclose every trajectory of ``system`` from ``box`` over ``[0, horizon]``.
 

@@ -2,7 +2,9 @@
 
 Modes (labels in brackets):
 
-- ``attraction`` [attraction], written in offset-point coordinates ``(x_P, y_P, theta)``
+- ``attraction`` [attraction], written in polar coordinates ``(rho, beta, theta)`` of the offset
+  point about the target (default; the offset point moves straight to the target, so ``beta`` is
+  constant) or in offset-point coordinates ``(x_P, y_P, theta)``
   (:func:`~hybridnav.controllers.limit_cycle.attraction_field_offset`, linear in ``P``), with the
   centre-coordinate law as its ``output_field``;
 - ``avoidance:<i>:cw`` and ``avoidance:<i>:ccw`` [avoidance] for each obstacle ``i``, written in

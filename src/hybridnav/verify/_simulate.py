@@ -118,7 +118,8 @@ def _jumps_now(system: VerifiableSystem, mode: str, z: np.ndarray, p: Mapping[st
 
 def simulate_hybrid(system: VerifiableSystem, z0: Sequence[float], horizon: float, *,
                     params: Mapping[str, float] | None = None, rtol: float = 1e-10,
-                    atol: float = 1e-12, max_jumps: int = 1000) -> HybridTrajectory:
+                    atol: float = 1e-12, max_jumps: int = 1000,
+                    max_step: float = 0.02) -> HybridTrajectory:
     """Simulate one trajectory of ``system`` from ``z0`` over ``[0, horizon]``.
 
     Parameters
@@ -134,6 +135,9 @@ def simulate_hybrid(system: VerifiableSystem, z0: Sequence[float], horizon: floa
     max_jumps : int
         Bound on the number of jumps (raises ``ZenoError`` beyond, and for more than 50 jumps at
         one instant).
+    max_step : float
+        Longest integration step (s): events are looked for between steps, so a margin that
+        rises above 0 and falls back within one step would be missed.
 
     Returns
     -------
@@ -165,8 +169,10 @@ def simulate_hybrid(system: VerifiableSystem, z0: Sequence[float], horizon: floa
             return ev
 
         evs = [make_event(tr) for tr in outgoing]
+        # events are located between accepted steps: a step over a whole margin excursion (a
+        # straight run past an obstacle, which DOP853 takes in one step) would miss it
         sol = solve_ivp(rhs, (t, horizon), w0, method="DOP853", rtol=rtol, atol=atol,
-                        events=evs or None, dense_output=True)
+                        events=evs or None, dense_output=True, max_step=max_step)
         if sol.status < 0:
             break
         t_new = float(sol.t[-1])
