@@ -3,16 +3,17 @@ polygons along random smooth waypoint paths, five starts per world run as one ba
 
 A scene is *well posed* when every free corridor is wider than the robot plus the zone's minimum
 width -- any two obstacles are at least ``GAP = 2 r_robot + 2 c_ymin`` (1.6 m) apart, surface to
-surface -- and no polygon vertex is sharper than 75 degrees. Every robot must reach the path end.
+surface -- and no polygon vertex is sharper than 75 degrees, the controller's default
+``min_corner_angle`` (the law lowers each hit by the most such a corner hidden between two rays
+could poke out, docs/seed003.md C14). Every robot must reach the path end.
 
-The collision-free rate must be 100 % on well-posed scenes where the belt resolves the obstacles:
-by default 2 worlds (10 scenes) with ``belt32``; with ``-m slow`` 28 worlds of circles with
-``belt32`` and 30 worlds of circles and polygons with a 64-ray belt. With the 32-ray belt a
-polygon's corner near the robot can sit between two rays (11.25 degrees apart): the zone then
-underestimates the intrusion and the robot may graze it. The slow run reports that rate on 28
-more well-posed worlds (collisions only against polygons, shallower than 1 cm), and on two sets
-of 12 worlds with narrow corridors (obstacles down to 0.45 m apart) and with sharp vertices.
-Rates are printed and recorded (``record_property``); no scene may fail numerically or be Zeno.
+The collision-free rate must be 100 % on well-posed scenes: by default 2 worlds (10 scenes) with
+``belt32``; with ``-m slow`` 28 more worlds of circles and polygons with ``belt32`` (before C14,
+2 of those 140 scenes grazed a polygon's corner between two rays by 0.2 mm), 28 worlds of
+circles with ``belt32`` and 30 worlds of circles and polygons with a 64-ray belt. Two sets of
+12 worlds outside the class, with narrow corridors (obstacles down to 0.45 m apart) and with
+sharp vertices, only report their rate. Rates are printed and recorded (``record_property``);
+no scene may fail numerically or be Zeno.
 """
 
 from __future__ import annotations
@@ -34,8 +35,10 @@ ROBOT_RADIUS = 0.2
 #: free corridor needed: the robot plus the zone's smallest width (2 c_ymin)
 GAP = 2.0 * ROBOT_RADIUS + 2.0 * DVZGains().c_ymin
 #: polygons of the well-posed sets have no vertex sharper than this (a first generator without
-#: the limit, whose stars had spikes down to 20 degrees, collided in 20 of 120 scenes)
+#: the limit, whose stars had spikes down to 20 degrees, collided in 20 of 120 scenes); the
+#: controller's corner correction admits vertices down to ``min_corner_angle``
 MIN_VERTEX_ANGLE = math.radians(75.0)
+assert DVZGains().min_corner_angle <= MIN_VERTEX_ANGLE
 NARROW_GAP = 0.45
 KINDS = ("circle", "convex", "star")
 STARTS = 5
@@ -199,15 +202,12 @@ def test_random_well_posed_scenes_are_collision_free_with_64_rays(record_propert
 
 
 @pytest.mark.slow
-def test_random_well_posed_scenes_with_the_32_ray_belt_report_their_rate(record_property):
-    # measured: 138 of 140 scenes; the two others graze a polygon's corner by 0.2 mm (the corner
-    # sits between two rays: the same scenes keep 0.08 m with 64 rays)
+def test_random_well_posed_scenes_with_the_32_ray_belt_are_collision_free(record_property):
+    # world 27 grazed a convex corner (93.8 deg, hidden 0.13 deg past a ray whose neighbour missed)
+    # by 0.2 mm in two of its five scenes before the corner correction (C14); now its smallest
+    # clearance is 8 mm
     records = [r for seed in range(DEFAULT_WORLDS, SLOW_WORLDS) for r in run_world(seed)]
-    _summary("well posed, belt32", records, record_property)
-    for r in records:
-        assert r["reached"], r
-        if r["collided"]:
-            assert r["collision_with"].startswith(("convex", "star")) and r["min_clearance"] > -0.01, r
+    _check_collision_free("well posed, circles and polygons, belt32", records, record_property)
 
 
 @pytest.mark.slow

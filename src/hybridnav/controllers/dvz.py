@@ -364,7 +364,17 @@ def _side_distance(px: Any, py: Any, ax: Any, ay: Any, ux: Any, uy: Any) -> Any:
     return np.hypot(px + t * ax, py + t * ay)
 
 
-def _wedge_nearest(p0x, p0y, p1x, p1y, ax, ay, bx, by, cot_alpha):  # noqa: ANN001, ANN202
+def _clipped_distance(sx: Any, sy: Any, ex: Any, ey: Any, ux: Any, uy: Any) -> Any:
+    """Distance from the origin to the segment from ``s`` (on one ray) to ``e``, cut where it
+    crosses the line of the other, unit ray ``u``."""
+    start, step = ux * sy - uy * sx, ux * (ey - sy) - uy * (ex - sx)
+    cut = -start / np.where(step != 0.0, step, 1.0)
+    cut = np.where((step != 0.0) & (cut > 0.0) & (cut < 1.0), cut, 1.0)
+    return _segment_distance(sx, sy, sx + cut * (ex - sx), sy + cut * (ey - sy))
+
+
+def _wedge_nearest(p0x: Any, p0y: Any, p1x: Any, p1y: Any, ax: Any, ay: Any, bx: Any, by: Any,
+                   cot_alpha: float) -> tuple[Any, Any]:
     """Lower bound on the distance from the robot centre to the boundary hidden between the hits
     ``p0`` (ray ``j``) and ``p1`` (ray ``j + 1``), and the distance to the chord (arrays of any
     broadcast shape; :func:`_wedge_nearest_one` is the compiled scalar twin).
@@ -391,16 +401,9 @@ def _wedge_nearest(p0x, p0y, p1x, p1y, ax, ay, bx, by, cot_alpha):  # noqa: ANN0
     # a side turning away from the centre (not ahead of the chord) keeps a convex boundary behind it
     recedes = (ax * nx + ay * ny <= SIDE_TOL * np.hypot(ax, ay)) | (bx * nx + by * ny <= SIDE_TOL * np.hypot(bx, by))
 
-    def clipped(sx, sy, ex, ey, ux, uy):  # noqa: ANN001, ANN202
-        # the segment from s (on one ray) to e, cut where it crosses the other ray (unit u)
-        start, step = ux * sy - uy * sx, ux * (ey - sy) - uy * (ex - sx)
-        u = -start / np.where(step != 0.0, step, 1.0)
-        u = np.where((step != 0.0) & (u > 0.0) & (u < 1.0), u, 1.0)
-        return _segment_distance(sx, sy, sx + u * (ex - sx), sy + u * (ey - sy))
-
     d0, d1 = np.hypot(p0x, p0y), np.hypot(p1x, p1y)
-    side_0 = clipped(p0x, p0y, xx, xy, p1x / d1, p1y / d1)
-    side_1 = clipped(p1x, p1y, xx, xy, p0x / d0, p0y / d0)
+    side_0 = _clipped_distance(p0x, p0y, xx, xy, p1x / d1, p1y / d1)
+    side_1 = _clipped_distance(p1x, p1y, xx, xy, p0x / d0, p0y / d0)
     m_triangle = np.where(recedes, m_chord, np.where(closes, np.minimum(np.minimum(side_0, side_1), m_chord), 0.0))
     # lens: the arc of inscribed angle alpha through p0, p1, centre k = mid + n (L/2) cot(alpha)
     kx = 0.5 * (p0x + p1x) + nx * 0.5 * length * cot_alpha

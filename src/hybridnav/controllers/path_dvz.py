@@ -178,9 +178,10 @@ class PathFollowingDVZGains(StrictModel):
     rho: NonNegativeFloat = Field(_DVZ.rho, description="zone shift ahead: a_x = -rho c_x, rho < 1")
     K_ay: NonNegativeFloat = Field(_DVZ.K_ay, description="zone lateral shift: a_y = -K_ay r")
     min_corner_angle: Angle = Field(_DVZ.min_corner_angle,
-                                    description="smallest obstacle vertex angle admitted, in (0, pi]: each hit is "
-                                                "lowered by the most such a corner hidden between two rays could poke "
-                                                "out; pi reads the raw ranges")
+                                    description="smallest obstacle vertex angle admitted (rad or '75 deg'; default 75 "
+                                                "deg), in (0, pi] and above the ray spacing: each hit is lowered by the "
+                                                "most such a corner hidden between two rays could poke out; pi reads "
+                                                "the raw ranges")
     speed_tol: PositiveFloat = Field(_DVZ.speed_tol, description="tolerance of the implicit speed solve (m/s)")
     k3: PositiveFloat = Field(_PF.k3, description="dynamic law: turn-rate error gain")
     k4: PositiveFloat = Field(_PF.k4, description="dynamic law: speed error gain")
