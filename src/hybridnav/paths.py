@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.special import fresnel
 
 from hybridnav.errors import ScenarioError
 
@@ -325,6 +324,8 @@ def _unit_clothoid(sigma: np.ndarray, sharpness: np.ndarray) -> tuple[np.ndarray
     magnitude = np.abs(sharpness)
     safe = np.where(magnitude > 0.0, magnitude, 1.0)
     scale = np.sqrt(safe / math.pi)
+    from scipy.special import fresnel  # imported on first use: scipy.special costs 0.3 s at start-up
+
     fresnel_s, fresnel_c = fresnel(scale * sigma)
     along = np.where(magnitude > 0.0, fresnel_c / scale, sigma)
     across = np.where(magnitude > 0.0, np.sign(sharpness) * fresnel_s / scale, 0.0)
@@ -339,6 +340,8 @@ def _tangent_length_ratio(turn: float) -> float:
     ``T = x_e + y_e tan(turn/2)`` from the spiral's start.
     """
     z = math.sqrt(turn / math.pi)
+    from scipy.special import fresnel
+
     fresnel_s, fresnel_c = fresnel(z)
     return float(math.sqrt(math.pi / turn) * (fresnel_c + fresnel_s * math.tan(0.5 * turn)))
 

@@ -345,6 +345,8 @@ class World:
         """
         flat, leading = _as_points(centers, "centers")
         radius = _as_radii(radii, leading)
+        if self.circles.shape[0] == 0 and self.edges.shape[0] == 0:  # nothing to touch (no kernel start-up)
+            return np.full(leading, np.inf), np.full(leading, -1, np.int64)
         dist, owner = _kernels.signed_distance_kernel(
             flat, self.circles, self.circle_owner, *self._loop_arrays()
         )
