@@ -318,7 +318,7 @@ def test_virtual_target_on_a_waypoint_path(s_q, fraction, radius):
 
 # ------------------------------------------------------------------------------ configuration
 @pytest.mark.parametrize(("change", "field", "message"), [
-    ({"reference": {}}, "reference", "exactly one of 'line' or 'waypoints'"),
+    ({"reference": {}}, "reference", "exactly one of 'line', 'circle' or 'waypoints'"),
     ({"reference": {"line": [0, 1, 0], "waypoints": [[0, 0], [1, 0]]}}, "reference", "exactly one"),
     ({"reference": {"line": [0, 0, 1]}}, "reference", "a = b = 0"),
     ({"reference": {"waypoints": [[0, 0], [0, 0]]}}, "reference", "coincide"),
@@ -340,3 +340,22 @@ def test_missing_switching_is_reported():
         "type": "tracking_limit_cycle", "reference": {"line": [0, 1, 0]}, "speed": 0.5}}]}
     with pytest.raises(ScenarioError, match=r"switching"):
         scenario_from_dict(data)
+
+
+def test_reference_accepts_one_open_path():
+    """The shared path form: exactly one of line / circle / waypoints; tracking refuses a circle."""
+    from hybridnav.errors import ScenarioError
+    from hybridnav.scenario import scenario_from_dict
+
+    def scenario(reference):
+        return {"version": 1, "name": "t", "robots": [{"name": "r", "model": "unicycle", "start": [0, 0, 0],
+                "controller": {"type": "tracking_limit_cycle", "reference": reference, "speed": 0.5,
+                               "switching": "hard"}}], "sim": {"dt": 0.01, "duration": 1.0}}
+
+    scenario_from_dict(scenario({"line": [0, 1, 0]}))
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict(scenario({"circle": {"center": [0, 0], "radius": 1.0}}))
+    assert "circle reference is not supported" in str(err.value)
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict(scenario({"line": [0, 1, 0], "waypoints": [[0, 0], [1, 0]]}))
+    assert "exactly one of 'line', 'circle' or 'waypoints'" in str(err.value) and "reference" in str(err.value)

@@ -64,7 +64,12 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from hybridnav.controllers._registry import ControllerConfig, RobotBuild, register_controller
+from hybridnav.controllers._path_spec import PathSpec
+from hybridnav.controllers._registry import (
+    ControllerConfig,
+    RobotBuild,
+    register_controller,
+)
 from hybridnav.controllers.dvz import (
     DVZ_STATE_NAMES,
     DVZGains,
@@ -74,15 +79,20 @@ from hybridnav.controllers.dvz import (
     zone_shape,
     zone_signature,
 )
-from hybridnav.controllers.path_following import PathFollowingGains, path_following_dynamic
+from hybridnav.controllers.path_following import (
+    PathFollowingGains,
+    path_following_dynamic,
+)
 from hybridnav.errors import ScenarioError
 from hybridnav.hybrid import Context, Controller, HybridAutomaton, Mode, Transition
-from hybridnav.paths import CirclePath, LinePath, Path, WaypointPath
-from hybridnav.scenario._types import Angle, Finite, NonNegativeFloat, PositiveFloat, StrictModel, Vec2
+from hybridnav.scenario._types import (
+    Angle,
+    NonNegativeFloat,
+    PositiveFloat,
+    StrictModel,
+)
 
 __all__ = [
-    "CirclePathSpec",
-    "DVZPathSpec",
     "PathFollowingDVZ",
     "PathFollowingDVZConfig",
     "PathFollowingDVZGains",
@@ -96,44 +106,6 @@ _S, _U_PF, _U_OA, _U_CORNER = range(4)
 # ---------------------------------------------------------------------------------------------
 # Configuration
 # ---------------------------------------------------------------------------------------------
-
-
-class CirclePathSpec(StrictModel):
-    """``circle: {center: [x, y], radius: R, direction: ccw | cw}``."""
-
-    center: Vec2
-    radius: PositiveFloat
-    direction: Literal["ccw", "cw"] = "ccw"
-
-
-class DVZPathSpec(StrictModel):
-    """The path: exactly one of ``line: [a, b, c]`` (travelled along ``(b, -a)``),
-    ``circle: {center, radius[, direction]}`` or ``waypoints: [[x, y], ...]`` (corners blended
-    by clothoid pairs of smallest radius ``corner_radius``)."""
-
-    line: tuple[Finite, Finite, Finite] | None = None
-    circle: CirclePathSpec | None = None
-    waypoints: list[Vec2] | None = None
-    corner_radius: PositiveFloat = 1.0
-
-    @model_validator(mode="after")
-    def _one_path(self) -> DVZPathSpec:
-        given = [k for k in ("line", "circle", "waypoints") if getattr(self, k) is not None]
-        if len(given) != 1:
-            raise ValueError("the path needs exactly one of 'line', 'circle' or 'waypoints'"
-                             + (f"; got {given}" if given else ""))
-        try:
-            self.build()
-        except ScenarioError as exc:
-            raise ValueError(exc.message) from None
-        return self
-
-    def build(self) -> Path:
-        if self.line is not None:
-            return LinePath(*self.line)
-        if self.circle is not None:
-            return CirclePath(self.circle.center, self.circle.radius, self.circle.direction)
-        return WaypointPath(self.waypoints, corner_radius=self.corner_radius)
 
 
 class PathFollowingDVZGains(StrictModel):
@@ -212,7 +184,7 @@ class PathFollowingDVZConfig(ControllerConfig):
     ``dynamic_law`` (dynamic unicycle only): ``backstepping`` (default) or ``velocity_loop``."""
 
     type: Literal["path_following_dvz"]
-    path: DVZPathSpec = Field(description="the path followed (line, circle or waypoints)")
+    path: PathSpec = Field(description="the path followed (line, circle or waypoints)")
     speed: PositiveFloat = Field(description="desired speed u_d (m/s)")
     sensor: str = Field("belt32", description="range ring read: rays from the robot centre, evenly spaced")
     goal_radius: PositiveFloat = Field(0.05, description="stop within it of a waypoint path's end (m)")

@@ -74,19 +74,30 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import model_validator
 
-from hybridnav.controllers._registry import ControllerConfig, RobotBuild, register_controller
-from hybridnav.controllers.limit_cycle import desired_heading_rate, heading_error, limit_cycle_field
+from hybridnav.controllers._path_spec import PathSpec
+from hybridnav.controllers._registry import (
+    ControllerConfig,
+    RobotBuild,
+    register_controller,
+)
+from hybridnav.controllers.limit_cycle import (
+    desired_heading_rate,
+    heading_error,
+    limit_cycle_field,
+)
 from hybridnav.controllers.reactive import obstacle_circles
-from hybridnav.errors import ScenarioError
 from hybridnav.hybrid import Context, Controller, HybridAutomaton, Mode, Transition
-from hybridnav.paths import LinePath, Path, WaypointPath
-from hybridnav.scenario._types import Finite, NonNegativeFloat, PositiveFloat, StrictModel, Vec2
+from hybridnav.paths import Path
+from hybridnav.scenario._types import (
+    NonNegativeFloat,
+    PositiveFloat,
+    StrictModel,
+)
 from hybridnav.xp import numpy_namespace
 
 xp = numpy_namespace  # the simulator's namespace for the laws below
 
 __all__ = [
-    "ReferenceSpec",
     "TrackingLimitCycle",
     "TrackingLimitCycleConfig",
     "TrackingLimitCycleGains",
@@ -297,31 +308,6 @@ def virtual_target(path: Path, qx: np.ndarray, qy: np.ndarray, radius: np.ndarra
 # ---------------------------------------------------------------------------------------------
 
 
-class ReferenceSpec(StrictModel):
-    """The reference path: exactly one of ``line: [a, b, c]`` (travelled along ``(b, -a)``) or
-    ``waypoints: [[x, y], ...]`` (corners blended by clothoids of smallest radius
-    ``corner_radius``)."""
-
-    line: tuple[Finite, Finite, Finite] | None = None
-    waypoints: list[Vec2] | None = None
-    corner_radius: PositiveFloat = 1.0
-
-    @model_validator(mode="after")
-    def _one_path(self) -> ReferenceSpec:
-        if (self.line is None) == (self.waypoints is None):
-            raise ValueError("the reference needs exactly one of 'line' or 'waypoints'")
-        try:
-            self.build()
-        except ScenarioError as exc:
-            raise ValueError(exc.message) from None
-        return self
-
-    def build(self) -> Path:
-        if self.line is not None:
-            return LinePath(*self.line)
-        return WaypointPath(self.waypoints, corner_radius=self.corner_radius)
-
-
 class TrackingLimitCycleGains(StrictModel):
     """Gains of ``tracking_limit_cycle`` (SPEC §1.1, §1.4 [D] defaults).
 
@@ -377,13 +363,20 @@ class TrackingLimitCycleConfig(ControllerConfig):
     A waypoint reference ends: ``goal_radius`` (default 0.05 m) about its last point."""
 
     type: Literal["tracking_limit_cycle"]
-    reference: ReferenceSpec
+    reference: PathSpec
     speed: PositiveFloat
     switching: Literal["hard", "regularized"]
     goal_radius: PositiveFloat = 0.05
     gains: TrackingLimitCycleGains = TrackingLimitCycleGains()
 
     required = ("reference", "speed", "switching")
+
+    @model_validator(mode="after")
+    def _open_reference(self) -> TrackingLimitCycleConfig:
+        if self.reference.circle is not None:
+            raise ValueError("a circle reference is not supported by tracking_limit_cycle (obstacles are ordered "
+                             "along an open path: give 'line' or 'waypoints')")
+        return self
 
     def goal_point(self) -> tuple[float, float] | None:
         if self.reference.waypoints is None:
