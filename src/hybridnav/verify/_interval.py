@@ -83,21 +83,37 @@ _OPS = {"add": (0, ival.Interval.__add__), "sub": (1, ival.Interval.__sub__),
         "mul": (2, ival.Interval.__mul__), "div": (3, ival.Interval.__truediv__)}
 
 
+_ELEMENTWISE: list[Any] = [None]  # the compiled kernel, imported on first use
+
+
 def _pair_op(name: str, a: tuple[np.ndarray, np.ndarray],
              b: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     code, fn = _OPS[name]
     if not _BACKEND["kernels"]:
         return ival_op(fn, a, b)
-    from hybridnav.verify._kernels import elementwise
+    elementwise = _ELEMENTWISE[0]
+    if elementwise is None:
+        from hybridnav.verify._kernels import elementwise
 
+        _ELEMENTWISE[0] = elementwise
     alo, ahi = a
     blo, bhi = b
     if (type(alo) is np.ndarray and type(blo) is np.ndarray and alo.dtype == _F64
             and blo.dtype == _F64 and ahi.dtype == _F64 and bhi.dtype == _F64
-            and (alo.shape == blo.shape or blo.size == 1) and alo.flags.c_contiguous
-            and ahi.flags.c_contiguous and blo.flags.c_contiguous and bhi.flags.c_contiguous):
-        olo = np.empty(alo.shape)  # fast path: same shapes (or a scalar), contiguous float64
-        ohi = np.empty(alo.shape)
+            and alo.flags.c_contiguous and ahi.flags.c_contiguous and blo.flags.c_contiguous
+            and bhi.flags.c_contiguous):
+        # fast path: same shapes (or one side a single value), contiguous float64
+        if alo.shape == blo.shape or (blo.size == 1 and alo.ndim >= blo.ndim):
+            shape = alo.shape
+        elif alo.size == 1 and blo.ndim >= alo.ndim:
+            shape = blo.shape
+        else:
+            shape = None
+    else:
+        shape = None
+    if shape is not None:
+        olo = np.empty(shape)
+        ohi = np.empty(shape)
         elementwise(code, alo.reshape(-1), ahi.reshape(-1), blo.reshape(-1), bhi.reshape(-1),
                     olo.reshape(-1), ohi.reshape(-1))
         return olo, ohi
