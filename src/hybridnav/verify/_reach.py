@@ -876,7 +876,7 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
           params: Mapping[str, tuple[float, float]] | None = None, order: int = 5,
           n_split: int = 1, strategy: str = "hybrid_bounding", h_max: float = 0.2,
           h_min: float = 1e-5, tol: float = 1e-5, crossing_step: float = 0.005,
-          guard_depth: int = 4, max_boxes: int = 64, max_chain: int = 4,
+          guard_depth: int = 4, max_boxes: int = 32, max_chain: int = 4,
           record: bool = False) -> Envelope:
     """Enclose every trajectory of ``system`` from ``box`` over ``[0, horizon]``.
 
