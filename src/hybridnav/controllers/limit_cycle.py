@@ -37,6 +37,7 @@ import numpy as np
 from hybridnav.xp import numpy_namespace
 
 __all__ = [
+    "attraction_field_goal_polar",
     "attraction_field_offset",
     "attraction_input",
     "avoidance_direction",
@@ -137,6 +138,30 @@ def attraction_field_offset(x_p: Any, y_p: Any, theta: Any, goal_x: Any, goal_y:
     ex = x_p - goal_x
     ey = y_p - goal_y
     return -K * ex, -K * ey, (K / l1) * (xp.sin(theta) * ex - xp.cos(theta) * ey)
+
+
+def attraction_field_goal_polar(rho: Any, beta: Any, theta: Any, K: Any, l1: Any,
+                                xp: Any) -> tuple[Any, Any, Any]:
+    """The attraction closed loop in polar coordinates of the offset point about the target.
+
+    With ``P = T - rho (cos beta, sin beta)`` (``beta`` the direction from ``P`` to ``T``), from
+    :func:`attraction_field_offset` (``dP/dt = -K (P - T)``, ``e = P - T``): ``drho/dt = -K rho``,
+    ``dbeta/dt = 0``, ``dtheta/dt = (K / l1) rho sin(beta - theta)``. The offset point moves
+    straight to the target, so the verifier's sets keep their direction interval exactly and the
+    heading converges onto it. The tests check it against the push-forward of the centre loop.
+
+    Parameters
+    ----------
+    rho, beta, theta : array of shape (N,)
+    K, l1 : float
+        As in :func:`attraction_input`.
+    xp : namespace
+
+    Returns
+    -------
+    drho, dbeta, dtheta : array of shape (N,)
+    """
+    return -K * rho, 0.0, (K / l1) * rho * xp.sin(beta - theta)
 
 
 def limit_cycle_field(xs: Any, ys: Any, Rc: Any, direction: Any, xp: Any) -> tuple[Any, Any]:

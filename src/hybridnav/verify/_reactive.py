@@ -3,8 +3,9 @@
 Modes (labels in brackets):
 
 - ``attraction`` [attraction], written in polar coordinates ``(rho, beta, theta)`` of the offset
-  point about the target (default; the offset point moves straight to the target, so ``beta`` is
-  constant) or in offset-point coordinates ``(x_P, y_P, theta)``
+  point about the target (default, :func:`~hybridnav.controllers.limit_cycle.attraction_field_goal_polar`:
+  the offset point moves straight to the target, so ``beta`` is constant) or in offset-point
+  coordinates ``(x_P, y_P, theta)``
   (:func:`~hybridnav.controllers.limit_cycle.attraction_field_offset`, linear in ``P``), with the
   centre-coordinate law as its ``output_field``;
 - ``avoidance:<i>:cw`` and ``avoidance:<i>:ccw`` [avoidance] for each obstacle ``i``, written in
@@ -81,15 +82,7 @@ _GOAL_POLAR = Chart(_to_goal_polar, _from_goal_polar, ("rho", "beta", "theta"))
 
 
 def _attraction_goal_polar(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-    """Attraction in polar coordinates of the offset point about the target: ``P = T - rho (cos
-    beta, sin beta)`` (``beta`` the direction from ``P`` to ``T``, on the branch nearest
-    ``theta``). From ``dP/dt = -K (P - T)`` (SPEC §0.2, eq. 8) and ``omega = -(K / l1)(cos theta
-    e_y - sin theta e_x)`` with ``e = P - T``: ``drho/dt = -K rho``, ``dbeta/dt = 0``,
-    ``dtheta/dt = (K / l1) rho sin(beta - theta)``. The offset point moves straight to the
-    target, so a set keeps its direction interval exactly and the heading converges onto it."""
-    rho, beta, th = w
-    K = p["K"]
-    return -K * rho, 0.0, (K / p["l1"]) * rho * xp.sin(beta - th)
+    return lc.attraction_field_goal_polar(*w, p["K"], p["l1"], xp)
 
 
 def _attraction_offset(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
