@@ -498,3 +498,22 @@ def test_compiled_flows_and_guards_equal_the_automaton(controller, monkeypatch):
         assert (a.run, a.t, a.source, a.target, a.reason, a.detail) == (b.run, b.t, b.source, b.target, b.reason, b.detail)
     np.testing.assert_array_equal(compiled.mode, reference.mode)
     np.testing.assert_allclose(compiled.pose, reference.pose, rtol=0, atol=1e-9)
+
+
+def test_switch_in_lyapunov_values_belong_to_their_events():
+    """Several transitions fire in one round for different robots: each event carries the
+    go-to-goal Lyapunov value 0.5 |x_g - p|^2 of its own robot at the switch."""
+    scenario = scenario_from_dict(_scenario(FIELD, (0.0, 0.0, 0.0), duration=2.0))
+    world = build_world(scenario.spec.world)
+    rng = np.random.default_rng(8)
+    cand = np.column_stack([rng.uniform(-0.2, 1.2, 300), rng.uniform(-0.2, 1.2, 300), rng.uniform(-np.pi, np.pi, 300)])
+    clear, _ = world.disc_clearance(cand[:, :2], np.full(300, 0.0565))
+    starts = cand[clear > 0.01][:80, None, :]
+    trace = simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark")
+    into_gtg = [e for e in trace.events if e.target == GO_TO_GOAL]
+    assert len({(e.t, e.reason) for e in into_gtg}) < len(into_gtg)  # shared instants
+    assert len({e.reason for e in into_gtg}) >= 2
+    for e in into_gtg:
+        k = int(np.argmin(np.abs(trace.t - e.t)))
+        p = trace.pose[e.run, 0, k, :2]
+        assert e.lyapunov_in == pytest.approx(0.5 * float(np.sum((np.array([1.0, 1.0]) - p) ** 2)), rel=1e-12)
