@@ -520,6 +520,11 @@ class Perception:
             value = parent._parts[i] = parent._inherited(i)
         return None if value is None else value[rows]
 
+    def part(self, name: str) -> np.ndarray:
+        """Part ``name`` of :attr:`PARTS` (``u_ao_sensed``, ``shot_sensed``: from the sensed points
+        only, 0 where none pushes; see :attr:`u_ao` and :attr:`shot` for the values in use)."""
+        return self._summary_part(self.PARTS.index(name))
+
     def _summary_part(self, i: int) -> np.ndarray:
         part = self._parts[i]
         if part is None:
@@ -702,34 +707,45 @@ class GtgAoFw(Controller):
             modes.insert(1, Mode(BLENDED, self._flow_blended))
         approach = (GO_TO_GOAL, BLENDED) if config.blending else (GO_TO_GOAL,)
         walls = (FOLLOW_WALL_CW, FOLLOW_WALL_CCW)
+        # (guard kind of the compiled path, transition), in priority order
         transitions = [
             (_k.UNSAFE, Transition(approach, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
-                 reset=self._reset_wall(episode=True, side=0.0), detail=self._detail_reading)),
+                                   reset=self._reset_wall(episode=True, side=0.0), detail=self._detail_reading)),
             (_k.UNSAFE, Transition(walls, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
-                 reset=self._reset_wall(episode=False, side=None), detail=self._detail_reading)),
-            (_k.CLEARED_AT_OBSTACLE, Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_cleared_at_obstacle, "obstacle_cleared",
-                 reset=self._reset_exit, detail=self._detail_reading)),
-            (_k.SAFE_GOAL_CLOSER, Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_safe_goal_closer, "goal_closer_than_obstacle",
-                 reset=self._reset_exit, detail=self._detail_goal_closer)),
-            (_k.SAFE_CW, Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CW, self._guard_safe(True), "safe_distance",
-                 reset=self._reset_wall(episode=False, side=-1.0), detail=self._detail_direction(True))),
-            (_k.SAFE_CCW, Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CCW, self._guard_safe(False), "safe_distance",
-                 reset=self._reset_wall(episode=False, side=1.0), detail=self._detail_direction(False))),
-            (_k.AT_OBSTACLE_CW, Transition(approach, FOLLOW_WALL_CW, self._guard_at_obstacle(True), "at_obstacle",
-                 reset=self._reset_wall(episode=True, side=-1.0), detail=self._detail_direction(True))),
-            (_k.AT_OBSTACLE_CCW, Transition(approach, FOLLOW_WALL_CCW, self._guard_at_obstacle(False), "at_obstacle",
-                 reset=self._reset_wall(episode=True, side=1.0), detail=self._detail_direction(False))),
-            (_k.PROGRESS_CLEAR, Transition(walls, GO_TO_GOAL, self._guard_progress_clear, "progress_and_clear_shot",
-                 reset=self._reset_exit, detail=self._detail_progress)),
+                                   reset=self._reset_wall(episode=False, side=None), detail=self._detail_reading)),
+            (_k.CLEARED_AT_OBSTACLE,
+             Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_cleared_at_obstacle, "obstacle_cleared",
+                        reset=self._reset_exit, detail=self._detail_reading)),
+            (_k.SAFE_GOAL_CLOSER,
+             Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_safe_goal_closer, "goal_closer_than_obstacle",
+                        reset=self._reset_exit, detail=self._detail_goal_closer)),
+            (_k.SAFE_CW,
+             Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CW, self._guard_safe(True), "safe_distance",
+                        reset=self._reset_wall(episode=False, side=-1.0), detail=self._detail_direction(True))),
+            (_k.SAFE_CCW,
+             Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CCW, self._guard_safe(False), "safe_distance",
+                        reset=self._reset_wall(episode=False, side=1.0), detail=self._detail_direction(False))),
+            (_k.AT_OBSTACLE_CW,
+             Transition(approach, FOLLOW_WALL_CW, self._guard_at_obstacle(True), "at_obstacle",
+                        reset=self._reset_wall(episode=True, side=-1.0), detail=self._detail_direction(True))),
+            (_k.AT_OBSTACLE_CCW,
+             Transition(approach, FOLLOW_WALL_CCW, self._guard_at_obstacle(False), "at_obstacle",
+                        reset=self._reset_wall(episode=True, side=1.0), detail=self._detail_direction(False))),
+            (_k.PROGRESS_CLEAR,
+             Transition(walls, GO_TO_GOAL, self._guard_progress_clear, "progress_and_clear_shot",
+                        reset=self._reset_exit, detail=self._detail_progress)),
         ]
         if config.blending:
             transitions += [
-                (_k.SENSED_BLOCKING, Transition((GO_TO_GOAL,), BLENDED, self._guard_sensed_blocking, "obstacle_sensed",
-                     reset=self._reset_wall(episode=False, side=None), detail=self._detail_reading)),
-                (_k.NOTHING_SENSED, Transition((BLENDED,), GO_TO_GOAL, self._guard_nothing_sensed, "obstacle_cleared",
-                     reset=self._reset_integral, detail=self._detail_reading)),
-                (_k.GOAL_CLOSER, Transition((BLENDED,), GO_TO_GOAL, self._guard_goal_closer, "goal_closer_than_obstacle",
-                     reset=self._reset_integral, detail=self._detail_goal_closer)),
+                (_k.SENSED_BLOCKING,
+                 Transition((GO_TO_GOAL,), BLENDED, self._guard_sensed_blocking, "obstacle_sensed",
+                            reset=self._reset_wall(episode=False, side=None), detail=self._detail_reading)),
+                (_k.NOTHING_SENSED,
+                 Transition((BLENDED,), GO_TO_GOAL, self._guard_nothing_sensed, "obstacle_cleared",
+                            reset=self._reset_integral, detail=self._detail_reading)),
+                (_k.GOAL_CLOSER,
+                 Transition((BLENDED,), GO_TO_GOAL, self._guard_goal_closer, "goal_closer_than_obstacle",
+                            reset=self._reset_integral, detail=self._detail_goal_closer)),
             ]
         self.automaton = self.with_goal(tuple(modes), tuple(tr for _, tr in transitions))
         # the compiled path: mode and guard kinds in automaton order (the goal transition is first)
@@ -737,7 +753,8 @@ class GtgAoFw(Controller):
                         FOLLOW_WALL_CCW: _k.FW_CCW, AT_GOAL: _k.STOPPED}
         self._mode_kinds = np.array([kind_of_mode[m.name] for m in self.automaton.modes])
         self._guard_kinds = np.array([_k.GOAL_REACHED, *(kind for kind, _ in transitions)])
-        self._leaves = np.array([[tr.leaves(m.name) for m in self.automaton.modes] for tr in self.automaton.transitions])
+        self._leaves = np.array([[tr.leaves(m.name) for m in self.automaton.modes]
+                                 for tr in self.automaton.transitions])
 
     # ------------------------------------------------------------------ geometry
     def regulated_point(self, x: np.ndarray) -> np.ndarray:
@@ -749,7 +766,7 @@ class GtgAoFw(Controller):
 
     def prepare(self, ctx: Context) -> None:
         """The sensor summary of the whole group, once per context (subsets inherit it)."""
-        self.perceive(ctx)._summary_part(0)
+        self.perceive(ctx).part("delta")
 
     def flow_all(self, ctx: Context, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every robot's flow in its mode ``q (n,)``, compiled (:func:`_k.flows_kernel`)."""
@@ -757,7 +774,7 @@ class GtgAoFw(Controller):
         pid = self.heading_pid
         return _k.flows_kernel(
             self._mode_kinds[q], ctx.x, ctx.z, seen.p, seen.ranges, seen.delta, seen.push_d_min, seen.u_gtg,
-            seen._summary_part(7), seen.points, seen.sensed, seen.push_total, self.left_side[0], self.right_side[0],
+            seen.part("u_ao_sensed"), seen.points, seen.sensed, seen.push_total, self.left_side[0], self.right_side[0],
             (g.v0, g.c_ao, g.eps_ao, g.beta, g.d_fw, g.k_fw, g.d_wall_max, g.memory_tau, g.offset, _ANTIPODE_BAND,
              float(g.slow_when_turning)),
             (pid.K_p, pid.K_i, pid.K_d, pid.tau, pid.output_limit), self.config.mapping == "offset_point")
@@ -768,8 +785,8 @@ class GtgAoFw(Controller):
         seen, g = self.perceive(ctx), self.gains
         return _k.first_transition_kernel(
             q, self._leaves, self._guard_kinds, ctx.x, ctx.z, seen.p, seen.ranges, seen.delta, seen.any_sensed,
-            seen.nearest_distance, seen.push_d_min, seen.goal_distance, seen.u_gtg, seen._summary_part(7),
-            seen._summary_part(8), seen.push_total, self.goal, self._ray_cos, self._ray_sin,
+            seen.nearest_distance, seen.push_d_min, seen.goal_distance, seen.u_gtg, seen.part("u_ao_sensed"),
+            seen.part("shot_sensed"), seen.push_total, self.goal, self._ray_cos, self._ray_sin,
             (float(self.goal_radius), g.d_unsafe, g.d_at_obstacle, g.d_safe, g.d_blend, g.d_wall_max,
              g.progress_margin, g.clear_shot_margin, math.cos(g.clear_shot_cone), g.d_rejoin, g.blocking_margin,
              g.c_ao, g.eps_ao))

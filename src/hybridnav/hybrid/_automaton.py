@@ -195,9 +195,9 @@ class Controller:
 
     Subclasses set ``type`` and build ``self.automaton``; they may override
     :meth:`initial_state`, :meth:`initial_mode`, :meth:`goal_error` and :meth:`prepare`, and
-    provide compiled equivalents of their automaton (:meth:`flow_all`, :meth:`first_transition`). Controllers with a goal
-    get the ``at_goal`` mode and a ``goal_reached`` transition from every mode automatically
-    (see :meth:`with_goal`).
+    provide compiled equivalents of their automaton (:meth:`flow_all`, :meth:`first_transition`).
+    Controllers with a goal get the ``at_goal`` mode and a ``goal_reached`` transition from every
+    mode automatically (see :meth:`with_goal`).
 
     Attributes
     ----------
