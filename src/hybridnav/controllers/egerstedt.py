@@ -753,8 +753,6 @@ class GtgAoFw(Controller):
                         FOLLOW_WALL_CCW: _k.FW_CCW, AT_GOAL: _k.STOPPED}
         self._mode_kinds = np.array([kind_of_mode[m.name] for m in self.automaton.modes])
         self._guard_kinds = np.array([_k.GOAL_REACHED, *(kind for kind, _ in transitions)])
-        self._leaves = np.array([[tr.leaves(m.name) for m in self.automaton.modes]
-                                 for tr in self.automaton.transitions])
 
     # ------------------------------------------------------------------ geometry
     def regulated_point(self, x: np.ndarray) -> np.ndarray:
@@ -784,7 +782,7 @@ class GtgAoFw(Controller):
         (:func:`_k.first_transition_kernel`)."""
         seen, g = self.perceive(ctx), self.gains
         return _k.first_transition_kernel(
-            q, self._leaves, self._guard_kinds, ctx.x, ctx.z, seen.p, seen.ranges, seen.delta, seen.any_sensed,
+            q, self.automaton.leaves, self._guard_kinds, ctx.x, ctx.z, seen.p, seen.ranges, seen.delta, seen.any_sensed,
             seen.nearest_distance, seen.push_d_min, seen.goal_distance, seen.u_gtg, seen.part("u_ao_sensed"),
             seen.part("shot_sensed"), seen.push_total, self.goal, self._ray_cos, self._ray_sin,
             (float(self.goal_radius), g.d_unsafe, g.d_at_obstacle, g.d_safe, g.d_blend, g.d_wall_max,

@@ -13,6 +13,7 @@ guard is being tested).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar
@@ -185,6 +186,11 @@ class HybridAutomaton:
     @property
     def mode_names(self) -> tuple[str, ...]:
         return tuple(m.name for m in self.modes)
+
+    @functools.cached_property
+    def leaves(self) -> np.ndarray:
+        """``(T, M)`` bool: whether transition ``t`` leaves mode ``m`` (both in automaton order)."""
+        return np.array([[tr.leaves(m.name) for m in self.modes] for tr in self.transitions], dtype=bool)
 
     def index(self, name: str) -> int:
         return self.mode_names.index(name)

@@ -421,7 +421,7 @@ class _Engine:
         transitions = ctrl.automaton.transitions
         names = st.mode_names
         jumps_now = np.zeros(st.n, np.int64)
-        leaves = [np.array([tr.leaves(m) for m in names]) for tr in transitions]
+        leaves = ctrl.automaton.leaves
         for _ in range(self.sim.max_jumps_per_instant + 1):
             rows = np.flatnonzero(active)
             if rows.size == 0:
