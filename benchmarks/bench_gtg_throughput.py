@@ -4,17 +4,18 @@ N = 10 000 Khepera III robots (9-ray IR ring, diffdrive preset) are simulated as
 of one batch — the way a campaign batches runs — among 10 square (polygon) obstacles, starts spread
 over the free arena so every mode occurs. Printed, measured side by side in this process:
 
-- hybridnav robot-steps/s over a window of ``--steps`` steps (default 100, rk4, no period: the
-  continuous closed loop, sensors read at every integrator stage; ``--sampled``: the controller
-  sampled every step, ``period = dt``, as on a robot and in sim.I.am), in one process and in
+- hybridnav robot-steps/s over a window of ``--steps`` steps (default 100) for three
+  configurations (``--config``, default all): ``euler``; ``rk4-sampled``, the controller and its
+  sensors sampled every step (``period = dt``, as on a robot and in sim.I.am); ``rk4``, the
+  continuous closed loop (sensors read at every integrator stage). Each in one process and in
   ``--processes`` processes side by side (default: one per core, as ``--engine local`` runs a
   campaign's batches), whose sum is the machine's throughput;
 - a plain NumPy unicycle loop (go-to-goal law, same N, dt and integrator, no sensing) and the ratio;
-- where the time goes (cProfile): sensing (ray poses + ray casting), controller (mode flows, guards,
+- where the time goes in the last configuration (cProfile): sensing (ray poses + ray casting), controller (mode flows, guards,
   Lyapunov values), simulator (integration, limits, collision checks, bookkeeping).
 
     .venv/bin/python benchmarks/bench_gtg_throughput.py [--robots 10000] [--steps 100]
-        [--integrator rk4|euler] [--sampled] [--processes P] [--threads 1] [--no-profile]
+        [--config euler|rk4-sampled|rk4|all] [--processes P] [--threads 1] [--no-profile]
 
 ``--threads`` sets the compiled kernels' threads (1 = as in a campaign worker). Ratios, not
 absolute times, compare across machines (docs: /work/shared/PERFORMANCE.md).
@@ -28,6 +29,7 @@ import os
 import pstats
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
@@ -159,38 +161,27 @@ def machine_rate(sc, starts: np.ndarray, processes: int) -> tuple[float, float]:
     return processes * len(starts) * steps / max(seconds), max(seconds)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--robots", type=int, default=10_000)
-    parser.add_argument("--steps", type=int, default=100)
-    parser.add_argument("--integrator", choices=["rk4", "euler"], default="rk4")
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--sampled", action="store_true", help="controller period = dt")
-    parser.add_argument("--processes", type=int, default=os.cpu_count() or 1)
-    parser.add_argument("--no-profile", action="store_true")
-    args = parser.parse_args()
-    cores = os.cpu_count()
-    print(f"machine: {cores} cores; N = {args.robots} robots (runs of one batch), {args.steps} steps of "
-          f"dt = {DT}, integrator {args.integrator}, {'sampled controller (period = dt)' if args.sampled else 'continuous loop'}, "
-          f"kernel threads {args.threads}")
-    if not _gtg_available():
-        print("gtg_ao_fw is not available yet (hybridnav.controllers.egerstedt is missing or does not "
-              "register it): nothing to measure")
-        return
-    from hybridnav.campaign._batch import limit_threads
+CONFIGURATIONS = {  # name: (integrator, sampled)
+    "euler": ("euler", False),
+    "rk4-sampled": ("rk4", True),
+    "rk4": ("rk4", False),
+}
+
+
+def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray]:
+    """Print one configuration's figures; return its scenario and starts."""
     from hybridnav.sim import simulate
 
-    limit_threads(args.threads)
-    sc = scenario(args.integrator, args.steps, args.sampled)
+    integrator, sampled = CONFIGURATIONS[name]
+    sc = scenario(integrator, args.steps, sampled)
     starts = free_starts(sc, args.robots, np.random.default_rng(0))
     simulate(sc, runs=8, initial_poses=starts[:8], record=False, on_failure="mark", duration=3 * DT)  # compile, warm
-    numpy_unicycle(starts[:, 0], 2, args.integrator)
-
+    numpy_unicycle(starts[:, 0], 2, integrator)
     t = time.perf_counter()
     trace = simulate(sc, runs=args.robots, initial_poses=starts, record=False, on_failure="mark")
     hn_seconds = time.perf_counter() - t
     t = time.perf_counter()
-    numpy_unicycle(starts[:, 0], args.steps, args.integrator)
+    numpy_unicycle(starts[:, 0], args.steps, integrator)
     np_seconds = time.perf_counter() - t
     robot_steps = args.robots * args.steps
     hn_rate, np_rate = robot_steps / hn_seconds, robot_steps / np_seconds
@@ -198,19 +189,43 @@ def main() -> None:
     last = trace.mode[:, 0, -1]
     modes = {names[k]: int((last == k).sum()) for k in np.unique(last)}
     switches = sum(m["k3"]["switches"] for m in trace.metrics)
-    print(f"hybridnav gtg_ao_fw : {hn_rate / 1e6:8.3f} M robot-steps/s  ({hn_seconds:.2f} s; {switches} switches; "
-          f"final modes {modes})")
-    print(f"NumPy unicycle loop : {np_rate / 1e6:8.3f} M robot-steps/s  ({np_seconds:.2f} s)")
-    print(f"ratio hybridnav / NumPy loop = {hn_rate / np_rate:.3f}; one process: {hn_rate / 1e6:.2f}x of 1 M robot-steps/s")
+    what = "controller sampled every step (period = dt)" if sampled else "continuous loop"
+    print(f"\n[{name}] integrator {integrator}, {what}; {switches} switches; final modes {modes}")
+    print(f"  hybridnav gtg_ao_fw, 1 process : {hn_rate / 1e6:7.3f} M robot-steps/s ({hn_seconds:.2f} s)")
+    print(f"  plain NumPy unicycle loop      : {np_rate / 1e6:7.3f} M robot-steps/s; ratio {hn_rate / np_rate:.3f}")
     if args.processes > 1:
         rate, seconds = machine_rate(sc, starts, args.processes)
-        print(f"{args.processes} processes side by side: {rate / 1e6:8.3f} M robot-steps/s  (slowest batch {seconds:.2f} s); "
-              f"target 1 M robot-steps/s {'met' if rate >= 1e6 else 'NOT met'} ({rate / 1e6:.2f}x of it)")
+        print(f"  hybridnav, {args.processes} processes side by side: {rate / 1e6:7.3f} M robot-steps/s (slowest batch "
+              f"{seconds:.2f} s); target 1 M robot-steps/s {'met' if rate >= 1e6 else 'NOT met'} ({rate / 1e6:.2f}x)")
+    return sc, starts
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--robots", type=int, default=10_000)
+    parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--config", choices=[*CONFIGURATIONS, "all"], default="all",
+                        help="euler; rk4-sampled (period = dt); rk4 (continuous loop); all (default)")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--processes", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--no-profile", action="store_true", help="skip the profile of the last configuration")
+    args = parser.parse_args()
+    print(f"machine: {os.cpu_count()} cores; N = {args.robots} robots (runs of one batch), {args.steps} steps of "
+          f"dt = {DT}, kernel threads {args.threads}")
+    if not _gtg_available():
+        print("gtg_ao_fw is not available yet (hybridnav.controllers.egerstedt is missing or does not "
+              "register it): nothing to measure")
+        return
+    from hybridnav.campaign._batch import limit_threads
+
+    limit_threads(args.threads)
+    for name in CONFIGURATIONS if args.config == "all" else [args.config]:
+        sc, starts = measure(name, args)
     if args.no_profile:
         return
     parts = breakdown(sc, starts)
     total = parts["total"]
-    print(f"\nwhere the time goes (cProfile, {total:.2f} s with profiling overhead):")
+    print(f"\nwhere the time goes in [{name}] (cProfile, {total:.2f} s with profiling overhead):")
     for key, value in parts.items():
         if key.startswith("_") or key == "total":
             continue

@@ -507,14 +507,14 @@ class _Engine:
         dwell = t - st.last_switch_t[idx]
         st.min_dwell[idx] = np.fmin(st.min_dwell[idx], dwell)
         st.last_switch_t[idx] = t
-        for j in np.flatnonzero(np.isfinite(v_in)):
-            i = int(idx[j])
-            slot = (i, int(st.q[i]), keys[j])
-            prev = st.lyap_in.get(slot, np.nan)
-            if np.isfinite(prev) and v_in[j] > prev * (1 + rtol) + atol:
+        finite = np.flatnonzero(np.isfinite(v_in))
+        for j, i, mode in zip(finite.tolist(), idx[finite].tolist(), st.q[idx[finite]].tolist()):
+            slot, value = (i, mode, keys[j]), values[j]
+            prev = st.lyap_in.get(slot)
+            if prev is not None and value > prev * (1 + rtol) + atol:
                 st.mlf_violations.setdefault(i, []).append(
-                    {"t": t, "mode": names[slot[1]], "key": keys[j], "previous": float(prev), "value": float(v_in[j])})
-            st.lyap_in[slot] = float(v_in[j])
+                    {"t": t, "mode": names[mode], "key": keys[j], "previous": prev, "value": value})
+            st.lyap_in[slot] = value
         st.lyap_prev[idx] = v_in
         # Zeno window: K switches within W seconds
         times = st.switch_times
