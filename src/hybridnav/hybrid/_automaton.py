@@ -73,11 +73,13 @@ class Context:
         return self.x.shape[0]
 
     def subset(self, mask: np.ndarray) -> Context:
-        """The same context restricted to the robots where ``mask (n,)`` holds.
+        """The same context restricted to the robots where ``mask (n,)`` holds, or to the robots
+        ``mask (m,)`` of integer indices, in that order.
 
         Memo values with a ``restrict(ctx, rows)`` method (row-wise values) are carried over,
         restricted to those robots (``rows``: their indices); the others are dropped."""
-        rows = np.flatnonzero(mask)  # integer indexing: faster than a boolean mask, per array
+        mask = np.asarray(mask)
+        rows = np.flatnonzero(mask) if mask.dtype == bool else mask  # integer indexing: faster, per array
         sub = replace(
             self,
             x=self.x[rows],

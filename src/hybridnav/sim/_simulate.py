@@ -394,24 +394,30 @@ class _Engine:
         return x1, z1, u0
 
     # ------------------------------------------------------------------ guards
-    def _lyapunov(self, st: _GroupState, ctx: Context, q: np.ndarray) -> np.ndarray:
-        out = np.full(ctx.n, np.nan)
+    def _lyapunov(self, st: _GroupState, ctx: Context, q: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Each robot's Lyapunov value in its mode ``q (n,)`` (NaN without one), for all robots of
+        ``ctx`` or the ``rows`` (indices, in their order)."""
+        rows = np.arange(ctx.n) if rows is None else rows
+        out = np.full(rows.size, np.nan)
         for mi, mode in enumerate(st.controller.automaton.modes):
             if mode.lyapunov is None:
                 continue
-            mask = q == mi
-            if mask.any():
-                out[mask] = mode.lyapunov(ctx if mask.all() else ctx.subset(mask))
+            here = q[rows] == mi
+            if here.any():
+                out[here] = mode.lyapunov(ctx if here.size == ctx.n and here.all() else ctx.subset(rows[here]))
         return out
 
-    def _lyapunov_keys(self, st: _GroupState, ctx: Context, q: np.ndarray) -> list[str]:
-        keys = [""] * ctx.n
+    def _lyapunov_keys(self, st: _GroupState, ctx: Context, q: np.ndarray, rows: np.ndarray | None = None) -> list[str]:
+        """Which Lyapunov function of its mode each robot's value belongs to (``Mode.lyapunov_key``)."""
+        rows = np.arange(ctx.n) if rows is None else rows
+        keys = [""] * rows.size
         for mi, mode in enumerate(st.controller.automaton.modes):
             if mode.lyapunov_key is None:
                 continue
-            mask = q == mi
-            if mask.any():
-                for j, key in zip(np.flatnonzero(mask), mode.lyapunov_key(ctx if mask.all() else ctx.subset(mask))):
+            here = q[rows] == mi
+            if here.any():
+                sub = ctx if here.size == ctx.n and here.all() else ctx.subset(rows[here])
+                for j, key in zip(np.flatnonzero(here), mode.lyapunov_key(sub)):
                     keys[j] = str(key)
         return keys
 
@@ -482,18 +488,9 @@ class _Engine:
         details, per transition; ``sources (n,)``: the modes they left): events, counts, dwell,
         Zeno window, Lyapunov values at switch-in and the multiple-Lyapunov-function check."""
         idx = np.concatenate([rows for rows, _, _ in jumped])
-        order = np.argsort(idx, kind="stable")
         st.switches[idx] += 1
-        mask = np.zeros(st.n, bool)
-        mask[idx] = True
-        sub = ctx.subset(mask)  # rows in increasing index order
-        v_sorted = self._lyapunov(st, sub, st.q[mask])
-        keys_sorted = self._lyapunov_keys(st, sub, st.q[mask])
-        v_in = np.empty(idx.size)
-        v_in[order] = v_sorted
-        keys = [""] * idx.size
-        for j, k in zip(order, keys_sorted):
-            keys[j] = k
+        v_in = self._lyapunov(st, ctx, st.q, idx)
+        keys = self._lyapunov_keys(st, ctx, st.q, idx)
         names, robot_names = st.mode_names, st.group.names
         runs, members, left = st.run_of[idx].tolist(), st.member[idx].tolist(), sources[idx].tolist()
         values = v_in.tolist()
