@@ -471,6 +471,18 @@ FIELD = {"bounds": [[-0.3, -0.3], [1.3, 1.3]],
                        {"circle": {"center": [0.2, 0.75], "radius": 0.1}}]}
 
 
+def _free_starts(scenario, n: int, seed: int) -> np.ndarray:
+    """``(n, 1, 3)`` random poses over FIELD at least 1 cm clear of every obstacle."""
+    world = build_world(scenario.spec.world)
+    rng = np.random.default_rng(seed)
+    cand = np.column_stack([rng.uniform(-0.2, 1.2, 4 * n), rng.uniform(-0.2, 1.2, 4 * n),
+                            rng.uniform(-np.pi, np.pi, 4 * n)])
+    clear, _ = world.disc_clearance(cand[:, :2], np.full(4 * n, 0.0565))
+    starts = cand[clear > 0.01][:n, None, :]
+    assert len(starts) == n
+    return starts
+
+
 @pytest.mark.parametrize("controller", [{}, {"mapping": "offset_point"}, {"blending": False},
                                         {"gains": {"ao_weights": [1, 1, 0, 1, 1, 1, 1, 0, 1]}}],
                          ids=["pid", "offset_point", "no_blending", "ao_weights"])
@@ -482,11 +494,7 @@ def test_compiled_flows_and_guards_equal_the_automaton(controller, monkeypatch):
     from hybridnav.hybrid import Controller
 
     scenario = scenario_from_dict(_scenario(FIELD, (0.0, 0.0, 0.0), duration=4.0, controller=controller))
-    world = build_world(scenario.spec.world)
-    rng = np.random.default_rng(5)
-    cand = np.column_stack([rng.uniform(-0.2, 1.2, 600), rng.uniform(-0.2, 1.2, 600), rng.uniform(-np.pi, np.pi, 600)])
-    clear, _ = world.disc_clearance(cand[:, :2], np.full(600, 0.0565))
-    starts = cand[clear > 0.01][:150, None, :]
+    starts = _free_starts(scenario, 150, seed=5)
     compiled = simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark")
     monkeypatch.setattr(GtgAoFw, "flow_all", Controller.flow_all)
     monkeypatch.setattr(GtgAoFw, "first_transition", Controller.first_transition)
@@ -504,11 +512,7 @@ def test_switch_in_lyapunov_values_belong_to_their_events():
     """Several transitions fire in one round for different robots: each event carries the
     go-to-goal Lyapunov value 0.5 |x_g - p|^2 of its own robot at the switch."""
     scenario = scenario_from_dict(_scenario(FIELD, (0.0, 0.0, 0.0), duration=2.0))
-    world = build_world(scenario.spec.world)
-    rng = np.random.default_rng(8)
-    cand = np.column_stack([rng.uniform(-0.2, 1.2, 300), rng.uniform(-0.2, 1.2, 300), rng.uniform(-np.pi, np.pi, 300)])
-    clear, _ = world.disc_clearance(cand[:, :2], np.full(300, 0.0565))
-    starts = cand[clear > 0.01][:80, None, :]
+    starts = _free_starts(scenario, 80, seed=8)
     trace = simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark")
     into_gtg = [e for e in trace.events if e.target == GO_TO_GOAL]
     assert len({(e.t, e.reason) for e in into_gtg}) < len(into_gtg)  # shared instants
