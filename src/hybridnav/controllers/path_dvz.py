@@ -64,7 +64,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from hybridnav.controllers._path_spec import PathSpec
+from hybridnav.controllers._path_spec import PathEndGoal, PathSpec
 from hybridnav.controllers._registry import (
     ControllerConfig,
     RobotBuild,
@@ -84,7 +84,7 @@ from hybridnav.controllers.path_following import (
     path_following_dynamic,
 )
 from hybridnav.errors import ScenarioError
-from hybridnav.hybrid import Context, Controller, HybridAutomaton, Mode, Transition
+from hybridnav.hybrid import Context, Mode, Transition
 from hybridnav.scenario._types import (
     Angle,
     NonNegativeFloat,
@@ -265,7 +265,7 @@ class PathFollowingDVZConfig(ControllerConfig):
 # ---------------------------------------------------------------------------------------------
 
 
-class PathFollowingDVZ(Controller):
+class PathFollowingDVZ(PathEndGoal):
     """The ``path_following_dvz`` architecture (see the module documentation).
 
     Parameters
@@ -303,13 +303,7 @@ class PathFollowingDVZ(Controller):
             Transition(("corner",), "nominal", self._corner_exit, "one_side_clear",
                        reset=self._leave_corner, detail=self._exit_detail),
         )
-        if math.isfinite(self.path.length) and not self.path.periodic:
-            self.goal_radius = config.goal_radius
-            self.end = self.path.point(np.array(self.path.s_max))
-            self.automaton = self.with_goal(modes, transitions)
-        else:
-            self.goal_radius = None
-            self.automaton = HybridAutomaton(modes, transitions)
+        self.automaton = self.path_automaton(modes, transitions, config.goal_radius)
 
     def initial_state(self, x0: np.ndarray, ctx: Context) -> np.ndarray:
         """Target at each robot's projection, ``u_PF = u_corner = speed``, ``u_OA = 0``
@@ -396,10 +390,6 @@ class PathFollowingDVZ(Controller):
         return self.backstepping_law(ctx, self.law(ctx, corner), corner)["V2"]
 
     # ------------------------------------------------------------------ guards and resets
-    def goal_error(self, ctx: Context) -> np.ndarray:
-        """Distance to the path end, shape ``(n,)``."""
-        return np.hypot(ctx.x[:, 0] - self.end[0], ctx.x[:, 1] - self.end[1])
-
     def goal_reached(self, ctx: Context) -> np.ndarray:
         s = ctx.z[:, _S]
         s1, _ = self.path.frenet(ctx.x[:, :2], s)

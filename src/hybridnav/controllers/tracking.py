@@ -74,7 +74,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import model_validator
 
-from hybridnav.controllers._path_spec import PathSpec
+from hybridnav.controllers._path_spec import PathEndGoal, PathSpec
 from hybridnav.controllers._registry import (
     ControllerConfig,
     RobotBuild,
@@ -86,7 +86,7 @@ from hybridnav.controllers.limit_cycle import (
     limit_cycle_field,
 )
 from hybridnav.controllers.reactive import obstacle_circles
-from hybridnav.hybrid import Context, Controller, HybridAutomaton, Mode, Transition
+from hybridnav.hybrid import Context, Mode, Transition
 from hybridnav.paths import Path
 from hybridnav.scenario._types import (
     NonNegativeFloat,
@@ -395,7 +395,7 @@ class TrackingLimitCycleConfig(ControllerConfig):
 _OBST, _DIR, _PX, _PY, _PHEAD, _THEND, _VIN = range(7)
 
 
-class TrackingLimitCycle(Controller):
+class TrackingLimitCycle(PathEndGoal):
     """The ``tracking_limit_cycle`` architecture (see the module documentation).
 
     Parameters
@@ -448,13 +448,7 @@ class TrackingLimitCycle(Controller):
                 Transition(("tracking",), "avoidance", self._detected, "obstacle_detected",
                            reset=self._enter_avoidance, detail=self._detected_detail),
             )
-        if math.isfinite(self.path.length):
-            self.goal_radius = config.goal_radius
-            self.end = self.path.point(np.array(self.path.s_max))
-            self.automaton = self.with_goal(modes, transitions)
-        else:
-            self.goal_radius = None
-            self.automaton = HybridAutomaton(modes, transitions)
+        self.automaton = self.path_automaton(modes, transitions, config.goal_radius)
 
     # ------------------------------------------------------------------ geometry
     def project(self, points: np.ndarray) -> np.ndarray:
@@ -490,10 +484,6 @@ class TrackingLimitCycle(Controller):
 
     def tracking_lyapunov(self, ctx: Context) -> np.ndarray:
         return self.tracking_value(ctx.x)
-
-    def goal_error(self, ctx: Context) -> np.ndarray:
-        """Distance to the path end, shape ``(n,)``."""
-        return np.hypot(ctx.x[:, 0] - self.end[0], ctx.x[:, 1] - self.end[1])
 
     def goal_reached(self, ctx: Context) -> np.ndarray:
         s = self.project(ctx.x[:, :2])
