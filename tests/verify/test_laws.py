@@ -184,7 +184,9 @@ def test_goal_polar_chart_of_attraction_is_the_push_forward_of_the_centre_loop()
     """The verifier's attraction chart ``(rho, beta, theta)`` (offset point in polar coordinates
     about the target): round trip, and the hand-written field equals the push-forward of the
     centre-coordinate law (``drho/dt = -K rho``, ``dbeta/dt = 0``)."""
-    from hybridnav.verify._reactive import _GOAL_POLAR, _attraction_goal_polar
+    from hybridnav.verify._reactive import _CHARTS
+
+    _GOAL_POLAR, _attraction_goal_polar = _CHARTS["goal_polar"].chart, _CHARTS["goal_polar"].field
 
     x, y, th = _states()
     p = {"goal_x": GOAL[0], "goal_y": GOAL[1], "K": 0.5, "l1": 0.15}
@@ -207,7 +209,9 @@ def test_goal_polar_chart_encloses_boxes_across_the_atan2_cut() -> None:
     """Interval image of a box whose direction to the target straddles ±pi stays tight (the
     angle is taken from both branch cuts) and holds every point of the box."""
     from hybridnav.verify import IVal, interval_namespace
-    from hybridnav.verify._reactive import _GOAL_POLAR
+    from hybridnav.verify._reactive import _CHARTS
+
+    _GOAL_POLAR = _CHARTS["goal_polar"].chart
 
     p = {"goal_x": 0.0, "goal_y": 0.0, "l1": 0.15}
     lo = np.array([5.0, -0.05, np.pi - 0.02])

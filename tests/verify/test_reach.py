@@ -244,11 +244,11 @@ def test_unsupported_controllers_get_a_reason(tmp_path) -> None:
     from hybridnav.scenario import scenario_from_dict
     from hybridnav.verify import verify_scenario_to_dir
 
-    sc = scenario_from_dict(_scenario_dict({"type": "move_to_point", "goal": [5.0, 5.0]}))
+    sc = scenario_from_dict(_scenario_dict({"type": "open_loop", "v": 0.4, "omega": 0.2}))
     doc = verify_scenario_to_dir(sc, tmp_path)
     assert doc["robots"]["r1"] == {"safe": None, "min_clearance_lower_bound": None,
                                    "reaches_goal": None, "modes_visited": [],
-                                   "reason": "not supported: controller move_to_point"}
+                                   "reason": "not supported: controller open_loop"}
     assert not (tmp_path / "envelope.csv").exists()
 
 

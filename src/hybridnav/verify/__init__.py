@@ -24,7 +24,10 @@ if TYPE_CHECKING:
 __all__ = [
     "Box",
     "Chart",
+    "ChartHint",
+    "ClosedLoop",
     "Envelope",
+    "Hints",
     "HybridTrajectory",
     "IVal",
     "Jet",
@@ -37,6 +40,7 @@ __all__ = [
     "VerifiableSystem",
     "backend",
     "clearance_lower_bound",
+    "definition_system",
     "envelope_violations",
     "interval_namespace",
     "ode_taylor",
@@ -56,6 +60,7 @@ __all__ = [
 ]
 
 _HOME = {
+    "hybridnav.verify._automaton": ("ChartHint", "ClosedLoop", "Hints", "definition_system"),
     "hybridnav.verify._interval": ("IVal", "NotSmooth", "backend"),
     "hybridnav.verify._jet": ("Jet", "ode_taylor"),
     "hybridnav.verify._namespace": ("interval_namespace",),

@@ -18,6 +18,7 @@ import numpy as np
 __all__ = [
     "PI",
     "TWO_PI",
+    "IBool",
     "IVal",
     "NotSmooth",
     "as_ival",
@@ -319,6 +320,81 @@ class IVal:
 
     def subset_of(self, o: IVal) -> np.ndarray:
         return (self.lo >= o.lo) & (self.hi <= o.hi)
+
+    # ---- comparisons: three-valued (see IBool)
+    def _cmp(self, other: Any, strict: bool, flip: bool) -> IBool:
+        """``self > other`` (``>=`` unless ``strict``), or ``other > self`` when ``flip``."""
+        o = as_ival(other.value() if hasattr(other, "value") and not isinstance(other, IVal) else other)
+        a, b = (o, self) if flip else (self, o)
+        if strict:
+            return IBool(a.lo > b.hi, a.hi > b.lo)
+        return IBool(a.lo >= b.hi, a.hi >= b.lo)
+
+    def __gt__(self, o: Any) -> IBool:
+        return self._cmp(o, True, False)
+
+    def __ge__(self, o: Any) -> IBool:
+        return self._cmp(o, False, False)
+
+    def __lt__(self, o: Any) -> IBool:
+        return self._cmp(o, True, True)
+
+    def __le__(self, o: Any) -> IBool:
+        return self._cmp(o, False, True)
+
+    def __eq__(self, o: Any) -> IBool:  # type: ignore[override]
+        o = as_ival(o)
+        return IBool((self.lo == self.hi) & (o.lo == o.hi) & (self.lo == o.lo),
+                     (self.lo <= o.hi) & (o.lo <= self.hi))
+
+    def __ne__(self, o: Any) -> IBool:  # type: ignore[override]
+        return ~(self == o)
+
+    __hash__ = object.__hash__
+
+
+class IBool:
+    """A three-valued comparison result over interval arrays: ``must`` where it holds for every
+    point of the intervals, ``may`` where it holds for some (``must`` implies ``may``).
+
+    ``&``, ``|``, ``~`` combine soundly; ``bool()`` is refused (a law must not branch on an
+    interval: use ``xp.where``, which takes the hull of both branches where undecided).
+    """
+
+    __slots__ = ("may", "must")
+
+    def __init__(self, must: Any, may: Any):
+        self.must = np.asarray(must, dtype=bool)
+        self.may = np.asarray(may, dtype=bool) | self.must
+
+    @staticmethod
+    def of(c: Any) -> IBool:
+        return c if isinstance(c, IBool) else IBool(c, c)
+
+    @property
+    def decided(self) -> np.ndarray:
+        return self.must | ~self.may
+
+    def __and__(self, o: Any) -> IBool:
+        o = IBool.of(o)
+        return IBool(self.must & o.must, self.may & o.may)
+
+    __rand__ = __and__
+
+    def __or__(self, o: Any) -> IBool:
+        o = IBool.of(o)
+        return IBool(self.must | o.must, self.may | o.may)
+
+    __ror__ = __or__
+
+    def __invert__(self) -> IBool:
+        return IBool(~self.may, ~self.must)
+
+    def __bool__(self) -> bool:
+        raise TypeError("an interval comparison has no single truth value: use xp.where")
+
+    def __repr__(self) -> str:
+        return f"IBool(must={self.must!r}, may={self.may!r})"
 
 
 def as_ival(x: Any) -> IVal:

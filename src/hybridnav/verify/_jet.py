@@ -573,17 +573,44 @@ class Jet:
                  np.where(pos, v.hi, np.where(neg, -v.lo, np.maximum(-v.lo, v.hi))))  # exact
         return self._kink(-self.hi, -self.lo, pos, neg & ~pos, value)
 
+    def _same(self, o: Jet) -> np.ndarray:
+        """Per batch entry: the two series are the same enclosure (so either is the min/max)."""
+        if o.lo.shape != self.lo.shape:
+            return np.zeros(self.batch, bool)
+        return np.all((self.lo == o.lo) & (self.hi == o.hi), axis=(0, 2))
+
     def minimum(self, o: Any) -> Jet:
         o = self._lift(o)
         a, b = self.value(), o.value()
-        value = ival_op(ival.min, (a.lo, a.hi), (b.lo, b.hi))
-        return self._kink(o.lo, o.hi, a.hi <= b.lo, b.hi < a.lo, value)
+        value = (np.minimum(a.lo, b.lo), np.minimum(a.hi, b.hi))  # exact
+        return self._kink(o.lo, o.hi, (a.hi <= b.lo) | self._same(o), b.hi < a.lo, value)
 
     def maximum(self, o: Any) -> Jet:
         o = self._lift(o)
         a, b = self.value(), o.value()
-        value = ival_op(ival.max, (a.lo, a.hi), (b.lo, b.hi))
-        return self._kink(o.lo, o.hi, a.lo >= b.hi, b.lo > a.hi, value)
+        value = (np.maximum(a.lo, b.lo), np.maximum(a.hi, b.hi))  # exact
+        return self._kink(o.lo, o.hi, (a.lo >= b.hi) | self._same(o), b.lo > a.hi, value)
+
+    # comparisons look at the values only (three-valued, see IBool)
+    def __gt__(self, o: Any) -> Any:
+        return self.value() > _value_of(o)
+
+    def __ge__(self, o: Any) -> Any:
+        return self.value() >= _value_of(o)
+
+    def __lt__(self, o: Any) -> Any:
+        return self.value() < _value_of(o)
+
+    def __le__(self, o: Any) -> Any:
+        return self.value() <= _value_of(o)
+
+    def __eq__(self, o: Any) -> Any:  # type: ignore[override]
+        return self.value() == _value_of(o)
+
+    def __ne__(self, o: Any) -> Any:  # type: ignore[override]
+        return self.value() != _value_of(o)
+
+    __hash__ = object.__hash__
 
     def _lift(self, o: Any) -> Jet:
         """A constant as a Jet shaped like this one."""
@@ -591,6 +618,10 @@ class Jet:
             return o
         z = Jet(np.zeros_like(self.lo), np.zeros_like(self.hi))
         return z + o
+
+
+def _value_of(o: Any) -> Any:
+    return o.value() if isinstance(o, Jet) else o
 
 
 def _wrap_shift(x: IVal) -> tuple[IVal, np.ndarray]:

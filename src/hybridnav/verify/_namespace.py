@@ -15,6 +15,7 @@ import numpy as np
 from hybridnav.verify._interval import (
     PI,
     TWO_PI,
+    IBool,
     IVal,
     NotSmooth,
     as_ival,
@@ -61,13 +62,55 @@ class _IntervalNamespace:
         if isinstance(a, Jet) or isinstance(b, Jet):
             aj, bj = _lift_pair(a, b)
             return aj.minimum(bj)
-        return binary("min", as_ival(a), as_ival(b))
+        return _ends_minimum(as_ival(a), as_ival(b))
 
     def maximum(self, a: Any, b: Any) -> Any:
         if isinstance(a, Jet) or isinstance(b, Jet):
             aj, bj = _lift_pair(a, b)
             return aj.maximum(bj)
-        return binary("max", as_ival(a), as_ival(b))
+        return _ends_maximum(as_ival(a), as_ival(b))
+
+    def hypot(self, a: Any, b: Any) -> Any:
+        return self.sqrt(a**2 + b**2)
+
+    def abs(self, a: Any) -> Any:
+        return abs(a)
+
+    def clip(self, a: Any, lo: Any, hi: Any) -> Any:
+        """``min(max(a, lo), hi)``: exact where the interval is on one side of each bound (a
+        Taylor series straddling a bound raises ``NotSmooth``)."""
+        return self.minimum(self.maximum(a, lo), hi)
+
+    def where(self, c: Any, a: Any, b: Any) -> Any:
+        """``a`` where ``c`` surely holds, ``b`` where it surely fails, the hull of both where
+        undecided. The selection may jump there, so a Taylor series has no derivatives there:
+        of order >= 2 it raises ``NotSmooth``; of order <= 1 (gradients, Lie derivatives) its
+        derivative coefficients are NaN, which every consumer reads as unknown — and which do
+        not reach a result that does not depend on this selection (a law computing more than a
+        margin needs)."""
+        cond = IBool.of(c)
+        must, may = cond.must, cond.may
+        if isinstance(a, Jet) or isinstance(b, Jet):
+            aj, bj = _lift_pair(a, b)
+            amb = np.broadcast_to(may & ~must, (aj.batch,))
+            if np.any(amb) and aj.order > 1:
+                raise NotSmooth("where: the condition is undecided on the interval")
+            pick_a = np.broadcast_to(must, (aj.batch,))[None, :, None]
+            amb3 = amb[None, :, None]
+            lo = np.where(pick_a, aj.lo, np.where(amb3, np.minimum(aj.lo, bj.lo), bj.lo))
+            hi = np.where(pick_a, aj.hi, np.where(amb3, np.maximum(aj.hi, bj.hi), bj.hi))
+            if np.any(amb):
+                unknown = amb3 & (np.arange(lo.shape[0])[:, None, None] + np.arange(lo.shape[2])[None, None, :] > 0)
+                lo = np.where(unknown, np.nan, lo)
+                hi = np.where(unknown, np.nan, hi)
+            return Jet(lo, hi)
+        if not isinstance(a, IVal) and not isinstance(b, IVal) and np.all(must == may):
+            out = np.where(must, a, b)
+            return float(out) if np.ndim(out) == 0 else out
+        ai, bi = as_ival(a), as_ival(b)
+        lo = np.where(must, ai.lo, np.where(may, np.minimum(ai.lo, bi.lo), bi.lo))
+        hi = np.where(must, ai.hi, np.where(may, np.maximum(ai.hi, bi.hi), bi.hi))
+        return IVal.raw(np.asarray(lo, float), np.asarray(hi, float))
 
     def wrap_angle(self, a: Any) -> Any:
         """``a`` mapped to (-pi, pi]; the whole [-pi, pi] where the interval reaches ±pi after the
@@ -103,8 +146,22 @@ class _IntervalNamespace:
         hi = a + TWO_PI * IVal.raw(k1, k1)
         return IVal.raw(np.minimum(lo.lo, hi.lo), np.maximum(lo.hi, hi.hi))
 
+    pi = math.pi
+    inf = math.inf
+    name = "interval"
+
     def __repr__(self) -> str:
         return "interval_namespace"
+
+
+def _ends_minimum(a: IVal, b: IVal) -> IVal:
+    """``min`` of intervals, end by end (exact; infinite ends such as a running ``-inf`` start
+    are fine, which they are not for crival's intervals)."""
+    return IVal.raw(np.minimum(a.lo, b.lo), np.minimum(a.hi, b.hi))
+
+
+def _ends_maximum(a: IVal, b: IVal) -> IVal:
+    return IVal.raw(np.maximum(a.lo, b.lo), np.maximum(a.hi, b.hi))
 
 
 def _branch(a: IVal, ref: IVal) -> np.ndarray | None:

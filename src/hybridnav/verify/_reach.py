@@ -238,8 +238,8 @@ class _Edge:
             self.parts.append(("neg_inv:" + src.name, lambda z, p, xp, f=inv: -f(z, p, xp)))
         else:
             self.parts.append(("guard", tr.guard))
-            if tgt.invariant is not None:
-                self.parts.append(("inv:" + tgt.name, tgt.invariant))
+        if tgt.invariant is not None:
+            self.parts.append(("inv:" + tgt.name, tgt.invariant))
 
     def margin(self, z: Sequence[Any], p: Mapping[str, Any], parts: Sequence[int] | None = None) -> Any:
         sel = range(len(self.parts)) if parts is None else parts
@@ -698,9 +698,9 @@ class _Engine:
         target = edge.tr.target
         tgt = self.system.mode(target)
         for e in self.out_edges[target]:
-            if tgt.invariant is not None and e.tr.guard is None:
-                facts.add((e.index, 0))  # -inv(target) <= 0: just entered where it holds
-            if edge.tr.guard is None:  # left the source because its invariant failed
+            if e.tr.is_exit and (tgt.invariant is not None or e.tr.guard is not None):
+                facts.add((e.index, 0))  # an exit's guard <= 0: just entered where it holds
+            if edge.tr.is_exit:  # left the source because its invariant failed
                 for k, (name, _) in enumerate(e.parts):
                     if name == "inv:" + edge.tr.source:
                         facts.add((e.index, k))

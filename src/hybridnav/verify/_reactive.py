@@ -1,29 +1,33 @@
-"""Seed 000 as a :class:`VerifiableSystem`: attraction / limit-cycle avoidance (docs/seed000_001.md §0.1–0.5).
+"""Seed 000's ``reactive_limit_cycle`` for the verifier: its definition plus enclosure hints.
 
-Modes (labels in brackets):
+The automaton is :data:`hybridnav.controllers.reactive.REACTIVE_LIMIT_CYCLE` itself (through
+:func:`~hybridnav.verify._automaton.definition_system`): its locations are ``attraction`` (the
+memory is not read there), ``avoidance:<i>:cw|ccw`` (memory ``(obstacle, direction)``),
+``at_goal``, and with ``v_max`` the saturation pieces ``attraction:v_max+`` /
+``attraction:v_max-`` (labels: the mode names). The hints only change coordinates:
 
-- ``attraction`` [attraction], written in polar coordinates ``(rho, beta, theta)`` of the offset
-  point about the target (default, :func:`~hybridnav.controllers.limit_cycle.attraction_field_goal_polar`:
-  the offset point moves straight to the target, so ``beta`` is constant) or in offset-point
-  coordinates ``(x_P, y_P, theta)``
-  (:func:`~hybridnav.controllers.limit_cycle.attraction_field_offset`, linear in ``P``), with the
-  centre-coordinate law as its ``output_field``;
-- ``avoidance:<i>:cw`` and ``avoidance:<i>:ccw`` [avoidance] for each obstacle ``i``, written in
-  limit-cycle coordinates ``(r, phi, theta_e)``
+- ``attraction`` in polar coordinates ``(rho, beta, theta)`` of the offset point about the target
+  (:func:`~hybridnav.controllers.limit_cycle.attraction_field_goal_polar`: the offset point moves
+  straight to the target, so ``beta`` is constant), or in offset-point coordinates ``(x_P, y_P,
+  theta)`` (:func:`~hybridnav.controllers.limit_cycle.attraction_field_offset`);
+- ``avoidance:<i>:<dir>`` in limit-cycle coordinates ``(r, phi, theta_e)`` about obstacle ``i``
   (:func:`~hybridnav.controllers.limit_cycle.avoidance_field_polar`: the heading error decays
-  exactly, nothing depends on ``phi``), with the centre-coordinate law as its ``output_field``;
-  invariant ``blocking_margin_i > 0``;
-- ``at_goal`` [at_goal] when a ``goal_radius`` is given: the robot stops.
+  exactly, nothing depends on ``phi``);
+- ``obstacle_cleared`` is avoidance's invariant exit (the avoided obstacle was blocking when it
+  was chosen);
+- the choice of ``enter_avoidance`` (the nearest blocking obstacle, the side of its centre) as a
+  margin per ``(obstacle, direction)``, made of the same helper laws as
+  :func:`~hybridnav.controllers.reactive.nearest_blocking`: at a crossing the reset's strict test
+  ``margin > 0`` is undecided on every entry piece (which lies on the margin's zero level); the
+  tests check that it agrees with the reset wherever the guard holds.
 
-Transitions, in priority order: ``goal_reached`` from every mode (the offset point within
-``goal_radius``); ``obstacle_blocking`` from attraction to avoiding obstacle ``i`` when it blocks,
-is the nearest blocking one and lies on the side matching the direction; ``obstacle_cleared``,
-the invariant exit of each avoidance mode. Every number in the laws is a named parameter, so any
-of them may be given as an interval (``params={"K": (0.45, 0.55)}``).
+Each chart's field is checked against the push-forward of the definition's flow when the system
+is built.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -31,10 +35,13 @@ from typing import Any
 import numpy as np
 
 from hybridnav.controllers import limit_cycle as lc
+from hybridnav.controllers.reactive import REACTIVE_LIMIT_CYCLE, ReactiveParams
+from hybridnav.robots._laws import ModelParams
+from hybridnav.verify._automaton import ChartHint, Hints, definition_system
 from hybridnav.verify._interval import PI, IVal
-from hybridnav.verify._system import Chart, Mode, Transition, VerifiableSystem
+from hybridnav.verify._system import Chart, VerifiableSystem
 
-__all__ = ["reactive_limit_cycle_system"]
+__all__ = ["reactive_hints", "reactive_limit_cycle_system"]
 
 Comps = tuple[Any, ...]
 
@@ -48,9 +55,6 @@ def _to_offset(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
 def _from_offset(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
     xp_, yp_, th = w
     return xp_ - p["l1"] * xp.cos(th), yp_ - p["l1"] * xp.sin(th), th
-
-
-_OFFSET = Chart(_to_offset, _from_offset, ("x_P", "y_P", "theta"))
 
 
 def _angle_near(y: Any, x: Any, ref: Any, xp: Any) -> Any:
@@ -78,119 +82,92 @@ def _from_goal_polar(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
             p["goal_y"] - rho * xp.sin(beta) - p["l1"] * xp.sin(th), th)
 
 
-_GOAL_POLAR = Chart(_to_goal_polar, _from_goal_polar, ("rho", "beta", "theta"))
+_CHARTS = {
+    "goal_polar": ChartHint(Chart(_to_goal_polar, _from_goal_polar, ("rho", "beta", "theta")),
+                            lambda w, p, xp: lc.attraction_field_goal_polar(*w, p["K"], p["l1"], xp)),
+    "offset": ChartHint(Chart(_to_offset, _from_offset, ("x_P", "y_P", "theta")),
+                        lambda w, p, xp: lc.attraction_field_offset(*w, p["goal_x"], p["goal_y"], p["K"],
+                                                                    p["l1"], xp)),
+}
 
 
-def _attraction_goal_polar(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-    return lc.attraction_field_goal_polar(*w, p["K"], p["l1"], xp)
+def _obstacle(i: int, p: Mapping[str, Any]) -> tuple[Any, Any, Any, Any]:
+    """Centre, radius and influence radius of obstacle ``i`` (flat parameter names)."""
+    return tuple(p[f"obstacles[{i},{k}]"] for k in range(4))
 
 
-def _attraction_offset(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-    return lc.attraction_field_offset(*w, p["goal_x"], p["goal_y"], p["K"], p["l1"], xp)
+def _limit_cycle_chart(i: int, direction: float) -> ChartHint:
+    def to_chart(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        ox, oy, _, ri = _obstacle(i, p)
+        return lc.to_limit_cycle_coordinates(*z, ox, oy, ri, direction, xp)
+
+    def from_chart(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        ox, oy, _, ri = _obstacle(i, p)
+        return lc.from_limit_cycle_coordinates(*w, ox, oy, ri, direction, xp)
+
+    def field(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        return lc.avoidance_field_polar(*w, _obstacle(i, p)[3], direction, p["v_avoid"], p["Kp"], xp)
+
+    return ChartHint(Chart(to_chart, from_chart, ("r", "phi", "theta_e")), field)
 
 
-def _attraction_centre(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-    v, w = lc.attraction_input(*z, p["goal_x"], p["goal_y"], p["K"], p["l1"], xp)
-    return lc.unicycle_field(*z, v, w, xp)
+def _selection(n_obstacles: int, d_detect: float):
+    """``selection(reason, (i, direction))``: where ``enter_avoidance`` picks obstacle ``i`` in
+    ``direction``, as a margin: obstacle ``i`` blocks, lies on the direction's side of the line
+    robot → target and no other blocking obstacle is nearer (ties: either)."""
 
+    def blocking(k: int, z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+        ox, oy, ro, ri = _obstacle(k, p)
+        return lc.blocking_margin(z[0], z[1], p["goal_x"], p["goal_y"], ox, oy, ro, ri, d_detect, xp)
 
-def _attraction_speed(z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
-    return lc.attraction_input(*z, p["goal_x"], p["goal_y"], p["K"], p["l1"], xp)[0]
-
-
-def _saturated(sign: float):
-    """Attraction with the speed held at ``sign * v_max`` (the turn rate keeps its law)."""
-
-    def field(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-        w = lc.attraction_input(*z, p["goal_x"], p["goal_y"], p["K"], p["l1"], xp)[1]
-        return lc.unicycle_field(*z, sign * p["v_max"], w, xp)
-
-    return field
-
-
-def _unsaturated(z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
-    v = _attraction_speed(z, p, xp)
-    return xp.minimum(p["v_max"] - v, p["v_max"] + v)
-
-
-def _stopped(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-    return 0.0, 0.0, 0.0
-
-
-class _Obstacle:
-    """Geometry of obstacle ``i`` read from the parameters."""
-
-    def __init__(self, i: int, d_detect: float):
-        self.i = i
-        self.d_detect = d_detect
-
-    def centre(self, p: Mapping[str, Any]) -> tuple[Any, Any, Any]:
-        return p[f"obstacle{self.i}_x"], p[f"obstacle{self.i}_y"], p[f"obstacle{self.i}_r"]
-
-    def influence(self, p: Mapping[str, Any]) -> Any:
-        return lc.influence_radius(p["robot_radius"], self.centre(p)[2], p["margin"])
-
-    def blocking(self, z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
-        ox, oy, ro = self.centre(p)
-        return lc.blocking_margin(z[0], z[1], p["goal_x"], p["goal_y"], ox, oy, ro, self.influence(p),
-                                  self.d_detect, xp)
-
-    def surface(self, z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
-        ox, oy, ro = self.centre(p)
+    def surface(k: int, z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+        ox, oy, ro, _ = _obstacle(k, p)
         return lc.surface_distance(z[0], z[1], ox, oy, ro, xp)
 
-    def side(self, z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
-        ox, oy, _ = self.centre(p)
-        return lc.side_of_line(z[0], z[1], p["goal_x"], p["goal_y"], ox, oy, xp)
+    def selection(reason: str, memory: tuple[float, ...]) -> Any:
+        if reason != "obstacle_blocking":
+            return None
+        i, direction = int(memory[0]), memory[1]
+        if not (0 <= i < n_obstacles and direction in (1.0, -1.0)):
+            return False  # the reset never gives it where the guard holds
 
-    def chart(self, direction: float) -> Chart:
-        """Limit-cycle coordinates ``(r, phi, theta_e)`` about this obstacle."""
+        def margin(z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+            ox, oy, _, _ = _obstacle(i, p)
+            side = lc.side_of_line(z[0], z[1], p["goal_x"], p["goal_y"], ox, oy, xp)
+            m = -side if direction > 0 else side  # clockwise: centre right of, or on, the line
+            if n_obstacles == 1:  # the guard (the largest blocking margin) is obstacle 0's
+                return m
+            for k in range(n_obstacles):
+                if k != i:
+                    m = xp.minimum(m, xp.maximum(-blocking(k, z, p, xp), surface(k, z, p, xp) - surface(i, z, p, xp)))
+            return xp.minimum(m, blocking(i, z, p, xp))
 
-        def to_chart(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-            ox, oy, _ = self.centre(p)
-            return lc.to_limit_cycle_coordinates(*z, ox, oy, self.influence(p), direction, xp)
+        return margin
 
-        def from_chart(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-            ox, oy, _ = self.centre(p)
-            return lc.from_limit_cycle_coordinates(*w, ox, oy, self.influence(p), direction, xp)
-
-        return Chart(to_chart, from_chart, ("r", "phi", "theta_e"))
-
-    def polar_field(self, direction: float):
-        def field(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-            return lc.avoidance_field_polar(*w, self.influence(p), direction, p["v_avoid"], p["Kp"], xp)
-
-        return field
-
-    def centre_field(self, direction: float):
-        def field(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-            ox, oy, _ = self.centre(p)
-            v, w = lc.avoidance_input(*z, ox, oy, self.influence(p), direction, p["v_avoid"], p["Kp"], xp)
-            return lc.unicycle_field(*z, v, w, xp)
-
-        return field
+    return selection
 
 
-def _entry_guard(obs: Sequence[_Obstacle], i: int, direction: float):
-    """Margin of "obstacle i is the nearest blocking one and lies on the direction's side" (the
-    blocking condition itself is the target's invariant, added by the verifier)."""
+def reactive_hints(n_obstacles: int, d_detect: float, attraction_chart: str = "goal_polar") -> Hints:
+    """The enclosure hints of ``reactive_limit_cycle`` (see the module notes)."""
+    if attraction_chart not in _CHARTS:
+        raise ValueError(f"reactive_limit_cycle_system: attraction_chart must be one of "
+                         f"{sorted(_CHARTS)}, got {attraction_chart!r}")
 
-    def guard(z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
-        side = obs[i].side(z, p, xp)
-        m = -side if direction > 0 else side  # clockwise: centre right of the line (side < 0)
-        for k, other in enumerate(obs):
-            if k == i:
-                continue
-            nearer = xp.maximum(-other.blocking(z, p, xp), other.surface(z, p, xp) - obs[i].surface(z, p, xp))
-            m = xp.minimum(m, nearer)
-        return m
+    def chart(mode: str, memory: tuple[float, ...] | None) -> ChartHint | None:
+        if mode == "attraction":
+            return _CHARTS[attraction_chart]
+        if mode == "avoidance" and memory is not None:
+            i, direction = int(memory[0]), memory[1]
+            if 0 <= i < n_obstacles and direction in (1.0, -1.0):
+                return _limit_cycle_chart(i, direction)
+        return None
 
-    return guard
+    def label(mode: str, memory: tuple[float, ...]) -> str:
+        tag = {1.0: "cw", -1.0: "ccw"}.get(memory[1], f"{memory[1]:g}")
+        return f"{int(memory[0])}:{tag}"
 
-
-def _goal_guard(z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
-    xp_, yp_ = lc.offset_point(z[0], z[1], z[2], p["l1"], xp)
-    return p["goal_radius"] - xp.sqrt((xp_ - p["goal_x"]) ** 2 + (yp_ - p["goal_y"]) ** 2)
+    return Hints(chart=chart, exits={"avoidance": "obstacle_cleared"},
+                 selection=_selection(n_obstacles, d_detect), memory_label=label)
 
 
 def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_radius: float,
@@ -199,8 +176,11 @@ def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_
                                 d_detect: float = math.inf,
                                 goal_radius: float | None = None,
                                 v_max: float | None = None,
-                                attraction_chart: str = "goal_polar") -> VerifiableSystem:
-    """The seed-000 closed loop as a hybrid automaton for :func:`~hybridnav.verify.reach`.
+                                omega_max: float | None = None,
+                                attraction_chart: str = "goal_polar",
+                                box: tuple[Sequence[float], Sequence[float]] | None = None) -> VerifiableSystem:
+    """The seed-000 closed loop (the simulator's definition) as a hybrid automaton for
+    :func:`~hybridnav.verify.reach`.
 
     Parameters
     ----------
@@ -216,80 +196,31 @@ def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_
         Sensing range for the detection test (m); ``inf`` for the bare ``D_PRO`` rule.
     goal_radius : float or None
         Adds the ``at_goal`` mode (the robot stops once the offset point is within it).
-    v_max : float or None
-        Speed saturation ``|v| <= v_max`` (the robot's limit, applied after the law): attraction
-        is split into ``attraction`` (unsaturated, invariant ``|v_law| < v_max``),
-        ``attraction:saturated`` and ``attraction:reverse`` (``v = ±v_max``, centre coordinates),
-        all labelled ``attraction``. The avoidance speed must be below it.
+    v_max, omega_max : float or None
+        The robot's saturations (piecewise locations).
     attraction_chart : {"goal_polar", "offset"}
-        Coordinates of the attraction mode: ``"goal_polar"`` (default) ``(rho, beta, theta)``,
-        the offset point in polar coordinates about the target, in which a set keeps its
-        direction to the target exactly (the offset point moves straight to it) and the heading
-        converges onto that direction; ``"offset"``: ``(x_P, y_P, theta)`` (docs/seed000_001.md §0.2, eq. 8),
-        exact in ``P`` too but a box there does not follow the direction to the target.
+        Coordinates of the attraction mode (see the module notes).
+    box : (lo, hi), optional
+        Initial poses (only used to check the initial memory; default: the goal).
 
     Returns
     -------
     VerifiableSystem
-        State ``(x, y, theta)``; parameters ``K, l1, Kp, v_avoid, margin, robot_radius, goal_x,
-        goal_y, goal_radius`` and ``obstacle<i>_x, obstacle<i>_y, obstacle<i>_r``.
+        State ``(x, y, theta)``; parameters ``K, l1, Kp, v_avoid, goal_x, goal_y, goal_radius,
+        d_detect``, ``obstacles[i,0..3]`` (centre, radius, influence radius) and ``v_max``,
+        ``omega_max`` when given.
     """
-    obst = np.asarray(obstacles, dtype=float).reshape(-1, 3)
-    charts = {"goal_polar": (_GOAL_POLAR, _attraction_goal_polar), "offset": (_OFFSET, _attraction_offset)}
-    if attraction_chart not in charts:
-        raise ValueError(f"reactive_limit_cycle_system: attraction_chart must be one of "
-                         f"{sorted(charts)}, got {attraction_chart!r}")
-    a_chart, a_field = charts[attraction_chart]
     if not (l1 > 0 and K > 0 and Kp > 0):
         raise ValueError(f"reactive_limit_cycle_system: need l1, K, Kp > 0, got {l1}, {K}, {Kp}")
-    params: dict[str, float] = {"K": float(K), "l1": float(l1), "Kp": float(Kp),
-                                "v_avoid": float(v_avoid), "margin": float(margin),
-                                "robot_radius": float(robot_radius), "goal_x": float(goal[0]),
-                                "goal_y": float(goal[1])}
-    for i, (ox, oy, ro) in enumerate(obst):
-        params[f"obstacle{i}_x"], params[f"obstacle{i}_y"], params[f"obstacle{i}_r"] = ox, oy, ro
-    obs = [_Obstacle(i, float(d_detect)) for i in range(obst.shape[0])]
-    attraction_modes = ["attraction"]
-    transitions: list[Transition] = []
-    if v_max is None:
-        modes = [Mode("attraction", a_field, chart=a_chart, output_field=_attraction_centre)]
-    else:
-        if not v_max > v_avoid:
-            raise ValueError(f"reactive_limit_cycle_system: v_max={v_max} must exceed v_avoid={v_avoid}")
-        params["v_max"] = float(v_max)
-        modes = [Mode("attraction", a_field, chart=a_chart, output_field=_attraction_centre,
-                      invariant=_unsaturated),
-                 Mode("attraction:saturated", _saturated(1.0), label="attraction",
-                      invariant=lambda z, p, xp: _attraction_speed(z, p, xp) - p["v_max"]),
-                 Mode("attraction:reverse", _saturated(-1.0), label="attraction",
-                      invariant=lambda z, p, xp: -p["v_max"] - _attraction_speed(z, p, xp))]
-        attraction_modes += ["attraction:saturated", "attraction:reverse"]
-    names = {1.0: "cw", -1.0: "ccw"}
-    for o in obs:
-        for direction, tag in names.items():
-            modes.append(Mode(f"avoidance:{o.i}:{tag}", o.polar_field(direction), label="avoidance",
-                              chart=o.chart(direction), invariant=o.blocking,
-                              output_field=o.centre_field(direction)))
-    goal_mode = None
-    if goal_radius is not None:
-        params["goal_radius"] = float(goal_radius)
-        modes.append(Mode("at_goal", _stopped))
-        goal_mode = "at_goal"
-        for m in modes[:-1]:
-            transitions.append(Transition(m.name, "at_goal", _goal_guard, "goal_reached"))
-    for o in obs:
-        for direction, tag in names.items():
-            for a in attraction_modes:
-                transitions.append(Transition(a, f"avoidance:{o.i}:{tag}",
-                                              _entry_guard(obs, o.i, direction), "obstacle_blocking"))
-    if v_max is not None:  # the saturation switches (identity resets); the target invariants decide
-        one = lambda z, p, xp: 1.0
-        transitions += [Transition("attraction", "attraction:saturated", one, "speed_saturated"),
-                        Transition("attraction", "attraction:reverse", one, "speed_saturated"),
-                        Transition("attraction:saturated", "attraction", None, "speed_unsaturated"),
-                        Transition("attraction:reverse", "attraction", None, "speed_unsaturated")]
-    for o in obs:
-        for tag in names.values():
-            transitions.append(Transition(f"avoidance:{o.i}:{tag}", "attraction", None, "obstacle_cleared"))
-    return VerifiableSystem(("x", "y", "theta"), tuple(modes), tuple(transitions), "attraction",
-                            params, goal_mode)
+    circles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    influence = lc.influence_radius(float(robot_radius), circles[:, 2], float(margin))
+    table = np.column_stack([circles, influence]).reshape(-1, 4)
+    params = ReactiveParams(float(goal[0]), float(goal[1]), float(goal_radius if goal_radius is not None else 0.0),
+                            float(K), float(l1), float(Kp), float(v_avoid), float(d_detect), table)
+    definition = REACTIVE_LIMIT_CYCLE if goal_radius is not None else \
+        dataclasses.replace(REACTIVE_LIMIT_CYCLE, goal_error=None)
+    robot = ModelParams(radius=float(robot_radius), v_max=math.inf if v_max is None else float(v_max),
+                        omega_max=math.inf if omega_max is None else float(omega_max))
+    lo, hi = box if box is not None else ((goal[0], goal[1], 0.0), (goal[0], goal[1], 0.0))
+    return definition_system(definition, params, lo, hi, model_params=robot,
+                             hints=reactive_hints(circles.shape[0], float(d_detect), attraction_chart)).system

@@ -1,27 +1,22 @@
 """``hybridnav verify``: verify the robots of a scenario and write ``envelope.csv``, ``verdict.json``.
 
-Supported: robots driven by ``reactive_limit_cycle`` (seed 000) on the ``unicycle`` model, with
-the continuous closed loop (no ``controller.period``); of the actuator limits only ``v_max`` is
-modelled (as saturated attraction modes), others make the verdict say so instead of analysing a
-different system. Obstacles are the
-architecture's circles (polygons and segments by their bounding circle, which only lowers the
-clearance bound); ``safe`` is claimed False only when every obstacle is a true circle. Robots are
-verified one at a time: in a scene with several robots the others are not modelled, so ``safe``
-is left undecided.
+Every robot is analysed through its controller's definition (the one the simulator runs,
+:func:`~hybridnav.verify._automaton.definition_system`) on its robot model. Supported: the
+controller types of :data:`SUPPORTED` on the ``unicycle`` and ``diffdrive`` models, with the
+continuous closed loop (no ``controller.period``), the saturations ``v_max``, ``omega_max`` and the
+wheel-speed limit; rate limits, other perception than the time, and other controller types get
+``safe: null`` naming what is missing. Clearance is to the world's true shapes (circles,
+polygons, segments) and the arena walls. Robots are verified one at a time: in a scene with
+several robots the others are not modelled, so ``safe`` is left undecided.
 """
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from hybridnav.verify._reach import Envelope
-from hybridnav.verify._reactive import reactive_limit_cycle_system
 from hybridnav.verify._system import Box
 from hybridnav.verify._verdict import (
     METHOD,
@@ -31,27 +26,82 @@ from hybridnav.verify._verdict import (
     write_envelopes_csv,
 )
 
-__all__ = ["scenario_verdict", "verify_scenario", "verify_scenario_to_dir"]
+__all__ = ["SUPPORTED", "scenario_verdict", "verify_scenario", "verify_scenario_to_dir"]
 
 _ORDER = 5
+
+#: Controller types ``hybridnav verify`` encloses.
+SUPPORTED = ("move_to_point", "move_to_pose", "follow_line", "follow_circle", "reactive_limit_cycle")
 
 
 def _unsupported(reason: str, horizon: float) -> RobotVerdict:
     return RobotVerdict(None, None, None, (), f"not supported: {reason}", horizon, METHOD.format(order=_ORDER))
 
 
-def _wall_clearance(envelope: Envelope, bounds: Any, robot_radius: float) -> float:
-    if bounds is None or not envelope.boxes:
-        return math.inf
-    (x0, y0), (x1, y1) = bounds
-    lo = np.concatenate([b[0] for b in envelope.boxes])
-    hi = np.concatenate([b[1] for b in envelope.boxes])
-    gaps = np.stack([lo[:, 0] - x0, x1 - hi[:, 0], lo[:, 1] - y0, y1 - hi[:, 1]])
-    return float(np.nextafter(np.min(gaps) - robot_radius, -np.inf))
-
-
 def _horizon(scenario: Any) -> float:
     return float(scenario.spec.verify.horizon) if scenario.spec.verify is not None else 5.0
+
+
+def _hints(group: Any) -> Any:
+    """The enclosure hints of a controller type (charts, invariant exits), if it has any."""
+    from hybridnav.verify._automaton import Hints
+
+    controller = group.controller
+    if controller.type == "reactive_limit_cycle":
+        from hybridnav.verify._reactive import reactive_hints
+
+        return reactive_hints(controller.params.obstacles.shape[0], float(controller.params.d_detect))
+    return Hints()
+
+
+def _region(scenario: Any, box: Box) -> tuple[Any, Any]:
+    bounds = scenario.spec.world.bounds
+    if bounds is not None:
+        (x0, y0), (x1, y1) = bounds
+        return (min(x0, box.lo[0]), min(y0, box.lo[1])), (max(x1, box.hi[0]), max(y1, box.hi[1]))
+    return (box.lo[0] - 100.0, box.lo[1] - 100.0), (box.hi[0] + 100.0, box.hi[1] + 100.0)
+
+
+def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon: float) -> RobotVerdict:
+    """The verdict of robots entry ``index`` (its first copy's start)."""
+    from hybridnav.scenario._build import build_group
+    from hybridnav.verify._automaton import Unsupported, definition_system
+
+    spec = scenario.spec
+    robot, config = spec.robots[index], scenario.controllers[index]
+    kind = getattr(config, "type", None)
+    if kind not in SUPPORTED:
+        return _unsupported(f"controller {kind}", horizon)
+    if getattr(config, "period", None) is not None:
+        return _unsupported("a sampled controller (controller.period)", horizon)
+    group = build_group(robot, config, world, scenario.robot_names)
+    vspec = spec.verify
+    half = vspec.initial_box.get(robot.name) if vspec is not None else None
+    widths = [half.x, half.y, half.theta] if half is not None else [0.0, 0.0, 0.0]
+    pose_box = Box.around(robot.start, widths)
+    try:
+        loop = definition_system(group.controller.definition, group.controller.params, pose_box.lo, pose_box.hi,
+                                 model=robot.model, model_params=group.model.params, hints=_hints(group),
+                                 region=_region(scenario, pose_box))
+    except Unsupported as exc:
+        return _unsupported(str(exc), horizon)
+    params = dict(vspec.parameters.get(robot.name, {})) if vspec is not None else {}
+    unknown = sorted(set(params) - set(loop.system.parameters))
+    if unknown:
+        return _unsupported(f"uncertain parameters {unknown} (the definition's are "
+                            f"{sorted(loop.system.parameters)})", horizon)
+    v = verify_system(loop.system, Box(loop.lo, loop.hi), horizon, world=world,
+                      robot_radius=float(group.model.radius), params=params, lift=loop.lift,
+                      n_split=n_split, tol=1e-5, order=_ORDER)
+    reasons = [v.reason] if v.reason else []
+    safe = v.safe
+    several = len(spec.robots) > 1 or any(r.count > 1 for r in spec.robots)
+    if several and safe is not None:
+        safe = None
+        reasons.append("other robots are not modelled")
+    return RobotVerdict(safe, v.min_clearance_lower_bound, v.reaches_goal, v.modes_visited,
+                        "; ".join(reasons) if reasons else None, horizon, v.method, v.envelope,
+                        v.counterexample, v.sample_min_clearance, v.details)
 
 
 def verify_scenario(scenario: Any, *, n_split: int | None = None,
@@ -70,73 +120,18 @@ def verify_scenario(scenario: Any, *, n_split: int | None = None,
     -------
     dict of str to RobotVerdict
     """
-    from hybridnav.controllers.reactive import obstacle_circles
     from hybridnav.scenario import build_world
-    from hybridnav.scenario._build import robot_radius as radius_of
 
     spec = scenario.spec
     vspec = spec.verify
     horizon = _horizon(scenario)
     world = build_world(spec.world)
-    circles, _ = obstacle_circles(world)
-    all_circles = all(o.circle is not None for o in spec.world.all_obstacles)
-    several = len(spec.robots) > 1 or any(r.count > 1 for r in spec.robots)
     splits = n_split if n_split is not None else min(32, vspec.max_splits if vspec else 32)
     out: dict[str, RobotVerdict] = {}
-    for done, (robot, config) in enumerate(zip(spec.robots, scenario.controllers)):
+    for done, robot in enumerate(spec.robots):
         if progress is not None:
             progress(done, len(spec.robots))
-        kind = getattr(config, "type", None)
-        if kind != "reactive_limit_cycle":
-            out[robot.name] = _unsupported(f"controller {kind}", horizon)
-            continue
-        if robot.model != "unicycle":
-            out[robot.name] = _unsupported(f"robot model {robot.model} (wheel-speed saturation)", horizon)
-            continue
-        limits = {k: v for k, v in (robot.limits.model_dump() if robot.limits else {}).items()
-                  if v is not None}
-        v_max = limits.pop("v_max", None)
-        if limits:
-            out[robot.name] = _unsupported(f"actuator limits {sorted(limits)} (only v_max is modelled)",
-                                           horizon)
-            continue
-        if config.period is not None:
-            out[robot.name] = _unsupported("a sampled controller (controller.period)", horizon)
-            continue
-        half = vspec.initial_box.get(robot.name) if vspec is not None else None
-        widths = [half.x, half.y, half.theta] if half is not None else [0.0, 0.0, 0.0]
-        box = Box.around(robot.start, widths)
-        params = dict(vspec.parameters.get(robot.name, {})) if vspec is not None else {}
-        g = config.gains
-        rr = float(radius_of(robot))
-        system = reactive_limit_cycle_system(config.goal, circles, robot_radius=rr, K=g.K, l1=g.l1,
-                                             Kp=g.Kp, v_avoid=g.v_avoid, margin=g.margin,
-                                             d_detect=float(config.d_detect),
-                                             goal_radius=config.goal_radius, v_max=v_max)
-        unknown = sorted(set(params) - set(system.parameters))
-        if unknown:
-            out[robot.name] = _unsupported(f"uncertain parameters {unknown}", horizon)
-            continue
-        v = verify_system(system, box, horizon, obstacles=circles, robot_radius=rr, params=params,
-                          n_split=splits, tol=1e-5, order=_ORDER)
-        reasons = [v.reason] if v.reason else []
-        safe, bound = v.safe, v.min_clearance_lower_bound
-        if v.envelope is not None and v.envelope.complete and spec.world.bounds is not None:
-            walls = _wall_clearance(v.envelope, spec.world.bounds, rr)
-            bound = walls if bound is None else min(bound, walls)
-            if safe is True and walls <= 0:
-                safe = None
-                reasons.append(f"the enclosure may reach the arena walls (clearance bound {walls:.4g} m)")
-        if safe is False and not all_circles:
-            safe = None
-            reasons.append("a sampled trajectory meets the bounding circle of a polygon or segment; "
-                           "the true shape was not checked")
-        if several and safe is not None:
-            safe = None
-            reasons.append("other robots are not modelled")
-        out[robot.name] = RobotVerdict(safe, bound, v.reaches_goal, v.modes_visited,
-                                  "; ".join(reasons) if reasons else None, horizon, v.method,
-                                  v.envelope, v.counterexample, v.sample_min_clearance, v.details)
+        out[robot.name] = verify_robot(scenario, done, world, n_split=splits, horizon=horizon)
     if progress is not None:
         progress(len(spec.robots), len(spec.robots))
     return out

@@ -95,8 +95,9 @@ def _to_output(mode: Mode, w: np.ndarray, p: Mapping[str, float], chart: bool) -
 
 def _margin(system: VerifiableSystem, tr: Transition, z: Sequence[Any], p: Mapping[str, float]) -> Any:
     if tr.guard is None:
-        return -system.mode(tr.source).invariant(tuple(z), p, nxp)
-    g = tr.guard(tuple(z), p, nxp)
+        g = -system.mode(tr.source).invariant(tuple(z), p, nxp)
+    else:
+        g = tr.guard(tuple(z), p, nxp)
     inv = system.mode(tr.target).invariant
     return g if inv is None else np.minimum(g, inv(tuple(z), p, nxp))
 

@@ -11,10 +11,9 @@ Semantics analysed (the continuous closed loop, docs/format.md#conventions):
 - a trajectory starts in ``initial_mode``; at ``t = 0`` and whenever a transition's *effective
   margin* becomes positive it jumps (urgent transitions, earlier-listed transitions first when
   several fire together, resets are the identity);
-- the effective margin of a transition with a guard is ``min(guard, invariant of the target)``
-  (a mode is only entered where its invariant holds); a transition with ``guard=None`` is the
-  *invariant exit* of its source, with margin ``-invariant(source)`` (it fires when the invariant
-  fails).
+- the effective margin of a transition is ``min(guard, invariant of the target)`` (a mode is
+  only entered where its invariant holds); a transition with ``guard=None`` is the *invariant
+  exit* of its source, with guard ``-invariant(source)`` (it fires when the invariant fails).
 
 Boundaries (a margin exactly 0) are always treated as "possibly" by the verifier, so the results
 hold whether a simulator uses strict or non-strict comparisons.
@@ -105,12 +104,21 @@ class Transition:
         ``None`` makes this the invariant exit of ``source``.
     reason : str
         Stable identifier (``obstacle_detected``, ``goal_reached``...).
+    exit : bool
+        The guard is the negation of (a part of) the source's reason to be active: it is
+        ``<= 0`` at every entry into the source (as an invariant exit's margin is), so at an
+        entry it can fire only by rising through 0. Invariant exits (``guard=None``) are exits.
     """
 
     source: str
     target: str
     guard: Margin | None
     reason: str
+    exit: bool = False
+
+    @property
+    def is_exit(self) -> bool:
+        return self.exit or self.guard is None
 
 
 @dataclass(frozen=True)

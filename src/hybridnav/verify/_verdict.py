@@ -206,8 +206,44 @@ def clearance_lower_bound(envelope: Envelope, obstacles: np.ndarray, robot_radiu
     return float(np.min(clear.lo))
 
 
-def _sample_clearance(traj: Any, obstacles: np.ndarray, robot_radius: float, times: np.ndarray) -> float:
+def world_clearance_lower_bound(envelope: Envelope, world: Any, robot_radius: float) -> float:
+    """Proved lower bound on the clearance of the robot's body to every obstacle of ``world``
+    (circles, polygons, segments, the arena walls) over every enclosure box of every step.
+
+    The signed distance is 1-Lipschitz, so over a box it is at least its value at the centre
+    minus the half-diagonal; that value, computed in floating point, is lowered by a relative
+    ``1e-9`` (far above its rounding error).
+
+    Parameters
+    ----------
+    envelope : Envelope
+        Output coordinates must start with ``x, y``.
+    world : hybridnav.geometry.World
+    robot_radius : float
+
+    Returns
+    -------
+    float
+        ``inf`` in an empty world.
+    """
+    if world is None or world.is_empty or not envelope.boxes:
+        return math.inf
+    lo = np.concatenate([b[0] for b in envelope.boxes])[:, :2]
+    hi = np.concatenate([b[1] for b in envelope.boxes])[:, :2]
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        return -math.inf
+    centre = 0.5 * (lo + hi)
+    half_diagonal = np.nextafter(np.hypot(hi[:, 0] - centre[:, 0], hi[:, 1] - centre[:, 1]) * (1 + 1e-12),
+                                 np.inf)
+    dist, _ = world.signed_distance(centre)
+    bound = dist - half_diagonal - robot_radius
+    return float(np.min(bound - 1e-9 * (1.0 + np.abs(dist))))
+
+
+def _sample_clearance(traj: Any, obstacles: Any, robot_radius: float, times: np.ndarray) -> float:
     z = traj.states(times)
+    if not isinstance(obstacles, np.ndarray):  # a World
+        return float(np.nanmin(obstacles.signed_distance(z[:, :2])[0] - robot_radius))
     if obstacles.shape[0] == 0:
         return math.inf
     d = np.hypot(z[:, 0:1] - obstacles[None, :, 0], z[:, 1:2] - obstacles[None, :, 1])
@@ -216,7 +252,8 @@ def _sample_clearance(traj: Any, obstacles: np.ndarray, robot_radius: float, tim
 
 def verify_system(system: VerifiableSystem, box: Box, horizon: float, *, obstacles: Any = (),
                   robot_radius: float = 0.0, params: Mapping[str, tuple[float, float]] | None = None,
-                  samples: int = 32, seed: int = 0, order: int = 5, **reach_options: Any) -> RobotVerdict:
+                  samples: int = 32, seed: int = 0, order: int = 5, world: Any = None,
+                  lift: Any = None, **reach_options: Any) -> RobotVerdict:
     """Enclose ``system`` from ``box`` and decide safety and reaching the goal.
 
     Parameters
@@ -228,7 +265,7 @@ def verify_system(system: VerifiableSystem, box: Box, horizon: float, *, obstacl
         Initial states.
     horizon : float
     obstacles : array_like of shape (M, 3)
-        Circular obstacles ``(x, y, radius)``.
+        Circular obstacles ``(x, y, radius)`` (ignored when ``world`` is given).
     robot_radius : float
         Radius of the robot's body disc around ``(x, y)``.
     params : mapping of str to (float, float), optional
@@ -240,6 +277,12 @@ def verify_system(system: VerifiableSystem, box: Box, horizon: float, *, obstacl
         Seed of the sampling.
     order : int
         Taylor order.
+    world : hybridnav.geometry.World, optional
+        Every obstacle and the arena walls, for the clearance (instead of ``obstacles``).
+    lift : callable, optional
+        ``lift(poses (M, 3), params) -> states (M, n)`` (:class:`~hybridnav.verify._automaton.
+        ClosedLoop`): sampled trajectories then start from poses of the box's first three
+        coordinates and the controller state they imply, as the simulator's do.
     **reach_options
         Passed to :func:`~hybridnav.verify.reach` (``n_split``, ``strategy``, ``h_max``...).
 
@@ -247,11 +290,15 @@ def verify_system(system: VerifiableSystem, box: Box, horizon: float, *, obstacl
     -------
     RobotVerdict
     """
-    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
     method = METHOD.format(order=order)
     env = reach(system, box, horizon, params=params, order=order, **reach_options)
     reasons: list[str] = []
-    bound = clearance_lower_bound(env, obstacles, robot_radius) if env.n_steps else -math.inf
+    if world is not None:
+        obstacles = world
+        bound = world_clearance_lower_bound(env, world, robot_radius) if env.n_steps else -math.inf
+    else:
+        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+        bound = clearance_lower_bound(env, obstacles, robot_radius) if env.n_steps else -math.inf
     safe: bool | None = None
     if env.complete and bound > 0:
         safe = True
@@ -262,8 +309,11 @@ def verify_system(system: VerifiableSystem, box: Box, horizon: float, *, obstacl
     sample_min = None
     details: dict[str, Any] = {"envelope_complete": env.complete, "steps": env.n_steps}
     if safe is None or (system.goal_mode is not None and reaches is None):
-        states, pvals = sample_initial_states(box, params=params, grid=2, random=samples,
+        start_box = box if lift is None else Box(box.lo[:3], box.hi[:3])
+        states, pvals = sample_initial_states(start_box, params=params, grid=2, random=samples,
                                               rng=np.random.default_rng(seed))
+        if lift is not None:
+            states = np.stack([lift(z0[None], pv)[0] for z0, pv in zip(states, pvals)])
         times = np.linspace(0.0, horizon, max(200, int(horizon * 200) + 1))
         missed = None
         for z0, pv in zip(states, pvals):
@@ -338,11 +388,11 @@ def verify_reactive(goal: Sequence[float], obstacles: Any, box: Box, horizon: fl
                          params=params, **options)
 
 
-def _envelope_rows(robot: str, env: Envelope) -> list[list[str]]:
+def _envelope_rows(robot: str, env: Envelope, columns: int) -> list[list[str]]:
     rows = []
     for k in range(env.n_steps):
         row = [robot, repr(float(env.t0[k])), repr(float(env.t1[k]))]
-        for j in range(len(env.state_names)):
+        for j in range(columns):
             row += [repr(float(env.lo[k, j])), repr(float(env.hi[k, j]))]
         row.append(";".join(env.modes[k]))
         rows.append(row)
@@ -352,24 +402,21 @@ def _envelope_rows(robot: str, env: Envelope) -> list[list[str]]:
 def write_envelopes_csv(path: str | os.PathLike[str], envelopes: Mapping[str, Envelope]) -> None:
     """Write ``envelope.csv`` for several robots, atomically (docs/format.md#output-files).
 
-    Columns ``robot,t0,t1,<name>_lo,<name>_hi,...,modes`` (``x, y, theta`` for a unicycle); all
-    robots must share the output coordinates.
+    Columns ``robot,t0,t1,x_lo,x_hi,y_lo,y_hi,theta_lo,theta_hi,modes``: the pose (the
+    controller states and the time that some closed loops carry after it are left out).
     """
-    names: tuple[str, ...] | None = None
-    for env in envelopes.values():
-        if names is None:
-            names = env.state_names
-        elif env.state_names != names:
-            raise ValueError("write_envelopes_csv: robots with different state names "
-                             f"{names} and {env.state_names}")
-    names = names or ("x", "y", "theta")
+    names = ("x", "y", "theta")
+    for robot, env in envelopes.items():
+        if tuple(env.state_names[:3]) != names:
+            raise ValueError(f"write_envelopes_csv: the envelope of {robot!r} does not start with "
+                             f"the pose {names}: {env.state_names}")
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["robot", "t0", "t1"] + [f"{n}_{e}" for n in names for e in ("lo", "hi")] + ["modes"])
     for robot, env in envelopes.items():
-        if not np.all(np.isfinite(env.lo)) or not np.all(np.isfinite(env.hi)):
+        if not np.all(np.isfinite(env.lo[:, :len(names)])) or not np.all(np.isfinite(env.hi[:, :len(names)])):
             raise ValueError(f"write_envelopes_csv: the envelope of {robot!r} has unbounded rows")
-        w.writerows(_envelope_rows(robot, env))
+        w.writerows(_envelope_rows(robot, env, len(names)))
     from hybridnav.io import atomic_write
 
     with atomic_write(path) as fh:

@@ -1,0 +1,661 @@
+"""The verifier's hybrid automaton, built from the controller definition the simulator runs.
+
+:func:`definition_system` reads a :class:`~hybridnav.laws.Definition` (modes, flows, guard
+margins, resets, the goal rule), the controller's parameters and the robot model's laws
+(:mod:`hybridnav.robots._laws`: the unicycle derivative, the wheel-speed saturation) and lowers
+every law to the interval namespace (or NumPy, for sampled trajectories). Nothing of a
+controller is written again here; what the verifier adds are *locations*:
+
+- **discrete memory**: a controller-state column whose derivative is 0 in every mode (the
+  avoided obstacle, a driving direction) is not integrated but enumerated: one location per
+  value, the values being those of the initial state over the box and those a reset can give
+  (integers, read from the reset's interval image over the workspace). A mode whose laws do not
+  read the memory (checked on sampled states) has one location for all values;
+- **continuous controller state** (an integrator, a filter) and the **time** (a law reading
+  ``y = t``) are extra state components, ``t' = 1``;
+- **saturation** ``|v| <= v_max``, ``|omega| <= omega_max`` as piecewise locations: in each,
+  every limited input is free (invariant ``|u| <= u_max``) or held at ``+u_max`` / ``-u_max``
+  (invariant ``u >= u_max`` / ``u <= -u_max``, ``u`` the law's command), switching by identity
+  resets where the target's invariant holds. The wheel-speed saturation of a differential drive
+  is enclosed directly (its law on intervals; where a wheel may be at its limit over a step, the
+  step cannot be taken with derivatives and the analysis says so).
+
+Optional :class:`Hints` per controller type make the enclosure tighter without changing the
+system: a *chart* (coordinates in which a location's flow is written, with the flow in them;
+checked at build time against the push-forward of the definition's flow), an *invariant exit*
+(a transition that fires exactly when the mode's reason to be active has gone, so it is ``<= 0``
+at every entry), and a *selection* margin replacing the interval image of a reset that picks a
+memory value (the reset's strict tests are undecided on every entry piece, which lies on the
+guard's zero level).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hybridnav.laws import AT_GOAL, TIME, Definition, lower, numpy_xp
+from hybridnav.robots._laws import ModelParams, unicycle_derivative, wheel_limits
+from hybridnav.verify._interval import IVal
+from hybridnav.verify._namespace import interval_namespace as ixp
+from hybridnav.verify._system import Chart, Mode, Transition, VerifiableSystem
+
+__all__ = ["ChartHint", "ClosedLoop", "Hints", "Unsupported", "definition_system", "flat_parameters"]
+
+Comps = tuple[Any, ...]
+_BIG = 1e300  # a selection margin: far above any guard margin, finite
+_MODELS = ("unicycle", "diffdrive")
+_SAT_TAGS = {1: "+", -1: "-"}
+
+
+class Unsupported(ValueError):
+    """The definition uses something the verifier does not model (the message says what)."""
+
+
+@dataclass(frozen=True)
+class ChartHint:
+    """Coordinates in which a location's flow is enclosed better, and the flow written in them.
+
+    Attributes
+    ----------
+    chart : Chart
+        ``to_chart(z, p, xp)`` / ``from_chart(w, p, xp)`` over the output components ``(x, y,
+        theta)`` and the flat parameter mapping ``p``.
+    field : callable
+        ``field(w, p, xp) -> dw/dt``: the push-forward of the definition's (unsaturated) flow,
+        written in the chart (checked numerically when the system is built).
+    bounding : bool
+        Whether the hybrid bounding method may be used in this location.
+    """
+
+    chart: Chart
+    field: Callable[[Comps, Mapping[str, Any], Any], Comps]
+    bounding: bool = True
+
+
+@dataclass(frozen=True)
+class Hints:
+    """Optional per-type aids to the enclosure (see the module notes).
+
+    Attributes
+    ----------
+    chart : callable
+        ``chart(mode, memory) -> ChartHint or None`` (``memory``: the location's discrete memory
+        values, a tuple, or ``None`` when the mode does not read it).
+    exits : mapping of str to str
+        Mode name -> reason of its invariant exit.
+    selection : callable or None
+        ``selection(reason, memory) -> margin (z, p, xp), None or False``: where the reset of
+        transition ``reason`` gives ``memory``, as a continuous margin (positive there); ``None``:
+        read it from the reset; ``False``: the reset never gives it where the guard holds.
+    memory_label : callable or None
+        ``memory_label(mode, memory) -> str``: the location name's suffix.
+    """
+
+    chart: Callable[[str, tuple[float, ...] | None], ChartHint | None] = lambda mode, memory: None
+    exits: Mapping[str, str] = field(default_factory=dict)
+    selection: Callable[[str, tuple[float, ...]], Any] | None = None
+    memory_label: Callable[[str, tuple[float, ...]], str] | None = None
+
+
+# ---------------------------------------------------------------------------------------------
+# parameters: the definition's named tuple and the model's, as one flat mapping of floats
+
+
+def flat_parameters(params: Any) -> dict[str, float]:
+    """A named tuple of floats and arrays as ``{name: float}``; array entries are named
+    ``name[i,j]``.
+
+    Raises
+    ------
+    Unsupported
+        A field that is neither a number nor an array of numbers.
+    """
+    out: dict[str, float] = {}
+    for name, value in zip(params._fields, params):
+        if isinstance(value, (int, float, np.floating, np.integer)):
+            out[name] = float(value)
+        elif isinstance(value, np.ndarray):
+            for idx in np.ndindex(value.shape):
+                out[f"{name}[{','.join(str(i) for i in idx)}]"] = float(value[idx])
+        else:
+            raise Unsupported(f"parameter {name!r} of type {type(value).__name__} is not a number")
+    return out
+
+
+class _Parameters:
+    """Rebuilds the definition's and the model's named tuples from a flat mapping whose values
+    may be floats, intervals or Taylor series."""
+
+    def __init__(self, params: Any, model: ModelParams, model_fields: Sequence[str]):
+        self.params_type = type(params)
+        self.arrays = {n: np.shape(v) for n, v in zip(params._fields, params) if isinstance(v, np.ndarray)}
+        self.fields = params._fields
+        taken = set(flat_parameters(params))
+        self.model = model
+        self.model_names = {f: (f if f not in taken else f"robot_{f}") for f in model_fields}
+        self.nominal = {**flat_parameters(params),
+                        **{self.model_names[f]: float(getattr(model, f)) for f in model_fields}}
+
+    def controller(self, p: Mapping[str, Any]) -> Any:
+        values = []
+        for name in self.fields:
+            shape = self.arrays.get(name)
+            if shape is None:
+                values.append(_exact(p[name]))
+                continue
+            arr = np.empty(shape, dtype=object)
+            for idx in np.ndindex(shape):
+                arr[idx] = _exact(p[f"{name}[{','.join(str(i) for i in idx)}]"])
+            values.append(arr)
+        return self.params_type(*values)
+
+    def robot(self, p: Mapping[str, Any]) -> ModelParams:
+        return self.model._replace(**{f: _exact(p[name]) for f, name in self.model_names.items()})
+
+
+def _exact(value: Any) -> Any:
+    """A fixed parameter (a point interval) as the float it is, so that laws may select formulas
+    by it (``if isfinite(d_detect)``); uncertain ones stay intervals."""
+    if isinstance(value, IVal) and np.ndim(value.lo) == 0 and float(value.lo) == float(value.hi):
+        return float(value.lo)
+    return value
+
+
+def _namespace(xp: Any) -> Any:
+    """What a law is lowered to for the ``xp`` the verifier passes: intervals, or NumPy."""
+    return ixp if xp is ixp else numpy_xp
+
+
+# ---------------------------------------------------------------------------------------------
+# the closed loop of one location
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where the parts of the state sit in the verifier's component tuple."""
+
+    n_pose: int
+    discrete: tuple[int, ...]     # controller-state columns enumerated as memory
+    continuous: tuple[int, ...]   # controller-state columns integrated
+    timed: bool
+    nz: int
+    default_memory: tuple[float, ...] | None = None  # for locations whose laws do not read it
+
+    @property
+    def n(self) -> int:
+        return self.n_pose + len(self.continuous) + (1 if self.timed else 0)
+
+    def split(self, w: Comps, memory: tuple[float, ...] | None) -> tuple[Comps, tuple[Any, ...], Any]:
+        x = tuple(w[: self.n_pose])
+        z: list[Any] = [0.0] * self.nz
+        memory = memory if memory is not None else self.default_memory
+        for k, col in enumerate(self.discrete):
+            z[col] = memory[k] if memory is not None else math.nan
+        for k, col in enumerate(self.continuous):
+            z[col] = w[self.n_pose + k]
+        y = w[self.n - 1] if self.timed else None
+        return x, tuple(z), y
+
+
+class _Loop:
+    """The definition's laws evaluated for the verifier's components."""
+
+    def __init__(self, definition: Definition, layout: _Layout, parameters: _Parameters, model: str):
+        self.definition = definition
+        self.layout = layout
+        self.parameters = parameters
+        self.model = model
+
+    def args(self, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any]) -> tuple[Any, ...]:
+        x, z, y = self.layout.split(w, memory)
+        return x, z, y, self.parameters.controller(p)
+
+    def command(self, flow: Any, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any],
+                xp: Any) -> tuple[Any, ...]:
+        """``(v, omega, zdot_0, ...)`` of the law (before the robot's limits)."""
+        out = lower(flow, _namespace(xp))(*self.args(w, memory, p))
+        return tuple(out) if isinstance(out, tuple) else (out,)
+
+    def field(self, flow: Any, saturation: tuple[tuple[str, int], ...], memory: tuple[float, ...] | None):
+        """The output-coordinate field of a location (``flow=None``: the robot stops)."""
+        layout = self.layout
+
+        def rhs(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+            if flow is None:
+                return (0.0,) * (layout.n - (1 if layout.timed else 0)) + ((1.0,) if layout.timed else ())
+            out = self.command(flow, w, memory, p, xp)
+            v, omega = out[0], out[1]
+            robot = self.parameters.robot(p)
+            for name, sign in saturation:
+                if sign:
+                    limit = getattr(robot, name)
+                    if name == "v_max":
+                        v = sign * limit
+                    else:
+                        omega = sign * limit
+            ns = _namespace(xp)
+            if self.model == "diffdrive":
+                v, omega = lower(wheel_limits, ns)(v, omega, robot)
+            pose = lower(unicycle_derivative, ns)(tuple(w[: layout.n_pose]), v, omega, robot)
+            zdot = tuple(out[2 + col] for col in layout.continuous)
+            return tuple(pose) + zdot + ((1.0,) if layout.timed else ())
+
+        return rhs
+
+    def saturation_margin(self, flow: Any, name: str, sign: int, memory: tuple[float, ...] | None):
+        """Invariant of one saturation piece: ``|u| <= u_max`` (free), ``u >= u_max`` (``+``),
+        ``u <= -u_max`` (``-``), ``u`` the commanded input."""
+        index = 0 if name == "v_max" else 1
+
+        def margin(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+            u = self.command(flow, w, memory, p, xp)[index]
+            limit = getattr(self.parameters.robot(p), name)
+            if sign == 0:
+                return _namespace(xp).minimum(limit - u, limit + u)
+            return u - limit if sign > 0 else -limit - u
+
+        return margin
+
+    def guard(self, margin_law: Any, memory: tuple[float, ...] | None, select: Any):
+        def guard(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+            m = lower(margin_law, _namespace(xp))(*self.args(w, memory, p))
+            if select is not None:
+                m = _namespace(xp).minimum(m, select(w, p, xp))
+            return m
+
+        return guard
+
+    def reset_selection(self, reset: Any, memory: tuple[float, ...] | None, target: tuple[float, ...]):
+        """``+BIG`` where the reset surely gives ``target``'s memory, ``-BIG`` where it surely
+        does not, both where undecided."""
+        layout = self.layout
+
+        def select(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+            out = lower(reset, _namespace(xp))(*self.args(w, memory, p))
+            out = tuple(out) if isinstance(out, tuple) else (out,)
+            cond = True
+            for k, col in enumerate(layout.discrete):
+                cond = cond & (_value(out[col]) == target[k])
+            return _namespace(xp).where(cond, _BIG, -_BIG)
+
+        return select
+
+
+def _value(a: Any) -> Any:
+    return a.value() if hasattr(a, "value") and not isinstance(a, IVal) else a
+
+
+def _and_margins(parts: Sequence[Callable[..., Any]]):
+    def margin(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+        m = None
+        for part in parts:
+            v = part(w, p, xp)
+            m = v if m is None else _namespace(xp).minimum(m, v)
+        return m
+
+    return margin
+
+
+def _negated(fn: Callable[..., Any]):
+    return lambda w, p, xp: -fn(w, p, xp)
+
+
+# ---------------------------------------------------------------------------------------------
+# building the automaton
+
+
+def _layout(definition: Definition, params: Any, region: tuple[np.ndarray, np.ndarray]) -> _Layout:
+    """Which controller-state columns are memory (derivative 0 in every mode, at sampled
+    states) and which are integrated."""
+    if any(stage != TIME for stage in definition.perception):
+        raise Unsupported(f"the perception stage(s) {[s for s in definition.perception if s != TIME]} "
+                          "(only the time is modelled)")
+    nz = definition.nz
+    rng = np.random.default_rng(7)
+    n = 24
+    x = tuple(rng.uniform(region[0][k], region[1][k], n) for k in range(2)) + (rng.uniform(-math.pi, math.pi, n),)
+    moving = np.zeros(nz, bool)
+    for mode in definition.all_modes:
+        if mode.flow is None or nz == 0:
+            continue
+        for trial in range(3):
+            z = tuple(rng.integers(-1, 2, n).astype(float) if trial < 2 else rng.normal(size=n) for _ in range(nz))
+            out = mode.flow(x, z, rng.uniform(0.0, 10.0, n), params)
+            for col in range(nz):
+                moving[col] |= bool(np.any(np.asarray(out[2 + col], dtype=float) != 0.0))
+    return _Layout(3, tuple(int(c) for c in np.flatnonzero(~moving)),
+                   tuple(int(c) for c in np.flatnonzero(moving)), TIME in definition.perception, nz)
+
+
+def _integers(lo: Any, hi: Any, what: str, limit: int = 16) -> list[float]:
+    lo, hi = float(np.min(lo)), float(np.max(hi))
+    if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo > limit:
+        raise Unsupported(f"{what}: its values are not a small set of integers (interval [{lo}, {hi}])")
+    values = [float(v) for v in range(math.ceil(lo), math.floor(hi) + 1)]
+    if not values:
+        raise Unsupported(f"{what}: no integer value in [{lo}, {hi}]")
+    return values
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """A definition's closed loop ready for :func:`~hybridnav.verify.reach`.
+
+    Attributes
+    ----------
+    system : VerifiableSystem
+    lo, hi : ndarray of shape (n,)
+        The initial set in the system's components (controller states from ``initial_state``
+        over the pose box, the time 0).
+    lift : callable
+        ``lift(poses (M, 3), params) -> states (M, n)``: the exact initial states of given start
+        poses (what the simulator starts from), for sampled trajectories.
+    """
+
+    system: VerifiableSystem
+    lo: np.ndarray
+    hi: np.ndarray
+    lift: Callable[[np.ndarray, Mapping[str, float]], np.ndarray]
+
+
+def definition_system(definition: Definition, params: Any, box_lo: Sequence[float], box_hi: Sequence[float], *,
+                      model: str = "unicycle", model_params: ModelParams | None = None,
+                      hints: Hints | None = None,
+                      region: tuple[Sequence[float], Sequence[float]] | None = None) -> ClosedLoop:
+    """The closed loop of ``definition`` on a robot model as a :class:`VerifiableSystem`.
+
+    Parameters
+    ----------
+    definition : Definition
+    params : NamedTuple
+        The controller's parameters (what its ``params(robot)`` gives the simulator).
+    box_lo, box_hi : sequence of float, length 3
+        The initial poses ``(x, y, theta)``.
+    model : {"unicycle", "diffdrive"}
+    model_params : ModelParams, optional
+        Limits and geometry; ``v_max`` and ``omega_max`` become saturation pieces when finite.
+    hints : Hints, optional
+    region : (lo, hi), optional
+        The workspace ``(x, y)`` over which reset images are read (default: the box widened by
+        100 m).
+
+    Returns
+    -------
+    ClosedLoop
+        The system's state is ``(x, y, theta, <integrated controller states>, [t])``; its
+        parameters the flat names of :func:`flat_parameters` (and the model's ``v_max``,
+        ``omega_max``... as ``robot_<name>`` where a controller parameter has the same name).
+
+    Raises
+    ------
+    Unsupported
+        A part the verifier does not model.
+    """
+    if model not in _MODELS:
+        raise Unsupported(f"robot model {model} (modelled: {', '.join(_MODELS)})")
+    hints = hints or Hints()
+    robot = model_params or ModelParams()
+    if math.isfinite(robot.accel_max) or math.isfinite(robot.alpha_max):
+        raise Unsupported("rate limits (accel_max, alpha_max): the applied input then depends on the "
+                          "previous one")
+    box_lo = np.asarray(box_lo, dtype=float)
+    box_hi = np.asarray(box_hi, dtype=float)
+    if region is None:
+        region = (box_lo[:2] - 100.0, box_hi[:2] + 100.0)
+    region = (np.asarray(region[0], float), np.asarray(region[1], float))
+    limits = tuple(name for name in ("v_max", "omega_max") if math.isfinite(getattr(robot, name)))
+    model_fields = list(limits) + (["wheel_radius", "track", "wheel_speed_max"] if model == "diffdrive" else [])
+    parameters = _Parameters(params, robot, model_fields)
+    layout = _layout(definition, params, region)
+    loop = _Loop(definition, layout, parameters, model)
+    nominal = {k: IVal.raw(np.asarray(v), np.asarray(v)) for k, v in parameters.nominal.items()}
+    P = parameters.controller(nominal)
+
+    # initial controller state over the box
+    x_box = tuple(IVal.raw(np.asarray(box_lo[k]), np.asarray(box_hi[k])) for k in range(3))
+    z0: tuple[Any, ...] = ()
+    if definition.nz:
+        if definition.initial_state is None:
+            z0 = (0.0,) * definition.nz
+        else:
+            out = lower(definition.initial_state, ixp)(x_box, P)
+            z0 = tuple(out) if isinstance(out, tuple) else (out,)
+    memory0 = []
+    for col in layout.discrete:
+        iv = z0[col] if isinstance(z0[col], IVal) else IVal.raw(np.asarray(float(z0[col])), np.asarray(float(z0[col])))
+        if float(iv.lo) != float(iv.hi):
+            raise Unsupported(f"the initial {definition.state_names[col]!r} is not the same for every "
+                              f"start in the box (interval [{float(iv.lo)}, {float(iv.hi)}]): split the box")
+        memory0.append(float(iv.lo))
+    lo0 = list(box_lo)
+    hi0 = list(box_hi)
+    for col in layout.continuous:
+        iv = z0[col] if isinstance(z0[col], IVal) else IVal.raw(np.asarray(float(z0[col])), np.asarray(float(z0[col])))
+        lo0.append(float(iv.lo))
+        hi0.append(float(iv.hi))
+    if layout.timed:
+        lo0.append(0.0)
+        hi0.append(0.0)
+
+    # the memory values resets can give (over the workspace)
+    domain: list[list[float]] = [[v] for v in memory0]
+    region_box = (IVal.raw(region[0][0:1], region[1][0:1]), IVal.raw(region[0][1:2], region[1][1:2]),
+                  IVal.raw(np.array([-math.pi]), np.array([math.pi])))
+    for tr in definition.all_transitions:
+        if tr.reset is None or not layout.discrete:
+            continue
+        w = region_box + tuple(IVal.raw(np.array([-1e6]), np.array([1e6])) for _ in layout.continuous) + \
+            ((IVal.raw(np.array([0.0]), np.array([1e6])),) if layout.timed else ())
+        out = lower(tr.reset, ixp)(*loop.args(w, tuple(math.nan for _ in layout.discrete), nominal))
+        out = tuple(out) if isinstance(out, tuple) else (out,)
+        for col in layout.continuous:
+            raise Unsupported(f"transition {tr.reason!r} resets the integrated controller state "
+                              f"{definition.state_names[col]!r}")
+        for k, col in enumerate(layout.discrete):
+            v = out[col]
+            lo, hi = (v.lo, v.hi) if isinstance(v, IVal) else (float(v), float(v))
+            for value in _integers(lo, hi, f"the reset of {tr.reason!r} ({definition.state_names[col]})"):
+                if value not in domain[k]:
+                    domain[k].append(value)
+    memories = [tuple(c) for c in itertools.product(*domain)] if layout.discrete else [()]
+    layout = dataclasses.replace(layout, default_memory=memories[0])
+    loop.layout = layout
+    reads_memory = {m.name: _reads_memory(definition, m.name, loop, memories, region) for m in definition.all_modes}
+
+    def key(mode: str, memory: tuple[float, ...]) -> tuple[float, ...] | None:
+        return memory if layout.discrete and reads_memory[mode] else None
+
+    def targets(tr: Any, memory: tuple[float, ...] | None) -> list[tuple[float, ...] | None]:
+        """Target locations' memory keys of ``tr`` from ``memory``, without the ones a selection
+        hint rules out."""
+        out: list[tuple[float, ...] | None] = []
+        for target_memory in _targets(tr, memory, memories, layout):
+            k = key(tr.target, target_memory)
+            if k in out:
+                continue
+            if tr.reset is not None and hints.selection is not None \
+                    and hints.selection(tr.reason, k if k is not None else memories[0]) is False:
+                continue
+            out.append(k)
+        return out
+
+    def mode_def(name: str) -> Any:
+        return next(m for m in definition.all_modes if m.name == name)
+
+    def variants(mode: str) -> list[tuple[tuple[str, int], ...]]:
+        if mode_def(mode).flow is None or not limits:
+            return [()]
+        return [tuple(zip(limits, signs)) for signs in itertools.product((0, 1, -1), repeat=len(limits))]
+
+    def name_of(mode: str, memory: tuple[float, ...] | None, sat: tuple[tuple[str, int], ...]) -> str:
+        out = mode
+        if memory is not None:
+            label = hints.memory_label(mode, memory) if hints.memory_label else None
+            out += ":" + (label if label is not None else ",".join(f"{v:g}" for v in memory))
+        tags = [f"{n}{_SAT_TAGS[s]}" for n, s in sat if s]
+        return out + (":" + ",".join(tags) if tags else "")
+
+    # locations reachable from the initial one
+    start_mode = definition.all_modes[0].name
+    todo = [(start_mode, key(start_mode, tuple(memory0)))]
+    seen: dict[tuple[str, Any], None] = {}
+    while todo:
+        loc = todo.pop()
+        if loc in seen:
+            continue
+        seen[loc] = None
+        mode, memory = loc
+        for tr in definition.all_transitions:
+            if not tr.leaves(mode):
+                continue
+            for target_key in targets(tr, memory):
+                nxt = (tr.target, target_key)
+                if nxt not in seen:
+                    todo.append(nxt)
+
+    modes: list[Mode] = []
+    transitions: list[Transition] = []
+    exit_reasons = dict(hints.exits)
+    for mode, memory in seen:
+        md = mode_def(mode)
+        exit_parts = [_negated(loop.guard(tr.margin, memory, None)) for tr in definition.all_transitions
+                      if tr.leaves(mode) and exit_reasons.get(mode) == tr.reason]
+        for sat in variants(mode):
+            parts = exit_parts + [loop.saturation_margin(md.flow, n, s, memory) for n, s in sat]
+            invariant = _and_margins(parts) if parts else None
+            output_field = loop.field(md.flow, sat, memory)
+            chart_hint = hints.chart(mode, memory) if not any(s for _, s in sat) else None
+            if chart_hint is not None:
+                _check_chart(chart_hint, output_field, parameters.nominal, region, mode)
+                modes.append(Mode(name_of(mode, memory, sat), chart_hint.field, label=mode,
+                                  chart=chart_hint.chart, invariant=invariant, output_field=output_field,
+                                  bounding=chart_hint.bounding))
+            else:
+                modes.append(Mode(name_of(mode, memory, sat), output_field, label=mode, invariant=invariant))
+    for mode, memory in seen:
+        md = mode_def(mode)
+        for sat in variants(mode):
+            source = name_of(mode, memory, sat)
+            for tr in definition.all_transitions:
+                if not tr.leaves(mode):
+                    continue
+                for target_key in targets(tr, memory):
+                    select = None
+                    if tr.reset is not None and (target_key is not None or hints.selection is not None):
+                        chosen = target_key if target_key is not None else memories[0]
+                        hinted = hints.selection(tr.reason, chosen) if hints.selection else None
+                        select = hinted if hinted is not None else loop.reset_selection(tr.reset, memory, chosen)
+                    guard = loop.guard(tr.margin, memory, select)
+                    for target_sat in variants(tr.target):
+                        transitions.append(Transition(source, name_of(tr.target, target_key, target_sat), guard,
+                                                      tr.reason, exit=exit_reasons.get(mode) == tr.reason))
+            for k, (limit, sign) in enumerate(sat):  # a saturation piece ends: identity jumps
+                leave = _negated(loop.saturation_margin(md.flow, limit, sign, memory))
+                for other in variants(mode):
+                    if other[k][1] != sign and all(o == s for j, (o, s) in enumerate(zip(other, sat)) if j != k):
+                        transitions.append(Transition(source, name_of(mode, memory, other), leave,
+                                                      "input_saturated" if other[k][1] else "input_unsaturated",
+                                                      exit=True))
+    initial = name_of(start_mode, key(start_mode, tuple(memory0)), variants(start_mode)[0])
+    goal = AT_GOAL if definition.goal_error is not None and any(m == AT_GOAL for m, _ in seen) else None
+    names = tuple(["x", "y", "theta"] + [definition.state_names[c] for c in layout.continuous]
+                  + (["t"] if layout.timed else []))
+    system = VerifiableSystem(names, tuple(modes), tuple(transitions), initial, parameters.nominal, goal)
+
+    def lift(poses: np.ndarray, values: Mapping[str, float]) -> np.ndarray:
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        out = [poses]
+        if layout.continuous:
+            p = parameters.controller({**parameters.nominal, **values})
+            z = lower(definition.initial_state, numpy_xp)(tuple(poses.T), p)
+            z = tuple(z) if isinstance(z, tuple) else (z,)
+            out += [np.broadcast_to(np.asarray(z[c], float), (poses.shape[0],))[:, None] for c in layout.continuous]
+        if layout.timed:
+            out.append(np.zeros((poses.shape[0], 1)))
+        return np.concatenate(out, axis=1)
+
+    return ClosedLoop(system, np.array(lo0), np.array(hi0), lift)
+
+
+def _targets(tr: Any, memory: tuple[float, ...] | None, memories: list[tuple[float, ...]],
+             layout: _Layout) -> list[tuple[float, ...]]:
+    """Memory values after ``tr`` from a location with ``memory`` (``None``: any)."""
+    if not layout.discrete:
+        return [()]
+    if tr.reset is not None or memory is None:
+        return memories
+    return [memory]
+
+
+def _reads_memory(definition: Definition, mode: str, loop: _Loop, memories: list[tuple[float, ...]],
+                  region: tuple[np.ndarray, np.ndarray]) -> bool:
+    """Whether the flow, the outgoing margins or the resets of ``mode`` change with the memory
+    (at sampled states)."""
+    if len(memories) <= 1:
+        return False  # one value: the location needs no name for it
+    md = next(m for m in definition.all_modes if m.name == mode)
+    laws = [md.flow] if md.flow is not None else []
+    for tr in definition.all_transitions:
+        if tr.leaves(mode):
+            laws.append(tr.margin)
+            if tr.reset is not None:
+                laws.append(tr.reset)
+    if not laws:
+        return False
+    rng = np.random.default_rng(11)
+    n = 64
+    w = tuple(rng.uniform(region[0][k], region[1][k], n) for k in range(2)) + \
+        (rng.uniform(-math.pi, math.pi, n),) + tuple(rng.normal(size=n) for _ in loop.layout.continuous) + \
+        ((rng.uniform(0, 20, n),) if loop.layout.timed else ())
+    p = loop.parameters.nominal
+    reference = None
+    for memory in memories:
+        values = []
+        for fn in laws:
+            out = fn(*loop.args(w, memory, p))
+            for part in (out if isinstance(out, tuple) else (out,)):
+                values.append(np.broadcast_to(np.asarray(part, dtype=float), (n,)))
+        if reference is None:
+            reference = values
+        elif any(not np.array_equal(a, b, equal_nan=True) for a, b in zip(reference, values)):
+            return True
+    return False
+
+
+def _columns(parts: Sequence[Any], n: int) -> np.ndarray:
+    return np.stack([np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in parts])
+
+
+def _check_chart(hint: ChartHint, output_field: Any, nominal: Mapping[str, float],
+                 region: tuple[np.ndarray, np.ndarray], mode: str) -> None:
+    """The chart's field must be the push-forward of the definition's flow (checked at sampled
+    states by central differences along the flow)."""
+    from hybridnav.xp import numpy_namespace as nxp
+
+    rng = np.random.default_rng(3)
+    n = 32
+    centre = 0.5 * (region[0] + region[1])
+    z = np.stack([centre[0] + rng.uniform(-3, 3, n), centre[1] + rng.uniform(-3, 3, n),
+                  rng.uniform(-math.pi, math.pi, n)])
+    p = dict(nominal)
+    f = _columns(output_field(tuple(z), p, nxp), n)
+    h = 1e-6
+    ahead = np.array(hint.chart.to_chart(tuple(z + h * f), p, nxp), dtype=float)
+    behind = np.array(hint.chart.to_chart(tuple(z - h * f), p, nxp), dtype=float)
+    w = np.array(hint.chart.to_chart(tuple(z), p, nxp), dtype=float)
+    step = ahead - behind
+    step = np.where(np.abs(step) > math.pi, np.mod(step + math.pi, 2 * math.pi) - math.pi, step)  # angles
+    expected = step / (2 * h)
+    got = _columns(hint.field(tuple(w), p, nxp), n)
+    ok = np.isfinite(expected) & np.isfinite(got)
+    scale = 1.0 + np.abs(expected)
+    if not np.all(np.abs(got - expected)[ok] <= 1e-4 * scale[ok]):
+        raise ValueError(f"chart hint of mode {mode!r}: its field is not the push-forward of the "
+                         "definition's flow")
