@@ -411,6 +411,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         region = (box_lo[:2] - 100.0, box_hi[:2] + 100.0)
     region = (np.asarray(region[0], float), np.asarray(region[1], float))
     limits = tuple(name for name in ("v_max", "omega_max") if math.isfinite(getattr(robot, name)))
+    if model == "diffdrive" and _wheels_never_saturate(robot):
+        model = "unicycle"  # the wheel law is the identity on every input the limits let through
     model_fields = list(limits) + (["wheel_radius", "track", "wheel_speed_max"] if model == "diffdrive" else [])
     parameters = _Parameters(params, robot, model_fields)
     layout = _layout(definition, params, region)
@@ -582,6 +584,13 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         return np.concatenate(out, axis=1)
 
     return ClosedLoop(system, np.array(lo0), np.array(hi0), lift)
+
+
+def _wheels_never_saturate(robot: ModelParams) -> bool:
+    """Whether ``|v| <= v_max`` and ``|omega| <= omega_max`` keep both wheels within
+    ``wheel_speed_max`` (then :func:`~hybridnav.robots._laws.wheel_limits` changes nothing)."""
+    fastest = (robot.v_max + robot.omega_max * robot.track / 2.0) / robot.wheel_radius
+    return bool(fastest < robot.wheel_speed_max)
 
 
 def _targets(tr: Any, memory: tuple[float, ...] | None, memories: list[tuple[float, ...]],

@@ -1,0 +1,122 @@
+"""The envelope against the real simulator (``hybridnav.simulate``), for every supported type.
+
+Dense starts are drawn from the initial box (its corners, its centre and uniform points) and run
+together as one batch with ``initial_poses`` at a small ``dt`` (RK4); every recorded pose must lie
+inside the envelope step containing its time, up to the simulator's own error bound, and a
+``safe: true`` verdict must never meet a simulated collision.
+
+Error bound of the simulator: RK4's local error is ``O(dt^5)`` (negligible here); the stated
+bound is the switching delay — a jump is taken at the first step at which its margin holds, so
+the simulated pose may follow the source mode's flow for up to one step after the continuous
+crossing, and the two flows differ by at most ``2 v_bound`` in position (``2 omega_bound`` in
+heading) — plus the step over which a recorded sample is compared: ``2 dt v_bound`` and
+``2 dt omega_bound``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import hybridnav
+from hybridnav.scenario import build_world, scenario_from_dict
+from hybridnav.verify import verify_scenario
+
+DT = 0.002
+
+CASES = {
+    "move_to_point": dict(
+        controller={"type": "move_to_point", "goal": [2.0, 1.0], "goal_radius": 0.05,
+                    "gains": {"K_v": 0.8, "K_h": 3.0}},
+        limits={"v_max": 1.0, "omega_max": 2.0}, start=[0.0, 0.0, 0.5], half=(0.05, 0.05, 0.02),
+        horizon=1.0, obstacles=[{"circle": {"center": [1.0, -1.0], "radius": 0.3}}], bound=(1.0, 2.0)),
+    "move_to_point_diffdrive": dict(
+        controller={"type": "move_to_point", "goal": [2.0, 1.0], "goal_radius": 0.05,
+                    "gains": {"K_v": 0.3, "K_h": 2.0}},
+        limits={"v_max": 1.0, "omega_max": 6.0}, model="diffdrive", wheels={"radius": 0.05, "track": 0.3, "speed_max": 100.0},
+        start=[0.0, 0.0, 0.4], half=(0.03, 0.03, 0.02), horizon=1.0, obstacles=[], bound=(1.0, 6.3)),
+    "move_to_pose": dict(
+        controller={"type": "move_to_pose", "goal": [2.0, 1.0, 0.0], "goal_radius": 0.05,
+                    "heading_tol": None, "gains": {"K_rho": 1.0, "K_alpha": 4.0, "K_beta": -1.0}},
+        limits={"v_max": 1.0, "omega_max": 3.0}, start=[0.0, 0.0, 0.2], half=(0.03, 0.03, 0.02),
+        horizon=1.0, obstacles=[], bound=(1.0, 3.0)),
+    "follow_line": dict(
+        controller={"type": "follow_line", "line": [0.0, 1.0, -1.0], "speed": 0.8,
+                    "gains": {"K_d": 0.5, "K_h": 1.0}},
+        limits={"v_max": 1.0, "omega_max": 2.0}, start=[0.0, 0.0, 0.3], half=(0.05, 0.05, 0.02),
+        horizon=2.0, obstacles=[{"polygon": {"points": [[1.0, 2.0], [2.0, 2.0], [2.0, 3.0]]}}], bound=(1.0, 2.0)),
+    "follow_circle": dict(
+        controller={"type": "follow_circle", "center": [0.0, 0.0], "radius": 1.0, "frequency": 0.1,
+                    "gains": {"K_p": 1.0, "K_i": 0.5, "K_d": 0.0, "K_h": 3.0, "distance": 0.1}},
+        limits={}, start=[0.5, 0.0, 0.0], half=(0.02, 0.02, 0.01), horizon=1.0, obstacles=[],
+        bound=(3.0, 10.0)),
+    "reactive_limit_cycle": dict(
+        controller={"type": "reactive_limit_cycle", "goal": [10.0, 0.0], "goal_radius": 0.3,
+                    "d_detect": 1.0},
+        limits={"omega_max": 6.0}, start=[2.0, 0.0, 0.0], half=(0.05, 0.05, 0.02),
+        horizon=0.6, obstacles=[{"polygon": {"points": [[4.6, -0.1], [5.4, -0.1], [5.4, 0.7], [4.6, 0.7]]}}],
+        bound=(3.0, 6.0)),
+}
+
+
+def _scenario(case: dict) -> dict:
+    robot = {"name": "r1", "model": case.get("model", "unicycle"), "radius": 0.2, "start": case["start"],
+             "controller": case["controller"]}
+    if case["limits"]:
+        robot["limits"] = case["limits"]
+    if "wheels" in case:
+        robot["wheels"] = case["wheels"]
+    half = case["half"]
+    return {"version": 1, "name": "soundness", "world": {"obstacles": case["obstacles"]}, "robots": [robot],
+            "sim": {"dt": DT, "duration": case["horizon"], "integrator": "rk4", "stop": "duration"},
+            "verify": {"horizon": case["horizon"], "initial_box": {"r1": {"x": half[0], "y": half[1], "theta": half[2]}}}}
+
+
+def _starts(case: dict, random: int, rng: np.random.Generator) -> np.ndarray:
+    c = np.asarray(case["start"], float)
+    h = np.asarray(case["half"], float)
+    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
+    pts = [c, *(c + corners * h), *(c + rng.uniform(-1, 1, (random, 3)) * h)]
+    return np.asarray(pts)
+
+
+def check_against_simulator(name: str, random: int, n_split: int) -> None:
+    case = CASES[name]
+    sc = scenario_from_dict(_scenario(case))
+    verdict = verify_scenario(sc, n_split=n_split)["r1"]
+    env = verdict.envelope
+    assert env is not None and env.complete, (name, verdict.reason)
+    starts = _starts(case, random, np.random.default_rng(5))
+    trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
+    v_bound, w_bound = case["bound"]
+    tol = np.array([2 * DT * v_bound, 2 * DT * v_bound, 2 * DT * w_bound]) + 1e-9
+    t = trace.t
+    keep = t <= env.t1[-1]
+    step = np.minimum(np.searchsorted(env.t1, t[keep], side="left"), env.n_steps - 1)
+    lo, hi = env.lo[step, :3], env.hi[step, :3]
+    pose = trace.pose[:, 0][:, keep]  # (runs, S, 3)
+    below = pose < lo[None] - tol
+    above = pose > hi[None] + tol
+    bad = np.argwhere(below | above)
+    assert bad.size == 0, (name, [(float(t[keep][s]), int(r), int(k), float(pose[r, s, k]),
+                                    float(lo[s, k]), float(hi[s, k])) for r, s, k in bad[:5]])
+    assert verdict.safe is True, (name, verdict.reason)  # every case keeps its distance
+    if verdict.safe is True:
+        world = build_world(sc.spec.world)
+        if not world.is_empty:
+            clearance, _ = world.disc_clearance(pose[..., :2].reshape(-1, 2), 0.2)
+            assert np.min(clearance) >= verdict.min_clearance_lower_bound - 1e-9
+            assert np.min(clearance) > 0
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_simulated_poses_lie_in_the_envelope(name: str) -> None:
+    check_against_simulator(name, random=4, n_split=1)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_simulated_poses_lie_in_the_envelope_dense(name: str) -> None:
+    check_against_simulator(name, random=200, n_split=8)
