@@ -430,19 +430,32 @@ def view(run_dir: Path, out_file: Path | None, scenario_file: Path | None, max_s
               help="Directory for envelope.csv, verdict.json and manifest.json (see above).")
 @click.option("--fail-on", "fail_on", type=click.Choice(["unsafe"]), default=None,
               help="Exit 4 unless every robot is proven safe.")
+@click.option("--export", "export_format", type=click.Choice(["jani", "spaceex"]), default=None,
+              help="Write each robot's closed-loop hybrid automaton instead of verifying: ROBOT.jani "
+                   "(JANI) or ROBOT.xml and ROBOT.cfg (SpaceEx), see docs/export.md.")
 @click.option("--quiet", "-q", is_flag=True, help=_QUIET_HELP)
 @handle_errors
 @_with_output_set_help
-def verify(file: Path, out_dir: Path, fail_on: str | None, quiet: bool) -> None:
+def verify(file: Path, out_dir: Path, fail_on: str | None, export_format: str | None, quiet: bool) -> None:
     """Guaranteed reachability over verify.horizon from verify.initial_box (and supervisor checks)."""
     from hybridnav._progress import progress_bar
     from hybridnav.io import OutputSet, check_out_dir
     from hybridnav.scenario import load_scenario
     from hybridnav.verify import verify_scenario_to_dir
 
+    if export_format is not None and fail_on is not None:
+        raise click.UsageError("--fail-on needs a verification; --export writes the automaton only")
     scenario = load_scenario(file)
     _print_warnings(scenario)
     check_out_dir(out_dir)
+    if export_format is not None:
+        from hybridnav.automaton import export_scenario
+
+        with OutputSet(out_dir, command="verify --export") as outputs:
+            written = export_scenario(scenario, export_format, outputs.staging)
+        for name in written:
+            click.echo(f"wrote {out_dir / name}")
+        return
     robots = scenario.spec.robots
     with progress_bar(f"verify {scenario.name}", total=len(robots), unit="robots", quiet=quiet) as bar:
         def progress(done: int, total: int) -> None:
