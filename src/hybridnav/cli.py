@@ -444,7 +444,7 @@ def verify(file: Path, out_dir: Path, fail_on: str | None, export_format: str | 
     from hybridnav.verify import verify_scenario_to_dir
 
     if export_format is not None and fail_on is not None:
-        raise click.UsageError("--fail-on needs a verification; --export writes the automaton only")
+        raise ScenarioError("needs a verification; --export writes the automaton only", path="--fail-on")
     scenario = load_scenario(file)
     _print_warnings(scenario)
     check_out_dir(out_dir)

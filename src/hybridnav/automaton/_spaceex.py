@@ -49,10 +49,43 @@ class Piece:
     values: tuple[Expr, ...]
 
 
+_FLIP = {"lt": "gt", "le": "ge", "gt": "lt", "ge": "le"}
+
+
+def _compare(op: str, left: Expr, right: Expr) -> Expr:
+    """``left op right`` with a ``min`` / ``max`` operand written as logic (``max(a, b) <= c`` is
+    ``a <= c & b <= c``), which keeps conjunctions in one piece."""
+    if op in _FLIP:
+        if left.op == "neg":  # -a op c  is  a flip(op) -c
+            return _compare(_FLIP[op], left.args[0], apply("neg", right))
+        if right.op == "neg":
+            return _compare(_FLIP[op], apply("neg", left), right.args[0])
+        if left.op == "sub" and right.op == "const" and right.value == 0.0:  # a - b op 0  is  a op b
+            return _compare(op, *left.args)
+        for l, r, o in ((left, right, op), (right, left, _FLIP[op])):
+            if l.op in ("min", "max"):
+                below = o in ("lt", "le")
+                conjunctive = (l.op == "max") == below
+                a, b = (_compare(o, x, r) for x in l.args)
+                return apply("and" if conjunctive else "or", a, b)
+    return apply(op, left, right)
+
+
 def _piecewise_free(e: Expr) -> Expr:
-    """``min``, ``max`` and ``abs`` written as ``ite``."""
-    done: dict[int, Expr] = {}
+    """Comparisons of ``min`` / ``max`` as logic, then the other ``min``, ``max`` and ``abs`` as
+    ``ite``."""
+    logic: dict[int, Expr] = {}
     for node in walk([e]):
+        args = tuple(logic[id(a)] for a in node.args)
+        if node.op in ("const", "var"):
+            logic[id(node)] = node
+        elif node.op in _FLIP:
+            logic[id(node)] = _compare(node.op, *args)
+        else:
+            logic[id(node)] = apply(node.op, *args)
+    done: dict[int, Expr] = {}
+    root = logic[id(e)]
+    for node in walk([root]):
         args = tuple(done[id(a)] for a in node.args)
         if node.op == "min":
             out = apply("ite", apply("le", args[0], args[1]), args[0], args[1])
@@ -65,14 +98,15 @@ def _piecewise_free(e: Expr) -> Expr:
         else:
             out = apply(node.op, *args)
         done[id(node)] = out
-    return done[id(e)]
+    return done[id(root)]
 
 
-def _substitute(roots: tuple[Expr, ...], target: Expr, value: Expr) -> tuple[Expr, ...]:
+def _substitute(roots: tuple[Expr, ...], known: dict[int, bool]) -> tuple[Expr, ...]:
+    """``roots`` with each condition node whose id is in ``known`` replaced by its value."""
     done: dict[int, Expr] = {}
     for node in walk(roots):
-        if node is target:
-            done[id(node)] = value
+        if id(node) in known:
+            done[id(node)] = const(known[id(node)])
         elif node.op in ("const", "var"):
             done[id(node)] = node
         else:
@@ -80,19 +114,60 @@ def _substitute(roots: tuple[Expr, ...], target: Expr, value: Expr) -> tuple[Exp
     return tuple(done[id(r)] for r in roots)
 
 
-def _first_condition(roots: tuple[Expr, ...]) -> Expr | None:
-    for node in walk(roots):
-        if node.op in _COMPARE or node.op == "ne":
-            if not any(n.op == "ite" or n.op in BOOLEAN_OPS for n in walk(node.args)):
-                return node
+def _implied(conditions: tuple[Expr, ...]) -> dict[int, bool]:
+    """What atomic ``conditions`` (assumed true) decide: each of them, and its negation."""
+    known: dict[int, bool] = {}
+    for c in conditions:
+        known[id(c)] = True
+        if c.op in _NEGATION:
+            known[id(apply(_NEGATION[c.op], *c.args))] = False
+    return known
+
+
+def _bound(c: Expr) -> tuple[str, str, float] | None:
+    """``(variable, op, constant)`` of a condition ``variable op constant``."""
+    if c.op in _COMPARE and c.args[0].op == "var" and c.args[1].op == "const":
+        return c.args[0].value, c.op, float(c.args[1].value)
     return None
 
 
-def pieces(roots: tuple[Expr, ...], continuous: set[str], *, what: str) -> list[Piece]:
+def _contradicts(conditions: tuple[Expr, ...], new: Expr) -> bool:
+    """Whether ``new`` and ``conditions`` bound one variable to an empty set (constant bounds)."""
+    b = _bound(new)
+    if b is None:
+        return False
+    lo, lo_open, hi, hi_open = -math.inf, True, math.inf, True
+    for c in (*conditions, new):
+        bc = _bound(c)
+        if bc is None or bc[0] != b[0]:
+            continue
+        _, op, k = bc
+        if op in ("gt", "ge", "eq") and (k > lo or (k == lo and op == "gt")):
+            lo, lo_open = k, op == "gt"
+        if op in ("lt", "le", "eq") and (k < hi or (k == hi and op == "lt")):
+            hi, hi_open = k, op == "lt"
+    return lo > hi or (lo == hi and (lo_open or hi_open))
+
+
+def _first_condition(roots: tuple[Expr, ...]) -> Expr | None:
+    """The first comparison (operands first) with no piecewise value or logic inside."""
+    mixed: dict[int, bool] = {}
+    for node in walk(roots):
+        inner = any(mixed[id(a)] or a.op == "ite" or a.op in BOOLEAN_OPS for a in node.args)
+        mixed[id(node)] = inner
+        if (node.op in _COMPARE or node.op == "ne") and not inner:
+            return node
+    return None
+
+
+def pieces(roots: tuple[Expr, ...], continuous: set[str], *, what: str,
+           assume: tuple[Expr, ...] = ()) -> list[Piece]:
     """The ite-free pieces of ``roots``: every condition decided, the infeasible ones (a boolean
-    root folded to False) dropped. See the module notes for equalities."""
+    root folded to False) dropped; ``assume``: atomic conditions known to hold. See the module
+    notes for equalities."""
     out: list[Piece] = []
-    todo = [((), tuple(_piecewise_free(r) for r in roots))]
+    start = tuple(_piecewise_free(r) for r in roots)
+    todo = [((), _substitute(start, _implied(assume)) if assume else start)]
     while todo:
         conditions, values = todo.pop()
         if any(v.op == "const" and v.value is False for v in values):
@@ -114,7 +189,11 @@ def pieces(roots: tuple[Expr, ...], continuous: set[str], *, what: str) -> list[
         else:
             branches = [(c, True), (apply(_NEGATION[c.op], a, b), False)]
         for condition, value in branches:
-            todo.append(((*conditions, condition), _substitute(values, c, const(value))))
+            if _contradicts(conditions, condition):
+                continue
+            known = _implied((condition,))
+            known[id(c)] = value
+            todo.append(((*conditions, condition), _substitute(values, known)))
     return out[::-1]
 
 
@@ -196,10 +275,16 @@ def to_spaceex(automaton: ClosedLoopAutomaton) -> tuple[str, str]:
     for edge in a.edges:
         assigned = list(edge.assignments)
         roots = (edge.guard, *(edge.assignments[n] for n in assigned))
-        for piece in pieces(roots, continuous, what=f"transition {edge.reason} from {edge.source}"):
-            assignments = dict(zip(assigned, piece.values[1:]))
-            for source, _ in location_ids[edge.source]:
-                for target, _ in location_ids[edge.target]:  # the target piece's invariant selects
+        for source, source_piece in location_ids[edge.source]:
+            for piece in pieces(roots, continuous, what=f"transition {edge.reason} from {edge.source}",
+                                assume=source_piece.conditions):
+                assignments = dict(zip(assigned, piece.values[1:]))
+                known = _implied((*source_piece.conditions, *piece.conditions))
+                for target, target_piece in location_ids[edge.target]:
+                    # without a reset the state is unchanged: skip target pieces it cannot be in
+                    if not assignments and any(v.op == "const" and v.value is False for v in
+                                               _substitute(target_piece.conditions, known)):
+                        continue
                     _transition(component, source, target, edge.reason, piece.conditions, assignments)
     model = ET.tostring(root, encoding="unicode", xml_declaration=False)
     xml = '<?xml version="1.0" encoding="UTF-8"?>\n' + model + "\n"
