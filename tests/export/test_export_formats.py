@@ -17,6 +17,7 @@ from hybridnav.automaton import closed_loop_automaton, to_jani, to_spaceex
 from hybridnav.automaton._jani import dumps, jani_expression
 from hybridnav.automaton._spaceex import pieces
 from hybridnav.cli import cli
+from hybridnav.errors import ScenarioError
 from hybridnav.laws._symbolic import evaluate, symbolic_xp, var
 from hybridnav.scenario import load_scenario
 
@@ -26,12 +27,29 @@ EXPORTED = ["000-reactive-limit-cycle", "001-tracking-hard", "001-tracking-regul
 SX = "{http://www-verimag.imag.fr/xml-namespaces/sspaceex}"
 
 
+#: Types with no bundled scenario that exports (move_to_pose's has rate limits), as mappings.
+MAPPINGS = {
+    "move-to-pose": {
+        "version": 1, "name": "move-to-pose",
+        "robots": [{"name": "robot", "model": "unicycle", "start": [0.0, 0.0, 0.0], "limits": {"omega_max": 2.0},
+                    "controller": {"type": "move_to_pose", "goal": [2.0, 1.5, 0.5]}}],
+    },
+    "open-loop": {
+        "version": 1, "name": "open-loop",
+        "robots": [{"name": "robot", "model": "dynamic_unicycle", "start": [0.0, 0.0, 0.0],
+                    "controller": {"type": "open_loop", "v": [[0.0, 0.3], [0.5, -0.2]], "omega": 0.4}}],
+    },
+}
+EXPORTED += list(MAPPINGS)
+
+
 def _automaton(name: str, index: int = 0):
-    return closed_loop_automaton(load_scenario(SCENARIOS / f"{name}.yaml"), index)
+    source = MAPPINGS.get(name, SCENARIOS / f"{name}.yaml")
+    return closed_loop_automaton(load_scenario(source), index)
 
 
 def _env(automaton, rng, n=300):
-    ranges = {"x": (-1.0, 11.0), "y": (-2.0, 2.0), "theta": (-4.0, 4.0)}
+    ranges = {"x": (-1.0, 11.0), "y": (-2.0, 2.0), "theta": (-4.0, 4.0), "t": (0.0, 2.0)}
     env = {}
     for v in automaton.variables:
         lo, hi = ranges.get(v.name, (-1.0, 1.0))
@@ -112,7 +130,7 @@ def _flow_terms(e):
     return {}
 
 
-@pytest.mark.parametrize("name", ["000-reactive-limit-cycle", "001-tracking-regularized", "002-follow-circle"])
+@pytest.mark.parametrize("name", EXPORTED)
 def test_jani_round_trips_through_momba(name):
     momba_jani = pytest.importorskip("momba.jani")
     automaton = _automaton(name)
@@ -242,3 +260,15 @@ def test_uncertain_gains_become_parameters():
     # wheel-speed saturation: far away the speed is R * w_max, whatever K_v
     assert np.asarray(evaluate(flow, far)).item() == pytest.approx(0.021 * 14.95)
     assert np.asarray(evaluate(flow, near)).item() == pytest.approx(0.4 * math.hypot(0.1, 0.0))
+
+
+def test_waypoint_tracking_is_refused_with_the_reason():
+    scenario = load_scenario({
+        "version": 1, "name": "waypoints",
+        "robots": [{"name": "robot", "model": "unicycle", "start": [0.0, 0.0, 0.0],
+                    "controller": {"type": "tracking_limit_cycle", "speed": 0.5, "switching": "hard",
+                                   "reference": {"waypoints": [[0.0, 0.0], [3.0, 0.0], [3.0, 3.0]]}}}],
+    })
+    with pytest.raises(ScenarioError, match="perception") as err:
+        closed_loop_automaton(scenario, 0)
+    assert err.value.path == "robots[0].controller"
