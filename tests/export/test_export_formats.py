@@ -18,7 +18,7 @@ from hybridnav.automaton._jani import dumps, jani_expression
 from hybridnav.automaton._spaceex import pieces
 from hybridnav.cli import cli
 from hybridnav.errors import ScenarioError
-from hybridnav.laws._symbolic import evaluate, symbolic_xp, var
+from hybridnav.laws.symbolic import evaluate, symbolic_xp, var
 from hybridnav.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"

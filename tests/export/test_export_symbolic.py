@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hybridnav.laws import lower
-from hybridnav.laws._symbolic import Expr, apply, const, evaluate, symbolic_xp, var
+from hybridnav.laws.symbolic import Expr, apply, const, evaluate, symbolic_xp, var
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 

@@ -1,7 +1,7 @@
 """The closed-loop hybrid automaton of a scenario's robot, from the controller's definition.
 
 Every flow, guard, reset and initial value is the controller's own law (and the robot model's
-laws) lowered to expressions (:mod:`hybridnav.laws._symbolic`), so the exported automaton is the
+laws) lowered to expressions (:mod:`hybridnav.laws.symbolic`), so the exported automaton is the
 system the simulator runs:
 
 - **variables**: the robot state (``x, y, theta`` and, for ``dynamic_unicycle``, ``v, omega``),
@@ -40,7 +40,7 @@ import numpy as np
 
 from hybridnav.errors import ScenarioError
 from hybridnav.laws import TIME, lower
-from hybridnav.laws._symbolic import Expr, apply, const, is_const, symbolic_xp, var
+from hybridnav.laws.symbolic import Expr, apply, const, is_const, symbolic_xp, var
 
 __all__ = ["Variable", "Location", "Edge", "UnsafeRegion", "ClosedLoopAutomaton", "closed_loop_automaton",
            "scenario_automata"]
@@ -260,13 +260,12 @@ def closed_loop_automaton(scenario: Any, index: int) -> ClosedLoopAutomaton:
         What the entry uses that the export cannot write (see the module notes).
     """
     from hybridnav.hybrid import DefinedController
-    from hybridnav.scenario import build_world
-    from hybridnav.scenario._build import build_group
+    from hybridnav.scenario import build_groups, build_world
 
     spec = scenario.spec
     robot, config = spec.robots[index], scenario.controllers[index]
     world = build_world(spec.world)
-    group = build_group(robot, config, world, scenario.robot_names)
+    group = build_groups(scenario, world)[index]
     controller, model = group.controller, group.model
     if not isinstance(controller, DefinedController):
         raise _refuse(f"controller type {config.type!r} is not declared as a definition yet (exported: the "

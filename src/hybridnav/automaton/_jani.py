@@ -27,7 +27,7 @@ import math
 from typing import Any
 
 from hybridnav.automaton._build import ClosedLoopAutomaton
-from hybridnav.laws._symbolic import Expr, apply, const, walk
+from hybridnav.laws.symbolic import Expr, apply, const, walk
 
 __all__ = ["to_jani", "jani_expression", "BIG"]
 

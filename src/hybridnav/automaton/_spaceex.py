@@ -28,7 +28,7 @@ from typing import Any
 
 from hybridnav.automaton._build import ClosedLoopAutomaton
 from hybridnav.errors import ScenarioError
-from hybridnav.laws._symbolic import BOOLEAN_OPS, Expr, apply, const, walk
+from hybridnav.laws.symbolic import BOOLEAN_OPS, Expr, apply, const, walk
 
 __all__ = ["to_spaceex", "MAX_PIECES", "Piece"]
 

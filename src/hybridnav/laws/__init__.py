@@ -12,12 +12,14 @@ mathematical function from the module-level name ``xp``::
 
 Written this way the same source runs batched on NumPy (the reference), on Python floats for
 single runs, compiled by numba inside generated closed-loop kernels, and on intervals in the
-verifier: :func:`lower` rebinds ``xp``.
+verifier: :func:`lower` rebinds ``xp``. Lowered to :data:`symbolic_xp` (:mod:`hybridnav.laws.symbolic`)
+a law returns expression trees, from which the closed-loop automaton is exported.
 """
 
 from hybridnav.laws._definition import AT_GOAL, TIME, Definition, ModeDef, NoParameters, TransitionDef
 from hybridnav.laws._lower import is_law, law, lower
 from hybridnav.laws._namespaces import numba_xp, numpy_xp, scalar_xp
+from hybridnav.laws.symbolic import symbolic_xp
 
 #: The namespace laws see when called directly: NumPy.
 xp = numpy_xp
@@ -35,5 +37,6 @@ __all__ = [
     "numba_xp",
     "numpy_xp",
     "scalar_xp",
+    "symbolic_xp",
     "xp",
 ]
