@@ -132,3 +132,24 @@ def test_wrap_angle_and_where_evaluate_like_numpy():
     piece = symbolic_xp.where(var("a") > 0.0, var("a"), -2.0 * var("a"))
     assert isinstance(piece, Expr) and piece.op == "ite"
     np.testing.assert_array_equal(evaluate(piece, {"a": a}), np.where(a > 0, a, -2 * a))
+
+
+def test_a_wrong_symbolic_function_is_caught():
+    """The comparison above is not vacuous: a namespace whose wrap_angle forgets to wrap gives
+    another heading command on random states."""
+    import types
+
+    from hybridnav.controllers.point import MOVE_TO_POINT, MoveToPointParams
+
+    broken = types.SimpleNamespace(**{**vars(symbolic_xp), "wrap_angle": lambda a: a, "name": "symbolic-broken"})
+    p = MoveToPointParams(2.0, 1.5, 0.1, 0.5, 4.0)
+    rng = np.random.default_rng(0)
+    x = np.stack([rng.uniform(-3, 3, 200), rng.uniform(-3, 3, 200), rng.uniform(-4, 4, 200)])
+    env = dict(zip(("x", "y", "theta"), x))
+    flow = MOVE_TO_POINT.modes[0].flow
+    symbols = (var("x"), var("y"), var("theta"))
+    expected = flow(x, None, None, p)[1]
+    good = evaluate(lower(flow, symbolic_xp)(symbols, (), None, p)[1], env)
+    bad = evaluate(lower(flow, broken)(symbols, (), None, p)[1], env)
+    np.testing.assert_allclose(good, expected, rtol=1e-12)
+    assert not np.allclose(bad, expected)
