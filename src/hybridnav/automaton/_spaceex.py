@@ -243,9 +243,10 @@ def to_spaceex(automaton: ClosedLoopAutomaton) -> tuple[str, str]:
     root = ET.Element(f"{{{_NAMESPACE}}}sspaceex", {"version": "0.2", "math": "SpaceEx"})
     component = ET.SubElement(root, f"{{{_NAMESPACE}}}component", {"id": a.name})
     for v in a.variables:
+        # discrete memory and uncertain gains too are variables (an interval of values at the
+        # start), held by a zero derivative
         ET.SubElement(component, f"{{{_NAMESPACE}}}param", {
-            "name": v.name, "type": "real", "local": "false", "d1": "1", "d2": "1",
-            "dynamics": "any" if v.kind == "continuous" else "const" if v.role == "parameter" else "any"})
+            "name": v.name, "type": "real", "local": "false", "d1": "1", "d2": "1", "dynamics": "any"})
     labels = sorted({e.reason for e in a.edges} | {"piece"})
     for label in labels:
         ET.SubElement(component, f"{{{_NAMESPACE}}}param", {"name": label, "type": "label", "local": "false"})
@@ -253,8 +254,7 @@ def to_spaceex(automaton: ClosedLoopAutomaton) -> tuple[str, str]:
     location_ids: dict[str, list[tuple[int, Piece]]] = {}
     next_id = 1
     for loc in a.locations:
-        # the discrete variables hold still: their derivative is 0 in every location
-        flow_names = [n for n in names if n in loc.flow or a.variable(n).role != "parameter"]
+        flow_names = names  # the discrete variables hold still: their derivative is 0
         roots = tuple(loc.flow.get(n, const(0.0)) for n in flow_names) + (loc.invariant,)
         location_ids[loc.name] = []
         for piece in pieces(roots, continuous, what=f"location {loc.name}"):
