@@ -15,7 +15,12 @@ mode in polar coordinates about the target), see docs/verification.md "Measured"
 pure-Python Lohner reached 1.3/2.1/1.4 on the attraction mode alone after 121 s with splitting;
 immrax (not validated) 4.8–11.7 s for 1.26/1.25/1.11 (PERFORMANCE.md).
 
-Run: ``.venv/bin/python benchmarks/bench_verify.py [--samples 150] [--splits 1,8,32]``.
+Scenes per controller type (``--types``): each verified through its definition
+(``hybridnav.verify.verify_scenario``) over a 10 s horizon, against the hull at the horizon of
+``hybridnav.simulate`` runs (RK4, dt = 0.002) from the box's corners, centre and uniform starts;
+CPU seconds of the verification (the machine is shared: CPU time, not wall time).
+
+Run: ``.venv/bin/python benchmarks/bench_verify.py [--samples 150] [--splits 1,8,32] [--types]``.
 """
 
 from __future__ import annotations
@@ -46,12 +51,67 @@ def monte_carlo_hull(system, box: Box, samples: int) -> tuple[np.ndarray, np.nda
     return end.min(axis=0), end.max(axis=0), int(states.shape[0])
 
 
+TYPE_SCENES = {
+    "move_to_point": ({"type": "move_to_point", "goal": [4.0, 2.0], "goal_radius": 0.01,
+                       "gains": {"K_v": 0.5, "K_h": 3.0}}, {"v_max": 1.0, "omega_max": 2.0}, [0.0, 0.0, 0.3]),
+    "move_to_pose": ({"type": "move_to_pose", "goal": [4.0, 2.0, 0.0], "goal_radius": 0.01, "heading_tol": None,
+                      "gains": {"K_rho": 0.5, "K_alpha": 3.0, "K_beta": -1.0}}, {"v_max": 1.0, "omega_max": 3.0},
+                     [0.0, 0.0, 0.2]),
+    "follow_line": ({"type": "follow_line", "line": [0.0, 1.0, -1.0], "speed": 0.8,
+                     "gains": {"K_d": 0.5, "K_h": 1.0}}, {"v_max": 1.0, "omega_max": 2.0}, [0.0, 0.0, 0.3]),
+    "follow_circle": ({"type": "follow_circle", "center": [0.0, 0.0], "radius": 1.0, "frequency": 0.05,
+                       "gains": {"K_p": 1.0, "K_i": 0.5, "K_d": 0.0, "K_h": 3.0, "distance": 0.1}}, {},
+                      [0.5, 0.0, 0.0]),
+}
+
+
+def type_scenes(samples: int, horizon: float, n_split: int) -> None:
+    """Width ratio at the horizon and CPU time of each controller type's scene."""
+    import hybridnav
+    from hybridnav.scenario import scenario_from_dict
+    from hybridnav.verify import verify_scenario
+
+    half = np.array([0.05, 0.05, 0.02])
+    print(f"\nper type: {horizon} s, half-widths {half.tolist()}, N_split = {n_split}; "
+          f"Monte Carlo: hybridnav.simulate (RK4, dt 0.002), {samples} uniform starts + corners + centre")
+    print(f"{'type':>14} {'cpu (s)':>8}  ratio x / y / theta   verdict")
+    rng = np.random.default_rng(0)
+    for name, (controller, limits, start) in TYPE_SCENES.items():
+        robot = {"name": "r1", "model": "unicycle", "radius": 0.2, "start": start, "controller": controller}
+        if limits:
+            robot["limits"] = limits
+        doc = {"version": 1, "name": f"bench-{name}", "world": {"obstacles": []}, "robots": [robot],
+               "sim": {"dt": 0.002, "duration": horizon, "integrator": "rk4", "stop": "duration"},
+               "verify": {"horizon": horizon, "initial_box": {"r1": dict(zip("x y theta".split(), half.tolist()))}}}
+        sc = scenario_from_dict(doc)
+        t = time.process_time()
+        v = verify_scenario(sc, n_split=n_split)["r1"]
+        cpu = time.process_time() - t
+        c = np.asarray(start, float)
+        corners = np.array([[a, b, d] for a in (-1, 1) for b in (-1, 1) for d in (-1, 1)], float)
+        starts = np.concatenate([c[None], c + corners * half, c + rng.uniform(-1, 1, (samples, 3)) * half])
+        trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
+        end = trace.pose[:, 0, -1]
+        mc = end.max(axis=0) - end.min(axis=0)
+        env = v.envelope
+        if env is not None and env.complete:
+            ratio = " / ".join(f"{r:.2f}" for r in (env.end_hi[-1, :3] - env.end_lo[-1, :3]) / mc)
+        else:
+            ratio = "-"
+        print(f"{name:>14} {cpu:>8.2f}  {ratio:<20} safe={v.safe}" + (f" ({v.reason})" if v.reason else ""))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=150, help="uniform Monte Carlo samples")
     ap.add_argument("--splits", default="1,8,32", help="initial splits to time")
     ap.add_argument("--tol", type=float, default=1e-5, help="remainder tolerance per unit time")
+    ap.add_argument("--types", action="store_true", help="only the per-type scenes")
+    ap.add_argument("--horizon", type=float, default=10.0, help="horizon of the per-type scenes (s)")
     args = ap.parse_args()
+    if args.types:
+        type_scenes(args.samples, args.horizon, 8)
+        return
     system = reactive_limit_cycle_system(GOAL, OBSTACLES, robot_radius=0.2, d_detect=1.0,
                                          goal_radius=0.3)
     box = Box.around(START, HALF)
