@@ -472,7 +472,11 @@ def verify(file: Path, out_dir: Path, fail_on: str | None, export_format: str | 
         click.echo(f"{name} supervisor: controllable={s.get('controllable')} nonblocking={s.get('nonblocking')} "
                    f"forbidden_reachable={s.get('forbidden_reachable')}")
     click.echo(f"wrote {out_dir}")
-    if fail_on == "unsafe" and not all(r["safe"] is True for r in verdict["robots"].values()):
+    robots = verdict["robots"].values()
+    if not verdict.get("supervisors") and all((r.get("reason") or "").startswith("not supported") for r in robots):
+        raise ScenarioError("nothing in the scenario can be verified: "
+                            + "; ".join(f"{n}: {r['reason']}" for n, r in verdict["robots"].items()), file=str(file))
+    if fail_on == "unsafe" and not all(r["safe"] is True for r in robots):
         raise CheckFailed("not every robot was proven safe")
 
 

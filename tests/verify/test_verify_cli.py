@@ -27,3 +27,35 @@ def test_fail_on_unsafe_exits_4_when_not_proven(tmp_path):
     result = CliRunner().invoke(cli, ["verify", str(scenario_path("004-case-1")), "--out", str(tmp_path),
                                       "--fail-on", "unsafe"])
     assert result.exit_code == 4
+
+
+def test_nothing_verifiable_exits_2(tmp_path):
+    """docs/format.md: ``verify`` exits 2 only when nothing in the scenario can be verified."""
+    import yaml
+
+    doc = {"version": 1, "name": "open-loop", "robots": [{"name": "r1", "model": "unicycle", "start": [0, 0, 0],
+                                                          "controller": {"type": "open_loop", "v": 0.4, "omega": 0.2}}]}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    result = CliRunner().invoke(cli, ["verify", str(path), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2, result.output
+    assert "nothing in the scenario can be verified" in result.output and "open_loop" in result.output
+
+
+def test_move_to_point_is_verified_end_to_end(tmp_path):
+    """A Corke law through the CLI: a proved verdict and the envelope file."""
+    import yaml
+
+    doc = {"version": 1, "name": "mtp", "world": {"obstacles": [{"circle": {"center": [1.0, -1.0], "radius": 0.3}}]},
+           "robots": [{"name": "r1", "model": "unicycle", "radius": 0.2, "start": [0, 0, 0.5],
+                       "limits": {"v_max": 1.0, "omega_max": 2.0},
+                       "controller": {"type": "move_to_point", "goal": [2.0, 1.0], "gains": {"K_v": 0.8, "K_h": 3.0}}}],
+           "verify": {"horizon": 0.5, "initial_box": {"r1": {"x": 0.02, "y": 0.02, "theta": 0.01}}}}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    result = CliRunner().invoke(cli, ["verify", str(path), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    verdict = json.loads((tmp_path / "out" / "verdict.json").read_text())["robots"]["r1"]
+    assert verdict["safe"] is True and verdict["min_clearance_lower_bound"] > 0
+    header = (tmp_path / "out" / "envelope.csv").read_text().splitlines()[0]
+    assert header == "robot,t0,t1,x_lo,x_hi,y_lo,y_hi,theta_lo,theta_hi,modes"
