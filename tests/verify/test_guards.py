@@ -125,3 +125,37 @@ def test_contraction_keeps_every_zero_of_the_margin(reason, source, chart_of) ->
                 assert alive[b], "a box holding zeros of the margin was dropped"
                 assert np.all((z >= c_lo[b] - 1e-9) & (z <= c_hi[b] + 1e-9)), (b, k)
     assert found > 100 and shrunk > 0
+
+
+def test_reactive_selection_hint_holds_wherever_the_reset_chooses() -> None:
+    """The hint that replaces ``enter_avoidance``'s interval image: wherever the guard holds and
+    the reset picks ``(i, direction)``, the hint's margin for it is >= 0 (so no real entry is
+    dropped), and the avoided obstacle's ``obstacle_cleared`` margin is < 0 (the invariant exit
+    hint: avoidance is entered only where it does not fire)."""
+    from hybridnav.controllers.limit_cycle import influence_radius
+    from hybridnav.controllers.reactive import ReactiveParams, blocking, cleared_margin, enter_avoidance
+    from hybridnav.verify._reactive import reactive_hints
+
+    rng = np.random.default_rng(4)
+    circles = np.array([[4.0, 0.4, 0.5], [6.0, -0.5, 0.4], [5.0, 1.5, 0.6]])
+    table = np.column_stack([circles, influence_radius(0.2, circles[:, 2], 0.3)])
+    hints = reactive_hints(3, 1.5)
+    params = ReactiveParams(10.0, 0.0, 0.1, 0.5, 0.15, 4.0, 0.4, 1.5, table)
+    flat = {"goal_x": 10.0, "goal_y": 0.0}
+    flat.update({f"obstacles[{i},{k}]": float(table[i, k]) for i in range(3) for k in range(4)})
+    n = 20000
+    x = (rng.uniform(0.0, 9.0, n), rng.uniform(-3.0, 3.0, n), rng.uniform(-np.pi, np.pi, n))
+    holds = blocking(x, (), None, params) > 0
+    index, direction = enter_avoidance(x, (), None, params)
+    assert holds.sum() > 1000
+    for i in range(3):
+        for d in (1.0, -1.0):
+            chosen = holds & (index == i) & (direction == d)
+            if not chosen.any():
+                continue
+            sel = hints.selection("obstacle_blocking", (float(i), d))
+            m = np.asarray(sel(x, flat, nxp)) * np.ones(n)
+            assert np.all(m[chosen] >= 0.0), (i, d)
+            z = (np.full(n, float(i)), np.full(n, d))
+            assert np.all(np.asarray(cleared_margin(x, z, None, params))[chosen] < 0.0)
+    assert hints.selection("obstacle_blocking", (-1.0, 0.0)) is False
