@@ -212,6 +212,23 @@ class _Loop:
         self.layout = layout
         self.parameters = parameters
         self.model = model
+        self._recent: dict[Any, Any] = {}  # the last evaluations on intervals (see call)
+
+    def call(self, law: Any, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any], xp: Any) -> Any:
+        """``law`` lowered for ``xp`` on the components; on intervals the last few results are
+        reused (the edges of one transition, and the invariants of its targets, evaluate the same
+        margin law on the same boxes)."""
+        fn = lower(law, _namespace(xp))
+        if xp is not ixp:
+            return fn(*self.args(w, memory, p))
+        key = (id(law), memory, _content(w), _content(tuple(p.values())))
+        hit = self._recent.get(key)
+        if hit is None:
+            hit = fn(*self.args(w, memory, p))
+            if len(self._recent) >= 16:
+                self._recent.pop(next(iter(self._recent)))
+            self._recent[key] = hit
+        return hit
 
     def args(self, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any]) -> tuple[Any, ...]:
         x, z, y = self.layout.split(w, memory)
@@ -220,7 +237,7 @@ class _Loop:
     def command(self, flow: Any, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any],
                 xp: Any) -> tuple[Any, ...]:
         """``(v, omega, zdot_0, ...)`` of the law (before the robot's limits)."""
-        out = lower(flow, _namespace(xp))(*self.args(w, memory, p))
+        out = self.call(flow, w, memory, p, xp)
         return tuple(out) if isinstance(out, tuple) else (out,)
 
     def field(self, flow: Any, saturation: tuple[tuple[str, int], ...], memory: tuple[float, ...] | None):
@@ -265,7 +282,7 @@ class _Loop:
 
     def guard(self, margin_law: Any, memory: tuple[float, ...] | None, select: Any):
         def guard(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
-            m = lower(margin_law, _namespace(xp))(*self.args(w, memory, p))
+            m = self.call(margin_law, w, memory, p, xp)
             if select is not None:
                 m = _namespace(xp).minimum(m, select(w, p, xp))
             return m
@@ -278,7 +295,7 @@ class _Loop:
         layout = self.layout
 
         def select(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
-            out = lower(reset, _namespace(xp))(*self.args(w, memory, p))
+            out = self.call(reset, w, memory, p, xp)
             out = tuple(out) if isinstance(out, tuple) else (out,)
             cond = True
             for k, col in enumerate(layout.discrete):
@@ -286,6 +303,20 @@ class _Loop:
             return _namespace(xp).where(cond, _BIG, -_BIG)
 
         return select
+
+
+def _content(values: Sequence[Any]) -> tuple[Any, ...]:
+    """A hashable image of interval, Taylor-series and float components (their exact ends)."""
+    out: list[Any] = []
+    for v in values:
+        if isinstance(v, (int, float)):
+            out.append(float(v))
+        elif hasattr(v, "lo"):
+            out.append((type(v).__name__, v.lo.shape, v.lo.tobytes(), v.hi.tobytes()))
+        else:
+            a = np.asarray(v)
+            out.append((a.dtype.str, a.shape, a.tobytes()))
+    return tuple(out)
 
 
 def _value(a: Any) -> Any:
