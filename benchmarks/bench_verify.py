@@ -52,9 +52,9 @@ def monte_carlo_hull(system, box: Box, samples: int) -> tuple[np.ndarray, np.nda
 
 
 TYPE_SCENES = {
-    "move_to_point": ({"type": "move_to_point", "goal": [4.0, 2.0], "goal_radius": 0.01,
+    "move_to_point": ({"type": "move_to_point", "goal": [9.0, 4.0], "goal_radius": 0.01,
                        "gains": {"K_v": 0.5, "K_h": 3.0}}, {"v_max": 1.0, "omega_max": 2.0}, [0.0, 0.0, 0.3]),
-    "move_to_pose": ({"type": "move_to_pose", "goal": [4.0, 2.0, 0.0], "goal_radius": 0.01, "heading_tol": None,
+    "move_to_pose": ({"type": "move_to_pose", "goal": [9.0, 4.0, 0.0], "goal_radius": 0.01, "heading_tol": None,
                       "gains": {"K_rho": 0.5, "K_alpha": 3.0, "K_beta": -1.0}}, {"v_max": 1.0, "omega_max": 3.0},
                      [0.0, 0.0, 0.2]),
     "follow_line": ({"type": "follow_line", "line": [0.0, 1.0, -1.0], "speed": 0.8,

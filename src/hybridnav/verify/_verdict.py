@@ -212,7 +212,8 @@ def world_clearance_lower_bound(envelope: Envelope, world: Any, robot_radius: fl
 
     The signed distance is 1-Lipschitz, so over a box it is at least its value at the centre
     minus the half-diagonal; that value, computed in floating point, is lowered by a relative
-    ``1e-9`` (far above its rounding error).
+    ``1e-9`` (far above its rounding error). A world of circles only (no polygon, segment or
+    wall) gets the exact interval distance of :func:`clearance_lower_bound`.
 
     Parameters
     ----------
@@ -228,6 +229,8 @@ def world_clearance_lower_bound(envelope: Envelope, world: Any, robot_radius: fl
     """
     if world is None or world.is_empty or not envelope.boxes:
         return math.inf
+    if world.edges.shape[0] == 0:  # circles only: the exact interval distance is tighter
+        return clearance_lower_bound(envelope, world.circles, robot_radius)
     lo = np.concatenate([b[0] for b in envelope.boxes])[:, :2]
     hi = np.concatenate([b[1] for b in envelope.boxes])[:, :2]
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
