@@ -38,22 +38,34 @@ GRID_FROM_ROBOTS = 32
 
 @dataclass
 class _Noise:
-    """Per-run standard-normal draws for one sensor of one group, refilled in blocks."""
+    """Per-run standard-normal draws for one sensor of one group, refilled in blocks from each
+    run's own generator (a restarted run starts a fresh block)."""
 
     engine: Any  # gives .rngs, one generator per run
     shape: tuple[int, int]  # (count, K)
-    block: np.ndarray | None = None
-    pos: int = _NOISE_BLOCK
+    block: np.ndarray | None = None  # (_NOISE_BLOCK, runs, count, K)
+    pos: np.ndarray | None = None  # (runs,) next row of each run's block
 
-    def next(self) -> np.ndarray:
-        if self.pos >= _NOISE_BLOCK:
-            count, k = self.shape
-            self.block = np.stack([g.standard_normal((_NOISE_BLOCK, count, k)) for g in self.engine.rngs], axis=1)
-            self.pos = 0
-        assert self.block is not None
-        out = self.block[self.pos].reshape(-1, self.shape[1])
-        self.pos += 1
+    def next(self, runs: np.ndarray | None = None) -> np.ndarray:
+        """The next draws ``(len(runs) * count, K)`` of the runs ``runs`` (all by default)."""
+        rngs = self.engine.rngs
+        if self.block is None:
+            self.block = np.empty((_NOISE_BLOCK, len(rngs), *self.shape))
+            self.pos = np.full(len(rngs), _NOISE_BLOCK)
+        assert self.pos is not None
+        runs = np.arange(len(rngs)) if runs is None else runs
+        stale = runs[self.pos[runs] >= _NOISE_BLOCK]
+        for run in stale.tolist():
+            self.block[:, run] = rngs[run].standard_normal((_NOISE_BLOCK, *self.shape))
+        self.pos[stale] = 0
+        out = self.block[self.pos[runs], runs].reshape(-1, self.shape[1])
+        self.pos[runs] += 1
         return out
+
+    def restart(self, runs: np.ndarray) -> None:
+        """The runs ``runs`` draw a fresh block from their (new) generators next."""
+        if self.pos is not None:
+            self.pos[runs] = _NOISE_BLOCK
 
 
 @dataclass
@@ -107,6 +119,14 @@ class _GroupState:
     @property
     def model(self) -> Any:
         return self.group.model
+
+
+#: Each robot's online metrics (``_GroupState`` fields) at the start of its run.
+_METRICS_AT_START: dict[str, float] = {
+    "min_clear": np.inf, "t_collision": np.nan, "path_length": 0.0, "switches": 0, "t_goal": np.nan,
+    "switch_times": -np.inf, "lyap_prev": np.nan, "lyap_increases": 0, "max_lyap_increase": 0.0,
+    "first_increase_t": np.nan, "min_dwell": np.inf, "last_switch_t": np.nan, "initial_lyapunov": np.nan,
+}
 
 
 def _sample_starts(group: Any, rngs: list[np.random.Generator]) -> np.ndarray:
@@ -222,6 +242,7 @@ class _Engine:
             offset += group.count
         self.has_goal = np.array([st.controller.goal_radius is not None for st in self.states for _ in range(st.group.count)])
         self._records: list[tuple[float, list[np.ndarray]]] = []
+        self.keep_history = True  # samples and events for the trace (off once runs are restarted)
         self.n_recorded = np.zeros(runs, dtype=np.int64)
 
     # ------------------------------------------------------------------ set-up
@@ -237,13 +258,7 @@ class _Engine:
         hold = int(round(ctrl.period / self.dt)) if ctrl.period is not None else 0
         runs, count = self.runs, group.count
         n = runs * count
-        if self.initial_poses is not None:
-            poses = np.asarray(self.initial_poses, float)[:, offset:offset + count].reshape(n, 3)
-        elif count == 1 or not np.any(group.start_box > 0):
-            poses = np.tile(group.start, (n, 1))
-        else:
-            poses = _sample_starts(group, self.rngs)
-        x = model.initial_state(poses)
+        x = model.initial_state(self._start_poses(group, offset, np.arange(runs)))
         mode_names = ctrl.automaton.mode_names
         st = _GroupState(
             group=group, offset=offset, runs=runs, x=x, z=np.zeros((n, ctrl.nz)), q=np.zeros(n, np.int64),
@@ -257,20 +272,19 @@ class _Engine:
             sensor = group.sensors[name]
             if sensor.noise_std > 0:
                 st.noises[name] = _Noise(self, (count, len(sensor.rays)))
-        st.min_clear = np.full(n, np.inf)
-        st.t_collision = np.full(n, np.nan)
+        for name, value in _METRICS_AT_START.items():
+            setattr(st, name, np.full((n, self.sim.zeno_switches) if name == "switch_times" else n, value))
         st.collision_with = [None] * n
-        st.path_length = np.zeros(n)
-        st.switches = np.zeros(n, np.int64)
-        st.t_goal = np.full(n, np.nan)
-        st.switch_times = np.full((n, self.sim.zeno_switches), -np.inf)
-        st.lyap_prev = np.full(n, np.nan)
-        st.lyap_increases = np.zeros(n, np.int64)
-        st.max_lyap_increase = np.zeros(n)
-        st.first_increase_t = np.full(n, np.nan)
-        st.min_dwell = np.full(n, np.inf)
-        st.last_switch_t = np.full(n, np.nan)
         return st
+
+    def _start_poses(self, group: Any, offset: int, runs: np.ndarray) -> np.ndarray:
+        """Start poses ``(len(runs) * count, 3)`` of a group's robots in the runs ``runs``."""
+        n = runs.size * group.count
+        if self.initial_poses is not None:
+            return np.asarray(self.initial_poses, float)[runs, offset:offset + group.count].reshape(n, 3)
+        if group.count == 1 or not np.any(group.start_box > 0):
+            return np.tile(group.start, (n, 1))
+        return _sample_starts(group, [self.rngs[run] for run in runs.tolist()])
 
     @property
     def rngs(self) -> list[np.random.Generator]:
@@ -382,9 +396,14 @@ class _Engine:
         held = False
         first_ctx = st.cached_ctx
         if st.hold_steps:
-            if k % st.hold_steps == 0:
+            due = (k - self.k0[st.run_of]) % st.hold_steps == 0  # each run samples from its own start
+            if due.any():
                 ctx = first_ctx if first_ctx is not None else self._context(st, t, st.x, st.z, snap, discs)
-                st.held_u, st.held_zdot = self._flow(st, ctx, st.q)
+                u, zdot = self._flow(st, ctx, st.q)
+                if due.all():
+                    st.held_u, st.held_zdot = u, zdot
+                else:
+                    st.held_u, st.held_zdot = np.where(due[:, None], u, st.held_u), np.where(due[:, None], zdot, st.held_zdot)
             held = True
         x, z = st.x, st.z
         integ = self.sim.integrator
@@ -504,7 +523,7 @@ class _Engine:
         runs, members, left = st.run_of[idx].tolist(), st.member[idx].tolist(), sources[idx].tolist()
         values = v_in.tolist()
         j = 0
-        for rows, tr, details in jumped:
+        for rows, tr, details in jumped if self.keep_history else ():
             for detail in itertools.islice(itertools.chain(details, itertools.repeat("")), rows.size):
                 self.events.append(Event(runs[j], t, robot_names[members[j]], names[left[j]], tr.target, tr.reason,
                                          detail, values[j], keys[j]))
@@ -545,10 +564,10 @@ class _Engine:
         for name, noise in st.noises.items():
             st.step_noise[name] = noise.next()
 
-    def _end_of_step(self, t: float, snap: np.ndarray) -> None:
+    def _end_of_step(self, t: float, snap: np.ndarray, draw_noise: bool = True) -> None:
         """Sensors at the new state, goal and guard evaluation, Lyapunov tracking."""
         for st in self.states:
-            if t > 0:
+            if t > 0 and draw_noise:
                 self._draw_noise(st)
             active = ~self.done[st.run_of]
             discs = self._discs(st, snap) if st.controller.sensors else None
@@ -619,6 +638,8 @@ class _Engine:
     def _record(self, t: float, counted: np.ndarray) -> None:
         """Append a sample; it is valid for the runs in ``counted (runs,)`` (those still going at
         the start of the step, so a run's final state is its last valid sample)."""
+        if not self.keep_history:
+            return
         cols = []
         for st in self.states:
             sp = st.model.speeds(st.x, st.last_u) if st.last_u is not None else st.model.speeds(st.x, st.u_prev)
@@ -664,7 +685,9 @@ class _Engine:
             self.stop_reason[run] = reason
             self.t_end[run] = t
 
-    def _check_stops(self, t: float, last: bool) -> None:
+    def _check_stops(self, t: float, last: bool | np.ndarray) -> None:
+        """End the runs that reached their goal, collided or (``last``: bool or per run ``(runs,)``)
+        took their last step."""
         stop_goal = self.sim.stop == "goal_reached"
         reached = np.zeros((self.runs, self.M), bool)
         collided = np.zeros(self.runs, bool)
@@ -694,20 +717,14 @@ class _Engine:
         self._error: Exception | None = None
         self.k = 0
         self.t = 0.0
+        self.k0 = np.zeros(self.runs, np.int64)  # the step at which each run (re)started
         self._snap = snap = self._snapshot()
         self._prev_snap = None
         self.input_override: np.ndarray | None = None
         try:
             for st in self.states:
                 self._draw_noise(st)
-                ctx0 = self._context(st, 0.0, st.x, st.z, snap, self._discs(st, snap) if st.controller.sensors else None)
-                st.z = st.controller.initial_state(st.x, ctx0)
-                st.q = st.controller.initial_mode(replace(ctx0, z=st.z)).astype(np.int64)
-                v0 = self._lyapunov(st, replace(ctx0, z=st.z), st.q)
-                keys0 = self._lyapunov_keys(st, replace(ctx0, z=st.z), st.q)
-                st.lyap_in = {(i, int(st.q[i]), keys0[i]): float(v0[i]) for i in np.flatnonzero(np.isfinite(v0))}
-                st.initial_lyapunov = v0.copy()
-                st.lyap_prev = v0
+                self._begin(st, snap, np.arange(st.n))
             self._end_of_step(0.0, snap)
             self._collisions(0.0, [st.x.copy() for st in self.states], first=True)
             self._check_stops(0.0, last=False)
@@ -715,10 +732,84 @@ class _Engine:
         except ZenoError as exc:  # only with on_failure="raise"
             self._zeno_raised(exc)
 
+    def restart(self, runs: np.ndarray, rngs: list[np.random.Generator]) -> None:
+        """Start the runs ``runs`` (sorted indices) again now, drawing from the generators
+        ``rngs`` (one per run): the current step becomes their ``t = 0`` (start poses, controller
+        states, modes, metrics and the guards at their start, as :meth:`start` does); the other
+        runs are untouched.
+
+        A restarted batch has no common time axis: samples and events are no longer kept
+        (``keep_history`` turns off).
+        """
+        all_rngs = self.rngs
+        for run, rng in zip(runs.tolist(), rngs):
+            all_rngs[run] = rng
+        again = np.zeros(self.runs, bool)
+        again[runs] = True
+        self.keep_history = False
+        self.events.clear()
+        self._records.clear()
+        self.k0[runs] = self.k
+        ended = self.done.copy()
+        self.done = ~again  # the other runs are held while these start
+        self.t_end[runs] = np.nan
+        for run in runs.tolist():
+            self.stop_reason[run] = self.failure[run] = None
+        for st in self.states:  # start poses first: the order of draws of start()
+            rows = np.flatnonzero(again[st.run_of])
+            st.x, st.z, st.q, st.u_prev = st.x.copy(), st.z.copy(), st.q.copy(), st.u_prev.copy()
+            st.x[rows] = st.model.initial_state(self._start_poses(st.group, st.offset, runs))
+            st.z[rows], st.q[rows] = 0.0, 0
+            st.u_prev[rows] = st.model.initial_input(rows.size)
+            st.last_u = st.u_prev if st.last_u is not None else None
+            for name, value in _METRICS_AT_START.items():
+                getattr(st, name)[rows] = value
+            for i in rows.tolist():
+                st.collision_with[i] = None
+                st.mlf_violations.pop(i, None)
+            st.lyap_in = {key: v for key, v in st.lyap_in.items() if not again[st.run_of[key[0]]]}
+            st.cached_ctx = None
+        for st in self.states:
+            rows = np.flatnonzero(again[st.run_of])
+            for name, noise in st.noises.items():
+                noise.restart(runs)
+                st.step_noise[name] = st.step_noise[name].copy()
+                st.step_noise[name][rows] = noise.next(runs)
+        self._snap = snap = self._snapshot()
+        if self._prev_snap is not None:  # no leader acceleration at a run's start
+            self._prev_snap = self._prev_snap.copy()
+            self._prev_snap[runs] = snap[runs]
+        try:
+            for st in self.states:
+                self._begin(st, snap, np.flatnonzero(again[st.run_of]))
+            self._end_of_step(self.t, snap, draw_noise=False)
+            self._collisions(self.t, [st.x.copy() for st in self.states], first=True)
+            self._check_stops(self.t, last=False)
+        except ZenoError as exc:  # only with on_failure="raise"
+            self._zeno_raised(exc)
+        finally:
+            self.done = np.where(again, self.done, ended)
+
+    def _begin(self, st: _GroupState, snap: np.ndarray, rows: np.ndarray) -> None:
+        """Controller states, initial modes and Lyapunov values of the robots ``rows`` at the start
+        of their run (now)."""
+        ctx0 = self._context(st, self.t, st.x, st.z, snap, self._discs(st, snap) if st.controller.sensors else None)
+        if rows.size < st.n:
+            ctx0 = ctx0.subset(rows)
+        z = st.controller.initial_state(ctx0.x, ctx0)
+        ctx0 = replace(ctx0, z=z)
+        q = st.controller.initial_mode(ctx0).astype(np.int64)
+        v0 = self._lyapunov(st, ctx0, q)
+        keys0 = self._lyapunov_keys(st, ctx0, q)
+        st.z[rows], st.q[rows] = z, q
+        st.lyap_in.update({(int(rows[j]), int(q[j]), keys0[j]): float(v0[j]) for j in np.flatnonzero(np.isfinite(v0))})
+        st.initial_lyapunov[rows] = v0
+        st.lyap_prev[rows] = v0
+
     @property
     def finished(self) -> bool:
         """Whether every run has ended (or a failure stops the simulation)."""
-        return bool(self.done.all()) or self._pending_error is not None or self.k >= self.n_steps
+        return bool(self.done.all()) or self._pending_error is not None or self.k - self.k0.max() >= self.n_steps
 
     def advance(self, steps: int) -> None:
         """Advance up to ``steps`` steps (fewer when every run ends first)."""
@@ -727,7 +818,7 @@ class _Engine:
         try:
             for _ in range(steps):
                 k = self.k
-                if k >= self.n_steps or self.done.all() or self._pending_error is not None:
+                if k - self.k0.max() >= self.n_steps or self.done.all() or self._pending_error is not None:
                     break
                 snap = self._snap
                 self._prev_snap = snap if k > 0 else None
@@ -755,7 +846,7 @@ class _Engine:
                 self._end_of_step(t, snap)
                 self._collisions(t, x_before, first=False)
                 ended_before = self.done.copy()
-                self._check_stops(t, last=k == self.n_steps - 1)
+                self._check_stops(t, last=k + 1 - self.k0 >= self.n_steps)
                 ended_now = (self.done & ~ended_before).any()
                 if ended_now or (self.record_all and (k + 1) % self.every == 0):
                     self._record(t, ~ended_before)

@@ -21,6 +21,7 @@ import numpy as np
 
 from hybridnav.errors import ScenarioError
 from hybridnav.hybrid import Transition
+from hybridnav.laws import TIME
 from hybridnav.sim._trace import Trace
 
 __all__ = ["Simulation", "SimulationState"]
@@ -46,6 +47,9 @@ class SimulationState:
     done : ndarray of shape (runs,), bool
         Whether each run has ended (goal, collision, duration, failure).
     robot_names : tuple of str
+    elapsed : ndarray of shape (runs,)
+        Each run's own time (s): since its start, or since :meth:`Simulation.restart`, up to
+        its end. Equal to ``t`` for runs never restarted that are still going.
     """
 
     t: float
@@ -56,6 +60,7 @@ class SimulationState:
     mode_names: tuple[tuple[str, ...], ...]
     done: np.ndarray
     robot_names: tuple[str, ...]
+    elapsed: np.ndarray
 
     def __repr__(self) -> str:
         return (f"SimulationState(t={self.t:g}, runs={self.pose.shape[0]}, robots={len(self.robot_names)}, "
@@ -103,6 +108,50 @@ class Simulation:
                                initial_poses=None)
         self._trace = None
         self._engine.start()
+        return self.state
+
+    def restart(self, runs: Any, seeds: Any = None) -> SimulationState:
+        """Start some runs again, the others going on, and return the state.
+
+        Run ``runs[j]`` starts again from the scenario's start now (its ``elapsed`` time is 0
+        again), as the single run of ``Simulation(scenario).reset(seed=seeds[j])`` would: same
+        start, same random draws, same trajectory under the same inputs. A learning loop resets
+        the episodes that ended this way without restarting the batch.
+
+        Parameters
+        ----------
+        runs : array_like of int, shape (k,)
+            Distinct run indices.
+        seeds : array_like of int, shape (k,), optional
+            One seed per run (default: the default seed of :meth:`reset`).
+
+        Notes
+        -----
+        A restarted batch has no common time axis, so :meth:`trace` is no longer available (until
+        :meth:`reset`). The controllers see the batch's clock ``t``, not the runs' own times:
+        controllers whose laws read the time (``open_loop``, ``follow_circle``, the formation
+        follower's sampling) cannot be restarted.
+        """
+        engine = self._require()
+        if self._trace is not None:
+            raise RuntimeError("the simulation has ended; call reset()")
+        runs = np.asarray(runs)
+        if runs.size == 0:
+            return self.state
+        if runs.ndim != 1 or not np.issubdtype(runs.dtype, np.integer) or runs.size != np.unique(runs).size \
+                or ((runs < 0) | (runs >= self.runs)).any():
+            raise ScenarioError(f"runs must be distinct run indices in 0..{self.runs - 1}, got {runs.tolist()!r}")
+        default = self.scenario.spec.sim.seed if self._seed is None else self._seed
+        seeds = [default] * runs.size if seeds is None else [int(s) for s in np.asarray(seeds).reshape(-1)]
+        if len(seeds) != runs.size:
+            raise ScenarioError(f"seeds must give one seed per run ({runs.size}), got {len(seeds)}")
+        for st in engine.states:
+            if _reads_clock(st.controller):
+                raise ScenarioError(f"runs of controller {st.controller.type!r} cannot be restarted: its laws read "
+                                    "the time, and a restarted run's time differs from the batch's clock")
+        order = np.argsort(runs)
+        engine.restart(runs[order], [np.random.default_rng(np.random.SeedSequence(seeds[j], spawn_key=(0,)))
+                                     for j in order.tolist()])
         return self.state
 
     def _require(self) -> Any:
@@ -177,13 +226,17 @@ class Simulation:
             speed[:, sl] = st.model.speeds(st.x, u).reshape(runs, c, 2)
             mode[:, sl] = st.q.reshape(runs, c)
         mode_names = tuple(st.mode_names for st in engine.states for _ in range(st.group.count))
-        done = engine.done.copy() | (engine.k >= engine.n_steps)
-        return SimulationState(engine.t, engine.k, pose, speed, mode, mode_names, done, engine.robot_names)
+        done = engine.done | (engine.k - engine.k0 >= engine.n_steps)
+        last_step = np.where(engine.done, np.rint(engine.t_end / engine.dt), engine.k).astype(np.int64)
+        elapsed = np.array([round(k * engine.dt, 12) for k in (last_step - engine.k0).tolist()])
+        return SimulationState(engine.t, engine.k, pose, speed, mode, mode_names, done, engine.robot_names, elapsed)
 
     def trace(self) -> Trace:
         """The trace of the runs: ends the runs still going at the current time (further
         :meth:`step` calls need :meth:`reset`)."""
         engine = self._require()
+        if not engine.keep_history:
+            raise RuntimeError("runs were restarted (restart()): a batch of restarted runs has no trace; call reset()")
         if self._trace is None:
             self._trace = engine.finish()
         return self._trace
@@ -191,3 +244,9 @@ class Simulation:
     def __repr__(self) -> str:
         t = "not started" if self._engine is None else f"t={self._engine.t:g}"
         return f"Simulation({self.scenario.name!r}, runs={self.runs}, {t})"
+
+
+def _reads_clock(controller: Any) -> bool:
+    """Whether a controller's laws read the simulation time."""
+    definition = getattr(controller, "definition", None)
+    return (definition is not None and TIME in definition.perception) or controller.type == "formation_follower"
