@@ -17,10 +17,10 @@ def _sensing(duration=3.0):
     """gtg_ao_fw sampled every 2 steps, with noisy ranges: per-run noise streams and hold phases."""
     return scenario_from_dict({
         "version": 1, "name": "restart",
-        "world": {"obstacles": [{"circle": {"center": [0.8, 0.1], "radius": 0.2}, "id": "post"}]},
+        "world": {"obstacles": [{"circle": {"center": [0.45, 0.05], "radius": 0.2}, "id": "post"}]},
         "robots": [{"name": "r", "radius": 0.15, "limits": {"v_max": 0.5, "omega_max": 2.0}, "start": [0.0, 0.0, 0.0],
                     "sensors": [{"range_ring": {"rays": RAYS, "max_range": 1.5, "noise_std": 0.02, "name": "ring"}}],
-                    "controller": {"type": "gtg_ao_fw", "goal": [1.6, 0.3], "goal_radius": 0.1, "sensor": "ring",
+                    "controller": {"type": "gtg_ao_fw", "goal": [1.0, 0.0], "goal_radius": 0.1, "sensor": "ring",
                                    "period": 0.1}}],
         "sim": {"dt": 0.05, "duration": duration},
     })

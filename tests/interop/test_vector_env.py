@@ -22,15 +22,17 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv  # noqa: E402
 import hybridnav  # noqa: E402
 
 RAYS = [[0.0, 0.0, round(k * math.pi / 4, 6)] for k in range(8)]
-# short episodes (1.2 s = 4 environment steps), a goal reachable within them, a wall to hit,
-# noisy sensors read by the guards and a sampled controller (period): every source of per-run state
+# short episodes (1.2 s = 4 environment steps), a goal reachable within them, a post to hit, noisy
+# ranges that change the modes and paths (so each environment's seed matters) and a sampled
+# controller (period): every source of per-run state
 SCENARIO = {
     "version": 1,
     "name": "vector-env-test",
-    "world": {"obstacles": [{"polygon": {"points": [[0.9, -1.0], [1.1, -1.0], [1.1, 1.0], [0.9, 1.0]]}, "id": "wall"}]},
+    "world": {"obstacles": [{"polygon": {"points": [[0.9, -1.0], [1.1, -1.0], [1.1, 1.0], [0.9, 1.0]]}, "id": "wall"},
+                            {"circle": {"center": [0.45, 0.05], "radius": 0.2}, "id": "post"}]},
     "robots": [{"name": "r", "radius": 0.15, "limits": {"v_max": 0.5, "omega_max": 2.0}, "start": [0.0, 0.0, 0.0],
                 "sensors": [{"range_ring": {"rays": RAYS, "max_range": 1.5, "noise_std": 0.02, "name": "ring"}}],
-                "controller": {"type": "gtg_ao_fw", "goal": [0.35, 0.25], "goal_radius": 0.1, "sensor": "ring",
+                "controller": {"type": "gtg_ao_fw", "goal": [0.2, 0.3], "goal_radius": 0.1, "sensor": "ring",
                                "period": 0.1}}],
     "sim": {"dt": 0.05, "duration": 1.2},
 }
