@@ -103,6 +103,7 @@ class _Navigation:
         self.model, self.sensors = group.model, list(group.sensors.values())
         self.simulation = Simulation(scenario, runs=runs, record=False)
         self.mode_names = self.simulation.reset().mode_names[0]
+        self._mode_labels = np.array(self.mode_names, dtype=object)
         self.max_episode_seconds = float(scenario.spec.sim.duration)
 
         limits = self.model.limits
@@ -168,9 +169,7 @@ class _Navigation:
     def infos(self, state: Any, clearance: np.ndarray) -> dict[str, np.ndarray]:
         """The info of every run: ``t`` (its own time), ``mode`` (name), ``clearance``, ``pose``
         (arrays with the runs first)."""
-        mode = np.empty(self.runs, dtype=object)
-        mode[:] = [self.mode_names[q] for q in state.mode[:, 0].tolist()]
-        return {"t": state.elapsed.copy(), "mode": mode, "clearance": np.array(clearance, dtype=float),
+        return {"t": state.elapsed.copy(), "mode": self._mode_labels[state.mode[:, 0]], "clearance": np.array(clearance, dtype=float),
                 "pose": state.pose[:, 0].copy()}
 
 

@@ -228,7 +228,7 @@ class Simulation:
         mode_names = tuple(st.mode_names for st in engine.states for _ in range(st.group.count))
         done = engine.done | (engine.k - engine.k0 >= engine.n_steps)
         last_step = np.where(engine.done, np.rint(engine.t_end / engine.dt), engine.k).astype(np.int64)
-        elapsed = np.array([round(k * engine.dt, 12) for k in (last_step - engine.k0).tolist()])
+        elapsed = np.round((last_step - engine.k0) * engine.dt, 12)
         return SimulationState(engine.t, engine.k, pose, speed, mode, mode_names, done, engine.robot_names, elapsed)
 
     def trace(self) -> Trace:
