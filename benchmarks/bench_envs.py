@@ -47,7 +47,7 @@ from law import DT, GOAL, K_H, K_V, OMEGA_MAX, START, V_MAX, clip, law  # noqa: 
 import hybridnav.envs  # noqa: E402,F401  (registers hybridnav/Navigation-v0)
 from hybridnav.data import SCENARIO_DIR  # noqa: E402
 from hybridnav.envs import NavigationEnv  # noqa: E402
-from hybridnav.scenario import scenario_from_dict  # noqa: E402
+from hybridnav.scenario import load_scenario, scenario_from_dict  # noqa: E402
 
 BARE = scenario_from_dict({
     "version": 1, "name": "bench-env-bare",
@@ -55,7 +55,7 @@ BARE = scenario_from_dict({
                 "controller": {"type": "move_to_point", "goal": list(GOAL), "goal_radius": 0.01}}],
     "sim": {"dt": DT, "duration": 6.0, "integrator": "euler"},
 })
-OFFICE = SCENARIO_DIR / "002-office-map.yaml"
+OFFICE = load_scenario(SCENARIO_DIR / "002-office-map.yaml")  # loaded once: the map becomes polygons once
 
 
 def cpu_rate(env_steps: int, run: Callable[[], None]) -> float:
@@ -186,7 +186,7 @@ def main() -> None:
         print(f"{label:44s} {one:12,.0f} {batch:12,.0f} {one / plain:12.4f} {batch / plain:12.4f}")
     if ir is None:
         print("IR-SIM: not installed (pip install ir-sim==2.12.0)")
-    print(f"\nsensing: {OFFICE.name} (9 IR rays on the office map), ours only")
+    print(f"\nsensing: {OFFICE.name} (9 IR rays on the office map's polygons), ours only")
     print(f"{'':44s} {'1 env':>12s} {f'{n} envs':>12s}")
     print(f"{'NavigationEnv (n: a loop over n)':44s} {single_envs(OFFICE, 1, steps // 2):12,.0f} "
           f"{single_envs(OFFICE, n, 2):12,.0f}")

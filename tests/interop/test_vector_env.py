@@ -159,3 +159,16 @@ def test_make_vec_takes_the_vector_entry_point_without_warnings(scenario_file):
         warnings.simplefilter("error")
         vec = gymnasium.make_vec("hybridnav.envs:hybridnav/Navigation-v0", num_envs=2, scenario=scenario_file)
     assert type(vec.unwrapped).__name__ == "NavigationVectorEnv"
+
+
+def test_gymnasiums_vector_wrappers_see_the_episodes(scenario_file):
+    from gymnasium.wrappers.vector import RecordEpisodeStatistics
+
+    vec = RecordEpisodeStatistics(_vector(scenario_file, 2, control="velocity"))
+    vec.reset(seed=0)
+    lengths = []
+    for _ in range(5):  # episodes last at most 4 steps
+        *_, info = vec.step(np.tile(np.float32([0.2, 0.5]), (2, 1)))
+        if "episode" in info:
+            lengths += info["episode"]["l"][info["_episode"]].tolist()
+    assert lengths and all(1 <= n <= 4 for n in lengths)
