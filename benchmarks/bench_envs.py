@@ -19,7 +19,7 @@ Comparable rows (a unicycle, no sensors, no obstacles: the bare cost of an envir
 Then the sensing task of ``scenarios/002-office-map.yaml`` (9 IR rays cast on the office map's
 polygons every step, range observations): ours only, single and vector.
 
-Not a test; run it as a script (about a minute):
+Not a test; run it as a script (about a minute of CPU time):
 
     .venv/bin/python benchmarks/bench_envs.py [--envs 1000] [--steps 200]
 """
@@ -75,6 +75,7 @@ def policy(obs: np.ndarray) -> np.ndarray:
 def single_envs(scenario, n: int, steps: int) -> float:
     envs = SyncVectorEnv([lambda: NavigationEnv(scenario, steps_per_action=1) for _ in range(n)])
     obs, _ = envs.reset(seed=0)
+    obs, *_ = envs.step(policy(obs))  # warm up
 
     def run() -> None:
         nonlocal obs
