@@ -764,10 +764,12 @@ class _Engine:
             st.last_u = st.u_prev if st.last_u is not None else None
             for name, value in _METRICS_AT_START.items():
                 getattr(st, name)[rows] = value
-            for i in rows.tolist():
+            restarted = set(rows.tolist())
+            for i in restarted:
                 st.collision_with[i] = None
                 st.mlf_violations.pop(i, None)
-            st.lyap_in = {key: v for key, v in st.lyap_in.items() if not again[st.run_of[key[0]]]}
+            for slot in [slot for slot in st.lyap_in if slot[0] in restarted]:
+                del st.lyap_in[slot]
             st.cached_ctx = None
         for st in self.states:
             rows = np.flatnonzero(again[st.run_of])
