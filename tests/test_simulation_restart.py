@@ -95,7 +95,8 @@ def test_refusals():
         batch.trace()
     timed = scenario_from_dict({
         "version": 1, "name": "timed",
-        "robots": [{"name": "r", "start": [0.0, 0.0, 0.0], "controller": {"type": "open_loop", "v": 0.2, "omega": 0.1}}],
+        "robots": [{"name": "r", "start": [0.0, 0.0, 0.0],
+                    "controller": {"type": "open_loop", "v": 0.2, "omega": 0.1}}],
         "sim": {"dt": 0.05, "duration": 1.0},
     })
     sim = Simulation(timed, runs=2)

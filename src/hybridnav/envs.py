@@ -131,7 +131,8 @@ class _Navigation:
             return self.simulation.step(self.steps_per_action, inputs=u.reshape(self.runs, 1, 2))
         modes = np.asarray(actions)
         n = len(self.mode_names)
-        if modes.shape != (self.runs,) or not np.issubdtype(modes.dtype, np.integer) or ((modes < 0) | (modes >= n)).any():
+        valid = modes.shape == (self.runs,) and np.issubdtype(modes.dtype, np.integer)
+        if not valid or ((modes < 0) | (modes >= n)).any():
             raise ValueError(f"actions must be mode indices in 0..{n - 1} of shape {(self.runs,)}, got {actions!r}")
         return self.simulation.step(self.steps_per_action, modes=modes.reshape(self.runs, 1))
 
@@ -169,7 +170,8 @@ class _Navigation:
     def infos(self, state: Any, clearance: np.ndarray) -> dict[str, np.ndarray]:
         """The info of every run: ``t`` (its own time), ``mode`` (name), ``clearance``, ``pose``
         (arrays with the runs first)."""
-        return {"t": state.elapsed.copy(), "mode": self._mode_labels[state.mode[:, 0]], "clearance": np.array(clearance, dtype=float),
+        return {"t": state.elapsed.copy(), "mode": self._mode_labels[state.mode[:, 0]],
+                "clearance": np.array(clearance, dtype=float),
                 "pose": state.pose[:, 0].copy()}
 
 

@@ -62,7 +62,8 @@ def _sync(scenario_file, num_envs, control, autoreset_mode):
 
 def _actions(env, rng, control):
     if control == "velocity":  # forward mostly, so that goals and the wall are reached
-        return np.column_stack([rng.uniform(0.1, 0.5, env.num_envs), rng.uniform(-2, 2, env.num_envs)]).astype(np.float32)
+        n = env.num_envs
+        return np.column_stack([rng.uniform(0.1, 0.5, n), rng.uniform(-2, 2, n)]).astype(np.float32)
     return rng.integers(0, env.single_action_space.n, env.num_envs)
 
 
@@ -85,7 +86,8 @@ def test_equals_gymnasiums_sync_vector_env_step_by_step(scenario_file, control, 
         assert data_equivalence(got, want, exact=True)
         obs, reward, terminated, truncated, info = got
         if mode == AutoresetMode.NEXT_STEP:  # the step after an ending starts the new episode
-            assert (info["t"][ended] == 0).all() and (reward[ended] == 0).all() and not (terminated | truncated)[ended].any()
+            assert (info["t"][ended] == 0).all() and (reward[ended] == 0).all()
+            assert not (terminated | truncated)[ended].any()
             restarts += ended.sum()
         else:
             assert (info["t"][terminated | truncated] == 0).all()

@@ -403,7 +403,8 @@ class _Engine:
                 if due.all():
                     st.held_u, st.held_zdot = u, zdot
                 else:
-                    st.held_u, st.held_zdot = np.where(due[:, None], u, st.held_u), np.where(due[:, None], zdot, st.held_zdot)
+                    st.held_u = np.where(due[:, None], u, st.held_u)
+                    st.held_zdot = np.where(due[:, None], zdot, st.held_zdot)
             held = True
         x, z = st.x, st.z
         integ = self.sim.integrator
