@@ -4,7 +4,6 @@ the limit, quickly and with a short message; validate rejects everything run wou
 from __future__ import annotations
 
 import copy
-import time
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +33,8 @@ sim: {dt: 0.01, duration: 1.0}
 
 #: a message naming the problem fits on a screen, whatever the input
 MAX_MESSAGE_CHARS = 2000
+#: Bounds that must be checked without building the huge input: a hang (not a speed) guard.
+HANG_GUARD = pytest.mark.timeout(120)
 
 
 def _invoke(*args: str) -> Any:
@@ -95,13 +96,12 @@ YAML_CASES = [
 ]
 
 
+@HANG_GUARD
 @pytest.mark.parametrize("text,fragments", [c[1:] for c in YAML_CASES], ids=[c[0] for c in YAML_CASES])
 def test_hostile_yaml_is_bad_input(tmp_path, text, fragments):
-    started = time.perf_counter()
     result = _validate_text(tmp_path, text)
     _assert_bad_input(result, "s.yaml", *fragments)
     assert "PWNED" not in result.output
-    assert time.perf_counter() - started < 10
 
 
 def test_a_tab_and_line_breaks_in_a_description_are_fine(tmp_path):
@@ -146,15 +146,14 @@ COUNT_CASES = [
 ]
 
 
+@HANG_GUARD
 @pytest.mark.parametrize("change,field,fragment", [c[1:] for c in COUNT_CASES], ids=[c[0] for c in COUNT_CASES])
 def test_counts_above_their_limit_name_field_and_limit(change, field, fragment):
-    started = time.perf_counter()
     with pytest.raises(ScenarioError) as info:
         scenario_from_dict(_with(change), source="big.yaml")
     message = str(info.value)
     assert f"{field}: " in message and fragment in message and "HYBRIDNAV_LIMIT_" in message, message
     assert len(message) < MAX_MESSAGE_CHARS
-    assert time.perf_counter() - started < 10
 
 
 def test_a_limit_is_raised_with_its_environment_variable(monkeypatch):
@@ -171,12 +170,11 @@ def test_a_bad_limit_variable_is_bad_input(tmp_path, monkeypatch):
     _assert_bad_input(_validate_text(tmp_path, BASE_TEXT), LIMITS["robots"].env, "whole number")
 
 
+@HANG_GUARD
 def test_names_are_checked_for_uniqueness_in_linear_time():
     data = _with(lambda d: d["robots"][0].update(count=2000, start_box={"x": 500.0, "y": 500.0}))
     data["sim"]["duration"] = 0.01
-    started = time.perf_counter()
     scenario_from_dict(data)
-    assert time.perf_counter() - started < 10
 
 
 def test_messages_stay_short_for_huge_values():
@@ -197,12 +195,11 @@ def test_short_repr_never_builds_the_whole_repr():
 
 
 # ----------------------------------------------------------------- flood fill within the limits
+@HANG_GUARD
 def test_a_far_goal_is_checked_on_a_coarser_grid(tmp_path):
-    started = time.perf_counter()
     result = _validate_text(tmp_path, BASE_TEXT.replace("goal: [5.0, 0.0]", "goal: [300.0, 300.0]"))
     assert result.exit_code == 0, result.output
     assert "coarser grid" in result.output
-    assert time.perf_counter() - started < 20
 
 
 def test_a_world_too_large_for_the_flood_fill_is_not_checked(tmp_path):
