@@ -22,11 +22,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from hybridnav._numba import jit
 from hybridnav.controllers.path_following import (
     PathFollowingGains,
     _kinematic_terms,
@@ -35,26 +34,43 @@ from hybridnav.controllers.path_following import (
     lyapunov_v1,
 )
 from hybridnav.errors import ScenarioError
+from hybridnav.laws import law, lower, numba_xp, scalar_xp, xp
 from hybridnav.paths import Path
 
 __all__ = [
+    "BACKENDS",
     "DVZ_STATE_NAMES",
     "DVZGains",
+    "INTRUSION_KEYS",
+    "RingParameters",
+    "ZoneParameters",
     "ZoneShape",
     "ZoneSignature",
     "blending",
+    "boundary_derivatives",
+    "boundary_partials",
+    "boundary_root",
+    "clipped_distance",
     "corner_exit_u_oa",
+    "corner_reading",
+    "hit_point",
     "corner_ranges",
-    "corner_ranges_compiled",
     "desired_intrusion",
     "dvz_initial_state",
     "dvz_law",
     "intrusion",
-    "intrusion_compiled",
+    "intrusion_law",
     "ray_bearings",
+    "ring_parameters",
+    "segment_distance",
+    "side_distance",
     "solve_speed",
-    "solve_speed_compiled",
+    "speed_law",
+    "wedge_factors",
+    "wedge_nearest",
     "zone_boundary",
+    "zone_law",
+    "zone_parameters",
     "zone_shape",
     "zone_signature",
     "zone_signature_partials",
@@ -203,6 +219,485 @@ class DVZGains:
 
 
 # ---------------------------------------------------------------------------------------------
+# Laws: every primitive below is written once against ``xp`` and lowered (``backend`` argument of
+# the public functions): NumPy for the reference, Python floats for pure-Python evaluation, numba
+# for the batch hot path. A law reads one robot's values: floats, or columns (n,) on NumPy; a
+# belt ``ranges`` is indexed by ray (``ranges[k]``: a float, or a column (n,)).
+# ---------------------------------------------------------------------------------------------
+
+
+class ZoneParameters(NamedTuple):
+    """The zone law and the speed solve as the laws read them (floats; see :class:`DVZGains`)."""
+
+    c_xmin: float
+    K_cx: float
+    c_ymin: float
+    K_cy: float
+    rho: float
+    K_ay: float
+    K_I: float
+    u_min: float
+    u_max: float
+    speed_tol: float
+    max_steps: int
+
+
+class RingParameters(NamedTuple):
+    """The belt as the laws read it.
+
+    Attributes
+    ----------
+    n_rays : int
+    max_range : float
+        Readings at or beyond it are misses.
+    cos_b, sin_b : ndarray of shape (n_rays,)
+        Bearing cosines and sines, in the sensor's ray order.
+    order : ndarray of int, shape (n_rays,)
+        The rays sorted by bearing in ``[0, 2 pi)``: sorted ray ``j`` is sensor ray ``order[j]``.
+    cos_sorted, sin_sorted : ndarray of shape (n_rays,)
+        ``cos_b[order]``, ``sin_b[order]``.
+    cot_alpha : float
+        ``cot(min_corner_angle)`` (the lens of :func:`wedge_nearest`).
+    alone : float
+        :func:`_silhouette_factor` of a hit next to a miss.
+    corrected : bool
+        Whether :func:`corner_ranges` corrects the readings (``min_corner_angle < pi`` and at
+        least 4 rays).
+    """
+
+    n_rays: int
+    max_range: float
+    cos_b: np.ndarray
+    sin_b: np.ndarray
+    order: np.ndarray
+    cos_sorted: np.ndarray
+    sin_sorted: np.ndarray
+    cot_alpha: float
+    alone: float
+    corrected: bool
+
+
+def zone_parameters(gains: DVZGains) -> ZoneParameters:
+    """The laws' view of ``gains``."""
+    return ZoneParameters(float(gains.c_xmin), float(gains.K_cx), float(gains.c_ymin), float(gains.K_cy),
+                          float(gains.rho), float(gains.K_ay), float(gains.K_I), float(gains.u_min),
+                          float(gains.u_max), float(gains.speed_tol), _speed_solver_steps(gains))
+
+
+def ring_parameters(bearings: Any, min_corner_angle: float = math.pi, max_range: float = math.inf
+                    ) -> RingParameters:
+    """The laws' view of a belt with ``bearings (K,)`` (evenly spaced over the full circle)."""
+    bearings = np.ascontiguousarray(bearings, dtype=float)
+    k = bearings.shape[-1]
+    order = np.argsort(np.mod(bearings, 2.0 * math.pi))
+    corrected = bool(min_corner_angle < math.pi and k >= 4)
+    cos_b, sin_b = np.cos(bearings), np.sin(bearings)
+    return RingParameters(
+        n_rays=k, max_range=float(max_range), cos_b=cos_b, sin_b=sin_b, order=order,
+        cos_sorted=np.cos(bearings[order]), sin_sorted=np.sin(bearings[order]),
+        cot_alpha=1.0 / math.tan(min_corner_angle) if corrected else 0.0,
+        alone=_silhouette_factor(min_corner_angle, 2.0 * math.pi / k) if corrected else 1.0,
+        corrected=corrected)
+
+
+@law
+def zone_law(u: Any, r: Any, p: ZoneParameters) -> tuple[Any, ...]:
+    """``(c_x, c_y, a_x, a_y, dc_x/du, dc_y/du, da_x/du, da_y/dr)`` of the zone at speed ``u``
+    and turn rate ``r`` (see :func:`zone_shape`)."""
+    c_x = p.c_xmin + p.K_cx * u * u
+    c_y = p.c_ymin + p.K_cy * xp.abs(u)
+    dc_x = 2.0 * p.K_cx * u
+    dc_y = p.K_cy * xp.where(u > 0.0, 1.0, xp.where(u < 0.0, -1.0, 0.0))
+    limit = LATERAL_SHIFT_LIMIT * c_y * xp.sqrt(1.0 - p.rho * p.rho)
+    a_y_free = -p.K_ay * r
+    a_y = xp.clip(a_y_free, -limit, limit)
+    da_y_dr = xp.where(xp.abs(a_y_free) < limit, -p.K_ay, 0.0)
+    return c_x, c_y, -p.rho * c_x, a_y, dc_x, dc_y, -p.rho * dc_x, da_y_dr
+
+
+@law
+def boundary_root(cos_b: Any, sin_b: Any, c_x: Any, c_y: Any, a_x: Any, a_y: Any) -> tuple[Any, Any]:
+    """``(d_h, R)`` along one ray: the positive root ``d_h`` of ``A d^2 + B d + C = 0`` and
+    ``R = sqrt(B^2 - 4 A C) = 2 A d_h + B`` (> 0 while the robot is inside the zone)."""
+    cx2 = c_x * c_x
+    cy2 = c_y * c_y
+    A = cy2 * cos_b * cos_b + cx2 * sin_b * sin_b
+    B = 2.0 * (a_x * cy2 * cos_b + a_y * cx2 * sin_b)
+    C = a_x * a_x * cy2 + a_y * a_y * cx2 - cx2 * cy2
+    root = xp.sqrt(B * B - 4.0 * A * C)
+    return (-B + root) / (2.0 * A), root
+
+
+@law
+def boundary_partials(cos_b: Any, sin_b: Any, c_x: Any, c_y: Any, a_x: Any, a_y: Any) -> tuple[Any, ...]:
+    """What the partial derivatives of the boundary along one ray are made of.
+
+    For each parameter ``q`` of ``beta, c_x, c_y, a_x, a_y`` the partial is
+    ``dd_h/dq = -(A_q d_h^2 + B_q d_h + C_q) / R`` (:func:`boundary_root`).
+
+    Returns
+    -------
+    tuple
+        ``(A_beta, B_beta, A_cx, B_cx, C_cx, A_cy, B_cy, C_cy, B_ax, C_ax, B_ay, C_ay)``
+        (``C_beta = A_ax = A_ay = 0``).
+    """
+    cx2 = c_x * c_x
+    cy2 = c_y * c_y
+    return (2.0 * (cx2 - cy2) * sin_b * cos_b, 2.0 * (-a_x * cy2 * sin_b + a_y * cx2 * cos_b),
+            2.0 * c_x * sin_b * sin_b, 4.0 * a_y * c_x * sin_b, 2.0 * a_y * a_y * c_x - 2.0 * c_x * cy2,
+            2.0 * c_y * cos_b * cos_b, 4.0 * a_x * c_y * cos_b, 2.0 * a_x * a_x * c_y - 2.0 * cx2 * c_y,
+            2.0 * cy2 * cos_b, 2.0 * a_x * cy2,
+            2.0 * cx2 * sin_b, 2.0 * a_y * cx2)
+
+
+@law
+def boundary_derivatives(d: Any, root: Any, cos_b: Any, sin_b: Any, zone: tuple[Any, ...]) -> tuple[Any, Any, Any]:
+    """``(dd_h/du, dd_h/dr, -dd_h/dbeta)`` along one ray, given ``(d_h, R)`` of
+    :func:`boundary_root`, for ``zone = zone_law(u, r, p)``."""
+    c_x, c_y, a_x, a_y, dc_x, dc_y, da_x, da_y_dr = zone
+    A_b, B_b, A_cx, B_cx, C_cx, A_cy, B_cy, C_cy, B_ax, C_ax, B_ay, C_ay = boundary_partials(
+        cos_b, sin_b, c_x, c_y, a_x, a_y)
+    A_u = A_cx * dc_x + A_cy * dc_y
+    B_u = B_cx * dc_x + B_cy * dc_y + B_ax * da_x
+    C_u = C_cx * dc_x + C_cy * dc_y + C_ax * da_x
+    return (-(A_u * d * d + B_u * d + C_u) / root, -(B_ay * d + C_ay) / root * da_y_dr,
+            (A_b * d * d + B_b * d) / root)
+
+
+@law
+def _intruded_ray(d: Any, root: Any, d_i: Any, cos_b: Any, sin_b: Any, zone: tuple[Any, ...]) -> tuple[Any, ...]:
+    """An intruded ray's terms of ``(I, J_u, J_r, J_theta, n_intruded)``."""
+    d_du, d_dr, minus_d_dbeta = boundary_derivatives(d, root, cos_b, sin_b, zone)
+    return (d - d_i) / d_i, d_du / d_i, d_dr / d_i, minus_d_dbeta / d_i, 1.0
+
+
+@law
+def _free_ray(d: Any, root: Any, d_i: Any, cos_b: Any, sin_b: Any, zone: tuple[Any, ...]) -> tuple[Any, ...]:
+    """A ray outside the zone adds nothing."""
+    return 0.0, 0.0, 0.0, 0.0, 0.0
+
+
+@law
+def intrusion_law(u: Any, r: Any, ranges: Any, zone_p: ZoneParameters, ring: RingParameters
+                  ) -> tuple[Any, ...]:
+    """``(I, I_l, I_r, J_u, J_r, J_theta, n_intruded)`` of one robot (see :func:`intrusion`)."""
+    zone = zone_law(u, r, zone_p)
+    c_x, c_y, a_x, a_y = zone[0], zone[1], zone[2], zone[3]
+    total = left = right = j_u = j_r = j_theta = count = 0.0
+    for k in range(ring.n_rays):
+        reading = ranges[k]
+        d_i = xp.maximum(reading, RANGE_FLOOR)
+        cos_b = ring.cos_b[k]
+        sin_b = ring.sin_b[k]
+        d, root = boundary_root(cos_b, sin_b, c_x, c_y, a_x, a_y)
+        ratio, du, dr, dtheta, one = xp.cond((d_i < d) & (reading < ring.max_range), _intruded_ray, _free_ray,
+                                             d, root, d_i, cos_b, sin_b, zone)
+        total = total + ratio
+        left = left + xp.where(sin_b > 0.0, ratio, 0.0)
+        right = right + xp.where(sin_b < 0.0, ratio, 0.0)
+        j_u = j_u + du
+        j_r = j_r + dr
+        j_theta = j_theta + dtheta
+        count = count + one
+    w = 2.0 * xp.pi / ring.n_rays
+    return w * total, w * left, w * right, w * j_u, w * j_r, w * j_theta, count
+
+
+@law
+def blending(I: Any, K_I: float) -> Any:
+    """``f(I) = 1 / (1 + K_I I)``: 1 in free space, decreasing towards 0 as ``I`` grows."""
+    return 1.0 / (1.0 + K_I * I)
+
+
+@law
+def speed_law(u_pf: Any, u_oa: Any, r: Any, ranges: Any, zone_p: ZoneParameters, ring: RingParameters) -> Any:
+    """The root ``u`` of ``u = clip(u_OA + f(I(u)) u_PF, u_min, u_max)`` (see :func:`solve_speed`).
+
+    Newton steps ``u - g / g'`` (``g' = 1 + K_I f^2 u_PF J_u`` where the speed is not clipped)
+    kept inside a bisection bracket that shrinks on the sign of the residual ``g``. A row is done
+    when ``|g| <= tol / 2``, its bracket is narrower than ``tol``, or its zone at the starting
+    speed is free; done rows keep their speed, so the loop stops early, once every row is done,
+    without changing the result.
+    """
+    u = xp.clip(u_oa + u_pf, zone_p.u_min, zone_p.u_max)
+    I, _, _, J_u, _, _, _ = intrusion_law(u, r, ranges, zone_p, ring)
+    done = I == 0.0
+    lo = zone_p.u_min
+    hi = zone_p.u_max
+    for _ in range(zone_p.max_steps):
+        f = blending(I, zone_p.K_I)
+        raw = u_oa + f * u_pf
+        residual = u - xp.clip(raw, zone_p.u_min, zone_p.u_max)
+        done = done | (xp.abs(residual) <= 0.5 * zone_p.speed_tol) | (hi - lo <= zone_p.speed_tol)
+        if xp.all(done):
+            break
+        slope = 1.0 + xp.where((raw > zone_p.u_min) & (raw < zone_p.u_max), zone_p.K_I * f * f * u_pf * J_u, 0.0)
+        hi = xp.where(done | (residual <= 0.0), hi, u)
+        lo = xp.where(done | (residual >= 0.0), lo, u)
+        newton = u - residual / slope
+        u = xp.where(done, u, xp.where((lo < newton) & (newton < hi), newton, 0.5 * (lo + hi)))
+        I, _, _, J_u, _, _, _ = intrusion_law(u, r, ranges, zone_p, ring)
+    return u
+
+
+@law
+def segment_distance(px: Any, py: Any, qx: Any, qy: Any) -> Any:
+    """Distance from the origin to the segment ``[p, q]``."""
+    ex = qx - px
+    ey = qy - py
+    length2 = ex * ex + ey * ey
+    t = xp.clip(-(px * ex + py * ey) / xp.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)
+    return xp.hypot(px + t * ex, py + t * ey)
+
+
+@law
+def side_distance(px: Any, py: Any, ax: Any, ay: Any, ux: Any, uy: Any) -> Any:
+    """Distance from the origin to the side leaving ``p`` along ``a``, up to where it crosses the
+    line of the unit ray ``u`` (a half-line if it never does)."""
+    step = ux * ay - uy * ax
+    t = xp.maximum(-(px * ax + py * ay) / xp.maximum(ax * ax + ay * ay, 1e-300), 0.0)
+    end = -(ux * py - uy * px) / xp.where(step != 0.0, step, 1.0)
+    t = xp.where((step != 0.0) & (end > 0.0), xp.minimum(t, end), t)
+    return xp.hypot(px + t * ax, py + t * ay)
+
+
+@law
+def clipped_distance(sx: Any, sy: Any, ex: Any, ey: Any, ux: Any, uy: Any) -> Any:
+    """Distance from the origin to the segment from ``s`` (on one ray) to ``e``, cut where it
+    crosses the line of the other, unit ray ``u``."""
+    start = ux * sy - uy * sx
+    step = ux * (ey - sy) - uy * (ex - sx)
+    cut = -start / xp.where(step != 0.0, step, 1.0)
+    cut = xp.where((step != 0.0) & (cut > 0.0) & (cut < 1.0), cut, 1.0)
+    return segment_distance(sx, sy, sx + cut * (ex - sx), sy + cut * (ey - sy))
+
+
+@law
+def wedge_nearest(p0x: Any, p0y: Any, p1x: Any, p1y: Any, ax: Any, ay: Any, bx: Any, by: Any,
+                  cot_alpha: float) -> tuple[Any, Any]:
+    """Lower bound on the distance from the robot centre to the boundary hidden between the hits
+    ``p0`` (ray ``j``) and ``p1`` (ray ``j + 1``), and the distance to the chord.
+
+    ``a`` and ``b`` are the side directions leaving ``p0`` and ``p1`` into the wedge (the
+    neighbouring chords, or the rays themselves towards the centre). The bound is the larger of
+    the nearest point of the triangle they form with the chord (clipped to the wedge; the chord
+    itself when a side turns away from the centre, 0 when the sides diverge) and the nearest
+    point of the lens ``{V in the wedge, in front of the chord, angle p0 V p1 >= alpha}``
+    (``cot_alpha = cot(alpha)``).
+    """
+    cx = p1x - p0x
+    cy = p1y - p0y
+    length = xp.hypot(cx, cy)
+    flip = xp.where(-cy / xp.maximum(length, 1e-300) * p0x + cx / xp.maximum(length, 1e-300) * p0y > 0.0,
+                    -1.0, 1.0)  # the normal points to the robot centre
+    nx = -cy / xp.maximum(length, 1e-300) * flip
+    ny = cx / xp.maximum(length, 1e-300) * flip
+    m_chord = segment_distance(p0x, p0y, p1x, p1y)
+    # triangle: the sides meet at the apex X = p0 + s a = p1 + t b
+    det = ax * by - ay * bx
+    safe = xp.where(det != 0.0, det, 1.0)
+    s = (cx * by - cy * bx) / safe
+    t = (cx * ay - cy * ax) / safe
+    xx = p0x + s * ax
+    xy = p0y + s * ay
+    closes = (det != 0.0) & (s > 0.0) & (t > 0.0) & ((xx - p0x) * nx + (xy - p0y) * ny > 0.0)
+    # a side turning away from the centre (not ahead of the chord) keeps a convex boundary behind it
+    recedes = (ax * nx + ay * ny <= SIDE_TOL * xp.hypot(ax, ay)) | (bx * nx + by * ny <= SIDE_TOL * xp.hypot(bx, by))
+    d0 = xp.hypot(p0x, p0y)
+    d1 = xp.hypot(p1x, p1y)
+    side_0 = clipped_distance(p0x, p0y, xx, xy, p1x / d1, p1y / d1)
+    side_1 = clipped_distance(p1x, p1y, xx, xy, p0x / d0, p0y / d0)
+    m_triangle = xp.where(recedes, m_chord,
+                          xp.where(closes, xp.minimum(xp.minimum(side_0, side_1), m_chord), 0.0))
+    # lens: the arc of inscribed angle alpha through p0, p1, centre k = mid + n (L/2) cot(alpha)
+    kx = 0.5 * (p0x + p1x) + nx * 0.5 * length * cot_alpha
+    ky = 0.5 * (p0y + p1y) + ny * 0.5 * length * cot_alpha
+    radius = 0.5 * length * xp.sqrt(1.0 + cot_alpha * cot_alpha)
+    k_norm = xp.hypot(kx, ky)
+    qx = kx - radius * kx / xp.maximum(k_norm, 1e-300)
+    qy = ky - radius * ky / xp.maximum(k_norm, 1e-300)
+    in_wedge = (p0x * qy - p0y * qx >= 0.0) & (qx * p1y - qy * p1x >= 0.0) & (
+        (qx - p0x) * nx + (qy - p0y) * ny >= 0.0)
+    arc = xp.where(in_wedge, k_norm - radius, xp.inf)
+    # each ray enters the disc at its second root 2 (e . k) - d, if that lies between 0 and d
+    entry_0 = 2.0 * (p0x * kx + p0y * ky) / xp.maximum(d0, 1e-300) - d0
+    entry_1 = 2.0 * (p1x * kx + p1y * ky) / xp.maximum(d1, 1e-300) - d1
+    entry_0 = xp.where((entry_0 > 0.0) & (entry_0 < d0), entry_0, d0)
+    entry_1 = xp.where((entry_1 > 0.0) & (entry_1 < d1), entry_1, d1)
+    m_lens = xp.where(k_norm > radius, xp.minimum(xp.minimum(arc, entry_0), entry_1), 0.0)
+    return xp.minimum(xp.maximum(m_triangle, m_lens), m_chord), m_chord
+
+
+@law
+def hit_point(reading: Any, cos_b: Any, sin_b: Any, max_range: float) -> tuple[Any, Any, Any, Any]:
+    """``(d, hit, x, y)`` of one ray: the floored reading, whether it hits, the hit point (robot frame)."""
+    d = xp.maximum(reading, RANGE_FLOOR)
+    return d, reading < max_range, d * cos_b, d * sin_b
+
+
+@law
+def _wedge_closed(d0: Any, x0: Any, y0: Any, d1: Any, x1: Any, y1: Any, ax: Any, ay: Any, bx: Any, by: Any,
+                  hit0: Any, cot_alpha: float, alone: float) -> tuple[Any, Any]:
+    """Both rays hit: the nearest bound against the chord, for both."""
+    nearest, m_chord = wedge_nearest(x0, y0, x1, y1, ax, ay, bx, by, cot_alpha)
+    factor = xp.maximum(nearest, RANGE_FLOOR) / xp.maximum(m_chord, RANGE_FLOOR)
+    return factor, factor
+
+
+@law
+def _wedge_open(d0: Any, x0: Any, y0: Any, d1: Any, x1: Any, y1: Any, ax: Any, ay: Any, bx: Any, by: Any,
+                hit0: Any, cot_alpha: float, alone: float) -> tuple[Any, Any]:
+    """One ray hits: the silhouette corner beyond it, behind its side or within the angle bound."""
+    open_0 = xp.maximum(side_distance(x0, y0, ax, ay, x1 / d1, y1 / d1) / d0, alone)
+    open_1 = xp.maximum(side_distance(x1, y1, bx, by, x0 / d0, y0 / d0) / d1, alone)
+    return xp.where(hit0, open_0, 1.0), xp.where(hit0, 1.0, open_1)
+
+
+@law
+def _wedge_hit(d0: Any, x0: Any, y0: Any, d1: Any, x1: Any, y1: Any, ax: Any, ay: Any, bx: Any, by: Any,
+               hit0: Any, hit1: Any, cot_alpha: float, alone: float) -> tuple[Any, Any]:
+    return xp.cond(hit0 & hit1, _wedge_closed, _wedge_open, d0, x0, y0, d1, x1, y1, ax, ay, bx, by, hit0,
+                   cot_alpha, alone)
+
+
+@law
+def _wedge_empty(d0: Any, x0: Any, y0: Any, d1: Any, x1: Any, y1: Any, ax: Any, ay: Any, bx: Any, by: Any,
+                 hit0: Any, hit1: Any, cot_alpha: float, alone: float) -> tuple[Any, Any]:
+    """Neither ray hits: nothing to lower."""
+    return 1.0, 1.0
+
+
+@law
+def wedge_factors(d0: Any, hit0: Any, x0: Any, y0: Any, d1: Any, hit1: Any, x1: Any, y1: Any,
+                  hit_before: Any, x_before: Any, y_before: Any, hit_after: Any, x_after: Any, y_after: Any,
+                  cot_alpha: float, alone: float) -> tuple[Any, Any]:
+    """Factors of the wedge between two neighbouring rays for its first and its second ray (see
+    :func:`corner_ranges`), from the :func:`hit_point` values of the two rays and of the rays
+    before and after them.
+
+    The sides leaving the hits into the wedge are the neighbouring chords, or the rays themselves
+    where the neighbour misses.
+    """
+    ax = xp.where(hit_before, x0 - x_before, -x0)
+    ay = xp.where(hit_before, y0 - y_before, -y0)
+    bx = xp.where(hit_after, x1 - x_after, -x1)
+    by = xp.where(hit_after, y1 - y_after, -y1)
+    return xp.cond(hit0 | hit1, _wedge_hit, _wedge_empty, d0, x0, y0, d1, x1, y1, ax, ay, bx, by, hit0, hit1,
+                   cot_alpha, alone)
+
+
+@law
+def corner_reading(reading: Any, d: Any, hit: Any, to_first: Any, to_second_before: Any) -> Any:
+    """Corrected reading of a ray (floored ``d``) from the factors of its two wedges."""
+    return xp.where(hit, xp.maximum(d * xp.minimum(xp.minimum(to_first, to_second_before), 1.0), RANGE_FLOOR),
+                    reading)
+
+
+# ---- row drivers: loops over robots (rows) and rays calling the laws, lowered with them. On NumPy
+# they receive one "row" of columns: ranges (1, K, n), per-robot values (1, n), outputs (1, ., n).
+
+def _corner_rows(out: Any, ranges: Any, ring: RingParameters) -> Any:
+    d = np.empty_like(ranges[0])
+    hit = np.empty(ranges[0].shape, dtype=np.bool_)
+    x = np.empty_like(ranges[0])
+    y = np.empty_like(ranges[0])
+    first = np.empty_like(ranges[0])
+    second = np.empty_like(ranges[0])
+    k = ring.n_rays
+    for i in range(ranges.shape[0]):
+        row = ranges[i]
+        for j in range(k):  # the rays in the order of their bearings
+            d_j, hit_j, x_j, y_j = hit_point(row[ring.order[j]], ring.cos_sorted[j], ring.sin_sorted[j],
+                                             ring.max_range)
+            d[j] = d_j
+            hit[j] = hit_j
+            x[j] = x_j
+            y[j] = y_j
+        for j in range(k):  # the wedge between the sorted rays j and j + 1
+            j1, before, after = (j + 1) % k, (j - 1) % k, (j + 2) % k
+            to_first, to_second = wedge_factors(d[j], hit[j], x[j], y[j], d[j1], hit[j1], x[j1], y[j1], hit[before],
+                                                x[before], y[before], hit[after], x[after], y[after],
+                                                ring.cot_alpha, ring.alone)
+            first[j] = to_first
+            second[j] = to_second
+        for j in range(k):
+            out[i, ring.order[j]] = corner_reading(row[ring.order[j]], d[j], hit[j], first[j], second[(j - 1) % k])
+    return out
+
+
+def _intrusion_rows(out: Any, u: Any, r: Any, ranges: Any, zone_p: ZoneParameters, ring: RingParameters) -> Any:
+    for i in range(u.shape[0]):
+        I, I_l, I_r, J_u, J_r, J_theta, count = intrusion_law(u[i], r[i], ranges[i], zone_p, ring)
+        out[i, 0] = I
+        out[i, 1] = I_l
+        out[i, 2] = I_r
+        out[i, 3] = J_u
+        out[i, 4] = J_r
+        out[i, 5] = J_theta
+        out[i, 6] = count
+    return out
+
+
+def _speed_rows(out: Any, u_pf: Any, u_oa: Any, r: Any, ranges: Any, zone_p: ZoneParameters,
+                ring: RingParameters) -> Any:
+    for i in range(u_pf.shape[0]):
+        out[i] = speed_law(u_pf[i], u_oa[i], r[i], ranges[i], zone_p, ring)
+    return out
+
+
+#: The lowerings of :func:`corner_ranges`, :func:`intrusion`, :func:`solve_speed` and :func:`dvz_law`.
+BACKENDS = ("numpy", "scalar", "compiled")
+
+
+def _driver(fn: Any, backend: str) -> Any:
+    """The row driver ``fn`` with its laws lowered for ``backend`` (compiled: numba, cached)."""
+    if backend == "numpy":
+        return fn
+    if backend == "scalar":
+        return lower(fn, scalar_xp)
+    if backend != "compiled":
+        raise ValueError(f"backend must be one of {BACKENDS}; got {backend!r}")
+    from hybridnav._numba import configure
+
+    configure()  # the cache directory and the compile notice, before numba is imported
+    import numba
+
+    def compile_law(law_fn: Any) -> Any:
+        return numba.njit(error_model="numpy", cache=True, inline="always")(law_fn)
+
+    return lower(fn, numba_xp(), compile=compile_law)
+
+
+def _rows(values: Any, backend: str, shape: tuple[int, ...]) -> np.ndarray:
+    """``values`` broadcast to ``shape`` (n,) or (n, K), laid out as the row driver reads them."""
+    a = np.broadcast_to(np.asarray(values, dtype=float), shape)
+    if backend == "numpy":
+        return a.T[None]  # one row of columns: (1, n) or (1, K, n)
+    return np.ascontiguousarray(a)
+
+
+def _from_rows(out: np.ndarray, backend: str) -> np.ndarray:
+    """A row driver's output back to (n,) or (n, m)."""
+    return out[0].T if backend == "numpy" else out
+
+
+def _ranges_and_rows(ranges: Any, *per_robot: Any, backend: str) -> tuple[np.ndarray, ...]:
+    ranges = np.asarray(ranges, dtype=float)
+    n = ranges.shape[:1]
+    return (_rows(ranges, backend, ranges.shape), *(_rows(v, backend, n) for v in per_robot))
+
+
+def _evaluate(fn: Any, backend: str, *args: Any) -> Any:
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # unused branches of xp.where
+        return _driver(fn, backend)(*args)
+
+
+def ray_bearings(n_rays: int) -> np.ndarray:
+    """The belt's bearings ``beta_i = 2 pi i / n_rays`` (rad), shape ``(n_rays,)``."""
+    return 2.0 * math.pi * np.arange(n_rays) / n_rays
+
+
+# ---------------------------------------------------------------------------------------------
 # Zone geometry
 # ---------------------------------------------------------------------------------------------
 
@@ -236,38 +731,14 @@ class ZoneShape:
 def zone_shape(u: Any, r: Any, gains: DVZGains) -> ZoneShape:
     """The zone's ellipse for forward speed ``u`` and turn rate ``r`` (each shape (N,)).
 
-    ``a_y = -K_ay r`` is limited to ``LATERAL_SHIFT_LIMIT`` of the shift that would put the
-    robot on the boundary (``|a_y| < c_y sqrt(1 - rho^2)``); its derivative is 0 there.
+    ``c_x = c_xmin + K_cx u^2``, ``c_y = c_ymin + K_cy |u|``, ``a_x = -rho c_x`` and
+    ``a_y = -K_ay r``, limited to ``LATERAL_SHIFT_LIMIT`` of the shift that would put the robot on
+    the boundary (``|a_y| < c_y sqrt(1 - rho^2)``); its derivative is 0 there.
     """
     u = np.asarray(u, dtype=float)
     r = np.broadcast_to(np.asarray(r, dtype=float), u.shape)
-    c_x = gains.c_xmin + gains.K_cx * u * u
-    c_y = gains.c_ymin + gains.K_cy * np.abs(u)
-    dc_x_du = 2.0 * gains.K_cx * u
-    a_y_free = -gains.K_ay * r
-    a_y_limit = LATERAL_SHIFT_LIMIT * c_y * math.sqrt(1.0 - gains.rho**2)
-    a_y = np.clip(a_y_free, -a_y_limit, a_y_limit)
-    return ZoneShape(
-        c_x=c_x,
-        c_y=c_y,
-        a_x=-gains.rho * c_x,
-        a_y=a_y,
-        dc_x_du=dc_x_du,
-        dc_y_du=gains.K_cy * np.sign(u),
-        da_x_du=-gains.rho * dc_x_du,
-        da_y_dr=np.where(np.abs(a_y_free) < a_y_limit, -gains.K_ay, 0.0),
-    )
-
-
-def _quadratic(beta: np.ndarray, c_x: np.ndarray, c_y: np.ndarray, a_x: np.ndarray, a_y: np.ndarray
-               ) -> tuple[np.ndarray, ...]:
-    cos_b, sin_b = np.cos(beta), np.sin(beta)
-    cx2, cy2 = c_x * c_x, c_y * c_y
-    A = cy2 * cos_b**2 + cx2 * sin_b**2
-    B = 2.0 * (a_x * cy2 * cos_b + a_y * cx2 * sin_b)
-    C = a_x**2 * cy2 + a_y**2 * cx2 - cx2 * cy2
-    root = np.sqrt(B * B - 4.0 * A * C)
-    return cos_b, sin_b, A, B, C, root, (-B + root) / (2.0 * A)
+    values = zone_law(u, r, zone_parameters(gains))
+    return ZoneShape(*(np.broadcast_to(v, u.shape) for v in values))
 
 
 def zone_signature(beta: Any, c_x: Any, c_y: Any, a_x: Any, a_y: Any) -> np.ndarray:
@@ -276,37 +747,33 @@ def zone_signature(beta: Any, c_x: Any, c_y: Any, a_x: Any, a_y: Any) -> np.ndar
     The positive root of ``A d^2 + B d + C = 0`` (docs/seed003.md §4.2); all arguments broadcast, e.g.
     ``beta (K,)`` with parameters ``(N, 1)`` gives ``(N, K)``.
     """
-    args = (np.asarray(v, dtype=float) for v in (beta, c_x, c_y, a_x, a_y))
-    return _quadratic(*args)[-1]
+    beta = np.asarray(beta, dtype=float)
+    return boundary_root(np.cos(beta), np.sin(beta), *(np.asarray(v, dtype=float) for v in (c_x, c_y, a_x, a_y)))[0]
 
 
 def zone_signature_partials(beta: Any, c_x: Any, c_y: Any, a_x: Any, a_y: Any) -> dict[str, np.ndarray]:
     """``d_h`` and its analytic partial derivatives (broadcast shapes as :func:`zone_signature`).
 
-    ``dd_h/dp = -(A_p d_h^2 + B_p d_h + C_p) / (2 A d_h + B)`` for ``p`` in ``beta, c_x, c_y,
-    a_x, a_y``, where ``2 A d_h + B = sqrt(B^2 - 4 A C) > 0`` while the robot is inside.
+    ``dd_h/dq = -(A_q d_h^2 + B_q d_h + C_q) / (2 A d_h + B)`` for ``q`` in ``beta, c_x, c_y,
+    a_x, a_y`` (:func:`boundary_partials`), where ``2 A d_h + B = sqrt(B^2 - 4 A C) > 0`` while the
+    robot is inside.
 
     Returns
     -------
     dict with keys ``d_h``, ``beta``, ``c_x``, ``c_y``, ``a_x``, ``a_y``
     """
-    beta, c_x, c_y, a_x, a_y = (np.asarray(v, dtype=float) for v in (beta, c_x, c_y, a_x, a_y))
-    cos_b, sin_b, _, _, _, root, d = _quadratic(beta, c_x, c_y, a_x, a_y)
-    d2 = d * d
-
-    def partial(A_p: Any, B_p: Any, C_p: Any) -> np.ndarray:
-        return -(A_p * d2 + B_p * d + C_p) / root
-
+    beta = np.asarray(beta, dtype=float)
+    cos_b, sin_b = np.cos(beta), np.sin(beta)
+    params = tuple(np.asarray(v, dtype=float) for v in (c_x, c_y, a_x, a_y))
+    d, root = boundary_root(cos_b, sin_b, *params)
+    A_b, B_b, A_cx, B_cx, C_cx, A_cy, B_cy, C_cy, B_ax, C_ax, B_ay, C_ay = boundary_partials(cos_b, sin_b, *params)
     return {
         "d_h": d,
-        "beta": partial(2.0 * (c_x**2 - c_y**2) * sin_b * cos_b,
-                        2.0 * (-a_x * c_y**2 * sin_b + a_y * c_x**2 * cos_b), 0.0),
-        "c_x": partial(2.0 * c_x * sin_b**2, 4.0 * a_y * c_x * sin_b,
-                       2.0 * a_y**2 * c_x - 2.0 * c_x * c_y**2),
-        "c_y": partial(2.0 * c_y * cos_b**2, 4.0 * a_x * c_y * cos_b,
-                       2.0 * a_x**2 * c_y - 2.0 * c_x**2 * c_y),
-        "a_x": partial(0.0, 2.0 * c_y**2 * cos_b, 2.0 * a_x * c_y**2),
-        "a_y": partial(0.0, 2.0 * c_x**2 * sin_b, 2.0 * a_y * c_x**2),
+        "beta": -(A_b * d * d + B_b * d) / root,
+        "c_x": -(A_cx * d * d + B_cx * d + C_cx) / root,
+        "c_y": -(A_cy * d * d + B_cy * d + C_cy) / root,
+        "a_x": -(B_ax * d + C_ax) / root,
+        "a_y": -(B_ay * d + C_ay) / root,
     }
 
 
@@ -331,96 +798,12 @@ class ZoneSignature:
 def zone_boundary(u: Any, r: Any, bearings: Any, gains: DVZGains) -> ZoneSignature:
     """Zone boundary along ``bearings (K,)`` for speeds ``u (N,)`` and turn rates ``r (N,)``."""
     shape = zone_shape(u, r, gains)
-    col = (lambda v: v[..., None])
-    partials = zone_signature_partials(np.asarray(bearings, dtype=float), col(shape.c_x),
-                                       col(shape.c_y), col(shape.a_x), col(shape.a_y))
-    d_du = (partials["c_x"] * col(shape.dc_x_du) + partials["c_y"] * col(shape.dc_y_du)
-            + partials["a_x"] * col(shape.da_x_du))
-    return ZoneSignature(d_h=partials["d_h"], d_du=d_du, d_dr=partials["a_y"] * col(shape.da_y_dr),
-                         d_dbeta=partials["beta"])
-
-
-def ray_bearings(n_rays: int) -> np.ndarray:
-    """The belt's bearings ``beta_i = 2 pi i / n_rays`` (rad), shape ``(n_rays,)``."""
-    return 2.0 * math.pi * np.arange(n_rays) / n_rays
-
-
-def _segment_distance(px: Any, py: Any, qx: Any, qy: Any) -> Any:
-    """Distance from the origin to the segments ``[p, q]`` (any broadcast shape)."""
-    ex, ey = qx - px, qy - py
-    length2 = ex * ex + ey * ey
-    t = np.clip(-(px * ex + py * ey) / np.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)
-    return np.hypot(px + t * ex, py + t * ey)
-
-
-def _side_distance(px: Any, py: Any, ax: Any, ay: Any, ux: Any, uy: Any) -> Any:
-    """Distance from the origin to the side leaving ``p`` along ``a``, up to where it crosses the
-    line of the unit ray ``u`` (a half-line if it never does)."""
-    step = ux * ay - uy * ax
-    end = -(ux * py - uy * px) / np.where(step != 0.0, step, 1.0)
-    a2 = np.maximum(ax * ax + ay * ay, 1e-300)
-    t = np.maximum(-(px * ax + py * ay) / a2, 0.0)
-    t = np.where((step != 0.0) & (end > 0.0), np.minimum(t, end), t)
-    return np.hypot(px + t * ax, py + t * ay)
-
-
-def _clipped_distance(sx: Any, sy: Any, ex: Any, ey: Any, ux: Any, uy: Any) -> Any:
-    """Distance from the origin to the segment from ``s`` (on one ray) to ``e``, cut where it
-    crosses the line of the other, unit ray ``u``."""
-    start, step = ux * sy - uy * sx, ux * (ey - sy) - uy * (ex - sx)
-    cut = -start / np.where(step != 0.0, step, 1.0)
-    cut = np.where((step != 0.0) & (cut > 0.0) & (cut < 1.0), cut, 1.0)
-    return _segment_distance(sx, sy, sx + cut * (ex - sx), sy + cut * (ey - sy))
-
-
-def _wedge_nearest(p0x: Any, p0y: Any, p1x: Any, p1y: Any, ax: Any, ay: Any, bx: Any, by: Any,
-                   cot_alpha: float) -> tuple[Any, Any]:
-    """Lower bound on the distance from the robot centre to the boundary hidden between the hits
-    ``p0`` (ray ``j``) and ``p1`` (ray ``j + 1``), and the distance to the chord (arrays of any
-    broadcast shape; :func:`_wedge_nearest_one` is the compiled scalar twin).
-
-    ``a`` and ``b`` are the side directions leaving ``p0`` and ``p1`` into the wedge (the
-    neighbouring chords, or the rays themselves towards the centre). The bound is the larger of
-    the nearest point of the triangle they form with the chord (clipped to the wedge; the chord
-    itself when a side turns away from the centre, 0 when the sides diverge) and the nearest
-    point of the lens ``{V in the wedge, in front of the chord, angle p0 V p1 >= alpha}``
-    (``cot_alpha = cot(alpha)``).
-    """
-    cx, cy = p1x - p0x, p1y - p0y
-    length = np.hypot(cx, cy)
-    nx, ny = -cy / np.maximum(length, 1e-300), cx / np.maximum(length, 1e-300)
-    flip = np.where(nx * p0x + ny * p0y > 0.0, -1.0, 1.0)  # the normal points to the robot centre
-    nx, ny = nx * flip, ny * flip
-    m_chord = _segment_distance(p0x, p0y, p1x, p1y)
-    # triangle: the sides meet at the apex X = p0 + s a = p1 + t b
-    det = ax * by - ay * bx
-    safe = np.where(det != 0.0, det, 1.0)
-    s, t = (cx * by - cy * bx) / safe, (cx * ay - cy * ax) / safe
-    xx, xy = p0x + s * ax, p0y + s * ay
-    closes = (det != 0.0) & (s > 0.0) & (t > 0.0) & ((xx - p0x) * nx + (xy - p0y) * ny > 0.0)
-    # a side turning away from the centre (not ahead of the chord) keeps a convex boundary behind it
-    recedes = (ax * nx + ay * ny <= SIDE_TOL * np.hypot(ax, ay)) | (bx * nx + by * ny <= SIDE_TOL * np.hypot(bx, by))
-
-    d0, d1 = np.hypot(p0x, p0y), np.hypot(p1x, p1y)
-    side_0 = _clipped_distance(p0x, p0y, xx, xy, p1x / d1, p1y / d1)
-    side_1 = _clipped_distance(p1x, p1y, xx, xy, p0x / d0, p0y / d0)
-    m_triangle = np.where(recedes, m_chord, np.where(closes, np.minimum(np.minimum(side_0, side_1), m_chord), 0.0))
-    # lens: the arc of inscribed angle alpha through p0, p1, centre k = mid + n (L/2) cot(alpha)
-    kx = 0.5 * (p0x + p1x) + nx * 0.5 * length * cot_alpha
-    ky = 0.5 * (p0y + p1y) + ny * 0.5 * length * cot_alpha
-    radius = 0.5 * length * np.sqrt(1.0 + cot_alpha * cot_alpha)
-    k_norm = np.hypot(kx, ky)
-    qx, qy = kx - radius * kx / np.maximum(k_norm, 1e-300), ky - radius * ky / np.maximum(k_norm, 1e-300)
-    in_wedge = (p0x * qy - p0y * qx >= 0.0) & (qx * p1y - qy * p1x >= 0.0) & (
-        (qx - p0x) * nx + (qy - p0y) * ny >= 0.0)
-    arc = np.where(in_wedge, k_norm - radius, np.inf)
-    # each ray enters the disc at its second root 2 (e . k) - d, if that lies between 0 and d
-    entry_0 = 2.0 * (p0x * kx + p0y * ky) / np.maximum(d0, 1e-300) - d0
-    entry_1 = 2.0 * (p1x * kx + p1y * ky) / np.maximum(d1, 1e-300) - d1
-    entry_0 = np.where((entry_0 > 0.0) & (entry_0 < d0), entry_0, d0)
-    entry_1 = np.where((entry_1 > 0.0) & (entry_1 < d1), entry_1, d1)
-    m_lens = np.where(k_norm > radius, np.minimum(np.minimum(arc, entry_0), entry_1), 0.0)
-    return np.minimum(np.maximum(m_triangle, m_lens), m_chord), m_chord
+    zone = tuple(np.asarray(getattr(shape, f.name))[..., None] for f in fields(ZoneShape))
+    bearings = np.asarray(bearings, dtype=float)
+    cos_b, sin_b = np.cos(bearings), np.sin(bearings)
+    d, root = boundary_root(cos_b, sin_b, *zone[:4])
+    d_du, d_dr, minus_d_dbeta = boundary_derivatives(d, root, cos_b, sin_b, zone)
+    return ZoneSignature(d_h=d, d_du=d_du, d_dr=d_dr, d_dbeta=-minus_d_dbeta)
 
 
 def _silhouette_factor(min_corner_angle: float, spacing: float) -> float:
@@ -438,8 +821,8 @@ def _silhouette_factor(min_corner_angle: float, spacing: float) -> float:
     return min(math.sin(low) / worst, 1.0)
 
 
-def corner_ranges(ranges: Any, bearings: Any, min_corner_angle: float, *, max_range: float = math.inf
-                  ) -> np.ndarray:
+def corner_ranges(ranges: Any, bearings: Any, min_corner_angle: float, *, max_range: float = math.inf,
+                  backend: str = "numpy") -> np.ndarray:
     """Ranges lowered by the most an obstacle can poke out between two rays (docs/seed003.md C14).
 
     A thin ray misses a convex corner that sits between it and its neighbour: the boundary
@@ -456,11 +839,12 @@ def corner_ranges(ranges: Any, bearings: Any, min_corner_angle: float, *, max_ra
       hits (one vertex no sharper than that) cannot leave it.
 
     The larger of the two nearest distances, ``m``, against the distance ``m_c`` to the chord
-    gives the wedge's factor ``q = m / m_c`` in ``(0, 1]``: 1 along a straight wall,
-    ``1 - O(spacing^2)`` along a circle, the vertex's own distance for a polygon corner. Each hit
-    is multiplied by the smaller factor of its two wedges, so it only comes closer by the bulge a
-    hidden corner could add to what the chord already shows; misses are kept.
-    ``min_corner_angle = pi`` (or fewer than 4 rays) returns the ranges unchanged.
+    gives the wedge's factor ``q = m / m_c`` in ``(0, 1]`` (:func:`wedge_factors`): 1 along a
+    straight wall, ``1 - O(spacing^2)`` along a circle, the vertex's own distance for a polygon
+    corner. Each hit is multiplied by the smaller factor of its two wedges
+    (:func:`corner_reading`), so it only comes closer by the bulge a hidden corner could add to
+    what the chord already shows; misses are kept. ``min_corner_angle = pi`` (or fewer than 4
+    rays) returns the ranges unchanged.
 
     Parameters
     ----------
@@ -472,208 +856,52 @@ def corner_ranges(ranges: Any, bearings: Any, min_corner_angle: float, *, max_ra
         Smallest vertex angle (rad) of the obstacles, in ``(2 pi / K, pi]``.
     max_range : float, default inf
         Readings at or beyond it are misses.
+    backend : {"numpy", "scalar", "compiled"}, default "numpy"
+        The lowering of the laws: NumPy columns, Python floats row by row, or numba.
 
     Returns
     -------
     ndarray of shape (N, K)
         Corrected readings, each ``<=`` the reading (misses unchanged).
     """
+    return _corner_ranges(ranges, ring_parameters(bearings, min_corner_angle, max_range), backend)
+
+
+def _corner_ranges(ranges: Any, ring: RingParameters, backend: str) -> np.ndarray:
     ranges = np.asarray(ranges, dtype=float)
-    bearings = np.asarray(bearings, dtype=float)
-    if min_corner_angle >= math.pi or bearings.shape[-1] < 4:
+    if not ring.corrected:
         return ranges
-    order = np.argsort(np.mod(bearings, 2.0 * math.pi))
-    d = np.maximum(ranges[..., order], RANGE_FLOOR)
-    hit = ranges[..., order] < max_range
-    beta = bearings[order]
-    px, py = d * np.cos(beta), d * np.sin(beta)  # (N, K), robot frame
-
-    def ahead(v: np.ndarray, k: int) -> np.ndarray:
-        return np.roll(v, -k, axis=-1)
-
-    # wedge j lies between the sorted rays j and j + 1; its sides leave P_j and P_{j+1} into it
-    qx, qy, q_hit = ahead(px, 1), ahead(py, 1), ahead(hit, 1)
-    ax = np.where(ahead(hit, -1), px - ahead(px, -1), -px)
-    ay = np.where(ahead(hit, -1), py - ahead(py, -1), -py)
-    bx = np.where(ahead(hit, 2), qx - ahead(px, 2), -qx)
-    by = np.where(ahead(hit, 2), qy - ahead(py, 2), -qy)
-    nearest, m_chord = _wedge_nearest(px, py, qx, qy, ax, ay, bx, by, 1.0 / math.tan(min_corner_angle))
-    both = np.maximum(nearest, RANGE_FLOOR) / np.maximum(m_chord, RANGE_FLOOR)
-    # a hit next to a miss: the silhouette corner beyond it, behind its side or within the angle bound
-    d1 = ahead(d, 1)
-    alone = _silhouette_factor(min_corner_angle, 2.0 * math.pi / bearings.shape[-1])
-    open_0 = np.maximum(_side_distance(px, py, ax, ay, qx / d1, qy / d1) / d, alone)
-    open_1 = np.maximum(_side_distance(qx, qy, bx, by, px / d, py / d) / d1, alone)
-    to_first = np.where(hit & q_hit, both, np.where(hit, open_0, 1.0))  # wedge j -> ray j
-    to_second = np.where(hit & q_hit, both, np.where(q_hit, open_1, 1.0))  # wedge j -> ray j + 1
-    factor = np.minimum(np.minimum(to_first, ahead(to_second, -1)), 1.0)
-    out = np.empty_like(ranges)
-    out[..., order] = np.where(hit, np.maximum(d * factor, RANGE_FLOOR), ranges[..., order])
-    return out
+    flat = ranges.reshape(-1, ranges.shape[-1])
+    (rows,) = _ranges_and_rows(flat, backend=backend)
+    out = _evaluate(_corner_rows, backend, np.empty_like(rows), rows, ring)
+    return _from_rows(out, backend).reshape(ranges.shape)
 
 
-@jit
-def _segment_distance_one(px, py, qx, qy):  # pragma: no cover - compiled
-    ex = qx - px
-    ey = qy - py
-    length2 = ex * ex + ey * ey
-    t = -(px * ex + py * ey) / (length2 if length2 > 0.0 else 1.0)
-    t = min(max(t, 0.0), 1.0)
-    return math.hypot(px + t * ex, py + t * ey)
+#: The keys of :func:`intrusion`, in the order of :func:`intrusion_law`.
+INTRUSION_KEYS = ("I", "I_l", "I_r", "J_u", "J_r", "J_theta", "n_intruded")
 
 
-@jit
-def _side_distance_one(px, py, ax, ay, ux, uy):  # pragma: no cover - compiled
-    step = ux * ay - uy * ax
-    t = max(-(px * ax + py * ay) / max(ax * ax + ay * ay, 1e-300), 0.0)
-    if step != 0.0:
-        end = -(ux * py - uy * px) / step
-        if end > 0.0:
-            t = min(t, end)
-    return math.hypot(px + t * ax, py + t * ay)
+def intrusion(u: Any, r: Any, ranges: Any, bearings: Any, gains: DVZGains, *, max_range: float = math.inf,
+              backend: str = "numpy") -> dict[str, np.ndarray]:
+    """Intrusion ratio and its sensitivities (docs/seed003.md §4.4 [C]) for the zone at speed ``u``.
 
-
-@jit
-def _clipped_one(sx, sy, ex, ey, ux, uy):  # pragma: no cover - compiled
-    start = ux * sy - uy * sx
-    step = ux * (ey - sy) - uy * (ex - sx)
-    u = 1.0
-    if step != 0.0:
-        cut = -start / step
-        if 0.0 < cut < 1.0:
-            u = cut
-    return _segment_distance_one(sx, sy, sx + u * (ex - sx), sy + u * (ey - sy))
-
-
-@jit
-def _wedge_nearest_one(p0x, p0y, p1x, p1y, ax, ay, bx, by, cot_alpha):  # pragma: no cover - compiled
-    """Scalar twin of :func:`_wedge_nearest`: ``(bound, distance to the chord)``."""
-    cx = p1x - p0x
-    cy = p1y - p0y
-    length = math.hypot(cx, cy)
-    nx = -cy / max(length, 1e-300)
-    ny = cx / max(length, 1e-300)
-    if nx * p0x + ny * p0y > 0.0:
-        nx = -nx
-        ny = -ny
-    m_chord = _segment_distance_one(p0x, p0y, p1x, p1y)
-    det = ax * by - ay * bx
-    safe = det if det != 0.0 else 1.0
-    s = (cx * by - cy * bx) / safe
-    t = (cx * ay - cy * ax) / safe
-    xx = p0x + s * ax
-    xy = p0y + s * ay
-    closes = det != 0.0 and s > 0.0 and t > 0.0 and (xx - p0x) * nx + (xy - p0y) * ny > 0.0
-    recedes = (ax * nx + ay * ny <= SIDE_TOL * math.hypot(ax, ay)) or (
-        bx * nx + by * ny <= SIDE_TOL * math.hypot(bx, by))
-    d0 = math.hypot(p0x, p0y)
-    d1 = math.hypot(p1x, p1y)
-    if recedes:
-        m_triangle = m_chord
-    elif closes:
-        m_triangle = min(_clipped_one(p0x, p0y, xx, xy, p1x / d1, p1y / d1),
-                         _clipped_one(p1x, p1y, xx, xy, p0x / d0, p0y / d0), m_chord)
-    else:
-        m_triangle = 0.0
-    kx = 0.5 * (p0x + p1x) + nx * 0.5 * length * cot_alpha
-    ky = 0.5 * (p0y + p1y) + ny * 0.5 * length * cot_alpha
-    radius = 0.5 * length * math.sqrt(1.0 + cot_alpha * cot_alpha)
-    k_norm = math.hypot(kx, ky)
-    m_lens = 0.0
-    if k_norm > radius:
-        qx = kx - radius * kx / max(k_norm, 1e-300)
-        qy = ky - radius * ky / max(k_norm, 1e-300)
-        m_lens = math.inf
-        if (p0x * qy - p0y * qx >= 0.0 and qx * p1y - qy * p1x >= 0.0
-                and (qx - p0x) * nx + (qy - p0y) * ny >= 0.0):
-            m_lens = k_norm - radius
-        entry_0 = 2.0 * (p0x * kx + p0y * ky) / max(d0, 1e-300) - d0
-        entry_1 = 2.0 * (p1x * kx + p1y * ky) / max(d1, 1e-300) - d1
-        m_lens = min(m_lens, entry_0 if 0.0 < entry_0 < d0 else d0, entry_1 if 0.0 < entry_1 < d1 else d1)
-    return min(max(m_triangle, m_lens), m_chord), m_chord
-
-
-@jit
-def _corner_ranges_kernel(ranges, cos_b, sin_b, order, max_range, cot_alpha, alone):  # pragma: no cover - compiled
-    n, k = ranges.shape
-    out = ranges.copy()
-    d = np.empty(k)
-    hit = np.empty(k, dtype=np.bool_)
-    xs = np.empty(k)
-    ys = np.empty(k)
-    to_first = np.empty(k)
-    to_second = np.empty(k)
-    for i in range(n):
-        for j in range(k):
-            reading = ranges[i, order[j]]
-            d[j] = max(reading, RANGE_FLOOR)
-            hit[j] = reading < max_range
-            xs[j] = d[j] * cos_b[j]
-            ys[j] = d[j] * sin_b[j]
-        for j in range(k):  # wedge j: sorted rays j and j + 1
-            j1 = (j + 1) % k
-            to_first[j] = 1.0
-            to_second[j] = 1.0
-            if not (hit[j] or hit[j1]):
-                continue
-            jm = (j - 1) % k
-            j2 = (j + 2) % k
-            ax = xs[j] - xs[jm] if hit[jm] else -xs[j]
-            ay = ys[j] - ys[jm] if hit[jm] else -ys[j]
-            bx = xs[j1] - xs[j2] if hit[j2] else -xs[j1]
-            by = ys[j1] - ys[j2] if hit[j2] else -ys[j1]
-            if hit[j] and hit[j1]:
-                nearest, m_chord = _wedge_nearest_one(xs[j], ys[j], xs[j1], ys[j1], ax, ay, bx, by, cot_alpha)
-                to_first[j] = max(nearest, RANGE_FLOOR) / max(m_chord, RANGE_FLOOR)
-                to_second[j] = to_first[j]
-            elif hit[j]:
-                to_first[j] = max(_side_distance_one(xs[j], ys[j], ax, ay, xs[j1] / d[j1], ys[j1] / d[j1]) / d[j],
-                                  alone)
-            else:
-                to_second[j] = max(_side_distance_one(xs[j1], ys[j1], bx, by, xs[j] / d[j], ys[j] / d[j]) / d[j1],
-                                   alone)
-        for j in range(k):
-            if hit[j]:
-                scale = min(to_first[j], to_second[(j - 1) % k], 1.0)
-                out[i, order[j]] = max(d[j] * scale, RANGE_FLOOR)
-    return out
-
-def corner_ranges_compiled(ranges: Any, bearings: Any, min_corner_angle: float, *,
-                           max_range: float = math.inf) -> np.ndarray:
-    """Compiled (numba) twin of :func:`corner_ranges`: same arguments, same readings."""
-    ranges = np.asarray(ranges, dtype=float)
-    bearings = np.asarray(bearings, dtype=float)
-    if min_corner_angle >= math.pi or bearings.shape[-1] < 4:
-        return ranges
-    order = np.argsort(np.mod(bearings, 2.0 * math.pi))
-    beta = bearings[order]
-    flat = np.ascontiguousarray(ranges.reshape(-1, ranges.shape[-1]))
-    out = _corner_ranges_kernel(flat, np.cos(beta), np.sin(beta), order, float(max_range),
-                                1.0 / math.tan(min_corner_angle),
-                                _silhouette_factor(min_corner_angle, 2.0 * math.pi / bearings.shape[-1]))
-    return out.reshape(ranges.shape)
-
-
-# ---------------------------------------------------------------------------------------------
-# Intrusion
-# ---------------------------------------------------------------------------------------------
-
-
-def intrusion(ranges: Any, zone: ZoneSignature, bearings: Any, *, max_range: float = math.inf
-              ) -> dict[str, np.ndarray]:
-    """Intrusion ratio and its sensitivities (docs/seed003.md §4.4 [C]).
+    ``I = (2 pi / K) sum_i max(d_h - d_i, 0) / d_i`` over the rays whose (floored) reading
+    ``d_i`` lies inside the zone boundary ``d_h`` (:func:`zone_boundary`), and ``J_q`` the sums
+    of ``(dd_h/dq) / d_i`` over the same rays.
 
     Parameters
     ----------
+    u, r : array_like of shape (N,)
+        Speeds and turn rates shaping the zone.
     ranges : array_like of shape (N, K)
         Ranges ``d_I`` along ``bearings``, from the robot centre (m).
-    zone : ZoneSignature
-        Zone boundary along the same bearings.
     bearings : array_like of shape (K,)
         Ray bearings (rad), counter-clockwise from the robot's heading; the rays are taken as
         evenly spaced (weight ``2 pi / K`` each).
+    gains : DVZGains
     max_range : float, default inf
         Readings at or beyond it are "no hit" and never intrude.
+    backend : {"numpy", "scalar", "compiled"}, default "numpy"
 
     Returns
     -------
@@ -683,27 +911,19 @@ def intrusion(ranges: Any, zone: ZoneSignature, bearings: Any, *, max_range: flo
         for a static scene without the silhouette-edge jump terms; > 0 for an obstacle on the
         left), and ``n_intruded`` (number of intruded rays).
     """
-    d_i = np.maximum(np.asarray(ranges, dtype=float), RANGE_FLOOR)
-    bearings = np.asarray(bearings, dtype=float)
-    weight = 2.0 * math.pi / bearings.shape[-1]
-    intruded = (d_i < zone.d_h) & (np.asarray(ranges) < max_range)
-    ratio = np.where(intruded, (zone.d_h - d_i) / d_i, 0.0)
-    inv = np.where(intruded, 1.0 / d_i, 0.0)
-    sin_b = np.sin(bearings)
-    return {
-        "I": weight * ratio.sum(axis=-1),
-        "I_l": weight * np.where(sin_b > 0.0, ratio, 0.0).sum(axis=-1),
-        "I_r": weight * np.where(sin_b < 0.0, ratio, 0.0).sum(axis=-1),
-        "J_u": weight * (zone.d_du * inv).sum(axis=-1),
-        "J_r": weight * (zone.d_dr * inv).sum(axis=-1),
-        "J_theta": weight * (-zone.d_dbeta * inv).sum(axis=-1),
-        "n_intruded": intruded.sum(axis=-1),
-    }
+    return _intrusion(u, r, ranges, zone_parameters(gains), ring_parameters(bearings, max_range=max_range),
+                      backend)
 
 
-def blending(I: Any, K_I: float) -> np.ndarray:
-    """``f(I) = 1 / (1 + K_I I)``: 1 in free space, decreasing towards 0 as ``I`` grows."""
-    return 1.0 / (1.0 + K_I * np.asarray(I, dtype=float))
+def _intrusion(u: Any, r: Any, ranges: Any, zone_p: ZoneParameters, ring: RingParameters, backend: str
+               ) -> dict[str, np.ndarray]:
+    rows, u_rows, r_rows = _ranges_and_rows(ranges, u, r, backend=backend)
+    out_shape = (1, len(INTRUSION_KEYS), rows.shape[-1]) if backend == "numpy" else (rows.shape[0], len(INTRUSION_KEYS))
+    out = _from_rows(_evaluate(_intrusion_rows, backend, np.empty(out_shape), u_rows, r_rows, rows, zone_p, ring),
+                     backend)
+    result = {key: out[:, k] for k, key in enumerate(INTRUSION_KEYS)}
+    result["n_intruded"] = result["n_intruded"].astype(np.int64)
+    return result
 
 
 def desired_intrusion(heading_error: Any, J_theta: Any, gains: DVZGains) -> np.ndarray:
@@ -724,31 +944,21 @@ def desired_intrusion(heading_error: Any, J_theta: Any, gains: DVZGains) -> np.n
 # ---------------------------------------------------------------------------------------------
 
 
-def _speed_residual(u: np.ndarray, I: np.ndarray, J_u: np.ndarray, u_pf: np.ndarray, u_oa: np.ndarray,
-                    gains: DVZGains) -> tuple[np.ndarray, np.ndarray]:
-    """Residual ``g(u) = u - clip(u_OA + f(I) u_PF)`` and its slope ``1 + K_I f^2 u_PF J_u``."""
-    f = blending(I, gains.K_I)
-    raw = u_oa + f * u_pf
-    inside = (raw > gains.u_min) & (raw < gains.u_max)
-    slope = 1.0 + np.where(inside, gains.K_I * f * f * u_pf * J_u, 0.0)
-    return u - np.clip(raw, gains.u_min, gains.u_max), slope
-
-
 def _speed_solver_steps(gains: DVZGains) -> int:
     return 2 * math.ceil(math.log2((gains.u_max - gains.u_min) / gains.speed_tol)) + 2
 
 
 def solve_speed(u_pf: Any, u_oa: Any, ranges: Any, bearings: Any, gains: DVZGains, *,
-                turn_rate: Any = 0.0, max_range: float = math.inf) -> np.ndarray:
+                turn_rate: Any = 0.0, max_range: float = math.inf, backend: str = "numpy") -> np.ndarray:
     """Solve the implicit speed law ``u = clip(u_OA + f(I(u)) u_PF, u_min, u_max)`` (docs/seed003.md §4.7).
 
     The zone, hence ``I``, depends on ``u``; evaluating it with a past ``u`` makes ``u`` and
     ``I`` flip every step. ``g(u) = u - clip(u_OA + f(I(u)) u_PF)`` is <= 0 at ``u_min`` and
     >= 0 at ``u_max``, and increasing when the zone grows with ``u`` (``J_u >= 0``,
     ``u_PF >= 0``), so it has a single root. It is found by Newton steps
-    (``g' = 1 + K_I f^2 u_PF J_u``) kept inside a shrinking bisection bracket. Where the zone at
-    the free-space speed ``clip(u_OA + u_PF)`` is not intruded, that speed is the root exactly.
-    This is the NumPy reference of :func:`solve_speed_compiled` (same steps, same result).
+    (``g' = 1 + K_I f^2 u_PF J_u``) kept inside a shrinking bisection bracket
+    (:func:`speed_law`). Where the zone at the free-space speed ``clip(u_OA + u_PF)`` is not
+    intruded, that speed is the root exactly.
 
     Parameters
     ----------
@@ -762,180 +972,22 @@ def solve_speed(u_pf: Any, u_oa: Any, ranges: Any, bearings: Any, gains: DVZGain
         Turn rate shaping the zone's lateral shift (only with ``K_ay > 0``).
     max_range : float, default inf
         Readings at or beyond it never intrude.
+    backend : {"numpy", "scalar", "compiled"}, default "numpy"
 
     Returns
     -------
     u : ndarray of shape (N,)
         The root, within ``gains.speed_tol``.
     """
-    u_pf, u_oa = np.asarray(u_pf, dtype=float), np.asarray(u_oa, dtype=float)
-    turn_rate = np.broadcast_to(np.asarray(turn_rate, dtype=float), u_pf.shape)
-
-    def sensed(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        out = intrusion(ranges, zone_boundary(u, turn_rate, bearings, gains), bearings, max_range=max_range)
-        return out["I"], out["J_u"]
-
-    u = np.clip(u_oa + u_pf, gains.u_min, gains.u_max)
-    I, J_u = sensed(u)
-    done = I == 0.0
-    lo = np.full(u.shape, gains.u_min)
-    hi = np.full(u.shape, gains.u_max)
-    for _ in range(_speed_solver_steps(gains)):
-        residual, slope = _speed_residual(u, I, J_u, u_pf, u_oa, gains)
-        done = done | (np.abs(residual) <= 0.5 * gains.speed_tol) | (hi - lo <= gains.speed_tol)
-        if np.all(done):
-            break
-        hi = np.where(residual > 0.0, u, hi)
-        lo = np.where(residual < 0.0, u, lo)
-        newton = u - residual / slope
-        u = np.where(done, u, np.where((newton > lo) & (newton < hi), newton, 0.5 * (lo + hi)))
-        I, J_u = sensed(u)
-    return u
+    return _solve_speed(u_pf, u_oa, turn_rate, ranges, zone_parameters(gains),
+                        ring_parameters(bearings, max_range=max_range), backend)
 
 
-@jit
-def _sense_one(u, r, ranges, cos_b, sin_b, max_range, c_xmin, K_cx, c_ymin, K_cy, rho,
-               K_ay):  # pragma: no cover - compiled
-    """``(I, I_l, I_r, J_u, J_r, J_theta, n_intruded)`` of one robot: the scalar twin of
-    :func:`zone_boundary` followed by :func:`intrusion`."""
-    c_x = c_xmin + K_cx * u * u
-    c_y = c_ymin + K_cy * abs(u)
-    dc_x = 2.0 * K_cx * u
-    dc_y = K_cy * (1.0 if u > 0.0 else (-1.0 if u < 0.0 else 0.0))
-    a_x = -rho * c_x
-    da_x = -rho * dc_x
-    limit = LATERAL_SHIFT_LIMIT * c_y * math.sqrt(1.0 - rho * rho)
-    a_y_free = -K_ay * r
-    a_y = min(max(a_y_free, -limit), limit)
-    da_y_dr = -K_ay if abs(a_y_free) < limit else 0.0
-    cx2 = c_x * c_x
-    cy2 = c_y * c_y
-    C = a_x * a_x * cy2 + a_y * a_y * cx2 - cx2 * cy2
-    C_u = ((2.0 * a_y * a_y * c_x - 2.0 * c_x * cy2) * dc_x + (2.0 * a_x * a_x * c_y - 2.0 * cx2 * c_y) * dc_y
-           + 2.0 * a_x * cy2 * da_x)
-    total = 0.0
-    left = 0.0
-    right = 0.0
-    j_u = 0.0
-    j_r = 0.0
-    j_theta = 0.0
-    count = 0
-    for j in range(ranges.shape[0]):
-        reading = ranges[j]
-        d_i = max(reading, RANGE_FLOOR)
-        cb = cos_b[j]
-        sb = sin_b[j]
-        A = cy2 * cb * cb + cx2 * sb * sb
-        B = 2.0 * (a_x * cy2 * cb + a_y * cx2 * sb)
-        root = math.sqrt(B * B - 4.0 * A * C)
-        d = (-B + root) / (2.0 * A)
-        if d_i < d and reading < max_range:
-            ratio = (d - d_i) / d_i
-            total += ratio
-            if sb > 0.0:
-                left += ratio
-            elif sb < 0.0:
-                right += ratio
-            A_u = 2.0 * c_x * sb * sb * dc_x + 2.0 * c_y * cb * cb * dc_y
-            B_u = 4.0 * a_y * c_x * sb * dc_x + 4.0 * a_x * c_y * cb * dc_y + 2.0 * cy2 * cb * da_x
-            j_u += -(A_u * d * d + B_u * d + C_u) / root / d_i
-            j_r += -(2.0 * cx2 * sb * d + 2.0 * a_y * cx2) / root * da_y_dr / d_i
-            A_b = 2.0 * (cx2 - cy2) * sb * cb
-            B_b = 2.0 * (-a_x * cy2 * sb + a_y * cx2 * cb)
-            j_theta += (A_b * d * d + B_b * d) / root / d_i
-            count += 1
-    w = 2.0 * math.pi / ranges.shape[0]
-    return w * total, w * left, w * right, w * j_u, w * j_r, w * j_theta, float(count)
-
-
-@jit
-def _sense_kernel(u, r, ranges, bearings, max_range, c_xmin, K_cx, c_ymin, K_cy, rho,
-                  K_ay):  # pragma: no cover - compiled
-    cos_b = np.cos(bearings)
-    sin_b = np.sin(bearings)
-    out = np.empty((u.shape[0], 7))
-    for i in range(u.shape[0]):
-        out[i, :] = np.array(_sense_one(u[i], r[i], ranges[i], cos_b, sin_b, max_range, c_xmin, K_cx,
-                                        c_ymin, K_cy, rho, K_ay))
-    return out
-
-
-def intrusion_compiled(u: Any, r: Any, ranges: Any, bearings: Any, gains: DVZGains, *,
-                       max_range: float = math.inf) -> dict[str, np.ndarray]:
-    """Compiled (numba) twin of ``intrusion(ranges, zone_boundary(u, r, bearings, gains), bearings)``.
-
-    Parameters
-    ----------
-    u, r : array_like of shape (N,)
-        Speeds and turn rates shaping the zone.
-    ranges : array_like of shape (N, K)
-    bearings : array_like of shape (K,)
-    gains : DVZGains
-    max_range : float, default inf
-
-    Returns
-    -------
-    dict of str to ndarray of shape (N,)
-        The keys of :func:`intrusion`.
-    """
-    ranges = np.ascontiguousarray(ranges, dtype=float)
-    u = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=float), ranges.shape[:1]))
-    r = np.ascontiguousarray(np.broadcast_to(np.asarray(r, dtype=float), ranges.shape[:1]))
-    out = _sense_kernel(u, r, ranges, np.ascontiguousarray(bearings, dtype=float), float(max_range),
-                        gains.c_xmin, gains.K_cx, gains.c_ymin, gains.K_cy, gains.rho, gains.K_ay)
-    keys = ("I", "I_l", "I_r", "J_u", "J_r", "J_theta")
-    result = {key: out[:, k] for k, key in enumerate(keys)}
-    result["n_intruded"] = out[:, 6].astype(np.int64)
-    return result
-
-
-@jit
-def _solve_speed_kernel(u_pf, u_oa, ranges, bearings, turn_rate, max_range, c_xmin, K_cx, c_ymin, K_cy,
-                        rho, K_ay, K_I, u_min, u_max, tol, max_steps):  # pragma: no cover - compiled
-    cos_b = np.cos(bearings)
-    sin_b = np.sin(bearings)
-    out = np.empty(u_pf.shape[0])
-    for i in range(u_pf.shape[0]):
-        u = min(max(u_oa[i] + u_pf[i], u_min), u_max)
-        sensed = _sense_one(u, turn_rate[i], ranges[i], cos_b, sin_b, max_range, c_xmin, K_cx, c_ymin,
-                            K_cy, rho, K_ay)
-        I = sensed[0]
-        J_u = sensed[3]
-        lo = u_min
-        hi = u_max
-        if I != 0.0:
-            for _ in range(max_steps):
-                f = 1.0 / (1.0 + K_I * I)
-                raw = u_oa[i] + f * u_pf[i]
-                residual = u - min(max(raw, u_min), u_max)
-                if abs(residual) <= 0.5 * tol or hi - lo <= tol:
-                    break
-                slope = 1.0 + (K_I * f * f * u_pf[i] * J_u if u_min < raw < u_max else 0.0)
-                if residual > 0.0:
-                    hi = u
-                elif residual < 0.0:
-                    lo = u
-                newton = u - residual / slope
-                u = newton if lo < newton < hi else 0.5 * (lo + hi)
-                sensed = _sense_one(u, turn_rate[i], ranges[i], cos_b, sin_b, max_range, c_xmin, K_cx,
-                                    c_ymin, K_cy, rho, K_ay)
-                I = sensed[0]
-                J_u = sensed[3]
-        out[i] = u
-    return out
-
-
-def solve_speed_compiled(u_pf: Any, u_oa: Any, ranges: Any, bearings: Any, gains: DVZGains, *,
-                         turn_rate: Any = 0.0, max_range: float = math.inf) -> np.ndarray:
-    """Compiled (numba) twin of :func:`solve_speed`: same arguments, same steps, same root."""
-    u_pf = np.ascontiguousarray(u_pf, dtype=float)
-    ranges = np.ascontiguousarray(ranges, dtype=float)
-    return _solve_speed_kernel(
-        u_pf, np.ascontiguousarray(np.broadcast_to(np.asarray(u_oa, dtype=float), u_pf.shape)), ranges,
-        np.ascontiguousarray(bearings, dtype=float),
-        np.ascontiguousarray(np.broadcast_to(np.asarray(turn_rate, dtype=float), u_pf.shape)),
-        float(max_range), gains.c_xmin, gains.K_cx, gains.c_ymin, gains.K_cy, gains.rho, gains.K_ay,
-        gains.K_I, gains.u_min, gains.u_max, gains.speed_tol, _speed_solver_steps(gains))
+def _solve_speed(u_pf: Any, u_oa: Any, turn_rate: Any, ranges: Any, zone_p: ZoneParameters, ring: RingParameters,
+                 backend: str) -> np.ndarray:
+    rows, pf_rows, oa_rows, r_rows = _ranges_and_rows(ranges, u_pf, u_oa, turn_rate, backend=backend)
+    out = _evaluate(_speed_rows, backend, np.empty_like(pf_rows), pf_rows, oa_rows, r_rows, rows, zone_p, ring)
+    return _from_rows(out, backend)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -951,7 +1003,7 @@ def _held_at_bounds(rate: np.ndarray, state: np.ndarray, lower: float, upper: fl
 def dvz_law(x: Any, y: Any, theta: Any, s: Any, u_pf: Any, u_oa: Any, u_corner: Any, corner: Any,
             ranges: Any, path: Path, gains: DVZGains, *, bearings: Any = None,
             max_range: float = math.inf, speed: Any = None, turn_rate: Any = None,
-            compiled: bool = True) -> dict[str, np.ndarray]:
+            backend: str = "compiled") -> dict[str, np.ndarray]:
     """The combined path-following / DVZ law, nominal (§4.7) or corner (§4.8), for N robots.
 
     The law reads ``d_I = corner_ranges(ranges, bearings, gains.min_corner_angle)``: every
@@ -997,9 +1049,9 @@ def dvz_law(x: Any, y: Any, theta: Any, s: Any, u_pf: Any, u_oa: Any, u_corner: 
     turn_rate : array_like of shape (N,), optional
         Turn rate shaping the zone's lateral shift ``a_y = -K_ay r`` (default 0; only matters
         with ``K_ay > 0``): the measured turn rate of a dynamic robot.
-    compiled : bool, default True
-        Use the numba kernels for the zone, the intrusion and the speed solve (else the NumPy
-        references :func:`zone_boundary`, :func:`intrusion`, :func:`solve_speed`).
+    backend : {"compiled", "numpy", "scalar"}, default "compiled"
+        The lowering of the laws of the corner ranges, the speed solve and the intrusion
+        (:data:`BACKENDS`): numba (the hot path), the NumPy reference, or Python floats.
 
     Returns
     -------
@@ -1023,21 +1075,17 @@ def dvz_law(x: Any, y: Any, theta: Any, s: Any, u_pf: Any, u_oa: Any, u_corner: 
     u_corner = np.clip(u_corner, gains.u_min, gains.u_max)
     corner = np.broadcast_to(np.asarray(corner, dtype=bool), shape)
     bearings = ray_bearings(ranges.shape[-1]) if bearings is None else np.asarray(bearings, dtype=float)
-    ranges = (corner_ranges_compiled if compiled else corner_ranges)(ranges, bearings, gains.min_corner_angle,
-                                                                     max_range=max_range)
+    ring = ring_parameters(bearings, gains.min_corner_angle, max_range)
+    zone_p = zone_parameters(gains)
+    ranges = _corner_ranges(ranges, ring, backend)
     zone_rate = np.broadcast_to(np.asarray(0.0 if turn_rate is None else turn_rate, dtype=float), shape)
 
     # --- speed: measured (dynamic robot), the corner state, or the implicit nominal root
     if speed is not None:
         u = np.broadcast_to(np.asarray(speed, dtype=float), shape)
     else:
-        solve = solve_speed_compiled if compiled else solve_speed
-        u = np.where(corner, u_corner,
-                     solve(u_pf, u_oa, ranges, bearings, gains, turn_rate=zone_rate, max_range=max_range))
-    if compiled:
-        sense = intrusion_compiled(u, zone_rate, ranges, bearings, gains, max_range=max_range)
-    else:
-        sense = intrusion(ranges, zone_boundary(u, zone_rate, bearings, gains), bearings, max_range=max_range)
+        u = np.where(corner, u_corner, _solve_speed(u_pf, u_oa, zone_rate, ranges, zone_p, ring, backend))
+    sense = _intrusion(u, zone_rate, ranges, zone_p, ring, backend)
     f = blending(sense["I"], gains.K_I)
     raw_speed = u_oa + f * u_pf
     speed_saturated = (raw_speed <= gains.u_min) | (raw_speed >= gains.u_max)

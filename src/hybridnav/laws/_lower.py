@@ -16,6 +16,9 @@ namespace, and lowers every other law it calls the same way (so helpers are writ
 
 from __future__ import annotations
 
+import ast
+import inspect
+import textwrap
 import types
 from collections.abc import Callable
 from typing import Any
@@ -71,7 +74,10 @@ def lower(fn: Callable[..., Any], namespace: Any, *, compile: Callable[[Any], An
         if value is not None and value is not py and is_law(value):
             glb[name] = lower(value, namespace, compile=compile)
     closure = py.__closure__
-    lowered: Any = types.FunctionType(py.__code__, glb, py.__name__, py.__defaults__, closure)
+    code = py.__code__
+    if getattr(namespace, "branches", False) and "cond" in code.co_names:
+        code = _branching_code(py)
+    lowered: Any = types.FunctionType(code, glb, py.__name__, py.__defaults__, closure)
     lowered.__qualname__ = py.__qualname__
     lowered.__doc__ = py.__doc__
     lowered.__module__ = py.__module__
@@ -88,3 +94,32 @@ def _referenced_names(code: types.CodeType) -> set[str]:
         if isinstance(const, types.CodeType):
             names |= _referenced_names(const)
     return names
+
+
+class _CondToBranch(ast.NodeTransformer):
+    """``xp.cond(c, f, g, *args)`` -> ``f(*args) if c else g(*args)``."""
+
+    def visit_Call(self, node: ast.Call) -> Any:
+        self.generic_visit(node)
+        func = node.func
+        if (isinstance(func, ast.Attribute) and func.attr == "cond" and isinstance(func.value, ast.Name)
+                and func.value.id == "xp" and len(node.args) >= 3 and not node.keywords):
+            test, if_true, if_false, *args = node.args
+            return ast.copy_location(ast.IfExp(
+                test=test,
+                body=ast.Call(func=if_true, args=list(args), keywords=[]),
+                orelse=ast.Call(func=if_false, args=list(args), keywords=[])), node)
+        return node
+
+
+def _branching_code(py: Any) -> types.CodeType:
+    """The code of ``py`` with its ``xp.cond`` calls as conditional expressions (only the branch
+    taken is evaluated), compiled from its source with its file name and line numbers."""
+    lines, first = inspect.getsourcelines(py)
+    tree = ast.parse(textwrap.dedent("".join(lines)))
+    (definition,) = tree.body
+    definition.decorator_list = []
+    tree = ast.fix_missing_locations(_CondToBranch().visit(tree))
+    ast.increment_lineno(tree, first - 1)
+    module = compile(tree, py.__code__.co_filename, "exec")
+    return next(c for c in module.co_consts if isinstance(c, types.CodeType) and c.co_name == py.__name__)

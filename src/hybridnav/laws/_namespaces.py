@@ -4,11 +4,21 @@ A law reads every mathematical function from the module-level name ``xp`` (see
 :mod:`hybridnav.laws`). The functions here are the whole vocabulary:
 
 ``sin cos tan sqrt exp log tanh atan2 hypot abs floor minimum maximum clip where sinc
-wrap_angle unwrap_like``, and the constants ``pi`` and ``inf``.
+wrap_angle unwrap_like cond all``, and the constants ``pi`` and ``inf``.
 
-``where(c, a, b)`` is the only conditional: on arrays it selects elementwise (both branches are
+``where(c, a, b)`` is the conditional: on arrays it selects elementwise (both branches are
 evaluated, so write them so both are finite), on floats it is ``a if c else b``; the interval
 namespace of the verifier takes the hull of both branches where ``c`` is undecided.
+
+``cond(c, if_true, if_false, *args)`` is ``where`` over the results of two laws called with
+``args`` (each returning a value or a tuple of values of the same structure), for branches worth
+skipping: on arrays both are evaluated and selected elementwise; in laws lowered to floats
+(:data:`scalar_xp`, :func:`numba_xp`: namespaces with ``branches = True``) :func:`~hybridnav.laws.lower`
+rewrites the call to ``if_true(*args) if c else if_false(*args)``, so only the branch taken runs.
+
+``all(c)`` (every row of ``c`` holds; on floats ``bool(c)``) serves one purpose: an iteration
+that freezes the rows it has finished may stop early, ``if xp.all(done): break``, when stopping
+changes nothing. The interval namespace has no ``all`` (such iterations are not verified).
 
 - :data:`numpy_xp`: batched evaluation on arrays of shape ``(n,)`` (the reference);
 - :data:`scalar_xp`: plain Python floats through :mod:`math` (no compiled code);
@@ -44,11 +54,18 @@ def _np_where(c: Any, a: Any, b: Any) -> Any:
     return np.where(c, a, b)
 
 
+def _np_cond(c: Any, if_true: Any, if_false: Any, *args: Any) -> Any:
+    a, b = if_true(*args), if_false(*args)
+    if isinstance(a, tuple):
+        return tuple(np.where(c, x, y) for x, y in zip(a, b))
+    return np.where(c, a, b)
+
+
 numpy_xp = types.SimpleNamespace(
     sin=np.sin, cos=np.cos, tan=np.tan, sqrt=np.sqrt, exp=np.exp, log=np.log, tanh=np.tanh,
     atan2=np.arctan2, hypot=np.hypot, abs=np.abs, floor=np.floor, minimum=np.minimum,
     maximum=np.maximum, clip=np.clip, where=_np_where, sinc=np.sinc, wrap_angle=wrap_angle,
-    unwrap_like=unwrap_like, pi=math.pi, inf=math.inf, name="numpy",
+    unwrap_like=unwrap_like, cond=_np_cond, all=np.all, pi=math.pi, inf=math.inf, name="numpy",
 )
 """NumPy: laws evaluated on arrays of shape ``(n,)``, elementwise."""
 
@@ -80,6 +97,10 @@ def _where(c, a, b):
     return a if c else b
 
 
+def _cond(c, if_true, if_false, *args):
+    return if_true(*args) if c else if_false(*args)
+
+
 def _sinc(x):
     y = math.pi * (1.0e-20 if x == 0.0 else x)  # as numpy.sinc
     return math.sin(y) / y
@@ -104,6 +125,10 @@ def _abs(a):
     return abs(a)
 
 
+def _all(c):
+    return bool(c)
+
+
 def _floor(a):
     return float(math.floor(a))
 
@@ -112,10 +137,10 @@ _SCALAR_FUNCTIONS = {
     "sin": math.sin, "cos": math.cos, "tan": math.tan, "sqrt": math.sqrt, "exp": math.exp,
     "log": math.log, "tanh": math.tanh, "atan2": math.atan2, "hypot": math.hypot, "abs": _abs,
     "floor": _floor, "minimum": _minimum, "maximum": _maximum, "clip": _clip, "where": _where,
-    "sinc": _sinc, "wrap_angle": _wrap_angle, "unwrap_like": _unwrap_like,
+    "sinc": _sinc, "wrap_angle": _wrap_angle, "unwrap_like": _unwrap_like, "cond": _cond, "all": _all,
 }
 
-scalar_xp = types.SimpleNamespace(**_SCALAR_FUNCTIONS, pi=math.pi, inf=math.inf, name="scalar")
+scalar_xp = types.SimpleNamespace(**_SCALAR_FUNCTIONS, pi=math.pi, inf=math.inf, name="scalar", branches=True)
 """Python floats through :mod:`math`: single runs without compiled code."""
 
 _NUMBA_XP: types.ModuleType | None = None
@@ -143,5 +168,7 @@ def numba_xp() -> types.ModuleType:
         module.pi = math.pi
         module.inf = math.inf
         module.name = "numba"
+        module.branches = True
         _NUMBA_XP = module
     return _NUMBA_XP
+
