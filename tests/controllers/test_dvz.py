@@ -14,15 +14,12 @@ from hybridnav.controllers.dvz import (
     blending,
     corner_exit_u_oa,
     corner_ranges,
-    corner_ranges_compiled,
     desired_intrusion,
     dvz_initial_state,
     dvz_law,
     intrusion,
-    intrusion_compiled,
     ray_bearings,
     solve_speed,
-    solve_speed_compiled,
     zone_boundary,
     zone_shape,
     zone_signature,
@@ -65,9 +62,9 @@ def cast_wall(x, y, theta, bearings, wall_y, d_max=D_MAX):
 
 
 def sense(u, ranges, gains=GAINS, bearings=BEARINGS, r=0.0):
-    u = np.atleast_1d(np.asarray(u, dtype=float))
-    return intrusion(ranges, zone_boundary(u, np.broadcast_to(r, u.shape), bearings, gains), bearings,
-                     max_range=D_MAX)
+    ranges = np.atleast_2d(ranges)
+    u = np.broadcast_to(np.asarray(u, dtype=float), ranges.shape[:1])
+    return intrusion(u, np.broadcast_to(r, u.shape), ranges, bearings, gains, max_range=D_MAX)
 
 
 # --------------------------------------------------------------------- property 6: geometry
@@ -217,18 +214,30 @@ def test_heading_sensitivity_of_a_wall_matches_a_rotation(n_rays, tolerance):
     assert out["J_theta"][0] > 0.0  # the wall is on the left, turning left intrudes more
 
 
-def test_compiled_intrusion_equals_the_reference():
+def test_intrusion_lowerings_equal_the_reference():
+    """The law lowered to numba is the NumPy reference to the bit; on Python floats (math.hypot
+    rounds differently) to the last bits."""
     rng = np.random.default_rng(7)
     n = 200
     gains = replace(GAINS, K_ay=0.3)
     ranges = cast_circles(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-3, 3, n), BEARINGS,
                           [(1.0, 0.0, 0.4), (0.0, 1.2, 0.5), (-1.5, -0.5, 0.6)])
     u, r = rng.uniform(0.2, 1.5, n), rng.uniform(-2, 2, n)
-    reference = intrusion(ranges, zone_boundary(u, r, BEARINGS, gains), BEARINGS, max_range=D_MAX)
-    compiled = intrusion_compiled(u, r, ranges, BEARINGS, gains, max_range=D_MAX)
+    reference = intrusion(u, r, ranges, BEARINGS, gains, max_range=D_MAX)
+    compiled = intrusion(u, r, ranges, BEARINGS, gains, max_range=D_MAX, backend="compiled")
+    scalar = intrusion(u[:40], r[:40], ranges[:40], BEARINGS, gains, max_range=D_MAX, backend="scalar")
     for key in reference:
-        np.testing.assert_allclose(compiled[key], reference[key], rtol=1e-8, atol=1e-12, err_msg=key)
-    assert np.abs(reference["J_r"]).max() > 0.0
+        np.testing.assert_array_equal(compiled[key], reference[key], err_msg=key)
+        np.testing.assert_allclose(scalar[key], reference[key][:40], rtol=1e-12, atol=1e-14, err_msg=key)
+    assert np.abs(reference["J_r"]).max() > 0.0 and reference["n_intruded"].max() > 3
+    # the zone's boundary and derivatives are those of the same laws
+    zone = zone_boundary(u, r, BEARINGS, gains)
+    inside = (np.maximum(ranges, 1e-6) < zone.d_h) & (ranges < D_MAX)
+    weight = 2 * math.pi / 32
+    np.testing.assert_allclose(reference["I"], weight * np.where(inside, zone.d_h / np.maximum(ranges, 1e-6) - 1.0,
+                                                                 0.0).sum(axis=1), rtol=1e-12)
+    np.testing.assert_allclose(reference["J_u"], weight * np.where(inside, zone.d_du / np.maximum(ranges, 1e-6), 0.0).sum(axis=1),
+                               rtol=1e-12, atol=1e-14)
 
 
 # ----------------------------------------------------- corners hidden between two rays (C14)
@@ -308,7 +317,7 @@ def test_walls_keep_their_readings_and_circles_barely_move():
     np.testing.assert_array_equal(corner_ranges(circles, BEARINGS, math.pi, max_range=D_MAX), circles)
 
 
-def test_compiled_corner_ranges_equal_the_reference_in_any_ray_order():
+def test_corner_ranges_lowerings_equal_the_reference_in_any_ray_order():
     rng = np.random.default_rng(21)
     n = 300
     theta = rng.uniform(-math.pi, math.pi, n)
@@ -322,8 +331,10 @@ def test_compiled_corner_ranges_equal_the_reference_in_any_ray_order():
     order = rng.permutation(32)
     for angle in (GAINS.min_corner_angle, math.radians(110.0), 0.3):
         reference = corner_ranges(ranges, BEARINGS, angle, max_range=D_MAX)
-        compiled = corner_ranges_compiled(ranges[:, order], BEARINGS[order], angle, max_range=D_MAX)
-        np.testing.assert_allclose(compiled, reference[:, order], rtol=1e-12, atol=1e-15)
+        compiled = corner_ranges(ranges[:, order], BEARINGS[order], angle, max_range=D_MAX, backend="compiled")
+        np.testing.assert_array_equal(compiled, reference[:, order])
+        scalar = corner_ranges(ranges[::10, order], BEARINGS[order], angle, max_range=D_MAX, backend="scalar")
+        np.testing.assert_allclose(scalar, reference[::10, order], rtol=1e-12, atol=1e-15)
         assert np.all(reference <= np.maximum(ranges, 1e-6)) and np.mean(reference < ranges) > 0.1
 
 
@@ -388,15 +399,17 @@ def _random_scenes(rng, n):
                                [(1.5, 0.3, 0.5), (0.2, -1.0, 0.3), (-1.0, 0.8, 0.4)])
 
 
-def test_implicit_speed_is_solved_and_compiled_matches_reference():
+def test_implicit_speed_is_solved_and_lowerings_match_the_reference():
     rng = np.random.default_rng(9)
     n = 400
     _, ranges = _random_scenes(rng, n)
     u_pf = rng.uniform(0.0, GAINS.u_max, n)
     u_oa = rng.uniform(-GAINS.u_max, 0.0, n)
     u = solve_speed(u_pf, u_oa, ranges, BEARINGS, GAINS, max_range=D_MAX)
-    compiled = solve_speed_compiled(u_pf, u_oa, ranges, BEARINGS, GAINS, max_range=D_MAX)
-    np.testing.assert_allclose(compiled, u, atol=1e-11)
+    compiled = solve_speed(u_pf, u_oa, ranges, BEARINGS, GAINS, max_range=D_MAX, backend="compiled")
+    np.testing.assert_array_equal(compiled, u)
+    scalar = solve_speed(u_pf[:40], u_oa[:40], ranges[:40], BEARINGS, GAINS, max_range=D_MAX, backend="scalar")
+    np.testing.assert_allclose(scalar, u[:40], atol=1e-11)
     assert np.all((u >= GAINS.u_min) & (u <= GAINS.u_max))
     f = blending(sense(u, ranges)["I"], GAINS.K_I)
     residual = u - np.clip(u_oa + f * u_pf, GAINS.u_min, GAINS.u_max)
@@ -571,13 +584,15 @@ def test_initial_state_and_batch_equals_loop():
             rng.uniform(0, 1.5, n), rng.uniform(-1.5, 0, n), rng.uniform(0.2, 1.5, n), rng.uniform(size=n) < 0.3,
             ranges]
     batch = dvz_law(*args, path, GAINS, max_range=D_MAX)
-    reference = dvz_law(*args, path, GAINS, max_range=D_MAX, compiled=False)
+    reference = dvz_law(*args, path, GAINS, max_range=D_MAX, backend="numpy")
+    scalar = dvz_law(*args, path, GAINS, max_range=D_MAX, backend="scalar")
     for i in range(n):
         one = dvz_law(*[a[i:i + 1] for a in args], path, GAINS, max_range=D_MAX)
         for key in batch:
             np.testing.assert_allclose(batch[key][i:i + 1], one[key], rtol=1e-12, atol=1e-12, err_msg=key)
     for key in batch:
-        np.testing.assert_allclose(batch[key], reference[key], rtol=1e-9, atol=1e-10, err_msg=key)
+        np.testing.assert_array_equal(batch[key], reference[key], err_msg=key)
+        np.testing.assert_allclose(scalar[key], reference[key], rtol=1e-9, atol=1e-10, err_msg=key)
 
 
 @pytest.mark.parametrize("changes, message", [

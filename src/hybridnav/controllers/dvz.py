@@ -20,6 +20,7 @@ evaluation. When both sides are intruded (corner, §4.8) the law turns at ``r_c`
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, fields
 from typing import Any, NamedTuple
@@ -277,8 +278,9 @@ class RingParameters(NamedTuple):
     corrected: bool
 
 
+@functools.lru_cache(maxsize=64)
 def zone_parameters(gains: DVZGains) -> ZoneParameters:
-    """The laws' view of ``gains``."""
+    """The laws' view of ``gains`` (the same object for equal gains)."""
     return ZoneParameters(float(gains.c_xmin), float(gains.K_cx), float(gains.c_ymin), float(gains.K_cy),
                           float(gains.rho), float(gains.K_ay), float(gains.K_I), float(gains.u_min),
                           float(gains.u_max), float(gains.speed_tol), _speed_solver_steps(gains))
@@ -286,16 +288,26 @@ def zone_parameters(gains: DVZGains) -> ZoneParameters:
 
 def ring_parameters(bearings: Any, min_corner_angle: float = math.pi, max_range: float = math.inf
                     ) -> RingParameters:
-    """The laws' view of a belt with ``bearings (K,)`` (evenly spaced over the full circle)."""
-    bearings = np.ascontiguousarray(bearings, dtype=float)
+    """The laws' view of a belt with ``bearings (K,)`` (evenly spaced over the full circle); the
+    same object for equal arguments."""
+    return _ring_parameters(tuple(np.asarray(bearings, dtype=float).tolist()), float(min_corner_angle),
+                            float(max_range))
+
+
+@functools.lru_cache(maxsize=64)
+def _ring_parameters(bearings_tuple: tuple[float, ...], min_corner_angle: float, max_range: float
+                     ) -> RingParameters:
+    bearings = np.array(bearings_tuple, dtype=float)
     k = bearings.shape[-1]
     order = np.argsort(np.mod(bearings, 2.0 * math.pi))
     corrected = bool(min_corner_angle < math.pi and k >= 4)
-    cos_b, sin_b = np.cos(bearings), np.sin(bearings)
+    arrays = (np.cos(bearings), np.sin(bearings), order, np.cos(bearings[order]), np.sin(bearings[order]))
+    for a in arrays:
+        a.flags.writeable = False
+    cos_b, sin_b, order, cos_sorted, sin_sorted = arrays
     return RingParameters(
-        n_rays=k, max_range=float(max_range), cos_b=cos_b, sin_b=sin_b, order=order,
-        cos_sorted=np.cos(bearings[order]), sin_sorted=np.sin(bearings[order]),
-        cot_alpha=1.0 / math.tan(min_corner_angle) if corrected else 0.0,
+        n_rays=k, max_range=max_range, cos_b=cos_b, sin_b=sin_b, order=order, cos_sorted=cos_sorted,
+        sin_sorted=sin_sorted, cot_alpha=1.0 / math.tan(min_corner_angle) if corrected else 0.0,
         alone=_silhouette_factor(min_corner_angle, 2.0 * math.pi / k) if corrected else 1.0,
         corrected=corrected)
 
@@ -649,28 +661,40 @@ def _speed_rows(out: Any, u_pf: Any, u_oa: Any, r: Any, ranges: Any, zone_p: Zon
 BACKENDS = ("numpy", "scalar", "compiled")
 
 
+_DRIVERS: dict[tuple[str, str], Any] = {}
+
+
 def _driver(fn: Any, backend: str) -> Any:
     """The row driver ``fn`` with its laws lowered for ``backend`` (compiled: numba, cached)."""
+    key = (fn.__name__, backend)
+    hit = _DRIVERS.get(key)
+    if hit is not None:
+        return hit
     if backend == "numpy":
-        return fn
-    if backend == "scalar":
-        return lower(fn, scalar_xp)
-    if backend != "compiled":
+        driver = fn
+    elif backend == "scalar":
+        driver = lower(fn, scalar_xp)
+    elif backend == "compiled":
+        from hybridnav._numba import configure
+
+        configure()  # the cache directory and the compile notice, before numba is imported
+        import numba
+
+        def compile_law(law_fn: Any) -> Any:
+            return numba.njit(error_model="numpy", cache=True, inline="always")(law_fn)
+
+        driver = lower(fn, numba_xp(), compile=compile_law)
+    else:
         raise ValueError(f"backend must be one of {BACKENDS}; got {backend!r}")
-    from hybridnav._numba import configure
-
-    configure()  # the cache directory and the compile notice, before numba is imported
-    import numba
-
-    def compile_law(law_fn: Any) -> Any:
-        return numba.njit(error_model="numpy", cache=True, inline="always")(law_fn)
-
-    return lower(fn, numba_xp(), compile=compile_law)
+    _DRIVERS[key] = driver
+    return driver
 
 
 def _rows(values: Any, backend: str, shape: tuple[int, ...]) -> np.ndarray:
     """``values`` broadcast to ``shape`` (n,) or (n, K), laid out as the row driver reads them."""
-    a = np.broadcast_to(np.asarray(values, dtype=float), shape)
+    a = np.asarray(values, dtype=float)
+    if a.shape != shape:
+        a = np.broadcast_to(a, shape)
     if backend == "numpy":
         return a.T[None]  # one row of columns: (1, n) or (1, K, n)
     return np.ascontiguousarray(a)
@@ -688,6 +712,8 @@ def _ranges_and_rows(ranges: Any, *per_robot: Any, backend: str) -> tuple[np.nda
 
 
 def _evaluate(fn: Any, backend: str, *args: Any) -> Any:
+    if backend == "compiled":
+        return _driver(fn, backend)(*args)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # unused branches of xp.where
         return _driver(fn, backend)(*args)
 
