@@ -39,7 +39,8 @@ rng = np.random.default_rng(0)
 poses = start + np.column_stack([rng.uniform(-0.3, 0.3, robots), rng.uniform(-0.5, 0.5, robots),
                                  rng.uniform(-0.5, 0.5, robots)])
 poses = poses[:, None, :]
-simulate(sc, runs=8, initial_poses=poses[:8], record=False, on_failure="mark", duration=0.05)  # kernels
+warm = min(8, robots)
+simulate(sc, runs=warm, initial_poses=poses[:warm], record=False, on_failure="mark", duration=0.05)  # kernels
 began = time.process_time()
 trace = simulate(sc, runs=robots, initial_poses=poses, record=False, on_failure="mark", duration=duration)
 seconds = time.process_time() - began
