@@ -15,7 +15,13 @@ blends path following (the virtual-target law of :mod:`.path_following`) with av
 could poke out. Because the zone depends on ``u``, the
 speed equation is implicit; :func:`solve_speed` solves it exactly (bisection) at every
 evaluation. When both sides are intruded (corner, §4.8) the law turns at ``r_c`` and brakes to
-``u_min``. All functions are pure and batched over robots.
+``u_min``.
+
+Every primitive (zone, boundary, intrusion, speed solve, corner wedges) is a *law* written once
+against the math namespace ``xp`` of :mod:`hybridnav.laws` and lowered, never rewritten: the public
+functions take ``backend="numpy"`` (the reference), ``"scalar"`` (Python floats) or
+``"compiled"`` (numba, the hot path of :func:`dvz_law`). All functions are pure and batched over
+robots.
 """
 
 from __future__ import annotations
@@ -675,13 +681,15 @@ def _driver(fn: Any, backend: str) -> Any:
     elif backend == "scalar":
         driver = lower(fn, scalar_xp)
     elif backend == "compiled":
-        from hybridnav._numba import configure
+        from hybridnav._numba import cache_dir, configure
 
         configure()  # the cache directory and the compile notice, before numba is imported
         import numba
 
+        cache = cache_dir() != ""  # "": no writable place, compiled in memory
+
         def compile_law(law_fn: Any) -> Any:
-            return numba.njit(error_model="numpy", cache=True, inline="always")(law_fn)
+            return numba.njit(error_model="numpy", cache=cache, inline="always")(law_fn)
 
         driver = lower(fn, numba_xp(), compile=compile_law)
     else:
