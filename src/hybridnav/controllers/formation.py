@@ -39,6 +39,17 @@ leader's body are the leader's; they count only for case 6 (closer than the sens
 Other echoes within ``detect_range`` select the sonar pair of cases 1–5; with none, the follower
 tracks on the nominal references (case 1, "move ahead"). The leader is lost (case 7) when its
 centre is farther than ``leader_range``.
+
+Definition
+----------
+The architecture is declared once (:data:`FORMATION_FOLLOWER`): its flows, guards, resets, details
+and Lyapunov function are laws (see :mod:`hybridnav.laws`) over the robot state ``x``, the
+controller state ``z``, the perception ``y`` (:class:`FormationPerception`: the six sonar ranges,
+the leader's state as the simulator estimates it, the time) and the parameters ``p``
+(:class:`FormationParams`). The supervisor's control cycle is a lookup in a table computed once
+from the runtime: for each supervisor state, sonar case and sonar validity, the state it rests in
+after the cycle (:func:`supervisor_tables`). Guards hold only at sample instants (``t`` a whole
+multiple of ``period``), where the cycle runs.
 """
 
 from __future__ import annotations
@@ -59,23 +70,27 @@ from hybridnav.controllers._registry import (
     register_controller,
 )
 from hybridnav.errors import ScenarioError
-from hybridnav.hybrid import Context, Controller, HybridAutomaton, Mode, Transition
 from hybridnav.fields import (
     Angle,
     NonNegativeFloat,
     PositiveFloat,
     StrictModel,
 )
-from hybridnav.xp import numpy_namespace
+from hybridnav.hybrid import Context, DefinedController
+from hybridnav.laws import TIME, Definition, ModeDef, TransitionDef, law, lower, numpy_xp, xp
 
 __all__ = [
+    "FORMATION_FOLLOWER",
     "FORMATION_STATE_NAMES",
     "SUPERVISOR_COLUMNS",
     "FormationFollower",
     "FormationFollowerConfig",
     "FormationGains",
+    "FormationParams",
+    "FormationPerception",
     "FormationState",
     "SupervisorSettings",
+    "SupervisorTables",
     "formation_errors",
     "formation_matrices",
     "formation_rates",
@@ -84,6 +99,7 @@ __all__ = [
     "leader_echoes",
     "sliding_mode_acceleration",
     "supervisor_runtime",
+    "supervisor_tables",
     "write_supervisor_csv",
 ]
 
@@ -96,6 +112,12 @@ SUPERVISOR_COLUMNS = ("t", "robot", "state", "event")
 
 _V, _W, _STATE, _CASE, _VALID, _TARGET = range(6)
 _MIN_DISTANCE = 1e-3  # d is clamped here in divisions (the follower stops long before)
+_SONARS = 6  # pioneer_sonar6, numbered 1..6 from +50 deg to -50 deg
+_CASE_STOP = 6.0  # hybridnav.des.formation.CASE_STOP
+_CASE_SEARCH = 7.0  # hybridnav.des.formation.CASE_SEARCH
+_CASE_SLOTS = 8  # cycle-table slots per supervisor state and validity: cases 1..7 (slot 0 unused)
+_TRACKING, _STOPPED, _SEARCHING, _TURNING = 0.0, 1.0, 2.0, 3.0  # hybridnav.des.formation.MODES
+_SAMPLE_TOLERANCE = 1e-6  # of a period: t is a sample instant when t / period is this near a whole number
 
 
 # ---------------------------------------------------------------------------------------- model
@@ -112,50 +134,137 @@ class FormationState(NamedTuple):
     """φ + ψ (rad)."""
 
 
-def hand_point(pose: Any, l: float, xp: Any = numpy_namespace) -> tuple[Any, Any]:
-    """Hand point ``(x + l cos θ, y + l sin θ)`` of poses ``(n, >=3)``; two arrays of shape (n,)."""
-    return pose[:, 0] + l * xp.cos(pose[:, 2]), pose[:, 1] + l * xp.sin(pose[:, 2])
+class SlidingModeGains(NamedTuple):
+    """What :func:`sliding_mode` reads of its gains (:class:`FormationParams` has the same fields)."""
+
+    l: float
+    k_d: float
+    k_psi: float
+    k0: float
+    p1: float
+    p2: float
+    q1: float
+    q2: float
+    epsilon: float
+    phi_max: float
+    phi_bounded: float  # 1.0: phi_c = phi_max tanh(phi / phi_max); 0.0: phi_c = phi
 
 
-def formation_state(leader_pose: Any, follower_pose: Any, l: float, xp: Any = numpy_namespace) -> FormationState:
-    """``d, ψ, φ, γ`` (docs/seed004.md §4.4) of followers ``(n, >=3)`` relative to their leaders ``(n, >=3)``."""
-    xc, yc = hand_point(follower_pose, l, xp)
-    dx = xc - leader_pose[:, 0]
-    dy = yc - leader_pose[:, 1]
+@law
+def hand_point_of(x: Any, y: Any, theta: Any, l: float) -> tuple[Any, Any]:
+    """Hand point ``(x + l cos θ, y + l sin θ)``."""
+    return x + l * xp.cos(theta), y + l * xp.sin(theta)
+
+
+@law
+def relative_state(leader_x: Any, leader_y: Any, leader_theta: Any, x: Any, y: Any, theta: Any,
+                   l: float) -> tuple[Any, Any, Any, Any]:
+    """``d, ψ, φ, γ`` (docs/seed004.md §4.4) of a follower at ``(x, y, θ)`` relative to its leader."""
+    xc, yc = hand_point_of(x, y, theta, l)
+    dx = xc - leader_x
+    dy = yc - leader_y
     d = xp.sqrt(dx * dx + dy * dy)
-    psi = xp.wrap_angle(xp.atan2(dy, dx) - leader_pose[:, 2])
-    phi = xp.wrap_angle(leader_pose[:, 2] - follower_pose[:, 2])
-    return FormationState(d, psi, phi, phi + psi)
+    psi = xp.wrap_angle(xp.atan2(dy, dx) - leader_theta)
+    phi = xp.wrap_angle(leader_theta - theta)
+    return d, psi, phi, phi + psi
+
+
+@law
+def matrix_entries(d: Any, psi: Any, gamma: Any, l: float) -> tuple[Any, ...]:
+    """Entries ``G11, G12, G21, G22, F11, F12, F21, F22`` of ``[ḋ; ψ̇] = G u2 + F u1``."""
+    sg, cg = xp.sin(gamma), xp.cos(gamma)
+    zero = zeros(d)
+    return cg, l * sg, -sg / d, l * cg / d, -xp.cos(psi), zero, xp.sin(psi) / d, zero - 1.0
+
+
+@law
+def relative_rates(d: Any, psi: Any, gamma: Any, v1: Any, w1: Any, v2: Any, w2: Any, l: float) -> tuple[Any, Any]:
+    """``ḋ`` and ``ψ̇`` for leader speeds ``v1, w1`` and follower speeds ``v2, w2``."""
+    d = xp.maximum(d, _MIN_DISTANCE)
+    sg, cg = xp.sin(gamma), xp.cos(gamma)
+    d_dot = v2 * cg + l * w2 * sg - v1 * xp.cos(psi)
+    psi_dot = (v1 * xp.sin(psi) - v2 * sg + l * w2 * cg) / d - w1
+    return d_dot, psi_dot
+
+
+@law
+def zeros(a: Any) -> Any:
+    """``+0.0`` shaped as ``a`` (finite): ``0.0 * a`` alone is ``-0.0`` where ``a < 0``."""
+    return 0.0 * a + 0.0
+
+
+@law
+def saturation(a: Any) -> Any:
+    """``sat(a)``: ``a`` clipped to [-1, 1]."""
+    return xp.minimum(xp.maximum(a, -1.0), 1.0)
+
+
+@law
+def sliding_mode(d_raw: Any, psi: Any, phi: Any, gamma: Any, v1: Any, w1: Any, a1: Any, alpha1: Any, v2: Any,
+                 w2: Any, distance_ref: Any, bearing_ref: Any, g: Any) -> tuple[Any, Any, Any, Any]:
+    """The joint sliding-mode law (docs/seed004.md §4.5): ``v̇2, ω̇2, s1, s2`` (see the module
+    documentation) for the relative state ``d, ψ, φ, γ``, leader speeds and accelerations
+    ``v1, ω1, v̇1, ω̇1``, follower speeds ``v2, ω2`` and references ``d_d, ψ_d``; ``g``: the gains
+    (:class:`SlidingModeGains` fields)."""
+    l, eps = g.l, g.epsilon
+    d = xp.maximum(d_raw, _MIN_DISTANCE)
+    sg, cg = xp.sin(gamma), xp.cos(gamma)
+    sp, cp = xp.sin(psi), xp.cos(psi)
+    d_dot, psi_dot = relative_rates(d_raw, psi, gamma, v1, w1, v2, w2, l)
+    d_err = distance_ref - d_raw
+    psi_err = xp.wrap_angle(bearing_ref - psi)
+    d_err_dot = -d_dot
+    psi_err_dot = -psi_dot
+    phi_dot = w1 - w2
+    gamma_dot = phi_dot + psi_dot
+    th = xp.tanh(phi / g.phi_max)
+    bounded = g.phi_bounded > 0.5
+    phi_c = xp.where(bounded, g.phi_max * th, phi)
+    phi_c_dot = xp.where(bounded, (1.0 - th * th) * phi_dot, phi_dot)
+    sigma = saturation(psi_err / eps)
+    s1 = d_err_dot + g.k_d * d_err
+    s2 = psi_err_dot + g.k_psi * psi_err + g.k0 * sigma * phi_c
+    r1 = g.p1 * s1 + g.q1 * saturation(s1 / eps) + g.k_d * d_err_dot
+    r2 = g.p2 * s2 + g.q2 * saturation(s2 / eps) + g.k_psi * psi_err_dot + g.k0 * sigma * phi_c_dot
+    n1 = (l * w2 * cg - v2 * sg) * gamma_dot - a1 * cp + v1 * sp * psi_dot
+    n2 = (a1 * sp + v1 * cp * psi_dot - (v2 * cg + l * w2 * sg) * gamma_dot) / d - (psi_dot + w1) * d_dot / d - alpha1
+    e1 = r1 - n1
+    e2 = r2 - n2
+    v_dot = cg * e1 - d * sg * e2
+    w_dot = (sg * e1 + d * cg * e2) / l
+    return v_dot, w_dot, s1, s2
+
+
+# NumPy (or another namespace's) batch forms of the laws above, for analysis and tests
+def hand_point(pose: Any, l: float, xp: Any = numpy_xp) -> tuple[Any, Any]:
+    """Hand point ``(x + l cos θ, y + l sin θ)`` of poses ``(n, >=3)``; two arrays of shape (n,)."""
+    return lower(hand_point_of, xp)(pose[:, 0], pose[:, 1], pose[:, 2], l)
+
+
+def formation_state(leader_pose: Any, follower_pose: Any, l: float, xp: Any = numpy_xp) -> FormationState:
+    """``d, ψ, φ, γ`` (docs/seed004.md §4.4) of followers ``(n, >=3)`` relative to their leaders ``(n, >=3)``."""
+    return FormationState(*lower(relative_state, xp)(leader_pose[:, 0], leader_pose[:, 1], leader_pose[:, 2],
+                                                     follower_pose[:, 0], follower_pose[:, 1], follower_pose[:, 2], l))
 
 
 def formation_matrices(d: np.ndarray, psi: np.ndarray, gamma: np.ndarray, l: float) -> tuple[np.ndarray, np.ndarray]:
     """``G`` and ``F`` of ``[ḋ; ψ̇] = G u2 + F u1``, each of shape (n, 2, 2)."""
     d, psi, gamma = np.broadcast_arrays(*(np.asarray(a, float) for a in (d, psi, gamma)))
-    G = np.empty(d.shape + (2, 2))
-    G[..., 0, 0] = np.cos(gamma)
-    G[..., 0, 1] = l * np.sin(gamma)
-    G[..., 1, 0] = -np.sin(gamma) / d
-    G[..., 1, 1] = l * np.cos(gamma) / d
-    F = np.empty(d.shape + (2, 2))
-    F[..., 0, 0] = -np.cos(psi)
-    F[..., 0, 1] = 0.0
-    F[..., 1, 0] = np.sin(psi) / d
-    F[..., 1, 1] = -1.0
-    return G, F
+    entries = np.stack(np.broadcast_arrays(*matrix_entries(d, psi, gamma, l)), axis=-1)
+    return entries[..., :4].reshape(d.shape + (2, 2)), entries[..., 4:].reshape(d.shape + (2, 2))
 
 
 def formation_rates(state: FormationState, v1: Any, w1: Any, v2: Any, w2: Any, l: float,
-                    xp: Any = numpy_namespace) -> tuple[Any, Any]:
+                    xp: Any = numpy_xp) -> tuple[Any, Any]:
     """``ḋ`` and ``ψ̇`` (each (n,)) for leader speeds ``v1, w1`` and follower speeds ``v2, w2``."""
-    d = xp.maximum(state.d, _MIN_DISTANCE)
-    sg, cg = xp.sin(state.gamma), xp.cos(state.gamma)
-    d_dot = v2 * cg + l * w2 * sg - v1 * xp.cos(state.psi)
-    psi_dot = (v1 * xp.sin(state.psi) - v2 * sg + l * w2 * cg) / d - w1
-    return d_dot, psi_dot
+    return lower(relative_rates, xp)(state.d, state.psi, state.gamma, v1, w1, v2, w2, l)
 
 
-def _sat(a: Any, xp: Any) -> Any:
-    return xp.minimum(xp.maximum(a, -1.0), 1.0)
+def sliding_mode_gains(gains: FormationGains) -> SlidingModeGains:
+    """The laws' form of the gains (``phi_max: null`` as ``phi_bounded = 0``)."""
+    bounded = gains.phi_max is not None
+    return SlidingModeGains(gains.l, gains.k_d, gains.k_psi, gains.k0, gains.p1, gains.p2, gains.q1, gains.q2,
+                            gains.epsilon, float(gains.phi_max) if bounded else 1.0, 1.0 if bounded else 0.0)
 
 
 def sliding_mode_acceleration(
@@ -166,9 +275,9 @@ def sliding_mode_acceleration(
     distance_ref: Any,
     bearing_ref: Any,
     gains: FormationGains,
-    xp: Any = numpy_namespace,
+    xp: Any = numpy_xp,
 ) -> tuple[Any, Any, Any, Any]:
-    """The joint sliding-mode law (docs/seed004.md §4.5): follower accelerations and the surfaces.
+    """The joint sliding-mode law (:func:`sliding_mode`) on batches: follower accelerations and the surfaces.
 
     Parameters
     ----------
@@ -187,45 +296,30 @@ def sliding_mode_acceleration(
     -------
     v_dot, w_dot, s1, s2 : arrays of shape (n,)
     """
-    g = gains
-    v1, w1 = leader_speed
-    a1, alpha1 = leader_accel
-    v2, w2 = follower_speed
-    l, eps = g.l, g.epsilon
-    d = xp.maximum(state.d, _MIN_DISTANCE)
-    psi, phi, gamma = state.psi, state.phi, state.gamma
-    sg, cg = xp.sin(gamma), xp.cos(gamma)
-    sp, cp = xp.sin(psi), xp.cos(psi)
-    d_dot, psi_dot = formation_rates(state, v1, w1, v2, w2, l, xp)
-    d_err = distance_ref - state.d
-    psi_err = xp.wrap_angle(bearing_ref - psi)
-    d_err_dot = -d_dot
-    psi_err_dot = -psi_dot
-    phi_dot = w1 - w2
-    gamma_dot = phi_dot + psi_dot
-    if g.phi_max is None:
-        phi_c, phi_c_dot = phi, phi_dot
-    else:
-        th = xp.tanh(phi / g.phi_max)
-        phi_c, phi_c_dot = g.phi_max * th, (1.0 - th * th) * phi_dot
-    sigma = _sat(psi_err / eps, xp)
-    s1 = d_err_dot + g.k_d * d_err
-    s2 = psi_err_dot + g.k_psi * psi_err + g.k0 * sigma * phi_c
-    r1 = g.p1 * s1 + g.q1 * _sat(s1 / eps, xp) + g.k_d * d_err_dot
-    r2 = g.p2 * s2 + g.q2 * _sat(s2 / eps, xp) + g.k_psi * psi_err_dot + g.k0 * sigma * phi_c_dot
-    n1 = (l * w2 * cg - v2 * sg) * gamma_dot - a1 * cp + v1 * sp * psi_dot
-    n2 = (a1 * sp + v1 * cp * psi_dot - (v2 * cg + l * w2 * sg) * gamma_dot) / d - (psi_dot + w1) * d_dot / d - alpha1
-    e1 = r1 - n1
-    e2 = r2 - n2
-    v_dot = cg * e1 - d * sg * e2
-    w_dot = (sg * e1 + d * cg * e2) / l
-    return v_dot, w_dot, s1, s2
+    return lower(sliding_mode, xp)(*state, *leader_speed, *leader_accel, *follower_speed, distance_ref, bearing_ref,
+                                   sliding_mode_gains(gains))
 
 
 # ---------------------------------------------------------------------------------------- sonars
+@law
+def leader_echo(r: Any, ray_x: Any, ray_y: Any, ray_angle: Any, leader_x: Any, leader_y: Any, leader_radius: float,
+                tolerance: float) -> Any:
+    """Whether the reading ``r`` of a ray from ``(ray_x, ray_y)`` at ``ray_angle`` is an echo of the
+    leader's body disc: within ``tolerance`` of the ray's distance to the disc."""
+    ox = ray_x - leader_x
+    oy = ray_y - leader_y
+    ux, uy = xp.cos(ray_angle), xp.sin(ray_angle)
+    b = ux * ox + uy * oy
+    c = ox * ox + oy * oy - leader_radius**2
+    disc = b * b - c
+    root = xp.sqrt(xp.maximum(disc, 0.0))
+    hit = xp.where(c <= 0.0, 0.0, -b - root)  # a ray starting inside the disc hits at once
+    return (disc >= 0.0) & (hit >= -tolerance) & (xp.abs(r - hit) <= tolerance)
+
+
 def leader_echoes(ranges: np.ndarray, ray_poses: np.ndarray, leader_xy: np.ndarray, leader_radius: float,
                   tolerance: float) -> np.ndarray:
-    """Which readings are echoes of the leader's body disc.
+    """Which readings are echoes of the leader's body disc (:func:`leader_echo` on batches).
 
     Parameters
     ----------
@@ -241,15 +335,336 @@ def leader_echoes(ranges: np.ndarray, ray_poses: np.ndarray, leader_xy: np.ndarr
     -------
     ndarray of shape (n, K), bool
     """
-    ox = ray_poses[..., 0] - leader_xy[:, None, 0]
-    oy = ray_poses[..., 1] - leader_xy[:, None, 1]
-    ux, uy = np.cos(ray_poses[..., 2]), np.sin(ray_poses[..., 2])
-    b = ux * ox + uy * oy
-    c = ox * ox + oy * oy - leader_radius**2
-    disc = b * b - c
-    root = np.sqrt(np.maximum(disc, 0.0))
-    hit = np.where(c <= 0.0, 0.0, -b - root)  # a ray starting inside the disc hits at once
-    return (disc >= 0.0) & (hit >= -tolerance) & (np.abs(ranges - hit) <= tolerance)
+    return leader_echo(ranges, ray_poses[..., 0], ray_poses[..., 1], ray_poses[..., 2], leader_xy[:, None, 0],
+                       leader_xy[:, None, 1], leader_radius, tolerance)
+
+
+@law
+def sonar(x: Any, y: Any, p: FormationParams, k: int) -> tuple[Any, Any, Any]:
+    """Sonar ``k`` (0-based): its reading with non-finite values as ``inf``, whether the raw reading
+    is valid (finite, non-negative), and what it sees besides the leader (``inf`` for an echo of the
+    leader's body outside the sensitivity sphere)."""
+    r = y.ranges[k]
+    finite = xp.abs(r) < xp.inf
+    clean = xp.where(finite, r, xp.inf)
+    c, s = xp.cos(x[2]), xp.sin(x[2])
+    ray_x = x[0] + c * p.rays[k, 0] - s * p.rays[k, 1]
+    ray_y = x[1] + s * p.rays[k, 0] + c * p.rays[k, 1]
+    mine = leader_echo(clean, ray_x, ray_y, x[2] + p.rays[k, 2], y.leader[0], y.leader[1], p.leader_radius,
+                       p.echo_tolerance)
+    return clean, finite & (r >= 0.0), xp.where(mine & (clean >= p.sphere), xp.inf, clean)
+
+
+@law
+def sonar_case(x: Any, y: Any, p: FormationParams) -> tuple[Any, Any, Any, Any]:
+    """The sonar case 1–7 (:func:`hybridnav.des.formation.sonar_case` on the readings that are not
+    the leader's; case 1 instead of 7 when the leader is in sight but no obstacle pair detects), the
+    validity of the readings (1.0 or 0.0), the nearest reading and its sonar number 1..6."""
+    clean, valid, first = sonar(x, y, p, 0)
+    seen = [first]
+    nearest = clean
+    nearest_sonar = 1.0 + 0.0 * x[0]
+    for k in range(1, _SONARS):
+        clean_k, valid_k, seen_k = sonar(x, y, p, k)
+        seen.append(seen_k)
+        valid = valid & valid_k
+        closer = clean_k < nearest  # the first of equal readings, as argmin
+        nearest = xp.where(closer, clean_k, nearest)
+        nearest_sonar = xp.where(closer, k + 1.0, nearest_sonar)
+    # the pair with the nearest detection, then the nearest farther one, then the lowest case
+    best_near = xp.inf + 0.0 * x[0]
+    best_far = best_near
+    best = zeros(x[0])
+    detects = best_near < 0.0
+    inside = best_near < 0.0
+    for j in range(p.pairs.shape[0]):
+        ra = seen[p.pairs[j, 0]]
+        rb = seen[p.pairs[j, 1]]
+        da = ra < p.detect_range
+        db = rb < p.detect_range
+        hit = xp.where(p.require_both > 0.5, da & db, da | db)
+        ma = xp.where(da, ra, xp.inf)
+        mb = xp.where(db, rb, xp.inf)
+        near = xp.where(hit, xp.minimum(ma, mb), xp.inf)
+        far = xp.where(hit, xp.maximum(ma, mb), xp.inf)
+        better = (near < best_near) | ((near == best_near) & (far < best_far))
+        best_near = xp.where(better, near, best_near)
+        best_far = xp.where(better, far, best_far)
+        best = xp.where(better, 1.0 * j, best)
+        detects = detects | hit
+    for k in range(_SONARS):
+        inside = inside | (seen[k] < p.sphere)
+    visible = xp.hypot(y.leader[0] - x[0], y.leader[1] - x[1]) <= p.leader_range
+    case = xp.where(detects & visible, best + 1.0, _CASE_SEARCH)
+    case = xp.where(inside, _CASE_STOP, case)
+    case = xp.where((case == _CASE_SEARCH) & visible, 1.0, case)  # the leader in sight: move ahead
+    return case, xp.where(valid, 1.0, 0.0), nearest, nearest_sonar
+
+
+# ---------------------------------------------------------------------------------------- supervisor
+@law
+def supervisor_cycle(x: Any, z: Any, y: Any, p: FormationParams) -> tuple[Any, ...]:
+    """One control cycle of the supervisor from the state in ``z``: ``(state after, case, valid,
+    mode index, bearing offset (rad), nearest reading, its sonar, cycle-table index)``."""
+    case, valid, nearest, nearest_sonar = sonar_case(x, y, p)
+    before = xp.clip(xp.floor(z[_STATE] + 0.5), 0.0, p.n_states - 1.0)
+    before = xp.where(before == before, before, 0.0)
+    index = (before * _CASE_SLOTS + case) * 2.0 + valid
+    after = xp.take(p.cycle_next, index)
+    return (after, case, valid, xp.take(p.state_mode, after), xp.take(p.state_offset, after), nearest,
+            nearest_sonar, index)
+
+
+@law
+def on_sample(y: Any, p: FormationParams) -> Any:
+    """Whether the perception's time is a sample instant (a whole multiple of ``period``)."""
+    k = y.time / p.period
+    return xp.abs(k - xp.floor(k + 0.5)) <= _SAMPLE_TOLERANCE
+
+
+@law
+def enters(x: Any, z: Any, y: Any, p: FormationParams, mode: float) -> Any:
+    """Whether this sample's cycle rests in a state of ``mode``; with its case and validity."""
+    c = supervisor_cycle(x, z, y, p)
+    return on_sample(y, p) & (c[3] == mode), c[1], c[2]
+
+
+@law
+def obstacle_in_sphere(x: Any, z: Any, y: Any, p: FormationParams) -> Any:
+    """Stop, for case 6."""
+    now, case, _ = enters(x, z, y, p, _STOPPED)
+    return xp.where(now & (case == _CASE_STOP), 1.0, -1.0)
+
+
+@law
+def sonar_error(x: Any, z: Any, y: Any, p: FormationParams) -> Any:
+    """Stop, for an erroneous reading."""
+    now, _, valid = enters(x, z, y, p, _STOPPED)
+    return xp.where(now & (valid < 0.5), 1.0, -1.0)
+
+
+@law
+def supervisor_stop(x: Any, z: Any, y: Any, p: FormationParams) -> Any:
+    return xp.where(enters(x, z, y, p, _STOPPED)[0], 1.0, -1.0)
+
+
+@law
+def lost_circling(x: Any, z: Any, y: Any, p: FormationParams) -> Any:
+    return xp.where(enters(x, z, y, p, _SEARCHING)[0], 1.0, -1.0)
+
+
+@law
+def lost_turning(x: Any, z: Any, y: Any, p: FormationParams) -> Any:
+    return xp.where(enters(x, z, y, p, _TURNING)[0], 1.0, -1.0)
+
+
+@law
+def tracks(x: Any, z: Any, y: Any, p: FormationParams) -> Any:
+    return xp.where(enters(x, z, y, p, _TRACKING)[0], 1.0, -1.0)
+
+
+@law
+def detail_case(x: Any, z: Any, y: Any, p: FormationParams) -> Any:
+    return supervisor_cycle(x, z, y, p)[1]
+
+
+@law
+def detail_nearest(x: Any, z: Any, y: Any, p: FormationParams) -> Any:
+    return supervisor_cycle(x, z, y, p)[5]
+
+
+@law
+def detail_sonar(x: Any, z: Any, y: Any, p: FormationParams) -> Any:
+    return supervisor_cycle(x, z, y, p)[6]
+
+
+@law
+def detail_cycle(x: Any, z: Any, y: Any, p: FormationParams) -> Any:
+    return supervisor_cycle(x, z, y, p)[7]
+
+
+def _cycle_text(values: dict[str, float], labels: tuple[str, ...]) -> str:
+    """``case 6; nearest sonar 1 at 0.472 m; q15 -eu1-> q21 -stop-> q20`` (``labels``: the cycle
+    table's texts, :attr:`SupervisorTables.texts`)."""
+    return (f"case {int(values['case'])}; nearest sonar {int(values['sonar'])} at {values['nearest']:.3g} m; "
+            f"{labels[int(values['cycle'])]}")
+
+
+_CYCLE_DETAIL = (("case", detail_case), ("sonar", detail_sonar), ("nearest", detail_nearest),
+                 ("cycle", detail_cycle))
+
+
+# ---------------------------------------------------------------------------------------- flows
+@law
+def feasible(v: Any, w: Any, p: FormationParams) -> tuple[Any, Any]:
+    """Speed commands scaled into the robot's limits.
+
+    Wheel speeds of a differential drive are brought within ``wheel_speed_max`` by scaling
+    ``(v, ω)`` together, which keeps the direction of the hand point's velocity
+    ``v e_θ + l ω e_⊥`` (the regulated output); then ``v_max``/``omega_max`` likewise.
+    """
+    right = (2 * v + w * p.track) / (2 * p.wheel_radius)
+    left = (2 * v - w * p.track) / (2 * p.wheel_radius)
+    wheels = xp.maximum(xp.abs(right), xp.abs(left))
+    scale = xp.minimum(1.0, p.wheel_speed_max / xp.maximum(wheels, 1e-300))
+    scale = xp.minimum(scale, p.v_max / xp.maximum(xp.abs(v), 1e-300))
+    scale = xp.minimum(scale, p.omega_max / xp.maximum(xp.abs(w), 1e-300))
+    return v * scale, w * scale
+
+
+@law
+def memory_rates(z: Any, cycle: Any, v: Any, w: Any, p: FormationParams) -> tuple[Any, ...]:
+    """``ż``: the speed commands move to ``(v, ω)`` and the discrete memory to this cycle's values
+    over one period (the speed rates before the law's accelerations)."""
+    ts = p.period
+    return ((v - z[_V]) / ts, (w - z[_W]) / ts, (cycle[0] - z[_STATE]) / ts, (cycle[1] - z[_CASE]) / ts,
+            (cycle[2] - z[_VALID]) / ts, zeros(v))
+
+
+@law
+def leader_relative(x: Any, y: Any, p: FormationParams) -> tuple[Any, Any, Any, Any]:
+    return relative_state(y.leader[0], y.leader[1], y.leader[2], x[0], x[1], x[2], p.l)
+
+
+@law
+def tracking_flow(x: Any, z: Any, y: Any, p: FormationParams) -> tuple[Any, ...]:
+    """The sliding-mode law on the cycle's bearing reference ``ψ_d + k α``."""
+    cycle = supervisor_cycle(x, z, y, p)
+    v, w = feasible(z[_V], z[_W], p)
+    d, psi, phi, gamma = leader_relative(x, y, p)
+    v_dot, w_dot, _, _ = sliding_mode(d, psi, phi, gamma, y.leader[3], y.leader[4], y.leader[5], y.leader[6], v, w,
+                                      p.distance, p.bearing + cycle[4], p)
+    r = memory_rates(z, cycle, v, w, p)
+    return v, w, r[0] + v_dot, r[1] + w_dot, r[2], r[3], r[4], r[5]
+
+
+@law
+def stopped_flow(x: Any, z: Any, y: Any, p: FormationParams) -> tuple[Any, ...]:
+    zero = zeros(x[0])
+    return (zero, zero, *memory_rates(z, supervisor_cycle(x, z, y, p), zero, zero, p))
+
+
+@law
+def searching_flow(x: Any, z: Any, y: Any, p: FormationParams) -> tuple[Any, ...]:
+    """Drive on the search circle."""
+    zero = zeros(x[0])
+    v, w = feasible(p.search_speed + zero, p.search_turn_rate + zero, p)
+    return (v, w, *memory_rates(z, supervisor_cycle(x, z, y, p), v, w, p))
+
+
+@law
+def turning_flow(x: Any, z: Any, y: Any, p: FormationParams) -> tuple[Any, ...]:
+    """Rotate in place to the heading target (a half turn from where the leader was lost)."""
+    rate = xp.clip((z[_TARGET] - x[2]) / p.period, -p.turn_rate, p.turn_rate)
+    v, w = feasible(zeros(x[0]), rate, p)
+    return (v, w, *memory_rates(z, supervisor_cycle(x, z, y, p), v, w, p))
+
+
+@law
+def tracking_lyapunov(x: Any, z: Any, y: Any, p: FormationParams) -> Any:
+    """``(s1² + s2²)/2`` with the nominal references and the integrated speed commands."""
+    v, w = feasible(z[_V], z[_W], p)
+    d, psi, phi, gamma = leader_relative(x, y, p)
+    _, _, s1, s2 = sliding_mode(d, psi, phi, gamma, y.leader[3], y.leader[4], y.leader[5], y.leader[6], v, w,
+                                p.distance, p.bearing, p)
+    return 0.5 * (s1 * s1 + s2 * s2)
+
+
+@law
+def turn_back(x: Any, z: Any, y: Any, p: FormationParams) -> tuple[Any, ...]:
+    """Entering ``turning``: the heading target is half a turn from the current heading."""
+    return z[_V], z[_W], z[_STATE], z[_CASE], z[_VALID], x[2] + xp.pi
+
+
+@law
+def initial_memory(x: Any, p: FormationParams) -> tuple[Any, ...]:
+    """Speed commands 0, the supervisor's initial state, sonars valid."""
+    zero = zeros(x[0])
+    return zero, zero, p.initial_state + zero, zero, zero + 1.0, x[2] + xp.pi
+
+
+def _cycle_transition(target: str, margin: Any, reason: str, source: tuple[str, ...] = ("*",),
+                      reset: Any = None) -> TransitionDef:
+    return TransitionDef(source, target, margin, reason, reset=reset, detail=_CYCLE_DETAIL, detail_format=_cycle_text)
+
+
+FORMATION_FOLLOWER = Definition(
+    type="formation_follower",
+    modes=(
+        ModeDef("tracking", tracking_flow, lyapunov=tracking_lyapunov),
+        ModeDef("stopped", stopped_flow),
+        ModeDef("searching", searching_flow),
+        ModeDef("turning", turning_flow),
+    ),
+    transitions=(
+        _cycle_transition("stopped", obstacle_in_sphere, "obstacle_in_sphere"),
+        _cycle_transition("stopped", sonar_error, "sonar_error"),
+        _cycle_transition("stopped", supervisor_stop, "supervisor_stop"),
+        _cycle_transition("searching", lost_circling, "leader_lost"),
+        _cycle_transition("turning", lost_turning, "leader_lost", reset=turn_back),
+        _cycle_transition("tracking", tracks, "leader_found", source=("searching", "turning")),
+        _cycle_transition("tracking", tracks, "sphere_clear", source=("stopped",)),
+    ),
+    state_names=FORMATION_STATE_NAMES,
+    initial_state=initial_memory,
+    perception=("ranges", "leader", TIME),
+)
+"""``formation_follower`` declared once. The modes are those of :data:`hybridnav.des.formation.MODES`,
+in that order; which of ``searching`` / ``turning`` the supervisor's lost state means is in its
+tables (``search: circle`` or ``rotate``)."""
+
+
+class FormationPerception(NamedTuple):
+    """What the laws perceive: ``y``."""
+
+    ranges: Any
+    """The six sonar readings, ``(6, n)`` (``(6,)`` for one robot)."""
+    leader: Any
+    """The leader's ``x, y, θ, v, ω, v̇, ω̇``, ``(7, n)`` (``(7,)``): its pose and speeds at the step
+    start and the speeds' finite differences over the last step."""
+    time: Any
+    """The time (s)."""
+
+
+class FormationParams(NamedTuple):
+    """The laws' parameters ``p``: references, gains, robot limits, sonar geometry and
+    interpretation, search manoeuvres and the supervisor's tables."""
+
+    distance: float
+    bearing: float
+    period: float
+    l: float
+    k_d: float
+    k_psi: float
+    k0: float
+    p1: float
+    p2: float
+    q1: float
+    q2: float
+    epsilon: float
+    phi_max: float
+    phi_bounded: float
+    v_max: float
+    omega_max: float
+    wheel_speed_max: float  # inf without wheels
+    track: float
+    wheel_radius: float
+    sphere: float
+    detect_range: float
+    leader_range: float
+    leader_radius: float
+    echo_tolerance: float
+    require_both: float
+    search_speed: float
+    search_turn_rate: float
+    turn_rate: float
+    rays: np.ndarray  # (6, 3) body-frame sonar origins and angles, read-only
+    pairs: np.ndarray  # (5, 2) 0-based sonars of the pairs of cases 1..5, read-only
+    n_states: float
+    initial_state: float
+    cycle_next: np.ndarray  # (n_states * 16,) see SupervisorTables
+    state_mode: np.ndarray  # (n_states,)
+    state_offset: np.ndarray  # (n_states,)
 
 
 # ---------------------------------------------------------------------------------------- config
@@ -339,6 +754,17 @@ class FormationFollowerConfig(ControllerConfig):
 
     required: ClassVar[tuple[str, ...]] = ("leader", "distance", "bearing")
     needs_sensor: ClassVar[bool] = True
+    definition: ClassVar[Definition] = FORMATION_FOLLOWER
+    examples: ClassVar[tuple[dict[str, Any], ...]] = (
+        {"leader": "leader", "distance": 1.0, "bearing": math.radians(135.0)},
+        {"leader": "leader", "distance": 0.8, "bearing": math.radians(-120.0), "gains": {"phi_max": None},
+         "supervisor": {"search": "rotate", "automaton": "reconstructed", "require_both": True}},
+    )
+    #: the example robot's entry (model, sensors) and the other robots of its scenario
+    example_robot: ClassVar[dict[str, Any]] = {"model": "diffdrive", "preset": "pioneer3dx"}
+    example_peers: ClassVar[tuple[dict[str, Any], ...]] = (
+        {"name": "leader", "start": [1.0, 0.5, 0.2], "controller": {"type": "open_loop", "v": 0.3, "omega": 0.1}},
+    )
 
     @field_validator("leader")
     @classmethod
@@ -372,6 +798,32 @@ class FormationFollowerConfig(ControllerConfig):
                                       f"the bearing gain can vanish on curved leader paths (docs/seed004.md §4.5)"))]
         return []
 
+    def params(self, robot: RobotBuild) -> FormationParams:
+        """The laws' parameters of this configuration on ``robot`` (its limits and sonar ring)."""
+        from hybridnav.des.formation import PAIRS
+
+        g, s, model = self.gains, self.supervisor, robot.model
+        ring = robot.sensors.get(self.sensor)
+        rays = np.array(ring.rays if ring is not None else np.zeros((_SONARS, 3)), dtype=float)
+        pairs = np.array(PAIRS, dtype=np.int64) - 1
+        for array in (rays, pairs):
+            array.flags.writeable = False
+        tables = supervisor_tables(s.automaton, float(s.alpha), s.search)
+        wheel_max = getattr(model, "wheel_speed_max", None)
+        noise_std = 0.0 if ring is None else float(ring.noise_std)
+        return FormationParams(
+            distance=float(self.distance), bearing=float(self.bearing), period=float(self.period),
+            **sliding_mode_gains(g)._asdict(),
+            v_max=float(model.limits.v_max), omega_max=float(model.limits.omega_max),
+            wheel_speed_max=math.inf if wheel_max is None else float(wheel_max),
+            track=float(getattr(model, "track", 1.0)), wheel_radius=float(getattr(model, "wheel_radius", 1.0)),
+            sphere=s.sphere, detect_range=s.detect_range, leader_range=s.leader_range,
+            leader_radius=float(s.leader_radius if s.leader_radius is not None else model.radius),
+            echo_tolerance=1e-6 + 4.0 * noise_std, require_both=1.0 if s.require_both else 0.0,
+            search_speed=float(s.search_speed), search_turn_rate=float(s.search_turn_rate), turn_rate=s.turn_rate,
+            rays=rays, pairs=pairs, n_states=float(tables.state_mode.size), initial_state=float(tables.initial),
+            cycle_next=tables.cycle_next, state_mode=tables.state_mode, state_offset=tables.state_offset)
+
     def build(self, robot: RobotBuild) -> FormationFollower:
         return FormationFollower(self, robot)
 
@@ -394,206 +846,91 @@ def _settings_runtime(s: SupervisorSettings) -> Any:
     return supervisor_runtime(s.automaton, float(s.alpha), s.search)
 
 
-class _Cycle(NamedTuple):
-    before: np.ndarray  # (n,) supervisor state at the start of the cycle
-    state: np.ndarray  # (n,) state after the cycle
-    fired: np.ndarray  # (n, E) event indices
-    case: np.ndarray  # (n,) sonar case 1..7
-    valid: np.ndarray  # (n,) bool
-    mode: np.ndarray  # (n,) index into hybridnav.des.formation.MODES
-    offset: np.ndarray  # (n,) bearing offset (rad)
-    nearest: np.ndarray  # (n,) nearest reading (m)
-    nearest_sonar: np.ndarray  # (n,) its sonar number 1..6
+class SupervisorTables(NamedTuple):
+    """A supervisor's control cycle as tables (read-only arrays), for the laws.
+
+    The slot of a cycle that starts in state ``q`` with sonar case ``c`` (1..7) and validity ``v``
+    (0 or 1) is ``(8 q + c) 2 + v``.
+    """
+
+    cycle_next: np.ndarray
+    """(n_states * 16,) float: the state the cycle rests in. Slots of states the supervisor never
+    rests in keep their state (no cycle starts there)."""
+    state_mode: np.ndarray
+    """(n_states,) float: index into :data:`hybridnav.des.formation.MODES` of each state."""
+    state_offset: np.ndarray
+    """(n_states,) float: bearing offset (rad) of each state (0 unless tracking)."""
+    initial: int
+    """The initial state (q1)."""
+    texts: tuple[str, ...]
+    """Per slot: the cycle in the paper's names, ``q15 -eu1-> q21 -stop-> q20`` (empty where
+    ``cycle_next`` is not a cycle)."""
 
 
-class FormationFollower(Controller):
-    """Sliding-mode leader follower under the sonar supervisor (modes ``tracking``, ``stopped``,
-    ``searching``, ``turning``)."""
+@lru_cache(maxsize=8)
+def supervisor_tables(automaton: str = "synthesized", alpha: float = math.radians(20.0),
+                      search: str = "circle") -> SupervisorTables:
+    """The cycle tables of :func:`supervisor_runtime` with these settings (cached).
 
-    type = "formation_follower"
+    Every cycle from the states reachable from the initial one (cycle after cycle, for every case
+    and validity) is run once through :meth:`SupervisorRuntime.advance`, so a supervisor that
+    refuses an event there is refused here, before any simulation.
+    """
+    from hybridnav.des.formation import CASE_SEARCH, CASE_STOP, MODES
+
+    if (CASE_STOP, CASE_SEARCH) != (_CASE_STOP, _CASE_SEARCH) or MODES != FORMATION_FOLLOWER.mode_names:
+        raise AssertionError("formation_follower's cases or modes no longer match hybridnav.des.formation")
+    rt = supervisor_runtime(automaton, alpha, search)
+    n = len(rt.phases)
+    cycle_next = np.repeat(np.arange(n, dtype=float), 2 * _CASE_SLOTS)
+    texts = [""] * (n * 2 * _CASE_SLOTS)
+    initial = int(rt.initial_states(1)[0])
+    reached, frontier = {initial}, [initial]
+    cases = np.arange(1, int(_CASE_SEARCH) + 1)
+    while frontier:
+        q = np.repeat(np.array(frontier, dtype=np.intp), 2 * cases.size)
+        case = np.tile(np.repeat(cases, 2), len(frontier))
+        valid = np.tile([0, 1], cases.size * len(frontier))
+        after, fired = rt.advance(q, case, valid.astype(bool))
+        trail = rt.trail(q, fired)
+        slots = (q * _CASE_SLOTS + case) * 2 + valid
+        cycle_next[slots] = after
+        for i, slot in enumerate(slots.tolist()):
+            steps = " ".join(f"-{rt.event_names[e]}-> {rt.state_labels[s]}"
+                             for e, s in zip(fired[i], trail[i]) if e >= 0)
+            texts[slot] = f"{rt.state_labels[q[i]]} {steps}"
+        frontier = sorted(set(after.tolist()) - reached)
+        reached.update(frontier)
+    reference = rt.reference(np.arange(n))
+    tables = SupervisorTables(cycle_next, reference["mode_index"].astype(float),
+                              reference["bearing_offset_rad"].astype(float), initial, tuple(texts))
+    for array in tables[:3]:
+        array.flags.writeable = False
+    return tables
+
+
+class FormationFollower(DefinedController):
+    """The controller of :data:`FORMATION_FOLLOWER` for one configuration and robot: it reads the
+    sonar ring ``config.sensor`` and its leader's state, and writes ``supervisor.csv``."""
 
     def __init__(self, config: FormationFollowerConfig, robot: RobotBuild):
-        self.config = config
-        self.gains = config.gains
-        self.settings = config.supervisor
-        self.period = config.period
-        self.leader = config.leader
-        self.model = robot.model
-        self.sensors = (config.sensor,)
         ring = robot.sensors.get(config.sensor)
-        if ring is not None and len(ring.rays) != 6:
+        if ring is not None and len(ring.rays) != _SONARS:
             raise ScenarioError(f"formation_follower reads six front sonars numbered 1..6 (pioneer_sonar6); "
                                 f"sensor {config.sensor!r} has {len(ring.rays)} rays", path="sensors")
-        self.noise_std = 0.0 if ring is None else float(ring.noise_std)
-        self.leader_radius = (self.settings.leader_radius if self.settings.leader_radius is not None
-                              else float(robot.model.radius))
-        self.runtime = _settings_runtime(self.settings)
-        self.state_names = FORMATION_STATE_NAMES
+        s = config.supervisor
+        super().__init__(FORMATION_FOLLOWER, config.params(robot), config, perceive=self.perceive,
+                         labels=supervisor_tables(s.automaton, float(s.alpha), s.search).texts)
+        self.leader = config.leader
+        self.sensors = (config.sensor,)
+        self.runtime = _settings_runtime(s)
         self.output_writers = (write_supervisor_csv,)
-        from hybridnav.des.formation import MODES
 
-        self._mode_index = {name: MODES.index(name) for name in ("tracking", "stopped", "searching", "turning")}
-        lost = "searching" if self.settings.search == "circle" else "turning"
-        modes = (
-            Mode("tracking", self._track, lyapunov=self._lyapunov),
-            Mode("stopped", self._stop),
-            Mode("searching", self._search),
-            Mode("turning", self._turn),
-        )
-        transitions = (
-            Transition(("*",), "stopped", self._guard("stopped", lambda c: c.case == 6), "obstacle_in_sphere",
-                       detail=self._detail),
-            Transition(("*",), "stopped", self._guard("stopped", lambda c: ~c.valid), "sonar_error",
-                       detail=self._detail),
-            Transition(("*",), "stopped", self._guard("stopped", None), "supervisor_stop", detail=self._detail),
-            Transition(("*",), lost, self._guard(lost, None), "leader_lost", reset=self._turn_reset if lost == "turning" else None,
-                       detail=self._detail),
-            Transition(("searching", "turning"), "tracking", self._guard("tracking", None), "leader_found",
-                       detail=self._detail),
-            Transition(("stopped",), "tracking", self._guard("tracking", None), "sphere_clear", detail=self._detail),
-        )
-        self.automaton = HybridAutomaton(modes, transitions)
-
-    # ------------------------------------------------------------------ state and supervisor
-    def initial_state(self, x0: np.ndarray, ctx: Context) -> np.ndarray:
-        z = np.zeros((x0.shape[0], len(FORMATION_STATE_NAMES)))
-        z[:, _STATE] = self.runtime.initial_states(x0.shape[0])
-        z[:, _VALID] = 1.0
-        z[:, _TARGET] = x0[:, 2] + np.pi
-        return z
-
-    def _is_sample(self, ctx: Context) -> bool:
-        step = round(ctx.t / ctx.dt) if ctx.dt > 0 else 0
-        hold = max(round(self.config.period / ctx.dt), 1) if ctx.dt > 0 else 1
-        return step % hold == 0
-
-    def read_sonars(self, ctx: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Sonar case (n,), validity (n,), nearest reading (n,) and its sonar number (n,)."""
-        from hybridnav.des.formation import CASE_SEARCH, sonar_case
-
-        s = self.settings
-        ranges = ctx.ranges[self.config.sensor]
-        leader = ctx.peers["leader_state"]
-        valid = np.isfinite(ranges).all(axis=1) & (ranges >= 0).all(axis=1)
-        clean = np.where(np.isfinite(ranges), ranges, np.inf)
-        tol = 1e-6 + 4.0 * self.noise_std
-        mine = leader_echoes(clean, ctx.ray_poses[self.config.sensor], leader[:, :2], self.leader_radius, tol)
-        seen = np.where(mine & (clean >= s.sphere), np.inf, clean)
-        visible = np.hypot(leader[:, 0] - ctx.x[:, 0], leader[:, 1] - ctx.x[:, 1]) <= s.leader_range
-        case = sonar_case(seen, detect_range=s.detect_range, min_distance=s.sphere, leader_visible=visible,
-                          require_both=s.require_both)
-        # no obstacle pair in sight but the leader is there: case 1, move ahead on the nominal references
-        case = np.where((case == CASE_SEARCH) & visible, 1, case).astype(np.int8)
-        nearest_sonar = np.argmin(clean, axis=1)
-        return case, valid, clean[np.arange(clean.shape[0]), nearest_sonar], nearest_sonar + 1
-
-    def cycle(self, ctx: Context) -> _Cycle:
-        """One supervisor cycle from the state in ``ctx.z`` and the sonar readings of ``ctx``."""
-        case, valid, nearest, sonar = self.read_sonars(ctx)
-        before = np.rint(ctx.z[:, _STATE]).astype(np.intp)
-        state, fired = self.runtime.advance(before, case, valid)
-        ref = self.runtime.reference(state)
-        return _Cycle(before, state, fired, case, valid, ref["mode_index"].astype(np.intp),
-                      ref["bearing_offset_rad"].astype(float), nearest, sonar)
-
-    def _guard(self, target: str, extra: Any) -> Any:
-        index = self._mode_index[target]
-
-        def guard(ctx: Context) -> np.ndarray:
-            if not self._is_sample(ctx):
-                return np.zeros(ctx.n, bool)
-            c = self.cycle(ctx)
-            hit = c.mode == index
-            return hit & extra(c) if extra is not None else hit
-
-        return guard
-
-    def _detail(self, ctx: Context) -> list[str]:
-        c = self.cycle(ctx)
-        rt = self.runtime
-        trail = rt.trail(c.before, c.fired)
-        out = []
-        for i in range(ctx.n):
-            steps = " ".join(f"-{rt.event_names[e]}-> {rt.state_labels[q]}"
-                             for e, q in zip(c.fired[i], trail[i]) if e >= 0)
-            out.append(f"case {int(c.case[i])}; nearest sonar {int(c.nearest_sonar[i])} at {c.nearest[i]:.3g} m; "
-                       f"{rt.state_labels[c.before[i]]} {steps}")
-        return out
-
-    def _turn_reset(self, ctx: Context) -> np.ndarray:
-        z = ctx.z.copy()
-        z[:, _TARGET] = ctx.x[:, 2] + np.pi
-        return z
-
-    # ------------------------------------------------------------------ flows
-    def _zdot(self, ctx: Context, c: _Cycle, u: np.ndarray) -> np.ndarray:
-        """Discrete memory moves to this cycle's values over one period; speeds follow ``u``."""
-        ts = self.config.period
-        zdot = np.zeros_like(ctx.z)
-        zdot[:, :2] = (u - ctx.z[:, :2]) / ts
-        zdot[:, _STATE] = (c.state - ctx.z[:, _STATE]) / ts
-        zdot[:, _CASE] = (c.case - ctx.z[:, _CASE]) / ts
-        zdot[:, _VALID] = (c.valid.astype(float) - ctx.z[:, _VALID]) / ts
-        return zdot
-
-    def feasible(self, u: np.ndarray) -> np.ndarray:
-        """Speed commands ``(n, 2)`` scaled into the robot's limits.
-
-        Wheel speeds of a differential drive are brought within ``wheel_speed_max`` by scaling
-        ``(v, ω)`` together, which keeps the direction of the hand point's velocity
-        ``v e_θ + l ω e_⊥`` (the regulated output); then ``v_max``/``omega_max`` likewise.
-        """
-        scale = np.ones(u.shape[0])
-        wheel_max = getattr(self.model, "wheel_speed_max", None)
-        if wheel_max is not None:
-            wheels = np.abs(self.model.wheel_speeds(u)).max(axis=1)
-            scale = np.minimum(scale, wheel_max / np.maximum(wheels, 1e-300))
-        lim = self.model.limits
-        scale = np.minimum(scale, lim.v_max / np.maximum(np.abs(u[:, 0]), 1e-300))
-        scale = np.minimum(scale, lim.omega_max / np.maximum(np.abs(u[:, 1]), 1e-300))
-        return u * scale[:, None]
-
-    def relative_state(self, ctx: Context) -> FormationState:
-        return formation_state(ctx.peers["leader_state"], ctx.x, self.gains.l)
-
-    def _track(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
-        c = self.cycle(ctx)
+    def perceive(self, ctx: Context) -> FormationPerception:
+        """``y`` of the context's robots: their sonar readings and their leader's state."""
         leader = ctx.peers["leader_state"]
         accel = ctx.peers["leader_accel"]
-        u = self.feasible(ctx.z[:, :2])
-        state = self.relative_state(ctx)
-        v_dot, w_dot, _, _ = sliding_mode_acceleration(
-            state, (leader[:, 3], leader[:, 4]), (accel[:, 0], accel[:, 1]), (u[:, 0], u[:, 1]),
-            self.config.distance, self.config.bearing + c.offset, self.gains)
-        zdot = self._zdot(ctx, c, u)
-        zdot[:, _V] += v_dot
-        zdot[:, _W] += w_dot
-        return u, zdot
-
-    def _stop(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
-        u = np.zeros((ctx.n, 2))
-        return u, self._zdot(ctx, self.cycle(ctx), u)
-
-    def _search(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
-        s = self.settings
-        u = self.feasible(np.tile([s.search_speed, s.search_turn_rate], (ctx.n, 1)))
-        return u, self._zdot(ctx, self.cycle(ctx), u)
-
-    def _turn(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
-        remaining = ctx.z[:, _TARGET] - ctx.x[:, 2]
-        rate = np.clip(remaining / self.config.period, -self.settings.turn_rate, self.settings.turn_rate)
-        u = self.feasible(np.stack([np.zeros(ctx.n), rate], axis=1))
-        return u, self._zdot(ctx, self.cycle(ctx), u)
-
-    def _lyapunov(self, ctx: Context) -> np.ndarray:
-        """``(s1² + s2²)/2`` with the nominal references and the integrated speed commands."""
-        leader = ctx.peers["leader_state"]
-        accel = ctx.peers["leader_accel"]
-        u = self.feasible(ctx.z[:, :2])
-        _, _, s1, s2 = sliding_mode_acceleration(
-            self.relative_state(ctx), (leader[:, 3], leader[:, 4]), (accel[:, 0], accel[:, 1]),
-            (u[:, 0], u[:, 1]), self.config.distance, self.config.bearing, self.gains)
-        return 0.5 * (s1 * s1 + s2 * s2)
+        return FormationPerception(ctx.ranges[self.config.sensor].T, np.concatenate([leader.T, accel.T]), ctx.t)
 
 
 # ---------------------------------------------------------------------------------------- outputs
@@ -620,7 +957,7 @@ def formation_errors(trace: Any, follower: str, *, run: int = 0) -> dict[str, np
     _, _, s1, s2 = sliding_mode_acceleration(state, (v1, w1), (zeros, zeros), (v2, w2), cfg.distance,
                                              cfg.bearing, cfg.gains)
     return {"t": trace.t[:n], "d": state.d, "psi": state.psi, "phi": state.phi,
-            "d_err": cfg.distance - state.d, "psi_err": numpy_namespace.wrap_angle(cfg.bearing - state.psi),
+            "d_err": cfg.distance - state.d, "psi_err": numpy_xp.wrap_angle(cfg.bearing - state.psi),
             "s1": s1, "s2": s2}
 
 

@@ -4,11 +4,17 @@ A law reads every mathematical function from the module-level name ``xp`` (see
 :mod:`hybridnav.laws`). The functions here are the whole vocabulary:
 
 ``sin cos tan sqrt exp log tanh atan2 hypot abs floor minimum maximum clip where sinc
-wrap_angle unwrap_like``, and the constants ``pi`` and ``inf``.
+wrap_angle unwrap_like take``, and the constants ``pi`` and ``inf``.
 
 ``where(c, a, b)`` is the only conditional: on arrays it selects elementwise (both branches are
 evaluated, so write them so both are finite), on floats it is ``a if c else b``; the interval
 namespace of the verifier takes the hull of both branches where ``c`` is undecided.
+
+``take(table, index)`` reads a read-only 1-D parameter table (e.g. a transition table of a
+discrete-event supervisor) at an integral index, given as a float (or an array of them on
+NumPy); the caller keeps the index within the table. The verifier's interval namespace does not
+have it (its sound form would be the hull of the entries over the index interval): laws that read
+tables are not verified on intervals.
 
 - :data:`numpy_xp`: batched evaluation on arrays of shape ``(n,)`` (the reference);
 - :data:`scalar_xp`: plain Python floats through :mod:`math` (no compiled code);
@@ -44,11 +50,15 @@ def _np_where(c: Any, a: Any, b: Any) -> Any:
     return np.where(c, a, b)
 
 
+def _np_take(table: np.ndarray, index: Any) -> Any:
+    return table[np.asarray(index).astype(np.intp)]
+
+
 numpy_xp = types.SimpleNamespace(
     sin=np.sin, cos=np.cos, tan=np.tan, sqrt=np.sqrt, exp=np.exp, log=np.log, tanh=np.tanh,
     atan2=np.arctan2, hypot=np.hypot, abs=np.abs, floor=np.floor, minimum=np.minimum,
     maximum=np.maximum, clip=np.clip, where=_np_where, sinc=np.sinc, wrap_angle=wrap_angle,
-    unwrap_like=unwrap_like, pi=math.pi, inf=math.inf, name="numpy",
+    unwrap_like=unwrap_like, take=_np_take, pi=math.pi, inf=math.inf, name="numpy",
 )
 """NumPy: laws evaluated on arrays of shape ``(n,)``, elementwise."""
 
@@ -104,6 +114,10 @@ def _abs(a):
     return abs(a)
 
 
+def _take(table, index):
+    return table[int(index)]
+
+
 def _floor(a):
     return float(math.floor(a))
 
@@ -112,7 +126,7 @@ _SCALAR_FUNCTIONS = {
     "sin": math.sin, "cos": math.cos, "tan": math.tan, "sqrt": math.sqrt, "exp": math.exp,
     "log": math.log, "tanh": math.tanh, "atan2": math.atan2, "hypot": math.hypot, "abs": _abs,
     "floor": _floor, "minimum": _minimum, "maximum": _maximum, "clip": _clip, "where": _where,
-    "sinc": _sinc, "wrap_angle": _wrap_angle, "unwrap_like": _unwrap_like,
+    "sinc": _sinc, "wrap_angle": _wrap_angle, "unwrap_like": _unwrap_like, "take": _take,
 }
 
 scalar_xp = types.SimpleNamespace(**_SCALAR_FUNCTIONS, pi=math.pi, inf=math.inf, name="scalar")
