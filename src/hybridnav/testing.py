@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["check_controller", "check_lowerings", "check_robot", "check_scenario", "example_parameters",
-           "example_scenario"]
+           "example_perception", "example_scenario", "perception_row"]
 
 
 def check_robot(model: Any, *, n: int = 7, seed: int = 0) -> None:
@@ -105,8 +105,19 @@ def _as_rows(value: Any, n: int) -> np.ndarray:
     return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values], axis=1)
 
 
+def perception_row(perception: Any, i: int) -> Any:
+    """Row ``i`` of a batched perception (a NamedTuple of arrays whose last axis is the rows, or
+    floats): the ``y`` of one robot in the scalar lowerings."""
+    def row(value: Any) -> Any:
+        if isinstance(value, np.ndarray) and value.ndim:
+            return np.ascontiguousarray(value[..., i]) if value.ndim > 1 else float(value[i])
+        return float(value)
+
+    return type(perception)(*(row(v) for v in perception))
+
+
 def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, *, t: np.ndarray | None = None,
-                    namespaces: Any = None, rtol: float = 1e-11, atol: float = 1e-11) -> None:
+                    perception: Any = None, namespaces: Any = None, rtol: float = 1e-11, atol: float = 1e-11) -> None:
     """Every law of ``definition`` evaluated batched on NumPy agrees, row by row, with its
     lowerings to scalars.
 
@@ -119,6 +130,10 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
         Robot states; ``z (n, nz)`` controller states.
     t : ndarray of shape (n,), optional
         Times, for definitions whose perception is the time (default: zeros).
+    perception : NamedTuple, optional
+        ``y`` of the rows, for definitions that perceive more than the time: one field per
+        declared stage, each an array whose last axis has the ``n`` rows (or one float for all
+        rows), e.g. from :func:`example_perception`.
     namespaces : sequence of namespace, optional
         The scalar namespaces to compare with NumPy (default: plain Python floats, and numba's
         when numba imports).
@@ -140,8 +155,12 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
     n = x.shape[0]
     timed = tuple(definition.perception) == (TIME,)
     t = np.zeros(n) if t is None else np.asarray(t, dtype=float)
+    senses = bool(definition.perception) and not timed
+    if senses and perception is None:
+        raise AssertionError(f"{definition.type}: its laws perceive {definition.perception}: give a perception")
+    y_all = perception if senses else t if timed else None
     for label, fn in _parts(definition):
-        reference = _as_rows(fn(x.T, z.T, t if timed else None, params), n)
+        reference = _as_rows(fn(x.T, z.T, y_all, params), n)
         if label.endswith("margin"):
             on_boundary = reference[:, 0] == 0.0
             if on_boundary.any() and not (reference[on_boundary, 0] >= 0.0).all():  # pragma: no cover
@@ -149,7 +168,7 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
         for ns in namespaces:
             low = lower(fn, ns, compile=_numba_compile if getattr(ns, "name", "") == "numba" else None)
             for i in range(n):
-                y = float(t[i]) if timed else None
+                y = perception_row(perception, i) if senses else float(t[i]) if timed else None
                 row = _as_rows(low(tuple(x[i].tolist()), tuple(z[i].tolist()), y, params), 1)[0]
                 ref = reference[i]
                 if row.shape != ref.shape:
@@ -170,30 +189,49 @@ def _numba_compile(fn: Any) -> Any:
     return numba.njit(error_model="numpy")(fn)
 
 
-def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray,
+                     perception: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """States on (to the last bit) each guard's boundary: bisection between sampled states of
-    opposite margin sign, down to neighbouring doubles (at time 0)."""
+    opposite margin sign, down to neighbouring doubles (at time 0; with the perception of the
+    positive one). Returns the states and the rows whose perception they have."""
     from hybridnav.laws import TIME
 
-    y = 0.0 if tuple(definition.perception) == (TIME,) else None
-    out_x, out_z = [], []
+    timed = tuple(definition.perception) == (TIME,)
+    y = 0.0 if timed else perception
+    out_x, out_z, rows = [], [], []
     for tr in definition.all_transitions:
         m = _as_rows(tr.margin(x.T, z.T, y, params), x.shape[0])[:, 0]
         pos, neg = np.flatnonzero(m > 0), np.flatnonzero(m < 0)
         for a, b in list(zip(pos, neg))[:3]:
+            ya = y if timed or y is None else _batched(perception_row(perception, a))
             xa, xb, za, zb = x[a].copy(), x[b].copy(), z[a].copy(), z[b].copy()
             for _ in range(80):
                 xm, zm = (xa + xb) / 2, (za + zb) / 2
-                mm = float(_as_rows(tr.margin(xm[:, None], zm[:, None], y, params), 1)[0, 0])
+                mm = float(_as_rows(tr.margin(xm[:, None], zm[:, None], ya, params), 1)[0, 0])
                 if mm >= 0:
                     xa, za = xm, zm
                 else:
                     xb, zb = xm, zm
             out_x += [xa, xb]
             out_z += [za, zb]
+            rows += [a, a]
     if not out_x:
-        return np.zeros((0, x.shape[1])), np.zeros((0, z.shape[1]))
-    return np.array(out_x), np.array(out_z)
+        return np.zeros((0, x.shape[1])), np.zeros((0, z.shape[1])), np.zeros(0, np.intp)
+    return np.array(out_x), np.array(out_z), np.array(rows, dtype=np.intp)
+
+
+def _batched(perception: Any) -> Any:
+    """A one-robot perception as a batch of one (each array gets a last axis of length 1)."""
+    return type(perception)(*(np.asarray(v)[..., None] if isinstance(v, np.ndarray) else v for v in perception))
+
+
+def _take_rows(perception: Any, rows: np.ndarray) -> Any:
+    return type(perception)(*(v[..., rows] if isinstance(v, np.ndarray) and v.ndim else v for v in perception))
+
+
+def _concat_rows(a: Any, b: Any) -> Any:
+    return type(a)(*(np.concatenate([u, v], axis=-1) if isinstance(u, np.ndarray) and u.ndim else u
+                     for u, v in zip(a, b)))
 
 
 def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, compiled: bool = True,
@@ -235,25 +273,90 @@ def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, 
             x = np.column_stack([rng.uniform(-4, 4, samples), rng.uniform(-4, 4, samples),
                                  rng.uniform(-np.pi, np.pi, samples)])
             z = rng.uniform(-2, 2, (samples, definition.nz))
-            bx, bz = _boundary_states(definition, p, x, z)
+            y = _drawn_perception(scenario, x, rng, getattr(p, "period", None))
+            bx, bz, rows = _boundary_states(definition, p, x, z, y)
             t = np.concatenate([rng.uniform(0.0, 30.0, samples), np.zeros(bx.shape[0])])
-            check_lowerings(definition, p, np.vstack([x, bx]), np.vstack([z, bz]), t=t, namespaces=namespaces)
+            y = None if y is None else _concat_rows(y, _take_rows(y, rows))
+            check_lowerings(definition, p, np.vstack([x, bx]), np.vstack([z, bz]), t=t, perception=y,
+                            namespaces=namespaces)
         _compare_backends(scenario, ("scalar", "compiled") if compiled else ("scalar",))
         check_scenario(scenario, runs=2, duration=min(duration, 0.3))
 
 
 def example_scenario(controller_type: str, example: dict[str, Any], *, duration: float = 1.5) -> Any:
-    """The one-robot scenario :func:`check_controller` runs an example configuration in: a
-    unicycle among one circle, RK4 at dt = 0.01."""
+    """The scenario :func:`check_controller` runs an example configuration in: robot ``r`` (a
+    unicycle unless the configuration class's ``example_robot`` entries say otherwise) among one
+    circle, with the robots of its ``example_peers`` (e.g. a leader), RK4 at dt = 0.01."""
+    from hybridnav.controllers import controller_config_class
     from hybridnav.scenario import scenario_from_dict
 
+    cls = controller_config_class(controller_type)
+    robot = {"name": "r", "start": [0.0, 0.0, 0.3], "limits": {"v_max": 1.0, "omega_max": 2.0},
+             **getattr(cls, "example_robot", {}), "controller": {"type": controller_type, **example}}
     return scenario_from_dict({
         "version": 1, "name": f"check-{controller_type}",
         "world": {"obstacles": [{"circle": {"center": [2.5, 2.5], "radius": 0.3}}]},
-        "robots": [{"name": "r", "start": [0.0, 0.0, 0.3], "limits": {"v_max": 1.0, "omega_max": 2.0},
-                    "controller": {"type": controller_type, **example}}],
+        "robots": [robot, *getattr(cls, "example_peers", ())],
         "sim": {"dt": 0.01, "duration": duration, "integrator": "rk4", "stop": "duration"},
     })
+
+
+def example_perception(controller_type: str, x: np.ndarray, *, seed: int = 0) -> Any:
+    """A perception ``y`` of robots at states ``x (n, nx)`` for a type's first example (``None``
+    for laws that perceive nothing or only the time), as :func:`check_controller` draws it."""
+    from hybridnav.controllers import controller_config_class
+
+    cls = controller_config_class(controller_type)
+    scenario = example_scenario(controller_type, cls.examples[0])
+    params = _built_params(scenario)
+    return _drawn_perception(scenario, np.asarray(x, dtype=float), np.random.default_rng(seed),
+                             getattr(params, "period", None))
+
+
+def _drawn_perception(scenario: Any, x: np.ndarray, rng: np.random.Generator, period: float | None) -> Any:
+    """Perceptions of robots at ``x (n, nx)`` in the example scenario's world, one field per
+    declared stage: ``leader`` (its ``x, y, theta, v, omega, v_dot, omega_dot`` drawn around each
+    robot), ``ranges`` (the robot's range ring measured in the world with the leader's body, a
+    tenth of the readings replaced by draws in ``[0, max_range]``), ``time`` (half of the times
+    whole multiples of the controller's ``period``, if it has one)."""
+    from collections import namedtuple
+
+    from hybridnav.laws import TIME
+    from hybridnav.scenario import build_groups, build_world
+
+    world = build_world(scenario.spec.world)
+    group = build_groups(scenario, world)[0]
+    stages = tuple(group.controller.definition.perception)
+    if not stages or stages == (TIME,):
+        return None
+    n = x.shape[0]
+    values: dict[str, Any] = {}
+    angle = rng.uniform(-np.pi, np.pi, n)
+    dist = rng.uniform(0.3, 4.0, n)
+    leader = np.stack([x[:, 0] + dist * np.cos(angle), x[:, 1] + dist * np.sin(angle), rng.uniform(-np.pi, np.pi, n),
+                       rng.uniform(-0.6, 0.6, n), rng.uniform(-1.0, 1.0, n), rng.uniform(-0.5, 0.5, n),
+                       rng.uniform(-0.5, 0.5, n)])
+    for stage in stages:
+        if stage == "leader":
+            values[stage] = leader
+        elif stage == "ranges":
+            ring = group.sensors[group.controller.sensors[0]]
+            discs = None
+            if "leader" in stages:
+                radius = float(getattr(group.controller.params, "leader_radius", group.model.radius))
+                discs = np.stack([leader[0], leader[1], np.full(n, radius)], axis=1)[:, None, :]
+            ranges = ring.measure(x[:, :3], world, discs=discs)
+            redraw = rng.random(ranges.shape) < 0.1
+            ranges = np.where(redraw, rng.uniform(0.0, 1.0, ranges.shape) * ring.max_range, ranges)
+            values[stage] = np.ascontiguousarray(ranges.T)
+        elif stage == TIME:
+            times = rng.uniform(0.0, 30.0, n)
+            if period is not None:
+                times = np.where(rng.random(n) < 0.5, rng.integers(0, 300, n) * period, times)
+            values[stage] = times
+        else:
+            raise AssertionError(f"no way to draw the perception stage {stage!r}")
+    return namedtuple("Perception", stages)(**values)
 
 
 def example_parameters(controller_type: str) -> Any:
@@ -284,7 +387,9 @@ def _compare_backends(scenario: Any, backends: tuple[str, ...], runs: int = 3) -
     from hybridnav.sim import simulate
 
     rng = np.random.default_rng(1)
-    poses = np.column_stack([rng.uniform(-1, 1, runs), rng.uniform(-1, 1, runs), rng.uniform(-3, 3, runs)])[:, None]
+    starts = np.array([robot.start for robot in scenario.spec.robots], dtype=float)
+    poses = np.repeat(starts[None], runs, axis=0)
+    poses[:, 0] = np.column_stack([rng.uniform(-1, 1, runs), rng.uniform(-1, 1, runs), rng.uniform(-3, 3, runs)])
     reference = simulate(scenario, runs=runs, initial_poses=poses, backend="numpy", on_failure="mark")
     ref_events = [(e.run, e.t, e.source, e.target, e.reason, e.detail) for e in reference.events]
     for backend in backends:

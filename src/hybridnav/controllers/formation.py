@@ -394,7 +394,11 @@ def sonar_case(x: Any, y: Any, p: FormationParams) -> tuple[Any, Any, Any, Any]:
         detects = detects | hit
     for k in range(_SONARS):
         inside = inside | (seen[k] < p.sphere)
-    visible = xp.hypot(y.leader[0] - x[0], y.leader[1] - x[1]) <= p.leader_range
+    # the leader's distance by sqrt, correctly rounded in every namespace (hypot is not): the
+    # decision is the same in every lowering
+    dx = y.leader[0] - x[0]
+    dy = y.leader[1] - x[1]
+    visible = xp.sqrt(dx * dx + dy * dy) <= p.leader_range
     case = xp.where(detects & visible, best + 1.0, _CASE_SEARCH)
     case = xp.where(inside, _CASE_STOP, case)
     case = xp.where((case == _CASE_SEARCH) & visible, 1.0, case)  # the leader in sight: move ahead
