@@ -105,8 +105,19 @@ def _as_rows(value: Any, n: int) -> np.ndarray:
     return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values], axis=1)
 
 
+def _perception(definition: Any, t: np.ndarray, ranges: np.ndarray | None, row: int | None = None) -> Any:
+    """The laws' ``y`` of the sampled rows on NumPy (``row`` None) or of one row lowered to scalars."""
+    from hybridnav.laws import RANGE_RING, TIME
+
+    if row is None:
+        return definition.perceived({TIME.name: t, RANGE_RING.name: None if ranges is None else ranges.T})
+    return definition.perceived({TIME.name: float(t[row]),
+                                 RANGE_RING.name: None if ranges is None else np.ascontiguousarray(ranges[row])})
+
+
 def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, *, t: np.ndarray | None = None,
-                    namespaces: Any = None, rtol: float = 1e-11, atol: float = 1e-11) -> None:
+                    ranges: np.ndarray | None = None, namespaces: Any = None, rtol: float = 1e-11,
+                    atol: float = 1e-11) -> None:
     """Every law of ``definition`` evaluated batched on NumPy agrees, row by row, with its
     lowerings to scalars.
 
@@ -118,7 +129,9 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
     x : ndarray of shape (n, nx)
         Robot states; ``z (n, nz)`` controller states.
     t : ndarray of shape (n,), optional
-        Times, for definitions whose perception is the time (default: zeros).
+        Times, for definitions that perceive ``TIME`` (default: zeros).
+    ranges : ndarray of shape (n, K), optional
+        Range-ring readings, for definitions that perceive ``RANGE_RING``.
     namespaces : sequence of namespace, optional
         The scalar namespaces to compare with NumPy (default: plain Python floats, and numba's
         when numba imports).
@@ -135,13 +148,11 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
             namespaces.append(numba_xp())
         except ImportError:  # pragma: no cover - numba is a core dependency
             pass
-    from hybridnav.laws import TIME
-
     n = x.shape[0]
-    timed = tuple(definition.perception) == (TIME,)
     t = np.zeros(n) if t is None else np.asarray(t, dtype=float)
+    y = _perception(definition, t, ranges)
     for label, fn in _parts(definition):
-        reference = _as_rows(fn(x.T, z.T, t if timed else None, params), n)
+        reference = _as_rows(fn(x.T, z.T, y, params), n)
         if label.endswith("margin"):
             on_boundary = reference[:, 0] == 0.0
             if on_boundary.any() and not (reference[on_boundary, 0] >= 0.0).all():  # pragma: no cover
@@ -149,8 +160,8 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
         for ns in namespaces:
             low = lower(fn, ns, compile=_numba_compile if getattr(ns, "name", "") == "numba" else None)
             for i in range(n):
-                y = float(t[i]) if timed else None
-                row = _as_rows(low(tuple(x[i].tolist()), tuple(z[i].tolist()), y, params), 1)[0]
+                row = _as_rows(low(tuple(x[i].tolist()), tuple(z[i].tolist()), _perception(definition, t, ranges, i),
+                                   params), 1)[0]
                 ref = reference[i]
                 if row.shape != ref.shape:
                     raise AssertionError(f"{definition.type}: {label}: {ns.name} lowering returns {row.size} "
@@ -170,18 +181,22 @@ def _numba_compile(fn: Any) -> Any:
     return numba.njit(error_model="numpy")(fn)
 
 
-def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray,
+                     ranges: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """States on (to the last bit) each guard's boundary: bisection between sampled states of
-    opposite margin sign, down to neighbouring doubles (at time 0)."""
-    from hybridnav.laws import TIME
-
-    y = 0.0 if tuple(definition.perception) == (TIME,) else None
-    out_x, out_z = [], []
+    opposite margin sign, down to neighbouring doubles (at time 0, with the readings of the
+    state the margin holds at). Returns their ``x``, ``z`` and readings."""
+    n = x.shape[0]
+    m_all = {id(tr): _as_rows(tr.margin(x.T, z.T, _perception(definition, np.zeros(n), ranges), params), n)[:, 0]
+             for tr in definition.all_transitions}
+    out_x, out_z, out_r = [], [], []
     for tr in definition.all_transitions:
-        m = _as_rows(tr.margin(x.T, z.T, y, params), x.shape[0])[:, 0]
+        m = m_all[id(tr)]
         pos, neg = np.flatnonzero(m > 0), np.flatnonzero(m < 0)
         for a, b in list(zip(pos, neg))[:3]:
             xa, xb, za, zb = x[a].copy(), x[b].copy(), z[a].copy(), z[b].copy()
+            readings = None if ranges is None else ranges[a:a + 1]
+            y = _perception(definition, np.zeros(1), readings)
             for _ in range(80):
                 xm, zm = (xa + xb) / 2, (za + zb) / 2
                 mm = float(_as_rows(tr.margin(xm[:, None], zm[:, None], y, params), 1)[0, 0])
@@ -191,9 +206,11 @@ def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray)
                     xb, zb = xm, zm
             out_x += [xa, xb]
             out_z += [za, zb]
+            if readings is not None:
+                out_r += [readings[0], readings[0]]
     if not out_x:
-        return np.zeros((0, x.shape[1])), np.zeros((0, z.shape[1]))
-    return np.array(out_x), np.array(out_z)
+        return np.zeros((0, x.shape[1])), np.zeros((0, z.shape[1])), None if ranges is None else ranges[:0]
+    return np.array(out_x), np.array(out_z), None if ranges is None else np.array(out_r)
 
 
 def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, compiled: bool = True,
@@ -229,29 +246,45 @@ def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, 
     rng = np.random.default_rng(seed)
     for example in examples:
         scenario = example_scenario(controller_type, example, duration=duration)
-        params = _built_params(scenario)
+        group = _built_group(scenario)
+        params = group.controller.params
+        ring = group.sensors[group.controller.sensors[0]] if group.controller.sensors else None
         for trial in range(3):
             p = params if trial == 0 else _perturbed(params, rng)
             x = np.column_stack([rng.uniform(-4, 4, samples), rng.uniform(-4, 4, samples),
                                  rng.uniform(-np.pi, np.pi, samples)])
             z = rng.uniform(-2, 2, (samples, definition.nz))
-            bx, bz = _boundary_states(definition, p, x, z)
+            ranges = None if ring is None else _sampled_readings(ring, samples, rng)
+            bx, bz, br = _boundary_states(definition, p, x, z, ranges)
             t = np.concatenate([rng.uniform(0.0, 30.0, samples), np.zeros(bx.shape[0])])
-            check_lowerings(definition, p, np.vstack([x, bx]), np.vstack([z, bz]), t=t, namespaces=namespaces)
+            check_lowerings(definition, p, np.vstack([x, bx]), np.vstack([z, bz]), t=t,
+                            ranges=None if ring is None else np.vstack([ranges, br]), namespaces=namespaces)
         _compare_backends(scenario, ("scalar", "compiled") if compiled else ("scalar",))
         check_scenario(scenario, runs=2, duration=min(duration, 0.3))
 
 
+def _sampled_readings(ring: Any, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Readings ``(n, K)`` of a ring: uniform up to past the maximum range, clipped to it (so a
+    reading often is the maximum: nothing sensed on that ray), every fourth row sensing nothing."""
+    reach = np.asarray(ring.max_range, dtype=float)
+    readings = np.clip(rng.uniform(ring.min_range, 1.3 * reach, (n, reach.size)), ring.min_range, reach)
+    readings[::4] = reach
+    return readings
+
+
 def example_scenario(controller_type: str, example: dict[str, Any], *, duration: float = 1.5) -> Any:
     """The one-robot scenario :func:`check_controller` runs an example configuration in: a
-    unicycle among one circle, RK4 at dt = 0.01."""
+    unicycle among one circle, RK4 at dt = 0.01. A configuration class may give the robot more
+    (``example_robot``, e.g. a sensor preset) and another world (``example_world``)."""
+    from hybridnav.controllers import controller_config_class
     from hybridnav.scenario import scenario_from_dict
 
+    cls = controller_config_class(controller_type)
+    world = getattr(cls, "example_world", None) or {"obstacles": [{"circle": {"center": [2.5, 2.5], "radius": 0.3}}]}
+    robot = {"name": "r", "start": [0.0, 0.0, 0.3], "limits": {"v_max": 1.0, "omega_max": 2.0},
+             **(getattr(cls, "example_robot", None) or {}), "controller": {"type": controller_type, **example}}
     return scenario_from_dict({
-        "version": 1, "name": f"check-{controller_type}",
-        "world": {"obstacles": [{"circle": {"center": [2.5, 2.5], "radius": 0.3}}]},
-        "robots": [{"name": "r", "start": [0.0, 0.0, 0.3], "limits": {"v_max": 1.0, "omega_max": 2.0},
-                    "controller": {"type": controller_type, **example}}],
+        "version": 1, "name": f"check-{controller_type}", "world": world, "robots": [robot],
         "sim": {"dt": 0.01, "duration": duration, "integrator": "rk4", "stop": "duration"},
     })
 
@@ -261,15 +294,15 @@ def example_parameters(controller_type: str) -> Any:
     from hybridnav.controllers import controller_config_class
 
     cls = controller_config_class(controller_type)
-    return _built_params(example_scenario(controller_type, cls.examples[0]))
+    return _built_group(example_scenario(controller_type, cls.examples[0])).controller.params
 
 
-def _built_params(scenario: Any) -> Any:
-    """The laws' parameters of the (single) controller as the scenario builds it."""
+def _built_group(scenario: Any) -> Any:
+    """The (single) robot group of a scenario as it is built (controller, sensors)."""
     from hybridnav.scenario import build_groups, build_world
 
     world = build_world(scenario.spec.world)
-    return build_groups(scenario, world)[0].controller.params
+    return build_groups(scenario, world)[0]
 
 
 def _perturbed(params: Any, rng: np.random.Generator) -> Any:

@@ -54,14 +54,13 @@ def assert_lowerings_agree(definition, params, x, z, t):
     t : array (n,)
         Times (read by definitions that perceive ``TIME``).
     """
-    reads_time = TIME in definition.perception
     n = x.shape[1]
     for name, fn, full in _laws(definition):
         scalar = lower(fn, scalar_xp)
         if full:
-            batch = columns(fn(x, z, t if reads_time else None, params), n)
+            batch = columns(fn(x, z, definition.perceived({TIME.name: t}), params), n)
             rows = [columns(scalar(tuple(x[:, i].tolist()), tuple(z[:, i].tolist()),
-                                   float(t[i]) if reads_time else None, params), 1)[0] for i in range(n)]
+                                   definition.perceived({TIME.name: float(t[i])}), params), 1)[0] for i in range(n)]
         else:
             batch = columns(fn(x, params), n)
             rows = [columns(scalar(tuple(x[:, i].tolist()), params), 1)[0] for i in range(n)]
@@ -106,9 +105,10 @@ def test_follow_circle_pid_saturates_and_stops_integrating():
     params = FollowCircleParams(0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 0.5, 0.0, 5.0, 0.05, 0.05, 0.4)
     x = np.array([[0.0, 5.0], [0.0, 5.0], [0.0, 0.0]])  # far behind the pursuit point: saturated
     z = np.array([[0.0, 0.0], [-1.0, -6.0]])
-    v, _, integral_dot, _ = FOLLOW_CIRCLE.modes[0].flow(x, z, 0.0, params)
+    v, _, integral_dot, _ = FOLLOW_CIRCLE.modes[0].flow(x, z, FOLLOW_CIRCLE.perceived({TIME.name: 0.0}), params)
     assert np.all(v == 0.4) and np.all(integral_dot == 0.0)
-    assert lower(FOLLOW_CIRCLE.modes[0].flow, scalar_xp)((5.0, 5.0, 0.0), (0.0, -6.0), 0.0, params)[2] == 0.0
+    assert lower(FOLLOW_CIRCLE.modes[0].flow, scalar_xp)((5.0, 5.0, 0.0), (0.0, -6.0), FOLLOW_CIRCLE.perceived({TIME.name: 0.0}),
+                                                     params)[2] == 0.0
 
 
 @pytest.mark.parametrize("heading_tol, direction", [(math.inf, 0.0), (0.05, 0.0), (0.3, 1.0), (0.3, -1.0)])
@@ -157,7 +157,7 @@ def test_open_loop_lowerings_agree(v, omega):
 def test_open_loop_table_holds_each_value_from_its_time():
     params = OpenLoopParams(*time_table([[0.0, 1.0], [0.5, 0.3], [1.23, -0.2]]), *time_table(0.4))
     t = np.array([-1.0, 0.0, 0.49, 0.5, 0.5 - 1e-13, 1.2299, 1.23, 9.0])
-    v, omega = OPEN_LOOP.modes[0].flow(None, None, t, params)
+    v, omega = OPEN_LOOP.modes[0].flow(None, None, OPEN_LOOP.perceived({TIME.name: t}), params)
     assert v.tolist() == [1.0, 1.0, 1.0, 0.3, 0.3, 0.3, -0.2, -0.2]
     assert np.all(omega == 0.4)
 

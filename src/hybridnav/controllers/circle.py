@@ -10,7 +10,7 @@ regulated by a PI(D) loop on the speed, ``v = K_p e + K_i ∫e - K_d d||p* - p||
 derivative on the measured distance (:func:`hybridnav.controllers.pid.pid_output`); the integral
 is what holds a finite speed when ``e = 0``. The heading loop is ``omega = K_h (theta* ⊖ theta)``
 with ``theta* = atan2(p* - p)``. The integral and the filtered distance are the controller state;
-the laws read the time as their perception (``TIME``: ``y`` is ``t``).
+the laws read the time as their perception (``TIME``: ``y.t``).
 """
 
 from __future__ import annotations
@@ -70,8 +70,8 @@ def following_error(x: Any, t: Any, p: FollowCircleParams) -> tuple[Any, Any, An
 @law
 def follow_circle_input(x: Any, z: Any, y: Any, p: FollowCircleParams) -> tuple[Any, Any, Any, Any]:
     """``(v, omega)`` and the derivatives of the speed integral and of the filtered measurement
-    ``-range`` (derivative on the measurement); ``y`` is the time."""
-    range_, error, omega = following_error(x, y, p)
+    ``-range`` (derivative on the measurement); ``y.t`` is the time."""
+    range_, error, omega = following_error(x, y.t, p)
     rate = (-range_ - z[1]) / p.tau
     v, integral_dot = pid_output(error, z[0], rate, p.K_p, p.K_i, p.K_d, p.speed_limit)
     return v, omega, integral_dot, rate

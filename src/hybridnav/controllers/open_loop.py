@@ -2,7 +2,7 @@
 
 A table ``[[t0, v0], [t1, v1], ...]`` holds ``vi`` from ``ti`` on (``v0`` before ``t0``); a
 constant is a one-row table from ``-inf``. The law reads the time as its perception (``TIME``:
-``y`` is ``t``).
+``y.t``).
 """
 
 from __future__ import annotations
@@ -59,8 +59,8 @@ def piecewise_constant(t: Any, times: np.ndarray, values: np.ndarray) -> Any:
 
 @law
 def open_loop_input(x: Any, z: Any, y: Any, p: OpenLoopParams) -> tuple[Any, Any]:
-    """``(v, omega)`` from the tables at the time ``y``."""
-    return piecewise_constant(y, p.v_times, p.v_values), piecewise_constant(y, p.omega_times, p.omega_values)
+    """``(v, omega)`` from the tables at the time ``y.t``."""
+    return piecewise_constant(y.t, p.v_times, p.v_values), piecewise_constant(y.t, p.omega_times, p.omega_values)
 
 
 OPEN_LOOP = Definition(type="open_loop", modes=(ModeDef("open_loop", open_loop_input),), perception=(TIME,))

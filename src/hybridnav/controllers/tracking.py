@@ -98,7 +98,7 @@ from hybridnav.controllers.limit_cycle import (
 )
 from hybridnav.controllers.reactive import obstacle_circles
 from hybridnav.hybrid import Context, DefinedController
-from hybridnav.laws import Definition, ModeDef, TransitionDef, law, xp
+from hybridnav.laws import Definition, ModeDef, Stage, TransitionDef, law, xp
 from hybridnav.paths import LinePath, Path
 from hybridnav.fields import (
     NonNegativeFloat,
@@ -459,14 +459,18 @@ class TrackingParams(NamedTuple):
 
 _OBST, _DIR, _PX, _PY, _PHEAD, _THEND, _VIN = range(7)
 
+#: The perception of a waypoint reference: ``y.path = (s, x_t, y_t, theta_c, c_c)``, the robot's
+#: projection onto the path.
+PATH_PROJECTION = Stage("path_projection", "path")
+
 
 @law
 def reference_point(x: Any, y: Any, p: TrackingParams) -> tuple[Any, Any, Any, Any, Any]:
     """The robot's projection onto the path: arc length ``s``, point ``(x_t, y_t)``, heading
     ``theta_c`` and curvature ``c_c``. A line is projected here; a waypoint path's projection is
-    the perception ``y`` (the same five numbers)."""
+    the perception ``y.path`` (the same five numbers)."""
     if y is not None:
-        return y[0], y[1], y[2], y[3], y[4]
+        return y.path[0], y.path[1], y.path[2], y.path[3], y.path[4]
     s = (x[0] - p.line_x0) * p.line_ux + (x[1] - p.line_y0) * p.line_uy
     return s, p.line_x0 + s * p.line_ux, p.line_y0 + s * p.line_uy, p.line_heading + 0.0 * s, 0.0 * s
 
@@ -797,7 +801,7 @@ def _make_definition(regularized: bool, ends: bool) -> Definition:
         state_names=("obstacle", "direction", "target_x", "target_y", "target_heading", "theta_end", "V_in"),
         initial_state=initial_memory,
         goal_error=path_end_distance if ends else None,
-        perception=("path_projection",) if ends else (),
+        perception=(PATH_PROJECTION,) if ends else (),
         key_label=_label,
         n_keys=lambda p: max(1, len(p.obstacles)),
     )
@@ -857,12 +861,13 @@ def tracking_params(config: TrackingLimitCycleConfig, world: Any) -> TrackingPar
 
 class _WaypointTracking(DefinedController):
     """The controller of a waypoint reference: the robots' projection onto the path is its
-    perception ``y = (s, x_t, y_t, theta_c, c_c)``, found by :meth:`hybridnav.paths.Path.project`."""
+    perception ``y.path = (s, x_t, y_t, theta_c, c_c)``, found by :meth:`hybridnav.paths.Path.project`."""
 
     def __init__(self, definition: Definition, params: TrackingParams, config: Any, path: Path,
                  labels: tuple[str, ...] = ()):
         self.path = path
-        super().__init__(definition, params, config, perceive=lambda ctx: self.projection(ctx.x), labels=labels)
+        super().__init__(definition, params, config, perceive={PATH_PROJECTION.name: lambda ctx: self.projection(ctx.x)},
+                         labels=labels)
 
     def projection(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
         """``(s, x_t, y_t, theta_c, c_c)`` of robot states ``x (n, nx)``, each of shape ``(n,)``."""
@@ -873,5 +878,6 @@ class _WaypointTracking(DefinedController):
     def initial_state(self, x0: np.ndarray, ctx: Context) -> np.ndarray:
         z = np.zeros((x0.shape[0], self.definition.nz))
         z[:, _OBST] = -1.0
-        z[:, _VIN] = tracking_value(x0.T, z.T, self.projection(x0), self.params)
+        y = self.definition.perceived({PATH_PROJECTION.name: self.projection(x0)})
+        z[:, _VIN] = tracking_value(x0.T, z.T, y, self.params)
         return z

@@ -33,6 +33,7 @@ from hybridnav.geometry._primitives import (
 
 __all__ = [
     "cast_body_rays_kernel",
+    "cast_body_rays_one",
     "cast_rays_kernel",
     "signed_distance_kernel",
     "swept_clearance_kernel",
@@ -484,6 +485,59 @@ def cast_body_rays_kernel(
                 loop_bound, bounds, has_bounds, near_circles, near_loops, out,
             )
     return out
+
+
+@jit(error_model="numpy")
+def cast_body_rays_one(
+    px,
+    py,
+    theta,
+    body_rays,
+    body_directions,
+    max_range,
+    min_range,
+    circles,
+    edges,
+    n_shape_edges,
+    loop_start,
+    loop_stop,
+    loop_closed,
+    loop_bound,
+    bounds,
+    has_bounds,
+    scratch,
+    near_circles,
+    near_loops,
+    out,
+):  # pragma: no cover - compiled
+    """Readings of one robot's ring at ``(px, py, theta)`` (no other bodies) into ``out[0]`` (K,),
+    clipped to ``[min_range, max_range]``: row ``i`` of ``cast_body_rays_kernel`` followed by the
+    clip of ``RangeRing.measure``, the same operations, for loops that run robot by robot.
+
+    Work arrays: ``scratch (5, K)``, ``near_circles (nc,)`` and ``near_loops (no,)`` int64,
+    ``out (1, K)``.
+    """
+    k_rays = body_rays.shape[0]
+    ox = scratch[0]
+    oy = scratch[1]
+    ux = scratch[2]
+    uy = scratch[3]
+    none = scratch[4]
+    cos_theta = math.cos(theta)
+    sin_theta = math.sin(theta)
+    for k in range(k_rays):
+        ox[k] = px + cos_theta * body_rays[k, 0] - sin_theta * body_rays[k, 1]
+        oy[k] = py + sin_theta * body_rays[k, 0] + cos_theta * body_rays[k, 1]
+        ux[k] = cos_theta * body_directions[k, 0] - sin_theta * body_directions[k, 1]
+        uy[k] = sin_theta * body_directions[k, 0] + cos_theta * body_directions[k, 1]
+    centre_x, centre_y, bound = _rays_bound(ox, oy, max_range)
+    _cast_robot(
+        0, ox, oy, ux, uy, max_range, centre_x, centre_y, bound, none, none, none, 0, circles, edges,
+        n_shape_edges, loop_start, loop_stop, loop_closed, loop_bound, bounds, has_bounds, near_circles,
+        near_loops, out,
+    )
+    for k in range(k_rays):
+        out[0, k] = min(max(out[0, k], min_range), max_range[k])
 
 
 @jit(error_model="numpy")

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.hybrid._automaton import Context, Controller, HybridAutomaton, Mode, Transition
-from hybridnav.laws import TIME, Definition, ModeDef, TransitionDef
+from hybridnav.laws import RANGE_RING, TIME, Definition, ModeDef, TransitionDef
 
 __all__ = ["DefinedController", "columns"]
 
@@ -27,8 +27,16 @@ def columns(values: Any, n: int) -> np.ndarray:
     return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values], axis=1)
 
 
-def _time(ctx: Context) -> float:
+def _time(ctx: Context, ctrl: DefinedController) -> float:
     return ctx.t
+
+
+def _range_ring(ctx: Context, ctrl: DefinedController) -> np.ndarray:
+    return ctx.ranges[ctrl.sensors[0]].T  # (K, n): y.ranges[k] is a column, like x[k]
+
+
+#: How the NumPy reference perceives the built-in stages: ``stage(ctx, controller) -> value``.
+STAGES = {TIME.name: _time, RANGE_RING.name: _range_ring}
 
 
 class DefinedController(Controller):
@@ -41,15 +49,18 @@ class DefinedController(Controller):
         Floats the laws read as ``p``.
     config : object
         The validated configuration (``period``, ``goal_radius`` are read from it).
-    perceive : callable, optional
-        ``perceive(ctx) -> y``: the perception of the context's robots (``None`` when the
-        definition declares none; the context's time ``ctx.t`` when it declares only ``TIME``).
+    perceive : dict, optional
+        ``{stage name: perceive(ctx) -> value}`` for the definition's stages other than the
+        built-in ones (:data:`STAGES`: ``TIME`` is ``ctx.t``; ``RANGE_RING`` the readings of the
+        ring ``sensors[0]``, ``(K, n)``). ``y`` is the definition's perception tuple of them.
     labels : tuple of str
         Names of the indices the laws use (e.g. obstacle ids), for Lyapunov keys and details.
+    sensors : tuple of str
+        The range sensors the engine measures for the controller (``RANGE_RING`` reads the first).
     """
 
-    def __init__(self, definition: Definition, params: Any, config: Any, perceive: Any = None,
-                 labels: tuple[str, ...] = ()):
+    def __init__(self, definition: Definition, params: Any, config: Any, perceive: dict[str, Any] | None = None,
+                 labels: tuple[str, ...] = (), sensors: tuple[str, ...] = ()):
         self.definition = definition
         self.params = params
         self.labels = tuple(labels)
@@ -58,21 +69,39 @@ class DefinedController(Controller):
         self.period = getattr(config, "period", None)
         self.goal_radius = getattr(config, "goal_radius", None) if definition.goal_error is not None else None
         self.state_names = definition.state_names
-        if perceive is None and definition.perception == (TIME,):
-            perceive = _time
-        self._perceive = perceive
+        self.sensors = tuple(sensors)
+        given = dict(perceive or {})
+        self._stages: tuple[tuple[str, Any], ...] = ()
+        stages = []
+        for stage in definition.perception:
+            fn = given.pop(stage.name, None)
+            if fn is None:
+                builtin = STAGES.get(stage.name)
+                if builtin is None:
+                    raise ValueError(f"{definition.type}: no way to perceive stage {stage.name!r}")
+                fn = (lambda ctx, _b=builtin: _b(ctx, self))
+            stages.append((stage.name, fn))
+        if given:
+            raise ValueError(f"{definition.type}: perceive names undeclared stages {sorted(given)}")
+        if RANGE_RING in definition.perception and not self.sensors:
+            raise ValueError(f"{definition.type}: the range-ring stage needs a sensor")
+        self._stages = tuple(stages)
         modes = tuple(self._mode(m) for m in definition.all_modes)
         transitions = tuple(self._transition(t) for t in definition.all_transitions)
         self.automaton = HybridAutomaton(modes, transitions)
 
     # ------------------------------------------------------------------ law evaluation
+    def perceive(self, ctx: Context) -> Any:
+        """The laws' ``y`` for the robots of ``ctx`` (``None`` without stages), once per context."""
+        if not self._stages:
+            return None
+        y = ctx.memo.get("perception")
+        if y is None:
+            y = ctx.memo["perception"] = self.definition.perceived({name: fn(ctx) for name, fn in self._stages})
+        return y
+
     def _args(self, ctx: Context) -> tuple[Any, Any, Any, Any]:
-        y = None
-        if self._perceive is not None:
-            y = ctx.memo.get("perception")
-            if y is None:
-                y = ctx.memo["perception"] = self._perceive(ctx)
-        return ctx.x.T, ctx.z.T, y, self.params
+        return ctx.x.T, ctx.z.T, self.perceive(ctx), self.params
 
     def evaluate(self, fn: Any, ctx: Context) -> np.ndarray:
         """A law on the context's robots, as an array ``(n, k)``."""

@@ -15,7 +15,7 @@ single runs, compiled by numba inside generated closed-loop kernels, and on inte
 verifier: :func:`lower` rebinds ``xp``.
 """
 
-from hybridnav.laws._definition import AT_GOAL, TIME, Definition, ModeDef, NoParameters, TransitionDef
+from hybridnav.laws._definition import AT_GOAL, RANGE_RING, TIME, Definition, ModeDef, NoParameters, Stage, TransitionDef
 from hybridnav.laws._lower import is_law, law, lower
 from hybridnav.laws._namespaces import numba_xp, numpy_xp, scalar_xp
 
@@ -27,6 +27,8 @@ __all__ = [
     "Definition",
     "ModeDef",
     "NoParameters",
+    "RANGE_RING",
+    "Stage",
     "TIME",
     "TransitionDef",
     "is_law",

@@ -4,12 +4,15 @@ Every part is a law (see :func:`hybridnav.laws.law`) of ``(x, z, y, p)``:
 
 - ``x``: the robot state, indexable ``x[0] .. x[nx-1]`` (pose first);
 - ``z``: the controller state, ``z[0] .. z[nz-1]`` (integrated states and discrete memory);
-- ``y``: the perception (``None`` for controllers that sense nothing; the time ``t`` (s) of the
-  evaluation, a float, for a definition whose only perception stage is :data:`TIME`);
+- ``y``: the perception: ``None`` for controllers that sense nothing, else a named tuple with one
+  field per declared :class:`Stage` (``y.t``: the time of the evaluation, :data:`TIME`;
+  ``y.ranges``: the readings of a range ring, :data:`RANGE_RING`);
 - ``p``: the controller's parameters (a named tuple of floats).
 
 On NumPy each of ``x[k]``, ``z[k]`` is an array of shape ``(n,)`` over robots; lowered to scalars
-each is a float. A law returns floats (or arrays), or a tuple of them.
+each is a float. A law returns floats (or arrays), or a tuple of them. A stage's field follows the
+same rule: ``y.t`` is a float; ``y.ranges`` is ``(K, n)`` on NumPy (``y.ranges[k]`` is a column
+like ``x[k]``) and ``(K,)`` lowered to scalars, so per-ray work is a ``for k in range(K)`` loop.
 """
 
 from __future__ import annotations
@@ -18,13 +21,32 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
-__all__ = ["ModeDef", "TransitionDef", "Definition", "AT_GOAL", "TIME"]
+__all__ = ["ModeDef", "TransitionDef", "Definition", "Stage", "AT_GOAL", "TIME", "RANGE_RING"]
 
 AT_GOAL = "at_goal"
 
-#: The perception stage of laws that read the time: ``y`` is ``t`` (s), the time at which the
-#: law is evaluated (the integrator's stage time inside a step).
-TIME = "time"
+
+@dataclass(frozen=True)
+class Stage:
+    """A perception stage: what one field of the laws' ``y`` holds.
+
+    Attributes
+    ----------
+    name : str
+        Identifier of the stage (how lowerings and engines recognise it).
+    field : str
+        The attribute of ``y`` the laws read.
+    """
+
+    name: str
+    field: str
+
+
+#: The time (s) at which a law is evaluated (the integrator's stage time inside a step): ``y.t``.
+TIME = Stage("time", "t")
+#: The readings (m) of the controller's range ring, ray by ray, at the evaluated state:
+#: ``y.ranges``, ``(K, n)`` on NumPy, ``(K,)`` lowered to scalars.
+RANGE_RING = Stage("range_ring", "ranges")
 
 Law = Callable[..., Any]
 
@@ -119,9 +141,9 @@ class Definition:
         is more than the distance (e.g. a heading tolerance too); needs ``goal_error``.
     n_keys : callable or None
         ``n_keys(p) -> int``: how many Lyapunov keys there are (key numbers ``0 .. n-1``; default 1).
-    perception : tuple of str
-        Declared perception stages (empty: the laws read only ``x``, ``z`` and ``p``;
-        ``(TIME,)``: ``y`` is the time).
+    perception : tuple of Stage
+        Declared perception stages (empty: the laws read only ``x``, ``z`` and ``p`` and ``y`` is
+        ``None``; otherwise ``y`` is a :attr:`perception_type` with one field per stage).
     key_label : callable or None
         ``key_label(k, labels) -> str``: the text of a Lyapunov key number (default ``""``;
         ``labels``: the controller's names of indices, e.g. obstacle ids).
@@ -134,11 +156,12 @@ class Definition:
     initial_state: Law | None = None
     goal_error: Law | None = None
     goal_margin: Law | None = None
-    perception: tuple[str, ...] = ()
+    perception: tuple[Stage, ...] = ()
     key_label: Callable[[float, tuple[str, ...]], str] | None = None
     n_keys: Callable[[Any], int] | None = None
     all_modes: tuple[ModeDef, ...] = field(init=False, repr=False)
     all_transitions: tuple[TransitionDef, ...] = field(init=False, repr=False)
+    perception_type: Any = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         modes = tuple(self.modes)
@@ -155,8 +178,18 @@ class Definition:
             unknown = [s for s in (*tr.source, tr.target) if s != "*" and s not in names]
             if unknown:
                 raise ValueError(f"{self.type}: transition {tr.reason!r} names unknown modes {unknown}")
+        fields = [stage.field for stage in self.perception]
+        if len(set(fields)) != len(fields):
+            raise ValueError(f"{self.type}: perception stages share a field: {fields}")
         object.__setattr__(self, "all_modes", modes)
         object.__setattr__(self, "all_transitions", transitions)
+        object.__setattr__(self, "perception_type", _perception_type(self.type, tuple(fields)) if fields else None)
+
+    def perceived(self, values: dict[str, Any]) -> Any:
+        """``y`` from the value of each stage (by stage name); ``None`` without stages."""
+        if self.perception_type is None:
+            return None
+        return self.perception_type(*(values[stage.name] for stage in self.perception))
 
     @property
     def mode_names(self) -> tuple[str, ...]:
@@ -177,6 +210,18 @@ def _goal_transition(goal_error: Law, goal_margin: Law | None) -> TransitionDef:
     margin = goal_margin if goal_margin is not None else goal_margin_of(goal_error)
     return TransitionDef(("*",), AT_GOAL, margin, "goal_reached",
                          detail=(("distance", goal_error),), detail_format="distance={distance:.4g}")
+
+
+_PERCEPTION_TYPES: dict[tuple[str, ...], Any] = {}
+
+
+def _perception_type(type_name: str, fields: tuple[str, ...]) -> Any:
+    """The named tuple ``y`` of a definition: one class per set of fields (compiled kernels are
+    specialised on it)."""
+    hit = _PERCEPTION_TYPES.get(fields)
+    if hit is None:
+        hit = _PERCEPTION_TYPES[fields] = NamedTuple("Perception_" + "_".join(fields), [(f, Any) for f in fields])
+    return hit
 
 
 class NoParameters(NamedTuple):

@@ -3,7 +3,7 @@
 A law reads every mathematical function from the module-level name ``xp`` (see
 :mod:`hybridnav.laws`). The functions here are the whole vocabulary:
 
-``sin cos tan sqrt exp log tanh atan2 hypot abs floor minimum maximum clip where sinc
+``sin cos tan sqrt exp expm1 log tanh atan2 hypot abs floor minimum maximum clip where sinc
 wrap_angle unwrap_like``, and the constants ``pi`` and ``inf``.
 
 ``where(c, a, b)`` is the only conditional: on arrays it selects elementwise (both branches are
@@ -45,7 +45,7 @@ def _np_where(c: Any, a: Any, b: Any) -> Any:
 
 
 numpy_xp = types.SimpleNamespace(
-    sin=np.sin, cos=np.cos, tan=np.tan, sqrt=np.sqrt, exp=np.exp, log=np.log, tanh=np.tanh,
+    sin=np.sin, cos=np.cos, tan=np.tan, sqrt=np.sqrt, exp=np.exp, expm1=np.expm1, log=np.log, tanh=np.tanh,
     atan2=np.arctan2, hypot=np.hypot, abs=np.abs, floor=np.floor, minimum=np.minimum,
     maximum=np.maximum, clip=np.clip, where=_np_where, sinc=np.sinc, wrap_angle=wrap_angle,
     unwrap_like=unwrap_like, pi=math.pi, inf=math.inf, name="numpy",
@@ -109,7 +109,7 @@ def _floor(a):
 
 
 _SCALAR_FUNCTIONS = {
-    "sin": math.sin, "cos": math.cos, "tan": math.tan, "sqrt": math.sqrt, "exp": math.exp,
+    "sin": math.sin, "cos": math.cos, "tan": math.tan, "sqrt": math.sqrt, "exp": math.exp, "expm1": math.expm1,
     "log": math.log, "tanh": math.tanh, "atan2": math.atan2, "hypot": math.hypot, "abs": _abs,
     "floor": _floor, "minimum": _minimum, "maximum": _maximum, "clip": _clip, "where": _where,
     "sinc": _sinc, "wrap_angle": _wrap_angle, "unwrap_like": _unwrap_like,

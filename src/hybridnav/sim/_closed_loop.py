@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.laws import TIME, Definition, lower, numba_xp, scalar_xp
+from hybridnav.laws import RANGE_RING, TIME, Definition, lower, numba_xp, scalar_xp
 
-__all__ = ["ClosedLoop", "closed_loop", "METRICS", "STATUS_NAMES", "FAILURE_MESSAGES"]
+__all__ = ["ClosedLoop", "closed_loop", "METRICS", "STATUS_NAMES", "FAILURE_MESSAGES", "LOWERED_STAGES"]
 
 #: Columns of the per-robot metric array ``M (n, len(METRICS))``.
 METRICS = (
@@ -60,6 +60,12 @@ _EV_FIELDS = 6
 
 #: Length of the world tuple: ``circles, circle_owner`` and ``World._loop_arrays()``.
 _WORLD_ARRAYS = 11
+
+#: Perception stages the generated loop computes itself: the time, and the range ring (cast
+#: inside the loop at every state the laws are evaluated at; the ring tuple ``ring`` of the
+#: generated function is ``(body_rays (K, 3), body_directions (K, 2), max_range (K,), min_range,
+#: n_shape_edges)``).
+LOWERED_STAGES = (TIME.name, RANGE_RING.name)
 
 
 @dataclass(frozen=True)
@@ -102,22 +108,39 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
     n_details = max((len(t.detail) for t in transitions), default=0)
     leaves = definition.leaves_matrix()
     at_goal = definition.mode_names.index("at_goal") if "at_goal" in definition.mode_names else -1
-    reads_time = TIME in definition.perception
+    unknown = [stage.name for stage in definition.perception if stage.name not in LOWERED_STAGES]
+    if unknown:
+        raise ValueError(f"{definition.type}: the generated loop cannot perceive {unknown}")
+    senses = RANGE_RING in definition.perception
 
-    def y_at(time: str) -> str:
-        """The perception argument of a law evaluated at ``time`` (an expression)."""
-        return time if reads_time else "None"
+    def y_at(time: str, readings: str = "YR") -> str:
+        """The perception argument of a law evaluated at ``time`` with the ring's ``readings``
+        (an expression)."""
+        if definition.perception_type is None:
+            return "None"
+        values = {TIME.name: time, RANGE_RING.name: readings}
+        return "Y(" + ", ".join(values[stage.name] for stage in definition.perception) + ")"
+
+    def cast(xs: list[str], into: str) -> str:
+        """The ring's readings at the pose ``xs`` into the buffer ``into`` (nothing without a ring)."""
+        if not senses:
+            return ""
+        w = ", ".join(f"world[{j}]" for j in (0, 2, 4, 5, 6, 7, 8, 9))
+        circles, edges, start, stop, closed, bound, bounds, has_bounds = w.split(", ")
+        return (f"cast_ring({xs[0]}, {xs[1]}, {xs[2]}, ring[0], ring[1], ring[2], ring[3], {circles}, {edges}, "
+                f"ring[4], {start}, {stop}, {closed}, {bound}, {bounds}, {has_bounds}, RSC, RNC, RNL, {into}2)")
 
     def flow_block(xs: list[str], zs: list[str], out_u: tuple[str, str], out_zd: list[str], indent: str,
-                   time: str = "t") -> str:
-        """Commanded input of mode q at state xs, zs and time (then the inner loop for force models)."""
+                   time: str = "t", readings: str = "YR") -> str:
+        """Commanded input of mode q at state xs, zs and time, the ring reading ``readings`` (then
+        the inner loop for force models)."""
         lines = []
         first = True
         for mi, mode in enumerate(modes):
             if mode.flow is None:
                 continue
             lines.append(f"{'if' if first else 'elif'} q == {mi}:")
-            lines.append(f"    r = {_law_name('flow', mi)}({_tuple(xs)}, {_tuple(zs)}, {y_at(time)}, p)")
+            lines.append(f"    r = {_law_name('flow', mi)}({_tuple(xs)}, {_tuple(zs)}, {y_at(time, readings)}, p)")
             lines.append(f"    {out_u[0]} = r[0]")
             lines.append(f"    {out_u[1]} = r[1]")
             for j, name in enumerate(out_zd):
@@ -143,7 +166,13 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
             lines.extend(f"{n} = h{2 + j}" for j, n in enumerate(zd))
             body = "\n".join(lines)
         else:
-            body = flow_block(xs, zs, ("uc0", "uc1"), zd, "", ("t", "t + dt / 2", "t + dt / 2", "t + dt")[stage - 1])
+            body = ""
+            readings = "YR"
+            if stage > 1 and senses:  # stage 1 is at the step's start, whose readings YR holds
+                body = cast(xs, "YS") + "\n"
+                readings = "YS"
+            body += flow_block(xs, zs, ("uc0", "uc1"), zd, "", ("t", "t + dt / 2", "t + dt / 2", "t + dt")[stage - 1],
+                               readings)
         body += f"\nua0, ua1 = limit_law(uc0, uc1, up0, up1, dt, m)"
         body += f"\nd = derivative_law({_tuple(xs)}, ua0, ua1, m)"
         body += "".join(f"\nkx{stage}_{k} = d[{k}]" for k in range(nx))
@@ -347,6 +376,7 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
         *[f"    x{k} = 0.0 if x{k} != x{k} else min(max(x{k}, -1.7976931348623157e308), 1.7976931348623157e308)" for k in range(nx)],
         *[f"    z{j} = 0.0 if z{j} != z{j} else min(max(z{j}, -1.7976931348623157e308), 1.7976931348623157e308)" for j in range(nz)],
         "    break",
+        cast(X, "YR"),
         end_of_step_block(""),
         f"if STATUS[i] == 0:\n    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)",
         clearance_block(False, ""),
@@ -376,15 +406,31 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
         textwrap.indent(record_block(""), "    "),
     ])
 
+    buffers = "pass"
+    if senses:  # the ring's readings at the state (YR) and at an integrator stage (YS), work arrays
+        buffers = "\n".join([
+            "n_rays = ring[0].shape[0]",
+            "YR2 = np.empty((1, n_rays))",
+            "YR = YR2[0]",
+            "YS2 = np.empty((1, n_rays))",
+            "YS = YS2[0]",
+            "RSC = np.empty((5, n_rays))",
+            "RNC = np.empty(world[0].shape[0], np.int64)",
+            "RNL = np.empty(world[4].shape[0], np.int64)",
+            cast(X, "YR"),
+        ])
+
     metric_constants = "\n".join(f"{name.upper()} = {j}" for j, name in enumerate(METRICS))
     loop = "prange" if parallel else "range"
     src = f'''
 import math
 
+import numpy as np
+
 {metric_constants}
 
 
-def run_one(i, X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, radius, n_steps, dt, every,
+def run_one(i, X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, n_steps, dt, every,
             record_all, stop_goal, stop_collision, rtol, atol, zeno_window, max_jumps, n_keys,
             RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, room):
     n_window = ZT.shape[1]
@@ -394,6 +440,7 @@ def run_one(i, X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, radius, n
     k = STEP[i]
     k_step = k
     t = round(k * dt, 12)
+{textwrap.indent(buffers, " " * 4)}
 {textwrap.indent(init, " " * 4)}
     if STATUS[i] == 0:
         while k < n_steps and EVN[i] <= room:
@@ -413,11 +460,11 @@ def run_one(i, X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, radius, n
                 RZ[i, s, c] = RZ[i, last, c]
 
 
-def run_robots(X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, radius, n_steps, dt, every,
+def run_robots(X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, n_steps, dt, every,
                record_all, stop_goal, stop_collision, rtol, atol, zeno_window, max_jumps, n_keys,
                RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, room):
     for i in {loop}(X.shape[0]):
-        run_one(i, X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, radius, n_steps, dt, every,
+        run_one(i, X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, n_steps, dt, every,
                 record_all, stop_goal, stop_collision, rtol, atol, zeno_window, max_jumps, n_keys,
                 RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, room)
 '''
@@ -470,7 +517,7 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
     Returns
     -------
     ClosedLoop
-        ``run(X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, radius, n_steps, dt, every,
+        ``run(X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, n_steps, dt, every,
         record_all, stop_goal, stop_collision, rtol, atol, zeno_window, max_jumps, n_keys, RK, RX,
         RS, RQ, RL, RZ, NREC, EV, EVP, EVN, room)`` advances robot ``i`` (rows of the state arrays)
         until it ends or its event count passes ``room``.
@@ -528,6 +575,18 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
         else:
             glb["signed_distance_one"] = pure_python(_kernels.signed_distance_one)
             glb["swept_clearance_one"] = pure_python(_kernels.swept_clearance_one)
+    if definition.perception_type is not None:
+        glb["Y"] = definition.perception_type
+    if RANGE_RING in definition.perception:
+        from hybridnav.geometry import _kernels
+
+        if target == "numba":
+            from hybridnav._numba import Kernel, compiled
+
+            fn = _kernels.cast_body_rays_one
+            glb["cast_ring"] = compiled(fn) if isinstance(fn, Kernel) else fn
+        else:
+            glb["cast_ring"] = pure_python(_kernels.cast_body_rays_one)
     if target == "numba":
         import numba
 

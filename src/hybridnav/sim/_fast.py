@@ -1,8 +1,10 @@
 """Independent runs through the generated closed loop (see :mod:`hybridnav.sim._closed_loop`).
 
 :func:`eligible` says whether a prepared engine's scenario can take this path (one robot per
-run, a definition-based controller that senses nothing); :func:`run_closed_loop` runs it and
-assembles the same :class:`Trace` the reference engine would.
+run, a definition-based controller whose perception the loop computes itself: the time and a
+noise-free range ring); :func:`run_closed_loop` runs it and assembles the same :class:`Trace` the
+reference engine would. Noisy rings stay on the reference engine, which draws the noise from each
+run's generator.
 """
 
 from __future__ import annotations
@@ -13,8 +15,15 @@ from typing import Any
 import numpy as np
 
 from hybridnav.errors import NumericalError, ZenoError
-from hybridnav.laws import TIME
-from hybridnav.sim._closed_loop import _WORLD_ARRAYS, FAILURE_MESSAGES, METRICS, STATUS_NAMES, closed_loop
+from hybridnav.laws import RANGE_RING
+from hybridnav.sim._closed_loop import (
+    _WORLD_ARRAYS,
+    FAILURE_MESSAGES,
+    LOWERED_STAGES,
+    METRICS,
+    STATUS_NAMES,
+    closed_loop,
+)
 from hybridnav.sim._trace import Event, Trace
 
 __all__ = ["eligible", "run_closed_loop", "choose_target"]
@@ -36,8 +45,14 @@ def eligible(engine: Any) -> str | None:
     ctrl = group.controller
     if not isinstance(ctrl, DefinedController):
         return f"controller {ctrl.type!r} has no definition"
-    if set(ctrl.definition.perception) - {TIME} or ctrl.sensors or ctrl.leader is not None:
-        return "the controller senses"
+    definition = ctrl.definition
+    if {stage.name for stage in definition.perception} - set(LOWERED_STAGES) or ctrl.leader is not None:
+        return "the controller perceives what the generated loop does not compute"
+    rings = 1 if RANGE_RING in definition.perception else 0
+    if len(ctrl.sensors) != rings:
+        return "the controller reads sensors its definition does not declare"
+    if rings and group.sensors[ctrl.sensors[0]].noise_std > 0:
+        return "noisy sensors (the reference engine draws the noise from each run's generator)"
     if ctrl.output_kind != "velocity":
         return "force-output controller"
     if engine.record_all and engine.every > 1 and engine.runs > 1:
@@ -109,12 +124,13 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
     room = _EVENT_BUFFER - (sim.max_jumps_per_instant + 2)
     world_arrays = (world.circles, world.circle_owner, *world._loop_arrays())
     assert len(world_arrays) == _WORLD_ARRAYS
+    ring = _ring_arrays(group, ctrl, world)
     if not record_all:  # only t = 0 and each run's final sample are kept
         every = n_steps + 1
     events: list[tuple[int, np.ndarray, np.ndarray]] = []
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         while True:
-            program.run(X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, ctrl.params, model.params, world_arrays,
+            program.run(X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, ctrl.params, model.params, world_arrays, ring,
                         float(model.radius), n_steps, float(engine.dt), every, True, sim.stop == "goal_reached",
                         sim.on_collision == "stop", float(sim.lyapunov_rtol), float(sim.lyapunov_atol),
                         float(sim.zeno_window), int(sim.max_jumps_per_instant), n_keys,
@@ -126,6 +142,18 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
             if (STATUS != 0).all():
                 break
     return _trace(engine, st, ctrl, definition, M, STATUS, RK, RX, RS, RQ, RL, RZ, NREC, events, record_all)
+
+
+def _ring_arrays(group: Any, ctrl: Any, world: Any) -> tuple[Any, ...]:
+    """The ring tuple of the generated loop (see :data:`LOWERED_STAGES`): the controller's ring,
+    or an empty one."""
+    if not ctrl.sensors:
+        return (np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0), 0.0, 0)
+    sensor = group.sensors[ctrl.sensors[0]]
+    rays = np.ascontiguousarray(sensor.rays, dtype=float)
+    directions = np.ascontiguousarray(np.column_stack([np.cos(rays[:, 2]), np.sin(rays[:, 2])]))
+    return (rays, directions, np.ascontiguousarray(sensor.max_range, dtype=float), float(sensor.min_range),
+            int(world.n_shape_edges))
 
 
 def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STATUS: np.ndarray, RK: np.ndarray,
