@@ -40,7 +40,7 @@ def test_lowerings_agree_on_drawn_states(rows, controller_type) -> None:
     definition = CONTROLLERS[controller_type].definition
     x = np.array(rows, dtype=float)
     z = np.zeros((x.shape[0], definition.nz))
-    check_lowerings(definition, PARAMS[controller_type], x, z, perception=example_perception(controller_type, x),
+    check_lowerings(definition, PARAMS[controller_type], x, z, **example_perception(controller_type, x),
                     namespaces=[scalar_xp])
 
 

@@ -6,13 +6,14 @@ message naming what failed.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
 import numpy as np
 
 __all__ = ["check_controller", "check_lowerings", "check_robot", "check_scenario", "example_parameters",
-           "example_perception", "example_scenario", "perception_row"]
+           "example_perception", "example_scenario"]
 
 
 def check_robot(model: Any, *, n: int = 7, seed: int = 0) -> None:
@@ -105,19 +106,22 @@ def _as_rows(value: Any, n: int) -> np.ndarray:
     return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values], axis=1)
 
 
-def perception_row(perception: Any, i: int) -> Any:
-    """Row ``i`` of a batched perception (a NamedTuple of arrays whose last axis is the rows, or
-    floats): the ``y`` of one robot in the scalar lowerings."""
-    def row(value: Any) -> Any:
-        if isinstance(value, np.ndarray) and value.ndim:
-            return np.ascontiguousarray(value[..., i]) if value.ndim > 1 else float(value[i])
-        return float(value)
+def _perception(definition: Any, t: np.ndarray, ranges: np.ndarray | None, row: int | None = None,
+                leader: np.ndarray | None = None) -> Any:
+    """The laws' ``y`` of the sampled rows on NumPy (``row`` None) or of one row lowered to scalars."""
+    from hybridnav.laws import LEADER, RANGE_RING, TIME
 
-    return type(perception)(*(row(v) for v in perception))
+    if row is None:
+        return definition.perceived({TIME.name: t, RANGE_RING.name: None if ranges is None else ranges.T,
+                                     LEADER.name: None if leader is None else leader.T})
+    return definition.perceived({TIME.name: float(t[row]),
+                                 RANGE_RING.name: None if ranges is None else np.ascontiguousarray(ranges[row]),
+                                 LEADER.name: None if leader is None else np.ascontiguousarray(leader[row])})
 
 
 def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, *, t: np.ndarray | None = None,
-                    perception: Any = None, namespaces: Any = None, rtol: float = 1e-11, atol: float = 1e-11) -> None:
+                    ranges: np.ndarray | None = None, leader: np.ndarray | None = None, namespaces: Any = None,
+                    rtol: float = 1e-11, atol: float = 1e-11) -> None:
     """Every law of ``definition`` evaluated batched on NumPy agrees, row by row, with its
     lowerings to scalars.
 
@@ -129,11 +133,11 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
     x : ndarray of shape (n, nx)
         Robot states; ``z (n, nz)`` controller states.
     t : ndarray of shape (n,), optional
-        Times, for definitions whose perception is the time (default: zeros).
-    perception : NamedTuple, optional
-        ``y`` of the rows, for definitions that perceive more than the time: one field per
-        declared stage, each an array whose last axis has the ``n`` rows (or one float for all
-        rows), e.g. from :func:`example_perception`.
+        Times, for definitions that perceive ``TIME`` (default: zeros).
+    ranges : ndarray of shape (n, K), optional
+        Range-ring readings, for definitions that perceive ``RANGE_RING``.
+    leader : ndarray of shape (n, 7), optional
+        The leader's state, for definitions that perceive ``LEADER``.
     namespaces : sequence of namespace, optional
         The scalar namespaces to compare with NumPy (default: plain Python floats, and numba's
         when numba imports).
@@ -150,17 +154,11 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
             namespaces.append(numba_xp())
         except ImportError:  # pragma: no cover - numba is a core dependency
             pass
-    from hybridnav.laws import TIME
-
     n = x.shape[0]
-    timed = tuple(definition.perception) == (TIME,)
     t = np.zeros(n) if t is None else np.asarray(t, dtype=float)
-    senses = bool(definition.perception) and not timed
-    if senses and perception is None:
-        raise AssertionError(f"{definition.type}: its laws perceive {definition.perception}: give a perception")
-    y_all = perception if senses else t if timed else None
+    y = _perception(definition, t, ranges, leader=leader)
     for label, fn in _parts(definition):
-        reference = _as_rows(fn(x.T, z.T, y_all, params), n)
+        reference = _as_rows(fn(x.T, z.T, y, params), n)
         if label.endswith("margin"):
             on_boundary = reference[:, 0] == 0.0
             if on_boundary.any() and not (reference[on_boundary, 0] >= 0.0).all():  # pragma: no cover
@@ -168,8 +166,8 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
         for ns in namespaces:
             low = lower(fn, ns, compile=_numba_compile if getattr(ns, "name", "") == "numba" else None)
             for i in range(n):
-                y = perception_row(perception, i) if senses else float(t[i]) if timed else None
-                row = _as_rows(low(tuple(x[i].tolist()), tuple(z[i].tolist()), y, params), 1)[0]
+                row = _as_rows(low(tuple(x[i].tolist()), tuple(z[i].tolist()), _perception(definition, t, ranges, i, leader),
+                                   params), 1)[0]
                 ref = reference[i]
                 if row.shape != ref.shape:
                     raise AssertionError(f"{definition.type}: {label}: {ns.name} lowering returns {row.size} "
@@ -190,24 +188,27 @@ def _numba_compile(fn: Any) -> Any:
 
 
 def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray,
-                     perception: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     ranges: np.ndarray | None = None,
+                     leader: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
     """States on (to the last bit) each guard's boundary: bisection between sampled states of
-    opposite margin sign, down to neighbouring doubles (at time 0; with the perception of the
-    positive one). Returns the states and the rows whose perception they have."""
-    from hybridnav.laws import TIME
-
-    timed = tuple(definition.perception) == (TIME,)
-    y = 0.0 if timed else perception
-    out_x, out_z, rows = [], [], []
+    opposite margin sign, down to neighbouring doubles (at time 0, with the readings and leader
+    of the state the margin holds at). Returns their ``x``, ``z``, readings and the rows whose
+    perception they have."""
+    n = x.shape[0]
+    m_all = {id(tr): _as_rows(tr.margin(x.T, z.T, _perception(definition, np.zeros(n), ranges, leader=leader),
+                                        params), n)[:, 0]
+             for tr in definition.all_transitions}
+    out_x, out_z, out_r, rows = [], [], [], []
     for tr in definition.all_transitions:
-        m = _as_rows(tr.margin(x.T, z.T, y, params), x.shape[0])[:, 0]
+        m = m_all[id(tr)]
         pos, neg = np.flatnonzero(m > 0), np.flatnonzero(m < 0)
         for a, b in list(zip(pos, neg))[:3]:
-            ya = y if timed or y is None else _batched(perception_row(perception, a))
             xa, xb, za, zb = x[a].copy(), x[b].copy(), z[a].copy(), z[b].copy()
+            readings = None if ranges is None else ranges[a:a + 1]
+            y = _perception(definition, np.zeros(1), readings, leader=None if leader is None else leader[a:a + 1])
             for _ in range(80):
                 xm, zm = (xa + xb) / 2, (za + zb) / 2
-                mm = float(_as_rows(tr.margin(xm[:, None], zm[:, None], ya, params), 1)[0, 0])
+                mm = float(_as_rows(tr.margin(xm[:, None], zm[:, None], y, params), 1)[0, 0])
                 if mm >= 0:
                     xa, za = xm, zm
                 else:
@@ -215,23 +216,12 @@ def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray,
             out_x += [xa, xb]
             out_z += [za, zb]
             rows += [a, a]
+            if readings is not None:
+                out_r += [readings[0], readings[0]]
+    rows_ = np.array(rows, dtype=np.intp)
     if not out_x:
-        return np.zeros((0, x.shape[1])), np.zeros((0, z.shape[1])), np.zeros(0, np.intp)
-    return np.array(out_x), np.array(out_z), np.array(rows, dtype=np.intp)
-
-
-def _batched(perception: Any) -> Any:
-    """A one-robot perception as a batch of one (each array gets a last axis of length 1)."""
-    return type(perception)(*(np.asarray(v)[..., None] if isinstance(v, np.ndarray) else v for v in perception))
-
-
-def _take_rows(perception: Any, rows: np.ndarray) -> Any:
-    return type(perception)(*(v[..., rows] if isinstance(v, np.ndarray) and v.ndim else v for v in perception))
-
-
-def _concat_rows(a: Any, b: Any) -> Any:
-    return type(a)(*(np.concatenate([u, v], axis=-1) if isinstance(u, np.ndarray) and u.ndim else u
-                     for u, v in zip(a, b)))
+        return np.zeros((0, x.shape[1])), np.zeros((0, z.shape[1])), None if ranges is None else ranges[:0], rows_
+    return np.array(out_x), np.array(out_z), None if ranges is None else np.array(out_r), rows_
 
 
 def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, compiled: bool = True,
@@ -254,6 +244,7 @@ def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, 
         Naming the controller, the law and the row that differ.
     """
     from hybridnav.controllers import controller_config_class
+    from hybridnav.scenario import build_world
 
     cls = controller_config_class(controller_type)
     if cls is None:
@@ -267,96 +258,103 @@ def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, 
     rng = np.random.default_rng(seed)
     for example in examples:
         scenario = example_scenario(controller_type, example, duration=duration)
-        params = _built_params(scenario)
+        group = _built_group(scenario)
+        world = build_world(scenario.spec.world)
+        params = group.controller.params
         for trial in range(3):
             p = params if trial == 0 else _perturbed(params, rng)
             x = np.column_stack([rng.uniform(-4, 4, samples), rng.uniform(-4, 4, samples),
                                  rng.uniform(-np.pi, np.pi, samples)])
             z = rng.uniform(-2, 2, (samples, definition.nz))
-            y = _drawn_perception(scenario, x, rng, getattr(p, "period", None))
-            bx, bz, rows = _boundary_states(definition, p, x, z, y)
-            t = np.concatenate([rng.uniform(0.0, 30.0, samples), np.zeros(bx.shape[0])])
-            y = None if y is None else _concat_rows(y, _take_rows(y, rows))
-            check_lowerings(definition, p, np.vstack([x, bx]), np.vstack([z, bz]), t=t, perception=y,
-                            namespaces=namespaces)
+            seen = _sampled_perception(group, world, x, rng)
+            ranges, leader = seen["ranges"], seen["leader"]
+            bx, bz, br, rows = _boundary_states(definition, p, x, z, ranges, leader)
+            t = np.concatenate([_sampled_times(samples, getattr(p, "period", None), rng), np.zeros(bx.shape[0])])
+            check_lowerings(definition, p, np.vstack([x, bx]), np.vstack([z, bz]), t=t,
+                            ranges=None if ranges is None else np.vstack([ranges, br]),
+                            leader=None if leader is None else np.vstack([leader, leader[rows]]), namespaces=namespaces)
         _compare_backends(scenario, ("scalar", "compiled") if compiled else ("scalar",))
         check_scenario(scenario, runs=2, duration=min(duration, 0.3))
 
 
+def example_perception(controller_type: str, x: np.ndarray, *, seed: int = 0) -> dict[str, np.ndarray | None]:
+    """Perceptions of robots at states ``x (n, nx)`` for a type's first example, as
+    :func:`check_controller` draws them: the keyword arguments ``ranges`` and ``leader`` of
+    :func:`check_lowerings`."""
+    group, world = _example_setup(controller_type)
+    return _sampled_perception(group, world, np.asarray(x, dtype=float), np.random.default_rng(seed))
+
+
+@functools.lru_cache(maxsize=None)
+def _example_setup(controller_type: str) -> tuple[Any, Any]:
+    """The built robot group and world of a type's first example scenario (cached)."""
+    from hybridnav.controllers import controller_config_class
+    from hybridnav.scenario import build_world
+
+    scenario = example_scenario(controller_type, controller_config_class(controller_type).examples[0])
+    return _built_group(scenario), build_world(scenario.spec.world)
+
+
+def _sampled_perception(group: Any, world: Any, x: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray | None]:
+    """``ranges (n, K)`` and ``leader (n, 7)`` of robots at ``x (n, nx)`` (``None`` for the stages
+    the group's controller does not perceive): readings of its ring (:func:`_sampled_readings`);
+    a leader drawn around each robot (pose, speeds, accelerations), and for a quarter of the rows
+    the readings the ring measures in the example world with that leader's body in it (its echoes)."""
+    from hybridnav.laws import LEADER, RANGE_RING
+
+    stages = group.controller.definition.perception
+    n = x.shape[0]
+    ring = group.sensors[group.controller.sensors[0]] if group.controller.sensors else None
+    ranges = _sampled_readings(ring, n, rng) if ring is not None and RANGE_RING in stages else None
+    leader = None
+    if LEADER in stages:
+        angle = rng.uniform(-np.pi, np.pi, n)
+        dist = rng.uniform(0.3, 4.0, n)
+        leader = np.column_stack([x[:, 0] + dist * np.cos(angle), x[:, 1] + dist * np.sin(angle),
+                                  rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.6, 0.6, n), rng.uniform(-1.0, 1.0, n),
+                                  rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n)])
+        if ranges is not None:
+            discs = np.column_stack([leader[:, :2], np.full(n, group.model.radius)])[:, None, :]
+            measured = ring.measure(x[:, :3], world, discs=discs)
+            ranges = np.where((np.arange(n) % 4 == 1)[:, None], measured, ranges)
+    return {"ranges": ranges, "leader": leader}
+
+
+def _sampled_times(n: int, period: float | None, rng: np.random.Generator) -> np.ndarray:
+    """Times in [0, 30) s; for a sampled controller half of them sample instants (multiples of
+    ``period``)."""
+    t = rng.uniform(0.0, 30.0, n)
+    if period is None:
+        return t
+    return np.where(np.arange(n) % 2 == 0, rng.integers(0, int(30.0 / period) + 1, n) * period, t)
+
+
+def _sampled_readings(ring: Any, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Readings ``(n, K)`` of a ring: uniform up to past the maximum range, clipped to it (so a
+    reading often is the maximum: nothing sensed on that ray), every fourth row sensing nothing."""
+    reach = np.asarray(ring.max_range, dtype=float)
+    readings = np.clip(rng.uniform(ring.min_range, 1.3 * reach, (n, reach.size)), ring.min_range, reach)
+    readings[::4] = reach
+    return readings
+
+
 def example_scenario(controller_type: str, example: dict[str, Any], *, duration: float = 1.5) -> Any:
-    """The scenario :func:`check_controller` runs an example configuration in: robot ``r`` (a
-    unicycle unless the configuration class's ``example_robot`` entries say otherwise) among one
-    circle, with the robots of its ``example_peers`` (e.g. a leader), RK4 at dt = 0.01."""
+    """The one-robot scenario :func:`check_controller` runs an example configuration in: a
+    unicycle among one circle, RK4 at dt = 0.01. A configuration class may give the robot more
+    (``example_robot``, e.g. a sensor preset), another world (``example_world``) and other robots
+    (``example_peers``, e.g. a leader; the checked robot stays the first, ``r``)."""
     from hybridnav.controllers import controller_config_class
     from hybridnav.scenario import scenario_from_dict
 
     cls = controller_config_class(controller_type)
+    world = getattr(cls, "example_world", None) or {"obstacles": [{"circle": {"center": [2.5, 2.5], "radius": 0.3}}]}
     robot = {"name": "r", "start": [0.0, 0.0, 0.3], "limits": {"v_max": 1.0, "omega_max": 2.0},
-             **getattr(cls, "example_robot", {}), "controller": {"type": controller_type, **example}}
+             **(getattr(cls, "example_robot", None) or {}), "controller": {"type": controller_type, **example}}
     return scenario_from_dict({
-        "version": 1, "name": f"check-{controller_type}",
-        "world": {"obstacles": [{"circle": {"center": [2.5, 2.5], "radius": 0.3}}]},
-        "robots": [robot, *getattr(cls, "example_peers", ())],
+        "version": 1, "name": f"check-{controller_type}", "world": world,
+        "robots": [robot, *(getattr(cls, "example_peers", None) or ())],
         "sim": {"dt": 0.01, "duration": duration, "integrator": "rk4", "stop": "duration"},
     })
-
-
-def example_perception(controller_type: str, x: np.ndarray, *, seed: int = 0) -> Any:
-    """A perception ``y`` of robots at states ``x (n, nx)`` for a type's first example (``None``
-    for laws that perceive nothing or only the time), as :func:`check_controller` draws it."""
-    from hybridnav.controllers import controller_config_class
-
-    cls = controller_config_class(controller_type)
-    scenario = example_scenario(controller_type, cls.examples[0])
-    params = _built_params(scenario)
-    return _drawn_perception(scenario, np.asarray(x, dtype=float), np.random.default_rng(seed),
-                             getattr(params, "period", None))
-
-
-def _drawn_perception(scenario: Any, x: np.ndarray, rng: np.random.Generator, period: float | None) -> Any:
-    """Perceptions of robots at ``x (n, nx)`` in the example scenario's world, one field per
-    declared stage: ``leader`` (its ``x, y, theta, v, omega, v_dot, omega_dot`` drawn around each
-    robot), ``ranges`` (the robot's range ring measured in the world with the leader's body, a
-    tenth of the readings replaced by draws in ``[0, max_range]``), ``time`` (half of the times
-    whole multiples of the controller's ``period``, if it has one)."""
-    from collections import namedtuple
-
-    from hybridnav.laws import TIME
-    from hybridnav.scenario import build_groups, build_world
-
-    world = build_world(scenario.spec.world)
-    group = build_groups(scenario, world)[0]
-    stages = tuple(group.controller.definition.perception)
-    if not stages or stages == (TIME,):
-        return None
-    n = x.shape[0]
-    values: dict[str, Any] = {}
-    angle = rng.uniform(-np.pi, np.pi, n)
-    dist = rng.uniform(0.3, 4.0, n)
-    leader = np.stack([x[:, 0] + dist * np.cos(angle), x[:, 1] + dist * np.sin(angle), rng.uniform(-np.pi, np.pi, n),
-                       rng.uniform(-0.6, 0.6, n), rng.uniform(-1.0, 1.0, n), rng.uniform(-0.5, 0.5, n),
-                       rng.uniform(-0.5, 0.5, n)])
-    for stage in stages:
-        if stage == "leader":
-            values[stage] = leader
-        elif stage == "ranges":
-            ring = group.sensors[group.controller.sensors[0]]
-            discs = None
-            if "leader" in stages:
-                radius = float(getattr(group.controller.params, "leader_radius", group.model.radius))
-                discs = np.stack([leader[0], leader[1], np.full(n, radius)], axis=1)[:, None, :]
-            ranges = ring.measure(x[:, :3], world, discs=discs)
-            redraw = rng.random(ranges.shape) < 0.1
-            ranges = np.where(redraw, rng.uniform(0.0, 1.0, ranges.shape) * ring.max_range, ranges)
-            values[stage] = np.ascontiguousarray(ranges.T)
-        elif stage == TIME:
-            times = rng.uniform(0.0, 30.0, n)
-            if period is not None:
-                times = np.where(rng.random(n) < 0.5, rng.integers(0, 300, n) * period, times)
-            values[stage] = times
-        else:
-            raise AssertionError(f"no way to draw the perception stage {stage!r}")
-    return namedtuple("Perception", stages)(**values)
 
 
 def example_parameters(controller_type: str) -> Any:
@@ -364,15 +362,15 @@ def example_parameters(controller_type: str) -> Any:
     from hybridnav.controllers import controller_config_class
 
     cls = controller_config_class(controller_type)
-    return _built_params(example_scenario(controller_type, cls.examples[0]))
+    return _built_group(example_scenario(controller_type, cls.examples[0])).controller.params
 
 
-def _built_params(scenario: Any) -> Any:
-    """The laws' parameters of the (single) controller as the scenario builds it."""
+def _built_group(scenario: Any) -> Any:
+    """The (single) robot group of a scenario as it is built (controller, sensors)."""
     from hybridnav.scenario import build_groups, build_world
 
     world = build_world(scenario.spec.world)
-    return build_groups(scenario, world)[0].controller.params
+    return build_groups(scenario, world)[0]
 
 
 def _perturbed(params: Any, rng: np.random.Generator) -> Any:
@@ -388,7 +386,7 @@ def _compare_backends(scenario: Any, backends: tuple[str, ...], runs: int = 3) -
 
     rng = np.random.default_rng(1)
     starts = np.array([robot.start for robot in scenario.spec.robots], dtype=float)
-    poses = np.repeat(starts[None], runs, axis=0)
+    poses = np.repeat(starts[None], runs, axis=0)  # (runs, M, 3): the checked robot drawn, its peers at their starts
     poses[:, 0] = np.column_stack([rng.uniform(-1, 1, runs), rng.uniform(-1, 1, runs), rng.uniform(-3, 3, runs)])
     reference = simulate(scenario, runs=runs, initial_poses=poses, backend="numpy", on_failure="mark")
     ref_events = [(e.run, e.t, e.source, e.target, e.reason, e.detail) for e in reference.events]

@@ -44,8 +44,8 @@ Definition
 ----------
 The architecture is declared once (:data:`FORMATION_FOLLOWER`): its flows, guards, resets, details
 and Lyapunov function are laws (see :mod:`hybridnav.laws`) over the robot state ``x``, the
-controller state ``z``, the perception ``y`` (:class:`FormationPerception`: the six sonar ranges,
-the leader's state as the simulator estimates it, the time) and the parameters ``p``
+controller state ``z``, the perception ``y`` (``y.ranges``: the six sonar ranges; ``y.leader``: the
+leader's state as the simulator estimates it; ``y.t``: the time) and the parameters ``p``
 (:class:`FormationParams`). The supervisor's control cycle is a lookup in a table computed once
 from the runtime: for each supervisor state, sonar case and sonar validity, the state it rests in
 after the cycle (:func:`supervisor_tables`). Guards hold only at sample instants (``t`` a whole
@@ -76,8 +76,8 @@ from hybridnav.fields import (
     PositiveFloat,
     StrictModel,
 )
-from hybridnav.hybrid import Context, DefinedController
-from hybridnav.laws import TIME, Definition, ModeDef, TransitionDef, law, lower, numpy_xp, xp
+from hybridnav.hybrid import DefinedController
+from hybridnav.laws import LEADER, RANGE_RING, TIME, Definition, ModeDef, TransitionDef, law, lower, numpy_xp, xp
 
 __all__ = [
     "FORMATION_FOLLOWER",
@@ -87,7 +87,6 @@ __all__ = [
     "FormationFollowerConfig",
     "FormationGains",
     "FormationParams",
-    "FormationPerception",
     "FormationState",
     "SupervisorSettings",
     "SupervisorTables",
@@ -422,7 +421,7 @@ def supervisor_cycle(x: Any, z: Any, y: Any, p: FormationParams) -> tuple[Any, .
 @law
 def on_sample(y: Any, p: FormationParams) -> Any:
     """Whether the perception's time is a sample instant (a whole multiple of ``period``)."""
-    k = y.time / p.period
+    k = y.t / p.period
     return xp.abs(k - xp.floor(k + 0.5)) <= _SAMPLE_TOLERANCE
 
 
@@ -611,23 +610,11 @@ FORMATION_FOLLOWER = Definition(
     ),
     state_names=FORMATION_STATE_NAMES,
     initial_state=initial_memory,
-    perception=("ranges", "leader", TIME),
+    perception=(RANGE_RING, LEADER, TIME),
 )
 """``formation_follower`` declared once. The modes are those of :data:`hybridnav.des.formation.MODES`,
 in that order; which of ``searching`` / ``turning`` the supervisor's lost state means is in its
 tables (``search: circle`` or ``rotate``)."""
-
-
-class FormationPerception(NamedTuple):
-    """What the laws perceive: ``y``."""
-
-    ranges: Any
-    """The six sonar readings, ``(6, n)`` (``(6,)`` for one robot)."""
-    leader: Any
-    """The leader's ``x, y, θ, v, ω, v̇, ω̇``, ``(7, n)`` (``(7,)``): its pose and speeds at the step
-    start and the speeds' finite differences over the last step."""
-    time: Any
-    """The time (s)."""
 
 
 class FormationParams(NamedTuple):
@@ -923,18 +910,11 @@ class FormationFollower(DefinedController):
             raise ScenarioError(f"formation_follower reads six front sonars numbered 1..6 (pioneer_sonar6); "
                                 f"sensor {config.sensor!r} has {len(ring.rays)} rays", path="sensors")
         s = config.supervisor
-        super().__init__(FORMATION_FOLLOWER, config.params(robot), config, perceive=self.perceive,
-                         labels=supervisor_tables(s.automaton, float(s.alpha), s.search).texts)
-        self.leader = config.leader
-        self.sensors = (config.sensor,)
+        super().__init__(FORMATION_FOLLOWER, config.params(robot), config,
+                         labels=supervisor_tables(s.automaton, float(s.alpha), s.search).texts,
+                         sensors=(config.sensor,), leader=config.leader)
         self.runtime = _settings_runtime(s)
         self.output_writers = (write_supervisor_csv,)
-
-    def perceive(self, ctx: Context) -> FormationPerception:
-        """``y`` of the context's robots: their sonar readings and their leader's state."""
-        leader = ctx.peers["leader_state"]
-        accel = ctx.peers["leader_accel"]
-        return FormationPerception(ctx.ranges[self.config.sensor].T, np.concatenate([leader.T, accel.T]), ctx.t)
 
 
 # ---------------------------------------------------------------------------------------- outputs
