@@ -69,6 +69,7 @@ from hybridnav.controllers._registry import (
     RobotBuild,
     register_controller,
 )
+from hybridnav.des.formation import pair_case
 from hybridnav.errors import ScenarioError
 from hybridnav.fields import (
     Angle,
@@ -356,7 +357,7 @@ def sonar(x: Any, y: Any, p: FormationParams, k: int) -> tuple[Any, Any, Any]:
 
 @law
 def sonar_case(x: Any, y: Any, p: FormationParams) -> tuple[Any, Any, Any, Any]:
-    """The sonar case 1–7 (:func:`hybridnav.des.formation.sonar_case` on the readings that are not
+    """The sonar case 1–7 (:func:`hybridnav.des.formation.pair_case` on the readings that are not
     the leader's; case 1 instead of 7 when the leader is in sight but no obstacle pair detects), the
     validity of the readings (1.0 or 0.0), the nearest reading and its sonar number 1..6."""
     clean, valid, first = sonar(x, y, p, 0)
@@ -370,36 +371,12 @@ def sonar_case(x: Any, y: Any, p: FormationParams) -> tuple[Any, Any, Any, Any]:
         closer = clean_k < nearest  # the first of equal readings, as argmin
         nearest = xp.where(closer, clean_k, nearest)
         nearest_sonar = xp.where(closer, k + 1.0, nearest_sonar)
-    # the pair with the nearest detection, then the nearest farther one, then the lowest case
-    best_near = xp.inf + 0.0 * x[0]
-    best_far = best_near
-    best = zeros(x[0])
-    detects = best_near < 0.0
-    inside = best_near < 0.0
-    for j in range(p.pairs.shape[0]):
-        ra = seen[p.pairs[j, 0]]
-        rb = seen[p.pairs[j, 1]]
-        da = ra < p.detect_range
-        db = rb < p.detect_range
-        hit = xp.where(p.require_both > 0.5, da & db, da | db)
-        ma = xp.where(da, ra, xp.inf)
-        mb = xp.where(db, rb, xp.inf)
-        near = xp.where(hit, xp.minimum(ma, mb), xp.inf)
-        far = xp.where(hit, xp.maximum(ma, mb), xp.inf)
-        better = (near < best_near) | ((near == best_near) & (far < best_far))
-        best_near = xp.where(better, near, best_near)
-        best_far = xp.where(better, far, best_far)
-        best = xp.where(better, 1.0 * j, best)
-        detects = detects | hit
-    for k in range(_SONARS):
-        inside = inside | (seen[k] < p.sphere)
     # the leader's distance by sqrt, correctly rounded in every namespace (hypot is not): the
     # decision is the same in every lowering
     dx = y.leader[0] - x[0]
     dy = y.leader[1] - x[1]
     visible = xp.sqrt(dx * dx + dy * dy) <= p.leader_range
-    case = xp.where(detects & visible, best + 1.0, _CASE_SEARCH)
-    case = xp.where(inside, _CASE_STOP, case)
+    case = pair_case(seen, p.pairs, p.detect_range, p.sphere, visible, p.require_both)
     case = xp.where((case == _CASE_SEARCH) & visible, 1.0, case)  # the leader in sight: move ahead
     return case, xp.where(valid, 1.0, 0.0), nearest, nearest_sonar
 

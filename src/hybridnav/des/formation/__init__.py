@@ -34,7 +34,7 @@ from hybridnav.des.formation._reconstruction import (
     reconstructed_supervisor,
 )
 from hybridnav.des.formation._runtime import MAX_EVENTS_PER_CYCLE, MODES, SupervisorRuntime
-from hybridnav.des.formation._sonar import sonar_case
+from hybridnav.des.formation._sonar import pair_case, sonar_case
 from hybridnav.des.formation._stored import (
     STORED_AUTOMATA,
     SUPERVISOR_DIR,
@@ -67,6 +67,7 @@ __all__ = [
     "SupervisorRuntime",
     "SynthesisResult",
     "component_states",
+    "pair_case",
     "paper_label",
     "plant_components",
     "reconstructed_model",

@@ -4,12 +4,62 @@ from __future__ import annotations
 
 import numpy as np
 
+from typing import Any
+
 from hybridnav.des.formation._reconstruction import CASE_SEARCH, CASE_STOP, PAIRS
 from hybridnav.errors import ScenarioError
+from hybridnav.laws import law, xp
 
-__all__ = ["sonar_case"]
+__all__ = ["pair_case", "sonar_case"]
 
 _PAIR_INDEX = np.array(PAIRS, dtype=np.intp) - 1  # (5, 2) zero-based sonar indices
+_PAIR_INDEX.flags.writeable = False
+
+
+@law
+def pair_case(seen: Any, pairs: Any, detect_range: float, min_distance: float, visible: Any,
+              require_both: float) -> Any:
+    """The case rule of :func:`sonar_case` as a law (see :mod:`hybridnav.laws`): the case 1..7 (a
+    float) from the readings ``seen[k]`` of the six sonars (a list of columns).
+
+    Parameters
+    ----------
+    seen : list of six floats or arrays of shape (N,)
+        Readings (m), not NaN.
+    pairs : ndarray of shape (5, 2), int
+        Zero-based sonars of the pairs of cases 1..5.
+    detect_range, min_distance : float
+    visible : bool or array of shape (N,) of bool
+        Whether the leader is visible (case 7 where not).
+    require_both : float
+        1.0: a pair needs both its sonars.
+    """
+    none = seen[0] != seen[0]  # False, shaped as a column (readings are never NaN)
+    best_near = xp.where(none, xp.inf, xp.inf)
+    best_far = best_near
+    best = xp.where(none, 0.0, 0.0)
+    detects = none
+    inside = none
+    for j in range(pairs.shape[0]):
+        ra = seen[pairs[j, 0]]
+        rb = seen[pairs[j, 1]]
+        da = ra < detect_range
+        db = rb < detect_range
+        hit = xp.where(require_both > 0.5, da & db, da | db)
+        ma = xp.where(da, ra, xp.inf)
+        mb = xp.where(db, rb, xp.inf)
+        near = xp.where(hit, xp.minimum(ma, mb), xp.inf)
+        far = xp.where(hit, xp.maximum(ma, mb), xp.inf)
+        # ranked by the nearer reading, then the farther one, then the case number
+        better = (near < best_near) | ((near == best_near) & (far < best_far))
+        best_near = xp.where(better, near, best_near)
+        best_far = xp.where(better, far, best_far)
+        best = xp.where(better, 1.0 * j, best)
+        detects = detects | hit
+    for k in range(len(seen)):
+        inside = inside | (seen[k] < min_distance)
+    case = xp.where(detects & visible, best + 1.0, 1.0 * CASE_SEARCH)
+    return xp.where(inside, 1.0 * CASE_STOP, case)
 
 
 def sonar_case(
@@ -78,16 +128,7 @@ def sonar_case(
             f"detect_range={detect_range!r}",
             path="min_distance",
         )
-    detected = r < detect_range
-    pair_ranges = r[:, _PAIR_INDEX]  # (N, 5, 2)
-    pair_detected = detected[:, _PAIR_INDEX]
-    hits = pair_detected.all(axis=2) if require_both else pair_detected.any(axis=2)
-    masked = np.where(pair_detected, pair_ranges, np.inf)
-    near = np.where(hits, masked.min(axis=2), np.inf)
-    far = np.where(hits, masked.max(axis=2), np.inf)
-    best = np.lexsort((far, near), axis=1)[:, 0]  # (N,) pair index, ties -> lower case
-    case = (best + 1).astype(np.int8)
-    case[~hits.any(axis=1)] = CASE_SEARCH
+    visible = np.ones(r.shape[0], dtype=bool)
     if leader_visible is not None:
         visible = np.asarray(leader_visible, dtype=bool)
         if visible.shape != (r.shape[0],):
@@ -95,6 +136,5 @@ def sonar_case(
                 f"leader_visible must have shape ({r.shape[0]},); got {visible.shape}",
                 path="leader_visible",
             )
-        case[~visible] = CASE_SEARCH
-    case[(r < min_distance).any(axis=1)] = CASE_STOP
-    return case
+    case = pair_case(list(r.T), _PAIR_INDEX, float(detect_range), float(min_distance), visible, 1.0 if require_both else 0.0)
+    return np.broadcast_to(case, (r.shape[0],)).astype(np.int8)
