@@ -16,8 +16,9 @@ from hybridnav.controllers.formation import (
     supervisor_tables,
 )
 from hybridnav.data import scenario_path
+from hybridnav.des.formation import MODES
 from hybridnav.des.formation import sonar_case as des_sonar_case
-from hybridnav.laws import lower, scalar_xp
+from hybridnav.laws import scalar_xp
 from hybridnav.scenario import load_scenario
 from hybridnav.sim import simulate
 from hybridnav.testing import check_lowerings, example_parameters, example_perception
@@ -38,7 +39,7 @@ def test_cycle_table_is_the_runtime_cycle(automaton, search):
     np.testing.assert_array_equal(tables.state_offset[after], ref["bearing_offset_rad"])
     assert all(tables.texts[s].startswith(rt.state_labels[i] + " -") for s, i in zip(slots, q))
     assert not tables.cycle_next.flags.writeable
-    assert FORMATION_FOLLOWER.mode_names == ("tracking", "stopped", "searching", "turning")
+    assert FORMATION_FOLLOWER.mode_names == MODES
 
 
 def test_sonar_case_law_is_the_des_rule_away_from_the_leader():

@@ -69,7 +69,7 @@ from hybridnav.controllers._registry import (
     RobotBuild,
     register_controller,
 )
-from hybridnav.des.formation import pair_case
+from hybridnav.des.formation import CASE_SEARCH, CASE_STOP, MODES, PAIRS, SupervisorRuntime, pair_case
 from hybridnav.errors import ScenarioError
 from hybridnav.fields import (
     Angle,
@@ -113,10 +113,10 @@ SUPERVISOR_COLUMNS = ("t", "robot", "state", "event")
 _V, _W, _STATE, _CASE, _VALID, _TARGET = range(6)
 _MIN_DISTANCE = 1e-3  # d is clamped here in divisions (the follower stops long before)
 _SONARS = 6  # pioneer_sonar6, numbered 1..6 from +50 deg to -50 deg
-_CASE_STOP = 6.0  # hybridnav.des.formation.CASE_STOP
-_CASE_SEARCH = 7.0  # hybridnav.des.formation.CASE_SEARCH
-_CASE_SLOTS = 8  # cycle-table slots per supervisor state and validity: cases 1..7 (slot 0 unused)
-_TRACKING, _STOPPED, _SEARCHING, _TURNING = 0.0, 1.0, 2.0, 3.0  # hybridnav.des.formation.MODES
+_CASE_STOP = float(CASE_STOP)
+_CASE_SEARCH = float(CASE_SEARCH)
+_CASE_SLOTS = CASE_SEARCH + 1  # cycle-table slots per supervisor state and validity: cases 1..7 (slot 0 unused)
+_TRACKING, _STOPPED, _SEARCHING, _TURNING = (float(MODES.index(m)) for m in ("tracking", "stopped", "searching", "turning"))
 _SAMPLE_TOLERANCE = 1e-6  # of a period: t is a sample instant when t / period is this near a whole number
 
 
@@ -570,7 +570,7 @@ def _cycle_transition(target: str, margin: Any, reason: str, source: tuple[str, 
 
 FORMATION_FOLLOWER = Definition(
     type="formation_follower",
-    modes=(
+    modes=(  # in the order of hybridnav.des.formation.MODES: the supervisor tables' mode indices
         ModeDef("tracking", tracking_flow, lyapunov=tracking_lyapunov),
         ModeDef("stopped", stopped_flow),
         ModeDef("searching", searching_flow),
@@ -590,8 +590,8 @@ FORMATION_FOLLOWER = Definition(
     perception=(RANGE_RING, LEADER, TIME),
 )
 """``formation_follower`` declared once. The modes are those of :data:`hybridnav.des.formation.MODES`,
-in that order; which of ``searching`` / ``turning`` the supervisor's lost state means is in its
-tables (``search: circle`` or ``rotate``)."""
+in that order (the tables' mode indices); which of ``searching`` / ``turning`` the supervisor's lost
+state means is in its tables (``search: circle`` or ``rotate``)."""
 
 
 class FormationParams(NamedTuple):
@@ -768,8 +768,6 @@ class FormationFollowerConfig(ControllerConfig):
 
     def params(self, robot: RobotBuild) -> FormationParams:
         """The laws' parameters of this configuration on ``robot`` (its limits and sonar ring)."""
-        from hybridnav.des.formation import PAIRS
-
         g, s, model = self.gains, self.supervisor, robot.model
         ring = robot.sensors.get(self.sensor)
         rays = np.array(ring.rays if ring is not None else np.zeros((_SONARS, 3)), dtype=float)
@@ -801,8 +799,6 @@ class FormationFollowerConfig(ControllerConfig):
 def supervisor_runtime(automaton: str = "synthesized", alpha: float = math.radians(20.0),
                        search: str = "circle") -> Any:
     """The :class:`hybridnav.des.formation.SupervisorRuntime` of these settings (cached)."""
-    from hybridnav.des.formation import SupervisorRuntime
-
     mode = "searching" if search == "circle" else "turning"
     alpha_deg = math.degrees(alpha)
     if automaton == "reconstructed":
@@ -844,17 +840,13 @@ def supervisor_tables(automaton: str = "synthesized", alpha: float = math.radian
     and validity) is run once through :meth:`SupervisorRuntime.advance`, so a supervisor that
     refuses an event there is refused here, before any simulation.
     """
-    from hybridnav.des.formation import CASE_SEARCH, CASE_STOP, MODES
-
-    if (CASE_STOP, CASE_SEARCH) != (_CASE_STOP, _CASE_SEARCH) or MODES != FORMATION_FOLLOWER.mode_names:
-        raise AssertionError("formation_follower's cases or modes no longer match hybridnav.des.formation")
     rt = supervisor_runtime(automaton, alpha, search)
     n = len(rt.phases)
     cycle_next = np.repeat(np.arange(n, dtype=float), 2 * _CASE_SLOTS)
     texts = [""] * (n * 2 * _CASE_SLOTS)
     initial = int(rt.initial_states(1)[0])
     reached, frontier = {initial}, [initial]
-    cases = np.arange(1, int(_CASE_SEARCH) + 1)
+    cases = np.arange(1, CASE_SEARCH + 1)
     while frontier:
         q = np.repeat(np.array(frontier, dtype=np.intp), 2 * cases.size)
         case = np.tile(np.repeat(cases, 2), len(frontier))
