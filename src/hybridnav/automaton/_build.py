@@ -286,7 +286,7 @@ def closed_loop_automaton(scenario: Any, index: int) -> ClosedLoopAutomaton:
     reads_time = TIME in definition.perception
     x = tuple(var(n) for n in x_names)
     z = tuple(var(n) for n in z_names)
-    y = var(TIME_VARIABLE) if reads_time else None
+    y = definition.perceived({TIME.name: var(TIME_VARIABLE)}) if reads_time else None
     clash = set(x_names) & set(z_names) | (set(x_names) | set(z_names)) & (set(parameter_bounds) | {TIME_VARIABLE})
     if clash:
         raise _refuse(f"variable names {sorted(clash)} are used twice", scenario, index)
