@@ -16,7 +16,17 @@ verifier: :func:`lower` rebinds ``xp``. Lowered to :data:`symbolic_xp` (:mod:`hy
 a law returns expression trees, from which the closed-loop automaton is exported.
 """
 
-from hybridnav.laws._definition import AT_GOAL, TIME, Definition, ModeDef, NoParameters, TransitionDef
+from hybridnav.laws._definition import (
+    AT_GOAL,
+    LEADER,
+    RANGE_RING,
+    TIME,
+    Definition,
+    ModeDef,
+    NoParameters,
+    Stage,
+    TransitionDef,
+)
 from hybridnav.laws._lower import is_law, law, lower
 from hybridnav.laws._namespaces import numba_xp, numpy_xp, scalar_xp
 from hybridnav.laws.symbolic import symbolic_xp
@@ -27,8 +37,11 @@ xp = numpy_xp
 __all__ = [
     "AT_GOAL",
     "Definition",
+    "LEADER",
     "ModeDef",
     "NoParameters",
+    "RANGE_RING",
+    "Stage",
     "TIME",
     "TransitionDef",
     "is_law",
