@@ -231,7 +231,8 @@ class _Loop:
         return hit
 
     def args(self, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any]) -> tuple[Any, ...]:
-        x, z, y = self.layout.split(w, memory)
+        x, z, t = self.layout.split(w, memory)
+        y = self.definition.perceived({TIME.name: t}) if self.layout.timed else None
         return x, z, y, self.parameters.controller(p)
 
     def command(self, flow: Any, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any],
@@ -346,7 +347,7 @@ def _layout(definition: Definition, params: Any, region: tuple[np.ndarray, np.nd
     """Which controller-state columns are memory (derivative 0 in every mode, at sampled
     states) and which are integrated."""
     if any(stage != TIME for stage in definition.perception):
-        raise Unsupported(f"the perception stage(s) {[s for s in definition.perception if s != TIME]} "
+        raise Unsupported(f"the perception stage(s) {[s.name for s in definition.perception if s != TIME]} "
                           "(only the time is modelled)")
     nz = definition.nz
     rng = np.random.default_rng(7)
@@ -358,7 +359,8 @@ def _layout(definition: Definition, params: Any, region: tuple[np.ndarray, np.nd
             continue
         for trial in range(3):
             z = tuple(rng.integers(-1, 2, n).astype(float) if trial < 2 else rng.normal(size=n) for _ in range(nz))
-            out = mode.flow(x, z, rng.uniform(0.0, 10.0, n), params)
+            y = definition.perceived({TIME.name: rng.uniform(0.0, 10.0, n)}) if definition.perception else None
+            out = mode.flow(x, z, y, params)
             for col in range(nz):
                 moving[col] |= bool(np.any(np.asarray(out[2 + col], dtype=float) != 0.0))
     return _Layout(3, tuple(int(c) for c in np.flatnonzero(~moving)),
