@@ -166,9 +166,10 @@ def test_map_beside_obstacles_with_sensors_and_the_verifier(tmp_path):
     assert forward == pytest.approx(0.6 - 0.05 - 0.2, abs=1e-9)  # the can, before the map's stub wall
     behind = ring.measure(np.array([[0.2, 0.3, math.pi]]), world)[0, 0]
     assert behind == pytest.approx(0.2, abs=0.011)  # the west wall face at x = 0
-    # the verifier sees the map's polygons (through their bounding circles): no false proof of safety
+    # the verifier measures clearance to the map's true polygons: a proof, with a bound below the
+    # start's true clearance (0.2 m to the west wall face)
     verdict = hybridnav.verify(scenario)["r"]
-    assert verdict.safe is None and "bounding circle of a polygon" in verdict.reason
+    assert verdict.safe is True and 0.0 < verdict.min_clearance_lower_bound <= 0.2 + 1e-9
 
 
 @pytest.mark.slow
