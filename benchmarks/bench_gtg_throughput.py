@@ -1,21 +1,26 @@
-"""Throughput of full ``gtg_ao_fw`` navigation at campaign scale (target >= 1 M robot-steps/s).
+"""Throughput of full ``gtg_ao_fw`` navigation at campaign scale (target >= 2 M robot-steps/s per process).
 
 N = 10 000 Khepera III robots (9-ray IR ring, diffdrive preset) are simulated as N independent runs
 of one batch — the way a campaign batches runs — among 10 square (polygon) obstacles, starts spread
 over the free arena so every mode occurs. Printed, measured side by side in this process:
 
-- hybridnav robot-steps/s over a window of ``--steps`` steps (default 100) for three
+- hybridnav robot-steps/s (by the process's CPU time, so that a loaded machine does not skew it;
+  wall time in brackets) over a window of ``--steps`` steps (default 100) for three
   configurations (``--config``, default all): ``euler``; ``rk4-sampled``, the controller and its
   sensors sampled every step (``period = dt``, as on a robot and in sim.I.am); ``rk4``, the
   continuous closed loop (sensors read at every integrator stage). Each in one process and in
   ``--processes`` processes side by side (default: one per core, as ``--engine local`` runs a
   campaign's batches), whose sum is the machine's throughput;
 - a plain NumPy unicycle loop (go-to-goal law, same N, dt and integrator, no sensing) and the ratio;
+- with ``--baseline SRC``, the same configuration measured by this script on the package in the
+  source tree ``SRC`` (e.g. a checkout of an earlier commit), in a subprocess right after, and the
+  ratio of the two;
 - where the time goes in the last configuration (cProfile): sensing (ray poses + ray casting), controller (mode flows, guards,
   Lyapunov values), simulator (integration, limits, collision checks, bookkeeping).
 
     .venv/bin/python benchmarks/bench_gtg_throughput.py [--robots 10000] [--steps 100]
         [--config euler|rk4-sampled|rk4|all] [--processes P] [--threads 1] [--no-profile]
+        [--baseline SRC]
 
 ``--threads`` sets the compiled kernels' threads (1 = as in a campaign worker). Ratios, not
 absolute times, compare across machines.
@@ -27,6 +32,7 @@ import argparse
 import cProfile
 import os
 import pstats
+import subprocess
 import sys
 import time
 from typing import Any
@@ -123,6 +129,15 @@ def breakdown(sc, starts: np.ndarray) -> dict[str, float]:
     collisions = _cumulative(stats, "sim/_simulate.py", "_collisions")
     limits = _cumulative(stats, "robots/_models.py", "apply_limits")
     controller = flows + guards + lyapunov
+    loop = _cumulative(stats, "sim/_fast.py", "run_closed_loop")
+    if loop > 0:  # the generated closed loop: sensing, controller and simulator in one compiled call
+        kernel = sum(v[3] for (file, _, func), v in stats.stats.items()  # type: ignore[attr-defined]
+                     if "closed_loop_" in file or func == "run_robots")
+        out = {"total": total, "generated closed loop": loop, "  compiled run_robots": kernel,
+               "  trace and metric assembly": loop - kernel, "set-up (building the scenario)": total - loop}
+        stats.sort_stats("tottime")
+        out["_top"] = stats  # type: ignore[assignment]
+        return out
     out = {"total": total, "sensing": sensing, "ray casting kernel": casting, "controller": controller,
            "  flows": flows, "  guards": guards, "  lyapunov": lyapunov,
            "simulator": total - sensing - controller, "  collision checks": collisions, "  input limits": limits}
@@ -161,6 +176,16 @@ def machine_rate(sc, starts: np.ndarray, processes: int) -> tuple[float, float]:
     return processes * len(starts) * steps / max(seconds), max(seconds)
 
 
+def baseline_rate(source: str, name: str, args: argparse.Namespace) -> float:
+    """Robot-steps/s (CPU) of configuration ``name`` measured by this script on the package of the
+    source tree ``source`` (``source/src`` first on the path), in a subprocess."""
+    env = {**os.environ, "PYTHONPATH": os.path.join(source, "src")}
+    cmd = [sys.executable, __file__, "--config", name, "--robots", str(args.robots), "--steps", str(args.steps),
+           "--threads", str(args.threads), "--processes", "1", "--no-profile", "--rate-only"]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return float(next(line for line in done.stdout.splitlines() if line.startswith("RATE ")).split()[1])
+
+
 CONFIGURATIONS = {  # name: (integrator, sampled)
     "euler": ("euler", False),
     "rk4-sampled": ("rk4", True),
@@ -177,13 +202,16 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray]:
     starts = free_starts(sc, args.robots, np.random.default_rng(0))
     simulate(sc, runs=8, initial_poses=starts[:8], record=False, on_failure="mark", duration=3 * DT)  # compile, warm
     numpy_unicycle(starts[:, 0], 2, integrator)
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     trace = simulate(sc, runs=args.robots, initial_poses=starts, record=False, on_failure="mark")
-    hn_seconds = time.perf_counter() - t
-    t = time.perf_counter()
-    numpy_unicycle(starts[:, 0], args.steps, integrator)
-    np_seconds = time.perf_counter() - t
+    hn_wall, hn_seconds = time.perf_counter() - t, time.process_time() - cpu
     robot_steps = args.robots * args.steps
+    if args.rate_only:
+        print(f"RATE {robot_steps / hn_seconds}")
+        return sc, starts
+    cpu = time.process_time()
+    numpy_unicycle(starts[:, 0], args.steps, integrator)
+    np_seconds = time.process_time() - cpu
     hn_rate, np_rate = robot_steps / hn_seconds, robot_steps / np_seconds
     names = trace.mode_names[0]
     last = trace.mode[:, 0, -1]
@@ -191,8 +219,13 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray]:
     switches = sum(m["k3"]["switches"] for m in trace.metrics)
     what = "controller sampled every step (period = dt)" if sampled else "continuous loop"
     print(f"\n[{name}] integrator {integrator}, {what}; {switches} switches; final modes {modes}")
-    print(f"  hybridnav gtg_ao_fw, 1 process : {hn_rate / 1e6:7.3f} M robot-steps/s ({hn_seconds:.2f} s)")
+    print(f"  hybridnav gtg_ao_fw, 1 process : {hn_rate / 1e6:7.3f} M robot-steps/s ({hn_seconds:.2f} s CPU, "
+          f"{hn_wall:.2f} s wall); target 2 M robot-steps/s {'met' if hn_rate >= 2e6 else 'NOT met'}")
     print(f"  plain NumPy unicycle loop      : {np_rate / 1e6:7.3f} M robot-steps/s; ratio {hn_rate / np_rate:.3f}")
+    if args.baseline:
+        base = baseline_rate(args.baseline, name, args)
+        print(f"  baseline ({args.baseline})   : {base / 1e6:7.3f} M robot-steps/s; this tree / baseline "
+              f"{hn_rate / base:.2f}x")
     if args.processes > 1:
         rate, seconds = machine_rate(sc, starts, args.processes)
         print(f"  hybridnav, {args.processes} processes side by side: {rate / 1e6:7.3f} M robot-steps/s (slowest batch "
@@ -209,9 +242,12 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--processes", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--no-profile", action="store_true", help="skip the profile of the last configuration")
+    parser.add_argument("--baseline", help="source tree to measure side by side (its src/ on the path)")
+    parser.add_argument("--rate-only", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    print(f"machine: {os.cpu_count()} cores; N = {args.robots} robots (runs of one batch), {args.steps} steps of "
-          f"dt = {DT}, kernel threads {args.threads}")
+    if not args.rate_only:
+        print(f"machine: {os.cpu_count()} cores; N = {args.robots} robots (runs of one batch), {args.steps} steps of "
+              f"dt = {DT}, kernel threads {args.threads}")
     if not _gtg_available():
         print("gtg_ao_fw is not available yet (hybridnav.controllers.egerstedt is missing or does not "
               "register it): nothing to measure")
@@ -221,7 +257,7 @@ def main() -> None:
     limit_threads(args.threads)
     for name in CONFIGURATIONS if args.config == "all" else [args.config]:
         sc, starts = measure(name, args)
-    if args.no_profile:
+    if args.no_profile or args.rate_only:
         return
     parts = breakdown(sc, starts)
     total = parts["total"]

@@ -26,7 +26,7 @@ def test_importing_every_kernel_module_imports_no_numba():
     done = _python("""
         import sys
         import hybridnav.geometry, hybridnav.sensors, hybridnav.controllers, hybridnav.verify
-        import hybridnav.controllers.dvz, hybridnav.controllers._egerstedt_kernels, hybridnav.verify._kernels
+        import hybridnav.controllers.dvz, hybridnav.verify._kernels
         print("numba" in sys.modules)
     """)
     assert done.returncode == 0, done.stderr

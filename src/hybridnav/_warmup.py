@@ -24,7 +24,6 @@ KERNEL_MODULES = (
     "hybridnav.sensors",
     "hybridnav.controllers",
     "hybridnav.controllers.dvz",
-    "hybridnav.controllers._egerstedt_kernels",
     "hybridnav.verify._kernels",
 )
 

@@ -23,18 +23,19 @@ from hybridnav.controllers.egerstedt import (
     FOLLOW_WALL_CCW,
     FOLLOW_WALL_CW,
     GO_TO_GOAL,
-    Perception,
     avoid_obstacle_input,
     blend_weight,
-    clockwise_preferred,
+    clear_shot,
     follow_wall_input,
     go_to_goal_input,
-    sensed_points,
+    obstacle_distance,
+    sensor_summary,
     wall_estimate,
 )
 from hybridnav.data import scenario_path
 from hybridnav.errors import ScenarioError
 from hybridnav.hybrid import AT_GOAL, Context
+from hybridnav.laws import RANGE_RING, TIME
 from hybridnav.reproduce.p002 import blend_weights, follow_wall_exits
 from hybridnav.scenario import build_groups, build_world, load_scenario, scenario_from_dict
 from hybridnav.sim import simulate
@@ -52,76 +53,55 @@ def _scenario(world: dict, start, goal=(1.0, 1.0), *, duration: float = 5.0, con
     return {"version": 1, "name": "gtg", "world": world, "robots": [rb], "sim": {"dt": 0.01, "duration": duration}}
 
 
-# ----------------------------------------------------------------------------- point-model laws
-def test_go_to_goal_gain_shape():
-    p = np.array([[0.0, 0.0], [0.9, 1.0], [1.0, 1.0]])
-    u = go_to_goal_input(p, np.array([1.0, 1.0]), 0.1, 25.0)
-    r = np.hypot(*(np.array([1.0, 1.0]) - p).T)
-    np.testing.assert_allclose(np.hypot(*u.T), 0.1 * (1 - np.exp(-25 * r * r)), atol=1e-15)
-    assert u[0, 0] > 0 and u[0, 1] > 0 and np.all(u[2] == 0)
+# ----------------------------------------------------------------------------- references
+# Plain NumPy formulas of docs/seed002.md §2.3, written independently of the laws: what the laws
+# and the automaton are checked against.
+def _norm(v: np.ndarray) -> np.ndarray:
+    return np.sqrt(v[..., 0] ** 2 + v[..., 1] ** 2)
 
 
-def test_avoid_obstacle_single_point_and_fallback():
-    p = np.array([[0.0, 0.0], [0.0, 0.0]])
-    points = np.array([[[0.2, 0.0], [9.0, 9.0]], [[1.0, 1.0], [1.0, 1.0]]])
-    weights = np.array([[1.0, 0.0], [0.0, 0.0]])  # robot 1 senses nothing: the fallback pushes
-    fallback = np.array([[5.0, 5.0], [0.0, -0.1]])
-    u = avoid_obstacle_input(p, points, weights, fallback, c=0.002, eps=0.01)
-    np.testing.assert_allclose(u[0], [-0.002 / (0.04 + 0.01), 0.0])
-    np.testing.assert_allclose(u[1], [0.0, 0.002 / (0.01 + 0.01)])
+def _gtg_reference(p: np.ndarray, goal: np.ndarray, v0: float, a: float) -> np.ndarray:
+    """``v0 (1 - exp(-a |e|^2)) e / |e|`` for points ``p (n, 2)``."""
+    e = goal - p
+    r = _norm(e)
+    return e * (v0 * -np.expm1(-a * r * r) / np.maximum(r, 1e-12))[:, None]
 
 
-def test_avoid_obstacle_direction_is_weighted_and_size_is_the_nearest_push():
-    p = np.zeros((1, 2))
-    points = np.array([[[0.2, 0.0], [0.0, 0.3]]])
-    u = avoid_obstacle_input(p, points, np.array([[1.0, 1.0]]), p, c=0.002, eps=0.01)
-    assert np.hypot(*u[0]) == pytest.approx(0.002 / (0.04 + 0.01))
-    assert u[0, 0] < 0 and u[0, 1] < 0 and abs(u[0, 0]) > abs(u[0, 1])
-    u0 = avoid_obstacle_input(p, points, np.array([[1.0, 0.0]]), p, c=0.002, eps=0.01)
-    assert u0[0, 1] == 0.0
+def _ao_reference(p, points, weights, fallback, c, eps) -> np.ndarray:
+    """Direction of the weighted point pushes ``K(d) (p - p_i)``, ``K(d) = c / (d (d^2 + eps))``,
+    size of the nearest one's push; the fallback point pushes where no weight is positive."""
+    e = p[:, None, :] - points
+    d = _norm(e)
+    total = np.einsum("nk,nkj->nj", weights, e * (c / (np.maximum(d, 1e-12) * (d * d + eps)))[..., None])
+    d_min = np.min(np.where(weights > 0, d, np.inf), axis=1)
+    none = ~np.isfinite(d_min)
+    ef = p - fallback
+    df = _norm(ef)
+    total[none] = (ef * (c / (np.maximum(df, 1e-12) * (df * df + eps)))[:, None])[none]
+    d_min[none] = df[none]
+    return total * ((c / (d_min * d_min + eps)) / np.maximum(_norm(total), 1e-12))[:, None]
 
 
-@given(st.floats(0.0, 10.0), st.floats(0.01, 100.0))
-def test_blend_weight_in_unit_interval_and_monotone(delta, beta):
-    s = blend_weight(np.array([delta, delta + 0.1]), beta)
-    assert 0.0 <= s[0] <= s[1] <= 1.0
+def _seen(ctrl, x: np.ndarray, ranges: np.ndarray, z: np.ndarray) -> dict:
+    """The reference perception of robots ``x (n, 3)`` with readings ``ranges (n, K)`` and memory ``z``."""
+    g, ring = ctrl.gains, ctrl.ring
+    points = ring.hit_points(x, ranges)
+    sensed = ranges < ring.max_range
+    p = x[:, :2]
+    u_gtg = _gtg_reference(p, ctrl.goal, g.v0, g.a)
+    u_ao = _ao_reference(p, points, sensed * 1.0, z[:, 3:5], g.c_ao, g.eps_ao)
+    shot = np.sum(u_ao * u_gtg, axis=1) / np.maximum(_norm(u_ao) * _norm(u_gtg), 1e-12)
+    d = _norm(points - p[:, None, :])
+    obstacle = np.where(sensed.any(axis=1), np.min(np.where(sensed, d, np.inf), axis=1), _norm(p - z[:, 3:5]))
+    return {"points": points, "sensed": sensed, "u_gtg": u_gtg, "u_ao": u_ao, "shot": shot, "obstacle": obstacle,
+            "goal_distance": _norm(ctrl.goal - p), "delta": ranges.min(axis=1)}
 
 
-def test_follow_wall_direction_is_geometric():
-    """Wall x = 0 east of the robot, goal up-right: clockwise (wall on the right) goes north."""
-    p = np.array([[-0.2, 0.0]])
-    u_ao = np.array([[-1.0, 0.0]])  # away from the wall
-    u_gtg = np.array([[0.7, 1.0]])
-    assert clockwise_preferred(u_gtg, u_ao)[0]
-    normal = np.array([[-1.0, 0.0]])
-    cw = follow_wall_input(normal, np.array([0.17]), -1.0, 0.1, 0.17, 10.0)
-    ccw = follow_wall_input(normal, np.array([0.17]), +1.0, 0.1, 0.17, 10.0)
-    np.testing.assert_allclose(cw[0], [0.0, 0.1], atol=1e-15)
-    np.testing.assert_allclose(ccw[0], [0.0, -0.1], atol=1e-15)
-    # clockwise about the obstacle's centre (east of the robot): negative angular momentum
-    centre = np.array([0.5, 0.0])
-    r = p[0] - centre
-    assert r[0] * cw[0, 1] - r[1] * cw[0, 0] < 0
-    # too far from the wall: turn towards it; too close: away
-    far = follow_wall_input(normal, np.array([0.3]), -1.0, 0.1, 0.17, 10.0)
-    near = follow_wall_input(normal, np.array([0.1]), -1.0, 0.1, 0.17, 10.0)
-    assert far[0, 0] > 0 > near[0, 0]
-    assert np.hypot(*far[0]) == pytest.approx(0.1)
+def _y(ranges: np.ndarray):
+    """The laws' perception of readings ``(n, K)`` (NumPy: ``y.ranges`` is ``(K, n)``)."""
+    from hybridnav.controllers.egerstedt import GTG_AO_FW
 
-
-def test_wall_estimate_line_point_and_memory():
-    p = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
-    points = np.array([[[0.3, -1.0], [0.3, 1.0], [5.0, 5.0]],
-                       [[0.0, 0.25], [7.0, 7.0], [5.0, 5.0]],
-                       [[1.0, 1.0], [1.0, 1.0], [1.0, 1.0]]])
-    candidates = np.array([[True, True, False], [True, False, False], [False, False, False]])
-    ranges = np.array([[0.1, 0.12, 0.05], [0.1, 0.2, 0.2], [0.2, 0.2, 0.2]])
-    fallback = np.array([[9.0, 9.0], [9.0, 9.0], [0.0, -0.4]])
-    foot, normal, distance = wall_estimate(p, points, candidates, ranges, fallback)
-    np.testing.assert_allclose(foot[0], [0.3, 0.0])  # the perpendicular foot on the line x = 0.3
-    np.testing.assert_allclose(normal[0], [-1.0, 0.0])
-    np.testing.assert_allclose(distance, [0.3, 0.25, 0.4])
-    np.testing.assert_allclose(normal[2], [0.0, 1.0])
+    return GTG_AO_FW.perceived({RANGE_RING.name: ranges.T, TIME.name: 0.0})
 
 
 # ----------------------------------------------------------------------------- contexts
@@ -145,55 +125,101 @@ def _context(ctrl, ring, world, x, z=None, t=0.0):
     return replace(ctx, z=ctrl.initial_state(x, ctx) if z is None else z)
 
 
-def test_compiled_sensor_summary_matches_the_numpy_reference(built):
-    """The compiled summary (the hot path) against the NumPy reference and the reading points of
-    :func:`sensed_points`, for robots near, far from and inside sensing range of obstacles."""
+# ----------------------------------------------------------------------------- point-model laws
+def test_go_to_goal_gain_shape(built):
+    ctrl, _, _ = built
+    x = np.array([[0.0, 0.0, 0.0], [0.9, 1.0, 1.0], [1.0, 1.0, 2.0]])
+    ux, uy = go_to_goal_input(x.T, ctrl.params)
+    r = np.hypot(*(np.array([1.0, 1.0]) - x[:, :2]).T)
+    np.testing.assert_allclose(np.hypot(ux, uy), 0.1 * (1 - np.exp(-25 * r * r)), atol=1e-15)
+    assert ux[0] > 0 and uy[0] > 0 and ux[2] == uy[2] == 0
+
+
+def test_the_sensor_summary_and_avoid_obstacle_equal_the_reference(built):
+    """The laws' one pass over the rays against the plain formulas, for robots near, far from and
+    inside sensing range of obstacles, and with a remembered point where nothing pushes."""
     ctrl, ring, world = built
     rng = np.random.default_rng(1)
     x = np.column_stack([rng.uniform(-0.8, 1.8, 200), rng.uniform(-0.8, 1.8, 200), rng.uniform(-9, 9, 200)])
-    ctx = _context(ctrl, ring, world, x)
-    seen = Perception(ctrl, ctx)
-    compiled, reference = ctrl.sensor_summary(seen), ctrl.sensor_summary_reference(seen)
-    assert len(compiled) == len(reference) == len(Perception.PARTS)
-    assert 0 < compiled[1].sum() < 200  # some robots sense something, some do not
-    for name, a, b in zip(Perception.PARTS, compiled, reference):
-        if a.dtype == bool:
-            np.testing.assert_array_equal(a, b, err_msg=name)
-        else:
-            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14, err_msg=name)
-    ref_points, ref_sensed = sensed_points(ctx.ray_poses["khepera3"], ctx.ranges["khepera3"], ring.max_range)
-    np.testing.assert_allclose(seen.points, ref_points, atol=1e-12)
-    np.testing.assert_array_equal(seen.sensed, ref_sensed)
+    ranges = ring.measure(x, world)
+    z = np.zeros((200, ctrl.nz))
+    z[:, 3:5] = x[:, :2] + rng.uniform(-0.3, 0.3, (200, 2))
+    ref = _seen(ctrl, x, ranges, z)
+    assert 0 < ref["sensed"].any(axis=1).sum() < 200  # some robots sense something, some do not
+    delta, nearest, pushing, _, _ = sensor_summary(x.T, _y(ranges), ctrl.params)
+    np.testing.assert_array_equal(delta, ref["delta"])
+    np.testing.assert_allclose(np.where(ref["sensed"].any(axis=1), nearest, 0.0),
+                               np.where(ref["sensed"].any(axis=1), ref["obstacle"], 0.0), rtol=1e-12)
+    assert np.array_equal(np.isfinite(pushing), ref["sensed"].any(axis=1))
+    u_ao = np.column_stack(avoid_obstacle_input(x.T, z.T, _y(ranges), ctrl.params))
+    np.testing.assert_allclose(u_ao, ref["u_ao"], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(clear_shot(x.T, z.T, _y(ranges), ctrl.params), ref["shot"], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(obstacle_distance(x.T, z.T, _y(ranges), ctrl.params), ref["obstacle"], rtol=1e-12)
 
 
-def test_perception_of_subsets_equals_the_plain_computation(built):
-    """One perception per context; subsets and contexts with a new controller state read its parts
-    sliced. Every way must give what the reference functions give."""
-    ctrl, ring, world = built
-    rng = np.random.default_rng(2)
-    x = np.column_stack([rng.uniform(0.0, 1.0, 40), rng.uniform(-0.2, 1.2, 40), rng.uniform(-3, 3, 40)])
-    ctx = _context(ctrl, ring, world, x)
-    g = ctrl.gains
-    ctrl.prepare(ctx)
-    moved = ctx.z.copy()
-    moved[:, 3:5] += 0.3  # a new remembered wall point: u_ao and obstacle distances change
-    cases = [(replace(ctx, t=0.5).subset(np.ones(40, bool)), "fresh context"),
-             (ctx.subset(rng.uniform(size=40) < 0.5), "subset of a prepared context"),
-             (ctx.subset(np.arange(40) % 2 == 0).subset(np.arange(20) % 3 == 0), "subset of a subset"),
-             (ctx.with_controller_state(moved), "new controller state"),
-             (ctx.with_controller_state(moved).subset(np.arange(40) % 2 == 0), "new state, then subset")]
-    assert "perception" in cases[1][0].memo and "perception" not in cases[0][0].memo
-    for sub, label in cases:
-        seen = ctrl.perceive(sub)
-        ranges = sub.ranges["khepera3"]
-        points, sensed = sensed_points(sub.ray_poses["khepera3"], ranges, ring.max_range)
-        u_ao = avoid_obstacle_input(sub.x[:, :2], points, sensed * 1.0, sub.z[:, 3:5], g.c_ao, g.eps_ao)
-        np.testing.assert_allclose(seen.u_ao, u_ao, rtol=1e-12, atol=1e-15, err_msg=label)
-        np.testing.assert_array_equal(seen.delta, ranges.min(axis=1), err_msg=label)
-        d = np.hypot(*(points - sub.x[:, None, :2]).transpose(2, 0, 1))
-        expected = np.where(sensed.any(axis=1), np.min(np.where(sensed, d, np.inf), axis=1),
-                            np.hypot(*(sub.x[:, :2] - sub.z[:, 3:5]).T))
-        np.testing.assert_allclose(seen.obstacle_distance, expected, rtol=1e-12, err_msg=label)
+def test_avoid_obstacle_size_is_the_nearest_push(built):
+    """Two rays see points at 0.2 and 0.3 m: ``||u_AO|| = c / (0.2^2 + eps)`` (the nearest one's),
+    pointing away from both; with nothing sensed the remembered point pushes."""
+    ctrl, ring, _ = built
+    p = ctrl.params
+    ranges = np.array(ring.max_range, dtype=float)[None, :].copy()
+    x = np.zeros((1, 3))
+    origins = ring.ray_poses(x)[0]
+    # rays 0 and 1 read what puts their points at distance 0.2 and 0.3 from the centre
+    for k, d in ((0, 0.2), (1, 0.3)):
+        ox, oy, angle = origins[k]
+        along = ox * np.cos(angle) + oy * np.sin(angle)
+        ranges[0, k] = -along + np.sqrt(along ** 2 - (ox ** 2 + oy ** 2 - d ** 2))
+    z = np.zeros((1, ctrl.nz))
+    ux, uy = avoid_obstacle_input(x.T, z.T, _y(ranges), p)
+    assert np.hypot(ux, uy)[0] == pytest.approx(0.002 / (0.04 + 0.01))
+    nothing = np.array(ring.max_range, dtype=float)[None, :]
+    z[0, 3:5] = [0.0, -0.1]
+    ux, uy = avoid_obstacle_input(x.T, z.T, _y(nothing), p)
+    np.testing.assert_allclose([ux[0], uy[0]], [0.0, 0.002 / (0.01 + 0.01)])
+
+
+@given(st.floats(0.0, 10.0), st.floats(0.01, 100.0))
+def test_blend_weight_in_unit_interval_and_monotone(delta, beta):
+    s = blend_weight(np.array([delta, delta + 0.1]), beta)
+    assert 0.0 <= s[0] <= s[1] <= 1.0
+
+
+def test_follow_wall_direction_is_geometric(built):
+    """Wall x = 0 east of the robot: clockwise (wall on the right) goes north."""
+    p = built[0].params
+    nx, ny = np.array([-1.0]), np.array([0.0])  # from the wall to the robot
+    cw = np.array(follow_wall_input(nx, ny, np.array([0.17]), -1.0, p))[:, 0]
+    ccw = np.array(follow_wall_input(nx, ny, np.array([0.17]), +1.0, p))[:, 0]
+    np.testing.assert_allclose(cw, [0.0, 0.1], atol=1e-15)
+    np.testing.assert_allclose(ccw, [0.0, -0.1], atol=1e-15)
+    # too far from the wall: turn towards it; too close: away
+    far = np.array(follow_wall_input(nx, ny, np.array([0.3]), -1.0, p))[:, 0]
+    near = np.array(follow_wall_input(nx, ny, np.array([0.1]), -1.0, p))[:, 0]
+    assert far[0] > 0 > near[0]
+    assert np.hypot(*far) == pytest.approx(0.1)
+
+
+def test_wall_estimate_line_point_and_memory(built):
+    """A wall x = 0.2 seen by two left rays gives the line; one ray, that point; none, the memory."""
+    ctrl, ring, _ = built
+    x = np.zeros((3, 3))
+    x[:, 2] = -np.pi / 2  # facing south: the left rays look east
+    origins = ring.ray_poses(x)
+    left = np.flatnonzero(np.sin(ring.rays[:, 2]) > 1e-9)
+    ranges = np.tile(np.array(ring.max_range, dtype=float), (3, 1))
+    for k in left[:2]:
+        ox, _, angle = origins[0, k]
+        ranges[0, k] = (0.2 - ox) / np.cos(angle)
+    ranges[1, left[0]] = ranges[0, left[0]]
+    z = np.zeros((3, ctrl.nz))
+    z[:, 3:5] = [0.0, -0.4]
+    nx, ny, distance, count, _, _ = wall_estimate(x.T, z.T, _y(ranges), ctrl.params, 1.0)
+    assert count.tolist() == [2.0, 1.0, 0.0]
+    np.testing.assert_allclose([nx[0], ny[0], distance[0]], [-1.0, 0.0, 0.2], atol=1e-12)  # the perpendicular foot
+    point = ring.hit_points(x[1:2], ranges[1:2])[0, left[0]]
+    assert distance[1] == pytest.approx(np.hypot(*point))
+    np.testing.assert_allclose([nx[2], ny[2], distance[2]], [0.0, 1.0, 0.4])
 
 
 # ----------------------------------------------------------------------------- automaton property
@@ -202,16 +228,15 @@ def _entry_holds(ctrl, source: str, target: str, pre: Context, post: Context) ->
     g = ctrl.gains
     x = pre.x[:, :2]
     ranges = pre.ranges["khepera3"]
+    seen = _seen(ctrl, pre.x, ranges, pre.z)
     delta = ranges.min(axis=1)[0]
-    points, sensed = sensed_points(pre.ray_poses["khepera3"], ranges, ctrl.max_range)
-    goal_distance = float(np.hypot(*(ctrl.goal - x[0])))
-    u_gtg = go_to_goal_input(x, ctrl.goal, g.v0, g.a)
-    u_ao = avoid_obstacle_input(x, points, sensed * 1.0, pre.z[:, 3:5], g.c_ao, g.eps_ao)
-    shot = float(np.dot(u_ao[0], u_gtg[0]) / max(np.hypot(*u_ao[0]) * np.hypot(*u_gtg[0]), 1e-12))
-    d = np.hypot(*(points[0] - x[0]).T)
-    obstacle = d[sensed[0]].min() if sensed[0].any() else float(np.hypot(*(x[0] - pre.z[0, 3:5])))
+    points, sensed = seen["points"], seen["sensed"]
+    goal_distance = float(seen["goal_distance"][0])
+    u_gtg, u_ao = seen["u_gtg"], seen["u_ao"]
+    shot = float(seen["shot"][0])
+    obstacle = float(seen["obstacle"][0])
     blocking = obstacle < goal_distance - g.blocking_margin
-    cw = bool(clockwise_preferred(u_gtg, u_ao)[0])
+    cw = bool(u_gtg[0, 0] * u_ao[0, 1] - u_gtg[0, 1] * u_ao[0, 0] > 0)
     side_pre, side_post = pre.z[0, 5], post.z[0, 5]
     rejoining = np.hypot(*(x[0] - pre.z[0, 6:8])) <= g.d_rejoin
     approach = source in (GO_TO_GOAL, BLENDED)
@@ -338,15 +363,15 @@ def test_recorded_jumps_satisfy_the_entry_conditions(navigation):
     for t, e in last.items():
         k = int(np.argmin(np.abs(trace.t - t)))
         seen = replay_perception(trace, [k])
-        g = seen.ctrl.gains
+        g = seen.gains
         if e.target in WALLS:
             assert seen.delta[0] <= g.d_at_obstacle
         elif e.target == GO_TO_GOAL and e.source in WALLS:
-            assert seen.goal_distance[0] < seen.ctx.z[0, 2] and seen.shot[0] > g.clear_shot_margin
+            assert seen.goal_distance[0] < seen.z[0, 2] and seen.shot[0] > g.clear_shot_margin
         elif e.target == BLENDED:
             assert seen.delta[0] < g.d_blend and seen.blocking[0]
         elif e.target == AT_GOAL:
-            assert seen.goal_distance[0] <= seen.ctrl.goal_radius
+            assert seen.goal_distance[0] <= seen.controller.goal_radius
 
 
 def test_gtg_lyapunov_decreases_with_the_offset_point_mapping():
@@ -482,35 +507,75 @@ def _free_starts(scenario, n: int, seed: int) -> np.ndarray:
     return starts
 
 
-@pytest.mark.parametrize("controller", [{}, {"mapping": "offset_point"}, {"blending": False},
-                                        {"gains": {"ao_weights": [1, 1, 0, 1, 1, 1, 1, 0, 1]}}],
-                         ids=["pid", "offset_point", "no_blending", "ao_weights"])
-def test_compiled_flows_and_guards_equal_the_automaton(controller, monkeypatch):
-    """``flow_all`` / ``first_transition`` (numba) against the modes' flows and the guards
-    evaluated transition by transition (NumPy): same events and the same trajectories, for robots
-    started all over a field of polygons and circles, one just beyond the goal so that the goal
-    can be nearer than the obstacle: every transition of the automaton occurs."""
-    from hybridnav.controllers.egerstedt import GtgAoFw
-    from hybridnav.hybrid import Controller
+def _same_runs(a, b) -> None:
+    """Two traces of the same runs: identical events and modes, poses within 1e-9."""
+    assert len(a.events) == len(b.events)
+    for ea, eb in zip(a.events, b.events):
+        assert (ea.run, ea.t, ea.source, ea.target, ea.reason, ea.detail) == \
+            (eb.run, eb.t, eb.source, eb.target, eb.reason, eb.detail)
+    np.testing.assert_array_equal(a.mode, b.mode)
+    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-9)
 
+
+def _field_scenario(controller: dict, duration: float):
     field = {**FIELD, "obstacles": FIELD["obstacles"] + [{"circle": {"center": [1.0, 1.17], "radius": 0.05}}]}
-    scenario = scenario_from_dict(_scenario(field, (0.0, 0.0, 0.0), duration=4.0, controller=controller))
+    return scenario_from_dict(_scenario(field, (0.0, 0.0, 0.0), duration=duration, controller=controller))
+
+
+def test_the_compiled_loop_equals_the_reference_on_every_transition():
+    """The generated loop compiled by numba (range ring cast inside it) against the NumPy
+    reference, for robots started all over a field of polygons and circles, one just beyond the
+    goal so that the goal can be nearer than the obstacle: every transition occurs, and the
+    events, modes and trajectories are the same."""
+    scenario = _field_scenario({}, 4.0)
     starts = _free_starts(scenario, 150, seed=5)
-    compiled = simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark")
-    monkeypatch.setattr(GtgAoFw, "flow_all", Controller.flow_all)
-    monkeypatch.setattr(GtgAoFw, "first_transition", Controller.first_transition)
-    reference = simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark")
+    reference = simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark", backend="numpy")
+    compiled = simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark", backend="compiled")
     automaton = build_groups(scenario, build_world(scenario.spec.world))[0].controller.automaton
     occurred = {(e.source, e.target, e.reason) for e in reference.events}
     for tr in automaton.transitions:
         for source in tr.source:
             assert any(s == source or source == "*" for s, t, r in occurred if (t, r) == (tr.target, tr.reason)), \
                 f"{source} -> {tr.target} ({tr.reason}) never occurs"
-    assert len(compiled.events) == len(reference.events) > 300
-    for a, b in zip(compiled.events, reference.events):
-        assert (a.run, a.t, a.source, a.target, a.reason, a.detail) == (b.run, b.t, b.source, b.target, b.reason, b.detail)
-    np.testing.assert_array_equal(compiled.mode, reference.mode)
-    np.testing.assert_allclose(compiled.pose, reference.pose, rtol=0, atol=1e-9)
+    assert len(reference.events) > 300
+    _same_runs(compiled, reference)
+
+
+@pytest.mark.parametrize("controller", [{}, {"mapping": "offset_point"}, {"blending": False},
+                                        {"gains": {"ao_weights": [1, 1, 0, 1, 1, 1, 1, 0, 1]}}],
+                         ids=["pid", "offset_point", "no_blending", "ao_weights"])
+def test_the_python_loop_equals_the_reference(controller):
+    """The generated loop as plain Python (its ray cast too) against the NumPy reference."""
+    scenario = _field_scenario(controller, 2.0)
+    starts = _free_starts(scenario, 6, seed=5)
+    reference = simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark", backend="numpy")
+    assert len({e.reason for e in reference.events}) >= 2
+    _same_runs(simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark", backend="scalar"),
+               reference)
+
+
+def test_noisy_rings_stay_on_the_reference_engine():
+    from hybridnav.sim import _fast
+    from hybridnav.sim._simulate import _Engine
+
+    data = _scenario({"obstacles": []}, (0, 0, 0))
+    data["robots"][0]["sensors"] = [{"range_ring": {"preset": "khepera3", "noise_std": 0.003}}]
+    engine = _Engine(scenario_from_dict(data), runs=1, seed=0, every=1, record=True, on_failure="raise",
+                     progress=None, duration=None, run_ids=[0], initial_poses=None)
+    assert "noisy sensors" in _fast.eligible(engine)
+    engine = _Engine(scenario_from_dict(_scenario({"obstacles": []}, (0, 0, 0))), runs=1, seed=0, every=1,
+                     record=True, on_failure="raise", progress=None, duration=None, run_ids=[0], initial_poses=None)
+    assert _fast.eligible(engine) is None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["002-corridor", "002-maze-map", "002-navigation-x80sv", "002-navigation",
+                                  "002-office-map", "002-office", "002-u-trap"])
+def test_bundled_scenarios_run_alike_on_every_backend(name):
+    scenario = load_scenario(scenario_path(name))
+    reference = simulate(scenario, backend="numpy")
+    _same_runs(simulate(scenario, backend="scalar"), reference)
+    _same_runs(simulate(scenario, backend="compiled"), reference)
 
 
 def test_switch_in_lyapunov_values_belong_to_their_events():

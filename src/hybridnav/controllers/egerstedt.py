@@ -75,23 +75,20 @@ Unicycle mappings: ``pid`` tracks ``theta_d = atan2(u)`` with the heading PID (d
 measured heading) and ``v = min(||u||, v0) max(cos(theta_d ⊖ theta), 0)``; ``offset_point`` uses
 ``[v; omega] = [[cos, sin], [-sin/l, cos/l]] u``.
 """
-
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 from pydantic import Field, model_validator
 
-from hybridnav.controllers import _egerstedt_kernels as _k
 from hybridnav.controllers._registry import GoalConfig, RobotBuild, register_controller
-from hybridnav.controllers.pid import PID, PIDGains, turn_rate_limit
-from hybridnav.controllers.point import wrap_angle
+from hybridnav.controllers.pid import PID, PIDGains, pid_output, turn_rate_limit
 from hybridnav.errors import ScenarioError
-from hybridnav.hybrid import AT_GOAL, Context, Controller, Mode, Transition
 from hybridnav.fields import NonNegativeFloat, PositiveFloat, StrictModel
+from hybridnav.hybrid import Context, DefinedController
+from hybridnav.laws import RANGE_RING, Definition, ModeDef, TransitionDef, law, xp
 
 __all__ = [
     "GO_TO_GOAL",
@@ -99,18 +96,22 @@ __all__ = [
     "BLENDED",
     "FOLLOW_WALL_CW",
     "FOLLOW_WALL_CCW",
+    "GTG_AO_FW",
+    "GTG_AO_FW_NO_BLENDING",
     "GtgAoFwGains",
     "GtgAoFwConfig",
+    "GtgAoFwParams",
     "GtgAoFw",
+    "gtg_ao_fw_params",
+    "sensor_summary",
     "go_to_goal_input",
     "avoid_obstacle_input",
+    "clear_shot",
     "blend_weight",
-    "blended_input",
     "wall_estimate",
     "follow_wall_input",
     "clockwise_preferred",
-    "sensed_points",
-    "Perception",
+    "ReplayedPerception",
     "replay_perception",
 ]
 
@@ -120,204 +121,579 @@ BLENDED = "blended"
 FOLLOW_WALL_CW = "follow_wall_cw"
 FOLLOW_WALL_CCW = "follow_wall_ccw"
 
-_TINY = 1e-12
-#: half-width (rad) of the band around a heading error of pi where the turn direction is kept [D]
-_ANTIPODE_BAND = 0.3
+# --------------------------------------------------------------------------- parameters
+class GtgAoFwParams(NamedTuple):
+    """What the laws read as ``p``: the goal, the gains, the heading PID and the ring (per ray,
+    arrays of shape ``(K,)``)."""
+
+    goal_x: float
+    goal_y: float
+    goal_radius: float
+    v0: float
+    a: float
+    c_ao: float
+    eps_ao: float
+    beta: float
+    d_at_obstacle: float
+    d_unsafe: float
+    d_safe: float
+    d_fw: float
+    d_wall_max: float
+    k_fw: float
+    progress_margin: float
+    clear_shot_margin: float
+    cos_clear_shot_cone: float
+    d_rejoin: float
+    d_blend: float
+    blocking_margin: float
+    memory_tau: float
+    offset: float
+    offset_mapping: float  # 1: offset point, 0: heading PID
+    slow_when_turning: float  # 1 or 0
+    K_p: float
+    K_i: float
+    K_d: float
+    tau: float
+    omega_limit: float
+    ray_x: np.ndarray  # body-frame ray origins (m)
+    ray_y: np.ndarray
+    ray_cos: np.ndarray  # cos and sin of the body-frame ray angles
+    ray_sin: np.ndarray
+    max_range: np.ndarray
+    ao_numerator: np.ndarray  # c_ao times the ray's AO gain
+    ao_pushes: np.ndarray  # 1 where the ray's AO gain is > 0
+    left: np.ndarray  # 1 where the ray points to the left (sin > 0)
+    right: np.ndarray
+
 
 # controller state columns
 _I, _F, _DTAU, _WX, _WY, _SIDE, _EX, _EY = range(8)
 #: exit point before any wall was left (far away: no rejoin)
 _NO_EXIT = 1e9
+_TINY = 1e-12
+#: half-width (rad) of the band around a heading error of pi where the turn direction is kept [D]
+_ANTIPODE_BAND = 0.3
 
 
-# --------------------------------------------------------------------------- point-model laws
-def _norm(v: np.ndarray) -> np.ndarray:
-    return np.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1])
+# --------------------------------------------------------------------------- laws
+@law
+def strictly(m: Any) -> Any:
+    """A margin that holds where ``m > 0`` (the framework's guards hold where ``margin >= 0``)."""
+    return xp.where(m > 0.0, m, xp.minimum(m, -_TINY))
 
 
-def go_to_goal_input(p: np.ndarray, goal: np.ndarray, v0: float, a: float) -> np.ndarray:
-    """``u_GTG = v0 (1 - exp(-a ||e||^2)) e / ||e||``, ``e = goal - p``.
-
-    Parameters
-    ----------
-    p : ndarray of shape (n, 2)
-    goal : ndarray of shape (2,)
-    v0, a : float
-
-    Returns
-    -------
-    ndarray of shape (n, 2)
-    """
-    e = goal - p
-    r = _norm(e)
-    gain = v0 * -np.expm1(-a * r * r) / np.maximum(r, _TINY)
-    return e * gain[:, None]
+@law
+def negated(c: Any) -> Any:
+    """``not c`` on every lowering (``~`` on a Python bool is an integer)."""
+    return xp.where(c, False, True)
 
 
-def sensed_points(ray_poses: np.ndarray, ranges: np.ndarray, max_range: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World-frame points of the readings and which of them hit something.
-
-    Parameters
-    ----------
-    ray_poses : ndarray of shape (n, K, 3)
-        World-frame ray origins and angles.
-    ranges : ndarray of shape (n, K)
-    max_range : ndarray of shape (K,)
-
-    Returns
-    -------
-    points : ndarray of shape (n, K, 2)
-    sensed : ndarray of shape (n, K), bool
-        Reading below the maximum range.
-    """
-    angle = ray_poses[..., 2]
-    points = np.empty(ranges.shape + (2,))
-    points[..., 0] = ray_poses[..., 0] + ranges * np.cos(angle)
-    points[..., 1] = ray_poses[..., 1] + ranges * np.sin(angle)
-    return points, ranges < max_range
+@law
+def holds(c: Any) -> Any:
+    """The margin of a condition: 1 where it holds, -1 elsewhere."""
+    return xp.where(c, 1.0, -1.0)
 
 
-def _point_push(p: np.ndarray, q: np.ndarray, c: float, eps: float) -> tuple[np.ndarray, np.ndarray]:
-    """``K_AO(d) (p - q)`` with ``K_AO(d) = c / (d (d^2 + eps))`` and ``d = ||p - q||``; ``(..., 2)``, ``(...)``."""
-    e = p - q
-    d = _norm(e)
-    return e * (c / (np.maximum(d, _TINY) * (d * d + eps)))[..., None], d
+@law
+def regulated_point(x: Any, p: GtgAoFwParams) -> tuple[Any, Any]:
+    """The point-model position: the centre (``pid``) or the offset point ``offset`` ahead."""
+    ox = x[0] + p.offset * xp.cos(x[2])
+    oy = x[1] + p.offset * xp.sin(x[2])
+    return xp.where(p.offset_mapping > 0.0, ox, x[0]), xp.where(p.offset_mapping > 0.0, oy, x[1])
 
 
-def _ao_pushes(p: np.ndarray, points: np.ndarray, weights: np.ndarray, c: float,
-               eps: float) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted sum of the pushes of the sensed points ``(n, 2)`` and the nearest one's distance ``(n,)``
-    (``inf`` where nothing is sensed)."""
-    pushes, d = _point_push(p[:, None, :], points, c, eps)
-    total = np.einsum("nk,nkj->nj", weights, pushes)
-    return total, np.min(np.where(weights > 0, d, np.inf), axis=1)
+@law
+def goal_distance(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """``||x_g - p||``."""
+    px, py = regulated_point(x, p)
+    ex = p.goal_x - px
+    ey = p.goal_y - py
+    return xp.sqrt(ex * ex + ey * ey)
 
 
-def _ao_assemble(p: np.ndarray, total: np.ndarray, d_min: np.ndarray, fallback: np.ndarray, c: float,
-                 eps: float) -> np.ndarray:
-    """``||u_AO|| = c / (d_min^2 + eps)`` along ``total``; the fallback point pushes where nothing is sensed."""
-    none = ~np.isfinite(d_min)
-    if none.any():
-        total = total.copy()
-        d_min = d_min.copy()
-        total[none], d_min[none] = _point_push(p[none], fallback[none], c, eps)
-    size = c / (d_min * d_min + eps)
-    return total * (size / np.maximum(_norm(total), _TINY))[:, None]
+@law
+def go_to_goal_input(x: Any, p: GtgAoFwParams) -> tuple[Any, Any]:
+    """``u_GTG = v0 (1 - exp(-a ||e||^2)) e / ||e||``, ``e = x_g - p``."""
+    px, py = regulated_point(x, p)
+    ex = p.goal_x - px
+    ey = p.goal_y - py
+    r = xp.sqrt(ex * ex + ey * ey)
+    gain = p.v0 * -xp.expm1(-p.a * r * r) / xp.maximum(r, _TINY)
+    return ex * gain, ey * gain
 
 
-def avoid_obstacle_input(p: np.ndarray, points: np.ndarray, weights: np.ndarray, fallback: np.ndarray,
-                         c: float, eps: float) -> np.ndarray:
-    """Push away from the sensed points: direction of their weighted point-obstacle pushes,
-    size of the push of the nearest one.
+@law
+def reading_point(x: Any, y: Any, p: GtgAoFwParams, k: int) -> tuple[Any, Any]:
+    """World-frame point of reading ``k``: the ray origin plus the range along the ray."""
+    c = xp.cos(x[2])
+    s = xp.sin(x[2])
+    r = y.ranges[k]
+    return (x[0] + c * p.ray_x[k] - s * p.ray_y[k] + r * (c * p.ray_cos[k] - s * p.ray_sin[k]),
+            x[1] + s * p.ray_x[k] + c * p.ray_y[k] + r * (s * p.ray_cos[k] + c * p.ray_sin[k]))
 
-    ``u_AO = ||K_AO(d_min) e_min|| unit(sum_i w_i K_AO(d_i) e_i)`` with ``e_i = p - p_i`` and
-    ``K_AO(d) = c / (d (d^2 + eps))``, so ``||u_AO|| = c / (d_min^2 + eps)`` however many rays see
-    the obstacle.
 
-    Parameters
-    ----------
-    p : ndarray of shape (n, 2)
-    points : ndarray of shape (n, K, 2)
-        Reading points.
-    weights : ndarray of shape (n, K)
-        Sensor gain where the ray sensed something, 0 elsewhere.
-    fallback : ndarray of shape (n, 2)
-        Point pushing instead where nothing is sensed (the remembered wall point).
-    c, eps : float
+@law
+def sensor_summary(x: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    """What the modes and guards read of the ring, in one pass over the rays.
 
     Returns
     -------
-    ndarray of shape (n, 2)
+    delta : smallest reading (m)
+    nearest : distance from ``p`` to the nearest sensed point (``inf`` if none)
+    pushing : distance of the nearest point that pushes (AO gain > 0; ``inf`` if none)
+    total_x, total_y : weighted sum of the sensed points' pushes ``sum_i w_i K_AO(d_i) (p - p_i)``
     """
-    total, d_min = _ao_pushes(p, points, weights, c, eps)
-    return _ao_assemble(p, total, d_min, fallback, c, eps)
+    px, py = regulated_point(x, p)
+    c = xp.cos(x[2])
+    s = xp.sin(x[2])
+    delta = xp.inf + 0.0 * px
+    nearest = xp.inf + 0.0 * px
+    pushing = xp.inf + 0.0 * px
+    total_x = 0.0 * px
+    total_y = 0.0 * px
+    for k in range(len(p.max_range)):
+        r = y.ranges[k]
+        dx = c * p.ray_cos[k] - s * p.ray_sin[k]
+        dy = s * p.ray_cos[k] + c * p.ray_sin[k]
+        ex = (px - (x[0] + c * p.ray_x[k] - s * p.ray_y[k])) - r * dx
+        ey = (py - (x[1] + s * p.ray_x[k] + c * p.ray_y[k])) - r * dy
+        d2 = ex * ex + ey * ey
+        d = xp.sqrt(d2)
+        hit = r < p.max_range[k]
+        delta = xp.minimum(delta, r)
+        nearest = xp.where(hit, xp.minimum(nearest, d), nearest)
+        pushing = xp.where(hit & (p.ao_pushes[k] > 0.0), xp.minimum(pushing, d), pushing)
+        coef = p.ao_numerator[k] / (xp.maximum(d, _TINY) * (d2 + p.eps_ao))
+        total_x = xp.where(hit, total_x + coef * ex, total_x)
+        total_y = xp.where(hit, total_y + coef * ey, total_y)
+    return delta, nearest, pushing, total_x, total_y
 
 
-def _unit_dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``<unit a, unit b>`` (0 where either is 0); ``(n, 2)`` each, returns ``(n,)``."""
-    return np.sum(a * b, axis=1) / np.maximum(_norm(a) * _norm(b), _TINY)
+@law
+def avoid_obstacle_input(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, Any]:
+    """``u_AO``: along the weighted pushes of the sensed points with the size of the nearest
+    one's push, ``c_ao / (d_min^2 + eps_ao)``; where no sensed point pushes, the push of the
+    remembered wall point."""
+    px, py = regulated_point(x, p)
+    _, _, pushing, total_x, total_y = sensor_summary(x, y, p)
+    sensed = pushing < xp.inf
+    ex = px - z[_WX]
+    ey = py - z[_WY]
+    d = xp.sqrt(ex * ex + ey * ey)
+    coef = p.c_ao / (xp.maximum(d, _TINY) * (d * d + p.eps_ao))
+    tx = xp.where(sensed, total_x, ex * coef)
+    ty = xp.where(sensed, total_y, ey * coef)
+    d_min = xp.where(sensed, pushing, d)
+    size = p.c_ao / (d_min * d_min + p.eps_ao) / xp.maximum(xp.sqrt(tx * tx + ty * ty), _TINY)
+    return tx * size, ty * size
 
 
-def blend_weight(delta: np.ndarray, beta: float) -> np.ndarray:
-    """``sigma(Delta) = 1 - exp(-beta Delta)``, in [0, 1] for ``Delta >= 0``; shape (n,)."""
-    return -np.expm1(-beta * np.maximum(delta, 0.0))
+@law
+def clear_shot(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """``shot = <unit u_AO, unit u_GTG>``: positive when the goal lies on the free side."""
+    ax, ay = avoid_obstacle_input(x, z, y, p)
+    gx, gy = go_to_goal_input(x, p)
+    norms = xp.sqrt(ax * ax + ay * ay) * xp.sqrt(gx * gx + gy * gy)
+    return (ax * gx + ay * gy) / xp.maximum(norms, _TINY)
 
 
-def blended_input(u_gtg: np.ndarray, u_ao: np.ndarray, sigma: np.ndarray) -> np.ndarray:
-    """``sigma u_GTG + (1 - sigma) u_AO``; ``(n, 2)``."""
-    return sigma[:, None] * u_gtg + (1.0 - sigma)[:, None] * u_ao
+@law
+def obstacle_distance(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """Distance from ``p`` to the nearest sensed point, or to the remembered point when nothing
+    is sensed."""
+    px, py = regulated_point(x, p)
+    nearest = sensor_summary(x, y, p)[1]
+    ox = px - z[_WX]
+    oy = py - z[_WY]
+    return xp.where(nearest < xp.inf, nearest, xp.sqrt(ox * ox + oy * oy))
 
 
-def wall_estimate(p: np.ndarray, points: np.ndarray, candidates: np.ndarray, ranges: np.ndarray,
-                  fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The followed wall: nearest point on it, unit normal towards ``p`` and distance.
-
-    Two or more candidate points: the line through the two with the smallest readings. One: that
-    point. None: ``fallback`` (the remembered wall point).
-
-    Parameters
-    ----------
-    p : ndarray of shape (n, 2)
-    points : ndarray of shape (n, K, 2)
-    candidates : ndarray of shape (n, K), bool
-        Sensed points on the wall side.
-    ranges : ndarray of shape (n, K)
-    fallback : ndarray of shape (n, 2)
-
-    Returns
-    -------
-    foot : ndarray of shape (n, 2)
-    normal : ndarray of shape (n, 2)
-        Unit vector from the wall to ``p``.
-    distance : ndarray of shape (n,)
-    """
-    n = p.shape[0]
-    rows = np.arange(n)
-    keyed = np.where(candidates, ranges, np.inf)
-    # the two smallest readings, the smallest first
-    order = np.argpartition(keyed, 1, axis=1)[:, :2] if keyed.shape[1] > 2 else np.argsort(keyed, axis=1)
-    count = candidates.sum(axis=1)
-    q1 = points[rows, order[:, 0]]
-    q2 = points[rows, order[:, 1]] if points.shape[1] > 1 else q1
-    foot = np.where((count >= 1)[:, None], q1, fallback)
-    chord = q2 - q1
-    length = _norm(chord)
-    line = (count >= 2) & (length > 1e-6)
-    if line.any():
-        t = chord[line] / length[line, None]
-        rel = p[line] - q1[line]
-        foot[line] = q1[line] + t * np.sum(rel * t, axis=1)[:, None]
-    vec = p - foot
-    distance = _norm(vec)
-    normal = vec / np.maximum(distance, _TINY)[:, None]
-    return foot, normal, distance
+@law
+def rejoining(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """Near the point where the robot last left a wall (within ``d_rejoin``): 1, else 0."""
+    px, py = regulated_point(x, p)
+    ex = px - z[_EX]
+    ey = py - z[_EY]
+    return xp.where(xp.sqrt(ex * ex + ey * ey) <= p.d_rejoin, 1.0, 0.0)
 
 
-def follow_wall_input(normal: np.ndarray, distance: np.ndarray, side: float, v0: float, d_fw: float,
-                      k_fw: float) -> np.ndarray:
-    """``v0 unit(R(side pi/2) n - k_fw (d - d_fw) n)``.
-
-    Parameters
-    ----------
-    normal : ndarray of shape (n, 2)
-        Unit normal from the wall to the robot.
-    distance : ndarray of shape (n,)
-    side : float
-        +1 counter-clockwise (wall on the left), -1 clockwise (wall on the right).
-    v0, d_fw, k_fw : float
-
-    Returns
-    -------
-    ndarray of shape (n, 2)
-    """
-    tangent = np.stack([-side * normal[:, 1], side * normal[:, 0]], axis=1)
-    u = tangent - (k_fw * (distance - d_fw))[:, None] * normal
-    return u * (v0 / np.maximum(_norm(u), _TINY))[:, None]
+@law
+def clockwise_preferred(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """The direction rule ``<u_GTG, R(-pi/2) u_AO> > 0``: clockwise makes progress."""
+    ax, ay = avoid_obstacle_input(x, z, y, p)
+    gx, gy = go_to_goal_input(x, p)
+    return gx * ay - gy * ax > 0
 
 
-def clockwise_preferred(u_gtg: np.ndarray, u_ao: np.ndarray) -> np.ndarray:
-    """``<u_GTG, R(-pi/2) u_AO> > 0``: the clockwise wall direction makes progress; shape (n,)."""
-    return u_gtg[:, 0] * u_ao[:, 1] - u_gtg[:, 1] * u_ao[:, 0] > 0
+@law
+def blocking(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """The obstacle can be in the way: nearer than the goal by more than ``blocking_margin``."""
+    return obstacle_distance(x, z, y, p) < goal_distance(x, z, y, p) - p.blocking_margin
+
+
+@law
+def blend_weight(delta: Any, beta: Any) -> Any:
+    """``sigma(Delta) = 1 - exp(-beta Delta)``, in [0, 1] for ``Delta >= 0``."""
+    return -xp.expm1(-beta * xp.maximum(delta, 0.0))
+
+
+@law
+def nearest_reading(x: Any, y: Any, p: GtgAoFwParams, side: float, on_wall: float) -> tuple[Any, ...]:
+    """The sensed points with the two smallest readings (the first ray on ties) among the rays on
+    ``side`` (+1 left, -1 right, 0 all) and, with ``on_wall``, within ``d_wall_max`` of ``p``.
+
+    Returns ``count, x1, y1, x2, y2`` (the points are 0 where there are fewer)."""
+    px, py = regulated_point(x, p)
+    count = 0.0 * px
+    r1 = xp.inf + 0.0 * px
+    r2 = xp.inf + 0.0 * px
+    x1 = 0.0 * px
+    y1 = 0.0 * px
+    x2 = 0.0 * px
+    y2 = 0.0 * px
+    for k in range(len(p.max_range)):
+        r = y.ranges[k]
+        qx, qy = reading_point(x, y, p, k)
+        dx = qx - px
+        dy = qy - py
+        on_side = xp.where(side > 0.0, p.left[k], xp.where(side < 0.0, p.right[k], 1.0)) > 0.0
+        near = xp.where(on_wall > 0.0, xp.sqrt(dx * dx + dy * dy) <= p.d_wall_max, True)
+        candidate = (r < p.max_range[k]) & on_side & near
+        first = candidate & (r < r1)
+        second = candidate & negated(first) & (r < r2)
+        r2 = xp.where(first, r1, xp.where(second, r, r2))
+        x2 = xp.where(first, x1, xp.where(second, qx, x2))
+        y2 = xp.where(first, y1, xp.where(second, qy, y2))
+        r1 = xp.where(first, r, r1)
+        x1 = xp.where(first, qx, x1)
+        y1 = xp.where(first, qy, y1)
+        count = count + xp.where(candidate, 1.0, 0.0)
+    return count, x1, y1, x2, y2
+
+
+@law
+def wall_estimate(x: Any, z: Any, y: Any, p: GtgAoFwParams, side: float) -> tuple[Any, ...]:
+    """The followed wall on ``side``: the line through the two wall points with the smallest
+    readings, the one point, or (none) the remembered point. Returns the unit normal from the
+    wall to ``p`` and the distance, and the nearest wall point (count, x, y)."""
+    px, py = regulated_point(x, p)
+    count, x1, y1, x2, y2 = nearest_reading(x, y, p, side, 1.0)
+    fx = xp.where(count > 0.0, x1, z[_WX])
+    fy = xp.where(count > 0.0, y1, z[_WY])
+    cx = x2 - fx
+    cy = y2 - fy
+    length = xp.sqrt(cx * cx + cy * cy)
+    line = (count >= 2.0) & (length > 1e-6)
+    tx = cx / xp.maximum(length, _TINY)
+    ty = cy / xp.maximum(length, _TINY)
+    along = (px - fx) * tx + (py - fy) * ty
+    fx = xp.where(line, fx + tx * along, fx)
+    fy = xp.where(line, fy + ty * along, fy)
+    vx = px - fx
+    vy = py - fy
+    distance = xp.sqrt(vx * vx + vy * vy)
+    return vx / xp.maximum(distance, _TINY), vy / xp.maximum(distance, _TINY), distance, count, x1, y1
+
+
+@law
+def follow_wall_input(nx: Any, ny: Any, distance: Any, side: float, p: GtgAoFwParams) -> tuple[Any, Any]:
+    """``v0 unit(R(side pi/2) n - k_fw (d - d_fw) n)``; ``side`` +1 counter-clockwise (wall on
+    the left), -1 clockwise."""
+    wx = -side * ny - p.k_fw * (distance - p.d_fw) * nx
+    wy = side * nx - p.k_fw * (distance - p.d_fw) * ny
+    scale = p.v0 / xp.maximum(xp.sqrt(wx * wx + wy * wy), _TINY)
+    return wx * scale, wy * scale
+
+
+@law
+def unicycle(x: Any, z: Any, p: GtgAoFwParams, ux: Any, uy: Any, wall_x: Any, wall_y: Any) -> tuple[Any, ...]:
+    """The flow of a point-model input ``u``: ``(v, omega)`` by the mapping and ``zdot`` (the
+    heading PID's states; the remembered point's rates ``wall_x, wall_y``)."""
+    theta = x[2]
+    c = xp.cos(theta)
+    s = xp.sin(theta)
+    offset = p.offset_mapping > 0.0
+    error = xp.wrap_angle(xp.atan2(uy, ux) - theta)
+    rate = xp.wrap_angle(theta - z[_F]) / p.tau
+    # near the antipode the wrapped error flips sign from one evaluation to the next (RK stages),
+    # which can freeze the robot; there it keeps turning the way it turns already
+    turning = xp.where(xp.abs(rate) > 1e-6, xp.where(rate > 0, 1.0, -1.0), 1.0)
+    error = xp.where(xp.abs(error) > xp.pi - _ANTIPODE_BAND, turning * xp.abs(error), error)
+    omega, integral_dot = pid_output(error, z[_I], rate, p.K_p, p.K_i, p.K_d, p.omega_limit)
+    v = xp.minimum(xp.sqrt(ux * ux + uy * uy), p.v0)
+    v = xp.where(p.slow_when_turning > 0.0, v * xp.maximum(xp.cos(error), 0.0), v)
+    return (xp.where(offset, c * ux + s * uy, v), xp.where(offset, (c * uy - s * ux) / p.offset, omega),
+            xp.where(offset, 0.0, integral_dot), xp.where(offset, 0.0, rate), 0.0, wall_x, wall_y, 0.0, 0.0, 0.0)
+
+
+@law
+def memory_rate(z: Any, p: GtgAoFwParams, count: Any, qx: Any, qy: Any) -> tuple[Any, Any]:
+    """``m' = (p_near - m) / memory_tau`` towards the tracked nearest point, 0 without one."""
+    found = count > 0.0
+    return (xp.where(found, (qx - z[_WX]) / p.memory_tau, 0.0), xp.where(found, (qy - z[_WY]) / p.memory_tau, 0.0))
+
+
+@law
+def go_to_goal_flow(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    ux, uy = go_to_goal_input(x, p)
+    return unicycle(x, z, p, ux, uy, 0.0, 0.0)
+
+
+@law
+def avoid_obstacle_flow(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    ux, uy = avoid_obstacle_input(x, z, y, p)
+    count, qx, qy, _, _ = nearest_reading(x, y, p, 0.0, 0.0)
+    wx, wy = memory_rate(z, p, count, qx, qy)
+    return unicycle(x, z, p, ux, uy, wx, wy)
+
+
+@law
+def blended_flow(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    """``u = sigma u_GTG + (1 - sigma) u_AO``."""
+    ax, ay = avoid_obstacle_input(x, z, y, p)
+    gx, gy = go_to_goal_input(x, p)
+    sigma = blend_weight(sensor_summary(x, y, p)[0], p.beta)
+    count, qx, qy, _, _ = nearest_reading(x, y, p, 0.0, 0.0)
+    wx, wy = memory_rate(z, p, count, qx, qy)
+    return unicycle(x, z, p, sigma * gx + (1.0 - sigma) * ax, sigma * gy + (1.0 - sigma) * ay, wx, wy)
+
+
+@law
+def follow_wall_flow(x: Any, z: Any, y: Any, p: GtgAoFwParams, side: float) -> tuple[Any, ...]:
+    nx, ny, distance, count, qx, qy = wall_estimate(x, z, y, p, side)
+    ux, uy = follow_wall_input(nx, ny, distance, side, p)
+    wx, wy = memory_rate(z, p, count, qx, qy)
+    return unicycle(x, z, p, ux, uy, wx, wy)
+
+
+@law
+def follow_wall_cw_flow(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    return follow_wall_flow(x, z, y, p, -1.0)
+
+
+@law
+def follow_wall_ccw_flow(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    return follow_wall_flow(x, z, y, p, 1.0)
+
+
+@law
+def go_to_goal_lyapunov(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """``V = ||x_g - p||^2 / 2``."""
+    r = goal_distance(x, z, y, p)
+    return 0.5 * (r * r)
+
+
+@law
+def initial_memory(x: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    """No integral, the filter at the heading, ``d_tau`` the goal distance, the remembered point
+    at the robot, no wall side, no exit point."""
+    return (0.0 * x[0], x[2], goal_distance(x, None, None, p), x[0], x[1], 0.0 * x[0], _NO_EXIT + 0.0 * x[0],
+            _NO_EXIT + 0.0 * x[0])
+
+
+# ------------------------------------------------------------------ guards (margins >= 0 hold)
+@law
+def unsafe_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """``Delta < d_unsafe``."""
+    return strictly(p.d_unsafe - sensor_summary(x, y, p)[0])
+
+
+@law
+def cleared_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """``Delta > d_at_obstacle``."""
+    return strictly(sensor_summary(x, y, p)[0] - p.d_at_obstacle)
+
+
+@law
+def goal_closer_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """The goal nearer than the obstacle."""
+    return strictly(obstacle_distance(x, z, y, p) - goal_distance(x, z, y, p))
+
+
+@law
+def safe_goal_closer_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """``Delta >= d_safe`` and the goal nearer than the obstacle."""
+    return xp.minimum(sensor_summary(x, y, p)[0] - p.d_safe, goal_closer_margin(x, z, y, p))
+
+
+@law
+def safe_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams, clockwise: float) -> Any:
+    """``d_safe <= Delta <= d_at_obstacle`` and the episode's side (the direction rule if it has
+    none yet) is ``clockwise`` (1) or counter-clockwise (0)."""
+    delta = sensor_summary(x, y, p)[0]
+    side = z[_SIDE]
+    cw = xp.where(side == 0.0, clockwise_preferred(x, z, y, p), side < 0.0)
+    way = xp.where(clockwise > 0.0, cw, negated(cw))
+    return xp.minimum(xp.minimum(delta - p.d_safe, p.d_at_obstacle - delta), holds(way))
+
+
+@law
+def safe_cw_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    return safe_margin(x, z, y, p, 1.0)
+
+
+@law
+def safe_ccw_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    return safe_margin(x, z, y, p, 0.0)
+
+
+@law
+def at_obstacle_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams, clockwise: float) -> Any:
+    """``Delta <= d_at_obstacle``, no clear shot (``shot <= 0``), the obstacle in the way, and
+    the wall direction (the episode's side when rejoining the wall just left, otherwise the
+    direction rule) is ``clockwise`` (1) or counter-clockwise (0)."""
+    delta = sensor_summary(x, y, p)[0]
+    side = z[_SIDE]
+    cw = xp.where((rejoining(x, z, y, p) > 0.0) & (side != 0.0), side < 0.0, clockwise_preferred(x, z, y, p))
+    way = xp.where(clockwise > 0.0, cw, negated(cw))
+    near = xp.minimum(p.d_at_obstacle - delta, -clear_shot(x, z, y, p))
+    return xp.minimum(near, holds(blocking(x, z, y, p) & way))
+
+
+@law
+def at_obstacle_cw_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    return at_obstacle_margin(x, z, y, p, 1.0)
+
+
+@law
+def at_obstacle_ccw_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    return at_obstacle_margin(x, z, y, p, 0.0)
+
+
+@law
+def way_free(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """The way to the goal is seen free: some ray points within ``clear_shot_cone`` of the goal
+    direction and none of those reads below ``d_at_obstacle``."""
+    px, py = regulated_point(x, p)
+    c = xp.cos(x[2])
+    s = xp.sin(x[2])
+    gx = p.goal_x - px
+    gy = p.goal_y - py
+    r = xp.maximum(xp.sqrt(gx * gx + gy * gy), _TINY)
+    gx = gx / r
+    gy = gy / r
+    towards_any = 0.0 * px > 1.0
+    blocked = 0.0 * px > 1.0
+    for k in range(len(p.max_range)):
+        dx = c * p.ray_cos[k] - s * p.ray_sin[k]
+        dy = s * p.ray_cos[k] + c * p.ray_sin[k]
+        towards = dx * gx + dy * gy > p.cos_clear_shot_cone
+        towards_any = towards_any | towards
+        blocked = blocked | (towards & (y.ranges[k] < p.d_at_obstacle))
+    return towards_any & negated(blocked)
+
+
+@law
+def progress_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """``||p - x_g|| < d_tau - progress_margin``, ``shot > clear_shot_margin`` and the way seen free."""
+    progress = strictly(z[_DTAU] - p.progress_margin - goal_distance(x, z, y, p))
+    shot = strictly(clear_shot(x, z, y, p) - p.clear_shot_margin)
+    return xp.minimum(xp.minimum(progress, shot), holds(way_free(x, z, y, p)))
+
+
+@law
+def sensed_blocking_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """``Delta < d_blend`` and the obstacle in the way."""
+    return xp.minimum(strictly(p.d_blend - sensor_summary(x, y, p)[0]), holds(blocking(x, z, y, p)))
+
+
+@law
+def nothing_sensed_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """Nothing sensed and the remembered point beyond ``d_wall_max``."""
+    px, py = regulated_point(x, p)
+    wx = px - z[_WX]
+    wy = py - z[_WY]
+    gone = strictly(xp.sqrt(wx * wx + wy * wy) - p.d_wall_max)
+    return xp.minimum(gone, holds(negated(sensor_summary(x, y, p)[1] < xp.inf)))
+
+
+# ------------------------------------------------------------------ resets (before the jump)
+@law
+def reset_integral(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    """Any switch restarts the heading integral (sim.I.am restarts its controllers)."""
+    return (0.0 * z[_I], z[_F], z[_DTAU], z[_WX], z[_WY], z[_SIDE], z[_EX], z[_EY])
+
+
+@law
+def reset_exit(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    """FW or AO back to GTG: remember where (a wall met again near here is the same episode)."""
+    px, py = regulated_point(x, p)
+    return (0.0 * z[_I], z[_F], z[_DTAU], z[_WX], z[_WY], z[_SIDE], px, py)
+
+
+@law
+def reset_wall(x: Any, z: Any, y: Any, p: GtgAoFwParams, episode: float, side: float, keep_side: float) -> tuple[Any, ...]:
+    """Entering FW, AO or blended: remember the nearest sensed point. ``episode``: GTG or blended
+    meet an obstacle, which starts a new obstacle episode (``d_tau`` := the goal distance, wall
+    side := ``side``) unless the robot rejoins the wall it has just left; otherwise the side is
+    set to ``side`` unless ``keep_side``."""
+    count, qx, qy, _, _ = nearest_reading(x, y, p, 0.0, 0.0)
+    new = (episode > 0.0) & negated(rejoining(x, z, y, p) > 0.0)
+    # a new episode without a side clears it; otherwise the side given, or kept
+    side_new = xp.where((episode > 0.0) & (side == 0.0), xp.where(new, 0.0, z[_SIDE]), side)
+    side_new = xp.where(keep_side > 0.0, z[_SIDE], side_new)
+    return (0.0 * z[_I], z[_F], xp.where(new, goal_distance(x, z, y, p), z[_DTAU]),
+            xp.where(count > 0.0, qx, z[_WX]), xp.where(count > 0.0, qy, z[_WY]), side_new, z[_EX], z[_EY])
+
+
+@law
+def reset_approach_unsafe(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    """GTG or blended into AO: a new episode without a side yet."""
+    return reset_wall(x, z, y, p, 1.0, 0.0, 0.0)
+
+
+@law
+def reset_keep_side(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    """FW into AO, GTG into blended: the episode goes on."""
+    return reset_wall(x, z, y, p, 0.0, 0.0, 1.0)
+
+
+@law
+def reset_safe_cw(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    return reset_wall(x, z, y, p, 0.0, -1.0, 0.0)
+
+
+@law
+def reset_safe_ccw(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    return reset_wall(x, z, y, p, 0.0, 1.0, 0.0)
+
+
+@law
+def reset_at_obstacle_cw(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    return reset_wall(x, z, y, p, 1.0, -1.0, 0.0)
+
+
+@law
+def reset_at_obstacle_ccw(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    return reset_wall(x, z, y, p, 1.0, 1.0, 0.0)
+
+
+# ------------------------------------------------------------------ event details
+@law
+def smallest_reading(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    return sensor_summary(x, y, p)[0]
+
+
+@law
+def smallest_ray(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """Index of the ray with the smallest reading (the first on ties)."""
+    best = y.ranges[0]
+    index = 0.0 * best
+    for k in range(1, len(p.max_range)):
+        r = y.ranges[k]
+        index = xp.where(r < best, float(k), index)
+        best = xp.minimum(best, r)
+    return index
+
+
+@law
+def shot_detail(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    return clear_shot(x, z, y, p)
+
+
+@law
+def d_tau_detail(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    return z[_DTAU]
 
 
 # --------------------------------------------------------------------------- configuration
@@ -437,6 +813,15 @@ class GtgAoFwConfig(GoalConfig):
 
     required = ("goal",)
     needs_sensor = True
+    definition: ClassVar[Definition]
+    examples: ClassVar[tuple[dict[str, Any], ...]] = (
+        {"goal": [0.9, 0.1]},
+        {"goal": [0.9, -0.2], "mapping": "offset_point", "blending": False},
+    )
+    #: the conformance check's robot carries the ring, and meets a box at once
+    example_robot: ClassVar[dict[str, Any]] = {"preset": "khepera3", "start": [0.0, 0.0, 0.1]}
+    example_world: ClassVar[dict[str, Any]] = {
+        "obstacles": [{"polygon": {"points": [[0.25, -0.1], [0.4, -0.1], [0.4, 0.3], [0.25, 0.3]]}}]}
 
     def warnings(self) -> list[tuple[str, str]]:
         from hybridnav.sensors import PRESETS, range_ring_preset
@@ -469,566 +854,184 @@ class GtgAoFwConfig(GoalConfig):
         if self.gains.ao_weights is not None and len(self.gains.ao_weights) != ring.n_rays:
             raise ScenarioError(f"ao_weights has {len(self.gains.ao_weights)} entries; sensor {self.sensor!r} "
                                 f"has {ring.n_rays} rays", path="controller.gains.ao_weights")
-        return GtgAoFw(self, ring, turn_rate_limit(robot.model))
+        return GtgAoFw(self, ring, gtg_ao_fw_params(self, ring, turn_rate_limit(robot.model)))
 
 
-# --------------------------------------------------------------------------- the architecture
-class Perception:
-    """Everything the laws and guards read for the robots of one context (shapes ``(n, ...)``).
+# --------------------------------------------------------------------------- the definition
+_READING = (("reading", smallest_reading), ("ray", smallest_ray))
+_GOAL_CLOSER = (("distance_to_goal", goal_distance), ("distance_to_obstacle", obstacle_distance))
+_DIRECTION = (("reading", smallest_reading), ("distance_to_goal", goal_distance), ("rejoining", rejoining))
+_PROGRESS = (("distance_to_goal", goal_distance), ("d_tau", d_tau_detail), ("shot", shot_detail))
 
-    The sensor summary (smallest reading, nearest sensed point, AO pushes, reading points) is
-    computed on first use, in one compiled pass (:meth:`GtgAoFw.sensor_summary`). One perception
-    per context (:meth:`GtgAoFw.perceive`) serves every flow and guard evaluated on it, and
-    contexts restricted from it read its parts sliced.
+
+def _direction_text(clockwise: bool) -> Any:
+    def text(values: dict[str, float], labels: tuple[str, ...]) -> str:
+        how = ", rejoining the wall just left" if values["rejoining"] else ""
+        return (f"direction={'cw' if clockwise else 'ccw'}, reading={values['reading']:.4g} m, "
+                f"distance_to_goal={values['distance_to_goal']:.4g} m{how}")
+
+    return text
+
+
+def _make_definition(blending: bool) -> Definition:
+    """The automaton of the module docstring, with or without the blended mode."""
+    reading = dict(detail=_READING, detail_format="reading={reading:.4g} m (ray {ray:.0f})")
+    goal_closer = dict(detail=_GOAL_CLOSER,
+                       detail_format="distance_to_goal={distance_to_goal:.4g} m < "
+                                     "distance_to_obstacle={distance_to_obstacle:.4g} m")
+    cw = dict(detail=_DIRECTION, detail_format=_direction_text(True))
+    ccw = dict(detail=_DIRECTION, detail_format=_direction_text(False))
+    progress = dict(detail=_PROGRESS, detail_format="distance_to_goal={distance_to_goal:.4g} m < d_tau={d_tau:.4g} m, "
+                                                    "<unit u_ao, unit u_gtg>={shot:.4f}")
+    approach = (GO_TO_GOAL, BLENDED) if blending else (GO_TO_GOAL,)
+    walls = (FOLLOW_WALL_CW, FOLLOW_WALL_CCW)
+    modes = [
+        ModeDef(GO_TO_GOAL, go_to_goal_flow, lyapunov=go_to_goal_lyapunov),
+        ModeDef(AVOID_OBSTACLE, avoid_obstacle_flow),
+        ModeDef(FOLLOW_WALL_CW, follow_wall_cw_flow),
+        ModeDef(FOLLOW_WALL_CCW, follow_wall_ccw_flow),
+    ]
+    transitions = [
+        TransitionDef(approach, AVOID_OBSTACLE, unsafe_margin, "unsafe", reset=reset_approach_unsafe, **reading),
+        TransitionDef(walls, AVOID_OBSTACLE, unsafe_margin, "unsafe", reset=reset_keep_side, **reading),
+        TransitionDef((AVOID_OBSTACLE,), GO_TO_GOAL, cleared_margin, "obstacle_cleared", reset=reset_exit, **reading),
+        TransitionDef((AVOID_OBSTACLE,), GO_TO_GOAL, safe_goal_closer_margin, "goal_closer_than_obstacle",
+                      reset=reset_exit, **goal_closer),
+        TransitionDef((AVOID_OBSTACLE,), FOLLOW_WALL_CW, safe_cw_margin, "safe_distance", reset=reset_safe_cw, **cw),
+        TransitionDef((AVOID_OBSTACLE,), FOLLOW_WALL_CCW, safe_ccw_margin, "safe_distance", reset=reset_safe_ccw,
+                      **ccw),
+        TransitionDef(approach, FOLLOW_WALL_CW, at_obstacle_cw_margin, "at_obstacle", reset=reset_at_obstacle_cw, **cw),
+        TransitionDef(approach, FOLLOW_WALL_CCW, at_obstacle_ccw_margin, "at_obstacle", reset=reset_at_obstacle_ccw,
+                      **ccw),
+        TransitionDef(walls, GO_TO_GOAL, progress_margin, "progress_and_clear_shot", reset=reset_exit, **progress),
+    ]
+    if blending:
+        modes.insert(1, ModeDef(BLENDED, blended_flow))
+        transitions += [
+            TransitionDef((GO_TO_GOAL,), BLENDED, sensed_blocking_margin, "obstacle_sensed", reset=reset_keep_side,
+                          **reading),
+            TransitionDef((BLENDED,), GO_TO_GOAL, nothing_sensed_margin, "obstacle_cleared", reset=reset_integral,
+                          **reading),
+            TransitionDef((BLENDED,), GO_TO_GOAL, goal_closer_margin, "goal_closer_than_obstacle",
+                          reset=reset_integral, **goal_closer),
+        ]
+    return Definition(
+        type="gtg_ao_fw",
+        modes=tuple(modes),
+        transitions=tuple(transitions),
+        state_names=("heading_integral", "heading_filter", "d_tau", "wall_x", "wall_y", "wall_side", "exit_x",
+                     "exit_y"),
+        initial_state=initial_memory,
+        goal_error=goal_distance,
+        perception=(RANGE_RING,),
+    )
+
+
+#: The definition with the blended mode (``blending: true``, the default) and without.
+GTG_AO_FW = _make_definition(True)
+GTG_AO_FW_NO_BLENDING = _make_definition(False)
+GtgAoFwConfig.definition = GTG_AO_FW
+
+
+# --------------------------------------------------------------------------- the controller
+class GtgAoFw(DefinedController):
+    """The definition's controller on one range ring, with its gains and goal at hand.
+
+    Attributes
+    ----------
+    gains : GtgAoFwGains
+    goal : ndarray of shape (2,)
+    ring : RangeRing
+        The ring ``y.ranges`` reads.
     """
 
-    #: parts of the sensor summary, in the order :meth:`GtgAoFw.sensor_summary` returns them
-    PARTS = ("delta", "any_sensed", "nearest_distance", "push_total", "push_d_min", "goal_distance", "u_gtg",
-             "u_ao_sensed", "shot_sensed", "points", "sensed")
+    def __init__(self, config: GtgAoFwConfig, ring: Any, params: GtgAoFwParams):
+        super().__init__(GTG_AO_FW if config.blending else GTG_AO_FW_NO_BLENDING, params, config,
+                         sensors=(config.sensor,))
+        self.gains = config.gains
+        self.goal = np.asarray(config.goal, dtype=float)
+        self.ring = ring
 
-    def __init__(self, ctrl: GtgAoFw, ctx: Context):
-        self.ctrl = ctrl
-        self.ctx = ctx
-        self.p = ctrl.regulated_point(ctx.x)
-        self.ranges = ctx.ranges[ctrl.sensor]
-        self._u_ao: np.ndarray | None = None
-        self._parts: list[np.ndarray | None] = [None] * len(self.PARTS)
-        self._source: tuple[Perception, np.ndarray] | None = None
 
-    def restrict(self, ctx: Context, rows: np.ndarray | None) -> Perception:
-        """This perception for ``ctx``: the robots ``rows`` (indices) of this one, or (``None``) the
-        same robots with a new controller state (what depends on it is recomputed). Lazy: a part
-        computed here is sliced when first read there."""
-        out = Perception.__new__(Perception)
-        out.ctrl, out.ctx, out._u_ao = self.ctrl, ctx, None
-        out.ranges = ctx.ranges[self.ctrl.sensor]
-        if rows is None:
-            out.p, out._parts, out._source = self.p, self._parts, self._source
-        else:
-            out.p = self.p[rows]
-            out._parts = [None] * len(self.PARTS)
-            out._source = (self, rows)
+def gtg_ao_fw_params(config: GtgAoFwConfig, ring: Any, omega_limit: float) -> GtgAoFwParams:
+    """The laws' parameters of a configuration on ``ring`` with the turn-rate limit ``omega_limit``."""
+    g = config.gains
+    pid = PID.from_gains(g.heading, default_limit=omega_limit, angular=True)
+    rays = np.asarray(ring.rays, dtype=float)
+    weights = np.ones(ring.n_rays) if g.ao_weights is None else np.asarray(g.ao_weights, dtype=float)
+
+    def frozen(values: Any) -> np.ndarray:
+        out = np.ascontiguousarray(values, dtype=float)
+        out.flags.writeable = False
         return out
 
-    def _inherited(self, i: int) -> np.ndarray | None:
-        """Part ``i`` of the perception this one was restricted from, if computed there."""
-        if self._source is None:
-            return None
-        parent, rows = self._source
-        value = parent._parts[i]
-        if value is None:
-            value = parent._parts[i] = parent._inherited(i)
-        return None if value is None else value[rows]
-
-    def part(self, name: str) -> np.ndarray:
-        """Part ``name`` of :attr:`PARTS` (``u_ao_sensed``, ``shot_sensed``: from the sensed points
-        only, 0 where none pushes; see :attr:`u_ao` and :attr:`shot` for the values in use)."""
-        return self._summary_part(self.PARTS.index(name))
-
-    def _summary_part(self, i: int) -> np.ndarray:
-        part = self._parts[i]
-        if part is None:
-            part = self._inherited(i)
-            if part is None:
-                self._parts = list(self.ctrl.sensor_summary(self))
-                return self._parts[i]
-            self._parts[i] = part
-        return part
-
-    @property
-    def delta(self) -> np.ndarray:
-        """Smallest reading (n,)."""
-        return self._summary_part(0)
-
-    @property
-    def any_sensed(self) -> np.ndarray:
-        """Some reading below the maximum range (n,)."""
-        return self._summary_part(1)
-
-    @property
-    def nearest_distance(self) -> np.ndarray:
-        """Distance from ``p`` to the nearest sensed point, ``inf`` if none (n,)."""
-        return self._summary_part(2)
-
-    @property
-    def push_total(self) -> np.ndarray:
-        """Weighted sum of the sensed points' pushes (n, 2)."""
-        return self._summary_part(3)
-
-    @property
-    def push_d_min(self) -> np.ndarray:
-        """Distance of the nearest pushing point, ``inf`` if none (n,)."""
-        return self._summary_part(4)
-
-    @property
-    def points(self) -> np.ndarray:
-        """World-frame reading points (n, K, 2)."""
-        return self._summary_part(9)
-
-    @property
-    def sensed(self) -> np.ndarray:
-        """Readings below the maximum range (n, K)."""
-        return self._summary_part(10)
-
-    @property
-    def wall_memory(self) -> np.ndarray:
-        return self.ctx.z[:, _WX:_WY + 1]
-
-    @property
-    def goal_distance(self) -> np.ndarray:
-        """``||x_g - p||`` (n,)."""
-        return self._summary_part(5)
-
-    @property
-    def u_gtg(self) -> np.ndarray:
-        """``u_GTG`` (n, 2)."""
-        return self._summary_part(6)
-
-    @property
-    def u_ao(self) -> np.ndarray:
-        """``u_AO`` (n, 2): from the sensed points, or from the remembered point where none pushes."""
-        if self._u_ao is None:
-            u = self._summary_part(7)
-            none = ~np.isfinite(self.push_d_min)
-            if none.any():
-                g = self.ctrl.gains
-                u = u.copy()
-                u[none] = _ao_assemble(self.p[none], self.push_total[none], self.push_d_min[none],
-                                       self.wall_memory[none], g.c_ao, g.eps_ao)
-            self._u_ao = u
-        return self._u_ao
-
-    @property
-    def shot(self) -> np.ndarray:
-        """``<unit(u_AO), unit(u_GTG)>`` (n,): positive when the goal lies on the free side."""
-        shot = self._summary_part(8)
-        none = ~np.isfinite(self.push_d_min)
-        if none.any():
-            shot = shot.copy()
-            shot[none] = _unit_dot(self.u_ao[none], self.u_gtg[none])
-        return shot
-
-    def way_free(self, rows: np.ndarray | None = None) -> np.ndarray:
-        """The way to the goal is seen free: some ray points within ``clear_shot_cone`` of the goal
-        direction, and none of those reads below ``d_at_obstacle``; for all robots or the boolean
-        ``rows (n,)`` only (shape ``(n,)`` or ``(rows.sum(),)``)."""
-        g = self.ctrl.gains
-        sel = slice(None) if rows is None else rows
-        theta = self.ctx.x[sel, 2]
-        c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
-        to_goal = self.ctrl.goal - self.p[sel]
-        unit = to_goal / np.maximum(_norm(to_goal), _TINY)[:, None]
-        dx = c * self.ctrl._ray_cos - s * self.ctrl._ray_sin
-        dy = s * self.ctrl._ray_cos + c * self.ctrl._ray_sin
-        towards = dx * unit[:, 0, None] + dy * unit[:, 1, None] > math.cos(g.clear_shot_cone)
-        return towards.any(axis=1) & ~(towards & (self.ranges[sel] < g.d_at_obstacle)).any(axis=1)
-
-    @property
-    def clear_shot(self) -> np.ndarray:
-        """``<unit(u_AO), unit(u_GTG)> > clear_shot_margin`` and the way to the goal seen free (n,)."""
-        clear = self.shot > self.ctrl.gains.clear_shot_margin
-        if clear.any():
-            clear[clear] = self.way_free(clear)
-        return clear
-
-    @property
-    def point_distance(self) -> np.ndarray:
-        """Distance from ``p`` to every reading point (n, K)."""
-        return _norm(self.points - self.p[:, None, :])
-
-    @property
-    def obstacle_distance(self) -> np.ndarray:
-        """Distance from ``p`` to the nearest sensed point, or to the remembered point when
-        nothing is sensed (n,)."""
-        return np.where(self.any_sensed, self.nearest_distance, _norm(self.p - self.wall_memory))
-
-    @property
-    def blocking(self) -> np.ndarray:
-        """The obstacle can be in the way: its nearest point is nearer than the goal by more than
-        ``blocking_margin`` (n,). (Entry test; the exit test is :attr:`goal_closer`.)"""
-        return self.obstacle_distance < self.goal_distance - self.ctrl.gains.blocking_margin
-
-    @property
-    def rejoining(self) -> np.ndarray:
-        """Near the point where the robot last left a wall (within ``d_rejoin``) (n,)."""
-        return _norm(self.p - self.ctx.z[:, _EX:_EY + 1]) <= self.ctrl.gains.d_rejoin
-
-    @property
-    def clockwise(self) -> np.ndarray:
-        """Wall direction on meeting an obstacle from GTG or blended (n,): the episode's side when
-        rejoining the wall just left, otherwise the direction rule."""
-        side = self.ctx.z[:, _SIDE]
-        rule = clockwise_preferred(self.u_gtg, self.u_ao)
-        return np.where(self.rejoining & (side != 0), side < 0, rule)
-
-    @property
-    def goal_closer(self) -> np.ndarray:
-        """The goal is nearer than the obstacle's nearest point (n,)."""
-        return self.goal_distance < self.obstacle_distance
-
-    def nearest_point(self, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Reading point with the smallest reading among ``mask (n, K)``, and whether there was one."""
-        keyed = np.where(mask, self.ranges, np.inf)
-        k = np.argmin(keyed, axis=1)
-        return self.points[np.arange(k.size), k], mask.any(axis=1)
-
-
-class GtgAoFw(Controller):
-    """The GTG / AO / blended / FW automaton on one range ring (see the module docstring)."""
-
-    type = "gtg_ao_fw"
-    state_names = ("heading_integral", "heading_filter", "d_tau", "wall_x", "wall_y", "wall_side", "exit_x", "exit_y")
-
-    def __init__(self, config: GtgAoFwConfig, ring: Any, omega_limit: float):
-        self.config = config
-        self.gains = config.gains
-        self.period = config.period
-        self.goal_radius = config.goal_radius
-        self.goal = np.asarray(config.goal, dtype=float)
-        self.sensor = config.sensor
-        self.sensors = (config.sensor,)
-        self.max_range = np.asarray(ring.max_range, dtype=float)
-        angles = ring.rays[:, 2]
-        self.left_side = (np.sin(angles) > 1e-9)[None, :]
-        self.right_side = (np.sin(angles) < -1e-9)[None, :]
-        self._ray_cos = np.cos(angles)
-        self._ray_sin = np.sin(angles)
-        weights = config.gains.ao_weights
-        self.ao_weights = np.ones(ring.n_rays) if weights is None else np.asarray(weights, dtype=float)
-        self._ao_numerator = config.gains.c_ao * self.ao_weights
-        self.heading_pid = PID.from_gains(config.gains.heading, default_limit=omega_limit, angular=True)
-        modes = [
-            Mode(GO_TO_GOAL, self._flow_gtg, lyapunov=self._lyapunov_gtg),
-            Mode(AVOID_OBSTACLE, self._flow_ao),
-            Mode(FOLLOW_WALL_CW, self._flow_fw(-1.0)),
-            Mode(FOLLOW_WALL_CCW, self._flow_fw(+1.0)),
-        ]
-        if config.blending:
-            modes.insert(1, Mode(BLENDED, self._flow_blended))
-        approach = (GO_TO_GOAL, BLENDED) if config.blending else (GO_TO_GOAL,)
-        walls = (FOLLOW_WALL_CW, FOLLOW_WALL_CCW)
-        # (guard kind of the compiled path, transition), in priority order
-        transitions = [
-            (_k.UNSAFE, Transition(approach, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
-                                   reset=self._reset_wall(episode=True, side=0.0), detail=self._detail_reading)),
-            (_k.UNSAFE, Transition(walls, AVOID_OBSTACLE, self._guard_unsafe, "unsafe",
-                                   reset=self._reset_wall(episode=False, side=None), detail=self._detail_reading)),
-            (_k.CLEARED_AT_OBSTACLE,
-             Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_cleared_at_obstacle, "obstacle_cleared",
-                        reset=self._reset_exit, detail=self._detail_reading)),
-            (_k.SAFE_GOAL_CLOSER,
-             Transition((AVOID_OBSTACLE,), GO_TO_GOAL, self._guard_safe_goal_closer, "goal_closer_than_obstacle",
-                        reset=self._reset_exit, detail=self._detail_goal_closer)),
-            (_k.SAFE_CW,
-             Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CW, self._guard_safe(True), "safe_distance",
-                        reset=self._reset_wall(episode=False, side=-1.0), detail=self._detail_direction(True))),
-            (_k.SAFE_CCW,
-             Transition((AVOID_OBSTACLE,), FOLLOW_WALL_CCW, self._guard_safe(False), "safe_distance",
-                        reset=self._reset_wall(episode=False, side=1.0), detail=self._detail_direction(False))),
-            (_k.AT_OBSTACLE_CW,
-             Transition(approach, FOLLOW_WALL_CW, self._guard_at_obstacle(True), "at_obstacle",
-                        reset=self._reset_wall(episode=True, side=-1.0), detail=self._detail_direction(True))),
-            (_k.AT_OBSTACLE_CCW,
-             Transition(approach, FOLLOW_WALL_CCW, self._guard_at_obstacle(False), "at_obstacle",
-                        reset=self._reset_wall(episode=True, side=1.0), detail=self._detail_direction(False))),
-            (_k.PROGRESS_CLEAR,
-             Transition(walls, GO_TO_GOAL, self._guard_progress_clear, "progress_and_clear_shot",
-                        reset=self._reset_exit, detail=self._detail_progress)),
-        ]
-        if config.blending:
-            transitions += [
-                (_k.SENSED_BLOCKING,
-                 Transition((GO_TO_GOAL,), BLENDED, self._guard_sensed_blocking, "obstacle_sensed",
-                            reset=self._reset_wall(episode=False, side=None), detail=self._detail_reading)),
-                (_k.NOTHING_SENSED,
-                 Transition((BLENDED,), GO_TO_GOAL, self._guard_nothing_sensed, "obstacle_cleared",
-                            reset=self._reset_integral, detail=self._detail_reading)),
-                (_k.GOAL_CLOSER,
-                 Transition((BLENDED,), GO_TO_GOAL, self._guard_goal_closer, "goal_closer_than_obstacle",
-                            reset=self._reset_integral, detail=self._detail_goal_closer)),
-            ]
-        self.automaton = self.with_goal(tuple(modes), tuple(tr for _, tr in transitions))
-        # the compiled path: mode and guard kinds in automaton order (the goal transition is first)
-        kind_of_mode = {GO_TO_GOAL: _k.GTG, BLENDED: _k.BLENDED, AVOID_OBSTACLE: _k.AO, FOLLOW_WALL_CW: _k.FW_CW,
-                        FOLLOW_WALL_CCW: _k.FW_CCW, AT_GOAL: _k.STOPPED}
-        self._mode_kinds = np.array([kind_of_mode[m.name] for m in self.automaton.modes])
-        self._guard_kinds = np.array([_k.GOAL_REACHED, *(kind for kind, _ in transitions)])
-
-    # ------------------------------------------------------------------ geometry
-    def regulated_point(self, x: np.ndarray) -> np.ndarray:
-        """The point-model position ``(n, 2)``: centre, or the offset point."""
-        if self.config.mapping == "pid":
-            return x[:, :2]
-        ell = self.gains.offset
-        return x[:, :2] + ell * np.stack([np.cos(x[:, 2]), np.sin(x[:, 2])], axis=1)
-
-    def prepare(self, ctx: Context) -> None:
-        """The sensor summary of the whole group, once per context (subsets inherit it)."""
-        self.perceive(ctx).part("delta")
-
-    def flow_all(self, ctx: Context, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Every robot's flow in its mode ``q (n,)``, compiled (:func:`_k.flows_kernel`)."""
-        seen, g = self.perceive(ctx), self.gains
-        pid = self.heading_pid
-        return _k.flows_kernel(
-            self._mode_kinds[q], ctx.x, ctx.z, seen.p, seen.ranges, seen.delta, seen.push_d_min, seen.u_gtg,
-            seen.part("u_ao_sensed"), seen.points, seen.sensed, seen.push_total, self.left_side[0], self.right_side[0],
-            (g.v0, g.c_ao, g.eps_ao, g.beta, g.d_fw, g.k_fw, g.d_wall_max, g.memory_tau, g.offset, _ANTIPODE_BAND,
-             float(g.slow_when_turning)),
-            (pid.K_p, pid.K_i, pid.K_d, pid.tau, pid.output_limit), self.config.mapping == "offset_point")
-
-    def first_transition(self, ctx: Context, q: np.ndarray) -> np.ndarray:
-        """Every robot's first enabled transition from its mode ``q (n,)``, compiled
-        (:func:`_k.first_transition_kernel`)."""
-        seen, g = self.perceive(ctx), self.gains
-        return _k.first_transition_kernel(
-            q, self.automaton.leaves, self._guard_kinds, ctx.x, ctx.z, seen.p, seen.ranges, seen.delta, seen.any_sensed,
-            seen.nearest_distance, seen.push_d_min, seen.goal_distance, seen.u_gtg, seen.part("u_ao_sensed"),
-            seen.part("shot_sensed"), seen.push_total, self.goal, self._ray_cos, self._ray_sin,
-            (float(self.goal_radius), g.d_unsafe, g.d_at_obstacle, g.d_safe, g.d_blend, g.d_wall_max,
-             g.progress_margin, g.clear_shot_margin, math.cos(g.clear_shot_cone), g.d_rejoin, g.blocking_margin,
-             g.c_ao, g.eps_ao))
-
-    def perceive(self, ctx: Context) -> Perception:
-        """The perception of the robots of ``ctx``, computed once per context (its memo)."""
-        seen = ctx.memo.get("perception")
-        if seen is None:
-            seen = ctx.memo["perception"] = Perception(self, ctx)
-        return seen
-
-    def sensor_summary(self, seen: Perception) -> tuple[np.ndarray, ...]:
-        """The parts :attr:`Perception.PARTS` of the robots of ``seen``: ``delta, any_sensed,
-        nearest_distance, push_total, push_d_min, goal_distance, u_gtg, u_ao, shot, points, sensed``
-        (shapes ``(n,)``, ``(n,)``, ``(n,)``, ``(n, 2)``, ``(n,)``, ``(n,)``, ``(n, 2)``, ``(n, 2)``,
-        ``(n,)``, ``(n, K, 2)``, ``(n, K)``; ``u_ao`` and ``shot`` from the sensed points, 0 where
-        none pushes), in one compiled pass: the hot path, equal to :meth:`sensor_summary_reference`
-        to rounding."""
-        g = self.gains
-        return _k.sensor_summary_kernel(
-            seen.ctx.x[:, 2], seen.ctx.ray_poses[self.sensor], seen.ranges, seen.p, self._ray_cos, self._ray_sin,
-            self.max_range, self._ao_numerator, self.ao_weights, self.goal, g.v0, g.a, g.c_ao, g.eps_ao)
-
-    def sensor_summary_reference(self, seen: Perception) -> list[np.ndarray]:
-        """:meth:`sensor_summary` in NumPy, in (n, K) components (it equals
-        :func:`avoid_obstacle_input`'s pushes and :func:`sensed_points`' points)."""
-        theta, ray_poses, ranges, p = seen.ctx.x[:, 2], seen.ctx.ray_poses[self.sensor], seen.ranges, seen.p
-        cos_theta, sin_theta = np.cos(theta)[:, None], np.sin(theta)[:, None]
-        points = np.empty(ranges.shape + (2,))
-        points[..., 0] = ray_poses[..., 0] + ranges * (cos_theta * self._ray_cos - sin_theta * self._ray_sin)
-        points[..., 1] = ray_poses[..., 1] + ranges * (sin_theta * self._ray_cos + cos_theta * self._ray_sin)
-        n = ranges.shape[0]
-        g = self.gains
-        sensed = ranges < self.max_range
-        any_sensed = sensed.any(axis=1)
-        nearest = np.full(n, np.inf)
-        total = np.zeros((n, 2))
-        d_min = np.full(n, np.inf)
-        u_gtg = go_to_goal_input(p, self.goal, g.v0, g.a)
-        u_ao = np.zeros((n, 2))
-        shot = np.zeros(n)
-        rows = np.flatnonzero(any_sensed)
-        if rows.size:
-            r = ranges[rows]
-            c = np.cos(theta[rows])[:, None]
-            s = np.sin(theta[rows])[:, None]
-            ex = (p[rows, 0, None] - ray_poses[rows, :, 0]) - r * (c * self._ray_cos - s * self._ray_sin)
-            ey = (p[rows, 1, None] - ray_poses[rows, :, 1]) - r * (s * self._ray_cos + c * self._ray_sin)
-            d2 = ex * ex + ey * ey
-            d = np.sqrt(d2)
-            seen = sensed[rows]
-            nearest[rows] = np.min(np.where(seen, d, np.inf), axis=1)
-            coef = np.where(seen, self._ao_numerator / (np.maximum(d, _TINY) * (d2 + g.eps_ao)), 0.0)
-            total[rows, 0] = np.sum(coef * ex, axis=1)
-            total[rows, 1] = np.sum(coef * ey, axis=1)
-            if (self.ao_weights > 0).all():
-                d_min[rows] = nearest[rows]
-            else:
-                d_min[rows] = np.min(np.where(seen & (self.ao_weights > 0), d, np.inf), axis=1)
-            pushing = rows[np.isfinite(d_min[rows])]
-            u_ao[pushing] = _ao_assemble(p[pushing], total[pushing], d_min[pushing], p[pushing], g.c_ao, g.eps_ao)
-            shot[pushing] = _unit_dot(u_ao[pushing], u_gtg[pushing])
-        return [ranges.min(axis=1), any_sensed, nearest, total, d_min, _norm(self.goal - p), u_gtg, u_ao, shot, points,
-                sensed]
-
-    def goal_error(self, ctx: Context) -> np.ndarray:
-        return _norm(self.goal - self.regulated_point(ctx.x))
-
-    def initial_state(self, x0: np.ndarray, ctx: Context) -> np.ndarray:
-        z = np.zeros((x0.shape[0], self.nz))
-        z[:, _F] = x0[:, 2]
-        z[:, _DTAU] = self.goal_error(ctx)
-        z[:, _WX:_WY + 1] = x0[:, :2]
-        z[:, _EX:_EY + 1] = _NO_EXIT
-        return z
-
-    # ------------------------------------------------------------------ flows
-    def _unicycle(self, ctx: Context, u: np.ndarray, zdot: np.ndarray) -> np.ndarray:
-        """``(v, omega) (n, 2)`` from the point-model input ``u (n, 2)``; fills the PID rates."""
-        theta = ctx.x[:, 2]
-        if self.config.mapping == "offset_point":
-            c, s = np.cos(theta), np.sin(theta)
-            ell = self.gains.offset
-            return np.stack([c * u[:, 0] + s * u[:, 1], (c * u[:, 1] - s * u[:, 0]) / ell], axis=1)
-        error = wrap_angle(np.arctan2(u[:, 1], u[:, 0]) - theta)
-        # near the antipode the wrapped error flips sign from one evaluation to the next (RK
-        # stages), which can freeze the robot; there it keeps turning the way it turns already
-        rate = self.heading_pid.measurement_rate(theta, ctx.z[:, _F])
-        turning = np.where(np.abs(rate) > 1e-6, np.sign(rate), 1.0)
-        error = np.where(np.abs(error) > math.pi - _ANTIPODE_BAND, turning * np.abs(error), error)
-        omega, zdot[:, _I], zdot[:, _F] = self.heading_pid.output(error, ctx.z[:, _I], theta, ctx.z[:, _F])
-        v = np.minimum(_norm(u), self.gains.v0)
-        if self.gains.slow_when_turning:
-            v = v * np.maximum(np.cos(error), 0.0)
-        return np.stack([v, omega], axis=1)
-
-    def _flow_gtg(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
-        zdot = np.zeros_like(ctx.z)
-        u = go_to_goal_input(self.regulated_point(ctx.x), self.goal, self.gains.v0, self.gains.a)
-        return self._unicycle(ctx, u, zdot), zdot
-
-    def _flow_ao(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
-        zdot = np.zeros_like(ctx.z)
-        seen = self.perceive(ctx)
-        self._track_memory(seen, seen.sensed, zdot)
-        return self._unicycle(ctx, seen.u_ao, zdot), zdot
-
-    def _flow_blended(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
-        zdot = np.zeros_like(ctx.z)
-        seen = self.perceive(ctx)
-        u = blended_input(seen.u_gtg, seen.u_ao, blend_weight(seen.delta, self.gains.beta))
-        self._track_memory(seen, seen.sensed, zdot)
-        return self._unicycle(ctx, u, zdot), zdot
-
-    def _flow_fw(self, side: float) -> Callable[[Context], tuple[np.ndarray, np.ndarray]]:
-        wall_side = self.left_side if side > 0 else self.right_side
-
-        def flow(ctx: Context) -> tuple[np.ndarray, np.ndarray]:
-            g = self.gains
-            zdot = np.zeros_like(ctx.z)
-            seen = self.perceive(ctx)
-            candidates = seen.sensed & wall_side & (seen.point_distance <= g.d_wall_max)
-            _, normal, distance = wall_estimate(seen.p, seen.points, candidates, seen.ranges, seen.wall_memory)
-            u = follow_wall_input(normal, distance, side, g.v0, g.d_fw, g.k_fw)
-            self._track_memory(seen, candidates, zdot)
-            return self._unicycle(ctx, u, zdot), zdot
-
-        return flow
-
-    def _track_memory(self, seen: Perception, mask: np.ndarray, zdot: np.ndarray) -> None:
-        """The remembered point follows the nearest sensed point among ``mask (n, K)``."""
-        near, found = seen.nearest_point(mask)
-        zdot[:, _WX:_WY + 1] = np.where(found[:, None], (near - seen.wall_memory) / self.gains.memory_tau, 0.0)
-
-    def _lyapunov_gtg(self, ctx: Context) -> np.ndarray:
-        return 0.5 * self.goal_error(ctx) ** 2
-
-    # ------------------------------------------------------------------ guards
-    def _guard_unsafe(self, ctx: Context) -> np.ndarray:
-        return self.perceive(ctx).delta < self.gains.d_unsafe
-
-    def _guard_cleared_at_obstacle(self, ctx: Context) -> np.ndarray:
-        return self.perceive(ctx).delta > self.gains.d_at_obstacle
-
-    def _guard_safe(self, clockwise: bool) -> Callable[[Context], np.ndarray]:
-        def guard(ctx: Context) -> np.ndarray:
-            seen = self.perceive(ctx)
-            ok = (seen.delta >= self.gains.d_safe) & (seen.delta <= self.gains.d_at_obstacle)
-            side = ctx.z[:, _SIDE]
-            cw = np.where(side == 0, clockwise_preferred(seen.u_gtg, seen.u_ao), side < 0)
-            return ok & (cw if clockwise else ~cw)
-
-        return guard
-
-    def _guard_at_obstacle(self, clockwise: bool) -> Callable[[Context], np.ndarray]:
-        def guard(ctx: Context) -> np.ndarray:
-            seen = self.perceive(ctx)
-            at = (seen.delta <= self.gains.d_at_obstacle) & (seen.shot <= 0) & seen.blocking
-            return at & (seen.clockwise if clockwise else ~seen.clockwise)
-
-        return guard
-
-    def _guard_safe_goal_closer(self, ctx: Context) -> np.ndarray:
-        seen = self.perceive(ctx)
-        return (seen.delta >= self.gains.d_safe) & seen.goal_closer
-
-    def _guard_progress_clear(self, ctx: Context) -> np.ndarray:
-        seen = self.perceive(ctx)
-        progress = seen.goal_distance < ctx.z[:, _DTAU] - self.gains.progress_margin
-        return progress & seen.clear_shot
-
-    def _guard_sensed_blocking(self, ctx: Context) -> np.ndarray:
-        seen = self.perceive(ctx)
-        return (seen.delta < self.gains.d_blend) & seen.blocking
-
-    def _guard_nothing_sensed(self, ctx: Context) -> np.ndarray:
-        seen = self.perceive(ctx)
-        gone = _norm(seen.p - seen.wall_memory) > self.gains.d_wall_max
-        return ~seen.any_sensed & gone
-
-    def _guard_goal_closer(self, ctx: Context) -> np.ndarray:
-        return self.perceive(ctx).goal_closer
-
-    # ------------------------------------------------------------------ resets
-    def _reset_integral(self, ctx: Context) -> np.ndarray:
-        """Any switch restarts the heading integral (sim.I.am restarts its controllers)."""
-        z = ctx.z.copy()
-        z[:, _I] = 0.0
-        return z
-
-    def _reset_exit(self, ctx: Context) -> np.ndarray:
-        """FW or AO back to GTG: remember where (a wall met again near here is the same episode)."""
-        z = self._reset_integral(ctx)
-        z[:, _EX:_EY + 1] = self.regulated_point(ctx.x)
-        return z
-
-    def _reset_wall(self, *, episode: bool, side: float | None) -> Callable[[Context], np.ndarray]:
-        """Entering FW, AO or blended: remember the nearest sensed point. ``episode``: GTG or
-        blended meet an obstacle, which starts a new obstacle episode (``d_tau`` := distance to the
-        goal, wall side := ``side``) unless the robot rejoins the wall it has just left.
-        ``side`` (+1 ccw, -1 cw, 0 undecided, None kept) is the wall side set otherwise."""
-
-        def reset(ctx: Context) -> np.ndarray:
-            z = self._reset_integral(ctx)
-            seen = self.perceive(ctx)
-            near, found = seen.nearest_point(seen.sensed)
-            z[:, _WX:_WY + 1] = np.where(found[:, None], near, z[:, _WX:_WY + 1])
-            new = ~seen.rejoining if episode else np.zeros(ctx.n, bool)
-            z[:, _DTAU] = np.where(new, seen.goal_distance, z[:, _DTAU])
-            if side is not None:
-                # entering FW decides the side; entering AO from GTG or blended clears it, unless rejoining
-                z[:, _SIDE] = np.where(new, side, z[:, _SIDE]) if side == 0.0 else side
-            return z
-
-        return reset
-
-    # ------------------------------------------------------------------ event details
-    def _detail_reading(self, ctx: Context) -> list[str]:
-        seen = self.perceive(ctx)
-        k = np.argmin(seen.ranges, axis=1)
-        return [f"reading={d:.4g} m (ray {int(i)})" for d, i in zip(seen.delta, k)]
-
-    def _detail_direction(self, clockwise: bool) -> Callable[[Context], list[str]]:
-        def detail(ctx: Context) -> list[str]:
-            seen = self.perceive(ctx)
-            how = np.where(seen.rejoining, ", rejoining the wall just left", "")
-            return [f"direction={'cw' if clockwise else 'ccw'}, reading={d:.4g} m, distance_to_goal={r:.4g} m{h}"
-                    for d, r, h in zip(seen.delta, seen.goal_distance, how)]
-
-        return detail
-
-    def _detail_goal_closer(self, ctx: Context) -> list[str]:
-        seen = self.perceive(ctx)
-        return [f"distance_to_goal={r:.4g} m < distance_to_obstacle={o:.4g} m"
-                for r, o in zip(seen.goal_distance, seen.obstacle_distance)]
-
-    def _detail_progress(self, ctx: Context) -> list[str]:
-        seen = self.perceive(ctx)
-        return [f"distance_to_goal={r:.4g} m < d_tau={dt:.4g} m, <unit u_ao, unit u_gtg>={c:.4f}"
-                for r, dt, c in zip(seen.goal_distance, ctx.z[:, _DTAU], seen.shot)]
+    return GtgAoFwParams(
+        goal_x=float(config.goal[0]), goal_y=float(config.goal[1]), goal_radius=float(config.goal_radius),
+        v0=g.v0, a=g.a, c_ao=g.c_ao, eps_ao=g.eps_ao, beta=g.beta, d_at_obstacle=g.d_at_obstacle,
+        d_unsafe=g.d_unsafe, d_safe=g.d_safe, d_fw=g.d_fw, d_wall_max=g.d_wall_max, k_fw=g.k_fw,
+        progress_margin=g.progress_margin, clear_shot_margin=g.clear_shot_margin,
+        cos_clear_shot_cone=math.cos(g.clear_shot_cone), d_rejoin=g.d_rejoin, d_blend=g.d_blend,
+        blocking_margin=g.blocking_margin, memory_tau=g.memory_tau, offset=g.offset,
+        offset_mapping=1.0 if config.mapping == "offset_point" else 0.0,
+        slow_when_turning=1.0 if g.slow_when_turning else 0.0,
+        K_p=float(pid.K_p), K_i=float(pid.K_i), K_d=float(pid.K_d), tau=float(pid.tau),
+        omega_limit=float(pid.output_limit),
+        ray_x=frozen(rays[:, 0]), ray_y=frozen(rays[:, 1]), ray_cos=frozen(np.cos(rays[:, 2])),
+        ray_sin=frozen(np.sin(rays[:, 2])), max_range=frozen(ring.max_range), ao_numerator=frozen(g.c_ao * weights),
+        ao_pushes=frozen(weights > 0), left=frozen(np.sin(rays[:, 2]) > 1e-9), right=frozen(np.sin(rays[:, 2]) < -1e-9),
+    )
 
 
 # --------------------------------------------------------------------------- replay
-def replay_perception(trace: Any, samples: Any, *, run: int = 0, robot: int = 0) -> Perception:
+class ReplayedPerception:
+    """What a ``gtg_ao_fw`` robot perceived at recorded samples: its laws evaluated there.
+
+    Attributes
+    ----------
+    controller : GtgAoFw
+    ctx : Context
+        The samples as ``s`` robots: recorded poses and controller states, re-measured readings.
+    """
+
+    def __init__(self, controller: GtgAoFw, ctx: Context):
+        self.controller = controller
+        self.ctx = ctx
+
+    @property
+    def gains(self) -> GtgAoFwGains:
+        return self.controller.gains
+
+    @property
+    def z(self) -> np.ndarray:
+        """Controller states ``(s, nz)``."""
+        return self.ctx.z
+
+    def evaluate(self, fn: Any) -> np.ndarray:
+        """A law of ``(x, z, y, p)`` at the samples, its first value ``(s,)``."""
+        return self.controller.evaluate(fn, self.ctx)[:, 0]
+
+    @property
+    def delta(self) -> np.ndarray:
+        """Smallest reading (s,)."""
+        return self.evaluate(smallest_reading)
+
+    @property
+    def goal_distance(self) -> np.ndarray:
+        """``||x_g - p||`` (s,)."""
+        return self.evaluate(goal_distance)
+
+    @property
+    def shot(self) -> np.ndarray:
+        """``<unit u_AO, unit u_GTG>`` (s,)."""
+        return self.evaluate(shot_detail)
+
+    @property
+    def blocking(self) -> np.ndarray:
+        """The obstacle in the way (s,), bool."""
+        return self.evaluate(blocking) > 0
+
+
+def replay_perception(trace: Any, samples: Any, *, run: int = 0, robot: int = 0) -> ReplayedPerception:
     """What a ``gtg_ao_fw`` robot perceived at recorded samples of a trace (re-measured).
 
     The readings are measured again at the recorded poses (other robots' bodies included), with
@@ -1047,8 +1050,8 @@ def replay_perception(trace: Any, samples: Any, *, run: int = 0, robot: int = 0)
 
     Returns
     -------
-    Perception
-        For ``s`` "robots" (the samples), with ``ctrl`` the rebuilt controller.
+    ReplayedPerception
+        For ``s`` "robots" (the samples).
     """
     from hybridnav.scenario import build_groups, build_world
 
@@ -1060,7 +1063,6 @@ def replay_perception(trace: Any, samples: Any, *, run: int = 0, robot: int = 0)
     ctrl = group.controller
     if not isinstance(ctrl, GtgAoFw):
         raise TypeError(f"robot {name!r} does not run gtg_ao_fw (its controller is {ctrl.type!r})")
-    ring = group.sensors[ctrl.sensor]
     k = np.asarray(samples, dtype=np.intp).reshape(-1)
     x = trace.pose[run, robot, k]
     z = np.array(trace.controller_state[robot][run, k], dtype=float)
@@ -1070,7 +1072,7 @@ def replay_perception(trace: Any, samples: Any, *, run: int = 0, robot: int = 0)
         discs = np.concatenate([trace.pose[run, :, k, :2].transpose(1, 0, 2),
                                 np.broadcast_to(radii, (k.size, radii.size))[..., None]], axis=2)
         discs[:, robot, 2] = 0.0
-    ranges = ring.measure(x, world, discs=discs)
-    ctx = Context(t=math.nan, x=x, z=z, ranges={ctrl.sensor: ranges}, ray_poses={ctrl.sensor: ring.ray_poses(x)},
-                  world=world, index=np.zeros(k.size, np.intp))
-    return ctrl.perceive(ctx)
+    ranges = ctrl.ring.measure(x, world, discs=discs)
+    ctx = Context(t=math.nan, x=x, z=z, ranges={ctrl.sensors[0]: ranges},
+                  ray_poses={ctrl.sensors[0]: ctrl.ring.ray_poses(x)}, world=world, index=np.zeros(k.size, np.intp))
+    return ReplayedPerception(ctrl, ctx)

@@ -146,8 +146,8 @@ def follow_wall_exits(trace: Any, *, run: int = 0, robot: int = 0) -> list[dict[
         return []
     samples = [int(np.argmin(np.abs(trace.t - e.t))) for e in events]
     seen = replay_perception(trace, samples, run=run, robot=robot)
-    gains = seen.ctrl.gains
-    d_tau = seen.ctx.z[:, 2]
+    gains = seen.gains
+    d_tau = seen.z[:, 2]
     out = []
     for i, e in enumerate(events):
         out.append({"t": e.t, "distance": float(seen.goal_distance[i]), "d_tau": float(d_tau[i]),
@@ -169,7 +169,7 @@ def blend_weights(trace: Any, *, run: int = 0, robot: int = 0) -> np.ndarray:
     if samples.size == 0:
         return np.zeros(0)
     seen = replay_perception(trace, samples, run=run, robot=robot)
-    return blend_weight(seen.delta, seen.ctrl.gains.beta)
+    return blend_weight(seen.delta, seen.gains.beta)
 
 
 def _navigation_checks(trace: Any) -> tuple[dict[str, Any], list[dict[str, Any]], np.ndarray]:

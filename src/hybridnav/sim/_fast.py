@@ -188,25 +188,29 @@ def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STAT
     wrapped = np.flatnonzero(M[:, _M["wrapped"]] > 0)
     if S > 1 and wrapped.size:  # theta is continuous as integrated; a recorded jump of pi or more is unwrapped
         pose[wrapped, 0, :, 2] = np.unwrap(pose[wrapped, 0, :, 2], axis=-1)
-    # events, in the engine's order: by time, then run
+    # events, in the engine's order: by time, then jump round of the instant, transition and run
     labels = definition.key_label
     keyed = [mode.lyapunov_key is not None for mode in definition.all_modes]  # a mode without keys: ""
-    out_events: list[tuple[float, int, int, Event]] = []
+    out_events: list[tuple[float, int, int, int, Event]] = []
     violations: dict[int, list[dict[str, Any]]] = {}
     transitions = definition.all_transitions
+    last_step: dict[int, tuple[int, int]] = {}  # robot: (step of its last event, jump round there)
     for i, rec, prev in events:
         for j, row in enumerate(rec.tolist()):
             step, ti, src, dst, v_in, key = row[:6]
+            seen_step, seen_round = last_step.get(i, (-1, -1))
+            jump_round = seen_round + 1 if int(step) == seen_step else 0
+            last_step[i] = (int(step), jump_round)
             tr = transitions[int(ti)]
             t = round(int(step) * dt, 12)
             detail = tr.format_detail({name: row[6 + f] for f, (name, _) in enumerate(tr.detail)}, ctrl.labels)
             key_text = labels(key, ctrl.labels) if labels is not None and keyed[int(dst)] else ""
             ev = Event(i, t, robot, names[int(src)], names[int(dst)], tr.reason, detail, v_in, key_text)
-            out_events.append((t, i, len(out_events), ev))
+            out_events.append((t, jump_round, int(ti), i, ev))
             if prev[j] == prev[j]:
                 violations.setdefault(i, []).append(
                     {"t": t, "mode": names[int(dst)], "key": key_text, "previous": float(prev[j]), "value": v_in})
-    out_events.sort(key=lambda e: (e[0], e[1], e[2]))
+    out_events.sort(key=lambda e: e[:4])
     failures: list[dict[str, Any] | None] = [None] * runs
     stop_reason: list[str | None] = []
     for i in range(runs):
