@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from hybridnav.controllers import CONTROLLERS
 from hybridnav.laws import scalar_xp
-from hybridnav.testing import check_controller, check_lowerings, example_parameters
+from hybridnav.testing import check_controller, check_lowerings, example_parameters, example_readings
 
 DEFINED = sorted(t for t, cls in CONTROLLERS.items() if getattr(cls, "definition", None) is not None)
 PARAMS = {t: example_parameters(t) for t in DEFINED}
@@ -40,7 +40,8 @@ def test_lowerings_agree_on_drawn_states(rows, controller_type) -> None:
     definition = CONTROLLERS[controller_type].definition
     x = np.array(rows, dtype=float)
     z = np.zeros((x.shape[0], definition.nz))
-    check_lowerings(definition, PARAMS[controller_type], x, z, namespaces=[scalar_xp])
+    check_lowerings(definition, PARAMS[controller_type], x, z, ranges=example_readings(controller_type, x.shape[0]),
+                    namespaces=[scalar_xp])
 
 
 def _mutated(**functions) -> types.SimpleNamespace:

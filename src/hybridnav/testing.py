@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["check_controller", "check_lowerings", "check_robot", "check_scenario", "example_parameters",
-           "example_scenario"]
+           "example_readings", "example_scenario"]
 
 
 def check_robot(model: Any, *, n: int = 7, seed: int = 0) -> None:
@@ -295,6 +295,18 @@ def example_parameters(controller_type: str) -> Any:
 
     cls = controller_config_class(controller_type)
     return _built_group(example_scenario(controller_type, cls.examples[0])).controller.params
+
+
+def example_readings(controller_type: str, n: int, seed: int = 0) -> np.ndarray | None:
+    """``(n, K)`` range-ring readings drawn for a type's first example (``None`` if it reads no
+    ring): as :func:`check_controller` draws them."""
+    from hybridnav.controllers import controller_config_class
+
+    cls = controller_config_class(controller_type)
+    group = _built_group(example_scenario(controller_type, cls.examples[0]))
+    if not group.controller.sensors:
+        return None
+    return _sampled_readings(group.sensors[group.controller.sensors[0]], n, np.random.default_rng(seed))
 
 
 def _built_group(scenario: Any) -> Any:

@@ -88,7 +88,7 @@ from hybridnav.controllers.pid import PID, PIDGains, pid_output, turn_rate_limit
 from hybridnav.errors import ScenarioError
 from hybridnav.fields import NonNegativeFloat, PositiveFloat, StrictModel
 from hybridnav.hybrid import Context, DefinedController
-from hybridnav.laws import RANGE_RING, Definition, ModeDef, TransitionDef, law, xp
+from hybridnav.laws import RANGE_RING, Definition, ModeDef, TransitionDef, law, shared_law, xp
 
 __all__ = [
     "GO_TO_GOAL",
@@ -211,7 +211,7 @@ def goal_distance(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     return xp.sqrt(ex * ex + ey * ey)
 
 
-@law
+@shared_law
 def go_to_goal_input(x: Any, p: GtgAoFwParams) -> tuple[Any, Any]:
     """``u_GTG = v0 (1 - exp(-a ||e||^2)) e / ||e||``, ``e = x_g - p``."""
     px, py = regulated_point(x, p)
@@ -232,7 +232,7 @@ def reading_point(x: Any, y: Any, p: GtgAoFwParams, k: int) -> tuple[Any, Any]:
             x[1] + s * p.ray_x[k] + c * p.ray_y[k] + r * (s * p.ray_cos[k] + c * p.ray_sin[k]))
 
 
-@law
+@shared_law
 def sensor_summary(x: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
     """What the modes and guards read of the ring, in one pass over the rays.
 
@@ -269,7 +269,7 @@ def sensor_summary(x: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
     return delta, nearest, pushing, total_x, total_y
 
 
-@law
+@shared_law
 def avoid_obstacle_input(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, Any]:
     """``u_AO``: along the weighted pushes of the sensed points with the size of the nearest
     one's push, ``c_ao / (d_min^2 + eps_ao)``; where no sensed point pushes, the push of the

@@ -101,7 +101,10 @@ class DefinedController(Controller):
         return y
 
     def _args(self, ctx: Context) -> tuple[Any, Any, Any, Any]:
-        return ctx.x.T, ctx.z.T, self.perceive(ctx), self.params
+        columns = ctx.memo.get("columns")  # the same objects for every law on this context (shared laws)
+        if columns is None:
+            columns = ctx.memo["columns"] = (ctx.x.T, ctx.z.T)
+        return columns[0], columns[1], self.perceive(ctx), self.params
 
     def evaluate(self, fn: Any, ctx: Context) -> np.ndarray:
         """A law on the context's robots, as an array ``(n, k)``."""
