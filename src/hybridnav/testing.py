@@ -91,6 +91,9 @@ def _parts(definition: Any) -> list[tuple[str, Any]]:
             fn = getattr(mode, kind)
             if fn is not None:
                 parts.append((f"mode {mode.name!r} {kind}", fn))
+    for stage in definition.perception:
+        if stage.derive is not None:
+            parts.append((f"derived stage {stage.name!r}", stage.derive))
     for tr in definition.all_transitions:
         parts.append((f"transition {tr.reason!r} margin", tr.margin))
         if tr.reset is not None:
@@ -105,14 +108,28 @@ def _as_rows(value: Any, n: int) -> np.ndarray:
     return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values], axis=1)
 
 
-def _perception(definition: Any, t: np.ndarray, ranges: np.ndarray | None, row: int | None = None) -> Any:
-    """The laws' ``y`` of the sampled rows on NumPy (``row`` None) or of one row lowered to scalars."""
+def _perception(definition: Any, x: np.ndarray, params: Any, t: np.ndarray, ranges: np.ndarray | None) -> Any:
+    """The laws' ``y`` of the sampled states ``x (n, nx)`` on NumPy (derived stages evaluated)."""
     from hybridnav.laws import RANGE_RING, TIME
 
-    if row is None:
-        return definition.perceived({TIME.name: t, RANGE_RING.name: None if ranges is None else ranges.T})
-    return definition.perceived({TIME.name: float(t[row]),
-                                 RANGE_RING.name: None if ranges is None else np.ascontiguousarray(ranges[row])})
+    return definition.perceived({TIME.name: t, RANGE_RING.name: None if ranges is None else ranges.T}, x.T, params)
+
+
+def _row(y: Any, i: int) -> Any:
+    """Row ``i`` of a NumPy ``y`` as the scalar lowerings take it: floats, tuples of floats, and
+    the ring's readings as an array ``(K,)``."""
+    if y is None:
+        return None
+
+    def item(value: Any) -> Any:
+        if isinstance(value, tuple):
+            return tuple(item(v) for v in value)
+        array = np.asarray(value, dtype=float)
+        if array.ndim == 2:  # (K, n) readings
+            return np.ascontiguousarray(array[:, i])
+        return float(array) if array.ndim == 0 else float(array[i])
+
+    return type(y)(*(item(v) for v in y))
 
 
 def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, *, t: np.ndarray | None = None,
@@ -150,7 +167,7 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
             pass
     n = x.shape[0]
     t = np.zeros(n) if t is None else np.asarray(t, dtype=float)
-    y = _perception(definition, t, ranges)
+    y = _perception(definition, x, params, t, ranges)
     for label, fn in _parts(definition):
         reference = _as_rows(fn(x.T, z.T, y, params), n)
         if label.endswith("margin"):
@@ -160,8 +177,7 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
         for ns in namespaces:
             low = lower(fn, ns, compile=_numba_compile if getattr(ns, "name", "") == "numba" else None)
             for i in range(n):
-                row = _as_rows(low(tuple(x[i].tolist()), tuple(z[i].tolist()), _perception(definition, t, ranges, i),
-                                   params), 1)[0]
+                row = _as_rows(low(tuple(x[i].tolist()), tuple(z[i].tolist()), _row(y, i), params), 1)[0]
                 ref = reference[i]
                 if row.shape != ref.shape:
                     raise AssertionError(f"{definition.type}: {label}: {ns.name} lowering returns {row.size} "
@@ -187,8 +203,8 @@ def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray,
     opposite margin sign, down to neighbouring doubles (at time 0, with the readings of the
     state the margin holds at). Returns their ``x``, ``z`` and readings."""
     n = x.shape[0]
-    m_all = {id(tr): _as_rows(tr.margin(x.T, z.T, _perception(definition, np.zeros(n), ranges), params), n)[:, 0]
-             for tr in definition.all_transitions}
+    y = _perception(definition, x, params, np.zeros(n), ranges)
+    m_all = {id(tr): _as_rows(tr.margin(x.T, z.T, y, params), n)[:, 0] for tr in definition.all_transitions}
     out_x, out_z, out_r = [], [], []
     for tr in definition.all_transitions:
         m = m_all[id(tr)]
@@ -196,10 +212,10 @@ def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray,
         for a, b in list(zip(pos, neg))[:3]:
             xa, xb, za, zb = x[a].copy(), x[b].copy(), z[a].copy(), z[b].copy()
             readings = None if ranges is None else ranges[a:a + 1]
-            y = _perception(definition, np.zeros(1), readings)
             for _ in range(80):
                 xm, zm = (xa + xb) / 2, (za + zb) / 2
-                mm = float(_as_rows(tr.margin(xm[:, None], zm[:, None], y, params), 1)[0, 0])
+                ym = _perception(definition, xm[None, :], params, np.zeros(1), readings)
+                mm = float(_as_rows(tr.margin(xm[:, None], zm[:, None], ym, params), 1)[0, 0])
                 if mm >= 0:
                     xa, za = xm, zm
                 else:

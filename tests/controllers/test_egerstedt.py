@@ -35,7 +35,7 @@ from hybridnav.controllers.egerstedt import (
 from hybridnav.data import scenario_path
 from hybridnav.errors import ScenarioError
 from hybridnav.hybrid import AT_GOAL, Context
-from hybridnav.laws import RANGE_RING, TIME
+from hybridnav.laws import RANGE_RING
 from hybridnav.reproduce.p002 import blend_weights, follow_wall_exits
 from hybridnav.scenario import build_groups, build_world, load_scenario, scenario_from_dict
 from hybridnav.sim import simulate
@@ -97,11 +97,12 @@ def _seen(ctrl, x: np.ndarray, ranges: np.ndarray, z: np.ndarray) -> dict:
             "goal_distance": _norm(ctrl.goal - p), "delta": ranges.min(axis=1)}
 
 
-def _y(ranges: np.ndarray):
-    """The laws' perception of readings ``(n, K)`` (NumPy: ``y.ranges`` is ``(K, n)``)."""
+def _y(x: np.ndarray, ranges: np.ndarray, params):
+    """The laws' perception of robots ``x (n, 3)`` with readings ``(n, K)`` (NumPy: ``y.ranges``
+    is ``(K, n)``; the ring's summary derived)."""
     from hybridnav.controllers.egerstedt import GTG_AO_FW
 
-    return GTG_AO_FW.perceived({RANGE_RING.name: ranges.T, TIME.name: 0.0})
+    return GTG_AO_FW.perceived({RANGE_RING.name: ranges.T}, x.T, params)
 
 
 # ----------------------------------------------------------------------------- contexts
@@ -146,15 +147,16 @@ def test_the_sensor_summary_and_avoid_obstacle_equal_the_reference(built):
     z[:, 3:5] = x[:, :2] + rng.uniform(-0.3, 0.3, (200, 2))
     ref = _seen(ctrl, x, ranges, z)
     assert 0 < ref["sensed"].any(axis=1).sum() < 200  # some robots sense something, some do not
-    delta, nearest, pushing, _, _ = sensor_summary(x.T, _y(ranges), ctrl.params)
+    delta, nearest, pushing, _, _ = sensor_summary(x.T, None, _y(x, ranges, ctrl.params), ctrl.params)
     np.testing.assert_array_equal(delta, ref["delta"])
     np.testing.assert_allclose(np.where(ref["sensed"].any(axis=1), nearest, 0.0),
                                np.where(ref["sensed"].any(axis=1), ref["obstacle"], 0.0), rtol=1e-12)
     assert np.array_equal(np.isfinite(pushing), ref["sensed"].any(axis=1))
-    u_ao = np.column_stack(avoid_obstacle_input(x.T, z.T, _y(ranges), ctrl.params))
+    y = _y(x, ranges, ctrl.params)
+    u_ao = np.column_stack(avoid_obstacle_input(x.T, z.T, y, ctrl.params))
     np.testing.assert_allclose(u_ao, ref["u_ao"], rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(clear_shot(x.T, z.T, _y(ranges), ctrl.params), ref["shot"], rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(obstacle_distance(x.T, z.T, _y(ranges), ctrl.params), ref["obstacle"], rtol=1e-12)
+    np.testing.assert_allclose(clear_shot(x.T, z.T, y, ctrl.params), ref["shot"], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(obstacle_distance(x.T, z.T, y, ctrl.params), ref["obstacle"], rtol=1e-12)
 
 
 def test_avoid_obstacle_size_is_the_nearest_push(built):
@@ -171,11 +173,11 @@ def test_avoid_obstacle_size_is_the_nearest_push(built):
         along = ox * np.cos(angle) + oy * np.sin(angle)
         ranges[0, k] = -along + np.sqrt(along ** 2 - (ox ** 2 + oy ** 2 - d ** 2))
     z = np.zeros((1, ctrl.nz))
-    ux, uy = avoid_obstacle_input(x.T, z.T, _y(ranges), p)
+    ux, uy = avoid_obstacle_input(x.T, z.T, _y(x, ranges, p), p)
     assert np.hypot(ux, uy)[0] == pytest.approx(0.002 / (0.04 + 0.01))
     nothing = np.array(ring.max_range, dtype=float)[None, :]
     z[0, 3:5] = [0.0, -0.1]
-    ux, uy = avoid_obstacle_input(x.T, z.T, _y(nothing), p)
+    ux, uy = avoid_obstacle_input(x.T, z.T, _y(x, nothing, p), p)
     np.testing.assert_allclose([ux[0], uy[0]], [0.0, 0.002 / (0.01 + 0.01)])
 
 
@@ -214,7 +216,7 @@ def test_wall_estimate_line_point_and_memory(built):
     ranges[1, left[0]] = ranges[0, left[0]]
     z = np.zeros((3, ctrl.nz))
     z[:, 3:5] = [0.0, -0.4]
-    nx, ny, distance, count, _, _ = wall_estimate(x.T, z.T, _y(ranges), ctrl.params, 1.0)
+    nx, ny, distance, count, _, _ = wall_estimate(x.T, z.T, _y(x, ranges, ctrl.params), ctrl.params, 1.0)
     assert count.tolist() == [2.0, 1.0, 0.0]
     np.testing.assert_allclose([nx[0], ny[0], distance[0]], [-1.0, 0.0, 0.2], atol=1e-12)  # the perpendicular foot
     point = ring.hit_points(x[1:2], ranges[1:2])[0, left[0]]

@@ -88,7 +88,7 @@ from hybridnav.controllers.pid import PID, PIDGains, pid_output, turn_rate_limit
 from hybridnav.errors import ScenarioError
 from hybridnav.fields import NonNegativeFloat, PositiveFloat, StrictModel
 from hybridnav.hybrid import Context, DefinedController
-from hybridnav.laws import RANGE_RING, Definition, ModeDef, TransitionDef, law, shared_law, xp
+from hybridnav.laws import RANGE_RING, Definition, ModeDef, Stage, TransitionDef, law, xp
 
 __all__ = [
     "GO_TO_GOAL",
@@ -103,6 +103,7 @@ __all__ = [
     "GtgAoFwParams",
     "GtgAoFw",
     "gtg_ao_fw_params",
+    "RING_SUMMARY",
     "sensor_summary",
     "go_to_goal_input",
     "avoid_obstacle_input",
@@ -211,7 +212,7 @@ def goal_distance(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     return xp.sqrt(ex * ex + ey * ey)
 
 
-@shared_law
+@law
 def go_to_goal_input(x: Any, p: GtgAoFwParams) -> tuple[Any, Any]:
     """``u_GTG = v0 (1 - exp(-a ||e||^2)) e / ||e||``, ``e = x_g - p``."""
     px, py = regulated_point(x, p)
@@ -223,18 +224,18 @@ def go_to_goal_input(x: Any, p: GtgAoFwParams) -> tuple[Any, Any]:
 
 
 @law
-def reading_point(x: Any, y: Any, p: GtgAoFwParams, k: int) -> tuple[Any, Any]:
-    """World-frame point of reading ``k``: the ray origin plus the range along the ray."""
-    c = xp.cos(x[2])
-    s = xp.sin(x[2])
+def reading_point(x: Any, y: Any, p: GtgAoFwParams, k: int, c: Any, s: Any) -> tuple[Any, Any]:
+    """World-frame point of reading ``k``: the ray origin plus the range along the ray (``c, s``:
+    the cosine and sine of the heading)."""
     r = y.ranges[k]
     return (x[0] + c * p.ray_x[k] - s * p.ray_y[k] + r * (c * p.ray_cos[k] - s * p.ray_sin[k]),
             x[1] + s * p.ray_x[k] + c * p.ray_y[k] + r * (s * p.ray_cos[k] + c * p.ray_sin[k]))
 
 
-@shared_law
-def sensor_summary(x: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
-    """What the modes and guards read of the ring, in one pass over the rays.
+@law
+def sensor_summary(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
+    """What the modes and guards read of the ring, in one pass over the rays: the derived stage
+    :data:`RING_SUMMARY` (``y.seen``), computed once per evaluation point.
 
     Returns
     -------
@@ -269,13 +270,18 @@ def sensor_summary(x: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
     return delta, nearest, pushing, total_x, total_y
 
 
-@shared_law
+#: The derived perception stage of the ring's summary: ``y.seen = (delta, nearest, pushing,
+#: total_x, total_y)`` (see :func:`sensor_summary`).
+RING_SUMMARY = Stage("ring_summary", "seen", derive=sensor_summary)
+
+
+@law
 def avoid_obstacle_input(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, Any]:
     """``u_AO``: along the weighted pushes of the sensed points with the size of the nearest
     one's push, ``c_ao / (d_min^2 + eps_ao)``; where no sensed point pushes, the push of the
     remembered wall point."""
     px, py = regulated_point(x, p)
-    _, _, pushing, total_x, total_y = sensor_summary(x, y, p)
+    _, _, pushing, total_x, total_y = y.seen
     sensed = pushing < xp.inf
     ex = px - z[_WX]
     ey = py - z[_WY]
@@ -302,7 +308,7 @@ def obstacle_distance(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     """Distance from ``p`` to the nearest sensed point, or to the remembered point when nothing
     is sensed."""
     px, py = regulated_point(x, p)
-    nearest = sensor_summary(x, y, p)[1]
+    nearest = y.seen[1]
     ox = px - z[_WX]
     oy = py - z[_WY]
     return xp.where(nearest < xp.inf, nearest, xp.sqrt(ox * ox + oy * oy))
@@ -344,6 +350,8 @@ def nearest_reading(x: Any, y: Any, p: GtgAoFwParams, side: float, on_wall: floa
 
     Returns ``count, x1, y1, x2, y2`` (the points are 0 where there are fewer)."""
     px, py = regulated_point(x, p)
+    c = xp.cos(x[2])
+    s = xp.sin(x[2])
     count = 0.0 * px
     r1 = xp.inf + 0.0 * px
     r2 = xp.inf + 0.0 * px
@@ -353,7 +361,7 @@ def nearest_reading(x: Any, y: Any, p: GtgAoFwParams, side: float, on_wall: floa
     y2 = 0.0 * px
     for k in range(len(p.max_range)):
         r = y.ranges[k]
-        qx, qy = reading_point(x, y, p, k)
+        qx, qy = reading_point(x, y, p, k, c, s)
         dx = qx - px
         dy = qy - py
         on_side = xp.where(side > 0.0, p.left[k], xp.where(side < 0.0, p.right[k], 1.0)) > 0.0
@@ -452,7 +460,7 @@ def blended_flow(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
     """``u = sigma u_GTG + (1 - sigma) u_AO``."""
     ax, ay = avoid_obstacle_input(x, z, y, p)
     gx, gy = go_to_goal_input(x, p)
-    sigma = blend_weight(sensor_summary(x, y, p)[0], p.beta)
+    sigma = blend_weight(y.seen[0], p.beta)
     count, qx, qy, _, _ = nearest_reading(x, y, p, 0.0, 0.0)
     wx, wy = memory_rate(z, p, count, qx, qy)
     return unicycle(x, z, p, sigma * gx + (1.0 - sigma) * ax, sigma * gy + (1.0 - sigma) * ay, wx, wy)
@@ -495,13 +503,13 @@ def initial_memory(x: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
 @law
 def unsafe_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     """``Delta < d_unsafe``."""
-    return strictly(p.d_unsafe - sensor_summary(x, y, p)[0])
+    return strictly(p.d_unsafe - y.seen[0])
 
 
 @law
 def cleared_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     """``Delta > d_at_obstacle``."""
-    return strictly(sensor_summary(x, y, p)[0] - p.d_at_obstacle)
+    return strictly(y.seen[0] - p.d_at_obstacle)
 
 
 @law
@@ -513,14 +521,14 @@ def goal_closer_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
 @law
 def safe_goal_closer_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     """``Delta >= d_safe`` and the goal nearer than the obstacle."""
-    return xp.minimum(sensor_summary(x, y, p)[0] - p.d_safe, goal_closer_margin(x, z, y, p))
+    return xp.minimum(y.seen[0] - p.d_safe, goal_closer_margin(x, z, y, p))
 
 
 @law
 def safe_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams, clockwise: float) -> Any:
     """``d_safe <= Delta <= d_at_obstacle`` and the episode's side (the direction rule if it has
     none yet) is ``clockwise`` (1) or counter-clockwise (0)."""
-    delta = sensor_summary(x, y, p)[0]
+    delta = y.seen[0]
     side = z[_SIDE]
     cw = xp.where(side == 0.0, clockwise_preferred(x, z, y, p), side < 0.0)
     way = xp.where(clockwise > 0.0, cw, negated(cw))
@@ -542,7 +550,7 @@ def at_obstacle_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams, clockwise: floa
     """``Delta <= d_at_obstacle``, no clear shot (``shot <= 0``), the obstacle in the way, and
     the wall direction (the episode's side when rejoining the wall just left, otherwise the
     direction rule) is ``clockwise`` (1) or counter-clockwise (0)."""
-    delta = sensor_summary(x, y, p)[0]
+    delta = y.seen[0]
     side = z[_SIDE]
     cw = xp.where((rejoining(x, z, y, p) > 0.0) & (side != 0.0), side < 0.0, clockwise_preferred(x, z, y, p))
     way = xp.where(clockwise > 0.0, cw, negated(cw))
@@ -594,7 +602,7 @@ def progress_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
 @law
 def sensed_blocking_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     """``Delta < d_blend`` and the obstacle in the way."""
-    return xp.minimum(strictly(p.d_blend - sensor_summary(x, y, p)[0]), holds(blocking(x, z, y, p)))
+    return xp.minimum(strictly(p.d_blend - y.seen[0]), holds(blocking(x, z, y, p)))
 
 
 @law
@@ -604,7 +612,7 @@ def nothing_sensed_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     wx = px - z[_WX]
     wy = py - z[_WY]
     gone = strictly(xp.sqrt(wx * wx + wy * wy) - p.d_wall_max)
-    return xp.minimum(gone, holds(negated(sensor_summary(x, y, p)[1] < xp.inf)))
+    return xp.minimum(gone, holds(negated(y.seen[1] < xp.inf)))
 
 
 # ------------------------------------------------------------------ resets (before the jump)
@@ -671,7 +679,7 @@ def reset_at_obstacle_ccw(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any
 # ------------------------------------------------------------------ event details
 @law
 def smallest_reading(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
-    return sensor_summary(x, y, p)[0]
+    return y.seen[0]
 
 
 @law
@@ -923,7 +931,7 @@ def _make_definition(blending: bool) -> Definition:
                      "exit_y"),
         initial_state=initial_memory,
         goal_error=goal_distance,
-        perception=(RANGE_RING,),
+        perception=(RANGE_RING, RING_SUMMARY),
     )
 
 

@@ -74,6 +74,8 @@ class DefinedController(Controller):
         self._stages: tuple[tuple[str, Any], ...] = ()
         stages = []
         for stage in definition.perception:
+            if stage.derive is not None:  # evaluated from the others (Definition.perceived)
+                continue
             fn = given.pop(stage.name, None)
             if fn is None:
                 builtin = STAGES.get(stage.name)
@@ -92,19 +94,18 @@ class DefinedController(Controller):
 
     # ------------------------------------------------------------------ law evaluation
     def perceive(self, ctx: Context) -> Any:
-        """The laws' ``y`` for the robots of ``ctx`` (``None`` without stages), once per context."""
-        if not self._stages:
+        """The laws' ``y`` for the robots of ``ctx`` (``None`` without stages), once per context
+        (derived stages included)."""
+        if self.definition.perception_type is None:
             return None
         y = ctx.memo.get("perception")
         if y is None:
-            y = ctx.memo["perception"] = self.definition.perceived({name: fn(ctx) for name, fn in self._stages})
+            y = ctx.memo["perception"] = self.definition.perceived(
+                {name: fn(ctx) for name, fn in self._stages}, ctx.x.T, self.params)
         return y
 
     def _args(self, ctx: Context) -> tuple[Any, Any, Any, Any]:
-        columns = ctx.memo.get("columns")  # the same objects for every law on this context (shared laws)
-        if columns is None:
-            columns = ctx.memo["columns"] = (ctx.x.T, ctx.z.T)
-        return columns[0], columns[1], self.perceive(ctx), self.params
+        return ctx.x.T, ctx.z.T, self.perceive(ctx), self.params
 
     def evaluate(self, fn: Any, ctx: Context) -> np.ndarray:
         """A law on the context's robots, as an array ``(n, k)``."""

@@ -16,7 +16,7 @@ verifier: :func:`lower` rebinds ``xp``.
 """
 
 from hybridnav.laws._definition import AT_GOAL, RANGE_RING, TIME, Definition, ModeDef, NoParameters, Stage, TransitionDef
-from hybridnav.laws._lower import is_law, law, lower, shared_law
+from hybridnav.laws._lower import is_law, law, lower
 from hybridnav.laws._namespaces import numba_xp, numpy_xp, scalar_xp
 
 #: The namespace laws see when called directly: NumPy.
@@ -37,6 +37,5 @@ __all__ = [
     "numba_xp",
     "numpy_xp",
     "scalar_xp",
-    "shared_law",
     "xp",
 ]

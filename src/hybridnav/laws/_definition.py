@@ -36,10 +36,17 @@ class Stage:
         Identifier of the stage (how lowerings and engines recognise it).
     field : str
         The attribute of ``y`` the laws read.
+    derive : law or None
+        A *derived* stage (e.g. a summary of the readings that several laws read):
+        ``derive(x, z, y, p) -> value`` (a number or a tuple of them) from the state and the
+        measured stages, evaluated once per evaluation point by every lowering (``z`` is ``None``:
+        a derived stage must not read the controller state, which jumps change at one point).
+        ``None``: a measured stage (the engine or the generated loop supplies its value).
     """
 
     name: str
     field: str
+    derive: Callable[..., Any] | None = None
 
 
 #: The time (s) at which a law is evaluated (the integrator's stage time inside a step): ``y.t``.
@@ -143,7 +150,8 @@ class Definition:
         ``n_keys(p) -> int``: how many Lyapunov keys there are (key numbers ``0 .. n-1``; default 1).
     perception : tuple of Stage
         Declared perception stages (empty: the laws read only ``x``, ``z`` and ``p`` and ``y`` is
-        ``None``; otherwise ``y`` is a :attr:`perception_type` with one field per stage).
+        ``None``; otherwise ``y`` is a :attr:`perception_type` with one field per stage), the
+        derived ones last (they read a :attr:`measured_type` of the others).
     key_label : callable or None
         ``key_label(k, labels) -> str``: the text of a Lyapunov key number (default ``""``;
         ``labels``: the controller's names of indices, e.g. obstacle ids).
@@ -162,6 +170,7 @@ class Definition:
     all_modes: tuple[ModeDef, ...] = field(init=False, repr=False)
     all_transitions: tuple[TransitionDef, ...] = field(init=False, repr=False)
     perception_type: Any = field(init=False, repr=False)
+    measured_type: Any = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         modes = tuple(self.modes)
@@ -183,13 +192,29 @@ class Definition:
             raise ValueError(f"{self.type}: perception stages share a field: {fields}")
         object.__setattr__(self, "all_modes", modes)
         object.__setattr__(self, "all_transitions", transitions)
+        derived = [i for i, stage in enumerate(self.perception) if stage.derive is not None]
+        if derived and any(stage.derive is None for stage in self.perception[derived[0]:]):
+            raise ValueError(f"{self.type}: derived perception stages must come after the measured ones")
+        measured = tuple(stage.field for stage in self.perception if stage.derive is None)
         object.__setattr__(self, "perception_type", _perception_type(self.type, tuple(fields)) if fields else None)
+        object.__setattr__(self, "measured_type", _perception_type(self.type, measured) if measured else None)
 
-    def perceived(self, values: dict[str, Any]) -> Any:
-        """``y`` from the value of each stage (by stage name); ``None`` without stages."""
+    def perceived(self, values: dict[str, Any], x: Any = None, params: Any = None) -> Any:
+        """``y`` from the value of each measured stage (by stage name), the derived stages
+        evaluated (on NumPy) at the state columns ``x`` with ``params``; ``None`` without stages."""
         if self.perception_type is None:
             return None
-        return self.perception_type(*(values[stage.name] for stage in self.perception))
+        measured = self.measured_type(*(values[s.name] for s in self.perception if s.derive is None)) \
+            if self.measured_type is not None else None
+        out = []
+        for stage in self.perception:
+            if stage.derive is None:
+                out.append(values[stage.name])
+            else:
+                if x is None:
+                    raise ValueError(f"{self.type}: the derived stage {stage.name!r} needs the state")
+                out.append(stage.derive(x, None, measured, params))
+        return self.perception_type(*out)
 
     @property
     def mode_names(self) -> tuple[str, ...]:

@@ -16,13 +16,11 @@ namespace, and lowers every other law it calls the same way (so helpers are writ
 
 from __future__ import annotations
 
-import functools
 import types
-import weakref
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["law", "shared_law", "is_law", "lower"]
+__all__ = ["law", "is_law", "lower"]
 
 _MARK = "__hybridnav_law__"
 _CACHE: dict[tuple[int, str], Callable[..., Any]] = {}
@@ -32,33 +30,6 @@ def law(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Mark ``fn`` as a law: lowerable, and lowered along with any law that calls it."""
     setattr(fn, _MARK, True)
     return fn
-
-
-def shared_law(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Mark ``fn`` as a law that several laws read at one evaluation (e.g. a sensor summary).
-
-    Called on NumPy it is computed once per set of argument objects: the value is kept while its
-    first argument (the state columns ``x``, an array) lives and is returned again for the same
-    objects. Lowered, it is the plain law. Its arguments must not change in place (laws never
-    mutate their inputs)."""
-    law(fn)
-    memo: weakref.WeakKeyDictionary[Any, tuple[tuple[Any, ...], Any]] = weakref.WeakKeyDictionary()
-
-    @functools.wraps(fn)
-    def once(x: Any, *args: Any) -> Any:
-        try:
-            hit = memo.get(x)
-        except TypeError:  # not weakly referenceable (a tuple of floats): nothing to share
-            return fn(x, *args)
-        if hit is not None and len(hit[0]) == len(args) and all(a is b for a, b in zip(hit[0], args)):
-            return hit[1]
-        value = fn(x, *args)
-        memo[x] = (args, value)
-        return value
-
-    once.py_func = fn  # type: ignore[attr-defined]  # what lower() rebuilds
-    setattr(once, _MARK, True)
-    return once
 
 
 def is_law(obj: Any) -> bool:

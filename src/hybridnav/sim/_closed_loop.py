@@ -61,7 +61,8 @@ _EV_FIELDS = 6
 #: Length of the world tuple: ``circles, circle_owner`` and ``World._loop_arrays()``.
 _WORLD_ARRAYS = 11
 
-#: Perception stages the generated loop computes itself: the time, and the range ring (cast
+#: Measured perception stages the generated loop computes itself (derived stages it computes from
+#: them): the time, and the range ring (cast
 #: inside the loop at every state the laws are evaluated at; the ring tuple ``ring`` of the
 #: generated function is ``(body_rays (K, 3), body_directions (K, 2), max_range (K,), min_range,
 #: n_shape_edges)``).
@@ -108,18 +109,32 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
     n_details = max((len(t.detail) for t in transitions), default=0)
     leaves = definition.leaves_matrix()
     at_goal = definition.mode_names.index("at_goal") if "at_goal" in definition.mode_names else -1
-    unknown = [stage.name for stage in definition.perception if stage.name not in LOWERED_STAGES]
+    unknown = [st.name for st in definition.perception if st.derive is None and st.name not in LOWERED_STAGES]
     if unknown:
         raise ValueError(f"{definition.type}: the generated loop cannot perceive {unknown}")
     senses = RANGE_RING in definition.perception
+    derived = [stage for stage in definition.perception if stage.derive is not None]
+
+    def measured(time: str, readings: str) -> dict[str, str]:
+        return {TIME.name: time, RANGE_RING.name: readings}
 
     def y_at(time: str, readings: str = "YR") -> str:
         """The perception argument of a law evaluated at ``time`` with the ring's ``readings``
-        (an expression)."""
+        and the derived stages computed there (an expression)."""
         if definition.perception_type is None:
             return "None"
-        values = {TIME.name: time, RANGE_RING.name: readings}
+        values = {**measured(time, readings), **{st.name: f"{readings}D{j}" for j, st in enumerate(derived)}}
         return "Y(" + ", ".join(values[stage.name] for stage in definition.perception) + ")"
+
+    def point(xs: list[str], time: str, readings: str) -> str:
+        """At the state ``xs`` and ``time``: the ring's readings into the buffer ``readings``, then
+        the derived stages (``{readings}D{j}``), once for every law evaluated there."""
+        lines = [cast(xs, readings)] if senses else []
+        if derived:
+            base = ", ".join(measured(time, readings)[st.name] for st in definition.perception if st.derive is None)
+            lines += [f"{readings}D{j} = {_law_name('derive', j)}({_tuple(xs)}, None, YM({base}), p)"
+                      for j in range(len(derived))]
+        return "\n".join(lines)
 
     def cast(xs: list[str], into: str) -> str:
         """The ring's readings at the pose ``xs`` into the buffer ``into`` (nothing without a ring)."""
@@ -168,11 +183,11 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
         else:
             body = ""
             readings = "YR"
-            if stage > 1 and senses:  # stage 1 is at the step's start, whose readings YR holds
-                body = cast(xs, "YS") + "\n"
+            time = ("t", "t + dt / 2", "t + dt / 2", "t + dt")[stage - 1]
+            if stage > 1 and (senses or derived):  # stage 1 is at the step's start, which YR holds
+                body = point(xs, time, "YS") + "\n"
                 readings = "YS"
-            body += flow_block(xs, zs, ("uc0", "uc1"), zd, "", ("t", "t + dt / 2", "t + dt / 2", "t + dt")[stage - 1],
-                               readings)
+            body += flow_block(xs, zs, ("uc0", "uc1"), zd, "", time, readings)
         body += f"\nua0, ua1 = limit_law(uc0, uc1, up0, up1, dt, m)"
         body += f"\nd = derivative_law({_tuple(xs)}, ua0, ua1, m)"
         body += "".join(f"\nkx{stage}_{k} = d[{k}]" for k in range(nx))
@@ -376,7 +391,7 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
         *[f"    x{k} = 0.0 if x{k} != x{k} else min(max(x{k}, -1.7976931348623157e308), 1.7976931348623157e308)" for k in range(nx)],
         *[f"    z{j} = 0.0 if z{j} != z{j} else min(max(z{j}, -1.7976931348623157e308), 1.7976931348623157e308)" for j in range(nz)],
         "    break",
-        cast(X, "YR"),
+        point(X, "t", "YR"),
         end_of_step_block(""),
         f"if STATUS[i] == 0:\n    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)",
         clearance_block(False, ""),
@@ -417,8 +432,9 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
             "RSC = np.empty((5, n_rays))",
             "RNC = np.empty(world[0].shape[0], np.int64)",
             "RNL = np.empty(world[4].shape[0], np.int64)",
-            cast(X, "YR"),
         ])
+    if senses or derived:
+        buffers += "\n" + point(X, "t", "YR")
 
     metric_constants = "\n".join(f"{name.upper()} = {j}" for j, name in enumerate(METRICS))
     loop = "prange" if parallel else "range"
@@ -577,6 +593,9 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
             glb["swept_clearance_one"] = pure_python(_kernels.swept_clearance_one)
     if definition.perception_type is not None:
         glb["Y"] = definition.perception_type
+        glb["YM"] = definition.measured_type
+        for j, stage in enumerate(st for st in definition.perception if st.derive is not None):
+            glb[_law_name("derive", j)] = low(stage.derive)
     if RANGE_RING in definition.perception:
         from hybridnav.geometry import _kernels
 

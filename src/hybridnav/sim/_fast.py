@@ -46,7 +46,8 @@ def eligible(engine: Any) -> str | None:
     if not isinstance(ctrl, DefinedController):
         return f"controller {ctrl.type!r} has no definition"
     definition = ctrl.definition
-    if {stage.name for stage in definition.perception} - set(LOWERED_STAGES) or ctrl.leader is not None:
+    measured = {stage.name for stage in definition.perception if stage.derive is None}
+    if measured - set(LOWERED_STAGES) or ctrl.leader is not None:
         return "the controller perceives what the generated loop does not compute"
     rings = 1 if RANGE_RING in definition.perception else 0
     if len(ctrl.sensors) != rings:
