@@ -152,7 +152,7 @@ def _timed_batch(sc, starts: np.ndarray, barrier, results) -> None:
     from hybridnav.sim import simulate
 
     limit_threads(1)
-    simulate(sc, runs=8, initial_poses=starts[:8], record=False, on_failure="mark", duration=3 * DT)
+    simulate(sc, runs=8, initial_poses=starts[:8], record=False, on_failure="mark", duration=3 * DT, backend="compiled")
     barrier.wait()
     t = time.perf_counter()
     simulate(sc, runs=len(starts), initial_poses=starts, record=False, on_failure="mark")
@@ -200,7 +200,8 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray]:
     integrator, sampled = CONFIGURATIONS[name]
     sc = scenario(integrator, args.steps, sampled)
     starts = free_starts(sc, args.robots, np.random.default_rng(0))
-    simulate(sc, runs=8, initial_poses=starts[:8], record=False, on_failure="mark", duration=3 * DT)  # compile, warm
+    # compile (the generated loop, once per machine) and warm up; a tree without it takes the reference engine
+    simulate(sc, runs=8, initial_poses=starts[:8], record=False, on_failure="mark", duration=3 * DT, backend="compiled")
     numpy_unicycle(starts[:, 0], 2, integrator)
     t, cpu = time.perf_counter(), time.process_time()
     trace = simulate(sc, runs=args.robots, initial_poses=starts, record=False, on_failure="mark")

@@ -17,9 +17,20 @@ DEFINED = sorted(t for t, cls in CONTROLLERS.items() if getattr(cls, "definition
 PARAMS = {t: example_parameters(t) for t in DEFINED}
 
 
-@pytest.mark.parametrize("controller_type", DEFINED)
+#: Types with dozens of laws, each compiled on its own for the numba namespace (minutes): in the
+#: default suite against the Python lowering (their compiled loop has its own test), all of them slow.
+MANY_LAWS = {"gtg_ao_fw"}
+
+
+@pytest.mark.parametrize("controller_type", [
+    pytest.param(t, marks=pytest.mark.slow) if t in MANY_LAWS else t for t in DEFINED])
 def test_every_defined_controller_conforms(controller_type: str) -> None:
     check_controller(controller_type, compiled=False)
+
+
+@pytest.mark.parametrize("controller_type", sorted(MANY_LAWS))
+def test_controllers_with_many_laws_conform_in_python(controller_type: str) -> None:
+    check_controller(controller_type, compiled=False, namespaces=[scalar_xp])
 
 
 @pytest.mark.parametrize("controller_type", [
