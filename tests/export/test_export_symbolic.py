@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hybridnav.laws import lower
+from hybridnav.laws import TIME, lower
 from hybridnav.laws.symbolic import Expr, apply, const, evaluate, symbolic_xp, var
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -68,7 +68,7 @@ def _integrated(controller):
 
 
 def _time(definition, n, rng):
-    return rng.uniform(0.0, 20.0, n) if "time" in definition.perception else None
+    return rng.uniform(0.0, 20.0, n) if TIME in definition.perception else None
 
 
 def _laws(definition):
@@ -90,10 +90,10 @@ def test_symbolic_lowering_evaluates_as_numpy(controller):
     names_x, names_z = ("x", "y", "theta"), d.state_names
     env = {**dict(zip(names_x, x)), **dict(zip(names_z, z)), "t": t}
     xs, zs = tuple(var(n) for n in names_x), tuple(var(n) for n in names_z)
-    ys = var("t") if t is not None else None
+    ys = d.perceived({TIME.name: var("t")}) if t is not None else None
     checked = 0
     for label, fn in _laws(d):
-        expected = _tuple(fn(x, z, t, controller.params))
+        expected = _tuple(fn(x, z, d.perceived({TIME.name: t}) if t is not None else None, controller.params))
         got = _tuple(lower(fn, symbolic_xp)(xs, zs, ys, controller.params))
         assert len(got) == len(expected), label
         for k, (e, g) in enumerate(zip(expected, got)):

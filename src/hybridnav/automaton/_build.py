@@ -271,9 +271,9 @@ def closed_loop_automaton(scenario: Any, index: int) -> ClosedLoopAutomaton:
         raise _refuse(f"controller type {config.type!r} is not declared as a definition yet (exported: the "
                       "types whose laws are written once as definitions)", scenario, index, "controller.type")
     definition = controller.definition
-    other = [s for s in definition.perception if s != TIME]
+    other = [s.name for s in definition.perception if s != TIME]
     if other:
-        raise _refuse(f"{config.type} reads the perception {other or list(definition.perception)} computed "
+        raise _refuse(f"{config.type} reads the perception {other} computed "
                       "numerically, not by a law (e.g. a waypoint path's projection)", scenario, index, "controller")
     if controller.period is not None:
         raise _refuse("a sampled controller (controller.period) is not a continuous-time flow", scenario, index,
@@ -286,7 +286,7 @@ def closed_loop_automaton(scenario: Any, index: int) -> ClosedLoopAutomaton:
     reads_time = TIME in definition.perception
     x = tuple(var(n) for n in x_names)
     z = tuple(var(n) for n in z_names)
-    y = var(TIME_VARIABLE) if reads_time else None
+    y = definition.perceived({TIME.name: var(TIME_VARIABLE)}) if reads_time else None
     clash = set(x_names) & set(z_names) | (set(x_names) | set(z_names)) & (set(parameter_bounds) | {TIME_VARIABLE})
     if clash:
         raise _refuse(f"variable names {sorted(clash)} are used twice", scenario, index)
