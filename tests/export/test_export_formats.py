@@ -237,7 +237,9 @@ def test_cli_export_writes_models_and_refuses_what_it_cannot(tmp_path):
     refused = runner.invoke(cli, ["verify", str(SCENARIOS / "002-navigation.yaml"), "--export", "jani", "--out",
                                   str(tmp_path / "nav")])
     assert refused.exit_code == 2
-    assert "gtg_ao_fw" in refused.output and "robots[0].controller.type" in refused.output
+    # a definition whose laws read a range ring (measured numerically): refused, naming the stage
+    assert "gtg_ao_fw" in refused.output and "robots[0].controller" in refused.output
+    assert "range_ring" in refused.output
     assert "Traceback" not in refused.output and not (tmp_path / "nav" / "robot.jani").exists()
     both = runner.invoke(cli, ["verify", str(SCENARIOS / "002-move-to-point.yaml"), "--export", "jani",
                                "--fail-on", "unsafe", "--out", str(tmp_path / "x")])
