@@ -83,6 +83,8 @@ class DefinedController(Controller):
         self._stages: tuple[tuple[str, Any], ...] = ()
         stages = []
         for stage in definition.perception:
+            if stage.derive is not None:  # evaluated from the others (Definition.perceived)
+                continue
             fn = given.pop(stage.name, None)
             if fn is None:
                 builtin = STAGES.get(stage.name)
@@ -103,12 +105,14 @@ class DefinedController(Controller):
 
     # ------------------------------------------------------------------ law evaluation
     def perceive(self, ctx: Context) -> Any:
-        """The laws' ``y`` for the robots of ``ctx`` (``None`` without stages), once per context."""
-        if not self._stages:
+        """The laws' ``y`` for the robots of ``ctx`` (``None`` without stages), once per context
+        (derived stages included)."""
+        if self.definition.perception_type is None:
             return None
         y = ctx.memo.get("perception")
         if y is None:
-            y = ctx.memo["perception"] = self.definition.perceived({name: fn(ctx) for name, fn in self._stages})
+            y = ctx.memo["perception"] = self.definition.perceived(
+                {name: fn(ctx) for name, fn in self._stages}, ctx.x.T, self.params)
         return y
 
     def _args(self, ctx: Context) -> tuple[Any, Any, Any, Any]:
