@@ -1,7 +1,15 @@
-"""Controllers (architectures) by family; importing this package registers every built-in type
-and every installed plugin (the entry-point group ``hybridnav.controllers``)."""
+"""Controllers (architectures) by family.
+
+:data:`CONTROLLERS` maps each controller type to its configuration class: a built-in type's
+module is imported when the type is first looked up, and every built-in type and installed
+plugin (the entry-point group ``hybridnav.controllers``) once the mapping is iterated or asked for
+another name. ``PLUGINS`` (``{entry point: module}``) loads them all.
+"""
+
+from typing import Any
 
 from hybridnav.controllers._registry import (
+    BUILTIN_MODULES,
     CONTROLLERS,
     ControllerConfig,
     GoalConfig,
@@ -10,22 +18,8 @@ from hybridnav.controllers._registry import (
     register_controller,
 )
 
-# Built-in controller types register themselves on import (one line per family).
-from hybridnav.controllers import open_loop as _open_loop  # noqa: E402,F401
-from hybridnav.controllers import point as _point  # noqa: E402,F401
-from hybridnav.controllers import pose as _pose  # noqa: E402,F401
-from hybridnav.controllers import line as _line  # noqa: E402,F401
-from hybridnav.controllers import circle as _circle  # noqa: E402,F401
-from hybridnav.controllers import egerstedt as _egerstedt  # noqa: E402,F401
-from hybridnav.controllers import formation as _formation  # noqa: E402,F401
-from hybridnav.controllers import reactive as _reactive  # noqa: E402,F401
-from hybridnav.controllers import tracking as _tracking  # noqa: E402,F401
-from hybridnav.controllers import path_dvz as _path_dvz  # noqa: E402,F401
-from hybridnav.controllers._plugins import load_plugins  # noqa: E402
-
-PLUGINS = load_plugins()
-
 __all__ = [
+    "BUILTIN_MODULES",
     "CONTROLLERS",
     "ControllerConfig",
     "GoalConfig",
@@ -34,3 +28,9 @@ __all__ = [
     "controller_config_class",
     "register_controller",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "PLUGINS":
+        return CONTROLLERS.load_all()
+    raise AttributeError(f"module 'hybridnav.controllers' has no attribute {name!r}")

@@ -9,12 +9,16 @@ A controller module declares its configuration with ``@register_controller`` ::
 
         def build(self, robot: RobotBuild) -> Controller: ...
 
-and is imported by ``hybridnav.controllers`` so that scenario files can name it.
+and is listed in :data:`BUILTIN_MODULES`: :data:`CONTROLLERS` imports a built-in type's module
+at the type's first lookup, and every module and installed plugin before it is iterated or asked
+for a type that is not built in (so a run imports only the controllers it uses).
 """
 
 from __future__ import annotations
 
+import importlib
 import typing
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -27,12 +31,60 @@ __all__ = [
     "ControllerConfig",
     "GoalConfig",
     "RobotBuild",
+    "BUILTIN_MODULES",
     "CONTROLLERS",
     "register_controller",
     "controller_config_class",
 ]
 
-CONTROLLERS: dict[str, type[ControllerConfig]] = {}
+#: Built-in controller type -> the module of ``hybridnav.controllers`` that registers it.
+BUILTIN_MODULES = {
+    "open_loop": "open_loop", "move_to_point": "point", "move_to_pose": "pose", "follow_line": "line",
+    "follow_circle": "circle", "gtg_ao_fw": "egerstedt", "formation_follower": "formation",
+    "reactive_limit_cycle": "reactive", "tracking_limit_cycle": "tracking", "path_following_dvz": "path_dvz",
+}
+
+
+class _Registry(Mapping[str, "type[ControllerConfig]"]):
+    """``{type: configuration class}``, filled as the modules that register types are imported.
+
+    Looking up a built-in type imports its module; iterating, taking the length, or looking up any
+    other name first imports every built-in module, then every installed plugin (see
+    :mod:`hybridnav.controllers._plugins`)."""
+
+    def __init__(self) -> None:
+        self.types: dict[str, type[ControllerConfig]] = {}
+        self.plugins: dict[str, str] | None = None  # {entry point: module} once loaded
+
+    def __getitem__(self, name: str) -> type[ControllerConfig]:
+        if name not in self.types:
+            if name in BUILTIN_MODULES:
+                importlib.import_module(f"hybridnav.controllers.{BUILTIN_MODULES[name]}")
+            else:
+                self.load_all()
+        return self.types[name]
+
+    def __iter__(self) -> Iterator[str]:
+        self.load_all()
+        return iter(dict(self.types))
+
+    def __len__(self) -> int:
+        self.load_all()
+        return len(self.types)
+
+    def load_all(self) -> dict[str, str]:
+        """Import every built-in controller module, then every plugin; return the plugins."""
+        if self.plugins is None:
+            from hybridnav.controllers._plugins import load_plugins
+
+            for module in BUILTIN_MODULES.values():
+                importlib.import_module(f"hybridnav.controllers.{module}")
+            self.plugins = {}  # a plugin's own lookups while it loads see the registry complete
+            self.plugins.update(load_plugins())
+        return self.plugins
+
+
+CONTROLLERS = _Registry()
 
 
 @dataclass(frozen=True)
@@ -105,9 +157,10 @@ def register_controller(cls: type[ControllerConfig]) -> type[ControllerConfig]:
     if typing.get_origin(ann) is not typing.Literal or len(args) != 1:
         raise TypeError(f"{cls.__name__}.type must be a single Literal")
     name = args[0]
-    if name in CONTROLLERS and CONTROLLERS[name] is not cls:
+    owner = BUILTIN_MODULES.get(name)
+    if CONTROLLERS.types.get(name, cls) is not cls or (owner and cls.__module__ != f"hybridnav.controllers.{owner}"):
         raise TypeError(f"controller type {name!r} registered twice")
-    CONTROLLERS[name] = cls
+    CONTROLLERS.types[name] = cls
     return cls
 
 

@@ -73,7 +73,9 @@ def _maximum(a, b):
 
 
 def _clip(a, lo, hi):
-    return min(max(a, lo), hi)  # a NaN in ``a`` comes through, as numpy.clip (bounds are numbers)
+    # min(max(a, lo), hi) without the two calls; a NaN in ``a`` comes through, as numpy.clip
+    a = lo if lo > a else a
+    return hi if hi < a else a
 
 
 def _where(c, a, b):
