@@ -9,8 +9,12 @@ Prints robot-steps per second for N = 1, 100, 10 000 with the same integrator on
 - a plain numba loop of the law without any bookkeeping (what compiling alone gives),
 
 each as a ratio to the hand-written NumPy loop (targets: compiled >= 0.9x Euler / 1.0x RK4 at
-N = 10 000, >= 50x at N = 1, >= 3x at N = 100); then the wall time of `hybridnav run` on a 60 s
-scenario at dt = 0.01, start-up included (goal < 0.5 s).
+N = 10 000, >= 50x at N = 1, >= 3x at N = 100); with Euler, beside them, VMAS (its DiffDrive
+unicycle, float32, PyTorch on the CPU; ``benchmarks/peers/peer_vmas.py``, skipped when VMAS is not
+installed) stepping the same law, its robot-steps per second and hybridnav's compiled loop as a
+multiple of it (target: ahead at every N); then the wall time of `hybridnav run` on a 60 s
+scenario at dt = 0.01, start-up included (goal < 0.5 s). The load average is printed: on a
+loaded machine absolute rates drop, the ratios measured side by side are what to compare.
 
     .venv/bin/python benchmarks/bench_sim.py
 """
@@ -29,6 +33,12 @@ import yaml
 
 from hybridnav import simulate
 from hybridnav.scenario import scenario_from_dict
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "peers"))
+import peer_vmas  # noqa: E402
+
+#: VMAS steps per measurement (it pays ~0.5 ms of Python per step: fewer than ours at N = 1)
+VMAS_STEPS = 200
 
 K_V, K_H, DT = 0.5, 4.0, 0.01
 GOAL = np.array([5.0, 5.0])
@@ -117,10 +127,13 @@ def best_of(fn, repeat=3):
 
 def main() -> None:
     rng = np.random.default_rng(0)
-    print(f"cores: {os.cpu_count()}")
+    print(f"cores: {os.cpu_count()}, load average {os.getloadavg()[0]:.1f}; M robot-steps/s (x: ratio to hand NumPy)")
+    vmas = peer_vmas.available()
+    if not vmas:
+        print("VMAS not installed (pip install torch vmas): its column is skipped")
     loop = numba_loop()
     print(f"{'integrator':>10} {'N':>6} {'steps':>6} {'hand NumPy':>12} {'compiled':>16} {'NumPy engine':>16}"
-          f" {'plain numba':>16}  max |diff|")
+          f" {'plain numba':>16}  max |diff|" + (f" {'VMAS':>9} {'compiled/VMAS':>13}" if vmas else ""))
     for integrator in ("euler", "rk4"):
         for n, steps in ((1, 2000), (100, 1000), (10_000, 500)):
             sc = scenario_from_dict(scenario(integrator, steps))
@@ -140,8 +153,14 @@ def main() -> None:
                 r = n * steps / t
                 return f"{r / 1e6:>8.3f} ({r / rh:>5.2f}x)"
 
-            print(f"{integrator:>10} {n:>6} {steps:>6} {rh / 1e6:>8.3f} M/s {col(t_comp)} {col(t_np)} {col(t_nb)}"
-                  f"  {diff:.1e}")
+            row = f"{integrator:>10} {n:>6} {steps:>6} {rh / 1e6:>8.3f} M/s {col(t_comp)} {col(t_np)} {col(t_nb)}  {diff:.1e}"
+            if vmas and integrator == "euler":
+                t_vmas, _ = peer_vmas.run_vmas(starts, VMAS_STEPS, goal=(float(GOAL[0]), float(GOAL[1])), k_v=K_V,
+                                               k_h=K_H, v_max=1.0, omega_max=2.0, dt=DT)
+                rv = n * VMAS_STEPS / t_vmas
+                row += f" {rv / 1e6:>9.4f} {n * steps / t_comp / rv:>12.1f}x"
+            print(row)
+    print(f"load average {os.getloadavg()[0]:.1f}")
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "s.yaml"
         data = scenario("rk4", 6000)

@@ -1,17 +1,25 @@
-"""Start-up: wall time of ``hybridnav run`` on a 60 s one-robot scenario (target < 0.5 s, warm cache).
+"""Start-up: ``hybridnav run`` of a 60 s one-robot scenario (target < 0.5 s wall, warm cache),
+side by side with the least such a run can cost in Python and with IR-SIM.
 
 The scenario is ``scenarios/002-move-to-point.yaml`` with ``duration: 60`` and ``stop: duration``
-(6 000 steps at dt = 0.01, RK4, an empty world). Printed, measured side by side in this run:
+(6 000 steps at dt = 0.01, RK4, an empty world). Each repetition runs, one after the other (so
+that they see the same machine load):
 
-- wall seconds (best and median of ``--repeat`` runs, each after one warm-up run that fills the
-  kernel cache) of ``python -m hybridnav.cli run FILE --out DIR`` for this checkout and, with
-  ``--baseline SRC``, for another checkout's ``src`` directory (run with ``PYTHONPATH=SRC``), and
-  their ratio;
-- in one process of this checkout: seconds to import the CLI, load the scenario, simulate, and
-  write the outputs, and whether numba was imported;
-- the ``-X importtime`` entries with the largest cumulative import times.
+- ``python -m hybridnav.cli run FILE --out DIR`` of this checkout (after one untimed run that
+  fills the kernel cache) and, with ``--baseline SRC``, of another checkout's ``src`` directory;
+- a baseline process (``benchmarks/peers/baseline_run.py``): Python, NumPy and PyYAML, the file
+  read, the same law as a scalar RK4 loop, the trace written as CSV by NumPy;
+- IR-SIM's ``env.step`` loop of the same law for as many steps (``benchmarks/peers/peer_irsim.py``
+  in the peers' virtual environment of ``benchmarks/peers/bench_peers.py``, when it exists).
+
+Printed: wall and CPU (user + system) seconds of each, best and median, their ratios to this
+checkout's run, the load average; then, in one process of this checkout, the seconds to import
+the CLI, load the scenario, simulate and write the outputs, and the ``-X importtime`` entries with
+the largest cumulative import times. On a loaded machine wall times stretch with the load; the
+CPU seconds and the ratios measured side by side are what to compare.
 
     .venv/bin/python benchmarks/bench_startup.py [--repeat 5] [--baseline path/to/other/src]
+        [--peers-venv DIR]
 """
 
 from __future__ import annotations
@@ -27,6 +35,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+PEERS = ROOT / "benchmarks" / "peers"
+STEPS = 6000
 
 
 def scenario_file(directory: Path) -> Path:
@@ -39,23 +49,29 @@ def scenario_file(directory: Path) -> Path:
     return path
 
 
-def command_seconds(src: Path | None, file: Path, out: Path, repeat: int) -> tuple[list[float], list[float]]:
-    """Wall and CPU (user + system) seconds of ``repeat`` CLI runs (after one untimed run); CPU
-    time varies less than wall time on a loaded machine."""
-    env = dict(os.environ)
-    if src is not None:
-        env["PYTHONPATH"] = str(src)
-    argv = [sys.executable, "-m", "hybridnav.cli", "run", str(file), "--out", str(out)]
+def timed_run(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall and CPU (user + system of the child) seconds of one process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
     subprocess.run(argv, env=env, check=True, capture_output=True)
-    seconds, cpu = [], []
-    for _ in range(repeat):
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        start = time.perf_counter()
-        subprocess.run(argv, env=env, check=True, capture_output=True)
-        seconds.append(time.perf_counter() - start)
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-        cpu.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
-    return seconds, cpu
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+
+
+def commands(file: Path, out: Path, baseline: Path | None, peers_python: Path | None) -> dict[str, tuple[list[str], dict[str, str]]]:
+    """The processes to time, by label: argv and environment."""
+    # bytecode caches on (without them every start recompiles), this checkout's own install
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONDONTWRITEBYTECODE")}
+    run = ["-m", "hybridnav.cli", "run", str(file), "--out"]
+    processes = {}
+    processes["hybridnav run"] = ([sys.executable, *run, str(out / "this")], env)
+    if baseline is not None:
+        processes["hybridnav run, --baseline"] = ([sys.executable, *run, str(out / "other")], {**env, "PYTHONPATH": str(baseline)})
+    processes["baseline process"] = ([sys.executable, str(PEERS / "baseline_run.py"), str(file), str(out / "baseline.csv")], env)
+    if peers_python is not None:
+        processes["IR-SIM, same steps"] = ([str(peers_python), str(PEERS / "peer_irsim.py"), str(STEPS)], {**env, "MPLBACKEND": "Agg"})
+    return processes
 
 
 def phases(file: Path, out: Path) -> None:
@@ -99,23 +115,35 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--baseline", type=Path, default=None, help="another checkout's src directory")
+    parser.add_argument("--peers-venv", type=Path, default=Path.home() / ".cache" / "hybridnav" / "peers-venv")
     parser.add_argument("--top", type=int, default=12)
     args = parser.parse_args()
+    peers_python = args.peers_venv / "bin" / "python"
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
         file = scenario_file(directory)
-        variants = {"this checkout": None}
-        if args.baseline is not None:
-            variants["baseline"] = args.baseline.resolve()
-        results = {}
-        for label, src in variants.items():
-            seconds, cpu = command_seconds(src, file, directory / label.replace(" ", "-"), args.repeat)
-            results[label] = (statistics.median(seconds), statistics.median(cpu))
-            print(f"hybridnav run, 60 s at dt = 0.01, {label}: wall best {min(seconds):.3f} s, median "
-                  f"{statistics.median(seconds):.3f} s; CPU median {statistics.median(cpu):.3f} s (target < 0.5 s wall)")
-        if "baseline" in results:
-            (wall, cpu), (base_wall, base_cpu) = results["this checkout"], results["baseline"]
-            print(f"  baseline / this checkout (medians): wall {base_wall / wall:.2f}x, CPU {base_cpu / cpu:.2f}x")
+        todo = commands(file, directory, args.baseline and args.baseline.resolve(),
+                        peers_python if peers_python.exists() else None)
+        for argv, env in todo.values():  # warm: kernel caches, file caches
+            subprocess.run(argv, env=env, check=True, capture_output=True)
+        load = os.getloadavg()[0]
+        times: dict[str, list[tuple[float, float]]] = {label: [] for label in todo}
+        for _ in range(args.repeat):
+            for label, (argv, env) in todo.items():
+                times[label].append(timed_run(argv, env))
+        print(f"{os.cpu_count()} cores, load average {load:.1f} before and {os.getloadavg()[0]:.1f} after; "
+              f"{args.repeat} runs each, interleaved; 60 s at dt = 0.01 ({STEPS} steps)")
+        ours = statistics.median(w for w, _ in times["hybridnav run"]), statistics.median(c for _, c in times["hybridnav run"])
+        print(f"{'process':<28} {'wall best':>9} {'median':>8} {'CPU best':>9} {'median':>8}   ratio to hybridnav run"
+              " (medians: wall, CPU)")
+        for label, rows in times.items():
+            wall, cpu = [w for w, _ in rows], [c for _, c in rows]
+            print(f"{label:<28} {min(wall):9.3f} {statistics.median(wall):8.3f} {min(cpu):9.3f} "
+                  f"{statistics.median(cpu):8.3f}   {statistics.median(wall) / ours[0]:5.2f}x {statistics.median(cpu) / ours[1]:5.2f}x")
+        if not peers_python.exists():
+            print(f"IR-SIM not measured: no peers' virtual environment at {args.peers_venv} "
+                  "(benchmarks/peers/bench_peers.py installs it)")
+        print("target: hybridnav run < 0.5 s wall on an idle machine, at most half of IR-SIM's")
         phases(file, directory / "phases")
         import_times(args.top)
 

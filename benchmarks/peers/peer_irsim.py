@@ -32,6 +32,7 @@ robot:
 
 
 def main() -> None:
+    steps = int(sys.argv[1]) if len(sys.argv) > 1 else STEPS  # optional: the number of steps
     t = time.perf_counter()
     import irsim
     import numpy as np
@@ -41,7 +42,7 @@ def main() -> None:
         world.write_text(WORLD)
         env = irsim.make(str(world), headless=True, log_level="ERROR")
         t = time.perf_counter()
-        for _ in range(STEPS):
+        for _ in range(steps):
             x, y, theta = (float(v) for v in env.robot.state[:3, 0])
             v, w = clip(*law(x, y, theta))
             env.step(np.array([[v], [w]]))
@@ -49,8 +50,8 @@ def main() -> None:
         final = [float(v) for v in env.robot.state[:3, 0]]
         env.end(0) if hasattr(env, "end") else None
     print(json.dumps({"name": f"ir-sim {getattr(irsim, '__version__', '?')}", "import_s": import_s,
-                      "results": [{"how": "env.step(action)", "steps_per_s": STEPS / seconds, "final": final,
-                                   "steps": STEPS}]}))
+                      "results": [{"how": "env.step(action)", "steps_per_s": steps / seconds, "final": final,
+                                   "steps": steps}]}))
 
 
 if __name__ == "__main__":
