@@ -146,8 +146,9 @@ def _csv_field(text: str) -> str:
 
 
 def _csv_lines(names: tuple[str, ...], columns: dict[str, np.ndarray]) -> str:
-    """CSV text of the columns ``names``: numbers formatted by NumPy in bulk (``repr`` of each
-    float, the shortest round-trip form), names quoted once per distinct name."""
+    """CSV text of the columns ``names``: numbers as ``repr`` of each Python number (floats in
+    the shortest round-trip form; what NumPy's ``astype(str)`` gives, faster), names quoted once
+    per distinct name."""
     cells = []
     for name in names:
         column = columns[name]
@@ -155,7 +156,7 @@ def _csv_lines(names: tuple[str, ...], columns: dict[str, np.ndarray]) -> str:
             quoted = {text: _csv_field(text) for text in set(column.tolist())}
             cells.append([quoted[text] for text in column.tolist()])
         else:
-            cells.append(column.astype(str).tolist())
+            cells.append(list(map(repr, column.tolist())))
     return "".join(line + "\n" for line in map(",".join, zip(*cells)))
 
 

@@ -353,7 +353,7 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
         clearance_block(False, ""),
         "going_before = STATUS[i] == 0",
         stops_block("k == n_steps", ""),
-        "if going_before and (STATUS[i] != 0 or (record_all and k % every == 0)):",
+        "if going_before and (STATUS[i] != 0 or (record_all and (every == 1 or k % every == 0))):",
         record_block("    "),
         "if STATUS[i] != 0:",
         "    break",

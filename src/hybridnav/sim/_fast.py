@@ -98,7 +98,7 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
     RK = np.zeros((n, slots), np.int64)
     RX = np.zeros((n, slots, 3))  # (runs, samples, 3): the trace's layout
     RS = np.zeros((n, slots, 2))
-    RQ = np.zeros((n, slots), np.int64)
+    RQ = np.zeros((n, slots), np.int16)  # the trace's mode dtype: a view, no copy
     RL = np.full((n, slots), np.nan)
     RZ = np.zeros((n, slots, nz))
     NREC = np.zeros(n, np.int64)
@@ -153,7 +153,7 @@ def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STAT
     # the kernel filled the slots after each run's end with its last sample: views, no copies
     pose = RX[:, None, :S]
     speed = RS[:, None, :S]
-    mode = RQ[:, None, :S].astype(np.int16)
+    mode = RQ[:, None, :S]
     lyap = RL[:, None, :S]
     zs = RZ[:, :S]
     n_rec = NREC.copy() if record_all else np.minimum(NREC, S)
@@ -214,7 +214,10 @@ def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STAT
 
 
 def _nums(values: np.ndarray) -> list[float | None]:
-    return [v if math.isfinite(v) else None for v in values.tolist()]
+    """The values as Python floats, ``None`` where not finite."""
+    out = values.astype(object)
+    out[~np.isfinite(values)] = None
+    return out.tolist()
 
 
 def _metrics(engine: Any, st: Any, M: np.ndarray, finals: list[list[float]], stop_reason: list[str | None],
