@@ -537,7 +537,8 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
         # the robot body compiles in numba's plain pipeline; only the small loop over robots
         # goes through the (slow to compile) parallel one
         module.run_one = numba.njit(error_model="numpy", cache=cached)(module.run_one)
-        run = numba.njit(parallel=True, error_model="numpy", cache=cached)(module.run_robots)
+        run = _one_robot_serially(numba.njit(parallel=True, error_model="numpy", cache=cached)(module.run_robots),
+                                  module.run_one)
     else:
         source = _on_python_lists(source)
         module, _ = _load_module(source, glb, to_file=False)
@@ -545,6 +546,20 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
     program = ClosedLoop(run, source, target, n_details)
     _PROGRAMS[key] = program
     return program
+
+
+def _one_robot_serially(run_robots: Any, run_one: Any) -> Any:
+    """``run_robots`` (the parallel loop over robots), but a single robot through ``run_one``
+    directly: one robot cannot be shared between threads, and entering the parallel region costs
+    more than a short run (the threads' start and spin, milliseconds on a loaded machine)."""
+
+    def run(X: np.ndarray, *args: Any) -> None:
+        if X.shape[0] == 1:
+            run_one(0, X, *args)
+        else:
+            run_robots(X, *args)
+
+    return run
 
 
 def _on_python_lists(source: str) -> str:
