@@ -6,13 +6,14 @@ message naming what failed.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
 import numpy as np
 
 __all__ = ["check_controller", "check_lowerings", "check_robot", "check_scenario", "example_parameters",
-           "example_scenario"]
+           "example_perception", "example_scenario"]
 
 
 def check_robot(model: Any, *, n: int = 7, seed: int = 0) -> None:
@@ -105,8 +106,22 @@ def _as_rows(value: Any, n: int) -> np.ndarray:
     return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values], axis=1)
 
 
+def _perception(definition: Any, t: np.ndarray, ranges: np.ndarray | None, row: int | None = None,
+                leader: np.ndarray | None = None) -> Any:
+    """The laws' ``y`` of the sampled rows on NumPy (``row`` None) or of one row lowered to scalars."""
+    from hybridnav.laws import LEADER, RANGE_RING, TIME
+
+    if row is None:
+        return definition.perceived({TIME.name: t, RANGE_RING.name: None if ranges is None else ranges.T,
+                                     LEADER.name: None if leader is None else leader.T})
+    return definition.perceived({TIME.name: float(t[row]),
+                                 RANGE_RING.name: None if ranges is None else np.ascontiguousarray(ranges[row]),
+                                 LEADER.name: None if leader is None else np.ascontiguousarray(leader[row])})
+
+
 def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, *, t: np.ndarray | None = None,
-                    namespaces: Any = None, rtol: float = 1e-11, atol: float = 1e-11) -> None:
+                    ranges: np.ndarray | None = None, leader: np.ndarray | None = None, namespaces: Any = None,
+                    rtol: float = 1e-11, atol: float = 1e-11) -> None:
     """Every law of ``definition`` evaluated batched on NumPy agrees, row by row, with its
     lowerings to scalars.
 
@@ -118,7 +133,11 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
     x : ndarray of shape (n, nx)
         Robot states; ``z (n, nz)`` controller states.
     t : ndarray of shape (n,), optional
-        Times, for definitions whose perception is the time (default: zeros).
+        Times, for definitions that perceive ``TIME`` (default: zeros).
+    ranges : ndarray of shape (n, K), optional
+        Range-ring readings, for definitions that perceive ``RANGE_RING``.
+    leader : ndarray of shape (n, 7), optional
+        The leader's state, for definitions that perceive ``LEADER``.
     namespaces : sequence of namespace, optional
         The scalar namespaces to compare with NumPy (default: plain Python floats, and numba's
         when numba imports).
@@ -135,13 +154,11 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
             namespaces.append(numba_xp())
         except ImportError:  # pragma: no cover - numba is a core dependency
             pass
-    from hybridnav.laws import TIME
-
     n = x.shape[0]
-    timed = tuple(definition.perception) == (TIME,)
     t = np.zeros(n) if t is None else np.asarray(t, dtype=float)
+    y = _perception(definition, t, ranges, leader=leader)
     for label, fn in _parts(definition):
-        reference = _as_rows(fn(x.T, z.T, t if timed else None, params), n)
+        reference = _as_rows(fn(x.T, z.T, y, params), n)
         if label.endswith("margin"):
             on_boundary = reference[:, 0] == 0.0
             if on_boundary.any() and not (reference[on_boundary, 0] >= 0.0).all():  # pragma: no cover
@@ -149,8 +166,8 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
         for ns in namespaces:
             low = lower(fn, ns, compile=_numba_compile if getattr(ns, "name", "") == "numba" else None)
             for i in range(n):
-                y = float(t[i]) if timed else None
-                row = _as_rows(low(tuple(x[i].tolist()), tuple(z[i].tolist()), y, params), 1)[0]
+                row = _as_rows(low(tuple(x[i].tolist()), tuple(z[i].tolist()), _perception(definition, t, ranges, i, leader),
+                                   params), 1)[0]
                 ref = reference[i]
                 if row.shape != ref.shape:
                     raise AssertionError(f"{definition.type}: {label}: {ns.name} lowering returns {row.size} "
@@ -170,18 +187,25 @@ def _numba_compile(fn: Any) -> Any:
     return numba.njit(error_model="numpy")(fn)
 
 
-def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray,
+                     ranges: np.ndarray | None = None,
+                     leader: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
     """States on (to the last bit) each guard's boundary: bisection between sampled states of
-    opposite margin sign, down to neighbouring doubles (at time 0)."""
-    from hybridnav.laws import TIME
-
-    y = 0.0 if tuple(definition.perception) == (TIME,) else None
-    out_x, out_z = [], []
+    opposite margin sign, down to neighbouring doubles (at time 0, with the readings and leader
+    of the state the margin holds at). Returns their ``x``, ``z``, readings and the rows whose
+    perception they have."""
+    n = x.shape[0]
+    m_all = {id(tr): _as_rows(tr.margin(x.T, z.T, _perception(definition, np.zeros(n), ranges, leader=leader),
+                                        params), n)[:, 0]
+             for tr in definition.all_transitions}
+    out_x, out_z, out_r, rows = [], [], [], []
     for tr in definition.all_transitions:
-        m = _as_rows(tr.margin(x.T, z.T, y, params), x.shape[0])[:, 0]
+        m = m_all[id(tr)]
         pos, neg = np.flatnonzero(m > 0), np.flatnonzero(m < 0)
         for a, b in list(zip(pos, neg))[:3]:
             xa, xb, za, zb = x[a].copy(), x[b].copy(), z[a].copy(), z[b].copy()
+            readings = None if ranges is None else ranges[a:a + 1]
+            y = _perception(definition, np.zeros(1), readings, leader=None if leader is None else leader[a:a + 1])
             for _ in range(80):
                 xm, zm = (xa + xb) / 2, (za + zb) / 2
                 mm = float(_as_rows(tr.margin(xm[:, None], zm[:, None], y, params), 1)[0, 0])
@@ -191,9 +215,13 @@ def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray)
                     xb, zb = xm, zm
             out_x += [xa, xb]
             out_z += [za, zb]
+            rows += [a, a]
+            if readings is not None:
+                out_r += [readings[0], readings[0]]
+    rows_ = np.array(rows, dtype=np.intp)
     if not out_x:
-        return np.zeros((0, x.shape[1])), np.zeros((0, z.shape[1]))
-    return np.array(out_x), np.array(out_z)
+        return np.zeros((0, x.shape[1])), np.zeros((0, z.shape[1])), None if ranges is None else ranges[:0], rows_
+    return np.array(out_x), np.array(out_z), None if ranges is None else np.array(out_r), rows_
 
 
 def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, compiled: bool = True,
@@ -216,6 +244,7 @@ def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, 
         Naming the controller, the law and the row that differ.
     """
     from hybridnav.controllers import controller_config_class
+    from hybridnav.scenario import build_world
 
     cls = controller_config_class(controller_type)
     if cls is None:
@@ -229,29 +258,101 @@ def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, 
     rng = np.random.default_rng(seed)
     for example in examples:
         scenario = example_scenario(controller_type, example, duration=duration)
-        params = _built_params(scenario)
+        group = _built_group(scenario)
+        world = build_world(scenario.spec.world)
+        params = group.controller.params
         for trial in range(3):
             p = params if trial == 0 else _perturbed(params, rng)
             x = np.column_stack([rng.uniform(-4, 4, samples), rng.uniform(-4, 4, samples),
                                  rng.uniform(-np.pi, np.pi, samples)])
             z = rng.uniform(-2, 2, (samples, definition.nz))
-            bx, bz = _boundary_states(definition, p, x, z)
-            t = np.concatenate([rng.uniform(0.0, 30.0, samples), np.zeros(bx.shape[0])])
-            check_lowerings(definition, p, np.vstack([x, bx]), np.vstack([z, bz]), t=t, namespaces=namespaces)
+            seen = _sampled_perception(group, world, x, rng)
+            ranges, leader = seen["ranges"], seen["leader"]
+            bx, bz, br, rows = _boundary_states(definition, p, x, z, ranges, leader)
+            t = np.concatenate([_sampled_times(samples, getattr(p, "period", None), rng), np.zeros(bx.shape[0])])
+            check_lowerings(definition, p, np.vstack([x, bx]), np.vstack([z, bz]), t=t,
+                            ranges=None if ranges is None else np.vstack([ranges, br]),
+                            leader=None if leader is None else np.vstack([leader, leader[rows]]), namespaces=namespaces)
         _compare_backends(scenario, ("scalar", "compiled") if compiled else ("scalar",))
         check_scenario(scenario, runs=2, duration=min(duration, 0.3))
 
 
+def example_perception(controller_type: str, x: np.ndarray, *, seed: int = 0) -> dict[str, np.ndarray | None]:
+    """Perceptions of robots at states ``x (n, nx)`` for a type's first example, as
+    :func:`check_controller` draws them: the keyword arguments ``ranges`` and ``leader`` of
+    :func:`check_lowerings`."""
+    group, world = _example_setup(controller_type)
+    return _sampled_perception(group, world, np.asarray(x, dtype=float), np.random.default_rng(seed))
+
+
+@functools.lru_cache(maxsize=None)
+def _example_setup(controller_type: str) -> tuple[Any, Any]:
+    """The built robot group and world of a type's first example scenario (cached)."""
+    from hybridnav.controllers import controller_config_class
+    from hybridnav.scenario import build_world
+
+    scenario = example_scenario(controller_type, controller_config_class(controller_type).examples[0])
+    return _built_group(scenario), build_world(scenario.spec.world)
+
+
+def _sampled_perception(group: Any, world: Any, x: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray | None]:
+    """``ranges (n, K)`` and ``leader (n, 7)`` of robots at ``x (n, nx)`` (``None`` for the stages
+    the group's controller does not perceive): readings of its ring (:func:`_sampled_readings`);
+    a leader drawn around each robot (pose, speeds, accelerations), and for a quarter of the rows
+    the readings the ring measures in the example world with that leader's body in it (its echoes)."""
+    from hybridnav.laws import LEADER, RANGE_RING
+
+    stages = group.controller.definition.perception
+    n = x.shape[0]
+    ring = group.sensors[group.controller.sensors[0]] if group.controller.sensors else None
+    ranges = _sampled_readings(ring, n, rng) if ring is not None and RANGE_RING in stages else None
+    leader = None
+    if LEADER in stages:
+        angle = rng.uniform(-np.pi, np.pi, n)
+        dist = rng.uniform(0.3, 4.0, n)
+        leader = np.column_stack([x[:, 0] + dist * np.cos(angle), x[:, 1] + dist * np.sin(angle),
+                                  rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.6, 0.6, n), rng.uniform(-1.0, 1.0, n),
+                                  rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n)])
+        if ranges is not None:
+            discs = np.column_stack([leader[:, :2], np.full(n, group.model.radius)])[:, None, :]
+            measured = ring.measure(x[:, :3], world, discs=discs)
+            ranges = np.where((np.arange(n) % 4 == 1)[:, None], measured, ranges)
+    return {"ranges": ranges, "leader": leader}
+
+
+def _sampled_times(n: int, period: float | None, rng: np.random.Generator) -> np.ndarray:
+    """Times in [0, 30) s; for a sampled controller half of them sample instants (multiples of
+    ``period``)."""
+    t = rng.uniform(0.0, 30.0, n)
+    if period is None:
+        return t
+    return np.where(np.arange(n) % 2 == 0, rng.integers(0, int(30.0 / period) + 1, n) * period, t)
+
+
+def _sampled_readings(ring: Any, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Readings ``(n, K)`` of a ring: uniform up to past the maximum range, clipped to it (so a
+    reading often is the maximum: nothing sensed on that ray), every fourth row sensing nothing."""
+    reach = np.asarray(ring.max_range, dtype=float)
+    readings = np.clip(rng.uniform(ring.min_range, 1.3 * reach, (n, reach.size)), ring.min_range, reach)
+    readings[::4] = reach
+    return readings
+
+
 def example_scenario(controller_type: str, example: dict[str, Any], *, duration: float = 1.5) -> Any:
     """The one-robot scenario :func:`check_controller` runs an example configuration in: a
-    unicycle among one circle, RK4 at dt = 0.01."""
+    unicycle among one circle, RK4 at dt = 0.01. A configuration class may give the robot more
+    (``example_robot``, e.g. a sensor preset), another world (``example_world``) and other robots
+    (``example_peers``, e.g. a leader; the checked robot stays the first, ``r``)."""
+    from hybridnav.controllers import controller_config_class
     from hybridnav.scenario import scenario_from_dict
 
+    cls = controller_config_class(controller_type)
+    world = getattr(cls, "example_world", None) or {"obstacles": [{"circle": {"center": [2.5, 2.5], "radius": 0.3}}]}
+    robot = {"name": "r", "start": [0.0, 0.0, 0.3], "limits": {"v_max": 1.0, "omega_max": 2.0},
+             **(getattr(cls, "example_robot", None) or {}), "controller": {"type": controller_type, **example}}
     return scenario_from_dict({
-        "version": 1, "name": f"check-{controller_type}",
-        "world": {"obstacles": [{"circle": {"center": [2.5, 2.5], "radius": 0.3}}]},
-        "robots": [{"name": "r", "start": [0.0, 0.0, 0.3], "limits": {"v_max": 1.0, "omega_max": 2.0},
-                    "controller": {"type": controller_type, **example}}],
+        "version": 1, "name": f"check-{controller_type}", "world": world,
+        "robots": [robot, *(getattr(cls, "example_peers", None) or ())],
         "sim": {"dt": 0.01, "duration": duration, "integrator": "rk4", "stop": "duration"},
     })
 
@@ -261,15 +362,15 @@ def example_parameters(controller_type: str) -> Any:
     from hybridnav.controllers import controller_config_class
 
     cls = controller_config_class(controller_type)
-    return _built_params(example_scenario(controller_type, cls.examples[0]))
+    return _built_group(example_scenario(controller_type, cls.examples[0])).controller.params
 
 
-def _built_params(scenario: Any) -> Any:
-    """The laws' parameters of the (single) controller as the scenario builds it."""
+def _built_group(scenario: Any) -> Any:
+    """The (single) robot group of a scenario as it is built (controller, sensors)."""
     from hybridnav.scenario import build_groups, build_world
 
     world = build_world(scenario.spec.world)
-    return build_groups(scenario, world)[0].controller.params
+    return build_groups(scenario, world)[0]
 
 
 def _perturbed(params: Any, rng: np.random.Generator) -> Any:
@@ -284,7 +385,9 @@ def _compare_backends(scenario: Any, backends: tuple[str, ...], runs: int = 3) -
     from hybridnav.sim import simulate
 
     rng = np.random.default_rng(1)
-    poses = np.column_stack([rng.uniform(-1, 1, runs), rng.uniform(-1, 1, runs), rng.uniform(-3, 3, runs)])[:, None]
+    starts = np.array([robot.start for robot in scenario.spec.robots], dtype=float)
+    poses = np.repeat(starts[None], runs, axis=0)  # (runs, M, 3): the checked robot drawn, its peers at their starts
+    poses[:, 0] = np.column_stack([rng.uniform(-1, 1, runs), rng.uniform(-1, 1, runs), rng.uniform(-3, 3, runs)])
     reference = simulate(scenario, runs=runs, initial_poses=poses, backend="numpy", on_failure="mark")
     ref_events = [(e.run, e.t, e.source, e.target, e.reason, e.detail) for e in reference.events]
     for backend in backends:

@@ -3,12 +3,28 @@
 A law reads every mathematical function from the module-level name ``xp`` (see
 :mod:`hybridnav.laws`). The functions here are the whole vocabulary:
 
-``sin cos tan sqrt exp log tanh atan2 hypot abs floor minimum maximum clip where sinc
-wrap_angle unwrap_like``, and the constants ``pi`` and ``inf``.
+``sin cos tan sqrt exp expm1 log tanh atan2 hypot abs floor minimum maximum clip where sinc
+wrap_angle unwrap_like cond all take``, and the constants ``pi`` and ``inf``.
 
-``where(c, a, b)`` is the only conditional: on arrays it selects elementwise (both branches are
+``where(c, a, b)`` is the conditional: on arrays it selects elementwise (both branches are
 evaluated, so write them so both are finite), on floats it is ``a if c else b``; the interval
 namespace of the verifier takes the hull of both branches where ``c`` is undecided.
+
+``cond(c, if_true, if_false, *args)`` is ``where`` over the results of two laws called with
+``args`` (each returning a value or a tuple of values of the same structure), for branches worth
+skipping: on arrays both are evaluated and selected elementwise; in laws lowered to floats
+(:data:`scalar_xp`, :func:`numba_xp`: namespaces with ``branches = True``) :func:`~hybridnav.laws.lower`
+rewrites the call to ``if_true(*args) if c else if_false(*args)``, so only the branch taken runs.
+
+``all(c)`` (every row of ``c`` holds; on floats ``bool(c)``) serves one purpose: an iteration
+that freezes the rows it has finished may stop early, ``if xp.all(done): break``, when stopping
+changes nothing. The interval namespace has no ``all`` (such iterations are not verified).
+
+``take(table, index)`` reads a read-only 1-D parameter table (e.g. a transition table of a
+discrete-event supervisor) at an integral index, given as a float (or an array of them on
+NumPy); the caller keeps the index within the table. The verifier's interval namespace does not
+have it (its sound form would be the hull of the entries over the index interval): laws that read
+tables are not verified on intervals.
 
 - :data:`numpy_xp`: batched evaluation on arrays of shape ``(n,)`` (the reference);
 - :data:`scalar_xp`: plain Python floats through :mod:`math` (no compiled code);
@@ -44,11 +60,22 @@ def _np_where(c: Any, a: Any, b: Any) -> Any:
     return np.where(c, a, b)
 
 
+def _np_cond(c: Any, if_true: Any, if_false: Any, *args: Any) -> Any:
+    a, b = if_true(*args), if_false(*args)
+    if isinstance(a, tuple):
+        return tuple(np.where(c, x, y) for x, y in zip(a, b))
+    return np.where(c, a, b)
+
+
+def _np_take(table: np.ndarray, index: Any) -> Any:
+    return table[np.asarray(index).astype(np.intp)]
+
+
 numpy_xp = types.SimpleNamespace(
-    sin=np.sin, cos=np.cos, tan=np.tan, sqrt=np.sqrt, exp=np.exp, log=np.log, tanh=np.tanh,
+    sin=np.sin, cos=np.cos, tan=np.tan, sqrt=np.sqrt, exp=np.exp, expm1=np.expm1, log=np.log, tanh=np.tanh,
     atan2=np.arctan2, hypot=np.hypot, abs=np.abs, floor=np.floor, minimum=np.minimum,
     maximum=np.maximum, clip=np.clip, where=_np_where, sinc=np.sinc, wrap_angle=wrap_angle,
-    unwrap_like=unwrap_like, pi=math.pi, inf=math.inf, name="numpy",
+    unwrap_like=unwrap_like, cond=_np_cond, all=np.all, take=_np_take, pi=math.pi, inf=math.inf, name="numpy",
 )
 """NumPy: laws evaluated on arrays of shape ``(n,)``, elementwise."""
 
@@ -82,6 +109,10 @@ def _where(c, a, b):
     return a if c else b
 
 
+def _cond(c, if_true, if_false, *args):
+    return if_true(*args) if c else if_false(*args)
+
+
 def _sinc(x):
     y = math.pi * (1.0e-20 if x == 0.0 else x)  # as numpy.sinc
     return math.sin(y) / y
@@ -106,18 +137,27 @@ def _abs(a):
     return abs(a)
 
 
+def _all(c):
+    return bool(c)
+
+
+def _take(table, index):
+    return table[int(index)]
+
+
 def _floor(a):
     return float(math.floor(a))
 
 
 _SCALAR_FUNCTIONS = {
-    "sin": math.sin, "cos": math.cos, "tan": math.tan, "sqrt": math.sqrt, "exp": math.exp,
+    "sin": math.sin, "cos": math.cos, "tan": math.tan, "sqrt": math.sqrt, "exp": math.exp, "expm1": math.expm1,
     "log": math.log, "tanh": math.tanh, "atan2": math.atan2, "hypot": math.hypot, "abs": _abs,
     "floor": _floor, "minimum": _minimum, "maximum": _maximum, "clip": _clip, "where": _where,
-    "sinc": _sinc, "wrap_angle": _wrap_angle, "unwrap_like": _unwrap_like,
+    "sinc": _sinc, "wrap_angle": _wrap_angle, "unwrap_like": _unwrap_like, "cond": _cond, "all": _all,
+    "take": _take,
 }
 
-scalar_xp = types.SimpleNamespace(**_SCALAR_FUNCTIONS, pi=math.pi, inf=math.inf, name="scalar")
+scalar_xp = types.SimpleNamespace(**_SCALAR_FUNCTIONS, pi=math.pi, inf=math.inf, name="scalar", branches=True)
 """Python floats through :mod:`math`: single runs without compiled code."""
 
 _NUMBA_XP: types.ModuleType | None = None
@@ -145,5 +185,7 @@ def numba_xp() -> types.ModuleType:
         module.pi = math.pi
         module.inf = math.inf
         module.name = "numba"
+        module.branches = True
         _NUMBA_XP = module
     return _NUMBA_XP
+
