@@ -271,9 +271,9 @@ def closed_loop_automaton(scenario: Any, index: int) -> ClosedLoopAutomaton:
         raise _refuse(f"controller type {config.type!r} is not declared as a definition yet (exported: the "
                       "types whose laws are written once as definitions)", scenario, index, "controller.type")
     definition = controller.definition
-    other = [s for s in definition.perception if s != TIME]
+    other = [s.name for s in definition.perception if s != TIME]
     if other:
-        raise _refuse(f"{config.type} reads the perception {other or list(definition.perception)} computed "
+        raise _refuse(f"{config.type} reads the perception {other} computed "
                       "numerically, not by a law (e.g. a waypoint path's projection)", scenario, index, "controller")
     if controller.period is not None:
         raise _refuse("a sampled controller (controller.period) is not a continuous-time flow", scenario, index,

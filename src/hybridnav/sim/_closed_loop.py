@@ -23,6 +23,7 @@ import importlib.util
 import marshal
 import math
 import os
+import re
 import sys
 import textwrap
 from dataclasses import dataclass
@@ -61,7 +62,8 @@ _EV_FIELDS = 6
 #: Length of the world tuple: ``circles, circle_owner`` and ``World._loop_arrays()``.
 _WORLD_ARRAYS = 11
 
-#: Perception stages the generated loop computes itself: the time, and the range ring (cast
+#: Measured perception stages the generated loop computes itself (derived stages it computes from
+#: them): the time, and the range ring (cast
 #: inside the loop at every state the laws are evaluated at; the ring tuple ``ring`` of the
 #: generated function is ``(body_rays (K, 3), body_directions (K, 2), max_range (K,), min_range,
 #: n_shape_edges)``).
@@ -108,18 +110,32 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
     n_details = max((len(t.detail) for t in transitions), default=0)
     leaves = definition.leaves_matrix()
     at_goal = definition.mode_names.index("at_goal") if "at_goal" in definition.mode_names else -1
-    unknown = [stage.name for stage in definition.perception if stage.name not in LOWERED_STAGES]
+    unknown = [st.name for st in definition.perception if st.derive is None and st.name not in LOWERED_STAGES]
     if unknown:
         raise ValueError(f"{definition.type}: the generated loop cannot perceive {unknown}")
     senses = RANGE_RING in definition.perception
+    derived = [stage for stage in definition.perception if stage.derive is not None]
+
+    def measured(time: str, readings: str) -> dict[str, str]:
+        return {TIME.name: time, RANGE_RING.name: readings}
 
     def y_at(time: str, readings: str = "YR") -> str:
         """The perception argument of a law evaluated at ``time`` with the ring's ``readings``
-        (an expression)."""
+        and the derived stages computed there (an expression)."""
         if definition.perception_type is None:
             return "None"
-        values = {TIME.name: time, RANGE_RING.name: readings}
+        values = {**measured(time, readings), **{st.name: f"{readings}D{j}" for j, st in enumerate(derived)}}
         return "Y(" + ", ".join(values[stage.name] for stage in definition.perception) + ")"
+
+    def point(xs: list[str], time: str, readings: str) -> str:
+        """At the state ``xs`` and ``time``: the ring's readings into the buffer ``readings``, then
+        the derived stages (``{readings}D{j}``), once for every law evaluated there."""
+        lines = [cast(xs, readings)] if senses else []
+        if derived:
+            base = ", ".join(measured(time, readings)[st.name] for st in definition.perception if st.derive is None)
+            lines += [f"{readings}D{j} = {_law_name('derive', j)}({_tuple(xs)}, None, YM({base}), p)"
+                      for j in range(len(derived))]
+        return "\n".join(lines)
 
     def cast(xs: list[str], into: str) -> str:
         """The ring's readings at the pose ``xs`` into the buffer ``into`` (nothing without a ring)."""
@@ -168,11 +184,11 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
         else:
             body = ""
             readings = "YR"
-            if stage > 1 and senses:  # stage 1 is at the step's start, whose readings YR holds
-                body = cast(xs, "YS") + "\n"
+            time = ("t", "t + dt / 2", "t + dt / 2", "t + dt")[stage - 1]
+            if stage > 1 and (senses or derived):  # stage 1 is at the step's start, which YR holds
+                body = point(xs, time, "YS") + "\n"
                 readings = "YS"
-            body += flow_block(xs, zs, ("uc0", "uc1"), zd, "", ("t", "t + dt / 2", "t + dt / 2", "t + dt")[stage - 1],
-                               readings)
+            body += flow_block(xs, zs, ("uc0", "uc1"), zd, "", time, readings)
         body += f"\nua0, ua1 = limit_law(uc0, uc1, up0, up1, dt, m)"
         body += f"\nd = derivative_law({_tuple(xs)}, ua0, ua1, m)"
         body += "".join(f"\nkx{stage}_{k} = d[{k}]" for k in range(nx))
@@ -376,13 +392,13 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
         *[f"    x{k} = 0.0 if x{k} != x{k} else min(max(x{k}, -1.7976931348623157e308), 1.7976931348623157e308)" for k in range(nx)],
         *[f"    z{j} = 0.0 if z{j} != z{j} else min(max(z{j}, -1.7976931348623157e308), 1.7976931348623157e308)" for j in range(nz)],
         "    break",
-        cast(X, "YR"),
+        point(X, "t", "YR"),
         end_of_step_block(""),
         f"if STATUS[i] == 0:\n    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)",
         clearance_block(False, ""),
         "going_before = STATUS[i] == 0",
         stops_block("k == n_steps", ""),
-        "if going_before and (STATUS[i] != 0 or (record_all and k % every == 0)):",
+        "if going_before and (STATUS[i] != 0 or (record_all and (every == 1 or k % every == 0))):",
         record_block("    "),
         "if STATUS[i] != 0:",
         "    break",
@@ -417,8 +433,9 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
             "RSC = np.empty((5, n_rays))",
             "RNC = np.empty(world[0].shape[0], np.int64)",
             "RNL = np.empty(world[4].shape[0], np.int64)",
-            cast(X, "YR"),
         ])
+    if senses or derived:
+        buffers += "\n" + point(X, "t", "YR")
 
     metric_constants = "\n".join(f"{name.upper()} = {j}" for j, name in enumerate(METRICS))
     loop = "prange" if parallel else "range"
@@ -577,6 +594,9 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
             glb["swept_clearance_one"] = pure_python(_kernels.swept_clearance_one)
     if definition.perception_type is not None:
         glb["Y"] = definition.perception_type
+        glb["YM"] = definition.measured_type
+        for j, stage in enumerate(st for st in definition.perception if st.derive is not None):
+            glb[_law_name("derive", j)] = low(stage.derive)
     if RANGE_RING in definition.perception:
         from hybridnav.geometry import _kernels
 
@@ -595,13 +615,75 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
         # the robot body compiles in numba's plain pipeline; only the small loop over robots
         # goes through the (slow to compile) parallel one
         module.run_one = numba.njit(error_model="numpy", cache=cached)(module.run_one)
-        run = numba.njit(parallel=True, error_model="numpy", cache=cached)(module.run_robots)
+        run = _one_robot_serially(numba.njit(parallel=True, error_model="numpy", cache=cached)(module.run_robots),
+                                  module.run_one)
     else:
+        source = _on_python_lists(source)
         module, _ = _load_module(source, glb, to_file=False)
-        run = module.run_robots
+        run = _with_lists(module.run_robots)
     program = ClosedLoop(run, source, target, n_details)
     _PROGRAMS[key] = program
     return program
+
+
+def _one_robot_serially(run_robots: Any, run_one: Any) -> Any:
+    """``run_robots`` (the parallel loop over robots), but a single robot through ``run_one``
+    directly: one robot cannot be shared between threads, and entering the parallel region costs
+    more than a short run (the threads' start and spin, milliseconds on a loaded machine)."""
+
+    def run(X: np.ndarray, *args: Any) -> None:
+        if X.shape[0] == 1:
+            run_one(0, X, *args)
+        else:
+            run_robots(X, *args)
+
+    return run
+
+
+def _on_python_lists(source: str) -> str:
+    """The generated source rewritten to index nested Python lists instead of arrays:
+    ``A[i, j]`` becomes ``A[i][j]`` and ``A.shape[k]`` becomes ``len(A[0]...[0])`` (``k`` zeros).
+
+    In plain Python, reading an array element makes a NumPy scalar, and arithmetic on NumPy
+    scalars is several times slower than on floats; lists hold Python floats and ints. (A text
+    rewrite: the generated source has no list displays, only subscripts, after a name or a
+    closing bracket.)"""
+    out: list[str] = []
+    stack: list[str] = []  # open brackets; "," in a subscript at its own depth becomes "]["
+    comment = False
+    for pos, char in enumerate(source):
+        comment = (comment or char == "#") and char != "\n"
+        if comment:
+            pass
+        elif char in "([":
+            subscript = char == "[" and pos > 0 and (source[pos - 1].isalnum() or source[pos - 1] in "_])")
+            stack.append("s" if subscript else char)
+        elif char in ")]":
+            stack.pop()
+        elif char == "," and stack and stack[-1] == "s":
+            out.append("][")
+            continue
+        out.append(char)
+    assert not stack, "unbalanced brackets in the generated source"
+    text = "".join(out)
+    return re.sub(r"(\w+)\.shape\[(\d)\]", lambda m: f"len({m[1]}{'[0]' * int(m[2])})", text)
+
+
+def _with_lists(run: Any) -> Any:
+    """``run`` (generated by :func:`_on_python_lists`) called with the array arguments as nested
+    lists, whose contents are copied back into the arrays afterwards (the arrays are the
+    in-out buffers of the compiled target)."""
+
+    def run_on_lists(*args: Any) -> None:
+        lists = [a.tolist() if isinstance(a, np.ndarray) else a for a in args]
+        try:
+            run(*lists)
+        finally:
+            for array, values in zip(args, lists):
+                if isinstance(array, np.ndarray) and array.size:
+                    array[...] = values
+
+    return run_on_lists
 
 
 def _load_module(source: str, glb: dict[str, Any], *, to_file: bool) -> tuple[Any, bool]:
