@@ -426,10 +426,10 @@ def test_offset_point_mapping_navigates_the_u_trap():
 def test_batch_of_runs_equals_single_runs():
     scenario = load_scenario(scenario_path("002-navigation"))
     poses = np.array([[[0.0, 0.0, 0.0]], [[0.2, 0.0, 0.9]], [[0.55, -0.15, 2.0]]])
-    batch = simulate(scenario, runs=3, initial_poses=poses, duration=5.0)
+    batch = simulate(scenario, runs=3, initial_poses=poses, duration=5.0, backend="scalar")
     assert len({e.reason for e in batch.events}) >= 2
     for r in range(3):
-        one = simulate(scenario, runs=1, initial_poses=poses[r:r + 1], duration=5.0)
+        one = simulate(scenario, runs=1, initial_poses=poses[r:r + 1], duration=5.0, backend="scalar")
         n = int(one.n_recorded[0])
         np.testing.assert_array_equal(one.pose[0, :, :n], batch.pose[r, :, :n])
         assert [(e.t, e.target, e.reason) for e in one.events] == [(e.t, e.target, e.reason) for e in batch.events_of(r)]
@@ -593,3 +593,16 @@ def test_switch_in_lyapunov_values_belong_to_their_events():
         k = int(np.argmin(np.abs(trace.t - e.t)))
         p = trace.pose[e.run, 0, k, :2]
         assert e.lyapunov_in == pytest.approx(0.5 * float(np.sum((np.array([1.0, 1.0]) - p) ** 2)), rel=1e-12)
+
+
+def test_auto_runs_a_small_batch_of_a_sensing_controller_on_the_reference_engine():
+    """The Python loop casts rays one robot at a time; a batch too small to compile takes the
+    batched NumPy engine instead (a single run still takes the Python loop)."""
+    from hybridnav.sim import _fast
+    from hybridnav.sim._simulate import _Engine
+
+    scenario = load_scenario(scenario_path("002-navigation"))
+    assert _fast.choose_target(_Engine(scenario, runs=4, seed=0, every=1, record=True, on_failure="raise",
+                                       progress=None, duration=1.0, run_ids=None, initial_poses=None), "auto") is None
+    assert _fast.choose_target(_Engine(scenario, runs=1, seed=0, every=1, record=True, on_failure="raise",
+                                       progress=None, duration=1.0, run_ids=None, initial_poses=None), "auto") == "scalar"

@@ -61,14 +61,21 @@ def eligible(engine: Any) -> str | None:
     return None
 
 
-def choose_target(engine: Any, backend: str) -> str:
-    """``"numba"`` or ``"scalar"`` for ``backend`` ``"compiled"`` / ``"scalar"`` / ``"auto"``."""
+def choose_target(engine: Any, backend: str) -> str | None:
+    """``"numba"`` or ``"scalar"`` for ``backend`` ``"compiled"`` / ``"scalar"`` / ``"auto"``;
+    ``None`` when ``auto`` prefers the NumPy reference engine: a batch of a sensing controller
+    too small to compile (the Python loop casts the rays one by one, ~1 ms per robot-step, where
+    the reference engine casts the whole batch at once)."""
     if backend in ("compiled", "numba"):
         return "numba"
     if backend == "scalar":
         return "scalar"
     work = engine.runs * engine.n_steps
-    return "numba" if work >= _COMPILE_WORK else "scalar"
+    if work >= _COMPILE_WORK:
+        return "numba"
+    if engine.runs > 1 and RANGE_RING in engine.groups[0].controller.definition.perception:
+        return None
+    return "scalar"
 
 
 def run_closed_loop(engine: Any, target: str) -> Trace:

@@ -195,8 +195,9 @@ def simulate(
     if backend != "numpy":
         from hybridnav.sim import _fast
 
-        if _fast.eligible(engine) is None:
-            return _fast.run_closed_loop(engine, _fast.choose_target(engine, backend))
+        target = _fast.choose_target(engine, backend) if _fast.eligible(engine) is None else None
+        if target is not None:
+            return _fast.run_closed_loop(engine, target)
     return engine.run()
 
 
