@@ -524,6 +524,7 @@ def _field_scenario(controller: dict, duration: float):
     return scenario_from_dict(_scenario(field, (0.0, 0.0, 0.0), duration=duration, controller=controller))
 
 
+@pytest.mark.slow  # the first numba compile of gtg_ao_fw's loop takes about two CPU minutes
 def test_the_compiled_loop_equals_the_reference_on_every_transition():
     """The generated loop compiled by numba (range ring cast inside it) against the NumPy
     reference, for robots started all over a field of polygons and circles, one just beyond the
