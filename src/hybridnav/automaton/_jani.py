@@ -108,22 +108,22 @@ def jani_expression(e: Expr) -> Any:
     return out[id(root)]
 
 
-def _conjunction(parts: list[Any]) -> Any:
+def _chain(op: str, parts: list[Any], empty: bool) -> Any:
+    """``parts[0] op parts[1] op ...`` (``empty`` when there are none)."""
     if not parts:
-        return True
+        return empty
     out = parts[0]
     for p in parts[1:]:
-        out = {"op": "∧", "left": out, "right": p}
+        out = {"op": op, "left": out, "right": p}
     return out
+
+
+def _conjunction(parts: list[Any]) -> Any:
+    return _chain("∧", parts, True)
 
 
 def _disjunction(parts: list[Any]) -> Any:
-    if not parts:
-        return False
-    out = parts[0]
-    for p in parts[1:]:
-        out = {"op": "∨", "left": out, "right": p}
-    return out
+    return _chain("∨", parts, False)
 
 
 def to_jani(automaton: ClosedLoopAutomaton, *, version: str = "") -> dict[str, Any]:
