@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.laws import RANGE_RING, TIME, Definition, lower, numba_xp, scalar_xp
+from hybridnav.laws import LEADER, RANGE_RING, TIME, Definition, lower, numba_xp, scalar_xp
 
 __all__ = ["ClosedLoop", "closed_loop", "METRICS", "STATUS_NAMES", "FAILURE_MESSAGES", "LOWERED_STAGES"]
 
@@ -99,9 +99,33 @@ def _tuple(names: list[str]) -> str:
     return "(" + "".join(f"{n}, " for n in names) + ")"
 
 
-def generate_source(definition: Definition, *, nx: int, integrator: str, hold: int, has_world: bool,
-                    force_model: bool, parallel: bool) -> str:
-    """The source of ``run_robots`` for a definition (see :func:`closed_loop`)."""
+@dataclass(frozen=True)
+class LoopBlocks:
+    """The source builders of one definition's closed loop (see :func:`loop_blocks`), shared by the
+    robot-outer loop here and the step-outer one (:mod:`hybridnav.sim._step_outer`)."""
+
+    X: list[str]
+    point: Any
+    lyapunov_expr_block: Any
+    end_of_step_block: Any
+    clearance_block: Any
+    stops_block: Any
+    record_block: Any
+    integrate: Any
+    finite_check: Any
+    load: str
+    store: str
+    senses: bool
+    derived: list[Any]
+
+
+def loop_blocks(definition: Definition, *, nx: int, integrator: str, hold: int, has_world: bool,
+                force_model: bool, stages: tuple[str, ...] = LOWERED_STAGES, cast_extra: str = "") -> LoopBlocks:
+    """The source builders of a definition's closed loop for robot ``i``.
+
+    ``stages``: the measured perception stages the loop supplies (:data:`LEADER` reads the buffer
+    ``{readings}L``, filled by the caller); ``cast_extra``: arguments appended to each ``cast_ring``
+    call (a caller casting against other robots' bodies too)."""
     nz = definition.nz
     modes = definition.all_modes
     transitions = definition.all_transitions
@@ -110,14 +134,15 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
     n_details = max((len(t.detail) for t in transitions), default=0)
     leaves = definition.leaves_matrix()
     at_goal = definition.mode_names.index("at_goal") if "at_goal" in definition.mode_names else -1
-    unknown = [st.name for st in definition.perception if st.derive is None and st.name not in LOWERED_STAGES]
+    unknown = [st.name for st in definition.perception if st.derive is None and st.name not in stages]
     if unknown:
         raise ValueError(f"{definition.type}: the generated loop cannot perceive {unknown}")
     senses = RANGE_RING in definition.perception
     derived = [stage for stage in definition.perception if stage.derive is not None]
+    leads = LEADER in definition.perception
 
     def measured(time: str, readings: str) -> dict[str, str]:
-        return {TIME.name: time, RANGE_RING.name: readings}
+        return {TIME.name: time, RANGE_RING.name: readings, LEADER.name: f"{readings}L"}
 
     def y_at(time: str, readings: str = "YR") -> str:
         """The perception argument of a law evaluated at ``time`` with the ring's ``readings``
@@ -144,7 +169,7 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
         w = ", ".join(f"world[{j}]" for j in (0, 2, 4, 5, 6, 7, 8, 9))
         circles, edges, start, stop, closed, bound, bounds, has_bounds = w.split(", ")
         return (f"cast_ring({xs[0]}, {xs[1]}, {xs[2]}, ring[0], ring[1], ring[2], ring[3], {circles}, {edges}, "
-                f"ring[4], {start}, {stop}, {closed}, {bound}, {bounds}, {has_bounds}, RSC, RNC, RNL, {into}2)")
+                f"ring[4], {start}, {stop}, {closed}, {bound}, {bounds}, {has_bounds}, RSC, RNC, RNL, {into}2{cast_extra})")
 
     def flow_block(xs: list[str], zs: list[str], out_u: tuple[str, str], out_zd: list[str], indent: str,
                    time: str = "t", readings: str = "YR") -> str:
@@ -185,7 +210,7 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
             body = ""
             readings = "YR"
             time = ("t", "t + dt / 2", "t + dt / 2", "t + dt")[stage - 1]
-            if stage > 1 and (senses or derived):  # stage 1 is at the step's start, which YR holds
+            if stage > 1 and (senses or derived or leads):  # stage 1 is at the step's start, which YR holds
                 body = point(xs, time, "YS") + "\n"
                 readings = "YS"
             body += flow_block(xs, zs, ("uc0", "uc1"), zd, "", time, readings)
@@ -353,45 +378,66 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
                        "Q[i] = q", "UP[i, 0] = up0", "UP[i, 1] = up1",
                        *[f"H[i, {j}] = h{j}" for j in range(2 + nz)], "STEP[i] = k"])
 
-    # --- one step
-    step = []
-    if hold:
-        step.append(f"if k % {hold} == 0:")
-        step.append(flow_block(X, Zs, ("h0", "h1"), [f"h{2 + j}" for j in range(nz)], "    "))
-    held = bool(hold)
-    step.append(derivative_block(1, X, Zs, "", held))
-    if integrator == "euler":
-        step += [f"n{k} = x{k} + dt * kx1_{k}" for k in range(nx)]
-        step += [f"nzz{j} = z{j} + dt * kz1_{j}" for j in range(nz)]
-    elif integrator == "exact":
-        step.append(f"e_ = exact_law({_tuple(X)}, u00, u01, dt, m)")
-        step += [f"n{k} = e_[{k}]" for k in range(3)] + [f"n{k} = x{k} + dt * kx1_{k}" for k in range(3, nx)]
-        step += [f"nzz{j} = z{j} + dt * kz1_{j}" for j in range(nz)]
-    else:
-        for stage, (frac, prev) in enumerate(((0.5, 1), (0.5, 2), (1.0, 3)), start=2):
-            xs = [f"s{stage}x{k}" for k in range(nx)]
-            zs = [f"s{stage}z{j}" for j in range(nz)]
-            step += [f"{xs[k]} = x{k} + {frac} * dt * kx{prev}_{k}" for k in range(nx)]
-            step += [f"{zs[j]} = z{j} + {frac} * dt * kz{prev}_{j}" for j in range(nz)]
-            step.append(derivative_block(stage, xs, zs, "", held))
-        step += [f"n{k} = x{k} + dt / 6 * (kx1_{k} + 2 * kx2_{k} + 2 * kx3_{k} + kx4_{k})" for k in range(nx)]
-        step += [f"nzz{j} = z{j} + dt / 6 * (kz1_{j} + 2 * kz2_{j} + 2 * kz3_{j} + kz4_{j})" for j in range(nz)]
-    # the sample at the step start shows the input applied from then on
-    if not force_model:
-        step += ["if NREC[i] > 0 and RK[i, NREC[i] - 1] == k:",
-                 "    RS[i, NREC[i] - 1, 0] = u00",
-                 "    RS[i, NREC[i] - 1, 1] = u01"]
-    step += [*[f"xb{k} = x{k}" for k in range(2)]]
-    step += [f"x{k} = n{k}" for k in range(nx)] + [f"z{j} = nzz{j}" for j in range(nz)]
-    step += ["up0 = u00", "up1 = u01", "M[i, LAST_V] = u00", "M[i, LAST_W] = u01", "k += 1",
-             "k_step = k", "t = round(k * dt, 12)"]
-    finite = " and ".join([f"math.isfinite(x{k})" for k in range(nx)] + [f"math.isfinite(z{j})" for j in range(nz)])
-    step += [
-        f"if not ({finite}):",
-        "    finish(i, 4, t, 1, q)",
-        *[f"    x{k} = 0.0 if x{k} != x{k} else min(max(x{k}, -1.7976931348623157e308), 1.7976931348623157e308)" for k in range(nx)],
-        *[f"    z{j} = 0.0 if z{j} != z{j} else min(max(z{j}, -1.7976931348623157e308), 1.7976931348623157e308)" for j in range(nz)],
-        "    break",
+    def integrate() -> list[str]:
+        """One integrator step from step ``k``: the new state and input, then ``k`` and ``t``."""
+        step: list[str] = []
+        if hold:
+            step.append(f"if k % {hold} == 0:")
+            step.append(flow_block(X, Zs, ("h0", "h1"), [f"h{2 + j}" for j in range(nz)], "    "))
+        held = bool(hold)
+        step.append(derivative_block(1, X, Zs, "", held))
+        if integrator == "euler":
+            step += [f"n{k} = x{k} + dt * kx1_{k}" for k in range(nx)]
+            step += [f"nzz{j} = z{j} + dt * kz1_{j}" for j in range(nz)]
+        elif integrator == "exact":
+            step.append(f"e_ = exact_law({_tuple(X)}, u00, u01, dt, m)")
+            step += [f"n{k} = e_[{k}]" for k in range(3)] + [f"n{k} = x{k} + dt * kx1_{k}" for k in range(3, nx)]
+            step += [f"nzz{j} = z{j} + dt * kz1_{j}" for j in range(nz)]
+        else:
+            for stage, (frac, prev) in enumerate(((0.5, 1), (0.5, 2), (1.0, 3)), start=2):
+                xs = [f"s{stage}x{k}" for k in range(nx)]
+                zs = [f"s{stage}z{j}" for j in range(nz)]
+                step += [f"{xs[k]} = x{k} + {frac} * dt * kx{prev}_{k}" for k in range(nx)]
+                step += [f"{zs[j]} = z{j} + {frac} * dt * kz{prev}_{j}" for j in range(nz)]
+                step.append(derivative_block(stage, xs, zs, "", held))
+            step += [f"n{k} = x{k} + dt / 6 * (kx1_{k} + 2 * kx2_{k} + 2 * kx3_{k} + kx4_{k})" for k in range(nx)]
+            step += [f"nzz{j} = z{j} + dt / 6 * (kz1_{j} + 2 * kz2_{j} + 2 * kz3_{j} + kz4_{j})" for j in range(nz)]
+        # the sample at the step start shows the input applied from then on
+        if not force_model:
+            step += ["if NREC[i] > 0 and RK[i, NREC[i] - 1] == k:",
+                     "    RS[i, NREC[i] - 1, 0] = u00",
+                     "    RS[i, NREC[i] - 1, 1] = u01"]
+        step += [*[f"xb{k} = x{k}" for k in range(2)]]
+        step += [f"x{k} = n{k}" for k in range(nx)] + [f"z{j} = nzz{j}" for j in range(nz)]
+        step += ["up0 = u00", "up1 = u01", "M[i, LAST_V] = u00", "M[i, LAST_W] = u01", "k += 1",
+                 "k_step = k", "t = round(k * dt, 12)"]
+        return step
+
+    def finite_check(leave: str) -> list[str]:
+        """A non-finite new state ends the run (then ``leave``: the statement that stops the robot's steps)."""
+        finite = " and ".join([f"math.isfinite(x{k})" for k in range(nx)] + [f"math.isfinite(z{j})" for j in range(nz)])
+        return [
+            f"if not ({finite}):",
+            "    finish(i, 4, t, 1, q)",
+            *[f"    x{k} = 0.0 if x{k} != x{k} else min(max(x{k}, -1.7976931348623157e308), 1.7976931348623157e308)" for k in range(nx)],
+            *[f"    z{j} = 0.0 if z{j} != z{j} else min(max(z{j}, -1.7976931348623157e308), 1.7976931348623157e308)" for j in range(nz)],
+            f"    {leave}",
+        ]
+
+    return LoopBlocks(X, point, lyapunov_expr_block, end_of_step_block, clearance_block, stops_block, record_block,
+                      integrate, finite_check, load, store, senses, derived)
+
+
+def generate_source(definition: Definition, *, nx: int, integrator: str, hold: int, has_world: bool,
+                    force_model: bool, parallel: bool) -> str:
+    """The source of ``run_robots`` for a definition (see :func:`closed_loop`)."""
+    b = loop_blocks(definition, nx=nx, integrator=integrator, hold=hold, has_world=has_world, force_model=force_model)
+    X, point, end_of_step_block, clearance_block = b.X, b.point, b.end_of_step_block, b.clearance_block
+    stops_block, record_block, lyapunov_expr_block = b.stops_block, b.record_block, b.lyapunov_expr_block
+    load, store, senses, derived = b.load, b.store, b.senses, b.derived
+    step = [
+        *b.integrate(),
+        *b.finite_check("break"),
         point(X, "t", "YR"),
         end_of_step_block(""),
         f"if STATUS[i] == 0:\n    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)",
