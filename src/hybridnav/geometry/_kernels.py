@@ -32,6 +32,7 @@ from hybridnav.geometry._primitives import (
 )
 
 __all__ = [
+    "cast_body_rays_among_one",
     "cast_body_rays_kernel",
     "cast_body_rays_one",
     "cast_rays_kernel",
@@ -517,26 +518,60 @@ def cast_body_rays_one(
     Work arrays: ``scratch (5, K)``, ``near_circles (nc,)`` and ``near_loops (no,)`` int64,
     ``out (1, K)``.
     """
-    k_rays = body_rays.shape[0]
-    ox = scratch[0]
-    oy = scratch[1]
-    ux = scratch[2]
-    uy = scratch[3]
+    ox, oy, ux, uy = scratch[0], scratch[1], scratch[2], scratch[3]
     none = scratch[4]
-    cos_theta = math.cos(theta)
-    sin_theta = math.sin(theta)
-    for k in range(k_rays):
-        ox[k] = px + cos_theta * body_rays[k, 0] - sin_theta * body_rays[k, 1]
-        oy[k] = py + sin_theta * body_rays[k, 0] + cos_theta * body_rays[k, 1]
-        ux[k] = cos_theta * body_directions[k, 0] - sin_theta * body_directions[k, 1]
-        uy[k] = sin_theta * body_directions[k, 0] + cos_theta * body_directions[k, 1]
-    centre_x, centre_y, bound = _rays_bound(ox, oy, max_range)
+    centre_x, centre_y, bound = _body_rays_at(px, py, theta, body_rays, body_directions, max_range, scratch)
     _cast_robot(
         0, ox, oy, ux, uy, max_range, centre_x, centre_y, bound, none, none, none, 0, circles, edges,
         n_shape_edges, loop_start, loop_stop, loop_closed, loop_bound, bounds, has_bounds, near_circles,
         near_loops, out,
     )
-    for k in range(k_rays):
+    _clip_readings(out, min_range, max_range)
+
+
+@jit(error_model="numpy")
+def cast_body_rays_among_one(
+    px, py, theta, body_rays, body_directions, max_range, min_range, circles, edges, n_shape_edges, loop_start,
+    loop_stop, loop_closed, loop_bound, bounds, has_bounds, scratch, near_circles, near_loops, out,
+    run, member, grid_centers, grid_radii, grid_frame, grid_shape, grid_cell_start, grid_order, discs,
+):  # pragma: no cover - compiled
+    """:func:`cast_body_rays_one` with the bodies of the other robots of its run too: those of a
+    ``DiscGrid`` (its arrays as in ``cast_body_rays_kernel``) of run ``run`` except robot
+    ``member``, the readings of ``cast_body_rays_kernel``'s row (then clipped). Work array
+    ``discs (3, M)``."""
+    ox, oy, ux, uy = scratch[0], scratch[1], scratch[2], scratch[3]
+    centre_x, centre_y, bound = _body_rays_at(px, py, theta, body_rays, body_directions, max_range, scratch)
+    n_discs = gather_discs(
+        run, member, centre_x, centre_y, bound, grid_centers, grid_radii, grid_frame[3], grid_shape[0],
+        grid_frame[0], grid_frame[1], grid_frame[2], grid_shape[1], grid_shape[2], grid_cell_start, grid_order,
+        discs[0], discs[1], discs[2],
+    )
+    _cast_robot(
+        0, ox, oy, ux, uy, max_range, centre_x, centre_y, bound, discs[0], discs[1], discs[2], n_discs, circles,
+        edges, n_shape_edges, loop_start, loop_stop, loop_closed, loop_bound, bounds, has_bounds, near_circles,
+        near_loops, out,
+    )
+    _clip_readings(out, min_range, max_range)
+
+
+@jit(inline="always", error_model="numpy")
+def _body_rays_at(px, py, theta, body_rays, body_directions, max_range, scratch):  # pragma: no cover - compiled
+    """World-frame ray origins and directions of a body at ``(px, py, theta)`` into
+    ``scratch[0:4]`` (as ``cast_body_rays_kernel`` forms them); their bounding circle."""
+    cos_theta = math.cos(theta)
+    sin_theta = math.sin(theta)
+    for k in range(body_rays.shape[0]):
+        scratch[0, k] = px + cos_theta * body_rays[k, 0] - sin_theta * body_rays[k, 1]
+        scratch[1, k] = py + sin_theta * body_rays[k, 0] + cos_theta * body_rays[k, 1]
+        scratch[2, k] = cos_theta * body_directions[k, 0] - sin_theta * body_directions[k, 1]
+        scratch[3, k] = sin_theta * body_directions[k, 0] + cos_theta * body_directions[k, 1]
+    return _rays_bound(scratch[0], scratch[1], max_range)
+
+
+@jit(inline="always", error_model="numpy")
+def _clip_readings(out, min_range, max_range):  # pragma: no cover - compiled
+    """``out[0]`` clipped to ``[min_range, max_range]``, as ``RangeRing.measure`` clips."""
+    for k in range(max_range.shape[0]):
         out[0, k] = min(max(out[0, k], min_range), max_range[k])
 
 

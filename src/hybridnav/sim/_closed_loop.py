@@ -106,6 +106,7 @@ class LoopBlocks:
 
     X: list[str]
     point: Any
+    start_block: Any
     lyapunov_expr_block: Any
     end_of_step_block: Any
     clearance_block: Any
@@ -378,6 +379,16 @@ def loop_blocks(definition: Definition, *, nx: int, integrator: str, hold: int, 
                        "Q[i] = q", "UP[i, 0] = up0", "UP[i, 1] = up1",
                        *[f"H[i, {j}] = h{j}" for j in range(2 + nz)], "STEP[i] = k"])
 
+    def start_block() -> str:
+        """At a run's start: the Lyapunov value, the first switch-in value of its mode and key."""
+        return "\n".join([
+            lyapunov_expr_block("v0", "key0", ""),
+            "if math.isfinite(v0):",
+            "    LYIN[i, q * n_keys + min(max(int(key0), 0), n_keys - 1)] = v0",
+            "M[i, INITIAL_LYAPUNOV] = v0",
+            "M[i, LYAP_PREV] = v0",
+        ])
+
     def integrate() -> list[str]:
         """One integrator step from step ``k``: the new state and input, then ``k`` and ``t``."""
         step: list[str] = []
@@ -424,7 +435,7 @@ def loop_blocks(definition: Definition, *, nx: int, integrator: str, hold: int, 
             f"    {leave}",
         ]
 
-    return LoopBlocks(X, point, lyapunov_expr_block, end_of_step_block, clearance_block, stops_block, record_block,
+    return LoopBlocks(X, point, start_block, lyapunov_expr_block, end_of_step_block, clearance_block, stops_block, record_block,
                       integrate, finite_check, load, store, senses, derived)
 
 
@@ -456,11 +467,7 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
         "    k = 0",
         "    k_step = 0",
         "    t = 0.0",
-        textwrap.indent(lyapunov_expr_block("v0", "key0", ""), "    "),
-        "    if math.isfinite(v0):",
-        "        LYIN[i, q * n_keys + min(max(int(key0), 0), n_keys - 1)] = v0",
-        "    M[i, INITIAL_LYAPUNOV] = v0",
-        "    M[i, LYAP_PREV] = v0",
+        textwrap.indent(b.start_block(), "    "),
         textwrap.indent(end_of_step_block(""), "    "),
         textwrap.indent(clearance_block(True, ""), "    "),
         "    going_before = STATUS[i] == 0",
@@ -558,41 +565,11 @@ def _inline_finish(src: str) -> str:
     return "\n".join(out)
 
 
-_PROGRAMS: dict[tuple[Any, ...], ClosedLoop] = {}
-
-
-def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: int, has_world: bool,
-                target: str) -> ClosedLoop:
-    """The generated closed loop of ``definition`` on ``model``'s laws, for ``target``.
-
-    Parameters
-    ----------
-    definition : Definition
-    model : RobotModel
-        Its class's laws (``limit_law``, ``derivative_law``, ``exact_law``, ``command_law``).
-    integrator : {"euler", "rk4", "exact"}
-    hold : int
-        Steps per controller sample (0: evaluated at every integrator stage).
-    has_world : bool
-        Whether there are obstacles or walls to measure clearance against.
-    target : {"scalar", "numba"}
-
-    Returns
-    -------
-    ClosedLoop
-        ``run(X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, n_steps, dt, every,
-        record_all, stop_goal, stop_collision, rtol, atol, zeno_window, max_jumps, n_keys, RK, RX,
-        RS, RQ, RL, RZ, NREC, EV, EVP, EVN, room)`` advances robot ``i`` (rows of the state arrays)
-        until it ends or its event count passes ``room``.
-    """
-    force_model = model.input_kind == "force"
-    key = (id(definition), type(model), integrator, hold, has_world, target)
-    hit = _PROGRAMS.get(key)
-    if hit is not None:
-        return hit
-    n_details = max((len(t.detail) for t in definition.all_transitions), default=0)
-    source = generate_source(definition, nx=model.nx, integrator=integrator, hold=hold, has_world=has_world,
-                             force_model=force_model, parallel=target == "numba")
+def law_globals(definition: Definition, model: Any, *, has_world: bool, target: str,
+                cast: str = "cast_body_rays_one") -> dict[str, Any]:
+    """The names a generated loop calls: the definition's and the model's laws lowered for ``target``,
+    the clearance kernels (with ``has_world``) and the ring's ``cast_ring`` (the kernel ``cast`` of
+    :mod:`hybridnav.geometry._kernels`)."""
     if target == "numba":
         from hybridnav._numba import configure
 
@@ -649,10 +626,49 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
         if target == "numba":
             from hybridnav._numba import Kernel, compiled
 
-            fn = _kernels.cast_body_rays_one
+            fn = getattr(_kernels, cast)
             glb["cast_ring"] = compiled(fn) if isinstance(fn, Kernel) else fn
         else:
-            glb["cast_ring"] = pure_python(_kernels.cast_body_rays_one)
+            glb["cast_ring"] = pure_python(getattr(_kernels, cast))
+    return glb
+
+
+_PROGRAMS: dict[tuple[Any, ...], ClosedLoop] = {}
+
+
+def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: int, has_world: bool,
+                target: str) -> ClosedLoop:
+    """The generated closed loop of ``definition`` on ``model``'s laws, for ``target``.
+
+    Parameters
+    ----------
+    definition : Definition
+    model : RobotModel
+        Its class's laws (``limit_law``, ``derivative_law``, ``exact_law``, ``command_law``).
+    integrator : {"euler", "rk4", "exact"}
+    hold : int
+        Steps per controller sample (0: evaluated at every integrator stage).
+    has_world : bool
+        Whether there are obstacles or walls to measure clearance against.
+    target : {"scalar", "numba"}
+
+    Returns
+    -------
+    ClosedLoop
+        ``run(X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, n_steps, dt, every,
+        record_all, stop_goal, stop_collision, rtol, atol, zeno_window, max_jumps, n_keys, RK, RX,
+        RS, RQ, RL, RZ, NREC, EV, EVP, EVN, room)`` advances robot ``i`` (rows of the state arrays)
+        until it ends or its event count passes ``room``.
+    """
+    force_model = model.input_kind == "force"
+    key = (id(definition), type(model), integrator, hold, has_world, target)
+    hit = _PROGRAMS.get(key)
+    if hit is not None:
+        return hit
+    n_details = max((len(t.detail) for t in definition.all_transitions), default=0)
+    source = generate_source(definition, nx=model.nx, integrator=integrator, hold=hold, has_world=has_world,
+                             force_model=force_model, parallel=target == "numba")
+    glb = law_globals(definition, model, has_world=has_world, target=target)
     if target == "numba":
         import numba
 

@@ -1,10 +1,11 @@
-"""Independent runs through the generated closed loop (see :mod:`hybridnav.sim._closed_loop`).
+"""Runs through the generated closed loop: robot-outer (:mod:`hybridnav.sim._closed_loop`) for
+independent robots, step-outer (:mod:`hybridnav.sim._step_outer`) for robots that interact.
 
-:func:`eligible` says whether a prepared engine's scenario can take this path (one robot per
-run, a definition-based controller whose perception the loop computes itself: the time and a
-noise-free range ring); :func:`run_closed_loop` runs it and assembles the same :class:`Trace` the
-reference engine would. Noisy rings stay on the reference engine, which draws the noise from each
-run's generator.
+:func:`eligible` says whether a prepared engine's scenario can take this path (definition-based
+controllers whose perception the loop computes itself: the time, a noise-free range ring and, for
+robots of one run, the leader's state and the other robots' bodies); :func:`run_closed_loop` runs
+it and assembles the same :class:`Trace` the reference engine would. Noisy rings stay on the
+reference engine, which draws the noise from each run's generator.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.errors import NumericalError, ZenoError
-from hybridnav.laws import RANGE_RING
+from hybridnav.laws import LEADER, RANGE_RING
 from hybridnav.sim._closed_loop import (
     _WORLD_ARRAYS,
     FAILURE_MESSAGES,
@@ -24,9 +25,10 @@ from hybridnav.sim._closed_loop import (
     STATUS_NAMES,
     closed_loop,
 )
+from hybridnav.sim._step_outer import STEP_OUTER_STAGES
 from hybridnav.sim._trace import Event, Trace
 
-__all__ = ["eligible", "run_closed_loop", "choose_target"]
+__all__ = ["eligible", "run_closed_loop", "run_step_outer", "choose_target"]
 
 _M = {name: i for i, name in enumerate(METRICS)}
 #: Events a robot may log per call before the loop returns to flush them.
@@ -36,26 +38,32 @@ _COMPILE_WORK = 150_000
 
 
 def eligible(engine: Any) -> str | None:
-    """Why the engine's scenario cannot run through the generated loop (``None`` if it can)."""
+    """Why the engine's scenario cannot run through the generated loop (``None`` if it can).
+
+    One robot per run takes the robot-outer loop; several (robots that may see, follow or touch
+    each other) the step-outer one, which also perceives a leader and other robots' bodies."""
     from hybridnav.hybrid import DefinedController
 
-    if len(engine.groups) != 1 or engine.M != 1:
-        return "robots interact"
-    group = engine.groups[0]
-    ctrl = group.controller
-    if not isinstance(ctrl, DefinedController):
-        return f"controller {ctrl.type!r} has no definition"
-    definition = ctrl.definition
-    measured = {stage.name for stage in definition.perception if stage.derive is None}
-    if measured - set(LOWERED_STAGES) or ctrl.leader is not None:
-        return "the controller perceives what the generated loop does not compute"
-    rings = 1 if RANGE_RING in definition.perception else 0
-    if len(ctrl.sensors) != rings:
-        return "the controller reads sensors its definition does not declare"
-    if rings and group.sensors[ctrl.sensors[0]].noise_std > 0:
-        return "noisy sensors (the reference engine draws the noise from each run's generator)"
-    if ctrl.output_kind != "velocity":
-        return "force-output controller"
+    interacting = engine.M > 1
+    stages = set(STEP_OUTER_STAGES if interacting else LOWERED_STAGES)
+    for st in engine.states:
+        group = st.group
+        ctrl = group.controller
+        if not isinstance(ctrl, DefinedController):
+            return f"controller {ctrl.type!r} has no definition"
+        definition = ctrl.definition
+        measured = {stage.name for stage in definition.perception if stage.derive is None}
+        if measured - stages or (ctrl.leader is not None and not interacting):
+            return "the controller perceives what the generated loop does not compute"
+        if LEADER in definition.perception and st.leader_index < 0:
+            return "the controller follows a leader the loop cannot find"
+        rings = 1 if RANGE_RING in definition.perception else 0
+        if len(ctrl.sensors) != rings:
+            return "the controller reads sensors its definition does not declare"
+        if rings and group.sensors[ctrl.sensors[0]].noise_std > 0:
+            return "noisy sensors (the reference engine draws the noise from each run's generator)"
+        if ctrl.output_kind != "velocity":
+            return "force-output controller"
     if engine.record_all and engine.every > 1 and engine.runs > 1:
         return "thinned recording of a batch"
     return None
@@ -63,48 +71,34 @@ def eligible(engine: Any) -> str | None:
 
 def choose_target(engine: Any, backend: str) -> str | None:
     """``"numba"`` or ``"scalar"`` for ``backend`` ``"compiled"`` / ``"scalar"`` / ``"auto"``;
-    ``None`` when ``auto`` prefers the NumPy reference engine: a batch of a sensing controller
-    too small to compile (the Python loop casts the rays one by one, ~1 ms per robot-step, where
-    the reference engine casts the whole batch at once)."""
+    ``None`` when ``auto`` prefers the NumPy reference engine: several robots of a sensing
+    controller, too few robot-steps to compile (the Python loop casts the rays one by one, ~1 ms
+    per robot-step, where the reference engine casts all robots at once)."""
     if backend in ("compiled", "numba"):
         return "numba"
     if backend == "scalar":
         return "scalar"
-    work = engine.runs * engine.n_steps
-    if work >= _COMPILE_WORK:
+    robots = engine.runs * engine.M
+    if robots * engine.n_steps >= _COMPILE_WORK:
         return "numba"
-    if engine.runs > 1 and RANGE_RING in engine.groups[0].controller.definition.perception:
+    if robots > 1 and any(RANGE_RING in st.controller.definition.perception for st in engine.states):
         return None
     return "scalar"
 
 
-def run_closed_loop(engine: Any, target: str) -> Trace:
-    """Simulate the engine's scenario through the generated loop; raise as the engine does."""
-    group = engine.groups[0]
-    st = engine.states[0]
-    ctrl = group.controller
-    model = group.model
-    definition = ctrl.definition
-    n = st.n
-    nz = definition.nz
-    sim = engine.sim
-    world = engine.world
-    has_world = world.circles.shape[0] > 0 or world.edges.shape[0] > 0
-    program = closed_loop(definition, model, integrator=sim.integrator, hold=st.hold_steps, has_world=has_world,
-                          target=target)
-    # t = 0: controller state and mode from the NumPy lowering (once, batched)
+def _state_arrays(engine: Any, st: Any, n_details: int) -> tuple[dict[str, np.ndarray], int]:
+    """A group's loop arrays (rows as the group's robots: run-major) at ``t = 0`` — state (the
+    controller state and mode from the NumPy lowering, once, batched), metrics, Lyapunov and Zeno
+    memory, the recording slots and the event buffer (see :func:`~hybridnav.sim._closed_loop.closed_loop`)
+    — and the number of Lyapunov keys."""
     from hybridnav.hybrid import Context
 
-    ctx0 = Context(t=0.0, x=st.x, z=st.z, index=st.member, world=world, dt=engine.dt)
+    ctrl = st.controller
+    definition = ctrl.definition
+    n, nz, sim = st.n, definition.nz, engine.sim
+    ctx0 = Context(t=0.0, x=st.x, z=st.z, index=st.member, world=engine.world, dt=engine.dt)
     z0 = ctrl.initial_state(st.x, ctx0)
     q0 = ctrl.initial_mode(ctx0).astype(np.int64)
-    X = np.ascontiguousarray(st.x, dtype=float)
-    Z = np.ascontiguousarray(z0, dtype=float).reshape(n, nz)
-    Q = q0.copy()
-    UP = np.ascontiguousarray(st.u_prev, dtype=float)
-    H = np.zeros((n, 2 + nz))
-    STEP = np.full(n, -1, np.int64)
-    STATUS = np.zeros(n, np.int64)
     M = np.zeros((n, len(METRICS)))
     for name, value in (("min_clear", math.inf), ("t_collision", math.nan), ("collision_with", -1.0),
                         ("t_goal", math.nan), ("lyap_prev", math.nan), ("initial_lyapunov", math.nan),
@@ -112,44 +106,72 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
                         ("last_lyap", math.nan), ("t_end", math.nan), ("failure_mode", -1.0)):
         M[:, _M[name]] = value
     n_keys = max(1, int(definition.n_keys(ctrl.params))) if definition.n_keys is not None else 1
-    LYIN = np.full((n, len(definition.all_modes) * n_keys), np.nan)
-    ZT = np.full((n, sim.zeno_switches), -np.inf)
+    slots = (engine.n_steps // engine.every + 2) if engine.record_all else 2
+    arrays = {
+        "X": np.ascontiguousarray(st.x, dtype=float),
+        "Z": np.ascontiguousarray(z0, dtype=float).reshape(n, nz),
+        "Q": q0.copy(),
+        "UP": np.ascontiguousarray(st.u_prev, dtype=float),
+        "H": np.zeros((n, 2 + nz)),
+        "STEP": np.full(n, -1, np.int64),
+        "STATUS": np.zeros(n, np.int64),
+        "M": M,
+        "LYIN": np.full((n, len(definition.all_modes) * n_keys), np.nan),
+        "ZT": np.full((n, sim.zeno_switches), -np.inf),
+        "RK": np.zeros((n, slots), np.int64),
+        "RX": np.zeros((n, slots, 3)),  # (robots, samples, 3): the trace's layout
+        "RS": np.zeros((n, slots, 2)),
+        "RQ": np.zeros((n, slots), np.int16),  # the trace's mode dtype: a view, no copy
+        "RL": np.full((n, slots), np.nan),
+        "RZ": np.zeros((n, slots, nz)),
+        "NREC": np.zeros(n, np.int64),
+        "EV": np.zeros((n, _EVENT_BUFFER, 6 + n_details)),
+        "EVP": np.zeros((n, _EVENT_BUFFER)),
+        "EVN": np.zeros(n, np.int64),
+    }
+    return arrays, n_keys
+
+
+def _world_arrays(world: Any) -> tuple[Any, ...]:
+    arrays = (world.circles, world.circle_owner, *world._loop_arrays())
+    assert len(arrays) == _WORLD_ARRAYS
+    return arrays
+
+
+def run_closed_loop(engine: Any, target: str) -> Trace:
+    """Simulate the engine's scenario through the generated loop; raise as the engine does."""
+    if engine.M > 1:
+        return run_step_outer(engine, target)
+    st = engine.states[0]
+    ctrl = st.controller
+    model = st.model
+    sim = engine.sim
+    world = engine.world
+    has_world = world.circles.shape[0] > 0 or world.edges.shape[0] > 0
+    program = closed_loop(ctrl.definition, model, integrator=sim.integrator, hold=st.hold_steps, has_world=has_world,
+                          target=target)
+    A, n_keys = _state_arrays(engine, st, program.n_details)
     n_steps = engine.n_steps
-    every = engine.every
-    record_all = engine.record_all
-    slots = (n_steps // every + 2) if record_all else 2
-    RK = np.zeros((n, slots), np.int64)
-    RX = np.zeros((n, slots, 3))  # (runs, samples, 3): the trace's layout
-    RS = np.zeros((n, slots, 2))
-    RQ = np.zeros((n, slots), np.int16)  # the trace's mode dtype: a view, no copy
-    RL = np.full((n, slots), np.nan)
-    RZ = np.zeros((n, slots, nz))
-    NREC = np.zeros(n, np.int64)
-    D = program.n_details
-    EV = np.zeros((n, _EVENT_BUFFER, 6 + D))
-    EVP = np.zeros((n, _EVENT_BUFFER))
-    EVN = np.zeros(n, np.int64)
+    every = engine.every if engine.record_all else n_steps + 1  # else only t = 0 and each run's final sample
     room = _EVENT_BUFFER - (sim.max_jumps_per_instant + 2)
-    world_arrays = (world.circles, world.circle_owner, *world._loop_arrays())
-    assert len(world_arrays) == _WORLD_ARRAYS
-    ring = _ring_arrays(group, ctrl, world)
-    if not record_all:  # only t = 0 and each run's final sample are kept
-        every = n_steps + 1
-    events: list[tuple[int, np.ndarray, np.ndarray]] = []
+    world_arrays = _world_arrays(world)
+    ring = _ring_arrays(st.group, ctrl, world)
+    events: list[tuple[int, int, np.ndarray, np.ndarray]] = []
+    EV, EVP, EVN, STATUS = A["EV"], A["EVP"], A["EVN"], A["STATUS"]
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         while True:
-            program.run(X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, ctrl.params, model.params, world_arrays, ring,
-                        float(model.radius), n_steps, float(engine.dt), every, True, sim.stop == "goal_reached",
-                        sim.on_collision == "stop", float(sim.lyapunov_rtol), float(sim.lyapunov_atol),
-                        float(sim.zeno_window), int(sim.max_jumps_per_instant), n_keys,
-                        RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, room)
-            flushed = np.flatnonzero(EVN > 0)
-            for i in flushed.tolist():
-                events.append((i, EV[i, :EVN[i]].copy(), EVP[i, :EVN[i]].copy()))
+            program.run(A["X"], A["Z"], A["Q"], A["UP"], A["H"], A["STEP"], STATUS, A["M"], A["LYIN"], A["ZT"],
+                        ctrl.params, model.params, world_arrays, ring, float(model.radius), n_steps, float(engine.dt),
+                        every, True, sim.stop == "goal_reached", sim.on_collision == "stop",
+                        float(sim.lyapunov_rtol), float(sim.lyapunov_atol), float(sim.zeno_window),
+                        int(sim.max_jumps_per_instant), n_keys, A["RK"], A["RX"], A["RS"], A["RQ"], A["RL"],
+                        A["RZ"], A["NREC"], EV, EVP, EVN, room)
+            for i in np.flatnonzero(EVN > 0).tolist():
+                events.append((0, i, EV[i, :EVN[i]].copy(), EVP[i, :EVN[i]].copy()))
             EVN[:] = 0
             if (STATUS != 0).all():
                 break
-    return _trace(engine, st, ctrl, definition, M, STATUS, RK, RX, RS, RQ, RL, RZ, NREC, events, record_all)
+    return _trace(engine, [_Part(st, A)], events)
 
 
 def _ring_arrays(group: Any, ctrl: Any, world: Any) -> tuple[Any, ...]:
@@ -164,83 +186,325 @@ def _ring_arrays(group: Any, ctrl: Any, world: Any) -> tuple[Any, ...]:
             int(world.n_shape_edges))
 
 
-def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STATUS: np.ndarray, RK: np.ndarray,
-           RX: np.ndarray, RS: np.ndarray, RQ: np.ndarray, RL: np.ndarray, RZ: np.ndarray, NREC: np.ndarray,
-           events: list[tuple[int, np.ndarray, np.ndarray]], record_all: bool) -> Trace:
+class _Part:
+    """One group's robots in the generated loop: its engine state ``st`` and loop arrays ``A``
+    (NumPy; see :func:`_state_arrays`), with, for the step-outer loop, the values the phase
+    functions run on (``raw``: the arrays themselves when compiled, nested lists in plain Python)."""
+
+    def __init__(self, st: Any, A: dict[str, np.ndarray], lists: bool = False) -> None:
+        self.st = st
+        self.A = A
+        self.count = st.group.count
+        self.lists = lists
+        self.raw: dict[str, Any] = {name: a.tolist() if lists else a for name, a in A.items()}
+
+    def get(self, name: str) -> np.ndarray:
+        """The array ``name`` with the values the phase functions left in it."""
+        if self.lists and self.A[name].size:
+            self.A[name][...] = self.raw[name]
+        return self.A[name]
+
+    def put(self, name: str, values: np.ndarray | None = None) -> None:
+        """Give the phase functions the array ``name`` (``values``, or as the driver changed it)."""
+        if values is not None:
+            self.A[name] = values
+        self.raw[name] = self.A[name].tolist() if self.lists else self.A[name]
+
+
+def run_step_outer(engine: Any, target: str) -> Trace:
+    """Simulate the engine's interacting robots through the step-outer loop (see
+    :mod:`hybridnav.sim._step_outer`): every step, every robot advances from the snapshot at the
+    step start, then every robot is sensed at its new state; raise as the engine does."""
+    from hybridnav.geometry import DiscGrid, pairwise_disc_clearance, swept_pairwise_disc_clearance
+    from hybridnav.sim._simulate import GRID_FROM_ROBOTS
+    from hybridnav.sim._step_outer import grid_arrays, step_outer
+
+    sim, world, dt = engine.sim, engine.world, float(engine.dt)
+    runs, robots, n_steps = engine.runs, engine.M, engine.n_steps
+    has_world = world.circles.shape[0] > 0 or world.edges.shape[0] > 0
+    world_arrays = _world_arrays(world)
+    grid = robots >= GRID_FROM_ROBOTS  # as the reference engine: a neighbour grid, else every body
+    radii = np.ascontiguousarray(engine.radii, dtype=float)
+    every = engine.every if engine.record_all else n_steps + 1
+    room = _EVENT_BUFFER - (sim.max_jumps_per_instant + 2)
+    rtol, atol = float(sim.lyapunov_rtol), float(sim.lyapunov_atol)
+    zeno_window, max_jumps = float(sim.zeno_window), int(sim.max_jumps_per_instant)
+    parts: list[_Part] = []
+    calls: list[tuple[Any, ...]] = []
+    for st in engine.states:
+        ctrl, model = st.controller, st.model
+        program = step_outer(ctrl.definition, model, integrator=sim.integrator, hold=st.hold_steps,
+                             has_world=has_world, target=target)
+        A, n_keys = _state_arrays(engine, st, program.n_details)
+        A.update(RUN=st.run_of.astype(np.int64), MEMBER=(st.offset + st.member).astype(np.int64),
+                 LD=np.zeros((st.n, 7)), LS=np.zeros((st.n, 7)), XB=np.zeros((st.n, 2)), SAMPLE=np.ones(st.n, bool))
+        parts.append(_Part(st, A, lists=target == "scalar"))
+        calls.append((program.phases, ctrl.params, model.params, _ring_arrays(st.group, ctrl, world),
+                      float(model.radius), n_keys))
+    run_status = np.zeros(runs, np.int64)  # 0 going, else STATUS_NAMES
+    events: list[tuple[int, int, np.ndarray, np.ndarray]] = []
+
+    def phase(name: str, k: int, near: tuple[Any, ...], first: bool = False) -> None:
+        for part, (phases, p, m, ring, radius, n_keys) in zip(parts, calls):
+            r = part.raw
+            phases[name](r["X"], r["Z"], r["Q"], r["UP"], r["H"], r["STEP"], r["STATUS"], r["M"], r["LYIN"], r["ZT"],
+                         p, m, world_arrays, ring, radius, dt, rtol, atol, zeno_window, max_jumps, n_keys, r["RK"],
+                         r["RX"], r["RS"], r["RQ"], r["RL"], r["RZ"], r["NREC"], r["EV"], r["EVP"], r["EVN"], r["RUN"],
+                         r["MEMBER"], near, r["LD"], r["LS"], r["XB"], r["SAMPLE"], k, first)
+
+    def snapshot() -> np.ndarray:
+        """Every robot's pose and speeds ``(runs, M, 5)``, as the reference engine's snapshot."""
+        snap = np.zeros((runs, robots, 5))
+        for part in parts:
+            st, c = part.st, part.count
+            X = part.get("X")
+            snap[:, st.offset:st.offset + c, :3] = X[:, :3].reshape(runs, c, 3)
+            snap[:, st.offset:st.offset + c, 3:] = st.model.speeds(X, part.get("UP")).reshape(runs, c, 2)
+        return snap
+
+    def perceive(snap: np.ndarray, prev: np.ndarray | None) -> tuple[Any, ...]:
+        """The leaders' states of the followers (the speeds' finite differences since ``prev``;
+        zero at the integrator's inner stages) and the bodies' grid, from the snapshot ``snap``."""
+        for part in parts:
+            leader, rows = part.st.leader_index, part.st.run_of
+            if leader < 0:
+                continue
+            rates = (snap[rows, leader, 3:] - prev[rows, leader, 3:]) / dt if prev is not None else np.zeros((rows.size, 2))
+            state = np.concatenate([snap[rows, leader], rates], axis=1)
+            inner = state.copy()
+            inner[:, 5:] = 0.0
+            part.put("LD", state)
+            part.put("LS", inner)
+        return grid_arrays(snap[..., :2], radii, grid=grid)
+
+    def end_runs(t: float) -> None:
+        """A run in which a robot finished (a non-finite state, Zeno) ends there for every robot."""
+        ended = np.zeros(runs, np.int64)
+        for part in parts:  # the first robot of the run, in the engine's order, gives the reason
+            S = part.get("STATUS")
+            for i in np.flatnonzero((S != 0) & (run_status[part.st.run_of] == 0)).tolist():
+                run = i // part.count
+                ended[run] = ended[run] or S[i]
+        stop(ended, t)
+
+    def stop(codes: np.ndarray, t: float) -> None:
+        """End the runs with ``codes (runs,) != 0`` now, with those reasons."""
+        if not codes.any():
+            return
+        run_status[:] = np.where(run_status == 0, codes, run_status)
+        for part in parts:
+            S, M = part.get("STATUS"), part.get("M")
+            now = (S == 0) & (run_status[part.st.run_of] != 0)
+            S[now] = run_status[part.st.run_of][now]
+            M[now, _M["t_end"]] = t
+            part.put("STATUS")
+            part.put("M")
+
+    def robot_clearance(t: float, c0: np.ndarray, c1: np.ndarray, first: bool) -> None:
+        """Robot-robot clearance (over the step, from ``c0`` to ``c1 (runs, M, 2)``) into the metrics."""
+        if grid:
+            clear, other = DiscGrid(c1 if first else c0, radii).nearest(None if first else c1)
+        elif first:
+            clear, other = pairwise_disc_clearance(c1, radii)
+        else:
+            clear, other = swept_pairwise_disc_clearance(c0, c1, radii)
+        for part in parts:
+            st, c = part.st, part.count
+            cl = clear[:, st.offset:st.offset + c].reshape(-1)
+            ot = other[:, st.offset:st.offset + c].reshape(-1)
+            M = part.get("M")
+            active = run_status[st.run_of] == 0
+            better = active & (cl < M[:, _M["min_clear"]])
+            M[better, _M["min_clear"]] = cl[better]
+            hit = active & (cl < 0) & np.isnan(M[:, _M["t_collision"]])
+            M[hit, _M["t_collision"]] = t
+            M[hit, _M["collision_with"]] = np.where(ot[hit] >= 0, _ROBOT_OWNER - ot[hit], -1.0)
+            part.put("M")
+
+    def stops(t: float, last: bool) -> None:
+        """End the runs that collided, reached every goal or took their last step (the engine's rules)."""
+        going = run_status == 0
+        collided = np.zeros(runs, bool)
+        reached = np.ones(runs, bool)
+        goals = False
+        for part in parts:
+            c = part.count
+            collided |= ~np.isnan(part.get("M")[:, _M["t_collision"]]).reshape(runs, c).any(axis=1)
+            if part.st.controller.goal_radius is not None:
+                goals = True
+                reached &= (part.get("Q") == part.st.at_goal).reshape(runs, c).all(axis=1)
+        by_collision = going & collided if sim.on_collision == "stop" else np.zeros(runs, bool)
+        by_goal = going & ~by_collision & (sim.stop == "goal_reached" and goals) & reached
+        by_time = going & ~by_collision & ~by_goal & last
+        stop(np.select([by_collision, by_goal, by_time], [3, 2, 1], 0), t)
+
+    def record(k: int, going_before: np.ndarray) -> None:
+        periodic = engine.record_all and (every == 1 or k % every == 0)
+        sample = going_before & ((run_status != 0) | periodic)
+        if sample.any():
+            for part in parts:
+                part.put("SAMPLE", sample[part.st.run_of])
+            phase("record", k, near)
+
+    def flush(force: bool = False) -> None:
+        for g, part in enumerate(parts):
+            EVN = part.get("EVN")
+            if not force and EVN.max(initial=0) <= room:
+                continue
+            for i in np.flatnonzero(EVN > 0).tolist():
+                count = int(EVN[i])
+                ev = np.array(part.raw["EV"][i][:count]) if part.lists else part.A["EV"][i, :count].copy()
+                evp = np.array(part.raw["EVP"][i][:count]) if part.lists else part.A["EVP"][i, :count].copy()
+                events.append((g, i, ev, evp))
+            EVN[:] = 0
+            part.put("EVN")
+
+    report_every = max(1, n_steps // 100)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        snap = snapshot()
+        near = perceive(snap, None)
+        phase("begin", 0, near)
+        end_runs(0.0)
+        phase("collide", 0, near, first=True)
+        if robots > 1:
+            robot_clearance(0.0, snap[..., :2], snap[..., :2], first=True)
+        stops(0.0, last=False)
+        phase("record", 0, near)
+        flush()
+        for k in range(n_steps):
+            if (run_status != 0).all():
+                break
+            t = round((k + 1) * dt, 12)
+            phase("advance", k, near)
+            end_runs(t)
+            prev, snap = snap, snapshot()
+            near = perceive(snap, prev)
+            phase("settle", k + 1, near)
+            end_runs(t)
+            phase("collide", k + 1, near)
+            robot_clearance(t, prev[..., :2], snap[..., :2], first=False)
+            going_before = run_status == 0
+            stops(t, last=k + 1 >= n_steps)
+            record(k + 1, going_before)
+            flush()
+            if engine.progress is not None and (k + 1) % report_every == 0:
+                engine.progress((k + 1) / n_steps)
+        flush(force=True)
+    for part in parts:
+        for name in part.A:
+            part.get(name)
+        _repeat_last_sample(part.A)
+    return _trace(engine, parts, events)
+
+
+#: ``M[i, collision_with]`` of a collision with robot ``j`` of the run: ``_ROBOT_OWNER - j`` (obstacles
+#: are their indices ``>= 0``; ``-1``: none).
+_ROBOT_OWNER = -2.0
+
+
+def _repeat_last_sample(A: dict[str, np.ndarray]) -> None:
+    """The recording slots after each robot's last sample repeat it (as the compiled loop leaves them)."""
+    slots = A["RK"].shape[1]
+    last = np.maximum(A["NREC"], 1) - 1
+    index = np.minimum(np.arange(slots)[None, :], last[:, None])
+    for name in ("RK", "RQ", "RL"):
+        A[name][...] = np.take_along_axis(A[name], index, axis=1)
+    for name in ("RX", "RS", "RZ"):
+        A[name][...] = np.take_along_axis(A[name], index[..., None], axis=1)
+
+
+def _trace(engine: Any, parts: list[_Part], events: list[tuple[int, int, np.ndarray, np.ndarray]]) -> Trace:
+    """The trace of the loop's arrays (``parts``: one per group) and flushed ``events`` (group,
+    row, records, previous switch-in values), as the reference engine assembles it."""
     runs = engine.runs
     dt = engine.dt
-    names = definition.mode_names
-    robot = st.group.names[0]
-    t_end_step = np.rint(M[:, _M["t_end"]] / dt).astype(np.int64)
-    last_step = RK[np.arange(runs), np.maximum(NREC, 1) - 1]
+    record_all = engine.record_all
+    lead = parts[0]
+    first_rows = np.arange(runs) * lead.count  # each run's first robot: a run's robots sample together
+    M0, RK0, NREC0 = lead.A["M"][first_rows], lead.A["RK"][first_rows], lead.A["NREC"][first_rows]
+    t_end_step = np.rint(M0[:, _M["t_end"]] / dt).astype(np.int64)
+    last_step = RK0[np.arange(runs), np.maximum(NREC0, 1) - 1]
     # a run that failed ends one step after its last sample (the engine samples that instant too)
     extra = (t_end_step > last_step).astype(np.int64)
     if record_all and engine.every > 1:  # one run: its recorded steps, then its end
-        k = int(NREC[0])
-        steps = RK[0, :k] if not extra[0] else np.append(RK[0, :k], t_end_step[0])
+        k = int(NREC0[0])
+        steps = RK0[0, :k] if not extra[0] else np.append(RK0[0, :k], t_end_step[0])
         S = steps.size
     elif record_all:  # every step of every run while it goes (the slots are the steps)
-        S = int((NREC + extra).max())
+        S = int((NREC0 + extra).max())
         steps = np.arange(S)
     else:  # t = 0 and each run's final sample
-        S = 2 if (NREC + extra).max() > 1 else 1
+        S = 2 if (NREC0 + extra).max() > 1 else 1
         steps = np.array([0, int(t_end_step.max())])[:S]
     times = np.round(steps * dt, 12)
-    # the kernel filled the slots after each run's end with its last sample: views, no copies
-    pose = RX[:, None, :S]
-    speed = RS[:, None, :S]
-    mode = RQ[:, None, :S]
-    lyap = RL[:, None, :S]
-    zs = RZ[:, :S]
-    n_rec = NREC.copy() if record_all else np.minimum(NREC, S)
-    wrapped = np.flatnonzero(M[:, _M["wrapped"]] > 0)
-    if S > 1 and wrapped.size:  # theta is continuous as integrated; a recorded jump of pi or more is unwrapped
-        pose[wrapped, 0, :, 2] = np.unwrap(pose[wrapped, 0, :, 2], axis=-1)
-    # events, in the engine's order: by time, then jump round of the instant, transition and run
-    labels = definition.key_label
-    keyed = [mode.lyapunov_key is not None for mode in definition.all_modes]  # a mode without keys: ""
-    out_events: list[tuple[float, int, int, int, Event]] = []
-    violations: dict[int, list[dict[str, Any]]] = {}
-    transitions = definition.all_transitions
-    last_step: dict[int, tuple[int, int]] = {}  # robot: (step of its last event, jump round there)
-    for i, rec, prev in events:
+
+    def robots(name: str) -> np.ndarray:
+        """The recording ``name`` as ``(runs, M, S, ...)``: views of one group's slots (no copies)."""
+        arrays = [part.A[name].reshape(runs, part.count, *part.A[name].shape[1:])[:, :, :S] for part in parts]
+        return arrays[0] if len(arrays) == 1 else np.concatenate(arrays, axis=1)
+
+    pose, speed, mode, lyap = robots("RX"), robots("RS"), robots("RQ"), robots("RL")
+    zs = tuple(part.A["RZ"].reshape(runs, part.count, *part.A["RZ"].shape[1:])[:, j, :S]
+               for part in parts for j in range(part.count))
+    n_rec = NREC0.copy() if record_all else np.minimum(NREC0, S)
+    wrapped = [(i // part.count, part.st.offset + i % part.count)
+               for part in parts for i in np.flatnonzero(part.A["M"][:, _M["wrapped"]] > 0).tolist()]
+    if S > 1 and wrapped:  # theta is continuous as integrated; a recorded jump of pi or more is unwrapped
+        run_index, robot_index = (np.array(v) for v in zip(*wrapped))
+        pose[run_index, robot_index, :, 2] = np.unwrap(pose[run_index, robot_index, :, 2], axis=-1)
+    # events, in the engine's order: by time, group, jump round of the instant, transition, run, robot
+    out_events: list[tuple[Any, ...]] = []
+    violations: dict[tuple[int, int], list[dict[str, Any]]] = {}
+    last_seen: dict[tuple[int, int], tuple[int, int]] = {}  # robot: (step of its last event, jump round there)
+    for g, i, rec, prev in events:
+        part = parts[g]
+        ctrl = part.st.controller
+        definition = ctrl.definition
+        names, transitions, labels = definition.mode_names, definition.all_transitions, definition.key_label
+        keyed = [mode.lyapunov_key is not None for mode in definition.all_modes]  # a mode without keys: ""
+        run, member = divmod(i, part.count)
+        robot = part.st.group.names[member]
         for j, row in enumerate(rec.tolist()):
             step, ti, src, dst, v_in, key = row[:6]
-            seen_step, seen_round = last_step.get(i, (-1, -1))
+            seen_step, seen_round = last_seen.get((g, i), (-1, -1))
             jump_round = seen_round + 1 if int(step) == seen_step else 0
-            last_step[i] = (int(step), jump_round)
+            last_seen[(g, i)] = (int(step), jump_round)
             tr = transitions[int(ti)]
             t = round(int(step) * dt, 12)
             detail = tr.format_detail({name: row[6 + f] for f, (name, _) in enumerate(tr.detail)}, ctrl.labels)
             key_text = labels(key, ctrl.labels) if labels is not None and keyed[int(dst)] else ""
-            ev = Event(i, t, robot, names[int(src)], names[int(dst)], tr.reason, detail, v_in, key_text)
-            out_events.append((t, jump_round, int(ti), i, ev))
+            ev = Event(run, t, robot, names[int(src)], names[int(dst)], tr.reason, detail, v_in, key_text)
+            out_events.append((t, g, jump_round, int(ti), run, member, ev))
             if prev[j] == prev[j]:
-                violations.setdefault(i, []).append(
+                violations.setdefault((g, i), []).append(
                     {"t": t, "mode": names[int(dst)], "key": key_text, "previous": float(prev[j]), "value": v_in})
-    out_events.sort(key=lambda e: e[:4])
+    out_events.sort(key=lambda e: e[:6])
     failures: list[dict[str, Any] | None] = [None] * runs
-    stop_reason: list[str | None] = []
-    for i in range(runs):
-        status = int(STATUS[i])
-        stop_reason.append(STATUS_NAMES.get(status, "duration"))
-        code = int(M[i, _M["failure"]])
-        if code:
-            kind, template = FAILURE_MESSAGES[code]
-            message = template.format(switches=engine.sim.zeno_switches, window=engine.sim.zeno_window,
-                                      jumps=engine.sim.max_jumps_per_instant)
-            failures[i] = {"t": float(M[i, _M["t_end"]]), "robot": robot, "mode": names[int(M[i, _M["failure_mode"]])],
-                           "message": message, "kind": kind}
+    for part in parts:  # the first failing robot of a run, in the engine's order
+        M = part.A["M"]
+        names = part.st.controller.definition.mode_names
+        for i in np.flatnonzero(M[:, _M["failure"]]).tolist():
+            run, member = divmod(i, part.count)
+            if failures[run] is None:
+                kind, template = FAILURE_MESSAGES[int(M[i, _M["failure"]])]
+                message = template.format(switches=engine.sim.zeno_switches, window=engine.sim.zeno_window,
+                                          jumps=engine.sim.max_jumps_per_instant)
+                failures[run] = {"t": float(M[i, _M["t_end"]]), "robot": part.st.group.names[member],
+                                 "mode": names[int(M[i, _M["failure_mode"]])], "message": message, "kind": kind}
+    stop_reason = [STATUS_NAMES.get(int(status), "duration") for status in lead.A["STATUS"][first_rows].tolist()]
     final_index = np.maximum(n_rec - 1, 0)
-    finals = pose[np.arange(runs), 0, final_index].tolist()
-    metrics = _metrics(engine, st, M, finals, stop_reason, violations)
+    finals = pose[np.arange(runs), :, final_index].tolist()  # (runs, M, 3)
+    metrics = _metrics(engine, parts, finals, stop_reason, violations)
+    writers = tuple(w for part in parts for w in part.st.controller.output_writers)
     trace = Trace(
         t=times, robot_names=engine.robot_names, pose=pose, speed=speed, mode=mode, lyapunov=lyap,
-        mode_names=(names,), n_recorded=n_rec, events=tuple(e for *_, e in out_events), metrics=metrics,
+        mode_names=tuple(part.st.controller.definition.mode_names for part in parts for _ in range(part.count)),
+        n_recorded=n_rec, events=tuple(e[-1] for e in out_events), metrics=metrics,
         failure=tuple(failures), scenario_name=engine.scenario.name, scenario_sha256=engine.scenario.sha256,
-        dt=dt, every=engine.every, scenario=engine.scenario, controller_state=(zs,),
-        controller_state_names=(definition.state_names,),
-        extras={"writers": tuple(dict.fromkeys(ctrl.output_writers))} if ctrl.output_writers else {},
+        dt=dt, every=engine.every, scenario=engine.scenario, controller_state=zs,
+        controller_state_names=tuple(part.st.controller.definition.state_names
+                                     for part in parts for _ in range(part.count)),
+        extras={"writers": tuple(dict.fromkeys(writers))} if writers else {},
     )
     first = next((i for i in range(runs) if failures[i] is not None), None)
     if engine.on_failure == "raise" and first is not None:
@@ -260,51 +524,58 @@ def _nums(values: np.ndarray) -> list[float | None]:
     return out.tolist()
 
 
-def _metrics(engine: Any, st: Any, M: np.ndarray, finals: list[list[float]], stop_reason: list[str | None],
-             violations: dict[int, list[dict[str, Any]]]) -> tuple[dict[str, dict[str, Any]], ...]:
-    """Per run, the ``summary.json`` robot entry (as the reference engine writes it)."""
-    col = {name: M[:, j] for name, j in _M.items()}
-    has_goal = st.at_goal >= 0
-    reached = (~np.isnan(col["t_goal"])).tolist() if has_goal else [None] * len(finals)
-    t_goal = _nums(col["t_goal"])
-    t_collision = _nums(col["t_collision"])
-    min_clear = _nums(col["min_clear"])
-    collided = (col["min_clear"] < 0).tolist()
-    switches = col["switches"].astype(np.int64).tolist()
-    path = col["path_length"].tolist()
-    min_dwell = _nums(col["min_dwell"])
-    increases = col["lyap_increases"].astype(np.int64).tolist()
-    max_increase = col["max_lyap_increase"].tolist()
-    first_increase = _nums(col["first_increase_t"])
-    initial = _nums(col["initial_lyapunov"])
-    t_end = col["t_end"].tolist()
-    owners = col["collision_with"].astype(np.int64).tolist()
+def _metrics(engine: Any, parts: list[_Part], finals: list[list[list[float]]], stop_reason: list[str | None],
+             violations: dict[tuple[int, int], list[dict[str, Any]]]) -> tuple[dict[str, dict[str, Any]], ...]:
+    """Per run, the ``summary.json`` robot entries (as the reference engine writes them)."""
     ids = engine.world.obstacle_ids
-    name = st.group.names[0]
-    out = []
-    for i in range(len(finals)):
-        te = t_end[i]
-        out.append({name: {
-            "reached_goal": reached[i],
-            "t_goal": t_goal[i] if reached[i] else None,
-            "collided": collided[i],
-            "t_collision": t_collision[i],
-            "collision_with": ids[owners[i]] if t_collision[i] is not None and owners[i] >= 0 else None,
-            "min_clearance": min_clear[i],
-            "switches": switches[i],
-            "path_length": path[i],
-            "final": finals[i],
-            "t_end": te,
-            "stop_reason": stop_reason[i],
-            "diagnostics": {
-                "switches_per_second": switches[i] / te if te > 0 else 0.0,
-                "min_dwell_time": min_dwell[i],
-                "initial_lyapunov": initial[i],
-                "lyapunov_increases": increases[i],
-                "max_lyapunov_increase": max_increase[i],
-                "first_lyapunov_increase_t": first_increase[i],
-                "mlf_violations": violations.get(i, []),
-                "mlf_satisfied": i not in violations,
-            },
-        }})
+    out: list[dict[str, dict[str, Any]]] = [{} for _ in finals]
+    for g, part in enumerate(parts):
+        st = part.st
+        col = {name: part.A["M"][:, j] for name, j in _M.items()}
+        has_goal = st.at_goal >= 0
+        reached = (~np.isnan(col["t_goal"])).tolist() if has_goal else [None] * st.n
+        t_goal = _nums(col["t_goal"])
+        t_collision = _nums(col["t_collision"])
+        min_clear = _nums(col["min_clear"])
+        collided = (col["min_clear"] < 0).tolist()
+        switches = col["switches"].astype(np.int64).tolist()
+        path = col["path_length"].tolist()
+        min_dwell = _nums(col["min_dwell"])
+        increases = col["lyap_increases"].astype(np.int64).tolist()
+        max_increase = col["max_lyap_increase"].tolist()
+        first_increase = _nums(col["first_increase_t"])
+        initial = _nums(col["initial_lyapunov"])
+        t_end = col["t_end"].tolist()
+        owners = col["collision_with"].astype(np.int64).tolist()
+        for i in range(st.n):
+            run, member = divmod(i, part.count)
+            te = t_end[i]
+            owner = owners[i]
+            if t_collision[i] is None or owner == -1:
+                collision_with = None
+            else:
+                collision_with = ids[owner] if owner >= 0 else engine.robot_names[int(_ROBOT_OWNER) - owner]
+            out[run][st.group.names[member]] = {
+                "reached_goal": reached[i],
+                "t_goal": t_goal[i] if reached[i] else None,
+                "collided": collided[i],
+                "t_collision": t_collision[i],
+                "collision_with": collision_with,
+                "min_clearance": min_clear[i],
+                "switches": switches[i],
+                "path_length": path[i],
+                "final": finals[run][st.offset + member],
+                "t_end": te,
+                "stop_reason": stop_reason[run],
+                "diagnostics": {
+                    "switches_per_second": switches[i] / te if te > 0 else 0.0,
+                    "min_dwell_time": min_dwell[i],
+                    "initial_lyapunov": initial[i],
+                    "lyapunov_increases": increases[i],
+                    "max_lyapunov_increase": max_increase[i],
+                    "first_lyapunov_increase_t": first_increase[i],
+                    "mlf_violations": violations.get((g, i), []),
+                    "mlf_satisfied": (g, i) not in violations,
+                },
+            }
     return tuple(out)
