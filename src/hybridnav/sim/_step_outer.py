@@ -1,0 +1,208 @@
+"""The generated closed loop for robots that interact: step-outer.
+
+Where the robots of a run see or touch each other (formations whose followers perceive a leader,
+range rings that see other robots' bodies, robot-robot collisions), every robot of a run must
+finish a step before any is sensed again. Each step, every robot integrates against a *snapshot*
+of all poses taken at the step start; then every robot is sensed at its new state against the new
+snapshot. The per-robot code is the robot-outer loop's (:func:`~hybridnav.sim._closed_loop.loop_blocks`),
+generated for each group of robots (a ``robots`` entry of the scenario) as phase functions that
+loop over the group's robots (a ``prange`` when compiled):
+
+- ``begin``: at ``t = 0``, the Lyapunov values, the readings and the jumps there;
+- ``advance``: one integrator step from the step start (the readings against the other bodies of
+  the snapshot; the leader's state as the reference engine estimates it);
+- ``settle``: at the new states, the readings against the new snapshot, the jumps and the
+  Lyapunov bookkeeping;
+- ``collide``: path length and clearance to the world;
+- ``record``: a sample.
+
+Between phases the driver (:func:`run_step_outer`) takes the snapshot, indexes the bodies once per
+step in a neighbour grid (a cell list: time and memory linear in the robots), measures robot-robot
+clearance through it, applies the stop rules run by run and flushes the event buffers. The
+semantics are those of the NumPy reference engine (:mod:`hybridnav.sim._simulate`): the leader's
+state is its pose and speeds at the step start, with the speeds' finite differences over the last
+step at the step start and zero at the Runge-Kutta stages inside it, as the engine gives them.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hybridnav.laws import LEADER, RANGE_RING, TIME, Definition
+from hybridnav.sim._closed_loop import (
+    METRICS,
+    _inline_finish,
+    _load_module,
+    _on_python_lists,
+    law_globals,
+    loop_blocks,
+)
+
+__all__ = ["StepOuter", "step_outer", "STEP_OUTER_STAGES", "PHASES", "grid_arrays"]
+
+#: Measured perception stages the step-outer loop supplies: the time, the range ring (cast against
+#: the world and the other robots' bodies) and the leader's state.
+STEP_OUTER_STAGES = (TIME.name, RANGE_RING.name, LEADER.name)
+
+#: The phase functions of a group, in the order a step calls them (``begin`` once, at ``t = 0``).
+PHASES = ("begin", "advance", "settle", "collide", "record")
+
+#: Arguments of every phase function. Beyond those of the robot-outer loop (see
+#: :func:`~hybridnav.sim._closed_loop.closed_loop`): ``RUN (n,)`` each robot's run and ``MEMBER (n,)``
+#: its index among the robots of its run; ``near``: the bodies' neighbour grid (:func:`grid_arrays`);
+#: ``LD (n, 7)`` the leader's state at the step start (speeds' finite differences included),
+#: ``LS (n, 7)`` that at the integrator's inner stages; ``XB (n, 2)`` the positions at the step
+#: start; ``SAMPLE (n,)`` which robots record now; ``k`` the step (its start in ``advance``, its end
+#: after it); ``first``: ``collide`` at ``t = 0`` (static clearance).
+ARGS = ("X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, dt, rtol, atol, zeno_window, "
+        "max_jumps, n_keys, RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, RUN, MEMBER, near, LD, LS, XB, SAMPLE, k, "
+        "first")
+
+#: Robots per parallel work item (work arrays are allocated once per item).
+_CHUNK = 64
+
+#: The ring's cast, with the other bodies of the grid ``near`` (see ``cast_body_rays_among_one``).
+_AMONG = ", run, member, near[0], near[1], near[2], near[3], near[4], near[5], RDS"
+
+
+@dataclass(frozen=True)
+class StepOuter:
+    """The phase functions of one group's generated loop, for one target.
+
+    Attributes
+    ----------
+    phases : dict
+        ``{name: function(*ARGS)}`` for each of :data:`PHASES`.
+    source : str
+    target : {"scalar", "numba"}
+    n_details : int
+        Detail fields per event (the largest count over transitions).
+    """
+
+    phases: dict[str, Any]
+    source: str
+    target: str
+    n_details: int
+
+
+def generate_step_outer_source(definition: Definition, *, nx: int, integrator: str, hold: int, has_world: bool,
+                               force_model: bool, parallel: bool) -> str:
+    """The source of the phase functions of a definition (see :func:`step_outer`)."""
+    b = loop_blocks(definition, nx=nx, integrator=integrator, hold=hold, has_world=has_world,
+                    force_model=force_model, stages=STEP_OUTER_STAGES, cast_extra=_AMONG)
+    X = b.X
+    here = b.point(X, "t", "YR")
+    if hold and here:  # held flows read the readings only at their samples
+        here = f"if k % {hold} == 0:\n" + textwrap.indent(here, "    ")
+    prelude = "\n".join([
+        "if STATUS[i] != 0:",
+        "    return",
+        "n_window = ZT.shape[1]",
+        "YR = YR2[0]",
+        "YS = YS2[0]",
+        "run = RUN[i]",
+        "member = MEMBER[i]",
+        "YRL = LD[i]",
+        "YSL = LS[i]",
+        b.load,
+        "k_step = k",
+        "t = round(k * dt, 12)",
+    ])
+    bodies = {
+        "begin": [prelude, b.point(X, "t", "YR"), b.start_block(), b.end_of_step_block(""), b.store],
+        "advance": [prelude, here, *b.integrate(), *b.finite_check("pass"), "XB[i, 0] = xb0", "XB[i, 1] = xb1",
+                    b.store],
+        "settle": [prelude, b.point(X, "t", "YR"), b.end_of_step_block(""), b.store],
+        "collide": [prelude, "if first:", b.clearance_block(True, "    "), "else:", "    xb0 = XB[i, 0]",
+                    "    xb1 = XB[i, 1]", "    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)",
+                    b.clearance_block(False, "    ")],
+        "record": ["if not SAMPLE[i]:", "    return", b.load, "k_step = k", b.record_block("")],
+    }
+    buffers = "\n".join([
+        "n_rays = ring[0].shape[0]",
+        "YR2 = np.empty((1, n_rays))",
+        "YS2 = np.empty((1, n_rays))",
+        "RSC = np.empty((5, n_rays))",
+        "RNC = np.empty(world[0].shape[0], np.int64)",
+        "RNL = np.empty(world[4].shape[0], np.int64)",
+        "RDS = np.empty((3, near[1].shape[0]))",
+    ])
+    loop = "prange" if parallel else "range"
+    metric_constants = "\n".join(f"{name.upper()} = {j}" for j, name in enumerate(METRICS))
+    parts = [f"import math\n\nimport numpy as np\n\n{metric_constants}\nCHUNK = {_CHUNK}\n"]
+    for name, body in bodies.items():
+        text = textwrap.indent("\n".join(part for part in body if part), " " * 4)
+        parts.append(f'''
+def {name}_one(i, YR2, YS2, RSC, RNC, RNL, RDS, {ARGS}):
+{text}
+
+
+def {name}({ARGS}):
+    n = X.shape[0]
+    for c in {loop}((n + CHUNK - 1) // CHUNK):
+{textwrap.indent(buffers, " " * 8)}
+        for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+            {name}_one(i, YR2, YS2, RSC, RNC, RNL, RDS, {ARGS})
+''')
+    return _inline_finish("\n".join(parts))
+
+
+_PROGRAMS: dict[tuple[Any, ...], StepOuter] = {}
+
+
+def step_outer(definition: Definition, model: Any, *, integrator: str, hold: int, has_world: bool,
+               target: str) -> StepOuter:
+    """The step-outer phase functions of ``definition`` on ``model``'s laws, for ``target``
+    (``"scalar"``: plain Python, no numba import; ``"numba"``: compiled, robots in parallel)."""
+    key = (id(definition), type(model), integrator, hold, has_world, target)
+    hit = _PROGRAMS.get(key)
+    if hit is not None:
+        return hit
+    n_details = max((len(t.detail) for t in definition.all_transitions), default=0)
+    source = generate_step_outer_source(definition, nx=model.nx, integrator=integrator, hold=hold,
+                                        has_world=has_world, force_model=model.input_kind == "force",
+                                        parallel=target == "numba")
+    glb = law_globals(definition, model, has_world=has_world, target=target, cast="cast_body_rays_among_one")
+    phases: dict[str, Any] = {}
+    if target == "numba":
+        import numba
+
+        glb["prange"] = numba.prange
+        module, cached = _load_module(source, glb, to_file=True)
+        for name in PHASES:  # the robot's body in numba's plain pipeline, the loop over robots parallel
+            setattr(module, f"{name}_one", numba.njit(error_model="numpy", cache=cached)(getattr(module, f"{name}_one")))
+            phases[name] = numba.njit(parallel=True, error_model="numpy", cache=cached)(getattr(module, name))
+    else:  # run on nested lists (see _on_python_lists), which the caller keeps for the whole run
+        glb["prange"] = range
+        source = _on_python_lists(source)
+        module, _ = _load_module(source, glb, to_file=False)
+        phases = {name: getattr(module, name) for name in PHASES}
+    program = StepOuter(phases, source, target, n_details)
+    _PROGRAMS[key] = program
+    return program
+
+
+def grid_arrays(centers: np.ndarray, radii: np.ndarray, *, grid: bool) -> tuple[Any, ...]:
+    """The bodies of every run as the phase functions' ``near`` tuple: ``(centers (R * M, 2),
+    radii (M,), frame [x0, y0, cell, r_max], shape [M, nx, ny], cell_start, order)`` of a
+    :class:`~hybridnav.geometry.DiscGrid` over ``centers (R, M, 2)`` (``grid``), or of one cell per
+    run (every body a candidate, in robot order, as the reference engine's dense discs; built
+    without compiled code, for a few robots)."""
+    runs, m = centers.shape[:2]
+    r_max = float(radii.max(initial=0.0))
+    if grid:
+        from hybridnav.geometry import DiscGrid
+
+        g = DiscGrid(centers, radii)
+        nx, ny = g.shape
+        return (g.centers, g.radii, np.array([g.origin[0], g.origin[1], g.cell, r_max]),
+                np.array([m, nx, ny], np.int64), g.cell_start, g.order)
+    flat = np.ascontiguousarray(centers.reshape(-1, 2), dtype=float)
+    return (flat, np.ascontiguousarray(radii, dtype=float), np.array([0.0, 0.0, 1.0, r_max]),
+            np.array([m, 1, 1], np.int64), np.arange(runs + 1, dtype=np.int64) * m,
+            np.arange(runs * m, dtype=np.int64))
+
