@@ -329,7 +329,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
         goals = False
         for part in parts:
             c = part.count
-            collided |= ~np.isnan(part.get("M")[:, _M["t_collision"]]).reshape(runs, c).any(axis=1)
+            collided |= (~np.isnan(part.get("M")[:, _M["t_collision"]])).reshape(runs, c).any(axis=1)
             if part.st.controller.goal_radius is not None:
                 goals = True
                 reached &= (part.get("Q") == part.st.at_goal).reshape(runs, c).all(axis=1)
