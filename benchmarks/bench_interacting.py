@@ -2,18 +2,22 @@
 
 ``gtg_ao_fw`` Khepera III robots (9-ray IR ring) with ``count: N`` and a ``start_box`` spread over a
 large arena with square obstacles, every robot seeing every other through its IR ring and checked
-for robot-robot collisions: the engine indexes the bodies with a neighbour grid (``DiscGrid``), so
-memory and time grow linearly with N (the dense path builds ``(N, N, 3)`` disc arrays and
-``(1, N, N)`` clearance arrays: 2.4 GB at N = 10 000). Printed, measured in this process:
+for robot-robot collisions: the bodies are indexed in a neighbour grid (``DiscGrid``), so memory
+and time grow linearly with N (the dense path builds ``(N, N, 3)`` disc arrays and ``(1, N, N)``
+clearance arrays: 2.4 GB at N = 10 000). Printed, measured in this process:
 
-- robot-steps/s (steady state: a run of ``--steps`` steps minus a run of one step) and peak memory
-  (``resource.getrusage``) at N = ``--robots`` (default 10 000) (target >= 0.5 M robot-steps/s);
-- the grid and the dense path side by side at N = ``--compare`` (default 1 000; the dense one
-  needs ~N^2 memory), their robot-steps/s and their ratio;
-- where the time goes at N = ``--robots`` (cProfile, tottime and grouped).
+- the NumPy reference engine and the compiled step-outer generated loop (``backend="compiled"``)
+  side by side at N = ``--robots`` (default 1 000, 10 000 and 30 000): robot-steps/s (steady
+  state: a run of ``--steps`` steps minus a run of one step, so set-up, first sensing and summary
+  cancel out) by wall clock and per CPU second of this process (both threads of the compiled
+  loop count; less sensitive to a loaded machine), their ratio, and the peak of traced memory
+  (``tracemalloc``, a separate short run) — target >= 0.5 M robot-steps/s at N = 10 000;
+- the reference engine's grid and dense paths side by side at N = ``--compare`` (default 1 000;
+  the dense one needs ~N^2 memory);
+- with ``--profile``, where the reference engine's time goes at the largest N (cProfile).
 
-    .venv/bin/python benchmarks/bench_interacting.py [--robots 10000] [--steps 50] [--compare 1000]
-        [--no-profile]
+    .venv/bin/python benchmarks/bench_interacting.py [--robots 1000 10000 30000] [--steps 30]
+        [--compare 1000] [--profile]
 
 Ratios, not absolute times, compare across machines.
 """
@@ -25,6 +29,7 @@ import cProfile
 import pstats
 import resource
 import time
+import tracemalloc
 
 import numpy as np
 
@@ -53,7 +58,7 @@ def scenario(robots: int, steps: int):
     })
 
 
-def rate(robots: int, steps: int, grid_from: int) -> tuple[float, float, float]:
+def rate(robots: int, steps: int, grid_from: int, backend: str = "numpy") -> tuple[float, float, float]:
     """Steady-state robot-steps/s of one run of ``robots`` robots: the difference between a run
     of ``steps`` steps and one of 1 step (set-up, first sensing and summary cancel out), by wall
     clock and per CPU second of this process (less sensitive to a loaded machine); and the wall
@@ -65,11 +70,25 @@ def rate(robots: int, steps: int, grid_from: int) -> tuple[float, float, float]:
     for n in (1, steps):
         sc = scenario(robots, n)
         t, cpu = time.perf_counter(), time.process_time()
-        simulate(sc, record=False, on_failure="mark")
+        simulate(sc, record=False, on_failure="mark", backend=backend)
         seconds[n] = (time.perf_counter() - t, time.process_time() - cpu)
     (wall_1, cpu_1), (wall_n, cpu_n) = seconds[1], seconds[steps]
     robot_steps = robots * (steps - 1)
     return robot_steps / max(wall_n - wall_1, 1e-9), wall_n, robot_steps / max(cpu_n - cpu_1, 1e-9)
+
+
+def traced_peak_mib(robots: int, backend: str) -> float:
+    """Peak traced memory (MiB, ``tracemalloc``: NumPy arrays included) of a 3-step run of
+    ``robots`` robots (memory does not grow with the steps without recording)."""
+    from hybridnav.sim import simulate
+
+    sc = scenario(robots, 3)
+    tracemalloc.start()
+    try:
+        simulate(sc, record=False, on_failure="mark", backend=backend)
+        return tracemalloc.get_traced_memory()[1] / 2**20
+    finally:
+        tracemalloc.stop()
 
 
 def peak_mib() -> float:
@@ -78,37 +97,44 @@ def peak_mib() -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robots", type=int, default=10_000)
-    parser.add_argument("--steps", type=int, default=50)
+    parser.add_argument("--robots", type=int, nargs="+", default=[1_000, 10_000, 30_000])
+    parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--compare", type=int, default=1_000)
-    parser.add_argument("--no-profile", action="store_true")
+    parser.add_argument("--profile", action="store_true")
     args = parser.parse_args()
     from hybridnav.sim import _simulate, simulate
 
     grid_from = _simulate.GRID_FROM_ROBOTS
-    simulate(scenario(64, 3), record=False)  # compile and load the kernels
+    simulate(scenario(64, 3), record=False)  # load the kernels
+    simulate(scenario(64, 3), record=False, backend="compiled")  # compile (or load) the step-outer loop
     print(f"start-up done; peak memory {peak_mib():.0f} MiB")
 
     if args.compare:
         grid_rate, grid_s, grid_cpu = rate(args.compare, args.steps, grid_from)
         dense_rate, dense_s, dense_cpu = rate(args.compare, args.steps, 10**9)
-        print(f"N = {args.compare} in one run, {args.steps} steps: grid {grid_rate / 1e6:.3f} M robot-steps/s "
-              f"({grid_s:.2f} s; {grid_cpu / 1e6:.3f} M per CPU second), dense {dense_rate / 1e6:.3f} M "
+        print(f"reference engine, N = {args.compare} in one run, {args.steps} steps: grid {grid_rate / 1e6:.3f} M "
+              f"robot-steps/s ({grid_s:.2f} s; {grid_cpu / 1e6:.3f} M per CPU second), dense {dense_rate / 1e6:.3f} M "
               f"({dense_s:.2f} s; {dense_cpu / 1e6:.3f} M per CPU second); grid / dense = "
               f"{grid_rate / dense_rate:.2f} (CPU: {grid_cpu / dense_cpu:.2f}); peak memory so far {peak_mib():.0f} MiB")
 
-    before = peak_mib()
-    big_rate, big_s, big_cpu = rate(args.robots, args.steps, grid_from)
-    print(f"N = {args.robots} in one run, {args.steps} steps (grid): {big_rate / 1e6:.3f} M robot-steps/s "
-          f"({big_s:.2f} s; {big_cpu / 1e6:.3f} M per CPU second); target 0.5 M {'met' if big_rate >= 5e5 else 'NOT met'} ({big_rate / 5e5:.2f}x); "
-          f"peak memory {peak_mib():.0f} MiB (was {before:.0f} MiB before this run)")
+    print(f"\none run of N robots, {args.steps} steps; M robot-steps/s by wall clock (per CPU second); "
+          "peak traced memory")
+    for robots in args.robots:
+        ref_rate, _, ref_cpu = rate(robots, args.steps, grid_from, "numpy")
+        fast_rate, _, fast_cpu = rate(robots, args.steps, grid_from, "compiled")
+        ref_mib, fast_mib = traced_peak_mib(robots, "numpy"), traced_peak_mib(robots, "compiled")
+        verdict = f"; target 0.5 M {'met' if fast_rate >= 5e5 else 'NOT met'}" if robots == 10_000 else ""
+        print(f"  N = {robots:6d}: reference {ref_rate / 1e6:.3f} ({ref_cpu / 1e6:.3f}), {ref_mib:.0f} MiB; "
+              f"step-outer loop {fast_rate / 1e6:.3f} ({fast_cpu / 1e6:.3f}), {fast_mib:.0f} MiB; "
+              f"step-outer / reference = {fast_rate / ref_rate:.2f} (CPU: {fast_cpu / ref_cpu:.2f}){verdict}")
+    print(f"peak RSS {peak_mib():.0f} MiB")
 
-    if not args.no_profile:
+    if args.profile:
         profile = cProfile.Profile()
         _simulate.GRID_FROM_ROBOTS = grid_from
-        sc = scenario(args.robots, args.steps)
+        sc = scenario(max(args.robots), args.steps)
         profile.enable()
-        simulate(sc, record=False, on_failure="mark")
+        simulate(sc, record=False, on_failure="mark", backend="numpy")
         profile.disable()
         stats = pstats.Stats(profile)
         groups = {"ray casting (cast_body_rays)": ("geometry/_world.py", "cast_body_rays"),
@@ -118,7 +144,7 @@ def main() -> None:
                   "guards and jumps (_jumps)": ("sim/_simulate.py", "_jumps"),
                   "flows (_flow)": ("sim/_simulate.py", "_flow"),
                   "whole simulate": ("sim/_simulate.py", "simulate")}
-        print("\nwhere the time goes (cumulative seconds):")
+        print("\nwhere the reference engine's time goes (cumulative seconds):")
         for label, (file_part, name) in groups.items():
             seconds = sum(v[3] for (file, _, func), v in stats.stats.items()  # type: ignore[attr-defined]
                           if file_part in file and func == name)
