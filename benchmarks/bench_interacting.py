@@ -26,12 +26,15 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import os
 import pstats
 import resource
 import time
 import tracemalloc
 
 import numpy as np
+
+os.environ.setdefault("HYBRIDNAV_LIMIT_ROBOTS", "100000")  # one run of up to 100 000 robots
 
 DT = 0.01
 #: Arena area per robot (m^2): 10 000 robots in a 40 m x 40 m arena, about 0.4 m apart.
