@@ -86,11 +86,11 @@ def choose_target(engine: Any, backend: str) -> str | None:
     return "scalar"
 
 
-def _state_arrays(engine: Any, st: Any, n_details: int) -> tuple[dict[str, np.ndarray], int]:
+def _state_arrays(engine: Any, st: Any, n_details: int, events: int = _EVENT_BUFFER) -> tuple[dict[str, np.ndarray], int]:
     """A group's loop arrays (rows as the group's robots: run-major) at ``t = 0`` — state (the
     controller state and mode from the NumPy lowering, once, batched), metrics, Lyapunov and Zeno
-    memory, the recording slots and the event buffer (see :func:`~hybridnav.sim._closed_loop.closed_loop`)
-    — and the number of Lyapunov keys."""
+    memory, the recording slots and the event buffer of ``events`` per robot (see
+    :func:`~hybridnav.sim._closed_loop.closed_loop`) — and the number of Lyapunov keys."""
     from hybridnav.hybrid import Context
 
     ctrl = st.controller
@@ -125,8 +125,8 @@ def _state_arrays(engine: Any, st: Any, n_details: int) -> tuple[dict[str, np.nd
         "RL": np.full((n, slots), np.nan),
         "RZ": np.zeros((n, slots, nz)),
         "NREC": np.zeros(n, np.int64),
-        "EV": np.zeros((n, _EVENT_BUFFER, 6 + n_details)),
-        "EVP": np.zeros((n, _EVENT_BUFFER)),
+        "EV": np.zeros((n, events, 6 + n_details)),
+        "EVP": np.zeros((n, events)),
         "EVN": np.zeros(n, np.int64),
     }
     return arrays, n_keys
@@ -226,7 +226,10 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     grid = robots >= GRID_FROM_ROBOTS  # as the reference engine: a neighbour grid, else every body
     radii = np.ascontiguousarray(engine.radii, dtype=float)
     every = engine.every if engine.record_all else n_steps + 1
-    room = _EVENT_BUFFER - (sim.max_jumps_per_instant + 2)
+    # events per robot: the buffers are flushed after a step that leaves one with less than an
+    # instant's worth of room (a step is one call per phase here, not many)
+    buffer = 2 * (sim.max_jumps_per_instant + 2)
+    room = buffer - (sim.max_jumps_per_instant + 2)
     rtol, atol = float(sim.lyapunov_rtol), float(sim.lyapunov_atol)
     zeno_window, max_jumps = float(sim.zeno_window), int(sim.max_jumps_per_instant)
     parts: list[_Part] = []
@@ -235,7 +238,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
         ctrl, model = st.controller, st.model
         program = step_outer(ctrl.definition, model, integrator=sim.integrator, hold=st.hold_steps,
                              has_world=has_world, target=target)
-        A, n_keys = _state_arrays(engine, st, program.n_details)
+        A, n_keys = _state_arrays(engine, st, program.n_details, buffer)
         A.update(RUN=st.run_of.astype(np.int64), MEMBER=(st.offset + st.member).astype(np.int64),
                  LD=np.zeros((st.n, 7)), LS=np.zeros((st.n, 7)), XB=np.zeros((st.n, 2)), SAMPLE=np.ones(st.n, bool))
         parts.append(_Part(st, A, lists=target == "scalar"))

@@ -6,7 +6,7 @@ finish a step before any is sensed again. Each step, every robot integrates agai
 of all poses taken at the step start; then every robot is sensed at its new state against the new
 snapshot. The per-robot code is the robot-outer loop's (:func:`~hybridnav.sim._closed_loop.loop_blocks`),
 generated for each group of robots (a ``robots`` entry of the scenario) as phase functions that
-loop over the group's robots (a ``prange`` when compiled):
+loop over the group's robots (chunks of them in a ``prange`` when compiled):
 
 - ``begin``: at ``t = 0``, the Lyapunov values, the readings and the jumps there;
 - ``advance``: one integrator step from the step start (the readings against the other bodies of
@@ -62,7 +62,7 @@ ARGS = ("X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, d
         "max_jumps, n_keys, RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, RUN, MEMBER, near, LD, LS, XB, SAMPLE, k, "
         "first")
 
-#: Robots per parallel work item (work arrays are allocated once per item).
+#: Robots per parallel work item (one call, its work arrays allocated once).
 _CHUNK = 64
 
 #: The ring's cast, with the other bodies of the grid ``near`` (see ``cast_body_rays_among_one``).
@@ -100,8 +100,7 @@ def generate_step_outer_source(definition: Definition, *, nx: int, integrator: s
         here = f"if k % {hold} == 0:\n" + textwrap.indent(here, "    ")
     prelude = "\n".join([
         "if STATUS[i] != 0:",
-        "    return",
-        "n_window = ZT.shape[1]",
+        "    continue",
         "YR = YR2[0]",
         "YS = YS2[0]",
         "run = RUN[i]",
@@ -120,9 +119,10 @@ def generate_step_outer_source(definition: Definition, *, nx: int, integrator: s
         "collide": [prelude, "if first:", b.clearance_block(True, "    "), "else:", "    xb0 = XB[i, 0]",
                     "    xb1 = XB[i, 1]", "    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)",
                     b.clearance_block(False, "    ")],
-        "record": ["if not SAMPLE[i]:", "    return", b.load, "k_step = k", b.record_block("")],
+        "record": ["if not SAMPLE[i]:", "    continue", b.load, "k_step = k", b.record_block("")],
     }
     buffers = "\n".join([
+        "n_window = ZT.shape[1]",
         "n_rays = ring[0].shape[0]",
         "YR2 = np.empty((1, n_rays))",
         "YS2 = np.empty((1, n_rays))",
@@ -135,18 +135,18 @@ def generate_step_outer_source(definition: Definition, *, nx: int, integrator: s
     metric_constants = "\n".join(f"{name.upper()} = {j}" for j, name in enumerate(METRICS))
     parts = [f"import math\n\nimport numpy as np\n\n{metric_constants}\nCHUNK = {_CHUNK}\n"]
     for name, body in bodies.items():
-        text = textwrap.indent("\n".join(part for part in body if part), " " * 4)
+        text = textwrap.indent("\n".join(part for part in body if part), " " * 8)
         parts.append(f'''
-def {name}_one(i, YR2, YS2, RSC, RNC, RNL, RDS, {ARGS}):
+def {name}_chunk(lo, hi, {ARGS}):
+{textwrap.indent(buffers, " " * 4)}
+    for i in range(lo, hi):
 {text}
 
 
 def {name}({ARGS}):
     n = X.shape[0]
     for c in {loop}((n + CHUNK - 1) // CHUNK):
-{textwrap.indent(buffers, " " * 8)}
-        for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
-            {name}_one(i, YR2, YS2, RSC, RNC, RNL, RDS, {ARGS})
+        {name}_chunk(c * CHUNK, min(n, (c + 1) * CHUNK), {ARGS})
 ''')
     return _inline_finish("\n".join(parts))
 
@@ -173,8 +173,9 @@ def step_outer(definition: Definition, model: Any, *, integrator: str, hold: int
 
         glb["prange"] = numba.prange
         module, cached = _load_module(source, glb, to_file=True)
-        for name in PHASES:  # the robot's body in numba's plain pipeline, the loop over robots parallel
-            setattr(module, f"{name}_one", numba.njit(error_model="numpy", cache=cached)(getattr(module, f"{name}_one")))
+        for name in PHASES:  # the robots' bodies in numba's plain pipeline, the loop over chunks parallel
+            chunk = numba.njit(error_model="numpy", cache=cached)(getattr(module, f"{name}_chunk"))
+            setattr(module, f"{name}_chunk", chunk)
             phases[name] = numba.njit(parallel=True, error_model="numpy", cache=cached)(getattr(module, name))
     else:  # run on nested lists (see _on_python_lists), which the caller keeps for the whole run
         glb["prange"] = range
