@@ -153,10 +153,11 @@ def loop_blocks(definition: Definition, *, nx: int, integrator: str, hold: int, 
         values = {**measured(time, readings), **{st.name: f"{readings}D{j}" for j, st in enumerate(derived)}}
         return "Y(" + ", ".join(values[stage.name] for stage in definition.perception) + ")"
 
-    def point(xs: list[str], time: str, readings: str) -> str:
-        """At the state ``xs`` and ``time``: the ring's readings into the buffer ``readings``, then
-        the derived stages (``{readings}D{j}``), once for every law evaluated there."""
-        lines = [cast(xs, readings)] if senses else []
+    def point(xs: list[str], time: str, readings: str, measure: str | None = None) -> str:
+        """At the state ``xs`` and ``time``: the ring's readings into the buffer ``readings`` (cast,
+        or the statement ``measure``), then the derived stages (``{readings}D{j}``), once for every
+        law evaluated there."""
+        lines = [measure if measure is not None else cast(xs, readings)] if senses else []
         if derived:
             base = ", ".join(measured(time, readings)[st.name] for st in definition.perception if st.derive is None)
             lines += [f"{readings}D{j} = {_law_name('derive', j)}({_tuple(xs)}, None, YM({base}), p)"

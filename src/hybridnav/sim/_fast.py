@@ -234,16 +234,20 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     zeno_window, max_jumps = float(sim.zeno_window), int(sim.max_jumps_per_instant)
     parts: list[_Part] = []
     calls: list[tuple[Any, ...]] = []
+
+    def ring_of(st: Any) -> tuple[Any, ...]:
+        return _ring_arrays(st.group, st.controller, world)
+
     for st in engine.states:
         ctrl, model = st.controller, st.model
         program = step_outer(ctrl.definition, model, integrator=sim.integrator, hold=st.hold_steps,
                              has_world=has_world, target=target)
         A, n_keys = _state_arrays(engine, st, program.n_details, buffer)
         A.update(RUN=st.run_of.astype(np.int64), MEMBER=(st.offset + st.member).astype(np.int64),
-                 LD=np.zeros((st.n, 7)), LS=np.zeros((st.n, 7)), XB=np.zeros((st.n, 2)), SAMPLE=np.ones(st.n, bool))
+                 LD=np.zeros((st.n, 7)), LS=np.zeros((st.n, 7)), XB=np.zeros((st.n, 2)),
+                 YK=np.zeros((st.n, len(ring_of(st)[0]))), SAMPLE=np.ones(st.n, bool))
         parts.append(_Part(st, A, lists=target == "scalar"))
-        calls.append((program.phases, ctrl.params, model.params, _ring_arrays(st.group, ctrl, world),
-                      float(model.radius), n_keys))
+        calls.append((program.phases, ctrl.params, model.params, ring_of(st), float(model.radius), n_keys))
     run_status = np.zeros(runs, np.int64)  # 0 going, else STATUS_NAMES
     events: list[tuple[int, int, np.ndarray, np.ndarray]] = []
 
@@ -253,7 +257,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             phases[name](r["X"], r["Z"], r["Q"], r["UP"], r["H"], r["STEP"], r["STATUS"], r["M"], r["LYIN"], r["ZT"],
                          p, m, world_arrays, ring, radius, dt, rtol, atol, zeno_window, max_jumps, n_keys, r["RK"],
                          r["RX"], r["RS"], r["RQ"], r["RL"], r["RZ"], r["NREC"], r["EV"], r["EVP"], r["EVN"], r["RUN"],
-                         r["MEMBER"], near, r["LD"], r["LS"], r["XB"], r["SAMPLE"], k, first)
+                         r["MEMBER"], near, r["LD"], r["LS"], r["XB"], r["YK"], r["SAMPLE"], k, first)
 
     def snapshot() -> np.ndarray:
         """Every robot's pose and speeds ``(runs, M, 5)``, as the reference engine's snapshot."""

@@ -56,11 +56,12 @@ PHASES = ("begin", "advance", "settle", "collide", "record")
 #: its index among the robots of its run; ``near``: the bodies' neighbour grid (:func:`grid_arrays`);
 #: ``LD (n, 7)`` the leader's state at the step start (speeds' finite differences included),
 #: ``LS (n, 7)`` that at the integrator's inner stages; ``XB (n, 2)`` the positions at the step
-#: start; ``SAMPLE (n,)`` which robots record now; ``k`` the step (its start in ``advance``, its end
+#: start; ``YK (n, K)`` the ring's readings at the end of the last step; ``SAMPLE (n,)`` which robots
+#: record now; ``k_now`` the step (its start in ``advance``, its end
 #: after it); ``first``: ``collide`` at ``t = 0`` (static clearance).
 ARGS = ("X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, dt, rtol, atol, zeno_window, "
-        "max_jumps, n_keys, RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, RUN, MEMBER, near, LD, LS, XB, SAMPLE, k, "
-        "first")
+        "max_jumps, n_keys, RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, RUN, MEMBER, near, LD, LS, XB, YK, SAMPLE, "
+        "k_now, first")
 
 #: Robots per parallel work item (one call, its work arrays allocated once).
 _CHUNK = 64
@@ -95,7 +96,11 @@ def generate_step_outer_source(definition: Definition, *, nx: int, integrator: s
     b = loop_blocks(definition, nx=nx, integrator=integrator, hold=hold, has_world=has_world,
                     force_model=force_model, stages=STEP_OUTER_STAGES, cast_extra=_AMONG)
     X = b.X
-    here = b.point(X, "t", "YR")
+    # the readings at the step start are those at the end of the last step (same state, same
+    # snapshot): kept from there in YK, not cast again
+    kept = "for r_ in range(n_rays):\n    YR[r_] = YK[i, r_]"
+    keep = "for r_ in range(n_rays):\n    YK[i, r_] = YR[r_]" if b.senses else ""
+    here = b.point(X, "t", "YR", measure=kept)
     if hold and here:  # held flows read the readings only at their samples
         here = f"if k % {hold} == 0:\n" + textwrap.indent(here, "    ")
     prelude = "\n".join([
@@ -108,18 +113,19 @@ def generate_step_outer_source(definition: Definition, *, nx: int, integrator: s
         "YRL = LD[i]",
         "YSL = LS[i]",
         b.load,
+        "k = k_now",
         "k_step = k",
         "t = round(k * dt, 12)",
     ])
     bodies = {
-        "begin": [prelude, b.point(X, "t", "YR"), b.start_block(), b.end_of_step_block(""), b.store],
+        "begin": [prelude, b.point(X, "t", "YR"), keep, b.start_block(), b.end_of_step_block(""), b.store],
         "advance": [prelude, here, *b.integrate(), *b.finite_check("pass"), "XB[i, 0] = xb0", "XB[i, 1] = xb1",
                     b.store],
-        "settle": [prelude, b.point(X, "t", "YR"), b.end_of_step_block(""), b.store],
+        "settle": [prelude, b.point(X, "t", "YR"), keep, b.end_of_step_block(""), b.store],
         "collide": [prelude, "if first:", b.clearance_block(True, "    "), "else:", "    xb0 = XB[i, 0]",
                     "    xb1 = XB[i, 1]", "    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)",
                     b.clearance_block(False, "    ")],
-        "record": ["if not SAMPLE[i]:", "    continue", b.load, "k_step = k", b.record_block("")],
+        "record": ["if not SAMPLE[i]:", "    continue", b.load, "k_step = k_now", b.record_block("")],
     }
     buffers = "\n".join([
         "n_window = ZT.shape[1]",
