@@ -248,3 +248,19 @@ def check_sweep_case(tmp_path: Path, text: str, dry_run: bool) -> Any:
     if dry_run and result.exit_code == 0:
         invoke(["sweep", "run", str(path), "--dry-run"], (0,), max_chars=400 * 1002)
     return result
+
+
+def fuzz_scenario(tmp_path: Path, data: st.DataObject, max_rounds: int) -> Any:
+    """One case: a bundled scenario mutated ``0..max_rounds`` times (duration capped), validated
+    and, when valid and small, run."""
+    scenario = data.draw(st.sampled_from(bundled_scenarios()), label="scenario")
+    tree = cap_duration(mutate_tree(data, scenario, rounds=data.draw(st.integers(0, max_rounds), label="rounds")))
+    return check_scenario_case(tmp_path, mutate_text(data, dump(tree)), run=True)
+
+
+def fuzz_sweep(tmp_path: Path, data: st.DataObject, max_rounds: int) -> Any:
+    """One case: the sweep file of a bundled scenario mutated ``0..max_rounds`` times, checked
+    with a dry run."""
+    scenario = data.draw(st.sampled_from(bundled_scenarios()), label="scenario")
+    tree = mutate_tree(data, sweep_of(scenario), rounds=data.draw(st.integers(0, max_rounds), label="rounds"))
+    return check_sweep_case(tmp_path, mutate_text(data, dump(tree)), dry_run=True)

@@ -10,16 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from fuzz_inputs import (
-    bundled_scenarios,
-    cap_duration,
-    check_scenario_case,
-    check_sweep_case,
-    dump,
-    mutate_text,
-    mutate_tree,
-    sweep_of,
-)
+from fuzz_inputs import fuzz_scenario, fuzz_sweep
 
 FAST = settings(max_examples=12, deadline=None, database=None, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
@@ -29,17 +20,13 @@ FAST = settings(max_examples=12, deadline=None, database=None, derandomize=True,
 @FAST
 @given(data=st.data())
 def test_mutated_scenarios_validate_and_run_without_tracebacks(tmp_path, data):
-    scenario = data.draw(st.sampled_from(bundled_scenarios()), label="scenario")
-    tree = cap_duration(mutate_tree(data, scenario, rounds=data.draw(st.integers(0, 3), label="rounds")))
-    check_scenario_case(tmp_path, mutate_text(data, dump(tree)), run=True)
+    fuzz_scenario(tmp_path, data, max_rounds=3)
 
 
 @settings(FAST, max_examples=8)
 @given(data=st.data())
 def test_mutated_sweeps_validate_without_tracebacks(tmp_path, data):
-    scenario = data.draw(st.sampled_from(bundled_scenarios()), label="scenario")
-    tree = mutate_tree(data, sweep_of(scenario), rounds=data.draw(st.integers(0, 3), label="rounds"))
-    check_sweep_case(tmp_path, mutate_text(data, dump(tree)), dry_run=True)
+    fuzz_sweep(tmp_path, data, max_rounds=3)
 
 
 HOSTILE = {

@@ -51,11 +51,11 @@ def _geometry() -> None:
     ring.measure(poses, world)
     ring.measure(poses, world, discs=grid.seen_by([0, 0], [0, 1]))
     ring.ray_poses(poses)
-    from hybridnav.geometry import _kernels  # the one-robot cast of the generated closed loops
+    from hybridnav.geometry import cast_body_rays_one  # the one-robot cast of the generated closed loops
 
     rays = np.ascontiguousarray(ring.rays)
     out = np.zeros((1, ring.n_rays))
-    _kernels.cast_body_rays_one(
+    cast_body_rays_one(
         0.0, 0.0, 0.0, rays, np.column_stack([np.cos(rays[:, 2]), np.sin(rays[:, 2])]), np.asarray(ring.max_range),
         0.0, world.circles, world.edges, world.n_shape_edges, world.loop_start, world.loop_stop, world.loop_closed,
         world.loop_bound, world.bounds, world.has_bounds, np.zeros((5, ring.n_rays)),

@@ -136,7 +136,7 @@ _QUIET_HELP = "No progress bar (one is shown on a terminal only)."
 class _LazyGroup(click.Group):
     """A group whose heavier subcommands (``sweep``) are imported only when used."""
 
-    lazy = {"sweep": "hybridnav.campaign.cli:sweep"}
+    lazy = {"sweep": "hybridnav._cli_sweep:sweep"}
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted([*super().list_commands(ctx), *self.lazy])
@@ -166,12 +166,12 @@ def validate(file: Path) -> None:
     For a sweep file (a scenario plus a `sweep:` block) the scenario and every factor are checked
     and the number of runs is reported. Inputs are bounded (docs/limits.md).
     """
-    from hybridnav.scenario._load import is_sweep_data, read_yaml_file, scenario_from_file_data
+    from hybridnav.scenario import is_sweep_data, read_yaml_file, scenario_from_file_data
     from hybridnav.worlds import goal_reachability_warnings
 
     data, raw_bytes = read_yaml_file(file)
     if is_sweep_data(data):
-        from hybridnav.campaign._spec import sweep_from_file_data
+        from hybridnav.campaign import sweep_from_file_data
 
         campaign = sweep_from_file_data(data, file)
         _print_warnings(campaign)
@@ -310,7 +310,7 @@ def run(file: Path, out_dir: Path, every: int, fmt: str, seed: int | None, runs:
 def _write_bag(trace: Any, out_dir: Path, scenario: Any, *, every: int = 1) -> None:
     """Write DIR/rosbag2 and print the robot-name mapping and the bag's size and write speed."""
     from hybridnav.io import write_rosbag
-    from hybridnav.io._rosbag import BAG_DIR_NAME, NAMES_FILE
+    from hybridnav.io import BAG_DIR_NAME, NAMES_FILE
 
     report = write_rosbag(trace, out_dir / BAG_DIR_NAME, scenario=scenario, every=every)
     renamed = {k: v for k, v in report.names.items() if k != v}
@@ -398,7 +398,7 @@ def animate(run_dir: Path, out_file: Path, speed: float, fps: float, width: int,
     import time
 
     from hybridnav._progress import fraction_callback
-    from hybridnav.viz._animate import animate_run_dir
+    from hybridnav.viz import animate_run_dir
 
     start = time.perf_counter()
     with fraction_callback(f"animate {out_file.name}", quiet=quiet) as progress:
@@ -418,7 +418,7 @@ def animate(run_dir: Path, out_file: Path, speed: float, fps: float, width: int,
 @handle_errors
 def view(run_dir: Path, out_file: Path | None, scenario_file: Path | None, max_samples: int | None) -> None:
     """Write a self-contained HTML player of the run directory RUN_DIR (no network at view time)."""
-    from hybridnav.viz._viewer import DEFAULT_MAX_SAMPLES, write_viewer
+    from hybridnav.viz import DEFAULT_MAX_SAMPLES, write_viewer
 
     written = write_viewer(run_dir, out_file, scenario_file=scenario_file, max_samples=max_samples or DEFAULT_MAX_SAMPLES)
     click.echo(f"wrote {written.path} ({written.size / 1e6:.2f} MB: {written.robots} robots, {written.frames} frames)")

@@ -181,7 +181,7 @@ def _draw(task: _Navigation, path: np.ndarray, pose: np.ndarray, t: float, mode:
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle
 
-    from hybridnav.viz._plots import draw_world
+    from hybridnav.viz import draw_world
 
     fig = Figure(figsize=(4, 4), dpi=80)
     canvas = FigureCanvasAgg(fig)

@@ -202,8 +202,7 @@ def random_polygon_field(seed: int, *, n: int = 10, bounds: tuple[tuple[float, f
 # --------------------------------------------------------------------------- reachability
 def _as_world(world: Any) -> Any:
     from hybridnav.geometry import World
-    from hybridnav.scenario._build import build_world
-    from hybridnav.scenario._schema import WorldSpec
+    from hybridnav.scenario import WorldSpec, build_world
 
     if isinstance(world, World):
         return world
@@ -328,7 +327,7 @@ def goal_reachability_warnings(scenario: Any, *, cell: float = 0.02) -> list[tup
     The grid is bounded (docs/limits.md): a large world is checked on a coarser grid, or not at
     all when that grid would be coarser than the robot; either case gives a warning too.
     """
-    from hybridnav.scenario._build import build_world, robot_radius
+    from hybridnav.scenario import build_world, robot_radius
 
     world = build_world(scenario.spec.world)
     out = []

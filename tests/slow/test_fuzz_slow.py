@@ -12,16 +12,7 @@ from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from fuzz_inputs import (  # noqa: E402
-    bundled_scenarios,
-    cap_duration,
-    check_scenario_case,
-    check_sweep_case,
-    dump,
-    mutate_text,
-    mutate_tree,
-    sweep_of,
-)
+from fuzz_inputs import fuzz_scenario, fuzz_sweep  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -33,14 +24,10 @@ FULL = settings(deadline=None, database=None, derandomize=True,
 @settings(FULL, max_examples=2000)
 @given(data=st.data())
 def test_fuzz_scenarios(tmp_path, data):
-    scenario = data.draw(st.sampled_from(bundled_scenarios()), label="scenario")
-    tree = cap_duration(mutate_tree(data, scenario, rounds=data.draw(st.integers(0, 4), label="rounds")))
-    check_scenario_case(tmp_path, mutate_text(data, dump(tree)), run=True)
+    fuzz_scenario(tmp_path, data, max_rounds=4)
 
 
 @settings(FULL, max_examples=200)
 @given(data=st.data())
 def test_fuzz_sweeps(tmp_path, data):
-    scenario = data.draw(st.sampled_from(bundled_scenarios()), label="scenario")
-    tree = mutate_tree(data, sweep_of(scenario), rounds=data.draw(st.integers(0, 4), label="rounds"))
-    check_sweep_case(tmp_path, mutate_text(data, dump(tree)), dry_run=True)
+    fuzz_sweep(tmp_path, data, max_rounds=4)

@@ -13,11 +13,20 @@ on batches, engines or interruptions.
 """
 
 from hybridnav.campaign._batch import BatchResult, BatchTask, default_batch_size, plan_batches, run_batch
+from hybridnav.campaign._html import write_store_page
 from hybridnav.campaign._engines import DaskEngine, Engine, LocalEngine, SerialEngine, make_engine
-from hybridnav.campaign._report import StoreSummary, plot_store, summarize_store
+from hybridnav.campaign._report import (
+    StoreSummary,
+    group_statistics,
+    numeric_column,
+    parameter_columns,
+    parameter_groups,
+    plot_store,
+    summarize_store,
+)
 from hybridnav.campaign._runner import CampaignResult, run_campaign
 from hybridnav.campaign._sampling import Variant, build_variant, sample_starts
-from hybridnav.campaign._spec import Campaign, Factor, SweepSpec, load_sweep, sweep_from_dict
+from hybridnav.campaign._spec import Campaign, Factor, SweepSpec, load_sweep, sweep_from_dict, sweep_from_file_data
 from hybridnav.campaign._store import Store, open_store, read_store
 
 __all__ = [
@@ -47,4 +56,10 @@ __all__ = [
     "sample_starts",
     "summarize_store",
     "sweep_from_dict",
+    "group_statistics",
+    "numeric_column",
+    "parameter_columns",
+    "parameter_groups",
+    "sweep_from_file_data",
+    "write_store_page",
 ]

@@ -9,7 +9,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from hybridnav.campaign._report import StoreSummary, _groups, _safe, parameter_columns
+from hybridnav.campaign._report import StoreSummary, _safe, parameter_columns, parameter_groups
 from hybridnav.campaign._store import read_store
 
 __all__ = ["write_store_page"]
@@ -136,7 +136,7 @@ def write_store_page(store: str | Path, out_dir: str | Path, figures: list[Path]
     factors = []
     group_of = [[-1] * len(params) for _ in rows]
     for k, (key, values) in enumerate(params.items()):
-        groups = _groups(values)
+        groups = parameter_groups(values)
         factors.append({"key": key, "label": _label(key), "levels": [label for label, _ in groups]})
         for g, (_, mask) in enumerate(groups):
             for i in map(int, mask.nonzero()[0]):

@@ -36,11 +36,11 @@ class StoreSummary:
     data: dict[str, Any]
 
 
-def _num(values: list[Any]) -> np.ndarray:
+def numeric_column(values: list[Any]) -> np.ndarray:
     return np.array([np.nan if v is None else float(v) for v in values], dtype=float)
 
 
-def _stats(rows: list[dict[str, Any]], has_goal: bool) -> dict[str, Any]:
+def group_statistics(rows: list[dict[str, Any]], has_goal: bool) -> dict[str, Any]:
     n = len(rows)
     done = [r for r in rows if r["status"] == "done"]
     out: dict[str, Any] = {"runs": n, "failed": n - len(done)}
@@ -52,11 +52,11 @@ def _stats(rows: list[dict[str, Any]], has_goal: bool) -> dict[str, Any]:
         out["success_rate"] = None
         out["reached_goal_rate"] = None
     out["collision_rate"] = (sum(1 for r in done if r["collided"] == 1) / n) if n else None
-    t_goal = _num([r["t_goal"] for r in done if r["reached_goal"] == 1])
-    clear = _num([r["min_clearance"] for r in done])
+    t_goal = numeric_column([r["t_goal"] for r in done if r["reached_goal"] == 1])
+    clear = numeric_column([r["min_clearance"] for r in done])
     clear = clear[np.isfinite(clear)]
-    switches = _num([r["switches"] for r in done])
-    rate = _num([r["switches_per_second"] for r in done])
+    switches = numeric_column([r["switches"] for r in done])
+    rate = numeric_column([r["switches_per_second"] for r in done])
     out["t_goal"] = _percentiles(t_goal, (5, 50, 95))
     out["min_clearance"] = {**_percentiles(clear, (5, 50)), "min": float(clear.min()) if clear.size else None}
     out["switches"] = {"mean": float(switches.mean()) if switches.size else None,
@@ -94,13 +94,13 @@ def parameter_columns(meta: dict[str, Any], rows: list[dict[str, Any]]) -> dict[
     return out
 
 
-def _groups(values: list[Any]) -> list[tuple[str, np.ndarray]]:
+def parameter_groups(values: list[Any]) -> list[tuple[str, np.ndarray]]:
     """``(label, row mask)`` per level, or per quartile bin when there are many numeric levels."""
     levels = sorted({json.dumps(v) for v in values if v is not None})
     if len(levels) <= MAX_LEVELS:
         keys = [json.dumps(v) for v in values]
         return [(_label(json.loads(lv)), np.array([k == lv for k in keys])) for lv in levels]
-    x = _num(values)
+    x = numeric_column(values)
     edges = np.unique(np.nanpercentile(x, [0, 25, 50, 75, 100]))
     groups = []
     for i in range(len(edges) - 1):
@@ -172,7 +172,7 @@ def summarize_store(path: str | Path, *, by: list[str] | None = None) -> StoreSu
              f"({counts['done']} done, {counts['failed']} failed" + (f", {total - len(rows)} to run)" if len(rows) < total else ")"),
              f"varied: {', '.join(meta['keys'])}", ""]
     data: dict[str, Any] = {"name": meta["name"], "total_runs": total, "stored": len(rows), **counts,
-                            "overall": _stats(rows, has_goal), "by": {}}
+                            "overall": group_statistics(rows, has_goal), "by": {}}
     if not rows:
         return StoreSummary("\n".join(lines + ["no runs stored yet"]), data)
     table = [("", *_HEADER), _row("all runs", data["overall"])]
@@ -183,14 +183,14 @@ def summarize_store(path: str | Path, *, by: list[str] | None = None) -> StoreSu
     lines += ["", _LEGEND, "stop reasons: " + ", ".join(f"{k} {v}" for k, v in sorted(reasons.items()))]
     data["stop_reasons"] = reasons
     for key, values in params.items():
-        groups = _groups(values)
+        groups = parameter_groups(values)
         if len(groups) < 2:
             continue
         table = [(f"by {key}", *_HEADER)]
         entries = []
         for label, mask in groups:
             sub = [r for r, m in zip(rows, mask) if m]
-            s = _stats(sub, has_goal)
+            s = group_statistics(sub, has_goal)
             entries.append({"group": label, **s})
             table.append(("  " + label, *_row(label, s)[1:]))
         data["by"][key] = entries
@@ -203,7 +203,7 @@ def _safe(name: str) -> str:
 
 
 def plot_store(path: str | Path, out_dir: str | Path, *, fmt: str = "png") -> list[Path]:
-    """Figures of a store in ``out_dir`` (see :func:`hybridnav.viz._sweep.store_figures`)."""
-    from hybridnav.viz._sweep import store_figures
+    """Figures of a store in ``out_dir`` (see :func:`hybridnav.viz.store_figures`)."""
+    from hybridnav.viz import store_figures
 
     return store_figures(path, out_dir, fmt=fmt)

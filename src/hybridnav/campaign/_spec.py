@@ -391,16 +391,16 @@ def _canonical(value: Any) -> str:
 
 
 def _issues(exc: ValidationError, prefix: tuple[Any, ...]) -> list[tuple[str, str]]:
-    from hybridnav.scenario._errors import issues_from_validation_error
+    from hybridnav.scenario import issues_from_validation_error
 
     return issues_from_validation_error(exc, SweepSpec, prefix)
 
 
 def raise_issues(issues: list[tuple[str, str]], file: str | None) -> None:
-    """One :class:`ScenarioError` for one problem, or one listing them all (the loader's format)."""
-    from hybridnav.scenario._load import _raise
+    """The scenario loader's :func:`~hybridnav.scenario.raise_issues` (imported when needed)."""
+    from hybridnav.scenario import raise_issues as raise_scenario_issues
 
-    _raise(issues, file)
+    raise_scenario_issues(issues, file)
 
 
 def load_sweep(path: str | Path) -> Campaign:
@@ -413,7 +413,7 @@ def load_sweep(path: str | Path) -> Campaign:
     ScenarioError
         The file is missing or breaks a rule; the message names the field (``sweep.vary[0].path``).
     """
-    from hybridnav.scenario._load import read_yaml_file
+    from hybridnav.scenario import read_yaml_file
 
     data, _ = read_yaml_file(path, "sweep")
     return sweep_from_file_data(data, path)
@@ -421,7 +421,7 @@ def load_sweep(path: str | Path) -> Campaign:
 
 def sweep_from_file_data(data: Any, path: str | Path) -> Campaign:
     """Validate the YAML ``data`` read from the sweep file ``path`` (see :func:`load_sweep`)."""
-    from hybridnav.scenario._load import read_yaml_file
+    from hybridnav.scenario import read_yaml_file
 
     path = Path(path)
     file = str(path)
@@ -445,7 +445,7 @@ def sweep_from_file_data(data: Any, path: str | Path) -> Campaign:
 def sweep_from_dict(data: Any, *, source: str | None = None) -> Campaign:
     """Validate an already-parsed sweep file (scenario keys plus ``sweep``)."""
     from hybridnav.scenario import scenario_from_dict
-    from hybridnav.scenario._build import robot_radius
+    from hybridnav.scenario import robot_radius
 
     if not isinstance(data, dict):
         raise ScenarioError(f"a sweep file is a mapping (a scenario plus 'sweep'); got {type(data).__name__}",

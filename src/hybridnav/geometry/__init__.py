@@ -23,4 +23,20 @@ __all__ = [
     "pairwise_disc_clearance",
     "polygon_problem",
     "swept_pairwise_disc_clearance",
+    "body_ray_poses_kernel",
+    "cast_body_rays_one",
+    "signed_distance_one",
+    "swept_clearance_one",
 ]
+
+#: The one-robot numba kernels the generated closed loops and the ray sensors call. Read from
+#: their module at each access: a kernel is replaced there by its compiled dispatcher once bound.
+_KERNELS = ("body_ray_poses_kernel", "cast_body_rays_one", "signed_distance_one", "swept_clearance_one")
+
+
+def __getattr__(name: str):
+    if name in _KERNELS:
+        from hybridnav.geometry import _kernels
+
+        return getattr(_kernels, name)
+    raise AttributeError(f"module 'hybridnav.geometry' has no attribute {name!r}")

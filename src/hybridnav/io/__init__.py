@@ -3,7 +3,7 @@ land in ``--out`` as one set (:class:`OutputSet`, completion marker ``manifest.j
 
 from hybridnav.io._frames import EVENT_FRAME_COLUMNS, FRAME_COLUMNS, events_dataframe, trace_dataframe
 from hybridnav.io._readers import read_run, read_trace_columns
-from hybridnav.io._rosbag import BagReport, ros_name, ros_names, write_rosbag
+from hybridnav.io._rosbag import BAG_DIR_NAME, NAMES_FILE, BagReport, ros_name, ros_names, write_rosbag
 from hybridnav.io._outdir import (
     MANIFEST,
     PROJECT_OUTPUTS,
@@ -58,4 +58,6 @@ __all__ = [
     "write_run_outputs",
     "write_summary_json",
     "write_trace",
+    "BAG_DIR_NAME",
+    "NAMES_FILE",
 ]

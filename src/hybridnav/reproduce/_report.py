@@ -206,7 +206,7 @@ def _counts(rows: list[Row]) -> dict[str, int]:
 def write_index(out_dir: Path, results: list[PaperResult], context: dict[str, Any] | None = None) -> Path:
     """``out_dir/index.html``: the run's context, an overview, then per paper its citation, table,
     figures (numbered, captioned) and the player of its main run."""
-    from hybridnav.viz._viewer import viewer_assets, viewer_element
+    from hybridnav.viz import viewer_assets, viewer_element
 
     e = html.escape
     context = context if context is not None else run_context()
@@ -302,7 +302,7 @@ def main_run_viewer(paper: str, paper_dir: Path) -> dict[str, Any] | None:
     from hybridnav.io import write_run_outputs
     from hybridnav.scenario import load_scenario
     from hybridnav.sim import simulate
-    from hybridnav.viz._viewer import read_run_data, viewer_payload
+    from hybridnav.viz import read_run_data, viewer_payload
 
     name, what = MAIN_RUNS[paper]
     scenario = load_scenario(scenario_path(name))
@@ -322,7 +322,7 @@ def _main_run_animation(run_dir: Path, duration: float) -> str | None:
     """``run_dir/animation.gif`` of the main run (sped up to at most :data:`ANIMATION_SECONDS`);
     its path relative to the report, or None when it cannot be drawn (no Pillow)."""
     from hybridnav.errors import DependencyNotInstalled
-    from hybridnav.viz._animate import animate_run_dir
+    from hybridnav.viz import animate_run_dir
 
     try:
         out = animate_run_dir(run_dir, run_dir / "animation.gif", speed=max(1.0, duration / ANIMATION_SECONDS),

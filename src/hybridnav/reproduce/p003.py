@@ -114,7 +114,7 @@ def mirror_gap(data: dict[str, Any], *, literal_Id: bool, duration: float | None
 
 
 def _scenario_data(name: str) -> dict[str, Any]:
-    from hybridnav.scenario._yaml import load_yaml_text
+    from hybridnav.scenario import load_yaml_text
 
     return load_yaml_text(scenario_path(name).read_text())
 

@@ -1,5 +1,6 @@
 """Robot models, all batched: state ``(N, nx)``, input ``(N, 2)``."""
 
+from hybridnav.robots._laws import ModelParams, unicycle_derivative, wheel_limits
 from hybridnav.robots._models import (
     DiffDrive,
     DynamicUnicycle,
@@ -18,4 +19,7 @@ __all__ = [
     "Unicycle",
     "offset_point",
     "offset_point_velocity_to_unicycle",
+    "ModelParams",
+    "unicycle_derivative",
+    "wheel_limits",
 ]

@@ -1,14 +1,28 @@
 """Scenario files: schema, loader and builder."""
 
-from hybridnav.scenario._build import RobotGroup, build_groups, build_world, group_problems
+from hybridnav.scenario._build import (
+    RobotGroup,
+    build_group,
+    build_groups,
+    build_sensors,
+    build_world,
+    group_problems,
+    robot_radius,
+)
+from hybridnav.scenario._errors import issues_from_validation_error
 from hybridnav.scenario._load import (
     Scenario,
     as_scenario,
     load_scenario,
+    is_sweep_data,
+    raise_issues,
+    read_yaml_file,
     robot_copy_names,
     scenario_from_dict,
+    scenario_from_file_data,
 )
-from hybridnav.scenario._schema import ScenarioSpec
+from hybridnav.scenario._schema import ScenarioSpec, WorldSpec
+from hybridnav.scenario._yaml import load_yaml_text
 
 __all__ = [
     "RobotGroup",
@@ -21,4 +35,14 @@ __all__ = [
     "load_scenario",
     "robot_copy_names",
     "scenario_from_dict",
+    "build_group",
+    "build_sensors",
+    "robot_radius",
+    "issues_from_validation_error",
+    "is_sweep_data",
+    "raise_issues",
+    "read_yaml_file",
+    "scenario_from_file_data",
+    "WorldSpec",
+    "load_yaml_text",
 ]

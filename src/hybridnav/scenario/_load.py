@@ -87,7 +87,9 @@ def robot_copy_names(robot: RobotSpec) -> list[str]:
 _MAX_LISTED, _MAX_MESSAGE = 20, 600
 
 
-def _raise(issues: list[Issue], file: str | None) -> None:
+def raise_issues(issues: list[Issue], file: str | None) -> None:
+    """Raise one :class:`ScenarioError` for one problem, or one listing them all (at most
+    20, each cut short); nothing when ``issues`` is empty."""
     if not issues:
         return
     if len(issues) == 1:
@@ -229,7 +231,7 @@ def scenario_from_dict(data: Any, *, source: str | None = None) -> Scenario:
             f"must be a mapping of keys (version, name, world, robots, sim); got {type(data).__name__}",
             file=source,
         )
-    _raise(_count_issues(data), source)
+    raise_issues(_count_issues(data), source)
     data = dict(data)
     try:
         # a map's file is relative to the scenario file
@@ -239,14 +241,14 @@ def scenario_from_dict(data: Any, *, source: str | None = None) -> Scenario:
         issues = issues_from_validation_error(exc, ScenarioSpec)
         # validate controllers too, to report everything at once
         issues += _controller_issues(data)[1]
-        _raise(issues, source)
+        raise_issues(issues, source)
         raise  # unreachable
     controllers, issues = _controller_issues(data)
-    _raise(issues, source)
+    raise_issues(issues, source)
     world = build_world(spec.world)
     issues, warnings = _cross_checks(spec, controllers, world)
-    _raise(issues, source)
-    _raise(_build_issues(spec, controllers, world), source)
+    raise_issues(issues, source)
+    raise_issues(_build_issues(spec, controllers, world), source)
     canonical = json.dumps(spec.model_dump(mode="json"), sort_keys=True).encode()
     return Scenario(
         spec=spec,

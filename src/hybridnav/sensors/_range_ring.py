@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hybridnav.errors import ScenarioError
-from hybridnav.geometry._kernels import body_ray_poses_kernel
+from hybridnav import geometry
 
 if TYPE_CHECKING:
     from hybridnav.geometry import World
@@ -160,7 +160,7 @@ class RangeRing:
             [x, y, angle] of each ray in the world frame (angle = theta + body angle, not
             wrapped).
         """
-        return body_ray_poses_kernel(np.ascontiguousarray(_as_poses(poses)), np.ascontiguousarray(self.rays))
+        return geometry.body_ray_poses_kernel(np.ascontiguousarray(_as_poses(poses)), np.ascontiguousarray(self.rays))
 
     def ray_poses_reference(self, poses: Any) -> np.ndarray:
         """:meth:`ray_poses` in NumPy (the reference of its compiled kernel)."""

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.laws import AT_GOAL, TIME, Definition, lower, numpy_xp
-from hybridnav.robots._laws import ModelParams, unicycle_derivative, wheel_limits
+from hybridnav.robots import ModelParams, unicycle_derivative, wheel_limits
 from hybridnav.verify._interval import IVal
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._system import Chart, Mode, Transition, VerifiableSystem
@@ -621,7 +621,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
 
 def _wheels_never_saturate(robot: ModelParams) -> bool:
     """Whether ``|v| <= v_max`` and ``|omega| <= omega_max`` keep both wheels within
-    ``wheel_speed_max`` (then :func:`~hybridnav.robots._laws.wheel_limits` changes nothing)."""
+    ``wheel_speed_max`` (then :func:`~hybridnav.robots.wheel_limits` changes nothing)."""
     fastest = (robot.v_max + robot.omega_max * robot.track / 2.0) / robot.wheel_radius
     return bool(fastest < robot.wheel_speed_max)
 

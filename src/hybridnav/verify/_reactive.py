@@ -36,7 +36,7 @@ import numpy as np
 
 from hybridnav.controllers import limit_cycle as lc
 from hybridnav.controllers.reactive import REACTIVE_LIMIT_CYCLE, ReactiveParams
-from hybridnav.robots._laws import ModelParams
+from hybridnav.robots import ModelParams
 from hybridnav.verify._automaton import ChartHint, Hints, definition_system
 from hybridnav.verify._interval import PI, IVal
 from hybridnav.verify._system import Chart, VerifiableSystem

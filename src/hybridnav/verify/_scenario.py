@@ -64,7 +64,7 @@ def _region(scenario: Any, box: Box) -> tuple[Any, Any]:
 
 def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon: float) -> RobotVerdict:
     """The verdict of robots entry ``index`` (its first copy's start)."""
-    from hybridnav.scenario._build import build_group
+    from hybridnav.scenario import build_group
     from hybridnav.verify._automaton import Unsupported, definition_system
 
     spec = scenario.spec

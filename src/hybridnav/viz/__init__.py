@@ -31,7 +31,27 @@ from hybridnav.viz._plots import (
     speeds,
     timeline,
 )
-from hybridnav.viz._viewer import write_viewer
+from hybridnav.viz._viewer import (
+    DEFAULT_MAX_SAMPLES,
+    read_run_data,
+    viewer_assets,
+    viewer_element,
+    viewer_payload,
+    write_viewer,
+)
+
+#: Names imported on first use: (module, names); they need matplotlib's animation machinery or
+#: the campaign store.
+_LAZY = {"hybridnav.viz._animate": ("animate_run_dir",), "hybridnav.viz._sweep": ("store_figures",)}
+
+
+def __getattr__(name: str):
+    import importlib
+
+    for module, names in _LAZY.items():
+        if name in names:
+            return getattr(importlib.import_module(module), name)
+    raise AttributeError(f"module 'hybridnav.viz' has no attribute {name!r}")
 
 __all__ = [
     "FEW_ROBOTS",
@@ -57,4 +77,11 @@ __all__ = [
     "speeds",
     "timeline",
     "write_viewer",
+    "DEFAULT_MAX_SAMPLES",
+    "animate_run_dir",
+    "read_run_data",
+    "store_figures",
+    "viewer_assets",
+    "viewer_element",
+    "viewer_payload",
 ]

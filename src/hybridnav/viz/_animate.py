@@ -82,7 +82,7 @@ def _configs(scenario: Any) -> list[Any]:
 
 def _robots(trace: Any, full: Any, run: int) -> _Robots:
     from hybridnav.scenario import robot_copy_names
-    from hybridnav.scenario._build import build_sensors
+    from hybridnav.scenario import build_sensors
 
     n = int(trace.n_recorded[run])
     modes = np.array([np.array(trace.mode_names[m])[trace.mode[run, m, :n]] for m in range(len(trace.robot_names))])
@@ -288,7 +288,7 @@ def animate(trace: Any, out: str | Path, *, run: int = 0, speed: float = 1.0, fp
 
     world = None
     if has_rays:
-        from hybridnav.scenario._build import build_world
+        from hybridnav.scenario import build_world
 
         world = build_world(trace.scenario.spec.world)
 

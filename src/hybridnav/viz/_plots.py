@@ -499,7 +499,7 @@ def lyapunov(trace: Any, ax: Any = None, *, run: int = 0, robots: Any = None, ti
 
 def _radii(trace: Any) -> np.ndarray:
     from hybridnav.scenario import robot_copy_names
-    from hybridnav.scenario._build import robot_radius
+    from hybridnav.scenario import robot_radius
 
     radii = []
     for robot in trace.scenario.spec.robots:
@@ -520,7 +520,7 @@ def clearance_over_time(trace: Any, run: int = 0) -> tuple[np.ndarray, np.ndarra
     """
     from scipy.spatial import cKDTree
 
-    from hybridnav.scenario._build import build_world
+    from hybridnav.scenario import build_world
 
     world = build_world(trace.scenario.spec.world)
     n = int(trace.n_recorded[run])
@@ -584,7 +584,7 @@ def sensor_ranges(trace: Any, robot: str, run: int = 0) -> dict[str, np.ndarray]
         Per sensor name, the range of each of its ``K`` rays at each recorded sample.
     """
     from hybridnav.scenario import robot_copy_names
-    from hybridnav.scenario._build import build_sensors, build_world
+    from hybridnav.scenario import build_sensors, build_world
 
     world = build_world(trace.scenario.spec.world)
     sensors: dict[str, Any] = {}
@@ -646,7 +646,7 @@ def sensor_readings(trace: Any, robot: str | None = None, ax: Any = None, *, run
 def sensor_ranges_available(trace: Any, robot: str) -> bool:
     """Whether ``robot`` has a range sensor in ``trace.scenario``."""
     from hybridnav.scenario import robot_copy_names
-    from hybridnav.scenario._build import build_sensors
+    from hybridnav.scenario import build_sensors
 
     if trace.scenario is None:
         return False

@@ -79,8 +79,7 @@ def store_figures(path: str | Path, out_dir: str | Path, *, fmt: str = "png") ->
     """
     from matplotlib.ticker import MaxNLocator
 
-    from hybridnav.campaign._report import _groups, _num, _stats, parameter_columns
-    from hybridnav.campaign._store import read_store
+    from hybridnav.campaign import group_statistics, numeric_column, parameter_columns, parameter_groups, read_store
 
     plt = require_matplotlib()
     meta, rows = read_store(path)
@@ -93,7 +92,7 @@ def store_figures(path: str | Path, out_dir: str | Path, *, fmt: str = "png") ->
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), layout="constrained")
     for ax, (column, label) in zip(axes, (("t_goal", "time to goal (s)"), ("min_clearance", "min clearance (m)"),
                                           ("switches", "switches per run"))):
-        x = _num([r[column] for r in done])
+        x = numeric_column([r[column] for r in done])
         x = x[np.isfinite(x)]
         if x.size:
             ax.hist(x, bins=min(40, max(5, int(np.sqrt(x.size)))), color="tab:blue", alpha=0.8)
@@ -106,10 +105,10 @@ def store_figures(path: str | Path, out_dir: str | Path, *, fmt: str = "png") ->
     has_goal = any(r["reached_goal"] is not None for r in rows)
     params = parameter_columns(meta, rows)
     for key, values in params.items():
-        groups = _groups(values)
+        groups = parameter_groups(values)
         if len(groups) < 2:
             continue
-        stats = [_stats([r for r, m in zip(rows, mask) if m], has_goal) for _, mask in groups]
+        stats = [group_statistics([r for r, m in zip(rows, mask) if m], has_goal) for _, mask in groups]
         labels = [escape(g[0]) for g in groups]
         pos = np.arange(len(labels))
         fig, (ax_rate, ax_value) = plt.subplots(2, 1, figsize=(7, 5.2), sharex=True, layout="constrained")
@@ -124,15 +123,15 @@ def store_figures(path: str | Path, out_dir: str | Path, *, fmt: str = "png") ->
         ax_rate.legend(fontsize=8, loc="best")
         ax_rate.set_title(escape(f"{meta['name']}: outcomes by {parameter_label(key, robots)}"))
         if has_goal:
-            p50 = _num([s["t_goal"]["p50"] for s in stats])
-            lo = p50 - _num([s["t_goal"]["p5"] for s in stats])
-            hi = _num([s["t_goal"]["p95"] for s in stats]) - p50
+            p50 = numeric_column([s["t_goal"]["p50"] for s in stats])
+            lo = p50 - numeric_column([s["t_goal"]["p5"] for s in stats])
+            hi = numeric_column([s["t_goal"]["p95"] for s in stats]) - p50
             ax_value.errorbar(pos, p50, yerr=np.vstack([lo, hi]), fmt="o", color="tab:blue", capsize=4,
                               label="time to goal: median, 5-95 %")
             ax_value.set_ylabel("time to goal (s)")
         else:
-            p50 = _num([s["min_clearance"]["p50"] for s in stats])
-            p5 = _num([s["min_clearance"]["p5"] for s in stats])
+            p50 = numeric_column([s["min_clearance"]["p50"] for s in stats])
+            p5 = numeric_column([s["min_clearance"]["p5"] for s in stats])
             ax_value.plot(pos, p50, "o", color="tab:blue", label="min clearance: median")
             ax_value.plot(pos, p5, "v", color="tab:purple", label="min clearance: 5 %")
             ax_value.set_ylabel("min clearance (m)")
@@ -146,7 +145,7 @@ def store_figures(path: str | Path, out_dir: str | Path, *, fmt: str = "png") ->
         ys_key = key[:-3] + "[1]"
         if ys_key not in params:
             continue
-        xs, ys = _num(params[key]), _num(params[ys_key])
+        xs, ys = numeric_column(params[key]), numeric_column(params[ys_key])
         ok = np.array([r["status"] == "done" and r["collided"] != 1 and (r["reached_goal"] == 1 or not has_goal)
                        for r in rows])
         fig, ax = plt.subplots(figsize=(6, 5.5), layout="constrained")

@@ -314,7 +314,7 @@ def _box(data: RunData, world: dict[str, Any]) -> tuple[float, float, float, flo
 
 def _rays(scenario: Any, data: RunData, frames: np.ndarray, radii: np.ndarray) -> dict[str, Any] | None:
     """Per robot its rays (body frame) and, per kept frame, each ray's range as a byte of its max."""
-    from hybridnav.scenario._build import build_sensors, build_world
+    from hybridnav.scenario import build_sensors, build_world
 
     rings = [list(build_sensors(robot).values()) for robot, _ in _robot_configs(scenario)]
     k = sum(len(r.rays) for ring in rings for r in ring)
@@ -352,7 +352,7 @@ def _rays(scenario: Any, data: RunData, frames: np.ndarray, radii: np.ndarray) -
 def viewer_payload(data: RunData, scenario: Any, *, max_samples: int = DEFAULT_MAX_SAMPLES,
                    title: str | None = None) -> dict[str, Any]:
     """The JSON the page's script plays back (arrays packed as base64, frame-major ``(F, M)``)."""
-    from hybridnav.scenario._build import robot_radius
+    from hybridnav.scenario import robot_radius
 
     world = _world(scenario)
     x0, y0, x1, y1 = _box(data, world)

@@ -39,8 +39,7 @@ def sweep() -> None:
 def run_command(file: Path, store: Path | None, engine: str, scheduler: str | None, workers: int | None,
                 batch_size: int | None, dry_run: bool, quiet: bool) -> None:
     """Run the sweep FILE (a scenario plus a `sweep:` block) into STORE; re-run to resume."""
-    from hybridnav.campaign._runner import run_campaign
-    from hybridnav.campaign._spec import load_sweep
+    from hybridnav.campaign import load_sweep, run_campaign
     from hybridnav.errors import ScenarioError
 
     if dry_run:
@@ -57,7 +56,7 @@ def run_command(file: Path, store: Path | None, engine: str, scheduler: str | No
         result = run_campaign(campaign, store, engine=engine, workers=workers, scheduler=scheduler,
                               batch_size=batch_size, progress=False if quiet else None)
     except KeyboardInterrupt:
-        from hybridnav.campaign._store import read_store
+        from hybridnav.campaign import read_store
 
         try:
             _, rows = read_store(store)
@@ -80,7 +79,7 @@ MAX_LISTED_VARIANTS = 1000
 
 def _list_variants(campaign: Any) -> None:
     """Print each variant's values and run ids (the first :data:`MAX_LISTED_VARIANTS`)."""
-    from hybridnav.campaign._sampling import build_variant
+    from hybridnav.campaign import build_variant
     from hybridnav.limits import short_repr
 
     click.echo(f"{campaign.name}: {campaign.describe()}")
@@ -115,7 +114,7 @@ def report_command(store: Path, figures: Path | None, no_figures: bool, by: tupl
     """Summarise the sweep STORE: success rate, time and clearance percentiles, switches, by parameter."""
     import json
 
-    from hybridnav.campaign._report import plot_store, summarize_store
+    from hybridnav.campaign import plot_store, summarize_store
 
     summary = summarize_store(store, by=list(by) or None)
     out_dir = figures if figures is not None else store.with_name(store.stem + "_report")
@@ -131,7 +130,7 @@ def report_command(store: Path, figures: Path | None, no_figures: bool, by: tupl
             json.dump(summary.data, fh, indent=1, allow_nan=False)
         click.echo(f"wrote {json_out}")
     if not no_figures:
-        from hybridnav.campaign._html import write_store_page
+        from hybridnav.campaign import write_store_page
 
         written = plot_store(store, out_dir, fmt=fmt)
         for path in written:
