@@ -581,32 +581,32 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
     if model.command_law is not None:
         glb["command_law"] = low(model.command_law)
     if has_world:
-        from hybridnav.geometry import _kernels
+        from hybridnav import geometry
 
         if target == "numba":
             from hybridnav._numba import Kernel, compiled
 
             for name in ("signed_distance_one", "swept_clearance_one"):
-                fn = getattr(_kernels, name)  # a lazy kernel until the first kernel compiles
+                fn = getattr(geometry, name)  # a lazy kernel until the first kernel compiles
                 glb[name] = compiled(fn) if isinstance(fn, Kernel) else fn
         else:
-            glb["signed_distance_one"] = pure_python(_kernels.signed_distance_one)
-            glb["swept_clearance_one"] = pure_python(_kernels.swept_clearance_one)
+            glb["signed_distance_one"] = pure_python(geometry.signed_distance_one)
+            glb["swept_clearance_one"] = pure_python(geometry.swept_clearance_one)
     if definition.perception_type is not None:
         glb["Y"] = definition.perception_type
         glb["YM"] = definition.measured_type
         for j, stage in enumerate(st for st in definition.perception if st.derive is not None):
             glb[_law_name("derive", j)] = low(stage.derive)
     if RANGE_RING in definition.perception:
-        from hybridnav.geometry import _kernels
+        from hybridnav import geometry
 
         if target == "numba":
             from hybridnav._numba import Kernel, compiled
 
-            fn = _kernels.cast_body_rays_one
+            fn = geometry.cast_body_rays_one
             glb["cast_ring"] = compiled(fn) if isinstance(fn, Kernel) else fn
         else:
-            glb["cast_ring"] = pure_python(_kernels.cast_body_rays_one)
+            glb["cast_ring"] = pure_python(geometry.cast_body_rays_one)
     if target == "numba":
         import numba
 
