@@ -570,7 +570,7 @@ def law_globals(definition: Definition, model: Any, *, has_world: bool, target: 
                 cast: str = "cast_body_rays_one") -> dict[str, Any]:
     """The names a generated loop calls: the definition's and the model's laws lowered for ``target``,
     the clearance kernels (with ``has_world``) and the ring's ``cast_ring`` (the kernel ``cast`` of
-    :mod:`hybridnav.geometry._kernels`)."""
+    :mod:`hybridnav.geometry`)."""
     if target == "numba":
         from hybridnav._numba import configure
 
@@ -605,32 +605,32 @@ def law_globals(definition: Definition, model: Any, *, has_world: bool, target: 
     if model.command_law is not None:
         glb["command_law"] = low(model.command_law)
     if has_world:
-        from hybridnav.geometry import _kernels
+        from hybridnav import geometry
 
         if target == "numba":
             from hybridnav._numba import Kernel, compiled
 
             for name in ("signed_distance_one", "swept_clearance_one"):
-                fn = getattr(_kernels, name)  # a lazy kernel until the first kernel compiles
+                fn = getattr(geometry, name)  # a lazy kernel until the first kernel compiles
                 glb[name] = compiled(fn) if isinstance(fn, Kernel) else fn
         else:
-            glb["signed_distance_one"] = pure_python(_kernels.signed_distance_one)
-            glb["swept_clearance_one"] = pure_python(_kernels.swept_clearance_one)
+            glb["signed_distance_one"] = pure_python(geometry.signed_distance_one)
+            glb["swept_clearance_one"] = pure_python(geometry.swept_clearance_one)
     if definition.perception_type is not None:
         glb["Y"] = definition.perception_type
         glb["YM"] = definition.measured_type
         for j, stage in enumerate(st for st in definition.perception if st.derive is not None):
             glb[_law_name("derive", j)] = low(stage.derive)
     if RANGE_RING in definition.perception:
-        from hybridnav.geometry import _kernels
+        from hybridnav import geometry
 
         if target == "numba":
             from hybridnav._numba import Kernel, compiled
 
-            fn = getattr(_kernels, cast)
+            fn = getattr(geometry, cast)
             glb["cast_ring"] = compiled(fn) if isinstance(fn, Kernel) else fn
         else:
-            glb["cast_ring"] = pure_python(getattr(_kernels, cast))
+            glb["cast_ring"] = pure_python(getattr(geometry, cast))
     return glb
 
 
