@@ -142,3 +142,14 @@ def test_auto_keeps_a_small_formation_on_the_reference_engine_and_compiles_a_cro
     few sensing robots stay there; enough robot-steps to pay for a compile take the compiled loop."""
     assert _fast.choose_target(_engine(load_scenario("scenarios/004-convoy-5.yaml")), "auto") is None
     assert _fast.choose_target(_engine(_swarm(200, 10.0, "euler")), "auto") == "numba"
+
+
+@pytest.mark.slow  # the first numba compile of gtg_ao_fw's phase functions takes minutes
+def test_the_compiled_step_outer_loop_gives_the_reference_traces(monkeypatch):
+    """Forty robots seeing each other through the neighbour grid, compiled (robots in parallel)."""
+    monkeypatch.setattr(_simulate, "GRID_FROM_ROBOTS", 32)
+    scenario = _swarm(40, 0.5, "euler")
+    reference = simulate(scenario, runs=2, seed=4, backend="numpy", on_failure="mark")
+    compiled = simulate(scenario, runs=2, seed=4, backend="compiled", on_failure="mark")
+    _close(compiled, reference)
+    assert {e.reason for e in reference.events} >= {"obstacle_sensed"}
