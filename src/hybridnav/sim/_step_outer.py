@@ -153,6 +153,12 @@ def {name}({ARGS}):
     n = X.shape[0]
     for c in {loop}((n + CHUNK - 1) // CHUNK):
         {name}_chunk(c * CHUNK, min(n, (c + 1) * CHUNK), {ARGS})
+
+
+def {name}_serial({ARGS}):
+    n = X.shape[0]
+    for c in range((n + CHUNK - 1) // CHUNK):
+        {name}_chunk(c * CHUNK, min(n, (c + 1) * CHUNK), {ARGS})
 ''')
     return _inline_finish("\n".join(parts))
 
@@ -182,7 +188,9 @@ def step_outer(definition: Definition, model: Any, *, integrator: str, hold: int
         for name in PHASES:  # the robots' bodies in numba's plain pipeline, the loop over chunks parallel
             chunk = numba.njit(error_model="numpy", cache=cached)(getattr(module, f"{name}_chunk"))
             setattr(module, f"{name}_chunk", chunk)
-            phases[name] = numba.njit(parallel=True, error_model="numpy", cache=cached)(getattr(module, name))
+            phases[name] = _serial_below(
+                numba.njit(parallel=True, error_model="numpy", cache=cached)(getattr(module, name)),
+                numba.njit(error_model="numpy", cache=cached)(getattr(module, f"{name}_serial")))
     else:  # run on nested lists (see _on_python_lists), which the caller keeps for the whole run
         glb["prange"] = range
         source = _on_python_lists(source)
@@ -191,6 +199,21 @@ def step_outer(definition: Definition, model: Any, *, integrator: str, hold: int
     program = StepOuter(phases, source, target, n_details)
     _PROGRAMS[key] = program
     return program
+
+
+#: Robots of a group from which a phase runs in parallel: below, one step of a few robots is shorter
+#: than a parallel region's start and its threads' wait (which spins, burning CPU, between regions).
+PARALLEL_FROM = 4096
+
+
+def _serial_below(parallel: Any, serial: Any) -> Any:
+    """``parallel`` (a phase with its chunks in a ``prange``), but ``serial`` for fewer than
+    :data:`PARALLEL_FROM` robots."""
+
+    def phase(X: Any, *args: Any) -> None:
+        (parallel if X.shape[0] >= PARALLEL_FROM else serial)(X, *args)
+
+    return phase
 
 
 def grid_arrays(centers: np.ndarray, radii: np.ndarray, *, grid: bool) -> tuple[Any, ...]:
