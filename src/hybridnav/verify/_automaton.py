@@ -96,12 +96,24 @@ class Hints:
         read it from the reset; ``False``: the reset never gives it where the guard holds.
     memory_label : callable or None
         ``memory_label(mode, memory) -> str``: the location name's suffix.
+    memories : sequence of tuple or None
+        Every value the resets can give the memory columns (real numbers such as a virtual
+        target, fixed per obstacle), instead of the integers of the resets' interval image;
+        checked on sampled states when the system is built.
+    bounds : mapping of str to callable, optional
+        Controller-state columns that are integrated (``z' = 0``, their initial interval from
+        ``initial_state``) and that the enclosure reads as an invariant interval
+        ``bounds[name](lo0, hi0) -> (lo, hi)`` of every trajectory (``lo0, hi0``: the initial
+        interval), so their resets need not be modelled; sampled trajectories read the
+        component.
     """
 
     chart: Callable[[str, tuple[float, ...] | None], ChartHint | None] = lambda mode, memory: None
     exits: Mapping[str, str] = field(default_factory=dict)
     selection: Callable[[str, tuple[float, ...]], Any] | None = None
     memory_label: Callable[[str, tuple[float, ...]], str] | None = None
+    memories: Sequence[tuple[float, ...]] | None = None
+    bounds: Mapping[str, Callable[[float, float], tuple[float, float]]] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -187,6 +199,7 @@ class _Layout:
     timed: bool
     nz: int
     default_memory: tuple[float, ...] | None = None  # for locations whose laws do not read it
+    bounded: Mapping[int, IVal] = field(default_factory=dict)  # continuous columns read as invariant bounds
 
     @property
     def n(self) -> int:
@@ -199,7 +212,7 @@ class _Layout:
         for k, col in enumerate(self.discrete):
             z[col] = memory[k] if memory is not None else math.nan
         for k, col in enumerate(self.continuous):
-            z[col] = w[self.n_pose + k]
+            z[col] = self.bounded[col] if col in self.bounded and _is_interval(w[0]) else w[self.n_pose + k]
         y = w[self.n - 1] if self.timed else None
         return x, tuple(z), y
 
@@ -320,6 +333,10 @@ def _content(values: Sequence[Any]) -> tuple[Any, ...]:
     return tuple(out)
 
 
+def _is_interval(a: Any) -> bool:
+    return isinstance(a, IVal) or hasattr(a, "value") and hasattr(a, "lo")
+
+
 def _value(a: Any) -> Any:
     return a.value() if hasattr(a, "value") and not isinstance(a, IVal) else a
 
@@ -343,9 +360,10 @@ def _negated(fn: Callable[..., Any]):
 # building the automaton
 
 
-def _layout(definition: Definition, params: Any, region: tuple[np.ndarray, np.ndarray]) -> _Layout:
+def _layout(definition: Definition, params: Any, region: tuple[np.ndarray, np.ndarray],
+            integrated: Sequence[str] = ()) -> _Layout:
     """Which controller-state columns are memory (derivative 0 in every mode, at sampled
-    states) and which are integrated."""
+    states) and which are integrated (moving, or named in ``integrated``)."""
     if any(stage != TIME for stage in definition.perception):
         raise Unsupported(f"the perception stage(s) {[s.name for s in definition.perception if s != TIME]} "
                           "(only the time is modelled)")
@@ -363,6 +381,8 @@ def _layout(definition: Definition, params: Any, region: tuple[np.ndarray, np.nd
             out = mode.flow(x, z, y, params)
             for col in range(nz):
                 moving[col] |= bool(np.any(np.asarray(out[2 + col], dtype=float) != 0.0))
+    for name in integrated:
+        moving[definition.state_names.index(name)] = True
     return _Layout(3, tuple(int(c) for c in np.flatnonzero(~moving)),
                    tuple(int(c) for c in np.flatnonzero(moving)), TIME in definition.perception, nz)
 
@@ -448,7 +468,10 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         model = "unicycle"  # the wheel law is the identity on every input the limits let through
     model_fields = list(limits) + (["wheel_radius", "track", "wheel_speed_max"] if model == "diffdrive" else [])
     parameters = _Parameters(params, robot, model_fields)
-    layout = _layout(definition, params, region)
+    unknown = sorted(set(hints.bounds) - set(definition.state_names))
+    if unknown:
+        raise ValueError(f"hints.bounds: no controller state {unknown} (the states are {definition.state_names})")
+    layout = _layout(definition, params, region, tuple(hints.bounds))
     loop = _Loop(definition, layout, parameters, model)
     nominal = {k: IVal.raw(np.asarray(v), np.asarray(v)) for k, v in parameters.nominal.items()}
     P = parameters.controller(nominal)
@@ -462,19 +485,31 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         else:
             out = lower(definition.initial_state, ixp)(x_box, P)
             z0 = tuple(out) if isinstance(out, tuple) else (out,)
+    def initial_ends(col: int) -> tuple[float, float]:
+        v = z0[col]
+        return (float(np.min(v.lo)), float(np.max(v.hi))) if isinstance(v, IVal) else (float(v), float(v))
+
     memory0 = []
     for col in layout.discrete:
-        iv = z0[col] if isinstance(z0[col], IVal) else IVal.raw(np.asarray(float(z0[col])), np.asarray(float(z0[col])))
-        if float(iv.lo) != float(iv.hi):
+        lo, hi = initial_ends(col)
+        if lo != hi:
             raise Unsupported(f"the initial {definition.state_names[col]!r} is not the same for every "
-                              f"start in the box (interval [{float(iv.lo)}, {float(iv.hi)}]): split the box")
-        memory0.append(float(iv.lo))
+                              f"start in the box (interval [{lo}, {hi}]): split the box")
+        memory0.append(lo)
     lo0 = list(box_lo)
     hi0 = list(box_hi)
     for col in layout.continuous:
-        iv = z0[col] if isinstance(z0[col], IVal) else IVal.raw(np.asarray(float(z0[col])), np.asarray(float(z0[col])))
-        lo0.append(float(iv.lo))
-        hi0.append(float(iv.hi))
+        lo, hi = initial_ends(col)
+        lo0.append(lo)
+        hi0.append(hi)
+    bounded = {}
+    for k, col in enumerate(layout.continuous):
+        name = definition.state_names[col]
+        if name in hints.bounds:
+            b_lo, b_hi = hints.bounds[name](lo0[3 + k], hi0[3 + k])
+            bounded[col] = IVal.raw(np.asarray(float(b_lo)), np.asarray(float(b_hi)))
+    layout = dataclasses.replace(layout, bounded=bounded)
+    loop.layout = layout
     if layout.timed:
         lo0.append(0.0)
         hi0.append(0.0)
@@ -486,20 +521,27 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     for tr in definition.all_transitions:
         if tr.reset is None or not layout.discrete:
             continue
+        if hints.memories is not None:
+            _check_memories(tr, loop, [tuple(memory0)] + [tuple(m) for m in hints.memories], region)
+            continue
         w = region_box + tuple(IVal.raw(np.array([-1e6]), np.array([1e6])) for _ in layout.continuous) + \
             ((IVal.raw(np.array([0.0]), np.array([1e6])),) if layout.timed else ())
         out = lower(tr.reset, ixp)(*loop.args(w, tuple(math.nan for _ in layout.discrete), nominal))
         out = tuple(out) if isinstance(out, tuple) else (out,)
         for col in layout.continuous:
-            raise Unsupported(f"transition {tr.reason!r} resets the integrated controller state "
-                              f"{definition.state_names[col]!r}")
+            if col not in layout.bounded:
+                raise Unsupported(f"transition {tr.reason!r} resets the integrated controller state "
+                                  f"{definition.state_names[col]!r}")
         for k, col in enumerate(layout.discrete):
             v = out[col]
             lo, hi = (v.lo, v.hi) if isinstance(v, IVal) else (float(v), float(v))
             for value in _integers(lo, hi, f"the reset of {tr.reason!r} ({definition.state_names[col]})"):
                 if value not in domain[k]:
                     domain[k].append(value)
-    memories = [tuple(c) for c in itertools.product(*domain)] if layout.discrete else [()]
+    if hints.memories is not None and layout.discrete:
+        memories = list(dict.fromkeys([tuple(memory0)] + [tuple(float(v) for v in m) for m in hints.memories]))
+    else:
+        memories = [tuple(c) for c in itertools.product(*domain)] if layout.discrete else [()]
     layout = dataclasses.replace(layout, default_memory=memories[0])
     loop.layout = layout
     reads_memory = {m.name: _reads_memory(definition, m.name, loop, memories, region) for m in definition.all_modes}
@@ -568,7 +610,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             output_field = loop.field(md.flow, sat, memory)
             chart_hint = hints.chart(mode, memory) if not any(s for _, s in sat) else None
             if chart_hint is not None:
-                _check_chart(chart_hint, output_field, parameters.nominal, region, mode)
+                _check_chart(chart_hint, output_field, parameters.nominal, region, mode, layout.n)
                 modes.append(Mode(name_of(mode, memory, sat), chart_hint.field, label=mode,
                                   chart=chart_hint.chart, invariant=invariant, output_field=output_field,
                                   bounding=chart_hint.bounding))
@@ -636,6 +678,39 @@ def _targets(tr: Any, memory: tuple[float, ...] | None, memories: list[tuple[flo
     return [memory]
 
 
+def _check_memories(tr: Any, loop: _Loop, memories: Sequence[tuple[float, ...]],
+                    region: tuple[np.ndarray, np.ndarray]) -> None:
+    """A ``memories`` hint must hold every value the reset of ``tr`` gives where its guard holds
+    (at sampled states over the region and within 10 m of its centre, from every listed memory),
+    and the reset must keep the integrated states that are not bounded."""
+    layout = loop.layout
+    rng = np.random.default_rng(13)
+    n = 4096
+    centre = 0.5 * (region[0] + region[1])
+    near = rng.random(n) < 0.5
+    w = tuple(np.where(near, rng.uniform(centre[k] - 10.0, centre[k] + 10.0, n),
+                       rng.uniform(region[0][k], region[1][k], n)) for k in range(2)) + \
+        (rng.uniform(-math.pi, math.pi, n),) + tuple(rng.normal(size=n) for _ in layout.continuous) + \
+        ((rng.uniform(0, 20, n),) if layout.timed else ())
+    allowed = {tuple(float(v) for v in m) for m in memories}
+    for memory in memories:
+        x, z, _ = layout.split(w, memory)
+        args = loop.args(w, memory, loop.parameters.nominal)
+        holds = np.broadcast_to(np.asarray(lower(tr.margin, numpy_xp)(*args), dtype=float) >= 0.0, (n,))
+        out = lower(tr.reset, numpy_xp)(*args)
+        out = tuple(out) if isinstance(out, tuple) else (out,)
+        given = np.stack([np.broadcast_to(np.asarray(out[c], dtype=float), (n,)) for c in layout.discrete], axis=1)
+        missing = {tuple(row) for row in given[holds].tolist()} - allowed
+        if missing:
+            raise ValueError(f"hints.memories: the reset of {tr.reason!r} gives {sorted(missing)[0]}, "
+                             "which is not listed")
+        for col in layout.continuous:
+            if col not in layout.bounded and not np.array_equal(np.broadcast_to(np.asarray(out[col], float), (n,)),
+                                                                np.asarray(z[col], float)):
+                raise Unsupported(f"transition {tr.reason!r} resets the integrated controller state "
+                                  f"{loop.definition.state_names[col]!r}")
+
+
 def _reads_memory(definition: Definition, mode: str, loop: _Loop, memories: list[tuple[float, ...]],
                   region: tuple[np.ndarray, np.ndarray]) -> bool:
     """Whether the flow, the outgoing margins or the resets of ``mode`` change with the memory
@@ -676,16 +751,16 @@ def _columns(parts: Sequence[Any], n: int) -> np.ndarray:
 
 
 def _check_chart(hint: ChartHint, output_field: Any, nominal: Mapping[str, float],
-                 region: tuple[np.ndarray, np.ndarray], mode: str) -> None:
+                 region: tuple[np.ndarray, np.ndarray], mode: str, n_components: int = 3) -> None:
     """The chart's field must be the push-forward of the definition's flow (checked at sampled
-    states by central differences along the flow)."""
+    states by central differences along the flow; components after the pose at random)."""
     from hybridnav.xp import numpy_namespace as nxp
 
     rng = np.random.default_rng(3)
     n = 32
     centre = 0.5 * (region[0] + region[1])
     z = np.stack([centre[0] + rng.uniform(-3, 3, n), centre[1] + rng.uniform(-3, 3, n),
-                  rng.uniform(-math.pi, math.pi, n)])
+                  rng.uniform(-math.pi, math.pi, n)] + [rng.uniform(0.0, 1.0, n) for _ in range(n_components - 3)])
     p = dict(nominal)
     f = _columns(output_field(tuple(z), p, nxp), n)
     h = 1e-6

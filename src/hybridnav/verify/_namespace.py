@@ -73,6 +73,13 @@ class _IntervalNamespace:
     def hypot(self, a: Any, b: Any) -> Any:
         return self.sqrt(a**2 + b**2)
 
+    def sinc(self, a: Any) -> Any:
+        """NumPy's normalised ``sin(pi a) / (pi a)`` (see :mod:`~hybridnav.verify._sinc`)."""
+        from hybridnav.verify._sinc import interval_sinc, jet_sinc
+
+        x = a * PI if isinstance(a, Jet) else as_ival(a) * PI
+        return jet_sinc(x) if isinstance(x, Jet) else interval_sinc(x)
+
     def abs(self, a: Any) -> Any:
         return abs(a)
 

@@ -41,7 +41,7 @@ from hybridnav.verify._automaton import ChartHint, Hints, definition_system
 from hybridnav.verify._interval import PI, IVal
 from hybridnav.verify._system import Chart, VerifiableSystem
 
-__all__ = ["reactive_hints", "reactive_limit_cycle_system"]
+__all__ = ["angle_near", "reactive_hints", "reactive_limit_cycle_system"]
 
 Comps = tuple[Any, ...]
 
@@ -57,7 +57,7 @@ def _from_offset(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
     return xp_ - p["l1"] * xp.cos(th), yp_ - p["l1"] * xp.sin(th), th
 
 
-def _angle_near(y: Any, x: Any, ref: Any, xp: Any) -> Any:
+def angle_near(y: Any, x: Any, ref: Any, xp: Any) -> Any:
     """``atan2(y, x) + 2 pi k`` nearest ``ref``. On intervals, the angle is also taken from
     ``atan2(-y, -x) + pi`` (the same angle with its branch cut on the other side) and the two
     enclosures are intersected, so a box across either cut is still enclosed tightly."""
@@ -73,7 +73,7 @@ def _to_goal_polar(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
     xp_, yp_ = lc.offset_point(x, y, th, p["l1"], xp)
     dx = p["goal_x"] - xp_
     dy = p["goal_y"] - yp_
-    return xp.sqrt(dx**2 + dy**2), _angle_near(dy, dx, th, xp), th
+    return xp.sqrt(dx**2 + dy**2), angle_near(dy, dx, th, xp), th
 
 
 def _from_goal_polar(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:

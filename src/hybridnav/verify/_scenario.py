@@ -31,7 +31,8 @@ __all__ = ["SUPPORTED", "scenario_verdict", "verify_scenario", "verify_scenario_
 _ORDER = 5
 
 #: Controller types ``hybridnav verify`` encloses.
-SUPPORTED = ("move_to_point", "move_to_pose", "follow_line", "follow_circle", "reactive_limit_cycle")
+SUPPORTED = ("move_to_point", "move_to_pose", "follow_line", "follow_circle", "reactive_limit_cycle",
+             "tracking_limit_cycle")
 
 
 def _unsupported(reason: str, horizon: float) -> RobotVerdict:
@@ -51,6 +52,10 @@ def _hints(group: Any) -> Any:
         from hybridnav.verify._reactive import reactive_hints
 
         return reactive_hints(controller.params.obstacles.shape[0], float(controller.params.d_detect))
+    if controller.type == "tracking_limit_cycle":
+        from hybridnav.verify._tracking import tracking_hints
+
+        return tracking_hints(controller.params, group.controller.config.switching == "regularized")
     return Hints()
 
 

@@ -1,0 +1,189 @@
+"""Seed 001's ``tracking_limit_cycle`` for the verifier: enclosure hints for its definition.
+
+The automaton is the simulator's :func:`hybridnav.controllers.tracking.tracking_definition`
+(hard or regularized, a line reference) through
+:func:`~hybridnav.verify._automaton.definition_system`. Its locations: ``tracking``,
+``avoidance:<i>:cw|ccw`` and, regularized, ``go_to_goal:<i>:cw|ccw``, per obstacle ``i`` (the
+controller memory set at entry). The line reference is projected by a law of the pose (the
+reference point and its heading are interval functions of ``(x, y)``); the definition reads no
+time. A waypoint reference is projected by a global search along the path (its perception
+``y.path``), which the verifier does not lower: such scenarios get ``null`` with that reason.
+
+The hints:
+
+- **memories**: the memory ``(obstacle, direction, P_x, P_y, theta_P, theta_end)`` holds real
+  numbers fixed per obstacle (:func:`~hybridnav.controllers.tracking.tracking_params`): the
+  resets can give one row per obstacle, plus "no obstacle" (the initial memory);
+- **bounds**: ``V_in`` (the tracking value at the last switch-in to tracking) is integrated from
+  its initial interval ``V_TT(box)`` and read by the enclosure as the invariant interval
+  ``[0, max(sup V_TT(box), V_floor)]``: the only reset that changes it, ``target_reached``, sets
+  ``V_in := V_TT`` where ``V_TT <= max(V_in, V_floor)``, and ``V_TT >= 0``. The re-entry test
+  ``V_TT <= max(V_in, V_floor)`` is then undecided on ``[V_floor, sup V_TT(box)]``, where both
+  branches are carried;
+- ``avoidance:<i>:<dir>`` in limit-cycle coordinates ``(r, phi, theta_e)`` about obstacle ``i``
+  with ``R_c = R_s + cycle_margin`` and ``v = K``
+  (:func:`avoidance_field_polar`: with or without the heading feed-forward, checked against
+  the push-forward of the definition's flow when the system is built);
+- hard switching: ``obstacle_cleared`` is avoidance's invariant exit (``D_RO <= R_s`` at the
+  entry);
+- the choice of ``enter_avoidance`` (the nearest detected obstacle, ahead and not the one just
+  avoided when regularized) as a margin per obstacle, made of the guard's own terms.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from hybridnav.controllers import limit_cycle as lc
+from hybridnav.controllers.tracking import TrackingParams
+from hybridnav.verify._automaton import ChartHint, Hints
+from hybridnav.verify._reactive import angle_near
+from hybridnav.verify._system import Chart
+
+__all__ = ["avoidance_field_polar", "tracking_hints"]
+
+Comps = tuple[Any, ...]
+_OBSTACLE_COLUMNS = (0, 1, 2, 3, 4, 5, 6, 7, 8)  # x, y, R_s, s_O, direction, P_x, P_y, theta_P, theta_end
+
+
+def _row(i: int, p: Mapping[str, Any]) -> tuple[Any, ...]:
+    return tuple(p[f"obstacles[{i},{k}]"] for k in _OBSTACLE_COLUMNS)
+
+
+def avoidance_field_polar(r: Any, theta_e: Any, Rc: Any, direction: float, speed: Any, Kp: Any,
+                          feedforward: bool, xp: Any) -> tuple[Any, Any, Any]:
+    """Tracking's avoidance loop in limit-cycle coordinates ``(r, phi, theta_e)``.
+
+    ``dr/dt`` and ``dphi/dt`` are those of
+    :func:`~hybridnav.controllers.limit_cycle.avoidance_field_polar` (``v = K``); with the
+    heading feed-forward ``dtheta_e/dt = -K_p theta_e``; without it (the paper's
+    ``omega = K_p theta_e``) ``dtheta_e/dt = dtheta_d/dt - K_p theta_e``, where the field's
+    direction ``theta_d = phi + psi(r)``, ``psi = atan2(-d, c)``, ``c = R_c^2 - r^2``, moves at
+    ``dphi/dt - 2 d r (dr/dt) / (1 + c^2)``.
+
+    Parameters
+    ----------
+    r, theta_e : array of shape (N,)
+    Rc, speed, Kp : float
+    direction : float
+        +1 clockwise, -1 counter-clockwise.
+    feedforward : bool
+    xp : namespace
+
+    Returns
+    -------
+    dr, dphi, dtheta_e : array of shape (N,)
+    """
+    dr, dphi, decay = lc.avoidance_field_polar(r, 0.0 * r, theta_e, Rc, direction, speed, Kp, xp)
+    if feedforward:
+        return dr, dphi, decay
+    c = Rc**2 - r**2
+    return dr, dphi, dphi - 2.0 * direction * r * dr / (1.0 + c**2) + decay
+
+
+def _limit_cycle_chart(i: int, direction: float, feedforward: bool) -> ChartHint:
+    def radius(p: Mapping[str, Any]) -> Any:
+        return p[f"obstacles[{i},2]"] + p["cycle_margin"]
+
+    def to_chart(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        # lc.to_limit_cycle_coordinates, with the polar angle from both atan2 branches: a robot
+        # tracking the line meets the obstacle straight ahead, at phi = pi, on atan2's cut
+        xs = z[0] - p[f"obstacles[{i},0]"]
+        ys = z[1] - p[f"obstacles[{i},1]"]
+        f1, f2 = lc.limit_cycle_field(xs, ys, radius(p), direction, xp)
+        theta_e = lc.heading_error(f1, f2, z[2], xp)
+        r = xp.sqrt(xs**2 + ys**2)
+        branch = z[2] + theta_e - lc.limit_cycle_heading_offset(r, radius(p), direction, xp)
+        return (r, angle_near(ys, xs, branch, xp), theta_e) + tuple(z[3:])
+
+    def from_chart(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        ox, oy = p[f"obstacles[{i},0]"], p[f"obstacles[{i},1]"]
+        return lc.from_limit_cycle_coordinates(w[0], w[1], w[2], ox, oy, radius(p), direction, xp) + tuple(w[3:])
+
+    def field(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        rates = avoidance_field_polar(w[0], w[2], radius(p), direction, p["speed"], p["Kp"], feedforward, xp)
+        return tuple(rates) + tuple(0.0 * c for c in w[3:])
+
+    return ChartHint(Chart(to_chart, from_chart, ("r", "phi", "theta_e")), field)
+
+
+def _selection(n_obstacles: int, regularized: bool):
+    """``selection(reason, memory)``: where the entering reset picks obstacle ``memory[0]``, as a
+    margin: it is detected (``R_s - D_RO >= 0``), allowed (regularized: ahead of the robot's
+    projection) and no other allowed detected obstacle has a smaller gap ``D_RO - R_s``
+    (ties: either). The obstacle just avoided is excluded by the location the transition leaves
+    (its memory), which the guard itself reads."""
+
+    def gap(k: int, z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+        row = _row(k, p)
+        return xp.sqrt((z[0] - row[0]) ** 2 + (z[1] - row[1]) ** 2) - row[2]
+
+    def ahead(k: int, z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+        s_robot = (z[0] - p["line_x0"]) * p["line_ux"] + (z[1] - p["line_y0"]) * p["line_uy"]
+        return _row(k, p)[3] - s_robot
+
+    def allowed_detected(k: int, z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+        m = -gap(k, z, p, xp)
+        return xp.minimum(m, ahead(k, z, p, xp)) if regularized else m
+
+    def selection(reason: str, memory: tuple[float, ...]) -> Any:
+        if reason not in ("obstacle_detected", "new_obstacle"):
+            return None
+        i = int(memory[0])
+        if not 0 <= i < n_obstacles:
+            return False  # where the guard holds the reset picks an obstacle
+
+        def margin(z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+            m = allowed_detected(i, z, p, xp)
+            for k in range(n_obstacles):
+                if k != i:
+                    m = xp.minimum(m, xp.maximum(-allowed_detected(k, z, p, xp), gap(k, z, p, xp) - gap(i, z, p, xp)))
+            return m
+
+        return margin
+
+    return selection
+
+
+def tracking_hints(params: TrackingParams, regularized: bool) -> Hints:
+    """The enclosure hints of ``tracking_limit_cycle`` on a line reference (see the module notes).
+
+    Parameters
+    ----------
+    params : TrackingParams
+        The controller's parameters (its obstacles' rows give the memory values).
+    regularized : bool
+        ``switching: regularized`` (else hard).
+
+    Returns
+    -------
+    Hints
+    """
+    rows = params.obstacles
+    n_obstacles = rows.shape[0]
+    memories = tuple((float(k), float(r[4]), float(r[5]), float(r[6]), float(r[7]), float(r[8]))
+                     for k, r in enumerate(rows))
+    v_floor = float(params.V_floor)
+    feedforward = bool(params.heading_feedforward > 0.0)
+
+    def chart(mode: str, memory: tuple[float, ...] | None) -> ChartHint | None:
+        if mode == "avoidance" and memory is not None:
+            i = int(memory[0])
+            if 0 <= i < n_obstacles and memory[1] in (1.0, -1.0):
+                return _limit_cycle_chart(i, memory[1], feedforward)
+        return None
+
+    def label(mode: str, memory: tuple[float, ...]) -> str:
+        if memory[0] < 0:
+            return "none"
+        side = {1.0: "cw", -1.0: "ccw"}.get(memory[1], f"{memory[1]:g}")
+        return f"{int(memory[0])}:{side}"
+
+    def v_in_bound(lo: float, hi: float) -> tuple[float, float]:
+        return 0.0, max(hi, v_floor) if math.isfinite(hi) else math.inf
+
+    return Hints(chart=chart, exits={} if regularized else {"avoidance": "obstacle_cleared"},
+                 selection=_selection(n_obstacles, regularized), memory_label=label, memories=memories,
+                 bounds={"V_in": v_in_bound})
