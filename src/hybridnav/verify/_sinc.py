@@ -5,8 +5,8 @@
 (``X1 = 4.4934...``, its first extremum); its derivatives are
 ``g^(j)(x) = int_0^1 s^j cos^(j)(s x) ds``, so ``|g^(j)| <= 1 / (j + 1)`` everywhere.
 
-- Values on an interval: the exact range from the monotonicity where ``|x| <= 4.49``, else the
-  global range ``[-0.2173, 1]``.
+- Values on an interval: the exact range from the monotonicity where ``|x| <= 4.49``, else
+  ``sin(x) / x`` on intervals off 0, intersected with the global range ``[-0.2173, 1]``.
 - Derivatives on an interval ``X``: the mean-value form ``g^(j)(m) +- rad(X) / (j + 2)`` around
   the midpoint ``m`` (``|g^(j+1)| <= 1 / (j + 2)``), intersected with ``+- 1 / (j + 1)``; the
   point values ``g^(j)(m)`` from the power series ``sum_k (-1)^k m^n / (n! (2k + 1))``,
@@ -108,6 +108,12 @@ def interval_sinc(x: IVal) -> IVal:
     monotone = far <= _MONOTONE
     out_lo = np.where(monotone, low, _G_MIN - 1e-12)
     out_hi = np.where(monotone, high, 1.0)
+    away = ~monotone & (near > 0.0)  # beyond the monotone part and off 0: sin(x) / x directly
+    if np.any(away):
+        xa = IVal.raw(np.where(away, lo, 1.0), np.where(away, hi, 1.0))
+        quotient = unary("sin", xa) / xa
+        out_lo = np.where(away, np.maximum(out_lo, quotient.lo), out_lo)
+        out_hi = np.where(away, np.minimum(out_hi, quotient.hi), out_hi)
     return IVal.raw(np.asarray(out_lo, float), np.asarray(out_hi, float))
 
 

@@ -1,0 +1,151 @@
+"""``tracking_limit_cycle`` (seed 001) in the verifier: the interval ``sinc`` of its law, its
+hints, and its envelope against the real simulator (``hybridnav.simulate``).
+
+The soundness check is the one of ``test_soundness_simulate.py`` (dense starts from the initial
+box, RK4 at ``dt = 2 ms``; every recorded pose inside the envelope step containing its time, up
+to ``2 dt`` times the speed and turn-rate bounds, the switching delay of the simulator), on
+scenes that cross into avoidance (hard and regularized) within the horizon.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import hybridnav
+from hybridnav.scenario import build_world, scenario_from_dict
+from hybridnav.verify import verify_scenario
+from hybridnav.verify._interval import IVal
+from hybridnav.verify._jet import Jet
+from hybridnav.verify._namespace import interval_namespace as ixp
+from hybridnav.verify._sinc import sinc_derivatives
+
+DT = 0.002
+
+_NODES, _WEIGHTS = np.polynomial.legendre.leggauss(60)
+
+
+def _sinc_derivative(j: int, x: float) -> float:
+    """``d^j/dx^j sin(x)/x = int_0^1 s^j cos(s x + j pi/2) ds`` by Gauss-Legendre (error < 1e-14)."""
+    s = 0.5 * (_NODES + 1.0)
+    return float(np.sum(0.5 * _WEIGHTS * s**j * np.cos(s * x + 0.5 * j * math.pi)))
+
+
+def test_sinc_derivative_enclosures_contain_sampled_values() -> None:
+    rng = np.random.default_rng(0)
+    lo = rng.uniform(-3.3, 3.3, 120)
+    hi = lo + rng.choice([0.0, 1e-9, 1e-4, 0.1, 1.0], 120)
+    lo[:6], hi[:6] = [-1e-3, 0.0, 0.0, -0.5, -2.0, 3.0], [1e-3, 0.0, 0.2, 0.0, 2.0, 3.2]
+    enc_lo, enc_hi = sinc_derivatives(lo, hi, 6)
+    for b in range(lo.size):
+        for x in np.linspace(lo[b], hi[b], 5):
+            for j in range(7):
+                v = _sinc_derivative(j, x)
+                assert enc_lo[j, b] - 1e-14 <= v <= enc_hi[j, b] + 1e-14, (j, lo[b], hi[b], x)
+    tight = (hi - lo == 1e-4)
+    assert np.all((enc_hi - enc_lo)[:, tight] < 1e-4)
+
+
+def test_interval_sinc_is_numpy_sinc_on_points_and_encloses_ranges() -> None:
+    y = np.array([-0.9, -0.2, 0.0, 0.05, 0.7, 1.2, 1.6])
+    out = ixp.sinc(IVal(y, y))
+    assert np.all(out.lo <= np.sinc(y)) and np.all(np.sinc(y) <= out.hi)
+    assert np.all(out.hi - out.lo < 1e-15)
+    box = ixp.sinc(IVal(np.array([-0.3, 0.1, 1.1]), np.array([0.2, 0.4, 1.5])))
+    for k, (a, b) in enumerate([(-0.3, 0.2), (0.1, 0.4), (1.1, 1.5)]):
+        vals = np.sinc(np.linspace(a, b, 101))
+        assert box.lo[k] <= vals.min() and vals.max() <= box.hi[k]
+
+
+@pytest.mark.parametrize("a0", [0.0, 1e-3, 0.4, 2.5])
+def test_taylor_series_sinc_matches_the_series_of_sin_over_x(a0: float) -> None:
+    """Coefficients (with dual parts) of ``sinc(a(t))``: at ``a_0`` away from 0 they meet the
+    Jet quotient ``sin(a)/a``; at 0 they equal the series of ``1 - a^2/6 + a^4/120``."""
+    K = 5
+    lo = np.zeros((K + 1, 1, 3))
+    lo[0, 0, 0], lo[1, 0, 0], lo[2, 0, 0] = a0, 0.5, -0.3
+    lo[0, 0, 1] = lo[1, 0, 2] = 1.0
+    hi = lo.copy()
+    hi[0, 0, 0] += 1e-7
+    a = Jet(lo, hi)
+    got = ixp.sinc(a / math.pi)
+    if a0 > 0.1:
+        ref = ixp.sin(a) / a
+        assert np.all(np.maximum(got.lo, ref.lo) <= np.minimum(got.hi, ref.hi))
+        assert np.max(got.hi - got.lo) <= np.max(ref.hi - ref.lo) + 1e-12
+    else:
+        poly = 1.0 - a * a / 6.0 + (a * a) * (a * a) / 120.0 - ((a * a) * (a * a)) * (a * a) / 5040.0
+        # the neglected a^8/9! term is below 1e-5 for |a| <= 1, per coefficient at most 1e-4 here
+        assert np.all(got.lo <= poly.hi + 1e-4) and np.all(poly.lo - 1e-4 <= got.hi)
+        assert np.max(got.hi - got.lo) < 1e-5
+
+
+def _tracking_case(switching: str, start: list[float], horizon: float) -> dict:
+    return dict(
+        controller={"type": "tracking_limit_cycle", "reference": {"line": [0.0, 1.0, 0.0]}, "speed": 0.5,
+                    "switching": switching,
+                    "gains": {"k1": 2.0, "k2": 2.0, "Kp": 8.0, "xi": 0.3, "epsilon": 0.3, "v_max": 0.5,
+                              "K_theta": 2.0, "k_theta": 2.0, "delta_P": 0.05}},
+        start=start, half=(0.01, 0.01, 0.005), horizon=horizon,
+        obstacles=[{"circle": {"center": [5.0, 0.0], "radius": 0.4}}], bound=(0.5, 8.0))
+
+
+CASES = {
+    "hard": _tracking_case("hard", [3.9, 0.1, 0.0], 1.4),
+    "regularized": _tracking_case("regularized", [3.9, 0.1, 0.0], 1.4),
+}
+
+
+def _scenario(case: dict) -> dict:
+    half = case["half"]
+    return {"version": 1, "name": "tracking-soundness", "world": {"obstacles": case["obstacles"]},
+            "robots": [{"name": "r1", "model": "unicycle", "radius": 0.15, "start": case["start"],
+                        "controller": case["controller"]}],
+            "sim": {"dt": DT, "duration": case["horizon"], "integrator": "rk4", "stop": "duration"},
+            "verify": {"horizon": case["horizon"],
+                       "initial_box": {"r1": {"x": half[0], "y": half[1], "theta": half[2]}}}}
+
+
+def _starts(case: dict, random: int, rng: np.random.Generator) -> np.ndarray:
+    c = np.asarray(case["start"], float)
+    h = np.asarray(case["half"], float)
+    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
+    return np.asarray([c, *(c + corners * h), *(c + rng.uniform(-1, 1, (random, 3)) * h)])
+
+
+def check_against_simulator(name: str, random: int, n_split: int) -> None:
+    case = CASES[name]
+    sc = scenario_from_dict(_scenario(case))
+    verdict = verify_scenario(sc, n_split=n_split)["r1"]
+    env = verdict.envelope
+    assert env is not None and env.complete, (name, verdict.reason)
+    assert "avoidance" in verdict.modes_visited
+    starts = _starts(case, random, np.random.default_rng(5))
+    trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
+    assert all("avoidance" in trace.mode_labels(r, 0) for r in range(starts.shape[0]))
+    v_bound, w_bound = case["bound"]
+    tol = np.array([2 * DT * v_bound, 2 * DT * v_bound, 2 * DT * w_bound]) + 1e-9
+    t = trace.t
+    keep = t <= env.t1[-1]
+    step = np.minimum(np.searchsorted(env.t1, t[keep], side="left"), env.n_steps - 1)
+    lo, hi = env.lo[step, :3], env.hi[step, :3]
+    pose = trace.pose[:, 0][:, keep]
+    bad = np.argwhere((pose < lo[None] - tol) | (pose > hi[None] + tol))
+    assert bad.size == 0, (name, [(float(t[keep][s]), int(r), int(k), float(pose[r, s, k]),
+                                    float(lo[s, k]), float(hi[s, k])) for r, s, k in bad[:5]])
+    assert verdict.safe is True, (name, verdict.reason)
+    clearance, _ = build_world(sc.spec.world).disc_clearance(pose[..., :2].reshape(-1, 2), 0.15)
+    assert np.min(clearance) >= verdict.min_clearance_lower_bound - 1e-9
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_simulated_tracking_poses_lie_in_the_envelope(name: str) -> None:
+    check_against_simulator(name, random=4, n_split=1)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_simulated_tracking_poses_lie_in_the_envelope_dense(name: str) -> None:
+    check_against_simulator(name, random=200, n_split=8)
