@@ -20,7 +20,8 @@ Scenes per controller type (``--types``): each verified through its definition
 ``hybridnav.simulate`` runs (RK4, dt = 0.002) from the box's corners, centre and uniform starts;
 CPU seconds of the verification (the machine is shared: CPU time, not wall time).
 
-Run: ``.venv/bin/python benchmarks/bench_verify.py [--samples 150] [--splits 1,8,32] [--types]``.
+Run: ``.venv/bin/python benchmarks/bench_verify.py [--samples 150] [--splits 1,8,32] [--types
+[--only tracking_hard,tracking_regularized] [--horizon 3]]``.
 """
 
 from __future__ import annotations
@@ -62,10 +63,17 @@ TYPE_SCENES = {
     "follow_circle": ({"type": "follow_circle", "center": [0.0, 0.0], "radius": 1.0, "frequency": 0.05,
                        "gains": {"K_p": 1.0, "K_i": 0.5, "K_d": 0.0, "K_h": 3.0, "distance": 0.1}}, {},
                       [0.5, 0.0, 0.0]),
+    # seed 001 (docs/seed000_001.md §1.4 [D] gains), started 1.1 m before the obstacle: the switch into
+    # avoidance, the limit cycle and (hard) the return to tracking or (regularized) go-to-goal
+    "tracking_hard": ({"type": "tracking_limit_cycle", "reference": {"line": [0.0, 1.0, 0.0]}, "speed": 0.5,
+                       "switching": "hard"}, {}, [3.9, 0.1, 0.0], [{"circle": {"center": [5.0, 0.0], "radius": 0.4}}]),
+    "tracking_regularized": ({"type": "tracking_limit_cycle", "reference": {"line": [0.0, 1.0, 0.0]},
+                              "speed": 0.5, "switching": "regularized"}, {}, [3.9, 0.1, 0.0],
+                             [{"circle": {"center": [5.0, 0.0], "radius": 0.4}}]),
 }
 
 
-def type_scenes(samples: int, horizon: float, n_split: int) -> None:
+def type_scenes(samples: int, horizon: float, n_split: int, only: tuple[str, ...] = ()) -> None:
     """Width ratio at the horizon and CPU time of each controller type's scene."""
     import hybridnav
     from hybridnav.scenario import scenario_from_dict
@@ -74,13 +82,16 @@ def type_scenes(samples: int, horizon: float, n_split: int) -> None:
     half = np.array([0.05, 0.05, 0.02])
     print(f"\nper type: {horizon} s, half-widths {half.tolist()}, N_split = {n_split}; "
           f"Monte Carlo: hybridnav.simulate (RK4, dt 0.002), {samples} uniform starts + corners + centre")
-    print(f"{'type':>14} {'cpu (s)':>8}  ratio x / y / theta   verdict")
+    print(f"{'type':>20} {'cpu (s)':>8}  ratio x / y / theta   verdict")
     rng = np.random.default_rng(0)
-    for name, (controller, limits, start) in TYPE_SCENES.items():
+    for name, (controller, limits, start, *world) in TYPE_SCENES.items():
+        if only and name not in only:
+            continue
         robot = {"name": "r1", "model": "unicycle", "radius": 0.2, "start": start, "controller": controller}
         if limits:
             robot["limits"] = limits
-        doc = {"version": 1, "name": f"bench-{name}", "world": {"obstacles": []}, "robots": [robot],
+        obstacles = world[0] if world else []
+        doc = {"version": 1, "name": f"bench-{name}", "world": {"obstacles": obstacles}, "robots": [robot],
                "sim": {"dt": 0.002, "duration": horizon, "integrator": "rk4", "stop": "duration"},
                "verify": {"horizon": horizon, "initial_box": {"r1": dict(zip("x y theta".split(), half.tolist()))}}}
         sc = scenario_from_dict(doc)
@@ -98,7 +109,7 @@ def type_scenes(samples: int, horizon: float, n_split: int) -> None:
             ratio = " / ".join(f"{r:.2f}" for r in (env.end_hi[-1, :3] - env.end_lo[-1, :3]) / mc)
         else:
             ratio = "-"
-        print(f"{name:>14} {cpu:>8.2f}  {ratio:<20} safe={v.safe}" + (f" ({v.reason})" if v.reason else ""))
+        print(f"{name:>20} {cpu:>8.2f}  {ratio:<20} safe={v.safe}" + (f" ({v.reason})" if v.reason else ""))
 
 
 def main() -> None:
@@ -107,10 +118,11 @@ def main() -> None:
     ap.add_argument("--splits", default="1,8,32", help="initial splits to time")
     ap.add_argument("--tol", type=float, default=1e-5, help="remainder tolerance per unit time")
     ap.add_argument("--types", action="store_true", help="only the per-type scenes")
+    ap.add_argument("--only", default="", help="comma-separated per-type scene names (default: all)")
     ap.add_argument("--horizon", type=float, default=10.0, help="horizon of the per-type scenes (s)")
     args = ap.parse_args()
     if args.types:
-        type_scenes(args.samples, args.horizon, 8)
+        type_scenes(args.samples, args.horizon, 8, tuple(n for n in args.only.split(",") if n))
         return
     system = reactive_limit_cycle_system(GOAL, OBSTACLES, robot_radius=0.2, d_detect=1.0,
                                          goal_radius=0.3)

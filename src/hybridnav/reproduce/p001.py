@@ -217,6 +217,78 @@ def _figures(out_dir: Path, cases: dict[str, dict[str, Any]]) -> list[Path]:
     return figures
 
 
+def verification_figure(out_dir: Path) -> tuple[list[Path], list[Row]]:
+    """Reachability over the mission: the enclosure of every trajectory from each bundled
+    scenario's ``verify:`` box (:func:`hybridnav.verify.verify_scenario`), as boxes in the plane,
+    with trajectories of the simulator from the box's corners, centre and random points, the
+    obstacle and its detection circle; rows: the verdicts and the sampled poses outside.
+
+    The samples run at the scenario's ``dt``; a pose counts as outside when it leaves the
+    enclosure step of its time by more than the simulator's switching delay (``2 dt`` times the
+    speed ``K`` in position, times ``Kp pi`` in heading).
+    """
+    import time
+
+    from matplotlib.patches import Circle as CirclePatch
+    from matplotlib.patches import Rectangle
+
+    from hybridnav.verify import verify_scenario
+    from hybridnav.viz import draw_world, require_matplotlib, save_figure
+
+    plt = require_matplotlib()
+    fig, axes = plt.subplots(2, 1, figsize=(10, 5.6), layout="constrained", sharex=True)
+    rows: list[Row] = []
+    for ax, (label, name) in zip(axes, SCENARIOS.items()):
+        scenario = load_scenario(scenario_path(name))
+        robot = scenario.spec.robots[0]
+        half = scenario.spec.verify.initial_box[robot.name]
+        start = time.process_time()
+        verdict = verify_scenario(scenario)[robot.name]
+        seconds = time.process_time() - start
+        env = verdict.envelope
+        rng = np.random.default_rng(0)
+        unit = np.vstack([np.array(np.meshgrid(*[[-1, 0, 1]] * 3)).reshape(3, -1).T, rng.uniform(-1, 1, (13, 3))])
+        poses = np.array(robot.start) + unit * np.array([half.x, half.y, half.theta])
+        trace = simulate(scenario, runs=len(poses), initial_poses=poses[:, None, :])
+        samples = trace.pose[:, 0]
+        cfg = scenario.controllers[0]
+        dt = scenario.spec.sim.dt
+        outside = 0
+        if env is not None and env.n_steps:
+            keep = trace.t <= env.t1[-1]
+            k = np.minimum(np.searchsorted(env.t1, trace.t[keep], side="left"), env.n_steps - 1)
+            tol = 2.0 * dt * np.array([cfg.speed, cfg.speed, cfg.gains.Kp * np.pi]) + 1e-9
+            s = samples[:, keep]
+            inside = (s >= env.lo[k, :3][None] - tol) & (s <= env.hi[k, :3][None] + tol)
+            outside = int((~inside.all(axis=2)).sum())
+            boxes = env.boxes[:: max(1, len(env.boxes) // 600)]
+            for blo, bhi in boxes:
+                for a, b in zip(np.atleast_2d(blo), np.atleast_2d(bhi)):
+                    ax.add_patch(Rectangle((a[0], a[1]), b[0] - a[0], b[1] - a[1], fc="tab:blue", alpha=0.15, lw=0))
+        draw_world(ax, scenario.spec.world)
+        obstacle = scenario.spec.world.obstacles[0].circle
+        ax.add_patch(CirclePatch(obstacle.center, obstacle.radius + cfg.gains.xi, fill=False, ls="--", ec="tab:red",
+                                 lw=1.0))
+        for r in range(samples.shape[0]):
+            ax.plot(samples[r, :, 0], samples[r, :, 1], color="k", lw=0.4)
+        reach_t = float(env.t1[-1]) if env is not None and env.n_steps else 0.0
+        ax.set_title(f"{label}: enclosure (blue) to t = {reach_t:.2f} s of {verdict.horizon:g} s, safe = "
+                     f"{verdict.safe}; {samples.shape[0]} simulated paths (black)", fontsize=9)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_ylabel("y (m)")
+        box_text = f"box ±{half.x:g}/{half.y:g}/{half.theta:g}, {verdict.horizon:g} s"
+        rows += [
+            Row("001", f"verify {label}: safe ({box_text})", "true or the reason", verdict.safe, "info", None,
+                verdict.reason or f"clearance bound {verdict.min_clearance_lower_bound:.3f} m"),
+            Row("001", f"verify {label}: enclosure reaches (s)", verdict.horizon, reach_t, "info", None,
+                f"modes {', '.join(verdict.modes_visited)}; {seconds:.0f} s CPU"),
+            Row("001", f"verify {label}: sampled poses outside the enclosure", 0, outside, "0", outside == 0,
+                f"{samples.shape[0]} trajectories at dt = {dt:g} s, tolerance 2 dt (K, Kp pi)"),
+        ]
+    axes[-1].set_xlabel("x (m)")
+    return [save_figure(fig, Path(out_dir) / "reachability.png")], rows
+
+
 def reproduce(out_dir: Path) -> PaperResult:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -224,6 +296,8 @@ def reproduce(out_dir: Path) -> PaperResult:
     rows = _hard_rows(cases["hard"]) + _regularized_rows(cases["regularized"])
     for label, case in cases.items():
         rows += _common_rows(label, case)
+    vfigures, vrows = verification_figure(out_dir)
+    rows += vrows
     notes = [
         ("The paper's numbers are not legible; the scene and reference runs are the docs/seed000_001.md §1.4 [D] ones. "
         "Reconstruction choices that reproduce them: OA turn rate ω = Kp(θd ⊖ θ) with Kp = 8 and no dθd/dt "
@@ -232,4 +306,4 @@ def reproduce(out_dir: Path) -> PaperResult:
         "switch (0.0897 reported) is a sampling effect of the guard V_TT <= V_in: "
         f"{cases['regularized']['report'].switch_ins[-1].value:.4f} here."),
     ]
-    return PaperResult("001", TITLE, figures=_figures(out_dir, cases), rows=rows, notes=notes)
+    return PaperResult("001", TITLE, figures=_figures(out_dir, cases) + vfigures, rows=rows, notes=notes)
