@@ -106,6 +106,11 @@ class Hints:
         ``bounds[name](lo0, hi0) -> (lo, hi)`` of every trajectory (``lo0, hi0``: the initial
         interval), so their resets need not be modelled; sampled trajectories read the
         component.
+    margins : mapping of str to callable, optional
+        ``margins[reason](memory) -> margin (z, p, xp) or None``: the guard margin of transition
+        ``reason`` written in a form that intervals enclose better (an angle on the branch that
+        avoids atan2's cut), used on intervals in place of the definition's; checked equal to it
+        at sampled states when the system is built.
     """
 
     chart: Callable[[str, tuple[float, ...] | None], ChartHint | None] = lambda mode, memory: None
@@ -114,6 +119,7 @@ class Hints:
     memory_label: Callable[[str, tuple[float, ...]], str] | None = None
     memories: Sequence[tuple[float, ...]] | None = None
     bounds: Mapping[str, Callable[[float, float], tuple[float, float]]] = field(default_factory=dict)
+    margins: Mapping[str, Callable[[tuple[float, ...] | None], Any]] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -294,9 +300,12 @@ class _Loop:
 
         return margin
 
-    def guard(self, margin_law: Any, memory: tuple[float, ...] | None, select: Any):
+    def guard(self, margin_law: Any, memory: tuple[float, ...] | None, select: Any, alternative: Any = None):
         def guard(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
-            m = self.call(margin_law, w, memory, p, xp)
+            if alternative is not None and xp is ixp:
+                m = alternative(w, p, xp)
+            else:
+                m = self.call(margin_law, w, memory, p, xp)
             if select is not None:
                 m = _namespace(xp).minimum(m, select(w, p, xp))
             return m
@@ -597,12 +606,27 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                 if nxt not in seen:
                     todo.append(nxt)
 
+    checked: dict[tuple[str, Any], Any] = {}
+
+    def alternative(tr: Any, memory: tuple[float, ...] | None) -> Any:
+        """The hint's form of ``tr``'s margin in a location (checked once per location)."""
+        if tr.reason not in hints.margins:
+            return None
+        if (tr.reason, memory) not in checked:
+            fn = hints.margins[tr.reason](memory)
+            if fn is not None:
+                _check_margin(fn, loop.guard(tr.margin, memory, None), parameters.nominal, region, tr.reason,
+                              layout.n)
+            checked[tr.reason, memory] = fn
+        return checked[tr.reason, memory]
+
     modes: list[Mode] = []
     transitions: list[Transition] = []
     exit_reasons = dict(hints.exits)
     for mode, memory in seen:
         md = mode_def(mode)
-        exit_parts = [_negated(loop.guard(tr.margin, memory, None)) for tr in definition.all_transitions
+        exit_parts = [_negated(loop.guard(tr.margin, memory, None, alternative(tr, memory)))
+                      for tr in definition.all_transitions
                       if tr.leaves(mode) and exit_reasons.get(mode) == tr.reason]
         for sat in variants(mode):
             parts = exit_parts + [loop.saturation_margin(md.flow, n, s, memory) for n, s in sat]
@@ -629,7 +653,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                         chosen = target_key if target_key is not None else memories[0]
                         hinted = hints.selection(tr.reason, chosen) if hints.selection else None
                         select = hinted if hinted is not None else loop.reset_selection(tr.reset, memory, chosen)
-                    guard = loop.guard(tr.margin, memory, select)
+                    guard = loop.guard(tr.margin, memory, select, alternative(tr, memory))
                     for target_sat in variants(tr.target):
                         transitions.append(Transition(source, name_of(tr.target, target_key, target_sat), guard,
                                                       tr.reason, exit=exit_reasons.get(mode) == tr.reason))
@@ -748,6 +772,24 @@ def _reads_memory(definition: Definition, mode: str, loop: _Loop, memories: list
 
 def _columns(parts: Sequence[Any], n: int) -> np.ndarray:
     return np.stack([np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in parts])
+
+
+def _check_margin(fn: Any, definition_margin: Any, nominal: Mapping[str, float],
+                  region: tuple[np.ndarray, np.ndarray], reason: str, n_components: int) -> None:
+    """A margin hint must equal the definition's margin (at sampled states)."""
+    from hybridnav.xp import numpy_namespace as nxp
+
+    rng = np.random.default_rng(5)
+    n = 256
+    centre = 0.5 * (region[0] + region[1])
+    z = tuple(centre[k] + rng.uniform(-10, 10, n) for k in range(2)) + (rng.uniform(-math.pi, math.pi, n),) + \
+        tuple(rng.uniform(0.0, 1.0, n) for _ in range(n_components - 3))
+    p = dict(nominal)
+    got = np.broadcast_to(np.asarray(fn(z, p, nxp), dtype=float), (n,))
+    want = np.broadcast_to(np.asarray(definition_margin(z, p, nxp), dtype=float), (n,))
+    same = (got == want) | (np.abs(got - want) <= 1e-9 * (1.0 + np.abs(want)))
+    if not np.all(same):
+        raise ValueError(f"margin hint of {reason!r}: it differs from the definition's margin")
 
 
 def _check_chart(hint: ChartHint, output_field: Any, nominal: Mapping[str, float],

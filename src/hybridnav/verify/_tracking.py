@@ -12,8 +12,9 @@ time. A waypoint reference is projected by a global search along the path (its p
 The hints:
 
 - **memories**: the memory ``(obstacle, direction, P_x, P_y, theta_P, theta_end)`` holds real
-  numbers fixed per obstacle (:func:`~hybridnav.controllers.tracking.tracking_params`): the
-  resets can give one row per obstacle, plus "no obstacle" (the initial memory);
+  numbers fixed per obstacle (:func:`~hybridnav.controllers.tracking.tracking_params`): entering
+  avoidance sets obstacle ``k``'s row, re-entering tracking keeps the row with no obstacle
+  (``-1``; locations ``tracking:after:<k>``), and the initial memory is "no obstacle", zeros;
 - **bounds**: ``V_in`` (the tracking value at the last switch-in to tracking) is integrated from
   its initial interval ``V_TT(box)`` and read by the enclosure as the invariant interval
   ``[0, max(sup V_TT(box), V_floor)]``: the only reset that changes it, ``target_reached``, sets
@@ -27,7 +28,10 @@ The hints:
 - hard switching: ``obstacle_cleared`` is avoidance's invariant exit (``D_RO <= R_s`` at the
   entry);
 - the choice of ``enter_avoidance`` (the nearest detected obstacle, ahead and not the one just
-  avoided when regularized) as a margin per obstacle, made of the guard's own terms.
+  avoided when regularized) as a margin per obstacle, made of the guard's own terms;
+- ``end_point_passed`` with the robot's polar angle on the branch nearest ``theta_end`` (the
+  definition's ``atan2`` spans every angle on a box across its cut at ``phi = pi``, where a robot
+  on the line meets the obstacle), checked equal to the definition's margin.
 """
 
 from __future__ import annotations
@@ -147,6 +151,25 @@ def _selection(n_obstacles: int, regularized: bool):
     return selection
 
 
+def _end_passed(memory: tuple[float, ...] | None) -> Any:
+    """``end_point_passed`` with the polar angle ``phi`` on the branch nearest ``theta_end``
+    (so that ``theta_end - phi`` is ``theta_end ⊖ phi``): a robot on the line meets the obstacle
+    at ``phi = pi``, on atan2's cut, where the definition's ``wrap_angle(theta_end - atan2(...))``
+    spans every angle on intervals."""
+    if memory is None or memory[0] < 0:
+        return None
+    i, direction, theta_end = int(memory[0]), memory[1], memory[5]
+
+    def margin(z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+        ox, oy, r_s = p[f"obstacles[{i},0]"], p[f"obstacles[{i},1]"], p[f"obstacles[{i},2]"]
+        progress = direction * (theta_end - angle_near(z[1] - oy, z[0] - ox, theta_end, xp))
+        passed = xp.minimum(progress, 0.5 * math.pi - progress)
+        to_end = xp.sqrt((z[0] - ox - r_s * math.cos(theta_end)) ** 2 + (z[1] - oy - r_s * math.sin(theta_end)) ** 2)
+        return xp.maximum(passed, p["delta_end"] - to_end)
+
+    return margin
+
+
 def tracking_hints(params: TrackingParams, regularized: bool) -> Hints:
     """The enclosure hints of ``tracking_limit_cycle`` on a line reference (see the module notes).
 
@@ -163,8 +186,10 @@ def tracking_hints(params: TrackingParams, regularized: bool) -> Hints:
     """
     rows = params.obstacles
     n_obstacles = rows.shape[0]
+    # entering avoidance of obstacle k sets its row; re-entering tracking keeps it with no obstacle
     memories = tuple((float(k), float(r[4]), float(r[5]), float(r[6]), float(r[7]), float(r[8]))
                      for k, r in enumerate(rows))
+    memories += tuple((-1.0,) + m[1:] for m in memories)
     v_floor = float(params.V_floor)
     feedforward = bool(params.heading_feedforward > 0.0)
 
@@ -176,8 +201,9 @@ def tracking_hints(params: TrackingParams, regularized: bool) -> Hints:
         return None
 
     def label(mode: str, memory: tuple[float, ...]) -> str:
-        if memory[0] < 0:
-            return "none"
+        if memory[0] < 0:  # no obstacle: initially, or after the one whose row it keeps
+            after = [k for k, m in enumerate(memories) if m[1:] == memory[1:] and m[0] >= 0]
+            return f"after:{after[0]}" if after and any(memory[1:]) else "none"
         side = {1.0: "cw", -1.0: "ccw"}.get(memory[1], f"{memory[1]:g}")
         return f"{int(memory[0])}:{side}"
 
@@ -186,4 +212,4 @@ def tracking_hints(params: TrackingParams, regularized: bool) -> Hints:
 
     return Hints(chart=chart, exits={} if regularized else {"avoidance": "obstacle_cleared"},
                  selection=_selection(n_obstacles, regularized), memory_label=label, memories=memories,
-                 bounds={"V_in": v_in_bound})
+                 bounds={"V_in": v_in_bound}, margins={"end_point_passed": _end_passed} if regularized else {})
