@@ -82,6 +82,72 @@ def test_taylor_series_sinc_matches_the_series_of_sin_over_x(a0: float) -> None:
         assert np.max(got.hi - got.lo) < 1e-5
 
 
+def _loop(switching: str, feedforward: bool = False, start=(3.9, 0.1, 0.0)):
+    from hybridnav.scenario._build import build_group
+    from hybridnav.verify._automaton import definition_system
+    from hybridnav.verify._scenario import _hints
+
+    case = _tracking_case(switching, list(start), 1.0)
+    case["controller"]["gains"]["heading_feedforward"] = feedforward
+    case["obstacles"] = case["obstacles"] + [{"circle": {"center": [9.0, 0.5], "radius": 0.3}}]
+    sc = scenario_from_dict(_scenario(case))
+    world = build_world(sc.spec.world)
+    group = build_group(sc.spec.robots[0], sc.controllers[0], world, sc.robot_names)
+    lo, hi = np.array(start) - 0.01, np.array(start) + 0.01
+    hints = _hints(group)
+    return definition_system(group.controller.definition, group.controller.params, lo, hi, hints=hints), hints, group
+
+
+@pytest.mark.parametrize("switching", ["hard", "regularized"])
+@pytest.mark.parametrize("feedforward", [False, True])
+def test_tracking_automaton_locations_and_charts(switching: str, feedforward: bool) -> None:
+    """Two obstacles: one avoidance location per obstacle (the chart with or without the heading
+    feed-forward is checked against the definition's flow when the system is built)."""
+    loop, _, _ = _loop(switching, feedforward)
+    names = {m.name for m in loop.system.modes}
+    assert {"avoidance:0:cw", "avoidance:1:ccw"} <= names
+    assert ("go_to_goal:1:ccw" in names) == (switching == "regularized")
+    assert loop.system.state_names == ("x", "y", "theta", "V_in")
+    # V_in starts at V_TT over the box and is read as its invariant bound
+    assert loop.lo[3] <= 0.5 * 2.0 * 0.1**2 <= loop.hi[3]
+
+
+def test_tracking_memories_hold_every_reset_value() -> None:
+    """Where a guard holds, the entering and re-entering resets give listed memories (states
+    near each obstacle and at each virtual target)."""
+    from hybridnav.laws import numpy_xp, lower
+
+    loop, hints, group = _loop("regularized")
+    definition, params = group.controller.definition, group.controller.params
+    listed = {tuple(m) for m in hints.memories} | {(-1.0, 0.0, 0.0, 0.0, 0.0, 0.0)}
+    rng = np.random.default_rng(1)
+    for row in params.obstacles:
+        for centre in (row[:2], row[5:7]):
+            n = 400
+            x = (centre[0] + rng.uniform(-1.0, 1.0, n), centre[1] + rng.uniform(-1.0, 1.0, n),
+                 rng.uniform(-math.pi, math.pi, n))
+            for memory in listed:
+                z = tuple(np.full(n, v) for v in memory) + (np.full(n, 0.01),)
+                for tr in definition.all_transitions:
+                    if tr.reset is None:
+                        continue
+                    holds = np.asarray(lower(tr.margin, numpy_xp)(x, z, None, params)) >= 0.0
+                    out = lower(tr.reset, numpy_xp)(x, z, None, params)
+                    given = np.stack([np.broadcast_to(np.asarray(out[c], float), (n,)) for c in range(6)], axis=1)
+                    assert {tuple(r) for r in given[np.broadcast_to(holds, (n,))].tolist()} <= listed, tr.reason
+
+
+def test_end_point_margin_hint_is_tight_across_the_atan2_cut() -> None:
+    """A box straddling y = 0 left of the obstacle: the definition's margin spans [-pi, pi] on
+    intervals, the hint's stays near its true value (about -2.35)."""
+    loop, _, _ = _loop("regularized")
+    p = {k: IVal(v) for k, v in loop.system.parameters.items()}
+    w = (IVal(4.3, 4.31), IVal(-0.01, 0.01), IVal(0.0, 0.05), IVal(0.08, 0.1))
+    edge = next(tr for tr in loop.system.transitions if tr.reason == "end_point_passed" and "0:cw" in tr.source)
+    m = edge.guard(w, p, ixp)
+    assert -2.37 < m.lo and m.hi < -2.33
+
+
 def _tracking_case(switching: str, start: list[float], horizon: float) -> dict:
     return dict(
         controller={"type": "tracking_limit_cycle", "reference": {"line": [0.0, 1.0, 0.0]}, "speed": 0.5,
