@@ -29,3 +29,8 @@ sim:
   duration: 20.0
   integrator: rk4
   stop: duration
+verify:
+  horizon: 20.0  # the whole mission (sim.duration)
+  initial_box:
+    robot: {x: 0.02, y: 0.02, theta: 0.01}
+  max_splits: 1
