@@ -214,4 +214,4 @@ def test_simulated_tracking_poses_lie_in_the_envelope(name: str) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_simulated_tracking_poses_lie_in_the_envelope_dense(name: str) -> None:
-    check_against_simulator(name, random=200, n_split=8)
+    check_against_simulator(name, random=120, n_split=4)

@@ -43,6 +43,7 @@ import numpy as np
 from hybridnav.laws import AT_GOAL, TIME, Definition, lower, numpy_xp
 from hybridnav.robots import ModelParams, unicycle_derivative, wheel_limits
 from hybridnav.verify._interval import IVal
+from hybridnav.verify._jet import Jet
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._system import Chart, Mode, Transition, VerifiableSystem
 
@@ -343,7 +344,8 @@ def _content(values: Sequence[Any]) -> tuple[Any, ...]:
 
 
 def _is_interval(a: Any) -> bool:
-    return isinstance(a, IVal) or hasattr(a, "value") and hasattr(a, "lo")
+    """Whether a component is an interval or a Taylor series (not a float or an array)."""
+    return isinstance(a, (IVal, Jet))
 
 
 def _value(a: Any) -> Any:
@@ -494,6 +496,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         else:
             out = lower(definition.initial_state, ixp)(x_box, P)
             z0 = tuple(out) if isinstance(out, tuple) else (out,)
+
     def initial_ends(col: int) -> tuple[float, float]:
         v = z0[col]
         return (float(np.min(v.lo)), float(np.max(v.hi))) if isinstance(v, IVal) else (float(v), float(v))
