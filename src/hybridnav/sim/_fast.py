@@ -17,6 +17,7 @@ import numpy as np
 from hybridnav.errors import NumericalError, ZenoError
 from hybridnav.laws import RANGE_RING
 from hybridnav.sim._closed_loop import (
+    _EV_FIELDS,
     _WORLD_ARRAYS,
     FAILURE_MESSAGES,
     LOWERED_STAGES,
@@ -135,7 +136,8 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
     ring = _ring_arrays(group, ctrl, world)
     if not record_all:  # only t = 0 and each run's final sample are kept
         every = n_steps + 1
-    events: list[tuple[int, np.ndarray, np.ndarray]] = []
+    events: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # per flush: robots, records, previous values
+    slot = np.arange(_EVENT_BUFFER)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         while True:
             program.run(X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, ctrl.params, model.params, world_arrays, ring,
@@ -143,9 +145,9 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
                         sim.on_collision == "stop", float(sim.lyapunov_rtol), float(sim.lyapunov_atol),
                         float(sim.zeno_window), int(sim.max_jumps_per_instant), n_keys,
                         RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, room)
-            flushed = np.flatnonzero(EVN > 0)
-            for i in flushed.tolist():
-                events.append((i, EV[i, :EVN[i]].copy(), EVP[i, :EVN[i]].copy()))
+            logged = slot < EVN[:, None]  # (n, E): the records each robot logged since the last flush
+            if EVN.any():
+                events.append((np.nonzero(logged)[0], EV[logged], EVP[logged]))
             EVN[:] = 0
             if (STATUS != 0).all():
                 break
@@ -166,7 +168,7 @@ def _ring_arrays(group: Any, ctrl: Any, world: Any) -> tuple[Any, ...]:
 
 def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STATUS: np.ndarray, RK: np.ndarray,
            RX: np.ndarray, RS: np.ndarray, RQ: np.ndarray, RL: np.ndarray, RZ: np.ndarray, NREC: np.ndarray,
-           events: list[tuple[int, np.ndarray, np.ndarray]], record_all: bool) -> Trace:
+           events: list[tuple[np.ndarray, np.ndarray, np.ndarray]], record_all: bool) -> Trace:
     runs = engine.runs
     dt = engine.dt
     names = definition.mode_names
@@ -196,47 +198,21 @@ def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STAT
     wrapped = np.flatnonzero(M[:, _M["wrapped"]] > 0)
     if S > 1 and wrapped.size:  # theta is continuous as integrated; a recorded jump of pi or more is unwrapped
         pose[wrapped, 0, :, 2] = np.unwrap(pose[wrapped, 0, :, 2], axis=-1)
-    # events, in the engine's order: by time, then jump round of the instant, transition and run
-    labels = definition.key_label
-    keyed = [mode.lyapunov_key is not None for mode in definition.all_modes]  # a mode without keys: ""
-    out_events: list[tuple[float, int, int, int, Event]] = []
-    violations: dict[int, list[dict[str, Any]]] = {}
-    transitions = definition.all_transitions
-    last_step: dict[int, tuple[int, int]] = {}  # robot: (step of its last event, jump round there)
-    for i, rec, prev in events:
-        for j, row in enumerate(rec.tolist()):
-            step, ti, src, dst, v_in, key = row[:6]
-            seen_step, seen_round = last_step.get(i, (-1, -1))
-            jump_round = seen_round + 1 if int(step) == seen_step else 0
-            last_step[i] = (int(step), jump_round)
-            tr = transitions[int(ti)]
-            t = round(int(step) * dt, 12)
-            detail = tr.format_detail({name: row[6 + f] for f, (name, _) in enumerate(tr.detail)}, ctrl.labels)
-            key_text = labels(key, ctrl.labels) if labels is not None and keyed[int(dst)] else ""
-            ev = Event(i, t, robot, names[int(src)], names[int(dst)], tr.reason, detail, v_in, key_text)
-            out_events.append((t, jump_round, int(ti), i, ev))
-            if prev[j] == prev[j]:
-                violations.setdefault(i, []).append(
-                    {"t": t, "mode": names[int(dst)], "key": key_text, "previous": float(prev[j]), "value": v_in})
-    out_events.sort(key=lambda e: e[:4])
+    events_out, violations = _events(events, definition, ctrl, robot, dt)
     failures: list[dict[str, Any] | None] = [None] * runs
-    stop_reason: list[str | None] = []
-    for i in range(runs):
-        status = int(STATUS[i])
-        stop_reason.append(STATUS_NAMES.get(status, "duration"))
-        code = int(M[i, _M["failure"]])
-        if code:
-            kind, template = FAILURE_MESSAGES[code]
-            message = template.format(switches=engine.sim.zeno_switches, window=engine.sim.zeno_window,
-                                      jumps=engine.sim.max_jumps_per_instant)
-            failures[i] = {"t": float(M[i, _M["t_end"]]), "robot": robot, "mode": names[int(M[i, _M["failure_mode"]])],
-                           "message": message, "kind": kind}
+    stop_reason: list[str | None] = [STATUS_NAMES.get(status, "duration") for status in STATUS.tolist()]
+    for i in np.flatnonzero(M[:, _M["failure"]]).tolist():
+        kind, template = FAILURE_MESSAGES[int(M[i, _M["failure"]])]
+        message = template.format(switches=engine.sim.zeno_switches, window=engine.sim.zeno_window,
+                                  jumps=engine.sim.max_jumps_per_instant)
+        failures[i] = {"t": float(M[i, _M["t_end"]]), "robot": robot, "mode": names[int(M[i, _M["failure_mode"]])],
+                       "message": message, "kind": kind}
     final_index = np.maximum(n_rec - 1, 0)
     finals = pose[np.arange(runs), 0, final_index].tolist()
     metrics = _metrics(engine, st, M, finals, stop_reason, violations)
     trace = Trace(
         t=times, robot_names=engine.robot_names, pose=pose, speed=speed, mode=mode, lyapunov=lyap,
-        mode_names=(names,), n_recorded=n_rec, events=tuple(e for *_, e in out_events), metrics=metrics,
+        mode_names=(names,), n_recorded=n_rec, events=events_out, metrics=metrics,
         failure=tuple(failures), scenario_name=engine.scenario.name, scenario_sha256=engine.scenario.sha256,
         dt=dt, every=engine.every, scenario=engine.scenario, controller_state=(zs,),
         controller_state_names=(definition.state_names,),
@@ -251,6 +227,75 @@ def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STAT
         err.trace = trace  # type: ignore[attr-defined]
         raise err
     return trace
+
+
+def _events(flushes: list[tuple[np.ndarray, np.ndarray, np.ndarray]], definition: Any, ctrl: Any, robot: str,
+            dt: float) -> tuple[tuple[Event, ...], dict[int, list[dict[str, Any]]]]:
+    """The events of the flushed records, in the engine's order (by time, then jump round of the
+    instant, transition and run), and per run its multiple-Lyapunov-function violations.
+
+    ``flushes``: per flush of the event buffer, the robot of each record ``(E_f,)``, the records
+    ``(E_f, 6 + D)`` (columns of ``EV``, each robot's in the order logged) and the previous
+    switch-in values ``(E_f,)`` (``EVP``).
+    """
+    if not flushes:
+        return (), {}
+    runs = np.concatenate([f[0] for f in flushes])
+    records = np.concatenate([f[1] for f in flushes])
+    previous = np.concatenate([f[2] for f in flushes])
+    # each robot's records in the order logged (flushes in order, a stable sort by robot)
+    logged = np.argsort(runs, kind="stable")
+    runs, records, previous = runs[logged], records[logged], previous[logged]
+    steps = records[:, 0].astype(np.int64)
+    # jump round: how many of the robot's events came before at the same step
+    first = np.ones(len(runs), bool)
+    first[1:] = (runs[1:] != runs[:-1]) | (steps[1:] != steps[:-1])
+    starts = np.maximum.accumulate(np.where(first, np.arange(len(runs)), 0))
+    jump_round = np.arange(len(runs)) - starts
+    unique_steps, step_index = np.unique(steps, return_inverse=True)
+    step_time = np.array([round(k * dt, 12) for k in unique_steps.tolist()])
+    times = step_time[step_index]
+    fired = records[:, 1].astype(np.int64)
+    order = np.lexsort((runs, fired, jump_round, times))
+    runs, records, previous, fired, times = runs[order], records[order], previous[order], fired[order], times[order]
+    transitions = definition.all_transitions
+    names = definition.mode_names
+    details = [""] * len(runs)
+    for ti, tr in enumerate(transitions):
+        rows = np.flatnonzero(fired == ti)
+        if not rows.size:
+            continue
+        fields = [name for name, _ in tr.detail]
+        if fields:
+            values = records[rows, _EV_FIELDS:_EV_FIELDS + len(fields)].tolist()
+            texts = [tr.format_detail(dict(zip(fields, row)), ctrl.labels) for row in values]
+        else:
+            texts = [tr.format_detail({}, ctrl.labels)] * rows.size
+        for row, text in zip(rows.tolist(), texts):
+            details[row] = text
+    target = records[:, 3].astype(np.int64).tolist()
+    label = definition.key_label
+    keyed = [mode.lyapunov_key is not None for mode in definition.all_modes]  # a mode without keys: ""
+    key_texts: dict[float, str] = {}
+    keys = []
+    for key, dst in zip(records[:, 5].tolist(), target):
+        if label is None or not keyed[dst]:
+            keys.append("")
+            continue
+        text = key_texts.get(key)
+        if text is None:
+            text = key_texts[key] = label(key, ctrl.labels)
+        keys.append(text)
+    run_list, t_list, v_in = runs.tolist(), times.tolist(), records[:, 4].tolist()
+    out = tuple(map(Event, run_list, t_list, [robot] * len(run_list),
+                    [names[q] for q in records[:, 2].astype(np.int64).tolist()], [names[q] for q in target],
+                    [transitions[ti].reason for ti in fired.tolist()], details, v_in, keys))
+    violations: dict[int, list[dict[str, Any]]] = {}
+    for e in np.flatnonzero(previous == previous).tolist():  # each robot's in the order they happened
+        violations.setdefault(run_list[e], []).append(
+            {"t": t_list[e], "mode": names[target[e]], "key": keys[e], "previous": float(previous[e]),
+             "value": v_in[e]})
+    return out, violations
 
 
 def _nums(values: np.ndarray) -> list[float | None]:
