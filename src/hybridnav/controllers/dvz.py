@@ -41,7 +41,7 @@ from hybridnav.controllers.path_following import (
     lyapunov_v1,
 )
 from hybridnav.errors import ScenarioError
-from hybridnav.laws import law, lower, numba_xp, scalar_xp, xp
+from hybridnav.laws import code_digest, law, lower, numba_xp, scalar_xp, xp
 from hybridnav.paths import Path
 
 __all__ = [
@@ -689,6 +689,9 @@ def _driver(fn: Any, backend: str) -> Any:
         cache = cache_dir() != ""  # "": no writable place, compiled in memory
 
         def compile_law(law_fn: Any) -> Any:
+            # cached under a name carrying the digest of all it calls (laws in other modules, the
+            # numba namespace): numba's own cache key sees only this module's source
+            law_fn.__qualname__ = f"{law_fn.__qualname__}_{code_digest(law_fn)[:16]}"
             return numba.njit(error_model="numpy", cache=cache, inline="always")(law_fn)
 
         driver = lower(fn, numba_xp(), compile=compile_law)

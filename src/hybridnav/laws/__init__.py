@@ -27,7 +27,7 @@ from hybridnav.laws._definition import (
     Stage,
     TransitionDef,
 )
-from hybridnav.laws._lower import is_law, law, lower
+from hybridnav.laws._lower import code_digest, is_law, law, lower
 from hybridnav.laws._namespaces import numba_xp, numpy_xp, scalar_xp
 from hybridnav.laws.symbolic import symbolic_xp
 
@@ -44,6 +44,7 @@ __all__ = [
     "Stage",
     "TIME",
     "TransitionDef",
+    "code_digest",
     "is_law",
     "law",
     "lower",

@@ -17,13 +17,15 @@ namespace, and lowers every other law it calls the same way (so helpers are writ
 from __future__ import annotations
 
 import ast
+import hashlib
 import inspect
+import marshal
 import textwrap
 import types
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["law", "is_law", "lower"]
+__all__ = ["law", "is_law", "lower", "code_digest"]
 
 _MARK = "__hybridnav_law__"
 _CACHE: dict[tuple[int, str], Callable[..., Any]] = {}
@@ -123,3 +125,44 @@ def _branching_code(py: Any) -> types.CodeType:
     ast.increment_lineno(tree, first - 1)
     module = compile(tree, py.__code__.co_filename, "exec")
     return next(c for c in module.co_consts if isinstance(c, types.CodeType) and c.co_name == py.__name__)
+
+
+def code_digest(*functions: Any) -> str:
+    """A hex digest of the bytecode of ``functions`` and of everything they call, transitively:
+    the functions their globals name (a numba dispatcher's ``py_func``), the math namespace
+    ``xp`` they are lowered to (every function in it) and the constants they read. A compiled
+    kernel cached under a name carrying it never outlives a change of any of them."""
+    digest = hashlib.sha256()
+    seen: set[int] = set()
+    for fn in functions:
+        _digest(fn, digest, seen)
+    return digest.hexdigest()
+
+
+def _digest(obj: Any, digest: Any, seen: set[int]) -> None:
+    py = getattr(obj, "py_func", obj)
+    if id(py) in seen:
+        return
+    if isinstance(py, types.ModuleType):  # a math namespace: its functions
+        seen.add(id(py))
+        digest.update(repr(getattr(py, "name", py.__name__)).encode())
+        for name in sorted(vars(py)):
+            value = vars(py)[name]
+            if callable(value):
+                _digest(value, digest, seen)
+            elif isinstance(value, (int, float, str)):
+                digest.update(repr((name, value)).encode())
+        return
+    code = getattr(py, "__code__", None)
+    if code is None:  # a builtin (math.sin...): its name
+        digest.update(repr((getattr(py, "__module__", None), getattr(py, "__qualname__", None))).encode())
+        return
+    seen.add(id(py))
+    digest.update(marshal.dumps(code))
+    glb = getattr(py, "__globals__", {})
+    for name in sorted(_referenced_names(code)):
+        value = glb.get(name)
+        if name == "xp" or callable(value):
+            _digest(value, digest, seen)
+        elif isinstance(value, (int, float, str)):
+            digest.update(repr((name, value)).encode())

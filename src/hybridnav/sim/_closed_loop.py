@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-import marshal
 import math
 import os
 import re
@@ -31,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.laws import RANGE_RING, TIME, Definition, lower, numba_xp, scalar_xp
+from hybridnav.laws import RANGE_RING, TIME, Definition, code_digest, lower, numba_xp, scalar_xp
 
-__all__ = ["ClosedLoop", "closed_loop", "METRICS", "STATUS_NAMES", "FAILURE_MESSAGES", "LOWERED_STAGES"]
+__all__ = ["ClosedLoop", "closed_loop", "compiled_programs", "METRICS", "STATUS_NAMES", "FAILURE_MESSAGES", "LOWERED_STAGES"]
 
 #: Columns of the per-robot metric array ``M (n, len(METRICS))``.
 METRICS = (
@@ -58,6 +57,10 @@ FAILURE_MESSAGES = {
 #: Lyapunov key, then the transition's detail fields; ``EVP (n, E)``: the previous switch-in
 #: value when the switch-in broke the multiple-Lyapunov-function condition (NaN otherwise).
 _EV_FIELDS = 6
+
+#: Metres by which a step's lower bound on the clearance must pass both ``min_clear`` and 0 for
+#: the exact swept clearance to be skipped (far above the bound's rounding, ~1e-16 m per step).
+_CLEARANCE_MARGIN = 1e-9
 
 #: Length of the world tuple: ``circles, circle_owner`` and ``World._loop_arrays()``.
 _WORLD_ARRAYS = 11
@@ -298,16 +301,28 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
         return textwrap.indent("\n".join(lines), indent)
 
     def clearance_block(first: bool, indent: str) -> str:
+        """The clearance at the state (``first``) or swept over the step, into the metrics.
+
+        ``clear_bound`` is a lower bound on the clearance at the robot's position: the last
+        clearance computed minus the distance travelled since (clearance is 1-Lipschitz in the
+        position). A step whose bound can neither lower ``min_clear`` nor be a collision skips the
+        exact swept clearance; the margin covers the rounding of the bound."""
         if not has_world:
             return textwrap.indent("pass", indent)
         world = ", ".join(f"world[{j}]" for j in range(_WORLD_ARRAYS))  # no *args into numba's inliner
         if first:
             call = f"cl, ow = signed_distance_one(x0, x1, {world})\ncl = cl - radius"
+            lines = ["if STATUS[i] == 0:", textwrap.indent(call, "    ")]
         else:
             call = f"cl, ow = swept_clearance_one(xb0, xb1, x0, x1, radius, {world})"
-        lines = [
-            "if STATUS[i] == 0:",
-            textwrap.indent(call, "    "),
+            lines = [
+                "clear_bound -= math.hypot(x0 - xb0, x1 - xb1)",
+                f"if STATUS[i] == 0 and not (clear_bound > {_CLEARANCE_MARGIN} "
+                f"and clear_bound > M[i, MIN_CLEAR] + {_CLEARANCE_MARGIN}):",
+                textwrap.indent(call, "    "),
+            ]
+        lines += [
+            "    clear_bound = cl",
             "    if cl < M[i, MIN_CLEAR]:",
             "        M[i, MIN_CLEAR] = cl",
             "    if cl < 0.0 and M[i, T_COLLISION] != M[i, T_COLLISION]:",
@@ -348,6 +363,7 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
 
     load = "\n".join([*[f"x{k} = X[i, {k}]" for k in range(nx)], *[f"z{j} = Z[i, {j}]" for j in range(nz)],
                       "q = Q[i]", "up0 = UP[i, 0]", "up1 = UP[i, 1]",
+                      "clear_bound = -math.inf",  # none known yet: the first step checks exactly
                       *[f"h{j} = H[i, {j}]" for j in range(2 + nz)]])
     store = "\n".join([*[f"X[i, {k}] = x{k}" for k in range(nx)], *[f"Z[i, {j}] = z{j}" for j in range(nz)],
                        "Q[i] = q", "UP[i, 0] = up0", "UP[i, 1] = up1",
@@ -626,6 +642,11 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
     return program
 
 
+def compiled_programs() -> int:
+    """How many closed loops this process has compiled (or loaded from the cache) with numba."""
+    return sum(program.target == "numba" for program in _PROGRAMS.values())
+
+
 def _one_robot_serially(run_robots: Any, run_one: Any) -> Any:
     """``run_robots`` (the parallel loop over robots), but a single robot through ``run_one``
     directly: one robot cannot be shared between threads, and entering the parallel region costs
@@ -695,7 +716,7 @@ def _load_module(source: str, glb: dict[str, Any], *, to_file: bool) -> tuple[An
     Returns the module and whether it is file-backed."""
     digest = hashlib.sha256(source.encode())
     for name in sorted(glb):
-        _digest_function(glb[name], digest, set())
+        digest.update(code_digest(glb[name]).encode())
     name = f"closed_loop_{digest.hexdigest()[:24]}"
     if to_file:
         try:
@@ -719,23 +740,6 @@ def _load_module(source: str, glb: dict[str, Any], *, to_file: bool) -> tuple[An
     module.__dict__.update(glb)
     exec(compile(source, f"<{name}>", "exec"), module.__dict__)
     return module, False
-
-
-def _digest_function(obj: Any, digest: Any, seen: set[int]) -> None:
-    """Feed ``obj``'s bytecode (and that of the functions its globals name) to ``digest``."""
-    py = getattr(obj, "py_func", obj)
-    code = getattr(py, "__code__", None)
-    if code is None or id(py) in seen:
-        return
-    seen.add(id(py))
-    digest.update(marshal.dumps(code))
-    glb = getattr(py, "__globals__", {})
-    for name in sorted(code.co_names):
-        value = glb.get(name)
-        if callable(value):
-            _digest_function(value, digest, seen)
-        elif name == "xp" or isinstance(value, (int, float, str)):
-            digest.update(repr((name, getattr(value, "name", value))).encode())
 
 
 def pure_python(fn: Any) -> Any:

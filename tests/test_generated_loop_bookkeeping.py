@@ -1,0 +1,133 @@
+"""Bookkeeping of the generated closed loop: what it skips or assembles in bulk changes nothing.
+
+- the exact swept clearance is skipped on steps whose lower bound (last clearance minus the
+  distance travelled since) can neither lower ``min_clearance`` nor be a collision: the metrics
+  equal those of a loop that checks every step exactly;
+- events are assembled in bulk from the flushed event buffers: a buffer flushed every few events
+  gives the same events, in the same order, and the same multiple-Lyapunov-function violations;
+- kernels are cached under a digest of everything they call, the math namespace included.
+"""
+
+from __future__ import annotations
+
+import json
+import types
+
+import numpy as np
+import pytest
+
+from hybridnav.laws import code_digest, law, xp
+from hybridnav.scenario import scenario_from_dict
+from hybridnav.sim import _closed_loop, _fast, simulate
+
+WORLD = {"bounds": [[-0.3, -0.3], [1.3, 1.3]],
+         "obstacles": [{"polygon": {"points": [[0.3, 0.2], [0.5, 0.2], [0.5, 0.45], [0.3, 0.45]]}},
+                       {"polygon": {"points": [[0.6, 0.55], [0.9, 0.6], [0.75, 0.8]]}},
+                       {"circle": {"center": [0.2, 0.75], "radius": 0.1}}]}
+
+#: Starts of move_to_point robots (goal (1, 1), no avoidance): through the square, grazing the
+#: circle, past the triangle, and clear of everything.
+POINT_STARTS = np.array([[[0.0, 0.0, 0.0]], [[0.05, 0.75, 0.5]], [[0.95, 0.1, 1.6]], [[1.2, 0.0, 1.5]],
+                         [[0.4, 0.05, 1.2]]])
+
+#: Starts of gtg_ao_fw robots near the obstacles, headed at them.
+GTG_STARTS = np.array([[[0.1, 0.3, 0.0]], [[0.45, 0.6, -1.2]], [[0.6, 0.35, 0.9]], [[0.05, 0.55, 1.2]]])
+
+
+def _scenario(controller: dict, duration: float, on_collision: str = "continue"):
+    robot = {"name": "robot", "preset": "khepera3", "start": [0.0, 0.0, 0.0],
+             "controller": {"goal": [1.0, 1.0], **controller}}
+    return scenario_from_dict({"version": 1, "name": "bookkeeping", "world": WORLD, "robots": [robot],
+                               "sim": {"dt": 0.01, "duration": duration, "on_collision": on_collision}})
+
+
+def _metrics(trace) -> str:
+    return json.dumps(trace.metrics, sort_keys=True)
+
+
+@pytest.fixture
+def exact_clearance(monkeypatch):
+    """Generate loops that compute the exact swept clearance on every step."""
+    monkeypatch.setattr(_closed_loop, "_CLEARANCE_MARGIN", 1e300)  # no bound passes it
+    monkeypatch.setattr(_closed_loop, "_PROGRAMS", {})
+
+
+def _run(scenario, starts, **options):
+    return simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark", backend="scalar", **options)
+
+
+@pytest.mark.parametrize("on_collision", ["continue", "stop"])
+def test_skipped_clearance_checks_change_no_metric(on_collision, request):
+    scenario = _scenario({"type": "move_to_point"}, 3.0, on_collision)
+    bounded = _run(scenario, POINT_STARTS)
+    request.getfixturevalue("exact_clearance")
+    exact = _run(scenario, POINT_STARTS)
+    collided = [m["robot"]["collided"] for m in exact.metrics]
+    assert any(collided) and not all(collided)
+    assert _metrics(bounded) == _metrics(exact)
+    reference = simulate(scenario, runs=len(POINT_STARTS), initial_poses=POINT_STARTS, on_failure="mark",
+                         backend="numpy")
+    for ours, theirs in zip(bounded.metrics, reference.metrics):
+        for name in ("collided", "t_collision", "collision_with"):
+            assert ours["robot"][name] == theirs["robot"][name]
+        assert ours["robot"]["min_clearance"] == pytest.approx(theirs["robot"]["min_clearance"], abs=1e-12)
+
+
+def test_skipped_clearance_checks_change_no_metric_of_a_sensing_controller(request):
+    scenario = _scenario({"type": "gtg_ao_fw"}, 1.5)
+    bounded = _run(scenario, GTG_STARTS)
+    request.getfixturevalue("exact_clearance")
+    assert _metrics(bounded) == _metrics(_run(scenario, GTG_STARTS))
+
+
+def test_events_assembled_from_many_flushes_equal_one_flush(monkeypatch):
+    scenario = _scenario({"type": "gtg_ao_fw"}, 1.5)
+    whole = _run(scenario, GTG_STARTS)
+    # room for two events per call: the loop returns to flush after nearly every switch
+    monkeypatch.setattr(_fast, "_EVENT_BUFFER", scenario.spec.sim.max_jumps_per_instant + 4)
+    flushed = _run(scenario, GTG_STARTS)
+    assert len(whole.events) > 2 * len(GTG_STARTS)
+    assert [repr(e) for e in flushed.events] == [repr(e) for e in whole.events]
+    assert _metrics(flushed) == _metrics(whole)
+    reference = simulate(scenario, runs=len(GTG_STARTS), initial_poses=GTG_STARTS, on_failure="mark",
+                         backend="numpy")
+    assert [(e.run, e.t, e.source, e.target, e.reason, e.detail, e.lyapunov_key) for e in whole.events] == \
+        [(e.run, e.t, e.source, e.target, e.reason, e.detail, e.lyapunov_key) for e in reference.events]
+    np.testing.assert_allclose([e.lyapunov_in for e in whole.events], [e.lyapunov_in for e in reference.events],
+                               rtol=1e-12, atol=1e-12)
+    for ours, theirs in zip(whole.metrics, reference.metrics):
+        ours, theirs = ours["robot"]["diagnostics"], theirs["robot"]["diagnostics"]
+        assert [(v["t"], v["mode"], v["key"]) for v in ours["mlf_violations"]] == \
+            [(v["t"], v["mode"], v["key"]) for v in theirs["mlf_violations"]]
+        assert ours["mlf_satisfied"] == theirs["mlf_satisfied"]
+
+
+def _namespace(twice: bool) -> types.ModuleType:
+    """A math namespace whose ``double`` is written one of two ways."""
+    module = types.ModuleType("test_namespace")
+    module.name = "test"
+    if twice:
+        module.double = lambda v: v + v
+    else:
+        module.double = lambda v: 2.0 * v
+    return module
+
+
+@law
+def _doubled(x):
+    return xp.double(x)
+
+
+def test_the_code_digest_sees_the_math_namespace_and_the_callees():
+    def lowered(namespace):
+        return types.FunctionType(_doubled.__code__, {**_doubled.__globals__, "xp": namespace}, "_doubled")
+
+    assert code_digest(lowered(_namespace(True))) == code_digest(lowered(_namespace(True)))
+    assert code_digest(lowered(_namespace(True))) != code_digest(lowered(_namespace(False)))
+
+    def caller(x):
+        return _doubled(x)
+
+    before = code_digest(caller)
+    glb = {**caller.__globals__, "_doubled": lowered(_namespace(False))}
+    assert code_digest(types.FunctionType(caller.__code__, glb, "caller")) != before
