@@ -173,3 +173,11 @@ def test_warm_up_reaches_every_kernel():
     assert "warning" not in result.output
     compiled, _, total = result.output.split(" kernels")[0].split()[-3:]
     assert compiled == total
+    # the closed loops generated for batches are compiled too (into the cache), gtg_ao_fw's among them
+    import yaml
+    from importlib import resources
+
+    scenarios = resources.files("hybridnav.data").joinpath("scenarios")
+    with_loop = [line.split()[0] for line in result.output.splitlines() if line.endswith("its generated closed loop)")]
+    types = {yaml.safe_load(scenarios.joinpath(name).read_text())["robots"][0]["controller"]["type"] for name in with_loop}
+    assert {"move_to_point", "gtg_ao_fw"} <= types

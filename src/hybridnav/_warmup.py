@@ -1,7 +1,8 @@
 """``hybridnav warm-up``: compile (or load from the cache) every numba kernel ahead of time.
 
 Kernels are compiled per argument type, so they are warmed through the paths that use them, with
-tiny inputs of the very types those paths pass: a few steps of every bundled scenario, the world
+tiny inputs of the very types those paths pass: a few steps of every bundled scenario (alone, and
+a batch of two runs through the closed loop generated for its controller, where it applies), the world
 and neighbour-grid queries, and a short reachability analysis. Afterwards every kernel that is not
 only inlined into others has at least one compiled signature; :func:`warm_up` reports any that has
 none (a kernel no bundled path reaches).
@@ -62,17 +63,29 @@ def _geometry() -> None:
         np.zeros(world.circles.shape[0], np.int64), np.zeros(world.loop_start.shape[0], np.int64), out)
 
 
-def _scenarios(echo: Callable[[str], None]) -> None:
+def _scenarios(echo: Callable[[str], None]) -> list[str]:
+    """Warm every bundled scenario's kernels; return the scenarios whose batch compiled (or
+    loaded) a generated closed loop not met before."""
     from hybridnav.scenario import load_scenario
     from hybridnav.sim import simulate
+    from hybridnav.sim._closed_loop import compiled_programs
 
     bundled = sorted(p for p in resources.files("hybridnav.data").joinpath("scenarios").iterdir()
                      if p.name.endswith(".yaml"))
+    generated = []
     for path in bundled:
         with resources.as_file(path) as file:
             scenario = load_scenario(file)
         simulate(scenario, duration=3 * scenario.spec.sim.dt, on_failure="mark")
-        echo(f"  {path.name}")
+        # a batch of its runs: the closed loop generated for the scenario's controller, compiled
+        # (where the scenario can take it; otherwise the reference engine, already warm)
+        before = compiled_programs()
+        simulate(scenario, runs=2, duration=3 * scenario.spec.sim.dt, on_failure="mark", backend="compiled")
+        new_loop = compiled_programs() > before
+        if new_loop:
+            generated.append(path.name)
+        echo(f"  {path.name}{' (and its generated closed loop)' if new_loop else ''}")
+    return generated
 
 
 def _verify() -> None:
@@ -101,7 +114,8 @@ def warm_up(echo: Callable[[str], None] = print) -> dict[str, Any]:
     dict
         ``seconds``; ``kernels`` (how many are defined, not counting helpers only called by other
         kernels, which compile with them), ``compiled`` (how many have a compiled signature) and
-        ``missing`` (names of the others).
+        ``missing`` (names of the others); ``closed_loops`` (the bundled scenarios whose batch
+        compiled a generated closed loop of its own).
     """
     import importlib
 
@@ -113,7 +127,7 @@ def warm_up(echo: Callable[[str], None] = print) -> dict[str, Any]:
     echo("geometry and sensors")
     _geometry()
     echo("bundled scenarios (3 steps each)")
-    _scenarios(echo)
+    generated = _scenarios(echo)
     echo("reachability kernels")
     _verify()
     kernels = _numba.kernels()
@@ -122,4 +136,4 @@ def warm_up(echo: Callable[[str], None] = print) -> dict[str, Any]:
     missing = [f"{k.__module__}.{k.__qualname__}" for k in standalone
                if k.dispatcher is None or not k.dispatcher.signatures]
     return {"seconds": time.perf_counter() - start, "kernels": len(standalone),
-            "compiled": len(standalone) - len(missing), "missing": missing}
+            "compiled": len(standalone) - len(missing), "missing": missing, "closed_loops": generated}
