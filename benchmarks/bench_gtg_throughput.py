@@ -15,6 +15,10 @@ over the free arena so every mode occurs. Printed, measured side by side in this
 - with ``--baseline SRC``, the same configuration measured by this script on the package in the
   source tree ``SRC`` (e.g. a checkout of an earlier commit), in a subprocess right after, and the
   ratio of the two;
+- in the last configuration, the CPU time per robot-step and the share of it the ring's ray cast
+  and the swept clearance would take if made every step (timed apart through their batched
+  kernels, the same per-robot code; the loop skips the exact swept clearance where a travel bound
+  shows it cannot matter);
 - where the time goes in the last configuration (cProfile): sensing (ray poses + ray casting), controller (mode flows, guards,
   Lyapunov values), simulator (integration, limits, collision checks, bookkeeping).
 
@@ -146,6 +150,28 @@ def breakdown(sc, starts: np.ndarray) -> dict[str, float]:
     return out
 
 
+def kernel_parts(sc, starts: np.ndarray, repeat: int = 5) -> dict[str, float]:
+    """CPU microseconds per robot of the two geometric queries the generated loop makes at each
+    robot-step, timed through their batched kernels (same per-robot code, 1 thread) at the start
+    poses: the ring's ray cast and the swept clearance of a 1 mm step."""
+    from hybridnav.scenario import build_groups, build_world
+
+    world = build_world(sc.spec.world)
+    ring = next(iter(build_groups(sc, world)[0].sensors.values()))
+    poses = np.ascontiguousarray(starts[:, 0])
+    ends = poses[:, :2] + 1e-3 * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
+    radii = np.full(len(poses), 0.0565)
+    out = {}
+    for name, query in (("ray cast (9 rays)", lambda: ring.measure(poses, world)),
+                        ("swept clearance", lambda: world.swept_disc_clearance(poses[:, :2], ends, radii))):
+        query()
+        cpu = time.process_time()
+        for _ in range(repeat):
+            query()
+        out[name] = 1e6 * (time.process_time() - cpu) / (repeat * len(poses))
+    return out
+
+
 def _timed_batch(sc, starts: np.ndarray, barrier, results) -> None:
     """Worker process: warm up, wait for the others, time one batch."""
     from hybridnav.campaign._batch import limit_threads
@@ -193,8 +219,8 @@ CONFIGURATIONS = {  # name: (integrator, sampled)
 }
 
 
-def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray]:
-    """Print one configuration's figures; return its scenario and starts."""
+def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float]:
+    """Print one configuration's figures; return its scenario, starts and robot-steps/s (CPU)."""
     from hybridnav.sim import simulate
 
     integrator, sampled = CONFIGURATIONS[name]
@@ -209,7 +235,7 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray]:
     robot_steps = args.robots * args.steps
     if args.rate_only:
         print(f"RATE {robot_steps / hn_seconds}")
-        return sc, starts
+        return sc, starts, robot_steps / hn_seconds
     cpu = time.process_time()
     numpy_unicycle(starts[:, 0], args.steps, integrator)
     np_seconds = time.process_time() - cpu
@@ -231,7 +257,7 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray]:
         rate, seconds = machine_rate(sc, starts, args.processes)
         print(f"  hybridnav, {args.processes} processes side by side: {rate / 1e6:7.3f} M robot-steps/s (slowest batch "
               f"{seconds:.2f} s); target 1 M robot-steps/s {'met' if rate >= 1e6 else 'NOT met'} ({rate / 1e6:.2f}x)")
-    return sc, starts
+    return sc, starts, hn_rate
 
 
 def main() -> None:
@@ -257,9 +283,13 @@ def main() -> None:
 
     limit_threads(args.threads)
     for name in CONFIGURATIONS if args.config == "all" else [args.config]:
-        sc, starts = measure(name, args)
+        sc, starts, rate = measure(name, args)
     if args.no_profile or args.rate_only:
         return
+    print(f"\nper robot-step in [{name}] (CPU): {1e6 / rate:.2f} us in all; of which, timed apart through the "
+          "batched kernels at the start poses:")
+    for part, micro in kernel_parts(sc, starts).items():
+        print(f"  {part:<22s} {micro:6.2f} us  ({100 * micro * rate / 1e6:4.1f} % of the loop if made every step)")
     parts = breakdown(sc, starts)
     total = parts["total"]
     print(f"\nwhere the time goes in [{name}] (cProfile, {total:.2f} s with profiling overhead):")
