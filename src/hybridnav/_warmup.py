@@ -67,8 +67,7 @@ def _scenarios(echo: Callable[[str], None]) -> list[str]:
     """Warm every bundled scenario's kernels; return the scenarios whose batch compiled (or
     loaded) a generated closed loop not met before."""
     from hybridnav.scenario import load_scenario
-    from hybridnav.sim import simulate
-    from hybridnav.sim._closed_loop import compiled_programs
+    from hybridnav.sim import compiled_loop_count, simulate
 
     bundled = sorted(p for p in resources.files("hybridnav.data").joinpath("scenarios").iterdir()
                      if p.name.endswith(".yaml"))
@@ -79,9 +78,9 @@ def _scenarios(echo: Callable[[str], None]) -> list[str]:
         simulate(scenario, duration=3 * scenario.spec.sim.dt, on_failure="mark")
         # a batch of its runs: the closed loop generated for the scenario's controller, compiled
         # (where the scenario can take it; otherwise the reference engine, already warm)
-        before = compiled_programs()
+        before = compiled_loop_count()
         simulate(scenario, runs=2, duration=3 * scenario.spec.sim.dt, on_failure="mark", backend="compiled")
-        new_loop = compiled_programs() > before
+        new_loop = compiled_loop_count() > before
         if new_loop:
             generated.append(path.name)
         echo(f"  {path.name}{' (and its generated closed loop)' if new_loop else ''}")

@@ -32,7 +32,7 @@ import numpy as np
 
 from hybridnav.laws import RANGE_RING, TIME, Definition, code_digest, lower, numba_xp, scalar_xp
 
-__all__ = ["ClosedLoop", "closed_loop", "compiled_programs", "METRICS", "STATUS_NAMES", "FAILURE_MESSAGES", "LOWERED_STAGES"]
+__all__ = ["ClosedLoop", "closed_loop", "compiled_loop_count", "METRICS", "STATUS_NAMES", "FAILURE_MESSAGES", "LOWERED_STAGES"]
 
 #: Columns of the per-robot metric array ``M (n, len(METRICS))``.
 METRICS = (
@@ -642,7 +642,7 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
     return program
 
 
-def compiled_programs() -> int:
+def compiled_loop_count() -> int:
     """How many closed loops this process has compiled (or loaded from the cache) with numba."""
     return sum(program.target == "numba" for program in _PROGRAMS.values())
 
