@@ -1,4 +1,4 @@
-"""Throughput of full ``gtg_ao_fw`` navigation at campaign scale (target >= 2 M robot-steps/s per process).
+"""Throughput of full ``gtg_ao_fw`` navigation at campaign scale (targets: >= 1 M robot-steps/s per process, >= 2 M on 2 processes).
 
 N = 10 000 Khepera III robots (9-ray IR ring, diffdrive preset) are simulated as N independent runs
 of one batch — the way a campaign batches runs — among 10 square (polygon) obstacles, starts spread
@@ -10,7 +10,8 @@ over the free arena so every mode occurs. Printed, measured side by side in this
   sensors sampled every step (``period = dt``, as on a robot and in sim.I.am); ``rk4``, the
   continuous closed loop (sensors read at every integrator stage). Each in one process and in
   ``--processes`` processes side by side (default: one per core, as ``--engine local`` runs a
-  campaign's batches), whose sum is the machine's throughput;
+  campaign's batches), whose sum is the machine's throughput (by the slowest batch's wall time,
+  and by the sum of the processes' CPU rates: what they do with a core each);
 - a plain NumPy unicycle loop (go-to-goal law, same N, dt and integrator, no sensing) and the ratio;
 - with ``--baseline SRC``, the same configuration measured by this script on the package in the
   source tree ``SRC`` (e.g. a checkout of an earlier commit), in a subprocess right after, and the
@@ -180,14 +181,16 @@ def _timed_batch(sc, starts: np.ndarray, barrier, results) -> None:
     limit_threads(1)
     simulate(sc, runs=8, initial_poses=starts[:8], record=False, on_failure="mark", duration=3 * DT, backend="compiled")
     barrier.wait()
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     simulate(sc, runs=len(starts), initial_poses=starts, record=False, on_failure="mark")
-    results.put(time.perf_counter() - t)
+    results.put((time.perf_counter() - t, time.process_time() - cpu))
 
 
-def machine_rate(sc, starts: np.ndarray, processes: int) -> tuple[float, float]:
+def machine_rate(sc, starts: np.ndarray, processes: int) -> tuple[float, float, float]:
     """Robot-steps/s of ``processes`` batches of ``starts`` run side by side (fresh processes,
-    as the local engine's workers), and the slowest batch's seconds."""
+    as the local engine's workers) by the slowest batch's wall time and by the sum of the
+    processes' CPU rates (what the processes would do with a core each), and the slowest
+    batch's wall seconds."""
     import multiprocessing
 
     context = multiprocessing.get_context("spawn")
@@ -195,11 +198,12 @@ def machine_rate(sc, starts: np.ndarray, processes: int) -> tuple[float, float]:
     workers = [context.Process(target=_timed_batch, args=(sc, starts, barrier, results)) for _ in range(processes)]
     for worker in workers:
         worker.start()
-    seconds = [results.get() for _ in workers]
+    timings = [results.get() for _ in workers]
     for worker in workers:
         worker.join()
-    steps = round(sc.spec.sim.duration / sc.spec.sim.dt)
-    return processes * len(starts) * steps / max(seconds), max(seconds)
+    work = len(starts) * round(sc.spec.sim.duration / sc.spec.sim.dt)
+    wall = max(w for w, _ in timings)
+    return processes * work / wall, sum(work / cpu for _, cpu in timings), wall
 
 
 def baseline_rate(source: str, name: str, args: argparse.Namespace) -> float:
@@ -247,16 +251,17 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
     what = "controller sampled every step (period = dt)" if sampled else "continuous loop"
     print(f"\n[{name}] integrator {integrator}, {what}; {switches} switches; final modes {modes}")
     print(f"  hybridnav gtg_ao_fw, 1 process : {hn_rate / 1e6:7.3f} M robot-steps/s ({hn_seconds:.2f} s CPU, "
-          f"{hn_wall:.2f} s wall); target 2 M robot-steps/s {'met' if hn_rate >= 2e6 else 'NOT met'}")
+          f"{hn_wall:.2f} s wall); target 1 M robot-steps/s per process {'met' if hn_rate >= 1e6 else 'NOT met'}")
     print(f"  plain NumPy unicycle loop      : {np_rate / 1e6:7.3f} M robot-steps/s; ratio {hn_rate / np_rate:.3f}")
     if args.baseline:
         base = baseline_rate(args.baseline, name, args)
         print(f"  baseline ({args.baseline})   : {base / 1e6:7.3f} M robot-steps/s; this tree / baseline "
               f"{hn_rate / base:.2f}x")
     if args.processes > 1:
-        rate, seconds = machine_rate(sc, starts, args.processes)
-        print(f"  hybridnav, {args.processes} processes side by side: {rate / 1e6:7.3f} M robot-steps/s (slowest batch "
-              f"{seconds:.2f} s); target 1 M robot-steps/s {'met' if rate >= 1e6 else 'NOT met'} ({rate / 1e6:.2f}x)")
+        rate, cpu_rate, seconds = machine_rate(sc, starts, args.processes)
+        print(f"  hybridnav, {args.processes} processes side by side: {rate / 1e6:7.3f} M robot-steps/s by wall time "
+              f"(slowest batch {seconds:.2f} s), {cpu_rate / 1e6:.3f} M by CPU time; target 2 M robot-steps/s "
+              f"{'met' if rate >= 2e6 else 'NOT met'} ({rate / 2e6:.2f}x)")
     return sc, starts, hn_rate
 
 
