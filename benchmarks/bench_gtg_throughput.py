@@ -1,4 +1,6 @@
-"""Throughput of full ``gtg_ao_fw`` navigation at campaign scale (targets: >= 1 M robot-steps/s per process, >= 2 M on 2 processes).
+"""Throughput of full ``gtg_ao_fw`` navigation at campaign scale (>= 1 M robot-steps/s per process).
+
+Target: >= 1 M robot-steps/s per process, >= 2 M on 2 processes.
 
 N = 10 000 Khepera III robots (9-ray IR ring, diffdrive preset) are simulated as N independent runs
 of one batch — the way a campaign batches runs — among 10 square (polygon) obstacles, starts spread

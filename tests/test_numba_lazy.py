@@ -179,5 +179,6 @@ def test_warm_up_reaches_every_kernel():
 
     scenarios = resources.files("hybridnav.data").joinpath("scenarios")
     with_loop = [line.split()[0] for line in result.output.splitlines() if line.endswith("its generated closed loop)")]
-    types = {yaml.safe_load(scenarios.joinpath(name).read_text())["robots"][0]["controller"]["type"] for name in with_loop}
+    types = {yaml.safe_load(scenarios.joinpath(name).read_text())["robots"][0]["controller"]["type"]
+             for name in with_loop}
     assert {"move_to_point", "gtg_ao_fw"} <= types

@@ -32,7 +32,8 @@ import numpy as np
 
 from hybridnav.laws import RANGE_RING, TIME, Definition, code_digest, lower, numba_xp, scalar_xp
 
-__all__ = ["ClosedLoop", "closed_loop", "compiled_loop_count", "METRICS", "STATUS_NAMES", "FAILURE_MESSAGES", "LOWERED_STAGES"]
+__all__ = ["ClosedLoop", "closed_loop", "compiled_loop_count", "METRICS", "STATUS_NAMES", "FAILURE_MESSAGES",
+           "LOWERED_STAGES"]
 
 #: Columns of the per-robot metric array ``M (n, len(METRICS))``.
 METRICS = (
