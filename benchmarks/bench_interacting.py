@@ -109,7 +109,10 @@ def main() -> None:
 
     grid_from = _simulate.GRID_FROM_ROBOTS
     simulate(scenario(64, 3), record=False)  # load the kernels
-    simulate(scenario(64, 3), record=False, backend="compiled")  # compile (or load) the step-outer loop
+    from hybridnav.sim._step_outer import PARALLEL_FROM
+
+    for robots in (64, PARALLEL_FROM):  # compile (or load) the step-outer loop, serial and parallel
+        simulate(scenario(robots, 2), record=False, backend="compiled")
     print(f"start-up done; peak memory {peak_mib():.0f} MiB")
 
     if args.compare:
