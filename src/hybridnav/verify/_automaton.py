@@ -67,16 +67,31 @@ class ChartHint:
     chart : Chart
         ``to_chart(z, p, xp)`` / ``from_chart(w, p, xp)`` over the output components ``(x, y,
         theta)`` and the flat parameter mapping ``p``.
-    field : callable
+    field : callable or None
         ``field(w, p, xp) -> dw/dt``: the push-forward of the definition's (unsaturated) flow,
-        written in the chart (checked numerically when the system is built).
+        written in the chart (checked numerically when the system is built); the chart is then
+        used in the unsaturated location only.
     bounding : bool
         Whether the hybrid bounding method may be used in this location.
+    command : callable or None
+        ``command(w, p, xp) -> (v, omega, zdot_0, ...)``: the law's output written in the chart
+        (instead of ``field``).
+    motion : callable or None
+        ``motion(w, u, p, xp) -> dw/dt`` for the law's output ``u`` with ``(v, omega)`` replaced
+        by the applied input: the robot's (and the controller states') motion in the chart. With
+        ``command`` the chart serves every saturation piece (and the wheel-speed limit): its
+        field is ``motion(w, limits(command(w)))``, checked like ``field``.
     """
 
     chart: Chart
-    field: Callable[[Comps, Mapping[str, Any], Any], Comps]
+    field: Callable[[Comps, Mapping[str, Any], Any], Comps] | None = None
     bounding: bool = True
+    command: Callable[[Comps, Mapping[str, Any], Any], Comps] | None = None
+    motion: Callable[[Comps, Comps, Mapping[str, Any], Any], Comps] | None = None
+
+    def __post_init__(self) -> None:
+        if (self.field is None) == (self.command is None or self.motion is None):
+            raise ValueError("ChartHint: give either field, or both command and motion")
 
 
 @dataclass(frozen=True)
@@ -87,7 +102,7 @@ class Hints:
     ----------
     chart : callable
         ``chart(mode, memory) -> ChartHint or None`` (``memory``: the location's discrete memory
-        values, a tuple, or ``None`` when the mode does not read it).
+        values, a tuple; ``None`` when the mode does not read it and it may take several values).
     exits : mapping of str to str
         Mode name -> reason of its invariant exit.
     selection : callable or None
@@ -249,21 +264,38 @@ class _Loop:
             if flow is None:
                 return (0.0,) * (layout.n - (1 if layout.timed else 0)) + ((1.0,) if layout.timed else ())
             out = self.command(flow, w, memory, p, xp)
-            v, omega = out[0], out[1]
+            v, omega = self.applied(out, saturation, p, xp)
             robot = self.parameters.robot(p)
-            for name, sign in saturation:
-                if sign:
-                    limit = getattr(robot, name)
-                    if name == "v_max":
-                        v = sign * limit
-                    else:
-                        omega = sign * limit
-            ns = _namespace(xp)
-            if self.model == "diffdrive":
-                v, omega = lower(wheel_limits, ns)(v, omega, robot)
-            pose = lower(unicycle_derivative, ns)(tuple(w[: layout.n_pose]), v, omega, robot)
+            pose = lower(unicycle_derivative, _namespace(xp))(tuple(w[: layout.n_pose]), v, omega, robot)
             zdot = tuple(out[2 + col] for col in layout.continuous)
             return tuple(pose) + zdot + ((1.0,) if layout.timed else ())
+
+        return rhs
+
+    def applied(self, out: Comps, saturation: tuple[tuple[str, int], ...], p: Mapping[str, Any],
+                xp: Any) -> tuple[Any, Any]:
+        """The input ``(v, omega)`` the robot applies for the law's output ``out`` in a saturation
+        piece (held at ``±u_max`` where saturated, then the wheel-speed limit)."""
+        v, omega = out[0], out[1]
+        robot = self.parameters.robot(p)
+        for name, sign in saturation:
+            if sign:
+                limit = getattr(robot, name)
+                if name == "v_max":
+                    v = sign * limit
+                else:
+                    omega = sign * limit
+        if self.model == "diffdrive":
+            v, omega = lower(wheel_limits, _namespace(xp))(v, omega, robot)
+        return v, omega
+
+    def chart_field(self, hint: ChartHint, saturation: tuple[tuple[str, int], ...]):
+        """The field of a location in a chart with ``command`` and ``motion`` (see
+        :class:`ChartHint`)."""
+
+        def rhs(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+            out = tuple(hint.command(w, p, xp))
+            return tuple(hint.motion(w, self.applied(out, saturation, p, xp) + out[2:], p, xp))
 
         return rhs
 
@@ -566,10 +598,15 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             parts = exit_parts + [loop.saturation_margin(md.flow, n, s, memory) for n, s in sat]
             invariant = _and_margins(parts) if parts else None
             output_field = loop.field(md.flow, sat, memory)
-            chart_hint = hints.chart(mode, memory) if not any(s for _, s in sat) else None
+            known = memory if memory is not None else (layout.default_memory if len(memories) == 1 else None)
+            chart_hint = hints.chart(mode, known) if md.flow is not None else None
+            if chart_hint is not None and chart_hint.command is None and any(s for _, s in sat):
+                chart_hint = None  # its field is the unsaturated flow's
             if chart_hint is not None:
-                _check_chart(chart_hint, output_field, parameters.nominal, region, mode)
-                modes.append(Mode(name_of(mode, memory, sat), chart_hint.field, label=mode,
+                chart_field = chart_hint.field if chart_hint.command is None else loop.chart_field(chart_hint, sat)
+                _check_chart(chart_hint.chart, chart_field, output_field, parameters.nominal, region, layout,
+                             name_of(mode, memory, sat))
+                modes.append(Mode(name_of(mode, memory, sat), chart_field, label=mode,
                                   chart=chart_hint.chart, invariant=invariant, output_field=output_field,
                                   bounding=chart_hint.bounding))
             else:
@@ -675,27 +712,29 @@ def _columns(parts: Sequence[Any], n: int) -> np.ndarray:
     return np.stack([np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in parts])
 
 
-def _check_chart(hint: ChartHint, output_field: Any, nominal: Mapping[str, float],
-                 region: tuple[np.ndarray, np.ndarray], mode: str) -> None:
-    """The chart's field must be the push-forward of the definition's flow (checked at sampled
-    states by central differences along the flow)."""
+def _check_chart(chart: Chart, chart_field: Any, output_field: Any, nominal: Mapping[str, float],
+                 region: tuple[np.ndarray, np.ndarray], layout: _Layout, mode: str) -> None:
+    """A chart's field must be the push-forward of the definition's flow (checked at sampled
+    states, controller states and times by central differences along the flow)."""
     from hybridnav.xp import numpy_namespace as nxp
 
     rng = np.random.default_rng(3)
     n = 32
     centre = 0.5 * (region[0] + region[1])
     z = np.stack([centre[0] + rng.uniform(-3, 3, n), centre[1] + rng.uniform(-3, 3, n),
-                  rng.uniform(-math.pi, math.pi, n)])
+                  rng.uniform(-math.pi, math.pi, n)]
+                 + [rng.normal(size=n) for _ in layout.continuous]
+                 + ([rng.uniform(0.0, 10.0, n)] if layout.timed else []))
     p = dict(nominal)
     f = _columns(output_field(tuple(z), p, nxp), n)
     h = 1e-6
-    ahead = np.array(hint.chart.to_chart(tuple(z + h * f), p, nxp), dtype=float)
-    behind = np.array(hint.chart.to_chart(tuple(z - h * f), p, nxp), dtype=float)
-    w = np.array(hint.chart.to_chart(tuple(z), p, nxp), dtype=float)
+    ahead = np.array(chart.to_chart(tuple(z + h * f), p, nxp), dtype=float)
+    behind = np.array(chart.to_chart(tuple(z - h * f), p, nxp), dtype=float)
+    w = np.array(chart.to_chart(tuple(z), p, nxp), dtype=float)
     step = ahead - behind
     step = np.where(np.abs(step) > math.pi, np.mod(step + math.pi, 2 * math.pi) - math.pi, step)  # angles
     expected = step / (2 * h)
-    got = _columns(hint.field(tuple(w), p, nxp), n)
+    got = _columns(chart_field(tuple(w), p, nxp), n)
     ok = np.isfinite(expected) & np.isfinite(got)
     scale = 1.0 + np.abs(expected)
     if not np.all(np.abs(got - expected)[ok] <= 1e-4 * scale[ok]):

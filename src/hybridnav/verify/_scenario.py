@@ -51,6 +51,10 @@ def _hints(group: Any) -> Any:
         from hybridnav.verify._reactive import reactive_hints
 
         return reactive_hints(controller.params.obstacles.shape[0], float(controller.params.d_detect))
+    from hybridnav.verify._corke import CORKE_TYPES, corke_hints
+
+    if controller.type in CORKE_TYPES:
+        return corke_hints(controller.type)
     return Hints()
 
 

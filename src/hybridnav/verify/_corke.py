@@ -1,0 +1,199 @@
+"""Charts for Corke's laws (``move_to_point``, ``move_to_pose``, ``follow_line``,
+``follow_circle``): coordinates in which the closed loop is smooth and the set contracts.
+
+Each chart is a :class:`~hybridnav.verify._automaton.ChartHint` with a ``command`` (the law's
+output written in the chart) and a ``motion`` (the unicycle's, and the controller states',
+motion in the chart under the applied input), so it serves every saturation piece (``v_max``,
+``omega_max``) and the wheel-speed limit; the definition's flow stays the system, and each
+location's chart field is checked against its push-forward when the system is built.
+
+- **goal-polar** ``(rho, alpha, phi)`` for ``move_to_point`` and ``move_to_pose`` (Corke's polar
+  form): ``rho`` the distance to the goal, ``phi`` the bearing of the goal from the robot (the
+  branch nearest the heading ``h = theta + flip``, ``flip = pi`` for a robot driving in
+  reverse), ``alpha = phi - h``; Corke's ``beta = theta* + flip - phi``. With ``s = direction *
+  v`` the speed along ``h``: ``rho' = -s cos(alpha)``, ``phi' = s sin(alpha) / rho``,
+  ``alpha' = phi' - omega``. The law's wrapped angles are ``wrap_angle(alpha)`` and
+  ``wrap_angle(beta)``: smooth while they stay inside (-pi, pi) (beyond, the law itself jumps and
+  the Taylor series raises ``NotSmooth``); the flow is smooth away from ``rho = 0``, and with a
+  goal radius the ``at_goal`` transition fires before.
+- **line-relative** ``(s, d, e)`` for ``follow_line``: ``s`` along the direction of travel
+  ``H``, ``d`` the signed distance, ``e = theta - H``: ``s' = v cos(e)``, ``d' = v sin(e)``,
+  ``e' = omega`` (``omega = -K_d d + K_h wrap_angle(-e)``): the set contracts onto the line.
+- **pursuit-relative** ``(r, alpha, gamma, I, y_f, t)`` for ``follow_circle``: ``r`` the range to
+  the pursuit point ``P(t)`` (at angle ``phi_c(t)`` on the circle), ``psi`` its bearing (nearest
+  the heading), ``alpha = psi - theta``, ``gamma = psi - phi_c(t)``, the speed integral, the
+  filtered measurement and the time: with ``R w`` the pursuit point's speed,
+  ``r' = R w sin(gamma) - v cos(alpha)``, ``psi' = (R w cos(gamma) + v sin(alpha)) / r``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from hybridnav.controllers.pid import pid_output
+from hybridnav.laws import lower
+from hybridnav.verify._automaton import ChartHint, Hints, _exact, _namespace
+from hybridnav.verify._reactive import _angle_near
+from hybridnav.verify._system import Chart
+
+__all__ = ["CORKE_TYPES", "corke_hints"]
+
+Comps = tuple[Any, ...]
+
+#: The controller types with a chart here.
+CORKE_TYPES = ("move_to_point", "move_to_pose", "follow_line", "follow_circle")
+
+
+def _get(p: Mapping[str, Any], name: str) -> Any:
+    """A parameter as the float it is when fixed (an interval when uncertain)."""
+    return _exact(p[name])
+
+
+# ---------------------------------------------------------------------------------------------
+# goal-polar chart (move_to_point, move_to_pose)
+
+
+def _goal_polar_chart(direction: float) -> Chart:
+    flip = (1.0 - direction) * (math.pi / 2.0)
+
+    def to_chart(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        x, y, theta = z[:3]
+        dx = _get(p, "goal_x") - x
+        dy = _get(p, "goal_y") - y
+        phi = _angle_near(dy, dx, theta + flip, xp)
+        return (xp.sqrt(dx * dx + dy * dy), phi - theta - flip, phi) + tuple(z[3:])
+
+    def from_chart(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        rho, alpha, phi = w[:3]
+        return (_get(p, "goal_x") - rho * xp.cos(phi), _get(p, "goal_y") - rho * xp.sin(phi),
+                phi - alpha - flip) + tuple(w[3:])
+
+    return Chart(to_chart, from_chart, ("rho", "alpha", "phi"))
+
+
+def _goal_polar_motion(direction: float):
+    def motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        rho, alpha, _ = w[:3]
+        s = direction * u[0]
+        phi_dot = s * xp.sin(alpha) / rho
+        return (-s * xp.cos(alpha), phi_dot - u[1], phi_dot)
+
+    return motion
+
+
+def _move_to_point_command(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    rho, alpha, _ = w[:3]
+    return _get(p, "K_v") * rho, _get(p, "K_h") * xp.wrap_angle(alpha)
+
+
+def _move_to_pose_command(direction: float):
+    flip = (1.0 - direction) * (math.pi / 2.0)
+
+    def command(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        rho, alpha, phi = w[:3]
+        beta = xp.wrap_angle(_get(p, "goal_theta") + flip - phi)
+        return (direction * _get(p, "K_rho") * rho,
+                _get(p, "K_alpha") * xp.wrap_angle(alpha) + _get(p, "K_beta") * beta, 0.0)
+
+    return command
+
+
+# ---------------------------------------------------------------------------------------------
+# line-relative chart (follow_line)
+
+
+def _line_to_chart(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    x, y, theta = z[:3]
+    heading = _get(p, "heading")
+    d = (_get(p, "a") * x + _get(p, "b") * y + _get(p, "c")) / _get(p, "norm")
+    return (x * xp.cos(heading) + y * xp.sin(heading), d, theta - heading) + tuple(z[3:])
+
+
+def _line_from_chart(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    s, d, e = w[:3]
+    heading = _get(p, "heading")
+    q = d - _get(p, "c") / _get(p, "norm")  # (a x + b y) / norm
+    return (s * xp.cos(heading) - q * xp.sin(heading), s * xp.sin(heading) + q * xp.cos(heading),
+            heading + e) + tuple(w[3:])
+
+
+def _line_command(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    _, d, e = w[:3]
+    return _get(p, "speed"), -_get(p, "K_d") * d + _get(p, "K_h") * xp.wrap_angle(-e)
+
+
+def _line_motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    e = w[2]
+    return u[0] * xp.cos(e), u[0] * xp.sin(e), u[1]
+
+
+# ---------------------------------------------------------------------------------------------
+# pursuit-relative chart (follow_circle): components (x, y, theta, I, y_f, t)
+
+
+def _pursuit_angle(t: Any, p: Mapping[str, Any]) -> Any:
+    return _get(p, "phase") + _get(p, "angular_rate") * t
+
+
+def _circle_to_chart(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    x, y, theta, integral, filtered, t = z
+    phi_c = _pursuit_angle(t, p)
+    dx = _get(p, "center_x") + _get(p, "radius") * xp.cos(phi_c) - x
+    dy = _get(p, "center_y") + _get(p, "radius") * xp.sin(phi_c) - y
+    psi = _angle_near(dy, dx, theta, xp)
+    return xp.sqrt(dx * dx + dy * dy), psi - theta, psi - phi_c, integral, filtered, t
+
+
+def _circle_from_chart(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    r, alpha, gamma, integral, filtered, t = w
+    phi_c = _pursuit_angle(t, p)
+    psi = gamma + phi_c
+    radius = _get(p, "radius")
+    return (_get(p, "center_x") + radius * xp.cos(phi_c) - r * xp.cos(psi),
+            _get(p, "center_y") + radius * xp.sin(phi_c) - r * xp.sin(psi), psi - alpha, integral, filtered, t)
+
+
+def _circle_command(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    r, alpha, _, integral, filtered, _ = w
+    rate = (-r - filtered) / _get(p, "tau")
+    v, integral_dot = lower(pid_output, _namespace(xp))(r - _get(p, "distance"), integral, rate, _get(p, "K_p"),
+                                                         _get(p, "K_i"), _get(p, "K_d"), _get(p, "speed_limit"))
+    return v, _get(p, "K_h") * xp.wrap_angle(alpha), integral_dot, rate
+
+
+def _circle_motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    r, alpha, gamma = w[:3]
+    v, omega, integral_dot, rate = u
+    pursuit_speed = _get(p, "radius") * _get(p, "angular_rate")
+    psi_dot = (pursuit_speed * xp.cos(gamma) + v * xp.sin(alpha)) / r
+    return (pursuit_speed * xp.sin(gamma) - v * xp.cos(alpha), psi_dot - omega, psi_dot - _get(p, "angular_rate"),
+            integral_dot, rate, 1.0)
+
+
+_LINE = ChartHint(Chart(_line_to_chart, _line_from_chart, ("s", "d", "e")), command=_line_command,
+                  motion=_line_motion)
+_CIRCLE = ChartHint(Chart(_circle_to_chart, _circle_from_chart, ("r", "alpha", "gamma", "I", "y_f", "t")),
+                    command=_circle_command, motion=_circle_motion)
+
+
+def corke_hints(kind: str) -> Hints:
+    """The charts of Corke's controller type ``kind`` (one of :data:`CORKE_TYPES`)."""
+    if kind not in CORKE_TYPES:
+        raise ValueError(f"corke_hints: {kind!r} is not one of {CORKE_TYPES}")
+
+    def chart(mode: str, memory: tuple[float, ...] | None) -> ChartHint | None:
+        if kind == "follow_line":
+            return _LINE
+        if kind == "follow_circle":
+            return _CIRCLE
+        if kind == "move_to_point":
+            return ChartHint(_goal_polar_chart(1.0), command=_move_to_point_command, motion=_goal_polar_motion(1.0))
+        if memory is None:
+            return None  # the driving direction is not known for the location
+        direction = float(memory[0])
+        return ChartHint(_goal_polar_chart(direction), command=_move_to_pose_command(direction),
+                         motion=_goal_polar_motion(direction))
+
+    return Hints(chart=chart)

@@ -1,0 +1,72 @@
+"""The charts of Corke's laws (``verify/_corke.py``): inverse maps, the push-forward of the
+definition's flow in every saturation piece, and what they prove on the bundled scenarios."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybridnav.robots._laws import ModelParams
+from hybridnav.scenario import load_scenario
+from hybridnav.verify import verify_scenario
+from hybridnav.verify._automaton import ChartHint, _check_chart, _layout, definition_system
+from hybridnav.verify._corke import corke_hints
+from hybridnav.xp import numpy_namespace as nxp
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def _controller(kind: str):
+    from hybridnav.controllers.circle import FollowCircleConfig
+    from hybridnav.controllers.line import FollowLineConfig
+    from hybridnav.controllers.point import MoveToPointConfig
+    from hybridnav.controllers.pose import MoveToPoseConfig
+
+    config = {
+        "move_to_point": MoveToPointConfig(type="move_to_point", goal=[2.0, 1.0], goal_radius=0.05),
+        "move_to_pose": MoveToPoseConfig(type="move_to_pose", goal=[2.0, 1.0, 0.5], goal_radius=0.05),
+        "follow_line": FollowLineConfig(type="follow_line", line=[1.0, -2.0, 4.0], speed=0.5),
+        "follow_circle": FollowCircleConfig(type="follow_circle", center=[1.0, 1.0], radius=1.5, frequency=0.1),
+    }[kind]
+    return config.definition, config.params()
+
+
+@pytest.mark.parametrize("kind", ["move_to_point", "move_to_pose", "follow_line", "follow_circle"])
+def test_chart_inverts_and_carries_the_flow_in_every_saturation_piece(kind: str) -> None:
+    definition, params = _controller(kind)
+    robot = ModelParams(v_max=0.4, omega_max=0.7)
+    lo, hi = (-1.0, -0.5, 0.3), (-0.9, -0.4, 0.35)
+    loop = definition_system(definition, params, lo, hi, model_params=robot, hints=corke_hints(kind))
+    charted = [m for m in loop.system.modes if m.chart is not None]
+    assert len(charted) == 9  # free / +limit / -limit for v_max and omega_max
+    rng = np.random.default_rng(1)
+    n = loop.system.n
+    z = tuple([rng.uniform(-2, 2, 50), rng.uniform(-2, 2, 50), rng.uniform(-3, 3, 50)]
+              + [rng.normal(size=50) for _ in range(n - 3)])
+    p = dict(loop.system.parameters)
+    for mode in charted:
+        back = mode.chart.from_chart(mode.chart.to_chart(z, p, nxp), p, nxp)
+        for a, b in zip(z, back):
+            np.testing.assert_allclose(np.broadcast_to(b, (50,)), a, atol=1e-9)
+    # a wrong field is refused (the check every location's chart passes at build time)
+    mode = charted[0]
+    wrong = lambda w, p, xp: tuple(1.1 * np.asarray(c) for c in mode.field(w, p, xp))  # noqa: E731
+    region = (np.array([-3.0, -3.0]), np.array([3.0, 3.0]))
+    with pytest.raises(ValueError, match="push-forward"):
+        _check_chart(mode.chart, wrong, mode.output_field, p, region, _layout(definition, params, region), kind)
+
+
+def test_chart_hint_takes_a_field_or_a_command_and_motion() -> None:
+    hint = corke_hints("follow_line").chart("follow_line", None)
+    with pytest.raises(ValueError, match="either field"):
+        ChartHint(hint.chart)
+    with pytest.raises(ValueError, match="either field"):
+        ChartHint(hint.chart, field=lambda w, p, xp: w, command=hint.command, motion=hint.motion)
+
+
+def test_bundled_move_to_point_reaches_its_goal() -> None:
+    verdict = verify_scenario(load_scenario(SCENARIOS / "002-move-to-point.yaml"))["robot"]
+    assert verdict.safe is True, verdict.reason
+    assert verdict.reaches_goal is True, verdict.reason
