@@ -61,6 +61,28 @@ CASES = {
 }
 
 
+#: Corke's laws over the 10 s horizon of their benchmark scenes (benchmarks/bench_verify.py
+#: --types), enclosed in their charts through the saturation pieces.
+LONG_CASES = {
+    f"{name}_10s": dict(controller=controller, limits=limits, start=start, half=(0.05, 0.05, 0.02), horizon=10.0,
+                        obstacles=[], bound=bound)
+    for name, (controller, limits, start, bound) in {
+        "move_to_point": ({"type": "move_to_point", "goal": [9.0, 4.0], "goal_radius": 0.01,
+                           "gains": {"K_v": 0.5, "K_h": 3.0}}, {"v_max": 1.0, "omega_max": 2.0}, [0.0, 0.0, 0.3],
+                          (1.0, 2.0)),
+        "move_to_pose": ({"type": "move_to_pose", "goal": [9.0, 4.0, 0.0], "goal_radius": 0.01, "heading_tol": None,
+                          "gains": {"K_rho": 0.5, "K_alpha": 3.0, "K_beta": -1.0}}, {"v_max": 1.0, "omega_max": 3.0},
+                         [0.0, 0.0, 0.2], (1.0, 3.0)),
+        "follow_line": ({"type": "follow_line", "line": [0.0, 1.0, -1.0], "speed": 0.8,
+                         "gains": {"K_d": 0.5, "K_h": 1.0}}, {"v_max": 1.0, "omega_max": 2.0}, [0.0, 0.0, 0.3],
+                        (1.0, 2.0)),
+        "follow_circle": ({"type": "follow_circle", "center": [0.0, 0.0], "radius": 1.0, "frequency": 0.05,
+                           "gains": {"K_p": 1.0, "K_i": 0.5, "K_d": 0.0, "K_h": 3.0, "distance": 0.1}}, {},
+                          [0.5, 0.0, 0.0], (3.0, 10.0)),
+    }.items()
+}
+
+
 def _scenario(case: dict) -> dict:
     robot = {"name": "r1", "model": case.get("model", "unicycle"), "radius": 0.2, "start": case["start"],
              "controller": case["controller"]}
@@ -83,7 +105,7 @@ def _starts(case: dict, random: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def check_against_simulator(name: str, random: int, n_split: int) -> None:
-    case = CASES[name]
+    case = {**CASES, **LONG_CASES}[name]
     sc = scenario_from_dict(_scenario(case))
     verdict = verify_scenario(sc, n_split=n_split)["r1"]
     env = verdict.envelope
@@ -120,3 +142,9 @@ def test_simulated_poses_lie_in_the_envelope(name: str) -> None:
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_simulated_poses_lie_in_the_envelope_dense(name: str) -> None:
     check_against_simulator(name, random=200, n_split=8)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(LONG_CASES))
+def test_simulated_poses_lie_in_the_envelope_long_horizon(name: str) -> None:
+    check_against_simulator(name, random=60, n_split=8)

@@ -467,9 +467,13 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         raise Unsupported(f"robot model {model} (modelled: {', '.join(_MODELS)})")
     hints = hints or Hints()
     robot = model_params or ModelParams()
-    if math.isfinite(robot.accel_max) or math.isfinite(robot.alpha_max):
-        raise Unsupported("rate limits (accel_max, alpha_max): the applied input then depends on the "
-                          "previous one")
+    rates = [f"{name} = {getattr(robot, name):g}" for name in ("accel_max", "alpha_max")
+             if math.isfinite(getattr(robot, name))]
+    if rates:
+        raise Unsupported(f"rate limit {', '.join(rates)}: the simulator keeps each step's applied input within "
+                          "accel_max dt (alpha_max dt) of the previous step's, so the applied input is a state of "
+                          "its own (ramping at the limit while it lags the command, equal to it while the "
+                          "command's own rate is within the limit), which is not modelled")
     box_lo = np.asarray(box_lo, dtype=float)
     box_hi = np.asarray(box_hi, dtype=float)
     if region is None:
