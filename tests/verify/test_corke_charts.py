@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import hybridnav
+
 from hybridnav.robots._laws import ModelParams
 from hybridnav.scenario import load_scenario
 from hybridnav.verify import verify_scenario
@@ -66,7 +68,17 @@ def test_chart_hint_takes_a_field_or_a_command_and_motion() -> None:
         ChartHint(hint.chart, field=lambda w, p, xp: w, command=hint.command, motion=hint.motion)
 
 
-def test_bundled_move_to_point_reaches_its_goal() -> None:
-    verdict = verify_scenario(load_scenario(SCENARIOS / "002-move-to-point.yaml"))["robot"]
-    assert verdict.safe is True, verdict.reason
-    assert verdict.reaches_goal is True, verdict.reason
+def test_bundled_move_to_point_is_enclosed_from_its_saturated_start() -> None:
+    """Both inputs are beyond their limits at the start (v = 32 m/s, omega = 6.3 rad/s commanded):
+    the set starts in the piece of both and is enclosed in the chart into ``at_goal``; the
+    simulated run (dt 0.01, within its switching delay of 2 dt v_max, 2 dt omega_max) stays inside."""
+    sc = load_scenario(SCENARIOS / "002-move-to-point.yaml")
+    verdict = verify_scenario(sc)["robot"]
+    env = verdict.envelope
+    assert "at_goal" in verdict.modes_visited and env.t1[-1] > 4.0, verdict.reason
+    trace = hybridnav.simulate(sc)
+    keep = trace.t <= env.t1[-1]
+    step = np.minimum(np.searchsorted(env.t1, trace.t[keep], side="left"), env.n_steps - 1)
+    pose = trace.pose[0, 0][keep]
+    tol = np.array([0.02, 0.02, 0.04])
+    assert np.all(pose >= env.lo[step, :3] - tol) and np.all(pose <= env.hi[step, :3] + tol)

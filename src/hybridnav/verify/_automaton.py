@@ -639,7 +639,9 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                         transitions.append(Transition(source, name_of(mode, memory, other), leave,
                                                       "input_saturated" if other[k][1] else "input_unsaturated",
                                                       exit=True))
-    initial = name_of(start_mode, key(start_mode, tuple(memory0)), variants(start_mode)[0])
+    start_key = key(start_mode, tuple(memory0))
+    initial = name_of(start_mode, start_key, _initial_saturation(loop, mode_def(start_mode).flow, limits, start_key,
+                                                                 lo0, hi0, nominal))
     goal = AT_GOAL if definition.goal_error is not None and any(m == AT_GOAL for m, _ in seen) else None
     names = tuple(["x", "y", "theta"] + [definition.state_names[c] for c in layout.continuous]
                   + (["t"] if layout.timed else []))
@@ -658,6 +660,40 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         return np.concatenate(out, axis=1)
 
     return ClosedLoop(system, np.array(lo0), np.array(hi0), lift)
+
+
+def _initial_saturation(loop: _Loop, flow: Any, limits: tuple[str, ...], memory: tuple[float, ...] | None,
+                        lo: Sequence[float], hi: Sequence[float],
+                        nominal: Mapping[str, Any]) -> tuple[tuple[str, int], ...]:
+    """The saturation piece the initial set starts in: each limited input held at ``±u_max`` where
+    the law's command surely exceeds it over the box, else free.
+
+    The switches between pieces change one input at a time (a jump from the free piece needs the
+    target's invariant, which holds only where every other input is in its target state too), so
+    a box whose commands start beyond two limits must start in the piece of both.
+
+    Raises
+    ------
+    Unsupported
+        Two or more inputs whose saturation is undecided over the box.
+    """
+    if flow is None or not limits:
+        return ()
+    w = tuple(IVal.raw(np.asarray(float(a)), np.asarray(float(b))) for a, b in zip(lo, hi))
+    out = loop.command(flow, w, memory, nominal, ixp)
+    robot = loop.parameters.robot(nominal)
+    signs, undecided = [], []
+    for name in limits:
+        u = out[0] if name == "v_max" else out[1]
+        u = u if isinstance(u, IVal) else IVal.raw(np.asarray(float(u)), np.asarray(float(u)))
+        lo_u, hi_u, limit = float(np.min(u.lo)), float(np.max(u.hi)), float(getattr(robot, name))
+        signs.append(1 if lo_u > limit else -1 if hi_u < -limit else 0)
+        if signs[-1] == 0 and not (-limit <= lo_u and hi_u <= limit):
+            undecided.append(name)
+    if len(undecided) > 1:
+        raise Unsupported(f"the initial box straddles the limits {', '.join(undecided)} at once (its start piece "
+                          "is not decided input by input): split the box")
+    return tuple(zip(limits, signs))
 
 
 def _wheels_never_saturate(robot: ModelParams) -> bool:

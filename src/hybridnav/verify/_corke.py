@@ -173,7 +173,7 @@ def _circle_motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
 
 
 _LINE = ChartHint(Chart(_line_to_chart, _line_from_chart, ("s", "d", "e")), command=_line_command,
-                  motion=_line_motion)
+                  motion=_line_motion, bounding=False)  # (d, e) rotates as it decays: Lohner follows it
 _CIRCLE = ChartHint(Chart(_circle_to_chart, _circle_from_chart, ("r", "alpha", "gamma", "I", "y_f", "t")),
                     command=_circle_command, motion=_circle_motion)
 
