@@ -175,7 +175,7 @@ def _circle_motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
 _LINE = ChartHint(Chart(_line_to_chart, _line_from_chart, ("s", "d", "e")), command=_line_command,
                   motion=_line_motion, bounding=False)  # (d, e) rotates as it decays: Lohner follows it
 _CIRCLE = ChartHint(Chart(_circle_to_chart, _circle_from_chart, ("r", "alpha", "gamma", "I", "y_f", "t")),
-                    command=_circle_command, motion=_circle_motion)
+                    command=_circle_command, motion=_circle_motion, bounding=False)
 
 
 def corke_hints(kind: str) -> Hints:
@@ -189,11 +189,11 @@ def corke_hints(kind: str) -> Hints:
         if kind == "follow_circle":
             return _CIRCLE
         if kind == "move_to_point":
-            return ChartHint(_goal_polar_chart(1.0), command=_move_to_point_command, motion=_goal_polar_motion(1.0))
+            return ChartHint(_goal_polar_chart(1.0), command=_move_to_point_command, motion=_goal_polar_motion(1.0), bounding=False)
         if memory is None:
             return None  # the driving direction is not known for the location
         direction = float(memory[0])
         return ChartHint(_goal_polar_chart(direction), command=_move_to_pose_command(direction),
-                         motion=_goal_polar_motion(direction))
+                         motion=_goal_polar_motion(direction), bounding=False)
 
     return Hints(chart=chart)
