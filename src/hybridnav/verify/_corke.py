@@ -189,7 +189,8 @@ def corke_hints(kind: str) -> Hints:
         if kind == "follow_circle":
             return _CIRCLE
         if kind == "move_to_point":
-            return ChartHint(_goal_polar_chart(1.0), command=_move_to_point_command, motion=_goal_polar_motion(1.0), bounding=False)
+            return ChartHint(_goal_polar_chart(1.0), command=_move_to_point_command, motion=_goal_polar_motion(1.0),
+                             bounding=False)
         if memory is None:
             return None  # the driving direction is not known for the location
         direction = float(memory[0])
