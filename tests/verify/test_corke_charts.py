@@ -10,7 +10,7 @@ import pytest
 
 import hybridnav
 
-from hybridnav.robots._laws import ModelParams
+from hybridnav.robots import ModelParams
 from hybridnav.scenario import load_scenario
 from hybridnav.verify import verify_scenario
 from hybridnav.verify._automaton import ChartHint, _check_chart, _layout, definition_system

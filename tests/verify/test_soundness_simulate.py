@@ -64,8 +64,8 @@ CASES = {
 #: Corke's laws over the 10 s horizon of their benchmark scenes (benchmarks/bench_verify.py
 #: --types), enclosed in their charts through the saturation pieces.
 LONG_CASES = {
-    f"{name}_10s": dict(controller=controller, limits=limits, start=start, half=(0.05, 0.05, 0.02), horizon=10.0,
-                        obstacles=[], bound=bound)
+    f"{name}_10s": dict(controller=controller, limits=limits, start=start, half=(0.05, 0.05, 0.02),
+                        horizon=10.0, obstacles=[], bound=bound)
     for name, (controller, limits, start, bound) in {
         "move_to_point": ({"type": "move_to_point", "goal": [9.0, 4.0], "goal_radius": 0.01,
                            "gains": {"K_v": 0.5, "K_h": 3.0}}, {"v_max": 1.0, "omega_max": 2.0}, [0.0, 0.0, 0.3],
