@@ -24,6 +24,13 @@ location's chart field is checked against its push-forward when the system is bu
   the heading), ``alpha = psi - theta``, ``gamma = psi - phi_c(t)``, the speed integral, the
   filtered measurement and the time: with ``R w`` the pursuit point's speed,
   ``r' = R w sin(gamma) - v cos(alpha)``, ``psi' = (R w cos(gamma) + v sin(alpha)) / r``.
+
+The goal-polar and line-relative charts are enclosed by the Lohner method, not the hybrid
+bounding method: the heading and distance errors rotate as they decay, where Müller's bounds grow
+(benchmark scenes at 10 s, ratio to the Monte Carlo hull: ``follow_line`` 1.55 / 31 / 96 -> 1.24 /
+3.1 / 13, ``move_to_point`` 1.52 / 1.85 / 2.34 -> 1.30 / 1.52 / 1.86, ``move_to_pose`` 1.43 / 2.90 /
+5.59 -> 1.10 / 1.27 / 1.62); the pursuit-relative chart keeps the bounding method (its benchmark
+enclosure lasts 1.73 s against 1.29 s with Lohner).
 """
 
 from __future__ import annotations
@@ -175,7 +182,7 @@ def _circle_motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
 _LINE = ChartHint(Chart(_line_to_chart, _line_from_chart, ("s", "d", "e")), command=_line_command,
                   motion=_line_motion, bounding=False)  # (d, e) rotates as it decays: Lohner follows it
 _CIRCLE = ChartHint(Chart(_circle_to_chart, _circle_from_chart, ("r", "alpha", "gamma", "I", "y_f", "t")),
-                    command=_circle_command, motion=_circle_motion, bounding=False)
+                    command=_circle_command, motion=_circle_motion)
 
 
 def corke_hints(kind: str) -> Hints:
