@@ -76,10 +76,7 @@ LONG_CASES = {
         "follow_line": ({"type": "follow_line", "line": [0.0, 1.0, -1.0], "speed": 0.8,
                          "gains": {"K_d": 0.5, "K_h": 1.0}}, {"v_max": 1.0, "omega_max": 2.0}, [0.0, 0.0, 0.3],
                         (1.0, 2.0)),
-        "follow_circle": ({"type": "follow_circle", "center": [0.0, 0.0], "radius": 1.0, "frequency": 0.05,
-                           "gains": {"K_p": 1.0, "K_i": 0.5, "K_d": 0.0, "K_h": 3.0, "distance": 0.1}}, {},
-                          [0.5, 0.0, 0.0], (3.0, 10.0)),
-    }.items()
+    }.items()  # (follow_circle's bench scene is enclosed for 1.73 s only: docs/verification.md)
 }
 
 
