@@ -13,7 +13,7 @@ import hybridnav
 from hybridnav.robots import ModelParams
 from hybridnav.scenario import load_scenario
 from hybridnav.verify import verify_scenario
-from hybridnav.verify._automaton import ChartHint, _check_chart, _layout, definition_system
+from hybridnav.verify._automaton import ChartHint, _check_chart, definition_system
 from hybridnav.verify._corke import corke_hints
 from hybridnav.xp import numpy_namespace as nxp
 
@@ -57,7 +57,7 @@ def test_chart_inverts_and_carries_the_flow_in_every_saturation_piece(kind: str)
     wrong = lambda w, p, xp: tuple(1.1 * np.asarray(c) for c in mode.field(w, p, xp))  # noqa: E731
     region = (np.array([-3.0, -3.0]), np.array([3.0, 3.0]))
     with pytest.raises(ValueError, match="push-forward"):
-        _check_chart(mode.chart, wrong, mode.output_field, p, region, _layout(definition, params, region), kind)
+        _check_chart(mode.chart, wrong, mode.output_field, p, region, kind, loop.system.n)
 
 
 def test_chart_hint_takes_a_field_or_a_command_and_motion() -> None:
