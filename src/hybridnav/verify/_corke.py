@@ -42,7 +42,7 @@ from typing import Any
 from hybridnav.controllers.pid import pid_output
 from hybridnav.laws import lower
 from hybridnav.verify._automaton import ChartHint, Hints, _exact, _namespace
-from hybridnav.verify._reactive import _angle_near
+from hybridnav.verify._reactive import angle_near
 from hybridnav.verify._system import Chart
 
 __all__ = ["CORKE_TYPES", "corke_hints"]
@@ -69,7 +69,7 @@ def _goal_polar_chart(direction: float) -> Chart:
         x, y, theta = z[:3]
         dx = _get(p, "goal_x") - x
         dy = _get(p, "goal_y") - y
-        phi = _angle_near(dy, dx, theta + flip, xp)
+        phi = angle_near(dy, dx, theta + flip, xp)
         return (xp.sqrt(dx * dx + dy * dy), phi - theta - flip, phi) + tuple(z[3:])
 
     def from_chart(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
@@ -149,7 +149,7 @@ def _circle_to_chart(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
     phi_c = _pursuit_angle(t, p)
     dx = _get(p, "center_x") + _get(p, "radius") * xp.cos(phi_c) - x
     dy = _get(p, "center_y") + _get(p, "radius") * xp.sin(phi_c) - y
-    psi = _angle_near(dy, dx, theta, xp)
+    psi = angle_near(dy, dx, theta, xp)
     return xp.sqrt(dx * dx + dy * dy), psi - theta, psi - phi_c, integral, filtered, t
 
 
