@@ -19,13 +19,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from collections.abc import Callable
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from hybridnav.errors import ScenarioError
+from hybridnav.laws import law, xp
 
-__all__ = ["CirclePath", "LinePath", "Path", "WaypointPath", "wrap_angle"]
+__all__ = ["CirclePath", "CircleTable", "LinePath", "LineTable", "Path", "WaypointPath", "WaypointTable",
+           "circle_sample", "line_sample", "waypoint_sample", "wrap_angle"]
 
 
 def wrap_angle(angle: Any) -> np.ndarray:
@@ -52,6 +55,15 @@ class Path:
 
     __slots__ = ()
     periodic: ClassVar[bool] = False
+    #: ``sample_law(s, table) -> (x, y, theta_c, c_c, g_c)``: the path at arc length ``s`` as a
+    #: law (see :mod:`hybridnav.laws`) of the path's :attr:`table`; :meth:`sample` evaluates it.
+    sample_law: ClassVar[Callable[..., Any]]
+
+    @property
+    def table(self) -> Any:  # pragma: no cover - abstract
+        """The path as the floats (and read-only float arrays) :attr:`sample_law` reads, with its
+        ends ``s_min``, ``s_max``: a named tuple."""
+        raise NotImplementedError
 
     @property
     def length(self) -> float:  # pragma: no cover - abstract
@@ -85,7 +97,10 @@ class Path:
         curvature_rate : ndarray of shape (...)
             ``g_c = dc_c/ds`` (1/m^2); right-continuous where it jumps.
         """
-        raise NotImplementedError  # pragma: no cover - abstract
+        s = np.asarray(s, dtype=float)
+        px, py, heading, curvature, rate = (np.full(s.shape, v) if np.ndim(v) == 0 else v
+                                            for v in type(self).sample_law(s, self.table))
+        return np.stack([px, py], axis=-1), heading, curvature, rate
 
     def project(self, points: Any, s_hint: Any = None, *, window: float = 1.0) -> np.ndarray:
         """Arc length of the closest path point.
@@ -220,12 +235,11 @@ class LinePath(Path):
         """The point of ``s = 0``: the foot of the perpendicular from the origin, shape ``(2,)``."""
         return -self.c * np.array([self.a, self.b]) / self._norm**2
 
-    def sample(self, s: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        s = np.asarray(s, dtype=float)
-        point = self.foot + s[..., None] * self.direction
-        heading = np.full(s.shape, math.atan2(-self.a, self.b))
-        zeros = np.zeros(s.shape)
-        return point, heading, zeros, zeros.copy()
+    @property
+    def table(self) -> LineTable:
+        foot, direction = self.foot, self.direction
+        return LineTable(float(foot[0]), float(foot[1]), float(direction[0]), float(direction[1]),
+                         math.atan2(-self.a, self.b), self.s_min, self.s_max)
 
     def project(self, points: Any, s_hint: Any = None, *, window: float = 1.0) -> np.ndarray:
         q = np.asarray(points, dtype=float)
@@ -285,16 +299,9 @@ class CirclePath(Path):
     def _sense(self) -> float:
         return 1.0 if self.direction == "ccw" else -1.0
 
-    def sample(self, s: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        s = np.asarray(s, dtype=float)
-        phi = self._sense * s / self.radius
-        point = np.stack(
-            [self.center[0] + self.radius * np.cos(phi), self.center[1] + self.radius * np.sin(phi)],
-            axis=-1,
-        )
-        heading = phi + self._sense * (0.5 * math.pi)
-        curvature = np.full(s.shape, self._sense / self.radius)
-        return point, heading, curvature, np.zeros(s.shape)
+    @property
+    def table(self) -> CircleTable:
+        return CircleTable(self.center[0], self.center[1], self.radius, self._sense, self.s_min, self.s_max)
 
     def project(self, points: Any, s_hint: Any = None, *, window: float = 1.0) -> np.ndarray:
         q = np.asarray(points, dtype=float)
@@ -316,22 +323,6 @@ _LINE, _SPIRAL_IN, _SPIRAL_OUT = 0, 1, 2
 _MAX_TURN = math.pi - 1e-3  # a corner turning more than this is a reversal (cannot be blended)
 
 
-def _unit_clothoid(sigma: np.ndarray, sharpness: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(int_0^sigma cos(k t^2/2) dt, int_0^sigma sin(k t^2/2) dt)`` for signed sharpness ``k``.
-
-    Where ``k = 0`` the result is the straight line ``(sigma, 0)``.
-    """
-    magnitude = np.abs(sharpness)
-    safe = np.where(magnitude > 0.0, magnitude, 1.0)
-    scale = np.sqrt(safe / math.pi)
-    from scipy.special import fresnel  # imported on first use: scipy.special costs 0.3 s at start-up
-
-    fresnel_s, fresnel_c = fresnel(scale * sigma)
-    along = np.where(magnitude > 0.0, fresnel_c / scale, sigma)
-    across = np.where(magnitude > 0.0, np.sign(sharpness) * fresnel_s / scale, 0.0)
-    return along, across
-
-
 def _tangent_length_ratio(turn: float) -> float:
     """Tangent length of a symmetric clothoid pair turning by ``turn`` (> 0), per unit spiral length.
 
@@ -340,9 +331,7 @@ def _tangent_length_ratio(turn: float) -> float:
     ``T = x_e + y_e tan(turn/2)`` from the spiral's start.
     """
     z = math.sqrt(turn / math.pi)
-    from scipy.special import fresnel
-
-    fresnel_s, fresnel_c = fresnel(z)
+    fresnel_s, fresnel_c = xp.fresnel(z)
     return float(math.sqrt(math.pi / turn) * (fresnel_c + fresnel_s * math.tan(0.5 * turn)))
 
 
@@ -511,29 +500,11 @@ class WaypointPath(Path):
     def _piece(self, s: np.ndarray) -> np.ndarray:
         return np.clip(np.searchsorted(self.piece_start, s, side="right") - 1, 0, len(self._kind) - 1)
 
-    def sample(self, s: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        s = np.asarray(s, dtype=float)
-        piece = self._piece(s)
-        kind = self._kind[piece]
-        k = self._sharpness[piece]
-        theta0 = self._anchor_heading[piece]
-        anchor = self._anchor[piece]
-        sigma = s - self.piece_start[piece]
-        # spiral-out pieces are evaluated backwards from their end (curvature -k * remaining)
-        out = kind == _SPIRAL_OUT
-        remaining = self._piece_length[piece] - sigma
-        along, across = _unit_clothoid(np.where(out, remaining, sigma), np.where(out, -k, k))
-        sign = np.where(out, -1.0, 1.0)
-        cos0, sin0 = np.cos(theta0), np.sin(theta0)
-        point = np.stack(
-            [anchor[..., 0] + sign * (cos0 * along - sin0 * across),
-             anchor[..., 1] + sign * (sin0 * along + cos0 * across)],
-            axis=-1,
-        )
-        heading = np.where(out, theta0 - 0.5 * k * remaining**2, theta0 + 0.5 * k * sigma**2)
-        curvature = np.where(out, k * remaining, k * sigma)
-        curvature_rate = np.where(out, -k, k)
-        return point, heading, curvature, curvature_rate
+    @property
+    def table(self) -> WaypointTable:
+        return WaypointTable(self.piece_start, self._kind.astype(float), self._anchor[:, 0].copy(),
+                             self._anchor[:, 1].copy(), self._anchor_heading, self._sharpness, self._piece_length,
+                             self.s_min, self.s_max)
 
     def project(self, points: Any, s_hint: Any = None, *, window: float = 1.0) -> np.ndarray:
         q = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -609,3 +580,113 @@ class WaypointPath(Path):
             convex = np.where(accept, trial_convex, convex)
             scale = np.where(accept, 1.0, 0.5 * scale)
         return s
+
+
+# ---------------------------------------------------------------------------------------------
+# The paths as laws of the arc length (lowered with the controllers that follow them)
+# ---------------------------------------------------------------------------------------------
+
+
+class LineTable(NamedTuple):
+    """A :class:`LinePath` as its sample law reads it: the point of ``s = 0``, the unit travel
+    direction, the heading, and the ends (``-inf``, ``inf``)."""
+
+    x0: float
+    y0: float
+    ux: float
+    uy: float
+    heading: float
+    s_min: float
+    s_max: float
+
+
+class CircleTable(NamedTuple):
+    """A :class:`CirclePath`: centre, radius, sense (+1 counter-clockwise) and the ends."""
+
+    cx: float
+    cy: float
+    radius: float
+    sense: float
+    s_min: float
+    s_max: float
+
+
+class WaypointTable(NamedTuple):
+    """A :class:`WaypointPath`: per piece (``P`` of them, each array of shape ``(P,)``) its start
+    arc length, kind (0 segment, 1 spiral in, 2 spiral out, as floats), anchor point and heading,
+    sharpness and length; and the ends ``0``, ``length``."""
+
+    piece_start: np.ndarray
+    kind: np.ndarray
+    anchor_x: np.ndarray
+    anchor_y: np.ndarray
+    anchor_heading: np.ndarray
+    sharpness: np.ndarray
+    piece_length: np.ndarray
+    s_min: float
+    s_max: float
+
+
+@law
+def line_sample(s: Any, table: LineTable) -> tuple[Any, Any, Any, Any, Any]:
+    """``(x, y, theta_c, c_c, g_c)`` of a line at arc length ``s``."""
+    return table.x0 + s * table.ux, table.y0 + s * table.uy, table.heading, 0.0, 0.0
+
+
+@law
+def circle_sample(s: Any, table: CircleTable) -> tuple[Any, Any, Any, Any, Any]:
+    """``(x, y, theta_c, c_c, g_c)`` of a circle at arc length ``s`` (``s = 0`` at ``centre +
+    (radius, 0)``; not wrapped)."""
+    phi = table.sense * s / table.radius
+    return (table.cx + table.radius * xp.cos(phi), table.cy + table.radius * xp.sin(phi),
+            phi + table.sense * (0.5 * xp.pi), table.sense / table.radius, 0.0)
+
+
+@law
+def unit_clothoid(sigma: Any, sharpness: Any) -> tuple[Any, Any]:
+    """``(int_0^sigma cos(k t^2/2) dt, int_0^sigma sin(k t^2/2) dt)`` for the signed sharpness
+    ``k``; where ``k = 0``, the straight line ``(sigma, 0)``."""
+    magnitude = xp.abs(sharpness)
+    curved = magnitude > 0.0
+    scale = xp.sqrt(xp.where(curved, magnitude, 1.0) / xp.pi)
+    fresnel_s, fresnel_c = xp.fresnel(scale * sigma)
+    sign = xp.where(sharpness > 0.0, 1.0, -1.0)
+    return xp.where(curved, fresnel_c / scale, sigma), xp.where(curved, sign * fresnel_s / scale, 0.0)
+
+
+@law
+def waypoint_sample(s: Any, table: WaypointTable) -> tuple[Any, Any, Any, Any, Any]:
+    """``(x, y, theta_c, c_c, g_c)`` of a waypoint path at arc length ``s``: the piece whose start
+    is the last at or before ``s`` (the first piece before the start); spiral-out pieces are
+    evaluated backwards from their end (curvature ``-k`` times the length remaining)."""
+    kind = table.kind[0] + 0.0 * s
+    start = table.piece_start[0] + 0.0 * s
+    k = table.sharpness[0] + 0.0 * s
+    theta0 = table.anchor_heading[0] + 0.0 * s
+    ax = table.anchor_x[0] + 0.0 * s
+    ay = table.anchor_y[0] + 0.0 * s
+    length = table.piece_length[0] + 0.0 * s
+    for j in range(1, len(table.piece_start)):
+        later = s >= table.piece_start[j]
+        kind = xp.where(later, table.kind[j], kind)
+        start = xp.where(later, table.piece_start[j], start)
+        k = xp.where(later, table.sharpness[j], k)
+        theta0 = xp.where(later, table.anchor_heading[j], theta0)
+        ax = xp.where(later, table.anchor_x[j], ax)
+        ay = xp.where(later, table.anchor_y[j], ay)
+        length = xp.where(later, table.piece_length[j], length)
+    sigma = s - start
+    out = kind == 2.0
+    remaining = length - sigma
+    along, across = unit_clothoid(xp.where(out, remaining, sigma), xp.where(out, -k, k))
+    sign = xp.where(out, -1.0, 1.0)
+    cos0 = xp.cos(theta0)
+    sin0 = xp.sin(theta0)
+    return (ax + sign * (cos0 * along - sin0 * across), ay + sign * (sin0 * along + cos0 * across),
+            xp.where(out, theta0 - 0.5 * k * (remaining * remaining), theta0 + 0.5 * k * (sigma * sigma)),
+            xp.where(out, k * remaining, k * sigma), xp.where(out, -k, k))
+
+
+LinePath.sample_law = line_sample
+CirclePath.sample_law = circle_sample
+WaypointPath.sample_law = waypoint_sample

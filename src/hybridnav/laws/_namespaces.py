@@ -4,7 +4,13 @@ A law reads every mathematical function from the module-level name ``xp`` (see
 :mod:`hybridnav.laws`). The functions here are the whole vocabulary:
 
 ``sin cos tan sqrt exp expm1 log tanh atan2 hypot abs floor minimum maximum clip where sinc
-wrap_angle unwrap_like cond all take``, and the constants ``pi`` and ``inf``.
+fresnel wrap_angle unwrap_like cond all take``, and the constants ``pi`` and ``inf``.
+
+``fresnel(x)`` returns the Fresnel integrals ``(S(x), C(x))`` (``int_0^x sin(pi t^2/2) dt`` and
+the cosine one), as :func:`scipy.special.fresnel`: SciPy on arrays; on floats the Cephes
+rational approximations written in Python (:func:`_fresnel`), which numba compiles too: equal to
+SciPy's to the last bit for ``x^2 < 2.5625`` (every clothoid of a waypoint path), within 1e-11
+up to ``|x| = 18000`` and 1e-5 beyond (SciPy reduces the large arguments more carefully).
 
 ``where(c, a, b)`` is the conditional: on arrays it selects elementwise (both branches are
 evaluated, so write them so both are finite), on floats it is ``a if c else b``; the interval
@@ -71,11 +77,18 @@ def _np_take(table: np.ndarray, index: Any) -> Any:
     return table[np.asarray(index).astype(np.intp)]
 
 
+def _np_fresnel(x: Any) -> tuple[Any, Any]:
+    from scipy.special import fresnel  # imported on first use: scipy.special costs 0.3 s at start-up
+
+    return fresnel(x)
+
+
 numpy_xp = types.SimpleNamespace(
     sin=np.sin, cos=np.cos, tan=np.tan, sqrt=np.sqrt, exp=np.exp, expm1=np.expm1, log=np.log, tanh=np.tanh,
     atan2=np.arctan2, hypot=np.hypot, abs=np.abs, floor=np.floor, minimum=np.minimum,
     maximum=np.maximum, clip=np.clip, where=_np_where, sinc=np.sinc, wrap_angle=wrap_angle,
-    unwrap_like=unwrap_like, cond=_np_cond, all=np.all, take=_np_take, pi=math.pi, inf=math.inf, name="numpy",
+    unwrap_like=unwrap_like, cond=_np_cond, all=np.all, take=_np_take, fresnel=_np_fresnel,
+    pi=math.pi, inf=math.inf, name="numpy",
 )
 """NumPy: laws evaluated on arrays of shape ``(n,)``, elementwise."""
 
@@ -149,12 +162,75 @@ def _floor(a):
     return float(math.floor(a))
 
 
+# Cephes ``fresnl`` (S. L. Moshier), the approximations scipy.special.fresnel evaluates: rational
+# functions of x^4 below x^2 = 2.5625, the auxiliary functions f, g of 1/(pi x^2)^2 above it.
+_FRESNEL_SN = (-2.99181919401019853726e3, 7.08840045257738576863e5, -6.29741486205862506537e7,
+               2.54890880573376359104e9, -4.42979518059697779103e10, 3.18016297876567817986e11)
+_FRESNEL_SD = (1.0, 2.81376268889994315696e2, 4.55847810806532581675e4, 5.17343888770096400730e6,
+               4.19320245898111231129e8, 2.24411795645340920940e10, 6.07366389490084639049e11)
+_FRESNEL_CN = (-4.98843114573573548651e-8, 9.50428062829859605134e-6, -6.45191435683965050962e-4,
+               1.88843319396703850064e-2, -2.05525900955013891793e-1, 9.99999999999999998822e-1)
+_FRESNEL_CD = (3.99982968972495980367e-12, 9.15439215774657478799e-10, 1.25001862479598821474e-7,
+               1.22262789024179030997e-5, 8.68029542941784300606e-4, 4.12142090722199792936e-2,
+               1.00000000000000000118e0)
+_FRESNEL_FN = (4.21543555043677546506e-1, 1.43407919780758885261e-1, 1.15220955073585758835e-2,
+               3.45017939782574027900e-4, 4.63613749287867322088e-6, 3.05568983790257605827e-8,
+               1.02304514164907233465e-10, 1.72010743268161828879e-13, 1.34283276233062758925e-16,
+               3.76329711269987889006e-20)
+_FRESNEL_FD = (1.0, 7.51586398353378947175e-1, 1.16888925859191382142e-1, 6.44051526508858611005e-3,
+               1.55934409164153020873e-4, 1.84627567348930545870e-6, 1.12699224763999035261e-8,
+               3.60140029589371370404e-11, 5.88754533621578410010e-14, 4.52001434074129701496e-17,
+               1.25443237090011264384e-20)
+_FRESNEL_GN = (5.04442073643383265887e-1, 1.97102833525523411709e-1, 1.87648584092575249293e-2,
+               6.84079380915393090172e-4, 1.15138826111884280931e-5, 9.82852443688422223854e-8,
+               4.45344415861750144738e-10, 1.08268041139020870318e-12, 1.37555460633261799868e-15,
+               8.36354435630677421531e-19, 1.86958710162783235106e-22)
+_FRESNEL_GD = (1.0, 1.47495759925128324529e0, 3.37748989120019970451e-1, 2.53603741420338795122e-2,
+               8.14679107184306179049e-4, 1.27545075667729118702e-5, 1.04314589657571990585e-7,
+               4.60680728146520428211e-10, 1.10273215066240270757e-12, 1.38796531259578871258e-15,
+               8.39158816283118707363e-19, 1.86958710162783236342e-22)
+
+
+def _polynomial(t, coefficients):
+    value = coefficients[0]
+    for k in range(1, len(coefficients)):
+        value = value * t + coefficients[k]
+    return value
+
+
+def _fresnel(xxa):
+    x = abs(xxa)
+    x2 = x * x
+    if x2 < 2.5625:
+        t = x2 * x2
+        ss = x * x2 * _polynomial(t, _FRESNEL_SN) / _polynomial(t, _FRESNEL_SD)
+        cc = x * _polynomial(t, _FRESNEL_CN) / _polynomial(t, _FRESNEL_CD)
+    elif x > 36974.0:  # the terms past 1/2 are below the double precision
+        cc = 0.5
+        ss = 0.5
+    else:
+        t = math.pi * x2
+        u = 1.0 / (t * t)
+        t = 1.0 / t
+        f = 1.0 - u * _polynomial(u, _FRESNEL_FN) / _polynomial(u, _FRESNEL_FD)
+        g = t * _polynomial(u, _FRESNEL_GN) / _polynomial(u, _FRESNEL_GD)
+        t = 0.5 * math.pi * x2
+        c = math.cos(t)
+        s = math.sin(t)
+        t = math.pi * x
+        cc = 0.5 + (f * s - g * c) / t
+        ss = 0.5 - (f * c + g * s) / t
+    if xxa < 0.0:
+        return -ss, -cc
+    return ss, cc
+
+
 _SCALAR_FUNCTIONS = {
     "sin": math.sin, "cos": math.cos, "tan": math.tan, "sqrt": math.sqrt, "exp": math.exp, "expm1": math.expm1,
     "log": math.log, "tanh": math.tanh, "atan2": math.atan2, "hypot": math.hypot, "abs": _abs,
     "floor": _floor, "minimum": _minimum, "maximum": _maximum, "clip": _clip, "where": _where,
     "sinc": _sinc, "wrap_angle": _wrap_angle, "unwrap_like": _unwrap_like, "cond": _cond, "all": _all,
-    "take": _take,
+    "take": _take, "fresnel": _fresnel,
 }
 
 scalar_xp = types.SimpleNamespace(**_SCALAR_FUNCTIONS, pi=math.pi, inf=math.inf, name="scalar", branches=True)
@@ -173,7 +249,8 @@ def numba_xp() -> types.ModuleType:
         module = types.ModuleType("hybridnav_numba_xp")
         compiled: dict[str, Any] = {}
         # helpers first, so that the functions calling them see compiled versions
-        helpers = {"_minimum": _minimum, "_maximum": _maximum, "_round_half_even": _round_half_even}
+        helpers = {"_minimum": _minimum, "_maximum": _maximum, "_round_half_even": _round_half_even,
+                   "_polynomial": _polynomial}
         for name, fn in (*helpers.items(), *_SCALAR_FUNCTIONS.items()):
             if getattr(fn, "__module__", None) == "math":
                 setattr(module, name, fn)  # numba knows the math module's functions
