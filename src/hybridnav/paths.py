@@ -13,6 +13,11 @@ point with respect to a path point:
 ``WaypointPath`` joins straight segments by symmetric pairs of clothoids (Euler spirals), so its
 curvature is continuous (piecewise linear in ``s``), its straight parts stay exactly straight
 and ``s`` is the exact arc length (the clothoids are evaluated with Fresnel integrals).
+
+The sampling is a law of ``s`` (:mod:`hybridnav.laws`) over the path's table of floats
+(:func:`line_sample`, :func:`circle_sample`, :func:`waypoint_sample`; ``xp.fresnel`` for the
+clothoids), so a controller's laws evaluate the path the same way on NumPy, on Python floats and
+compiled.
 """
 
 from __future__ import annotations
@@ -48,7 +53,8 @@ def wrap_angle(angle: Any) -> np.ndarray:
 class Path:
     """Base of the reference paths: shared Frenet helpers over the geometry of a subclass.
 
-    Subclasses implement :meth:`sample` and :meth:`project`; ``length`` is the arc length
+    Subclasses give their :attr:`table` and :attr:`sample_law` (which :meth:`sample` evaluates,
+    and which controllers' laws call directly) and implement :meth:`project`; ``length`` is the arc length
     (``inf`` for a line), ``periodic`` says whether ``s`` wraps (a circle), and ``s_min``,
     ``s_max`` are the ends used by :meth:`clamp`.
     """

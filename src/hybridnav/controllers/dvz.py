@@ -35,10 +35,11 @@ import numpy as np
 
 from hybridnav.controllers.path_following import (
     PathFollowingGains,
-    _kinematic_terms,
-    approach_angle,
+    approach_law,
     frenet_state,
-    lyapunov_v1,
+    kinematic_law,
+    path_following_params,
+    v1_law,
 )
 from hybridnav.errors import ScenarioError
 from hybridnav.laws import law, lower, numba_xp, scalar_xp, xp
@@ -48,7 +49,9 @@ __all__ = [
     "BACKENDS",
     "DVZ_STATE_NAMES",
     "DVZGains",
+    "DVZParams",
     "INTRUSION_KEYS",
+    "LAW_KEYS",
     "RingParameters",
     "ZoneParameters",
     "ZoneShape",
@@ -58,13 +61,18 @@ __all__ = [
     "boundary_partials",
     "boundary_root",
     "clipped_distance",
+    "combined_law",
+    "corner_exit_law",
     "corner_exit_u_oa",
     "corner_reading",
+    "held_at_bounds",
     "hit_point",
     "corner_ranges",
     "desired_intrusion",
+    "desired_intrusion_law",
     "dvz_initial_state",
     "dvz_law",
+    "dvz_params",
     "intrusion",
     "intrusion_law",
     "ray_bearings",
@@ -223,6 +231,16 @@ class DVZGains:
         """The kinematic path-following gains inside the combined law (``k1 = k_s``, ``k2 = K_rPF``)."""
         return PathFollowingGains(k1=self.k_s, k2=self.K_rPF, gamma=self.gamma, theta_a=self.theta_a,
                                   k_delta=self.k_delta, gamma_term=self.gamma_term)
+
+
+#: :class:`DVZGains` as the laws read it: one float per field (the flags 1.0 or 0.0).
+DVZParams = NamedTuple("DVZParams", [(f.name, float) for f in fields(DVZGains)])
+
+
+@functools.lru_cache(maxsize=64)
+def dvz_params(gains: DVZGains) -> Any:
+    """The laws' view of ``gains`` (a :data:`DVZParams`; the same object for equal gains)."""
+    return DVZParams(*(float(getattr(gains, f.name)) for f in fields(DVZGains)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -960,17 +978,23 @@ def _intrusion(u: Any, r: Any, ranges: Any, zone_p: ZoneParameters, ring: RingPa
     return result
 
 
+@law
+def desired_intrusion_law(heading_error: Any, J_theta: Any, g: Any) -> Any:
+    """``I_d`` of :func:`desired_intrusion` (``g``: :data:`DVZParams`)."""
+    base = g.K_d * xp.tanh(g.sigma_d * heading_error)
+    side = xp.where(J_theta > 0.0, 1.0, xp.where(J_theta < 0.0, -1.0, 0.0))
+    return xp.where(g.literal_Id > 0.0, base, -base * side)
+
+
 def desired_intrusion(heading_error: Any, J_theta: Any, gains: DVZGains) -> np.ndarray:
-    """Desired intrusion ``I_d`` (docs/seed003.md §4.6).
+    """Desired intrusion ``I_d`` (docs/seed003.md §4.6; :func:`desired_intrusion_law`).
 
     Reference rule [D]: ``I_d = -K_d tanh(sigma_d (psi - delta)) sign(J_theta)``, positive only
     when path following turns towards the obstacle. With ``gains.literal_Id`` the printed
     ``K_d tanh(sigma_d (psi - delta))``.
     """
-    base = gains.K_d * np.tanh(gains.sigma_d * np.asarray(heading_error, dtype=float))
-    if gains.literal_Id:
-        return base
-    return -base * np.sign(np.asarray(J_theta, dtype=float))
+    return desired_intrusion_law(np.asarray(heading_error, dtype=float), np.asarray(J_theta, dtype=float),
+                                 dvz_params(gains))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1029,9 +1053,69 @@ def _solve_speed(u_pf: Any, u_oa: Any, turn_rate: Any, ranges: Any, zone_p: Zone
 # ---------------------------------------------------------------------------------------------
 
 
-def _held_at_bounds(rate: np.ndarray, state: np.ndarray, lower: float, upper: float) -> np.ndarray:
+@law
+def held_at_bounds(rate: Any, state: Any, lower: Any, upper: Any) -> Any:
     """Anti-windup: no integration past a bound."""
-    return np.where(((state >= upper) & (rate > 0.0)) | ((state <= lower) & (rate < 0.0)), 0.0, rate)
+    return xp.where(((state >= upper) & (rate > 0.0)) | ((state <= lower) & (rate < 0.0)), 0.0, rate)
+
+
+#: The values :func:`combined_law` returns, in order (the keys of :func:`dvz_law`).
+LAW_KEYS = ("u", "r", "s_dot", "u_pf_dot", "u_oa_dot", "u_corner_dot", "corner_enter", "corner_exit", "I", "I_l",
+            "I_r", "J_u", "J_theta", "I_d", "f", "V1", "s1", "y1", "psi", "delta", "r_pf", "r_oa", "u_dot",
+            "speed_saturated")
+
+
+@law
+def combined_law(fr: tuple[Any, ...], u: Any, sense: tuple[Any, ...], u_pf: Any, u_oa: Any, u_corner: Any,
+                 corner: Any, measured: Any, g: Any, pf: Any) -> tuple[Any, ...]:
+    """The combined law of :func:`dvz_law` once the zone is sensed.
+
+    Parameters
+    ----------
+    fr : tuple
+        The Frenet errors (:func:`~hybridnav.controllers.path_following.frenet_law`).
+    u : float or array
+        The speed shaping the zone and ``delta``: the implicit root, the corner speed, or the
+        measured speed.
+    sense : tuple
+        :func:`intrusion_law` at ``u``.
+    u_pf, u_oa, u_corner : float or array
+        The speed states, clipped to their bounds.
+    corner : bool or array
+        The mode is ``corner``.
+    measured : float
+        1.0 when ``u`` is a measured speed (the speed output is then the command
+        ``clip(u_OA + f u_PF)``, ``u_corner`` in corner mode), else 0.0.
+    g, pf : DVZParams, PathFollowingParams
+
+    Returns
+    -------
+    tuple
+        The values named by :data:`LAW_KEYS`.
+    """
+    I, I_l, I_r, J_u, _, J_theta, _ = sense
+    f = blending(I, g.K_I)
+    raw_speed = u_oa + f * u_pf
+    speed_saturated = (raw_speed <= g.u_min) | (raw_speed >= g.u_max)
+    u_command = xp.where(measured > 0.0, xp.where(corner, u_corner, xp.clip(raw_speed, g.u_min, g.u_max)), u)
+    delta, _ = approach_law(fr[1], u, pf)
+    error = fr[2] - delta
+    I_d = desired_intrusion_law(error, J_theta, g)
+    u_pf_dot = held_at_bounds(g.K_uPF * (g.u_d - u), u_pf, 0.0, g.u_max)
+    u_oa_rate = xp.where(I > 0.0, -g.K_uOA * J_u * (I - xp.maximum(I_d, 0.0)), -g.K_uOA_release * u_oa)
+    u_oa_dot = held_at_bounds(u_oa_rate, u_oa, -g.u_max, 0.0)
+    u_corner_dot = -g.K_uCORNER * (u_corner - g.u_min)
+    u_dot = xp.where(corner, u_corner_dot, xp.where(speed_saturated, 0.0, u_oa_dot + f * u_pf_dot))
+    s_dot, _, _, _, delta_dot, _, _, _, r_pf = kinematic_law(fr, u, u_dot, pf)
+    r_oa = -g.K_rOA * (I - I_d) * J_theta
+    r_oa = xp.where(g.oa_feedforward > 0.0, r_oa + (1.0 - f) * (fr[3] * s_dot + delta_dot), r_oa)
+    r_nominal = xp.clip(r_oa + f * r_pf, -g.r_max, g.r_max)
+    r_corner = g.r_c * xp.where(error >= 0.0, 1.0, -1.0)
+    return (u_command, xp.where(corner, r_corner, r_nominal), s_dot, xp.where(corner, 0.0, u_pf_dot),
+            xp.where(corner, 0.0, u_oa_dot), xp.where(corner, u_corner_dot, 0.0),
+            (I_l > g.corner_eps) & (I_r > g.corner_eps), (I_l <= g.corner_exit_eps) | (I_r <= g.corner_exit_eps),
+            I, I_l, I_r, J_u, J_theta, I_d, f, v1_law(fr[0], fr[1], fr[2], delta, g.gamma), fr[0], fr[1], fr[2],
+            delta, r_pf, r_oa, u_dot, speed_saturated)
 
 
 def dvz_law(x: Any, y: Any, theta: Any, s: Any, u_pf: Any, u_oa: Any, u_corner: Any, corner: Any,
@@ -1120,56 +1204,10 @@ def dvz_law(x: Any, y: Any, theta: Any, s: Any, u_pf: Any, u_oa: Any, u_corner: 
     else:
         u = np.where(corner, u_corner, _solve_speed(u_pf, u_oa, zone_rate, ranges, zone_p, ring, backend))
     sense = _intrusion(u, zone_rate, ranges, zone_p, ring, backend)
-    f = blending(sense["I"], gains.K_I)
-    raw_speed = u_oa + f * u_pf
-    speed_saturated = (raw_speed <= gains.u_min) | (raw_speed >= gains.u_max)
-    u_command = u if speed is None else np.where(corner, u_corner,
-                                                  np.clip(raw_speed, gains.u_min, gains.u_max))
-
-    # --- integrated speed states, heading references
-    delta, _ = approach_angle(fs.y1, u, pf)
-    error = fs.psi - delta
-    I_d = desired_intrusion(error, sense["J_theta"], gains)
-    u_pf_dot = _held_at_bounds(gains.K_uPF * (gains.u_d - u), u_pf, 0.0, gains.u_max)
-    u_oa_rate = np.where(sense["I"] > 0.0,
-                         -gains.K_uOA * sense["J_u"] * (sense["I"] - np.maximum(I_d, 0.0)),
-                         -gains.K_uOA_release * u_oa)
-    u_oa_dot = _held_at_bounds(u_oa_rate, u_oa, -gains.u_max, 0.0)
-    u_corner_dot = -gains.K_uCORNER * (u_corner - gains.u_min)
-    u_dot = np.where(corner, u_corner_dot, np.where(speed_saturated, 0.0, u_oa_dot + f * u_pf_dot))
-    terms = _kinematic_terms(fs, u, u_dot, pf)
-    r_pf = terms["r_d"]
-    r_oa = -gains.K_rOA * (sense["I"] - I_d) * sense["J_theta"]
-    if gains.oa_feedforward:
-        r_oa = r_oa + (1.0 - f) * (fs.curvature * terms["s_dot"] + terms["delta_dot"])
-    r_nominal = np.clip(r_oa + f * r_pf, -gains.r_max, gains.r_max)
-    r_corner = gains.r_c * np.where(error >= 0.0, 1.0, -1.0)
-    return {
-        "u": u_command,
-        "r": np.where(corner, r_corner, r_nominal),
-        "s_dot": terms["s_dot"],
-        "u_pf_dot": np.where(corner, 0.0, u_pf_dot),
-        "u_oa_dot": np.where(corner, 0.0, u_oa_dot),
-        "u_corner_dot": np.where(corner, u_corner_dot, 0.0),
-        "corner_enter": (sense["I_l"] > gains.corner_eps) & (sense["I_r"] > gains.corner_eps),
-        "corner_exit": (sense["I_l"] <= gains.corner_exit_eps) | (sense["I_r"] <= gains.corner_exit_eps),
-        "I": sense["I"],
-        "I_l": sense["I_l"],
-        "I_r": sense["I_r"],
-        "J_u": sense["J_u"],
-        "J_theta": sense["J_theta"],
-        "I_d": I_d,
-        "f": f,
-        "V1": lyapunov_v1(fs.s1, fs.y1, fs.psi, delta, gains.gamma),
-        "s1": fs.s1,
-        "y1": fs.y1,
-        "psi": fs.psi,
-        "delta": delta,
-        "r_pf": r_pf,
-        "r_oa": r_oa,
-        "u_dot": u_dot,
-        "speed_saturated": speed_saturated,
-    }
+    pf_params = path_following_params(pf)
+    values = combined_law(fs.errors, u, tuple(sense[key] for key in INTRUSION_KEYS), u_pf, u_oa, u_corner, corner,
+                          0.0 if speed is None else 1.0, dvz_params(gains), pf_params)
+    return {key: value if np.shape(value) == shape else np.full(shape, value) for key, value in zip(LAW_KEYS, values)}
 
 
 def dvz_initial_state(x: Any, y: Any, path: Path, gains: DVZGains, *, u0: Any = None
@@ -1201,6 +1239,12 @@ def dvz_initial_state(x: Any, y: Any, path: Path, gains: DVZGains, *, u0: Any = 
     }
 
 
+@law
+def corner_exit_law(u: Any, I: Any, u_pf: Any, g: Any) -> Any:
+    """``u_OA := clip(u - f(I) u_PF, -u_max, 0)`` (:func:`corner_exit_u_oa`; ``g``: :data:`DVZParams`)."""
+    return xp.clip(u - blending(I, g.K_I) * u_pf, -g.u_max, 0.0)
+
+
 def corner_exit_u_oa(u: Any, I: Any, u_pf: Any, gains: DVZGains) -> np.ndarray:
     """Reset of ``u_OA`` when leaving the corner mode: ``u_OA := u - f(I) u_PF`` (docs/seed003.md §4.8 [D]).
 
@@ -1208,4 +1252,4 @@ def corner_exit_u_oa(u: Any, I: Any, u_pf: Any, gains: DVZGains) -> np.ndarray:
     starts at ``u`` (continuous), unless the reset is clipped to ``[-u_max, 0]``.
     """
     u, I, u_pf = (np.asarray(v, dtype=float) for v in (u, I, u_pf))
-    return np.clip(u - blending(I, gains.K_I) * u_pf, -gains.u_max, 0.0)
+    return corner_exit_law(u, I, u_pf, dvz_params(gains))

@@ -76,6 +76,7 @@ from hybridnav.controllers.dvz import (
     corner_exit_u_oa,
     dvz_initial_state,
     dvz_law,
+    dvz_params,
     zone_shape,
     zone_signature,
 )
@@ -85,6 +86,7 @@ from hybridnav.controllers.path_following import (
 )
 from hybridnav.errors import ScenarioError
 from hybridnav.hybrid import Context, Mode, Transition
+from hybridnav.laws import law, xp
 from hybridnav.fields import (
     Angle,
     NonNegativeFloat,
@@ -96,6 +98,7 @@ __all__ = [
     "PathFollowingDVZ",
     "PathFollowingDVZConfig",
     "PathFollowingDVZGains",
+    "speed_reference",
 ]
 
 _DVZ = DVZGains()
@@ -265,6 +268,46 @@ class PathFollowingDVZConfig(ControllerConfig):
 # ---------------------------------------------------------------------------------------------
 
 
+@law
+def speed_reference(speed: Any, u_pf_state: Any, u_oa_state: Any, u_pf_dot: Any, u_oa_dot: Any, corner: Any,
+                    k4: Any, g: Any) -> tuple[Any, Any, Any]:
+    """The desired speed of the backstepping law and its first two derivatives along the closed loop.
+
+    ``u_ref = clip(u_OA + u_PF, u_min, u_max)`` (the speed states clipped to their bounds), the
+    free-space value of the combined speed command; ``u_ref' = u_OA' + u_PF'`` and
+    ``u_ref'' = -K_uOA_release u_OA' - K_uPF u'`` with ``u' = u_ref' - k4 (u - u_ref)`` under the
+    backstepping force (the ``u_PF`` term 0 while ``u_PF`` is held at a bound); both 0 where the
+    sum is clipped or in corner mode (``corner`` 1.0: the speed states are frozen).
+
+    Parameters
+    ----------
+    speed : float or array
+        The measured speed ``u``.
+    u_pf_state, u_oa_state : float or array
+        The controller states ``u_PF``, ``u_OA`` (unclipped).
+    u_pf_dot, u_oa_dot : float or array
+        Their rates under the combined law.
+    corner : float
+    k4 : float
+        Speed error gain of the backstepping law.
+    g : DVZParams
+
+    Returns
+    -------
+    tuple
+        ``(u_ref, u_ref_dot, u_ref_ddot)``.
+    """
+    raw = xp.clip(u_oa_state, -g.u_max, 0.0) + xp.clip(u_pf_state, 0.0, g.u_max)
+    free = (raw > g.u_min) & (raw < g.u_max) & (corner < 0.5)
+    u_ref = xp.clip(raw, g.u_min, g.u_max)
+    u_ref_dot = xp.where(free, u_oa_dot + u_pf_dot, 0.0)
+    accel = u_ref_dot - k4 * (speed - u_ref)  # u' under the backstepping force
+    pf_rate = g.K_uPF * (g.u_d - speed)
+    pf_held = ((u_pf_state >= g.u_max) & (pf_rate > 0.0)) | ((u_pf_state <= 0.0) & (pf_rate < 0.0))
+    u_ref_ddot = xp.where(free, -g.K_uOA_release * u_oa_dot - xp.where(pf_held, 0.0, g.K_uPF * accel), 0.0)
+    return u_ref, u_ref_dot, u_ref_ddot
+
+
 class PathFollowingDVZ(PathEndGoal):
     """The ``path_following_dvz`` architecture (see the module documentation).
 
@@ -338,19 +381,11 @@ class PathFollowingDVZ(PathEndGoal):
                          ) -> dict[str, np.ndarray]:
         """:func:`~hybridnav.controllers.path_following.path_following_dynamic` towards the desired
         speed ``u_ref = clip(u_OA + u_PF, u_min, u_max)``, given the law ``out`` at ``ctx``
-        (``corner``: the speed states are frozen, so ``u_ref`` is constant)."""
-        g = self.gains
+        (``corner``: the speed states are frozen, so ``u_ref`` is constant; :func:`speed_reference`)."""
         x, z = ctx.x, ctx.z
-        u_pf = np.clip(z[:, _U_PF], 0.0, g.u_max)
-        u_oa = np.clip(z[:, _U_OA], -g.u_max, 0.0)
-        raw = u_oa + u_pf
-        free = (raw > g.u_min) & (raw < g.u_max) & (not corner)
-        u_ref = np.clip(raw, g.u_min, g.u_max)
-        u_ref_dot = np.where(free, out["u_oa_dot"] + out["u_pf_dot"], 0.0)
-        accel = u_ref_dot - self.pf_gains.k4 * (x[:, 3] - u_ref)  # u' under the backstepping force
-        pf_rate = g.K_uPF * (g.u_d - x[:, 3])
-        pf_held = ((z[:, _U_PF] >= g.u_max) & (pf_rate > 0.0)) | ((z[:, _U_PF] <= 0.0) & (pf_rate < 0.0))
-        u_ref_ddot = np.where(free, -g.K_uOA_release * out["u_oa_dot"] - np.where(pf_held, 0.0, g.K_uPF * accel), 0.0)
+        u_ref, u_ref_dot, u_ref_ddot = speed_reference(x[:, 3], z[:, _U_PF], z[:, _U_OA], out["u_pf_dot"],
+                                                       out["u_oa_dot"], 1.0 if corner else 0.0, self.pf_gains.k4,
+                                                       dvz_params(self.gains))
         return path_following_dynamic(x[:, 0], x[:, 1], x[:, 2], x[:, 3], x[:, 4], z[:, _S], self.path,
                                       self.pf_gains, self.model.mass, self.model.inertia, u_d=u_ref,
                                       u_d_dot=u_ref_dot, u_d_ddot=u_ref_ddot)
