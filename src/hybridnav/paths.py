@@ -216,12 +216,17 @@ class LinePath(Path):
     a: float
     b: float
     c: float
+    _table: LineTable = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("a", "b", "c"):
             object.__setattr__(self, name, _finite_float(getattr(self, name), f"line {name}"))
         if self.a == 0.0 and self.b == 0.0:
             raise ScenarioError("a line [a, b, c] needs (a, b) != (0, 0); got a = b = 0")
+        foot, direction = self.foot, self.direction
+        object.__setattr__(self, "_table", LineTable(float(foot[0]), float(foot[1]), float(direction[0]),
+                                                     float(direction[1]), math.atan2(-self.a, self.b), self.s_min,
+                                                     self.s_max))
 
     @property
     def length(self) -> float:
@@ -243,9 +248,7 @@ class LinePath(Path):
 
     @property
     def table(self) -> LineTable:
-        foot, direction = self.foot, self.direction
-        return LineTable(float(foot[0]), float(foot[1]), float(direction[0]), float(direction[1]),
-                         math.atan2(-self.a, self.b), self.s_min, self.s_max)
+        return self._table
 
     def project(self, points: Any, s_hint: Any = None, *, window: float = 1.0) -> np.ndarray:
         q = np.asarray(points, dtype=float)
@@ -281,6 +284,7 @@ class CirclePath(Path):
     radius: float
     direction: str = "ccw"
     periodic: ClassVar[bool] = True
+    _table: CircleTable = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         try:
@@ -296,6 +300,8 @@ class CirclePath(Path):
         object.__setattr__(self, "radius", radius)
         if self.direction not in ("ccw", "cw"):
             raise ScenarioError(f"circle direction must be 'ccw' or 'cw'; got {self.direction!r}")
+        object.__setattr__(self, "_table", CircleTable(self.center[0], self.center[1], radius, self._sense,
+                                                       self.s_min, self.s_max))
 
     @property
     def length(self) -> float:
@@ -307,7 +313,7 @@ class CirclePath(Path):
 
     @property
     def table(self) -> CircleTable:
-        return CircleTable(self.center[0], self.center[1], self.radius, self._sense, self.s_min, self.s_max)
+        return self._table
 
     def project(self, points: Any, s_hint: Any = None, *, window: float = 1.0) -> np.ndarray:
         q = np.asarray(points, dtype=float)
@@ -385,6 +391,7 @@ class WaypointPath(Path):
     _step_limit: np.ndarray = field(init=False, repr=False)
     _grid_s: tuple[np.ndarray, ...] = field(init=False, repr=False)
     _grid_points: np.ndarray = field(init=False, repr=False)
+    _table: WaypointTable = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         points = self._validated_points()
@@ -457,6 +464,12 @@ class WaypointPath(Path):
         object.__setattr__(self, "_length", float(piece_length_arr.sum()))
         for name in ("piece_start", "_kind", "_anchor", "_anchor_heading", "_sharpness", "_piece_length"):
             getattr(self, name).flags.writeable = False
+        columns = [self._kind.astype(float), self._anchor[:, 0].copy(), self._anchor[:, 1].copy()]
+        for column in columns:
+            column.flags.writeable = False
+        object.__setattr__(self, "_table", WaypointTable(starts, columns[0], columns[1], columns[2],
+                                                         self._anchor_heading, self._sharpness, piece_length_arr,
+                                                         0.0, self._length))
         # projection aids: the sharpest curvature of each piece and within 1 m of it (it bounds
         # the descent's steps), and samples of every piece, denser where it bends more
         sharpest = np.abs(np.array(sharpness)) * piece_length_arr
@@ -508,9 +521,7 @@ class WaypointPath(Path):
 
     @property
     def table(self) -> WaypointTable:
-        return WaypointTable(self.piece_start, self._kind.astype(float), self._anchor[:, 0].copy(),
-                             self._anchor[:, 1].copy(), self._anchor_heading, self._sharpness, self._piece_length,
-                             self.s_min, self.s_max)
+        return self._table
 
     def project(self, points: Any, s_hint: Any = None, *, window: float = 1.0) -> np.ndarray:
         q = np.asarray(points, dtype=float).reshape(-1, 2)
