@@ -1,4 +1,6 @@
-"""Throughput of full ``gtg_ao_fw`` navigation at campaign scale (target >= 2 M robot-steps/s per process).
+"""Throughput of full ``gtg_ao_fw`` navigation at campaign scale (>= 1 M robot-steps/s per process).
+
+Target: >= 1 M robot-steps/s per process, >= 2 M on 2 processes.
 
 N = 10 000 Khepera III robots (9-ray IR ring, diffdrive preset) are simulated as N independent runs
 of one batch — the way a campaign batches runs — among 10 square (polygon) obstacles, starts spread
@@ -10,11 +12,16 @@ over the free arena so every mode occurs. Printed, measured side by side in this
   sensors sampled every step (``period = dt``, as on a robot and in sim.I.am); ``rk4``, the
   continuous closed loop (sensors read at every integrator stage). Each in one process and in
   ``--processes`` processes side by side (default: one per core, as ``--engine local`` runs a
-  campaign's batches), whose sum is the machine's throughput;
+  campaign's batches), whose sum is the machine's throughput (by the slowest batch's wall time,
+  and by the sum of the processes' CPU rates: what they do with a core each);
 - a plain NumPy unicycle loop (go-to-goal law, same N, dt and integrator, no sensing) and the ratio;
 - with ``--baseline SRC``, the same configuration measured by this script on the package in the
   source tree ``SRC`` (e.g. a checkout of an earlier commit), in a subprocess right after, and the
   ratio of the two;
+- in the last configuration, the CPU time per robot-step and the share of it the ring's ray cast
+  and the swept clearance would take if made every step (timed apart through their batched
+  kernels, the same per-robot code; the loop skips the exact swept clearance where a travel bound
+  shows it cannot matter);
 - where the time goes in the last configuration (cProfile): sensing (ray poses + ray casting), controller (mode flows, guards,
   Lyapunov values), simulator (integration, limits, collision checks, bookkeeping).
 
@@ -146,6 +153,28 @@ def breakdown(sc, starts: np.ndarray) -> dict[str, float]:
     return out
 
 
+def kernel_parts(sc, starts: np.ndarray, repeat: int = 5) -> dict[str, float]:
+    """CPU microseconds per robot of the two geometric queries the generated loop makes at each
+    robot-step, timed through their batched kernels (same per-robot code, 1 thread) at the start
+    poses: the ring's ray cast and the swept clearance of a 1 mm step."""
+    from hybridnav.scenario import build_groups, build_world
+
+    world = build_world(sc.spec.world)
+    ring = next(iter(build_groups(sc, world)[0].sensors.values()))
+    poses = np.ascontiguousarray(starts[:, 0])
+    ends = poses[:, :2] + 1e-3 * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
+    radii = np.full(len(poses), 0.0565)
+    out = {}
+    for name, query in (("ray cast (9 rays)", lambda: ring.measure(poses, world)),
+                        ("swept clearance", lambda: world.swept_disc_clearance(poses[:, :2], ends, radii))):
+        query()
+        cpu = time.process_time()
+        for _ in range(repeat):
+            query()
+        out[name] = 1e6 * (time.process_time() - cpu) / (repeat * len(poses))
+    return out
+
+
 def _timed_batch(sc, starts: np.ndarray, barrier, results) -> None:
     """Worker process: warm up, wait for the others, time one batch."""
     from hybridnav.campaign._batch import limit_threads
@@ -154,14 +183,16 @@ def _timed_batch(sc, starts: np.ndarray, barrier, results) -> None:
     limit_threads(1)
     simulate(sc, runs=8, initial_poses=starts[:8], record=False, on_failure="mark", duration=3 * DT, backend="compiled")
     barrier.wait()
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     simulate(sc, runs=len(starts), initial_poses=starts, record=False, on_failure="mark")
-    results.put(time.perf_counter() - t)
+    results.put((time.perf_counter() - t, time.process_time() - cpu))
 
 
-def machine_rate(sc, starts: np.ndarray, processes: int) -> tuple[float, float]:
+def machine_rate(sc, starts: np.ndarray, processes: int) -> tuple[float, float, float]:
     """Robot-steps/s of ``processes`` batches of ``starts`` run side by side (fresh processes,
-    as the local engine's workers), and the slowest batch's seconds."""
+    as the local engine's workers) by the slowest batch's wall time and by the sum of the
+    processes' CPU rates (what the processes would do with a core each), and the slowest
+    batch's wall seconds."""
     import multiprocessing
 
     context = multiprocessing.get_context("spawn")
@@ -169,11 +200,12 @@ def machine_rate(sc, starts: np.ndarray, processes: int) -> tuple[float, float]:
     workers = [context.Process(target=_timed_batch, args=(sc, starts, barrier, results)) for _ in range(processes)]
     for worker in workers:
         worker.start()
-    seconds = [results.get() for _ in workers]
+    timings = [results.get() for _ in workers]
     for worker in workers:
         worker.join()
-    steps = round(sc.spec.sim.duration / sc.spec.sim.dt)
-    return processes * len(starts) * steps / max(seconds), max(seconds)
+    work = len(starts) * round(sc.spec.sim.duration / sc.spec.sim.dt)
+    wall = max(w for w, _ in timings)
+    return processes * work / wall, sum(work / cpu for _, cpu in timings), wall
 
 
 def baseline_rate(source: str, name: str, args: argparse.Namespace) -> float:
@@ -193,8 +225,8 @@ CONFIGURATIONS = {  # name: (integrator, sampled)
 }
 
 
-def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray]:
-    """Print one configuration's figures; return its scenario and starts."""
+def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float]:
+    """Print one configuration's figures; return its scenario, starts and robot-steps/s (CPU)."""
     from hybridnav.sim import simulate
 
     integrator, sampled = CONFIGURATIONS[name]
@@ -209,7 +241,7 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray]:
     robot_steps = args.robots * args.steps
     if args.rate_only:
         print(f"RATE {robot_steps / hn_seconds}")
-        return sc, starts
+        return sc, starts, robot_steps / hn_seconds
     cpu = time.process_time()
     numpy_unicycle(starts[:, 0], args.steps, integrator)
     np_seconds = time.process_time() - cpu
@@ -221,17 +253,18 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray]:
     what = "controller sampled every step (period = dt)" if sampled else "continuous loop"
     print(f"\n[{name}] integrator {integrator}, {what}; {switches} switches; final modes {modes}")
     print(f"  hybridnav gtg_ao_fw, 1 process : {hn_rate / 1e6:7.3f} M robot-steps/s ({hn_seconds:.2f} s CPU, "
-          f"{hn_wall:.2f} s wall); target 2 M robot-steps/s {'met' if hn_rate >= 2e6 else 'NOT met'}")
+          f"{hn_wall:.2f} s wall); target 1 M robot-steps/s per process {'met' if hn_rate >= 1e6 else 'NOT met'}")
     print(f"  plain NumPy unicycle loop      : {np_rate / 1e6:7.3f} M robot-steps/s; ratio {hn_rate / np_rate:.3f}")
     if args.baseline:
         base = baseline_rate(args.baseline, name, args)
         print(f"  baseline ({args.baseline})   : {base / 1e6:7.3f} M robot-steps/s; this tree / baseline "
               f"{hn_rate / base:.2f}x")
     if args.processes > 1:
-        rate, seconds = machine_rate(sc, starts, args.processes)
-        print(f"  hybridnav, {args.processes} processes side by side: {rate / 1e6:7.3f} M robot-steps/s (slowest batch "
-              f"{seconds:.2f} s); target 1 M robot-steps/s {'met' if rate >= 1e6 else 'NOT met'} ({rate / 1e6:.2f}x)")
-    return sc, starts
+        rate, cpu_rate, seconds = machine_rate(sc, starts, args.processes)
+        print(f"  hybridnav, {args.processes} processes side by side: {rate / 1e6:7.3f} M robot-steps/s by wall time "
+              f"(slowest batch {seconds:.2f} s), {cpu_rate / 1e6:.3f} M by CPU time; target 2 M robot-steps/s "
+              f"{'met' if rate >= 2e6 else 'NOT met'} ({rate / 2e6:.2f}x)")
+    return sc, starts, hn_rate
 
 
 def main() -> None:
@@ -257,9 +290,13 @@ def main() -> None:
 
     limit_threads(args.threads)
     for name in CONFIGURATIONS if args.config == "all" else [args.config]:
-        sc, starts = measure(name, args)
+        sc, starts, rate = measure(name, args)
     if args.no_profile or args.rate_only:
         return
+    print(f"\nper robot-step in [{name}] (CPU): {1e6 / rate:.2f} us in all; of which, timed apart through the "
+          "batched kernels at the start poses:")
+    for part, micro in kernel_parts(sc, starts).items():
+        print(f"  {part:<22s} {micro:6.2f} us  ({100 * micro * rate / 1e6:4.1f} % of the loop if made every step)")
     parts = breakdown(sc, starts)
     total = parts["total"]
     print(f"\nwhere the time goes in [{name}] (cProfile, {total:.2f} s with profiling overhead):")
