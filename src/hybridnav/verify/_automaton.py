@@ -68,16 +68,31 @@ class ChartHint:
     chart : Chart
         ``to_chart(z, p, xp)`` / ``from_chart(w, p, xp)`` over the output components ``(x, y,
         theta)`` and the flat parameter mapping ``p``.
-    field : callable
+    field : callable or None
         ``field(w, p, xp) -> dw/dt``: the push-forward of the definition's (unsaturated) flow,
-        written in the chart (checked numerically when the system is built).
+        written in the chart (checked numerically when the system is built); the chart is then
+        used in the unsaturated location only.
     bounding : bool
         Whether the hybrid bounding method may be used in this location.
+    command : callable or None
+        ``command(w, p, xp) -> (v, omega, zdot_0, ...)``: the law's output written in the chart
+        (instead of ``field``).
+    motion : callable or None
+        ``motion(w, u, p, xp) -> dw/dt`` for the law's output ``u`` with ``(v, omega)`` replaced
+        by the applied input: the robot's (and the controller states') motion in the chart. With
+        ``command`` the chart serves every saturation piece (and the wheel-speed limit): its
+        field is ``motion(w, limits(command(w)))``, checked like ``field``.
     """
 
     chart: Chart
-    field: Callable[[Comps, Mapping[str, Any], Any], Comps]
+    field: Callable[[Comps, Mapping[str, Any], Any], Comps] | None = None
     bounding: bool = True
+    command: Callable[[Comps, Mapping[str, Any], Any], Comps] | None = None
+    motion: Callable[[Comps, Comps, Mapping[str, Any], Any], Comps] | None = None
+
+    def __post_init__(self) -> None:
+        if (self.field is None) == (self.command is None or self.motion is None):
+            raise ValueError("ChartHint: give either field, or both command and motion")
 
 
 @dataclass(frozen=True)
@@ -88,7 +103,7 @@ class Hints:
     ----------
     chart : callable
         ``chart(mode, memory) -> ChartHint or None`` (``memory``: the location's discrete memory
-        values, a tuple, or ``None`` when the mode does not read it).
+        values, a tuple; ``None`` when the mode does not read it and it may take several values).
     exits : mapping of str to str
         Mode name -> reason of its invariant exit.
     selection : callable or None
@@ -269,21 +284,38 @@ class _Loop:
             if flow is None:
                 return (0.0,) * (layout.n - (1 if layout.timed else 0)) + ((1.0,) if layout.timed else ())
             out = self.command(flow, w, memory, p, xp)
-            v, omega = out[0], out[1]
+            v, omega = self.applied(out, saturation, p, xp)
             robot = self.parameters.robot(p)
-            for name, sign in saturation:
-                if sign:
-                    limit = getattr(robot, name)
-                    if name == "v_max":
-                        v = sign * limit
-                    else:
-                        omega = sign * limit
-            ns = _namespace(xp)
-            if self.model == "diffdrive":
-                v, omega = lower(wheel_limits, ns)(v, omega, robot)
-            pose = lower(unicycle_derivative, ns)(tuple(w[: layout.n_pose]), v, omega, robot)
+            pose = lower(unicycle_derivative, _namespace(xp))(tuple(w[: layout.n_pose]), v, omega, robot)
             zdot = tuple(out[2 + col] for col in layout.continuous)
             return tuple(pose) + zdot + ((1.0,) if layout.timed else ())
+
+        return rhs
+
+    def applied(self, out: Comps, saturation: tuple[tuple[str, int], ...], p: Mapping[str, Any],
+                xp: Any) -> tuple[Any, Any]:
+        """The input ``(v, omega)`` the robot applies for the law's output ``out`` in a saturation
+        piece (held at ``±u_max`` where saturated, then the wheel-speed limit)."""
+        v, omega = out[0], out[1]
+        robot = self.parameters.robot(p)
+        for name, sign in saturation:
+            if sign:
+                limit = getattr(robot, name)
+                if name == "v_max":
+                    v = sign * limit
+                else:
+                    omega = sign * limit
+        if self.model == "diffdrive":
+            v, omega = lower(wheel_limits, _namespace(xp))(v, omega, robot)
+        return v, omega
+
+    def chart_field(self, hint: ChartHint, saturation: tuple[tuple[str, int], ...]):
+        """The field of a location in a chart with ``command`` and ``motion`` (see
+        :class:`ChartHint`)."""
+
+        def rhs(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+            out = tuple(hint.command(w, p, xp))
+            return tuple(hint.motion(w, self.applied(out, saturation, p, xp) + out[2:], p, xp))
 
         return rhs
 
@@ -466,9 +498,13 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         raise Unsupported(f"robot model {model} (modelled: {', '.join(_MODELS)})")
     hints = hints or Hints()
     robot = model_params or ModelParams()
-    if math.isfinite(robot.accel_max) or math.isfinite(robot.alpha_max):
-        raise Unsupported("rate limits (accel_max, alpha_max): the applied input then depends on the "
-                          "previous one")
+    rates = [f"{name} = {getattr(robot, name):g}" for name in ("accel_max", "alpha_max")
+             if math.isfinite(getattr(robot, name))]
+    if rates:
+        raise Unsupported(f"rate limit {', '.join(rates)}: the simulator keeps each step's applied input within "
+                          "accel_max dt (alpha_max dt) of the previous step's, so the applied input is a state of "
+                          "its own (ramping at the limit while it lags the command, equal to it while the "
+                          "command's own rate is within the limit), which is not modelled")
     box_lo = np.asarray(box_lo, dtype=float)
     box_hi = np.asarray(box_hi, dtype=float)
     if region is None:
@@ -635,10 +671,15 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             parts = exit_parts + [loop.saturation_margin(md.flow, n, s, memory) for n, s in sat]
             invariant = _and_margins(parts) if parts else None
             output_field = loop.field(md.flow, sat, memory)
-            chart_hint = hints.chart(mode, memory) if not any(s for _, s in sat) else None
+            known = memory if memory is not None else (layout.default_memory if len(memories) == 1 else None)
+            chart_hint = hints.chart(mode, known) if md.flow is not None else None
+            if chart_hint is not None and chart_hint.command is None and any(s for _, s in sat):
+                chart_hint = None  # its field is the unsaturated flow's
             if chart_hint is not None:
-                _check_chart(chart_hint, output_field, parameters.nominal, region, mode, layout.n)
-                modes.append(Mode(name_of(mode, memory, sat), chart_hint.field, label=mode,
+                chart_field = chart_hint.field if chart_hint.command is None else loop.chart_field(chart_hint, sat)
+                _check_chart(chart_hint.chart, chart_field, output_field, parameters.nominal, region,
+                             name_of(mode, memory, sat), layout.n)
+                modes.append(Mode(name_of(mode, memory, sat), chart_field, label=mode,
                                   chart=chart_hint.chart, invariant=invariant, output_field=output_field,
                                   bounding=chart_hint.bounding))
             else:
@@ -667,7 +708,9 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                         transitions.append(Transition(source, name_of(mode, memory, other), leave,
                                                       "input_saturated" if other[k][1] else "input_unsaturated",
                                                       exit=True))
-    initial = name_of(start_mode, key(start_mode, tuple(memory0)), variants(start_mode)[0])
+    start_key = key(start_mode, tuple(memory0))
+    initial = name_of(start_mode, start_key, _initial_saturation(loop, mode_def(start_mode).flow, limits, start_key,
+                                                                 lo0, hi0, nominal))
     goal = AT_GOAL if definition.goal_error is not None and any(m == AT_GOAL for m, _ in seen) else None
     names = tuple(["x", "y", "theta"] + [definition.state_names[c] for c in layout.continuous]
                   + (["t"] if layout.timed else []))
@@ -686,6 +729,40 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         return np.concatenate(out, axis=1)
 
     return ClosedLoop(system, np.array(lo0), np.array(hi0), lift)
+
+
+def _initial_saturation(loop: _Loop, flow: Any, limits: tuple[str, ...], memory: tuple[float, ...] | None,
+                        lo: Sequence[float], hi: Sequence[float],
+                        nominal: Mapping[str, Any]) -> tuple[tuple[str, int], ...]:
+    """The saturation piece the initial set starts in: each limited input held at ``±u_max`` where
+    the law's command surely exceeds it over the box, else free.
+
+    The switches between pieces change one input at a time (a jump from the free piece needs the
+    target's invariant, which holds only where every other input is in its target state too), so
+    a box whose commands start beyond two limits must start in the piece of both.
+
+    Raises
+    ------
+    Unsupported
+        Two or more inputs whose saturation is undecided over the box.
+    """
+    if flow is None or not limits:
+        return ()
+    w = tuple(IVal.raw(np.asarray(float(a)), np.asarray(float(b))) for a, b in zip(lo, hi))
+    out = loop.command(flow, w, memory, nominal, ixp)
+    robot = loop.parameters.robot(nominal)
+    signs, undecided = [], []
+    for name in limits:
+        u = out[0] if name == "v_max" else out[1]
+        u = u if isinstance(u, IVal) else IVal.raw(np.asarray(float(u)), np.asarray(float(u)))
+        lo_u, hi_u, limit = float(np.min(u.lo)), float(np.max(u.hi)), float(getattr(robot, name))
+        signs.append(1 if lo_u > limit else -1 if hi_u < -limit else 0)
+        if signs[-1] == 0 and not (-limit <= lo_u and hi_u <= limit):
+            undecided.append(name)
+    if len(undecided) > 1:
+        raise Unsupported(f"the initial box straddles the limits {', '.join(undecided)} at once (its start piece "
+                          "is not decided input by input): split the box")
+    return tuple(zip(limits, signs))
 
 
 def _wheels_never_saturate(robot: ModelParams) -> bool:
@@ -795,9 +872,9 @@ def _check_margin(fn: Any, definition_margin: Any, nominal: Mapping[str, float],
         raise ValueError(f"margin hint of {reason!r}: it differs from the definition's margin")
 
 
-def _check_chart(hint: ChartHint, output_field: Any, nominal: Mapping[str, float],
+def _check_chart(chart: Chart, chart_field: Any, output_field: Any, nominal: Mapping[str, float],
                  region: tuple[np.ndarray, np.ndarray], mode: str, n_components: int = 3) -> None:
-    """The chart's field must be the push-forward of the definition's flow (checked at sampled
+    """A chart's field must be the push-forward of the definition's flow (checked at sampled
     states by central differences along the flow; components after the pose at random)."""
     from hybridnav.xp import numpy_namespace as nxp
 
@@ -809,13 +886,13 @@ def _check_chart(hint: ChartHint, output_field: Any, nominal: Mapping[str, float
     p = dict(nominal)
     f = _columns(output_field(tuple(z), p, nxp), n)
     h = 1e-6
-    ahead = np.array(hint.chart.to_chart(tuple(z + h * f), p, nxp), dtype=float)
-    behind = np.array(hint.chart.to_chart(tuple(z - h * f), p, nxp), dtype=float)
-    w = np.array(hint.chart.to_chart(tuple(z), p, nxp), dtype=float)
+    ahead = np.array(chart.to_chart(tuple(z + h * f), p, nxp), dtype=float)
+    behind = np.array(chart.to_chart(tuple(z - h * f), p, nxp), dtype=float)
+    w = np.array(chart.to_chart(tuple(z), p, nxp), dtype=float)
     step = ahead - behind
     step = np.where(np.abs(step) > math.pi, np.mod(step + math.pi, 2 * math.pi) - math.pi, step)  # angles
     expected = step / (2 * h)
-    got = _columns(hint.field(tuple(w), p, nxp), n)
+    got = _columns(chart_field(tuple(w), p, nxp), n)
     ok = np.isfinite(expected) & np.isfinite(got)
     scale = 1.0 + np.abs(expected)
     if not np.all(np.abs(got - expected)[ok] <= 1e-4 * scale[ok]):
