@@ -22,9 +22,8 @@ changes nothing. The interval namespace has no ``all`` (such iterations are not 
 
 ``take(table, index)`` reads a read-only 1-D parameter table (e.g. a transition table of a
 discrete-event supervisor) at an integral index, given as a float (or an array of them on
-NumPy); the caller keeps the index within the table. The verifier's interval namespace does not
-have it (its sound form would be the hull of the entries over the index interval): laws that read
-tables are not verified on intervals.
+NumPy); the caller keeps the index within the table. The verifier's interval namespace gives the
+hull of the entries over the index interval.
 
 - :data:`numpy_xp`: batched evaluation on arrays of shape ``(n,)`` (the reference);
 - :data:`scalar_xp`: plain Python floats through :mod:`math` (no compiled code);

@@ -301,11 +301,39 @@ class BoxHalfWidths(StrictModel):
         return v
 
 
+def _ordered_interval(value: tuple[float, float]) -> tuple[float, float]:
+    if value[0] > value[1]:
+        raise ValueError(f"interval [{value[0]}, {value[1]}] has lower end above upper end")
+    return value
+
+
+class LeaderSpeedBox(StrictModel):
+    """Bounds on a leader's applied speeds, for verifying its followers."""
+
+    v: tuple[Finite, Finite]
+    omega: tuple[Finite, Finite]
+
+    _v_ordered = field_validator("v", "omega")(_ordered_interval)
+
+
+class DisturbanceBound(StrictModel):
+    """Bounds of the additive disturbance on a robot's applied ``(v, omega)``."""
+
+    v: NonNegativeFloat = 0.0
+    omega: NonNegativeFloat = 0.0
+
+
 class VerifySpec(StrictModel):
     horizon: PositiveFloat = 5.0
     initial_box: dict[str, BoxHalfWidths] = {}
     parameters: dict[str, dict[str, tuple[Finite, Finite]]] = {}
     max_splits: int = Field(default=32, ge=1)
+    leader: dict[str, LeaderSpeedBox] = {}
+    """Per follower: its leader's speed box (default: from the leader's controller or limits)."""
+    noise: dict[str, dict[str, NonNegativeFloat]] = {}
+    """Per robot and sensor: the bound on each reading's noise (m)."""
+    disturbance: dict[str, DisturbanceBound] = {}
+    """Per robot: the bounds of the additive disturbance on its applied speeds."""
 
     @field_validator("parameters")
     @classmethod

@@ -146,6 +146,31 @@ class _IntervalNamespace:
         hi = a + TWO_PI * IVal.raw(k1, k1)
         return IVal.raw(np.minimum(lo.lo, hi.lo), np.maximum(lo.hi, hi.hi))
 
+    def floor(self, a: Any) -> Any:
+        """``floor`` end by end (exact; a Taylor series has no derivatives there)."""
+        if isinstance(a, Jet):
+            raise NotSmooth("floor of a Taylor series")
+        if not isinstance(a, IVal):
+            return float(np.floor(a)) if np.ndim(a) == 0 else np.floor(a)
+        return IVal.raw(np.floor(a.lo), np.floor(a.hi))
+
+    def take(self, table: np.ndarray, index: Any) -> Any:
+        """``table`` at an index (truncated to an integer, as on NumPy): a point index gives the
+        entry, an interval the hull of the entries over the integers it may truncate to."""
+        if isinstance(index, Jet):
+            raise NotSmooth("take at a Taylor series index")
+        table = np.asarray(table, dtype=float)
+        if not isinstance(index, IVal):
+            return table[np.asarray(index).astype(np.intp)]
+        first = np.clip(np.trunc(index.lo), 0, table.size - 1).astype(np.intp)
+        last = np.clip(np.trunc(index.hi), 0, table.size - 1).astype(np.intp)
+        if np.all(first == last):
+            return IVal.raw(table[first], table[last])
+        span = np.arange(table.size)
+        inside = (span >= np.asarray(first)[..., None]) & (span <= np.asarray(last)[..., None])
+        return IVal.raw(np.min(np.where(inside, table, np.inf), axis=-1),
+                        np.max(np.where(inside, table, -np.inf), axis=-1))
+
     pi = math.pi
     inf = math.inf
     name = "interval"

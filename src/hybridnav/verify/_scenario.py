@@ -31,7 +31,8 @@ __all__ = ["SUPPORTED", "scenario_verdict", "verify_scenario", "verify_scenario_
 _ORDER = 5
 
 #: Controller types ``hybridnav verify`` encloses.
-SUPPORTED = ("move_to_point", "move_to_pose", "follow_line", "follow_circle", "reactive_limit_cycle")
+SUPPORTED = ("move_to_point", "move_to_pose", "follow_line", "follow_circle", "reactive_limit_cycle",
+             "formation_follower")
 
 
 def _unsupported(reason: str, horizon: float) -> RobotVerdict:
@@ -72,6 +73,10 @@ def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon
     kind = getattr(config, "type", None)
     if kind not in SUPPORTED:
         return _unsupported(f"controller {kind}", horizon)
+    if kind == "formation_follower":  # a sampled closed loop, enclosed sample by sample
+        from hybridnav.verify._formation import verify_follower
+
+        return verify_follower(scenario, index, world, n_split=n_split, horizon=horizon)
     if getattr(config, "period", None) is not None:
         return _unsupported("a sampled controller (controller.period)", horizon)
     group = build_group(robot, config, world, scenario.robot_names)
