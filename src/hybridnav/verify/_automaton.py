@@ -52,6 +52,8 @@ Comps = tuple[Any, ...]
 _BIG = 1e300  # a selection margin: far above any guard margin, finite
 _MODELS = ("unicycle", "diffdrive")
 _SAT_TAGS = {1: "+", -1: "-"}
+#: The parameters of an additive disturbance on the applied ``(v, omega)`` (see definition_system).
+DISTURBANCES = ("disturbance_v", "disturbance_omega")
 
 
 class Unsupported(ValueError):
@@ -261,6 +263,8 @@ class _Loop:
             ns = _namespace(xp)
             if self.model == "diffdrive":
                 v, omega = lower(wheel_limits, ns)(v, omega, robot)
+            v = v + p[DISTURBANCES[0]] if DISTURBANCES[0] in p else v
+            omega = omega + p[DISTURBANCES[1]] if DISTURBANCES[1] in p else omega
             pose = lower(unicycle_derivative, ns)(tuple(w[: layout.n_pose]), v, omega, robot)
             zdot = tuple(out[2 + col] for col in layout.continuous)
             return tuple(pose) + zdot + ((1.0,) if layout.timed else ())
@@ -401,7 +405,8 @@ class ClosedLoop:
 def definition_system(definition: Definition, params: Any, box_lo: Sequence[float], box_hi: Sequence[float], *,
                       model: str = "unicycle", model_params: ModelParams | None = None,
                       hints: Hints | None = None,
-                      region: tuple[Sequence[float], Sequence[float]] | None = None) -> ClosedLoop:
+                      region: tuple[Sequence[float], Sequence[float]] | None = None,
+                      disturbance: tuple[float, float] = (0.0, 0.0)) -> ClosedLoop:
     """The closed loop of ``definition`` on a robot model as a :class:`VerifiableSystem`.
 
     Parameters
@@ -418,6 +423,11 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     region : (lo, hi), optional
         The workspace ``(x, y)`` over which reset images are read (default: the box widened by
         100 m).
+    disturbance : (float, float), optional
+        Bounds ``b_v, b_omega`` of an additive disturbance on the applied ``(v, omega)``: where
+        nonzero, the parameters ``disturbance_v``, ``disturbance_omega`` (nominal 0, to be given
+        the intervals ``[-b, b]``) are added to the inputs after the limits. The enclosure treats
+        them as unknown constants over the horizon.
 
     Returns
     -------
@@ -448,6 +458,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         model = "unicycle"  # the wheel law is the identity on every input the limits let through
     model_fields = list(limits) + (["wheel_radius", "track", "wheel_speed_max"] if model == "diffdrive" else [])
     parameters = _Parameters(params, robot, model_fields)
+    parameters.nominal.update({name: 0.0 for name, b in zip(DISTURBANCES, disturbance) if b > 0.0})
     layout = _layout(definition, params, region)
     loop = _Loop(definition, layout, parameters, model)
     nominal = {k: IVal.raw(np.asarray(v), np.asarray(v)) for k, v in parameters.nominal.items()}

@@ -66,7 +66,7 @@ def _region(scenario: Any, box: Box) -> tuple[Any, Any]:
 def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon: float) -> RobotVerdict:
     """The verdict of robots entry ``index`` (its first copy's start)."""
     from hybridnav.scenario._build import build_group
-    from hybridnav.verify._automaton import Unsupported, definition_system
+    from hybridnav.verify._automaton import DISTURBANCES, Unsupported, definition_system
 
     spec = scenario.spec
     robot, config = spec.robots[index], scenario.controllers[index]
@@ -84,13 +84,16 @@ def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon
     half = vspec.initial_box.get(robot.name) if vspec is not None else None
     widths = [half.x, half.y, half.theta] if half is not None else [0.0, 0.0, 0.0]
     pose_box = Box.around(robot.start, widths)
+    dist = vspec.disturbance.get(robot.name) if vspec is not None else None
+    bounds = (dist.v, dist.omega) if dist is not None else (0.0, 0.0)
     try:
         loop = definition_system(group.controller.definition, group.controller.params, pose_box.lo, pose_box.hi,
                                  model=robot.model, model_params=group.model.params, hints=_hints(group),
-                                 region=_region(scenario, pose_box))
+                                 region=_region(scenario, pose_box), disturbance=bounds)
     except Unsupported as exc:
         return _unsupported(str(exc), horizon)
     params = dict(vspec.parameters.get(robot.name, {})) if vspec is not None else {}
+    params.update({name: (-b, b) for name, b in zip(DISTURBANCES, bounds) if b > 0.0})
     unknown = sorted(set(params) - set(loop.system.parameters))
     if unknown:
         return _unsupported(f"uncertain parameters {unknown} (the definition's are "
