@@ -17,10 +17,12 @@ def test_formation_verdict_reports_the_supervisor(tmp_path):
     sup = doc["supervisors"]["follower"]
     assert sup["controllable"] is True and sup["nonblocking"] is True and sup["forbidden_reachable"] is False
     assert sup["states"] > 0 and sup["transitions"] > 0
-    # no robot of this scenario can be enclosed: safe is null with a reason naming what is missing
-    for entry in doc["robots"].values():
-        assert entry["safe"] is None and "not supported" in entry["reason"]
-    assert not (tmp_path / "envelope.csv").exists()
+    # the follower is enclosed behind its open-loop leader; the leader itself is not a verified type
+    follower, leader = doc["robots"]["follower"], doc["robots"]["leader"]
+    assert follower["safe"] is True and follower["min_clearance_lower_bound"] > 0
+    assert follower["formation"]["band_entered_at"] is not None
+    assert leader["safe"] is None and "not supported" in leader["reason"]
+    assert (tmp_path / "envelope.csv").exists()
 
 
 def test_fail_on_unsafe_exits_4_when_not_proven(tmp_path):

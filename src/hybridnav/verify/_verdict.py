@@ -152,14 +152,17 @@ def _finite(x: float | None) -> float | None:
 
 def verdict_to_dict(v: RobotVerdict) -> dict[str, Any]:
     """The docs/format.md#output-files robot entry: ``safe, min_clearance_lower_bound, reaches_goal,
-    modes_visited, reason`` (no NaN or infinity)."""
-    return {
+    modes_visited, reason`` (no NaN or infinity), and ``formation`` for a formation follower."""
+    out = {
         "safe": v.safe,
         "min_clearance_lower_bound": _finite(v.min_clearance_lower_bound),
         "reaches_goal": v.reaches_goal,
         "modes_visited": list(v.modes_visited),
         "reason": v.reason,
     }
+    if "formation" in v.details:
+        out["formation"] = dict(v.details["formation"])
+    return out
 
 
 def verdict_document(verdicts: Mapping[str, RobotVerdict], horizon: float, *,

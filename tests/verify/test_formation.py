@@ -1,0 +1,159 @@
+"""``formation_follower`` verified behind a leader with a speed box, against ``hybridnav.simulate``;
+bounded sensor noise and additive disturbances (``verify.noise``, ``verify.disturbance``).
+
+Error bound of the simulator: none beyond rounding. The follower's controller is sampled and
+held, the ``exact`` integrator moves both robots exactly under constant speeds over each step,
+so every simulated pose at a sample instant lies inside the enclosure of that instant (widened
+by 1e-9 m for the engine's own rounding), and every pose in between inside the period's box.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import hybridnav
+from hybridnav.cli import cli
+from hybridnav.data import scenario_path
+from hybridnav.scenario import scenario_from_dict
+from hybridnav.verify import verify_scenario
+from hybridnav.verify._interval import IVal
+from hybridnav.verify._namespace import interval_namespace as ixp
+
+ROUNDING = 1e-9
+
+
+def _pair(dt: float = 0.1, verify: dict | None = None, leader: dict | None = None, follower_start=(-1.0, -1.0, 0.0),
+          horizon: float = 2.0):
+    doc = {"version": 1, "name": "pair", "world": {"obstacles": []},
+           "robots": [{"name": "leader", "model": "diffdrive", "preset": "pioneer3dx", "start": [0.0, 0.0, 0.0],
+                       "controller": leader or {"type": "open_loop", "v": 0.4, "omega": 0.1}},
+                      {"name": "follower", "model": "diffdrive", "preset": "pioneer3dx", "start": list(follower_start),
+                       "controller": {"type": "formation_follower", "leader": "leader", "distance": 1.0,
+                                      "bearing": math.radians(135.0), "period": 0.1}}],
+           "sim": {"dt": dt, "duration": horizon, "integrator": "exact", "stop": "duration"},
+           "verify": {"horizon": horizon, **(verify or {})}}
+    return scenario_from_dict(doc)
+
+
+def _inside(trace, envelope, robot: str, period: float) -> None:
+    m = trace.robot_index(robot)
+    n = int(trace.n_recorded[0])
+    for k in range(n):
+        t = float(trace.t[k])
+        if t > envelope.t1[-1] + 1e-12:
+            break
+        pose = trace.pose[0, m, k, :3]
+        step = min(int(math.floor(t / period + 1e-9)), envelope.n_steps - 1)
+        lo, hi = envelope.lo[step], envelope.hi[step]
+        assert np.all(pose >= lo - ROUNDING) and np.all(pose <= hi + ROUNDING), (t, pose, lo, hi)
+        on_sample = abs(t / period - round(t / period)) < 1e-9
+        if on_sample and 0 < round(t / period) <= envelope.n_steps:
+            end_lo, end_hi = envelope.end_lo[round(t / period) - 1], envelope.end_hi[round(t / period) - 1]
+            assert np.all(pose >= end_lo - ROUNDING) and np.all(pose <= end_hi + ROUNDING), (t, pose)
+
+
+@pytest.mark.parametrize("dt, horizon", [(0.1, 2.0), pytest.param(0.05, 20.0, marks=pytest.mark.slow),
+                                         pytest.param(0.1, 20.0, marks=pytest.mark.slow)])
+def test_follower_enclosure_contains_the_simulated_follower(dt, horizon):
+    """Case I behind its circling leader; with dt = period / 2 the leader moves two steps per
+    sample and the perceived acceleration is the engine's finite difference over dt."""
+    scenario = _pair(dt, horizon=horizon)
+    verdict = verify_scenario(scenario)["follower"]
+    assert verdict.safe is True, verdict.reason
+    env = verdict.envelope
+    assert env.complete and env.n_steps == round(horizon / 0.1)
+    formation = verdict.details["formation"]
+    assert formation["band_entered_at"] is not None and formation["band_entered_at"] < 2.0
+    trace = hybridnav.simulate(scenario)
+    _inside(trace, env, "follower", 0.1)
+    # the proved clearance to the leader is a lower bound of the simulated one
+    lead = trace.pose[0, trace.robot_index("leader"), :, :2]
+    foll = trace.pose[0, trace.robot_index("follower"), :, :2]
+    simulated = np.min(np.hypot(*(lead - foll).T)) - 2 * 0.25
+    assert formation["leader_clearance_lower_bound"] <= simulated + 1e-9
+
+
+@pytest.mark.slow
+def test_bundled_formation_scenarios_have_a_verdict_or_the_reason():
+    for name in ("004-case-1", "004-case-2"):
+        v = hybridnav.verify(scenario_path(name))
+        assert v["follower"].safe is True, (name, v["follower"].reason)
+        assert v["follower"].to_dict()["formation"]["distance_error_bound"] < 0.01
+    convoy = hybridnav.verify(scenario_path("004-convoy-5"))
+    assert all(r.safe is None and "not modelled" in r.reason for n, r in convoy.items() if n != "leader")
+
+
+def test_sonar_noise_beyond_the_echo_tolerance_stops_the_proof():
+    """Noise the law cannot tell from the leader's echo: the leader's body (about 0.65 m from the
+    front sonars at the slot) may then count as an obstacle within detect_range."""
+    verdict = verify_scenario(_pair(verify={"noise": {"follower": {"pioneer_sonar6": 0.05}}}))["follower"]
+    assert verdict.safe is None and "sonar" in verdict.reason and "detect_range" in verdict.reason
+
+
+def test_initial_box_beyond_the_reaching_transient_gives_the_reason():
+    verdict = verify_scenario(_pair(verify={"initial_box": {"follower": {"x": 0.01, "y": 0.01}}}))["follower"]
+    assert verdict.safe is None and verdict.reason.startswith("at t = ")
+
+
+def test_disturbance_widens_a_continuous_loop_and_contains_disturbed_runs():
+    """follow_line with a constant disturbance on (v, omega): the enclosure holds runs of the
+    definition's flow (the verifier's own sampler) with constant disturbances at the corners."""
+    from scipy.integrate import solve_ivp
+
+    from hybridnav.scenario import build_world
+    from hybridnav.scenario._build import build_group
+    from hybridnav.verify._automaton import DISTURBANCES, definition_system
+    from hybridnav.xp import numpy_namespace
+
+    doc = {"version": 1, "name": "line", "robots": [
+        {"name": "r", "model": "unicycle", "start": [0.0, 0.0, 0.3],
+         "controller": {"type": "follow_line", "line": [0.0, 1.0, -1.0], "speed": 0.8}}],
+        "verify": {"horizon": 1.0, "disturbance": {"r": {"v": 0.05, "omega": 0.1}}}}
+    scenario = scenario_from_dict(doc)
+    verdict = verify_scenario(scenario)["r"]
+    env = verdict.envelope
+    assert env.complete
+    group = build_group(scenario.spec.robots[0], scenario.controllers[0], build_world(scenario.spec.world),
+                        scenario.robot_names)
+    loop = definition_system(group.controller.definition, group.controller.params, [0, 0, 0.3], [0, 0, 0.3],
+                             disturbance=(0.05, 0.1))
+    mode = loop.system.modes[0]
+    field = mode.output_field or mode.field
+    for dv in (-0.05, 0.05):
+        for dw in (-0.1, 0.1):
+            p = {**loop.system.parameters, DISTURBANCES[0]: dv, DISTURBANCES[1]: dw}
+            sol = solve_ivp(lambda t, w: np.array(field(tuple(w), p, numpy_namespace), float), (0, 1.0),
+                            [0.0, 0.0, 0.3], rtol=1e-10, atol=1e-12, dense_output=True)
+            end = sol.y[:, -1]
+            assert np.all(end >= env.end_lo[-1] - 1e-7) and np.all(end <= env.end_hi[-1] + 1e-7)
+    undisturbed = verify_scenario(scenario_from_dict({**doc, "verify": {"horizon": 1.0}}))["r"].envelope
+    assert np.all(env.end_hi[-1] - env.end_lo[-1] > undisturbed.end_hi[-1] - undisturbed.end_lo[-1])
+
+
+def test_bad_verify_bounds_name_the_field(tmp_path):
+    import yaml
+
+    doc = yaml.safe_load(scenario_path("004-case-1").read_text())
+    doc["verify"] = {"leader": {"follower": {"v": [0.5, 0.3], "omega": [0.0, 0.1]}}}
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    result = CliRunner().invoke(cli, ["verify", str(path), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    assert "verify.leader.follower.v" in result.output and "lower end above upper end" in result.output
+
+
+def test_interval_take_and_floor_hold_the_sampled_values():
+    rng = np.random.default_rng(5)
+    table = rng.normal(size=12)
+    for _ in range(50):
+        a, b = np.sort(rng.uniform(0, 11.99, 2))
+        got = ixp.take(table, IVal.raw(np.asarray(a), np.asarray(b)))
+        fl = ixp.floor(IVal.raw(np.asarray(a), np.asarray(b)))
+        for x in np.linspace(a, b, 17):
+            assert got.lo <= table[int(x)] <= got.hi
+            assert fl.lo <= math.floor(x) <= fl.hi
+    assert ixp.take(table, 3.0) == table[3]
