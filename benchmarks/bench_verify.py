@@ -18,7 +18,8 @@ immrax (not validated) 4.8–11.7 s for 1.26/1.25/1.11 (PERFORMANCE.md).
 Scenes per controller type (``--types``): each verified through its definition
 (``hybridnav.verify.verify_scenario``) over a 10 s horizon, against the hull at the horizon of
 ``hybridnav.simulate`` runs (RK4, dt = 0.002) from the box's corners, centre and uniform starts;
-CPU seconds of the verification (the machine is shared: CPU time, not wall time).
+CPU seconds of the verification (the machine is shared: CPU time, not wall time). Then the
+formation follower of seed 004 case I over 20 s (a sampled loop, enclosed sample by sample).
 
 Run: ``.venv/bin/python benchmarks/bench_verify.py [--samples 150] [--splits 1,8,32] [--types]``.
 """
@@ -101,6 +102,36 @@ def type_scenes(samples: int, horizon: float, n_split: int) -> None:
         print(f"{name:>14} {cpu:>8.2f}  {ratio:<20} safe={v.safe}" + (f" ({v.reason})" if v.reason else ""))
 
 
+def formation_scene(horizon: float) -> None:
+    """Seed 004 case I (``scenarios/004-case-1.yaml``) from its start: the follower's enclosure
+    behind the circling leader against the simulated follower (one start: the ratio is replaced
+    by the enclosure's widths and the simulated pose's place in it)."""
+    import hybridnav
+    from hybridnav.controllers.formation import formation_errors
+    from hybridnav.data import scenario_path
+    from hybridnav.scenario import load_scenario, scenario_from_dict
+    from hybridnav.verify import verify_scenario
+
+    doc = load_scenario(scenario_path("004-case-1")).spec.model_dump(mode="json", exclude_none=True)
+    doc["verify"] = {"horizon": horizon}
+    doc["sim"]["duration"] = horizon
+    sc = scenario_from_dict(doc)
+    t = time.process_time()
+    v = verify_scenario(sc)["follower"]
+    cpu = time.process_time() - t
+    env, formation = v.envelope, v.details["formation"]
+    trace = hybridnav.simulate(sc)
+    pose = trace.pose[0, trace.robot_index("follower"), -1, :3]
+    errors = formation_errors(trace, "follower")
+    inside = bool(np.all(pose >= env.end_lo[-1]) and np.all(pose <= env.end_hi[-1]))
+    print(f"\nformation_follower (004-case-1, {horizon} s, point start): cpu {cpu:.2f} s, safe={v.safe}, "
+          f"clearance bound {v.min_clearance_lower_bound:.3f} m; end widths "
+          + " / ".join(f"{w:.1e}" for w in env.end_hi[-1] - env.end_lo[-1])
+          + f", simulated pose inside: {inside}; sliding band from t = {formation['band_entered_at']} s; "
+          f"|d error| <= {formation['distance_error_bound']:.2e} (simulated {abs(errors['d_err'][-1]):.2e}), "
+          f"|psi error| <= {formation['bearing_error_bound']:.2e} (simulated {abs(errors['psi_err'][-1]):.2e})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=150, help="uniform Monte Carlo samples")
@@ -111,6 +142,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.types:
         type_scenes(args.samples, args.horizon, 8)
+        formation_scene(20.0)
         return
     system = reactive_limit_cycle_system(GOAL, OBSTACLES, robot_radius=0.2, d_detect=1.0,
                                          goal_radius=0.3)
