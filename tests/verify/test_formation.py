@@ -104,8 +104,7 @@ def test_disturbance_widens_a_continuous_loop_and_contains_disturbed_runs():
     definition's flow (the verifier's own sampler) with constant disturbances at the corners."""
     from scipy.integrate import solve_ivp
 
-    from hybridnav.scenario import build_world
-    from hybridnav.scenario._build import build_group
+    from hybridnav.scenario import build_group, build_world
     from hybridnav.verify._automaton import DISTURBANCES, definition_system
     from hybridnav.xp import numpy_namespace
 

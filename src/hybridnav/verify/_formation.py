@@ -652,8 +652,7 @@ def verify_follower(scenario: Any, index: int, world: Any, *, n_split: int, hori
     sliding band's entry time and the error bounds at the horizon (``verdict.json``:
     ``formation``); ``reaches_goal`` is ``None`` (a follower has no goal).
     """
-    from hybridnav.scenario import robot_copy_names
-    from hybridnav.scenario._build import build_group
+    from hybridnav.scenario import build_group, robot_copy_names
     from hybridnav.verify._verdict import RobotVerdict, world_clearance_lower_bound
 
     spec = scenario.spec
