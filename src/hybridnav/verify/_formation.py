@@ -52,7 +52,7 @@ from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._reach import Envelope
 from hybridnav.verify._system import Box, split_counts
 
-__all__ = ["FollowerBounds", "FollowerEnclosure", "LeaderBox", "enclose_follower", "leader_box"]
+__all__ = ["FollowerBounds", "FollowerEnclosure", "LeaderBox", "enclose_follower", "leader_box", "verify_follower"]
 
 N_STATE = 8  # x, y, theta, v_c2, omega_c2, leader x, y, theta
 _MAX_CONDITION = 1e6  # of a set's basis, beyond which it is re-orthogonalised
@@ -110,7 +110,7 @@ class FollowerEnclosure:
     final_errors : (float, float)
         Bounds on ``|d_d - d|`` and ``|psi_d - psi|`` (rad) at the last sample.
     lohner_steps, natural_steps : int
-        Samples enclosed by the mean-value (QR) form and by the natural interval image.
+        Samples enclosed by the mean-value form and by the natural interval image.
     """
 
     envelope: Envelope
@@ -364,8 +364,8 @@ def _unicycle(x: Any, y: Any, theta: Any, v: Any, w: Any, tau: float) -> tuple[A
 
 
 def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pose_box: Box, leader_start: Any,
-                     horizon: float, dt: float, bounds: FollowerBounds, *, n_split: int = 1,
-                     others: int = 0) -> tuple[FollowerEnclosure | None, str | None]:
+                     horizon: float, dt: float, bounds: FollowerBounds, *,
+                     n_split: int = 1) -> tuple[FollowerEnclosure | None, str | None]:
     """Enclose one follower behind its leader over ``horizon``.
 
     Parameters
