@@ -53,6 +53,8 @@ Comps = tuple[Any, ...]
 _BIG = 1e300  # a selection margin: far above any guard margin, finite
 _MODELS = ("unicycle", "diffdrive")
 _SAT_TAGS = {1: "+", -1: "-"}
+#: The parameters of an additive disturbance on the applied ``(v, omega)`` (see definition_system).
+DISTURBANCES = ("disturbance_v", "disturbance_omega")
 
 
 class Unsupported(ValueError):
@@ -281,9 +283,10 @@ class _Loop:
         layout = self.layout
 
         def rhs(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-            if flow is None:
+            if flow is None and not any(name in p for name in DISTURBANCES):
                 return (0.0,) * (layout.n - (1 if layout.timed else 0)) + ((1.0,) if layout.timed else ())
-            out = self.command(flow, w, memory, p, xp)
+            # a stopped robot (flow None) still moves by the disturbance
+            out = self.command(flow, w, memory, p, xp) if flow is not None else (0.0,) * (2 + self.definition.nz)
             v, omega = self.applied(out, saturation, p, xp)
             robot = self.parameters.robot(p)
             pose = lower(unicycle_derivative, _namespace(xp))(tuple(w[: layout.n_pose]), v, omega, robot)
@@ -295,7 +298,8 @@ class _Loop:
     def applied(self, out: Comps, saturation: tuple[tuple[str, int], ...], p: Mapping[str, Any],
                 xp: Any) -> tuple[Any, Any]:
         """The input ``(v, omega)`` the robot applies for the law's output ``out`` in a saturation
-        piece (held at ``±u_max`` where saturated, then the wheel-speed limit)."""
+        piece (held at ``±u_max`` where saturated, then the wheel-speed limit, plus the additive
+        disturbance where it is modelled)."""
         v, omega = out[0], out[1]
         robot = self.parameters.robot(p)
         for name, sign in saturation:
@@ -307,6 +311,8 @@ class _Loop:
                     omega = sign * limit
         if self.model == "diffdrive":
             v, omega = lower(wheel_limits, _namespace(xp))(v, omega, robot)
+        v = v + p[DISTURBANCES[0]] if DISTURBANCES[0] in p else v
+        omega = omega + p[DISTURBANCES[1]] if DISTURBANCES[1] in p else omega
         return v, omega
 
     def chart_field(self, hint: ChartHint, saturation: tuple[tuple[str, int], ...]):
@@ -464,7 +470,8 @@ class ClosedLoop:
 def definition_system(definition: Definition, params: Any, box_lo: Sequence[float], box_hi: Sequence[float], *,
                       model: str = "unicycle", model_params: ModelParams | None = None,
                       hints: Hints | None = None,
-                      region: tuple[Sequence[float], Sequence[float]] | None = None) -> ClosedLoop:
+                      region: tuple[Sequence[float], Sequence[float]] | None = None,
+                      disturbance: tuple[float, float] = (0.0, 0.0)) -> ClosedLoop:
     """The closed loop of ``definition`` on a robot model as a :class:`VerifiableSystem`.
 
     Parameters
@@ -481,6 +488,11 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     region : (lo, hi), optional
         The workspace ``(x, y)`` over which reset images are read (default: the box widened by
         100 m).
+    disturbance : (float, float), optional
+        Bounds ``b_v, b_omega`` of an additive disturbance on the applied ``(v, omega)``: where
+        nonzero, the parameters ``disturbance_v``, ``disturbance_omega`` (nominal 0, to be given
+        the intervals ``[-b, b]``) are added to the inputs after the limits. The enclosure treats
+        them as unknown constants over the horizon.
 
     Returns
     -------
@@ -518,6 +530,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     unknown = sorted(set(hints.bounds) - set(definition.state_names))
     if unknown:
         raise ValueError(f"hints.bounds: no controller state {unknown} (the states are {definition.state_names})")
+    parameters.nominal.update({name: 0.0 for name, b in zip(DISTURBANCES, disturbance) if b > 0.0})
+    disturbed = any(b > 0.0 for b in disturbance)
     layout = _layout(definition, params, region, tuple(hints.bounds))
     loop = _Loop(definition, layout, parameters, model)
     nominal = {k: IVal.raw(np.asarray(v), np.asarray(v)) for k, v in parameters.nominal.items()}
@@ -673,8 +687,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             output_field = loop.field(md.flow, sat, memory)
             known = memory if memory is not None else (layout.default_memory if len(memories) == 1 else None)
             chart_hint = hints.chart(mode, known) if md.flow is not None else None
-            if chart_hint is not None and chart_hint.command is None and any(s for _, s in sat):
-                chart_hint = None  # its field is the unsaturated flow's
+            if chart_hint is not None and chart_hint.command is None and (any(s for _, s in sat) or disturbed):
+                chart_hint = None  # its field is the unsaturated, undisturbed flow's
             if chart_hint is not None:
                 chart_field = chart_hint.field if chart_hint.command is None else loop.chart_field(chart_hint, sat)
                 _check_chart(chart_hint.chart, chart_field, output_field, parameters.nominal, region,

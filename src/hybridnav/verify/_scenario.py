@@ -32,7 +32,7 @@ _ORDER = 5
 
 #: Controller types ``hybridnav verify`` encloses.
 SUPPORTED = ("move_to_point", "move_to_pose", "follow_line", "follow_circle", "reactive_limit_cycle",
-             "tracking_limit_cycle")
+             "tracking_limit_cycle", "formation_follower")
 
 
 def _unsupported(reason: str, horizon: float) -> RobotVerdict:
@@ -74,13 +74,17 @@ def _region(scenario: Any, box: Box) -> tuple[Any, Any]:
 def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon: float) -> RobotVerdict:
     """The verdict of robots entry ``index`` (its first copy's start)."""
     from hybridnav.scenario import build_group
-    from hybridnav.verify._automaton import Unsupported, definition_system
+    from hybridnav.verify._automaton import DISTURBANCES, Unsupported, definition_system
 
     spec = scenario.spec
     robot, config = spec.robots[index], scenario.controllers[index]
     kind = getattr(config, "type", None)
     if kind not in SUPPORTED:
         return _unsupported(f"controller {kind}", horizon)
+    if kind == "formation_follower":  # a sampled closed loop, enclosed sample by sample
+        from hybridnav.verify._formation import verify_follower
+
+        return verify_follower(scenario, index, world, n_split=n_split, horizon=horizon)
     if getattr(config, "period", None) is not None:
         return _unsupported("a sampled controller (controller.period)", horizon)
     group = build_group(robot, config, world, scenario.robot_names)
@@ -88,13 +92,16 @@ def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon
     half = vspec.initial_box.get(robot.name) if vspec is not None else None
     widths = [half.x, half.y, half.theta] if half is not None else [0.0, 0.0, 0.0]
     pose_box = Box.around(robot.start, widths)
+    dist = vspec.disturbance.get(robot.name) if vspec is not None else None
+    bounds = (dist.v, dist.omega) if dist is not None else (0.0, 0.0)
     try:
         loop = definition_system(group.controller.definition, group.controller.params, pose_box.lo, pose_box.hi,
                                  model=robot.model, model_params=group.model.params, hints=_hints(group),
-                                 region=_region(scenario, pose_box))
+                                 region=_region(scenario, pose_box), disturbance=bounds)
     except Unsupported as exc:
         return _unsupported(str(exc), horizon)
     params = dict(vspec.parameters.get(robot.name, {})) if vspec is not None else {}
+    params.update({name: (-b, b) for name, b in zip(DISTURBANCES, bounds) if b > 0.0})
     unknown = sorted(set(params) - set(loop.system.parameters))
     if unknown:
         return _unsupported(f"uncertain parameters {unknown} (the definition's are "
