@@ -103,3 +103,20 @@ def test_refusals():
     sim.reset()
     with pytest.raises(ScenarioError, match="read.*the time"):
         sim.restart([0])
+
+
+def test_the_instant_a_run_starts_reads_the_sensors_once(monkeypatch):
+    """reset() and restart() take one reading per robot group for the initial modes and the
+    guards of that instant (not one for each)."""
+    from hybridnav.sensors._range_ring import RangeRing
+
+    calls = []
+    measure = RangeRing.measure
+    monkeypatch.setattr(RangeRing, "measure", lambda self, *a, **k: calls.append(1) or measure(self, *a, **k))
+    sim = Simulation(_sensing(), runs=2, record=False)
+    sim.reset(seed=1)
+    assert len(calls) == 1
+    sim.step(3)
+    calls.clear()
+    sim.restart([0], seeds=[4])
+    assert len(calls) == 1

@@ -53,8 +53,7 @@ class Context:
     memo : dict
         Values derived from this context that a controller computes once and reads from several
         flows, guards or resets (e.g. its perception). Empty in every new context
-        (``dataclasses.replace`` included); :meth:`subset` and :meth:`with_controller_state` carry
-        over the values that have a ``restrict(ctx, rows)`` method.
+        (:meth:`subset` and ``dataclasses.replace`` included).
     """
 
     t: float
@@ -74,13 +73,10 @@ class Context:
 
     def subset(self, mask: np.ndarray) -> Context:
         """The same context restricted to the robots where ``mask (n,)`` holds, or to the robots
-        ``mask (m,)`` of integer indices, in that order.
-
-        Memo values with a ``restrict(ctx, rows)`` method (row-wise values) are carried over,
-        restricted to those robots (``rows``: their indices); the others are dropped."""
+        ``mask (m,)`` of integer indices, in that order."""
         mask = np.asarray(mask)
         rows = np.flatnonzero(mask) if mask.dtype == bool else mask  # integer indexing: faster, per array
-        sub = replace(
+        return replace(
             self,
             x=self.x[rows],
             z=self.z[rows],
@@ -89,20 +85,6 @@ class Context:
             peers={k: v[rows] for k, v in self.peers.items()},
             index=None if self.index is None else self.index[rows],
         )
-        self._carry_memo(sub, rows)
-        return sub
-
-    def with_controller_state(self, z: np.ndarray) -> Context:
-        """The same robots with controller states ``z (n, nz)``; restrictable memo values are
-        carried over (``restrict(ctx, None)``: they must then drop what depends on ``z``)."""
-        new = replace(self, z=z)
-        self._carry_memo(new, None)
-        return new
-
-    def _carry_memo(self, new: Context, rows: np.ndarray | None) -> None:
-        for key, value in self.memo.items():
-            if hasattr(value, "restrict"):
-                new.memo[key] = value.restrict(new, rows)
 
 
 Flow = Callable[[Context], tuple[np.ndarray, np.ndarray | None]]
@@ -202,8 +184,7 @@ class Controller:
     """Base class of an architecture: a hybrid automaton plus its controller state.
 
     Subclasses set ``type`` and build ``self.automaton``; they may override
-    :meth:`initial_state`, :meth:`initial_mode`, :meth:`goal_error` and :meth:`prepare`, and
-    provide compiled equivalents of their automaton (:meth:`flow_all`, :meth:`first_transition`).
+    :meth:`initial_state`, :meth:`initial_mode` and :meth:`goal_error`.
     Controllers with a goal get the ``at_goal`` mode and a ``goal_reached`` transition from every
     mode automatically (see :meth:`with_goal`).
 
@@ -236,23 +217,6 @@ class Controller:
     @property
     def nz(self) -> int:
         return len(self.state_names)
-
-    def prepare(self, ctx: Context) -> None:
-        """Called by the simulator on each context of the whole group before flows and guards read
-        it: compute into ``ctx.memo`` what several modes share (subsets inherit restrictable
-        values). The default does nothing."""
-
-    def flow_all(self, ctx: Context, q: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """Optional compiled equivalent of evaluating each mode's flow on its robots: ``(u (n, 2),
-        zdot (n, nz))`` for robots in modes ``q (n,)``, or ``None`` (the default: the simulator
-        evaluates the modes' flows). An override must equal the automaton to rounding (test it)."""
-        return None
-
-    def first_transition(self, ctx: Context, q: np.ndarray) -> np.ndarray | None:
-        """Optional compiled equivalent of testing the transitions in order: for robots in modes
-        ``q (n,)`` the index of the first transition that leaves the robot's mode and whose guard
-        holds, -1 if none; or ``None`` (the default: the simulator evaluates the guards)."""
-        return None
 
     def initial_state(self, x0: np.ndarray, ctx: Context) -> np.ndarray:
         """Controller state ``(n, nz)`` at ``t = 0`` for robot states ``x0 (n, nx)``."""

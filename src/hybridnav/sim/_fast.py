@@ -81,7 +81,8 @@ def choose_target(engine: Any, backend: str) -> str | None:
 def run_closed_loop(engine: Any, target: str) -> Trace:
     """Simulate the engine's scenario through the generated loop; raise as the engine does."""
     group = engine.groups[0]
-    st = engine.states[0]
+    st = engine.params.groups[0]
+    x0 = engine.state.groups[0]
     ctrl = group.controller
     model = group.model
     definition = ctrl.definition
@@ -95,13 +96,13 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
     # t = 0: controller state and mode from the NumPy lowering (once, batched)
     from hybridnav.hybrid import Context
 
-    ctx0 = Context(t=0.0, x=st.x, z=st.z, index=st.member, world=world, dt=engine.dt)
-    z0 = ctrl.initial_state(st.x, ctx0)
+    ctx0 = Context(t=0.0, x=x0.x, z=x0.z, index=st.member, world=world, dt=engine.dt)
+    z0 = ctrl.initial_state(x0.x, ctx0)
     q0 = ctrl.initial_mode(ctx0).astype(np.int64)
-    X = np.ascontiguousarray(st.x, dtype=float)
+    X = np.ascontiguousarray(x0.x, dtype=float)
     Z = np.ascontiguousarray(z0, dtype=float).reshape(n, nz)
     Q = q0.copy()
-    UP = np.ascontiguousarray(st.u_prev, dtype=float)
+    UP = np.ascontiguousarray(x0.u_prev, dtype=float)
     H = np.zeros((n, 2 + nz))
     STEP = np.full(n, -1, np.int64)
     STATUS = np.zeros(n, np.int64)

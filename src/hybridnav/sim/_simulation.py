@@ -20,7 +20,6 @@ from typing import Any
 import numpy as np
 
 from hybridnav.errors import ScenarioError
-from hybridnav.hybrid import Transition
 from hybridnav.laws import TIME
 from hybridnav.sim._trace import Trace
 
@@ -145,9 +144,9 @@ class Simulation:
         seeds = [default] * runs.size if seeds is None else [int(s) for s in np.asarray(seeds).reshape(-1)]
         if len(seeds) != runs.size:
             raise ScenarioError(f"seeds must give one seed per run ({runs.size}), got {len(seeds)}")
-        for st in engine.states:
-            if _reads_clock(st.controller):
-                raise ScenarioError(f"runs of controller {st.controller.type!r} cannot be restarted: its laws read "
+        for gp in engine.params.groups:
+            if _reads_clock(gp.controller):
+                raise ScenarioError(f"runs of controller {gp.controller.type!r} cannot be restarted: its laws read "
                                     "the time, and a restarted run's time differs from the batch's clock")
         order = np.argsort(runs)
         engine.restart(runs[order], [np.random.default_rng(np.random.SeedSequence(seeds[j], spawn_key=(0,)))
@@ -192,57 +191,45 @@ class Simulation:
     def _command_modes(self, engine: Any, modes: np.ndarray) -> None:
         if modes.shape != (self.runs, engine.M):
             raise ScenarioError(f"modes must have shape (runs, robots) = {(self.runs, engine.M)}, got {modes.shape}")
-        for st in engine.states:
-            want = modes[st.run_of, st.offset + st.member].astype(np.int64)
-            if (want < 0).any() or (want >= len(st.mode_names)).any():
-                raise ScenarioError(f"mode indices of robots {st.group.names} must be in 0..{len(st.mode_names) - 1}")
-            active = ~engine.done[st.run_of]
-            for target in np.unique(want):
-                rows = np.flatnonzero(active & (want == target) & (st.q != target))
-                if rows.size == 0:
-                    continue
-                sources = st.q.copy()
-                st.q = st.q.copy()
-                st.q[rows] = target
-                ctx = engine._context(st, engine.t, st.x, st.z, engine._snap,
-                                      engine._discs(st, engine._snap) if st.controller.sensors else None)
-                tr = Transition(("*",), st.mode_names[target], lambda c: np.zeros(c.n, bool), "commanded")
-                engine._after_switch(st, engine.t, ctx, sources, [(rows, tr, [])])
-                st.cached_ctx = None
+        for gp in engine.params.groups:
+            want = modes[:, gp.offset:gp.offset + gp.group.count]
+            if (want < 0).any() or (want >= len(gp.mode_names)).any():
+                raise ScenarioError(f"mode indices of robots {gp.group.names} must be in 0..{len(gp.mode_names) - 1}")
+        engine.command_modes(modes)
 
     @property
     def state(self) -> SimulationState:
         """The current state (see :class:`SimulationState`)."""
         engine = self._require()
+        params, now = engine.params, engine.state
         runs, M = self.runs, engine.M
         pose = np.zeros((runs, M, 3))
         speed = np.zeros((runs, M, 2))
         mode = np.zeros((runs, M), np.int64)
-        for st in engine.states:
-            c = st.group.count
-            sl = slice(st.offset, st.offset + c)
-            u = st.last_u if st.last_u is not None else st.u_prev
-            pose[:, sl] = st.x[:, :3].reshape(runs, c, 3)
-            speed[:, sl] = st.model.speeds(st.x, u).reshape(runs, c, 2)
-            mode[:, sl] = st.q.reshape(runs, c)
-        mode_names = tuple(st.mode_names for st in engine.states for _ in range(st.group.count))
-        done = engine.done | (engine.k - engine.k0 >= engine.n_steps)
-        last_step = np.where(engine.done, np.rint(engine.t_end / engine.dt), engine.k).astype(np.int64)
-        elapsed = np.round((last_step - engine.k0) * engine.dt, 12)
-        return SimulationState(engine.t, engine.k, pose, speed, mode, mode_names, done, engine.robot_names, elapsed)
+        for gp, gs in zip(params.groups, now.groups):
+            c = gp.group.count
+            sl = slice(gp.offset, gp.offset + c)
+            pose[:, sl] = gs.x[:, :3].reshape(runs, c, 3)
+            speed[:, sl] = gp.model.speeds(gs.x, gs.u_prev).reshape(runs, c, 2)
+            mode[:, sl] = gs.q.reshape(runs, c)
+        mode_names = tuple(gp.mode_names for gp in params.groups for _ in range(gp.group.count))
+        done = now.done | (now.k - now.k0 >= engine.n_steps)
+        last_step = np.where(now.done, np.rint(engine.outcome.t_end / engine.dt), now.k).astype(np.int64)
+        elapsed = np.round((last_step - now.k0) * engine.dt, 12)
+        return SimulationState(now.t, now.k, pose, speed, mode, mode_names, done, engine.robot_names, elapsed)
 
     def trace(self) -> Trace:
         """The trace of the runs: ends the runs still going at the current time (further
         :meth:`step` calls need :meth:`reset`)."""
         engine = self._require()
-        if not engine.keep_history:
+        if not engine.recorder.keep_history:
             raise RuntimeError("runs were restarted (restart()): a batch of restarted runs has no trace; call reset()")
         if self._trace is None:
             self._trace = engine.finish()
         return self._trace
 
     def __repr__(self) -> str:
-        t = "not started" if self._engine is None else f"t={self._engine.t:g}"
+        t = "not started" if self._engine is None else f"t={self._engine.state.t:g}"
         return f"Simulation({self.scenario.name!r}, runs={self.runs}, {t})"
 
 
