@@ -8,7 +8,6 @@ Each takes the :class:`~hybridnav.sim._step.Outputs` of :func:`~hybridnav.sim._s
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -177,6 +176,7 @@ class Outcome:
         self.failure: list[dict[str, Any] | None] = [None] * params.runs
         self.pending: dict[str, Any] | None = None
         self.halt = params.halt_on_failure
+        self.stop_at_goal = params.sim.stop == "goal_reached" and bool(params.has_goal.any())
 
     def restart(self, runs: np.ndarray) -> None:
         self.t_end[runs] = np.nan
@@ -203,21 +203,21 @@ class Outcome:
             collided |= (~np.isnan(m.t_collision)).reshape(runs, c).any(axis=1)
         going = ~state.done if among is None else among & ~state.done
         by_collision = going & collided if sim.on_collision == "stop" else np.zeros(runs, bool)
-        stop_goal = sim.stop == "goal_reached" and params.has_goal.any()
-        by_goal = going & ~by_collision & stop_goal & reached[:, params.has_goal].all(axis=1)
+        by_goal = going & ~by_collision & self.stop_at_goal & reached[:, params.has_goal].all(axis=1)
         by_time = going & ~by_collision & ~by_goal & last
-        done = state.done.copy()
+        ending = by_collision | by_goal | by_time
+        if not ending.any():
+            return state
         for mask, reason in ((by_collision, "collision"), (by_goal, "goal_reached"), (by_time, "duration")):
             for run in np.flatnonzero(mask).tolist():
-                done[run] = True
                 self.stop_reason[run], self.t_end[run] = reason, state.t
-        return replace(state, done=done) if (done != state.done).any() else state
+        return state._replace(done=state.done | ending)
 
     def end_all(self, state: State) -> State:
         """End the runs still going now (``duration``)."""
         for run in np.flatnonzero(~state.done).tolist():
             self.stop_reason[run], self.t_end[run] = "duration", state.t
-        return replace(state, done=np.ones_like(state.done))
+        return state._replace(done=np.ones_like(state.done))
 
     def raise_pending(self, trace: Trace) -> None:
         """Raise the pending failure (with the partial trace as ``.trace``), if any."""

@@ -12,6 +12,7 @@ generator per run, sensor-noise blocks) are the only mutable parts, as in any se
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, replace
 from typing import Any, NamedTuple
 
@@ -107,6 +108,11 @@ class Params:
     def M(self) -> int:
         return len(self.robot_names)
 
+    @functools.cached_property
+    def sensing(self) -> bool:
+        """Whether any controller reads range sensors."""
+        return any(gp.controller.sensors for gp in self.groups)
+
 
 def make_params(sim: Any, world: Any, groups: list[Any], *, runs: int, duration: float, halt_on_failure: bool,
                 grid_from: int) -> Params:
@@ -167,6 +173,7 @@ class Streams:
         self._rngs: list[np.random.Generator] | None = None
         self.noise = tuple({name: _Noise(self, params.runs, (gp.group.count, len(gp.group.sensors[name].rays)))
                             for name in gp.noisy} for gp in params.groups)
+        self.noisy = any(self.noise)
 
     @property
     def rngs(self) -> list[np.random.Generator]:
@@ -177,6 +184,8 @@ class Streams:
     def draw(self, params: Params, runs: np.ndarray, rows: list[np.ndarray] | None, state: State) -> tuple[dict[str, np.ndarray], ...]:
         """This instant's sensor noise of every group: fresh draws for the runs ``runs`` (the
         robots ``rows[g]`` of group ``g``; all robots when ``rows`` is None), the others kept."""
+        if not self.noisy:
+            return tuple({} for _ in self.noise)
         out = []
         for g, (gs, noises) in enumerate(zip(state.groups, self.noise)):
             drawn = {}
@@ -231,8 +240,7 @@ class GroupState(NamedTuple):
     readings: Context | None
 
 
-@dataclass(frozen=True)
-class State:
+class State(NamedTuple):
     """The whole simulation at one instant.
 
     Attributes
@@ -274,8 +282,7 @@ def _snapshot(params: Params, groups: tuple[GroupState, ...] | list[GroupState])
 
 
 def _grid(params: Params, snap: np.ndarray) -> DiscGrid | None:
-    sensing = any(gp.controller.sensors for gp in params.groups)
-    return DiscGrid(snap[..., :2], params.radii) if sensing and params.M >= params.grid_from else None
+    return DiscGrid(snap[..., :2], params.radii) if params.M >= params.grid_from and params.sensing else None
 
 
 def initial_state(params: Params, start_poses: list[np.ndarray]) -> State:
@@ -619,10 +626,10 @@ def _settle(params: Params, state: State, contexts: list[Context], ender: _Ender
         if halted:
             groups[g] = gs
             settled.append(Settled(active, started[g], rounds, None))
-            return replace(state, groups=tuple(groups), done=ender.done), settled, True
+            return state._replace(groups=tuple(groups), done=ender.done), settled, True
         groups[g] = gs._replace(readings=ctx)
         settled.append(Settled(active, started[g], rounds, _lyapunov(gp, ctx, gs.q)))
-    return replace(state, groups=tuple(groups), done=ender.done), settled, False
+    return state._replace(groups=tuple(groups), done=ender.done), settled, False
 
 
 def _collisions(params: Params, state: State, x_before: list[np.ndarray] | None):
@@ -671,7 +678,7 @@ def begin(params: Params, state: State, streams: Streams, runs: np.ndarray, rows
     if prev is not None:  # no leader acceleration at a run's start
         prev = prev.copy()
         prev[runs] = snap[runs]
-    state = replace(state, groups=groups, snap=snap, prev_snap=prev, grid=_grid(params, snap))
+    state = state._replace(groups=groups, snap=snap, prev_snap=prev, grid=_grid(params, snap))
     contexts, started, out = _contexts(params, state, groups), [], []
     for g, (gp, gs, ctx) in enumerate(zip(params.groups, groups, contexts)):
         mine = np.arange(gp.n) if rows is None else rows[g]
@@ -684,7 +691,7 @@ def begin(params: Params, state: State, streams: Streams, runs: np.ndarray, rows
         gz[mine], gq[mine] = z, q0
         out.append(gs._replace(z=gz, q=gq))
         contexts[g] = replace(ctx, z=gz)  # the readings are taken once for both
-    state = replace(state, groups=tuple(out))
+    state = state._replace(groups=tuple(out))
     held = np.ones(params.runs, bool)  # the other runs are held while these start
     held[runs] = False
     ender = _Ender(params, held)
@@ -692,7 +699,7 @@ def begin(params: Params, state: State, streams: Streams, runs: np.ndarray, rows
     state, settled, halted = _settle(params, state, contexts, ender, started)
     clearance = [] if halted else _collisions(params, state, None)
     going = ~ender.done
-    state = replace(state, done=np.where(held, started_done, ender.done))
+    state = state._replace(done=np.where(held, started_done, ender.done))
     return state, Outputs(state.t, [], [], settled, clearance, ender.ended, going, halted)
 
 
@@ -711,7 +718,7 @@ def restarted(params: Params, state: State, runs: np.ndarray, start_poses: list[
         rows_of.append(rows)
     k0 = state.k0.copy()
     k0[runs] = state.k
-    return replace(state, groups=tuple(groups), k0=k0), rows_of
+    return state._replace(groups=tuple(groups), k0=k0), rows_of
 
 
 def step(params: Params, state: State, streams: Streams, inputs: np.ndarray | None = None) -> tuple[State, Outputs]:
@@ -727,26 +734,29 @@ def step(params: Params, state: State, streams: Streams, inputs: np.ndarray | No
     t = round((k + 1) * dt, 12)  # no 11.950000000000001 in the outputs
     ender = _Ender(params, state.done)
     groups, x_before, u_applied = [], [], []
-    for gp, gs, (x1, z1, u0, held) in zip(params.groups, state.groups, new):
-        active = ~state.done[gp.run_of]
-        x = np.where(active[:, None], x1, gs.x)
-        z = np.where(active[:, None], z1, gs.z)
+    held_runs = state.done.any()
+    for gp, gs, (x, z, u0, held) in zip(params.groups, state.groups, new):
+        u_prev = u0
+        if held_runs:
+            active = ~state.done[gp.run_of]
+            x, z = np.where(active[:, None], x, gs.x), np.where(active[:, None], z, gs.z)
+            u_prev = np.where(active[:, None], u0, gs.u_prev)
         bad = ~(np.isfinite(x).all(axis=1) & np.isfinite(z).all(axis=1)) & ~ender.done[gp.run_of]
         if bad.any():
             for i in np.flatnonzero(bad).tolist():
                 ender.fail(gp, i, gs.q, t, "non_finite", "the state became non-finite (NaN or infinity)")
             x[bad], z[bad] = np.nan_to_num(x[bad]), np.nan_to_num(z[bad])  # later arithmetic stays quiet
-        groups.append(gs._replace(x=x, z=z, u_prev=np.where(active[:, None], u0, gs.u_prev), held=held,
-                                  readings=None))
+        groups.append(gs._replace(x=x, z=z, u_prev=u_prev, held=held, readings=None))
         x_before.append(gs.x)
         u_applied.append(u0)
-    state = replace(state, t=t, k=k + 1, groups=tuple(groups), done=ender.done)
     if ender.ended and params.halt_on_failure:
+        state = state._replace(t=t, k=k + 1, groups=tuple(groups), done=ender.done)
         return state, Outputs(t, x_before, u_applied, [], [], ender.ended, ~ender.done, True)
     snap = _snapshot(params, groups)
-    noise = streams.draw(params, np.arange(params.runs), None, state)
-    groups = tuple(gs._replace(noise=nz) for gs, nz in zip(groups, noise))
-    state = replace(state, groups=groups, snap=snap, prev_snap=state.snap, grid=_grid(params, snap))
+    if streams.noisy:
+        noise = streams.draw(params, np.arange(params.runs), None, state)
+        groups = [gs._replace(noise=nz) for gs, nz in zip(groups, noise)]
+    state = State(t, k + 1, state.k0, ender.done, tuple(groups), snap, state.snap, _grid(params, snap))
     state, settled, halted = _settle(params, state, _contexts(params, state, groups), ender, [None] * len(groups))
     clearance = [] if halted else _collisions(params, state, x_before)
     return state, Outputs(t, x_before, u_applied, settled, clearance, ender.ended, ~ender.done, halted)
@@ -776,5 +786,5 @@ def command_modes(params: Params, state: State, modes: np.ndarray) -> tuple[Stat
             ender.zeno(gp, offenders, q, state.t)
             groups[g] = gs._replace(q=q, switch_times=times, readings=None)
         settled.append(Settled(active, None, rounds, None))
-    return replace(state, groups=tuple(groups), done=ender.done), Outputs(state.t, [], [], settled, [], ender.ended,
+    return state._replace(groups=tuple(groups), done=ender.done), Outputs(state.t, [], [], settled, [], ender.ended,
                                                                      ~ender.done, False)
