@@ -181,13 +181,11 @@ class Streams:
             self._rngs = [np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(i,))) for i in self.run_ids]
         return self._rngs
 
-    def draw(self, params: Params, runs: np.ndarray, rows: list[np.ndarray] | None, state: State) -> tuple[dict[str, np.ndarray], ...]:
+    def draw(self, groups: tuple[GroupState, ...], runs: np.ndarray, rows: list[np.ndarray] | None) -> tuple[dict[str, np.ndarray], ...]:
         """This instant's sensor noise of every group: fresh draws for the runs ``runs`` (the
         robots ``rows[g]`` of group ``g``; all robots when ``rows`` is None), the others kept."""
-        if not self.noisy:
-            return tuple({} for _ in self.noise)
         out = []
-        for g, (gs, noises) in enumerate(zip(state.groups, self.noise)):
+        for g, (gs, noises) in enumerate(zip(groups, self.noise)):
             drawn = {}
             for name, noise in noises.items():
                 if rows is None:
@@ -671,7 +669,7 @@ def begin(params: Params, state: State, streams: Streams, runs: np.ndarray, rows
     """The instant the runs ``runs`` start (all runs, ``rows`` None, at ``t = 0``; else the
     robots ``rows[g]`` of group ``g``, whose state :func:`restarted` set): this instant's noise,
     controller states, initial modes and Lyapunov values, guards, clearance."""
-    noise = streams.draw(params, runs, rows, state)
+    noise = streams.draw(state.groups, runs, rows)
     groups = tuple(gs._replace(noise=nz, readings=None) for gs, nz in zip(state.groups, noise))
     snap = _snapshot(params, groups)
     prev = state.prev_snap
@@ -754,7 +752,7 @@ def step(params: Params, state: State, streams: Streams, inputs: np.ndarray | No
         return state, Outputs(t, x_before, u_applied, [], [], ender.ended, ~ender.done, True)
     snap = _snapshot(params, groups)
     if streams.noisy:
-        noise = streams.draw(params, np.arange(params.runs), None, state)
+        noise = streams.draw(groups, np.arange(params.runs), None)
         groups = [gs._replace(noise=nz) for gs, nz in zip(groups, noise)]
     state = State(t, k + 1, state.k0, ender.done, tuple(groups), snap, state.snap, _grid(params, snap))
     state, settled, halted = _settle(params, state, _contexts(params, state, groups), ender, [None] * len(groups))
