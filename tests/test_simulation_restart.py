@@ -108,7 +108,7 @@ def test_refusals():
 def test_the_instant_a_run_starts_reads_the_sensors_once(monkeypatch):
     """reset() and restart() take one reading per robot group for the initial modes and the
     guards of that instant (not one for each)."""
-    from hybridnav.sensors._range_ring import RangeRing
+    from hybridnav.sensors import RangeRing
 
     calls = []
     measure = RangeRing.measure

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.errors import ScenarioError
+from hybridnav.errors import ScenarioError, ZenoError
 from hybridnav.sim import _step
 from hybridnav.sim._args import coerce_simulate_args
 from hybridnav.sim._observers import Metrics, Outcome, Recorder, assemble_trace
@@ -223,11 +223,15 @@ class _Engine:
                 self.progress(k / n_steps)
 
     def command_modes(self, modes: np.ndarray) -> None:
-        """Switch the robots of the going runs to the modes ``modes (runs, M)`` now."""
+        """Switch the robots of the going runs to the modes ``modes (runs, M)`` now (a Zeno
+        failure raises at once with ``on_failure="raise"``)."""
         before = self.state
         state, out = _step.command_modes(self.params, before, modes)
         self._observe(before, state, out)
         self.state = state
+        if out.ended and self.on_failure == "raise":
+            info = out.ended[0][3]
+            raise ZenoError(info["message"], t=info["t"], robot=info["robot"], mode=info["mode"])
 
     def finish(self) -> Trace:
         """End the runs still going (at the current time) and return the trace; raise the

@@ -6,8 +6,10 @@ and the step's :class:`Outputs` (inputs applied, switches, Lyapunov values, clea
 ended), which the observers of :mod:`hybridnav.sim._observers` turn into metrics, events, samples
 and the failure policy. :func:`begin` is the same for the instant a run starts.
 
-The arrays of a state are never changed in place once returned; the random streams (one
-generator per run, sensor-noise blocks) are the only mutable parts, as in any seeded simulator.
+The arrays of a state are never changed in place once returned, but for the Zeno window (the
+latest switch times, shifted in place at each switch: copying it every step would cost more than
+the step); the random streams (one generator per run, sensor-noise blocks) are mutable too, as in
+any seeded simulator.
 """
 
 from __future__ import annotations
@@ -223,7 +225,8 @@ class GroupState(NamedTuple):
     noise : dict of str to ndarray of shape (n, K)
         This instant's sensor noise (the guards and the next step's flow read the same).
     switch_times : ndarray of shape (n, zeno_switches)
-        Latest switch times, newest first (the Zeno window).
+        Latest switch times, newest first (the Zeno window; shifted in place at each switch,
+        so that a step does not copy it).
     readings : Context or None
         The context at this instant, reused by the next step's first stage.
     """
@@ -570,7 +573,7 @@ def _jumps(params: Params, gp: GroupParams, gs: GroupState, ctx: Context, active
     ctrl, sim, t = gp.controller, params.sim, ctx.t
     leaves = ctrl.automaton.leaves
     jumps_now = np.zeros(gp.n, np.int64)
-    q, switch_times = gs.q, gs.switch_times
+    q = gs.q
     rounds: list[Switches] = []
     for _ in range(sim.max_jumps_per_instant + 1):
         rows = np.flatnonzero(active)
@@ -599,19 +602,17 @@ def _jumps(params: Params, gp: GroupParams, gs: GroupState, ctx: Context, active
             fired[idx] = True
         if not jumped:
             break
-        if switch_times is gs.switch_times:
-            switch_times = switch_times.copy()
         sources, q = q, new_q
         ctx = replace(ctx, z=z)
         jumps_now += fired
-        sw, offenders = _switched(params, gp, switch_times, t, ctx, q, sources, jumped)
+        sw, offenders = _switched(params, gp, gs.switch_times, t, ctx, q, sources, jumped)
         rounds.append(sw)
         offenders += [(int(i), f"more than {sim.max_jumps_per_instant} mode switches at one instant (Zeno)")
                       for i in np.flatnonzero(jumps_now > sim.max_jumps_per_instant)]
         if ender.zeno(gp, offenders, q, t):
-            return gs._replace(q=q, z=ctx.z, switch_times=switch_times), ctx, rounds, True
+            return gs._replace(q=q, z=ctx.z), ctx, rounds, True
         active = active & fired & ~ender.done[gp.run_of]  # only robots that jumped can jump again now
-    return gs._replace(q=q, z=ctx.z, switch_times=switch_times), ctx, rounds, False
+    return gs._replace(q=q, z=ctx.z), ctx, rounds, False
 
 
 def _settle(params: Params, state: State, contexts: list[Context], ender: _Ender,
@@ -708,11 +709,11 @@ def restarted(params: Params, state: State, runs: np.ndarray, start_poses: list[
     groups, rows_of = [], []
     for gp, gs, poses in zip(params.groups, state.groups, start_poses):
         rows = np.flatnonzero(np.isin(gp.run_of, runs))
-        x, z, q, u_prev, times = gs.x.copy(), gs.z.copy(), gs.q.copy(), gs.u_prev.copy(), gs.switch_times.copy()
+        x, z, q, u_prev = gs.x.copy(), gs.z.copy(), gs.q.copy(), gs.u_prev.copy()
         x[rows] = gp.model.initial_state(poses)
-        z[rows], q[rows], times[rows] = 0.0, 0, -np.inf
+        z[rows], q[rows], gs.switch_times[rows] = 0.0, 0, -np.inf
         u_prev[rows] = gp.model.initial_input(rows.size)
-        groups.append(gs._replace(x=x, z=z, q=q, u_prev=u_prev, switch_times=times, readings=None))
+        groups.append(gs._replace(x=x, z=z, q=q, u_prev=u_prev, readings=None))
         rows_of.append(rows)
     k0 = state.k0.copy()
     k0[runs] = state.k
@@ -774,15 +775,15 @@ def command_modes(params: Params, state: State, modes: np.ndarray) -> tuple[Stat
             rows = np.flatnonzero(active & (want == target) & (gs.q != target))
             if rows.size == 0:
                 continue
-            q, times = gs.q.copy(), gs.switch_times.copy()
+            q = gs.q.copy()
             q[rows] = target
             ctx = _context(params, gp, state.t, gs.x, gs.z, gs.noise, state.snap, state.prev_snap,
                            _discs(params, gp, state, state.snap) if gp.controller.sensors else None)
-            sw, offenders = _switched(params, gp, times, state.t, ctx, q, gs.q,
+            sw, offenders = _switched(params, gp, gs.switch_times, state.t, ctx, q, gs.q,
                                       [(rows, gp.mode_names[target], "commanded", [])])
             rounds.append(sw)
             ender.zeno(gp, offenders, q, state.t)
-            groups[g] = gs._replace(q=q, switch_times=times, readings=None)
+            groups[g] = gs._replace(q=q, readings=None)
         settled.append(Settled(active, None, rounds, None))
     return state._replace(groups=tuple(groups), done=ender.done), Outputs(state.t, [], [], settled, [], ender.ended,
                                                                      ~ender.done, False)
