@@ -47,7 +47,7 @@ def eligible(engine: Any) -> str | None:
 
     interacting = engine.M > 1
     stages = set(STEP_OUTER_STAGES if interacting else LOWERED_STAGES)
-    for st in engine.states:
+    for st in engine.params.groups:
         group = st.group
         ctrl = group.controller
         if not isinstance(ctrl, DefinedController):
@@ -82,13 +82,13 @@ def choose_target(engine: Any, backend: str) -> str | None:
     robots = engine.runs * engine.M
     if robots * engine.n_steps >= _COMPILE_WORK:
         return "numba"
-    if robots > 1 and any(RANGE_RING in st.controller.definition.perception for st in engine.states):
+    if robots > 1 and any(RANGE_RING in st.controller.definition.perception for st in engine.params.groups):
         return None
     return "scalar"
 
 
-def _state_arrays(engine: Any, st: Any, n_details: int, events: int = _EVENT_BUFFER) -> tuple[dict[str, np.ndarray], int]:
-    """A group's loop arrays (rows as the group's robots: run-major) at ``t = 0`` — state (the
+def _state_arrays(engine: Any, st: Any, x0: Any, n_details: int, events: int) -> tuple[dict[str, np.ndarray], int]:
+    """A group's loop arrays (``st`` its parameters, ``x0`` its state at ``t = 0``) (rows as the group's robots: run-major) at ``t = 0`` — state (the
     controller state and mode from the NumPy lowering, once, batched), metrics, Lyapunov and Zeno
     memory, the recording slots and the event buffer of ``events`` per robot (see
     :func:`~hybridnav.sim._closed_loop.closed_loop`) — and the number of Lyapunov keys."""
@@ -97,8 +97,8 @@ def _state_arrays(engine: Any, st: Any, n_details: int, events: int = _EVENT_BUF
     ctrl = st.controller
     definition = ctrl.definition
     n, nz, sim = st.n, definition.nz, engine.sim
-    ctx0 = Context(t=0.0, x=st.x, z=st.z, index=st.member, world=engine.world, dt=engine.dt)
-    z0 = ctrl.initial_state(st.x, ctx0)
+    ctx0 = Context(t=0.0, x=x0.x, z=x0.z, index=st.member, world=engine.world, dt=engine.dt)
+    z0 = ctrl.initial_state(x0.x, ctx0)
     q0 = ctrl.initial_mode(ctx0).astype(np.int64)
     M = np.zeros((n, len(METRICS)))
     for name, value in (("min_clear", math.inf), ("t_collision", math.nan), ("collision_with", -1.0),
@@ -109,10 +109,10 @@ def _state_arrays(engine: Any, st: Any, n_details: int, events: int = _EVENT_BUF
     n_keys = max(1, int(definition.n_keys(ctrl.params))) if definition.n_keys is not None else 1
     slots = (engine.n_steps // engine.every + 2) if engine.record_all else 2
     arrays = {
-        "X": np.ascontiguousarray(st.x, dtype=float),
+        "X": np.ascontiguousarray(x0.x, dtype=float),
         "Z": np.ascontiguousarray(z0, dtype=float).reshape(n, nz),
         "Q": q0.copy(),
-        "UP": np.ascontiguousarray(st.u_prev, dtype=float),
+        "UP": np.ascontiguousarray(x0.u_prev, dtype=float),
         "H": np.zeros((n, 2 + nz)),
         "STEP": np.full(n, -1, np.int64),
         "STATUS": np.zeros(n, np.int64),
@@ -144,54 +144,20 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
     if engine.M > 1:
         return run_step_outer(engine, target)
     group = engine.groups[0]
-    st = engine.states[0]
+    st = engine.params.groups[0]
+    x0 = engine.state.groups[0]
     ctrl = group.controller
     model = group.model
     definition = ctrl.definition
-    n = st.n
-    nz = definition.nz
     sim = engine.sim
     world = engine.world
     has_world = world.circles.shape[0] > 0 or world.edges.shape[0] > 0
     program = closed_loop(definition, model, integrator=sim.integrator, hold=st.hold_steps, has_world=has_world,
                           target=target)
-    # t = 0: controller state and mode from the NumPy lowering (once, batched)
-    from hybridnav.hybrid import Context
-
-    ctx0 = Context(t=0.0, x=st.x, z=st.z, index=st.member, world=world, dt=engine.dt)
-    z0 = ctrl.initial_state(st.x, ctx0)
-    q0 = ctrl.initial_mode(ctx0).astype(np.int64)
-    X = np.ascontiguousarray(st.x, dtype=float)
-    Z = np.ascontiguousarray(z0, dtype=float).reshape(n, nz)
-    Q = q0.copy()
-    UP = np.ascontiguousarray(st.u_prev, dtype=float)
-    H = np.zeros((n, 2 + nz))
-    STEP = np.full(n, -1, np.int64)
-    STATUS = np.zeros(n, np.int64)
-    M = np.zeros((n, len(METRICS)))
-    for name, value in (("min_clear", math.inf), ("t_collision", math.nan), ("collision_with", -1.0),
-                        ("t_goal", math.nan), ("lyap_prev", math.nan), ("initial_lyapunov", math.nan),
-                        ("first_increase_t", math.nan), ("min_dwell", math.inf), ("last_switch_t", math.nan),
-                        ("last_lyap", math.nan), ("t_end", math.nan), ("failure_mode", -1.0)):
-        M[:, _M[name]] = value
-    n_keys = max(1, int(definition.n_keys(ctrl.params))) if definition.n_keys is not None else 1
-    LYIN = np.full((n, len(definition.all_modes) * n_keys), np.nan)
-    ZT = np.full((n, sim.zeno_switches), -np.inf)
+    A, n_keys = _state_arrays(engine, st, x0, program.n_details, _EVENT_BUFFER)
     n_steps = engine.n_steps
     every = engine.every
     record_all = engine.record_all
-    slots = (n_steps // every + 2) if record_all else 2
-    RK = np.zeros((n, slots), np.int64)
-    RX = np.zeros((n, slots, 3))  # (runs, samples, 3): the trace's layout
-    RS = np.zeros((n, slots, 2))
-    RQ = np.zeros((n, slots), np.int16)  # the trace's mode dtype: a view, no copy
-    RL = np.full((n, slots), np.nan)
-    RZ = np.zeros((n, slots, nz))
-    NREC = np.zeros(n, np.int64)
-    D = program.n_details
-    EV = np.zeros((n, _EVENT_BUFFER, 6 + D))
-    EVP = np.zeros((n, _EVENT_BUFFER))
-    EVN = np.zeros(n, np.int64)
     room = _EVENT_BUFFER - (sim.max_jumps_per_instant + 2)
     world_arrays = _world_arrays(world)
     ring = _ring_arrays(group, ctrl, world)
@@ -199,20 +165,23 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
         every = n_steps + 1
     events: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # per flush: robots, records, previous values
     slot = np.arange(_EVENT_BUFFER)
+    EV, EVP, EVN = A["EV"], A["EVP"], A["EVN"]
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         while True:
-            program.run(X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, ctrl.params, model.params, world_arrays, ring,
+            program.run(*(A[name] for name in ("X", "Z", "Q", "UP", "H", "STEP", "STATUS", "M", "LYIN", "ZT")),
+                        ctrl.params, model.params, world_arrays, ring,
                         float(model.radius), n_steps, float(engine.dt), every, True, sim.stop == "goal_reached",
                         sim.on_collision == "stop", float(sim.lyapunov_rtol), float(sim.lyapunov_atol),
                         float(sim.zeno_window), int(sim.max_jumps_per_instant), n_keys,
-                        RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, room)
+                        *(A[name] for name in ("RK", "RX", "RS", "RQ", "RL", "RZ", "NREC", "EV", "EVP", "EVN")), room)
             logged = slot < EVN[:, None]  # (n, E): the records each robot logged since the last flush
             if EVN.any():
                 events.append((np.nonzero(logged)[0], EV[logged], EVP[logged]))
             EVN[:] = 0
-            if (STATUS != 0).all():
+            if (A["STATUS"] != 0).all():
                 break
-    return _trace(engine, st, ctrl, definition, M, STATUS, RK, RX, RS, RQ, RL, RZ, NREC, events, record_all)
+    return _trace(engine, st, ctrl, definition, *(A[name] for name in ("M", "STATUS", "RK", "RX", "RS", "RQ", "RL",
+                                                                       "RZ", "NREC")), events, record_all)
 
 
 def _ring_arrays(group: Any, ctrl: Any, world: Any) -> tuple[Any, ...]:
@@ -454,7 +423,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     has_world = world.circles.shape[0] > 0 or world.edges.shape[0] > 0
     world_arrays = _world_arrays(world)
     grid = robots >= GRID_FROM_ROBOTS  # as the reference engine: a neighbour grid, else every body
-    radii = np.ascontiguousarray(engine.radii, dtype=float)
+    radii = np.ascontiguousarray(engine.params.radii, dtype=float)
     every = engine.every if engine.record_all else n_steps + 1
     # events per robot: the buffers are flushed after a step that leaves one with less than an
     # instant's worth of room (a step is one call per phase here, not many)
@@ -468,11 +437,11 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     def ring_of(st: Any) -> tuple[Any, ...]:
         return _ring_arrays(st.group, st.controller, world)
 
-    for st in engine.states:
+    for st, x0 in zip(engine.params.groups, engine.state.groups):
         ctrl, model = st.controller, st.model
         program = step_outer(ctrl.definition, model, integrator=sim.integrator, hold=st.hold_steps,
                              has_world=has_world, target=target)
-        A, n_keys = _state_arrays(engine, st, program.n_details, buffer)
+        A, n_keys = _state_arrays(engine, st, x0, program.n_details, buffer)
         A.update(RUN=st.run_of.astype(np.int64), MEMBER=(st.offset + st.member).astype(np.int64),
                  LD=np.zeros((st.n, 7)), LS=np.zeros((st.n, 7)), XB=np.zeros((st.n, 2)),
                  YK=np.zeros((st.n, len(ring_of(st)[0]))), SAMPLE=np.ones(st.n, bool))
