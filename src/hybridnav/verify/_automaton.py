@@ -12,7 +12,13 @@ controller is written again here; what the verifier adds are *locations*:
   (integers, read from the reset's interval image over the workspace). A mode whose laws do not
   read the memory (checked on sampled states) has one location for all values;
 - **continuous controller state** (an integrator, a filter) and the **time** (a law reading
-  ``y = t``) are extra state components, ``t' = 1``;
+  ``y = t``) are extra state components, ``t' = 1``; so is *real-valued memory* (a column with
+  derivative 0 that a reset sets to a non-integer, such as a distance or a point remembered at
+  the jump): it is *held*, a component whose derivative is 0. Resets of components are the
+  transitions' ``reset`` maps (the definition's reset laws on intervals);
+- **range readings** (``RANGE_RING``) are interval functions of the pose box given as
+  ``ranges`` (:func:`hybridnav.verify._ranges.ring_readings`), and derived perception stages
+  are the definition's own laws on them;
 - **saturation** ``|v| <= v_max``, ``|omega| <= omega_max`` as piecewise locations: in each,
   every limited input is free (invariant ``|u| <= u_max``) or held at ``+u_max`` / ``-u_max``
   (invariant ``u >= u_max`` / ``u <= -u_max``, ``u`` the law's command), switching by identity
@@ -40,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.laws import AT_GOAL, TIME, Definition, lower, numpy_xp
+from hybridnav.laws import AT_GOAL, RANGE_RING, TIME, Definition, lower, numpy_xp
 from hybridnav.robots._laws import ModelParams, unicycle_derivative, wheel_limits
 from hybridnav.verify._interval import IVal
 from hybridnav.verify._namespace import interval_namespace as ixp
@@ -96,12 +102,17 @@ class Hints:
         read it from the reset; ``False``: the reset never gives it where the guard holds.
     memory_label : callable or None
         ``memory_label(mode, memory) -> str``: the location name's suffix.
+    flow_namespace : mapping of str to namespace
+        Mode name -> the interval namespace its flow is lowered to instead of the interval
+        namespace, where a fact about the mode removes a kink (a speed cap the mode's command
+        never exceeds): checked at build time against the interval namespace at sampled states.
     """
 
     chart: Callable[[str, tuple[float, ...] | None], ChartHint | None] = lambda mode, memory: None
     exits: Mapping[str, str] = field(default_factory=dict)
     selection: Callable[[str, tuple[float, ...]], Any] | None = None
     memory_label: Callable[[str, tuple[float, ...]], str] | None = None
+    flow_namespace: Mapping[str, Any] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -207,48 +218,65 @@ class _Layout:
 class _Loop:
     """The definition's laws evaluated for the verifier's components."""
 
-    def __init__(self, definition: Definition, layout: _Layout, parameters: _Parameters, model: str):
+    def __init__(self, definition: Definition, layout: _Layout, parameters: _Parameters, model: str,
+                 ranges: Any = None):
         self.definition = definition
         self.layout = layout
         self.parameters = parameters
         self.model = model
+        self.ranges = ranges
         self._recent: dict[Any, Any] = {}  # the last evaluations on intervals (see call)
+        self._seen: dict[Any, Any] = {}  # the last perceptions on intervals (see args)
 
-    def call(self, law: Any, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any], xp: Any) -> Any:
-        """``law`` lowered for ``xp`` on the components; on intervals the last few results are
-        reused (the edges of one transition, and the invariants of its targets, evaluate the same
-        margin law on the same boxes)."""
-        fn = lower(law, _namespace(xp))
+    def call(self, law: Any, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any], xp: Any,
+             namespace: Any = None) -> Any:
+        """``law`` lowered for ``xp`` (on intervals: to ``namespace`` if given) on the components; on
+        intervals the last few results are reused (the edges of one transition, and the invariants
+        of its targets, evaluate the same margin law on the same boxes)."""
+        fn = lower(law, namespace if namespace is not None and xp is ixp else _namespace(xp))
         if xp is not ixp:
-            return fn(*self.args(w, memory, p))
-        key = (id(law), memory, _content(w), _content(tuple(p.values())))
+            return fn(*self.args(w, memory, p, xp))
+        key = (id(law), id(namespace), memory, _content(w), _content(tuple(p.values())))
         hit = self._recent.get(key)
         if hit is None:
-            hit = fn(*self.args(w, memory, p))
+            hit = fn(*self.args(w, memory, p, xp))
             if len(self._recent) >= 16:
                 self._recent.pop(next(iter(self._recent)))
             self._recent[key] = hit
         return hit
 
-    def args(self, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any]) -> tuple[Any, ...]:
+    def args(self, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any],
+             xp: Any = None) -> tuple[Any, ...]:
         x, z, t = self.layout.split(w, memory)
-        y = self.definition.perceived({TIME.name: t}) if self.layout.timed else None
-        return x, z, y, self.parameters.controller(p)
+        params = self.parameters.controller(p)
+        ns = numpy_xp if xp is not None and xp is not ixp else _lowering_of(w)
+        if ns is not ixp or not self.definition.perception:
+            return x, z, _perceive(self.definition, x, t, self.ranges, params, ns), params
+        key = (_content(x), _content((t,) if t is not None else ()), _content(tuple(p.values())))
+        y = self._seen.get(key)
+        if y is None:  # every law of one evaluation point reads the same readings
+            y = _perceive(self.definition, x, t, self.ranges, params, ixp)
+            if len(self._seen) >= 8:
+                self._seen.pop(next(iter(self._seen)))
+            self._seen[key] = y
+        return x, z, y, params
 
     def command(self, flow: Any, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any],
-                xp: Any) -> tuple[Any, ...]:
+                xp: Any, namespace: Any = None) -> tuple[Any, ...]:
         """``(v, omega, zdot_0, ...)`` of the law (before the robot's limits)."""
-        out = self.call(flow, w, memory, p, xp)
+        out = self.call(flow, w, memory, p, xp, namespace)
         return tuple(out) if isinstance(out, tuple) else (out,)
 
-    def field(self, flow: Any, saturation: tuple[tuple[str, int], ...], memory: tuple[float, ...] | None):
-        """The output-coordinate field of a location (``flow=None``: the robot stops)."""
+    def field(self, flow: Any, saturation: tuple[tuple[str, int], ...], memory: tuple[float, ...] | None,
+              namespace: Any = None):
+        """The output-coordinate field of a location (``flow=None``: the robot stops; ``namespace``:
+        the interval namespace of a :class:`Hints` ``flow_namespace``)."""
         layout = self.layout
 
         def rhs(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
             if flow is None:
                 return (0.0,) * (layout.n - (1 if layout.timed else 0)) + ((1.0,) if layout.timed else ())
-            out = self.command(flow, w, memory, p, xp)
+            out = self.command(flow, w, memory, p, xp, namespace)
             v, omega = out[0], out[1]
             robot = self.parameters.robot(p)
             for name, sign in saturation:
@@ -290,6 +318,18 @@ class _Loop:
 
         return guard
 
+    def reset(self, reset_law: Any, memory: tuple[float, ...] | None):
+        """The reset of the components (pose kept, controller-state components from the law)."""
+        layout = self.layout
+
+        def reset(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+            out = self.call(reset_law, w, memory, p, xp)
+            out = tuple(out) if isinstance(out, tuple) else (out,)
+            return tuple(w[: layout.n_pose]) + tuple(out[col] for col in layout.continuous) + \
+                ((w[layout.n - 1],) if layout.timed else ())
+
+        return reset
+
     def reset_selection(self, reset: Any, memory: tuple[float, ...] | None, target: tuple[float, ...]):
         """``+BIG`` where the reset surely gives ``target``'s memory, ``-BIG`` where it surely
         does not, both where undecided."""
@@ -320,6 +360,13 @@ def _content(values: Sequence[Any]) -> tuple[Any, ...]:
     return tuple(out)
 
 
+def _lowering_of(w: Comps) -> Any:
+    """The namespace of components: intervals where any is an interval or a Taylor series."""
+    from hybridnav.verify._jet import Jet
+
+    return ixp if any(isinstance(c, (IVal, Jet)) for c in w) else numpy_xp
+
+
 def _value(a: Any) -> Any:
     return a.value() if hasattr(a, "value") and not isinstance(a, IVal) else a
 
@@ -343,12 +390,38 @@ def _negated(fn: Callable[..., Any]):
 # building the automaton
 
 
-def _layout(definition: Definition, params: Any, region: tuple[np.ndarray, np.ndarray]) -> _Layout:
+def _perceive(definition: Definition, x: Comps, t: Any, ranges: Any, params: Any, ns: Any) -> Any:
+    """The laws' ``y`` at the pose components ``x`` and time ``t``: the measured stages (the time,
+    the range readings of ``ranges``), then the derived ones (their laws lowered to ``ns``)."""
+    if definition.perception_type is None:
+        return None
+    values: dict[str, Any] = {}
+    for stage in definition.perception:
+        if stage == TIME:
+            values[stage.name] = t
+        elif stage == RANGE_RING:
+            readings = ranges(x[0], x[1], x[2])
+            values[stage.name] = np.stack(np.broadcast_arrays(*readings)) if ns is numpy_xp else readings
+    measured = definition.measured_type(*(values[s.name] for s in definition.perception if s.derive is None)) \
+        if definition.measured_type is not None else None
+    out = [values[s.name] if s.derive is None else lower(s.derive, ns)(x, None, measured, params)
+           for s in definition.perception]
+    return definition.perception_type(*out)
+
+
+def _check_perception(definition: Definition, ranges: Any) -> None:
+    missing = [s.name for s in definition.perception
+               if s.derive is None and s != TIME and not (s == RANGE_RING and ranges is not None)]
+    if missing:
+        raise Unsupported(f"the perception stage(s) {missing} (modelled: the time, and the range ring "
+                          "when its readings are given)")
+
+
+def _layout(definition: Definition, params: Any, region: tuple[np.ndarray, np.ndarray],
+            ranges: Any = None) -> _Layout:
     """Which controller-state columns are memory (derivative 0 in every mode, at sampled
     states) and which are integrated."""
-    if any(stage != TIME for stage in definition.perception):
-        raise Unsupported(f"the perception stage(s) {[s.name for s in definition.perception if s != TIME]} "
-                          "(only the time is modelled)")
+    _check_perception(definition, ranges)
     nz = definition.nz
     rng = np.random.default_rng(7)
     n = 24
@@ -359,7 +432,7 @@ def _layout(definition: Definition, params: Any, region: tuple[np.ndarray, np.nd
             continue
         for trial in range(3):
             z = tuple(rng.integers(-1, 2, n).astype(float) if trial < 2 else rng.normal(size=n) for _ in range(nz))
-            y = definition.perceived({TIME.name: rng.uniform(0.0, 10.0, n)}) if definition.perception else None
+            y = _perceive(definition, x, rng.uniform(0.0, 10.0, n), ranges, params, numpy_xp)
             out = mode.flow(x, z, y, params)
             for col in range(nz):
                 moving[col] |= bool(np.any(np.asarray(out[2 + col], dtype=float) != 0.0))
@@ -401,7 +474,8 @@ class ClosedLoop:
 def definition_system(definition: Definition, params: Any, box_lo: Sequence[float], box_hi: Sequence[float], *,
                       model: str = "unicycle", model_params: ModelParams | None = None,
                       hints: Hints | None = None,
-                      region: tuple[Sequence[float], Sequence[float]] | None = None) -> ClosedLoop:
+                      region: tuple[Sequence[float], Sequence[float]] | None = None,
+                      ranges: Callable[[Any, Any, Any], tuple[Any, ...]] | None = None) -> ClosedLoop:
     """The closed loop of ``definition`` on a robot model as a :class:`VerifiableSystem`.
 
     Parameters
@@ -418,6 +492,10 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     region : (lo, hi), optional
         The workspace ``(x, y)`` over which reset images are read (default: the box widened by
         100 m).
+    ranges : callable, optional
+        ``ranges(x, y, theta) -> K readings``: the ``RANGE_RING`` stage at poses given as
+        intervals, Taylor series or NumPy arrays (:func:`hybridnav.verify._ranges.ring_readings`
+        of the ring and world).
 
     Returns
     -------
@@ -448,8 +526,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         model = "unicycle"  # the wheel law is the identity on every input the limits let through
     model_fields = list(limits) + (["wheel_radius", "track", "wheel_speed_max"] if model == "diffdrive" else [])
     parameters = _Parameters(params, robot, model_fields)
-    layout = _layout(definition, params, region)
-    loop = _Loop(definition, layout, parameters, model)
+    layout = _layout(definition, params, region, ranges)
+    loop = _Loop(definition, layout, parameters, model, ranges)
     nominal = {k: IVal.raw(np.asarray(v), np.asarray(v)) for k, v in parameters.nominal.items()}
     P = parameters.controller(nominal)
 
@@ -462,6 +540,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         else:
             out = lower(definition.initial_state, ixp)(x_box, P)
             z0 = tuple(out) if isinstance(out, tuple) else (out,)
+    layout = _held_memory(definition, layout, loop, region, parameters)
+    loop.layout = layout
     memory0 = []
     for col in layout.discrete:
         iv = z0[col] if isinstance(z0[col], IVal) else IVal.raw(np.asarray(float(z0[col])), np.asarray(float(z0[col])))
@@ -490,9 +570,6 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             ((IVal.raw(np.array([0.0]), np.array([1e6])),) if layout.timed else ())
         out = lower(tr.reset, ixp)(*loop.args(w, tuple(math.nan for _ in layout.discrete), nominal))
         out = tuple(out) if isinstance(out, tuple) else (out,)
-        for col in layout.continuous:
-            raise Unsupported(f"transition {tr.reason!r} resets the integrated controller state "
-                              f"{definition.state_names[col]!r}")
         for k, col in enumerate(layout.discrete):
             v = out[col]
             lo, hi = (v.lo, v.hi) if isinstance(v, IVal) else (float(v), float(v))
@@ -567,7 +644,13 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             invariant = _and_margins(parts) if parts else None
             output_field = loop.field(md.flow, sat, memory)
             chart_hint = hints.chart(mode, memory) if not any(s for _, s in sat) else None
-            if chart_hint is not None:
+            lowered = hints.flow_namespace.get(mode)
+            if lowered is not None and chart_hint is None:
+                field_in = loop.field(md.flow, sat, memory, lowered)
+                _check_namespace(field_in, output_field, layout.n, parameters.nominal, region, mode)
+                modes.append(Mode(name_of(mode, memory, sat), field_in, label=mode, invariant=invariant,
+                                  output_field=output_field))
+            elif chart_hint is not None:
                 _check_chart(chart_hint, output_field, parameters.nominal, region, mode)
                 modes.append(Mode(name_of(mode, memory, sat), chart_hint.field, label=mode,
                                   chart=chart_hint.chart, invariant=invariant, output_field=output_field,
@@ -588,9 +671,11 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                         hinted = hints.selection(tr.reason, chosen) if hints.selection else None
                         select = hinted if hinted is not None else loop.reset_selection(tr.reset, memory, chosen)
                     guard = loop.guard(tr.margin, memory, select)
+                    reset = loop.reset(tr.reset, memory) if tr.reset is not None and layout.continuous else None
                     for target_sat in variants(tr.target):
                         transitions.append(Transition(source, name_of(tr.target, target_key, target_sat), guard,
-                                                      tr.reason, exit=exit_reasons.get(mode) == tr.reason))
+                                                      tr.reason, exit=exit_reasons.get(mode) == tr.reason,
+                                                      reset=reset))
             for k, (limit, sign) in enumerate(sat):  # a saturation piece ends: identity jumps
                 leave = _negated(loop.saturation_margin(md.flow, limit, sign, memory))
                 for other in variants(mode):
@@ -617,6 +702,36 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         return np.concatenate(out, axis=1)
 
     return ClosedLoop(system, np.array(lo0), np.array(hi0), lift)
+
+
+def _held_memory(definition: Definition, layout: _Layout, loop: _Loop, region: tuple[np.ndarray, np.ndarray],
+                 parameters: _Parameters) -> _Layout:
+    """The layout with the memory columns that a reset sets to other values than a few integers
+    (read on the workspace, as :func:`definition_system` does) moved to the held components."""
+    if not layout.discrete:
+        return layout
+    nominal = {k: IVal.raw(np.asarray(v), np.asarray(v)) for k, v in parameters.nominal.items()}
+    region_box = (IVal.raw(region[0][0:1], region[1][0:1]), IVal.raw(region[0][1:2], region[1][1:2]),
+                  IVal.raw(np.array([-math.pi]), np.array([math.pi])))
+    w = region_box + tuple(IVal.raw(np.array([-1e6]), np.array([1e6])) for _ in layout.continuous) + \
+        ((IVal.raw(np.array([0.0]), np.array([1e6])),) if layout.timed else ())
+    held = set()
+    for tr in definition.all_transitions:
+        if tr.reset is None:
+            continue
+        out = lower(tr.reset, ixp)(*loop.args(w, tuple(math.nan for _ in layout.discrete), nominal))
+        out = tuple(out) if isinstance(out, tuple) else (out,)
+        for col in layout.discrete:
+            v = out[col] if isinstance(out[col], IVal) else np.asarray(out[col], float)
+            lo, hi = (v.lo, v.hi) if isinstance(v, IVal) else (v, v)
+            try:
+                _integers(lo, hi, "")
+            except Unsupported:
+                held.add(col)
+    if not held:
+        return layout
+    return dataclasses.replace(layout, discrete=tuple(c for c in layout.discrete if c not in held),
+                               continuous=tuple(sorted(layout.continuous + tuple(held))))
 
 
 def _wheels_never_saturate(robot: ModelParams) -> bool:
@@ -673,6 +788,23 @@ def _reads_memory(definition: Definition, mode: str, loop: _Loop, memories: list
 
 def _columns(parts: Sequence[Any], n: int) -> np.ndarray:
     return np.stack([np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in parts])
+
+
+def _check_namespace(hinted: Any, field_: Any, n: int, nominal: Mapping[str, float],
+                     region: tuple[np.ndarray, np.ndarray], mode: str) -> None:
+    """A flow lowered to a hint's namespace must agree with its interval lowering at sampled
+    states (point intervals)."""
+    rng = np.random.default_rng(5)
+    m = 32
+    w = [rng.uniform(region[0][k], region[1][k], m) for k in range(2)] + [rng.uniform(-math.pi, math.pi, m)] + \
+        [rng.normal(size=m) for _ in range(n - 3)]
+    comps = tuple(IVal.raw(c, c) for c in w)
+    p = {k: IVal.raw(np.asarray(v), np.asarray(v)) for k, v in nominal.items()}
+    for a, b in zip(hinted(comps, p, ixp), field_(comps, p, ixp)):
+        a, b = (c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float)) for c in (a, b))
+        scale = 1e-9 * (1.0 + np.abs(b.mid))
+        if not np.all((np.abs(a.lo - b.lo) <= scale) & (np.abs(a.hi - b.hi) <= scale)):
+            raise ValueError(f"flow namespace hint of mode {mode!r}: its flow differs from the definition's")
 
 
 def _check_chart(hint: ChartHint, output_field: Any, nominal: Mapping[str, float],

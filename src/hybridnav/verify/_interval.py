@@ -362,6 +362,7 @@ class IBool:
     """
 
     __slots__ = ("may", "must")
+    __array_ufunc__ = None  # ``ndarray & IBool``: NumPy defers to ``IBool.__rand__``
 
     def __init__(self, must: Any, may: Any):
         self.must = np.asarray(must, dtype=bool)

@@ -273,7 +273,9 @@ class Jet:
 
     @staticmethod
     def _is_const(o: Any) -> bool:
-        return isinstance(o, (IVal, int, float, np.floating, np.integer))
+        """A float, an interval or a numeric array (shape () or (B,)): a constant series."""
+        return isinstance(o, (IVal, int, float, np.floating, np.integer)) or \
+            (isinstance(o, np.ndarray) and o.dtype.kind in "fiub")
 
     # ---- arithmetic
     def __add__(self, o: Any) -> Any:

@@ -49,6 +49,11 @@ class _IntervalNamespace:
     def exp(self, a: Any) -> Any:
         return a.exp() if isinstance(a, Jet) else unary("exp", as_ival(a))
 
+    def expm1(self, a: Any) -> Any:
+        """``exp(a) - 1`` (crival's correctly rounded ``expm1`` on intervals; on a Taylor series
+        the series of ``exp`` less 1, the same derivatives)."""
+        return a.exp() - 1.0 if isinstance(a, Jet) else unary("expm1", as_ival(a))
+
     def tanh(self, a: Any) -> Any:
         return a.tanh() if isinstance(a, Jet) else unary("tanh", as_ival(a))
 
@@ -83,13 +88,18 @@ class _IntervalNamespace:
 
     def where(self, c: Any, a: Any, b: Any) -> Any:
         """``a`` where ``c`` surely holds, ``b`` where it surely fails, the hull of both where
-        undecided. The selection may jump there, so a Taylor series has no derivatives there:
+        undecided (truth values give an ``IBool``: "may" where either branch may hold). The
+        selection may jump there, so a Taylor series has no derivatives there:
         of order >= 2 it raises ``NotSmooth``; of order <= 1 (gradients, Lie derivatives) its
         derivative coefficients are NaN, which every consumer reads as unknown — and which do
         not reach a result that does not depend on this selection (a law computing more than a
         margin needs)."""
         cond = IBool.of(c)
         must, may = cond.must, cond.may
+        if _is_truth(a) and _is_truth(b) and (isinstance(a, IBool) or isinstance(b, IBool) or not cond.decided.all()):
+            a, b = IBool.of(a), IBool.of(b)  # a three-valued selection of truth values
+            return IBool((must & a.must) | (~may & b.must) | (a.must & b.must),
+                         (may & a.may) | (~must & b.may))
         if isinstance(a, Jet) or isinstance(b, Jet):
             aj, bj = _lift_pair(a, b)
             amb = np.broadcast_to(may & ~must, (aj.batch,))
@@ -152,6 +162,11 @@ class _IntervalNamespace:
 
     def __repr__(self) -> str:
         return "interval_namespace"
+
+
+def _is_truth(v: Any) -> bool:
+    """A truth value: an ``IBool``, a Python or NumPy bool, or an array of them."""
+    return isinstance(v, (IBool, bool, np.bool_)) or (isinstance(v, np.ndarray) and v.dtype == bool)
 
 
 def _ends_minimum(a: IVal, b: IVal) -> IVal:

@@ -22,7 +22,8 @@ one edge or obstacle to another, grazing rays and misses over the box are theref
 simulator's tolerances (edge parameter slack 1e-10, hits 1e-12 m behind the origin) and its
 floating-point rounding are covered by widening every hit bound by :data:`SLACK` and by testing
 "possibly" with slack and "surely" without; a ray within ``1e-6`` rad-per-metre of parallel to
-an edge (where the simulator's own hit is ill-conditioned) has lower bound 0 on that edge.
+an edge (where the simulator's own hit is ill-conditioned) is bounded below by the origin box's
+distance to the edge less ``1e-3`` of the edge's length and that distance.
 
 On Taylor series (:class:`~hybridnav.verify._jet.Jet`) a reading is smooth where, over the
 series' value box, one primitive is surely hit and surely nearer than every other candidate
@@ -258,7 +259,10 @@ def _ray_bounds(geometry: RingGeometry, k: int, x: IVal, y: IVal, theta: IVal) -
         distance = _segment_distance(ox, oy, ax, ay, ex, ey)
         possible = grazing | ((s.hi >= -1e-9) & (s.lo <= 1.0 + 1e-9) & (t.hi >= -1e-9))
         sure = ~grazing & (s.lo >= 0.0) & (s.hi <= 1.0) & (t.lo >= 0.0)
-        low = np.where(grazing, 0.0, np.maximum(np.maximum(t.lo, 0.0), distance.lo))
+        # a grazed edge: the simulator's hit, rounded with a relative error up to ~1e-4, lies
+        # within 1e-3 (|E| + distance) of the segment
+        low = np.where(grazing, np.maximum(distance.lo - 1e-3 * (length + distance.hi), 0.0),
+                       np.maximum(np.maximum(t.lo, 0.0), distance.lo))
         lowers.append(np.where(possible, low, math.inf))
         uppers.append(np.where(sure, t.hi, math.inf))
         for start, stop in geometry.loops:  # the origin inside a closed shape

@@ -238,8 +238,16 @@ class _Edge:
             self.parts.append(("neg_inv:" + src.name, lambda z, p, xp, f=inv: -f(z, p, xp)))
         else:
             self.parts.append(("guard", tr.guard))
-        if tgt.invariant is not None:
-            self.parts.append(("inv:" + tgt.name, tgt.invariant))
+        if tgt.invariant is not None:  # the target's invariant holds after the jump
+            inv = tgt.invariant if tr.reset is None else \
+                (lambda z, p, xp, f=tgt.invariant, r=tr.reset: f(tuple(r(tuple(z), p, xp)), p, xp))
+            self.parts.append(("inv:" + tgt.name, inv))
+
+    def reset(self, comps: Sequence[Any]) -> tuple[Any, ...]:
+        """The transition's reset on output components (+ params)."""
+        n = self.model.n
+        z = self.tr.reset(tuple(comps[:n]), self.model.params(comps), ixp)
+        return tuple(z) + tuple(comps[n:])
 
     def margin(self, z: Sequence[Any], p: Mapping[str, Any], parts: Sequence[int] | None = None) -> Any:
         sel = range(len(self.parts)) if parts is None else parts
@@ -625,11 +633,13 @@ def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: boo
     g_hi = np.full((N, d), -np.inf)
     if owner.size:
         o_lo, o_hi = _convert(src.to_output, p_lo, p_hi)
+        if edge.tr.reset is not None:
+            o_lo, o_hi = _convert(edge.reset, o_lo, o_hi)
         t_lo, t_hi = _convert(target.from_output, o_lo, o_hi)
         if not (np.all(np.isfinite(t_lo)) and np.all(np.isfinite(t_hi))):
             raise _Stop(f"a set entering {target.mode.name!r} cannot be expressed in its "
                         "coordinates (the enclosure has grown too wide)")
-        if boundary:
+        if boundary and edge.tr.reset is None:  # (after a reset the zero level is behind)
             t_lo, t_hi, alive = edge.contract_to_zero(t_lo, t_hi, target)
             owner, t_lo, t_hi = owner[alive], t_lo[alive], t_hi[alive]
         np.minimum.at(g_lo, owner, t_lo)
@@ -700,7 +710,8 @@ class _Engine:
         for e in self.out_edges[target]:
             if e.tr.is_exit and (tgt.invariant is not None or e.tr.guard is not None):
                 facts.add((e.index, 0))  # an exit's guard <= 0: just entered where it holds
-            if edge.tr.is_exit:  # left the source because its invariant failed
+            if edge.tr.is_exit and edge.tr.reset is None and e.tr.reset is None:
+                # left the source because its invariant failed (at the same state)
                 for k, (name, _) in enumerate(e.parts):
                     if name == "inv:" + edge.tr.source:
                         facts.add((e.index, k))
@@ -769,6 +780,11 @@ class _Engine:
         ``z' in hull{f_m(z)}`` over the modes ``m`` it may visit (a switching trajectory's velocity
         is always one of them) and place that enclosure in every one of those modes."""
         n = self.system.n
+        resets = sorted({e.tr.reason for m in set().union(*[set(e.path) | {e.mode} for e in pool])
+                         for e in self.out_edges[m] if e.tr.reset is not None})
+        if resets:
+            raise _Stop(f"jumps may go on within one step between modes with resets ({', '.join(resets)}): "
+                        "chattering is not enclosed")
         outs = [_convert(self.models[e.mode].to_output, e.lo, e.hi) for e in pool]
         g_lo = np.concatenate([o[0] for o in outs]).min(axis=0, keepdims=True)
         g_hi = np.concatenate([o[1] for o in outs]).max(axis=0, keepdims=True)
@@ -790,6 +806,9 @@ class _Engine:
                 w_lo, w_hi = _convert(self.models[m].from_output, b_lo, b_hi)
                 for edge in self.out_edges[m]:
                     if edge.tr.target not in grown and (edge.on_chart_boxes(w_lo, w_hi).hi > 0.0).any():
+                        if edge.tr.reset is not None:
+                            raise _Stop(f"jumps may go on within one step and reach {edge.tr.reason!r}, "
+                                        "which has a reset: chattering is not enclosed")
                         grown.add(edge.tr.target)
             if grown == modes:
                 break

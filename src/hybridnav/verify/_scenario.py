@@ -31,7 +31,8 @@ __all__ = ["SUPPORTED", "scenario_verdict", "verify_scenario", "verify_scenario_
 _ORDER = 5
 
 #: Controller types ``hybridnav verify`` encloses.
-SUPPORTED = ("move_to_point", "move_to_pose", "follow_line", "follow_circle", "reactive_limit_cycle")
+SUPPORTED = ("move_to_point", "move_to_pose", "follow_line", "follow_circle", "reactive_limit_cycle",
+             "gtg_ao_fw")
 
 
 def _unsupported(reason: str, horizon: float) -> RobotVerdict:
@@ -51,6 +52,10 @@ def _hints(group: Any) -> Any:
         from hybridnav.verify._reactive import reactive_hints
 
         return reactive_hints(controller.params.obstacles.shape[0], float(controller.params.d_detect))
+    if controller.type == "gtg_ao_fw":
+        from hybridnav.verify._gtg import gtg_hints
+
+        return gtg_hints()
     return Hints()
 
 
@@ -66,6 +71,7 @@ def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon
     """The verdict of robots entry ``index`` (its first copy's start)."""
     from hybridnav.scenario._build import build_group
     from hybridnav.verify._automaton import Unsupported, definition_system
+    from hybridnav.verify._ranges import controller_ranges
 
     spec = scenario.spec
     robot, config = spec.robots[index], scenario.controllers[index]
@@ -82,7 +88,7 @@ def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon
     try:
         loop = definition_system(group.controller.definition, group.controller.params, pose_box.lo, pose_box.hi,
                                  model=robot.model, model_params=group.model.params, hints=_hints(group),
-                                 region=_region(scenario, pose_box))
+                                 region=_region(scenario, pose_box), ranges=controller_ranges(group.controller, world))
     except Unsupported as exc:
         return _unsupported(str(exc), horizon)
     params = dict(vspec.parameters.get(robot.name, {})) if vspec is not None else {}

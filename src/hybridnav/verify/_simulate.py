@@ -99,7 +99,14 @@ def _margin(system: VerifiableSystem, tr: Transition, z: Sequence[Any], p: Mappi
     else:
         g = tr.guard(tuple(z), p, nxp)
     inv = system.mode(tr.target).invariant
-    return g if inv is None else np.minimum(g, inv(tuple(z), p, nxp))
+    return g if inv is None else np.minimum(g, inv(tuple(_reset(tr, z, p)), p, nxp))
+
+
+def _reset(tr: Transition, z: Sequence[Any], p: Mapping[str, float]) -> np.ndarray:
+    """The state after the jump of ``tr``."""
+    if tr.reset is None:
+        return np.asarray(z, dtype=float)
+    return np.array([float(np.asarray(c)) for c in tr.reset(tuple(z), p, nxp)])
 
 
 def _jumps_now(system: VerifiableSystem, mode: str, z: np.ndarray, p: Mapping[str, float],
@@ -111,6 +118,7 @@ def _jumps_now(system: VerifiableSystem, mode: str, z: np.ndarray, p: Mapping[st
             if float(_margin(system, tr, z, p)) > _EPS:
                 events.append((t, mode, tr.target, tr.reason))
                 mode = tr.target
+                z[:] = _reset(tr, z, p)
                 break
         else:
             return mode
@@ -184,6 +192,7 @@ def simulate_hybrid(system: VerifiableSystem, z0: Sequence[float], horizon: floa
             fired = [k for k, te in enumerate(sol.t_events) if te.size]
             tr = outgoing[fired[0]]
             events.append((t, mode, tr.target, tr.reason))
+            z = _reset(tr, z, p)
             mode = _jumps_now(system, tr.target, z, p, t, events, 50)
     if len(events) > max_jumps:
         raise ZenoError(f"more than {max_jumps} jumps", t=t, mode=mode)

@@ -10,7 +10,8 @@ Semantics analysed (the continuous closed loop, docs/format.md#conventions):
 
 - a trajectory starts in ``initial_mode``; at ``t = 0`` and whenever a transition's *effective
   margin* becomes positive it jumps (urgent transitions, earlier-listed transitions first when
-  several fire together, resets are the identity);
+  several fire together; a transition's ``reset`` maps the state at the jump, the identity
+  without one);
 - the effective margin of a transition is ``min(guard, invariant of the target)`` (a mode is
   only entered where its invariant holds); a transition with ``guard=None`` is the *invariant
   exit* of its source, with guard ``-invariant(source)`` (it fires when the invariant fails).
@@ -93,7 +94,7 @@ class Mode:
 
 @dataclass(frozen=True)
 class Transition:
-    """A guarded jump (identity reset).
+    """A guarded jump.
 
     Attributes
     ----------
@@ -108,6 +109,9 @@ class Transition:
         The guard is the negation of (a part of) the source's reason to be active: it is
         ``<= 0`` at every entry into the source (as an invariant exit's margin is), so at an
         entry it can fire only by rising through 0. Invariant exits (``guard=None``) are exits.
+    reset : callable or None
+        ``reset(z, p, xp) -> z'`` in output coordinates: the state after the jump (``None``: the
+        identity). The target's invariant is evaluated after the reset.
     """
 
     source: str
@@ -115,6 +119,7 @@ class Transition:
     guard: Margin | None
     reason: str
     exit: bool = False
+    reset: Field | None = None
 
     @property
     def is_exit(self) -> bool:
