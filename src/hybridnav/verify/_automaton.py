@@ -390,23 +390,42 @@ def _negated(fn: Callable[..., Any]):
 # building the automaton
 
 
+class _Perceived:
+    """The laws' ``y``, each field computed when first read (a flow that reads no readings, such
+    as go-to-goal's, never asks for their Taylor series)."""
+
+    def __init__(self, fields: Mapping[str, Callable[[], Any]]):
+        self._fields = dict(fields)
+
+    def __getattr__(self, name: str) -> Any:
+        fields = self.__dict__.get("_fields", {})
+        if name not in fields:
+            raise AttributeError(name)
+        value = fields[name]()
+        setattr(self, name, value)
+        return value
+
+
 def _perceive(definition: Definition, x: Comps, t: Any, ranges: Any, params: Any, ns: Any) -> Any:
     """The laws' ``y`` at the pose components ``x`` and time ``t``: the measured stages (the time,
     the range readings of ``ranges``), then the derived ones (their laws lowered to ``ns``)."""
     if definition.perception_type is None:
         return None
-    values: dict[str, Any] = {}
-    for stage in definition.perception:
+
+    def measure(stage: Any) -> Callable[[], Any]:
         if stage == TIME:
-            values[stage.name] = t
-        elif stage == RANGE_RING:
-            readings = ranges(x[0], x[1], x[2])
-            values[stage.name] = np.stack(np.broadcast_arrays(*readings)) if ns is numpy_xp else readings
-    measured = definition.measured_type(*(values[s.name] for s in definition.perception if s.derive is None)) \
-        if definition.measured_type is not None else None
-    out = [values[s.name] if s.derive is None else lower(s.derive, ns)(x, None, measured, params)
-           for s in definition.perception]
-    return definition.perception_type(*out)
+            return lambda: t
+        if ns is numpy_xp:
+            return lambda: np.stack(np.broadcast_arrays(*ranges(x[0], x[1], x[2])))
+        return lambda: ranges(x[0], x[1], x[2])
+
+    measured = _Perceived({s.field: measure(s) for s in definition.perception if s.derive is None})
+
+    def derive(stage: Any) -> Callable[[], Any]:
+        return lambda: lower(stage.derive, ns)(x, None, measured, params)
+
+    return _Perceived({s.field: (lambda s=s: getattr(measured, s.field)) if s.derive is None else derive(s)
+                       for s in definition.perception})
 
 
 def _check_perception(definition: Definition, ranges: Any) -> None:

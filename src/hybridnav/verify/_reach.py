@@ -1013,7 +1013,8 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
                 stats["bisections"] += 1
                 h = opt.crossing_step
                 continue
-            reason = f"cannot continue at t={t:.6g}: {exc}"
+            modes = sorted({eng.system.mode(k).display for k in branches})
+            reason = f"cannot continue at t={t:.6g} (in {', '.join(modes)}): {exc}"
             break
         except _Stop as exc:
             reason = f"t={t:.6g}: {exc}"
