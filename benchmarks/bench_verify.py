@@ -18,7 +18,8 @@ immrax (not validated) 4.8–11.7 s for 1.26/1.25/1.11 (PERFORMANCE.md).
 Scenes per controller type (``--types``): each verified through its definition
 (``hybridnav.verify.verify_scenario``) over a 10 s horizon, against the hull at the horizon of
 ``hybridnav.simulate`` runs (RK4, dt = 0.002) from the box's corners, centre and uniform starts;
-CPU seconds of the verification (the machine is shared: CPU time, not wall time).
+CPU seconds of the verification (the machine is shared: CPU time, not wall time). ``gtg_ao_fw``
+runs on the 002-navigation scene with its IR ring (:func:`gtg_scene`).
 
 Run: ``.venv/bin/python benchmarks/bench_verify.py [--samples 150] [--splits 1,8,32] [--types]``.
 """
@@ -101,6 +102,42 @@ def type_scenes(samples: int, horizon: float, n_split: int) -> None:
         print(f"{name:>14} {cpu:>8.2f}  {ratio:<20} safe={v.safe}" + (f" ({v.reason})" if v.reason else ""))
 
 
+def gtg_scene(samples: int, n_split: int) -> None:
+    """``gtg_ao_fw`` on the 002-navigation scene (Khepera III, IR ring, the block), from a box of
+    half-widths 5 mm / 5 mm / 5 mrad around its start: go-to-goal until just before the switch
+    into blended (1.9 s; width ratio at the horizon against ``hybridnav.simulate`` runs), and the
+    issue's 5 s verdict (CPU seconds)."""
+    import hybridnav
+    from hybridnav.data import scenario_path
+    from hybridnav.scenario import load_scenario, scenario_from_dict
+    from hybridnav.verify import verify_scenario
+
+    half = np.array([0.005, 0.005, 0.005])
+    data = load_scenario(scenario_path("002-navigation")).spec.model_dump(mode="python")
+    robot = data["robots"][0]
+    c = np.asarray(robot["start"], float)
+    print(f"\ngtg_ao_fw, 002-navigation, half-widths {half.tolist()}, N_split = {n_split}")
+    print(f"{'horizon':>8} {'cpu (s)':>8}  ratio x / y / theta   verdict")
+    rng = np.random.default_rng(0)
+    for horizon in (1.9, 5.0):
+        data["sim"].update({"dt": 0.002, "duration": horizon, "stop": "duration", "integrator": "rk4"})
+        data["verify"] = {"horizon": horizon, "initial_box": {robot["name"]: dict(zip("x y theta".split(), half))}}
+        sc = scenario_from_dict(data)
+        t = time.process_time()
+        v = verify_scenario(sc, n_split=n_split)[robot["name"]]
+        cpu = time.process_time() - t
+        env = v.envelope
+        ratio = "-"
+        if env is not None and env.complete:
+            corners = np.array([[a, b, d] for a in (-1, 1) for b in (-1, 1) for d in (-1, 1)], float)
+            starts = np.concatenate([c[None], c + corners * half, c + rng.uniform(-1, 1, (samples, 3)) * half])
+            trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
+            end = trace.pose[:, 0, -1]
+            mc = end.max(axis=0) - end.min(axis=0)
+            ratio = " / ".join(f"{r:.2f}" for r in (env.end_hi[-1, :3] - env.end_lo[-1, :3]) / mc)
+        print(f"{horizon:>8} {cpu:>8.2f}  {ratio:<20} safe={v.safe}" + (f" ({v.reason})" if v.reason else ""))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=150, help="uniform Monte Carlo samples")
@@ -111,6 +148,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.types:
         type_scenes(args.samples, args.horizon, 8)
+        gtg_scene(args.samples, 1)
         return
     system = reactive_limit_cycle_system(GOAL, OBSTACLES, robot_radius=0.2, d_detect=1.0,
                                          goal_radius=0.3)
