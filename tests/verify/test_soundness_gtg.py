@@ -1,0 +1,82 @@
+"""``gtg_ao_fw`` (seed 002) with its IR ring: the envelope and the interval readings against
+``hybridnav.simulate``.
+
+The scene is 002-navigation's (Khepera III, the block across the diagonal) from a small box
+around its start. Dense starts run together in the real simulator (RK4, ``dt = 2 ms``); every
+recorded pose must lie in the envelope step containing its time, up to the simulator's error
+bound (tests/verify/test_soundness_simulate.py: ``2 dt`` times the speed bound ``v0 = 0.1 m/s``
+in position and times a turn-rate bound of 20 rad/s in heading), and the ring's interval readings
+over that step's box (widened by the same bound) must contain the simulator's readings at the
+pose. The default test covers go-to-goal (0.8 s); the slow one goes on through the switch into
+the blended mode at ~1.95 s until the enclosure stops (the part it encloses is checked).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hybridnav
+from hybridnav.data import scenario_path
+from hybridnav.scenario import build_world, load_scenario, scenario_from_dict
+from hybridnav.sensors import range_ring_preset
+from hybridnav.verify import verify_scenario
+from hybridnav.verify._interval import IVal
+from hybridnav.verify._ranges import ring_geometry, ring_readings
+
+DT = 0.002
+START = np.array([0.0, 0.0, 0.0])
+SPEED, TURN = 0.1, 20.0
+
+
+def _scene(horizon: float, half: tuple[float, float, float]) -> object:
+    data = load_scenario(scenario_path("002-navigation")).spec.model_dump(mode="python")
+    name = data["robots"][0]["name"]
+    data["sim"].update({"dt": DT, "duration": horizon, "stop": "duration", "integrator": "rk4"})
+    data["verify"] = {"horizon": horizon, "initial_box": {name: dict(zip(("x", "y", "theta"), half))}}
+    return scenario_from_dict(data)
+
+
+def _starts(half: np.ndarray, random: int) -> np.ndarray:
+    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
+    rng = np.random.default_rng(3)
+    return np.concatenate([START[None], START + corners * half, START + rng.uniform(-1, 1, (random, 3)) * half])
+
+
+def check(horizon: float, half: tuple[float, float, float], random: int) -> None:
+    scenario = _scene(horizon, half)
+    verdict = next(iter(verify_scenario(scenario, n_split=1).values()))
+    env = verdict.envelope
+    assert env is not None and env.n_steps > 0, verdict.reason
+    starts = _starts(np.asarray(half), random)
+    trace = hybridnav.simulate(scenario, runs=starts.shape[0], initial_poses=starts[:, None, :])
+    tol = np.array([2 * DT * SPEED, 2 * DT * SPEED, 2 * DT * TURN]) + 1e-9
+    keep = trace.t <= env.t1[-1]
+    step = np.minimum(np.searchsorted(env.t1, trace.t[keep], side="left"), env.n_steps - 1)
+    lo, hi = env.lo[step, :3] - tol, env.hi[step, :3] + tol
+    pose = trace.pose[:, 0][:, keep]  # (runs, S, 3)
+    outside = np.argwhere((pose < lo[None]) | (pose > hi[None]))
+    assert outside.size == 0, [(float(trace.t[keep][s]), int(r), int(k)) for r, s, k in outside[:5]]
+    # the readings: interval readings over each step's box contain the simulator's at its poses
+    world = build_world(scenario.spec.world)
+    ring = range_ring_preset("khepera3")
+    geometry = ring_geometry(ring, world)
+    rows = np.arange(0, step.size, 10)
+    boxes = tuple(IVal.raw(lo[rows, k], hi[rows, k]) for k in range(3))
+    readings = ring_readings(geometry, *boxes)
+    for r in range(pose.shape[0]):
+        measured = ring.measure(pose[r, rows], world)
+        for k, reading in enumerate(readings):
+            assert np.all((reading.lo <= measured[:, k]) & (measured[:, k] <= reading.hi)), (r, k)
+    if verdict.safe is True:
+        clearance, _ = world.disc_clearance(pose[..., :2].reshape(-1, 2), 0.0565)
+        assert np.min(clearance) >= verdict.min_clearance_lower_bound - 1e-9
+
+
+def test_go_to_goal_envelope_and_readings_contain_the_simulator():
+    check(0.8, (0.005, 0.005, 0.005), random=4)
+
+
+@pytest.mark.slow
+def test_through_the_blended_switch_the_envelope_contains_the_simulator():
+    check(2.5, (0.01, 0.01, 0.01), random=60)
