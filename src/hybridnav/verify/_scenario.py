@@ -4,8 +4,9 @@ Every robot is analysed through its controller's definition (the one the simulat
 :func:`~hybridnav.verify._automaton.definition_system`) on its robot model. Supported: the
 controller types of :data:`SUPPORTED` on the ``unicycle`` and ``diffdrive`` models, with the
 continuous closed loop (no ``controller.period``), the saturations ``v_max``, ``omega_max`` and the
-wheel-speed limit; rate limits, other perception than the time, and other controller types get
-``safe: null`` naming what is missing. Clearance is to the world's true shapes (circles,
+wheel-speed limit, and the range ring of ``gtg_ao_fw`` (noise-free: its readings enclosed as
+functions of the pose, :mod:`hybridnav.verify._ranges`); rate limits, other perception than the
+time and the ring, and other controller types get ``safe: null`` naming what is missing. Clearance is to the world's true shapes (circles,
 polygons, segments) and the arena walls. Robots are verified one at a time: in a scene with
 several robots the others are not modelled, so ``safe`` is left undecided.
 """
