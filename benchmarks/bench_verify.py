@@ -104,9 +104,9 @@ def type_scenes(samples: int, horizon: float, n_split: int) -> None:
 
 def gtg_scene(samples: int, n_split: int) -> None:
     """``gtg_ao_fw`` on the 002-navigation scene (Khepera III, IR ring, the block), from a box of
-    half-widths 5 mm / 5 mm / 5 mrad around its start: go-to-goal until just before the switch
-    into blended (1.9 s; width ratio at the horizon against ``hybridnav.simulate`` runs), and the
-    issue's 5 s verdict (CPU seconds)."""
+    half-widths 5 mm / 5 mm / 5 mrad around its start: go-to-goal before any start of the box
+    switches into blended (1.5 s; from 1.85 s on some do), with the width ratio at the horizon
+    against ``hybridnav.simulate`` runs, and the issue's 5 s verdict (CPU seconds)."""
     import hybridnav
     from hybridnav.data import scenario_path
     from hybridnav.scenario import load_scenario, scenario_from_dict
@@ -119,7 +119,7 @@ def gtg_scene(samples: int, n_split: int) -> None:
     print(f"\ngtg_ao_fw, 002-navigation, half-widths {half.tolist()}, N_split = {n_split}")
     print(f"{'horizon':>8} {'cpu (s)':>8}  ratio x / y / theta   verdict")
     rng = np.random.default_rng(0)
-    for horizon in (1.9, 5.0):
+    for horizon in (1.5, 5.0):
         data["sim"].update({"dt": 0.002, "duration": horizon, "stop": "duration", "integrator": "rk4"})
         data["verify"] = {"horizon": horizon, "initial_box": {robot["name"]: dict(zip("x y theta".split(), half))}}
         sc = scenario_from_dict(data)
