@@ -347,7 +347,7 @@ def _jet_reading(geometry: RingGeometry, k: int, cand: _Candidates, x: Jet, y: J
         ok = np.isfinite(cand.upper[rows, best]) & alone & within & ~cand.inside_may & ~constant
         chosen = np.where(ok, best, -1)
     unknown = ~constant & (chosen < 0)
-    if np.any(unknown) and template_order(x) > 1:
+    if np.any(unknown) and x.order > 1:
         raise NotSmooth(f"range ray {k}: the hit primitive is undecided over the box")
     res_lo = np.zeros_like(x.lo)
     res_hi = np.zeros_like(x.hi)
@@ -367,10 +367,6 @@ def _jet_reading(geometry: RingGeometry, k: int, cand: _Candidates, x: Jet, y: J
             res_lo[:, mask] = hit.lo[:, mask]
             res_hi[:, mask] = hit.hi[:, mask]
     return Jet(res_lo, res_hi)
-
-
-def template_order(j: Jet) -> int:
-    return j.order
 
 
 def _edge_hit(edge: np.ndarray, ox: Jet, oy: Jet, ux: Jet, uy: Jet) -> Jet:
