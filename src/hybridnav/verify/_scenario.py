@@ -33,7 +33,7 @@ _ORDER = 5
 
 #: Controller types ``hybridnav verify`` encloses.
 SUPPORTED = ("move_to_point", "move_to_pose", "follow_line", "follow_circle", "reactive_limit_cycle",
-             "gtg_ao_fw")
+             "gtg_ao_fw", "tracking_limit_cycle")
 
 
 def _unsupported(reason: str, horizon: float) -> RobotVerdict:
@@ -57,6 +57,10 @@ def _hints(group: Any) -> Any:
         from hybridnav.verify._gtg import gtg_hints
 
         return gtg_hints()
+    if controller.type == "tracking_limit_cycle":
+        from hybridnav.verify._tracking import tracking_hints
+
+        return tracking_hints(controller.params, group.controller.config.switching == "regularized")
     return Hints()
 
 
