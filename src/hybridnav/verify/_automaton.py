@@ -590,8 +590,9 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         else:
             out = lower(definition.initial_state, ixp)(x_box, P)
             z0 = tuple(out) if isinstance(out, tuple) else (out,)
-    layout = _held_memory(definition, layout, loop, region, parameters)
-    loop.layout = layout
+    if hints.memories is None:  # (a memories hint lists the real values the resets give)
+        layout = _held_memory(definition, layout, loop, region, parameters)
+        loop.layout = layout
 
     def initial_ends(col: int) -> tuple[float, float]:
         v = z0[col]
