@@ -61,6 +61,10 @@ def _hints(group: Any) -> Any:
         from hybridnav.verify._tracking import tracking_hints
 
         return tracking_hints(controller.params, group.controller.config.switching == "regularized")
+    from hybridnav.verify._corke import CORKE_TYPES, corke_hints
+
+    if controller.type in CORKE_TYPES:
+        return corke_hints(controller.type)
     return Hints()
 
 
