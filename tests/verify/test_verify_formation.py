@@ -183,3 +183,12 @@ def test_a_disturbance_moves_a_stopped_robot_and_drops_field_charts():
     p = {**disturbed.system.parameters, DISTURBANCES[0]: 0.05, DISTURBANCES[1]: 0.1}
     dx, dy, dtheta = np.asarray(at_goal.field((1.0, 2.0, 0.0), p, numpy_namespace), float)[:3]
     assert (dx, dy, dtheta) == (0.05, 0.0, 0.1)
+
+
+def test_a_noise_bound_on_a_ring_the_verifier_reads_noise_free_is_refused():
+    import yaml
+
+    doc = yaml.safe_load(scenario_path("002-u-trap").read_text())
+    doc["verify"] = {"horizon": 0.2, "noise": {doc["robots"][0]["name"]: {"khepera3": 0.01}}}
+    verdict = verify_scenario(scenario_from_dict(doc))[doc["robots"][0]["name"]]
+    assert verdict.safe is None and "noise bound on the sensors ['khepera3']" in verdict.reason
