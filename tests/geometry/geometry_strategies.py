@@ -121,6 +121,15 @@ def near_degenerate(world: World, origin, angle: float, max_range: float, tolera
             return True
         if 0 < o.distance(boundary) < tolerance:
             return True
+        # a boundary nearly along the ray: within tolerance of it well before the exact first hit
+        # (the kernels read the near end of an edge parallel to the ray to 1e-12 as its hit)
+        hit = ray.intersection(boundary)
+        first = o.distance(hit) if not hit.is_empty else max_range
+        if first > 2 * tolerance:
+            short = (origin[0] + (first - 2 * tolerance) * math.cos(angle),
+                     origin[1] + (first - 2 * tolerance) * math.sin(angle))
+            if shapely.LineString([origin, short]).distance(boundary) < tolerance:
+                return True
     return False
 
 
