@@ -196,6 +196,36 @@ def _ring_arrays(group: Any, ctrl: Any, world: Any) -> tuple[Any, ...]:
             int(world.n_shape_edges))
 
 
+def _sample_times(engine: Any, M: np.ndarray, RK: np.ndarray, NREC: np.ndarray) -> tuple[int, np.ndarray]:
+    """The trace's sample count ``S`` and times ``(S,)`` from each run's metrics ``M``, recorded
+    steps ``RK`` and sample counts ``NREC`` (one row per run)."""
+    runs, dt = engine.runs, engine.dt
+    t_end_step = np.rint(M[:, _M["t_end"]] / dt).astype(np.int64)
+    last_step = RK[np.arange(runs), np.maximum(NREC, 1) - 1]
+    # a run that failed ends one step after its last sample (the engine samples that instant too)
+    extra = (t_end_step > last_step).astype(np.int64)
+    if engine.record_all and engine.every > 1:  # one run: its recorded steps, then its end
+        k = int(NREC[0])
+        steps = RK[0, :k] if not extra[0] else np.append(RK[0, :k], t_end_step[0])
+    elif engine.record_all:  # every step of every run while it goes (the slots are the steps)
+        steps = np.arange(int((NREC + extra).max()))
+    else:  # t = 0 and each run's final sample
+        steps = np.array([0, int(t_end_step.max())])[:2 if (NREC + extra).max() > 1 else 1]
+    return steps.size, np.round(steps * dt, 12)
+
+
+def _raise_first_failure(engine: Any, trace: Trace, failures: list[dict[str, Any] | None]) -> Trace:
+    """``trace``, or with ``on_failure="raise"`` the error of the first failed run (the trace
+    attached), as the reference engine raises it."""
+    first = next((info for info in failures if info is not None), None)
+    if engine.on_failure == "raise" and first is not None:
+        cls = ZenoError if first["kind"] == "zeno" else NumericalError
+        err = cls(first["message"], t=first["t"], robot=first["robot"], mode=first["mode"])
+        err.trace = trace  # type: ignore[attr-defined]
+        raise err
+    return trace
+
+
 def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STATUS: np.ndarray, RK: np.ndarray,
            RX: np.ndarray, RS: np.ndarray, RQ: np.ndarray, RL: np.ndarray, RZ: np.ndarray, NREC: np.ndarray,
            events: list[tuple[np.ndarray, np.ndarray, np.ndarray]], record_all: bool) -> Trace:
@@ -203,21 +233,7 @@ def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STAT
     dt = engine.dt
     names = definition.mode_names
     robot = st.group.names[0]
-    t_end_step = np.rint(M[:, _M["t_end"]] / dt).astype(np.int64)
-    last_step = RK[np.arange(runs), np.maximum(NREC, 1) - 1]
-    # a run that failed ends one step after its last sample (the engine samples that instant too)
-    extra = (t_end_step > last_step).astype(np.int64)
-    if record_all and engine.every > 1:  # one run: its recorded steps, then its end
-        k = int(NREC[0])
-        steps = RK[0, :k] if not extra[0] else np.append(RK[0, :k], t_end_step[0])
-        S = steps.size
-    elif record_all:  # every step of every run while it goes (the slots are the steps)
-        S = int((NREC + extra).max())
-        steps = np.arange(S)
-    else:  # t = 0 and each run's final sample
-        S = 2 if (NREC + extra).max() > 1 else 1
-        steps = np.array([0, int(t_end_step.max())])[:S]
-    times = np.round(steps * dt, 12)
+    S, times = _sample_times(engine, M, RK, NREC)
     # the kernel filled the slots after each run's end with its last sample: views, no copies
     pose = RX[:, None, :S]
     speed = RS[:, None, :S]
@@ -248,15 +264,7 @@ def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STAT
         controller_state_names=(definition.state_names,),
         extras={"writers": tuple(dict.fromkeys(ctrl.output_writers))} if ctrl.output_writers else {},
     )
-    first = next((i for i in range(runs) if failures[i] is not None), None)
-    if engine.on_failure == "raise" and first is not None:
-        info = failures[first]
-        assert info is not None
-        cls = ZenoError if info["kind"] == "zeno" else NumericalError
-        err = cls(info["message"], t=info["t"], robot=info["robot"], mode=info["mode"])
-        err.trace = trace  # type: ignore[attr-defined]
-        raise err
-    return trace
+    return _raise_first_failure(engine, trace, failures)
 
 
 def _events(flushes: list[tuple[np.ndarray, np.ndarray, np.ndarray]], definition: Any, ctrl: Any, robot: str,
@@ -628,21 +636,7 @@ def _step_outer_trace(engine: Any, parts: list[_Part], events: list[tuple[int, i
     lead = parts[0]
     first_rows = np.arange(runs) * lead.count  # each run's first robot: a run's robots sample together
     M0, RK0, NREC0 = lead.A["M"][first_rows], lead.A["RK"][first_rows], lead.A["NREC"][first_rows]
-    t_end_step = np.rint(M0[:, _M["t_end"]] / dt).astype(np.int64)
-    last_step = RK0[np.arange(runs), np.maximum(NREC0, 1) - 1]
-    # a run that failed ends one step after its last sample (the engine samples that instant too)
-    extra = (t_end_step > last_step).astype(np.int64)
-    if record_all and engine.every > 1:  # one run: its recorded steps, then its end
-        k = int(NREC0[0])
-        steps = RK0[0, :k] if not extra[0] else np.append(RK0[0, :k], t_end_step[0])
-        S = steps.size
-    elif record_all:  # every step of every run while it goes (the slots are the steps)
-        S = int((NREC0 + extra).max())
-        steps = np.arange(S)
-    else:  # t = 0 and each run's final sample
-        S = 2 if (NREC0 + extra).max() > 1 else 1
-        steps = np.array([0, int(t_end_step.max())])[:S]
-    times = np.round(steps * dt, 12)
+    S, times = _sample_times(engine, M0, RK0, NREC0)
 
     def robots(name: str) -> np.ndarray:
         """The recording ``name`` as ``(runs, M, S, ...)``: views of one group's slots (no copies)."""
@@ -712,15 +706,7 @@ def _step_outer_trace(engine: Any, parts: list[_Part], events: list[tuple[int, i
                                      for part in parts for _ in range(part.count)),
         extras={"writers": tuple(dict.fromkeys(writers))} if writers else {},
     )
-    first = next((i for i in range(runs) if failures[i] is not None), None)
-    if engine.on_failure == "raise" and first is not None:
-        info = failures[first]
-        assert info is not None
-        cls = ZenoError if info["kind"] == "zeno" else NumericalError
-        err = cls(info["message"], t=info["t"], robot=info["robot"], mode=info["mode"])
-        err.trace = trace  # type: ignore[attr-defined]
-        raise err
-    return trace
+    return _raise_first_failure(engine, trace, failures)
 
 
 def _step_outer_metrics(engine: Any, parts: list[_Part], finals: list[list[list[float]]], stop_reason: list[str | None],
