@@ -217,7 +217,7 @@ class _Engine:
                 break
             k = state.k
             self.state = state = self.outcome.stop(params, state, self.metrics, last=k - state.k0 >= n_steps)
-            if (state.done & ~out.going).any() or (self.record_all and k % self.every == 0):
+            if (state.done & out.going).any() or (self.record_all and k % self.every == 0):  # a run ended now
                 self.recorder.record(params, state, out.going)
             if self.progress is not None and k % report_every == 0:
                 self.progress(k / n_steps)
