@@ -254,8 +254,9 @@ def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STAT
         failures[i] = {"t": float(M[i, _M["t_end"]]), "robot": robot, "mode": names[int(M[i, _M["failure_mode"]])],
                        "message": message, "kind": kind}
     final_index = np.maximum(n_rec - 1, 0)
-    finals = pose[np.arange(runs), 0, final_index].tolist()
-    metrics = _metrics(engine, st, M, finals, stop_reason, violations)
+    finals = pose[np.arange(runs), :, final_index].tolist()  # (runs, 1, 3)
+    metrics = _metrics(engine, [_Part(st, {"M": M})], finals, stop_reason,
+                       {(0, i): v for i, v in violations.items()})
     trace = Trace(
         t=times, robot_names=engine.robot_names, pose=pose, speed=speed, mode=mode, lyapunov=lyap,
         mode_names=(names,), n_recorded=n_rec, events=events_out, metrics=metrics,
@@ -341,56 +342,6 @@ def _nums(values: np.ndarray) -> list[float | None]:
     out = values.astype(object)
     out[~np.isfinite(values)] = None
     return out.tolist()
-
-
-def _metrics(engine: Any, st: Any, M: np.ndarray, finals: list[list[float]], stop_reason: list[str | None],
-             violations: dict[int, list[dict[str, Any]]]) -> tuple[dict[str, dict[str, Any]], ...]:
-    """Per run, the ``summary.json`` robot entry (as the reference engine writes it)."""
-    col = {name: M[:, j] for name, j in _M.items()}
-    has_goal = st.at_goal >= 0
-    reached = (~np.isnan(col["t_goal"])).tolist() if has_goal else [None] * len(finals)
-    t_goal = _nums(col["t_goal"])
-    t_collision = _nums(col["t_collision"])
-    min_clear = _nums(col["min_clear"])
-    collided = (col["min_clear"] < 0).tolist()
-    switches = col["switches"].astype(np.int64).tolist()
-    path = col["path_length"].tolist()
-    min_dwell = _nums(col["min_dwell"])
-    increases = col["lyap_increases"].astype(np.int64).tolist()
-    max_increase = col["max_lyap_increase"].tolist()
-    first_increase = _nums(col["first_increase_t"])
-    initial = _nums(col["initial_lyapunov"])
-    t_end = col["t_end"].tolist()
-    owners = col["collision_with"].astype(np.int64).tolist()
-    ids = engine.world.obstacle_ids
-    name = st.group.names[0]
-    out = []
-    for i in range(len(finals)):
-        te = t_end[i]
-        out.append({name: {
-            "reached_goal": reached[i],
-            "t_goal": t_goal[i] if reached[i] else None,
-            "collided": collided[i],
-            "t_collision": t_collision[i],
-            "collision_with": ids[owners[i]] if t_collision[i] is not None and owners[i] >= 0 else None,
-            "min_clearance": min_clear[i],
-            "switches": switches[i],
-            "path_length": path[i],
-            "final": finals[i],
-            "t_end": te,
-            "stop_reason": stop_reason[i],
-            "diagnostics": {
-                "switches_per_second": switches[i] / te if te > 0 else 0.0,
-                "min_dwell_time": min_dwell[i],
-                "initial_lyapunov": initial[i],
-                "lyapunov_increases": increases[i],
-                "max_lyapunov_increase": max_increase[i],
-                "first_lyapunov_increase_t": first_increase[i],
-                "mlf_violations": violations.get(i, []),
-                "mlf_satisfied": i not in violations,
-            },
-        }})
-    return tuple(out)
 
 
 class _Part:
@@ -694,7 +645,7 @@ def _step_outer_trace(engine: Any, parts: list[_Part], events: list[tuple[int, i
     stop_reason = [STATUS_NAMES.get(int(status), "duration") for status in lead.A["STATUS"][first_rows].tolist()]
     final_index = np.maximum(n_rec - 1, 0)
     finals = pose[np.arange(runs), :, final_index].tolist()  # (runs, M, 3)
-    metrics = _step_outer_metrics(engine, parts, finals, stop_reason, violations)
+    metrics = _metrics(engine, parts, finals, stop_reason, violations)
     writers = tuple(w for part in parts for w in part.st.controller.output_writers)
     trace = Trace(
         t=times, robot_names=engine.robot_names, pose=pose, speed=speed, mode=mode, lyapunov=lyap,
@@ -709,9 +660,11 @@ def _step_outer_trace(engine: Any, parts: list[_Part], events: list[tuple[int, i
     return _raise_first_failure(engine, trace, failures)
 
 
-def _step_outer_metrics(engine: Any, parts: list[_Part], finals: list[list[list[float]]], stop_reason: list[str | None],
+def _metrics(engine: Any, parts: list[_Part], finals: list[list[list[float]]], stop_reason: list[str | None],
              violations: dict[tuple[int, int], list[dict[str, Any]]]) -> tuple[dict[str, dict[str, Any]], ...]:
-    """Per run, the ``summary.json`` robot entries (as the reference engine writes them)."""
+    """Per run, the ``summary.json`` robot entries (as the reference engine writes them), from
+    each group's metrics ``part.A["M"]``; ``finals`` ``(runs, M, 3)``, ``violations`` keyed by
+    ``(group, row)``."""
     ids = engine.world.obstacle_ids
     out: list[dict[str, dict[str, Any]]] = [{} for _ in finals]
     for g, part in enumerate(parts):
