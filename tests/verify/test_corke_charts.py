@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from envelope_checks import assert_poses_inside
 import hybridnav
 
 from hybridnav.robots import ModelParams
@@ -77,8 +78,4 @@ def test_bundled_move_to_point_is_enclosed_from_its_saturated_start() -> None:
     env = verdict.envelope
     assert "at_goal" in verdict.modes_visited and env.t1[-1] > 4.0, verdict.reason
     trace = hybridnav.simulate(sc)
-    keep = trace.t <= env.t1[-1]
-    step = np.minimum(np.searchsorted(env.t1, trace.t[keep], side="left"), env.n_steps - 1)
-    pose = trace.pose[0, 0][keep]
-    tol = np.array([0.02, 0.02, 0.04])
-    assert np.all(pose >= env.lo[step, :3] - tol) and np.all(pose <= env.hi[step, :3] + tol)
+    assert_poses_inside("002-move-to-point", trace, env, np.array([0.02, 0.02, 0.04]))

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from envelope_checks import assert_poses_inside, step_boxes
 import hybridnav
 from hybridnav.data import scenario_path
 from hybridnav.scenario import build_world, load_scenario, scenario_from_dict
@@ -51,12 +52,8 @@ def check(horizon: float, half: tuple[float, float, float], random: int) -> None
     starts = _starts(np.asarray(half), random)
     trace = hybridnav.simulate(scenario, runs=starts.shape[0], initial_poses=starts[:, None, :])
     tol = np.array([2 * DT * SPEED, 2 * DT * SPEED, 2 * DT * TURN]) + 1e-9
-    keep = trace.t <= env.t1[-1]
-    step = np.minimum(np.searchsorted(env.t1, trace.t[keep], side="left"), env.n_steps - 1)
-    lo, hi = env.lo[step, :3] - tol, env.hi[step, :3] + tol
-    pose = trace.pose[:, 0][:, keep]  # (runs, S, 3)
-    outside = np.argwhere((pose < lo[None]) | (pose > hi[None]))
-    assert outside.size == 0, [(float(trace.t[keep][s]), int(r), int(k)) for r, s, k in outside[:5]]
+    step, pose, lo, hi = step_boxes(trace, env, tol)  # pose (runs, S, 3)
+    assert_poses_inside("gtg", trace, env, tol)
     # the readings: interval readings over each step's box contain the simulator's at its poses
     world = build_world(scenario.spec.world)
     ring = range_ring_preset("khepera3")

@@ -20,6 +20,7 @@ import math
 import numpy as np
 import pytest
 
+from envelope_checks import assert_poses_inside
 import hybridnav
 from hybridnav.scenario import build_world, scenario_from_dict
 from hybridnav.verify import verify_scenario
@@ -111,16 +112,7 @@ def check_against_simulator(name: str, random: int, n_split: int) -> None:
     trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
     v_bound, w_bound = case["bound"]
     tol = np.array([2 * DT * v_bound, 2 * DT * v_bound, 2 * DT * w_bound]) + 1e-9
-    t = trace.t
-    keep = t <= env.t1[-1]
-    step = np.minimum(np.searchsorted(env.t1, t[keep], side="left"), env.n_steps - 1)
-    lo, hi = env.lo[step, :3], env.hi[step, :3]
-    pose = trace.pose[:, 0][:, keep]  # (runs, S, 3)
-    below = pose < lo[None] - tol
-    above = pose > hi[None] + tol
-    bad = np.argwhere(below | above)
-    assert bad.size == 0, (name, [(float(t[keep][s]), int(r), int(k), float(pose[r, s, k]),
-                                    float(lo[s, k]), float(hi[s, k])) for r, s, k in bad[:5]])
+    pose = assert_poses_inside(name, trace, env, tol)  # (runs, S, 3)
     assert verdict.safe is True, (name, verdict.reason)  # every case keeps its distance
     if verdict.safe is True:
         world = build_world(sc.spec.world)
