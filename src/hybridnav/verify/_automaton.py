@@ -189,19 +189,32 @@ class _Parameters:
         self.model_names = {f: (f if f not in taken else f"robot_{f}") for f in model_fields}
         self.nominal = {**flat_parameters(params),
                         **{self.model_names[f]: float(getattr(model, f)) for f in model_fields}}
+        self.elements = {name: [(idx, f"{name}[{','.join(str(i) for i in idx)}]") for idx in np.ndindex(shape)]
+                         for name, shape in self.arrays.items()}
+        self.flat_names = tuple(n for name in self.fields
+                                for n in ([name] if name not in self.arrays else [e for _, e in self.elements[name]]))
+        self._last: tuple[tuple[Any, ...], Any] | None = None
 
     def controller(self, p: Mapping[str, Any]) -> Any:
+        """The definition's named tuple; the last one is reused while the mapping holds the same
+        values (the same objects, or equal floats): a law evaluation rebuilds it otherwise."""
+        given = tuple(p[n] for n in self.flat_names)
+        last = self._last
+        if last is not None and all(a is b or (type(a) is float and type(b) is float and a == b)
+                                    for a, b in zip(last[0], given)):
+            return last[1]
         values = []
         for name in self.fields:
-            shape = self.arrays.get(name)
-            if shape is None:
+            if name not in self.arrays:
                 values.append(_exact(p[name]))
                 continue
-            arr = np.empty(shape, dtype=object)
-            for idx in np.ndindex(shape):
-                arr[idx] = _exact(p[f"{name}[{','.join(str(i) for i in idx)}]"])
+            arr = np.empty(self.arrays[name], dtype=object)
+            for idx, element in self.elements[name]:
+                arr[idx] = _exact(p[element])
             values.append(arr)
-        return self.params_type(*values)
+        out = self.params_type(*values)
+        self._last = (given, out)
+        return out
 
     def robot(self, p: Mapping[str, Any]) -> ModelParams:
         return self.model._replace(**{f: _exact(p[name]) for f, name in self.model_names.items()})
