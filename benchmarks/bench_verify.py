@@ -23,7 +23,7 @@ runs on the 002-navigation scene with its IR ring (:func:`gtg_scene`). Then the 
 follower of seed 004 case I over 20 s (a sampled loop, enclosed sample by sample).
 
 Run: ``.venv/bin/python benchmarks/bench_verify.py [--samples 150] [--splits 1,8,32] [--types
-[--only tracking_hard,tracking_regularized] [--horizon 3]]``.
+[--only tracking_hard,tracking_regularized,tracking_go_to_goal] [--horizon 3]]``.
 """
 
 from __future__ import annotations
@@ -72,6 +72,11 @@ TYPE_SCENES = {
     "tracking_regularized": ({"type": "tracking_limit_cycle", "reference": {"line": [0.0, 1.0, 0.0]},
                               "speed": 0.5, "switching": "regularized"}, {}, [3.9, 0.1, 0.0],
                              [{"circle": {"center": [5.0, 0.0], "radius": 0.4}}]),
+    # regularized, started on the limit cycle (polar angle 1.75 rad, 0.66 m from the obstacle): past
+    # the end point at about 1.3 s, then go-to-goal in its target-polar chart
+    "tracking_go_to_goal": ({"type": "tracking_limit_cycle", "reference": {"line": [0.0, 1.0, 0.0]},
+                             "speed": 0.5, "switching": "regularized"}, {}, [4.8823, 0.6494, 0.179],
+                            [{"circle": {"center": [5.0, 0.0], "radius": 0.4}}]),
 }
 
 

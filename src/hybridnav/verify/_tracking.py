@@ -25,6 +25,9 @@ The hints:
   with ``R_c = R_s + cycle_margin`` and ``v = K``
   (:func:`avoidance_field_polar`: with or without the heading feed-forward, checked against
   the push-forward of the definition's flow when the system is built);
+- ``go_to_goal:<i>:<dir>`` in the target-polar chart ``(rho, alpha, phi)`` about its virtual
+  target ``P`` (:func:`_target_polar_chart`): the bearing of ``P`` from the position alone, where
+  the definition's ``atan2`` of heading-rotated offsets spans every angle on a wide heading;
 - hard switching: ``obstacle_cleared`` is avoidance's invariant exit (``D_RO <= R_s`` at the
   entry);
 - the choice of ``enter_avoidance`` (the nearest detected obstacle, ahead and not the one just
@@ -42,7 +45,7 @@ from typing import Any
 
 from hybridnav.controllers import limit_cycle as lc
 from hybridnav.controllers.tracking import TrackingParams
-from hybridnav.verify._automaton import ChartHint, Hints
+from hybridnav.verify._automaton import ChartHint, Hints, _exact, _namespace
 from hybridnav.verify._reactive import angle_near
 from hybridnav.verify._system import Chart
 
@@ -111,6 +114,43 @@ def _limit_cycle_chart(i: int, direction: float, feedforward: bool) -> ChartHint
         return tuple(rates) + tuple(0.0 * c for c in w[3:])
 
     return ChartHint(Chart(to_chart, from_chart, ("r", "phi", "theta_e")), field)
+
+
+def _target_polar_chart(target_x: float, target_y: float, target_heading: float) -> ChartHint:
+    """Go-to-goal about its virtual target ``P``: ``(rho, alpha, phi)``, ``rho = e = |P - p|``,
+    ``phi`` the bearing of ``P`` on the branch nearest the heading, ``alpha = phi - theta`` (the
+    law's ``theta~`` without its ``atan2`` cut: on intervals the definition's
+    ``atan2(e_y cos theta - e_x sin theta, e_x cos theta + e_y sin theta)`` spans every angle as
+    soon as the heading interval lets its second argument reach 0). With the unicycle,
+    ``rho' = -v cos(alpha)``, ``phi' = v sin(alpha) / rho``, ``alpha' = phi' - omega``; the
+    law's ``theta~`` is ``wrap_angle(alpha)`` (beyond ``±pi`` it jumps, and the Taylor series
+    raises ``NotSmooth``) and ``theta_P ⊖ theta = wrap_angle(theta_P - phi + alpha)``."""
+
+    def to_chart(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        dx = target_x - z[0]
+        dy = target_y - z[1]
+        phi = angle_near(dy, dx, z[2], xp)
+        return (xp.sqrt(dx**2 + dy**2), phi - z[2], phi) + tuple(z[3:])
+
+    def from_chart(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        rho, alpha, phi = w[:3]
+        return (target_x - rho * xp.cos(phi), target_y - rho * xp.sin(phi), phi - alpha) + tuple(w[3:])
+
+    def field(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        xp = _namespace(xp)  # (with where)
+        rho, alpha, phi = w[:3]
+        bearing = xp.wrap_angle(alpha)
+        gain = _exact(p["v_max"]) / (1.0 + rho)
+        cos_b = xp.cos(bearing)
+        K_theta, k_theta = _exact(p["K_theta"]), _exact(p["k_theta"])
+        at_target = rho <= _exact(p["delta_P"])
+        v = xp.where(at_target, 0.0, gain * rho * cos_b)
+        omega = xp.where(at_target, K_theta * xp.tanh(k_theta * xp.wrap_angle(target_heading - phi + alpha)),
+                         gain * cos_b * xp.sin(bearing) + K_theta * xp.tanh(k_theta * bearing))
+        phi_dot = v * xp.sin(alpha) / rho
+        return (-v * xp.cos(alpha), phi_dot - omega, phi_dot) + tuple(0.0 * c for c in w[3:])
+
+    return ChartHint(Chart(to_chart, from_chart, ("rho", "alpha", "phi")), field, bounding=False)
 
 
 def _selection(n_obstacles: int, regularized: bool):
@@ -198,6 +238,8 @@ def tracking_hints(params: TrackingParams, regularized: bool) -> Hints:
             i = int(memory[0])
             if 0 <= i < n_obstacles and memory[1] in (1.0, -1.0):
                 return _limit_cycle_chart(i, memory[1], feedforward)
+        if mode == "go_to_goal" and memory is not None and memory[0] >= 0:
+            return _target_polar_chart(memory[2], memory[3], memory[4])
         return None
 
     def label(mode: str, memory: tuple[float, ...]) -> str:
