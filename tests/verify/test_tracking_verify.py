@@ -149,8 +149,9 @@ def test_end_point_margin_hint_is_tight_across_the_atan2_cut() -> None:
     assert -2.37 < m.lo and m.hi < -2.33
 
 
-def _tracking_case(switching: str, start: list[float], horizon: float) -> dict:
-    return dict(
+def _tracking_case(switching: str, start: list[float], horizon: float, visits: tuple[str, ...] = ("avoidance",),
+                   complete: bool = True) -> dict:
+    return dict(visits=visits, complete=complete,
         controller={"type": "tracking_limit_cycle", "reference": {"line": [0.0, 1.0, 0.0]}, "speed": 0.5,
                     "switching": switching,
                     "gains": {"k1": 2.0, "k2": 2.0, "Kp": 8.0, "xi": 0.3, "epsilon": 0.3, "v_max": 0.5,
@@ -162,6 +163,12 @@ def _tracking_case(switching: str, start: list[float], horizon: float) -> dict:
 CASES = {
     "hard": _tracking_case("hard", [3.9, 0.1, 0.0], 1.4),
     "regularized": _tracking_case("regularized", [3.9, 0.1, 0.0], 1.4),
+    # on the limit cycle at once (polar angle 1.75 rad, 0.66 m from the obstacle), past the end
+    # point (0.795 rad) at about 1.3 s: avoidance, then go-to-goal in its target-polar chart; the
+    # enclosure may stop in the crossing (no a-priori enclosure of an entry set at 1.29 s): the
+    # poses up to there are checked
+    "regularized_go_to_goal": _tracking_case("regularized", [4.8823, 0.6494, 0.179], 2.0,
+                                             ("avoidance", "go_to_goal"), complete=False),
 }
 
 
@@ -187,14 +194,17 @@ def check_against_simulator(name: str, random: int, n_split: int) -> None:
     sc = scenario_from_dict(_scenario(case))
     verdict = verify_scenario(sc, n_split=n_split)["r1"]
     env = verdict.envelope
-    assert env is not None and env.complete, (name, verdict.reason)
-    assert "avoidance" in verdict.modes_visited
+    assert env is not None and (env.complete or not case["complete"]), (name, verdict.reason)
+    assert set(case["visits"]) <= set(verdict.modes_visited), verdict.modes_visited
     starts = _starts(case, random, np.random.default_rng(5))
     trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
-    assert all("avoidance" in trace.mode_labels(r, 0) for r in range(starts.shape[0]))
+    assert all(set(case["visits"]) <= set(trace.mode_labels(r, 0)) for r in range(starts.shape[0]))
     v_bound, w_bound = case["bound"]
     tol = np.array([2 * DT * v_bound, 2 * DT * v_bound, 2 * DT * w_bound]) + 1e-9
     pose = assert_poses_inside(name, trace, env, tol)
+    if not env.complete:
+        assert verdict.safe is not True
+        return
     assert verdict.safe is True, (name, verdict.reason)
     clearance, _ = build_world(sc.spec.world).disc_clearance(pose[..., :2].reshape(-1, 2), 0.15)
     assert np.min(clearance) >= verdict.min_clearance_lower_bound - 1e-9
@@ -209,3 +219,25 @@ def test_simulated_tracking_poses_lie_in_the_envelope(name: str) -> None:
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_simulated_tracking_poses_lie_in_the_envelope_dense(name: str) -> None:
     check_against_simulator(name, random=120, n_split=4)
+
+
+def test_parameter_tuple_is_reused_only_for_the_same_values() -> None:
+    """The laws' named tuple is rebuilt from the flat mapping unless every value is the same
+    object or an equal float (the sampled trajectories' case): a changed gain, an obstacle entry
+    or an interval in place of a float gives a new tuple."""
+    from hybridnav.robots import ModelParams
+    from hybridnav.verify._automaton import _Parameters, flat_parameters
+
+    _, _, group = _loop("regularized")
+    parameters = _Parameters(group.controller.params, ModelParams(), [])
+    nominal = flat_parameters(group.controller.params)
+    first = parameters.controller(dict(nominal))
+    assert parameters.controller(dict(nominal)) is first
+    assert first.k1 == nominal["k1"] and first.obstacles[1, 0] == nominal["obstacles[1,0]"]
+    changed = parameters.controller({**nominal, "obstacles[1,0]": 9.5})
+    assert changed is not first and changed.obstacles[1, 0] == 9.5 and changed.k1 == first.k1
+    gain = IVal(1.9, 2.1)
+    uncertain = parameters.controller({**nominal, "k1": gain})
+    assert uncertain.k1 is gain
+    assert parameters.controller({**nominal, "k1": gain}) is uncertain
+    assert parameters.controller(dict(nominal)).k1 == nominal["k1"]
