@@ -61,12 +61,12 @@ def test_chart_inverts_and_carries_the_flow_in_every_saturation_piece(kind: str)
         _check_chart(mode.chart, wrong, mode.output_field, p, region, kind, loop.system.n)
 
 
-def test_chart_hint_takes_a_field_or_a_command_and_motion() -> None:
+def test_chart_hint_takes_a_field_or_a_command_and_motion_or_all_three() -> None:
     hint = corke_hints("follow_line").chart("follow_line", None)
-    with pytest.raises(ValueError, match="either field"):
+    with pytest.raises(ValueError, match="give field"):
         ChartHint(hint.chart)
-    with pytest.raises(ValueError, match="either field"):
-        ChartHint(hint.chart, field=lambda w, p, xp: w, command=hint.command, motion=hint.motion)
+    with pytest.raises(ValueError, match="give field"):
+        ChartHint(hint.chart, field=lambda w, p, xp: w, command=hint.command)
 
 
 def test_bundled_move_to_point_is_enclosed_from_its_saturated_start() -> None:
@@ -79,3 +79,36 @@ def test_bundled_move_to_point_is_enclosed_from_its_saturated_start() -> None:
     assert "at_goal" in verdict.modes_visited and env.t1[-1] > 4.0, verdict.reason
     trace = hybridnav.simulate(sc)
     assert_poses_inside("002-move-to-point", trace, env, np.array([0.02, 0.02, 0.04]))
+
+
+def test_output_boxes_keep_the_correlation_of_a_chart_set() -> None:
+    """The heading ``theta = phi - alpha`` of the goal-polar chart, from a parallelepiped whose
+    ``alpha`` and ``phi`` move together: the mean-value output box holds every sampled state's
+    image and is far narrower in heading than the natural image of the chart box."""
+    from hybridnav.verify._integrate import LohnerSet
+    from hybridnav.verify._interval import IVal
+    from hybridnav.verify._reach import _convert, _Model
+
+    definition, params = _controller("move_to_point")
+    loop = definition_system(definition, params, (0.0, 0.0, 0.2), (0.1, 0.1, 0.3),
+                             hints=corke_hints("move_to_point"))
+    mode = next(m for m in loop.system.modes if m.chart is not None)
+    fixed = {k: IVal.raw(np.asarray(v), np.asarray(v)) for k, v in loop.system.parameters.items()}
+    model = _Model(loop.system, mode, fixed, ())
+    # (rho, alpha, phi): a thin set along alpha = phi (the heading phi - alpha nearly fixed)
+    center = np.array([[2.0, 0.1, 0.5]])
+    A = np.array([[[1.0, 0.0, 0.0], [0.0, 1.0, 1e-3], [0.0, 1.0, -1e-3]]]) / np.array([1.0, 2 ** 0.5, 2 ** 0.5])
+    r_lo, r_hi = np.full((1, 3), -0.05), np.full((1, 3), 0.05)
+    sets = LohnerSet(center, A, r_lo, r_hi)
+    lo, hi = sets.box()
+    out_lo, out_hi = model.output_boxes(sets, lo, hi)
+    nat_lo, nat_hi = _convert(model.to_output, lo, hi)
+    assert nat_hi[0, 2] - nat_lo[0, 2] > 0.14  # the widths of alpha and phi added
+    assert out_hi[0, 2] - out_lo[0, 2] < 2e-4
+    assert np.all(out_lo >= nat_lo) and np.all(out_hi <= nat_hi)
+    rng = np.random.default_rng(0)
+    r = rng.uniform(-0.05, 0.05, (400, 3))
+    r[:8] = np.array([[a, b, c] for a in (-0.05, 0.05) for b in (-0.05, 0.05) for c in (-0.05, 0.05)])
+    w = center + r @ A[0].T
+    z = np.stack(mode.chart.from_chart(tuple(w.T), dict(loop.system.parameters), nxp), axis=1)
+    assert np.all(z >= out_lo[0]) and np.all(z <= out_hi[0])

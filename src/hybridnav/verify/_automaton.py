@@ -79,7 +79,10 @@ class ChartHint:
     field : callable or None
         ``field(w, p, xp) -> dw/dt``: the push-forward of the definition's (unsaturated) flow,
         written in the chart (checked numerically when the system is built); the chart is then
-        used in the unsaturated location only.
+        used in the unsaturated location only. Given with ``command`` and ``motion``, it is the
+        free piece's flow (every input within its limits, no wheel-speed limit, undisturbed)
+        written more tightly than ``motion(w, command(w))`` (a speed proportional to a
+        coordinate that the motion divides by), and ``motion`` serves the other pieces.
     bounding : bool
         Whether the hybrid bounding method may be used in this location.
     command : callable or None
@@ -99,8 +102,8 @@ class ChartHint:
     motion: Callable[[Comps, Comps, Mapping[str, Any], Any], Comps] | None = None
 
     def __post_init__(self) -> None:
-        if (self.field is None) == (self.command is None or self.motion is None):
-            raise ValueError("ChartHint: give either field, or both command and motion")
+        if (self.command is None) != (self.motion is None) or (self.field is None and self.command is None):
+            raise ValueError("ChartHint: give field, or both command and motion (and optionally field)")
 
 
 @dataclass(frozen=True)
@@ -790,7 +793,9 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                 modes.append(Mode(name_of(mode, memory, sat), field_in, label=mode, invariant=invariant,
                                   output_field=output_field))
             elif chart_hint is not None:
-                chart_field = chart_hint.field if chart_hint.command is None else loop.chart_field(chart_hint, sat)
+                free = not any(s for _, s in sat) and not disturbed and model == "unicycle"
+                chart_field = (chart_hint.field if chart_hint.field is not None and (chart_hint.command is None or free)
+                               else loop.chart_field(chart_hint, sat))
                 _check_chart(chart_hint.chart, chart_field, output_field, parameters.nominal, region,
                              name_of(mode, memory, sat), layout.n)
                 modes.append(Mode(name_of(mode, memory, sat), chart_field, label=mode,

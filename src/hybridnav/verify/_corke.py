@@ -90,6 +90,21 @@ def _goal_polar_motion(direction: float):
     return motion
 
 
+def _goal_polar_free_field(command: Any, gain: str):
+    """The free piece's flow for a speed ``s = gain * rho`` along the heading: ``phi' =
+    gain sin(alpha)`` written without dividing the speed by ``rho`` (on intervals ``[rho] / [rho]``
+    is wider than 1 by the relative width of ``rho``, which near the goal is large)."""
+
+    def field(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        rho, alpha, _ = w[:3]
+        omega = command(w, p, xp)[1]
+        k = _get(p, gain)
+        phi_dot = k * xp.sin(alpha)
+        return (-k * rho * xp.cos(alpha), phi_dot - omega, phi_dot)
+
+    return field
+
+
 def _move_to_point_command(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
     rho, alpha, _ = w[:3]
     return _get(p, "K_v") * rho, _get(p, "K_h") * xp.wrap_angle(alpha)
@@ -197,11 +212,12 @@ def corke_hints(kind: str) -> Hints:
             return _CIRCLE
         if kind == "move_to_point":
             return ChartHint(_goal_polar_chart(1.0), command=_move_to_point_command, motion=_goal_polar_motion(1.0),
-                             bounding=False)
+                             field=_goal_polar_free_field(_move_to_point_command, "K_v"), bounding=False)
         if memory is None:
             return None  # the driving direction is not known for the location
         direction = float(memory[0])
-        return ChartHint(_goal_polar_chart(direction), command=_move_to_pose_command(direction),
-                         motion=_goal_polar_motion(direction), bounding=False)
+        command = _move_to_pose_command(direction)
+        return ChartHint(_goal_polar_chart(direction), command=command, motion=_goal_polar_motion(direction),
+                         field=_goal_polar_free_field(command, "K_rho"), bounding=False)
 
     return Hints(chart=chart)

@@ -37,8 +37,10 @@ from hybridnav.verify._integrate import (
     apriori_enclosure,
     direct_step,
     lohner_step,
+    matmat,
+    matvec,
 )
-from hybridnav.verify._interval import IVal, NotSmooth
+from hybridnav.verify._interval import IVal, NotSmooth, iadd
 from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._system import (
@@ -50,6 +52,7 @@ from hybridnav.verify._system import (
 )
 
 __all__ = ["Envelope", "StepRecord", "reach"]
+_TO_BOX = 0.9
 
 
 # ----------------------------------------------------------------------------------------------
@@ -191,6 +194,39 @@ class _Model:
             return tuple(comps)
         w = self.mode.chart.to_chart(tuple(comps[: self.n]), self.params(comps), ixp)
         return tuple(w) + tuple(comps[self.n:])
+
+    def output_boxes(self, sets: LohnerSet, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Output boxes (N, d) of chart sets ``{c + A r}`` lying in the chart boxes ``[lo, hi]``.
+
+        The natural image of the box intersected with the mean-value form of the chart map on
+        the set, ``g(c) + [Dg](hull([lo, hi], c)) A [r]``: an output coordinate that is a combination of
+        correlated chart coordinates (the heading ``phi - alpha`` of the goal-polar chart) keeps
+        the correlation the parallelepiped carries.
+        """
+        natural = _convert(self.to_output, lo, hi)
+        if self.mode.chart is None:
+            return natural
+        # Dg over a box holding every segment from c to a state of the set
+        d_lo, d_hi = np.minimum(lo, sets.center), np.maximum(hi, sets.center)
+        try:
+            jets = self.to_output(Jet.variables(d_lo, d_hi, duals=True))
+        except (NotSmooth, FloatingPointError):
+            return natural
+        N, d = lo.shape
+        g_lo, g_hi = np.zeros((N, d, d)), np.zeros((N, d, d))
+        for k, jet in enumerate(jets):
+            if isinstance(jet, Jet):
+                g_lo[:, k], g_hi[:, k] = jet.lo[0, :, 1:], jet.hi[0, :, 1:]
+            elif isinstance(jet, IVal) or not np.isscalar(jet):
+                return natural  # a component not formed from the inputs' Jets
+        if not (np.all(np.isfinite(g_lo)) and np.all(np.isfinite(g_hi))):
+            return natural
+        at_c = _convert(self.to_output, sets.center, sets.center)
+        ga = matmat((g_lo, g_hi), (sets.A, sets.A))
+        mv_lo, mv_hi = iadd(at_c, matvec(ga, (sets.r_lo, sets.r_hi)))
+        ok = np.all(np.isfinite(mv_lo) & np.isfinite(mv_hi), axis=1)[:, None]
+        return (np.where(ok, np.maximum(natural[0], mv_lo), natural[0]),
+                np.where(ok, np.minimum(natural[1], mv_hi), natural[1]))
 
 
 def _comps(lo: np.ndarray, hi: np.ndarray) -> tuple[IVal, ...]:
@@ -534,7 +570,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
         # where the QR coordinates mix a coordinate the flow keeps apart (the hull of the new
         # parallelepiped clearly wider than the end box somewhere), go on from the end box
         p_lo, p_hi = out.new.box()
-        to_box = z_idx[np.any(out.end_hi - out.end_lo < 0.9 * (p_hi - p_lo), axis=1)]
+        to_box = z_idx[np.any(out.end_hi - out.end_lo < _TO_BOX * (p_hi - p_lo), axis=1)]
         if to_box.size:
             fresh_box = LohnerSet.from_box(end_lo[to_box], end_hi[to_box])
             new_lohner.center[to_box], new_lohner.A[to_box] = fresh_box.center, fresh_box.A
@@ -1126,9 +1162,10 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         enc_boxes.append((o[0][:, :n], o[1][:, :n]))
         keep = kept[k]
         if keep.any():
-            e = _convert(model.to_output, adv.end_lo[keep], adv.end_hi[keep])
+            idx = np.flatnonzero(keep)
+            new_branches[k] = adv.sets.take(idx)
+            e = model.output_boxes(new_branches[k].lohner, adv.end_lo[idx], adv.end_hi[idx])
             end_boxes.append((e[0][:, :n], e[1][:, :n]))
-            new_branches[k] = adv.sets.take(np.flatnonzero(keep))
         lab = system.mode(k).display
         if lab not in labels:
             labels.append(lab)

@@ -322,7 +322,9 @@ def verify_system(system: VerifiableSystem, box: Box, horizon: float, *, obstacl
             states = np.stack([lift(z0[None], pv)[0] for z0, pv in zip(states, pvals)])
         times = np.linspace(0.0, horizon, max(200, int(horizon * 200) + 1))
         missed = None
+        simulated = 0
         for z0, pv in zip(states, pvals):
+            simulated += 1
             traj = simulate_hybrid(system, z0, horizon, params=pv)
             c = _sample_clearance(traj, obstacles, robot_radius, times[times <= traj.t_end])
             sample_min = c if sample_min is None else min(sample_min, c)
@@ -333,7 +335,9 @@ def verify_system(system: VerifiableSystem, box: Box, horizon: float, *, obstacl
                     and traj.t_end >= horizon and system.initial_mode != system.goal_mode
                     and all(e[2] != system.goal_mode for e in traj.events)):
                 missed = z0.copy()
-        details["samples"] = int(states.shape[0])
+            if safe is True and missed is not None:
+                break  # safety is proved and a sample has missed the goal: nothing left to decide
+        details["samples"] = simulated
         if safe is False:
             reasons.append(f"a sampled trajectory from {np.round(counterexample, 6).tolist()} "
                            f"collides (clearance {sample_min:.4g} m)")
