@@ -61,12 +61,12 @@ def test_chart_inverts_and_carries_the_flow_in_every_saturation_piece(kind: str)
         _check_chart(mode.chart, wrong, mode.output_field, p, region, kind, loop.system.n)
 
 
-def test_chart_hint_takes_a_field_or_a_command_and_motion_or_all_three() -> None:
+def test_chart_hint_takes_a_field_or_a_command_and_motion() -> None:
     hint = corke_hints("follow_line").chart("follow_line", None)
-    with pytest.raises(ValueError, match="give field"):
+    with pytest.raises(ValueError, match="either field"):
         ChartHint(hint.chart)
-    with pytest.raises(ValueError, match="give field"):
-        ChartHint(hint.chart, field=lambda w, p, xp: w, command=hint.command)
+    with pytest.raises(ValueError, match="either field"):
+        ChartHint(hint.chart, field=lambda w, p, xp: w, command=hint.command, motion=hint.motion)
 
 
 def test_bundled_move_to_point_is_enclosed_from_its_saturated_start() -> None:

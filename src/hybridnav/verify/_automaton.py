@@ -79,10 +79,7 @@ class ChartHint:
     field : callable or None
         ``field(w, p, xp) -> dw/dt``: the push-forward of the definition's (unsaturated) flow,
         written in the chart (checked numerically when the system is built); the chart is then
-        used in the unsaturated location only. Given with ``command`` and ``motion``, it is the
-        free piece's flow (every input within its limits, no wheel-speed limit, undisturbed)
-        written more tightly than ``motion(w, command(w))`` (a speed proportional to a
-        coordinate that the motion divides by), and ``motion`` serves the other pieces.
+        used in the unsaturated location only.
     bounding : bool
         Whether the hybrid bounding method may be used in this location.
     command : callable or None
@@ -93,6 +90,11 @@ class ChartHint:
         by the applied input: the robot's (and the controller states') motion in the chart. With
         ``command`` the chart serves every saturation piece (and the wheel-speed limit): its
         field is ``motion(w, limits(command(w)))``, checked like ``field``.
+    free_speed_motion : callable or None
+        With ``command`` and ``motion``: the motion where the applied speed is the commanded one
+        (``v_max`` not reached, a unicycle, no disturbance), written with the command's speed
+        substituted (a speed proportional to a coordinate that ``motion`` divides by: on
+        intervals ``[k rho] / [rho]`` is wider than ``k``); ``u`` as for ``motion``.
     """
 
     chart: Chart
@@ -100,10 +102,11 @@ class ChartHint:
     bounding: bool = True
     command: Callable[[Comps, Mapping[str, Any], Any], Comps] | None = None
     motion: Callable[[Comps, Comps, Mapping[str, Any], Any], Comps] | None = None
+    free_speed_motion: Callable[[Comps, Comps, Mapping[str, Any], Any], Comps] | None = None
 
     def __post_init__(self) -> None:
-        if (self.command is None) != (self.motion is None) or (self.field is None and self.command is None):
-            raise ValueError("ChartHint: give field, or both command and motion (and optionally field)")
+        if (self.field is None) == (self.command is None or self.motion is None):
+            raise ValueError("ChartHint: give either field, or both command and motion")
 
 
 @dataclass(frozen=True)
@@ -351,9 +354,14 @@ class _Loop:
         """The field of a location in a chart with ``command`` and ``motion`` (see
         :class:`ChartHint`)."""
 
+        speed_free = self.model == "unicycle" and not any(n == "v_max" and s for n, s in saturation)
+
         def rhs(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
             out = tuple(hint.command(w, p, xp))
-            return tuple(hint.motion(w, self.applied(out, saturation, p, xp) + out[2:], p, xp))
+            u = self.applied(out, saturation, p, xp) + out[2:]
+            if hint.free_speed_motion is not None and speed_free and DISTURBANCES[0] not in p:
+                return tuple(hint.free_speed_motion(w, u, p, xp))
+            return tuple(hint.motion(w, u, p, xp))
 
         return rhs
 
@@ -793,9 +801,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                 modes.append(Mode(name_of(mode, memory, sat), field_in, label=mode, invariant=invariant,
                                   output_field=output_field))
             elif chart_hint is not None:
-                free = not any(s for _, s in sat) and not disturbed and model == "unicycle"
-                chart_field = (chart_hint.field if chart_hint.field is not None and (chart_hint.command is None or free)
-                               else loop.chart_field(chart_hint, sat))
+                chart_field = chart_hint.field if chart_hint.command is None else loop.chart_field(chart_hint, sat)
                 _check_chart(chart_hint.chart, chart_field, output_field, parameters.nominal, region,
                              name_of(mode, memory, sat), layout.n)
                 modes.append(Mode(name_of(mode, memory, sat), chart_field, label=mode,

@@ -90,19 +90,18 @@ def _goal_polar_motion(direction: float):
     return motion
 
 
-def _goal_polar_free_field(command: Any, gain: str):
-    """The free piece's flow for a speed ``s = gain * rho`` along the heading: ``phi' =
-    gain sin(alpha)`` written without dividing the speed by ``rho`` (on intervals ``[rho] / [rho]``
-    is wider than 1 by the relative width of ``rho``, which near the goal is large)."""
+def _goal_polar_free_speed_motion(gain: str):
+    """The motion where the speed is the command's, ``s = gain * rho`` along the heading:
+    ``phi' = gain sin(alpha)``, without dividing the speed by ``rho`` (on intervals ``[rho] /
+    [rho]`` is wider than 1 by the relative width of ``rho``, which is large near the goal)."""
 
-    def field(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+    def motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
         rho, alpha, _ = w[:3]
-        omega = command(w, p, xp)[1]
         k = _get(p, gain)
         phi_dot = k * xp.sin(alpha)
-        return (-k * rho * xp.cos(alpha), phi_dot - omega, phi_dot)
+        return (-k * rho * xp.cos(alpha), phi_dot - u[1], phi_dot)
 
-    return field
+    return motion
 
 
 def _move_to_point_command(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
@@ -212,12 +211,12 @@ def corke_hints(kind: str) -> Hints:
             return _CIRCLE
         if kind == "move_to_point":
             return ChartHint(_goal_polar_chart(1.0), command=_move_to_point_command, motion=_goal_polar_motion(1.0),
-                             field=_goal_polar_free_field(_move_to_point_command, "K_v"), bounding=False)
+                             free_speed_motion=_goal_polar_free_speed_motion("K_v"), bounding=False)
         if memory is None:
             return None  # the driving direction is not known for the location
         direction = float(memory[0])
-        command = _move_to_pose_command(direction)
-        return ChartHint(_goal_polar_chart(direction), command=command, motion=_goal_polar_motion(direction),
-                         field=_goal_polar_free_field(command, "K_rho"), bounding=False)
+        return ChartHint(_goal_polar_chart(direction), command=_move_to_pose_command(direction),
+                         motion=_goal_polar_motion(direction),
+                         free_speed_motion=_goal_polar_free_speed_motion("K_rho"), bounding=False)
 
     return Hints(chart=chart)

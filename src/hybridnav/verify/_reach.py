@@ -52,7 +52,6 @@ from hybridnav.verify._system import (
 )
 
 __all__ = ["Envelope", "StepRecord", "reach"]
-_TO_BOX = 0.9
 
 
 # ----------------------------------------------------------------------------------------------
@@ -570,7 +569,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
         # where the QR coordinates mix a coordinate the flow keeps apart (the hull of the new
         # parallelepiped clearly wider than the end box somewhere), go on from the end box
         p_lo, p_hi = out.new.box()
-        to_box = z_idx[np.any(out.end_hi - out.end_lo < _TO_BOX * (p_hi - p_lo), axis=1)]
+        to_box = z_idx[np.any(out.end_hi - out.end_lo < 0.9 * (p_hi - p_lo), axis=1)]
         if to_box.size:
             fresh_box = LohnerSet.from_box(end_lo[to_box], end_hi[to_box])
             new_lohner.center[to_box], new_lohner.A[to_box] = fresh_box.center, fresh_box.A
