@@ -71,12 +71,15 @@ def test_chart_hint_takes_a_field_or_a_command_and_motion() -> None:
 
 def test_bundled_move_to_point_is_enclosed_from_its_saturated_start() -> None:
     """Both inputs are beyond their limits at the start (v = 32 m/s, omega = 6.3 rad/s commanded):
-    the set starts in the piece of both and is enclosed in the chart into ``at_goal``; the
-    simulated run (dt 0.01, within its switching delay of 2 dt v_max, 2 dt omega_max) stays inside."""
+    the set starts in the piece of both and is enclosed in the chart into ``at_goal`` (the entry
+    sets pass between the saturation pieces in the chart, which the unstable heading error near
+    the goal needs: K_v = 8 > K_h = 4); the simulated run (dt 0.01, within its switching delay of
+    2 dt v_max, 2 dt omega_max) stays inside."""
     sc = load_scenario(SCENARIOS / "002-move-to-point.yaml")
     verdict = verify_scenario(sc)["robot"]
     env = verdict.envelope
-    assert "at_goal" in verdict.modes_visited and env.t1[-1] > 4.0, verdict.reason
+    assert verdict.safe is True and verdict.reaches_goal is True, verdict.reason
+    assert env.complete and 4.8 <= env.goal_time <= 4.9  # the simulated run arrives at 4.81 s
     trace = hybridnav.simulate(sc)
     assert_poses_inside("002-move-to-point", trace, env, np.array([0.02, 0.02, 0.04]))
 

@@ -199,6 +199,11 @@ _CIRCLE = ChartHint(Chart(_circle_to_chart, _circle_from_chart, ("r", "alpha", "
                     command=_circle_command, motion=_circle_motion)
 
 
+#: One chart object per driving direction: the saturation pieces of a location share it, so entry
+#: sets pass between them without a round trip through the output coordinates.
+_GOAL_POLAR = {direction: _goal_polar_chart(direction) for direction in (1.0, -1.0)}
+
+
 def corke_hints(kind: str) -> Hints:
     """The charts of Corke's controller type ``kind`` (one of :data:`CORKE_TYPES`)."""
     if kind not in CORKE_TYPES:
@@ -210,12 +215,12 @@ def corke_hints(kind: str) -> Hints:
         if kind == "follow_circle":
             return _CIRCLE
         if kind == "move_to_point":
-            return ChartHint(_goal_polar_chart(1.0), command=_move_to_point_command, motion=_goal_polar_motion(1.0),
+            return ChartHint(_GOAL_POLAR[1.0], command=_move_to_point_command, motion=_goal_polar_motion(1.0),
                              free_speed_motion=_goal_polar_free_speed_motion("K_v"), bounding=False)
         if memory is None:
             return None  # the driving direction is not known for the location
         direction = float(memory[0])
-        return ChartHint(_goal_polar_chart(direction), command=_move_to_pose_command(direction),
+        return ChartHint(_GOAL_POLAR[direction], command=_move_to_pose_command(direction),
                          motion=_goal_polar_motion(direction),
                          free_speed_motion=_goal_polar_free_speed_motion("K_rho"), bounding=False)
 

@@ -645,7 +645,8 @@ def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: boo
     Returns
     -------
     g_lo, g_hi : ndarray of shape (N, d)
-        Hull of the kept pieces, converted to the target mode's chart.
+        Hull of the kept pieces, converted to the target mode's chart (kept as they are when
+        the target has the source's chart, the same object, and the jump no reset).
     any : ndarray of bool of shape (N,)
         Whether anything was kept.
     """
@@ -666,7 +667,10 @@ def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: boo
     src = edge.model
     g_lo = np.full((N, d), np.inf)
     g_hi = np.full((N, d), -np.inf)
-    if owner.size:
+    same_chart = edge.tr.reset is None and src.mode.chart is not None and target.mode.chart is src.mode.chart
+    if owner.size and same_chart:  # the same coordinates: no round trip through the output's
+        t_lo, t_hi = p_lo, p_hi
+    elif owner.size:
         o_lo, o_hi = _convert(src.to_output, p_lo, p_hi)
         if edge.tr.reset is not None:
             o_lo, o_hi = _convert(edge.reset, o_lo, o_hi)
@@ -677,6 +681,7 @@ def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: boo
         if boundary and edge.tr.reset is None:  # (after a reset the zero level is behind)
             t_lo, t_hi, alive = edge.contract_to_zero(t_lo, t_hi, target)
             owner, t_lo, t_hi = owner[alive], t_lo[alive], t_hi[alive]
+    if owner.size:
         np.minimum.at(g_lo, owner, t_lo)
         np.maximum.at(g_hi, owner, t_hi)
     has = np.zeros(N, bool)
