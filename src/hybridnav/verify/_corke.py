@@ -29,8 +29,10 @@ The goal-polar and line-relative charts are enclosed by the Lohner method, not t
 bounding method: the heading and distance errors rotate as they decay, where Müller's bounds grow
 (benchmark scenes at 10 s, ratio to the Monte Carlo hull: ``follow_line`` 1.55 / 31 / 96 -> 1.24 /
 3.1 / 13, ``move_to_point`` 1.52 / 1.85 / 2.34 -> 1.30 / 1.52 / 1.86, ``move_to_pose`` 1.43 / 2.90 /
-5.59 -> 1.10 / 1.27 / 1.62); the pursuit-relative chart keeps the bounding method (its benchmark
-enclosure lasts 1.73 s against 1.29 s with Lohner).
+5.59 -> 1.10 / 1.27 / 1.62; with one chart object shared by a location's saturation pieces, so that
+entry sets keep their coordinates, and the speed not divided by ``rho`` where it is free:
+``move_to_point`` 1.16 / 1.13 / 1.01, ``move_to_pose`` 1.09 / 1.19 / 1.39); the pursuit-relative
+chart keeps the bounding method (its benchmark enclosure lasts 1.73 s against 1.29 s with Lohner).
 """
 
 from __future__ import annotations
