@@ -16,12 +16,20 @@ multiple of it (target: ahead at every N); then the wall time of `hybridnav run`
 scenario at dt = 0.01, start-up included (goal < 0.5 s). The load average is printed: on a
 loaded machine absolute rates drop, the ratios measured side by side are what to compare.
 
-    .venv/bin/python benchmarks/bench_sim.py
+The ``compiled`` column is the best of three calls, each writing into the recording buffers the
+previous call's trace (dropped) left (as the batches of a sweep do); ``fresh buffers`` is one call
+into newly allocated ones (the first batch of a process). With ``--cpu`` every column is timed in
+CPU seconds of the process (all threads summed) instead of wall seconds: on a machine shared with
+other work, run it so (with ``NUMBA_NUM_THREADS=1`` for the one-thread ratios).
+
+    .venv/bin/python benchmarks/bench_sim.py [--cpu]
 """
 
 from __future__ import annotations
 
+import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -33,6 +41,7 @@ import yaml
 
 from hybridnav import simulate
 from hybridnav.scenario import scenario_from_dict
+from hybridnav.sim import _buffers
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "peers"))
 import peer_vmas  # noqa: E402
@@ -41,6 +50,8 @@ import peer_vmas  # noqa: E402
 VMAS_STEPS = 200
 
 K_V, K_H, DT = 0.5, 4.0, 0.01
+#: The clock of every measurement (``--cpu``: the process's CPU time)
+clock = time.perf_counter
 GOAL = np.array([5.0, 5.0])
 
 
@@ -116,24 +127,44 @@ def numba_loop():
 
 
 def best_of(fn, repeat=3):
+    """The best of ``repeat`` timed calls, and the last result. Each result is dropped before the
+    next call, as a sweep drops a batch's trace once reduced: the next batch reuses its recording
+    buffers (see ``fresh_buffers`` for the time in freshly allocated ones)."""
     best = float("inf")
     out = None
     for _ in range(repeat):
-        t = time.perf_counter()
+        out = None
+        t = clock()
         out = fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, clock() - t)
     return best, out
 
 
+def fresh_buffers(fn):
+    """The time of one call writing into freshly allocated recording buffers (the first batch of
+    a process: every page of them faults in at its first write)."""
+    _buffers.clear()
+    t = clock()
+    fn()
+    return clock() - t
+
+
 def main() -> None:
+    global clock
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cpu", action="store_true", help="time in CPU seconds of the process, not wall seconds")
+    if parser.parse_args().cpu:
+        clock = time.process_time
     rng = np.random.default_rng(0)
-    print(f"cores: {os.cpu_count()}, load average {os.getloadavg()[0]:.1f}; M robot-steps/s (x: ratio to hand NumPy)")
+    print(f"cores: {os.cpu_count()}, numba threads {os.environ.get('NUMBA_NUM_THREADS', 'default')}, load average "
+          f"{os.getloadavg()[0]:.1f}; {'CPU' if clock is time.process_time else 'wall'} time; M robot-steps/s "
+          "(x: ratio to hand NumPy)")
     vmas = peer_vmas.available()
     if not vmas:
         print("VMAS not installed (pip install torch vmas): its column is skipped")
     loop = numba_loop()
-    print(f"{'integrator':>10} {'N':>6} {'steps':>6} {'hand NumPy':>12} {'compiled':>16} {'NumPy engine':>16}"
-          f" {'plain numba':>16}  max |diff|" + (f" {'VMAS':>9} {'compiled/VMAS':>13}" if vmas else ""))
+    print(f"{'integrator':>10} {'N':>6} {'steps':>6} {'hand NumPy':>12} {'compiled':>16} {'fresh buffers':>16}"
+          f" {'NumPy engine':>16} {'plain numba':>16}  max |diff|" + (f" {'VMAS':>9} {'compiled/VMAS':>13}" if vmas else ""))
     for integrator in ("euler", "rk4"):
         for n, steps in ((1, 2000), (100, 1000), (10_000, 500)):
             sc = scenario_from_dict(scenario(integrator, steps))
@@ -141,7 +172,9 @@ def main() -> None:
             poses = starts[:, None, :]
             simulate(sc, runs=n, initial_poses=poses, backend="compiled", duration=0.02)  # compile (cached)
             loop(starts, 2, integrator == "rk4")
-            t_comp, trace = best_of(lambda: simulate(sc, runs=n, initial_poses=poses, backend="compiled"))
+            t_fresh = fresh_buffers(lambda: simulate(sc, runs=n, initial_poses=poses, backend="compiled"))
+            t_comp, trace = best_of(lambda: simulate(sc, runs=n, initial_poses=poses, backend="compiled"),
+                                    repeat=3 if n >= 10_000 else 10)  # short calls: more of them
             t_np, _ = best_of(lambda: simulate(sc, runs=n, initial_poses=poses, backend="numpy"),
                               repeat=1 if n >= 10_000 else 2)
             t_nb, _ = best_of(lambda: loop(starts, steps, integrator == "rk4"))
@@ -153,7 +186,8 @@ def main() -> None:
                 r = n * steps / t
                 return f"{r / 1e6:>8.3f} ({r / rh:>5.2f}x)"
 
-            row = f"{integrator:>10} {n:>6} {steps:>6} {rh / 1e6:>8.3f} M/s {col(t_comp)} {col(t_np)} {col(t_nb)}  {diff:.1e}"
+            row = (f"{integrator:>10} {n:>6} {steps:>6} {rh / 1e6:>8.3f} M/s {col(t_comp)} {col(t_fresh)} {col(t_np)}"
+                   f" {col(t_nb)}  {diff:.1e}")
             if vmas and integrator == "euler":
                 t_vmas, _ = peer_vmas.run_vmas(starts, VMAS_STEPS, goal=(float(GOAL[0]), float(GOAL[1])), k_v=K_V,
                                                k_h=K_H, v_max=1.0, omega_max=2.0, dt=DT)
@@ -169,11 +203,14 @@ def main() -> None:
         subprocess.run([str(exe), "run", str(path), "--out", str(Path(tmp) / "warm")], check=True, capture_output=True)
         times = []
         for i in range(3):
-            t = time.perf_counter()
+            t, before = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
             subprocess.run([str(exe), "run", str(path), "--out", str(Path(tmp) / f"o{i}")], check=True, capture_output=True)
-            times.append(time.perf_counter() - t)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+            times.append(cpu if clock is time.process_time else time.perf_counter() - t)
         print(f"hybridnav run, 60 s at dt = 0.01 (6000 steps), start-up included: best {min(times):.3f} s "
-              f"(median {sorted(times)[1]:.3f} s; goal < 0.5 s)")
+              f"(median {sorted(times)[1]:.3f} s {'CPU' if clock is time.process_time else 'wall'}; goal < 0.5 s wall; "
+              "benchmarks/bench_startup.py compares it with IR-SIM)")
 
 
 if __name__ == "__main__":

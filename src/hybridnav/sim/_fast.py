@@ -26,6 +26,7 @@ from hybridnav.sim._closed_loop import (
     STATUS_NAMES,
     closed_loop,
 )
+from hybridnav.sim import _buffers
 from hybridnav.sim._step_outer import STEP_OUTER_STAGES
 from hybridnav.sim._trace import Event, Trace
 
@@ -119,15 +120,16 @@ def _state_arrays(engine: Any, st: Any, x0: Any, n_details: int, events: int) ->
         "M": M,
         "LYIN": np.full((n, len(definition.all_modes) * n_keys), np.nan),
         "ZT": np.full((n, sim.zeno_switches), -np.inf),
-        "RK": np.zeros((n, slots), np.int64),
-        "RX": np.zeros((n, slots, 3)),  # (robots, samples, 3): the trace's layout
-        "RS": np.zeros((n, slots, 2)),
-        "RQ": np.zeros((n, slots), np.int16),  # the trace's mode dtype: a view, no copy
-        "RL": np.full((n, slots), np.nan),
-        "RZ": np.zeros((n, slots, nz)),
+        # the recording slots and the event buffer: reused buffers (each slot a loop reads it wrote)
+        "RK": _buffers.empty((n, slots), np.int64),
+        "RX": _buffers.empty((n, slots, 3)),  # (robots, samples, 3): the trace's layout
+        "RS": _buffers.empty((n, slots, 2)),
+        "RQ": _buffers.empty((n, slots), np.int16),  # the trace's mode dtype: a view, no copy
+        "RL": _buffers.empty((n, slots)),
+        "RZ": _buffers.empty((n, slots, nz)),
         "NREC": np.zeros(n, np.int64),
-        "EV": np.zeros((n, events, 6 + n_details)),
-        "EVP": np.zeros((n, events)),
+        "EV": _buffers.empty((n, events, 6 + n_details)),
+        "EVP": _buffers.empty((n, events)),
         "EVN": np.zeros(n, np.int64),
     }
     return arrays, n_keys
