@@ -17,6 +17,7 @@ import numpy as np
 
 from hybridnav.errors import NumericalError, ZenoError
 from hybridnav.laws import LEADER, RANGE_RING
+from hybridnav.sim import _buffers
 from hybridnav.sim._closed_loop import (
     _EV_FIELDS,
     _WORLD_ARRAYS,
@@ -26,13 +27,27 @@ from hybridnav.sim._closed_loop import (
     STATUS_NAMES,
     closed_loop,
 )
-from hybridnav.sim import _buffers
 from hybridnav.sim._step_outer import STEP_OUTER_STAGES
 from hybridnav.sim._trace import Event, Trace
 
 __all__ = ["eligible", "run_closed_loop", "run_step_outer", "choose_target"]
 
 _M = {name: i for i, name in enumerate(METRICS)}
+
+
+def _metrics_at_start() -> np.ndarray:
+    """A robot's metrics row ``M[i] (len(METRICS),)`` at ``t = 0`` (the others start at 0)."""
+    row = np.zeros(len(METRICS))
+    for name, value in (("min_clear", math.inf), ("t_collision", math.nan), ("collision_with", -1.0),
+                        ("t_goal", math.nan), ("lyap_prev", math.nan), ("initial_lyapunov", math.nan),
+                        ("first_increase_t", math.nan), ("min_dwell", math.inf), ("last_switch_t", math.nan),
+                        ("last_lyap", math.nan), ("t_end", math.nan), ("failure_mode", -1.0)):
+        row[_M[name]] = value
+    return row
+
+
+_METRICS_AT_START = _metrics_at_start()
+
 #: Events a robot may log per call before the loop returns to flush them.
 _EVENT_BUFFER = 256
 #: Robot-steps from which ``auto`` compiles (below, plain Python: no compile, no numba import).
@@ -101,12 +116,7 @@ def _state_arrays(engine: Any, st: Any, x0: Any, n_details: int, events: int) ->
     ctx0 = Context(t=0.0, x=x0.x, z=x0.z, index=st.member, world=engine.world, dt=engine.dt)
     z0 = ctrl.initial_state(x0.x, ctx0)
     q0 = ctrl.initial_mode(ctx0).astype(np.int64)
-    M = np.zeros((n, len(METRICS)))
-    for name, value in (("min_clear", math.inf), ("t_collision", math.nan), ("collision_with", -1.0),
-                        ("t_goal", math.nan), ("lyap_prev", math.nan), ("initial_lyapunov", math.nan),
-                        ("first_increase_t", math.nan), ("min_dwell", math.inf), ("last_switch_t", math.nan),
-                        ("last_lyap", math.nan), ("t_end", math.nan), ("failure_mode", -1.0)):
-        M[:, _M[name]] = value
+    M = np.tile(_METRICS_AT_START, (n, 1))
     n_keys = max(1, int(definition.n_keys(ctrl.params))) if definition.n_keys is not None else 1
     slots = (engine.n_steps // engine.every + 2) if engine.record_all else 2
     arrays = {
