@@ -42,14 +42,15 @@ def _content(trace) -> tuple:
             [(e.run, e.t, e.source, e.target, e.detail) for e in trace.events], json.dumps(trace.metrics))
 
 
-def test_a_batch_in_reused_buffers_records_what_it_records_in_fresh_ones():
+@pytest.mark.parametrize("backend", ["scalar", "compiled"])
+def test_a_batch_in_reused_buffers_records_what_it_records_in_fresh_ones(backend):
     scenario = _scenario()
-    fresh = _content(simulate(scenario, runs=RUNS, initial_poses=_starts(1), backend="scalar"))
+    fresh = _content(simulate(scenario, runs=RUNS, initial_poses=_starts(1), backend=backend))
     # a first batch of other starts (runs end at other steps) fills the buffers, then is dropped
-    simulate(scenario, runs=RUNS, initial_poses=_starts(2), backend="scalar")
+    simulate(scenario, runs=RUNS, initial_poses=_starts(2), backend=backend)
     assert _buffers._pool, "the recording slots of this batch are pooled"
     pooled = {id(a) for a in _buffers._pool}
-    again = simulate(scenario, runs=RUNS, initial_poses=_starts(1), backend="scalar")
+    again = simulate(scenario, runs=RUNS, initial_poses=_starts(1), backend=backend)
     assert again.pose.base is not None and id(again.pose.base) in pooled  # written into a reused buffer
     assert _content(again) == fresh
 
