@@ -29,8 +29,10 @@ The goal-polar and line-relative charts are enclosed by the Lohner method, not t
 bounding method: the heading and distance errors rotate as they decay, where Müller's bounds grow
 (benchmark scenes at 10 s, ratio to the Monte Carlo hull: ``follow_line`` 1.55 / 31 / 96 -> 1.24 /
 3.1 / 13, ``move_to_point`` 1.52 / 1.85 / 2.34 -> 1.30 / 1.52 / 1.86, ``move_to_pose`` 1.43 / 2.90 /
-5.59 -> 1.10 / 1.27 / 1.62); the pursuit-relative chart keeps the bounding method (its benchmark
-enclosure lasts 1.73 s against 1.29 s with Lohner).
+5.59 -> 1.10 / 1.27 / 1.62; with one chart object shared by a location's saturation pieces, so that
+entry sets keep their coordinates, and the speed not divided by ``rho`` where it is free:
+``move_to_point`` 1.16 / 1.13 / 1.01, ``move_to_pose`` 1.09 / 1.19 / 1.39); the pursuit-relative
+chart keeps the bounding method (its benchmark enclosure lasts 1.73 s against 1.29 s with Lohner).
 """
 
 from __future__ import annotations
@@ -86,6 +88,20 @@ def _goal_polar_motion(direction: float):
         s = direction * u[0]
         phi_dot = s * xp.sin(alpha) / rho
         return (-s * xp.cos(alpha), phi_dot - u[1], phi_dot)
+
+    return motion
+
+
+def _goal_polar_free_speed_motion(gain: str):
+    """The motion where the speed is the command's, ``s = gain * rho`` along the heading:
+    ``phi' = gain sin(alpha)``, without dividing the speed by ``rho`` (on intervals ``[rho] /
+    [rho]`` is wider than 1 by the relative width of ``rho``, which is large near the goal)."""
+
+    def motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        rho, alpha, _ = w[:3]
+        k = _get(p, gain)
+        phi_dot = k * xp.sin(alpha)
+        return (-k * rho * xp.cos(alpha), phi_dot - u[1], phi_dot)
 
     return motion
 
@@ -185,6 +201,11 @@ _CIRCLE = ChartHint(Chart(_circle_to_chart, _circle_from_chart, ("r", "alpha", "
                     command=_circle_command, motion=_circle_motion)
 
 
+#: One chart object per driving direction: the saturation pieces of a location share it, so entry
+#: sets pass between them without a round trip through the output coordinates.
+_GOAL_POLAR = {direction: _goal_polar_chart(direction) for direction in (1.0, -1.0)}
+
+
 def corke_hints(kind: str) -> Hints:
     """The charts of Corke's controller type ``kind`` (one of :data:`CORKE_TYPES`)."""
     if kind not in CORKE_TYPES:
@@ -196,12 +217,13 @@ def corke_hints(kind: str) -> Hints:
         if kind == "follow_circle":
             return _CIRCLE
         if kind == "move_to_point":
-            return ChartHint(_goal_polar_chart(1.0), command=_move_to_point_command, motion=_goal_polar_motion(1.0),
-                             bounding=False)
+            return ChartHint(_GOAL_POLAR[1.0], command=_move_to_point_command, motion=_goal_polar_motion(1.0),
+                             free_speed_motion=_goal_polar_free_speed_motion("K_v"), bounding=False)
         if memory is None:
             return None  # the driving direction is not known for the location
         direction = float(memory[0])
-        return ChartHint(_goal_polar_chart(direction), command=_move_to_pose_command(direction),
-                         motion=_goal_polar_motion(direction), bounding=False)
+        return ChartHint(_GOAL_POLAR[direction], command=_move_to_pose_command(direction),
+                         motion=_goal_polar_motion(direction),
+                         free_speed_motion=_goal_polar_free_speed_motion("K_rho"), bounding=False)
 
     return Hints(chart=chart)
