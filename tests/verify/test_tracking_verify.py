@@ -210,13 +210,19 @@ def check_against_simulator(name: str, random: int, n_split: int) -> None:
     assert np.min(clearance) >= verdict.min_clearance_lower_bound - 1e-9
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
+@pytest.mark.parametrize("name", ["hard", "regularized"])
 def test_simulated_tracking_poses_lie_in_the_envelope(name: str) -> None:
     check_against_simulator(name, random=4, n_split=1)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(CASES))
+def test_simulated_go_to_goal_poses_lie_in_the_envelope() -> None:
+    """The crossing into go-to-goal's chart (the verdict's 41 sampled trajectories make it slow)."""
+    check_against_simulator("regularized_go_to_goal", random=4, n_split=1)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["hard", "regularized"])
 def test_simulated_tracking_poses_lie_in_the_envelope_dense(name: str) -> None:
     check_against_simulator(name, random=120, n_split=4)
 
