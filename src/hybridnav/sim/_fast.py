@@ -164,7 +164,6 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
     if not record_all:  # only t = 0 and each run's final sample are kept
         every = n_steps + 1
     events: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # per flush: robots, records, previous values
-    slot = np.arange(_EVENT_BUFFER)
     EV, EVP, EVN = A["EV"], A["EVP"], A["EVN"]
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         while True:
@@ -174,14 +173,22 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
                         sim.on_collision == "stop", float(sim.lyapunov_rtol), float(sim.lyapunov_atol),
                         float(sim.zeno_window), int(sim.max_jumps_per_instant), n_keys,
                         *(A[name] for name in ("RK", "RX", "RS", "RQ", "RL", "RZ", "NREC", "EV", "EVP", "EVN")), room)
-            logged = slot < EVN[:, None]  # (n, E): the records each robot logged since the last flush
-            if EVN.any():
-                events.append((np.nonzero(logged)[0], EV[logged], EVP[logged]))
-            EVN[:] = 0
+            _flush_events(EV, EVP, EVN, events)
             if (A["STATUS"] != 0).all():
                 break
     return _trace(engine, st, ctrl, definition, *(A[name] for name in ("M", "STATUS", "RK", "RX", "RS", "RQ", "RL",
                                                                        "RZ", "NREC")), events, record_all)
+
+
+def _flush_events(EV: np.ndarray, EVP: np.ndarray, EVN: np.ndarray,
+                  into: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
+    """Append the records each robot logged in its buffers ``EV (n, E, 6 + D)``, ``EVP (n, E)``
+    since the last flush (``EVN (n,)`` of them) to ``into`` as ``(rows (E_f,), records (E_f, 6 + D),
+    previous (E_f,))``, and empty the buffers."""
+    if EVN.any():
+        logged = np.arange(EV.shape[1]) < EVN[:, None]  # (n, E)
+        into.append((np.nonzero(logged)[0], EV[logged], EVP[logged]))
+    EVN[:] = 0
 
 
 def _ring_arrays(group: Any, ctrl: Any, world: Any) -> tuple[Any, ...]:
@@ -244,7 +251,7 @@ def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STAT
     wrapped = np.flatnonzero(M[:, _M["wrapped"]] > 0)
     if S > 1 and wrapped.size:  # theta is continuous as integrated; a recorded jump of pi or more is unwrapped
         pose[wrapped, 0, :, 2] = np.unwrap(pose[wrapped, 0, :, 2], axis=-1)
-    events_out, violations = _events(events, definition, ctrl, robot, dt)
+    events_out, violations = _events([(events, definition, ctrl, (robot,))], dt)
     failures: list[dict[str, Any] | None] = [None] * runs
     stop_reason: list[str | None] = [STATUS_NAMES.get(status, "duration") for status in STATUS.tolist()]
     for i in np.flatnonzero(M[:, _M["failure"]]).tolist():
@@ -255,8 +262,7 @@ def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STAT
                        "message": message, "kind": kind}
     final_index = np.maximum(n_rec - 1, 0)
     finals = pose[np.arange(runs), :, final_index].tolist()  # (runs, 1, 3)
-    metrics = _metrics(engine, [_Part(st, {"M": M})], finals, stop_reason,
-                       {(0, i): v for i, v in violations.items()})
+    metrics = _metrics(engine, [_Part(st, {"M": M})], finals, stop_reason, violations)
     trace = Trace(
         t=times, robot_names=engine.robot_names, pose=pose, speed=speed, mode=mode, lyapunov=lyap,
         mode_names=(names,), n_recorded=n_rec, events=events_out, metrics=metrics,
@@ -268,72 +274,101 @@ def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STAT
     return _raise_first_failure(engine, trace, failures)
 
 
-def _events(flushes: list[tuple[np.ndarray, np.ndarray, np.ndarray]], definition: Any, ctrl: Any, robot: str,
-            dt: float) -> tuple[tuple[Event, ...], dict[int, list[dict[str, Any]]]]:
-    """The events of the flushed records, in the engine's order (by time, then jump round of the
-    instant, transition and run), and per run its multiple-Lyapunov-function violations.
+def _events(groups: list[tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], Any, Any, tuple[str, ...]]],
+            dt: float) -> tuple[tuple[Event, ...], dict[tuple[int, int], list[dict[str, Any]]]]:
+    """The events of the flushed records of every group, in the engine's order (by time, group,
+    jump round of the instant, transition, run, robot), and per robot its
+    multiple-Lyapunov-function violations, keyed by ``(group, row)``.
 
-    ``flushes``: per flush of the event buffer, the robot of each record ``(E_f,)``, the records
+    ``groups``: per group of robots, ``(flushes, definition, controller, names)`` with ``names``
+    the robot names of one run ``(C,)`` (the group's rows are run-major: ``row = run * C + member``)
+    and ``flushes``, per flush of its event buffer, the row of each record ``(E_f,)``, the records
     ``(E_f, 6 + D)`` (columns of ``EV``, each robot's in the order logged) and the previous
     switch-in values ``(E_f,)`` (``EVP``).
     """
-    if not flushes:
+    logs = []  # per group with records: (group, rows, records, previous, steps, jump rounds)
+    for g, (flushes, *_) in enumerate(groups):
+        if not flushes:
+            continue
+        rows = np.concatenate([f[0] for f in flushes])
+        # each robot's records in the order logged (flushes in order, a stable sort by row)
+        logged = np.argsort(rows, kind="stable")
+        rows = rows[logged]
+        records = np.concatenate([f[1] for f in flushes])[logged]
+        previous = np.concatenate([f[2] for f in flushes])[logged]
+        steps = records[:, 0].astype(np.int64)
+        # jump round: how many of the robot's events came before at the same step
+        first = np.ones(len(rows), bool)
+        first[1:] = (rows[1:] != rows[:-1]) | (steps[1:] != steps[:-1])
+        starts = np.maximum.accumulate(np.where(first, np.arange(len(rows)), 0))
+        logs.append((g, rows, records, previous, steps, np.arange(len(rows)) - starts))
+    if not logs:
         return (), {}
-    runs = np.concatenate([f[0] for f in flushes])
-    records = np.concatenate([f[1] for f in flushes])
-    previous = np.concatenate([f[2] for f in flushes])
-    # each robot's records in the order logged (flushes in order, a stable sort by robot)
-    logged = np.argsort(runs, kind="stable")
-    runs, records, previous = runs[logged], records[logged], previous[logged]
-    steps = records[:, 0].astype(np.int64)
-    # jump round: how many of the robot's events came before at the same step
-    first = np.ones(len(runs), bool)
-    first[1:] = (runs[1:] != runs[:-1]) | (steps[1:] != steps[:-1])
-    starts = np.maximum.accumulate(np.where(first, np.arange(len(runs)), 0))
-    jump_round = np.arange(len(runs)) - starts
+    steps = np.concatenate([log[4] for log in logs])
     unique_steps, step_index = np.unique(steps, return_inverse=True)
     step_time = np.array([round(k * dt, 12) for k in unique_steps.tolist()])
     times = step_time[step_index]
-    fired = records[:, 1].astype(np.int64)
-    order = np.lexsort((runs, fired, jump_round, times))
-    runs, records, previous, fired, times = runs[order], records[order], previous[order], fired[order], times[order]
-    transitions = definition.all_transitions
-    names = definition.mode_names
-    details = [""] * len(runs)
-    for ti, tr in enumerate(transitions):
-        rows = np.flatnonzero(fired == ti)
-        if not rows.size:
-            continue
-        fields = [name for name, _ in tr.detail]
-        if fields:
-            values = records[rows, _EV_FIELDS:_EV_FIELDS + len(fields)].tolist()
-            texts = [tr.format_detail(dict(zip(fields, row)), ctrl.labels) for row in values]
-        else:
-            texts = [tr.format_detail({}, ctrl.labels)] * rows.size
-        for row, text in zip(rows.tolist(), texts):
-            details[row] = text
-    target = records[:, 3].astype(np.int64).tolist()
-    label = definition.key_label
-    keyed = [mode.lyapunov_key is not None for mode in definition.all_modes]  # a mode without keys: ""
-    key_texts: dict[float, str] = {}
-    keys = []
-    for key, dst in zip(records[:, 5].tolist(), target):
-        if label is None or not keyed[dst]:
-            keys.append("")
-            continue
-        text = key_texts.get(key)
-        if text is None:
-            text = key_texts[key] = label(key, ctrl.labels)
-        keys.append(text)
-    run_list, t_list, v_in = runs.tolist(), times.tolist(), records[:, 4].tolist()
-    out = tuple(map(Event, run_list, t_list, [robot] * len(run_list),
-                    [names[q] for q in records[:, 2].astype(np.int64).tolist()], [names[q] for q in target],
-                    [transitions[ti].reason for ti in fired.tolist()], details, v_in, keys))
-    violations: dict[int, list[dict[str, Any]]] = {}
-    for e in np.flatnonzero(previous == previous).tolist():  # each robot's in the order they happened
-        violations.setdefault(run_list[e], []).append(
-            {"t": t_list[e], "mode": names[target[e]], "key": keys[e], "previous": float(previous[e]),
-             "value": v_in[e]})
+    order = np.lexsort((np.concatenate([log[1] for log in logs]),
+                        np.concatenate([log[2][:, 1] for log in logs]).astype(np.int64),
+                        np.concatenate([log[5] for log in logs]),
+                        np.concatenate([np.full(len(log[1]), log[0]) for log in logs]), times))
+    at = np.empty(len(order), np.int64)
+    at[order] = np.arange(len(order))  # where each record's event goes
+    n = len(order)
+    fields = {name: np.empty(n, object) for name in ("run", "robot", "source", "target", "reason", "detail",
+                                                      "v_in", "key")}
+    t_list = times[order].tolist()
+    violations: dict[tuple[int, int], list[dict[str, Any]]] = {}
+    offset = 0
+    for g, rows, records, previous, _, _ in logs:
+        _, definition, ctrl, names = groups[g]
+        count = len(names)
+        slots = at[offset:offset + len(rows)]
+        offset += len(rows)
+        transitions = definition.all_transitions
+        modes = definition.mode_names
+        fired = records[:, 1].astype(np.int64)
+        details = [""] * len(rows)
+        for ti, tr in enumerate(transitions):
+            hits = np.flatnonzero(fired == ti)
+            if not hits.size:
+                continue
+            detail_names = [name for name, _ in tr.detail]
+            if detail_names:
+                values = records[hits, _EV_FIELDS:_EV_FIELDS + len(detail_names)].tolist()
+                texts = [tr.format_detail(dict(zip(detail_names, row)), ctrl.labels) for row in values]
+            else:
+                texts = [tr.format_detail({}, ctrl.labels)] * hits.size
+            for row, text in zip(hits.tolist(), texts):
+                details[row] = text
+        target = records[:, 3].astype(np.int64).tolist()
+        label = definition.key_label
+        keyed = [mode.lyapunov_key is not None for mode in definition.all_modes]  # a mode without keys: ""
+        key_texts: dict[float, str] = {}
+        keys = []
+        for key, dst in zip(records[:, 5].tolist(), target):
+            if label is None or not keyed[dst]:
+                keys.append("")
+                continue
+            text = key_texts.get(key)
+            if text is None:
+                text = key_texts[key] = label(key, ctrl.labels)
+            keys.append(text)
+        run, member = np.divmod(rows, count)
+        v_in = records[:, 4].tolist()
+        for name, values in (("run", run.tolist()), ("robot", [names[j] for j in member.tolist()]),
+                             ("source", [modes[q] for q in records[:, 2].astype(np.int64).tolist()]),
+                             ("target", [modes[q] for q in target]),
+                             ("reason", [transitions[ti].reason for ti in fired.tolist()]),
+                             ("detail", details), ("v_in", v_in), ("key", keys)):
+            fields[name][slots] = values
+        row_list, slot_list = rows.tolist(), slots.tolist()
+        for e in np.flatnonzero(previous == previous).tolist():  # each robot's in the order they happened
+            violations.setdefault((g, row_list[e]), []).append(
+                {"t": t_list[slot_list[e]], "mode": modes[target[e]], "key": keys[e], "previous": float(previous[e]),
+                 "value": v_in[e]})
+    out = tuple(map(Event, fields["run"].tolist(), t_list, *(fields[name].tolist() for name in
+                                                            ("robot", "source", "target", "reason", "detail", "v_in", "key"))))
     return out, violations
 
 
@@ -403,11 +438,11 @@ def run_step_outer(engine: Any, target: str) -> Trace:
         A, n_keys = _state_arrays(engine, st, x0, program.n_details, buffer)
         A.update(RUN=st.run_of.astype(np.int64), MEMBER=(st.offset + st.member).astype(np.int64),
                  LD=np.zeros((st.n, 7)), LS=np.zeros((st.n, 7)), XB=np.zeros((st.n, 2)),
-                 YK=np.zeros((st.n, len(ring_of(st)[0]))), SAMPLE=np.ones(st.n, bool))
+                 YK=np.zeros((st.n, len(ring_of(st)[0]))), CB=np.full(st.n, -np.inf), SAMPLE=np.ones(st.n, bool))
         parts.append(_Part(st, A, lists=target == "scalar"))
         calls.append((program.phases, ctrl.params, model.params, ring_of(st), float(model.radius), n_keys))
     run_status = np.zeros(runs, np.int64)  # 0 going, else STATUS_NAMES
-    events: list[tuple[int, int, np.ndarray, np.ndarray]] = []
+    events: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in parts]  # per group, as run_closed_loop's
 
     def phase(name: str, k: int, near: tuple[Any, ...], first: bool = False) -> None:
         for part, (phases, p, m, ring, radius, n_keys) in zip(parts, calls):
@@ -415,7 +450,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             phases[name](r["X"], r["Z"], r["Q"], r["UP"], r["H"], r["STEP"], r["STATUS"], r["M"], r["LYIN"], r["ZT"],
                          p, m, world_arrays, ring, radius, dt, rtol, atol, zeno_window, max_jumps, n_keys, r["RK"],
                          r["RX"], r["RS"], r["RQ"], r["RL"], r["RZ"], r["NREC"], r["EV"], r["EVP"], r["EVN"], r["RUN"],
-                         r["MEMBER"], near, r["LD"], r["LS"], r["XB"], r["YK"], r["SAMPLE"], k, first)
+                         r["MEMBER"], near, r["LD"], r["LS"], r["XB"], r["YK"], r["CB"], r["SAMPLE"], k, first)
 
     def snapshot() -> np.ndarray:
         """Every robot's pose and speeds ``(runs, M, 5)``, as the reference engine's snapshot."""
@@ -427,9 +462,10 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             snap[:, st.offset:st.offset + c, 3:] = st.model.speeds(X, part.get("UP")).reshape(runs, c, 2)
         return snap
 
-    def perceive(snap: np.ndarray, prev: np.ndarray | None) -> tuple[Any, ...]:
+    def perceive(snap: np.ndarray, prev: np.ndarray | None) -> tuple[tuple[Any, ...], Any]:
         """The leaders' states of the followers (the speeds' finite differences since ``prev``;
-        zero at the integrator's inner stages) and the bodies' grid, from the snapshot ``snap``."""
+        zero at the integrator's inner stages) and the bodies of the snapshot ``snap``: the phase
+        functions' ``near`` tuple and its neighbour grid (``None`` without one)."""
         for part in parts:
             leader, rows = part.st.leader_index, part.st.run_of
             if leader < 0:
@@ -440,7 +476,8 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             inner[:, 5:] = 0.0
             part.put("LD", state)
             part.put("LS", inner)
-        return grid_arrays(snap[..., :2], radii, grid=grid)
+        bodies = DiscGrid(snap[..., :2], radii) if grid else None
+        return grid_arrays(snap[..., :2], radii, bodies), bodies
 
     def end_runs(t: float) -> None:
         """A run in which a robot finished (a non-finite state, Zeno) ends there for every robot."""
@@ -465,10 +502,11 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             part.put("STATUS")
             part.put("M")
 
-    def robot_clearance(t: float, c0: np.ndarray, c1: np.ndarray, first: bool) -> None:
-        """Robot-robot clearance (over the step, from ``c0`` to ``c1 (runs, M, 2)``) into the metrics."""
+    def robot_clearance(t: float, c0: np.ndarray, c1: np.ndarray, bodies: Any, first: bool) -> None:
+        """Robot-robot clearance (over the step, from ``c0`` to ``c1 (runs, M, 2)``; ``bodies``: the
+        grid of ``c0``) into the metrics."""
         if grid:
-            clear, other = DiscGrid(c1 if first else c0, radii).nearest(None if first else c1)
+            clear, other = bodies.nearest(None if first else c1)
         elif first:
             clear, other = pairwise_disc_clearance(c1, radii)
         else:
@@ -516,23 +554,19 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             EVN = part.get("EVN")
             if not force and EVN.max(initial=0) <= room:
                 continue
-            for i in np.flatnonzero(EVN > 0).tolist():
-                count = int(EVN[i])
-                ev = np.array(part.raw["EV"][i][:count]) if part.lists else part.A["EV"][i, :count].copy()
-                evp = np.array(part.raw["EVP"][i][:count]) if part.lists else part.A["EVP"][i, :count].copy()
-                events.append((g, i, ev, evp))
-            EVN[:] = 0
-            part.put("EVN")
+            if EVN.any():
+                _flush_events(part.get("EV"), part.get("EVP"), EVN, events[g])
+                part.put("EVN")
 
     report_every = max(1, n_steps // 100)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         snap = snapshot()
-        near = perceive(snap, None)
+        near, bodies = perceive(snap, None)
         phase("begin", 0, near)
         end_runs(0.0)
         phase("collide", 0, near, first=True)
         if robots > 1:
-            robot_clearance(0.0, snap[..., :2], snap[..., :2], first=True)
+            robot_clearance(0.0, snap[..., :2], snap[..., :2], bodies, first=True)
         stops(0.0, last=False)
         phase("record", 0, near)
         flush()
@@ -543,11 +577,12 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             phase("advance", k, near)
             end_runs(t)
             prev, snap = snap, snapshot()
-            near = perceive(snap, prev)
+            bodies_before = bodies
+            near, bodies = perceive(snap, prev)
             phase("settle", k + 1, near)
             end_runs(t)
             phase("collide", k + 1, near)
-            robot_clearance(t, prev[..., :2], snap[..., :2], first=False)
+            robot_clearance(t, prev[..., :2], snap[..., :2], bodies_before, first=False)
             going_before = run_status == 0
             stops(t, last=k + 1 >= n_steps)
             record(k + 1, going_before)
@@ -578,9 +613,10 @@ def _repeat_last_sample(A: dict[str, np.ndarray]) -> None:
         A[name][...] = np.take_along_axis(A[name], index[..., None], axis=1)
 
 
-def _step_outer_trace(engine: Any, parts: list[_Part], events: list[tuple[int, int, np.ndarray, np.ndarray]]) -> Trace:
-    """The trace of the loop's arrays (``parts``: one per group) and flushed ``events`` (group,
-    row, records, previous switch-in values), as the reference engine assembles it."""
+def _step_outer_trace(engine: Any, parts: list[_Part],
+                      events: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]]) -> Trace:
+    """The trace of the loop's arrays (``parts``: one per group) and flushed ``events`` (per group,
+    as :func:`_events` takes them), as the reference engine assembles it."""
     runs = engine.runs
     dt = engine.dt
     record_all = engine.record_all
@@ -603,33 +639,8 @@ def _step_outer_trace(engine: Any, parts: list[_Part], events: list[tuple[int, i
     if S > 1 and wrapped:  # theta is continuous as integrated; a recorded jump of pi or more is unwrapped
         run_index, robot_index = (np.array(v) for v in zip(*wrapped))
         pose[run_index, robot_index, :, 2] = np.unwrap(pose[run_index, robot_index, :, 2], axis=-1)
-    # events, in the engine's order: by time, group, jump round of the instant, transition, run, robot
-    out_events: list[tuple[Any, ...]] = []
-    violations: dict[tuple[int, int], list[dict[str, Any]]] = {}
-    last_seen: dict[tuple[int, int], tuple[int, int]] = {}  # robot: (step of its last event, jump round there)
-    for g, i, rec, prev in events:
-        part = parts[g]
-        ctrl = part.st.controller
-        definition = ctrl.definition
-        names, transitions, labels = definition.mode_names, definition.all_transitions, definition.key_label
-        keyed = [mode.lyapunov_key is not None for mode in definition.all_modes]  # a mode without keys: ""
-        run, member = divmod(i, part.count)
-        robot = part.st.group.names[member]
-        for j, row in enumerate(rec.tolist()):
-            step, ti, src, dst, v_in, key = row[:6]
-            seen_step, seen_round = last_seen.get((g, i), (-1, -1))
-            jump_round = seen_round + 1 if int(step) == seen_step else 0
-            last_seen[(g, i)] = (int(step), jump_round)
-            tr = transitions[int(ti)]
-            t = round(int(step) * dt, 12)
-            detail = tr.format_detail({name: row[6 + f] for f, (name, _) in enumerate(tr.detail)}, ctrl.labels)
-            key_text = labels(key, ctrl.labels) if labels is not None and keyed[int(dst)] else ""
-            ev = Event(run, t, robot, names[int(src)], names[int(dst)], tr.reason, detail, v_in, key_text)
-            out_events.append((t, g, jump_round, int(ti), run, member, ev))
-            if prev[j] == prev[j]:
-                violations.setdefault((g, i), []).append(
-                    {"t": t, "mode": names[int(dst)], "key": key_text, "previous": float(prev[j]), "value": v_in})
-    out_events.sort(key=lambda e: e[:6])
+    out_events, violations = _events([(flushes, part.st.controller.definition, part.st.controller, part.st.group.names)
+                                      for part, flushes in zip(parts, events)], dt)
     failures: list[dict[str, Any] | None] = [None] * runs
     for part in parts:  # the first failing robot of a run, in the engine's order
         M = part.A["M"]
@@ -650,7 +661,7 @@ def _step_outer_trace(engine: Any, parts: list[_Part], events: list[tuple[int, i
     trace = Trace(
         t=times, robot_names=engine.robot_names, pose=pose, speed=speed, mode=mode, lyapunov=lyap,
         mode_names=tuple(part.st.controller.definition.mode_names for part in parts for _ in range(part.count)),
-        n_recorded=n_rec, events=tuple(e[-1] for e in out_events), metrics=metrics,
+        n_recorded=n_rec, events=out_events, metrics=metrics,
         failure=tuple(failures), scenario_name=engine.scenario.name, scenario_sha256=engine.scenario.sha256,
         dt=dt, every=engine.every, scenario=engine.scenario, controller_state=zs,
         controller_state_names=tuple(part.st.controller.definition.state_names

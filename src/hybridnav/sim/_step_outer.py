@@ -56,12 +56,14 @@ PHASES = ("begin", "advance", "settle", "collide", "record")
 #: its index among the robots of its run; ``near``: the bodies' neighbour grid (:func:`grid_arrays`);
 #: ``LD (n, 7)`` the leader's state at the step start (speeds' finite differences included),
 #: ``LS (n, 7)`` that at the integrator's inner stages; ``XB (n, 2)`` the positions at the step
-#: start; ``YK (n, K)`` the ring's readings at the end of the last step; ``SAMPLE (n,)`` which robots
-#: record now; ``k_now`` the step (its start in ``advance``, its end
-#: after it); ``first``: ``collide`` at ``t = 0`` (static clearance).
+#: start; ``YK (n, K)`` the ring's readings at the end of the last step; ``CB (n,)`` a lower bound on
+#: the clearance to the world at the position (``-inf`` until measured: the robot-outer loop's
+#: ``clear_bound``, kept from step to step, so that a step it proves can change no clearance metric
+#: skips the swept clearance); ``SAMPLE (n,)`` which robots record now; ``k_now`` the step (its start
+#: in ``advance``, its end after it); ``first``: ``collide`` at ``t = 0`` (static clearance).
 ARGS = ("X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, dt, rtol, atol, zeno_window, "
-        "max_jumps, n_keys, RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, RUN, MEMBER, near, LD, LS, XB, YK, SAMPLE, "
-        "k_now, first")
+        "max_jumps, n_keys, RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, RUN, MEMBER, near, LD, LS, XB, YK, CB, "
+        "SAMPLE, k_now, first")
 
 #: Robots per parallel work item (one call, its work arrays allocated once).
 _CHUNK = 64
@@ -122,9 +124,9 @@ def generate_step_outer_source(definition: Definition, *, nx: int, integrator: s
         "advance": [prelude, here, *b.integrate(), *b.finite_check("pass"), "XB[i, 0] = xb0", "XB[i, 1] = xb1",
                     b.store],
         "settle": [prelude, b.point(X, "t", "YR"), keep, b.end_of_step_block(""), b.store],
-        "collide": [prelude, "if first:", b.clearance_block(True, "    "), "else:", "    xb0 = XB[i, 0]",
-                    "    xb1 = XB[i, 1]", "    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)",
-                    b.clearance_block(False, "    ")],
+        "collide": [prelude, "clear_bound = CB[i]", "if first:", b.clearance_block(True, "    "), "else:",
+                    "    xb0 = XB[i, 0]", "    xb1 = XB[i, 1]", "    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)",
+                    b.clearance_block(False, "    "), "CB[i] = clear_bound"],
         "record": ["if not SAMPLE[i]:", "    continue", b.load, "k_step = k_now", b.record_block("")],
     }
     buffers = "\n".join([
@@ -216,23 +218,19 @@ def _serial_below(parallel: Any, serial: Any) -> Any:
     return phase
 
 
-def grid_arrays(centers: np.ndarray, radii: np.ndarray, *, grid: bool) -> tuple[Any, ...]:
+def grid_arrays(centers: np.ndarray, radii: np.ndarray, bodies: Any = None) -> tuple[Any, ...]:
     """The bodies of every run as the phase functions' ``near`` tuple: ``(centers (R * M, 2),
-    radii (M,), frame [x0, y0, cell, r_max], shape [M, nx, ny], cell_start, order)`` of a
-    :class:`~hybridnav.geometry.DiscGrid` over ``centers (R, M, 2)`` (``grid``), or of one cell per
-    run (every body a candidate, in robot order, as the reference engine's dense discs; built
-    without compiled code, for a few robots)."""
+    radii (M,), frame [x0, y0, cell, r_max], shape [M, nx, ny], cell_start, order)`` of the
+    :class:`~hybridnav.geometry.DiscGrid` ``bodies`` over ``centers (R, M, 2)``, or without one, of
+    one cell per run (every body a candidate, in robot order, as the reference engine's dense
+    discs; built without compiled code, for a few robots)."""
     runs, m = centers.shape[:2]
     r_max = float(radii.max(initial=0.0))
-    if grid:
-        from hybridnav.geometry import DiscGrid
-
-        g = DiscGrid(centers, radii)
-        nx, ny = g.shape
-        return (g.centers, g.radii, np.array([g.origin[0], g.origin[1], g.cell, r_max]),
-                np.array([m, nx, ny], np.int64), g.cell_start, g.order)
+    if bodies is not None:
+        nx, ny = bodies.shape
+        return (bodies.centers, bodies.radii, np.array([bodies.origin[0], bodies.origin[1], bodies.cell, r_max]),
+                np.array([m, nx, ny], np.int64), bodies.cell_start, bodies.order)
     flat = np.ascontiguousarray(centers.reshape(-1, 2), dtype=float)
     return (flat, np.ascontiguousarray(radii, dtype=float), np.array([0.0, 0.0, 1.0, r_max]),
             np.array([m, 1, 1], np.int64), np.arange(runs + 1, dtype=np.int64) * m,
             np.arange(runs * m, dtype=np.int64))
-
