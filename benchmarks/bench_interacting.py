@@ -10,8 +10,10 @@ clearance arrays: 2.4 GB at N = 10 000). Printed, measured in this process:
   side by side at N = ``--robots`` (default 1 000, 10 000 and 30 000): robot-steps/s (steady
   state: a run of ``--steps`` steps minus a run of one step, so set-up, first sensing and summary
   cancel out) by wall clock and per CPU second of this process (both threads of the compiled
-  loop count; less sensitive to a loaded machine), their ratio, and the peak of traced memory
-  (``tracemalloc``, a separate short run) — target >= 0.5 M robot-steps/s at N = 10 000;
+  loop count; less sensitive to a loaded machine), their ratio, the peak of traced memory
+  (``tracemalloc``, a separate short run) and the process's peak RSS after that N (the Ns in
+  increasing order: the peak of the largest run so far) — target >= 0.5 M robot-steps/s at
+  N = 10 000;
 - the reference engine's grid and dense paths side by side at N = ``--compare`` (default 1 000;
   the dense one needs ~N^2 memory);
 - with ``--profile``, where the reference engine's time goes at the largest N (cProfile).
@@ -125,14 +127,15 @@ def main() -> None:
 
     print(f"\none run of N robots, {args.steps} steps; M robot-steps/s by wall clock (per CPU second); "
           "peak traced memory")
-    for robots in args.robots:
+    for robots in sorted(args.robots):
         ref_rate, _, ref_cpu = rate(robots, args.steps, grid_from, "numpy")
         fast_rate, _, fast_cpu = rate(robots, args.steps, grid_from, "compiled")
         ref_mib, fast_mib = traced_peak_mib(robots, "numpy"), traced_peak_mib(robots, "compiled")
         verdict = f"; target 0.5 M {'met' if fast_rate >= 5e5 else 'NOT met'}" if robots == 10_000 else ""
         print(f"  N = {robots:6d}: reference {ref_rate / 1e6:.3f} ({ref_cpu / 1e6:.3f}), {ref_mib:.0f} MiB; "
               f"step-outer loop {fast_rate / 1e6:.3f} ({fast_cpu / 1e6:.3f}), {fast_mib:.0f} MiB; "
-              f"step-outer / reference = {fast_rate / ref_rate:.2f} (CPU: {fast_cpu / ref_cpu:.2f}){verdict}")
+              f"step-outer / reference = {fast_rate / ref_rate:.2f} (CPU: {fast_cpu / ref_cpu:.2f}){verdict}; "
+              f"peak RSS so far {peak_mib():.0f} MiB")
     print(f"peak RSS {peak_mib():.0f} MiB")
 
     if args.profile:
