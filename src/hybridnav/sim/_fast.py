@@ -367,8 +367,8 @@ def _events(groups: list[tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], 
             violations.setdefault((g, row_list[e]), []).append(
                 {"t": t_list[slot_list[e]], "mode": modes[target[e]], "key": keys[e], "previous": float(previous[e]),
                  "value": v_in[e]})
-    out = tuple(map(Event, fields["run"].tolist(), t_list, *(fields[name].tolist() for name in
-                                                            ("robot", "source", "target", "reason", "detail", "v_in", "key"))))
+    columns = (fields[name].tolist() for name in ("robot", "source", "target", "reason", "detail", "v_in", "key"))
+    out = tuple(map(Event, fields["run"].tolist(), t_list, *columns))
     return out, violations
 
 
@@ -442,7 +442,8 @@ def run_step_outer(engine: Any, target: str) -> Trace:
         parts.append(_Part(st, A, lists=target == "scalar"))
         calls.append((program.phases, ctrl.params, model.params, ring_of(st), float(model.radius), n_keys))
     run_status = np.zeros(runs, np.int64)  # 0 going, else STATUS_NAMES
-    events: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in parts]  # per group, as run_closed_loop's
+    # per group, its flushes of the event buffers (as run_closed_loop's)
+    events: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in parts]
 
     def phase(name: str, k: int, near: tuple[Any, ...], first: bool = False) -> None:
         for part, (phases, p, m, ring, radius, n_keys) in zip(parts, calls):

@@ -125,8 +125,9 @@ def generate_step_outer_source(definition: Definition, *, nx: int, integrator: s
                     b.store],
         "settle": [prelude, b.point(X, "t", "YR"), keep, b.end_of_step_block(""), b.store],
         "collide": [prelude, "clear_bound = CB[i]", "if first:", b.clearance_block(True, "    "), "else:",
-                    "    xb0 = XB[i, 0]", "    xb1 = XB[i, 1]", "    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)",
-                    b.clearance_block(False, "    "), "CB[i] = clear_bound"],
+                    "    xb0 = XB[i, 0]", "    xb1 = XB[i, 1]",
+                    "    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)", b.clearance_block(False, "    "),
+                    "CB[i] = clear_bound"],
         "record": ["if not SAMPLE[i]:", "    continue", b.load, "k_step = k_now", b.record_block("")],
     }
     buffers = "\n".join([
