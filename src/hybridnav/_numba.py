@@ -10,7 +10,11 @@
   ``NUMBA_CACHE_DIR``, when set, always wins. Without any writable place kernels are compiled
   uncached, never failing;
 - when a kernel is really compiled (not loaded from the cache) and stderr is a terminal, one line
-  ``hybridnav: compiling kernels (first run only)…`` is printed to stderr.
+  ``hybridnav: compiling kernels (first run only)…`` is printed to stderr;
+- the threads of parallel kernels wait passively between parallel regions (OpenMP's
+  ``OMP_WAIT_POLICY=PASSIVE`` unless set otherwise): a loop that alternates short parallel
+  phases with Python (the step-outer loop of interacting robots) would otherwise have its idle
+  threads spin, burning the CPU its own main thread and other processes need.
 
 Kernels call each other as usual: at the first call every kernel defined so far gets its numba
 dispatcher, and the globals (and closure cells) of the kernels' modules and of hybridnav's modules
@@ -30,6 +34,9 @@ from typing import Any, Callable
 __all__ = ["Kernel", "cache_dir", "compiled", "configure", "generated_dir", "jit", "kernels", "prange"]
 
 NOTICE = "hybridnav: compiling kernels (first run only)…"
+
+# read by OpenMP when numba's thread pool starts (set here, at import: before anything starts it)
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 _lock = threading.RLock()
 _kernels: list[Kernel] = []
