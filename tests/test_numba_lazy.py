@@ -182,3 +182,12 @@ def test_warm_up_reaches_every_kernel():
     types = {yaml.safe_load(scenarios.joinpath(name).read_text())["robots"][0]["controller"]["type"]
              for name in with_loop}
     assert {"move_to_point", "gtg_ao_fw"} <= types
+
+
+def test_parallel_threads_wait_passively_unless_the_user_says_otherwise():
+    """OpenMP's idle threads would spin between the step-outer loop's short parallel phases."""
+    code = "import os, hybridnav.geometry; print(os.environ['OMP_WAIT_POLICY'])"
+    unset = {name: value for name, value in os.environ.items() if name != "OMP_WAIT_POLICY"}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=unset, timeout=300)
+    assert done.stdout.strip() == "PASSIVE", done.stderr
+    assert _python(code, env={"OMP_WAIT_POLICY": "ACTIVE"}).stdout.strip() == "ACTIVE"
