@@ -629,6 +629,31 @@ def corner_reading(reading: Any, d: Any, hit: Any, to_first: Any, to_second_befo
                     reading)
 
 
+@law
+def corrected_belt_law(ranges: Any, ring: RingParameters) -> tuple[Any, ...]:
+    """The readings of one robot lowered by the most a corner hidden between two rays could poke
+    out (:func:`corner_ranges`), ray by ray in the sensor's order: a tuple of ``ring.n_rays``
+    values (``ranges`` itself when the ring is not corrected)."""
+    if not ring.corrected:
+        return tuple(ranges[k] for k in range(ring.n_rays))
+    k = ring.n_rays
+    points = [hit_point(ranges[ring.order[j]], ring.cos_sorted[j], ring.sin_sorted[j], ring.max_range)
+              for j in range(k)]
+    factors = []
+    for j in range(k):  # the wedge between the sorted rays j and j + 1
+        d0, hit0, x0, y0 = points[j]
+        d1, hit1, x1, y1 = points[(j + 1) % k]
+        _, hit_b, x_b, y_b = points[(j - 1) % k]
+        _, hit_a, x_a, y_a = points[(j + 2) % k]
+        factors.append(wedge_factors(d0, hit0, x0, y0, d1, hit1, x1, y1, hit_b, x_b, y_b, hit_a, x_a, y_a,
+                                     ring.cot_alpha, ring.alone))
+    out = [ranges[i] for i in range(k)]
+    for j in range(k):
+        d, hit, _, _ = points[j]
+        out[ring.order[j]] = corner_reading(ranges[ring.order[j]], d, hit, factors[j][0], factors[(j - 1) % k][1])
+    return tuple(out)
+
+
 # ---- row drivers: loops over robots (rows) and rays calling the laws, lowered with them. On NumPy
 # they receive one "row" of columns: ranges (1, K, n), per-robot values (1, n), outputs (1, ., n).
 

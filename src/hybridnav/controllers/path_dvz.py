@@ -57,9 +57,11 @@ turned into force by the simulator); ``V1`` is logged.
 
 from __future__ import annotations
 
+import functools
 import math
+import types
 from dataclasses import replace
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -72,8 +74,16 @@ from hybridnav.controllers._registry import (
 )
 from hybridnav.controllers.dvz import (
     DVZ_STATE_NAMES,
+    LAW_KEYS,
     DVZGains,
+    combined_law,
+    corner_exit_law,
     corner_exit_u_oa,
+    corrected_belt_law,
+    intrusion_law,
+    ring_parameters,
+    speed_law,
+    zone_parameters,
     dvz_initial_state,
     dvz_law,
     dvz_params,
@@ -82,11 +92,13 @@ from hybridnav.controllers.dvz import (
 )
 from hybridnav.controllers.path_following import (
     PathFollowingGains,
+    frenet_law,
     path_following_dynamic,
+    path_following_params,
 )
 from hybridnav.errors import ScenarioError
-from hybridnav.hybrid import Context, Mode, Transition
-from hybridnav.laws import law, xp
+from hybridnav.hybrid import Context, DefinedController, Mode, Transition
+from hybridnav.laws import RANGE_RING, Definition, ModeDef, Stage, TransitionDef, is_law, law, xp
 from hybridnav.fields import (
     Angle,
     NonNegativeFloat,
@@ -241,7 +253,7 @@ class PathFollowingDVZConfig(ControllerConfig):
             return [("gains.K_cx", message)]
         return []
 
-    def build(self, robot: RobotBuild) -> PathFollowingDVZ:
+    def build(self, robot: RobotBuild) -> PathDVZController | PathFollowingDVZ:
         ring = robot.sensors.get(self.sensor)
         if ring is None:
             raise ScenarioError(f"controller 'path_following_dvz' reads the range sensor {self.sensor!r} but robot "
@@ -260,6 +272,8 @@ class PathFollowingDVZConfig(ControllerConfig):
                                 f"{360.0 / k:.4g} deg of sensor {self.sensor!r} (a corner that sharp hides anywhere "
                                 f"between two rays); use a larger angle, or pi to read the raw ranges",
                                 path="controller.gains.min_corner_angle")
+        if robot.model.input_kind == "velocity":
+            return PathDVZController(self, ring)
         return PathFollowingDVZ(self, ring, robot.model)
 
 
@@ -459,3 +473,263 @@ class PathFollowingDVZ(PathEndGoal):
         return [f"I_l={a:.4g} I_r={b:.4g} (<= {self.gains.corner_exit_eps:g} on one side) u_corner={u:.4f}"
                 for a, b, u in zip(out["I_l"], out["I_r"], np.clip(ctx.z[:, _U_CORNER], self.gains.u_min,
                                                                      self.gains.u_max))]
+
+
+# ---------------------------------------------------------------------------------------------
+# The architecture as a Definition (robots driven by velocity)
+# ---------------------------------------------------------------------------------------------
+
+
+class PathDVZParams(NamedTuple):
+    """What the laws of ``path_following_dvz`` read as ``p``.
+
+    Attributes
+    ----------
+    g : DVZParams
+    pf : PathFollowingParams
+        The kinematic path-following gains of the combined law.
+    zone : ZoneParameters
+    ring : RingParameters
+        The belt (bearings, range, corner correction).
+    path : LineTable, CircleTable or WaypointTable
+        The path as its sample law reads it.
+    goal_radius, end_x, end_y : float
+        The stop radius about the path end and the end point (finite paths).
+    """
+
+    g: Any
+    pf: Any
+    zone: Any
+    ring: Any
+    path: Any
+    goal_radius: float
+    end_x: float
+    end_y: float
+
+
+@law
+def corrected_belt(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    """The derived stage ``y.belt``: the readings ``y.ranges`` with the corner correction."""
+    return corrected_belt_law(y.ranges, p.ring)
+
+
+#: The belt readings after the corner correction (:func:`~hybridnav.controllers.dvz.corrected_belt_law`):
+#: ``y.belt``, one value per ray.
+CORRECTED_BELT = Stage("corrected_belt", "belt", derive=corrected_belt)
+
+#: The sample law of the path kind (bound per kind by :func:`_bound_laws`).
+path_sample: Any = None
+
+
+@law
+def path_frenet(x: Any, z: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    """The Frenet errors (:func:`~hybridnav.controllers.path_following.frenet_law`) to the target
+    at ``s = z[0]`` (``path_sample``: the sample law of the path kind the laws are bound to)."""
+    return frenet_law(x[0], x[1], x[2], z[_S], path_sample(z[_S], p.path), p.path.s_min, p.path.s_max)
+
+
+@law
+def clipped_speed_states(z: Any, p: PathDVZParams) -> tuple[Any, Any, Any]:
+    """``(u_PF, u_OA, u_corner)`` clipped to their bounds."""
+    g = p.g
+    return (xp.clip(z[_U_PF], 0.0, g.u_max), xp.clip(z[_U_OA], -g.u_max, 0.0),
+            xp.clip(z[_U_CORNER], g.u_min, g.u_max))
+
+
+@law
+def nominal_law(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    """:func:`~hybridnav.controllers.dvz.combined_law` in the nominal mode: the speed is the root
+    of the implicit speed law (:func:`~hybridnav.controllers.dvz.speed_law`)."""
+    u_pf, u_oa, u_corner = clipped_speed_states(z, p)
+    u = speed_law(u_pf, u_oa, 0.0, y.belt, p.zone, p.ring)
+    sense = intrusion_law(u, 0.0, y.belt, p.zone, p.ring)
+    return combined_law(path_frenet(x, z, p), u, sense, u_pf, u_oa, u_corner, False, 0.0, p.g, p.pf)
+
+
+@law
+def corner_law(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    """:func:`~hybridnav.controllers.dvz.combined_law` in the corner mode, at the corner speed."""
+    u_pf, u_oa, u_corner = clipped_speed_states(z, p)
+    sense = intrusion_law(u_corner, 0.0, y.belt, p.zone, p.ring)
+    return combined_law(path_frenet(x, z, p), u_corner, sense, u_pf, u_oa, u_corner, True, 0.0, p.g, p.pf)
+
+
+# indices in the values of combined_law (LAW_KEYS)
+_U, _R, _S_DOT, _U_PF_DOT, _U_OA_DOT, _U_CORNER_DOT = range(6)
+_I, _I_L, _I_R = (LAW_KEYS.index(k) for k in ("I", "I_l", "I_r"))
+_V1 = LAW_KEYS.index("V1")
+
+
+@law
+def nominal_flow(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    out = nominal_law(x, z, y, p)
+    return out[_U], out[_R], out[_S_DOT], out[_U_PF_DOT], out[_U_OA_DOT], out[_U_CORNER_DOT]
+
+
+@law
+def corner_flow(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    out = corner_law(x, z, y, p)
+    return out[_U], out[_R], out[_S_DOT], out[_U_PF_DOT], out[_U_OA_DOT], out[_U_CORNER_DOT]
+
+
+@law
+def nominal_v1(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    """``V1`` with ``delta`` at the nominal speed."""
+    return nominal_law(x, z, y, p)[_V1]
+
+
+@law
+def corner_v1(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    """``V1`` with ``delta`` at the corner speed."""
+    return corner_law(x, z, y, p)[_V1]
+
+
+@law
+def corner_entry_margin(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    """``min(I_l, I_r) - corner_eps`` (nominal speed): both sides intruded where it is >= 0."""
+    out = nominal_law(x, z, y, p)
+    return xp.minimum(out[_I_L], out[_I_R]) - p.g.corner_eps
+
+
+@law
+def corner_exit_margin(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    """``corner_exit_eps - min(I_l, I_r)`` (corner speed): one side clear where it is >= 0."""
+    out = corner_law(x, z, y, p)
+    return p.g.corner_exit_eps - xp.minimum(out[_I_L], out[_I_R])
+
+
+@law
+def enter_corner(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    """``u_corner := u``, the nominal speed at the jump."""
+    return z[_S], z[_U_PF], z[_U_OA], nominal_law(x, z, y, p)[_U]
+
+
+@law
+def leave_corner(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    """``u_OA := clip(u_corner - f(I) u_PF)`` (:func:`~hybridnav.controllers.dvz.corner_exit_law`),
+    ``I`` at the corner speed: the nominal speed starts where the corner speed was."""
+    u_pf, _, u_corner = clipped_speed_states(z, p)
+    u_oa = corner_exit_law(u_corner, corner_law(x, z, y, p)[_I], u_pf, p.g)
+    return z[_S], z[_U_PF], u_oa, z[_U_CORNER]
+
+
+@law
+def nominal_left(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    return nominal_law(x, z, y, p)[_I_L]
+
+
+@law
+def nominal_right(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    return nominal_law(x, z, y, p)[_I_R]
+
+
+@law
+def nominal_speed(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    return nominal_law(x, z, y, p)[_U]
+
+
+@law
+def corner_left(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    return corner_law(x, z, y, p)[_I_L]
+
+
+@law
+def corner_right(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    return corner_law(x, z, y, p)[_I_R]
+
+
+@law
+def corner_speed(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    return clipped_speed_states(z, p)[2]
+
+
+@law
+def corner_entry_eps(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    return p.g.corner_eps + 0.0 * x[0]
+
+
+@law
+def corner_exit_eps(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    return p.g.corner_exit_eps + 0.0 * x[0]
+
+
+@law
+def path_end_distance(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    """Distance to the path end."""
+    return xp.hypot(x[0] - p.end_x, x[1] - p.end_y)
+
+
+@law
+def path_end_margin(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    """``goal_radius - distance``, or 1 once the target is at the end and the robot at or past it."""
+    passed = (z[_S] >= p.path.s_max) & (path_frenet(x, z, p)[0] >= 0.0)
+    return xp.where(passed, 1.0, p.goal_radius - path_end_distance(x, z, y, p))
+
+
+def _bound_laws(sample: Any) -> dict[str, Any]:
+    """This module's laws with ``path_sample`` bound to ``sample`` (the path kind's sample law):
+    one copy of the module's laws per path kind, so that every lowering sees a plain global."""
+    glb = dict(globals())
+    glb["path_sample"] = sample
+    for name, value in globals().items():
+        if is_law(value) and getattr(value, "__module__", None) == __name__ and hasattr(value, "__code__"):
+            copy = types.FunctionType(value.__code__, glb, value.__name__, value.__defaults__)
+            copy.__qualname__ = f"{value.__qualname__}_{sample.__name__}"
+            copy.__doc__ = value.__doc__
+            copy.__module__ = __name__
+            glb[name] = law(copy)
+    return glb
+
+
+@functools.lru_cache(maxsize=None)
+def path_following_dvz_definition(sample: Any, finite: bool) -> Definition:
+    """The ``path_following_dvz`` definition for robots driven by velocity, on paths whose sample
+    law is ``sample`` (``finite``: an open path with an end, hence the ``at_goal`` mode)."""
+    f = _bound_laws(sample)
+    enter_detail = (("I_l", f["nominal_left"]), ("I_r", f["nominal_right"]), ("eps", f["corner_entry_eps"]),
+                    ("u", f["nominal_speed"]))
+    exit_detail = (("I_l", f["corner_left"]), ("I_r", f["corner_right"]), ("eps", f["corner_exit_eps"]),
+                   ("u_corner", f["corner_speed"]))
+    return Definition(
+        type="path_following_dvz",
+        modes=(ModeDef("nominal", f["nominal_flow"], lyapunov=f["nominal_v1"]),
+               ModeDef("corner", f["corner_flow"], lyapunov=f["corner_v1"])),
+        transitions=(
+            TransitionDef(("nominal",), "corner", f["corner_entry_margin"], "both_sides_intruded",
+                          reset=f["enter_corner"], detail=enter_detail,
+                          detail_format="I_l={I_l:.4g} I_r={I_r:.4g} > {eps:g} u={u:.4f}"),
+            TransitionDef(("corner",), "nominal", f["corner_exit_margin"], "one_side_clear",
+                          reset=f["leave_corner"], detail=exit_detail,
+                          detail_format="I_l={I_l:.4g} I_r={I_r:.4g} (<= {eps:g} on one side) "
+                                        "u_corner={u_corner:.4f}"),
+        ),
+        state_names=DVZ_STATE_NAMES,
+        goal_error=f["path_end_distance"] if finite else None,
+        goal_margin=f["path_end_margin"] if finite else None,
+        perception=(RANGE_RING, CORRECTED_BELT),
+    )
+
+
+class PathDVZController(DefinedController):
+    """The controller of :func:`path_following_dvz_definition`; the initial target is each robot's
+    projection onto the path (:meth:`hybridnav.paths.Path.project`, a global search)."""
+
+    def __init__(self, config: PathFollowingDVZConfig, ring: Any):
+        self.path = config.path.build()
+        self.gains = config.dvz_gains()
+        finite = bool(np.isfinite(self.path.length) and not self.path.periodic)
+        end = self.path.point(np.array(self.path.s_max)) if finite else (math.nan, math.nan)
+        bearings = np.asarray(ring.rays, dtype=float)[:, 2]
+        params = PathDVZParams(
+            g=dvz_params(self.gains), pf=path_following_params(self.gains.path_following()),
+            zone=zone_parameters(self.gains),
+            ring=ring_parameters(bearings, self.gains.min_corner_angle, float(np.min(ring.max_range))),
+            path=self.path.table, goal_radius=float(config.goal_radius), end_x=float(end[0]), end_y=float(end[1]))
+        definition = path_following_dvz_definition(type(self.path).sample_law, finite)
+        super().__init__(definition, params, config, sensors=(config.sensor,))
+
+    def initial_state(self, x0: np.ndarray, ctx: Context) -> np.ndarray:
+        """Target at each robot's projection, ``u_PF = u_corner = speed``, ``u_OA = 0``
+        (:func:`~hybridnav.controllers.dvz.dvz_initial_state`), shape ``(n, 4)``."""
+        state = dvz_initial_state(x0[:, 0], x0[:, 1], self.path, self.gains)
+        return np.stack([state[name] for name in DVZ_STATE_NAMES], axis=1)
