@@ -167,7 +167,8 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
     if namespaces is None:
         namespaces = [scalar_xp]
         try:
-            namespaces.append(numba_xp())
+            if definition.numba:
+                namespaces.append(numba_xp())
         except ImportError:  # pragma: no cover - numba is a core dependency
             pass
     n = x.shape[0]
@@ -288,7 +289,7 @@ def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, 
             check_lowerings(definition, p, np.vstack([x, bx]), np.vstack([z, bz]), t=t,
                             ranges=None if ranges is None else np.vstack([ranges, br]),
                             leader=None if leader is None else np.vstack([leader, leader[rows]]), namespaces=namespaces)
-        _compare_backends(scenario, ("scalar", "compiled") if compiled else ("scalar",))
+        _compare_backends(scenario, ("scalar", "compiled") if compiled and definition.numba else ("scalar",))
         check_scenario(scenario, runs=2, duration=min(duration, 0.3))
 
 

@@ -3,8 +3,11 @@ avoidance, with the corner situation (Lapierre, Zapata & Lepinay, IJRR 2007; doc
 
 Architecture ``path_following_dvz``. The control laws are those of
 :mod:`hybridnav.controllers.dvz` (the combined kinematic law (49-50) and the corner law) and
-:mod:`hybridnav.controllers.path_following` (the dynamic backstepping law); this module only wires
-them into a hybrid automaton (docs/seed003.md, "Wiring").
+:mod:`hybridnav.controllers.path_following` (the dynamic backstepping law), all written as laws;
+this module wires them into one :class:`~hybridnav.laws.Definition` per path kind and robot kind
+(:func:`path_following_dvz_definition`; docs/seed003.md, "Wiring"). The belt readings, corrected
+for corners hidden between rays, are a derived perception stage (``y.belt``); every flow, guard
+margin, reset and Lyapunov function re-solves the implicit speed from them.
 
 Controller state ``z = (s, u_pf, u_oa, u_corner)`` (:data:`~hybridnav.controllers.dvz.DVZ_STATE_NAMES`):
 the virtual target's arc length, the integrated path-following and avoidance speeds and the
@@ -61,12 +64,12 @@ import functools
 import math
 import types
 from dataclasses import replace
-from typing import Any, Literal, NamedTuple
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 from pydantic import Field, model_validator
 
-from hybridnav.controllers._path_spec import PathEndGoal, PathSpec
+from hybridnav.controllers._path_spec import PathSpec
 from hybridnav.controllers._registry import (
     ControllerConfig,
     RobotBuild,
@@ -78,26 +81,26 @@ from hybridnav.controllers.dvz import (
     DVZGains,
     combined_law,
     corner_exit_law,
-    corner_exit_u_oa,
     corrected_belt_law,
     intrusion_law,
     ring_parameters,
     speed_law,
     zone_parameters,
     dvz_initial_state,
-    dvz_law,
     dvz_params,
     zone_shape,
     zone_signature,
 )
 from hybridnav.controllers.path_following import (
     PathFollowingGains,
+    dynamic_law,
     frenet_law,
-    path_following_dynamic,
     path_following_params,
 )
 from hybridnav.errors import ScenarioError
-from hybridnav.hybrid import Context, DefinedController, Mode, Transition
+from hybridnav.paths import LinePath
+from hybridnav.robots import velocity_to_force
+from hybridnav.hybrid import Context, DefinedController
 from hybridnav.laws import RANGE_RING, Definition, ModeDef, Stage, TransitionDef, is_law, law, xp
 from hybridnav.fields import (
     Angle,
@@ -107,9 +110,10 @@ from hybridnav.fields import (
 )
 
 __all__ = [
-    "PathFollowingDVZ",
+    "PathDVZController",
     "PathFollowingDVZConfig",
     "PathFollowingDVZGains",
+    "path_following_dvz_definition",
     "speed_reference",
 ]
 
@@ -209,6 +213,11 @@ class PathFollowingDVZConfig(ControllerConfig):
 
     required = ("path", "speed")
     needs_sensor = True
+    #: The definition of a line path (:func:`path_following_dvz_definition` gives each path kind's).
+    definition: ClassVar[Definition]
+    examples: ClassVar[tuple[dict[str, Any], ...]] = ({"path": {"line": [0.0, 1.0, -1.0]}, "speed": 0.8},)
+    example_robot: ClassVar[dict[str, Any]] = {"radius": 0.2, "sensors": [{"range_ring": {"preset": "belt32"}}]}
+    example_world: ClassVar[dict[str, Any]] = {"obstacles": [{"circle": {"center": [1.5, 1.0], "radius": 0.3}}]}
 
     @model_validator(mode="after")
     def _speeds(self) -> PathFollowingDVZConfig:
@@ -253,7 +262,7 @@ class PathFollowingDVZConfig(ControllerConfig):
             return [("gains.K_cx", message)]
         return []
 
-    def build(self, robot: RobotBuild) -> PathDVZController | PathFollowingDVZ:
+    def build(self, robot: RobotBuild) -> PathDVZController:
         ring = robot.sensors.get(self.sensor)
         if ring is None:
             raise ScenarioError(f"controller 'path_following_dvz' reads the range sensor {self.sensor!r} but robot "
@@ -272,9 +281,7 @@ class PathFollowingDVZConfig(ControllerConfig):
                                 f"{360.0 / k:.4g} deg of sensor {self.sensor!r} (a corner that sharp hides anywhere "
                                 f"between two rays); use a larger angle, or pi to read the raw ranges",
                                 path="controller.gains.min_corner_angle")
-        if robot.model.input_kind == "velocity":
-            return PathDVZController(self, ring)
-        return PathFollowingDVZ(self, ring, robot.model)
+        return PathDVZController(self, ring, robot.model)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -322,161 +329,8 @@ def speed_reference(speed: Any, u_pf_state: Any, u_oa_state: Any, u_pf_dot: Any,
     return u_ref, u_ref_dot, u_ref_ddot
 
 
-class PathFollowingDVZ(PathEndGoal):
-    """The ``path_following_dvz`` architecture (see the module documentation).
-
-    Parameters
-    ----------
-    config : PathFollowingDVZConfig
-    ring : hybridnav.sensors.RangeRing
-        The belt read (rays from the robot centre).
-    model : hybridnav.robots.RobotModel
-    """
-
-    type = "path_following_dvz"
-    state_names = DVZ_STATE_NAMES
-
-    def __init__(self, config: PathFollowingDVZConfig, ring: Any, model: Any):
-        self.config = config
-        self.gains = config.dvz_gains()
-        self.pf_gains = config.path_following_gains()
-        self.path = config.path.build()
-        self.period = config.period
-        self.sensor = config.sensor
-        self.sensors = (config.sensor,)
-        self.bearings = np.asarray(ring.rays, dtype=float)[:, 2].copy()
-        self.max_range = float(np.min(ring.max_range))
-        self.model = model
-        self.dynamic = model.input_kind == "force"
-        self.backstepping = self.dynamic and config.dynamic_law == "backstepping"
-        self.output_kind = "force" if self.backstepping else "velocity"
-        self._memo: dict[bool, tuple[tuple[np.ndarray, ...], dict[str, np.ndarray]]] = {}
-        lyapunov = self._v2 if self.backstepping else self._v1
-        modes = (Mode("nominal", self._nominal_flow, lyapunov=lambda ctx: lyapunov(ctx, False)),
-                 Mode("corner", self._corner_flow, lyapunov=lambda ctx: lyapunov(ctx, True)))
-        transitions = (
-            Transition(("nominal",), "corner", self._corner_enter, "both_sides_intruded",
-                       reset=self._enter_corner, detail=self._enter_detail),
-            Transition(("corner",), "nominal", self._corner_exit, "one_side_clear",
-                       reset=self._leave_corner, detail=self._exit_detail),
-        )
-        self.automaton = self.path_automaton(modes, transitions, config.goal_radius)
-
-    def initial_state(self, x0: np.ndarray, ctx: Context) -> np.ndarray:
-        """Target at each robot's projection, ``u_PF = u_corner = speed``, ``u_OA = 0``
-        (:func:`~hybridnav.controllers.dvz.dvz_initial_state`), shape ``(n, 4)``."""
-        state = dvz_initial_state(x0[:, 0], x0[:, 1], self.path, self.gains)
-        return np.stack([state[name] for name in DVZ_STATE_NAMES], axis=1)
-
-    # ------------------------------------------------------------------ the law
-    def law(self, ctx: Context, corner: bool) -> dict[str, np.ndarray]:
-        """:func:`~hybridnav.controllers.dvz.dvz_law` for the robots of ``ctx`` in the given mode.
-
-        The guards, the Lyapunov function and the next step's first flow evaluation read the same
-        state and readings: the last result of each mode is kept and reused when the state, the
-        controller state and the readings are all equal (a pure memo; one evaluation costs a
-        speed solve against the belt).
-        """
-        ranges = ctx.ranges[self.sensor]
-        key = (ctx.x, ctx.z, ranges)
-        last = self._memo.get(corner)
-        if last is not None and all(a.shape == b.shape and np.array_equal(a, b) for a, b in zip(last[0], key)):
-            return last[1]
-        x, z = ctx.x, ctx.z
-        speed = x[:, 3] if self.dynamic else None
-        turn_rate = x[:, 4] if self.dynamic and self.gains.K_ay > 0.0 else None
-        out = dvz_law(x[:, 0], x[:, 1], x[:, 2], z[:, _S], z[:, _U_PF], z[:, _U_OA], z[:, _U_CORNER],
-                      np.full(ctx.n, corner), ranges, self.path, self.gains, bearings=self.bearings,
-                      max_range=self.max_range, speed=speed, turn_rate=turn_rate)
-        self._memo[corner] = (tuple(a.copy() for a in key), out)
-        return out
-
-    def backstepping_law(self, ctx: Context, out: dict[str, np.ndarray], corner: bool = False
-                         ) -> dict[str, np.ndarray]:
-        """:func:`~hybridnav.controllers.path_following.path_following_dynamic` towards the desired
-        speed ``u_ref = clip(u_OA + u_PF, u_min, u_max)``, given the law ``out`` at ``ctx``
-        (``corner``: the speed states are frozen, so ``u_ref`` is constant; :func:`speed_reference`)."""
-        x, z = ctx.x, ctx.z
-        u_ref, u_ref_dot, u_ref_ddot = speed_reference(x[:, 3], z[:, _U_PF], z[:, _U_OA], out["u_pf_dot"],
-                                                       out["u_oa_dot"], 1.0 if corner else 0.0, self.pf_gains.k4,
-                                                       dvz_params(self.gains))
-        return path_following_dynamic(x[:, 0], x[:, 1], x[:, 2], x[:, 3], x[:, 4], z[:, _S], self.path,
-                                      self.pf_gains, self.model.mass, self.model.inertia, u_d=u_ref,
-                                      u_d_dot=u_ref_dot, u_d_ddot=u_ref_ddot)
-
-    @staticmethod
-    def _rates(out: dict[str, np.ndarray]) -> np.ndarray:
-        return np.stack([out["s_dot"], out["u_pf_dot"], out["u_oa_dot"], out["u_corner_dot"]], axis=1)
-
-    # ------------------------------------------------------------------ flows
-    def _nominal_flow(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
-        out = self.law(ctx, False)
-        command = np.stack([out["u"], out["r"]], axis=1)
-        if not self.backstepping:
-            return command, self._rates(out)
-        force = self.model.velocity_command_to_force(ctx.x, command)
-        free = out["I"] == 0.0
-        if free.any():
-            sub = ctx if free.all() else ctx.subset(free)
-            pf = self.backstepping_law(sub, {k: v[free] for k, v in out.items()})
-            force[free] = np.stack([pf["F"], pf["N"]], axis=1)
-        return force, self._rates(out)
-
-    def _corner_flow(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
-        out = self.law(ctx, True)
-        command = np.stack([out["u"], out["r"]], axis=1)
-        if self.backstepping:
-            command = self.model.velocity_command_to_force(ctx.x, command)
-        return command, self._rates(out)
-
-    # ------------------------------------------------------------------ Lyapunov functions
-    def _v1(self, ctx: Context, corner: bool) -> np.ndarray:
-        """``V1`` (the speed in ``delta`` is the mode's own), shape ``(n,)``."""
-        return self.law(ctx, corner)["V1"]
-
-    def _v2(self, ctx: Context, corner: bool) -> np.ndarray:
-        """``V2`` of the backstepping law towards ``u_ref`` (frozen in corner mode), shape ``(n,)``."""
-        return self.backstepping_law(ctx, self.law(ctx, corner), corner)["V2"]
-
-    # ------------------------------------------------------------------ guards and resets
-    def goal_reached(self, ctx: Context) -> np.ndarray:
-        s = ctx.z[:, _S]
-        s1, _ = self.path.frenet(ctx.x[:, :2], s)
-        return (self.goal_error(ctx) <= self.goal_radius) | ((s >= self.path.s_max) & (s1 >= 0.0))
-
-    def _corner_enter(self, ctx: Context) -> np.ndarray:
-        return self.law(ctx, False)["corner_enter"]
-
-    def _corner_exit(self, ctx: Context) -> np.ndarray:
-        return self.law(ctx, True)["corner_exit"]
-
-    def _enter_corner(self, ctx: Context) -> np.ndarray:
-        z = ctx.z.copy()
-        z[:, _U_CORNER] = self.law(ctx, False)["u"]
-        return z
-
-    def _leave_corner(self, ctx: Context) -> np.ndarray:
-        g = self.gains
-        out = self.law(ctx, True)
-        z = ctx.z.copy()
-        z[:, _U_OA] = corner_exit_u_oa(np.clip(z[:, _U_CORNER], g.u_min, g.u_max), out["I"],
-                                       np.clip(z[:, _U_PF], 0.0, g.u_max), g)
-        return z
-
-    def _enter_detail(self, ctx: Context) -> list[str]:
-        out = self.law(ctx, False)
-        return [f"I_l={a:.4g} I_r={b:.4g} > {self.gains.corner_eps:g} u={u:.4f}"
-                for a, b, u in zip(out["I_l"], out["I_r"], out["u"])]
-
-    def _exit_detail(self, ctx: Context) -> list[str]:
-        out = self.law(ctx, True)
-        return [f"I_l={a:.4g} I_r={b:.4g} (<= {self.gains.corner_exit_eps:g} on one side) u_corner={u:.4f}"
-                for a, b, u in zip(out["I_l"], out["I_r"], np.clip(ctx.z[:, _U_CORNER], self.gains.u_min,
-                                                                     self.gains.u_max))]
-
-
 # ---------------------------------------------------------------------------------------------
-# The architecture as a Definition (robots driven by velocity)
+# The architecture as a Definition
 # ---------------------------------------------------------------------------------------------
 
 
@@ -495,6 +349,16 @@ class PathDVZParams(NamedTuple):
         The path as its sample law reads it.
     goal_radius, end_x, end_y : float
         The stop radius about the path end and the end point (finite paths).
+    measured : float
+        1.0 on a dynamic robot: the zone and ``delta`` use the measured speed ``x[3]`` and the
+        speed output is the command ``clip(u_OA + f u_PF)``; else 0.0 (the implicit root).
+    turn_rate_in_zone : float
+        1.0 where the zone's lateral shift reads the measured turn rate ``x[4]`` (dynamic robot,
+        ``K_ay > 0``), else 0.0 (no turn rate).
+    backstepping : PathFollowingParams
+        The gains of the backstepping force law (``k3``, ``k4`` included).
+    model : ModelParams
+        The robot model (mass, inertia, velocity loop gain).
     """
 
     g: Any
@@ -505,6 +369,10 @@ class PathDVZParams(NamedTuple):
     goal_radius: float
     end_x: float
     end_y: float
+    measured: float
+    turn_rate_in_zone: float
+    backstepping: Any
+    model: Any
 
 
 @law
@@ -519,6 +387,8 @@ CORRECTED_BELT = Stage("corrected_belt", "belt", derive=corrected_belt)
 
 #: The sample law of the path kind (bound per kind by :func:`_bound_laws`).
 path_sample: Any = None
+#: The speed and turn rate shaping the nominal zone (bound per robot kind by :func:`_bound_laws`).
+zone_speed: Any = None
 
 
 @law
@@ -537,21 +407,48 @@ def clipped_speed_states(z: Any, p: PathDVZParams) -> tuple[Any, Any, Any]:
 
 
 @law
+def solved_speed(x: Any, u_pf: Any, u_oa: Any, y: Any, p: PathDVZParams) -> tuple[Any, Any]:
+    """A kinematic robot: ``(u, r)`` shaping the nominal zone are the root of the implicit speed
+    law (:func:`~hybridnav.controllers.dvz.speed_law`) and no turn rate."""
+    return speed_law(u_pf, u_oa, 0.0, y.belt, p.zone, p.ring), 0.0
+
+
+@law
+def measured_speed(x: Any, u_pf: Any, u_oa: Any, y: Any, p: PathDVZParams) -> tuple[Any, Any]:
+    """A dynamic robot: ``(u, r)`` shaping the zone are its measured speed and, with ``K_ay > 0``,
+    its measured turn rate."""
+    return x[3], xp.where(p.turn_rate_in_zone > 0.0, x[4], 0.0)
+
+
+@law
 def nominal_law(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
-    """:func:`~hybridnav.controllers.dvz.combined_law` in the nominal mode: the speed is the root
-    of the implicit speed law (:func:`~hybridnav.controllers.dvz.speed_law`)."""
+    """:func:`~hybridnav.controllers.dvz.combined_law` in the nominal mode, the zone at
+    ``zone_speed`` (the implicit root, or the measured speed; bound per robot kind)."""
     u_pf, u_oa, u_corner = clipped_speed_states(z, p)
-    u = speed_law(u_pf, u_oa, 0.0, y.belt, p.zone, p.ring)
-    sense = intrusion_law(u, 0.0, y.belt, p.zone, p.ring)
-    return combined_law(path_frenet(x, z, p), u, sense, u_pf, u_oa, u_corner, False, 0.0, p.g, p.pf)
+    u, r = zone_speed(x, u_pf, u_oa, y, p)
+    sense = intrusion_law(u, r, y.belt, p.zone, p.ring)
+    return combined_law(path_frenet(x, z, p), u, sense, u_pf, u_oa, u_corner, False, p.measured, p.g, p.pf)
 
 
 @law
 def corner_law(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
-    """:func:`~hybridnav.controllers.dvz.combined_law` in the corner mode, at the corner speed."""
+    """:func:`~hybridnav.controllers.dvz.combined_law` in the corner mode, the zone at the corner
+    speed (or the measured speed)."""
     u_pf, u_oa, u_corner = clipped_speed_states(z, p)
-    sense = intrusion_law(u_corner, 0.0, y.belt, p.zone, p.ring)
-    return combined_law(path_frenet(x, z, p), u_corner, sense, u_pf, u_oa, u_corner, True, 0.0, p.g, p.pf)
+    u_measured, r = zone_speed(x, u_pf, u_oa, y, p)
+    u = xp.where(p.measured > 0.0, u_measured, u_corner)
+    sense = intrusion_law(u, r, y.belt, p.zone, p.ring)
+    return combined_law(path_frenet(x, z, p), u, sense, u_pf, u_oa, u_corner, True, p.measured, p.g, p.pf)
+
+
+@law
+def backstepping_law(x: Any, z: Any, out: tuple[Any, ...], corner: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    """:func:`~hybridnav.controllers.path_following.dynamic_law` towards the desired speed
+    ``u_ref`` of :func:`speed_reference`, given the combined law's values ``out``."""
+    u_ref, u_ref_dot, u_ref_ddot = speed_reference(x[3], z[_U_PF], z[_U_OA], out[_U_PF_DOT], out[_U_OA_DOT], corner,
+                                                   p.backstepping.k4, p.g)
+    return dynamic_law(path_frenet(x, z, p), x[3], x[4], u_ref, u_ref_dot, u_ref_ddot, p.model.mass,
+                       p.model.inertia, p.backstepping)
 
 
 # indices in the values of combined_law (LAW_KEYS)
@@ -570,6 +467,37 @@ def nominal_flow(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
 def corner_flow(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
     out = corner_law(x, z, y, p)
     return out[_U], out[_R], out[_S_DOT], out[_U_PF_DOT], out[_U_OA_DOT], out[_U_CORNER_DOT]
+
+
+@law
+def nominal_force_flow(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    """Backstepping: the force law where the zone is free, else the velocity loop on ``(u, r)``."""
+    out = nominal_law(x, z, y, p)
+    loop_force, loop_torque = velocity_to_force(x, out[_U], out[_R], p.model)
+    force, torque = backstepping_law(x, z, out, 0.0, p)[:2]
+    free = out[_I] == 0.0
+    return (xp.where(free, force, loop_force), xp.where(free, torque, loop_torque), out[_S_DOT], out[_U_PF_DOT],
+            out[_U_OA_DOT], out[_U_CORNER_DOT])
+
+
+@law
+def corner_force_flow(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    """Backstepping, corner mode: the velocity loop on the corner law's ``(u, r)``."""
+    out = corner_law(x, z, y, p)
+    force, torque = velocity_to_force(x, out[_U], out[_R], p.model)
+    return force, torque, out[_S_DOT], out[_U_PF_DOT], out[_U_OA_DOT], out[_U_CORNER_DOT]
+
+
+@law
+def nominal_v2(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    """``V2`` of the backstepping law towards ``u_ref``."""
+    return backstepping_law(x, z, nominal_law(x, z, y, p), 0.0, p)[3]
+
+
+@law
+def corner_v2(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
+    """``V2`` towards ``u_ref``, frozen in the corner mode."""
+    return backstepping_law(x, z, corner_law(x, z, y, p), 1.0, p)[3]
 
 
 @law
@@ -666,15 +594,17 @@ def path_end_margin(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
     return xp.where(passed, 1.0, p.goal_radius - path_end_distance(x, z, y, p))
 
 
-def _bound_laws(sample: Any) -> dict[str, Any]:
-    """This module's laws with ``path_sample`` bound to ``sample`` (the path kind's sample law):
-    one copy of the module's laws per path kind, so that every lowering sees a plain global."""
+def _bound_laws(sample: Any, dynamic: bool) -> dict[str, Any]:
+    """This module's laws with ``path_sample`` bound to ``sample`` (the path kind's sample law)
+    and ``zone_speed`` to :func:`measured_speed` (``dynamic``) or :func:`solved_speed`: one copy
+    of the module's laws per path and robot kind, so that every lowering sees plain globals."""
     glb = dict(globals())
     glb["path_sample"] = sample
+    glb["zone_speed"] = measured_speed if dynamic else solved_speed
     for name, value in globals().items():
         if is_law(value) and getattr(value, "__module__", None) == __name__ and hasattr(value, "__code__"):
             copy = types.FunctionType(value.__code__, glb, value.__name__, value.__defaults__)
-            copy.__qualname__ = f"{value.__qualname__}_{sample.__name__}"
+            copy.__qualname__ = f"{value.__qualname__}_{sample.__name__}{'_dynamic' if dynamic else ''}"
             copy.__doc__ = value.__doc__
             copy.__module__ = __name__
             glb[name] = law(copy)
@@ -682,18 +612,23 @@ def _bound_laws(sample: Any) -> dict[str, Any]:
 
 
 @functools.lru_cache(maxsize=None)
-def path_following_dvz_definition(sample: Any, finite: bool) -> Definition:
-    """The ``path_following_dvz`` definition for robots driven by velocity, on paths whose sample
-    law is ``sample`` (``finite``: an open path with an end, hence the ``at_goal`` mode)."""
-    f = _bound_laws(sample)
+def path_following_dvz_definition(sample: Any, finite: bool, robot: str = "kinematic") -> Definition:
+    """The ``path_following_dvz`` definition on paths whose sample law is ``sample`` (``finite``:
+    an open path with an end, hence the ``at_goal`` mode), for a ``robot`` that is
+    ``"kinematic"``, ``"velocity_loop"`` (dynamic, velocity commands) or ``"backstepping"``
+    (dynamic, force output)."""
+    f = _bound_laws(sample, robot != "kinematic")
+    force = robot == "backstepping"
+    flows = (f["nominal_force_flow"], f["corner_force_flow"]) if force else (f["nominal_flow"], f["corner_flow"])
+    lyapunov = (f["nominal_v2"], f["corner_v2"]) if force else (f["nominal_v1"], f["corner_v1"])
     enter_detail = (("I_l", f["nominal_left"]), ("I_r", f["nominal_right"]), ("eps", f["corner_entry_eps"]),
                     ("u", f["nominal_speed"]))
     exit_detail = (("I_l", f["corner_left"]), ("I_r", f["corner_right"]), ("eps", f["corner_exit_eps"]),
                    ("u_corner", f["corner_speed"]))
     return Definition(
         type="path_following_dvz",
-        modes=(ModeDef("nominal", f["nominal_flow"], lyapunov=f["nominal_v1"]),
-               ModeDef("corner", f["corner_flow"], lyapunov=f["corner_v1"])),
+        modes=(ModeDef("nominal", flows[0], lyapunov=lyapunov[0]),
+               ModeDef("corner", flows[1], lyapunov=lyapunov[1])),
         transitions=(
             TransitionDef(("nominal",), "corner", f["corner_entry_margin"], "both_sides_intruded",
                           reset=f["enter_corner"], detail=enter_detail,
@@ -707,25 +642,38 @@ def path_following_dvz_definition(sample: Any, finite: bool) -> Definition:
         goal_error=f["path_end_distance"] if finite else None,
         goal_margin=f["path_end_margin"] if finite else None,
         perception=(RANGE_RING, CORRECTED_BELT),
+        output_kind="force" if force else "velocity",
+        numba=False,  # the corrected belt is built as a list (generated loop: plain Python only)
     )
 
 
 class PathDVZController(DefinedController):
     """The controller of :func:`path_following_dvz_definition`; the initial target is each robot's
-    projection onto the path (:meth:`hybridnav.paths.Path.project`, a global search)."""
+    projection onto the path (:meth:`hybridnav.paths.Path.project`, a global search).
 
-    def __init__(self, config: PathFollowingDVZConfig, ring: Any):
+    ``path``, ``gains``, ``sensor``, ``bearings``, ``max_range`` and ``dynamic`` are what
+    :func:`hybridnav.controllers.dvz.dvz_law` re-evaluates the law with (e.g. along a trace)."""
+
+    def __init__(self, config: PathFollowingDVZConfig, ring: Any, model: Any):
         self.path = config.path.build()
         self.gains = config.dvz_gains()
         finite = bool(np.isfinite(self.path.length) and not self.path.periodic)
         end = self.path.point(np.array(self.path.s_max)) if finite else (math.nan, math.nan)
-        bearings = np.asarray(ring.rays, dtype=float)[:, 2]
+        self.sensor = config.sensor
+        self.bearings = np.asarray(ring.rays, dtype=float)[:, 2].copy()
+        self.max_range = float(np.min(ring.max_range))
+        self.dynamic = model.input_kind == "force"
+        robot = ("backstepping" if config.dynamic_law == "backstepping" else "velocity_loop") if self.dynamic \
+            else "kinematic"
         params = PathDVZParams(
             g=dvz_params(self.gains), pf=path_following_params(self.gains.path_following()),
             zone=zone_parameters(self.gains),
-            ring=ring_parameters(bearings, self.gains.min_corner_angle, float(np.min(ring.max_range))),
-            path=self.path.table, goal_radius=float(config.goal_radius), end_x=float(end[0]), end_y=float(end[1]))
-        definition = path_following_dvz_definition(type(self.path).sample_law, finite)
+            ring=ring_parameters(self.bearings, self.gains.min_corner_angle, self.max_range),
+            path=self.path.table, goal_radius=float(config.goal_radius), end_x=float(end[0]), end_y=float(end[1]),
+            measured=1.0 if self.dynamic else 0.0,
+            turn_rate_in_zone=1.0 if self.dynamic and self.gains.K_ay > 0.0 else 0.0,
+            backstepping=path_following_params(config.path_following_gains()), model=model.params)
+        definition = path_following_dvz_definition(type(self.path).sample_law, finite, robot)
         super().__init__(definition, params, config, sensors=(config.sensor,))
 
     def initial_state(self, x0: np.ndarray, ctx: Context) -> np.ndarray:
@@ -733,3 +681,6 @@ class PathDVZController(DefinedController):
         (:func:`~hybridnav.controllers.dvz.dvz_initial_state`), shape ``(n, 4)``."""
         state = dvz_initial_state(x0[:, 0], x0[:, 1], self.path, self.gains)
         return np.stack([state[name] for name in DVZ_STATE_NAMES], axis=1)
+
+
+PathFollowingDVZConfig.definition = path_following_dvz_definition(LinePath.sample_law, False)

@@ -77,6 +77,7 @@ class DefinedController(Controller):
         self.period = getattr(config, "period", None)
         self.goal_radius = getattr(config, "goal_radius", None) if definition.goal_error is not None else None
         self.state_names = definition.state_names
+        self.output_kind = definition.output_kind
         self.sensors = tuple(sensors)
         self.leader = leader
         given = dict(perceive or {})

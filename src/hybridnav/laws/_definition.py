@@ -160,6 +160,12 @@ class Definition:
     key_label : callable or None
         ``key_label(k, labels) -> str``: the text of a Lyapunov key number (default ``""``;
         ``labels``: the controller's names of indices, e.g. obstacle ids).
+    output_kind : str
+        ``"velocity"``: a flow's first two values are ``(v, omega)``; ``"force"``: they are the
+        force and torque of a robot driven by force (the engine applies them as they are).
+    numba : bool
+        Whether every law compiles with numba (False: a law builds a list, e.g. of per-ray values;
+        the generated loop then runs in plain Python only).
     """
 
     type: str
@@ -172,6 +178,8 @@ class Definition:
     perception: tuple[Stage, ...] = ()
     key_label: Callable[[float, tuple[str, ...]], str] | None = None
     n_keys: Callable[[Any], int] | None = None
+    output_kind: str = "velocity"
+    numba: bool = True
     all_modes: tuple[ModeDef, ...] = field(init=False, repr=False)
     all_transitions: tuple[TransitionDef, ...] = field(init=False, repr=False)
     perception_type: Any = field(init=False, repr=False)

@@ -1,6 +1,6 @@
 """Robot models, all batched: state ``(N, nx)``, input ``(N, 2)``."""
 
-from hybridnav.robots._laws import ModelParams, unicycle_derivative, wheel_limits
+from hybridnav.robots._laws import ModelParams, unicycle_derivative, velocity_to_force, wheel_limits
 from hybridnav.robots._models import (
     DiffDrive,
     DynamicUnicycle,
@@ -21,5 +21,6 @@ __all__ = [
     "offset_point_velocity_to_unicycle",
     "ModelParams",
     "unicycle_derivative",
+    "velocity_to_force",
     "wheel_limits",
 ]

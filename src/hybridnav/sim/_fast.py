@@ -64,15 +64,17 @@ def eligible(engine: Any) -> str | None:
 
 def choose_target(engine: Any, backend: str) -> str | None:
     """``"numba"`` or ``"scalar"`` for ``backend`` ``"compiled"`` / ``"scalar"`` / ``"auto"``;
-    ``None`` when ``auto`` prefers the NumPy reference engine: a batch of a sensing controller
+    ``None`` for the NumPy reference engine: a definition whose laws do not compile with numba
+    (``Definition.numba``) asked for ``"compiled"``; or, with ``auto``, a batch of a sensing controller
     too small to compile (the Python loop casts the rays one by one, ~1 ms per robot-step, where
     the reference engine casts the whole batch at once)."""
-    if backend in ("compiled", "numba"):
-        return "numba"
     if backend == "scalar":
         return "scalar"
+    lowers = engine.groups[0].controller.definition.numba  # False: plain Python only
+    if backend in ("compiled", "numba"):
+        return "numba" if lowers else None
     work = engine.runs * engine.n_steps
-    if work >= _COMPILE_WORK:
+    if work >= _COMPILE_WORK and lowers:
         return "numba"
     if engine.runs > 1 and RANGE_RING in engine.groups[0].controller.definition.perception:
         return None
