@@ -18,7 +18,9 @@ immrax (not validated) 4.8–11.7 s for 1.26/1.25/1.11 (PERFORMANCE.md).
 Scenes per controller type (``--types``): each verified through its definition
 (``hybridnav.verify.verify_scenario``) over a 10 s horizon, against the hull at the horizon of
 ``hybridnav.simulate`` runs (RK4, dt = 0.002) from the box's corners, centre and uniform starts;
-CPU seconds of the verification (the machine is shared: CPU time, not wall time).
+CPU seconds of the verification (the machine is shared: CPU time, not wall time). ``gtg_ao_fw``
+runs on the 002-navigation scene with its IR ring (:func:`gtg_scene`). Then the formation
+follower of seed 004 case I over 20 s (a sampled loop, enclosed sample by sample).
 
 Run: ``.venv/bin/python benchmarks/bench_verify.py [--samples 150] [--splits 1,8,32] [--types
 [--only tracking_hard,tracking_regularized] [--horizon 3]]``.
@@ -112,6 +114,72 @@ def type_scenes(samples: int, horizon: float, n_split: int, only: tuple[str, ...
         print(f"{name:>20} {cpu:>8.2f}  {ratio:<20} safe={v.safe}" + (f" ({v.reason})" if v.reason else ""))
 
 
+def gtg_scene(samples: int, n_split: int) -> None:
+    """``gtg_ao_fw`` on the 002-navigation scene (Khepera III, IR ring, the block), from a box of
+    half-widths 5 mm / 5 mm / 5 mrad around its start: go-to-goal before any start of the box
+    switches into blended (1.5 s; from 1.85 s on some do), with the width ratio at the horizon
+    against ``hybridnav.simulate`` runs, and the issue's 5 s verdict (CPU seconds)."""
+    import hybridnav
+    from hybridnav.data import scenario_path
+    from hybridnav.scenario import load_scenario, scenario_from_dict
+    from hybridnav.verify import verify_scenario
+
+    half = np.array([0.005, 0.005, 0.005])
+    data = load_scenario(scenario_path("002-navigation")).spec.model_dump(mode="python")
+    robot = data["robots"][0]
+    c = np.asarray(robot["start"], float)
+    print(f"\ngtg_ao_fw, 002-navigation, half-widths {half.tolist()}, N_split = {n_split}")
+    print(f"{'horizon':>8} {'cpu (s)':>8}  ratio x / y / theta   verdict")
+    rng = np.random.default_rng(0)
+    for horizon in (1.5, 5.0):
+        data["sim"].update({"dt": 0.002, "duration": horizon, "stop": "duration", "integrator": "rk4"})
+        data["verify"] = {"horizon": horizon, "initial_box": {robot["name"]: dict(zip("x y theta".split(), half))}}
+        sc = scenario_from_dict(data)
+        t = time.process_time()
+        v = verify_scenario(sc, n_split=n_split)[robot["name"]]
+        cpu = time.process_time() - t
+        env = v.envelope
+        ratio = "-"
+        if env is not None and env.complete:
+            corners = np.array([[a, b, d] for a in (-1, 1) for b in (-1, 1) for d in (-1, 1)], float)
+            starts = np.concatenate([c[None], c + corners * half, c + rng.uniform(-1, 1, (samples, 3)) * half])
+            trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
+            end = trace.pose[:, 0, -1]
+            mc = end.max(axis=0) - end.min(axis=0)
+            ratio = " / ".join(f"{r:.2f}" for r in (env.end_hi[-1, :3] - env.end_lo[-1, :3]) / mc)
+        print(f"{horizon:>8} {cpu:>8.2f}  {ratio:<20} safe={v.safe}" + (f" ({v.reason})" if v.reason else ""))
+
+
+def formation_scene(horizon: float) -> None:
+    """Seed 004 case I (``scenarios/004-case-1.yaml``) from its start: the follower's enclosure
+    behind the circling leader against the simulated follower (one start: the ratio is replaced
+    by the enclosure's widths and the simulated pose's place in it)."""
+    import hybridnav
+    from hybridnav.controllers.formation import formation_errors
+    from hybridnav.data import scenario_path
+    from hybridnav.scenario import load_scenario, scenario_from_dict
+    from hybridnav.verify import verify_scenario
+
+    doc = load_scenario(scenario_path("004-case-1")).spec.model_dump(mode="json", exclude_none=True)
+    doc["verify"] = {"horizon": horizon}
+    doc["sim"]["duration"] = horizon
+    sc = scenario_from_dict(doc)
+    t = time.process_time()
+    v = verify_scenario(sc)["follower"]
+    cpu = time.process_time() - t
+    env, formation = v.envelope, v.details["formation"]
+    trace = hybridnav.simulate(sc)
+    pose = trace.pose[0, trace.robot_index("follower"), -1, :3]
+    errors = formation_errors(trace, "follower")
+    inside = bool(np.all(pose >= env.end_lo[-1]) and np.all(pose <= env.end_hi[-1]))
+    print(f"\nformation_follower (004-case-1, {horizon} s, point start): cpu {cpu:.2f} s, safe={v.safe}, "
+          f"clearance bound {v.min_clearance_lower_bound:.3f} m; end widths "
+          + " / ".join(f"{w:.1e}" for w in env.end_hi[-1] - env.end_lo[-1])
+          + f", simulated pose inside: {inside}; sliding band from t = {formation['band_entered_at']} s; "
+          f"|d error| <= {formation['distance_error_bound']:.2e} (simulated {abs(errors['d_err'][-1]):.2e}), "
+          f"|psi error| <= {formation['bearing_error_bound']:.2e} (simulated {abs(errors['psi_err'][-1]):.2e})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=150, help="uniform Monte Carlo samples")
@@ -123,6 +191,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.types:
         type_scenes(args.samples, args.horizon, 8, tuple(n for n in args.only.split(",") if n))
+        gtg_scene(args.samples, 1)
+        formation_scene(20.0)
         return
     system = reactive_limit_cycle_system(GOAL, OBSTACLES, robot_radius=0.2, d_detect=1.0,
                                          goal_radius=0.3)

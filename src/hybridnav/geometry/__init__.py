@@ -24,6 +24,7 @@ __all__ = [
     "polygon_problem",
     "swept_pairwise_disc_clearance",
     "body_ray_poses_kernel",
+    "cast_body_rays_among_one",
     "cast_body_rays_one",
     "signed_distance_one",
     "swept_clearance_one",
@@ -31,7 +32,8 @@ __all__ = [
 
 #: The one-robot numba kernels the generated closed loops and the ray sensors call. Read from
 #: their module at each access: a kernel is replaced there by its compiled dispatcher once bound.
-_KERNELS = ("body_ray_poses_kernel", "cast_body_rays_one", "signed_distance_one", "swept_clearance_one")
+_KERNELS = ("body_ray_poses_kernel", "cast_body_rays_among_one", "cast_body_rays_one", "signed_distance_one",
+            "swept_clearance_one")
 
 
 def __getattr__(name: str):

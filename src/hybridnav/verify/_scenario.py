@@ -4,8 +4,9 @@ Every robot is analysed through its controller's definition (the one the simulat
 :func:`~hybridnav.verify._automaton.definition_system`) on its robot model. Supported: the
 controller types of :data:`SUPPORTED` on the ``unicycle`` and ``diffdrive`` models, with the
 continuous closed loop (no ``controller.period``), the saturations ``v_max``, ``omega_max`` and the
-wheel-speed limit; rate limits, other perception than the time, and other controller types get
-``safe: null`` naming what is missing. Clearance is to the world's true shapes (circles,
+wheel-speed limit, and the range ring of ``gtg_ao_fw`` (noise-free: its readings enclosed as
+functions of the pose, :mod:`hybridnav.verify._ranges`); rate limits, other perception than the
+time and the ring, and other controller types get ``safe: null`` naming what is missing. Clearance is to the world's true shapes (circles,
 polygons, segments) and the arena walls. Robots are verified one at a time: in a scene with
 several robots the others are not modelled, so ``safe`` is left undecided.
 """
@@ -32,7 +33,7 @@ _ORDER = 5
 
 #: Controller types ``hybridnav verify`` encloses.
 SUPPORTED = ("move_to_point", "move_to_pose", "follow_line", "follow_circle", "reactive_limit_cycle",
-             "tracking_limit_cycle")
+             "gtg_ao_fw", "tracking_limit_cycle", "formation_follower")
 
 
 def _unsupported(reason: str, horizon: float) -> RobotVerdict:
@@ -52,6 +53,10 @@ def _hints(group: Any) -> Any:
         from hybridnav.verify._reactive import reactive_hints
 
         return reactive_hints(controller.params.obstacles.shape[0], float(controller.params.d_detect))
+    if controller.type == "gtg_ao_fw":
+        from hybridnav.verify._gtg import gtg_hints
+
+        return gtg_hints()
     if controller.type == "tracking_limit_cycle":
         from hybridnav.verify._tracking import tracking_hints
 
@@ -74,13 +79,18 @@ def _region(scenario: Any, box: Box) -> tuple[Any, Any]:
 def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon: float) -> RobotVerdict:
     """The verdict of robots entry ``index`` (its first copy's start)."""
     from hybridnav.scenario import build_group
-    from hybridnav.verify._automaton import Unsupported, definition_system
+    from hybridnav.verify._automaton import DISTURBANCES, Unsupported, definition_system
+    from hybridnav.verify._ranges import controller_ranges
 
     spec = scenario.spec
     robot, config = spec.robots[index], scenario.controllers[index]
     kind = getattr(config, "type", None)
     if kind not in SUPPORTED:
         return _unsupported(f"controller {kind}", horizon)
+    if kind == "formation_follower":  # a sampled closed loop, enclosed sample by sample
+        from hybridnav.verify._formation import verify_follower
+
+        return verify_follower(scenario, index, world, n_split=n_split, horizon=horizon)
     if getattr(config, "period", None) is not None:
         return _unsupported("a sampled controller (controller.period)", horizon)
     group = build_group(robot, config, world, scenario.robot_names)
@@ -88,13 +98,22 @@ def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon
     half = vspec.initial_box.get(robot.name) if vspec is not None else None
     widths = [half.x, half.y, half.theta] if half is not None else [0.0, 0.0, 0.0]
     pose_box = Box.around(robot.start, widths)
+    dist = vspec.disturbance.get(robot.name) if vspec is not None else None
+    bounds = (dist.v, dist.omega) if dist is not None else (0.0, 0.0)
+    noisy = sorted(name for name, b in (vspec.noise.get(robot.name, {}) if vspec is not None else {}).items()
+                   if b > 0.0 and name in getattr(group.controller, "sensors", ()))
+    if noisy:
+        return _unsupported(f"a noise bound on the sensors {noisy} the controller reads (its readings are "
+                            "enclosed noise-free)", horizon)
     try:
         loop = definition_system(group.controller.definition, group.controller.params, pose_box.lo, pose_box.hi,
                                  model=robot.model, model_params=group.model.params, hints=_hints(group),
-                                 region=_region(scenario, pose_box))
+                                 region=_region(scenario, pose_box), disturbance=bounds,
+                                 ranges=controller_ranges(group.controller, world))
     except Unsupported as exc:
         return _unsupported(str(exc), horizon)
     params = dict(vspec.parameters.get(robot.name, {})) if vspec is not None else {}
+    params.update({name: (-b, b) for name, b in zip(DISTURBANCES, bounds) if b > 0.0})
     unknown = sorted(set(params) - set(loop.system.parameters))
     if unknown:
         return _unsupported(f"uncertain parameters {unknown} (the definition's are "
