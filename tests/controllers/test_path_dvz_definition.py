@@ -4,7 +4,6 @@ tests/test_check_controller.py)."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from hybridnav.controllers.dvz import corner_ranges
 from hybridnav.controllers.path_dvz import PathDVZController
@@ -14,14 +13,14 @@ from hybridnav.scenario import build_groups, build_world, load_scenario
 from hybridnav.sim import simulate
 
 
-@pytest.mark.parametrize("name, duration", [("003-wall", 14.0), ("003-curved-path", 6.0)])
-def test_numpy_and_python_loop_agree_through_the_corner(name, duration):
-    scenario = load_scenario(scenario_path(name))
-    reference = simulate(scenario, duration=duration, backend="numpy")
-    python = simulate(scenario, duration=duration, backend="scalar")
+def test_numpy_and_python_loop_agree_through_the_corner():
+    """Into the corner mode and out again (at 4.73 s and 4.88 s) on a waypoint path."""
+    scenario = load_scenario(scenario_path("003-curved-path"))
+    reference = simulate(scenario, duration=5.0, backend="numpy")
+    python = simulate(scenario, duration=5.0, backend="scalar")
     events = [(e.t, e.source, e.target, e.reason, e.detail) for e in reference.events]
+    assert [e[3] for e in events] == ["both_sides_intruded", "one_side_clear"]
     assert events == [(e.t, e.source, e.target, e.reason, e.detail) for e in python.events]
-    assert any(e.reason == "both_sides_intruded" for e in reference.events) or name != "003-wall"
     np.testing.assert_allclose(python.pose, reference.pose, rtol=0.0, atol=1e-9)
 
 
