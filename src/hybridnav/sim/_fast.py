@@ -36,6 +36,10 @@ _M = {name: i for i, name in enumerate(METRICS)}
 _EVENT_BUFFER = 256
 #: Robot-steps from which ``auto`` compiles (below, plain Python: no compile, no numba import).
 _COMPILE_WORK = 150_000
+#: From this many robots a sensing definition that does not compile runs faster on the NumPy
+#: lowering than robot by robot in plain Python (path_following_dvz, measured by CPU time: ~26 ms
+#: per step plus ~0.03 ms per robot on NumPy, ~0.65 ms per robot-step in Python).
+_PYTHON_BATCH = 40
 
 
 def eligible(engine: Any) -> str | None:
@@ -75,7 +79,8 @@ def choose_target(engine: Any, backend: str) -> str | None:
     ``None`` for the NumPy reference engine: a definition whose laws do not compile with numba
     (``Definition.numba``) asked for ``"compiled"``; or, with ``auto``, several robots of a
     sensing controller, too few robot-steps to compile (the Python loop casts the rays one by
-    one, ~1 ms per robot-step, where the reference engine casts all robots at once)."""
+    one, ~1 ms per robot-step, where the reference engine casts all robots at once) -- unless the
+    definition does not compile and there are fewer than ``_PYTHON_BATCH`` robots."""
     if backend == "scalar":
         return "scalar"
     lowers = all(st.controller.definition.numba for st in engine.params.groups)  # False: plain Python only
@@ -85,7 +90,7 @@ def choose_target(engine: Any, backend: str) -> str | None:
     if robots * engine.n_steps >= _COMPILE_WORK and lowers:
         return "numba"
     if robots > 1 and any(RANGE_RING in st.controller.definition.perception for st in engine.params.groups):
-        return None
+        return None if lowers or robots >= _PYTHON_BATCH else "scalar"
     return "scalar"
 
 
