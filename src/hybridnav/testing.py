@@ -109,13 +109,14 @@ def _as_rows(value: Any, n: int) -> np.ndarray:
     return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values], axis=1)
 
 
-def _perception(definition: Any, x: np.ndarray, params: Any, t: np.ndarray, ranges: np.ndarray | None,
-                leader: np.ndarray | None = None) -> Any:
-    """The laws' ``y`` of the sampled states ``x (n, nx)`` on NumPy (derived stages evaluated)."""
+def _perception(definition: Any, x: np.ndarray, z: np.ndarray, params: Any, t: np.ndarray,
+                ranges: np.ndarray | None, leader: np.ndarray | None = None) -> Any:
+    """The laws' ``y`` of the sampled states ``x (n, nx)``, ``z (n, nz)`` on NumPy (derived
+    stages evaluated)."""
     from hybridnav.laws import LEADER, RANGE_RING, TIME
 
     return definition.perceived({TIME.name: t, RANGE_RING.name: None if ranges is None else ranges.T,
-                                 LEADER.name: None if leader is None else leader.T}, x.T, params)
+                                 LEADER.name: None if leader is None else leader.T}, x.T, params, z.T)
 
 
 def _row(y: Any, i: int) -> Any:
@@ -167,13 +168,12 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
     if namespaces is None:
         namespaces = [scalar_xp]
         try:
-            if definition.numba:
-                namespaces.append(numba_xp())
+            namespaces.append(numba_xp())
         except ImportError:  # pragma: no cover - numba is a core dependency
             pass
     n = x.shape[0]
     t = np.zeros(n) if t is None else np.asarray(t, dtype=float)
-    y = _perception(definition, x, params, t, ranges, leader)
+    y = _perception(definition, x, z, params, t, ranges, leader)
     for label, fn in _parts(definition):
         reference = _as_rows(fn(x.T, z.T, y, params), n)
         if label.endswith("margin"):
@@ -211,7 +211,7 @@ def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray,
     of the state the margin holds at). Returns their ``x``, ``z``, readings and the rows whose
     perception they have."""
     n = x.shape[0]
-    y = _perception(definition, x, params, np.zeros(n), ranges, leader)
+    y = _perception(definition, x, z, params, np.zeros(n), ranges, leader)
     m_all = {id(tr): _as_rows(tr.margin(x.T, z.T, y, params), n)[:, 0] for tr in definition.all_transitions}
     out_x, out_z, out_r, rows = [], [], [], []
     for tr in definition.all_transitions:
@@ -223,7 +223,7 @@ def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray,
             lead = None if leader is None else leader[a:a + 1]
             for _ in range(80):
                 xm, zm = (xa + xb) / 2, (za + zb) / 2
-                ym = _perception(definition, xm[None, :], params, np.zeros(1), readings, lead)
+                ym = _perception(definition, xm[None, :], zm[None, :], params, np.zeros(1), readings, lead)
                 mm = float(_as_rows(tr.margin(xm[:, None], zm[:, None], ym, params), 1)[0, 0])
                 if mm >= 0:
                     xa, za = xm, zm
@@ -289,7 +289,7 @@ def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, 
             check_lowerings(definition, p, np.vstack([x, bx]), np.vstack([z, bz]), t=t,
                             ranges=None if ranges is None else np.vstack([ranges, br]),
                             leader=None if leader is None else np.vstack([leader, leader[rows]]), namespaces=namespaces)
-        _compare_backends(scenario, ("scalar", "compiled") if compiled and definition.numba else ("scalar",))
+        _compare_backends(scenario, ("scalar", "compiled") if compiled else ("scalar",))
         check_scenario(scenario, runs=2, duration=min(duration, 0.3))
 
 

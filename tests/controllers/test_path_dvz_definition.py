@@ -34,9 +34,12 @@ def test_the_belt_correction_is_corner_ranges_on_every_lowering():
     expected = corner_ranges(ranges, ctrl.bearings, ctrl.gains.min_corner_angle, max_range=ctrl.max_range)
     assert not np.array_equal(expected, ranges)
     definition = ctrl.definition
-    y = definition.perceived({"range_ring": ranges.T}, np.zeros((3, 20)), ctrl.params)
+    z = np.tile([[0.0], [1.0], [0.0], [1.0]], (1, 20))  # s, u_pf, u_oa, u_corner
+    y = definition.perceived({"range_ring": ranges.T}, np.zeros((3, 20)), ctrl.params, z)
     np.testing.assert_array_equal(np.array(y.belt).T, expected)
-    derive = lower(definition.perception[1].derive, scalar_xp)
+    belt, zone = definition.derived_stages
+    assert not belt.reads_state and zone.reads_state
+    derive = lower(belt.derive, scalar_xp)
     for row in range(20):
-        values = derive(None, None, definition.measured_type(tuple(ranges[row])), ctrl.params)
+        values = derive(None, None, definition.stage_types[0](ranges[row]), ctrl.params)
         np.testing.assert_allclose(values, expected[row], rtol=1e-12, atol=0.0)

@@ -80,6 +80,7 @@ __all__ = [
     "segment_distance",
     "side_distance",
     "solve_speed",
+    "speed_intrusion_law",
     "speed_law",
     "wedge_factors",
     "wedge_nearest",
@@ -447,7 +448,15 @@ def blending(I: Any, K_I: float) -> Any:
 
 @law
 def speed_law(u_pf: Any, u_oa: Any, r: Any, ranges: Any, zone_p: ZoneParameters, ring: RingParameters) -> Any:
-    """The root ``u`` of ``u = clip(u_OA + f(I(u)) u_PF, u_min, u_max)`` (see :func:`solve_speed`).
+    """The root ``u`` of ``u = clip(u_OA + f(I(u)) u_PF, u_min, u_max)`` (see :func:`solve_speed`
+    and :func:`speed_intrusion_law`)."""
+    return speed_intrusion_law(u_pf, u_oa, r, ranges, zone_p, ring)[0]
+
+
+@law
+def speed_intrusion_law(u_pf: Any, u_oa: Any, r: Any, ranges: Any, zone_p: ZoneParameters, ring: RingParameters
+                        ) -> tuple[Any, tuple[Any, ...]]:
+    """The root ``u`` of the implicit speed law and :func:`intrusion_law` of the zone at it.
 
     Newton steps ``u - g / g'`` (``g' = 1 + K_I f^2 u_PF J_u`` where the speed is not clipped)
     kept inside a bisection bracket that shrinks on the sign of the residual ``g``. A row is done
@@ -456,24 +465,25 @@ def speed_law(u_pf: Any, u_oa: Any, r: Any, ranges: Any, zone_p: ZoneParameters,
     without changing the result.
     """
     u = xp.clip(u_oa + u_pf, zone_p.u_min, zone_p.u_max)
-    I, _, _, J_u, _, _, _ = intrusion_law(u, r, ranges, zone_p, ring)
-    done = I == 0.0
+    sense = intrusion_law(u, r, ranges, zone_p, ring)
+    done = sense[0] == 0.0
     lo = zone_p.u_min
     hi = zone_p.u_max
     for _ in range(zone_p.max_steps):
-        f = blending(I, zone_p.K_I)
+        f = blending(sense[0], zone_p.K_I)
         raw = u_oa + f * u_pf
         residual = u - xp.clip(raw, zone_p.u_min, zone_p.u_max)
         done = done | (xp.abs(residual) <= 0.5 * zone_p.speed_tol) | (hi - lo <= zone_p.speed_tol)
         if xp.all(done):
             break
-        slope = 1.0 + xp.where((raw > zone_p.u_min) & (raw < zone_p.u_max), zone_p.K_I * f * f * u_pf * J_u, 0.0)
+        slope = 1.0 + xp.where((raw > zone_p.u_min) & (raw < zone_p.u_max),
+                               zone_p.K_I * f * f * u_pf * sense[3], 0.0)
         hi = xp.where(done | (residual <= 0.0), hi, u)
         lo = xp.where(done | (residual >= 0.0), lo, u)
         newton = u - residual / slope
         u = xp.where(done, u, xp.where((lo < newton) & (newton < hi), newton, 0.5 * (lo + hi)))
-        I, _, _, J_u, _, _, _ = intrusion_law(u, r, ranges, zone_p, ring)
-    return u
+        sense = intrusion_law(u, r, ranges, zone_p, ring)
+    return u, sense
 
 
 @law
@@ -630,28 +640,42 @@ def corner_reading(reading: Any, d: Any, hit: Any, to_first: Any, to_second_befo
 
 
 @law
-def corrected_belt_law(ranges: Any, ring: RingParameters) -> tuple[Any, ...]:
+def corrected_belt_law(ranges: Any, ring: RingParameters) -> Any:
     """The readings of one robot lowered by the most a corner hidden between two rays could poke
-    out (:func:`corner_ranges`), ray by ray in the sensor's order: a tuple of ``ring.n_rays``
-    values (``ranges`` itself when the ring is not corrected)."""
-    if not ring.corrected:
-        return tuple(ranges[k] for k in range(ring.n_rays))
+    out (:func:`corner_ranges`): an ``xp.buffer`` of ``ring.n_rays`` values in the sensor's ray
+    order (the readings themselves when the ring is not corrected)."""
     k = ring.n_rays
-    points = [hit_point(ranges[ring.order[j]], ring.cos_sorted[j], ring.sin_sorted[j], ring.max_range)
-              for j in range(k)]
-    factors = []
-    for j in range(k):  # the wedge between the sorted rays j and j + 1
-        d0, hit0, x0, y0 = points[j]
-        d1, hit1, x1, y1 = points[(j + 1) % k]
-        _, hit_b, x_b, y_b = points[(j - 1) % k]
-        _, hit_a, x_a, y_a = points[(j + 2) % k]
-        factors.append(wedge_factors(d0, hit0, x0, y0, d1, hit1, x1, y1, hit_b, x_b, y_b, hit_a, x_a, y_a,
-                                     ring.cot_alpha, ring.alone))
-    out = [ranges[i] for i in range(k)]
+    out = xp.buffer(k, ranges[0])
+    for i in range(k):
+        out[i] = ranges[i]
+    if not ring.corrected:
+        return out
+    # the hit points of the rays in the order of their bearings (hits as 1.0, misses 0.0)
+    d = xp.buffer(k, ranges[0])
+    hit = xp.buffer(k, ranges[0])
+    px = xp.buffer(k, ranges[0])
+    py = xp.buffer(k, ranges[0])
     for j in range(k):
-        d, hit, _, _ = points[j]
-        out[ring.order[j]] = corner_reading(ranges[ring.order[j]], d, hit, factors[j][0], factors[(j - 1) % k][1])
-    return tuple(out)
+        d_j, hit_j, x_j, y_j = hit_point(ranges[ring.order[j]], ring.cos_sorted[j], ring.sin_sorted[j],
+                                         ring.max_range)
+        d[j] = d_j
+        hit[j] = xp.where(hit_j, 1.0, 0.0)
+        px[j] = x_j
+        py[j] = y_j
+    first = xp.buffer(k, ranges[0])
+    second = xp.buffer(k, ranges[0])
+    for j in range(k):  # the wedge between the sorted rays j and j + 1
+        j1 = (j + 1) % k
+        before = (j - 1) % k
+        after = (j + 2) % k
+        to_first, to_second = wedge_factors(d[j], hit[j] > 0.0, px[j], py[j], d[j1], hit[j1] > 0.0, px[j1], py[j1],
+                                            hit[before] > 0.0, px[before], py[before], hit[after] > 0.0, px[after],
+                                            py[after], ring.cot_alpha, ring.alone)
+        first[j] = to_first
+        second[j] = to_second
+    for j in range(k):
+        out[ring.order[j]] = corner_reading(ranges[ring.order[j]], d[j], hit[j] > 0.0, first[j], second[(j - 1) % k])
+    return out
 
 
 # ---- row drivers: loops over robots (rows) and rays calling the laws, lowered with them. On NumPy

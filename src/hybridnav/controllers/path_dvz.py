@@ -6,8 +6,10 @@ Architecture ``path_following_dvz``. The control laws are those of
 :mod:`hybridnav.controllers.path_following` (the dynamic backstepping law), all written as laws;
 this module wires them into one :class:`~hybridnav.laws.Definition` per path kind and robot kind
 (:func:`path_following_dvz_definition`; docs/seed003.md, "Wiring"). The belt readings, corrected
-for corners hidden between rays, are a derived perception stage (``y.belt``); every flow, guard
-margin, reset and Lyapunov function re-solves the implicit speed from them.
+for corners hidden between rays, are a derived perception stage (``y.belt``); the implicit speed
+and the intrusions of the zone at it (and at the corner speed) another, which reads the speed
+states (``y.zone``: evaluated once per evaluation point and again after a jump); every flow,
+guard margin, reset and Lyapunov function reads them.
 
 Controller state ``z = (s, u_pf, u_oa, u_corner)`` (:data:`~hybridnav.controllers.dvz.DVZ_STATE_NAMES`):
 the virtual target's arc length, the integrated path-following and avoidance speeds and the
@@ -84,7 +86,7 @@ from hybridnav.controllers.dvz import (
     corrected_belt_law,
     intrusion_law,
     ring_parameters,
-    speed_law,
+    speed_intrusion_law,
     zone_parameters,
     dvz_initial_state,
     dvz_params,
@@ -387,8 +389,9 @@ CORRECTED_BELT = Stage("corrected_belt", "belt", derive=corrected_belt)
 
 #: The sample law of the path kind (bound per kind by :func:`_bound_laws`).
 path_sample: Any = None
-#: The speed and turn rate shaping the nominal zone (bound per robot kind by :func:`_bound_laws`).
-zone_speed: Any = None
+#: The zone's speed and intrusions of a robot kind, :func:`solved_zone` or :func:`measured_zone`
+#: (bound per robot kind by :func:`_bound_laws`).
+zone_sense: Any = None
 
 
 @law
@@ -407,26 +410,37 @@ def clipped_speed_states(z: Any, p: PathDVZParams) -> tuple[Any, Any, Any]:
 
 
 @law
-def solved_speed(x: Any, u_pf: Any, u_oa: Any, y: Any, p: PathDVZParams) -> tuple[Any, Any]:
-    """A kinematic robot: ``(u, r)`` shaping the nominal zone are the root of the implicit speed
-    law (:func:`~hybridnav.controllers.dvz.speed_law`) and no turn rate."""
-    return speed_law(u_pf, u_oa, 0.0, y.belt, p.zone, p.ring), 0.0
+def solved_zone(x: Any, u_pf: Any, u_oa: Any, u_corner: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    """A kinematic robot: the nominal zone at the root ``u`` of the implicit speed law
+    (:func:`~hybridnav.controllers.dvz.speed_intrusion_law`), the corner mode's at ``u_corner``;
+    no turn rate."""
+    u, nominal = speed_intrusion_law(u_pf, u_oa, 0.0, y.belt, p.zone, p.ring)
+    return u, nominal, intrusion_law(u_corner, 0.0, y.belt, p.zone, p.ring)
 
 
 @law
-def measured_speed(x: Any, u_pf: Any, u_oa: Any, y: Any, p: PathDVZParams) -> tuple[Any, Any]:
-    """A dynamic robot: ``(u, r)`` shaping the zone are its measured speed and, with ``K_ay > 0``,
-    its measured turn rate."""
-    return x[3], xp.where(p.turn_rate_in_zone > 0.0, x[4], 0.0)
+def measured_zone(x: Any, u_pf: Any, u_oa: Any, u_corner: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    """A dynamic robot: both modes' zone at its measured speed and, with ``K_ay > 0``, its
+    measured turn rate."""
+    sense = intrusion_law(x[3], xp.where(p.turn_rate_in_zone > 0.0, x[4], 0.0), y.belt, p.zone, p.ring)
+    return x[3], sense, sense
+
+
+@law
+def sensed_zone(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
+    """The derived stage ``y.zone`` (it reads the speed states): ``(u, nominal, corner)``, the speed
+    shaping the nominal zone (``zone_sense``: the implicit root, or the measured speed) and the
+    :func:`~hybridnav.controllers.dvz.intrusion_law` values of the nominal and the corner zone."""
+    u_pf, u_oa, u_corner = clipped_speed_states(z, p)
+    return zone_sense(x, u_pf, u_oa, u_corner, y, p)
 
 
 @law
 def nominal_law(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
     """:func:`~hybridnav.controllers.dvz.combined_law` in the nominal mode, the zone at
-    ``zone_speed`` (the implicit root, or the measured speed; bound per robot kind)."""
+    ``y.zone``'s speed (the implicit root, or the measured speed)."""
     u_pf, u_oa, u_corner = clipped_speed_states(z, p)
-    u, r = zone_speed(x, u_pf, u_oa, y, p)
-    sense = intrusion_law(u, r, y.belt, p.zone, p.ring)
+    u, sense, _ = y.zone
     return combined_law(path_frenet(x, z, p), u, sense, u_pf, u_oa, u_corner, False, p.measured, p.g, p.pf)
 
 
@@ -435,9 +449,8 @@ def corner_law(x: Any, z: Any, y: Any, p: PathDVZParams) -> tuple[Any, ...]:
     """:func:`~hybridnav.controllers.dvz.combined_law` in the corner mode, the zone at the corner
     speed (or the measured speed)."""
     u_pf, u_oa, u_corner = clipped_speed_states(z, p)
-    u_measured, r = zone_speed(x, u_pf, u_oa, y, p)
+    u_measured, _, sense = y.zone
     u = xp.where(p.measured > 0.0, u_measured, u_corner)
-    sense = intrusion_law(u, r, y.belt, p.zone, p.ring)
     return combined_law(path_frenet(x, z, p), u, sense, u_pf, u_oa, u_corner, True, p.measured, p.g, p.pf)
 
 
@@ -596,11 +609,11 @@ def path_end_margin(x: Any, z: Any, y: Any, p: PathDVZParams) -> Any:
 
 def _bound_laws(sample: Any, dynamic: bool) -> dict[str, Any]:
     """This module's laws with ``path_sample`` bound to ``sample`` (the path kind's sample law)
-    and ``zone_speed`` to :func:`measured_speed` (``dynamic``) or :func:`solved_speed`: one copy
+    and ``zone_sense`` to :func:`measured_zone` (``dynamic``) or :func:`solved_zone`: one copy
     of the module's laws per path and robot kind, so that every lowering sees plain globals."""
     glb = dict(globals())
     glb["path_sample"] = sample
-    glb["zone_speed"] = measured_speed if dynamic else solved_speed
+    glb["zone_sense"] = measured_zone if dynamic else solved_zone
     for name, value in globals().items():
         if is_law(value) and getattr(value, "__module__", None) == __name__ and hasattr(value, "__code__"):
             copy = types.FunctionType(value.__code__, glb, value.__name__, value.__defaults__)
@@ -641,9 +654,8 @@ def path_following_dvz_definition(sample: Any, finite: bool, robot: str = "kinem
         state_names=DVZ_STATE_NAMES,
         goal_error=f["path_end_distance"] if finite else None,
         goal_margin=f["path_end_margin"] if finite else None,
-        perception=(RANGE_RING, CORRECTED_BELT),
+        perception=(RANGE_RING, CORRECTED_BELT, Stage("sensed_zone", "zone", derive=f["sensed_zone"], reads_state=True)),
         output_kind="force" if force else "velocity",
-        numba=False,  # the corrected belt is built as a list (generated loop: plain Python only)
     )
 
 

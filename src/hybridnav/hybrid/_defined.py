@@ -107,13 +107,13 @@ class DefinedController(Controller):
     # ------------------------------------------------------------------ law evaluation
     def perceive(self, ctx: Context) -> Any:
         """The laws' ``y`` for the robots of ``ctx`` (``None`` without stages), once per context
-        (derived stages included)."""
+        (derived stages included; a jump's new controller state comes in a new context)."""
         if self.definition.perception_type is None:
             return None
         y = ctx.memo.get("perception")
         if y is None:
             y = ctx.memo["perception"] = self.definition.perceived(
-                {name: fn(ctx) for name, fn in self._stages}, ctx.x.T, self.params)
+                {name: fn(ctx) for name, fn in self._stages}, ctx.x.T, self.params, ctx.z.T)
         return y
 
     def _args(self, ctx: Context) -> tuple[Any, Any, Any, Any]:

@@ -39,15 +39,21 @@ class Stage:
         The attribute of ``y`` the laws read.
     derive : law or None
         A *derived* stage (e.g. a summary of the readings that several laws read):
-        ``derive(x, z, y, p) -> value`` (a number or a tuple of them) from the state and the
-        measured stages, evaluated once per evaluation point by every lowering (``z`` is ``None``:
-        a derived stage must not read the controller state, which jumps change at one point).
-        ``None``: a measured stage (the engine or the generated loop supplies its value).
+        ``derive(x, z, y, p) -> value`` (a number, a tuple of them, or an ``xp.buffer`` of them)
+        from the state and the stages declared before it (``y`` holds those: the measured ones
+        and the derived ones before; ``None`` if there are none), evaluated once per
+        evaluation point by every lowering. ``None``: a measured stage (the engine or the
+        generated loop supplies its value).
+    reads_state : bool
+        Whether ``derive`` reads the controller state ``z`` (else it is given ``None``): such a
+        stage is evaluated again after every jump (a reset changes ``z`` at the same point),
+        with the derived stages after it.
     """
 
     name: str
     field: str
     derive: Callable[..., Any] | None = None
+    reads_state: bool = False
 
 
 #: The time (s) at which a law is evaluated (the integrator's stage time inside a step): ``y.t``.
@@ -156,16 +162,20 @@ class Definition:
     perception : tuple of Stage
         Declared perception stages (empty: the laws read only ``x``, ``z`` and ``p`` and ``y`` is
         ``None``; otherwise ``y`` is a :attr:`perception_type` with one field per stage), the
-        derived ones last (they read a :attr:`measured_type` of the others).
+        derived ones last (derived stage ``j`` reads a ``stage_types[j]`` of the stages before it;
+        the first, a :attr:`measured_type`).
     key_label : callable or None
         ``key_label(k, labels) -> str``: the text of a Lyapunov key number (default ``""``;
         ``labels``: the controller's names of indices, e.g. obstacle ids).
     output_kind : str
         ``"velocity"``: a flow's first two values are ``(v, omega)``; ``"force"``: they are the
-        force and torque of a robot driven by force (the engine applies them as they are).
-    numba : bool
-        Whether every law compiles with numba (False: a law builds a list, e.g. of per-ray values;
-        the generated loop then runs in plain Python only).
+        force and torque of a robot driven by force (the engine applies them as they are; a
+        mode without a flow stops the robot through the model's velocity loop).
+    python_batch : int
+        For a definition reading a range ring: up to how many robots a batch too small to
+        compile runs robot by robot in plain Python rather than on the NumPy lowering (laws with
+        many operations per ray cost more per NumPy step than several robots' Python steps);
+        default 1.
     """
 
     type: str
@@ -179,11 +189,12 @@ class Definition:
     key_label: Callable[[float, tuple[str, ...]], str] | None = None
     n_keys: Callable[[Any], int] | None = None
     output_kind: str = "velocity"
-    numba: bool = True
+    python_batch: int = 1
     all_modes: tuple[ModeDef, ...] = field(init=False, repr=False)
     all_transitions: tuple[TransitionDef, ...] = field(init=False, repr=False)
     perception_type: Any = field(init=False, repr=False)
     measured_type: Any = field(init=False, repr=False)
+    stage_types: tuple[Any, ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         modes = tuple(self.modes)
@@ -208,25 +219,37 @@ class Definition:
         derived = [i for i, stage in enumerate(self.perception) if stage.derive is not None]
         if derived and any(stage.derive is None for stage in self.perception[derived[0]:]):
             raise ValueError(f"{self.type}: derived perception stages must come after the measured ones")
+        if any(stage.reads_state and stage.derive is None for stage in self.perception):
+            raise ValueError(f"{self.type}: only a derived stage reads the controller state")
         measured = tuple(stage.field for stage in self.perception if stage.derive is None)
         object.__setattr__(self, "perception_type", _perception_type(self.type, tuple(fields)) if fields else None)
         object.__setattr__(self, "measured_type", _perception_type(self.type, measured) if measured else None)
+        object.__setattr__(self, "stage_types", tuple(_perception_type(self.type, tuple(fields[:i])) if i else None
+                                                      for i in derived))
 
-    def perceived(self, values: dict[str, Any], x: Any = None, params: Any = None) -> Any:
+    @property
+    def derived_stages(self) -> tuple[Stage, ...]:
+        """The derived stages, in order (``stage_types`` gives what each reads)."""
+        return tuple(stage for stage in self.perception if stage.derive is not None)
+
+    @property
+    def first_state_stage(self) -> int:
+        """Index among :attr:`derived_stages` of the first stage that reads the controller state
+        (it and those after it are evaluated again after a jump); their count if none does."""
+        derived = self.derived_stages
+        return next((j for j, stage in enumerate(derived) if stage.reads_state), len(derived))
+
+    def perceived(self, values: dict[str, Any], x: Any = None, params: Any = None, z: Any = None) -> Any:
         """``y`` from the value of each measured stage (by stage name), the derived stages
-        evaluated (on NumPy) at the state columns ``x`` with ``params``; ``None`` without stages."""
+        evaluated (on NumPy) at the state columns ``x`` (and, for those that read it, the
+        controller-state columns ``z``) with ``params``; ``None`` without stages."""
         if self.perception_type is None:
             return None
-        measured = self.measured_type(*(values[s.name] for s in self.perception if s.derive is None)) \
-            if self.measured_type is not None else None
-        out = []
-        for stage in self.perception:
-            if stage.derive is None:
-                out.append(values[stage.name])
-            else:
-                if x is None:
-                    raise ValueError(f"{self.type}: the derived stage {stage.name!r} needs the state")
-                out.append(stage.derive(x, None, measured, params))
+        out = [values[stage.name] for stage in self.perception if stage.derive is None]
+        for stage, before in zip(self.derived_stages, self.stage_types):
+            if x is None or (stage.reads_state and z is None):
+                raise ValueError(f"{self.type}: the derived stage {stage.name!r} needs the state")
+            out.append(stage.derive(x, z if stage.reads_state else None, before(*out) if before else None, params))
         return self.perception_type(*out)
 
     @property

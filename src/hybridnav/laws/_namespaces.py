@@ -4,7 +4,7 @@ A law reads every mathematical function from the module-level name ``xp`` (see
 :mod:`hybridnav.laws`). The functions here are the whole vocabulary:
 
 ``sin cos tan sqrt exp expm1 log tanh atan2 hypot abs floor minimum maximum clip where sinc
-fresnel wrap_angle unwrap_like cond all take``, and the constants ``pi`` and ``inf``.
+fresnel wrap_angle unwrap_like cond all take buffer``, and the constants ``pi`` and ``inf``.
 
 ``fresnel(x)`` returns the Fresnel integrals ``(S(x), C(x))`` (``int_0^x sin(pi t^2/2) dt`` and
 the cosine one), as :func:`scipy.special.fresnel`: SciPy on arrays; on floats the Cephes
@@ -30,6 +30,13 @@ changes nothing. The interval namespace has no ``all`` (such iterations are not 
 discrete-event supervisor) at an integral index, given as a float (or an array of them on
 NumPy); the caller keeps the index within the table. The verifier's interval namespace gives the
 hull of the entries over the index interval.
+
+``buffer(n, like)`` is a fresh container of ``n`` zeros that the law fills item by item
+(``b[k] = value``, ``k`` an integer) and may return: a result of a fixed size that is not a
+tuple, e.g. one value per ray of a ring. On NumPy each item is a column shaped like ``like``
+(the array ``(n, *like.shape)``), on Python floats a list, compiled an array ``(n,)``. Only
+floats go in (a condition as ``where(c, 1.0, 0.0)``). The verifier's interval namespace has no
+``buffer`` (the laws that use one are not verified).
 
 - :data:`numpy_xp`: batched evaluation on arrays of shape ``(n,)`` (the reference);
 - :data:`scalar_xp`: plain Python floats through :mod:`math` (no compiled code);
@@ -76,6 +83,10 @@ def _np_take(table: np.ndarray, index: Any) -> Any:
     return table[np.asarray(index).astype(np.intp)]
 
 
+def _np_buffer(n: int, like: Any) -> np.ndarray:
+    return np.zeros((n, *np.shape(like)))
+
+
 def _np_fresnel(x: Any) -> tuple[Any, Any]:
     from scipy.special import fresnel  # imported on first use: scipy.special costs 0.3 s at start-up
 
@@ -86,7 +97,7 @@ numpy_xp = types.SimpleNamespace(
     sin=np.sin, cos=np.cos, tan=np.tan, sqrt=np.sqrt, exp=np.exp, expm1=np.expm1, log=np.log, tanh=np.tanh,
     atan2=np.arctan2, hypot=np.hypot, abs=np.abs, floor=np.floor, minimum=np.minimum,
     maximum=np.maximum, clip=np.clip, where=_np_where, sinc=np.sinc, wrap_angle=wrap_angle,
-    unwrap_like=unwrap_like, cond=_np_cond, all=np.all, take=_np_take, fresnel=_np_fresnel,
+    unwrap_like=unwrap_like, cond=_np_cond, all=np.all, take=_np_take, fresnel=_np_fresnel, buffer=_np_buffer,
     pi=math.pi, inf=math.inf, name="numpy",
 )
 """NumPy: laws evaluated on arrays of shape ``(n,)``, elementwise."""
@@ -161,6 +172,15 @@ def _floor(a):
     return float(math.floor(a))
 
 
+def _buffer(n, like):
+    return [0.0] * n
+
+
+def _array_buffer(n, like):
+    # compiled: an array (a list of floats would be a reflected list, slow to pass around)
+    return np.zeros(n)
+
+
 # Cephes ``fresnl`` (S. L. Moshier), the approximations scipy.special.fresnel evaluates: rational
 # functions of x^4 below x^2 = 2.5625, the auxiliary functions f, g of 1/(pi x^2)^2 above it.
 _FRESNEL_SN = (-2.99181919401019853726e3, 7.08840045257738576863e5, -6.29741486205862506537e7,
@@ -229,8 +249,11 @@ _SCALAR_FUNCTIONS = {
     "log": math.log, "tanh": math.tanh, "atan2": math.atan2, "hypot": math.hypot, "abs": _abs,
     "floor": _floor, "minimum": _minimum, "maximum": _maximum, "clip": _clip, "where": _where,
     "sinc": _sinc, "wrap_angle": _wrap_angle, "unwrap_like": _unwrap_like, "cond": _cond, "all": _all,
-    "take": _take, "fresnel": _fresnel,
+    "take": _take, "fresnel": _fresnel, "buffer": _buffer,
 }
+
+#: The compiled namespace's own versions of scalar functions (where a Python list would not do).
+_NUMBA_FUNCTIONS = {"buffer": _array_buffer}
 
 scalar_xp = types.SimpleNamespace(**_SCALAR_FUNCTIONS, pi=math.pi, inf=math.inf, name="scalar", branches=True)
 """Python floats through :mod:`math`: single runs without compiled code."""
@@ -250,7 +273,7 @@ def numba_xp() -> types.ModuleType:
         # helpers first, so that the functions calling them see compiled versions
         helpers = {"_minimum": _minimum, "_maximum": _maximum, "_round_half_even": _round_half_even,
                    "_polynomial": _polynomial}
-        for name, fn in (*helpers.items(), *_SCALAR_FUNCTIONS.items()):
+        for name, fn in (*helpers.items(), *{**_SCALAR_FUNCTIONS, **_NUMBA_FUNCTIONS}.items()):
             if getattr(fn, "__module__", None) == "math":
                 setattr(module, name, fn)  # numba knows the math module's functions
                 continue

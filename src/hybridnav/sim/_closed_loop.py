@@ -139,34 +139,52 @@ def loop_blocks(definition: Definition, *, nx: int, integrator: str, hold: int, 
     n_details = max((len(t.detail) for t in transitions), default=0)
     leaves = definition.leaves_matrix()
     at_goal = definition.mode_names.index("at_goal") if "at_goal" in definition.mode_names else -1
+    force_output = definition.output_kind == "force"
     unknown = [st.name for st in definition.perception if st.derive is None and st.name not in stages]
     if unknown:
         raise ValueError(f"{definition.type}: the generated loop cannot perceive {unknown}")
     senses = RANGE_RING in definition.perception
-    derived = [stage for stage in definition.perception if stage.derive is not None]
+    derived = list(definition.derived_stages)
     leads = LEADER in definition.perception
 
-    def measured(time: str, readings: str) -> dict[str, str]:
-        return {TIME.name: time, RANGE_RING.name: readings, LEADER.name: f"{readings}L"}
+    def values_at(time: str, readings: str) -> list[str]:
+        """The value of each perception stage at ``time`` with the ring's ``readings`` (the derived
+        ones in the variables ``{readings}D{j}``), in the definition's order."""
+        measured = {TIME.name: time, RANGE_RING.name: readings, LEADER.name: f"{readings}L"}
+        derived_names = {st.name: f"{readings}D{j}" for j, st in enumerate(derived)}
+        return [derived_names[st.name] if st.derive is not None else measured[st.name] for st in definition.perception]
 
     def y_at(time: str, readings: str = "YR") -> str:
         """The perception argument of a law evaluated at ``time`` with the ring's ``readings``
         and the derived stages computed there (an expression)."""
         if definition.perception_type is None:
             return "None"
-        values = {**measured(time, readings), **{st.name: f"{readings}D{j}" for j, st in enumerate(derived)}}
-        return "Y(" + ", ".join(values[stage.name] for stage in definition.perception) + ")"
+        return "Y(" + ", ".join(values_at(time, readings)) + ")"
 
-    def point(xs: list[str], time: str, readings: str, measure: str | None = None) -> str:
-        """At the state ``xs`` and ``time``: the ring's readings into the buffer ``readings`` (cast,
-        or the statement ``measure``), then the derived stages (``{readings}D{j}``), once for every
-        law evaluated there."""
+    def derive(xs: list[str], zs: list[str], time: str, readings: str, first: int = 0) -> list[str]:
+        """The derived stages from the ``first`` on into ``{readings}D{j}``, at the state ``xs``, ``zs``."""
+        values = values_at(time, readings)
+        lines = []
+        for j in range(first, len(derived)):
+            before = values[:len(values) - len(derived) + j]
+            y = f"YP{j}({', '.join(before)})" if before else "None"
+            z = _tuple(zs) if derived[j].reads_state else "None"
+            lines.append(f"{readings}D{j} = {_law_name('derive', j)}({_tuple(xs)}, {z}, {y}, p)")
+        return lines
+
+    def point(xs: list[str], time: str, readings: str, measure: str | None = None, zs: list[str] | None = None
+              ) -> str:
+        """At the state ``xs`` (controller state ``zs``, default the current one) and ``time``: the
+        ring's readings into the buffer ``readings`` (cast, or the statement ``measure``), then the
+        derived stages (``{readings}D{j}``), once for every law evaluated there."""
         lines = [measure if measure is not None else cast(xs, readings)] if senses else []
-        if derived:
-            base = ", ".join(measured(time, readings)[st.name] for st in definition.perception if st.derive is None)
-            lines += [f"{readings}D{j} = {_law_name('derive', j)}({_tuple(xs)}, None, YM({base}), p)"
-                      for j in range(len(derived))]
+        lines += derive(xs, Zs if zs is None else zs, time, readings)
         return "\n".join(lines)
+
+    def restage() -> list[str]:
+        """After a jump (a new ``z`` at the same point): the derived stages that read the
+        controller state, and those after them, again."""
+        return derive(X, Zs, "t", "YR", first=definition.first_state_stage)
 
     def cast(xs: list[str], into: str) -> str:
         """The ring's readings at the pose ``xs`` into the buffer ``into`` (nothing without a ring)."""
@@ -194,12 +212,14 @@ def loop_blocks(definition: Definition, *, nx: int, integrator: str, hold: int, 
                 lines.append(f"    {name} = r[{2 + j}]")
             first = False
         stop = [f"{out_u[0]} = 0.0", f"{out_u[1]} = 0.0", *[f"{n} = 0.0" for n in out_zd]]
+        if force_model and force_output:  # flows give the force; a stopped robot brakes by the velocity loop
+            stop.append(f"{out_u[0]}, {out_u[1]} = command_law({_tuple(xs)}, 0.0, 0.0, m)")
         if first:
             lines.extend(stop)
         else:
             lines.append("else:")
             lines.extend("    " + s for s in stop)
-        if force_model:
+        if force_model and not force_output:
             lines.append(f"{out_u[0]}, {out_u[1]} = command_law({_tuple(xs)}, {out_u[0]}, {out_u[1]}, m)")
         return textwrap.indent("\n".join(lines), indent)
 
@@ -217,7 +237,7 @@ def loop_blocks(definition: Definition, *, nx: int, integrator: str, hold: int, 
             readings = "YR"
             time = ("t", "t + dt / 2", "t + dt / 2", "t + dt")[stage - 1]
             if stage > 1 and (senses or derived or leads):  # stage 1 is at the step's start, which YR holds
-                body = point(xs, time, "YS") + "\n"
+                body = point(xs, time, "YS", zs=zs) + "\n"
                 readings = "YS"
             body += flow_block(xs, zs, ("uc0", "uc1"), zd, "", time, readings)
         body += f"\nua0, ua1 = limit_law(uc0, uc1, up0, up1, dt, m)"
@@ -269,6 +289,7 @@ def loop_blocks(definition: Definition, *, nx: int, integrator: str, hold: int, 
             "source_q = q",
             "q = new_q",
             *[f"z{j} = nz{j}" for j in range(nz)],
+            *restage(),
             "jumps_now += 1",
             "M[i, SWITCHES] += 1.0",
             lyapunov_expr_block("v_in", "key_in", ""),
@@ -635,8 +656,8 @@ def law_globals(definition: Definition, model: Any, *, has_world: bool, target: 
             glb["swept_clearance_one"] = pure_python(geometry.swept_clearance_one)
     if definition.perception_type is not None:
         glb["Y"] = definition.perception_type
-        glb["YM"] = definition.measured_type
-        for j, stage in enumerate(st for st in definition.perception if st.derive is not None):
+        for j, (stage, before) in enumerate(zip(definition.derived_stages, definition.stage_types)):
+            glb[f"YP{j}"] = before
             glb[_law_name("derive", j)] = low(stage.derive)
     if RANGE_RING in definition.perception:
         from hybridnav import geometry

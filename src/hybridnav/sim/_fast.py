@@ -36,10 +36,6 @@ _M = {name: i for i, name in enumerate(METRICS)}
 _EVENT_BUFFER = 256
 #: Robot-steps from which ``auto`` compiles (below, plain Python: no compile, no numba import).
 _COMPILE_WORK = 150_000
-#: From this many robots a sensing definition that does not compile runs faster on the NumPy
-#: lowering than robot by robot in plain Python (path_following_dvz, measured by CPU time: ~26 ms
-#: per step plus ~0.03 ms per robot on NumPy, ~0.65 ms per robot-step in Python).
-_PYTHON_BATCH = 40
 
 
 def eligible(engine: Any) -> str | None:
@@ -67,8 +63,6 @@ def eligible(engine: Any) -> str | None:
             return "the controller reads sensors its definition does not declare"
         if rings and group.sensors[ctrl.sensors[0]].noise_std > 0:
             return "noisy sensors (the reference engine draws the noise from each run's generator)"
-        if ctrl.output_kind != "velocity":
-            return "force-output controller"
     if engine.record_all and engine.every > 1 and engine.runs > 1:
         return "thinned recording of a batch"
     return None
@@ -76,21 +70,22 @@ def eligible(engine: Any) -> str | None:
 
 def choose_target(engine: Any, backend: str) -> str | None:
     """``"numba"`` or ``"scalar"`` for ``backend`` ``"compiled"`` / ``"scalar"`` / ``"auto"``;
-    ``None`` for the NumPy reference engine: a definition whose laws do not compile with numba
-    (``Definition.numba``) asked for ``"compiled"``; or, with ``auto``, several robots of a
-    sensing controller, too few robot-steps to compile (the Python loop casts the rays one by
-    one, ~1 ms per robot-step, where the reference engine casts all robots at once) -- unless the
-    definition does not compile and there are fewer than ``_PYTHON_BATCH`` robots."""
+    ``None`` when ``auto`` prefers the NumPy reference engine: several robots of a sensing
+    controller, too few robot-steps to compile (the Python loop casts the rays one by one, ~1 ms
+    per robot-step, where the reference engine casts all robots at once), unless there are no
+    more robots than the definition's ``python_batch`` (laws whose NumPy lowering costs more per
+    step than that many robots' Python steps)."""
+    if backend in ("compiled", "numba"):
+        return "numba"
     if backend == "scalar":
         return "scalar"
-    lowers = all(st.controller.definition.numba for st in engine.params.groups)  # False: plain Python only
-    if backend in ("compiled", "numba"):
-        return "numba" if lowers else None
     robots = engine.runs * engine.M
-    if robots * engine.n_steps >= _COMPILE_WORK and lowers:
+    if robots * engine.n_steps >= _COMPILE_WORK:
         return "numba"
-    if robots > 1 and any(RANGE_RING in st.controller.definition.perception for st in engine.params.groups):
-        return None if lowers or robots >= _PYTHON_BATCH else "scalar"
+    sensing = [st.controller.definition for st in engine.params.groups
+               if RANGE_RING in st.controller.definition.perception]
+    if sensing and robots > min(definition.python_batch for definition in sensing):
+        return None
     return "scalar"
 
 

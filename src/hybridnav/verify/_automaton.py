@@ -499,6 +499,10 @@ def _check_perception(definition: Definition, ranges: Any) -> None:
     if missing:
         raise Unsupported(f"the perception stage(s) {missing} (modelled: the time, and the range ring "
                           "when its readings are given)")
+    of_state = [s.name for s in definition.perception if s.reads_state]
+    if of_state:
+        raise Unsupported(f"the perception stage(s) {of_state} derived from the controller state (modelled: "
+                          "stages derived from the time, the pose and the readings)")
 
 
 def _layout(definition: Definition, params: Any, region: tuple[np.ndarray, np.ndarray],
