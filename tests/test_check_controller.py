@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import types
 
 import numpy as np
@@ -19,7 +20,7 @@ PARAMS = {t: example_parameters(t) for t in DEFINED}
 
 #: Types with dozens of laws, each compiled on its own for the numba namespace (minutes): in the
 #: default suite against the Python lowering (their compiled loop has its own test), all of them slow.
-MANY_LAWS = {"gtg_ao_fw"}
+MANY_LAWS = {"gtg_ao_fw", "path_following_dvz"}
 
 
 @pytest.mark.parametrize("controller_type", [
@@ -67,6 +68,15 @@ def _mutated(**functions) -> types.SimpleNamespace:
 def test_a_wrong_lowering_is_caught(mutation) -> None:
     with pytest.raises(AssertionError, match="mutated lowering differs"):
         check_controller("move_to_point", compiled=False, namespaces=[_mutated(**mutation)])
+
+
+@pytest.mark.parametrize("mutation", [
+    {"clip": lambda a, lo, hi: max(a, lo)},                         # no upper bound (the speed states)
+    {"hypot": lambda a, b: math.hypot(a, b) * (1 + 1e-9)},         # a little off (the belt's corners)
+])
+def test_a_wrong_lowering_of_path_following_dvz_is_caught(mutation) -> None:
+    with pytest.raises(AssertionError, match="mutated lowering differs"):
+        check_controller("path_following_dvz", compiled=False, samples=8, namespaces=[_mutated(**mutation)])
 
 
 def test_a_wrong_generated_loop_is_caught(monkeypatch) -> None:

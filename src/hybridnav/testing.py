@@ -104,9 +104,19 @@ def _parts(definition: Any) -> list[tuple[str, Any]]:
     return parts
 
 
-def _as_rows(value: Any, n: int) -> np.ndarray:
-    values = value if isinstance(value, tuple) else (value,)
-    return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values], axis=1)
+def _values(value: Any, row: bool) -> list[Any]:
+    """A law's result as a flat list of values: tuples (nested) unpacked, and buffers
+    (``xp.buffer``: ``(k, n)`` on NumPy, a list or an array ``(k,)`` lowered to one ``row``)."""
+    if isinstance(value, (tuple, list)):
+        return [v for item in value for v in _values(item, row)]
+    if isinstance(value, np.ndarray) and (value.ndim == 2 or (row and value.ndim == 1)):
+        return list(value)
+    return [value]
+
+
+def _as_rows(value: Any, n: int, row: bool = False) -> np.ndarray:
+    """A law's result on ``n`` rows (columns on NumPy; one lowered ``row``) as ``(n, values)``."""
+    return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in _values(value, row)], axis=1)
 
 
 def _perception(definition: Any, x: np.ndarray, z: np.ndarray, params: Any, t: np.ndarray,
@@ -119,9 +129,10 @@ def _perception(definition: Any, x: np.ndarray, z: np.ndarray, params: Any, t: n
                                  LEADER.name: None if leader is None else leader.T}, x.T, params, z.T)
 
 
-def _row(y: Any, i: int) -> Any:
+def _row(y: Any, i: int, lists: bool = False) -> Any:
     """Row ``i`` of a NumPy ``y`` as the scalar lowerings take it: floats, tuples of floats, and
-    the ring's readings as an array ``(K,)``."""
+    the ring's readings (or a buffer) as an array ``(K,)`` -- as a list of floats with ``lists``,
+    as the generated loop in plain Python holds them."""
     if y is None:
         return None
 
@@ -130,7 +141,7 @@ def _row(y: Any, i: int) -> Any:
             return tuple(item(v) for v in value)
         array = np.asarray(value, dtype=float)
         if array.ndim == 2:  # (K, n) readings
-            return np.ascontiguousarray(array[:, i])
+            return array[:, i].tolist() if lists else np.ascontiguousarray(array[:, i])
         return float(array) if array.ndim == 0 else float(array[i])
 
     return type(y)(*(item(v) for v in y))
@@ -181,9 +192,11 @@ def check_lowerings(definition: Any, params: Any, x: np.ndarray, z: np.ndarray, 
             if on_boundary.any() and not (reference[on_boundary, 0] >= 0.0).all():  # pragma: no cover
                 raise AssertionError(f"{definition.type}: {label}: a zero margin must hold")
         for ns in namespaces:
-            low = lower(fn, ns, compile=_numba_compile if getattr(ns, "name", "") == "numba" else None)
+            compiled = getattr(ns, "name", "") == "numba"
+            low = lower(fn, ns, compile=_numba_compile if compiled else None)
             for i in range(n):
-                row = _as_rows(low(tuple(x[i].tolist()), tuple(z[i].tolist()), _row(y, i), params), 1)[0]
+                row = _as_rows(low(tuple(x[i].tolist()), tuple(z[i].tolist()), _row(y, i, lists=not compiled), params),
+                               1, row=True)[0]
                 ref = reference[i]
                 if row.shape != ref.shape:
                     raise AssertionError(f"{definition.type}: {label}: {ns.name} lowering returns {row.size} "
@@ -209,35 +222,36 @@ def _boundary_states(definition: Any, params: Any, x: np.ndarray, z: np.ndarray,
     """States on (to the last bit) each guard's boundary: bisection between sampled states of
     opposite margin sign, down to neighbouring doubles (at time 0, with the readings and leader
     of the state the margin holds at). Returns their ``x``, ``z``, readings and the rows whose
-    perception they have."""
+    perception they have. (Every pair is bisected at once, as rows of one NumPy evaluation: the
+    laws are row by row, so each row's result is its own bisection's.)"""
     n = x.shape[0]
     y = _perception(definition, x, z, params, np.zeros(n), ranges, leader)
-    m_all = {id(tr): _as_rows(tr.margin(x.T, z.T, y, params), n)[:, 0] for tr in definition.all_transitions}
-    out_x, out_z, out_r, rows = [], [], [], []
-    for tr in definition.all_transitions:
-        m = m_all[id(tr)]
-        pos, neg = np.flatnonzero(m > 0), np.flatnonzero(m < 0)
-        for a, b in list(zip(pos, neg))[:3]:
-            xa, xb, za, zb = x[a].copy(), x[b].copy(), z[a].copy(), z[b].copy()
-            readings = None if ranges is None else ranges[a:a + 1]
-            lead = None if leader is None else leader[a:a + 1]
-            for _ in range(80):
-                xm, zm = (xa + xb) / 2, (za + zb) / 2
-                ym = _perception(definition, xm[None, :], zm[None, :], params, np.zeros(1), readings, lead)
-                mm = float(_as_rows(tr.margin(xm[:, None], zm[:, None], ym, params), 1)[0, 0])
-                if mm >= 0:
-                    xa, za = xm, zm
-                else:
-                    xb, zb = xm, zm
-            out_x += [xa, xb]
-            out_z += [za, zb]
-            rows += [a, a]
-            if readings is not None:
-                out_r += [readings[0], readings[0]]
-    rows_ = np.array(rows, dtype=np.intp)
-    if not out_x:
+    transitions = definition.all_transitions
+    pairs = []  # (transition, a, b): margin > 0 at a, < 0 at b
+    for ti, tr in enumerate(transitions):
+        m = _as_rows(tr.margin(x.T, z.T, y, params), n)[:, 0]
+        pairs += [(ti, a, b) for a, b in list(zip(np.flatnonzero(m > 0), np.flatnonzero(m < 0)))[:3]]
+    if not pairs:
+        rows_ = np.zeros(0, dtype=np.intp)
         return np.zeros((0, x.shape[1])), np.zeros((0, z.shape[1])), None if ranges is None else ranges[:0], rows_
-    return np.array(out_x), np.array(out_z), None if ranges is None else np.array(out_r), rows_
+    which, a, b = (np.array(v, dtype=np.intp) for v in zip(*pairs))
+    xa, xb, za, zb = x[a], x[b], z[a], z[b]
+    readings = None if ranges is None else ranges[a]
+    lead = None if leader is None else leader[a]
+    for _ in range(80):
+        xm, zm = (xa + xb) / 2, (za + zb) / 2
+        ym = _perception(definition, xm, zm, params, np.zeros(len(pairs)), readings, lead)
+        mm = np.empty(len(pairs))
+        for ti in np.unique(which).tolist():
+            mine = which == ti
+            mm[mine] = _as_rows(transitions[ti].margin(xm.T, zm.T, ym, params), len(pairs))[mine, 0]
+        holds = (mm >= 0)[:, None]
+        xa, za = np.where(holds, xm, xa), np.where(holds, zm, za)
+        xb, zb = np.where(holds, xb, xm), np.where(holds, zb, zm)
+    def both(at_a: np.ndarray, at_b: np.ndarray) -> np.ndarray:  # per pair: the state at a, then at b
+        return np.stack([at_a, at_b], axis=1).reshape(2 * len(pairs), *at_a.shape[1:])
+
+    return both(xa, xb), both(za, zb), None if ranges is None else both(readings, readings), both(a, a)
 
 
 def check_controller(controller_type: str, *, samples: int = 64, seed: int = 0, compiled: bool = True,

@@ -656,6 +656,8 @@ def path_following_dvz_definition(sample: Any, finite: bool, robot: str = "kinem
         goal_margin=f["path_end_margin"] if finite else None,
         perception=(RANGE_RING, CORRECTED_BELT, Stage("sensed_zone", "zone", derive=f["sensed_zone"], reads_state=True)),
         output_kind="force" if force else "velocity",
+        # NumPy: ~29 ms per step for any number of robots; Python: ~1.2 ms per robot-step (CPU time)
+        python_batch=20,
     )
 
 
