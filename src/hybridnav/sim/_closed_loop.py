@@ -675,8 +675,15 @@ def law_globals(definition: Definition, model: Any, *, has_world: bool, target: 
 _PROGRAMS: dict[tuple[Any, ...], ClosedLoop] = {}
 
 
+def parallel_params(params: Any) -> bool:
+    """Whether numba's parallel loop over robots takes ``params`` as its ``p``: a named tuple whose
+    fields are numbers or arrays (its parallel region does not take a tuple among them, e.g. a
+    nested named tuple)."""
+    return not any(isinstance(value, tuple) for value in params)
+
+
 def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: int, has_world: bool,
-                target: str) -> ClosedLoop:
+                target: str, parallel: bool = True) -> ClosedLoop:
     """The generated closed loop of ``definition`` on ``model``'s laws, for ``target``.
 
     Parameters
@@ -690,6 +697,8 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
     has_world : bool
         Whether there are obstacles or walls to measure clearance against.
     target : {"scalar", "numba"}
+    parallel : bool
+        With ``"numba"``: the robots in parallel (see :func:`parallel_params`), else one after the other.
 
     Returns
     -------
@@ -700,7 +709,8 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
         until it ends or its event count passes ``room``.
     """
     force_model = model.input_kind == "force"
-    key = (id(definition), type(model), integrator, hold, has_world, target)
+    parallel = parallel and target == "numba"
+    key = (id(definition), type(model), integrator, hold, has_world, target, parallel)
     hit = _PROGRAMS.get(key)
     if hit is not None:
         return hit
@@ -716,8 +726,11 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
         # the robot body compiles in numba's plain pipeline; only the small loop over robots
         # goes through the (slow to compile) parallel one
         module.run_one = numba.njit(error_model="numpy", cache=cached)(module.run_one)
-        run = _one_robot_serially(numba.njit(parallel=True, error_model="numpy", cache=cached)(module.run_robots),
-                                  module.run_one)
+        if parallel:
+            run = _one_robot_serially(numba.njit(parallel=True, error_model="numpy", cache=cached)(module.run_robots),
+                                      module.run_one)
+        else:  # the same source (so the same cached robot body), its prange a plain range: a small compile
+            run = numba.njit(error_model="numpy")(module.run_robots)
     else:
         source = _on_python_lists(source)
         module, _ = _load_module(source, glb, to_file=False)

@@ -25,6 +25,7 @@ from hybridnav.sim._closed_loop import (
     METRICS,
     STATUS_NAMES,
     closed_loop,
+    parallel_params,
 )
 from hybridnav.sim._step_outer import STEP_OUTER_STAGES
 from hybridnav.sim._trace import Event, Trace
@@ -155,7 +156,7 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
     world = engine.world
     has_world = world.circles.shape[0] > 0 or world.edges.shape[0] > 0
     program = closed_loop(definition, model, integrator=sim.integrator, hold=st.hold_steps, has_world=has_world,
-                          target=target)
+                          target=target, parallel=parallel_params(ctrl.params))
     A, n_keys = _state_arrays(engine, st, x0, program.n_details, _EVENT_BUFFER)
     n_steps = engine.n_steps
     every = engine.every
