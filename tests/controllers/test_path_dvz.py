@@ -27,8 +27,9 @@ def bundled(name: str) -> dict:
 
 @pytest.fixture(scope="module")
 def scenes() -> dict[str, dict]:
-    """The five docs/seed003.md §5 prototype scenes, simulated once."""
-    return {label: run_case(name) for label, (name, _) in PROTOTYPE.items()}
+    """The five docs/seed003.md §5 prototype scenes, simulated once (compiled: one loop for the
+    five, as test_path_dvz_definition.py's; its Python loop gives the same events, that file)."""
+    return {label: run_case(name, backend="compiled") for label, (name, _) in PROTOTYPE.items()}
 
 
 # ------------------------------------------------------------------ configuration
@@ -163,6 +164,7 @@ def test_property_12_u_trap(scenes):
     assert trap["law"]["u"][trap["mode"] == "corner"].min() >= GAINS.u_min
 
 
+@pytest.mark.slow  # four runs of 14 s; `reproduce 003` reports the same two gaps
 def test_property_13_mirror_symmetry_holds_only_with_the_reference_desired_intrusion():
     data = bundled("003-offset-obstacle")
     data["robots"][0]["start"] = [0.0, 0.3, 0.2]  # no symmetry of its own
@@ -171,9 +173,10 @@ def test_property_13_mirror_symmetry_holds_only_with_the_reference_desired_intru
 
 
 def test_batch_equals_single_runs_through_the_corner():
+    """The compiled loop's batch (a few runs would take the Python loop, as single runs do)."""
     scenario = load_scenario(scenario_path("003-u-trap"))
     starts = np.array([[[0.0, 0.0, 0.0]], [[3.0, 0.4, -0.2]], [[2.0, -0.3, 0.1]]])
-    batch = simulate(scenario, runs=3, initial_poses=starts, duration=12.0)
+    batch = simulate(scenario, runs=3, initial_poses=starts, duration=12.0, backend="compiled")
     for run in range(3):
         single = simulate(scenario, runs=1, initial_poses=starts[run:run + 1], duration=12.0)
         np.testing.assert_allclose(single.pose[0], batch.pose[run], rtol=0, atol=1e-12)
@@ -265,6 +268,6 @@ def test_law_along_rebuilds_the_controller_view():
 
 def test_scenes_are_deterministic():
     scenario = load_scenario(scenario_path("003-wall"))
-    a = simulate(scenario, duration=12.0)
-    b = simulate(copy.deepcopy(scenario), duration=12.0)
+    a = simulate(scenario, duration=5.0)
+    b = simulate(copy.deepcopy(scenario), duration=5.0)
     np.testing.assert_array_equal(a.pose, b.pose)

@@ -415,20 +415,30 @@ def _free_ray(d: Any, root: Any, d_i: Any, cos_b: Any, sin_b: Any, zone: tuple[A
 
 
 @law
+def _hit_ray(d_i: Any, cos_b: Any, sin_b: Any, zone: tuple[Any, ...]) -> tuple[Any, ...]:
+    """A ray that hits: its terms if the hit lies inside the zone's boundary."""
+    d, root = boundary_root(cos_b, sin_b, zone[0], zone[1], zone[2], zone[3])
+    return xp.cond(d_i < d, _intruded_ray, _free_ray, d, root, d_i, cos_b, sin_b, zone)
+
+
+@law
+def _missed_ray(d_i: Any, cos_b: Any, sin_b: Any, zone: tuple[Any, ...]) -> tuple[Any, ...]:
+    """A ray that hits nothing (at or beyond the range) never intrudes."""
+    return 0.0, 0.0, 0.0, 0.0, 0.0
+
+
+@law
 def intrusion_law(u: Any, r: Any, ranges: Any, zone_p: ZoneParameters, ring: RingParameters
                   ) -> tuple[Any, ...]:
     """``(I, I_l, I_r, J_u, J_r, J_theta, n_intruded)`` of one robot (see :func:`intrusion`)."""
     zone = zone_law(u, r, zone_p)
-    c_x, c_y, a_x, a_y = zone[0], zone[1], zone[2], zone[3]
     total = left = right = j_u = j_r = j_theta = count = 0.0
     for k in range(ring.n_rays):
         reading = ranges[k]
         d_i = xp.maximum(reading, RANGE_FLOOR)
         cos_b = ring.cos_b[k]
         sin_b = ring.sin_b[k]
-        d, root = boundary_root(cos_b, sin_b, c_x, c_y, a_x, a_y)
-        ratio, du, dr, dtheta, one = xp.cond((d_i < d) & (reading < ring.max_range), _intruded_ray, _free_ray,
-                                             d, root, d_i, cos_b, sin_b, zone)
+        ratio, du, dr, dtheta, one = xp.cond(reading < ring.max_range, _hit_ray, _missed_ray, d_i, cos_b, sin_b, zone)
         total = total + ratio
         left = left + xp.where(sin_b > 0.0, ratio, 0.0)
         right = right + xp.where(sin_b < 0.0, ratio, 0.0)

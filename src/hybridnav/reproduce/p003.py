@@ -65,10 +65,10 @@ def law_along(scenario: Any, trace: Any, run: int = 0) -> dict[str, np.ndarray]:
                    ctrl.path, ctrl.gains, bearings=ctrl.bearings, max_range=ctrl.max_range, speed=speed)
 
 
-def run_case(name: str, *, data: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Simulate a bundled scene (or the scenario ``data``); the trace and what the rows read."""
+def run_case(name: str, *, data: dict[str, Any] | None = None, backend: str = "auto") -> dict[str, Any]:
+    """Simulate a bundled scene (or the scenario ``data``) on ``backend``; the trace and what the rows read."""
     scenario = scenario_from_dict(data) if data is not None else load_scenario(scenario_path(name))
-    trace = simulate(scenario)
+    trace = simulate(scenario, backend=backend)
     n = int(trace.n_recorded[0])
     metrics = trace.metrics[0]["robot"]
     law = law_along(scenario, trace)
