@@ -29,7 +29,14 @@ def test_every_defined_controller_conforms(controller_type: str) -> None:
     check_controller(controller_type, compiled=False)
 
 
-@pytest.mark.parametrize("controller_type", sorted(MANY_LAWS))
+#: ... and of those, the ones whose check in Python alone takes minutes (path_following_dvz: a speed
+#: solve and a corner correction per sample, on NumPy and in Python; its mutation tests below stay
+#: in the default suite).
+SLOW_IN_PYTHON = {"path_following_dvz"}
+
+
+@pytest.mark.parametrize("controller_type", [
+    pytest.param(t, marks=pytest.mark.slow) if t in SLOW_IN_PYTHON else t for t in sorted(MANY_LAWS)])
 def test_controllers_with_many_laws_conform_in_python(controller_type: str) -> None:
     check_controller(controller_type, compiled=False, namespaces=[scalar_xp])
 
