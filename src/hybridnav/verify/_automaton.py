@@ -90,6 +90,11 @@ class ChartHint:
         by the applied input: the robot's (and the controller states') motion in the chart. With
         ``command`` the chart serves every saturation piece (and the wheel-speed limit): its
         field is ``motion(w, limits(command(w)))``, checked like ``field``.
+    free_speed_motion : callable or None
+        With ``command`` and ``motion``: the motion where the applied speed is the commanded one
+        (``v_max`` not reached, a unicycle, no disturbance), written with the command's speed
+        substituted (a speed proportional to a coordinate that ``motion`` divides by: on
+        intervals ``[k rho] / [rho]`` is wider than ``k``); ``u`` as for ``motion``.
     """
 
     chart: Chart
@@ -97,6 +102,7 @@ class ChartHint:
     bounding: bool = True
     command: Callable[[Comps, Mapping[str, Any], Any], Comps] | None = None
     motion: Callable[[Comps, Comps, Mapping[str, Any], Any], Comps] | None = None
+    free_speed_motion: Callable[[Comps, Comps, Mapping[str, Any], Any], Comps] | None = None
 
     def __post_init__(self) -> None:
         if (self.field is None) == (self.command is None or self.motion is None):
@@ -348,9 +354,14 @@ class _Loop:
         """The field of a location in a chart with ``command`` and ``motion`` (see
         :class:`ChartHint`)."""
 
+        speed_free = self.model == "unicycle" and not any(n == "v_max" and s for n, s in saturation)
+
         def rhs(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
             out = tuple(hint.command(w, p, xp))
-            return tuple(hint.motion(w, self.applied(out, saturation, p, xp) + out[2:], p, xp))
+            u = self.applied(out, saturation, p, xp) + out[2:]
+            if hint.free_speed_motion is not None and speed_free and DISTURBANCES[0] not in p:
+                return tuple(hint.free_speed_motion(w, u, p, xp))
+            return tuple(hint.motion(w, u, p, xp))
 
         return rhs
 
