@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import types
 
 import numpy as np
@@ -19,7 +20,7 @@ PARAMS = {t: example_parameters(t) for t in DEFINED}
 
 #: Types with dozens of laws, each compiled on its own for the numba namespace (minutes): in the
 #: default suite against the Python lowering (their compiled loop has its own test), all of them slow.
-MANY_LAWS = {"gtg_ao_fw"}
+MANY_LAWS = {"gtg_ao_fw", "path_following_dvz"}
 
 
 @pytest.mark.parametrize("controller_type", [
@@ -28,7 +29,14 @@ def test_every_defined_controller_conforms(controller_type: str) -> None:
     check_controller(controller_type, compiled=False)
 
 
-@pytest.mark.parametrize("controller_type", sorted(MANY_LAWS))
+#: ... and of those, the ones whose check in Python alone takes minutes (path_following_dvz: a speed
+#: solve and a corner correction per sample, on NumPy and in Python; its mutation tests below stay
+#: in the default suite).
+SLOW_IN_PYTHON = {"path_following_dvz"}
+
+
+@pytest.mark.parametrize("controller_type", [
+    pytest.param(t, marks=pytest.mark.slow) if t in SLOW_IN_PYTHON else t for t in sorted(MANY_LAWS)])
 def test_controllers_with_many_laws_conform_in_python(controller_type: str) -> None:
     check_controller(controller_type, compiled=False, namespaces=[scalar_xp])
 
@@ -67,6 +75,15 @@ def _mutated(**functions) -> types.SimpleNamespace:
 def test_a_wrong_lowering_is_caught(mutation) -> None:
     with pytest.raises(AssertionError, match="mutated lowering differs"):
         check_controller("move_to_point", compiled=False, namespaces=[_mutated(**mutation)])
+
+
+@pytest.mark.parametrize("mutation", [
+    {"clip": lambda a, lo, hi: max(a, lo)},                         # no upper bound (the speed states)
+    {"hypot": lambda a, b: math.hypot(a, b) * (1 + 1e-9)},         # a little off (the belt's corners)
+])
+def test_a_wrong_lowering_of_path_following_dvz_is_caught(mutation) -> None:
+    with pytest.raises(AssertionError, match="mutated lowering differs"):
+        check_controller("path_following_dvz", compiled=False, samples=8, namespaces=[_mutated(**mutation)])
 
 
 def test_a_wrong_generated_loop_is_caught(monkeypatch) -> None:

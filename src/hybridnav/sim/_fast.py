@@ -26,6 +26,7 @@ from hybridnav.sim._closed_loop import (
     METRICS,
     STATUS_NAMES,
     closed_loop,
+    parallel_params,
 )
 from hybridnav.sim._step_outer import STEP_OUTER_STAGES
 from hybridnav.sim._trace import Event, Trace
@@ -79,8 +80,6 @@ def eligible(engine: Any) -> str | None:
             return "the controller reads sensors its definition does not declare"
         if rings and group.sensors[ctrl.sensors[0]].noise_std > 0:
             return "noisy sensors (the reference engine draws the noise from each run's generator)"
-        if ctrl.output_kind != "velocity":
-            return "force-output controller"
     if engine.record_all and engine.every > 1 and engine.runs > 1:
         return "thinned recording of a batch"
     return None
@@ -90,7 +89,9 @@ def choose_target(engine: Any, backend: str) -> str | None:
     """``"numba"`` or ``"scalar"`` for ``backend`` ``"compiled"`` / ``"scalar"`` / ``"auto"``;
     ``None`` when ``auto`` prefers the NumPy reference engine: several robots of a sensing
     controller, too few robot-steps to compile (the Python loop casts the rays one by one, ~1 ms
-    per robot-step, where the reference engine casts all robots at once)."""
+    per robot-step, where the reference engine casts all robots at once), unless there are no
+    more robots than the definition's ``python_batch`` (laws whose NumPy lowering costs more per
+    step than that many robots' Python steps)."""
     if backend in ("compiled", "numba"):
         return "numba"
     if backend == "scalar":
@@ -98,7 +99,9 @@ def choose_target(engine: Any, backend: str) -> str | None:
     robots = engine.runs * engine.M
     if robots * engine.n_steps >= _COMPILE_WORK:
         return "numba"
-    if robots > 1 and any(RANGE_RING in st.controller.definition.perception for st in engine.params.groups):
+    sensing = [st.controller.definition for st in engine.params.groups
+               if RANGE_RING in st.controller.definition.perception]
+    if sensing and robots > min(definition.python_batch for definition in sensing):
         return None
     return "scalar"
 
@@ -165,7 +168,7 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
     world = engine.world
     has_world = world.circles.shape[0] > 0 or world.edges.shape[0] > 0
     program = closed_loop(definition, model, integrator=sim.integrator, hold=st.hold_steps, has_world=has_world,
-                          target=target)
+                          target=target, parallel=parallel_params(ctrl.params))
     A, n_keys = _state_arrays(engine, st, x0, program.n_details, _EVENT_BUFFER)
     n_steps = engine.n_steps
     every = engine.every
