@@ -6,10 +6,15 @@ a batch of two runs through the closed loop generated for its controller, where 
 and neighbour-grid queries, and a short reachability analysis. Afterwards every kernel that is not
 only inlined into others has at least one compiled signature; :func:`warm_up` reports any that has
 none (a kernel no bundled path reaches).
+
+The bundled scenarios (their generated closed loops take most of the time) and the reachability
+analysis are first shared out over worker processes, one per CPU (at most 4), which compile into
+the shared cache; this process then goes through all of it again, loading from the cache.
 """
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from importlib import resources
@@ -63,16 +68,20 @@ def _geometry() -> None:
         np.zeros(world.circles.shape[0], np.int64), np.zeros(world.loop_start.shape[0], np.int64), out)
 
 
-def _scenarios(echo: Callable[[str], None]) -> list[str]:
-    """Warm every bundled scenario's kernels; return the scenarios whose batch compiled (or
-    loaded) a generated closed loop not met before."""
+def _bundled_names() -> list[str]:
+    return sorted(p.name for p in resources.files("hybridnav.data").joinpath("scenarios").iterdir()
+                  if p.name.endswith(".yaml"))
+
+
+def _scenarios(echo: Callable[[str], None] | None, names: list[str] | None = None) -> list[str]:
+    """Warm the kernels of the bundled scenarios ``names`` (default: all); return those whose
+    batch compiled (or loaded) a generated closed loop not met before."""
     from hybridnav.scenario import load_scenario
     from hybridnav.sim import compiled_loop_count, simulate
 
-    bundled = sorted(p for p in resources.files("hybridnav.data").joinpath("scenarios").iterdir()
-                     if p.name.endswith(".yaml"))
+    folder = resources.files("hybridnav.data").joinpath("scenarios")
     generated = []
-    for path in bundled:
+    for path in (folder.joinpath(name) for name in (_bundled_names() if names is None else names)):
         with resources.as_file(path) as file:
             scenario = load_scenario(file)
         simulate(scenario, duration=3 * scenario.spec.sim.dt, on_failure="mark")
@@ -83,8 +92,37 @@ def _scenarios(echo: Callable[[str], None]) -> list[str]:
         new_loop = compiled_loop_count() > before
         if new_loop:
             generated.append(path.name)
-        echo(f"  {path.name}{' (and its generated closed loop)' if new_loop else ''}")
+        if echo is not None:
+            echo(f"  {path.name}{' (and its generated closed loop)' if new_loop else ''}")
     return generated
+
+
+#: The work unit of :func:`_verify` among the scenario files the workers share out.
+REACHABILITY = "reachability"
+
+
+def _warm(units: list[str]) -> None:
+    """A worker's share: bundled scenario files and :data:`REACHABILITY`."""
+    for unit in units:
+        if unit == REACHABILITY:
+            _verify()
+        else:
+            _scenarios(None, [unit])
+
+
+def _start_workers(jobs: int) -> list[Any]:
+    """Start compiling the bundled scenarios' and the reachability kernels, shared out over
+    ``jobs`` worker processes that write what they compile to the cache; return the processes
+    (none for ``jobs < 2``)."""
+    if jobs < 2:
+        return []
+    import subprocess
+    import sys
+
+    units = [REACHABILITY, *_bundled_names()]
+    return [subprocess.Popen([sys.executable, "-c", "import sys; from hybridnav._warmup import _warm; _warm(sys.argv[1:])",
+                              *units[worker::jobs]], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            for worker in range(jobs)]
 
 
 def _verify() -> None:
@@ -105,8 +143,9 @@ def _verify() -> None:
         a * b, a**2, a / b, a.exp(), a.sincos(), b.sqrt(), a.tanh()  # noqa: B018 - run for effect
 
 
-def warm_up(echo: Callable[[str], None] = print) -> dict[str, Any]:
-    """Compile every kernel (see the module docstring).
+def warm_up(echo: Callable[[str], None] = print, jobs: int | None = None) -> dict[str, Any]:
+    """Compile every kernel (see the module docstring), the bundled scenarios' shared out over
+    ``jobs`` processes (default: the CPUs this process may use, at most 4).
 
     Returns
     -------
@@ -121,10 +160,15 @@ def warm_up(echo: Callable[[str], None] = print) -> dict[str, Any]:
     from hybridnav import _numba
 
     start = time.perf_counter()
+    if jobs is None:
+        jobs = min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1, 4)
+    workers = _start_workers(jobs)
     for module in KERNEL_MODULES:
         importlib.import_module(module)
     echo("geometry and sensors")
     _geometry()
+    for worker in workers:  # a failed worker leaves its share to the passes below, which compile it
+        worker.wait()
     echo("bundled scenarios (3 steps each)")
     generated = _scenarios(echo)
     echo("reachability kernels")

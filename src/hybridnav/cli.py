@@ -515,13 +515,16 @@ def reproduce(paper: str, out_dir: Path, check: bool, quiet: bool) -> None:
 
 
 @cli.command("warm-up")
+@click.option("--jobs", type=click.IntRange(min=1), default=None,
+              help="Processes that compile in parallel (default: the CPUs available, at most 4).")
 @handle_errors
-def warm_up() -> None:
+def warm_up(jobs: int | None) -> None:
     """Compile every numba kernel ahead of time (later runs load them from the cache)."""
     from hybridnav._numba import cache_dir
     from hybridnav._warmup import warm_up as compile_all
 
-    report = compile_all(echo=lambda line: click.echo(f"warming up: {line}", err=True) if sys.stderr.isatty() else None)
+    report = compile_all(echo=lambda line: click.echo(f"warming up: {line}", err=True) if sys.stderr.isatty() else None,
+                         jobs=jobs)
     where = {None: "__pycache__ beside the sources", "": "none, no writable place"}.get(cache_dir(), cache_dir())
     click.echo(f"{report['compiled']} of {report['kernels']} kernels compiled or loaded in "
                f"{report['seconds']:.1f} s (cache: {where})")
