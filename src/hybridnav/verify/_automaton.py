@@ -48,8 +48,8 @@ import numpy as np
 
 from hybridnav.laws import AT_GOAL, RANGE_RING, TIME, Definition, lower, numpy_xp
 from hybridnav.robots import ModelParams, unicycle_derivative, wheel_limits
-from hybridnav.verify._interval import IVal
-from hybridnav.verify._jet import Jet
+from hybridnav.verify._interval import IVal, NotSmooth
+from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._system import Chart, Mode, Transition, VerifiableSystem
 
@@ -59,6 +59,14 @@ Comps = tuple[Any, ...]
 _BIG = 1e300  # a selection margin: far above any guard margin, finite
 _MODELS = ("unicycle", "diffdrive")
 _SAT_TAGS = {1: "+", -1: "-"}
+#: Rate limits: the input each limits (0: v, 1: omega) and that input's saturation limit.
+RATES = {"accel_max": (0, "v_max"), "alpha_max": (1, "omega_max")}
+_HELD = {"held+": 1.0, "held-": -1.0}
+#: Where a rate-limited input's piece may go next (held pieces only with a finite cap).
+_RATE_MOVES = {"track": ("up", "down", "held+", "held-"), "up": ("track", "down", "held+"),
+               "down": ("track", "up", "held-"), "held+": ("track", "down"), "held-": ("track", "up")}
+#: A location's pieces: ``(limit name, piece)``, a saturation's sign (0, 1, -1) or a rate piece.
+Piece = tuple[tuple[str, Any], ...]
 #: The parameters of an additive disturbance on the applied ``(v, omega)`` (see definition_system).
 DISTURBANCES = ("disturbance_v", "disturbance_omega")
 
@@ -235,10 +243,25 @@ class _Layout:
     nz: int
     default_memory: tuple[float, ...] | None = None  # for locations whose laws do not read it
     bounded: Mapping[int, IVal] = field(default_factory=dict)  # continuous columns read as invariant bounds
+    rated: tuple[str, ...] = ()   # rate limits whose applied input is a component (after the time)
+    held: int = 0   # a sampled controller's held command (v, omega, zdot of the continuous columns), last
 
     @property
     def n(self) -> int:
-        return self.n_pose + len(self.continuous) + (1 if self.timed else 0)
+        return self.n_pose + len(self.continuous) + (1 if self.timed else 0) + len(self.rated) + self.held
+
+    @property
+    def held_index(self) -> int:
+        """The first held component."""
+        return self.time_index + (1 if self.timed else 0) + len(self.rated)
+
+    @property
+    def time_index(self) -> int:
+        return self.n_pose + len(self.continuous)
+
+    def rate_index(self, name: str) -> int:
+        """The component of the applied input limited by rate limit ``name``."""
+        return self.time_index + (1 if self.timed else 0) + self.rated.index(name)
 
     def split(self, w: Comps, memory: tuple[float, ...] | None) -> tuple[Comps, tuple[Any, ...], Any]:
         x = tuple(w[: self.n_pose])
@@ -248,7 +271,7 @@ class _Layout:
             z[col] = memory[k] if memory is not None else math.nan
         for k, col in enumerate(self.continuous):
             z[col] = self.bounded[col] if col in self.bounded and _is_interval(w[0]) else w[self.n_pose + k]
-        y = w[self.n - 1] if self.timed else None
+        y = w[self.time_index] if self.timed else None
         return x, tuple(z), y
 
 
@@ -304,59 +327,114 @@ class _Loop:
         out = self.call(flow, w, memory, p, xp, namespace)
         return tuple(out) if isinstance(out, tuple) else (out,)
 
-    def field(self, flow: Any, saturation: tuple[tuple[str, int], ...], memory: tuple[float, ...] | None,
-              namespace: Any = None):
+    def field(self, flow: Any, saturation: Piece, memory: tuple[float, ...] | None, namespace: Any = None):
         """The output-coordinate field of a location (``flow=None``: the robot stops; ``namespace``:
         the interval namespace of a :class:`Hints` ``flow_namespace``)."""
         layout = self.layout
 
         def rhs(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
             if flow is None and not any(name in p for name in DISTURBANCES):
-                return (0.0,) * (layout.n - (1 if layout.timed else 0)) + ((1.0,) if layout.timed else ())
+                return (0.0,) * layout.time_index + ((1.0,) if layout.timed else ()) + (0.0,) * len(layout.rated)
             # a stopped robot (flow None) still moves by the disturbance
             out = (self.command(flow, w, memory, p, xp, namespace) if flow is not None
                    else (0.0,) * (2 + self.definition.nz))
-            v, omega = self.applied(out, saturation, p, xp)
+            v, omega = self.applied(out, saturation, p, xp, w)
             robot = self.parameters.robot(p)
             pose = lower(unicycle_derivative, _namespace(xp))(tuple(w[: layout.n_pose]), v, omega, robot)
             zdot = tuple(out[2 + col] for col in layout.continuous)
-            return tuple(pose) + zdot + ((1.0,) if layout.timed else ())
+            return tuple(pose) + zdot + ((1.0,) if layout.timed else ()) + self.slew(saturation, p)
 
         return rhs
 
-    def applied(self, out: Comps, saturation: tuple[tuple[str, int], ...], p: Mapping[str, Any],
-                xp: Any) -> tuple[Any, Any]:
-        """The input ``(v, omega)`` the robot applies for the law's output ``out`` in a saturation
-        piece (held at ``±u_max`` where saturated, then the wheel-speed limit, plus the additive
-        disturbance where it is modelled)."""
-        v, omega = out[0], out[1]
+    def held_field(self):
+        """A sampled controller's field (every location): the robot moves under the held command
+        (plus the disturbance), the continuous controller states under their held rates."""
+        layout = self.layout
+
+        def rhs(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+            held = tuple(w[layout.held_index:])
+            v = held[0] + p[DISTURBANCES[0]] if DISTURBANCES[0] in p else held[0]
+            omega = held[1] + p[DISTURBANCES[1]] if DISTURBANCES[1] in p else held[1]
+            pose = lower(unicycle_derivative, _namespace(xp))(tuple(w[: layout.n_pose]), v, omega,
+                                                              self.parameters.robot(p))
+            return tuple(pose) + held[2:] + ((1.0,) if layout.timed else ()) + (0.0,) * layout.held
+
+        return rhs
+
+    def sample(self, flow: Any, memory: tuple[float, ...] | None, namespace: Any = None):
+        """A sampling instant of a sampled controller: the held components take the law's command
+        (0 where the robot stops) after the robot's limits, and its controller states' rates."""
+        layout = self.layout
+
+        def sample(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+            out = (self.command(flow, w, memory, p, xp, namespace) if flow is not None
+                   else (0.0,) * (2 + self.definition.nz))
+            ns = _namespace(xp)
+            robot = self.parameters.robot(p)
+            v, omega = out[0], out[1]
+            if math.isfinite(robot.v_max):
+                v = ns.clip(v, -robot.v_max, robot.v_max)
+            if math.isfinite(robot.omega_max):
+                omega = ns.clip(omega, -robot.omega_max, robot.omega_max)
+            if self.model == "diffdrive":
+                v, omega = lower(wheel_limits, ns)(v, omega, robot)
+            return tuple(w[: layout.held_index]) + (v, omega) + tuple(out[2 + col] for col in layout.continuous)
+
+        return sample
+
+    def slew(self, saturation: Piece, p: Mapping[str, Any]) -> Comps:
+        """The derivatives of the applied-input components in a piece: ``+rate`` while ramping up,
+        ``-rate`` down, 0 held or tracking (a tracking piece's component is set on leaving it)."""
         robot = self.parameters.robot(p)
-        for name, sign in saturation:
-            if sign:
-                limit = getattr(robot, name)
-                if name == "v_max":
-                    v = sign * limit
-                else:
-                    omega = sign * limit
+        pieces = dict(saturation)
+        return tuple(getattr(robot, name) if pieces.get(name) == "up" else
+                     -getattr(robot, name) if pieces.get(name) == "down" else 0.0 for name in self.layout.rated)
+
+    def applied(self, out: Comps, saturation: Piece, p: Mapping[str, Any], xp: Any,
+                w: Comps | None = None) -> tuple[Any, Any]:
+        """The input ``(v, omega)`` the robot applies for the law's output ``out`` in a piece
+        (held at ``±u_max`` where saturated; a rate-limited input: the command while tracking it,
+        the applied-input component ``w[...]`` while ramping, ``±u_max`` held; then the wheel-speed
+        limit, plus the additive disturbance where it is modelled)."""
+        u = [out[0], out[1]]
+        robot = self.parameters.robot(p)
+        for name, piece in saturation:
+            if name in RATES:
+                index, cap = RATES[name]
+                if piece in ("up", "down"):
+                    u[index] = w[self.layout.rate_index(name)]
+                elif piece in _HELD:
+                    u[index] = _HELD[piece] * getattr(robot, cap)
+            elif piece:
+                u[0 if name == "v_max" else 1] = piece * getattr(robot, name)
+        v, omega = u
         if self.model == "diffdrive":
             v, omega = lower(wheel_limits, _namespace(xp))(v, omega, robot)
         v = v + p[DISTURBANCES[0]] if DISTURBANCES[0] in p else v
         omega = omega + p[DISTURBANCES[1]] if DISTURBANCES[1] in p else omega
         return v, omega
 
-    def chart_field(self, hint: ChartHint, saturation: tuple[tuple[str, int], ...]):
+    def chart_field(self, hint: ChartHint, saturation: Piece):
         """The field of a location in a chart with ``command`` and ``motion`` (see
         :class:`ChartHint`)."""
 
         def rhs(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
             out = tuple(hint.command(w, p, xp))
-            return tuple(hint.motion(w, self.applied(out, saturation, p, xp) + out[2:], p, xp))
+            return tuple(hint.motion(w, self.applied(out, saturation, p, xp, w) + out[2:], p, xp)) + \
+                self.slew(saturation, p)
 
         return rhs
 
-    def saturation_margin(self, flow: Any, name: str, sign: int, memory: tuple[float, ...] | None):
-        """Invariant of one saturation piece: ``|u| <= u_max`` (free), ``u >= u_max`` (``+``),
-        ``u <= -u_max`` (``-``), ``u`` the commanded input."""
+    def saturation_margin(self, flow: Any, name: str, sign: Any, memory: tuple[float, ...] | None,
+                          field_: Any = None):
+        """Invariant of one piece. Saturation: ``|u| <= u_max`` (free), ``u >= u_max`` (``+``),
+        ``u <= -u_max`` (``-``), ``u`` the commanded input. Rate limit ``a`` on an input with
+        command ``c``, applied-input component ``u`` and cap ``u_max``: ``track`` ``|dc/dt| <= a``
+        (along the location's flow ``field_``) and ``|c| <= u_max``; ``up`` ``c >= u``, ``u <=
+        u_max``; ``down`` ``c <= u``, ``u >= -u_max``; ``held+`` ``c >= u_max``; ``held-`` ``c <=
+        -u_max``."""
+        if name in RATES:
+            return self._rate_margin(flow, name, sign, memory, field_)
         index = 0 if name == "v_max" else 1
 
         def margin(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
@@ -367,6 +445,85 @@ class _Loop:
             return u - limit if sign > 0 else -limit - u
 
         return margin
+
+    def _rate_margin(self, flow: Any, name: str, piece: str, memory: tuple[float, ...] | None, field_: Any):
+        index, cap = RATES[name]
+        rate = self.command_rate(flow, index, memory, field_) if piece == "track" else None
+
+        def margin(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+            ns = _namespace(xp)
+            c = self.command(flow, w, memory, p, xp)[index]
+            robot = self.parameters.robot(p)
+            u_max = getattr(robot, cap)
+            if piece in _HELD:
+                return _HELD[piece] * c - u_max
+            parts: list[Any] = []
+            if piece == "track":
+                r = rate(w, p, xp)
+                parts = [getattr(robot, name) - r, getattr(robot, name) + r]
+                if math.isfinite(u_max):
+                    parts += [u_max - c, u_max + c]
+            else:
+                sign = 1.0 if piece == "up" else -1.0
+                u = w[self.layout.rate_index(name)]
+                parts = [sign * (c - u)] + ([u_max - sign * u] if math.isfinite(u_max) else [])
+            m = parts[0]
+            for part in parts[1:]:
+                m = ns.minimum(m, part)
+            return m
+
+        return margin
+
+    def command_rate(self, flow: Any, index: int, memory: tuple[float, ...] | None, field_: Any):
+        """``dc/dt``, the rate of the law's command ``c = u[index]`` along ``field_`` (output
+        coordinates): on intervals its Lie derivative (the first Taylor coefficient of ``c`` along
+        the flow from the box, ``[-inf, inf]`` where it has none); on NumPy a central difference.
+        It has no derivatives itself (a margin built on it raises ``NotSmooth`` on Taylor series,
+        where the enclosure falls back to the natural form)."""
+
+        def rate(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+            if xp is not ixp:
+                f = field_(w, p, xp)
+                h = 1e-6
+                ahead = self.command(flow, tuple(a + h * b for a, b in zip(w, f)), memory, p, xp)[index]
+                behind = self.command(flow, tuple(a - h * b for a, b in zip(w, f)), memory, p, xp)[index]
+                return (np.asarray(ahead, float) - np.asarray(behind, float)) / (2 * h)
+            if any(isinstance(c, Jet) for c in tuple(w) + tuple(p.values())):
+                raise NotSmooth("the rate of a command (a rate limit's tracking piece) has no derivatives")
+            comps = [c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float)) for c in w]
+            N = max([int(np.size(c.lo)) for c in comps] + [1])
+            lo = np.stack([np.broadcast_to(c.lo, (N,)) for c in comps], axis=1).astype(float)
+            hi = np.stack([np.broadcast_to(c.hi, (N,)) for c in comps], axis=1).astype(float)
+            unknown = IVal.raw(np.full(N, -np.inf), np.full(N, np.inf))
+            try:
+                c_lo, c_hi = ode_taylor(lambda z: field_(z, p, ixp), lo, hi, 1, duals=False)
+                jets = tuple(Jet(c_lo[:, :, k, :], c_hi[:, :, k, :]) for k in range(lo.shape[1]))
+                out = self.command(flow, jets, memory, p, ixp)[index]
+            except (NotSmooth, FloatingPointError):
+                return unknown
+            if not isinstance(out, Jet):
+                return IVal.raw(np.zeros(N), np.zeros(N))
+            r_lo, r_hi = out.lo[1, :, 0], out.hi[1, :, 0]
+            bad = ~(np.isfinite(r_lo) & np.isfinite(r_hi))
+            return IVal.raw(np.where(bad, -np.inf, r_lo), np.where(bad, np.inf, r_hi))
+
+        return rate
+
+    def track_reset(self, flow: Any, saturation: Piece, memory: tuple[float, ...] | None, then: Any = None):
+        """Leaving the tracking piece of rate-limited inputs (``then``: the transition's own reset,
+        applied after): their applied-input components take the command's value."""
+        names = [name for name, piece in saturation if name in RATES and piece == "track"]
+        if not names:
+            return then
+
+        def reset(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+            out = self.command(flow, w, memory, p, xp)
+            z = list(w)
+            for name in names:
+                z[self.layout.rate_index(name)] = out[RATES[name][0]]
+            return tuple(then(tuple(z), p, xp)) if then is not None else tuple(z)
+
+        return reset
 
     def guard(self, margin_law: Any, memory: tuple[float, ...] | None, select: Any, alternative: Any = None):
         def guard(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
@@ -388,7 +545,7 @@ class _Loop:
             out = self.call(reset_law, w, memory, p, xp)
             out = tuple(out) if isinstance(out, tuple) else (out,)
             return tuple(w[: layout.n_pose]) + tuple(out[col] for col in layout.continuous) + \
-                ((w[layout.n - 1],) if layout.timed else ())
+                tuple(w[layout.time_index:])
 
         return reset
 
@@ -561,7 +718,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                       model: str = "unicycle", model_params: ModelParams | None = None,
                       hints: Hints | None = None,
                       region: tuple[Sequence[float], Sequence[float]] | None = None,
-                      disturbance: tuple[float, float] = (0.0, 0.0),
+                      disturbance: tuple[float, float] = (0.0, 0.0), period: float | None = None,
                       ranges: Callable[[Any, Any, Any], tuple[Any, ...]] | None = None) -> ClosedLoop:
     """The closed loop of ``definition`` on a robot model as a :class:`VerifiableSystem`.
 
@@ -584,6 +741,11 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         nonzero, the parameters ``disturbance_v``, ``disturbance_omega`` (nominal 0, to be given
         the intervals ``[-b, b]``) are added to the inputs after the limits. The enclosure treats
         them as unknown constants over the horizon.
+    period : float, optional
+        A sampled controller's period (s): the command is computed at ``t = k period`` and held
+        (components ``v_held, omega_held`` and the continuous controller states' rates, after the
+        time; the limits ``v_max``, ``omega_max`` and the wheel law act when it is computed), see
+        :mod:`hybridnav.verify._sampled`. Rate limits are not modelled with it.
     ranges : callable, optional
         ``ranges(x, y, theta) -> K readings``: the ``RANGE_RING`` stage at poses given as
         intervals, Taylor series or NumPy arrays (:func:`hybridnav.verify._ranges.ring_readings`
@@ -592,7 +754,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     Returns
     -------
     ClosedLoop
-        The system's state is ``(x, y, theta, <integrated controller states>, [t])``; its
+        The system's state is ``(x, y, theta, <integrated controller states>, [t], <applied inputs
+        of rate-limited inputs: v_applied, omega_applied>, <held command>)``; its
         parameters the flat names of :func:`flat_parameters` (and the model's ``v_max``,
         ``omega_max``... as ``robot_<name>`` where a controller parameter has the same name).
 
@@ -605,29 +768,29 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         raise Unsupported(f"robot model {model} (modelled: {', '.join(_MODELS)})")
     hints = hints or Hints()
     robot = model_params or ModelParams()
-    rates = [f"{name} = {getattr(robot, name):g}" for name in ("accel_max", "alpha_max")
-             if math.isfinite(getattr(robot, name))]
-    if rates:
-        raise Unsupported(f"rate limit {', '.join(rates)}: the simulator keeps each step's applied input within "
-                          "accel_max dt (alpha_max dt) of the previous step's, so the applied input is a state of "
-                          "its own (ramping at the limit while it lags the command, equal to it while the "
-                          "command's own rate is within the limit), which is not modelled")
+    rated = tuple(name for name in RATES if math.isfinite(getattr(robot, name)))
+    if period is not None and rated:
+        raise Unsupported(f"rate limit {rated[0]} with a sampled controller (controller.period): the applied "
+                          "input slews step by step towards the held command, which is not modelled")
     box_lo = np.asarray(box_lo, dtype=float)
     box_hi = np.asarray(box_hi, dtype=float)
     if region is None:
         region = (box_lo[:2] - 100.0, box_hi[:2] + 100.0)
     region = (np.asarray(region[0], float), np.asarray(region[1], float))
-    limits = tuple(name for name in ("v_max", "omega_max") if math.isfinite(getattr(robot, name)))
+    caps = tuple(name for name in ("v_max", "omega_max") if math.isfinite(getattr(robot, name)))
+    limits = tuple(name for name in caps if name not in (RATES[r][1] for r in rated)  # (else a rate piece)
+                   and period is None)  # (a sampled controller's limits act in its sample map)
     if model == "diffdrive" and _wheels_never_saturate(robot):
         model = "unicycle"  # the wheel law is the identity on every input the limits let through
-    model_fields = list(limits) + (["wheel_radius", "track", "wheel_speed_max"] if model == "diffdrive" else [])
+    model_fields = list(caps) + list(rated) + (["wheel_radius", "track", "wheel_speed_max"] if model == "diffdrive"
+                                               else [])
     parameters = _Parameters(params, robot, model_fields)
     unknown = sorted(set(hints.bounds) - set(definition.state_names))
     if unknown:
         raise ValueError(f"hints.bounds: no controller state {unknown} (the states are {definition.state_names})")
     parameters.nominal.update({name: 0.0 for name, b in zip(DISTURBANCES, disturbance) if b > 0.0})
     disturbed = any(b > 0.0 for b in disturbance)
-    layout = _layout(definition, params, region, tuple(hints.bounds), ranges)
+    layout = dataclasses.replace(_layout(definition, params, region, tuple(hints.bounds), ranges), rated=rated)
     loop = _Loop(definition, layout, parameters, model, ranges)
     nominal = {k: IVal.raw(np.asarray(v), np.asarray(v)) for k, v in parameters.nominal.items()}
     P = parameters.controller(nominal)
@@ -638,6 +801,9 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     if definition.nz:
         if definition.initial_state is None:
             z0 = (0.0,) * definition.nz
+        elif np.array_equal(box_lo, box_hi):  # a point start: the simulator's own (NumPy) value
+            out = lower(definition.initial_state, numpy_xp)(tuple(np.array([v]) for v in box_lo), params)
+            z0 = tuple(float(np.asarray(v, float).reshape(-1)[0]) for v in (out if isinstance(out, tuple) else (out,)))
         else:
             out = lower(definition.initial_state, ixp)(x_box, P)
             z0 = tuple(out) if isinstance(out, tuple) else (out,)
@@ -668,11 +834,14 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         if name in hints.bounds:
             b_lo, b_hi = hints.bounds[name](lo0[3 + k], hi0[3 + k])
             bounded[col] = IVal.raw(np.asarray(float(b_lo)), np.asarray(float(b_hi)))
-    layout = dataclasses.replace(layout, bounded=bounded)
+    layout = dataclasses.replace(layout, bounded=bounded,  # a sampled controller's held command: (v,
+                                 held=2 + len(layout.continuous) if period is not None else 0)  # omega), rates
     loop.layout = layout
     if layout.timed:
         lo0.append(0.0)
         hi0.append(0.0)
+    lo0 += [0.0] * (len(rated) + layout.held)  # the applied input starts at rest (the simulator's initial
+    hi0 += [0.0] * (len(rated) + layout.held)  # input); a held command is set at t = 0 (its first sample)
 
     # the memory values resets can give (over the workspace)
     domain: list[list[float]] = [[v] for v in memory0]
@@ -722,17 +891,23 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     def mode_def(name: str) -> Any:
         return next(m for m in definition.all_modes if m.name == name)
 
-    def variants(mode: str) -> list[tuple[tuple[str, int], ...]]:
-        if mode_def(mode).flow is None or not limits:
-            return [()]
-        return [tuple(zip(limits, signs)) for signs in itertools.product((0, 1, -1), repeat=len(limits))]
+    def rate_pieces(name: str) -> tuple[str, ...]:
+        capped = math.isfinite(getattr(robot, RATES[name][1]))
+        return tuple(piece for piece in _RATE_MOVES if capped or piece not in _HELD)
 
-    def name_of(mode: str, memory: tuple[float, ...] | None, sat: tuple[tuple[str, int], ...]) -> str:
+    def variants(mode: str) -> list[Piece]:
+        if mode_def(mode).flow is None or not (limits or rated) or period is not None:
+            return [()]
+        return [tuple(zip(limits, signs)) + tuple(zip(rated, pieces))
+                for signs in itertools.product((0, 1, -1), repeat=len(limits))
+                for pieces in itertools.product(*[rate_pieces(r) for r in rated])]
+
+    def name_of(mode: str, memory: tuple[float, ...] | None, sat: Piece) -> str:
         out = mode
         if memory is not None:
             label = hints.memory_label(mode, memory) if hints.memory_label else None
             out += ":" + (label if label is not None else ",".join(f"{v:g}" for v in memory))
-        tags = [f"{n}{_SAT_TAGS[s]}" for n, s in sat if s]
+        tags = [f"{n}:{s}" if n in RATES else f"{n}{_SAT_TAGS[s]}" for n, s in sat if s]
         return out + (":" + ",".join(tags) if tags else "")
 
     # locations reachable from the initial one
@@ -775,10 +950,15 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         exit_parts = [_negated(loop.guard(tr.margin, memory, None, alternative(tr, memory)))
                       for tr in definition.all_transitions
                       if tr.leaves(mode) and exit_reasons.get(mode) == tr.reason]
+        if period is not None:  # sampled: one field (the held command), the law in the sample map
+            modes.append(Mode(name_of(mode, memory, ()), loop.held_field(), label=mode,
+                              invariant=_and_margins(exit_parts) if exit_parts else None, bounding=False,
+                              sample=loop.sample(md.flow, memory, hints.flow_namespace.get(mode))))
+            continue
         for sat in variants(mode):
-            parts = exit_parts + [loop.saturation_margin(md.flow, n, s, memory) for n, s in sat]
-            invariant = _and_margins(parts) if parts else None
             output_field = loop.field(md.flow, sat, memory)
+            parts = exit_parts + [loop.saturation_margin(md.flow, n, s, memory, output_field) for n, s in sat]
+            invariant = _and_margins(parts) if parts else None
             known = memory if memory is not None else (layout.default_memory if len(memories) == 1 else None)
             chart_hint = hints.chart(mode, known) if md.flow is not None else None
             if chart_hint is not None and chart_hint.command is None and (any(s for _, s in sat) or disturbed):
@@ -814,24 +994,41 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                     guard = loop.guard(tr.margin, memory, select, alternative(tr, memory))
                     reset = loop.reset(tr.reset, memory) \
                         if tr.reset is not None and any(c not in layout.bounded for c in layout.continuous) else None
+                    reset = loop.track_reset(md.flow, sat, memory, reset)
                     for target_sat in variants(tr.target):
                         transitions.append(Transition(source, name_of(tr.target, target_key, target_sat), guard,
                                                       tr.reason, exit=exit_reasons.get(mode) == tr.reason,
                                                       reset=reset))
-            for k, (limit, sign) in enumerate(sat):  # a saturation piece ends: identity jumps
-                leave = _negated(loop.saturation_margin(md.flow, limit, sign, memory))
-                for other in variants(mode):
+            source_field = loop.field(md.flow, sat, memory)
+            for k, (limit, sign) in enumerate(sat):
+                leave = _negated(loop.saturation_margin(md.flow, limit, sign, memory, source_field))
+                if limit in RATES:  # a rate piece ends (leaving tracking: the component takes the command)
+                    for piece in _RATE_MOVES[sign]:
+                        if piece not in rate_pieces(limit):
+                            continue
+                        other = sat[:k] + ((limit, piece),) + sat[k + 1:]
+                        transitions.append(Transition(
+                            source, name_of(mode, memory, other), leave,
+                            "input_tracking" if piece == "track" else "input_saturated" if piece in _HELD
+                            else "input_rate_limited", exit=True,
+                            reset=loop.track_reset(md.flow, ((limit, sign),), memory)))
+                    continue
+                for other in variants(mode):  # a saturation piece ends: identity jumps
                     if other[k][1] != sign and all(o == s for j, (o, s) in enumerate(zip(other, sat)) if j != k):
                         transitions.append(Transition(source, name_of(mode, memory, other), leave,
                                                       "input_saturated" if other[k][1] else "input_unsaturated",
                                                       exit=True))
     start_key = key(start_mode, tuple(memory0))
-    initial = name_of(start_mode, start_key, _initial_saturation(loop, mode_def(start_mode).flow, limits, start_key,
-                                                                 lo0, hi0, nominal))
+    initial = name_of(start_mode, start_key,
+                      _initial_saturation(loop, mode_def(start_mode).flow, limits, start_key, lo0, hi0, nominal)
+                      + _initial_rates(loop, mode_def(start_mode).flow, rated, start_key, lo0, hi0, nominal))
     goal = AT_GOAL if definition.goal_error is not None and any(m == AT_GOAL for m, _ in seen) else None
     names = tuple(["x", "y", "theta"] + [definition.state_names[c] for c in layout.continuous]
-                  + (["t"] if layout.timed else []))
-    system = VerifiableSystem(names, tuple(modes), tuple(transitions), initial, parameters.nominal, goal)
+                  + (["t"] if layout.timed else []) + [f"{('v', 'omega')[RATES[r][0]]}_applied" for r in rated])
+    if period is not None:
+        names += ("v_held", "omega_held") + tuple(f"{definition.state_names[c]}_rate_held" for c in layout.continuous)
+    system = VerifiableSystem(names, tuple(modes), tuple(transitions), initial, parameters.nominal, goal,
+                              period=period)
 
     def lift(poses: np.ndarray, values: Mapping[str, float]) -> np.ndarray:
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
@@ -843,6 +1040,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             out += [np.broadcast_to(np.asarray(z[c], float), (poses.shape[0],))[:, None] for c in layout.continuous]
         if layout.timed:
             out.append(np.zeros((poses.shape[0], 1)))
+        out += [np.zeros((poses.shape[0], 1))] * (len(rated) + layout.held)  # at rest (held: set at t = 0)
         return np.concatenate(out, axis=1)
 
     return ClosedLoop(system, np.array(lo0), np.array(hi0), lift)
@@ -910,6 +1108,36 @@ def _initial_saturation(loop: _Loop, flow: Any, limits: tuple[str, ...], memory:
         raise Unsupported(f"the initial box straddles the limits {', '.join(undecided)} at once (its start piece "
                           "is not decided input by input): split the box")
     return tuple(zip(limits, signs))
+
+
+def _initial_rates(loop: _Loop, flow: Any, rated: tuple[str, ...], memory: tuple[float, ...] | None,
+                   lo: Sequence[float], hi: Sequence[float], nominal: Mapping[str, Any]) -> Piece:
+    """The rate pieces the initial set starts in: the applied input starts at rest (0), so each
+    rate-limited input ramps up where its command over the box is surely positive, down where it
+    is surely negative.
+
+    Raises
+    ------
+    Unsupported
+        A command whose sign is not decided over the box.
+    """
+    if flow is None or not rated:
+        return ()
+    w = tuple(IVal.raw(np.asarray(float(a)), np.asarray(float(b))) for a, b in zip(lo, hi))
+    out = loop.command(flow, w, memory, nominal, ixp)
+    pieces = []
+    for name in rated:
+        u = out[RATES[name][0]]
+        u = u if isinstance(u, IVal) else IVal.raw(np.asarray(float(u)), np.asarray(float(u)))
+        if float(np.min(u.lo)) > 0.0:
+            pieces.append((name, "up"))
+        elif float(np.max(u.hi)) < 0.0:
+            pieces.append((name, "down"))
+        else:
+            raise Unsupported(f"rate limit {name}: the command starts at or across 0 over the initial box "
+                              f"([{float(np.min(u.lo)):g}, {float(np.max(u.hi)):g}]), where the applied input "
+                              "(at rest) may track it at once: split the box")
+    return tuple(pieces)
 
 
 def _wheels_never_saturate(robot: ModelParams) -> bool:

@@ -31,7 +31,7 @@ from hybridnav.verify import _kernels as kern
 from hybridnav.verify._interval import IVal, iadd, imul, isub, kernels_enabled, sum_axis
 from hybridnav.verify._jet import ode_taylor
 
-__all__ = ["LohnerSet", "StepOutcome", "apriori_enclosure", "direct_step", "lohner_step"]
+__all__ = ["LohnerSet", "StepOutcome", "affine_update", "apriori_enclosure", "direct_step", "lohner_step"]
 
 IntervalRhs = Callable[[Sequence[IVal]], Sequence[Any]]
 JetRhs = Callable[[Sequence[Any]], Sequence[Any]]
@@ -312,9 +312,28 @@ def _lohner_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: fl
     eye = np.broadcast_to(np.eye(d), (1, N, d, d))
     S = sum_axis(np.concatenate([eye, sj_lo], axis=0), np.concatenate([eye, sj_hi], axis=0), axis=0)
     SA = matmat(S, (s.A, s.A))
-    # new coordinates: QR of mid(S A), columns ordered by the extent they carry
+    new, end_lo, end_hi, finite = affine_update(SA, s.r_lo, s.r_hi, v_lo, v_hi)
+    return StepOutcome(new, b_lo, b_hi, end_lo, end_hi, rem_w, ok & finite)
+
+
+def affine_update(SA: Pair, r_lo: np.ndarray, r_hi: np.ndarray, v_lo: np.ndarray,
+                  v_hi: np.ndarray) -> tuple[LohnerSet, np.ndarray, np.ndarray, np.ndarray]:
+    """The Lohner set holding ``[v] + [S A] [r]`` (a step's or a map's mean-value form) and its
+    end box.
+
+    The new ``A`` is the ``Q`` of a QR factorisation of ``mid(S A)`` (columns ordered by the
+    extent they carry), whose inverse is enclosed rigorously; it is full rank even where ``S A``
+    is not (a map that forgets coordinates). The end box is ``([v] + S A [r]) ∩ (c' + Q [r'])``.
+
+    Returns
+    -------
+    sets : LohnerSet
+    end_lo, end_hi : ndarray of shape (N, d)
+    finite : ndarray of bool of shape (N,)
+        Whether each set is finite and non-empty.
+    """
     M = IVal.raw(*SA).mid
-    extent = np.linalg.norm(M, axis=1) * np.maximum(np.abs(s.r_lo), np.abs(s.r_hi))
+    extent = np.linalg.norm(M, axis=1) * np.maximum(np.abs(r_lo), np.abs(r_hi))
     perm = np.argsort(-extent, axis=1, kind="stable")
     Mp = np.take_along_axis(M, perm[:, None, :], axis=2)
     Q, R = np.linalg.qr(Mp)
@@ -323,14 +342,11 @@ def _lohner_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: fl
     c_new = IVal.raw(v_lo, v_hi).mid
     dv = isub((v_lo, v_hi), (c_new, c_new))
     C = matmat(Qinv, SA)
-    r_new = iadd(matvec(C, (s.r_lo, s.r_hi)), matvec(Qinv, dv))
-    # end box: (v + S A [r]) ∩ (c' + Q [r'])
-    e1 = iadd((v_lo, v_hi), matvec(SA, (s.r_lo, s.r_hi)))
+    r_new = iadd(matvec(C, (r_lo, r_hi)), matvec(Qinv, dv))
+    e1 = iadd((v_lo, v_hi), matvec(SA, (r_lo, r_hi)))
     e2 = affine_image(c_new, Q, r_new[0], r_new[1])
     end_lo = np.maximum(e1[0], e2[0])
     end_hi = np.minimum(e1[1], e2[1])
     finite = np.all(np.isfinite(end_lo) & np.isfinite(end_hi) & np.isfinite(r_new[0])
                     & np.isfinite(r_new[1]), axis=1) & np.all(end_lo <= end_hi, axis=1)
-    ok = ok & finite
-    return StepOutcome(LohnerSet(c_new, Q, r_new[0], r_new[1]), b_lo, b_hi, end_lo, end_hi,
-                       rem_w, ok)
+    return LohnerSet(c_new, Q, r_new[0], r_new[1]), end_lo, end_hi, finite

@@ -16,6 +16,9 @@ boxes) that advance together on a common time grid. One step:
    by what the entry implies about the target's invariant), up to ``max_chain`` jumps;
 3. the step's envelope is the hull of every enclosure, in output coordinates.
 
+A sampled system (``VerifiableSystem.period``) has steps that end on its sampling instants, where
+every set is mapped by its mode's ``sample`` (the held input reset) after that instant's jumps.
+
 Margins are evaluated in the mean-value form intersected with the natural form. When a crossing
 is possible the step is shortened to ``crossing_step`` (the entry sets are then
 small); sets are bisected when the a-priori enclosure cannot be found, and merged when a branch
@@ -41,6 +44,7 @@ from hybridnav.verify._integrate import (
 from hybridnav.verify._interval import IVal, NotSmooth
 from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
+from hybridnav.verify._sampled import sampled_sets
 from hybridnav.verify._system import (
     Box,
     Mode,
@@ -821,6 +825,27 @@ class _Engine:
                             f"cannot be expressed in the coordinates of {m!r}")
             received.setdefault(m, []).append((w_lo, w_hi))
 
+    def sample(self, branches: dict[str, _Sets]) -> dict[str, _Sets]:
+        """Every branch after a sampling instant: its mode's ``sample`` map on each set (in the
+        mean-value form, :func:`~hybridnav.verify._sampled.sampled_sets`); the sets start a fresh
+        sign pattern."""
+        out = {}
+        for k, sets in branches.items():
+            model = self.models[k]
+            if model.mode.sample is None:
+                out[k] = sets
+                continue
+
+            def fn(comps: Sequence[Any], model: _Model = model) -> tuple[Any, ...]:
+                z = model.to_output(comps)
+                new = model.mode.sample(tuple(z[: model.n]), model.params(z), ixp)
+                return model.from_output(tuple(new) + tuple(z[model.n:]))
+
+            lohner = sampled_sets(fn, sets.lohner)
+            N = lohner.n
+            out[k] = _Sets(lohner, np.zeros(N, bool), np.zeros_like(sets.take_lower), np.ones(N, bool))
+        return out
+
     def _hull_field(self, modes: Sequence[str]):
         """The interval hull of the output-coordinate fields of ``modes`` (components + params)."""
         n, d = self.system.n, self.d
@@ -957,7 +982,7 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     wall = time.perf_counter()
     stats: dict[str, Any] = {"steps": 0, "bounding_set_steps": 0, "mode0_set_steps": 0,
                              "redone_set_steps": 0, "crossings": 0, "rejected_steps": 0,
-                             "bisections": 0, "merges": 0, "merged_chains": 0, "largest_batch": 0}
+                             "bisections": 0, "merges": 0, "merged_chains": 0, "largest_batch": 0, "samples": 0}
     counts = split_counts(max(1, n_split), box.hi - box.lo)
     lo0, hi0 = box.split(counts)
     N0 = lo0.shape[0]
@@ -987,6 +1012,9 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     branches: dict[str, _Sets] = {k: _Sets.from_boxes(np.concatenate([b[0] for b in v]),
                                                       np.concatenate([b[1] for b in v]))
                                   for k, v in received.items()}
+    samples = 0  # sampling instants taken (a sampled system: at t = k period, after the jumps)
+    if system.period is not None:
+        branches, samples = eng.sample(branches), 1
     t = 0.0
     h = min(opt.h_max, horizon)
     crossing_prev = False
@@ -998,6 +1026,8 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             complete = True
             break
         h = min(h, horizon - t)
+        if system.period is not None:
+            h = min(h, samples * system.period - t)
         if crossing_prev:
             h = min(h, opt.crossing_step)
         try:
@@ -1053,6 +1083,10 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
         t = t + h
         stats["merges"] += sum(max(0, s.n - opt.max_boxes) for s in new_branches.values())
         branches = {k: _merge(s, opt.max_boxes) for k, s in new_branches.items() if s.n}
+        if system.period is not None and t >= samples * system.period - 1e-12 * max(1.0, t):
+            t = samples * system.period
+            branches, samples = eng.sample(branches), samples + 1
+            stats["samples"] += 1
         stats["largest_batch"] = max([stats["largest_batch"]] + [s.n for s in branches.values()])
         if goal_time is None and system.goal_mode is not None and branches and \
                 set(branches) == {system.goal_mode}:

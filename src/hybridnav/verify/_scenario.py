@@ -3,9 +3,10 @@
 Every robot is analysed through its controller's definition (the one the simulator runs,
 :func:`~hybridnav.verify._automaton.definition_system`) on its robot model. Supported: the
 controller types of :data:`SUPPORTED` on the ``unicycle`` and ``diffdrive`` models, with the
-continuous closed loop (no ``controller.period``), the saturations ``v_max``, ``omega_max`` and the
-wheel-speed limit, and the range ring of ``gtg_ao_fw`` (noise-free: its readings enclosed as
-functions of the pose, :mod:`hybridnav.verify._ranges`); rate limits, other perception than the
+continuous closed loop or a sampled controller (``controller.period``: the command held between
+samples), the saturations ``v_max``, ``omega_max``, the wheel-speed limit and the rate limits
+``accel_max``, ``alpha_max`` (of the continuous loop), and the range ring of ``gtg_ao_fw`` (noise-free: its readings enclosed as
+functions of the pose, :mod:`hybridnav.verify._ranges`); other perception than the
 time and the ring, and other controller types get ``safe: null`` naming what is missing. Clearance is to the world's true shapes (circles,
 polygons, segments) and the arena walls. Robots are verified one at a time: in a scene with
 several robots the others are not modelled, so ``safe`` is left undecided.
@@ -91,9 +92,11 @@ def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon
         from hybridnav.verify._formation import verify_follower
 
         return verify_follower(scenario, index, world, n_split=n_split, horizon=horizon)
-    if getattr(config, "period", None) is not None:
-        return _unsupported("a sampled controller (controller.period)", horizon)
     group = build_group(robot, config, world, scenario.robot_names)
+    period = None
+    if getattr(config, "period", None) is not None:  # the simulator samples every round(period / dt) steps
+        steps = int(round(config.period / spec.sim.dt))
+        period = steps * float(spec.sim.dt)
     vspec = spec.verify
     half = vspec.initial_box.get(robot.name) if vspec is not None else None
     widths = [half.x, half.y, half.theta] if half is not None else [0.0, 0.0, 0.0]
@@ -108,7 +111,7 @@ def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon
     try:
         loop = definition_system(group.controller.definition, group.controller.params, pose_box.lo, pose_box.hi,
                                  model=robot.model, model_params=group.model.params, hints=_hints(group),
-                                 region=_region(scenario, pose_box), disturbance=bounds,
+                                 region=_region(scenario, pose_box), disturbance=bounds, period=period,
                                  ranges=controller_ranges(group.controller, world))
     except Unsupported as exc:
         return _unsupported(str(exc), horizon)

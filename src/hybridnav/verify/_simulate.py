@@ -109,6 +109,13 @@ def _reset(tr: Transition, z: Sequence[Any], p: Mapping[str, float]) -> np.ndarr
     return np.array([float(np.asarray(c)) for c in tr.reset(tuple(z), p, nxp)])
 
 
+def _sampled(mode: Mode, z: np.ndarray, p: Mapping[str, float]) -> np.ndarray:
+    """The state after a sampling instant in ``mode``."""
+    if mode.sample is None:
+        return z
+    return np.array([float(np.asarray(c)) for c in mode.sample(tuple(z), p, nxp)])
+
+
 def _jumps_now(system: VerifiableSystem, mode: str, z: np.ndarray, p: Mapping[str, float],
                t: float, events: list, limit: int) -> str:
     """Take every jump enabled at this instant (priority order). A margin within ``_EPS`` of 0
@@ -159,7 +166,12 @@ def simulate_hybrid(system: VerifiableSystem, z0: Sequence[float], horizon: floa
     segments: list[_Segment] = []
     mode = _jumps_now(system, system.initial_mode, z, p, 0.0, events, 50)
     t = 0.0
+    period = system.period
+    k_sample = 0
+    if period is not None:
+        z = _sampled(system.mode(mode), z, p)
     while t < horizon and len(events) <= max_jumps:
+        stop = horizon if period is None else min(horizon, (k_sample + 1) * period)
         m = system.mode(mode)
         chart = m.output_field is None and m.chart is not None
         field = m.output_field or m.field
@@ -180,7 +192,7 @@ def simulate_hybrid(system: VerifiableSystem, z0: Sequence[float], horizon: floa
         evs = [make_event(tr) for tr in outgoing]
         # events are located between accepted steps: a step over a whole margin excursion (a
         # straight run past an obstacle, which DOP853 takes in one step) would miss it
-        sol = solve_ivp(rhs, (t, horizon), w0, method="DOP853", rtol=rtol, atol=atol,
+        sol = solve_ivp(rhs, (t, stop), w0, method="DOP853", rtol=rtol, atol=atol,
                         events=evs or None, dense_output=True, max_step=max_step)
         if sol.status < 0:
             break
@@ -194,6 +206,9 @@ def simulate_hybrid(system: VerifiableSystem, z0: Sequence[float], horizon: floa
             events.append((t, mode, tr.target, tr.reason))
             z = _reset(tr, z, p)
             mode = _jumps_now(system, tr.target, z, p, t, events, 50)
+        if period is not None and stop < horizon and t >= stop:  # a sampling instant (after its jumps)
+            k_sample += 1
+            z = _sampled(system.mode(mode), z, p)
     if len(events) > max_jumps:
         raise ZenoError(f"more than {max_jumps} jumps", t=t, mode=mode)
     if not segments or segments[-1].t1 < t:

@@ -12,6 +12,9 @@ Semantics analysed (the continuous closed loop, docs/format.md#conventions):
   margin* becomes positive it jumps (urgent transitions, earlier-listed transitions first when
   several fire together; a transition's ``reset`` maps the state at the jump, the identity
   without one);
+- with a sampling ``period`` (a sampled controller), at every instant ``t = k period`` (``k >=
+  0``), after the jumps of that instant, the state is mapped by the mode's ``sample`` (the held
+  input takes the law's value: a zero-order hold);
 - the effective margin of a transition is ``min(guard, invariant of the target)`` (a mode is
   only entered where its invariant holds); a transition with ``guard=None`` is the *invariant
   exit* of its source, with guard ``-invariant(source)`` (it fires when the invariant fails).
@@ -77,6 +80,9 @@ class Mode:
         Whether the hybrid bounding method may replace the full interval method in this mode
         (worth it for cooperative or triangular fields, such as attraction in offset-point
         coordinates; Müller's bounds grow fast for rotating fields).
+    sample : callable or None
+        ``sample(z, p, xp) -> z'`` (output coordinates): the state after a sampling instant of the
+        system's ``period`` in this mode (``None``: unchanged).
     """
 
     name: str
@@ -86,6 +92,7 @@ class Mode:
     invariant: Margin | None = None
     output_field: Field | None = None
     bounding: bool = True
+    sample: Field | None = None
 
     @property
     def display(self) -> str:
@@ -143,6 +150,8 @@ class VerifiableSystem:
         :func:`~hybridnav.verify.reach` as intervals.
     goal_mode : str or None
         A mode whose entry means the goal is reached (``reaches_goal`` is decided from it).
+    period : float or None
+        Sampling period (s) of the modes' ``sample`` maps, at ``t = 0, period, 2 period, ...``.
     """
 
     state_names: tuple[str, ...]
@@ -151,8 +160,11 @@ class VerifiableSystem:
     initial_mode: str
     parameters: Mapping[str, float] = field(default_factory=dict)
     goal_mode: str | None = None
+    period: float | None = None
 
     def __post_init__(self) -> None:
+        if self.period is not None and not self.period > 0:
+            raise ValueError(f"VerifiableSystem: period must be > 0, got {self.period}")
         names = [m.name for m in self.modes]
         if len(set(names)) != len(names):
             raise ValueError(f"VerifiableSystem: duplicate mode names in {names}")
