@@ -68,12 +68,12 @@ TYPE_SCENES = {
                        "gains": {"K_p": 1.0, "K_i": 0.5, "K_d": 0.0, "K_h": 3.0, "distance": 0.1}}, {},
                       [0.5, 0.0, 0.0]),
     # the move_to_pose scene with a rate limit (the applied speed ramps from rest) and the seed-000 scene
-    # with its controller sampled at 10 Hz (the command held between samples)
+    # with its controller sampled at 50 Hz (the command held between samples)
     "move_to_pose_accel": ({"type": "move_to_pose", "goal": [9.0, 4.0, 0.0], "goal_radius": 0.01, "heading_tol": None,
                             "gains": {"K_rho": 0.5, "K_alpha": 3.0, "K_beta": -1.0}},
                            {"v_max": 1.0, "omega_max": 3.0, "accel_max": 1.0}, [0.0, 0.0, 0.2]),
     "reactive_sampled": ({"type": "reactive_limit_cycle", "goal": [10.0, 0.0], "goal_radius": 0.3, "d_detect": 1.0,
-                          "period": 0.1}, {"v_max": 0.6}, [2.0, 0.0, 0.0],
+                          "period": 0.02}, {"v_max": 0.6}, [2.0, 0.0, 0.0],
                          [{"circle": {"center": [5.0, 0.3], "radius": 0.5}}]),
     # seed 001 (docs/seed000_001.md §1.4 [D] gains), started 1.1 m before the obstacle: the switch into
     # avoidance, the limit cycle and (hard) the return to tracking or (regularized) go-to-goal

@@ -36,10 +36,11 @@ CASES = {
                     "heading_tol": None, "gains": {"K_rho": 1.0, "K_alpha": 4.0, "K_beta": -1.0}},
         limits={"v_max": 1.0, "omega_max": 3.0, "accel_max": 1.0}, start=[0.0, 0.0, 0.2],
         half=(0.02, 0.02, 0.01), horizon=1.5, obstacles=[], bound=(1.0, 3.0), accel=1.0),
-    # the seed-000 scene before the obstacle, sampled at 10 Hz (50 simulator steps per sample)
+    # the seed-000 scene before the obstacle, sampled at 50 Hz (10 simulator steps per sample; at 10 Hz the
+    # sampled attraction loop is unstable: its heading gain ||u|| / l1 ~ 26 rad/s per rad times 0.1 s > 2)
     "reactive_sampled": dict(
         controller={"type": "reactive_limit_cycle", "goal": [10.0, 0.0], "goal_radius": 0.3,
-                    "d_detect": 1.0, "period": 0.1},
+                    "d_detect": 1.0, "period": 0.02},
         limits={"v_max": 0.6}, start=[2.0, 0.0, 0.0], half=(0.02, 0.02, 0.01), horizon=1.0,
         obstacles=[{"circle": {"center": [5.0, 0.3], "radius": 0.5}}], bound=(0.6, 6.0), accel=0.0),
 }
