@@ -477,7 +477,7 @@ class _Loop:
     def command_rate(self, flow: Any, index: int, memory: tuple[float, ...] | None, field_: Any):
         """``dc/dt``, the rate of the law's command ``c = u[index]`` along ``field_`` (output
         coordinates): on intervals its Lie derivative (the first Taylor coefficient of ``c`` along
-        the flow from the box, ``[-inf, inf]`` where it has none); on NumPy a central difference.
+        the flow from the box, ``[-BIG, BIG]`` where it has none); on NumPy a central difference.
         It has no derivatives itself (a margin built on it raises ``NotSmooth`` on Taylor series,
         where the enclosure falls back to the natural form)."""
 
@@ -494,7 +494,9 @@ class _Loop:
             N = max([int(np.size(c.lo)) for c in comps] + [1])
             lo = np.stack([np.broadcast_to(c.lo, (N,)) for c in comps], axis=1).astype(float)
             hi = np.stack([np.broadcast_to(c.hi, (N,)) for c in comps], axis=1).astype(float)
-            unknown = IVal.raw(np.full(N, -np.inf), np.full(N, np.inf))
+            # unknown: +-BIG, finite (an infinite end makes the engine read the whole margin as unknown,
+            # where min(other parts, rate part) still has the other parts' upper bound)
+            unknown = IVal.raw(np.full(N, -_BIG), np.full(N, _BIG))
             try:
                 c_lo, c_hi = ode_taylor(lambda z: field_(z, p, ixp), lo, hi, 1, duals=False)
                 jets = tuple(Jet(c_lo[:, :, k, :], c_hi[:, :, k, :]) for k in range(lo.shape[1]))
@@ -505,7 +507,7 @@ class _Loop:
                 return IVal.raw(np.zeros(N), np.zeros(N))
             r_lo, r_hi = out.lo[1, :, 0], out.hi[1, :, 0]
             bad = ~(np.isfinite(r_lo) & np.isfinite(r_hi))
-            return IVal.raw(np.where(bad, -np.inf, r_lo), np.where(bad, np.inf, r_hi))
+            return IVal.raw(np.where(bad, -_BIG, np.maximum(r_lo, -_BIG)), np.where(bad, _BIG, np.minimum(r_hi, _BIG)))
 
         return rate
 
