@@ -426,19 +426,21 @@ class _Loop:
         return rhs
 
     def saturation_margin(self, flow: Any, name: str, sign: Any, memory: tuple[float, ...] | None,
-                          field_: Any = None):
+                          field_: Any = None, chart: ChartHint | None = None):
         """Invariant of one piece. Saturation: ``|u| <= u_max`` (free), ``u >= u_max`` (``+``),
         ``u <= -u_max`` (``-``), ``u`` the commanded input. Rate limit ``a`` on an input with
         command ``c``, applied-input component ``u`` and cap ``u_max``: ``track`` ``|dc/dt| <= a``
         (along the location's flow ``field_``) and ``|c| <= u_max``; ``up`` ``c >= u``, ``u <=
         u_max``; ``down`` ``c <= u``, ``u >= -u_max``; ``held+`` ``c >= u_max``; ``held-`` ``c <=
-        -u_max``."""
+        -u_max``. On intervals the command is read in the location's ``chart`` where it has one
+        with a ``command`` (its angles on the branch near the heading, where the definition's
+        ``atan2`` of a box across its cut spans every angle)."""
         if name in RATES:
-            return self._rate_margin(flow, name, sign, memory, field_)
+            return self._rate_margin(flow, name, sign, memory, field_, chart)
         index = 0 if name == "v_max" else 1
 
         def margin(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
-            u = self.command(flow, w, memory, p, xp)[index]
+            u = self.piece_command(flow, w, memory, p, xp, chart)[index]
             limit = getattr(self.parameters.robot(p), name)
             if sign == 0:
                 return _namespace(xp).minimum(limit - u, limit + u)
@@ -446,13 +448,22 @@ class _Loop:
 
         return margin
 
-    def _rate_margin(self, flow: Any, name: str, piece: str, memory: tuple[float, ...] | None, field_: Any):
+    def piece_command(self, flow: Any, w: Comps, memory: tuple[float, ...] | None, p: Mapping[str, Any], xp: Any,
+                      chart: ChartHint | None) -> Comps:
+        """The law's command for a piece's margin: in the chart's form on intervals (see
+        :meth:`saturation_margin`), else the definition's."""
+        if chart is None or chart.command is None or xp is not ixp:
+            return self.command(flow, w, memory, p, xp)
+        return tuple(chart.command(tuple(chart.chart.to_chart(tuple(w), p, xp)), p, xp))
+
+    def _rate_margin(self, flow: Any, name: str, piece: str, memory: tuple[float, ...] | None, field_: Any,
+                     chart: ChartHint | None):
         index, cap = RATES[name]
         rate = self.command_rate(flow, index, memory, field_) if piece == "track" else None
 
         def margin(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
             ns = _namespace(xp)
-            c = self.command(flow, w, memory, p, xp)[index]
+            c = self.piece_command(flow, w, memory, p, xp, chart)[index]
             robot = self.parameters.robot(p)
             u_max = getattr(robot, cap)
             if piece in _HELD:
@@ -944,6 +955,10 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             checked[tr.reason, memory] = fn
         return checked[tr.reason, memory]
 
+    def chart_of(mode: str, memory: tuple[float, ...] | None) -> ChartHint | None:
+        known = memory if memory is not None else (layout.default_memory if len(memories) == 1 else None)
+        return hints.chart(mode, known) if mode_def(mode).flow is not None else None
+
     modes: list[Mode] = []
     transitions: list[Transition] = []
     exit_reasons = dict(hints.exits)
@@ -959,10 +974,10 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             continue
         for sat in variants(mode):
             output_field = loop.field(md.flow, sat, memory)
-            parts = exit_parts + [loop.saturation_margin(md.flow, n, s, memory, output_field) for n, s in sat]
+            chart_hint = chart_of(mode, memory)
+            parts = exit_parts + [loop.saturation_margin(md.flow, n, s, memory, output_field, chart_hint)
+                                  for n, s in sat]
             invariant = _and_margins(parts) if parts else None
-            known = memory if memory is not None else (layout.default_memory if len(memories) == 1 else None)
-            chart_hint = hints.chart(mode, known) if md.flow is not None else None
             if chart_hint is not None and chart_hint.command is None and (any(s for _, s in sat) or disturbed):
                 chart_hint = None  # its field is the unsaturated, undisturbed flow's
             lowered = hints.flow_namespace.get(mode)
@@ -1003,7 +1018,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                                                       reset=reset))
             source_field = loop.field(md.flow, sat, memory)
             for k, (limit, sign) in enumerate(sat):
-                leave = _negated(loop.saturation_margin(md.flow, limit, sign, memory, source_field))
+                leave = _negated(loop.saturation_margin(md.flow, limit, sign, memory, source_field,
+                                                        chart_of(mode, memory)))
                 if limit in RATES:  # a rate piece ends (leaving tracking: the component takes the command)
                     for piece in _RATE_MOVES[sign]:
                         if piece not in rate_pieces(limit):
