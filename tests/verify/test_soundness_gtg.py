@@ -30,26 +30,35 @@ START = np.array([0.0, 0.0, 0.0])
 SPEED, TURN = 0.1, 20.0
 
 
-def _scene(horizon: float, half: tuple[float, float, float]) -> object:
+#: the pose of the simulated run at 1.7 s, 0.25 s before it switches into the blended mode
+NEAR_BLOCK = np.array([0.1256, 0.1062, 0.7963])
+
+
+def _scene(horizon: float, half: tuple[float, float, float], start: np.ndarray = START) -> object:
     data = load_scenario(scenario_path("002-navigation")).spec.model_dump(mode="python")
     name = data["robots"][0]["name"]
+    data["robots"][0]["start"] = [float(v) for v in start]
     data["sim"].update({"dt": DT, "duration": horizon, "stop": "duration", "integrator": "rk4"})
     data["verify"] = {"horizon": horizon, "initial_box": {name: dict(zip(("x", "y", "theta"), half))}}
     return scenario_from_dict(data)
 
 
-def _starts(half: np.ndarray, random: int) -> np.ndarray:
+def _starts(start: np.ndarray, half: np.ndarray, random: int) -> np.ndarray:
     corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
     rng = np.random.default_rng(3)
-    return np.concatenate([START[None], START + corners * half, START + rng.uniform(-1, 1, (random, 3)) * half])
+    return np.concatenate([start[None], start + corners * half, start + rng.uniform(-1, 1, (random, 3)) * half])
 
 
-def check(horizon: float, half: tuple[float, float, float], random: int) -> None:
-    scenario = _scene(horizon, half)
+def check(horizon: float, half: tuple[float, float, float], random: int, start: np.ndarray = START,
+          modes: tuple[str, ...] = ()) -> object:
+    """Verify the scene from the box and check the simulator against the envelope; returns the
+    verdict."""
+    scenario = _scene(horizon, half, start)
     verdict = next(iter(verify_scenario(scenario, n_split=1).values()))
     env = verdict.envelope
     assert env is not None and env.n_steps > 0, verdict.reason
-    starts = _starts(np.asarray(half), random)
+    assert set(modes) <= set(verdict.modes_visited), (verdict.modes_visited, verdict.reason)
+    starts = _starts(start, np.asarray(half), random)
     trace = hybridnav.simulate(scenario, runs=starts.shape[0], initial_poses=starts[:, None, :])
     tol = np.array([2 * DT * SPEED, 2 * DT * SPEED, 2 * DT * TURN]) + 1e-9
     step, pose, lo, hi = step_boxes(trace, env, tol)  # pose (runs, S, 3)
@@ -68,6 +77,7 @@ def check(horizon: float, half: tuple[float, float, float], random: int) -> None
     if verdict.safe is True:
         clearance, _ = world.disc_clearance(pose[..., :2].reshape(-1, 2), 0.0565)
         assert np.min(clearance) >= verdict.min_clearance_lower_bound - 1e-9
+    return verdict
 
 
 def test_go_to_goal_envelope_and_readings_contain_the_simulator():
@@ -77,3 +87,14 @@ def test_go_to_goal_envelope_and_readings_contain_the_simulator():
 @pytest.mark.slow
 def test_through_the_blended_switch_the_envelope_contains_the_simulator():
     check(2.5, (0.01, 0.01, 0.01), random=60)
+
+
+def test_blended_first_order_envelope_contains_the_simulator():
+    """Into the blended mode (its flow reads the ring through min/max and switching readings:
+    first-order steps) from near the block."""
+    check(0.6, (0.002, 0.002, 0.002), random=4, start=NEAR_BLOCK, modes=("go_to_goal", "blended"))
+
+
+@pytest.mark.slow
+def test_blended_and_follow_wall_envelope_contains_the_simulator():
+    check(2.0, (0.005, 0.005, 0.005), random=60, start=NEAR_BLOCK, modes=("go_to_goal", "blended"))

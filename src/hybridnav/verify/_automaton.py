@@ -139,6 +139,10 @@ class Hints:
         ``reason`` written in a form that intervals enclose better (an angle on the branch that
         avoids atan2's cut), used on intervals in place of the definition's; checked equal to it
         at sampled states when the system is built.
+    first_order : frozenset of str
+        Mode names whose flow may have no Taylor series on a set (the readings' ``min``, a
+        selection that may jump): their locations take first-order steps there
+        (:attr:`~hybridnav.verify._system.Mode.first_order`) and no bounding pairs.
     """
 
     chart: Callable[[str, tuple[float, ...] | None], ChartHint | None] = lambda mode, memory: None
@@ -149,6 +153,7 @@ class Hints:
     memories: Sequence[tuple[float, ...]] | None = None
     bounds: Mapping[str, Callable[[float, float], tuple[float, float]]] = field(default_factory=dict)
     margins: Mapping[str, Callable[[tuple[float, ...] | None], Any]] = field(default_factory=dict)
+    first_order: frozenset[str] = frozenset()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -784,20 +789,22 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             if chart_hint is not None and chart_hint.command is None and (any(s for _, s in sat) or disturbed):
                 chart_hint = None  # its field is the unsaturated, undisturbed flow's
             lowered = hints.flow_namespace.get(mode)
+            steps = dict(first_order=True, bounding=False) if mode in hints.first_order else {}
             if lowered is not None and chart_hint is None:
                 field_in = loop.field(md.flow, sat, memory, lowered)
                 _check_namespace(field_in, output_field, layout.n, parameters.nominal, region, mode)
                 modes.append(Mode(name_of(mode, memory, sat), field_in, label=mode, invariant=invariant,
-                                  output_field=output_field))
+                                  output_field=output_field, **steps))
             elif chart_hint is not None:
                 chart_field = chart_hint.field if chart_hint.command is None else loop.chart_field(chart_hint, sat)
                 _check_chart(chart_hint.chart, chart_field, output_field, parameters.nominal, region,
                              name_of(mode, memory, sat), layout.n)
                 modes.append(Mode(name_of(mode, memory, sat), chart_field, label=mode,
                                   chart=chart_hint.chart, invariant=invariant, output_field=output_field,
-                                  bounding=chart_hint.bounding))
+                                  **(steps or dict(bounding=chart_hint.bounding))))
             else:
-                modes.append(Mode(name_of(mode, memory, sat), output_field, label=mode, invariant=invariant))
+                modes.append(Mode(name_of(mode, memory, sat), output_field, label=mode, invariant=invariant,
+                                  **steps))
     for mode, memory in seen:
         md = mode_def(mode)
         for sat in variants(mode):

@@ -56,7 +56,8 @@ class _SpeedBelowCap:
 
 def gtg_hints() -> Any:
     """The :class:`~hybridnav.verify._automaton.Hints` of ``gtg_ao_fw``."""
-    from hybridnav.controllers.egerstedt import GO_TO_GOAL
+    from hybridnav.controllers.egerstedt import AVOID_OBSTACLE, BLENDED, FOLLOW_WALL_CCW, FOLLOW_WALL_CW, GO_TO_GOAL
     from hybridnav.verify._automaton import Hints
 
-    return Hints(flow_namespace={GO_TO_GOAL: _SpeedBelowCap()})
+    return Hints(flow_namespace={GO_TO_GOAL: _SpeedBelowCap()},
+                 first_order=frozenset({BLENDED, AVOID_OBSTACLE, FOLLOW_WALL_CW, FOLLOW_WALL_CCW}))

@@ -28,10 +28,10 @@ import ival
 import numpy as np
 
 from hybridnav.verify import _kernels as kern
-from hybridnav.verify._interval import IVal, iadd, imul, isub, kernels_enabled, sum_axis
-from hybridnav.verify._jet import ode_taylor
+from hybridnav.verify._interval import IVal, NotSmooth, iadd, imul, isub, kernels_enabled, sum_axis
+from hybridnav.verify._jet import Jet, clarke_jacobians, ode_taylor
 
-__all__ = ["LohnerSet", "StepOutcome", "apriori_enclosure", "direct_step", "lohner_step"]
+__all__ = ["LohnerSet", "StepOutcome", "apriori_enclosure", "clarke_step", "direct_step", "lohner_step"]
 
 IntervalRhs = Callable[[Sequence[IVal]], Sequence[Any]]
 JetRhs = Callable[[Sequence[Any]], Sequence[Any]]
@@ -334,3 +334,104 @@ def _lohner_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: fl
     ok = ok & finite
     return StepOutcome(LohnerSet(c_new, Q, r_new[0], r_new[1]), b_lo, b_hi, end_lo, end_hi,
                        rem_w, ok)
+
+
+def _jacobian(rhs: JetRhs, lo: np.ndarray, hi: np.ndarray) -> Pair:
+    """Interval Jacobian ``df/dz`` (N, d, d) of the field over boxes (N, d), the Clarke hull at
+    the kinks of ``abs``/``min``/``max``; rows are NaN where it does not exist (the field may
+    jump on the box: an undecided selection, a reading switching)."""
+    N, d = lo.shape
+    J_lo = np.zeros((N, d, d))
+    J_hi = np.zeros((N, d, d))
+    try:
+        with clarke_jacobians():
+            out = rhs(Jet.variables(lo, hi, duals=True))
+    except NotSmooth:
+        return np.full((N, d, d), np.nan), np.full((N, d, d), np.nan)
+    for i, fi in enumerate(out):
+        if isinstance(fi, Jet):
+            J_lo[:, i, :] = fi.lo[0, :, 1:]
+            J_hi[:, i, :] = fi.hi[0, :, 1:]
+    return J_lo, J_hi
+
+
+def clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float) -> StepOutcome:
+    """One validated step of first order, for fields without a Taylor series on the sets.
+
+    With ``B`` the a-priori enclosure of the set and ``B_c`` that of its centre ``c``: the
+    centre's solution is in ``v = c + h f(B_c)``; the difference ``delta`` of any solution from
+    it obeys ``delta' in [J] delta`` with ``[J]`` the Jacobian over the hull of ``B`` and ``B_c`` (the Clarke hull at
+    kinks; Lebourg's mean-value theorem), so ``delta(h) in (I + h [J]) delta(0) + (h^2 / 2) [J]
+    [J] (B - B_c)``: Lohner's form with ``S = I + h [J]``, re-orthogonalised as in
+    :func:`lohner_step`. The local error is ``O(h^2)`` (first order), and a contracting flow
+    keeps contracting the set. Where the Jacobian does not exist on ``B`` (the field may jump)
+    the step is the differential inclusion's, ``[z] + h f(B)``, a box.
+
+    Parameters
+    ----------
+    rhs_interval, rhs_jet : callable
+        The field on interval components and on Jets (one callable serves both).
+    s : LohnerSet
+        Sets at ``t``.
+    h : float
+
+    Returns
+    -------
+    StepOutcome
+        ``remainder_width`` is the width of the centre's enclosure and of the second-order term.
+    """
+    with np.errstate(invalid="ignore", over="ignore"):
+        return _clarke_step(rhs_interval, rhs_jet, s, h)
+
+
+def _clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float) -> StepOutcome:
+    N, d = s.center.shape
+    x_lo, x_hi = s.box()
+    b_lo, b_hi, ok = apriori_enclosure(rhs_interval, x_lo, x_hi, h)
+    bc_lo, bc_hi, ok_c = apriori_enclosure(rhs_interval, s.center, s.center, h)
+    ok &= ok_c
+    hh = (np.full(1, h), np.full(1, h))
+    # the centre's solution at t + h
+    v_lo, v_hi = iadd((s.center, s.center), imul(hh, _eval_interval(rhs_interval, bc_lo, bc_hi)))
+    v_lo, v_hi = np.maximum(v_lo, bc_lo), np.minimum(v_hi, bc_hi)
+    J = _jacobian(rhs_jet, np.minimum(b_lo, bc_lo), np.maximum(b_hi, bc_hi))  # both solutions stay in there
+    smooth = np.all(np.isfinite(J[0]) & np.isfinite(J[1]), axis=(1, 2))
+    J = (np.where(smooth[:, None, None], J[0], 0.0), np.where(smooth[:, None, None], J[1], 0.0))
+    eye = np.broadcast_to(np.eye(d), (N, d, d))
+    S = iadd((eye, eye), imul(hh, J))
+    # second-order term (h^2 / 2) [J] [J] (B - B_c)
+    D = isub((b_lo, b_hi), (bc_lo, bc_hi))
+    half_h2 = imul(imul(hh, hh), (np.full(1, 0.5), np.full(1, 0.5)))
+    E = imul(half_h2, matvec(J, matvec(J, D)))
+    v_lo, v_hi = iadd((v_lo, v_hi), E)
+    SA = matmat(S, (s.A, s.A))
+    M = IVal.raw(*SA).mid
+    extent = np.linalg.norm(M, axis=1) * np.maximum(np.abs(s.r_lo), np.abs(s.r_hi))
+    perm = np.argsort(-extent, axis=1, kind="stable")
+    Mp = np.take_along_axis(M, perm[:, None, :], axis=2)
+    Q, R = np.linalg.qr(Mp)
+    Q = Q * np.where(np.diagonal(R, axis1=1, axis2=2) < 0, -1.0, 1.0)[:, None, :]
+    Qinv = _inverse_enclosure(Q)
+    c_new = IVal.raw(v_lo, v_hi).mid
+    dv = isub((v_lo, v_hi), (c_new, c_new))
+    r_new = iadd(matvec(matmat(Qinv, SA), (s.r_lo, s.r_hi)), matvec(Qinv, dv))
+    e1 = iadd((v_lo, v_hi), matvec(SA, (s.r_lo, s.r_hi)))
+    e2 = affine_image(c_new, Q, r_new[0], r_new[1])
+    end_lo = np.maximum(np.maximum(e1[0], e2[0]), b_lo)
+    end_hi = np.minimum(np.minimum(e1[1], e2[1]), b_hi)
+    # where the field may jump: the differential inclusion's box [z] + h f(B)
+    jump = ~smooth
+    new = LohnerSet(c_new, Q, r_new[0], r_new[1])
+    if jump.any():
+        f_lo, f_hi = _eval_interval(rhs_interval, b_lo[jump], b_hi[jump])
+        i_lo, i_hi = iadd((x_lo[jump], x_hi[jump]), imul(hh, (f_lo, f_hi)))
+        end_lo[jump] = np.maximum(i_lo, b_lo[jump])
+        end_hi[jump] = np.minimum(i_hi, b_hi[jump])
+        boxed = LohnerSet.from_box(end_lo[jump], end_hi[jump])
+        new.center[jump], new.A[jump] = boxed.center, boxed.A
+        new.r_lo[jump], new.r_hi[jump] = boxed.r_lo, boxed.r_hi
+    finite = np.all(np.isfinite(end_lo) & np.isfinite(end_hi) & np.isfinite(new.r_lo) & np.isfinite(new.r_hi),
+                    axis=1) & np.all(end_lo <= end_hi, axis=1)
+    ok = ok & finite
+    rem_w = (v_hi - v_lo) + (E[1] - E[0])
+    return StepOutcome(new, b_lo, b_hi, end_lo, end_hi, rem_w, ok)

@@ -16,13 +16,17 @@ simulation (see :func:`ode_taylor`). Functions that are not smooth on the curren
 (``abs``/``min``/``max`` at a kink, ``wrap_angle`` or ``atan2`` across the branch cut) raise
 :class:`~hybridnav.verify._interval.NotSmooth` when asked for derivatives; at order 1 without
 dual parts (a Lie derivative) ``abs``/``min``/``max`` return the Clarke hull of the one-sided
-derivatives instead, which bounds the Dini derivatives.
+derivatives instead, which bounds the Dini derivatives; inside :func:`clarke_jacobians` so do
+order-0 Jets with dual parts (a Jacobian over a box: the hull of both sides' gradients holds
+Clarke's generalized Jacobian, for which Lebourg's mean-value theorem holds).
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import ival
@@ -43,7 +47,23 @@ from hybridnav.verify._interval import (
     sum_axis,
 )
 
-__all__ = ["Jet", "ode_taylor"]
+__all__ = ["Jet", "clarke_jacobians", "ode_taylor"]
+
+_CLARKE = contextvars.ContextVar("clarke_jacobians", default=False)
+
+
+@contextlib.contextmanager
+def clarke_jacobians() -> Iterator[None]:
+    """Within this context ``abs``/``minimum``/``maximum`` of order-0 Jets with dual parts at a
+    kink give the interval hull of both sides' gradients (which holds the Clarke generalized
+    Jacobian of the composed function, by Clarke's chain rule) instead of raising ``NotSmooth``:
+    for Jacobians of a Lipschitz field over a box, bounding differences by Lebourg's mean-value
+    theorem ``f(y) - f(x) in co df([x, y]) (y - x)``."""
+    token = _CLARKE.set(True)
+    try:
+        yield
+    finally:
+        _CLARKE.reset(token)
 
 Pair = tuple[np.ndarray, np.ndarray]
 
@@ -554,7 +574,8 @@ class Jet:
               pick_other: np.ndarray, value: Pair) -> Jet:
         """Shared by abs/minimum/maximum: select per batch entry, Clarke hull where ambiguous."""
         amb = ~(pick_self | pick_other)
-        if np.any(amb) and (self.order > 1 or self.ndual > 0):
+        clarke_duals = self.order == 0 and _CLARKE.get()
+        if np.any(amb) and (self.order > 1 or (self.ndual > 0 and not clarke_duals)):
             raise NotSmooth("abs/minimum/maximum: derivatives at a kink")
         sel = pick_self[None, :, None]
         lo = np.where(sel, self.lo, other_lo)
@@ -563,6 +584,12 @@ class Jet:
             a = amb[None, :, None]
             lo[1:] = np.where(a, np.minimum(self.lo[1:], other_lo[1:]), lo[1:])
             hi[1:] = np.where(a, np.maximum(self.hi[1:], other_hi[1:]), hi[1:])
+        if np.any(amb) and clarke_duals and lo.shape[2] > 1:
+            a = amb[:, None]
+            s_lo, s_hi, o_lo, o_hi = (np.broadcast_to(v, lo.shape)[0, :, 1:]
+                                      for v in (self.lo, self.hi, other_lo, other_hi))
+            lo[0, :, 1:] = np.where(a, np.minimum(s_lo, o_lo), lo[0, :, 1:])
+            hi[0, :, 1:] = np.where(a, np.maximum(s_hi, o_hi), hi[0, :, 1:])
         lo[0, :, 0] = np.where(amb, value[0], lo[0, :, 0])
         hi[0, :, 0] = np.where(amb, value[1], hi[0, :, 0])
         return Jet(lo, hi)

@@ -34,7 +34,9 @@ import numpy as np
 from hybridnav.verify._bounding import bounding_rhs, face_boxes, face_signs
 from hybridnav.verify._integrate import (
     LohnerSet,
+    StepOutcome,
     apriori_enclosure,
+    clarke_step,
     direct_step,
     lohner_step,
 )
@@ -424,6 +426,7 @@ class _Advance:
     n_bounding: int
     n_mode0: int
     n_redo: int
+    n_first_order: int
     record: StepRecord | None
 
 
@@ -469,6 +472,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
     new_lohner = LohnerSet(sets.lohner.center.copy(), sets.lohner.A.copy(), sets.lohner.r_lo.copy(),
                            sets.lohner.r_hi.copy())
     rem = 0.0
+    n_first_order = 0
     mode0 = ~bounding
     redo = np.zeros(N, bool)
     used_b = np.zeros(N, bool)
@@ -524,7 +528,9 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
         try:
             out = lohner_step(model.rhs, model.rhs, start, h, K)
         except NotSmooth as exc:
-            raise _Failure(str(exc)) from exc
+            if not model.mode.first_order:
+                raise _Failure(str(exc)) from exc
+            out, n_first_order = _first_order_where_needed(model, start, h, K)
         if not out.ok.all():
             raise _Failure("a-priori enclosure not found")
         enc_lo[z_idx], enc_hi[z_idx] = out.enclosure_lo, out.enclosure_hi
@@ -539,7 +545,8 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
             fresh_box = LohnerSet.from_box(end_lo[to_box], end_hi[to_box])
             new_lohner.center[to_box], new_lohner.A[to_box] = fresh_box.center, fresh_box.A
             new_lohner.r_lo[to_box], new_lohner.r_hi[to_box] = fresh_box.r_lo, fresh_box.r_hi
-        rem = max(rem, float(np.max(out.remainder_width)))
+        if not n_first_order:  # (a first-order step's error is O(h^2): its step is the crossing step)
+            rem = max(rem, float(np.max(out.remainder_width)))
     # sigma for the next step: signs on the faces of the next box (re-checked after that step)
     nb = np.zeros(N, bool)
     ntl = take_lower.copy()
@@ -560,7 +567,25 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
     if opt.record:
         record = StepRecord(t, t + h, model.mode.name, used_b.copy(), lower_faces, upper_faces, face_box)
     return _Advance(_Sets(new_lohner, nb, ntl, np.zeros(N, bool)), enc_lo, enc_hi, end_lo, end_hi,
-                    rem, int(used_b.sum()), int(mode0.sum()), int(redo.sum()), record)
+                    rem, int(used_b.sum()), int(mode0.sum()), int(redo.sum()), n_first_order, record)
+
+
+def _first_order_where_needed(model: _Model, start: LohnerSet, h: float, K: int) -> tuple[StepOutcome, int]:
+    """The Taylor step for the sets that have a series, :func:`clarke_step` for the others
+    (found by halving the batch); returns the outcome and how many sets stepped first-order."""
+    try:
+        return lohner_step(model.rhs, model.rhs, start, h, K), 0
+    except NotSmooth:
+        if start.n == 1:
+            return clarke_step(model.rhs, model.rhs, start, h), 1
+    half = start.n // 2
+    a, na = _first_order_where_needed(model, start.take(np.arange(half)), h, K)
+    b, nb = _first_order_where_needed(model, start.take(np.arange(half, start.n)), h, K)
+    parts = (a, b)
+    return StepOutcome(LohnerSet.concat([o.new for o in parts]),
+                       *(np.concatenate([getattr(o, f) for o in parts])
+                         for f in ("enclosure_lo", "enclosure_hi", "end_lo", "end_hi", "remainder_width", "ok"))), \
+        na + nb
 
 
 # ----------------------------------------------------------------------------------------------
@@ -956,7 +981,7 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     n, d = system.n, eng.d
     wall = time.perf_counter()
     stats: dict[str, Any] = {"steps": 0, "bounding_set_steps": 0, "mode0_set_steps": 0,
-                             "redone_set_steps": 0, "crossings": 0, "rejected_steps": 0,
+                             "redone_set_steps": 0, "first_order_set_steps": 0, "crossings": 0, "rejected_steps": 0,
                              "bisections": 0, "merges": 0, "merged_chains": 0, "largest_batch": 0}
     counts = split_counts(max(1, n_split), box.hi - box.lo)
     lo0, hi0 = box.split(counts)
@@ -1057,7 +1082,7 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
         if goal_time is None and system.goal_mode is not None and branches and \
                 set(branches) == {system.goal_mode}:
             goal_time = t
-        crossing_prev = crossing
+        crossing_prev = crossing or counts["first_order_set_steps"] > 0
         # step-size control from the remainder width
         if rem > 0:
             grow = (0.9 * opt.tol * h / rem) ** (1.0 / max(1, opt.order - 1))
@@ -1119,7 +1144,7 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
     new_branches: dict[str, _Sets] = {}
     rem = 0.0
     records: list[StepRecord] = []
-    counts = {"bounding_set_steps": 0, "mode0_set_steps": 0, "redone_set_steps": 0}
+    counts = {"bounding_set_steps": 0, "mode0_set_steps": 0, "redone_set_steps": 0, "first_order_set_steps": 0}
     for k, adv in advances.items():
         model = eng.models[k]
         o = _convert(model.to_output, adv.enc_lo, adv.enc_hi)
@@ -1136,6 +1161,7 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         counts["bounding_set_steps"] += adv.n_bounding
         counts["mode0_set_steps"] += adv.n_mode0
         counts["redone_set_steps"] += adv.n_redo
+        counts["first_order_set_steps"] += adv.n_first_order
         if adv.record is not None:
             records.append(adv.record)
     enc_boxes.extend(shown)

@@ -77,6 +77,10 @@ class Mode:
         Whether the hybrid bounding method may replace the full interval method in this mode
         (worth it for cooperative or triangular fields, such as attraction in offset-point
         coordinates; Müller's bounds grow fast for rotating fields).
+    first_order : bool
+        Where the field has no Taylor series on a set (a kink of ``min``/``max``/``abs`` or a
+        selection that may jump inside it), the set takes a first-order step
+        (:func:`~hybridnav.verify._integrate.clarke_step`) instead of the step failing.
     """
 
     name: str
@@ -86,6 +90,7 @@ class Mode:
     invariant: Margin | None = None
     output_field: Field | None = None
     bounding: bool = True
+    first_order: bool = False
 
     @property
     def display(self) -> str:
