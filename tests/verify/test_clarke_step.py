@@ -54,8 +54,8 @@ def test_a_kink_inside_the_set_is_stepped_over_and_the_set_keeps_contracting():
 
 def test_a_jump_inside_the_set_is_enclosed_by_the_differential_inclusion():
     """``x' = -sign(x)`` (sliding at 0) from a box across 0: the boxes hold every solution
-    ``sign(x0) max(|x0| - t, 0)``; while a box straddles the jump it widens by ``h |f|`` per step on
-    both sides (the inclusion ``x' in [-1, 1]``)."""
+    ``sign(x0) max(|x0| - t, 0)``, and the ends the field pushes inwards do not move outwards
+    while the box straddles the jump (the inclusion ``x' in [-1, 1]`` end by end)."""
     def field(z, p, xp):
         return (xp.where(z[0] > 0.0, -1.0, 1.0) + 0.0 * z[0], 0.5 + 0.0 * z[1])
 
@@ -66,4 +66,4 @@ def test_a_jump_inside_the_set_is_enclosed_by_the_differential_inclusion():
         t = env.t0[k]
         assert env.lo[k, 0] <= -max(0.05 - t, 0.0) and env.hi[k, 0] >= max(0.1 - t, 0.0)
         assert env.lo[k, 1] <= 0.5 * t <= env.hi[k, 1]
-    assert env.end_hi[-1, 0] - env.end_lo[-1, 0] <= 0.15 + 2 * 0.3
+    assert env.end_hi[-1, 0] - env.end_lo[-1, 0] <= 0.15 + 1e-9

@@ -355,6 +355,36 @@ def _jacobian(rhs: JetRhs, lo: np.ndarray, hi: np.ndarray) -> Pair:
     return J_lo, J_hi
 
 
+def _inclusion_step(rhs: IntervalRhs, x_lo: np.ndarray, x_hi: np.ndarray, b_lo: np.ndarray, b_hi: np.ndarray,
+                    h: float) -> Pair:
+    """The box at ``t + h`` of the differential inclusion ``z' in f(B)`` from boxes ``[x]`` (N, d)
+    with a-priori enclosures ``B``, end by end: the lower end ``x_i`` moves by ``h m``, ``m`` the
+    least ``f_i`` over ``B`` where that is positive, else the least ``f_i`` over the part of ``B``
+    below ``x_i`` (a solution below the moving end has ``z_i' >= m`` there), capped at 0; the
+    upper end likewise. Across a jump of the field this keeps an end that the field pushes inwards
+    from moving outwards."""
+    N, d = x_lo.shape
+    f_lo, f_hi = _eval_interval(rhs, b_lo, b_hi)
+    # the slabs of B beyond each end: (2, d, N, d) boxes
+    s_lo = np.broadcast_to(b_lo, (2, d, N, d)).copy()
+    s_hi = np.broadcast_to(b_hi, (2, d, N, d)).copy()
+    for i in range(d):
+        s_hi[0, i, :, i] = x_lo[:, i]
+        s_lo[1, i, :, i] = x_hi[:, i]
+    g_lo, g_hi = _eval_interval(rhs, s_lo.reshape(-1, d), s_hi.reshape(-1, d))
+    g_lo = g_lo.reshape(2, d, N, d)
+    g_hi = g_hi.reshape(2, d, N, d)
+    idx = np.arange(d)
+    below = g_lo[0, idx, :, idx].T  # (N, d): least f_i on the slab below x_i
+    above = g_hi[1, idx, :, idx].T
+    m_lo = np.where(f_lo > 0.0, f_lo, np.minimum(below, 0.0))
+    m_hi = np.where(f_hi < 0.0, f_hi, np.maximum(above, 0.0))
+    hh = (np.full(1, h), np.full(1, h))
+    lo = iadd((x_lo, x_lo), imul(hh, (m_lo, m_lo)))[0]
+    hi = iadd((x_hi, x_hi), imul(hh, (m_hi, m_hi)))[1]
+    return lo, hi
+
+
 def clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float) -> StepOutcome:
     """One validated step of first order, for fields without a Taylor series on the sets.
 
@@ -365,7 +395,8 @@ def clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: flo
     [J] (B - B_c)``: Lohner's form with ``S = I + h [J]``, re-orthogonalised as in
     :func:`lohner_step`. The local error is ``O(h^2)`` (first order), and a contracting flow
     keeps contracting the set. Where the Jacobian does not exist on ``B`` (the field may jump)
-    the step is the differential inclusion's, ``[z] + h f(B)``, a box.
+    the step is the differential inclusion's, ``[z] + h f(B)`` end by end (an end the field
+    pushes inwards on its side of the jump stays), a box.
 
     Parameters
     ----------
@@ -423,8 +454,7 @@ def _clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: fl
     jump = ~smooth
     new = LohnerSet(c_new, Q, r_new[0], r_new[1])
     if jump.any():
-        f_lo, f_hi = _eval_interval(rhs_interval, b_lo[jump], b_hi[jump])
-        i_lo, i_hi = iadd((x_lo[jump], x_hi[jump]), imul(hh, (f_lo, f_hi)))
+        i_lo, i_hi = _inclusion_step(rhs_interval, x_lo[jump], x_hi[jump], b_lo[jump], b_hi[jump], h)
         end_lo[jump] = np.maximum(i_lo, b_lo[jump])
         end_hi[jump] = np.minimum(i_hi, b_hi[jump])
         boxed = LohnerSet.from_box(end_lo[jump], end_hi[jump])
