@@ -385,11 +385,13 @@ def _inclusion_step(rhs: IntervalRhs, x_lo: np.ndarray, x_hi: np.ndarray, b_lo: 
     return lo, hi
 
 
-def clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float) -> StepOutcome:
+def clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float, order: int) -> StepOutcome:
     """One validated step of first order, for fields without a Taylor series on the sets.
 
     With ``B`` the a-priori enclosure of the set and ``B_c`` that of its centre ``c``: the
-    centre's solution is in ``v = c + h f(B_c)``; the difference ``delta`` of any solution from
+    centre's solution is in ``v``, the Taylor step of order ``order`` from the point ``c`` where
+    the field has a series on ``B_c`` (the set's kinks and jumps are often not on the centre's
+    path), ``c + h f(B_c)`` otherwise; the difference ``delta`` of any solution from
     it obeys ``delta' in [J] delta`` with ``[J]`` the Jacobian over the hull of ``B`` and ``B_c`` (the Clarke hull at
     kinks; Lebourg's mean-value theorem), so ``delta(h) in (I + h [J]) delta(0) + (h^2 / 2) [J]
     [J] (B - B_c)``: Lohner's form with ``S = I + h [J]``, re-orthogonalised as in
@@ -405,6 +407,8 @@ def clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: flo
     s : LohnerSet
         Sets at ``t``.
     h : float
+    order : int
+        Taylor order of the centre's step.
 
     Returns
     -------
@@ -412,19 +416,25 @@ def clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: flo
         ``remainder_width`` is the width of the centre's enclosure and of the second-order term.
     """
     with np.errstate(invalid="ignore", over="ignore"):
-        return _clarke_step(rhs_interval, rhs_jet, s, h)
+        return _clarke_step(rhs_interval, rhs_jet, s, h, order)
 
 
-def _clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float) -> StepOutcome:
+def _clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float, order: int) -> StepOutcome:
     N, d = s.center.shape
     x_lo, x_hi = s.box()
     b_lo, b_hi, ok = apriori_enclosure(rhs_interval, x_lo, x_hi, h)
-    bc_lo, bc_hi, ok_c = apriori_enclosure(rhs_interval, s.center, s.center, h)
-    ok &= ok_c
     hh = (np.full(1, h), np.full(1, h))
-    # the centre's solution at t + h
-    v_lo, v_hi = iadd((s.center, s.center), imul(hh, _eval_interval(rhs_interval, bc_lo, bc_hi)))
-    v_lo, v_hi = np.maximum(v_lo, bc_lo), np.minimum(v_hi, bc_hi)
+    # the centre's solution at t + h: a Taylor step from the point where the field has a series
+    # along it, else c + h f(B_c)
+    try:
+        centre = direct_step(rhs_interval, rhs_jet, s.center, s.center, h, order)
+        bc_lo, bc_hi, ok_c = centre.enclosure_lo, centre.enclosure_hi, centre.ok
+        v_lo, v_hi = centre.end_lo, centre.end_hi
+    except NotSmooth:
+        bc_lo, bc_hi, ok_c = apriori_enclosure(rhs_interval, s.center, s.center, h)
+        v_lo, v_hi = iadd((s.center, s.center), imul(hh, _eval_interval(rhs_interval, bc_lo, bc_hi)))
+        v_lo, v_hi = np.maximum(v_lo, bc_lo), np.minimum(v_hi, bc_hi)
+    ok &= ok_c
     J = _jacobian(rhs_jet, np.minimum(b_lo, bc_lo), np.maximum(b_hi, bc_hi))  # both solutions stay in there
     smooth = np.all(np.isfinite(J[0]) & np.isfinite(J[1]), axis=(1, 2))
     J = (np.where(smooth[:, None, None], J[0], 0.0), np.where(smooth[:, None, None], J[1], 0.0))

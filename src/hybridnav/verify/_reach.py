@@ -577,7 +577,7 @@ def _first_order_where_needed(model: _Model, start: LohnerSet, h: float, K: int)
         return lohner_step(model.rhs, model.rhs, start, h, K), 0
     except NotSmooth:
         if start.n == 1:
-            return clarke_step(model.rhs, model.rhs, start, h), 1
+            return clarke_step(model.rhs, model.rhs, start, h, K), 1
     half = start.n // 2
     a, na = _first_order_where_needed(model, start.take(np.arange(half)), h, K)
     b, nb = _first_order_where_needed(model, start.take(np.arange(half, start.n)), h, K)
