@@ -18,7 +18,7 @@ from hybridnav.reproduce._report import PaperResult, Row
 from hybridnav.scenario import load_scenario, scenario_from_dict
 from hybridnav.sim import simulate
 
-__all__ = ["reproduce", "follow_wall_exits", "blend_weights"]
+__all__ = ["reproduce", "follow_wall_exits", "blend_weights", "verification_figure"]
 
 TITLE = "Armah et al. 2014 — Corke controllers, Egerstedt GTG/AO/FW navigation"
 
@@ -237,6 +237,79 @@ def _navigation(out_dir: Path) -> tuple[list[Path], list[Row], list[str]]:
     return figures, rows, notes
 
 
+#: the verified box of the reachability figure: half-widths (m, m, rad) around 002-navigation's
+#: start, and the horizon (s)
+VERIFY_BOX = (0.002, 0.002, 0.002)
+VERIFY_HORIZON = 2.5
+
+
+def verification_figure(out_dir: Path) -> tuple[list[Path], list[Row]]:
+    """Reachability of the navigation scene: the enclosure of every trajectory from a small box
+    around 002-navigation's start (:func:`hybridnav.verify.verify_scenario`) as boxes in the
+    plane, with simulated paths from the box's corners, centre and random points; rows: the
+    verdict, how far the enclosure reaches, and the simulated poses outside it (a pose counts as
+    outside when it leaves the enclosure step of its time by more than ``2 dt`` times the speed
+    ``v0`` in position and a turn rate of 20 rad/s in heading, the simulator's switching delay).
+    """
+    import time
+
+    from matplotlib.patches import Rectangle
+
+    from hybridnav.verify import verify_scenario
+    from hybridnav.viz import draw_world, require_matplotlib, save_figure
+
+    data = load_scenario(scenario_path("002-navigation")).spec.model_dump(mode="python")
+    robot = data["robots"][0]
+    data["verify"] = {"horizon": VERIFY_HORIZON,
+                      "initial_box": {robot["name"]: dict(zip(("x", "y", "theta"), VERIFY_BOX))}}
+    data["sim"].update({"duration": VERIFY_HORIZON, "stop": "duration"})
+    scenario = scenario_from_dict(data)
+    start = time.process_time()
+    verdict = verify_scenario(scenario, n_split=1)[robot["name"]]
+    seconds = time.process_time() - start
+    env = verdict.envelope
+    rng = np.random.default_rng(0)
+    unit = np.vstack([np.array(np.meshgrid(*[[-1, 0, 1]] * 3)).reshape(3, -1).T, rng.uniform(-1, 1, (5, 3))])
+    poses = np.array(robot["start"]) + unit * np.array(VERIFY_BOX)
+    trace = simulate(scenario, runs=len(poses), initial_poses=poses[:, None, :])
+    samples = trace.pose[:, 0]
+    dt = scenario.spec.sim.dt
+    v0 = scenario.controllers[0].gains.v0
+    reach_t = float(env.t1[-1]) if env is not None and env.n_steps else 0.0
+    plt = require_matplotlib()
+    fig, ax = plt.subplots(figsize=(7, 5.5), layout="constrained")
+    outside = 0
+    if env is not None and env.n_steps:
+        keep = trace.t <= env.t1[-1]
+        k = np.minimum(np.searchsorted(env.t1, trace.t[keep], side="left"), env.n_steps - 1)
+        tol = 2.0 * dt * np.array([v0, v0, 20.0]) + 1e-9
+        inside = (samples[:, keep] >= env.lo[k, :3][None] - tol) & (samples[:, keep] <= env.hi[k, :3][None] + tol)
+        outside = int((~inside.all(axis=2)).sum())
+        for blo, bhi in env.boxes[:: max(1, len(env.boxes) // 600)]:
+            for a, b in zip(np.atleast_2d(blo), np.atleast_2d(bhi)):
+                ax.add_patch(Rectangle((a[0], a[1]), b[0] - a[0], b[1] - a[1], fc="tab:blue", alpha=0.25, lw=0))
+    draw_world(ax, scenario.spec.world)
+    for r in range(samples.shape[0]):
+        ax.plot(samples[r, :, 0], samples[r, :, 1], color="k", lw=0.4)
+    ax.set_xlim(-0.05, 0.45)
+    ax.set_ylim(-0.05, 0.45)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"Navigation: enclosure (blue) to t = {reach_t:.2f} s of {VERIFY_HORIZON:g} s, safe = {verdict.safe};"
+                 f" {samples.shape[0]} simulated paths (black)", fontsize=9)
+    box_text = f"box ±{VERIFY_BOX[0]:g}/{VERIFY_BOX[1]:g}/{VERIFY_BOX[2]:g} at the start, {VERIFY_HORIZON:g} s"
+    rows = [
+        Row("002", f"verify navigation: safe ({box_text})", "true or the reason", verdict.safe, "info", None,
+            verdict.reason or f"clearance bound {verdict.min_clearance_lower_bound:.3f} m", kind="extension"),
+        Row("002", "verify navigation: enclosure reaches (s)", VERIFY_HORIZON, reach_t, "info", None,
+            f"modes {', '.join(verdict.modes_visited)}; {seconds:.0f} s CPU", kind="extension"),
+        Row("002", "verify navigation: simulated poses outside the enclosure", 0, outside, "0", outside == 0,
+            f"{samples.shape[0]} trajectories at dt = {dt:g} s, tolerance 2 dt (v0, 20 rad/s)", kind="extension"),
+    ]
+    return [save_figure(fig, Path(out_dir) / "reachability.png")], rows
+
+
 def reproduce(out_dir: Path) -> PaperResult:
     figures: list[Path] = []
     rows: list[Row] = []
@@ -250,4 +323,5 @@ def reproduce(out_dir: Path) -> PaperResult:
         figures += f
         rows += r
     f, r, n = _navigation(out_dir)
-    return PaperResult("002", TITLE, figures=figures + f, rows=rows + r, notes=notes + n)
+    vf, vr = verification_figure(out_dir)
+    return PaperResult("002", TITLE, figures=figures + f + vf, rows=rows + r + vr, notes=notes + n)

@@ -6,7 +6,9 @@ boxes) that advance together on a common time grid. One step:
 1. every set advances by ``h``: in a bounding mode ``sigma`` by the bracketing system from its
    box's corners (redone in mode 0 when the signs on the step's enclosure differ from ``sigma``),
    in mode 0 by the Lohner interval Taylor method (:mod:`._integrate`); the signs on the
-   enclosure select ``sigma`` for the next step (Algorithm 1);
+   enclosure select ``sigma`` for the next step (Algorithm 1). In a ``first_order`` mode the
+   sets whose field has no Taylor series take :func:`~._integrate.clarke_step` instead (and the
+   next step is at most ``crossing_step``);
 2. each outgoing transition's margin is evaluated on the step's enclosure with three outcomes:
    never (the margin's upper bound is ``<= 0``, or its Lie derivative proves it cannot rise
    through 0), surely (positive on the end box: the set leaves the mode), possibly: the part of
@@ -112,8 +114,8 @@ class Envelope:
     goal_time : float or None
         First step end by which every trajectory is in the system's goal mode.
     diagnostics : mapping
-        Counts and timings (steps, bounding and mode-0 set-steps, redone steps, crossings,
-        largest batch, seconds).
+        Counts and timings (steps, bounding, mode-0 and first-order set-steps, redone steps,
+        crossings, largest batch, seconds).
     records : tuple of StepRecord
         Empty unless recorded.
     """
