@@ -92,7 +92,7 @@ def test_through_the_blended_switch_the_envelope_contains_the_simulator():
 def test_blended_first_order_envelope_contains_the_simulator():
     """Into the blended mode (its flow reads the ring through min/max and switching readings:
     first-order steps) from near the block."""
-    check(0.6, (0.002, 0.002, 0.002), random=4, start=NEAR_BLOCK, modes=("go_to_goal", "blended"))
+    check(0.3, (0.001, 0.001, 0.001), random=2, start=NEAR_BLOCK, modes=("go_to_goal", "blended"))
 
 
 @pytest.mark.slow

@@ -82,7 +82,7 @@ FIGURE_CAPTIONS: dict[tuple[str, str], tuple[str, str]] = {
     ("002", "corridor"): ("Navigation along an L-shaped corridor (the project's scene)", ""),
     ("002", "office"): ("Navigation across an office floor (the project's scene)", ""),
     ("002", "reachability"): ("Navigation: guaranteed enclosure of every path from a small box around the start "
-                              "(go-to-goal and the switch into blending), with simulated paths", ""),
+                              "(go-to-goal, 1.5 s), with simulated paths", ""),
     ("003", "paths_and_zones"): ("Paths of every scene with the obstacles and the deformable virtual zone", ""),
     ("003", "forward_speed"): ("Forward speed u over time", "Fig. 7"),
     ("003", "target_abscissa"): ("Abscissa s(t) of the virtual target; in the U-trap it runs back", "Table 1(d)"),

@@ -238,14 +238,16 @@ def _navigation(out_dir: Path) -> tuple[list[Path], list[Row], list[str]]:
 
 
 #: the verified box of the reachability figure: half-widths (m, m, rad) around 002-navigation's
-#: start, and the horizon (s)
-VERIFY_BOX = (0.002, 0.002, 0.002)
-VERIFY_HORIZON = 2.5
+#: start, and the horizon (s): go-to-goal up to the block's sensor range (from a box of 2 mm the
+#: enclosure goes into blended at 1.93 s and stops there: chattering at its guards, see
+#: docs/verification.md)
+VERIFY_BOX = (0.005, 0.005, 0.005)
+VERIFY_HORIZON = 1.5
 
 
 def verification_figure(out_dir: Path) -> tuple[list[Path], list[Row]]:
     """Reachability of the navigation scene: the enclosure of every trajectory from a small box
-    around 002-navigation's start (:func:`hybridnav.verify.verify_scenario`) as boxes in the
+    around 002-navigation's start over its go-to-goal part (:func:`hybridnav.verify.verify_scenario`) as boxes in the
     plane, with simulated paths from the box's corners, centre and random points; rows: the
     verdict, how far the enclosure reaches, and the simulated poses outside it (a pose counts as
     outside when it leaves the enclosure step of its time by more than ``2 dt`` times the speed
@@ -287,12 +289,13 @@ def verification_figure(out_dir: Path) -> tuple[list[Path], list[Row]]:
         outside = int((~inside.all(axis=2)).sum())
         for blo, bhi in env.boxes[:: max(1, len(env.boxes) // 600)]:
             for a, b in zip(np.atleast_2d(blo), np.atleast_2d(bhi)):
-                ax.add_patch(Rectangle((a[0], a[1]), b[0] - a[0], b[1] - a[1], fc="tab:blue", alpha=0.25, lw=0))
+                ax.add_patch(Rectangle((a[0], a[1]), b[0] - a[0], b[1] - a[1], fc="tab:blue", ec="tab:blue",
+                                       alpha=0.3, lw=0.5))
     draw_world(ax, scenario.spec.world)
     for r in range(samples.shape[0]):
         ax.plot(samples[r, :, 0], samples[r, :, 1], color="k", lw=0.4)
-    ax.set_xlim(-0.05, 0.45)
-    ax.set_ylim(-0.05, 0.45)
+    ax.set_xlim(-0.02, 0.3)
+    ax.set_ylim(-0.02, 0.42)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -301,9 +304,11 @@ def verification_figure(out_dir: Path) -> tuple[list[Path], list[Row]]:
     box_text = f"box ±{VERIFY_BOX[0]:g}/{VERIFY_BOX[1]:g}/{VERIFY_BOX[2]:g} at the start, {VERIFY_HORIZON:g} s"
     rows = [
         Row("002", f"verify navigation: safe ({box_text})", "true or the reason", verdict.safe, "info", None,
-            verdict.reason or f"clearance bound {verdict.min_clearance_lower_bound:.3f} m", kind="extension"),
-        Row("002", "verify navigation: enclosure reaches (s)", VERIFY_HORIZON, reach_t, "info", None,
-            f"modes {', '.join(verdict.modes_visited)}; {seconds:.0f} s CPU", kind="extension"),
+            f"clearance bound {verdict.min_clearance_lower_bound:.3f} m" if verdict.safe else verdict.reason,
+            kind="extension"),
+        Row("002", "verify navigation: enclosure reaches (s)", VERIFY_HORIZON, reach_t, "= horizon",
+            reach_t >= VERIFY_HORIZON * (1 - 1e-9), f"modes {', '.join(verdict.modes_visited)}; {seconds:.0f} s CPU",
+            kind="extension"),
         Row("002", "verify navigation: simulated poses outside the enclosure", 0, outside, "0", outside == 0,
             f"{samples.shape[0]} trajectories at dt = {dt:g} s, tolerance 2 dt (v0, 20 rad/s)", kind="extension"),
     ]
