@@ -7,8 +7,9 @@ recorded pose must lie in the envelope step containing its time, up to the simul
 bound (tests/verify/test_soundness_simulate.py: ``2 dt`` times the speed bound ``v0 = 0.1 m/s``
 in position and times a turn-rate bound of 20 rad/s in heading), and the ring's interval readings
 over that step's box (widened by the same bound) must contain the simulator's readings at the
-pose. The default test covers go-to-goal (0.8 s); the slow one goes on through the switch into
-the blended mode at ~1.95 s until the enclosure stops (the part it encloses is checked).
+pose. The default test covers go-to-goal (0.8 s); the slow ones go on through the switch into
+the blended mode at ~1.95 s until the enclosure stops (the part it encloses is checked), and
+from near the block into blended, whose flow takes first-order steps.
 """
 
 from __future__ import annotations
@@ -89,6 +90,7 @@ def test_through_the_blended_switch_the_envelope_contains_the_simulator():
     check(2.5, (0.01, 0.01, 0.01), random=60)
 
 
+@pytest.mark.slow  # ~290 s wall at load 20-30: over the default suite's budget
 def test_blended_first_order_envelope_contains_the_simulator():
     """Into the blended mode (its flow reads the ring through min/max and switching readings:
     first-order steps) from near the block."""
