@@ -28,10 +28,10 @@ import ival
 import numpy as np
 
 from hybridnav.verify import _kernels as kern
-from hybridnav.verify._interval import IVal, iadd, imul, isub, kernels_enabled, sum_axis
-from hybridnav.verify._jet import ode_taylor
+from hybridnav.verify._interval import IVal, NotSmooth, iadd, imul, isub, kernels_enabled, sum_axis
+from hybridnav.verify._jet import Jet, clarke_jacobians, ode_taylor
 
-__all__ = ["LohnerSet", "StepOutcome", "affine_update", "apriori_enclosure", "direct_step", "lohner_step"]
+__all__ = ["LohnerSet", "StepOutcome", "affine_update", "apriori_enclosure", "clarke_step", "direct_step", "lohner_step"]
 
 IntervalRhs = Callable[[Sequence[IVal]], Sequence[Any]]
 JetRhs = Callable[[Sequence[Any]], Sequence[Any]]
@@ -350,3 +350,132 @@ def affine_update(SA: Pair, r_lo: np.ndarray, r_hi: np.ndarray, v_lo: np.ndarray
     finite = np.all(np.isfinite(end_lo) & np.isfinite(end_hi) & np.isfinite(r_new[0])
                     & np.isfinite(r_new[1]), axis=1) & np.all(end_lo <= end_hi, axis=1)
     return LohnerSet(c_new, Q, r_new[0], r_new[1]), end_lo, end_hi, finite
+
+
+def _jacobian(rhs: JetRhs, lo: np.ndarray, hi: np.ndarray) -> Pair:
+    """Interval Jacobian ``df/dz`` (N, d, d) of the field over boxes (N, d), the Clarke hull at
+    the kinks of ``abs``/``min``/``max``; rows are NaN where it does not exist (the field may
+    jump on the box: an undecided selection, a reading switching)."""
+    N, d = lo.shape
+    J_lo = np.zeros((N, d, d))
+    J_hi = np.zeros((N, d, d))
+    try:
+        with clarke_jacobians():
+            out = rhs(Jet.variables(lo, hi, duals=True))
+    except NotSmooth:
+        return np.full((N, d, d), np.nan), np.full((N, d, d), np.nan)
+    for i, fi in enumerate(out):
+        if isinstance(fi, Jet):
+            J_lo[:, i, :] = fi.lo[0, :, 1:]
+            J_hi[:, i, :] = fi.hi[0, :, 1:]
+    return J_lo, J_hi
+
+
+def _inclusion_step(rhs: IntervalRhs, x_lo: np.ndarray, x_hi: np.ndarray, b_lo: np.ndarray, b_hi: np.ndarray,
+                    h: float) -> Pair:
+    """The box at ``t + h`` of the differential inclusion ``z' in f(B)`` from boxes ``[x]`` (N, d)
+    with a-priori enclosures ``B``, end by end: the lower end ``x_i`` moves by ``h m``, ``m`` the
+    least ``f_i`` over ``B`` where that is positive, else the least ``f_i`` over the part of ``B``
+    below ``x_i`` (a solution below the moving end has ``z_i' >= m`` there), capped at 0; the
+    upper end likewise. Across a jump of the field this keeps an end that the field pushes inwards
+    from moving outwards."""
+    N, d = x_lo.shape
+    f_lo, f_hi = _eval_interval(rhs, b_lo, b_hi)
+    # the slabs of B beyond each end: (2, d, N, d) boxes
+    s_lo = np.broadcast_to(b_lo, (2, d, N, d)).copy()
+    s_hi = np.broadcast_to(b_hi, (2, d, N, d)).copy()
+    for i in range(d):
+        s_hi[0, i, :, i] = x_lo[:, i]
+        s_lo[1, i, :, i] = x_hi[:, i]
+    g_lo, g_hi = _eval_interval(rhs, s_lo.reshape(-1, d), s_hi.reshape(-1, d))
+    g_lo = g_lo.reshape(2, d, N, d)
+    g_hi = g_hi.reshape(2, d, N, d)
+    idx = np.arange(d)
+    below = g_lo[0, idx, :, idx].T  # (N, d): least f_i on the slab below x_i
+    above = g_hi[1, idx, :, idx].T
+    m_lo = np.where(f_lo > 0.0, f_lo, np.minimum(below, 0.0))
+    m_hi = np.where(f_hi < 0.0, f_hi, np.maximum(above, 0.0))
+    hh = (np.full(1, h), np.full(1, h))
+    lo = iadd((x_lo, x_lo), imul(hh, (m_lo, m_lo)))[0]
+    hi = iadd((x_hi, x_hi), imul(hh, (m_hi, m_hi)))[1]
+    return lo, hi
+
+
+def clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float, order: int) -> StepOutcome:
+    """One validated step of first order, for fields without a Taylor series on the sets.
+
+    With ``B`` the a-priori enclosure of the set and ``B_c`` that of its centre ``c``: the
+    centre's solution is in ``v``, the Taylor step of order ``order`` from the point ``c`` where
+    the field has a series on ``B_c`` (the set's kinks and jumps are often not on the centre's
+    path), ``c + h f(B_c)`` otherwise; the difference ``delta`` of any solution from
+    it obeys ``delta' in [J] delta`` with ``[J]`` the Jacobian over the hull of ``B`` and ``B_c`` (the Clarke hull at
+    kinks; Lebourg's mean-value theorem), so ``delta(h) in (I + h [J]) delta(0) + (h^2 / 2) [J]
+    [J] (B - B_c)``: Lohner's form with ``S = I + h [J]``, re-orthogonalised as in
+    :func:`lohner_step`. The local error is ``O(h^2)`` (first order), and a contracting flow
+    keeps contracting the set. Where the Jacobian does not exist on ``B`` (the field may jump)
+    the step is the differential inclusion's, ``[z] + h f(B)`` end by end (an end the field
+    pushes inwards on its side of the jump stays), a box.
+
+    Parameters
+    ----------
+    rhs_interval, rhs_jet : callable
+        The field on interval components and on Jets (one callable serves both).
+    s : LohnerSet
+        Sets at ``t``.
+    h : float
+    order : int
+        Taylor order of the centre's step.
+
+    Returns
+    -------
+    StepOutcome
+        ``remainder_width`` is the width of the centre's enclosure and of the second-order term.
+    """
+    with np.errstate(invalid="ignore", over="ignore"):
+        return _clarke_step(rhs_interval, rhs_jet, s, h, order)
+
+
+def _clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float, order: int) -> StepOutcome:
+    N, d = s.center.shape
+    x_lo, x_hi = s.box()
+    b_lo, b_hi, ok = apriori_enclosure(rhs_interval, x_lo, x_hi, h)
+    hh = (np.full(1, h), np.full(1, h))
+    # the centre's solution at t + h: a Taylor step from the point where the field has a series
+    # along it, else c + h f(B_c)
+    try:
+        centre = direct_step(rhs_interval, rhs_jet, s.center, s.center, h, order)
+        bc_lo, bc_hi, ok_c = centre.enclosure_lo, centre.enclosure_hi, centre.ok
+        v_lo, v_hi = centre.end_lo, centre.end_hi
+    except NotSmooth:
+        bc_lo, bc_hi, ok_c = apriori_enclosure(rhs_interval, s.center, s.center, h)
+        v_lo, v_hi = iadd((s.center, s.center), imul(hh, _eval_interval(rhs_interval, bc_lo, bc_hi)))
+        v_lo, v_hi = np.maximum(v_lo, bc_lo), np.minimum(v_hi, bc_hi)
+    ok &= ok_c
+    J = _jacobian(rhs_jet, np.minimum(b_lo, bc_lo), np.maximum(b_hi, bc_hi))  # both solutions stay in there
+    smooth = np.all(np.isfinite(J[0]) & np.isfinite(J[1]), axis=(1, 2))
+    J = (np.where(smooth[:, None, None], J[0], 0.0), np.where(smooth[:, None, None], J[1], 0.0))
+    eye = np.broadcast_to(np.eye(d), (N, d, d))
+    S = iadd((eye, eye), imul(hh, J))
+    # second-order term (h^2 / 2) [J] [J] (B - B_c)
+    D = isub((b_lo, b_hi), (bc_lo, bc_hi))
+    half_h2 = imul(imul(hh, hh), (np.full(1, 0.5), np.full(1, 0.5)))
+    E = imul(half_h2, matvec(J, matvec(J, D)))
+    v_lo, v_hi = iadd((v_lo, v_hi), E)
+    SA = matmat(S, (s.A, s.A))
+    new, end_lo, end_hi, _ = affine_update(SA, s.r_lo, s.r_hi, v_lo, v_hi)
+    end_lo = np.maximum(end_lo, b_lo)
+    end_hi = np.minimum(end_hi, b_hi)
+    # where the field may jump: the differential inclusion's box [z] + h f(B)
+    jump = ~smooth
+    if jump.any():
+        i_lo, i_hi = _inclusion_step(rhs_interval, x_lo[jump], x_hi[jump], b_lo[jump], b_hi[jump], h)
+        end_lo[jump] = np.maximum(i_lo, b_lo[jump])
+        end_hi[jump] = np.minimum(i_hi, b_hi[jump])
+        boxed = LohnerSet.from_box(end_lo[jump], end_hi[jump])
+        new.center[jump], new.A[jump] = boxed.center, boxed.A
+        new.r_lo[jump], new.r_hi[jump] = boxed.r_lo, boxed.r_hi
+    finite = np.all(np.isfinite(end_lo) & np.isfinite(end_hi) & np.isfinite(new.r_lo) & np.isfinite(new.r_hi),
+                    axis=1) & np.all(end_lo <= end_hi, axis=1)
+    ok = ok & finite
+    rem_w = (v_hi - v_lo) + (E[1] - E[0])
+    return StepOutcome(new, b_lo, b_hi, end_lo, end_hi, rem_w, ok)

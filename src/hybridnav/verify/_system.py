@@ -83,6 +83,10 @@ class Mode:
     sample : callable or None
         ``sample(z, p, xp) -> z'`` (output coordinates): the state after a sampling instant of the
         system's ``period`` in this mode (``None``: unchanged).
+    first_order : bool
+        Where the field has no Taylor series on a set (a kink of ``min``/``max``/``abs`` or a
+        selection that may jump inside it), the set takes a first-order step
+        (:func:`~hybridnav.verify._integrate.clarke_step`) instead of the step failing.
     """
 
     name: str
@@ -93,6 +97,7 @@ class Mode:
     output_field: Field | None = None
     bounding: bool = True
     sample: Field | None = None
+    first_order: bool = False
 
     @property
     def display(self) -> str:
