@@ -1,21 +1,17 @@
 """The scenario-file form of a path (``reference:`` of ``tracking_limit_cycle``, ``path:`` of
-``path_following_dvz``), built into a :mod:`hybridnav.paths` object, and the goal at the end of
-an open path that both controllers share."""
+``path_following_dvz``), built into a :mod:`hybridnav.paths` object."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Literal
 
-import numpy as np
 from pydantic import model_validator
 
 from hybridnav.errors import ScenarioError
-from hybridnav.hybrid import Context, Controller, HybridAutomaton, Mode, Transition
 from hybridnav.paths import CirclePath, LinePath, Path, WaypointPath
 from hybridnav.fields import Finite, PositiveFloat, StrictModel, Vec2
 
-__all__ = ["CirclePathSpec", "PathEndGoal", "PathSpec"]
+__all__ = ["CirclePathSpec", "PathSpec"]
 
 
 class CirclePathSpec(StrictModel):
@@ -55,23 +51,3 @@ class PathSpec(StrictModel):
             return CirclePath(self.circle.center, self.circle.radius, self.circle.direction)
         return WaypointPath(self.waypoints, corner_radius=self.corner_radius)
 
-
-class PathEndGoal(Controller):
-    """A controller following ``self.path`` whose goal is the end of an open, finite path."""
-
-    path: Path
-
-    def path_automaton(self, modes: Sequence[Mode], transitions: Sequence[Transition],
-                       goal_radius: float) -> HybridAutomaton:
-        """The automaton, with the ``at_goal`` mode within ``goal_radius`` of the path end when
-        the path has one (sets ``goal_radius`` and ``end``)."""
-        if np.isfinite(self.path.length) and not self.path.periodic:
-            self.goal_radius = goal_radius
-            self.end = self.path.point(np.array(self.path.s_max))
-            return self.with_goal(modes, transitions)
-        self.goal_radius = None
-        return HybridAutomaton(tuple(modes), tuple(transitions))
-
-    def goal_error(self, ctx: Context) -> np.ndarray:
-        """Distance to the path end, shape ``(n,)``."""
-        return np.hypot(ctx.x[:, 0] - self.end[0], ctx.x[:, 1] - self.end[1])
