@@ -3,6 +3,9 @@
 - the exact swept clearance is skipped on steps whose lower bound (last clearance minus the
   distance travelled since) can neither lower ``min_clearance`` nor be a collision: the metrics
   equal those of a loop that checks every step exactly;
+- the range ring is not cast at poses whose travel bound (the reach margin where last measured less
+  the distance travelled since) shows that no ray can reach an obstacle: the readings there are
+  the maximum ranges, and a loop that casts at every pose gives the same trace;
 - events are assembled in bulk from the flushed event buffers: a buffer flushed every few events
   gives the same events, in the same order, and the same multiple-Lyapunov-function violations;
 - kernels are cached under a digest of everything they call, the math namespace included.
@@ -34,10 +37,10 @@ POINT_STARTS = np.array([[[0.0, 0.0, 0.0]], [[0.05, 0.75, 0.5]], [[0.95, 0.1, 1.
 GTG_STARTS = np.array([[[0.1, 0.3, 0.0]], [[0.45, 0.6, -1.2]], [[0.6, 0.35, 0.9]], [[0.05, 0.55, 1.2]]])
 
 
-def _scenario(controller: dict, duration: float, on_collision: str = "continue"):
+def _scenario(controller: dict, duration: float, on_collision: str = "continue", world: dict = WORLD):
     robot = {"name": "robot", "preset": "khepera3", "start": [0.0, 0.0, 0.0],
              "controller": {"goal": [1.0, 1.0], **controller}}
-    return scenario_from_dict({"version": 1, "name": "bookkeeping", "world": WORLD, "robots": [robot],
+    return scenario_from_dict({"version": 1, "name": "bookkeeping", "world": world, "robots": [robot],
                                "sim": {"dt": 0.01, "duration": duration, "on_collision": on_collision}})
 
 
@@ -78,6 +81,48 @@ def test_skipped_clearance_checks_change_no_metric_of_a_sensing_controller(reque
     bounded = _run(scenario, GTG_STARTS)
     request.getfixturevalue("exact_clearance")
     assert _metrics(bounded) == _metrics(_run(scenario, GTG_STARTS))
+
+
+#: A larger arena than WORLD's, so that a robot can be out of its ring's reach of everything.
+WIDE_WORLD = {**WORLD, "bounds": [[-1.0, -1.0], [2.5, 2.5]]}
+#: gtg_ao_fw starts in WIDE_WORLD: far from everything (towards the goal, then past the triangle),
+#: and near the obstacles.
+WIDE_STARTS = np.array([[[2.0, 2.0, 0.3]], [[1.6, -0.4, 2.0]], [[0.1, 0.3, 0.0]], [[0.6, 0.35, 0.9]]])
+
+
+def test_reach_margin_bounds_where_the_ring_reads_its_maximum():
+    """Where the reach margin is positive every ray reads its maximum range, and the margin is
+    1-Lipschitz in the position (the travel bound the loop skips casts by)."""
+    from hybridnav.geometry import reach_margin
+    from hybridnav.scenario import build_groups, build_world
+
+    scenario = _scenario({"type": "gtg_ao_fw"}, 0.1, world=WIDE_WORLD)
+    world = build_world(scenario.spec.world)
+    ring = build_groups(scenario, world)[0].sensors["khepera3"]
+    margin_of = _closed_loop.pure_python(reach_margin)
+    reach = max(np.hypot(*ray[:2]) + r for ray, r in zip(ring.rays, ring.max_range)) + _closed_loop._RING_REACH_SLACK
+    rng = np.random.default_rng(3)
+    poses = np.column_stack([rng.uniform(-1.2, 2.7, 400), rng.uniform(-1.2, 2.7, 400), rng.uniform(-4, 4, 400)])
+    arrays = (world.circles, world.edges, world.n_shape_edges, world.loop_bound, world.bounds, world.has_bounds)
+    margins = np.array([margin_of(x, y, theta, reach, *arrays) for x, y, theta in poses])
+    far = margins > 0
+    assert 20 < far.sum() < 380
+    np.testing.assert_array_equal(ring.measure(poses[far], world), np.broadcast_to(ring.max_range, (far.sum(), ring.n_rays)))
+    steps = np.linalg.norm(poses[1:, :2] - poses[:-1, :2], axis=1)
+    assert np.all(np.abs(np.diff(margins)) <= steps + 1e-12)
+    assert margin_of(np.nan, 0.0, 0.0, reach, *arrays) == -np.inf
+
+
+def test_skipped_ring_casts_change_no_trace(monkeypatch):
+    scenario = _scenario({"type": "gtg_ao_fw"}, 1.5, world=WIDE_WORLD)
+    bounded = _run(scenario, WIDE_STARTS)
+    monkeypatch.setattr(_closed_loop, "_RING_MARGIN", 1e300)  # no pose is far enough: every pose is cast
+    monkeypatch.setattr(_closed_loop, "_PROGRAMS", {})
+    cast = _run(scenario, WIDE_STARTS)
+    assert [repr(e) for e in bounded.events] == [repr(e) for e in cast.events] and len(cast.events) > 4
+    assert _metrics(bounded) == _metrics(cast)
+    np.testing.assert_array_equal(bounded.pose, cast.pose)
+    np.testing.assert_array_equal(bounded.controller_state[0], cast.controller_state[0])
 
 
 def test_events_assembled_from_many_flushes_equal_one_flush(monkeypatch):

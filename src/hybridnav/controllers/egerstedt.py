@@ -105,6 +105,8 @@ __all__ = [
     "gtg_ao_fw_params",
     "RING_SUMMARY",
     "sensor_summary",
+    "GOAL_SUMMARY",
+    "goal_summary",
     "go_to_goal_input",
     "avoid_obstacle_input",
     "clear_shot",
@@ -213,14 +215,33 @@ def goal_distance(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
 
 
 @law
-def go_to_goal_input(x: Any, p: GtgAoFwParams) -> tuple[Any, Any]:
-    """``u_GTG = v0 (1 - exp(-a ||e||^2)) e / ||e||``, ``e = x_g - p``."""
+def goal_summary(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, Any, Any]:
+    """What the modes and guards read of the goal: the derived stage :data:`GOAL_SUMMARY`
+    (``y.goal``), computed once per evaluation point.
+
+    Returns
+    -------
+    gtg_x, gtg_y : ``u_GTG = v0 (1 - exp(-a ||e||^2)) e / ||e||``, ``e = x_g - p``
+    distance : ``||e||`` (as :func:`goal_distance`)
+    """
     px, py = regulated_point(x, p)
     ex = p.goal_x - px
     ey = p.goal_y - py
     r = xp.sqrt(ex * ex + ey * ey)
     gain = p.v0 * -xp.expm1(-p.a * r * r) / xp.maximum(r, _TINY)
-    return ex * gain, ey * gain
+    return ex * gain, ey * gain, r
+
+
+#: The derived perception stage of the goal: ``y.goal = (gtg_x, gtg_y, distance)`` (see
+#: :func:`goal_summary`); it reads no readings.
+GOAL_SUMMARY = Stage("goal_summary", "goal", derive=goal_summary)
+
+
+@law
+def go_to_goal_input(x: Any, p: GtgAoFwParams) -> tuple[Any, Any]:
+    """``u_GTG = v0 (1 - exp(-a ||e||^2)) e / ||e||``, ``e = x_g - p`` (``y.goal[:2]``)."""
+    gx, gy, _ = goal_summary(x, None, None, p)
+    return gx, gy
 
 
 @law
@@ -242,7 +263,9 @@ def sensor_summary(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
     delta : smallest reading (m)
     nearest : distance from ``p`` to the nearest sensed point (``inf`` if none)
     pushing : distance of the nearest point that pushes (AO gain > 0; ``inf`` if none)
-    total_x, total_y : weighted sum of the sensed points' pushes ``sum_i w_i K_AO(d_i) (p - p_i)``
+    ao_x, ao_y : ``u_AO`` of the sensed points (see :func:`avoid_obstacle_input`): along the
+        weighted sum of their pushes ``sum_i w_i K_AO(d_i) (p - p_i)``, with the size of the
+        nearest one's push (0 where none pushes)
     """
     px, py = regulated_point(x, p)
     c = xp.cos(x[2])
@@ -267,11 +290,12 @@ def sensor_summary(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
         coef = p.ao_numerator[k] / (xp.maximum(d, _TINY) * (d2 + p.eps_ao))
         total_x = xp.where(hit, total_x + coef * ex, total_x)
         total_y = xp.where(hit, total_y + coef * ey, total_y)
-    return delta, nearest, pushing, total_x, total_y
+    size = p.c_ao / (pushing * pushing + p.eps_ao) / xp.maximum(xp.sqrt(total_x * total_x + total_y * total_y), _TINY)
+    return delta, nearest, pushing, total_x * size, total_y * size
 
 
 #: The derived perception stage of the ring's summary: ``y.seen = (delta, nearest, pushing,
-#: total_x, total_y)`` (see :func:`sensor_summary`).
+#: ao_x, ao_y)`` (see :func:`sensor_summary`).
 RING_SUMMARY = Stage("ring_summary", "seen", derive=sensor_summary)
 
 
@@ -281,24 +305,23 @@ def avoid_obstacle_input(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any,
     one's push, ``c_ao / (d_min^2 + eps_ao)``; where no sensed point pushes, the push of the
     remembered wall point."""
     px, py = regulated_point(x, p)
-    _, _, pushing, total_x, total_y = y.seen
+    _, _, pushing, ao_x, ao_y = y.seen
     sensed = pushing < xp.inf
     ex = px - z[_WX]
     ey = py - z[_WY]
     d = xp.sqrt(ex * ex + ey * ey)
     coef = p.c_ao / (xp.maximum(d, _TINY) * (d * d + p.eps_ao))
-    tx = xp.where(sensed, total_x, ex * coef)
-    ty = xp.where(sensed, total_y, ey * coef)
-    d_min = xp.where(sensed, pushing, d)
-    size = p.c_ao / (d_min * d_min + p.eps_ao) / xp.maximum(xp.sqrt(tx * tx + ty * ty), _TINY)
-    return tx * size, ty * size
+    tx = ex * coef
+    ty = ey * coef
+    size = p.c_ao / (d * d + p.eps_ao) / xp.maximum(xp.sqrt(tx * tx + ty * ty), _TINY)
+    return xp.where(sensed, ao_x, tx * size), xp.where(sensed, ao_y, ty * size)
 
 
 @law
 def clear_shot(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     """``shot = <unit u_AO, unit u_GTG>``: positive when the goal lies on the free side."""
     ax, ay = avoid_obstacle_input(x, z, y, p)
-    gx, gy = go_to_goal_input(x, p)
+    gx, gy, _ = y.goal
     norms = xp.sqrt(ax * ax + ay * ay) * xp.sqrt(gx * gx + gy * gy)
     return (ax * gx + ay * gy) / xp.maximum(norms, _TINY)
 
@@ -327,14 +350,14 @@ def rejoining(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
 def clockwise_preferred(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     """The direction rule ``<u_GTG, R(-pi/2) u_AO> > 0``: clockwise makes progress."""
     ax, ay = avoid_obstacle_input(x, z, y, p)
-    gx, gy = go_to_goal_input(x, p)
+    gx, gy, _ = y.goal
     return gx * ay - gy * ax > 0
 
 
 @law
 def blocking(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     """The obstacle can be in the way: nearer than the goal by more than ``blocking_margin``."""
-    return obstacle_distance(x, z, y, p) < goal_distance(x, z, y, p) - p.blocking_margin
+    return obstacle_distance(x, z, y, p) < y.goal[2] - p.blocking_margin
 
 
 @law
@@ -443,7 +466,7 @@ def memory_rate(z: Any, p: GtgAoFwParams, count: Any, qx: Any, qy: Any) -> tuple
 
 @law
 def go_to_goal_flow(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
-    ux, uy = go_to_goal_input(x, p)
+    ux, uy, _ = y.goal
     return unicycle(x, z, p, ux, uy, 0.0, 0.0)
 
 
@@ -459,7 +482,7 @@ def avoid_obstacle_flow(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, 
 def blended_flow(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any, ...]:
     """``u = sigma u_GTG + (1 - sigma) u_AO``."""
     ax, ay = avoid_obstacle_input(x, z, y, p)
-    gx, gy = go_to_goal_input(x, p)
+    gx, gy, _ = y.goal
     sigma = blend_weight(y.seen[0], p.beta)
     count, qx, qy, _, _ = nearest_reading(x, y, p, 0.0, 0.0)
     wx, wy = memory_rate(z, p, count, qx, qy)
@@ -487,7 +510,7 @@ def follow_wall_ccw_flow(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> tuple[Any,
 @law
 def go_to_goal_lyapunov(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     """``V = ||x_g - p||^2 / 2``."""
-    r = goal_distance(x, z, y, p)
+    r = y.goal[2]
     return 0.5 * (r * r)
 
 
@@ -515,7 +538,7 @@ def cleared_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
 @law
 def goal_closer_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     """The goal nearer than the obstacle."""
-    return strictly(obstacle_distance(x, z, y, p) - goal_distance(x, z, y, p))
+    return strictly(obstacle_distance(x, z, y, p) - y.goal[2])
 
 
 @law
@@ -594,7 +617,7 @@ def way_free(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
 @law
 def progress_margin(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
     """``||p - x_g|| < d_tau - progress_margin``, ``shot > clear_shot_margin`` and the way seen free."""
-    progress = strictly(z[_DTAU] - p.progress_margin - goal_distance(x, z, y, p))
+    progress = strictly(z[_DTAU] - p.progress_margin - y.goal[2])
     shot = strictly(clear_shot(x, z, y, p) - p.clear_shot_margin)
     return xp.minimum(xp.minimum(progress, shot), holds(way_free(x, z, y, p)))
 
@@ -640,7 +663,7 @@ def reset_wall(x: Any, z: Any, y: Any, p: GtgAoFwParams, episode: float, side: f
     # a new episode without a side clears it; otherwise the side given, or kept
     side_new = xp.where((episode > 0.0) & (side == 0.0), xp.where(new, 0.0, z[_SIDE]), side)
     side_new = xp.where(keep_side > 0.0, z[_SIDE], side_new)
-    return (0.0 * z[_I], z[_F], xp.where(new, goal_distance(x, z, y, p), z[_DTAU]),
+    return (0.0 * z[_I], z[_F], xp.where(new, y.goal[2], z[_DTAU]),
             xp.where(count > 0.0, qx, z[_WX]), xp.where(count > 0.0, qy, z[_WY]), side_new, z[_EX], z[_EY])
 
 
@@ -692,6 +715,12 @@ def smallest_ray(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
         index = xp.where(r < best, float(k), index)
         best = xp.minimum(best, r)
     return index
+
+
+@law
+def distance_to_goal(x: Any, z: Any, y: Any, p: GtgAoFwParams) -> Any:
+    """``||x_g - p||`` of the goal's summary (``y.goal``)."""
+    return y.goal[2]
 
 
 @law
@@ -867,9 +896,9 @@ class GtgAoFwConfig(GoalConfig):
 
 # --------------------------------------------------------------------------- the definition
 _READING = (("reading", smallest_reading), ("ray", smallest_ray))
-_GOAL_CLOSER = (("distance_to_goal", goal_distance), ("distance_to_obstacle", obstacle_distance))
-_DIRECTION = (("reading", smallest_reading), ("distance_to_goal", goal_distance), ("rejoining", rejoining))
-_PROGRESS = (("distance_to_goal", goal_distance), ("d_tau", d_tau_detail), ("shot", shot_detail))
+_GOAL_CLOSER = (("distance_to_goal", distance_to_goal), ("distance_to_obstacle", obstacle_distance))
+_DIRECTION = (("reading", smallest_reading), ("distance_to_goal", distance_to_goal), ("rejoining", rejoining))
+_PROGRESS = (("distance_to_goal", distance_to_goal), ("d_tau", d_tau_detail), ("shot", shot_detail))
 
 
 def _direction_text(clockwise: bool) -> Any:
@@ -931,7 +960,7 @@ def _make_definition(blending: bool) -> Definition:
                      "exit_y"),
         initial_state=initial_memory,
         goal_error=goal_distance,
-        perception=(RANGE_RING, RING_SUMMARY),
+        perception=(RANGE_RING, RING_SUMMARY, GOAL_SUMMARY),
     )
 
 

@@ -26,6 +26,7 @@ __all__ = [
     "body_ray_poses_kernel",
     "cast_body_rays_among_one",
     "cast_body_rays_one",
+    "reach_margin",
     "signed_distance_one",
     "swept_clearance_one",
 ]
@@ -37,6 +38,10 @@ _KERNELS = ("body_ray_poses_kernel", "cast_body_rays_among_one", "cast_body_rays
 
 
 def __getattr__(name: str):
+    if name == "reach_margin":  # an inlined formula of the closed loops' ring (see _primitives)
+        from hybridnav.geometry import _primitives
+
+        return _primitives.reach_margin
     if name in _KERNELS:
         from hybridnav.geometry import _kernels
 

@@ -161,3 +161,31 @@ def ray_circle_hit(ox, oy, ux, uy, cx, cy, r):  # pragma: no cover - compiled
     if discriminant < 0.0:
         return math.inf
     return c / (-b + math.sqrt(discriminant))
+
+
+@jit(inline="always", error_model="numpy")
+def reach_margin(px, py, theta, reach, circles, edges, n_shape_edges, loop_bound, bounds, has_bounds):  # pragma: no cover
+    """How far beyond ``reach`` of the point ``(px, py)`` every obstacle lies: the least distance
+    to a circle, to an edge loop's bounding circle and to an arena wall (edges from
+    ``n_shape_edges`` on), and inside the arena to its sides, less ``reach``; negative where
+    something may lie within reach (``-inf`` at a non-finite pose, ``theta`` included).
+
+    A ring whose rays all lie within ``reach`` of the point reads its maximum ranges there when
+    this is positive (no ray can meet an obstacle or leave the arena). The margin is 1-Lipschitz
+    in the point: after a travel ``d`` it is at least the margin less ``d``."""
+    if not (math.isfinite(px) and math.isfinite(py) and math.isfinite(theta)):
+        return -math.inf
+    best = math.inf
+    if has_bounds:
+        best = bounds_signed_distance(px, py, bounds[0], bounds[1], bounds[2], bounds[3])
+    for j in range(circles.shape[0]):
+        dx = px - circles[j, 0]
+        dy = py - circles[j, 1]
+        best = min(best, math.sqrt(dx * dx + dy * dy) - circles[j, 2])
+    for j in range(loop_bound.shape[0]):
+        dx = px - loop_bound[j, 0]
+        dy = py - loop_bound[j, 1]
+        best = min(best, math.sqrt(dx * dx + dy * dy) - loop_bound[j, 2])
+    for e in range(n_shape_edges, edges.shape[0]):
+        best = min(best, point_segment_distance(px, py, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]))
+    return best - reach

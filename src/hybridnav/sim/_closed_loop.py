@@ -63,6 +63,12 @@ _EV_FIELDS = 6
 #: the exact swept clearance to be skipped (far above the bound's rounding, ~1e-16 m per step).
 _CLEARANCE_MARGIN = 1e-9
 
+#: Metres by which the reach margin less the travel must be positive for a ring's cast to be
+#: skipped, and the slack added to the ring's reach (the world's broad-phase margin): both far
+#: above the rounding of the bound and of the bounding circles (~1e-16 m).
+_RING_MARGIN = 1e-9
+_RING_REACH_SLACK = 1e-6
+
 #: Length of the world tuple: ``circles, circle_owner`` and ``World._loop_arrays()``.
 _WORLD_ARRAYS = 11
 
@@ -169,13 +175,37 @@ def loop_blocks(definition: Definition, *, nx: int, integrator: str, hold: int, 
         return "\n".join(lines)
 
     def cast(xs: list[str], into: str) -> str:
-        """The ring's readings at the pose ``xs`` into the buffer ``into`` (nothing without a ring)."""
+        """The ring's readings at the pose ``xs`` into the buffer ``into`` (nothing without a ring).
+
+        Robot-outer (no other bodies to cast against), a travel bound skips the cast where no ray
+        can reach an obstacle: ``ring_free`` is :func:`~hybridnav.geometry.reach_margin` at the
+        anchor ``(ring_x, ring_y)``, so the margin at the pose is within the distance travelled
+        from the anchor of it; where it is surely positive the readings are the maximum ranges
+        (what the cast would read, to the bit), where surely not the rays are cast, and in
+        between it is measured again at the pose (the new anchor)."""
         if not senses:
             return ""
         w = ", ".join(f"world[{j}]" for j in (0, 2, 4, 5, 6, 7, 8, 9))
         circles, edges, start, stop, closed, bound, bounds, has_bounds = w.split(", ")
-        return (f"cast_ring({xs[0]}, {xs[1]}, {xs[2]}, ring[0], ring[1], ring[2], ring[3], {circles}, {edges}, "
+        call = (f"cast_ring({xs[0]}, {xs[1]}, {xs[2]}, ring[0], ring[1], ring[2], ring[3], {circles}, {edges}, "
                 f"ring[4], {start}, {stop}, {closed}, {bound}, {bounds}, {has_bounds}, RSC, RNC, RNL, {into}2{cast_extra})")
+        if cast_extra:
+            return call
+        margin = (f"reach_margin({xs[0]}, {xs[1]}, {xs[2]}, ring_reach, {circles}, {edges}, ring[4], {bound}, "
+                  f"{bounds}, {has_bounds})")
+        return "\n".join([
+            f"ring_travel = math.hypot({xs[0]} - ring_x, {xs[1]} - ring_y)",
+            f"if not (ring_free - ring_travel > {_RING_MARGIN} or ring_free + ring_travel <= {_RING_MARGIN}):",
+            f"    ring_x = {xs[0]}",
+            f"    ring_y = {xs[1]}",
+            f"    ring_free = {margin}",
+            "    ring_travel = 0.0",
+            f"if ring_free - ring_travel > {_RING_MARGIN}:",
+            "    for kr_ in range(n_rays):",
+            f"        {into}2[0, kr_] = ring[2][kr_]",
+            "else:",
+            f"    {call}",
+        ])
 
     def flow_block(xs: list[str], zs: list[str], out_u: tuple[str, str], out_zd: list[str], indent: str,
                    time: str = "t", readings: str = "YR") -> str:
@@ -504,6 +534,14 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
             "RSC = np.empty((5, n_rays))",
             "RNC = np.empty(world[0].shape[0], np.int64)",
             "RNL = np.empty(world[4].shape[0], np.int64)",
+            # the ring's reach from the body centre (the travel bound of the casts, see loop_blocks)
+            "ring_reach = 0.0",
+            "for kr_ in range(n_rays):",
+            "    ring_reach = max(ring_reach, math.hypot(ring[0][kr_, 0], ring[0][kr_, 1]) + ring[2][kr_])",
+            f"ring_reach += {_RING_REACH_SLACK}",
+            "ring_x = 0.0",
+            "ring_y = 0.0",
+            "ring_free = math.nan  # not measured yet",
         ])
     if senses or derived:
         buffers += "\n" + point(X, "t", "YR")
@@ -646,8 +684,11 @@ def law_globals(definition: Definition, model: Any, *, has_world: bool, target: 
 
             fn = getattr(geometry, cast)
             glb["cast_ring"] = compiled(fn) if isinstance(fn, Kernel) else fn
+            fn = geometry.reach_margin
+            glb["reach_margin"] = compiled(fn) if isinstance(fn, Kernel) else fn
         else:
             glb["cast_ring"] = pure_python(getattr(geometry, cast))
+            glb["reach_margin"] = pure_python(geometry.reach_margin)
     return glb
 
 
