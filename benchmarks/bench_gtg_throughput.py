@@ -60,20 +60,26 @@ def _gtg_available() -> bool:
     return "gtg_ao_fw" in CONTROLLERS
 
 
-def scenario(integrator: str, steps: int, sampled: bool = False):
-    """The benchmark scenario: 10 squares of side 0.1 m in the unit square, goal (1, 1)."""
+def scenario_dict(integrator: str, steps: int, sampled: bool = False) -> dict[str, Any]:
+    """The benchmark scenario (as in a file): 10 squares of side 0.1 m in the unit square, goal (1, 1)."""
     from hybridnav.campaign._sampling import random_obstacle_field
     from hybridnav.campaign._spec import RandomObstacles
-    from hybridnav.scenario import scenario_from_dict
 
     field = RandomObstacles(count=10, region=((0.15, 0.15), (0.85, 0.85)), shape="square", size=0.05, min_gap=0.06)
     obstacles = random_obstacle_field(field, np.random.default_rng(2), np.array([[0.0, 0.0, 0.0565], [*GOAL, 0.0]]), 0)
-    return scenario_from_dict({
+    return {
         "version": 1, "name": "bench-gtg", "world": {"obstacles": obstacles},
         "robots": [{"name": "k3", "preset": "khepera3", "start": [0.0, 0.0, 0.0],
                     "controller": {"type": "gtg_ao_fw", "goal": list(GOAL), **({"period": DT} if sampled else {})}}],
         "sim": {"dt": DT, "duration": steps * DT, "integrator": integrator, "stop": "duration"},
-    })
+    }
+
+
+def scenario(integrator: str, steps: int, sampled: bool = False):
+    """The benchmark scenario, validated."""
+    from hybridnav.scenario import scenario_from_dict
+
+    return scenario_from_dict(scenario_dict(integrator, steps, sampled))
 
 
 def free_starts(sc, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -112,6 +118,37 @@ def numpy_unicycle(starts: np.ndarray, steps: int, integrator: str) -> np.ndarra
             k4 = f(x + DT * k3)
             x = x + DT / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return x
+
+
+def sweep_rate(name: str, robots: int, steps: int, batch_size: int) -> tuple[float, float, str]:
+    """Robot-steps/s of the same configuration as a sweep through the CLI, ``hybridnav sweep run
+    --engine serial`` (one process: comparable with the in-process rate): ``robots`` start poses
+    drawn from a box over the arena (the sweep rejects starts on obstacles), ``steps`` steps, in
+    batches of ``batch_size`` runs. Measured by the CLI process's CPU time (start-up, the store and
+    the result rows included) and by its wall time; returns both and the CLI's summary line."""
+    import json
+    import resource
+    import tempfile
+
+    integrator, sampled = CONFIGURATIONS[name]
+    spec = scenario_dict(integrator, steps, sampled)
+    spec["sweep"] = {"seed": 0, "samples": robots, "batch_size": batch_size, "vary": [
+        {"path": "robots[0].start", "box": {"center": [0.45, 0.45, 0.0], "half_widths": [0.55, 0.55, 3.14159]}}]}
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "sweep.json")
+        with open(path, "w") as file:
+            json.dump(spec, file)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "hybridnav.cli", "sweep", "run", path, "--out",
+                               os.path.join(folder, "store.sqlite"), "--engine", "serial", "--quiet"],
+                              capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - t
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    work = robots * steps
+    line = next((line for line in done.stderr.splitlines() + done.stdout.splitlines() if "robot-steps/s" in line), "")
+    return work / cpu, work / wall, line.strip()
 
 
 def _cumulative(stats: pstats.Stats, file_part: str, name: str) -> float:
@@ -259,6 +296,13 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
         base = baseline_rate(args.baseline, name, args)
         print(f"  baseline ({args.baseline})   : {base / 1e6:7.3f} M robot-steps/s; this tree / baseline "
               f"{hn_rate / base:.2f}x")
+    if args.sweep and name in ("euler", "rk4-sampled"):
+        cli_cpu, cli_wall, line = sweep_rate(name, args.robots, args.steps, args.robots)
+        print(f"  hybridnav sweep run (CLI, --engine serial, 1 batch): {cli_cpu / 1e6:7.3f} M robot-steps/s by CPU "
+              f"time ({cli_wall / 1e6:.3f} M by wall time; start-up and the store included); "
+              f"{cli_cpu / hn_rate:.2f}x the in-process rate (target >= 0.9x: "
+              f"{'met' if cli_cpu >= 0.9 * hn_rate else 'NOT met'})")
+        print(f"    CLI: {line}")
     if args.processes > 1:
         rate, cpu_rate, seconds = machine_rate(sc, starts, args.processes)
         print(f"  hybridnav, {args.processes} processes side by side: {rate / 1e6:7.3f} M robot-steps/s by wall time "
@@ -277,6 +321,8 @@ def main() -> None:
     parser.add_argument("--processes", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--no-profile", action="store_true", help="skip the profile of the last configuration")
     parser.add_argument("--baseline", help="source tree to measure side by side (its src/ on the path)")
+    parser.add_argument("--no-sweep", dest="sweep", action="store_false",
+                        help="skip the sweep through the CLI (euler and rk4-sampled)")
     parser.add_argument("--rate-only", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if not args.rate_only:

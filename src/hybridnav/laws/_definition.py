@@ -18,6 +18,7 @@ like ``x[k]``) and ``(K,)`` lowered to scalars, so per-ray work is a ``for k in 
 
 from __future__ import annotations
 
+import string
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -126,6 +127,23 @@ class TransitionDef:
         if callable(self.detail_format):
             return self.detail_format(values, labels)
         return self.detail_format.format(**values) if self.detail_format else ""
+
+    def format_details(self, rows: list[list[float]], labels: tuple[str, ...] = ()) -> list[str]:
+        """:meth:`format_detail` of many events: ``rows`` holds each one's fields in ``detail``
+        order (a template is filled by position, without a dict per event)."""
+        names = [name for name, _ in self.detail]
+        if callable(self.detail_format) or not self.detail_format:
+            return [self.format_detail(dict(zip(names, row)), labels) for row in rows]
+        parts = []
+        for literal, name, spec, conversion in string.Formatter().parse(self.detail_format):
+            parts.append(literal.replace("{", "{{").replace("}", "}}"))
+            if name is not None:
+                if name not in names:  # not a plain field name: by name, as format_detail
+                    return [self.format_detail(dict(zip(names, row)), labels) for row in rows]
+                parts.append("{" + str(names.index(name)) + (f"!{conversion}" if conversion else "")
+                             + (f":{spec}" if spec else "") + "}")
+        fill = "".join(parts).format
+        return [fill(*row) for row in rows]
 
 
 @dataclass(frozen=True)

@@ -304,10 +304,8 @@ def _events(flushes: list[tuple[np.ndarray, np.ndarray, np.ndarray]], definition
         rows = np.flatnonzero(fired == ti)
         if not rows.size:
             continue
-        fields = [name for name, _ in tr.detail]
-        if fields:
-            values = records[rows, _EV_FIELDS:_EV_FIELDS + len(fields)].tolist()
-            texts = [tr.format_detail(dict(zip(fields, row)), ctrl.labels) for row in values]
+        if tr.detail:
+            texts = tr.format_details(records[rows, _EV_FIELDS:_EV_FIELDS + len(tr.detail)].tolist(), ctrl.labels)
         else:
             texts = [tr.format_detail({}, ctrl.labels)] * rows.size
         for row, text in zip(rows.tolist(), texts):
@@ -316,15 +314,14 @@ def _events(flushes: list[tuple[np.ndarray, np.ndarray, np.ndarray]], definition
     label = definition.key_label
     keyed = [mode.lyapunov_key is not None for mode in definition.all_modes]  # a mode without keys: ""
     key_texts: dict[float, str] = {}
-    keys = []
-    for key, dst in zip(records[:, 5].tolist(), target):
-        if label is None or not keyed[dst]:
-            keys.append("")
-            continue
-        text = key_texts.get(key)
-        if text is None:
-            text = key_texts[key] = label(key, ctrl.labels)
-        keys.append(text)
+    keys = [""] * len(target)
+    if label is not None and any(keyed):
+        for e, (key, dst) in enumerate(zip(records[:, 5].tolist(), target)):
+            if keyed[dst]:
+                text = key_texts.get(key)
+                if text is None:
+                    text = key_texts[key] = label(key, ctrl.labels)
+                keys[e] = text
     run_list, t_list, v_in = runs.tolist(), times.tolist(), records[:, 4].tolist()
     out = tuple(map(Event, run_list, t_list, [robot] * len(run_list),
                     [names[q] for q in records[:, 2].astype(np.int64).tolist()], [names[q] for q in target],
