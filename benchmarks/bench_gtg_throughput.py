@@ -1,6 +1,7 @@
 """Throughput of full ``gtg_ao_fw`` navigation at campaign scale (>= 1 M robot-steps/s per process).
 
-Target: >= 1 M robot-steps/s per process, >= 2 M on 2 processes.
+Target: >= 1 M robot-steps/s per process with Euler (>= 2 M on 2 processes), >= 0.75 M with RK4 and the
+controller sampled each step; the sweep through the CLI within 10 % of that.
 
 N = 10 000 Khepera III robots (9-ray IR ring, diffdrive preset) are simulated as N independent runs
 of one batch — the way a campaign batches runs — among 10 square (polygon) obstacles, starts spread
@@ -14,6 +15,10 @@ over the free arena so every mode occurs. Printed, measured side by side in this
   ``--processes`` processes side by side (default: one per core, as ``--engine local`` runs a
   campaign's batches), whose sum is the machine's throughput (by the slowest batch's wall time,
   and by the sum of the processes' CPU rates: what they do with a core each);
+- for ``euler`` and ``rk4-sampled``, the same N runs as a sweep through the CLI (``hybridnav sweep
+  run --engine serial``, one batch: start-up, validation, the store and its rows included) by the
+  CLI process's CPU time, and its ratio to the in-process rate (target >= 0.9; ``--no-sweep``
+  skips it);
 - a plain NumPy unicycle loop (go-to-goal law, same N, dt and integrator, no sensing) and the ratio;
 - with ``--baseline SRC``, the same configuration measured by this script on the package in the
   source tree ``SRC`` (e.g. a checkout of an earlier commit), in a subprocess right after, and the
@@ -27,7 +32,7 @@ over the free arena so every mode occurs. Printed, measured side by side in this
 
     .venv/bin/python benchmarks/bench_gtg_throughput.py [--robots 10000] [--steps 100]
         [--config euler|rk4-sampled|rk4|all] [--processes P] [--threads 1] [--no-profile]
-        [--baseline SRC]
+        [--no-sweep] [--baseline SRC]
 
 ``--threads`` sets the compiled kernels' threads (1 = as in a campaign worker). Ratios, not
 absolute times, compare across machines.
@@ -255,6 +260,9 @@ def baseline_rate(source: str, name: str, args: argparse.Namespace) -> float:
     return float(next(line for line in done.stdout.splitlines() if line.startswith("RATE ")).split()[1])
 
 
+#: Robot-steps/s per process each configuration aims at.
+TARGETS = {"euler": 1e6, "rk4-sampled": 0.75e6}
+
 CONFIGURATIONS = {  # name: (integrator, sampled)
     "euler": ("euler", False),
     "rk4-sampled": ("rk4", True),
@@ -290,7 +298,9 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
     what = "controller sampled every step (period = dt)" if sampled else "continuous loop"
     print(f"\n[{name}] integrator {integrator}, {what}; {switches} switches; final modes {modes}")
     print(f"  hybridnav gtg_ao_fw, 1 process : {hn_rate / 1e6:7.3f} M robot-steps/s ({hn_seconds:.2f} s CPU, "
-          f"{hn_wall:.2f} s wall); target 1 M robot-steps/s per process {'met' if hn_rate >= 1e6 else 'NOT met'}")
+          f"{hn_wall:.2f} s wall); " + (f"target {TARGETS[name] / 1e6:g} M robot-steps/s per process "
+                                        f"{'met' if hn_rate >= TARGETS[name] else 'NOT met'}"
+                                        if name in TARGETS else "no target"))
     print(f"  plain NumPy unicycle loop      : {np_rate / 1e6:7.3f} M robot-steps/s; ratio {hn_rate / np_rate:.3f}")
     if args.baseline:
         base = baseline_rate(args.baseline, name, args)
@@ -306,8 +316,9 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
     if args.processes > 1:
         rate, cpu_rate, seconds = machine_rate(sc, starts, args.processes)
         print(f"  hybridnav, {args.processes} processes side by side: {rate / 1e6:7.3f} M robot-steps/s by wall time "
-              f"(slowest batch {seconds:.2f} s), {cpu_rate / 1e6:.3f} M by CPU time; target 2 M robot-steps/s "
-              f"{'met' if rate >= 2e6 else 'NOT met'} ({rate / 2e6:.2f}x)")
+              f"(slowest batch {seconds:.2f} s), {cpu_rate / 1e6:.3f} M by CPU time" + (
+                  f"; target {args.processes * TARGETS[name] / 1e6:g} M robot-steps/s "
+                  f"{'met' if rate >= args.processes * TARGETS[name] else 'NOT met'}" if name in TARGETS else ""))
     return sc, starts, hn_rate
 
 

@@ -10,7 +10,10 @@ reference engine, which draws the noise from each run's generator.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -139,10 +142,31 @@ def _world_arrays(world: Any) -> tuple[Any, ...]:
     return arrays
 
 
+@contextlib.contextmanager
+def _gc_paused() -> Iterator[None]:
+    """No cyclic garbage collection inside (restored after): assembling a batch's trace makes
+    tens of thousands of containers (events, per-run metric entries), and the collections they
+    trigger sweep the whole heap, numba's objects included, several times (measured: about a
+    third of a 20-step batch of 10 000 ``gtg_ao_fw`` runs); cycles made inside are collected later."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def run_closed_loop(engine: Any, target: str) -> Trace:
     """Simulate the engine's scenario through the generated loop; raise as the engine does."""
     if engine.M > 1:
         return run_step_outer(engine, target)
+    with _gc_paused():
+        return _run_robot_outer(engine, target)
+
+
+def _run_robot_outer(engine: Any, target: str) -> Trace:
+    """:func:`run_closed_loop` of robots that do not interact (one robot per run)."""
     group = engine.groups[0]
     st = engine.params.groups[0]
     x0 = engine.state.groups[0]
