@@ -129,7 +129,7 @@ def test_events_assembled_from_many_flushes_equal_one_flush(monkeypatch):
     scenario = _scenario({"type": "gtg_ao_fw"}, 1.5)
     whole = _run(scenario, GTG_STARTS)
     # room for two events per call: the loop returns to flush after nearly every switch
-    monkeypatch.setattr(_fast, "_EVENT_BUFFER", scenario.spec.sim.max_jumps_per_instant + 4)
+    monkeypatch.setattr(_fast, "_EVENT_ROOM", 2)
     flushed = _run(scenario, GTG_STARTS)
     assert len(whole.events) > 2 * len(GTG_STARTS)
     assert [repr(e) for e in flushed.events] == [repr(e) for e in whole.events]

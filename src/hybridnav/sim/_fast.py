@@ -35,8 +35,11 @@ from hybridnav.sim._trace import Event, Trace
 __all__ = ["eligible", "run_closed_loop", "run_step_outer", "choose_target"]
 
 _M = {name: i for i, name in enumerate(METRICS)}
-#: Events a robot may log per call before the loop returns to flush them.
-_EVENT_BUFFER = 256
+#: Events a robot may log per call before the loop returns to flush them; its buffer holds one
+#: instant's worth more (``max_jumps_per_instant + 2``). Small: the buffer is ``(N, events, 6 + D)``
+#: and each robot writes its first rows, so the pages of all of it are zeroed at once (transparent
+#: huge pages) — at 256 that was about a third of a 10 000-robot batch's time.
+_EVENT_ROOM = 24
 #: Robot-steps from which ``auto`` compiles (below, plain Python: no compile, no numba import).
 _COMPILE_WORK = 150_000
 
@@ -178,17 +181,18 @@ def _run_robot_outer(engine: Any, target: str) -> Trace:
     has_world = world.circles.shape[0] > 0 or world.edges.shape[0] > 0
     program = closed_loop(definition, model, integrator=sim.integrator, hold=st.hold_steps, has_world=has_world,
                           target=target)
-    A, n_keys = _state_arrays(engine, st, x0, program.n_details, _EVENT_BUFFER)
+    room = _EVENT_ROOM
+    buffer = room + sim.max_jumps_per_instant + 2
+    A, n_keys = _state_arrays(engine, st, x0, program.n_details, buffer)
     n_steps = engine.n_steps
     every = engine.every
     record_all = engine.record_all
-    room = _EVENT_BUFFER - (sim.max_jumps_per_instant + 2)
     world_arrays = _world_arrays(world)
     ring = _ring_arrays(group, ctrl, world)
     if not record_all:  # only t = 0 and each run's final sample are kept
         every = n_steps + 1
     events: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # per flush: robots, records, previous values
-    slot = np.arange(_EVENT_BUFFER)
+    slot = np.arange(buffer)
     EV, EVP, EVN = A["EV"], A["EVP"], A["EVN"]
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         while True:
