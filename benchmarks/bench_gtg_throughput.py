@@ -1,6 +1,7 @@
 """Throughput of full ``gtg_ao_fw`` navigation at campaign scale (>= 1 M robot-steps/s per process).
 
-Target: >= 1 M robot-steps/s per process, >= 2 M on 2 processes.
+Target: >= 1 M robot-steps/s per process with Euler (>= 2 M on 2 processes), >= 0.75 M with RK4 and the
+controller sampled each step; the sweep through the CLI within 10 % of that.
 
 N = 10 000 Khepera III robots (9-ray IR ring, diffdrive preset) are simulated as N independent runs
 of one batch — the way a campaign batches runs — among 10 square (polygon) obstacles, starts spread
@@ -14,6 +15,10 @@ over the free arena so every mode occurs. Printed, measured side by side in this
   ``--processes`` processes side by side (default: one per core, as ``--engine local`` runs a
   campaign's batches), whose sum is the machine's throughput (by the slowest batch's wall time,
   and by the sum of the processes' CPU rates: what they do with a core each);
+- for ``euler`` and ``rk4-sampled``, the same N runs as a sweep through the CLI (``hybridnav sweep
+  run --engine serial``, one batch: start-up, validation, the store and its rows included) by the
+  CLI process's CPU time, and its ratio to the in-process rate (target >= 0.9; ``--no-sweep``
+  skips it);
 - a plain NumPy unicycle loop (go-to-goal law, same N, dt and integrator, no sensing) and the ratio;
 - with ``--baseline SRC``, the same configuration measured by this script on the package in the
   source tree ``SRC`` (e.g. a checkout of an earlier commit), in a subprocess right after, and the
@@ -27,7 +32,7 @@ over the free arena so every mode occurs. Printed, measured side by side in this
 
     .venv/bin/python benchmarks/bench_gtg_throughput.py [--robots 10000] [--steps 100]
         [--config euler|rk4-sampled|rk4|all] [--processes P] [--threads 1] [--no-profile]
-        [--baseline SRC]
+        [--no-sweep] [--baseline SRC]
 
 ``--threads`` sets the compiled kernels' threads (1 = as in a campaign worker). Ratios, not
 absolute times, compare across machines.
@@ -60,20 +65,26 @@ def _gtg_available() -> bool:
     return "gtg_ao_fw" in CONTROLLERS
 
 
-def scenario(integrator: str, steps: int, sampled: bool = False):
-    """The benchmark scenario: 10 squares of side 0.1 m in the unit square, goal (1, 1)."""
+def scenario_dict(integrator: str, steps: int, sampled: bool = False) -> dict[str, Any]:
+    """The benchmark scenario (as in a file): 10 squares of side 0.1 m in the unit square, goal (1, 1)."""
     from hybridnav.campaign._sampling import random_obstacle_field
     from hybridnav.campaign._spec import RandomObstacles
-    from hybridnav.scenario import scenario_from_dict
 
     field = RandomObstacles(count=10, region=((0.15, 0.15), (0.85, 0.85)), shape="square", size=0.05, min_gap=0.06)
     obstacles = random_obstacle_field(field, np.random.default_rng(2), np.array([[0.0, 0.0, 0.0565], [*GOAL, 0.0]]), 0)
-    return scenario_from_dict({
+    return {
         "version": 1, "name": "bench-gtg", "world": {"obstacles": obstacles},
         "robots": [{"name": "k3", "preset": "khepera3", "start": [0.0, 0.0, 0.0],
                     "controller": {"type": "gtg_ao_fw", "goal": list(GOAL), **({"period": DT} if sampled else {})}}],
         "sim": {"dt": DT, "duration": steps * DT, "integrator": integrator, "stop": "duration"},
-    })
+    }
+
+
+def scenario(integrator: str, steps: int, sampled: bool = False):
+    """The benchmark scenario, validated."""
+    from hybridnav.scenario import scenario_from_dict
+
+    return scenario_from_dict(scenario_dict(integrator, steps, sampled))
 
 
 def free_starts(sc, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -112,6 +123,37 @@ def numpy_unicycle(starts: np.ndarray, steps: int, integrator: str) -> np.ndarra
             k4 = f(x + DT * k3)
             x = x + DT / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return x
+
+
+def sweep_rate(name: str, robots: int, steps: int, batch_size: int) -> tuple[float, float, str]:
+    """Robot-steps/s of the same configuration as a sweep through the CLI, ``hybridnav sweep run
+    --engine serial`` (one process: comparable with the in-process rate): ``robots`` start poses
+    drawn from a box over the arena (the sweep rejects starts on obstacles), ``steps`` steps, in
+    batches of ``batch_size`` runs. Measured by the CLI process's CPU time (start-up, the store and
+    the result rows included) and by its wall time; returns both and the CLI's summary line."""
+    import json
+    import resource
+    import tempfile
+
+    integrator, sampled = CONFIGURATIONS[name]
+    spec = scenario_dict(integrator, steps, sampled)
+    spec["sweep"] = {"seed": 0, "samples": robots, "batch_size": batch_size, "vary": [
+        {"path": "robots[0].start", "box": {"center": [0.45, 0.45, 0.0], "half_widths": [0.55, 0.55, 3.14159]}}]}
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "sweep.json")
+        with open(path, "w") as file:
+            json.dump(spec, file)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "hybridnav.cli", "sweep", "run", path, "--out",
+                               os.path.join(folder, "store.sqlite"), "--engine", "serial", "--quiet"],
+                              capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - t
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    work = robots * steps
+    line = next((line for line in done.stderr.splitlines() + done.stdout.splitlines() if "robot-steps/s" in line), "")
+    return work / cpu, work / wall, line.strip()
 
 
 def _cumulative(stats: pstats.Stats, file_part: str, name: str) -> float:
@@ -218,6 +260,9 @@ def baseline_rate(source: str, name: str, args: argparse.Namespace) -> float:
     return float(next(line for line in done.stdout.splitlines() if line.startswith("RATE ")).split()[1])
 
 
+#: Robot-steps/s per process each configuration aims at.
+TARGETS = {"euler": 1e6, "rk4-sampled": 0.75e6}
+
 CONFIGURATIONS = {  # name: (integrator, sampled)
     "euler": ("euler", False),
     "rk4-sampled": ("rk4", True),
@@ -253,17 +298,27 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
     what = "controller sampled every step (period = dt)" if sampled else "continuous loop"
     print(f"\n[{name}] integrator {integrator}, {what}; {switches} switches; final modes {modes}")
     print(f"  hybridnav gtg_ao_fw, 1 process : {hn_rate / 1e6:7.3f} M robot-steps/s ({hn_seconds:.2f} s CPU, "
-          f"{hn_wall:.2f} s wall); target 1 M robot-steps/s per process {'met' if hn_rate >= 1e6 else 'NOT met'}")
+          f"{hn_wall:.2f} s wall); " + (f"target {TARGETS[name] / 1e6:g} M robot-steps/s per process "
+                                        f"{'met' if hn_rate >= TARGETS[name] else 'NOT met'}"
+                                        if name in TARGETS else "no target"))
     print(f"  plain NumPy unicycle loop      : {np_rate / 1e6:7.3f} M robot-steps/s; ratio {hn_rate / np_rate:.3f}")
     if args.baseline:
         base = baseline_rate(args.baseline, name, args)
         print(f"  baseline ({args.baseline})   : {base / 1e6:7.3f} M robot-steps/s; this tree / baseline "
               f"{hn_rate / base:.2f}x")
+    if args.sweep and name in ("euler", "rk4-sampled"):
+        cli_cpu, cli_wall, line = sweep_rate(name, args.robots, args.steps, args.robots)
+        print(f"  hybridnav sweep run (CLI, --engine serial, 1 batch): {cli_cpu / 1e6:7.3f} M robot-steps/s by CPU "
+              f"time ({cli_wall / 1e6:.3f} M by wall time; start-up and the store included); "
+              f"{cli_cpu / hn_rate:.2f}x the in-process rate (target >= 0.9x: "
+              f"{'met' if cli_cpu >= 0.9 * hn_rate else 'NOT met'})")
+        print(f"    CLI: {line}")
     if args.processes > 1:
         rate, cpu_rate, seconds = machine_rate(sc, starts, args.processes)
         print(f"  hybridnav, {args.processes} processes side by side: {rate / 1e6:7.3f} M robot-steps/s by wall time "
-              f"(slowest batch {seconds:.2f} s), {cpu_rate / 1e6:.3f} M by CPU time; target 2 M robot-steps/s "
-              f"{'met' if rate >= 2e6 else 'NOT met'} ({rate / 2e6:.2f}x)")
+              f"(slowest batch {seconds:.2f} s), {cpu_rate / 1e6:.3f} M by CPU time" + (
+                  f"; target {args.processes * TARGETS[name] / 1e6:g} M robot-steps/s "
+                  f"{'met' if rate >= args.processes * TARGETS[name] else 'NOT met'}" if name in TARGETS else ""))
     return sc, starts, hn_rate
 
 
@@ -277,6 +332,8 @@ def main() -> None:
     parser.add_argument("--processes", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--no-profile", action="store_true", help="skip the profile of the last configuration")
     parser.add_argument("--baseline", help="source tree to measure side by side (its src/ on the path)")
+    parser.add_argument("--no-sweep", dest="sweep", action="store_false",
+                        help="skip the sweep through the CLI (euler and rk4-sampled)")
     parser.add_argument("--rate-only", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if not args.rate_only:

@@ -10,7 +10,10 @@ reference engine, which draws the noise from each run's generator.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -49,8 +52,11 @@ def _metrics_at_start() -> np.ndarray:
 
 _METRICS_AT_START = _metrics_at_start()
 
-#: Events a robot may log per call before the loop returns to flush them.
-_EVENT_BUFFER = 256
+#: Events a robot may log per call before the loop returns to flush them; its buffer holds one
+#: instant's worth more (``max_jumps_per_instant + 2``). Small: the buffer is ``(N, events, 6 + D)``
+#: and each robot writes its first rows, so the pages of all of it are zeroed at once (transparent
+#: huge pages) — at 256 that was about a third of a 10 000-robot batch's time.
+_EVENT_ROOM = 24
 #: Robot-steps from which ``auto`` compiles (below, plain Python: no compile, no numba import).
 _COMPILE_WORK = 150_000
 
@@ -154,10 +160,31 @@ def _world_arrays(world: Any) -> tuple[Any, ...]:
     return arrays
 
 
+@contextlib.contextmanager
+def _gc_paused() -> Iterator[None]:
+    """No cyclic garbage collection inside (restored after): assembling a batch's trace makes
+    tens of thousands of containers (events, per-run metric entries), and the collections they
+    trigger sweep the whole heap, numba's objects included, several times (measured: about a
+    third of a 20-step batch of 10 000 ``gtg_ao_fw`` runs); cycles made inside are collected later."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def run_closed_loop(engine: Any, target: str) -> Trace:
     """Simulate the engine's scenario through the generated loop; raise as the engine does."""
     if engine.M > 1:
         return run_step_outer(engine, target)
+    with _gc_paused():
+        return _run_robot_outer(engine, target)
+
+
+def _run_robot_outer(engine: Any, target: str) -> Trace:
+    """:func:`run_closed_loop` of robots that do not interact (one robot per run)."""
     group = engine.groups[0]
     st = engine.params.groups[0]
     x0 = engine.state.groups[0]
@@ -169,11 +196,12 @@ def run_closed_loop(engine: Any, target: str) -> Trace:
     has_world = world.circles.shape[0] > 0 or world.edges.shape[0] > 0
     program = closed_loop(definition, model, integrator=sim.integrator, hold=st.hold_steps, has_world=has_world,
                           target=target, parallel=parallel_params(ctrl.params))
-    A, n_keys = _state_arrays(engine, st, x0, program.n_details, _EVENT_BUFFER)
+    room = _EVENT_ROOM
+    buffer = room + sim.max_jumps_per_instant + 2
+    A, n_keys = _state_arrays(engine, st, x0, program.n_details, buffer)
     n_steps = engine.n_steps
     every = engine.every
     record_all = engine.record_all
-    room = _EVENT_BUFFER - (sim.max_jumps_per_instant + 2)
     world_arrays = _world_arrays(world)
     ring = _ring_arrays(group, ctrl, world)
     if not record_all:  # only t = 0 and each run's final sample are kept
@@ -348,10 +376,8 @@ def _events(groups: list[tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], 
             hits = np.flatnonzero(fired == ti)
             if not hits.size:
                 continue
-            detail_names = [name for name, _ in tr.detail]
-            if detail_names:
-                values = records[hits, _EV_FIELDS:_EV_FIELDS + len(detail_names)].tolist()
-                texts = [tr.format_detail(dict(zip(detail_names, row)), ctrl.labels) for row in values]
+            if tr.detail:
+                texts = tr.format_details(records[hits, _EV_FIELDS:_EV_FIELDS + len(tr.detail)].tolist(), ctrl.labels)
             else:
                 texts = [tr.format_detail({}, ctrl.labels)] * hits.size
             for row, text in zip(hits.tolist(), texts):
@@ -360,15 +386,14 @@ def _events(groups: list[tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], 
         label = definition.key_label
         keyed = [mode.lyapunov_key is not None for mode in definition.all_modes]  # a mode without keys: ""
         key_texts: dict[float, str] = {}
-        keys = []
-        for key, dst in zip(records[:, 5].tolist(), target):
-            if label is None or not keyed[dst]:
-                keys.append("")
-                continue
-            text = key_texts.get(key)
-            if text is None:
-                text = key_texts[key] = label(key, ctrl.labels)
-            keys.append(text)
+        keys = [""] * len(target)
+        if label is not None and any(keyed):
+            for e, (key, dst) in enumerate(zip(records[:, 5].tolist(), target)):
+                if keyed[dst]:
+                    text = key_texts.get(key)
+                    if text is None:
+                        text = key_texts[key] = label(key, ctrl.labels)
+                    keys[e] = text
         run, member = np.divmod(rows, count)
         v_in = records[:, 4].tolist()
         for name, values in (("run", run.tolist()), ("robot", [names[j] for j in member.tolist()]),
