@@ -25,3 +25,27 @@ def assert_poses_inside(name: str, trace: Any, env: Any, tol: np.ndarray) -> np.
     assert bad.size == 0, (name, [(float(t[s]), int(r), int(k), float(pose[r, s, k]), float(lo[s, k]),
                                    float(hi[s, k])) for r, s, k in bad[:5]])
     return pose
+
+
+def box_starts(case: dict, random: int, rng: np.random.Generator) -> np.ndarray:
+    """Starts ``(1 + 8 + random, 3)`` in the box ``case["start"] ± case["half"]``: its centre, its
+    corners and ``random`` uniform draws."""
+    c = np.asarray(case["start"], float)
+    h = np.asarray(case["half"], float)
+    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
+    return np.asarray([c, *(c + corners * h), *(c + rng.uniform(-1, 1, (random, 3)) * h)])
+
+
+def soundness_scenario(case: dict, dt: float, *, name: str = "soundness", radius: float = 0.2) -> dict:
+    """The scenario of robot ``r1`` from ``case`` (``start``, ``controller``, ``obstacles``,
+    ``horizon``, ``half`` and optionally ``model``, ``limits``, ``wheels``), RK4 at ``dt``, with
+    the initial box ``start ± half`` in its ``verify:`` block."""
+    robot = {"name": "r1", "model": case.get("model", "unicycle"), "radius": radius, "start": case["start"],
+             "controller": case["controller"]}
+    for key in ("limits", "wheels"):
+        if case.get(key):
+            robot[key] = case[key]
+    half = case["half"]
+    return {"version": 1, "name": name, "world": {"obstacles": case["obstacles"]}, "robots": [robot],
+            "sim": {"dt": dt, "duration": case["horizon"], "integrator": "rk4", "stop": "duration"},
+            "verify": {"horizon": case["horizon"], "initial_box": {"r1": {"x": half[0], "y": half[1], "theta": half[2]}}}}

@@ -20,7 +20,7 @@ import math
 import numpy as np
 import pytest
 
-from envelope_checks import assert_poses_inside
+from envelope_checks import assert_poses_inside, box_starts, soundness_scenario
 import hybridnav
 from hybridnav.scenario import build_world, scenario_from_dict
 from hybridnav.verify import verify_scenario
@@ -81,34 +81,13 @@ LONG_CASES = {
 }
 
 
-def _scenario(case: dict) -> dict:
-    robot = {"name": "r1", "model": case.get("model", "unicycle"), "radius": 0.2, "start": case["start"],
-             "controller": case["controller"]}
-    if case["limits"]:
-        robot["limits"] = case["limits"]
-    if "wheels" in case:
-        robot["wheels"] = case["wheels"]
-    half = case["half"]
-    return {"version": 1, "name": "soundness", "world": {"obstacles": case["obstacles"]}, "robots": [robot],
-            "sim": {"dt": DT, "duration": case["horizon"], "integrator": "rk4", "stop": "duration"},
-            "verify": {"horizon": case["horizon"], "initial_box": {"r1": {"x": half[0], "y": half[1], "theta": half[2]}}}}
-
-
-def _starts(case: dict, random: int, rng: np.random.Generator) -> np.ndarray:
-    c = np.asarray(case["start"], float)
-    h = np.asarray(case["half"], float)
-    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
-    pts = [c, *(c + corners * h), *(c + rng.uniform(-1, 1, (random, 3)) * h)]
-    return np.asarray(pts)
-
-
 def check_against_simulator(name: str, random: int, n_split: int) -> None:
     case = {**CASES, **LONG_CASES}[name]
-    sc = scenario_from_dict(_scenario(case))
+    sc = scenario_from_dict(soundness_scenario(case, DT))
     verdict = verify_scenario(sc, n_split=n_split)["r1"]
     env = verdict.envelope
     assert env is not None and env.complete, (name, verdict.reason)
-    starts = _starts(case, random, np.random.default_rng(5))
+    starts = box_starts(case, random, np.random.default_rng(5))
     trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
     v_bound, w_bound = case["bound"]
     tol = np.array([2 * DT * v_bound, 2 * DT * v_bound, 2 * DT * w_bound]) + 1e-9

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from envelope_checks import assert_poses_inside
+from envelope_checks import assert_poses_inside, box_starts, soundness_scenario
 import hybridnav
 from hybridnav.scenario import build_world, scenario_from_dict
 from hybridnav.verify import verify_scenario
@@ -91,7 +91,7 @@ def _loop(switching: str, feedforward: bool = False, start=(3.9, 0.1, 0.0)):
     case = _tracking_case(switching, list(start), 1.0)
     case["controller"]["gains"]["heading_feedforward"] = feedforward
     case["obstacles"] = case["obstacles"] + [{"circle": {"center": [9.0, 0.5], "radius": 0.3}}]
-    sc = scenario_from_dict(_scenario(case))
+    sc = scenario_from_dict(soundness_scenario(case, DT, name="tracking-soundness", radius=0.15))
     world = build_world(sc.spec.world)
     group = build_group(sc.spec.robots[0], sc.controllers[0], world, sc.robot_names)
     lo, hi = np.array(start) - 0.01, np.array(start) + 0.01
@@ -172,31 +172,14 @@ CASES = {
 }
 
 
-def _scenario(case: dict) -> dict:
-    half = case["half"]
-    return {"version": 1, "name": "tracking-soundness", "world": {"obstacles": case["obstacles"]},
-            "robots": [{"name": "r1", "model": "unicycle", "radius": 0.15, "start": case["start"],
-                        "controller": case["controller"]}],
-            "sim": {"dt": DT, "duration": case["horizon"], "integrator": "rk4", "stop": "duration"},
-            "verify": {"horizon": case["horizon"],
-                       "initial_box": {"r1": {"x": half[0], "y": half[1], "theta": half[2]}}}}
-
-
-def _starts(case: dict, random: int, rng: np.random.Generator) -> np.ndarray:
-    c = np.asarray(case["start"], float)
-    h = np.asarray(case["half"], float)
-    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
-    return np.asarray([c, *(c + corners * h), *(c + rng.uniform(-1, 1, (random, 3)) * h)])
-
-
 def check_against_simulator(name: str, random: int, n_split: int) -> None:
     case = CASES[name]
-    sc = scenario_from_dict(_scenario(case))
+    sc = scenario_from_dict(soundness_scenario(case, DT, name="tracking-soundness", radius=0.15))
     verdict = verify_scenario(sc, n_split=n_split)["r1"]
     env = verdict.envelope
     assert env is not None and (env.complete or not case["complete"]), (name, verdict.reason)
     assert set(case["visits"]) <= set(verdict.modes_visited), verdict.modes_visited
-    starts = _starts(case, random, np.random.default_rng(5))
+    starts = box_starts(case, random, np.random.default_rng(5))
     trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
     assert all(set(case["visits"]) <= set(trace.mode_labels(r, 0)) for r in range(starts.shape[0]))
     v_bound, w_bound = case["bound"]

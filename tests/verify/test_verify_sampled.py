@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envelope_checks import assert_poses_inside
+from envelope_checks import assert_poses_inside, box_starts, soundness_scenario
 import hybridnav
 from hybridnav.scenario import build_world, scenario_from_dict
 from hybridnav.verify import Box, reach, simulate_hybrid, verify_scenario
@@ -46,30 +46,14 @@ CASES = {
 }
 
 
-def _scenario(case: dict) -> dict:
-    robot = {"name": "r1", "model": "unicycle", "radius": 0.2, "start": case["start"],
-             "controller": case["controller"], "limits": case["limits"]}
-    half = case["half"]
-    return {"version": 1, "name": "sampled", "world": {"obstacles": case["obstacles"]}, "robots": [robot],
-            "sim": {"dt": DT, "duration": case["horizon"], "integrator": "rk4", "stop": "duration"},
-            "verify": {"horizon": case["horizon"], "initial_box": {"r1": {"x": half[0], "y": half[1], "theta": half[2]}}}}
-
-
-def _starts(case: dict, random: int, rng: np.random.Generator) -> np.ndarray:
-    c = np.asarray(case["start"], float)
-    h = np.asarray(case["half"], float)
-    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
-    return np.asarray([c, *(c + corners * h), *(c + rng.uniform(-1, 1, (random, 3)) * h)])
-
-
 def check_against_simulator(name: str, random: int, n_split: int) -> object:
     """The envelope holds every simulated pose (returns it)."""
     case = CASES[name]
-    sc = scenario_from_dict(_scenario(case))
+    sc = scenario_from_dict(soundness_scenario(case, DT, name="sampled"))
     verdict = verify_scenario(sc, n_split=n_split)["r1"]
     env = verdict.envelope
     assert env is not None and env.complete, (name, verdict.reason)
-    starts = _starts(case, random, np.random.default_rng(5))
+    starts = box_starts(case, random, np.random.default_rng(5))
     trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
     v_bound, w_bound = case["bound"]
     slew = case["accel"] * DT * case["horizon"]
