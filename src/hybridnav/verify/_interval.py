@@ -10,6 +10,7 @@ midpoint) say how they stay rigorous.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any, Self
 
 import ival
@@ -438,3 +439,19 @@ def wrap_angle_shift(x: IVal) -> tuple[IVal, np.ndarray]:
     shifted = x - TWO_PI * IVal.raw(k, k)
     inside = (shifted.lo > -math.pi) & (shifted.hi < math.pi)
     return shifted, inside
+
+
+def components(lo: np.ndarray, hi: np.ndarray) -> tuple[IVal, ...]:
+    """The columns of boxes ``lo, hi (N, d)`` as ``d`` intervals of shape ``(N,)``."""
+    return tuple(IVal.raw(lo[:, k], hi[:, k]) for k in range(lo.shape[1]))
+
+
+def stack_bounds(comps: Sequence[Any], N: int) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds ``lo, hi (N, d)`` of ``d`` components (intervals or floats, broadcast to ``(N,)``)."""
+    lo = np.empty((N, len(comps)))
+    hi = np.empty((N, len(comps)))
+    for k, c in enumerate(comps):
+        c = c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float))
+        lo[:, k] = np.broadcast_to(c.lo, (N,))
+        hi[:, k] = np.broadcast_to(c.hi, (N,))
+    return lo, hi

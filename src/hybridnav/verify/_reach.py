@@ -48,6 +48,8 @@ from hybridnav.verify._integrate import (
     matvec,
 )
 from hybridnav.verify._interval import IVal, NotSmooth, iadd
+from hybridnav.verify._interval import components as _comps
+from hybridnav.verify._interval import stack_bounds as _stack
 from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._sampled import sampled_sets
@@ -234,20 +236,6 @@ class _Model:
         ok = np.all(np.isfinite(mv_lo) & np.isfinite(mv_hi), axis=1)[:, None]
         return (np.where(ok, np.maximum(natural[0], mv_lo), natural[0]),
                 np.where(ok, np.minimum(natural[1], mv_hi), natural[1]))
-
-
-def _comps(lo: np.ndarray, hi: np.ndarray) -> tuple[IVal, ...]:
-    return tuple(IVal.raw(lo[:, k], hi[:, k]) for k in range(lo.shape[1]))
-
-
-def _stack(comps: Sequence[Any], N: int) -> tuple[np.ndarray, np.ndarray]:
-    lo = np.empty((N, len(comps)))
-    hi = np.empty((N, len(comps)))
-    for k, c in enumerate(comps):
-        c = c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float))
-        lo[:, k] = np.broadcast_to(c.lo, (N,))
-        hi[:, k] = np.broadcast_to(c.hi, (N,))
-    return lo, hi
 
 
 def _convert(fn: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -19,19 +19,15 @@ from typing import Any
 import numpy as np
 
 from hybridnav.verify._integrate import LohnerSet, affine_update, matmat
-from hybridnav.verify._interval import IVal, NotSmooth
+from hybridnav.verify._interval import NotSmooth, components, stack_bounds
 from hybridnav.verify._jet import Jet
 
 __all__ = ["sampled_sets"]
 
 
 def _ends(out: Sequence[Any], N: int) -> tuple[np.ndarray, np.ndarray]:
-    lo = np.empty((N, len(out)))
-    hi = np.empty((N, len(out)))
-    for k, c in enumerate(out):
-        c = c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float))
-        lo[:, k] = np.broadcast_to(c.lo, (N,))
-        hi[:, k] = np.broadcast_to(c.hi, (N,))
+    """:func:`stack_bounds` of a map's outputs, unbounded where not finite."""
+    lo, hi = stack_bounds(out, N)
     bad = ~(np.isfinite(lo) & np.isfinite(hi))
     lo[bad], hi[bad] = -np.inf, np.inf
     return lo, hi
@@ -73,14 +69,14 @@ def sampled_sets(fn: Callable[[Sequence[Any]], Sequence[Any]], sets: LohnerSet) 
     """
     N = sets.n
     box_lo, box_hi = sets.box()
-    natural = _ends(fn(tuple(IVal.raw(box_lo[:, k], box_hi[:, k]) for k in range(box_lo.shape[1]))), N)
+    natural = _ends(fn(components(box_lo, box_hi)), N)
     fallback = LohnerSet.from_box(*natural)
     finite_box = np.all(np.isfinite(natural[0]) & np.isfinite(natural[1]), axis=1)
     J = _jacobian(fn, box_lo, box_hi)
     if J is None:
         return fallback
     c = sets.center
-    v_lo, v_hi = _ends(fn(tuple(IVal.raw(c[:, k], c[:, k]) for k in range(c.shape[1]))), N)
+    v_lo, v_hi = _ends(fn(components(c, c)), N)
     SA = matmat(J, (sets.A, sets.A))
     new, end_lo, end_hi, finite = affine_update(SA, sets.r_lo, sets.r_hi, v_lo, v_hi)
     finite &= np.all(np.isfinite(J[0]) & np.isfinite(J[1]), axis=(1, 2))
