@@ -49,3 +49,16 @@ def soundness_scenario(case: dict, dt: float, *, name: str = "soundness", radius
     return {"version": 1, "name": name, "world": {"obstacles": case["obstacles"]}, "robots": [robot],
             "sim": {"dt": dt, "duration": case["horizon"], "integrator": "rk4", "stop": "duration"},
             "verify": {"horizon": case["horizon"], "initial_box": {"r1": {"x": half[0], "y": half[1], "theta": half[2]}}}}
+
+
+def verify_and_simulate(case: dict, dt: float, n_split: int, random: int, **scenario: Any) -> tuple[Any, Any, Any]:
+    """The :func:`soundness_scenario` (``scenario``: its keywords), loaded; the verdict of its robot
+    ``r1``; and the trace of ``hybridnav.simulate`` from the :func:`box_starts` of its initial box."""
+    import hybridnav
+    from hybridnav.scenario import scenario_from_dict
+    from hybridnav.verify import verify_scenario
+
+    sc = scenario_from_dict(soundness_scenario(case, dt, **scenario))
+    verdict = verify_scenario(sc, n_split=n_split)["r1"]
+    starts = box_starts(case, random, np.random.default_rng(5))
+    return sc, verdict, hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])

@@ -20,10 +20,8 @@ import math
 import numpy as np
 import pytest
 
-from envelope_checks import assert_poses_inside, box_starts, soundness_scenario
-import hybridnav
-from hybridnav.scenario import build_world, scenario_from_dict
-from hybridnav.verify import verify_scenario
+from envelope_checks import assert_poses_inside, verify_and_simulate
+from hybridnav.scenario import build_world
 
 DT = 0.002
 
@@ -83,12 +81,9 @@ LONG_CASES = {
 
 def check_against_simulator(name: str, random: int, n_split: int) -> None:
     case = {**CASES, **LONG_CASES}[name]
-    sc = scenario_from_dict(soundness_scenario(case, DT))
-    verdict = verify_scenario(sc, n_split=n_split)["r1"]
+    sc, verdict, trace = verify_and_simulate(case, DT, n_split, random)
     env = verdict.envelope
     assert env is not None and env.complete, (name, verdict.reason)
-    starts = box_starts(case, random, np.random.default_rng(5))
-    trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
     v_bound, w_bound = case["bound"]
     tol = np.array([2 * DT * v_bound, 2 * DT * v_bound, 2 * DT * w_bound]) + 1e-9
     pose = assert_poses_inside(name, trace, env, tol)  # (runs, S, 3)

@@ -14,10 +14,8 @@ import math
 import numpy as np
 import pytest
 
-from envelope_checks import assert_poses_inside, box_starts, soundness_scenario
-import hybridnav
+from envelope_checks import assert_poses_inside, soundness_scenario, verify_and_simulate
 from hybridnav.scenario import build_world, scenario_from_dict
-from hybridnav.verify import verify_scenario
 from hybridnav.verify._interval import IVal
 from hybridnav.verify._jet import Jet
 from hybridnav.verify._namespace import interval_namespace as ixp
@@ -174,14 +172,11 @@ CASES = {
 
 def check_against_simulator(name: str, random: int, n_split: int) -> None:
     case = CASES[name]
-    sc = scenario_from_dict(soundness_scenario(case, DT, name="tracking-soundness", radius=0.15))
-    verdict = verify_scenario(sc, n_split=n_split)["r1"]
+    sc, verdict, trace = verify_and_simulate(case, DT, n_split, random, name="tracking-soundness", radius=0.15)
     env = verdict.envelope
     assert env is not None and (env.complete or not case["complete"]), (name, verdict.reason)
     assert set(case["visits"]) <= set(verdict.modes_visited), verdict.modes_visited
-    starts = box_starts(case, random, np.random.default_rng(5))
-    trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
-    assert all(set(case["visits"]) <= set(trace.mode_labels(r, 0)) for r in range(starts.shape[0]))
+    assert all(set(case["visits"]) <= set(trace.mode_labels(r, 0)) for r in range(trace.pose.shape[0]))
     v_bound, w_bound = case["bound"]
     tol = np.array([2 * DT * v_bound, 2 * DT * v_bound, 2 * DT * w_bound]) + 1e-9
     pose = assert_poses_inside(name, trace, env, tol)

@@ -19,10 +19,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envelope_checks import assert_poses_inside, box_starts, soundness_scenario
-import hybridnav
-from hybridnav.scenario import build_world, scenario_from_dict
-from hybridnav.verify import Box, reach, simulate_hybrid, verify_scenario
+from envelope_checks import assert_poses_inside, verify_and_simulate
+from hybridnav.scenario import build_world
+from hybridnav.verify import Box, reach, simulate_hybrid
 from hybridnav.verify._integrate import LohnerSet
 from hybridnav.verify._sampled import sampled_sets
 from hybridnav.verify._system import Mode, VerifiableSystem
@@ -49,12 +48,9 @@ CASES = {
 def check_against_simulator(name: str, random: int, n_split: int) -> object:
     """The envelope holds every simulated pose (returns it)."""
     case = CASES[name]
-    sc = scenario_from_dict(soundness_scenario(case, DT, name="sampled"))
-    verdict = verify_scenario(sc, n_split=n_split)["r1"]
+    sc, verdict, trace = verify_and_simulate(case, DT, n_split, random, name="sampled")
     env = verdict.envelope
     assert env is not None and env.complete, (name, verdict.reason)
-    starts = box_starts(case, random, np.random.default_rng(5))
-    trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
     v_bound, w_bound = case["bound"]
     slew = case["accel"] * DT * case["horizon"]
     tol = np.array([2 * DT * v_bound + slew, 2 * DT * v_bound + slew, 2 * DT * w_bound]) + 1e-9
