@@ -16,10 +16,13 @@ clearance arrays: 2.4 GB at N = 10 000). Printed, measured in this process:
   N = 10 000;
 - the reference engine's grid and dense paths side by side at N = ``--compare`` (default 1 000;
   the dense one needs ~N^2 memory);
-- with ``--profile``, where the reference engine's time goes at the largest N (cProfile).
+- with ``--profile``, where the reference engine's time goes at the largest N (cProfile);
+- with ``--phases``, where the step-outer loop's time goes at the largest N: wall and CPU
+  milliseconds per step of each phase function (all groups) and of the driver's Python between
+  them (the rest of the run's time).
 
     .venv/bin/python benchmarks/bench_interacting.py [--robots 1000 10000 30000] [--steps 30]
-        [--compare 1000] [--profile]
+        [--compare 1000] [--profile] [--phases]
 
 Ratios, not absolute times, compare across machines.
 """
@@ -96,6 +99,45 @@ def traced_peak_mib(robots: int, backend: str) -> float:
         tracemalloc.stop()
 
 
+def phase_times(robots: int, steps: int) -> None:
+    """Print the wall and CPU milliseconds per step of each phase of the compiled step-outer loop
+    (timed around each call) and of the driver around them, for one run of ``robots`` robots."""
+    from hybridnav.sim import _step_outer, simulate
+
+    spent: dict[str, list[float]] = {}
+
+    def timed(name: str, phase):
+        def call(*args):
+            t, cpu = time.perf_counter(), time.process_time()
+            phase(*args)
+            total = spent.setdefault(name, [0.0, 0.0])
+            total[0] += time.perf_counter() - t
+            total[1] += time.process_time() - cpu
+        return call
+
+    originals = {}
+    for key, program in _step_outer._PROGRAMS.items():
+        if program.target == "numba":
+            originals[key] = dict(program.phases)
+            for name, phase in originals[key].items():
+                program.phases[name] = timed(name, phase)
+    try:
+        sc = scenario(robots, steps)
+        t, cpu = time.perf_counter(), time.process_time()
+        simulate(sc, record=False, on_failure="mark", backend="compiled")
+        wall, cpu = time.perf_counter() - t, time.process_time() - cpu
+    finally:
+        for key, phases in originals.items():
+            _step_outer._PROGRAMS[key].phases.update(phases)
+    print(f"\nwhere the step-outer loop's time goes, N = {robots}, {steps} steps (ms per step, wall / CPU):")
+    for name, (w, c) in spent.items():
+        print(f"  phase {name:10s} {1e3 * w / steps:8.2f} / {1e3 * c / steps:8.2f}")
+    rest_wall = wall - sum(w for w, _ in spent.values())
+    rest_cpu = cpu - sum(c for _, c in spent.values())
+    print(f"  driver and set-up {1e3 * rest_wall / steps:8.2f} / {1e3 * rest_cpu / steps:8.2f}")
+    print(f"  whole run         {1e3 * wall / steps:8.2f} / {1e3 * cpu / steps:8.2f}")
+
+
 def peak_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
@@ -106,6 +148,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--compare", type=int, default=1_000)
     parser.add_argument("--profile", action="store_true")
+    parser.add_argument("--phases", action="store_true")
     args = parser.parse_args()
     from hybridnav.sim import _simulate, simulate
 
@@ -137,6 +180,8 @@ def main() -> None:
               f"step-outer / reference = {fast_rate / ref_rate:.2f} (CPU: {fast_cpu / ref_cpu:.2f}){verdict}; "
               f"peak RSS so far {peak_mib():.0f} MiB")
     print(f"peak RSS {peak_mib():.0f} MiB")
+    if args.phases:
+        phase_times(max(args.robots), args.steps)
 
     if args.profile:
         profile = cProfile.Profile()

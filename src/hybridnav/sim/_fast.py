@@ -450,12 +450,13 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     step start, then every robot is sensed at its new state; raise as the engine does."""
     from hybridnav.geometry import DiscGrid, pairwise_disc_clearance, swept_pairwise_disc_clearance
     from hybridnav.sim._simulate import GRID_FROM_ROBOTS
-    from hybridnav.sim._step_outer import grid_arrays, step_outer
+    from hybridnav.sim._step_outer import derived_columns, derived_widths, grid_arrays, obstacle_arrays, step_outer
 
     sim, world, dt = engine.sim, engine.world, float(engine.dt)
     runs, robots, n_steps = engine.runs, engine.M, engine.n_steps
     has_world = world.circles.shape[0] > 0 or world.edges.shape[0] > 0
     world_arrays = _world_arrays(world)
+    obstacles = obstacle_arrays(world, target)
     grid = robots >= GRID_FROM_ROBOTS  # as the reference engine: a neighbour grid, else every body
     radii = np.ascontiguousarray(engine.params.radii, dtype=float)
     every = engine.every if engine.record_all else n_steps + 1
@@ -473,12 +474,14 @@ def run_step_outer(engine: Any, target: str) -> Trace:
 
     for st, x0 in zip(engine.params.groups, engine.state.groups):
         ctrl, model = st.controller, st.model
+        widths = derived_widths(ctrl.definition, model.nx, ctrl.params, ring_of(st)[2])
         program = step_outer(ctrl.definition, model, integrator=sim.integrator, hold=st.hold_steps,
-                             has_world=has_world, target=target)
+                             has_world=has_world, target=target, widths=widths)
         A, n_keys = _state_arrays(engine, st, x0, program.n_details, buffer)
         A.update(RUN=st.run_of.astype(np.int64), MEMBER=(st.offset + st.member).astype(np.int64),
                  LD=np.zeros((st.n, 7)), LS=np.zeros((st.n, 7)), XB=np.zeros((st.n, 2)),
-                 YK=np.zeros((st.n, len(ring_of(st)[0]))), CB=np.full(st.n, -np.inf), SAMPLE=np.ones(st.n, bool))
+                 YK=np.zeros((st.n, len(ring_of(st)[0]))), YDK=np.zeros((st.n, derived_columns(widths))),
+                 CB=np.full(st.n, -np.inf), SAMPLE=np.ones(st.n, bool))
         parts.append(_Part(st, A, lists=target == "scalar"))
         calls.append((program.phases, ctrl.params, model.params, ring_of(st), float(model.radius), n_keys))
     run_status = np.zeros(runs, np.int64)  # 0 going, else STATUS_NAMES
@@ -491,7 +494,8 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             phases[name](r["X"], r["Z"], r["Q"], r["UP"], r["H"], r["STEP"], r["STATUS"], r["M"], r["LYIN"], r["ZT"],
                          p, m, world_arrays, ring, radius, dt, rtol, atol, zeno_window, max_jumps, n_keys, r["RK"],
                          r["RX"], r["RS"], r["RQ"], r["RL"], r["RZ"], r["NREC"], r["EV"], r["EVP"], r["EVN"], r["RUN"],
-                         r["MEMBER"], near, r["LD"], r["LS"], r["XB"], r["YK"], r["CB"], r["SAMPLE"], k, first)
+                         r["MEMBER"], near, r["LD"], r["LS"], r["XB"], r["YK"], r["YDK"], r["CB"], r["SAMPLE"], k,
+                         first)
 
     def snapshot() -> np.ndarray:
         """Every robot's pose and speeds ``(runs, M, 5)``, as the reference engine's snapshot."""
@@ -518,7 +522,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             part.put("LD", state)
             part.put("LS", inner)
         bodies = DiscGrid(snap[..., :2], radii) if grid else None
-        return grid_arrays(snap[..., :2], radii, bodies), bodies
+        return grid_arrays(snap[..., :2], radii, bodies, obstacles), bodies
 
     def end_runs(t: float) -> None:
         """A run in which a robot finished (a non-finite state, Zeno) ends there for every robot."""

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.laws import LEADER, RANGE_RING, TIME, Definition
+from hybridnav.laws import LEADER, RANGE_RING, TIME, Definition, lower, scalar_xp
 from hybridnav.sim._closed_loop import (
     METRICS,
     _inline_finish,
@@ -40,9 +40,11 @@ from hybridnav.sim._closed_loop import (
     _on_python_lists,
     law_globals,
     loop_blocks,
+    pure_python,
 )
 
-__all__ = ["StepOuter", "step_outer", "STEP_OUTER_STAGES", "PHASES", "grid_arrays"]
+__all__ = ["StepOuter", "step_outer", "STEP_OUTER_STAGES", "PHASES", "grid_arrays", "obstacle_arrays", "derived_widths",
+           "derived_columns"]
 
 #: Measured perception stages the step-outer loop supplies: the time, the range ring (cast against
 #: the world and the other robots' bodies) and the leader's state.
@@ -56,20 +58,23 @@ PHASES = ("begin", "advance", "settle", "collide", "record")
 #: its index among the robots of its run; ``near``: the bodies' neighbour grid (:func:`grid_arrays`);
 #: ``LD (n, 7)`` the leader's state at the step start (speeds' finite differences included),
 #: ``LS (n, 7)`` that at the integrator's inner stages; ``XB (n, 2)`` the positions at the step
-#: start; ``YK (n, K)`` the ring's readings at the end of the last step; ``CB (n,)`` a lower bound on
+#: start; ``YK (n, K)`` the ring's readings at the end of the last step, ``YDK (n, W)`` the derived
+#: stages there (see :func:`derived_widths`); ``CB (n,)`` a lower bound on
 #: the clearance to the world at the position (``-inf`` until measured: the robot-outer loop's
 #: ``clear_bound``, kept from step to step, so that a step it proves can change no clearance metric
 #: skips the swept clearance); ``SAMPLE (n,)`` which robots record now; ``k_now`` the step (its start
 #: in ``advance``, its end after it); ``first``: ``collide`` at ``t = 0`` (static clearance).
 ARGS = ("X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, dt, rtol, atol, zeno_window, "
-        "max_jumps, n_keys, RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, RUN, MEMBER, near, LD, LS, XB, YK, CB, "
+        "max_jumps, n_keys, RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, RUN, MEMBER, near, LD, LS, XB, YK, YDK, CB, "
         "SAMPLE, k_now, first")
 
 #: Robots per parallel work item (one call, its work arrays allocated once).
 _CHUNK = 64
 
-#: The ring's cast, with the other bodies of the grid ``near`` (see ``cast_body_rays_among_one``).
-_AMONG = ", run, member, near[0], near[1], near[2], near[3], near[4], near[5], RDS"
+#: The ring's cast (``cast_body_rays_gridded_one``), with the other bodies of the grid ``near`` and
+#: the world's obstacles from its obstacle grid (``near[6:11]``), and the work arrays of both.
+_AMONG = (", run, member, near[0], near[1], near[2], near[3], near[4], near[5], RDS, near[6], near[7], near[8], "
+          "near[9], near[10], OGS, OGF, OGC, OGB, OGP, OGK")
 
 
 @dataclass(frozen=True)
@@ -93,16 +98,22 @@ class StepOuter:
 
 
 def generate_step_outer_source(definition: Definition, *, nx: int, integrator: str, hold: int, has_world: bool,
-                               force_model: bool, parallel: bool) -> str:
+                               force_model: bool, parallel: bool, widths: tuple[int, ...] | None = None) -> str:
     """The source of the phase functions of a definition (see :func:`step_outer`)."""
     b = loop_blocks(definition, nx=nx, integrator=integrator, hold=hold, has_world=has_world,
                     force_model=force_model, stages=STEP_OUTER_STAGES, cast_extra=_AMONG)
     X = b.X
     # the readings at the step start are those at the end of the last step (same state, same
-    # snapshot): kept from there in YK, not cast again
+    # snapshot): kept from there in YK, not cast again; so are the derived stages (in YDK) when
+    # their widths are known
     kept = "for r_ in range(n_rays):\n    YR[r_] = YK[i, r_]"
     keep = "for r_ in range(n_rays):\n    YK[i, r_] = YR[r_]" if b.senses else ""
-    here = b.point(X, "t", "YR", measure=kept)
+    if widths is None:
+        here = b.point(X, "t", "YR", measure=kept)
+        keep_derived = ""
+    else:  # (after the jumps, which evaluate the stages that read the controller state again)
+        here = "\n".join(([kept] if b.senses else []) + _derived_load(widths))
+        keep_derived = "\n".join(_derived_store(widths))
     if hold and here:  # held flows read the readings only at their samples
         here = f"if k % {hold} == 0:\n" + textwrap.indent(here, "    ")
     prelude = "\n".join([
@@ -120,10 +131,11 @@ def generate_step_outer_source(definition: Definition, *, nx: int, integrator: s
         "t = round(k * dt, 12)",
     ])
     bodies = {
-        "begin": [prelude, b.point(X, "t", "YR"), keep, b.start_block(), b.end_of_step_block(""), b.store],
+        "begin": [prelude, b.point(X, "t", "YR"), keep, b.start_block(), b.end_of_step_block(""), keep_derived,
+                  b.store],
         "advance": [prelude, here, *b.integrate(), *b.finite_check("pass"), "XB[i, 0] = xb0", "XB[i, 1] = xb1",
                     b.store],
-        "settle": [prelude, b.point(X, "t", "YR"), keep, b.end_of_step_block(""), b.store],
+        "settle": [prelude, b.point(X, "t", "YR"), keep, b.end_of_step_block(""), keep_derived, b.store],
         "collide": [prelude, "clear_bound = CB[i]", "if first:", b.clearance_block(True, "    "), "else:",
                     "    xb0 = XB[i, 0]", "    xb1 = XB[i, 1]",
                     "    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)", b.clearance_block(False, "    "),
@@ -139,6 +151,12 @@ def generate_step_outer_source(definition: Definition, *, nx: int, integrator: s
         "RNC = np.empty(world[0].shape[0], np.int64)",
         "RNL = np.empty(world[4].shape[0], np.int64)",
         "RDS = np.empty((3, near[1].shape[0]))",
+        "OGS = np.full(world[0].shape[0] + world[4].shape[0], -1, np.int64)",
+        "OGF = np.empty(world[0].shape[0] + world[4].shape[0], np.int64)",
+        "OGC = np.empty((world[0].shape[0], 3))",
+        "OGB = np.empty((world[4].shape[0], 3))",
+        "OGP = np.empty((2, world[4].shape[0]), np.int64)",
+        "OGK = np.empty(world[4].shape[0], np.bool_)",
     ])
     loop = "prange" if parallel else "range"
     metric_constants = "\n".join(f"{name.upper()} = {j}" for j, name in enumerate(METRICS))
@@ -166,22 +184,88 @@ def {name}_serial({ARGS}):
     return _inline_finish("\n".join(parts))
 
 
+def derived_widths(definition: Definition, nx: int, params: Any, max_range: np.ndarray) -> tuple[int, ...] | None:
+    """How each derived stage of ``definition`` is kept from the end of a step to the next step's
+    start: ``0`` a number, ``w > 0`` a tuple of ``w`` numbers (read off the stages evaluated once
+    in plain Python with ``params``, at rest at the origin, the ring reading ``max_range``);
+    ``None`` when some stage gives anything else (e.g. a buffer): then they are evaluated again."""
+    measured = {TIME.name: 0.0, RANGE_RING.name: [float(r) for r in max_range], LEADER.name: [0.0] * 7}
+    values = [measured[st.name] for st in definition.perception if st.derive is None]
+    x, z = (0.0,) * nx, (0.0,) * definition.nz
+    widths = []
+    for stage, before in zip(definition.derived_stages, definition.stage_types):
+        try:
+            value = lower(stage.derive, scalar_xp)(x, z if stage.reads_state else None,
+                                                   before(*values) if values else None, params)
+        except Exception:  # noqa: BLE001 - a stage that cannot be evaluated there is evaluated in the loop
+            return None
+        if type(value) is float:
+            widths.append(0)
+        elif isinstance(value, tuple) and value and all(type(v) is float for v in value):
+            widths.append(len(value))
+        else:
+            return None
+        values.append(value)
+    return tuple(widths)
+
+
+def _derived_columns(widths: tuple[int, ...]) -> list[tuple[int, int, int]]:
+    """Per derived stage: its index, first column of ``YDK`` and width (see :func:`derived_widths`)."""
+    out, column = [], 0
+    for j, w in enumerate(widths):
+        out.append((j, column, w))
+        column += max(w, 1)
+    return out
+
+
+def _derived_store(widths: tuple[int, ...]) -> list[str]:
+    """Statements keeping the derived stages ``YRD{j}`` in ``YDK[i]``."""
+    lines = []
+    for j, column, w in _derived_columns(widths):
+        lines += [f"YDK[i, {column}] = YRD{j}"] if w == 0 else [f"YDK[i, {column + c}] = YRD{j}[{c}]" for c in range(w)]
+    return lines
+
+
+def _derived_load(widths: tuple[int, ...]) -> list[str]:
+    """Statements reading the derived stages ``YRD{j}`` back from ``YDK[i]``."""
+    return [f"YRD{j} = YDK[i, {column}]" if w == 0 else
+            f"YRD{j} = ({''.join(f'YDK[i, {column + c}], ' for c in range(w))})"
+            for j, column, w in _derived_columns(widths)]
+
+
+def derived_columns(widths: tuple[int, ...] | None) -> int:
+    """The columns ``W`` of ``YDK (n, W)`` for ``widths``."""
+    return sum(max(w, 1) for w in widths) if widths else 0
+
+
 _PROGRAMS: dict[tuple[Any, ...], StepOuter] = {}
 
 
 def step_outer(definition: Definition, model: Any, *, integrator: str, hold: int, has_world: bool,
-               target: str) -> StepOuter:
+               target: str, widths: tuple[int, ...] | None = None) -> StepOuter:
     """The step-outer phase functions of ``definition`` on ``model``'s laws, for ``target``
-    (``"scalar"``: plain Python, no numba import; ``"numba"``: compiled, robots in parallel)."""
-    key = (id(definition), type(model), integrator, hold, has_world, target)
+    (``"scalar"``: plain Python, no numba import; ``"numba"``: compiled, robots in parallel);
+    ``widths``: those of its derived stages (:func:`derived_widths`; ``None``: evaluated again at
+    each step's start)."""
+    key = (id(definition), type(model), integrator, hold, has_world, target, widths)
     hit = _PROGRAMS.get(key)
     if hit is not None:
         return hit
     n_details = max((len(t.detail) for t in definition.all_transitions), default=0)
     source = generate_step_outer_source(definition, nx=model.nx, integrator=integrator, hold=hold,
                                         has_world=has_world, force_model=model.input_kind == "force",
-                                        parallel=target == "numba")
+                                        parallel=target == "numba", widths=widths)
     glb = law_globals(definition, model, has_world=has_world, target=target, cast="cast_body_rays_among_one")
+    if "cast_ring" in glb:  # the ring's cast with the world's obstacles from the grid
+        from hybridnav.geometry import _obstacle_grid
+
+        cast = _obstacle_grid.cast_body_rays_gridded_one
+        if target == "numba":
+            from hybridnav._numba import Kernel, compiled
+
+            glb["cast_ring"] = compiled(cast) if isinstance(cast, Kernel) else cast
+        else:
+            glb["cast_ring"] = pure_python(cast)
     phases: dict[str, Any] = {}
     if target == "numba":
         import numba
@@ -219,19 +303,35 @@ def _serial_below(parallel: Any, serial: Any) -> Any:
     return phase
 
 
-def grid_arrays(centers: np.ndarray, radii: np.ndarray, bodies: Any = None) -> tuple[Any, ...]:
+def obstacle_arrays(world: Any, target: str) -> tuple[Any, ...]:
+    """The world's obstacles as the ``near`` tuple's tail (see :func:`grid_arrays`): ``(use_grid,
+    frame, shape, cell_start, items)`` of the :class:`~hybridnav.geometry._obstacle_grid.ObstacleGrid`
+    of its circles and edge loops, used (``use_grid``) by the compiled loop from
+    :data:`~hybridnav.geometry._obstacle_grid.GRID_FROM_OBSTACLES` obstacles on (plain Python and
+    fewer obstacles scan them all)."""
+    from hybridnav.geometry._obstacle_grid import GRID_FROM_OBSTACLES, ObstacleGrid
+
+    obstacles = world.circles.shape[0] + world.loop_start.shape[0]
+    use = target == "numba" and obstacles >= GRID_FROM_OBSTACLES
+    grid = ObstacleGrid.of_world(world) if use else ObstacleGrid(np.zeros((0, 3)), np.zeros((0, 3)))
+    return (use, *grid.arrays())
+
+
+def grid_arrays(centers: np.ndarray, radii: np.ndarray, bodies: Any = None,
+                obstacles: tuple[Any, ...] = ()) -> tuple[Any, ...]:
     """The bodies of every run as the phase functions' ``near`` tuple: ``(centers (R * M, 2),
     radii (M,), frame [x0, y0, cell, r_max], shape [M, nx, ny], cell_start, order)`` of the
     :class:`~hybridnav.geometry.DiscGrid` ``bodies`` over ``centers (R, M, 2)``, or without one, of
     one cell per run (every body a candidate, in robot order, as the reference engine's dense
-    discs; built without compiled code, for a few robots)."""
+    discs; built without compiled code, for a few robots); then the world's ``obstacles``
+    (:func:`obstacle_arrays`)."""
     runs, m = centers.shape[:2]
     r_max = float(radii.max(initial=0.0))
     if bodies is not None:
         nx, ny = bodies.shape
         return (bodies.centers, bodies.radii, np.array([bodies.origin[0], bodies.origin[1], bodies.cell, r_max]),
-                np.array([m, nx, ny], np.int64), bodies.cell_start, bodies.order)
+                np.array([m, nx, ny], np.int64), bodies.cell_start, bodies.order, *obstacles)
     flat = np.ascontiguousarray(centers.reshape(-1, 2), dtype=float)
     return (flat, np.ascontiguousarray(radii, dtype=float), np.array([0.0, 0.0, 1.0, r_max]),
             np.array([m, 1, 1], np.int64), np.arange(runs + 1, dtype=np.int64) * m,
-            np.arange(runs * m, dtype=np.int64))
+            np.arange(runs * m, dtype=np.int64), *obstacles)
