@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from hybridnav import load_scenario
+from hybridnav.geometry import _obstacle_grid
 from hybridnav.laws import scalar_xp
 from hybridnav.scenario import scenario_from_dict
 from hybridnav.sim import _fast, _simulate, simulate
@@ -146,10 +147,32 @@ def test_auto_keeps_a_small_formation_on_the_reference_engine_and_compiles_a_cro
 
 @pytest.mark.slow  # the first numba compile of gtg_ao_fw's phase functions takes minutes
 def test_the_compiled_step_outer_loop_gives_the_reference_traces(monkeypatch):
-    """Forty robots seeing each other through the neighbour grid, compiled (robots in parallel)."""
+    """Forty robots seeing each other through the neighbour grid, compiled (robots in parallel),
+    their rings cast against the world's obstacles from its obstacle grid and by a full scan."""
     monkeypatch.setattr(_simulate, "GRID_FROM_ROBOTS", 32)
     scenario = _swarm(40, 0.5, "euler")
     reference = simulate(scenario, runs=2, seed=4, backend="numpy", on_failure="mark")
-    compiled = simulate(scenario, runs=2, seed=4, backend="compiled", on_failure="mark")
-    _close(compiled, reference)
+    for from_obstacles in (1, 10**9):
+        monkeypatch.setattr(_obstacle_grid, "GRID_FROM_OBSTACLES", from_obstacles)
+        compiled = simulate(scenario, runs=2, seed=4, backend="compiled", on_failure="mark")
+        _close(compiled, reference)
     assert {e.reason for e in reference.events} >= {"obstacle_sensed"}
+
+
+def test_the_ring_summary_is_kept_from_the_end_of_a_step_for_the_next_start():
+    """gtg_ao_fw's derived stages (the ring's and the goal's summaries: 5 and 3 numbers) are
+    stored at the end of ``settle`` and read back in ``advance``, not evaluated there again."""
+    from hybridnav.sim._fast import _ring_arrays
+    from hybridnav.sim._step_outer import derived_widths, generate_step_outer_source
+
+    engine = _engine(_swarm(4, 0.1, "euler"))
+    st = engine.params.groups[0]
+    ctrl = st.controller
+    widths = derived_widths(ctrl.definition, st.model.nx, ctrl.params, _ring_arrays(st.group, ctrl, engine.world)[2])
+    assert widths == (5, 3)
+    source = generate_step_outer_source(ctrl.definition, nx=st.model.nx, integrator="euler", hold=0, has_world=True,
+                                        force_model=False, parallel=False, widths=widths)
+    advance = source[source.index("def advance_chunk"):source.index("def advance(")]
+    settle = source[source.index("def settle_chunk"):source.index("def settle(")]
+    assert "derive_" not in advance and "YRD1 = (YDK[i, 5], YDK[i, 6], YDK[i, 7], )" in advance
+    assert "YDK[i, 7] = YRD1[2]" in settle
