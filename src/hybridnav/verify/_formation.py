@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.laws import lower
-from hybridnav.verify._interval import PI, IVal, NotSmooth, as_ival, sum_axis, unary
+from hybridnav.verify._interval import PI, IVal, NotSmooth, as_ival, components, stack_bounds, sum_axis, unary
 from hybridnav.verify._jet import Jet
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._reach import Envelope
@@ -210,19 +210,6 @@ def _inverse_enclosure(basis: np.ndarray, inverse: np.ndarray) -> IVal:
     delta = np.nextafter(eta / (1.0 - eta) * (1.0 + 1e-12), np.inf)
     rho = np.nextafter(np.sum(np.abs(basis), axis=-1) * delta[:, None] * (1.0 + 1e-12), np.inf)  # (B, n)
     return IVal.raw(np.nextafter(basis - rho[..., None], -np.inf), np.nextafter(basis + rho[..., None], np.inf))
-
-
-def _comps(lo: np.ndarray, hi: np.ndarray) -> tuple[IVal, ...]:
-    return tuple(IVal.raw(lo[:, k].copy(), hi[:, k].copy()) for k in range(lo.shape[1]))
-
-
-def _stack(parts: Sequence[Any], batch: int) -> IVal:
-    los, his = [], []
-    for part in parts:
-        iv = as_ival(part)
-        los.append(np.broadcast_to(np.asarray(iv.lo, float), (batch,)))
-        his.append(np.broadcast_to(np.asarray(iv.hi, float), (batch,)))
-    return IVal.raw(np.stack(los, axis=1), np.stack(his, axis=1))
 
 
 class _FormationNamespace(type(ixp)):  # type: ignore[misc]
@@ -436,7 +423,7 @@ def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pos
             break
         U = _inputs(k, m, bounds)
         u_lo, u_hi = U
-        s_int = _comps(X.lo, X.hi)
+        s_int = components(X.lo, X.hi)
         u_int = tuple(IVal.raw(np.asarray(a), np.asarray(b)) for a, b in zip(u_lo, u_hi))
         s_band = _surfaces(group, X, u_int, t, dt)
         if s_band <= p.epsilon:
@@ -459,11 +446,11 @@ def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pos
             c, A, R = _lohner(fmap, c, A, R, X, u_lo, u_hi, t, state)
             lohner += 1
             Xn = IVal.raw(c, c) + _imatvec(A, R)
-            nat = _stack(natural_end, B)
+            nat = IVal.raw(*stack_bounds(natural_end, B))
             keep_lo = np.maximum(Xn.lo, nat.lo)
             keep_hi = np.minimum(Xn.hi, nat.hi)
         except (NotSmooth, FloatingPointError):
-            nat = _stack(natural_end, B)
+            nat = IVal.raw(*stack_bounds(natural_end, B))
             keep_lo, keep_hi = nat.lo, nat.hi
             c = 0.5 * (keep_lo + keep_hi)
             A = IVal.raw(np.tile(np.eye(N_STATE), (B, 1, 1)), np.tile(np.eye(N_STATE), (B, 1, 1)))
@@ -529,8 +516,8 @@ def _lohner(fmap: _SampleMap, c: np.ndarray, A: IVal, R: IVal, X: IVal, u_lo: Se
     Js = IVal.raw(J_lo[:, :, :n], J_hi[:, :, :n])
     Ju = IVal.raw(J_lo[:, :, n:], J_hi[:, :, n:])
     uc = 0.5 * (ulo + uhi)
-    centre = fmap(_comps(c, c), tuple(IVal.raw(uc[:, j].copy(), uc[:, j].copy()) for j in range(nu)), t, state)
-    Fc = _stack(centre, B)
+    centre = fmap(components(c, c), components(uc, uc), t, state)
+    Fc = IVal.raw(*stack_bounds(centre, B))
     M = _imatmul(Js, A)
     c_new = 0.5 * (Fc.lo + Fc.hi)
     e = (Fc - c_new) + _imatvec(Ju, IVal.raw(ulo - uc, uhi - uc))
@@ -555,7 +542,7 @@ def _over_period(X: IVal, p: Any, bounds: FollowerBounds, u_lo: Sequence[float],
     speeds in the period's ranges."""
     B = X.lo.shape[0]
     tau = IVal.raw(np.asarray(0.0), np.asarray(float(p.period)))
-    s = _comps(X.lo, X.hi)
+    s = components(X.lo, X.hi)
     from hybridnav.controllers.formation import feasible
 
     # the follower's speeds over the period: the law's (its commands made feasible), disturbed
@@ -564,11 +551,11 @@ def _over_period(X: IVal, p: Any, bounds: FollowerBounds, u_lo: Sequence[float],
     v = v + IVal.raw(np.asarray(-bv), np.asarray(bv))
     w = w + IVal.raw(np.asarray(-bw), np.asarray(bw))
     theta = s[2] + tau * w
-    pose = _stack([s[0] + tau * v * ixp.cos(theta), s[1] + tau * v * ixp.sin(theta), theta], B)
+    pose = IVal.raw(*stack_bounds([s[0] + tau * v * ixp.cos(theta), s[1] + tau * v * ixp.sin(theta), theta], B))
     lv = IVal.raw(np.asarray(min(u_lo[4::4])), np.asarray(max(u_hi[4::4])))
     lw = IVal.raw(np.asarray(min(u_lo[5::4])), np.asarray(max(u_hi[5::4])))
     ltheta = s[7] + tau * lw
-    leader = _stack([s[5] + tau * lv * ixp.cos(ltheta), s[6] + tau * lv * ixp.sin(ltheta), ltheta], B)
+    leader = IVal.raw(*stack_bounds([s[5] + tau * lv * ixp.cos(ltheta), s[6] + tau * lv * ixp.sin(ltheta), ltheta], B))
     return pose, leader
 
 
@@ -583,7 +570,7 @@ def _case_one(X: IVal, p: Any, sensor: Any, world: Any, leader_radius: float, no
               echoes_known: bool) -> str | None:
     """``None`` when the sonar case is 1 with valid readings for every state of ``X``, else why
     not (see the module notes)."""
-    s = _comps(X.lo, X.hi)
+    s = components(X.lo, X.hi)
     dx, dy = s[5] - s[0], s[6] - s[1]
     if not np.all(ixp.sqrt(dx * dx + dy * dy).hi <= p.leader_range):
         return "the leader may be beyond leader_range"
@@ -620,7 +607,7 @@ def _surfaces(group: Any, X: IVal, u: Sequence[IVal], t: float, dt: float) -> fl
     from hybridnav.controllers.formation import feasible, leader_relative, sliding_mode
 
     p = group.controller.params
-    s = _comps(X.lo, X.hi)
+    s = components(X.lo, X.hi)
     leader = (s[5], s[6], s[7], u[0], u[1], (u[0] - u[2]) / dt, (u[1] - u[3]) / dt)
     y = group.controller.definition.perceived({"range_ring": (0.0,) * 6, "leader": leader, "time": t})
     v, w = lower(feasible, ixp)(s[3], s[4], p)
@@ -633,7 +620,7 @@ def _surfaces(group: Any, X: IVal, u: Sequence[IVal], t: float, dt: float) -> fl
 def _errors(p: Any, X: IVal) -> tuple[float, float]:
     from hybridnav.controllers.formation import relative_state
 
-    s = _comps(X.lo, X.hi)
+    s = components(X.lo, X.hi)
     d, psi, _, _ = lower(relative_state, _FORMATION_XP)(s[5], s[6], s[7], s[0], s[1], s[2], p.l)
     de = p.distance - d
     pe = ixp.wrap_angle(p.bearing - psi)
