@@ -176,3 +176,13 @@ def test_the_code_digest_sees_the_math_namespace_and_the_callees():
     before = code_digest(caller)
     glb = {**caller.__globals__, "_doubled": lowered(_namespace(False))}
     assert code_digest(types.FunctionType(caller.__code__, glb, "caller")) != before
+
+
+def test_the_code_digest_does_not_depend_on_where_the_sources_lie():
+    def lowered(code):
+        return types.FunctionType(code, {**_doubled.__globals__, "xp": _namespace(True)}, "_doubled")
+
+    moved = _doubled.__code__.replace(co_filename="/elsewhere/laws.py")
+    assert code_digest(lowered(moved)) == code_digest(lowered(_doubled.__code__))
+    changed = _doubled.__code__.replace(co_consts=_doubled.__code__.co_consts + (1.5,))
+    assert code_digest(lowered(changed)) != code_digest(lowered(_doubled.__code__))

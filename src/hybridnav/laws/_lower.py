@@ -131,7 +131,9 @@ def code_digest(*functions: Any) -> str:
     """A hex digest of the bytecode of ``functions`` and of everything they call, transitively:
     the functions their globals name (a numba dispatcher's ``py_func``), the math namespace
     ``xp`` they are lowered to (every function in it) and the constants they read. A compiled
-    kernel cached under a name carrying it never outlives a change of any of them."""
+    kernel cached under a name carrying it never outlives a change of any of them. The digest does
+    not depend on where the sources lie (the code's file names are left out), so two installs of
+    the same sources share their generated kernels."""
     digest = hashlib.sha256()
     seen: set[int] = set()
     for fn in functions:
@@ -158,7 +160,7 @@ def _digest(obj: Any, digest: Any, seen: set[int]) -> None:
         digest.update(repr((getattr(py, "__module__", None), getattr(py, "__qualname__", None))).encode())
         return
     seen.add(id(py))
-    digest.update(marshal.dumps(code))
+    digest.update(marshal.dumps(_without_file_name(code)))
     glb = getattr(py, "__globals__", {})
     for name in sorted(_referenced_names(code)):
         value = glb.get(name)
@@ -166,3 +168,9 @@ def _digest(obj: Any, digest: Any, seen: set[int]) -> None:
             _digest(value, digest, seen)
         elif isinstance(value, (int, float, str)):
             digest.update(repr((name, value)).encode())
+
+
+def _without_file_name(code: types.CodeType) -> types.CodeType:
+    """``code`` and the code objects nested in it with an empty ``co_filename``."""
+    consts = tuple(_without_file_name(c) if isinstance(c, types.CodeType) else c for c in code.co_consts)
+    return code.replace(co_filename="", co_consts=consts)
