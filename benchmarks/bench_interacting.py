@@ -17,12 +17,17 @@ clearance arrays: 2.4 GB at N = 10 000). Printed, measured in this process:
 - the reference engine's grid and dense paths side by side at N = ``--compare`` (default 1 000;
   the dense one needs ~N^2 memory);
 - with ``--profile``, where the reference engine's time goes at the largest N (cProfile);
+- with ``--cast``, the ring's cast of one robot among the others at N = ``--robots`` (the
+  benchmark's poses at the start): CPU nanoseconds per robot of the world kernels' full scan
+  (``cast_body_rays_among_one``) and of the step-outer loop's cast through the obstacle grid
+  (``cast_body_rays_gridded_one``: the walls skipped out of reach, then also the obstacles where
+  the grid finds none near), side by side;
 - with ``--phases``, where the step-outer loop's time goes at the largest N: wall and CPU
   milliseconds per step of each phase function (all groups) and of the driver's Python between
   them (the rest of the run's time).
 
     .venv/bin/python benchmarks/bench_interacting.py [--robots 1000 10000 30000] [--steps 30]
-        [--compare 1000] [--profile] [--phases]
+        [--compare 1000] [--profile] [--cast] [--phases]
 
 Ratios, not absolute times, compare across machines.
 """
@@ -138,6 +143,74 @@ def phase_times(robots: int, steps: int) -> None:
     print(f"  whole run         {1e3 * wall / steps:8.2f} / {1e3 * cpu / steps:8.2f}")
 
 
+def cast_times(robots: int, repeats: int = 3) -> None:
+    """Print the CPU ns per robot of the ring's cast among ``robots`` robots at their start poses:
+    the full scan of the world's obstacles and the obstacle grid's (the same readings)."""
+    from hybridnav.geometry import DiscGrid
+    from hybridnav.geometry._kernels import cast_body_rays_among_one
+    from hybridnav.geometry._obstacle_grid import ObstacleGrid, cast_body_rays_gridded_one
+    from hybridnav.sim._fast import _ring_arrays
+    from hybridnav.sim._simulate import _Engine
+
+    sc = scenario(robots, 1)
+    engine = _Engine(sc, runs=1, seed=0, every=1, record=False, on_failure="mark", progress=None, duration=None,
+                     run_ids=[0], initial_poses=None)
+    st, world = engine.params.groups[0], engine.world
+    poses = np.ascontiguousarray(engine.state.groups[0].x[:, :3])
+    rays, directions, max_range, min_range, n_shape_edges = _ring_arrays(st.group, st.controller, world)
+    radius = float(st.model.radius)
+    bodies = DiscGrid(poses[None, :, :2], radius)
+    near = (bodies.centers, bodies.radii, np.array([*bodies.origin, bodies.cell, radius]),
+            np.array([robots, *bodies.shape], np.int64), bodies.cell_start, bodies.order)
+    arrays = (world.circles, world.edges, n_shape_edges, world.loop_start, world.loop_stop, world.loop_closed,
+              world.loop_bound, world.bounds, world.has_bounds)
+    nc, no, k = world.circles.shape[0], world.loop_start.shape[0], rays.shape[0]
+    work = (np.empty((5, k)), np.empty(nc, np.int64), np.empty(no, np.int64))
+    discs = np.empty((3, robots))
+    grid = ObstacleGrid.of_world(world)
+    import numba
+
+    from hybridnav._numba import Kernel, compiled
+
+    among, gridded_one = (compiled(k) if isinstance(k, Kernel) else k
+                          for k in (cast_body_rays_among_one, cast_body_rays_gridded_one))
+
+    @numba.njit
+    def scan_all(poses, rays, directions, max_range, min_range, arrays, work, near, discs, into):  # pragma: no cover
+        out = np.empty((1, rays.shape[0]))
+        for i in range(poses.shape[0]):
+            among(poses[i, 0], poses[i, 1], poses[i, 2], rays, directions, max_range, min_range, arrays[0], arrays[1],
+                  arrays[2], arrays[3], arrays[4], arrays[5], arrays[6], arrays[7], arrays[8], work[0], work[1],
+                  work[2], out, 0, i, near[0], near[1], near[2], near[3], near[4], near[5], discs)
+            into[i] = out[0]
+
+    @numba.njit
+    def scan_grid(poses, rays, directions, max_range, min_range, arrays, work, near, discs, use, grid,
+                  into):  # pragma: no cover
+        out = np.empty((1, rays.shape[0]))
+        for i in range(poses.shape[0]):
+            gridded_one(poses[i, 0], poses[i, 1], poses[i, 2], rays, directions, max_range, min_range, arrays[0],
+                        arrays[1], arrays[2], arrays[3], arrays[4], arrays[5], arrays[6], arrays[7], arrays[8], work[0],
+                        work[1], work[2], out, 0, i, near[0], near[1], near[2], near[3], near[4], near[5], discs, use,
+                        grid[0], grid[1], grid[2], grid[3])
+            into[i] = out[0]
+
+    full, walls, gridded = np.empty((robots, k)), np.empty((robots, k)), np.empty((robots, k))
+    common = (poses, rays, directions, max_range, float(min_range), arrays, work, near, discs)
+    best = {"full scan": np.inf, "walls skipped": np.inf, "walls skipped + obstacle grid": np.inf}
+    for _ in range(repeats + 1):  # (the first compiles the loops)
+        for name, run in (("full scan", lambda: scan_all(*common, full)),
+                          ("walls skipped", lambda: scan_grid(*common, False, grid.arrays(), walls)),
+                          ("walls skipped + obstacle grid", lambda: scan_grid(*common, True, grid.arrays(), gridded))):
+            cpu = time.process_time()
+            run()
+            best[name] = min(best[name], time.process_time() - cpu)
+    assert np.array_equal(full, gridded) and np.array_equal(full, walls)
+    print(f"\nthe ring's cast among N = {robots} robots, {nc + no} obstacles (CPU ns per robot, a compiled loop): "
+          + ", ".join(f"{name} {1e9 * t / robots:.0f}" for name, t in best.items())
+          + f"; both / full scan = {best['walls skipped + obstacle grid'] / best['full scan']:.2f}")
+
+
 def peak_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
@@ -148,6 +221,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--compare", type=int, default=1_000)
     parser.add_argument("--profile", action="store_true")
+    parser.add_argument("--cast", action="store_true")
     parser.add_argument("--phases", action="store_true")
     args = parser.parse_args()
     from hybridnav.sim import _simulate, simulate
@@ -180,6 +254,9 @@ def main() -> None:
               f"step-outer / reference = {fast_rate / ref_rate:.2f} (CPU: {fast_cpu / ref_cpu:.2f}){verdict}; "
               f"peak RSS so far {peak_mib():.0f} MiB")
     print(f"peak RSS {peak_mib():.0f} MiB")
+    if args.cast:
+        for robots in sorted(args.robots):
+            cast_times(robots)
     if args.phases:
         phase_times(max(args.robots), args.steps)
 

@@ -35,7 +35,7 @@ def _world(rng, n: int, spread: float, bounded: bool) -> World:
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 60), st.floats(0.5, 50.0), st.floats(0.0, 5.0), st.one_of(st.none(), st.floats(0.01, 20.0)),
        st.integers(0, 2**32 - 1))
-def test_candidates_equal_the_full_scan(n, spread, reach, cell, seed):
+def test_the_grid_finds_an_obstacle_near_where_the_full_scan_keeps_one(n, spread, reach, cell, seed):
     rng = np.random.default_rng(seed)
     world = _world(rng, n, spread, bounded=False)
     grid = ObstacleGrid(world.circles, world.loop_bound, cell=cell)
@@ -43,9 +43,8 @@ def test_candidates_equal_the_full_scan(n, spread, reach, cell, seed):
                               [[1e9, 0.0], [-1e9, 1e9], [math.nan, 0.0], [math.inf, 0.0]]])
     for centre in centres:
         r = reach * rng.uniform(0, 1) if seed % 2 else reach
-        got = grid.candidates(centre, r, world.circles, world.loop_bound)
-        want = candidates_reference(centre, r, world.circles, world.loop_bound)
-        np.testing.assert_array_equal(got, want)
+        got = grid.any_near(centre, r, world.circles, world.loop_bound)
+        assert got == (candidates_reference(centre, r, world.circles, world.loop_bound).size > 0)
 
 
 def test_an_obstacle_touched_at_the_query_circle_is_found():
@@ -53,16 +52,16 @@ def test_an_obstacle_touched_at_the_query_circle_is_found():
     world = World.from_shapes([Circle([1.0, 0.0], 0.5), Circle([3.0, 0.0], 0.5), Circle([5.0, 0.0], 0.5)])
     grid = ObstacleGrid(world.circles, world.loop_bound, cell=1.0)
     for x in np.linspace(-0.5, 6.5, 141):
-        got = grid.candidates([x, 0.0], 0.5, world.circles, world.loop_bound)
-        np.testing.assert_array_equal(got, candidates_reference([x, 0.0], 0.5, world.circles, world.loop_bound))
+        for y in (0.0, 1.0, 1.0 + 1e-12):
+            got = grid.any_near([x, y], 0.5, world.circles, world.loop_bound)
+            assert got == (candidates_reference([x, y], 0.5, world.circles, world.loop_bound).size > 0)
 
 
 def _cast_inputs(world: World):
     arrays = (world.circles, world.edges, world.n_shape_edges, world.loop_start, world.loop_stop, world.loop_closed,
               world.loop_bound, world.bounds, world.has_bounds)
-    nc, no = world.circles.shape[0], world.loop_start.shape[0]
-    work = (np.empty((5, 9)), np.empty(nc, np.int64), np.empty(no, np.int64))
-    return arrays, work, nc, no
+    work = (np.empty((5, 9)), np.empty(world.circles.shape[0], np.int64), np.empty(world.loop_start.shape[0], np.int64))
+    return arrays, work
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -81,10 +80,8 @@ def test_the_gridded_cast_reads_the_full_scan_bit_for_bit(seed):
     near = (bodies.centers, bodies.radii, np.array([*bodies.origin, bodies.cell, 0.06]),
             np.array([300, *bodies.shape], np.int64), bodies.cell_start, bodies.order)
     grid = ObstacleGrid.of_world(world)
-    arrays, work, nc, no = _cast_inputs(world)
+    arrays, work = _cast_inputs(world)
     discs = np.empty((3, 300))
-    gathered = (np.full(nc + no, -1, np.int64), np.empty(nc + no, np.int64), np.empty((nc, 3)), np.empty((no, 3)),
-                np.empty((2, no), np.int64), np.empty(no, np.bool_))
     poses = np.column_stack([robots[0], rng.uniform(-math.pi, math.pi, 300)])
     for member, (px, py, theta) in enumerate(poses.tolist()):
         want = np.empty((1, 9))
@@ -93,6 +90,5 @@ def test_the_gridded_cast_reads_the_full_scan_bit_for_bit(seed):
         for use in (True, False):
             got = np.empty((1, 9))
             cast_body_rays_gridded_one(px, py, theta, body_rays, directions, max_range, 0.02, *arrays, *work, got, 0,
-                                       member, *near, discs, use, *grid.arrays(), *gathered)
+                                       member, *near, discs, use, *grid.arrays())
             np.testing.assert_array_equal(got, want)
-        assert (gathered[0] == -1).all()  # the work array left as given

@@ -4,15 +4,15 @@ The world kernels' broad phase tests every obstacle's bounding circle against ea
 sensor reach, so a cast costs time linear in the obstacles. :class:`ObstacleGrid` indexes the
 bounding circles of the world's circles and edge loops once per world in a uniform grid (a cell
 list: each obstacle in every cell its bounding square overlaps); a query with a robot's sensor
-circle touches only the cells around it and returns exactly the obstacles whose bounding circles
-the full scan would keep, in the same (increasing) order, so the narrow phase and its readings
-are those of the full scan, bit for bit. :func:`candidates_reference` is that full scan in NumPy,
-the reference of :meth:`ObstacleGrid.candidates` in the tests.
+circle touches only the cells around it and tells, with the full scan's test, whether any
+obstacle can be within reach. :func:`candidates_reference` is that full scan in NumPy, the
+reference of :func:`obstacles_near` in the tests.
 
 :func:`cast_body_rays_gridded_one` is the step-outer loop's ring cast (one robot, against the world
 and the other robots' bodies of a :class:`~hybridnav.geometry.DiscGrid`): the cast of
-``cast_body_rays_among_one`` with the obstacles taken from the grid, and the arena walls skipped
-where the sensor circle lies inside the arena with room to spare (no ray can reach them).
+``cast_body_rays_among_one``, bit for bit, with the world's obstacles left out where the grid
+finds none within reach, and the arena walls where the sensor circle lies inside the arena with
+room to spare (no ray can reach them).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from hybridnav.geometry._kernels import _body_rays_at, _cast_robot, _clip_readin
 from hybridnav.geometry._neighbours import cell_of, gather_discs
 from hybridnav.geometry._primitives import CULL_MARGIN
 
-__all__ = ["ObstacleGrid", "candidates_reference", "cast_body_rays_gridded_one", "obstacle_query"]
+__all__ = ["ObstacleGrid", "candidates_reference", "cast_body_rays_gridded_one", "obstacles_near"]
 
 #: Obstacles (circles and edge loops) from which the step-outer loop's ring queries the grid
 #: (below, the full scan of the bounding circles is as cheap as the query).
@@ -116,15 +116,11 @@ class ObstacleGrid:
         """``(frame, shape, cell_start, items)``: the grid as the kernels take it."""
         return self.frame, self.shape, self.cell_start, self.items
 
-    def candidates(self, centre: Any, reach: float, circles: Any, loop_bound: Any) -> np.ndarray:
-        """The obstacle numbers whose bounding circles meet the circle (``centre``, ``reach``),
-        increasing (as :func:`candidates_reference`); ``circles``, ``loop_bound``: the world's."""
-        n = self.n_circles + np.shape(loop_bound)[0]
-        seen = np.full(n, -1, np.int64)
-        found = np.empty(n, np.int64)
-        count = obstacle_query(float(centre[0]), float(centre[1]), float(reach), np.asarray(circles, dtype=float),
-                               np.asarray(loop_bound, dtype=float), *self.arrays(), seen, found)
-        return found[:count].copy()
+    def any_near(self, centre: Any, reach: float, circles: Any, loop_bound: Any) -> bool:
+        """Whether an obstacle's bounding circle meets the circle (``centre``, ``reach``) (as
+        :func:`candidates_reference` keeps one); ``circles``, ``loop_bound``: the world's."""
+        return bool(obstacles_near(float(centre[0]), float(centre[1]), float(reach), np.asarray(circles, dtype=float),
+                                   np.asarray(loop_bound, dtype=float), *self.arrays()))
 
 
 def candidates_reference(centre: Any, reach: float, circles: Any, loop_bound: Any) -> np.ndarray:
@@ -140,37 +136,27 @@ def candidates_reference(centre: Any, reach: float, circles: Any, loop_bound: An
 
 
 @jit(error_model="numpy")
-def obstacle_query(centre_x, centre_y, reach, circles, loop_bound, frame, shape, cell_start, items, seen,
-                   found):  # pragma: no cover - compiled
-    """The obstacle numbers (circles ``j < nc``, then loops ``nc + j``) whose bounding circles
-    meet the circle (centre, reach), into ``found`` in increasing order; their count.
-
-    ``seen (nc + no,)`` int64 is a work array of ``-1`` (left so); ``found (nc + no,)`` int64.
-    """
+def obstacles_near(centre_x, centre_y, reach, circles, loop_bound, frame, shape, cell_start,
+                   items):  # pragma: no cover - compiled
+    """Whether some obstacle's bounding circle meets the circle (centre, reach): whether the
+    full scan (:func:`candidates_reference`) keeps any, with its test, through the grid's cells."""
     nc = circles.shape[0]
-    x0 = frame[0]
-    y0 = frame[1]
-    cell = frame[2]
-    nx = shape[0]
-    ny = shape[1]
     lo_x = centre_x - reach
     lo_y = centre_y - reach
     hi_x = centre_x + reach
     hi_y = centre_y + reach
+    nx = shape[0]
+    ny = shape[1]
     if math.isfinite(lo_x) and math.isfinite(lo_y) and math.isfinite(hi_x) and math.isfinite(hi_y):
-        ix0, iy0 = cell_of(lo_x, lo_y, x0, y0, cell, nx, ny)
-        ix1, iy1 = cell_of(hi_x, hi_y, x0, y0, cell, nx, ny)
+        ix0, iy0 = cell_of(lo_x, lo_y, frame[0], frame[1], frame[2], nx, ny)
+        ix1, iy1 = cell_of(hi_x, hi_y, frame[0], frame[1], frame[2], nx, ny)
     else:  # every cell (the test below is the full scan's)
         ix0, iy0, ix1, iy1 = 0, 0, nx - 1, ny - 1
-    count = 0
     for cy in range(iy0, iy1 + 1):
         for cx in range(ix0, ix1 + 1):
             c = cy * nx + cx
             for q in range(cell_start[c], cell_start[c + 1]):
                 j = items[q]
-                if seen[j] >= 0:
-                    continue
-                seen[j] = 0
                 if j < nc:
                     dx = circles[j, 0] - centre_x
                     dy = circles[j, 1] - centre_y
@@ -180,22 +166,8 @@ def obstacle_query(centre_x, centre_y, reach, circles, loop_bound, frame, shape,
                     dy = loop_bound[j - nc, 1] - centre_y
                     limit = reach + loop_bound[j - nc, 2]
                 if dx * dx + dy * dy <= limit * limit:
-                    found[count] = j
-                    count += 1
-    # the work array back to -1; the candidates in increasing order (an insertion sort: a few)
-    for cy in range(iy0, iy1 + 1):
-        for cx in range(ix0, ix1 + 1):
-            c = cy * nx + cx
-            for q in range(cell_start[c], cell_start[c + 1]):
-                seen[items[q]] = -1
-    for a in range(1, count):
-        v = found[a]
-        b = a - 1
-        while b >= 0 and found[b] > v:
-            found[b + 1] = found[b]
-            b -= 1
-        found[b + 1] = v
-    return count
+                    return True
+    return False
 
 
 @jit(error_model="numpy")
@@ -203,19 +175,14 @@ def cast_body_rays_gridded_one(
     px, py, theta, body_rays, body_directions, max_range, min_range, circles, edges, n_shape_edges, loop_start,
     loop_stop, loop_closed, loop_bound, bounds, has_bounds, scratch, near_circles, near_loops, out,
     run, member, grid_centers, grid_radii, grid_frame, grid_shape, grid_cell_start, grid_order, discs,
-    use_obstacle_grid, obstacle_frame, obstacle_shape, obstacle_cell_start, obstacle_items, seen, found,
-    gathered_circles, gathered_bounds, gathered_spans, gathered_closed,
+    use_obstacle_grid, obstacle_frame, obstacle_shape, obstacle_cell_start, obstacle_items,
 ):  # pragma: no cover - compiled
     """``cast_body_rays_among_one``'s readings (the world and the other bodies of the ``DiscGrid``
-    ``grid_*``, then clipped), with the world's obstacles those of the :class:`ObstacleGrid`
-    ``obstacle_*`` (:meth:`ObstacleGrid.arrays`) that meet the rays' bounding circle (with
-    ``use_obstacle_grid``; else all of them) and the arena walls only where that circle comes
-    within reach of them.
-
-    Work arrays: those of ``cast_body_rays_among_one``; ``seen`` (all ``-1``) and ``found``
-    ``(nc + no,)`` int64; ``gathered_circles (nc, 3)``, ``gathered_bounds (no, 3)``,
-    ``gathered_spans (2, no)`` int64 and ``gathered_closed (no,)`` bool: the candidates' rows.
-    """
+    ``grid_*``, then clipped), the same operations on the obstacles that can matter: none where
+    the :class:`ObstacleGrid` ``obstacle_*`` (:meth:`ObstacleGrid.arrays`, with
+    ``use_obstacle_grid``) finds no obstacle meeting the rays' bounding circle (the full scan's
+    broad phase would keep none), and the arena walls only where that circle comes within reach
+    of them. Work arrays: those of ``cast_body_rays_among_one``."""
     ox, oy, ux, uy = scratch[0], scratch[1], scratch[2], scratch[3]
     centre_x, centre_y, bound = _body_rays_at(px, py, theta, body_rays, body_directions, max_range, scratch)
     n_discs = gather_discs(
@@ -227,35 +194,15 @@ def cast_body_rays_gridded_one(
     n_edges = edges.shape[0]
     if has_bounds and bounds[0] + room < centre_x < bounds[2] - room and bounds[1] + room < centre_y < bounds[3] - room:
         n_edges = n_shape_edges  # every ray stays inside the arena: no wall within its reach
-    if not use_obstacle_grid:
-        _cast_robot(
-            0, ox, oy, ux, uy, max_range, centre_x, centre_y, bound, discs[0], discs[1], discs[2], n_discs, circles,
-            edges[:n_edges], n_shape_edges, loop_start, loop_stop, loop_closed, loop_bound, bounds, has_bounds,
-            near_circles, near_loops, out,
-        )
-    else:
-        count = obstacle_query(centre_x, centre_y, bound, circles, loop_bound, obstacle_frame, obstacle_shape,
-                               obstacle_cell_start, obstacle_items, seen, found)
-        nc = circles.shape[0]
+    n_circles = circles.shape[0]
+    n_loops = loop_start.shape[0]
+    if use_obstacle_grid and not obstacles_near(centre_x, centre_y, bound, circles, loop_bound, obstacle_frame,
+                                                obstacle_shape, obstacle_cell_start, obstacle_items):
         n_circles = 0
         n_loops = 0
-        for a in range(count):  # the candidates' rows, in the full scan's order
-            j = found[a]
-            if j < nc:
-                for c in range(3):
-                    gathered_circles[n_circles, c] = circles[j, c]
-                n_circles += 1
-            else:
-                for c in range(3):
-                    gathered_bounds[n_loops, c] = loop_bound[j - nc, c]
-                gathered_spans[0, n_loops] = loop_start[j - nc]
-                gathered_spans[1, n_loops] = loop_stop[j - nc]
-                gathered_closed[n_loops] = loop_closed[j - nc]
-                n_loops += 1
-        _cast_robot(
-            0, ox, oy, ux, uy, max_range, centre_x, centre_y, bound, discs[0], discs[1], discs[2], n_discs,
-            gathered_circles[:n_circles], edges[:n_edges], n_shape_edges, gathered_spans[0, :n_loops],
-            gathered_spans[1, :n_loops], gathered_closed[:n_loops], gathered_bounds[:n_loops], bounds, has_bounds,
-            near_circles, near_loops, out,
-        )
+    _cast_robot(
+        0, ox, oy, ux, uy, max_range, centre_x, centre_y, bound, discs[0], discs[1], discs[2], n_discs,
+        circles[:n_circles], edges[:n_edges], n_shape_edges, loop_start[:n_loops], loop_stop[:n_loops],
+        loop_closed[:n_loops], loop_bound[:n_loops], bounds, has_bounds, near_circles, near_loops, out,
+    )
     _clip_readings(out, min_range, max_range)

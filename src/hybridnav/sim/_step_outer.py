@@ -72,9 +72,9 @@ ARGS = ("X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, d
 _CHUNK = 64
 
 #: The ring's cast (``cast_body_rays_gridded_one``), with the other bodies of the grid ``near`` and
-#: the world's obstacles from its obstacle grid (``near[6:11]``), and the work arrays of both.
+#: the world's obstacles tested through its obstacle grid (``near[6:11]``).
 _AMONG = (", run, member, near[0], near[1], near[2], near[3], near[4], near[5], RDS, near[6], near[7], near[8], "
-          "near[9], near[10], OGS, OGF, OGC, OGB, OGP, OGK")
+          "near[9], near[10]")
 
 
 @dataclass(frozen=True)
@@ -151,12 +151,6 @@ def generate_step_outer_source(definition: Definition, *, nx: int, integrator: s
         "RNC = np.empty(world[0].shape[0], np.int64)",
         "RNL = np.empty(world[4].shape[0], np.int64)",
         "RDS = np.empty((3, near[1].shape[0]))",
-        "OGS = np.full(world[0].shape[0] + world[4].shape[0], -1, np.int64)",
-        "OGF = np.empty(world[0].shape[0] + world[4].shape[0], np.int64)",
-        "OGC = np.empty((world[0].shape[0], 3))",
-        "OGB = np.empty((world[4].shape[0], 3))",
-        "OGP = np.empty((2, world[4].shape[0]), np.int64)",
-        "OGK = np.empty(world[4].shape[0], np.bool_)",
     ])
     loop = "prange" if parallel else "range"
     metric_constants = "\n".join(f"{name.upper()} = {j}" for j, name in enumerate(METRICS))
@@ -256,7 +250,7 @@ def step_outer(definition: Definition, model: Any, *, integrator: str, hold: int
                                         has_world=has_world, force_model=model.input_kind == "force",
                                         parallel=target == "numba", widths=widths)
     glb = law_globals(definition, model, has_world=has_world, target=target, cast="cast_body_rays_among_one")
-    if "cast_ring" in glb:  # the ring's cast with the world's obstacles from the grid
+    if "cast_ring" in glb:  # the ring's cast with the world's obstacles tested through the grid
         from hybridnav.geometry import _obstacle_grid
 
         cast = _obstacle_grid.cast_body_rays_gridded_one
