@@ -29,9 +29,11 @@ from hybridnav.geometry._primitives import CULL_MARGIN
 
 __all__ = ["ObstacleGrid", "candidates_reference", "cast_body_rays_gridded_one", "obstacles_near"]
 
-#: Obstacles (circles and edge loops) from which the step-outer loop's ring queries the grid
-#: (below, the full scan of the bounding circles is as cheap as the query).
-GRID_FROM_OBSTACLES = 16
+#: Obstacles (circles and edge loops) from which the step-outer loop's ring queries the grid:
+#: below, the full scan of their bounding circles costs no more than the query (measured, CPU per
+#: robot's cast among robots 0.4 m apart, walls skipped: 40 squares 814 ns scanned, 943 ns with
+#: the grid; 120 squares 1517 ns scanned, 1407 ns with the grid).
+GRID_FROM_OBSTACLES = 80
 
 #: Metres of room (beyond the broad phase's margin) the sensor circle must keep from the arena
 #: walls for their edges to be skipped: far above the rounding of the circle (~1e-15 m).
