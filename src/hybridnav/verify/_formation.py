@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -52,28 +52,55 @@ from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._reach import Envelope
 from hybridnav.verify._system import Box, split_counts
 
-__all__ = ["FollowerBounds", "FollowerEnclosure", "LeaderBox", "enclose_follower", "leader_box", "verify_follower"]
+__all__ = ["FollowerBounds", "FollowerEnclosure", "SpeedBounds", "Track", "enclose_follower", "formation_verdicts",
+           "robot_speeds", "verify_follower"]
 
 N_STATE = 8  # x, y, theta, v_c2, omega_c2, leader x, y, theta
-_MAX_CONDITION = 1e6  # of a set's basis, beyond which it is re-orthogonalised
+_MAX_CONDITION = 1e3  # of a set's basis, beyond which it is re-orthogonalised
 _INV_9_FACTORIAL = 1.0 / 362880.0
 
 
 @dataclass(frozen=True)
-class LeaderBox:
-    """Bounds on the leader's applied speeds per simulator step.
+class SpeedBounds:
+    """Bounds on a robot's applied speeds over each simulator step (at rest before the first).
 
     Attributes
     ----------
-    v, omega : (float, float)
-        Forward speed (m/s) and turn rate (rad/s) intervals.
+    lo, hi : ndarray of shape (S, 2)
+        ``(v, omega)`` bounds (m/s, rad/s) over the steps ``0 .. S - 1``.
     source : str
-        How they were obtained (the ``verify.leader`` entry, or from the leader's controller).
+        How they were obtained (the ``verify.leader`` entry, the robot's ``open_loop`` table, its
+        limits, or its own enclosure).
+    ends : str or None
+        Why they stop after ``S`` steps (the robot's own enclosure stopped), None when they cover
+        the horizon.
     """
 
-    v: tuple[float, float]
-    omega: tuple[float, float]
+    lo: np.ndarray
+    hi: np.ndarray
     source: str
+    ends: str | None = None
+
+    @classmethod
+    def constant(cls, v: Sequence[float], omega: Sequence[float], steps: int, source: str) -> SpeedBounds:
+        """The same box ``v x omega`` over ``steps`` steps."""
+        return cls(np.tile([v[0], omega[0]], (steps, 1)).astype(float), np.tile([v[1], omega[1]], (steps, 1)).astype(float),
+                   source)
+
+    @property
+    def steps(self) -> int:
+        return int(self.lo.shape[0])
+
+    def at(self, step: int) -> tuple[list[float], list[float]]:
+        """``([v_lo, omega_lo], [v_hi, omega_hi])`` over ``step`` (zero before the first)."""
+        if step < 0:
+            return [0.0, 0.0], [0.0, 0.0]
+        return [float(a) for a in self.lo[step]], [float(a) for a in self.hi[step]]
+
+    def hull(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The ``v`` and ``omega`` intervals over every step."""
+        lo, hi = np.min(self.lo, axis=0), np.max(self.hi, axis=0)
+        return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
 
 
 @dataclass(frozen=True)
@@ -82,14 +109,15 @@ class FollowerBounds:
 
     Attributes
     ----------
-    leader : LeaderBox
+    leader : SpeedBounds
+        The leader's applied speeds.
     disturbance : (float, float)
         Bounds ``b_v, b_omega`` of the additive disturbance on the follower's applied speeds.
     noise : float
         Bound on the sonar reading noise (m).
     """
 
-    leader: LeaderBox
+    leader: SpeedBounds
     disturbance: tuple[float, float] = (0.0, 0.0)
     noise: float = 0.0
 
@@ -111,6 +139,11 @@ class FollowerEnclosure:
         Bounds on ``|d_d - d|`` and ``|psi_d - psi|`` (rad) at the last sample.
     lohner_steps, natural_steps : int
         Samples enclosed by the mean-value form and by the natural interval image.
+    track : Track
+        The follower's pose boxes at the samples and over the periods (hulls of the pieces).
+    speeds : SpeedBounds
+        The follower's applied speeds (the law's, disturbed) over each enclosed step: the
+        leader motion of its own followers.
     """
 
     envelope: Envelope
@@ -119,48 +152,76 @@ class FollowerEnclosure:
     final_errors: tuple[float, float]
     lohner_steps: int
     natural_steps: int
+    track: Track
+    speeds: SpeedBounds
 
 
-def leader_box(scenario: Any, index: int, groups: Mapping[str, Any]) -> LeaderBox:
-    """The speed box of the leader of follower ``robots[index]``.
+@dataclass(frozen=True)
+class Track:
+    """Pose boxes of one robot at the samples ``k Ts`` and over each period.
 
-    ``verify.leader.<follower>: {v: [lo, hi], omega: [lo, hi]}`` when given; else an ``open_loop``
-    leader's table values (their hull), or, for any other leader, its model's ``v_max`` /
-    ``omega_max``.
+    Attributes
+    ----------
+    sample_lo, sample_hi : ndarray of shape (K + 1, 3)
+        ``x, y, theta`` at ``t = 0, Ts, ..., K Ts``.
+    period_lo, period_hi : ndarray of shape (K, 3)
+        Over ``[k Ts, (k + 1) Ts]``.
+    radius : float
+        The robot's body radius (m).
+    """
+
+    sample_lo: np.ndarray
+    sample_hi: np.ndarray
+    period_lo: np.ndarray
+    period_hi: np.ndarray
+    radius: float
+
+    @property
+    def periods(self) -> int:
+        return int(self.period_lo.shape[0])
+
+
+def robot_speeds(scenario: Any, index: int, group: Any, steps: int, dt: float) -> SpeedBounds:
+    """The applied speeds of ``robots[index]``, a robot not enclosed here, over ``steps`` steps.
+
+    An ``open_loop`` robot without rate limits whose table values are within its limits: the
+    table's value at each step's time (at a step within 1e-9 s of a row's start, where the
+    engine's clock may fall on either side, both rows' hull); any other robot: its model's
+    ``±v_max``, ``±omega_max``.
 
     Raises
     ------
     ValueError
-        No bound can be derived (a leader without finite limits).
+        No bound can be derived (a robot without finite limits).
     """
-    spec = scenario.spec
-    follower = spec.robots[index]
-    config = scenario.controllers[index]
-    given = spec.verify.leader.get(follower.name) if spec.verify is not None else None
-    if given is not None:
-        return LeaderBox(tuple(given.v), tuple(given.omega), f"verify.leader.{follower.name}")
-    leader = groups[config.leader]
-    k = next(i for i, r in enumerate(spec.robots) if r.name == config.leader)
-    lconf = scenario.controllers[k]
-    limits = leader.model.params
-    if getattr(lconf, "type", None) == "open_loop":
-        v = _table_hull(lconf.v)
-        w = _table_hull(lconf.omega)
-        if abs(v[0]) <= limits.v_max and abs(v[1]) <= limits.v_max and abs(w[0]) <= limits.omega_max \
-                and abs(w[1]) <= limits.omega_max and _wheels_allow(limits, v, w):
-            return LeaderBox(v, w, f"the leader's open_loop table ({config.leader})")
+    robot, config = scenario.spec.robots[index], scenario.controllers[index]
+    limits = group.model.params
+    if getattr(config, "type", None) == "open_loop" and not (math.isfinite(limits.accel_max)
+                                                              or math.isfinite(limits.alpha_max)):
+        (v_lo, v_hi), (w_lo, w_hi) = _table_steps(config.v, steps, dt), _table_steps(config.omega, steps, dt)
+        v = (float(np.min(v_lo, initial=0.0)), float(np.max(v_hi, initial=0.0)))
+        w = (float(np.min(w_lo, initial=0.0)), float(np.max(w_hi, initial=0.0)))
+        if max(abs(v[0]), abs(v[1])) <= limits.v_max and max(abs(w[0]), abs(w[1])) <= limits.omega_max \
+                and _wheels_allow(limits, v, w):
+            return SpeedBounds(np.stack([v_lo, w_lo], axis=1), np.stack([v_hi, w_hi], axis=1),
+                               f"the open_loop table of {robot.name!r}")
     if not (math.isfinite(limits.v_max) and math.isfinite(limits.omega_max)):
-        raise ValueError(f"the speeds of leader {config.leader!r} are unbounded (no v_max/omega_max): "
-                         f"give verify.leader.{follower.name}")
-    return LeaderBox((-limits.v_max, limits.v_max), (-limits.omega_max, limits.omega_max),
-                     f"the limits of leader {config.leader!r} (v_max, omega_max)")
+        raise ValueError(f"the speeds of {robot.name!r} are unbounded (no v_max/omega_max)")
+    return SpeedBounds.constant((-limits.v_max, limits.v_max), (-limits.omega_max, limits.omega_max), steps,
+                                f"the limits of {robot.name!r} (v_max, omega_max)")
 
 
-def _table_hull(value: Any) -> tuple[float, float]:
-    if isinstance(value, (int, float)):
-        return float(value), float(value)
-    values = [float(row[1]) for row in value]
-    return min(values), max(values)
+def _table_steps(value: Any, steps: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds ``(lo, hi)`` (each (steps,)) of an ``open_loop`` table's value over each step."""
+    from hybridnav.controllers.open_loop import time_table
+
+    times, values = time_table(value)
+    t = np.arange(steps) * dt
+    last = np.maximum(np.searchsorted(times, t + 1e-9, side="right") - 1, 0)
+    first = np.maximum(np.searchsorted(times, t - 1e-9, side="right") - 1, 0)
+    lo = np.array([np.min(values[a:b + 1]) for a, b in zip(first, last)])
+    hi = np.array([np.max(values[a:b + 1]) for a, b in zip(first, last)])
+    return lo, hi
 
 
 def _wheels_allow(m: Any, v: tuple[float, float], w: tuple[float, float]) -> bool:
@@ -350,7 +411,7 @@ def _unicycle(x: Any, y: Any, theta: Any, v: Any, w: Any, tau: float) -> tuple[A
 # the enclosure
 
 
-def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pose_box: Box, leader_start: Any,
+def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pose_box: Box, leader_start: Box,
                      horizon: float, dt: float, bounds: FollowerBounds, *,
                      n_split: int = 1) -> tuple[FollowerEnclosure | None, str | None]:
     """Enclose one follower behind its leader over ``horizon``.
@@ -362,11 +423,13 @@ def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pos
     sensor : the follower's sonar ring (rays, ``max_range``, ``noise_std``)
     pose_box : Box
         The follower's initial poses.
-    leader_start : sequence of 3 floats
-        The leader's start pose.
+    leader_start : Box
+        The leader's start poses.
     horizon, dt : float
         Verified span and the simulator's step (the period must be a whole number of steps).
     bounds : FollowerBounds
+        The leader's motion (its speeds over each step; the enclosure stops where they end), the
+        follower's disturbance and noise bounds.
     n_split : int
         Initial pieces of ``pose_box``.
 
@@ -391,8 +454,8 @@ def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pos
     counts = split_counts(n_split, pose_box.hi - pose_box.lo)
     lo0, hi0 = pose_box.split(counts)
     B = lo0.shape[0]
-    start = np.concatenate([lo0, np.zeros((B, 2)), np.tile(np.asarray(leader_start, float), (B, 1))], axis=1)
-    start_hi = np.concatenate([hi0, np.zeros((B, 2)), np.tile(np.asarray(leader_start, float), (B, 1))], axis=1)
+    start = np.concatenate([lo0, np.zeros((B, 2)), np.tile(leader_start.lo, (B, 1))], axis=1)
+    start_hi = np.concatenate([hi0, np.zeros((B, 2)), np.tile(leader_start.hi, (B, 1))], axis=1)
     c = 0.5 * (start + start_hi)
     A = IVal.raw(np.tile(np.eye(N_STATE), (B, 1, 1)), np.tile(np.eye(N_STATE), (B, 1, 1)))
     R = IVal.raw(start - c, start_hi - c)
@@ -400,6 +463,7 @@ def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pos
 
     steps = int(math.floor(horizon / ts + 1e-9))
     t0s, t1s, los, his, end_los, end_his, boxes, modes = [], [], [], [], [], [], [], []
+    speed_lo, speed_hi = [], []
     reason = None
     leader_clearance = math.inf
     band_from: float | None = None
@@ -409,6 +473,9 @@ def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pos
     for k in range(steps):
         t = k * ts
         X = IVal.raw(c, c) + _imatvec(A, R)  # (B, n) hull
+        if bounds.leader.steps < (k + 1) * m:
+            reason = f"at t = {t:g} s the leader's motion is not bounded further ({bounds.leader.ends})"
+            break
         if not (np.all(np.isfinite(X.lo)) and np.all(np.isfinite(X.hi))):
             reason = f"the enclosure is unbounded at t = {t:g} s"
             break
@@ -433,7 +500,9 @@ def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pos
         final = _errors(p, X)
         # the period's enclosure of both robots' positions (the natural image with tau in [0, Ts])
         natural_end = fmap(s_int, u_int, t, state)
-        pose_over, leader_over = _over_period(X, p, bounds, u_lo, u_hi)
+        pose_over, leader_over, applied = _over_period(X, p, bounds, u_lo, u_hi)
+        speed_lo.append(applied[0])
+        speed_hi.append(applied[1])
         leader_clearance = min(leader_clearance, _disc_clearance(pose_over, leader_over, r_f + r_l))
         t0s.append(t)
         t1s.append(t + ts)
@@ -463,7 +532,13 @@ def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pos
                    tuple(modes), tuple(boxes), horizon, reason is None, reason, ("tracking",) if t0s else (), None,
                    {"steps": len(t0s), "lohner_steps": lohner, "natural_steps": natural, "pieces": B,
                     "seconds": time.process_time() - clock})
-    return FollowerEnclosure(env, leader_clearance, band_from, final, lohner, natural), reason
+    n_done = len(t0s)
+    track = Track(np.concatenate([pose_box.lo[None], env.end_lo]), np.concatenate([pose_box.hi[None], env.end_hi]),
+                  env.lo, env.hi, r_f)
+    speeds = SpeedBounds(np.repeat(np.array(speed_lo).reshape(-1, 2), m, axis=0),
+                         np.repeat(np.array(speed_hi).reshape(-1, 2), m, axis=0),
+                         "its enclosure", None if n_done == steps else reason)
+    return FollowerEnclosure(env, leader_clearance, band_from, final, lohner, natural, track, speeds), reason
 
 
 def _tables(group: Any) -> Any:
@@ -480,21 +555,18 @@ def _cycle(tables: Any, state: float) -> float:
 
 
 def _inputs(k: int, m: int, bounds: FollowerBounds) -> tuple[list[float], list[float]]:
-    """Input box of sample ``k``: perceived speed, previous speed, then per step the leader's
-    speeds and the disturbance. At the start the engine's leader is at rest (applied input 0)."""
-    (vl, vh), (wl, wh) = bounds.leader.v, bounds.leader.omega
+    """Input box of sample ``k``: the perceived speed (the leader's over the step before the
+    sample), the step before's, then per step of the period the leader's speeds and the
+    disturbance. Before the first step the engine's leader is at rest (its speeds 0) and there is
+    no acceleration at the start."""
     bv, bw = bounds.disturbance
     step = k * m  # the engine's step index of this sample
-    perceived = ([vl, wl], [vh, wh]) if step >= 1 else ([0.0, 0.0], [0.0, 0.0])
-    if step >= 2:
-        previous = ([vl, wl], [vh, wh])
-    elif step == 1:
-        previous = ([0.0, 0.0], [0.0, 0.0])
-    else:
-        previous = perceived  # no acceleration at the start
+    perceived = bounds.leader.at(step - 1)
+    previous = bounds.leader.at(step - 2) if step >= 1 else perceived
     lo = perceived[0] + previous[0]
     hi = perceived[1] + previous[1]
-    for _ in range(m):
+    for j in range(step, step + m):
+        (vl, wl), (vh, wh) = bounds.leader.at(j)
         lo += [vl, wl, -bv, -bw]
         hi += [vh, wh, bv, bw]
     return lo, hi
@@ -536,10 +608,11 @@ def _lohner(fmap: _SampleMap, c: np.ndarray, A: IVal, R: IVal, X: IVal, u_lo: Se
 
 
 def _over_period(X: IVal, p: Any, bounds: FollowerBounds, u_lo: Sequence[float],
-                 u_hi: Sequence[float]) -> tuple[IVal, IVal]:
+                 u_hi: Sequence[float]) -> tuple[IVal, IVal, tuple[np.ndarray, np.ndarray]]:
     """Boxes holding both robots' poses over the whole period: ``p + [0, Ts] V (cos, sin)(Theta)``
     with ``Theta`` the heading's hull over the period (mean value of the integrals), for any
-    speeds in the period's ranges."""
+    speeds in the period's ranges; and the follower's applied ``(v, omega)`` bounds ``(lo (2,),
+    hi (2,))`` over the period."""
     B = X.lo.shape[0]
     tau = IVal.raw(np.asarray(0.0), np.asarray(float(p.period)))
     s = components(X.lo, X.hi)
@@ -556,7 +629,8 @@ def _over_period(X: IVal, p: Any, bounds: FollowerBounds, u_lo: Sequence[float],
     lw = IVal.raw(np.asarray(min(u_lo[5::4])), np.asarray(max(u_hi[5::4])))
     ltheta = s[7] + tau * lw
     leader = IVal.raw(*stack_bounds([s[5] + tau * lv * ixp.cos(ltheta), s[6] + tau * lv * ixp.sin(ltheta), ltheta], B))
-    return pose, leader
+    speed = IVal.raw(*stack_bounds([v, w], B))
+    return pose, leader, (np.min(speed.lo, axis=0), np.max(speed.hi, axis=0))
 
 
 def _disc_clearance(a: IVal, b: IVal, radii: float) -> float:
@@ -574,11 +648,8 @@ def _case_one(X: IVal, p: Any, sensor: Any, world: Any, leader_radius: float, no
     dx, dy = s[5] - s[0], s[6] - s[1]
     if not np.all(ixp.sqrt(dx * dx + dy * dy).hi <= p.leader_range):
         return "the leader may be beyond leader_range"
-    c, sn = ixp.cos(s[2]), ixp.sin(s[2])
     leader_floor = p.sphere if echoes_known else p.detect_range
-    for k in range(p.rays.shape[0]):
-        ox = s[0] + c * float(p.rays[k, 0]) - sn * float(p.rays[k, 1])
-        oy = s[1] + sn * float(p.rays[k, 0]) + c * float(p.rays[k, 1])
+    for k, (ox, oy) in enumerate(_sonar_origins(s[0], s[1], s[2], p)):
         ddx, ddy = s[5] - ox, s[6] - oy
         gap = ixp.sqrt(ddx * ddx + ddy * ddy) - leader_radius - noise
         if not np.all(gap.lo > leader_floor):
@@ -589,6 +660,12 @@ def _case_one(X: IVal, p: Any, sensor: Any, world: Any, leader_radius: float, no
             if not clear > p.detect_range + noise:
                 return f"sonar {k + 1} may see an obstacle within detect_range"
     return None
+
+
+def _sonar_origins(x: IVal, y: IVal, theta: IVal, p: Any) -> list[tuple[IVal, IVal]]:
+    """Boxes of the sonars' origins ``(x, y)`` for the poses ``x, y, theta`` (any shape)."""
+    c, sn = ixp.cos(theta), ixp.sin(theta)
+    return [(x + c * float(ray[0]) - sn * float(ray[1]), y + sn * float(ray[0]) + c * float(ray[1])) for ray in p.rays]
 
 
 def _world_distance(ox: IVal, oy: IVal, world: Any) -> float:
@@ -629,69 +706,273 @@ def _errors(p: Any, X: IVal) -> tuple[float, float]:
 
 
 # ---------------------------------------------------------------------------------------------
-# the scenario's verdict
+# the other robots
+
+
+def moved_track(start: Box, speeds: SpeedBounds, periods: int, m: int, dt: float, radius: float) -> Track:
+    """The pose boxes of a robot moved from ``start`` by speeds within ``speeds``, per step.
+
+    Each step is the exact unicycle motion under constant speeds (on intervals); over a step the
+    box is ``p + [0, dt] V (cos, sin)(theta + [0, dt] W)`` (the mean value of the integrals), a
+    period's the hull of its ``m`` steps'.
+
+    Parameters
+    ----------
+    start : Box
+        The start poses.
+    speeds : SpeedBounds
+        At least ``periods * m`` steps.
+    periods, m : int
+        Periods and simulator steps per period.
+    dt : float
+    radius : float
+    """
+    x, y, th = (IVal.raw(np.asarray(a), np.asarray(b)) for a, b in zip(start.lo, start.hi))
+    tau = IVal.raw(np.asarray(0.0), np.asarray(dt))
+    samples = [(np.array(start.lo, float), np.array(start.hi, float))]
+    over: list[tuple[np.ndarray, np.ndarray]] = []
+    for k in range(periods):
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        for j in range(k * m, (k + 1) * m):
+            (vl, wl), (vh, wh) = speeds.at(j)
+            v, w = IVal.raw(np.asarray(vl), np.asarray(vh)), IVal.raw(np.asarray(wl), np.asarray(wh))
+            heading = th + tau * w
+            box = [x + tau * v * ixp.cos(heading), y + tau * v * ixp.sin(heading), heading]
+            lo = np.minimum(lo, [float(b.lo) for b in box])
+            hi = np.maximum(hi, [float(b.hi) for b in box])
+            x, y, th = _unicycle(x, y, th, v, w, dt)
+        over.append((lo, hi))
+        samples.append((np.array([float(x.lo), float(y.lo), float(th.lo)]),
+                        np.array([float(x.hi), float(y.hi), float(th.hi)])))
+    return Track(np.array([a for a, _ in samples]), np.array([b for _, b in samples]),
+                 np.array([a for a, _ in over]).reshape(-1, 3), np.array([b for _, b in over]).reshape(-1, 3), radius)
+
+
+def _first_unclear_sample(track: Track, p: Any, noise: float, others: dict[str, Track],
+                          samples: int) -> tuple[int, str | None]:
+    """The first of the samples ``0 .. samples - 1`` at which a sonar of the follower (``track``,
+    parameters ``p``) may read another robot's body (``others``: name to track, neither the
+    follower nor its leader) within ``detect_range`` plus the noise bound, and which; ``(samples,
+    None)`` when there is none. Such an echo selects an obstacle case (or, within the sphere,
+    stop), so case 1 needs every other body out of reach: farther than that from the sonar's
+    origin, or off its ray's line (the perpendicular distance beyond the radius), or wholly behind
+    the origin."""
+    first, why = samples, None
+    if samples == 0:
+        return first, why
+    pose = [IVal.raw(track.sample_lo[:samples, i], track.sample_hi[:samples, i]) for i in range(3)]
+    origins = _sonar_origins(*pose, p)
+    for name, other in others.items():
+        ox_c = IVal.raw(other.sample_lo[:samples, 0], other.sample_hi[:samples, 0])
+        oy_c = IVal.raw(other.sample_lo[:samples, 1], other.sample_hi[:samples, 1])
+        for n, (ox, oy) in enumerate(origins):
+            dx, dy = ox_c - ox, oy_c - oy
+            gap = ixp.sqrt(dx * dx + dy * dy) - other.radius - noise
+            ux, uy = ixp.cos(pose[2] + float(p.rays[n, 2])), ixp.sin(pose[2] + float(p.rays[n, 2]))
+            off_line = ixp.abs(dx * uy - dy * ux)
+            along = dx * ux + dy * uy
+            clear = (np.asarray(gap.lo) > p.detect_range) | (np.asarray(off_line.lo) > other.radius) \
+                | (np.asarray(along.hi) + other.radius < 0.0)
+            bad = np.flatnonzero(~clear)
+            if bad.size and bad[0] < first:
+                first, why = int(bad[0]), f"sonar {n + 1} may see robot {name!r} within detect_range"
+    return first, why
+
+
+def _track_clearance(a: Track, b: Track, periods: int) -> float:
+    """Lower bound of the distance between the two bodies over the first ``periods`` periods."""
+    if periods == 0:
+        return math.inf
+    return _disc_clearance(IVal.raw(a.period_lo[:periods], a.period_hi[:periods]),
+                           IVal.raw(b.period_lo[:periods], b.period_hi[:periods]), a.radius + b.radius)
+
+
+def _truncated(env: Envelope, periods: int, reason: str) -> Envelope:
+    """The envelope's first ``periods`` periods, incomplete for ``reason``."""
+    from dataclasses import replace
+
+    n = min(periods, env.n_steps)
+    return replace(env, t0=env.t0[:n], t1=env.t1[:n], lo=env.lo[:n], hi=env.hi[:n], end_lo=env.end_lo[:n],
+                   end_hi=env.end_hi[:n], modes=env.modes[:n], boxes=env.boxes[:n], complete=False, reason=reason,
+                   modes_visited=env.modes_visited if n else ())
+
+
+# ---------------------------------------------------------------------------------------------
+# the scenario's verdicts
+
+
+METHOD = "sampled-data enclosure (Lohner QR, mean-value form), per period"
 
 
 def verify_follower(scenario: Any, index: int, world: Any, *, n_split: int, horizon: float) -> Any:
-    """The :class:`~hybridnav.verify._verdict.RobotVerdict` of the follower ``robots[index]``.
+    """The :class:`~hybridnav.verify._verdict.RobotVerdict` of the follower ``robots[index]`` (see
+    :func:`formation_verdicts`)."""
+    return formation_verdicts(scenario, world, n_split=n_split, horizon=horizon)[scenario.spec.robots[index].name]
 
-    ``safe`` covers obstacles, walls and the leader's body; ``details["formation"]`` holds the
-    sliding band's entry time and the error bounds at the horizon (``verdict.json``:
-    ``formation``); ``reaches_goal`` is ``None`` (a follower has no goal).
+
+def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: float) -> dict[str, Any]:
+    """The :class:`~hybridnav.verify._verdict.RobotVerdict` of every ``formation_follower``.
+
+    The followers are enclosed leader first: the leader motion of a follower whose leader is
+    itself a follower is that leader's enclosure (its applied speeds per period), of any other
+    leader its ``verify.leader`` box, ``open_loop`` table or limits (:func:`robot_speeds`). Every
+    other robot is then a body with pose boxes per sample and per period (a follower's from its
+    enclosure, any other robot's from its speeds, :func:`moved_track`), and case 1 of each
+    follower's sonars is checked against them at every sample. By induction over the samples
+    this is sound: the enclosures up to sample ``k`` assume case 1 before ``k`` only. The
+    formation's enclosure ends at the first sample where any follower's case is not proved, and
+    every follower's verdict is then ``null`` with that reason.
+
+    ``safe`` covers obstacles, walls and every other robot's body (its leader's included);
+    ``details["formation"]`` holds the sliding band's entry time and the error bounds at the
+    horizon (``verdict.json``: ``formation``); ``reaches_goal`` is ``None`` (a follower has no
+    goal).
+
+    Returns
+    -------
+    dict of str to RobotVerdict
+        Empty without followers.
     """
-    from hybridnav.scenario import build_group, robot_copy_names
+    from hybridnav.scenario import build_group
     from hybridnav.verify._verdict import RobotVerdict, world_clearance_lower_bound
 
     spec = scenario.spec
-    robot, config = spec.robots[index], scenario.controllers[index]
-    method = "sampled-data enclosure (Lohner QR, mean-value form), per period"
+    followers = [i for i, c in enumerate(scenario.controllers) if getattr(c, "type", None) == "formation_follower"]
+    if not followers:
+        return {}
 
-    def null(reason: str, envelope: Any = None) -> Any:
-        return RobotVerdict(None, None, None, ("tracking",) if envelope is not None else (), reason, horizon,
-                            method, envelope)
+    def null(reason: str, envelope: Any = None, details: Any = None) -> Any:
+        return RobotVerdict(None, None, None, envelope.modes_visited if envelope is not None else (), reason, horizon,
+                            METHOD, envelope, details=details)
 
-    others = [n for r in spec.robots if r.name not in (robot.name, config.leader) for n in robot_copy_names(r)]
-    if robot.count > 1 or others:
-        return null(f"robots other than the follower and its leader ({', '.join(others) or robot.name}) are not "
-                    "modelled: their sonar echoes and bodies")
-    leader_index = next(i for i, r in enumerate(spec.robots) if r.name == config.leader)
-    leader_spec = spec.robots[leader_index]
-    groups = {robot.name: build_group(robot, config, world, scenario.robot_names),
-              leader_spec.name: build_group(leader_spec, scenario.controllers[leader_index], world, scenario.robot_names)}
-    group, leader_group = groups[robot.name], groups[leader_spec.name]
-    if robot.model not in ("unicycle", "diffdrive") or leader_spec.model not in ("unicycle", "diffdrive"):
-        return null(f"robot model {robot.model} / {leader_spec.model} (modelled: unicycle, diffdrive)")
-    for m in (group.model.params, leader_group.model.params):
-        if math.isfinite(m.accel_max) or math.isfinite(m.alpha_max):
-            return null("rate limits (accel_max, alpha_max)")
+    def all_null(reason: str) -> dict[str, Any]:
+        return {spec.robots[i].name: null(reason) for i in followers}
+
+    copies = [r.name for r in spec.robots if r.count > 1]
+    if copies:
+        return all_null(f"robots entries with count > 1 ({', '.join(copies)}) are not modelled")
+    other_models = [f"{r.name!r} ({r.model})" for r in spec.robots if r.model not in ("unicycle", "diffdrive")]
+    if other_models:
+        return all_null(f"robot models other than unicycle, diffdrive: {', '.join(other_models)}")
+    periods = {float(scenario.controllers[i].period) for i in followers}
+    if len(periods) > 1:
+        return all_null(f"followers with different periods {sorted(periods)}")
+    names = [r.name for r in spec.robots]
+    groups = [build_group(r, c, world, scenario.robot_names) for r, c in zip(spec.robots, scenario.controllers)]
     vspec = spec.verify
-    try:
-        lbox = leader_box(scenario, index, groups)
-    except ValueError as exc:
-        return null(str(exc))
-    dist = vspec.disturbance.get(robot.name) if vspec is not None else None
-    noise = (vspec.noise.get(robot.name, {}) if vspec is not None else {}).get(config.sensor, 0.0)
-    bounds = FollowerBounds(lbox, (dist.v, dist.omega) if dist is not None else (0.0, 0.0), float(noise))
-    half = vspec.initial_box.get(robot.name) if vspec is not None else None
-    pose_box = Box.around(robot.start, [half.x, half.y, half.theta] if half is not None else [0.0, 0.0, 0.0])
-    lhalf = vspec.initial_box.get(leader_spec.name) if vspec is not None else None
-    if lhalf is not None and (lhalf.x or lhalf.y or lhalf.theta):
-        return null(f"an initial box of the leader {leader_spec.name!r} (its start is taken exactly)")
-    enc, reason = enclose_follower(group, leader_group, world, group.sensors[config.sensor], pose_box,
-                                   leader_spec.start, horizon, float(spec.sim.dt), bounds, n_split=n_split)
-    if enc is None:
-        return null(f"not supported: {reason}")
-    env = enc.envelope
-    clearance = min(world_clearance_lower_bound(env, world, float(group.model.radius)), enc.leader_clearance)
-    formation = {"leader_box": {"v": list(lbox.v), "omega": list(lbox.omega), "source": lbox.source},
-                 "sliding_band": float(group.controller.params.epsilon),
-                 "band_entered_at": enc.band_time if reason is None else None,
-                 "distance_error_bound": enc.final_errors[0] if reason is None else None,
-                 "bearing_error_bound": enc.final_errors[1] if reason is None else None,
-                 "leader_clearance_lower_bound": enc.leader_clearance if math.isfinite(enc.leader_clearance) else None}
-    details = {"formation": formation, **env.diagnostics}
-    if reason is not None:
-        return RobotVerdict(None, None, None, env.modes_visited, reason, horizon, method, env, details=details)
-    safe = True if clearance > 0 else None
-    why = None if safe else f"the clearance bound {clearance:.3g} m is not positive"
-    return RobotVerdict(safe, clearance, None, env.modes_visited, why, horizon, method, env, details=details)
+    dt = float(spec.sim.dt)
+    ts = periods.pop()
+    m = max(int(round(ts / dt)), 1)
+    steps = int(math.floor(horizon / ts + 1e-9))
+
+    def start_box(i: int) -> Box:
+        half = vspec.initial_box.get(names[i]) if vspec is not None else None
+        return Box.around(spec.robots[i].start, [half.x, half.y, half.theta] if half is not None else [0.0, 0.0, 0.0])
+
+    # every robot that is not a follower: its speeds and its pose boxes
+    speeds: dict[int, SpeedBounds] = {}
+    tracks: dict[int, Track] = {}
+    for i in range(len(names)):
+        if i in followers:
+            continue
+        try:
+            speeds[i] = robot_speeds(scenario, i, groups[i], steps * m, dt)
+        except ValueError as exc:
+            return all_null(str(exc))
+        tracks[i] = moved_track(start_box(i), speeds[i], steps, m, dt, float(groups[i].model.radius))
+
+    # the followers, leader first
+    order: list[int] = []
+    while len(order) < len(followers):
+        order += [i for i in followers if i not in order
+                  and (names.index(scenario.controllers[i].leader) not in followers
+                       or names.index(scenario.controllers[i].leader) in order)]
+    encs: dict[int, FollowerEnclosure] = {}
+    stops: dict[int, tuple[int, str | None]] = {}  # periods enclosed, why it stopped
+    lboxes: dict[int, SpeedBounds] = {}
+    bounds_of: dict[int, FollowerBounds] = {}
+    for i in order:
+        config, group = scenario.controllers[i], groups[i]
+        leader = names.index(config.leader)
+        if math.isfinite(group.model.params.accel_max) or math.isfinite(group.model.params.alpha_max):
+            stops[i] = (0, "not supported: rate limits (accel_max, alpha_max)")
+            continue
+        given = vspec.leader.get(names[i]) if vspec is not None else None
+        if given is not None:
+            motion = SpeedBounds.constant(given.v, given.omega, steps * m, f"verify.leader.{names[i]}")
+        elif leader in followers:
+            if leader not in encs:
+                stops[i] = (0, f"its leader {names[leader]!r} is not enclosed")
+                continue
+            motion = _with_source(encs[leader].speeds, f"the enclosure of {names[leader]!r}")
+        else:
+            motion = speeds[leader]
+        lboxes[i] = motion
+        dist = vspec.disturbance.get(names[i]) if vspec is not None else None
+        noise = (vspec.noise.get(names[i], {}) if vspec is not None else {}).get(config.sensor, 0.0)
+        bounds_of[i] = FollowerBounds(motion, (dist.v, dist.omega) if dist is not None else (0.0, 0.0), float(noise))
+        enc, reason = enclose_follower(group, groups[leader], world, group.sensors[config.sensor], start_box(i),
+                                       start_box(leader), horizon, dt, bounds_of[i], n_split=n_split)
+        if enc is None:
+            stops[i] = (0, f"not supported: {reason}")
+            continue
+        encs[i], tracks[i] = enc, enc.track
+        stops[i] = (enc.envelope.n_steps, reason)
+
+    # the sonar case against every other robot's body, then where the formation's enclosure ends
+    enclosed = min(n for n, _ in stops.values())
+    first = min((i for i in order), key=lambda i: (stops[i][0], order.index(i)))
+    cause = (first, stops[first][1])
+    for i in order:
+        if i not in encs:
+            continue
+        others = {names[j]: tracks[j] for j in tracks if j not in (i, names.index(scenario.controllers[i].leader))}
+        k, why = _first_unclear_sample(tracks[i], groups[i].controller.params, bounds_of[i].noise, others, enclosed)
+        if k < enclosed:
+            enclosed = k
+            cause = (i, f"at t = {k * ts:g} s the sonar case may differ from 1 ({why}); the stop, search and "
+                        "bearing-offset branches of the supervisor are not enclosed")
+
+    out: dict[str, Any] = {}
+    for i in followers:
+        enc = encs.get(i)
+        if enc is None:
+            out[names[i]] = null(stops[i][1] if cause[0] == i else
+                                 f"the formation's enclosure stops at t = 0 s: {names[cause[0]]}: {cause[1]}")
+            continue
+        p = groups[i].controller.params
+        complete = enclosed >= steps
+        (lv, lw) = lboxes[i].hull()
+        formation = {"leader_box": {"v": list(lv), "omega": list(lw), "source": lboxes[i].source},
+                     "sliding_band": float(p.epsilon),
+                     "band_entered_at": enc.band_time if complete else None,
+                     "distance_error_bound": enc.final_errors[0] if complete else None,
+                     "bearing_error_bound": enc.final_errors[1] if complete else None,
+                     "leader_clearance_lower_bound": enc.leader_clearance if math.isfinite(enc.leader_clearance)
+                     else None}
+        env = enc.envelope
+        details = {"formation": formation, **env.diagnostics}
+        if not complete:
+            reason = cause[1] if cause[0] == i else \
+                f"the formation's enclosure stops at t = {enclosed * ts:g} s: {names[cause[0]]}: {cause[1]}"
+            out[names[i]] = null(reason, _truncated(env, enclosed, reason), details)
+            continue
+        leader = names.index(scenario.controllers[i].leader)
+        bodies = min((_track_clearance(tracks[i], tracks[j], steps) for j in tracks if j not in (i, leader)),
+                     default=math.inf)
+        clearance = min(world_clearance_lower_bound(env, world, float(groups[i].model.radius)), enc.leader_clearance,
+                        bodies)
+        if bodies < math.inf:
+            formation["robot_clearance_lower_bound"] = bodies
+        safe = True if clearance > 0 else None
+        why = None if safe else f"the clearance bound {clearance:.3g} m is not positive"
+        out[names[i]] = RobotVerdict(safe, clearance, None, env.modes_visited, why, horizon, METHOD, env,
+                                     details=details)
+    return out
+
+
+def _with_source(bounds: SpeedBounds, source: str) -> SpeedBounds:
+    """``bounds`` under another ``source``."""
+    from dataclasses import replace
+
+    return replace(bounds, source=source)

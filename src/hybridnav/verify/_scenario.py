@@ -158,11 +158,15 @@ def verify_scenario(scenario: Any, *, n_split: int | None = None,
     horizon = _horizon(scenario)
     world = build_world(spec.world)
     splits = n_split if n_split is not None else min(32, vspec.max_splits if vspec else 32)
+    from hybridnav.verify._formation import formation_verdicts
+
+    formation = formation_verdicts(scenario, world, n_split=splits, horizon=horizon)  # followers enclosed together
     out: dict[str, RobotVerdict] = {}
     for done, robot in enumerate(spec.robots):
         if progress is not None:
             progress(done, len(spec.robots))
-        out[robot.name] = verify_robot(scenario, done, world, n_split=splits, horizon=horizon)
+        out[robot.name] = formation[robot.name] if robot.name in formation else \
+            verify_robot(scenario, done, world, n_split=splits, horizon=horizon)
     if progress is not None:
         progress(len(spec.robots), len(spec.robots))
     return out
