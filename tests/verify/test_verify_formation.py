@@ -39,14 +39,14 @@ def _pair(dt: float = 0.1, verify: dict | None = None, leader: dict | None = Non
     return scenario_from_dict(doc)
 
 
-def _inside(trace, envelope, robot: str, period: float) -> None:
+def _inside(trace, envelope, robot: str, period: float, run: int = 0) -> None:
     m = trace.robot_index(robot)
-    n = int(trace.n_recorded[0])
+    n = int(trace.n_recorded[run])
     for k in range(n):
         t = float(trace.t[k])
         if t > envelope.t1[-1] + 1e-12:
             break
-        pose = trace.pose[0, m, k, :3]
+        pose = trace.pose[run, m, k, :3]
         step = min(int(math.floor(t / period + 1e-9)), envelope.n_steps - 1)
         lo, hi = envelope.lo[step], envelope.hi[step]
         assert np.all(pose >= lo - ROUNDING) and np.all(pose <= hi + ROUNDING), (t, pose, lo, hi)
@@ -83,8 +83,84 @@ def test_bundled_formation_scenarios_have_a_verdict_or_the_reason():
         v = hybridnav.verify(scenario_path(name))
         assert v["follower"].safe is True, (name, v["follower"].reason)
         assert v["follower"].to_dict()["formation"]["distance_error_bound"] < 0.01
+    wedge = hybridnav.verify(scenario_path("004-wedge-4"))
+    assert all(r.safe is True for n, r in wedge.items() if n != "leader"), wedge
     convoy = hybridnav.verify(scenario_path("004-convoy-5"))
-    assert all(r.safe is None and "not modelled" in r.reason for n, r in convoy.items() if n != "leader")
+    assert "sonar 6 may see robot 'f4'" in convoy["f3"].reason
+    assert all(r.safe is None and "f3" in r.reason for n, r in convoy.items() if n != "leader")
+    obstacle = hybridnav.verify(scenario_path("004-obstacle"))  # the walker is still far within 5 s
+    assert obstacle["follower"].safe is True
+    assert obstacle["follower"].to_dict()["formation"]["robot_clearance_lower_bound"] > 2.0
+
+
+def _bundled(name: str, horizon: float, **verify):
+    import yaml
+
+    doc = yaml.safe_load(scenario_path(name).read_text())
+    doc["verify"] = {"horizon": horizon, **verify}
+    doc["sim"]["duration"] = horizon
+    return scenario_from_dict(doc)
+
+
+def test_a_wedge_is_verified_follower_by_follower_and_holds_its_simulated_robots():
+    """004-wedge-4: the outer followers' leaders are the inner ones, whose enclosures (their
+    applied speeds per period) are the outer ones' leader motion; every simulated follower pose
+    inside its envelope, the proved clearance between bodies below the simulated one."""
+    scenario = _bundled("004-wedge-4", 2.0)
+    verdicts = verify_scenario(scenario)
+    trace = hybridnav.simulate(scenario)
+    followers = ("left1", "right1", "left2", "right2")
+    assert verdicts["left2"].to_dict()["formation"]["leader_box"]["source"] == "the enclosure of 'left1'"
+    for name in followers:
+        v = verdicts[name]
+        assert v.safe is True and v.envelope.complete, (name, v.reason)
+        _inside(trace, v.envelope, name, 0.1)
+        me = trace.pose[0, trace.robot_index(name), :, :2]
+        simulated = min(np.min(np.hypot(*(me - trace.pose[0, trace.robot_index(o), :, :2]).T)) - 2 * 0.25
+                        for o in ("leader", *followers) if o != name)
+        assert v.min_clearance_lower_bound <= simulated + 1e-9
+
+
+def test_a_convoy_stops_where_a_follower_may_see_the_robot_behind_it():
+    """004-convoy-5: f3 turns back towards f4 in the reaching transient (simulated: heading -1.9
+    rad at 1 s, sonar 6's ray 0.2 m from f4's centre, the supervisor leaves case 1). The verifier
+    stops there for the whole formation, and the enclosures before hold the simulated poses."""
+    scenario = _bundled("004-convoy-5", 1.5)
+    verdicts = verify_scenario(scenario)
+    assert verdicts["f3"].reason.startswith("at t = 1 s the sonar case may differ from 1 (sonar 6 may see robot 'f4'")
+    trace = hybridnav.simulate(scenario)
+    for name in ("f1", "f2", "f4", "f5"):
+        v = verdicts[name]
+        assert v.safe is None and v.reason.startswith("the formation's enclosure stops at t = 1 s: f3: ")
+        assert v.envelope.n_steps == 10 and not v.envelope.complete
+        _inside(trace, v.envelope, name, 0.1)
+
+
+@pytest.mark.parametrize("horizon, starts", [(2.0, 9), pytest.param(5.0, 60, marks=pytest.mark.slow)])
+def test_a_start_box_is_carried_through_the_reaching_transient(horizon, starts):
+    """004-case-1 from a box of half-widths 1e-5 m, 1e-5 m, 1e-5 rad: the centre, corners and
+    random starts simulated, every pose inside the envelope."""
+    half = np.array([1e-5, 1e-5, 1e-5])
+    scenario = _bundled("004-case-1", horizon, initial_box={"follower": dict(zip(("x", "y", "theta"), half))})
+    v = verify_scenario(scenario)["follower"]
+    assert v.safe is True and v.envelope.complete, v.reason
+    centre = np.array([-1.0, -1.0, 0.0])
+    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
+    rng = np.random.default_rng(3)
+    picks = np.concatenate([np.zeros((1, 3)), corners, rng.uniform(-1, 1, (max(starts - 9, 0), 3))])[:starts]
+    poses = np.stack([np.zeros((starts, 3)), centre + picks * half], axis=1)  # (runs, robots, 3)
+    trace = hybridnav.simulate(scenario, runs=starts, initial_poses=poses)
+    for run in range(starts):
+        _inside(trace, v.envelope, "follower", 0.1, run)
+
+
+def test_an_open_loop_table_bounds_each_step_and_both_rows_at_a_switch():
+    from hybridnav.verify._formation import _table_steps
+
+    lo, hi = _table_steps([[0.0, 0.0], [8.0, 0.05]], 100, 0.1)
+    assert (lo[79], hi[79]) == (0.0, 0.0) and (lo[80], hi[80]) == (0.0, 0.05) and (lo[81], hi[81]) == (0.05, 0.05)
+    lo, hi = _table_steps(0.4, 3, 0.1)
+    assert np.all(lo == 0.4) and np.all(hi == 0.4)
 
 
 def test_sonar_noise_beyond_the_echo_tolerance_stops_the_proof():
