@@ -87,7 +87,8 @@ def test_bundled_formation_scenarios_have_a_verdict_or_the_reason():
     assert all(r.safe is True for n, r in wedge.items() if n != "leader"), wedge
     convoy = hybridnav.verify(scenario_path("004-convoy-5"))
     assert "sonar 6 may see robot 'f4'" in convoy["f3"].reason
-    assert all(r.safe is None and "f3" in r.reason for n, r in convoy.items() if n != "leader")
+    assert all(r.safe is None and r.reason.startswith("the formation's enclosure stops at t = 1 s: f3: ")
+               for n, r in convoy.items() if n not in ("leader", "f3"))
     obstacle = hybridnav.verify(scenario_path("004-obstacle"))  # the walker is still far within 5 s
     assert obstacle["follower"].safe is True
     assert obstacle["follower"].to_dict()["formation"]["robot_clearance_lower_bound"] > 2.0
