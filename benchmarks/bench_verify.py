@@ -195,6 +195,64 @@ def formation_scene(horizon: float) -> None:
           f"|psi error| <= {formation['bearing_error_bound']:.2e} (simulated {abs(errors['psi_err'][-1]):.2e})")
 
 
+def formation_box_scene(half: float, horizon: float, samples: int) -> None:
+    """004 case I from a start box of half-widths ``half`` (m, m, rad): the follower's end box at
+    the horizon against the hull of ``samples`` simulated starts (centre, corners, uniform)."""
+    import hybridnav
+    from hybridnav.data import scenario_path
+    from hybridnav.scenario import load_scenario, scenario_from_dict
+    from hybridnav.verify import verify_scenario
+
+    doc = load_scenario(scenario_path("004-case-1")).spec.model_dump(mode="json", exclude_none=True)
+    doc["verify"] = {"horizon": horizon, "initial_box": {"follower": {"x": half, "y": half, "theta": half}}}
+    doc["sim"]["duration"] = horizon
+    sc = scenario_from_dict(doc)
+    t = time.process_time()
+    v = verify_scenario(sc)["follower"]
+    cpu = time.process_time() - t
+    line = f"formation_follower (004-case-1, {horizon} s, start box +-{half:g}): cpu {cpu:.2f} s, safe={v.safe}"
+    if v.envelope.complete:
+        rng = np.random.default_rng(0)
+        corners = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], float)
+        picks = np.concatenate([np.zeros((1, 3)), corners, rng.uniform(-1, 1, (samples, 3))])
+        starts = np.stack([np.zeros_like(picks), np.array([-1.0, -1.0, 0.0]) + half * picks], axis=1)
+        trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts)
+        end = trace.pose[:, trace.robot_index("follower"), int(trace.n_recorded[0]) - 1, :3]
+        mc = end.max(axis=0) - end.min(axis=0)
+        ratio = (v.envelope.end_hi[-1] - v.envelope.end_lo[-1]) / mc
+        line += ", end width ratio vs the simulated hull " + " / ".join(f"{r:.2f}" for r in ratio)
+    else:
+        line += f" ({v.reason})"
+    print(line)
+
+
+def formation_chain_scene(horizon: float) -> None:
+    """004-wedge-4: four followers, the outer pair behind the inner one (chains), each enclosed
+    with its leader's enclosure as the leader motion."""
+    import hybridnav
+    from hybridnav.data import scenario_path
+    from hybridnav.scenario import load_scenario, scenario_from_dict
+    from hybridnav.verify import verify_scenario
+
+    doc = load_scenario(scenario_path("004-wedge-4")).spec.model_dump(mode="json", exclude_none=True)
+    doc["verify"] = {"horizon": horizon}
+    doc["sim"]["duration"] = horizon
+    sc = scenario_from_dict(doc)
+    t = time.process_time()
+    verdicts = verify_scenario(sc)
+    cpu = time.process_time() - t
+    trace = hybridnav.simulate(sc)
+    print(f"formation chains (004-wedge-4, {horizon} s, point starts): cpu {cpu:.2f} s (all four followers)")
+    for name, v in verdicts.items():
+        if name == "leader":
+            continue
+        pose = trace.pose[0, trace.robot_index(name), -1, :3]
+        env = v.envelope
+        inside = bool(env.complete and np.all(pose >= env.end_lo[-1]) and np.all(pose <= env.end_hi[-1]))
+        print(f"  {name}: safe={v.safe}, clearance bound {v.min_clearance_lower_bound:.3f} m, end widths "
+              + " / ".join(f"{w:.1e}" for w in env.end_hi[-1] - env.end_lo[-1]) + f", simulated pose inside: {inside}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=150, help="uniform Monte Carlo samples")
@@ -208,6 +266,8 @@ def main() -> None:
         type_scenes(args.samples, args.horizon, 8, tuple(n for n in args.only.split(",") if n))
         gtg_scene(args.samples, 1)
         formation_scene(20.0)
+        formation_box_scene(1e-5, 5.0, 40)
+        formation_chain_scene(5.0)
         return
     system = reactive_limit_cycle_system(GOAL, OBSTACLES, robot_radius=0.2, d_detect=1.0,
                                          goal_radius=0.3)
