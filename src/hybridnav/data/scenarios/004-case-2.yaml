@@ -32,3 +32,7 @@ sim:
   duration: 20.0
   integrator: exact
   stop: duration
+verify:
+  horizon: 5.0
+  initial_box:
+    follower: {x: 1.0e-5, y: 1.0e-5, theta: 1.0e-5}
