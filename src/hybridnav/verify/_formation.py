@@ -1,4 +1,4 @@
-"""``formation_follower`` verified: one follower behind a leader whose speeds lie in a box.
+"""``formation_follower`` verified: each follower behind a leader whose speeds lie in boxes.
 
 The follower's controller is sampled (``period`` Ts, zero-order hold), so its closed loop is a
 map from one sample to the next, enclosed here sample by sample from the definition's own laws
@@ -29,8 +29,13 @@ Jacobian, to interval Taylor series of order 0 with derivatives):
   the enclosure stops and says why (the stop, search and bearing-offset branches are not
   enclosed).
 
-Properties: ``safe`` (clearance to the world's shapes and to the leader's body, over the whole
-period between samples, positive), and the *sliding band*: the first sample from which every
+Every follower of a scene is enclosed, leader first (:func:`formation_verdicts`): a leader that is
+itself a follower moves with its own enclosure's speeds; every other robot is a body with pose
+boxes per sample and period (:func:`moved_track`), checked in each follower's sonar case and
+clearance.
+
+Properties: ``safe`` (clearance to the world's shapes, to the leader's body and to every other
+robot's, over the whole period between samples, positive), and the *sliding band*: the first sample from which every
 enclosure has ``|s1|, |s2| <= epsilon`` (the surfaces of the law with the nominal references) up
 to the horizon, with the distance and bearing errors' bounds at the horizon.
 """
