@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -89,8 +89,9 @@ class SpeedBounds:
     @classmethod
     def constant(cls, v: Sequence[float], omega: Sequence[float], steps: int, source: str) -> SpeedBounds:
         """The same box ``v x omega`` over ``steps`` steps."""
-        return cls(np.tile([v[0], omega[0]], (steps, 1)).astype(float), np.tile([v[1], omega[1]], (steps, 1)).astype(float),
-                   source)
+        lo = np.tile(np.array([v[0], omega[0]], float), (steps, 1))
+        hi = np.tile(np.array([v[1], omega[1]], float), (steps, 1))
+        return cls(lo, hi, source)
 
     @property
     def steps(self) -> int:
@@ -794,8 +795,6 @@ def _track_clearance(a: Track, b: Track, periods: int) -> float:
 
 def _truncated(env: Envelope, periods: int, reason: str) -> Envelope:
     """The envelope's first ``periods`` periods, incomplete for ``reason``."""
-    from dataclasses import replace
-
     n = min(periods, env.n_steps)
     return replace(env, t0=env.t0[:n], t1=env.t1[:n], lo=env.lo[:n], hi=env.hi[:n], end_lo=env.end_lo[:n],
                    end_hi=env.end_hi[:n], modes=env.modes[:n], boxes=env.boxes[:n], complete=False, reason=reason,
@@ -889,9 +888,12 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
     # the followers, leader first
     order: list[int] = []
     while len(order) < len(followers):
-        order += [i for i in followers if i not in order
-                  and (names.index(scenario.controllers[i].leader) not in followers
-                       or names.index(scenario.controllers[i].leader) in order)]
+        ready = [i for i in followers if i not in order
+                 and (names.index(scenario.controllers[i].leader) not in followers
+                      or names.index(scenario.controllers[i].leader) in order)]
+        if not ready:  # the loader refuses such scenarios
+            return all_null("the followers' leaders form a cycle")
+        order += ready
     encs: dict[int, FollowerEnclosure] = {}
     stops: dict[int, tuple[int, str | None]] = {}  # periods enclosed, why it stopped
     lboxes: dict[int, SpeedBounds] = {}
@@ -909,7 +911,7 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
             if leader not in encs:
                 stops[i] = (0, f"its leader {names[leader]!r} is not enclosed")
                 continue
-            motion = _with_source(encs[leader].speeds, f"the enclosure of {names[leader]!r}")
+            motion = replace(encs[leader].speeds, source=f"the enclosure of {names[leader]!r}")
         else:
             motion = speeds[leader]
         lboxes[i] = motion
@@ -976,8 +978,3 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
     return out
 
 
-def _with_source(bounds: SpeedBounds, source: str) -> SpeedBounds:
-    """``bounds`` under another ``source``."""
-    from dataclasses import replace
-
-    return replace(bounds, source=source)
