@@ -31,7 +31,7 @@ _ANGLE = re.compile(r"^\s*(-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)\s*(deg|rad)\s*$")
 class StrictModel(BaseModel):
     """Base of every scenario model: unknown keys, NaN and infinity are errors; frozen."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, strict=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, strict=False, defer_build=True)
 
 
 def parse_angle(value: Any) -> Any:
