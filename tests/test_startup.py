@@ -83,3 +83,17 @@ def test_python_lists_rewrite_turns_tuple_subscripts_into_nested_ones():
     names = {"M": M, "RX": RX, "ZT": ZT, "i": 1, "q": 1, "n": 3, "k": 1.0, "s": 1, "x": 0, "y": 0, "f": lambda *a: a}
     exec(out, names)
     assert (names["a"], names["b"], names["n"]) == (10.0, 7.0, 4)
+
+
+def test_a_run_builds_the_schemas_of_the_models_it_validates_only():
+    done = _python("""
+        from hybridnav.scenario import load_scenario
+        from hybridnav.scenario._schema import CircleSpec, ScenarioSpec
+        before = ScenarioSpec.__pydantic_complete__
+        load_scenario({"version": 1, "name": "s", "robots": [{"name": "r", "start": [0, 0, 0],
+                       "controller": {"type": "move_to_point", "goal": [1, 1]}}], "sim": {"dt": 0.01, "duration": 1}})
+        print(before, ScenarioSpec.__pydantic_complete__, CircleSpec.__pydantic_complete__)
+    """)
+    assert done.returncode == 0, done.stderr
+    # built at the first validation, not at import; a model never validated on its own stays unbuilt
+    assert done.stdout.split() == ["False", "True", "False"]
