@@ -127,20 +127,28 @@ def phase_times(robots: int, steps: int) -> None:
             for name, phase in originals[key].items():
                 program.phases[name] = timed(name, phase)
     try:
-        sc = scenario(robots, steps)
-        t, cpu = time.perf_counter(), time.process_time()
-        simulate(sc, record=False, on_failure="mark", backend="compiled")
-        wall, cpu = time.perf_counter() - t, time.process_time() - cpu
+        totals = {}
+        for n in (1, steps):  # the run of one step gives the set-up (and the first sensing) to subtract
+            spent.clear()
+            sc = scenario(robots, n)
+            t, cpu = time.perf_counter(), time.process_time()
+            simulate(sc, record=False, on_failure="mark", backend="compiled")
+            totals[n] = (time.perf_counter() - t, time.process_time() - cpu, {k: list(v) for k, v in spent.items()})
     finally:
         for key, phases in originals.items():
             _step_outer._PROGRAMS[key].phases.update(phases)
-    print(f"\nwhere the step-outer loop's time goes, N = {robots}, {steps} steps (ms per step, wall / CPU):")
-    for name, (w, c) in spent.items():
-        print(f"  phase {name:10s} {1e3 * w / steps:8.2f} / {1e3 * c / steps:8.2f}")
-    rest_wall = wall - sum(w for w, _ in spent.values())
-    rest_cpu = cpu - sum(c for _, c in spent.values())
-    print(f"  driver and set-up {1e3 * rest_wall / steps:8.2f} / {1e3 * rest_cpu / steps:8.2f}")
-    print(f"  whole run         {1e3 * wall / steps:8.2f} / {1e3 * cpu / steps:8.2f}")
+    (wall_1, cpu_1, spent_1), (wall_n, cpu_n, spent_n) = totals[1], totals[steps]
+    per = steps - 1
+    print(f"\nwhere the step-outer loop's time goes, N = {robots} (ms per step, wall / CPU; a run of {steps} steps "
+          "minus one of 1 step):")
+    phase_wall = phase_cpu = 0.0
+    for name, (w, c) in spent_n.items():
+        w0, c0 = spent_1.get(name, (0.0, 0.0))
+        phase_wall, phase_cpu = phase_wall + w - w0, phase_cpu + c - c0
+        print(f"  phase {name:10s} {1e3 * (w - w0) / per:8.2f} / {1e3 * (c - c0) / per:8.2f}")
+    step_wall, step_cpu = (wall_n - wall_1) / per, (cpu_n - cpu_1) / per
+    print(f"  driver (Python)  {1e3 * step_wall - 1e3 * phase_wall / per:8.2f} / {1e3 * step_cpu - 1e3 * phase_cpu / per:8.2f}")
+    print(f"  whole step       {1e3 * step_wall:8.2f} / {1e3 * step_cpu:8.2f}")
 
 
 def cast_times(robots: int, repeats: int = 3) -> None:
