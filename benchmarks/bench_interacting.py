@@ -147,7 +147,8 @@ def phase_times(robots: int, steps: int) -> None:
         phase_wall, phase_cpu = phase_wall + w - w0, phase_cpu + c - c0
         print(f"  phase {name:10s} {1e3 * (w - w0) / per:8.2f} / {1e3 * (c - c0) / per:8.2f}")
     step_wall, step_cpu = (wall_n - wall_1) / per, (cpu_n - cpu_1) / per
-    print(f"  driver (Python)  {1e3 * step_wall - 1e3 * phase_wall / per:8.2f} / {1e3 * step_cpu - 1e3 * phase_cpu / per:8.2f}")
+    driver_wall, driver_cpu = 1e3 * (step_wall - phase_wall / per), 1e3 * (step_cpu - phase_cpu / per)
+    print(f"  driver (Python)  {driver_wall:8.2f} / {driver_cpu:8.2f}")
     print(f"  whole step       {1e3 * step_wall:8.2f} / {1e3 * step_cpu:8.2f}")
 
 
