@@ -113,3 +113,50 @@ def test_sensor_noise_grid_changes_the_scenario(sweep_dict):
     assert a.scenario.spec.robots[0].sensors[0].range_ring.noise_std == 0.0
     assert b.scenario.spec.robots[0].sensors[0].range_ring.noise_std == 0.01
     assert a.sha256 != b.sha256
+
+
+@pytest.mark.parametrize("seed", [0, 7, 2**64 + 3, 2**130 + 11])
+def test_run_streams_give_numpys_values_for_every_id(seed):
+    from hybridnav.campaign._streams import RunStreams
+
+    ids = np.array([0, 1, 9, 12345, 2**32 - 1])
+    some = np.array([0, 2, 4])
+    streams = RunStreams(seed, (2,), ids)
+    first = streams.uniform(np.arange(5), (1, 3))
+    then = streams.uniform(some, (2,))
+    normal = streams.standard_normal(some, (3,))
+    last = streams.uniform(some, (3,))
+    for j, run_id in enumerate(ids.tolist()):
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2, run_id)))
+        np.testing.assert_array_equal(first[j], rng.uniform(-1.0, 1.0, size=(1, 3)))
+        if j in some:
+            k = some.tolist().index(j)
+            np.testing.assert_array_equal(then[k], rng.uniform(-1.0, 1.0, size=2))
+            np.testing.assert_array_equal(normal[k], rng.standard_normal(size=3))
+            np.testing.assert_array_equal(last[k], rng.uniform(-1.0, 1.0, size=3))
+
+
+def test_starts_are_the_documented_per_run_draws(sweep_dict):
+    """Run r's start comes from SeedSequence(seed, spawn_key=(2, r)), drawn again while it overlaps."""
+    from hybridnav.campaign._sampling import run_rng
+
+    sweep_dict["sweep"]["vary"][1] = {"path": "robots[0].start", "box": {"center": [2.5, 0.6, 0.0],
+                                                                         "half_widths": [0.6, 0.6, 0.3]}}
+    sweep_dict["sweep"]["samples"] = 50
+    c = sweep_from_dict(sweep_dict)
+    v = build_variant(c, 1)
+    run_ids = list(range(50, 100, 3))
+    poses, params = sample_starts(c, v, run_ids)
+    world = build_world(v.scenario.spec.world)
+    half = np.array([0.6, 0.6, 0.3])
+    redrawn = 0
+    for j, run_id in enumerate(run_ids):
+        rng = run_rng(c, run_id)
+        for attempt in range(100):
+            pose = np.array([2.5, 0.6, 0.0]) + rng.uniform(-1.0, 1.0, size=(1, 3))[0] * half
+            if world.disc_clearance(pose[None, :2], np.array([0.2]))[0][0] >= 0:
+                break
+        redrawn += attempt > 0
+        np.testing.assert_array_equal(poses[j, 0], pose)
+        assert params[j] == {"robots[0].start": pose.tolist()}
+    assert redrawn > 0  # the box covers the obstacle: some runs were drawn again

@@ -150,14 +150,18 @@ def _strict(value: Any) -> Any:
     return value
 
 
+#: what ``json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)`` uses, made once
+_ENCODER = json.JSONEncoder(sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
 def _dumps(value: Any) -> str | None:
     """Strict, compact, key-sorted JSON (NaN and infinity become null)."""
     if value is None:
         return None
     try:  # the simulator's metrics are plain finite Python values: the fast path
-        return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return _ENCODER.encode(value)
     except (TypeError, ValueError):
-        return json.dumps(_strict(value), sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return _ENCODER.encode(_strict(value))
 
 
 def _bool(value: Any) -> int | None:
@@ -276,10 +280,9 @@ def run_batch(campaign: Campaign, task: BatchTask) -> BatchResult:
     rows = []
     robot_rows = []
     for r, s, m, f, sp in zip(run_ids, samples, metrics, failures, start_params):
-        params = {**variant.params, **sp}
-        ordered = {k: params[k] for k in campaign.keys if k in params}
-        status = "failed" if f is not None else "done"
-        rows.append((r, task.variant, s, variant.sha256, _dumps(ordered), status, _dumps(f), *run_columns(m)))
+        status = "failed" if f is not None else "done"  # params: every key is a factor's (JSON sorts them)
+        rows.append((r, task.variant, s, variant.sha256, _dumps({**variant.params, **sp}), status, _dumps(f),
+                     *run_columns(m)))
         if len(m) > 1:  # with one robot the run's columns are the robot's (robot_runs is a view)
             for name, rm in m.items():
                 robot_rows.append((r, name, *robot_columns(rm)))

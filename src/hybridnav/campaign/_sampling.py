@@ -26,6 +26,7 @@ from hybridnav.campaign._spec import (
     raise_issues,
     set_path,
 )
+from hybridnav.campaign._streams import RunStreams
 from hybridnav.errors import ScenarioError
 from hybridnav.limits import short_repr
 from hybridnav.fields import parse_angle
@@ -109,16 +110,22 @@ class _Distribution:
             return cls(True, mean.astype(float), _as_array(factor.normal.std, shape, "normal.std"))
         raise TypeError(f"factor of kind {factor.kind!r} is not random")
 
-    def draw(self, rng: np.random.Generator, copies: int | None = None) -> np.ndarray:
-        """One draw shaped like the value (``(copies,) + shape`` for copies)."""
-        size = self.offset.shape if copies is None else (copies, *self.offset.shape)
+    def draw(self, rng: np.random.Generator) -> np.ndarray:
+        """One draw shaped like the value."""
+        size = self.offset.shape
         unit = rng.standard_normal(size=size) if self.normal else rng.uniform(-1.0, 1.0, size=size)
         return self.offset + unit * self.scale
 
+    def draw_streams(self, streams: RunStreams, rows: np.ndarray, copies: int) -> np.ndarray:
+        """:meth:`draw` with ``copies`` from each stream in ``rows``: ``(len(rows), copies) + shape``."""
+        size = (copies, *self.offset.shape)
+        unit = streams.standard_normal(rows, size) if self.normal else streams.uniform(rows, size)
+        return self.offset + unit * self.scale
 
-def _draw(factor: Factor, base: np.ndarray, rng: np.random.Generator, copies: int | None = None) -> np.ndarray:
-    """One draw of a random factor, shaped like ``base`` (``(copies,) + base.shape`` for copies)."""
-    return _Distribution.of(factor, base).draw(rng, copies)
+
+def _draw(factor: Factor, base: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One draw of a random factor, shaped like ``base``."""
+    return _Distribution.of(factor, base).draw(rng)
 
 
 def _check_distribution(factor: Factor, base: np.ndarray) -> None:
@@ -327,45 +334,60 @@ def _start_distributions(campaign: Campaign) -> dict[int, _Distribution]:
     return out
 
 
-def _draw_starts(campaign: Campaign, rng: np.random.Generator, grid: dict[int, Any],
-                 distributions: dict[int, _Distribution]) -> tuple[list[np.ndarray], dict[str, Any]]:
-    """One attempt at every robots entry's start poses ``(count, 3)`` for one run."""
-    starts = []
-    for robot, count in zip(campaign.resolved["robots"], campaign.robot_counts):
-        pose = np.tile(np.asarray(robot["start"], float), (count, 1))
+def _start_grid_values(campaign: Campaign, points: np.ndarray) -> dict[int, np.ndarray]:
+    """Each start grid factor's value in every run, ``(runs, *shape)`` (shape ``(3,)`` for a pose,
+    ``()`` for one component), from the runs' start grid points ``points (runs,)``."""
+    unique, which = np.unique(points, return_inverse=True)
+    at_points = [grid_values(campaign, campaign.start_grid, int(p)) for p in unique.tolist()]
+    out = {}
+    for i in campaign.start_grid:
+        shape = (3,) if len(campaign.paths[i] or ()) <= 3 else ()
+        table = np.array([np.broadcast_to(np.asarray(_angles_to_numbers(values[i]), float), shape)
+                          for values in at_points]).reshape(len(unique), *shape)
+        out[i] = table[which.reshape(-1)]
+    return out
+
+
+def _draw_starts(campaign: Campaign, streams: RunStreams, rows: np.ndarray, grid: dict[int, np.ndarray],
+                 distributions: dict[int, _Distribution], poses: np.ndarray, values: dict[int, np.ndarray]) -> None:
+    """One attempt at the start poses of the runs ``rows``, from their streams, into ``poses
+    (runs, M, 3)`` and each start factor's value into ``values[i] (runs, ...)`` (a robots entry's
+    value: ``(count, ...)`` for several robots).
+
+    Each run draws as one generator would: first every robots entry's ``start_box`` copies
+    (``count > 1``), then each random start factor in order."""
+    n = len(rows)
+    offsets = np.cumsum((0, *campaign.robot_counts))
+    for robot, count, offset in zip(campaign.resolved["robots"], campaign.robot_counts, offsets.tolist()):
+        pose = np.broadcast_to(np.asarray(robot["start"], float), (n, count, 3))
         box = robot.get("start_box")
         if count > 1 and box is not None:
-            pose = pose + rng.uniform(-1.0, 1.0, size=(count, 3)) * np.array([box["x"], box["y"], box["theta"]])
-        starts.append(pose)
-    params: dict[str, Any] = {}
+            pose = pose + streams.uniform(rows, (count, 3)) * np.array([box["x"], box["y"], box["theta"]])
+        poses[rows, offset:offset + count] = pose
     for i in _start_factors(campaign):
-        factor = campaign.sweep.vary[i]
         parts = campaign.paths[i] or ()
         robot_index = int(parts[1])
-        count = campaign.robot_counts[robot_index]
+        count, offset = campaign.robot_counts[robot_index], int(offsets[robot_index])
         sub = parts[3:]  # () for the whole pose, (k,) for one component
-        base = np.asarray(campaign.resolved["robots"][robot_index]["start"], float)
-        base = base[sub] if sub else base
-        if factor.is_grid:
-            value = np.asarray(_angles_to_numbers(grid[i]), float)
-            drawn = np.broadcast_to(value, (count, *base.shape))
+        shape = () if sub else (3,)
+        if campaign.sweep.vary[i].is_grid:
+            drawn = np.broadcast_to(grid[i][rows][:, None], (n, count, *shape))
         else:
-            drawn = distributions[i].draw(rng, copies=count)
+            drawn = distributions[i].draw_streams(streams, rows, count)
         if sub:
-            starts[robot_index][:, sub[0]] = drawn.reshape(count)
+            poses[rows, offset:offset + count, int(sub[0])] = drawn
         else:
-            starts[robot_index][:] = drawn.reshape(count, 3)
-        value = drawn[0] if count == 1 else drawn
-        params[campaign.keys[i]] = _jsonable(value)
-    return starts, params
+            poses[rows, offset:offset + count] = drawn
+        values[i][rows] = drawn[:, 0] if count == 1 else drawn
 
 
 def sample_starts(campaign: Campaign, variant: Variant, run_ids: list[int]) -> tuple[np.ndarray | None, list[dict[str, Any]]]:
     """Start poses of runs of one variant and their varied start values.
 
-    With ``reject_overlapping_starts``, a run whose start overlaps an obstacle of its variant's
-    world is drawn again from its own stream (up to :data:`MAX_ATTEMPTS` times; then the last draw
-    is kept and the run starts in collision).
+    Every run draws from its own stream (:class:`~hybridnav.campaign._streams.RunStreams`, all
+    runs at once). With ``reject_overlapping_starts``, a run whose start overlaps an obstacle of
+    its variant's world is drawn again from its stream (up to :data:`MAX_ATTEMPTS` times; then the
+    last draw is kept and the run starts in collision).
 
     Returns
     -------
@@ -380,17 +402,21 @@ def sample_starts(campaign: Campaign, variant: Variant, run_ids: list[int]) -> t
 
     world = build_world(variant.scenario.spec.world) if campaign.sweep.reject_overlapping_starts else None
     radii = np.concatenate([np.full(c, r) for c, r in zip(campaign.robot_counts, campaign.robot_radii)])
-    rngs = [run_rng(campaign, r) for r in run_ids]
-    grids = [grid_values(campaign, campaign.start_grid, (r % campaign.runs_per_variant) // campaign.sweep.samples)
-             for r in run_ids]
-    poses = np.zeros((len(run_ids), len(radii), 3))
-    params: list[dict[str, Any]] = [{} for _ in run_ids]
+    ids = np.asarray(run_ids, dtype=np.int64).reshape(-1)
+    n = ids.size
+    streams = RunStreams(campaign.seed, (_RUN_STREAM,), ids)
+    grid = _start_grid_values(campaign, (ids % campaign.runs_per_variant) // campaign.sweep.samples)
+    poses = np.zeros((n, len(radii), 3))
+    factors = _start_factors(campaign)
+    values = {}
+    for i in factors:
+        parts = campaign.paths[i] or ()
+        count = campaign.robot_counts[int(parts[1])]
+        values[i] = np.zeros((n, *((count,) if count > 1 else ()), *(() if len(parts) > 3 else (3,))))
     distributions = _start_distributions(campaign)
-    pending = np.arange(len(run_ids))
+    pending = np.arange(n)
     for _ in range(MAX_ATTEMPTS):
-        for j in pending:
-            starts, params[j] = _draw_starts(campaign, rngs[j], grids[j], distributions)
-            poses[j] = np.concatenate(starts, axis=0)
+        _draw_starts(campaign, streams, pending, grid, distributions, poses, values)
         if world is None or not len(world.obstacle_ids):
             break
         clearance, _ = world.disc_clearance(poses[pending, :, :2].reshape(-1, 2), np.tile(radii, len(pending)))
@@ -398,6 +424,8 @@ def sample_starts(campaign: Campaign, variant: Variant, run_ids: list[int]) -> t
         pending = pending[bad]
         if not pending.size:
             break
+    columns = [(campaign.keys[i], values[i].tolist()) for i in factors]
+    params = [{key: column[j] for key, column in columns} for j in range(n)]
     return poses, params
 
 
