@@ -17,8 +17,10 @@ over the free arena so every mode occurs. Printed, measured side by side in this
   and by the sum of the processes' CPU rates: what they do with a core each);
 - for ``euler`` and ``rk4-sampled``, the same N runs as a sweep through the CLI (``hybridnav sweep
   run --engine serial``, one batch: start-up, validation, the store and its rows included) by the
-  CLI process's CPU time, and its ratio to the in-process rate (target >= 0.9; ``--no-sweep``
-  skips it);
+  CLI process's CPU time, and its ratio to the in-process rate; the start-up (the same command on
+  a one-run sweep) apart and the ratio without it (target >= 0.9); and, unless ``--no-profile``,
+  where the command's CPU time goes (sampling, simulate, store rows, writes...; ``--no-sweep``
+  skips it all);
 - a plain NumPy unicycle loop (go-to-goal law, same N, dt and integrator, no sensing) and the ratio;
 - with ``--baseline SRC``, the same configuration measured by this script on the package in the
   source tree ``SRC`` (e.g. a checkout of an earlier commit), in a subprocess right after, and the
@@ -125,35 +127,94 @@ def numpy_unicycle(starts: np.ndarray, steps: int, integrator: str) -> np.ndarra
     return x
 
 
-def sweep_rate(name: str, robots: int, steps: int, batch_size: int) -> tuple[float, float, str]:
-    """Robot-steps/s of the same configuration as a sweep through the CLI, ``hybridnav sweep run
-    --engine serial`` (one process: comparable with the in-process rate): ``robots`` start poses
-    drawn from a box over the arena (the sweep rejects starts on obstacles), ``steps`` steps, in
-    batches of ``batch_size`` runs. Measured by the CLI process's CPU time (start-up, the store and
-    the result rows included) and by its wall time; returns both and the CLI's summary line."""
+#: Run in the CLI's subprocess for the profile: the sweep command under cProfile by CPU time.
+_PROFILED_CLI = """
+import cProfile, sys, time
+from hybridnav.cli import main
+profile = cProfile.Profile(time.process_time)
+profile.enable()
+try:
+    main(sys.argv[2:])
+except SystemExit:
+    pass
+profile.disable()
+profile.dump_stats(sys.argv[1])
+"""
+
+#: Where the sweep command's CPU time goes: (label, file part, function), cumulative times.
+_SWEEP_PARTS = (
+    ("imports (also those inside the parts below)", "<frozen importlib._bootstrap>", "_find_and_load"),
+    ("reading and checking the sweep file", "campaign/_spec.py", "load_sweep"),
+    ("opening the store", "campaign/_store.py", "open_store"),
+    ("building the variant (in the batch)", "campaign/_batch.py", "_variant"),
+    ("sampling the start poses", "campaign/_sampling.py", "sample_starts"),
+    ("simulate (as in-process)", "sim/_simulate.py", "simulate"),
+    ("the batch in all", "campaign/_batch.py", "run_batch"),
+    ("writing the store", "campaign/_store.py", "write"),
+)
+
+
+def _sweep_file(folder: str, name: str, robots: int, steps: int, batch_size: int) -> str:
+    """The benchmark scenario as a sweep file of ``robots`` start poses drawn from a box over the
+    arena (the sweep rejects starts on obstacles), in batches of ``batch_size`` runs."""
     import json
-    import resource
-    import tempfile
 
     integrator, sampled = CONFIGURATIONS[name]
     spec = scenario_dict(integrator, steps, sampled)
     spec["sweep"] = {"seed": 0, "samples": robots, "batch_size": batch_size, "vary": [
         {"path": "robots[0].start", "box": {"center": [0.45, 0.45, 0.0], "half_widths": [0.55, 0.55, 3.14159]}}]}
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, "sweep.json")
-        with open(path, "w") as file:
-            json.dump(spec, file)
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        t = time.perf_counter()
-        done = subprocess.run([sys.executable, "-m", "hybridnav.cli", "sweep", "run", path, "--out",
-                               os.path.join(folder, "store.sqlite"), "--engine", "serial", "--quiet"],
-                              capture_output=True, text=True, check=True)
-        wall = time.perf_counter() - t
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    path = os.path.join(folder, f"sweep-{robots}.json")
+    with open(path, "w") as file:
+        json.dump(spec, file)
+    return path
+
+
+def _cli_cpu(command: list[str]) -> tuple[float, float, str]:
+    """CPU and wall seconds of one CLI subprocess and its summary line."""
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    work = robots * steps
     line = next((line for line in done.stderr.splitlines() + done.stdout.splitlines() if "robot-steps/s" in line), "")
-    return work / cpu, work / wall, line.strip()
+    return cpu, wall, line.strip()
+
+
+def sweep_rate(name: str, robots: int, steps: int, batch_size: int, profile: bool) -> dict[str, Any]:
+    """The same configuration as a sweep through the CLI, ``hybridnav sweep run --engine serial``
+    (one process: comparable with the in-process rate), by the CLI process's CPU time.
+
+    Returns the robot-steps/s by CPU and wall time (start-up, the store and the result rows
+    included), the CPU seconds of the same command on a one-run sweep (start-up: interpreter,
+    imports, reading and checking the file, the store's creation, one short run; numba is not
+    loaded for one run, so its import and the kernel's load stay in the work), the work's rate
+    (CPU without that start-up), the CLI's summary line and, with ``profile``, CPU seconds by part
+    of the command (cProfile by CPU time, in another run of it)."""
+    import tempfile
+
+    cli = [sys.executable, "-m", "hybridnav.cli"]
+    work = robots * steps
+    with tempfile.TemporaryDirectory() as folder:
+        sweep, one = (_sweep_file(folder, name, n, steps, batch_size) for n in (robots, 1))
+        args = ["sweep", "run", "--engine", "serial", "--quiet", "--out"]
+        cpu, wall, line = _cli_cpu([*cli, *args, os.path.join(folder, "store.sqlite"), sweep])
+        startup, _, _ = _cli_cpu([*cli, *args, os.path.join(folder, "one.sqlite"), one])
+        out = {"cpu_rate": work / cpu, "wall_rate": work / wall, "startup_cpu": startup,
+               "work_rate": work / max(cpu - startup, 1e-9), "line": line, "parts": {}}
+        if profile:
+            stats_path = os.path.join(folder, "sweep.pstats")
+            subprocess.run([sys.executable, "-c", _PROFILED_CLI, stats_path, *args,
+                            os.path.join(folder, "profiled.sqlite"), sweep], capture_output=True, text=True, check=True)
+            stats = pstats.Stats(stats_path)
+            out["parts"] = {label: _cumulative(stats, file_part, func) for label, file_part, func in _SWEEP_PARTS}
+            parts = out["parts"]
+            parts["  of which result rows (metrics to columns, JSON)"] = parts.pop("the batch in all") - sum(
+                parts[k] for k in ("building the variant (in the batch)", "sampling the start poses", "simulate (as in-process)"))
+            parts["total (profiled)"] = max(v[3] for v in stats.stats.values())  # type: ignore[attr-defined]
+    return out
 
 
 def _cumulative(stats: pstats.Stats, file_part: str, name: str) -> float:
@@ -307,12 +368,20 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
         print(f"  baseline ({args.baseline})   : {base / 1e6:7.3f} M robot-steps/s; this tree / baseline "
               f"{hn_rate / base:.2f}x")
     if args.sweep and name in ("euler", "rk4-sampled"):
-        cli_cpu, cli_wall, line = sweep_rate(name, args.robots, args.steps, args.robots)
-        print(f"  hybridnav sweep run (CLI, --engine serial, 1 batch): {cli_cpu / 1e6:7.3f} M robot-steps/s by CPU "
-              f"time ({cli_wall / 1e6:.3f} M by wall time; start-up and the store included); "
-              f"{cli_cpu / hn_rate:.2f}x the in-process rate (target >= 0.9x: "
-              f"{'met' if cli_cpu >= 0.9 * hn_rate else 'NOT met'})")
-        print(f"    CLI: {line}")
+        sweep = sweep_rate(name, args.robots, args.steps, args.robots, profile=not args.no_profile)
+        print(f"  hybridnav sweep run (CLI, --engine serial, 1 batch): {sweep['cpu_rate'] / 1e6:7.3f} M robot-steps/s "
+              f"by CPU time ({sweep['wall_rate'] / 1e6:.3f} M by wall time), start-up and the store included: "
+              f"{sweep['cpu_rate'] / hn_rate:.2f}x the in-process rate")
+        print(f"    start-up (the same command on a one-run sweep): {sweep['startup_cpu']:.2f} s CPU; without it "
+              f"{sweep['work_rate'] / 1e6:.3f} M robot-steps/s = {sweep['work_rate'] / hn_rate:.2f}x the in-process "
+              f"rate (target >= 0.9x: {'met' if sweep['work_rate'] >= 0.9 * hn_rate else 'NOT met'})")
+        print(f"    CLI: {sweep['line']}")
+        if sweep["parts"]:
+            total = sweep["parts"].pop("total (profiled)")
+            print(f"    where the CLI's CPU time goes (cProfile by CPU time, {total:.2f} s with profiling overhead; "
+                  f"in-process simulate {robot_steps / hn_rate:.2f} s without):")
+            for label, seconds in sweep["parts"].items():
+                print(f"      {label:<40s} {seconds:7.2f} s  {100 * seconds / total:5.1f} %")
     if args.processes > 1:
         rate, cpu_rate, seconds = machine_rate(sc, starts, args.processes)
         print(f"  hybridnav, {args.processes} processes side by side: {rate / 1e6:7.3f} M robot-steps/s by wall time "

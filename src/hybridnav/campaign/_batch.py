@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import json
 import math
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from hybridnav.campaign._sampling import Variant, build_variant, sample_starts
+from hybridnav.campaign._sampling import cached_variant, sample_starts
 from hybridnav.campaign._spec import Campaign
 
 __all__ = ["BatchTask", "BatchResult", "METRIC_COLUMNS", "plan_batches", "run_batch", "default_batch_size"]
@@ -115,23 +114,6 @@ def plan_batches(campaign: Campaign, batch_size: int, skip: set[int] | frozenset
         for k in range(0, len(ids), batch_size):
             tasks.append(BatchTask(variant=variant, run_ids=tuple(ids[k:k + batch_size])))
     return tasks
-
-
-_VARIANTS: OrderedDict[tuple[str, int], Variant] = OrderedDict()
-
-
-def _variant(campaign: Campaign, index: int) -> Variant:
-    """Variants are cached per process: batches of one variant often land on the same worker."""
-    key = (campaign.sha256, index)
-    hit = _VARIANTS.get(key)
-    if hit is not None:
-        _VARIANTS.move_to_end(key)
-        return hit
-    variant = build_variant(campaign, index)
-    _VARIANTS[key] = variant
-    while len(_VARIANTS) > 16:
-        _VARIANTS.popitem(last=False)
-    return variant
 
 
 def _strict(value: Any) -> Any:
@@ -264,7 +246,7 @@ def run_batch(campaign: Campaign, task: BatchTask) -> BatchResult:
     import time
 
     start = time.perf_counter()
-    variant = _variant(campaign, task.variant)
+    variant = cached_variant(campaign, task.variant)
     run_ids = list(task.run_ids)
     per = campaign.runs_per_variant
     samples = [r % per for r in run_ids]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import difflib
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,7 +32,7 @@ from hybridnav.errors import ScenarioError
 from hybridnav.limits import short_repr
 from hybridnav.fields import parse_angle
 
-__all__ = ["Variant", "build_variant", "check_campaign", "sample_starts", "variant_of_run", "run_rng", "variant_rng"]
+__all__ = ["Variant", "build_variant", "cached_variant", "check_campaign", "sample_starts", "variant_of_run", "run_rng", "variant_rng"]
 
 _VARIANT_STREAM = 1
 _RUN_STREAM = 2
@@ -309,6 +310,24 @@ def build_variant(campaign: Campaign, index: int) -> Variant:
                          + (f" in {MAX_ATTEMPTS} draws" if has_random else "") + f": {last_error}")
 
 
+_VARIANTS: OrderedDict[tuple[str, int], Variant] = OrderedDict()
+
+
+def cached_variant(campaign: Campaign, index: int) -> Variant:
+    """:func:`build_variant`, kept per process for the last 16 variants: checking the file builds
+    variant 0, and the batches of one variant often land on the same worker."""
+    key = (campaign.sha256, index)
+    hit = _VARIANTS.get(key)
+    if hit is not None:
+        _VARIANTS.move_to_end(key)
+        return hit
+    variant = build_variant(campaign, index)
+    _VARIANTS[key] = variant
+    while len(_VARIANTS) > 16:
+        _VARIANTS.popitem(last=False)
+    return variant
+
+
 # ---------------------------------------------------------------------------- starts
 
 
@@ -504,7 +523,7 @@ def check_campaign(campaign: Campaign) -> None:
             issues.append((f"{where}.{factor.kind}", str(exc)))
     if issues:
         raise_issues(issues, campaign.source)
-    first = build_variant(campaign, 0)
+    first = cached_variant(campaign, 0)
     if first.error is not None:
         random_at = [f"sweep.vary[{i}]" for i, f in enumerate(campaign.sweep.vary)
                      if not f.is_grid and not campaign.is_start_factor(i)]

@@ -297,6 +297,8 @@ class Campaign:
         Body radius of each robots entry.
     robot_counts : tuple of int
         Copies of each robots entry.
+    robot_names : tuple of str
+        Every robot's name (copies expanded), in the simulator's order.
     goals : tuple of (x, y)
         Every controller goal point.
     paths : tuple of tuple or None
@@ -313,6 +315,7 @@ class Campaign:
     sha256: str
     robot_radii: tuple[float, ...]
     robot_counts: tuple[int, ...]
+    robot_names: tuple[str, ...]
     goals: tuple[tuple[float, float], ...]
     paths: tuple[tuple[str | int, ...] | None, ...] = field(default=())
     warnings: tuple[tuple[str, str], ...] = field(default=())
@@ -488,7 +491,8 @@ def sweep_from_dict(data: Any, *, source: str | None = None) -> Campaign:
         scenario=raw, resolved=resolved, sweep=sweep, keys=tuple(keys), source=source,
         sha256=hashlib.sha256(canonical.encode()).hexdigest(),
         robot_radii=tuple(robot_radius(r) for r in base.spec.robots),
-        robot_counts=tuple(r.count for r in base.spec.robots), goals=goals, paths=tuple(paths),
+        robot_counts=tuple(r.count for r in base.spec.robots), robot_names=tuple(base.robot_names), goals=goals,
+        paths=tuple(paths),
         warnings=base.warnings,
     )
     raise_issues(_size_issues(campaign), source)

@@ -179,8 +179,6 @@ def open_store(path: str | Path, campaign: Campaign) -> Store:
     ScenarioError
         ``path`` is not a sweep store, or holds a different campaign (another scenario or sweep).
     """
-    from hybridnav.scenario import scenario_from_dict
-
     path = Path(path)
     if path.is_dir():
         raise ScenarioError("is a directory; --out names the store file (e.g. results/sweep.sqlite)", file=str(path))
@@ -191,8 +189,7 @@ def open_store(path: str | Path, campaign: Campaign) -> Store:
     except sqlite3.DatabaseError as exc:
         raise ScenarioError(f"is not a hybridnav sweep store ({exc})", file=str(path)) from None
     if not tables:
-        robots = scenario_from_dict(campaign.scenario).robot_names
-        _create(conn, campaign, robots)
+        _create(conn, campaign, campaign.robot_names)
     meta = _check_format(conn, path)
     if meta["campaign_sha256"] != campaign.sha256:
         conn.close()
