@@ -170,30 +170,27 @@ def test_several_robots_one_row_per_run_and_one_per_robot(sweep_dict, tmp_path):
 
 
 class _FakeTrace:
-    def __init__(self, run_ids, zeno_id, blame_first):
+    def __init__(self, run_ids, failed_id):
         self.robot_names = ("r1",)
-        ok = {"t_end": 1.0}
-        self.metrics = tuple({"r1": {**ok, "run": r}} for r in run_ids)
-        failure = [None] * len(run_ids)
-        if zeno_id in run_ids:
-            # the simulator stops the whole batch and may blame the wrong run
-            failure[0 if blame_first else run_ids.index(zeno_id)] = {"kind": "zeno"}
-        self.failure = tuple(failure)
+        self.metrics = tuple({"r1": {"t_end": 1.0, "run": r}} for r in run_ids)
+        self.failure = tuple({"kind": "zeno"} if r == failed_id else None for r in run_ids)
 
 
-def test_a_zeno_run_is_isolated_by_splitting_the_batch(monkeypatch, sweep_dict):
+def test_a_batch_is_one_simulate_call_even_when_a_run_fails(monkeypatch, sweep_dict):
+    """A failed run ends alone in the simulator (tests/test_simulator.py): the batch is not simulated again."""
     import hybridnav.sim as sim_module
-    from hybridnav.campaign._batch import _simulate_separating_zeno
+    from hybridnav.campaign._batch import _simulate
 
     calls = []
 
     def fake(scenario, *, runs, seed, run_ids, initial_poses, record, on_failure):
         calls.append(list(run_ids))
-        return _FakeTrace(list(run_ids), zeno_id=5, blame_first=len(run_ids) > 1)
+        assert on_failure == "mark" and not record
+        return _FakeTrace(list(run_ids), failed_id=5)
 
     monkeypatch.setattr(sim_module, "simulate", fake)
     scenario = build_variant(sweep_from_dict(sweep_dict), 0).scenario
-    metrics, failures, _ = _simulate_separating_zeno(scenario, seed=0, run_ids=list(range(8)), poses=np.zeros((8, 1, 3)))
+    metrics, failures, _ = _simulate(scenario, seed=0, run_ids=list(range(8)), poses=np.zeros((8, 1, 3)))
     assert [m["r1"]["run"] for m in metrics] == list(range(8))
     assert [i for i, f in enumerate(failures) if f is not None] == [5]
-    assert [5] in calls
+    assert calls == [list(range(8))]

@@ -199,31 +199,20 @@ def run_columns(metrics: dict[str, dict[str, Any]]) -> tuple[Any, ...]:
     )
 
 
-def _simulate_separating_zeno(scenario: Any, *, seed: int, run_ids: list[int], poses: np.ndarray | None,
-                              ) -> tuple[list[dict[str, Any]], list[dict[str, Any] | None], int]:
-    """Simulate a batch; per run its metrics and failure, in ``run_ids`` order.
-
-    The simulator stops a whole batch at the first Zeno failure (and may not know which run it
-    was), so a batch that meets one is split in halves until the failing run is alone; the others'
-    results stay batch-independent.
-    """
+def _simulate(scenario: Any, *, seed: int, run_ids: list[int], poses: np.ndarray | None,
+              ) -> tuple[list[dict[str, Any]], list[dict[str, Any] | None], int]:
+    """Simulate a batch in one call; per run its metrics and failure, in ``run_ids`` order, and the
+    robot-steps simulated. A run that fails (non-finite state, Zeno) ends alone: the others go on
+    as in any other batch."""
     from hybridnav.sim import simulate
 
     trace = simulate(scenario, runs=len(run_ids), seed=seed, run_ids=run_ids, initial_poses=poses,
                      record=False, on_failure="mark")
-    failures = list(trace.failure)
-    steps = int(round(scenario.spec.sim.duration / scenario.spec.sim.dt))
-    robot_steps = sum(min(steps, int(round(m_t / scenario.spec.sim.dt)))
+    sim = scenario.spec.sim
+    steps = int(round(sim.duration / sim.dt))
+    robot_steps = sum(min(steps, int(round(m_t / sim.dt)))
                       for m_t in (next(iter(m.values()))["t_end"] for m in trace.metrics)) * len(trace.robot_names)
-    zeno = any(f is not None and f.get("kind") == "zeno" for f in failures)
-    if not zeno or len(run_ids) == 1:
-        return list(trace.metrics), failures, robot_steps
-    half = len(run_ids) // 2
-    m1, f1, s1 = _simulate_separating_zeno(scenario, seed=seed, run_ids=run_ids[:half],
-                                           poses=None if poses is None else poses[:half])
-    m2, f2, s2 = _simulate_separating_zeno(scenario, seed=seed, run_ids=run_ids[half:],
-                                           poses=None if poses is None else poses[half:])
-    return m1 + m2, f1 + f2, robot_steps + s1 + s2
+    return list(trace.metrics), list(trace.failure), robot_steps
 
 
 def limit_threads(n: int = 1) -> int:
@@ -257,8 +246,7 @@ def run_batch(campaign: Campaign, task: BatchTask) -> BatchResult:
                 for r, s in zip(run_ids, samples)]
         return BatchResult(task, rows, [], time.perf_counter() - start, 0)
     poses, start_params = sample_starts(campaign, variant, run_ids)
-    metrics, failures, robot_steps = _simulate_separating_zeno(variant.scenario, seed=campaign.seed,
-                                                               run_ids=run_ids, poses=poses)
+    metrics, failures, robot_steps = _simulate(variant.scenario, seed=campaign.seed, run_ids=run_ids, poses=poses)
     rows = []
     robot_rows = []
     for r, s, m, f, sp in zip(run_ids, samples, metrics, failures, start_params):
