@@ -433,10 +433,15 @@ def view(run_dir: Path, out_file: Path | None, scenario_file: Path | None, max_s
 @click.option("--export", "export_format", type=click.Choice(["jani", "spaceex"]), default=None,
               help="Write each robot's closed-loop hybrid automaton instead of verifying: ROBOT.jani "
                    "(JANI) or ROBOT.xml and ROBOT.cfg (SpaceEx), see docs/export.md.")
+@click.option("--cpu-budget", "cpu_budget", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              metavar="SECONDS",
+              help="CPU seconds each robot's enclosure may take (overrides verify.cpu_budget); once "
+                   "spent its verdict is null: \"budget exhausted at t=...\".")
 @click.option("--quiet", "-q", is_flag=True, help=_QUIET_HELP)
 @handle_errors
 @_with_output_set_help
-def verify(file: Path, out_dir: Path, fail_on: str | None, export_format: str | None, quiet: bool) -> None:
+def verify(file: Path, out_dir: Path, fail_on: str | None, export_format: str | None, cpu_budget: float | None,
+           quiet: bool) -> None:
     """Guaranteed reachability over verify.horizon from verify.initial_box (and supervisor checks)."""
     from hybridnav._progress import progress_bar
     from hybridnav.io import OutputSet, check_out_dir
@@ -464,7 +469,7 @@ def verify(file: Path, out_dir: Path, fail_on: str | None, export_format: str | 
                 bar.postfix(robots[done].name)
 
         with OutputSet(out_dir, command="verify") as outputs:
-            verdict = verify_scenario_to_dir(scenario, outputs.staging, progress=progress)
+            verdict = verify_scenario_to_dir(scenario, outputs.staging, progress=progress, cpu_budget=cpu_budget)
     for name, r in verdict["robots"].items():
         click.echo(f"{name}: safe={r['safe']} reaches_goal={r['reaches_goal']}"
                    + (f" ({r['reason']})" if r.get("reason") else ""))

@@ -334,6 +334,9 @@ class VerifySpec(StrictModel):
     """Per robot and sensor: the bound on each reading's noise (m)."""
     disturbance: dict[str, DisturbanceBound] = {}
     """Per robot: the bounds of the additive disturbance on its applied speeds."""
+    cpu_budget: PositiveFloat | None = None
+    """CPU seconds each robot's enclosure may take (unbounded by default); once spent, the
+    verdict is null with "budget exhausted at t=..." and the time enclosed."""
 
     @field_validator("parameters")
     @classmethod

@@ -471,6 +471,7 @@ class _Options:
     max_boxes: int
     max_chain: int
     record: bool
+    cpu_budget: float | None = None
 
 
 def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _Advance:
@@ -976,7 +977,7 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
           n_split: int = 1, strategy: str = "hybrid_bounding", h_max: float = 0.2,
           h_min: float = 1e-5, tol: float = 1e-5, crossing_step: float = 0.005,
           guard_depth: int = 4, max_boxes: int = 32, max_chain: int = 4,
-          record: bool = False) -> Envelope:
+          record: bool = False, cpu_budget: float | None = None) -> Envelope:
     """Enclose every trajectory of ``system`` from ``box`` over ``[0, horizon]``.
 
     Parameters
@@ -1010,6 +1011,9 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
         Jumps allowed within one step before the analysis gives up (Zeno protection).
     record : bool
         Keep a :class:`StepRecord` per branch and step.
+    cpu_budget : float, optional
+        CPU seconds (of this process) the enclosure may take; once spent it stops, incomplete,
+        with the reason ``"budget exhausted at t=..."`` and the time it covers.
 
     Returns
     -------
@@ -1024,8 +1028,10 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
         raise ValueError(f"reach: horizon must be > 0, got {horizon}")
     if box.lo.shape != (system.n,):
         raise ValueError(f"reach: box has {box.lo.shape[0]} coordinates, the system {system.n}")
+    if cpu_budget is not None and not cpu_budget > 0:
+        raise ValueError(f"reach: cpu_budget must be > 0, got {cpu_budget}")
     opt = _Options(order, strategy, h_max, h_min, tol, crossing_step, guard_depth, max_boxes,
-                   max_chain, record)
+                   max_chain, record, cpu_budget)
     eng = _Engine(system, params or {}, opt)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # unbounded sets are flagged, not warned
         return _run(eng, box, float(horizon), int(n_split))
@@ -1034,7 +1040,7 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
 def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     system, opt = eng.system, eng.opt
     n, d = system.n, eng.d
-    wall = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     stats: dict[str, Any] = {"steps": 0, "bounding_set_steps": 0, "mode0_set_steps": 0,
                              "redone_set_steps": 0, "first_order_set_steps": 0, "crossings": 0, "rejected_steps": 0,
                              "bisections": 0, "merges": 0, "merged_chains": 0, "largest_batch": 0, "samples": 0}
@@ -1079,6 +1085,10 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             break
         if t >= horizon * (1.0 - 1e-12):
             complete = True
+            break
+        if opt.cpu_budget is not None and time.process_time() - cpu >= opt.cpu_budget:
+            reason = (f"budget exhausted at t={t:.6g}: {opt.cpu_budget:g} s CPU spent, the enclosure "
+                      f"covers [0, {t:.6g}] s of {horizon:g} s")
             break
         h = min(h, horizon - t)
         if system.period is not None:
@@ -1155,6 +1165,7 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             h = 2.0 * h
         h = min(max(h, opt.h_min), opt.h_max)
     stats["seconds"] = time.perf_counter() - wall
+    stats["cpu_seconds"] = time.process_time() - cpu
     S = len(t0s)
     empty = np.zeros((0, n))
     return Envelope(

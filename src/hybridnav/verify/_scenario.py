@@ -77,8 +77,50 @@ def _region(scenario: Any, box: Box) -> tuple[Any, Any]:
     return (box.lo[0] - 100.0, box.lo[1] - 100.0), (box.hi[0] + 100.0, box.hi[1] + 100.0)
 
 
-def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon: float) -> RobotVerdict:
-    """The verdict of robots entry ``index`` (its first copy's start)."""
+#: Largest step of the simulator runs that sample a verdict's trajectories (s).
+SAMPLE_DT = 0.002
+
+
+def simulator_sampler(scenario: Any, index: int, horizon: float) -> Callable[[Any], tuple[Any, Any, Any]]:
+    """The sampled trajectories of robots entry ``index`` run by :func:`hybridnav.simulate`: the
+    robot alone, ``horizon`` long, at the scenario's step or :data:`SAMPLE_DT` if smaller
+    (``stop: duration``, failed runs marked), all starts in one batch.
+
+    Returns
+    -------
+    callable
+        ``sampler(poses (M, 3)) -> (min_clearance (M,), reached_goal (M,), failed (M,))``.
+    """
+    import dataclasses
+
+    import numpy as np
+
+    from hybridnav.sim import simulate
+
+    spec = scenario.spec
+    robot = spec.robots[index].model_copy(update={"count": 1})
+    sim = spec.sim.model_copy(update={"dt": min(float(spec.sim.dt), SAMPLE_DT), "stop": "duration",
+                                      "on_collision": "continue"})
+    alone = dataclasses.replace(scenario, spec=spec.model_copy(update={"robots": [robot], "sim": sim}),
+                                controllers=(scenario.controllers[index],))
+
+    def sampler(poses: Any) -> tuple[Any, Any, Any]:
+        poses = np.asarray(poses, float)
+        trace = simulate(alone, runs=poses.shape[0], initial_poses=poses[:, None, :], duration=horizon,
+                         record=False, on_failure="mark")
+        rows = [m[robot.name] for m in trace.metrics]
+        clearance = np.array([float(r["min_clearance"]) for r in rows])
+        reached = np.array([bool(r.get("reached_goal")) for r in rows])
+        failed = np.array([f is not None for f in trace.failure])
+        return clearance, reached, failed
+
+    return sampler
+
+
+def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon: float,
+                 cpu_budget: float | None = None) -> RobotVerdict:
+    """The verdict of robots entry ``index`` (its first copy's start); ``cpu_budget``: CPU
+    seconds its enclosure may take (see :func:`verify_scenario`)."""
     from hybridnav.scenario import build_group
     from hybridnav.verify._automaton import DISTURBANCES, Unsupported, definition_system
     from hybridnav.verify._ranges import controller_ranges
@@ -108,11 +150,12 @@ def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon
     if noisy:
         return _unsupported(f"a noise bound on the sensors {noisy} the controller reads (its readings are "
                             "enclosed noise-free)", horizon)
+    ranges = controller_ranges(group.controller, world)
     try:
         loop = definition_system(group.controller.definition, group.controller.params, pose_box.lo, pose_box.hi,
                                  model=robot.model, model_params=group.model.params, hints=_hints(group),
                                  region=_region(scenario, pose_box), disturbance=bounds, period=period,
-                                 ranges=controller_ranges(group.controller, world))
+                                 ranges=ranges)
     except Unsupported as exc:
         return _unsupported(str(exc), horizon)
     params = dict(vspec.parameters.get(robot.name, {})) if vspec is not None else {}
@@ -123,7 +166,8 @@ def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon
                             f"{sorted(loop.system.parameters)})", horizon)
     v = verify_system(loop.system, Box(loop.lo, loop.hi), horizon, world=world,
                       robot_radius=float(group.model.radius), params=params, lift=loop.lift,
-                      n_split=n_split, tol=1e-5, order=_ORDER)
+                      n_split=n_split, tol=1e-5, order=_ORDER, cpu_budget=cpu_budget,
+                      sampler=simulator_sampler(scenario, index, horizon) if ranges is not None else None)
     reasons = [v.reason] if v.reason else []
     safe = v.safe
     several = len(spec.robots) > 1 or any(r.count > 1 for r in spec.robots)
@@ -136,7 +180,8 @@ def verify_robot(scenario: Any, index: int, world: Any, *, n_split: int, horizon
 
 
 def verify_scenario(scenario: Any, *, n_split: int | None = None,
-                    progress: Callable[[int, int], None] | None = None) -> dict[str, RobotVerdict]:
+                    progress: Callable[[int, int], None] | None = None,
+                    cpu_budget: float | None = None) -> dict[str, RobotVerdict]:
     """Verdicts of every robot of a loaded scenario (see the module notes for what is supported).
 
     Parameters
@@ -146,6 +191,9 @@ def verify_scenario(scenario: Any, *, n_split: int | None = None,
         Initial splits (default: ``verify.max_splits``, at most 32).
     progress : callable, optional
         Called with ``(robots entries done, robots entries)`` after each one.
+    cpu_budget : float, optional
+        CPU seconds each robot's enclosure may take (default: ``verify.cpu_budget``, unbounded
+        without one); once spent its verdict is null with ``"budget exhausted at t=..."``.
 
     Returns
     -------
@@ -158,17 +206,21 @@ def verify_scenario(scenario: Any, *, n_split: int | None = None,
     horizon = _horizon(scenario)
     world = build_world(spec.world)
     splits = n_split if n_split is not None else min(32, vspec.max_splits if vspec else 32)
+    if cpu_budget is None and vspec is not None:
+        cpu_budget = vspec.cpu_budget
     out: dict[str, RobotVerdict] = {}
     for done, robot in enumerate(spec.robots):
         if progress is not None:
             progress(done, len(spec.robots))
-        out[robot.name] = verify_robot(scenario, done, world, n_split=splits, horizon=horizon)
+        out[robot.name] = verify_robot(scenario, done, world, n_split=splits, horizon=horizon,
+                                       cpu_budget=cpu_budget)
     if progress is not None:
         progress(len(spec.robots), len(spec.robots))
     return out
 
 
-def scenario_verdict(scenario: Any, *, progress: Callable[[int, int], None] | None = None) -> Verdict:
+def scenario_verdict(scenario: Any, *, progress: Callable[[int, int], None] | None = None,
+                     cpu_budget: float | None = None) -> Verdict:
     """The :class:`Verdict` of a loaded scenario: every robot's and every supervisor's.
 
     Parameters
@@ -176,18 +228,23 @@ def scenario_verdict(scenario: Any, *, progress: Callable[[int, int], None] | No
     scenario : hybridnav.scenario.Scenario
     progress : callable, optional
         Called as ``progress(done, total)`` before each robots entry.
+    cpu_budget : float, optional
+        As in :func:`verify_scenario`.
 
     Returns
     -------
     Verdict
     """
-    return Verdict(robots=verify_scenario(scenario, progress=progress), horizon=_horizon(scenario),
+    return Verdict(robots=verify_scenario(scenario, progress=progress, cpu_budget=cpu_budget),
+                   horizon=_horizon(scenario),
                    method=METHOD.format(order=_ORDER), supervisors=supervisor_checks(scenario))
 
 
 def verify_scenario_to_dir(scenario: Any, out_dir: str | os.PathLike[str], *,
-                           progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
-    """Verify a scenario and write ``envelope.csv`` and ``verdict.json`` into ``out_dir``.
+                           progress: Callable[[int, int], None] | None = None,
+                           cpu_budget: float | None = None) -> dict[str, Any]:
+    """Verify a scenario and write ``envelope.csv`` and ``verdict.json`` into ``out_dir``
+    (``cpu_budget`` as in :func:`verify_scenario`).
 
     ``envelope.csv`` holds the robots whose enclosure reached the horizon (and is absent when
     none did); each file appears complete or not at all.
@@ -197,7 +254,7 @@ def verify_scenario_to_dir(scenario: Any, out_dir: str | os.PathLike[str], *,
     dict
         The ``verdict.json`` document.
     """
-    verdict = scenario_verdict(scenario, progress=progress)
+    verdict = scenario_verdict(scenario, progress=progress, cpu_budget=cpu_budget)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     envelopes = {name: v.envelope for name, v in verdict.items()

@@ -256,10 +256,33 @@ def _sample_clearance(traj: Any, obstacles: Any, robot_radius: float, times: np.
     return float(np.nanmin(d - obstacles[None, :, 2] - robot_radius))
 
 
+def _solve_ivp_samples(system: VerifiableSystem, states: np.ndarray, pvals: Sequence[Mapping[str, float]],
+                       horizon: float, obstacles: Any, robot_radius: float, *,
+                       stop_when_missed: bool) -> Any:
+    """``(clearance, reached the goal mode, failed)`` of each sampled trajectory, by ``solve_ivp``
+    on ``system`` (:func:`~hybridnav.verify._simulate.simulate_hybrid`); with ``stop_when_missed``
+    the samples end at the first that misses the goal (safety is proved: nothing left to decide)."""
+    times = np.linspace(0.0, horizon, max(200, int(horizon * 200) + 1))
+    for z0, pv in zip(states, pvals):
+        traj = simulate_hybrid(system, z0, horizon, params=pv)
+        clearance = _sample_clearance(traj, obstacles, robot_radius, times[times <= traj.t_end])
+        reached = any(e[2] == system.goal_mode for e in traj.events)
+        yield clearance, reached, traj.t_end < horizon
+        if stop_when_missed and system.goal_mode is not None and not reached and traj.t_end >= horizon:
+            return
+
+
+def _simulator_samples(sampler: Any, states: np.ndarray) -> list[tuple[float, bool, bool]]:
+    """``(clearance, reached the goal, failed)`` of each sampled trajectory, from ``sampler``
+    run on the start poses ``states[:, :3]`` in one batch."""
+    clearance, reached, failed = sampler(np.asarray(states[:, :3], float))
+    return [(float(c), bool(r), bool(f)) for c, r, f in zip(clearance, reached, failed)]
+
+
 def verify_system(system: VerifiableSystem, box: Box, horizon: float, *, obstacles: Any = (),
                   robot_radius: float = 0.0, params: Mapping[str, tuple[float, float]] | None = None,
                   samples: int = 32, seed: int = 0, order: int = 5, world: Any = None,
-                  lift: Any = None, **reach_options: Any) -> RobotVerdict:
+                  lift: Any = None, sampler: Any = None, **reach_options: Any) -> RobotVerdict:
     """Enclose ``system`` from ``box`` and decide safety and reaching the goal.
 
     Parameters
@@ -289,6 +312,11 @@ def verify_system(system: VerifiableSystem, box: Box, horizon: float, *, obstacl
         ``lift(poses (M, 3), params) -> states (M, n)`` (:class:`~hybridnav.verify._automaton.
         ClosedLoop`): sampled trajectories then start from poses of the box's first three
         coordinates and the controller state they imply, as the simulator's do.
+    sampler : callable, optional
+        ``sampler(poses (M, 3)) -> (clearance (M,), reached_goal (M,), failed (M,))``: the
+        sampled trajectories from these start poses run by another simulator (the scenario's,
+        :func:`hybridnav.simulate`) instead of ``solve_ivp`` on ``system``; used without
+        uncertain parameters (``params``).
     **reach_options
         Passed to :func:`~hybridnav.verify.reach` (``n_split``, ``strategy``, ``h_max``...).
 
@@ -320,23 +348,20 @@ def verify_system(system: VerifiableSystem, box: Box, horizon: float, *, obstacl
                                               rng=np.random.default_rng(seed))
         if lift is not None:
             states = np.stack([lift(z0[None], pv)[0] for z0, pv in zip(states, pvals)])
-        times = np.linspace(0.0, horizon, max(200, int(horizon * 200) + 1))
+        outcomes = (_simulator_samples(sampler, states) if sampler is not None and not params
+                    else _solve_ivp_samples(system, states, pvals, horizon, obstacles, robot_radius,
+                                            stop_when_missed=safe is True))
         missed = None
         simulated = 0
-        for z0, pv in zip(states, pvals):
+        for z0, (c, reached, failed) in zip(states, outcomes):
             simulated += 1
-            traj = simulate_hybrid(system, z0, horizon, params=pv)
-            c = _sample_clearance(traj, obstacles, robot_radius, times[times <= traj.t_end])
             sample_min = c if sample_min is None else min(sample_min, c)
             if safe is None and c < -1e-9 and counterexample is None:
                 safe = False
                 counterexample = z0.copy()
-            if (system.goal_mode is not None and reaches is None and missed is None
-                    and traj.t_end >= horizon and system.initial_mode != system.goal_mode
-                    and all(e[2] != system.goal_mode for e in traj.events)):
+            if (system.goal_mode is not None and reaches is None and missed is None and not failed
+                    and system.initial_mode != system.goal_mode and not reached):
                 missed = z0.copy()
-            if safe is True and missed is not None:
-                break  # safety is proved and a sample has missed the goal: nothing left to decide
         details["samples"] = simulated
         if safe is False:
             reasons.append(f"a sampled trajectory from {np.round(counterexample, 6).tolist()} "
