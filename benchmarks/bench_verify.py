@@ -25,7 +25,9 @@ follower of seed 004 case I over 20 s (a sampled loop, enclosed sample by sample
 of docs/verification.md "Rate limits and sampled controllers".
 
 Run: ``.venv/bin/python benchmarks/bench_verify.py [--samples 150] [--splits 1,8,32] [--types
-[--only tracking_hard,tracking_regularized,tracking_go_to_goal] [--horizon 3]]``.
+[--only tracking_hard,tracking_regularized,tracking_go_to_goal] [--horizon 3]] [--gtg]``
+(``--gtg``: only the ``gtg_ao_fw`` scenes, and its sampled trajectories by ``solve_ivp`` against
+``hybridnav.simulate``, :func:`gtg_samples`).
 """
 
 from __future__ import annotations
@@ -129,11 +131,16 @@ def type_scenes(samples: int, horizon: float, n_split: int, only: tuple[str, ...
         print(f"{name:>20} {cpu:>8.2f}  {ratio:<20} safe={v.safe}" + (f" ({v.reason})" if v.reason else ""))
 
 
+#: CPU seconds of the issue's ``gtg_ao_fw`` target (a verdict on the 002 navigation scene).
+GTG_BUDGET = 120.0
+
+
 def gtg_scene(samples: int, n_split: int) -> None:
     """``gtg_ao_fw`` on the 002-navigation scene (Khepera III, IR ring, the block), from a box of
     half-widths 5 mm / 5 mm / 5 mrad around its start: go-to-goal before any start of the box
     switches into blended (1.5 s; from 1.85 s on some do), with the width ratio at the horizon
-    against ``hybridnav.simulate`` runs, and the issue's 5 s verdict (CPU seconds)."""
+    against ``hybridnav.simulate`` runs, and the issue's 5 s verdict (CPU seconds, within the
+    issue's budget :data:`GTG_BUDGET`)."""
     import hybridnav
     from hybridnav.data import scenario_path
     from hybridnav.scenario import load_scenario, scenario_from_dict
@@ -151,7 +158,7 @@ def gtg_scene(samples: int, n_split: int) -> None:
         data["verify"] = {"horizon": horizon, "initial_box": {robot["name"]: dict(zip("x y theta".split(), half))}}
         sc = scenario_from_dict(data)
         t = time.process_time()
-        v = verify_scenario(sc, n_split=n_split)[robot["name"]]
+        v = verify_scenario(sc, n_split=n_split, cpu_budget=GTG_BUDGET)[robot["name"]]
         cpu = time.process_time() - t
         env = v.envelope
         ratio = "-"
@@ -163,6 +170,42 @@ def gtg_scene(samples: int, n_split: int) -> None:
             mc = end.max(axis=0) - end.min(axis=0)
             ratio = " / ".join(f"{r:.2f}" for r in (env.end_hi[-1, :3] - env.end_lo[-1, :3]) / mc)
         print(f"{horizon:>8} {cpu:>8.2f}  {ratio:<20} safe={v.safe}" + (f" ({v.reason})" if v.reason else ""))
+
+
+def gtg_samples(samples: int, horizon: float) -> None:
+    """The verdict's sampled trajectories of ``gtg_ao_fw`` (002-navigation, the box of
+    :func:`gtg_scene`): ``solve_ivp`` on the verifier's system, trajectory by trajectory, against
+    ``hybridnav.simulate`` (RK4, dt = 2 ms) in one batch, the same starts, CPU seconds side by side."""
+    from hybridnav.data import scenario_path
+    from hybridnav.scenario import build_group, build_world, load_scenario
+    from hybridnav.verify._automaton import definition_system
+    from hybridnav.verify._ranges import controller_ranges
+    from hybridnav.verify._scenario import _hints, simulator_sampler
+    from hybridnav.verify._simulate import simulate_hybrid
+    from hybridnav.verify._verdict import _sample_clearance
+
+    scenario = load_scenario(scenario_path("002-navigation"))
+    world = build_world(scenario.spec.world)
+    robot = scenario.spec.robots[0]
+    group = build_group(robot, scenario.controllers[0], world, scenario.robot_names)
+    c, half = np.asarray(robot.start, float), np.array([0.005, 0.005, 0.005])
+    starts = c + np.random.default_rng(1).uniform(-1, 1, (samples, 3)) * half
+    loop = definition_system(group.controller.definition, group.controller.params, c - half, c + half,
+                             model=robot.model, model_params=group.model.params, hints=_hints(group),
+                             ranges=controller_ranges(group.controller, world))
+    sampler = simulator_sampler(scenario, 0, horizon)
+    sampler(starts[:1])  # the simulator's first call loads its kernels
+    t = time.process_time()
+    clearance, _, _ = sampler(starts)
+    cpu_simulate = time.process_time() - t
+    times = np.linspace(0.0, horizon, int(horizon * 200) + 1)
+    t = time.process_time()
+    ivp = [_sample_clearance(simulate_hybrid(loop.system, loop.lift(p[None], {})[0], horizon), world,
+                             float(group.model.radius), times) for p in starts]
+    cpu_ivp = time.process_time() - t
+    print(f"\ngtg_ao_fw sampled trajectories ({samples} starts, {horizon} s): solve_ivp {cpu_ivp:.2f} s CPU, "
+          f"hybridnav.simulate {cpu_simulate:.2f} s CPU (ratio {cpu_ivp / cpu_simulate:.1f}); largest clearance "
+          f"difference {np.max(np.abs(np.asarray(ivp) - clearance)):.1e} m")
 
 
 def formation_scene(horizon: float) -> None:
@@ -203,10 +246,16 @@ def main() -> None:
     ap.add_argument("--types", action="store_true", help="only the per-type scenes")
     ap.add_argument("--only", default="", help="comma-separated per-type scene names (default: all)")
     ap.add_argument("--horizon", type=float, default=10.0, help="horizon of the per-type scenes (s)")
+    ap.add_argument("--gtg", action="store_true", help="only the gtg_ao_fw scenes")
     args = ap.parse_args()
+    if args.gtg:
+        gtg_scene(args.samples, 1)
+        gtg_samples(8, 2.0)
+        return
     if args.types:
         type_scenes(args.samples, args.horizon, 8, tuple(n for n in args.only.split(",") if n))
         gtg_scene(args.samples, 1)
+        gtg_samples(8, 2.0)
         formation_scene(20.0)
         return
     system = reactive_limit_cycle_system(GOAL, OBSTACLES, robot_radius=0.2, d_detect=1.0,

@@ -77,13 +77,17 @@ _HOME = {
 _MODULE_OF = {name: module for module, names in _HOME.items() for name in names}
 
 
-def verify(scenario_or_path: Scenario | str | os.PathLike[str] | Mapping[str, Any]) -> Verdict:
+def verify(scenario_or_path: Scenario | str | os.PathLike[str] | Mapping[str, Any], *,
+           cpu_budget: float | None = None) -> Verdict:
     """Verify every robot of a scenario over ``verify.horizon`` from ``verify.initial_box``.
 
     Parameters
     ----------
     scenario_or_path : Scenario, path or mapping
         A loaded scenario, the path of a scenario file, or its parsed content.
+    cpu_budget : float, optional
+        CPU seconds each robot's enclosure may take (default: ``verify.cpu_budget``, unbounded
+        without one); once spent its verdict is null with ``"budget exhausted at t=..."``.
 
     Returns
     -------
@@ -99,7 +103,7 @@ def verify(scenario_or_path: Scenario | str | os.PathLike[str] | Mapping[str, An
     from hybridnav.scenario import as_scenario
     from hybridnav.verify._scenario import scenario_verdict
 
-    return scenario_verdict(as_scenario(scenario_or_path))
+    return scenario_verdict(as_scenario(scenario_or_path), cpu_budget=cpu_budget)
 
 
 def __getattr__(name: str) -> Any:
