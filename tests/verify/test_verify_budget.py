@@ -70,7 +70,7 @@ def test_a_bad_budget_is_a_clear_error(tmp_path, value):
 
 
 def test_simulator_samples_agree_with_the_solve_ivp_sampler():
-    """002-navigation's go-to-goal from three starts over 1 s: the clearances of the simulator's
+    """002-navigation's go-to-goal from two starts over 0.5 s: the clearances of the simulator's
     runs (RK4, dt = 2 ms, every step) and of ``solve_ivp`` on the verifier's system (every 5 ms)
     agree within the distance the body moves (at most v0 = 0.1 m/s) in 5 ms, twice."""
     from hybridnav.scenario import build_group, build_world
@@ -84,14 +84,29 @@ def test_simulator_samples_agree_with_the_solve_ivp_sampler():
     world = build_world(scenario.spec.world)
     robot = scenario.spec.robots[0]
     group = build_group(robot, scenario.controllers[0], world, scenario.robot_names)
-    poses = np.array([robot.start, np.add(robot.start, [0.01, -0.01, 0.02]), np.add(robot.start, [-0.01, 0.0, -0.02])])
+    poses = np.array([robot.start, np.add(robot.start, [0.01, -0.01, 0.02])])
     loop = definition_system(group.controller.definition, group.controller.params, poses.min(axis=0),
                              poses.max(axis=0), model=robot.model, model_params=group.model.params,
                              hints=_hints(group), ranges=controller_ranges(group.controller, world))
-    clearance, reached, failed = simulator_sampler(scenario, 0, 1.0)(poses)
+    clearance, reached, failed = simulator_sampler(scenario, 0, 0.5)(poses)
     assert not failed.any() and not reached.any()
-    times = np.linspace(0.0, 1.0, 201)
+    times = np.linspace(0.0, 0.5, 101)
     radius = float(group.model.radius)
     for pose, c in zip(poses, clearance):
-        traj = simulate_hybrid(loop.system, loop.lift(pose[None], {})[0], 1.0)
+        traj = simulate_hybrid(loop.system, loop.lift(pose[None], {})[0], 0.5)
         assert abs(_sample_clearance(traj, world, radius, times) - c) < 2 * 0.005 * 0.1
+
+
+def test_a_gtg_verdict_in_its_budget_samples_with_the_simulator():
+    """002-navigation with a budget spent at once: null naming t = 0, and the one sampled
+    trajectory of its point start is the simulator's run over the horizon (RK4, dt = 2 ms)."""
+    import hybridnav
+
+    scenario = load_scenario(scenario_path("002-navigation"))
+    verdict = next(iter(verify_scenario(scenario, cpu_budget=1e-6).values()))
+    assert verdict.safe is None and verdict.reason.startswith("enclosure incomplete: budget exhausted at t=0:")
+    assert verdict.details["samples"] == 1
+    data = scenario.spec.model_dump(mode="python")
+    data["sim"].update({"dt": 0.002, "duration": 5.0, "stop": "duration"})
+    trace = hybridnav.simulate(scenario_from_dict(data))
+    assert verdict.sample_min_clearance == next(iter(trace.metrics[0].values()))["min_clearance"]

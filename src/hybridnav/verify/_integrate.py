@@ -194,6 +194,8 @@ class StepOutcome:
         Width of ``h^K z^[K](B)`` (for step-size control).
     ok : ndarray of bool of shape (N,)
         Where the step is proved (the a-priori enclosure was found and everything is finite).
+    inclusion : ndarray of bool of shape (N,) or None
+        Sets stepped by the differential inclusion (:func:`clarke_step` where the field may jump).
     """
 
     new: LohnerSet
@@ -203,6 +205,7 @@ class StepOutcome:
     end_hi: np.ndarray
     remainder_width: np.ndarray
     ok: np.ndarray
+    inclusion: np.ndarray | None = None
 
 
 def _powers(h: float, K: int) -> tuple[np.ndarray, np.ndarray]:
@@ -478,4 +481,4 @@ def _clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: fl
                     axis=1) & np.all(end_lo <= end_hi, axis=1)
     ok = ok & finite
     rem_w = (v_hi - v_lo) + (E[1] - E[0])
-    return StepOutcome(new, b_lo, b_hi, end_lo, end_hi, rem_w, ok)
+    return StepOutcome(new, b_lo, b_hi, end_lo, end_hi, rem_w, ok, jump)

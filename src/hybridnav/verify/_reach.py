@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -457,6 +457,7 @@ class _Advance:
     n_redo: int
     n_first_order: int
     record: StepRecord | None
+    n_inclusion: int = 0  # sets stepped by the differential inclusion (the field may jump on them)
 
 
 @dataclass
@@ -472,6 +473,7 @@ class _Options:
     max_chain: int
     record: bool
     cpu_budget: float | None = None
+    jump_splits: int = 0
 
 
 def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _Advance:
@@ -502,7 +504,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
     new_lohner = LohnerSet(sets.lohner.center.copy(), sets.lohner.A.copy(), sets.lohner.r_lo.copy(),
                            sets.lohner.r_hi.copy())
     rem = 0.0
-    n_first_order = 0
+    n_first_order = n_inclusion = 0
     mode0 = ~bounding
     redo = np.zeros(N, bool)
     used_b = np.zeros(N, bool)
@@ -561,6 +563,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
             if not model.mode.first_order:
                 raise _Failure(str(exc)) from exc
             out, n_first_order = _first_order_where_needed(model, start, h, K)
+            n_inclusion = int(out.inclusion.sum())
         if not out.ok.all():
             raise _Failure("a-priori enclosure not found")
         enc_lo[z_idx], enc_hi[z_idx] = out.enclosure_lo, out.enclosure_hi
@@ -597,14 +600,15 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
     if opt.record:
         record = StepRecord(t, t + h, model.mode.name, used_b.copy(), lower_faces, upper_faces, face_box)
     return _Advance(_Sets(new_lohner, nb, ntl, np.zeros(N, bool)), enc_lo, enc_hi, end_lo, end_hi,
-                    rem, int(used_b.sum()), int(mode0.sum()), int(redo.sum()), n_first_order, record)
+                    rem, int(used_b.sum()), int(mode0.sum()), int(redo.sum()), n_first_order, record, n_inclusion)
 
 
 def _first_order_where_needed(model: _Model, start: LohnerSet, h: float, K: int) -> tuple[StepOutcome, int]:
     """The Taylor step for the sets that have a series, :func:`clarke_step` for the others
-    (found by halving the batch); returns the outcome and how many sets stepped first-order."""
+    (found by halving the batch); returns the outcome (its ``inclusion`` set everywhere) and how
+    many sets stepped first-order."""
     try:
-        return lohner_step(model.rhs, model.rhs, start, h, K), 0
+        return replace(lohner_step(model.rhs, model.rhs, start, h, K), inclusion=np.zeros(start.n, bool)), 0
     except NotSmooth:
         if start.n == 1:
             return clarke_step(model.rhs, model.rhs, start, h, K), 1
@@ -614,7 +618,8 @@ def _first_order_where_needed(model: _Model, start: LohnerSet, h: float, K: int)
     parts = (a, b)
     return StepOutcome(LohnerSet.concat([o.new for o in parts]),
                        *(np.concatenate([getattr(o, f) for o in parts])
-                         for f in ("enclosure_lo", "enclosure_hi", "end_lo", "end_hi", "remainder_width", "ok"))), \
+                         for f in ("enclosure_lo", "enclosure_hi", "end_lo", "end_hi", "remainder_width", "ok",
+                                   "inclusion"))), \
         na + nb
 
 
@@ -977,7 +982,7 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
           n_split: int = 1, strategy: str = "hybrid_bounding", h_max: float = 0.2,
           h_min: float = 1e-5, tol: float = 1e-5, crossing_step: float = 0.005,
           guard_depth: int = 4, max_boxes: int = 32, max_chain: int = 4,
-          record: bool = False, cpu_budget: float | None = None) -> Envelope:
+          record: bool = False, cpu_budget: float | None = None, jump_splits: int = 0) -> Envelope:
     """Enclose every trajectory of ``system`` from ``box`` over ``[0, horizon]``.
 
     Parameters
@@ -1014,6 +1019,10 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
     cpu_budget : float, optional
         CPU seconds (of this process) the enclosure may take; once spent it stops, incomplete,
         with the reason ``"budget exhausted at t=..."`` and the time it covers.
+    jump_splits : int
+        Where a step took the differential inclusion on some set (its field may jump there:
+        :func:`~hybridnav.verify.clarke_step`), bisect every set and redo the step, up to this many
+        times per step and while the branches hold at most ``max_boxes / 2`` sets each.
 
     Returns
     -------
@@ -1031,7 +1040,7 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
     if cpu_budget is not None and not cpu_budget > 0:
         raise ValueError(f"reach: cpu_budget must be > 0, got {cpu_budget}")
     opt = _Options(order, strategy, h_max, h_min, tol, crossing_step, guard_depth, max_boxes,
-                   max_chain, record, cpu_budget)
+                   max_chain, record, cpu_budget, int(jump_splits))
     eng = _Engine(system, params or {}, opt)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # unbounded sets are flagged, not warned
         return _run(eng, box, float(horizon), int(n_split))
@@ -1042,7 +1051,8 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     n, d = system.n, eng.d
     wall, cpu = time.perf_counter(), time.process_time()
     stats: dict[str, Any] = {"steps": 0, "bounding_set_steps": 0, "mode0_set_steps": 0,
-                             "redone_set_steps": 0, "first_order_set_steps": 0, "crossings": 0, "rejected_steps": 0,
+                             "redone_set_steps": 0, "first_order_set_steps": 0, "inclusion_set_steps": 0,
+                             "jump_splits": 0, "crossings": 0, "rejected_steps": 0,
                              "bisections": 0, "merges": 0, "merged_chains": 0, "largest_batch": 0, "samples": 0}
     counts = split_counts(max(1, n_split), box.hi - box.lo)
     lo0, hi0 = box.split(counts)
@@ -1079,6 +1089,7 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     t = 0.0
     h = min(opt.h_max, horizon)
     crossing_prev = False
+    split_here = 0  # jump splits of the step being taken
     while reason is None:
         if not branches:
             reason = "no trajectory left (every set left every mode)"
@@ -1120,6 +1131,13 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             crossing_prev = True
             continue
         new_branches, enc_boxes, end_boxes, labels, rem, crossing, recs, counts = result
+        if counts["inclusion_set_steps"] and split_here < opt.jump_splits and \
+                2 * sum(s.n for s in branches.values()) <= opt.max_boxes * len(branches):
+            branches = {k: _bisect(s) for k, s in branches.items()}  # the same step from the halves
+            stats["jump_splits"] += 1
+            split_here += 1
+            continue
+        split_here = 0
         if rem > 4.0 * opt.tol * h and h > opt.h_min:  # remainder far too wide: retry shorter
             stats["rejected_steps"] += 1
             h = max(opt.h_min, h * min(0.5, max(0.1, (0.9 * opt.tol * h / rem) ** (1.0 / (opt.order - 1)))))
@@ -1219,7 +1237,8 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
     new_branches: dict[str, _Sets] = {}
     rem = 0.0
     records: list[StepRecord] = []
-    counts = {"bounding_set_steps": 0, "mode0_set_steps": 0, "redone_set_steps": 0, "first_order_set_steps": 0}
+    counts = {"bounding_set_steps": 0, "mode0_set_steps": 0, "redone_set_steps": 0, "first_order_set_steps": 0,
+              "inclusion_set_steps": 0}
     for k, adv in advances.items():
         model = eng.models[k]
         o = _convert(model.to_output, adv.enc_lo, adv.enc_hi)
@@ -1238,6 +1257,7 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         counts["mode0_set_steps"] += adv.n_mode0
         counts["redone_set_steps"] += adv.n_redo
         counts["first_order_set_steps"] += adv.n_first_order
+        counts["inclusion_set_steps"] += adv.n_inclusion
         if adv.record is not None:
             records.append(adv.record)
     enc_boxes.extend(shown)
