@@ -110,3 +110,11 @@ def test_a_gtg_verdict_in_its_budget_samples_with_the_simulator():
     data["sim"].update({"dt": 0.002, "duration": 5.0, "stop": "duration"})
     trace = hybridnav.simulate(scenario_from_dict(data))
     assert verdict.sample_min_clearance == next(iter(trace.metrics[0].values()))["min_clearance"]
+
+
+def test_the_default_budget_and_unbounded():
+    from hybridnav.scenario._schema import DEFAULT_CPU_BUDGET
+
+    assert scenario_from_dict(MOVE_TO_POINT).spec.verify.cpu_budget == DEFAULT_CPU_BUDGET == 600.0
+    doc = dict(MOVE_TO_POINT, verify=dict(MOVE_TO_POINT["verify"], cpu_budget=None))
+    assert scenario_from_dict(doc).spec.verify.cpu_budget is None

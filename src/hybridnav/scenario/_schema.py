@@ -323,6 +323,10 @@ class DisturbanceBound(StrictModel):
     omega: NonNegativeFloat = 0.0
 
 
+#: CPU seconds a robot's enclosure may take unless ``verify.cpu_budget`` says otherwise.
+DEFAULT_CPU_BUDGET = 600.0
+
+
 class VerifySpec(StrictModel):
     horizon: PositiveFloat = 5.0
     initial_box: dict[str, BoxHalfWidths] = {}
@@ -334,8 +338,8 @@ class VerifySpec(StrictModel):
     """Per robot and sensor: the bound on each reading's noise (m)."""
     disturbance: dict[str, DisturbanceBound] = {}
     """Per robot: the bounds of the additive disturbance on its applied speeds."""
-    cpu_budget: PositiveFloat | None = None
-    """CPU seconds each robot's enclosure may take (unbounded by default); once spent, the
+    cpu_budget: PositiveFloat | None = DEFAULT_CPU_BUDGET
+    """CPU seconds each robot's enclosure may take (``None``: unbounded); once spent, the
     verdict is null with "budget exhausted at t=..." and the time enclosed."""
 
     @field_validator("parameters")

@@ -86,8 +86,8 @@ def verify(scenario_or_path: Scenario | str | os.PathLike[str] | Mapping[str, An
     scenario_or_path : Scenario, path or mapping
         A loaded scenario, the path of a scenario file, or its parsed content.
     cpu_budget : float, optional
-        CPU seconds each robot's enclosure may take (default: ``verify.cpu_budget``, unbounded
-        without one); once spent its verdict is null with ``"budget exhausted at t=..."``.
+        CPU seconds each robot's enclosure may take (default: ``verify.cpu_budget``, 600 s unless
+        the scenario sets it); once spent its verdict is null with ``"budget exhausted at t=..."``.
 
     Returns
     -------

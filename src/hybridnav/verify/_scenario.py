@@ -192,8 +192,9 @@ def verify_scenario(scenario: Any, *, n_split: int | None = None,
     progress : callable, optional
         Called with ``(robots entries done, robots entries)`` after each one.
     cpu_budget : float, optional
-        CPU seconds each robot's enclosure may take (default: ``verify.cpu_budget``, unbounded
-        without one); once spent its verdict is null with ``"budget exhausted at t=..."``.
+        CPU seconds each robot's enclosure may take (default: ``verify.cpu_budget``, 600 s unless
+        the scenario sets it, ``null`` there for unbounded); once spent its verdict is null with
+        ``"budget exhausted at t=..."``.
 
     Returns
     -------
@@ -206,8 +207,10 @@ def verify_scenario(scenario: Any, *, n_split: int | None = None,
     horizon = _horizon(scenario)
     world = build_world(spec.world)
     splits = n_split if n_split is not None else min(32, vspec.max_splits if vspec else 32)
-    if cpu_budget is None and vspec is not None:
-        cpu_budget = vspec.cpu_budget
+    if cpu_budget is None:
+        from hybridnav.scenario._schema import DEFAULT_CPU_BUDGET
+
+        cpu_budget = vspec.cpu_budget if vspec is not None else DEFAULT_CPU_BUDGET
     out: dict[str, RobotVerdict] = {}
     for done, robot in enumerate(spec.robots):
         if progress is not None:
