@@ -251,11 +251,12 @@ def main() -> None:
     if args.gtg:
         gtg_scene(args.samples, 1)
         gtg_samples(8, 2.0)
+        gtg_samples(41, 1.0)
         return
     if args.types:
         type_scenes(args.samples, args.horizon, 8, tuple(n for n in args.only.split(",") if n))
         gtg_scene(args.samples, 1)
-        gtg_samples(8, 2.0)
+        gtg_samples(41, 1.0)
         formation_scene(20.0)
         return
     system = reactive_limit_cycle_system(GOAL, OBSTACLES, robot_radius=0.2, d_detect=1.0,

@@ -84,7 +84,9 @@ SAMPLE_DT = 0.002
 def simulator_sampler(scenario: Any, index: int, horizon: float) -> Callable[[Any], tuple[Any, Any, Any]]:
     """The sampled trajectories of robots entry ``index`` run by :func:`hybridnav.simulate`: the
     robot alone, ``horizon`` long, at the scenario's step or :data:`SAMPLE_DT` if smaller
-    (``stop: duration``, failed runs marked), all starts in one batch.
+    (``stop: duration``, failed runs marked), all starts in one batch (the simulator's choice of
+    engine: the generated loop for a few runs, the NumPy engine casting every run's rays at once
+    for more).
 
     Returns
     -------
