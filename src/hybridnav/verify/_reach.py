@@ -122,8 +122,9 @@ class Envelope:
     goal_time : float or None
         First step end by which every trajectory is in the system's goal mode.
     diagnostics : mapping
-        Counts and timings (steps, bounding, mode-0 and first-order set-steps, redone steps,
-        crossings, largest batch, seconds).
+        Counts and timings (steps, bounding, mode-0 and first-order set-steps, of these the
+        set-steps of the differential inclusion, redone steps, crossings, largest batch, seconds,
+        CPU seconds).
     records : tuple of StepRecord
         Empty unless recorded.
     """
@@ -473,7 +474,6 @@ class _Options:
     max_chain: int
     record: bool
     cpu_budget: float | None = None
-    jump_splits: int = 0
 
 
 def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _Advance:
@@ -982,7 +982,7 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
           n_split: int = 1, strategy: str = "hybrid_bounding", h_max: float = 0.2,
           h_min: float = 1e-5, tol: float = 1e-5, crossing_step: float = 0.005,
           guard_depth: int = 4, max_boxes: int = 32, max_chain: int = 4,
-          record: bool = False, cpu_budget: float | None = None, jump_splits: int = 0) -> Envelope:
+          record: bool = False, cpu_budget: float | None = None) -> Envelope:
     """Enclose every trajectory of ``system`` from ``box`` over ``[0, horizon]``.
 
     Parameters
@@ -1019,10 +1019,6 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
     cpu_budget : float, optional
         CPU seconds (of this process) the enclosure may take; once spent it stops, incomplete,
         with the reason ``"budget exhausted at t=..."`` and the time it covers.
-    jump_splits : int
-        Where a step took the differential inclusion on some set (its field may jump there:
-        :func:`~hybridnav.verify.clarke_step`), bisect every set and redo the step, up to this many
-        times per step and while the branches hold at most ``max_boxes / 2`` sets each.
 
     Returns
     -------
@@ -1040,7 +1036,7 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
     if cpu_budget is not None and not cpu_budget > 0:
         raise ValueError(f"reach: cpu_budget must be > 0, got {cpu_budget}")
     opt = _Options(order, strategy, h_max, h_min, tol, crossing_step, guard_depth, max_boxes,
-                   max_chain, record, cpu_budget, int(jump_splits))
+                   max_chain, record, cpu_budget)
     eng = _Engine(system, params or {}, opt)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # unbounded sets are flagged, not warned
         return _run(eng, box, float(horizon), int(n_split))
@@ -1052,7 +1048,7 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     wall, cpu = time.perf_counter(), time.process_time()
     stats: dict[str, Any] = {"steps": 0, "bounding_set_steps": 0, "mode0_set_steps": 0,
                              "redone_set_steps": 0, "first_order_set_steps": 0, "inclusion_set_steps": 0,
-                             "jump_splits": 0, "crossings": 0, "rejected_steps": 0,
+                             "crossings": 0, "rejected_steps": 0,
                              "bisections": 0, "merges": 0, "merged_chains": 0, "largest_batch": 0, "samples": 0}
     counts = split_counts(max(1, n_split), box.hi - box.lo)
     lo0, hi0 = box.split(counts)
@@ -1089,7 +1085,6 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     t = 0.0
     h = min(opt.h_max, horizon)
     crossing_prev = False
-    split_here = 0  # jump splits of the step being taken
     while reason is None:
         if not branches:
             reason = "no trajectory left (every set left every mode)"
@@ -1131,13 +1126,6 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             crossing_prev = True
             continue
         new_branches, enc_boxes, end_boxes, labels, rem, crossing, recs, counts = result
-        if counts["inclusion_set_steps"] and split_here < opt.jump_splits and \
-                2 * sum(s.n for s in branches.values()) <= opt.max_boxes * len(branches):
-            branches = {k: _bisect(s) for k, s in branches.items()}  # the same step from the halves
-            stats["jump_splits"] += 1
-            split_here += 1
-            continue
-        split_here = 0
         if rem > 4.0 * opt.tol * h and h > opt.h_min:  # remainder far too wide: retry shorter
             stats["rejected_steps"] += 1
             h = max(opt.h_min, h * min(0.5, max(0.1, (0.9 * opt.tol * h / rem) ** (1.0 / (opt.order - 1)))))
