@@ -98,16 +98,16 @@ def test_simulator_samples_agree_with_the_solve_ivp_sampler():
 
 
 def test_a_gtg_verdict_in_its_budget_samples_with_the_simulator():
-    """002-navigation with a budget spent at once: null naming t = 0, and the one sampled
-    trajectory of its point start is the simulator's run over the horizon (RK4, dt = 2 ms)."""
+    """002-navigation (over 1 s) with a budget spent at once: null naming t = 0, and the one
+    sampled trajectory of its point start is the simulator's run over the horizon (RK4, dt = 2 ms)."""
     import hybridnav
 
-    scenario = load_scenario(scenario_path("002-navigation"))
-    verdict = next(iter(verify_scenario(scenario, cpu_budget=1e-6).values()))
+    data = load_scenario(scenario_path("002-navigation")).spec.model_dump(mode="python")
+    data["verify"] = {"horizon": 1.0, "cpu_budget": 1e-6}
+    verdict = next(iter(verify_scenario(scenario_from_dict(data)).values()))
     assert verdict.safe is None and verdict.reason.startswith("enclosure incomplete: budget exhausted at t=0:")
     assert verdict.details["samples"] == 1
-    data = scenario.spec.model_dump(mode="python")
-    data["sim"].update({"dt": 0.002, "duration": 5.0, "stop": "duration"})
+    data["sim"].update({"dt": 0.002, "duration": 1.0, "stop": "duration"})
     trace = hybridnav.simulate(scenario_from_dict(data))
     assert verdict.sample_min_clearance == next(iter(trace.metrics[0].values()))["min_clearance"]
 

@@ -9,7 +9,11 @@ samples), the saturations ``v_max``, ``omega_max``, the wheel-speed limit and th
 functions of the pose, :mod:`hybridnav.verify._ranges`); other perception than the
 time and the ring, and other controller types get ``safe: null`` naming what is missing. Clearance is to the world's true shapes (circles,
 polygons, segments) and the arena walls. Robots are verified one at a time: in a scene with
-several robots the others are not modelled, so ``safe`` is left undecided.
+several robots the others are not modelled, so ``safe`` is left undecided. Each robot's
+enclosure has a CPU budget (``verify.cpu_budget``, :data:`~hybridnav.scenario._schema.
+DEFAULT_CPU_BUDGET` by default); the sampled trajectories of a verdict for a controller reading a
+range ring run in :func:`hybridnav.simulate` (:func:`simulator_sampler`), whose ``solve_ivp``
+field would cast every ray in Python at every evaluation.
 """
 
 from __future__ import annotations
