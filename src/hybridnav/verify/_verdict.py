@@ -13,7 +13,7 @@ import csv
 import io
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -258,7 +258,7 @@ def _sample_clearance(traj: Any, obstacles: Any, robot_radius: float, times: np.
 
 def _solve_ivp_samples(system: VerifiableSystem, states: np.ndarray, pvals: Sequence[Mapping[str, float]],
                        horizon: float, obstacles: Any, robot_radius: float, *,
-                       stop_when_missed: bool) -> Any:
+                       stop_when_missed: bool) -> Iterator[tuple[float, bool, bool]]:
     """``(clearance, reached the goal mode, failed)`` of each sampled trajectory, by ``solve_ivp``
     on ``system`` (:func:`~hybridnav.verify._simulate.simulate_hybrid`); with ``stop_when_missed``
     the samples end at the first that misses the goal (safety is proved: nothing left to decide)."""
