@@ -69,8 +69,8 @@ def test_a_bad_budget_is_a_clear_error(tmp_path, value):
     assert result.exit_code == 2 and "--cpu-budget" in result.output
 
 
-def test_simulator_samples_agree_with_the_solve_ivp_sampler():
-    """002-navigation's go-to-goal from two starts over 0.5 s: the clearances of the simulator's
+def _compare_samplers(offsets: np.ndarray, horizon: float) -> None:
+    """002-navigation from its start plus ``offsets (M, 3)``: the clearances of the simulator's
     runs (RK4, dt = 2 ms, every step) and of ``solve_ivp`` on the verifier's system (every 5 ms)
     agree within the distance the body moves (at most v0 = 0.1 m/s) in 5 ms, twice."""
     from hybridnav.scenario import build_group, build_world
@@ -84,17 +84,32 @@ def test_simulator_samples_agree_with_the_solve_ivp_sampler():
     world = build_world(scenario.spec.world)
     robot = scenario.spec.robots[0]
     group = build_group(robot, scenario.controllers[0], world, scenario.robot_names)
-    poses = np.array([robot.start, np.add(robot.start, [0.01, -0.01, 0.02])])
+    poses = np.asarray(robot.start, float) + offsets
     loop = definition_system(group.controller.definition, group.controller.params, poses.min(axis=0),
                              poses.max(axis=0), model=robot.model, model_params=group.model.params,
                              hints=_hints(group), ranges=controller_ranges(group.controller, world))
-    clearance, reached, failed = simulator_sampler(scenario, 0, 0.5)(poses)
+    clearance, reached, failed = simulator_sampler(scenario, 0, horizon)(poses)
     assert not failed.any() and not reached.any()
-    times = np.linspace(0.0, 0.5, 101)
+    times = np.linspace(0.0, horizon, int(round(horizon * 200)) + 1)
     radius = float(group.model.radius)
     for pose, c in zip(poses, clearance):
-        traj = simulate_hybrid(loop.system, loop.lift(pose[None], {})[0], 0.5)
-        assert abs(_sample_clearance(traj, world, radius, times) - c) < 2 * 0.005 * 0.1
+        traj = simulate_hybrid(loop.system, loop.lift(pose[None], {})[0], horizon)
+        assert abs(_sample_clearance(traj, world, radius, times) - c) < 2 * 0.005 * 0.1, pose
+
+
+def test_simulator_samples_agree_with_the_solve_ivp_sampler():
+    """Go-to-goal from two starts over 0.5 s."""
+    _compare_samplers(np.array([[0.0, 0.0, 0.0], [0.01, -0.01, 0.02]]), 0.5)
+
+
+@pytest.mark.slow
+def test_simulator_samples_agree_with_the_solve_ivp_sampler_through_blended():
+    """41 starts in the 5 mm / 5 mm / 5 mrad box over 2.5 s: go-to-goal and the switch into
+    blended (from about 1.85 s)."""
+    rng = np.random.default_rng(2)
+    corners = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], float)
+    unit = np.concatenate([np.zeros((1, 3)), corners, rng.uniform(-1, 1, (32, 3))])
+    _compare_samplers(unit * 0.005, 2.5)
 
 
 def test_a_gtg_verdict_in_its_budget_samples_with_the_simulator():
