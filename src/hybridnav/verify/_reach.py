@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -122,8 +122,9 @@ class Envelope:
     goal_time : float or None
         First step end by which every trajectory is in the system's goal mode.
     diagnostics : mapping
-        Counts and timings (steps, bounding, mode-0 and first-order set-steps, redone steps,
-        crossings, largest batch, seconds).
+        Counts and timings (steps, bounding, mode-0 and first-order set-steps, of these the
+        set-steps of the differential inclusion, redone steps, crossings, largest batch, seconds,
+        CPU seconds).
     records : tuple of StepRecord
         Empty unless recorded.
     """
@@ -457,6 +458,7 @@ class _Advance:
     n_redo: int
     n_first_order: int
     record: StepRecord | None
+    n_inclusion: int = 0  # sets stepped by the differential inclusion (the field may jump on them)
 
 
 @dataclass
@@ -471,6 +473,7 @@ class _Options:
     max_boxes: int
     max_chain: int
     record: bool
+    cpu_budget: float | None = None
 
 
 def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _Advance:
@@ -501,7 +504,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
     new_lohner = LohnerSet(sets.lohner.center.copy(), sets.lohner.A.copy(), sets.lohner.r_lo.copy(),
                            sets.lohner.r_hi.copy())
     rem = 0.0
-    n_first_order = 0
+    n_first_order = n_inclusion = 0
     mode0 = ~bounding
     redo = np.zeros(N, bool)
     used_b = np.zeros(N, bool)
@@ -560,6 +563,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
             if not model.mode.first_order:
                 raise _Failure(str(exc)) from exc
             out, n_first_order = _first_order_where_needed(model, start, h, K)
+            n_inclusion = int(out.inclusion.sum())
         if not out.ok.all():
             raise _Failure("a-priori enclosure not found")
         enc_lo[z_idx], enc_hi[z_idx] = out.enclosure_lo, out.enclosure_hi
@@ -596,14 +600,15 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
     if opt.record:
         record = StepRecord(t, t + h, model.mode.name, used_b.copy(), lower_faces, upper_faces, face_box)
     return _Advance(_Sets(new_lohner, nb, ntl, np.zeros(N, bool)), enc_lo, enc_hi, end_lo, end_hi,
-                    rem, int(used_b.sum()), int(mode0.sum()), int(redo.sum()), n_first_order, record)
+                    rem, int(used_b.sum()), int(mode0.sum()), int(redo.sum()), n_first_order, record, n_inclusion)
 
 
 def _first_order_where_needed(model: _Model, start: LohnerSet, h: float, K: int) -> tuple[StepOutcome, int]:
     """The Taylor step for the sets that have a series, :func:`clarke_step` for the others
-    (found by halving the batch); returns the outcome and how many sets stepped first-order."""
+    (found by halving the batch); returns the outcome (its ``inclusion`` set everywhere) and how
+    many sets stepped first-order."""
     try:
-        return lohner_step(model.rhs, model.rhs, start, h, K), 0
+        return replace(lohner_step(model.rhs, model.rhs, start, h, K), inclusion=np.zeros(start.n, bool)), 0
     except NotSmooth:
         if start.n == 1:
             return clarke_step(model.rhs, model.rhs, start, h, K), 1
@@ -613,7 +618,8 @@ def _first_order_where_needed(model: _Model, start: LohnerSet, h: float, K: int)
     parts = (a, b)
     return StepOutcome(LohnerSet.concat([o.new for o in parts]),
                        *(np.concatenate([getattr(o, f) for o in parts])
-                         for f in ("enclosure_lo", "enclosure_hi", "end_lo", "end_hi", "remainder_width", "ok"))), \
+                         for f in ("enclosure_lo", "enclosure_hi", "end_lo", "end_hi", "remainder_width", "ok",
+                                   "inclusion"))), \
         na + nb
 
 
@@ -976,7 +982,7 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
           n_split: int = 1, strategy: str = "hybrid_bounding", h_max: float = 0.2,
           h_min: float = 1e-5, tol: float = 1e-5, crossing_step: float = 0.005,
           guard_depth: int = 4, max_boxes: int = 32, max_chain: int = 4,
-          record: bool = False) -> Envelope:
+          record: bool = False, cpu_budget: float | None = None) -> Envelope:
     """Enclose every trajectory of ``system`` from ``box`` over ``[0, horizon]``.
 
     Parameters
@@ -1010,6 +1016,9 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
         Jumps allowed within one step before the analysis gives up (Zeno protection).
     record : bool
         Keep a :class:`StepRecord` per branch and step.
+    cpu_budget : float, optional
+        CPU seconds (of this process) the enclosure may take; once spent it stops, incomplete,
+        with the reason ``"budget exhausted at t=..."`` and the time it covers.
 
     Returns
     -------
@@ -1024,8 +1033,10 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
         raise ValueError(f"reach: horizon must be > 0, got {horizon}")
     if box.lo.shape != (system.n,):
         raise ValueError(f"reach: box has {box.lo.shape[0]} coordinates, the system {system.n}")
+    if cpu_budget is not None and not cpu_budget > 0:
+        raise ValueError(f"reach: cpu_budget must be > 0, got {cpu_budget}")
     opt = _Options(order, strategy, h_max, h_min, tol, crossing_step, guard_depth, max_boxes,
-                   max_chain, record)
+                   max_chain, record, cpu_budget)
     eng = _Engine(system, params or {}, opt)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # unbounded sets are flagged, not warned
         return _run(eng, box, float(horizon), int(n_split))
@@ -1034,9 +1045,10 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
 def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     system, opt = eng.system, eng.opt
     n, d = system.n, eng.d
-    wall = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     stats: dict[str, Any] = {"steps": 0, "bounding_set_steps": 0, "mode0_set_steps": 0,
-                             "redone_set_steps": 0, "first_order_set_steps": 0, "crossings": 0, "rejected_steps": 0,
+                             "redone_set_steps": 0, "first_order_set_steps": 0, "inclusion_set_steps": 0,
+                             "crossings": 0, "rejected_steps": 0,
                              "bisections": 0, "merges": 0, "merged_chains": 0, "largest_batch": 0, "samples": 0}
     counts = split_counts(max(1, n_split), box.hi - box.lo)
     lo0, hi0 = box.split(counts)
@@ -1079,6 +1091,10 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             break
         if t >= horizon * (1.0 - 1e-12):
             complete = True
+            break
+        if opt.cpu_budget is not None and time.process_time() - cpu >= opt.cpu_budget:
+            reason = (f"budget exhausted at t={t:.6g}: {opt.cpu_budget:g} s CPU spent, the enclosure "
+                      f"covers [0, {t:.6g}] s of {horizon:g} s")
             break
         h = min(h, horizon - t)
         if system.period is not None:
@@ -1155,6 +1171,7 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             h = 2.0 * h
         h = min(max(h, opt.h_min), opt.h_max)
     stats["seconds"] = time.perf_counter() - wall
+    stats["cpu_seconds"] = time.process_time() - cpu
     S = len(t0s)
     empty = np.zeros((0, n))
     return Envelope(
@@ -1208,7 +1225,8 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
     new_branches: dict[str, _Sets] = {}
     rem = 0.0
     records: list[StepRecord] = []
-    counts = {"bounding_set_steps": 0, "mode0_set_steps": 0, "redone_set_steps": 0, "first_order_set_steps": 0}
+    counts = {"bounding_set_steps": 0, "mode0_set_steps": 0, "redone_set_steps": 0, "first_order_set_steps": 0,
+              "inclusion_set_steps": 0}
     for k, adv in advances.items():
         model = eng.models[k]
         o = _convert(model.to_output, adv.enc_lo, adv.enc_hi)
@@ -1227,6 +1245,7 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         counts["mode0_set_steps"] += adv.n_mode0
         counts["redone_set_steps"] += adv.n_redo
         counts["first_order_set_steps"] += adv.n_first_order
+        counts["inclusion_set_steps"] += adv.n_inclusion
         if adv.record is not None:
             records.append(adv.record)
     enc_boxes.extend(shown)
