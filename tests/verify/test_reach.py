@@ -261,3 +261,28 @@ def test_top_level_verify_is_callable() -> None:
     sc = scenario_from_dict(_scenario_dict({"type": "reactive_limit_cycle", "goal": [10.0, 0.0]}))
     verdicts = hybridnav.verify(sc)
     assert set(verdicts) == {"r1"} and verdicts["r1"].safe is True
+
+
+def test_entry_set_spreads_by_the_rate_difference_only() -> None:
+    """A jump from ``(x', y') = (1, 0)`` to ``(1, 1)`` at ``x = 1``: ``x`` moves the same in both
+    modes, so from a point start it stays a point through the crossing (the time-parametrised
+    crossing: the entry spreads by ``|f_b - f_a| h``, not by ``|f_b| h``), while ``y`` takes
+    every value the unknown entry time allows."""
+    def one(z, p, xp):
+        return 1.0 + 0.0 * z[0]
+
+    system = VerifiableSystem(
+        ("x", "y"),
+        (Mode("a", lambda z, p, xp: (one(z, p, xp), 0.0 * z[1])),
+         Mode("b", lambda z, p, xp: (one(z, p, xp), one(z, p, xp)))),
+        (Transition("a", "b", lambda z, p, xp: z[0] - 1.0, "x_passed"),),
+        "a")
+    box = Box(np.array([0.9, 0.0]), np.array([0.9, 0.0]))
+    env = reach(system, box, 0.2, tol=1e-5)
+    assert env.complete, env.reason
+    assert env.modes[-1] == ("b",)
+    assert env.end_hi[-1, 0] - env.end_lo[-1, 0] < 1e-9  # the a-priori box of the entry is h = 5 ms wide
+    assert env.end_lo[-1, 0] <= 1.1 <= env.end_hi[-1, 0]
+    assert env.end_lo[-1, 1] <= 0.1 <= env.end_hi[-1, 1]
+    _, bad = envelope_violations(system, box, env, grid=2, random=0)
+    assert not bad, bad[:3]

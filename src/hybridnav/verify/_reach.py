@@ -204,6 +204,26 @@ class _Model:
         w = self.mode.chart.to_chart(tuple(comps[: self.n]), self.params(comps), ixp)
         return tuple(w) + tuple(comps[self.n:])
 
+    def output_rate(self, comps: Sequence[Any]) -> tuple[Any, ...] | None:
+        """The mode's field in output coordinates on output components (+ params, rate 0);
+        ``None`` for a chart mode without an ``output_field``."""
+        mode = self.mode
+        fn = mode.output_field if mode.output_field is not None else (mode.field if mode.chart is None else None)
+        if fn is None:
+            return None
+        return tuple(fn(tuple(comps[: self.n]), self.params(comps), ixp)) + (0.0,) * (self.d - self.n)
+
+    def output_rates(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Enclosure (N, d) of :meth:`output_rate` over output boxes (N, d) (non-finite rows
+        ``[-inf, inf]``)."""
+        f = self.output_rate(_comps(lo, hi))
+        if f is None:
+            return None
+        r_lo, r_hi = _stack(f, lo.shape[0])
+        bad = ~(np.isfinite(r_lo) & np.isfinite(r_hi))
+        r_lo[bad], r_hi[bad] = -np.inf, np.inf
+        return r_lo, r_hi
+
     def output_boxes(self, sets: LohnerSet, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Output boxes (N, d) of chart sets ``{c + A r}`` lying in the chart boxes ``[lo, hi]``.
 
@@ -729,6 +749,66 @@ def _may_rise(edge: _Edge, part: int, lo: np.ndarray, hi: np.ndarray, depth: int
 
 
 @dataclass
+class _Anchor:
+    """The source's own flow for the sets an entry came from, to bound where they are at the
+    step end whatever the jumps within the step (the time-parametrised crossing).
+
+    A trajectory from ``z(t)`` in a source set, jumping without resets within ``[t, t + h]``,
+    has ``z(t + h) = x(t + h) + int_t^(t+h) (f_m(s)(z(s)) - f_src(x(s))) ds`` with ``x`` the source's
+    flow from ``z(t)`` (the integrand is 0 until the first jump). So
+    ``z(t + h) in X_end + [0, h] hull(0, F_m(B_m) - F_src(B_src))`` over the modes ``m`` entered:
+    the spread along the entry time is the rate *difference* times ``h``, not the target's rate
+    times ``h`` (the a-priori enclosure of the entry set).
+
+    Attributes (arrays of shape (M, d), output coordinates + params, one row per entry set)
+    ----------
+    end_lo, end_hi : the source's end set ``X_end`` (at ``t + h``).
+    rate_lo, rate_hi : the source's rate ``F_src`` over its step enclosure ``B_src``.
+    gap_lo, gap_hi : hull of 0 and ``F_m(B_m) - F_src(B_src)`` over the modes entered so far.
+    """
+
+    end_lo: np.ndarray
+    end_hi: np.ndarray
+    rate_lo: np.ndarray
+    rate_hi: np.ndarray
+    gap_lo: np.ndarray
+    gap_hi: np.ndarray
+
+    def take(self, idx: np.ndarray) -> _Anchor:
+        return _Anchor(*(a[idx] for a in (self.end_lo, self.end_hi, self.rate_lo, self.rate_hi,
+                                          self.gap_lo, self.gap_hi)))
+
+    def widen(self, rates: tuple[np.ndarray, np.ndarray] | None) -> _Anchor | None:
+        """With a mode of rates ``(lo, hi)`` (M, d) entered (``None``: rates unknown, no bound)."""
+        if rates is None:
+            return None
+        diff = IVal.raw(rates[0], rates[1]) - IVal.raw(self.rate_lo, self.rate_hi)
+        return _Anchor(self.end_lo, self.end_hi, self.rate_lo, self.rate_hi,
+                       np.minimum(self.gap_lo, diff.lo), np.maximum(self.gap_hi, diff.hi))
+
+    def bound(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """Boxes (M, d) (output coordinates) holding the sets' states at the step end."""
+        z = IVal.raw(self.end_lo, self.end_hi) + IVal.raw(np.zeros(1), np.full(1, h)) * \
+            IVal.raw(self.gap_lo, self.gap_hi)
+        lo, hi = np.asarray(z.lo, float), np.asarray(z.hi, float)
+        bad = ~(np.isfinite(lo) & np.isfinite(hi))
+        lo[bad], hi[bad] = -np.inf, np.inf
+        return lo, hi
+
+
+def _tightened(b_lo: np.ndarray, b_hi: np.ndarray, bound: tuple[np.ndarray, np.ndarray] | None,
+               model: _Model) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes (M, d) of ``model``'s chart intersected with a bound in output coordinates (rows
+    whose intersection would be empty, e.g. an angle on another branch, are kept as they are)."""
+    if bound is None:
+        return b_lo, b_hi
+    w_lo, w_hi = _convert(model.from_output, bound[0], bound[1])
+    lo, hi = np.maximum(b_lo, w_lo), np.minimum(b_hi, w_hi)
+    ok = np.all(lo <= hi, axis=1)[:, None]
+    return np.where(ok, lo, b_lo), np.where(ok, hi, b_hi)
+
+
+@dataclass
 class _Entry:
     mode: str
     lo: np.ndarray  # (M, d) in the mode's chart
@@ -736,6 +816,7 @@ class _Entry:
     facts: frozenset[tuple[int, int]]  # (edge index, part index) known <= 0 at entry
     depth: int
     path: tuple[str, ...] = ()  # modes the chain went through before this one
+    anchor: _Anchor | None = None  # (M rows) the source's flow for these sets, if known
 
 
 class _Engine:
@@ -797,6 +878,8 @@ class _Engine:
                 b_lo, b_hi, ok = apriori_enclosure(model.rhs, ent.lo, ent.hi, h)
                 if not ok.all():
                     raise _Failure("a-priori enclosure of an entry set not found")
+            out = _convert(model.to_output, b_lo, b_hi)
+            anchor = None if ent.anchor is None else ent.anchor.widen(model.output_rates(*out))
             alive = np.ones(ent.lo.shape[0], bool)
             for edge in self.out_edges[ent.mode]:
                 m = edge.on_chart_boxes(b_lo, b_hi)
@@ -821,12 +904,15 @@ class _Engine:
                                         self.models[edge.tr.target])
                 if has.any():
                     stats["crossings"] += 1
+                    child = None if anchor is None or edge.tr.reset is not None else anchor.take(idx[has])
                     work.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], self.entry_facts(edge),
-                                       ent.depth + 1, ent.path + (ent.mode,)))
-            out = _convert(model.to_output, b_lo, b_hi)
+                                       ent.depth + 1, ent.path + (ent.mode,), child))
             shown.append((out[0][:, : self.system.n], out[1][:, : self.system.n]))
             if alive.any():
-                received.setdefault(ent.mode, []).append((b_lo[alive], b_hi[alive]))
+                e_lo, e_hi = b_lo[alive], b_hi[alive]
+                if anchor is not None:
+                    e_lo, e_hi = _tightened(e_lo, e_hi, anchor.take(np.flatnonzero(alive)).bound(h), model)
+                received.setdefault(ent.mode, []).append((e_lo, e_hi))
         if pool:
             stats["merged_chains"] += 1
             self.merge_chain(pool, h, zero_time, received, shown)
@@ -873,6 +959,17 @@ class _Engine:
                 break
             modes = grown
         shown.append((b_lo[:, :n], b_hi[:, :n]))
+        bound = None
+        if not zero_time and all(e.anchor is not None for e in pool):
+            hull = _stack(self._hull_field(sorted(modes))(_comps(b_lo, b_hi)), 1)
+            bounds = [e.anchor.widen((np.broadcast_to(hull[0], e.anchor.rate_lo.shape),
+                                      np.broadcast_to(hull[1], e.anchor.rate_hi.shape))).bound(h)
+                      for e in pool]
+            bound = (np.concatenate([b[0] for b in bounds]).min(axis=0, keepdims=True),
+                     np.concatenate([b[1] for b in bounds]).max(axis=0, keepdims=True))
+            lo, hi = np.maximum(b_lo, bound[0]), np.minimum(b_hi, bound[1])
+            if np.all(lo <= hi):
+                b_lo, b_hi = lo, hi
         for m in sorted(modes):
             w_lo, w_hi = _convert(self.models[m].from_output, b_lo, b_hi)
             if not (np.all(np.isfinite(w_lo)) and np.all(np.isfinite(w_hi))):
@@ -903,18 +1000,13 @@ class _Engine:
 
     def _hull_field(self, modes: Sequence[str]):
         """The interval hull of the output-coordinate fields of ``modes`` (components + params)."""
-        n, d = self.system.n, self.d
-
         def field(comps: Sequence[Any]) -> tuple[Any, ...]:
             out = None
             for m in modes:
-                mode = self.system.mode(m)
-                p = self.models[m].params(comps)
-                f = (mode.output_field or mode.field)(tuple(comps[:n]), p, ixp)
                 f = [c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float))
-                     for c in f]
+                     for c in self.models[m].output_rate(comps)]
                 out = f if out is None else [a.hull(b) for a, b in zip(out, f)]
-            return tuple(out) + (0.0,) * (d - n)
+            return tuple(out)
 
         return field
 
@@ -1167,6 +1259,16 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
         diagnostics=stats, records=tuple(records))
 
 
+def _source_anchor(model: _Model, adv: _Advance) -> _Anchor | None:
+    """The :class:`_Anchor` of every set of an advanced branch (``None`` without output rates)."""
+    rates = model.output_rates(*_convert(model.to_output, adv.enc_lo, adv.enc_hi))
+    if rates is None:
+        return None
+    end_lo, end_hi = model.output_boxes(adv.sets.lohner, adv.end_lo, adv.end_hi)
+    zero = np.zeros_like(end_lo)
+    return _Anchor(end_lo, end_hi, rates[0], rates[1], zero, zero)
+
+
 def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: dict[str, Any]):
     """Advance every branch by ``h``; ``None`` when a crossing asks for a shorter step."""
     system, opt = eng.system, eng.opt
@@ -1178,6 +1280,7 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
     for k, adv in advances.items():
         N = adv.enc_lo.shape[0]
         keep = np.ones(N, bool)
+        anchor: _Anchor | None = None
         for edge in eng.out_edges[k]:
             m = edge.centred(adv.enc_lo, adv.enc_hi)
             maybe = m.hi > 0.0
@@ -1199,7 +1302,11 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
             if h > opt.crossing_step * (1.0 + 1e-9):
                 return None
             stats["crossings"] += 1
-            entries.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], eng.entry_facts(edge), 1))
+            if anchor is None and edge.tr.reset is None:
+                anchor = _source_anchor(eng.models[k], adv)
+            rows = idx[has]
+            entries.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], eng.entry_facts(edge), 1,
+                                  anchor=None if anchor is None or edge.tr.reset is not None else anchor.take(rows)))
         kept[k] = keep
     received, shown = eng.process_entries(entries, h, False, stats)
     enc_boxes: list[tuple[np.ndarray, np.ndarray]] = []
