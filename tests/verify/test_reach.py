@@ -286,3 +286,18 @@ def test_entry_set_spreads_by_the_rate_difference_only() -> None:
     assert env.end_lo[-1, 1] <= 0.1 <= env.end_hi[-1, 1]
     _, bad = envelope_violations(system, box, env, grid=2, random=0)
     assert not bad, bad[:3]
+
+
+def test_a_margin_of_minus_infinity_never_fires() -> None:
+    """A guard that is ``-inf`` on a box (the definition's "nearest allowed obstacle" with none
+    allowed) is never taken; before, the non-finite bound counted as unknown and the jump was
+    paved everywhere."""
+    system = VerifiableSystem(
+        ("x", "y"),
+        (Mode("a", lambda z, p, xp: (1.0 + 0.0 * z[0], 0.0 * z[1])),
+         Mode("b", lambda z, p, xp: (0.0 * z[0], 1.0 + 0.0 * z[1]))),
+        (Transition("a", "b", lambda z, p, xp: -(math.inf + 0.0 * z[0]), "none_allowed"),),
+        "a")
+    env = reach(system, Box(np.array([0.0, 0.0]), np.array([0.01, 0.01])), 0.5, tol=1e-5)
+    assert env.complete, env.reason
+    assert env.modes_visited == ("a",) and env.diagnostics["crossings"] == 0

@@ -318,7 +318,10 @@ class _Edge:
         m = m if isinstance(m, IVal) else IVal.raw(np.asarray(m, float), np.asarray(m, float))
         mlo = np.broadcast_to(m.lo, (lo.shape[0],)).astype(float)
         mhi = np.broadcast_to(m.hi, (lo.shape[0],)).astype(float)
-        bad = ~(np.isfinite(mlo) & np.isfinite(mhi))
+        # a margin that is -inf on the whole box (a guard of no candidate: the definition's
+        # "nearest allowed obstacle" with none allowed) never fires; other non-finite bounds
+        # (nan, an overflow) are unknown
+        bad = ~(np.isfinite(mlo) & np.isfinite(mhi)) & ~(mhi == -np.inf)
         return IVal.raw(np.where(bad, -np.inf, mlo), np.where(bad, np.inf, mhi))
 
     def gradient(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
