@@ -15,7 +15,9 @@ boxes) that advance together on a common time grid. One step:
    the enclosure on the margin's zero level is paved out, contracted onto that level (interval
    Newton, in the source's and the target's chart) and enters the target mode, flowing there for
    up to ``h``; that entry is checked again (a chain of jumps within the step, pruned
-   by what the entry implies about the target's invariant), up to ``max_chain`` jumps;
+   by what the entry implies about the target's invariant), up to ``max_chain`` jumps; what an
+   entry holds at the step end is also bounded by the source's own flow plus ``h`` times the
+   rate difference of the modes entered (the time-parametrised crossing, :class:`_Anchor`);
 3. the step's envelope is the hull of every enclosure, in output coordinates.
 
 A sampled system (``VerifiableSystem.period``) has steps that end on its sampling instants, where
