@@ -25,7 +25,8 @@ follower of seed 004 case I over 20 s (a sampled loop, enclosed sample by sample
 of docs/verification.md "Rate limits and sampled controllers".
 
 Run: ``.venv/bin/python benchmarks/bench_verify.py [--samples 150] [--splits 1,8,32] [--types
-[--only tracking_hard,tracking_regularized,tracking_go_to_goal] [--horizon 3]]``.
+[--only tracking_hard,tracking_regularized,tracking_go_to_goal] [--horizon 3]]`` (with ``--only``, the
+``gtg_ao_fw`` and ``formation_follower`` scenes run only when named).
 """
 
 from __future__ import annotations
@@ -67,6 +68,11 @@ TYPE_SCENES = {
     "follow_circle": ({"type": "follow_circle", "center": [0.0, 0.0], "radius": 1.0, "frequency": 0.05,
                        "gains": {"K_p": 1.0, "K_i": 0.5, "K_d": 0.0, "K_h": 3.0, "distance": 0.1}}, {},
                       [0.5, 0.0, 0.0]),
+    # the move_to_point scene on a differential drive whose wheels saturate (|v| <= v_max, |omega| <= omega_max
+    # would ask up to 26 rad/s of a wheel)
+    "move_to_point_diffdrive": ({"type": "move_to_point", "goal": [9.0, 4.0], "goal_radius": 0.01,
+                                 "gains": {"K_v": 0.5, "K_h": 3.0}}, {"v_max": 1.0, "omega_max": 2.0}, [0.0, 0.0, 0.3],
+                                [], {"model": "diffdrive", "wheels": {"radius": 0.05, "track": 0.3, "speed_max": 20.0}}),
     # the move_to_pose scene with a rate limit (the applied speed ramps from rest) and the seed-000 scene
     # with its controller sampled at 50 Hz (the command held between samples)
     "move_to_pose_accel": ({"type": "move_to_pose", "goal": [9.0, 4.0, 0.0], "goal_radius": 0.01, "heading_tol": None,
@@ -104,7 +110,8 @@ def type_scenes(samples: int, horizon: float, n_split: int, only: tuple[str, ...
     for name, (controller, limits, start, *world) in TYPE_SCENES.items():
         if only and name not in only:
             continue
-        robot = {"name": "r1", "model": "unicycle", "radius": 0.2, "start": start, "controller": controller}
+        robot = {"name": "r1", "model": "unicycle", "radius": 0.2, "start": start, "controller": controller,
+                 **(world[1] if len(world) > 1 else {})}
         if limits:
             robot["limits"] = limits
         obstacles = world[0] if world else []
@@ -205,9 +212,12 @@ def main() -> None:
     ap.add_argument("--horizon", type=float, default=10.0, help="horizon of the per-type scenes (s)")
     args = ap.parse_args()
     if args.types:
-        type_scenes(args.samples, args.horizon, 8, tuple(n for n in args.only.split(",") if n))
-        gtg_scene(args.samples, 1)
-        formation_scene(20.0)
+        only = tuple(n for n in args.only.split(",") if n)
+        type_scenes(args.samples, args.horizon, 8, only)
+        if not only or "gtg_ao_fw" in only:
+            gtg_scene(args.samples, 1)
+        if not only or "formation_follower" in only:
+            formation_scene(20.0)
         return
     system = reactive_limit_cycle_system(GOAL, OBSTACLES, robot_radius=0.2, d_detect=1.0,
                                          goal_radius=0.3)

@@ -115,3 +115,31 @@ def test_output_boxes_keep_the_correlation_of_a_chart_set() -> None:
     w = center + r @ A[0].T
     z = np.stack(mode.chart.from_chart(tuple(w.T), dict(loop.system.parameters), nxp), axis=1)
     assert np.all(z >= out_lo[0]) and np.all(z <= out_hi[0])
+
+
+@pytest.mark.parametrize("gains", [(0.5, 1.0), (0.1, 2.0)])  # under-damped, over-damped at speed 0.8
+def test_line_chart_makes_the_linear_part_a_contraction_of_boxes(gains: tuple[float, float]) -> None:
+    """At the line the ``follow_line`` chart's field has the Jacobian ``[[a, c], [disc / (4 c),
+    a]]`` in ``(w_d, w_e)`` (``a = -K_h / 2``): its box log-norm ``a + |c|`` is negative where
+    that of ``(d, e)``, ``max(v, -K_h + K_d)``, is not; an uncertain gain takes its midpoint."""
+    from hybridnav.verify._corke import _line_basis
+    from hybridnav.verify._interval import IVal
+
+    K_d, K_h = gains
+    hint = corke_hints("follow_line").chart("follow_line", None)
+    p = {"a": 0.0, "b": 1.0, "c": -1.0, "norm": 1.0, "heading": 0.0, "speed": 0.8, "K_d": K_d, "K_h": K_h,
+         "v_max": 1.0}
+
+    def field(w: np.ndarray) -> np.ndarray:
+        return np.array(hint.motion(tuple(w), hint.command(tuple(w), p, nxp), p, nxp)[1:3], float)
+
+    on_line = np.array(hint.chart.to_chart((2.0, 1.0, 0.0), p, nxp), float)
+    step = 1e-6
+    J = np.column_stack([(field(on_line + step * e) - field(on_line - step * e)) / (2 * step)
+                         for e in np.eye(3)[1:]])
+    a = -K_h / 2
+    np.testing.assert_allclose(np.diag(J), [a, a], atol=1e-6)
+    assert a + abs(J[0, 1]) < 0 and a + abs(J[1, 0]) < 0
+    assert np.isclose(J[0, 1] * J[1, 0], (K_h ** 2 - 4 * 0.8 * K_d) / 4, atol=1e-6)
+    uncertain = dict(p, K_h=IVal(K_h - 0.1, K_h + 0.1))
+    assert _line_basis(uncertain) == _line_basis(p)

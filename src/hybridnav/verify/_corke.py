@@ -16,9 +16,13 @@ location's chart field is checked against its push-forward when the system is bu
   ``wrap_angle(beta)``: smooth while they stay inside (-pi, pi) (beyond, the law itself jumps and
   the Taylor series raises ``NotSmooth``); the flow is smooth away from ``rho = 0``, and with a
   goal radius the ``at_goal`` transition fires before.
-- **line-relative** ``(s, d, e)`` for ``follow_line``: ``s`` along the direction of travel
-  ``H``, ``d`` the signed distance, ``e = theta - H``: ``s' = v cos(e)``, ``d' = v sin(e)``,
-  ``e' = omega`` (``omega = -K_d d + K_h wrap_angle(-e)``): the set contracts onto the line.
+- **line-relative** ``(s, w_d, w_e)`` for ``follow_line``: ``s`` along the direction of travel
+  ``H``, ``d`` the signed distance, ``e = theta - H`` (``s' = v cos(e)``, ``d' = v sin(e)``,
+  ``e' = omega``, ``omega = -K_d d + K_h wrap_angle(-e)``), and ``(d, e) = (v w_d, a w_d + c
+  w_e)`` the basis in which the loop's linear part at the line is a rotation with decay (see
+  :func:`_line_basis`): a box of ``(d, e)`` grows under it (the box log-norm of ``[[0, v], [-K_d,
+  -K_h]]`` is ``v > 0``) while a box of ``(w_d, w_e)`` contracts (log-norm ``a + c < 0``) unless
+  the loop is lightly damped.
 - **pursuit-relative** ``(r, alpha, gamma, I, y_f, t)`` for ``follow_circle``: ``r`` the range to
   the pursuit point ``P(t)`` (at angle ``phi_c(t)`` on the circle), ``psi`` its bearing (nearest
   the heading), ``alpha = psi - theta``, ``gamma = psi - phi_c(t)``, the speed integral, the
@@ -28,7 +32,7 @@ location's chart field is checked against its push-forward when the system is bu
 The goal-polar and line-relative charts are enclosed by the Lohner method, not the hybrid
 bounding method: the heading and distance errors rotate as they decay, where Müller's bounds grow
 (benchmark scenes at 10 s, ratio to the Monte Carlo hull: ``follow_line`` 1.55 / 31 / 96 -> 1.24 /
-3.1 / 13, ``move_to_point`` 1.52 / 1.85 / 2.34 -> 1.30 / 1.52 / 1.86, ``move_to_pose`` 1.43 / 2.90 /
+3.1 / 13 in ``(s, d, e)``, 1.21 / 2.8 / 4.3 in ``(s, w_d, w_e)``, ``move_to_point`` 1.52 / 1.85 / 2.34 -> 1.30 / 1.52 / 1.86, ``move_to_pose`` 1.43 / 2.90 /
 5.59 -> 1.10 / 1.27 / 1.62; with one chart object shared by a location's saturation pieces, so that
 entry sets keep their coordinates, and the speed not divided by ``rho`` where it is free:
 ``move_to_point`` 1.16 / 1.13 / 1.01, ``move_to_pose`` 1.09 / 1.19 / 1.39); the pursuit-relative
@@ -44,6 +48,7 @@ from typing import Any
 from hybridnav.controllers.pid import pid_output
 from hybridnav.laws import lower
 from hybridnav.verify._automaton import ChartHint, Hints, _exact, _namespace
+from hybridnav.verify._interval import IVal
 from hybridnav.verify._reactive import angle_near
 from hybridnav.verify._system import Chart
 
@@ -127,15 +132,45 @@ def _move_to_pose_command(direction: float):
 # line-relative chart (follow_line)
 
 
+def _nominal(p: Mapping[str, Any], name: str) -> float:
+    """A parameter's value (its midpoint when uncertain): the chart's basis is any fixed one."""
+    value = p[name]
+    return float(value.mid) if isinstance(value, IVal) else float(value)
+
+
+def _line_basis(p: Mapping[str, Any]) -> tuple[float, float, float]:
+    """``(v, a, c)``: ``d = v w_d``, ``e = a w_d + c w_e`` puts the linear part of the ``(d, e)``
+    loop at the line (``d' = v e``, ``e' = -K_d d - K_h e``) in the form ``[[a, c], [disc / (4
+    c), a]]`` with ``a = -K_h / 2`` (``disc`` the discriminant of its characteristic polynomial):
+    rotation and decay ``a +/- i c`` (under-damped) or decays ``a +/- c`` (over-damped): a box of
+    ``(w_d, w_e)`` changes at most at the rate ``a + c`` (its log-norm, negative unless the loop is
+    lightly damped) where a box of ``(d, e)`` may grow at the rate ``v``. Any fixed basis is a
+    chart: nominal parameters (midpoints of uncertain ones); ``v`` the speed under ``v_max``."""
+    v = _nominal(p, "speed")
+    if "v_max" in p:
+        v = min(v, _nominal(p, "v_max"))
+    a = -0.5 * _nominal(p, "K_h")
+    disc = _nominal(p, "K_h") ** 2 - 4.0 * v * _nominal(p, "K_d")
+    return v, a, max(0.5 * math.sqrt(abs(disc)), 0.1 * abs(a), 1e-3)
+
+
 def _line_to_chart(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
     x, y, theta = z[:3]
     heading = _get(p, "heading")
-    d = (_get(p, "a") * x + _get(p, "b") * y + _get(p, "c")) / _get(p, "norm")
-    return (x * xp.cos(heading) + y * xp.sin(heading), d, theta - heading) + tuple(z[3:])
+    v, a, c = _line_basis(p)
+    w_d = (_get(p, "a") * x + _get(p, "b") * y + _get(p, "c")) / (_get(p, "norm") * v)
+    return (x * xp.cos(heading) + y * xp.sin(heading), w_d, (theta - heading - a * w_d) / c) + tuple(z[3:])
+
+
+def _line_distance_heading(w: Comps, p: Mapping[str, Any]) -> tuple[Any, Any]:
+    """``(d, e)`` of chart coordinates ``w = (s, w_d, w_e)``."""
+    v, a, c = _line_basis(p)
+    return v * w[1], a * w[1] + c * w[2]
 
 
 def _line_from_chart(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-    s, d, e = w[:3]
+    s = w[0]
+    d, e = _line_distance_heading(w, p)
     heading = _get(p, "heading")
     q = d - _get(p, "c") / _get(p, "norm")  # (a x + b y) / norm
     return (s * xp.cos(heading) - q * xp.sin(heading), s * xp.sin(heading) + q * xp.cos(heading),
@@ -143,13 +178,15 @@ def _line_from_chart(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
 
 
 def _line_command(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-    _, d, e = w[:3]
+    d, e = _line_distance_heading(w, p)
     return _get(p, "speed"), -_get(p, "K_d") * d + _get(p, "K_h") * xp.wrap_angle(-e)
 
 
 def _line_motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-    e = w[2]
-    return u[0] * xp.cos(e), u[0] * xp.sin(e), u[1]
+    v, a, c = _line_basis(p)
+    _, e = _line_distance_heading(w, p)
+    w_d_dot = u[0] * xp.sin(e) / v
+    return u[0] * xp.cos(e), w_d_dot, (u[1] - a * w_d_dot) / c
 
 
 # ---------------------------------------------------------------------------------------------
@@ -195,7 +232,7 @@ def _circle_motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
             integral_dot, rate, 1.0)
 
 
-_LINE = ChartHint(Chart(_line_to_chart, _line_from_chart, ("s", "d", "e")), command=_line_command,
+_LINE = ChartHint(Chart(_line_to_chart, _line_from_chart, ("s", "w_d", "w_e")), command=_line_command,
                   motion=_line_motion, bounding=False)  # (d, e) rotates as it decays: Lohner follows it
 _CIRCLE = ChartHint(Chart(_circle_to_chart, _circle_from_chart, ("r", "alpha", "gamma", "I", "y_f", "t")),
                     command=_circle_command, motion=_circle_motion)
