@@ -21,10 +21,11 @@ from hybridnav.scenario._load import (
     scenario_from_dict,
     scenario_from_file_data,
 )
-from hybridnav.scenario._schema import ScenarioSpec, WorldSpec
+from hybridnav.scenario._schema import DEFAULT_CPU_BUDGET, ScenarioSpec, WorldSpec
 from hybridnav.scenario._yaml import load_yaml_text
 
 __all__ = [
+    "DEFAULT_CPU_BUDGET",
     "RobotGroup",
     "Scenario",
     "ScenarioSpec",

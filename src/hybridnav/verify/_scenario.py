@@ -10,7 +10,7 @@ functions of the pose, :mod:`hybridnav.verify._ranges`); other perception than t
 time and the ring, and other controller types get ``safe: null`` naming what is missing. Clearance is to the world's true shapes (circles,
 polygons, segments) and the arena walls. Robots are verified one at a time: in a scene with
 several robots the others are not modelled, so ``safe`` is left undecided. Each robot's
-enclosure has a CPU budget (``verify.cpu_budget``, :data:`~hybridnav.scenario._schema.
+enclosure has a CPU budget (``verify.cpu_budget``, :data:`~hybridnav.scenario.
 DEFAULT_CPU_BUDGET` by default); the sampled trajectories of a verdict for a controller reading a
 range ring run in :func:`hybridnav.simulate` (:func:`simulator_sampler`), whose ``solve_ivp``
 field would cast every ray in Python at every evaluation.
@@ -214,7 +214,7 @@ def verify_scenario(scenario: Any, *, n_split: int | None = None,
     world = build_world(spec.world)
     splits = n_split if n_split is not None else min(32, vspec.max_splits if vspec else 32)
     if cpu_budget is None:
-        from hybridnav.scenario._schema import DEFAULT_CPU_BUDGET
+        from hybridnav.scenario import DEFAULT_CPU_BUDGET
 
         cpu_budget = vspec.cpu_budget if vspec is not None else DEFAULT_CPU_BUDGET
     from hybridnav.verify._formation import formation_verdicts
