@@ -216,3 +216,26 @@ def test_bad_body_ray_inputs_raise():
         World().cast_body_rays(np.zeros((2, 3)), np.zeros((3, 2)), 1.0)
     with pytest.raises(ValueError, match="max_range"):
         World().cast_body_rays(np.zeros((2, 3)), np.zeros((3, 3)), np.ones(2))
+
+
+def test_ray_edge_hit_equals_its_numpy_reference_bit_for_bit():
+    """The compiled ray-edge test (branch-free) and its broadcast NumPy reference on rays through
+    edge ends, parallel and collinear with edges, from points on edges, and on non-finite input."""
+    from hybridnav.geometry._primitives import ray_edge_hit
+    from hybridnav.geometry._reference import _ray_edge_hits
+
+    rng = np.random.default_rng(5)
+    n = 600
+    a = rng.integers(-2, 3, (n, 2)).astype(float)
+    b = a + rng.integers(-2, 3, (n, 2))
+    origins = np.where(rng.random((n, 1)) < 0.5, rng.integers(-3, 4, (n, 2)).astype(float),
+                       a + rng.random((n, 1)) * (b - a))  # lattice points, or points on the edge
+    angles = rng.integers(0, 8, n) * math.pi / 4 + rng.choice([0.0, 1e-13, -1e-13, 1e-9], n)
+    rows = np.column_stack([origins, np.cos(angles), np.sin(angles), a, b])
+    rows[:8] = [[0, 0, 1, 0, 1, 0, 2, 0], [0, 0, 1, 0, -1, 0, -2, 0], [0, 0, 1, 0, 1, 1, 1, 1],
+                [math.nan, 0, 1, 0, 1, -1, 1, 1], [0, 0, math.nan, 0, 1, -1, 1, 1],
+                [0, 0, 1, 0, math.inf, -1, 1, 1], [0, 1e-300, 1, 0, 1, 0, 2, 0], [0, 0, 0, 1, -1, 1e-12, 1, -1e-12]]
+    got = np.array([ray_edge_hit(*row) for row in rows.tolist()])
+    want = _ray_edge_hits(*rows.T)
+    np.testing.assert_array_equal(got, want)
+    assert np.isfinite(got).sum() > n // 10 and np.isinf(got).sum() > n // 10  # hits and misses both drawn

@@ -263,7 +263,7 @@ def _dense_discs(discs, i, centre_x, centre_y, reach, disc_x, disc_y, disc_r):  
     return count
 
 
-@jit(error_model="numpy")
+@jit(inline="always", error_model="numpy")  # inlined: the call's two dozen array arguments cost ~20 % of a cast
 def _cast_robot(
     i,
     ox,
