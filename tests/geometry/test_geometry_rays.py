@@ -219,7 +219,7 @@ def test_bad_body_ray_inputs_raise():
 
 
 def test_ray_edge_hit_equals_its_numpy_reference_bit_for_bit():
-    """The compiled ray-edge test (branch-free) and its broadcast NumPy reference on rays through
+    """The compiled ray-edge test and its broadcast NumPy reference on rays through
     edge ends, parallel and collinear with edges, from points on edges, and on non-finite input."""
     from hybridnav.geometry._primitives import ray_edge_hit
     from hybridnav.geometry._reference import _ray_edge_hits

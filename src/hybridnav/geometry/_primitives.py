@@ -137,12 +137,13 @@ def ray_edge_hit(ox, oy, ux, uy, ax, ay, bx, by):  # pragma: no cover - compiled
         if low <= 0.0:
             return 0.0
         return low
-    # both quotients, then one select: no data-dependent branch (a mispredicted one costs more
-    # than the second division)
     s = offset / denominator
+    if s < -EDGE_PARAMETER_TOLERANCE or s > 1.0 + EDGE_PARAMETER_TOLERANCE:
+        return math.inf
     t = (wx * ey - wy * ex) / denominator
-    miss = s < -EDGE_PARAMETER_TOLERANCE or s > 1.0 + EDGE_PARAMETER_TOLERANCE or t < -BEHIND_TOLERANCE
-    return math.inf if miss else max(t, 0.0)
+    if t < -BEHIND_TOLERANCE:
+        return math.inf
+    return max(t, 0.0)
 
 
 @jit(inline="always", error_model="numpy")
