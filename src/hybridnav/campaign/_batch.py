@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import json
 import math
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from hybridnav.campaign._sampling import Variant, build_variant, sample_starts
+from hybridnav.campaign._sampling import cached_variant, sample_starts
 from hybridnav.campaign._spec import Campaign
 
 __all__ = ["BatchTask", "BatchResult", "METRIC_COLUMNS", "plan_batches", "run_batch", "default_batch_size"]
@@ -117,23 +116,6 @@ def plan_batches(campaign: Campaign, batch_size: int, skip: set[int] | frozenset
     return tasks
 
 
-_VARIANTS: OrderedDict[tuple[str, int], Variant] = OrderedDict()
-
-
-def _variant(campaign: Campaign, index: int) -> Variant:
-    """Variants are cached per process: batches of one variant often land on the same worker."""
-    key = (campaign.sha256, index)
-    hit = _VARIANTS.get(key)
-    if hit is not None:
-        _VARIANTS.move_to_end(key)
-        return hit
-    variant = build_variant(campaign, index)
-    _VARIANTS[key] = variant
-    while len(_VARIANTS) > 16:
-        _VARIANTS.popitem(last=False)
-    return variant
-
-
 def _strict(value: Any) -> Any:
     """Non-finite floats to ``None`` (strict JSON), NumPy scalars and arrays to Python, recursively."""
     if isinstance(value, dict):
@@ -150,14 +132,18 @@ def _strict(value: Any) -> Any:
     return value
 
 
+#: what ``json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)`` uses, made once
+_ENCODER = json.JSONEncoder(sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
 def _dumps(value: Any) -> str | None:
     """Strict, compact, key-sorted JSON (NaN and infinity become null)."""
     if value is None:
         return None
     try:  # the simulator's metrics are plain finite Python values: the fast path
-        return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return _ENCODER.encode(value)
     except (TypeError, ValueError):
-        return json.dumps(_strict(value), sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return _ENCODER.encode(_strict(value))
 
 
 def _bool(value: Any) -> int | None:
@@ -213,31 +199,20 @@ def run_columns(metrics: dict[str, dict[str, Any]]) -> tuple[Any, ...]:
     )
 
 
-def _simulate_separating_zeno(scenario: Any, *, seed: int, run_ids: list[int], poses: np.ndarray | None,
-                              ) -> tuple[list[dict[str, Any]], list[dict[str, Any] | None], int]:
-    """Simulate a batch; per run its metrics and failure, in ``run_ids`` order.
-
-    The simulator stops a whole batch at the first Zeno failure (and may not know which run it
-    was), so a batch that meets one is split in halves until the failing run is alone; the others'
-    results stay batch-independent.
-    """
+def _simulate(scenario: Any, *, seed: int, run_ids: list[int], poses: np.ndarray | None,
+              ) -> tuple[list[dict[str, Any]], list[dict[str, Any] | None], int]:
+    """Simulate a batch in one call; per run its metrics and failure, in ``run_ids`` order, and the
+    robot-steps simulated. A run that fails (non-finite state, Zeno) ends alone: the others go on
+    as in any other batch."""
     from hybridnav.sim import simulate
 
     trace = simulate(scenario, runs=len(run_ids), seed=seed, run_ids=run_ids, initial_poses=poses,
                      record=False, on_failure="mark")
-    failures = list(trace.failure)
-    steps = int(round(scenario.spec.sim.duration / scenario.spec.sim.dt))
-    robot_steps = sum(min(steps, int(round(m_t / scenario.spec.sim.dt)))
+    sim = scenario.spec.sim
+    steps = int(round(sim.duration / sim.dt))
+    robot_steps = sum(min(steps, int(round(m_t / sim.dt)))
                       for m_t in (next(iter(m.values()))["t_end"] for m in trace.metrics)) * len(trace.robot_names)
-    zeno = any(f is not None and f.get("kind") == "zeno" for f in failures)
-    if not zeno or len(run_ids) == 1:
-        return list(trace.metrics), failures, robot_steps
-    half = len(run_ids) // 2
-    m1, f1, s1 = _simulate_separating_zeno(scenario, seed=seed, run_ids=run_ids[:half],
-                                           poses=None if poses is None else poses[:half])
-    m2, f2, s2 = _simulate_separating_zeno(scenario, seed=seed, run_ids=run_ids[half:],
-                                           poses=None if poses is None else poses[half:])
-    return m1 + m2, f1 + f2, robot_steps + s1 + s2
+    return list(trace.metrics), list(trace.failure), robot_steps
 
 
 def limit_threads(n: int = 1) -> int:
@@ -260,7 +235,7 @@ def run_batch(campaign: Campaign, task: BatchTask) -> BatchResult:
     import time
 
     start = time.perf_counter()
-    variant = _variant(campaign, task.variant)
+    variant = cached_variant(campaign, task.variant)
     run_ids = list(task.run_ids)
     per = campaign.runs_per_variant
     samples = [r % per for r in run_ids]
@@ -271,15 +246,13 @@ def run_batch(campaign: Campaign, task: BatchTask) -> BatchResult:
                 for r, s in zip(run_ids, samples)]
         return BatchResult(task, rows, [], time.perf_counter() - start, 0)
     poses, start_params = sample_starts(campaign, variant, run_ids)
-    metrics, failures, robot_steps = _simulate_separating_zeno(variant.scenario, seed=campaign.seed,
-                                                               run_ids=run_ids, poses=poses)
+    metrics, failures, robot_steps = _simulate(variant.scenario, seed=campaign.seed, run_ids=run_ids, poses=poses)
     rows = []
     robot_rows = []
     for r, s, m, f, sp in zip(run_ids, samples, metrics, failures, start_params):
-        params = {**variant.params, **sp}
-        ordered = {k: params[k] for k in campaign.keys if k in params}
-        status = "failed" if f is not None else "done"
-        rows.append((r, task.variant, s, variant.sha256, _dumps(ordered), status, _dumps(f), *run_columns(m)))
+        status = "failed" if f is not None else "done"  # params: every key is a factor's (JSON sorts them)
+        rows.append((r, task.variant, s, variant.sha256, _dumps({**variant.params, **sp}), status, _dumps(f),
+                     *run_columns(m)))
         if len(m) > 1:  # with one robot the run's columns are the robot's (robot_runs is a view)
             for name, rm in m.items():
                 robot_rows.append((r, name, *robot_columns(rm)))
