@@ -164,24 +164,25 @@ def test_a_read_only_source_tree_caches_in_the_user_cache_dir(tmp_path):
 
 @pytest.mark.slow
 def test_warm_up_reaches_every_kernel():
+    import yaml
+    from importlib import resources
+
     from click.testing import CliRunner
 
+    from hybridnav._warmup import warm_up
     from hybridnav.cli import cli
 
+    # the closed loops generated for batches are compiled too (into the cache), gtg_ao_fw's among them
+    report = warm_up(echo=lambda line: None, jobs=1)
+    scenarios = resources.files("hybridnav.data").joinpath("scenarios")
+    types = {yaml.safe_load(scenarios.joinpath(name).read_text())["robots"][0]["controller"]["type"]
+             for name in report["closed_loops"]}
+    assert {"move_to_point", "gtg_ao_fw"} <= types
     result = CliRunner().invoke(cli, ["warm-up"])
     assert result.exit_code == 0, result.output
     assert "warning" not in result.output
     compiled, _, total = result.output.split(" kernels")[0].split()[-3:]
     assert compiled == total
-    # the closed loops generated for batches are compiled too (into the cache), gtg_ao_fw's among them
-    import yaml
-    from importlib import resources
-
-    scenarios = resources.files("hybridnav.data").joinpath("scenarios")
-    with_loop = [line.split()[0] for line in result.output.splitlines() if line.endswith("its generated closed loop)")]
-    types = {yaml.safe_load(scenarios.joinpath(name).read_text())["robots"][0]["controller"]["type"]
-             for name in with_loop}
-    assert {"move_to_point", "gtg_ao_fw"} <= types
 
 
 def test_parallel_threads_wait_passively_unless_the_user_says_otherwise():

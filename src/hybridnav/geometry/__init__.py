@@ -29,6 +29,9 @@ __all__ = [
     "reach_margin",
     "signed_distance_one",
     "swept_clearance_one",
+    "GRID_FROM_OBSTACLES",
+    "ObstacleGrid",
+    "cast_body_rays_gridded_one",
 ]
 
 #: The one-robot numba kernels the generated closed loops and the ray sensors call. Read from
@@ -46,4 +49,8 @@ def __getattr__(name: str):
         from hybridnav.geometry import _kernels
 
         return getattr(_kernels, name)
+    if name in ("GRID_FROM_OBSTACLES", "ObstacleGrid", "cast_body_rays_gridded_one"):  # the obstacle grid
+        from hybridnav.geometry import _obstacle_grid
+
+        return getattr(_obstacle_grid, name)
     raise AttributeError(f"module 'hybridnav.geometry' has no attribute {name!r}")

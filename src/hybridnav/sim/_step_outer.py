@@ -251,9 +251,9 @@ def step_outer(definition: Definition, model: Any, *, integrator: str, hold: int
                                         parallel=target == "numba", widths=widths)
     glb = law_globals(definition, model, has_world=has_world, target=target, cast="cast_body_rays_among_one")
     if "cast_ring" in glb:  # the ring's cast with the world's obstacles tested through the grid
-        from hybridnav.geometry import _obstacle_grid
+        from hybridnav import geometry
 
-        cast = _obstacle_grid.cast_body_rays_gridded_one
+        cast = geometry.cast_body_rays_gridded_one
         if target == "numba":
             from hybridnav._numba import Kernel, compiled
 
@@ -301,9 +301,9 @@ def obstacle_arrays(world: Any, target: str) -> tuple[Any, ...]:
     """The world's obstacles as the ``near`` tuple's tail (see :func:`grid_arrays`): ``(use_grid,
     frame, shape, cell_start, items)`` of the :class:`~hybridnav.geometry._obstacle_grid.ObstacleGrid`
     of its circles and edge loops, used (``use_grid``) by the compiled loop from
-    :data:`~hybridnav.geometry._obstacle_grid.GRID_FROM_OBSTACLES` obstacles on (plain Python and
+    :data:`~hybridnav.geometry.GRID_FROM_OBSTACLES` obstacles on (plain Python and
     fewer obstacles scan them all)."""
-    from hybridnav.geometry._obstacle_grid import GRID_FROM_OBSTACLES, ObstacleGrid
+    from hybridnav.geometry import GRID_FROM_OBSTACLES, ObstacleGrid
 
     obstacles = world.circles.shape[0] + world.loop_start.shape[0]
     use = target == "numba" and obstacles >= GRID_FROM_OBSTACLES
