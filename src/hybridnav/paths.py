@@ -244,7 +244,10 @@ class LinePath(Path):
     @property
     def foot(self) -> np.ndarray:
         """The point of ``s = 0``: the foot of the perpendicular from the origin, shape ``(2,)``."""
-        return -self.c * np.array([self.a, self.b]) / self._norm**2
+        norm = self._norm
+        if norm < 1e150:
+            return -self.c * np.array([self.a, self.b]) / norm**2
+        return -(self.c / norm) * (np.array([self.a, self.b]) / norm)  # norm**2 would overflow
 
     @property
     def table(self) -> LineTable:

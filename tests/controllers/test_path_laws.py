@@ -120,3 +120,12 @@ def test_path_laws_compile_with_numba():
     reference = np.column_stack([point, heading, curvature, rate])
     rows = np.array([compiled(float(v), path.table) for v in s])
     assert np.allclose(rows, reference, rtol=0, atol=1e-14)
+
+
+def test_a_line_with_huge_coefficients_builds():
+    """(a, b) with a**2 beyond the doubles (a = 1e308): the foot and direction stay finite."""
+    from hybridnav.paths import LinePath
+
+    line = LinePath(1e308, 1.0, 3.0)
+    assert np.all(np.isfinite(line.foot)) and np.all(np.isfinite(line.direction))
+    assert np.allclose(line.direction, [0.0, -1.0])
