@@ -57,27 +57,26 @@ def _geometry() -> None:
     ring.measure(poses, world)
     ring.measure(poses, world, discs=grid.seen_by([0, 0], [0, 1]))
     ring.ray_poses(poses)
-    from hybridnav.geometry import cast_body_rays_one  # the one-robot cast of the generated closed loops
+    from hybridnav.geometry import (  # the one-robot casts of the generated closed loops
+        ObstacleGrid,
+        cast_body_rays_among_one,
+        cast_body_rays_gridded_one,
+        cast_body_rays_one,
+    )
 
     rays = np.ascontiguousarray(ring.rays)
-    out = np.zeros((1, ring.n_rays))
-    cast_body_rays_one(
-        0.0, 0.0, 0.0, rays, np.column_stack([np.cos(rays[:, 2]), np.sin(rays[:, 2])]), np.asarray(ring.max_range),
-        0.0, world.circles, world.edges, world.n_shape_edges, world.loop_start, world.loop_stop, world.loop_closed,
-        world.loop_bound, world.bounds, world.has_bounds, np.zeros((5, ring.n_rays)),
-        np.zeros(world.circles.shape[0], np.int64), np.zeros(world.loop_start.shape[0], np.int64), out)
-    # the casts of robots that see each other (the step-outer loops; no bundled scenario has one):
-    # two bodies of one run in one cell, and an empty obstacle grid
-    from hybridnav.geometry import ObstacleGrid, cast_body_rays_among_one, cast_body_rays_gridded_one
-
     cast = (0.0, 0.0, 0.0, rays, np.column_stack([np.cos(rays[:, 2]), np.sin(rays[:, 2])]), np.asarray(ring.max_range),
             0.0, world.circles, world.edges, world.n_shape_edges, world.loop_start, world.loop_stop, world.loop_closed,
             world.loop_bound, world.bounds, world.has_bounds, np.zeros((5, ring.n_rays)),
-            np.zeros(world.circles.shape[0], np.int64), np.zeros(world.loop_start.shape[0], np.int64), out, 0, 0,
-            np.ascontiguousarray(poses[:, :2]), np.full(2, 0.05), np.array([0.0, 0.0, 1.0, 0.05]),
-            np.array([2, 1, 1], np.int64), np.array([0, 2], np.int64), np.arange(2, dtype=np.int64), np.zeros((3, 2)))
-    cast_body_rays_among_one(*cast)
-    cast_body_rays_gridded_one(*cast, False, *ObstacleGrid(np.zeros((0, 3)), np.zeros((0, 3))).arrays())
+            np.zeros(world.circles.shape[0], np.int64), np.zeros(world.loop_start.shape[0], np.int64),
+            np.zeros((1, ring.n_rays)))
+    cast_body_rays_one(*cast)
+    # robots that see each other (the step-outer loops; no bundled scenario has one): two bodies of
+    # one run in one cell, and an empty obstacle grid
+    among = (*cast, 0, 0, np.ascontiguousarray(poses[:, :2]), np.full(2, 0.05), np.array([0.0, 0.0, 1.0, 0.05]),
+             np.array([2, 1, 1], np.int64), np.array([0, 2], np.int64), np.arange(2, dtype=np.int64), np.zeros((3, 2)))
+    cast_body_rays_among_one(*among)
+    cast_body_rays_gridded_one(*among, False, *ObstacleGrid(np.zeros((0, 3)), np.zeros((0, 3))).arrays())
 
 
 def _bundled_names() -> list[str]:
