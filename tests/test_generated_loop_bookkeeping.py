@@ -8,12 +8,15 @@
   the maximum ranges, and a loop that casts at every pose gives the same trace;
 - events are assembled in bulk from the flushed event buffers: a buffer flushed every few events
   gives the same events, in the same order, and the same multiple-Lyapunov-function violations;
+  they are decoded when first read (a campaign reads only the metrics), once, as the tuple they
+  stand for;
 - kernels are cached under a digest of everything they call, the math namespace included.
 """
 
 from __future__ import annotations
 
 import json
+import pickle
 import types
 
 import numpy as np
@@ -145,6 +148,28 @@ def test_events_assembled_from_many_flushes_equal_one_flush(monkeypatch):
         assert [(v["t"], v["mode"], v["key"]) for v in ours["mlf_violations"]] == \
             [(v["t"], v["mode"], v["key"]) for v in theirs["mlf_violations"]]
         assert ours["mlf_satisfied"] == theirs["mlf_satisfied"]
+
+
+def test_events_are_decoded_once_when_first_read(monkeypatch):
+    decoded, original = [], _fast._decode_events
+
+    def decode(*args):
+        decoded.append(original(*args))
+        return decoded[-1]
+
+    monkeypatch.setattr(_fast, "_decode_events", decode)
+    scenario = _scenario({"type": "gtg_ao_fw"}, 1.5)
+    trace = _run(scenario, GTG_STARTS, record=False)
+    assert trace.metrics[0]["robot"]["switches"] > 0 and not decoded  # metrics need no event objects
+    count = len(trace.events)
+    assert count == sum(m["robot"]["switches"] for m in trace.metrics)
+    assert not decoded
+    events = tuple(trace.events)
+    assert len(decoded) == 1 and decoded[0] == events and len(events) == count
+    assert trace.events == events and events == trace.events and trace.events[1:3] == events[1:3]
+    assert repr(trace.events) == repr(events) == repr(pickle.loads(pickle.dumps(trace.events)))  # NaN fields
+    assert [e.run for e in trace.events_of(2)] == [2] * sum(e.run == 2 for e in events)
+    assert len(decoded) == 1
 
 
 def _namespace(twice: bool) -> types.ModuleType:

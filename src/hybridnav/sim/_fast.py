@@ -11,10 +11,11 @@ reference engine, which draws the noise from each run's generator.
 from __future__ import annotations
 
 import contextlib
+import functools
 import gc
 import math
-from collections.abc import Iterator
-from typing import Any
+from collections.abc import Iterator, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -32,7 +33,7 @@ from hybridnav.sim._closed_loop import (
     parallel_params,
 )
 from hybridnav.sim._step_outer import STEP_OUTER_STAGES
-from hybridnav.sim._trace import Event, Trace
+from hybridnav.sim._trace import Event, Events, Trace
 
 __all__ = ["eligible", "run_closed_loop", "run_step_outer", "choose_target"]
 
@@ -318,10 +319,10 @@ def _trace(engine: Any, st: Any, ctrl: Any, definition: Any, M: np.ndarray, STAT
 
 
 def _events(groups: list[tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], Any, Any, tuple[str, ...]]],
-            dt: float) -> tuple[tuple[Event, ...], dict[tuple[int, int], list[dict[str, Any]]]]:
+            dt: float) -> tuple[Sequence[Event], dict[tuple[int, int], list[dict[str, Any]]]]:
     """The events of the flushed records of every group, in the engine's order (by time, group,
-    jump round of the instant, transition, run, robot), and per robot its
-    multiple-Lyapunov-function violations, keyed by ``(group, row)``.
+    jump round of the instant, transition, run, robot), decoded on first use (:class:`Events`),
+    and per robot its multiple-Lyapunov-function violations, keyed by ``(group, row)``.
 
     ``groups``: per group of robots, ``(flushes, definition, controller, names)`` with ``names``
     the robot names of one run ``(C,)`` (the group's rows are run-major: ``row = run * C + member``)
@@ -329,7 +330,30 @@ def _events(groups: list[tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], 
     ``(E_f, 6 + D)`` (columns of ``EV``, each robot's in the order logged) and the previous
     switch-in values ``(E_f,)`` (``EVP``).
     """
-    logs = []  # per group with records: (group, rows, records, previous, steps, jump rounds)
+    logs = _event_logs(groups)
+    if not logs:
+        return (), {}
+    count = sum(len(log.rows) for log in logs)
+    return Events(count, functools.partial(_decode_events, logs, groups, dt)), _violations(logs, groups, dt)
+
+
+class _EventLog(NamedTuple):
+    """One group's flushed records, each robot's in the order logged: the group's index, rows
+    ``(E,)``, records ``(E, 6 + D)``, previous switch-in values ``(E,)``, steps ``(E,)`` and jump
+    rounds ``(E,)`` (how many of the robot's events came before at the same step)."""
+
+    group: int
+    rows: np.ndarray
+    records: np.ndarray
+    previous: np.ndarray
+    steps: np.ndarray
+    rounds: np.ndarray
+
+
+def _event_logs(groups: list[tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], Any, Any, tuple[str, ...]]]
+                ) -> list[_EventLog]:
+    """The flushed records of the groups (as :func:`_events` takes them) with any, as one log each."""
+    logs = []
     for g, (flushes, *_) in enumerate(groups):
         if not flushes:
             continue
@@ -340,32 +364,72 @@ def _events(groups: list[tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], 
         records = np.concatenate([f[1] for f in flushes])[logged]
         previous = np.concatenate([f[2] for f in flushes])[logged]
         steps = records[:, 0].astype(np.int64)
-        # jump round: how many of the robot's events came before at the same step
         first = np.ones(len(rows), bool)
         first[1:] = (rows[1:] != rows[:-1]) | (steps[1:] != steps[:-1])
         starts = np.maximum.accumulate(np.where(first, np.arange(len(rows)), 0))
-        logs.append((g, rows, records, previous, steps, np.arange(len(rows)) - starts))
-    if not logs:
-        return (), {}
-    steps = np.concatenate([log[4] for log in logs])
+        logs.append(_EventLog(g, rows, records, previous, steps, np.arange(len(rows)) - starts))
+    return logs
+
+
+def _key_texts(definition: Any, ctrl: Any, keys: np.ndarray, targets: np.ndarray) -> list[str]:
+    """The Lyapunov key texts ``(E,)`` of switches into modes ``targets (E,)`` with keys ``keys (E,)``
+    ("" into a mode without keys, or for a definition without key labels)."""
+    out = [""] * len(targets)
+    label = definition.key_label
+    keyed = [mode.lyapunov_key is not None for mode in definition.all_modes]
+    if label is None or not any(keyed):
+        return out
+    texts: dict[float, str] = {}
+    for e, (key, dst) in enumerate(zip(keys.tolist(), targets.tolist())):
+        if keyed[dst]:
+            text = texts.get(key)
+            if text is None:
+                text = texts[key] = label(key, ctrl.labels)
+            out[e] = text
+    return out
+
+
+def _violations(logs: list[_EventLog], groups: list[tuple[Any, ...]], dt: float
+                ) -> dict[tuple[int, int], list[dict[str, Any]]]:
+    """Per robot, keyed by ``(group, row)``, its multiple-Lyapunov-function violations in the
+    order they happened: the switches whose record carries a previous switch-in value."""
+    violations: dict[tuple[int, int], list[dict[str, Any]]] = {}
+    for log in logs:
+        hits = np.flatnonzero(log.previous == log.previous)
+        if not hits.size:
+            continue
+        _, definition, ctrl, _ = groups[log.group]
+        modes = definition.mode_names
+        records = log.records[hits]
+        targets = records[:, 3].astype(np.int64)
+        keys = _key_texts(definition, ctrl, records[:, 5], targets)
+        for row, step, target, key, previous, value in zip(log.rows[hits].tolist(), log.steps[hits].tolist(),
+                                                           targets.tolist(), keys, log.previous[hits].tolist(),
+                                                           records[:, 4].tolist()):
+            violations.setdefault((log.group, row), []).append(
+                {"t": round(step * dt, 12), "mode": modes[target], "key": key, "previous": previous, "value": value})
+    return violations
+
+
+def _decode_events(logs: list[_EventLog], groups: list[tuple[Any, ...]], dt: float) -> tuple[Event, ...]:
+    """The :class:`Event` objects of the logs, in the engine's order (see :func:`_events`)."""
+    steps = np.concatenate([log.steps for log in logs])
     unique_steps, step_index = np.unique(steps, return_inverse=True)
     step_time = np.array([round(k * dt, 12) for k in unique_steps.tolist()])
     times = step_time[step_index]
-    order = np.lexsort((np.concatenate([log[1] for log in logs]),
-                        np.concatenate([log[2][:, 1] for log in logs]).astype(np.int64),
-                        np.concatenate([log[5] for log in logs]),
-                        np.concatenate([np.full(len(log[1]), log[0]) for log in logs]), times))
+    order = np.lexsort((np.concatenate([log.rows for log in logs]),
+                        np.concatenate([log.records[:, 1] for log in logs]).astype(np.int64),
+                        np.concatenate([log.rounds for log in logs]),
+                        np.concatenate([np.full(len(log.rows), log.group) for log in logs]), times))
     at = np.empty(len(order), np.int64)
     at[order] = np.arange(len(order))  # where each record's event goes
     n = len(order)
     fields = {name: np.empty(n, object) for name in ("run", "robot", "source", "target", "reason", "detail",
                                                       "v_in", "key")}
-    t_list = times[order].tolist()
-    violations: dict[tuple[int, int], list[dict[str, Any]]] = {}
     offset = 0
-    for g, rows, records, previous, _, _ in logs:
-        _, definition, ctrl, names = groups[g]
-        count = len(names)
+    for log in logs:
+        rows, records = log.rows, log.records
+        _, definition, ctrl, names = groups[log.group]
         slots = at[offset:offset + len(rows)]
         offset += len(rows)
         transitions = definition.all_transitions
@@ -382,34 +446,17 @@ def _events(groups: list[tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], 
                 texts = [tr.format_detail({}, ctrl.labels)] * hits.size
             for row, text in zip(hits.tolist(), texts):
                 details[row] = text
-        target = records[:, 3].astype(np.int64).tolist()
-        label = definition.key_label
-        keyed = [mode.lyapunov_key is not None for mode in definition.all_modes]  # a mode without keys: ""
-        key_texts: dict[float, str] = {}
-        keys = [""] * len(target)
-        if label is not None and any(keyed):
-            for e, (key, dst) in enumerate(zip(records[:, 5].tolist(), target)):
-                if keyed[dst]:
-                    text = key_texts.get(key)
-                    if text is None:
-                        text = key_texts[key] = label(key, ctrl.labels)
-                    keys[e] = text
-        run, member = np.divmod(rows, count)
-        v_in = records[:, 4].tolist()
+        target = records[:, 3].astype(np.int64)
+        run, member = np.divmod(rows, len(names))
         for name, values in (("run", run.tolist()), ("robot", [names[j] for j in member.tolist()]),
                              ("source", [modes[q] for q in records[:, 2].astype(np.int64).tolist()]),
-                             ("target", [modes[q] for q in target]),
+                             ("target", [modes[q] for q in target.tolist()]),
                              ("reason", [transitions[ti].reason for ti in fired.tolist()]),
-                             ("detail", details), ("v_in", v_in), ("key", keys)):
+                             ("detail", details), ("v_in", records[:, 4].tolist()),
+                             ("key", _key_texts(definition, ctrl, records[:, 5], target))):
             fields[name][slots] = values
-        row_list, slot_list = rows.tolist(), slots.tolist()
-        for e in np.flatnonzero(previous == previous).tolist():  # each robot's in the order they happened
-            violations.setdefault((g, row_list[e]), []).append(
-                {"t": t_list[slot_list[e]], "mode": modes[target[e]], "key": keys[e], "previous": float(previous[e]),
-                 "value": v_in[e]})
     columns = (fields[name].tolist() for name in ("robot", "source", "target", "reason", "detail", "v_in", "key"))
-    out = tuple(map(Event, fields["run"].tolist(), t_list, *columns))
-    return out, violations
+    return tuple(map(Event, fields["run"].tolist(), times[order].tolist(), *columns))
 
 
 def _nums(values: np.ndarray) -> list[float | None]:

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
-__all__ = ["Event", "Trace"]
+__all__ = ["Event", "Events", "Trace"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,6 +43,62 @@ class Event:
     lyapunov_key: str = ""
 
 
+class Events(Sequence[Event]):
+    """A trace's switch events, decoded on first use.
+
+    The compiled loop logs a batch's switches as numbers; a campaign reads only its metrics, so
+    the :class:`Event` objects (names, detail texts) are made when something first reads them.
+    Behaves as the tuple of events it decodes to (equality and ``repr`` included); pickles as it.
+
+    Parameters
+    ----------
+    count : int
+        How many events ``decode`` returns.
+    decode : callable
+        ``decode() -> tuple of Event``, called at most once.
+    """
+
+    __slots__ = ("_count", "_decode", "_events")
+
+    def __init__(self, count: int, decode: Callable[[], tuple[Event, ...]]) -> None:
+        self._count = count
+        self._decode: Callable[[], tuple[Event, ...]] | None = decode
+        self._events: tuple[Event, ...] | None = None
+
+    def _decoded(self) -> tuple[Event, ...]:
+        if self._events is None:
+            assert self._decode is not None
+            self._events = self._decode()
+            self._decode = None
+        return self._events
+
+    def __len__(self) -> int:
+        return self._count
+
+    @overload
+    def __getitem__(self, index: int) -> Event: ...
+    @overload
+    def __getitem__(self, index: slice) -> tuple[Event, ...]: ...
+    def __getitem__(self, index: int | slice) -> Event | tuple[Event, ...]:
+        return self._decoded()[index]
+
+    def __iter__(self) -> Iterator[Event]:
+        return iter(self._decoded())
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, Events):
+            other = other._decoded()
+        return self._decoded() == other if isinstance(other, tuple) else NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return repr(self._decoded())
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return tuple, (self._decoded(),)
+
+
 @dataclass(frozen=True)
 class Trace:
     """Recorded simulation of ``runs`` independent copies of a scenario with ``M`` robots.
@@ -65,7 +122,8 @@ class Trace:
         Mode names of each robot's architecture.
     n_recorded : ndarray of shape (runs,)
         Number of valid samples of each run (later samples repeat the final state).
-    events : tuple of Event
+    events : sequence of Event
+        A tuple, or from the compiled loop an :class:`Events` (the same, decoded on first use).
     metrics : tuple of dict
         Per run, per robot name, the metrics of ``summary.json``.
     failure : tuple of (dict or None)
@@ -85,7 +143,7 @@ class Trace:
     lyapunov: np.ndarray
     mode_names: tuple[tuple[str, ...], ...]
     n_recorded: np.ndarray
-    events: tuple[Event, ...]
+    events: Sequence[Event]
     metrics: tuple[dict[str, dict[str, Any]], ...]
     failure: tuple[dict[str, Any] | None, ...]
     scenario_name: str = ""
