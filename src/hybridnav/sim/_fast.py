@@ -229,9 +229,13 @@ def _flush_events(EV: np.ndarray, EVP: np.ndarray, EVN: np.ndarray,
     """Append the records each robot logged in its buffers ``EV (n, E, 6 + D)``, ``EVP (n, E)``
     since the last flush (``EVN (n,)`` of them) to ``into`` as ``(rows (E_f,), records (E_f, 6 + D),
     previous (E_f,))``, and empty the buffers."""
-    if EVN.any():
-        logged = np.arange(EV.shape[1]) < EVN[:, None]  # (n, E)
-        into.append((np.nonzero(logged)[0], EV[logged], EVP[logged]))
+    robots = np.flatnonzero(EVN)
+    if robots.size:  # gather only the rows written: (robot, k) for k < EVN[robot], robot by robot
+        counts = EVN[robots]
+        rows = np.repeat(robots, counts)
+        first = np.cumsum(counts) - counts
+        slots = np.arange(rows.size) - np.repeat(first, counts)
+        into.append((rows, EV[rows, slots], EVP[rows, slots]))
     EVN[:] = 0
 
 
