@@ -14,7 +14,11 @@ over the free arena so every mode occurs. Printed, measured side by side in this
   continuous closed loop (sensors read at every integrator stage). Each in one process and in
   ``--processes`` processes side by side (default: one per core, as ``--engine local`` runs a
   campaign's batches), whose sum is the machine's throughput (by the slowest batch's wall time,
-  and by the sum of the processes' CPU rates: what they do with a core each);
+  and by the sum of the processes' CPU rates: what they do with a core each), and why the two
+  differ: each process's CPU seconds against the same batch's alone (a ratio above 1: the cores
+  share execution units or caches, e.g. virtual CPUs on one physical core; near 1 with a wall
+  time above the CPU time: the processes waited for a core) and the CPU time that other
+  processes and the hypervisor (steal) took in the window (from ``/proc/stat``, on Linux);
 - for ``euler`` and ``rk4-sampled``, the same N runs as a sweep through the CLI (``hybridnav sweep
   run --engine serial``, one batch: start-up, validation, the store and its rows included) by the
   CLI process's CPU time, and its ratio to the in-process rate; the start-up (the same command on
@@ -291,24 +295,46 @@ def _timed_batch(sc, starts: np.ndarray, barrier, results) -> None:
     results.put((time.perf_counter() - t, time.process_time() - cpu))
 
 
-def machine_rate(sc, starts: np.ndarray, processes: int) -> tuple[float, float, float]:
-    """Robot-steps/s of ``processes`` batches of ``starts`` run side by side (fresh processes,
-    as the local engine's workers) by the slowest batch's wall time and by the sum of the
-    processes' CPU rates (what the processes would do with a core each), and the slowest
-    batch's wall seconds."""
+def _cpu_ticks() -> tuple[float, float, float] | None:
+    """The machine's busy, idle and stolen CPU seconds since boot (``/proc/stat``; None elsewhere)."""
+    try:
+        with open("/proc/stat") as file:
+            fields = [float(v) for v in file.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return None
+    user, nice, system, idle, iowait, irq, softirq, steal = fields
+    tick = os.sysconf("SC_CLK_TCK")
+    return (user + nice + system + irq + softirq) / tick, (idle + iowait) / tick, steal / tick
+
+
+def machine_rate(sc, starts: np.ndarray, processes: int) -> dict[str, Any]:
+    """``processes`` batches of ``starts`` run side by side (fresh processes, as the local
+    engine's workers): robot-steps/s by the slowest batch's wall time (``rate``) and by the sum of
+    the processes' CPU rates (``cpu_rate``: what they would do with a core each), the slowest
+    batch's wall seconds (``wall``), each process's CPU seconds (``cpu``) and, on Linux, the CPU
+    seconds the rest of the machine took meanwhile (``others``: busy time not ours; ``steal``:
+    taken by the hypervisor) over the window's core-seconds (``window``)."""
     import multiprocessing
 
     context = multiprocessing.get_context("spawn")
-    barrier, results = context.Barrier(processes), context.Queue()
+    barrier, results = context.Barrier(processes + 1), context.Queue()
     workers = [context.Process(target=_timed_batch, args=(sc, starts, barrier, results)) for _ in range(processes)]
     for worker in workers:
         worker.start()
+    barrier.wait()  # the workers are warm: the window starts
+    before, t = _cpu_ticks(), time.perf_counter()
     timings = [results.get() for _ in workers]
+    after, window = _cpu_ticks(), time.perf_counter() - t
     for worker in workers:
         worker.join()
     work = len(starts) * round(sc.spec.sim.duration / sc.spec.sim.dt)
     wall = max(w for w, _ in timings)
-    return processes * work / wall, sum(work / cpu for _, cpu in timings), wall
+    out = {"rate": processes * work / wall, "cpu_rate": sum(work / cpu for _, cpu in timings), "wall": wall,
+           "cpu": [cpu for _, cpu in timings], "window": window * (os.cpu_count() or 1)}
+    if before is not None and after is not None:
+        out["others"] = max(0.0, after[0] - before[0] - sum(out["cpu"]))
+        out["steal"] = after[2] - before[2]
+    return out
 
 
 def baseline_rate(source: str, name: str, args: argparse.Namespace) -> float:
@@ -383,11 +409,17 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
             for label, seconds in sweep["parts"].items():
                 print(f"      {label:<40s} {seconds:7.2f} s  {100 * seconds / total:5.1f} %")
     if args.processes > 1:
-        rate, cpu_rate, seconds = machine_rate(sc, starts, args.processes)
+        side = machine_rate(sc, starts, args.processes)
+        rate = side["rate"]
         print(f"  hybridnav, {args.processes} processes side by side: {rate / 1e6:7.3f} M robot-steps/s by wall time "
-              f"(slowest batch {seconds:.2f} s), {cpu_rate / 1e6:.3f} M by CPU time" + (
+              f"(slowest batch {side['wall']:.2f} s), {side['cpu_rate'] / 1e6:.3f} M by CPU time" + (
                   f"; target {args.processes * TARGETS[name] / 1e6:g} M robot-steps/s "
                   f"{'met' if rate >= args.processes * TARGETS[name] else 'NOT met'}" if name in TARGETS else ""))
+        cpus = ", ".join(f"{cpu:.2f}" for cpu in side["cpu"])
+        print(f"    CPU s per process {cpus} vs {hn_seconds:.2f} alone ({max(side['cpu']) / hn_seconds:.2f}x: above 1, "
+              "the cores share execution units or caches)" + (
+                  f"; the rest of the machine took {side['others']:.2f} s of the window's {side['window']:.2f} "
+                  f"core-seconds, the hypervisor {side['steal']:.2f} s (steal)" if "others" in side else ""))
     return sc, starts, hn_rate
 
 
