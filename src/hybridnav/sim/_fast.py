@@ -416,51 +416,44 @@ def _violations(logs: list[_EventLog], groups: list[tuple[Any, ...]], dt: float
 
 
 def _decode_events(logs: list[_EventLog], groups: list[tuple[Any, ...]], dt: float) -> tuple[Event, ...]:
-    """The :class:`Event` objects of the logs, in the engine's order (see :func:`_events`)."""
+    """The :class:`Event` objects of the logs, in the engine's order (see :func:`_events`): each
+    field decoded per group as one column (names looked up by code, detail texts per transition)."""
     steps = np.concatenate([log.steps for log in logs])
     unique_steps, step_index = np.unique(steps, return_inverse=True)
-    step_time = np.array([round(k * dt, 12) for k in unique_steps.tolist()])
-    times = step_time[step_index]
+    times = np.array([round(k * dt, 12) for k in unique_steps.tolist()])[step_index]
     order = np.lexsort((np.concatenate([log.rows for log in logs]),
                         np.concatenate([log.records[:, 1] for log in logs]).astype(np.int64),
                         np.concatenate([log.rounds for log in logs]),
                         np.concatenate([np.full(len(log.rows), log.group) for log in logs]), times))
-    at = np.empty(len(order), np.int64)
-    at[order] = np.arange(len(order))  # where each record's event goes
-    n = len(order)
-    fields = {name: np.empty(n, object) for name in ("run", "robot", "source", "target", "reason", "detail",
-                                                      "v_in", "key")}
-    offset = 0
+    columns: list[list[np.ndarray]] = [[] for _ in range(8)]  # run, robot, source, target, reason, detail, v, key
     for log in logs:
-        rows, records = log.rows, log.records
+        records = log.records
         _, definition, ctrl, names = groups[log.group]
-        slots = at[offset:offset + len(rows)]
-        offset += len(rows)
         transitions = definition.all_transitions
-        modes = definition.mode_names
+        modes = np.array(definition.mode_names, dtype=object)
         fired = records[:, 1].astype(np.int64)
-        details = [""] * len(rows)
+        target = records[:, 3].astype(np.int64)
+        details = np.full(len(records), "", dtype=object)
         for ti, tr in enumerate(transitions):
             hits = np.flatnonzero(fired == ti)
             if not hits.size:
                 continue
             if tr.detail:
-                texts = tr.format_details(records[hits, _EV_FIELDS:_EV_FIELDS + len(tr.detail)].tolist(), ctrl.labels)
+                details[hits] = tr.format_details(records[hits, _EV_FIELDS:_EV_FIELDS + len(tr.detail)].tolist(),
+                                                  ctrl.labels)
             else:
-                texts = [tr.format_detail({}, ctrl.labels)] * hits.size
-            for row, text in zip(hits.tolist(), texts):
-                details[row] = text
-        target = records[:, 3].astype(np.int64)
-        run, member = np.divmod(rows, len(names))
-        for name, values in (("run", run.tolist()), ("robot", [names[j] for j in member.tolist()]),
-                             ("source", [modes[q] for q in records[:, 2].astype(np.int64).tolist()]),
-                             ("target", [modes[q] for q in target.tolist()]),
-                             ("reason", [transitions[ti].reason for ti in fired.tolist()]),
-                             ("detail", details), ("v_in", records[:, 4].tolist()),
-                             ("key", _key_texts(definition, ctrl, records[:, 5], target))):
-            fields[name][slots] = values
-    columns = (fields[name].tolist() for name in ("robot", "source", "target", "reason", "detail", "v_in", "key"))
-    return tuple(map(Event, fields["run"].tolist(), times[order].tolist(), *columns))
+                details[hits] = tr.format_detail({}, ctrl.labels)
+        run, member = np.divmod(log.rows, len(names))
+        keys = np.empty(len(records), dtype=object)
+        keys[:] = _key_texts(definition, ctrl, records[:, 5], target)
+        for column, values in zip(columns, (run, np.array(names, dtype=object)[member],
+                                            modes[records[:, 2].astype(np.int64)], modes[target],
+                                            np.array([tr.reason for tr in transitions], dtype=object)[fired],
+                                            details, records[:, 4], keys)):
+            column.append(values)
+    fields = [np.concatenate(column)[order].tolist() for column in columns]
+    with _gc_paused():  # tens of thousands of new objects (see _gc_paused)
+        return tuple(map(Event, fields[0], times[order].tolist(), *fields[1:]))
 
 
 def _nums(values: np.ndarray) -> list[float | None]:
