@@ -25,6 +25,8 @@ over the free arena so every mode occurs. Printed, measured side by side in this
   a one-run sweep) apart and the ratio without it (target >= 0.9); and, unless ``--no-profile``,
   where the command's CPU time goes (sampling, simulate, store rows, writes...; ``--no-sweep``
   skips it all);
+- the CPU time of reading the batch's ``trace.events`` afterwards (the events are decoded when
+  first read, so the rate does not include them: a campaign reads only the metrics);
 - a plain NumPy unicycle loop (go-to-goal law, same N, dt and integrator, no sensing) and the ratio;
 - with ``--baseline SRC``, the same configuration measured by this script on the package in the
   source tree ``SRC`` (e.g. a checkout of an earlier commit), in a subprocess right after, and the
@@ -378,6 +380,9 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
     numpy_unicycle(starts[:, 0], args.steps, integrator)
     np_seconds = time.process_time() - cpu
     hn_rate, np_rate = robot_steps / hn_seconds, robot_steps / np_seconds
+    cpu = time.process_time()
+    n_events = len(tuple(trace.events))  # decoded on first read: not in the rate (a campaign never reads them)
+    decode_seconds = time.process_time() - cpu
     names = trace.mode_names[0]
     last = trace.mode[:, 0, -1]
     modes = {names[k]: int((last == k).sum()) for k in np.unique(last)}
@@ -388,6 +393,8 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
           f"{hn_wall:.2f} s wall); " + (f"target {TARGETS[name] / 1e6:g} M robot-steps/s per process "
                                         f"{'met' if hn_rate >= TARGETS[name] else 'NOT met'}"
                                         if name in TARGETS else "no target"))
+    print(f"  reading trace.events afterwards: {decode_seconds:.2f} s CPU for {n_events} events "
+          f"({1e6 * decode_seconds / max(n_events, 1):.1f} us each; decoded on first read, not in the rate)")
     print(f"  plain NumPy unicycle loop      : {np_rate / 1e6:7.3f} M robot-steps/s; ratio {hn_rate / np_rate:.3f}")
     if args.baseline:
         base = baseline_rate(args.baseline, name, args)
