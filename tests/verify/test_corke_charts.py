@@ -143,3 +143,35 @@ def test_line_chart_makes_the_linear_part_a_contraction_of_boxes(gains: tuple[fl
     assert np.isclose(J[0, 1] * J[1, 0], (K_h ** 2 - 4 * 0.8 * K_d) / 4, atol=1e-6)
     uncertain = dict(p, K_h=IVal(K_h - 0.1, K_h + 0.1))
     assert _line_basis(uncertain) == _line_basis(p)
+
+
+def test_saturation_margins_read_the_chart_coordinates_of_a_chart_set() -> None:
+    """A piece's margin on a chart box reads the box's own chart coordinates (``ChartPoint``), not
+    the chart of its output image (a box of ``x, y`` holding the annular sector, converted back:
+    wider in ``rho`` and ``alpha``): no wider than the round trip's, here under a fifth of it, and
+    it still holds every sampled state's margin."""
+    from hybridnav.verify._reach import _comps, _Engine, _Options
+
+    definition, params = _controller("move_to_point")
+    loop = definition_system(definition, params, (0.0, 0.0, 0.2), (0.1, 0.1, 0.3),
+                             model_params=ModelParams(v_max=0.4, omega_max=0.7), hints=corke_hints("move_to_point"))
+    engine = _Engine(loop.system, {}, _Options(5, "hybrid_bounding", 0.2, 1e-5, 1e-5, 0.005, 4, 32, 4, False, None))
+    source = next(m.name for m in loop.system.modes if m.chart is not None and "v_max+" in m.name
+                  and "omega" not in m.name.split("v_max+")[1])
+    edge = next(e for e in engine.edges if e.tr.source == source and e.tr.reason == "input_unsaturated")
+    model = edge.model
+    lo, hi = np.array([[0.55, -0.3, 1.0]]), np.array([[0.65, 0.3, 1.6]])  # (rho, alpha, phi), v = K_v rho near v_max
+    in_chart = edge.on_chart_boxes(lo, hi)
+    z, p = model.margin_args(_comps(lo, hi))
+    round_trip = edge.margin(tuple(z), p)  # a plain tuple: the output components only
+    assert in_chart.lo[0] >= float(np.asarray(round_trip.lo).ravel()[0]) - 1e-12
+    assert in_chart.hi[0] <= float(np.asarray(round_trip.hi).ravel()[0]) + 1e-12
+    width = float(in_chart.hi[0] - in_chart.lo[0])
+    assert width < 0.2 * float(np.asarray(round_trip.hi - round_trip.lo).ravel()[0])
+    rng = np.random.default_rng(0)
+    w = lo + rng.uniform(0, 1, (300, 3)) * (hi - lo)
+    pn = dict(loop.system.parameters)
+    zs = model.mode.chart.from_chart(tuple(w.T), pn, nxp)
+    margins = np.array([min(part(tuple(float(c[k]) for c in zs), pn, nxp) for _, part in edge.parts)
+                        for k in range(w.shape[0])])
+    assert np.all(margins >= in_chart.lo[0] - 1e-12) and np.all(margins <= in_chart.hi[0] + 1e-12)

@@ -51,7 +51,7 @@ from hybridnav.robots import ModelParams, unicycle_derivative, wheel_limits
 from hybridnav.verify._interval import IVal, NotSmooth
 from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
-from hybridnav.verify._system import Chart, Mode, Transition, VerifiableSystem
+from hybridnav.verify._system import Chart, ChartPoint, Mode, Transition, VerifiableSystem
 
 __all__ = ["ChartHint", "ClosedLoop", "Hints", "Unsupported", "definition_system", "flat_parameters"]
 
@@ -213,15 +213,14 @@ class _Parameters:
         self.flat_names = tuple(n for name in self.fields
                                 for n in ([name] if name not in self.arrays else [e for _, e in self.elements[name]]))
         self._last: tuple[tuple[Any, ...], Any] | None = None
+        self._last_robot: tuple[tuple[Any, ...], Any] | None = None
 
     def controller(self, p: Mapping[str, Any]) -> Any:
         """The definition's named tuple; the last one is reused while the mapping holds the same
         values (the same objects, or equal floats): a law evaluation rebuilds it otherwise."""
         given = tuple(p[n] for n in self.flat_names)
-        last = self._last
-        if last is not None and all(a is b or (type(a) is float and type(b) is float and a == b)
-                                    for a, b in zip(last[0], given)):
-            return last[1]
+        if _same_values(self._last, given):
+            return self._last[1]
         values = []
         for name in self.fields:
             if name not in self.arrays:
@@ -236,7 +235,19 @@ class _Parameters:
         return out
 
     def robot(self, p: Mapping[str, Any]) -> ModelParams:
-        return self.model._replace(**{f: _exact(p[name]) for f, name in self.model_names.items()})
+        """The robot's parameters (reused like :meth:`controller`'s)."""
+        given = tuple(p[name] for name in self.model_names.values())
+        if _same_values(self._last_robot, given):
+            return self._last_robot[1]
+        out = self.model._replace(**{f: _exact(value) for f, value in zip(self.model_names, given)})
+        self._last_robot = (given, out)
+        return out
+
+
+def _same_values(last: tuple[tuple[Any, ...], Any] | None, given: tuple[Any, ...]) -> bool:
+    """Whether ``last`` (values, result) was built from ``given`` (the same objects, or equal floats)."""
+    return last is not None and all(a is b or (type(a) is float and type(b) is float and a == b)
+                                    for a, b in zip(last[0], given))
 
 
 def _exact(value: Any) -> Any:
@@ -321,9 +332,13 @@ class _Loop:
         if xp is not ixp:
             return fn(*self.args(w, memory, p, xp))
         key = (id(law), id(namespace), memory, _content(w), _content(tuple(p.values())))
+        return self._remembered(key, lambda: fn(*self.args(w, memory, p, xp)))
+
+    def _remembered(self, key: Any, compute: Callable[[], Any]) -> Any:
+        """The result of ``compute()`` for ``key``, kept among the last 16 evaluations."""
         hit = self._recent.get(key)
         if hit is None:
-            hit = fn(*self.args(w, memory, p, xp))
+            hit = compute()
             if len(self._recent) >= 16:
                 self._recent.pop(next(iter(self._recent)))
             self._recent[key] = hit
@@ -483,7 +498,12 @@ class _Loop:
         :meth:`saturation_margin`), else the definition's."""
         if chart is None or chart.command is None or xp is not ixp:
             return self.command(flow, w, memory, p, xp)
-        return tuple(chart.command(tuple(chart.chart.to_chart(tuple(w), p, xp)), p, xp))
+        coords = w.in_chart(chart.chart) if isinstance(w, ChartPoint) else None
+        if coords is None:
+            coords = tuple(chart.chart.to_chart(tuple(w), p, xp))
+        # the pieces' margins of a location (and of its edges' targets) read the same command
+        key = (id(chart.command), _content(coords), _content(tuple(p.values())))
+        return self._remembered(key, lambda: tuple(chart.command(coords, p, xp)))
 
     def _rate_margin(self, flow: Any, name: str, piece: str, memory: tuple[float, ...] | None, field_: Any,
                      chart: ChartHint | None):

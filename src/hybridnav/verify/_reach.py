@@ -57,6 +57,7 @@ from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._sampled import sampled_sets
 from hybridnav.verify._system import (
     Box,
+    ChartPoint,
     Mode,
     Transition,
     VerifiableSystem,
@@ -183,6 +184,7 @@ class _Model:
         self.uncertain = tuple(uncertain)
         self.n = system.n
         self.d = self.n + len(self.uncertain)
+        self._points: dict[Any, ChartPoint] = {}  # the last margin_args conversions
 
     def params(self, comps: Sequence[Any]) -> dict[str, Any]:
         p: dict[str, Any] = dict(self.fixed)
@@ -200,6 +202,23 @@ class _Model:
             return tuple(comps)
         z = self.mode.chart.from_chart(tuple(comps[: self.n]), self.params(comps), ixp)
         return tuple(z) + tuple(comps[self.n:])
+
+    def margin_args(self, comps: Sequence[Any]) -> tuple[tuple[Any, ...], dict[str, Any]]:
+        """``(z, p)`` for a margin on chart components (+ params): ``z`` the output components, a
+        :class:`ChartPoint` keeping the chart coordinates where the mode has a chart."""
+        p = self.params(comps)
+        if self.mode.chart is None:
+            return tuple(comps[: self.n]), p
+        # the edges of a mode read their margins on the same boxes: convert them once
+        key = tuple((c.lo.shape, c.lo.tobytes(), c.hi.tobytes()) if hasattr(c, "lo") else float(c) for c in comps)
+        point = self._points.get(key)
+        if point is None:
+            w = tuple(comps[: self.n])
+            point = ChartPoint(self.mode.chart.from_chart(w, p, ixp), self.mode.chart, w)
+            if len(self._points) >= 4:
+                self._points.pop(next(iter(self._points)))
+            self._points[key] = point
+        return point, p
 
     def from_output(self, comps: Sequence[Any]) -> tuple[Any, ...]:
         if self.mode.chart is None:
@@ -305,9 +324,10 @@ class _Edge:
 
     def margin(self, z: Sequence[Any], p: Mapping[str, Any], parts: Sequence[int] | None = None) -> Any:
         sel = range(len(self.parts)) if parts is None else parts
+        z = z if isinstance(z, tuple) else tuple(z)
         m = None
         for k in sel:
-            v = self.parts[k][1](tuple(z), p, ixp)
+            v = self.parts[k][1](z, p, ixp)
             m = v if m is None else ixp.minimum(m, v)
         return m
 
@@ -316,8 +336,7 @@ class _Edge:
         """Margin enclosure (N,) on boxes in the chart coordinates of ``model`` (the source's by
         default)."""
         model = self.model if model is None else model
-        comps = model.to_output(_comps(lo, hi))
-        m = self.margin(comps[: model.n], model.params(comps), parts)
+        m = self.margin(*model.margin_args(_comps(lo, hi)), parts)
         m = m if isinstance(m, IVal) else IVal.raw(np.asarray(m, float), np.asarray(m, float))
         mlo = np.broadcast_to(m.lo, (lo.shape[0],)).astype(float)
         mhi = np.broadcast_to(m.hi, (lo.shape[0],)).astype(float)
@@ -335,9 +354,7 @@ class _Edge:
         ``[-inf, inf]``."""
         model = self.model if model is None else model
         try:
-            jets = Jet.variables(lo, hi, duals=True)
-            comps = model.to_output(jets)
-            m = self.margin(comps[: model.n], model.params(comps), parts)
+            m = self.margin(*model.margin_args(Jet.variables(lo, hi, duals=True)), parts)
         except (NotSmooth, FloatingPointError):
             return None
         if not isinstance(m, Jet):
@@ -423,8 +440,7 @@ class _Edge:
         try:
             c_lo, c_hi = ode_taylor(self.model.rhs, lo, hi, 1, duals=False)  # (2, N, d, 1)
             jets = tuple(Jet(c_lo[:, :, k, :], c_hi[:, :, k, :]) for k in range(lo.shape[1]))
-            comps = self.model.to_output(jets)
-            m = self.margin(comps[: self.model.n], self.model.params(comps), parts)
+            m = self.margin(*self.model.margin_args(jets), parts)
         except (NotSmooth, FloatingPointError):
             return IVal.raw(np.full(N, -np.inf), np.full(N, np.inf))
         if not isinstance(m, Jet):

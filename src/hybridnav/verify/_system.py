@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Box", "Chart", "Mode", "Transition", "VerifiableSystem"]
+__all__ = ["Box", "Chart", "ChartPoint", "Mode", "Transition", "VerifiableSystem"]
 
 Components = tuple[Any, ...]
 Field = Callable[[Components, Mapping[str, Any], Any], Components]
@@ -55,6 +55,29 @@ class Chart:
     to_chart: Callable[[Components, Mapping[str, Any], Any], Components]
     from_chart: Callable[[Components, Mapping[str, Any], Any], Components]
     names: tuple[str, ...] = ()
+
+
+class ChartPoint(tuple):
+    """Output components ``z`` computed from the coordinates ``coords`` of ``chart`` (``z =
+    chart.from_chart(coords)``): a margin written in that chart may read ``coords`` instead of
+    ``chart.to_chart(z)``, a round trip that widens intervals and costs a second evaluation.
+
+    A margin receives its components as a ``ChartPoint`` when the verifier evaluates it on a
+    set held in ``chart``; any other tuple of components is the plain output state.
+    """
+
+    chart: Chart
+    coords: Components
+
+    def __new__(cls, z: Sequence[Any], chart: Chart, coords: Sequence[Any]) -> ChartPoint:
+        point = super().__new__(cls, z)
+        point.chart = chart
+        point.coords = tuple(coords)
+        return point
+
+    def in_chart(self, chart: Chart) -> Components | None:
+        """``coords`` when they are coordinates of ``chart`` (the same object), else ``None``."""
+        return self.coords if chart is self.chart else None
 
 
 @dataclass(frozen=True)
