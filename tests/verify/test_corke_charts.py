@@ -175,3 +175,57 @@ def test_saturation_margins_read_the_chart_coordinates_of_a_chart_set() -> None:
     margins = np.array([min(part(tuple(float(c[k]) for c in zs), pn, nxp) for _, part in edge.parts)
                         for k in range(w.shape[0])])
     assert np.all(margins >= in_chart.lo[0] - 1e-12) and np.all(margins <= in_chart.hi[0] + 1e-12)
+
+
+def test_keep_shape_carries_a_parallelogram_through_a_linear_map() -> None:
+    """The parallelepiped method: under a point linear map ``S`` (a rotation with decay) the set
+    ``{c + A r}`` becomes ``{S c + (S A) r}`` with ``r`` unchanged up to rounding, where the QR
+    coordinates wrap the parallelogram into a box of ``Q`` (wider: its hull here 1.04 times
+    that of the image at least in one coordinate)."""
+    from hybridnav.verify._integrate import affine_update, matmat
+
+    angle, decay = 0.3, 0.9
+    S = decay * np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])[None]
+    A = np.array([[[1.0, 0.0], [-4.0, 0.5]]])  # a skewed parallelogram
+    r_lo, r_hi = np.array([[-0.05, -0.02]]), np.array([[0.05, 0.02]])
+    c = np.array([[0.3, -0.1]])
+    SA = matmat((S, S), (A, A))
+    v = (S[0] @ c[0])[None]
+    kept, end_lo, end_hi, finite = affine_update(SA, r_lo, r_hi, v, v, keep_shape=True)
+    assert finite.all()
+    np.testing.assert_allclose(kept.A, SA[0], rtol=1e-15)
+    np.testing.assert_allclose(kept.r_lo, r_lo, atol=1e-12)
+    np.testing.assert_allclose(kept.r_hi, r_hi, atol=1e-12)
+    # its hull is the hull of the image's vertices; the QR set's (a box of Q holding the image) wider
+    corners = np.array([[a, b] for a in (r_lo[0, 0], r_hi[0, 0]) for b in (r_lo[0, 1], r_hi[0, 1])])
+    image = v[0] + corners @ SA[0][0].T
+    kept_lo, kept_hi = kept.box()
+    np.testing.assert_allclose(kept_lo[0], image.min(axis=0), atol=1e-12)
+    np.testing.assert_allclose(kept_hi[0], image.max(axis=0), atol=1e-12)
+    qr, _, _, _ = affine_update(SA, r_lo, r_hi, v, v)
+    qr_lo, qr_hi = qr.box()
+    assert np.all(qr_hi - qr_lo >= kept_hi - kept_lo - 1e-12)
+    assert np.max((qr_hi - qr_lo) / (kept_hi - kept_lo)) > 1.02
+
+
+def test_line_start_box_is_carried_as_its_exact_chart_image() -> None:
+    """``follow_line``'s chart is affine: the start box becomes a parallelogram of ``(w_d, w_e)``
+    (``_Model.chart_sets``) whose output box is the start box again, where the hull of the image
+    (what a box of the chart carries) is about 4 times as wide in heading."""
+    from hybridnav.verify._interval import IVal
+    from hybridnav.verify._reach import _convert, _Model
+
+    definition, params = _controller("follow_line")
+    lo0, hi0 = np.array([-0.05, -0.05, 0.28]), np.array([0.05, 0.05, 0.32])
+    loop = definition_system(definition, params, tuple(lo0), tuple(hi0), hints=corke_hints("follow_line"))
+    mode = next(m for m in loop.system.modes if m.chart is not None)
+    assert mode.parallelepiped
+    fixed = {k: IVal.raw(np.asarray(v), np.asarray(v)) for k, v in loop.system.parameters.items()}
+    model = _Model(loop.system, mode, fixed, ())
+    sets = model.chart_sets(lo0[None], hi0[None])
+    out_lo, out_hi = model.output_boxes(sets, *sets.box())
+    np.testing.assert_allclose(out_lo[0], lo0, atol=1e-12)
+    np.testing.assert_allclose(out_hi[0], hi0, atol=1e-12)
+    hull = _convert(model.from_output, lo0[None], hi0[None])
+    back_lo, back_hi = _convert(model.to_output, *hull)
+    assert back_hi[0, 2] - back_lo[0, 2] > 3.0 * (hi0[2] - lo0[2])

@@ -103,6 +103,8 @@ class ChartHint:
         (``v_max`` not reached, a unicycle, no disturbance), written with the command's speed
         substituted (a speed proportional to a coordinate that ``motion`` divides by: on
         intervals ``[k rho] / [rho]`` is wider than ``k``); ``u`` as for ``motion``.
+    parallelepiped : bool
+        The locations' sets keep their shape (:attr:`Mode.parallelepiped`).
     """
 
     chart: Chart
@@ -111,6 +113,7 @@ class ChartHint:
     command: Callable[[Comps, Mapping[str, Any], Any], Comps] | None = None
     motion: Callable[[Comps, Comps, Mapping[str, Any], Any], Comps] | None = None
     free_speed_motion: Callable[[Comps, Comps, Mapping[str, Any], Any], Comps] | None = None
+    parallelepiped: bool = False
 
     def __post_init__(self) -> None:
         if (self.field is None) == (self.command is None or self.motion is None):
@@ -1046,6 +1049,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                              name_of(mode, memory, sat), layout.n)
                 modes.append(Mode(name_of(mode, memory, sat), chart_field, label=mode,
                                   chart=chart_hint.chart, invariant=invariant, output_field=output_field,
+                                  parallelepiped=chart_hint.parallelepiped,
                                   **(steps or dict(bounding=chart_hint.bounding))))
             else:
                 modes.append(Mode(name_of(mode, memory, sat), output_field, label=mode, invariant=invariant,

@@ -232,8 +232,11 @@ def _circle_motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
             integral_dot, rate, 1.0)
 
 
+# (d, e) rotates as it decays: Lohner follows it, and in (w_d, w_e) the flow's linear part is
+# conformal (a rotation with decay): the image of the start box (a parallelogram, the chart is
+# affine) keeps its shape
 _LINE = ChartHint(Chart(_line_to_chart, _line_from_chart, ("s", "w_d", "w_e")), command=_line_command,
-                  motion=_line_motion, bounding=False)  # (d, e) rotates as it decays: Lohner follows it
+                  motion=_line_motion, bounding=False, parallelepiped=True)
 _CIRCLE = ChartHint(Chart(_circle_to_chart, _circle_from_chart, ("r", "alpha", "gamma", "I", "y_f", "t")),
                     command=_circle_command, motion=_circle_motion)
 

@@ -218,24 +218,25 @@ def _powers(h: float, K: int) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def _inverse_enclosure(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """An interval matrix holding ``Q^-1`` for nearly orthogonal ``Q`` (N, d, d).
+def _inverse_enclosure(Q: np.ndarray, X: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """An interval matrix holding ``Q^-1`` (N, d, d), ``X`` an approximate inverse (``Q^T`` by
+    default: ``Q`` nearly orthogonal); entries are ``[-inf, inf]`` where ``X`` is too far off.
 
-    With ``E = Q^T Q - I`` (enclosed) and ``delta = ||E||_inf < 1``, ``(Q^T Q)^-1 = I + F`` with
-    ``||F||_inf <= delta / (1 - delta)``, so ``Q^-1 = Q^T + F Q^T`` and
-    ``|(F Q^T)_ij| <= ||F||_inf max_k |Q_jk|``.
+    With ``E = X Q - I`` (enclosed) and ``delta = ||E||_inf < 1``, ``(X Q)^-1 = I + F`` with
+    ``||F||_inf <= delta / (1 - delta)``, so ``Q^-1 = X + F X`` and
+    ``|(F X)_ij| <= ||F||_inf max_k |X_kj|``.
     """
     d = Q.shape[1]
-    Qt = np.ascontiguousarray(np.swapaxes(Q, 1, 2))
-    G = matmat((Qt, Qt), (Q, Q))
+    X = np.ascontiguousarray(np.swapaxes(Q, 1, 2) if X is None else X)
+    G = matmat((X, X), (Q, Q))
     eye = np.eye(d)
     E_lo, E_hi = isub(G, (eye, eye))
     mag = np.maximum(np.abs(E_lo), np.abs(E_hi))
     delta = np.nextafter(np.max(np.sum(mag, axis=2), axis=1) * (1.0 + 1e-12), np.inf)  # (N,)
     eta = np.nextafter(delta / (1.0 - delta) * (1.0 + 1e-12), np.inf)
-    bound = np.nextafter(eta[:, None, None] * np.max(np.abs(Q), axis=2)[:, None, :] * (1.0 + 1e-12), np.inf)
+    bound = np.nextafter(eta[:, None, None] * np.max(np.abs(X), axis=1)[:, None, :] * (1.0 + 1e-12), np.inf)
     bound = np.where(delta[:, None, None] < 0.5, bound, np.inf)
-    return np.nextafter(Qt - bound, -np.inf), np.nextafter(Qt + bound, np.inf)
+    return np.nextafter(X - bound, -np.inf), np.nextafter(X + bound, np.inf)
 
 
 def _taylor_sum(rhs: JetRhs, x_lo: np.ndarray, x_hi: np.ndarray, b_lo: np.ndarray, b_hi: np.ndarray,
@@ -272,8 +273,16 @@ def direct_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, lo: np.ndarray, hi: 
     return StepOutcome(LohnerSet.from_box(end_lo, end_hi), b_lo, b_hi, end_lo, end_hi, rem_w, ok)
 
 
+#: The largest condition number (infinity norm) of a set's matrix that :func:`affine_update`
+#: keeps with ``keep_shape`` (beyond, the wrapping of ``A^-1 S A`` grows with it). Scales count:
+#: ``follow_line``'s sets shrink across the line by ``e^(-K_h t / 2)`` and not along it (1e2 to
+#: 1e3 by 10 s, where falling back to QR coordinates wraps the set: heading 1.08 -> 1.6-1.9
+#: times the simulated spread).
+KEEP_SHAPE_CONDITION = 1e6
+
+
 def lohner_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float,
-                order: int) -> StepOutcome:
+                order: int, keep_shape: bool = False) -> StepOutcome:
     """One validated Taylor step of order ``order`` for every set of the batch.
 
     Parameters
@@ -287,17 +296,19 @@ def lohner_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: flo
         Step length.
     order : int
         Taylor order ``K >= 2`` (the remainder uses ``z^[K]``).
+    keep_shape : bool
+        The parallelepiped method where it is well conditioned (see :func:`affine_update`).
 
     Returns
     -------
     StepOutcome
     """
     with np.errstate(invalid="ignore", over="ignore"):  # failed entries carry inf/NaN, flagged in ok
-        return _lohner_step(rhs_interval, rhs_jet, s, h, order)
+        return _lohner_step(rhs_interval, rhs_jet, s, h, order, keep_shape)
 
 
 def _lohner_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: float,
-                 order: int) -> StepOutcome:
+                 order: int, keep_shape: bool = False) -> StepOutcome:
     N, d = s.center.shape
     K = order
     x_lo, x_hi = s.box()
@@ -315,18 +326,22 @@ def _lohner_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: fl
     eye = np.broadcast_to(np.eye(d), (1, N, d, d))
     S = sum_axis(np.concatenate([eye, sj_lo], axis=0), np.concatenate([eye, sj_hi], axis=0), axis=0)
     SA = matmat(S, (s.A, s.A))
-    new, end_lo, end_hi, finite = affine_update(SA, s.r_lo, s.r_hi, v_lo, v_hi)
+    new, end_lo, end_hi, finite = affine_update(SA, s.r_lo, s.r_hi, v_lo, v_hi, keep_shape)
     return StepOutcome(new, b_lo, b_hi, end_lo, end_hi, rem_w, ok & finite)
 
 
 def affine_update(SA: Pair, r_lo: np.ndarray, r_hi: np.ndarray, v_lo: np.ndarray,
-                  v_hi: np.ndarray) -> tuple[LohnerSet, np.ndarray, np.ndarray, np.ndarray]:
+                  v_hi: np.ndarray, keep_shape: bool = False) -> tuple[LohnerSet, np.ndarray, np.ndarray, np.ndarray]:
     """The Lohner set holding ``[v] + [S A] [r]`` (a step's or a map's mean-value form) and its
     end box.
 
     The new ``A`` is the ``Q`` of a QR factorisation of ``mid(S A)`` (columns ordered by the
     extent they carry), whose inverse is enclosed rigorously; it is full rank even where ``S A``
     is not (a map that forgets coordinates). The end box is ``([v] + S A [r]) ∩ (c' + Q [r'])``.
+    With ``keep_shape`` the new ``A`` is ``mid(S A)`` itself where its inverse is enclosed with
+    a condition number below :data:`KEEP_SHAPE_CONDITION` (the parallelepiped method: a
+    parallelepiped that the flow maps nearly linearly keeps its shape, where the QR coordinates
+    wrap it into a box of ``Q`` at the first step), ``Q`` elsewhere.
 
     Returns
     -------
@@ -342,6 +357,14 @@ def affine_update(SA: Pair, r_lo: np.ndarray, r_hi: np.ndarray, v_lo: np.ndarray
     Q, R = np.linalg.qr(Mp)
     Q = Q * np.where(np.diagonal(R, axis1=1, axis2=2) < 0, -1.0, 1.0)[:, None, :]
     Qinv = _inverse_enclosure(Q)
+    if keep_shape:
+        with np.errstate(all="ignore"):
+            X = np.linalg.pinv(M)
+            M_inv = _inverse_enclosure(M, X)
+            condition = np.linalg.norm(M, ord=np.inf, axis=(1, 2)) * np.linalg.norm(X, ord=np.inf, axis=(1, 2))
+        keep = np.all(np.isfinite(M_inv[0]) & np.isfinite(M_inv[1]), axis=(1, 2)) & (condition < KEEP_SHAPE_CONDITION)
+        Q = np.where(keep[:, None, None], M, Q)
+        Qinv = (np.where(keep[:, None, None], M_inv[0], Qinv[0]), np.where(keep[:, None, None], M_inv[1], Qinv[1]))
     c_new = IVal.raw(v_lo, v_hi).mid
     dv = isub((v_lo, v_hi), (c_new, c_new))
     C = matmat(Qinv, SA)

@@ -42,6 +42,7 @@ from hybridnav.verify._bounding import bounding_rhs, face_boxes, face_signs
 from hybridnav.verify._integrate import (
     LohnerSet,
     StepOutcome,
+    affine_update,
     apriori_enclosure,
     clarke_step,
     direct_step,
@@ -278,6 +279,28 @@ class _Model:
         ok = np.all(np.isfinite(mv_lo) & np.isfinite(mv_hi), axis=1)[:, None]
         return (np.where(ok, np.maximum(natural[0], mv_lo), natural[0]),
                 np.where(ok, np.minimum(natural[1], mv_hi), natural[1]))
+
+
+    def chart_sets(self, lo: np.ndarray, hi: np.ndarray) -> LohnerSet | None:
+        """Output boxes (N, d) as chart sets in the mean-value form of the chart map, ``[h(c)] +
+        [Dh](box) ([z] - c)`` (``h`` the map to the chart, ``c`` the box centres), kept with
+        their shape (:func:`affine_update`'s ``keep_shape``): exact for an affine chart, where the
+        image's hull is wider; ``None`` where it cannot be formed."""
+        c = 0.5 * lo + 0.5 * hi
+        try:
+            jets = self.from_output(Jet.variables(lo, hi, duals=True))
+        except (NotSmooth, FloatingPointError):
+            return None
+        N, d = lo.shape
+        g_lo, g_hi = np.zeros((N, d, d)), np.zeros((N, d, d))
+        for k, jet in enumerate(jets):
+            if not isinstance(jet, Jet):
+                return None
+            g_lo[:, k], g_hi[:, k] = jet.lo[0, :, 1:], jet.hi[0, :, 1:]
+        r = _offsets(lo, hi, c)
+        sets, _, _, finite = affine_update((g_lo, g_hi), r.lo, r.hi, *_convert(self.from_output, c, c),
+                                           keep_shape=True)
+        return sets if finite.all() else None
 
 
 def _convert(fn: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -599,7 +622,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
             start.center[rb], start.A[rb] = boxes.center, boxes.A
             start.r_lo[rb], start.r_hi[rb] = boxes.r_lo, boxes.r_hi
         try:
-            out = lohner_step(model.rhs, model.rhs, start, h, K)
+            out = lohner_step(model.rhs, model.rhs, start, h, K, model.mode.parallelepiped)
         except NotSmooth as exc:
             if not model.mode.first_order:
                 raise _Failure(str(exc)) from exc
@@ -649,7 +672,8 @@ def _first_order_where_needed(model: _Model, start: LohnerSet, h: float, K: int)
     (found by halving the batch); returns the outcome (its ``inclusion`` set everywhere) and how
     many sets stepped first-order."""
     try:
-        return replace(lohner_step(model.rhs, model.rhs, start, h, K), inclusion=np.zeros(start.n, bool)), 0
+        return replace(lohner_step(model.rhs, model.rhs, start, h, K, model.mode.parallelepiped),
+                       inclusion=np.zeros(start.n, bool)), 0
     except NotSmooth:
         if start.n == 1:
             return clarke_step(model.rhs, model.rhs, start, h, K), 1
@@ -1189,9 +1213,12 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
         received, _ = eng.process_entries([first], 0.0, True, stats)
     except _Stop as exc:
         received, reason = {}, str(exc)
-    branches: dict[str, _Sets] = {k: _Sets.from_boxes(np.concatenate([b[0] for b in v]),
-                                                      np.concatenate([b[1] for b in v]))
-                                  for k, v in received.items()}
+    branches: dict[str, _Sets] = {}
+    for k, v in received.items():
+        lo, hi = np.concatenate([b[0] for b in v]), np.concatenate([b[1] for b in v])
+        branches[k] = _Sets.from_boxes(lo, hi)
+        if k == system.initial_mode and init_model.mode.parallelepiped:
+            branches[k] = _shaped(init_model, branches[k], lo, hi, (aug_lo, aug_hi), (w_lo, w_hi))
     samples = 0  # sampling instants taken (a sampled system: at t = k period, after the jumps)
     if system.period is not None:
         branches, samples = eng.sample(branches), 1
@@ -1295,6 +1322,25 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
         modes=tuple(step_modes), boxes=tuple(step_boxes), horizon=horizon, complete=complete,
         reason=None if complete else reason, modes_visited=tuple(visited), goal_time=goal_time,
         diagnostics=stats, records=tuple(records))
+
+
+def _shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray, output: tuple[np.ndarray, np.ndarray],
+            chart: tuple[np.ndarray, np.ndarray]) -> _Sets:
+    """Initial ``sets`` (of the boxes ``[lo, hi]``): those that stayed in their mode at ``t = 0``
+    (a box of ``chart``, the images of the ``output`` boxes) as the chart images of their output
+    boxes (:meth:`_Model.chart_sets`), the others as they are."""
+    shaped = model.chart_sets(*output)
+    if shaped is None:
+        return sets
+    row_of = {(a.tobytes(), b.tobytes()): k for k, (a, b) in enumerate(zip(*chart))}
+    rows = np.array([row_of.get((a.tobytes(), b.tobytes()), -1) for a, b in zip(lo, hi)])
+    if np.all(rows < 0):
+        return sets
+    lohner = sets.lohner.take(np.arange(sets.n))
+    at = np.flatnonzero(rows >= 0)
+    lohner.center[at], lohner.A[at] = shaped.center[rows[at]], shaped.A[rows[at]]
+    lohner.r_lo[at], lohner.r_hi[at] = shaped.r_lo[rows[at]], shaped.r_hi[rows[at]]
+    return _Sets(lohner, sets.bounding, sets.take_lower, sets.fresh)
 
 
 def _source_anchor(model: _Model, adv: _Advance) -> _Anchor | None:

@@ -110,6 +110,11 @@ class Mode:
         Where the field has no Taylor series on a set (a kink of ``min``/``max``/``abs`` or a
         selection that may jump inside it), the set takes a first-order step
         (:func:`~hybridnav.verify._integrate.clarke_step`) instead of the step failing.
+    parallelepiped : bool
+        The sets keep their shape from step to step (the parallelepiped method, where it is well
+        conditioned, instead of QR coordinates: worth it for a flow that is nearly linear and
+        conformal in the chart, a rotation with decay), and an initial set in this mode starts
+        as the chart image of its box (exact for an affine chart) instead of that image's hull.
     """
 
     name: str
@@ -121,6 +126,7 @@ class Mode:
     bounding: bool = True
     sample: Field | None = None
     first_order: bool = False
+    parallelepiped: bool = False
 
     @property
     def display(self) -> str:
