@@ -435,6 +435,9 @@ def wrap_angle_shift(x: IVal) -> tuple[IVal, np.ndarray]:
     inside : ndarray of bool
         Where the shifted interval is certainly inside (-pi, pi) (then it is ``wrap_angle(x)``).
     """
+    inside = (x.lo > -math.pi) & (x.hi < math.pi)
+    if np.all(inside):  # k = 0 (the common case: no shift to compute)
+        return x, inside
     k = np.round(x.mid / (2.0 * math.pi))
     shifted = x - TWO_PI * IVal.raw(k, k)
     inside = (shifted.lo > -math.pi) & (shifted.hi < math.pi)

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
-import math
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -34,7 +33,6 @@ import numpy as np
 
 from hybridnav.verify import _kernels as kern
 from hybridnav.verify._interval import (
-    TWO_PI,
     IVal,
     NotSmooth,
     as_ival,
@@ -45,6 +43,7 @@ from hybridnav.verify._interval import (
     ival_op,
     kernels_enabled,
     sum_axis,
+    wrap_angle_shift,
 )
 
 __all__ = ["Jet", "clarke_jacobians", "ode_taylor"]
@@ -562,7 +561,7 @@ class Jet:
         return Jet(h_lo, h_hi)
 
     def wrap_angle(self) -> Jet:
-        shifted, inside = _wrap_shift(self.value())
+        shifted, inside = wrap_angle_shift(self.value())
         if not np.all(inside):
             raise NotSmooth("wrap_angle: the interval reaches ±pi")
         lo = self.lo.copy()
@@ -651,12 +650,6 @@ class Jet:
 
 def _value_of(o: Any) -> Any:
     return o.value() if isinstance(o, Jet) else o
-
-
-def _wrap_shift(x: IVal) -> tuple[IVal, np.ndarray]:
-    k = np.round(x.mid / (2.0 * math.pi))
-    shifted = x - TWO_PI * IVal.raw(k, k)
-    return shifted, (shifted.lo > -math.pi) & (shifted.hi < math.pi)
 
 
 Rhs = Callable[[Sequence[Any]], Sequence[Any]]
