@@ -37,6 +37,9 @@ bounding method: the heading and distance errors rotate as they decay, where Mü
 entry sets keep their coordinates, and the speed not divided by ``rho`` where it is free:
 ``move_to_point`` 1.16 / 1.13 / 1.01, ``move_to_pose`` 1.09 / 1.19 / 1.39); the pursuit-relative
 chart keeps the bounding method (its benchmark enclosure lasts 1.73 s against 1.29 s with Lohner).
+The line-relative chart is affine and its flow's linear part conformal: its sets keep their shape
+(``parallelepiped``), from the exact image of the start box on (``follow_line`` 1.21 / 2.83 /
+4.27 -> 1.09 / 1.10 / 1.08).
 """
 
 from __future__ import annotations
