@@ -88,6 +88,16 @@ _OPS = {"add": (0, ival.Interval.__add__), "sub": (1, ival.Interval.__sub__),
 _ELEMENTWISE: list[Any] = [None]  # the compiled kernel, imported on first use
 
 
+_ND = np.ndarray
+
+
+def _flat(x: np.ndarray) -> np.ndarray:
+    """``x`` as a contiguous 1-D float64 array (itself when it is one)."""
+    if x.ndim == 1 and x.dtype is _F64 and x.flags.c_contiguous:
+        return x
+    return np.ascontiguousarray(x, dtype=float).reshape(-1)
+
+
 def _pair_op(name: str, a: tuple[np.ndarray, np.ndarray],
              b: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     code, fn = _OPS[name]
@@ -100,37 +110,28 @@ def _pair_op(name: str, a: tuple[np.ndarray, np.ndarray],
         _ELEMENTWISE[0] = elementwise
     alo, ahi = a
     blo, bhi = b
-    if (type(alo) is np.ndarray and type(blo) is np.ndarray and alo.dtype == _F64
-            and blo.dtype == _F64 and ahi.dtype == _F64 and bhi.dtype == _F64
-            and alo.flags.c_contiguous and ahi.flags.c_contiguous and blo.flags.c_contiguous
-            and bhi.flags.c_contiguous):
-        # fast path: same shapes (or one side a single value), contiguous float64
-        if alo.shape == blo.shape or (blo.size == 1 and alo.ndim >= blo.ndim):
-            shape = alo.shape
-        elif alo.size == 1 and blo.ndim >= alo.ndim:
-            shape = blo.shape
-        else:
-            shape = None
+    if type(alo) is not _ND or type(ahi) is not _ND:
+        alo, ahi = np.asarray(alo, dtype=float), np.asarray(ahi, dtype=float)
+    if type(blo) is not _ND or type(bhi) is not _ND:
+        blo, bhi = np.asarray(blo, dtype=float), np.asarray(bhi, dtype=float)
+    sa, sb = alo.shape, blo.shape
+    # the kernel broadcasts a side holding a single value; other shapes are broadcast here
+    if sa == sb or (blo.size == 1 and len(sa) >= len(sb)):
+        shape = sa
+    elif alo.size == 1 and len(sb) >= len(sa):
+        shape = sb
     else:
-        shape = None
-    if shape is not None:
-        olo = np.empty(shape)
-        ohi = np.empty(shape)
-        elementwise(code, alo.reshape(-1), ahi.reshape(-1), blo.reshape(-1), bhi.reshape(-1),
-                    olo.reshape(-1), ohi.reshape(-1))
-        return olo, ohi
-    alo, ahi = np.asarray(a[0], dtype=float), np.asarray(a[1], dtype=float)
-    blo, bhi = np.asarray(b[0], dtype=float), np.asarray(b[1], dtype=float)
-    shape = np.broadcast_shapes(alo.shape, blo.shape)
-    if alo.shape != shape and alo.size != 1:
-        alo, ahi = np.broadcast_to(alo, shape), np.broadcast_to(ahi, shape)
-    if blo.shape != shape and blo.size != 1:
-        blo, bhi = np.broadcast_to(blo, shape), np.broadcast_to(bhi, shape)
+        shape = np.broadcast_shapes(sa, sb)
+        if sa != shape and alo.size != 1:
+            alo, ahi = np.broadcast_to(alo, shape), np.broadcast_to(ahi, shape)
+        if sb != shape and blo.size != 1:
+            blo, bhi = np.broadcast_to(blo, shape), np.broadcast_to(bhi, shape)
     olo = np.empty(shape)
     ohi = np.empty(shape)
-    elementwise(code, np.ascontiguousarray(alo).reshape(-1), np.ascontiguousarray(ahi).reshape(-1),
-                np.ascontiguousarray(blo).reshape(-1), np.ascontiguousarray(bhi).reshape(-1),
-                olo.reshape(-1), ohi.reshape(-1))
+    if len(shape) == 1:
+        elementwise(code, _flat(alo), _flat(ahi), _flat(blo), _flat(bhi), olo, ohi)
+    else:
+        elementwise(code, _flat(alo), _flat(ahi), _flat(blo), _flat(bhi), olo.reshape(-1), ohi.reshape(-1))
     return olo, ohi
 
 
@@ -443,7 +444,9 @@ def wrap_angle_shift(x: IVal) -> tuple[IVal, np.ndarray]:
 
 def components(lo: np.ndarray, hi: np.ndarray) -> tuple[IVal, ...]:
     """The columns of boxes ``lo, hi (N, d)`` as ``d`` intervals of shape ``(N,)``."""
-    return tuple(IVal.raw(lo[:, k], hi[:, k]) for k in range(lo.shape[1]))
+    # contiguous columns: the kernels take them without a copy at every operation
+    return tuple(IVal.raw(np.ascontiguousarray(lo[:, k]), np.ascontiguousarray(hi[:, k]))
+                 for k in range(lo.shape[1]))
 
 
 def stack_bounds(comps: Sequence[Any], N: int) -> tuple[np.ndarray, np.ndarray]:
