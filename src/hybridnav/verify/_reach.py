@@ -286,6 +286,9 @@ class _Edge:
         self.tr = tr
         self.model = model  # of the source mode
         src, tgt = system.mode(tr.source), system.mode(tr.target)
+        # a jump that changes neither the state nor its flow (the locations of a sampled
+        # controller all move the robot under the held input): a set goes on as it is in the target
+        self.keeps_flow = tr.reset is None and src.field is tgt.field and src.chart is tgt.chart
         self.parts: list[tuple[str, Any]] = []
         if tr.guard is None:
             inv = src.invariant
@@ -327,25 +330,39 @@ class _Edge:
         bad = ~(np.isfinite(mlo) & np.isfinite(mhi)) & ~(mhi == -np.inf)
         return IVal.raw(np.where(bad, -np.inf, mlo), np.where(bad, np.inf, mhi))
 
-    def gradient(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
-                 model: _Model | None = None) -> tuple[np.ndarray, np.ndarray] | None:
-        """Enclosure ``(g_lo, g_hi)`` (N, d) of the margin's gradient with respect to the chart
-        coordinates of ``model`` over the boxes (AD on the margin code), ``None`` where it cannot
-        be formed (a kink of ``min``/``max``/``abs`` inside a box); non-finite rows are
-        ``[-inf, inf]``."""
+    def gradient_and_centre(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
+                            model: _Model | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, IVal] | None:
+        """Enclosure of the margin's gradient with respect to the chart coordinates of ``model``
+        (the source's by default) over the boxes (N, d) (AD on the margin code), and the margin at
+        the box centres ``c``, from one evaluation on Taylor series (boxes and centres as one
+        batch); ``None`` where the gradient cannot be formed (a kink of ``min``/``max``/``abs``
+        inside a box).
+
+        Returns
+        -------
+        g_lo, g_hi : ndarray of shape (N, d)
+            Non-finite rows are ``[-inf, inf]``.
+        c : ndarray of shape (N, d)
+        m_c : IVal of shape (N,)
+            The margin at ``c`` (``[-inf, inf]`` where not finite).
+        """
         model = self.model if model is None else model
+        N = lo.shape[0]
+        c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
         try:
-            jets = Jet.variables(lo, hi, duals=True)
+            jets = Jet.variables(np.concatenate([lo, c]), np.concatenate([hi, c]), duals=True)
             comps = model.to_output(jets)
             m = self.margin(comps[: model.n], model.params(comps), parts)
         except (NotSmooth, FloatingPointError):
             return None
         if not isinstance(m, Jet):
-            return np.zeros(lo.shape), np.zeros(lo.shape)
-        g_lo, g_hi = m.lo[0, :, 1:].copy(), m.hi[0, :, 1:].copy()
+            return np.zeros(lo.shape), np.zeros(lo.shape), c, self.on_chart_boxes(c, c, parts, model)
+        g_lo, g_hi = m.lo[0, :N, 1:].copy(), m.hi[0, :N, 1:].copy()
         bad = ~np.all(np.isfinite(g_lo) & np.isfinite(g_hi), axis=1)
         g_lo[bad], g_hi[bad] = -np.inf, np.inf
-        return g_lo, g_hi
+        c_lo, c_hi = m.lo[0, N:, 0], m.hi[0, N:, 0]
+        bad = ~(np.isfinite(c_lo) & np.isfinite(c_hi))
+        return g_lo, g_hi, c, IVal.raw(np.where(bad, -np.inf, c_lo), np.where(bad, np.inf, c_hi))
 
     def centred(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
                 model: _Model | None = None) -> IVal:
@@ -362,12 +379,10 @@ class _Edge:
         if idx.size == 0:
             return natural
         lo, hi = lo[idx], hi[idx]
-        grad = self.gradient(lo, hi, parts, model)
+        grad = self.gradient_and_centre(lo, hi, parts, model)
         if grad is None:
             return natural
-        g_lo, g_hi = grad
-        c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
-        mv = self.on_chart_boxes(c, c, parts, model)
+        g_lo, g_hi, c, mv = grad
         for k in range(lo.shape[1]):
             mv = mv + IVal.raw(g_lo[:, k], g_hi[:, k]) * _offsets(lo[:, k], hi[:, k], c[:, k])
         ok = np.isfinite(mv.lo) & np.isfinite(mv.hi)
@@ -390,12 +405,10 @@ class _Edge:
         N, d = lo.shape
         alive = np.ones(N, bool)
         for _ in range(sweeps):
-            grad = self.gradient(lo, hi, None, model)
+            grad = self.gradient_and_centre(lo, hi, None, model)
             if grad is None:
                 break
-            g_lo, g_hi = grad
-            c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
-            mc = self.on_chart_boxes(c, c, None, model)
+            g_lo, g_hi, c, mc = grad
             for k in range(d):
                 gk = IVal.raw(g_lo[:, k], g_hi[:, k])
                 usable = ((gk.lo > 0.0) | (gk.hi < 0.0)) & np.isfinite(mc.lo) & np.isfinite(mc.hi)
@@ -459,6 +472,13 @@ class _Sets:
 
     def take(self, idx: np.ndarray) -> _Sets:
         return _Sets(self.lohner.take(idx), self.bounding[idx], self.take_lower[idx], self.fresh[idx])
+
+    def unique(self) -> _Sets:
+        """The batch without repeated sets (the same set reaching a mode along two paths)."""
+        L = self.lohner
+        rows = np.concatenate([L.center, L.A.reshape(L.n, -1), L.r_lo, L.r_hi], axis=1)
+        _, first = np.unique(rows, axis=0, return_index=True)
+        return self if first.size == self.n else self.take(np.sort(first))
 
     @staticmethod
     def concat(parts: Sequence[_Sets]) -> _Sets:
@@ -666,14 +686,16 @@ def _bisect_pieces(owner: np.ndarray, p_lo: np.ndarray, p_hi: np.ndarray,
     return np.concatenate([owner, owner]), np.concatenate([p_lo, b_lo]), np.concatenate([a_hi, p_hi])
 
 
-def _pieces(lo: np.ndarray, hi: np.ndarray, depth: int, keep_fn: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pave boxes (N, d): bisect ``depth`` times, keeping pieces where ``keep_fn(lo, hi)`` holds."""
+def _pieces(lo: np.ndarray, hi: np.ndarray, depth: int, keep_fn: Any,
+            keep0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pave boxes (N, d): bisect ``depth`` times, keeping pieces where ``keep_fn(lo, hi)`` holds
+    (``keep0``: its value (N,) on the boxes themselves, when known)."""
     N = lo.shape[0]
     scale = np.where(hi - lo > 0, hi - lo, np.inf)
     owner = np.arange(N)
     p_lo, p_hi = lo.copy(), hi.copy()
     for level in range(depth + 1):
-        keep = keep_fn(p_lo, p_hi)
+        keep = keep0 if level == 0 and keep0 is not None else keep_fn(p_lo, p_hi)
         owner, p_lo, p_hi = owner[keep], p_lo[keep], p_hi[keep]
         if level == depth or owner.size == 0:
             break
@@ -684,13 +706,14 @@ def _pieces(lo: np.ndarray, hi: np.ndarray, depth: int, keep_fn: Any) -> tuple[n
 
 
 def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: bool,
-          target: _Model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+          target: _Model, margin: IVal | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The part of each chart box (N, d) where the edge may fire, in the target's chart.
 
     Bisects the boxes ``depth`` times (widest coordinate relative to the box, pieces that cannot
     fire dropped). With ``boundary`` (a first crossing from a margin ``<= 0``) only pieces that
     reach the margin's zero level and where its rate along the flow may be ``>= 0`` are kept (at
     the crossing the margin is 0 and not decreasing); otherwise pieces where it may be positive.
+    ``margin``: the edge's :meth:`_Edge.centred` margin (N,) on the boxes, when already computed.
 
     Returns
     -------
@@ -702,11 +725,11 @@ def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: boo
     """
     N, d = lo.shape
 
-    def keep(p_lo: np.ndarray, p_hi: np.ndarray) -> np.ndarray:
-        m = edge.centred(p_lo, p_hi)
+    def kept(m: IVal) -> np.ndarray:
         return (m.hi > 0.0) & (m.lo <= 0.0) if boundary else m.hi > 0.0
 
-    owner, p_lo, p_hi = _pieces(lo, hi, depth, keep)
+    owner, p_lo, p_hi = _pieces(lo, hi, depth, lambda a, b: kept(edge.centred(a, b)),
+                                None if margin is None else kept(margin))
     if boundary and owner.size:
         rising = edge.lie_derivative(p_lo, p_hi).hi >= 0.0
         owner, p_lo, p_hi = owner[rising], p_lo[rising], p_hi[rising]
@@ -1291,6 +1314,49 @@ def _source_anchor(model: _Model, adv: _Advance) -> _Anchor | None:
     return _Anchor(end_lo, end_hi, rates[0], rates[1], zero, zero)
 
 
+def _carried(eng: _Engine, advances: dict[str, _Advance], kept: dict[str, np.ndarray],
+             carry: list[tuple[str, str, np.ndarray]], entries: list[_Entry]) -> dict[str, dict[str, np.ndarray]]:
+    """Where the sets of jumps that keep the flow (:attr:`_Edge.keeps_flow`) are at the step end.
+
+    Such a jump changes neither the state nor its motion, so a set that may take it is, over the
+    step, in its source branch's step enclosure and, at the step end, in its advanced set, in
+    whichever mode: the advanced set itself goes to the target (its correlations kept), and on
+    along every edge out of there whose margin may be positive over the step enclosure (the
+    chains of jumps within the step). An edge of the chain that changes the state or the flow
+    gets an ordinary entry (the paved part of the step enclosure where it may fire).
+
+    Returns
+    -------
+    dict
+        ``{mode: {source branch: rows}}``: rows of the source branch's advanced sets the mode
+        receives (rows kept in the mode itself left out).
+    """
+    out: dict[str, dict[str, np.ndarray]] = {}
+    work = list(carry)
+    while work:
+        m, k, rows = work.pop()
+        have = out.setdefault(m, {}).get(k, np.zeros(0, int))
+        if m == k:
+            rows = rows[~kept[k][rows]]
+        rows = np.setdiff1d(rows, have)
+        if rows.size == 0:
+            continue
+        out[m][k] = np.union1d(have, rows)
+        adv = advances[k]
+        for edge in eng.out_edges[m]:
+            maybe = edge.centred(adv.enc_lo[rows], adv.enc_hi[rows]).hi > 0.0
+            if not maybe.any():
+                continue
+            if edge.keeps_flow:
+                work.append((edge.tr.target, k, rows[maybe]))
+                continue
+            g_lo, g_hi, has = _pave(edge, adv.enc_lo[rows[maybe]], adv.enc_hi[rows[maybe]], eng.opt.guard_depth,
+                                    False, eng.models[edge.tr.target])
+            if has.any():
+                entries.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], eng.entry_facts(edge), 1))
+    return {m: parts for m, parts in out.items() if parts}
+
+
 def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: dict[str, Any]):
     """Advance every branch by ``h``; ``None`` when a crossing asks for a shorter step."""
     system, opt = eng.system, eng.opt
@@ -1298,6 +1364,7 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
     advances = {k: _advance(eng.models[k], s, h, t, opt) for k, s in branches.items()}
     entries: list[_Entry] = []
     kept: dict[str, np.ndarray] = {}
+    carry: list[tuple[str, str, np.ndarray]] = []  # (target mode, source branch, rows) of jumps that keep the flow
     crossing = False
     for k, adv in advances.items():
         N = adv.enc_lo.shape[0]
@@ -1317,19 +1384,23 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
                 continue
             idx = np.flatnonzero(maybe)
             g_lo, g_hi, has = _pave(edge, adv.enc_lo[idx], adv.enc_hi[idx], opt.guard_depth, True,
-                                    eng.models[edge.tr.target])
+                                    eng.models[edge.tr.target], m[idx])
             if not has.any():
                 continue
             crossing = True
             if h > opt.crossing_step * (1.0 + 1e-9):
                 return None
             stats["crossings"] += 1
+            if edge.keeps_flow:  # the sets go on unchanged in the target (and on from there)
+                carry.append((edge.tr.target, k, idx[has]))
+                continue
             if anchor is None and edge.tr.reset is None:
                 anchor = _source_anchor(eng.models[k], adv)
             rows = idx[has]
             entries.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], eng.entry_facts(edge), 1,
                                   anchor=None if anchor is None or edge.tr.reset is not None else anchor.take(rows)))
         kept[k] = keep
+    carried = _carried(eng, advances, kept, carry, entries)
     received, shown = eng.process_entries(entries, h, False, stats)
     enc_boxes: list[tuple[np.ndarray, np.ndarray]] = []
     end_boxes: list[tuple[np.ndarray, np.ndarray]] = []
@@ -1360,6 +1431,17 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         counts["inclusion_set_steps"] += adv.n_inclusion
         if adv.record is not None:
             records.append(adv.record)
+    for m, parts in carried.items():
+        model = eng.models[m]
+        for k, rows in parts.items():
+            sets = advances[k].sets.take(rows)
+            e = model.output_boxes(sets.lohner, advances[k].end_lo[rows], advances[k].end_hi[rows])
+            end_boxes.append((e[0][:, :n], e[1][:, :n]))
+            new_branches[m] = _Sets.concat([new_branches[m], sets]) if m in new_branches else sets
+        new_branches[m] = new_branches[m].unique()
+        lab = system.mode(m).display
+        if lab not in labels:
+            labels.append(lab)
     enc_boxes.extend(shown)
     for k, boxes in received.items():
         lo = np.concatenate([b[0] for b in boxes])
