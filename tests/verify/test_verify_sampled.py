@@ -112,3 +112,25 @@ def test_sampled_sets_keep_the_correlation() -> None:
     lo, hi = out.box()
     assert hi[0, 1] - lo[0, 1] <= 0.02 + 1e-9  # x + y = r2
     assert hi[0, 0] - lo[0, 0] <= 2.0 + 1e-9
+
+
+#: The sampled seed-000 scene started 1.6 m before the obstacle: the switch into avoidance at
+#: about 0.2 s, after which the enclosure of the sampled loop diverges (docs/verification.md,
+#: "Rate limits and sampled controllers").
+SWITCH_CASE = dict(CASES["reactive_sampled"], start=[3.4, 0.0, 0.0], horizon=0.8)
+
+
+@pytest.mark.slow
+def test_sampled_switch_into_avoidance_stops_with_its_reason() -> None:
+    """Through the switch into avoidance the sampled loop is enclosed up to where it stops, every
+    simulated pose inside; the verdict is null with the reason naming the enclosure's growth
+    from before the switch."""
+    sc, verdict, trace = verify_and_simulate(SWITCH_CASE, DT, 1, 4, name="sampled-switch")
+    env = verdict.envelope
+    assert verdict.safe is None and not env.complete
+    assert "avoidance" in env.modes_visited and env.t1[-1] > 0.4
+    assert "the enclosure's widths grew from (x 0.04" in verdict.reason and "before the switch into avoidance" \
+        in verdict.reason, verdict.reason
+    v_bound, w_bound = SWITCH_CASE["bound"]
+    assert_poses_inside("sampled-switch", trace, env, np.array([2 * DT * v_bound, 2 * DT * v_bound,
+                                                                2 * DT * w_bound]) + 1e-9)

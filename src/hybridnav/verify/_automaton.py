@@ -995,14 +995,13 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     modes: list[Mode] = []
     transitions: list[Transition] = []
     exit_reasons = dict(hints.exits)
-    held_field = loop.held_field() if period is not None else None  # one object: every location's flow
     for mode, memory in seen:
         md = mode_def(mode)
         exit_parts = [_negated(loop.guard(tr.margin, memory, None, alternative(tr, memory)))
                       for tr in definition.all_transitions
                       if tr.leaves(mode) and exit_reasons.get(mode) == tr.reason]
         if period is not None:  # sampled: one field (the held command), the law in the sample map
-            modes.append(Mode(name_of(mode, memory, ()), held_field, label=mode,
+            modes.append(Mode(name_of(mode, memory, ()), loop.held_field(), label=mode,
                               invariant=_and_margins(exit_parts) if exit_parts else None, bounding=False,
                               sample=loop.sample(md.flow, memory, hints.flow_namespace.get(mode))))
             continue

@@ -286,9 +286,6 @@ class _Edge:
         self.tr = tr
         self.model = model  # of the source mode
         src, tgt = system.mode(tr.source), system.mode(tr.target)
-        # a jump that changes neither the state nor its flow (the locations of a sampled
-        # controller all move the robot under the held input): a set goes on as it is in the target
-        self.keeps_flow = tr.reset is None and src.field is tgt.field and src.chart is tgt.chart
         self.parts: list[tuple[str, Any]] = []
         if tr.guard is None:
             inv = src.invariant
@@ -473,19 +470,13 @@ class _Sets:
     def take(self, idx: np.ndarray) -> _Sets:
         return _Sets(self.lohner.take(idx), self.bounding[idx], self.take_lower[idx], self.fresh[idx])
 
-    def unique(self) -> _Sets:
-        """The batch without repeated sets (the same set reaching a mode along two paths)."""
-        L = self.lohner
-        rows = np.concatenate([L.center, L.A.reshape(L.n, -1), L.r_lo, L.r_hi], axis=1)
-        _, first = np.unique(rows, axis=0, return_index=True)
-        return self if first.size == self.n else self.take(np.sort(first))
-
     @staticmethod
     def concat(parts: Sequence[_Sets]) -> _Sets:
         return _Sets(LohnerSet.concat([p.lohner for p in parts]),
                      np.concatenate([p.bounding for p in parts]),
                      np.concatenate([p.take_lower for p in parts]),
                      np.concatenate([p.fresh for p in parts]))
+
 
 
 @dataclass
@@ -1236,6 +1227,8 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
                 continue
             modes = sorted({eng.system.mode(k).display for k in branches})
             reason = f"cannot continue at t={t:.6g} (in {', '.join(modes)}): {exc}"
+            if system.period is not None:
+                reason += _growth(system, t1s, elos, ehis, step_modes)
             break
         except _Stop as exc:
             reason = f"t={t:.6g}: {exc}"
@@ -1304,6 +1297,26 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
         diagnostics=stats, records=tuple(records))
 
 
+def _growth(system: VerifiableSystem, t1s: Sequence[float], elos: Sequence[np.ndarray],
+            ehis: Sequence[np.ndarray], step_modes: Sequence[tuple[str, ...]]) -> str:
+    """How the enclosure's widths grew from the step end before its first mode switch to the last
+    step end (a sampled loop's reason to stop: the held inputs' enclosure and the pose's feeding
+    each other sample after sample)."""
+    if not t1s:
+        return ""
+    first = next((k for k, labels in enumerate(step_modes) if labels != step_modes[0]), None)
+
+    def widths(k: int) -> str:
+        return ", ".join(f"{name} {w:.3g}" for name, w in zip(system.state_names, ehis[k] - elos[k]))
+
+    last = f"({widths(len(t1s) - 1)}) at t={t1s[-1]:.6g}"
+    if first is None:
+        return f"; the enclosure's widths were {last}"
+    k = max(first - 1, 0)
+    return (f"; the enclosure's widths grew from ({widths(k)}) at t={t1s[k]:.6g}, before the switch into "
+            f"{', '.join(m for m in step_modes[first] if m not in step_modes[0])}, to {last}")
+
+
 def _source_anchor(model: _Model, adv: _Advance) -> _Anchor | None:
     """The :class:`_Anchor` of every set of an advanced branch (``None`` without output rates)."""
     rates = model.output_rates(*_convert(model.to_output, adv.enc_lo, adv.enc_hi))
@@ -1314,49 +1327,6 @@ def _source_anchor(model: _Model, adv: _Advance) -> _Anchor | None:
     return _Anchor(end_lo, end_hi, rates[0], rates[1], zero, zero)
 
 
-def _carried(eng: _Engine, advances: dict[str, _Advance], kept: dict[str, np.ndarray],
-             carry: list[tuple[str, str, np.ndarray]], entries: list[_Entry]) -> dict[str, dict[str, np.ndarray]]:
-    """Where the sets of jumps that keep the flow (:attr:`_Edge.keeps_flow`) are at the step end.
-
-    Such a jump changes neither the state nor its motion, so a set that may take it is, over the
-    step, in its source branch's step enclosure and, at the step end, in its advanced set, in
-    whichever mode: the advanced set itself goes to the target (its correlations kept), and on
-    along every edge out of there whose margin may be positive over the step enclosure (the
-    chains of jumps within the step). An edge of the chain that changes the state or the flow
-    gets an ordinary entry (the paved part of the step enclosure where it may fire).
-
-    Returns
-    -------
-    dict
-        ``{mode: {source branch: rows}}``: rows of the source branch's advanced sets the mode
-        receives (rows kept in the mode itself left out).
-    """
-    out: dict[str, dict[str, np.ndarray]] = {}
-    work = list(carry)
-    while work:
-        m, k, rows = work.pop()
-        have = out.setdefault(m, {}).get(k, np.zeros(0, int))
-        if m == k:
-            rows = rows[~kept[k][rows]]
-        rows = np.setdiff1d(rows, have)
-        if rows.size == 0:
-            continue
-        out[m][k] = np.union1d(have, rows)
-        adv = advances[k]
-        for edge in eng.out_edges[m]:
-            maybe = edge.centred(adv.enc_lo[rows], adv.enc_hi[rows]).hi > 0.0
-            if not maybe.any():
-                continue
-            if edge.keeps_flow:
-                work.append((edge.tr.target, k, rows[maybe]))
-                continue
-            g_lo, g_hi, has = _pave(edge, adv.enc_lo[rows[maybe]], adv.enc_hi[rows[maybe]], eng.opt.guard_depth,
-                                    False, eng.models[edge.tr.target])
-            if has.any():
-                entries.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], eng.entry_facts(edge), 1))
-    return {m: parts for m, parts in out.items() if parts}
-
-
 def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: dict[str, Any]):
     """Advance every branch by ``h``; ``None`` when a crossing asks for a shorter step."""
     system, opt = eng.system, eng.opt
@@ -1364,7 +1334,6 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
     advances = {k: _advance(eng.models[k], s, h, t, opt) for k, s in branches.items()}
     entries: list[_Entry] = []
     kept: dict[str, np.ndarray] = {}
-    carry: list[tuple[str, str, np.ndarray]] = []  # (target mode, source branch, rows) of jumps that keep the flow
     crossing = False
     for k, adv in advances.items():
         N = adv.enc_lo.shape[0]
@@ -1391,16 +1360,12 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
             if h > opt.crossing_step * (1.0 + 1e-9):
                 return None
             stats["crossings"] += 1
-            if edge.keeps_flow:  # the sets go on unchanged in the target (and on from there)
-                carry.append((edge.tr.target, k, idx[has]))
-                continue
             if anchor is None and edge.tr.reset is None:
                 anchor = _source_anchor(eng.models[k], adv)
             rows = idx[has]
             entries.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], eng.entry_facts(edge), 1,
                                   anchor=None if anchor is None or edge.tr.reset is not None else anchor.take(rows)))
         kept[k] = keep
-    carried = _carried(eng, advances, kept, carry, entries)
     received, shown = eng.process_entries(entries, h, False, stats)
     enc_boxes: list[tuple[np.ndarray, np.ndarray]] = []
     end_boxes: list[tuple[np.ndarray, np.ndarray]] = []
@@ -1431,17 +1396,6 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         counts["inclusion_set_steps"] += adv.n_inclusion
         if adv.record is not None:
             records.append(adv.record)
-    for m, parts in carried.items():
-        model = eng.models[m]
-        for k, rows in parts.items():
-            sets = advances[k].sets.take(rows)
-            e = model.output_boxes(sets.lohner, advances[k].end_lo[rows], advances[k].end_hi[rows])
-            end_boxes.append((e[0][:, :n], e[1][:, :n]))
-            new_branches[m] = _Sets.concat([new_branches[m], sets]) if m in new_branches else sets
-        new_branches[m] = new_branches[m].unique()
-        lab = system.mode(m).display
-        if lab not in labels:
-            labels.append(lab)
     enc_boxes.extend(shown)
     for k, boxes in received.items():
         lo = np.concatenate([b[0] for b in boxes])
