@@ -4,7 +4,8 @@ Scene: docs/seed000_001.md §0.6 [D] without its speed limit, started at (2.0, 0
 the switch into avoidance (≈0.43 s) and back to attraction (≈4.4–4.6 s) fall inside the 5 s
 horizon; initial half-widths (0.05, 0.05, 0.02). For N_split = 1, 8, 32:
 
-- time: wall-clock seconds of ``reach`` (after a warm-up run that loads the compiled kernels);
+- time: CPU seconds of ``reach`` in this process (after a warm-up run that loads the compiled
+  kernels; on a shared machine wall-clock seconds mostly measure the other processes);
 - tightness: width of the enclosure at t = 5 divided by the width of the hull of a Monte Carlo
   sample (box corners, face grids and uniform points, ``solve_ivp`` with event location) at
   t = 5, per coordinate ``x, y, theta``.
@@ -337,11 +338,11 @@ def main() -> None:
     print(f"Monte Carlo: {count} trajectories in {time.perf_counter() - t:.1f} s; "
           f"hull width at t = {HORIZON}: {np.array2string(mc_hi - mc_lo, precision=4)}")
     reach(system, box, 0.05)  # warm-up: load (or compile, the first time) the kernels
-    print(f"{'N_split':>7} {'time (s)':>9} {'steps':>6} {'sets':>5}  ratio x / y / theta   complete")
+    print(f"{'N_split':>7} {'cpu (s)':>9} {'steps':>6} {'sets':>5}  ratio x / y / theta   complete")
     for n_split in (int(s) for s in args.splits.split(",")):
-        t = time.perf_counter()
+        t = time.process_time()
         env = reach(system, box, HORIZON, n_split=n_split, tol=args.tol)
-        elapsed = time.perf_counter() - t
+        elapsed = time.process_time() - t
         if env.complete:
             width = env.end_hi[-1] - env.end_lo[-1]
             ratio = " / ".join(f"{r:.2f}" for r in width / (mc_hi - mc_lo))
