@@ -369,23 +369,38 @@ class _Edge:
         bad = ~(np.isfinite(mlo) & np.isfinite(mhi)) & ~(mhi == -np.inf)
         return IVal.raw(np.where(bad, -np.inf, mlo), np.where(bad, np.inf, mhi))
 
-    def gradient(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
-                 model: _Model | None = None) -> tuple[np.ndarray, np.ndarray] | None:
-        """Enclosure ``(g_lo, g_hi)`` (N, d) of the margin's gradient with respect to the chart
-        coordinates of ``model`` over the boxes (AD on the margin code), ``None`` where it cannot
-        be formed (a kink of ``min``/``max``/``abs`` inside a box); non-finite rows are
-        ``[-inf, inf]``."""
+    def gradient_and_centre(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
+                            model: _Model | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, IVal] | None:
+        """Enclosure of the margin's gradient with respect to the chart coordinates of ``model``
+        (the source's by default) over the boxes (N, d) (AD on the margin code), and the margin at
+        the box centres ``c``, from one evaluation on Taylor series (boxes and centres as one
+        batch); ``None`` where the gradient cannot be formed (a kink of ``min``/``max``/``abs``
+        inside a box).
+
+        Returns
+        -------
+        g_lo, g_hi : ndarray of shape (N, d)
+            Non-finite rows are ``[-inf, inf]``.
+        c : ndarray of shape (N, d)
+        m_c : IVal of shape (N,)
+            The margin at ``c`` (``[-inf, inf]`` where not finite).
+        """
         model = self.model if model is None else model
+        N = lo.shape[0]
+        c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
         try:
-            m = self.margin(*model.margin_args(Jet.variables(lo, hi, duals=True)), parts)
+            jets = Jet.variables(np.concatenate([lo, c]), np.concatenate([hi, c]), duals=True)
+            m = self.margin(*model.margin_args(jets), parts)
         except (NotSmooth, FloatingPointError):
             return None
         if not isinstance(m, Jet):
-            return np.zeros(lo.shape), np.zeros(lo.shape)
-        g_lo, g_hi = m.lo[0, :, 1:].copy(), m.hi[0, :, 1:].copy()
+            return np.zeros(lo.shape), np.zeros(lo.shape), c, self.on_chart_boxes(c, c, parts, model)
+        g_lo, g_hi = m.lo[0, :N, 1:].copy(), m.hi[0, :N, 1:].copy()
         bad = ~np.all(np.isfinite(g_lo) & np.isfinite(g_hi), axis=1)
         g_lo[bad], g_hi[bad] = -np.inf, np.inf
-        return g_lo, g_hi
+        c_lo, c_hi = m.lo[0, N:, 0], m.hi[0, N:, 0]
+        bad = ~(np.isfinite(c_lo) & np.isfinite(c_hi))
+        return g_lo, g_hi, c, IVal.raw(np.where(bad, -np.inf, c_lo), np.where(bad, np.inf, c_hi))
 
     def centred(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
                 model: _Model | None = None) -> IVal:
@@ -402,12 +417,10 @@ class _Edge:
         if idx.size == 0:
             return natural
         lo, hi = lo[idx], hi[idx]
-        grad = self.gradient(lo, hi, parts, model)
+        grad = self.gradient_and_centre(lo, hi, parts, model)
         if grad is None:
             return natural
-        g_lo, g_hi = grad
-        c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
-        mv = self.on_chart_boxes(c, c, parts, model)
+        g_lo, g_hi, c, mv = grad
         for k in range(lo.shape[1]):
             mv = mv + IVal.raw(g_lo[:, k], g_hi[:, k]) * _offsets(lo[:, k], hi[:, k], c[:, k])
         ok = np.isfinite(mv.lo) & np.isfinite(mv.hi)
@@ -430,12 +443,10 @@ class _Edge:
         N, d = lo.shape
         alive = np.ones(N, bool)
         for _ in range(sweeps):
-            grad = self.gradient(lo, hi, None, model)
+            grad = self.gradient_and_centre(lo, hi, None, model)
             if grad is None:
                 break
-            g_lo, g_hi = grad
-            c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
-            mc = self.on_chart_boxes(c, c, None, model)
+            g_lo, g_hi, c, mc = grad
             for k in range(d):
                 gk = IVal.raw(g_lo[:, k], g_hi[:, k])
                 usable = ((gk.lo > 0.0) | (gk.hi < 0.0)) & np.isfinite(mc.lo) & np.isfinite(mc.hi)
@@ -505,6 +516,7 @@ class _Sets:
                      np.concatenate([p.bounding for p in parts]),
                      np.concatenate([p.take_lower for p in parts]),
                      np.concatenate([p.fresh for p in parts]))
+
 
 
 @dataclass
@@ -706,14 +718,16 @@ def _bisect_pieces(owner: np.ndarray, p_lo: np.ndarray, p_hi: np.ndarray,
     return np.concatenate([owner, owner]), np.concatenate([p_lo, b_lo]), np.concatenate([a_hi, p_hi])
 
 
-def _pieces(lo: np.ndarray, hi: np.ndarray, depth: int, keep_fn: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pave boxes (N, d): bisect ``depth`` times, keeping pieces where ``keep_fn(lo, hi)`` holds."""
+def _pieces(lo: np.ndarray, hi: np.ndarray, depth: int, keep_fn: Any,
+            keep0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pave boxes (N, d): bisect ``depth`` times, keeping pieces where ``keep_fn(lo, hi)`` holds
+    (``keep0``: its value (N,) on the boxes themselves, when known)."""
     N = lo.shape[0]
     scale = np.where(hi - lo > 0, hi - lo, np.inf)
     owner = np.arange(N)
     p_lo, p_hi = lo.copy(), hi.copy()
     for level in range(depth + 1):
-        keep = keep_fn(p_lo, p_hi)
+        keep = keep0 if level == 0 and keep0 is not None else keep_fn(p_lo, p_hi)
         owner, p_lo, p_hi = owner[keep], p_lo[keep], p_hi[keep]
         if level == depth or owner.size == 0:
             break
@@ -724,13 +738,14 @@ def _pieces(lo: np.ndarray, hi: np.ndarray, depth: int, keep_fn: Any) -> tuple[n
 
 
 def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: bool,
-          target: _Model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+          target: _Model, margin: IVal | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The part of each chart box (N, d) where the edge may fire, in the target's chart.
 
     Bisects the boxes ``depth`` times (widest coordinate relative to the box, pieces that cannot
     fire dropped). With ``boundary`` (a first crossing from a margin ``<= 0``) only pieces that
     reach the margin's zero level and where its rate along the flow may be ``>= 0`` are kept (at
     the crossing the margin is 0 and not decreasing); otherwise pieces where it may be positive.
+    ``margin``: the edge's :meth:`_Edge.centred` margin (N,) on the boxes, when already computed.
 
     Returns
     -------
@@ -742,11 +757,11 @@ def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: boo
     """
     N, d = lo.shape
 
-    def keep(p_lo: np.ndarray, p_hi: np.ndarray) -> np.ndarray:
-        m = edge.centred(p_lo, p_hi)
+    def kept(m: IVal) -> np.ndarray:
         return (m.hi > 0.0) & (m.lo <= 0.0) if boundary else m.hi > 0.0
 
-    owner, p_lo, p_hi = _pieces(lo, hi, depth, keep)
+    owner, p_lo, p_hi = _pieces(lo, hi, depth, lambda a, b: kept(edge.centred(a, b)),
+                                None if margin is None else kept(margin))
     if boundary and owner.size:
         rising = edge.lie_derivative(p_lo, p_hi).hi >= 0.0
         owner, p_lo, p_hi = owner[rising], p_lo[rising], p_hi[rising]
@@ -1256,6 +1271,8 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
                 continue
             modes = sorted({eng.system.mode(k).display for k in branches})
             reason = f"cannot continue at t={t:.6g} (in {', '.join(modes)}): {exc}"
+            if system.period is not None:
+                reason += _growth(system, t1s, elos, ehis, step_modes)
             break
         except _Stop as exc:
             reason = f"t={t:.6g}: {exc}"
@@ -1343,6 +1360,26 @@ def _shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray, output: 
     return _Sets(lohner, sets.bounding, sets.take_lower, sets.fresh)
 
 
+def _growth(system: VerifiableSystem, t1s: Sequence[float], elos: Sequence[np.ndarray],
+            ehis: Sequence[np.ndarray], step_modes: Sequence[tuple[str, ...]]) -> str:
+    """How the enclosure's widths grew from the step end before its first mode switch to the last
+    step end (a sampled loop's reason to stop: the held inputs' enclosure and the pose's feeding
+    each other sample after sample)."""
+    if not t1s:
+        return ""
+    first = next((k for k, labels in enumerate(step_modes) if labels != step_modes[0]), None)
+
+    def widths(k: int) -> str:
+        return ", ".join(f"{name} {w:.3g}" for name, w in zip(system.state_names, ehis[k] - elos[k]))
+
+    last = f"({widths(len(t1s) - 1)}) at t={t1s[-1]:.6g}"
+    if first is None:
+        return f"; the enclosure's widths were {last}"
+    k = max(first - 1, 0)
+    return (f"; the enclosure's widths grew from ({widths(k)}) at t={t1s[k]:.6g}, before the switch into "
+            f"{', '.join(m for m in step_modes[first] if m not in step_modes[0])}, to {last}")
+
+
 def _source_anchor(model: _Model, adv: _Advance) -> _Anchor | None:
     """The :class:`_Anchor` of every set of an advanced branch (``None`` without output rates)."""
     rates = model.output_rates(*_convert(model.to_output, adv.enc_lo, adv.enc_hi))
@@ -1379,7 +1416,7 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
                 continue
             idx = np.flatnonzero(maybe)
             g_lo, g_hi, has = _pave(edge, adv.enc_lo[idx], adv.enc_hi[idx], opt.guard_depth, True,
-                                    eng.models[edge.tr.target])
+                                    eng.models[edge.tr.target], m[idx])
             if not has.any():
                 continue
             crossing = True
