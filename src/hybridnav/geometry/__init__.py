@@ -6,7 +6,7 @@ tests. Robots that see each other are indexed by a uniform grid (:class:`DiscGri
 queries equal the dense NumPy ``pairwise_*`` functions and dense disc arrays.
 """
 
-from hybridnav.geometry._neighbours import DiscGrid, RobotDiscs
+from hybridnav.geometry._neighbours import DiscGrid, RobotDiscs, nearest_disc_one
 from hybridnav.geometry._pairwise import pairwise_disc_clearance, swept_pairwise_disc_clearance
 from hybridnav.geometry._shapes import Circle, Polygon, Segment, Shape, polygon_problem
 from hybridnav.geometry._world import BOUNDS_ID, World
@@ -20,6 +20,7 @@ __all__ = [
     "Segment",
     "Shape",
     "World",
+    "nearest_disc_one",
     "pairwise_disc_clearance",
     "polygon_problem",
     "swept_pairwise_disc_clearance",

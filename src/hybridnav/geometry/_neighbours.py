@@ -26,7 +26,7 @@ import numpy as np
 from hybridnav._numba import jit, prange
 from hybridnav.geometry._threads import ThreadAware
 
-__all__ = ["DiscGrid", "RobotDiscs"]
+__all__ = ["DiscGrid", "RobotDiscs", "nearest_disc_one"]
 
 #: Relative slack of the ring search's stopping bound (the bound is rounded; results are exact).
 _BOUND_SLACK = 1e-9
@@ -244,16 +244,51 @@ def _nearest_in_cell(d, i, run, cell_key, best, who, ends, starts, radii, m, cel
     return best, who
 
 
+@jit(inline="always", error_model="numpy")
+def nearest_disc_one(
+    d, starts, ends, indexed, travel, radii, r_max, m, x0, y0, cell, nx, ny, cell_start, order
+):  # pragma: no cover - compiled
+    """Nearest other disc of flat row ``d`` over the straight step starts -> ends (ring search).
+
+    The grid (``x0 .. order``, see :class:`DiscGrid`; ``r_max`` its largest radius) indexes
+    ``indexed``: the ``starts`` or the ``ends`` (both ``(R * M, 2)``). Rings of cells around
+    robot d's cell are searched outward until no disc further out can be nearer: a disc in ring k
+    is at least (k - 1) cells away at the indexed end of the step and the pair closes in by at most
+    ``travel`` (twice the largest step) over it. Returns ``(gap, j)`` as :meth:`DiscGrid.nearest`:
+    the same for either end indexed (the formulas do not depend on the cells visited).
+    """
+    run = d // m
+    i = d - run * m
+    base = run * nx * ny
+    ix, iy = cell_of(indexed[d, 0], indexed[d, 1], x0, y0, cell, nx, ny)
+    last_ring = max(max(ix, nx - 1 - ix), max(iy, ny - 1 - iy))
+    slack = travel + radii[i] + r_max
+    slack += _BOUND_SLACK * (1.0 + abs(slack) + cell * last_ring)
+    best = math.inf
+    who = -1
+    for k in range(last_ring + 1):
+        if k >= 1 and (k - 1) * cell - slack > best:
+            break
+        for cy in range(max(iy - k, 0), min(iy + k, ny - 1) + 1):
+            if cy == iy - k or cy == iy + k:  # top and bottom rows of the ring: every cell
+                for cx in range(max(ix - k, 0), min(ix + k, nx - 1) + 1):
+                    best, who = _nearest_in_cell(d, i, run, base + cy * nx + cx, best, who, ends,
+                                                 starts, radii, m, cell_start, order)
+            else:  # the other rows: the ring's left and right cells
+                if ix - k >= 0:
+                    best, who = _nearest_in_cell(d, i, run, base + cy * nx + ix - k, best, who,
+                                                 ends, starts, radii, m, cell_start, order)
+                if ix + k <= nx - 1:
+                    best, who = _nearest_in_cell(d, i, run, base + cy * nx + ix + k, best, who,
+                                                 ends, starts, radii, m, cell_start, order)
+    return best, who
+
+
 @jit(parallel=True, error_model="numpy")
 def nearest_disc_kernel(
     ends, travel, starts, radii, m, x0, y0, cell, nx, ny, cell_start, order
 ):  # pragma: no cover - compiled
-    """Nearest other disc of each flat row over the straight step starts -> ends (ring search).
-
-    Rings of cells around a robot's start cell are searched outward until no disc further out
-    can be nearer: a disc in ring k starts at least (k - 1) cells away and the pair closes in by
-    at most ``travel`` (twice the largest step) over the step.
-    """
+    """:func:`nearest_disc_one` of each flat row, the grid indexing the ``starts``."""
     n = starts.shape[0]
     clearance_out = np.empty(n)
     other_out = np.empty(n, dtype=np.int64)
@@ -261,32 +296,8 @@ def nearest_disc_kernel(
     for j in range(m):
         r_max = max(r_max, radii[j])
     for d in prange(n):
-        run = d // m
-        i = d - run * m
-        base = run * nx * ny
-        ix, iy = cell_of(starts[d, 0], starts[d, 1], x0, y0, cell, nx, ny)
-        last_ring = max(max(ix, nx - 1 - ix), max(iy, ny - 1 - iy))
-        slack = travel + radii[i] + r_max
-        slack += _BOUND_SLACK * (1.0 + abs(slack) + cell * last_ring)
-        best = math.inf
-        who = -1
-        for k in range(last_ring + 1):
-            if k >= 1 and (k - 1) * cell - slack > best:
-                break
-            for cy in range(max(iy - k, 0), min(iy + k, ny - 1) + 1):
-                if cy == iy - k or cy == iy + k:  # top and bottom rows of the ring: every cell
-                    for cx in range(max(ix - k, 0), min(ix + k, nx - 1) + 1):
-                        best, who = _nearest_in_cell(d, i, run, base + cy * nx + cx, best, who, ends,
-                                                     starts, radii, m, cell_start, order)
-                else:  # the other rows: the ring's left and right cells
-                    if ix - k >= 0:
-                        best, who = _nearest_in_cell(d, i, run, base + cy * nx + ix - k, best, who,
-                                                     ends, starts, radii, m, cell_start, order)
-                    if ix + k <= nx - 1:
-                        best, who = _nearest_in_cell(d, i, run, base + cy * nx + ix + k, best, who,
-                                                     ends, starts, radii, m, cell_start, order)
-        clearance_out[d] = best
-        other_out[d] = who
+        clearance_out[d], other_out[d] = nearest_disc_one(d, starts, ends, starts, travel, radii, r_max, m, x0, y0,
+                                                          cell, nx, ny, cell_start, order)
     return clearance_out, other_out
 
 

@@ -448,7 +448,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     """Simulate the engine's interacting robots through the step-outer loop (see
     :mod:`hybridnav.sim._step_outer`): every step, every robot advances from the snapshot at the
     step start, then every robot is sensed at its new state; raise as the engine does."""
-    from hybridnav.geometry import DiscGrid, pairwise_disc_clearance, swept_pairwise_disc_clearance
+    from hybridnav.geometry import DiscGrid
     from hybridnav.sim._simulate import GRID_FROM_ROBOTS
     from hybridnav.sim._step_outer import derived_columns, derived_widths, grid_arrays, obstacle_arrays, step_outer
 
@@ -488,14 +488,18 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     # per group, its flushes of the event buffers (as run_closed_loop's)
     events: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in parts]
 
-    def phase(name: str, k: int, near: tuple[Any, ...], first: bool = False) -> None:
+    def phase(name: str, k: int, near: tuple[Any, ...], first: bool = False, starts: np.ndarray | None = None,
+              travel: float = 0.0) -> None:
+        """Call the phase ``name`` of every group (``starts``: the bodies' centres at the step
+        start, ``near[0]`` unless given, and ``travel`` for the robot-robot clearance)."""
+        starts = near[0] if starts is None else starts
         for part, (phases, p, m, ring, radius, n_keys) in zip(parts, calls):
             r = part.raw
             phases[name](r["X"], r["Z"], r["Q"], r["UP"], r["H"], r["STEP"], r["STATUS"], r["M"], r["LYIN"], r["ZT"],
                          p, m, world_arrays, ring, radius, dt, rtol, atol, zeno_window, max_jumps, n_keys, r["RK"],
                          r["RX"], r["RS"], r["RQ"], r["RL"], r["RZ"], r["NREC"], r["EV"], r["EVP"], r["EVN"], r["RUN"],
                          r["MEMBER"], near, r["LD"], r["LS"], r["XB"], r["YK"], r["YDK"], r["CB"], r["SAMPLE"], k,
-                         first)
+                         first, starts, travel)
 
     def snapshot() -> np.ndarray:
         """Every robot's pose and speeds ``(runs, M, 5)``, as the reference engine's snapshot."""
@@ -507,10 +511,10 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             snap[:, st.offset:st.offset + c, 3:] = st.model.speeds(X, part.get("UP")).reshape(runs, c, 2)
         return snap
 
-    def perceive(snap: np.ndarray, prev: np.ndarray | None) -> tuple[tuple[Any, ...], Any]:
+    def perceive(snap: np.ndarray, prev: np.ndarray | None) -> tuple[Any, ...]:
         """The leaders' states of the followers (the speeds' finite differences since ``prev``;
         zero at the integrator's inner stages) and the bodies of the snapshot ``snap``: the phase
-        functions' ``near`` tuple and its neighbour grid (``None`` without one)."""
+        functions' ``near`` tuple (through a neighbour grid from ``GRID_FROM_ROBOTS`` robots)."""
         for part in parts:
             leader, rows = part.st.leader_index, part.st.run_of
             if leader < 0:
@@ -522,7 +526,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             part.put("LD", state)
             part.put("LS", inner)
         bodies = DiscGrid(snap[..., :2], radii) if grid else None
-        return grid_arrays(snap[..., :2], radii, bodies, obstacles), bodies
+        return grid_arrays(snap[..., :2], radii, bodies, obstacles)
 
     def end_runs(t: float) -> None:
         """A run in which a robot finished (a non-finite state, Zeno) ends there for every robot."""
@@ -545,28 +549,6 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             S[now] = run_status[part.st.run_of][now]
             M[now, _M["t_end"]] = t
             part.put("STATUS")
-            part.put("M")
-
-    def robot_clearance(t: float, c0: np.ndarray, c1: np.ndarray, bodies: Any, first: bool) -> None:
-        """Robot-robot clearance (over the step, from ``c0`` to ``c1 (runs, M, 2)``; ``bodies``: the
-        grid of ``c0``) into the metrics."""
-        if grid:
-            clear, other = bodies.nearest(None if first else c1)
-        elif first:
-            clear, other = pairwise_disc_clearance(c1, radii)
-        else:
-            clear, other = swept_pairwise_disc_clearance(c0, c1, radii)
-        for part in parts:
-            st, c = part.st, part.count
-            cl = clear[:, st.offset:st.offset + c].reshape(-1)
-            ot = other[:, st.offset:st.offset + c].reshape(-1)
-            M = part.get("M")
-            active = run_status[st.run_of] == 0
-            better = active & (cl < M[:, _M["min_clear"]])
-            M[better, _M["min_clear"]] = cl[better]
-            hit = active & (cl < 0) & np.isnan(M[:, _M["t_collision"]])
-            M[hit, _M["t_collision"]] = t
-            M[hit, _M["collision_with"]] = np.where(ot[hit] >= 0, _ROBOT_OWNER - ot[hit], -1.0)
             part.put("M")
 
     def stops(t: float, last: bool) -> None:
@@ -606,12 +588,10 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     report_every = max(1, n_steps // 100)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         snap = snapshot()
-        near, bodies = perceive(snap, None)
+        near = perceive(snap, None)
         phase("begin", 0, near)
         end_runs(0.0)
-        phase("collide", 0, near, first=True)
-        if robots > 1:
-            robot_clearance(0.0, snap[..., :2], snap[..., :2], bodies, first=True)
+        phase("collide", 0, near, first=True)  # (the static clearances, to the world and between robots)
         stops(0.0, last=False)
         phase("record", 0, near)
         flush()
@@ -622,12 +602,11 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             phase("advance", k, near)
             end_runs(t)
             prev, snap = snap, snapshot()
-            bodies_before = bodies
-            near, bodies = perceive(snap, prev)
+            starts = near[0]
+            near = perceive(snap, prev)
             phase("settle", k + 1, near)
             end_runs(t)
-            phase("collide", k + 1, near)
-            robot_clearance(t, prev[..., :2], snap[..., :2], bodies_before, first=False)
+            phase("collide", k + 1, near, starts=starts, travel=_travel(starts, near[0]))
             going_before = run_status == 0
             stops(t, last=k + 1 >= n_steps)
             record(k + 1, going_before)
@@ -643,8 +622,16 @@ def run_step_outer(engine: Any, target: str) -> Trace:
 
 
 #: ``M[i, collision_with]`` of a collision with robot ``j`` of the run: ``_ROBOT_OWNER - j`` (obstacles
-#: are their indices ``>= 0``; ``-1``: none).
+#: are their indices ``>= 0``; ``-1``: none), as the phase functions' ``collide`` keeps it.
 _ROBOT_OWNER = -2.0
+
+
+def _travel(starts: np.ndarray, ends: np.ndarray) -> float:
+    """Twice the largest finite move of a body from ``starts`` to ``ends`` (both ``(R * M, 2)``): how
+    much closer two bodies can come over the step (as :meth:`DiscGrid.nearest` bounds it)."""
+    moved = np.hypot(*(ends - starts).T)
+    moved = moved[np.isfinite(moved)]
+    return 2.0 * float(moved.max()) if moved.size else 0.0
 
 
 def _repeat_last_sample(A: dict[str, np.ndarray]) -> None:

@@ -63,10 +63,26 @@ PHASES = ("begin", "advance", "settle", "collide", "record")
 #: the clearance to the world at the position (``-inf`` until measured: the robot-outer loop's
 #: ``clear_bound``, kept from step to step, so that a step it proves can change no clearance metric
 #: skips the swept clearance); ``SAMPLE (n,)`` which robots record now; ``k_now`` the step (its start
-#: in ``advance``, its end after it); ``first``: ``collide`` at ``t = 0`` (static clearance).
+#: in ``advance``, its end after it); ``first``: ``collide`` at ``t = 0`` (static clearance);
+#: ``XP (R * M, 2)`` the bodies' centres at the step start (``near[0]`` at ``t = 0``) and ``travel``
+#: an upper bound on how much closer two bodies come over the step (twice the largest move; 0 at
+#: ``t = 0``), for the robot-robot clearance in ``collide``.
 ARGS = ("X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, dt, rtol, atol, zeno_window, "
         "max_jumps, n_keys, RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, RUN, MEMBER, near, LD, LS, XB, YK, YDK, CB, "
-        "SAMPLE, k_now, first")
+        "SAMPLE, k_now, first, XP, travel")
+
+#: The robot-robot clearance of robot ``i`` over the step (from ``XP`` to the snapshot ``near``;
+#: after the world's, as the reference engine), into its metrics: the nearest other body of its
+#: run, through the neighbour grid of the snapshot (``nearest_disc``), a collision with robot ``j``
+#: of the run kept as ``-2 - j``.
+_ROBOT_CLEARANCE = """if STATUS[i] == 0:
+    rc_, ro_ = nearest_disc(run * near[3][0] + member, XP, near[0], near[0], travel, near[1], near[2][3],
+                            near[3][0], near[2][0], near[2][1], near[2][2], near[3][1], near[3][2], near[4], near[5])
+    if rc_ < M[i, MIN_CLEAR]:
+        M[i, MIN_CLEAR] = rc_
+    if rc_ < 0.0 and M[i, T_COLLISION] != M[i, T_COLLISION]:
+        M[i, T_COLLISION] = t
+        M[i, COLLISION_WITH] = -2.0 - ro_ if ro_ >= 0 else -1.0"""
 
 #: Robots per parallel work item (one call, its work arrays allocated once).
 _CHUNK = 64
@@ -139,7 +155,7 @@ def generate_step_outer_source(definition: Definition, *, nx: int, integrator: s
         "collide": [prelude, "clear_bound = CB[i]", "if first:", b.clearance_block(True, "    "), "else:",
                     "    xb0 = XB[i, 0]", "    xb1 = XB[i, 1]",
                     "    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)", b.clearance_block(False, "    "),
-                    "CB[i] = clear_bound"],
+                    "CB[i] = clear_bound", _ROBOT_CLEARANCE],
         "record": ["if not SAMPLE[i]:", "    continue", b.load, "k_step = k_now", b.record_block("")],
     }
     buffers = "\n".join([
@@ -260,6 +276,15 @@ def step_outer(definition: Definition, model: Any, *, integrator: str, hold: int
             glb["cast_ring"] = compiled(cast) if isinstance(cast, Kernel) else cast
         else:
             glb["cast_ring"] = pure_python(cast)
+    from hybridnav import geometry
+
+    nearest = geometry.nearest_disc_one
+    if target == "numba":
+        from hybridnav._numba import Kernel, compiled
+
+        glb["nearest_disc"] = compiled(nearest) if isinstance(nearest, Kernel) else nearest
+    else:
+        glb["nearest_disc"] = pure_python(nearest)
     phases: dict[str, Any] = {}
     if target == "numba":
         import numba
