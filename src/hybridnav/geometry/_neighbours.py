@@ -244,7 +244,7 @@ def _nearest_in_cell(d, i, run, cell_key, best, who, ends, starts, radii, m, cel
     return best, who
 
 
-@jit(inline="always", error_model="numpy")
+@jit(error_model="numpy")  # (a call, not inlined: the loops calling it stay small enough to optimise)
 def nearest_disc_one(
     d, starts, ends, indexed, travel, radii, r_max, m, x0, y0, cell, nx, ny, cell_start, order
 ):  # pragma: no cover - compiled

@@ -450,7 +450,14 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     step start, then every robot is sensed at its new state; raise as the engine does."""
     from hybridnav.geometry import DiscGrid
     from hybridnav.sim._simulate import GRID_FROM_ROBOTS
-    from hybridnav.sim._step_outer import derived_columns, derived_widths, grid_arrays, obstacle_arrays, step_outer
+    from hybridnav.sim._step_outer import (
+        bookkeeping,
+        derived_columns,
+        derived_widths,
+        grid_arrays,
+        obstacle_arrays,
+        step_outer,
+    )
 
     sim, world, dt = engine.sim, engine.world, float(engine.dt)
     runs, robots, n_steps = engine.runs, engine.M, engine.n_steps
@@ -485,6 +492,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
         parts.append(_Part(st, A, lists=target == "scalar"))
         calls.append((program.phases, ctrl.params, model.params, ring_of(st), float(model.radius), n_keys))
     run_status = np.zeros(runs, np.int64)  # 0 going, else STATUS_NAMES
+    books = bookkeeping(target)
     # per group, its flushes of the event buffers (as run_closed_loop's)
     events: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in parts]
 
@@ -532,10 +540,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
         """A run in which a robot finished (a non-finite state, Zeno) ends there for every robot."""
         ended = np.zeros(runs, np.int64)
         for part in parts:  # the first robot of the run, in the engine's order, gives the reason
-            S = part.get("STATUS")
-            for i in np.flatnonzero((S != 0) & (run_status[part.st.run_of] == 0)).tolist():
-                run = i // part.count
-                ended[run] = ended[run] or S[i]
+            books.first_finished(part.get("STATUS"), part.A["RUN"], run_status, ended)
         stop(ended, t)
 
     def stop(codes: np.ndarray, t: float) -> None:
@@ -544,10 +549,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             return
         run_status[:] = np.where(run_status == 0, codes, run_status)
         for part in parts:
-            S, M = part.get("STATUS"), part.get("M")
-            now = (S == 0) & (run_status[part.st.run_of] != 0)
-            S[now] = run_status[part.st.run_of][now]
-            M[now, _M["t_end"]] = t
+            books.finish_with_run(part.get("STATUS"), part.A["RUN"], part.get("M"), run_status, t)
             part.put("STATUS")
             part.put("M")
 
@@ -558,11 +560,10 @@ def run_step_outer(engine: Any, target: str) -> Trace:
         reached = np.ones(runs, bool)
         goals = False
         for part in parts:
-            c = part.count
-            collided |= (~np.isnan(part.get("M")[:, _M["t_collision"]])).reshape(runs, c).any(axis=1)
-            if part.st.controller.goal_radius is not None:
-                goals = True
-                reached &= (part.get("Q") == part.st.at_goal).reshape(runs, c).all(axis=1)
+            with_goal = part.st.controller.goal_radius is not None
+            goals = goals or with_goal
+            books.run_outcomes(part.get("M"), part.get("Q"), part.A["RUN"], with_goal, part.st.at_goal, collided,
+                               reached)
         by_collision = going & collided if sim.on_collision == "stop" else np.zeros(runs, bool)
         by_goal = going & ~by_collision & (sim.stop == "goal_reached" and goals) & reached
         by_time = going & ~by_collision & ~by_goal & last
@@ -606,7 +607,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             near = perceive(snap, prev)
             phase("settle", k + 1, near)
             end_runs(t)
-            phase("collide", k + 1, near, starts=starts, travel=_travel(starts, near[0]))
+            phase("collide", k + 1, near, starts=starts, travel=books.largest_travel(starts, near[0]))
             going_before = run_status == 0
             stops(t, last=k + 1 >= n_steps)
             record(k + 1, going_before)
@@ -624,14 +625,6 @@ def run_step_outer(engine: Any, target: str) -> Trace:
 #: ``M[i, collision_with]`` of a collision with robot ``j`` of the run: ``_ROBOT_OWNER - j`` (obstacles
 #: are their indices ``>= 0``; ``-1``: none), as the phase functions' ``collide`` keeps it.
 _ROBOT_OWNER = -2.0
-
-
-def _travel(starts: np.ndarray, ends: np.ndarray) -> float:
-    """Twice the largest finite move of a body from ``starts`` to ``ends`` (both ``(R * M, 2)``): how
-    much closer two bodies can come over the step (as :meth:`DiscGrid.nearest` bounds it)."""
-    moved = np.hypot(*(ends - starts).T)
-    moved = moved[np.isfinite(moved)]
-    return 2.0 * float(moved.max()) if moved.size else 0.0
 
 
 def _repeat_last_sample(A: dict[str, np.ndarray]) -> None:

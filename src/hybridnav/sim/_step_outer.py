@@ -26,12 +26,14 @@ step at the step start and zero at the Runge-Kutta stages inside it, as the engi
 
 from __future__ import annotations
 
+import math
 import textwrap
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from hybridnav._numba import jit
 from hybridnav.laws import LEADER, RANGE_RING, TIME, Definition, lower, scalar_xp
 from hybridnav.sim._closed_loop import (
     METRICS,
@@ -44,7 +46,7 @@ from hybridnav.sim._closed_loop import (
 )
 
 __all__ = ["StepOuter", "step_outer", "STEP_OUTER_STAGES", "PHASES", "grid_arrays", "obstacle_arrays", "derived_widths",
-           "derived_columns"]
+           "derived_columns", "Bookkeeping", "bookkeeping"]
 
 #: Measured perception stages the step-outer loop supplies: the time, the range ring (cast against
 #: the world and the other robots' bodies) and the leader's state.
@@ -76,13 +78,16 @@ ARGS = ("X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, d
 #: run, through the neighbour grid of the snapshot (``nearest_disc``), a collision with robot ``j``
 #: of the run kept as ``-2 - j``.
 _ROBOT_CLEARANCE = """if STATUS[i] == 0:
-    rc_, ro_ = nearest_disc(run * near[3][0] + member, XP, near[0], near[0], travel, near[1], near[2][3],
-                            near[3][0], near[2][0], near[2][1], near[2][2], near[3][1], near[3][2], near[4], near[5])
-    if rc_ < M[i, MIN_CLEAR]:
-        M[i, MIN_CLEAR] = rc_
-    if rc_ < 0.0 and M[i, T_COLLISION] != M[i, T_COLLISION]:
+    gap, other = nearest_disc(run * near[3][0] + member, XP, near[0], near[0], travel, near[1], near[2][3],
+                              near[3][0], near[2][0], near[2][1], near[2][2], near[3][1], near[3][2], near[4],
+                              near[5])
+    if gap < M[i, MIN_CLEAR]:
+        M[i, MIN_CLEAR] = gap
+    if gap < 0.0 and M[i, T_COLLISION] != M[i, T_COLLISION]:
         M[i, T_COLLISION] = t
-        M[i, COLLISION_WITH] = -2.0 - ro_ if ro_ >= 0 else -1.0"""
+        M[i, COLLISION_WITH] = -2.0 - other if other >= 0 else -1.0"""
+
+T_END, T_COLLISION = METRICS.index("t_end"), METRICS.index("t_collision")
 
 #: Robots per parallel work item (one call, its work arrays allocated once).
 _CHUNK = 64
@@ -354,3 +359,73 @@ def grid_arrays(centers: np.ndarray, radii: np.ndarray, bodies: Any = None,
     return (flat, np.ascontiguousarray(radii, dtype=float), np.array([0.0, 0.0, 1.0, r_max]),
             np.array([m, 1, 1], np.int64), np.arange(runs + 1, dtype=np.int64) * m,
             np.arange(runs * m, dtype=np.int64), *obstacles)
+
+
+# The driver's bookkeeping between the phase functions, run by run (compiled with the "numba"
+# target, plain Python with the "scalar" one: see :func:`bookkeeping`). Rows are a group's robots,
+# ``RUN (n,)`` their runs; ``run_status (runs,)`` 0 while a run goes, else why it ended.
+
+@jit(error_model="numpy")
+def first_finished(STATUS, RUN, run_status, ended):  # pragma: no cover - compiled
+    """Into ``ended (runs,)`` (left as it is where already set), for each run still going, the
+    ``STATUS`` of its first robot that finished (a non-finite state, Zeno)."""
+    for i in range(STATUS.shape[0]):
+        run = RUN[i]
+        if STATUS[i] != 0 and run_status[run] == 0 and ended[run] == 0:
+            ended[run] = STATUS[i]
+
+
+@jit(error_model="numpy")
+def finish_with_run(STATUS, RUN, M, run_status, t):  # pragma: no cover - compiled
+    """The robots still going of the runs that ended take their run's ``run_status`` and end at ``t``
+    (their metric ``t_end``)."""
+    for i in range(STATUS.shape[0]):
+        code = run_status[RUN[i]]
+        if STATUS[i] == 0 and code != 0:
+            STATUS[i] = code
+            M[i, T_END] = t
+
+
+@jit(error_model="numpy")
+def run_outcomes(M, Q, RUN, with_goal, at_goal, collided, reached):  # pragma: no cover - compiled
+    """Per run (``collided``, ``reached``: ``(runs,)`` booleans, or-ed / and-ed into): a robot has
+    collided; ``with_goal``: every robot is in the mode ``at_goal`` (-1: none is)."""
+    for i in range(Q.shape[0]):
+        run = RUN[i]
+        if M[i, T_COLLISION] == M[i, T_COLLISION]:
+            collided[run] = True
+        if with_goal and Q[i] != at_goal:
+            reached[run] = False
+
+
+@jit(error_model="numpy")
+def largest_travel(starts, ends):  # pragma: no cover - compiled
+    """Twice the largest finite move of a body from ``starts`` to ``ends`` (both ``(R * M, 2)``): how
+    much closer two bodies can come over the step (as :meth:`DiscGrid.nearest` bounds it)."""
+    largest = 0.0
+    for d in range(starts.shape[0]):
+        moved = math.hypot(ends[d, 0] - starts[d, 0], ends[d, 1] - starts[d, 1])
+        if moved > largest and math.isfinite(moved):  # (not NaN, not inf)
+            largest = moved
+    return 2.0 * largest
+
+
+@dataclass(frozen=True)
+class Bookkeeping:
+    """The driver's bookkeeping functions for one target (compiled for ``"numba"``)."""
+
+    first_finished: Any
+    finish_with_run: Any
+    run_outcomes: Any
+    largest_travel: Any
+
+
+def bookkeeping(target: str) -> Bookkeeping:
+    """The bookkeeping functions above, compiled (``"numba"``) or as plain Python (``"scalar"``: no
+    numba import)."""
+    kernels = (first_finished, finish_with_run, run_outcomes, largest_travel)
+    if target == "numba":
+        from hybridnav._numba import Kernel, compiled
+
+        return Bookkeeping(*(compiled(k) if isinstance(k, Kernel) else k for k in kernels))
+    return Bookkeeping(*(pure_python(k) for k in kernels))
