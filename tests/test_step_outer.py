@@ -176,3 +176,18 @@ def test_the_ring_summary_is_kept_from_the_end_of_a_step_for_the_next_start():
     settle = source[source.index("def settle_chunk"):source.index("def settle(")]
     assert "derive_" not in advance and "YRD1 = (YDK[i, 5], YDK[i, 6], YDK[i, 7], )" in advance
     assert "YDK[i, 7] = YRD1[2]" in settle
+
+
+def test_robots_of_several_groups_stop_when_each_reached_its_goal():
+    """Three groups (one robot each) with their own goals and ``stop: goal_reached``: the run ends
+    when the last one is there, as in the reference engine."""
+    robots = [{"name": f"k{j}", "preset": "khepera3", "start": [0.0, 0.5 * j, 0.0],
+               "controller": {"type": "gtg_ao_fw", "goal": [0.3 + 0.1 * j, 0.5 * j], "goal_radius": 0.15}}
+              for j in range(3)]
+    scenario = scenario_from_dict({"version": 1, "name": "goals", "world": {"bounds": [[-1, -1], [2, 2]]},
+                                   "robots": robots, "sim": {"dt": 0.01, "duration": 5.0, "stop": "goal_reached"}})
+    reference = simulate(scenario, backend="numpy")
+    step_outer = simulate(scenario, backend="scalar")
+    _close(step_outer, reference)
+    assert step_outer.t[-1] < 5.0
+    assert {robot["stop_reason"] for robot in step_outer.summary(0)["robots"].values()} == {"goal_reached"}

@@ -142,3 +142,29 @@ def test_a_robot_ahead_is_seen_through_the_grid_and_its_own_body_is_not():
     np.testing.assert_array_equal(readings[1], ring.max_range)
     with pytest.raises(ValueError, match="seen by 2 robots, but poses has 1"):
         ring.measure(poses[:1], World(), discs=seen)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 3), st.integers(1, 30), st.floats(0.05, 20.0), st.floats(0.0, 3.0), st.booleans(),
+       st.integers(0, 2**32 - 1))
+def test_the_nearest_disc_through_a_grid_of_the_step_ends_equals_the_dense_swept_clearance(runs, m, spread, step,
+                                                                                          lattice, seed):
+    """``nearest_disc_one`` (as the step-outer loop's ``collide`` calls it, the grid indexing the
+    bodies at the step's end) gives what the dense swept clearance gives, row by row."""
+    from hybridnav.geometry import nearest_disc_one
+    from hybridnav.sim._closed_loop import pure_python
+
+    rng = np.random.default_rng(seed)
+    starts = _centres(rng, runs, m, spread, lattice)
+    ends = starts + rng.normal(0.0, step, starts.shape) * (rng.random((runs, m, 1)) < 0.7)
+    radii = rng.uniform(0.0, 0.3, m)
+    grid = DiscGrid(ends, radii)
+    flat_starts = starts.reshape(-1, 2)
+    travel = 2.0 * float(np.hypot(*(grid.centers - flat_starts).T).max())
+    nearest = pure_python(nearest_disc_one)
+    got = [nearest(d, flat_starts, grid.centers, grid.centers, travel, grid.radii, float(radii.max()), m,
+                   grid.origin[0], grid.origin[1], grid.cell, *grid.shape, grid.cell_start, grid.order)
+           for d in range(runs * m)]
+    want, want_other = swept_pairwise_disc_clearance(starts, ends, radii)
+    np.testing.assert_array_equal(np.array([g for g, _ in got]).reshape(runs, m), want)
+    np.testing.assert_array_equal(np.array([j for _, j in got]).reshape(runs, m), want_other)
