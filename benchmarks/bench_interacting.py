@@ -23,8 +23,10 @@ clearance arrays: 2.4 GB at N = 10 000). Printed, measured in this process:
   (``cast_body_rays_gridded_one``: the walls skipped out of reach, then also the obstacles where
   the grid finds none near), side by side;
 - with ``--phases``, where the step-outer loop's time goes at the largest N: wall and CPU
-  milliseconds per step of each phase function (all groups) and of the driver's Python between
-  them (the rest of the run's time).
+  milliseconds per step of each phase function (all groups; ``collide`` includes the robot-robot
+  clearance), of the trace's events and metrics assembled after the run (they grow with the
+  steps: the events) and of the driver between the phases (the rest of the run's time: snapshot,
+  neighbour grid, stop rules, event flushes).
 
     .venv/bin/python benchmarks/bench_interacting.py [--robots 1000 10000 30000] [--steps 30]
         [--compare 1000] [--profile] [--cast] [--phases]
@@ -106,18 +108,21 @@ def traced_peak_mib(robots: int, backend: str) -> float:
 
 def phase_times(robots: int, steps: int) -> None:
     """Print the wall and CPU milliseconds per step of each phase of the compiled step-outer loop
-    (timed around each call) and of the driver around them, for one run of ``robots`` robots."""
-    from hybridnav.sim import _step_outer, simulate
+    (timed around each call), of the events' and metrics' assembly and of the driver around them,
+    for one run of ``robots`` robots."""
+    from hybridnav.sim import _fast, _step_outer, simulate
 
     spent: dict[str, list[float]] = {}
 
     def timed(name: str, phase):
         def call(*args):
             t, cpu = time.perf_counter(), time.process_time()
-            phase(*args)
-            total = spent.setdefault(name, [0.0, 0.0])
-            total[0] += time.perf_counter() - t
-            total[1] += time.process_time() - cpu
+            try:
+                return phase(*args)
+            finally:
+                total = spent.setdefault(name, [0.0, 0.0])
+                total[0] += time.perf_counter() - t
+                total[1] += time.process_time() - cpu
         return call
 
     originals = {}
@@ -125,7 +130,10 @@ def phase_times(robots: int, steps: int) -> None:
         if program.target == "numba":
             originals[key] = dict(program.phases)
             for name, phase in originals[key].items():
-                program.phases[name] = timed(name, phase)
+                program.phases[name] = timed(f"phase {name}", phase)
+    assembly = {name: getattr(_fast, name) for name in ("_events", "_metrics")}  # the trace's, after the run
+    for name, function in assembly.items():
+        setattr(_fast, name, timed("events, metrics", function))
     try:
         totals = {}
         for n in (1, steps):  # the run of one step gives the set-up (and the first sensing) to subtract
@@ -137,6 +145,8 @@ def phase_times(robots: int, steps: int) -> None:
     finally:
         for key, phases in originals.items():
             _step_outer._PROGRAMS[key].phases.update(phases)
+        for name, function in assembly.items():
+            setattr(_fast, name, function)
     (wall_1, cpu_1, spent_1), (wall_n, cpu_n, spent_n) = totals[1], totals[steps]
     per = steps - 1
     print(f"\nwhere the step-outer loop's time goes, N = {robots} (ms per step, wall / CPU; a run of {steps} steps "
@@ -145,10 +155,10 @@ def phase_times(robots: int, steps: int) -> None:
     for name, (w, c) in spent_n.items():
         w0, c0 = spent_1.get(name, (0.0, 0.0))
         phase_wall, phase_cpu = phase_wall + w - w0, phase_cpu + c - c0
-        print(f"  phase {name:10s} {1e3 * (w - w0) / per:8.2f} / {1e3 * (c - c0) / per:8.2f}")
+        print(f"  {name:16s} {1e3 * (w - w0) / per:8.2f} / {1e3 * (c - c0) / per:8.2f}")
     step_wall, step_cpu = (wall_n - wall_1) / per, (cpu_n - cpu_1) / per
     driver_wall, driver_cpu = 1e3 * (step_wall - phase_wall / per), 1e3 * (step_cpu - phase_cpu / per)
-    print(f"  driver (Python)  {driver_wall:8.2f} / {driver_cpu:8.2f}")
+    print(f"  driver           {driver_wall:8.2f} / {driver_cpu:8.2f}")
     print(f"  whole step       {1e3 * step_wall:8.2f} / {1e3 * step_cpu:8.2f}")
 
 

@@ -488,7 +488,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
         A.update(RUN=st.run_of.astype(np.int64), MEMBER=(st.offset + st.member).astype(np.int64),
                  LD=np.zeros((st.n, 7)), LS=np.zeros((st.n, 7)), XB=np.zeros((st.n, 2)),
                  YK=np.zeros((st.n, len(ring_of(st)[0]))), YDK=np.zeros((st.n, derived_columns(widths))),
-                 CB=np.full(st.n, -np.inf), SAMPLE=np.ones(st.n, bool))
+                 CB=np.full(st.n, -np.inf), RB=np.full(st.n, -np.inf), SAMPLE=np.ones(st.n, bool))
         parts.append(_Part(st, A, lists=target == "scalar"))
         calls.append((program.phases, ctrl.params, model.params, ring_of(st), float(model.radius), n_keys))
     run_status = np.zeros(runs, np.int64)  # 0 going, else STATUS_NAMES
@@ -506,8 +506,8 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             phases[name](r["X"], r["Z"], r["Q"], r["UP"], r["H"], r["STEP"], r["STATUS"], r["M"], r["LYIN"], r["ZT"],
                          p, m, world_arrays, ring, radius, dt, rtol, atol, zeno_window, max_jumps, n_keys, r["RK"],
                          r["RX"], r["RS"], r["RQ"], r["RL"], r["RZ"], r["NREC"], r["EV"], r["EVP"], r["EVN"], r["RUN"],
-                         r["MEMBER"], near, r["LD"], r["LS"], r["XB"], r["YK"], r["YDK"], r["CB"], r["SAMPLE"], k,
-                         first, starts, travel)
+                         r["MEMBER"], near, r["LD"], r["LS"], r["XB"], r["YK"], r["YDK"], r["CB"], r["RB"], r["SAMPLE"],
+                         k, first, starts, travel)
 
     def snapshot() -> np.ndarray:
         """Every robot's pose and speeds ``(runs, M, 5)``, as the reference engine's snapshot."""

@@ -13,12 +13,14 @@ loop over the group's robots (chunks of them in a ``prange`` when compiled):
   the snapshot; the leader's state as the reference engine estimates it);
 - ``settle``: at the new states, the readings against the new snapshot, the jumps and the
   Lyapunov bookkeeping;
-- ``collide``: path length and clearance to the world;
+- ``collide``: path length, clearance to the world, then to the other robots of the run (their
+  nearest body over the step, found through the snapshot's neighbour grid);
 - ``record``: a sample.
 
-Between phases the driver (:func:`run_step_outer`) takes the snapshot, indexes the bodies once per
-step in a neighbour grid (a cell list: time and memory linear in the robots), measures robot-robot
-clearance through it, applies the stop rules run by run and flushes the event buffers. The
+Between phases the driver (:func:`~hybridnav.sim._fast.run_step_outer`) takes the snapshot,
+indexes the bodies once per step in a neighbour grid (a cell list: time and memory linear in the
+robots), applies the stop rules run by run (:func:`bookkeeping`: loops compiled with the phases)
+and flushes the event buffers when one may not hold another instant's events. The
 semantics are those of the NumPy reference engine (:mod:`hybridnav.sim._simulate`): the leader's
 state is its pose and speeds at the step start, with the speeds' finite differences over the last
 step at the step start and zero at the Runge-Kutta stages inside it, as the engine gives them.
@@ -36,6 +38,7 @@ import numpy as np
 from hybridnav._numba import jit
 from hybridnav.laws import LEADER, RANGE_RING, TIME, Definition, lower, scalar_xp
 from hybridnav.sim._closed_loop import (
+    _CLEARANCE_MARGIN,
     METRICS,
     _inline_finish,
     _load_module,
@@ -64,28 +67,36 @@ PHASES = ("begin", "advance", "settle", "collide", "record")
 #: stages there (see :func:`derived_widths`); ``CB (n,)`` a lower bound on
 #: the clearance to the world at the position (``-inf`` until measured: the robot-outer loop's
 #: ``clear_bound``, kept from step to step, so that a step it proves can change no clearance metric
-#: skips the swept clearance); ``SAMPLE (n,)`` which robots record now; ``k_now`` the step (its start
+#: skips the swept clearance); ``RB (n,)`` the same for the clearance to the other robots
+#: (``-inf`` until measured); ``SAMPLE (n,)`` which robots record now; ``k_now`` the step (its start
 #: in ``advance``, its end after it); ``first``: ``collide`` at ``t = 0`` (static clearance);
 #: ``XP (R * M, 2)`` the bodies' centres at the step start (``near[0]`` at ``t = 0``) and ``travel``
 #: an upper bound on how much closer two bodies come over the step (twice the largest move; 0 at
 #: ``t = 0``), for the robot-robot clearance in ``collide``.
 ARGS = ("X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, dt, rtol, atol, zeno_window, "
         "max_jumps, n_keys, RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, RUN, MEMBER, near, LD, LS, XB, YK, YDK, CB, "
-        "SAMPLE, k_now, first, XP, travel")
+        "RB, SAMPLE, k_now, first, XP, travel")
 
 #: The robot-robot clearance of robot ``i`` over the step (from ``XP`` to the snapshot ``near``;
 #: after the world's, as the reference engine), into its metrics: the nearest other body of its
 #: run, through the neighbour grid of the snapshot (``nearest_disc``), a collision with robot ``j``
-#: of the run kept as ``-2 - j``.
-_ROBOT_CLEARANCE = """if STATUS[i] == 0:
+#: of the run kept as ``-2 - j``. ``RB[i]`` is a lower bound on it at the robot's position (the
+#: last one computed minus ``travel`` for each step since: no pair closes in by more over a step);
+#: a step whose bound can neither lower ``min_clear`` nor be a collision skips it (as ``CB`` the
+#: world's; the margin covers the bound's rounding).
+_ROBOT_CLEARANCE = f"""robot_bound = RB[i] - travel
+proven = robot_bound > {_CLEARANCE_MARGIN} and robot_bound > M[i, MIN_CLEAR] + {_CLEARANCE_MARGIN}
+if STATUS[i] == 0 and not proven:
     gap, other = nearest_disc(run * near[3][0] + member, XP, near[0], near[0], travel, near[1], near[2][3],
                               near[3][0], near[2][0], near[2][1], near[2][2], near[3][1], near[3][2], near[4],
                               near[5])
+    robot_bound = gap
     if gap < M[i, MIN_CLEAR]:
         M[i, MIN_CLEAR] = gap
     if gap < 0.0 and M[i, T_COLLISION] != M[i, T_COLLISION]:
         M[i, T_COLLISION] = t
-        M[i, COLLISION_WITH] = -2.0 - other if other >= 0 else -1.0"""
+        M[i, COLLISION_WITH] = -2.0 - other if other >= 0 else -1.0
+RB[i] = robot_bound"""
 
 T_END, T_COLLISION = METRICS.index("t_end"), METRICS.index("t_collision")
 
