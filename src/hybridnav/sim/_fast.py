@@ -31,7 +31,7 @@ from hybridnav.sim._closed_loop import (
     closed_loop,
     parallel_params,
 )
-from hybridnav.sim._step_outer import STEP_OUTER_STAGES
+from hybridnav.sim._step_outer import ROBOT_OWNER, STEP_OUTER_STAGES
 from hybridnav.sim._trace import Event, Trace
 
 __all__ = ["eligible", "run_closed_loop", "run_step_outer", "choose_target"]
@@ -622,11 +622,6 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     return _step_outer_trace(engine, parts, events)
 
 
-#: ``M[i, collision_with]`` of a collision with robot ``j`` of the run: ``_ROBOT_OWNER - j`` (obstacles
-#: are their indices ``>= 0``; ``-1``: none), as the phase functions' ``collide`` keeps it.
-_ROBOT_OWNER = -2.0
-
-
 def _repeat_last_sample(A: dict[str, np.ndarray]) -> None:
     """The recording slots after each robot's last sample repeat it (as the compiled loop leaves them)."""
     slots = A["RK"].shape[1]
@@ -728,7 +723,7 @@ def _metrics(engine: Any, parts: list[_Part], finals: list[list[list[float]]], s
             if t_collision[i] is None or owner == -1:
                 collision_with = None
             else:
-                collision_with = ids[owner] if owner >= 0 else engine.robot_names[int(_ROBOT_OWNER) - owner]
+                collision_with = ids[owner] if owner >= 0 else engine.robot_names[int(ROBOT_OWNER) - owner]
             out[run][st.group.names[member]] = {
                 "reached_goal": reached[i],
                 "t_goal": t_goal[i] if reached[i] else None,

@@ -49,7 +49,7 @@ from hybridnav.sim._closed_loop import (
 )
 
 __all__ = ["StepOuter", "step_outer", "STEP_OUTER_STAGES", "PHASES", "grid_arrays", "obstacle_arrays", "derived_widths",
-           "derived_columns", "Bookkeeping", "bookkeeping"]
+           "derived_columns", "Bookkeeping", "bookkeeping", "ROBOT_OWNER"]
 
 #: Measured perception stages the step-outer loop supplies: the time, the range ring (cast against
 #: the world and the other robots' bodies) and the leader's state.
@@ -77,10 +77,14 @@ ARGS = ("X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, d
         "max_jumps, n_keys, RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, RUN, MEMBER, near, LD, LS, XB, YK, YDK, CB, "
         "RB, SAMPLE, k_now, first, XP, travel")
 
+#: ``M[i, collision_with]`` of a collision with robot ``j`` of the run: ``ROBOT_OWNER - j`` (obstacles
+#: are their indices ``>= 0``; ``-1``: none).
+ROBOT_OWNER = -2.0
+
 #: The robot-robot clearance of robot ``i`` over the step (from ``XP`` to the snapshot ``near``;
 #: after the world's, as the reference engine), into its metrics: the nearest other body of its
 #: run, through the neighbour grid of the snapshot (``nearest_disc``), a collision with robot ``j``
-#: of the run kept as ``-2 - j``. ``RB[i]`` is a lower bound on it at the robot's position (the
+#: of the run kept as ``ROBOT_OWNER - j``. ``RB[i]`` is a lower bound on it at the robot's position (the
 #: last one computed minus ``travel`` for each step since: no pair closes in by more over a step);
 #: a step whose bound can neither lower ``min_clear`` nor be a collision skips it (as ``CB`` the
 #: world's; the margin covers the bound's rounding).
@@ -95,7 +99,7 @@ if STATUS[i] == 0 and not proven:
         M[i, MIN_CLEAR] = gap
     if gap < 0.0 and M[i, T_COLLISION] != M[i, T_COLLISION]:
         M[i, T_COLLISION] = t
-        M[i, COLLISION_WITH] = -2.0 - other if other >= 0 else -1.0
+        M[i, COLLISION_WITH] = {ROBOT_OWNER} - other if other >= 0 else -1.0
 RB[i] = robot_bound"""
 
 T_END, T_COLLISION = METRICS.index("t_end"), METRICS.index("t_collision")
