@@ -42,6 +42,7 @@ from hybridnav.verify._bounding import bounding_rhs, face_boxes, face_signs
 from hybridnav.verify._integrate import (
     LohnerSet,
     StepOutcome,
+    affine_update,
     apriori_enclosure,
     clarke_step,
     direct_step,
@@ -57,6 +58,7 @@ from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._sampled import sampled_sets
 from hybridnav.verify._system import (
     Box,
+    ChartPoint,
     Mode,
     Transition,
     VerifiableSystem,
@@ -183,6 +185,7 @@ class _Model:
         self.uncertain = tuple(uncertain)
         self.n = system.n
         self.d = self.n + len(self.uncertain)
+        self._points: dict[Any, ChartPoint] = {}  # the last margin_args conversions
 
     def params(self, comps: Sequence[Any]) -> dict[str, Any]:
         p: dict[str, Any] = dict(self.fixed)
@@ -200,6 +203,23 @@ class _Model:
             return tuple(comps)
         z = self.mode.chart.from_chart(tuple(comps[: self.n]), self.params(comps), ixp)
         return tuple(z) + tuple(comps[self.n:])
+
+    def margin_args(self, comps: Sequence[Any]) -> tuple[tuple[Any, ...], dict[str, Any]]:
+        """``(z, p)`` for a margin on chart components (+ params): ``z`` the output components, a
+        :class:`ChartPoint` keeping the chart coordinates where the mode has a chart."""
+        p = self.params(comps)
+        if self.mode.chart is None:
+            return tuple(comps[: self.n]), p
+        # the edges of a mode read their margins on the same boxes: convert them once
+        key = tuple((c.lo.shape, c.lo.tobytes(), c.hi.tobytes()) if hasattr(c, "lo") else float(c) for c in comps)
+        point = self._points.get(key)
+        if point is None:
+            w = tuple(comps[: self.n])
+            point = ChartPoint(self.mode.chart.from_chart(w, p, ixp), self.mode.chart, w)
+            if len(self._points) >= 4:
+                self._points.pop(next(iter(self._points)))
+            self._points[key] = point
+        return point, p
 
     def from_output(self, comps: Sequence[Any]) -> tuple[Any, ...]:
         if self.mode.chart is None:
@@ -261,6 +281,28 @@ class _Model:
                 np.where(ok, np.minimum(natural[1], mv_hi), natural[1]))
 
 
+    def chart_sets(self, lo: np.ndarray, hi: np.ndarray) -> LohnerSet | None:
+        """Output boxes (N, d) as chart sets in the mean-value form of the chart map, ``[h(c)] +
+        [Dh](box) ([z] - c)`` (``h`` the map to the chart, ``c`` the box centres), kept with
+        their shape (:func:`affine_update`'s ``keep_shape``): exact for an affine chart, where the
+        image's hull is wider; ``None`` where it cannot be formed."""
+        c = 0.5 * lo + 0.5 * hi
+        try:
+            jets = self.from_output(Jet.variables(lo, hi, duals=True))
+        except (NotSmooth, FloatingPointError):
+            return None
+        N, d = lo.shape
+        g_lo, g_hi = np.zeros((N, d, d)), np.zeros((N, d, d))
+        for k, jet in enumerate(jets):
+            if not isinstance(jet, Jet):
+                return None
+            g_lo[:, k], g_hi[:, k] = jet.lo[0, :, 1:], jet.hi[0, :, 1:]
+        r = _offsets(lo, hi, c)
+        sets, _, _, finite = affine_update((g_lo, g_hi), r.lo, r.hi, *_convert(self.from_output, c, c),
+                                           keep_shape=True)
+        return sets if finite.all() else None
+
+
 def _convert(fn: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Interval image of boxes (N, d) under a component map."""
     out_lo, out_hi = _stack(fn(_comps(lo, hi)), lo.shape[0])
@@ -305,9 +347,10 @@ class _Edge:
 
     def margin(self, z: Sequence[Any], p: Mapping[str, Any], parts: Sequence[int] | None = None) -> Any:
         sel = range(len(self.parts)) if parts is None else parts
+        z = z if isinstance(z, tuple) else tuple(z)
         m = None
         for k in sel:
-            v = self.parts[k][1](tuple(z), p, ixp)
+            v = self.parts[k][1](z, p, ixp)
             m = v if m is None else ixp.minimum(m, v)
         return m
 
@@ -316,8 +359,7 @@ class _Edge:
         """Margin enclosure (N,) on boxes in the chart coordinates of ``model`` (the source's by
         default)."""
         model = self.model if model is None else model
-        comps = model.to_output(_comps(lo, hi))
-        m = self.margin(comps[: model.n], model.params(comps), parts)
+        m = self.margin(*model.margin_args(_comps(lo, hi)), parts)
         m = m if isinstance(m, IVal) else IVal.raw(np.asarray(m, float), np.asarray(m, float))
         mlo = np.broadcast_to(m.lo, (lo.shape[0],)).astype(float)
         mhi = np.broadcast_to(m.hi, (lo.shape[0],)).astype(float)
@@ -335,9 +377,7 @@ class _Edge:
         ``[-inf, inf]``."""
         model = self.model if model is None else model
         try:
-            jets = Jet.variables(lo, hi, duals=True)
-            comps = model.to_output(jets)
-            m = self.margin(comps[: model.n], model.params(comps), parts)
+            m = self.margin(*model.margin_args(Jet.variables(lo, hi, duals=True)), parts)
         except (NotSmooth, FloatingPointError):
             return None
         if not isinstance(m, Jet):
@@ -423,8 +463,7 @@ class _Edge:
         try:
             c_lo, c_hi = ode_taylor(self.model.rhs, lo, hi, 1, duals=False)  # (2, N, d, 1)
             jets = tuple(Jet(c_lo[:, :, k, :], c_hi[:, :, k, :]) for k in range(lo.shape[1]))
-            comps = self.model.to_output(jets)
-            m = self.margin(comps[: self.model.n], self.model.params(comps), parts)
+            m = self.margin(*self.model.margin_args(jets), parts)
         except (NotSmooth, FloatingPointError):
             return IVal.raw(np.full(N, -np.inf), np.full(N, np.inf))
         if not isinstance(m, Jet):
@@ -583,7 +622,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
             start.center[rb], start.A[rb] = boxes.center, boxes.A
             start.r_lo[rb], start.r_hi[rb] = boxes.r_lo, boxes.r_hi
         try:
-            out = lohner_step(model.rhs, model.rhs, start, h, K)
+            out = lohner_step(model.rhs, model.rhs, start, h, K, model.mode.parallelepiped)
         except NotSmooth as exc:
             if not model.mode.first_order:
                 raise _Failure(str(exc)) from exc
@@ -633,7 +672,8 @@ def _first_order_where_needed(model: _Model, start: LohnerSet, h: float, K: int)
     (found by halving the batch); returns the outcome (its ``inclusion`` set everywhere) and how
     many sets stepped first-order."""
     try:
-        return replace(lohner_step(model.rhs, model.rhs, start, h, K), inclusion=np.zeros(start.n, bool)), 0
+        return replace(lohner_step(model.rhs, model.rhs, start, h, K, model.mode.parallelepiped),
+                       inclusion=np.zeros(start.n, bool)), 0
     except NotSmooth:
         if start.n == 1:
             return clarke_step(model.rhs, model.rhs, start, h, K), 1
@@ -1173,9 +1213,12 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
         received, _ = eng.process_entries([first], 0.0, True, stats)
     except _Stop as exc:
         received, reason = {}, str(exc)
-    branches: dict[str, _Sets] = {k: _Sets.from_boxes(np.concatenate([b[0] for b in v]),
-                                                      np.concatenate([b[1] for b in v]))
-                                  for k, v in received.items()}
+    branches: dict[str, _Sets] = {}
+    for k, v in received.items():
+        lo, hi = np.concatenate([b[0] for b in v]), np.concatenate([b[1] for b in v])
+        branches[k] = _Sets.from_boxes(lo, hi)
+        if k == system.initial_mode and init_model.mode.parallelepiped:
+            branches[k] = _shaped(init_model, branches[k], lo, hi, (aug_lo, aug_hi), (w_lo, w_hi))
     samples = 0  # sampling instants taken (a sampled system: at t = k period, after the jumps)
     if system.period is not None:
         branches, samples = eng.sample(branches), 1
@@ -1279,6 +1322,25 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
         modes=tuple(step_modes), boxes=tuple(step_boxes), horizon=horizon, complete=complete,
         reason=None if complete else reason, modes_visited=tuple(visited), goal_time=goal_time,
         diagnostics=stats, records=tuple(records))
+
+
+def _shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray, output: tuple[np.ndarray, np.ndarray],
+            chart: tuple[np.ndarray, np.ndarray]) -> _Sets:
+    """Initial ``sets`` (of the boxes ``[lo, hi]``): those that stayed in their mode at ``t = 0``
+    (a box of ``chart``, the images of the ``output`` boxes) as the chart images of their output
+    boxes (:meth:`_Model.chart_sets`), the others as they are."""
+    shaped = model.chart_sets(*output)
+    if shaped is None:
+        return sets
+    row_of = {(a.tobytes(), b.tobytes()): k for k, (a, b) in enumerate(zip(*chart))}
+    rows = np.array([row_of.get((a.tobytes(), b.tobytes()), -1) for a, b in zip(lo, hi)])
+    if np.all(rows < 0):
+        return sets
+    lohner = sets.lohner.take(np.arange(sets.n))
+    at = np.flatnonzero(rows >= 0)
+    lohner.center[at], lohner.A[at] = shaped.center[rows[at]], shaped.A[rows[at]]
+    lohner.r_lo[at], lohner.r_hi[at] = shaped.r_lo[rows[at]], shaped.r_hi[rows[at]]
+    return _Sets(lohner, sets.bounding, sets.take_lower, sets.fresh)
 
 
 def _source_anchor(model: _Model, adv: _Advance) -> _Anchor | None:
