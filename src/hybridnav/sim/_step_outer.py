@@ -13,12 +13,14 @@ loop over the group's robots (chunks of them in a ``prange`` when compiled):
   the snapshot; the leader's state as the reference engine estimates it);
 - ``settle``: at the new states, the readings against the new snapshot, the jumps and the
   Lyapunov bookkeeping;
-- ``collide``: path length and clearance to the world;
+- ``collide``: path length, clearance to the world, then to the other robots of the run (their
+  nearest body over the step, found through the snapshot's neighbour grid);
 - ``record``: a sample.
 
-Between phases the driver (:func:`run_step_outer`) takes the snapshot, indexes the bodies once per
-step in a neighbour grid (a cell list: time and memory linear in the robots), measures robot-robot
-clearance through it, applies the stop rules run by run and flushes the event buffers. The
+Between phases the driver (:func:`~hybridnav.sim._fast.run_step_outer`) takes the snapshot,
+indexes the bodies once per step in a neighbour grid (a cell list: time and memory linear in the
+robots), applies the stop rules run by run (:func:`bookkeeping`: loops compiled with the phases)
+and flushes the event buffers when one may not hold another instant's events. The
 semantics are those of the NumPy reference engine (:mod:`hybridnav.sim._simulate`): the leader's
 state is its pose and speeds at the step start, with the speeds' finite differences over the last
 step at the step start and zero at the Runge-Kutta stages inside it, as the engine gives them.
@@ -26,14 +28,17 @@ step at the step start and zero at the Runge-Kutta stages inside it, as the engi
 
 from __future__ import annotations
 
+import math
 import textwrap
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from hybridnav._numba import jit
 from hybridnav.laws import LEADER, RANGE_RING, TIME, Definition, lower, scalar_xp
 from hybridnav.sim._closed_loop import (
+    _CLEARANCE_MARGIN,
     METRICS,
     _inline_finish,
     _load_module,
@@ -44,7 +49,7 @@ from hybridnav.sim._closed_loop import (
 )
 
 __all__ = ["StepOuter", "step_outer", "STEP_OUTER_STAGES", "PHASES", "grid_arrays", "obstacle_arrays", "derived_widths",
-           "derived_columns"]
+           "derived_columns", "Bookkeeping", "bookkeeping", "ROBOT_OWNER"]
 
 #: Measured perception stages the step-outer loop supplies: the time, the range ring (cast against
 #: the world and the other robots' bodies) and the leader's state.
@@ -62,11 +67,42 @@ PHASES = ("begin", "advance", "settle", "collide", "record")
 #: stages there (see :func:`derived_widths`); ``CB (n,)`` a lower bound on
 #: the clearance to the world at the position (``-inf`` until measured: the robot-outer loop's
 #: ``clear_bound``, kept from step to step, so that a step it proves can change no clearance metric
-#: skips the swept clearance); ``SAMPLE (n,)`` which robots record now; ``k_now`` the step (its start
-#: in ``advance``, its end after it); ``first``: ``collide`` at ``t = 0`` (static clearance).
+#: skips the swept clearance); ``RB (n,)`` the same for the clearance to the other robots
+#: (``-inf`` until measured); ``SAMPLE (n,)`` which robots record now; ``k_now`` the step (its start
+#: in ``advance``, its end after it); ``first``: ``collide`` at ``t = 0`` (static clearance);
+#: ``XP (R * M, 2)`` the bodies' centres at the step start (``near[0]`` at ``t = 0``) and ``travel``
+#: an upper bound on how much closer two bodies come over the step (twice the largest move; 0 at
+#: ``t = 0``), for the robot-robot clearance in ``collide``.
 ARGS = ("X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, dt, rtol, atol, zeno_window, "
         "max_jumps, n_keys, RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, RUN, MEMBER, near, LD, LS, XB, YK, YDK, CB, "
-        "SAMPLE, k_now, first")
+        "RB, SAMPLE, k_now, first, XP, travel")
+
+#: ``M[i, collision_with]`` of a collision with robot ``j`` of the run: ``ROBOT_OWNER - j`` (obstacles
+#: are their indices ``>= 0``; ``-1``: none).
+ROBOT_OWNER = -2.0
+
+#: The robot-robot clearance of robot ``i`` over the step (from ``XP`` to the snapshot ``near``;
+#: after the world's, as the reference engine), into its metrics: the nearest other body of its
+#: run, through the neighbour grid of the snapshot (``nearest_disc``), a collision with robot ``j``
+#: of the run kept as ``ROBOT_OWNER - j``. ``RB[i]`` is a lower bound on it at the robot's position (the
+#: last one computed minus ``travel`` for each step since: no pair closes in by more over a step);
+#: a step whose bound can neither lower ``min_clear`` nor be a collision skips it (as ``CB`` the
+#: world's; the margin covers the bound's rounding).
+_ROBOT_CLEARANCE = f"""robot_bound = RB[i] - travel
+proven = robot_bound > {_CLEARANCE_MARGIN} and robot_bound > M[i, MIN_CLEAR] + {_CLEARANCE_MARGIN}
+if STATUS[i] == 0 and not proven:
+    gap, other = nearest_disc(run * near[3][0] + member, XP, near[0], near[0], travel, near[1], near[2][3],
+                              near[3][0], near[2][0], near[2][1], near[2][2], near[3][1], near[3][2], near[4],
+                              near[5])
+    robot_bound = gap
+    if gap < M[i, MIN_CLEAR]:
+        M[i, MIN_CLEAR] = gap
+    if gap < 0.0 and M[i, T_COLLISION] != M[i, T_COLLISION]:
+        M[i, T_COLLISION] = t
+        M[i, COLLISION_WITH] = {ROBOT_OWNER} - other if other >= 0 else -1.0
+RB[i] = robot_bound"""
+
+T_END, T_COLLISION = METRICS.index("t_end"), METRICS.index("t_collision")
 
 #: Robots per parallel work item (one call, its work arrays allocated once).
 _CHUNK = 64
@@ -139,7 +175,7 @@ def generate_step_outer_source(definition: Definition, *, nx: int, integrator: s
         "collide": [prelude, "clear_bound = CB[i]", "if first:", b.clearance_block(True, "    "), "else:",
                     "    xb0 = XB[i, 0]", "    xb1 = XB[i, 1]",
                     "    M[i, PATH_LENGTH] += math.hypot(x0 - xb0, x1 - xb1)", b.clearance_block(False, "    "),
-                    "CB[i] = clear_bound"],
+                    "CB[i] = clear_bound", _ROBOT_CLEARANCE],
         "record": ["if not SAMPLE[i]:", "    continue", b.load, "k_step = k_now", b.record_block("")],
     }
     buffers = "\n".join([
@@ -260,6 +296,15 @@ def step_outer(definition: Definition, model: Any, *, integrator: str, hold: int
             glb["cast_ring"] = compiled(cast) if isinstance(cast, Kernel) else cast
         else:
             glb["cast_ring"] = pure_python(cast)
+    from hybridnav import geometry
+
+    nearest = geometry.nearest_disc_one
+    if target == "numba":
+        from hybridnav._numba import Kernel, compiled
+
+        glb["nearest_disc"] = compiled(nearest) if isinstance(nearest, Kernel) else nearest
+    else:
+        glb["nearest_disc"] = pure_python(nearest)
     phases: dict[str, Any] = {}
     if target == "numba":
         import numba
@@ -329,3 +374,73 @@ def grid_arrays(centers: np.ndarray, radii: np.ndarray, bodies: Any = None,
     return (flat, np.ascontiguousarray(radii, dtype=float), np.array([0.0, 0.0, 1.0, r_max]),
             np.array([m, 1, 1], np.int64), np.arange(runs + 1, dtype=np.int64) * m,
             np.arange(runs * m, dtype=np.int64), *obstacles)
+
+
+# The driver's bookkeeping between the phase functions, run by run (compiled with the "numba"
+# target, plain Python with the "scalar" one: see :func:`bookkeeping`). Rows are a group's robots,
+# ``RUN (n,)`` their runs; ``run_status (runs,)`` 0 while a run goes, else why it ended.
+
+@jit(error_model="numpy")
+def first_finished(STATUS, RUN, run_status, ended):  # pragma: no cover - compiled
+    """Into ``ended (runs,)`` (left as it is where already set), for each run still going, the
+    ``STATUS`` of its first robot that finished (a non-finite state, Zeno)."""
+    for i in range(STATUS.shape[0]):
+        run = RUN[i]
+        if STATUS[i] != 0 and run_status[run] == 0 and ended[run] == 0:
+            ended[run] = STATUS[i]
+
+
+@jit(error_model="numpy")
+def finish_with_run(STATUS, RUN, M, run_status, t):  # pragma: no cover - compiled
+    """The robots still going of the runs that ended take their run's ``run_status`` and end at ``t``
+    (their metric ``t_end``)."""
+    for i in range(STATUS.shape[0]):
+        code = run_status[RUN[i]]
+        if STATUS[i] == 0 and code != 0:
+            STATUS[i] = code
+            M[i, T_END] = t
+
+
+@jit(error_model="numpy")
+def run_outcomes(M, Q, RUN, with_goal, at_goal, collided, reached):  # pragma: no cover - compiled
+    """Per run (``collided``, ``reached``: ``(runs,)`` booleans, or-ed / and-ed into): a robot has
+    collided; ``with_goal``: every robot is in the mode ``at_goal`` (-1: none is)."""
+    for i in range(Q.shape[0]):
+        run = RUN[i]
+        if M[i, T_COLLISION] == M[i, T_COLLISION]:
+            collided[run] = True
+        if with_goal and Q[i] != at_goal:
+            reached[run] = False
+
+
+@jit(error_model="numpy")
+def largest_travel(starts, ends):  # pragma: no cover - compiled
+    """Twice the largest finite move of a body from ``starts`` to ``ends`` (both ``(R * M, 2)``): how
+    much closer two bodies can come over the step (as :meth:`DiscGrid.nearest` bounds it)."""
+    largest = 0.0
+    for d in range(starts.shape[0]):
+        moved = math.hypot(ends[d, 0] - starts[d, 0], ends[d, 1] - starts[d, 1])
+        if moved > largest and math.isfinite(moved):  # (not NaN, not inf)
+            largest = moved
+    return 2.0 * largest
+
+
+@dataclass(frozen=True)
+class Bookkeeping:
+    """The driver's bookkeeping functions for one target (compiled for ``"numba"``)."""
+
+    first_finished: Any
+    finish_with_run: Any
+    run_outcomes: Any
+    largest_travel: Any
+
+
+def bookkeeping(target: str) -> Bookkeeping:
+    """The bookkeeping functions above, compiled (``"numba"``) or as plain Python (``"scalar"``: no
+    numba import)."""
+    kernels = (first_finished, finish_with_run, run_outcomes, largest_travel)
+    if target == "numba":
+        from hybridnav._numba import Kernel, compiled
+
+        return Bookkeeping(*(compiled(k) if isinstance(k, Kernel) else k for k in kernels))
+    return Bookkeeping(*(pure_python(k) for k in kernels))

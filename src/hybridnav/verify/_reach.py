@@ -42,6 +42,7 @@ from hybridnav.verify._bounding import bounding_rhs, face_boxes, face_signs
 from hybridnav.verify._integrate import (
     LohnerSet,
     StepOutcome,
+    affine_update,
     apriori_enclosure,
     clarke_step,
     direct_step,
@@ -57,6 +58,7 @@ from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._sampled import sampled_sets
 from hybridnav.verify._system import (
     Box,
+    ChartPoint,
     Mode,
     Transition,
     VerifiableSystem,
@@ -183,6 +185,7 @@ class _Model:
         self.uncertain = tuple(uncertain)
         self.n = system.n
         self.d = self.n + len(self.uncertain)
+        self._points: dict[Any, ChartPoint] = {}  # the last margin_args conversions
 
     def params(self, comps: Sequence[Any]) -> dict[str, Any]:
         p: dict[str, Any] = dict(self.fixed)
@@ -200,6 +203,23 @@ class _Model:
             return tuple(comps)
         z = self.mode.chart.from_chart(tuple(comps[: self.n]), self.params(comps), ixp)
         return tuple(z) + tuple(comps[self.n:])
+
+    def margin_args(self, comps: Sequence[Any]) -> tuple[tuple[Any, ...], dict[str, Any]]:
+        """``(z, p)`` for a margin on chart components (+ params): ``z`` the output components, a
+        :class:`ChartPoint` keeping the chart coordinates where the mode has a chart."""
+        p = self.params(comps)
+        if self.mode.chart is None:
+            return tuple(comps[: self.n]), p
+        # the edges of a mode read their margins on the same boxes: convert them once
+        key = tuple((c.lo.shape, c.lo.tobytes(), c.hi.tobytes()) if hasattr(c, "lo") else float(c) for c in comps)
+        point = self._points.get(key)
+        if point is None:
+            w = tuple(comps[: self.n])
+            point = ChartPoint(self.mode.chart.from_chart(w, p, ixp), self.mode.chart, w)
+            if len(self._points) >= 4:
+                self._points.pop(next(iter(self._points)))
+            self._points[key] = point
+        return point, p
 
     def from_output(self, comps: Sequence[Any]) -> tuple[Any, ...]:
         if self.mode.chart is None:
@@ -261,6 +281,28 @@ class _Model:
                 np.where(ok, np.minimum(natural[1], mv_hi), natural[1]))
 
 
+    def chart_sets(self, lo: np.ndarray, hi: np.ndarray) -> LohnerSet | None:
+        """Output boxes (N, d) as chart sets in the mean-value form of the chart map, ``[h(c)] +
+        [Dh](box) ([z] - c)`` (``h`` the map to the chart, ``c`` the box centres), kept with
+        their shape (:func:`affine_update`'s ``keep_shape``): exact for an affine chart, where the
+        image's hull is wider; ``None`` where it cannot be formed."""
+        c = 0.5 * lo + 0.5 * hi
+        try:
+            jets = self.from_output(Jet.variables(lo, hi, duals=True))
+        except (NotSmooth, FloatingPointError):
+            return None
+        N, d = lo.shape
+        g_lo, g_hi = np.zeros((N, d, d)), np.zeros((N, d, d))
+        for k, jet in enumerate(jets):
+            if not isinstance(jet, Jet):
+                return None
+            g_lo[:, k], g_hi[:, k] = jet.lo[0, :, 1:], jet.hi[0, :, 1:]
+        r = _offsets(lo, hi, c)
+        sets, _, _, finite = affine_update((g_lo, g_hi), r.lo, r.hi, *_convert(self.from_output, c, c),
+                                           keep_shape=True)
+        return sets if finite.all() else None
+
+
 def _convert(fn: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Interval image of boxes (N, d) under a component map."""
     out_lo, out_hi = _stack(fn(_comps(lo, hi)), lo.shape[0])
@@ -305,9 +347,10 @@ class _Edge:
 
     def margin(self, z: Sequence[Any], p: Mapping[str, Any], parts: Sequence[int] | None = None) -> Any:
         sel = range(len(self.parts)) if parts is None else parts
+        z = z if isinstance(z, tuple) else tuple(z)
         m = None
         for k in sel:
-            v = self.parts[k][1](tuple(z), p, ixp)
+            v = self.parts[k][1](z, p, ixp)
             m = v if m is None else ixp.minimum(m, v)
         return m
 
@@ -316,8 +359,7 @@ class _Edge:
         """Margin enclosure (N,) on boxes in the chart coordinates of ``model`` (the source's by
         default)."""
         model = self.model if model is None else model
-        comps = model.to_output(_comps(lo, hi))
-        m = self.margin(comps[: model.n], model.params(comps), parts)
+        m = self.margin(*model.margin_args(_comps(lo, hi)), parts)
         m = m if isinstance(m, IVal) else IVal.raw(np.asarray(m, float), np.asarray(m, float))
         mlo = np.broadcast_to(m.lo, (lo.shape[0],)).astype(float)
         mhi = np.broadcast_to(m.hi, (lo.shape[0],)).astype(float)
@@ -327,25 +369,38 @@ class _Edge:
         bad = ~(np.isfinite(mlo) & np.isfinite(mhi)) & ~(mhi == -np.inf)
         return IVal.raw(np.where(bad, -np.inf, mlo), np.where(bad, np.inf, mhi))
 
-    def gradient(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
-                 model: _Model | None = None) -> tuple[np.ndarray, np.ndarray] | None:
-        """Enclosure ``(g_lo, g_hi)`` (N, d) of the margin's gradient with respect to the chart
-        coordinates of ``model`` over the boxes (AD on the margin code), ``None`` where it cannot
-        be formed (a kink of ``min``/``max``/``abs`` inside a box); non-finite rows are
-        ``[-inf, inf]``."""
+    def gradient_and_centre(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
+                            model: _Model | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, IVal] | None:
+        """Enclosure of the margin's gradient with respect to the chart coordinates of ``model``
+        (the source's by default) over the boxes (N, d) (AD on the margin code), and the margin at
+        the box centres ``c``, from one evaluation on Taylor series (boxes and centres as one
+        batch); ``None`` where the gradient cannot be formed (a kink of ``min``/``max``/``abs``
+        inside a box).
+
+        Returns
+        -------
+        g_lo, g_hi : ndarray of shape (N, d)
+            Non-finite rows are ``[-inf, inf]``.
+        c : ndarray of shape (N, d)
+        m_c : IVal of shape (N,)
+            The margin at ``c`` (``[-inf, inf]`` where not finite).
+        """
         model = self.model if model is None else model
+        N = lo.shape[0]
+        c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
         try:
-            jets = Jet.variables(lo, hi, duals=True)
-            comps = model.to_output(jets)
-            m = self.margin(comps[: model.n], model.params(comps), parts)
+            jets = Jet.variables(np.concatenate([lo, c]), np.concatenate([hi, c]), duals=True)
+            m = self.margin(*model.margin_args(jets), parts)
         except (NotSmooth, FloatingPointError):
             return None
         if not isinstance(m, Jet):
-            return np.zeros(lo.shape), np.zeros(lo.shape)
-        g_lo, g_hi = m.lo[0, :, 1:].copy(), m.hi[0, :, 1:].copy()
+            return np.zeros(lo.shape), np.zeros(lo.shape), c, self.on_chart_boxes(c, c, parts, model)
+        g_lo, g_hi = m.lo[0, :N, 1:].copy(), m.hi[0, :N, 1:].copy()
         bad = ~np.all(np.isfinite(g_lo) & np.isfinite(g_hi), axis=1)
         g_lo[bad], g_hi[bad] = -np.inf, np.inf
-        return g_lo, g_hi
+        c_lo, c_hi = m.lo[0, N:, 0], m.hi[0, N:, 0]
+        bad = ~(np.isfinite(c_lo) & np.isfinite(c_hi))
+        return g_lo, g_hi, c, IVal.raw(np.where(bad, -np.inf, c_lo), np.where(bad, np.inf, c_hi))
 
     def centred(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
                 model: _Model | None = None) -> IVal:
@@ -362,12 +417,10 @@ class _Edge:
         if idx.size == 0:
             return natural
         lo, hi = lo[idx], hi[idx]
-        grad = self.gradient(lo, hi, parts, model)
+        grad = self.gradient_and_centre(lo, hi, parts, model)
         if grad is None:
             return natural
-        g_lo, g_hi = grad
-        c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
-        mv = self.on_chart_boxes(c, c, parts, model)
+        g_lo, g_hi, c, mv = grad
         for k in range(lo.shape[1]):
             mv = mv + IVal.raw(g_lo[:, k], g_hi[:, k]) * _offsets(lo[:, k], hi[:, k], c[:, k])
         ok = np.isfinite(mv.lo) & np.isfinite(mv.hi)
@@ -390,12 +443,10 @@ class _Edge:
         N, d = lo.shape
         alive = np.ones(N, bool)
         for _ in range(sweeps):
-            grad = self.gradient(lo, hi, None, model)
+            grad = self.gradient_and_centre(lo, hi, None, model)
             if grad is None:
                 break
-            g_lo, g_hi = grad
-            c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
-            mc = self.on_chart_boxes(c, c, None, model)
+            g_lo, g_hi, c, mc = grad
             for k in range(d):
                 gk = IVal.raw(g_lo[:, k], g_hi[:, k])
                 usable = ((gk.lo > 0.0) | (gk.hi < 0.0)) & np.isfinite(mc.lo) & np.isfinite(mc.hi)
@@ -423,8 +474,7 @@ class _Edge:
         try:
             c_lo, c_hi = ode_taylor(self.model.rhs, lo, hi, 1, duals=False)  # (2, N, d, 1)
             jets = tuple(Jet(c_lo[:, :, k, :], c_hi[:, :, k, :]) for k in range(lo.shape[1]))
-            comps = self.model.to_output(jets)
-            m = self.margin(comps[: self.model.n], self.model.params(comps), parts)
+            m = self.margin(*self.model.margin_args(jets), parts)
         except (NotSmooth, FloatingPointError):
             return IVal.raw(np.full(N, -np.inf), np.full(N, np.inf))
         if not isinstance(m, Jet):
@@ -466,6 +516,7 @@ class _Sets:
                      np.concatenate([p.bounding for p in parts]),
                      np.concatenate([p.take_lower for p in parts]),
                      np.concatenate([p.fresh for p in parts]))
+
 
 
 @dataclass
@@ -583,7 +634,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
             start.center[rb], start.A[rb] = boxes.center, boxes.A
             start.r_lo[rb], start.r_hi[rb] = boxes.r_lo, boxes.r_hi
         try:
-            out = lohner_step(model.rhs, model.rhs, start, h, K)
+            out = lohner_step(model.rhs, model.rhs, start, h, K, model.mode.parallelepiped)
         except NotSmooth as exc:
             if not model.mode.first_order:
                 raise _Failure(str(exc)) from exc
@@ -633,7 +684,8 @@ def _first_order_where_needed(model: _Model, start: LohnerSet, h: float, K: int)
     (found by halving the batch); returns the outcome (its ``inclusion`` set everywhere) and how
     many sets stepped first-order."""
     try:
-        return replace(lohner_step(model.rhs, model.rhs, start, h, K), inclusion=np.zeros(start.n, bool)), 0
+        return replace(lohner_step(model.rhs, model.rhs, start, h, K, model.mode.parallelepiped),
+                       inclusion=np.zeros(start.n, bool)), 0
     except NotSmooth:
         if start.n == 1:
             return clarke_step(model.rhs, model.rhs, start, h, K), 1
@@ -666,14 +718,16 @@ def _bisect_pieces(owner: np.ndarray, p_lo: np.ndarray, p_hi: np.ndarray,
     return np.concatenate([owner, owner]), np.concatenate([p_lo, b_lo]), np.concatenate([a_hi, p_hi])
 
 
-def _pieces(lo: np.ndarray, hi: np.ndarray, depth: int, keep_fn: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pave boxes (N, d): bisect ``depth`` times, keeping pieces where ``keep_fn(lo, hi)`` holds."""
+def _pieces(lo: np.ndarray, hi: np.ndarray, depth: int, keep_fn: Any,
+            keep0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pave boxes (N, d): bisect ``depth`` times, keeping pieces where ``keep_fn(lo, hi)`` holds
+    (``keep0``: its value (N,) on the boxes themselves, when known)."""
     N = lo.shape[0]
     scale = np.where(hi - lo > 0, hi - lo, np.inf)
     owner = np.arange(N)
     p_lo, p_hi = lo.copy(), hi.copy()
     for level in range(depth + 1):
-        keep = keep_fn(p_lo, p_hi)
+        keep = keep0 if level == 0 and keep0 is not None else keep_fn(p_lo, p_hi)
         owner, p_lo, p_hi = owner[keep], p_lo[keep], p_hi[keep]
         if level == depth or owner.size == 0:
             break
@@ -684,13 +738,14 @@ def _pieces(lo: np.ndarray, hi: np.ndarray, depth: int, keep_fn: Any) -> tuple[n
 
 
 def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: bool,
-          target: _Model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+          target: _Model, margin: IVal | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The part of each chart box (N, d) where the edge may fire, in the target's chart.
 
     Bisects the boxes ``depth`` times (widest coordinate relative to the box, pieces that cannot
     fire dropped). With ``boundary`` (a first crossing from a margin ``<= 0``) only pieces that
     reach the margin's zero level and where its rate along the flow may be ``>= 0`` are kept (at
     the crossing the margin is 0 and not decreasing); otherwise pieces where it may be positive.
+    ``margin``: the edge's :meth:`_Edge.centred` margin (N,) on the boxes, when already computed.
 
     Returns
     -------
@@ -702,11 +757,11 @@ def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: boo
     """
     N, d = lo.shape
 
-    def keep(p_lo: np.ndarray, p_hi: np.ndarray) -> np.ndarray:
-        m = edge.centred(p_lo, p_hi)
+    def kept(m: IVal) -> np.ndarray:
         return (m.hi > 0.0) & (m.lo <= 0.0) if boundary else m.hi > 0.0
 
-    owner, p_lo, p_hi = _pieces(lo, hi, depth, keep)
+    owner, p_lo, p_hi = _pieces(lo, hi, depth, lambda a, b: kept(edge.centred(a, b)),
+                                None if margin is None else kept(margin))
     if boundary and owner.size:
         rising = edge.lie_derivative(p_lo, p_hi).hi >= 0.0
         owner, p_lo, p_hi = owner[rising], p_lo[rising], p_hi[rising]
@@ -1173,9 +1228,12 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
         received, _ = eng.process_entries([first], 0.0, True, stats)
     except _Stop as exc:
         received, reason = {}, str(exc)
-    branches: dict[str, _Sets] = {k: _Sets.from_boxes(np.concatenate([b[0] for b in v]),
-                                                      np.concatenate([b[1] for b in v]))
-                                  for k, v in received.items()}
+    branches: dict[str, _Sets] = {}
+    for k, v in received.items():
+        lo, hi = np.concatenate([b[0] for b in v]), np.concatenate([b[1] for b in v])
+        branches[k] = _Sets.from_boxes(lo, hi)
+        if k == system.initial_mode and init_model.mode.parallelepiped:
+            branches[k] = _shaped(init_model, branches[k], lo, hi, (aug_lo, aug_hi), (w_lo, w_hi))
     samples = 0  # sampling instants taken (a sampled system: at t = k period, after the jumps)
     if system.period is not None:
         branches, samples = eng.sample(branches), 1
@@ -1213,6 +1271,8 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
                 continue
             modes = sorted({eng.system.mode(k).display for k in branches})
             reason = f"cannot continue at t={t:.6g} (in {', '.join(modes)}): {exc}"
+            if system.period is not None:
+                reason += _growth(system, t1s, elos, ehis, step_modes)
             break
         except _Stop as exc:
             reason = f"t={t:.6g}: {exc}"
@@ -1281,6 +1341,45 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
         diagnostics=stats, records=tuple(records))
 
 
+def _shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray, output: tuple[np.ndarray, np.ndarray],
+            chart: tuple[np.ndarray, np.ndarray]) -> _Sets:
+    """Initial ``sets`` (of the boxes ``[lo, hi]``): those that stayed in their mode at ``t = 0``
+    (a box of ``chart``, the images of the ``output`` boxes) as the chart images of their output
+    boxes (:meth:`_Model.chart_sets`), the others as they are."""
+    shaped = model.chart_sets(*output)
+    if shaped is None:
+        return sets
+    row_of = {(a.tobytes(), b.tobytes()): k for k, (a, b) in enumerate(zip(*chart))}
+    rows = np.array([row_of.get((a.tobytes(), b.tobytes()), -1) for a, b in zip(lo, hi)])
+    if np.all(rows < 0):
+        return sets
+    lohner = sets.lohner.take(np.arange(sets.n))
+    at = np.flatnonzero(rows >= 0)
+    lohner.center[at], lohner.A[at] = shaped.center[rows[at]], shaped.A[rows[at]]
+    lohner.r_lo[at], lohner.r_hi[at] = shaped.r_lo[rows[at]], shaped.r_hi[rows[at]]
+    return _Sets(lohner, sets.bounding, sets.take_lower, sets.fresh)
+
+
+def _growth(system: VerifiableSystem, t1s: Sequence[float], elos: Sequence[np.ndarray],
+            ehis: Sequence[np.ndarray], step_modes: Sequence[tuple[str, ...]]) -> str:
+    """How the enclosure's widths grew from the step end before its first mode switch to the last
+    step end (a sampled loop's reason to stop: the held inputs' enclosure and the pose's feeding
+    each other sample after sample)."""
+    if not t1s:
+        return ""
+    first = next((k for k, labels in enumerate(step_modes) if labels != step_modes[0]), None)
+
+    def widths(k: int) -> str:
+        return ", ".join(f"{name} {w:.3g}" for name, w in zip(system.state_names, ehis[k] - elos[k]))
+
+    last = f"({widths(len(t1s) - 1)}) at t={t1s[-1]:.6g}"
+    if first is None:
+        return f"; the enclosure's widths were {last}"
+    k = max(first - 1, 0)
+    return (f"; the enclosure's widths grew from ({widths(k)}) at t={t1s[k]:.6g}, before the switch into "
+            f"{', '.join(m for m in step_modes[first] if m not in step_modes[0])}, to {last}")
+
+
 def _source_anchor(model: _Model, adv: _Advance) -> _Anchor | None:
     """The :class:`_Anchor` of every set of an advanced branch (``None`` without output rates)."""
     rates = model.output_rates(*_convert(model.to_output, adv.enc_lo, adv.enc_hi))
@@ -1317,7 +1416,7 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
                 continue
             idx = np.flatnonzero(maybe)
             g_lo, g_hi, has = _pave(edge, adv.enc_lo[idx], adv.enc_hi[idx], opt.guard_depth, True,
-                                    eng.models[edge.tr.target])
+                                    eng.models[edge.tr.target], m[idx])
             if not has.any():
                 continue
             crossing = True
