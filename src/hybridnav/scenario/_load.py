@@ -52,6 +52,28 @@ class Scenario:
     source: str | None = None
     sha256: str = ""
     warnings: tuple[Issue, ...] = field(default_factory=tuple)
+    #: the world and robot groups built from it, once (see :meth:`built`); not pickled
+    _built: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def built(self) -> tuple[Any, tuple[Any, ...]]:
+        """The :class:`~hybridnav.geometry.World` and the :class:`RobotGroup` of each ``robots``
+        entry, built on first use (validation built them already) and shared afterwards: both are
+        immutable, and every simulation of the scenario reads the same ones."""
+        from hybridnav.scenario._build import build_groups
+
+        built = self._built
+        if "world" not in built:
+            built["world"] = build_world(self.spec.world)
+        if "groups" not in built:
+            built["groups"] = tuple(build_groups(self, built["world"]))
+        return built["world"], built["groups"]
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {name: value for name, value in self.__dict__.items() if name != "_built"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        object.__setattr__(self, "_built", {})
 
     @property
     def name(self) -> str:
@@ -171,13 +193,15 @@ def scenario_from_file_data(data: Any, raw_bytes: bytes, file: str) -> Scenario:
                             "`hybridnav sweep run FILE --out STORE`; `hybridnav validate FILE` checks it",
                             path="sweep", file=file)
     scenario = scenario_from_dict(data, source=file)
-    return Scenario(
+    out = Scenario(
         spec=scenario.spec,
         controllers=scenario.controllers,
         source=file,
         sha256=hashlib.sha256(raw_bytes).hexdigest(),
         warnings=scenario.warnings,
     )
+    out._built.update(scenario._built)
+    return out
 
 
 def as_scenario(scenario_or_path: Scenario | str | os.PathLike[str] | Mapping[str, Any]) -> Scenario:
@@ -248,15 +272,18 @@ def scenario_from_dict(data: Any, *, source: str | None = None) -> Scenario:
     world = build_world(spec.world)
     issues, warnings = _cross_checks(spec, controllers, world)
     raise_issues(issues, source)
-    raise_issues(_build_issues(spec, controllers, world), source)
+    issues, groups = _build_issues(spec, controllers, world)
+    raise_issues(issues, source)
     canonical = json.dumps(spec.model_dump(mode="json"), sort_keys=True).encode()
-    return Scenario(
+    scenario = Scenario(
         spec=spec,
         controllers=tuple(controllers),
         source=source,
         sha256=hashlib.sha256(canonical).hexdigest(),
         warnings=tuple(warnings),
     )
+    scenario._built.update(world=world, groups=tuple(groups))
+    return scenario
 
 
 def _count_issues(data: dict[str, Any]) -> list[Issue]:
@@ -298,9 +325,10 @@ def _count_issues(data: dict[str, Any]) -> list[Issue]:
     return issues
 
 
-def _build_issues(spec: ScenarioSpec, controllers: list[Any], world: Any) -> list[Issue]:
+def _build_issues(spec: ScenarioSpec, controllers: list[Any], world: Any) -> tuple[list[Issue], list[Any]]:
     """Everything the simulator would refuse when it starts, found by building each robots entry:
-    work limits, the integrator and the model, sensors a controller reads, ``period`` and ``dt``."""
+    work limits, the integrator and the model, sensors a controller reads, ``period`` and ``dt``;
+    and the :class:`RobotGroup` built of each entry (all of them when there is no issue)."""
     from hybridnav.scenario._build import build_group, build_sensors, group_problems
 
     issues: list[Issue] = []
@@ -313,8 +341,9 @@ def _build_issues(spec: ScenarioSpec, controllers: list[Any], world: Any) -> lis
         if problem:
             issues.append((path, problem))
     if issues:
-        return issues
+        return issues, []
     names = tuple(name for robot in spec.robots for name in robot_copy_names(robot))
+    groups = []
     ray_steps = 0.0
     for i, (robot, cfg) in enumerate(zip(spec.robots, controllers)):
         wanted = getattr(cfg, "sensor", None)
@@ -329,12 +358,13 @@ def _build_issues(spec: ScenarioSpec, controllers: list[Any], world: Any) -> lis
         except ScenarioError as exc:
             issues.append((f"robots[{i}]" + (f".{exc.path}" if exc.path else ""), exc.message))
             continue
+        groups.append(group)
         issues.extend(group_problems(group, sim, i))
         ray_steps += steps * robot.count * sum(len(group.sensors[name].rays) for name in group.controller.sensors)
     problem = check_count("ray_steps", ray_steps, "steps times robots times the rays they read")
     if problem:
         issues.append(("sim.duration", problem))
-    return issues
+    return issues, groups
 
 
 def _controller_issues(data: dict[str, Any]) -> tuple[list[Any], list[Issue]]:

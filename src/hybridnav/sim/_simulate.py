@@ -20,6 +20,7 @@ step's outputs keep the metrics, events and samples and apply the failure policy
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -116,14 +117,12 @@ class _Engine:
     def __init__(self, scenario: Any, *, runs: int, seed: int | None, every: int, record: bool,
                  on_failure: str, progress: Callable[[float], None] | None, duration: float | None,
                  run_ids: list[int], initial_poses: np.ndarray | None):
-        from hybridnav.scenario import build_groups, build_world
-
         self.scenario = scenario
         self.sim = sim = scenario.spec.sim
         self.runs, self.every, self.record_all = runs, every, record
         self.on_failure, self.progress = on_failure, progress
-        self.world = build_world(scenario.spec.world)
-        self.groups = build_groups(scenario, self.world)
+        self.world, groups = scenario.built()
+        self.groups = list(groups)
         self.params = params = _step.make_params(
             sim, self.world, self.groups, runs=runs, duration=duration if duration is not None else sim.duration,
             halt_on_failure=on_failure == "raise", grid_from=GRID_FROM_ROBOTS)
@@ -135,10 +134,20 @@ class _Engine:
         self.streams = _step.Streams(params, sim.seed if seed is None else seed, run_ids)
         everyone = np.arange(runs)
         self.state = _step.initial_state(params, [self._start_poses(gp, everyone) for gp in params.groups])
-        self.metrics = Metrics(params)
-        self.recorder = Recorder(params, every=every, record_all=record)
-        self.outcome = Outcome(params)
         self.input_override: np.ndarray | None = None  # commanded (runs, M, 2) inputs of the next steps
+
+    # the observers, made when the reference engine first steps (the generated loop keeps its own)
+    @functools.cached_property
+    def metrics(self) -> Metrics:
+        return Metrics(self.params)
+
+    @functools.cached_property
+    def recorder(self) -> Recorder:
+        return Recorder(self.params, every=self.every, record_all=self.record_all)
+
+    @functools.cached_property
+    def outcome(self) -> Outcome:
+        return Outcome(self.params)
 
     def _start_poses(self, gp: Any, runs: np.ndarray) -> np.ndarray:
         """Start poses ``(len(runs) * count, 3)`` of a group's robots in the runs ``runs``."""
