@@ -22,7 +22,7 @@ into newly allocated ones (the first batch of a process). With ``--cpu`` every c
 CPU seconds of the process (all threads summed) instead of wall seconds: on a machine shared with
 other work, run it so (with ``NUMBA_NUM_THREADS=1`` for the one-thread ratios).
 
-    .venv/bin/python benchmarks/bench_sim.py [--cpu]
+    .venv/bin/python benchmarks/bench_sim.py [--cpu] [--sizes 1 100 10000] [--no-run]
 """
 
 from __future__ import annotations
@@ -50,6 +50,8 @@ import peer_vmas  # noqa: E402
 VMAS_STEPS = 200
 
 K_V, K_H, DT = 0.5, 4.0, 0.01
+#: Batch sizes and the steps each is measured over
+SIZES = {1: 2000, 100: 1000, 10_000: 500}
 #: The clock of every measurement (``--cpu``: the process's CPU time)
 clock = time.perf_counter
 GOAL = np.array([5.0, 5.0])
@@ -153,7 +155,11 @@ def main() -> None:
     global clock
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cpu", action="store_true", help="time in CPU seconds of the process, not wall seconds")
-    if parser.parse_args().cpu:
+    parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES), choices=list(SIZES), metavar="N",
+                        help=f"batch sizes to measure (of {', '.join(map(str, SIZES))})")
+    parser.add_argument("--no-run", action="store_true", help="skip the timing of `hybridnav run`")
+    args = parser.parse_args()
+    if args.cpu:
         clock = time.process_time
     rng = np.random.default_rng(0)
     print(f"cores: {os.cpu_count()}, numba threads {os.environ.get('NUMBA_NUM_THREADS', 'default')}, load average "
@@ -166,7 +172,7 @@ def main() -> None:
     print(f"{'integrator':>10} {'N':>6} {'steps':>6} {'hand NumPy':>12} {'compiled':>16} {'fresh buffers':>16}"
           f" {'NumPy engine':>16} {'plain numba':>16}  max |diff|" + (f" {'VMAS':>9} {'compiled/VMAS':>13}" if vmas else ""))
     for integrator in ("euler", "rk4"):
-        for n, steps in ((1, 2000), (100, 1000), (10_000, 500)):
+        for n, steps in ((n, SIZES[n]) for n in args.sizes):
             sc = scenario_from_dict(scenario(integrator, steps))
             starts = np.column_stack([rng.uniform(-3, 0, n), rng.uniform(-3, 0, n), rng.uniform(-3, 3, n)])
             poses = starts[:, None, :]
@@ -195,6 +201,8 @@ def main() -> None:
                 row += f" {rv / 1e6:>9.4f} {n * steps / t_comp / rv:>12.1f}x"
             print(row)
     print(f"load average {os.getloadavg()[0]:.1f}")
+    if args.no_run:
+        return
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "s.yaml"
         data = scenario("rk4", 6000)

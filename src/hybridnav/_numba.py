@@ -31,7 +31,7 @@ import threading
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["Kernel", "cache_dir", "compiled", "configure", "generated_dir", "jit", "kernels", "prange"]
+__all__ = ["Kernel", "cache_dir", "compiled", "configure", "generated_dir", "jit", "kernels", "limit_threads", "prange"]
 
 NOTICE = "hybridnav: compiling kernels (first run only)…"
 
@@ -43,6 +43,7 @@ _kernels: list[Kernel] = []
 _bound = 0  # how many of _kernels have their dispatcher and are patched into module globals
 _configured = False
 _cache: str | None = None  # the cache_dir() chosen at the first kernel call
+_thread_limit: int | None = None  # limit_threads() asked before numba was loaded: set when it loads
 
 
 def prange(*args: int) -> range:
@@ -197,6 +198,26 @@ def _configure() -> None:
 
     event.register("numba:compile", _Notice())
     _configured = True
+    if _thread_limit is not None:
+        numba.set_num_threads(max(1, min(_thread_limit, numba.config.NUMBA_NUM_THREADS)))
+
+
+def limit_threads(n: int | None) -> int | None:
+    """Run parallel kernels called from this thread on ``n`` threads (``None``: numba's default);
+    return the previous setting. Before numba is loaded this does not load it (a second or
+    more): the count is set when the first kernel loads it (from this thread), and the previous
+    setting returned is ``None``."""
+    global _thread_limit
+    with _lock:
+        if "numba" not in sys.modules or not _configured:
+            previous, _thread_limit = _thread_limit, n
+            return previous
+    import numba
+
+    previous = int(numba.get_num_threads())
+    numba.set_num_threads(max(1, min(n if n is not None else numba.config.NUMBA_NUM_THREADS,
+                                     numba.config.NUMBA_NUM_THREADS)))
+    return previous
 
 
 def _stderr_is_terminal() -> bool:

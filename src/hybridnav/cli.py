@@ -538,7 +538,14 @@ def warm_up(jobs: int | None) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """The console script: the commands, with SIGINT/SIGTERM handled (exit 130)."""
+    """The console script: the commands, with SIGINT/SIGTERM handled (exit 130).
+
+    OpenBLAS gets one thread unless ``OPENBLAS_NUM_THREADS`` says otherwise (set before NumPy
+    loads): the commands make no large matrix products, and its pool's threads, started when NumPy
+    is imported, spin on the other cores for about 0.1 s of CPU per process (sweep workers too).
+    """
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     install_signal_handlers()
     try:
         cli.main(args=argv, prog_name="hybridnav")

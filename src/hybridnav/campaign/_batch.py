@@ -215,19 +215,17 @@ def _simulate(scenario: Any, *, seed: int, run_ids: list[int], poses: np.ndarray
     return list(trace.metrics), list(trace.failure), robot_steps
 
 
-def limit_threads(n: int = 1) -> int:
-    """Set the compiled kernels' thread count for the calling thread; return the previous one.
+def limit_threads(n: int | None = 1) -> int | None:
+    """Set the compiled kernels' thread count for the calling thread (``None``: numba's default);
+    return the previous one (``None`` while numba is not loaded: it is not loaded for this, the
+    count applies when a kernel loads it).
 
     Engines parallelise over processes: one kernel thread per worker, since nested thread pools
     on a busy machine turn each short kernel call into a wait for a time slice.
     """
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a core dependency
-        return n
-    previous = int(numba.get_num_threads())
-    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
-    return previous
+    from hybridnav import _numba
+
+    return _numba.limit_threads(n)
 
 
 def run_batch(campaign: Campaign, task: BatchTask) -> BatchResult:

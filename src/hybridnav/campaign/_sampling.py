@@ -417,9 +417,9 @@ def sample_starts(campaign: Campaign, variant: Variant, run_ids: list[int]) -> t
     """
     if not needs_initial_poses(campaign):
         return None, [{} for _ in run_ids]
-    from hybridnav.scenario import build_world
+    from hybridnav.scenario import start_clearance
 
-    world = build_world(variant.scenario.spec.world) if campaign.sweep.reject_overlapping_starts else None
+    world = variant.scenario.built()[0] if campaign.sweep.reject_overlapping_starts else None
     radii = np.concatenate([np.full(c, r) for c, r in zip(campaign.robot_counts, campaign.robot_radii)])
     ids = np.asarray(run_ids, dtype=np.int64).reshape(-1)
     n = ids.size
@@ -438,7 +438,7 @@ def sample_starts(campaign: Campaign, variant: Variant, run_ids: list[int]) -> t
         _draw_starts(campaign, streams, pending, grid, distributions, poses, values)
         if world is None or not len(world.obstacle_ids):
             break
-        clearance, _ = world.disc_clearance(poses[pending, :, :2].reshape(-1, 2), np.tile(radii, len(pending)))
+        clearance, _ = start_clearance(world, poses[pending, :, :2].reshape(-1, 2), np.tile(radii, len(pending)))
         bad = (clearance.reshape(len(pending), -1) < 0).any(axis=1)
         pending = pending[bad]
         if not pending.size:

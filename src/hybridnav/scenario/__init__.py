@@ -8,6 +8,7 @@ from hybridnav.scenario._build import (
     build_world,
     group_problems,
     robot_radius,
+    start_clearance,
 )
 from hybridnav.scenario._errors import issues_from_validation_error
 from hybridnav.scenario._load import (
@@ -39,6 +40,7 @@ __all__ = [
     "build_group",
     "build_sensors",
     "robot_radius",
+    "start_clearance",
     "issues_from_validation_error",
     "is_sweep_data",
     "raise_issues",

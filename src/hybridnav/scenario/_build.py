@@ -11,6 +11,7 @@ from hybridnav.scenario._schema import RobotSpec, WorldSpec
 
 __all__ = [
     "ROBOT_PRESET_VALUES", "RobotGroup", "build_world", "build_group", "build_groups", "group_problems", "robot_radius",
+    "start_clearance",
 ]
 
 #: Robot presets: body radius, wheels, limits and sensors (explicit scenario keys override them).
@@ -44,6 +45,26 @@ def build_world(spec: WorldSpec) -> Any:
         elif obs.segment is not None:
             shapes.append(Segment(a=np.array(obs.segment.a, float), b=np.array(obs.segment.b, float), id=oid))
     return World.from_shapes(shapes, bounds=spec.bounds)
+
+
+#: Up to this many (point, edge or circle) pairs, :func:`start_clearance` measures with NumPy
+#: (about 0.1 s at most) unless numba is loaded already.
+_NUMPY_CLEARANCE_PAIRS = 1_000_000
+
+
+def start_clearance(world: Any, centres: np.ndarray, radii: Any) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`World.disc_clearance <hybridnav.geometry.World.disc_clearance>` of the discs at
+    ``centres (n, 2)`` with ``radii`` (a float or ``(n,)``): clearance ``(n,)`` and nearest
+    obstacle ``(n,)``, the same values, measured by the kernel's NumPy twin when there are few
+    and numba is not loaded yet: checking a few start poses should not load the compiled kernel
+    (numba and its imports: 1-2 s)."""
+    import sys
+
+    pairs = len(centres) * (len(world.edges) + len(world.circles))
+    if "numba" in sys.modules or pairs > _NUMPY_CLEARANCE_PAIRS:
+        return world.disc_clearance(centres, radii)
+    dist, owner = world.signed_distance_reference(centres)
+    return dist - radii, owner
 
 
 def robot_radius(robot: RobotSpec) -> float:

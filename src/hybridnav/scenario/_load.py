@@ -401,7 +401,7 @@ def _controller_issues(data: dict[str, Any]) -> tuple[list[Any], list[Issue]]:
 
 def _cross_checks(spec: ScenarioSpec, controllers: list[Any], world: Any) -> tuple[list[Issue], list[Issue]]:
     """Checks across fields: names, leaders, start and goal against obstacles; and warnings."""
-    from hybridnav.scenario._build import robot_radius
+    from hybridnav.scenario._build import robot_radius, start_clearance
 
     issues: list[Issue] = []
     warnings: list[Issue] = []
@@ -445,14 +445,14 @@ def _cross_checks(spec: ScenarioSpec, controllers: list[Any], world: Any) -> tup
 
     for i, (robot, cfg) in enumerate(zip(spec.robots, controllers)):
         radius = robot_radius(robot)
-        clearance, owner = world.disc_clearance(np.array([robot.start[:2]], dtype=float), np.array([radius]))
+        clearance, owner = start_clearance(world, np.array([robot.start[:2]], dtype=float), radius)
         if clearance[0] < 0:
             issues.append((f"robots[{i}].start",
                            f"the robot's body (radius {radius:g}) at {list(robot.start[:2])} overlaps obstacle "
                            f"{world.obstacle_ids[owner[0]]!r} (clearance {clearance[0]:.3g} m)"))
         goal = cfg.goal_point()
         if goal is not None:
-            d, owner = world.signed_distance(np.array([goal], dtype=float))
+            d, owner = start_clearance(world, np.array([goal], dtype=float), 0.0)
             if d[0] < 0:
                 issues.append((f"robots[{i}].controller.goal",
                                f"the goal {list(goal)} lies inside obstacle {world.obstacle_ids[owner[0]]!r}"))
@@ -470,7 +470,7 @@ def _start_overlap_warnings(spec: ScenarioSpec, world: Any) -> list[Issue]:
     a start box reaching an obstacle, and entries whose start regions (box plus body) meet."""
     import numpy as np
 
-    from hybridnav.scenario._build import robot_radius
+    from hybridnav.scenario._build import robot_radius, start_clearance
 
     warnings: list[Issue] = []
     radii = np.array([robot_radius(robot) for robot in spec.robots])
@@ -488,7 +488,7 @@ def _start_overlap_warnings(spec: ScenarioSpec, world: Any) -> list[Issue]:
                              f"drawn from a {2 * half[i][0]:g} m x {2 * half[i][1]:g} m box overlap in about "
                              f"{expected:.3g} pairs per run on average; widen start_box or lower count"))
         reach = radii[i] + float(np.hypot(*half[i]))
-        clearance, owner = world.disc_clearance(centres[i:i + 1], np.array([reach]))
+        clearance, owner = start_clearance(world, centres[i:i + 1], reach)
         if clearance[0] < 0:
             warnings.append((f"robots[{i}].start_box",
                              f"copies drawn from start_box may start overlapping obstacle "
