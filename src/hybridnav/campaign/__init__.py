@@ -12,22 +12,46 @@ in one batched ``simulate`` call; each run's randomness comes from its id, so re
 on batches, engines or interruptions.
 """
 
-from hybridnav.campaign._batch import BatchResult, BatchTask, default_batch_size, plan_batches, run_batch
-from hybridnav.campaign._html import write_store_page
-from hybridnav.campaign._engines import DaskEngine, Engine, LocalEngine, SerialEngine, make_engine
-from hybridnav.campaign._report import (
-    StoreSummary,
-    group_statistics,
-    numeric_column,
-    parameter_columns,
-    parameter_groups,
-    plot_store,
-    summarize_store,
-)
-from hybridnav.campaign._runner import CampaignResult, run_campaign
-from hybridnav.campaign._sampling import Variant, build_variant, sample_starts
-from hybridnav.campaign._spec import Campaign, Factor, SweepSpec, load_sweep, sweep_from_dict, sweep_from_file_data
-from hybridnav.campaign._store import Store, open_store, read_store
+from __future__ import annotations
+
+from typing import Any
+
+#: Each public name's module, imported on first use: ``hybridnav sweep run`` needs neither the
+#: report's modules nor the process pool's (``concurrent.futures``, ``multiprocessing``)
+_LAZY = {
+    "BatchResult": "hybridnav.campaign._batch",
+    "BatchTask": "hybridnav.campaign._batch",
+    "Campaign": "hybridnav.campaign._spec",
+    "CampaignResult": "hybridnav.campaign._runner",
+    "DaskEngine": "hybridnav.campaign._engines",
+    "Engine": "hybridnav.campaign._engines",
+    "Factor": "hybridnav.campaign._spec",
+    "LocalEngine": "hybridnav.campaign._engines",
+    "SerialEngine": "hybridnav.campaign._engines",
+    "Store": "hybridnav.campaign._store",
+    "StoreSummary": "hybridnav.campaign._report",
+    "SweepSpec": "hybridnav.campaign._spec",
+    "Variant": "hybridnav.campaign._sampling",
+    "build_variant": "hybridnav.campaign._sampling",
+    "default_batch_size": "hybridnav.campaign._batch",
+    "load_sweep": "hybridnav.campaign._spec",
+    "make_engine": "hybridnav.campaign._engines",
+    "open_store": "hybridnav.campaign._store",
+    "plan_batches": "hybridnav.campaign._batch",
+    "plot_store": "hybridnav.campaign._report",
+    "read_store": "hybridnav.campaign._store",
+    "run_batch": "hybridnav.campaign._batch",
+    "run_campaign": "hybridnav.campaign._runner",
+    "sample_starts": "hybridnav.campaign._sampling",
+    "summarize_store": "hybridnav.campaign._report",
+    "sweep_from_dict": "hybridnav.campaign._spec",
+    "group_statistics": "hybridnav.campaign._report",
+    "numeric_column": "hybridnav.campaign._report",
+    "parameter_columns": "hybridnav.campaign._report",
+    "parameter_groups": "hybridnav.campaign._report",
+    "sweep_from_file_data": "hybridnav.campaign._spec",
+    "write_store_page": "hybridnav.campaign._html",
+}
 
 __all__ = [
     "BatchResult",
@@ -63,3 +87,18 @@ __all__ = [
     "sweep_from_file_data",
     "write_store_page",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'hybridnav.campaign' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(__all__) | {name for name in globals() if name.startswith("__")})

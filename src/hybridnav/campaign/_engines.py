@@ -21,13 +21,14 @@ import threading
 import time
 import uuid
 from collections.abc import Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hybridnav.campaign._batch import BatchResult, BatchTask, limit_threads, run_batch
 from hybridnav.campaign._spec import Campaign
 from hybridnav.errors import DependencyNotInstalled, HybridnavError
+
+if TYPE_CHECKING:  # imported where a pool starts (with multiprocessing: ~40 ms the other engines need not pay)
+    from concurrent.futures import Future, ProcessPoolExecutor
 
 __all__ = ["Engine", "SerialEngine", "LocalEngine", "DaskEngine", "make_engine", "ENGINES"]
 
@@ -131,6 +132,7 @@ class LocalEngine(Engine):
 
     def _new_pool(self, campaign: Campaign) -> ProcessPoolExecutor:
         import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
 
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(["hybridnav.campaign._batch", "hybridnav.sim", "hybridnav.controllers"])
@@ -138,6 +140,9 @@ class LocalEngine(Engine):
                                    initargs=(campaign, os.getpid()))
 
     def run(self, campaign: Campaign, tasks: Iterable[BatchTask]) -> Iterator[BatchResult]:
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
         pending: collections.deque[BatchTask] = collections.deque(tasks)
         if not pending:
             return
