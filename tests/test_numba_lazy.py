@@ -192,3 +192,18 @@ def test_parallel_threads_wait_passively_unless_the_user_says_otherwise():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=unset, timeout=300)
     assert done.stdout.strip() == "PASSIVE", done.stderr
     assert _python(code, env={"OMP_WAIT_POLICY": "ACTIVE"}).stdout.strip() == "ACTIVE"
+
+
+def test_a_thread_limit_asked_before_numba_loads_applies_when_a_kernel_loads_it():
+    done = _python("""
+        import sys
+        import numpy as np
+        from hybridnav._numba import limit_threads
+        from hybridnav.geometry import Circle, World
+        print(limit_threads(1), "numba" in sys.modules)
+        World.from_shapes([Circle(center=np.zeros(2), radius=1.0, id="c")]).signed_distance(np.ones((5000, 2)))
+        import numba
+        print(numba.get_num_threads(), limit_threads(None), numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS)
+    """, env={"NUMBA_NUM_THREADS": "2"})
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["None", "False", "1", "1", "True"]

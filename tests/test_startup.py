@@ -97,3 +97,67 @@ def test_a_run_builds_the_schemas_of_the_models_it_validates_only():
     assert done.returncode == 0, done.stderr
     # built at the first validation, not at import; a model never validated on its own stays unbuilt
     assert done.stdout.split() == ["False", "True", "False"]
+
+
+OBSTACLE_SCENARIO = {
+    "version": 1, "name": "rock",
+    "world": {"obstacles": [{"circle": {"center": [2.5, 0.6], "radius": 0.3}, "id": "rock"},
+                            {"polygon": {"points": [[1, -1], [2, -1], [2, -0.5]]}, "id": "wedge"},
+                            {"segment": {"a": [0, 2], "b": [3, 2]}, "id": "wall"}],
+              "bounds": [[-5, -5], [5, 5]]},
+    "robots": [{"name": "r", "radius": 0.2, "start": [0.0, 0.0, 0.0],
+                "controller": {"type": "move_to_point", "goal": [4.0, 0.0], "goal_radius": 0.05}}],
+    "sim": {"dt": 0.05, "duration": 2.0},
+}
+
+
+def test_a_one_run_serial_sweep_among_obstacles_loads_no_numba_no_process_pool_and_one_blas_thread(tmp_path):
+    import json
+
+    sweep = tmp_path / "sweep.json"
+    sweep.write_text(json.dumps({**OBSTACLE_SCENARIO, "sweep": {"seed": 1, "samples": 1, "vary": [
+        {"path": "robots[0].start", "box": {"half_widths": [0.2, 0.2, 0.1]}}]}}))
+    env = {name: value for name, value in os.environ.items() if name != "OPENBLAS_NUM_THREADS"}
+    code = f"""
+        import os, sys
+        from hybridnav.cli import main
+        try:
+            main(["sweep", "run", {str(sweep)!r}, "--engine", "serial", "--quiet", "--out", {str(tmp_path / "s.sqlite")!r}])
+        except SystemExit as exc:
+            assert exc.code in (0, None), exc.code
+        print("numba" in sys.modules, "concurrent.futures" in sys.modules, os.environ.get("OPENBLAS_NUM_THREADS"))
+    """
+    done = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, env=env,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    # the start checks measure with NumPy, the thread limit waits for numba, the pool for a local engine
+    assert done.stdout.splitlines()[-1].split() == ["False", "False", "1"]
+
+
+def test_start_clearance_gives_the_kernels_values_without_loading_it(monkeypatch):
+    from hybridnav.scenario import build_world, scenario_from_dict, start_clearance
+
+    world = build_world(scenario_from_dict(OBSTACLE_SCENARIO).spec.world)
+    points = np.random.default_rng(0).uniform(-6, 6, (2000, 2))
+    expected = world.disc_clearance(points, 0.2)  # the compiled kernel
+    monkeypatch.delitem(sys.modules, "numba")
+    clearance, owner = start_clearance(world, points, 0.2)
+    np.testing.assert_array_equal(clearance, expected[0])
+    np.testing.assert_array_equal(owner, expected[1])
+
+
+def test_a_scenario_builds_its_world_and_robots_once_and_pickles_without_them():
+    import dataclasses
+    import pickle
+
+    from hybridnav import simulate
+    from hybridnav.scenario import scenario_from_dict
+
+    scenario = scenario_from_dict(OBSTACLE_SCENARIO)
+    world, groups = scenario.built()
+    assert scenario.built()[0] is world and scenario.built()[1] is groups  # validation built them
+    again = pickle.loads(pickle.dumps(scenario))
+    assert again == scenario and again._built == {} and dataclasses.replace(scenario)._built == {}
+    first, second, copied = (simulate(s) for s in (scenario, scenario, again))
+    assert first.metrics == second.metrics == copied.metrics
+    np.testing.assert_array_equal(first.pose, copied.pose)
