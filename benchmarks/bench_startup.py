@@ -7,6 +7,9 @@ that they see the same machine load):
 
 - ``python -m hybridnav.cli run FILE --out DIR`` of this checkout (after one untimed run that
   fills the kernel cache) and, with ``--baseline SRC``, of another checkout's ``src`` directory;
+- ``hybridnav sweep run --engine serial`` of a one-run sweep of the same scenario (1 s, with an
+  obstacle out of the way), a fresh store each time: the sweep command's start-up (also of the
+  ``--baseline`` checkout);
 - a baseline process (``benchmarks/peers/baseline_run.py``): Python, NumPy and PyYAML, the file
   read, the same law as a scalar RK4 loop, the trace written as CSV by NumPy;
 - IR-SIM's ``env.step`` loop of the same law for as many steps (``benchmarks/peers/peer_irsim.py``
@@ -34,6 +37,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import yaml
+
 ROOT = Path(__file__).resolve().parents[1]
 PEERS = ROOT / "benchmarks" / "peers"
 STEPS = 6000
@@ -49,6 +54,25 @@ def scenario_file(directory: Path) -> Path:
     return path
 
 
+def sweep_file(directory: Path) -> Path:
+    """A one-run sweep of 002-move-to-point (1 s, its start drawn from a box) in a world with one
+    obstacle out of the way: what ``hybridnav sweep run`` costs before any real work (imports,
+    reading and checking the file with its start poses against the obstacle, the store)."""
+    data = yaml.safe_load((ROOT / "scenarios" / "002-move-to-point.yaml").read_text())
+    data["world"] = {"obstacles": [{"circle": {"center": [20.0, 20.0], "radius": 1.0}, "id": "far"}]}
+    data["sim"]["duration"] = 1.0
+    data["sweep"] = {"seed": 0, "samples": 1, "vary": [{"path": "robots[0].start",
+                                                          "box": {"half_widths": [0.1, 0.1, 0.1]}}]}
+    path = directory / "sweep-one-run.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+#: A fresh store for each ``hybridnav sweep run`` (argv: store, then the CLI's arguments)
+_SWEEP_CLI = "import os, sys; os.path.exists(sys.argv[1]) and os.remove(sys.argv[1]); " \
+             "from hybridnav.cli import main; main(sys.argv[2:])"
+
+
 def timed_run(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
     """Wall and CPU (user + system of the child) seconds of one process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -59,7 +83,8 @@ def timed_run(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
     return wall, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
 
 
-def commands(file: Path, out: Path, baseline: Path | None, peers_python: Path | None) -> dict[str, tuple[list[str], dict[str, str]]]:
+def commands(file: Path, sweep: Path, out: Path, baseline: Path | None,
+             peers_python: Path | None) -> dict[str, tuple[list[str], dict[str, str]]]:
     """The processes to time, by label: argv and environment."""
     # bytecode caches on (without them every start recompiles), this checkout's own install
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONDONTWRITEBYTECODE")}
@@ -69,6 +94,13 @@ def commands(file: Path, out: Path, baseline: Path | None, peers_python: Path | 
     if baseline is not None:
         processes["hybridnav run, --baseline"] = ([sys.executable, *run, str(out / "other")], {**env, "PYTHONPATH": str(baseline)})
     processes["baseline process"] = ([sys.executable, str(PEERS / "baseline_run.py"), str(file), str(out / "baseline.csv")], env)
+    for label, path in (("sweep run, one run", None), ("sweep run, one run, --baseline", baseline)):
+        if label.endswith("--baseline") and path is None:
+            continue
+        store = out / f"{label.replace(' ', '').replace(',', '-')}.sqlite"
+        argv = [sys.executable, "-c", _SWEEP_CLI, str(store), "sweep", "run", str(sweep), "--engine", "serial",
+                "--quiet", "--out", str(store)]
+        processes[label] = (argv, {**env, "PYTHONPATH": str(path)} if path is not None else env)
     if peers_python is not None:
         processes["IR-SIM, same steps"] = ([str(peers_python), str(PEERS / "peer_irsim.py"), str(STEPS)], {**env, "MPLBACKEND": "Agg"})
     return processes
@@ -122,7 +154,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
         file = scenario_file(directory)
-        todo = commands(file, directory, args.baseline and args.baseline.resolve(),
+        todo = commands(file, sweep_file(directory), directory, args.baseline and args.baseline.resolve(),
                         peers_python if peers_python.exists() else None)
         for argv, env in todo.values():  # warm: kernel caches, file caches
             subprocess.run(argv, env=env, check=True, capture_output=True)
@@ -134,11 +166,11 @@ def main() -> None:
         print(f"{os.cpu_count()} cores, load average {load:.1f} before and {os.getloadavg()[0]:.1f} after; "
               f"{args.repeat} runs each, interleaved; 60 s at dt = 0.01 ({STEPS} steps)")
         ours = statistics.median(w for w, _ in times["hybridnav run"]), statistics.median(c for _, c in times["hybridnav run"])
-        print(f"{'process':<28} {'wall best':>9} {'median':>8} {'CPU best':>9} {'median':>8}   ratio to hybridnav run"
+        print(f"{'process':<31} {'wall best':>9} {'median':>8} {'CPU best':>9} {'median':>8}   ratio to hybridnav run"
               " (medians: wall, CPU)")
         for label, rows in times.items():
             wall, cpu = [w for w, _ in rows], [c for _, c in rows]
-            print(f"{label:<28} {min(wall):9.3f} {statistics.median(wall):8.3f} {min(cpu):9.3f} "
+            print(f"{label:<31} {min(wall):9.3f} {statistics.median(wall):8.3f} {min(cpu):9.3f} "
                   f"{statistics.median(cpu):8.3f}   {statistics.median(wall) / ours[0]:5.2f}x {statistics.median(cpu) / ours[1]:5.2f}x")
         if not peers_python.exists():
             print(f"IR-SIM not measured: no peers' virtual environment at {args.peers_venv} "
