@@ -95,9 +95,8 @@ def __getattr__(name: str) -> Any:
         raise AttributeError(f"module 'hybridnav.campaign' has no attribute {name!r}")
     import importlib
 
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+    # looked up each time, not kept here: what the module holds now (a test may replace it)
+    return getattr(importlib.import_module(module), name)
 
 
 def __dir__() -> list[str]:

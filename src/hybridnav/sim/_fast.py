@@ -11,6 +11,7 @@ reference engine, which draws the noise from each run's generator.
 from __future__ import annotations
 
 import contextlib
+import functools
 import gc
 import math
 from collections.abc import Iterator
@@ -246,6 +247,15 @@ def _ring_arrays(group: Any, ctrl: Any, world: Any) -> tuple[Any, ...]:
             int(world.n_shape_edges))
 
 
+@functools.lru_cache(maxsize=4)
+def _step_times(count: int, dt: float) -> np.ndarray:
+    """The times ``(count,)`` of steps ``0 .. count - 1``, rounded as a trace's (kept: the runs of a
+    scenario share them; read-only)."""
+    times = np.round(np.arange(count) * dt, 12)
+    times.flags.writeable = False
+    return times
+
+
 def _sample_times(engine: Any, M: np.ndarray, RK: np.ndarray, NREC: np.ndarray) -> tuple[int, np.ndarray]:
     """The trace's sample count ``S`` and times ``(S,)`` from each run's metrics ``M``, recorded
     steps ``RK`` and sample counts ``NREC`` (one row per run)."""
@@ -258,7 +268,8 @@ def _sample_times(engine: Any, M: np.ndarray, RK: np.ndarray, NREC: np.ndarray) 
         k = int(NREC[0])
         steps = RK[0, :k] if not extra[0] else np.append(RK[0, :k], t_end_step[0])
     elif engine.record_all:  # every step of every run while it goes (the slots are the steps)
-        steps = np.arange(int((NREC + extra).max()))
+        count = int((NREC + extra).max())
+        return count, _step_times(count, dt).copy()
     else:  # t = 0 and each run's final sample
         steps = np.array([0, int(t_end_step.max())])[:2 if (NREC + extra).max() > 1 else 1]
     return steps.size, np.round(steps * dt, 12)
