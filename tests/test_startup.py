@@ -122,7 +122,8 @@ def test_a_one_run_serial_sweep_among_obstacles_loads_no_numba_no_process_pool_a
         import os, sys
         from hybridnav.cli import main
         try:
-            main(["sweep", "run", {str(sweep)!r}, "--engine", "serial", "--quiet", "--out", {str(tmp_path / "s.sqlite")!r}])
+            main(["sweep", "run", {str(sweep)!r}, "--engine", "serial", "--quiet",
+                  "--out", {str(tmp_path / "s.sqlite")!r}])
         except SystemExit as exc:
             assert exc.code in (0, None), exc.code
         print("numba" in sys.modules, "concurrent.futures" in sys.modules, os.environ.get("OPENBLAS_NUM_THREADS"))
