@@ -8,7 +8,8 @@
   the maximum ranges, and a loop that casts at every pose gives the same trace;
 - events are assembled in bulk from the flushed event buffers: a buffer flushed every few events
   gives the same events, in the same order, and the same multiple-Lyapunov-function violations;
-- kernels are cached under a digest of everything they call, the math namespace included.
+- kernels are cached under a digest of everything they call, the math namespace included; the
+  robot body compiles once for single robots and batches alike.
 """
 
 from __future__ import annotations
@@ -186,3 +187,15 @@ def test_the_code_digest_does_not_depend_on_where_the_sources_lie():
     assert code_digest(lowered(moved)) == code_digest(lowered(_doubled.__code__))
     changed = _doubled.__code__.replace(co_consts=_doubled.__code__.co_consts + (1.5,))
     assert code_digest(lowered(changed)) != code_digest(lowered(_doubled.__code__))
+
+
+def test_one_robot_and_a_batch_reach_one_compiled_robot_body():
+    """A single robot's call and the parallel loop over robots (whose counter numba types uint64)
+    call the robot body with the same index type: it compiles once, not twice."""
+    import sys
+
+    scenario = _scenario({"type": "move_to_point"}, 0.05)
+    for starts in (POINT_STARTS[:2], POINT_STARTS[:1]):
+        simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark", backend="compiled")
+    bodies = [module.run_one for name, module in list(sys.modules.items()) if name.startswith("closed_loop_")]
+    assert bodies and all(len(body.signatures) == 1 for body in bodies)

@@ -569,6 +569,9 @@ def generate_source(definition: Definition, *, nx: int, integrator: str, hold: i
 
     metric_constants = "\n".join(f"{name.upper()} = {j}" for j, name in enumerate(METRICS))
     loop = "prange" if parallel else "range"
+    # numba's parallel loop counts in uint64: the robot body takes an int64 index from it as from
+    # a single robot's call (one compiled signature of the body, not two)
+    index = "np.int64(i)" if parallel else "i"
     src = f'''
 import math
 
@@ -611,7 +614,7 @@ def run_robots(X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, rad
                record_all, stop_goal, stop_collision, rtol, atol, zeno_window, max_jumps, n_keys,
                RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, room):
     for i in {loop}(X.shape[0]):
-        run_one(i, X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, n_steps, dt, every,
+        run_one({index}, X, Z, Q, UP, H, STEP, STATUS, M, LYIN, ZT, p, m, world, ring, radius, n_steps, dt, every,
                 record_all, stop_goal, stop_collision, rtol, atol, zeno_window, max_jumps, n_keys,
                 RK, RX, RS, RQ, RL, RZ, NREC, EV, EVP, EVN, room)
 '''
