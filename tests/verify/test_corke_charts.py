@@ -143,3 +143,89 @@ def test_line_chart_makes_the_linear_part_a_contraction_of_boxes(gains: tuple[fl
     assert np.isclose(J[0, 1] * J[1, 0], (K_h ** 2 - 4 * 0.8 * K_d) / 4, atol=1e-6)
     uncertain = dict(p, K_h=IVal(K_h - 0.1, K_h + 0.1))
     assert _line_basis(uncertain) == _line_basis(p)
+
+
+def test_saturation_margins_read_the_chart_coordinates_of_a_chart_set() -> None:
+    """A piece's margin on a chart box reads the box's own chart coordinates (``ChartPoint``), not
+    the chart of its output image (a box of ``x, y`` holding the annular sector, converted back:
+    wider in ``rho`` and ``alpha``): no wider than the round trip's, here under a fifth of it, and
+    it still holds every sampled state's margin."""
+    from hybridnav.verify._reach import _comps, _Engine, _Options
+
+    definition, params = _controller("move_to_point")
+    loop = definition_system(definition, params, (0.0, 0.0, 0.2), (0.1, 0.1, 0.3),
+                             model_params=ModelParams(v_max=0.4, omega_max=0.7), hints=corke_hints("move_to_point"))
+    engine = _Engine(loop.system, {}, _Options(5, "hybrid_bounding", 0.2, 1e-5, 1e-5, 0.005, 4, 32, 4, False, None))
+    source = next(m.name for m in loop.system.modes if m.chart is not None and "v_max+" in m.name
+                  and "omega" not in m.name.split("v_max+")[1])
+    edge = next(e for e in engine.edges if e.tr.source == source and e.tr.reason == "input_unsaturated")
+    model = edge.model
+    lo, hi = np.array([[0.55, -0.3, 1.0]]), np.array([[0.65, 0.3, 1.6]])  # (rho, alpha, phi), v = K_v rho near v_max
+    in_chart = edge.on_chart_boxes(lo, hi)
+    z, p = model.margin_args(_comps(lo, hi))
+    round_trip = edge.margin(tuple(z), p)  # a plain tuple: the output components only
+    assert in_chart.lo[0] >= float(np.asarray(round_trip.lo).ravel()[0]) - 1e-12
+    assert in_chart.hi[0] <= float(np.asarray(round_trip.hi).ravel()[0]) + 1e-12
+    width = float(in_chart.hi[0] - in_chart.lo[0])
+    assert width < 0.2 * float(np.asarray(round_trip.hi - round_trip.lo).ravel()[0])
+    rng = np.random.default_rng(0)
+    w = lo + rng.uniform(0, 1, (300, 3)) * (hi - lo)
+    pn = dict(loop.system.parameters)
+    zs = model.mode.chart.from_chart(tuple(w.T), pn, nxp)
+    margins = np.array([min(part(tuple(float(c[k]) for c in zs), pn, nxp) for _, part in edge.parts)
+                        for k in range(w.shape[0])])
+    assert np.all(margins >= in_chart.lo[0] - 1e-12) and np.all(margins <= in_chart.hi[0] + 1e-12)
+
+
+def test_keep_shape_carries_a_parallelogram_through_a_linear_map() -> None:
+    """The parallelepiped method: under a point linear map ``S`` (a rotation with decay) the set
+    ``{c + A r}`` becomes ``{S c + (S A) r}`` with ``r`` unchanged up to rounding, where the QR
+    coordinates wrap the parallelogram into a box of ``Q`` (wider: its hull here 1.04 times
+    that of the image at least in one coordinate)."""
+    from hybridnav.verify._integrate import affine_update, matmat
+
+    angle, decay = 0.3, 0.9
+    S = decay * np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])[None]
+    A = np.array([[[1.0, 0.0], [-4.0, 0.5]]])  # a skewed parallelogram
+    r_lo, r_hi = np.array([[-0.05, -0.02]]), np.array([[0.05, 0.02]])
+    c = np.array([[0.3, -0.1]])
+    SA = matmat((S, S), (A, A))
+    v = (S[0] @ c[0])[None]
+    kept, end_lo, end_hi, finite = affine_update(SA, r_lo, r_hi, v, v, keep_shape=True)
+    assert finite.all()
+    np.testing.assert_allclose(kept.A, SA[0], rtol=1e-15)
+    np.testing.assert_allclose(kept.r_lo, r_lo, atol=1e-12)
+    np.testing.assert_allclose(kept.r_hi, r_hi, atol=1e-12)
+    # its hull is the hull of the image's vertices; the QR set's (a box of Q holding the image) wider
+    corners = np.array([[a, b] for a in (r_lo[0, 0], r_hi[0, 0]) for b in (r_lo[0, 1], r_hi[0, 1])])
+    image = v[0] + corners @ SA[0][0].T
+    kept_lo, kept_hi = kept.box()
+    np.testing.assert_allclose(kept_lo[0], image.min(axis=0), atol=1e-12)
+    np.testing.assert_allclose(kept_hi[0], image.max(axis=0), atol=1e-12)
+    qr, _, _, _ = affine_update(SA, r_lo, r_hi, v, v)
+    qr_lo, qr_hi = qr.box()
+    assert np.all(qr_hi - qr_lo >= kept_hi - kept_lo - 1e-12)
+    assert np.max((qr_hi - qr_lo) / (kept_hi - kept_lo)) > 1.02
+
+
+def test_line_start_box_is_carried_as_its_exact_chart_image() -> None:
+    """``follow_line``'s chart is affine: the start box becomes a parallelogram of ``(w_d, w_e)``
+    (``_Model.chart_sets``) whose output box is the start box again, where the hull of the image
+    (what a box of the chart carries) is about 4 times as wide in heading."""
+    from hybridnav.verify._interval import IVal
+    from hybridnav.verify._reach import _convert, _Model
+
+    definition, params = _controller("follow_line")
+    lo0, hi0 = np.array([-0.05, -0.05, 0.28]), np.array([0.05, 0.05, 0.32])
+    loop = definition_system(definition, params, tuple(lo0), tuple(hi0), hints=corke_hints("follow_line"))
+    mode = next(m for m in loop.system.modes if m.chart is not None)
+    assert mode.parallelepiped
+    fixed = {k: IVal.raw(np.asarray(v), np.asarray(v)) for k, v in loop.system.parameters.items()}
+    model = _Model(loop.system, mode, fixed, ())
+    sets = model.chart_sets(lo0[None], hi0[None])
+    out_lo, out_hi = model.output_boxes(sets, *sets.box())
+    np.testing.assert_allclose(out_lo[0], lo0, atol=1e-12)
+    np.testing.assert_allclose(out_hi[0], hi0, atol=1e-12)
+    hull = _convert(model.from_output, lo0[None], hi0[None])
+    back_lo, back_hi = _convert(model.to_output, *hull)
+    assert back_hi[0, 2] - back_lo[0, 2] > 3.0 * (hi0[2] - lo0[2])

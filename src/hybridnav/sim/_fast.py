@@ -32,7 +32,7 @@ from hybridnav.sim._closed_loop import (
     closed_loop,
     parallel_params,
 )
-from hybridnav.sim._step_outer import STEP_OUTER_STAGES
+from hybridnav.sim._step_outer import ROBOT_OWNER, STEP_OUTER_STAGES
 from hybridnav.sim._trace import Event, Trace
 
 __all__ = ["eligible", "run_closed_loop", "run_step_outer", "choose_target"]
@@ -459,9 +459,16 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     """Simulate the engine's interacting robots through the step-outer loop (see
     :mod:`hybridnav.sim._step_outer`): every step, every robot advances from the snapshot at the
     step start, then every robot is sensed at its new state; raise as the engine does."""
-    from hybridnav.geometry import DiscGrid, pairwise_disc_clearance, swept_pairwise_disc_clearance
+    from hybridnav.geometry import DiscGrid
     from hybridnav.sim._simulate import GRID_FROM_ROBOTS
-    from hybridnav.sim._step_outer import derived_columns, derived_widths, grid_arrays, obstacle_arrays, step_outer
+    from hybridnav.sim._step_outer import (
+        bookkeeping,
+        derived_columns,
+        derived_widths,
+        grid_arrays,
+        obstacle_arrays,
+        step_outer,
+    )
 
     sim, world, dt = engine.sim, engine.world, float(engine.dt)
     runs, robots, n_steps = engine.runs, engine.M, engine.n_steps
@@ -492,21 +499,26 @@ def run_step_outer(engine: Any, target: str) -> Trace:
         A.update(RUN=st.run_of.astype(np.int64), MEMBER=(st.offset + st.member).astype(np.int64),
                  LD=np.zeros((st.n, 7)), LS=np.zeros((st.n, 7)), XB=np.zeros((st.n, 2)),
                  YK=np.zeros((st.n, len(ring_of(st)[0]))), YDK=np.zeros((st.n, derived_columns(widths))),
-                 CB=np.full(st.n, -np.inf), SAMPLE=np.ones(st.n, bool))
+                 CB=np.full(st.n, -np.inf), RB=np.full(st.n, -np.inf), SAMPLE=np.ones(st.n, bool))
         parts.append(_Part(st, A, lists=target == "scalar"))
         calls.append((program.phases, ctrl.params, model.params, ring_of(st), float(model.radius), n_keys))
     run_status = np.zeros(runs, np.int64)  # 0 going, else STATUS_NAMES
+    books = bookkeeping(target)
     # per group, its flushes of the event buffers (as run_closed_loop's)
     events: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = [[] for _ in parts]
 
-    def phase(name: str, k: int, near: tuple[Any, ...], first: bool = False) -> None:
+    def phase(name: str, k: int, near: tuple[Any, ...], first: bool = False, starts: np.ndarray | None = None,
+              travel: float = 0.0) -> None:
+        """Call the phase ``name`` of every group (``starts``: the bodies' centres at the step
+        start, ``near[0]`` unless given, and ``travel`` for the robot-robot clearance)."""
+        starts = near[0] if starts is None else starts
         for part, (phases, p, m, ring, radius, n_keys) in zip(parts, calls):
             r = part.raw
             phases[name](r["X"], r["Z"], r["Q"], r["UP"], r["H"], r["STEP"], r["STATUS"], r["M"], r["LYIN"], r["ZT"],
                          p, m, world_arrays, ring, radius, dt, rtol, atol, zeno_window, max_jumps, n_keys, r["RK"],
                          r["RX"], r["RS"], r["RQ"], r["RL"], r["RZ"], r["NREC"], r["EV"], r["EVP"], r["EVN"], r["RUN"],
-                         r["MEMBER"], near, r["LD"], r["LS"], r["XB"], r["YK"], r["YDK"], r["CB"], r["SAMPLE"], k,
-                         first)
+                         r["MEMBER"], near, r["LD"], r["LS"], r["XB"], r["YK"], r["YDK"], r["CB"], r["RB"], r["SAMPLE"],
+                         k, first, starts, travel)
 
     def snapshot() -> np.ndarray:
         """Every robot's pose and speeds ``(runs, M, 5)``, as the reference engine's snapshot."""
@@ -518,10 +530,10 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             snap[:, st.offset:st.offset + c, 3:] = st.model.speeds(X, part.get("UP")).reshape(runs, c, 2)
         return snap
 
-    def perceive(snap: np.ndarray, prev: np.ndarray | None) -> tuple[tuple[Any, ...], Any]:
+    def perceive(snap: np.ndarray, prev: np.ndarray | None) -> tuple[Any, ...]:
         """The leaders' states of the followers (the speeds' finite differences since ``prev``;
         zero at the integrator's inner stages) and the bodies of the snapshot ``snap``: the phase
-        functions' ``near`` tuple and its neighbour grid (``None`` without one)."""
+        functions' ``near`` tuple (through a neighbour grid from ``GRID_FROM_ROBOTS`` robots)."""
         for part in parts:
             leader, rows = part.st.leader_index, part.st.run_of
             if leader < 0:
@@ -533,16 +545,13 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             part.put("LD", state)
             part.put("LS", inner)
         bodies = DiscGrid(snap[..., :2], radii) if grid else None
-        return grid_arrays(snap[..., :2], radii, bodies, obstacles), bodies
+        return grid_arrays(snap[..., :2], radii, bodies, obstacles)
 
     def end_runs(t: float) -> None:
         """A run in which a robot finished (a non-finite state, Zeno) ends there for every robot."""
         ended = np.zeros(runs, np.int64)
         for part in parts:  # the first robot of the run, in the engine's order, gives the reason
-            S = part.get("STATUS")
-            for i in np.flatnonzero((S != 0) & (run_status[part.st.run_of] == 0)).tolist():
-                run = i // part.count
-                ended[run] = ended[run] or S[i]
+            books.first_finished(part.get("STATUS"), part.A["RUN"], run_status, ended)
         stop(ended, t)
 
     def stop(codes: np.ndarray, t: float) -> None:
@@ -551,33 +560,8 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             return
         run_status[:] = np.where(run_status == 0, codes, run_status)
         for part in parts:
-            S, M = part.get("STATUS"), part.get("M")
-            now = (S == 0) & (run_status[part.st.run_of] != 0)
-            S[now] = run_status[part.st.run_of][now]
-            M[now, _M["t_end"]] = t
+            books.finish_with_run(part.get("STATUS"), part.A["RUN"], part.get("M"), run_status, t)
             part.put("STATUS")
-            part.put("M")
-
-    def robot_clearance(t: float, c0: np.ndarray, c1: np.ndarray, bodies: Any, first: bool) -> None:
-        """Robot-robot clearance (over the step, from ``c0`` to ``c1 (runs, M, 2)``; ``bodies``: the
-        grid of ``c0``) into the metrics."""
-        if grid:
-            clear, other = bodies.nearest(None if first else c1)
-        elif first:
-            clear, other = pairwise_disc_clearance(c1, radii)
-        else:
-            clear, other = swept_pairwise_disc_clearance(c0, c1, radii)
-        for part in parts:
-            st, c = part.st, part.count
-            cl = clear[:, st.offset:st.offset + c].reshape(-1)
-            ot = other[:, st.offset:st.offset + c].reshape(-1)
-            M = part.get("M")
-            active = run_status[st.run_of] == 0
-            better = active & (cl < M[:, _M["min_clear"]])
-            M[better, _M["min_clear"]] = cl[better]
-            hit = active & (cl < 0) & np.isnan(M[:, _M["t_collision"]])
-            M[hit, _M["t_collision"]] = t
-            M[hit, _M["collision_with"]] = np.where(ot[hit] >= 0, _ROBOT_OWNER - ot[hit], -1.0)
             part.put("M")
 
     def stops(t: float, last: bool) -> None:
@@ -587,11 +571,10 @@ def run_step_outer(engine: Any, target: str) -> Trace:
         reached = np.ones(runs, bool)
         goals = False
         for part in parts:
-            c = part.count
-            collided |= (~np.isnan(part.get("M")[:, _M["t_collision"]])).reshape(runs, c).any(axis=1)
-            if part.st.controller.goal_radius is not None:
-                goals = True
-                reached &= (part.get("Q") == part.st.at_goal).reshape(runs, c).all(axis=1)
+            with_goal = part.st.controller.goal_radius is not None
+            goals = goals or with_goal
+            books.run_outcomes(part.get("M"), part.get("Q"), part.A["RUN"], with_goal, part.st.at_goal, collided,
+                               reached)
         by_collision = going & collided if sim.on_collision == "stop" else np.zeros(runs, bool)
         by_goal = going & ~by_collision & (sim.stop == "goal_reached" and goals) & reached
         by_time = going & ~by_collision & ~by_goal & last
@@ -617,12 +600,10 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     report_every = max(1, n_steps // 100)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         snap = snapshot()
-        near, bodies = perceive(snap, None)
+        near = perceive(snap, None)
         phase("begin", 0, near)
         end_runs(0.0)
-        phase("collide", 0, near, first=True)
-        if robots > 1:
-            robot_clearance(0.0, snap[..., :2], snap[..., :2], bodies, first=True)
+        phase("collide", 0, near, first=True)  # (the static clearances, to the world and between robots)
         stops(0.0, last=False)
         phase("record", 0, near)
         flush()
@@ -633,12 +614,11 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             phase("advance", k, near)
             end_runs(t)
             prev, snap = snap, snapshot()
-            bodies_before = bodies
-            near, bodies = perceive(snap, prev)
+            starts = near[0]
+            near = perceive(snap, prev)
             phase("settle", k + 1, near)
             end_runs(t)
-            phase("collide", k + 1, near)
-            robot_clearance(t, prev[..., :2], snap[..., :2], bodies_before, first=False)
+            phase("collide", k + 1, near, starts=starts, travel=books.largest_travel(starts, near[0]))
             going_before = run_status == 0
             stops(t, last=k + 1 >= n_steps)
             record(k + 1, going_before)
@@ -651,11 +631,6 @@ def run_step_outer(engine: Any, target: str) -> Trace:
             part.get(name)
         _repeat_last_sample(part.A)
     return _step_outer_trace(engine, parts, events)
-
-
-#: ``M[i, collision_with]`` of a collision with robot ``j`` of the run: ``_ROBOT_OWNER - j`` (obstacles
-#: are their indices ``>= 0``; ``-1``: none).
-_ROBOT_OWNER = -2.0
 
 
 def _repeat_last_sample(A: dict[str, np.ndarray]) -> None:
@@ -759,7 +734,7 @@ def _metrics(engine: Any, parts: list[_Part], finals: list[list[list[float]]], s
             if t_collision[i] is None or owner == -1:
                 collision_with = None
             else:
-                collision_with = ids[owner] if owner >= 0 else engine.robot_names[int(_ROBOT_OWNER) - owner]
+                collision_with = ids[owner] if owner >= 0 else engine.robot_names[int(ROBOT_OWNER) - owner]
             out[run][st.group.names[member]] = {
                 "reached_goal": reached[i],
                 "t_goal": t_goal[i] if reached[i] else None,
