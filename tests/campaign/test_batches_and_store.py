@@ -194,3 +194,42 @@ def test_a_batch_is_one_simulate_call_even_when_a_run_fails(monkeypatch, sweep_d
     assert [m["r1"]["run"] for m in metrics] == list(range(8))
     assert [i for i, f in enumerate(failures) if f is not None] == [5]
     assert calls == [list(range(8))]
+
+
+def _reference_robot_row(m):
+    """One robot's metric columns, one value at a time (the column-wise rows must equal these)."""
+    def dumps(value):
+        return None if value is None else json.dumps(value, sort_keys=True, separators=(",", ":"))
+
+    def truth(value):
+        return None if value is None else int(bool(value))
+
+    d = m.get("diagnostics") or {}
+    final = m.get("final")
+    return (truth(m.get("reached_goal")), m.get("t_goal"), truth(m.get("collided")), m.get("t_collision"),
+            m.get("collision_with"), m.get("min_clearance"), m.get("switches"), m.get("path_length"),
+            dumps(final), *(final if final is not None else (None, None, None)), m.get("t_end"),
+            m.get("stop_reason"), d.get("switches_per_second"), d.get("min_dwell_time"),
+            d.get("lyapunov_increases"), truth(d.get("mlf_satisfied")), dumps(d))
+
+
+def test_rows_built_column_wise_equal_the_per_robot_reference():
+    from hybridnav.campaign._batch import robot_columns
+
+    full = {"reached_goal": True, "t_goal": 1.5, "collided": False, "t_collision": None, "collision_with": None,
+            "min_clearance": 0.25, "switches": 3, "path_length": 2.0, "final": [1.0, 2.0, -0.5], "t_end": 1.5,
+            "stop_reason": "goal", "diagnostics": {"switches_per_second": 2.0, "min_dwell_time": 0.1,
+                                                   "lyapunov_increases": 1, "mlf_satisfied": False,
+                                                   "mlf_violations": [{"t": 0.5, "mode": "a \"},{\" b"}]}}
+    hit = {**full, "reached_goal": None, "collided": True, "t_collision": 0.3, "collision_with": "wall",
+           "min_clearance": -0.01, "final": None, "diagnostics": None}
+    empty = {}
+    metrics = [full, hit, empty, {**full, "switches": 0}]
+    rows = robot_columns(metrics)
+    assert rows == [_reference_robot_row(m) for m in metrics]
+    assert all(len(row) == len(METRIC_COLUMNS) for row in rows)
+    assert robot_columns([]) == []
+    # non-finite and NumPy values in the JSON columns: strict JSON (null), as one at a time
+    odd = {**full, "final": [np.float64(1.0), float("nan"), 0.0], "diagnostics": {"min_dwell_time": float("inf")}}
+    (row,) = robot_columns([odd])
+    assert row[8] == "[1.0,null,0.0]" and row[-1] == '{"min_dwell_time":null}'
