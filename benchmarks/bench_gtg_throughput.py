@@ -155,6 +155,8 @@ _SWEEP_PARTS = (
     ("building the variant (in the batch)", "campaign/_batch.py", "_variant"),
     ("sampling the start poses", "campaign/_sampling.py", "sample_starts"),
     ("simulate (as in-process)", "sim/_simulate.py", "simulate"),
+    ("  of which importing numba", "hybridnav/_numba.py", "configure"),
+    ("  of which numba's first dispatch (cached kernel load)", "numba/core/dispatcher.py", "_compile_for_args"),
     ("the batch in all", "campaign/_batch.py", "run_batch"),
     ("writing the store", "campaign/_store.py", "write"),
 )
@@ -414,7 +416,7 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
             print(f"    where the CLI's CPU time goes (cProfile by CPU time, {total:.2f} s with profiling overhead; "
                   f"in-process simulate {robot_steps / hn_rate:.2f} s without):")
             for label, seconds in sweep["parts"].items():
-                print(f"      {label:<40s} {seconds:7.2f} s  {100 * seconds / total:5.1f} %")
+                print(f"      {label:<56s} {seconds:7.2f} s  {100 * seconds / total:5.1f} %")
     if args.processes > 1:
         side = machine_rate(sc, starts, args.processes)
         rate = side["rate"]

@@ -197,7 +197,7 @@ def test_a_batch_is_one_simulate_call_even_when_a_run_fails(monkeypatch, sweep_d
 
 
 def _reference_robot_row(m):
-    """One robot's metric columns, one value at a time (the column-wise rows must equal these)."""
+    """One robot's metric columns, field by field, as the store's format defines them."""
     def dumps(value):
         return None if value is None else json.dumps(value, sort_keys=True, separators=(",", ":"))
 
@@ -213,7 +213,7 @@ def _reference_robot_row(m):
             d.get("lyapunov_increases"), truth(d.get("mlf_satisfied")), dumps(d))
 
 
-def test_rows_built_column_wise_equal_the_per_robot_reference():
+def test_metric_columns_equal_a_field_by_field_reference():
     from hybridnav.campaign._batch import robot_columns
 
     full = {"reached_goal": True, "t_goal": 1.5, "collided": False, "t_collision": None, "collision_with": None,
@@ -225,11 +225,10 @@ def test_rows_built_column_wise_equal_the_per_robot_reference():
            "min_clearance": -0.01, "final": None, "diagnostics": None}
     empty = {}
     metrics = [full, hit, empty, {**full, "switches": 0}]
-    rows = robot_columns(metrics)
+    rows = [robot_columns(m) for m in metrics]
     assert rows == [_reference_robot_row(m) for m in metrics]
     assert all(len(row) == len(METRIC_COLUMNS) for row in rows)
-    assert robot_columns([]) == []
     # non-finite and NumPy values in the JSON columns: strict JSON (null), as one at a time
     odd = {**full, "final": [np.float64(1.0), float("nan"), 0.0], "diagnostics": {"min_dwell_time": float("inf")}}
-    (row,) = robot_columns([odd])
+    row = robot_columns(odd)
     assert row[8] == "[1.0,null,0.0]" and row[-1] == '{"min_dwell_time":null}'

@@ -146,30 +146,21 @@ def _dumps(value: Any) -> str | None:
         return _ENCODER.encode(_strict(value))
 
 
-def _bools(values: list[Any]) -> list[int | None]:
-    """Truth values as SQLite integers (``None`` stays ``None``)."""
-    return [None if v is None else int(bool(v)) for v in values]
+def _bool(value: Any) -> int | None:
+    return None if value is None else int(bool(value))
 
 
-def robot_columns(metrics: list[dict[str, Any]]) -> list[tuple[Any, ...]]:
-    """Robots' summary.json entries ``(R,)`` as rows of metric columns (``METRIC_COLUMNS``
-    order), built column by column."""
-    def column(key: str) -> list[Any]:
-        return [m.get(key) for m in metrics]
-
-    diags = [m.get("diagnostics") or {} for m in metrics]
-    finals = column("final")
-    none = (None, None, None)
-    poses = list(zip(*(f if f is not None else none for f in finals))) or [(), (), ()]
-    columns = (
-        _bools(column("reached_goal")), column("t_goal"), _bools(column("collided")), column("t_collision"),
-        column("collision_with"), column("min_clearance"), column("switches"), column("path_length"),
-        [_dumps(f) for f in finals], *poses, column("t_end"), column("stop_reason"),
-        [d.get("switches_per_second") for d in diags], [d.get("min_dwell_time") for d in diags],
-        [d.get("lyapunov_increases") for d in diags], _bools([d.get("mlf_satisfied") for d in diags]),
-        [_dumps(d) for d in diags],
+def robot_columns(m: dict[str, Any]) -> tuple[Any, ...]:
+    """One robot's summary.json entry as the metric columns (``METRIC_COLUMNS`` order)."""
+    d = m.get("diagnostics") or {}
+    final = m.get("final")
+    return (
+        _bool(m.get("reached_goal")), m.get("t_goal"), _bool(m.get("collided")), m.get("t_collision"),
+        m.get("collision_with"), m.get("min_clearance"), m.get("switches"), m.get("path_length"),
+        _dumps(final), *(final if final is not None else (None, None, None)),
+        m.get("t_end"), m.get("stop_reason"), d.get("switches_per_second"), d.get("min_dwell_time"),
+        d.get("lyapunov_increases"), _bool(d.get("mlf_satisfied")), _dumps(d),
     )
-    return list(zip(*columns))
 
 
 def _min(values: list[Any]) -> Any:
@@ -187,7 +178,7 @@ def run_columns(metrics: dict[str, dict[str, Any]]) -> tuple[Any, ...]:
     (``final_x``... are NULL). Per-robot values are in the ``robot_runs`` table.
     """
     if len(metrics) == 1:
-        return robot_columns(list(metrics.values()))[0]
+        return robot_columns(next(iter(metrics.values())))
     ms = list(metrics.values())
     goals = [m["reached_goal"] for m in ms if m.get("reached_goal") is not None]
     reached = all(goals) if goals else None
@@ -196,7 +187,7 @@ def run_columns(metrics: dict[str, dict[str, Any]]) -> tuple[Any, ...]:
                     default=(None, None), key=lambda p: p[0])
     diags = {name: m.get("diagnostics") or {} for name, m in metrics.items()}
     return (
-        None if reached is None else int(reached), t_goal, int(any(m.get("collided") for m in ms)), first_hit[0], first_hit[1],
+        _bool(reached), t_goal, int(any(m.get("collided") for m in ms)), first_hit[0], first_hit[1],
         _min([m.get("min_clearance") for m in ms]), sum(int(m.get("switches") or 0) for m in ms),
         float(sum(m.get("path_length") or 0.0 for m in ms)),
         _dumps({name: m.get("final") for name, m in metrics.items()}), None, None, None,
@@ -219,8 +210,8 @@ def _simulate(scenario: Any, *, seed: int, run_ids: list[int], poses: np.ndarray
                      record=False, on_failure="mark")
     sim = scenario.spec.sim
     steps = int(round(sim.duration / sim.dt))
-    t_end = np.array([next(iter(m.values()))["t_end"] for m in trace.metrics], dtype=float)
-    robot_steps = int(np.minimum(steps, np.rint(t_end / sim.dt)).sum()) * len(trace.robot_names)
+    robot_steps = sum(min(steps, int(round(m_t / sim.dt)))
+                      for m_t in (next(iter(m.values()))["t_end"] for m in trace.metrics)) * len(trace.robot_names)
     return list(trace.metrics), list(trace.failure), robot_steps
 
 
@@ -254,16 +245,13 @@ def run_batch(campaign: Campaign, task: BatchTask) -> BatchResult:
         return BatchResult(task, rows, [], time.perf_counter() - start, 0)
     poses, start_params = sample_starts(campaign, variant, run_ids)
     metrics, failures, robot_steps = _simulate(variant.scenario, seed=campaign.seed, run_ids=run_ids, poses=poses)
+    rows = []
     robot_rows = []
-    if all(len(m) == 1 for m in metrics):  # the run's columns are the robot's (robot_runs is a view)
-        metric_rows = robot_columns([rm for m in metrics for rm in m.values()])
-    else:
-        metric_rows = [run_columns(m) for m in metrics]
-        several = [(r, m) for r, m in zip(run_ids, metrics) if len(m) > 1]
-        keys = [(r, name) for r, m in several for name in m]
-        robot_rows = [(*key, *columns) for key, columns in
-                      zip(keys, robot_columns([rm for _, m in several for rm in m.values()]))]
-    rows = [(r, task.variant, s, variant.sha256, _dumps({**variant.params, **sp}),  # params: every key is a factor's
-             "failed" if f is not None else "done", _dumps(f), *columns)
-            for r, s, f, sp, columns in zip(run_ids, samples, failures, start_params, metric_rows)]
+    for r, s, m, f, sp in zip(run_ids, samples, metrics, failures, start_params):
+        status = "failed" if f is not None else "done"  # params: every key is a factor's (JSON sorts them)
+        rows.append((r, task.variant, s, variant.sha256, _dumps({**variant.params, **sp}), status, _dumps(f),
+                     *run_columns(m)))
+        if len(m) > 1:  # with one robot the run's columns are the robot's (robot_runs is a view)
+            for name, rm in m.items():
+                robot_rows.append((r, name, *robot_columns(rm)))
     return BatchResult(task, rows, robot_rows, time.perf_counter() - start, robot_steps)
