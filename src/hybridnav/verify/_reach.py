@@ -280,7 +280,6 @@ class _Model:
         return (np.where(ok, np.maximum(natural[0], mv_lo), natural[0]),
                 np.where(ok, np.minimum(natural[1], mv_hi), natural[1]))
 
-
     def chart_sets(self, lo: np.ndarray, hi: np.ndarray) -> LohnerSet | None:
         """Output boxes (N, d) as chart sets in the mean-value form of the chart map, ``[h(c)] +
         [Dh](box) ([z] - c)`` (``h`` the map to the chart, ``c`` the box centres), kept with
