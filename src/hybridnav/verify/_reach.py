@@ -264,15 +264,10 @@ class _Model:
             jets = self.to_output(Jet.variables(d_lo, d_hi, duals=True))
         except (NotSmooth, FloatingPointError):
             return natural
-        N, d = lo.shape
-        g_lo, g_hi = np.zeros((N, d, d)), np.zeros((N, d, d))
-        for k, jet in enumerate(jets):
-            if isinstance(jet, Jet):
-                g_lo[:, k], g_hi[:, k] = jet.lo[0, :, 1:], jet.hi[0, :, 1:]
-            elif isinstance(jet, IVal) or not np.isscalar(jet):
-                return natural  # a component not formed from the inputs' Jets
-        if not (np.all(np.isfinite(g_lo)) and np.all(np.isfinite(g_hi))):
+        jacobian = _jacobian(jets, *lo.shape)
+        if jacobian is None or not (np.all(np.isfinite(jacobian[0])) and np.all(np.isfinite(jacobian[1]))):
             return natural
+        g_lo, g_hi = jacobian
         at_c = _convert(self.to_output, sets.center, sets.center)
         ga = matmat((g_lo, g_hi), (sets.A, sets.A))
         mv_lo, mv_hi = iadd(at_c, matvec(ga, (sets.r_lo, sets.r_hi)))
@@ -290,16 +285,26 @@ class _Model:
             jets = self.from_output(Jet.variables(lo, hi, duals=True))
         except (NotSmooth, FloatingPointError):
             return None
-        N, d = lo.shape
-        g_lo, g_hi = np.zeros((N, d, d)), np.zeros((N, d, d))
-        for k, jet in enumerate(jets):
-            if not isinstance(jet, Jet):
-                return None
-            g_lo[:, k], g_hi[:, k] = jet.lo[0, :, 1:], jet.hi[0, :, 1:]
+        jacobian = _jacobian(jets, *lo.shape)
+        if jacobian is None:
+            return None
         r = _offsets(lo, hi, c)
-        sets, _, _, finite = affine_update((g_lo, g_hi), r.lo, r.hi, *_convert(self.from_output, c, c),
+        sets, _, _, finite = affine_update(jacobian, r.lo, r.hi, *_convert(self.from_output, c, c),
                                            keep_shape=True)
         return sets if finite.all() else None
+
+
+def _jacobian(jets: Sequence[Any], N: int, d: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Interval Jacobian ``(g_lo, g_hi)`` (N, d, d) of components computed on
+    ``Jet.variables(..., duals=True)`` of ``d`` variables (a plain-number component: a zero row);
+    ``None`` where a component is not formed from those jets."""
+    g_lo, g_hi = np.zeros((N, d, d)), np.zeros((N, d, d))
+    for k, jet in enumerate(jets):
+        if isinstance(jet, Jet):
+            g_lo[:, k], g_hi[:, k] = jet.lo[0, :, 1:], jet.hi[0, :, 1:]
+        elif isinstance(jet, IVal) or not np.isscalar(jet):
+            return None
+    return g_lo, g_hi
 
 
 def _convert(fn: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
