@@ -36,6 +36,13 @@ CASES = {
                     "gains": {"K_v": 0.3, "K_h": 2.0}},
         limits={"v_max": 1.0, "omega_max": 6.0}, model="diffdrive", wheels={"radius": 0.05, "track": 0.3, "speed_max": 100.0},
         start=[0.0, 0.0, 0.4], half=(0.03, 0.03, 0.02), horizon=1.0, obstacles=[], bound=(1.0, 6.3)),
+    # the wheels saturate (v_max and omega_max ask up to 26 rad/s of a wheel): the faster wheel at its
+    # limit while v = v_max, then the speed free (rho = 2, at 0.21 s), then the wheels free (from 0.25 s)
+    "move_to_point_wheels": dict(
+        controller={"type": "move_to_point", "goal": [2.0, 1.0], "goal_radius": 0.05,
+                    "gains": {"K_v": 0.5, "K_h": 3.0}},
+        limits={"v_max": 1.0, "omega_max": 2.0}, model="diffdrive", wheels={"radius": 0.05, "track": 0.3, "speed_max": 20.0},
+        start=[0.0, 0.0, 0.3], half=(0.03, 0.03, 0.02), horizon=0.3, obstacles=[], bound=(1.0, 2.0)),
     "move_to_pose": dict(
         controller={"type": "move_to_pose", "goal": [2.0, 1.0, 0.0], "goal_radius": 0.05,
                     "heading_tol": None, "gains": {"K_rho": 1.0, "K_alpha": 4.0, "K_beta": -1.0}},

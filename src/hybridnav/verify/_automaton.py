@@ -65,7 +65,12 @@ _HELD = {"held+": 1.0, "held-": -1.0}
 #: Where a rate-limited input's piece may go next (held pieces only with a finite cap).
 _RATE_MOVES = {"track": ("up", "down", "held+", "held-"), "up": ("track", "down", "held+"),
                "down": ("track", "up", "held-"), "held+": ("track", "down"), "held-": ("track", "up")}
-#: A location's pieces: ``(limit name, piece)``, a saturation's sign (0, 1, -1) or a rate piece.
+#: The wheel-speed saturation of a differential drive as pieces (see :func:`wheel_piece_input`): free
+#: (0), the faster wheel at ``+wheel_speed_max`` (1) or the slower one at ``-wheel_speed_max`` (-1).
+WHEELS = "wheels"
+_WHEEL_PIECES = (0, 1, -1)
+#: A location's pieces: ``(limit name, piece)``, a saturation's sign (0, 1, -1), a rate piece or a
+#: wheel piece.
 Piece = tuple[tuple[str, Any], ...]
 #: The parameters of an additive disturbance on the applied ``(v, omega)`` (see definition_system).
 DISTURBANCES = ("disturbance_v", "disturbance_omega")
@@ -432,12 +437,9 @@ class _Loop:
         return tuple(getattr(robot, name) if pieces.get(name) == "up" else
                      -getattr(robot, name) if pieces.get(name) == "down" else 0.0 for name in self.layout.rated)
 
-    def applied(self, out: Comps, saturation: Piece, p: Mapping[str, Any], xp: Any,
-                w: Comps | None = None) -> tuple[Any, Any]:
-        """The input ``(v, omega)`` the robot applies for the law's output ``out`` in a piece
-        (held at ``±u_max`` where saturated; a rate-limited input: the command while tracking it,
-        the applied-input component ``w[...]`` while ramping, ``±u_max`` held; then the wheel-speed
-        limit, plus the additive disturbance where it is modelled)."""
+    def capped(self, out: Comps, saturation: Piece, p: Mapping[str, Any], w: Comps | None = None) -> list[Any]:
+        """``[v, omega]`` after the caps and rate limits of a piece, before the wheel-speed limit
+        (see :meth:`applied`)."""
         u = [out[0], out[1]]
         robot = self.parameters.robot(p)
         for name, piece in saturation:
@@ -447,10 +449,23 @@ class _Loop:
                     u[index] = w[self.layout.rate_index(name)]
                 elif piece in _HELD:
                     u[index] = _HELD[piece] * getattr(robot, cap)
-            elif piece:
+            elif piece and name != WHEELS:
                 u[0 if name == "v_max" else 1] = piece * getattr(robot, name)
-        v, omega = u
-        if self.model == "diffdrive":
+        return u
+
+    def applied(self, out: Comps, saturation: Piece, p: Mapping[str, Any], xp: Any,
+                w: Comps | None = None) -> tuple[Any, Any]:
+        """The input ``(v, omega)`` the robot applies for the law's output ``out`` in a piece
+        (held at ``±u_max`` where saturated; a rate-limited input: the command while tracking it,
+        the applied-input component ``w[...]`` while ramping, ``±u_max`` held; then the wheel-speed
+        limit, the wheel piece's input where it is a piece, plus the additive disturbance where it
+        is modelled)."""
+        v, omega = self.capped(out, saturation, p, w)
+        robot = self.parameters.robot(p)
+        wheels = dict(saturation).get(WHEELS)
+        if wheels is not None:
+            v, omega = wheel_piece_input(v, omega, wheels, robot, _namespace(xp))
+        elif self.model == "diffdrive":
             v, omega = lower(wheel_limits, _namespace(xp))(v, omega, robot)
         v = v + p[DISTURBANCES[0]] if DISTURBANCES[0] in p else v
         omega = omega + p[DISTURBANCES[1]] if DISTURBANCES[1] in p else omega
@@ -460,8 +475,8 @@ class _Loop:
         """The field of a location in a chart with ``command`` and ``motion`` (see
         :class:`ChartHint`)."""
 
-        speed_free = self.model == "unicycle" and not any(  # the speed is the command's
-            (n == "v_max" and s) or (n == "accel_max" and s != "track") for n, s in saturation)
+        speed_free = (self.model == "unicycle" or dict(saturation).get(WHEELS) == 0) and not any(
+            (n == "v_max" and s) or (n == "accel_max" and s != "track") for n, s in saturation)  # the command's
 
         def rhs(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
             out = tuple(hint.command(w, p, xp))
@@ -473,7 +488,7 @@ class _Loop:
         return rhs
 
     def saturation_margin(self, flow: Any, name: str, sign: Any, memory: tuple[float, ...] | None,
-                          field_: Any = None, chart: ChartHint | None = None):
+                          field_: Any = None, chart: ChartHint | None = None, saturation: Piece = ()):
         """Invariant of one piece. Saturation: ``|u| <= u_max`` (free), ``u >= u_max`` (``+``),
         ``u <= -u_max`` (``-``), ``u`` the commanded input. Rate limit ``a`` on an input with
         command ``c``, applied-input component ``u`` and cap ``u_max``: ``track`` ``|dc/dt| <= a``
@@ -481,9 +496,17 @@ class _Loop:
         u_max``; ``down`` ``c <= u``, ``u >= -u_max``; ``held+`` ``c >= u_max``; ``held-`` ``c <=
         -u_max``. On intervals the command is read in the location's ``chart`` where it has one
         with a ``command`` (its angles on the branch near the heading, where the definition's
-        ``atan2`` of a box across its cut spans every angle)."""
+        ``atan2`` of a box across its cut spans every angle). A wheel piece: :func:`wheel_piece_margin`
+        at the input the location's other pieces (``saturation``) let through."""
         if name in RATES:
             return self._rate_margin(flow, name, sign, memory, field_, chart)
+        if name == WHEELS:
+
+            def wheel_margin(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+                v, omega = self.capped(self.piece_command(flow, w, memory, p, xp, chart), saturation, p, w)
+                return wheel_piece_margin(v, omega, sign, self.parameters.robot(p), _namespace(xp))
+
+            return wheel_margin
         index = 0 if name == "v_max" else 1
 
         def margin(w: Comps, p: Mapping[str, Any], xp: Any) -> Any:
@@ -851,6 +874,9 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                    and period is None)  # (a sampled controller's limits act in its sample map)
     if model == "diffdrive" and _wheels_never_saturate(robot):
         model = "unicycle"  # the wheel law is the identity on every input the limits let through
+    # the wheel-speed saturation as pieces where the caps are pieces too (else its law, enclosed directly)
+    wheels = (WHEELS,) if model == "diffdrive" and _wheel_pieces_apply(robot) and set(caps) <= set(limits) \
+        and not rated else ()
     model_fields = list(caps) + list(rated) + (["wheel_radius", "track", "wheel_speed_max"] if model == "diffdrive"
                                                else [])
     parameters = _Parameters(params, robot, model_fields)
@@ -967,9 +993,11 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     def variants(mode: str) -> list[Piece]:
         if mode_def(mode).flow is None or not (limits or rated) or period is not None:
             return [()]
-        return [tuple(zip(limits, signs)) + tuple(zip(rated, pieces))
+        return [tuple(zip(limits, signs)) + tuple(zip(rated, pieces)) + tuple(zip(wheels, wheel))
                 for signs in itertools.product((0, 1, -1), repeat=len(limits))
-                for pieces in itertools.product(*[rate_pieces(r) for r in rated])]
+                for pieces in itertools.product(*[rate_pieces(r) for r in rated])
+                for wheel in itertools.product(_WHEEL_PIECES, repeat=len(wheels))
+                if not (wheel and _wheels_held(robot, dict(zip(limits, signs)).get("v_max", 0), wheel[0]))]
 
     def name_of(mode: str, memory: tuple[float, ...] | None, sat: Piece) -> str:
         out = mode
@@ -1031,13 +1059,15 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         for sat in variants(mode):
             output_field = loop.field(md.flow, sat, memory)
             chart_hint = chart_of(mode, memory)
-            parts = exit_parts + [loop.saturation_margin(md.flow, n, s, memory, output_field, chart_hint)
+            parts = exit_parts + [loop.saturation_margin(md.flow, n, s, memory, output_field, chart_hint, sat)
                                   for n, s in sat]
             invariant = _and_margins(parts) if parts else None
             if chart_hint is not None and chart_hint.command is None and (any(s for _, s in sat) or disturbed):
                 chart_hint = None  # its field is the unsaturated, undisturbed flow's
             lowered = hints.flow_namespace.get(mode)
-            steps = dict(first_order=True, bounding=False) if mode in hints.first_order else {}
+            # (a saturated wheel's speed has a kink at omega = 0: first-order steps across it)
+            steps = dict(first_order=True, bounding=False) \
+                if mode in hints.first_order or dict(sat).get(WHEELS) else {}
             if lowered is not None and chart_hint is None:
                 field_in = loop.field(md.flow, sat, memory, lowered)
                 _check_namespace(field_in, output_field, layout.n, parameters.nominal, region, mode)
@@ -1078,7 +1108,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             source_field = loop.field(md.flow, sat, memory)
             for k, (limit, sign) in enumerate(sat):
                 leave = _negated(loop.saturation_margin(md.flow, limit, sign, memory, source_field,
-                                                        chart_of(mode, memory)))
+                                                        chart_of(mode, memory), sat))
                 if limit in RATES:  # a rate piece ends (leaving tracking: the component takes the command)
                     for piece in _RATE_MOVES[sign]:
                         if piece not in rate_pieces(limit):
@@ -1096,9 +1126,11 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                                                       "input_saturated" if other[k][1] else "input_unsaturated",
                                                       exit=True))
     start_key = key(start_mode, tuple(memory0))
-    initial = name_of(start_mode, start_key,
-                      _initial_saturation(loop, mode_def(start_mode).flow, limits, start_key, lo0, hi0, nominal)
-                      + _initial_rates(loop, mode_def(start_mode).flow, rated, start_key, lo0, hi0, nominal))
+    start_sat = _initial_saturation(loop, mode_def(start_mode).flow, limits, start_key, lo0, hi0, nominal) \
+        + _initial_rates(loop, mode_def(start_mode).flow, rated, start_key, lo0, hi0, nominal)
+    if wheels and start_sat:
+        start_sat += _initial_wheels(loop, mode_def(start_mode).flow, start_sat, start_key, lo0, hi0, nominal)
+    initial = name_of(start_mode, start_key, start_sat)
     goal = AT_GOAL if definition.goal_error is not None and any(m == AT_GOAL for m, _ in seen) else None
     names = tuple(["x", "y", "theta"] + [definition.state_names[c] for c in layout.continuous]
                   + (["t"] if layout.timed else []) + [f"{('v', 'omega')[RATES[r][0]]}_applied" for r in rated])
@@ -1215,6 +1247,71 @@ def _initial_rates(loop: _Loop, flow: Any, rated: tuple[str, ...], memory: tuple
                               f"([{float(np.min(u.lo)):g}, {float(np.max(u.hi)):g}]), where the applied input "
                               "(at rest) may track it at once: split the box")
     return tuple(pieces)
+
+
+def _initial_wheels(loop: _Loop, flow: Any, saturation: Piece, memory: tuple[float, ...] | None,
+                    lo: Sequence[float], hi: Sequence[float], nominal: Mapping[str, Any]) -> Piece:
+    """The wheel piece the initial set starts in (after its caps' pieces ``saturation``): the one
+    whose invariant holds over the box (free where every wheel is surely within its limit).
+
+    Raises
+    ------
+    Unsupported
+        No wheel piece holds over the whole box.
+    """
+    w = tuple(IVal.raw(np.asarray(float(a)), np.asarray(float(b))) for a, b in zip(lo, hi))
+    v, omega = loop.capped(loop.command(flow, w, memory, nominal, ixp), saturation, nominal, w)
+    robot = loop.parameters.robot(nominal)
+    for piece in _WHEEL_PIECES:
+        m = wheel_piece_margin(v, omega, piece, robot, ixp)
+        if float(np.min(m.lo if isinstance(m, IVal) else m)) >= 0.0:
+            return ((WHEELS, piece),)
+    raise Unsupported("the wheel-speed saturation is not decided over the initial box (a wheel at its "
+                      "limit for some starts, or the faster wheel changing): split the box")
+
+
+def _wheels_held(robot: ModelParams, v_sign: int, wheel: int) -> bool:
+    """Whether a location with the speed held at ``v_sign v_max`` and the wheel piece ``wheel`` is
+    left out: with ``v_max = R w_max`` the wheels are free there only at ``omega = 0``, where the
+    saturated wheel's piece (``wheel = v_sign``) holds too and gives the same input; a location
+    of that edge alone would take every set straddling ``omega = 0`` through crossings."""
+    return bool(v_sign != 0 and wheel == 0 and robot.v_max >= robot.wheel_speed_max * robot.wheel_radius)
+
+
+def _wheel_pieces_apply(robot: ModelParams) -> bool:
+    """Whether the wheel-speed saturation can be written as pieces: both inputs capped (``v_max``,
+    ``omega_max`` finite) within what the wheels can do alone (``v_max <= R w_max``, ``omega_max <=
+    2 R w_max / L``), so that :func:`~hybridnav.robots.wheel_limits`' first clips are the identity
+    on every input the caps let through and only its shift of both wheels acts."""
+    return bool(math.isfinite(robot.v_max) and math.isfinite(robot.omega_max)
+                and robot.v_max <= robot.wheel_speed_max * robot.wheel_radius
+                and robot.omega_max <= 2.0 * robot.wheel_speed_max * robot.wheel_radius / robot.track)
+
+
+def wheel_piece_input(v: Any, omega: Any, piece: int, robot: ModelParams, ns: Any) -> tuple[Any, Any]:
+    """The input :func:`~hybridnav.robots.wheel_limits` applies in a wheel piece (within the caps of
+    :func:`_wheel_pieces_apply`): free (0), the input itself; a wheel at its limit (1: the faster
+    one at ``+w_max``, -1: the slower one at ``-w_max``), both wheels shifted by the same amount,
+    so the turn rate is kept and the speed follows from the saturated wheel: ``v = ±(R w_max -
+    |omega| L / 2)``. The law's test ``> w_max`` becomes the pieces; the kink of ``|omega|`` at
+    ``omega = 0`` stays in the piece's field (first-order steps where a set straddles it)."""
+    if piece == 0:
+        return v, omega
+    return piece * (robot.wheel_speed_max * robot.wheel_radius - ns.abs(omega) * (0.5 * robot.track)), omega
+
+
+def wheel_piece_margin(v: Any, omega: Any, piece: int, robot: ModelParams, ns: Any) -> Any:
+    """Invariant of a wheel piece (``>= 0`` inside) at the input ``(v, omega)`` the caps let
+    through: free, both wheels within ``±w_max``; 1, the faster wheel at or beyond ``+w_max``; -1,
+    the slower one at or below ``-w_max``."""
+    right = (2.0 * v + omega * robot.track) / (2.0 * robot.wheel_radius)
+    left = (2.0 * v - omega * robot.track) / (2.0 * robot.wheel_radius)
+    w_max = robot.wheel_speed_max
+    if piece == 0:
+        return ns.minimum(ns.minimum(w_max - right, w_max - left), ns.minimum(right + w_max, left + w_max))
+    if piece > 0:
+        return ns.maximum(right, left) - w_max
+    return -w_max - ns.minimum(right, left)
 
 
 def _wheels_never_saturate(robot: ModelParams) -> bool:

@@ -1,0 +1,39 @@
+"""The wheel-speed saturation of a differential drive as pieces (verify/_automaton.py): each
+piece's input is the simulator's wheel law wherever the piece's invariant holds, and the pieces
+cover every input the caps let through."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hybridnav.laws import numpy_xp
+from hybridnav.robots import ModelParams, wheel_limits
+from hybridnav.verify._automaton import _WHEEL_PIECES, _wheel_pieces_apply, wheel_piece_input, wheel_piece_margin
+
+ROBOT = ModelParams(v_max=1.0, omega_max=2.0, wheel_radius=0.05, track=0.3, wheel_speed_max=20.0)
+
+
+def test_wheel_pieces_are_the_wheel_law_on_their_invariants() -> None:
+    assert _wheel_pieces_apply(ROBOT)
+    rng = np.random.default_rng(3)
+    v = rng.uniform(-ROBOT.v_max, ROBOT.v_max, 4000)
+    omega = rng.uniform(-ROBOT.omega_max, ROBOT.omega_max, 4000)
+    v[:8], omega[:8] = [1.0, 1.0, -1.0, -1.0, 0.8, 0.0, 1.0, -1.0], [2.0, -2.0, 2.0, -2.0, 0.0, 0.0, 0.0, 0.0]
+    want_v, want_omega = (np.asarray(a) for a in wheel_limits(v, omega, ROBOT))
+    covered = np.zeros(v.shape, bool)
+    for piece in _WHEEL_PIECES:
+        inside = np.asarray(wheel_piece_margin(v, omega, piece, ROBOT, numpy_xp)) >= 0.0
+        got_v, got_omega = wheel_piece_input(v, omega, piece, ROBOT, numpy_xp)
+        got_v = np.broadcast_to(np.asarray(got_v, float), v.shape)
+        np.testing.assert_allclose(got_v[inside], want_v[inside], atol=1e-12, err_msg=str(piece))
+        np.testing.assert_allclose(np.broadcast_to(got_omega, v.shape)[inside], want_omega[inside], atol=1e-12)
+        covered |= inside
+    assert covered.all()
+    saturated = np.asarray(wheel_piece_margin(v, omega, 0, ROBOT, numpy_xp)) < 0.0
+    assert 0.1 < saturated.mean() < 0.9  # both kinds of input are drawn
+
+
+def test_wheel_pieces_only_within_the_wheels_own_clips() -> None:
+    assert not _wheel_pieces_apply(ModelParams(v_max=1.2, omega_max=2.0, wheel_radius=0.05, track=0.3,
+                                               wheel_speed_max=20.0))
+    assert not _wheel_pieces_apply(ModelParams(omega_max=2.0, wheel_radius=0.05, track=0.3, wheel_speed_max=20.0))
