@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, overload
 
 import numpy as np
@@ -185,8 +186,19 @@ class Trace:
 
     def events_of(self, run: int = 0, robot: int | str | None = None) -> list[Event]:
         """Switch events of ``run``, of every robot or of one (name or index)."""
-        name = None if robot is None else self.robot_names[self.robot_index(robot)]
-        return [e for e in self.events if e.run == run and (name is None or e.robot == name)]
+        events = self._events_by_run.get(run, [])
+        if robot is None:
+            return list(events)
+        name = self.robot_names[self.robot_index(robot)]
+        return [e for e in events if e.robot == name]
+
+    @cached_property
+    def _events_by_run(self) -> dict[int, list[Event]]:
+        """The events grouped by run, each run's in their order (built once: a writer asks run by run)."""
+        by_run: dict[int, list[Event]] = {}
+        for e in self.events:
+            by_run.setdefault(e.run, []).append(e)
+        return by_run
 
     def __repr__(self) -> str:
         names = self.robot_names
