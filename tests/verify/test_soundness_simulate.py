@@ -41,7 +41,8 @@ CASES = {
     "move_to_point_wheels": dict(
         controller={"type": "move_to_point", "goal": [2.0, 1.0], "goal_radius": 0.05,
                     "gains": {"K_v": 0.5, "K_h": 3.0}},
-        limits={"v_max": 1.0, "omega_max": 2.0}, model="diffdrive", wheels={"radius": 0.05, "track": 0.3, "speed_max": 20.0},
+        limits={"v_max": 1.0, "omega_max": 2.0}, model="diffdrive",
+        wheels={"radius": 0.05, "track": 0.3, "speed_max": 20.0},
         start=[0.0, 0.0, 0.3], half=(0.03, 0.03, 0.02), horizon=0.3, obstacles=[], bound=(1.0, 2.0)),
     "move_to_pose": dict(
         controller={"type": "move_to_pose", "goal": [2.0, 1.0, 0.0], "goal_radius": 0.05,

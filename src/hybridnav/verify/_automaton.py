@@ -23,8 +23,10 @@ controller is written again here; what the verifier adds are *locations*:
   every limited input is free (invariant ``|u| <= u_max``) or held at ``+u_max`` / ``-u_max``
   (invariant ``u >= u_max`` / ``u <= -u_max``, ``u`` the law's command), switching by identity
   resets where the target's invariant holds. The wheel-speed saturation of a differential drive
-  is enclosed directly (its law on intervals; where a wheel may be at its limit over a step, the
-  step cannot be taken with derivatives and the analysis says so).
+  is a third set of pieces where both caps are finite and within the wheels' own clips (free,
+  the faster wheel at ``+w_max``, the slower one at ``-w_max``: :func:`wheel_piece_input`);
+  otherwise it is enclosed directly (its law on intervals; where a wheel may be at its limit over
+  a step, the step cannot be taken with derivatives and the analysis says so).
 
 Optional :class:`Hints` per controller type make the enclosure tighter without changing the
 system: a *chart* (coordinates in which a location's flow is written, with the flow in them;
