@@ -11,7 +11,6 @@ import functools
 import os
 import signal
 import sys
-import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -112,6 +111,8 @@ def handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
             if not isinstance(exc, Exception):
                 raise
             if debug:
+                import traceback  # only here: it imports tokenize, linecache, textwrap
+
                 traceback.print_exc()
             if isinstance(exc, HybridnavError):
                 _echo_err(f"error: {exc}")

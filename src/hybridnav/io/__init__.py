@@ -1,9 +1,11 @@
 """Output files, written atomically: each appears complete or not at all, and a command's files
-land in ``--out`` as one set (:class:`OutputSet`, completion marker ``manifest.json``)."""
+land in ``--out`` as one set (:class:`OutputSet`, completion marker ``manifest.json``).
 
-from hybridnav.io._frames import EVENT_FRAME_COLUMNS, FRAME_COLUMNS, events_dataframe, trace_dataframe
-from hybridnav.io._readers import read_run, read_trace_columns
-from hybridnav.io._rosbag import BAG_DIR_NAME, NAMES_FILE, BagReport, ros_name, ros_names, write_rosbag
+The readers, the data-frame views and the ROS 2 bag writer are imported on first use (a run
+writes without them)."""
+
+from typing import Any
+
 from hybridnav.io._outdir import (
     MANIFEST,
     PROJECT_OUTPUTS,
@@ -61,3 +63,24 @@ __all__ = [
     "BAG_DIR_NAME",
     "NAMES_FILE",
 ]
+
+#: Names imported on first use: ``{name: submodule}``.
+_LAZY = {
+    **dict.fromkeys(("EVENT_FRAME_COLUMNS", "FRAME_COLUMNS", "events_dataframe", "trace_dataframe"), "_frames"),
+    **dict.fromkeys(("read_run", "read_trace_columns"), "_readers"),
+    **dict.fromkeys(("BAG_DIR_NAME", "NAMES_FILE", "BagReport", "ros_name", "ros_names", "write_rosbag"), "_rosbag"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(f"hybridnav.io.{_LAZY[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'hybridnav.io' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(__all__) | set(globals()))

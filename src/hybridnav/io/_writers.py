@@ -145,6 +145,20 @@ def _csv_field(text: str) -> str:
     return buf.getvalue()[:-1]
 
 
+def _number_texts(column: np.ndarray) -> list[str]:
+    """``repr`` of each Python number of ``column (n,)`` (floats in the shortest round-trip form),
+    formatted once per distinct value when most values repeat (a robot at rest writes the same
+    pose row after row). Floats are told apart by their bits, so ``-0.0`` stays ``-0.0``."""
+    values = column.tolist()
+    if column.dtype != np.float64 or column.size < 64:
+        return list(map(repr, values))
+    bits, inverse = np.unique(column.view(np.int64), return_inverse=True)
+    if 2 * bits.size > column.size:  # mostly distinct: formatting each costs less than gathering
+        return list(map(repr, values))
+    texts = np.array(list(map(repr, bits.view(np.float64).tolist())), dtype=object)
+    return texts[inverse].tolist()
+
+
 def _csv_lines(names: tuple[str, ...], columns: dict[str, np.ndarray]) -> str:
     """CSV text of the columns ``names``: numbers as ``repr`` of each Python number (floats in
     the shortest round-trip form; what NumPy's ``astype(str)`` gives, faster), names quoted once
@@ -153,11 +167,12 @@ def _csv_lines(names: tuple[str, ...], columns: dict[str, np.ndarray]) -> str:
     for name in names:
         column = columns[name]
         if column.dtype == object:
-            quoted = {text: _csv_field(text) for text in set(column.tolist())}
-            cells.append([quoted[text] for text in column.tolist()])
+            values = column.tolist()
+            quoted = {text: _csv_field(text) for text in set(values)}
+            cells.append(list(map(quoted.__getitem__, values)))
         else:
-            cells.append(list(map(repr, column.tolist())))
-    return "".join(line + "\n" for line in map(",".join, zip(*cells)))
+            cells.append(_number_texts(np.ascontiguousarray(column)))
+    return "\n".join(map(",".join, zip(*cells))) + "\n" if cells and len(cells[0]) else ""
 
 
 def write_trace(trace: Any, path: str | Path, *, run: int | None = 0, every: int = 1, fmt: str = "csv") -> Path:

@@ -356,7 +356,7 @@ class ScenarioSpec(StrictModel):
     version: Literal[1]
     name: Name
     description: Text | None = None
-    world: WorldSpec = WorldSpec()
+    world: WorldSpec = Field(default_factory=WorldSpec)  # a factory: no validator built at import
     robots: list[RobotSpec] = Field(min_length=1)
-    sim: SimSpec = SimSpec()
+    sim: SimSpec = Field(default_factory=SimSpec)
     verify: VerifySpec | None = None
