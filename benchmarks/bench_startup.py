@@ -15,13 +15,13 @@ that they see the same machine load):
 - IR-SIM's ``env.step`` loop of the same law for as many steps (``benchmarks/peers/peer_irsim.py``
   in the peers' virtual environment of ``benchmarks/peers/bench_peers.py``, when it exists).
 
-Printed: wall and CPU (user + system) seconds of each, best and median, their ratios to this
+Printed: wall and CPU (user + system) seconds of each, best, median and quartiles, their ratios to this
 checkout's run, the load average; then, in one process of this checkout, the seconds to import
 the CLI, load the scenario, simulate and write the outputs, and the ``-X importtime`` entries with
 the largest cumulative import times. On a loaded machine wall times stretch with the load; the
 CPU seconds and the ratios measured side by side are what to compare.
 
-    .venv/bin/python benchmarks/bench_startup.py [--repeat 5] [--baseline path/to/other/src]
+    .venv/bin/python benchmarks/bench_startup.py [--repeat 15] [--baseline path/to/other/src]
         [--peers-venv DIR]
 """
 
@@ -143,9 +143,17 @@ def import_times(top: int) -> None:
         print(f"    {cumulative:9d} {own:9d}  {name}")
 
 
+def _quartiles(values: list[float]) -> str:
+    """The first and third quartiles of ``values`` as ``"q1-q3"`` (seconds)."""
+    if len(values) < 2:
+        return "-"
+    q1, _, q3 = statistics.quantiles(values, n=4)
+    return f"{q1:.3f}-{q3:.3f}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--repeat", type=int, default=15)
     parser.add_argument("--baseline", type=Path, default=None, help="another checkout's src directory")
     parser.add_argument("--peers-venv", type=Path, default=Path.home() / ".cache" / "hybridnav" / "peers-venv")
     parser.add_argument("--top", type=int, default=12)
@@ -166,12 +174,13 @@ def main() -> None:
         print(f"{os.cpu_count()} cores, load average {load:.1f} before and {os.getloadavg()[0]:.1f} after; "
               f"{args.repeat} runs each, interleaved; 60 s at dt = 0.01 ({STEPS} steps)")
         ours = statistics.median(w for w, _ in times["hybridnav run"]), statistics.median(c for _, c in times["hybridnav run"])
-        print(f"{'process':<31} {'wall best':>9} {'median':>8} {'CPU best':>9} {'median':>8}   ratio to hybridnav run"
-              " (medians: wall, CPU)")
+        print(f"{'process':<31} {'wall best':>9} {'median':>8} {'quartiles':>13} {'CPU best':>9} {'median':>8} "
+              f"{'quartiles':>13}   ratio to hybridnav run (medians: wall, CPU)")
         for label, rows in times.items():
             wall, cpu = [w for w, _ in rows], [c for _, c in rows]
-            print(f"{label:<31} {min(wall):9.3f} {statistics.median(wall):8.3f} {min(cpu):9.3f} "
-                  f"{statistics.median(cpu):8.3f}   {statistics.median(wall) / ours[0]:5.2f}x {statistics.median(cpu) / ours[1]:5.2f}x")
+            print(f"{label:<31} {min(wall):9.3f} {statistics.median(wall):8.3f} {_quartiles(wall):>13} {min(cpu):9.3f} "
+                  f"{statistics.median(cpu):8.3f} {_quartiles(cpu):>13}   "
+                  f"{statistics.median(wall) / ours[0]:5.2f}x {statistics.median(cpu) / ours[1]:5.2f}x")
         if not peers_python.exists():
             print(f"IR-SIM not measured: no peers' virtual environment at {args.peers_venv} "
                   "(benchmarks/peers/bench_peers.py installs it)")

@@ -193,3 +193,19 @@ def test_runs_n_with_failed_runs_exits_3_with_every_run_written(base_scenario, w
     summary = json.loads((out / "summary.json").read_text())
     assert [r["failure"]["robot"] for r in summary["runs"]] == ["r1", "r1"]
     assert summary["failure"]["robot"] == "r1"
+
+
+def test_trace_numbers_formatted_once_per_distinct_value_read_as_repr():
+    """A column that mostly repeats (a robot at rest) is formatted per distinct bit pattern:
+    the text is each value's repr, -0.0, NaN and infinities included."""
+    import numpy as np
+
+    from hybridnav.io._writers import _number_texts
+
+    rng = np.random.default_rng(0)
+    special = np.array([0.0, -0.0, np.nan, np.inf, -np.inf, 1e-300, 5e-324, 0.1 + 0.2])
+    for column in (np.repeat(special, 40), rng.choice(special, 500), rng.random(300), np.arange(200.0),
+                   np.repeat(rng.random(3), 100)[::-1]):
+        assert _number_texts(np.ascontiguousarray(column)) == list(map(repr, column.tolist()))
+    ints = np.repeat(np.arange(3), 50)
+    assert _number_texts(ints) == list(map(repr, ints.tolist()))

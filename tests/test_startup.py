@@ -162,3 +162,25 @@ def test_a_scenario_builds_its_world_and_robots_once_and_pickles_without_them():
     first, second, copied = (simulate(s) for s in (scenario, scenario, again))
     assert first.metrics == second.metrics == copied.metrics
     np.testing.assert_array_equal(first.pose, copied.pose)
+
+
+def test_a_run_imports_no_reader_bag_writer_or_stepwise_facade_and_builds_no_schema_at_import(tmp_path):
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("version: 1\nname: s\nrobots:\n  - name: r\n    start: [0, 0, 0]\n"
+                        "    controller: {type: move_to_point, goal: [1, 1]}\nsim: {dt: 0.01, duration: 1}\n")
+    done = _python(f"""
+        import sys
+        import hybridnav.scenario._schema as schema
+        print(sorted(name for name in dir(schema) if name.endswith("Spec")
+                     and getattr(getattr(schema, name), "__pydantic_complete__", False)))
+        from hybridnav.cli import main
+        try:
+            main(["run", {str(scenario)!r}, "--out", {str(tmp_path / "out")!r}])
+        except SystemExit as exc:
+            assert not exc.code, exc.code
+        print(sorted(m for m in ("hybridnav.io._readers", "hybridnav.io._rosbag", "hybridnav.sim._simulation",
+                                 "traceback", "numba") if m in sys.modules))
+    """)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.strip().splitlines()
+    assert (lines[0], lines[-1]) == ("[]", "[]")  # no validator built at import; none of those imported

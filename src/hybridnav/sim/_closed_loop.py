@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav.laws import LEADER, RANGE_RING, TIME, Definition, code_digest, lower, numba_xp, scalar_xp
+from hybridnav.laws import LEADER, RANGE_RING, TIME, Definition, code_digest, is_law, lower, numba_xp, scalar_xp
 
 __all__ = ["ClosedLoop", "closed_loop", "compiled_loop_count", "METRICS", "STATUS_NAMES", "FAILURE_MESSAGES",
            "LOWERED_STAGES"]
@@ -776,8 +776,13 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
         else:  # the same source (so the same cached robot body), its prange a plain range: a small compile
             run = numba.njit(error_model="numpy")(module.run_robots)
     else:
+        from hybridnav.sim._inline import INLINER_DIGEST, inline_laws
+
         source = _on_python_lists(source)
-        module, _ = _load_module(source, glb, to_file=False)
+        laws = {name for name, value in glb.items() if is_law(value)}
+        # file-backed with its bytecode, so a later process neither inlines nor compiles again
+        module, _ = _load_module(source, glb, to_file=True, rewrite=lambda text: inline_laws(text, glb, laws),
+                                 salt=INLINER_DIGEST, prefix="scalar_loop")
         run = _with_lists(module.run_robots)
     program = ClosedLoop(run, source, target, n_details)
     _PROGRAMS[key] = program
@@ -849,17 +854,23 @@ def _with_lists(run: Any) -> Any:
     return run_on_lists
 
 
-def _load_module(source: str, glb: dict[str, Any], *, to_file: bool) -> tuple[Any, bool]:
+def _load_module(source: str, glb: dict[str, Any], *, to_file: bool, rewrite: Any = None,
+                 salt: str = "", prefix: str = "closed_loop") -> tuple[Any, bool]:
     """Execute the generated source as a module: from a file in the cache directory when
-    ``to_file`` (so numba can cache the compiled kernel next to it), else in memory.
+    ``to_file`` (so numba can cache the compiled kernel next to it, and Python the bytecode),
+    else in memory. ``rewrite`` (text to text, e.g. inlining, the same results) is applied to the
+    source once, before it is written (not in memory: it would cost every process); ``salt``
+    names its version; ``prefix`` starts the module's name.
 
     The file name carries a digest of the source and of every function it calls (the laws and
     their callees, to their bytecode), so a changed law never meets a stale compiled kernel.
     Returns the module and whether it is file-backed."""
     digest = hashlib.sha256(source.encode())
+    digest.update(salt.encode())
     for name in sorted(glb):
         digest.update(code_digest(glb[name]).encode())
-    name = f"closed_loop_{digest.hexdigest()[:24]}"
+    name = f"{prefix}_{digest.hexdigest()[:24]}"
+    rewrite = rewrite if rewrite is not None else (lambda text: text)
     if to_file:
         try:
             from hybridnav._numba import generated_dir
@@ -867,7 +878,7 @@ def _load_module(source: str, glb: dict[str, Any], *, to_file: bool) -> tuple[An
             path = generated_dir() / f"{name}.py"
             if not path.exists():
                 tmp = path.with_suffix(f".{os.getpid()}.tmp")
-                tmp.write_text(source)
+                tmp.write_text(rewrite(source))
                 os.replace(tmp, path)
             spec = importlib.util.spec_from_file_location(name, path)
             assert spec is not None and spec.loader is not None
