@@ -89,12 +89,12 @@ class _Inliner:
                 out.append(statement)
                 continue
             element = _tuple_element(statement, tuples)
-            if element is not None:
-                out.append(element)
-                continue
             for node in ast.walk(statement.targets[0]):
                 if isinstance(node, ast.Name):
                     tuples.pop(node.id, None)
+            if element is not None:
+                out.append(element)
+                continue
             call = _law_call(statement, callables)
             fn = self._function(callables[call.func.id]) if call is not None else None  # type: ignore[union-attr]
             law = self.law(fn) if fn is not None and depth < _MAX_DEPTH else None
