@@ -89,7 +89,8 @@ class ClosedLoop:
     run : callable
         The generated function (see :func:`closed_loop` for its arguments).
     source : str
-        Its Python source.
+        Its Python source (for ``"scalar"``, before its law calls are inlined: see
+        :mod:`hybridnav.sim._inline`).
     target : {"scalar", "numba"}
     n_details : int
         Detail fields per event (the largest count over transitions).
