@@ -37,3 +37,27 @@ def test_wheel_pieces_only_within_the_wheels_own_clips() -> None:
     assert not _wheel_pieces_apply(ModelParams(v_max=1.2, omega_max=2.0, wheel_radius=0.05, track=0.3,
                                                wheel_speed_max=20.0))
     assert not _wheel_pieces_apply(ModelParams(omega_max=2.0, wheel_radius=0.05, track=0.3, wheel_speed_max=20.0))
+
+
+def test_the_soundness_scene_starts_with_the_faster_wheel_at_its_limit() -> None:
+    """The automaton of tests/verify/test_soundness_simulate.py's ``move_to_point_wheels``: wheel
+    pieces in every moving location, the start in ``v_max+, wheels+``, and no location with the
+    speed held at ``v_max = R w_max`` and the wheels free (there only at ``omega = 0``)."""
+    from envelope_checks import soundness_scenario
+    from test_soundness_simulate import CASES
+
+    from hybridnav.scenario import build_group, build_world, scenario_from_dict
+    from hybridnav.verify._automaton import definition_system
+    from hybridnav.verify._scenario import _hints
+
+    sc = scenario_from_dict(soundness_scenario(CASES["move_to_point_wheels"], 0.002))
+    robot = sc.spec.robots[0]
+    group = build_group(robot, sc.controllers[0], build_world(sc.spec.world), sc.robot_names)
+    start = np.asarray(robot.start, float)
+    half = np.asarray(CASES["move_to_point_wheels"]["half"])
+    loop = definition_system(group.controller.definition, group.controller.params, start - half, start + half,
+                             model="diffdrive", model_params=group.model.params, hints=_hints(group))
+    names = {m.name for m in loop.system.modes}
+    assert loop.system.initial_mode == "move_to_point:v_max+,wheels+"
+    assert {"move_to_point", "move_to_point:wheels+", "move_to_point:wheels-", "move_to_point:v_max-,wheels-"} <= names
+    assert "move_to_point:v_max+" not in names and "move_to_point:v_max-" not in names

@@ -1264,12 +1264,14 @@ def _initial_wheels(loop: _Loop, flow: Any, saturation: Piece, memory: tuple[flo
     w = tuple(IVal.raw(np.asarray(float(a)), np.asarray(float(b))) for a, b in zip(lo, hi))
     v, omega = loop.capped(loop.command(flow, w, memory, nominal, ixp), saturation, nominal, w)
     robot = loop.parameters.robot(nominal)
-    for piece in _WHEEL_PIECES:
+    # saturated first: at a wheel exactly at its limit both hold with one input, and the free piece
+    # may be a location left out there (_wheels_held)
+    for piece in (1, -1, 0):
         m = wheel_piece_margin(v, omega, piece, robot, ixp)
         if float(np.min(m.lo if isinstance(m, IVal) else m)) >= 0.0:
             return ((WHEELS, piece),)
     raise Unsupported("the wheel-speed saturation is not decided over the initial box (a wheel at its "
-                      "limit for some starts, or the faster wheel changing): split the box")
+                      "limit for some of its starts only): split the box")
 
 
 def _wheels_held(robot: ModelParams, v_sign: int, wheel: int) -> bool:
