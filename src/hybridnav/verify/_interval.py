@@ -85,7 +85,18 @@ _OPS = {"add": (0, ival.Interval.__add__), "sub": (1, ival.Interval.__sub__),
         "mul": (2, ival.Interval.__mul__), "div": (3, ival.Interval.__truediv__)}
 
 
-_ELEMENTWISE: list[Any] = [None]  # the compiled kernel, imported on first use
+_ELEMENTWISE: list[Any] = [None]  # the compiled kernel's numba dispatcher, loaded on first use
+
+
+def _elementwise() -> Any:
+    """The numba dispatcher of :func:`~hybridnav.verify._kernels.elementwise` (called directly:
+    the lazy kernel's wrapper would add a Python call to every interval operation)."""
+    from hybridnav._numba import Kernel, compiled
+    from hybridnav.verify import _kernels
+
+    kernel = _kernels.elementwise
+    _ELEMENTWISE[0] = compiled(kernel) if isinstance(kernel, Kernel) else kernel
+    return _ELEMENTWISE[0]
 
 
 _ND = np.ndarray
@@ -103,11 +114,7 @@ def _pair_op(name: str, a: tuple[np.ndarray, np.ndarray],
     code, fn = _OPS[name]
     if not _BACKEND["kernels"]:
         return ival_op(fn, a, b)
-    elementwise = _ELEMENTWISE[0]
-    if elementwise is None:
-        from hybridnav.verify._kernels import elementwise
-
-        _ELEMENTWISE[0] = elementwise
+    elementwise = _ELEMENTWISE[0] or _elementwise()
     alo, ahi = a
     blo, bhi = b
     if type(alo) is not _ND or type(ahi) is not _ND:
@@ -159,8 +166,7 @@ def isqr(a):
     """Tight outward-rounded ``a^2`` on a ``(lo, hi)`` pair."""
     if not _BACKEND["kernels"]:
         return ival_op(ival.sqr, a)
-    from hybridnav.verify._kernels import elementwise
-
+    elementwise = _ELEMENTWISE[0] or _elementwise()
     alo = np.ascontiguousarray(a[0], dtype=float)
     ahi = np.ascontiguousarray(a[1], dtype=float)
     olo = np.empty(alo.shape)

@@ -18,10 +18,11 @@ Layouts: interval arrays are pairs of float64 arrays ``(lo, hi)``; Jets are ``(K
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
-from hybridnav._numba import jit, prange
+from hybridnav._numba import compiled, jit, prange
 
 __all__ = [
     "elementwise",
@@ -408,12 +409,13 @@ _PARALLEL_FROM = 4096  # (K + 1) * B * D elements
 
 
 def _dual_kernel(body):
-    serial = _jit(body)
-    parallel = _pjit(body)
+    kernels = (_jit(body), _pjit(body))
+    bound: list[Any] = []  # the two numba dispatchers, once loaded (no wrapper call per use)
 
     def run(*args):
-        out = args[-1]
-        return (parallel if out.size >= _PARALLEL_FROM else serial)(*args)
+        if not bound:
+            bound.extend(compiled(k) for k in kernels)
+        return bound[args[-1].size >= _PARALLEL_FROM](*args)
 
     run.__doc__ = body.__doc__
     run.__name__ = body.__name__.strip("_").replace("_body", "")
