@@ -271,10 +271,8 @@ class Jet:
         """``op`` applied to the value part of coefficient 0 and the constant ``c``."""
         lo = self.lo.copy()
         hi = self.hi.copy()
-        cl, ch = _const_pair(c)
-        lo[0, :, 0], hi[0, :, 0] = op((self.lo[0, :, 0], self.hi[0, :, 0]),
-                                      (np.broadcast_to(cl, lo.shape[1:2]),
-                                       np.broadcast_to(ch, lo.shape[1:2])))
+        # (the pair operations broadcast a constant of shape () against the values (B,))
+        lo[0, :, 0], hi[0, :, 0] = op((self.lo[0, :, 0], self.hi[0, :, 0]), _const_pair(c))
         return Jet(lo, hi)
 
     def _scaled(self, c: Any, op: Callable[[Pair, Pair], Pair] = _mul) -> Jet:
