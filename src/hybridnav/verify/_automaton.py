@@ -160,6 +160,9 @@ class Hints:
         Mode names whose flow may have no Taylor series on a set (the readings' ``min``, a
         selection that may jump): their locations take first-order steps there
         (:attr:`~hybridnav.verify._system.Mode.first_order`) and no bounding pairs.
+    crossing_step : float or None
+        The system's largest step while a guard may be crossed
+        (:attr:`~hybridnav.verify._system.VerifiableSystem.crossing_step`).
     """
 
     chart: Callable[[str, tuple[float, ...] | None], ChartHint | None] = lambda mode, memory: None
@@ -171,6 +174,7 @@ class Hints:
     bounds: Mapping[str, Callable[[float, float], tuple[float, float]]] = field(default_factory=dict)
     margins: Mapping[str, Callable[[tuple[float, ...] | None], Any]] = field(default_factory=dict)
     first_order: frozenset[str] = frozenset()
+    crossing_step: float | None = None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1105,7 +1109,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     if period is not None:
         names += ("v_held", "omega_held") + tuple(f"{definition.state_names[c]}_rate_held" for c in layout.continuous)
     system = VerifiableSystem(names, tuple(modes), tuple(transitions), initial, parameters.nominal, goal,
-                              period=period)
+                              period=period, crossing_step=hints.crossing_step)
 
     def lift(poses: np.ndarray, values: Mapping[str, float]) -> np.ndarray:
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)

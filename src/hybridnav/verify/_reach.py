@@ -65,7 +65,10 @@ from hybridnav.verify._system import (
     split_counts,
 )
 
-__all__ = ["Envelope", "StepRecord", "reach"]
+__all__ = ["CROSSING_STEP", "Envelope", "StepRecord", "reach"]
+
+#: The largest step (s) while a guard may be crossed, unless the system or the caller says otherwise.
+CROSSING_STEP = 0.005
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1136,7 +1139,7 @@ def _bisect(sets: _Sets) -> _Sets:
 def reach(system: VerifiableSystem, box: Box, horizon: float, *,
           params: Mapping[str, tuple[float, float]] | None = None, order: int = 5,
           n_split: int = 1, strategy: str = "hybrid_bounding", h_max: float = 0.2,
-          h_min: float = 1e-5, tol: float = 1e-5, crossing_step: float = 0.005,
+          h_min: float = 1e-5, tol: float = 1e-5, crossing_step: float | None = None,
           guard_depth: int = 4, max_boxes: int = 32, max_chain: int = 4,
           record: bool = False, cpu_budget: float | None = None) -> Envelope:
     """Enclose every trajectory of ``system`` from ``box`` over ``[0, horizon]``.
@@ -1162,8 +1165,9 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
         Step-size limits (s).
     tol : float
         Allowed width of the Taylor remainder per unit time (step-size control).
-    crossing_step : float
-        Largest step while a guard may be crossed.
+    crossing_step : float, optional
+        Largest step while a guard may be crossed (default: the system's
+        :attr:`~hybridnav.verify.VerifiableSystem.crossing_step`, else :data:`CROSSING_STEP`).
     guard_depth : int
         Bisections when paving out the part of an enclosure that may jump.
     max_boxes : int
@@ -1191,6 +1195,10 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
         raise ValueError(f"reach: box has {box.lo.shape[0]} coordinates, the system {system.n}")
     if cpu_budget is not None and not cpu_budget > 0:
         raise ValueError(f"reach: cpu_budget must be > 0, got {cpu_budget}")
+    if crossing_step is None:
+        crossing_step = system.crossing_step if system.crossing_step is not None else CROSSING_STEP
+    if not crossing_step > 0:
+        raise ValueError(f"reach: crossing_step must be > 0, got {crossing_step}")
     opt = _Options(order, strategy, h_max, h_min, tol, crossing_step, guard_depth, max_boxes,
                    max_chain, record, cpu_budget)
     eng = _Engine(system, params or {}, opt)

@@ -45,6 +45,13 @@ __all__ = ["angle_near", "reactive_hints", "reactive_limit_cycle_system"]
 
 Comps = tuple[Any, ...]
 
+#: The largest step (s) while a guard may be crossed: the avoidance exit ``D_PRO >= R_I`` is
+#: near-tangent (crossed at about 0.06 m/s over some 0.2 s), and each entry set into attraction holds
+#: one such step of attraction's motion; on the benchmark scene (docs/verification.md "Measured")
+#: 3.5 ms instead of the general 5 ms took the heading's width ratio at 5 s from 1.21 / 1.26 to
+#: 1.18 / 1.17 (8 / 32 initial sets) for about 15 % more steps.
+CROSSING_STEP = 0.0035
+
 
 def _to_offset(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
     x, y, th = z
@@ -167,7 +174,7 @@ def reactive_hints(n_obstacles: int, d_detect: float, attraction_chart: str = "g
         return f"{int(memory[0])}:{tag}"
 
     return Hints(chart=chart, exits={"avoidance": "obstacle_cleared"},
-                 selection=_selection(n_obstacles, d_detect), memory_label=label)
+                 selection=_selection(n_obstacles, d_detect), memory_label=label, crossing_step=CROSSING_STEP)
 
 
 def reactive_limit_cycle_system(goal: Sequence[float], obstacles: Any, *, robot_radius: float,

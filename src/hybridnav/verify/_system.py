@@ -186,6 +186,9 @@ class VerifiableSystem:
         A mode whose entry means the goal is reached (``reaches_goal`` is decided from it).
     period : float or None
         Sampling period (s) of the modes' ``sample`` maps, at ``t = 0, period, 2 period, ...``.
+    crossing_step : float or None
+        The largest step while a guard may be crossed, where :func:`~hybridnav.verify.reach` is
+        not given one (else its default, :data:`~hybridnav.verify._reach.CROSSING_STEP`).
     """
 
     state_names: tuple[str, ...]
@@ -195,10 +198,13 @@ class VerifiableSystem:
     parameters: Mapping[str, float] = field(default_factory=dict)
     goal_mode: str | None = None
     period: float | None = None
+    crossing_step: float | None = None
 
     def __post_init__(self) -> None:
         if self.period is not None and not self.period > 0:
             raise ValueError(f"VerifiableSystem: period must be > 0, got {self.period}")
+        if self.crossing_step is not None and not self.crossing_step > 0:
+            raise ValueError(f"VerifiableSystem: crossing_step must be > 0, got {self.crossing_step}")
         names = [m.name for m in self.modes]
         if len(set(names)) != len(names):
             raise ValueError(f"VerifiableSystem: duplicate mode names in {names}")
