@@ -57,6 +57,12 @@ CASES = {
         limits={"omega_max": 6.0}, start=[2.0, 0.0, 0.0], half=(0.05, 0.05, 0.02),
         horizon=0.6, obstacles=[{"polygon": {"points": [[4.6, -0.1], [5.4, -0.1], [5.4, 0.7], [4.6, 0.7]]}}],
         bound=(3.0, 6.0)),
+    # the seed-000 benchmark scene (benchmarks/bench_verify.py): into avoidance at 0.42 s and back
+    # to attraction at 4.39-4.60 s; speeds |v| <= K |P - T| < 4.2 m/s, |omega| < 3 m/s simulated
+    "reactive_benchmark": dict(
+        controller={"type": "reactive_limit_cycle", "goal": [10.0, 0.0], "goal_radius": 0.3, "d_detect": 1.0},
+        limits={}, start=[2.0, 0.0, 0.0], half=(0.05, 0.05, 0.02), horizon=5.0,
+        obstacles=[{"circle": {"center": [5.0, 0.3], "radius": 0.5}}], bound=(4.2, 6.0)),
 }
 
 
@@ -79,7 +85,7 @@ LONG_CASES = {
 }
 
 
-def check_against_simulator(name: str, random: int, n_split: int) -> None:
+def check_against_simulator(name: str, random: int, n_split: int | None) -> None:
     case = {**CASES, **LONG_CASES}[name]
     sc, verdict, trace = verify_and_simulate(case, DT, n_split, random)
     env = verdict.envelope
@@ -105,6 +111,12 @@ def test_simulated_poses_lie_in_the_envelope(name: str) -> None:
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_simulated_poses_lie_in_the_envelope_dense(name: str) -> None:
     check_against_simulator(name, random=200, n_split=8)
+
+
+@pytest.mark.slow
+def test_benchmark_scene_at_the_default_split_count() -> None:
+    """The seed-000 benchmark scene as ``hybridnav verify`` encloses it (``verify.max_splits``)."""
+    check_against_simulator("reactive_benchmark", random=100, n_split=None)
 
 
 @pytest.mark.slow
