@@ -10,9 +10,11 @@ horizon; initial half-widths (0.05, 0.05, 0.02). For N_split = 1, 8, 32:
   sample (box corners, face grids and uniform points, ``solve_ivp`` with event location) at
   t = 5, per coordinate ``x, y, theta``.
 
-Targets (from the issue): tightness <= 1.3 and time <= 5 s on a 2-core machine. ``reach`` runs
-with its defaults (``crossing_step=0.005, guard_depth=4, max_boxes=32``; the seed-000 attraction
-mode in polar coordinates about the target), see docs/verification.md "Measured". For scale: a
+Targets (from the issue): tightness <= 1.2 in every coordinate at the default split count
+(``hybridnav verify``'s ``verify.max_splits``, 32) and time <= 3 s on a 2-core machine (before:
+<= 1.3, <= 5 s). ``reach`` runs with its defaults (``guard_depth=4, max_boxes=32``, the seed-000
+system's own crossing step of 3.5 ms; the attraction mode in polar coordinates about the target),
+see docs/verification.md "Measured". For scale: a
 pure-Python Lohner reached 1.3/2.1/1.4 on the attraction mode alone after 121 s with splitting;
 immrax (not validated) 4.8–11.7 s for 1.26/1.25/1.11 (PERFORMANCE.md).
 
