@@ -176,6 +176,25 @@ def test_system_and_option_validation() -> None:
         reach(system, Box(np.zeros(2), np.ones(2)), 1.0)
     with pytest.raises(ValueError, match="lo <= hi"):
         Box(np.array([1.0]), np.array([0.0]))
+    with pytest.raises(ValueError, match="crossing_step"):
+        VerifiableSystem(("x",), (m,), (), "a", crossing_step=0.0)
+    with pytest.raises(ValueError, match="crossing_step"):
+        reach(system, box, 1.0, crossing_step=-1.0)
+
+
+@pytest.mark.parametrize("own, given, expected", [(None, None, 0.005), (0.002, None, 0.002), (0.002, 0.004, 0.004)])
+def test_crossing_steps_are_the_systems_unless_given(own, given, expected) -> None:
+    """x' = 1 from [0, 0.1] jumps to b at x = 0.5: while both modes are possible the steps are at
+    most the crossing step given to reach, else the system's, else CROSSING_STEP."""
+    a = Mode("a", lambda z, p, xp: (1.0,))
+    b = Mode("b", lambda z, p, xp: (1.0,))
+    system = VerifiableSystem(("x",), (a, b), (Transition("a", "b", lambda z, p, xp: z[0] - 0.5, "r"),), "a",
+                              crossing_step=own)
+    env = reach(system, Box(np.array([0.0]), np.array([0.1])), 1.0, crossing_step=given)
+    both = np.array([set(labels) == {"a", "b"} for labels in env.modes])
+    assert env.complete and both.any()
+    steps = (env.t1 - env.t0)[both]
+    assert np.max(steps) <= expected * (1 + 1e-9) and np.max(steps) > 0.5 * expected
 
 
 def test_sampler_semantics_match_the_simulator_rules() -> None:

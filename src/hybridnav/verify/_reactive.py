@@ -19,7 +19,9 @@ memory is not read there), ``avoidance:<i>:cw|ccw`` (memory ``(obstacle, directi
   margin per ``(obstacle, direction)``, made of the same helper laws as
   :func:`~hybridnav.controllers.reactive.nearest_blocking`: at a crossing the reset's strict test
   ``margin > 0`` is undecided on every entry piece (which lies on the margin's zero level); the
-  tests check that it agrees with the reset wherever the guard holds.
+  tests check that it agrees with the reset wherever the guard holds;
+- a crossing step of 3.5 ms (:data:`CROSSING_STEP`) instead of the general 5 ms: the avoidance exit
+  is near-tangent and its entry sets into attraction set the heading's width after the return.
 
 Each chart's field is checked against the push-forward of the definition's flow when the system
 is built.
