@@ -66,7 +66,9 @@ def test_kernels_equal_numpy_references(world, seed):
     np.testing.assert_array_equal(owner, owner_ref)
     swept, swept_owner = world.swept_disc_clearance(p0, p1, radii)
     swept_ref, swept_owner_ref = world.swept_disc_clearance_reference(p0, p1, radii)
-    np.testing.assert_allclose(swept, swept_ref, rtol=0, atol=1e-12)
+    # to the bit: the kernel roots the least squared edge distance of a loop once, the reference
+    # takes the least of the roots (the root is monotone and correctly rounded)
+    np.testing.assert_array_equal(swept, swept_ref)
     np.testing.assert_array_equal(swept_owner, swept_owner_ref)
 
 

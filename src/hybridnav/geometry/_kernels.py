@@ -28,7 +28,7 @@ from hybridnav.geometry._primitives import (
     point_segment_distance2,
     ray_circle_hit,
     ray_edge_hit,
-    segment_segment_distance,
+    segment_segment_squared_distance,
 )
 
 __all__ = [
@@ -172,14 +172,15 @@ def swept_clearance_one(
         reach2 = point_segment_distance2(loop_bound[j, 0], loop_bound[j, 1], p0x, p0y, p1x, p1y)
         if beyond(reach2, loop_bound[j, 2] + CULL_MARGIN, min(best, prune)):
             continue
-        value = math.inf
+        squared = math.inf  # (the root of the least square: the least distance, to the bit)
         for e in range(loop_start[j], loop_stop[j]):
-            value = min(
-                value,
-                segment_segment_distance(
+            squared = min(
+                squared,
+                segment_segment_squared_distance(
                     p0x, p0y, p1x, p1y, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
                 ),
             )
+        value = math.sqrt(squared)
         if loop_closed[j]:
             inside0 = _loop_parity(p0x, p0y, edges, loop_start[j], loop_stop[j])
             inside1 = _loop_parity(p1x, p1y, edges, loop_start[j], loop_stop[j])

@@ -47,8 +47,9 @@ def beyond(distance2, radius, threshold):  # pragma: no cover - compiled
 
 
 @jit(inline="always", error_model="numpy")
-def point_segment_distance(px, py, ax, ay, bx, by):  # pragma: no cover - compiled
-    """Euclidean distance from point p to segment a-b (a == b allowed)."""
+def point_segment_squared_distance(px, py, ax, ay, bx, by):  # pragma: no cover - compiled
+    """Squared Euclidean distance from point p to segment a-b (a == b allowed): the square of
+    :func:`point_segment_distance` before its root (so a minimum of distances can take one root)."""
     ex = bx - ax
     ey = by - ay
     wx = px - ax
@@ -63,7 +64,13 @@ def point_segment_distance(px, py, ax, ay, bx, by):  # pragma: no cover - compil
             t = 1.0
     dx = wx - t * ex
     dy = wy - t * ey
-    return math.sqrt(dx * dx + dy * dy)
+    return dx * dx + dy * dy
+
+
+@jit(inline="always", error_model="numpy")
+def point_segment_distance(px, py, ax, ay, bx, by):  # pragma: no cover - compiled
+    """Euclidean distance from point p to segment a-b (a == b allowed)."""
+    return math.sqrt(point_segment_squared_distance(px, py, ax, ay, bx, by))
 
 
 @jit(inline="always", error_model="numpy")
@@ -83,14 +90,17 @@ def segments_cross(p0x, p0y, p1x, p1y, ax, ay, bx, by):  # pragma: no cover - co
 
 
 @jit(inline="always", error_model="numpy")
-def segment_segment_distance(p0x, p0y, p1x, p1y, ax, ay, bx, by):  # pragma: no cover
-    """Euclidean distance between segments p0-p1 (may be a point) and a-b."""
+def segment_segment_squared_distance(p0x, p0y, p1x, p1y, ax, ay, bx, by):  # pragma: no cover
+    """Squared Euclidean distance between segments p0-p1 (may be a point) and a-b.
+
+    The root is monotone (and correctly rounded), so the root of a minimum of these is the
+    minimum of the roots to the bit: a caller taking the nearest of several edges roots once."""
     if segments_cross(p0x, p0y, p1x, p1y, ax, ay, bx, by):
         return 0.0
-    d = point_segment_distance(p0x, p0y, ax, ay, bx, by)
-    d = min(d, point_segment_distance(p1x, p1y, ax, ay, bx, by))
-    d = min(d, point_segment_distance(ax, ay, p0x, p0y, p1x, p1y))
-    d = min(d, point_segment_distance(bx, by, p0x, p0y, p1x, p1y))
+    d = point_segment_squared_distance(p0x, p0y, ax, ay, bx, by)
+    d = min(d, point_segment_squared_distance(p1x, p1y, ax, ay, bx, by))
+    d = min(d, point_segment_squared_distance(ax, ay, p0x, p0y, p1x, p1y))
+    d = min(d, point_segment_squared_distance(bx, by, p0x, p0y, p1x, p1y))
     return d
 
 
