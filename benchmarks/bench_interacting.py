@@ -19,17 +19,21 @@ clearance arrays: 2.4 GB at N = 10 000). Printed, measured in this process:
 - with ``--profile``, where the reference engine's time goes at the largest N (cProfile);
 - with ``--cast``, the ring's cast of one robot among the others at N = ``--robots`` (the
   benchmark's poses at the start): CPU nanoseconds per robot of the world kernels' full scan
-  (``cast_body_rays_among_one``) and of the step-outer loop's cast through the obstacle grid
-  (``cast_body_rays_gridded_one``: the walls skipped out of reach, then also the obstacles where
-  the grid finds none near), side by side;
+  (``cast_body_rays_among_one``) and of the step-outer loop's cast (``cast_body_rays_gridded_one``:
+  the walls skipped out of reach, the bodies through the neighbour grid's rows, every ray at once),
+  without and with the obstacle grid (the obstacles of one cell), side by side;
 - with ``--phases``, where the step-outer loop's time goes at the largest N: wall and CPU
   milliseconds per step of each phase function (all groups; ``collide`` includes the robot-robot
   clearance), of the trace's events and metrics assembled after the run (they grow with the
   steps: the events) and of the driver between the phases (the rest of the run's time: snapshot,
-  neighbour grid, stop rules, event flushes).
+  neighbour grid, stop rules, event flushes);
+- with ``--baseline SRC``, the step-outer loop's rates (and with ``--phases`` its phases) measured
+  by this script on the package of the source tree ``SRC`` (its ``src`` first on the path, in a
+  subprocess), alternately with this tree's, ``--repeat`` times each (the best of each kept), and
+  their ratios.
 
     .venv/bin/python benchmarks/bench_interacting.py [--robots 1000 10000 30000] [--steps 30]
-        [--compare 1000] [--profile] [--cast] [--phases]
+        [--compare 1000] [--profile] [--cast] [--phases] [--baseline SRC] [--repeat 2]
 
 Ratios, not absolute times, compare across machines.
 """
@@ -41,6 +45,8 @@ import cProfile
 import os
 import pstats
 import resource
+import subprocess
+import sys
 import time
 import tracemalloc
 
@@ -164,10 +170,11 @@ def phase_times(robots: int, steps: int) -> None:
 
 def cast_times(robots: int, repeats: int = 3) -> None:
     """Print the CPU ns per robot of the ring's cast among ``robots`` robots at their start poses:
-    the full scan of the world's obstacles and the obstacle grid's (the same readings)."""
+    the full scan of the world's obstacles and the step-outer loop's cast (the same readings),
+    without and with the obstacle grid."""
     from hybridnav.geometry import DiscGrid
     from hybridnav.geometry._kernels import cast_body_rays_among_one
-    from hybridnav.geometry._obstacle_grid import ObstacleGrid, cast_body_rays_gridded_one
+    from hybridnav.geometry._obstacle_grid import ObstacleGrid, cast_body_rays_gridded_one, ring_reach
     from hybridnav.sim._fast import _ring_arrays
     from hybridnav.sim._simulate import _Engine
 
@@ -186,7 +193,7 @@ def cast_times(robots: int, repeats: int = 3) -> None:
     nc, no, k = world.circles.shape[0], world.loop_start.shape[0], rays.shape[0]
     work = (np.empty((5, k)), np.empty(nc, np.int64), np.empty(no, np.int64))
     discs = np.empty((3, robots))
-    grid = ObstacleGrid.of_world(world)
+    grid = ObstacleGrid.of_world(world, ring_reach(rays, max_range))
     import numba
 
     from hybridnav._numba import Kernel, compiled
@@ -194,7 +201,7 @@ def cast_times(robots: int, repeats: int = 3) -> None:
     among, gridded_one = (compiled(k) if isinstance(k, Kernel) else k
                           for k in (cast_body_rays_among_one, cast_body_rays_gridded_one))
 
-    @numba.njit
+    @numba.njit(error_model="numpy")  # (the generated loops' error model: the gridded cast is inlined)
     def scan_all(poses, rays, directions, max_range, min_range, arrays, work, near, discs, into):  # pragma: no cover
         out = np.empty((1, rays.shape[0]))
         for i in range(poses.shape[0]):
@@ -203,31 +210,73 @@ def cast_times(robots: int, repeats: int = 3) -> None:
                   work[2], out, 0, i, near[0], near[1], near[2], near[3], near[4], near[5], discs)
             into[i] = out[0]
 
-    @numba.njit
-    def scan_grid(poses, rays, directions, max_range, min_range, arrays, work, near, discs, use, grid,
-                  into):  # pragma: no cover
+    @numba.njit(error_model="numpy")
+    def scan_grid(poses, rays, directions, max_range, min_range, arrays, work, near, discs, into):  # pragma: no cover
         out = np.empty((1, rays.shape[0]))
         for i in range(poses.shape[0]):
             gridded_one(poses[i, 0], poses[i, 1], poses[i, 2], rays, directions, max_range, min_range, arrays[0],
                         arrays[1], arrays[2], arrays[3], arrays[4], arrays[5], arrays[6], arrays[7], arrays[8], work[0],
-                        work[1], work[2], out, 0, i, near[0], near[1], near[2], near[3], near[4], near[5], discs, use,
-                        grid[0], grid[1], grid[2], grid[3])
+                        work[1], work[2], out, 0, i, near, discs)
             into[i] = out[0]
 
-    full, walls, gridded = np.empty((robots, k)), np.empty((robots, k)), np.empty((robots, k))
-    common = (poses, rays, directions, max_range, float(min_range), arrays, work, near, discs)
-    best = {"full scan": np.inf, "walls skipped": np.inf, "walls skipped + obstacle grid": np.inf}
+    full, scanned, gridded = np.empty((robots, k)), np.empty((robots, k)), np.empty((robots, k))
+    common = (poses, rays, directions, max_range, float(min_range), arrays, work)
+    step_outer_near = {flag: (*near, bodies.sorted_centers, flag, *grid.arrays()) for flag in (False, True)}
+    runs = {"full scan": lambda: scan_all(*common, near, discs, full),
+            "step-outer cast": lambda: scan_grid(*common, step_outer_near[False], discs, scanned),
+            "step-outer cast + obstacle grid": lambda: scan_grid(*common, step_outer_near[True], discs, gridded)}
+    best = dict.fromkeys(runs, np.inf)
     for _ in range(repeats + 1):  # (the first compiles the loops)
-        for name, run in (("full scan", lambda: scan_all(*common, full)),
-                          ("walls skipped", lambda: scan_grid(*common, False, grid.arrays(), walls)),
-                          ("walls skipped + obstacle grid", lambda: scan_grid(*common, True, grid.arrays(), gridded))):
+        for name, run in runs.items():
             cpu = time.process_time()
             run()
             best[name] = min(best[name], time.process_time() - cpu)
-    assert np.array_equal(full, gridded) and np.array_equal(full, walls)
+    assert np.array_equal(full, gridded) and np.array_equal(full, scanned)
     print(f"\nthe ring's cast among N = {robots} robots, {nc + no} obstacles (CPU ns per robot, a compiled loop): "
           + ", ".join(f"{name} {1e9 * t / robots:.0f}" for name, t in best.items())
-          + f"; both / full scan = {best['walls skipped + obstacle grid'] / best['full scan']:.2f}")
+          + f"; with the grid / full scan = {best['step-outer cast + obstacle grid'] / best['full scan']:.2f}")
+
+
+def baseline_rates(source: str, robots: list[int], steps: int,
+                   phases: bool) -> tuple[dict[int, tuple[float, float]], str]:
+    """The step-outer loop's steady-state robot-steps/s ``{N: (wall, CPU)}`` measured by this script
+    on the package of the source tree ``source`` (``source/src`` first on the path), in a
+    subprocess; and the phase table it printed (with ``phases``)."""
+    env = {**os.environ, "PYTHONPATH": os.path.join(source, "src")}
+    cmd = [sys.executable, __file__, "--rate-only", "--steps", str(steps), "--robots", *map(str, robots)]
+    done = subprocess.run(cmd + (["--phases"] if phases else []), env=env, capture_output=True, text=True, check=True)
+    rates = {}
+    for line in done.stdout.splitlines():
+        if line.startswith("RATE "):
+            n, wall, cpu = line.split()[1:]
+            rates[int(n)] = (float(wall), float(cpu))
+    table = done.stdout[done.stdout.find("\nwhere"):] if phases else ""
+    return rates, table
+
+
+def compare_with(source: str, robots: list[int], steps: int, repeat: int, phases: bool) -> None:
+    """Print this tree's step-outer rates beside those of the tree ``source``, measured alternately."""
+    from hybridnav.sim import _simulate
+
+    grid_from = _simulate.GRID_FROM_ROBOTS
+    ours: dict[int, tuple[float, float]] = {}
+    theirs: dict[int, tuple[float, float]] = {}
+    table = ""
+    for _ in range(repeat):
+        for n in robots:
+            wall, _, cpu = rate(n, steps, grid_from, "compiled")
+            ours[n] = (max(wall, ours.get(n, (0.0, 0.0))[0]), max(cpu, ours.get(n, (0.0, 0.0))[1]))
+        rates, table = baseline_rates(source, robots, steps, phases)
+        for n, (wall, cpu) in rates.items():
+            theirs[n] = (max(wall, theirs.get(n, (0.0, 0.0))[0]), max(cpu, theirs.get(n, (0.0, 0.0))[1]))
+    print(f"\nstep-outer loop, this tree vs {source} (alternately, best of {repeat}; M robot-steps/s wall / per CPU "
+          "second):")
+    for n in robots:
+        (wall, cpu), (base_wall, base_cpu) = ours[n], theirs[n]
+        print(f"  N = {n:6d}: this tree {wall / 1e6:.3f} / {cpu / 1e6:.3f}, baseline {base_wall / 1e6:.3f} / "
+              f"{base_cpu / 1e6:.3f}; this / baseline = {wall / base_wall:.2f} (CPU: {cpu / base_cpu:.2f})")
+    if table:
+        print(f"\nthe baseline's phases:{table}")
 
 
 def peak_mib() -> float:
@@ -242,6 +291,9 @@ def main() -> None:
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--cast", action="store_true")
     parser.add_argument("--phases", action="store_true")
+    parser.add_argument("--baseline", help="source tree to measure side by side (its src/ on the path)")
+    parser.add_argument("--repeat", type=int, default=2, help="alternate measurements with --baseline")
+    parser.add_argument("--rate-only", action="store_true", help=argparse.SUPPRESS)  # (the baseline's subprocess)
     args = parser.parse_args()
     from hybridnav.sim import _simulate, simulate
 
@@ -252,6 +304,13 @@ def main() -> None:
     for robots in (64, PARALLEL_FROM):  # compile (or load) the step-outer loop, serial and parallel
         simulate(scenario(robots, 2), record=False, backend="compiled")
     print(f"start-up done; peak memory {peak_mib():.0f} MiB")
+    if args.rate_only:
+        for robots in args.robots:
+            wall, _, cpu = rate(robots, args.steps, grid_from, "compiled")
+            print(f"RATE {robots} {wall} {cpu}")
+        if args.phases:
+            phase_times(max(args.robots), args.steps)
+        return
 
     if args.compare:
         grid_rate, grid_s, grid_cpu = rate(args.compare, args.steps, grid_from)
@@ -278,6 +337,8 @@ def main() -> None:
             cast_times(robots)
     if args.phases:
         phase_times(max(args.robots), args.steps)
+    if args.baseline:
+        compare_with(args.baseline, sorted(args.robots), args.steps, args.repeat, args.phases)
 
     if args.profile:
         profile = cProfile.Profile()

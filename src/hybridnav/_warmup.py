@@ -58,9 +58,7 @@ def _geometry() -> None:
     ring.measure(poses, world, discs=grid.seen_by([0, 0], [0, 1]))
     ring.ray_poses(poses)
     from hybridnav.geometry import (  # the one-robot casts of the generated closed loops
-        ObstacleGrid,
         cast_body_rays_among_one,
-        cast_body_rays_gridded_one,
         cast_body_rays_one,
     )
 
@@ -71,12 +69,10 @@ def _geometry() -> None:
             np.zeros(world.circles.shape[0], np.int64), np.zeros(world.loop_start.shape[0], np.int64),
             np.zeros((1, ring.n_rays)))
     cast_body_rays_one(*cast)
-    # robots that see each other (the step-outer loops; no bundled scenario has one): two bodies of
-    # one run in one cell, and an empty obstacle grid
+    # robots that see each other (no bundled scenario has one): two bodies of one run in one cell
     among = (*cast, 0, 0, np.ascontiguousarray(poses[:, :2]), np.full(2, 0.05), np.array([0.0, 0.0, 1.0, 0.05]),
              np.array([2, 1, 1], np.int64), np.array([0, 2], np.int64), np.arange(2, dtype=np.int64), np.zeros((3, 2)))
     cast_body_rays_among_one(*among)
-    cast_body_rays_gridded_one(*among, False, *ObstacleGrid(np.zeros((0, 3)), np.zeros((0, 3))).arrays())
 
 
 def _bundled_names() -> list[str]:

@@ -11,7 +11,12 @@ from hypothesis import strategies as st
 
 from hybridnav.geometry import Circle, DiscGrid, Polygon, Segment, World
 from hybridnav.geometry._kernels import cast_body_rays_among_one
-from hybridnav.geometry._obstacle_grid import ObstacleGrid, candidates_reference, cast_body_rays_gridded_one
+from hybridnav.geometry._obstacle_grid import (
+    ObstacleGrid,
+    candidates_reference,
+    cast_body_rays_gridded_one,
+    ring_reach,
+)
 
 
 def _world(rng, n: int, spread: float, bounded: bool) -> World:
@@ -35,26 +40,35 @@ def _world(rng, n: int, spread: float, bounded: bool) -> World:
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 60), st.floats(0.5, 50.0), st.floats(0.0, 5.0), st.one_of(st.none(), st.floats(0.01, 20.0)),
        st.integers(0, 2**32 - 1))
-def test_the_grid_finds_an_obstacle_near_where_the_full_scan_keeps_one(n, spread, reach, cell, seed):
+def test_the_grid_finds_the_obstacles_the_full_scan_keeps(n, spread, reach, cell, seed):
+    """Queries of the grid's reach and below from its cells, of more (and at non-finite centres)
+    by the full scan: the same obstacles, in the same order."""
     rng = np.random.default_rng(seed)
     world = _world(rng, n, spread, bounded=False)
-    grid = ObstacleGrid(world.circles, world.loop_bound, cell=cell)
+    grid = ObstacleGrid(world.circles, world.loop_bound, reach=reach, cell=cell)
     centres = np.concatenate([rng.uniform(-1.5 * spread, 1.5 * spread, (40, 2)),
                               [[1e9, 0.0], [-1e9, 1e9], [math.nan, 0.0], [math.inf, 0.0]]])
     for centre in centres:
-        r = reach * rng.uniform(0, 1) if seed % 2 else reach
-        got = grid.any_near(centre, r, world.circles, world.loop_bound)
-        assert got == (candidates_reference(centre, r, world.circles, world.loop_bound).size > 0)
+        for r in (reach, reach * rng.uniform(0, 1), 2.0 * reach + 0.1):
+            got = grid.candidates(centre, r, world.circles, world.loop_bound)
+            np.testing.assert_array_equal(got, candidates_reference(centre, r, world.circles, world.loop_bound))
 
 
 def test_an_obstacle_touched_at_the_query_circle_is_found():
-    """A query circle meeting a bounding circle exactly on a cell boundary finds it."""
+    """A query circle meeting a bounding circle exactly (on a cell boundary, at the grid's edge)
+    finds it."""
     world = World.from_shapes([Circle([1.0, 0.0], 0.5), Circle([3.0, 0.0], 0.5), Circle([5.0, 0.0], 0.5)])
-    grid = ObstacleGrid(world.circles, world.loop_bound, cell=1.0)
-    for x in np.linspace(-0.5, 6.5, 141):
-        for y in (0.0, 1.0, 1.0 + 1e-12):
-            got = grid.any_near([x, y], 0.5, world.circles, world.loop_bound)
-            assert got == (candidates_reference([x, y], 0.5, world.circles, world.loop_bound).size > 0)
+    for cell in (None, 1.0, 0.25):
+        grid = ObstacleGrid(world.circles, world.loop_bound, reach=0.5, cell=cell)
+        for x in np.linspace(-0.5, 6.5, 141):
+            for y in (0.0, 1.0, 1.0 + 1e-12, -1.0, -1.0 - 1e-12):
+                got = grid.candidates([x, y], 0.5, world.circles, world.loop_bound)
+                np.testing.assert_array_equal(got, candidates_reference([x, y], 0.5, world.circles, world.loop_bound))
+
+
+def test_a_bad_reach_is_reported():
+    with pytest.raises(ValueError, match="reach must be finite and >= 0"):
+        ObstacleGrid(np.zeros((0, 3)), np.zeros((0, 3)), reach=-1.0)
 
 
 def _cast_inputs(world: World):
@@ -79,7 +93,7 @@ def test_the_gridded_cast_reads_the_full_scan_bit_for_bit(seed):
     bodies = DiscGrid(robots, 0.06)
     near = (bodies.centers, bodies.radii, np.array([*bodies.origin, bodies.cell, 0.06]),
             np.array([300, *bodies.shape], np.int64), bodies.cell_start, bodies.order)
-    grid = ObstacleGrid.of_world(world)
+    grid = ObstacleGrid.of_world(world, ring_reach(body_rays, max_range))
     arrays, work = _cast_inputs(world)
     discs = np.empty((3, 300))
     poses = np.column_stack([robots[0], rng.uniform(-math.pi, math.pi, 300)])
@@ -90,5 +104,59 @@ def test_the_gridded_cast_reads_the_full_scan_bit_for_bit(seed):
         for use in (True, False):
             got = np.empty((1, 9))
             cast_body_rays_gridded_one(px, py, theta, body_rays, directions, max_range, 0.02, *arrays, *work, got, 0,
-                                       member, *near, discs, use, *grid.arrays())
+                                       member, (*near, bodies.sorted_centers, use, *grid.arrays()), discs)
             np.testing.assert_array_equal(got, want)
+
+
+def _dense_discs(centres, radii):
+    """The (R * M, M, 3) discs the reference engine gives each robot (its own body with radius 0)."""
+    runs, m = centres.shape[:2]
+    discs = np.empty((runs, m, 3))
+    discs[..., :2] = centres
+    discs[..., 2] = radii
+    per_robot = np.repeat(discs, m, axis=0)
+    per_robot[np.arange(runs * m), np.tile(np.arange(m), runs), 2] = 0.0
+    return per_robot
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 3), st.integers(1, 60), st.floats(0.1, 3.0), st.booleans(), st.booleans(),
+       st.integers(0, 2**32 - 1))
+def test_the_gridded_cast_among_robots_reads_the_dense_discs_and_the_numpy_reference(runs, m, spread, lattice,
+                                                                                     obstacle_grid, seed):
+    """Crowds (bodies overlapping, on a lattice: many equal ranges; rays starting inside another
+    body) among obstacles and walls: the step-outer cast reads the batched kernel's readings with
+    the dense ``(N, M, 3)`` discs bit for bit, and the NumPy reference's within rounding."""
+    from hybridnav.sensors import khepera3
+
+    rng = np.random.default_rng(seed)
+    world = World.from_shapes([Circle([1.0, 0.5], 0.3), Polygon([[-1.5, -1], [-0.5, -1], [-1, 0]]),
+                               Segment([0.5, -1.5], [1.5, -0.5])], bounds=((-2.5, -2.5), (2.5, 2.5)))
+    ring = khepera3()
+    if lattice:
+        centres = rng.integers(-4, 5, (runs, m, 2)) * (spread / 4.0)
+    else:
+        centres = rng.uniform(-spread, spread, (runs, m, 2))
+    radii = rng.uniform(0.0, 0.1, m) * (rng.random(m) < 0.9)  # (some bodies of radius 0: seen by nobody)
+    poses = np.column_stack([centres.reshape(-1, 2) + rng.normal(0, 0.01, (runs * m, 2)),
+                             rng.uniform(-np.pi, np.pi, runs * m)])
+    bodies = DiscGrid(centres, radii)
+    rays = np.ascontiguousarray(ring.rays)
+    directions = np.column_stack([np.cos(rays[:, 2]), np.sin(rays[:, 2])])
+    max_range = np.asarray(ring.max_range, dtype=float)
+    grid = ObstacleGrid.of_world(world, ring_reach(rays, max_range))
+    near = (bodies.centers, bodies.radii, np.array([*bodies.origin, bodies.cell, radii.max()]),
+            np.array([m, *bodies.shape], np.int64), bodies.cell_start, bodies.order, bodies.sorted_centers,
+            obstacle_grid, *grid.arrays())
+    arrays, work = _cast_inputs(world)
+    got = np.empty((runs * m, ring.n_rays))
+    out, discs = np.empty((1, ring.n_rays)), np.empty((3, m))
+    for d, (px, py, theta) in enumerate(poses.tolist()):
+        cast_body_rays_gridded_one(px, py, theta, rays, directions, max_range, ring.min_range, *arrays, *work, out,
+                                   d // m, d % m, near, discs)
+        got[d] = out[0]
+    dense = _dense_discs(centres, radii)
+    np.testing.assert_array_equal(got, ring.measure(poses, world, discs=dense))
+    world_rays = ring.ray_poses(poses)
+    reference = world.cast_rays_reference(world_rays[..., :2], world_rays[..., 2], ring.max_range, dense)
+    np.testing.assert_allclose(got, np.clip(reference, ring.min_range, ring.max_range), rtol=0, atol=1e-12)

@@ -87,9 +87,11 @@ class DiscGrid:
         ``k = r * nx * ny + iy * nx + ix``.
     order : ndarray of shape (R * M,), int64
         Flat disc rows sorted by cell.
+    sorted_centers : ndarray of shape (R * M, 2)
+        ``centers[order]``: the discs of a row of cells one after the other.
     """
 
-    __slots__ = ("runs", "m", "centers", "radii", "cell", "origin", "shape", "cell_start", "order")
+    __slots__ = ("runs", "m", "centers", "radii", "cell", "origin", "shape", "cell_start", "order", "sorted_centers")
 
     def __init__(self, centers: Any, radii: Any, *, cell: float | None = None) -> None:
         c = np.asarray(centers, dtype=np.float64)
@@ -116,6 +118,7 @@ class DiscGrid:
         self.origin = np.array([xmin, ymin])
         self.shape = (nx, ny)
         self.cell_start, self.order = _cell_list_kernel(flat, m, xmin, ymin, cell, nx, ny, runs * nx * ny)
+        self.sorted_centers = flat[self.order]
 
     def _arrays(self) -> tuple[Any, ...]:
         nx, ny = self.shape
@@ -332,4 +335,33 @@ def gather_discs(
                     disc_y[count] = starts[e, 1]
                     disc_r[count] = radii[j]
                     count += 1
+    return count
+
+
+@jit(inline="always", error_model="numpy")
+def gather_disc_rows(
+    run, member, centre_x, centre_y, reach, sorted_centers, radii, r_max, m, x0, y0, cell, nx, ny,
+    cell_start, order, disc_x, disc_y, disc_r,
+):  # pragma: no cover - compiled
+    """:func:`gather_discs` (the same discs, in its order) with the grid's centres in its order,
+    ``sorted_centers (R * M, 2)`` (:attr:`DiscGrid.sorted_centers`): the discs of a row of cells
+    are one run of them, read in sequence."""
+    grow = reach + r_max
+    ix0, iy0 = cell_of(centre_x - grow, centre_y - grow, x0, y0, cell, nx, ny)
+    ix1, iy1 = cell_of(centre_x + grow, centre_y + grow, x0, y0, cell, nx, ny)
+    first = run * m
+    count = 0
+    for row in range(run * nx * ny + iy0 * nx, run * nx * ny + iy1 * nx + 1, nx):
+        for q in range(cell_start[row + ix0], cell_start[row + ix1 + 1]):
+            j = order[q] - first
+            if j == member or radii[j] <= 0.0:
+                continue
+            dx = sorted_centers[q, 0] - centre_x
+            dy = sorted_centers[q, 1] - centre_y
+            limit = reach + radii[j]
+            if dx * dx + dy * dy <= limit * limit:
+                disc_x[count] = sorted_centers[q, 0]
+                disc_y[count] = sorted_centers[q, 1]
+                disc_r[count] = radii[j]
+                count += 1
     return count

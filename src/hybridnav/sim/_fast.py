@@ -503,6 +503,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     :mod:`hybridnav.sim._step_outer`): every step, every robot advances from the snapshot at the
     step start, then every robot is sensed at its new state; raise as the engine does."""
     from hybridnav.geometry import DiscGrid
+    from hybridnav.geometry._obstacle_grid import ring_reach
     from hybridnav.sim._simulate import GRID_FROM_ROBOTS
     from hybridnav.sim._step_outer import (
         bookkeeping,
@@ -517,7 +518,6 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     runs, robots, n_steps = engine.runs, engine.M, engine.n_steps
     has_world = world.circles.shape[0] > 0 or world.edges.shape[0] > 0
     world_arrays = _world_arrays(world)
-    obstacles = obstacle_arrays(world, target)
     grid = robots >= GRID_FROM_ROBOTS  # as the reference engine: a neighbour grid, else every body
     radii = np.ascontiguousarray(engine.params.radii, dtype=float)
     every = engine.every if engine.record_all else n_steps + 1
@@ -545,6 +545,8 @@ def run_step_outer(engine: Any, target: str) -> Trace:
                  CB=np.full(st.n, -np.inf), RB=np.full(st.n, -np.inf), SAMPLE=np.ones(st.n, bool))
         parts.append(_Part(st, A, lists=target == "scalar"))
         calls.append((program.phases, ctrl.params, model.params, ring_of(st), float(model.radius), n_keys))
+    # the world's obstacles in a grid answering every ring's queries from one cell
+    obstacles = obstacle_arrays(world, target, max((ring_reach(c[3][0], c[3][2]) for c in calls), default=0.0))
     run_status = np.zeros(runs, np.int64)  # 0 going, else STATUS_NAMES
     books = bookkeeping(target)
     # per group, its flushes of the event buffers (as run_closed_loop's)

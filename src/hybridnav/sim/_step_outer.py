@@ -108,9 +108,8 @@ T_END, T_COLLISION = METRICS.index("t_end"), METRICS.index("t_collision")
 _CHUNK = 64
 
 #: The ring's cast (``cast_body_rays_gridded_one``), with the other bodies of the grid ``near`` and
-#: the world's obstacles tested through its obstacle grid (``near[6:11]``).
-_AMONG = (", run, member, near[0], near[1], near[2], near[3], near[4], near[5], RDS, near[6], near[7], near[8], "
-          "near[9], near[10]")
+#: the world's obstacles tested through its obstacle grid (``near[7:12]``).
+_AMONG = ", run, member, near, RDS"
 
 
 @dataclass(frozen=True)
@@ -342,38 +341,39 @@ def _serial_below(parallel: Any, serial: Any) -> Any:
     return phase
 
 
-def obstacle_arrays(world: Any, target: str) -> tuple[Any, ...]:
+def obstacle_arrays(world: Any, target: str, reach: float) -> tuple[Any, ...]:
     """The world's obstacles as the ``near`` tuple's tail (see :func:`grid_arrays`): ``(use_grid,
     frame, shape, cell_start, items)`` of the :class:`~hybridnav.geometry._obstacle_grid.ObstacleGrid`
-    of its circles and edge loops, used (``use_grid``) by the compiled loop from
-    :data:`~hybridnav.geometry.GRID_FROM_OBSTACLES` obstacles on (plain Python and
-    fewer obstacles scan them all)."""
+    of its circles and edge loops grown by ``reach`` (the largest of the rings', see
+    :func:`~hybridnav.geometry._obstacle_grid.ring_reach`), used (``use_grid``) by the compiled loop
+    from :data:`~hybridnav.geometry.GRID_FROM_OBSTACLES` obstacles on (plain Python and fewer
+    obstacles scan them all)."""
     from hybridnav.geometry import GRID_FROM_OBSTACLES, ObstacleGrid
 
     obstacles = world.circles.shape[0] + world.loop_start.shape[0]
     use = target == "numba" and obstacles >= GRID_FROM_OBSTACLES
-    grid = ObstacleGrid.of_world(world) if use else ObstacleGrid(np.zeros((0, 3)), np.zeros((0, 3)))
+    grid = ObstacleGrid.of_world(world, reach) if use else ObstacleGrid(np.zeros((0, 3)), np.zeros((0, 3)))
     return (use, *grid.arrays())
 
 
 def grid_arrays(centers: np.ndarray, radii: np.ndarray, bodies: Any = None,
                 obstacles: tuple[Any, ...] = ()) -> tuple[Any, ...]:
     """The bodies of every run as the phase functions' ``near`` tuple: ``(centers (R * M, 2),
-    radii (M,), frame [x0, y0, cell, r_max], shape [M, nx, ny], cell_start, order)`` of the
-    :class:`~hybridnav.geometry.DiscGrid` ``bodies`` over ``centers (R, M, 2)``, or without one, of
-    one cell per run (every body a candidate, in robot order, as the reference engine's dense
-    discs; built without compiled code, for a few robots); then the world's ``obstacles``
+    radii (M,), frame [x0, y0, cell, r_max], shape [M, nx, ny], cell_start, order, sorted_centers)``
+    of the :class:`~hybridnav.geometry.DiscGrid` ``bodies`` over ``centers (R, M, 2)``, or without
+    one, of one cell per run (every body a candidate, in robot order, as the reference engine's
+    dense discs; built without compiled code, for a few robots); then the world's ``obstacles``
     (:func:`obstacle_arrays`)."""
     runs, m = centers.shape[:2]
     r_max = float(radii.max(initial=0.0))
     if bodies is not None:
         nx, ny = bodies.shape
         return (bodies.centers, bodies.radii, np.array([bodies.origin[0], bodies.origin[1], bodies.cell, r_max]),
-                np.array([m, nx, ny], np.int64), bodies.cell_start, bodies.order, *obstacles)
+                np.array([m, nx, ny], np.int64), bodies.cell_start, bodies.order, bodies.sorted_centers, *obstacles)
     flat = np.ascontiguousarray(centers.reshape(-1, 2), dtype=float)
     return (flat, np.ascontiguousarray(radii, dtype=float), np.array([0.0, 0.0, 1.0, r_max]),
             np.array([m, 1, 1], np.int64), np.arange(runs + 1, dtype=np.int64) * m,
-            np.arange(runs * m, dtype=np.int64), *obstacles)
+            np.arange(runs * m, dtype=np.int64), flat, *obstacles)
 
 
 # The driver's bookkeeping between the phase functions, run by run (compiled with the "numba"
