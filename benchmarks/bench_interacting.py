@@ -29,8 +29,8 @@ clearance arrays: 2.4 GB at N = 10 000). Printed, measured in this process:
   neighbour grid, stop rules, event flushes);
 - with ``--baseline SRC``, the step-outer loop's rates (and with ``--phases`` its phases) measured
   by this script on the package of the source tree ``SRC`` (its ``src`` first on the path, in a
-  subprocess), alternately with this tree's, ``--repeat`` times each (the best of each kept), and
-  their ratios.
+  subprocess), alternately with this tree's, ``--repeat`` times each (the best of each kept; each
+  the shortest of two runs of each length), and their ratios.
 
     .venv/bin/python benchmarks/bench_interacting.py [--robots 1000 10000 30000] [--steps 30]
         [--compare 1000] [--profile] [--cast] [--phases] [--baseline SRC] [--repeat 2]
@@ -79,20 +79,23 @@ def scenario(robots: int, steps: int):
     })
 
 
-def rate(robots: int, steps: int, grid_from: int, backend: str = "numpy") -> tuple[float, float, float]:
+def rate(robots: int, steps: int, grid_from: int, backend: str = "numpy",
+         repeats: int = 1) -> tuple[float, float, float]:
     """Steady-state robot-steps/s of one run of ``robots`` robots: the difference between a run
-    of ``steps`` steps and one of 1 step (set-up, first sensing and summary cancel out), by wall
-    clock and per CPU second of this process (less sensitive to a loaded machine); and the wall
-    seconds of the long run."""
+    of ``steps`` steps and one of 1 step (set-up, first sensing and summary cancel out; the
+    shortest of ``repeats`` runs of each), by wall clock and per CPU second of this process (less
+    sensitive to a loaded machine); and the wall seconds of the long run."""
     from hybridnav.sim import _simulate, simulate
 
     _simulate.GRID_FROM_ROBOTS = grid_from
-    seconds = {}
-    for n in (1, steps):
-        sc = scenario(robots, n)
-        t, cpu = time.perf_counter(), time.process_time()
-        simulate(sc, record=False, on_failure="mark", backend=backend)
-        seconds[n] = (time.perf_counter() - t, time.process_time() - cpu)
+    seconds = {1: [np.inf, np.inf], steps: [np.inf, np.inf]}
+    for _ in range(repeats):
+        for n in (1, steps):
+            sc = scenario(robots, n)
+            t, cpu = time.perf_counter(), time.process_time()
+            simulate(sc, record=False, on_failure="mark", backend=backend)
+            wall, cpu = time.perf_counter() - t, time.process_time() - cpu
+            seconds[n] = [min(seconds[n][0], wall), min(seconds[n][1], cpu)]
     (wall_1, cpu_1), (wall_n, cpu_n) = seconds[1], seconds[steps]
     robot_steps = robots * (steps - 1)
     return robot_steps / max(wall_n - wall_1, 1e-9), wall_n, robot_steps / max(cpu_n - cpu_1, 1e-9)
@@ -264,7 +267,7 @@ def compare_with(source: str, robots: list[int], steps: int, repeat: int, phases
     table = ""
     for _ in range(repeat):
         for n in robots:
-            wall, _, cpu = rate(n, steps, grid_from, "compiled")
+            wall, _, cpu = rate(n, steps, grid_from, "compiled", repeats=2)
             ours[n] = (max(wall, ours.get(n, (0.0, 0.0))[0]), max(cpu, ours.get(n, (0.0, 0.0))[1]))
         rates, table = baseline_rates(source, robots, steps, phases)
         for n, (wall, cpu) in rates.items():
@@ -306,7 +309,7 @@ def main() -> None:
     print(f"start-up done; peak memory {peak_mib():.0f} MiB")
     if args.rate_only:
         for robots in args.robots:
-            wall, _, cpu = rate(robots, args.steps, grid_from, "compiled")
+            wall, _, cpu = rate(robots, args.steps, grid_from, "compiled", repeats=2)
             print(f"RATE {robots} {wall} {cpu}")
         if args.phases:
             phase_times(max(args.robots), args.steps)
