@@ -1,6 +1,6 @@
 """Numba on demand: the ``jit`` decorator of every compiled kernel in hybridnav.
 
-``jit(**options)`` stands for ``numba.njit(cache=True, **options)`` with three differences:
+``jit(**options)`` stands for ``numba.njit(cache=True, **options)`` with these differences:
 
 - numba is imported at the first *call* of a kernel, not when a module of kernels is imported,
   so paths that need no kernel (validation, empty worlds without sensors) never import it;
@@ -11,6 +11,8 @@
   uncached, never failing;
 - when a kernel is really compiled (not loaded from the cache) and stderr is a terminal, one line
   ``hybridnav: compiling kernels (first run only)…`` is printed to stderr;
+- numba's BLAS probe at its first dispatch finds ``scipy.linalg.cython_blas`` loaded alone,
+  without all of ``scipy.linalg`` (:func:`hybridnav._numba_start.preload_blas`);
 - the threads of parallel kernels wait passively between parallel regions (OpenMP's
   ``OMP_WAIT_POLICY=PASSIVE`` unless set otherwise): a loop that alternates short parallel
   phases with Python (the step-outer loop of interacting robots) would otherwise have its idle
@@ -177,6 +179,9 @@ def _configure() -> None:
     directory = _cache = cache_dir()
     if directory:
         os.environ["NUMBA_CACHE_DIR"] = directory  # read when numba is imported (also by workers)
+    from hybridnav._numba_start import preload_blas
+
+    preload_blas()  # before numba's BLAS probe: spares it importing all of scipy.linalg
     import numba
     from numba.core import event
 
