@@ -109,3 +109,27 @@ class _BindingLoader(importlib.abc.Loader):
             module.__spec__.loader = self.loader
         module.cython_blas = self.blas  # type: ignore[attr-defined]
         self.loader.exec_module(module)
+
+
+def prepare_workers() -> None:
+    """Do once, in a process that forks workers, numba's per-process start-up: import and
+    configure it (:func:`hybridnav._numba.configure`, with :func:`preload_blas`) and initialise its
+    CPU target's typing and target contexts (what a first dispatch does before loading a kernel:
+    the registries of every NumPy and Python feature numba lowers).
+
+    Starts no thread: numba's thread pool starts in each worker at its first parallel kernel or
+    thread-count setting (a thread pool does not survive a fork). Any failure is left for the
+    workers to meet again (where it is reported), so this never fails.
+    """
+    try:
+        from hybridnav import _numba
+
+        if _numba._thread_limit is not None:  # noqa: SLF001 - configure() would start the thread pool
+            return
+        _numba.configure()
+        from numba.core.registry import cpu_target
+
+        cpu_target.typing_context.refresh()
+        cpu_target.target_context.refresh()
+    except Exception:  # noqa: BLE001, S110 - see the docstring
+        pass
