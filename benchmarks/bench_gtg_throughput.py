@@ -21,10 +21,14 @@ over the free arena so every mode occurs. Printed, measured side by side in this
   processes and the hypervisor (steal) took in the window (from ``/proc/stat``, on Linux);
 - for ``euler`` and ``rk4-sampled``, the same N runs as a sweep through the CLI (``hybridnav sweep
   run --engine serial``, one batch: start-up, validation, the store and its rows included) by the
-  CLI process's CPU time, and its ratio to the in-process rate; the start-up (the same command on
-  a one-run sweep) apart and the ratio without it (target >= 0.9); and, unless ``--no-profile``,
-  where the command's CPU time goes (sampling, simulate, store rows, writes...; ``--no-sweep``
-  skips it all);
+  CLI process's CPU time, and its ratio to the in-process rate (target >= 0.9); its marginal rate
+  (the same sweep at a quarter of the horizon too: robot-steps per CPU second between the two, so
+  every fixed cost cancels) and the fixed CPU cost beyond the work; numba's per-process start-up
+  measured part by part in a fresh process (importing numba, its first dispatch, loading the
+  cached closed-loop kernels); with ``--processes`` > 1, ``--engine local`` with that many
+  workers on as many batches, against the processes side by side in-process; and, unless
+  ``--no-profile``, where the serial command's CPU time goes (sampling, simulate, store rows,
+  writes...; ``--no-sweep`` skips it all);
 - the CPU time of reading the batch's ``trace.events`` afterwards (the events are decoded when
   first read, so the rate does not include them: a campaign reads only the metrics);
 - a plain NumPy unicycle loop (go-to-goal law, same N, dt and integrator, no sensing) and the ratio;
@@ -38,9 +42,12 @@ over the free arena so every mode occurs. Printed, measured side by side in this
 - where the time goes in the last configuration (cProfile): sensing (ray poses + ray casting), controller (mode flows, guards,
   Lyapunov values), simulator (integration, limits, collision checks, bookkeeping).
 
-    .venv/bin/python benchmarks/bench_gtg_throughput.py [--robots 10000] [--steps 100]
+    .venv/bin/python benchmarks/bench_gtg_throughput.py [--robots 10000] [--steps 100 | --realistic]
         [--config euler|rk4-sampled|rk4|all] [--processes P] [--threads 1] [--no-profile]
         [--no-sweep] [--baseline SRC]
+
+The default horizon (100 steps) takes seconds per configuration; ``--realistic`` measures a
+campaign's (1 000 steps), where the per-process start-up weighs what it does in practice.
 
 ``--threads`` sets the compiled kernels' threads (1 = as in a campaign worker). Ratios, not
 absolute times, compare across machines.
@@ -171,51 +178,90 @@ def _sweep_file(folder: str, name: str, robots: int, steps: int, batch_size: int
     spec = scenario_dict(integrator, steps, sampled)
     spec["sweep"] = {"seed": 0, "samples": robots, "batch_size": batch_size, "vary": [
         {"path": "robots[0].start", "box": {"center": [0.45, 0.45, 0.0], "half_widths": [0.55, 0.55, 3.14159]}}]}
-    path = os.path.join(folder, f"sweep-{robots}.json")
+    path = os.path.join(folder, f"sweep-{robots}-{steps}-{batch_size}.json")
     with open(path, "w") as file:
         json.dump(spec, file)
     return path
 
 
+#: Runs a command and prints the CPU seconds of it and of every process it started, the local
+#: engine's workers included (children of its forkserver: as a child subreaper, on Linux, this
+#: process inherits the forkserver when the command ends, and waits for it).
+_CPU_OF_TREE = """
+import ctypes, json, os, resource, subprocess, sys
+try:
+    ctypes.CDLL(None, use_errno=True).prctl(36, 1, 0, 0, 0)  # PR_SET_CHILD_SUBREAPER
+except (OSError, AttributeError):
+    pass
+done = subprocess.run(sys.argv[1:], capture_output=True, text=True)
+while True:
+    try:
+        os.wait()
+    except ChildProcessError:
+        break
+usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+print(json.dumps({"rc": done.returncode, "cpu": usage.ru_utime + usage.ru_stime, "out": done.stdout + done.stderr}))
+"""
+
+
 def _cli_cpu(command: list[str]) -> tuple[float, float, str]:
-    """CPU and wall seconds of one CLI subprocess and its summary line."""
-    import resource
+    """CPU seconds of one CLI subprocess and every process it started, its wall seconds and its
+    summary line."""
+    import json
 
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True, check=True)
+    done = subprocess.run([sys.executable, "-c", _CPU_OF_TREE, *command], capture_output=True, text=True, check=True)
     wall = time.perf_counter() - t
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    line = next((line for line in done.stderr.splitlines() + done.stdout.splitlines() if "robot-steps/s" in line), "")
-    return cpu, wall, line.strip()
+    result = json.loads(done.stdout)
+    if result["rc"] != 0:
+        raise RuntimeError(f"{' '.join(command)} failed: {result['out']}")
+    line = next((line for line in result["out"].splitlines() if "robot-steps/s" in line), "")
+    return result["cpu"], wall, line.strip()
 
 
-def sweep_rate(name: str, robots: int, steps: int, batch_size: int, profile: bool) -> dict[str, Any]:
-    """The same configuration as a sweep through the CLI, ``hybridnav sweep run --engine serial``
-    (one process: comparable with the in-process rate), by the CLI process's CPU time.
+def sweep_rate(name: str, robots: int, steps: int, processes: int, profile: bool) -> dict[str, Any]:
+    """The same configuration as a sweep through the CLI (``hybridnav sweep run``), by the CPU time
+    of the CLI process and every process it started.
 
-    Returns the robot-steps/s by CPU and wall time (start-up, the store and the result rows
-    included), the CPU seconds of the same command on a one-run sweep (start-up: interpreter,
-    imports, reading and checking the file, the store's creation, one short run; numba is not
-    loaded for one run, so its import and the kernel's load stay in the work), the work's rate
-    (CPU without that start-up), the CLI's summary line and, with ``profile``, CPU seconds by part
-    of the command (cProfile by CPU time, in another run of it)."""
+    Returns
+    -------
+    dict
+        ``cpu_rate``/``wall_rate``: robot-steps/s of ``--engine serial`` on the ``robots`` runs of
+        ``steps`` steps in one batch (one process: comparable with the in-process rate), start-up,
+        validation, sampling, the store and its rows included; ``cpu``: its CPU seconds; ``line``:
+        the CLI's summary line; ``marginal_rate``: robot-steps per CPU second between that sweep and
+        the same at a quarter of the horizon (every per-process and per-batch fixed cost cancels);
+        ``fixed_cpu``: the CPU seconds the sweep spends beyond its work at the marginal rate;
+        ``local``: with ``processes`` > 1, ``--engine local --workers processes`` on ``processes``
+        batches of ``robots`` runs (``rate`` by wall time, ``cpu_rate`` by the CPU time of the CLI
+        and its workers, ``wall``, ``line``); ``parts``: with ``profile``, CPU seconds by part of the
+        serial command (cProfile by CPU time, in another run of it)."""
     import tempfile
 
-    cli = [sys.executable, "-m", "hybridnav.cli"]
-    work = robots * steps
+    cli = [sys.executable, "-m", "hybridnav.cli", "sweep", "run", "--quiet"]
+    serial = [*cli, "--engine", "serial"]
+    short = max(1, steps // 4)
+    work, work_short = robots * steps, robots * short
     with tempfile.TemporaryDirectory() as folder:
-        sweep, one = (_sweep_file(folder, name, n, steps, batch_size) for n in (robots, 1))
-        args = ["sweep", "run", "--engine", "serial", "--quiet", "--out"]
-        cpu, wall, line = _cli_cpu([*cli, *args, os.path.join(folder, "store.sqlite"), sweep])
-        startup, _, _ = _cli_cpu([*cli, *args, os.path.join(folder, "one.sqlite"), one])
-        out = {"cpu_rate": work / cpu, "wall_rate": work / wall, "startup_cpu": startup,
-               "work_rate": work / max(cpu - startup, 1e-9), "line": line, "parts": {}}
+        def store(label: str) -> list[str]:
+            return ["--out", os.path.join(folder, f"{label}.sqlite")]
+
+        sweep = _sweep_file(folder, name, robots, steps, robots)
+        cpu, wall, line = _cli_cpu([*serial, *store("full"), sweep])
+        cpu_short, _, _ = _cli_cpu([*serial, *store("short"), _sweep_file(folder, name, robots, short, robots)])
+        marginal = (work - work_short) / max(cpu - cpu_short, 1e-9)
+        out = {"cpu_rate": work / cpu, "wall_rate": work / wall, "cpu": cpu, "line": line, "marginal_rate": marginal,
+               "fixed_cpu": cpu - work / marginal, "local": None, "parts": {}}
+        if processes > 1:
+            many = _sweep_file(folder, name, processes * robots, steps, robots)
+            l_cpu, l_wall, l_line = _cli_cpu([*cli, "--engine", "local", "--workers", str(processes), *store("local"),
+                                              many])
+            out["local"] = {"rate": processes * work / l_wall, "cpu_rate": processes * work / l_cpu, "wall": l_wall,
+                            "cpu": l_cpu, "line": l_line}
         if profile:
             stats_path = os.path.join(folder, "sweep.pstats")
-            subprocess.run([sys.executable, "-c", _PROFILED_CLI, stats_path, *args,
-                            os.path.join(folder, "profiled.sqlite"), sweep], capture_output=True, text=True, check=True)
+            subprocess.run([sys.executable, "-c", _PROFILED_CLI, stats_path, *serial[3:], *store("profiled"), sweep],
+                           capture_output=True, text=True, check=True)
             stats = pstats.Stats(stats_path)
             out["parts"] = {label: _cumulative(stats, file_part, func) for label, file_part, func in _SWEEP_PARTS}
             parts = out["parts"]
@@ -223,6 +269,48 @@ def sweep_rate(name: str, robots: int, steps: int, batch_size: int, profile: boo
                 parts[k] for k in ("building the variant (in the batch)", "sampling the start poses", "simulate (as in-process)"))
             parts["total (profiled)"] = max(v[3] for v in stats.stats.values())  # type: ignore[attr-defined]
     return out
+
+
+def fixed_costs(name: str) -> dict[str, float]:
+    """CPU seconds of numba's per-process start-up, measured one by one in a fresh process (run
+    with ``--fixed-costs``): importing hybridnav's simulator and scenarios, importing numba
+    (configured as the kernels need it), numba's first dispatch before any kernel (its CPU target's
+    typing and lowering registries; the BLAS probe), and loading the generated closed loop's cached
+    kernels (the first compiled ``simulate`` of 8 robots for 3 steps, less a second one)."""
+    cpu = time.process_time
+    out = {}
+    t = cpu()
+    from hybridnav import _numba
+    from hybridnav.sim import simulate
+
+    integrator, sampled = CONFIGURATIONS[name]
+    sc = scenario(integrator, 3, sampled)
+    out["importing the simulator and checking the scenario"] = cpu() - t
+    t = cpu()
+    _numba.configure()
+    out["importing numba"] = cpu() - t
+    t = cpu()
+    from numba.core.registry import cpu_target
+
+    cpu_target.typing_context.refresh()
+    cpu_target.target_context.refresh()
+    out["numba's first dispatch (CPU target set-up, BLAS probe)"] = cpu() - t
+    starts = free_starts(sc, 8, np.random.default_rng(0))
+    seconds = []
+    for _ in range(2):
+        t = cpu()
+        simulate(sc, runs=8, initial_poses=starts, record=False, on_failure="mark", backend="compiled")
+        seconds.append(cpu() - t)
+    out["loading the closed loop's cached kernels"] = seconds[0] - seconds[1]
+    return out
+
+
+def _fixed_costs_in_a_new_process(name: str) -> dict[str, float]:
+    import json
+
+    done = subprocess.run([sys.executable, __file__, "--config", name, "--fixed-costs"], capture_output=True,
+                          text=True, check=True)
+    return json.loads(done.stdout.splitlines()[-1])
 
 
 def _cumulative(stats: pstats.Stats, file_part: str, name: str) -> float:
@@ -402,14 +490,20 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
         base = baseline_rate(args.baseline, name, args)
         print(f"  baseline ({args.baseline})   : {base / 1e6:7.3f} M robot-steps/s; this tree / baseline "
               f"{hn_rate / base:.2f}x")
+    sweep = None
     if args.sweep and name in ("euler", "rk4-sampled"):
-        sweep = sweep_rate(name, args.robots, args.steps, args.robots, profile=not args.no_profile)
+        sweep = sweep_rate(name, args.robots, args.steps, args.processes, profile=not args.no_profile)
         print(f"  hybridnav sweep run (CLI, --engine serial, 1 batch): {sweep['cpu_rate'] / 1e6:7.3f} M robot-steps/s "
               f"by CPU time ({sweep['wall_rate'] / 1e6:.3f} M by wall time), start-up and the store included: "
-              f"{sweep['cpu_rate'] / hn_rate:.2f}x the in-process rate")
-        print(f"    start-up (the same command on a one-run sweep): {sweep['startup_cpu']:.2f} s CPU; without it "
-              f"{sweep['work_rate'] / 1e6:.3f} M robot-steps/s = {sweep['work_rate'] / hn_rate:.2f}x the in-process "
-              f"rate (target >= 0.9x: {'met' if sweep['work_rate'] >= 0.9 * hn_rate else 'NOT met'})")
+              f"{sweep['cpu_rate'] / hn_rate:.2f}x the in-process rate (target >= 0.9x: "
+              f"{'met' if sweep['cpu_rate'] >= 0.9 * hn_rate else 'NOT met'})")
+        print(f"    its marginal rate (the sweep at {args.steps} and at {max(1, args.steps // 4)} steps: robot-steps per CPU "
+              f"second between the two): {sweep['marginal_rate'] / 1e6:.3f} M = {sweep['marginal_rate'] / hn_rate:.2f}x "
+              f"the in-process rate; fixed cost beyond the work: {sweep['fixed_cpu']:.2f} s CPU "
+              f"(the work: {robot_steps / sweep['marginal_rate']:.2f} s)")
+        fixed = _fixed_costs_in_a_new_process(name)
+        print("    per-process start-up, measured one by one in a fresh process (CPU s): " + "; ".join(
+            f"{part} {seconds:.3f}" for part, seconds in fixed.items()))
         print(f"    CLI: {sweep['line']}")
         if sweep["parts"]:
             total = sweep["parts"].pop("total (profiled)")
@@ -429,6 +523,15 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
               "the cores share execution units or caches)" + (
                   f"; the rest of the machine took {side['others']:.2f} s of the window's {side['window']:.2f} "
                   f"core-seconds, the hypervisor {side['steal']:.2f} s (steal)" if "others" in side else ""))
+        if sweep is not None and sweep["local"] is not None:
+            local = sweep["local"]
+            print(f"  hybridnav sweep run --engine local --workers {args.processes} ({args.processes} batches of "
+                  f"{args.robots} runs, start-up and the store included): {local['rate'] / 1e6:7.3f} M robot-steps/s by "
+                  f"wall time ({local['wall']:.2f} s) = {local['rate'] / rate:.2f}x the {args.processes} processes side "
+                  f"by side; {local['cpu_rate'] / 1e6:.3f} M by the CPU time of the CLI and its workers "
+                  f"({local['cpu']:.2f} s) = {local['cpu_rate'] / (args.processes * hn_rate):.2f}x "
+                  f"{args.processes} x the in-process CPU rate")
+            print(f"    CLI: {local['line']}")
     return sc, starts, hn_rate
 
 
@@ -444,8 +547,18 @@ def main() -> None:
     parser.add_argument("--baseline", help="source tree to measure side by side (its src/ on the path)")
     parser.add_argument("--no-sweep", dest="sweep", action="store_false",
                         help="skip the sweep through the CLI (euler and rk4-sampled)")
+    parser.add_argument("--realistic", action="store_true",
+                        help="a campaign's horizon: --steps 1000 (minutes, not seconds)")
     parser.add_argument("--rate-only", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--fixed-costs", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.fixed_costs:  # in a fresh process, for sweep_rate
+        import json
+
+        print(json.dumps(fixed_costs(args.config)))
+        return
+    if args.realistic:
+        args.steps = 1000
     if not args.rate_only:
         print(f"machine: {os.cpu_count()} cores; N = {args.robots} robots (runs of one batch), {args.steps} steps of "
               f"dt = {DT}, kernel threads {args.threads}")

@@ -113,9 +113,9 @@ class _BindingLoader(importlib.abc.Loader):
 
 def prepare_workers() -> None:
     """Do once, in a process that forks workers, numba's per-process start-up: import and
-    configure it (:func:`hybridnav._numba.configure`, with :func:`preload_blas`) and initialise its
+    configure it (:func:`hybridnav._numba.configure`, with :func:`preload_blas`), initialise its
     CPU target's typing and target contexts (what a first dispatch does before loading a kernel:
-    the registries of every NumPy and Python feature numba lowers).
+    the registries of every NumPy and Python feature numba lowers) and type an array argument.
 
     Starts no thread: numba's thread pool starts in each worker at its first parallel kernel or
     thread-count setting (a thread pool does not survive a fork). Any failure is left for the
@@ -131,5 +131,9 @@ def prepare_workers() -> None:
 
         cpu_target.typing_context.refresh()
         cpu_target.target_context.refresh()
+        import numpy as np
+        from numba import typeof
+
+        typeof(np.empty(1))  # the first array argument's typing (imports numpy.ma)
     except Exception:  # noqa: BLE001, S110 - see the docstring
         pass
