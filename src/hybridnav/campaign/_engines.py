@@ -135,7 +135,8 @@ class LocalEngine(Engine):
         from concurrent.futures import ProcessPoolExecutor
 
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["hybridnav.campaign._batch", "hybridnav.sim", "hybridnav.controllers",
+        ctx.set_forkserver_preload(["hybridnav.campaign._batch", "hybridnav.sim", "hybridnav.sim._fast",
+                                    "hybridnav.scenario", "hybridnav.controllers",
                                     "hybridnav.campaign._worker_start"])  # numba loaded once, for every worker
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_init_worker,
                                    initargs=(campaign, os.getpid()))
