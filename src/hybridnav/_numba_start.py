@@ -86,7 +86,7 @@ class _BindWhenImported(importlib.abc.MetaPathFinder):
         if fullname != "scipy.linalg":
             return None
         sys.meta_path.remove(self)
-        spec = importlib.machinery.PathFinder.find_spec(fullname, path, target)
+        spec = importlib.util.find_spec(fullname)  # as the import system would find it without this finder
         if spec is None or spec.loader is None:
             return spec
         spec.loader = _BindingLoader(spec.loader, self.blas)
