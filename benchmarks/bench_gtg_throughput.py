@@ -233,8 +233,8 @@ def sweep_rate(name: str, robots: int, steps: int, processes: int, profile: bool
         the same at a quarter of the horizon (every per-process and per-batch fixed cost cancels);
         ``fixed_cpu``: the CPU seconds the sweep spends beyond its work at the marginal rate;
         ``local``: with ``processes`` > 1, ``--engine local --workers processes`` on ``processes``
-        batches of ``robots`` runs (``rate`` by wall time, ``cpu_rate`` by the CPU time of the CLI
-        and its workers, ``wall``, ``line``); ``parts``: with ``profile``, CPU seconds by part of the
+        batches of ``robots`` runs (``rate`` by wall time; ``cpu_rate``, robot-steps per CPU second
+        of the CLI, its forkserver and workers; ``wall``, ``cpu``, ``line``); ``parts``: with ``profile``, CPU seconds by part of the
         serial command (cProfile by CPU time, in another run of it)."""
     import tempfile
 
@@ -529,8 +529,7 @@ def measure(name: str, args: argparse.Namespace) -> tuple[Any, np.ndarray, float
                   f"{args.robots} runs, start-up and the store included): {local['rate'] / 1e6:7.3f} M robot-steps/s by "
                   f"wall time ({local['wall']:.2f} s) = {local['rate'] / rate:.2f}x the {args.processes} processes side "
                   f"by side; {local['cpu_rate'] / 1e6:.3f} M by the CPU time of the CLI and its workers "
-                  f"({local['cpu']:.2f} s) = {local['cpu_rate'] / (args.processes * hn_rate):.2f}x "
-                  f"{args.processes} x the in-process CPU rate")
+                  f"({local['cpu']:.2f} s) = {local['cpu_rate'] / hn_rate:.2f}x the in-process rate per CPU second")
             print(f"    CLI: {local['line']}")
     return sc, starts, hn_rate
 
