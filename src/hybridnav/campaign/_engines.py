@@ -2,7 +2,9 @@
 
 - :class:`SerialEngine`: in this process, one batch after another (for tests and debugging).
 - :class:`LocalEngine`: every core through worker processes (``concurrent.futures``); a worker
-  process that dies is replaced and its batch run again.
+  process that dies is replaced and its batch run again. Workers are forked from a server that
+  has hybridnav and numba loaded (numba's start-up paid once, not per worker; no thread of
+  numba's is started there, so forking stays safe).
 - :class:`DaskEngine`: a ``dask.distributed`` cluster (given by its scheduler's address, or
   started on this machine bound to the loopback interface); the scheduler reruns the batch of a
   worker that died elsewhere.
