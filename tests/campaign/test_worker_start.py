@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -40,10 +41,14 @@ def test_the_forkserver_preload_loads_numba_and_starts_no_thread():
 
 
 def test_two_workers_of_compiled_batches_equal_the_serial_engine(tmp_path):
-    campaign = sweep_from_dict(GTG_SWEEP)
     serial, local = tmp_path / "serial.sqlite", tmp_path / "local.sqlite"
-    run_campaign(campaign, serial, engine="serial", progress=False)
-    result = run_campaign(campaign, local, engine="local", workers=2, progress=False)
+    file = tmp_path / "gtg.json"
+    file.write_text(json.dumps(GTG_SWEEP))
+    # the serial engine in another process too: this one keeps no compiled closed loop of its own
+    done = subprocess.run([sys.executable, "-m", "hybridnav.cli", "sweep", "run", str(file), "--out", str(serial),
+                           "--engine", "serial", "--quiet"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    result = run_campaign(sweep_from_dict(GTG_SWEEP), local, engine="local", workers=2, progress=False)
     assert result.complete and result.batches == 2 and result.workers == 2
     rows = store_rows(serial)
     assert len(rows) == 2000 and len({r[12] for r in rows}) > 1  # distinct switch counts: real runs
