@@ -33,6 +33,7 @@ __all__ = [
     "GRID_FROM_OBSTACLES",
     "ObstacleGrid",
     "cast_body_rays_gridded_one",
+    "ring_reach",
 ]
 
 #: The one-robot numba kernels the generated closed loops and the ray sensors call. Read from
@@ -50,7 +51,7 @@ def __getattr__(name: str):
         from hybridnav.geometry import _kernels
 
         return getattr(_kernels, name)
-    if name in ("GRID_FROM_OBSTACLES", "ObstacleGrid", "cast_body_rays_gridded_one"):  # the obstacle grid
+    if name in ("GRID_FROM_OBSTACLES", "ObstacleGrid", "cast_body_rays_gridded_one", "ring_reach"):  # the obstacle grid
         from hybridnav.geometry import _obstacle_grid
 
         return getattr(_obstacle_grid, name)

@@ -502,8 +502,7 @@ def run_step_outer(engine: Any, target: str) -> Trace:
     """Simulate the engine's interacting robots through the step-outer loop (see
     :mod:`hybridnav.sim._step_outer`): every step, every robot advances from the snapshot at the
     step start, then every robot is sensed at its new state; raise as the engine does."""
-    from hybridnav.geometry import DiscGrid
-    from hybridnav.geometry._obstacle_grid import ring_reach
+    from hybridnav.geometry import DiscGrid, ring_reach
     from hybridnav.sim._simulate import GRID_FROM_ROBOTS
     from hybridnav.sim._step_outer import (
         bookkeeping,

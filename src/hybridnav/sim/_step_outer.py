@@ -345,7 +345,7 @@ def obstacle_arrays(world: Any, target: str, reach: float) -> tuple[Any, ...]:
     """The world's obstacles as the ``near`` tuple's tail (see :func:`grid_arrays`): ``(use_grid,
     frame, shape, cell_start, items)`` of the :class:`~hybridnav.geometry._obstacle_grid.ObstacleGrid`
     of its circles and edge loops grown by ``reach`` (the largest of the rings', see
-    :func:`~hybridnav.geometry._obstacle_grid.ring_reach`), used (``use_grid``) by the compiled loop
+    :func:`~hybridnav.geometry.ring_reach`), used (``use_grid``) by the compiled loop
     from :data:`~hybridnav.geometry.GRID_FROM_OBSTACLES` obstacles on (plain Python and fewer
     obstacles scan them all)."""
     from hybridnav.geometry import GRID_FROM_OBSTACLES, ObstacleGrid
