@@ -264,37 +264,6 @@ def _dense_discs(discs, i, centre_x, centre_y, reach, disc_x, disc_y, disc_r):  
     return count
 
 
-@jit(inline="always", error_model="numpy")
-def _ray_past_loops(x, y, u, v, ray, near_loops, n_near_loops, loop_bound, loop_closed, loop_start, loop_stop,
-                    edges, first_wall):  # pragma: no cover - compiled
-    """The range ``ray`` of the ray ``(x, y) + s (u, v)`` cut by the edge loops ``near_loops[:n_near_loops]``
-    (each culled by its bounding circle; 0 from inside a closed loop) and then by the edges from
-    ``first_wall`` on (the walls): the narrow phase of every ring cast after its circles and discs."""
-    for q in range(n_near_loops):
-        if ray == 0.0:
-            break
-        j = near_loops[q]
-        # this ray's own cull: its segment o -> o + ray u against the bounding circle
-        cx = loop_bound[j, 0] - x
-        cy = loop_bound[j, 1] - y
-        along = min(max(cx * u + cy * v, 0.0), ray)
-        gap_x = cx - along * u
-        gap_y = cy - along * v
-        limit = loop_bound[j, 2] + CULL_MARGIN
-        if gap_x * gap_x + gap_y * gap_y > limit * limit:
-            continue
-        if loop_closed[j] and cx * cx + cy * cy <= limit * limit:
-            if _loop_parity(x, y, edges, loop_start[j], loop_stop[j]):
-                return 0.0
-        for e in range(loop_start[j], loop_stop[j]):
-            ray = min(ray, ray_edge_hit(x, y, u, v, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]))
-    for e in range(first_wall, edges.shape[0]):
-        if ray == 0.0:
-            break
-        ray = min(ray, ray_edge_hit(x, y, u, v, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]))
-    return ray
-
-
 @jit(inline="always", error_model="numpy")  # inlined: the call's two dozen array arguments cost ~20 % of a cast
 def _cast_robot(
     i,
@@ -366,8 +335,30 @@ def _cast_robot(
             if best == 0.0:
                 break
             best = min(best, ray_circle_hit(x, y, u, v, disc_x[m], disc_y[m], disc_r[m]))
-        out[i, k] = _ray_past_loops(x, y, u, v, best, near_loops, n_near_loops, loop_bound, loop_closed,
-                                    loop_start, loop_stop, edges, n_shape_edges)
+        for q in range(n_near_loops):
+            if best == 0.0:
+                break
+            j = near_loops[q]
+            # this ray's own cull: its segment o -> o + best u against the bounding circle
+            cx = loop_bound[j, 0] - x
+            cy = loop_bound[j, 1] - y
+            along = min(max(cx * u + cy * v, 0.0), best)
+            gap_x = cx - along * u
+            gap_y = cy - along * v
+            limit = loop_bound[j, 2] + CULL_MARGIN
+            if gap_x * gap_x + gap_y * gap_y > limit * limit:
+                continue
+            if loop_closed[j] and cx * cx + cy * cy <= limit * limit:
+                if _loop_parity(x, y, edges, loop_start[j], loop_stop[j]):
+                    best = 0.0
+                    break
+            for e in range(loop_start[j], loop_stop[j]):
+                best = min(best, ray_edge_hit(x, y, u, v, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]))
+        for e in range(n_shape_edges, edges.shape[0]):
+            if best == 0.0:
+                break
+            best = min(best, ray_edge_hit(x, y, u, v, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]))
+        out[i, k] = best
 
 
 @jit(parallel=True, error_model="numpy")

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from hybridnav._numba import jit
-from hybridnav.geometry._kernels import _body_rays_at, _clip_readings, _ray_past_loops
+from hybridnav.geometry._kernels import _body_rays_at, _clip_readings, _loop_parity
 from hybridnav.geometry._neighbours import gather_disc_rows
-from hybridnav.geometry._primitives import CULL_MARGIN, ray_circle_hit
+from hybridnav.geometry._primitives import CULL_MARGIN, ray_circle_hit, ray_edge_hit
 
 __all__ = ["ObstacleGrid", "candidates_reference", "cast_body_rays_gridded_one", "obstacle_cell", "ring_reach"]
 
@@ -323,6 +323,28 @@ def cast_body_rays_gridded_one(
                 break
             j = near_circles[q]
             ray = min(ray, ray_circle_hit(x, y, u, v, circles[j, 0], circles[j, 1], circles[j, 2]))
-        out[0, k] = _ray_past_loops(x, y, u, v, ray, near_loops, n_near_loops, loop_bound, loop_closed, loop_start,
-                                    loop_stop, edges, first_wall)
+        for q in range(n_near_loops):
+            if ray == 0.0:
+                break
+            j = near_loops[q]
+            # this ray's own cull: its segment o -> o + ray u against the bounding circle
+            cx = loop_bound[j, 0] - x
+            cy = loop_bound[j, 1] - y
+            along = min(max(cx * u + cy * v, 0.0), ray)
+            gap_x = cx - along * u
+            gap_y = cy - along * v
+            limit = loop_bound[j, 2] + CULL_MARGIN
+            if gap_x * gap_x + gap_y * gap_y > limit * limit:
+                continue
+            if loop_closed[j] and cx * cx + cy * cy <= limit * limit:
+                if _loop_parity(x, y, edges, loop_start[j], loop_stop[j]):
+                    ray = 0.0
+                    break
+            for e in range(loop_start[j], loop_stop[j]):
+                ray = min(ray, ray_edge_hit(x, y, u, v, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]))
+        for e in range(first_wall, edges.shape[0]):
+            if ray == 0.0:
+                break
+            ray = min(ray, ray_edge_hit(x, y, u, v, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]))
+        out[0, k] = ray
     _clip_readings(out, min_range, max_range)
