@@ -150,3 +150,21 @@ def expected_range(world: World, origin, angle: float, max_range: float) -> floa
         if not hit.is_empty:
             best = min(best, o.distance(hit))
     return best
+
+
+def crowd_centres(rng, runs, m, spread, lattice):
+    """Random robot centres ``(runs, m, 2)``; on a lattice, many pairs are exactly as far apart (ties)."""
+    if lattice:
+        return rng.integers(-4, 5, (runs, m, 2)) * (spread / 4.0)
+    return rng.uniform(-spread, spread, (runs, m, 2))
+
+
+def dense_discs(centres, radii):
+    """The (R * M, M, 3) discs the reference engine gives each robot (its own body with radius 0)."""
+    runs, m = centres.shape[:2]
+    discs = np.empty((runs, m, 3))
+    discs[..., :2] = centres
+    discs[..., 2] = radii
+    per_robot = np.repeat(discs, m, axis=0)
+    per_robot[np.arange(runs * m), np.tile(np.arange(m), runs), 2] = 0.0
+    return per_robot

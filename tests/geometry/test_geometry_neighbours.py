@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from geometry_strategies import crowd_centres, dense_discs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -22,18 +23,11 @@ ROOM = World.from_shapes(
 )
 
 
-def _centres(rng, runs, m, spread, lattice):
-    """Random centres; on a lattice, many pairs are exactly as far apart (ties)."""
-    if lattice:
-        return rng.integers(-4, 5, (runs, m, 2)) * (spread / 4.0)
-    return rng.uniform(-spread, spread, (runs, m, 2))
-
-
 @settings(max_examples=80, deadline=None)
 @given(st.integers(1, 3), st.integers(1, 40), st.floats(0.05, 20.0), st.booleans(), st.integers(0, 2**32 - 1))
 def test_nearest_equals_the_dense_clearance(runs, m, spread, lattice, seed):
     rng = np.random.default_rng(seed)
-    centres = _centres(rng, runs, m, spread, lattice)
+    centres = crowd_centres(rng, runs, m, spread, lattice)
     radii = rng.uniform(0.0, 0.3, m) if seed % 2 else 0.1
     clearance, other = DiscGrid(centres, radii).nearest()
     want, want_other = pairwise_disc_clearance(centres, radii)
@@ -46,7 +40,7 @@ def test_nearest_equals_the_dense_clearance(runs, m, spread, lattice, seed):
        st.integers(0, 2**32 - 1))
 def test_swept_nearest_equals_the_dense_swept_clearance(runs, m, spread, step, lattice, seed):
     rng = np.random.default_rng(seed)
-    starts = _centres(rng, runs, m, spread, lattice)
+    starts = crowd_centres(rng, runs, m, spread, lattice)
     ends = starts + rng.normal(0.0, step, starts.shape) * (rng.random((runs, m, 1)) < 0.7)
     radii = rng.uniform(0.0, 0.3, m)
     clearance, other = DiscGrid(starts, radii).nearest(ends)
@@ -100,22 +94,11 @@ def test_bad_shapes_are_reported():
         DiscGrid(np.zeros((1, 3, 2)), 0.1).seen_by([0], [3])
 
 
-def _dense_discs(centres, radii):
-    """The (R * M, M, 3) discs the engine gives each robot (its own body with radius 0)."""
-    runs, m = centres.shape[:2]
-    discs = np.empty((runs, m, 3))
-    discs[..., :2] = centres
-    discs[..., 2] = radii
-    per_robot = np.repeat(discs, m, axis=0)
-    per_robot[np.arange(runs * m), np.tile(np.arange(m), runs), 2] = 0.0
-    return per_robot
-
-
 @settings(max_examples=40, deadline=None)
 @given(st.integers(1, 3), st.integers(1, 40), st.floats(0.1, 3.0), st.booleans(), st.integers(0, 2**32 - 1))
-def test_range_ring_readings_through_the_grid_equal_the_dense_discs(runs, m, spread, lattice, seed):
+def test_range_ring_readings_through_the_grid_equal_thedense_discs(runs, m, spread, lattice, seed):
     rng = np.random.default_rng(seed)
-    centres = _centres(rng, runs, m, spread, lattice)
+    centres = crowd_centres(rng, runs, m, spread, lattice)
     radii = rng.uniform(0.02, 0.1, m)
     ring = khepera3()
     # the rays leave from poses near (not at) the indexed centres, as at an integrator stage
@@ -123,11 +106,11 @@ def test_range_ring_readings_through_the_grid_equal_the_dense_discs(runs, m, spr
                              rng.uniform(-np.pi, np.pi, runs * m)])
     seen = DiscGrid(centres, radii).seen_by(np.repeat(np.arange(runs), m), np.tile(np.arange(m), runs))
     got = ring.measure(poses, ROOM, discs=seen)
-    want = ring.measure(poses, ROOM, discs=_dense_discs(centres, radii))
+    want = ring.measure(poses, ROOM, discs=dense_discs(centres, radii))
     np.testing.assert_array_equal(got, want)
     world_rays = ring.ray_poses(poses)
     reference = ROOM.cast_rays_reference(world_rays[..., :2], world_rays[..., 2], ring.max_range,
-                                         _dense_discs(centres, radii))
+                                         dense_discs(centres, radii))
     np.testing.assert_allclose(got, np.clip(reference, ring.min_range, ring.max_range), rtol=0, atol=1e-12)
 
 
@@ -155,7 +138,7 @@ def test_the_nearest_disc_through_a_grid_of_the_step_ends_equals_the_dense_swept
     from hybridnav.sim._closed_loop import pure_python
 
     rng = np.random.default_rng(seed)
-    starts = _centres(rng, runs, m, spread, lattice)
+    starts = crowd_centres(rng, runs, m, spread, lattice)
     ends = starts + rng.normal(0.0, step, starts.shape) * (rng.random((runs, m, 1)) < 0.7)
     radii = rng.uniform(0.0, 0.3, m)
     grid = DiscGrid(ends, radii)

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from geometry_strategies import crowd_centres, dense_discs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -108,17 +109,6 @@ def test_the_gridded_cast_reads_the_full_scan_bit_for_bit(seed):
             np.testing.assert_array_equal(got, want)
 
 
-def _dense_discs(centres, radii):
-    """The (R * M, M, 3) discs the reference engine gives each robot (its own body with radius 0)."""
-    runs, m = centres.shape[:2]
-    discs = np.empty((runs, m, 3))
-    discs[..., :2] = centres
-    discs[..., 2] = radii
-    per_robot = np.repeat(discs, m, axis=0)
-    per_robot[np.arange(runs * m), np.tile(np.arange(m), runs), 2] = 0.0
-    return per_robot
-
-
 @settings(max_examples=40, deadline=None)
 @given(st.integers(1, 3), st.integers(1, 60), st.floats(0.1, 3.0), st.booleans(), st.booleans(),
        st.integers(0, 2**32 - 1))
@@ -133,10 +123,7 @@ def test_the_gridded_cast_among_robots_reads_the_dense_discs_and_the_numpy_refer
     world = World.from_shapes([Circle([1.0, 0.5], 0.3), Polygon([[-1.5, -1], [-0.5, -1], [-1, 0]]),
                                Segment([0.5, -1.5], [1.5, -0.5])], bounds=((-2.5, -2.5), (2.5, 2.5)))
     ring = khepera3()
-    if lattice:
-        centres = rng.integers(-4, 5, (runs, m, 2)) * (spread / 4.0)
-    else:
-        centres = rng.uniform(-spread, spread, (runs, m, 2))
+    centres = crowd_centres(rng, runs, m, spread, lattice)
     radii = rng.uniform(0.0, 0.1, m) * (rng.random(m) < 0.9)  # (some bodies of radius 0: seen by nobody)
     poses = np.column_stack([centres.reshape(-1, 2) + rng.normal(0, 0.01, (runs * m, 2)),
                              rng.uniform(-np.pi, np.pi, runs * m)])
@@ -155,7 +142,7 @@ def test_the_gridded_cast_among_robots_reads_the_dense_discs_and_the_numpy_refer
         cast_body_rays_gridded_one(px, py, theta, rays, directions, max_range, ring.min_range, *arrays, *work, out,
                                    d // m, d % m, near, discs)
         got[d] = out[0]
-    dense = _dense_discs(centres, radii)
+    dense = dense_discs(centres, radii)
     np.testing.assert_array_equal(got, ring.measure(poses, world, discs=dense))
     world_rays = ring.ray_poses(poses)
     reference = world.cast_rays_reference(world_rays[..., :2], world_rays[..., 2], ring.max_range, dense)
