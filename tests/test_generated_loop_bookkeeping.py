@@ -214,13 +214,30 @@ def test_the_code_digest_does_not_depend_on_where_the_sources_lie():
     assert code_digest(lowered(changed)) != code_digest(lowered(_doubled.__code__))
 
 
+_ONE_BODY_PROGRAM = """
+import sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from test_generated_loop_bookkeeping import POINT_STARTS, _scenario
+from hybridnav.sim import simulate
+
+scenario = _scenario({"type": "move_to_point"}, 0.05)
+for starts in (POINT_STARTS[:2], POINT_STARTS[:1]):
+    simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark", backend="compiled")
+bodies = [module.run_one for name, module in list(sys.modules.items()) if name.startswith("closed_loop_")]
+print(len(bodies), max(len(body.signatures) for body in bodies))
+"""
+
+
 def test_one_robot_and_a_batch_reach_one_compiled_robot_body():
     """A single robot's call and the parallel loop over robots (whose counter numba types uint64)
-    call the robot body with the same index type: it compiles once, not twice."""
+    call the robot body with the same index type: it compiles once, not twice. In a fresh process,
+    so that no other test's robot bodies are in ``sys.modules``."""
+    import subprocess
     import sys
+    from pathlib import Path
 
-    scenario = _scenario({"type": "move_to_point"}, 0.05)
-    for starts in (POINT_STARTS[:2], POINT_STARTS[:1]):
-        simulate(scenario, runs=len(starts), initial_poses=starts, on_failure="mark", backend="compiled")
-    bodies = [module.run_one for name, module in list(sys.modules.items()) if name.startswith("closed_loop_")]
-    assert bodies and all(len(body.signatures) == 1 for body in bodies)
+    done = subprocess.run([sys.executable, "-c", _ONE_BODY_PROGRAM, str(Path(__file__).parent)],
+                          capture_output=True, text=True, check=True)
+    bodies, most_signatures = map(int, done.stdout.split())
+    assert bodies >= 1 and most_signatures == 1
