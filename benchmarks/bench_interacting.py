@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import gc
 import os
 import pstats
 import resource
@@ -49,6 +50,7 @@ import subprocess
 import sys
 import time
 import tracemalloc
+from typing import NamedTuple
 
 import numpy as np
 
@@ -79,26 +81,66 @@ def scenario(robots: int, steps: int):
     })
 
 
-def rate(robots: int, steps: int, grid_from: int, backend: str = "numpy",
-         repeats: int = 1) -> tuple[float, float, float]:
-    """Steady-state robot-steps/s of one run of ``robots`` robots: the difference between a run
-    of ``steps`` steps and one of 1 step (set-up, first sensing and summary cancel out; the
-    shortest of ``repeats`` runs of each), by wall clock and per CPU second of this process (less
-    sensitive to a loaded machine); and the wall seconds of the long run."""
+class StepClock:
+    """The simulation's progress callback as a clock inside its step loop: ``marks`` gets
+    ``(step, wall seconds, CPU seconds)`` at the end of each step (the engines report progress
+    after every step of runs of at most 100 steps)."""
+
+    def __init__(self, steps: int, hook=None) -> None:
+        self.steps, self.hook = steps, hook
+        self.marks: list[tuple[int, float, float]] = []
+
+    def __call__(self, fraction: float) -> None:
+        step = round(fraction * self.steps)
+        if self.hook is not None:
+            self.hook(step)
+        self.marks.append((step, time.perf_counter(), time.process_time()))
+
+    def window(self, warm: int) -> tuple[int, float, float, float]:
+        """Steps, wall and CPU seconds from the end of step ``warm`` to the last mark, and the
+        median wall seconds of one step there."""
+        marks = [m for m in self.marks if m[0] >= warm]
+        (k0, w0, c0), (k1, w1, c1) = marks[0], marks[-1]
+        return k1 - k0, w1 - w0, c1 - c0, float(np.median(np.diff([m[1] for m in marks]) / np.diff([m[0] for m in marks])))
+
+
+class Rate(NamedTuple):
+    """Steady-state robot-steps/s of one N (see :func:`rate`)."""
+
+    wall: float  #: by wall clock, the fastest run
+    cpu: float  #: per CPU second of this process, the most frugal run
+    median: float  #: the median step of the fastest run, by wall clock
+    runs: list[float]  #: each run's, by wall clock
+
+
+def rate(robots: int, steps: int, grid_from: int, backend: str = "numpy", repeats: int = 1,
+         warm: int = 10) -> Rate:
+    """Steady-state robot-steps/s of ``robots`` robots in one run: timed inside the engine's step
+    loop (:class:`StepClock`) from the end of step ``warm`` to the end of step ``steps`` (set-up, the
+    first steps and the events' and metrics' assembly after the loop left out), the best of
+    ``repeats`` runs (the least disturbed), by wall clock and per CPU second of this process (less
+    sensitive to a loaded machine)."""
     from hybridnav.sim import _simulate, simulate
 
     _simulate.GRID_FROM_ROBOTS = grid_from
-    seconds = {1: [np.inf, np.inf], steps: [np.inf, np.inf]}
+    warm = min(warm, steps - 2)
+    walls, cpus, medians = [], [], []
     for _ in range(repeats):
-        for n in (1, steps):
-            sc = scenario(robots, n)
-            t, cpu = time.perf_counter(), time.process_time()
-            simulate(sc, record=False, on_failure="mark", backend=backend)
-            wall, cpu = time.perf_counter() - t, time.process_time() - cpu
-            seconds[n] = [min(seconds[n][0], wall), min(seconds[n][1], cpu)]
-    (wall_1, cpu_1), (wall_n, cpu_n) = seconds[1], seconds[steps]
-    robot_steps = robots * (steps - 1)
-    return robot_steps / max(wall_n - wall_1, 1e-9), wall_n, robot_steps / max(cpu_n - cpu_1, 1e-9)
+        sc = scenario(robots, steps)
+        clock = StepClock(steps)
+        gc.collect()  # (the garbage of the last run is not collected in this one)
+        simulate(sc, record=False, on_failure="mark", backend=backend, progress=clock)
+        n, wall, cpu, median = clock.window(warm)
+        walls.append(wall / n)
+        cpus.append(cpu / n)
+        medians.append(median)
+    fastest = int(np.argmin(walls))
+    return Rate(robots / walls[fastest], robots / min(cpus), robots / medians[fastest], [robots / w for w in walls])
+
+
+def spread(r: Rate) -> str:
+    """The runs' wall rates as ``"min-max M"`` (how far repeated measurements agree)."""
+    return f"runs {min(r.runs) / 1e6:.3f}-{max(r.runs) / 1e6:.3f} M"
 
 
 def traced_peak_mib(robots: int, backend: str) -> float:
@@ -115,11 +157,13 @@ def traced_peak_mib(robots: int, backend: str) -> float:
         tracemalloc.stop()
 
 
-def phase_times(robots: int, steps: int) -> None:
+def phase_times(robots: int, steps: int, warm: int = 10, repeats: int = 2) -> None:
     """Print the wall and CPU milliseconds per step of each phase of the compiled step-outer loop
-    (timed around each call), of the events' and metrics' assembly and of the driver around them,
-    for one run of ``robots`` robots."""
-    from hybridnav.sim import _fast, _step_outer, simulate
+    (timed around each call) and of the driver around them (the rest of the step loop's time), from
+    the end of step ``warm`` to the end of step ``steps`` (timed inside the loop, :class:`StepClock`;
+    the fastest of ``repeats`` runs), and the milliseconds per run of the set-up and first step
+    and of the trace's assembly after the loop, for one run of ``robots`` robots."""
+    from hybridnav.sim import _step_outer, simulate
 
     spent: dict[str, list[float]] = {}
 
@@ -140,35 +184,43 @@ def phase_times(robots: int, steps: int) -> None:
             originals[key] = dict(program.phases)
             for name, phase in originals[key].items():
                 program.phases[name] = timed(f"phase {name}", phase)
-    assembly = {name: getattr(_fast, name) for name in ("_events", "_metrics")}  # the trace's, after the run
-    for name, function in assembly.items():
-        setattr(_fast, name, timed("events, metrics", function))
+    warm = min(warm, steps - 2)
+    fastest = None
     try:
-        totals = {}
-        for n in (1, steps):  # the run of one step gives the set-up (and the first sensing) to subtract
+        for _ in range(repeats):
             spent.clear()
-            sc = scenario(robots, n)
+            at: dict[int, dict[str, list[float]]] = {}
+            clock = StepClock(steps, hook=lambda step: at.update({step: {k: list(v) for k, v in spent.items()}}))
+            sc = scenario(robots, steps)
+            gc.collect()
             t, cpu = time.perf_counter(), time.process_time()
-            simulate(sc, record=False, on_failure="mark", backend="compiled")
-            totals[n] = (time.perf_counter() - t, time.process_time() - cpu, {k: list(v) for k, v in spent.items()})
+            simulate(sc, record=False, on_failure="mark", backend="compiled", progress=clock)
+            end = (time.perf_counter(), time.process_time())
+            n, wall_n, cpu_n, _ = clock.window(warm)
+            (_, w_first, c_first), (_, w_last, c_last) = clock.marks[0], clock.marks[-1]
+            last = clock.marks[-1][0]
+            run = (wall_n, cpu_n, n, at[warm], at[last], (w_first - t, c_first - cpu), (end[0] - w_last, end[1] - c_last),
+                   last)
+            if fastest is None or run[0] / run[2] < fastest[0] / fastest[2]:
+                fastest = run
     finally:
         for key, phases in originals.items():
             _step_outer._PROGRAMS[key].phases.update(phases)
-        for name, function in assembly.items():
-            setattr(_fast, name, function)
-    (wall_1, cpu_1, spent_1), (wall_n, cpu_n, spent_n) = totals[1], totals[steps]
-    per = steps - 1
-    print(f"\nwhere the step-outer loop's time goes, N = {robots} (ms per step, wall / CPU; a run of {steps} steps "
-          "minus one of 1 step):")
+    wall_n, cpu_n, per, spent_0, spent_n, (set_wall, set_cpu), (tail_wall, tail_cpu), last = fastest
+    print(f"\nwhere the step-outer loop's time goes, N = {robots} (ms per step, wall / CPU; steps {warm + 1} to {last} "
+          f"timed inside the loop, the fastest of {repeats} runs):")
     phase_wall = phase_cpu = 0.0
     for name, (w, c) in spent_n.items():
-        w0, c0 = spent_1.get(name, (0.0, 0.0))
+        w0, c0 = spent_0.get(name, (0.0, 0.0))
         phase_wall, phase_cpu = phase_wall + w - w0, phase_cpu + c - c0
-        print(f"  {name:16s} {1e3 * (w - w0) / per:8.2f} / {1e3 * (c - c0) / per:8.2f}")
-    step_wall, step_cpu = (wall_n - wall_1) / per, (cpu_n - cpu_1) / per
-    driver_wall, driver_cpu = 1e3 * (step_wall - phase_wall / per), 1e3 * (step_cpu - phase_cpu / per)
+        if name not in ("phase begin", "phase record") or w - w0 > 0:
+            print(f"  {name:16s} {1e3 * (w - w0) / per:8.2f} / {1e3 * (c - c0) / per:8.2f}")
+    driver_wall, driver_cpu = 1e3 * (wall_n - phase_wall) / per, 1e3 * (cpu_n - phase_cpu) / per
     print(f"  driver           {driver_wall:8.2f} / {driver_cpu:8.2f}")
-    print(f"  whole step       {1e3 * step_wall:8.2f} / {1e3 * step_cpu:8.2f}")
+    print(f"  whole step       {1e3 * wall_n / per:8.2f} / {1e3 * cpu_n / per:8.2f}   "
+          f"(parallel: CPU / wall = {cpu_n / wall_n:.2f})")
+    print(f"  once per run: set-up and first step {1e3 * set_wall:.0f} / {1e3 * set_cpu:.0f} ms, "
+          f"the trace's assembly (events, metrics) {1e3 * tail_wall:.0f} / {1e3 * tail_cpu:.0f} ms")
 
 
 def cast_times(robots: int, repeats: int = 3) -> None:
@@ -240,44 +292,48 @@ def cast_times(robots: int, repeats: int = 3) -> None:
           + f"; with the grid / full scan = {best['step-outer cast + obstacle grid'] / best['full scan']:.2f}")
 
 
-def baseline_rates(source: str, robots: list[int], steps: int,
-                   phases: bool) -> tuple[dict[int, tuple[float, float]], str]:
-    """The step-outer loop's steady-state robot-steps/s ``{N: (wall, CPU)}`` measured by this script
-    on the package of the source tree ``source`` (``source/src`` first on the path), in a
-    subprocess; and the phase table it printed (with ``phases``)."""
+def baseline_rates(source: str, robots: list[int], steps: int, warm: int, runs: int,
+                   phases: bool) -> tuple[dict[int, Rate], str]:
+    """The step-outer loop's steady-state rates ``{N: Rate}`` measured by this script on the
+    package of the source tree ``source`` (``source/src`` first on the path), in a subprocess; and
+    the phase table it printed (with ``phases``)."""
     env = {**os.environ, "PYTHONPATH": os.path.join(source, "src")}
-    cmd = [sys.executable, __file__, "--rate-only", "--steps", str(steps), "--robots", *map(str, robots)]
+    cmd = [sys.executable, __file__, "--rate-only", "--steps", str(steps), "--warm", str(warm), "--runs", str(runs),
+           "--robots", *map(str, robots)]
     done = subprocess.run(cmd + (["--phases"] if phases else []), env=env, capture_output=True, text=True, check=True)
     rates = {}
     for line in done.stdout.splitlines():
         if line.startswith("RATE "):
-            n, wall, cpu = line.split()[1:]
-            rates[int(n)] = (float(wall), float(cpu))
+            n, wall, cpu, median, each = line.split()[1:]
+            rates[int(n)] = Rate(float(wall), float(cpu), float(median), [float(v) for v in each.split(",")])
     table = done.stdout[done.stdout.find("\nwhere"):] if phases else ""
     return rates, table
 
 
-def compare_with(source: str, robots: list[int], steps: int, repeat: int, phases: bool) -> None:
-    """Print this tree's step-outer rates beside those of the tree ``source``, measured alternately."""
+def compare_with(source: str, robots: list[int], steps: int, warm: int, runs: int, repeat: int, phases: bool) -> None:
+    """Print this tree's step-outer rates beside those of the tree ``source``, measured alternately
+    ``repeat`` times each (the best kept, every measurement printed)."""
     from hybridnav.sim import _simulate
 
     grid_from = _simulate.GRID_FROM_ROBOTS
-    ours: dict[int, tuple[float, float]] = {}
-    theirs: dict[int, tuple[float, float]] = {}
+    ours: dict[int, list[Rate]] = {n: [] for n in robots}
+    theirs: dict[int, list[Rate]] = {n: [] for n in robots}
     table = ""
     for _ in range(repeat):
         for n in robots:
-            wall, _, cpu = rate(n, steps, grid_from, "compiled", repeats=2)
-            ours[n] = (max(wall, ours.get(n, (0.0, 0.0))[0]), max(cpu, ours.get(n, (0.0, 0.0))[1]))
-        rates, table = baseline_rates(source, robots, steps, phases)
-        for n, (wall, cpu) in rates.items():
-            theirs[n] = (max(wall, theirs.get(n, (0.0, 0.0))[0]), max(cpu, theirs.get(n, (0.0, 0.0))[1]))
-    print(f"\nstep-outer loop, this tree vs {source} (alternately, best of {repeat}; M robot-steps/s wall / per CPU "
-          "second):")
+            ours[n].append(rate(n, steps, grid_from, "compiled", repeats=runs, warm=warm))
+        rates, table = baseline_rates(source, robots, steps, warm, runs, phases)
+        for n, r in rates.items():
+            theirs[n].append(r)
+    print(f"\nstep-outer loop, this tree vs {source} (alternately, {repeat} times {runs} runs each; M robot-steps/s "
+          "wall / per CPU second, the best; every measurement's wall rate in brackets):")
     for n in robots:
-        (wall, cpu), (base_wall, base_cpu) = ours[n], theirs[n]
-        print(f"  N = {n:6d}: this tree {wall / 1e6:.3f} / {cpu / 1e6:.3f}, baseline {base_wall / 1e6:.3f} / "
-              f"{base_cpu / 1e6:.3f}; this / baseline = {wall / base_wall:.2f} (CPU: {cpu / base_cpu:.2f})")
+        wall, cpu = max(r.wall for r in ours[n]), max(r.cpu for r in ours[n])
+        base_wall, base_cpu = max(r.wall for r in theirs[n]), max(r.cpu for r in theirs[n])
+        print(f"  N = {n:6d}: this tree {wall / 1e6:.3f} / {cpu / 1e6:.3f} "
+              f"[{', '.join(f'{r.wall / 1e6:.3f}' for r in ours[n])}], baseline {base_wall / 1e6:.3f} / "
+              f"{base_cpu / 1e6:.3f} [{', '.join(f'{r.wall / 1e6:.3f}' for r in theirs[n])}]; "
+              f"this / baseline = {wall / base_wall:.2f} (CPU: {cpu / base_cpu:.2f})")
     if table:
         print(f"\nthe baseline's phases:{table}")
 
@@ -289,7 +345,9 @@ def peak_mib() -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[1_000, 10_000, 30_000])
-    parser.add_argument("--steps", type=int, default=30)
+    parser.add_argument("--steps", type=int, default=50, help="steps of a timed run (at most 100)")
+    parser.add_argument("--warm", type=int, default=10, help="steps of a timed run left out at its start")
+    parser.add_argument("--runs", type=int, default=3, help="timed runs of the step-outer loop per measurement")
     parser.add_argument("--compare", type=int, default=1_000)
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--cast", action="store_true")
@@ -309,39 +367,39 @@ def main() -> None:
     print(f"start-up done; peak memory {peak_mib():.0f} MiB")
     if args.rate_only:
         for robots in args.robots:
-            wall, _, cpu = rate(robots, args.steps, grid_from, "compiled", repeats=2)
-            print(f"RATE {robots} {wall} {cpu}")
+            r = rate(robots, args.steps, grid_from, "compiled", repeats=args.runs, warm=args.warm)
+            print(f"RATE {robots} {r.wall} {r.cpu} {r.median} {','.join(map(str, r.runs))}")
         if args.phases:
-            phase_times(max(args.robots), args.steps)
+            phase_times(max(args.robots), args.steps, args.warm)
         return
 
     if args.compare:
-        grid_rate, grid_s, grid_cpu = rate(args.compare, args.steps, grid_from)
-        dense_rate, dense_s, dense_cpu = rate(args.compare, args.steps, 10**9)
-        print(f"reference engine, N = {args.compare} in one run, {args.steps} steps: grid {grid_rate / 1e6:.3f} M "
-              f"robot-steps/s ({grid_s:.2f} s; {grid_cpu / 1e6:.3f} M per CPU second), dense {dense_rate / 1e6:.3f} M "
-              f"({dense_s:.2f} s; {dense_cpu / 1e6:.3f} M per CPU second); grid / dense = "
-              f"{grid_rate / dense_rate:.2f} (CPU: {grid_cpu / dense_cpu:.2f}); peak memory so far {peak_mib():.0f} MiB")
+        grid, dense = (rate(args.compare, args.steps, g, warm=args.warm) for g in (grid_from, 10**9))
+        print(f"reference engine, N = {args.compare} in one run: grid {grid.wall / 1e6:.3f} M robot-steps/s "
+              f"({grid.cpu / 1e6:.3f} M per CPU second), dense {dense.wall / 1e6:.3f} M ({dense.cpu / 1e6:.3f} M per CPU "
+              f"second); grid / dense = {grid.wall / dense.wall:.2f} (CPU: {grid.cpu / dense.cpu:.2f}); peak memory so "
+              f"far {peak_mib():.0f} MiB")
 
-    print(f"\none run of N robots, {args.steps} steps; M robot-steps/s by wall clock (per CPU second); "
-          "peak traced memory")
+    print(f"\none run of N robots, steps {args.warm + 1} to {args.steps} timed inside the loop; M robot-steps/s by "
+          f"wall clock (per CPU second); the step-outer loop the best of {args.runs} runs (their spread, and the "
+          "median step's rate); peak traced memory")
     for robots in sorted(args.robots):
-        ref_rate, _, ref_cpu = rate(robots, args.steps, grid_from, "numpy")
-        fast_rate, _, fast_cpu = rate(robots, args.steps, grid_from, "compiled")
+        ref = rate(robots, args.steps, grid_from, "numpy", warm=args.warm)
+        fast = rate(robots, args.steps, grid_from, "compiled", repeats=args.runs, warm=args.warm)
         ref_mib, fast_mib = traced_peak_mib(robots, "numpy"), traced_peak_mib(robots, "compiled")
-        verdict = f"; target 0.5 M {'met' if fast_rate >= 5e5 else 'NOT met'}" if robots == 10_000 else ""
-        print(f"  N = {robots:6d}: reference {ref_rate / 1e6:.3f} ({ref_cpu / 1e6:.3f}), {ref_mib:.0f} MiB; "
-              f"step-outer loop {fast_rate / 1e6:.3f} ({fast_cpu / 1e6:.3f}), {fast_mib:.0f} MiB; "
-              f"step-outer / reference = {fast_rate / ref_rate:.2f} (CPU: {fast_cpu / ref_cpu:.2f}){verdict}; "
-              f"peak RSS so far {peak_mib():.0f} MiB")
+        verdict = f"; target 0.5 M {'met' if fast.wall >= 5e5 else 'NOT met'}" if robots == 10_000 else ""
+        print(f"  N = {robots:6d}: reference {ref.wall / 1e6:.3f} ({ref.cpu / 1e6:.3f}), {ref_mib:.0f} MiB; "
+              f"step-outer loop {fast.wall / 1e6:.3f} ({fast.cpu / 1e6:.3f}; {spread(fast)}, median step "
+              f"{fast.median / 1e6:.3f} M), {fast_mib:.0f} MiB; step-outer / reference = {fast.wall / ref.wall:.2f} "
+              f"(CPU: {fast.cpu / ref.cpu:.2f}){verdict}; peak RSS so far {peak_mib():.0f} MiB")
     print(f"peak RSS {peak_mib():.0f} MiB")
     if args.cast:
         for robots in sorted(args.robots):
             cast_times(robots)
     if args.phases:
-        phase_times(max(args.robots), args.steps)
+        phase_times(max(args.robots), args.steps, args.warm)
     if args.baseline:
-        compare_with(args.baseline, sorted(args.robots), args.steps, args.repeat, args.phases)
+        compare_with(args.baseline, sorted(args.robots), args.steps, args.warm, args.runs, args.repeat, args.phases)
 
     if args.profile:
         profile = cProfile.Profile()
