@@ -706,8 +706,8 @@ def _step_outer_trace(engine: Any, parts: list[_Part],
         return arrays[0] if len(arrays) == 1 else np.concatenate(arrays, axis=1)
 
     pose, speed, mode, lyap = robots("RX"), robots("RS"), robots("RQ"), robots("RL")
-    zs = tuple(part.A["RZ"].reshape(runs, part.count, *part.A["RZ"].shape[1:])[:, j, :S]
-               for part in parts for j in range(part.count))
+    zs = tuple(z for part in parts for z in part.A["RZ"].reshape(runs, part.count, *part.A["RZ"].shape[1:])[:, :, :S]
+               .swapaxes(0, 1))
     n_rec = NREC0.copy() if record_all else np.minimum(NREC0, S)
     wrapped = [(i // part.count, part.st.offset + i % part.count)
                for part in parts for i in np.flatnonzero(part.A["M"][:, _M["wrapped"]] > 0).tolist()]
@@ -733,19 +733,20 @@ def _step_outer_trace(engine: Any, parts: list[_Part],
     finals = pose[np.arange(runs), :, final_index].tolist()  # (runs, M, 3)
     metrics = _metrics(engine, parts, finals, stop_reason, violations)
     writers = tuple(w for part in parts for w in part.st.controller.output_writers)
+    definitions = [part.st.controller.definition for part in parts]  # (each robot's: its group's, looked up once)
     trace = Trace(
         t=times, robot_names=engine.robot_names, pose=pose, speed=speed, mode=mode, lyapunov=lyap,
-        mode_names=tuple(part.st.controller.definition.mode_names for part in parts for _ in range(part.count)),
+        mode_names=sum(((d.mode_names,) * part.count for d, part in zip(definitions, parts)), ()),
         n_recorded=n_rec, events=out_events, metrics=metrics,
         failure=tuple(failures), scenario_name=engine.scenario.name, scenario_sha256=engine.scenario.sha256,
         dt=dt, every=engine.every, scenario=engine.scenario, controller_state=zs,
-        controller_state_names=tuple(part.st.controller.definition.state_names
-                                     for part in parts for _ in range(part.count)),
+        controller_state_names=sum(((d.state_names,) * part.count for d, part in zip(definitions, parts)), ()),
         extras={"writers": tuple(dict.fromkeys(writers))} if writers else {},
     )
     return _raise_first_failure(engine, trace, failures)
 
 
+@_gc_paused()  # (several containers per robot: see _gc_paused)
 def _metrics(engine: Any, parts: list[_Part], finals: list[list[list[float]]], stop_reason: list[str | None],
              violations: dict[tuple[int, int], list[dict[str, Any]]]) -> tuple[dict[str, dict[str, Any]], ...]:
     """Per run, the ``summary.json`` robot entries (as the reference engine writes them), from
