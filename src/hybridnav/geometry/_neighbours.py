@@ -118,7 +118,7 @@ class DiscGrid:
         self.origin = np.array([xmin, ymin])
         self.shape = (nx, ny)
         self.cell_start, self.order = _cell_list_kernel(flat, m, xmin, ymin, cell, nx, ny, runs * nx * ny)
-        self.sorted_centers = flat[self.order]
+        self.sorted_centers = np.take(flat, self.order, axis=0)  # (a fraction of flat[order]'s time)
 
     def _arrays(self) -> tuple[Any, ...]:
         nx, ny = self.shape
