@@ -191,3 +191,34 @@ def test_robots_of_several_groups_stop_when_each_reached_its_goal():
     _close(step_outer, reference)
     assert step_outer.t[-1] < 5.0
     assert {robot["stop_reason"] for robot in step_outer.summary(0)["robots"].values()} == {"goal_reached"}
+
+
+@pytest.mark.parametrize("target", ["numba", "scalar"])
+def test_the_largest_travel_is_twice_the_largest_finite_hypot_bit_for_bit(target):
+    """The bound on how much closer two bodies come over a step (``hypot`` only near the largest
+    squared move) is twice the largest finite ``math.hypot`` of all moves, also where moves tie to
+    the last bits, overflow when squared, underflow, or are not finite."""
+    from hybridnav.sim._step_outer import bookkeeping
+
+    travel = bookkeeping(target).largest_travel
+    rng = np.random.default_rng(3)
+
+    def reference(starts, ends):
+        moves = [math.hypot(e[0] - s[0], e[1] - s[1]) for s, e in zip(starts.tolist(), ends.tolist())]
+        return 2.0 * max((m for m in moves if math.isfinite(m)), default=0.0)
+
+    crowd = rng.uniform(-20.0, 20.0, (500, 2))
+    origin = np.zeros((500, 2))
+    tied = rng.uniform(-0.02, 0.02, (500, 2))
+    tied[7], tied[9] = [0.3, 0.4], [0.4, 0.3]
+    tied[8] = np.nextafter(tied[7], 1.0)  # moves a few ulps apart
+    wild = rng.uniform(-0.02, 0.02, (500, 2))
+    wild[3], wild[4], wild[5] = [np.nan, 0.0], [np.inf, 1.0], [1e200, 0.0]  # (1e200: its square overflows)
+    cases = [(crowd, crowd + rng.uniform(-0.02, 0.02, (500, 2))),  # a step of a crowd
+             (crowd, crowd.copy()),  # nobody moves
+             (origin, rng.uniform(0.5, 1.0, (500, 2)) * 1e-161),  # squares underflow
+             (origin, rng.uniform(0.5, 1.0, (500, 2)) * 3e-154),  # squares near the smallest normal number
+             (origin[:2], np.array([[3.51e-162, 0.0], [2.81e-162, 1.72e-162]])),  # the shorter move's square rounds larger
+             (origin, tied), (crowd, crowd + wild), (np.zeros((0, 2)), np.zeros((0, 2)))]
+    for starts, ends in cases:
+        assert travel(starts, ends) == reference(starts, ends)

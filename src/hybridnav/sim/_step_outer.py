@@ -416,12 +416,31 @@ def run_outcomes(M, Q, RUN, with_goal, at_goal, collided, reached):  # pragma: n
 @jit(error_model="numpy")
 def largest_travel(starts, ends):  # pragma: no cover - compiled
     """Twice the largest finite move of a body from ``starts`` to ``ends`` (both ``(R * M, 2)``): how
-    much closer two bodies can come over the step (as :meth:`DiscGrid.nearest` bounds it)."""
+    much closer two bodies can come over the step (as :meth:`DiscGrid.nearest` bounds it).
+
+    ``math.hypot`` (the move's length) only for the moves whose squared length comes within a
+    relative 1e-12 of the largest finite one or overflows: the rounded
+    squares are within a few ulps of the exact ones, so no other move can have the largest
+    length, and the result is the largest ``hypot`` of all, bit for bit (a fraction of the time
+    of a ``hypot`` per move)."""
+    largest_square = 0.0
+    for d in range(starts.shape[0]):
+        dx = ends[d, 0] - starts[d, 0]
+        dy = ends[d, 1] - starts[d, 1]
+        square = dx * dx + dy * dy
+        if square > largest_square and square < math.inf:  # (not NaN, not inf)
+            largest_square = square
+    # (below 1e-280 the squares may have lost precision to underflow: every move is measured)
+    near_largest = largest_square * (1.0 - 1e-12) if largest_square > 1e-280 else 0.0
     largest = 0.0
     for d in range(starts.shape[0]):
-        moved = math.hypot(ends[d, 0] - starts[d, 0], ends[d, 1] - starts[d, 1])
-        if moved > largest and math.isfinite(moved):  # (not NaN, not inf)
-            largest = moved
+        dx = ends[d, 0] - starts[d, 0]
+        dy = ends[d, 1] - starts[d, 1]
+        square = dx * dx + dy * dy
+        if square >= near_largest:  # (inf too; a NaN square has a move that is not finite)
+            moved = math.hypot(dx, dy)
+            if moved > largest and math.isfinite(moved):
+                largest = moved
     return 2.0 * largest
 
 
