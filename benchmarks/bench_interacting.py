@@ -4,13 +4,27 @@
 large arena with square obstacles, every robot seeing every other through its IR ring and checked
 for robot-robot collisions: the bodies are indexed in a neighbour grid (``DiscGrid``), so memory
 and time grow linearly with N (the dense path builds ``(N, N, 3)`` disc arrays and ``(1, N, N)``
-clearance arrays: 2.4 GB at N = 10 000). Printed, measured in this process:
+clearance arrays: 2.4 GB at N = 10 000).
+
+How the steady state is measured (:func:`rate`): the simulation's ``progress`` callback, which the
+engines call after every step of a run of at most 100 steps, is a clock inside the step loop
+(:class:`StepClock`: wall and process CPU seconds at the end of each step). A run's rate is that of
+the steps from the end of step ``--warm`` (default 10) to its last (``--steps``, default 50): the
+set-up, the first sensing, the first steps (the event buffers' first pages, the caches) and the
+trace's assembly after the loop (the per-robot summary entries, garbage collections) are outside
+the window, so no difference of two runs' totals is taken (a 30-step run minus a 1-step run gave
+0.41 and 0.61 M robot-steps/s in two measurements of one tree; its "events, metrics" line, a
+difference too, was once negative: where a garbage collection falls differs from run to run). The benchmark scene ends at step 53 (a
+Zeno failure stops the run), so a run stays below that. Each measurement is the fastest of
+``--runs`` (default 3) runs by wall clock and the least CPU of them, every run's rate printed
+beside it (their spread shows how far one can trust it), and the median step's rate of the
+fastest run. CPU seconds count both threads of
+the compiled loop: on a loaded machine they still measure the work (the wall clock measures the
+machine's load as well). Printed, measured in this process:
 
 - the NumPy reference engine and the compiled step-outer generated loop (``backend="compiled"``)
-  side by side at N = ``--robots`` (default 1 000, 10 000 and 30 000): robot-steps/s (steady
-  state: a run of ``--steps`` steps minus a run of one step, so set-up, first sensing and summary
-  cancel out) by wall clock and per CPU second of this process (both threads of the compiled
-  loop count; less sensitive to a loaded machine), their ratio, the peak of traced memory
+  side by side at N = ``--robots`` (default 1 000, 10 000 and 30 000): steady-state robot-steps/s
+  by wall clock and per CPU second of this process, their ratio, the peak of traced memory
   (``tracemalloc``, a separate short run) and the process's peak RSS after that N (the Ns in
   increasing order: the peak of the largest run so far) — target >= 0.5 M robot-steps/s at
   N = 10 000;
@@ -22,18 +36,20 @@ clearance arrays: 2.4 GB at N = 10 000). Printed, measured in this process:
   (``cast_body_rays_among_one``) and of the step-outer loop's cast (``cast_body_rays_gridded_one``:
   the walls skipped out of reach, the bodies through the neighbour grid's rows, every ray at once),
   without and with the obstacle grid (the obstacles of one cell), side by side;
-- with ``--phases``, where the step-outer loop's time goes at the largest N: wall and CPU
-  milliseconds per step of each phase function (all groups; ``collide`` includes the robot-robot
-  clearance), of the trace's events and metrics assembled after the run (they grow with the
-  steps: the events) and of the driver between the phases (the rest of the run's time: snapshot,
-  neighbour grid, stop rules, event flushes);
+- with ``--phases``, where the step-outer loop's time goes at the largest N, in the same window
+  (the fastest of two runs): wall and CPU milliseconds per step of each phase function (all
+  groups; ``collide`` includes the robot-robot clearance) and of the driver between the phases
+  (the rest of the window: snapshot, neighbour grid, stop rules, event flushes), the whole step's
+  CPU / wall (the parallel phases' use of the threads), and per run the set-up with the first step
+  and the trace's assembly (events, metrics) after the loop;
 - with ``--baseline SRC``, the step-outer loop's rates (and with ``--phases`` its phases) measured
   by this script on the package of the source tree ``SRC`` (its ``src`` first on the path, in a
-  subprocess), alternately with this tree's, ``--repeat`` times each (the best of each kept; each
-  the shortest of two runs of each length), and their ratios.
+  subprocess), alternately with this tree's, ``--repeat`` times each (the best of each kept, every
+  measurement printed), and their ratios.
 
-    .venv/bin/python benchmarks/bench_interacting.py [--robots 1000 10000 30000] [--steps 30]
-        [--compare 1000] [--profile] [--cast] [--phases] [--baseline SRC] [--repeat 2]
+    .venv/bin/python benchmarks/bench_interacting.py [--robots 1000 10000 30000] [--steps 50]
+        [--warm 10] [--runs 3] [--compare 1000] [--profile] [--cast] [--phases] [--baseline SRC]
+        [--repeat 2]
 
 Ratios, not absolute times, compare across machines.
 """
