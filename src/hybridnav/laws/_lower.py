@@ -57,7 +57,8 @@ def lower(fn: Callable[..., Any], namespace: Any, *, compile: Callable[[Any], An
         What ``xp`` means in the lowered code (``numpy_xp``, ``scalar_xp``, ``numba_xp()``, the
         verifier's interval namespace).
     compile : callable, optional
-        Applied to each lowered function (e.g. ``numba.njit``) after its callees.
+        Applied to each lowered function (e.g. ``numba.njit``) after its callees. Two compiles
+        with different options lower apart when they carry different ``lowering_key`` attributes.
 
     Returns
     -------
@@ -65,7 +66,8 @@ def lower(fn: Callable[..., Any], namespace: Any, *, compile: Callable[[Any], An
         Cached per (function, namespace).
     """
     py = _python_function(fn)
-    key = (id(py), getattr(namespace, "name", repr(id(namespace))) + ("+c" if compile else ""))
+    variant = f"+{getattr(compile, 'lowering_key', 'c')}" if compile else ""
+    key = (id(py), getattr(namespace, "name", repr(id(namespace))) + variant)
     hit = _CACHE.get(key)
     if hit is not None:
         return hit

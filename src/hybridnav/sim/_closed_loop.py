@@ -650,7 +650,15 @@ def law_globals(definition: Definition, model: Any, *, has_world: bool, target: 
                 cast: str = "cast_body_rays_one") -> dict[str, Any]:
     """The names a generated loop calls: the definition's and the model's laws lowered for ``target``,
     the clearance kernels (with ``has_world``) and the ring's ``cast_ring`` (the kernel ``cast`` of
-    :mod:`hybridnav.geometry`)."""
+    :mod:`hybridnav.geometry`).
+
+    With ``"numba"`` the mode flows and the guards' margins, and every law they call, are inlined
+    into the loop's body by numba (``inline="always"``). A law call left to LLVM's inliner stays a
+    call where the law is large (the ``gtg_ao_fw`` flows, its progress guard), and such a call
+    passes the parameter tuple flattened through the stack: ~100 machine words for
+    ``GtgAoFwParams`` (each array 7), copied from the body's frame at every step, several times
+    slower than it needs where the copy's loads alias its stores modulo 4 KiB (docs/seed002.md §7,
+    "Speed")."""
     if target == "numba":
         from hybridnav._numba import configure
 
@@ -660,20 +668,28 @@ def law_globals(definition: Definition, model: Any, *, has_world: bool, target: 
 
         def compile_law(fn: Any) -> Any:
             return numba.njit(error_model="numpy")(fn)
+
+        def inline_law(fn: Any) -> Any:
+            return numba.njit(error_model="numpy", inline="always")(fn)
+
+        inline_law.lowering_key = "inline"  # type: ignore[attr-defined]  # lowered apart from compile_law's
     else:
         namespace = scalar_xp
-        compile_law = None  # type: ignore[assignment]
+        compile_law = inline_law = None  # type: ignore[assignment]
 
     def low(fn: Any) -> Any:
         return lower(fn, namespace, compile=compile_law)
+
+    def low_inline(fn: Any) -> Any:
+        return lower(fn, namespace, compile=inline_law)
 
     glb: dict[str, Any] = {}
     for mi, mode in enumerate(definition.all_modes):
         for kind, fn in (("flow", mode.flow), ("lyap", mode.lyapunov), ("key", mode.lyapunov_key)):
             if fn is not None:
-                glb[_law_name(kind, mi)] = low(fn)
+                glb[_law_name(kind, mi)] = (low_inline if kind == "flow" else low)(fn)
     for ti, tr in enumerate(definition.all_transitions):
-        glb[_law_name("margin", ti)] = low(tr.margin)
+        glb[_law_name("margin", ti)] = low_inline(tr.margin)
         if tr.reset is not None:
             glb[_law_name("reset", ti)] = low(tr.reset)
         for fi, (_, fn) in enumerate(tr.detail):
@@ -864,12 +880,16 @@ def _load_module(source: str, glb: dict[str, Any], *, to_file: bool, rewrite: An
     names its version; ``prefix`` starts the module's name.
 
     The file name carries a digest of the source and of every function it calls (the laws and
-    their callees, to their bytecode), so a changed law never meets a stale compiled kernel.
-    Returns the module and whether it is file-backed."""
+    their callees, to their bytecode, and the options numba compiles them with, e.g. inlining),
+    so a changed law never meets a stale compiled kernel. Returns the module and whether it is
+    file-backed."""
     digest = hashlib.sha256(source.encode())
     digest.update(salt.encode())
     for name in sorted(glb):
         digest.update(code_digest(glb[name]).encode())
+        options = getattr(glb[name], "targetoptions", None)
+        if options:
+            digest.update(repr(sorted(options.items())).encode())
     name = f"{prefix}_{digest.hexdigest()[:24]}"
     rewrite = rewrite if rewrite is not None else (lambda text: text)
     if to_file:
