@@ -657,8 +657,8 @@ def law_globals(definition: Definition, model: Any, *, has_world: bool, target: 
     call where the law is large (the ``gtg_ao_fw`` flows, its progress guard), and such a call
     passes the parameter tuple flattened through the stack: ~100 machine words for
     ``GtgAoFwParams`` (each array 7), copied from the body's frame at every step, several times
-    slower than it needs where the copy's loads alias its stores modulo 4 KiB (docs/seed002.md §7,
-    "Law calls in the generated loop")."""
+    slower than it needs where the copy's loads alias its stores modulo 4 KiB (docs/seed002.md,
+    Limits: "Law calls in the generated loop")."""
     if target == "numba":
         from hybridnav._numba import configure
 
