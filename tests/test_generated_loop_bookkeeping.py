@@ -10,8 +10,9 @@
   gives the same events, in the same order, and the same multiple-Lyapunov-function violations;
   they are decoded when first read (a campaign reads only the metrics), once, as the tuple they
   stand for;
-- kernels are cached under a digest of everything they call, the math namespace included; the
-  robot body compiles once for single robots and batches alike.
+- kernels are cached under a digest of everything they call, the math namespace and the options
+  numba compiles the laws with included; the flows and guards are inlined into the robot body;
+  the robot body compiles once for single robots and batches alike.
 """
 
 from __future__ import annotations
@@ -212,6 +213,34 @@ def test_the_code_digest_does_not_depend_on_where_the_sources_lie():
     assert code_digest(lowered(moved)) == code_digest(lowered(_doubled.__code__))
     changed = _doubled.__code__.replace(co_consts=_doubled.__code__.co_consts + (1.5,))
     assert code_digest(lowered(changed)) != code_digest(lowered(_doubled.__code__))
+
+
+def test_the_generated_module_is_named_by_the_options_its_laws_compile_with():
+    """A law compiled inlined (numba's ``inline="always"``) or called gives another kernel: the
+    generated module's name (the cache key of its compiled kernel) differs; the same options give
+    the same name."""
+    import numba
+
+    source = "def run(x):\n    return law(x)\n"
+
+    def name(**options):
+        return _closed_loop._load_module(source, {"law": numba.njit(**options)(_doubled)}, to_file=False)[0].__name__
+
+    assert name(error_model="numpy") == name(error_model="numpy")
+    assert name(error_model="numpy") != name(error_model="numpy", inline="always")
+
+
+def test_the_loop_inlines_its_flows_and_guards():
+    """The compiled loop's mode flows and guard margins are inlined by numba into the robot body
+    (a law call left out of line copies the parameter tuple from the body's frame every step)."""
+    from hybridnav.scenario import build_groups, build_world
+
+    scenario = _scenario({"type": "gtg_ao_fw"}, 0.05)
+    group = build_groups(scenario, build_world(scenario.spec.world))[0]
+    glb = _closed_loop.law_globals(group.controller.definition, group.model, has_world=True, target="numba")
+    inlined = {name for name, fn in glb.items() if getattr(fn, "targetoptions", {}).get("inline") == "always"}
+    assert {n for n in glb if n.startswith(("flow_", "margin_"))} <= inlined
+    assert not {n for n in inlined if n.startswith(("reset_", "detail_", "lyap_"))}
 
 
 def test_one_robot_and_a_batch_reach_one_compiled_robot_body():
