@@ -771,6 +771,7 @@ def _driver(fn: Any, backend: str) -> Any:
             law_fn.__qualname__ = f"{law_fn.__qualname__}_{code_digest(law_fn)[:16]}"
             return numba.njit(error_model="numpy", cache=cache, inline="always")(law_fn)
 
+        compile_law.lowering_key = "dvz-row"  # type: ignore[attr-defined]  # apart from the loops' lowerings
         driver = lower(fn, numba_xp(), compile=compile_law)
     else:
         raise ValueError(f"backend must be one of {BACKENDS}; got {backend!r}")
