@@ -152,3 +152,27 @@ def test_uncertain_gain_is_enclosed() -> None:
     assert env.end_hi[-1, 0] >= GOAL[0] + (box.hi[0] - GOAL[0]) * e_fast - 1e-12
     count, bad = envelope_violations(system, box, env, params=params, random=6)
     assert count >= 16 and not bad, bad[:3]
+
+
+def test_doubleton_carries_a_box_through_a_collapsing_flow() -> None:
+    """A flow that collapses one direction (eigenvectors far from orthogonal) maps a box to a
+    flat zonotope: QR coordinates wrap it (heights about 1.45 and 1.7 times the exact hull's),
+    a doubleton carries the box through ``C`` and encloses the exact hull."""
+    V = np.array([[1.0, 0.0, 1.0], [0.3, 1.0, 0.8], [0.0, 0.5, 1.0]])
+    A = V @ np.diag([-0.1, -0.3, -5.0]) @ np.linalg.inv(V)
+
+    def system(doubleton: bool) -> VerifiableSystem:
+        def field(z, p, xp):
+            return tuple(sum(A[i, j] * z[j] for j in range(3)) for i in range(3))
+
+        return VerifiableSystem(("x", "y", "z"), (Mode("m", field, doubleton=doubleton),), (), "m", {})
+
+    box = Box(np.array([1.0, -0.2, 0.3]), np.array([1.2, 0.1, 0.5]))
+    ratios = {}
+    for doubleton in (False, True):
+        env = reach(system(doubleton), box, 2.0, strategy="taylor", tol=1e-7)
+        lo, hi = _exact_hull(A, box, float(env.t1[-1]))
+        assert np.all(env.end_lo[-1] <= lo + 1e-12) and np.all(hi <= env.end_hi[-1] + 1e-12)
+        ratios[doubleton] = (env.end_hi[-1] - env.end_lo[-1]) / (hi - lo)
+    assert ratios[False].max() > 1.4
+    np.testing.assert_allclose(ratios[True], 1.0, atol=1e-5)

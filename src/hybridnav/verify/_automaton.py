@@ -112,6 +112,8 @@ class ChartHint:
         intervals ``[k rho] / [rho]`` is wider than ``k``); ``u`` as for ``motion``.
     parallelepiped : bool
         The locations' sets keep their shape (:attr:`Mode.parallelepiped`).
+    doubleton : bool
+        The locations' sets are doubletons (:attr:`Mode.doubleton`).
     """
 
     chart: Chart
@@ -121,6 +123,7 @@ class ChartHint:
     motion: Callable[[Comps, Comps, Mapping[str, Any], Any], Comps] | None = None
     free_speed_motion: Callable[[Comps, Comps, Mapping[str, Any], Any], Comps] | None = None
     parallelepiped: bool = False
+    doubleton: bool = False
 
     def __post_init__(self) -> None:
         if (self.field is None) == (self.command is None or self.motion is None):
@@ -1085,7 +1088,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                              name_of(mode, memory, sat), layout.n)
                 modes.append(Mode(name_of(mode, memory, sat), chart_field, label=mode,
                                   chart=chart_hint.chart, invariant=invariant, output_field=output_field,
-                                  parallelepiped=chart_hint.parallelepiped,
+                                  parallelepiped=chart_hint.parallelepiped, doubleton=chart_hint.doubleton,
                                   **(steps or dict(bounding=chart_hint.bounding))))
             else:
                 modes.append(Mode(name_of(mode, memory, sat), output_field, label=mode, invariant=invariant,

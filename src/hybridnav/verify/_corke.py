@@ -39,7 +39,9 @@ entry sets keep their coordinates, and the speed not divided by ``rho`` where it
 chart keeps the bounding method (its benchmark enclosure lasts 1.73 s against 1.29 s with Lohner).
 The line-relative chart is affine and its flow's linear part conformal: its sets keep their shape
 (``parallelepiped``), from the exact image of the start box on (``follow_line`` 1.21 / 2.83 /
-4.27 -> 1.09 / 1.10 / 1.08).
+4.27 -> 1.09 / 1.10 / 1.08). ``move_to_pose``'s sets are doubletons (``doubleton``), from the
+chart image of the start box on: ``alpha`` collapses onto the slow bearing and the image of a box
+is a flat hexagon, which QR coordinates wrap (1.07 / 1.17 / 1.39 -> 1.02 / 1.07 / 1.18).
 """
 
 from __future__ import annotations
@@ -267,6 +269,7 @@ def corke_hints(kind: str) -> Hints:
         direction = float(memory[0])
         return ChartHint(_GOAL_POLAR[direction], command=_move_to_pose_command(direction),
                          motion=_goal_polar_motion(direction),
-                         free_speed_motion=_goal_polar_free_speed_motion("K_rho"), bounding=False)
+                         free_speed_motion=_goal_polar_free_speed_motion("K_rho"), bounding=False,
+                         doubleton=True)
 
     return Hints(chart=chart)

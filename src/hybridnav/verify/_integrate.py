@@ -13,7 +13,9 @@ A set is kept in Lohner's form ``{c + A r : r in [r]}`` (``c`` a point, ``A`` a 
 
    and the new ``A`` is the ``Q`` of a QR factorisation of the midpoint of ``S A`` (columns
    ordered by the size they carry), which keeps the wrapping effect down; ``Q``'s inverse is
-   enclosed rigorously from ``Q^T Q``.
+   enclosed rigorously from ``Q^T Q``. A doubleton ``{c + C r_0 + B r_b}`` (``A = [C | B]``)
+   keeps the set it started from in ``C r_0`` (``C <- mid(S C)``, never inverted) and takes the
+   rest into ``B r_b`` in QR coordinates (:func:`doubleton_update`).
 
 Everything is interval arithmetic with outward rounding (crival), including ``h^i`` and the sums.
 """
@@ -31,7 +33,8 @@ from hybridnav.verify import _kernels as kern
 from hybridnav.verify._interval import IVal, NotSmooth, iadd, imul, isub, kernels_enabled, sum_axis
 from hybridnav.verify._jet import Jet, clarke_jacobians, ode_taylor
 
-__all__ = ["LohnerSet", "StepOutcome", "affine_update", "apriori_enclosure", "clarke_step", "direct_step", "lohner_step"]
+__all__ = ["LohnerSet", "StepOutcome", "affine_update", "apriori_enclosure", "clarke_step", "direct_step",
+           "doubleton_update", "lohner_step"]
 
 IntervalRhs = Callable[[Sequence[IVal]], Sequence[Any]]
 JetRhs = Callable[[Sequence[Any]], Sequence[Any]]
@@ -41,11 +44,14 @@ JetRhs = Callable[[Sequence[Any]], Sequence[Any]]
 class LohnerSet:
     """A batch of sets ``{c + A r}``.
 
+    ``A`` is square, or ``(N, d, 2 d)``: a doubleton ``{c + C r_0 + B r_b}`` with ``A = [C |
+    B]`` and ``r = (r_0, r_b)`` (:meth:`as_doubleton`, :func:`doubleton_update`).
+
     Attributes
     ----------
     center : ndarray of shape (N, d)
-    A : ndarray of shape (N, d, d)
-    r_lo, r_hi : ndarray of shape (N, d)
+    A : ndarray of shape (N, d, d) or (N, d, 2 d)
+    r_lo, r_hi : ndarray of shape (N, d) or (N, 2 d)
     """
 
     center: np.ndarray
@@ -72,8 +78,24 @@ class LohnerSet:
     def take(self, idx: np.ndarray) -> LohnerSet:
         return LohnerSet(self.center[idx], self.A[idx], self.r_lo[idx], self.r_hi[idx])
 
+    @property
+    def is_doubleton(self) -> bool:
+        return self.A.shape[2] > self.A.shape[1]
+
+    def as_doubleton(self) -> LohnerSet:
+        """The same sets as doubletons: ``C = A``, ``r_0 = r``, ``B = I``, ``r_b = 0``."""
+        if self.is_doubleton:
+            return self
+        N, d = self.center.shape
+        zero = np.zeros((N, d))
+        return LohnerSet(self.center, np.concatenate([self.A, np.broadcast_to(np.eye(d), (N, d, d))], axis=2),
+                         np.concatenate([self.r_lo, zero], axis=1), np.concatenate([self.r_hi, zero], axis=1))
+
     @staticmethod
     def concat(parts: Sequence[LohnerSet]) -> LohnerSet:
+        """The sets of ``parts`` in one batch (all as doubletons if one of them is)."""
+        if any(p.is_doubleton for p in parts):
+            parts = [p.as_doubleton() for p in parts]
         return LohnerSet(*(np.concatenate([getattr(p, f) for p in parts], axis=0)
                            for f in ("center", "A", "r_lo", "r_hi")))
 
@@ -326,7 +348,10 @@ def _lohner_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: fl
     eye = np.broadcast_to(np.eye(d), (1, N, d, d))
     S = sum_axis(np.concatenate([eye, sj_lo], axis=0), np.concatenate([eye, sj_hi], axis=0), axis=0)
     SA = matmat(S, (s.A, s.A))
-    new, end_lo, end_hi, finite = affine_update(SA, s.r_lo, s.r_hi, v_lo, v_hi, keep_shape)
+    if s.is_doubleton:
+        new, end_lo, end_hi, finite = doubleton_update(SA, s.r_lo, s.r_hi, v_lo, v_hi)
+    else:
+        new, end_lo, end_hi, finite = affine_update(SA, s.r_lo, s.r_hi, v_lo, v_hi, keep_shape)
     return StepOutcome(new, b_lo, b_hi, end_lo, end_hi, rem_w, ok & finite)
 
 
@@ -351,12 +376,7 @@ def affine_update(SA: Pair, r_lo: np.ndarray, r_hi: np.ndarray, v_lo: np.ndarray
         Whether each set is finite and non-empty.
     """
     M = IVal.raw(*SA).mid
-    extent = np.linalg.norm(M, axis=1) * np.maximum(np.abs(r_lo), np.abs(r_hi))
-    perm = np.argsort(-extent, axis=1, kind="stable")
-    Mp = np.take_along_axis(M, perm[:, None, :], axis=2)
-    Q, R = np.linalg.qr(Mp)
-    Q = Q * np.where(np.diagonal(R, axis1=1, axis2=2) < 0, -1.0, 1.0)[:, None, :]
-    Qinv = _inverse_enclosure(Q)
+    Q, Qinv = _qr_coordinates(M, r_lo, r_hi)
     if keep_shape:
         with np.errstate(all="ignore"):
             X = np.linalg.pinv(M)
@@ -376,6 +396,54 @@ def affine_update(SA: Pair, r_lo: np.ndarray, r_hi: np.ndarray, v_lo: np.ndarray
     finite = np.all(np.isfinite(end_lo) & np.isfinite(end_hi) & np.isfinite(r_new[0])
                     & np.isfinite(r_new[1]), axis=1) & np.all(end_lo <= end_hi, axis=1)
     return LohnerSet(c_new, Q, r_new[0], r_new[1]), end_lo, end_hi, finite
+
+
+def _qr_coordinates(M: np.ndarray, r_lo: np.ndarray, r_hi: np.ndarray) -> tuple[np.ndarray, Pair]:
+    """``Q`` (N, d, d) of a QR factorisation of ``M`` (N, d, d) with its columns ordered by the
+    extent they carry over ``[r]`` (N, d), and an enclosure of ``Q^-1``."""
+    extent = np.linalg.norm(M, axis=1) * np.maximum(np.abs(r_lo), np.abs(r_hi))
+    perm = np.argsort(-extent, axis=1, kind="stable")
+    Mp = np.take_along_axis(M, perm[:, None, :], axis=2)
+    Q, R = np.linalg.qr(Mp)
+    Q = Q * np.where(np.diagonal(R, axis1=1, axis2=2) < 0, -1.0, 1.0)[:, None, :]
+    return Q, _inverse_enclosure(Q)
+
+
+def doubleton_update(SA: Pair, r_lo: np.ndarray, r_hi: np.ndarray, v_lo: np.ndarray,
+                     v_hi: np.ndarray) -> tuple[LohnerSet, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`affine_update` for doubletons ``{c + C r_0 + B r_b}`` (``SA = [S C | S B]``, (N, d,
+    2 d); ``r`` (N, 2 d)): the new ``C`` is ``mid(S C)``, never inverted, so that ``r_0`` (the
+    initial set) is carried without wrapping however ``C`` degenerates (a flow that collapses a
+    direction maps a box to a zonotope, which a parallelepiped of full rank wraps); the rest,
+    ``[v] - c' + ([S C] - C') r_0 + [S B] r_b``, goes into ``B' r_b'`` in QR coordinates of
+    ``mid(S B)``. The end box is ``([v] + [S A] [r]) ∩ (c' + C' r_0 + B' r_b')``.
+
+    Returns
+    -------
+    sets : LohnerSet
+    end_lo, end_hi : ndarray of shape (N, d)
+    finite : ndarray of bool of shape (N,)
+    """
+    d = SA[0].shape[1]
+    SC = (SA[0][:, :, :d], SA[1][:, :, :d])
+    SB = (SA[0][:, :, d:], SA[1][:, :, d:])
+    r0 = (r_lo[:, :d], r_hi[:, :d])
+    rb = (r_lo[:, d:], r_hi[:, d:])
+    C = IVal.raw(*SC).mid
+    c_new = IVal.raw(v_lo, v_hi).mid
+    rest = iadd(isub((v_lo, v_hi), (c_new, c_new)), matvec(isub(SC, (C, C)), r0))
+    Q, Qinv = _qr_coordinates(IVal.raw(*SB).mid, *rb)
+    rb_new = iadd(matvec(matmat(Qinv, SB), rb), matvec(Qinv, rest))
+    A = np.concatenate([C, Q], axis=2)
+    new_lo = np.concatenate([r0[0], rb_new[0]], axis=1)
+    new_hi = np.concatenate([r0[1], rb_new[1]], axis=1)
+    e1 = iadd((v_lo, v_hi), matvec(SA, (r_lo, r_hi)))
+    e2 = affine_image(c_new, A, new_lo, new_hi)
+    end_lo = np.maximum(e1[0], e2[0])
+    end_hi = np.minimum(e1[1], e2[1])
+    finite = (np.all(np.isfinite(end_lo) & np.isfinite(end_hi) & (end_lo <= end_hi), axis=1)
+              & np.all(np.isfinite(new_lo) & np.isfinite(new_hi), axis=1))
+    return LohnerSet(c_new, A, new_lo, new_hi), end_lo, end_hi, finite
 
 
 def _jacobian(rhs: JetRhs, lo: np.ndarray, hi: np.ndarray) -> Pair:
@@ -488,7 +556,8 @@ def _clarke_step(rhs_interval: IntervalRhs, rhs_jet: JetRhs, s: LohnerSet, h: fl
     E = imul(half_h2, matvec(J, matvec(J, D)))
     v_lo, v_hi = iadd((v_lo, v_hi), E)
     SA = matmat(S, (s.A, s.A))
-    new, end_lo, end_hi, _ = affine_update(SA, s.r_lo, s.r_hi, v_lo, v_hi)
+    update = doubleton_update if s.is_doubleton else affine_update
+    new, end_lo, end_hi, _ = update(SA, s.r_lo, s.r_hi, v_lo, v_hi)
     end_lo = np.maximum(end_lo, b_lo)
     end_hi = np.minimum(end_hi, b_hi)
     # where the field may jump: the differential inclusion's box [z] + h f(B)

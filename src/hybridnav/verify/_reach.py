@@ -564,6 +564,13 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
     N, d = sets.n, model.d
     K = opt.order
     use_bounding = opt.strategy == "hybrid_bounding" and model.mode.bounding
+    if model.mode.doubleton:
+        sets = replace(sets, lohner=sets.lohner.as_doubleton())
+
+    def from_box(lo: np.ndarray, hi: np.ndarray) -> LohnerSet:
+        boxes = LohnerSet.from_box(lo, hi)
+        return boxes.as_doubleton() if model.mode.doubleton else boxes
+
     box_lo, box_hi = sets.lohner.box()
     bounding = sets.bounding.copy()
     take_lower = sets.take_lower.copy()
@@ -623,7 +630,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
         hi_new = np.maximum(out.end_hi[a, :d], out.end_hi[a, d:])
         end_lo[acc], end_hi[acc] = lo_new, hi_new
         if acc.size:
-            fresh_box = LohnerSet.from_box(lo_new, hi_new)
+            fresh_box = from_box(lo_new, hi_new)
             new_lohner.center[acc], new_lohner.A[acc] = fresh_box.center, fresh_box.A
             new_lohner.r_lo[acc], new_lohner.r_hi[acc] = fresh_box.r_lo, fresh_box.r_hi
             rem = max(rem, float(np.max(out.remainder_width[a])))
@@ -636,7 +643,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
         start = sets.lohner.take(z_idx)
         if redo.any():  # a redone bounding step starts from its box
             rb = np.flatnonzero(redo[z_idx])
-            boxes = LohnerSet.from_box(box_lo[z_idx[rb]], box_hi[z_idx[rb]])
+            boxes = from_box(box_lo[z_idx[rb]], box_hi[z_idx[rb]])
             start = LohnerSet(start.center.copy(), start.A.copy(), start.r_lo.copy(), start.r_hi.copy())
             start.center[rb], start.A[rb] = boxes.center, boxes.A
             start.r_lo[rb], start.r_hi[rb] = boxes.r_lo, boxes.r_hi
@@ -658,7 +665,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
         p_lo, p_hi = out.new.box()
         to_box = z_idx[np.any(out.end_hi - out.end_lo < 0.9 * (p_hi - p_lo), axis=1)]
         if to_box.size:
-            fresh_box = LohnerSet.from_box(end_lo[to_box], end_hi[to_box])
+            fresh_box = from_box(end_lo[to_box], end_hi[to_box])
             new_lohner.center[to_box], new_lohner.A[to_box] = fresh_box.center, fresh_box.A
             new_lohner.r_lo[to_box], new_lohner.r_hi[to_box] = fresh_box.r_lo, fresh_box.r_hi
         if not n_first_order:  # (a first-order step's error is O(h^2): its step is the crossing step)
@@ -676,7 +683,7 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
         # sets that go on in bounding mode are boxes (A = I)
         sw = np.flatnonzero(nb & mode0)
         if sw.size:
-            fresh_box = LohnerSet.from_box(end_lo[sw], end_hi[sw])
+            fresh_box = from_box(end_lo[sw], end_hi[sw])
             new_lohner.center[sw], new_lohner.A[sw] = fresh_box.center, fresh_box.A
             new_lohner.r_lo[sw], new_lohner.r_hi[sw] = fresh_box.r_lo, fresh_box.r_hi
     record = None
@@ -1244,7 +1251,7 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     for k, v in received.items():
         lo, hi = np.concatenate([b[0] for b in v]), np.concatenate([b[1] for b in v])
         branches[k] = _Sets.from_boxes(lo, hi)
-        if k == system.initial_mode and init_model.mode.parallelepiped:
+        if k == system.initial_mode and (init_model.mode.parallelepiped or init_model.mode.doubleton):
             branches[k] = _shaped(init_model, branches[k], lo, hi, (aug_lo, aug_hi), (w_lo, w_hi))
     samples = 0  # sampling instants taken (a sampled system: at t = k period, after the jumps)
     if system.period is not None:

@@ -115,6 +115,11 @@ class Mode:
         conditioned, instead of QR coordinates: worth it for a flow that is nearly linear and
         conformal in the chart, a rotation with decay), and an initial set in this mode starts
         as the chart image of its box (exact for an affine chart) instead of that image's hull.
+    doubleton : bool
+        The sets are doubletons ``{c + C r_0 + B r_b}`` (:func:`~hybridnav.verify._integrate.
+        doubleton_update`): the set they started from in this mode is carried by ``C`` without wrapping,
+        worth it where the flow collapses a direction (a box's image is then a zonotope that
+        QR coordinates wrap); an initial set starts as the chart image of its box.
     """
 
     name: str
@@ -127,6 +132,7 @@ class Mode:
     sample: Field | None = None
     first_order: bool = False
     parallelepiped: bool = False
+    doubleton: bool = False
 
     @property
     def display(self) -> str:
