@@ -89,8 +89,8 @@ class ClosedLoop:
     run : callable
         The generated function (see :func:`closed_loop` for its arguments).
     source : str
-        Its Python source (for ``"scalar"``, before its law calls are inlined: see
-        :mod:`hybridnav.sim._inline`).
+        Its Python source (for ``"scalar"``, before it is rewritten to index nested lists and its
+        law calls are inlined: see :func:`_on_python_lists` and :mod:`hybridnav.sim._inline`).
     target : {"scalar", "numba"}
     n_details : int
         Detail fields per event (the largest count over transitions).
@@ -779,10 +779,11 @@ def closed_loop(definition: Definition, model: Any, *, integrator: str, hold: in
     else:
         from hybridnav.sim._inline import INLINER_DIGEST, inline_laws
 
-        source = _on_python_lists(source)
         laws = {name for name, value in glb.items() if is_law(value)}
-        # file-backed with its bytecode, so a later process neither inlines nor compiles again
-        module, _ = _load_module(source, glb, to_file=True, rewrite=lambda text: inline_laws(text, glb, laws),
+        # file-backed with its bytecode, so a later process neither rewrites, inlines nor compiles
+        # again (the rewrites are the cache key's salt)
+        module, _ = _load_module(source, glb, to_file=True, lists=True,
+                                 rewrite=lambda text: inline_laws(text, glb, laws),
                                  salt=INLINER_DIGEST, prefix="scalar_loop")
         run = _with_lists(module.run_robots)
     program = ClosedLoop(run, source, target, n_details)
@@ -856,18 +857,22 @@ def _with_lists(run: Any) -> Any:
 
 
 def _load_module(source: str, glb: dict[str, Any], *, to_file: bool, rewrite: Any = None,
-                 salt: str = "", prefix: str = "closed_loop") -> tuple[Any, bool]:
+                 salt: str = "", prefix: str = "closed_loop", lists: bool = False) -> tuple[Any, bool]:
     """Execute the generated source as a module: from a file in the cache directory when
     ``to_file`` (so numba can cache the compiled kernel next to it, and Python the bytecode),
-    else in memory. ``rewrite`` (text to text, e.g. inlining, the same results) is applied to the
-    source once, before it is written (not in memory: it would cost every process); ``salt``
-    names its version; ``prefix`` starts the module's name.
+    else in memory. With ``lists``, the module is the source rewritten by :func:`_on_python_lists`
+    (its arguments nested lists); ``rewrite`` (text to text, e.g. inlining, the same results) is
+    applied after it. Both rewrite the source once, before it is written (``rewrite`` not in
+    memory: it would cost every process); ``salt`` names ``rewrite``'s version; ``prefix`` starts
+    the module's name.
 
-    The file name carries a digest of the source and of every function it calls (the laws and
-    their callees, to their bytecode), so a changed law never meets a stale compiled kernel.
-    Returns the module and whether it is file-backed."""
+    The file name carries a digest of the source, of the rewrites and of every function it calls
+    (the laws and their callees, to their bytecode), so a changed law never meets a stale compiled
+    kernel. Returns the module and whether it is file-backed."""
     digest = hashlib.sha256(source.encode())
     digest.update(salt.encode())
+    if lists:
+        digest.update(code_digest(_on_python_lists).encode())
     for name in sorted(glb):
         digest.update(code_digest(glb[name]).encode())
     name = f"{prefix}_{digest.hexdigest()[:24]}"
@@ -879,7 +884,7 @@ def _load_module(source: str, glb: dict[str, Any], *, to_file: bool, rewrite: An
             path = generated_dir() / f"{name}.py"
             if not path.exists():
                 tmp = path.with_suffix(f".{os.getpid()}.tmp")
-                tmp.write_text(rewrite(source))
+                tmp.write_text(rewrite(_on_python_lists(source) if lists else source))
                 os.replace(tmp, path)
             spec = importlib.util.spec_from_file_location(name, path)
             assert spec is not None and spec.loader is not None
@@ -892,7 +897,7 @@ def _load_module(source: str, glb: dict[str, Any], *, to_file: bool, rewrite: An
             pass  # no writable cache: compile in memory, every process
     module = type(sys)(name)
     module.__dict__.update(glb)
-    exec(compile(source, f"<{name}>", "exec"), module.__dict__)
+    exec(compile(_on_python_lists(source) if lists else source, f"<{name}>", "exec"), module.__dict__)
     return module, False
 
 
