@@ -184,3 +184,45 @@ def test_a_run_imports_no_reader_bag_writer_or_stepwise_facade_and_builds_no_sch
     assert done.returncode == 0, done.stderr
     lines = done.stdout.strip().splitlines()
     assert (lines[0], lines[-1]) == ("[]", "[]")  # no validator built at import; none of those imported
+
+
+def test_the_console_script_ends_a_run_after_its_exit_handlers_and_flushed_streams(tmp_path):
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("version: 1\nname: s\nrobots:\n  - name: r\n    start: [0, 0, 0]\n"
+                        "    controller: {type: move_to_point, goal: [1, 1]}\nsim: {dt: 0.01, duration: 1}\n")
+    code = """
+        import atexit, os, sys
+        class Teardown:
+            def __del__(self, write=os.write):
+                write(1, b"torn down\\n")
+        keep = Teardown()  # freed by the interpreter's teardown only
+        atexit.register(lambda: print("exit handler ran", flush=True))
+        sys.argv[1:] = {args!r}
+        from hybridnav.cli import main
+        main()
+    """
+    good = _python(code.format(args=["run", str(scenario), "--out", str(tmp_path / "out")]))
+    assert good.returncode == 0, good.stderr
+    assert good.stdout.splitlines()[-2:] == [f"wrote {tmp_path / 'out'}", "exit handler ran"]
+    assert (tmp_path / "out" / "manifest.json").exists()
+    # a failed command exits as usual, teardown included; so does main() given its arguments
+    bad = _python(code.format(args=["run", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "out2")]))
+    assert bad.returncode == 2 and bad.stdout.splitlines() == ["exit handler ran", "torn down"], bad.stdout
+    given = _python(code.replace("main()", "main(sys.argv[1:])").format(
+        args=["run", str(scenario), "--out", str(tmp_path / "out3")]))
+    assert given.returncode == 0 and given.stdout.splitlines()[-2:] == ["exit handler ran", "torn down"]
+
+
+def test_a_command_run_in_process_leaves_the_garbage_collector_on_and_nothing_frozen(tmp_path):
+    import gc
+
+    from hybridnav.cli import main
+
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("version: 1\nname: s\nrobots:\n  - name: r\n    start: [0, 0, 0]\n"
+                        "    controller: {type: move_to_point, goal: [1, 1]}\nsim: {dt: 0.01, duration: 1}\n")
+    frozen = gc.get_freeze_count()
+    with pytest.raises(SystemExit) as info:
+        main(["run", str(scenario), "--out", str(tmp_path / "out")])
+    assert info.value.code == 0
+    assert gc.isenabled() and gc.get_freeze_count() == frozen

@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from hybridnav.cli import Interrupted, handle_errors
+from hybridnav.cli import Interrupted, collector_paused, handle_errors, skip_teardown
 from hybridnav.io import check_out_dir, check_out_file
 
 __all__ = ["sweep"]
@@ -39,17 +39,21 @@ def sweep() -> None:
 def run_command(file: Path, store: Path | None, engine: str, scheduler: str | None, workers: int | None,
                 batch_size: int | None, dry_run: bool, quiet: bool) -> None:
     """Run the sweep FILE (a scenario plus a `sweep:` block) into STORE; re-run to resume."""
-    from hybridnav.campaign import load_sweep, run_campaign
     from hybridnav.errors import ScenarioError
 
     if dry_run:
+        from hybridnav.campaign import load_sweep
+
         _list_variants(load_sweep(file))
         return
     if store is None:
         raise ScenarioError("is required: give --out STORE (or --dry-run to list the runs)", path="--out")
     if engine != "dask" and scheduler:
         raise ScenarioError(f"--scheduler is for --engine dask (engine is {engine!r})", path="--scheduler")
-    campaign = load_sweep(file)
+    with collector_paused():
+        from hybridnav.campaign import load_sweep, run_campaign
+
+        campaign = load_sweep(file)
     check_out_file(store)
     click.echo(f"{campaign.name}: {campaign.describe()}", err=True)
     try:
@@ -71,6 +75,7 @@ def run_command(file: Path, store: Path | None, engine: str, scheduler: str | No
                f"{result.robot_steps / result.seconds if result.seconds else 0:.3g} robot-steps/s, "
                f"engine {result.engine} x{result.workers}, batches of {result.batch_size})")
     click.echo(f"wrote {store}")
+    skip_teardown()
 
 
 #: ``--dry-run`` lists at most this many variants

@@ -7,11 +7,13 @@ could not go on (outputs complete up to that time); 4 a requested check failed; 
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import gc
 import os
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -76,6 +78,43 @@ def _interrupted(exc: BaseException) -> bool:
     return _Interruption.signal is not None
 
 
+class _Process:
+    """What :func:`main` knows of the process: whether it is the console script's (called without
+    ``argv``: the process ends with the command), and whether the finished command lets it end
+    without the interpreter's teardown (see :func:`skip_teardown`)."""
+
+    console: bool = False
+    skip_teardown: bool = False
+
+
+def skip_teardown() -> None:
+    """Called at the successful end of a command whose process has nothing left to finalise (its
+    files closed and synced, its stores closed): :func:`main`, run as the console script, then ends
+    the process without the interpreter's teardown (measured: 4 % of the instructions of a
+    ``hybridnav run`` of a 60 s scenario, the modules' and the last garbage collections')."""
+    _Process.skip_teardown = True
+
+
+def _end_without_teardown(code: int) -> None:
+    """End the process with ``code`` as a normal exit would, less the interpreter's teardown
+    (freeing every module and object): the exit handlers (:mod:`atexit`, ``weakref.finalize``)
+    run and the standard streams are flushed first. Returns (for a normal exit) if a thread other
+    than the main one is alive (a normal exit joins it) or a stream cannot be flushed (a normal
+    exit reports it)."""
+    import atexit
+    import threading
+
+    if threading.active_count() > 1:
+        return
+    atexit._run_exitfuncs()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        return
+    os._exit(code)
+
+
 class Interrupted(KeyboardInterrupt):
     """An interruption with a message for the user (e.g. how to resume)."""
 
@@ -123,6 +162,26 @@ def handle_errors(func: Callable[..., Any]) -> Callable[..., Any]:
             _Interruption.in_command = False
 
     return wrapper
+
+
+@contextlib.contextmanager
+def collector_paused() -> Iterator[None]:
+    """No cyclic garbage collection inside (restored after), for a command's start-up: its imports
+    and the reading of its file make long-lived objects (modules, classes, validators, the
+    scenario) by the hundred thousand, and each collection they trigger walks the ones made before.
+    In the console script's process the objects made so far are then frozen (:func:`gc.freeze`:
+    later collections skip them; :func:`main` unfreezes them unless it ends the process without
+    teardown). Measured: 2.7 % of the
+    instructions of a ``hybridnav run`` of a 60 s scenario, the freezing 1 % of them."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if _Process.console:
+            gc.freeze()
+        if enabled:
+            gc.enable()
 
 
 def _print_warnings(scenario: Any) -> None:
@@ -276,12 +335,13 @@ def _failure_error(trace: Any) -> NumericalError | None:
 @_with_output_set_help
 def run(file: Path, out_dir: Path, every: int, fmt: str, seed: int | None, runs: int, quiet: bool) -> None:
     """Simulate every robot of a scenario FILE into --out DIR."""
-    from hybridnav._progress import fraction_callback
-    from hybridnav.io import check_out_dir, write_run_outputs
-    from hybridnav.scenario import load_scenario
-    from hybridnav.sim import simulate
+    with collector_paused():
+        from hybridnav._progress import fraction_callback
+        from hybridnav.io import check_out_dir, write_run_outputs
+        from hybridnav.scenario import load_scenario
+        from hybridnav.sim import simulate
 
-    scenario = load_scenario(file)
+        scenario = load_scenario(file)
     _print_warnings(scenario)
     check_out_dir(out_dir)
     used_seed = scenario.spec.sim.seed if seed is None else seed
@@ -306,6 +366,7 @@ def run(file: Path, out_dir: Path, every: int, fmt: str, seed: int | None, runs:
     failure = _failure_error(trace)
     if failure is not None:
         raise failure
+    skip_teardown()
 
 
 def _write_bag(trace: Any, out_dir: Path, scenario: Any, *, every: int = 1) -> None:
@@ -544,20 +605,30 @@ def main(argv: list[str] | None = None) -> None:
     OpenBLAS gets one thread unless ``OPENBLAS_NUM_THREADS`` says otherwise (set before NumPy
     loads): the commands make no large matrix products, and its pool's threads, started when NumPy
     is imported, spin on the other cores for about 0.1 s of CPU per process (sweep workers too).
+
+    Without ``argv`` (the console script, ``python -m hybridnav.cli``), a command that succeeded
+    and called :func:`skip_teardown` ends the process once the exit handlers ran and the streams
+    are flushed, without the interpreter's teardown.
     """
     if "numpy" not in sys.modules:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     install_signal_handlers()
+    _Process.console, _Process.skip_teardown = argv is None, False
     try:
         cli.main(args=argv, prog_name="hybridnav")
     except SystemExit as exc:
         if exc.code != EXIT_INTERRUPTED:
+            if _Process.console and _Process.skip_teardown and exc.code in (0, None):
+                _end_without_teardown(0)
             raise
         # The command has cleaned up (its `finally` blocks ran). Leave now: an interrupted import
         # can leave CPython set to end the process by SIGINT instead of with this exit code.
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(EXIT_INTERRUPTED)
+    finally:
+        if _Process.console:  # a normal exit finalises what the start-up froze
+            gc.unfreeze()
 
 
 if __name__ == "__main__":  # pragma: no cover - ``python -m hybridnav.cli``
