@@ -232,3 +232,26 @@ def test_metric_columns_equal_a_field_by_field_reference():
     odd = {**full, "final": [np.float64(1.0), float("nan"), 0.0], "diagnostics": {"min_dwell_time": float("inf")}}
     row = robot_columns(odd)
     assert row[8] == "[1.0,null,0.0]" and row[-1] == '{"min_dwell_time":null}'
+
+
+def test_row_json_is_json_dumps_sorted_compact_and_strict():
+    import json
+    import math
+
+    import numpy as np
+
+    from hybridnav.campaign._batch import _dumps
+
+    values = [
+        {"b": [1.0, -0.0, 1e-300, 2.5e17], "a": {"z": None, "y": True, "x": 3}, "é": "ü\n\"q\""},
+        [0.24894286283592576, -0.004559749889761934, 0.0629335761486729],
+        {"mlf_violations": [], "min_dwell_time": None, "robots[0].start": (0.1, 0.2, 0.3)},
+        "plain \u2603", 7, 0.1,
+    ]
+    for value in values:
+        assert _dumps(value) == json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    # non-finite floats become null; NumPy values are converted (the slow path)
+    assert _dumps({"a": math.nan, "b": [math.inf, 1.0]}) == '{"a":null,"b":[null,1.0]}'
+    assert _dumps({"n": np.int64(3), "f": np.float64(0.5), "v": np.array([1.0, np.nan])}) == \
+        '{"f":0.5,"n":3,"v":[1.0,null]}'
+    assert _dumps(None) is None

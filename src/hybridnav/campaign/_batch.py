@@ -136,12 +136,28 @@ def _strict(value: Any) -> Any:
 _ENCODER = json.JSONEncoder(sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
+def _chunk_encoder() -> Any:
+    """``_ENCODER``'s C encoder, made once (``JSONEncoder.encode`` makes one per call: a third of
+    the time of encoding a run's metrics), without the check for circular references (the rows
+    hold plain data); ``_ENCODER.encode`` without the C accelerator."""
+    from json import encoder
+
+    if encoder.c_make_encoder is None:
+        return None
+    chunks = encoder.c_make_encoder(None, _ENCODER.default, encoder.encode_basestring_ascii, None, ":", ",",
+                                    True, False, False)
+    return lambda value: "".join(chunks(value, 0))
+
+
+_ENCODE = _chunk_encoder() or _ENCODER.encode
+
+
 def _dumps(value: Any) -> str | None:
     """Strict, compact, key-sorted JSON (NaN and infinity become null)."""
     if value is None:
         return None
     try:  # the simulator's metrics are plain finite Python values: the fast path
-        return _ENCODER.encode(value)
+        return _ENCODE(value)
     except (TypeError, ValueError):
         return _ENCODER.encode(_strict(value))
 
