@@ -90,8 +90,8 @@ class _Process:
 def skip_teardown() -> None:
     """Called at the successful end of a command whose process has nothing left to finalise (its
     files closed and synced, its stores closed): :func:`main`, run as the console script, then ends
-    the process without the interpreter's teardown (measured: 4 % of the instructions of a
-    ``hybridnav run`` of a 60 s scenario, the modules' and the last garbage collections')."""
+    the process without the interpreter's teardown (measured: 72 M instructions, 4.3 % of a
+    ``hybridnav run`` of a 60 s scenario, 61 M of them the last garbage collections)."""
     _Process.skip_teardown = True
 
 
@@ -171,8 +171,8 @@ def collector_paused() -> Iterator[None]:
     scenario) by the hundred thousand, and each collection they trigger walks the ones made before.
     In the console script's process the objects made so far are then frozen (:func:`gc.freeze`:
     later collections skip them; :func:`main` unfreezes them unless it ends the process without
-    teardown). Measured: 2.7 % of the
-    instructions of a ``hybridnav run`` of a 60 s scenario, the freezing 1 % of them."""
+    teardown). Measured on a ``hybridnav run`` of a 60 s scenario: its collections 42 M -> 11 M
+    instructions (of 1 672 M), half of it the freezing's."""
     enabled = gc.isenabled()
     gc.disable()
     try:
