@@ -68,9 +68,10 @@ def sweep_file(directory: Path) -> Path:
     return path
 
 
-#: A fresh store for each ``hybridnav sweep run`` (argv: store, then the CLI's arguments)
+#: A fresh store for each ``hybridnav sweep run`` (argv: store, then the CLI's arguments), the
+#: command then run as the console script runs it (``main()`` reading ``sys.argv``)
 _SWEEP_CLI = "import os, sys; os.path.exists(sys.argv[1]) and os.remove(sys.argv[1]); " \
-             "from hybridnav.cli import main; main(sys.argv[2:])"
+             "sys.argv[1:] = sys.argv[2:]; from hybridnav.cli import main; main()"
 
 
 def timed_run(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
