@@ -9,6 +9,7 @@ midpoint) say how they stay rigorous.
 
 from __future__ import annotations
 
+import ctypes
 import math
 from collections.abc import Sequence
 from typing import Any, Self
@@ -75,9 +76,83 @@ def _iv(lo: Any, hi: Any) -> ival.Interval:
 
 
 def ival_op(fn: Any, *args: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Apply a crival function to ``(lo, hi)`` pairs; returns ``(lo, hi)`` as arrays."""
+    """Apply a crival function to ``(lo, hi)`` pairs; returns ``(lo, hi)`` as arrays.
+
+    crival's elementwise functions (``ival.sin``, ``ival.atan2``, ...) on float64 arrays of one
+    shape are called in its C library directly (:func:`_direct`), the others through crival."""
+    direct = _DIRECT.get(fn)
+    if direct is None:
+        direct = _DIRECT[fn] = _direct(fn)
+    if direct:
+        out = _call_direct(direct, args)
+        if out is not None:
+            return out
     r = fn(*(_iv(lo, hi) for lo, hi in args))
     return np.asarray(r.lo, dtype=float), np.asarray(r.hi, dtype=float)
+
+
+_DIRECT: dict[Any, Any] = {}  # crival function -> its C function (False: none)
+_addressof = ctypes.addressof
+_from_buffer = ctypes.c_char.from_buffer
+
+
+def _direct(fn: Any) -> Any:
+    """The C function of crival's elementwise function ``fn`` (``ival_<name>(lo, hi, [lo2, hi2,]
+    out_lo, out_hi, n)`` on double arrays, which crival's Python function calls with the same
+    arrays), or ``False`` where ``fn`` is not one."""
+    name = getattr(fn, "__name__", None)
+    arity = 1 if name in _CRIVAL_UNARY else 2 if name in _CRIVAL_BINARY else 0
+    # crival makes each of them from one template (ival.sin's and ival.atan2's code)
+    template = ival.sin if arity == 1 else ival.atan2
+    if not arity or getattr(ival, name, None) is not fn or getattr(fn, "__code__", None) is not template.__code__:
+        return False
+    cf = getattr(_crival_library(), "ival_" + name, None)
+    if cf is None:
+        return False
+    cf.argtypes = [ctypes.c_void_p] * (2 * arity + 2) + [ctypes.c_size_t]
+    cf.restype = None
+    return cf
+
+
+_CRIVAL_UNARY = frozenset({"sin", "cos", "tan", "exp", "expm1", "log", "log1p", "sqrt", "tanh", "atan",
+                           "asin", "acos", "sinh", "cosh", "sqr", "recip", "cbrt"})
+_CRIVAL_BINARY = frozenset({"atan2", "hypot", "min", "max"})
+_LIBRARY: list[Any] = []
+
+
+def _crival_library() -> Any:
+    """crival's C library, loaded by ctypes (its own handle: crival's function objects are left
+    as they are)."""
+    if not _LIBRARY:
+        _LIBRARY.append(ctypes.CDLL(ival.library_path))
+    return _LIBRARY[0]
+
+
+def _address(a: np.ndarray) -> int:
+    try:
+        return _addressof(_from_buffer(a))
+    except TypeError:  # a read-only array
+        return a.ctypes.data
+
+
+def _call_direct(cf: Any, args: Sequence[tuple[Any, Any]]) -> tuple[np.ndarray, np.ndarray] | None:
+    """``cf`` on the pairs when every end is a C-contiguous float64 array of one shape (else
+    ``None``: crival's own path broadcasts)."""
+    shape = None
+    for lo, hi in args:
+        for a in (lo, hi):
+            if type(a) is not _ND or a.dtype is not _F64 or not a.flags.c_contiguous:
+                return None
+            if shape is None:
+                shape = a.shape
+            elif a.shape != shape:
+                return None
+    olo = np.empty(shape)
+    ohi = np.empty(shape)
+    if olo.size:
+        cf(*[_address(a) for pair in args for a in pair], _addressof(_from_buffer(olo)),
+           _addressof(_from_buffer(ohi)), olo.size)
+    return olo, ohi
 
 
 _F64 = np.dtype(np.float64)
