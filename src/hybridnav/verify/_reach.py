@@ -323,6 +323,29 @@ def _offsets(lo: np.ndarray, hi: np.ndarray, c: np.ndarray) -> IVal:
     return IVal.raw((IVal.raw(lo, lo) - IVal.raw(c, c)).lo, (IVal.raw(hi, hi) - IVal.raw(c, c)).hi)
 
 
+def _straddling(m: IVal) -> np.ndarray:
+    """Indices of the rows of a margin enclosure (N,) that hold 0 (``lo <= 0 < hi``)."""
+    return np.flatnonzero((m.lo <= 0.0) & (m.hi > 0.0))
+
+
+def _mean_value(natural: IVal, idx: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                grad: tuple[np.ndarray, np.ndarray, np.ndarray, IVal] | None) -> IVal:
+    """``natural`` (N,) intersected, on its rows ``idx``, with the mean-value form of the boxes
+    ``[lo, hi]`` (len(idx), d) from :meth:`_Edge.gradient_and_centre`'s ``grad`` on them
+    (``natural`` itself when ``grad`` is ``None``)."""
+    if grad is None:
+        return natural
+    g_lo, g_hi, c, mv = grad
+    for k in range(lo.shape[1]):
+        mv = mv + IVal.raw(g_lo[:, k], g_hi[:, k]) * _offsets(lo[:, k], hi[:, k], c[:, k])
+    ok = np.isfinite(mv.lo) & np.isfinite(mv.hi)
+    # both enclose the margin's range on the box, so they intersect
+    out_lo, out_hi = natural.lo.copy(), natural.hi.copy()
+    out_lo[idx] = np.where(ok, np.maximum(natural.lo[idx], mv.lo), natural.lo[idx])
+    out_hi[idx] = np.where(ok, np.minimum(natural.hi[idx], mv.hi), natural.hi[idx])
+    return IVal.raw(out_lo, out_hi)
+
+
 # ----------------------------------------------------------------------------------------------
 # transitions: effective margins and the parts they are the minimum of
 
@@ -410,47 +433,78 @@ class _Edge:
         return g_lo, g_hi, c, IVal.raw(np.where(bad, -np.inf, c_lo), np.where(bad, np.inf, c_hi))
 
     def centred(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
-                model: _Model | None = None) -> IVal:
+                model: _Model | None = None, gradients: dict[str, Any] | None = None) -> IVal:
         """Margin enclosure (N,) on chart boxes: the natural enclosure intersected with the
         mean-value form ``m(c) + sum_k [dm/dw_k](box) ([w_k] - c_k)`` about the box centres ``c``.
 
         The mean-value form is tight where the margin is flat (a near-tangent guard), where the
         natural form overestimates in proportion to the box width. Where the gradient cannot be
-        formed the natural enclosure is returned.
+        formed the natural enclosure is returned. ``gradients``: a dict that receives the rows
+        (``"rows"``, indices into the boxes) the gradient was formed on and
+        :meth:`gradient_and_centre`'s result on them (``"grad"``, ``None`` when it could not be).
         """
         natural = self.on_chart_boxes(lo, hi, parts, model)
         # only the sign matters to the callers: refine where the natural enclosure holds 0
-        idx = np.flatnonzero((natural.lo <= 0.0) & (natural.hi > 0.0))
+        idx = _straddling(natural)
         if idx.size == 0:
             return natural
-        lo, hi = lo[idx], hi[idx]
-        grad = self.gradient_and_centre(lo, hi, parts, model)
-        if grad is None:
-            return natural
-        g_lo, g_hi, c, mv = grad
-        for k in range(lo.shape[1]):
-            mv = mv + IVal.raw(g_lo[:, k], g_hi[:, k]) * _offsets(lo[:, k], hi[:, k], c[:, k])
-        ok = np.isfinite(mv.lo) & np.isfinite(mv.hi)
-        # both enclose the margin's range on the box, so they intersect
-        out_lo, out_hi = natural.lo.copy(), natural.hi.copy()
-        out_lo[idx] = np.where(ok, np.maximum(natural.lo[idx], mv.lo), natural.lo[idx])
-        out_hi[idx] = np.where(ok, np.minimum(natural.hi[idx], mv.hi), natural.hi[idx])
-        return IVal.raw(out_lo, out_hi)
+        grad = self.gradient_and_centre(lo[idx], hi[idx], parts, model)
+        if gradients is not None:
+            gradients["rows"], gradients["grad"] = idx, grad
+        return _mean_value(natural, idx, lo[idx], hi[idx], grad)
 
-    def contract_to_zero(self, lo: np.ndarray, hi: np.ndarray, model: _Model,
-                         sweeps: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def centred_with_end(self, lo: np.ndarray, hi: np.ndarray, end_lo: np.ndarray,
+                         end_hi: np.ndarray) -> tuple[IVal, IVal]:
+        """:meth:`centred` on step enclosures (N, d) and on the end boxes of the rows where the
+        margin may be positive over the step (``m.hi > 0``), as two separate calls would give
+        them, from one natural evaluation on both batches and one gradient evaluation.
+
+        The end rows refined are those whose enclosure's natural form may be positive (a superset
+        of the rows asked for; the forms are row by row). Where the gradient of the stacked rows
+        cannot be formed (a kink in some box: no row gets the mean-value form), the two gradients
+        are formed separately, as :meth:`centred` would.
+
+        Returns
+        -------
+        m : IVal of shape (N,)
+            ``centred(lo, hi)``.
+        m_end : IVal of shape (M,)
+            ``centred(end_lo[i], end_hi[i])`` for ``i = flatnonzero(m.hi > 0)``.
+        """
+        N = lo.shape[0]
+        all_lo, all_hi = np.concatenate([lo, end_lo]), np.concatenate([hi, end_hi])
+        natural = self.on_chart_boxes(all_lo, all_hi)
+        nat, nat_end = natural[:N], natural[N:]
+        rows_a = _straddling(nat)
+        rows_b = np.flatnonzero(((nat_end.lo <= 0.0) & (nat_end.hi > 0.0)) & (nat.hi > 0.0))
+        rows = np.concatenate([rows_a, N + rows_b])
+        grad = self.gradient_and_centre(all_lo[rows], all_hi[rows]) if rows.size else None
+        if grad is not None or rows_a.size == 0 or rows_b.size == 0:
+            # (with one side empty the stacked gradient is that side's own)
+            m = _mean_value(natural, rows, all_lo[rows], all_hi[rows], grad) if rows.size else natural
+            m_enc = m[:N]
+            return m_enc, m[N:][np.flatnonzero(m_enc.hi > 0.0)]
+        g_a = self.gradient_and_centre(lo[rows_a], hi[rows_a])
+        m_enc = _mean_value(nat, rows_a, lo[rows_a], hi[rows_a], g_a)
+        idx = np.flatnonzero(m_enc.hi > 0.0)
+        return m_enc, self.centred(end_lo[idx], end_hi[idx])
+
+    def contract_to_zero(self, lo: np.ndarray, hi: np.ndarray, model: _Model, sweeps: int = 2,
+                         first: tuple[np.ndarray, np.ndarray, np.ndarray, IVal] | None = None,
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Shrink boxes (N, d) of ``model``'s chart to a box around their part on the margin's
         zero level ``{m = 0}`` (interval Newton on the mean-value form, coordinate by coordinate:
         ``w_k in c_k - (m(c) + sum_(j != k) g_j (w_j - c_j)) / g_k`` where ``0 not in g_k``).
 
         A first crossing of a continuous margin happens on its zero level, so this is where an
         entry state lies. Returns the contracted boxes and whether each can still hold a zero.
+        ``first``: :meth:`gradient_and_centre` on these boxes (with ``model``), when already formed.
         """
         lo, hi = lo.copy(), hi.copy()
         N, d = lo.shape
         alive = np.ones(N, bool)
-        for _ in range(sweeps):
-            grad = self.gradient_and_centre(lo, hi, None, model)
+        for sweep in range(sweeps):
+            grad = first if sweep == 0 and first is not None else self.gradient_and_centre(lo, hi, None, model)
             if grad is None:
                 break
             g_lo, g_hi, c, mc = grad
@@ -726,22 +780,31 @@ def _bisect_pieces(owner: np.ndarray, p_lo: np.ndarray, p_hi: np.ndarray,
 
 
 def _pieces(lo: np.ndarray, hi: np.ndarray, depth: int, keep_fn: Any,
-            keep0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            keep0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """Pave boxes (N, d): bisect ``depth`` times, keeping pieces where ``keep_fn(lo, hi)`` holds
-    (``keep0``: its value (N,) on the boxes themselves, when known)."""
+    (``keep0``: its value (N,) on the boxes themselves, when known).
+
+    Returns the owners (M,), the pieces (M, d) and their rows in the batch of the last
+    ``keep_fn`` call (``None`` when the last level was ``keep0``)."""
     N = lo.shape[0]
     scale = np.where(hi - lo > 0, hi - lo, np.inf)
     owner = np.arange(N)
     p_lo, p_hi = lo.copy(), hi.copy()
+    rows = None
     for level in range(depth + 1):
-        keep = keep0 if level == 0 and keep0 is not None else keep_fn(p_lo, p_hi)
+        if level == 0 and keep0 is not None:
+            keep, rows = keep0, None
+        else:
+            keep = keep_fn(p_lo, p_hi)
+            rows = np.flatnonzero(keep)
         owner, p_lo, p_hi = owner[keep], p_lo[keep], p_hi[keep]
         if level == depth or owner.size == 0:
             break
         if not np.any(np.isfinite(scale[owner])):
             break
         owner, p_lo, p_hi = _bisect_pieces(owner, p_lo, p_hi, scale)
-    return owner, p_lo, p_hi
+        rows = None
+    return owner, p_lo, p_hi, rows
 
 
 def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: bool,
@@ -767,13 +830,25 @@ def _pave(edge: _Edge, lo: np.ndarray, hi: np.ndarray, depth: int, boundary: boo
     def kept(m: IVal) -> np.ndarray:
         return (m.hi > 0.0) & (m.lo <= 0.0) if boundary else m.hi > 0.0
 
-    owner, p_lo, p_hi = _pieces(lo, hi, depth, lambda a, b: kept(edge.centred(a, b)),
-                                None if margin is None else kept(margin))
+    last: dict[str, Any] = {}  # the gradients of the last level (reused by the contraction)
+
+    def keep_fn(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        last.clear()
+        return kept(edge.centred(a, b, gradients=last))
+
+    owner, p_lo, p_hi, rows = _pieces(lo, hi, depth, keep_fn, None if margin is None else kept(margin))
     if boundary and owner.size:
         rising = edge.lie_derivative(p_lo, p_hi).hi >= 0.0
         owner, p_lo, p_hi = owner[rising], p_lo[rising], p_hi[rising]
+        rows = None if rows is None else rows[rising]
     if boundary and owner.size:  # a first crossing lies on the margin's zero level
-        p_lo, p_hi, alive = edge.contract_to_zero(p_lo, p_hi, edge.model)
+        first = None
+        if rows is not None and last.get("grad") is not None:
+            # a kept piece straddles 0 in the natural form, so the last level formed its gradient
+            at = np.searchsorted(last["rows"], rows)
+            g_lo, g_hi, c, mc = last["grad"]
+            first = (g_lo[at], g_hi[at], c[at], mc[at])
+        p_lo, p_hi, alive = edge.contract_to_zero(p_lo, p_hi, edge.model, first=first)
         owner, p_lo, p_hi = owner[alive], p_lo[alive], p_hi[alive]
     # to the target's chart (via output coordinates), piece by piece, then hull per owner
     src = edge.model
@@ -809,7 +884,7 @@ def _may_rise(edge: _Edge, part: int, lo: np.ndarray, hi: np.ndarray, depth: int
         m = edge.on_chart_boxes(a, b, [part])
         return (m.lo <= 0.0) & (m.hi >= 0.0)
 
-    owner, p_lo, p_hi = _pieces(lo, hi, depth, at_zero)
+    owner, p_lo, p_hi, _ = _pieces(lo, hi, depth, at_zero)
     out = np.zeros(lo.shape[0], bool)
     if owner.size:
         rising = edge.lie_derivative(p_lo, p_hi, [part]).hi >= 0.0
@@ -1415,11 +1490,11 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         keep = np.ones(N, bool)
         anchor: _Anchor | None = None
         for edge in eng.out_edges[k]:
-            m = edge.centred(adv.enc_lo, adv.enc_hi)
+            m, m_end = edge.centred_with_end(adv.enc_lo, adv.enc_hi, adv.end_lo, adv.end_hi)
             maybe = m.hi > 0.0
             if maybe.any():  # sets whose every state has jumped by the step end leave the mode
                 idx = np.flatnonzero(maybe)
-                keep[idx[edge.centred(adv.end_lo[idx], adv.end_hi[idx]).lo > 0.0]] = False
+                keep[idx[m_end.lo > 0.0]] = False
             if maybe.any():  # a margin <= 0 at t whose rate is <= 0 cannot rise through 0
                 idx = np.flatnonzero(maybe)
                 lie = edge.lie_derivative(adv.enc_lo[idx], adv.enc_hi[idx])
