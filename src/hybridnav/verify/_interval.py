@@ -178,10 +178,8 @@ _ND = np.ndarray
 
 
 def _flat(x: np.ndarray) -> np.ndarray:
-    """``x`` as a contiguous 1-D float64 array (itself when it is one)."""
-    if x.ndim == 1 and x.dtype is _F64 and x.flags.c_contiguous:
-        return x
-    return np.ascontiguousarray(x, dtype=float).reshape(-1)
+    """``x`` as a contiguous 1-D float64 array (a view of it when it is contiguous float64)."""
+    return x.ravel() if x.dtype is _F64 else np.ascontiguousarray(x, dtype=float).reshape(-1)
 
 
 def _pair_op(name: str, a: tuple[np.ndarray, np.ndarray],
