@@ -80,6 +80,27 @@ def test_centred_margin_holds_sampled_values(reason, source, chart_of) -> None:
         assert np.all((m >= enc.lo[b] - 1e-12) & (m <= enc.hi[b] + 1e-12))
 
 
+def test_margins_with_end_boxes_are_those_of_separate_calls() -> None:
+    """centred_with_end (one natural and one gradient evaluation on enclosures and end boxes)
+    gives what centred gives on each batch, bit for bit: with the end boxes near the zero
+    level too, and with a box across a kink of the margin's min (no gradient for that batch)."""
+    edge, _ = _edge("obstacle_cleared", "avoidance:0:ccw")
+    lo, hi = _boxes_near_exit(30)
+    shift = np.array([0.0005, 0.004, 0.002])
+    cases = [(lo, hi, lo + shift, hi + shift), (lo, hi, lo + 10 * shift, hi + 10 * shift)]
+    wide_lo, wide_hi = lo.copy(), hi.copy()
+    wide_lo[0], wide_hi[0] = lo[0] - np.array([0.2, 0.5, 0.2]), hi[0] + np.array([0.2, 0.5, 0.2])
+    cases += [(wide_lo, wide_hi, lo + shift, hi + shift), (lo, hi, wide_lo, wide_hi)]
+    for a_lo, a_hi, b_lo, b_hi in cases:
+        m, m_end = edge.centred_with_end(a_lo, a_hi, b_lo, b_hi)
+        want = edge.centred(a_lo, a_hi)
+        idx = np.flatnonzero(want.hi > 0.0)
+        want_end = edge.centred(b_lo[idx], b_hi[idx])
+        assert idx.size
+        for got, ref in ((m, want), (m_end, want_end)):
+            assert np.array_equal(got.lo, ref.lo) and np.array_equal(got.hi, ref.hi)
+
+
 def _zero_points(edge: _Edge, model: _Model, lo: np.ndarray, hi: np.ndarray, k: int,
                  count: int) -> np.ndarray:
     """Points of the box on the margin's zero level: random in the other coordinates, bisection

@@ -164,3 +164,43 @@ def test_ode_taylor_of_a_linear_system() -> None:
         assert np.all(lo[n, 0, :, 0] <= want + 1e-15) and np.all(want - 1e-15 <= hi[n, 0, :, 0])
         np.testing.assert_allclose(lo[n, 0, :, 1:], M / math.factorial(n), atol=1e-14)
         M = A @ M
+
+
+def test_crival_functions_called_directly_match_crival() -> None:
+    """ival_op calls crival's elementwise functions in its C library directly: the same ends as
+    crival's own path, bit for bit (signed zeros, infinite ends, NaN, one-element and 0-d
+    arrays, read-only broadcast operands)."""
+    import ival
+
+    from hybridnav.verify import _interval
+
+    rng = np.random.default_rng(3)
+
+    def through_crival(fn, *pairs):
+        r = fn(*(_interval._iv(lo, hi) for lo, hi in pairs))
+        return np.asarray(r.lo, dtype=float), np.asarray(r.hi, dtype=float)
+
+    def pair(n: int) -> tuple[np.ndarray, np.ndarray]:
+        lo = rng.normal(size=n) * rng.choice([1e-3, 1.0, 1e3], size=n)
+        hi = lo + np.abs(rng.normal(size=n)) * rng.choice([0.0, 1e-9, 1.0, 1e2], size=n)
+        if n >= 5:
+            lo[0], hi[1], lo[2], hi[2], lo[3], hi[3], lo[4], hi[4] = -np.inf, np.inf, np.nan, np.nan, 0.0, 0.0, -0.0, 0.0
+        return lo, hi
+
+    names = sorted(_interval._CRIVAL_UNARY | _interval._CRIVAL_BINARY)
+    for name in names:
+        fn = getattr(ival, name)
+        arity = 1 if name in _interval._CRIVAL_UNARY else 2
+        for n in (1, 9, 200):
+            pairs = [pair(n) for _ in range(arity)]
+            got, want = _interval.ival_op(fn, *pairs), through_crival(fn, *pairs)
+            for g, w in zip(got, want):
+                assert g.shape == w.shape
+                assert np.array_equal(g, w, equal_nan=True) and np.array_equal(np.signbit(g), np.signbit(w))
+        assert _interval._DIRECT[fn], name  # it took the direct path
+    point = np.array(0.3)
+    assert np.array_equal(_interval.ival_op(ival.sin, (point, point)), through_crival(ival.sin, (point, point)))
+    ro = np.broadcast_to(np.array([0.25]), (4,))
+    assert np.array_equal(_interval.ival_op(ival.sqrt, (ro, ro)), through_crival(ival.sqrt, (ro, ro)))
+    assert _interval.ival_op(ival.cos, (np.zeros(0), np.zeros(0)))[0].shape == (0,)
+    assert _interval._direct(ival.Interval.__add__) is False  # not an elementwise function: crival's path
