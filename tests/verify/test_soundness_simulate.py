@@ -25,6 +25,16 @@ from hybridnav.scenario import build_world
 
 DT = 0.002
 
+
+def _tracking_near_target(v_max: float) -> dict:
+    """Seed 001's regularized ``tracking_limit_cycle`` on the line ``y = 0`` with a small
+    ``epsilon``: the virtual target ``P`` lies just beyond the obstacle's projection."""
+    return {"type": "tracking_limit_cycle", "reference": {"line": [0.0, 1.0, 0.0]}, "speed": 0.5,
+            "switching": "regularized",
+            "gains": {"k1": 2.0, "k2": 2.0, "Kp": 8.0, "xi": 0.3, "epsilon": 0.02, "v_max": v_max, "K_theta": 2.0,
+                      "k_theta": 2.0, "delta_P": 0.05}}
+
+
 CASES = {
     "move_to_point": dict(
         controller={"type": "move_to_point", "goal": [2.0, 1.0], "goal_radius": 0.05,
@@ -71,6 +81,15 @@ CASES = {
         controller={"type": "reactive_limit_cycle", "goal": [10.0, 0.0], "goal_radius": 0.3, "d_detect": 1.0},
         limits={}, start=[2.0, 0.0, 0.0], half=(0.05, 0.05, 0.02), horizon=5.0,
         obstacles=[{"circle": {"center": [5.0, 0.3], "radius": 0.5}}], bound=(4.2, 6.0)),
+    # seed 001's regularized tracking_limit_cycle from go-to-goal near its virtual target: the
+    # start is within R_s of the obstacle, ahead of it and past the end point, so at t = 0 the robot
+    # enters avoidance and at once go-to-goal, 0.116 m from P = (5.085, 0) (R_s + eps = 0.72 m from
+    # the obstacle, just beyond its projection); it reaches e = delta_P at 0.45-0.55 s (the switch
+    # to turning on the spot: the piece go_to_goal:0:cw:at_target), turns there and returns to
+    # tracking the line at 0.64-0.67 s. A go-to-goal gain v_max of 1.5 makes the approach short
+    "tracking_at_target": dict(
+        controller=_tracking_near_target(1.5), limits={}, start=[4.98, -0.05, 0.4], half=(0.002, 0.002, 0.002),
+        horizon=1.0, obstacles=[{"circle": {"center": [5.0, -0.715], "radius": 0.4}}], bound=(0.5, 8.0)),
 }
 
 
@@ -93,8 +112,8 @@ LONG_CASES = {
 }
 
 
-def check_against_simulator(name: str, random: int, n_split: int | None) -> None:
-    case = {**CASES, **LONG_CASES}[name]
+def check_against_simulator(name: str, random: int, n_split: int | None, case: dict | None = None) -> None:
+    case = case if case is not None else {**CASES, **LONG_CASES}[name]
     sc, verdict, trace = verify_and_simulate(case, DT, n_split, random)
     env = verdict.envelope
     assert env is not None and env.complete, (name, verdict.reason)
@@ -125,6 +144,15 @@ def test_simulated_poses_lie_in_the_envelope_dense(name: str) -> None:
 def test_benchmark_scene_at_the_default_split_count() -> None:
     """The seed-000 benchmark scene as ``hybridnav verify`` encloses it (``verify.max_splits``)."""
     check_against_simulator("reactive_benchmark", random=100, n_split=None)
+
+
+@pytest.mark.slow
+def test_tracking_at_target_with_the_scenario_gain() -> None:
+    """``tracking_at_target`` with the bundled scene's go-to-goal gain (``v_max = 0.5``) from a wider
+    box: e = delta_P at about 1.6 s, back to tracking the line at 1.85-1.95 s."""
+    case = {**CASES["tracking_at_target"], "controller": _tracking_near_target(0.5), "half": (0.003, 0.003, 0.003),
+            "horizon": 3.0}
+    check_against_simulator("tracking_at_target_gain_0.5", random=60, n_split=4, case=case)
 
 
 @pytest.mark.slow

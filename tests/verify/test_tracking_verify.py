@@ -136,6 +136,40 @@ def test_tracking_memories_hold_every_reset_value() -> None:
                     assert {tuple(r) for r in given[np.broadcast_to(holds, (n,))].tolist()} <= listed, tr.reason
 
 
+def test_go_to_goal_switch_to_turning_on_the_spot_is_two_pieces() -> None:
+    """Regularized: go-to-goal's ``where(e <= delta_P, ...)`` is the piece
+    ``go_to_goal:<i>:<dir>:at_target`` (``v = 0``, the turn on the spot), entered from the approach
+    piece by an identity jump and left only by the definition's transitions; a split hint whose
+    inside piece takes the approach branch is rejected."""
+    import dataclasses
+
+    from hybridnav.verify._automaton import definition_system
+    from hybridnav.xp import numpy_namespace as nxp
+
+    loop, hints, group = _loop("regularized")
+    names = {m.name for m in loop.system.modes}
+    assert {"go_to_goal:0:cw", "go_to_goal:0:cw:at_target", "go_to_goal:1:ccw:at_target"} <= names
+    edges = {(t.source, t.target, t.reason) for t in loop.system.transitions}
+    assert ("go_to_goal:0:cw", "go_to_goal:0:cw:at_target", "at_target") in edges
+    assert {r for s, _, r in edges if s == "go_to_goal:0:cw:at_target"} == {"target_reached", "new_obstacle"}
+    inside = loop.system.mode("go_to_goal:0:cw:at_target")
+    outside = loop.system.mode("go_to_goal:0:cw")
+    p = dict(loop.system.parameters)
+    px, py = p["obstacles[0,5]"], p["obstacles[0,6]"]
+    near = tuple(np.array([v]) for v in (px - 0.03, py + 0.01, 0.7, 0.05))  # e = 0.032 < delta_P
+    far = tuple(np.array([v]) for v in (px - 0.3, py + 0.1, 0.3, 0.05))
+    assert float(inside.output_field(near, p, nxp)[0][0]) == 0.0  # stopped: v = 0 (x' = 0)
+    assert float(inside.invariant(near, p, nxp)[0]) > 0.0 > float(outside.invariant(near, p, nxp)[0])
+    assert float(outside.invariant(far, p, nxp)[0]) > 0.0 > float(inside.invariant(far, p, nxp)[0])
+    split = hints.splits["go_to_goal"]
+    lo, hi = np.array([3.89, 0.09, -0.01]), np.array([3.91, 0.11, 0.01])
+    for wrong in (dataclasses.replace(split, inside=split.outside, outside=split.inside),
+                  dataclasses.replace(split, inside=split.outside, outside=split.outside)):
+        with pytest.raises(ValueError, match="split hint"):
+            definition_system(group.controller.definition, group.controller.params, lo, hi,
+                              hints=dataclasses.replace(hints, splits={"go_to_goal": wrong}))
+
+
 def test_end_point_margin_hint_is_tight_across_the_atan2_cut() -> None:
     """A box straddling y = 0 left of the obstacle: the definition's margin spans [-pi, pi] on
     intervals, the hint's stays near its true value (about -2.35)."""

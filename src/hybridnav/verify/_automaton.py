@@ -26,7 +26,11 @@ controller is written again here; what the verifier adds are *locations*:
   is a third set of pieces where both caps are finite and within the wheels' own clips (free,
   the faster wheel at ``+w_max``, the slower one at ``-w_max``: :func:`wheel_piece_input`);
   otherwise it is enclosed directly (its law on intervals; where a wheel may be at its limit over
-  a step, the step cannot be taken with derivatives and the analysis says so).
+  a step, the step cannot be taken with derivatives and the analysis says so);
+- a **switch inside a law** (a ``where`` on a smooth margin, declared in the hints as a
+  :class:`Split`) as two pieces of the mode, each with the law's branch of that side everywhere
+  (its parameters substituted) and the margin's sign as invariant, switching by identity resets
+  like the saturation pieces: a Taylor series has no derivatives across the ``where``.
 
 Optional :class:`Hints` per controller type make the enclosure tighter without changing the
 system: a *chart* (coordinates in which a location's flow is written, with the flow in them;
@@ -55,7 +59,7 @@ from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._system import Chart, ChartPoint, Mode, Transition, VerifiableSystem
 
-__all__ = ["ChartHint", "ClosedLoop", "Hints", "Unsupported", "definition_system", "flat_parameters"]
+__all__ = ["ChartHint", "ClosedLoop", "Hints", "Split", "Unsupported", "definition_system", "flat_parameters"]
 
 Comps = tuple[Any, ...]
 _BIG = 1e300  # a selection margin: far above any guard margin, finite
@@ -71,8 +75,10 @@ _RATE_MOVES = {"track": ("up", "down", "held+", "held-"), "up": ("track", "down"
 #: (0), the faster wheel at ``+wheel_speed_max`` (1) or the slower one at ``-wheel_speed_max`` (-1).
 WHEELS = "wheels"
 _WHEEL_PIECES = (0, 1, -1)
-#: A location's pieces: ``(limit name, piece)``, a saturation's sign (0, 1, -1), a rate piece or a
-#: wheel piece.
+#: A :class:`Split`'s pieces: outside (0) and inside (1) its margin.
+SPLIT = "split"
+#: A location's pieces: ``(limit name, piece)``, a saturation's sign (0, 1, -1), a rate piece, a
+#: wheel piece or a split piece.
 Piece = tuple[tuple[str, Any], ...]
 #: The parameters of an additive disturbance on the applied ``(v, omega)`` (see definition_system).
 DISTURBANCES = ("disturbance_v", "disturbance_omega")
@@ -128,6 +134,56 @@ class ChartHint:
 
 
 @dataclass(frozen=True)
+class Split:
+    """A ``where`` inside a mode's law whose condition is ``margin >= 0`` for a smooth margin: the
+    mode becomes two pieces, *inside* (invariant ``margin >= 0``, the law's branch of the
+    condition holding) and *outside* (``margin <= 0``, the other branch), each enclosed with its
+    branch everywhere, and identity jumps between them where the target's invariant holds (as
+    the saturation pieces). The branch is fixed by substituting parameters the condition reads
+    (``delta_P := +inf`` makes ``e <= delta_P`` hold on every set): the piece's flow is the
+    definition's with them, checked equal to the definition's flow at sampled states on each
+    side when the system is built.
+
+    Attributes
+    ----------
+    margin : callable
+        ``margin(memory) -> m(z, p, xp)``: the condition's margin in a location (output
+        components, or a :class:`~hybridnav.verify._system.ChartPoint`), ``>= 0`` where the law
+        takes its inside branch.
+    inside, outside : mapping of str to float
+        Flat parameters substituted in the flow of each piece.
+    tag : str
+        The inside piece's suffix in location names (the outside piece keeps the mode's name).
+    centre : callable
+        ``centre(memory) -> (x, y)``: a position in the inside piece, about which the check samples.
+    kept : bool
+        The inside branch keeps the margin constant (a robot that stops there): the inside piece
+        has no exit (on intervals a set on the zero level could otherwise leave and re-enter
+        within every step, the rate of the margin being 0). Checked at sampled states: the
+        margin's rate along the inside piece's flow is 0.
+    chart_inside : bool
+        Whether the inside piece is enclosed in the mode's chart (else in the output coordinates:
+        a chart about a target where the robot stops, whose angles the position's width spreads).
+    guards : frozenset of str
+        Transitions whose guard is the minimum of this margin and another test (``|p - P| <=
+        delta_P`` and a value test): in the inside piece, where the margin is ``>= 0`` (the piece's
+        invariant, non-strict like the ``where`` and every guard), they are read with the inside
+        parameters (the other test alone), so that a set stopped on the zero level is not held
+        there by the boundary's "possibly". Checked at sampled inside states: the minimum of the
+        margin and the guard so read is the definition's guard.
+    """
+
+    margin: Callable[[tuple[float, ...] | None], Callable[[Comps, Mapping[str, Any], Any], Any]]
+    inside: Mapping[str, float]
+    outside: Mapping[str, float]
+    tag: str
+    centre: Callable[[tuple[float, ...] | None], tuple[float, float]]
+    kept: bool = False
+    chart_inside: bool = True
+    guards: frozenset[str] = frozenset()
+
+
+@dataclass(frozen=True)
 class Hints:
     """Optional per-type aids to the enclosure (see the module notes).
 
@@ -159,10 +215,12 @@ class Hints:
         interval), so their resets need not be modelled; sampled trajectories read the
         component.
     margins : mapping of str to callable, optional
-        ``margins[reason](memory) -> margin (z, p, xp) or None``: the guard margin of transition
-        ``reason`` written in a form that intervals enclose better (an angle on the branch that
-        avoids atan2's cut), used on intervals in place of the definition's; checked equal to it
-        at sampled states when the system is built.
+        ``margins[reason](memory, definition) -> margin (z, p, xp) or None``: the guard margin of
+        transition ``reason`` written in a form that intervals enclose better (an angle on the
+        branch that avoids atan2's cut, a distance read in a location's chart), used on intervals
+        in place of the definition's; ``definition(z, p, xp)`` is the definition's margin (the
+        hint may intersect with it). Checked equal to it at sampled states when the system is
+        built.
     first_order : frozenset of str
         Mode names whose flow may have no Taylor series on a set (the readings' ``min``, a
         selection that may jump): their locations take first-order steps there
@@ -170,6 +228,9 @@ class Hints:
     crossing_step : float or None
         The system's largest step while a guard may be crossed
         (:attr:`~hybridnav.verify._system.VerifiableSystem.crossing_step`).
+    splits : mapping of str to Split
+        Mode name -> a switch inside its law enclosed as two pieces (not with a sampled
+        controller, whose law is evaluated at the samples only).
     """
 
     chart: Callable[[str, tuple[float, ...] | None], ChartHint | None] = lambda mode, memory: None
@@ -182,6 +243,7 @@ class Hints:
     margins: Mapping[str, Callable[[tuple[float, ...] | None], Any]] = field(default_factory=dict)
     first_order: frozenset[str] = frozenset()
     crossing_step: float | None = None
+    splits: Mapping[str, Split] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -455,7 +517,7 @@ class _Loop:
                     u[index] = w[self.layout.rate_index(name)]
                 elif piece in _HELD:
                     u[index] = _HELD[piece] * getattr(robot, cap)
-            elif piece and name != WHEELS:
+            elif piece and name not in (WHEELS, SPLIT):
                 u[0 if name == "v_max" else 1] = piece * getattr(robot, name)
         return u
 
@@ -865,11 +927,15 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     if model not in _MODELS:
         raise Unsupported(f"robot model {model} (modelled: {', '.join(_MODELS)})")
     hints = hints or Hints()
+    splits = dict(hints.splits) if period is None else {}
     robot = model_params or ModelParams()
     rated = tuple(name for name in RATES if math.isfinite(getattr(robot, name)))
     if period is not None and rated:
         raise Unsupported(f"rate limit {rated[0]} with a sampled controller (controller.period): the applied "
                           "input slews step by step towards the held command, which is not modelled")
+    if splits and rated:
+        raise Unsupported(f"rate limit {rated[0]} with a switch inside a law as pieces (hints.splits): the "
+                          "tracking piece's reset reads the command of the split piece, which is not modelled")
     box_lo = np.asarray(box_lo, dtype=float)
     box_hi = np.asarray(box_hi, dtype=float)
     if region is None:
@@ -997,20 +1063,53 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         return tuple(piece for piece in _RATE_MOVES if capped or piece not in _HELD)
 
     def variants(mode: str) -> list[Piece]:
-        if mode_def(mode).flow is None or not (limits or rated) or period is not None:
+        split = ((0,), (1,)) if mode in splits else ((),)
+        if mode_def(mode).flow is None or period is not None:
             return [()]
         return [tuple(zip(limits, signs)) + tuple(zip(rated, pieces)) + tuple(zip(wheels, wheel))
+                + tuple((SPLIT, s) for s in side)
                 for signs in itertools.product((0, 1, -1), repeat=len(limits))
                 for pieces in itertools.product(*[rate_pieces(r) for r in rated])
                 for wheel in itertools.product(_WHEEL_PIECES, repeat=len(wheels))
+                for side in split
                 if not (wheel and _wheels_held(robot, dict(zip(limits, signs)).get("v_max", 0), wheel[0]))]
+
+    def substituted(mode: str, sat: Piece, fn: Any) -> Any:
+        """``fn`` (a field or a margin of the law's command) in a split piece: with the piece's
+        parameters (the law's branch of that side)."""
+        side = dict(sat).get(SPLIT)
+        if side is None or fn is None:
+            return fn
+        values = splits[mode].inside if side else splits[mode].outside
+        return lambda w, p, xp: fn(w, {**p, **values}, xp)
+
+    guard_checked: dict[Any, Any] = {}
+
+    def checked_guard(mode: str, memory: tuple[float, ...] | None, sat: Piece, guard: Any) -> Any:
+        """A guard of :attr:`Split.guards` in the inside piece: with the inside parameters."""
+        inside = substituted(mode, sat, guard)
+        if (mode, memory) not in guard_checked:
+            _check_split_guard(splits[mode], memory, guard, inside, parameters.nominal, layout.n, mode)
+            guard_checked[mode, memory] = True
+        return inside
+
+    def piece_margin(mode: str, memory: tuple[float, ...] | None, sat: Piece, k: int, field_: Any,
+                     chart: ChartHint | None) -> Any:
+        """Invariant of the piece ``sat[k]`` of a location."""
+        name, sign = sat[k]
+        if name == SPLIT:
+            m = splits[mode].margin(memory)
+            return m if sign else _negated(m)
+        return substituted(mode, sat, loop.saturation_margin(mode_def(mode).flow, name, sign, memory, field_,
+                                                             chart, sat))
 
     def name_of(mode: str, memory: tuple[float, ...] | None, sat: Piece) -> str:
         out = mode
         if memory is not None:
             label = hints.memory_label(mode, memory) if hints.memory_label else None
             out += ":" + (label if label is not None else ",".join(f"{v:g}" for v in memory))
-        tags = [f"{n}:{s}" if n in RATES else f"{n}{_SAT_TAGS[s]}" for n, s in sat if s]
+        tags = [f"{n}:{s}" if n in RATES else splits[mode].tag if n == SPLIT else f"{n}{_SAT_TAGS[s]}"
+                for n, s in sat if s]
         return out + (":" + ",".join(tags) if tags else "")
 
     # locations reachable from the initial one
@@ -1038,15 +1137,17 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         if tr.reason not in hints.margins:
             return None
         if (tr.reason, memory) not in checked:
-            fn = hints.margins[tr.reason](memory)
+            definition_margin = loop.guard(tr.margin, memory, None)
+            fn = hints.margins[tr.reason](memory, definition_margin)
             if fn is not None:
-                _check_margin(fn, loop.guard(tr.margin, memory, None), parameters.nominal, region, tr.reason,
-                              layout.n)
+                _check_margin(fn, definition_margin, parameters.nominal, region, tr.reason, layout.n)
             checked[tr.reason, memory] = fn
         return checked[tr.reason, memory]
 
-    def chart_of(mode: str, memory: tuple[float, ...] | None) -> ChartHint | None:
+    def chart_of(mode: str, memory: tuple[float, ...] | None, sat: Piece = ()) -> ChartHint | None:
         known = memory if memory is not None else (layout.default_memory if len(memories) == 1 else None)
+        if dict(sat).get(SPLIT) and not splits[mode].chart_inside:
+            return None
         return hints.chart(mode, known) if mode_def(mode).flow is not None else None
 
     modes: list[Mode] = []
@@ -1062,25 +1163,30 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                               invariant=_and_margins(exit_parts) if exit_parts else None, bounding=False,
                               sample=loop.sample(md.flow, memory, hints.flow_namespace.get(mode))))
             continue
+        if mode in splits:
+            _check_split(splits[mode], memory, loop.field(md.flow, (), memory),
+                         {side: substituted(mode, ((SPLIT, side),), loop.field(md.flow, (), memory)) for side in (0, 1)},
+                         parameters.nominal, layout.n, mode)
         for sat in variants(mode):
-            output_field = loop.field(md.flow, sat, memory)
-            chart_hint = chart_of(mode, memory)
-            parts = exit_parts + [loop.saturation_margin(md.flow, n, s, memory, output_field, chart_hint, sat)
-                                  for n, s in sat]
+            output_field = substituted(mode, sat, loop.field(md.flow, sat, memory))
+            chart_hint = chart_of(mode, memory, sat)
+            parts = exit_parts + [piece_margin(mode, memory, sat, k, output_field, chart_hint) for k in range(len(sat))]
             invariant = _and_margins(parts) if parts else None
-            if chart_hint is not None and chart_hint.command is None and (any(s for _, s in sat) or disturbed):
+            if chart_hint is not None and chart_hint.command is None and (
+                    any(s for n, s in sat if n != SPLIT) or disturbed):
                 chart_hint = None  # its field is the unsaturated, undisturbed flow's
             lowered = hints.flow_namespace.get(mode)
             # (a saturated wheel's speed has a kink at omega = 0: first-order steps across it)
             steps = dict(first_order=True, bounding=False) \
                 if mode in hints.first_order or dict(sat).get(WHEELS) else {}
             if lowered is not None and chart_hint is None:
-                field_in = loop.field(md.flow, sat, memory, lowered)
+                field_in = substituted(mode, sat, loop.field(md.flow, sat, memory, lowered))
                 _check_namespace(field_in, output_field, layout.n, parameters.nominal, region, mode)
                 modes.append(Mode(name_of(mode, memory, sat), field_in, label=mode, invariant=invariant,
                                   output_field=output_field, **steps))
             elif chart_hint is not None:
-                chart_field = chart_hint.field if chart_hint.command is None else loop.chart_field(chart_hint, sat)
+                chart_field = substituted(mode, sat, chart_hint.field if chart_hint.command is None
+                                          else loop.chart_field(chart_hint, sat))
                 _check_chart(chart_hint.chart, chart_field, output_field, parameters.nominal, region,
                              name_of(mode, memory, sat), layout.n)
                 modes.append(Mode(name_of(mode, memory, sat), chart_field, label=mode,
@@ -1104,6 +1210,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                         hinted = hints.selection(tr.reason, chosen) if hints.selection else None
                         select = hinted if hinted is not None else loop.reset_selection(tr.reset, memory, chosen)
                     guard = loop.guard(tr.margin, memory, select, alternative(tr, memory))
+                    if dict(sat).get(SPLIT) and tr.reason in splits[mode].guards:
+                        guard = checked_guard(mode, memory, sat, guard)
                     reset = loop.reset(tr.reset, memory) \
                         if tr.reset is not None and any(c not in layout.bounded for c in layout.continuous) else None
                     reset = loop.track_reset(md.flow, sat, memory, reset)
@@ -1111,10 +1219,17 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                         transitions.append(Transition(source, name_of(tr.target, target_key, target_sat), guard,
                                                       tr.reason, exit=exit_reasons.get(mode) == tr.reason,
                                                       reset=reset))
-            source_field = loop.field(md.flow, sat, memory)
+            source_field = substituted(mode, sat, loop.field(md.flow, sat, memory))
             for k, (limit, sign) in enumerate(sat):
-                leave = _negated(loop.saturation_margin(md.flow, limit, sign, memory, source_field,
-                                                        chart_of(mode, memory), sat))
+                leave = _negated(piece_margin(mode, memory, sat, k, source_field, chart_of(mode, memory, sat)))
+                if limit == SPLIT:  # into the other side of the law's switch: an identity jump
+                    if sign and splits[mode].kept:
+                        continue
+                    other = sat[:k] + ((limit, 1 - sign),) + sat[k + 1:]
+                    transitions.append(Transition(source, name_of(mode, memory, other), leave,
+                                                  f"{splits[mode].tag}_left" if sign else splits[mode].tag,
+                                                  exit=True))
+                    continue
                 if limit in RATES:  # a rate piece ends (leaving tracking: the component takes the command)
                     for piece in _RATE_MOVES[sign]:
                         if piece not in rate_pieces(limit):
@@ -1136,6 +1251,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         + _initial_rates(loop, mode_def(start_mode).flow, rated, start_key, lo0, hi0, nominal)
     if wheels and start_sat:
         start_sat += _initial_wheels(loop, mode_def(start_mode).flow, start_sat, start_key, lo0, hi0, nominal)
+    if start_mode in splits and period is None:
+        start_sat += _initial_split(splits[start_mode], start_key, lo0, hi0, nominal)
     initial = name_of(start_mode, start_key, start_sat)
     goal = AT_GOAL if definition.goal_error is not None and any(m == AT_GOAL for m, _ in seen) else None
     names = tuple(["x", "y", "theta"] + [definition.state_names[c] for c in layout.continuous]
@@ -1223,6 +1340,89 @@ def _initial_saturation(loop: _Loop, flow: Any, limits: tuple[str, ...], memory:
         raise Unsupported(f"the initial box straddles the limits {', '.join(undecided)} at once (its start piece "
                           "is not decided input by input): split the box")
     return tuple(zip(limits, signs))
+
+
+def _initial_split(split: Split, memory: tuple[float, ...] | None, lo: Sequence[float], hi: Sequence[float],
+                   nominal: Mapping[str, Any]) -> Piece:
+    """The split piece the initial set starts in: inside where the margin is surely ``>= 0`` over
+    the box, outside where it is surely ``<= 0``.
+
+    Raises
+    ------
+    Unsupported
+        The margin's sign is not decided over the box.
+    """
+    w = tuple(IVal.raw(np.asarray(float(a)), np.asarray(float(b))) for a, b in zip(lo, hi))
+    m = split.margin(memory)(w, nominal, ixp)
+    m_lo, m_hi = (float(np.min(m.lo)), float(np.max(m.hi))) if isinstance(m, IVal) else (float(m), float(m))
+    if m_lo >= 0.0:
+        return ((SPLIT, 1),)
+    if m_hi <= 0.0:
+        return ((SPLIT, 0),)
+    raise Unsupported(f"the initial box straddles the switch {split.tag!r} inside the law (margin "
+                      f"[{m_lo:g}, {m_hi:g}]): split the box")
+
+
+def _check_split(split: Split, memory: tuple[float, ...] | None, definition_field: Any, piece_fields: Mapping[int, Any],
+                 nominal: Mapping[str, float], n_components: int, mode: str) -> None:
+    """Each piece's field (the law with its parameters substituted) must be the definition's where
+    its side of the margin holds strictly: at poses sampled about ``split.centre`` at scales from
+    1 m down to 1 cm (components after the pose at random), at least 16 on each side; with
+    ``split.kept``, the margin's rate along the inside piece's field (a central difference) is 0
+    at every sampled pose."""
+    from hybridnav.xp import numpy_namespace as nxp
+
+    z = _split_samples(split, memory, n_components)
+    n = z[0].shape[0]
+    p = dict(nominal)
+    m = np.broadcast_to(np.asarray(split.margin(memory)(z, p, nxp), dtype=float), (n,))
+    want = _columns(definition_field(z, p, nxp), n)
+    for side, fn in piece_fields.items():
+        keep = m > 0.0 if side else m < 0.0
+        if np.count_nonzero(keep) < 16:
+            raise ValueError(f"split hint of mode {mode!r}: fewer than 16 sampled poses on its "
+                             f"{'inside' if side else 'outside'} about its centre")
+        got = _columns(fn(z, p, nxp), n)
+        if not np.allclose(got[:, keep], want[:, keep], rtol=1e-12, atol=1e-12, equal_nan=True):
+            raise ValueError(f"split hint of mode {mode!r}: the {'inside' if side else 'outside'} piece's flow "
+                             "differs from the definition's there")
+        if side and split.kept:
+            h = 1e-6
+            ahead = split.margin(memory)(tuple(np.asarray(z) + h * got), p, nxp)
+            behind = split.margin(memory)(tuple(np.asarray(z) - h * got), p, nxp)
+            if not np.all(np.abs(np.asarray(ahead, float) - np.asarray(behind, float)) <= 1e-9 * 2 * h):
+                raise ValueError(f"split hint of mode {mode!r}: the inside piece's flow changes the margin "
+                                 "(it is declared kept)")
+
+
+def _check_split_guard(split: Split, memory: tuple[float, ...] | None, guard: Any, inside: Any,
+                       nominal: Mapping[str, float], n_components: int, mode: str) -> None:
+    """A guard of ``split.guards`` read with the inside parameters (``inside``) must give the
+    definition's ``guard`` as its minimum with the split's margin, at the inside poses of
+    :func:`_check_split`'s samples."""
+    from hybridnav.xp import numpy_namespace as nxp
+
+    z = _split_samples(split, memory, n_components)
+    p = dict(nominal)
+    m = np.broadcast_to(np.asarray(split.margin(memory)(z, p, nxp), dtype=float), z[0].shape)
+    keep = m >= 0.0
+    want = np.broadcast_to(np.asarray(guard(z, p, nxp), dtype=float), z[0].shape)[keep]
+    got = np.minimum(m, np.broadcast_to(np.asarray(inside(z, p, nxp), dtype=float), z[0].shape))[keep]
+    if not np.allclose(got, want, rtol=1e-12, atol=1e-12):
+        raise ValueError(f"split hint of mode {mode!r}: a guard read with the inside parameters is not the "
+                         "definition's there")
+
+
+def _split_samples(split: Split, memory: tuple[float, ...] | None, n_components: int) -> Comps:
+    """States about ``split.centre`` (4096: distances up to 1 m at scales from 1 m down to 1 cm,
+    any heading; components after the pose uniform in [0, 1])."""
+    rng = np.random.default_rng(17)
+    n = 4096
+    cx, cy = split.centre(memory)
+    scale = 10.0 ** rng.uniform(-2.0, 0.0, n)
+    angle = rng.uniform(-math.pi, math.pi, n)
+    return (cx + scale * rng.uniform(0.0, 1.0, n) * np.cos(angle), cy + scale * rng.uniform(0.0, 1.0, n) * np.sin(angle),
+            rng.uniform(-math.pi, math.pi, n)) + tuple(rng.uniform(0.0, 1.0, n) for _ in range(n_components - 3))
 
 
 def _initial_rates(loop: _Loop, flow: Any, rated: tuple[str, ...], memory: tuple[float, ...] | None,

@@ -25,6 +25,7 @@ from hybridnav.xp import numpy_namespace as nxp
 __all__ = ["HybridTrajectory", "envelope_violations", "sample_initial_states", "simulate_hybrid"]
 
 _EPS = 1e-9
+_TINY = 1e-300  # an event value below 0 and above any margin's rounding (see simulate_hybrid)
 
 
 @dataclass(frozen=True)
@@ -184,7 +185,10 @@ def simulate_hybrid(system: VerifiableSystem, z0: Sequence[float], horizon: floa
         def make_event(tr: Transition, m=m, chart=chart):
             def ev(_t: float, w: np.ndarray) -> float:
                 zz = _to_output(m, w, p, chart)
-                return float(_margin(system, tr, zz, p))
+                g = float(_margin(system, tr, zz, p))
+                # a margin exactly 0 has not become positive: solve_ivp would report a margin that
+                # stays at 0 (a robot at rest on the zero level) as crossed at every step
+                return g if g != 0.0 else -_TINY
             ev.terminal = True
             ev.direction = 1.0
             return ev

@@ -28,6 +28,11 @@ The hints:
 - ``go_to_goal:<i>:<dir>`` in the target-polar chart ``(rho, alpha, phi)`` about its virtual
   target ``P`` (:func:`_target_polar_chart`): the bearing of ``P`` from the position alone, where
   the definition's ``atan2`` of heading-rotated offsets spans every angle on a wide heading;
+- go-to-goal's switch from approaching ``P`` to turning on the spot (``where(e <= delta_P,
+  ...)`` inside its law) as two pieces (:class:`~hybridnav.verify._automaton.Split`):
+  ``go_to_goal:<i>:<dir>`` (``e >= delta_P``, the law with ``delta_P := -inf``) and
+  ``go_to_goal:<i>:<dir>:at_target`` (``e <= delta_P``, ``delta_P := +inf``: ``v = 0``), the
+  margin ``delta_P - rho`` read in the chart where the set is held in it;
 - hard switching: ``obstacle_cleared`` is avoidance's invariant exit (``D_RO <= R_s`` at the
   entry);
 - the choice of ``enter_avoidance`` (the nearest detected obstacle, ahead and not the one just
@@ -35,19 +40,22 @@ The hints:
 - ``end_point_passed`` with the robot's polar angle on the branch nearest ``theta_end`` (the
   definition's ``atan2`` spans every angle on a box across its cut at ``phi = pi``, where a robot
   on the line meets the obstacle), checked equal to the definition's margin.
+- ``target_reached`` intersected with ``delta_P - rho`` in go-to-goal's chart (checked equal to
+  the definition's margin).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from typing import Any
 
 from hybridnav.controllers import limit_cycle as lc
 from hybridnav.controllers.tracking import TrackingParams
-from hybridnav.verify._automaton import ChartHint, Hints, _exact, _namespace
+from hybridnav.verify._automaton import ChartHint, Hints, Split, _exact, _namespace
 from hybridnav.verify._reactive import angle_near
-from hybridnav.verify._system import Chart
+from hybridnav.verify._system import Chart, ChartPoint
 
 __all__ = ["avoidance_field_polar", "tracking_hints"]
 
@@ -191,7 +199,50 @@ def _selection(n_obstacles: int, regularized: bool):
     return selection
 
 
-def _end_passed(memory: tuple[float, ...] | None) -> Any:
+def _rho(chart: Any, memory: tuple[float, ...], z: Comps, xp: Any) -> Any:
+    """``e = |p - P|`` (``P = memory[2:4]``): the target-polar ``rho`` where the set is held in
+    go-to-goal's chart ``chart("go_to_goal", memory)``, else from the position."""
+    hint = chart("go_to_goal", memory)
+    coords = z.in_chart(hint.chart) if isinstance(z, ChartPoint) and hint is not None else None
+    return coords[0] if coords is not None else xp.sqrt((z[0] - memory[2]) ** 2 + (z[1] - memory[3]) ** 2)
+
+
+def _target_reached(chart: Any):
+    """``target_reached`` (``|p - P| <= delta_P`` and ``V_TT <= max(V_in, V_floor)``) as the
+    definition's margin intersected with ``delta_P - e`` read in go-to-goal's chart (the same
+    value: the definition's is the minimum of it and the value test); the definition's
+    ``hypot`` of a chart set's output box is nearer ``P`` than the set."""
+
+    def margins(memory: tuple[float, ...] | None, definition: Any) -> Any:
+        if memory is None or memory[0] < 0:
+            return None
+
+        def margin(z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+            return xp.minimum(definition(z, p, xp), p["delta_P"] - _rho(chart, memory, z, xp))
+
+        return margin
+
+    return margins
+
+
+def _at_target(chart: Any):
+    """Go-to-goal's switch to turning on the spot, ``e <= delta_P``, as a :class:`Split`: the
+    margin ``delta_P - e`` (``e = rho``, read from the target-polar coordinates where a set is held
+    in them: ``chart(memory)``'s), the law's branches by ``delta_P := ±inf`` (it reads ``delta_P``
+    in that test only; checked when the system is built)."""
+
+    def margin(memory: tuple[float, ...] | None) -> Any:
+        def at_target(z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+            return p["delta_P"] - _rho(chart, memory, z, xp)
+
+        return at_target
+
+    return Split(margin, inside={"delta_P": math.inf}, outside={"delta_P": -math.inf}, tag="at_target",
+                 centre=lambda memory: (memory[2], memory[3]), kept=True,
+                 chart_inside=False, guards=frozenset({"target_reached"}))
+
+
+def _end_passed(memory: tuple[float, ...] | None, definition: Any) -> Any:
     """``end_point_passed`` with the polar angle ``phi`` on the branch nearest ``theta_end``
     (so that ``theta_end - phi`` is ``theta_end ⊖ phi``): a robot on the line meets the obstacle
     at ``phi = pi``, on atan2's cut, where the definition's ``wrap_angle(theta_end - atan2(...))``
@@ -233,6 +284,7 @@ def tracking_hints(params: TrackingParams, regularized: bool) -> Hints:
     v_floor = float(params.V_floor)
     feedforward = bool(params.heading_feedforward > 0.0)
 
+    @functools.cache  # one chart object per location (a margin reads a set's coordinates in it)
     def chart(mode: str, memory: tuple[float, ...] | None) -> ChartHint | None:
         if mode == "avoidance" and memory is not None:
             i = int(memory[0])
@@ -254,4 +306,6 @@ def tracking_hints(params: TrackingParams, regularized: bool) -> Hints:
 
     return Hints(chart=chart, exits={} if regularized else {"avoidance": "obstacle_cleared"},
                  selection=_selection(n_obstacles, regularized), memory_label=label, memories=memories,
-                 bounds={"V_in": v_in_bound}, margins={"end_point_passed": _end_passed} if regularized else {})
+                 bounds={"V_in": v_in_bound}, splits={"go_to_goal": _at_target(chart)} if regularized else {},
+                 margins={"end_point_passed": _end_passed, "target_reached": _target_reached(chart)}
+                 if regularized else {})
