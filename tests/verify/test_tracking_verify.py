@@ -158,7 +158,10 @@ def test_go_to_goal_switch_to_turning_on_the_spot_is_two_pieces() -> None:
     px, py = p["obstacles[0,5]"], p["obstacles[0,6]"]
     near = tuple(np.array([v]) for v in (px - 0.03, py + 0.01, 0.7, 0.05))  # e = 0.032 < delta_P
     far = tuple(np.array([v]) for v in (px - 0.3, py + 0.1, 0.3, 0.05))
-    assert float(inside.output_field(near, p, nxp)[0][0]) == 0.0  # stopped: v = 0 (x' = 0)
+    assert inside.chart is None and outside.chart is not None  # (the inside piece in (x, y, theta))
+    rates = inside.field(near, p, nxp)
+    assert float(np.ravel(rates[0])[0]) == 0.0 == float(np.ravel(rates[1])[0])  # stopped: v = 0
+    assert float(np.ravel(rates[2])[0]) != 0.0  # turning on the spot
     assert float(inside.invariant(near, p, nxp)[0]) > 0.0 > float(outside.invariant(near, p, nxp)[0])
     assert float(outside.invariant(far, p, nxp)[0]) > 0.0 > float(inside.invariant(far, p, nxp)[0])
     split = hints.splits["go_to_goal"]

@@ -32,7 +32,10 @@ The hints:
   ...)`` inside its law) as two pieces (:class:`~hybridnav.verify._automaton.Split`):
   ``go_to_goal:<i>:<dir>`` (``e >= delta_P``, the law with ``delta_P := -inf``) and
   ``go_to_goal:<i>:<dir>:at_target`` (``e <= delta_P``, ``delta_P := +inf``: ``v = 0``), the
-  margin ``delta_P - rho`` read in the chart where the set is held in it;
+  margin ``delta_P - rho`` read in the chart where the set is held in it. The inside piece is
+  never left but by the definition's transitions (the robot stops there: ``kept``), is enclosed
+  in ``(x, y, theta)`` (the chart's angles about ``P`` carry the position's width) and reads
+  ``target_reached`` without its ``e <= delta_P`` conjunct, its invariant (``guards``);
 - hard switching: ``obstacle_cleared`` is avoidance's invariant exit (``D_RO <= R_s`` at the
   entry);
 - the choice of ``enter_avoidance`` (the nearest detected obstacle, ahead and not the one just
