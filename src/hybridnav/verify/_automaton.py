@@ -243,7 +243,7 @@ class Hints:
     flow_namespace: Mapping[str, Any] = field(default_factory=dict)
     memories: Sequence[tuple[float, ...]] | None = None
     bounds: Mapping[str, Callable[[float, float], tuple[float, float]]] = field(default_factory=dict)
-    margins: Mapping[str, Callable[[tuple[float, ...] | None], Any]] = field(default_factory=dict)
+    margins: Mapping[str, Callable[[tuple[float, ...] | None, Any], Any]] = field(default_factory=dict)
     first_order: frozenset[str] = frozenset()
     crossing_step: float | None = None
     splits: Mapping[str, Split] = field(default_factory=dict)
