@@ -17,7 +17,8 @@ boxes) that advance together on a common time grid. One step:
    up to ``h``; that entry is checked again (a chain of jumps within the step, pruned
    by what the entry implies about the target's invariant), up to ``max_chain`` jumps; what an
    entry holds at the step end is also bounded by the source's own flow plus ``h`` times the
-   rate difference of the modes entered (the time-parametrised crossing, :class:`_Anchor`);
+   rate difference of the modes entered (the time-parametrised crossing, :class:`_Anchor`), in
+   the chart's coordinates where the modes share the source's chart;
 3. the step's envelope is the hull of every enclosure, in output coordinates.
 
 A sampled system (``VerifiableSystem.period``) has steps that end on its sampling instants, where
@@ -920,6 +921,12 @@ class _Anchor:
     end_lo, end_hi : the source's end set ``X_end`` (at ``t + h``).
     rate_lo, rate_hi : the source's rate ``F_src`` over its step enclosure ``B_src``.
     gap_lo, gap_hi : hull of 0 and ``F_m(B_m) - F_src(B_src)`` over the modes entered so far.
+    chart : the source's chart (``None``: no chart-coordinate bound); while every mode entered
+        has this chart object (the saturation pieces of a Corke location) and no reset, the same
+        bound holds in its coordinates, without the round trip through the output coordinates
+        (which widens a box of the goal-polar chart to the hull of an annular sector):
+    c_end_lo, c_end_hi, c_rate_lo, c_rate_hi, c_gap_lo, c_gap_hi : ``X_end``, ``F_src(B_src)``
+        and the gap in the chart's coordinates (+ params), (M, d).
     """
 
     end_lo: np.ndarray
@@ -928,27 +935,54 @@ class _Anchor:
     rate_hi: np.ndarray
     gap_lo: np.ndarray
     gap_hi: np.ndarray
+    chart: Any = None
+    c_end_lo: np.ndarray | None = None
+    c_end_hi: np.ndarray | None = None
+    c_rate_lo: np.ndarray | None = None
+    c_rate_hi: np.ndarray | None = None
+    c_gap_lo: np.ndarray | None = None
+    c_gap_hi: np.ndarray | None = None
 
     def take(self, idx: np.ndarray) -> _Anchor:
+        chart = () if self.chart is None else tuple(a[idx] for a in (
+            self.c_end_lo, self.c_end_hi, self.c_rate_lo, self.c_rate_hi, self.c_gap_lo, self.c_gap_hi))
         return _Anchor(*(a[idx] for a in (self.end_lo, self.end_hi, self.rate_lo, self.rate_hi,
-                                          self.gap_lo, self.gap_hi)))
+                                          self.gap_lo, self.gap_hi)), self.chart, *chart)
 
-    def widen(self, rates: tuple[np.ndarray, np.ndarray] | None) -> _Anchor | None:
-        """With a mode of rates ``(lo, hi)`` (M, d) entered (``None``: rates unknown, no bound)."""
+    def widen(self, rates: tuple[np.ndarray, np.ndarray] | None, chart: Any = None,
+              chart_rates: tuple[np.ndarray, np.ndarray] | None = None) -> _Anchor | None:
+        """With a mode of rates ``(lo, hi)`` (M, d) entered (``None``: rates unknown, no bound);
+        ``chart``, ``chart_rates``: its chart and its field over its enclosure there."""
         if rates is None:
             return None
         diff = IVal.raw(rates[0], rates[1]) - IVal.raw(self.rate_lo, self.rate_hi)
-        return _Anchor(self.end_lo, self.end_hi, self.rate_lo, self.rate_hi,
-                       np.minimum(self.gap_lo, diff.lo), np.maximum(self.gap_hi, diff.hi))
+        out = _Anchor(self.end_lo, self.end_hi, self.rate_lo, self.rate_hi,
+                      np.minimum(self.gap_lo, diff.lo), np.maximum(self.gap_hi, diff.hi))
+        if self.chart is not None and chart is self.chart and chart_rates is not None:
+            c_diff = IVal.raw(chart_rates[0], chart_rates[1]) - IVal.raw(self.c_rate_lo, self.c_rate_hi)
+            out = replace(out, chart=self.chart, c_end_lo=self.c_end_lo, c_end_hi=self.c_end_hi,
+                          c_rate_lo=self.c_rate_lo, c_rate_hi=self.c_rate_hi,
+                          c_gap_lo=np.minimum(self.c_gap_lo, c_diff.lo), c_gap_hi=np.maximum(self.c_gap_hi, c_diff.hi))
+        return out
 
-    def bound(self, h: float) -> tuple[np.ndarray, np.ndarray]:
-        """Boxes (M, d) (output coordinates) holding the sets' states at the step end."""
-        z = IVal.raw(self.end_lo, self.end_hi) + IVal.raw(np.zeros(1), np.full(1, h)) * \
-            IVal.raw(self.gap_lo, self.gap_hi)
+    @staticmethod
+    def _moved(end_lo: np.ndarray, end_hi: np.ndarray, gap_lo: np.ndarray, gap_hi: np.ndarray,
+               h: float) -> tuple[np.ndarray, np.ndarray]:
+        z = IVal.raw(end_lo, end_hi) + IVal.raw(np.zeros(1), np.full(1, h)) * IVal.raw(gap_lo, gap_hi)
         lo, hi = np.asarray(z.lo, float), np.asarray(z.hi, float)
         bad = ~(np.isfinite(lo) & np.isfinite(hi))
         lo[bad], hi[bad] = -np.inf, np.inf
         return lo, hi
+
+    def bound(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """Boxes (M, d) (output coordinates) holding the sets' states at the step end."""
+        return self._moved(self.end_lo, self.end_hi, self.gap_lo, self.gap_hi, h)
+
+    def chart_bound(self, h: float, chart: Any) -> tuple[np.ndarray, np.ndarray] | None:
+        """The same in the coordinates of ``chart`` (M, d), if the anchor holds them."""
+        if self.chart is None or chart is not self.chart:
+            return None
+        return self._moved(self.c_end_lo, self.c_end_hi, self.c_gap_lo, self.c_gap_hi, h)
 
 
 def _tightened(b_lo: np.ndarray, b_hi: np.ndarray, bound: tuple[np.ndarray, np.ndarray] | None,
@@ -961,6 +995,26 @@ def _tightened(b_lo: np.ndarray, b_hi: np.ndarray, bound: tuple[np.ndarray, np.n
     lo, hi = np.maximum(b_lo, w_lo), np.minimum(b_hi, w_hi)
     ok = np.all(lo <= hi, axis=1)[:, None]
     return np.where(ok, lo, b_lo), np.where(ok, hi, b_hi)
+
+
+def _within(b_lo: np.ndarray, b_hi: np.ndarray,
+            bound: tuple[np.ndarray, np.ndarray] | None) -> tuple[np.ndarray, np.ndarray]:
+    """Chart boxes (M, d) intersected with a bound in the same coordinates (rows whose
+    intersection would be empty are kept as they are)."""
+    if bound is None:
+        return b_lo, b_hi
+    lo, hi = np.maximum(b_lo, bound[0]), np.minimum(b_hi, bound[1])
+    ok = np.all(lo <= hi, axis=1)[:, None]
+    return np.where(ok, lo, b_lo), np.where(ok, hi, b_hi)
+
+
+def _finite_rates(model: _Model, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The mode's field (N, d) over chart boxes (N, d), non-finite rows ``[-inf, inf]``."""
+    r_lo, r_hi = _stack(model.rhs(_comps(lo, hi)), lo.shape[0])
+    bad = ~(np.isfinite(r_lo) & np.isfinite(r_hi))
+    r_lo, r_hi = r_lo.copy(), r_hi.copy()
+    r_lo[bad], r_hi[bad] = -np.inf, np.inf
+    return r_lo, r_hi
 
 
 @dataclass
@@ -1034,7 +1088,12 @@ class _Engine:
                 if not ok.all():
                     raise _Failure("a-priori enclosure of an entry set not found")
             out = _convert(model.to_output, b_lo, b_hi)
-            anchor = None if ent.anchor is None else ent.anchor.widen(model.output_rates(*out))
+            anchor = None
+            if ent.anchor is not None:
+                chart_rates = None
+                if ent.anchor.chart is not None and model.mode.chart is ent.anchor.chart:
+                    chart_rates = _finite_rates(model, b_lo, b_hi)
+                anchor = ent.anchor.widen(model.output_rates(*out), model.mode.chart, chart_rates)
             alive = np.ones(ent.lo.shape[0], bool)
             for edge in self.out_edges[ent.mode]:
                 m = edge.on_chart_boxes(b_lo, b_hi)
@@ -1066,7 +1125,9 @@ class _Engine:
             if alive.any():
                 e_lo, e_hi = b_lo[alive], b_hi[alive]
                 if anchor is not None:
-                    e_lo, e_hi = _tightened(e_lo, e_hi, anchor.take(np.flatnonzero(alive)).bound(h), model)
+                    own = anchor.take(np.flatnonzero(alive))
+                    e_lo, e_hi = _tightened(e_lo, e_hi, own.bound(h), model)
+                    e_lo, e_hi = _within(e_lo, e_hi, own.chart_bound(h, model.mode.chart))
                 received.setdefault(ent.mode, []).append((e_lo, e_hi))
         if pool:
             stats["merged_chains"] += 1
@@ -1481,7 +1542,12 @@ def _source_anchor(model: _Model, adv: _Advance) -> _Anchor | None:
         return None
     end_lo, end_hi = model.output_boxes(adv.sets.lohner, adv.end_lo, adv.end_hi)
     zero = np.zeros_like(end_lo)
-    return _Anchor(end_lo, end_hi, rates[0], rates[1], zero, zero)
+    if model.mode.chart is None:
+        return _Anchor(end_lo, end_hi, rates[0], rates[1], zero, zero)
+    c_rate = _finite_rates(model, adv.enc_lo, adv.enc_hi)
+    c_zero = np.zeros_like(adv.end_lo)
+    return _Anchor(end_lo, end_hi, rates[0], rates[1], zero, zero, model.mode.chart, adv.end_lo, adv.end_hi,
+                   c_rate[0], c_rate[1], c_zero, c_zero)
 
 
 def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: dict[str, Any]):
