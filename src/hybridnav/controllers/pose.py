@@ -76,9 +76,11 @@ def polar_coordinates(x: Any, direction: Any, goal_x: Any, goal_y: Any, goal_the
 
 @law
 def goal_ahead_direction(x: Any, goal_x: Any, goal_y: Any) -> Any:
-    """+1 when the goal is ahead (``alpha`` in (-pi/2, pi/2]), -1 otherwise."""
+    """+1 when the goal is ahead (``alpha`` in (-pi/2, pi/2]), -1 otherwise. Written with
+    ``|alpha|``: the test does not jump where ``alpha`` wraps (the goal straight behind), so it is
+    decided on a set across that cut."""
     alpha = xp.wrap_angle(xp.atan2(goal_y - x[1], goal_x - x[0]) - x[2])
-    return xp.where((alpha > -math.pi / 2) & (alpha <= math.pi / 2), 1.0, -1.0)
+    return xp.where((xp.abs(alpha) < math.pi / 2) | (alpha == math.pi / 2), 1.0, -1.0)
 
 
 @law

@@ -25,7 +25,7 @@ from hybridnav.verify._interval import (
 )
 from hybridnav.verify._jet import Jet
 
-__all__ = ["interval_namespace"]
+__all__ = ["AngleUnion", "interval_namespace"]
 
 
 def _lift_pair(a: Any, b: Any) -> tuple[Jet, Jet]:
@@ -58,10 +58,18 @@ class _IntervalNamespace:
         return a.tanh() if isinstance(a, Jet) else unary("tanh", as_ival(a))
 
     def atan2(self, y: Any, x: Any) -> Any:
+        """Across its cut (``x < 0``, ``y`` reaching 0) an :class:`AngleUnion` of the two ends of
+        the circle, whose hull is the whole ``[-pi, pi]`` as before."""
         if isinstance(y, Jet) or isinstance(x, Jet):
             yj, xj = _lift_pair(y, x)
             return yj.atan2_with(xj)
-        return binary("atan2", as_ival(y), as_ival(x))
+        y, x = as_ival(y), as_ival(x)
+        out = binary("atan2", y, x)
+        cut = (x.hi < 0.0) & (y.lo <= 0.0) & (y.hi >= 0.0)
+        if not np.any(cut):
+            return out
+        # on the cut atan2 = wrap_angle(pi - atan2(y, -x)), the inner atan2 smooth (-x > 0)
+        return _wrapped_pieces(PI - binary("atan2", y, -x), out, cut)
 
     def minimum(self, a: Any, b: Any) -> Any:
         if isinstance(a, Jet) or isinstance(b, Jet):
@@ -86,7 +94,7 @@ class _IntervalNamespace:
         return jet_sinc(x) if isinstance(x, Jet) else interval_sinc(x)
 
     def abs(self, a: Any) -> Any:
-        return abs(a)
+        return a.abs() if isinstance(a, AngleUnion) else abs(a)
 
     def clip(self, a: Any, lo: Any, hi: Any) -> Any:
         """``min(max(a, lo), hi)``: exact where the interval is on one side of each bound (a
@@ -134,8 +142,15 @@ class _IntervalNamespace:
         shift (a Taylor series there raises ``NotSmooth``)."""
         if isinstance(a, Jet):
             return a.wrap_angle()
-        shifted, inside = wrap_angle_shift(as_ival(a))
-        return IVal.raw(np.where(inside, shifted.lo, -PI.hi), np.where(inside, shifted.hi, PI.hi))
+        if isinstance(a, AngleUnion):
+            return a.wrap_angle()
+        a = as_ival(a)
+        shifted, inside = wrap_angle_shift(a)
+        whole = IVal.raw(np.where(inside, shifted.lo, -PI.hi), np.where(inside, shifted.hi, PI.hi))
+        cut = ~inside & (a.hi - a.lo < math.pi)
+        if not np.any(cut):
+            return whole
+        return _wrapped_pieces(shifted, whole, cut)
 
     def unwrap_like(self, a: Any, ref: Any) -> Any:
         """``a + 2 pi k`` nearest ``ref``: ``k`` from the midpoints, valid where ``ref - a`` stays
@@ -194,6 +209,107 @@ class _IntervalNamespace:
 
     def __repr__(self) -> str:
         return "interval_namespace"
+
+
+class AngleUnion(IVal):
+    """A value in the union of two intervals ``a | b`` (arrays of one shape): the wrapped angle of
+    an interval that reaches ±pi, which lies near both ends of (-pi, pi]. Its own ends are the
+    hull (every operation but those below reads it as that interval, as before); sums and
+    differences with plain values, negation, ``wrap_angle``, ``abs`` and comparisons keep the two
+    pieces, so that a test of the wrapped angle that holds on both ends of the circle (``|alpha|
+    > pi / 2``: ``cos(alpha) < 0``, continuous across the cut) is decided."""
+
+    __slots__ = ("a", "b")
+
+    @classmethod
+    def of(cls, a: IVal, b: IVal) -> AngleUnion:
+        obj = cls.raw(np.minimum(a.lo, b.lo), np.maximum(a.hi, b.hi))
+        obj.a, obj.b = a, b
+        return obj
+
+    def _pieces(self, fn: Any) -> AngleUnion:
+        return AngleUnion.of(fn(self.a), fn(self.b))
+
+    def __add__(self, o: Any) -> Any:
+        return NotImplemented if isinstance(o, AngleUnion) else self._pieces(lambda v: v + o)
+
+    def __radd__(self, o: Any) -> Any:
+        return self._pieces(lambda v: o + v)
+
+    def __sub__(self, o: Any) -> Any:
+        return NotImplemented if isinstance(o, AngleUnion) else self._pieces(lambda v: v - o)
+
+    def __rsub__(self, o: Any) -> Any:
+        return self._pieces(lambda v: o - v)
+
+    def __neg__(self) -> AngleUnion:
+        return self._pieces(lambda v: -v)
+
+    def wrap_angle(self) -> Any:
+        """Each piece wrapped (itself a union where it reaches ±pi), the pieces regrouped into
+        the hull of those above 0 and the hull of those below."""
+        pieces = []
+        for w in (interval_namespace.wrap_angle(v) for v in (self.a, self.b)):
+            pieces += [w.a, w.b] if isinstance(w, AngleUnion) else [w]
+        groups = []
+        for upper in (True, False):
+            lo = np.full(np.shape(self.lo), np.inf)
+            hi = np.full(np.shape(self.lo), -np.inf)
+            for v in pieces:
+                take = (v.lo + v.hi >= 0.0) == upper
+                lo, hi = np.where(take, np.minimum(lo, v.lo), lo), np.where(take, np.maximum(hi, v.hi), hi)
+            groups.append((lo, hi))
+        (ua, ub), (la, lb) = groups
+        empty_u, empty_l = ua > ub, la > lb  # (every piece on one side: both groups that one)
+        ua, ub = np.where(empty_u, la, ua), np.where(empty_u, lb, ub)
+        la, lb = np.where(empty_l, ua, la), np.where(empty_l, ub, lb)
+        return AngleUnion.of(IVal.raw(ua, ub), IVal.raw(la, lb))
+
+    def __abs__(self) -> IVal:
+        return self.abs()
+
+    def abs(self) -> IVal:
+        aa, ab = abs(IVal.raw(self.a.lo, self.a.hi)), abs(IVal.raw(self.b.lo, self.b.hi))
+        return IVal.raw(np.minimum(aa.lo, ab.lo), np.maximum(aa.hi, ab.hi))
+
+    def _both(self, op: Any) -> IBool:
+        """The comparison on each piece: it holds surely where it holds on both, possibly where on either."""
+        ca, cb = op(IVal.raw(self.a.lo, self.a.hi)), op(IVal.raw(self.b.lo, self.b.hi))
+        return IBool(ca.must & cb.must, ca.may | cb.may)
+
+    def __gt__(self, o: Any) -> IBool:
+        return self._both(lambda v: v > o)
+
+    def __ge__(self, o: Any) -> IBool:
+        return self._both(lambda v: v >= o)
+
+    def __lt__(self, o: Any) -> IBool:
+        return self._both(lambda v: v < o)
+
+    def __le__(self, o: Any) -> IBool:
+        return self._both(lambda v: v <= o)
+
+    def __eq__(self, o: Any) -> IBool:  # type: ignore[override]
+        return self._both(lambda v: v == o)
+
+    def __ne__(self, o: Any) -> IBool:  # type: ignore[override]
+        return ~(self == o)
+
+    __hash__ = object.__hash__
+
+
+def _wrapped_pieces(u: IVal, whole: IVal, cut: np.ndarray) -> Any:
+    """``wrap_angle(u)`` as an :class:`AngleUnion` where ``cut`` (``u`` reaching ±pi, narrower
+    than pi), ``whole`` elsewhere: the part of ``u`` within (-pi, pi] and the part beyond shifted
+    by ``-/+ 2 pi`` (outward: ``PI``, ``TWO_PI`` enclose pi, 2 pi)."""
+    near_hi = u.mid > 0.0  # the interval reaches +pi (else -pi)
+    lo_a = np.where(near_hi, np.maximum(u.lo, -PI.hi), (u + TWO_PI).lo)
+    hi_a = np.full(np.shape(lo_a), PI.hi)
+    lo_b = np.full(np.shape(lo_a), -PI.hi)
+    hi_b = np.where(near_hi, (u - TWO_PI).hi, np.minimum(u.hi, PI.hi))
+    a = IVal.raw(np.where(cut, lo_a, whole.lo), np.where(cut, hi_a, whole.hi))
+    b = IVal.raw(np.where(cut, lo_b, whole.lo), np.where(cut, hi_b, whole.hi))
+    return AngleUnion.of(a, b)
 
 
 def _is_truth(v: Any) -> bool:
