@@ -87,3 +87,21 @@ def test_direction_law_as_before_on_floats(alpha: float) -> None:
     got = np.array([initial_direction(0.0, 0.0, t, float(a), float(b)) for t, a, b in zip(theta, gx, gy)])
     a = wrap_angle(np.arctan2(gy, gx) - theta)
     np.testing.assert_array_equal(got, np.where((a > -math.pi / 2) & (a <= math.pi / 2), 1.0, -1.0))
+
+
+def test_start_box_behind_the_goal_is_enclosed_from_t0() -> None:
+    """``002-move-to-pose`` with a start box: the direction no longer asks to split the box; the
+    enclosure stops at t = 0 on the law's own jump (``beta`` across pi: both turns occur)."""
+    from hybridnav.scenario import scenario_from_dict
+    from hybridnav.verify import verify_scenario
+
+    spec = {"version": 1, "name": "behind", "world": {"obstacles": []},
+            "robots": [{"name": "r1", "model": "unicycle", "radius": 0.2, "start": [9.0, 5.0, 0.0],
+                        "limits": {"v_max": 1.0, "accel_max": 1.0, "omega_max": math.pi},
+                        "controller": {"type": "move_to_pose", "goal": [5.0, 5.0, math.pi], "goal_radius": 0.05,
+                                       "heading_tol": None, "gains": {"K_rho": 3.0, "K_alpha": 8.0, "K_beta": -3.0}}}],
+            "sim": {"dt": 0.01, "duration": 0.05, "integrator": "rk4"},
+            "verify": {"horizon": 0.05, "initial_box": {"r1": {"x": 0.05, "y": 0.05, "theta": 0.02}}}}
+    verdict = verify_scenario(scenario_from_dict(spec), n_split=1)["r1"]
+    assert verdict.safe is None and "split the box" not in verdict.reason
+    assert "cannot continue at t=0" in verdict.reason and "wrap_angle" in verdict.reason, verdict.reason
