@@ -110,7 +110,9 @@ class ChartHint:
         ``motion(w, u, p, xp) -> dw/dt`` for the law's output ``u`` with ``(v, omega)`` replaced
         by the applied input: the robot's (and the controller states') motion in the chart. With
         ``command`` the chart serves every saturation piece (and the wheel-speed limit): its
-        field is ``motion(w, limits(command(w)))``, checked like ``field``.
+        field is ``motion(w, limits(command(w)))``, checked like ``field``. With neither
+        ``field`` nor ``command`` the command is the definition's law itself at the output
+        state ``from_chart(w)`` (nothing of the law is written again).
     free_speed_motion : callable or None
         With ``command`` and ``motion``: the motion where the applied speed is the commanded one
         (``v_max`` not reached, a unicycle, no disturbance), written with the command's speed
@@ -132,8 +134,8 @@ class ChartHint:
     doubleton: bool = False
 
     def __post_init__(self) -> None:
-        if (self.field is None) == (self.command is None or self.motion is None):
-            raise ValueError("ChartHint: give either field, or both command and motion")
+        if (self.field is None) == (self.motion is None):
+            raise ValueError("ChartHint: give either field, or motion (with or without command)")
 
 
 @dataclass(frozen=True)
@@ -234,6 +236,10 @@ class Hints:
     splits : mapping of str to Split
         Mode name -> a switch inside its law enclosed as two pieces (not with a sampled
         controller, whose law is evaluated at the samples only).
+    keyed : frozenset of str
+        Mode names enumerated per memory value even where their laws do not read the memory (one
+        location per value, each the same law), so that a location entered from one place (the
+        tracking after avoiding obstacle ``i``) gets a chart of its own.
     """
 
     chart: Callable[[str, tuple[float, ...] | None], ChartHint | None] = lambda mode, memory: None
@@ -247,6 +253,7 @@ class Hints:
     first_order: frozenset[str] = frozenset()
     crossing_step: float | None = None
     splits: Mapping[str, Split] = field(default_factory=dict)
+    keyed: frozenset[str] = frozenset()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -542,15 +549,21 @@ class _Loop:
         omega = omega + p[DISTURBANCES[1]] if DISTURBANCES[1] in p else omega
         return v, omega
 
-    def chart_field(self, hint: ChartHint, saturation: Piece):
-        """The field of a location in a chart with ``command`` and ``motion`` (see
-        :class:`ChartHint`)."""
+    def chart_field(self, hint: ChartHint, saturation: Piece, flow: Any = None,
+                    memory: tuple[float, ...] | None = None):
+        """The field of a location in a chart with ``motion`` and ``command`` (without it: the
+        law ``flow`` at ``from_chart(w)``; see :class:`ChartHint`)."""
+        if hint.command is not None:
+            command = hint.command
+        else:
+            def command(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+                return self.command(flow, tuple(hint.chart.from_chart(tuple(w), p, xp)), memory, p, xp)
 
         speed_free = (self.model == "unicycle" or dict(saturation).get(WHEELS) == 0) and not any(
             (n == "v_max" and s) or (n == "accel_max" and s != "track") for n, s in saturation)  # the command's
 
         def rhs(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-            out = tuple(hint.command(w, p, xp))
+            out = tuple(command(w, p, xp))
             u = self.applied(out, saturation, p, xp, w) + out[2:]
             if hint.free_speed_motion is not None and speed_free and DISTURBANCES[0] not in p:
                 return tuple(hint.free_speed_motion(w, u, p, xp)) + self.slew(saturation, p)
@@ -1039,7 +1052,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         memories = [tuple(c) for c in itertools.product(*domain)] if layout.discrete else [()]
     layout = dataclasses.replace(layout, default_memory=memories[0])
     loop.layout = layout
-    reads_memory = {m.name: _reads_memory(definition, m.name, loop, memories, region) for m in definition.all_modes}
+    reads_memory = {m.name: (m.name in hints.keyed and len(memories) > 1)
+                    or _reads_memory(definition, m.name, loop, memories, region) for m in definition.all_modes}
 
     def key(mode: str, memory: tuple[float, ...]) -> tuple[float, ...] | None:
         return memory if layout.discrete and reads_memory[mode] else None
@@ -1175,7 +1189,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             chart_hint = chart_of(mode, memory, sat)
             parts = exit_parts + [piece_margin(mode, memory, sat, k, output_field, chart_hint) for k in range(len(sat))]
             invariant = _and_margins(parts) if parts else None
-            if chart_hint is not None and chart_hint.command is None and (
+            if chart_hint is not None and chart_hint.command is None and chart_hint.field is not None and (
                     any(s for n, s in sat if n != SPLIT) or disturbed):
                 chart_hint = None  # its field is the unsaturated, undisturbed flow's
             lowered = hints.flow_namespace.get(mode)
@@ -1188,8 +1202,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                 modes.append(Mode(name_of(mode, memory, sat), field_in, label=mode, invariant=invariant,
                                   output_field=output_field, **steps))
             elif chart_hint is not None:
-                chart_field = substituted(mode, sat, chart_hint.field if chart_hint.command is None
-                                          else loop.chart_field(chart_hint, sat))
+                chart_field = substituted(mode, sat, chart_hint.field if chart_hint.field is not None
+                                          else loop.chart_field(chart_hint, sat, md.flow, memory))
                 _check_chart(chart_hint.chart, chart_field, output_field, parameters.nominal, region,
                              name_of(mode, memory, sat), layout.n)
                 modes.append(Mode(name_of(mode, memory, sat), chart_field, label=mode,

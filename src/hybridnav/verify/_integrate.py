@@ -200,6 +200,66 @@ def apriori_enclosure(rhs: IntervalRhs, lo: np.ndarray, hi: np.ndarray, h: float
     return res_lo, res_hi, ok
 
 
+def apriori_faces(rhs: IntervalRhs, lo: np.ndarray, hi: np.ndarray, h: float, *,
+                  iterations: int = 10) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A box ``B`` holding every solution of ``z' in F(z)`` from ``[lo, hi]`` over ``[0, h]``,
+    with ``F`` read face by face: ``B_i = [lo_i + h min(0, m_i), hi_i + h max(0, M_i)]``,
+    ``m_i`` the lower bound of ``F_i`` on the slab of a trial box ``T`` below ``lo_i``
+    (``z_i in [T_i^lo, lo_i]``, the other components over ``T``), ``M_i`` the upper bound on the
+    slab above ``hi_i``, proved where ``B`` lies strictly inside ``T``. (A solution reaching
+    ``B_i^lo`` first leaves ``z_i >= lo_i`` at some ``tau`` and then stays in the slab, where
+    ``z_i' >= m_i``.) Unlike :func:`apriori_enclosure` a component's own decay is read at its
+    bound (``-k z_i`` on the slab above ``hi_i`` is at most ``-k hi_i``), so a contracting
+    component is not widened by ``h k`` times its width; ``F`` may be any interval
+    enclosure of the field, e.g. the hull of several fields (a differential inclusion).
+
+    Parameters
+    ----------
+    rhs : callable
+        The field on interval components.
+    lo, hi : ndarray of shape (N, d)
+    h : float
+
+    Returns
+    -------
+    B_lo, B_hi : ndarray of shape (N, d)
+    ok : ndarray of bool of shape (N,)
+        Where the enclosure was proved.
+    """
+    N, d = lo.shape
+    hh = (np.zeros(1), np.full(1, h))
+    b_lo, b_hi = iadd((lo, hi), imul(hh, _eval_interval(rhs, lo, hi)))
+    w = (b_hi - b_lo) * 0.05 + 1e-13 * (1.0 + np.abs(b_lo) + np.abs(b_hi))
+    t_lo, t_hi = b_lo - w, b_hi + w
+    ok = np.zeros(N, dtype=bool)
+    res_lo, res_hi = t_lo.copy(), t_hi.copy()
+    rows = np.arange(N)
+    for _ in range(iterations):
+        s_lo = np.repeat(t_lo[None], 2 * d, axis=0)  # (2d, N, d): lower slabs, then upper slabs
+        s_hi = np.repeat(t_hi[None], 2 * d, axis=0)
+        for i in range(d):
+            s_hi[i, :, i] = np.maximum(lo[:, i], t_lo[:, i])
+            s_lo[d + i, :, i] = np.minimum(hi[:, i], t_hi[:, i])
+        f_lo, f_hi = _eval_interval(rhs, s_lo.reshape(2 * d * N, d), s_hi.reshape(2 * d * N, d))
+        f_lo, f_hi = f_lo.reshape(2 * d, N, d), f_hi.reshape(2 * d, N, d)
+        m = np.stack([f_lo[i, rows, i] for i in range(d)], axis=1)
+        M = np.stack([f_hi[d + i, rows, i] for i in range(d)], axis=1)
+        n_lo = np.nextafter(np.nextafter(lo + h * np.minimum(m, 0.0), -np.inf), -np.inf)
+        n_hi = np.nextafter(np.nextafter(hi + h * np.maximum(M, 0.0), np.inf), np.inf)
+        n_lo = np.where(m >= 0.0, lo, n_lo)
+        n_hi = np.where(M <= 0.0, hi, n_hi)
+        inside = np.all((n_lo > t_lo) & (n_hi < t_hi) & np.isfinite(n_lo) & np.isfinite(n_hi), axis=1) & ~ok
+        res_lo[inside], res_hi[inside] = n_lo[inside], n_hi[inside]
+        ok |= inside
+        if ok.all():
+            break
+        out_lo = np.maximum(t_lo - n_lo, 0.0)
+        out_hi = np.maximum(n_hi - t_hi, 0.0)
+        t_lo = np.minimum(t_lo, n_lo) - 2.0 * out_lo - 1e-13 * (1.0 + np.abs(t_lo))
+        t_hi = np.maximum(t_hi, n_hi) + 2.0 * out_hi + 1e-13 * (1.0 + np.abs(t_hi))
+    return res_lo, res_hi, ok
+
+
 @dataclass(frozen=True)
 class StepOutcome:
     """One validated step for a batch.

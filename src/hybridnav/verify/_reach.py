@@ -44,6 +44,7 @@ from hybridnav.verify._integrate import (
     StepOutcome,
     affine_update,
     apriori_enclosure,
+    apriori_faces,
     clarke_step,
     direct_step,
     lohner_step,
@@ -928,10 +929,11 @@ class _Anchor:
     rate_hi: np.ndarray
     gap_lo: np.ndarray
     gap_hi: np.ndarray
+    chart: Any = None  # the Chart the rows are written in (None: output coordinates)
 
     def take(self, idx: np.ndarray) -> _Anchor:
         return _Anchor(*(a[idx] for a in (self.end_lo, self.end_hi, self.rate_lo, self.rate_hi,
-                                          self.gap_lo, self.gap_hi)))
+                                          self.gap_lo, self.gap_hi)), chart=self.chart)
 
     def widen(self, rates: tuple[np.ndarray, np.ndarray] | None) -> _Anchor | None:
         """With a mode of rates ``(lo, hi)`` (M, d) entered (``None``: rates unknown, no bound)."""
@@ -939,7 +941,16 @@ class _Anchor:
             return None
         diff = IVal.raw(rates[0], rates[1]) - IVal.raw(self.rate_lo, self.rate_hi)
         return _Anchor(self.end_lo, self.end_hi, self.rate_lo, self.rate_hi,
-                       np.minimum(self.gap_lo, diff.lo), np.maximum(self.gap_hi, diff.hi))
+                       np.minimum(self.gap_lo, diff.lo), np.maximum(self.gap_hi, diff.hi), self.chart)
+
+    def widen_in(self, model: _Model, lo: np.ndarray, hi: np.ndarray) -> _Anchor | None:
+        """With ``model``'s mode entered, its sets over the step in the boxes ``[lo, hi]`` (M, d)
+        of its chart: its rates in the anchor's coordinates (``None``: another chart, no bound)."""
+        if self.chart is None:
+            return self.widen(model.output_rates(*_convert(model.to_output, lo, hi)))
+        if model.mode.chart is not self.chart:
+            return None
+        return self.widen(_finite_rates(model.rhs(_comps(lo, hi)), lo.shape[0]))
 
     def bound(self, h: float) -> tuple[np.ndarray, np.ndarray]:
         """Boxes (M, d) (output coordinates) holding the sets' states at the step end."""
@@ -951,13 +962,22 @@ class _Anchor:
         return lo, hi
 
 
+def _finite_rates(rates: Sequence[Any], N: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rates (components) as bounds (N, d), non-finite rows ``[-inf, inf]``."""
+    r_lo, r_hi = _stack(rates, N)
+    bad = ~(np.isfinite(r_lo) & np.isfinite(r_hi))
+    r_lo[bad], r_hi[bad] = -np.inf, np.inf
+    return r_lo, r_hi
+
+
 def _tightened(b_lo: np.ndarray, b_hi: np.ndarray, bound: tuple[np.ndarray, np.ndarray] | None,
-               model: _Model) -> tuple[np.ndarray, np.ndarray]:
-    """Boxes (M, d) of ``model``'s chart intersected with a bound in output coordinates (rows
-    whose intersection would be empty, e.g. an angle on another branch, are kept as they are)."""
+               model: _Model, in_chart: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Boxes (M, d) of ``model``'s chart intersected with a bound in output coordinates (or, with
+    ``in_chart``, in that chart; rows whose intersection would be empty, e.g. an angle on
+    another branch, are kept as they are)."""
     if bound is None:
         return b_lo, b_hi
-    w_lo, w_hi = _convert(model.from_output, bound[0], bound[1])
+    w_lo, w_hi = bound if in_chart else _convert(model.from_output, bound[0], bound[1])
     lo, hi = np.maximum(b_lo, w_lo), np.minimum(b_hi, w_hi)
     ok = np.all(lo <= hi, axis=1)[:, None]
     return np.where(ok, lo, b_lo), np.where(ok, hi, b_hi)
@@ -1034,7 +1054,7 @@ class _Engine:
                 if not ok.all():
                     raise _Failure("a-priori enclosure of an entry set not found")
             out = _convert(model.to_output, b_lo, b_hi)
-            anchor = None if ent.anchor is None else ent.anchor.widen(model.output_rates(*out))
+            anchor = None if ent.anchor is None else ent.anchor.widen_in(model, b_lo, b_hi)
             alive = np.ones(ent.lo.shape[0], bool)
             for edge in self.out_edges[ent.mode]:
                 m = edge.on_chart_boxes(b_lo, b_hi)
@@ -1066,7 +1086,8 @@ class _Engine:
             if alive.any():
                 e_lo, e_hi = b_lo[alive], b_hi[alive]
                 if anchor is not None:
-                    e_lo, e_hi = _tightened(e_lo, e_hi, anchor.take(np.flatnonzero(alive)).bound(h), model)
+                    e_lo, e_hi = _tightened(e_lo, e_hi, anchor.take(np.flatnonzero(alive)).bound(h), model,
+                                            anchor.chart is not None)
                 received.setdefault(ent.mode, []).append((e_lo, e_hi))
         if pool:
             stats["merged_chains"] += 1
@@ -1085,6 +1106,8 @@ class _Engine:
         if resets:
             raise _Stop(f"jumps may go on within one step between modes with resets ({', '.join(resets)}): "
                         "chattering is not enclosed")
+        if self._merge_in_chart(pool, h, zero_time, received, shown):
+            return
         outs = [_convert(self.models[e.mode].to_output, e.lo, e.hi) for e in pool]
         g_lo = np.concatenate([o[0] for o in outs]).min(axis=0, keepdims=True)
         g_hi = np.concatenate([o[1] for o in outs]).max(axis=0, keepdims=True)
@@ -1131,6 +1154,71 @@ class _Engine:
                 raise _Stop(f"jumps may go on within one step between {sorted(modes)} and the set "
                             f"cannot be expressed in the coordinates of {m!r}")
             received.setdefault(m, []).append((w_lo, w_hi))
+
+    def _merge_in_chart(self, pool: list[_Entry], h: float, zero_time: bool,
+                        received: dict[str, list[tuple[np.ndarray, np.ndarray]]],
+                        shown: list[tuple[np.ndarray, np.ndarray]]) -> bool:
+        """:meth:`merge_chain` where every mode the chain may visit holds its sets in one chart
+        (the same :class:`Chart` object) and no jump resets: the differential inclusion of their
+        chart fields, enclosed in that chart (no conversion through the output coordinates,
+        which adds the width of one angle to another's at every round trip). Returns ``False``
+        (nothing done) where the modes do not share a chart."""
+        modes = set().union(*[set(e.path) | {e.mode} for e in pool])
+        chart = self.system.mode(next(iter(modes))).chart
+        if chart is None:
+            return False
+
+        def shared(names: set[str]) -> bool:
+            return all(self.system.mode(m).chart is chart for m in names)
+
+        if not shared(modes):
+            return False
+        g_lo = np.concatenate([e.lo for e in pool])
+        g_hi = np.concatenate([e.hi for e in pool])
+        for _ in range(len(self.system.modes) + 1):
+            if zero_time:
+                b_lo, b_hi = g_lo, g_hi
+            else:
+                b_lo, b_hi, ok = apriori_faces(self._hull_rhs(sorted(modes)), g_lo, g_hi, h)
+                if not ok.all():
+                    raise _Failure("a-priori enclosure of a chattering set not found")
+            grown = set(modes)
+            for m in modes:
+                for edge in self.out_edges[m]:
+                    if edge.tr.target not in grown and (edge.on_chart_boxes(b_lo, b_hi).hi > 0.0).any():
+                        if edge.tr.reset is not None:
+                            raise _Stop(f"jumps may go on within one step and reach {edge.tr.reason!r}, "
+                                        "which has a reset: chattering is not enclosed")
+                        grown.add(edge.tr.target)
+            if not shared(grown):
+                return False
+            if grown == modes:
+                break
+            modes = grown
+        if not zero_time and all(e.anchor is not None and e.anchor.chart is chart for e in pool):
+            hull = _finite_rates(self._hull_rhs(sorted(modes))(_comps(b_lo, b_hi)), b_lo.shape[0])
+            rows = np.cumsum([0] + [e.lo.shape[0] for e in pool])
+            bound = [np.concatenate(x) for x in zip(*[
+                e.anchor.widen((hull[0][rows[j]:rows[j + 1]], hull[1][rows[j]:rows[j + 1]])).bound(h)
+                for j, e in enumerate(pool)])]
+            b_lo, b_hi = _tightened(b_lo, b_hi, (bound[0], bound[1]), self.models[next(iter(modes))], True)
+        out = _convert(self.models[next(iter(modes))].to_output, b_lo, b_hi)
+        shown.append((out[0][:, : self.system.n], out[1][:, : self.system.n]))
+        for m in sorted(modes):
+            received.setdefault(m, []).append((b_lo.copy(), b_hi.copy()))
+        return True
+
+    def _hull_rhs(self, modes: Sequence[str]):
+        """The interval hull of the chart fields of ``modes`` that share one chart."""
+        def field(comps: Sequence[Any]) -> tuple[Any, ...]:
+            out = None
+            for m in modes:
+                f = [c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float))
+                     for c in self.models[m].rhs(comps)]
+                out = f if out is None else [a.hull(b) for a, b in zip(out, f)]
+            return tuple(out)
+
+        return field
 
     def sample(self, branches: dict[str, _Sets]) -> dict[str, _Sets]:
         """Every branch after a sampling instant: its mode's ``sample`` map on each set (in the
@@ -1474,8 +1562,13 @@ def _growth(system: VerifiableSystem, t1s: Sequence[float], elos: Sequence[np.nd
             f"{', '.join(m for m in step_modes[first] if m not in step_modes[0])}, to {last}")
 
 
-def _source_anchor(model: _Model, adv: _Advance) -> _Anchor | None:
-    """The :class:`_Anchor` of every set of an advanced branch (``None`` without output rates)."""
+def _source_anchor(model: _Model, adv: _Advance, in_chart: bool = False) -> _Anchor | None:
+    """The :class:`_Anchor` of every set of an advanced branch (``None`` without output rates);
+    ``in_chart``: written in the mode's chart (for targets that hold their sets in it)."""
+    if in_chart:
+        rates = _finite_rates(model.rhs(_comps(adv.enc_lo, adv.enc_hi)), adv.enc_lo.shape[0])
+        zero = np.zeros_like(adv.end_lo)
+        return _Anchor(adv.end_lo, adv.end_hi, rates[0], rates[1], zero, zero, model.mode.chart)
     rates = model.output_rates(*_convert(model.to_output, adv.enc_lo, adv.enc_hi))
     if rates is None:
         return None
@@ -1495,7 +1588,7 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
     for k, adv in advances.items():
         N = adv.enc_lo.shape[0]
         keep = np.ones(N, bool)
-        anchor: _Anchor | None = None
+        anchors: dict[bool, _Anchor | None] = {}
         for edge in eng.out_edges[k]:
             m, m_end = edge.centred_with_end(adv.enc_lo, adv.enc_hi, adv.end_lo, adv.end_hi)
             maybe = m.hi > 0.0
@@ -1517,8 +1610,10 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
             if h > opt.crossing_step * (1.0 + 1e-9):
                 return None
             stats["crossings"] += 1
-            if anchor is None and edge.tr.reset is None:
-                anchor = _source_anchor(eng.models[k], adv)
+            in_chart = system.mode(k).chart is not None and eng.models[edge.tr.target].mode.chart is system.mode(k).chart
+            if in_chart not in anchors and edge.tr.reset is None:
+                anchors[in_chart] = _source_anchor(eng.models[k], adv, in_chart)
+            anchor = anchors.get(in_chart)
             rows = idx[has]
             entries.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], eng.entry_facts(edge), 1,
                                   anchor=None if anchor is None or edge.tr.reset is not None else anchor.take(rows)))

@@ -101,9 +101,17 @@ def avoidance_field_polar(r: Any, theta_e: Any, Rc: Any, direction: float, speed
     return dr, dphi, dphi - 2.0 * direction * r * dr / (1.0 + c**2) + decay
 
 
-def _limit_cycle_chart(i: int, direction: float, feedforward: bool) -> ChartHint:
+def _radius(i: int, p: Mapping[str, Any]) -> Any:
+    return p[f"obstacles[{i},2]"] + p["cycle_margin"]
+
+
+@functools.cache  # one object per obstacle and direction: avoidance and the tracking after it share it
+def _limit_cycle_coordinates(i: int, direction: float) -> Chart:
+    """The limit-cycle chart ``(r, phi, theta_e)`` about obstacle ``i`` (``R_c = R_s +
+    cycle_margin``), the polar angle from both atan2 branches."""
+
     def radius(p: Mapping[str, Any]) -> Any:
-        return p[f"obstacles[{i},2]"] + p["cycle_margin"]
+        return _radius(i, p)
 
     def to_chart(z: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
         # lc.to_limit_cycle_coordinates, with the polar angle from both atan2 branches: a robot
@@ -120,11 +128,54 @@ def _limit_cycle_chart(i: int, direction: float, feedforward: bool) -> ChartHint
         ox, oy = p[f"obstacles[{i},0]"], p[f"obstacles[{i},1]"]
         return lc.from_limit_cycle_coordinates(w[0], w[1], w[2], ox, oy, radius(p), direction, xp) + tuple(w[3:])
 
+    return Chart(to_chart, from_chart, ("r", "phi", "theta_e"))
+
+
+def _limit_cycle_chart(i: int, direction: float, feedforward: bool) -> ChartHint:
     def field(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
-        rates = avoidance_field_polar(w[0], w[2], radius(p), direction, p["speed"], p["Kp"], feedforward, xp)
+        rates = avoidance_field_polar(w[0], w[2], _radius(i, p), direction, p["speed"], p["Kp"], feedforward, xp)
         return tuple(rates) + tuple(0.0 * c for c in w[3:])
 
-    return ChartHint(Chart(to_chart, from_chart, ("r", "phi", "theta_e")), field)
+    return ChartHint(_limit_cycle_coordinates(i, direction), field)
+
+
+def limit_cycle_motion(r: Any, theta_e: Any, v: Any, omega: Any, Rc: Any, direction: float,
+                       xp: Any) -> tuple[Any, Any, Any]:
+    """A unicycle's motion in the limit-cycle coordinates ``(r, phi, theta_e)`` of a cycle of
+    radius ``Rc`` under any input ``(v, omega)``: ``theta - phi = psi(r) - theta_e``, so
+    ``dr/dt = v cos(psi - theta_e)``, ``dphi/dt = v sin(psi - theta_e) / r`` (those of
+    :func:`~hybridnav.controllers.limit_cycle.avoidance_field_polar` at speed ``v``) and
+    ``dtheta_e/dt = dtheta_d/dt - omega``, ``theta_d = phi + psi(r)`` moving at ``dphi/dt -
+    2 d r (dr/dt) / (1 + c^2)``.
+
+    Parameters
+    ----------
+    r, theta_e, v, omega : array of shape (N,)
+    Rc : float
+    direction : float
+        +1 clockwise, -1 counter-clockwise.
+    xp : namespace
+
+    Returns
+    -------
+    dr, dphi, dtheta_e : array of shape (N,)
+    """
+    dr, dphi, _ = lc.avoidance_field_polar(r, 0.0 * r, theta_e, Rc, direction, v, 0.0, xp)
+    c = Rc**2 - r**2
+    return dr, dphi, dphi - 2.0 * direction * r * dr / (1.0 + c**2) - omega
+
+
+def _tracking_after_chart(i: int, direction: float) -> ChartHint:
+    """Tracking after the hard exit from avoidance of obstacle ``i``: in that avoidance's own
+    limit-cycle chart (the same :class:`Chart` object, so that a set jumping between the two
+    keeps its coordinates), the definition's tracking law at ``from_chart(w)`` and the robot's
+    motion in the chart (:func:`limit_cycle_motion`)."""
+
+    def motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
+        rates = limit_cycle_motion(w[0], w[2], u[0], u[1], _radius(i, p), direction, xp)
+        return tuple(rates) + tuple(0.0 * c for c in w[3:])
+
+    return ChartHint(_limit_cycle_coordinates(i, direction), motion=motion)
 
 
 def _target_polar_chart(target_x: float, target_y: float, target_heading: float) -> ChartHint:
@@ -295,6 +346,9 @@ def tracking_hints(params: TrackingParams, regularized: bool) -> Hints:
                 return _limit_cycle_chart(i, memory[1], feedforward)
         if mode == "go_to_goal" and memory is not None and memory[0] >= 0:
             return _target_polar_chart(memory[2], memory[3], memory[4])
+        if mode == "tracking" and not regularized and memory is not None and memory[0] >= 0 \
+                and memory[1] in (1.0, -1.0):
+            return _tracking_after_chart(int(memory[0]), memory[1])
         return None
 
     def label(mode: str, memory: tuple[float, ...]) -> str:
@@ -302,6 +356,8 @@ def tracking_hints(params: TrackingParams, regularized: bool) -> Hints:
             after = [k for k, m in enumerate(memories) if m[1:] == memory[1:] and m[0] >= 0]
             return f"after:{after[0]}" if after and any(memory[1:]) else "none"
         side = {1.0: "cw", -1.0: "ccw"}.get(memory[1], f"{memory[1]:g}")
+        if mode == "tracking":  # hard: the memory is kept at the exit from avoidance
+            return f"after:{int(memory[0])}:{side}"
         return f"{int(memory[0])}:{side}"
 
     def v_in_bound(lo: float, hi: float) -> tuple[float, float]:
@@ -311,4 +367,4 @@ def tracking_hints(params: TrackingParams, regularized: bool) -> Hints:
                  selection=_selection(n_obstacles, regularized), memory_label=label, memories=memories,
                  bounds={"V_in": v_in_bound}, splits={"go_to_goal": _at_target(chart)} if regularized else {},
                  margins={"end_point_passed": _end_passed, "target_reached": _target_reached(chart)}
-                 if regularized else {})
+                 if regularized else {}, keyed=frozenset() if regularized else frozenset({"tracking"}))
