@@ -11,7 +11,7 @@ from scipy.linalg import expm
 
 from hybridnav.controllers import limit_cycle as lc
 from hybridnav.verify import Box, Mode, VerifiableSystem, envelope_violations, reach
-from hybridnav.verify._integrate import apriori_enclosure
+from hybridnav.verify._integrate import apriori_enclosure, apriori_faces
 from hybridnav.xp import numpy_namespace as nxp
 
 
@@ -77,6 +77,42 @@ def test_apriori_enclosure_holds_the_flow() -> None:
                             atol=1e-13, dense_output=True)
             zz = sol.sol(np.linspace(0, 0.2, 21)).T
             assert np.all(zz >= b_lo[k] - 1e-12) and np.all(zz <= b_hi[k] + 1e-12)
+
+
+def _two_fields(z):
+    x, y = z
+    return (-8.0 * x + y, -1.0 * x), (-8.0 * x - y, 0.5 - x)
+
+
+def test_face_wise_apriori_box_holds_every_switching_sequence() -> None:
+    """The differential inclusion ``z' in hull{f_1(z), f_2(z)}`` (a contracting ``x``): the
+    face-wise box holds solutions that switch at random instants, and the decay of ``x`` read
+    at its bounds keeps it narrower than the whole-box Picard enclosure."""
+    def rhs(c):
+        f1, f2 = _two_fields(c)
+        return tuple(a.hull(b) for a, b in zip(f1, f2))
+
+    h = 0.1
+    lo = np.array([[0.2, -0.3], [-0.1, 0.4]])
+    hi = lo + np.array([[0.05, 0.02], [0.01, 0.1]])
+    b_lo, b_hi, ok = apriori_faces(rhs, lo, hi, h)
+    p_lo, p_hi, p_ok = apriori_enclosure(rhs, lo, hi, h)
+    assert ok.all() and p_ok.all()
+    assert np.all(b_hi[:, 0] - b_lo[:, 0] < p_hi[:, 0] - p_lo[:, 0])
+    rng = np.random.default_rng(3)
+    for k in range(2):
+        starts = list(itertools.product(*zip(lo[k], hi[k]))) + list(rng.uniform(lo[k], hi[k], (6, 2)))
+        for z0 in starts:
+            for _ in range(8):
+                z, t = np.array(z0, float), 0.0
+                while t < h:
+                    dt = min(h - t, rng.uniform(0.001, 0.02))
+                    mode = rng.integers(2)
+                    sol = solve_ivp(lambda s, w: list(_two_fields(w)[mode]), (0, dt), z, rtol=1e-11, atol=1e-13,
+                                    dense_output=True)
+                    zz = sol.sol(np.linspace(0, dt, 5)).T
+                    assert np.all(zz >= b_lo[k] - 1e-12) and np.all(zz <= b_hi[k] + 1e-12), (k, z0, t)
+                    z, t = sol.y[:, -1], t + dt
 
 
 # ---- docs/seed000_001.md §0.5 / §0.7: attraction in offset-point coordinates

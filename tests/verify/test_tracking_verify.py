@@ -109,6 +109,15 @@ def test_tracking_automaton_locations_and_charts(switching: str, feedforward: bo
     assert loop.system.state_names == ("x", "y", "theta", "V_in")
     # V_in starts at V_TT over the box and is read as its invariant bound
     assert loop.lo[3] <= 0.5 * 2.0 * 0.1**2 <= loop.hi[3]
+    if switching == "hard":  # the tracking after each avoidance, in that avoidance's chart object
+        modes = {m.name: m for m in loop.system.modes}
+        for k, side in ((0, "cw"), (1, "ccw")):
+            after = modes[f"tracking:after:{k}:{side}"]
+            assert after.chart is modes[f"avoidance:{k}:{side}"].chart is not None
+            assert after.label == "tracking"
+            edges = {(t.target, t.reason) for t in loop.system.transitions if t.source == f"avoidance:{k}:{side}"}
+            assert (f"tracking:after:{k}:{side}", "obstacle_cleared") in edges
+        assert modes["tracking:none"].chart is None
 
 
 def test_tracking_memories_hold_every_reset_value() -> None:
@@ -204,6 +213,11 @@ CASES = {
     # poses up to there are checked
     "regularized_go_to_goal": _tracking_case("regularized", [4.8823, 0.6494, 0.179], 2.0,
                                              ("avoidance", "go_to_goal"), complete=False),
+    # hard, on the limit cycle (the scenario's reference run at 9.8 s): out of avoidance at about
+    # 0.19 s, grazing R_s (back in at 0.68 s, out again at 0.84 s) and away: the tracking after the
+    # exit in the avoidance's chart and the chattering sets enclosed in it
+    "hard_exit": {**_tracking_case("hard", [4.5283, 0.5034, 0.8685], 1.1, ("avoidance", "tracking")),
+                  "half": (0.002, 0.002, 0.001)},
 }
 
 
@@ -228,6 +242,17 @@ def check_against_simulator(name: str, random: int, n_split: int) -> None:
 @pytest.mark.parametrize("name", ["hard", "regularized"])
 def test_simulated_tracking_poses_lie_in_the_envelope(name: str) -> None:
     check_against_simulator(name, random=4, n_split=1)
+
+
+def test_simulated_hard_exit_poses_lie_in_the_envelope() -> None:
+    """Through the hard exit and the grazing of the shared zero level ``D_RO = R_s``: complete,
+    safe, every simulated pose inside."""
+    check_against_simulator("hard_exit", random=4, n_split=1)
+
+
+@pytest.mark.slow
+def test_simulated_hard_exit_poses_lie_in_the_envelope_dense() -> None:
+    check_against_simulator("hard_exit", random=120, n_split=4)
 
 
 @pytest.mark.slow
