@@ -37,7 +37,12 @@ The hints:
   in ``(x, y, theta)`` (the chart's angles about ``P`` carry the position's width) and reads
   ``target_reached`` without its ``e <= delta_P`` conjunct, its invariant (``guards``);
 - hard switching: ``obstacle_cleared`` is avoidance's invariant exit (``D_RO <= R_s`` at the
-  entry);
+  entry), and the tracking after it is a location of its own per obstacle and direction
+  (``keyed``: the exit keeps the memory, which tracking's laws do not read), ``tracking:after:<i>:<dir>``,
+  held in that avoidance's limit-cycle chart, the same :class:`Chart` object
+  (:func:`_tracking_after_chart`: the robot's motion in the chart, :func:`limit_cycle_motion`,
+  under the definition's tracking law at ``from_chart(w)``), so that sets jumping back and forth
+  across the shared zero level ``D_RO = R_s`` keep their coordinates;
 - the choice of ``enter_avoidance`` (the nearest detected obstacle, ahead and not the one just
   avoided when regularized) as a margin per obstacle, made of the guard's own terms;
 - ``end_point_passed`` with the robot's polar angle on the branch nearest ``theta_end`` (the
