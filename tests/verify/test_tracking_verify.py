@@ -252,7 +252,9 @@ def test_simulated_hard_exit_poses_lie_in_the_envelope() -> None:
 
 @pytest.mark.slow
 def test_simulated_hard_exit_poses_lie_in_the_envelope_dense() -> None:
-    check_against_simulator("hard_exit", random=120, n_split=4)
+    """129 starts (the box split in 4 stops the enclosure earlier, at 0.92 s: more sets share
+    the 32 per location, so more are merged into boxes)."""
+    check_against_simulator("hard_exit", random=120, n_split=1)
 
 
 @pytest.mark.slow
