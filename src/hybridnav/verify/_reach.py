@@ -1610,7 +1610,8 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
             if h > opt.crossing_step * (1.0 + 1e-9):
                 return None
             stats["crossings"] += 1
-            in_chart = system.mode(k).chart is not None and eng.models[edge.tr.target].mode.chart is system.mode(k).chart
+            chart = system.mode(k).chart
+            in_chart = chart is not None and eng.models[edge.tr.target].mode.chart is chart
             if in_chart not in anchors and edge.tr.reset is None:
                 anchors[in_chart] = _source_anchor(eng.models[k], adv, in_chart)
             anchor = anchors.get(in_chart)
