@@ -1,4 +1,4 @@
-"""Entry sets of a saturation switch bounded in the shared chart (``_reach._Anchor.chart_bound``).
+"""Entry sets of a saturation switch bounded in the shared chart (``_reach._source_anchor(..., in_chart=True)``).
 
 A trajectory jumping without reset within a step ends at its source flow's end state plus at most
 ``h`` times the rate difference of the modes; where the target has the source's chart (the pieces
@@ -38,7 +38,8 @@ def _check(random: int, n_split: int):
 def test_entry_sets_bounded_in_the_chart_hold_every_simulated_pose(monkeypatch: pytest.MonkeyPatch) -> None:
     env = _check(random=30, n_split=1)
     reach = importlib.import_module("hybridnav.verify._reach")
-    monkeypatch.setattr(reach, "_within", lambda lo, hi, bound: (lo, hi))
+    anchor = reach._source_anchor
+    monkeypatch.setattr(reach, "_source_anchor", lambda model, adv, in_chart=False: anchor(model, adv, False))
     _, without, _ = verify_and_simulate(CASE, DT, 1, 0)
     assert without.envelope.complete
     w_new = env.end_hi[-1, :3] - env.end_lo[-1, :3]  # at the horizon, after every set has crossed
