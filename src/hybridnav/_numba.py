@@ -33,7 +33,8 @@ import threading
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["Kernel", "cache_dir", "compiled", "configure", "generated_dir", "jit", "kernels", "limit_threads", "prange"]
+__all__ = ["Kernel", "cache_dir", "compiled", "configure", "generated_dir", "intrinsic", "jit", "kernels", "limit_threads",
+           "prange"]
 
 NOTICE = "hybridnav: compiling kernels (first run only)…"
 
@@ -96,6 +97,16 @@ def jit(function: Callable[..., Any] | None = None, **options: Any) -> Any:
         return kernel
 
     return wrap(function) if function is not None else wrap
+
+
+def intrinsic(factory: Callable[[], Any]) -> Kernel:
+    """A numba intrinsic made on demand: ``factory()`` (called once numba is loaded, when the
+    kernels are bound) returns the ``numba.extending.intrinsic``; kernels call it as any kernel
+    (it is bound into their globals in its place)."""
+    kernel = Kernel(factory, {"intrinsic": True})
+    with _lock:
+        _kernels.append(kernel)
+    return kernel
 
 
 def kernels() -> list[Kernel]:
@@ -236,6 +247,8 @@ def _dispatcher(kernel: Kernel) -> Any:
     import numba
 
     options = dict(kernel.options)
+    if options.pop("intrinsic", False):
+        return kernel.py_func()
     if _cache == "":  # no writable place
         options["cache"] = False
     try:

@@ -204,3 +204,22 @@ def test_crival_functions_called_directly_match_crival() -> None:
     assert np.array_equal(_interval.ival_op(ival.sqrt, (ro, ro)), through_crival(ival.sqrt, (ro, ro)))
     assert _interval.ival_op(ival.cos, (np.zeros(0), np.zeros(0)))[0].shape == (0,)
     assert _interval._direct(ival.Interval.__add__) is False  # not an elementwise function: crival's path
+
+
+def test_outward_steps_on_the_bits_are_nextafter() -> None:
+    """The kernels move an end one ulp outward on its bits: the same double as ``nextafter``,
+    sign of zero included, at zeros, subnormals, the normal range's ends, infinities and NaN."""
+    from hybridnav._numba import Kernel, compiled
+    from hybridnav.verify import _kernels
+
+    dn, up = (compiled(k) if isinstance(k, Kernel) else k for k in (_kernels._dn, _kernels._up))
+    tiny, big = 5e-324, np.finfo(float).max
+    special = [0.0, -0.0, tiny, -tiny, 2 * tiny, -2 * tiny, 2.2250738585072014e-308, -2.2250738585072014e-308,
+               big, -big, np.inf, -np.inf, np.nan, 1.0, -1.0, 2.0, -2.0, 0.5, -0.5]
+    rng = np.random.default_rng(11)
+    values = special + list(rng.standard_normal(300) * 10.0 ** rng.integers(-320, 308, 300))
+    for x in values:
+        with np.errstate(over="ignore"):  # (NumPy warns at the largest double's step to inf)
+            pairs = ((dn(x), np.nextafter(x, -np.inf)), (up(x), np.nextafter(x, np.inf)))
+        for got, want in pairs:
+            assert (np.isnan(got) and np.isnan(want)) or (got == want and np.signbit(got) == np.signbit(want)), x

@@ -97,31 +97,27 @@ def face_signs(rhs: Rhs, faces_lo: np.ndarray, faces_hi: np.ndarray) -> tuple[np
     return take_lower.transpose(2, 0, 1, 3), determinate
 
 
-def _select(mask: np.ndarray, a: Any, b: Any, N: int) -> Any:
-    """``a`` where ``mask`` else ``b``; ``mask`` (V, N) -> a value of batch ``V * N``."""
-    V = mask.shape[0]
+def _pick(mask: np.ndarray, rows: np.ndarray, a: Any, b: Any, B: int) -> Any:
+    """``a`` where ``mask`` else ``b``, at the batch entries ``rows``: masks and rows (U,) of
+    values of batch ``B`` (or constants) -> a value of batch ``U``."""
     if isinstance(a, Jet) or isinstance(b, Jet):
         ja = a if isinstance(a, Jet) else b._lift(a)
         jb = b if isinstance(b, Jet) else ja._lift(b)
-        m = mask[None, :, :, None]
-        lo = np.where(m, ja.lo[:, None], jb.lo[:, None])
-        hi = np.where(m, ja.hi[:, None], jb.hi[:, None])
-        K1, D = lo.shape[0], lo.shape[-1]
-        return Jet(lo.reshape(K1, V * N, D), hi.reshape(K1, V * N, D))
+        m = mask[None, :, None]
+        return Jet(np.where(m, ja.lo[:, rows], jb.lo[:, rows]), np.where(m, ja.hi[:, rows], jb.hi[:, rows]))
     ia = a if isinstance(a, IVal) else IVal.raw(np.asarray(a, float), np.asarray(a, float))
     ib = b if isinstance(b, IVal) else IVal.raw(np.asarray(b, float), np.asarray(b, float))
-    lo = np.where(mask, np.broadcast_to(ia.lo, (N,)), np.broadcast_to(ib.lo, (N,)))
-    hi = np.where(mask, np.broadcast_to(ia.hi, (N,)), np.broadcast_to(ib.hi, (N,)))
-    return IVal.raw(lo.reshape(V * N), hi.reshape(V * N))
+    lo = np.where(mask, np.broadcast_to(ia.lo, (B,))[rows], np.broadcast_to(ib.lo, (B,))[rows])
+    hi = np.where(mask, np.broadcast_to(ia.hi, (B,))[rows], np.broadcast_to(ib.hi, (B,))[rows])
+    return IVal.raw(lo, hi)
 
 
-def _block(value: Any, v: int, V: int, N: int) -> Any:
-    """Batch block ``v`` of a value of batch ``V * N``."""
+def _gather(value: Any, rows: np.ndarray) -> Any:
+    """The batch entries ``rows`` of a value (a constant as it is)."""
     if isinstance(value, Jet):
-        K1, _, D = value.lo.shape
-        return Jet(value.lo.reshape(K1, V, N, D)[:, v], value.hi.reshape(K1, V, N, D)[:, v])
+        return Jet(value.lo[:, rows], value.hi[:, rows])
     if isinstance(value, IVal) and np.ndim(value.lo) == 1:
-        return IVal.raw(value.lo.reshape(V, N)[v], value.hi.reshape(V, N)[v])
+        return IVal.raw(value.lo[rows], value.hi[rows])
     return value
 
 
@@ -137,6 +133,11 @@ def _batch(c: Sequence[Any]) -> int:
 def bounding_rhs(rhs: Rhs, take_lower: np.ndarray) -> Rhs:
     """The bounding system ``(lower', upper') = (F_low(lower, upper), F_up(lower, upper))``.
 
+    The ``2d`` vertices of an entry are often not all distinct (a cooperative field takes every
+    lower bound at the lower corner): the field is evaluated once per distinct vertex of each
+    entry, and each bound reads its component there (the rows are independent, so the values
+    are those of one evaluation per bound).
+
     Parameters
     ----------
     rhs : callable
@@ -151,16 +152,33 @@ def bounding_rhs(rhs: Rhs, take_lower: np.ndarray) -> Rhs:
     """
     N, _, d, _ = take_lower.shape
     V = 2 * d
-    masks = [take_lower[:, :, :, j].reshape(N, V).T for j in range(d)]  # (V, N), vertex v = f*d + i
+    pattern = take_lower.reshape(N, V, d)  # vertex v = f*d + i of entry n: [n, v, j] takes z_j lower
+    same = np.all(pattern[:, :, None, :] == pattern[:, None, :, :], axis=3)  # (N, V, V)
+    first = np.argmax(same, axis=2)  # the first vertex of each entry equal to vertex v
+    distinct = (first == np.arange(V)).T  # (V, N): vertex v is the first of its kind in entry n
+    cached: dict[int, tuple[np.ndarray, np.ndarray, list[np.ndarray]]] = {}
+
+    def layout(B: int) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+        """For a batch of ``B = reps * N`` (the integrator stacks several copies of the batch:
+        point, box, enclosure): the evaluated rows (vertex v, entry b), v-major, as (U,) arrays
+        of ``v`` and ``b``, and for each vertex v the row (B,) holding its value."""
+        if B not in cached:
+            reps = B // N
+            keep = np.tile(distinct, (1, reps))  # (V, B)
+            v_idx, b_idx = np.nonzero(keep)
+            position = np.full((V, B), -1)
+            position[v_idx, b_idx] = np.arange(v_idx.size)
+            src = np.tile(first.T, (1, reps))  # (V, B): the vertex whose row holds v's value
+            cached[B] = (v_idx, b_idx, [position[src[v], np.arange(B)] for v in range(V)])
+        return cached[B]
 
     def field(c: Sequence[Any]) -> tuple[Any, ...]:
         low, up = c[:d], c[d:]
         B = _batch(c)
-        reps = B // N  # the integrator stacks several copies of the batch (point, box, enclosure)
-        m = masks if reps == 1 else [np.tile(mk, (1, reps)) for mk in masks]
-        vertex = tuple(_select(m[j], low[j], up[j], B) for j in range(d))
+        v_idx, b_idx, rows = layout(B)
+        vertex = tuple(_pick(pattern[b_idx % N, v_idx, j], b_idx, low[j], up[j], B) for j in range(d))
         F = rhs(vertex)
-        return tuple(_block(F[i], i, V, B) for i in range(d)) + tuple(
-            _block(F[i], d + i, V, B) for i in range(d))
+        return tuple(_gather(F[i], rows[i]) for i in range(d)) + tuple(
+            _gather(F[i], rows[d + i]) for i in range(d))
 
     return field

@@ -185,6 +185,12 @@ def _flat(x: np.ndarray) -> np.ndarray:
 def _pair_op(name: str, a: tuple[np.ndarray, np.ndarray],
              b: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     code, fn = _OPS[name]
+    return _pair_code(code, fn, a, b)
+
+
+def _pair_code(code: int, fn: Any, a: tuple[np.ndarray, np.ndarray],
+               b: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The elementwise kernel's operation ``code`` (crival's ``fn`` without the kernels)."""
     if not _BACKEND["kernels"]:
         return ival_op(fn, a, b)
     elementwise = _ELEMENTWISE[0] or _elementwise()
@@ -208,31 +214,34 @@ def _pair_op(name: str, a: tuple[np.ndarray, np.ndarray],
             blo, bhi = np.broadcast_to(blo, shape), np.broadcast_to(bhi, shape)
     olo = np.empty(shape)
     ohi = np.empty(shape)
-    if len(shape) == 1:
-        elementwise(code, _flat(alo), _flat(ahi), _flat(blo), _flat(bhi), olo, ohi)
-    else:
-        elementwise(code, _flat(alo), _flat(ahi), _flat(blo), _flat(bhi), olo.reshape(-1), ohi.reshape(-1))
+    f64 = _F64  # (_flat inlined: one call less per operand)
+    elementwise(code, alo.ravel() if alo.dtype is f64 else _flat(alo), ahi.ravel() if ahi.dtype is f64 else _flat(ahi),
+                blo.ravel() if blo.dtype is f64 else _flat(blo), bhi.ravel() if bhi.dtype is f64 else _flat(bhi),
+                olo if len(shape) == 1 else olo.reshape(-1), ohi if len(shape) == 1 else ohi.reshape(-1))
     return olo, ohi
+
+
+_ADD, _SUB, _MUL, _DIV = (_OPS[k] for k in ("add", "sub", "mul", "div"))
 
 
 def iadd(a, b):
     """Outward-rounded ``a + b`` on ``(lo, hi)`` pairs (broadcasting)."""
-    return _pair_op("add", a, b)
+    return _pair_code(0, _ADD[1], a, b)
 
 
 def isub(a, b):
     """Outward-rounded ``a - b`` on ``(lo, hi)`` pairs (broadcasting)."""
-    return _pair_op("sub", a, b)
+    return _pair_code(1, _SUB[1], a, b)
 
 
 def imul(a, b):
     """Outward-rounded ``a * b`` on ``(lo, hi)`` pairs (broadcasting)."""
-    return _pair_op("mul", a, b)
+    return _pair_code(2, _MUL[1], a, b)
 
 
 def idiv(a, b):
     """Outward-rounded ``a / b`` on ``(lo, hi)`` pairs (entire where ``b`` holds 0)."""
-    return _pair_op("div", a, b)
+    return _pair_code(3, _DIV[1], a, b)
 
 
 def isqr(a):
@@ -343,7 +352,8 @@ class IVal:
         else:
             return NotImplemented
         a, b = (o, self) if swap else (self, o)
-        lo, hi = _pair_op(name, (a.lo, a.hi), (b.lo, b.hi))
+        code, fn = _OPS[name]
+        lo, hi = _pair_code(code, fn, (a.lo, a.hi), (b.lo, b.hi))
         return IVal.raw(lo, hi)
 
     def __add__(self, o: Any) -> Any:

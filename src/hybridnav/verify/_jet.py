@@ -67,20 +67,11 @@ def clarke_jacobians() -> Iterator[None]:
 Pair = tuple[np.ndarray, np.ndarray]
 
 
-def _mul(a: Pair, b: Pair) -> Pair:
-    return imul(a, b)
-
-
-def _add(a: Pair, b: Pair) -> Pair:
-    return iadd(a, b)
-
-
-def _sub(a: Pair, b: Pair) -> Pair:
-    return isub(a, b)
-
-
-def _div(a: Pair, b: Pair) -> Pair:
-    return idiv(a, b)
+# the outward-rounded pair operations themselves (no wrapper call per operation)
+_mul = imul
+_add = iadd
+_sub = isub
+_div = idiv
 
 
 def _c(a: np.ndarray) -> np.ndarray:

@@ -1,9 +1,9 @@
 """Compiled interval kernels (numba) for the hot paths of the verifier.
 
 Rounding: every basic operation (``+ - * /``) is computed in IEEE binary64 round-to-nearest, which
-is within half an ulp of the exact result, and each end is then moved one ulp outward with
-``nextafter`` — so the result encloses the exact one. Results that are exact by construction are
-not moved: a product with an exact zero factor is 0, a sum with a zero term is the other term
+is within half an ulp of the exact result, and each end is then moved one ulp outward
+(``nextafter``, done on the bits: :func:`_dn`, :func:`_up`) — so the result encloses the exact
+one. Results that are exact by construction are not moved: a product with an exact zero factor is 0, a sum with a zero term is the other term
 (this keeps structurally zero partial derivatives exactly zero, which the sign tests of the
 bounding method rely on). Transcendental functions are not computed here: their enclosures come
 from crival (correctly rounded) and are passed in.
@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnav._numba import compiled, jit, prange
+from hybridnav._numba import compiled, intrinsic, jit, prange
 
 __all__ = [
     "elementwise",
@@ -44,14 +44,51 @@ _pjit = jit(nogil=True, parallel=True)
 _inline = jit(inline="always")
 
 
+def _bitcast(source: str, target: str) -> Any:
+    """The intrinsic reinterpreting the 64 bits of a ``source`` scalar as a ``target`` one."""
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic as numba_intrinsic
+
+    llvm = {"float64": ir.DoubleType(), "int64": ir.IntType(64)}
+
+    def bits(typingctx, x):
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], llvm[target])
+
+        return getattr(types, target)(getattr(types, source)), codegen
+
+    bits.__name__ = f"_{source}_as_{target}"
+    return numba_intrinsic(bits)
+
+
+_as_int = intrinsic(lambda: _bitcast("float64", "int64"))
+_as_float = intrinsic(lambda: _bitcast("int64", "float64"))
+
+
 @_inline
 def _dn(x):
-    return np.nextafter(x, -_INF)
+    """``nextafter(x, -inf)`` on the bits (NumPy's ``nextafter`` is a library call, about 10 ns,
+    which was most of a kernel's time). The neighbours of a finite nonzero double are its bit
+    pattern (sign and magnitude) with the magnitude one more or one less; a zero goes to the
+    smallest subnormal, ``-inf`` and NaN stay."""
+    if x != x or x == -_INF:
+        return x
+    if x == 0.0:
+        return -5e-324
+    i = _as_int(x)
+    return _as_float(i + 1 if x < 0.0 else i - 1)
 
 
 @_inline
 def _up(x):
-    return np.nextafter(x, _INF)
+    """``nextafter(x, +inf)`` on the bits (see :func:`_dn`)."""
+    if x != x or x == _INF:
+        return x
+    if x == 0.0:
+        return 5e-324
+    i = _as_int(x)
+    return _as_float(i + 1 if x > 0.0 else i - 1)
 
 
 @_inline
@@ -59,9 +96,9 @@ def _add(al, ah, bl, bh):
     lo = al + bl
     hi = ah + bh
     if al != 0.0 and bl != 0.0:
-        lo = np.nextafter(lo, -_INF)
+        lo = _dn(lo)
     if ah != 0.0 and bh != 0.0:
-        hi = np.nextafter(hi, _INF)
+        hi = _up(hi)
     return lo, hi
 
 
@@ -74,14 +111,14 @@ def _sub(al, ah, bl, bh):
 def _pl(x, y):
     if x == 0.0 or y == 0.0:
         return 0.0
-    return np.nextafter(x * y, -_INF)
+    return _dn(x * y)
 
 
 @_inline
 def _ph(x, y):
     if x == 0.0 or y == 0.0:
         return 0.0
-    return np.nextafter(x * y, _INF)
+    return _up(x * y)
 
 
 @_inline
@@ -117,14 +154,14 @@ def _sqr(al, ah):
 def _ql(x, y):
     if x == 0.0:
         return 0.0
-    return np.nextafter(x / y, -_INF)
+    return _dn(x / y)
 
 
 @_inline
 def _qh(x, y):
     if x == 0.0:
         return 0.0
-    return np.nextafter(x / y, _INF)
+    return _up(x / y)
 
 
 @_inline

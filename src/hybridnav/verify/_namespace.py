@@ -103,6 +103,12 @@ class _IntervalNamespace:
         margin needs)."""
         cond = IBool.of(c)
         must, may = cond.must, cond.may
+        if must.ndim == 0 and must == may and not (_is_truth(a) and _is_truth(b)):
+            # one decided condition for the whole batch (a selection on the discrete state):
+            # the chosen side, as the general path below would form it
+            out = _chosen(a if must else b, a, b)
+            if out is not None:
+                return out
         if _is_truth(a) and _is_truth(b) and (isinstance(a, IBool) or isinstance(b, IBool) or not cond.decided.all()):
             a, b = IBool.of(a), IBool.of(b)  # a three-valued selection of truth values
             return IBool((must & a.must) | (~may & b.must) | (a.must & b.must),
@@ -194,6 +200,27 @@ class _IntervalNamespace:
 
     def __repr__(self) -> str:
         return "interval_namespace"
+
+
+def _chosen(v: Any, a: Any, b: Any) -> Any:
+    """``v`` (``a`` or ``b``) as ``where`` returns a side it selects everywhere: a Jet (a constant
+    lifted onto the other side's shape; ``None`` for Jets of two shapes) when either side is one, an ``IVal`` of the broadcast
+    shape when either is an interval, else the plain value (new arrays: results are not views
+    of the operands)."""
+    if isinstance(a, Jet) or isinstance(b, Jet):
+        aj, bj = _lift_pair(a, b)
+        if aj.lo.shape == bj.lo.shape:
+            j = aj if v is a else bj
+            return Jet(j.lo.copy(), j.hi.copy())
+        return None
+    if isinstance(a, IVal) or isinstance(b, IVal):
+        ai, bi = as_ival(a), as_ival(b)
+        shape = np.broadcast_shapes(np.shape(ai.lo), np.shape(bi.lo))
+        iv = ai if v is a else bi
+        return IVal.raw(np.array(np.broadcast_to(iv.lo, shape), dtype=float),
+                        np.array(np.broadcast_to(iv.hi, shape), dtype=float))
+    out = np.where(v is a, a, b)
+    return float(out) if np.ndim(out) == 0 else out
 
 
 def _is_truth(v: Any) -> bool:
