@@ -471,7 +471,7 @@ class Jet:
         K = self.order
         a0 = _sl(self._pair(), 0)
         av = _sl(a0, (..., slice(0, 1)))
-        if np.any(av[0] <= 0.0) and (K > 0 or self.ndual > 0):
+        if (av[0] <= 0.0).any() and (K > 0 or self.ndual > 0):
             raise NotSmooth("sqrt: derivatives at an interval reaching 0")
         if kernels_enabled():
             v = _value_enclosure("sqrt", self)
@@ -526,7 +526,7 @@ class Jet:
         y0 = IVal.raw(y.lo[0, :, 0], y.hi[0, :, 0])
         x0 = IVal.raw(x.lo[0, :, 0], x.hi[0, :, 0])
         cut = (y0.lo <= 0.0) & (y0.hi >= 0.0) & (x0.lo <= 0.0)
-        if np.any(cut) and (K > 0 or y.ndual > 0 or x.ndual > 0):
+        if cut.any() and (K > 0 or y.ndual > 0 or x.ndual > 0):
             raise NotSmooth("atan2: derivatives across the branch cut (x <= 0, y = 0)")
         v = ival_op(ival.atan2, (y.lo[0, :, :1], y.hi[0, :, :1]), (x.lo[0, :, :1], x.hi[0, :, :1]))
         D = max(y.lo.shape[2], x.lo.shape[2])
@@ -562,24 +562,26 @@ class Jet:
               pick_other: np.ndarray, value: Pair) -> Jet:
         """Shared by abs/minimum/maximum: select per batch entry, Clarke hull where ambiguous."""
         amb = ~(pick_self | pick_other)
+        ambiguous = bool(amb.any())
         clarke_duals = self.order == 0 and _CLARKE.get()
-        if np.any(amb) and (self.order > 1 or (self.ndual > 0 and not clarke_duals)):
+        if ambiguous and (self.order > 1 or (self.ndual > 0 and not clarke_duals)):
             raise NotSmooth("abs/minimum/maximum: derivatives at a kink")
         sel = pick_self[None, :, None]
         lo = np.where(sel, self.lo, other_lo)
         hi = np.where(sel, self.hi, other_hi)
-        if np.any(amb) and self.order == 1:
+        if ambiguous and self.order == 1:
             a = amb[None, :, None]
             lo[1:] = np.where(a, np.minimum(self.lo[1:], other_lo[1:]), lo[1:])
             hi[1:] = np.where(a, np.maximum(self.hi[1:], other_hi[1:]), hi[1:])
-        if np.any(amb) and clarke_duals and lo.shape[2] > 1:
+        if ambiguous and clarke_duals and lo.shape[2] > 1:
             a = amb[:, None]
             s_lo, s_hi, o_lo, o_hi = (np.broadcast_to(v, lo.shape)[0, :, 1:]
                                       for v in (self.lo, self.hi, other_lo, other_hi))
             lo[0, :, 1:] = np.where(a, np.minimum(s_lo, o_lo), lo[0, :, 1:])
             hi[0, :, 1:] = np.where(a, np.maximum(s_hi, o_hi), hi[0, :, 1:])
-        lo[0, :, 0] = np.where(amb, value[0], lo[0, :, 0])
-        hi[0, :, 0] = np.where(amb, value[1], hi[0, :, 0])
+        if ambiguous:
+            lo[0, :, 0] = np.where(amb, value[0], lo[0, :, 0])
+            hi[0, :, 0] = np.where(amb, value[1], hi[0, :, 0])
         return Jet(lo, hi)
 
     def __abs__(self) -> Jet:
@@ -594,7 +596,7 @@ class Jet:
         """Per batch entry: the two series are the same enclosure (so either is the min/max)."""
         if o.lo.shape != self.lo.shape:
             return np.zeros(self.batch, bool)
-        return np.all((self.lo == o.lo) & (self.hi == o.hi), axis=(0, 2))
+        return ((self.lo == o.lo) & (self.hi == o.hi)).all(axis=(0, 2))
 
     def minimum(self, o: Any) -> Jet:
         o = self._lift(o)

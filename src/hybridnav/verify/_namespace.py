@@ -116,13 +116,14 @@ class _IntervalNamespace:
         if isinstance(a, Jet) or isinstance(b, Jet):
             aj, bj = _lift_pair(a, b)
             amb = np.broadcast_to(may & ~must, (aj.batch,))
-            if np.any(amb) and aj.order > 1:
+            ambiguous = bool(amb.any())
+            if ambiguous and aj.order > 1:
                 raise NotSmooth("where: the condition is undecided on the interval")
             pick_a = np.broadcast_to(must, (aj.batch,))[None, :, None]
             amb3 = amb[None, :, None]
             lo = np.where(pick_a, aj.lo, np.where(amb3, np.minimum(aj.lo, bj.lo), bj.lo))
             hi = np.where(pick_a, aj.hi, np.where(amb3, np.maximum(aj.hi, bj.hi), bj.hi))
-            if np.any(amb):
+            if ambiguous:
                 unknown = amb3 & (np.arange(lo.shape[0])[:, None, None] + np.arange(lo.shape[2])[None, None, :] > 0)
                 lo = np.where(unknown, np.nan, lo)
                 hi = np.where(unknown, np.nan, hi)
