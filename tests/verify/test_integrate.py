@@ -176,3 +176,43 @@ def test_doubleton_carries_a_box_through_a_collapsing_flow() -> None:
         ratios[doubleton] = (env.end_hi[-1] - env.end_lo[-1]) / (hi - lo)
     assert ratios[False].max() > 1.4
     np.testing.assert_allclose(ratios[True], 1.0, atol=1e-5)
+
+
+def test_bounding_field_once_per_distinct_vertex_equals_every_vertex() -> None:
+    """The bounding systems evaluate the field once per distinct vertex of a set: each bound
+    gets, bit for bit, the field's component at its own vertex (intervals and Taylor series,
+    batches stacked as the integrator stacks them)."""
+    from hybridnav.verify import IVal, Jet
+    from hybridnav.verify import interval_namespace as ixp
+    from hybridnav.verify._bounding import bounding_rhs
+
+    def rhs(z):
+        return (ixp.cos(z[2]) * z[0] - 0.3 * z[1], z[0] * z[1] + 1.0, ixp.sin(z[0] - z[2]))
+
+    rng = np.random.default_rng(5)
+    N, d = 7, 3
+    take_lower = rng.random((N, 2, d, d)) < 0.5
+    take_lower[:3] = take_lower[:3, :1]  # some entries with every bound at one vertex
+    field = bounding_rhs(rhs, take_lower)
+    lo = rng.normal(size=(2 * N, 2 * d))
+    hi = lo + rng.random((2 * N, 2 * d)) * 0.1
+    comps = [IVal.raw(lo[:, k].copy(), hi[:, k].copy()) for k in range(2 * d)]
+    jets = Jet.variables(lo, hi, duals=False)
+    jets = tuple(j.extended(0.1 * j.lo[0], 0.1 * j.hi[0] + 0.01) for j in jets)  # order 1
+    for c in (comps, jets):
+        got = field(c)
+        for f in range(2):
+            for i in range(d):
+                for b in range(2 * N):
+                    n = b % N
+                    vertex = [c[j if take_lower[n, f, i, j] else d + j] for j in range(d)]
+                    if isinstance(c[0], Jet):
+                        vertex = [Jet(v.lo[:, b:b + 1], v.hi[:, b:b + 1]) for v in vertex]
+                        want = rhs(vertex)[i]
+                        g = got[f * d + i]
+                        assert np.array_equal(g.lo[:, b:b + 1], want.lo) and np.array_equal(g.hi[:, b:b + 1], want.hi)
+                    else:
+                        vertex = [IVal.raw(v.lo[b:b + 1], v.hi[b:b + 1]) for v in vertex]
+                        want = rhs(vertex)[i]
+                        g = got[f * d + i]
+                        assert g.lo[b] == want.lo[0] and g.hi[b] == want.hi[0]

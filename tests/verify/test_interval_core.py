@@ -223,3 +223,24 @@ def test_outward_steps_on_the_bits_are_nextafter() -> None:
             pairs = ((dn(x), np.nextafter(x, -np.inf)), (up(x), np.nextafter(x, np.inf)))
         for got, want in pairs:
             assert (np.isnan(got) and np.isnan(want)) or (got == want and np.signbit(got) == np.signbit(want)), x
+
+
+def test_where_on_a_decided_condition_returns_the_chosen_side_in_the_batch_shape() -> None:
+    """A condition decided for the whole batch (a selection on the discrete state) gives the
+    chosen side as the elementwise selection would: a constant lifted onto a Jet's shape, an
+    interval broadcast to the batch, new arrays (not views of the operands)."""
+    (x,) = Jet.variables(np.array([[0.1], [0.2]]), np.array([[0.3], [0.4]]), duals=True)
+    x = x * 2.0
+    for cond in (True, np.bool_(True), IVal(1.0) == 1.0):
+        j = ixp.where(cond, 3.0, x)
+        assert isinstance(j, Jet) and j.lo.shape == x.lo.shape
+        assert np.array_equal(j.lo, x._lift(3.0).lo) and np.array_equal(j.hi, x._lift(3.0).hi)
+        k = ixp.where(cond, x, 3.0)
+        assert np.array_equal(k.lo, x.lo) and k.lo is not x.lo
+    iv = IVal(np.array([1.0, 2.0, 3.0]), np.array([1.5, 2.5, 3.5]))
+    for cond in (False, IVal(0.0) == 1.0):
+        r = ixp.where(cond, 7.0, iv)
+        assert np.array_equal(r.lo, iv.lo) and np.array_equal(r.hi, iv.hi) and r.lo is not iv.lo
+        s = ixp.where(cond, iv, 7.0)
+        assert s.lo.shape == (3,) and np.all(s.lo == 7.0) and np.all(s.hi == 7.0)
+    assert ixp.where(True, 1.0, 2.0) == 1.0
