@@ -156,12 +156,13 @@ def bounding_rhs(rhs: Rhs, take_lower: np.ndarray) -> Rhs:
     same = np.all(pattern[:, :, None, :] == pattern[:, None, :, :], axis=3)  # (N, V, V)
     first = np.argmax(same, axis=2)  # the first vertex of each entry equal to vertex v
     distinct = (first == np.arange(V)).T  # (V, N): vertex v is the first of its kind in entry n
-    cached: dict[int, tuple[np.ndarray, np.ndarray, list[np.ndarray]]] = {}
+    cached: dict[int, tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]] = {}
 
-    def layout(B: int) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    def layout(B: int) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
         """For a batch of ``B = reps * N`` (the integrator stacks several copies of the batch:
-        point, box, enclosure): the evaluated rows (vertex v, entry b), v-major, as (U,) arrays
-        of ``v`` and ``b``, and for each vertex v the row (B,) holding its value."""
+        point, box, enclosure): the evaluated rows (vertex v, entry b), v-major, as the entries
+        ``b`` (U,) and, per component j, whether the row takes ``z_j`` lower (U,); and for each
+        vertex v the row (B,) holding its value."""
         if B not in cached:
             reps = B // N
             keep = np.tile(distinct, (1, reps))  # (V, B)
@@ -169,14 +170,15 @@ def bounding_rhs(rhs: Rhs, take_lower: np.ndarray) -> Rhs:
             position = np.full((V, B), -1)
             position[v_idx, b_idx] = np.arange(v_idx.size)
             src = np.tile(first.T, (1, reps))  # (V, B): the vertex whose row holds v's value
-            cached[B] = (v_idx, b_idx, [position[src[v], np.arange(B)] for v in range(V)])
+            lower = [pattern[b_idx % N, v_idx, j] for j in range(d)]
+            cached[B] = (b_idx, lower, [position[src[v], np.arange(B)] for v in range(V)])
         return cached[B]
 
     def field(c: Sequence[Any]) -> tuple[Any, ...]:
         low, up = c[:d], c[d:]
         B = _batch(c)
-        v_idx, b_idx, rows = layout(B)
-        vertex = tuple(_pick(pattern[b_idx % N, v_idx, j], b_idx, low[j], up[j], B) for j in range(d))
+        b_idx, lower, rows = layout(B)
+        vertex = tuple(_pick(lower[j], b_idx, low[j], up[j], B) for j in range(d))
         F = rhs(vertex)
         return tuple(_gather(F[i], rows[i]) for i in range(d)) + tuple(
             _gather(F[i], rows[d + i]) for i in range(d))
