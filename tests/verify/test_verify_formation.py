@@ -122,19 +122,35 @@ def test_a_wedge_is_verified_follower_by_follower_and_holds_its_simulated_robots
         assert v.min_clearance_lower_bound <= simulated + 1e-9
 
 
-def test_a_convoy_stops_where_a_follower_may_see_the_robot_behind_it():
+def _convoy_holds_its_simulated_robots(scenario, verdicts, runs: int = 1, poses=None) -> None:
+    """Every simulated follower pose inside its envelope up to where it stops; the proved
+    clearance to the other bodies below the simulated one."""
+    trace = hybridnav.simulate(scenario, runs=runs, initial_poses=poses)
+    followers = ("f1", "f2", "f3", "f4", "f5")
+    for run in range(runs):
+        for name in followers:
+            v = verdicts[name]
+            _inside(trace, v.envelope, name, 0.1, run)
+            if v.min_clearance_lower_bound is not None:
+                me = trace.pose[run, trace.robot_index(name), :, :2]
+                simulated = min(np.min(np.hypot(*(me - trace.pose[run, trace.robot_index(o), :, :2]).T)) - 2 * 0.25
+                                for o in ("leader", *followers) if o != name)
+                assert v.min_clearance_lower_bound <= simulated + 1e-9
+
+
+def test_a_convoy_follower_takes_the_bearing_offset_of_the_robot_its_sonar_sees():
     """004-convoy-5: f3 turns back towards f4 in the reaching transient (simulated: heading -1.9
-    rad at 1 s, sonar 6's ray 0.2 m from f4's centre, the supervisor leaves case 1). The verifier
-    stops there for the whole formation, and the enclosures before hold the simulated poses."""
-    scenario = _bundled("004-convoy-5", 1.5)
+    rad at 1 s, sonar 6's ray 0.2 m from f4's centre); its sonar surely reads f4 there, the
+    supervisor rests in the -2 alpha bearing offset (case 5) at 1.0 and 1.1 s, and the
+    enclosure follows that branch past 1 s; every simulated pose inside the envelopes."""
+    scenario = _bundled("004-convoy-5", 2.0)
     verdicts = verify_scenario(scenario)
-    assert verdicts["f3"].reason.startswith("at t = 1 s the sonar case may differ from 1 (sonar 6 may see robot 'f4'")
-    trace = hybridnav.simulate(scenario)
-    for name in ("f1", "f2", "f4", "f5"):
-        v = verdicts[name]
-        assert v.safe is None and v.reason.startswith("the formation's enclosure stops at t = 1 s: f3: ")
-        assert v.envelope.n_steps == 10 and not v.envelope.complete
-        _inside(trace, v.envelope, name, 0.1)
+    f3 = verdicts["f3"].to_dict()["formation"]
+    assert verdicts["f3"].envelope.n_steps == 20, verdicts["f3"].reason
+    assert f3["bearing_offsets_deg"] == [-40.0, 0.0], f3
+    for name in ("f1", "f2", "f3", "f4", "f5"):
+        assert verdicts[name].envelope.n_steps == 20, (name, verdicts[name].reason)
+    _convoy_holds_its_simulated_robots(scenario, verdicts)
 
 
 @pytest.mark.parametrize("horizon, starts", [(2.0, 9), pytest.param(5.0, 60, marks=pytest.mark.slow)])

@@ -63,6 +63,7 @@ __all__ = ["FollowerBounds", "FollowerEnclosure", "SpeedBounds", "Track", "enclo
 N_STATE = 8  # x, y, theta, v_c2, omega_c2, leader x, y, theta
 _MAX_CONDITION = 1e3  # of a set's basis, beyond which it is re-orthogonalised
 _INV_9_FACTORIAL = 1.0 / 362880.0
+_MAX_PIECES = 512  # of a follower's set, beyond which the sonar cases' branches are not enclosed
 
 
 @dataclass(frozen=True)
@@ -294,6 +295,18 @@ class _FormationNamespace(type(ixp)):  # type: ignore[misc]
             return super().atan2(-y, -x) + PI
         return super().atan2(y, x)
 
+    def take(self, table: np.ndarray, index: Any) -> Any:
+        """``table`` at an index that the formation laws form from whole numbers only (the
+        supervisor state, the case and the validity: ``(8 q + c) 2 + v``, or a table's entry),
+        so it is a whole number: where its enclosure holds exactly one (it is widened by the
+        outward rounding of exact products), that entry."""
+        if isinstance(index, IVal):
+            first, last = np.ceil(np.asarray(index.lo)), np.floor(np.asarray(index.hi))
+            one = first == last
+            if np.any(one):
+                index = IVal.raw(np.where(one, first, index.lo), np.where(one, last, index.hi))
+        return super().take(table, index)
+
 
 _FORMATION_XP = _FormationNamespace()
 
@@ -387,13 +400,18 @@ class _SampleMap:
         self.m = substeps
         self.n_input = 4 + 4 * substeps
 
-    def __call__(self, s: Sequence[Any], u: Sequence[Any], t: float, state: float) -> tuple[Any, ...]:
+    def __call__(self, s: Sequence[Any], u: Sequence[Any], t: float, state: float,
+                 readings: Sequence[float] | None = None) -> tuple[Any, ...]:
+        """The next sample's state (8 components, ``s``'s type) from the state ``s``, the inputs
+        ``u`` (``n_input``), the supervisor's state before the cycle and the sonar readings (6;
+        default: none within range)."""
         p = self.params
         dt, ts = self.dt, p.period
         x = (s[0], s[1], s[2])
         z = (s[3], s[4], state, 1.0, 1.0, 0.0)
         leader = (s[5], s[6], s[7], u[0], u[1], (u[0] - u[2]) / dt, (u[1] - u[3]) / dt)
-        y = self.definition.perceived({"range_ring": self.readings, "leader": leader, "time": t})
+        y = self.definition.perceived({"range_ring": self.readings if readings is None else tuple(readings),
+                                       "leader": leader, "time": t})
         out = (self.flow_jacobian if isinstance(s[0], Jet) else self.flow)(x, z, y, p)
         v, w = out[0], out[1]
         fx, fy, fth = x
@@ -420,7 +438,7 @@ def _unicycle(x: Any, y: Any, theta: Any, v: Any, w: Any, tau: float) -> tuple[A
 def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pose_box: Box, leader_start: Box,
                      horizon: float, dt: float, bounds: FollowerBounds, *,
                      n_split: int = 1) -> tuple[FollowerEnclosure | None, str | None]:
-    """Enclose one follower behind its leader over ``horizon``.
+    """Enclose one follower behind its leader over ``horizon``, with no other robot in the scene.
 
     Parameters
     ----------
@@ -444,107 +462,333 @@ def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pos
     (FollowerEnclosure or None, str or None)
         The enclosure (its envelope incomplete when it stopped) and the reason it stopped.
     """
-    p = group.controller.params
-    ts = float(p.period)
-    m = int(round(ts / dt))
-    if m < 1 or abs(m * dt - ts) > 1e-9 * ts:
-        return None, f"controller.period {ts:g} is not a whole number of sim.dt {dt:g}"
-    if np.min(sensor.max_range) < p.detect_range:
-        return None, f"a sonar's max_range {np.min(sensor.max_range):g} is below supervisor.detect_range"
-    tables = _tables(group)
-    fmap = _SampleMap(group.controller.definition, p, max_range=sensor.max_range, dt=dt, substeps=m)
-    r_f = float(group.model.radius)
-    r_l = float(leader_group.model.radius)
-    echoes_known = abs(float(p.leader_radius) - r_l) <= 1e-12 and bounds.noise <= float(p.echo_tolerance) - 1e-6
+    stepper = _Stepper(group, leader_group, world, sensor, pose_box, leader_start, horizon, dt, bounds,
+                       n_split=n_split)
+    if stepper.unsupported is not None:
+        return None, stepper.unsupported
+    while stepper.step({}):
+        pass
+    return stepper.result()
 
-    counts = split_counts(n_split, pose_box.hi - pose_box.lo)
-    lo0, hi0 = pose_box.split(counts)
-    B = lo0.shape[0]
-    start = np.concatenate([lo0, np.zeros((B, 2)), np.tile(leader_start.lo, (B, 1))], axis=1)
-    start_hi = np.concatenate([hi0, np.zeros((B, 2)), np.tile(leader_start.hi, (B, 1))], axis=1)
-    c = 0.5 * (start + start_hi)
-    A = IVal.raw(np.tile(np.eye(N_STATE), (B, 1, 1)), np.tile(np.eye(N_STATE), (B, 1, 1)))
-    R = IVal.raw(start - c, start_hi - c)
-    state = float(tables.initial)
 
-    steps = int(math.floor(horizon / ts + 1e-9))
-    t0s, t1s, los, his, end_los, end_his, boxes, modes = [], [], [], [], [], [], [], []
-    speed_lo, speed_hi = [], []
-    reason = None
-    leader_clearance = math.inf
-    band_from: float | None = None
-    final = (math.inf, math.inf)
-    lohner = natural = 0
-    clock = time.process_time()
-    for k in range(steps):
+class _Stepper:
+    """One follower's enclosure advanced one period at a time (see the module notes), so that all
+    followers of a scene move in lockstep and each sample's sonar cases can read every other
+    robot's box at that sample.
+
+    The supervisor's state is a set (the states it may rest in before the next cycle). At each
+    sample the possible sonar cases of each piece (:func:`_possible_cases`) and the cycle tables
+    give the states each cycle may rest in; each distinct bearing offset of a tracking state is
+    a *branch*, enclosed by the definition's law on readings that give that case (checked on the
+    set, :meth:`_readings`), and a piece's next set is the hull of its branches' images.
+    """
+
+    def __init__(self, group: Any, leader_group: Any, world: Any, sensor: Any, pose_box: Box, leader_start: Box,
+                 horizon: float, dt: float, bounds: FollowerBounds, *, n_split: int = 1):
+        self.unsupported: str | None = None
+        p = self.p = group.controller.params
+        self.ts = ts = float(p.period)
+        self.m = m = int(round(ts / dt))
+        self.group, self.world, self.sensor, self.bounds, self.dt = group, world, sensor, bounds, dt
+        self.pose_box, self.horizon = pose_box, horizon
+        if m < 1 or abs(m * dt - ts) > 1e-9 * ts:
+            self.unsupported = f"controller.period {ts:g} is not a whole number of sim.dt {dt:g}"
+            return
+        if np.min(sensor.max_range) < p.detect_range:
+            self.unsupported = f"a sonar's max_range {np.min(sensor.max_range):g} is below supervisor.detect_range"
+            return
+        self.tables = _tables(group)
+        self.fmap = _SampleMap(group.controller.definition, p, max_range=sensor.max_range, dt=dt, substeps=m)
+        self.cycle = lower(_supervisor_cycle(), _FORMATION_XP)
+        self.r_f = float(group.model.radius)
+        self.r_l = float(leader_group.model.radius)
+        self.echoes_known = abs(float(p.leader_radius) - self.r_l) <= 1e-12 \
+            and bounds.noise <= float(p.echo_tolerance) - 1e-6
+        counts = split_counts(n_split, pose_box.hi - pose_box.lo)
+        lo0, hi0 = pose_box.split(counts)
+        B = self.B = lo0.shape[0]
+        start = np.concatenate([lo0, np.zeros((B, 2)), np.tile(leader_start.lo, (B, 1))], axis=1)
+        start_hi = np.concatenate([hi0, np.zeros((B, 2)), np.tile(leader_start.hi, (B, 1))], axis=1)
+        self.c = 0.5 * (start + start_hi)
+        self.A = IVal.raw(np.tile(np.eye(N_STATE), (B, 1, 1)), np.tile(np.eye(N_STATE), (B, 1, 1)))
+        self.R = IVal.raw(start - self.c, start_hi - self.c)
+        self.states: frozenset[int] = frozenset({int(self.tables.initial)})
+        self.steps = int(math.floor(horizon / ts + 1e-9))
+        self.k = 0
+        self.t0s: list[float] = []
+        self.los: list[np.ndarray] = []
+        self.his: list[np.ndarray] = []
+        self.end_los: list[np.ndarray] = []
+        self.end_his: list[np.ndarray] = []
+        self.boxes: list[tuple[np.ndarray, np.ndarray]] = []
+        self.speed_lo: list[np.ndarray] = []
+        self.speed_hi: list[np.ndarray] = []
+        self.offsets: set[float] = set()
+        self.reason: str | None = None
+        self.leader_clearance = math.inf
+        self.band_from: float | None = None
+        self.final = (math.inf, math.inf)
+        self.lohner = self.natural = self.branched = 0
+        self.max_pieces = self.B
+        self.seconds = 0.0
+
+    @property
+    def done(self) -> bool:
+        return self.reason is not None or self.k >= self.steps
+
+    def sample_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The pose box ``(lo (3,), hi (3,))`` at the current sample (hull over the pieces)."""
+        X = IVal.raw(self.c, self.c) + _imatvec(self.A, self.R)
+        return np.min(np.asarray(X.lo)[:, :3], axis=0), np.max(np.asarray(X.hi)[:, :3], axis=0)
+
+    def step(self, others: dict[str, tuple[np.ndarray, np.ndarray, float]]) -> bool:
+        """Enclose the next period; ``others``: name to the pose box ``(lo (3,), hi (3,))`` at this
+        sample and the radius of every robot other than the follower and its leader. False (and
+        ``reason`` set) when the enclosure stops here, or at the horizon."""
+        if self.done:
+            return False
+        clock = time.process_time()
+        try:
+            self.reason = self._step(others)
+        finally:
+            self.seconds += time.process_time() - clock
+        if self.reason is None:
+            self.k += 1
+        return not self.done
+
+    def _step(self, others: dict[str, tuple[np.ndarray, np.ndarray, float]]) -> str | None:
+        p, ts, m, B, bounds, tables = self.p, self.ts, self.m, self.B, self.bounds, self.tables
+        k = self.k
         t = k * ts
-        X = IVal.raw(c, c) + _imatvec(A, R)  # (B, n) hull
+        X = IVal.raw(self.c, self.c) + _imatvec(self.A, self.R)  # (B, n) hull
         if bounds.leader.steps < (k + 1) * m:
-            reason = f"at t = {t:g} s the leader's motion is not bounded further ({bounds.leader.ends})"
-            break
+            return f"at t = {t:g} s the leader's motion is not bounded further ({bounds.leader.ends})"
         if not (np.all(np.isfinite(X.lo)) and np.all(np.isfinite(X.hi))):
-            reason = f"the enclosure is unbounded at t = {t:g} s"
-            break
-        why = _case_one(X, p, sensor, world, r_l, bounds.noise, echoes_known)
+            return f"the enclosure is unbounded at t = {t:g} s"
+        why = _case_one(X, p, self.sensor, self.world, self.r_l, bounds.noise, self.echoes_known)
         if why is not None:
-            reason = f"at t = {t:g} s the sonar case may differ from 1 ({why}); the stop, search and " \
-                     "bearing-offset branches of the supervisor are not enclosed"
-            break
-        state = _cycle(tables, state)
-        if tables.state_mode[int(state)] != 0.0:
-            reason = f"at t = {t:g} s the supervisor rests in a state that does not track"
-            break
+            return f"at t = {t:g} s the sonar case may differ from 1 ({why}); the stop, search and " \
+                   "bearing-offset branches of the supervisor are not enclosed"
+        possible, why = _possible_cases(X, p, others, bounds.noise, self.r_l)
+        if why is not None:
+            return f"at t = {t:g} s the sonar case may be 6 ({why}); the stop branch of the supervisor is " \
+                   "not enclosed"
+        # the branches: every state the cycle may rest in, by bearing offset; the pieces each may reach
+        branches: dict[float, tuple[int, int, np.ndarray]] = {}  # offset: (state before, case, pieces)
+        after_states = set()
+        for q in sorted(self.states):
+            for case in range(1, 6):
+                pieces = possible[:, case - 1]
+                if not pieces.any():
+                    continue
+                after = int(tables.cycle_next[(q * 8 + case) * 2 + 1])
+                if tables.state_mode[after] != 0.0:
+                    return f"at t = {t:g} s the supervisor may rest in a state that does not track (case {case})"
+                after_states.add(after)
+                offset = float(tables.state_offset[after])
+                if offset in branches:
+                    q0, c0, seen = branches[offset]
+                    branches[offset] = (q0, c0, seen | pieces)
+                else:
+                    branches[offset] = (q, case, pieces.copy())
         U = _inputs(k, m, bounds)
         u_lo, u_hi = U
         s_int = components(X.lo, X.hi)
         u_int = tuple(IVal.raw(np.asarray(a), np.asarray(b)) for a, b in zip(u_lo, u_hi))
-        s_band = _surfaces(group, X, u_int, t, dt)
-        if s_band <= p.epsilon:
-            band_from = t if band_from is None else band_from
-        else:
-            band_from = None
-        final = _errors(p, X)
-        # the period's enclosure of both robots' positions (the natural image with tau in [0, Ts])
-        natural_end = fmap(s_int, u_int, t, state)
+        s_band = _surfaces(self.group, X, u_int, t, self.dt)
+        self.band_from = (t if self.band_from is None else self.band_from) if s_band <= p.epsilon else None
+        self.final = _errors(p, X)
         pose_over, leader_over, applied = _over_period(X, p, bounds, u_lo, u_hi)
-        speed_lo.append(applied[0])
-        speed_hi.append(applied[1])
-        leader_clearance = min(leader_clearance, _disc_clearance(pose_over, leader_over, r_f + r_l))
-        t0s.append(t)
-        t1s.append(t + ts)
-        los.append(np.min(pose_over.lo, axis=0))
-        his.append(np.max(pose_over.hi, axis=0))
-        boxes.append((np.asarray(pose_over.lo), np.asarray(pose_over.hi)))
-        modes.append(("tracking",))
-        # the next sample: Lohner's QR step, or the natural image
+        self.leader_clearance = min(self.leader_clearance, _disc_clearance(pose_over, leader_over, self.r_f + self.r_l))
+        if sum(int(np.count_nonzero(pieces)) for _, _, pieces in branches.values()) > _MAX_PIECES:
+            return f"at t = {t:g} s the sonar cases' branches would take more than {_MAX_PIECES} pieces"
+        images = []
+        for offset, (q, case, pieces) in branches.items():
+            sub = np.flatnonzero(pieces)
+            Xs = IVal.raw(np.asarray(X.lo)[sub], np.asarray(X.hi)[sub])
+            readings = self._readings(Xs, u_int, t, q, case)
+            if readings is None:
+                return f"at t = {t:g} s no readings give case {case} on the whole set (the leader's echo may " \
+                       "be among them)"
+            images.append(self._image(sub, u_lo, u_hi, u_int, Xs, t, q, readings))
+            self.offsets.add(offset)
+        self.branched += len(images) > 1
+        self.c = np.concatenate([img[0] for img in images])
+        self.A = IVal.raw(np.concatenate([img[1].lo for img in images]), np.concatenate([img[1].hi for img in images]))
+        self.R = IVal.raw(np.concatenate([img[2].lo for img in images]), np.concatenate([img[2].hi for img in images]))
+        self.B = self.c.shape[0]
+        self.max_pieces = max(self.max_pieces, self.B)
+        self.end_los.append(np.min(np.concatenate([img[3] for img in images])[:, :3], axis=0))
+        self.end_his.append(np.max(np.concatenate([img[4] for img in images])[:, :3], axis=0))
+        self.states = frozenset(after_states)
+        self.speed_lo.append(applied[0])
+        self.speed_hi.append(applied[1])
+        self.t0s.append(t)
+        self.los.append(np.min(pose_over.lo, axis=0))
+        self.his.append(np.max(pose_over.hi, axis=0))
+        self.boxes.append((np.asarray(pose_over.lo), np.asarray(pose_over.hi)))
+        return None
+
+    def _readings(self, X: IVal, u: Sequence[IVal], t: float, q: int, case: int) -> tuple[float, ...] | None:
+        """Sonar readings for which the definition's cycle from state ``q`` gives ``case`` with valid
+        readings on the whole set ``X``: none within ``detect_range`` for case 1, else both
+        sonars of the case's pair at one reading between the sphere and ``detect_range``, where
+        it is surely not the leader's echo (a few such readings tried); None when none does."""
+        p = self.p
+        far = self.fmap.readings
+        if case == 1:
+            candidates = [far]
+        else:
+            a, b = (int(j) for j in p.pairs[case - 1])
+            candidates = []
+            for f in (0.5, 0.25, 0.75, 0.1, 0.9):
+                r = p.sphere + f * (p.detect_range - p.sphere)
+                candidates.append(tuple(r if j in (a, b) else far[j] for j in range(len(far))))
+        s = components(X.lo, X.hi)
+        leader = (s[5], s[6], s[7], u[0], u[1], (u[0] - u[2]) / self.dt, (u[1] - u[3]) / self.dt)
+        target = float(self.tables.cycle_next[(q * 8 + case) * 2 + 1])
+        z = (s[3], s[4], float(q), 1.0, 1.0, 0.0)
+        for readings in candidates:
+            y = self.group.controller.definition.perceived({"range_ring": readings, "leader": leader, "time": t})
+            out = self.cycle(s[:3], z, y, p)
+            after, got, offset = as_ival(out[0]), as_ival(out[1]), as_ival(out[4])
+            if all(np.all(np.asarray(v.lo) == want) and np.all(np.asarray(v.hi) == want)
+                   for v, want in ((after, target), (got, case), (offset, self.tables.state_offset[int(target)]))):
+                return readings
+        return None
+
+    def _image(self, sub: np.ndarray, u_lo: Sequence[float], u_hi: Sequence[float], u_int: Sequence[IVal],
+               X: IVal, t: float, q: int, readings: tuple[float, ...]) -> tuple[np.ndarray, IVal, IVal, np.ndarray,
+                                                                                  np.ndarray]:
+        """One branch's next sets of the pieces ``sub`` (``X``: their hulls): ``(c, A, R, keep_lo,
+        keep_hi)`` (``keep``: their boxes, the mean-value set met with the natural image)."""
+        B = sub.size
+        natural_end = self.fmap(components(X.lo, X.hi), u_int, t, q, readings)
+        nat = IVal.raw(*stack_bounds(natural_end, B))
+        A0 = IVal.raw(self.A.lo[sub], self.A.hi[sub])
+        R0 = IVal.raw(np.asarray(self.R.lo)[sub], np.asarray(self.R.hi)[sub])
         try:
-            c, A, R = _lohner(fmap, c, A, R, X, u_lo, u_hi, t, state)
-            lohner += 1
+            c, A, R = _lohner(self.fmap, self.c[sub], A0, R0, X, u_lo, u_hi, t, q, readings)
+            self.lohner += 1
             Xn = IVal.raw(c, c) + _imatvec(A, R)
-            nat = IVal.raw(*stack_bounds(natural_end, B))
-            keep_lo = np.maximum(Xn.lo, nat.lo)
-            keep_hi = np.minimum(Xn.hi, nat.hi)
+            return c, A, R, np.maximum(Xn.lo, nat.lo), np.minimum(Xn.hi, nat.hi)
         except (NotSmooth, FloatingPointError):
-            nat = IVal.raw(*stack_bounds(natural_end, B))
-            keep_lo, keep_hi = nat.lo, nat.hi
+            keep_lo, keep_hi = np.asarray(nat.lo), np.asarray(nat.hi)
             c = 0.5 * (keep_lo + keep_hi)
-            A = IVal.raw(np.tile(np.eye(N_STATE), (B, 1, 1)), np.tile(np.eye(N_STATE), (B, 1, 1)))
-            R = IVal.raw(np.nextafter(keep_lo - c, -np.inf), np.nextafter(keep_hi - c, np.inf))
-            natural += 1
-        end_los.append(np.min(keep_lo[:, :3], axis=0))
-        end_his.append(np.max(keep_hi[:, :3], axis=0))
-    env = Envelope(("x", "y", "theta"), np.array(t0s), np.array(t1s), np.array(los).reshape(-1, 3),
-                   np.array(his).reshape(-1, 3), np.array(end_los).reshape(-1, 3), np.array(end_his).reshape(-1, 3),
-                   tuple(modes), tuple(boxes), horizon, reason is None, reason, ("tracking",) if t0s else (), None,
-                   {"steps": len(t0s), "lohner_steps": lohner, "natural_steps": natural, "pieces": B,
-                    "seconds": time.process_time() - clock})
-    n_done = len(t0s)
-    track = Track(np.concatenate([pose_box.lo[None], env.end_lo]), np.concatenate([pose_box.hi[None], env.end_hi]),
-                  env.lo, env.hi, r_f)
-    speeds = SpeedBounds(np.repeat(np.array(speed_lo).reshape(-1, 2), m, axis=0),
-                         np.repeat(np.array(speed_hi).reshape(-1, 2), m, axis=0),
-                         "its enclosure", None if n_done == steps else reason)
-    return FollowerEnclosure(env, leader_clearance, band_from, final, lohner, natural, track, speeds), reason
+            eye = np.tile(np.eye(N_STATE), (B, 1, 1))
+            self.natural += 1
+            return c, IVal.raw(eye, eye), IVal.raw(np.nextafter(keep_lo - c, -np.inf),
+                                                   np.nextafter(keep_hi - c, np.inf)), keep_lo, keep_hi
+
+    def result(self) -> tuple[FollowerEnclosure, str | None]:
+        """The enclosure so far and why it stopped (None: the horizon)."""
+        reason = self.reason
+        modes = tuple(("tracking",) for _ in self.t0s)
+        env = Envelope(("x", "y", "theta"), np.array(self.t0s), np.array(self.t0s) + self.ts,
+                       np.array(self.los).reshape(-1, 3), np.array(self.his).reshape(-1, 3),
+                       np.array(self.end_los).reshape(-1, 3), np.array(self.end_his).reshape(-1, 3), modes,
+                       tuple(self.boxes), self.horizon, reason is None and self.k >= self.steps, reason,
+                       ("tracking",) if self.t0s else (), None,
+                       {"steps": len(self.t0s), "lohner_steps": self.lohner, "natural_steps": self.natural,
+                        "branched_steps": self.branched,
+                        "bearing_offsets_deg": sorted(round(math.degrees(o), 6) for o in self.offsets),
+                        "pieces": self.max_pieces, "seconds": self.seconds})
+        track = Track(np.concatenate([self.pose_box.lo[None], env.end_lo]),
+                      np.concatenate([self.pose_box.hi[None], env.end_hi]), env.lo, env.hi, self.r_f)
+        speeds = SpeedBounds(np.repeat(np.array(self.speed_lo).reshape(-1, 2), self.m, axis=0),
+                             np.repeat(np.array(self.speed_hi).reshape(-1, 2), self.m, axis=0),
+                             "its enclosure", None if len(self.t0s) == self.steps else reason)
+        return FollowerEnclosure(env, self.leader_clearance, self.band_from, self.final, self.lohner, self.natural,
+                                 track, speeds), reason
+
+
+class _LiveSpeeds:
+    """A follower's applied speeds as its :class:`_Stepper` has enclosed them so far: the leader
+    motion of its own followers, read in lockstep (the :class:`SpeedBounds` interface)."""
+
+    def __init__(self, stepper: _Stepper, source: str):
+        self.stepper, self.source = stepper, source
+
+    @property
+    def steps(self) -> int:
+        return len(self.stepper.speed_lo) * self.stepper.m
+
+    @property
+    def ends(self) -> str | None:
+        return self.stepper.reason
+
+    def at(self, step: int) -> tuple[list[float], list[float]]:
+        if step < 0:
+            return [0.0, 0.0], [0.0, 0.0]
+        k = step // self.stepper.m
+        return [float(a) for a in self.stepper.speed_lo[k]], [float(a) for a in self.stepper.speed_hi[k]]
+
+    def hull(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        lo, hi = np.min(np.array(self.stepper.speed_lo), axis=0), np.max(np.array(self.stepper.speed_hi), axis=0)
+        return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
+
+
+def _supervisor_cycle() -> Any:
+    from hybridnav.controllers.formation import supervisor_cycle
+
+    return supervisor_cycle
+
+
+def _possible_cases(X: IVal, p: Any, others: dict[str, tuple[np.ndarray, np.ndarray, float]], noise: float,
+                    leader_radius: float) -> tuple[np.ndarray, str | None]:
+    """The sonar cases 1..5 each piece of ``X`` (B, n) may read from the other robots' bodies
+    (``others``: name to the pose box at this sample and radius): ``(B, 5)`` bool, with the
+    reason instead where a reading may fall within the sensitivity sphere (case 6).
+
+    A sonar *may* detect a body unless the body is farther than ``detect_range`` plus the noise
+    bound from its origin, or off its ray's line by more than the radius, or wholly behind the
+    origin. It *surely* detects when its ray surely meets the disc (off the line by less than the
+    radius, the origin outside and behind it) nearer than ``detect_range`` minus the noise bound,
+    and the leader's body is surely off the ray or farther than that hit plus the noise bound
+    and ``echo_tolerance`` (no reading there is taken for the leader's echo). A pair's case is
+    possible where one of its sonars may detect (both with ``require_both``); case 1 where pair
+    3&4 may detect or no pair surely detects (the case rule then moves ahead, the leader being
+    in sight). Any reading is at least the distance from the origin to the body minus the noise
+    bound, which rules case 6 out where that exceeds the sphere."""
+    B = X.lo.shape[0]
+    s = components(X.lo, X.hi)
+    maybe = np.zeros((B, len(p.rays)), bool)
+    sure = np.zeros((B, len(p.rays)), bool)
+    origins = _sonar_origins(s[0], s[1], s[2], p)
+    rays = []
+    for n, (ox, oy) in enumerate(origins):
+        ux, uy = ixp.cos(s[2] + float(p.rays[n, 2])), ixp.sin(s[2] + float(p.rays[n, 2]))
+        dx, dy = s[5] - ox, s[6] - oy  # the leader's centre
+        off = ixp.abs(dx * uy - dy * ux)
+        along = dx * ux + dy * uy
+        leader_near = ixp.sqrt(dx * dx + dy * dy) - leader_radius
+        rays.append((ox, oy, ux, uy, np.asarray(off.lo) > leader_radius, np.asarray(along.hi) + leader_radius < 0.0,
+                     np.asarray(leader_near.lo)))
+    for name, (lo, hi, radius) in others.items():
+        ox_c = IVal.raw(np.asarray(lo[0]), np.asarray(hi[0]))
+        oy_c = IVal.raw(np.asarray(lo[1]), np.asarray(hi[1]))
+        for n, (ox, oy, ux, uy, leader_off, leader_behind, leader_near) in enumerate(rays):
+            dx, dy = ox_c - ox, oy_c - oy
+            dist = ixp.sqrt(dx * dx + dy * dy)
+            gap = dist - radius - noise
+            off_line = ixp.abs(dx * uy - dy * ux)
+            along = dx * ux + dy * uy
+            clear = (np.asarray(gap.lo) > p.detect_range) | (np.asarray(off_line.lo) > radius) \
+                | (np.asarray(along.hi) + radius < 0.0)
+            if np.any(~clear & ~(np.asarray(gap.lo) > p.sphere)):
+                return maybe[:, :5], f"sonar {n + 1} may read robot {name!r} within the sensitivity sphere"
+            maybe[:, n] |= ~clear
+            meets = (np.asarray(off_line.hi) < radius) & (np.asarray(along.lo) > 0.0) & (np.asarray(dist.lo) > radius)
+            chord = ixp.sqrt(ixp.maximum(radius * radius - off_line * off_line, 0.0))
+            hit = np.asarray((along - chord).hi) + noise  # the reading's upper bound
+            sure[:, n] |= meets & (hit < p.detect_range) \
+                & (leader_off | leader_behind | (leader_near > hit + float(p.echo_tolerance)))
+    pairs = np.asarray(p.pairs)
+    both = p.require_both > 0.5
+    cases = np.stack([maybe[:, a] & maybe[:, b] if both else maybe[:, a] | maybe[:, b] for a, b in pairs], axis=1)
+    surely = np.stack([sure[:, a] & sure[:, b] if both else sure[:, a] | sure[:, b] for a, b in pairs], axis=1)
+    cases[:, 0] |= ~np.any(surely, axis=1)
+    return cases, None
 
 
 def _tables(group: Any) -> Any:
@@ -552,12 +796,6 @@ def _tables(group: Any) -> Any:
 
     s = group.controller.config.supervisor
     return supervisor_tables(s.automaton, float(s.alpha), s.search)
-
-
-def _cycle(tables: Any, state: float) -> float:
-    """The state the supervisor's cycle from ``state`` rests in for case 1 with valid readings."""
-    slot = (int(state) * 8 + 1) * 2 + 1
-    return float(tables.cycle_next[slot])
 
 
 def _inputs(k: int, m: int, bounds: FollowerBounds) -> tuple[list[float], list[float]]:
@@ -579,14 +817,16 @@ def _inputs(k: int, m: int, bounds: FollowerBounds) -> tuple[list[float], list[f
 
 
 def _lohner(fmap: _SampleMap, c: np.ndarray, A: IVal, R: IVal, X: IVal, u_lo: Sequence[float],
-            u_hi: Sequence[float], t: float, state: float) -> tuple[np.ndarray, IVal, IVal]:
-    """One mean-value step in QR coordinates: ``F(X) in F(c) + J_s A R + J_u (U - u_c)``."""
+            u_hi: Sequence[float], t: float, state: float,
+            readings: Sequence[float] | None = None) -> tuple[np.ndarray, IVal, IVal]:
+    """One mean-value step in QR coordinates: ``F(X) in F(c) + J_s A R + J_u (U - u_c)`` (the
+    sample map with the supervisor's ``state`` and the sonar ``readings``)."""
     B, n = c.shape
     nu = len(u_lo)
     ulo = np.broadcast_to(np.asarray(u_lo, float), (B, nu))
     uhi = np.broadcast_to(np.asarray(u_hi, float), (B, nu))
     jets = Jet.variables(np.concatenate([X.lo, ulo], axis=1), np.concatenate([X.hi, uhi], axis=1), duals=True)
-    out = fmap(jets[:n], jets[n:], t, state)
+    out = fmap(jets[:n], jets[n:], t, state, readings)
     J_lo = np.stack([o.lo[0, :, 1:] if isinstance(o, Jet) else np.zeros((B, n + nu)) for o in out], axis=1)
     J_hi = np.stack([o.hi[0, :, 1:] if isinstance(o, Jet) else np.zeros((B, n + nu)) for o in out], axis=1)
     if not (np.all(np.isfinite(J_lo)) and np.all(np.isfinite(J_hi))):
@@ -594,7 +834,7 @@ def _lohner(fmap: _SampleMap, c: np.ndarray, A: IVal, R: IVal, X: IVal, u_lo: Se
     Js = IVal.raw(J_lo[:, :, :n], J_hi[:, :, :n])
     Ju = IVal.raw(J_lo[:, :, n:], J_hi[:, :, n:])
     uc = 0.5 * (ulo + uhi)
-    centre = fmap(components(c, c), components(uc, uc), t, state)
+    centre = fmap(components(c, c), components(uc, uc), t, state, readings)
     Fc = IVal.raw(*stack_bounds(centre, B))
     M = _imatmul(Js, A)
     c_new = 0.5 * (Fc.lo + Fc.hi)
@@ -754,37 +994,6 @@ def moved_track(start: Box, speeds: SpeedBounds, periods: int, m: int, dt: float
                  np.array([a for a, _ in over]).reshape(-1, 3), np.array([b for _, b in over]).reshape(-1, 3), radius)
 
 
-def _first_unclear_sample(track: Track, p: Any, noise: float, others: dict[str, Track],
-                          samples: int) -> tuple[int, str | None]:
-    """The first of the samples ``0 .. samples - 1`` at which a sonar of the follower (``track``,
-    parameters ``p``) may read another robot's body (``others``: name to track, neither the
-    follower nor its leader) within ``detect_range`` plus the noise bound, and which; ``(samples,
-    None)`` when there is none. Such an echo selects an obstacle case (or, within the sphere,
-    stop), so case 1 needs every other body out of reach: farther than that from the sonar's
-    origin, or off its ray's line (the perpendicular distance beyond the radius), or wholly behind
-    the origin."""
-    first, why = samples, None
-    if samples == 0:
-        return first, why
-    pose = [IVal.raw(track.sample_lo[:samples, i], track.sample_hi[:samples, i]) for i in range(3)]
-    origins = _sonar_origins(*pose, p)
-    for name, other in others.items():
-        ox_c = IVal.raw(other.sample_lo[:samples, 0], other.sample_hi[:samples, 0])
-        oy_c = IVal.raw(other.sample_lo[:samples, 1], other.sample_hi[:samples, 1])
-        for n, (ox, oy) in enumerate(origins):
-            dx, dy = ox_c - ox, oy_c - oy
-            gap = ixp.sqrt(dx * dx + dy * dy) - other.radius - noise
-            ux, uy = ixp.cos(pose[2] + float(p.rays[n, 2])), ixp.sin(pose[2] + float(p.rays[n, 2]))
-            off_line = ixp.abs(dx * uy - dy * ux)
-            along = dx * ux + dy * uy
-            clear = (np.asarray(gap.lo) > p.detect_range) | (np.asarray(off_line.lo) > other.radius) \
-                | (np.asarray(along.hi) + other.radius < 0.0)
-            bad = np.flatnonzero(~clear)
-            if bad.size and bad[0] < first:
-                first, why = int(bad[0]), f"sonar {n + 1} may see robot {name!r} within detect_range"
-    return first, why
-
-
 def _track_clearance(a: Track, b: Track, periods: int) -> float:
     """Lower bound of the distance between the two bodies over the first ``periods`` periods."""
     if periods == 0:
@@ -894,57 +1103,69 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
         if not ready:  # the loader refuses such scenarios
             return all_null("the followers' leaders form a cycle")
         order += ready
-    encs: dict[int, FollowerEnclosure] = {}
-    stops: dict[int, tuple[int, str | None]] = {}  # periods enclosed, why it stopped
-    lboxes: dict[int, SpeedBounds] = {}
+    steppers: dict[int, _Stepper] = {}
+    stops: dict[int, str] = {}  # followers not enclosed: why
+    lboxes: dict[int, Any] = {}
     bounds_of: dict[int, FollowerBounds] = {}
     for i in order:
         config, group = scenario.controllers[i], groups[i]
         leader = names.index(config.leader)
         if math.isfinite(group.model.params.accel_max) or math.isfinite(group.model.params.alpha_max):
-            stops[i] = (0, "not supported: rate limits (accel_max, alpha_max)")
+            stops[i] = "not supported: rate limits (accel_max, alpha_max)"
             continue
         given = vspec.leader.get(names[i]) if vspec is not None else None
         if given is not None:
-            motion = SpeedBounds.constant(given.v, given.omega, steps * m, f"verify.leader.{names[i]}")
+            motion: Any = SpeedBounds.constant(given.v, given.omega, steps * m, f"verify.leader.{names[i]}")
         elif leader in followers:
-            if leader not in encs:
-                stops[i] = (0, f"its leader {names[leader]!r} is not enclosed")
+            if leader not in steppers:
+                stops[i] = f"its leader {names[leader]!r} is not enclosed"
                 continue
-            motion = replace(encs[leader].speeds, source=f"the enclosure of {names[leader]!r}")
+            motion = _LiveSpeeds(steppers[leader], f"the enclosure of {names[leader]!r}")
         else:
             motion = speeds[leader]
         lboxes[i] = motion
         dist = vspec.disturbance.get(names[i]) if vspec is not None else None
         noise = (vspec.noise.get(names[i], {}) if vspec is not None else {}).get(config.sensor, 0.0)
         bounds_of[i] = FollowerBounds(motion, (dist.v, dist.omega) if dist is not None else (0.0, 0.0), float(noise))
-        enc, reason = enclose_follower(group, groups[leader], world, group.sensors[config.sensor], start_box(i),
-                                       start_box(leader), horizon, dt, bounds_of[i], n_split=n_split)
-        if enc is None:
-            stops[i] = (0, f"not supported: {reason}")
+        stepper = _Stepper(group, groups[leader], world, group.sensors[config.sensor], start_box(i),
+                           start_box(leader), horizon, dt, bounds_of[i], n_split=n_split)
+        if stepper.unsupported is not None:
+            stops[i] = f"not supported: {stepper.unsupported}"
             continue
-        encs[i], tracks[i] = enc, enc.track
-        stops[i] = (enc.envelope.n_steps, reason)
+        steppers[i] = stepper
 
-    # the sonar case against every other robot's body, then where the formation's enclosure ends
-    enclosed = min(n for n, _ in stops.values())
-    first = min((i for i in order), key=lambda i: (stops[i][0], order.index(i)))
-    cause = (first, stops[first][1])
-    for i in order:
-        if i not in encs:
-            continue
-        others = {names[j]: tracks[j] for j in tracks if j not in (i, names.index(scenario.controllers[i].leader))}
-        k, why = _first_unclear_sample(tracks[i], groups[i].controller.params, bounds_of[i].noise, others, enclosed)
-        if k < enclosed:
-            enclosed = k
-            cause = (i, f"at t = {k * ts:g} s the sonar case may differ from 1 ({why}); the stop, search and "
-                        "bearing-offset branches of the supervisor are not enclosed")
+    # all followers in lockstep, leader first: at each sample every robot's box is known (by
+    # induction over the samples), so each follower's possible sonar cases read the other robots'
+    enclosed, cause = 0, None
+    if stops:
+        first = min(stops, key=order.index)
+        cause = (first, stops[first])
+    else:
+        for k in range(steps):
+            boxes = {j: (*st.sample_box(), st.r_f) for j, st in steppers.items()}
+            boxes.update({j: (tr.sample_lo[k], tr.sample_hi[k], tr.radius) for j, tr in tracks.items()})
+            for i in order:
+                leader = names.index(scenario.controllers[i].leader)
+                others = {names[j]: box for j, box in boxes.items() if j not in (i, leader)}
+                if not steppers[i].step(others) and steppers[i].reason is not None:
+                    cause = (i, steppers[i].reason)
+                    break
+            if cause is not None:
+                break
+            enclosed = k + 1
+    encs: dict[int, FollowerEnclosure] = {}
+    for i, st in steppers.items():
+        encs[i], _ = st.result()
+        tracks[i] = encs[i].track
+    for i, st in steppers.items():
+        if isinstance(lboxes[i], _LiveSpeeds):
+            lboxes[i] = replace(encs[names.index(scenario.controllers[i].leader)].speeds, source=lboxes[i].source)
 
     out: dict[str, Any] = {}
     for i in followers:
         enc = encs.get(i)
         if enc is None:
-            out[names[i]] = null(stops[i][1] if cause[0] == i else
+            out[names[i]] = null(stops[i] if cause[0] == i else
                                  f"the formation's enclosure stops at t = 0 s: {names[cause[0]]}: {cause[1]}")
             continue
         p = groups[i].controller.params
@@ -956,7 +1177,8 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
                      "distance_error_bound": enc.final_errors[0] if complete else None,
                      "bearing_error_bound": enc.final_errors[1] if complete else None,
                      "leader_clearance_lower_bound": enc.leader_clearance if math.isfinite(enc.leader_clearance)
-                     else None}
+                     else None,
+                     "bearing_offsets_deg": list(enc.envelope.diagnostics["bearing_offsets_deg"])}
         env = enc.envelope
         details = {"formation": formation, **env.diagnostics}
         if not complete:
