@@ -86,9 +86,10 @@ def test_bundled_formation_scenarios_have_a_verdict_or_the_reason():
     wedge = hybridnav.verify(scenario_path("004-wedge-4"))
     assert all(r.safe is True for n, r in wedge.items() if n != "leader"), wedge
     convoy = hybridnav.verify(scenario_path("004-convoy-5"))
-    assert "sonar 6 may see robot 'f4'" in convoy["f3"].reason
-    assert all(r.safe is None and r.reason.startswith("the formation's enclosure stops at t = 1 s: f3: ")
-               for n, r in convoy.items() if n not in ("leader", "f3"))
+    assert convoy["f1"].safe is True, convoy["f1"].reason
+    assert convoy["f3"].to_dict()["formation"]["bearing_offsets_deg"] == [-40.0, 0.0]
+    for name in ("f2", "f3", "f4", "f5"):  # each stops with its own reason, after the offset branch
+        assert convoy[name].safe is None and convoy[name].envelope.n_steps >= 26, (name, convoy[name].reason)
     obstacle = hybridnav.verify(scenario_path("004-obstacle"))  # the walker is still far within 5 s
     assert obstacle["follower"].safe is True
     assert obstacle["follower"].to_dict()["formation"]["robot_clearance_lower_bound"] > 2.0
@@ -149,8 +150,31 @@ def test_a_convoy_follower_takes_the_bearing_offset_of_the_robot_its_sonar_sees(
     assert verdicts["f3"].envelope.n_steps == 20, verdicts["f3"].reason
     assert f3["bearing_offsets_deg"] == [-40.0, 0.0], f3
     for name in ("f1", "f2", "f3", "f4", "f5"):
-        assert verdicts[name].envelope.n_steps == 20, (name, verdicts[name].reason)
+        assert verdicts[name].safe is True and verdicts[name].envelope.n_steps == 20, (name, verdicts[name].reason)
     _convoy_holds_its_simulated_robots(scenario, verdicts)
+
+
+@pytest.mark.parametrize("horizon, starts", [(1.5, 5), pytest.param(5.0, 30, marks=pytest.mark.slow)])
+def test_a_convoy_from_a_start_box_holds_its_simulated_robots(horizon, starts):
+    """004-convoy-5 with f3 (the follower that takes the offset branch) starting in a box of
+    half-widths 1e-6 m, 1e-6 m, 1e-6 rad: centre, corners and random starts simulated; every
+    pose inside its envelope up to where each enclosure stops, the proved clearances below the
+    simulated ones. Over 1.5 s f1..f3 are proved safe through the branch (f4, f5 stop in the
+    reaching transient, their sets widening behind a widened leader)."""
+    half = np.array([1e-6, 1e-6, 1e-6])
+    scenario = _bundled("004-convoy-5", horizon, initial_box={"f3": dict(zip(("x", "y", "theta"), half))})
+    verdicts = verify_scenario(scenario)
+    assert verdicts["f3"].to_dict()["formation"]["bearing_offsets_deg"] == [-40.0, 0.0]
+    if horizon < 2.0:
+        assert all(verdicts[n].safe is True for n in ("f1", "f2", "f3")), verdicts
+    starts_of = {r.name: np.array(r.start, float) for r in scenario.spec.robots}
+    rng = np.random.default_rng(5)
+    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
+    picks = np.concatenate([np.zeros((1, 3)), corners, rng.uniform(-1, 1, (max(starts - 9, 0), 3))])
+    names = [r.name for r in scenario.spec.robots]
+    poses = np.stack([np.stack([starts_of[n] for n in names]) for _ in range(starts)])  # (runs, robots, 3)
+    poses[:, names.index("f3")] += picks[:starts] * half
+    _convoy_holds_its_simulated_robots(scenario, verdicts, runs=starts, poses=poses)
 
 
 @pytest.mark.parametrize("horizon, starts", [(2.0, 9), pytest.param(5.0, 60, marks=pytest.mark.slow)])

@@ -715,7 +715,7 @@ class _LiveSpeeds:
 
     @property
     def ends(self) -> str | None:
-        return self.stepper.reason
+        return None if self.stepper.reason is None else f"{self.source} stops"
 
     def at(self, step: int) -> tuple[list[float], list[float]]:
         if step < 0:
@@ -1135,28 +1135,62 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
         steppers[i] = stepper
 
     # all followers in lockstep, leader first: at each sample every robot's box is known (by
-    # induction over the samples), so each follower's possible sonar cases read the other robots'
-    enclosed, cause = 0, None
+    # induction over the samples), so each follower's possible sonar cases read the other robots'.
+    # A follower whose enclosure stops is from then on a body moved within its limits
+    # (``feasible``'s speed bounds plus the disturbance's) from its last box; its own
+    # followers stop at the next sample (their leader's motion is no longer bounded). What the
+    # others read of a follower at each sample is its enclosure's box met with that reach of its
+    # box at the sample before
+    cause = None
+    moved: dict[int, tuple[list[Any], list[Any]]] = {}  # sample and period boxes after the stop
+    body: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def reach_of(i: int) -> np.ndarray:
+        p, (bv, bw) = groups[i].controller.params, bounds_of[i].disturbance
+        v = min(p.v_max, p.wheel_speed_max * p.wheel_radius) + bv  # feasible's bounds, disturbed
+        w = min(p.omega_max, 2.0 * p.wheel_speed_max * p.wheel_radius / p.track) + bw
+        return np.array([v * ts, v * ts, w * ts])
+
     if stops:
         first = min(stops, key=order.index)
         cause = (first, stops[first])
     else:
         for k in range(steps):
-            boxes = {j: (*st.sample_box(), st.r_f) for j, st in steppers.items()}
+            for j, st in steppers.items():
+                if j in moved:
+                    body[j] = moved[j][0][-1]
+                    continue
+                lo, hi = st.sample_box()
+                if j in body:
+                    lo, hi = np.maximum(lo, body[j][0] - reach_of(j)), np.minimum(hi, body[j][1] + reach_of(j))
+                body[j] = (lo, hi)
+            boxes = {j: (*body[j], st.r_f) for j, st in steppers.items()}
             boxes.update({j: (tr.sample_lo[k], tr.sample_hi[k], tr.radius) for j, tr in tracks.items()})
             for i in order:
-                leader = names.index(scenario.controllers[i].leader)
-                others = {names[j]: box for j, box in boxes.items() if j not in (i, leader)}
-                if not steppers[i].step(others) and steppers[i].reason is not None:
-                    cause = (i, steppers[i].reason)
-                    break
-            if cause is not None:
-                break
-            enclosed = k + 1
+                st = steppers[i]
+                if i not in moved:
+                    leader = names.index(scenario.controllers[i].leader)
+                    others = {names[j]: box for j, box in boxes.items() if j not in (i, leader)}
+                    if st.step(others) or st.reason is None:
+                        continue
+                    moved[i] = ([body[i]], [])
+                reach = reach_of(i)
+                lo, hi = moved[i][0][-1]
+                moved[i][1].append((lo - reach, hi + reach))
+                moved[i][0].append((lo - reach, hi + reach))
     encs: dict[int, FollowerEnclosure] = {}
     for i, st in steppers.items():
         encs[i], _ = st.result()
         tracks[i] = encs[i].track
+        if i in moved:
+            n = encs[i].envelope.n_steps
+            samples, periods = moved[i]
+            tr = tracks[i]
+            tracks[i] = Track(np.concatenate([tr.sample_lo[:n], [b[0] for b in samples]]),
+                              np.concatenate([tr.sample_hi[:n], [b[1] for b in samples]]),
+                              np.concatenate([tr.period_lo[:n], np.array([b[0] for b in periods]).reshape(-1, 3)]),
+                              np.concatenate([tr.period_hi[:n], np.array([b[1] for b in periods]).reshape(-1, 3)]),
+                              tr.radius)
     for i, st in steppers.items():
         if isinstance(lboxes[i], _LiveSpeeds):
             lboxes[i] = replace(encs[names.index(scenario.controllers[i].leader)].speeds, source=lboxes[i].source)
@@ -1169,7 +1203,7 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
                                  f"the formation's enclosure stops at t = 0 s: {names[cause[0]]}: {cause[1]}")
             continue
         p = groups[i].controller.params
-        complete = enclosed >= steps
+        complete = steppers[i].reason is None and steppers[i].k >= steps
         (lv, lw) = lboxes[i].hull()
         formation = {"leader_box": {"v": list(lv), "omega": list(lw), "source": lboxes[i].source},
                      "sliding_band": float(p.epsilon),
@@ -1182,9 +1216,9 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
         env = enc.envelope
         details = {"formation": formation, **env.diagnostics}
         if not complete:
-            reason = cause[1] if cause[0] == i else \
-                f"the formation's enclosure stops at t = {enclosed * ts:g} s: {names[cause[0]]}: {cause[1]}"
-            out[names[i]] = null(reason, _truncated(env, enclosed, reason), details)
+            reason = steppers[i].reason or \
+                f"the formation's enclosure stops at t = 0 s: {names[cause[0]]}: {cause[1]}"
+            out[names[i]] = null(reason, _truncated(env, env.n_steps, reason), details)
             continue
         leader = names.index(scenario.controllers[i].leader)
         bodies = min((_track_clearance(tracks[i], tracks[j], steps) for j in tracks if j not in (i, leader)),
