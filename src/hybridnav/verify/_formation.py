@@ -21,18 +21,21 @@ Jacobian, to interval Taylor series of order 0 with derivatives):
   ``F(c) + J([X]) (X - c)``, ``J`` by automatic differentiation of the law code; the new ``A``
   is the midpoint of ``J A``, or its QR factor's ``Q`` when ill-conditioned); where the
   Jacobian cannot be formed (a saturation kink inside the set) the natural interval image;
-- **sonar case** (what the supervisor reads): proved to be case 1 ("move ahead", bearing offset
-  0) at every sample from the geometry: every sonar is farther than the sensitivity sphere (plus
-  the noise bound) from the leader's body, whose echoes the law recognises, and farther than
-  ``detect_range`` (plus the noise bound) from every obstacle and wall; the leader's centre within
-  ``leader_range``. The law then runs on readings giving that case. Where case 1 cannot be proved
-  the enclosure stops and says why (the stop, search and bearing-offset branches are not
-  enclosed).
+- **sonar case** (what the supervisor reads): the leader and the world must leave case 1 ("move
+  ahead", bearing offset 0) proved at every sample: every sonar is farther than the sensitivity
+  sphere (plus the noise bound) from the leader's body, whose echoes the law recognises, and
+  farther than ``detect_range`` (plus the noise bound) from every obstacle and wall; the leader's
+  centre within ``leader_range``. The other robots' bodies may select the bearing-offset cases
+  2-5 (:func:`_possible_cases`); each offset the cycle tables may rest in is a *branch*, run by
+  the definition's law on readings that give its case (checked on the set), and a piece that may
+  take several becomes one piece per branch. Where this cannot be shown, or case 6 is possible,
+  the enclosure stops and says why (the stop and search branches are not enclosed).
 
-Every follower of a scene is enclosed, leader first (:func:`formation_verdicts`): a leader that is
-itself a follower moves with its own enclosure's speeds; every other robot is a body with pose
-boxes per sample and period (:func:`moved_track`), checked in each follower's sonar case and
-clearance.
+Every follower of a scene is enclosed, in lockstep period by period, leader first
+(:func:`formation_verdicts`): a leader that is itself a follower moves with its own enclosure's
+speeds; every other robot is a body with pose boxes per sample and period (:func:`moved_track`),
+read by each follower's sonar cases and clearance; a follower whose enclosure stops is from then
+on a body within its speed bounds.
 
 Properties: ``safe`` (clearance to the world's shapes, to the leader's body and to every other
 robot's, over the whole period between samples, positive), and the *sliding band*: the first sample from which every
@@ -1026,15 +1029,16 @@ def verify_follower(scenario: Any, index: int, world: Any, *, n_split: int, hori
 def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: float) -> dict[str, Any]:
     """The :class:`~hybridnav.verify._verdict.RobotVerdict` of every ``formation_follower``.
 
-    The followers are enclosed leader first: the leader motion of a follower whose leader is
-    itself a follower is that leader's enclosure (its applied speeds per period), of any other
-    leader its ``verify.leader`` box, ``open_loop`` table or limits (:func:`robot_speeds`). Every
-    other robot is then a body with pose boxes per sample and per period (a follower's from its
-    enclosure, any other robot's from its speeds, :func:`moved_track`), and case 1 of each
-    follower's sonars is checked against them at every sample. By induction over the samples
-    this is sound: the enclosures up to sample ``k`` assume case 1 before ``k`` only. The
-    formation's enclosure ends at the first sample where any follower's case is not proved, and
-    every follower's verdict is then ``null`` with that reason.
+    The followers are enclosed in lockstep, one period at a time, leader first: the leader motion
+    of a follower whose leader is itself a follower is that leader's enclosure (its applied speeds
+    per period), of any other leader its ``verify.leader`` box, ``open_loop`` table or limits
+    (:func:`robot_speeds`). Every other robot is a body with pose boxes per sample and per period
+    (a follower's from its enclosure, met with the reach of its speed bounds from the sample
+    before; any other robot's from its speeds, :func:`moved_track`), from which each follower's
+    possible sonar cases are found at every sample. By induction over the samples this is sound:
+    the enclosures up to sample ``k`` use the cases possible before ``k`` only. A follower whose
+    enclosure stops is ``null`` with its reason, and from then on a body moved within its speed
+    bounds; its own followers stop at the next sample.
 
     ``safe`` covers obstacles, walls and every other robot's body (its leader's included);
     ``details["formation"]`` holds the sliding band's entry time and the error bounds at the
