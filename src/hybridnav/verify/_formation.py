@@ -636,11 +636,14 @@ class _Stepper:
         """Sonar readings for which the definition's cycle from state ``q`` gives ``case`` with valid
         readings on the whole set ``X``: none within ``detect_range`` for case 1, else both
         sonars of the case's pair at one reading between the sphere and ``detect_range``, where
-        it is surely not the leader's echo (a few such readings tried); None when none does."""
+        it is surely not the leader's echo (a few such readings tried, each checked on the set by the
+        definition's ``supervisor_cycle``: its case, state and offset as points); None when none
+        does. Case 1 needs no check: with no reading within ``detect_range`` and the leader within
+        ``leader_range`` (proved before) the case rule moves ahead."""
         p = self.p
         far = self.fmap.readings
-        if case == 1:
-            candidates = [far]
+        if case == 1:  # no detection, the leader within leader_range (proved): case 1 whatever the echoes
+            return far
         else:
             a, b = (int(j) for j in p.pairs[case - 1])
             candidates = []
@@ -754,38 +757,41 @@ def _possible_cases(X: IVal, p: Any, others: dict[str, tuple[np.ndarray, np.ndar
     in sight). Any reading is at least the distance from the origin to the body minus the noise
     bound, which rules case 6 out where that exceeds the sphere."""
     B = X.lo.shape[0]
-    s = components(X.lo, X.hi)
+    lo, hi = np.asarray(X.lo), np.asarray(X.hi)
+
+    def column(i: int) -> IVal:
+        return IVal.raw(lo[:, i:i + 1], hi[:, i:i + 1])
+
+    x, y, theta = column(0), column(1), column(2)  # (B, 1)
+    rx, ry, ra = (np.asarray(p.rays[:, j], float)[None, :] for j in range(3))  # (1, K)
+    c, sn = ixp.cos(theta), ixp.sin(theta)
+    ox, oy = x + c * rx - sn * ry, y + sn * rx + c * ry  # the sonars' origins (B, K)
+    ux, uy = ixp.cos(theta + ra), ixp.sin(theta + ra)
+    dx, dy = column(5) - ox, column(6) - oy  # to the leader's centre
+    leader_clear = (np.asarray(ixp.abs(dx * uy - dy * ux).lo) > leader_radius) \
+        | (np.asarray((dx * ux + dy * uy).hi) + leader_radius < 0.0)
+    leader_near = np.asarray((ixp.sqrt(dx * dx + dy * dy) - leader_radius).lo)
     maybe = np.zeros((B, len(p.rays)), bool)
     sure = np.zeros((B, len(p.rays)), bool)
-    origins = _sonar_origins(s[0], s[1], s[2], p)
-    rays = []
-    for n, (ox, oy) in enumerate(origins):
-        ux, uy = ixp.cos(s[2] + float(p.rays[n, 2])), ixp.sin(s[2] + float(p.rays[n, 2]))
-        dx, dy = s[5] - ox, s[6] - oy  # the leader's centre
-        off = ixp.abs(dx * uy - dy * ux)
+    for name, (blo, bhi, radius) in others.items():
+        dx = IVal.raw(np.asarray(float(blo[0])), np.asarray(float(bhi[0]))) - ox
+        dy = IVal.raw(np.asarray(float(blo[1])), np.asarray(float(bhi[1]))) - oy
+        dist = ixp.sqrt(dx * dx + dy * dy)
+        gap = np.asarray((dist - radius - noise).lo)
+        off_line = ixp.abs(dx * uy - dy * ux)
         along = dx * ux + dy * uy
-        leader_near = ixp.sqrt(dx * dx + dy * dy) - leader_radius
-        rays.append((ox, oy, ux, uy, np.asarray(off.lo) > leader_radius, np.asarray(along.hi) + leader_radius < 0.0,
-                     np.asarray(leader_near.lo)))
-    for name, (lo, hi, radius) in others.items():
-        ox_c = IVal.raw(np.asarray(lo[0]), np.asarray(hi[0]))
-        oy_c = IVal.raw(np.asarray(lo[1]), np.asarray(hi[1]))
-        for n, (ox, oy, ux, uy, leader_off, leader_behind, leader_near) in enumerate(rays):
-            dx, dy = ox_c - ox, oy_c - oy
-            dist = ixp.sqrt(dx * dx + dy * dy)
-            gap = dist - radius - noise
-            off_line = ixp.abs(dx * uy - dy * ux)
-            along = dx * ux + dy * uy
-            clear = (np.asarray(gap.lo) > p.detect_range) | (np.asarray(off_line.lo) > radius) \
-                | (np.asarray(along.hi) + radius < 0.0)
-            if np.any(~clear & ~(np.asarray(gap.lo) > p.sphere)):
-                return maybe[:, :5], f"sonar {n + 1} may read robot {name!r} within the sensitivity sphere"
-            maybe[:, n] |= ~clear
-            meets = (np.asarray(off_line.hi) < radius) & (np.asarray(along.lo) > 0.0) & (np.asarray(dist.lo) > radius)
-            chord = ixp.sqrt(ixp.maximum(radius * radius - off_line * off_line, 0.0))
-            hit = np.asarray((along - chord).hi) + noise  # the reading's upper bound
-            sure[:, n] |= meets & (hit < p.detect_range) \
-                & (leader_off | leader_behind | (leader_near > hit + float(p.echo_tolerance)))
+        clear = (gap > p.detect_range) | (np.asarray(off_line.lo) > radius) | (np.asarray(along.hi) + radius < 0.0)
+        inside = ~clear & ~(gap > p.sphere)
+        if np.any(inside):
+            n = int(np.flatnonzero(np.any(inside, axis=0))[0])
+            return maybe[:, :5], f"sonar {n + 1} may read robot {name!r} within the sensitivity sphere"
+        maybe |= ~clear
+        meets = (np.asarray(off_line.hi) < radius) & (np.asarray(along.lo) > 0.0) & (np.asarray(dist.lo) > radius)
+        if not np.any(meets):
+            continue
+        chord = ixp.sqrt(ixp.maximum(radius * radius - off_line * off_line, 0.0))
+        hit = np.asarray((along - chord).hi) + noise  # the reading's upper bound
+        sure |= meets & (hit < p.detect_range) & (leader_clear | (leader_near > hit + float(p.echo_tolerance)))
     pairs = np.asarray(p.pairs)
     both = p.require_both > 0.5
     cases = np.stack([maybe[:, a] & maybe[:, b] if both else maybe[:, a] | maybe[:, b] for a, b in pairs], axis=1)
