@@ -773,7 +773,13 @@ def _possible_cases(X: IVal, p: Any, others: dict[str, tuple[np.ndarray, np.ndar
     leader_near = np.asarray((ixp.sqrt(dx * dx + dy * dy) - leader_radius).lo)
     maybe = np.zeros((B, len(p.rays)), bool)
     sure = np.zeros((B, len(p.rays)), bool)
+    reach = p.detect_range + noise + float(np.max(np.hypot(p.rays[:, 0], p.rays[:, 1])))  # from the centre
     for name, (blo, bhi, radius) in others.items():
+        # a body whose box is farther than any sonar reads from every centre of X: out of reach
+        gx = np.maximum(np.maximum(float(blo[0]) - hi[:, 0], lo[:, 0] - float(bhi[0])), 0.0)
+        gy = np.maximum(np.maximum(float(blo[1]) - hi[:, 1], lo[:, 1] - float(bhi[1])), 0.0)
+        if np.all(np.hypot(gx, gy) * (1.0 - 1e-12) > reach + radius + 1e-9):
+            continue
         dx = IVal.raw(np.asarray(float(blo[0])), np.asarray(float(bhi[0]))) - ox
         dy = IVal.raw(np.asarray(float(blo[1])), np.asarray(float(bhi[1]))) - oy
         dist = ixp.sqrt(dx * dx + dy * dy)
