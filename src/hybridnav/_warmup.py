@@ -182,7 +182,8 @@ def warm_up(echo: Callable[[str], None] = print, jobs: int | None = None) -> dic
     _verify()
     kernels = _numba.kernels()
     called_by_kernels = {name for k in kernels for name in k.py_func.__code__.co_names}
-    standalone = [k for k in kernels if k.options.get("inline") != "always" and k.__name__ not in called_by_kernels]
+    standalone = [k for k in kernels if k.options.get("inline") != "always" and not k.options.get("intrinsic")
+                  and k.__name__ not in called_by_kernels]
     missing = [f"{k.__module__}.{k.__qualname__}" for k in standalone
                if k.dispatcher is None or not k.dispatcher.signatures]
     return {"seconds": time.perf_counter() - start, "kernels": len(standalone),
