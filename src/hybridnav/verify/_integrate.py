@@ -244,8 +244,8 @@ def apriori_faces(rhs: IntervalRhs, lo: np.ndarray, hi: np.ndarray, h: float, *,
         f_lo, f_hi = f_lo.reshape(2 * d, N, d), f_hi.reshape(2 * d, N, d)
         m = np.stack([f_lo[i, rows, i] for i in range(d)], axis=1)
         M = np.stack([f_hi[d + i, rows, i] for i in range(d)], axis=1)
-        n_lo = np.nextafter(np.nextafter(lo + h * np.minimum(m, 0.0), -np.inf), -np.inf)
-        n_hi = np.nextafter(np.nextafter(hi + h * np.maximum(M, 0.0), np.inf), np.inf)
+        # [lo + h min(0, m), hi + h max(0, M)], outward-rounded
+        n_lo, n_hi = iadd((lo, hi), imul((np.full(1, h), np.full(1, h)), (np.minimum(m, 0.0), np.maximum(M, 0.0))))
         n_lo = np.where(m >= 0.0, lo, n_lo)
         n_hi = np.where(M <= 0.0, hi, n_hi)
         inside = np.all((n_lo > t_lo) & (n_hi < t_hi) & np.isfinite(n_lo) & np.isfinite(n_hi), axis=1) & ~ok
