@@ -193,11 +193,18 @@ def apriori_enclosure(rhs: IntervalRhs, lo: np.ndarray, hi: np.ndarray, h: float
             ok |= inside
         if ok.all():
             break
-        out_lo = np.maximum(t_lo - n_lo, 0.0)
-        out_hi = np.maximum(n_hi - t_hi, 0.0)
-        t_lo = np.minimum(t_lo, n_lo) - 2.0 * out_lo - 1e-13 * (1.0 + np.abs(t_lo))
-        t_hi = np.maximum(t_hi, n_hi) + 2.0 * out_hi + 1e-13 * (1.0 + np.abs(t_hi))
+        t_lo, t_hi = _grown_trial(t_lo, t_hi, n_lo, n_hi)
     return res_lo, res_hi, ok
+
+
+def _grown_trial(t_lo: np.ndarray, t_hi: np.ndarray, n_lo: np.ndarray,
+                 n_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The next trial box of an a-priori iteration (N, d): the hull of the trial ``T`` and its
+    image ``N``, widened by twice what ``N`` stuck out of ``T`` and a relative 1e-13."""
+    out_lo = np.maximum(t_lo - n_lo, 0.0)
+    out_hi = np.maximum(n_hi - t_hi, 0.0)
+    return (np.minimum(t_lo, n_lo) - 2.0 * out_lo - 1e-13 * (1.0 + np.abs(t_lo)),
+            np.maximum(t_hi, n_hi) + 2.0 * out_hi + 1e-13 * (1.0 + np.abs(t_hi)))
 
 
 def apriori_faces(rhs: IntervalRhs, lo: np.ndarray, hi: np.ndarray, h: float, *,
@@ -253,10 +260,7 @@ def apriori_faces(rhs: IntervalRhs, lo: np.ndarray, hi: np.ndarray, h: float, *,
         ok |= inside
         if ok.all():
             break
-        out_lo = np.maximum(t_lo - n_lo, 0.0)
-        out_hi = np.maximum(n_hi - t_hi, 0.0)
-        t_lo = np.minimum(t_lo, n_lo) - 2.0 * out_lo - 1e-13 * (1.0 + np.abs(t_lo))
-        t_hi = np.maximum(t_hi, n_hi) + 2.0 * out_hi + 1e-13 * (1.0 + np.abs(t_hi))
+        t_lo, t_hi = _grown_trial(t_lo, t_hi, n_lo, n_hi)
     return res_lo, res_hi, ok
 
 

@@ -32,7 +32,7 @@ holds more than ``max_boxes``.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -1210,15 +1210,7 @@ class _Engine:
 
     def _hull_rhs(self, modes: Sequence[str]):
         """The interval hull of the chart fields of ``modes`` that share one chart."""
-        def field(comps: Sequence[Any]) -> tuple[Any, ...]:
-            out = None
-            for m in modes:
-                f = [c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float))
-                     for c in self.models[m].rhs(comps)]
-                out = f if out is None else [a.hull(b) for a, b in zip(out, f)]
-            return tuple(out)
-
-        return field
+        return _hull_of([self.models[m].rhs for m in modes])
 
     def sample(self, branches: dict[str, _Sets]) -> dict[str, _Sets]:
         """Every branch after a sampling instant: its mode's ``sample`` map on each set (in the
@@ -1243,15 +1235,20 @@ class _Engine:
 
     def _hull_field(self, modes: Sequence[str]):
         """The interval hull of the output-coordinate fields of ``modes`` (components + params)."""
-        def field(comps: Sequence[Any]) -> tuple[Any, ...]:
-            out = None
-            for m in modes:
-                f = [c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float))
-                     for c in self.models[m].output_rate(comps)]
-                out = f if out is None else [a.hull(b) for a, b in zip(out, f)]
-            return tuple(out)
+        return _hull_of([self.models[m].output_rate for m in modes])
 
-        return field
+
+def _hull_of(fields: Sequence[Callable[[Sequence[Any]], Sequence[Any]]]):
+    """The interval hull of fields on the same components (each component an ``IVal``)."""
+    def field(comps: Sequence[Any]) -> tuple[Any, ...]:
+        out = None
+        for fn in fields:
+            f = [c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float))
+                 for c in fn(comps)]
+            out = f if out is None else [a.hull(b) for a, b in zip(out, f)]
+        return tuple(out)
+
+    return field
 
 
 def _merge(sets: _Sets, max_boxes: int) -> _Sets:
