@@ -86,10 +86,12 @@ def test_bundled_formation_scenarios_have_a_verdict_or_the_reason():
     wedge = hybridnav.verify(scenario_path("004-wedge-4"))
     assert all(r.safe is True for n, r in wedge.items() if n != "leader"), wedge
     convoy = hybridnav.verify(scenario_path("004-convoy-5"))
-    assert convoy["f1"].safe is True, convoy["f1"].reason
+    assert all(convoy[n].safe is True for n in ("f1", "f2", "f3")), convoy
     assert convoy["f3"].to_dict()["formation"]["bearing_offsets_deg"] == [-40.0, 0.0]
-    for name in ("f2", "f3", "f4", "f5"):  # each stops with its own reason, after the offset branch
-        assert convoy[name].safe is None and convoy[name].envelope.n_steps >= 26, (name, convoy[name].reason)
+    # f5 stops in its reaching transient, after it f4 (enclosed to the horizon) is not proved clear of
+    # the body within f5's speed bounds
+    assert convoy["f5"].safe is None and convoy["f5"].envelope.n_steps >= 34, convoy["f5"].reason
+    assert convoy["f4"].envelope.n_steps == 50 and "clearance" in convoy["f4"].reason, convoy["f4"].reason
     obstacle = hybridnav.verify(scenario_path("004-obstacle"))  # the walker is still far within 5 s
     assert obstacle["follower"].safe is True
     assert obstacle["follower"].to_dict()["formation"]["robot_clearance_lower_bound"] > 2.0

@@ -45,6 +45,7 @@ to the horizon, with the distance and bearing errors' bounds at the horizon.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Sequence
@@ -67,6 +68,7 @@ N_STATE = 8  # x, y, theta, v_c2, omega_c2, leader x, y, theta
 _MAX_CONDITION = 1e3  # of a set's basis, beyond which it is re-orthogonalised
 _INV_9_FACTORIAL = 1.0 / 362880.0
 _MAX_PIECES = 512  # of a follower's set, beyond which the sonar cases' branches are not enclosed
+_PINV_RCOND = 1e-9  # relative cut of the singular values a follower's basis carries of its leader's (see _block_basis)
 
 
 @dataclass(frozen=True)
@@ -119,15 +121,16 @@ class FollowerBounds:
 
     Attributes
     ----------
-    leader : SpeedBounds
-        The leader's applied speeds.
+    leader : SpeedBounds or None
+        The leader's applied speeds; None for a leader enclosed jointly with the follower (a
+        follower itself, whose speeds are then functions of the joint set).
     disturbance : (float, float)
         Bounds ``b_v, b_omega`` of the additive disturbance on the follower's applied speeds.
     noise : float
         Bound on the sonar reading noise (m).
     """
 
-    leader: SpeedBounds
+    leader: SpeedBounds | None
     disturbance: tuple[float, float] = (0.0, 0.0)
     noise: float = 0.0
 
@@ -269,18 +272,30 @@ def _imatvec(a: IVal, v: IVal) -> IVal:
     return IVal.raw(lo, hi)
 
 
-def _inverse_enclosure(basis: np.ndarray, inverse: np.ndarray) -> IVal:
+def _inverse_enclosure(basis: np.ndarray, inverse: np.ndarray, blocks: Sequence[tuple[int, int]] = ()) -> IVal:
     """An enclosure of ``inv(inverse)`` (B, n, n), ``basis`` its approximation: with
     ``E = inverse basis - I`` bounded in interval arithmetic, ``inv(inverse) = basis (I + E)^-1``,
     whose entries lie within ``sum_j |basis_ij| eta / (1 - eta)`` of ``basis`` (``eta`` the
-    infinity norm of ``E``)."""
+    infinity norm of ``E``).
+
+    With ``blocks`` (column ranges, ``inverse`` block lower triangular over them): the exact
+    inverse is block lower triangular too, its blocks above the diagonal 0 and its diagonal
+    blocks the inverses of ``inverse``'s, each also enclosed on its own (its own ``eta``)."""
     e = _imatmul(IVal.raw(inverse, inverse), IVal.raw(basis, basis)) - np.eye(basis.shape[-1])
     eta = np.max(np.sum(np.maximum(np.abs(e.lo), np.abs(e.hi)), axis=-1), axis=-1)  # (B,)
     if np.any(eta >= 0.5):
         raise NotSmooth("the set's basis is too ill-conditioned")
     delta = np.nextafter(eta / (1.0 - eta) * (1.0 + 1e-12), np.inf)
     rho = np.nextafter(np.sum(np.abs(basis), axis=-1) * delta[:, None] * (1.0 + 1e-12), np.inf)  # (B, n)
-    return IVal.raw(np.nextafter(basis - rho[..., None], -np.inf), np.nextafter(basis + rho[..., None], np.inf))
+    lo, hi = np.nextafter(basis - rho[..., None], -np.inf), np.nextafter(basis + rho[..., None], np.inf)
+    if len(blocks) > 1:
+        for a, b in blocks:
+            lo[:, a:b, b:] = hi[:, a:b, b:] = 0.0
+            own = _inverse_enclosure(np.ascontiguousarray(basis[:, a:b, a:b]),
+                                     np.ascontiguousarray(inverse[:, a:b, a:b]))
+            lo[:, a:b, a:b] = np.maximum(lo[:, a:b, a:b], own.lo)
+            hi[:, a:b, a:b] = np.minimum(hi[:, a:b, a:b], own.hi)
+    return IVal.raw(lo, hi)
 
 
 class _FormationNamespace(type(ixp)):  # type: ignore[misc]
@@ -388,42 +403,63 @@ _JACOBIAN_XP = _JacobianNamespace()
 # the sample map
 
 
-class _SampleMap:
-    """One period of the closed loop, on intervals (``IVal``) or order-0 Jets with derivatives."""
+class _JointMap:
+    """One period of the closed loop of every enclosed follower (their joint state, see
+    :class:`_Joint`), on intervals (``IVal``) or order-0 Jets with derivatives."""
 
-    def __init__(self, definition: Any, params: Any, *, max_range: float, dt: float, substeps: int):
+    def __init__(self, members: Sequence[_Member], dt: float, ts: float, substeps: int):
         from hybridnav.controllers.formation import tracking_flow
 
-        self.definition = definition
-        self.params = params
+        self.members = members
         self.flow = lower(tracking_flow, _FORMATION_XP)
         self.flow_jacobian = lower(tracking_flow, _JACOBIAN_XP)
-        self.readings = tuple(float(r) for r in max_range)
-        self.dt = dt
-        self.m = substeps
-        self.n_input = 4 + 4 * substeps
+        self.dt, self.ts, self.m = dt, ts, substeps
 
-    def __call__(self, s: Sequence[Any], u: Sequence[Any], t: float, state: float,
-                 readings: Sequence[float] | None = None) -> tuple[Any, ...]:
-        """The next sample's state (8 components, ``s``'s type) from the state ``s``, the inputs
-        ``u`` (``n_input``), the supervisor's state before the cycle and the sonar readings (6;
-        default: none within range)."""
-        p = self.params
-        dt, ts = self.dt, p.period
-        x = (s[0], s[1], s[2])
-        z = (s[3], s[4], state, 1.0, 1.0, 0.0)
-        leader = (s[5], s[6], s[7], u[0], u[1], (u[0] - u[2]) / dt, (u[1] - u[3]) / dt)
-        y = self.definition.perceived({"range_ring": self.readings if readings is None else tuple(readings),
-                                       "leader": leader, "time": t})
-        out = (self.flow_jacobian if isinstance(s[0], Jet) else self.flow)(x, z, y, p)
-        v, w = out[0], out[1]
-        fx, fy, fth = x
-        lx, ly, lth = s[5], s[6], s[7]
-        for j in range(self.m):
-            lv, lw, dv, dw = u[4 + 4 * j: 8 + 4 * j]
-            fx, fy, fth = _unicycle(fx, fy, fth, v + dv, w + dw, dt)
-            lx, ly, lth = _unicycle(lx, ly, lth, lv, lw, dt)
-        return fx, fy, fth, s[3] + ts * out[2], s[4] + ts * out[3], lx, ly, lth
+    def perceived(self, mb: _Member, s: Sequence[Any], u: Sequence[Any]) -> tuple[Any, Any, Any, Any]:
+        """What ``mb`` perceives of its leader's speeds: over the last step and the step before
+        (the joint leader's memory columns, else the inputs)."""
+        if mb.lead is None:
+            return u[mb.uoff], u[mb.uoff + 1], u[mb.uoff + 2], u[mb.uoff + 3]
+        a = mb.lead.memory
+        return s[a], s[a + 1], s[a + 2], s[a + 3]
+
+    def leader(self, mb: _Member, s: Sequence[Any], u: Sequence[Any]) -> tuple[Any, ...]:
+        """The engine's leader tuple (pose, speeds, their finite differences over ``dt``) of ``mb``."""
+        pv, pw, qv, qw = self.perceived(mb, s, u)
+        lx = mb.copy if mb.lead is None else mb.lead.off
+        return s[lx], s[lx + 1], s[lx + 2], pv, pw, (pv - qv) / self.dt, (pw - qw) / self.dt
+
+    def __call__(self, s: Sequence[Any], u: Sequence[Any], t: float, states: Sequence[float],
+                 readings: Sequence[Sequence[float]]) -> tuple[Any, ...]:
+        """The next sample's joint state (``s``'s type) from the joint state ``s``, the inputs
+        ``u``, each member's supervisor state before the cycle and its sonar readings (6)."""
+        dt, ts = self.dt, self.ts
+        out: list[Any] = list(s)
+        flow = self.flow_jacobian if isinstance(s[0], Jet) else self.flow
+        for mb, state, ring in zip(self.members, states, readings):
+            o = mb.off
+            x = (s[o], s[o + 1], s[o + 2])
+            z = (s[o + 3], s[o + 4], state, 1.0, 1.0, 0.0)
+            y = mb.definition.perceived({"range_ring": tuple(ring), "leader": self.leader(mb, s, u), "time": t})
+            f = flow(x, z, y, mb.p)
+            v, w = f[0], f[1]
+            fx, fy, fth = x
+            applied = []
+            for j in range(self.m):
+                if mb.lead is None:
+                    lv, lw, dv, dw = u[mb.uoff + 4 + 4 * j: mb.uoff + 8 + 4 * j]
+                    c = mb.copy
+                    out[c], out[c + 1], out[c + 2] = _unicycle(out[c], out[c + 1], out[c + 2], lv, lw, dt)
+                else:
+                    dv, dw = u[mb.uoff + 2 * j], u[mb.uoff + 2 * j + 1]
+                applied.append((v + dv, w + dw))
+                fx, fy, fth = _unicycle(fx, fy, fth, applied[-1][0], applied[-1][1], dt)
+            out[o:o + 5] = fx, fy, fth, s[o + 3] + ts * f[2], s[o + 4] + ts * f[3]
+            if mb.memory is not None:  # the speeds its own followers perceive at the next sample
+                a = mb.memory
+                before = applied[-2] if self.m >= 2 else (s[a], s[a + 1])
+                out[a:a + 4] = *applied[-1], *before
+        return tuple(out)
 
 
 def _unicycle(x: Any, y: Any, theta: Any, v: Any, w: Any, tau: float) -> tuple[Any, Any, Any]:
@@ -465,56 +501,53 @@ def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pos
     (FollowerEnclosure or None, str or None)
         The enclosure (its envelope incomplete when it stopped) and the reason it stopped.
     """
-    stepper = _Stepper(group, leader_group, world, sensor, pose_box, leader_start, horizon, dt, bounds,
-                       n_split=n_split)
-    if stepper.unsupported is not None:
-        return None, stepper.unsupported
-    while stepper.step({}):
+    mb = _Member("follower", group, leader_group, world, sensor, pose_box, leader_start, horizon, dt, bounds)
+    if mb.unsupported is not None:
+        return None, mb.unsupported
+    joint = _Joint([mb], dt, n_split)
+    while joint.step({"follower": {}}):
         pass
-    return stepper.result()
+    return mb.result()
 
 
-class _Stepper:
-    """One follower's enclosure advanced one period at a time (see the module notes), so that all
-    followers of a scene move in lockstep and each sample's sonar cases can read every other
-    robot's box at that sample.
+class _Member:
+    """One follower of a joint enclosure (:class:`_Joint`): its laws' parameters, its columns of
+    the joint state and inputs, and what is recorded of it period by period (envelope, applied
+    speeds, the verdict's bounds) until it stops.
 
-    The supervisor's state is a set (the states it may rest in before the next cycle). At each
-    sample the possible sonar cases of each piece (:func:`_possible_cases`) and the cycle tables
-    give the states each cycle may rest in; each distinct bearing offset of a tracking state is
-    a *branch*, enclosed by the definition's law on readings that give that case (checked on the
-    set, :meth:`_readings`), and a piece's next set is the hull of its branches' images.
+    ``lead`` is the member of its leader when that leader is enclosed jointly (its pose and
+    memory columns are the leader motion), else None: a copy of the leader's pose moved by
+    ``bounds.leader``'s speeds, perceived as inputs drawn from the same boxes.
     """
 
-    def __init__(self, group: Any, leader_group: Any, world: Any, sensor: Any, pose_box: Box, leader_start: Box,
-                 horizon: float, dt: float, bounds: FollowerBounds, *, n_split: int = 1):
+    def __init__(self, name: str, group: Any, leader_group: Any, world: Any, sensor: Any, pose_box: Box,
+                 leader_start: Box, horizon: float, dt: float, bounds: FollowerBounds,
+                 lead: _Member | None = None):
         self.unsupported: str | None = None
+        self.name, self.lead = name, lead
         p = self.p = group.controller.params
         self.ts = ts = float(p.period)
         self.m = m = int(round(ts / dt))
         self.group, self.world, self.sensor, self.bounds, self.dt = group, world, sensor, bounds, dt
-        self.pose_box, self.horizon = pose_box, horizon
+        self.definition = group.controller.definition
+        self.pose_box, self.leader_start, self.horizon = pose_box, leader_start, horizon
         if m < 1 or abs(m * dt - ts) > 1e-9 * ts:
             self.unsupported = f"controller.period {ts:g} is not a whole number of sim.dt {dt:g}"
             return
         if np.min(sensor.max_range) < p.detect_range:
             self.unsupported = f"a sonar's max_range {np.min(sensor.max_range):g} is below supervisor.detect_range"
             return
+        self.readings_far = tuple(float(r) for r in sensor.max_range)
         self.tables = _tables(group)
-        self.fmap = _SampleMap(group.controller.definition, p, max_range=sensor.max_range, dt=dt, substeps=m)
         self.cycle = lower(_supervisor_cycle(), _FORMATION_XP)
         self.r_f = float(group.model.radius)
         self.r_l = float(leader_group.model.radius)
         self.echoes_known = abs(float(p.leader_radius) - self.r_l) <= 1e-12 \
             and bounds.noise <= float(p.echo_tolerance) - 1e-6
-        counts = split_counts(n_split, pose_box.hi - pose_box.lo)
-        lo0, hi0 = pose_box.split(counts)
-        B = self.B = lo0.shape[0]
-        start = np.concatenate([lo0, np.zeros((B, 2)), np.tile(leader_start.lo, (B, 1))], axis=1)
-        start_hi = np.concatenate([hi0, np.zeros((B, 2)), np.tile(leader_start.hi, (B, 1))], axis=1)
-        self.c = 0.5 * (start + start_hi)
-        self.A = IVal.raw(np.tile(np.eye(N_STATE), (B, 1, 1)), np.tile(np.eye(N_STATE), (B, 1, 1)))
-        self.R = IVal.raw(start - self.c, start_hi - self.c)
+        self.led = False  # whether a member follows it (it then carries its memory columns)
+        self.off = self.uoff = 0
+        self.copy: int | None = None
+        self.memory: int | None = None
         self.states: frozenset[int] = frozenset({int(self.tables.initial)})
         self.steps = int(math.floor(horizon / ts + 1e-9))
         self.k = 0
@@ -532,52 +565,77 @@ class _Stepper:
         self.band_from: float | None = None
         self.final = (math.inf, math.inf)
         self.lohner = self.natural = self.branched = 0
-        self.max_pieces = self.B
+        self.max_pieces = 1
         self.seconds = 0.0
 
     @property
     def done(self) -> bool:
         return self.reason is not None or self.k >= self.steps
 
-    def sample_box(self) -> tuple[np.ndarray, np.ndarray]:
-        """The pose box ``(lo (3,), hi (3,))`` at the current sample (hull over the pieces)."""
-        X = IVal.raw(self.c, self.c) + _imatvec(self.A, self.R)
-        return np.min(np.asarray(X.lo)[:, :3], axis=0), np.max(np.asarray(X.hi)[:, :3], axis=0)
+    @property
+    def width(self) -> int:
+        """Its columns of the joint state: pose and commands, the leader's pose copy, its memory."""
+        return 5 + 3 * (self.lead is None) + 4 * self.led
 
-    def step(self, others: dict[str, tuple[np.ndarray, np.ndarray, float]]) -> bool:
-        """Enclose the next period; ``others``: name to the pose box ``(lo (3,), hi (3,))`` at this
-        sample and the radius of every robot other than the follower and its leader. False (and
-        ``reason`` set) when the enclosure stops here, or at the horizon."""
-        if self.done:
-            return False
-        clock = time.process_time()
-        try:
-            self.reason = self._step(others)
-        finally:
-            self.seconds += time.process_time() - clock
-        if self.reason is None:
-            self.k += 1
-        return not self.done
+    @property
+    def n_input(self) -> int:
+        """Its inputs per period: the perceived speeds and the leader's per step for a copied
+        leader, then the disturbance per step."""
+        return (4 + 4 * self.m) if self.lead is None else 2 * self.m
 
-    def _step(self, others: dict[str, tuple[np.ndarray, np.ndarray, float]]) -> str | None:
-        p, ts, m, B, bounds, tables = self.p, self.ts, self.m, self.B, self.bounds, self.tables
-        k = self.k
-        t = k * ts
-        X = IVal.raw(self.c, self.c) + _imatvec(self.A, self.R)  # (B, n) hull
-        if bounds.leader.steps < (k + 1) * m:
-            return f"at t = {t:g} s the leader's motion is not bounded further ({bounds.leader.ends})"
-        if not (np.all(np.isfinite(X.lo)) and np.all(np.isfinite(X.hi))):
-            return f"the enclosure is unbounded at t = {t:g} s"
-        why = _case_one(X, p, self.sensor, self.world, self.r_l, bounds.noise, self.echoes_known)
+    def view(self, X: IVal) -> IVal:
+        """Its classic state ``(B, 8)`` in ``X`` (B, n): pose, commands, the leader's pose."""
+        o = self.off
+        lx = self.copy if self.lead is None else self.lead.off
+        cols = [o, o + 1, o + 2, o + 3, o + 4, lx, lx + 1, lx + 2]
+        return IVal.raw(np.asarray(X.lo)[:, cols], np.asarray(X.hi)[:, cols])
+
+    def _readings(self, X: IVal, u: Sequence[IVal], t: float, q: int, case: int) -> tuple[float, ...] | None:
+        """Sonar readings for which the definition's cycle from state ``q`` gives ``case`` with valid
+        readings on the whole set ``X`` (B, 8; ``u`` the perceived speeds): none within
+        ``detect_range`` for case 1, else both sonars of the case's pair at one reading between the
+        sphere and ``detect_range``, where it is surely not the leader's echo (a few such readings
+        tried, each checked on the set by the definition's ``supervisor_cycle``: its case, state and
+        offset as points); None when none does. Case 1 needs no check: with no reading within
+        ``detect_range`` and the leader within ``leader_range`` (proved before) the case rule moves
+        ahead."""
+        p = self.p
+        far = self.readings_far
+        if case == 1:  # no detection, the leader within leader_range (proved): case 1 whatever the echoes
+            return far
+        a, b = (int(j) for j in p.pairs[case - 1])
+        candidates = []
+        for f in (0.5, 0.25, 0.75, 0.1, 0.9):
+            r = p.sphere + f * (p.detect_range - p.sphere)
+            candidates.append(tuple(r if j in (a, b) else far[j] for j in range(len(far))))
+        s = components(X.lo, X.hi)
+        leader = (s[5], s[6], s[7], u[0], u[1], (u[0] - u[2]) / self.dt, (u[1] - u[3]) / self.dt)
+        target = float(self.tables.cycle_next[(q * 8 + case) * 2 + 1])
+        z = (s[3], s[4], float(q), 1.0, 1.0, 0.0)
+        for readings in candidates:
+            y = self.definition.perceived({"range_ring": readings, "leader": leader, "time": t})
+            out = self.cycle(s[:3], z, y, p)
+            after, got, offset = as_ival(out[0]), as_ival(out[1]), as_ival(out[4])
+            if all(np.all(np.asarray(v.lo) == want) and np.all(np.asarray(v.hi) == want)
+                   for v, want in ((after, target), (got, case), (offset, self.tables.state_offset[int(target)]))):
+                return readings
+        return None
+
+    def branches(self, X8: IVal, u: Sequence[IVal], t: float, others: dict[str, tuple[np.ndarray, np.ndarray, float]]
+                 ) -> tuple[dict[float, tuple[int, tuple[float, ...], np.ndarray]], set[int]] | str:
+        """The bearing offsets the supervisor may rest in at this sample, each with the state
+        before, the readings its law runs on and the pieces (B,) that may take it; and the states
+        after. Or why not enclosed (see the module notes)."""
+        p, tables = self.p, self.tables
+        why = _case_one(X8, p, self.sensor, self.world, self.r_l, self.bounds.noise, self.echoes_known)
         if why is not None:
             return f"at t = {t:g} s the sonar case may differ from 1 ({why}); the stop, search and " \
                    "bearing-offset branches of the supervisor are not enclosed"
-        possible, why = _possible_cases(X, p, others, bounds.noise, self.r_l)
+        possible, why = _possible_cases(X8, p, others, self.bounds.noise, self.r_l)
         if why is not None:
             return f"at t = {t:g} s the sonar case may be 6 ({why}); the stop branch of the supervisor is " \
                    "not enclosed"
-        # the branches: every state the cycle may rest in, by bearing offset; the pieces each may reach
-        branches: dict[float, tuple[int, int, np.ndarray]] = {}  # offset: (state before, case, pieces)
+        found: dict[float, tuple[int, int, np.ndarray]] = {}  # offset: (state before, case, pieces)
         after_states = set()
         for q in sorted(self.states):
             for case in range(1, 6):
@@ -589,102 +647,22 @@ class _Stepper:
                     return f"at t = {t:g} s the supervisor may rest in a state that does not track (case {case})"
                 after_states.add(after)
                 offset = float(tables.state_offset[after])
-                if offset in branches:
-                    q0, c0, seen = branches[offset]
-                    branches[offset] = (q0, c0, seen | pieces)
+                if offset in found:
+                    q0, c0, seen = found[offset]
+                    found[offset] = (q0, c0, seen | pieces)
                 else:
-                    branches[offset] = (q, case, pieces.copy())
-        U = _inputs(k, m, bounds)
-        u_lo, u_hi = U
-        s_int = components(X.lo, X.hi)
-        u_int = tuple(IVal.raw(np.asarray(a), np.asarray(b)) for a, b in zip(u_lo, u_hi))
-        s_band = _surfaces(self.group, X, u_int, t, self.dt)
-        self.band_from = (t if self.band_from is None else self.band_from) if s_band <= p.epsilon else None
-        self.final = _errors(p, X)
-        pose_over, leader_over, applied = _over_period(X, p, bounds, u_lo, u_hi)
-        self.leader_clearance = min(self.leader_clearance, _disc_clearance(pose_over, leader_over, self.r_f + self.r_l))
-        if sum(int(np.count_nonzero(pieces)) for _, _, pieces in branches.values()) > _MAX_PIECES:
-            return f"at t = {t:g} s the sonar cases' branches would take more than {_MAX_PIECES} pieces"
-        images = []
-        for offset, (q, case, pieces) in branches.items():
+                    found[offset] = (q, case, pieces.copy())
+        out = {}
+        for offset, (q, case, pieces) in found.items():
             sub = np.flatnonzero(pieces)
-            Xs = IVal.raw(np.asarray(X.lo)[sub], np.asarray(X.hi)[sub])
-            readings = self._readings(Xs, u_int, t, q, case)
+            readings = self._readings(IVal.raw(np.asarray(X8.lo)[sub], np.asarray(X8.hi)[sub]),
+                                      [IVal.raw(np.broadcast_to(a.lo, pieces.shape)[sub],
+                                                np.broadcast_to(a.hi, pieces.shape)[sub]) for a in u], t, q, case)
             if readings is None:
                 return f"at t = {t:g} s no readings give case {case} on the whole set (the leader's echo may " \
                        "be among them)"
-            images.append(self._image(sub, u_lo, u_hi, u_int, Xs, t, q, readings))
-            self.offsets.add(offset)
-        self.branched += len(images) > 1
-        self.c = np.concatenate([img[0] for img in images])
-        self.A = IVal.raw(np.concatenate([img[1].lo for img in images]), np.concatenate([img[1].hi for img in images]))
-        self.R = IVal.raw(np.concatenate([img[2].lo for img in images]), np.concatenate([img[2].hi for img in images]))
-        self.B = self.c.shape[0]
-        self.max_pieces = max(self.max_pieces, self.B)
-        self.end_los.append(np.min(np.concatenate([img[3] for img in images])[:, :3], axis=0))
-        self.end_his.append(np.max(np.concatenate([img[4] for img in images])[:, :3], axis=0))
-        self.states = frozenset(after_states)
-        self.speed_lo.append(applied[0])
-        self.speed_hi.append(applied[1])
-        self.t0s.append(t)
-        self.los.append(np.min(pose_over.lo, axis=0))
-        self.his.append(np.max(pose_over.hi, axis=0))
-        self.boxes.append((np.asarray(pose_over.lo), np.asarray(pose_over.hi)))
-        return None
-
-    def _readings(self, X: IVal, u: Sequence[IVal], t: float, q: int, case: int) -> tuple[float, ...] | None:
-        """Sonar readings for which the definition's cycle from state ``q`` gives ``case`` with valid
-        readings on the whole set ``X``: none within ``detect_range`` for case 1, else both
-        sonars of the case's pair at one reading between the sphere and ``detect_range``, where
-        it is surely not the leader's echo (a few such readings tried, each checked on the set by the
-        definition's ``supervisor_cycle``: its case, state and offset as points); None when none
-        does. Case 1 needs no check: with no reading within ``detect_range`` and the leader within
-        ``leader_range`` (proved before) the case rule moves ahead."""
-        p = self.p
-        far = self.fmap.readings
-        if case == 1:  # no detection, the leader within leader_range (proved): case 1 whatever the echoes
-            return far
-        else:
-            a, b = (int(j) for j in p.pairs[case - 1])
-            candidates = []
-            for f in (0.5, 0.25, 0.75, 0.1, 0.9):
-                r = p.sphere + f * (p.detect_range - p.sphere)
-                candidates.append(tuple(r if j in (a, b) else far[j] for j in range(len(far))))
-        s = components(X.lo, X.hi)
-        leader = (s[5], s[6], s[7], u[0], u[1], (u[0] - u[2]) / self.dt, (u[1] - u[3]) / self.dt)
-        target = float(self.tables.cycle_next[(q * 8 + case) * 2 + 1])
-        z = (s[3], s[4], float(q), 1.0, 1.0, 0.0)
-        for readings in candidates:
-            y = self.group.controller.definition.perceived({"range_ring": readings, "leader": leader, "time": t})
-            out = self.cycle(s[:3], z, y, p)
-            after, got, offset = as_ival(out[0]), as_ival(out[1]), as_ival(out[4])
-            if all(np.all(np.asarray(v.lo) == want) and np.all(np.asarray(v.hi) == want)
-                   for v, want in ((after, target), (got, case), (offset, self.tables.state_offset[int(target)]))):
-                return readings
-        return None
-
-    def _image(self, sub: np.ndarray, u_lo: Sequence[float], u_hi: Sequence[float], u_int: Sequence[IVal],
-               X: IVal, t: float, q: int, readings: tuple[float, ...]) -> tuple[np.ndarray, IVal, IVal, np.ndarray,
-                                                                                  np.ndarray]:
-        """One branch's next sets of the pieces ``sub`` (``X``: their hulls): ``(c, A, R, keep_lo,
-        keep_hi)`` (``keep``: their boxes, the mean-value set met with the natural image)."""
-        B = sub.size
-        natural_end = self.fmap(components(X.lo, X.hi), u_int, t, q, readings)
-        nat = IVal.raw(*stack_bounds(natural_end, B))
-        A0 = IVal.raw(self.A.lo[sub], self.A.hi[sub])
-        R0 = IVal.raw(np.asarray(self.R.lo)[sub], np.asarray(self.R.hi)[sub])
-        try:
-            c, A, R = _lohner(self.fmap, self.c[sub], A0, R0, X, u_lo, u_hi, t, q, readings)
-            self.lohner += 1
-            Xn = IVal.raw(c, c) + _imatvec(A, R)
-            return c, A, R, np.maximum(Xn.lo, nat.lo), np.minimum(Xn.hi, nat.hi)
-        except (NotSmooth, FloatingPointError):
-            keep_lo, keep_hi = np.asarray(nat.lo), np.asarray(nat.hi)
-            c = 0.5 * (keep_lo + keep_hi)
-            eye = np.tile(np.eye(N_STATE), (B, 1, 1))
-            self.natural += 1
-            return c, IVal.raw(eye, eye), IVal.raw(np.nextafter(keep_lo - c, -np.inf),
-                                                   np.nextafter(keep_hi - c, np.inf)), keep_lo, keep_hi
+            out[offset] = (q, readings, pieces)
+        return out, after_states
 
     def result(self) -> tuple[FollowerEnclosure, str | None]:
         """The enclosure so far and why it stopped (None: the horizon)."""
@@ -708,30 +686,250 @@ class _Stepper:
                                  track, speeds), reason
 
 
-class _LiveSpeeds:
-    """A follower's applied speeds as its :class:`_Stepper` has enclosed them so far: the leader
-    motion of its own followers, read in lockstep (the :class:`SpeedBounds` interface)."""
+class _Joint:
+    """The followers of a scene enclosed as one set, advanced one period at a time (see the
+    module notes): a parallelepiped ``c + A r`` (B pieces) of their joint state, in each
+    member's columns its pose and integrated commands ``(v_c2, omega_c2)``, then for a member
+    whose leader is not enclosed jointly a copy of the leader's pose, and for a member that leads
+    another its *memory*: its applied speeds over the period's last step and the step before
+    (what its followers perceive at the next sample, the engine's snapshot and finite
+    difference). A follower's leader motion and perceived speeds are thus functions of the same
+    set (the leader's pose and speeds stay correlated with the follower's state), not boxes drawn
+    afresh every period.
 
-    def __init__(self, stepper: _Stepper, source: str):
-        self.stepper, self.source = stepper, source
+    Each member's supervisor state is a set (the states it may rest in). At each sample the
+    possible sonar cases of each piece and member (:func:`_possible_cases`) and the cycle tables
+    give the bearing offsets each member may rest in (the *branches*); a piece becomes one piece
+    per combination of its members' branches. A member whose checks fail stops here with its
+    reason, and the members that follow it (directly or not) with it; their columns are dropped
+    from the set (:func:`_project`) and the others go on.
+    """
+
+    def __init__(self, members: Sequence[_Member], dt: float, n_split: int = 1):
+        self.members = list(members)
+        self.dt = dt
+        self.ts, self.m = self.members[0].ts, self.members[0].m
+        for mb in self.members:
+            if mb.lead is not None:
+                mb.lead.led = True
+        self._assign()
+        lo, hi, widths = [], [], []
+        for mb in self.members:
+            lo += [*mb.pose_box.lo, 0.0, 0.0]
+            hi += [*mb.pose_box.hi, 0.0, 0.0]
+            widths += [*(mb.pose_box.hi - mb.pose_box.lo), 0.0, 0.0]
+            if mb.lead is None:
+                lo += list(mb.leader_start.lo)
+                hi += list(mb.leader_start.hi)
+                widths += [0.0] * 3
+            if mb.led:
+                lo += [0.0] * 4
+                hi += [0.0] * 4
+                widths += [0.0] * 4
+        counts = np.array(split_counts(n_split, np.array(widths)))
+        cut = np.flatnonzero(counts > 1)  # the coordinates split (a grid over at most log2(n_split) of them)
+        lo0, hi0 = np.array(lo)[None], np.array(hi)[None]
+        if cut.size:
+            lo_cut, hi_cut = Box(lo0[0, cut], hi0[0, cut]).split(counts[cut])
+            lo0, hi0 = np.repeat(lo0, lo_cut.shape[0], axis=0), np.repeat(hi0, lo_cut.shape[0], axis=0)
+            lo0[:, cut], hi0[:, cut] = lo_cut, hi_cut
+        B, n = lo0.shape
+        self.c = 0.5 * (lo0 + hi0)
+        self.A = IVal.raw(np.tile(np.eye(n), (B, 1, 1)), np.tile(np.eye(n), (B, 1, 1)))
+        self.R = IVal.raw(lo0 - self.c, hi0 - self.c)
+        for mb in self.members:
+            mb.max_pieces = B
+        self.k = 0
+
+    def _assign(self) -> None:
+        """Each member's columns of the state and of the inputs, in order."""
+        col = ucol = 0
+        for mb in self.members:
+            mb.off, mb.uoff = col, ucol
+            mb.copy = col + 5 if mb.lead is None else None
+            mb.memory = col + 5 + 3 * (mb.lead is None) if mb.led else None
+            col += mb.width
+            ucol += mb.n_input
+        self.fmap = _JointMap(self.members, self.dt, self.ts, self.m)
+        self.blocks = [(mb.off, mb.off + mb.width) for mb in self.members]
 
     @property
-    def steps(self) -> int:
-        return len(self.stepper.speed_lo) * self.stepper.m
+    def active(self) -> bool:
+        return bool(self.members) and not self.members[0].done
 
-    @property
-    def ends(self) -> str | None:
-        return None if self.stepper.reason is None else f"{self.source} stops"
+    def hull(self) -> IVal:
+        """The pieces' boxes (B, n) at the current sample."""
+        return IVal.raw(self.c, self.c) + _imatvec(self.A, self.R)
 
-    def at(self, step: int) -> tuple[list[float], list[float]]:
-        if step < 0:
-            return [0.0, 0.0], [0.0, 0.0]
-        k = step // self.stepper.m
-        return [float(a) for a in self.stepper.speed_lo[k]], [float(a) for a in self.stepper.speed_hi[k]]
+    def sample_box(self, mb: _Member) -> tuple[np.ndarray, np.ndarray]:
+        """The pose box ``(lo (3,), hi (3,))`` of ``mb`` at the current sample (hull over the pieces)."""
+        X = self.hull()
+        return (np.min(np.asarray(X.lo)[:, mb.off:mb.off + 3], axis=0),
+                np.max(np.asarray(X.hi)[:, mb.off:mb.off + 3], axis=0))
 
-    def hull(self) -> tuple[tuple[float, float], tuple[float, float]]:
-        lo, hi = np.min(np.array(self.stepper.speed_lo), axis=0), np.max(np.array(self.stepper.speed_hi), axis=0)
-        return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
+    def _inputs(self) -> tuple[list[float], list[float]]:
+        """The inputs' box of this period (see :meth:`_Member.n_input`)."""
+        lo: list[float] = []
+        hi: list[float] = []
+        for mb in self.members:
+            if mb.lead is None:
+                a, b = _inputs(self.k, self.m, mb.bounds)
+            else:
+                bv, bw = mb.bounds.disturbance
+                a, b = [-bv, -bw] * self.m, [bv, bw] * self.m
+            lo += a
+            hi += b
+        return lo, hi
+
+    def _stop(self, reasons: dict[str, str]) -> None:
+        """Stop the members named in ``reasons`` (and those that follow them) and drop their columns."""
+        t = self.k * self.ts
+        stopped = set()
+        for mb in self.members:  # leader first: a follower of a stopped member stops with it
+            if mb.name in reasons:
+                mb.reason = reasons[mb.name]
+            elif mb.lead is not None and mb.lead.name in stopped:
+                mb.reason = f"at t = {t:g} s the leader's motion is not bounded further (the enclosure of " \
+                            f"{mb.lead.name!r} stops)"
+            else:
+                continue
+            stopped.add(mb.name)
+        keep = [j for mb in self.members if mb.name not in stopped for j in range(mb.off, mb.off + mb.width)]
+        self.members = [mb for mb in self.members if mb.name not in stopped]
+        self._assign()
+        if self.members:
+            self.c, self.A, self.R = _project(self.c, self.A, self.R, np.array(keep, int), self.blocks)
+
+    def step(self, others: dict[str, dict[str, tuple[np.ndarray, np.ndarray, float]]]) -> bool:
+        """Enclose the next period of every active member; ``others``: member name to the pose
+        boxes ``(lo (3,), hi (3,), radius)`` at this sample of every robot other than it and its
+        leader. False when no member goes on (all stopped, or the horizon)."""
+        if not self.active:
+            return False
+        clock = time.process_time()
+        members = list(self.members)
+        try:
+            self._step(others)
+        finally:
+            spent = (time.process_time() - clock) / max(len(members), 1)
+            for mb in members:
+                mb.seconds += spent
+        self.k += 1
+        for mb in self.members:
+            mb.k = self.k
+        return self.active
+
+    def _step(self, others: dict[str, dict[str, tuple[np.ndarray, np.ndarray, float]]]) -> None:
+        k, ts = self.k, self.ts
+        t = k * ts
+        X = self.hull()
+        reasons: dict[str, str] = {}
+        for mb in self.members:
+            if mb.lead is None and mb.bounds.leader.steps < (k + 1) * self.m:
+                reasons[mb.name] = f"at t = {t:g} s the leader's motion is not bounded further " \
+                                   f"({mb.bounds.leader.ends})"
+        if not (np.all(np.isfinite(X.lo)) and np.all(np.isfinite(X.hi))):
+            reasons.update({mb.name: f"the enclosure is unbounded at t = {t:g} s" for mb in self.members})
+        if reasons:
+            self._stop(reasons)
+            if not self.members:
+                return
+            X = self.hull()
+        u_lo, u_hi = self._inputs()
+        s = components(X.lo, X.hi)
+        u_int = tuple(IVal.raw(np.asarray(a), np.asarray(b)) for a, b in zip(u_lo, u_hi))
+        found: dict[str, Any] = {}
+        for mb in self.members:
+            X8 = mb.view(X)
+            got = mb.branches(X8, self.fmap.perceived(mb, s, u_int), t, others[mb.name])
+            if isinstance(got, str):
+                reasons[mb.name] = got
+            else:
+                found[mb.name] = got
+        while True:  # the pieces of the branches' combinations; a member that would take too many stops
+            if reasons:
+                self._stop(reasons)
+                if not self.members:
+                    return
+                X = self.hull()
+                s = components(X.lo, X.hi)
+                u_lo, u_hi = self._inputs()
+                u_int = tuple(IVal.raw(np.asarray(a), np.asarray(b)) for a, b in zip(u_lo, u_hi))
+                reasons = {}
+            combos = _combinations([found[mb.name][0] for mb in self.members], X.lo.shape[0])
+            if len(combos) == 0 or sum(len(sub) for sub in combos.values()) <= _MAX_PIECES:
+                break
+            many = [mb for mb in self.members if len(found[mb.name][0]) > 1][-1]
+            reasons[many.name] = f"at t = {t:g} s the sonar cases' branches would take more than {_MAX_PIECES} " \
+                                 "pieces"
+        # what is recorded of each member over this period, from the pieces' boxes at the sample
+        over: dict[str, IVal] = {}
+        for mb in self.members:
+            X8 = mb.view(X)
+            u4 = self.fmap.perceived(mb, s, u_int)
+            s_band = _surfaces(mb.group, X8, u4, t, self.dt)
+            mb.band_from = (t if mb.band_from is None else mb.band_from) if s_band <= mb.p.epsilon else None
+            mb.final = _errors(mb.p, X8)
+            pose_over, applied = _over_period(X8, mb.p, mb.bounds.disturbance)
+            if mb.lead is None:
+                uo = mb.uoff
+                leader_over = _moved_over_period(X8, 5, ts, IVal.raw(np.asarray(min(u_lo[uo + 4:uo + 4 + 4 * self.m:4])),
+                                                                     np.asarray(max(u_hi[uo + 4:uo + 4 + 4 * self.m:4]))),
+                                                 IVal.raw(np.asarray(min(u_lo[uo + 5:uo + 5 + 4 * self.m:4])),
+                                                          np.asarray(max(u_hi[uo + 5:uo + 5 + 4 * self.m:4]))))
+            else:
+                leader_over = over[mb.lead.name]
+            over[mb.name] = pose_over
+            mb.leader_clearance = min(mb.leader_clearance, _disc_clearance(pose_over, leader_over, mb.r_f + mb.r_l))
+            mb.speed_lo.append(applied[0])
+            mb.speed_hi.append(applied[1])
+            mb.t0s.append(t)
+            mb.los.append(np.min(pose_over.lo, axis=0))
+            mb.his.append(np.max(pose_over.hi, axis=0))
+            mb.boxes.append((np.asarray(pose_over.lo), np.asarray(pose_over.hi)))
+            for offset in found[mb.name][0]:
+                mb.offsets.add(offset)
+            mb.branched += len(found[mb.name][0]) > 1
+            mb.states = frozenset(found[mb.name][1])
+        self._found = found
+        images = [self._image(sub, combo, X, u_lo, u_hi, u_int, t) for combo, sub in combos.items()]
+        self.c = np.concatenate([img[0] for img in images])
+        self.A = IVal.raw(np.concatenate([img[1].lo for img in images]), np.concatenate([img[1].hi for img in images]))
+        self.R = IVal.raw(np.concatenate([img[2].lo for img in images]), np.concatenate([img[2].hi for img in images]))
+        keep_lo = np.concatenate([img[3] for img in images])
+        keep_hi = np.concatenate([img[4] for img in images])
+        for mb in self.members:
+            mb.end_los.append(np.min(keep_lo[:, mb.off:mb.off + 3], axis=0))
+            mb.end_his.append(np.max(keep_hi[:, mb.off:mb.off + 3], axis=0))
+            mb.max_pieces = max(mb.max_pieces, self.c.shape[0])
+
+    def _image(self, sub: np.ndarray, combo: tuple[float, ...], X: IVal, u_lo: Sequence[float], u_hi: Sequence[float],
+               u_int: Sequence[IVal], t: float) -> tuple[np.ndarray, IVal, IVal, np.ndarray, np.ndarray]:
+        """The next sets of the pieces ``sub`` under one combination of branches (each member's
+        offset): ``(c, A, R, keep_lo, keep_hi)`` (``keep``: their boxes, the mean-value set met
+        with the natural image)."""
+        B = sub.size
+        states = [float(self._found[mb.name][0][o][0]) for mb, o in zip(self.members, combo)]
+        readings = [self._found[mb.name][0][o][1] for mb, o in zip(self.members, combo)]
+        Xs = IVal.raw(np.asarray(X.lo)[sub], np.asarray(X.hi)[sub])
+        natural_end = self.fmap(components(Xs.lo, Xs.hi), u_int, t, states, readings)
+        nat = IVal.raw(*stack_bounds(natural_end, B))
+        A0 = IVal.raw(self.A.lo[sub], self.A.hi[sub])
+        R0 = IVal.raw(np.asarray(self.R.lo)[sub], np.asarray(self.R.hi)[sub])
+        try:
+            c, A, R = _lohner(self.fmap, self.c[sub], A0, R0, Xs, u_lo, u_hi, t, states, readings, self.blocks)
+            for mb in self.members:
+                mb.lohner += 1
+            Xn = IVal.raw(c, c) + _imatvec(A, R)
+            return c, A, R, np.maximum(Xn.lo, nat.lo), np.minimum(Xn.hi, nat.hi)
+        except (NotSmooth, FloatingPointError):
+            keep_lo, keep_hi = np.asarray(nat.lo), np.asarray(nat.hi)
+            c = 0.5 * (keep_lo + keep_hi)
+            eye = np.tile(np.eye(c.shape[1]), (B, 1, 1))
+            for mb in self.members:
+                mb.natural += 1
+            return c, IVal.raw(eye, eye), IVal.raw(np.nextafter(keep_lo - c, -np.inf),
+                                                   np.nextafter(keep_hi - c, np.inf)), keep_lo, keep_hi
 
 
 def _supervisor_cycle() -> Any:
@@ -831,17 +1029,18 @@ def _inputs(k: int, m: int, bounds: FollowerBounds) -> tuple[list[float], list[f
     return lo, hi
 
 
-def _lohner(fmap: _SampleMap, c: np.ndarray, A: IVal, R: IVal, X: IVal, u_lo: Sequence[float],
-            u_hi: Sequence[float], t: float, state: float,
-            readings: Sequence[float] | None = None) -> tuple[np.ndarray, IVal, IVal]:
+def _lohner(fmap: _JointMap, c: np.ndarray, A: IVal, R: IVal, X: IVal, u_lo: Sequence[float],
+            u_hi: Sequence[float], t: float, states: Sequence[float], readings: Sequence[Sequence[float]],
+            blocks: Sequence[tuple[int, int]]) -> tuple[np.ndarray, IVal, IVal]:
     """One mean-value step in QR coordinates: ``F(X) in F(c) + J_s A R + J_u (U - u_c)`` (the
-    sample map with the supervisor's ``state`` and the sonar ``readings``)."""
+    sample map with each member's supervisor state and sonar readings; the new basis block lower
+    triangular over the members' ``blocks`` of columns, :func:`_block_basis`)."""
     B, n = c.shape
     nu = len(u_lo)
     ulo = np.broadcast_to(np.asarray(u_lo, float), (B, nu))
     uhi = np.broadcast_to(np.asarray(u_hi, float), (B, nu))
     jets = Jet.variables(np.concatenate([X.lo, ulo], axis=1), np.concatenate([X.hi, uhi], axis=1), duals=True)
-    out = fmap(jets[:n], jets[n:], t, state, readings)
+    out = fmap(jets[:n], jets[n:], t, states, readings)
     J_lo = np.stack([o.lo[0, :, 1:] if isinstance(o, Jet) else np.zeros((B, n + nu)) for o in out], axis=1)
     J_hi = np.stack([o.hi[0, :, 1:] if isinstance(o, Jet) else np.zeros((B, n + nu)) for o in out], axis=1)
     if not (np.all(np.isfinite(J_lo)) and np.all(np.isfinite(J_hi))):
@@ -849,49 +1048,104 @@ def _lohner(fmap: _SampleMap, c: np.ndarray, A: IVal, R: IVal, X: IVal, u_lo: Se
     Js = IVal.raw(J_lo[:, :, :n], J_hi[:, :, :n])
     Ju = IVal.raw(J_lo[:, :, n:], J_hi[:, :, n:])
     uc = 0.5 * (ulo + uhi)
-    centre = fmap(components(c, c), components(uc, uc), t, state, readings)
+    centre = fmap(components(c, c), components(uc, uc), t, states, readings)
     Fc = IVal.raw(*stack_bounds(centre, B))
     M = _imatmul(Js, A)
     c_new = 0.5 * (Fc.lo + Fc.hi)
     e = (Fc - c_new) + _imatvec(Ju, IVal.raw(ulo - uc, uhi - uc))
-    # the new basis: mid(M) itself (the set's shape is carried without wrapping) while it is well
-    # conditioned; else the Q of its QR factorisation, columns ordered by length times radius
-    mid = 0.5 * (M.lo + M.hi)
-    basis = mid
-    if np.max(np.linalg.cond(mid)) > _MAX_CONDITION:
-        scaled = mid * np.maximum(np.asarray(R.hi - R.lo), 1e-300)[:, None, :]
-        order = np.argsort(-np.linalg.norm(scaled, axis=1), axis=1)
-        basis = np.stack([np.linalg.qr(mid[b][:, order[b]])[0] for b in range(B)])
-    inverse = np.linalg.inv(basis)
+    basis, inverse = _block_basis(0.5 * (M.lo + M.hi), np.asarray(R.hi - R.lo), blocks)
     Binv = IVal.raw(inverse, inverse)
     R_new = _imatvec(_imatmul(Binv, M), R) + _imatvec(Binv, e)
-    return c_new, _inverse_enclosure(basis, inverse), R_new
+    return c_new, _inverse_enclosure(basis, inverse, blocks), R_new
 
 
-def _over_period(X: IVal, p: Any, bounds: FollowerBounds, u_lo: Sequence[float],
-                 u_hi: Sequence[float]) -> tuple[IVal, IVal, tuple[np.ndarray, np.ndarray]]:
-    """Boxes holding both robots' poses over the whole period: ``p + [0, Ts] V (cos, sin)(Theta)``
-    with ``Theta`` the heading's hull over the period (mean value of the integrals), for any
-    speeds in the period's ranges; and the follower's applied ``(v, omega)`` bounds ``(lo (2,),
-    hi (2,))`` over the period."""
-    B = X.lo.shape[0]
-    tau = IVal.raw(np.asarray(0.0), np.asarray(float(p.period)))
-    s = components(X.lo, X.hi)
+def _block_basis(mid: np.ndarray, widths: np.ndarray, blocks: Sequence[tuple[int, int]]
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The new basis (B, n, n) of a Lohner step and its inverse, block lower triangular like
+    ``mid`` (B, n, n), the midpoint of ``J A`` (``blocks``: each member's columns, leader first;
+    a member depends on its own and its leaders' only).
+
+    Each diagonal block is the member's own basis: ``mid``'s block itself (its shape carried
+    without wrapping) while it is well conditioned, else the ``Q`` of its QR factorisation with
+    columns ordered by length times radius (``widths`` (B, n) of ``r``); write it ``mid_ii T_i^-1``.
+    An off-diagonal block is ``mid_ij T_j^+`` (pseudo-inverse, small singular values cut), so
+    that the new coordinates ``r'_j`` of a member are its own ``T_j r_j``, as if it were alone,
+    and a follower carries its correlation with its leaders through theirs; what ``T_j`` does
+    not keep of ``r_j`` goes into the follower's own box."""
+    B, n, _ = mid.shape
+    basis = np.zeros_like(mid)
+    kept: list[np.ndarray] = []  # T_j^+ of each block
+    for i, (a, b) in enumerate(blocks):
+        own = mid[:, a:b, a:b]
+        if np.max(np.linalg.cond(own)) > _MAX_CONDITION:
+            scaled = own * np.maximum(widths[:, a:b], 1e-300)[:, None, :]
+            order = np.argsort(-np.linalg.norm(scaled, axis=1), axis=1)
+            q = np.stack([np.linalg.qr(own[k][:, order[k]])[0] for k in range(B)])
+            basis[:, a:b, a:b] = q
+            kept.append(np.linalg.pinv(np.swapaxes(q, 1, 2) @ own, rcond=_PINV_RCOND))
+        else:
+            basis[:, a:b, a:b] = own
+            kept.append(np.tile(np.eye(b - a), (B, 1, 1)))
+        for j, (c, d) in enumerate(blocks[:i]):
+            if np.any(mid[:, a:b, c:d] != 0.0):
+                basis[:, a:b, c:d] = mid[:, a:b, c:d] @ kept[j]
+    inverse = np.linalg.inv(basis)
+    for i, (a, b) in enumerate(blocks):  # the exact inverse is block lower triangular too
+        inverse[:, a:b, b:] = 0.0
+    return basis, inverse
+
+
+def _over_period(X: IVal, p: Any, disturbance: tuple[float, float]) -> tuple[IVal, tuple[np.ndarray, np.ndarray]]:
+    """The follower's pose boxes (B, 3) over the whole period from its states ``X`` (B, 8) at
+    the sample (:func:`_moved_over_period`) and its applied ``(v, omega)`` bounds ``(lo (2,),
+    hi (2,))`` over the period: the law's commands made feasible, disturbed."""
     from hybridnav.controllers.formation import feasible
 
-    # the follower's speeds over the period: the law's (its commands made feasible), disturbed
+    s = components(X.lo, X.hi)
     v, w = lower(feasible, ixp)(s[3], s[4], p)
-    bv, bw = bounds.disturbance
+    bv, bw = disturbance
     v = v + IVal.raw(np.asarray(-bv), np.asarray(bv))
     w = w + IVal.raw(np.asarray(-bw), np.asarray(bw))
-    theta = s[2] + tau * w
-    pose = IVal.raw(*stack_bounds([s[0] + tau * v * ixp.cos(theta), s[1] + tau * v * ixp.sin(theta), theta], B))
-    lv = IVal.raw(np.asarray(min(u_lo[4::4])), np.asarray(max(u_hi[4::4])))
-    lw = IVal.raw(np.asarray(min(u_lo[5::4])), np.asarray(max(u_hi[5::4])))
-    ltheta = s[7] + tau * lw
-    leader = IVal.raw(*stack_bounds([s[5] + tau * lv * ixp.cos(ltheta), s[6] + tau * lv * ixp.sin(ltheta), ltheta], B))
-    speed = IVal.raw(*stack_bounds([v, w], B))
-    return pose, leader, (np.min(speed.lo, axis=0), np.max(speed.hi, axis=0))
+    speed = IVal.raw(*stack_bounds([v, w], X.lo.shape[0]))
+    return _moved_over_period(X, 0, float(p.period), v, w), (np.min(speed.lo, axis=0), np.max(speed.hi, axis=0))
+
+
+def _moved_over_period(X: IVal, col: int, ts: float, v: IVal, w: IVal) -> IVal:
+    """Boxes (B, 3) holding the poses over ``[0, ts]`` of a robot at the poses ``X[:, col:col + 3]``
+    (B, n) moving with any speeds in ``v, w``: ``p + [0, ts] V (cos, sin)(Theta)``, ``Theta`` the
+    heading's hull over the period (mean value of the integrals)."""
+    tau = IVal.raw(np.asarray(0.0), np.asarray(ts))
+    x, y, th = components(np.asarray(X.lo)[:, col:col + 3], np.asarray(X.hi)[:, col:col + 3])
+    theta = th + tau * w
+    return IVal.raw(*stack_bounds([x + tau * v * ixp.cos(theta), y + tau * v * ixp.sin(theta), theta], X.lo.shape[0]))
+
+
+def _combinations(branches: Sequence[dict[float, tuple[int, tuple[float, ...], np.ndarray]]],
+                  B: int) -> dict[tuple[float, ...], np.ndarray]:
+    """The pieces (indices into the ``B`` pieces) of each combination of the members' bearing
+    offsets (``branches``: per member, offset to its state before, readings and pieces (B,)): a
+    piece takes every combination of the offsets its members may take."""
+    groups: dict[tuple[float, ...], list[int]] = {}
+    for b in range(B):
+        options = [[o for o, (_, _, pieces) in br.items() if pieces[b]] for br in branches]
+        for combo in itertools.product(*options):
+            groups.setdefault(combo, []).append(b)
+    return {combo: np.array(sub, int) for combo, sub in groups.items()}
+
+
+def _project(c: np.ndarray, A: IVal, R: IVal, keep: np.ndarray,
+             blocks: Sequence[tuple[int, int]]) -> tuple[np.ndarray, IVal, IVal]:
+    """The sets ``c + A r`` (B pieces of dimension n) on the coordinates ``keep`` (n', the
+    columns of the members that go on, closed under their leaders; ``blocks`` their column
+    ranges there): the kept rows ``c' + A' r`` re-based on ``mid(A')``'s kept columns (block
+    lower triangular, non-singular), ``r' in mid^-1 A' R``."""
+    Ak = IVal.raw(np.asarray(A.lo)[:, keep, :], np.asarray(A.hi)[:, keep, :])
+    basis = np.ascontiguousarray(0.5 * (Ak.lo + Ak.hi)[:, :, keep])
+    inverse = np.linalg.inv(basis)
+    for a, b in blocks:
+        inverse[:, a:b, b:] = 0.0
+    R_new = _imatvec(_imatmul(IVal.raw(inverse, inverse), Ak), R)
+    return np.ascontiguousarray(c[:, keep]), _inverse_enclosure(basis, inverse, blocks), R_new
 
 
 def _disc_clearance(a: IVal, b: IVal, radii: float) -> float:
@@ -1119,7 +1373,7 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
         if not ready:  # the loader refuses such scenarios
             return all_null("the followers' leaders form a cycle")
         order += ready
-    steppers: dict[int, _Stepper] = {}
+    members: dict[int, _Member] = {}
     stops: dict[int, str] = {}  # followers not enclosed: why
     lboxes: dict[int, Any] = {}
     bounds_of: dict[int, FollowerBounds] = {}
@@ -1130,31 +1384,32 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
             stops[i] = "not supported: rate limits (accel_max, alpha_max)"
             continue
         given = vspec.leader.get(names[i]) if vspec is not None else None
+        lead = None
         if given is not None:
             motion: Any = SpeedBounds.constant(given.v, given.omega, steps * m, f"verify.leader.{names[i]}")
         elif leader in followers:
-            if leader not in steppers:
+            if leader not in members:
                 stops[i] = f"its leader {names[leader]!r} is not enclosed"
                 continue
-            motion = _LiveSpeeds(steppers[leader], f"the enclosure of {names[leader]!r}")
+            motion, lead = None, members[leader]  # enclosed jointly
         else:
             motion = speeds[leader]
         lboxes[i] = motion
         dist = vspec.disturbance.get(names[i]) if vspec is not None else None
         noise = (vspec.noise.get(names[i], {}) if vspec is not None else {}).get(config.sensor, 0.0)
         bounds_of[i] = FollowerBounds(motion, (dist.v, dist.omega) if dist is not None else (0.0, 0.0), float(noise))
-        stepper = _Stepper(group, groups[leader], world, group.sensors[config.sensor], start_box(i),
-                           start_box(leader), horizon, dt, bounds_of[i], n_split=n_split)
-        if stepper.unsupported is not None:
-            stops[i] = f"not supported: {stepper.unsupported}"
+        member = _Member(names[i], group, groups[leader], world, group.sensors[config.sensor], start_box(i),
+                         start_box(leader), horizon, dt, bounds_of[i], lead)
+        if member.unsupported is not None:
+            stops[i] = f"not supported: {member.unsupported}"
             continue
-        steppers[i] = stepper
+        members[i] = member
 
-    # all followers in lockstep, leader first: at each sample every robot's box is known (by
-    # induction over the samples), so each follower's possible sonar cases read the other robots'.
-    # A follower whose enclosure stops is from then on a body moved within its limits
+    # all followers in one joint set, period by period: at each sample every robot's box is known
+    # (by induction over the samples), so each follower's possible sonar cases read the other
+    # robots'. A follower whose enclosure stops is from then on a body moved within its limits
     # (``feasible``'s speed bounds plus the disturbance's) from its last box; its own
-    # followers stop at the next sample (their leader's motion is no longer bounded). What the
+    # followers stop with it (their leader's motion is no longer bounded). What the
     # others read of a follower at each sample is its enclosure's box met with that reach of its
     # box at the sample before
     cause = None
@@ -1171,23 +1426,24 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
         first = min(stops, key=order.index)
         cause = (first, stops[first])
     else:
+        joint = _Joint([members[i] for i in order], dt, n_split)
         for k in range(steps):
-            for j, st in steppers.items():
+            for j, mb in members.items():
                 if j in moved:
                     body[j] = moved[j][0][-1]
                     continue
-                lo, hi = st.sample_box()
+                lo, hi = joint.sample_box(mb)
                 if j in body:
                     lo, hi = np.maximum(lo, body[j][0] - reach_of(j)), np.minimum(hi, body[j][1] + reach_of(j))
                 body[j] = (lo, hi)
-            boxes = {j: (*body[j], st.r_f) for j, st in steppers.items()}
+            boxes = {j: (*body[j], mb.r_f) for j, mb in members.items()}
             boxes.update({j: (tr.sample_lo[k], tr.sample_hi[k], tr.radius) for j, tr in tracks.items()})
+            joint.step({names[i]: {names[j]: box for j, box in boxes.items()
+                                   if j not in (i, names.index(scenario.controllers[i].leader))}
+                        for i in order if i not in moved})
             for i in order:
-                st = steppers[i]
                 if i not in moved:
-                    leader = names.index(scenario.controllers[i].leader)
-                    others = {names[j]: box for j, box in boxes.items() if j not in (i, leader)}
-                    if st.step(others) or st.reason is None:
+                    if members[i].reason is None:
                         continue
                     moved[i] = ([body[i]], [])
                 reach = reach_of(i)
@@ -1195,8 +1451,8 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
                 moved[i][1].append((lo - reach, hi + reach))
                 moved[i][0].append((lo - reach, hi + reach))
     encs: dict[int, FollowerEnclosure] = {}
-    for i, st in steppers.items():
-        encs[i], _ = st.result()
+    for i, mb in members.items():
+        encs[i], _ = mb.result()
         tracks[i] = encs[i].track
         if i in moved:
             n = encs[i].envelope.n_steps
@@ -1207,9 +1463,10 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
                               np.concatenate([tr.period_lo[:n], np.array([b[0] for b in periods]).reshape(-1, 3)]),
                               np.concatenate([tr.period_hi[:n], np.array([b[1] for b in periods]).reshape(-1, 3)]),
                               tr.radius)
-    for i, st in steppers.items():
-        if isinstance(lboxes[i], _LiveSpeeds):
-            lboxes[i] = replace(encs[names.index(scenario.controllers[i].leader)].speeds, source=lboxes[i].source)
+    for i, mb in members.items():
+        if mb.lead is not None:
+            leader = names.index(scenario.controllers[i].leader)
+            lboxes[i] = replace(encs[leader].speeds, source=f"the enclosure of {names[leader]!r}")
 
     out: dict[str, Any] = {}
     for i in followers:
@@ -1219,7 +1476,7 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
                                  f"the formation's enclosure stops at t = 0 s: {names[cause[0]]}: {cause[1]}")
             continue
         p = groups[i].controller.params
-        complete = steppers[i].reason is None and steppers[i].k >= steps
+        complete = members[i].reason is None and members[i].k >= steps
         (lv, lw) = lboxes[i].hull()
         formation = {"leader_box": {"v": list(lv), "omega": list(lw), "source": lboxes[i].source},
                      "sliding_band": float(p.epsilon),
@@ -1232,7 +1489,7 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
         env = enc.envelope
         details = {"formation": formation, **env.diagnostics}
         if not complete:
-            reason = steppers[i].reason or \
+            reason = members[i].reason or \
                 f"the formation's enclosure stops at t = 0 s: {names[cause[0]]}: {cause[1]}"
             out[names[i]] = null(reason, _truncated(env, env.n_steps, reason), details)
             continue
