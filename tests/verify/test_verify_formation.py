@@ -179,6 +179,29 @@ def test_a_convoy_from_a_start_box_holds_its_simulated_robots(horizon, starts):
     _convoy_holds_its_simulated_robots(scenario, verdicts, runs=starts, poses=poses)
 
 
+@pytest.mark.parametrize("horizon, starts, splits", [(3.0, 9, 4), pytest.param(5.0, 30, 32, marks=pytest.mark.slow)])
+def test_the_convoy_tail_from_start_boxes_holds_its_simulated_robots(horizon, starts, splits):
+    """004-convoy-5 with the tail followers f4, f5 in start boxes of half-widths 1e-9 m, 1e-9 m,
+    1e-9 rad: their leaders' motion is the joint set's, so their reaching transients are
+    enclosed past 2.6 s (where f5 stopped with its leader's speeds as boxes drawn every period);
+    every simulated pose from the centre, corners and random starts of both boxes inside its
+    envelope up to where each enclosure stops, the proved clearances below the simulated ones."""
+    half = np.array([1e-9, 1e-9, 1e-9])
+    tail = ("f4", "f5")
+    scenario = _bundled("004-convoy-5", horizon, max_splits=splits,
+                        initial_box={n: dict(zip(("x", "y", "theta"), half)) for n in tail})
+    verdicts = verify_scenario(scenario)
+    assert all(verdicts[n].safe is True for n in ("f1", "f2", "f3")), verdicts
+    assert all(verdicts[n].envelope.n_steps >= 30 for n in tail), verdicts
+    names = [r.name for r in scenario.spec.robots]
+    rng = np.random.default_rng(11)
+    picks = np.concatenate([np.zeros((1, 6)), rng.choice([-1.0, 1.0], (8, 6)), rng.uniform(-1, 1, (max(starts - 9, 0), 6))])
+    poses = np.stack([np.array([r.start for r in scenario.spec.robots], float) for _ in range(starts)])
+    for k, n in enumerate(tail):
+        poses[:, names.index(n)] += picks[:starts, 3 * k:3 * k + 3] * half
+    _convoy_holds_its_simulated_robots(scenario, verdicts, runs=starts, poses=poses)
+
+
 @pytest.mark.parametrize("horizon, starts", [(2.0, 9), pytest.param(5.0, 60, marks=pytest.mark.slow)])
 def test_a_start_box_is_carried_through_the_reaching_transient(horizon, starts):
     """004-case-1 from a box of half-widths 1e-5 m, 1e-5 m, 1e-5 rad: the centre, corners and

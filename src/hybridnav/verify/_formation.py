@@ -67,6 +67,8 @@ __all__ = ["FollowerBounds", "FollowerEnclosure", "SpeedBounds", "Track", "enclo
 N_STATE = 8  # x, y, theta, v_c2, omega_c2, leader x, y, theta
 _MAX_CONDITION = 1e3  # of a set's basis, beyond which it is re-orthogonalised
 _INV_9_FACTORIAL = 1.0 / 362880.0
+_UNIT = 2.0**-53  # unit roundoff of binary64
+_TINY = float(np.finfo(float).tiny)  # bounds a product's or sum's absolute rounding on underflow
 _MAX_PIECES = 512  # of a follower's set, beyond which the sonar cases' branches are not enclosed
 _PINV_RCOND = 1e-9  # relative cut of the singular values a follower's basis carries of its leader's (see _block_basis)
 
@@ -259,11 +261,25 @@ def _sinc(a: Any) -> Any:
 
 
 def _imatmul(a: IVal, b: IVal) -> IVal:
-    """Interval matrix product over the last two axes (batched, rigorous sums)."""
-    prod = IVal.raw(a.lo[..., :, :, None], a.hi[..., :, :, None]) * IVal.raw(b.lo[..., None, :, :],
-                                                                          b.hi[..., None, :, :])
-    lo, hi = sum_axis(np.asarray(prod.lo), np.asarray(prod.hi), axis=-2)
-    return IVal.raw(lo, hi)
+    """Interval matrix product over the last two axes (batched, rigorous sums): for matrices
+    larger than a single follower's state, in midpoint-radius form by floating-point products
+    (Rump's bound: ``mid(a) mid(b) +- (|mid a| rad b + rad a (|mid b| + rad b) + gamma |mid a|
+    |mid b|)``, the radius rounded up), else by the endpoints' products."""
+    lo_a, hi_a, lo_b, hi_b = (np.asarray(x) for x in (a.lo, a.hi, b.lo, b.hi))
+    k = lo_a.shape[-1]
+    if k <= N_STATE or not all(np.all(np.isfinite(x)) for x in (lo_a, hi_a, lo_b, hi_b)):
+        prod = IVal.raw(lo_a[..., :, :, None], hi_a[..., :, :, None]) * IVal.raw(lo_b[..., None, :, :],
+                                                                              hi_b[..., None, :, :])
+        lo, hi = sum_axis(np.asarray(prod.lo), np.asarray(prod.hi), axis=-2)
+        return IVal.raw(lo, hi)
+    mid_a, mid_b = 0.5 * lo_a + 0.5 * hi_a, 0.5 * lo_b + 0.5 * hi_b
+    rad_a = np.nextafter(np.maximum(hi_a - mid_a, mid_a - lo_a), np.inf)  # >= the exact radius about mid
+    rad_b = np.nextafter(np.maximum(hi_b - mid_b, mid_b - lo_b), np.inf)
+    centre = mid_a @ mid_b
+    g = 2.0 * (k + 3) * _UNIT  # bounds every product's and sum's relative rounding, with margin
+    abs_a, abs_b = np.abs(mid_a), np.abs(mid_b)
+    rad = (abs_a @ rad_b + rad_a @ (abs_b + rad_b) + g * (abs_a @ abs_b)) * (1.0 + g) + (k + 3) * _TINY
+    return IVal.raw(np.nextafter(centre - rad, -np.inf), np.nextafter(centre + rad, np.inf))
 
 
 def _imatvec(a: IVal, v: IVal) -> IVal:
@@ -433,33 +449,52 @@ class _JointMap:
                  readings: Sequence[Sequence[float]]) -> tuple[Any, ...]:
         """The next sample's joint state (``s``'s type) from the joint state ``s``, the inputs
         ``u``, each member's supervisor state before the cycle and its sonar readings (6)."""
-        dt, ts = self.dt, self.ts
         out: list[Any] = list(s)
-        flow = self.flow_jacobian if isinstance(s[0], Jet) else self.flow
         for mb, state, ring in zip(self.members, states, readings):
-            o = mb.off
-            x = (s[o], s[o + 1], s[o + 2])
-            z = (s[o + 3], s[o + 4], state, 1.0, 1.0, 0.0)
-            y = mb.definition.perceived({"range_ring": tuple(ring), "leader": self.leader(mb, s, u), "time": t})
-            f = flow(x, z, y, mb.p)
-            v, w = f[0], f[1]
-            fx, fy, fth = x
-            applied = []
-            for j in range(self.m):
-                if mb.lead is None:
-                    lv, lw, dv, dw = u[mb.uoff + 4 + 4 * j: mb.uoff + 8 + 4 * j]
-                    c = mb.copy
-                    out[c], out[c + 1], out[c + 2] = _unicycle(out[c], out[c + 1], out[c + 2], lv, lw, dt)
-                else:
-                    dv, dw = u[mb.uoff + 2 * j], u[mb.uoff + 2 * j + 1]
-                applied.append((v + dv, w + dw))
-                fx, fy, fth = _unicycle(fx, fy, fth, applied[-1][0], applied[-1][1], dt)
-            out[o:o + 5] = fx, fy, fth, s[o + 3] + ts * f[2], s[o + 4] + ts * f[3]
-            if mb.memory is not None:  # the speeds its own followers perceive at the next sample
-                a = mb.memory
-                before = applied[-2] if self.m >= 2 else (s[a], s[a + 1])
-                out[a:a + 4] = *applied[-1], *before
+            for col, value in self.member(mb, s, u, t, state, ring).items():
+                out[col] = value
         return tuple(out)
+
+    def local(self, mb: _Member) -> tuple[list[int], list[int]]:
+        """The state and input columns ``mb``'s next state reads: its own, its joint leader's pose
+        and memory."""
+        cols = list(range(mb.off, mb.off + mb.width))
+        if mb.lead is not None:
+            cols += [mb.lead.off + j for j in range(3)] + [mb.lead.memory + j for j in range(4)]
+        return cols, list(range(mb.uoff, mb.uoff + mb.n_input))
+
+    def member(self, mb: _Member, s: Sequence[Any], u: Sequence[Any], t: float, state: float,
+               ring: Sequence[float]) -> dict[int, Any]:
+        """``mb``'s columns of the next sample's state (column to value); ``s``, ``u`` need hold
+        only its :meth:`local` columns."""
+        dt, ts, o = self.dt, self.ts, mb.off
+        flow = self.flow_jacobian if isinstance(s[o], Jet) else self.flow
+        x = (s[o], s[o + 1], s[o + 2])
+        z = (s[o + 3], s[o + 4], state, 1.0, 1.0, 0.0)
+        y = mb.definition.perceived({"range_ring": tuple(ring), "leader": self.leader(mb, s, u), "time": t})
+        f = flow(x, z, y, mb.p)
+        v, w = f[0], f[1]
+        fx, fy, fth = x
+        out: dict[int, Any] = {}
+        if mb.lead is None:
+            lx, ly, lth = s[mb.copy], s[mb.copy + 1], s[mb.copy + 2]
+        applied = []
+        for j in range(self.m):
+            if mb.lead is None:
+                lv, lw, dv, dw = u[mb.uoff + 4 + 4 * j: mb.uoff + 8 + 4 * j]
+                lx, ly, lth = _unicycle(lx, ly, lth, lv, lw, dt)
+            else:
+                dv, dw = u[mb.uoff + 2 * j], u[mb.uoff + 2 * j + 1]
+            applied.append((v + dv, w + dw))
+            fx, fy, fth = _unicycle(fx, fy, fth, applied[-1][0], applied[-1][1], dt)
+        out.update(zip(range(o, o + 5), (fx, fy, fth, s[o + 3] + ts * f[2], s[o + 4] + ts * f[3])))
+        if mb.lead is None:
+            out.update(zip(range(mb.copy, mb.copy + 3), (lx, ly, lth)))
+        if mb.memory is not None:  # the speeds its own followers perceive at the next sample
+            a = mb.memory
+            before = applied[-2] if self.m >= 2 else (s[a], s[a + 1])
+            out.update(zip(range(a, a + 4), (*applied[-1], *before)))
+        return out
 
 
 def _unicycle(x: Any, y: Any, theta: Any, v: Any, w: Any, tau: float) -> tuple[Any, Any, Any]:
@@ -1039,10 +1074,23 @@ def _lohner(fmap: _JointMap, c: np.ndarray, A: IVal, R: IVal, X: IVal, u_lo: Seq
     nu = len(u_lo)
     ulo = np.broadcast_to(np.asarray(u_lo, float), (B, nu))
     uhi = np.broadcast_to(np.asarray(u_hi, float), (B, nu))
-    jets = Jet.variables(np.concatenate([X.lo, ulo], axis=1), np.concatenate([X.hi, uhi], axis=1), duals=True)
-    out = fmap(jets[:n], jets[n:], t, states, readings)
-    J_lo = np.stack([o.lo[0, :, 1:] if isinstance(o, Jet) else np.zeros((B, n + nu)) for o in out], axis=1)
-    J_hi = np.stack([o.hi[0, :, 1:] if isinstance(o, Jet) else np.zeros((B, n + nu)) for o in out], axis=1)
+    # the Jacobian member by member, with derivatives for the columns each reads only (block sparse)
+    J_lo, J_hi = np.zeros((B, n, n + nu)), np.zeros((B, n, n + nu))
+    for mb, state, ring in zip(fmap.members, states, readings):
+        cols, ucols = fmap.local(mb)
+        at = np.array(cols + [n + j for j in ucols])
+        jets = Jet.variables(np.concatenate([X.lo[:, cols], ulo[:, ucols]], axis=1),
+                             np.concatenate([X.hi[:, cols], uhi[:, ucols]], axis=1), duals=True)
+        s_loc: list[Any] = [None] * n
+        u_loc: list[Any] = [None] * nu
+        for col, jet in zip(cols + [n + j for j in ucols], jets):
+            if col < n:
+                s_loc[col] = jet
+            else:
+                u_loc[col - n] = jet
+        for col, o in fmap.member(mb, s_loc, u_loc, t, state, ring).items():
+            if isinstance(o, Jet):
+                J_lo[:, col, at], J_hi[:, col, at] = o.lo[0, :, 1:], o.hi[0, :, 1:]
     if not (np.all(np.isfinite(J_lo)) and np.all(np.isfinite(J_hi))):
         raise NotSmooth("the Jacobian is not finite on the set")
     Js = IVal.raw(J_lo[:, :, :n], J_hi[:, :, :n])
