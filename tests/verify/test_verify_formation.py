@@ -195,7 +195,8 @@ def test_the_convoy_tail_from_start_boxes_holds_its_simulated_robots(horizon, st
     assert all(verdicts[n].envelope.n_steps >= 30 for n in tail), verdicts
     names = [r.name for r in scenario.spec.robots]
     rng = np.random.default_rng(11)
-    picks = np.concatenate([np.zeros((1, 6)), rng.choice([-1.0, 1.0], (8, 6)), rng.uniform(-1, 1, (max(starts - 9, 0), 6))])
+    picks = np.concatenate([np.zeros((1, 6)), rng.choice([-1.0, 1.0], (8, 6)),  # centre, corners, random
+                            rng.uniform(-1, 1, (max(starts - 9, 0), 6))])
     poses = np.stack([np.array([r.start for r in scenario.spec.robots], float) for _ in range(starts)])
     for k, n in enumerate(tail):
         poses[:, names.index(n)] += picks[:starts, 3 * k:3 * k + 3] * half

@@ -1,14 +1,17 @@
-"""``formation_follower`` verified: each follower behind a leader whose speeds lie in boxes.
+"""``formation_follower`` verified: the followers of a scene in one joint set, behind leaders
+that are followers themselves or whose speeds lie in boxes.
 
 The follower's controller is sampled (``period`` Ts, zero-order hold), so its closed loop is a
 map from one sample to the next, enclosed here sample by sample from the definition's own laws
 (:data:`hybridnav.controllers.formation.FORMATION_FOLLOWER`, lowered to intervals and, for the
 Jacobian, to interval Taylor series of order 0 with derivatives):
 
-- **state** at sample ``t_k = k Ts``: the follower's pose, its integrated commands
-  ``(v_c2, omega_c2)`` and the leader's pose (8 components); the supervisor's state is discrete
-  (one value per sample, the cycle tables of the definition's parameters);
-- **inputs** drawn afresh at every sample from boxes: the leader's applied speeds over each
+- **state** at sample ``t_k = k Ts``: per follower its pose, its integrated commands
+  ``(v_c2, omega_c2)``, a copy of its leader's pose when the leader is not a follower, and when it
+  leads another its applied speeds over the period's last two steps (what its followers perceive),
+  all followers in one joint set (:class:`_Joint`); each supervisor's state is discrete (one value
+  per sample, the cycle tables of the definition's parameters);
+- **inputs** for a leader that is not a follower, drawn afresh at every sample from boxes: its applied speeds over each
   simulator step ``dt`` of the period (the *leader box*), the speeds the follower perceives (the
   engine's snapshot: the leader's speeds over the last step) and the previous step's (their
   finite difference over ``dt`` is the perceived acceleration), and the additive disturbance on
@@ -18,8 +21,9 @@ Jacobian, to interval Taylor series of order 0 with derivatives):
   unicycle motion of both robots under constant speeds over each step
   (``p + v tau sinc(omega tau / 2) (cos, sin)(theta + omega tau / 2)``), ``z + Ts zdot``;
 - **sets**: parallelepipeds ``c + A r`` (Lohner's method on the mean-value form
-  ``F(c) + J([X]) (X - c)``, ``J`` by automatic differentiation of the law code; the new ``A``
-  is the midpoint of ``J A``, or its QR factor's ``Q`` when ill-conditioned); where the
+  ``F(c) + J([X]) (X - c)``, ``J`` by automatic differentiation of the law code, block lower
+  triangular over the followers; the new ``A`` too, each follower's block the midpoint of its
+  block of ``J A`` or its QR factor's ``Q`` when ill-conditioned, :func:`_block_basis`); where the
   Jacobian cannot be formed (a saturation kink inside the set) the natural interval image;
 - **sonar case** (what the supervisor reads): the leader and the world must leave case 1 ("move
   ahead", bearing offset 0) proved at every sample: every sonar is farther than the sensitivity
@@ -31,11 +35,12 @@ Jacobian, to interval Taylor series of order 0 with derivatives):
   take several becomes one piece per branch. Where this cannot be shown, or case 6 is possible,
   the enclosure stops and says why (the stop and search branches are not enclosed).
 
-Every follower of a scene is enclosed, in lockstep period by period, leader first
-(:func:`formation_verdicts`): a leader that is itself a follower moves with its own enclosure's
-speeds; every other robot is a body with pose boxes per sample and period (:func:`moved_track`),
-read by each follower's sonar cases and clearance; a follower whose enclosure stops is from then
-on a body within its speed bounds.
+Every follower of a scene is enclosed in the joint set, period by period (:func:`formation_verdicts`):
+a leader that is itself a follower moves with its own law there, and its followers read its pose
+and speeds as functions of the same set; every other robot is a body with pose boxes per sample
+and period (:func:`moved_track`), read by each follower's sonar cases and clearance; a follower
+whose enclosure stops (and its followers with it) leaves the set and is from then on a body
+within its speed bounds.
 
 Properties: ``safe`` (clearance to the world's shapes, to the leader's body and to every other
 robot's, over the whole period between samples, positive), and the *sliding band*: the first sample from which every
@@ -831,9 +836,19 @@ class _Joint:
             stopped.add(mb.name)
         keep = [j for mb in self.members if mb.name not in stopped for j in range(mb.off, mb.off + mb.width)]
         self.members = [mb for mb in self.members if mb.name not in stopped]
+        if not self.members:
+            self._assign()
+            return
+        X = self.hull()
         self._assign()
-        if self.members:
+        try:
             self.c, self.A, self.R = _project(self.c, self.A, self.R, np.array(keep, int), self.blocks)
+        except (NotSmooth, FloatingPointError, np.linalg.LinAlgError):  # the kept columns' boxes instead
+            lo, hi = np.asarray(X.lo)[:, keep], np.asarray(X.hi)[:, keep]
+            self.c = 0.5 * (lo + hi)
+            eye = np.tile(np.eye(len(keep)), (lo.shape[0], 1, 1))
+            self.A = IVal.raw(eye, eye)
+            self.R = IVal.raw(np.nextafter(lo - self.c, -np.inf), np.nextafter(hi - self.c, np.inf))
 
     def step(self, others: dict[str, dict[str, tuple[np.ndarray, np.ndarray, float]]]) -> bool:
         """Enclose the next period of every active member; ``others``: member name to the pose
@@ -906,12 +921,12 @@ class _Joint:
             mb.band_from = (t if mb.band_from is None else mb.band_from) if s_band <= mb.p.epsilon else None
             mb.final = _errors(mb.p, X8)
             pose_over, applied = _over_period(X8, mb.p, mb.bounds.disturbance)
-            if mb.lead is None:
-                uo = mb.uoff
-                leader_over = _moved_over_period(X8, 5, ts, IVal.raw(np.asarray(min(u_lo[uo + 4:uo + 4 + 4 * self.m:4])),
-                                                                     np.asarray(max(u_hi[uo + 4:uo + 4 + 4 * self.m:4]))),
-                                                 IVal.raw(np.asarray(min(u_lo[uo + 5:uo + 5 + 4 * self.m:4])),
-                                                          np.asarray(max(u_hi[uo + 5:uo + 5 + 4 * self.m:4]))))
+            if mb.lead is None:  # the copied leader's speeds over the period's steps
+                steps = slice(mb.uoff + 4, mb.uoff + 4 + 4 * self.m, 4)
+                lv = IVal.raw(np.asarray(min(u_lo[steps])), np.asarray(max(u_hi[steps])))
+                steps = slice(mb.uoff + 5, mb.uoff + 5 + 4 * self.m, 4)
+                lw = IVal.raw(np.asarray(min(u_lo[steps])), np.asarray(max(u_hi[steps])))
+                leader_over = _moved_over_period(X8, 5, ts, lv, lw)
             else:
                 leader_over = over[mb.lead.name]
             over[mb.name] = pose_over
@@ -1172,7 +1187,8 @@ def _combinations(branches: Sequence[dict[float, tuple[int, tuple[float, ...], n
                   B: int) -> dict[tuple[float, ...], np.ndarray]:
     """The pieces (indices into the ``B`` pieces) of each combination of the members' bearing
     offsets (``branches``: per member, offset to its state before, readings and pieces (B,)): a
-    piece takes every combination of the offsets its members may take."""
+    piece takes every combination of the offsets its members may take (each member may take at
+    least one on every piece: some case is always possible, :func:`_possible_cases`)."""
     groups: dict[tuple[float, ...], list[int]] = {}
     for b in range(B):
         options = [[o for o, (_, _, pieces) in br.items() if pieces[b]] for br in branches]
