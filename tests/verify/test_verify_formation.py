@@ -27,13 +27,13 @@ ROUNDING = 1e-9
 
 
 def _pair(dt: float = 0.1, verify: dict | None = None, leader: dict | None = None, follower_start=(-1.0, -1.0, 0.0),
-          horizon: float = 2.0):
+          horizon: float = 2.0, bearing_deg: float = 135.0):
     doc = {"version": 1, "name": "pair", "world": {"obstacles": []},
            "robots": [{"name": "leader", "model": "diffdrive", "preset": "pioneer3dx", "start": [0.0, 0.0, 0.0],
                        "controller": leader or {"type": "open_loop", "v": 0.4, "omega": 0.1}},
                       {"name": "follower", "model": "diffdrive", "preset": "pioneer3dx", "start": list(follower_start),
                        "controller": {"type": "formation_follower", "leader": "leader", "distance": 1.0,
-                                      "bearing": math.radians(135.0), "period": 0.1}}],
+                                      "bearing": math.radians(bearing_deg), "period": 0.1}}],
            "sim": {"dt": dt, "duration": horizon, "integrator": "exact", "stop": "duration"},
            "verify": {"horizon": horizon, **(verify or {})}}
     return scenario_from_dict(doc)
@@ -75,6 +75,32 @@ def test_follower_enclosure_contains_the_simulated_follower(dt, horizon):
     foll = trace.pose[0, trace.robot_index("follower"), :, :2]
     simulated = np.min(np.hypot(*(lead - foll).T)) - 2 * 0.25
     assert formation["leader_clearance_lower_bound"] <= simulated + 1e-9
+
+
+@pytest.mark.parametrize("half", [0.0, 1e-3])
+def test_a_follower_within_the_sphere_is_enclosed_through_the_stop_branch(half):
+    """The follower starts 0.85 m straight behind its leader: its front sonars read the leader's
+    body within the sensitivity sphere, case 6, and the supervisor stops it (surely at 0 s,
+    possibly at 0.1 s, both branches enclosed); then it tracks. From the point start it is proved
+    safe over 2 s; from a start box of half-widths 1e-3 the enclosure stops earlier with its
+    reason. Every simulated pose (centre, corners) inside the envelope."""
+    start = np.array([-0.85, 0.0, 0.0])
+    scenario = _pair(follower_start=start, bearing_deg=180.0,
+                     verify={"initial_box": {"follower": {"x": half, "y": half, "theta": half}}})
+    v = verify_scenario(scenario)["follower"]
+    env = v.envelope
+    assert env.modes[0] == ("stopped",) and "stopped" in env.modes[1] and env.modes[2] == ("tracking",), env.modes
+    if half == 0.0:
+        assert v.safe is True and env.complete, v.reason
+    runs = 1 if half == 0.0 else 9
+    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
+    picks = np.concatenate([np.zeros((1, 3)), corners])[:runs]
+    poses = np.stack([np.zeros((runs, 3)), start + picks * half], axis=1)  # (runs, robots, 3)
+    trace = hybridnav.simulate(scenario, runs=runs, initial_poses=poses)
+    follower = trace.robot_index("follower")
+    assert np.all(trace.pose[:, follower, 1, :3] == poses[:, 1])  # the simulated followers stopped too
+    for run in range(runs):
+        _inside(trace, env, "follower", 0.1, run)
 
 
 @pytest.mark.slow

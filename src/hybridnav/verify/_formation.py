@@ -26,14 +26,15 @@ Jacobian, to interval Taylor series of order 0 with derivatives):
   block of ``J A`` or its QR factor's ``Q`` when ill-conditioned, :func:`_block_basis`); where the
   Jacobian cannot be formed (a saturation kink inside the set) the natural interval image;
 - **sonar case** (what the supervisor reads): the leader and the world must leave case 1 ("move
-  ahead", bearing offset 0) proved at every sample: every sonar is farther than the sensitivity
-  sphere (plus the noise bound) from the leader's body, whose echoes the law recognises, and
-  farther than ``detect_range`` (plus the noise bound) from every obstacle and wall; the leader's
-  centre within ``leader_range``. The other robots' bodies may select the bearing-offset cases
-  2-5 (:func:`_possible_cases`); each offset the cycle tables may rest in is a *branch*, run by
-  the definition's law on readings that give its case (checked on the set), and a piece that may
-  take several becomes one piece per branch. Where this cannot be shown, or case 6 is possible,
-  the enclosure stops and says why (the stop and search branches are not enclosed).
+  ahead", bearing offset 0) or case 6 (a reading within the sensitivity sphere: stop) proved at
+  every sample: every sonar is farther than ``detect_range`` (plus the noise bound) from every
+  obstacle and wall, the leader's centre within ``leader_range``, and the leader's body, whose
+  echoes the law recognises, read beyond the sphere or within it (case 6). The other robots'
+  bodies may select the bearing-offset cases 2-5 or case 6 (:func:`_possible_cases`); each
+  offset the cycle tables may rest in is a *branch*, and stopping one more, run by the
+  definition's ``tracking_flow`` or ``stopped_flow`` on readings that give its case (checked on
+  the set), and a piece that may take several becomes one piece per branch. Where this cannot be
+  shown the enclosure stops and says why (the search branches are not enclosed).
 
 Every follower of a scene is enclosed in the joint set, period by period (:func:`formation_verdicts`):
 a leader that is itself a follower moves with its own law there, and its followers read its pose
@@ -74,6 +75,8 @@ _MAX_CONDITION = 1e3  # of a set's basis, beyond which it is re-orthogonalised
 _INV_9_FACTORIAL = 1.0 / 362880.0
 _UNIT = 2.0**-53  # unit roundoff of binary64
 _TINY = float(np.finfo(float).tiny)  # bounds a product's or sum's absolute rounding on underflow
+_TRACKING, _STOPPED = 0.0, 1.0  # the supervisor tables' mode indices enclosed (hybridnav.des.formation.MODES)
+_MODE_NAMES = {_TRACKING: "tracking", _STOPPED: "stopped"}
 _MAX_PIECES = 512  # of a follower's set, beyond which the sonar cases' branches are not enclosed
 _PINV_RCOND = 1e-9  # relative cut of the singular values a follower's basis carries of its leader's (see _block_basis)
 
@@ -429,11 +432,11 @@ class _JointMap:
     :class:`_Joint`), on intervals (``IVal``) or order-0 Jets with derivatives."""
 
     def __init__(self, members: Sequence[_Member], dt: float, ts: float, substeps: int):
-        from hybridnav.controllers.formation import tracking_flow
+        from hybridnav.controllers.formation import stopped_flow, tracking_flow
 
         self.members = members
-        self.flow = lower(tracking_flow, _FORMATION_XP)
-        self.flow_jacobian = lower(tracking_flow, _JACOBIAN_XP)
+        self.flows = {mode: (lower(flow, _FORMATION_XP), lower(flow, _JACOBIAN_XP))
+                      for mode, flow in ((_TRACKING, tracking_flow), (_STOPPED, stopped_flow))}
         self.dt, self.ts, self.m = dt, ts, substeps
 
     def perceived(self, mb: _Member, s: Sequence[Any], u: Sequence[Any]) -> tuple[Any, Any, Any, Any]:
@@ -450,10 +453,11 @@ class _JointMap:
         lx = mb.copy if mb.lead is None else mb.lead.off
         return s[lx], s[lx + 1], s[lx + 2], pv, pw, (pv - qv) / self.dt, (pw - qw) / self.dt
 
-    def __call__(self, s: Sequence[Any], u: Sequence[Any], t: float, states: Sequence[float],
+    def __call__(self, s: Sequence[Any], u: Sequence[Any], t: float, states: Sequence[tuple[float, float]],
                  readings: Sequence[Sequence[float]]) -> tuple[Any, ...]:
         """The next sample's joint state (``s``'s type) from the joint state ``s``, the inputs
-        ``u``, each member's supervisor state before the cycle and its sonar readings (6)."""
+        ``u``, each member's supervisor state before the cycle with the mode it rests in and its
+        sonar readings (6)."""
         out: list[Any] = list(s)
         for mb, state, ring in zip(self.members, states, readings):
             for col, value in self.member(mb, s, u, t, state, ring).items():
@@ -468,14 +472,16 @@ class _JointMap:
             cols += [mb.lead.off + j for j in range(3)] + [mb.lead.memory + j for j in range(4)]
         return cols, list(range(mb.uoff, mb.uoff + mb.n_input))
 
-    def member(self, mb: _Member, s: Sequence[Any], u: Sequence[Any], t: float, state: float,
+    def member(self, mb: _Member, s: Sequence[Any], u: Sequence[Any], t: float, state: tuple[float, float],
                ring: Sequence[float]) -> dict[int, Any]:
-        """``mb``'s columns of the next sample's state (column to value); ``s``, ``u`` need hold
-        only its :meth:`local` columns."""
+        """``mb``'s columns of the next sample's state (column to value) under the definition's
+        flow of the branch's mode (``state``: the supervisor's state before the cycle and the mode
+        it rests in); ``s``, ``u`` need hold only its :meth:`local` columns."""
         dt, ts, o = self.dt, self.ts, mb.off
-        flow = self.flow_jacobian if isinstance(s[o], Jet) else self.flow
+        q, mode = state
+        flow = self.flows[mode][isinstance(s[o], Jet)]
         x = (s[o], s[o + 1], s[o + 2])
-        z = (s[o + 3], s[o + 4], state, 1.0, 1.0, 0.0)
+        z = (s[o + 3], s[o + 4], q, 1.0, 1.0, 0.0)
         y = mb.definition.perceived({"range_ring": tuple(ring), "leader": self.leader(mb, s, u), "time": t})
         f = flow(x, z, y, mb.p)
         v, w = f[0], f[1]
@@ -600,6 +606,7 @@ class _Member:
         self.speed_lo: list[np.ndarray] = []
         self.speed_hi: list[np.ndarray] = []
         self.offsets: set[float] = set()
+        self.modes: list[tuple[str, ...]] = []  # the modes each period may be in
         self.reason: str | None = None
         self.leader_clearance = math.inf
         self.band_from: float | None = None
@@ -643,11 +650,15 @@ class _Member:
         far = self.readings_far
         if case == 1:  # no detection, the leader within leader_range (proved): case 1 whatever the echoes
             return far
-        a, b = (int(j) for j in p.pairs[case - 1])
         candidates = []
-        for f in (0.5, 0.25, 0.75, 0.1, 0.9):
-            r = p.sphere + f * (p.detect_range - p.sphere)
-            candidates.append(tuple(r if j in (a, b) else far[j] for j in range(len(far))))
+        if case == 6:  # one reading within the sphere (never taken for the leader's echo there)
+            for f in (0.5, 0.25, 0.75):
+                candidates.append((f * p.sphere, *far[1:]))
+        else:
+            a, b = (int(j) for j in p.pairs[case - 1])
+            for f in (0.5, 0.25, 0.75, 0.1, 0.9):
+                r = p.sphere + f * (p.detect_range - p.sphere)
+                candidates.append(tuple(r if j in (a, b) else far[j] for j in range(len(far))))
         s = components(X.lo, X.hi)
         leader = (s[5], s[6], s[7], u[0], u[1], (u[0] - u[2]) / self.dt, (u[1] - u[3]) / self.dt)
         target = float(self.tables.cycle_next[(q * 8 + case) * 2 + 1])
@@ -662,31 +673,34 @@ class _Member:
         return None
 
     def branches(self, X8: IVal, u: Sequence[IVal], t: float, others: dict[str, tuple[np.ndarray, np.ndarray, float]]
-                 ) -> tuple[dict[float, tuple[int, tuple[float, ...], np.ndarray]], set[int]] | str:
-        """The bearing offsets the supervisor may rest in at this sample, each with the state
-        before, the readings its law runs on and the pieces (B,) that may take it; and the states
-        after. Or why not enclosed (see the module notes)."""
+                 ) -> tuple[dict[tuple[float, float], tuple[int, tuple[float, ...], np.ndarray]], set[int]] | str:
+        """The branches the supervisor may take at this sample, by ``(mode, bearing offset)``
+        (tracking with its offset, or stopped: case 6, a reading within the sensitivity sphere),
+        each with the state before, the readings its law runs on and the pieces (B,) that may take
+        it; and the states after. Or why not enclosed (see the module notes)."""
         p, tables = self.p, self.tables
-        why = _case_one(X8, p, self.sensor, self.world, self.r_l, self.bounds.noise, self.echoes_known)
+        why, leader_stop, leader_sure = _case_one(X8, p, self.sensor, self.world, self.r_l, self.bounds.noise,
+                                                  self.echoes_known)
         if why is not None:
-            return f"at t = {t:g} s the sonar case may differ from 1 ({why}); the stop, search and " \
+            return f"at t = {t:g} s the sonar case may differ from 1 ({why}); the search and " \
                    "bearing-offset branches of the supervisor are not enclosed"
-        possible, why = _possible_cases(X8, p, others, self.bounds.noise, self.r_l)
-        if why is not None:
-            return f"at t = {t:g} s the sonar case may be 6 ({why}); the stop branch of the supervisor is " \
-                   "not enclosed"
-        found: dict[float, tuple[int, int, np.ndarray]] = {}  # offset: (state before, case, pieces)
+        possible, sure_stop = _possible_cases(X8, p, others, self.bounds.noise, self.r_l)
+        possible[:, 5] |= leader_stop
+        possible[:, :5] &= ~(sure_stop | leader_sure)[:, None]  # a reading surely within the sphere: case 6
+        found: dict[tuple[float, float], tuple[int, int, np.ndarray]] = {}  # (mode, offset): (state before, case, pieces)
         after_states = set()
         for q in sorted(self.states):
-            for case in range(1, 6):
+            for case in range(1, 7):
                 pieces = possible[:, case - 1]
                 if not pieces.any():
                     continue
                 after = int(tables.cycle_next[(q * 8 + case) * 2 + 1])
-                if tables.state_mode[after] != 0.0:
-                    return f"at t = {t:g} s the supervisor may rest in a state that does not track (case {case})"
+                mode = float(tables.state_mode[after])
+                if mode not in (_TRACKING, _STOPPED):
+                    return f"at t = {t:g} s the supervisor may rest in a state that neither tracks nor stops " \
+                           f"(case {case})"
                 after_states.add(after)
-                offset = float(tables.state_offset[after])
+                offset = (mode, float(tables.state_offset[after]) if mode == _TRACKING else 0.0)
                 if offset in found:
                     q0, c0, seen = found[offset]
                     found[offset] = (q0, c0, seen | pieces)
@@ -707,12 +721,12 @@ class _Member:
     def result(self) -> tuple[FollowerEnclosure, str | None]:
         """The enclosure so far and why it stopped (None: the horizon)."""
         reason = self.reason
-        modes = tuple(("tracking",) for _ in self.t0s)
+        modes = tuple(self.modes)
         env = Envelope(("x", "y", "theta"), np.array(self.t0s), np.array(self.t0s) + self.ts,
                        np.array(self.los).reshape(-1, 3), np.array(self.his).reshape(-1, 3),
                        np.array(self.end_los).reshape(-1, 3), np.array(self.end_his).reshape(-1, 3), modes,
                        tuple(self.boxes), self.horizon, reason is None and self.k >= self.steps, reason,
-                       ("tracking",) if self.t0s else (), None,
+                       tuple(sorted({m for ms in self.modes for m in ms})), None,
                        {"steps": len(self.t0s), "lohner_steps": self.lohner, "natural_steps": self.natural,
                         "branched_steps": self.branched,
                         "bearing_offsets_deg": sorted(round(math.degrees(o), 6) for o in self.offsets),
@@ -921,6 +935,9 @@ class _Joint:
             mb.band_from = (t if mb.band_from is None else mb.band_from) if s_band <= mb.p.epsilon else None
             mb.final = _errors(mb.p, X8)
             pose_over, applied = _over_period(X8, mb.p, mb.bounds.disturbance)
+            if any(mode == _STOPPED for mode, _ in found[mb.name][0]):  # at rest, disturbed
+                bv, bw = mb.bounds.disturbance
+                applied = (np.minimum(applied[0], [-bv, -bw]), np.maximum(applied[1], [bv, bw]))
             if mb.lead is None:  # the copied leader's speeds over the period's steps
                 steps = slice(mb.uoff + 4, mb.uoff + 4 + 4 * self.m, 4)
                 lv = IVal.raw(np.asarray(min(u_lo[steps])), np.asarray(max(u_hi[steps])))
@@ -937,8 +954,10 @@ class _Joint:
             mb.los.append(np.min(pose_over.lo, axis=0))
             mb.his.append(np.max(pose_over.hi, axis=0))
             mb.boxes.append((np.asarray(pose_over.lo), np.asarray(pose_over.hi)))
-            for offset in found[mb.name][0]:
-                mb.offsets.add(offset)
+            for mode, offset in found[mb.name][0]:
+                if mode == _TRACKING:
+                    mb.offsets.add(offset)
+            mb.modes.append(tuple(sorted({_MODE_NAMES[mode] for mode, _ in found[mb.name][0]})))
             mb.branched += len(found[mb.name][0]) > 1
             mb.states = frozenset(found[mb.name][1])
         self._found = found
@@ -959,7 +978,7 @@ class _Joint:
         offset): ``(c, A, R, keep_lo, keep_hi)`` (``keep``: their boxes, the mean-value set met
         with the natural image)."""
         B = sub.size
-        states = [float(self._found[mb.name][0][o][0]) for mb, o in zip(self.members, combo)]
+        states = [(float(self._found[mb.name][0][o][0]), o[0]) for mb, o in zip(self.members, combo)]
         readings = [self._found[mb.name][0][o][1] for mb, o in zip(self.members, combo)]
         Xs = IVal.raw(np.asarray(X.lo)[sub], np.asarray(X.hi)[sub])
         natural_end = self.fmap(components(Xs.lo, Xs.hi), u_int, t, states, readings)
@@ -989,10 +1008,10 @@ def _supervisor_cycle() -> Any:
 
 
 def _possible_cases(X: IVal, p: Any, others: dict[str, tuple[np.ndarray, np.ndarray, float]], noise: float,
-                    leader_radius: float) -> tuple[np.ndarray, str | None]:
-    """The sonar cases 1..5 each piece of ``X`` (B, n) may read from the other robots' bodies
-    (``others``: name to the pose box at this sample and radius): ``(B, 5)`` bool, with the
-    reason instead where a reading may fall within the sensitivity sphere (case 6).
+                    leader_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The sonar cases 1..6 each piece of ``X`` (B, n) may read from the other robots' bodies
+    (``others``: name to the pose box at this sample and radius): ``(B, 6)`` bool, case 6 where a
+    reading may fall within the sensitivity sphere; and the pieces (B,) where one surely does.
 
     A sonar *may* detect a body unless the body is farther than ``detect_range`` plus the noise
     bound from its origin, or off its ray's line by more than the radius, or wholly behind the
@@ -1021,6 +1040,7 @@ def _possible_cases(X: IVal, p: Any, others: dict[str, tuple[np.ndarray, np.ndar
     leader_near = np.asarray((ixp.sqrt(dx * dx + dy * dy) - leader_radius).lo)
     maybe = np.zeros((B, len(p.rays)), bool)
     sure = np.zeros((B, len(p.rays)), bool)
+    stop, sure_stop = np.zeros(B, bool), np.zeros(B, bool)
     reach = p.detect_range + noise + float(np.max(np.hypot(p.rays[:, 0], p.rays[:, 1])))  # from the centre
     for name, (blo, bhi, radius) in others.items():
         # a body whose box is farther than any sonar reads from every centre of X: out of reach
@@ -1035,10 +1055,8 @@ def _possible_cases(X: IVal, p: Any, others: dict[str, tuple[np.ndarray, np.ndar
         off_line = ixp.abs(dx * uy - dy * ux)
         along = dx * ux + dy * uy
         clear = (gap > p.detect_range) | (np.asarray(off_line.lo) > radius) | (np.asarray(along.hi) + radius < 0.0)
-        inside = ~clear & ~(gap > p.sphere)
-        if np.any(inside):
-            n = int(np.flatnonzero(np.any(inside, axis=0))[0])
-            return maybe[:, :5], f"sonar {n + 1} may read robot {name!r} within the sensitivity sphere"
+        stop |= np.any(~clear & ~(gap > p.sphere), axis=1)
+        sure_stop |= np.any(_surely_within(off_line, along, dist, radius, p.sphere - noise), axis=1)
         maybe |= ~clear
         meets = (np.asarray(off_line.hi) < radius) & (np.asarray(along.lo) > 0.0) & (np.asarray(dist.lo) > radius)
         if not np.any(meets):
@@ -1051,7 +1069,7 @@ def _possible_cases(X: IVal, p: Any, others: dict[str, tuple[np.ndarray, np.ndar
     cases = np.stack([maybe[:, a] & maybe[:, b] if both else maybe[:, a] | maybe[:, b] for a, b in pairs], axis=1)
     surely = np.stack([sure[:, a] & sure[:, b] if both else sure[:, a] | sure[:, b] for a, b in pairs], axis=1)
     cases[:, 0] |= ~np.any(surely, axis=1)
-    return cases, None
+    return np.concatenate([cases, stop[:, None]], axis=1), sure_stop
 
 
 def _tables(group: Any) -> Any:
@@ -1220,25 +1238,41 @@ def _disc_clearance(a: IVal, b: IVal, radii: float) -> float:
 
 
 def _case_one(X: IVal, p: Any, sensor: Any, world: Any, leader_radius: float, noise: float,
-              echoes_known: bool) -> str | None:
-    """``None`` when the sonar case is 1 with valid readings for every state of ``X``, else why
+              echoes_known: bool) -> tuple[str | None, np.ndarray, np.ndarray]:
+    """Whether the leader and the world leave the sonar case 1 with valid readings for every state
+    of ``X`` (B, 8) or 6, a sonar's ray meeting the leader's body within the sensitivity sphere:
+    ``(None, may, sure)`` with the pieces (B,) where it may be 6 and where it surely is, else why
     not (see the module notes)."""
     s = components(X.lo, X.hi)
+    stop, sure = np.zeros(X.lo.shape[0], bool), np.zeros(X.lo.shape[0], bool)
     dx, dy = s[5] - s[0], s[6] - s[1]
     if not np.all(ixp.sqrt(dx * dx + dy * dy).hi <= p.leader_range):
-        return "the leader may be beyond leader_range"
-    leader_floor = p.sphere if echoes_known else p.detect_range
+        return "the leader may be beyond leader_range", stop, sure
     for k, (ox, oy) in enumerate(_sonar_origins(s[0], s[1], s[2], p)):
         ddx, ddy = s[5] - ox, s[6] - oy
-        gap = ixp.sqrt(ddx * ddx + ddy * ddy) - leader_radius - noise
-        if not np.all(gap.lo > leader_floor):
-            what = "the sensitivity sphere" if echoes_known else "detect_range (its echoes are not told apart)"
-            return f"sonar {k + 1} may read the leader's body within {what}"
+        gap = np.asarray((ixp.sqrt(ddx * ddx + ddy * ddy) - leader_radius - noise).lo)
+        if not echoes_known and not np.all(gap > p.detect_range):
+            return f"sonar {k + 1} may read the leader's body within detect_range (its echoes are not told " \
+                   "apart)", stop, sure
+        ux, uy = ixp.cos(s[2] + float(p.rays[k, 2])), ixp.sin(s[2] + float(p.rays[k, 2]))
+        off, along = ixp.abs(ddx * uy - ddy * ux), ddx * ux + ddy * uy
+        may_meet = ~((np.asarray(off.lo) > leader_radius) | (np.asarray(along.hi) + leader_radius < 0.0))
+        stop |= may_meet & ~(gap > p.sphere)  # a reading within the sphere is case 6 whoever's it is
+        sure |= _surely_within(off, along, ixp.sqrt(ddx * ddx + ddy * ddy), leader_radius, p.sphere - noise)
         if world is not None and not world.is_empty:
             clear = _world_distance(ox, oy, world)
             if not clear > p.detect_range + noise:
-                return f"sonar {k + 1} may see an obstacle within detect_range"
-    return None
+                return f"sonar {k + 1} may see an obstacle within detect_range", stop, sure
+    return None, stop, sure
+
+
+def _surely_within(off: IVal, along: IVal, dist: IVal, radius: float, limit: float) -> np.ndarray:
+    """Where a ray surely meets a disc (its centre off the ray's line by ``off``, ``along`` it, at
+    ``dist`` from the ray's origin, which is outside it) nearer than ``limit``: the hit
+    ``along - sqrt(radius^2 - off^2)``."""
+    meets = (np.asarray(off.hi) < radius) & (np.asarray(along.lo) > 0.0) & (np.asarray(dist.lo) > radius)
+    hit = along - ixp.sqrt(ixp.maximum(radius * radius - off * off, 0.0))
+    return meets & (np.asarray(hit.hi) < limit)
 
 
 def _sonar_origins(x: IVal, y: IVal, theta: IVal, p: Any) -> list[tuple[IVal, IVal]]:
