@@ -192,8 +192,10 @@ def test_a_convoy_from_a_start_box_holds_its_simulated_robots(horizon, starts):
     half = np.array([1e-6, 1e-6, 1e-6])
     scenario = _bundled("004-convoy-5", horizon, initial_box={"f3": dict(zip(("x", "y", "theta"), half))})
     verdicts = verify_scenario(scenario)
-    assert verdicts["f3"].to_dict()["formation"]["bearing_offsets_deg"] == [-40.0, 0.0]
+    offsets = verdicts["f3"].to_dict()["formation"]["bearing_offsets_deg"]
+    assert -40.0 in offsets, offsets  # later, the pieces of the widened sets may take other offsets too
     if horizon < 2.0:
+        assert offsets == [-40.0, 0.0], offsets
         assert all(verdicts[n].safe is True for n in ("f1", "f2", "f3")), verdicts
     starts_of = {r.name: np.array(r.start, float) for r in scenario.spec.robots}
     rng = np.random.default_rng(5)

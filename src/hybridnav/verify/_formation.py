@@ -78,7 +78,7 @@ _TINY = float(np.finfo(float).tiny)  # bounds a product's or sum's absolute roun
 _TRACKING, _STOPPED = 0.0, 1.0  # the supervisor tables' mode indices enclosed (hybridnav.des.formation.MODES)
 _MODE_NAMES = {_TRACKING: "tracking", _STOPPED: "stopped"}
 _MAX_PIECES = 512  # of a follower's set, beyond which the sonar cases' branches are not enclosed
-_PINV_RCOND = 1e-9  # relative cut of the singular values a follower's basis carries of its leader's (see _block_basis)
+_PINV_RCOND = 1e-3  # relative cut of the singular values a follower's basis carries of its leader's (see _block_basis)
 
 
 @dataclass(frozen=True)
