@@ -923,7 +923,7 @@ class _Joint:
             combos = _combinations([found[mb.name][0] for mb in self.members], X.lo.shape[0])
             if len(combos) == 0 or sum(len(sub) for sub in combos.values()) <= _MAX_PIECES:
                 break
-            many = [mb for mb in self.members if len(found[mb.name][0]) > 1][-1]
+            many = ([mb for mb in self.members if len(found[mb.name][0]) > 1] or self.members)[-1]
             reasons[many.name] = f"at t = {t:g} s the sonar cases' branches would take more than {_MAX_PIECES} " \
                                  "pieces"
         # what is recorded of each member over this period, from the pieces' boxes at the sample
