@@ -27,13 +27,13 @@ ROUNDING = 1e-9
 
 
 def _pair(dt: float = 0.1, verify: dict | None = None, leader: dict | None = None, follower_start=(-1.0, -1.0, 0.0),
-          horizon: float = 2.0):
+          horizon: float = 2.0, bearing_deg: float = 135.0):
     doc = {"version": 1, "name": "pair", "world": {"obstacles": []},
            "robots": [{"name": "leader", "model": "diffdrive", "preset": "pioneer3dx", "start": [0.0, 0.0, 0.0],
                        "controller": leader or {"type": "open_loop", "v": 0.4, "omega": 0.1}},
                       {"name": "follower", "model": "diffdrive", "preset": "pioneer3dx", "start": list(follower_start),
                        "controller": {"type": "formation_follower", "leader": "leader", "distance": 1.0,
-                                      "bearing": math.radians(135.0), "period": 0.1}}],
+                                      "bearing": math.radians(bearing_deg), "period": 0.1}}],
            "sim": {"dt": dt, "duration": horizon, "integrator": "exact", "stop": "duration"},
            "verify": {"horizon": horizon, **(verify or {})}}
     return scenario_from_dict(doc)
@@ -77,6 +77,32 @@ def test_follower_enclosure_contains_the_simulated_follower(dt, horizon):
     assert formation["leader_clearance_lower_bound"] <= simulated + 1e-9
 
 
+@pytest.mark.parametrize("half", [0.0, 1e-3])
+def test_a_follower_within_the_sphere_is_enclosed_through_the_stop_branch(half):
+    """The follower starts 0.85 m straight behind its leader: its front sonars read the leader's
+    body within the sensitivity sphere, case 6, and the supervisor stops it (surely at 0 s,
+    possibly at 0.1 s, both branches enclosed); then it tracks. From the point start it is proved
+    safe over 2 s; from a start box of half-widths 1e-3 the enclosure stops earlier with its
+    reason. Every simulated pose (centre, corners) inside the envelope."""
+    start = np.array([-0.85, 0.0, 0.0])
+    scenario = _pair(follower_start=start, bearing_deg=180.0,
+                     verify={"initial_box": {"follower": {"x": half, "y": half, "theta": half}}})
+    v = verify_scenario(scenario)["follower"]
+    env = v.envelope
+    assert env.modes[0] == ("stopped",) and "stopped" in env.modes[1] and env.modes[2] == ("tracking",), env.modes
+    if half == 0.0:
+        assert v.safe is True and env.complete, v.reason
+    runs = 1 if half == 0.0 else 9
+    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
+    picks = np.concatenate([np.zeros((1, 3)), corners])[:runs]
+    poses = np.stack([np.zeros((runs, 3)), start + picks * half], axis=1)  # (runs, robots, 3)
+    trace = hybridnav.simulate(scenario, runs=runs, initial_poses=poses)
+    follower = trace.robot_index("follower")
+    assert np.all(trace.pose[:, follower, 1, :3] == poses[:, 1])  # the simulated followers stopped too
+    for run in range(runs):
+        _inside(trace, env, "follower", 0.1, run)
+
+
 @pytest.mark.slow
 def test_bundled_formation_scenarios_have_a_verdict_or_the_reason():
     for name in ("004-case-1", "004-case-2"):
@@ -86,10 +112,12 @@ def test_bundled_formation_scenarios_have_a_verdict_or_the_reason():
     wedge = hybridnav.verify(scenario_path("004-wedge-4"))
     assert all(r.safe is True for n, r in wedge.items() if n != "leader"), wedge
     convoy = hybridnav.verify(scenario_path("004-convoy-5"))
-    assert convoy["f1"].safe is True, convoy["f1"].reason
+    assert all(convoy[n].safe is True for n in ("f1", "f2", "f3")), convoy
     assert convoy["f3"].to_dict()["formation"]["bearing_offsets_deg"] == [-40.0, 0.0]
-    for name in ("f2", "f3", "f4", "f5"):  # each stops with its own reason, after the offset branch
-        assert convoy[name].safe is None and convoy[name].envelope.n_steps >= 26, (name, convoy[name].reason)
+    # f5 stops in its reaching transient, after it f4 (enclosed to the horizon) is not proved clear of
+    # the body within f5's speed bounds
+    assert convoy["f5"].safe is None and convoy["f5"].envelope.n_steps >= 34, convoy["f5"].reason
+    assert convoy["f4"].envelope.n_steps == 50 and "clearance" in convoy["f4"].reason, convoy["f4"].reason
     obstacle = hybridnav.verify(scenario_path("004-obstacle"))  # the walker is still far within 5 s
     assert obstacle["follower"].safe is True
     assert obstacle["follower"].to_dict()["formation"]["robot_clearance_lower_bound"] > 2.0
@@ -164,8 +192,10 @@ def test_a_convoy_from_a_start_box_holds_its_simulated_robots(horizon, starts):
     half = np.array([1e-6, 1e-6, 1e-6])
     scenario = _bundled("004-convoy-5", horizon, initial_box={"f3": dict(zip(("x", "y", "theta"), half))})
     verdicts = verify_scenario(scenario)
-    assert verdicts["f3"].to_dict()["formation"]["bearing_offsets_deg"] == [-40.0, 0.0]
+    offsets = verdicts["f3"].to_dict()["formation"]["bearing_offsets_deg"]
+    assert -40.0 in offsets, offsets  # later, the pieces of the widened sets may take other offsets too
     if horizon < 2.0:
+        assert offsets == [-40.0, 0.0], offsets
         assert all(verdicts[n].safe is True for n in ("f1", "f2", "f3")), verdicts
     starts_of = {r.name: np.array(r.start, float) for r in scenario.spec.robots}
     rng = np.random.default_rng(5)
@@ -174,6 +204,30 @@ def test_a_convoy_from_a_start_box_holds_its_simulated_robots(horizon, starts):
     names = [r.name for r in scenario.spec.robots]
     poses = np.stack([np.stack([starts_of[n] for n in names]) for _ in range(starts)])  # (runs, robots, 3)
     poses[:, names.index("f3")] += picks[:starts] * half
+    _convoy_holds_its_simulated_robots(scenario, verdicts, runs=starts, poses=poses)
+
+
+@pytest.mark.parametrize("horizon, starts, splits", [(3.0, 9, 4), pytest.param(5.0, 30, 32, marks=pytest.mark.slow)])
+def test_the_convoy_tail_from_start_boxes_holds_its_simulated_robots(horizon, starts, splits):
+    """004-convoy-5 with the tail followers f4, f5 in start boxes of half-widths 1e-9 m, 1e-9 m,
+    1e-9 rad: their leaders' motion is the joint set's, so their reaching transients are
+    enclosed past 2.6 s (where f5 stopped with its leader's speeds as boxes drawn every period);
+    every simulated pose from the centre, corners and random starts of both boxes inside its
+    envelope up to where each enclosure stops, the proved clearances below the simulated ones."""
+    half = np.array([1e-9, 1e-9, 1e-9])
+    tail = ("f4", "f5")
+    scenario = _bundled("004-convoy-5", horizon, max_splits=splits,
+                        initial_box={n: dict(zip(("x", "y", "theta"), half)) for n in tail})
+    verdicts = verify_scenario(scenario)
+    assert all(verdicts[n].safe is True for n in ("f1", "f2", "f3")), verdicts
+    assert all(verdicts[n].envelope.n_steps >= 30 for n in tail), verdicts
+    names = [r.name for r in scenario.spec.robots]
+    rng = np.random.default_rng(11)
+    picks = np.concatenate([np.zeros((1, 6)), rng.choice([-1.0, 1.0], (8, 6)),  # centre, corners, random
+                            rng.uniform(-1, 1, (max(starts - 9, 0), 6))])
+    poses = np.stack([np.array([r.start for r in scenario.spec.robots], float) for _ in range(starts)])
+    for k, n in enumerate(tail):
+        poses[:, names.index(n)] += picks[:starts, 3 * k:3 * k + 3] * half
     _convoy_holds_its_simulated_robots(scenario, verdicts, runs=starts, poses=poses)
 
 
