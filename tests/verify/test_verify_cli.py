@@ -17,18 +17,24 @@ def test_formation_verdict_reports_the_supervisor(tmp_path):
     sup = doc["supervisors"]["follower"]
     assert sup["controllable"] is True and sup["nonblocking"] is True and sup["forbidden_reachable"] is False
     assert sup["states"] > 0 and sup["transitions"] > 0
-    # the follower is enclosed behind its open-loop leader; the leader itself is not a verified type
+    # the follower is enclosed behind its open-loop leader, the leader's boxes moved by its table's speeds
     follower, leader = doc["robots"]["follower"], doc["robots"]["leader"]
     assert follower["safe"] is True and follower["min_clearance_lower_bound"] > 0
     assert follower["formation"]["band_entered_at"] is not None
-    assert leader["safe"] is None and "not supported" in leader["reason"]
+    assert leader["safe"] is True and 0 < leader["min_clearance_lower_bound"] <= follower["min_clearance_lower_bound"]
     assert (tmp_path / "envelope.csv").exists()
 
 
 def test_fail_on_unsafe_exits_4_when_not_proven(tmp_path):
-    result = CliRunner().invoke(cli, ["verify", str(scenario_path("004-case-1")), "--out", str(tmp_path),
-                                      "--fail-on", "unsafe"])
-    assert result.exit_code == 4
+    """004-case-1 with its leader started in a box of 2 cm: the follower's enclosure stops at 0.5 s."""
+    import yaml
+
+    doc = yaml.safe_load(scenario_path("004-case-1").read_text())
+    doc["verify"] = {"horizon": 1.0, "initial_box": {"leader": {"x": 0.02, "y": 0.02, "theta": 0.02}}}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    result = CliRunner().invoke(cli, ["verify", str(path), "--out", str(tmp_path / "out"), "--fail-on", "unsafe"])
+    assert result.exit_code == 4, result.output
 
 
 def test_nothing_verifiable_exits_2(tmp_path):

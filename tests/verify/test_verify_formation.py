@@ -120,6 +120,7 @@ def test_bundled_formation_scenarios_have_a_verdict_or_the_reason():
     assert convoy["f4"].envelope.n_steps == 50 and "clearance" in convoy["f4"].reason, convoy["f4"].reason
     obstacle = hybridnav.verify(scenario_path("004-obstacle"))  # the walker is still far within 5 s
     assert obstacle["follower"].safe is True
+    assert all(obstacle[n].safe is True for n in ("leader", "walker")), obstacle  # open loop
     assert obstacle["follower"].to_dict()["formation"]["robot_clearance_lower_bound"] > 2.0
 
 
@@ -247,6 +248,53 @@ def test_a_start_box_is_carried_through_the_reaching_transient(horizon, starts):
     trace = hybridnav.simulate(scenario, runs=starts, initial_poses=poses)
     for run in range(starts):
         _inside(trace, v.envelope, "follower", 0.1, run)
+
+
+def test_open_loop_robots_are_verified_against_the_world_and_the_other_robots():
+    """A walker (open loop) crossing ahead of the pair, started in a box: its verdict (its pose
+    boxes moved by its table's speeds) and the circling leader's are safe, every simulated walker
+    pose (centre and corners) lies inside its envelope, and each proved clearance is below the
+    simulated one. Driven into a post the leader is not proved safe, and says why."""
+    half = 0.02
+    doc = _pair(horizon=3.0).spec.model_dump(mode="json", exclude_none=True)
+    doc["robots"].append({"name": "walker", "model": "diffdrive", "preset": "pioneer3dx", "start": [2.5, 2.0, -1.5],
+                          "controller": {"type": "open_loop", "v": [[0.0, 0.0], [1.0, 0.3]], "omega": 0.05}})
+    doc["verify"]["initial_box"] = {"walker": {"x": half, "y": half, "theta": half}}
+    scenario = scenario_from_dict(doc)
+    verdicts = verify_scenario(scenario)
+    walker, leader = verdicts["walker"], verdicts["leader"]
+    assert walker.safe is True and leader.safe is True and walker.envelope.complete, (walker.reason, leader.reason)
+    assert walker.details["open_loop"]["speeds"] == "the open_loop table of 'walker'"
+    corners = np.array([[sx, sy, st] for sx in (-1, 1) for sy in (-1, 1) for st in (-1, 1)], float)
+    picks = np.concatenate([np.zeros((1, 3)), corners]) * half
+    starts = np.array([r.start for r in scenario.spec.robots], float)
+    poses = np.repeat(starts[None], 9, axis=0)  # (runs, robots, 3)
+    poses[:, 2] += picks
+    trace = hybridnav.simulate(scenario, runs=9, initial_poses=poses)
+    for run in range(9):
+        _inside(trace, walker.envelope, "walker", 0.1, run)
+    xy = trace.pose[:, :, :, :2]
+    for name, verdict in (("walker", walker), ("leader", leader)):
+        me = trace.robot_index(name)
+        gaps = [np.min(np.hypot(*(xy[:, me] - xy[:, j]).reshape(-1, 2).T)) - 0.5 for j in range(3) if j != me]
+        assert 0.0 < verdict.min_clearance_lower_bound <= min(gaps) + 1e-9, name
+
+    doc = _pair(horizon=3.0).spec.model_dump(mode="json", exclude_none=True)
+    doc["world"] = {"obstacles": [{"circle": {"center": [0.8, 0.0], "radius": 0.2}}]}
+    v = verify_scenario(scenario_from_dict(doc))["leader"]
+    assert v.safe is None and "is not positive" in v.reason and "open_loop table" in v.reason, v.reason
+
+
+def test_a_disturbance_bound_widens_the_speeds_of_a_robot_not_enclosed():
+    from hybridnav.scenario import build_group, build_world
+    from hybridnav.verify._formation import robot_speeds
+
+    scenario = _pair(verify={"disturbance": {"leader": {"v": 0.05, "omega": 0.01}}})
+    group = build_group(scenario.spec.robots[0], scenario.controllers[0], build_world(scenario.spec.world),
+                        scenario.robot_names)
+    speeds = robot_speeds(scenario, 0, group, 20, 0.1)
+    assert np.allclose(speeds.lo[1:], [0.35, 0.09]) and np.allclose(speeds.hi[1:], [0.45, 0.11])
+    assert speeds.source.endswith("and its disturbance bound")
 
 
 def test_an_open_loop_table_bounds_each_step_and_both_rows_at_a_switch():

@@ -210,7 +210,7 @@ def robot_speeds(scenario: Any, index: int, group: Any, steps: int, dt: float) -
     An ``open_loop`` robot without rate limits whose table values are within its limits: the
     table's value at each step's time (at a step within 1e-9 s of a row's start, where the
     engine's clock may fall on either side, both rows' hull); any other robot: its model's
-    ``±v_max``, ``±omega_max``.
+    ``±v_max``, ``±omega_max``; either widened by the robot's ``verify.disturbance`` bound.
 
     Raises
     ------
@@ -219,6 +219,10 @@ def robot_speeds(scenario: Any, index: int, group: Any, steps: int, dt: float) -
     """
     robot, config = scenario.spec.robots[index], scenario.controllers[index]
     limits = group.model.params
+    vspec = scenario.spec.verify
+    dist = vspec.disturbance.get(robot.name) if vspec is not None else None
+    b = np.array([dist.v, dist.omega] if dist is not None else [0.0, 0.0])
+    also = " and its disturbance bound" if dist is not None else ""
     if getattr(config, "type", None) == "open_loop" and not (math.isfinite(limits.accel_max)
                                                               or math.isfinite(limits.alpha_max)):
         (v_lo, v_hi), (w_lo, w_hi) = _table_steps(config.v, steps, dt), _table_steps(config.omega, steps, dt)
@@ -226,12 +230,13 @@ def robot_speeds(scenario: Any, index: int, group: Any, steps: int, dt: float) -
         w = (float(np.min(w_lo, initial=0.0)), float(np.max(w_hi, initial=0.0)))
         if max(abs(v[0]), abs(v[1])) <= limits.v_max and max(abs(w[0]), abs(w[1])) <= limits.omega_max \
                 and _wheels_allow(limits, v, w):
-            return SpeedBounds(np.stack([v_lo, w_lo], axis=1), np.stack([v_hi, w_hi], axis=1),
-                               f"the open_loop table of {robot.name!r}")
+            return SpeedBounds(np.stack([v_lo, w_lo], axis=1) - b, np.stack([v_hi, w_hi], axis=1) + b,
+                               f"the open_loop table of {robot.name!r}{also}")
     if not (math.isfinite(limits.v_max) and math.isfinite(limits.omega_max)):
         raise ValueError(f"the speeds of {robot.name!r} are unbounded (no v_max/omega_max)")
-    return SpeedBounds.constant((-limits.v_max, limits.v_max), (-limits.omega_max, limits.omega_max), steps,
-                                f"the limits of {robot.name!r} (v_max, omega_max)")
+    return SpeedBounds.constant((-limits.v_max - b[0], limits.v_max + b[0]),
+                                (-limits.omega_max - b[1], limits.omega_max + b[1]), steps,
+                                f"the limits of {robot.name!r} (v_max, omega_max){also}")
 
 
 def _table_steps(value: Any, steps: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -1602,6 +1607,40 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
         why = None if safe else f"the clearance bound {clearance:.3g} m is not positive"
         out[names[i]] = RobotVerdict(safe, clearance, None, env.modes_visited, why, horizon, METHOD, env,
                                      details=details)
+    for i in range(len(names)):
+        if getattr(scenario.controllers[i], "type", None) == "open_loop":
+            missing = [names[j] for j in followers if j not in tracks]
+            out[names[i]] = _open_loop_verdict(tracks[i], speeds[i], ts, horizon, world, {
+                names[j]: tr for j, tr in tracks.items() if j != i}, missing)
     return out
+
+
+def _open_loop_verdict(track: Track, speeds: SpeedBounds, ts: float, horizon: float, world: Any,
+                       others: dict[str, Track], missing: Sequence[str]) -> Any:
+    """The verdict of an ``open_loop`` robot of a formation scene: its pose boxes moved by its
+    speed bounds (:func:`moved_track`) against the world and every other robot's boxes
+    (``others``: name to track over the same periods; ``missing``: robots without one)."""
+    from hybridnav.verify._verdict import RobotVerdict, world_clearance_lower_bound
+
+    k = track.periods
+    t0 = np.arange(k) * ts
+    env = Envelope(("x", "y", "theta"), t0, t0 + ts, track.period_lo, track.period_hi, track.sample_lo[1:],
+                   track.sample_hi[1:], (("open_loop",),) * k,
+                   tuple((track.period_lo[j:j + 1], track.period_hi[j:j + 1]) for j in range(k)), horizon,
+                   True, None, ("open_loop",), None, {"steps": k, "speeds": speeds.source})
+    details = {"open_loop": {"speeds": speeds.source}}
+    method = "pose boxes moved by the speed bounds, per period"
+    if missing:
+        why = f"the followers {', '.join(map(repr, missing))} are not enclosed"
+        return RobotVerdict(None, None, None, env.modes_visited, why, horizon, method, env, details=details)
+    bounds = {"the world": world_clearance_lower_bound(env, world, track.radius)}
+    bounds.update({f"{name!r}": _track_clearance(track, tr, k) for name, tr in others.items()})
+    nearest = min(bounds, key=bounds.__getitem__)
+    clearance = bounds[nearest]
+    details["open_loop"]["robot_clearance_lower_bound"] = min((bounds[f"{n!r}"] for n in others), default=None)
+    safe = True if clearance > 0 else None
+    why = None if safe else f"the clearance bound to {nearest} {clearance:.3g} m is not positive (its motion " \
+                            f"bounded by {speeds.source})"
+    return RobotVerdict(safe, clearance, None, env.modes_visited, why, horizon, method, env, details=details)
 
 

@@ -152,7 +152,8 @@ def _finite(x: float | None) -> float | None:
 
 def verdict_to_dict(v: RobotVerdict) -> dict[str, Any]:
     """The docs/format.md#output-files robot entry: ``safe, min_clearance_lower_bound, reaches_goal,
-    modes_visited, reason`` (no NaN or infinity), and ``formation`` for a formation follower."""
+    modes_visited, reason`` (no NaN or infinity), ``formation`` for a formation follower and
+    ``open_loop`` for an open-loop robot beside followers."""
     out = {
         "safe": v.safe,
         "min_clearance_lower_bound": _finite(v.min_clearance_lower_bound),
@@ -160,8 +161,9 @@ def verdict_to_dict(v: RobotVerdict) -> dict[str, Any]:
         "modes_visited": list(v.modes_visited),
         "reason": v.reason,
     }
-    if "formation" in v.details:
-        out["formation"] = dict(v.details["formation"])
+    for key in ("formation", "open_loop"):
+        if key in v.details:
+            out[key] = dict(v.details[key])
     return out
 
 
