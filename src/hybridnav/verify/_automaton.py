@@ -58,6 +58,7 @@ from hybridnav.verify._interval import IVal, NotSmooth
 from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._system import Chart, ChartPoint, Mode, Transition, VerifiableSystem
+from hybridnav.verify._tape import recording
 
 __all__ = ["ChartHint", "ClosedLoop", "Hints", "Split", "Unsupported", "definition_system", "flat_parameters"]
 
@@ -415,7 +416,7 @@ class _Loop:
         intervals the last few results are reused (the edges of one transition, and the invariants
         of its targets, evaluate the same margin law on the same boxes)."""
         fn = lower(law, namespace if namespace is not None and xp is ixp else _namespace(xp))
-        if xp is not ixp:
+        if xp is not ixp or recording():  # (a memo keyed on the values would read a tape's tracers)
             return fn(*self.args(w, memory, p, xp))
         key = (id(law), id(namespace), memory, _content(w), _content(tuple(p.values())))
         return self._remembered(key, lambda: fn(*self.args(w, memory, p, xp)))
@@ -435,7 +436,7 @@ class _Loop:
         x, z, t = self.layout.split(w, memory)
         params = self.parameters.controller(p)
         ns = numpy_xp if xp is not None and xp is not ixp else _lowering_of(w)
-        if ns is not ixp or not self.definition.perception:
+        if ns is not ixp or not self.definition.perception or recording():
             return x, z, _perceive(self.definition, x, t, self.ranges, params, ns), params
         key = (_content(x), _content((t,) if t is not None else ()), _content(tuple(p.values())))
         y = self._seen.get(key)

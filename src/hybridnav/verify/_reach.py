@@ -57,6 +57,7 @@ from hybridnav.verify._interval import stack_bounds as _stack
 from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._sampled import sampled_sets
+from hybridnav.verify._tape import TapeCache, recording
 from hybridnav.verify._system import (
     Box,
     ChartPoint,
@@ -214,6 +215,9 @@ class _Model:
         p = self.params(comps)
         if self.mode.chart is None:
             return tuple(comps[: self.n]), p
+        if recording():  # (a memo keyed on the values would read a tape's tracers)
+            w = tuple(comps[: self.n])
+            return ChartPoint(self.mode.chart.from_chart(w, p, ixp), self.mode.chart, w), p
         # the edges of a mode read their margins on the same boxes: convert them once
         key = tuple((c.lo.shape, c.lo.tobytes(), c.hi.tobytes()) if hasattr(c, "lo") else float(c) for c in comps)
         point = self._points.get(key)
@@ -358,6 +362,7 @@ class _Edge:
         self.index = index
         self.tr = tr
         self.model = model  # of the source mode
+        self.tapes = TapeCache()  # of the margin's natural form, per chart model and parts
         src, tgt = system.mode(tr.source), system.mode(tr.target)
         self.parts: list[tuple[str, Any]] = []
         if tr.guard is None:
@@ -390,7 +395,8 @@ class _Edge:
         """Margin enclosure (N,) on boxes in the chart coordinates of ``model`` (the source's by
         default)."""
         model = self.model if model is None else model
-        m = self.margin(*model.margin_args(_comps(lo, hi)), parts)
+        (m,) = self.tapes.evaluate((model, None if parts is None else tuple(parts)),
+                                   lambda comps: (self.margin(*model.margin_args(comps), parts),), lo, hi)
         m = m if isinstance(m, IVal) else IVal.raw(np.asarray(m, float), np.asarray(m, float))
         mlo = np.broadcast_to(m.lo, (lo.shape[0],)).astype(float)
         mhi = np.broadcast_to(m.hi, (lo.shape[0],)).astype(float)
