@@ -31,6 +31,7 @@ KERNEL_MODULES = (
     "hybridnav.controllers",
     "hybridnav.controllers.dvz",
     "hybridnav.verify._kernels",
+    "hybridnav.verify._tape_kernels",
 )
 
 

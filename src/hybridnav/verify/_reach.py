@@ -425,9 +425,15 @@ class _Edge:
         model = self.model if model is None else model
         N = lo.shape[0]
         c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
+        both_lo, both_hi = np.concatenate([lo, c]), np.concatenate([hi, c])
+
+        def on_jets() -> Any:
+            return self.margin(*model.margin_args(Jet.variables(both_lo, both_hi, duals=True)), parts)
+
         try:
-            jets = Jet.variables(np.concatenate([lo, c]), np.concatenate([hi, c]), duals=True)
-            m = self.margin(*model.margin_args(jets), parts)
+            m = self.tapes.gradient((model, None if parts is None else tuple(parts)),
+                                    lambda comps: (self.margin(*model.margin_args(comps), parts),),
+                                    both_lo, both_hi, on_jets)
         except (NotSmooth, FloatingPointError):
             return None
         if not isinstance(m, Jet):

@@ -34,111 +34,32 @@ from typing import Any
 import ival
 import numpy as np
 
-from hybridnav._numba import jit
-from hybridnav.verify._interval import IBool, IVal, components, ival_op, kernels_enabled
+from hybridnav.verify._interval import IBool, IVal, NotSmooth, components, ival_op, kernels_enabled
 from hybridnav.verify._interval import _pair_code as _pair
-from hybridnav.verify._kernels import _add, _div, _mul, _sqr, _sub
 from hybridnav.verify._namespace import interval_namespace as ixp
+from hybridnav.verify._tape_kernels import (
+    ADD,
+    AND,
+    DIV,
+    EQ,
+    GE,
+    GT,
+    INSIDE,
+    MAX,
+    MIN,
+    MUL,
+    NEG,
+    NOCUT,
+    NOT,
+    OR,
+    SQR,
+    SUB,
+    WHERE,
+    run_dual,
+    run_tape,
+)
 
-__all__ = ["Tape", "TapeCache", "Tracer", "record", "recording", "run_tape"]
-
-# opcodes of run_tape (rows of Tape.code: op, out, a, b, c)
-ADD, SUB, MUL, DIV, SQR, NEG, MIN, MAX, WHERE, GT, GE, EQ, AND, OR, NOT, NOCUT, INSIDE = range(17)
-
-_PI = math.pi
-
-
-@jit(inline="always")
-def _npmin(x, y):
-    """NumPy's ``minimum`` of two doubles (NaN propagates)."""
-    return x if (x < y or x != x) else y
-
-
-@jit(inline="always")
-def _npmax(x, y):
-    return x if (x > y or x != x) else y
-
-
-@jit(nogil=True)
-def run_tape(code, lo, hi, start, stop):
-    """Run operations ``code[start:stop]`` (rows ``op, out, a, b, c``) on the registers ``lo, hi``
-    (R, N) over the batch; returns False as soon as a guard fails (``NOCUT``: ``atan2(a, b)``
-    across its cut somewhere; ``INSIDE``: ``a`` not inside (-pi, pi) somewhere). Truth values sit
-    in the registers as ``(must, may)`` in ``{0, 1}``."""
-    N = lo.shape[1]
-    for k in range(start, stop):
-        op = code[k, 0]
-        o = code[k, 1]
-        a = code[k, 2]
-        b = code[k, 3]
-        c = code[k, 4]
-        if op == NOCUT:
-            for i in range(N):
-                if hi[b, i] < 0.0 and lo[a, i] <= 0.0 and hi[a, i] >= 0.0:
-                    return False
-            continue
-        if op == INSIDE:
-            for i in range(N):
-                if not (lo[a, i] > -_PI and hi[a, i] < _PI):
-                    return False
-            continue
-        for i in range(N):
-            al = lo[a, i]
-            ah = hi[a, i]
-            bl = lo[b, i]
-            bh = hi[b, i]
-            if op == ADD:
-                lo[o, i], hi[o, i] = _add(al, ah, bl, bh)
-            elif op == SUB:
-                lo[o, i], hi[o, i] = _sub(al, ah, bl, bh)
-            elif op == MUL:
-                lo[o, i], hi[o, i] = _mul(al, ah, bl, bh)
-            elif op == DIV:
-                lo[o, i], hi[o, i] = _div(al, ah, bl, bh)
-            elif op == SQR:
-                lo[o, i], hi[o, i] = _sqr(al, ah)
-            elif op == NEG:
-                lo[o, i] = -ah
-                hi[o, i] = -al
-            elif op == MIN:
-                lo[o, i] = _npmin(al, bl)
-                hi[o, i] = _npmin(ah, bh)
-            elif op == MAX:
-                lo[o, i] = _npmax(al, bl)
-                hi[o, i] = _npmax(ah, bh)
-            elif op == WHERE:  # c: the condition (must, may)
-                if lo[c, i] != 0.0:
-                    lo[o, i] = al
-                    hi[o, i] = ah
-                elif hi[c, i] != 0.0:
-                    lo[o, i] = _npmin(al, bl)
-                    hi[o, i] = _npmax(ah, bh)
-                else:
-                    lo[o, i] = bl
-                    hi[o, i] = bh
-            else:
-                if op == GT:
-                    must = al > bh
-                    may = ah > bl
-                elif op == GE:
-                    must = al >= bh
-                    may = ah >= bl
-                elif op == EQ:
-                    must = al == ah and bl == bh and al == bl
-                    may = al <= bh and bl <= ah
-                elif op == AND:
-                    must = al != 0.0 and bl != 0.0
-                    may = ah != 0.0 and bh != 0.0
-                elif op == OR:
-                    must = al != 0.0 or bl != 0.0
-                    may = ah != 0.0 or bh != 0.0
-                else:  # NOT
-                    must = ah == 0.0
-                    may = al == 0.0
-                lo[o, i] = 1.0 if must else 0.0
-                hi[o, i] = 1.0 if (may or must) else 0.0
-    return True
-
+__all__ = ["Tape", "TapeCache", "TracedBool", "Tracer", "record", "recording"]
 
 # ----------------------------------------------------------------------------------------------
 # recording
@@ -552,6 +473,52 @@ _PATCHES: dict[str, Any] = {
 # tapes
 
 
+_UNARY = (SQR, NEG, NOT)
+_GUARDS = (NOCUT, INSIDE)
+
+
+def _reads(op: tuple[Any, ...]) -> tuple[int, ...]:
+    """The registers a recorded operation reads."""
+    if op[0] == "h":
+        return tuple(op[3])
+    code, a, b, c = op[1], op[3], op[4], op[5]
+    if code in _UNARY or code == INSIDE:
+        return (a,)
+    return (a, b, c) if code == WHERE else (a, b)
+
+
+def _schedule(ops: list[tuple[Any, ...]], outputs: Sequence[int]) -> list[list[tuple[Any, ...]]]:
+    """The live operations (those the outputs or a guard need) in groups: group ``g`` holds the
+    kernel operations behind ``g`` host operations at most on any path (in recorded order), then
+    the host operations behind ``g + 1``. Every operation reads registers written by earlier
+    groups or earlier in its own group (registers are written once), so the program is the
+    recorded one with as few kernel runs as the host operations' depth allows."""
+    writer = {op[2]: k for k, op in enumerate(ops) if not (op[0] == "k" and op[1] in _GUARDS)}
+    live = set()
+    stack = [writer[r] for r in outputs if r in writer]
+    stack += [k for k, op in enumerate(ops) if op[0] == "k" and op[1] in _GUARDS]
+    while stack:
+        k = stack.pop()
+        if k in live:
+            continue
+        live.add(k)
+        stack.extend(writer[r] for r in _reads(ops[k]) if r in writer)
+    depth: dict[int, int] = {}  # register -> host operations behind it
+    groups: dict[int, list[tuple[Any, ...]]] = {}
+    for k, op in enumerate(ops):
+        if k not in live:
+            continue
+        d = max((depth.get(r, 0) for r in _reads(op)), default=0)
+        host = op[0] == "h"
+        if host:
+            d += 1
+        if k in writer.values():
+            depth[op[2]] = d
+        # a host operation of depth d runs after the kernel operations of depth d - 1
+        groups.setdefault(2 * d - 1 if host else 2 * d, []).append(op)
+    return [groups[g] for g in sorted(groups)]
+
+
 class Tape:
     """A recorded straight-line interval program.
 
@@ -575,17 +542,12 @@ class Tape:
         self.n_regs = rec.n_regs
         rows: list[tuple[int, ...]] = []
         self.segments: list[Any] = []
-        start = 0
-        for op in rec.ops:
-            if op[0] == "k":
-                rows.append(op[1:])
-                continue
-            if len(rows) > start:
-                self.segments.append((start, len(rows)))
-            start = len(rows)
-            self.segments.append(op[1:])
-        if len(rows) > start:
-            self.segments.append((start, len(rows)))
+        for group in _schedule(rec.ops, outputs):
+            kernel = [op[1:] for op in group if op[0] == "k"]
+            if kernel:
+                self.segments.append((len(rows), len(rows) + len(kernel)))
+                rows.extend(kernel)
+            self.segments.extend(op[1:] for op in group if op[0] == "h")
         self.code = np.array(rows, dtype=np.int64).reshape(-1, 5)
         items = sorted((reg, np.frombuffer(k[0])[0], np.frombuffer(k[1])[0]) for k, reg in rec.consts.items())
         self.const_rows = np.array([r for r, _, _ in items], dtype=np.int64)
@@ -593,17 +555,45 @@ class Tape:
         self.const_hi = np.array([hi for _, _, hi in items], dtype=float)
         self.outputs = tuple(outputs)
 
+    def _registers(self, lo: np.ndarray, hi: np.ndarray, D: int) -> tuple[np.ndarray, np.ndarray]:
+        """Registers ``(R, D, N)`` holding the inputs (values ``lo, hi`` (N, n_inputs); parts
+        ``1..D-1`` the unit derivative directions when ``D > 1``) and the constants."""
+        N = lo.shape[0]
+        rl = np.empty((self.n_regs, D, N))
+        rh = np.empty((self.n_regs, D, N))
+        rl[: self.n_inputs, 0] = lo.T
+        rh[: self.n_inputs, 0] = hi.T
+        if D > 1:
+            unit = np.zeros((self.n_inputs, D - 1, N))
+            unit[np.arange(self.n_inputs), np.arange(self.n_inputs)] = 1.0
+            rl[: self.n_inputs, 1:] = unit
+            rh[: self.n_inputs, 1:] = unit
+            rl[self.const_rows, 1:] = 0.0
+            rh[self.const_rows, 1:] = 0.0
+        if self.const_rows.size:
+            rl[self.const_rows, 0] = self.const_lo[:, None]
+            rh[self.const_rows, 0] = self.const_hi[:, None]
+        return rl, rh
+
+    def dual(self, lo: np.ndarray, hi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]] | None:
+        """The outputs and their gradients with respect to the inputs on boxes ``lo, hi`` (N,
+        n_inputs), as the order-0 Taylor series of ``Jet.variables(lo, hi, duals=True)`` give
+        them: ``[(lo, hi) (1 + n_inputs, N), ...]`` (part 0 the value); ``None`` where the series
+        would have no derivative somewhere (the plain evaluation raises ``NotSmooth`` there)."""
+        rl, rh = self._registers(lo, hi, 1 + self.n_inputs)
+        for seg in self.segments:
+            if len(seg) == 2:
+                if not run_dual(self.code, rl, rh, seg[0], seg[1]):
+                    return None
+            elif not _dual_host(seg[0], rl, rh, seg[1], seg[2]):
+                return None
+        return [(rl[o].copy(), rh[o].copy()) for o in self.outputs]
+
     def __call__(self, lo: np.ndarray, hi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]] | None:
         """The outputs ``[(lo, hi) (N,), ...]`` on input boxes ``lo, hi`` (N, n_inputs); ``None``
         where a guard fails (evaluate plainly)."""
-        N = lo.shape[0]
-        rl = np.empty((self.n_regs, N))
-        rh = np.empty((self.n_regs, N))
-        rl[: self.n_inputs] = lo.T
-        rh[: self.n_inputs] = hi.T
-        if self.const_rows.size:
-            rl[self.const_rows] = self.const_lo[:, None]
-            rh[self.const_rows] = self.const_hi[:, None]
+        rl, rh = self._registers(lo, hi, 1)
+        rl, rh = rl[:, 0], rh[:, 0]
         for seg in self.segments:
             if len(seg) == 2:
                 if not run_tape(self.code, rl, rh, seg[0], seg[1]):
@@ -612,6 +602,56 @@ class Tape:
                 fn, out, args = seg
                 rl[out], rh[out] = ival_op(fn, *((rl[a], rh[a]) for a in args))
         return [(rl[o].copy(), rh[o].copy()) for o in self.outputs]
+
+
+def _dual_host(fn: Any, rl: np.ndarray, rh: np.ndarray, out: int, args: Sequence[int]) -> bool:
+    """Host operation ``fn`` on dual registers (R, D, N): the value by crival, the derivatives by
+    the chain rule as the Taylor-series kernels form it at order 0 (``jet_sqrt``, ``jet_sincos``,
+    ``jet_exp``, ``jet_tanh``, ``Jet.__abs__``, ``Jet.atan2_with``); False where the series has
+    no derivative (``sqrt`` at an interval reaching 0, ``abs`` at its kink)."""
+    from hybridnav.verify._interval import iadd, idiv, imul, isqr, isub
+
+    a = args[0]
+    v0 = (rl[a, 0], rh[a, 0])
+    da = (rl[a, 1:], rh[a, 1:])
+    if fn is ival.Interval.__abs__:
+        pos, neg = v0[0] >= 0.0, v0[1] <= 0.0
+        if not np.all(pos | neg):
+            return False
+        sel = pos[None, :]
+        lo, hi = rl[a].copy(), rh[a].copy()
+        rl[out], rh[out] = np.where(sel, lo, -hi), np.where(sel, hi, -lo)
+        return True
+    if fn is ival.atan2:
+        x0, dx = (rl[args[1], 0], rh[args[1], 0]), (rl[args[1], 1:], rh[args[1], 1:])
+        v = ival_op(ival.atan2, v0, x0)
+        r = iadd(ival_op(ival.sqr, x0), ival_op(ival.sqr, v0))
+        d = idiv(isub(imul(x0, da), imul(v0, dx)), r)
+    elif fn is ival.sqrt:
+        if np.any(v0[0] <= 0.0):
+            return False
+        v = ival_op(ival.sqrt, v0)
+        two = np.asarray(2.0)
+        d = idiv(da, imul((two, two), v))
+    elif fn is ival.sin or fn is ival.cos:
+        sv, cv = ival_op(ival.sin, v0), ival_op(ival.cos, v0)
+        if fn is ival.sin:
+            v, d = sv, imul(cv, da)
+        else:
+            p = imul(sv, da)
+            v, d = cv, (-p[1], -p[0])
+    elif fn is ival.exp:
+        v = ival_op(ival.exp, v0)
+        d = imul(v, da)
+    elif fn is ival.tanh:
+        v = ival_op(ival.tanh, v0)
+        one = np.asarray(1.0)
+        d = imul(isub((one, one), isqr(v)), da)
+    else:
+        return False
+    rl[out, 0], rh[out, 0] = v
+    rl[out, 1:], rh[out, 1:] = d
+    return True
 
 
 def record(fn: Callable[[Sequence[IVal]], Sequence[Any]], lo: np.ndarray,
@@ -653,7 +693,8 @@ class TapeCache:
 
     def __init__(self) -> None:
         self.tapes: dict[Any, Tape | int] = {}
-        self.stats = {"replayed": 0, "recorded": 0, "plain": 0}
+        self.checked: dict[Any, int] = {}  # dual replays found equal to the series (-1: differs)
+        self.stats = {"replayed": 0, "recorded": 0, "plain": 0, "dual": 0, "dual_plain": 0, "dual_not_smooth": 0}
 
     def evaluate(self, key: Any, fn: Callable[[Sequence[IVal]], Sequence[Any]], lo: np.ndarray,
                  hi: np.ndarray) -> list[Any]:
@@ -672,3 +713,44 @@ class TapeCache:
             return results
         self.stats["plain"] += 1
         return list(fn(list(components(lo, hi))))
+
+    VALIDATE = 2  # dual replays checked against the series evaluation, per key
+
+    def gradient(self, key: Any, fn: Callable[[Sequence[IVal]], Sequence[Any]], lo: np.ndarray, hi: np.ndarray,
+                 plain: Callable[[], Any]) -> Any:
+        """The single result of the key's function on ``Jet.variables(lo, hi, duals=True)``: by
+        the tape's dual replay (as a :class:`~hybridnav.verify._jet.Jet` of order 0) where the key
+        holds a tape, else (and where the replay has no derivative) ``plain()``. The first
+        replays of a key are checked against ``plain()``, bit for bit: a function whose series
+        evaluation takes another path than its interval one (by the types) keeps ``plain()``."""
+        from hybridnav.verify._jet import _CLARKE, Jet
+
+        if not isinstance(self.tapes.get(key), Tape) and self.checked.get(key, 0) >= 0:
+            self.evaluate(key, fn, lo, hi)  # (records the key's tape once, if it can)
+        tape = self.tapes.get(key)
+        if not isinstance(tape, Tape) or len(tape.outputs) != 1 or not kernels_enabled() \
+                or self.checked.get(key, 0) < 0:
+            return plain()
+        out = tape.dual(lo, hi)
+        if out is None:
+            if self.checked.get(key, 0) >= self.VALIDATE and not _CLARKE.get():
+                # where the dual replay has no derivative the series evaluation raises
+                self.stats["dual_not_smooth"] += 1
+                raise NotSmooth("no derivative on the interval (a kink, a cut or a square root at 0)")
+            self.stats["dual_plain"] += 1
+            return plain()
+        (g_lo, g_hi), = out
+        m = Jet(np.ascontiguousarray(g_lo.T)[None], np.ascontiguousarray(g_hi.T)[None])
+        if self.checked.get(key, 0) < self.VALIDATE:
+            try:
+                ref = plain()
+            except Exception:
+                self.checked[key] = -1
+                raise
+            same = isinstance(ref, Jet) and ref.lo.shape == m.lo.shape and \
+                np.array_equal(ref.lo, m.lo, equal_nan=True) and np.array_equal(ref.hi, m.hi, equal_nan=True)
+            self.checked[key] = self.checked.get(key, 0) + 1 if same else -1
+            if not same:
+                return ref
+        self.stats["dual"] += 1
+        return m
