@@ -32,6 +32,7 @@ import numpy as np
 from hybridnav.verify import _kernels as kern
 from hybridnav.verify._interval import IVal, NotSmooth, iadd, imul, isub, kernels_enabled, sum_axis
 from hybridnav.verify._jet import Jet, clarke_jacobians, ode_taylor
+from hybridnav.verify._tape import evaluate_method
 
 __all__ = ["LohnerSet", "StepOutcome", "affine_update", "apriori_enclosure", "clarke_step", "direct_step",
            "doubleton_update", "lohner_step"]
@@ -128,7 +129,7 @@ def affine_image(c: np.ndarray, A: np.ndarray, r_lo: np.ndarray, r_hi: np.ndarra
 def _eval_interval(rhs: IntervalRhs, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``rhs`` on boxes (N, d) as interval components; returns (N, d) ends (NaN-free or inf)."""
     N, d = lo.shape
-    out = rhs(tuple(IVal.raw(lo[:, k], hi[:, k]) for k in range(d)))
+    out = evaluate_method(rhs, lo, hi)  # (by a tape where rhs is a model's method)
     f_lo = np.empty((N, d))
     f_hi = np.empty((N, d))
     for k, fk in enumerate(out):

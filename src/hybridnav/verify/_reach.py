@@ -57,7 +57,6 @@ from hybridnav.verify._interval import stack_bounds as _stack
 from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._sampled import sampled_sets
-from hybridnav.verify._tape import TapeCache, recording
 from hybridnav.verify._system import (
     Box,
     ChartPoint,
@@ -66,6 +65,7 @@ from hybridnav.verify._system import (
     VerifiableSystem,
     split_counts,
 )
+from hybridnav.verify._tape import TapeCache, evaluate_method, recording
 
 __all__ = ["CROSSING_STEP", "Envelope", "StepRecord", "reach"]
 
@@ -247,9 +247,9 @@ class _Model:
     def output_rates(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """Enclosure (N, d) of :meth:`output_rate` over output boxes (N, d) (non-finite rows
         ``[-inf, inf]``)."""
-        f = self.output_rate(_comps(lo, hi))
-        if f is None:
-            return None
+        if self.mode.output_field is None and self.mode.chart is not None:
+            return None  # (output_rate is None)
+        f = evaluate_method(self.output_rate, lo, hi)
         r_lo, r_hi = _stack(f, lo.shape[0])
         bad = ~(np.isfinite(r_lo) & np.isfinite(r_hi))
         r_lo[bad], r_hi[bad] = -np.inf, np.inf
@@ -316,8 +316,9 @@ def _jacobian(jets: Sequence[Any], N: int, d: int) -> tuple[np.ndarray, np.ndarr
 
 
 def _convert(fn: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Interval image of boxes (N, d) under a component map."""
-    out_lo, out_hi = _stack(fn(_comps(lo, hi)), lo.shape[0])
+    """Interval image of boxes (N, d) under a component map (by a tape for a model's or an
+    edge's method)."""
+    out_lo, out_hi = _stack(evaluate_method(fn, lo, hi), lo.shape[0])
     bad = ~(np.isfinite(out_lo) & np.isfinite(out_hi))
     out_lo[bad], out_hi[bad] = -np.inf, np.inf
     return out_lo, out_hi

@@ -28,6 +28,7 @@ on the ends. Where the plain namespace takes a data-dependent path (``atan2`` ac
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -59,7 +60,7 @@ from hybridnav.verify._tape_kernels import (
     run_tape,
 )
 
-__all__ = ["Tape", "TapeCache", "TracedBool", "Tracer", "record", "recording"]
+__all__ = ["Tape", "TapeCache", "TracedBool", "Tracer", "evaluate_method", "record", "recording"]
 
 # ----------------------------------------------------------------------------------------------
 # recording
@@ -554,6 +555,7 @@ class Tape:
         self.const_lo = np.array([lo for _, lo, _ in items], dtype=float)
         self.const_hi = np.array([hi for _, _, hi in items], dtype=float)
         self.outputs = tuple(outputs)
+        self.constants: dict[int, Any] = {}  # results that are constants, by position
 
     def _registers(self, lo: np.ndarray, hi: np.ndarray, D: int) -> tuple[np.ndarray, np.ndarray]:
         """Registers ``(R, D, N)`` holding the inputs (values ``lo, hi`` (N, n_inputs); parts
@@ -677,9 +679,20 @@ def record(fn: Callable[[Sequence[IVal]], Sequence[Any]], lo: np.ndarray,
     results = [IVal.raw(v._lo, v._hi) if isinstance(v, Tracer) else v for v in out]
     if rec.tainted:
         return None, results, rec.tainted
-    if not all(isinstance(v, Tracer) for v in out):
+    if not all(isinstance(v, Tracer) or _is_constant(v) for v in out) or not any(isinstance(v, Tracer) for v in out):
         return None, results, "a result that is not traced"
-    return Tape(rec, d, [v._reg for v in out]), results, ""
+    tape = Tape(rec, d, [v._reg for v in out if isinstance(v, Tracer)])
+    tape.constants = {k: v for k, v in enumerate(out) if not isinstance(v, Tracer)}
+    return tape, results, ""
+
+
+def _is_constant(v: Any) -> bool:
+    """A result that is the same for every input: a number (or a 0-d array or interval)."""
+    if isinstance(v, (bool, np.bool_)):
+        return False
+    if isinstance(v, (int, float, np.floating, np.integer)):
+        return True
+    return isinstance(v, (IVal, np.ndarray)) and not isinstance(v, Tracer) and np.ndim(v.lo if isinstance(v, IVal) else v) == 0
 
 
 class TapeCache:
@@ -703,7 +716,9 @@ class TapeCache:
             out = entry(lo, hi)
             if out is not None:
                 self.stats["replayed"] += 1
-                return [IVal.raw(a, b) for a, b in out]
+                traced = iter(out)
+                return [entry.constants[k] if k in entry.constants else IVal.raw(*next(traced))
+                        for k in range(len(out) + len(entry.constants))]
         # (a batch of at least two: a constant is then told from the data by its size)
         if isinstance(entry, int) and entry < self.RETRIES and lo.shape[0] > 1 and kernels_enabled() \
                 and not recording():
@@ -728,7 +743,7 @@ class TapeCache:
         if not isinstance(self.tapes.get(key), Tape) and self.checked.get(key, 0) >= 0:
             self.evaluate(key, fn, lo, hi)  # (records the key's tape once, if it can)
         tape = self.tapes.get(key)
-        if not isinstance(tape, Tape) or len(tape.outputs) != 1 or not kernels_enabled() \
+        if not isinstance(tape, Tape) or len(tape.outputs) != 1 or tape.constants or not kernels_enabled() \
                 or self.checked.get(key, 0) < 0:
             return plain()
         out = tape.dual(lo, hi)
@@ -754,3 +769,18 @@ class TapeCache:
                 return ref
         self.stats["dual"] += 1
         return m
+
+
+_BOUND: weakref.WeakKeyDictionary[Any, TapeCache] = weakref.WeakKeyDictionary()
+
+
+def evaluate_method(fn: Callable[[Sequence[Any]], Sequence[Any]], lo: np.ndarray, hi: np.ndarray) -> list[Any]:
+    """``fn`` on the boxes ``lo, hi`` (N, d) as components, by a tape where ``fn`` is a bound
+    method (its tapes kept with the object, per method); other callables are evaluated plainly."""
+    owner, func = getattr(fn, "__self__", None), getattr(fn, "__func__", None)
+    if owner is None or func is None:
+        return list(fn(list(components(lo, hi))))
+    cache = _BOUND.get(owner)
+    if cache is None:
+        cache = _BOUND[owner] = TapeCache()
+    return cache.evaluate(func, fn, lo, hi)
