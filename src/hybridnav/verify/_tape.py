@@ -740,8 +740,9 @@ class TapeCache:
         evaluation takes another path than its interval one (by the types) keeps ``plain()``."""
         from hybridnav.verify._jet import _CLARKE, Jet
 
-        if not isinstance(self.tapes.get(key), Tape) and self.checked.get(key, 0) >= 0:
-            self.evaluate(key, fn, lo, hi)  # (records the key's tape once, if it can)
+        entry = self.tapes.get(key, 0)
+        if isinstance(entry, int) and entry < self.RETRIES and lo.shape[0] > 1:
+            self.evaluate(key, fn, lo, hi)  # (records the key's tape, if it can)
         tape = self.tapes.get(key)
         if not isinstance(tape, Tape) or len(tape.outputs) != 1 or tape.constants or not kernels_enabled() \
                 or self.checked.get(key, 0) < 0:
@@ -780,7 +781,10 @@ def evaluate_method(fn: Callable[[Sequence[Any]], Sequence[Any]], lo: np.ndarray
     owner, func = getattr(fn, "__self__", None), getattr(fn, "__func__", None)
     if owner is None or func is None:
         return list(fn(list(components(lo, hi))))
-    cache = _BOUND.get(owner)
-    if cache is None:
-        cache = _BOUND[owner] = TapeCache()
+    try:
+        cache = _BOUND.get(owner)
+        if cache is None:
+            cache = _BOUND[owner] = TapeCache()
+    except TypeError:  # an owner without a hash or weak references
+        return list(fn(list(components(lo, hi))))
     return cache.evaluate(func, fn, lo, hi)
