@@ -87,6 +87,29 @@ def test_dual_replay_equals_the_taylor_series_of_order_zero() -> None:
     assert compared > 10 and refused > 0
 
 
+def test_order_one_replay_equals_the_taylor_series_of_a_flow() -> None:
+    """Coefficient 1 on series of order 1 (a Lie derivative's): kinks give the Clarke hull, an
+    undecided ``where`` NaN, as the series give them."""
+    def law(z):
+        x, y, t = z
+        return (ixp.minimum(x * y, t - 1.0) / (y + 4.0) + ixp.atan2(y + 3.0, x + 2.5) * ixp.sqrt(t * t + 1.0)
+                - abs(x - 0.2) + ixp.exp(ixp.sin(t) - ixp.cos(y)) * ixp.tanh(x) + ixp.where(x > y, 2.0 * x, y),)
+
+    rng = np.random.default_rng(6)
+    tape, _, why = _tape.record(law, *_boxes(rng, 6, 0.01))
+    assert tape is not None, why
+    kinks = 0
+    for k in range(30):
+        lo, hi = _boxes(rng, 6, 0.5 if k % 3 == 0 else 0.02)
+        rate = rng.uniform(-2.0, 2.0, (6, 3))
+        c_lo, c_hi = np.stack([lo, rate - 0.1]), np.stack([hi, rate + 0.1])
+        (ref,) = law(tuple(Jet(c_lo[:, :, j, None].copy(), c_hi[:, :, j, None].copy()) for j in range(3)))
+        (m_lo, m_hi), = tape.series1(c_lo, c_hi)
+        assert np.array_equal(ref.lo[:, :, 0], m_lo, equal_nan=True) and np.array_equal(ref.hi[:, :, 0], m_hi, equal_nan=True)
+        kinks += int(np.any((lo[:, 0] < 0.2) & (hi[:, 0] > 0.2)))
+    assert kinks > 0
+
+
 def test_reading_the_ends_leaves_no_tape() -> None:
     def law(z):
         x, y, _ = z

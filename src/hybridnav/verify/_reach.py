@@ -546,10 +546,17 @@ class _Edge:
         the chart boxes (Clarke hull at the kinks of min/max/abs); ``[-inf, inf]`` where it cannot
         be computed."""
         N = lo.shape[0]
+        model = self.model
         try:
-            c_lo, c_hi = ode_taylor(self.model.rhs, lo, hi, 1, duals=False)  # (2, N, d, 1)
-            jets = tuple(Jet(c_lo[:, :, k, :], c_hi[:, :, k, :]) for k in range(lo.shape[1]))
-            m = self.margin(*self.model.margin_args(jets), parts)
+            c_lo, c_hi = ode_taylor(model.rhs, lo, hi, 1, duals=False)  # (2, N, d, 1)
+
+            def on_jets() -> Any:
+                jets = tuple(Jet(c_lo[:, :, k, :], c_hi[:, :, k, :]) for k in range(lo.shape[1]))
+                return self.margin(*model.margin_args(jets), parts)
+
+            m = self.tapes.series1((model, None if parts is None else tuple(parts)),
+                                   lambda comps: (self.margin(*model.margin_args(comps), parts),),
+                                   c_lo[:, :, :, 0], c_hi[:, :, :, 0], on_jets)
         except (NotSmooth, FloatingPointError):
             return IVal.raw(np.full(N, -np.inf), np.full(N, np.inf))
         if not isinstance(m, Jet):

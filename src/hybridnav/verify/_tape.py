@@ -451,9 +451,11 @@ def _where(c: Any, a: Any, b: Any) -> Any:
     must, may = co[0], co[1]
     if not isinstance(c, TracedBool) and must == may:
         # one decided condition for the whole batch: the chosen side (at the batch's shape)
-        side = ao if must else bo
+        side, chosen = (ao, a) if must else (bo, b)
         shape = np.broadcast_shapes(ao[0].shape, bo[0].shape)
-        return Tracer.make(rec, side[2], np.array(np.broadcast_to(side[0], shape), dtype=float),
+        # (a constant side is a series of its own on Taylor series: a register that is not a constant)
+        reg = side[2] if isinstance(chosen, Tracer) else rec.kernel_op(MIN, side[2], side[2])
+        return Tracer.make(rec, reg, np.array(np.broadcast_to(side[0], shape), dtype=float),
                            np.array(np.broadcast_to(side[1], shape), dtype=float))
     lo = np.where(must, ao[0], np.where(may, np.minimum(ao[0], bo[0]), bo[0]))
     hi = np.where(must, ao[1], np.where(may, np.maximum(ao[1], bo[1]), bo[1]))
@@ -550,6 +552,14 @@ class Tape:
                 rows.extend(kernel)
             self.segments.extend(op[1:] for op in group if op[0] == "h")
         self.code = np.array(rows, dtype=np.int64).reshape(-1, 5)
+        # the series' program: a product with (or a quotient by) a constant scales every part
+        consts = set(rec.consts.values())
+        self.series_code = self.code.copy()
+        for row in self.series_code:
+            if row[0] == MUL and (row[3] in consts or row[2] in consts):
+                row[4] = 1 if row[3] in consts else 2
+            elif row[0] == DIV and row[3] in consts:
+                row[4] = 1
         items = sorted((reg, np.frombuffer(k[0])[0], np.frombuffer(k[1])[0]) for k, reg in rec.consts.items())
         self.const_rows = np.array([r for r, _, _ in items], dtype=np.int64)
         self.const_lo = np.array([lo for _, lo, _ in items], dtype=float)
@@ -557,19 +567,25 @@ class Tape:
         self.outputs = tuple(outputs)
         self.constants: dict[int, Any] = {}  # results that are constants, by position
 
-    def _registers(self, lo: np.ndarray, hi: np.ndarray, D: int) -> tuple[np.ndarray, np.ndarray]:
+    def _registers(self, lo: np.ndarray, hi: np.ndarray, D: int,
+                   parts: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Registers ``(R, D, N)`` holding the inputs (values ``lo, hi`` (N, n_inputs); parts
-        ``1..D-1`` the unit derivative directions when ``D > 1``) and the constants."""
+        ``1..D-1`` the given ``parts`` (D - 1, N, n_inputs), else the unit derivative directions)
+        and the constants (parts ``1..D-1`` zero)."""
         N = lo.shape[0]
         rl = np.empty((self.n_regs, D, N))
         rh = np.empty((self.n_regs, D, N))
         rl[: self.n_inputs, 0] = lo.T
         rh[: self.n_inputs, 0] = hi.T
         if D > 1:
-            unit = np.zeros((self.n_inputs, D - 1, N))
-            unit[np.arange(self.n_inputs), np.arange(self.n_inputs)] = 1.0
-            rl[: self.n_inputs, 1:] = unit
-            rh[: self.n_inputs, 1:] = unit
+            if parts is None:
+                unit = np.zeros((self.n_inputs, D - 1, N))
+                unit[np.arange(self.n_inputs), np.arange(self.n_inputs)] = 1.0
+                parts = (unit, unit)
+            else:
+                parts = (parts[0].transpose(2, 0, 1), parts[1].transpose(2, 0, 1))
+            rl[: self.n_inputs, 1:] = parts[0]
+            rh[: self.n_inputs, 1:] = parts[1]
             rl[self.const_rows, 1:] = 0.0
             rh[self.const_rows, 1:] = 0.0
         if self.const_rows.size:
@@ -582,12 +598,21 @@ class Tape:
         n_inputs), as the order-0 Taylor series of ``Jet.variables(lo, hi, duals=True)`` give
         them: ``[(lo, hi) (1 + n_inputs, N), ...]`` (part 0 the value); ``None`` where the series
         would have no derivative somewhere (the plain evaluation raises ``NotSmooth`` there)."""
-        rl, rh = self._registers(lo, hi, 1 + self.n_inputs)
+        return self._series(*self._registers(lo, hi, 1 + self.n_inputs), False)
+
+    def series1(self, c_lo: np.ndarray, c_hi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]] | None:
+        """The outputs on Taylor series of order 1 without duals, coefficients ``c_lo, c_hi`` (2,
+        N, n_inputs) (the ``ode_taylor`` coefficients of a flow: a Lie derivative), as the series
+        give them: ``[(lo, hi) (2, N), ...]``; ``None`` where the series raises ``NotSmooth``."""
+        return self._series(*self._registers(c_lo[0], c_hi[0], 2, (c_lo[1:], c_hi[1:])), True)
+
+    def _series(self, rl: np.ndarray, rh: np.ndarray, order1: bool) -> list[tuple[np.ndarray, np.ndarray]] | None:
+        shared: dict[int, Any] = {}  # sin and cos of one register share one evaluation
         for seg in self.segments:
             if len(seg) == 2:
-                if not run_dual(self.code, rl, rh, seg[0], seg[1]):
+                if not run_dual(self.series_code, rl, rh, seg[0], seg[1], order1):
                     return None
-            elif not _dual_host(seg[0], rl, rh, seg[1], seg[2]):
+            elif not _dual_host(seg[0], rl, rh, seg[1], seg[2], order1, shared):
                 return None
         return [(rl[o].copy(), rh[o].copy()) for o in self.outputs]
 
@@ -606,29 +631,45 @@ class Tape:
         return [(rl[o].copy(), rh[o].copy()) for o in self.outputs]
 
 
-def _dual_host(fn: Any, rl: np.ndarray, rh: np.ndarray, out: int, args: Sequence[int]) -> bool:
-    """Host operation ``fn`` on dual registers (R, D, N): the value by crival, the derivatives by
-    the chain rule as the Taylor-series kernels form it at order 0 (``jet_sqrt``, ``jet_sincos``,
-    ``jet_exp``, ``jet_tanh``, ``Jet.__abs__``, ``Jet.atan2_with``); False where the series has
-    no derivative (``sqrt`` at an interval reaching 0, ``abs`` at its kink)."""
+def _dual_host(fn: Any, rl: np.ndarray, rh: np.ndarray, out: int, args: Sequence[int], order1: bool,
+               shared: dict[int, Any]) -> bool:
+    """Host operation ``fn`` on series registers (R, D, N): the value by crival, the other parts by
+    the chain rule as the Taylor-series kernels form them: at order 0 with duals (``jet_sqrt``,
+    ``jet_sincos``, ``jet_exp``, ``jet_tanh``, ``Jet.__abs__``, ``Jet.atan2_with``), or, with
+    ``order1``, coefficient 1 of series of order 1 (the recurrences' ``1 * a_1`` and ``/ 1``,
+    each rounded outward, and the Clarke hull of ``abs`` at its kink). False where the series
+    has no derivative (``sqrt`` at an interval reaching 0, ``abs`` at its kink with duals)."""
     from hybridnav.verify._interval import iadd, idiv, imul, isqr, isub
 
     a = args[0]
     v0 = (rl[a, 0], rh[a, 0])
     da = (rl[a, 1:], rh[a, 1:])
+    one = np.asarray(1.0)
+    if order1:  # the recurrences' scaled derivative 1 * a_1
+        d1 = imul(da, (one, one))
     if fn is ival.Interval.__abs__:
         pos, neg = v0[0] >= 0.0, v0[1] <= 0.0
-        if not np.all(pos | neg):
+        kink = ~(pos | neg)
+        if kink.any() and not order1:
             return False
         sel = pos[None, :]
         lo, hi = rl[a].copy(), rh[a].copy()
         rl[out], rh[out] = np.where(sel, lo, -hi), np.where(sel, hi, -lo)
+        if kink.any():  # the Clarke hull of both sides' coefficient 1, the exact value
+            rl[out, 0] = np.where(kink, 0.0, rl[out, 0])
+            rh[out, 0] = np.where(kink, np.maximum(-v0[0], v0[1]), rh[out, 0])
+            rl[out, 1:] = np.where(kink, np.minimum(lo[1:], -hi[1:]), rl[out, 1:])
+            rh[out, 1:] = np.where(kink, np.maximum(hi[1:], -lo[1:]), rh[out, 1:])
         return True
     if fn is ival.atan2:
         x0, dx = (rl[args[1], 0], rh[args[1], 0]), (rl[args[1], 1:], rh[args[1], 1:])
         v = ival_op(ival.atan2, v0, x0)
-        r = iadd(ival_op(ival.sqr, x0), ival_op(ival.sqr, v0))
-        d = idiv(isub(imul(x0, da), imul(v0, dx)), r)
+        if order1:
+            num = isub(imul(x0, d1), imul(v0, imul(dx, (one, one))))
+            d = idiv(idiv(num, iadd(isqr(x0), isqr(v0))), (one, one))
+        else:
+            r = iadd(ival_op(ival.sqr, x0), ival_op(ival.sqr, v0))
+            d = idiv(isub(imul(x0, da), imul(v0, dx)), r)
     elif fn is ival.sqrt:
         if np.any(v0[0] <= 0.0):
             return False
@@ -636,19 +677,27 @@ def _dual_host(fn: Any, rl: np.ndarray, rh: np.ndarray, out: int, args: Sequence
         two = np.asarray(2.0)
         d = idiv(da, imul((two, two), v))
     elif fn is ival.sin or fn is ival.cos:
-        sv, cv = ival_op(ival.sin, v0), ival_op(ival.cos, v0)
-        if fn is ival.sin:
+        if a not in shared:
+            shared[a] = (ival_op(ival.sin, v0), ival_op(ival.cos, v0))
+        sv, cv = shared[a]
+        if order1:
+            if fn is ival.sin:
+                v, d = sv, idiv(imul(d1, cv), (one, one))
+            else:
+                q = idiv(imul(d1, sv), (one, one))
+                v, d = cv, (-q[1], -q[0])
+        elif fn is ival.sin:
             v, d = sv, imul(cv, da)
         else:
             p = imul(sv, da)
             v, d = cv, (-p[1], -p[0])
     elif fn is ival.exp:
         v = ival_op(ival.exp, v0)
-        d = imul(v, da)
+        d = idiv(imul(d1, v), (one, one)) if order1 else imul(v, da)
     elif fn is ival.tanh:
         v = ival_op(ival.tanh, v0)
-        one = np.asarray(1.0)
-        d = imul(isub((one, one), isqr(v)), da)
+        m = isub((one, one), isqr(v))
+        d = idiv(imul(d1, m), (one, one)) if order1 else imul(m, da)
     else:
         return False
     rl[out, 0], rh[out, 0] = v
@@ -707,7 +756,8 @@ class TapeCache:
     def __init__(self) -> None:
         self.tapes: dict[Any, Tape | int] = {}
         self.checked: dict[Any, int] = {}  # dual replays found equal to the series (-1: differs)
-        self.stats = {"replayed": 0, "recorded": 0, "plain": 0, "dual": 0, "dual_plain": 0, "dual_not_smooth": 0}
+        self.stats = {"replayed": 0, "recorded": 0, "plain": 0, "dual": 0, "dual_plain": 0, "dual_not_smooth": 0,
+                      "dual_differs": 0}
 
     def evaluate(self, key: Any, fn: Callable[[Sequence[IVal]], Sequence[Any]], lo: np.ndarray,
                  hi: np.ndarray) -> list[Any]:
@@ -733,40 +783,61 @@ class TapeCache:
 
     def gradient(self, key: Any, fn: Callable[[Sequence[IVal]], Sequence[Any]], lo: np.ndarray, hi: np.ndarray,
                  plain: Callable[[], Any]) -> Any:
-        """The single result of the key's function on ``Jet.variables(lo, hi, duals=True)``: by
-        the tape's dual replay (as a :class:`~hybridnav.verify._jet.Jet` of order 0) where the key
-        holds a tape, else (and where the replay has no derivative) ``plain()``. The first
-        replays of a key are checked against ``plain()``, bit for bit: a function whose series
-        evaluation takes another path than its interval one (by the types) keeps ``plain()``."""
-        from hybridnav.verify._jet import _CLARKE, Jet
+        """The single result of the key's function on ``Jet.variables(lo, hi, duals=True)`` (boxes
+        (N, d)): by the tape's dual replay where the key holds a tape, else ``plain()`` (see
+        :meth:`_series`)."""
+        from hybridnav.verify._jet import Jet
+
+        return self._series(key, fn, lo, hi, plain, lambda tape: tape.dual(lo, hi),
+                            lambda lo_, hi_: Jet(np.ascontiguousarray(lo_.T)[None], np.ascontiguousarray(hi_.T)[None]))
+
+    def series1(self, key: Any, fn: Callable[[Sequence[IVal]], Sequence[Any]], c_lo: np.ndarray, c_hi: np.ndarray,
+                plain: Callable[[], Any]) -> Any:
+        """The single result of the key's function on Taylor series of order 1 without duals with
+        coefficients ``c_lo, c_hi`` (2, N, d) (a Lie derivative's), as a ``Jet`` (2, N, 1): by the
+        tape's order-1 replay where the key holds a tape, else ``plain()`` (see :meth:`_series`)."""
+        from hybridnav.verify._jet import Jet
+
+        return self._series(key, fn, c_lo[0], c_hi[0], plain, lambda tape: tape.series1(c_lo, c_hi),
+                            lambda lo_, hi_: Jet(lo_[:, :, None], hi_[:, :, None]))
+
+    def _series(self, key: Any, fn: Callable[[Sequence[IVal]], Sequence[Any]], lo: np.ndarray, hi: np.ndarray,
+                plain: Callable[[], Any], replay: Callable[[Tape], Any], as_jet: Callable[[Any, Any], Any]) -> Any:
+        """A Taylor-series evaluation by a replay of the key's tape (recorded on the values ``lo,
+        hi`` (N, d) if the key has none yet); ``plain()`` where there is none, the kernels are
+        off, or (Clarke hulls asked for) a replay has no derivative. The first replays of a kind
+        per key are checked against ``plain()`` bit for bit (a function whose series evaluation
+        takes another path than its interval one, by the types, then keeps ``plain()``); after
+        that a replay without derivative raises ``NotSmooth`` as the series does."""
+        from hybridnav.verify._jet import _CLARKE
 
         entry = self.tapes.get(key, 0)
         if isinstance(entry, int) and entry < self.RETRIES and lo.shape[0] > 1:
             self.evaluate(key, fn, lo, hi)  # (records the key's tape, if it can)
         tape = self.tapes.get(key)
+        kind = (key, replay.__code__)
         if not isinstance(tape, Tape) or len(tape.outputs) != 1 or tape.constants or not kernels_enabled() \
-                or self.checked.get(key, 0) < 0:
+                or self.checked.get(kind, 0) < 0:
             return plain()
-        out = tape.dual(lo, hi)
+        out = replay(tape)
         if out is None:
-            if self.checked.get(key, 0) >= self.VALIDATE and not _CLARKE.get():
-                # where the dual replay has no derivative the series evaluation raises
+            if self.checked.get(kind, 0) >= self.VALIDATE and not _CLARKE.get():
                 self.stats["dual_not_smooth"] += 1
                 raise NotSmooth("no derivative on the interval (a kink, a cut or a square root at 0)")
             self.stats["dual_plain"] += 1
             return plain()
-        (g_lo, g_hi), = out
-        m = Jet(np.ascontiguousarray(g_lo.T)[None], np.ascontiguousarray(g_hi.T)[None])
-        if self.checked.get(key, 0) < self.VALIDATE:
+        m = as_jet(*out[0])
+        if self.checked.get(kind, 0) < self.VALIDATE:
             try:
                 ref = plain()
             except Exception:
-                self.checked[key] = -1
+                self.checked[kind] = -1
                 raise
-            same = isinstance(ref, Jet) and ref.lo.shape == m.lo.shape and \
+            same = type(ref) is type(m) and ref.lo.shape == m.lo.shape and \
                 np.array_equal(ref.lo, m.lo, equal_nan=True) and np.array_equal(ref.hi, m.hi, equal_nan=True)
-            self.checked[key] = self.checked.get(key, 0) + 1 if same else -1
+            self.checked[kind] = self.checked.get(kind, 0) + 1 if same else -1
             if not same:
+                self.stats["dual_differs"] += 1
                 return ref
         self.stats["dual"] += 1
         return m

@@ -116,13 +116,16 @@ def run_tape(code, lo, hi, start, stop):
 
 
 @jit(nogil=True)
-def run_dual(code, lo, hi, start, stop):
+def run_dual(code, lo, hi, start, stop, order1):
     """:func:`run_tape` on first-order dual numbers: registers ``lo, hi`` (R, D, N) hold the value
-    (part 0) and the derivatives (parts 1..D-1), computed as the Taylor-series kernels of order 0
-    compute them (``jet_mul``'s dual terms, ``jet_div``'s dual quotient, ``where`` leaving NaN
-    derivatives where undecided). Returns False where the series path would have no derivative
-    (a kink of ``minimum``/``maximum`` inside an interval, ``atan2`` at its cut ``x <= 0, y = 0``,
-    ``wrap_angle`` beyond ±pi): evaluate plainly there."""
+    (part 0) and the derivatives (parts 1..D-1), computed as the Taylor-series kernels compute
+    them (``jet_mul``'s dual terms, ``jet_div``'s dual quotient, ``jet_scale`` for a product with
+    or a quotient by a constant: ``c`` = 1 where ``b`` is one, 2 where ``a`` is; ``where`` leaving
+    NaN derivatives where undecided). ``order1``: the parts are the two coefficients of series of
+    order 1 without duals (the same formulas; a kink of ``minimum``/``maximum`` inside an interval
+    gives the hull of both sides' coefficient 1, the Clarke hull). Returns False where the series
+    path would have no derivative (a kink of ``minimum``/``maximum`` unless ``order1``, ``atan2``
+    at its cut ``x <= 0, y = 0``, ``wrap_angle`` beyond ±pi): evaluate plainly there."""
     D = lo.shape[1]
     N = lo.shape[2]
     for k in range(start, stop):
@@ -152,6 +155,14 @@ def run_dual(code, lo, hi, start, stop):
             elif op == SUB:
                 for q in range(D):
                     lo[o, q, i], hi[o, q, i] = _sub(lo[a, q, i], hi[a, q, i], lo[b, q, i], hi[b, q, i])
+            elif op == MUL and c != 0:  # jet_scale: every part times the constant
+                s = b if c == 1 else a
+                t = a if c == 1 else b
+                for q in range(D):
+                    lo[o, q, i], hi[o, q, i] = _mul(lo[t, q, i], hi[t, q, i], lo[s, 0, i], hi[s, 0, i])
+            elif op == DIV and c == 1:  # jet_scale: every part divided by the constant
+                for q in range(D):
+                    lo[o, q, i], hi[o, q, i] = _div(lo[a, q, i], hi[a, q, i], bl, bh)
             elif op == MUL or op == SQR:
                 if op == SQR:
                     b = a
@@ -188,7 +199,18 @@ def run_dual(code, lo, hi, start, stop):
                     pick_a = al >= bh or same
                     pick_b = bl > ah
                 if not (pick_a or pick_b):
-                    return False
+                    if not order1:
+                        return False
+                    if op == MIN:  # the ends' minimum, the hull of the coefficients 1
+                        lo[o, 0, i] = _npmin(al, bl)
+                        hi[o, 0, i] = _npmin(ah, bh)
+                    else:
+                        lo[o, 0, i] = _npmax(al, bl)
+                        hi[o, 0, i] = _npmax(ah, bh)
+                    for q in range(1, D):
+                        lo[o, q, i] = _npmin(lo[a, q, i], lo[b, q, i])
+                        hi[o, q, i] = _npmax(hi[a, q, i], hi[b, q, i])
+                    continue
                 src = a if pick_a else b
                 for q in range(D):
                     lo[o, q, i] = lo[src, q, i]
