@@ -12,7 +12,9 @@ horizon; initial half-widths (0.05, 0.05, 0.02). For N_split = 1, 8, 32:
 
 Targets (from the issue): tightness <= 1.2 in every coordinate at the default split count
 (``hybridnav verify``'s ``verify.max_splits``, 32) and time <= 3 s on a 2-core machine (before:
-<= 1.3, <= 5 s). ``reach`` runs with its defaults (``guard_depth=4, max_boxes=32``, the seed-000
+<= 1.3, <= 5 s). Measured (docs/verification.md "Measured", "Interval tapes"; alternating with the
+tree before, load 5-7): 0.67-0.72 of its CPU at N_split = 32 (3.5-4.5 s under that load), the
+ratios unchanged (1.09 / 1.10 / 1.17 at 32). ``reach`` runs with its defaults (``guard_depth=4, max_boxes=32``, the seed-000
 system's own crossing step of 3.5 ms; the attraction mode in polar coordinates about the target),
 see docs/verification.md "Measured". For scale: a
 pure-Python Lohner reached 1.3/2.1/1.4 on the attraction mode alone after 121 s with splitting;
