@@ -4,13 +4,14 @@ A margin (or any component function) evaluated on :class:`~hybridnav.verify._int
 arrays costs one Python call and one kernel dispatch per interval operation (about 4 µs each on
 batches of 8–80 boxes, most of it overhead). The laws are vectorised code without data-dependent
 Python control flow, so one evaluation on *tracers* records the straight-line program of interval
-operations it performed; :func:`run_tape` then runs that program over the whole batch.
+operations it performed; :func:`~hybridnav.verify._tape_kernels.run_tape` then runs that program
+over the whole batch.
 
 Recording (:func:`record`): the inputs are :class:`Tracer` values, ``IVal`` subclasses that carry
 their real ends (the recording evaluation computes exactly what the plain one computes, with the
 same code) and a register of the tape. Arithmetic, comparisons, ``&``/``|``/``~`` of their truth
 values and the namespace functions ``where``, ``minimum``, ``maximum``, ``sqrt``, ``sin``, ``cos``,
-``exp``, ``tanh``, ``atan``, ``atan2`` and ``wrap_angle`` (patched onto the interval namespace
+``exp``, ``tanh``, ``atan2`` and ``wrap_angle`` (patched onto the interval namespace
 while recording) append an operation. Anything else that reads a tracer's ends (``.lo``, ``.hi``,
 ``.must``, ``.may``: a data-dependent branch, a memo keyed on the values, a helper working on the
 ends) *taints* the recording, which is then dropped: such a function is always evaluated plainly.
@@ -23,6 +24,12 @@ rounding), the transcendental functions are crival's, called on the register row
 runs, and ``where``/``minimum``/``maximum`` follow NumPy's NaN-propagating ``minimum``/``maximum``
 on the ends. Where the plain namespace takes a data-dependent path (``atan2`` across its cut,
 ``wrap_angle`` beyond ±pi) the tape holds a *guard*; a batch that fails one is evaluated plainly.
+
+The same tape also replays on Taylor series (:func:`~hybridnav.verify._tape_kernels.run_dual`):
+of order 0 with duals (a margin's gradient, :meth:`TapeCache.gradient`) and of order 1 without
+(a Lie derivative, :meth:`TapeCache.series1`), each part formed as the ``Jet`` kernels form it.
+A function whose series evaluation could take another path than its interval one (a branch on
+the type) is caught by checking its first replays against the series bit for bit.
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ import ival
 import numpy as np
 
 from hybridnav.verify._interval import IBool, IVal, NotSmooth, components, ival_op, kernels_enabled
+from hybridnav.verify._interval import _OPS
 from hybridnav.verify._interval import _pair_code as _pair
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._tape_kernels import (
@@ -155,8 +163,6 @@ class Tracer(IVal):
         if not swap:
             a, b = b, a
         code = {"add": ADD, "sub": SUB, "mul": MUL, "div": DIV}[name]
-        from hybridnav.verify._interval import _OPS
-
         lo, hi = _pair(code, _OPS[name][1], (a[0], a[1]), (b[0], b[1]))
         return Tracer.make(rec, rec.kernel_op(code, a[2], b[2]), lo, hi)
 
