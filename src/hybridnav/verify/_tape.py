@@ -778,10 +778,14 @@ class TapeCache:
         # (a batch of at least two: a constant is then told from the data by its size)
         if isinstance(entry, int) and entry < self.RETRIES and lo.shape[0] > 1 and kernels_enabled() \
                 and not recording():
-            tape, results, _ = record(fn, lo, hi)
+            try:
+                tape, results, _ = record(fn, lo, hi)
+            except Exception:  # (a tracer where the code wants something else: evaluate plainly)
+                tape = results = None
             self.tapes[key] = tape if tape is not None else entry + 1
             self.stats["recorded"] += 1
-            return results
+            if results is not None:
+                return results
         self.stats["plain"] += 1
         return list(fn(list(components(lo, hi))))
 
