@@ -65,6 +65,7 @@ from hybridnav.verify._system import (
     VerifiableSystem,
     split_counts,
 )
+from hybridnav.verify._tape import TapeCache, evaluate_method, recording
 
 __all__ = ["CROSSING_STEP", "Envelope", "StepRecord", "reach"]
 
@@ -214,6 +215,9 @@ class _Model:
         p = self.params(comps)
         if self.mode.chart is None:
             return tuple(comps[: self.n]), p
+        if recording():  # (a memo keyed on the values would read a tape's tracers)
+            w = tuple(comps[: self.n])
+            return ChartPoint(self.mode.chart.from_chart(w, p, ixp), self.mode.chart, w), p
         # the edges of a mode read their margins on the same boxes: convert them once
         key = tuple((c.lo.shape, c.lo.tobytes(), c.hi.tobytes()) if hasattr(c, "lo") else float(c) for c in comps)
         point = self._points.get(key)
@@ -243,9 +247,9 @@ class _Model:
     def output_rates(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """Enclosure (N, d) of :meth:`output_rate` over output boxes (N, d) (non-finite rows
         ``[-inf, inf]``)."""
-        f = self.output_rate(_comps(lo, hi))
-        if f is None:
-            return None
+        if self.mode.output_field is None and self.mode.chart is not None:
+            return None  # (output_rate is None)
+        f = evaluate_method(self.output_rate, lo, hi)
         r_lo, r_hi = _stack(f, lo.shape[0])
         bad = ~(np.isfinite(r_lo) & np.isfinite(r_hi))
         r_lo[bad], r_hi[bad] = -np.inf, np.inf
@@ -312,8 +316,9 @@ def _jacobian(jets: Sequence[Any], N: int, d: int) -> tuple[np.ndarray, np.ndarr
 
 
 def _convert(fn: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Interval image of boxes (N, d) under a component map."""
-    out_lo, out_hi = _stack(fn(_comps(lo, hi)), lo.shape[0])
+    """Interval image of boxes (N, d) under a component map (by a tape for a model's or an
+    edge's method)."""
+    out_lo, out_hi = _stack(evaluate_method(fn, lo, hi), lo.shape[0])
     bad = ~(np.isfinite(out_lo) & np.isfinite(out_hi))
     out_lo[bad], out_hi[bad] = -np.inf, np.inf
     return out_lo, out_hi
@@ -358,6 +363,7 @@ class _Edge:
         self.index = index
         self.tr = tr
         self.model = model  # of the source mode
+        self.tapes = TapeCache()  # of the margin's natural form, per chart model and parts
         src, tgt = system.mode(tr.source), system.mode(tr.target)
         self.parts: list[tuple[str, Any]] = []
         if tr.guard is None:
@@ -390,7 +396,8 @@ class _Edge:
         """Margin enclosure (N,) on boxes in the chart coordinates of ``model`` (the source's by
         default)."""
         model = self.model if model is None else model
-        m = self.margin(*model.margin_args(_comps(lo, hi)), parts)
+        (m,) = self.tapes.evaluate((model, None if parts is None else tuple(parts)),
+                                   lambda comps: (self.margin(*model.margin_args(comps), parts),), lo, hi)
         m = m if isinstance(m, IVal) else IVal.raw(np.asarray(m, float), np.asarray(m, float))
         mlo = np.broadcast_to(m.lo, (lo.shape[0],)).astype(float)
         mhi = np.broadcast_to(m.hi, (lo.shape[0],)).astype(float)
@@ -419,9 +426,15 @@ class _Edge:
         model = self.model if model is None else model
         N = lo.shape[0]
         c = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
+        both_lo, both_hi = np.concatenate([lo, c]), np.concatenate([hi, c])
+
+        def on_jets() -> Any:
+            return self.margin(*model.margin_args(Jet.variables(both_lo, both_hi, duals=True)), parts)
+
         try:
-            jets = Jet.variables(np.concatenate([lo, c]), np.concatenate([hi, c]), duals=True)
-            m = self.margin(*model.margin_args(jets), parts)
+            m = self.tapes.gradient((model, None if parts is None else tuple(parts)),
+                                    lambda comps: (self.margin(*model.margin_args(comps), parts),),
+                                    both_lo, both_hi, on_jets)
         except (NotSmooth, FloatingPointError):
             return None
         if not isinstance(m, Jet):
@@ -533,10 +546,17 @@ class _Edge:
         the chart boxes (Clarke hull at the kinks of min/max/abs); ``[-inf, inf]`` where it cannot
         be computed."""
         N = lo.shape[0]
+        model = self.model
         try:
-            c_lo, c_hi = ode_taylor(self.model.rhs, lo, hi, 1, duals=False)  # (2, N, d, 1)
-            jets = tuple(Jet(c_lo[:, :, k, :], c_hi[:, :, k, :]) for k in range(lo.shape[1]))
-            m = self.margin(*self.model.margin_args(jets), parts)
+            c_lo, c_hi = ode_taylor(model.rhs, lo, hi, 1, duals=False)  # (2, N, d, 1)
+
+            def on_jets() -> Any:
+                jets = tuple(Jet(c_lo[:, :, k, :], c_hi[:, :, k, :]) for k in range(lo.shape[1]))
+                return self.margin(*model.margin_args(jets), parts)
+
+            m = self.tapes.series1((model, None if parts is None else tuple(parts)),
+                                   lambda comps: (self.margin(*model.margin_args(comps), parts),),
+                                   c_lo[:, :, :, 0], c_hi[:, :, :, 0], on_jets)
         except (NotSmooth, FloatingPointError):
             return IVal.raw(np.full(N, -np.inf), np.full(N, np.inf))
         if not isinstance(m, Jet):
