@@ -4,6 +4,10 @@ runs a straight-line program of interval operations over a whole batch.
 The operations are those of :mod:`hybridnav.verify._kernels` (the same inlined functions: the same
 outward rounding); ``minimum``/``maximum`` and ``where`` follow NumPy's NaN-propagating
 ``np.minimum``/``np.maximum`` on the ends, as the interval namespace computes them.
+
+numba's cache checks this file's own stamp only: after changing the inlined operations in
+``_kernels.py``, touch this file too (the bit-for-bit comparisons of ``tests/verify/test_tape.py``
+fail on a stale cache).
 """
 
 from __future__ import annotations
