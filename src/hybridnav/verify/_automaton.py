@@ -122,6 +122,8 @@ class ChartHint:
         The locations' sets keep their shape (:attr:`Mode.parallelepiped`).
     doubleton : bool
         The locations' sets are doubletons (:attr:`Mode.doubleton`).
+    taylor_model : bool
+        The locations' sets are of second order (:attr:`Mode.taylor_model`).
     """
 
     chart: Chart
@@ -132,6 +134,7 @@ class ChartHint:
     free_speed_motion: Callable[[Comps, Comps, Mapping[str, Any], Any], Comps] | None = None
     parallelepiped: bool = False
     doubleton: bool = False
+    taylor_model: bool = False
 
     def __post_init__(self) -> None:
         if (self.field is None) == (self.motion is None):
@@ -1209,6 +1212,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                 modes.append(Mode(name_of(mode, memory, sat), chart_field, label=mode,
                                   chart=chart_hint.chart, invariant=invariant, output_field=output_field,
                                   parallelepiped=chart_hint.parallelepiped, doubleton=chart_hint.doubleton,
+                                  taylor_model=chart_hint.taylor_model,
                                   **(steps or dict(bounding=chart_hint.bounding))))
             else:
                 modes.append(Mode(name_of(mode, memory, sat), output_field, label=mode, invariant=invariant,

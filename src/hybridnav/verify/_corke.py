@@ -243,7 +243,7 @@ def _circle_motion(w: Comps, u: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
 _LINE = ChartHint(Chart(_line_to_chart, _line_from_chart, ("s", "w_d", "w_e")), command=_line_command,
                   motion=_line_motion, bounding=False, parallelepiped=True)
 _CIRCLE = ChartHint(Chart(_circle_to_chart, _circle_from_chart, ("r", "alpha", "gamma", "I", "y_f", "t")),
-                    command=_circle_command, motion=_circle_motion)
+                    command=_circle_command, motion=_circle_motion, bounding=False, taylor_model=True)
 
 
 #: One chart object per driving direction: the saturation pieces of a location share it, so entry

@@ -1,8 +1,9 @@
 """The interval array namespace: what control laws receive as ``xp`` inside the verifier.
 
 It implements :class:`hybridnav.xp.ArrayNamespace` on :class:`~hybridnav.verify._interval.IVal`
-(interval arrays) and on :class:`~hybridnav.verify._jet.Jet` (Taylor series with interval
-coefficients), dispatching on the argument type; floats are taken as exact points.
+(interval arrays), on :class:`~hybridnav.verify._jet.Jet` (Taylor series with interval
+coefficients) and on :class:`~hybridnav.verify._taylor_model.TaylorModel` (series of Taylor
+models), dispatching on the argument type; floats are taken as exact points.
 """
 
 from __future__ import annotations
@@ -24,11 +25,18 @@ from hybridnav.verify._interval import (
     wrap_angle_shift,
 )
 from hybridnav.verify._jet import Jet
+from hybridnav.verify._taylor_model import TaylorModel
 
 __all__ = ["AngleUnion", "interval_namespace"]
 
 
-def _lift_pair(a: Any, b: Any) -> tuple[Jet, Jet]:
+#: The series types: field code on them gives Taylor coefficients in time.
+_SERIES = (Jet, TaylorModel)
+
+
+def _lift_pair(a: Any, b: Any) -> tuple[Any, Any]:
+    if isinstance(a, TaylorModel) or isinstance(b, TaylorModel):
+        return (a, a._lift(b)) if isinstance(a, TaylorModel) else (b._lift(a), b)
     if isinstance(a, Jet):
         return a, a._lift(b)
     return b._lift(a), b
@@ -38,29 +46,29 @@ class _IntervalNamespace:
     """Interval (and Taylor-series) versions of the namespace functions."""
 
     def sin(self, a: Any) -> Any:
-        return a.sin() if isinstance(a, Jet) else unary("sin", as_ival(a))
+        return a.sin() if isinstance(a, _SERIES) else unary("sin", as_ival(a))
 
     def cos(self, a: Any) -> Any:
-        return a.cos() if isinstance(a, Jet) else unary("cos", as_ival(a))
+        return a.cos() if isinstance(a, _SERIES) else unary("cos", as_ival(a))
 
     def sqrt(self, a: Any) -> Any:
-        return a.sqrt() if isinstance(a, Jet) else unary("sqrt", as_ival(a))
+        return a.sqrt() if isinstance(a, _SERIES) else unary("sqrt", as_ival(a))
 
     def exp(self, a: Any) -> Any:
-        return a.exp() if isinstance(a, Jet) else unary("exp", as_ival(a))
+        return a.exp() if isinstance(a, _SERIES) else unary("exp", as_ival(a))
 
     def expm1(self, a: Any) -> Any:
         """``exp(a) - 1`` (crival's correctly rounded ``expm1`` on intervals; on a Taylor series
         the series of ``exp`` less 1, the same derivatives)."""
-        return a.exp() - 1.0 if isinstance(a, Jet) else unary("expm1", as_ival(a))
+        return a.exp() - 1.0 if isinstance(a, _SERIES) else unary("expm1", as_ival(a))
 
     def tanh(self, a: Any) -> Any:
-        return a.tanh() if isinstance(a, Jet) else unary("tanh", as_ival(a))
+        return a.tanh() if isinstance(a, _SERIES) else unary("tanh", as_ival(a))
 
     def atan2(self, y: Any, x: Any) -> Any:
         """Across its cut (``x < 0``, ``y`` reaching 0) an :class:`AngleUnion` of the two ends of
         the circle, whose hull is the whole ``[-pi, pi]`` as before."""
-        if isinstance(y, Jet) or isinstance(x, Jet):
+        if isinstance(y, _SERIES) or isinstance(x, _SERIES):
             yj, xj = _lift_pair(y, x)
             return yj.atan2_with(xj)
         y, x = as_ival(y), as_ival(x)
@@ -72,12 +80,16 @@ class _IntervalNamespace:
         return _wrapped_pieces(PI - binary("atan2", y, -x), out, cut)
 
     def minimum(self, a: Any, b: Any) -> Any:
+        if isinstance(a, TaylorModel) or isinstance(b, TaylorModel):  # (an infinite bound is not lifted)
+            return a.minimum(b) if isinstance(a, TaylorModel) else b.minimum(a)
         if isinstance(a, Jet) or isinstance(b, Jet):
             aj, bj = _lift_pair(a, b)
             return aj.minimum(bj)
         return _ends_minimum(as_ival(a), as_ival(b))
 
     def maximum(self, a: Any, b: Any) -> Any:
+        if isinstance(a, TaylorModel) or isinstance(b, TaylorModel):  # (an infinite bound is not lifted)
+            return a.maximum(b) if isinstance(a, TaylorModel) else b.maximum(a)
         if isinstance(a, Jet) or isinstance(b, Jet):
             aj, bj = _lift_pair(a, b)
             return aj.maximum(bj)
@@ -90,6 +102,8 @@ class _IntervalNamespace:
         """NumPy's normalised ``sin(pi a) / (pi a)`` (see :mod:`~hybridnav.verify._sinc`)."""
         from hybridnav.verify._sinc import interval_sinc, jet_sinc
 
+        if isinstance(a, TaylorModel):
+            raise NotSmooth("sinc of a Taylor model")
         x = a * PI if isinstance(a, Jet) else as_ival(a) * PI
         return jet_sinc(x) if isinstance(x, Jet) else interval_sinc(x)
 
@@ -111,6 +125,9 @@ class _IntervalNamespace:
         margin needs)."""
         cond = IBool.of(c)
         must, may = cond.must, cond.may
+        if isinstance(a, TaylorModel) or isinstance(b, TaylorModel):
+            am, bm = _lift_pair(a, b)
+            return am.where(cond, bm)  # decided everywhere, else NotSmooth
         if must.ndim == 0 and must == may and not (_is_truth(a) and _is_truth(b)):
             # one decided condition for the whole batch (a selection on the discrete state):
             # the chosen side, as the general path below would form it
@@ -147,7 +164,7 @@ class _IntervalNamespace:
     def wrap_angle(self, a: Any) -> Any:
         """``a`` mapped to (-pi, pi]; the whole [-pi, pi] where the interval reaches ±pi after the
         shift (a Taylor series there raises ``NotSmooth``)."""
-        if isinstance(a, Jet):
+        if isinstance(a, _SERIES):
             return a.wrap_angle()
         if isinstance(a, AngleUnion):
             return a.wrap_angle()
@@ -163,6 +180,13 @@ class _IntervalNamespace:
         """``a + 2 pi k`` nearest ``ref``: ``k`` from the midpoints, valid where ``ref - a`` stays
         within one branch (``|ref - a - 2 pi k| < pi``); elsewhere the hull over the possible
         ``k``. A Taylor series ``a`` keeps its derivatives (the shift is constant)."""
+        if isinstance(a, TaylorModel):  # a constant shift, from the value's branch
+            k = _branch(a.value(), as_ival(ref.value() if isinstance(ref, _SERIES) else ref))
+            if k is None:
+                raise NotSmooth("unwrap_like: the branch is not unique on the Taylor model")
+            return a + TWO_PI * IVal.raw(k, k)
+        if isinstance(ref, TaylorModel):
+            ref = ref.value()
         if isinstance(ref, Jet):
             ref = ref.value()
         if isinstance(a, Jet):
@@ -187,7 +211,7 @@ class _IntervalNamespace:
 
     def floor(self, a: Any) -> Any:
         """``floor`` end by end (exact; a Taylor series has no derivatives there)."""
-        if isinstance(a, Jet):
+        if isinstance(a, _SERIES):
             raise NotSmooth("floor of a Taylor series")
         if not isinstance(a, IVal):
             return float(np.floor(a)) if np.ndim(a) == 0 else np.floor(a)
@@ -196,7 +220,7 @@ class _IntervalNamespace:
     def take(self, table: np.ndarray, index: Any) -> Any:
         """``table`` at an index (truncated to an integer, as on NumPy): a point index gives the
         entry, an interval the hull of the entries over the integers it may truncate to."""
-        if isinstance(index, Jet):
+        if isinstance(index, _SERIES):
             raise NotSmooth("take at a Taylor series index")
         table = np.asarray(table, dtype=float)
         if not isinstance(index, IVal):

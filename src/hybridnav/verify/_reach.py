@@ -57,6 +57,8 @@ from hybridnav.verify._interval import stack_bounds as _stack
 from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._sampled import sampled_sets
+from hybridnav.verify._taylor_model import TaylorModel
+from hybridnav.verify._taylor_sets import TaylorSet, restarted, taylor_step
 from hybridnav.verify._system import (
     Box,
     ChartPoint,
@@ -296,6 +298,49 @@ class _Model:
         sets, _, _, finite = affine_update(jacobian, r.lo, r.hi, *_convert(self.from_output, c, c),
                                            keep_shape=True)
         return sets if finite.all() else None
+
+
+    def chart_taylor(self, lo: np.ndarray, hi: np.ndarray) -> TaylorSet | None:
+        """Output boxes (N, d) as Taylor sets of the chart: the chart map on the boxes' affine
+        Taylor models (a variable per coordinate of nonzero width); ``None`` where it has none."""
+        wide = np.any(hi > lo, axis=0)
+        cols = np.flatnonzero(wide)
+        box = IVal.raw(lo, hi)
+        mid = np.asarray(box.mid, float)
+        rad = np.nextafter(np.maximum(hi - mid, mid - lo), np.inf)
+        N, d = lo.shape
+        L = np.zeros((N, d, cols.size))
+        L[:, cols, np.arange(cols.size)] = rad[:, cols]
+        try:
+            w = self.from_output(TaylorModel.affine(mid, L))
+        except (NotSmooth, FloatingPointError):
+            return None
+        return _taylor_set_of(w, N, cols.size)
+
+    def taylor_output_boxes(self, sets: TaylorSet) -> tuple[np.ndarray, np.ndarray] | None:
+        """Output boxes (N, d) of Taylor sets: the ranges of the output map's Taylor models on
+        them (``None`` where it has none)."""
+        try:
+            z = self.to_output(sets.models(whole=True))
+        except (NotSmooth, FloatingPointError):
+            return None
+        return _stack([c.value() if isinstance(c, TaylorModel) else c for c in z], sets.n)
+
+
+def _taylor_set_of(comps: Sequence[Any], N: int, m: int) -> TaylorSet | None:
+    """Components (Taylor models in ``m`` variables, or constants) as a Taylor set: the
+    polynomials as ``p``, their remainders as ``[rho]``."""
+    d = len(comps)
+    models = [c if isinstance(c, TaylorModel) else TaylorModel.affine(np.zeros((N, 1)), np.zeros((N, 1, m)))[0] + c
+              for c in comps]
+    poly = np.stack([c._padded(1, m).c[:, 0, :] for c in models], axis=1)
+    rho_lo = np.stack([c.r_lo[:, 0] for c in models], axis=1)
+    rho_hi = np.stack([c.r_hi[:, 0] for c in models], axis=1)
+    if not (np.all(np.isfinite(poly)) and np.all(np.isfinite(rho_lo)) and np.all(np.isfinite(rho_hi))):
+        return None
+    zero = np.zeros((N, d))
+    return TaylorSet(poly, m, LohnerSet(zero, np.broadcast_to(np.eye(d), (N, d, d)).copy(), zero, zero.copy()),
+                     rho_lo, rho_hi)
 
 
 def _jacobian(jets: Sequence[Any], N: int, d: int) -> tuple[np.ndarray, np.ndarray] | None:
@@ -558,6 +603,7 @@ class _Sets:
     bounding: np.ndarray  # (N,) bool: sigma known (use a bounding pair next step)
     take_lower: np.ndarray  # (N, 2, d, d) bool
     fresh: np.ndarray  # (N,) bool: sigma still to be initialised from the box
+    taylor: TaylorSet | None = None  # the same sets of second order (a Taylor-model mode); lohner holds them too
 
     @property
     def n(self) -> int:
@@ -570,14 +616,19 @@ class _Sets:
                      np.ones(N, bool))
 
     def take(self, idx: np.ndarray) -> _Sets:
-        return _Sets(self.lohner.take(idx), self.bounding[idx], self.take_lower[idx], self.fresh[idx])
+        return _Sets(self.lohner.take(idx), self.bounding[idx], self.take_lower[idx], self.fresh[idx],
+                     None if self.taylor is None else self.taylor.take(idx))
 
     @staticmethod
     def concat(parts: Sequence[_Sets]) -> _Sets:
+        taylor = None
+        if any(p.taylor is not None for p in parts):  # (sets of a Taylor-model mode: the others converted)
+            taylor = TaylorSet.concat([p.taylor if p.taylor is not None else TaylorSet.from_lohner(p.lohner)
+                                       for p in parts])
         return _Sets(LohnerSet.concat([p.lohner for p in parts]),
                      np.concatenate([p.bounding for p in parts]),
                      np.concatenate([p.take_lower for p in parts]),
-                     np.concatenate([p.fresh for p in parts]))
+                     np.concatenate([p.fresh for p in parts]), taylor)
 
 
 
@@ -616,6 +667,8 @@ class _Options:
 
 def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _Advance:
     """Algorithms 1–2 for one step of every set of a branch (raises _Failure)."""
+    if model.mode.taylor_model:
+        return _advance_taylor(model, sets, h, t, opt)
     N, d = sets.n, model.d
     K = opt.order
     use_bounding = opt.strategy == "hybrid_bounding" and model.mode.bounding
@@ -746,6 +799,26 @@ def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _
         record = StepRecord(t, t + h, model.mode.name, used_b.copy(), lower_faces, upper_faces, face_box)
     return _Advance(_Sets(new_lohner, nb, ntl, np.zeros(N, bool)), enc_lo, enc_hi, end_lo, end_hi,
                     rem, int(used_b.sum()), int(mode0.sum()), int(redo.sum()), n_first_order, record, n_inclusion)
+
+
+def _advance_taylor(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _Advance:
+    """One step of a Taylor-model mode's sets (:func:`~._taylor_sets.taylor_step`; sets that come
+    without a Taylor form start from their Lohner form)."""
+    start = sets.taylor if sets.taylor is not None else TaylorSet.from_lohner(sets.lohner)
+    try:
+        new, enc, end, rem_w, ok = taylor_step(model.rhs, start, h, opt.order)
+    except NotSmooth as exc:
+        raise _Failure(str(exc)) from exc
+    if not ok.all():
+        raise _Failure("a-priori enclosure not found")
+    new = restarted(new)
+    N, d = sets.n, model.d
+    record = None
+    if opt.record:
+        faces = np.stack([enc[0], enc[1]], axis=2)
+        record = StepRecord(t, t + h, model.mode.name, np.zeros(N, bool), faces, faces, faces)
+    kept = _Sets(LohnerSet.from_box(*end), np.zeros(N, bool), np.zeros((N, 2, d, d), bool), np.zeros(N, bool), new)
+    return _Advance(kept, enc[0], enc[1], end[0], end[1], float(np.max(rem_w)), 0, N, 0, 0, record)
 
 
 def _first_order_where_needed(model: _Model, start: LohnerSet, h: float, K: int) -> tuple[StepOutcome, int]:
@@ -1411,7 +1484,8 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     for k, v in received.items():
         lo, hi = np.concatenate([b[0] for b in v]), np.concatenate([b[1] for b in v])
         branches[k] = _Sets.from_boxes(lo, hi)
-        if k == system.initial_mode and (init_model.mode.parallelepiped or init_model.mode.doubleton):
+        if k == system.initial_mode and (init_model.mode.parallelepiped or init_model.mode.doubleton
+                                         or init_model.mode.taylor_model):
             branches[k] = _shaped(init_model, branches[k], lo, hi, (aug_lo, aug_hi), (w_lo, w_hi))
     samples = 0  # sampling instants taken (a sampled system: at t = k period, after the jumps)
     if system.period is not None:
@@ -1524,7 +1598,10 @@ def _shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray, output: 
             chart: tuple[np.ndarray, np.ndarray]) -> _Sets:
     """Initial ``sets`` (of the boxes ``[lo, hi]``): those that stayed in their mode at ``t = 0``
     (a box of ``chart``, the images of the ``output`` boxes) as the chart images of their output
-    boxes (:meth:`_Model.chart_sets`), the others as they are."""
+    boxes (:meth:`_Model.chart_sets`; in a Taylor-model mode :meth:`_Model.chart_taylor`), the
+    others as they are."""
+    if model.mode.taylor_model:
+        return _taylor_shaped(model, sets, lo, hi, output, chart)
     shaped = model.chart_sets(*output)
     if shaped is None:
         return sets
@@ -1537,6 +1614,20 @@ def _shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray, output: 
     lohner.center[at], lohner.A[at] = shaped.center[rows[at]], shaped.A[rows[at]]
     lohner.r_lo[at], lohner.r_hi[at] = shaped.r_lo[rows[at]], shaped.r_hi[rows[at]]
     return _Sets(lohner, sets.bounding, sets.take_lower, sets.fresh)
+
+
+def _taylor_shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray,
+                   output: tuple[np.ndarray, np.ndarray], chart: tuple[np.ndarray, np.ndarray]) -> _Sets:
+    """:func:`_shaped` for a Taylor-model mode: the Taylor sets of the output boxes, the sets
+    that are not those boxes' images from their Lohner form."""
+    shaped = model.chart_taylor(*output)
+    if shaped is None:
+        return sets
+    row_of = {(a.tobytes(), b.tobytes()): k for k, (a, b) in enumerate(zip(*chart))}
+    rows = np.array([row_of.get((a.tobytes(), b.tobytes()), -1) for a, b in zip(lo, hi)])
+    if np.any(rows < 0):
+        return sets
+    return replace(sets, taylor=shaped.take(rows))
 
 
 def _growth(system: VerifiableSystem, t1s: Sequence[float], elos: Sequence[np.ndarray],
@@ -1634,6 +1725,10 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
             idx = np.flatnonzero(keep)
             new_branches[k] = adv.sets.take(idx)
             e = model.output_boxes(new_branches[k].lohner, adv.end_lo[idx], adv.end_hi[idx])
+            if new_branches[k].taylor is not None:
+                t_out = model.taylor_output_boxes(new_branches[k].taylor)
+                if t_out is not None:
+                    e = (np.maximum(e[0], t_out[0]), np.minimum(e[1], t_out[1]))
             end_boxes.append((e[0][:, :n], e[1][:, :n]))
         lab = system.mode(k).display
         if lab not in labels:

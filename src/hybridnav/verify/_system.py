@@ -120,6 +120,13 @@ class Mode:
         doubleton_update`): the set they started from in this mode is carried by ``C`` without wrapping,
         worth it where the flow collapses a direction (a box's image is then a zonotope that
         QR coordinates wrap); an initial set starts as the chart image of its box.
+    taylor_model : bool
+        The sets are of second order (:class:`~hybridnav.verify._taylor_sets.TaylorSet`: a
+        Taylor model of degree 2 in the coordinates of the set they started from, plus a Lohner
+        part for the remainders), stepped by :func:`~hybridnav.verify._taylor_sets.taylor_step`
+        (worth it where the field's curvature over the sets, not the wrapping of their shape,
+        makes a first-order form grow); an initial set starts as the chart map's Taylor model
+        on its box, and the output boxes are the ranges of the output map's Taylor models.
     """
 
     name: str
@@ -133,6 +140,7 @@ class Mode:
     first_order: bool = False
     parallelepiped: bool = False
     doubleton: bool = False
+    taylor_model: bool = False
 
     @property
     def display(self) -> str:
