@@ -108,8 +108,15 @@ LONG_CASES = {
         "follow_line": ({"type": "follow_line", "line": [0.0, 1.0, -1.0], "speed": 0.8,
                          "gains": {"K_d": 0.5, "K_h": 1.0}}, {"v_max": 1.0, "omega_max": 2.0}, [0.0, 0.0, 0.3],
                         (1.0, 2.0)),
-    }.items()  # (follow_circle's bench scene is enclosed for 1.73 s only: docs/verification.md)
+    }.items()  # (follow_circle's bench scene, enclosed for 5.1 s at 8 splits: FOLLOW_CIRCLE_BENCH)
 }
+
+#: ``follow_circle``'s benchmark scene (the pursuit point 0.5 m ahead, the robot closing to 0.1 m
+#: behind it) over the first 4 s, its sets of second order (Taylor models) through the transient.
+FOLLOW_CIRCLE_BENCH = dict(
+    controller={"type": "follow_circle", "center": [0.0, 0.0], "radius": 1.0, "frequency": 0.05,
+                "gains": {"K_p": 1.0, "K_i": 0.5, "K_d": 0.0, "K_h": 3.0, "distance": 0.1}},
+    limits={}, start=[0.5, 0.0, 0.0], half=(0.05, 0.05, 0.02), horizon=4.0, obstacles=[], bound=(3.0, 10.0))
 
 
 def check_against_simulator(name: str, random: int, n_split: int | None, case: dict | None = None) -> None:
@@ -153,6 +160,11 @@ def test_tracking_at_target_with_the_scenario_gain() -> None:
     case = {**CASES["tracking_at_target"], "controller": _tracking_near_target(0.5), "half": (0.003, 0.003, 0.003),
             "horizon": 3.0}
     check_against_simulator("tracking_at_target_gain_0.5", random=60, n_split=4, case=case)
+
+
+@pytest.mark.slow
+def test_follow_circle_benchmark_scene_through_its_transient() -> None:
+    check_against_simulator("follow_circle_bench", random=100, n_split=8, case=FOLLOW_CIRCLE_BENCH)
 
 
 @pytest.mark.slow

@@ -35,8 +35,11 @@ bounding method: the heading and distance errors rotate as they decay, where Mü
 3.1 / 13 in ``(s, d, e)``, 1.21 / 2.8 / 4.3 in ``(s, w_d, w_e)``, ``move_to_point`` 1.52 / 1.85 / 2.34 -> 1.30 / 1.52 / 1.86, ``move_to_pose`` 1.43 / 2.90 /
 5.59 -> 1.10 / 1.27 / 1.62; with one chart object shared by a location's saturation pieces, so that
 entry sets keep their coordinates, and the speed not divided by ``rho`` where it is free:
-``move_to_point`` 1.16 / 1.13 / 1.01, ``move_to_pose`` 1.09 / 1.19 / 1.39); the pursuit-relative
-chart keeps the bounding method (its benchmark enclosure lasts 1.73 s against 1.29 s with Lohner).
+``move_to_point`` 1.16 / 1.13 / 1.01, ``move_to_pose`` 1.09 / 1.19 / 1.39). The pursuit-relative
+chart's sets are of second order (``taylor_model``: Taylor models of the start box's coordinates
+plus a Lohner part): the bearing of a pursuit point 0.2-0.5 m ahead is curved over a set (``1 /
+r``), which first-order sets cannot carry (its benchmark enclosure lasted 1.73 s with boxes in the
+bounding mode, 1.29 s with Lohner; now 5.1 s with 8 sets, the 10 s horizon with 32).
 The line-relative chart is affine and its flow's linear part conformal: its sets keep their shape
 (``parallelepiped``), from the exact image of the start box on (``follow_line`` 1.21 / 2.83 /
 4.27 -> 1.09 / 1.10 / 1.08). ``move_to_pose``'s sets are doubletons (``doubleton``), from the
