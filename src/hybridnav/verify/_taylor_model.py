@@ -113,13 +113,21 @@ def _pairs(K1: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def poly_range(c: np.ndarray, m: int) -> Pair:
     """Enclosure of the range of polynomials ``c`` (..., M) over ``[-1, 1]^m``, shape (...)."""
-    _, sym, pos, *_ = _layout(m)
+    sym, pos = _masks(m)
     const = c[..., 0]
-    s = np.sum(np.abs(c[..., sym]), axis=-1)
-    p_hi = np.sum(np.maximum(c[..., pos], 0.0), axis=-1)
-    p_lo = np.sum(np.minimum(c[..., pos], 0.0), axis=-1)
+    a = np.abs(c)
+    s = a @ sym
+    p_hi = np.maximum(c, 0.0) @ pos
+    p_lo = np.minimum(c, 0.0) @ pos
     err = _err(np.abs(const) + s + p_hi - p_lo, c.shape[-1] + 2)
     return np.nextafter(const - s + p_lo - err, -np.inf), _up(const + s + p_hi + err)
+
+
+@functools.lru_cache(maxsize=None)
+def _masks(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """(M,) float masks of the monomials ranging over [-1, 1] and over [0, 1]."""
+    _, sym, pos, *_ = _layout(m)
+    return sym.astype(float), pos.astype(float)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -139,12 +147,13 @@ class TaylorModel:
         Number of variables.
     """
 
-    __slots__ = ("_sincos", "c", "m", "r_hi", "r_lo")
+    __slots__ = ("_range", "_sincos", "c", "m", "r_hi", "r_lo")
     __array_priority__ = 3500
 
     def __init__(self, c: np.ndarray, r_lo: np.ndarray, r_hi: np.ndarray, m: int):
         self.c, self.r_lo, self.r_hi, self.m = c, r_lo, r_hi, m
         self._sincos: tuple[TaylorModel, TaylorModel] | None = None
+        self._range: Pair | None = None  # (models are not changed once made)
 
     # ---- construction and views
     @staticmethod
@@ -190,7 +199,9 @@ class TaylorModel:
 
     def poly_range(self) -> Pair:
         """Range of the polynomial part per time coefficient, (N, K + 1) ends."""
-        return poly_range(self.c, self.m)
+        if self._range is None:
+            self._range = poly_range(self.c, self.m)
+        return self._range
 
     def bounds(self) -> Pair:
         """Enclosure of the values (polynomial range plus remainder), (N, K + 1) ends."""
