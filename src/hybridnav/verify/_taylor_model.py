@@ -37,7 +37,7 @@ import numpy as np
 from hybridnav.verify._interval import PI, TWO_PI, IBool, IVal, NotSmooth, as_ival, iadd, idiv, imul, isub, \
     sum_axis, unary
 
-__all__ = ["TaylorModel", "ode_taylor_models", "poly_range"]
+__all__ = ["TaylorModel", "n_monomials", "ode_taylor_models", "poly_range"]
 
 Pair = tuple[np.ndarray, np.ndarray]
 
@@ -414,9 +414,6 @@ class TaylorModel:
         lo, hi = iadd((out.r_lo[:, 0], out.r_hi[:, 0]), (np.asarray(lagrange.lo, float), np.asarray(lagrange.hi, float)))
         return TaylorModel(out.c, lo[:, None], hi[:, None], self.m)
 
-    def _unit_like(self) -> TaylorModel:
-        return self.coefficient(0)
-
     # ---- series functions (time recurrences)
     def _cauchy_at(self, a: Sequence[TaylorModel], b: Sequence[TaylorModel], n: int, weights: bool) -> TaylorModel:
         """``sum_(k=1..n) [k] a_k b_(n-k)`` of plain models."""
@@ -529,12 +526,9 @@ class TaylorModel:
 
     def __abs__(self) -> TaylorModel:
         v = self.value()
-        if np.all(v.lo >= 0.0):
-            return self
-        if np.all(v.hi <= 0.0):
-            return -self
-        return self._select(-self, v.lo >= 0.0) if np.all((v.lo >= 0.0) | (v.hi <= 0.0)) else \
-            _raise(NotSmooth("abs: the model's value reaches 0"))
+        if not np.all((v.lo >= 0.0) | (v.hi <= 0.0)):
+            raise NotSmooth("abs: the model's value reaches 0")
+        return self._select(-self, v.lo >= 0.0)
 
     def exp(self) -> TaylorModel:
         u = [self.coefficient(n) for n in range(self.order + 1)]
@@ -554,10 +548,6 @@ class TaylorModel:
 def _column(p: Pair) -> Pair:
     """Interval ends of shape (1,) or (N,) as a column broadcasting against (N, K + 1)."""
     return p[0].reshape(-1, 1), p[1].reshape(-1, 1)
-
-
-def _raise(exc: Exception) -> Any:
-    raise exc
 
 
 def _value_of(o: Any) -> Any:
@@ -638,11 +628,3 @@ def ode_taylor_models(rhs: Callable[[Sequence[Any]], Sequence[Any]], z0: Sequenc
 
 def _zero(N: int, M: int, m: int) -> TaylorModel:
     return TaylorModel(np.zeros((N, 1, M)), np.zeros((N, 1)), np.zeros((N, 1)), m)
-
-
-def as_interval(x: Any) -> Any:
-    """A model's value as an interval (other values unchanged)."""
-    return x.value() if isinstance(x, TaylorModel) else x
-
-
-__all__ += ["as_interval", "n_monomials"]
