@@ -108,7 +108,7 @@ LONG_CASES = {
         "follow_line": ({"type": "follow_line", "line": [0.0, 1.0, -1.0], "speed": 0.8,
                          "gains": {"K_d": 0.5, "K_h": 1.0}}, {"v_max": 1.0, "omega_max": 2.0}, [0.0, 0.0, 0.3],
                         (1.0, 2.0)),
-    }.items()  # (follow_circle's bench scene, enclosed for 5.1 s at 8 splits: FOLLOW_CIRCLE_BENCH)
+    }.items()  # (follow_circle's bench scene at 8 splits, its 10 s taking a minute: FOLLOW_CIRCLE_BENCH)
 }
 
 #: ``follow_circle``'s benchmark scene (the pursuit point 0.5 m ahead, the robot closing to 0.1 m

@@ -39,7 +39,8 @@ entry sets keep their coordinates, and the speed not divided by ``rho`` where it
 chart's sets are of second order (``taylor_model``: Taylor models of the start box's coordinates
 plus a Lohner part): the bearing of a pursuit point 0.2-0.5 m ahead is curved over a set (``1 /
 r``), which first-order sets cannot carry (its benchmark enclosure lasted 1.73 s with boxes in the
-bounding mode, 1.29 s with Lohner; now 5.1 s with 8 sets, the 10 s horizon with 32).
+bounding mode, 1.29 s with Lohner; now the 10 s horizon: 11.8 / 12.2 / 13.3 times the simulated
+spread with 8 sets, 2.0 with 32).
 The line-relative chart is affine and its flow's linear part conformal: its sets keep their shape
 (``parallelepiped``), from the exact image of the start box on (``follow_line`` 1.21 / 2.83 /
 4.27 -> 1.09 / 1.10 / 1.08). ``move_to_pose``'s sets are doubletons (``doubleton``), from the

@@ -207,8 +207,10 @@ def _taylor_step(rhs, s: TaylorSet, h: float, K: int):
 
 
 #: A Taylor set whose Lohner part has grown past this fraction of its polynomial's range (in
-#: some coordinate) starts afresh from its first-order form (:func:`restarted`).
-RESTART_FRACTION = 0.2
+#: some coordinate) starts afresh from its first-order form (:func:`restarted`). The benchmark
+#: scene of ``follow_circle`` (8 sets) stops at 4.4 / 5.1 / 6.0 / 5.4 s with 0.1 / 0.2 / 1 / 2 and
+#: completes with 0.5 (docs/verification.md, Measured).
+RESTART_FRACTION = 0.5
 
 
 def restarted(s: TaylorSet, fraction: float = RESTART_FRACTION) -> TaylorSet:
