@@ -229,3 +229,25 @@ def test_line_start_box_is_carried_as_its_exact_chart_image() -> None:
     hull = _convert(model.from_output, lo0[None], hi0[None])
     back_lo, back_hi = _convert(model.to_output, *hull)
     assert back_hi[0, 2] - back_lo[0, 2] > 3.0 * (hi0[2] - lo0[2])
+
+
+def test_follow_circle_with_speed_limits_integrates_its_held_speed_integral() -> None:
+    """With ``v_max`` the speed PID's integral is held (conditional integration) wherever the
+    following error saturates the speed, which is almost everywhere in the region about the start:
+    it is still an integrated state of the verifier (not a memory column), the chart applies, and
+    the simulated run stays inside the enclosure."""
+    import yaml
+
+    from hybridnav.scenario import scenario_from_dict
+
+    doc = yaml.safe_load((SCENARIOS / "002-follow-circle.yaml").read_text())
+    doc["robots"][0]["limits"] = {"v_max": 2.0, "omega_max": 6.0}
+    doc["sim"]["duration"] = 2.0
+    doc["verify"] = {"horizon": 2.0}
+    sc = scenario_from_dict(doc)
+    verdict = verify_scenario(sc)["robot"]
+    env = verdict.envelope
+    assert verdict.safe is True and env.complete, verdict.reason
+    assert len(env.state_names) == 6, env.state_names  # x, y, theta, both controller states, t
+    trace = hybridnav.simulate(sc)
+    assert_poses_inside("follow-circle-limits", trace, env, np.array([1e-3, 1e-3, 1e-3]))

@@ -845,8 +845,14 @@ def _layout(definition: Definition, params: Any, region: tuple[np.ndarray, np.nd
     _check_perception(definition, ranges)
     nz = definition.nz
     rng = np.random.default_rng(7)
-    n = 24
-    x = tuple(rng.uniform(region[0][k], region[1][k], n) for k in range(2)) + (rng.uniform(-math.pi, math.pi, n),)
+    # poses at several scales about the region's centre: a column that moves only near the robot's
+    # start or goal (an integrator held while a far-off error saturates its output) is still seen
+    lo, hi = np.asarray(region[0], float), np.asarray(region[1], float)
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    scales = [np.minimum(half, s) for s in (0.1, 1.0, 10.0)] + [half]
+    n = 24 * len(scales)
+    x = tuple(np.concatenate([centre[k] + rng.uniform(-1.0, 1.0, 24) * sc[k] for sc in scales]) for k in range(2)) \
+        + (rng.uniform(-math.pi, math.pi, n),)
     moving = np.zeros(nz, bool)
     for mode in definition.all_modes:
         if mode.flow is None or nz == 0:
