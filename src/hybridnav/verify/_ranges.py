@@ -155,11 +155,8 @@ def ring_readings(geometry: RingGeometry, x: Any, y: Any, theta: Any) -> tuple[A
         shape = np.broadcast_shapes(*(c.shape for c in iv))
         iv = [IVal.raw(np.broadcast_to(c.lo, shape).reshape(-1), np.broadcast_to(c.hi, shape).reshape(-1))
               for c in iv]
-        out = []
-        for k in range(geometry.n_rays):
-            lo, hi = _ray_bounds(geometry, k, *iv).reading
-            out.append(IVal.raw(lo.reshape(shape), hi.reshape(shape)))
-        return tuple(out)
+        lo, hi = ring_candidates(geometry, *iv).reading
+        return tuple(IVal.raw(lo[k].reshape(shape), hi[k].reshape(shape)) for k in range(geometry.n_rays))
     cols = np.broadcast_arrays(*(np.asarray(c, float) for c in (x, y, theta)))
     shape = cols[0].shape
     poses = np.stack([c.reshape(-1) for c in cols], axis=1)
@@ -169,33 +166,38 @@ def ring_readings(geometry: RingGeometry, x: Any, y: Any, theta: Any) -> tuple[A
 
 
 # --------------------------------------------------------------------------------------------
-# one ray over boxes: the candidates
+# every ray over boxes: the candidates
 
 
 def _ray_frame(geometry: RingGeometry, k: int, x: Any, y: Any, theta: Any, xp: Any) -> tuple[Any, ...]:
-    """World-frame origin and direction of ray ``k`` (intervals or Taylor series)."""
+    """World-frame origin and direction of ray ``k`` on Taylor series."""
     rx, ry, angle = (float(v) for v in geometry.rays[k])
     c = xp.cos(theta)
     s = xp.sin(theta)
     ca, sa = math.cos(angle), math.sin(angle)
     ox = x + c * rx - s * ry
     oy = y + s * rx + c * ry
-    if isinstance(theta, Jet):
-        ux = c * ca - s * sa
-        uy = s * ca + c * sa
-    else:  # the direction's angle directly (tighter than the rotated body direction)
-        alpha = theta + angle
-        ux, uy = xp.cos(alpha), xp.sin(alpha)
+    ux = c * ca - s * sa
+    uy = s * ca + c * sa
     return ox, oy, ux, uy
 
 
-def _column(a: np.ndarray) -> np.ndarray:
-    return np.asarray(a, float)[None, :]
+def _ring_frame(geometry: RingGeometry, x: IVal, y: IVal, theta: IVal) -> tuple[IVal, ...]:
+    """World-frame origins and directions (K, B) of every ray over the pose boxes (B,); the
+    direction from its angle directly (tighter than the rotated body direction)."""
+    rx, ry, angle = (geometry.rays[:, j][:, None] for j in range(3))
+    c = ixp.cos(theta)
+    s = ixp.sin(theta)
+    ox = x + c * rx - s * ry
+    oy = y + s * rx + c * ry
+    alpha = theta + angle
+    return ox, oy, ixp.cos(alpha), ixp.sin(alpha)
 
 
 def _segment_distance(ox: IVal, oy: IVal, ax: np.ndarray, ay: np.ndarray, ex: np.ndarray,
                       ey: np.ndarray) -> IVal:
-    """Enclosure (B, E) of the distance from the origin boxes to the segments ``A + [0, 1] E``."""
+    """Enclosure (R, E) of the distance from the origin boxes (R, 1) to the segments
+    ``A + [0, 1] E`` (1, E)."""
     wx = ox - ax
     wy = oy - ay
     length2 = ex * ex + ey * ey
@@ -207,27 +209,34 @@ def _segment_distance(ox: IVal, oy: IVal, ax: np.ndarray, ay: np.ndarray, ex: np
 
 @dataclass
 class _Candidates:
-    """Per box (B,) and primitive: what the ray may hit.
+    """Per ray and box (K, B) and primitive: what the ray may hit.
 
-    ``lower`` (B, P) lower bounds of the hits that are possible (``inf`` where not possible),
-    ``upper`` (B, P) upper bounds of the sure hits (``inf`` where not sure); ``inside_may`` /
-    ``inside_must`` (B,) whether the origin may / must lie inside a closed shape or outside the
-    arena (reading 0). Primitive order: edges, then circles.
+    ``lower`` (K, B, P) lower bounds of the hits that are possible (``inf`` where not possible),
+    ``upper`` (K, B, P) upper bounds of the sure hits (``inf`` where not sure); ``inside_may`` /
+    ``inside_must`` (K, B) whether the origin may / must lie inside a closed shape or outside the
+    arena (reading 0); ``max_range`` (K, 1). ``primitives`` (P,): the index of each column
+    among the world's primitives (edges, then circles); the others are out of every ray's reach
+    (see :func:`ring_candidates`).
     """
 
     lower: np.ndarray
     upper: np.ndarray
     inside_may: np.ndarray
     inside_must: np.ndarray
-    max_range: float
+    max_range: np.ndarray
     min_range: float
+    primitives: np.ndarray
+
+    def ray(self, k: int) -> _Candidates:
+        """Ray ``k``'s candidates (leading axis of length 1)."""
+        return _Candidates(self.lower[k:k + 1], self.upper[k:k + 1], self.inside_may[k:k + 1],
+                           self.inside_must[k:k + 1], self.max_range[k:k + 1], self.min_range, self.primitives)
 
     @property
     def reading(self) -> tuple[np.ndarray, np.ndarray]:
-        """Enclosure ``(lo, hi)`` (B,) of the reading."""
-        B = self.inside_may.shape[0]
-        low = np.min(self.lower, axis=1, initial=math.inf) if self.lower.size else np.full(B, math.inf)
-        high = np.min(self.upper, axis=1, initial=math.inf) if self.upper.size else np.full(B, math.inf)
+        """Enclosure ``(lo, hi)`` (K, B) of the readings."""
+        low = np.min(self.lower, axis=2, initial=math.inf)
+        high = np.min(self.upper, axis=2, initial=math.inf)
         lo = np.minimum(np.maximum(low - SLACK, 0.0), self.max_range)
         hi = np.minimum(high + SLACK, self.max_range)
         lo = np.where(self.inside_may, 0.0, lo)
@@ -235,18 +244,74 @@ class _Candidates:
         return np.clip(lo, self.min_range, self.max_range), np.clip(hi, self.min_range, self.max_range)
 
 
-def _ray_bounds(geometry: RingGeometry, k: int, x: IVal, y: IVal, theta: IVal) -> _Candidates:
-    ox, oy, ux, uy = _ray_frame(geometry, k, x, y, theta, ixp)
-    ox, oy, ux, uy = (IVal.raw(c.lo[:, None], c.hi[:, None]) for c in (ox, oy, ux, uy))
-    B = x.shape[0]
-    max_range = float(geometry.max_range[k])
+def _hull(c: IVal) -> IVal:
+    """The interval hull (1, 1) of an interval array."""
+    return IVal.raw(np.array([[c.lo.min()]]), np.array([[c.hi.max()]]))
+
+
+def _reachable(geometry: RingGeometry, ox: IVal, oy: IVal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The edges and circles some ray may hit within its range from some origin box (R, 1), and
+    the closed shapes whose bounding box meets the origins; ``(edges, circles, loops)`` boolean
+    masks (E,), (C,), (L,).
+
+    An edge or circle is dropped where its candidate bound over the hull of every origin box
+    (less :data:`SLACK`) is at least the largest ``max_range``: interval operations are
+    inclusion-isotone and floating-point rounding is monotone, so every box's bound is at least
+    that (the distance's lower end grows and its upper end shrinks on a sub-box), and the reading
+    it would give is the clip bound ``max_range``, as without it (nor is a dropped edge's
+    distance within :data:`SLACK` of an origin box). A shape's even-odd test is false for a point
+    outside its bounding box.
+    """
+    ox_h, oy_h = _hull(ox), _hull(oy)
+    reach = float(np.max(geometry.max_range, initial=0.0))
+    edges = geometry.edges
+    keep_edges = np.zeros(edges.shape[0], bool)
+    if edges.shape[0]:
+        ax, ay, bx, by = (edges[None, :, j] for j in range(4))
+        ex, ey = bx - ax, by - ay
+        length = np.sqrt(ex * ex + ey * ey)
+        distance = _segment_distance(ox_h, oy_h, ax, ay, ex, ey)
+        bound = np.maximum(distance.lo - 1e-3 * (length + distance.hi), 0.0)  # the grazed edge's, the least
+        keep_edges = ~(bound[0] - SLACK >= reach)
+    circles = geometry.circles
+    keep_circles = np.zeros(circles.shape[0], bool)
+    if circles.shape[0]:
+        cx, cy, r = (circles[None, :, j] for j in range(3))
+        fx = ox_h - cx
+        fy = oy_h - cy
+        distance = ixp.sqrt(ixp.maximum(fx * fx + fy * fy, 0.0)) - r
+        keep_circles = ~(np.maximum(distance.lo[0], 0.0) - SLACK >= reach)
+    keep_loops = np.zeros(len(geometry.loops), bool)
+    margin = 1e-6 * (1.0 + float(np.max(np.abs(edges), initial=0.0)))
+    for i, (start, stop) in enumerate(geometry.loops):
+        loop = edges[start:stop]
+        xs, ys = loop[:, [0, 2]], loop[:, [1, 3]]
+        keep_loops[i] = not (ox_h.hi[0, 0] < xs.min() - margin or ox_h.lo[0, 0] > xs.max() + margin or
+                             oy_h.hi[0, 0] < ys.min() - margin or oy_h.lo[0, 0] > ys.max() + margin)
+    return keep_edges, keep_circles, keep_loops
+
+
+def ring_candidates(geometry: RingGeometry, x: IVal, y: IVal, theta: IVal, *, cull: bool = True) -> _Candidates:
+    """The candidates of every ray over the pose boxes ``x, y, theta`` (B,) (see the module
+    notes); ``cull``: leave out the edges, circles and closed shapes out of every ray's reach
+    (:func:`_reachable`; the readings are the same; ``False`` is the reference the tests compare with)."""
+    K, B = geometry.n_rays, x.shape[0]
+    ox, oy, ux, uy = (IVal.raw(c.lo.reshape(-1, 1), c.hi.reshape(-1, 1)) for c in _ring_frame(geometry, x, y, theta))
+    R = K * B
+    edges, circles = geometry.edges, geometry.circles
+    if cull:
+        keep_edges, keep_circles, keep_loops = _reachable(geometry, ox, oy)
+    else:
+        keep_edges, keep_circles = np.ones(edges.shape[0], bool), np.ones(circles.shape[0], bool)
+        keep_loops = np.ones(len(geometry.loops), bool)
+    primitives = np.concatenate([np.flatnonzero(keep_edges), edges.shape[0] + np.flatnonzero(keep_circles)])
     lowers: list[np.ndarray] = []
     uppers: list[np.ndarray] = []
-    inside_may = np.zeros(B, bool)
-    inside_must = np.zeros(B, bool)
-    edges = geometry.edges
-    if edges.shape[0]:
-        ax, ay, bx, by = (_column(edges[:, j]) for j in range(4))
+    inside_may = np.zeros(R, bool)
+    inside_must = np.zeros(R, bool)
+    if keep_edges.any():
+        kept = edges[keep_edges]
+        ax, ay, bx, by = (kept[None, :, j] for j in range(4))
         ex, ey = bx - ax, by - ay  # the simulator's rounded edge vectors
         length = np.sqrt(ex * ex + ey * ey)
         wx = ax - ox
@@ -265,16 +330,19 @@ def _ray_bounds(geometry: RingGeometry, k: int, x: IVal, y: IVal, theta: IVal) -
                        np.maximum(np.maximum(t.lo, 0.0), distance.lo))
         lowers.append(np.where(possible, low, math.inf))
         uppers.append(np.where(sure, t.hi, math.inf))
-        for start, stop in geometry.loops:  # the origin inside a closed shape
-            near = distance.lo[:, start:stop].min(axis=1) <= SLACK
+    if geometry.loops:  # the origin inside a closed shape
+        column = np.cumsum(keep_edges) - 1  # an edge's column among the kept ones
+        mid_x, mid_y = (ox.mid[:, 0], oy.mid[:, 0]) if keep_loops.any() else (None, None)
+        for (start, stop), shape_kept in zip(geometry.loops, keep_loops):
+            near_columns = column[start:stop][keep_edges[start:stop]]
+            near = distance.lo[:, near_columns].min(axis=1) <= SLACK if near_columns.size else np.zeros(R, bool)
             inside_may |= near
-            mid_x, mid_y = ox.mid[:, 0], oy.mid[:, 0]
-            far_inside = ~near & _inside(mid_x, mid_y, edges[start:stop])
-            inside_may |= far_inside
-            inside_must |= far_inside
-    circles = geometry.circles
-    if circles.shape[0]:
-        cx, cy, r = (_column(circles[:, j]) for j in range(3))
+            if shape_kept:
+                far_inside = ~near & _inside(mid_x, mid_y, edges[start:stop])
+                inside_may |= far_inside
+                inside_must |= far_inside
+    if keep_circles.any():
+        cx, cy, r = (circles[keep_circles][None, :, j] for j in range(3))
         fx = ox - cx
         fy = oy - cy
         b = fx * ux + fy * uy
@@ -295,18 +363,19 @@ def _ray_bounds(geometry: RingGeometry, k: int, x: IVal, y: IVal, theta: IVal) -
         inside_must |= np.any(c.hi < -_TINY, axis=1)
     if geometry.bounds is not None:
         xmin, ymin, xmax, ymax = geometry.bounds
-        ox0, oy0 = IVal.raw(ox.lo[:, 0], ox.hi[:, 0]), IVal.raw(oy.lo[:, 0], oy.hi[:, 0])
-        inside_may |= (ox0.lo < xmin + SLACK) | (ox0.hi > xmax - SLACK) | (oy0.lo < ymin + SLACK) | \
-            (oy0.hi > ymax - SLACK)
-        inside_must |= (ox0.hi < xmin - SLACK) | (ox0.lo > xmax + SLACK) | (oy0.hi < ymin - SLACK) | \
-            (oy0.lo > ymax + SLACK)
-    lower = np.concatenate(lowers, axis=1) if lowers else np.zeros((B, 0))
-    upper = np.concatenate(uppers, axis=1) if uppers else np.zeros((B, 0))
-    return _Candidates(lower, upper, inside_may, inside_must, max_range, geometry.min_range)
+        olx, ohx, oly, ohy = ox.lo[:, 0], ox.hi[:, 0], oy.lo[:, 0], oy.hi[:, 0]
+        inside_may |= (olx < xmin + SLACK) | (ohx > xmax - SLACK) | (oly < ymin + SLACK) | (ohy > ymax - SLACK)
+        inside_must |= (ohx < xmin - SLACK) | (olx > xmax + SLACK) | (ohy < ymin - SLACK) | (oly > ymax + SLACK)
+    P = primitives.size
+    lower = np.concatenate(lowers, axis=1) if lowers else np.zeros((R, 0))
+    upper = np.concatenate(uppers, axis=1) if uppers else np.zeros((R, 0))
+    return _Candidates(lower.reshape(K, B, P), upper.reshape(K, B, P), inside_may.reshape(K, B),
+                       inside_must.reshape(K, B), geometry.max_range[:, None].astype(float), geometry.min_range,
+                       primitives)
 
 
 def _inside(px: np.ndarray, py: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """Even-odd test of points (B,) against one closed loop's edges (the simulator's rule)."""
+    """Even-odd test of points (R,) against one closed loop's edges (the simulator's rule)."""
     ax, ay, bx, by = (edges[None, :, j] for j in range(4))
     px, py = px[:, None], py[:, None]
     straddles = (ay > py) != (by > py)
@@ -322,30 +391,27 @@ def _inside(px: np.ndarray, py: np.ndarray, edges: np.ndarray) -> np.ndarray:
 def _jet_readings(geometry: RingGeometry, x: Any, y: Any, theta: Any) -> tuple[Any, ...]:
     template = next(c for c in (x, y, theta) if isinstance(c, Jet))
     x, y, theta = (c if isinstance(c, Jet) else template._lift(c) for c in (x, y, theta))
-    values = [c.value() for c in (x, y, theta)]
-    out = []
-    for k in range(geometry.n_rays):
-        cand = _ray_bounds(geometry, k, *values)
-        out.append(_jet_reading(geometry, k, cand, x, y, theta))
-    return tuple(out)
+    candidates = ring_candidates(geometry, *(c.value() for c in (x, y, theta)))
+    return tuple(_jet_reading(geometry, k, candidates.ray(k), x, y, theta) for k in range(geometry.n_rays))
 
 
 def _jet_reading(geometry: RingGeometry, k: int, cand: _Candidates, x: Jet, y: Jet, theta: Jet) -> Jet:
-    lo, hi = cand.reading
+    lo, hi = (end[0] for end in cand.reading)
+    lower, upper = cand.lower[0], cand.upper[0]
     B = lo.shape[0]
     constant = lo == hi
     n_edges = geometry.edges.shape[0]
     chosen = np.full(B, -1)
-    if cand.upper.size:
-        best = np.argmin(cand.upper, axis=1)
+    if upper.size:
+        best = np.argmin(upper, axis=1)
         rows = np.arange(B)
-        best_hi = cand.upper[rows, best] + SLACK
-        others = cand.lower.copy()
+        best_hi = upper[rows, best] + SLACK
+        others = lower.copy()
         others[rows, best] = math.inf
         alone = np.min(others, axis=1) - SLACK > best_hi
-        within = (cand.lower[rows, best] - SLACK > cand.min_range) & (best_hi < cand.max_range)
-        ok = np.isfinite(cand.upper[rows, best]) & alone & within & ~cand.inside_may & ~constant
-        chosen = np.where(ok, best, -1)
+        within = (lower[rows, best] - SLACK > cand.min_range) & (best_hi < cand.max_range[0, 0])
+        ok = np.isfinite(upper[rows, best]) & alone & within & ~cand.inside_may[0] & ~constant
+        chosen = np.where(ok, cand.primitives[best], -1)
     unknown = ~constant & (chosen < 0)
     if np.any(unknown) and x.order > 1:
         raise NotSmooth(f"range ray {k}: the hit primitive is undecided over the box")
