@@ -147,3 +147,88 @@ def test_a_noisy_ring_is_refused():
     ring = dataclasses.replace(range_ring_preset("khepera3"), noise_std=0.005)
     with pytest.raises(ValueError, match="noisy"):
         ring_geometry(ring, World.from_shapes([]))
+
+
+# --------------------------------------------------------------------------------------------
+# leaving out the primitives out of reach
+
+
+def _equal(a, b) -> bool:
+    return np.array_equal(a.lo, b.lo, equal_nan=True) and np.array_equal(a.hi, b.hi, equal_nan=True)
+
+
+def _batch(centres: np.ndarray, half: np.ndarray) -> tuple[IVal, ...]:
+    return tuple(IVal.raw(centres[:, k] - half[:, k], centres[:, k] + half[:, k]) for k in range(3))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(worlds(), rings(), st.lists(boxes(), min_size=1, max_size=3))
+def test_culled_readings_are_the_unculled_ones(world, ring, box_list):
+    geometry = ring_geometry(ring, world)
+    lo = np.array([b[0] for b in box_list])
+    hi = np.array([b[1] for b in box_list])
+    iv = tuple(IVal.raw(lo[:, k], hi[:, k]) for k in range(3))
+    for culled, full in zip(ring_readings(geometry, *iv), ring_readings(geometry, *iv, cull=False)):
+        assert _equal(culled, full)
+
+
+def _office_map():
+    from hybridnav.data import scenario_path
+    from hybridnav.scenario import build_world, load_scenario
+
+    world = build_world(load_scenario(scenario_path("002-office-map")).spec.world)
+    return world, ring_geometry(range_ring_preset("khepera3"), world)
+
+
+def _office_poses(world, ring, rng: np.random.Generator, n: int) -> np.ndarray:
+    """Poses (n, 3) in the office's free space, half of them sensing a wall."""
+    lo, hi = np.array([0.05, 0.05]), np.array([2.95, 1.95])
+    poses = []
+    while len(poses) < n:
+        pose = np.concatenate([lo + rng.uniform(size=2) * (hi - lo), [rng.uniform(-math.pi, math.pi)]])
+        reading = ring.measure(pose[None], world)[0]
+        if np.any(reading == 0.0):
+            continue
+        if len(poses) % 2 == 0 or np.any(reading < ring.max_range):
+            poses.append(pose)
+    return np.array(poses)
+
+
+def test_culling_in_a_map_drops_walls_and_keeps_the_readings():
+    """On boxes in the office map (76 wall edges): the culled readings are the unculled ones,
+    on intervals and on Taylor series (order 1 and 2), hold every simulated reading in the box,
+    and most edges are left out."""
+    from hybridnav.verify._ranges import _reachable, _ring_frame
+
+    world, geometry = _office_map()
+    ring = range_ring_preset("khepera3")
+    rng = np.random.default_rng(7)
+    centres = _office_poses(world, ring, rng, 24)
+    half = rng.uniform(size=centres.shape) * np.array([0.02, 0.02, 0.1])
+    dropped = []
+    for c, h in zip(centres, half):
+        iv = _batch(c[None], h[None])
+        culled = ring_readings(geometry, *iv)
+        for a, b in zip(culled, ring_readings(geometry, *iv, cull=False)):
+            assert _equal(a, b)
+        samples = _samples(c - h, c + h, rng, 16)
+        measured = ring.measure(samples, world)
+        for k, r in enumerate(culled):
+            assert np.all(r.lo[0] <= measured[:, k]) and np.all(measured[:, k] <= r.hi[0])
+        for order in (1, 2):
+            jets = Jet.variables((c - h)[None], (c + h)[None], duals=True)
+            if order == 2:
+                jets = tuple(Jet(np.concatenate([j.lo, np.zeros_like(j.lo)]), np.concatenate([j.hi, np.zeros_like(j.hi)]))
+                             for j in jets)
+            outcomes = []
+            for cull in (True, False):
+                try:
+                    outcomes.append(ring_readings(geometry, *jets, cull=cull))
+                except NotSmooth:
+                    outcomes.append(None)
+            assert (outcomes[0] is None) == (outcomes[1] is None)
+            if outcomes[0] is not None:
+                assert all(_equal(a, b) for a, b in zip(*outcomes))
+        ox, oy, _, _ = (IVal.raw(v.lo.reshape(-1, 1), v.hi.reshape(-1, 1)) for v in _ring_frame(geometry, *iv))
+        dropped.append(1.0 - _reachable(geometry, ox, oy)[0].mean())
+    assert np.mean(dropped) > 0.8

@@ -133,7 +133,7 @@ def controller_ranges(controller: Any, world: Any) -> Callable[[Any, Any, Any], 
     return functools.partial(ring_readings, geometry)
 
 
-def ring_readings(geometry: RingGeometry, x: Any, y: Any, theta: Any) -> tuple[Any, ...]:
+def ring_readings(geometry: RingGeometry, x: Any, y: Any, theta: Any, *, cull: bool = True) -> tuple[Any, ...]:
     """The readings of every ray at the poses: enclosures on intervals or Taylor series, the
     simulator's values on NumPy arrays.
 
@@ -142,6 +142,9 @@ def ring_readings(geometry: RingGeometry, x: Any, y: Any, theta: Any) -> tuple[A
     geometry : RingGeometry
     x, y, theta : IVal, Jet or array_like
         Pose components of shape ``(B,)`` (or scalars).
+    cull : bool
+        Leave out the primitives out of every ray's reach (the same readings; see
+        :func:`ring_candidates`).
 
     Returns
     -------
@@ -149,13 +152,13 @@ def ring_readings(geometry: RingGeometry, x: Any, y: Any, theta: Any) -> tuple[A
         ``IVal`` / ``Jet`` of shape ``(B,)``, or ndarrays of shape ``(B,)``.
     """
     if any(isinstance(c, Jet) for c in (x, y, theta)):
-        return _jet_readings(geometry, x, y, theta)
+        return _jet_readings(geometry, x, y, theta, cull)
     if any(isinstance(c, IVal) for c in (x, y, theta)):
         iv = [as_ival(c) for c in (x, y, theta)]
         shape = np.broadcast_shapes(*(c.shape for c in iv))
         iv = [IVal.raw(np.broadcast_to(c.lo, shape).reshape(-1), np.broadcast_to(c.hi, shape).reshape(-1))
               for c in iv]
-        lo, hi = ring_candidates(geometry, *iv).reading
+        lo, hi = ring_candidates(geometry, *iv, cull=cull).reading
         return tuple(IVal.raw(lo[k].reshape(shape), hi[k].reshape(shape)) for k in range(geometry.n_rays))
     cols = np.broadcast_arrays(*(np.asarray(c, float) for c in (x, y, theta)))
     shape = cols[0].shape
@@ -388,10 +391,10 @@ def _inside(px: np.ndarray, py: np.ndarray, edges: np.ndarray) -> np.ndarray:
 # Taylor series
 
 
-def _jet_readings(geometry: RingGeometry, x: Any, y: Any, theta: Any) -> tuple[Any, ...]:
+def _jet_readings(geometry: RingGeometry, x: Any, y: Any, theta: Any, cull: bool) -> tuple[Any, ...]:
     template = next(c for c in (x, y, theta) if isinstance(c, Jet))
     x, y, theta = (c if isinstance(c, Jet) else template._lift(c) for c in (x, y, theta))
-    candidates = ring_candidates(geometry, *(c.value() for c in (x, y, theta)))
+    candidates = ring_candidates(geometry, *(c.value() for c in (x, y, theta)), cull=cull)
     return tuple(_jet_reading(geometry, k, candidates.ray(k), x, y, theta) for k in range(geometry.n_rays))
 
 
