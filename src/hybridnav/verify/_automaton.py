@@ -44,6 +44,7 @@ guard's zero level).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -822,6 +823,15 @@ def _perceive(definition: Definition, x: Comps, t: Any, ranges: Any, params: Any
                        for s in definition.perception})
 
 
+def _readings_over(ranges: Any, lo: np.ndarray, hi: np.ndarray) -> str:
+    """The range readings over a box of output coordinates (its first three the pose) whose
+    enclosure is not one value (the rays a guard may read either way)."""
+    pose = tuple(IVal.raw(np.array([lo[k]]), np.array([hi[k]])) for k in range(3))
+    readings = ranges(*pose)
+    spread = [f"ray {k} [{r.lo[0]:.4g}, {r.hi[0]:.4g}]" for k, r in enumerate(readings) if r.hi[0] > r.lo[0]]
+    return "range readings there (m): " + (", ".join(spread) if spread else "each one value")
+
+
 def _check_perception(definition: Definition, ranges: Any) -> None:
     missing = [s.name for s in definition.perception
                if s.derive is None and s != TIME and not (s == RANGE_RING and ranges is not None)]
@@ -1277,7 +1287,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     if period is not None:
         names += ("v_held", "omega_held") + tuple(f"{definition.state_names[c]}_rate_held" for c in layout.continuous)
     system = VerifiableSystem(names, tuple(modes), tuple(transitions), initial, parameters.nominal, goal,
-                              period=period, crossing_step=hints.crossing_step)
+                              period=period, crossing_step=hints.crossing_step,
+                              describe=None if ranges is None else functools.partial(_readings_over, ranges))
 
     def lift(poses: np.ndarray, values: Mapping[str, float]) -> np.ndarray:
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)

@@ -31,6 +31,7 @@ holds more than ``max_boxes``.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -992,6 +993,7 @@ class _Entry:
     depth: int
     path: tuple[str, ...] = ()  # modes the chain went through before this one
     anchor: _Anchor | None = None  # (M rows) the source's flow for these sets, if known
+    via: tuple[int, ...] = ()  # the edges (indices) the chain jumped through within the step
 
 
 class _Engine:
@@ -1081,7 +1083,7 @@ class _Engine:
                     stats["crossings"] += 1
                     child = None if anchor is None or edge.tr.reset is not None else anchor.take(idx[has])
                     work.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], self.entry_facts(edge),
-                                       ent.depth + 1, ent.path + (ent.mode,), child))
+                                       ent.depth + 1, ent.path + (ent.mode,), child, ent.via + (edge.index,)))
             shown.append((out[0][:, : self.system.n], out[1][:, : self.system.n]))
             if alive.any():
                 e_lo, e_hi = b_lo[alive], b_hi[alive]
@@ -1105,7 +1107,7 @@ class _Engine:
                          for e in self.out_edges[m] if e.tr.reset is not None})
         if resets:
             raise _Stop(f"jumps may go on within one step between modes with resets ({', '.join(resets)}): "
-                        "chattering is not enclosed")
+                        f"chattering is not enclosed; {self.chattering(pool)}")
         if self._merge_in_chart(pool, h, zero_time, received, shown):
             return
         outs = [_convert(self.models[e.mode].to_output, e.lo, e.hi) for e in pool]
@@ -1154,6 +1156,28 @@ class _Engine:
                 raise _Stop(f"jumps may go on within one step between {sorted(modes)} and the set "
                             f"cannot be expressed in the coordinates of {m!r}")
             received.setdefault(m, []).append((w_lo, w_hi))
+
+    def chattering(self, pool: list[_Entry]) -> str:
+        """What a pool of chains of jumps within one step is: the guards crossed (source ->
+        target), the guards with a reset that may hold on the sets (their margins' enclosures)
+        and the sets (see :func:`_described`)."""
+        crossed = sorted({self.edges[i] for e in pool for i in e.via}, key=lambda edge: edge.index)
+        margins: dict[int, tuple[float, float]] = {}
+        for e in pool:
+            for edge in self.out_edges[e.mode]:
+                if edge.tr.reset is None:
+                    continue
+                m = edge.on_chart_boxes(e.lo, e.hi)
+                if np.any(m.hi > 0.0):
+                    old = margins.get(edge.index, (math.inf, -math.inf))
+                    margins[edge.index] = (min(old[0], float(m.lo.min())), max(old[1], float(m.hi.max())))
+        outs = [_convert(self.models[e.mode].to_output, e.lo, e.hi) for e in pool]
+        lo = np.concatenate([o[0] for o in outs]).min(axis=0)[: self.system.n]
+        hi = np.concatenate([o[1] for o in outs]).max(axis=0)[: self.system.n]
+        may = "; ".join(f"{_named(self.edges[i])}, margin in [{m_lo:.3g}, {m_hi:.3g}]"
+                        for i, (m_lo, m_hi) in sorted(margins.items()))
+        return (f"the guards crossed: {', '.join(_named(edge) for edge in crossed) or 'none'}; with a reset and "
+                f"possibly holding there: {may or 'none'}; {_described(self.system, lo, hi)}")
 
     def _merge_in_chart(self, pool: list[_Entry], h: float, zero_time: bool,
                         received: dict[str, list[tuple[np.ndarray, np.ndarray]]],
@@ -1450,6 +1474,9 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
                 continue
             modes = sorted({eng.system.mode(k).display for k in branches})
             reason = f"cannot continue at t={t:.6g} (in {', '.join(modes)}): {exc}"
+            boxes = [_convert(eng.models[k].to_output, *s.lohner.box()) for k, s in branches.items()]
+            reason += "; " + _described(system, np.concatenate([b[0] for b in boxes]).min(axis=0)[:n],
+                                        np.concatenate([b[1] for b in boxes]).max(axis=0)[:n])
             if system.period is not None:
                 reason += _growth(system, t1s, elos, ehis, step_modes)
             break
@@ -1518,6 +1545,21 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
         modes=tuple(step_modes), boxes=tuple(step_boxes), horizon=horizon, complete=complete,
         reason=None if complete else reason, modes_visited=tuple(visited), goal_time=goal_time,
         diagnostics=stats, records=tuple(records))
+
+
+def _named(edge: _Edge) -> str:
+    return f"{edge.tr.reason} ({edge.tr.source} -> {edge.tr.target})"
+
+
+def _described(system: VerifiableSystem, lo: np.ndarray, hi: np.ndarray) -> str:
+    """The widths of a hull of sets (output coordinates ``lo``, ``hi`` (n,), the components that
+    are not one value) and what the guards read there (``system.describe``)."""
+    width = hi - lo
+    shown = ", ".join(f"{name} {w:.3g}" for name, w in zip(system.state_names, width) if w > 1e-12)
+    text = f"the sets' widths: {shown or 'none'}"
+    if system.describe is not None and np.all(np.isfinite(lo[:3])) and np.all(np.isfinite(hi[:3])):
+        text += "; " + system.describe(lo, hi)
+    return text
 
 
 def _shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray, output: tuple[np.ndarray, np.ndarray],
@@ -1614,7 +1656,8 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
             anchor = anchors.get(in_chart)
             rows = idx[has]
             entries.append(_Entry(edge.tr.target, g_lo[has], g_hi[has], eng.entry_facts(edge), 1,
-                                  anchor=None if anchor is None or edge.tr.reset is not None else anchor.take(rows)))
+                                  anchor=None if anchor is None or edge.tr.reset is not None else anchor.take(rows),
+                                  via=(edge.index,)))
         kept[k] = keep
     received, shown = eng.process_entries(entries, h, False, stats)
     enc_boxes: list[tuple[np.ndarray, np.ndarray]] = []

@@ -195,6 +195,9 @@ class VerifiableSystem:
     crossing_step : float or None
         The largest step while a guard may be crossed, where :func:`~hybridnav.verify.reach` is
         not given one (else its default, :data:`~hybridnav.verify._reach.CROSSING_STEP`).
+    describe : callable or None
+        ``describe(lo, hi) -> str``: what the guards read on a box of output coordinates
+        (``lo``, ``hi`` of shape (n,)), named in a reason to stop (e.g. the range readings there).
     """
 
     state_names: tuple[str, ...]
@@ -205,6 +208,7 @@ class VerifiableSystem:
     goal_mode: str | None = None
     period: float | None = None
     crossing_step: float | None = None
+    describe: Callable[[np.ndarray, np.ndarray], str] | None = None
 
     def __post_init__(self) -> None:
         if self.period is not None and not self.period > 0:
