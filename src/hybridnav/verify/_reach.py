@@ -1452,7 +1452,8 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             break
         if opt.cpu_budget is not None and time.process_time() - cpu >= opt.cpu_budget:
             reason = (f"budget exhausted at t={t:.6g}: {opt.cpu_budget:g} s CPU spent, the enclosure "
-                      f"covers [0, {t:.6g}] s of {horizon:g} s")
+                      f"covers [0, {t:.6g}] s of {horizon:g} s; {_where_sets(eng, branches)}"
+                      f"{_growth_of_widths(system, t, t1s, los, his)}")
             break
         h = min(h, horizon - t)
         if system.period is not None:
@@ -1473,15 +1474,13 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
                 h = opt.crossing_step
                 continue
             modes = sorted({eng.system.mode(k).display for k in branches})
-            reason = f"cannot continue at t={t:.6g} (in {', '.join(modes)}): {exc}"
-            boxes = [_convert(eng.models[k].to_output, *s.lohner.box()) for k, s in branches.items()]
-            reason += "; " + _described(system, np.concatenate([b[0] for b in boxes]).min(axis=0)[:n],
-                                        np.concatenate([b[1] for b in boxes]).max(axis=0)[:n])
+            reason = (f"cannot continue at t={t:.6g} (in {', '.join(modes)}): {exc}; {_where_sets(eng, branches)}"
+                      f"{_growth_of_widths(system, t, t1s, los, his)}")
             if system.period is not None:
                 reason += _growth(system, t1s, elos, ehis, step_modes)
             break
         except _Stop as exc:
-            reason = f"t={t:.6g}: {exc}"
+            reason = f"t={t:.6g}: {exc}{_growth_of_widths(system, t, t1s, los, his)}"
             break
         if result is None:  # a crossing at a long step: redo it short
             stats["rejected_steps"] += 1
@@ -1560,6 +1559,29 @@ def _described(system: VerifiableSystem, lo: np.ndarray, hi: np.ndarray) -> str:
     if system.describe is not None and np.all(np.isfinite(lo[:3])) and np.all(np.isfinite(hi[:3])):
         text += "; " + system.describe(lo, hi)
     return text
+
+
+def _where_sets(eng: _Engine, branches: dict[str, _Sets]) -> str:
+    """:func:`_described` of the hull of every branch's sets (output coordinates)."""
+    boxes = [_convert(eng.models[k].to_output, *sets.lohner.box()) for k, sets in branches.items()]
+    n = eng.system.n
+    return _described(eng.system, np.concatenate([b[0] for b in boxes]).min(axis=0)[:n],
+                      np.concatenate([b[1] for b in boxes]).max(axis=0)[:n])
+
+
+def _growth_of_widths(system: VerifiableSystem, t: float, t1s: Sequence[float], los: Sequence[np.ndarray],
+                      his: Sequence[np.ndarray], back: float = 0.1) -> str:
+    """The widths of the pose (the first three output coordinates) over the step that ends
+    ``back`` s before ``t`` and over the last step: how fast the enclosure was growing."""
+    if not t1s:
+        return ""
+    k = min(int(np.searchsorted(np.asarray(t1s), t - back)), len(t1s) - 1)
+    names = system.state_names[:3]
+
+    def widths(j: int) -> str:
+        return ", ".join(f"{name} {w:.3g}" for name, w in zip(names, his[j][:3] - los[j][:3]))
+
+    return f" (the enclosure's widths at t={t1s[k]:.4g}: {widths(k)}; at t={t1s[-1]:.4g}: {widths(len(t1s) - 1)})"
 
 
 def _shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray, output: tuple[np.ndarray, np.ndarray],
