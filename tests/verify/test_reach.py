@@ -320,3 +320,26 @@ def test_a_margin_of_minus_infinity_never_fires() -> None:
     env = reach(system, Box(np.array([0.0, 0.0]), np.array([0.01, 0.01])), 0.5, tol=1e-5)
     assert env.complete, env.reason
     assert env.modes_visited == ("a",) and env.diagnostics["crossings"] == 0
+
+
+def test_a_chattering_stop_names_the_guards_the_margins_and_the_sets() -> None:
+    """Two modes that send each other back at ``x = 1`` (one jump resets ``y``): the jumps go on
+    within one step, and the reason names the guards crossed, the reset guard that may hold with
+    its margin, the sets' widths, what ``describe`` reads there and the pose widths' growth."""
+    system = VerifiableSystem(
+        ("x", "y"),
+        (Mode("a", lambda z, p, xp: (1.0 + 0.0 * z[0], 0.0 * z[1])),
+         Mode("b", lambda z, p, xp: (-1.0 + 0.0 * z[0], 0.0 * z[1]))),
+        (Transition("a", "b", lambda z, p, xp: z[0] - 1.0, "x_passed"),
+         Transition("b", "a", lambda z, p, xp: 1.0 - z[0], "x_back", reset=lambda z, p, xp: (z[0], 0.0 * z[1]))),
+        "a", describe=lambda lo, hi: f"probe over x in [{lo[0]:.3f}, {hi[0]:.3f}]")
+    env = reach(system, Box(np.array([0.9, 0.2]), np.array([0.9, 0.21])), 0.5, tol=1e-5)
+    assert not env.complete
+    reason = env.reason
+    assert "chattering is not enclosed" in reason, reason
+    assert "the guards crossed: x_passed (a -> b)" in reason and "x_back (b -> a)" in reason, reason
+    margin = reason.split("x_back (b -> a), margin in [")[1].split("]")[0]
+    lo, hi = (float(v) for v in margin.split(","))
+    assert lo <= 0.0 < hi  # the guard may hold and may not on the entry sets
+    assert "the sets' widths: x " in reason and "y 0.01; at t=" in reason, reason
+    assert "probe over x in [" in reason and "the enclosure's widths at t=" in reason, reason
