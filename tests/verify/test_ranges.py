@@ -218,8 +218,8 @@ def test_culling_in_a_map_drops_walls_and_keeps_the_readings():
         for order in (1, 2):
             jets = Jet.variables((c - h)[None], (c + h)[None], duals=True)
             if order == 2:
-                jets = tuple(Jet(np.concatenate([j.lo, np.zeros_like(j.lo)]), np.concatenate([j.hi, np.zeros_like(j.hi)]))
-                             for j in jets)
+                jets = tuple(Jet(np.concatenate([j.lo, np.zeros_like(j.lo)]),
+                                 np.concatenate([j.hi, np.zeros_like(j.hi)])) for j in jets)
             outcomes = []
             for cull in (True, False):
                 try:
