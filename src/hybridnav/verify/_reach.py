@@ -1642,7 +1642,12 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
     """Advance every branch by ``h``; ``None`` when a crossing asks for a shorter step."""
     system, opt = eng.system, eng.opt
     n = system.n
-    advances = {k: _advance(eng.models[k], s, h, t, opt) for k, s in branches.items()}
+    advances = {}
+    for k, sets in branches.items():
+        try:
+            advances[k] = _advance(eng.models[k], sets, h, t, opt)
+        except _Failure as exc:  # the reason names the mode whose step failed
+            raise _Failure(f"the step of {eng.system.mode(k).display}: {exc}") from exc
     entries: list[_Entry] = []
     kept: dict[str, np.ndarray] = {}
     crossing = False
