@@ -57,7 +57,7 @@ from hybridnav.robots import ModelParams, unicycle_derivative, wheel_limits
 from hybridnav.verify._interval import IVal, NotSmooth
 from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
-from hybridnav.verify._system import Chart, ChartPoint, Mode, Transition, VerifiableSystem
+from hybridnav.verify._system import Chart, ChartPoint, InitialSplit, Mode, Transition, VerifiableSystem
 
 __all__ = ["ChartHint", "ClosedLoop", "Hints", "Split", "Unsupported", "definition_system", "flat_parameters"]
 
@@ -176,6 +176,18 @@ class Split:
         parameters (the other test alone), so that a set stopped on the zero level is not held
         there by the boundary's "possibly". Checked at sampled inside states: the minimum of the
         margin and the guard so read is the definition's guard.
+    charts : callable or None
+        ``charts(memory, side) -> ChartHint``: a jump of the law that only its chart form sees
+        (an angle's wrap at ±pi): both pieces keep the definition's flow (``inside`` and
+        ``outside`` empty) and each is enclosed in the chart hint of its side (side 1 inside),
+        whose command is the law's branch of that side, smooth across the margin's zero level
+        (checked against the definition's flow at sampled states of that side). The jumps between
+        the pieces reach every saturation piece of the other side (the command jumps there).
+    cut : callable or None
+        With ``charts``: ``cut(memory) -> (coordinate, sides, cuts)``, where the margin's zero
+        level crosses a chart coordinate (:class:`~hybridnav.verify._system.InitialSplit`, the
+        outside piece above the cut): an initial set across it is divided, each part starting in
+        its side's piece.
     """
 
     margin: Callable[[tuple[float, ...] | None], Callable[[Comps, Mapping[str, Any], Any], Any]]
@@ -186,6 +198,14 @@ class Split:
     kept: bool = False
     chart_inside: bool = True
     guards: frozenset[str] = frozenset()
+    charts: Callable[[tuple[float, ...] | None, int], ChartHint] | None = None
+    cut: Callable[[tuple[float, ...] | None], tuple[int, Callable[..., Any], Callable[..., Any]]] | None = None
+
+    def __post_init__(self) -> None:
+        if self.charts is not None and (self.inside or self.outside):
+            raise ValueError("Split: a split with charts keeps the definition's flow (no inside/outside parameters)")
+        if self.cut is not None and self.charts is None:
+            raise ValueError("Split: cut needs charts")
 
 
 @dataclass(frozen=True)
@@ -949,7 +969,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
     if period is not None and rated:
         raise Unsupported(f"rate limit {rated[0]} with a sampled controller (controller.period): the applied "
                           "input slews step by step towards the held command, which is not modelled")
-    if splits and rated:
+    if any(split.charts is None for split in splits.values()) and rated:
         raise Unsupported(f"rate limit {rated[0]} with a switch inside a law as pieces (hints.splits): the "
                           "tracking piece's reset reads the command of the split piece, which is not modelled")
     box_lo = np.asarray(box_lo, dtype=float)
@@ -1106,7 +1126,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         """A guard of :attr:`Split.guards` in the inside piece: with the inside parameters."""
         inside = substituted(mode, sat, guard)
         if (mode, memory) not in guard_checked:
-            _check_split_guard(splits[mode], memory, guard, inside, parameters.nominal, layout.n, mode)
+            _check_split_guard(splits[mode], known(memory), guard, inside, parameters.nominal, layout.n, mode)
             guard_checked[mode, memory] = True
         return inside
 
@@ -1115,7 +1135,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         """Invariant of the piece ``sat[k]`` of a location."""
         name, sign = sat[k]
         if name == SPLIT:
-            m = splits[mode].margin(memory)
+            m = splits[mode].margin(known(memory))
             return m if sign else _negated(m)
         return substituted(mode, sat, loop.saturation_margin(mode_def(mode).flow, name, sign, memory, field_,
                                                              chart, sat))
@@ -1161,11 +1181,25 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             checked[tr.reason, memory] = fn
         return checked[tr.reason, memory]
 
+    def known(memory: tuple[float, ...] | None) -> tuple[float, ...] | None:
+        """A location's memory values, also where its mode does not read them but they have one value."""
+        return memory if memory is not None else (layout.default_memory if len(memories) == 1 else None)
+
     def chart_of(mode: str, memory: tuple[float, ...] | None, sat: Piece = ()) -> ChartHint | None:
-        known = memory if memory is not None else (layout.default_memory if len(memories) == 1 else None)
-        if dict(sat).get(SPLIT) and not splits[mode].chart_inside:
+        side = dict(sat).get(SPLIT)
+        if side and not splits[mode].chart_inside:
             return None
-        return hints.chart(mode, known) if mode_def(mode).flow is not None else None
+        if side is not None and splits[mode].charts is not None:
+            return splits[mode].charts(known(memory), side)
+        return hints.chart(mode, known(memory)) if mode_def(mode).flow is not None else None
+
+    def side_of(mode: str, memory: tuple[float, ...] | None, sat: Piece) -> Callable[..., Any] | None:
+        """Where a piece of a split with charts holds strictly (the margin's sign, ``> 0`` there),
+        the states its chart is checked at; ``None`` for other locations."""
+        side = dict(sat).get(SPLIT)
+        if side is None or splits[mode].charts is None:
+            return None
+        return splits[mode].margin(known(memory)) if side else _negated(splits[mode].margin(known(memory)))
 
     modes: list[Mode] = []
     transitions: list[Transition] = []
@@ -1181,7 +1215,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                               sample=loop.sample(md.flow, memory, hints.flow_namespace.get(mode))))
             continue
         if mode in splits:
-            _check_split(splits[mode], memory, loop.field(md.flow, (), memory),
+            _check_split(splits[mode], known(memory), loop.field(md.flow, (), memory),
                          {side: substituted(mode, ((SPLIT, side),), loop.field(md.flow, (), memory)) for side in (0, 1)},
                          parameters.nominal, layout.n, mode)
         for sat in variants(mode):
@@ -1205,7 +1239,7 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                 chart_field = substituted(mode, sat, chart_hint.field if chart_hint.field is not None
                                           else loop.chart_field(chart_hint, sat, md.flow, memory))
                 _check_chart(chart_hint.chart, chart_field, output_field, parameters.nominal, region,
-                             name_of(mode, memory, sat), layout.n)
+                             name_of(mode, memory, sat), layout.n, side_of(mode, memory, sat))
                 modes.append(Mode(name_of(mode, memory, sat), chart_field, label=mode,
                                   chart=chart_hint.chart, invariant=invariant, output_field=output_field,
                                   parallelepiped=chart_hint.parallelepiped, doubleton=chart_hint.doubleton,
@@ -1242,10 +1276,14 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                 if limit == SPLIT:  # into the other side of the law's switch: an identity jump
                     if sign and splits[mode].kept:
                         continue
-                    other = sat[:k] + ((limit, 1 - sign),) + sat[k + 1:]
-                    transitions.append(Transition(source, name_of(mode, memory, other), leave,
-                                                  f"{splits[mode].tag}_left" if sign else splits[mode].tag,
-                                                  exit=True))
+                    others = [sat[:k] + ((limit, 1 - sign),) + sat[k + 1:]]
+                    if splits[mode].charts is not None:  # the command jumps: into every saturation piece
+                        others = [o for o in variants(mode) if o[k] == (limit, 1 - sign) and all(
+                            o[j] == sat[j] for j, (name, _) in enumerate(sat) if name not in limits and j != k)]
+                    for other in others:
+                        transitions.append(Transition(source, name_of(mode, memory, other), leave,
+                                                      f"{splits[mode].tag}_left" if sign else splits[mode].tag,
+                                                      exit=True))
                     continue
                 if limit in RATES:  # a rate piece ends (leaving tracking: the component takes the command)
                     for piece in _RATE_MOVES[sign]:
@@ -1268,16 +1306,27 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         + _initial_rates(loop, mode_def(start_mode).flow, rated, start_key, lo0, hi0, nominal)
     if wheels and start_sat:
         start_sat += _initial_wheels(loop, mode_def(start_mode).flow, start_sat, start_key, lo0, hi0, nominal)
-    if start_mode in splits and period is None:
-        start_sat += _initial_split(splits[start_mode], start_key, lo0, hi0, nominal)
-    initial = name_of(start_mode, start_key, start_sat)
+    initial_split = None
+    if start_mode in splits and period is None and splits[start_mode].cut is not None:
+        sides = _initial_sides(splits[start_mode], known(start_key), lo0, hi0, nominal, limits, loop.parameters.robot(nominal))
+        named = {side: name_of(start_mode, start_key, tuple((n, sides.get(side, {}).get(n, s)) for n, s in start_sat)
+                               + ((SPLIT, side),)) for side in (0, 1)}
+        coordinate, sides_of, cuts = splits[start_mode].cut(known(start_key))
+        tag = splits[start_mode].tag
+        initial_split = InitialSplit(coordinate, sides_of, cuts, below=named[1], above=named[0],
+                                     exits=(f"{tag}_left", tag))
+        initial = named[0] if 0 in sides else named[1]
+    else:
+        if start_mode in splits and period is None:
+            start_sat += _initial_split(splits[start_mode], known(start_key), lo0, hi0, nominal)
+        initial = name_of(start_mode, start_key, start_sat)
     goal = AT_GOAL if definition.goal_error is not None and any(m == AT_GOAL for m, _ in seen) else None
     names = tuple(["x", "y", "theta"] + [definition.state_names[c] for c in layout.continuous]
                   + (["t"] if layout.timed else []) + [f"{('v', 'omega')[RATES[r][0]]}_applied" for r in rated])
     if period is not None:
         names += ("v_held", "omega_held") + tuple(f"{definition.state_names[c]}_rate_held" for c in layout.continuous)
     system = VerifiableSystem(names, tuple(modes), tuple(transitions), initial, parameters.nominal, goal,
-                              period=period, crossing_step=hints.crossing_step)
+                              period=period, crossing_step=hints.crossing_step, initial_split=initial_split)
 
     def lift(poses: np.ndarray, values: Mapping[str, float]) -> np.ndarray:
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
@@ -1343,20 +1392,49 @@ def _initial_saturation(loop: _Loop, flow: Any, limits: tuple[str, ...], memory:
     if flow is None or not limits:
         return ()
     w = tuple(IVal.raw(np.asarray(float(a)), np.asarray(float(b))) for a, b in zip(lo, hi))
-    out = loop.command(flow, w, memory, nominal, ixp)
-    robot = loop.parameters.robot(nominal)
-    signs, undecided = [], []
+    return tuple(_saturation_signs(loop.command(flow, w, memory, nominal, ixp), limits,
+                                   loop.parameters.robot(nominal)).items())
+
+
+def _saturation_signs(out: Comps, limits: tuple[str, ...], robot: ModelParams) -> dict[str, int]:
+    """Each limited input's piece (1, -1 held, 0 free) for the command ``out`` over a box (see
+    :func:`_initial_saturation`)."""
+    signs, undecided = {}, []
     for name in limits:
         u = out[0] if name == "v_max" else out[1]
         u = u if isinstance(u, IVal) else IVal.raw(np.asarray(float(u)), np.asarray(float(u)))
         lo_u, hi_u, limit = float(np.min(u.lo)), float(np.max(u.hi)), float(getattr(robot, name))
-        signs.append(1 if lo_u > limit else -1 if hi_u < -limit else 0)
-        if signs[-1] == 0 and not (-limit <= lo_u and hi_u <= limit):
+        signs[name] = 1 if lo_u > limit else -1 if hi_u < -limit else 0
+        if signs[name] == 0 and not (-limit <= lo_u and hi_u <= limit):
             undecided.append(name)
     if len(undecided) > 1:
         raise Unsupported(f"the initial box straddles the limits {', '.join(undecided)} at once (its start piece "
                           "is not decided input by input): split the box")
-    return tuple(zip(limits, signs))
+    return signs
+
+
+def _initial_sides(split: Split, memory: tuple[float, ...] | None, lo: Sequence[float], hi: Sequence[float],
+                   nominal: Mapping[str, Any], limits: tuple[str, ...], robot: ModelParams) -> dict[int, dict[str, int]]:
+    """The sides of a split with a cut that the initial box reaches (0 outside, above the cut; 1
+    inside, below it), each with the saturation pieces of the command of its side's chart over
+    the box's part on that side (the chart image of the box, its cut coordinate clipped)."""
+    coordinate, sides_of, cuts = split.cut(memory)
+    params = {k: (float(v.lo), float(v.hi)) for k, v in nominal.items()}
+    where, _ = sides_of(np.asarray([lo[:3]], float), np.asarray([hi[:3]], float), params)
+    out: dict[int, dict[str, int]] = {}
+    for side in (0, 1):
+        if where[0] == (-1 if side == 0 else 1):
+            continue  # the box is wholly on the other side
+        hint = split.charts(memory, side)
+        w = [IVal.raw(np.asarray([float(a)]), np.asarray([float(b)])) for a, b in zip(lo, hi)]
+        w = list(hint.chart.to_chart(tuple(w), nominal, ixp))
+        if where[0] == 0:  # its part on this side
+            c = w[coordinate]
+            below, above = cuts(c.lo, c.hi, params)
+            w[coordinate] = IVal.raw(np.maximum(c.lo, above), c.hi) if side == 0 else \
+                IVal.raw(c.lo, np.minimum(c.hi, below))
+        out[side] = _saturation_signs(tuple(hint.command(tuple(w), nominal, ixp)), limits, robot)
+    return out
 
 
 def _initial_split(split: Split, memory: tuple[float, ...] | None, lo: Sequence[float], hi: Sequence[float],
@@ -1662,17 +1740,24 @@ def _check_margin(fn: Any, definition_margin: Any, nominal: Mapping[str, float],
 
 
 def _check_chart(chart: Chart, chart_field: Any, output_field: Any, nominal: Mapping[str, float],
-                 region: tuple[np.ndarray, np.ndarray], mode: str, n_components: int = 3) -> None:
+                 region: tuple[np.ndarray, np.ndarray], mode: str, n_components: int = 3,
+                 where: Callable[..., Any] | None = None) -> None:
     """A chart's field must be the push-forward of the definition's flow (checked at sampled
-    states by central differences along the flow; components after the pose at random)."""
+    states by central differences along the flow; components after the pose at random);
+    ``where(z, p, xp)``: only at states where it is positive (at least 16 of 256)."""
     from hybridnav.xp import numpy_namespace as nxp
 
     rng = np.random.default_rng(3)
-    n = 32
+    n = 32 if where is None else 256
     centre = 0.5 * (region[0] + region[1])
     z = np.stack([centre[0] + rng.uniform(-3, 3, n), centre[1] + rng.uniform(-3, 3, n),
                   rng.uniform(-math.pi, math.pi, n)] + [rng.uniform(0.0, 1.0, n) for _ in range(n_components - 3)])
     p = dict(nominal)
+    if where is not None:
+        z = z[:, np.broadcast_to(np.asarray(where(tuple(z), p, nxp), float), (n,)) > 0.0]
+        if z.shape[1] < 16:
+            raise ValueError(f"chart hint of mode {mode!r}: fewer than 16 sampled states on its side")
+        n = z.shape[1]
     f = _columns(output_field(tuple(z), p, nxp), n)
     h = 1e-6
     ahead = np.array(chart.to_chart(tuple(z + h * f), p, nxp), dtype=float)

@@ -48,14 +48,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from fractions import Fraction
 from typing import Any
+
+import numpy as np
 
 from hybridnav.controllers.pid import pid_output
 from hybridnav.laws import lower
-from hybridnav.verify._automaton import ChartHint, Hints, _exact, _namespace
+from hybridnav.verify._automaton import ChartHint, Hints, Split, _exact, _namespace
 from hybridnav.verify._interval import IVal
 from hybridnav.verify._reactive import angle_near
-from hybridnav.verify._system import Chart
+from hybridnav.verify._system import Chart, ChartPoint
+from hybridnav.xp import numpy_namespace as nxp
 
 __all__ = ["CORKE_TYPES", "corke_hints"]
 
@@ -121,16 +125,168 @@ def _move_to_point_command(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
     return _get(p, "K_v") * rho, _get(p, "K_h") * xp.wrap_angle(alpha)
 
 
-def _move_to_pose_command(direction: float):
-    flip = (1.0 - direction) * (math.pi / 2.0)
+def _flip(direction: float) -> float:
+    """The heading offset of the driving direction (0 forward, pi reverse), as the law computes it."""
+    return (1.0 - direction) * (math.pi / 2.0)
+
+
+def _move_to_pose_command(direction: float, side: int | None = None):
+    """The law in the goal-polar chart; with ``side``, Corke's ``beta = wrap_angle(b)`` (``b =
+    theta* + flip - phi``) on one branch, smooth across the law's jump at ``b = pi``: ``2
+    wrap_angle(b / 2)`` (``b`` in [-pi, pi] modulo 4 pi, side 0) or ``2 wrap_angle(b / 2 - pi)``
+    (``b`` in [pi, 3 pi], side 1)."""
+    flip = _flip(direction)
 
     def command(w: Comps, p: Mapping[str, Any], xp: Any) -> Comps:
         rho, alpha, phi = w[:3]
-        beta = xp.wrap_angle(_get(p, "goal_theta") + flip - phi)
+        b = _get(p, "goal_theta") + flip - phi
+        if side is None:
+            beta = xp.wrap_angle(b)
+        else:
+            beta = 2.0 * xp.wrap_angle(0.5 * b - (math.pi if side else 0.0))
         return (direction * _get(p, "K_rho") * rho,
                 _get(p, "K_alpha") * xp.wrap_angle(alpha) + _get(p, "K_beta") * beta, 0.0)
 
     return command
+
+
+#: pi to 60 digits, for where the law's jump lies between doubles.
+_PI = Fraction("3.141592653589793238462643383279502884197169399375105820974944592307816")
+
+
+def _beta_jump_split(goal: tuple[float, float, float]) -> Split:
+    """``move_to_pose``'s jump at ``beta = +/-pi`` (``b = theta* + flip - phi = pi`` modulo 2 pi,
+    where the two sides turn at ``-/+ omega_max``) as two pieces of its location, read in the
+    goal-polar chart of the location's driving direction (its memory): margin ``-cos(b / 2)``
+    (``<= 0`` for ``b`` in [-pi, pi] modulo 4 pi, the outside piece, where the law's
+    ``wrap_angle(pi) = pi`` puts the jump itself), each piece with its branch of ``beta``
+    (:func:`_move_to_pose_command`), and the initial set divided at the cut ``phi = theta* + flip
+    - pi`` (modulo 4 pi) in exact arithmetic: its part above (``b <= pi``) starts outside, the
+    part below inside. ``goal``: ``(x*, y*, theta*)``; the pieces' flows are checked about the
+    point 1 m from the goal on the cut."""
+
+    def margin(memory: tuple[float, ...]):
+        direction = float(memory[0])
+        flip, chart = _flip(direction), _GOAL_POLAR[direction]
+
+        def m(z: Comps, p: Mapping[str, Any], xp: Any) -> Any:
+            coords = z.in_chart(chart) if isinstance(z, ChartPoint) else None
+            phi = (coords if coords is not None else chart.to_chart(tuple(z), p, xp))[2]
+            return -xp.cos(0.5 * (_get(p, "goal_theta") + flip - phi))
+
+        return m
+
+    def charts(memory: tuple[float, ...], side: int) -> ChartHint:
+        direction = float(memory[0])
+        return ChartHint(_GOAL_POLAR[direction], command=_move_to_pose_command(direction, side),
+                         motion=_goal_polar_motion(direction), free_speed_motion=_goal_polar_free_speed_motion("K_rho"),
+                         bounding=False, doubleton=True)
+
+    def cut(memory: tuple[float, ...]) -> tuple[int, Any, Any]:
+        direction = float(memory[0])
+        flip = Fraction(_flip(direction))
+
+        def cuts(lo: np.ndarray, hi: np.ndarray, params: Mapping[str, tuple[float, float]]
+                 ) -> tuple[np.ndarray, np.ndarray]:
+            t_lo, t_hi = (Fraction(float(v)) + flip for v in params["goal_theta"])
+            below, above = np.empty(len(lo)), np.empty(len(lo))
+            for i, (a, b) in enumerate(zip(lo, hi)):
+                j = _nearest_cut(float(t_lo) - 0.5 * (float(a) + float(b)))
+                below[i] = _double_at_or_above(t_hi - _PI * (1 + 4 * j))
+                above[i] = _double_at_or_below(t_lo - _PI * (1 + 4 * j))
+            return below, above
+
+        def sides(lo: np.ndarray, hi: np.ndarray, params: Mapping[str, tuple[float, float]]
+                  ) -> tuple[np.ndarray, np.ndarray]:
+            n = len(lo)
+            side, bound = np.zeros(n, int), np.zeros(n)
+            (g_lo, g_hi), (x_lo, x_hi), (y_lo, y_hi) = (params[k] for k in ("goal_theta", "goal_x", "goal_y"))
+            if g_lo != g_hi or x_lo != x_hi or y_lo != y_hi:
+                return side, bound  # an uncertain goal: every box across
+            t = Fraction(g_lo) + flip
+            sin_t, cos_t = _sin_cos(t)
+            chart = _GOAL_POLAR[direction]
+            for i in range(n):
+                xs, ys = (lo[i, 0], hi[i, 0]), (lo[i, 1], hi[i, 1])
+                corners = [(x, y) for x in xs for y in ys]
+                dxs = np.array([x_lo - x for x, _ in corners])
+                dys = np.array([y_lo - y for _, y in corners])
+                rho = np.hypot(dxs, dys)
+                if not np.all(rho > 0.0) or (xs[0] <= x_lo <= xs[1] and ys[0] <= y_lo <= ys[1]):
+                    continue  # the goal in the box: every bearing
+                phi = chart.to_chart((np.array([x for x, _ in corners]), np.array([y for _, y in corners]),
+                                      np.full(4, 0.5 * (lo[i, 2] + hi[i, 2]))), params_mid(params), nxp)[2]
+                b = float(t) - phi  # the corners' b on the branch of the box's heading
+                j = _nearest_cut(float(np.mean(b)))
+                flipped = abs(float(np.mean(b)) - math.pi * (1 + 4 * j)) > math.pi  # nearer a cut at 3 pi
+                near = np.abs(np.mod(b, 2.0 * math.pi) - math.pi) < 1e-6
+                if not near.any():  # far from the cut: the margin in doubles, with room for rounding
+                    m = -np.cos(0.5 * (b - 4.0 * math.pi * j))
+                    if np.all(m < -1e-9):
+                        side[i], bound[i] = 1, float(np.max(m)) + 1e-9
+                    elif np.all(m > 1e-9):
+                        side[i], bound[i] = -1, -float(np.min(m)) + 1e-9
+                    continue
+                # near it: the sign of rho sin(b) = sin(T) dx - cos(T) dy, exactly (to 1e-40)
+                sigma = [sin_t * (Fraction(x_lo) - Fraction(x)) - cos_t * (Fraction(y_lo) - Fraction(y))
+                         for x, y in corners]
+                if all(v > _EPS for v in sigma) or all(v < -_EPS for v in sigma):
+                    up = sigma[0] > 0  # b just below pi: the outside (above) side of a cut at pi
+                    side[i] = (1 if up else -1) * (-1 if flipped else 1)
+                    # margin of leaving it <= -sin(d / 2) <= -d / pi <= -|sin b| / pi, d the distance to the cut
+                    least = min(abs(v) for v in sigma) - _EPS
+                    bound[i] = -float(least / (_PI * Fraction(float(np.max(rho)) * (1.0 + 1e-12))))
+            return side, bound
+
+        return 2, sides, cuts
+
+    def centre(memory: tuple[float, ...]) -> tuple[float, float]:
+        heading = goal[2] + _flip(float(memory[0]))
+        return goal[0] + math.cos(heading), goal[1] + math.sin(heading)
+
+    return Split(margin, {}, {}, "beta_cut", centre, charts=charts, cut=cut)
+
+
+#: Below the error of :func:`_sin_cos` products with coordinates of a few km.
+_EPS = Fraction(1, 10 ** 40)
+
+
+def _nearest_cut(b: float) -> int:
+    """``j`` of the cut ``b = pi (1 + 4 j)`` nearest ``b``."""
+    return round((b - math.pi) / (4.0 * math.pi))
+
+
+def _sin_cos(x: Fraction) -> tuple[Fraction, Fraction]:
+    """``sin x``, ``cos x`` to about 1e-50 (Taylor series after reducing ``x`` modulo 2 pi)."""
+    x = x - 2 * _PI * round(x / (2 * _PI))
+    x = Fraction(round(x * 10 ** 60), 10 ** 60)
+    sin, cos, term, k = Fraction(0), Fraction(0), Fraction(1), 0
+    while True:
+        if k % 2 == 0:
+            cos += term if k % 4 == 0 else -term
+        else:
+            sin += term if k % 4 == 1 else -term
+        k += 1
+        term = term * x / k
+        if abs(term) < Fraction(1, 10 ** 55):
+            return sin, cos
+
+
+def params_mid(params: Mapping[str, tuple[float, float]]) -> dict[str, float]:
+    """Each parameter's midpoint (a chart's branch choice reads fixed values)."""
+    return {k: 0.5 * (a + b) for k, (a, b) in params.items()}
+
+
+def _double_at_or_below(x: Fraction) -> float:
+    """The largest double at or below ``x``."""
+    f = float(x)
+    return f if Fraction(f) <= x else math.nextafter(f, -math.inf)
+
+
+def _double_at_or_above(x: Fraction) -> float:
+    """The smallest double at or above ``x``."""
+    f = float(x)
+    return f if Fraction(f) >= x else math.nextafter(f, math.inf)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -251,8 +407,10 @@ _CIRCLE = ChartHint(Chart(_circle_to_chart, _circle_from_chart, ("r", "alpha", "
 _GOAL_POLAR = {direction: _goal_polar_chart(direction) for direction in (1.0, -1.0)}
 
 
-def corke_hints(kind: str) -> Hints:
-    """The charts of Corke's controller type ``kind`` (one of :data:`CORKE_TYPES`)."""
+def corke_hints(kind: str, params: Any = None) -> Hints:
+    """The charts of Corke's controller type ``kind`` (one of :data:`CORKE_TYPES`); with the
+    controller's ``params`` (``move_to_pose``'s), its jump at ``beta = +/-pi`` as two pieces
+    (:func:`_beta_jump_split`)."""
     if kind not in CORKE_TYPES:
         raise ValueError(f"corke_hints: {kind!r} is not one of {CORKE_TYPES}")
 
@@ -272,4 +430,8 @@ def corke_hints(kind: str) -> Hints:
                          free_speed_motion=_goal_polar_free_speed_motion("K_rho"), bounding=False,
                          doubleton=True)
 
-    return Hints(chart=chart)
+    if kind != "move_to_pose" or params is None:
+        return Hints(chart=chart)
+    goal = (float(params.goal_x), float(params.goal_y), float(params.goal_theta))
+
+    return Hints(chart=chart, splits={"move_to_pose": _beta_jump_split(goal)})

@@ -558,26 +558,37 @@ class _Sets:
     bounding: np.ndarray  # (N,) bool: sigma known (use a bounding pair next step)
     take_lower: np.ndarray  # (N, 2, d, d) bool
     fresh: np.ndarray  # (N,) bool: sigma still to be initialised from the box
+    #: (N, E) upper bounds of the mode's out edges' effective margins at the sets' time, over their
+    #: true states (inf: none known; ``None``: none for any set). A set that has left an edge's zero
+    #: level keeps the fact: it cannot cross while the bound plus ``h`` times the margin's rate is <= 0.
+    ceiling: np.ndarray | None = None
 
     @property
     def n(self) -> int:
         return self.lohner.n
 
     @staticmethod
-    def from_boxes(lo: np.ndarray, hi: np.ndarray) -> _Sets:
+    def from_boxes(lo: np.ndarray, hi: np.ndarray, ceiling: np.ndarray | None = None) -> _Sets:
         N, d = lo.shape
         return _Sets(LohnerSet.from_box(lo, hi), np.zeros(N, bool), np.zeros((N, 2, d, d), bool),
-                     np.ones(N, bool))
+                     np.ones(N, bool), ceiling)
 
     def take(self, idx: np.ndarray) -> _Sets:
-        return _Sets(self.lohner.take(idx), self.bounding[idx], self.take_lower[idx], self.fresh[idx])
+        return _Sets(self.lohner.take(idx), self.bounding[idx], self.take_lower[idx], self.fresh[idx],
+                     None if self.ceiling is None else self.ceiling[idx])
+
+    def ceilings(self, n_edges: int) -> np.ndarray:
+        """:attr:`ceiling` as an array (N, n_edges) (inf where none is known)."""
+        return np.full((self.n, n_edges), np.inf) if self.ceiling is None else self.ceiling
 
     @staticmethod
     def concat(parts: Sequence[_Sets]) -> _Sets:
+        widths = [p.ceiling.shape[1] for p in parts if p.ceiling is not None]
+        ceiling = np.concatenate([p.ceilings(widths[0]) for p in parts]) if widths else None
         return _Sets(LohnerSet.concat([p.lohner for p in parts]),
                      np.concatenate([p.bounding for p in parts]),
                      np.concatenate([p.take_lower for p in parts]),
-                     np.concatenate([p.fresh for p in parts]))
+                     np.concatenate([p.fresh for p in parts]), ceiling)
 
 
 
@@ -962,6 +973,21 @@ class _Anchor:
         return lo, hi
 
 
+def _raised(ceiling: np.ndarray, h: float, rate: np.ndarray) -> np.ndarray:
+    """``ceiling + h rate`` rounded up (arrays (M,))."""
+    out = IVal.raw(ceiling, ceiling) + IVal.raw(np.asarray(h), np.asarray(h)) * IVal.raw(rate, rate)
+    return np.asarray(out.hi, float)
+
+
+def _received_sets(boxes: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray | None]], n_edges: int) -> _Sets:
+    """The boxes a mode receives, with their margins' bounds, as one batch of sets."""
+    lo, hi = np.concatenate([b[0] for b in boxes]), np.concatenate([b[1] for b in boxes])
+    known = [b[2] for b in boxes if b[2] is not None]
+    ceiling = np.concatenate([b[2] if b[2] is not None else np.full((b[0].shape[0], n_edges), np.inf)
+                              for b in boxes]) if known else None
+    return _Sets.from_boxes(lo, hi, ceiling)
+
+
 def _finite_rates(rates: Sequence[Any], N: int) -> tuple[np.ndarray, np.ndarray]:
     """Rates (components) as bounds (N, d), non-finite rows ``[-inf, inf]``."""
     r_lo, r_hi = _stack(rates, N)
@@ -992,6 +1018,7 @@ class _Entry:
     depth: int
     path: tuple[str, ...] = ()  # modes the chain went through before this one
     anchor: _Anchor | None = None  # (M rows) the source's flow for these sets, if known
+    ceiling: np.ndarray | None = None  # (M, E) upper bounds of the mode's out edges' margins at entry
 
 
 class _Engine:
@@ -1017,6 +1044,41 @@ class _Engine:
         self.out_edges = {m.name: [e for e in self.edges if e.tr.source == m.name] for m in system.modes}
         self.d = system.n + len(self.uncertain)
 
+    def initial_parts(self, w_lo: np.ndarray, w_hi: np.ndarray, z_lo: np.ndarray, z_hi: np.ndarray
+                      ) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]]:
+        """The initial sets as ``(mode, lo, hi, ceiling)`` parts (chart boxes (M, d) of the initial
+        mode, the upper bounds (M, E) of the mode's out edges' margins or ``None``): all in the
+        initial mode, or divided at the system's :class:`~hybridnav.verify._system.InitialSplit`
+        (``z_lo, z_hi``: the same boxes in output coordinates): a box wholly on one side of the cut
+        starts there, with its side's exact bound on the margins of the jumps across; a box across
+        it in two, its cut coordinate clipped to the doubles about the cut, the bound 0."""
+        split = self.system.initial_split
+        if split is None:
+            return [(self.system.initial_mode, w_lo, w_hi, None)]
+        k, n = split.coordinate, self.system.n
+        params = {name: (float(v), float(v)) for name, v in self.system.parameters.items()}
+        params.update({name: (float(a), float(b)) for name, a, b in zip(self.uncertain, self.p_lo, self.p_hi)})
+        side, bound = split.sides(z_lo[:, :n], z_hi[:, :n], params)
+        below, above = split.cuts(w_lo[:, k], w_hi[:, k], params)
+        parts = []
+        for mode, sign, reason in ((split.below, -1, split.exits[0]), (split.above, 1, split.exits[1])):
+            rows = np.flatnonzero((side == sign) | (side == 0))
+            if rows.size == 0:
+                continue
+            lo, hi = w_lo[rows].copy(), w_hi[rows].copy()
+            across = side[rows] == 0
+            if sign < 0:
+                hi[across, k] = np.minimum(hi[across, k], below[rows][across])
+            else:
+                lo[across, k] = np.maximum(lo[across, k], above[rows][across])
+            edges = self.out_edges[mode]
+            ceiling = np.full((rows.size, len(edges)), np.inf)
+            for j, edge in enumerate(edges):
+                if edge.tr.reason == reason:
+                    ceiling[:, j] = np.where(across, 0.0, bound[rows])
+            parts.append((mode, lo, hi, ceiling))
+        return parts
+
     # -- facts implied by entering through an edge (the semantics in _system)
     def entry_facts(self, edge: _Edge) -> frozenset[tuple[int, int]]:
         facts = set()
@@ -1032,12 +1094,22 @@ class _Engine:
                         facts.add((e.index, k))
         return frozenset(facts)
 
+    def entry_ceiling(self, ent: _Entry) -> np.ndarray:
+        """Upper bounds (M, E) of the out edges' margins of an entry's mode at entry: its own, and
+        0 where a fact says a part of the margin is ``<= 0``."""
+        edges = self.out_edges[ent.mode]
+        out = np.full((ent.lo.shape[0], len(edges)), np.inf) if ent.ceiling is None else ent.ceiling.copy()
+        for ei, _ in ent.facts:
+            j = next(j for j, e in enumerate(edges) if e.index == ei)
+            out[:, j] = np.minimum(out[:, j], 0.0)
+        return out
+
     def process_entries(self, entries: list[_Entry], h: float, zero_time: bool,
-                        stats: dict[str, Any]) -> tuple[dict[str, list[tuple[np.ndarray, np.ndarray]]],
+                        stats: dict[str, Any]) -> tuple[dict[str, list[tuple[np.ndarray, np.ndarray, Any]]],
                                                          list[tuple[np.ndarray, np.ndarray]]]:
         """Chains of jumps within one step. Returns the boxes each mode receives at the step end
         and the enclosures (output coordinates) of the entries over the step."""
-        received: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        received: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray | None]]] = {}
         shown: list[tuple[np.ndarray, np.ndarray]] = []
         work = list(entries)
         pool: list[_Entry] = []
@@ -1056,9 +1128,18 @@ class _Engine:
             out = _convert(model.to_output, b_lo, b_hi)
             anchor = None if ent.anchor is None else ent.anchor.widen_in(model, b_lo, b_hi)
             alive = np.ones(ent.lo.shape[0], bool)
-            for edge in self.out_edges[ent.mode]:
+            ceiling = self.entry_ceiling(ent)
+            after = np.full(ceiling.shape, np.inf)  # the margins' bounds at the step end
+            for j, edge in enumerate(self.out_edges[ent.mode]):
                 m = edge.on_chart_boxes(b_lo, b_hi)
                 maybe = m.hi > 0.0
+                after[:, j] = m.hi
+                known = np.flatnonzero(maybe & np.isfinite(ceiling[:, j]))
+                if known.size:  # at most the bound at entry plus (up to) h times the rate
+                    rise = ceiling[known, j] if zero_time else _raised(
+                        ceiling[known, j], h, np.maximum(edge.lie_derivative(b_lo[known], b_hi[known]).hi, 0.0))
+                    after[known, j] = np.minimum(after[known, j], rise)
+                    maybe[known[rise <= 0.0]] = False
                 for (ei, part) in ent.facts:
                     if ei != edge.index or not maybe.any():
                         continue
@@ -1071,6 +1152,7 @@ class _Engine:
                         idx = np.flatnonzero(maybe)
                         if idx.size:
                             maybe[idx[~_may_rise(edge, part, b_lo[idx], b_hi[idx], self.opt.guard_depth)]] = False
+                    after[~maybe, j] = np.minimum(after[~maybe, j], 0.0)  # the part stays <= 0
                 if not maybe.any():
                     continue
                 alive &= ~(m.lo > 0.0)
@@ -1088,14 +1170,14 @@ class _Engine:
                 if anchor is not None:
                     e_lo, e_hi = _tightened(e_lo, e_hi, anchor.take(np.flatnonzero(alive)).bound(h), model,
                                             anchor.chart is not None)
-                received.setdefault(ent.mode, []).append((e_lo, e_hi))
+                received.setdefault(ent.mode, []).append((e_lo, e_hi, after[alive]))
         if pool:
             stats["merged_chains"] += 1
             self.merge_chain(pool, h, zero_time, received, shown)
         return received, shown
 
     def merge_chain(self, pool: list[_Entry], h: float, zero_time: bool,
-                    received: dict[str, list[tuple[np.ndarray, np.ndarray]]],
+                    received: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray | None]]],
                     shown: list[tuple[np.ndarray, np.ndarray]]) -> None:
         """Jumps may go on within the step: enclose the set under the differential inclusion
         ``z' in hull{f_m(z)}`` over the modes ``m`` it may visit (a switching trajectory's velocity
@@ -1153,10 +1235,10 @@ class _Engine:
             if not (np.all(np.isfinite(w_lo)) and np.all(np.isfinite(w_hi))):
                 raise _Stop(f"jumps may go on within one step between {sorted(modes)} and the set "
                             f"cannot be expressed in the coordinates of {m!r}")
-            received.setdefault(m, []).append((w_lo, w_hi))
+            received.setdefault(m, []).append((w_lo, w_hi, None))
 
     def _merge_in_chart(self, pool: list[_Entry], h: float, zero_time: bool,
-                        received: dict[str, list[tuple[np.ndarray, np.ndarray]]],
+                        received: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray | None]]],
                         shown: list[tuple[np.ndarray, np.ndarray]]) -> bool:
         """:meth:`merge_chain` where every mode the chain may visit holds its sets in one chart
         (the same :class:`Chart` object) and no jump resets: the differential inclusion of their
@@ -1205,7 +1287,7 @@ class _Engine:
         out = _convert(self.models[next(iter(modes))].to_output, b_lo, b_hi)
         shown.append((out[0][:, : self.system.n], out[1][:, : self.system.n]))
         for m in sorted(modes):
-            received.setdefault(m, []).append((b_lo.copy(), b_hi.copy()))
+            received.setdefault(m, []).append((b_lo.copy(), b_hi.copy(), None))
         return True
 
     def _hull_rhs(self, modes: Sequence[str]):
@@ -1278,8 +1360,9 @@ def _merge(sets: _Sets, max_boxes: int) -> _Sets:
         if len(pairs) == need:
             break
     pairs_a = np.array(pairs)
+    ceiling = None if sets.ceiling is None else np.maximum(sets.ceiling[pairs_a[:, 0]], sets.ceiling[pairs_a[:, 1]])
     merged = _Sets.from_boxes(np.minimum(lo[pairs_a[:, 0]], lo[pairs_a[:, 1]]),
-                              np.maximum(hi[pairs_a[:, 0]], hi[pairs_a[:, 1]]))
+                              np.maximum(hi[pairs_a[:, 0]], hi[pairs_a[:, 1]]), ceiling)
     rest = np.flatnonzero(~used)
     out = _Sets.concat([merged, sets.take(rest)]) if rest.size else merged
     return _merge(out, max_boxes)
@@ -1300,7 +1383,7 @@ def _bisect(sets: _Sets) -> _Sets:
                        np.concatenate([L.r_lo, b_lo]), np.concatenate([a_hi, L.r_hi]))
     N = L.n
     return _Sets(lohner, np.zeros(2 * N, bool), np.concatenate([sets.take_lower, sets.take_lower]),
-                 np.ones(2 * N, bool))
+                 np.ones(2 * N, bool), None if sets.ceiling is None else np.concatenate([sets.ceiling, sets.ceiling]))
 
 
 def reach(system: VerifiableSystem, box: Box, horizon: float, *,
@@ -1388,8 +1471,8 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     aug_hi = np.concatenate([hi0, np.broadcast_to(eng.p_hi, (N0, d - n))], axis=1)
     init_model = eng.models[system.initial_mode]
     w_lo, w_hi = _convert(init_model.from_output, aug_lo, aug_hi)
-    # jumps at t = 0: a zero-time chain from the initial mode
-    first = _Entry(system.initial_mode, w_lo, w_hi, frozenset(), 0)
+    # jumps at t = 0: a zero-time chain from the initial mode (from each side of a cut)
+    starts = [_Entry(mode, lo, hi, frozenset(), 0, ceiling=c) for mode, lo, hi, c in eng.initial_parts(w_lo, w_hi, aug_lo, aug_hi)]
     t0s: list[float] = []
     t1s: list[float] = []
     los: list[np.ndarray] = []
@@ -1404,15 +1487,16 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     complete = False
     goal_time: float | None = None
     try:
-        received, _ = eng.process_entries([first], 0.0, True, stats)
+        received, _ = eng.process_entries(starts, 0.0, True, stats)
     except _Stop as exc:
         received, reason = {}, str(exc)
     branches: dict[str, _Sets] = {}
     for k, v in received.items():
         lo, hi = np.concatenate([b[0] for b in v]), np.concatenate([b[1] for b in v])
-        branches[k] = _Sets.from_boxes(lo, hi)
-        if k == system.initial_mode and (init_model.mode.parallelepiped or init_model.mode.doubleton):
-            branches[k] = _shaped(init_model, branches[k], lo, hi, (aug_lo, aug_hi), (w_lo, w_hi))
+        branches[k] = _received_sets(v, len(eng.out_edges[k]))
+        model = eng.models[k]
+        if any(k == s.mode for s in starts) and (model.mode.parallelepiped or model.mode.doubleton):
+            branches[k] = _shaped(model, branches[k], lo, hi, (aug_lo, aug_hi), (w_lo, w_hi))
     samples = 0  # sampling instants taken (a sampled system: at t = k period, after the jumps)
     if system.period is not None:
         branches, samples = eng.sample(branches), 1
@@ -1536,7 +1620,7 @@ def _shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray, output: 
     at = np.flatnonzero(rows >= 0)
     lohner.center[at], lohner.A[at] = shaped.center[rows[at]], shaped.A[rows[at]]
     lohner.r_lo[at], lohner.r_hi[at] = shaped.r_lo[rows[at]], shaped.r_hi[rows[at]]
-    return _Sets(lohner, sets.bounding, sets.take_lower, sets.fresh)
+    return _Sets(lohner, sets.bounding, sets.take_lower, sets.fresh, sets.ceiling)
 
 
 def _growth(system: VerifiableSystem, t1s: Sequence[float], elos: Sequence[np.ndarray],
@@ -1582,20 +1666,31 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
     entries: list[_Entry] = []
     kept: dict[str, np.ndarray] = {}
     crossing = False
+    ceilings: dict[str, np.ndarray] = {}
     for k, adv in advances.items():
         N = adv.enc_lo.shape[0]
         keep = np.ones(N, bool)
         anchors: dict[bool, _Anchor | None] = {}
-        for edge in eng.out_edges[k]:
+        ceiling = branches[k].ceilings(len(eng.out_edges[k]))
+        ceilings[k] = after = np.full(ceiling.shape, np.inf)  # the margins' bounds at t + h
+        for j, edge in enumerate(eng.out_edges[k]):
             m, m_end = edge.centred_with_end(adv.enc_lo, adv.enc_hi, adv.end_lo, adv.end_hi)
             maybe = m.hi > 0.0
+            after[:, j] = m.hi
             if maybe.any():  # sets whose every state has jumped by the step end leave the mode
                 idx = np.flatnonzero(maybe)
                 keep[idx[m_end.lo > 0.0]] = False
+                after[idx, j] = np.minimum(after[idx, j], m_end.hi)
             if maybe.any():  # a margin <= 0 at t whose rate is <= 0 cannot rise through 0
                 idx = np.flatnonzero(maybe)
                 lie = edge.lie_derivative(adv.enc_lo[idx], adv.enc_hi[idx])
                 maybe[idx[lie.hi < 0.0]] = False
+                # nor one whose bound at t (a set that has left the zero level) plus h times its rate is <= 0
+                known = np.isfinite(ceiling[idx, j])
+                if known.any():
+                    rows = idx[known]
+                    maybe[rows[_raised(ceiling[rows, j], h, np.maximum(lie.hi[known], 0.0)) <= 0.0]] = False
+                    after[rows, j] = np.minimum(after[rows, j], _raised(ceiling[rows, j], h, lie.hi[known]))
             if not maybe.any():
                 continue
             idx = np.flatnonzero(maybe)
@@ -1632,7 +1727,7 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         keep = kept[k]
         if keep.any():
             idx = np.flatnonzero(keep)
-            new_branches[k] = adv.sets.take(idx)
+            new_branches[k] = replace(adv.sets.take(idx), ceiling=ceilings[k][idx])
             e = model.output_boxes(new_branches[k].lohner, adv.end_lo[idx], adv.end_hi[idx])
             end_boxes.append((e[0][:, :n], e[1][:, :n]))
         lab = system.mode(k).display
@@ -1652,7 +1747,7 @@ def _step(eng: _Engine, branches: dict[str, _Sets], t: float, h: float, stats: d
         hi = np.concatenate([b[1] for b in boxes])
         e = _convert(eng.models[k].to_output, lo, hi)
         end_boxes.append((e[0][:, :n], e[1][:, :n]))
-        fresh = _Sets.from_boxes(lo, hi)
+        fresh = _received_sets(boxes, len(eng.out_edges[k]))
         new_branches[k] = _Sets.concat([new_branches[k], fresh]) if k in new_branches else fresh
         lab = system.mode(k).display
         if lab not in labels:

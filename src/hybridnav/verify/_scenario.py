@@ -69,7 +69,7 @@ def _hints(group: Any) -> Any:
     from hybridnav.verify._corke import CORKE_TYPES, corke_hints
 
     if controller.type in CORKE_TYPES:
-        return corke_hints(controller.type)
+        return corke_hints(controller.type, controller.params)
     return Hints()
 
 

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Box", "Chart", "ChartPoint", "Mode", "Transition", "VerifiableSystem"]
+__all__ = ["Box", "Chart", "ChartPoint", "InitialSplit", "Mode", "Transition", "VerifiableSystem"]
 
 Components = tuple[Any, ...]
 Field = Callable[[Components, Mapping[str, Any], Any], Components]
@@ -174,6 +174,40 @@ class Transition:
 
 
 @dataclass(frozen=True)
+class InitialSplit:
+    """The initial set divided where the law jumps: a cut across one chart coordinate of the
+    initial mode (whose chart the two locations share), each part starting in the location of
+    its side, where the law's branch of that side is smooth.
+
+    Attributes
+    ----------
+    coordinate : int
+        The chart coordinate the cut crosses.
+    sides : callable
+        ``sides(lo, hi, params) -> (side, bound)``: for boxes of output coordinates (N, n) and the
+        parameters (name -> ``(lo, hi)``), where each box lies in exact arithmetic (1 wholly above
+        the cut, -1 wholly below, 0 across it; a state exactly on the cut belongs to one side
+        only) and, for a box wholly on one side, an upper bound (<= 0) of its side's margin of the
+        jump across (arrays (N,)).
+    cuts : callable
+        ``cuts(lo, hi, params) -> (below, above)``: for the coordinate's ranges ``[lo, hi]``
+        (arrays (N,)), the smallest double at or above the cut (the largest value of the part
+        below it) and the largest at or below it (the smallest of the part above).
+    below, above : str
+        The locations of the parts below and above the cut.
+    exits : (str, str)
+        The reasons of the jumps across the cut out of ``below`` and out of ``above``.
+    """
+
+    coordinate: int
+    sides: Callable[[np.ndarray, np.ndarray, Mapping[str, tuple[float, float]]], tuple[np.ndarray, np.ndarray]]
+    cuts: Callable[[np.ndarray, np.ndarray, Mapping[str, tuple[float, float]]], tuple[np.ndarray, np.ndarray]]
+    below: str
+    above: str
+    exits: tuple[str, str]
+
+
+@dataclass(frozen=True)
 class VerifiableSystem:
     """A hybrid closed loop the verifier can enclose.
 
@@ -195,6 +229,8 @@ class VerifiableSystem:
     crossing_step : float or None
         The largest step while a guard may be crossed, where :func:`~hybridnav.verify.reach` is
         not given one (else its default, :data:`~hybridnav.verify._reach.CROSSING_STEP`).
+    initial_split : InitialSplit or None
+        Where the initial set is divided between two locations (``initial_mode`` one of them).
     """
 
     state_names: tuple[str, ...]
@@ -205,6 +241,7 @@ class VerifiableSystem:
     goal_mode: str | None = None
     period: float | None = None
     crossing_step: float | None = None
+    initial_split: InitialSplit | None = None
 
     def __post_init__(self) -> None:
         if self.period is not None and not self.period > 0:
@@ -224,6 +261,11 @@ class VerifiableSystem:
             if tr.guard is None and self.mode(tr.source).invariant is None:
                 raise ValueError(f"VerifiableSystem: transition {tr.reason!r} is an invariant exit "
                                  f"but mode {tr.source!r} has no invariant")
+        split = self.initial_split
+        if split is not None and (self.initial_mode not in (split.below, split.above)
+                                  or not {split.below, split.above} <= set(names)):
+            raise ValueError(f"VerifiableSystem: initial_split's locations {split.below!r}, {split.above!r} "
+                             f"must be modes, one of them initial_mode {self.initial_mode!r}")
         if self.goal_mode is not None and self.goal_mode not in names:
             raise ValueError(f"VerifiableSystem: goal_mode {self.goal_mode!r} is not a mode")
 
