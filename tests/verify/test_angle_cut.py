@@ -1,5 +1,6 @@
-"""Wrapped angles across the cut at ±pi on intervals (``AngleUnion``) and ``move_to_pose``'s
-direction choice decided on a start box whose goal lies straight behind it."""
+"""Wrapped angles across the cut at ±pi on intervals (``AngleUnion``), ``move_to_pose``'s
+direction choice decided on a start box whose goal lies straight behind it, and its law's jump at
+``beta = ±pi`` as two pieces: starts on it, beside it and boxes across it."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from envelope_checks import assert_poses_inside
 from hybridnav.controllers.pose import goal_ahead_direction, initial_direction
 from hybridnav.laws import lower
 from hybridnav.verify._interval import IBool, IVal
@@ -89,19 +91,76 @@ def test_direction_law_as_before_on_floats(alpha: float) -> None:
     np.testing.assert_array_equal(got, np.where((a > -math.pi / 2) & (a <= math.pi / 2), 1.0, -1.0))
 
 
-def test_start_box_behind_the_goal_is_enclosed_from_t0() -> None:
-    """``002-move-to-pose`` with a start box: the direction no longer asks to split the box; the
-    enclosure stops at t = 0 on the law's own jump (``beta`` across pi: both turns occur)."""
-    from hybridnav.scenario import scenario_from_dict
-    from hybridnav.verify import verify_scenario
-
-    spec = {"version": 1, "name": "behind", "world": {"obstacles": []},
-            "robots": [{"name": "r1", "model": "unicycle", "radius": 0.2, "start": [9.0, 5.0, 0.0],
+def _behind_scene(start: list[float], half: tuple[float, float, float], horizon: float, dt: float) -> dict:
+    """``002-move-to-pose``'s robot (the goal straight behind it, its goal heading opposite: the
+    start on the law's jump ``beta = pi``) from ``start`` with the initial box ``half``."""
+    return {"version": 1, "name": "behind", "world": {"obstacles": []},
+            "robots": [{"name": "r1", "model": "unicycle", "radius": 0.2, "start": start,
                         "limits": {"v_max": 1.0, "accel_max": 1.0, "omega_max": math.pi},
                         "controller": {"type": "move_to_pose", "goal": [5.0, 5.0, math.pi], "goal_radius": 0.05,
                                        "heading_tol": None, "gains": {"K_rho": 3.0, "K_alpha": 8.0, "K_beta": -3.0}}}],
-            "sim": {"dt": 0.01, "duration": 0.05, "integrator": "rk4"},
-            "verify": {"horizon": 0.05, "initial_box": {"r1": {"x": 0.05, "y": 0.05, "theta": 0.02}}}}
-    verdict = verify_scenario(scenario_from_dict(spec), n_split=1)["r1"]
-    assert verdict.safe is None and "split the box" not in verdict.reason
-    assert "cannot continue at t=0" in verdict.reason and "wrap_angle" in verdict.reason, verdict.reason
+            "sim": {"dt": dt, "duration": horizon, "integrator": "rk4", "stop": "duration"},
+            "verify": {"horizon": horizon, "initial_box": {"r1": dict(zip(("x", "y", "theta"), half))}}}
+
+
+def test_the_jumps_sides_are_decided_in_exact_arithmetic() -> None:
+    """The cut ``b = theta* + flip - phi = pi`` lies 2.4e-16 rad below the bearing of the 002 start
+    (9, 5): the start is wholly on its upper side (``b < pi``: the simulator's ``beta = +pi``, the
+    turn at ``-omega_max``), with a negative bound on the margin of the jump; 1e-9 m lower it is
+    below; a box around it is across. The cut's doubles bracket it and are neighbours."""
+    from fractions import Fraction
+
+    from hybridnav.verify._corke import _PI, _beta_jump_split
+
+    coordinate, sides, cuts = _beta_jump_split((5.0, 5.0, math.pi)).cut((-1.0,))
+    params = {"goal_x": (5.0, 5.0), "goal_y": (5.0, 5.0), "goal_theta": (math.pi, math.pi)}
+    lo = np.array([[9.0, 5.0, 0.0], [9.0, 5.0 - 1e-9, 0.0], [8.95, 4.95, -0.02], [9.0, 5.0 + 1e-9, 0.3]])
+    hi = np.array([[9.0, 5.0, 0.0], [9.0, 5.0 - 1e-9, 0.0], [9.05, 5.05, 0.02], [9.0, 5.0 + 1e-9, 0.3]])
+    side, bound = sides(lo, hi, params)
+    np.testing.assert_array_equal(side, [1, -1, 0, 1])
+    assert -1e-15 < bound[0] < 0.0 and bound[1] < 0.0 and bound[3] < bound[0]
+    below, above = cuts(np.array([3.1]), np.array([3.2]), params)
+    cut = 2 * Fraction(math.pi) - _PI
+    assert coordinate == 2 and Fraction(float(above[0])) <= cut <= Fraction(float(below[0]))
+    assert math.nextafter(float(above[0]), math.inf) == below[0]
+
+
+@pytest.mark.parametrize("start, turn", [([9.0, 5.0, 0.0], -1), ([8.5, 5.0, -0.01], -1), ([9.0, 5.0 + 1e-9, 0.0], -1),
+                                         ([9.0, 5.0 - 1e-9, 0.0], 1), ([9.0, 5.0 - 1e-3, -0.01], 1)])
+def test_starts_on_the_jump_and_beside_it_turn_their_sides_way(start: list[float], turn: int) -> None:
+    """Point starts exactly on the cut (``y = 5``: the simulator's ``wrap_angle`` gives ``beta =
+    pi``, as exact arithmetic does) and just beside it: the enclosure is complete over 0.5 s in
+    the turn of the start's side only (the heading's envelope at 0.5 s on that side of 0), and the
+    simulated run (dt 1 ms) stays inside."""
+    import hybridnav
+    from hybridnav.scenario import scenario_from_dict
+    from hybridnav.verify import verify_scenario
+
+    sc = scenario_from_dict(_behind_scene(start, (0.0, 0.0, 0.0), 0.5, 0.001))
+    verdict = verify_scenario(sc)["r1"]
+    env = verdict.envelope
+    assert verdict.safe is True and env.complete, verdict.reason
+    lo, hi = env.at(0.5)
+    assert (hi[2] < start[2] - 0.2) if turn < 0 else (lo[2] > start[2] + 0.2), (lo, hi)
+    assert_poses_inside(str(start), hybridnav.simulate(sc), env, np.array([2e-3, 2e-3, 5e-3]))
+
+
+def test_start_box_across_the_jump_holds_both_turns() -> None:
+    """``002-move-to-pose`` with a start box across the jump: each part starts on its side and
+    both turns are enclosed over 0.05 s (safe); simulated starts on both sides, exactly on the cut
+    (``y = 5``) and at the box's corners stay inside."""
+    import hybridnav
+    from hybridnav.scenario import scenario_from_dict
+    from hybridnav.verify import verify_scenario
+
+    sc = scenario_from_dict(_behind_scene([9.0, 5.0, 0.0], (0.05, 0.05, 0.02), 0.05, 0.001))
+    verdict = verify_scenario(sc, n_split=1)["r1"]
+    assert verdict.safe is True and verdict.envelope.complete, verdict.reason
+    starts = np.array([8.95, 4.95, -0.02]) + RNG.uniform(0, 1, (40, 3)) * np.array([0.1, 0.1, 0.04])
+    starts[:10, 1] = 5.0  # on the cut
+    starts[10:14, 1] = 5.0 + np.array([-1e-9, 1e-9, -1e-12, 1e-12])
+    corners = np.array([[x, y, t] for x in (8.95, 9.05) for y in (4.95, 5.05) for t in (-0.02, 0.02)])
+    starts = np.concatenate([starts, corners])
+    trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
+    pose = assert_poses_inside("box across the jump", trace, verdict.envelope, np.array([2e-3, 2e-3, 5e-3]))
+    assert pose[:, -1, 2].min() < -0.1 and pose[:, -1, 2].max() > 0.1  # both turns occur

@@ -974,9 +974,9 @@ class _Anchor:
 
 
 def _raised(ceiling: np.ndarray, h: float, rate: np.ndarray) -> np.ndarray:
-    """``ceiling + h rate`` rounded up (arrays (M,))."""
+    """``ceiling + h rate`` rounded up (arrays (M,)); ``ceiling`` itself where ``rate`` is 0."""
     out = IVal.raw(ceiling, ceiling) + IVal.raw(np.asarray(h), np.asarray(h)) * IVal.raw(rate, rate)
-    return np.asarray(out.hi, float)
+    return np.where(rate == 0.0, ceiling, np.asarray(out.hi, float))
 
 
 def _received_sets(boxes: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray | None]], n_edges: int) -> _Sets:
