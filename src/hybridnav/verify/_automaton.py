@@ -1428,9 +1428,9 @@ def _initial_sides(split: Split, memory: tuple[float, ...] | None, lo: Sequence[
         hint = split.charts(memory, side)
         w = [IVal.raw(np.asarray([float(a)]), np.asarray([float(b)])) for a, b in zip(lo, hi)]
         w = list(hint.chart.to_chart(tuple(w), nominal, ixp))
-        if where[0] == 0:  # its part on this side
-            c = w[coordinate]
-            below, above = cuts(c.lo, c.hi, params)
+        c = w[coordinate]
+        below, above = cuts(c.lo, c.hi, params)
+        if where[0] == 0 and below[0] >= c.lo[0] and above[0] <= c.hi[0]:  # its part on this side
             w[coordinate] = IVal.raw(np.maximum(c.lo, above), c.hi) if side == 0 else \
                 IVal.raw(c.lo, np.minimum(c.hi, below))
         out[side] = _saturation_signs(tuple(hint.command(tuple(w), nominal, ixp)), limits, robot)

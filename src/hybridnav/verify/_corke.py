@@ -235,7 +235,8 @@ def _beta_jump_split(goal: tuple[float, float, float]) -> Split:
                     side[i] = (1 if up else -1) * (-1 if flipped else 1)
                     # margin of leaving it <= -sin(d / 2) <= -d / pi <= -|sin b| / pi, d the distance to the cut
                     least = min(abs(v) for v in sigma) - _EPS
-                    bound[i] = -float(least / (_PI * Fraction(float(np.max(rho)) * (1.0 + 1e-12))))
+                    bound[i] = math.nextafter(-float(least / (_PI * Fraction(float(np.max(rho)) * (1.0 + 1e-12)))),
+                                              math.inf)
             return side, bound
 
         return 2, sides, cuts

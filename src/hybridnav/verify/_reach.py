@@ -1067,6 +1067,8 @@ class _Engine:
                 continue
             lo, hi = w_lo[rows].copy(), w_hi[rows].copy()
             across = side[rows] == 0
+            # (a box across another cut than the one its range is clipped at: kept whole on both sides)
+            across &= (below[rows] >= lo[:, k]) & (above[rows] <= hi[:, k])
             if sign < 0:
                 hi[across, k] = np.minimum(hi[across, k], below[rows][across])
             else:
