@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from envelope_checks import assert_poses_inside
+from envelope_checks import assert_poses_inside, box_starts
 from hybridnav.controllers.pose import goal_ahead_direction, initial_direction
 from hybridnav.laws import lower
 from hybridnav.verify._interval import IBool, IVal
@@ -164,3 +164,24 @@ def test_start_box_across_the_jump_holds_both_turns() -> None:
     trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
     pose = assert_poses_inside("box across the jump", trace, verdict.envelope, np.array([2e-3, 2e-3, 5e-3]))
     assert pose[:, -1, 2].min() < -0.1 and pose[:, -1, 2].max() > 0.1  # both turns occur
+
+
+@pytest.mark.parametrize("centre, turn", [([9.0, 5.006, -0.01], -1), ([9.0, 4.994, 0.01], 1)])
+def test_start_box_beside_the_jump_turns_one_way(centre: list[float], turn: int) -> None:
+    """A start box wholly on one side of the jump, 1.5 mrad of ``b`` from it, heading error away
+    from it: it starts in its side's piece and only that turn is enclosed over 0.5 s; simulated
+    starts (centre, corners, uniform) stay inside."""
+    import hybridnav
+    from hybridnav.scenario import scenario_from_dict
+    from hybridnav.verify import verify_scenario
+
+    half = (0.005, 0.005, 0.005)
+    sc = scenario_from_dict(_behind_scene(centre, half, 0.5, 0.001))
+    verdict = verify_scenario(sc, n_split=4)["r1"]
+    env = verdict.envelope
+    assert verdict.safe is True and env.complete, verdict.reason
+    lo, hi = env.at(0.5)
+    assert (hi[2] < centre[2] - 0.2) if turn < 0 else (lo[2] > centre[2] + 0.2), (lo, hi)
+    starts = box_starts({"start": centre, "half": half}, 24, np.random.default_rng(3))
+    trace = hybridnav.simulate(sc, runs=starts.shape[0], initial_poses=starts[:, None, :])
+    assert_poses_inside(str(centre), trace, env, np.array([2e-3, 2e-3, 5e-3]))
