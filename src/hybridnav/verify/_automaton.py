@@ -1118,6 +1118,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
         if side is None or fn is None:
             return fn
         values = splits[mode].inside if side else splits[mode].outside
+        if not values:  # (a split only the chart sees: the definition's own law)
+            return fn
         return lambda w, p, xp: fn(w, {**p, **values}, xp)
 
     guard_checked: dict[Any, Any] = {}

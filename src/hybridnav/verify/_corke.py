@@ -42,6 +42,10 @@ The line-relative chart is affine and its flow's linear part conformal: its sets
 4.27 -> 1.09 / 1.10 / 1.08). ``move_to_pose``'s sets are doubletons (``doubleton``), from the
 chart image of the start box on: ``alpha`` collapses onto the slow bearing and the image of a box
 is a flat hexagon, which QR coordinates wrap (1.07 / 1.17 / 1.39 -> 1.02 / 1.07 / 1.18).
+
+``move_to_pose``'s jump at ``beta = +/-pi`` (given the controller's parameters) is two pieces of
+its location, each with its branch of ``beta`` (:func:`_beta_jump_split`): a start on the jump
+(``002-move-to-pose``) starts on its side, decided in exact arithmetic.
 """
 
 from __future__ import annotations

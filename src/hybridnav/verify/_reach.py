@@ -376,28 +376,33 @@ class _Edge:
         z = self.tr.reset(tuple(comps[:n]), self.model.params(comps), ixp)
         return tuple(z) + tuple(comps[n:])
 
-    def margin(self, z: Sequence[Any], p: Mapping[str, Any], parts: Sequence[int] | None = None) -> Any:
+    def margin(self, z: Sequence[Any], p: Mapping[str, Any], parts: Sequence[int] | None = None,
+               upper_only: bool = False) -> Any:
+        """``min`` of the parts; with ``upper_only``, ``[-inf, hi]`` as soon as the parts so far
+        are ``<= 0`` everywhere (the edge cannot fire there; the other parts are not evaluated)."""
         sel = range(len(self.parts)) if parts is None else parts
         z = z if isinstance(z, tuple) else tuple(z)
         m = None
         for k in sel:
             v = self.parts[k][1](z, p, ixp)
             m = v if m is None else ixp.minimum(m, v)
+            if upper_only and isinstance(m, IVal) and k != sel[-1] and np.all(m.hi <= 0.0):
+                return IVal.raw(np.full(np.shape(m.hi), -np.inf), m.hi)
         return m
 
     def on_chart_boxes(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
-                       model: _Model | None = None) -> IVal:
+                       model: _Model | None = None, upper_only: bool = False) -> IVal:
         """Margin enclosure (N,) on boxes in the chart coordinates of ``model`` (the source's by
-        default)."""
+        default); ``upper_only``: see :meth:`margin`."""
         model = self.model if model is None else model
-        m = self.margin(*model.margin_args(_comps(lo, hi)), parts)
+        m = self.margin(*model.margin_args(_comps(lo, hi)), parts, upper_only)
         m = m if isinstance(m, IVal) else IVal.raw(np.asarray(m, float), np.asarray(m, float))
         mlo = np.broadcast_to(m.lo, (lo.shape[0],)).astype(float)
         mhi = np.broadcast_to(m.hi, (lo.shape[0],)).astype(float)
         # a margin that is -inf on the whole box (a guard of no candidate: the definition's
         # "nearest allowed obstacle" with none allowed) never fires; other non-finite bounds
-        # (nan, an overflow) are unknown
-        bad = ~(np.isfinite(mlo) & np.isfinite(mhi)) & ~(mhi == -np.inf)
+        # (nan, an overflow) are unknown (with upper_only a lower bound -inf is that of the shortcut)
+        bad = ~((np.isfinite(mlo) | (upper_only & (mlo == -np.inf))) & np.isfinite(mhi)) & ~(mhi == -np.inf)
         return IVal.raw(np.where(bad, -np.inf, mlo), np.where(bad, np.inf, mhi))
 
     def gradient_and_centre(self, lo: np.ndarray, hi: np.ndarray, parts: Sequence[int] | None = None,
@@ -474,7 +479,7 @@ class _Edge:
         """
         N = lo.shape[0]
         all_lo, all_hi = np.concatenate([lo, end_lo]), np.concatenate([hi, end_hi])
-        natural = self.on_chart_boxes(all_lo, all_hi)
+        natural = self.on_chart_boxes(all_lo, all_hi, upper_only=True)
         nat, nat_end = natural[:N], natural[N:]
         rows_a = _straddling(nat)
         rows_b = np.flatnonzero(((nat_end.lo <= 0.0) & (nat_end.hi > 0.0)) & (nat.hi > 0.0))
@@ -1136,7 +1141,8 @@ class _Engine:
                 m = edge.on_chart_boxes(b_lo, b_hi)
                 maybe = m.hi > 0.0
                 after[:, j] = m.hi
-                known = np.flatnonzero(maybe & np.isfinite(ceiling[:, j]))
+                # (a bound of 0 from the facts is read part by part below)
+                known = np.flatnonzero(maybe & ((ceiling[:, j] < 0.0) | (zero_time & (ceiling[:, j] <= 0.0))))
                 if known.size:  # at most the bound at entry plus (up to) h times the rate
                     rise = ceiling[known, j] if zero_time else _raised(
                         ceiling[known, j], h, np.maximum(edge.lie_derivative(b_lo[known], b_hi[known]).hi, 0.0))
