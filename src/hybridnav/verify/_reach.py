@@ -1510,7 +1510,7 @@ def _bisect(sets: _Sets) -> _Sets:
                        np.concatenate([L.r_lo, b_lo]), np.concatenate([a_hi, L.r_hi]))
     N = L.n
     return _Sets(lohner, np.zeros(2 * N, bool), np.concatenate([sets.take_lower, sets.take_lower]),
-                 np.ones(2 * N, bool), None if sets.ceiling is None else np.concatenate([sets.ceiling, sets.ceiling]))
+                 np.ones(2 * N, bool), ceiling=None if sets.ceiling is None else np.concatenate([sets.ceiling, sets.ceiling]))
 
 
 def reach(system: VerifiableSystem, box: Box, horizon: float, *,
