@@ -343,3 +343,17 @@ def test_a_chattering_stop_names_the_guards_the_margins_and_the_sets() -> None:
     assert lo <= 0.0 < hi  # the guard may hold and may not on the entry sets
     assert "the sets' widths: x " in reason and "y 0.01; at t=" in reason, reason
     assert "probe over x in [" in reason and "the enclosure's widths at t=" in reason, reason
+
+
+def test_an_enclosure_that_loses_the_heading_stops_with_that_reason() -> None:
+    """A heading turning at an uncertain rate in [0, 10] rad/s: once its enclosure is wider than a
+    full turn (at t = 2 pi / 10) the analysis stops, incomplete, and says so; the steps before are
+    kept (every width up to there below a full turn but the last)."""
+    system = VerifiableSystem(("x", "y", "theta"),
+                              (Mode("spin", lambda z, p, xp: (0.0 * z[0], 0.0 * z[1], p["w"] + 0.0 * z[2])),),
+                              (), "spin", parameters={"w": 5.0})
+    env = reach(system, Box(np.zeros(3), np.zeros(3)), 1.0, params={"w": (0.0, 10.0)})
+    assert not env.complete and "the heading's enclosure is wider than a full turn" in env.reason, env.reason
+    widths = env.hi[:, 2] - env.lo[:, 2]
+    assert widths[-1] > 2 * np.pi and np.all(widths[:-1] <= 2 * np.pi)
+    assert 2 * np.pi / 10 <= env.t1[-1] < 1.0

@@ -1631,6 +1631,7 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
     t = 0.0
     h = min(opt.h_max, horizon)
     crossing_prev = False
+    heading = system.state_names.index("theta") if "theta" in system.state_names else None  # (unwrapped)
     while reason is None:
         if not branches:
             reason = "no trajectory left (every set left every mode)"
@@ -1702,6 +1703,13 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             if lab not in visited:
                 visited.append(lab)
         t = t + h
+        if heading is not None and his[-1][heading] - los[-1][heading] > 2.0 * math.pi:
+            reason = (f"the heading's enclosure is wider than a full turn at t={t:.6g} "
+                      f"({his[-1][heading] - los[-1][heading]:.3g} rad): the enclosure has lost it; "
+                      f"{_where_sets(eng, new_branches)}{_growth_of_widths(system, t, t1s, los, his)}")
+            if system.period is not None:
+                reason += _growth(system, t1s, elos, ehis, step_modes)
+            break
         stats["merges"] += sum(max(0, s.n - opt.max_boxes) for s in new_branches.values())
         branches = {k: _merge(s, opt.max_boxes) for k, s in new_branches.items() if s.n}
         if system.period is not None and t >= samples * system.period - 1e-12 * max(1.0, t):
@@ -1783,8 +1791,7 @@ def _shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray, output: 
     shaped = model.chart_sets(*output)
     if shaped is None:
         return sets
-    row_of = {(a.tobytes(), b.tobytes()): k for k, (a, b) in enumerate(zip(*chart))}
-    rows = np.array([row_of.get((a.tobytes(), b.tobytes()), -1) for a, b in zip(lo, hi)])
+    rows = _rows_in(chart, lo, hi)
     if np.all(rows < 0):
         return sets
     lohner = sets.lohner.take(np.arange(sets.n))
@@ -1794,6 +1801,12 @@ def _shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray, output: 
     return replace(sets, lohner=lohner)
 
 
+def _rows_in(boxes: tuple[np.ndarray, np.ndarray], lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """For each box ``[lo[i], hi[i]]`` its row among ``boxes`` (``lo, hi`` (M, d)), -1 where absent."""
+    row_of = {(a.tobytes(), b.tobytes()): k for k, (a, b) in enumerate(zip(*boxes))}
+    return np.array([row_of.get((a.tobytes(), b.tobytes()), -1) for a, b in zip(lo, hi)])
+
+
 def _taylor_shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray,
                    output: tuple[np.ndarray, np.ndarray], chart: tuple[np.ndarray, np.ndarray]) -> _Sets:
     """:func:`_shaped` for a Taylor-model mode: the Taylor sets of the output boxes, the sets
@@ -1801,8 +1814,7 @@ def _taylor_shaped(model: _Model, sets: _Sets, lo: np.ndarray, hi: np.ndarray,
     shaped = model.chart_taylor(*output)
     if shaped is None:
         return sets
-    row_of = {(a.tobytes(), b.tobytes()): k for k, (a, b) in enumerate(zip(*chart))}
-    rows = np.array([row_of.get((a.tobytes(), b.tobytes()), -1) for a, b in zip(lo, hi)])
+    rows = _rows_in(chart, lo, hi)
     if np.any(rows < 0):
         return sets
     return replace(sets, taylor=shaped.take(rows))

@@ -38,6 +38,23 @@ def _npmax(x, y):
     return x if (x > y or x != x) else y
 
 
+@jit(inline="always")
+def _truth(op, al, ah, bl, bh):
+    """``(must, may)`` of a comparison or logical operation on the ends of two intervals
+    (truth values as 0/1 intervals)."""
+    if op == GT:
+        return al > bh, ah > bl
+    if op == GE:
+        return al >= bh, ah >= bl
+    if op == EQ:
+        return al == ah and bl == bh and al == bl, al <= bh and bl <= ah
+    if op == AND:
+        return al != 0.0 and bl != 0.0, ah != 0.0 and bh != 0.0
+    if op == OR:
+        return al != 0.0 or bl != 0.0, ah != 0.0 or bh != 0.0
+    return ah == 0.0, al == 0.0  # NOT
+
+
 @jit(nogil=True)
 def run_tape(code, lo, hi, start, stop):
     """Run operations ``code[start:stop]`` (rows ``op, out, a, b, c``) on the registers ``lo, hi``
@@ -96,24 +113,7 @@ def run_tape(code, lo, hi, start, stop):
                     lo[o, i] = bl
                     hi[o, i] = bh
             else:
-                if op == GT:
-                    must = al > bh
-                    may = ah > bl
-                elif op == GE:
-                    must = al >= bh
-                    may = ah >= bl
-                elif op == EQ:
-                    must = al == ah and bl == bh and al == bl
-                    may = al <= bh and bl <= ah
-                elif op == AND:
-                    must = al != 0.0 and bl != 0.0
-                    may = ah != 0.0 and bh != 0.0
-                elif op == OR:
-                    must = al != 0.0 or bl != 0.0
-                    may = ah != 0.0 or bh != 0.0
-                else:  # NOT
-                    must = ah == 0.0
-                    may = al == 0.0
+                must, may = _truth(op, al, ah, bl, bh)
                 lo[o, i] = 1.0 if must else 0.0
                 hi[o, i] = 1.0 if (may or must) else 0.0
     return True
@@ -232,24 +232,7 @@ def run_dual(code, lo, hi, start, stop, order1):
                         lo[o, q, i] = np.nan
                         hi[o, q, i] = np.nan
             else:
-                if op == GT:
-                    must = al > bh
-                    may = ah > bl
-                elif op == GE:
-                    must = al >= bh
-                    may = ah >= bl
-                elif op == EQ:
-                    must = al == ah and bl == bh and al == bl
-                    may = al <= bh and bl <= ah
-                elif op == AND:
-                    must = al != 0.0 and bl != 0.0
-                    may = ah != 0.0 and bh != 0.0
-                elif op == OR:
-                    must = al != 0.0 or bl != 0.0
-                    may = ah != 0.0 or bh != 0.0
-                else:  # NOT
-                    must = ah == 0.0
-                    may = al == 0.0
+                must, may = _truth(op, al, ah, bl, bh)
                 lo[o, 0, i] = 1.0 if must else 0.0
                 hi[o, 0, i] = 1.0 if (may or must) else 0.0
                 for q in range(1, D):
