@@ -164,19 +164,27 @@ def test_a_read_only_source_tree_caches_in_the_user_cache_dir(tmp_path):
 
 @pytest.mark.slow
 def test_warm_up_reaches_every_kernel():
-    import yaml
-    from importlib import resources
+    import json
 
     from click.testing import CliRunner
 
-    from hybridnav._warmup import warm_up
     from hybridnav.cli import cli
 
-    # the closed loops generated for batches are compiled too (into the cache), gtg_ao_fw's among them
-    report = warm_up(echo=lambda line: None, jobs=1)
-    scenarios = resources.files("hybridnav.data").joinpath("scenarios")
-    types = {yaml.safe_load(scenarios.joinpath(name).read_text())["robots"][0]["controller"]["type"]
-             for name in report["closed_loops"]}
+    # the closed loops generated for batches are compiled too (into the cache), gtg_ao_fw's among them;
+    # in a fresh process: which loops are new depends on what the process has loaded before
+    code = """
+        import json, yaml
+        from importlib import resources
+        from hybridnav._warmup import warm_up
+        report = warm_up(echo=lambda line: None, jobs=1)
+        scenarios = resources.files("hybridnav.data").joinpath("scenarios")
+        print(json.dumps(sorted({yaml.safe_load(scenarios.joinpath(name).read_text())["robots"][0]["controller"]["type"]
+                                 for name in report["closed_loops"]})))
+    """
+    done = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
+                          timeout=1800)
+    assert done.returncode == 0, done.stderr
+    types = set(json.loads(done.stdout.strip().splitlines()[-1]))
     assert {"move_to_point", "gtg_ao_fw"} <= types
     result = CliRunner().invoke(cli, ["warm-up"])
     assert result.exit_code == 0, result.output
