@@ -22,6 +22,8 @@ def test_formation_verdict_reports_the_supervisor(tmp_path):
     assert follower["safe"] is True and follower["min_clearance_lower_bound"] > 0
     assert follower["formation"]["band_entered_at"] is not None
     assert leader["safe"] is True and 0 < leader["min_clearance_lower_bound"] <= follower["min_clearance_lower_bound"]
+    assert leader["open_loop"]["speeds"] == "the open_loop table of 'leader'"
+    assert leader["open_loop"]["robot_clearance_lower_bound"] == leader["min_clearance_lower_bound"]  # empty world
     assert (tmp_path / "envelope.csv").exists()
 
 

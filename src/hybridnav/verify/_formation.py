@@ -67,7 +67,7 @@ from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._reach import Envelope
 from hybridnav.verify._system import Box, split_counts
 
-__all__ = ["FollowerBounds", "FollowerEnclosure", "SpeedBounds", "Track", "enclose_follower", "formation_verdicts",
+__all__ = ["FollowerBounds", "FollowerEnclosure", "SpeedBounds", "Track", "formation_verdicts",
            "robot_speeds", "verify_follower"]
 
 N_STATE = 8  # x, y, theta, v_c2, omega_c2, leader x, y, theta
@@ -147,7 +147,7 @@ class FollowerBounds:
 
 @dataclass(frozen=True)
 class FollowerEnclosure:
-    """What :func:`enclose_follower` computed.
+    """What the enclosure of one follower computed (:meth:`_Member.result`).
 
     Attributes
     ----------
@@ -523,42 +523,6 @@ def _unicycle(x: Any, y: Any, theta: Any, v: Any, w: Any, tau: float) -> tuple[A
 
 # ---------------------------------------------------------------------------------------------
 # the enclosure
-
-
-def enclose_follower(group: Any, leader_group: Any, world: Any, sensor: Any, pose_box: Box, leader_start: Box,
-                     horizon: float, dt: float, bounds: FollowerBounds, *,
-                     n_split: int = 1) -> tuple[FollowerEnclosure | None, str | None]:
-    """Enclose one follower behind its leader over ``horizon``, with no other robot in the scene.
-
-    Parameters
-    ----------
-    group, leader_group : built robot groups (controller, model)
-    world : hybridnav.geometry.World
-    sensor : the follower's sonar ring (rays, ``max_range``, ``noise_std``)
-    pose_box : Box
-        The follower's initial poses.
-    leader_start : Box
-        The leader's start poses.
-    horizon, dt : float
-        Verified span and the simulator's step (the period must be a whole number of steps).
-    bounds : FollowerBounds
-        The leader's motion (its speeds over each step; the enclosure stops where they end), the
-        follower's disturbance and noise bounds.
-    n_split : int
-        Initial pieces of ``pose_box``.
-
-    Returns
-    -------
-    (FollowerEnclosure or None, str or None)
-        The enclosure (its envelope incomplete when it stopped) and the reason it stopped.
-    """
-    mb = _Member("follower", group, leader_group, world, sensor, pose_box, leader_start, horizon, dt, bounds)
-    if mb.unsupported is not None:
-        return None, mb.unsupported
-    joint = _Joint([mb], dt, n_split)
-    while joint.step({"follower": {}}):
-        pass
-    return mb.result()
 
 
 class _Member:
