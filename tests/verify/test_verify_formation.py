@@ -112,12 +112,11 @@ def test_bundled_formation_scenarios_have_a_verdict_or_the_reason():
     wedge = hybridnav.verify(scenario_path("004-wedge-4"))
     assert all(r.safe is True for n, r in wedge.items() if n != "leader"), wedge
     convoy = hybridnav.verify(scenario_path("004-convoy-5"))
-    assert all(convoy[n].safe is True for n in ("f1", "f2", "f3")), convoy
+    assert all(convoy[n].safe is True for n in ("f1", "f2", "f3", "f4")), convoy
     assert convoy["f3"].to_dict()["formation"]["bearing_offsets_deg"] == [-40.0, 0.0]
-    # f5 stops in its reaching transient, after it f4 (enclosed to the horizon) is not proved clear of
-    # the body within f5's speed bounds
-    assert convoy["f5"].safe is None and convoy["f5"].envelope.n_steps >= 34, convoy["f5"].reason
-    assert convoy["f4"].envelope.n_steps == 50 and "clearance" in convoy["f4"].reason, convoy["f4"].reason
+    # f5 stops late in its reaching transient; f4 is proved clear of f5's enclosure (met with the
+    # reach of its speed bounds) and of the body within those bounds after it
+    assert convoy["f5"].safe is None and convoy["f5"].envelope.n_steps >= 45, convoy["f5"].reason
     obstacle = hybridnav.verify(scenario_path("004-obstacle"))  # the walker is still far within 5 s
     assert obstacle["follower"].safe is True
     assert all(obstacle[n].safe is True for n in ("leader", "walker")), obstacle  # open loop
@@ -230,6 +229,56 @@ def test_the_convoy_tail_from_start_boxes_holds_its_simulated_robots(horizon, st
     for k, n in enumerate(tail):
         poses[:, names.index(n)] += picks[:starts, 3 * k:3 * k + 3] * half
     _convoy_holds_its_simulated_robots(scenario, verdicts, runs=starts, poses=poses)
+
+
+def test_a_followers_track_is_met_with_the_reach_of_its_speed_bounds():
+    """_within_reach: unicycle runs with speeds within the bounds (20 per-step draws, 10 periods of
+    10 substeps) stay inside the track of blown-up boxes met with the reach from boxes around the
+    runs' samples (2 mm); the met boxes are no wider than either."""
+    from hybridnav.verify._formation import Track, _within_reach
+
+    rng = np.random.default_rng(3)
+    ts, periods, sub, v_max, w_max = 0.1, 10, 10, 0.7, 2.0
+    reach = np.array([v_max * ts, v_max * ts, w_max * ts])
+    runs = []
+    for _ in range(20):
+        pose, poses = np.array([0.0, 0.0, 0.3]), []
+        for _ in range(periods * sub):
+            v, w = rng.uniform(-v_max, v_max), rng.uniform(-w_max, w_max)
+            poses.append(pose.copy())
+            pose = pose + (ts / sub) * np.array([v * math.cos(pose[2]), v * math.sin(pose[2]), w])
+        poses.append(pose)  # (the Euler steps: |dx|, |dy| <= v ts / sub, |dtheta| <= w ts / sub)
+        runs.append(np.array(poses))
+    runs = np.array(runs)  # (20, periods * sub + 1, 3)
+    samples = runs[:, ::sub]  # (20, periods + 1, 3)
+    read = [(np.min(samples[:, k], axis=0) - 2e-3, np.max(samples[:, k], axis=0) + 2e-3) for k in range(periods)]
+    wide = np.full((periods + 1, 3), 5.0)
+    track = Track(-wide, wide, -wide[:-1], wide[:-1], 0.25)
+    met = _within_reach(track, read, reach)
+    for k in range(periods):
+        over = runs[:, k * sub:(k + 1) * sub + 1].reshape(-1, 3)
+        assert np.all(over >= met.period_lo[k]) and np.all(over <= met.period_hi[k]), k
+        assert np.all(samples[:, k + 1] >= met.sample_lo[k + 1]) and np.all(samples[:, k + 1] <= met.sample_hi[k + 1])
+        assert np.all(met.period_hi[k] - met.period_lo[k] <= read[k][1] - read[k][0] + 2 * reach + 1e-12)
+    assert np.all(met.sample_lo >= track.sample_lo) and np.all(met.sample_hi <= track.sample_hi)
+
+
+@pytest.mark.slow
+def test_the_convoy_over_its_horizon_holds_its_simulated_robots():
+    """004-convoy-5 over its 5 s: f1..f4 proved safe (f4 against f5's enclosure, met with the reach
+    of f5's speed bounds, and the body within them after f5 stops late in its reaching transient);
+    every simulated pose inside its envelope, every proved clearance (the open-loop leader's too)
+    below the simulated one."""
+    scenario = _bundled("004-convoy-5", 5.0)
+    verdicts = verify_scenario(scenario)
+    assert all(verdicts[n].safe is True for n in ("leader", "f1", "f2", "f3", "f4")), verdicts
+    assert verdicts["f5"].envelope.n_steps >= 45, verdicts["f5"].reason
+    _convoy_holds_its_simulated_robots(scenario, verdicts)
+    trace = hybridnav.simulate(scenario)
+    me = trace.pose[0, trace.robot_index("leader"), :, :2]
+    simulated = min(np.min(np.hypot(*(me - trace.pose[0, trace.robot_index(o), :, :2]).T)) - 2 * 0.25
+                    for o in ("f1", "f2", "f3", "f4", "f5"))
+    assert verdicts["leader"].min_clearance_lower_bound <= simulated + 1e-9
 
 
 @pytest.mark.parametrize("horizon, starts", [(2.0, 9), pytest.param(5.0, 60, marks=pytest.mark.slow)])

@@ -59,6 +59,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 
 from hybridnav.laws import lower
 from hybridnav.verify._interval import PI, IVal, NotSmooth, as_ival, components, stack_bounds, sum_axis, unary
@@ -78,6 +79,7 @@ _TINY = float(np.finfo(float).tiny)  # bounds a product's or sum's absolute roun
 _TRACKING, _STOPPED = 0.0, 1.0  # the supervisor tables' mode indices enclosed (hybridnav.des.formation.MODES)
 _MODE_NAMES = {_TRACKING: "tracking", _STOPPED: "stopped"}
 _MAX_PIECES = 512  # of a follower's set, beyond which the sonar cases' branches are not enclosed
+_SATURATED = 1e-9  # relative: commands scaled down by feasible by more than this are saturated
 _PINV_RCOND = 1e-3  # relative cut of the singular values a follower's basis carries of its leader's (see _block_basis)
 
 
@@ -1103,21 +1105,43 @@ def _lohner(fmap: _JointMap, c: np.ndarray, A: IVal, R: IVal, X: IVal, u_lo: Seq
     M = _imatmul(Js, A)
     c_new = 0.5 * (Fc.lo + Fc.hi)
     e = (Fc - c_new) + _imatvec(Ju, IVal.raw(ulo - uc, uhi - uc))
-    basis, inverse = _block_basis(0.5 * (M.lo + M.hi), np.asarray(R.hi - R.lo), blocks)
+    basis, inverse = _block_basis(0.5 * (M.lo + M.hi), np.asarray(R.hi - R.lo), blocks,
+                                  [_scale_direction(mb, c_new) for mb in fmap.members])
     Binv = IVal.raw(inverse, inverse)
     R_new = _imatvec(_imatmul(Binv, M), R) + _imatvec(Binv, e)
     return c_new, _inverse_enclosure(basis, inverse, blocks), R_new
 
 
-def _block_basis(mid: np.ndarray, widths: np.ndarray, blocks: Sequence[tuple[int, int]]
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def _scale_direction(mb: _Member, c: np.ndarray) -> np.ndarray | None:
+    """The direction (B, width) in ``mb``'s block of the scale of its speed commands ``(v_c2,
+    omega_c2)`` at the new centres ``c`` (B, n), where ``feasible`` scales every centre's commands
+    down (its wheels or speeds saturated): the applied speeds then depend on the commands'
+    direction only, so the next period's map does not see the set's extent along it; else None."""
+    from hybridnav.controllers.formation import feasible
+
+    z = c[:, mb.off + 3:mb.off + 5]
+    v, w = lower(feasible, ixp)(IVal.raw(z[:, 0], z[:, 0]), IVal.raw(z[:, 1], z[:, 1]), mb.p)
+    applied = np.stack([np.asarray(v.hi), np.asarray(w.hi)], axis=1)
+    norm = np.linalg.norm(z, axis=1)
+    if not np.all(np.linalg.norm(applied, axis=1) < (1.0 - _SATURATED) * norm):
+        return None
+    out = np.zeros((c.shape[0], mb.width))
+    out[:, 3:5] = z / norm[:, None]
+    return out
+
+
+def _block_basis(mid: np.ndarray, widths: np.ndarray, blocks: Sequence[tuple[int, int]],
+                 first: Sequence[np.ndarray | None] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The new basis (B, n, n) of a Lohner step and its inverse, block lower triangular like
     ``mid`` (B, n, n), the midpoint of ``J A`` (``blocks``: each member's columns, leader first;
     a member depends on its own and its leaders' only).
 
     Each diagonal block is the member's own basis: ``mid``'s block itself (its shape carried
     without wrapping) while it is well conditioned, else the ``Q`` of its QR factorisation with
-    columns ordered by length times radius (``widths`` (B, n) of ``r``); write it ``mid_ii T_i^-1``.
+    columns ordered by length times radius (``widths`` (B, n) of ``r``), after the member's
+    direction in ``first`` (B, its width) where given (the commands' scale of a saturated member,
+    :func:`_scale_direction`: the set's extent there, which the next period's map does not see,
+    is then a coordinate of its own and is not wrapped into the others); write it ``mid_ii T_i^-1``.
     An off-diagonal block is ``mid_ij T_j^+`` (pseudo-inverse, small singular values cut), so
     that the new coordinates ``r'_j`` of a member are its own ``T_j r_j``, as if it were alone,
     and a follower carries its correlation with its leaders through theirs; what ``T_j`` does
@@ -1129,8 +1153,13 @@ def _block_basis(mid: np.ndarray, widths: np.ndarray, blocks: Sequence[tuple[int
         own = mid[:, a:b, a:b]
         if np.max(np.linalg.cond(own)) > _MAX_CONDITION:
             scaled = own * np.maximum(widths[:, a:b], 1e-300)[:, None, :]
-            order = np.argsort(-np.linalg.norm(scaled, axis=1), axis=1)
-            q = np.stack([np.linalg.qr(own[k][:, order[k]])[0] for k in range(B)])
+            lead = None if first is None else first[i]
+            q = np.empty_like(own)
+            for k in range(B):  # the columns in the order of the scaled block's QR with column pivoting
+                cols = own[k][:, scipy.linalg.qr(scaled[k], pivoting=True, mode="r")[1]]
+                if lead is not None:
+                    cols = np.concatenate([lead[k][:, None], cols], axis=1)
+                q[k] = np.linalg.qr(cols)[0][:, :b - a]
             basis[:, a:b, a:b] = q
             kept.append(np.linalg.pinv(np.swapaxes(q, 1, 2) @ own, rcond=_PINV_RCOND))
         else:
@@ -1330,6 +1359,21 @@ def moved_track(start: Box, speeds: SpeedBounds, periods: int, m: int, dt: float
                  np.array([a for a, _ in over]).reshape(-1, 3), np.array([b for _, b in over]).reshape(-1, 3), radius)
 
 
+def _within_reach(track: Track, read: Sequence[tuple[np.ndarray, np.ndarray]], reach: np.ndarray) -> Track:
+    """``track`` (a follower's enclosure) met with the reach ``reach`` (3,) of its speed bounds over a
+    period from the boxes ``read`` ((lo (3,), hi (3,)) at the samples ``0 .. len(read) - 1``, the
+    enclosure's own boxes met likewise sample by sample): over period ``k`` and at sample ``k + 1``
+    the pose is within ``reach`` of the box at sample ``k``, so a blown-up enclosure is no wider than
+    the body it then is."""
+    s_lo, s_hi = track.sample_lo.copy(), track.sample_hi.copy()
+    p_lo, p_hi = track.period_lo.copy(), track.period_hi.copy()
+    for k, (lo, hi) in enumerate(read[:track.periods]):
+        s_lo[k], s_hi[k] = np.maximum(s_lo[k], lo), np.minimum(s_hi[k], hi)
+        p_lo[k], p_hi[k] = np.maximum(p_lo[k], lo - reach), np.minimum(p_hi[k], hi + reach)
+        s_lo[k + 1], s_hi[k + 1] = np.maximum(s_lo[k + 1], lo - reach), np.minimum(s_hi[k + 1], hi + reach)
+    return Track(s_lo, s_hi, p_lo, p_hi, track.radius)
+
+
 def _track_clearance(a: Track, b: Track, periods: int) -> float:
     """Lower bound of the distance between the two bodies over the first ``periods`` periods."""
     if periods == 0:
@@ -1482,6 +1526,7 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
     cause = None
     moved: dict[int, tuple[list[Any], list[Any]]] = {}  # sample and period boxes after the stop
     body: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    read: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}  # a follower's sample boxes as the others read them
 
     def reach_of(i: int) -> np.ndarray:
         p, (bv, bw) = groups[i].controller.params, bounds_of[i].disturbance
@@ -1503,6 +1548,7 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
                 if j in body:
                     lo, hi = np.maximum(lo, body[j][0] - reach_of(j)), np.minimum(hi, body[j][1] + reach_of(j))
                 body[j] = (lo, hi)
+                read.setdefault(j, []).append(body[j])
             boxes = {j: (*body[j], mb.r_f) for j, mb in members.items()}
             boxes.update({j: (tr.sample_lo[k], tr.sample_hi[k], tr.radius) for j, tr in tracks.items()})
             joint.step({names[i]: {names[j]: box for j, box in boxes.items()
@@ -1520,7 +1566,7 @@ def formation_verdicts(scenario: Any, world: Any, *, n_split: int, horizon: floa
     encs: dict[int, FollowerEnclosure] = {}
     for i, mb in members.items():
         encs[i], _ = mb.result()
-        tracks[i] = encs[i].track
+        tracks[i] = _within_reach(encs[i].track, read.get(i, []), reach_of(i))
         if i in moved:
             n = encs[i].envelope.n_steps
             samples, periods = moved[i]
