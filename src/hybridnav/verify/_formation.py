@@ -23,7 +23,8 @@ Jacobian, to interval Taylor series of order 0 with derivatives):
 - **sets**: parallelepipeds ``c + A r`` (Lohner's method on the mean-value form
   ``F(c) + J([X]) (X - c)``, ``J`` by automatic differentiation of the law code, block lower
   triangular over the followers; the new ``A`` too, each follower's block the midpoint of its
-  block of ``J A`` or its QR factor's ``Q`` when ill-conditioned, :func:`_block_basis`); where the
+  block of ``J A`` or its QR factor's ``Q`` when ill-conditioned, with column pivoting and, for a
+  follower whose wheels saturate, its commands' scale as the first column, :func:`_block_basis`); where the
   Jacobian cannot be formed (a saturation kink inside the set) the natural interval image;
 - **sonar case** (what the supervisor reads): the leader and the world must leave case 1 ("move
   ahead", bearing offset 0) or case 6 (a reading within the sensitivity sphere: stop) proved at
@@ -41,7 +42,8 @@ a leader that is itself a follower moves with its own law there, and its followe
 and speeds as functions of the same set; every other robot is a body with pose boxes per sample
 and period (:func:`moved_track`), read by each follower's sonar cases and clearance; a follower
 whose enclosure stops (and its followers with it) leaves the set and is from then on a body
-within its speed bounds.
+within its speed bounds. What the others check a follower against is its enclosure met with the
+reach of those bounds from the box they read at each sample (:func:`_within_reach`).
 
 Properties: ``safe`` (clearance to the world's shapes, to the leader's body and to every other
 robot's, over the whole period between samples, positive), and the *sliding band*: the first sample from which every
@@ -1138,8 +1140,8 @@ def _block_basis(mid: np.ndarray, widths: np.ndarray, blocks: Sequence[tuple[int
 
     Each diagonal block is the member's own basis: ``mid``'s block itself (its shape carried
     without wrapping) while it is well conditioned, else the ``Q`` of its QR factorisation with
-    columns ordered by length times radius (``widths`` (B, n) of ``r``), after the member's
-    direction in ``first`` (B, its width) where given (the commands' scale of a saturated member,
+    columns in the order of QR with column pivoting of the block scaled by the radii (``widths``
+    (B, n) of ``r``), after the member's direction in ``first`` (B, its width) where given (the commands' scale of a saturated member,
     :func:`_scale_direction`: the set's extent there, which the next period's map does not see,
     is then a coordinate of its own and is not wrapped into the others); write it ``mid_ii T_i^-1``.
     An off-diagonal block is ``mid_ij T_j^+`` (pseudo-inverse, small singular values cut), so
