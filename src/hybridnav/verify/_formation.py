@@ -56,7 +56,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -1108,7 +1108,7 @@ def _lohner(fmap: _JointMap, c: np.ndarray, A: IVal, R: IVal, X: IVal, u_lo: Seq
     c_new = 0.5 * (Fc.lo + Fc.hi)
     e = (Fc - c_new) + _imatvec(Ju, IVal.raw(ulo - uc, uhi - uc))
     basis, inverse = _block_basis(0.5 * (M.lo + M.hi), np.asarray(R.hi - R.lo), blocks,
-                                  [_scale_direction(mb, c_new) for mb in fmap.members])
+                                  lambda i: _scale_direction(fmap.members[i], c_new))
     Binv = IVal.raw(inverse, inverse)
     R_new = _imatvec(_imatmul(Binv, M), R) + _imatvec(Binv, e)
     return c_new, _inverse_enclosure(basis, inverse, blocks), R_new
@@ -1120,10 +1120,10 @@ def _scale_direction(mb: _Member, c: np.ndarray) -> np.ndarray | None:
     down (its wheels or speeds saturated): the applied speeds then depend on the commands'
     direction only, so the next period's map does not see the set's extent along it; else None."""
     from hybridnav.controllers.formation import feasible
+    from hybridnav.laws import numpy_xp
 
     z = c[:, mb.off + 3:mb.off + 5]
-    v, w = lower(feasible, ixp)(IVal.raw(z[:, 0], z[:, 0]), IVal.raw(z[:, 1], z[:, 1]), mb.p)
-    applied = np.stack([np.asarray(v.hi), np.asarray(w.hi)], axis=1)
+    applied = np.stack(lower(feasible, numpy_xp)(z[:, 0], z[:, 1], mb.p), axis=1)  # (a choice of basis only)
     norm = np.linalg.norm(z, axis=1)
     if not np.all(np.linalg.norm(applied, axis=1) < (1.0 - _SATURATED) * norm):
         return None
@@ -1133,7 +1133,7 @@ def _scale_direction(mb: _Member, c: np.ndarray) -> np.ndarray | None:
 
 
 def _block_basis(mid: np.ndarray, widths: np.ndarray, blocks: Sequence[tuple[int, int]],
-                 first: Sequence[np.ndarray | None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 first: Callable[[int], np.ndarray | None] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The new basis (B, n, n) of a Lohner step and its inverse, block lower triangular like
     ``mid`` (B, n, n), the midpoint of ``J A`` (``blocks``: each member's columns, leader first;
     a member depends on its own and its leaders' only).
@@ -1141,7 +1141,7 @@ def _block_basis(mid: np.ndarray, widths: np.ndarray, blocks: Sequence[tuple[int
     Each diagonal block is the member's own basis: ``mid``'s block itself (its shape carried
     without wrapping) while it is well conditioned, else the ``Q`` of its QR factorisation with
     columns in the order of QR with column pivoting of the block scaled by the radii (``widths``
-    (B, n) of ``r``), after the member's direction in ``first`` (B, its width) where given (the commands' scale of a saturated member,
+    (B, n) of ``r``), after the direction ``first(i)`` (B, its width) of member ``i`` where given (the commands' scale of a saturated member,
     :func:`_scale_direction`: the set's extent there, which the next period's map does not see,
     is then a coordinate of its own and is not wrapped into the others); write it ``mid_ii T_i^-1``.
     An off-diagonal block is ``mid_ij T_j^+`` (pseudo-inverse, small singular values cut), so
@@ -1155,7 +1155,7 @@ def _block_basis(mid: np.ndarray, widths: np.ndarray, blocks: Sequence[tuple[int
         own = mid[:, a:b, a:b]
         if np.max(np.linalg.cond(own)) > _MAX_CONDITION:
             scaled = own * np.maximum(widths[:, a:b], 1e-300)[:, None, :]
-            lead = None if first is None else first[i]
+            lead = None if first is None else first(i)
             q = np.empty_like(own)
             for k in range(B):  # the columns in the order of the scaled block's QR with column pivoting
                 cols = own[k][:, scipy.linalg.qr(scaled[k], pivoting=True, mode="r")[1]]
