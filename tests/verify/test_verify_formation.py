@@ -213,7 +213,8 @@ def test_the_convoy_tail_from_start_boxes_holds_its_simulated_robots(horizon, st
     1e-9 rad: their leaders' motion is the joint set's, so their reaching transients are
     enclosed past 2.6 s (where f5 stopped with its leader's speeds as boxes drawn every period);
     every simulated pose from the centre, corners and random starts of both boxes inside its
-    envelope up to where each enclosure stops, the proved clearances below the simulated ones."""
+    envelope up to where each enclosure stops, the proved clearances below the simulated ones
+    (over 5 s f4 proved safe, f5 enclosed past 4.5 s)."""
     half = np.array([1e-9, 1e-9, 1e-9])
     tail = ("f4", "f5")
     scenario = _bundled("004-convoy-5", horizon, max_splits=splits,
@@ -221,6 +222,8 @@ def test_the_convoy_tail_from_start_boxes_holds_its_simulated_robots(horizon, st
     verdicts = verify_scenario(scenario)
     assert all(verdicts[n].safe is True for n in ("f1", "f2", "f3")), verdicts
     assert all(verdicts[n].envelope.n_steps >= 30 for n in tail), verdicts
+    if horizon >= 5.0:  # f4 clear of f5's enclosure, met with the reach of its speed bounds
+        assert verdicts["f4"].safe is True and verdicts["f5"].envelope.n_steps >= 45, verdicts
     names = [r.name for r in scenario.spec.robots]
     rng = np.random.default_rng(11)
     picks = np.concatenate([np.zeros((1, 6)), rng.choice([-1.0, 1.0], (8, 6)),  # centre, corners, random
