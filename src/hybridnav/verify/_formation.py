@@ -1141,9 +1141,10 @@ def _block_basis(mid: np.ndarray, widths: np.ndarray, blocks: Sequence[tuple[int
     Each diagonal block is the member's own basis: ``mid``'s block itself (its shape carried
     without wrapping) while it is well conditioned, else the ``Q`` of its QR factorisation with
     columns in the order of QR with column pivoting of the block scaled by the radii (``widths``
-    (B, n) of ``r``), after the direction ``first(i)`` (B, its width) of member ``i`` where given (the commands' scale of a saturated member,
-    :func:`_scale_direction`: the set's extent there, which the next period's map does not see,
-    is then a coordinate of its own and is not wrapped into the others); write it ``mid_ii T_i^-1``.
+    (B, n) of ``r``), after the direction ``first(i)`` (B, its width) of member ``i`` where given
+    (the commands' scale of a saturated member, :func:`_scale_direction`: the set's extent there,
+    which the next period's map does not see, is then a coordinate of its own and is not wrapped
+    into the others); write it ``mid_ii T_i^-1``.
     An off-diagonal block is ``mid_ij T_j^+`` (pseudo-inverse, small singular values cut), so
     that the new coordinates ``r'_j`` of a member are its own ``T_j r_j``, as if it were alone,
     and a follower carries its correlation with its leaders through theirs; what ``T_j`` does
