@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 from click.testing import CliRunner
 
+import hybridnav
 from hybridnav.cli import cli
 from hybridnav.data import scenario_path
 
@@ -21,7 +23,14 @@ def test_formation_verdict_reports_the_supervisor(tmp_path):
     follower, leader = doc["robots"]["follower"], doc["robots"]["leader"]
     assert follower["safe"] is True and follower["min_clearance_lower_bound"] > 0
     assert follower["formation"]["band_entered_at"] is not None
-    assert leader["safe"] is True and 0 < leader["min_clearance_lower_bound"] <= follower["min_clearance_lower_bound"]
+    assert leader["safe"] is True and leader["min_clearance_lower_bound"] > 0
+    # both bounds below the simulated clearance over the verified horizon (the two bounds themselves
+    # are not ordered: the follower's reads its own enclosure of the leader, the leader's its boxes)
+    trace = hybridnav.simulate(scenario_path("004-case-1"))
+    within = np.asarray(trace.t) <= doc["horizon"] + 1e-9
+    gap = trace.pose[0, trace.robot_index("follower"), within, :2] - trace.pose[0, trace.robot_index("leader"), within, :2]
+    simulated = float(np.min(np.hypot(gap[:, 0], gap[:, 1]))) - 2 * 0.25
+    assert max(leader["min_clearance_lower_bound"], follower["min_clearance_lower_bound"]) <= simulated + 1e-9
     assert leader["open_loop"]["speeds"] == "the open_loop table of 'leader'"
     assert leader["open_loop"]["robot_clearance_lower_bound"] == leader["min_clearance_lower_bound"]  # empty world
     assert (tmp_path / "envelope.csv").exists()
