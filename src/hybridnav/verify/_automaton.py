@@ -255,6 +255,10 @@ class Hints:
         Mode names whose flow may have no Taylor series on a set (the readings' ``min``, a
         selection that may jump): their locations take first-order steps there
         (:attr:`~hybridnav.verify._system.Mode.first_order`) and no bounding pairs.
+    lohner_only : frozenset of str
+        Mode names whose locations take no bounding pairs (the Lohner method on every step,
+        :attr:`~hybridnav.verify._system.Mode.bounding` ``False``): a bounding pair steps a box,
+        which forgets the shape of a thin set.
     crossing_step : float or None
         The system's largest step while a guard may be crossed
         (:attr:`~hybridnav.verify._system.VerifiableSystem.crossing_step`).
@@ -276,6 +280,7 @@ class Hints:
     bounds: Mapping[str, Callable[[float, float], tuple[float, float]]] = field(default_factory=dict)
     margins: Mapping[str, Callable[[tuple[float, ...] | None, Any], Any]] = field(default_factory=dict)
     first_order: frozenset[str] = frozenset()
+    lohner_only: frozenset[str] = frozenset()
     crossing_step: float | None = None
     splits: Mapping[str, Split] = field(default_factory=dict)
     keyed: frozenset[str] = frozenset()
@@ -1251,7 +1256,8 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
             lowered = hints.flow_namespace.get(mode)
             # (a saturated wheel's speed has a kink at omega = 0: first-order steps across it)
             steps = dict(first_order=True, bounding=False) \
-                if mode in hints.first_order or dict(sat).get(WHEELS) else {}
+                if mode in hints.first_order or dict(sat).get(WHEELS) else \
+                dict(bounding=False) if mode in hints.lohner_only else {}
             if lowered is not None and chart_hint is None:
                 field_in = substituted(mode, sat, loop.field(md.flow, sat, memory, lowered))
                 _check_namespace(field_in, output_field, layout.n, parameters.nominal, region, mode)

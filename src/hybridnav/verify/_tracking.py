@@ -372,4 +372,5 @@ def tracking_hints(params: TrackingParams, regularized: bool) -> Hints:
                  selection=_selection(n_obstacles, regularized), memory_label=label, memories=memories,
                  bounds={"V_in": v_in_bound}, splits={"go_to_goal": _at_target(chart)} if regularized else {},
                  margins={"end_point_passed": _end_passed, "target_reached": _target_reached(chart)}
-                 if regularized else {}, keyed=frozenset() if regularized else frozenset({"tracking"}))
+                 if regularized else {}, keyed=frozenset() if regularized else frozenset({"tracking"}),
+                 lohner_only=frozenset() if regularized else frozenset({"tracking", "avoidance"}))
