@@ -182,6 +182,23 @@ def test_go_to_goal_switch_to_turning_on_the_spot_is_two_pieces() -> None:
                               hints=dataclasses.replace(hints, splits={"go_to_goal": wrong}))
 
 
+@pytest.mark.parametrize("switching", ["hard", "regularized"])
+def test_hard_switching_locations_take_no_bounding_pairs(switching: str) -> None:
+    """Hard switching's locations (tracking before and after avoidance, avoidance) are stepped
+    by the Lohner method only (``Hints.lohner_only``); the regularized ones keep the bounding
+    method where it applies (its go-to-goal chart excepted, as before)."""
+    loop, hints, _ = _loop(switching)
+    by_label: dict[str, set[bool]] = {}
+    for mode in loop.system.modes:
+        by_label.setdefault(mode.display, set()).add(mode.bounding)
+    if switching == "hard":
+        assert hints.lohner_only == {"tracking", "avoidance"}
+        assert by_label == {"tracking": {False}, "avoidance": {False}}
+    else:
+        assert not hints.lohner_only
+        assert by_label["tracking"] == {True} and by_label["avoidance"] == {True}
+
+
 def test_end_point_margin_hint_is_tight_across_the_atan2_cut() -> None:
     """A box straddling y = 0 left of the obstacle: the definition's margin spans [-pi, pi] on
     intervals, the hint's stays near its true value (about -2.35)."""
@@ -218,6 +235,14 @@ CASES = {
     # exit in the avoidance's chart and the chattering sets enclosed in it
     "hard_exit": {**_tracking_case("hard", [4.5283, 0.5034, 0.8685], 1.1, ("avoidance", "tracking")),
                   "half": (0.002, 0.002, 0.001)},
+    # the bundled hard scene from its point start over 11 s: into avoidance (8.64 s), out (9.99 s),
+    # back in (10.48 s) and out again (10.64 s), each switch transversal (|r'| >= 0.02 m/s)
+    "hard_scene_point": {**_tracking_case("hard", [0.0, 0.3, 0.0], 11.0, ("avoidance", "tracking")),
+                         "half": (0.0, 0.0, 0.0)},
+    # the same from +-2 mm / +-2 mm / +-1 mrad: the enclosure stops at about 10.83 s (wrap_angle,
+    # the widths grown in the chains within a step), after both switches of the grazing stretch
+    "hard_scene_box": {**_tracking_case("hard", [0.0, 0.3, 0.0], 11.0, ("avoidance", "tracking"), complete=False),
+                       "half": (0.002, 0.002, 0.001), "reaches": 10.7},
 }
 
 
@@ -231,6 +256,7 @@ def check_against_simulator(name: str, random: int, n_split: int) -> None:
     v_bound, w_bound = case["bound"]
     tol = np.array([2 * DT * v_bound, 2 * DT * v_bound, 2 * DT * w_bound]) + 1e-9
     pose = assert_poses_inside(name, trace, env, tol)
+    assert env.t1[-1] >= case.get("reaches", 0.0), (name, env.t1[-1], verdict.reason)
     if not env.complete:
         assert verdict.safe is not True
         return
@@ -255,6 +281,20 @@ def test_simulated_hard_exit_poses_lie_in_the_envelope_dense() -> None:
     """129 starts (the box split in 4 stops the enclosure earlier, at 0.92 s: more sets share
     the 32 per location, so more are merged into boxes)."""
     check_against_simulator("hard_exit", random=120, n_split=1)
+
+
+def test_simulated_hard_scene_poses_lie_in_the_envelope() -> None:
+    """The bundled hard scene from its point start through the exit, the re-entry and the
+    second exit (11 s, Lohner steps in every location): complete, safe, every simulated pose
+    inside."""
+    check_against_simulator("hard_scene_point", random=0, n_split=1)
+
+
+@pytest.mark.slow
+def test_simulated_hard_scene_box_poses_lie_in_the_envelope_dense() -> None:
+    """From a box of +-2 mm / +-2 mm / +-1 mrad around the scene's start, 129 starts: every pose
+    inside the envelope up to where it stops (at least through the second exit, 10.7 s)."""
+    check_against_simulator("hard_scene_box", random=120, n_split=1)
 
 
 @pytest.mark.slow

@@ -42,7 +42,10 @@ The hints:
   held in that avoidance's limit-cycle chart, the same :class:`Chart` object
   (:func:`_tracking_after_chart`: the robot's motion in the chart, :func:`limit_cycle_motion`,
   under the definition's tracking law at ``from_chart(w)``), so that sets jumping back and forth
-  across the shared zero level ``D_RO = R_s`` keep their coordinates;
+  across the shared zero level ``D_RO = R_s`` keep their coordinates; hard switching's
+  locations take no bounding pairs (``lohner_only``: the Lohner method keeps the thin sets of
+  the limit cycle and of the tracking after it, which boxes widen until they straddle
+  ``R_s`` before the true set does);
 - the choice of ``enter_avoidance`` (the nearest detected obstacle, ahead and not the one just
   avoided when regularized) as a margin per obstacle, made of the guard's own terms;
 - ``end_point_passed`` with the robot's polar angle on the branch nearest ``theta_end`` (the
