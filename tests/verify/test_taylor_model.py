@@ -15,7 +15,7 @@ from hybridnav.verify._interval import IVal, NotSmooth
 from hybridnav.verify._jet import ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._taylor_model import TaylorModel, _layout, ode_taylor_models
-from hybridnav.verify._taylor_sets import TaylorSet, restarted, taylor_step
+from hybridnav.verify._taylor_sets import TaylorSet, halves, restarted, split_grown, taylor_step
 
 
 def _models(rng: np.random.Generator, N: int, d: int, m: int, spread: float, shift: np.ndarray):
@@ -151,3 +151,51 @@ def test_taylor_steps_enclose_the_sampled_flow(restart: bool) -> None:
     if not restart:  # second order: the end box is the sampled hull's to a few per cent
         spread = ends.max(axis=0) - ends.min(axis=0)
         assert np.all(end[1] - end[0] < 1.05 * spread)
+
+
+def test_halves_reparametrise_the_polynomial_exactly() -> None:
+    """Each half of a set of random quadratics (split along a different variable per batch
+    entry): at ``s_j = sigma / 2 + s_j' / 2`` its polynomial plus ``[rho]`` holds the parent's
+    value, and its Lohner part is the parent's."""
+    rng = np.random.default_rng(7)
+    N, d, m = 4, 3, 3
+    poly = rng.normal(size=(N, d, _layout(m)[0].shape[0]))
+    zero = np.zeros((N, d))
+    s = TaylorSet(poly, m, LohnerSet(zero, np.broadcast_to(np.eye(d), (N, d, d)).copy(), zero, zero.copy()),
+                  zero, zero.copy())
+    var = np.array([0, 1, 2, 1])
+    S = _samples(rng, m, 500)
+    parent = np.einsum("pM,ndM->npd", _monomials(S, m), poly)
+    for half, sigma in zip(halves(s, var), (-1.0, 1.0)):
+        assert np.array_equal(half.lohner.A, s.lohner.A)
+        for b in range(N):
+            inside = S[:, var[b]] * sigma >= 0.0
+            T = S[inside].copy()
+            T[:, var[b]] = 2.0 * T[:, var[b]] - sigma  # s_j'
+            dev = parent[b, inside] - _monomials(T, m) @ half.poly[b].T
+            assert np.all(dev >= half.rho_lo[b] - 1e-15) and np.all(dev <= half.rho_hi[b] + 1e-15)
+            assert np.all(half.rho_hi[b] > 0.0)  # the rounding is bounded
+
+
+def test_split_steps_enclose_the_sampled_flow() -> None:
+    """Twenty steps with every set split in two after each of the first three (eight sets at
+    the end): every sampled solution lies in one of the sets' end boxes, and the split sets'
+    hull is no wider than the unsplit set's."""
+    rng = np.random.default_rng(5)
+    lo, hi = np.array([[0.6, -0.4]]), np.array([[1.0, 0.0]])
+    whole = s = TaylorSet.from_lohner(LohnerSet.from_box(lo, hi))
+    h, steps = 0.05, 20
+    rhs = lambda z: _pendulum(z, ixp)  # noqa: E731
+    for k in range(steps):
+        s, _, end, _, ok = taylor_step(rhs, s, h, 5)
+        whole, _, whole_end, _, _ = taylor_step(rhs, whole, h, 5)
+        assert ok.all()
+        if k < 3:
+            s, parent = split_grown(s, room=s.n, fraction=-1.0)
+            assert s.n == 2 ** (k + 1) and parent.shape == (s.n,)
+    starts = np.concatenate([np.array([[0.6, -0.4], [0.6, 0.0], [1.0, -0.4], [1.0, 0.0]]),
+                             rng.uniform(lo, hi, (60, 2))])
+    ends = np.array([_flow(z, h * steps) for z in starts])
+    inside = np.all((ends[:, None, :] >= end[0][None] - 1e-12) & (ends[:, None, :] <= end[1][None] + 1e-12), axis=2)
+    assert inside.any(axis=1).all()
+    assert np.all(end[0].min(axis=0) >= whole_end[0][0] - 1e-9) and np.all(end[1].max(axis=0) <= whole_end[1][0] + 1e-9)

@@ -59,7 +59,7 @@ from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._sampled import sampled_sets
 from hybridnav.verify._taylor_model import TaylorModel
-from hybridnav.verify._taylor_sets import TaylorSet, restarted, taylor_step
+from hybridnav.verify._taylor_sets import TaylorSet, restarted, split_grown, taylor_step
 from hybridnav.verify._system import (
     Box,
     ChartPoint,
@@ -1495,6 +1495,22 @@ def _merge(sets: _Sets, max_boxes: int) -> _Sets:
     return _merge(out, max_boxes)
 
 
+def _split_taylor(model: _Model, sets: _Sets, max_boxes: int) -> _Sets:
+    """A Taylor-model mode's ``sets`` with those whose Lohner part has grown split in two
+    (:func:`~._taylor_sets.split_grown`), up to ``max_boxes`` sets; each half's box is its own
+    hull within its parent's."""
+    if not model.mode.taylor_model or sets.taylor is None or sets.n >= max_boxes:
+        return sets
+    taylor, parent = split_grown(sets.taylor, max_boxes - sets.n)
+    if taylor.n == sets.n:
+        return sets
+    p_lo, p_hi = sets.lohner.box()
+    h_lo, h_hi = taylor.box()
+    lo, hi = np.maximum(h_lo, p_lo[parent]), np.minimum(h_hi, p_hi[parent])
+    return _Sets(LohnerSet.from_box(lo, hi), sets.bounding[parent], sets.take_lower[parent], sets.fresh[parent],
+                 taylor=taylor, ceiling=None if sets.ceiling is None else sets.ceiling[parent])
+
+
 def _bisect(sets: _Sets) -> _Sets:
     """Split every set in two along the coordinate of ``r`` carrying the largest extent."""
     L = sets.lohner
@@ -1711,7 +1727,8 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
                 reason += _growth(system, t1s, elos, ehis, step_modes)
             break
         stats["merges"] += sum(max(0, s.n - opt.max_boxes) for s in new_branches.values())
-        branches = {k: _merge(s, opt.max_boxes) for k, s in new_branches.items() if s.n}
+        branches = {k: _split_taylor(eng.models[k], _merge(s, opt.max_boxes), opt.max_boxes)
+                    for k, s in new_branches.items() if s.n}
         if system.period is not None and t >= samples * system.period - 1e-12 * max(1.0, t):
             t = samples * system.period
             branches, samples = eng.sample(branches), samples + 1

@@ -22,6 +22,7 @@ wrapped; only the remainders are, and they are of third order in the set's size.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -31,9 +32,9 @@ import numpy as np
 from hybridnav.verify._integrate import LohnerSet, _powers, affine_update, apriori_enclosure, matmat, matvec
 from hybridnav.verify._interval import IVal, iadd, imul, sum_axis
 from hybridnav.verify._jet import ode_taylor
-from hybridnav.verify._taylor_model import TaylorModel, _err, n_monomials, ode_taylor_models, poly_range
+from hybridnav.verify._taylor_model import TaylorModel, _U, _err, _layout, _up, n_monomials, ode_taylor_models, poly_range
 
-__all__ = ["TaylorSet", "taylor_step"]
+__all__ = ["TaylorSet", "halves", "taylor_step"]
 
 Pair = tuple[np.ndarray, np.ndarray]
 
@@ -255,3 +256,100 @@ def restarted(s: TaylorSet, fraction: float = RESTART_FRACTION) -> TaylorSet:
     out.lohner.r_lo[idx], out.lohner.r_hi[idx] = fresh.lohner.r_lo, fresh.lohner.r_hi
     out.rho_lo[idx], out.rho_hi[idx] = fresh.rho_lo, fresh.rho_hi
     return out
+
+
+
+@functools.lru_cache(maxsize=None)
+def _half_map(m: int, j: int, sigma: float) -> np.ndarray:
+    """(M, M) matrix taking the coefficients of ``p(s)`` to those of ``p`` with ``s_j = sigma / 2
+    + s_j' / 2`` (``s_j^2 = 1/4 + sigma s_j' / 2 + s_j'^2 / 4``); its entries are powers of two."""
+    E = _layout(m)[0]
+    index = {tuple(e): k for k, e in enumerate(E)}
+    expand = {0: {0: 1.0}, 1: {0: 0.5 * sigma, 1: 0.5}, 2: {0: 0.25, 1: 0.5 * sigma, 2: 0.25}}
+    T = np.zeros((E.shape[0], E.shape[0]))
+    for a, e in enumerate(E):
+        for k, w in expand[int(e[j])].items():
+            f = e.copy()
+            f[j] = k
+            T[index[tuple(f)], a] += w
+    return T
+
+
+def halves(s: TaylorSet, var: np.ndarray) -> tuple[TaylorSet, TaylorSet]:
+    """The two halves of each set's parameter domain along its variable ``var`` (N,) ints:
+    ``p`` re-parametrised by ``s_j = -1/2 + s_j' / 2`` and by ``s_j = 1/2 + s_j' / 2`` (each
+    new coefficient a sum of at most three old ones times powers of two, its rounding added to
+    ``[rho]``); the Lohner part and ``[rho]`` stay as they are. Every point of the set lies in
+    one of the halves.
+
+    Returns
+    -------
+    (TaylorSet, TaylorSet)
+        The lower and the upper halves, batch (N,) each.
+    """
+    N, d, M = s.poly.shape
+    out = []
+    for sigma in (-1.0, 1.0):
+        T = np.stack([_half_map(s.m, j, sigma) for j in range(s.m)])[np.asarray(var, int)]  # (N, M, M)
+        poly = np.einsum("nab,ndb->nda", T, s.poly)
+        err = _err(np.einsum("nab,ndb->nda", np.abs(T), np.abs(s.poly)), 3)
+        e = _up(np.sum(err, axis=2) * (1.0 + 4.0 * M * _U) + M * 1e-300)
+        rho = iadd((s.rho_lo, s.rho_hi), (-e, e))
+        L = s.lohner
+        out.append(TaylorSet(poly, s.m, LohnerSet(L.center.copy(), L.A.copy(), L.r_lo.copy(), L.r_hi.copy()), *rho))
+    return out[0], out[1]
+
+
+def grown_fraction(s: TaylorSet) -> np.ndarray:
+    """(N,) the largest ratio, over the coordinates, of the width of each set's Lohner part to
+    its polynomial's range (the criterion of :func:`restarted` and :func:`split_grown`)."""
+    p_lo, p_hi = poly_range(s.poly, s.m)
+    l_lo, l_hi = s.lohner.box()
+    return np.max((l_hi - l_lo) / np.maximum(p_hi - p_lo, 1e-300), axis=1)
+
+
+def widest_variable(s: TaylorSet) -> np.ndarray:
+    """(N,) per set, the variable of ``p`` that spans the largest part of its polynomial's range
+    in some coordinate (the sum of the magnitudes of the monomials it appears in, relative to
+    the coordinate's range)."""
+    E = _layout(s.m)[0]  # (M, m)
+    p_lo, p_hi = poly_range(s.poly, s.m)
+    scale = np.maximum(p_hi - p_lo, 1e-300)  # (N, d)
+    share = np.abs(s.poly) @ (E > 0).astype(float)  # (N, d, m)
+    return np.argmax(np.max(share / scale[:, :, None], axis=1), axis=1)
+
+
+#: A Taylor set whose Lohner part has grown past this fraction of its polynomial's range (in
+#: some coordinate) is split in two (:func:`split_grown`) while its branch has room; ``None``:
+#: never.
+SPLIT_FRACTION: float | None = 0.25
+
+
+def split_grown(s: TaylorSet, room: int, fraction: float | None = None) -> tuple[TaylorSet, np.ndarray]:
+    """``s`` with up to ``room`` of its sets whose Lohner part has passed ``fraction`` (default
+    :data:`SPLIT_FRACTION`) of their polynomial's range split in two (:func:`halves`, along
+    :func:`widest_variable`), the most grown first.
+
+    The Lohner part grows with the spread of the Jacobian over the set's hull (the mean-value
+    form); the halves' hulls are smaller, so their Lohner parts grow more slowly.
+
+    Returns
+    -------
+    sets : TaylorSet
+        The sets not split, then the lower halves, then the upper ones.
+    parent : ndarray of int of shape (N',)
+        The set of ``s`` each comes from.
+    """
+    fraction = SPLIT_FRACTION if fraction is None else fraction
+    keep = np.arange(s.n)
+    if fraction is None or room <= 0:
+        return s, keep
+    g = grown_fraction(s)
+    cand = np.flatnonzero(g > fraction)
+    if cand.size == 0:
+        return s, keep
+    cand = cand[np.argsort(-g[cand], kind="stable")][:room]
+    rest = np.setdiff1d(keep, cand)
+    part = s.take(cand)
+    lo, hi = halves(part, widest_variable(part))
+    return TaylorSet.concat([s.take(rest), lo, hi]), np.concatenate([rest, cand, cand])
