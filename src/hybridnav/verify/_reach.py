@@ -701,6 +701,11 @@ class _Options:
     max_chain: int
     record: bool
     cpu_budget: float | None = None
+    max_taylor_sets: int = 64
+
+    def set_cap(self, model: _Model) -> int:
+        """Sets of ``model``'s mode before neighbours are merged."""
+        return self.max_taylor_sets if model.mode.taylor_model else self.max_boxes
 
 
 def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _Advance:
@@ -1533,7 +1538,7 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
           params: Mapping[str, tuple[float, float]] | None = None, order: int = 5,
           n_split: int = 1, strategy: str = "hybrid_bounding", h_max: float = 0.2,
           h_min: float = 1e-5, tol: float = 1e-5, crossing_step: float | None = None,
-          guard_depth: int = 4, max_boxes: int = 32, max_chain: int = 4,
+          guard_depth: int = 4, max_boxes: int = 32, max_taylor_sets: int = 64, max_chain: int = 4,
           record: bool = False, cpu_budget: float | None = None) -> Envelope:
     """Enclose every trajectory of ``system`` from ``box`` over ``[0, horizon]``.
 
@@ -1565,6 +1570,9 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
         Bisections when paving out the part of an enclosure that may jump.
     max_boxes : int
         Sets per mode before neighbours are merged.
+    max_taylor_sets : int
+        The same in a mode of second-order sets (:attr:`~._system.Mode.taylor_model`), whose sets
+        are split in two while there is room (:func:`~._taylor_sets.split_grown`).
     max_chain : int
         Jumps allowed within one step before the analysis gives up (Zeno protection).
     record : bool
@@ -1593,7 +1601,7 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
     if not crossing_step > 0:
         raise ValueError(f"reach: crossing_step must be > 0, got {crossing_step}")
     opt = _Options(order, strategy, h_max, h_min, tol, crossing_step, guard_depth, max_boxes,
-                   max_chain, record, cpu_budget)
+                   max_chain, record, cpu_budget, max_taylor_sets=max_taylor_sets)
     eng = _Engine(system, params or {}, opt)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # unbounded sets are flagged, not warned
         return _run(eng, box, float(horizon), int(n_split))
@@ -1673,7 +1681,7 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
                 h = max(opt.h_min, 0.5 * h)
                 continue
             total = sum(s.n for s in branches.values())
-            if 2 * total <= opt.max_boxes * max(1, len(branches)):
+            if 2 * total <= sum(opt.set_cap(eng.models[k]) for k in branches):
                 branches = {k: _bisect(s) for k, s in branches.items()}
                 stats["bisections"] += 1
                 h = opt.crossing_step
@@ -1726,9 +1734,9 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             if system.period is not None:
                 reason += _growth(system, t1s, elos, ehis, step_modes)
             break
-        stats["merges"] += sum(max(0, s.n - opt.max_boxes) for s in new_branches.values())
-        branches = {k: _split_taylor(eng.models[k], _merge(s, opt.max_boxes), opt.max_boxes)
-                    for k, s in new_branches.items() if s.n}
+        caps = {k: opt.set_cap(eng.models[k]) for k in new_branches}
+        stats["merges"] += sum(max(0, s.n - caps[k]) for k, s in new_branches.items())
+        branches = {k: _split_taylor(eng.models[k], _merge(s, caps[k]), caps[k]) for k, s in new_branches.items() if s.n}
         if system.period is not None and t >= samples * system.period - 1e-12 * max(1.0, t):
             t = samples * system.period
             branches, samples = eng.sample(branches), samples + 1
