@@ -32,6 +32,7 @@ KERNEL_MODULES = (
     "hybridnav.controllers.dvz",
     "hybridnav.verify._kernels",
     "hybridnav.verify._tape_kernels",
+    "hybridnav.verify._tm_kernels",
 )
 
 
@@ -149,6 +150,10 @@ def _verify() -> None:
         lo = np.full((3, batch, 3), 0.5)
         a, b = Jet(lo, lo + 0.1), Jet(lo + 1.0, lo + 1.2)
         a * b, a**2, a / b, a.exp(), a.sincos(), b.sqrt(), a.tanh()  # noqa: B018 - run for effect
+    from hybridnav.verify._taylor_model import TaylorModel
+
+    u, w = TaylorModel.affine(np.zeros((1, 2)), np.ones((1, 2, 2)))
+    u * w  # noqa: B018 - the product of Taylor models (follow_circle's sets)
 
 
 def warm_up(echo: Callable[[str], None] = print, jobs: int | None = None) -> dict[str, Any]:

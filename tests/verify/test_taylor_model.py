@@ -14,6 +14,7 @@ from hybridnav.verify._integrate import LohnerSet
 from hybridnav.verify._interval import IVal, NotSmooth
 from hybridnav.verify._jet import ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
+from hybridnav.verify import _taylor_model
 from hybridnav.verify._taylor_model import TaylorModel, _layout, ode_taylor_models
 from hybridnav.verify._taylor_sets import TaylorSet, halves, restarted, split_grown, taylor_step
 
@@ -199,3 +200,26 @@ def test_split_steps_enclose_the_sampled_flow() -> None:
     inside = np.all((ends[:, None, :] >= end[0][None] - 1e-12) & (ends[:, None, :] <= end[1][None] + 1e-12), axis=2)
     assert inside.any(axis=1).all()
     assert np.all(end[0].min(axis=0) >= whole_end[0][0] - 1e-9) and np.all(end[1].max(axis=0) <= whole_end[1][0] + 1e-9)
+
+
+@pytest.mark.parametrize("m, K1", [(2, 1), (3, 5), (6, 4)])
+def test_compiled_products_match_the_numpy_reference(m: int, K1: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The compiled products (:mod:`~hybridnav.verify._tm_kernels`) have the NumPy path's
+    coefficients (to their rounding) and remainders (to the rounding of the degree-3-4 sums),
+    and both hold sampled values of the product of two series' constant coefficients."""
+    rng = np.random.default_rng(11)
+    N, M = 5, _layout(m)[0].shape[0]
+    a, b = (TaylorModel(rng.normal(size=(N, K1, M)), -np.abs(rng.normal(size=(N, K1))) * 1e-3,
+                        np.abs(rng.normal(size=(N, K1))) * 1e-3, m) for _ in range(2))
+    monkeypatch.setattr(_taylor_model, "COMPILED", True)
+    fast = a * b
+    monkeypatch.setattr(_taylor_model, "COMPILED", False)
+    ref = a * b
+    scale = 1e-13 * (1.0 + np.abs(ref.c).sum(axis=2))
+    assert np.all(np.abs(fast.c - ref.c) <= scale[:, :, None])
+    assert np.all(np.abs(fast.r_lo - ref.r_lo) <= scale) and np.all(np.abs(fast.r_hi - ref.r_hi) <= scale)
+    S = _samples(rng, m, 300)
+    mono = _monomials(S, m)
+    true = (mono @ a.c[:, 0].T) * (mono @ b.c[:, 0].T)  # (P, N) at the remainders' midpoints 0 +- r
+    for model in (fast, ref):  # the remainders hold the product of the polynomials alone
+        _assert_contains(model, true.T, S)

@@ -36,10 +36,15 @@ import numpy as np
 
 from hybridnav.verify._interval import PI, TWO_PI, IBool, IVal, NotSmooth, as_ival, iadd, idiv, imul, isub, \
     sum_axis, unary
+from hybridnav.verify._tm_kernels import product_sums
 
 __all__ = ["TaylorModel", "n_monomials", "ode_taylor_models", "poly_range"]
 
 Pair = tuple[np.ndarray, np.ndarray]
+
+#: Products of models through the compiled kernel (:mod:`._tm_kernels`); ``False``: the NumPy
+#: reference (:func:`_product_sums`).
+COMPILED = True
 
 _U = 2.0 ** -53
 _TINY = 1e-300  # bounds the underflow of the products and sums of one operation
@@ -109,6 +114,40 @@ def _pairs(K1: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     to_n = np.zeros((ks_a.size, K1))
     to_n[np.arange(ks_a.size), ks_a + ls_a] = 1.0
     return ks_a, ls_a, to_n
+
+
+def _product_sums(a: np.ndarray, b: np.ndarray, m: int) -> tuple[np.ndarray, ...]:
+    """The sums of :func:`~._tm_kernels.product_sums` (same arguments and results) in NumPy:
+    the reference the compiled kernel is tested against."""
+    N, K1, M = a.shape
+    _, _, _, keep, over_sym, over_pos = _layout(m)
+    ks, ls, to_n = _pairs(K1)
+    P = ks.size
+    # products of every pair of time coefficients k + l < K1, summed per n = k + l
+    Qp = a[:, ks, :, None] * b[:, ls, None, :]  # (N, P, M, M)
+    Ap = np.abs(a)[:, ks, :, None] * np.abs(b)[:, ls, None, :]
+    if P > 1:
+        Q = (Qp.reshape(N, P, M * M).transpose(0, 2, 1) @ to_n).transpose(0, 2, 1)  # (N, K1, M*M)
+        absQ = (Ap.reshape(N, P, M * M).transpose(0, 2, 1) @ to_n).transpose(0, 2, 1)
+    else:
+        Q, absQ = Qp.reshape(N, 1, M * M), Ap.reshape(N, 1, M * M)
+    keep2 = keep.reshape(M * M, M)
+    o_sym = np.abs(Q) @ over_sym.reshape(-1)
+    o_hi = np.maximum(Q, 0.0) @ over_pos.reshape(-1)
+    o_lo = np.minimum(Q, 0.0) @ over_pos.reshape(-1)
+    o_abs = absQ @ (over_sym + over_pos).reshape(-1)
+    return Q @ keep2, absQ @ keep2, o_sym, o_hi, o_lo, o_abs
+
+
+@functools.lru_cache(maxsize=None)
+def _pair_classes(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """(M, M) int64 tables of the monomial pairs for :func:`~._tm_kernels.product_sums`: the
+    class (0 kept, 1 degree 3-4 over [-1, 1], 2 over [0, 1]) and the kept product's index."""
+    _, _, _, keep, over_sym, _ = _layout(m)
+    kept = keep.any(axis=2)
+    kind = np.where(kept, 0, np.where(over_sym > 0.0, 1, 2)).astype(np.int64)
+    target = np.where(kept, np.argmax(keep, axis=2), -1).astype(np.int64)
+    return kind, target
 
 
 def poly_range(c: np.ndarray, m: int) -> Pair:
@@ -314,26 +353,18 @@ class TaylorModel:
     def _times(self, o: TaylorModel) -> TaylorModel:
         a, b = self._aligned(o)
         N, K1, M = a.c.shape
-        _, _, _, keep, over_sym, over_pos = _layout(a.m)
-        ks, ls, to_n = _pairs(K1)
+        ks, ls, _ = _pairs(K1)
         P = ks.size
-        # products of every pair of time coefficients k + l < K1, summed per n = k + l
-        Qp = a.c[:, ks, :, None] * b.c[:, ls, None, :]  # (N, P, M, M)
-        Ap = np.abs(a.c)[:, ks, :, None] * np.abs(b.c)[:, ls, None, :]
-        if P > 1:
-            Q = (Qp.reshape(N, P, M * M).transpose(0, 2, 1) @ to_n).transpose(0, 2, 1)  # (N, K1, M*M)
-            absQ = (Ap.reshape(N, P, M * M).transpose(0, 2, 1) @ to_n).transpose(0, 2, 1)
+        if COMPILED:
+            kind, target = _pair_classes(a.m)
+            c, c_abs, o_sym, o_hi, o_lo, o_abs = product_sums(np.ascontiguousarray(a.c), np.ascontiguousarray(b.c),
+                                                              kind, target)
         else:
-            Q, absQ = Qp.reshape(N, 1, M * M), Ap.reshape(N, 1, M * M)
-        keep2 = keep.reshape(M * M, M)
-        c = Q @ keep2
+            c, c_abs, o_sym, o_hi, o_lo, o_abs = _product_sums(a.c, b.c, a.m)
         terms = K1 * M * M
-        err = _err(absQ @ keep2, terms)
+        err = _err(c_abs, terms)
         # degree 3-4 terms over the unit box, and their own rounding
-        o_sym = np.abs(Q) @ over_sym.reshape(-1)
-        o_hi = np.maximum(Q, 0.0) @ over_pos.reshape(-1)
-        o_lo = np.minimum(Q, 0.0) @ over_pos.reshape(-1)
-        o_err = _err(absQ @ (over_sym + over_pos).reshape(-1), terms)
+        o_err = _err(o_abs, terms)
         over = (np.nextafter(o_lo - o_sym - o_err, -np.inf), _up(o_hi + o_sym + o_err))
         # remainders: B(p_a) r_b + r_a (B(p_b) + r_b), Cauchy-summed
         rem = over
@@ -352,7 +383,7 @@ class TaylorModel:
             else:
                 r_lo, r_hi = tl, th
             rem = iadd((r_lo, r_hi), over)
-        return a._with_error(c.reshape(N, K1, M), rem, err.reshape(N, K1, M))
+        return a._with_error(c, rem, err)
 
     def _over(self, n: float) -> TaylorModel:
         """Divided by the float ``n``."""
