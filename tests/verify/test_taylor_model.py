@@ -192,7 +192,7 @@ def test_split_steps_enclose_the_sampled_flow() -> None:
         whole, _, whole_end, _, _ = taylor_step(rhs, whole, h, 5)
         assert ok.all()
         if k < 3:
-            s, parent = split_grown(s, room=s.n, fraction=-1.0)
+            s, parent = split_grown(s, s.n, rhs, rate=-1.0)
             assert s.n == 2 ** (k + 1) and parent.shape == (s.n,)
     starts = np.concatenate([np.array([[0.6, -0.4], [0.6, 0.0], [1.0, -0.4], [1.0, 0.0]]),
                              rng.uniform(lo, hi, (60, 2))])

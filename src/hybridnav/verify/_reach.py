@@ -1501,12 +1501,12 @@ def _merge(sets: _Sets, max_boxes: int) -> _Sets:
 
 
 def _split_taylor(model: _Model, sets: _Sets, max_boxes: int) -> _Sets:
-    """A Taylor-model mode's ``sets`` with those whose Lohner part has grown split in two
+    """A Taylor-model mode's ``sets`` with those whose Lohner part grows fast split in two
     (:func:`~._taylor_sets.split_grown`), up to ``max_boxes`` sets; each half's box is its own
     hull within its parent's."""
     if not model.mode.taylor_model or sets.taylor is None or sets.n >= max_boxes:
         return sets
-    taylor, parent = split_grown(sets.taylor, max_boxes - sets.n)
+    taylor, parent = split_grown(sets.taylor, max_boxes - sets.n, model.rhs)
     if taylor.n == sets.n:
         return sets
     p_lo, p_hi = sets.lohner.box()

@@ -224,12 +224,10 @@ def restarted(s: TaylorSet, fraction: float = RESTART_FRACTION) -> TaylorSet:
     size (a mean-value form over the set's hull): restarted, its directions become variables of
     the polynomial, carried without that growth, at the price of wrapping the set once.
     """
-    p_lo, p_hi = poly_range(s.poly, s.m)
-    l_lo, l_hi = s.lohner.box()
-    grown = np.any((l_hi - l_lo) > fraction * (p_hi - p_lo) + 1e-8, axis=1)  # (not the exact coordinates)
-    if not grown.any():
+    which, _ = grown(s, fraction)
+    if not which.any():
         return s
-    idx = np.flatnonzero(grown)
+    idx = np.flatnonzero(which)
     g = s.take(idx)
     N, d, M = g.poly.shape
     lin_idx = np.array([1 + j * (j + 3) // 2 for j in range(g.m)], dtype=int)
@@ -300,12 +298,20 @@ def halves(s: TaylorSet, var: np.ndarray) -> tuple[TaylorSet, TaylorSet]:
     return out[0], out[1]
 
 
-def grown_fraction(s: TaylorSet) -> np.ndarray:
-    """(N,) the largest ratio, over the coordinates, of the width of each set's Lohner part to
-    its polynomial's range (the criterion of :func:`restarted` and :func:`split_grown`)."""
+def grown(s: TaylorSet, fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """Which sets' Lohner part has grown past ``fraction`` of their polynomial's range in some
+    coordinate (beyond an absolute :data:`GROWN_SLACK`, so that a coordinate the set does not
+    spread in, such as the time, decides nothing): (N,) bool, and (N,) the largest ratio of the
+    Lohner part's width to that bound."""
     p_lo, p_hi = poly_range(s.poly, s.m)
     l_lo, l_hi = s.lohner.box()
-    return np.max((l_hi - l_lo) / np.maximum(p_hi - p_lo, 1e-300), axis=1)
+    bound = fraction * (p_hi - p_lo) + GROWN_SLACK
+    which = np.any((l_hi - l_lo) > bound, axis=1)
+    return which, np.max((l_hi - l_lo) / np.maximum(bound, 1e-300), axis=1)
+
+
+#: The absolute part of :func:`grown`'s criterion.
+GROWN_SLACK = 1e-8
 
 
 def widest_variable(s: TaylorSet) -> np.ndarray:
@@ -319,19 +325,33 @@ def widest_variable(s: TaylorSet) -> np.ndarray:
     return np.argmax(np.max(share / scale[:, :, None], axis=1), axis=1)
 
 
-#: A Taylor set whose Lohner part has grown past this fraction of its polynomial's range (in
-#: some coordinate) is split in two (:func:`split_grown`) while its branch has room; ``None``:
-#: never.
-SPLIT_FRACTION: float | None = 0.25
+def spread_rate(rhs: Callable[[Sequence[Any]], Sequence[Any]], s: TaylorSet) -> np.ndarray:
+    """(N,) the rate per unit time at which the spread of the field's Jacobian over each set's
+    hull widens its Lohner part in the mean-value form: the largest, over the coordinates, of
+    ``sum_j rad(J)_ij w_j / w_i`` (``w`` the Lohner part's widths plus ``GROWN_SLACK``)."""
+    x_lo, x_hi = s.box()
+    with np.errstate(invalid="ignore", over="ignore"):
+        c_lo, c_hi = ode_taylor(rhs, x_lo, x_hi, 1, duals=True)
+    rad = 0.5 * (c_hi[1, :, :, 1:] - c_lo[1, :, :, 1:])  # (N, d, d): the field's Jacobian over the hull
+    l_lo, l_hi = s.lohner.box()
+    w = (l_hi - l_lo) + GROWN_SLACK
+    rate = np.max(np.einsum("nij,nj->ni", rad, w) / w, axis=1)
+    return np.where(np.isfinite(rate), rate, np.inf)
 
 
-def split_grown(s: TaylorSet, room: int, fraction: float | None = None) -> tuple[TaylorSet, np.ndarray]:
-    """``s`` with up to ``room`` of its sets whose Lohner part has passed ``fraction`` (default
-    :data:`SPLIT_FRACTION`) of their polynomial's range split in two (:func:`halves`, along
-    :func:`widest_variable`), the most grown first.
+#: Sets whose Lohner part widens faster than this (per second) through the Jacobian's spread
+#: over them (:func:`spread_rate`) are split while there is room (:func:`split_grown`).
+SPLIT_RATE = 0.1
 
-    The Lohner part grows with the spread of the Jacobian over the set's hull (the mean-value
-    form); the halves' hulls are smaller, so their Lohner parts grow more slowly.
+
+def split_grown(s: TaylorSet, room: int, rhs: Callable[[Sequence[Any]], Sequence[Any]],
+                rate: float | None = None) -> tuple[TaylorSet, np.ndarray]:
+    """``s`` with up to ``room`` of its sets whose Lohner part widens faster than ``rate``
+    (default :data:`SPLIT_RATE`) through the Jacobian's spread over them (:func:`spread_rate`)
+    split in two (:func:`halves`, along :func:`widest_variable`), the fastest first.
+
+    The halves' hulls are smaller, so the Jacobian's spread over them, and with it the growth of
+    their Lohner parts, is smaller (the spread is of first order in the set's size).
 
     Returns
     -------
@@ -340,12 +360,12 @@ def split_grown(s: TaylorSet, room: int, fraction: float | None = None) -> tuple
     parent : ndarray of int of shape (N',)
         The set of ``s`` each comes from.
     """
-    fraction = SPLIT_FRACTION if fraction is None else fraction
+    rate = SPLIT_RATE if rate is None else rate
     keep = np.arange(s.n)
-    if fraction is None or room <= 0:
+    if room <= 0:
         return s, keep
-    g = grown_fraction(s)
-    cand = np.flatnonzero(g > fraction)
+    g = spread_rate(rhs, s)
+    cand = np.flatnonzero(g > rate)
     if cand.size == 0:
         return s, keep
     cand = cand[np.argsort(-g[cand], kind="stable")][:room]
