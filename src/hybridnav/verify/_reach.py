@@ -1736,7 +1736,8 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             break
         caps = {k: opt.set_cap(eng.models[k]) for k in new_branches}
         stats["merges"] += sum(max(0, s.n - caps[k]) for k, s in new_branches.items())
-        branches = {k: _split_taylor(eng.models[k], _merge(s, caps[k]), caps[k]) for k, s in new_branches.items() if s.n}
+        branches = {k: _split_taylor(eng.models[k], _merge(s, caps[k]), caps[k])
+                    for k, s in new_branches.items() if s.n}
         if system.period is not None and t >= samples * system.period - 1e-12 * max(1.0, t):
             t = samples * system.period
             branches, samples = eng.sample(branches), samples + 1

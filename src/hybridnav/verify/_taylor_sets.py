@@ -18,6 +18,11 @@ form of ``sum_(i<K) h^i z^[i]`` between ``c + p(s)`` and ``c + p(s) + A e + rho`
 (:func:`~._integrate.affine_update`). What the polynomial carries (the set's first- and
 second-order shape, which a parallelepiped wraps and a first-order form grows with) is never
 wrapped; only the remainders are, and they are of third order in the set's size.
+
+The Lohner part grows with the spread of the Jacobians over the hull ``X`` (of first order in
+the set's size): a set whose Lohner part has grown past a fraction of its polynomial's range
+restarts (:func:`restarted`), and a set where that spread widens it fast is split in two
+(:func:`split_grown`: the halves of its parameter domain, :func:`halves`).
 """
 
 from __future__ import annotations
@@ -32,9 +37,10 @@ import numpy as np
 from hybridnav.verify._integrate import LohnerSet, _powers, affine_update, apriori_enclosure, matmat, matvec
 from hybridnav.verify._interval import IVal, iadd, imul, sum_axis
 from hybridnav.verify._jet import ode_taylor
-from hybridnav.verify._taylor_model import TaylorModel, _U, _err, _layout, _up, n_monomials, ode_taylor_models, poly_range
+from hybridnav.verify._taylor_model import (TaylorModel, _U, _err, _layout, _up, n_monomials, ode_taylor_models,
+                                            poly_range)
 
-__all__ = ["TaylorSet", "halves", "taylor_step"]
+__all__ = ["TaylorSet", "halves", "restarted", "split_grown", "spread_rate", "taylor_step"]
 
 Pair = tuple[np.ndarray, np.ndarray]
 
@@ -254,7 +260,6 @@ def restarted(s: TaylorSet, fraction: float = RESTART_FRACTION) -> TaylorSet:
     out.lohner.r_lo[idx], out.lohner.r_hi[idx] = fresh.lohner.r_lo, fresh.lohner.r_hi
     out.rho_lo[idx], out.rho_hi[idx] = fresh.rho_lo, fresh.rho_hi
     return out
-
 
 
 @functools.lru_cache(maxsize=None)
