@@ -16,7 +16,7 @@ from hybridnav.verify._jet import ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify import _taylor_model
 from hybridnav.verify._taylor_model import TaylorModel, _layout, ode_taylor_models
-from hybridnav.verify._taylor_sets import TaylorSet, halves, restarted, split_grown, taylor_step
+from hybridnav.verify._taylor_sets import TaylorSet, halves, restarted, split_grown, spread_rate, taylor_step
 
 
 def _models(rng: np.random.Generator, N: int, d: int, m: int, spread: float, shift: np.ndarray):
@@ -223,3 +223,19 @@ def test_compiled_products_match_the_numpy_reference(m: int, K1: int, monkeypatc
     true = (mono @ a.c[:, 0].T) * (mono @ b.c[:, 0].T)  # (P, N) at the remainders' midpoints 0 +- r
     for model in (fast, ref):  # the remainders hold the product of the polynomials alone
         _assert_contains(model, true.T, S)
+
+
+def test_spread_rate_is_of_first_order_in_the_set_size() -> None:
+    """The Jacobian's spread over a set (the pendulum's ``sin``) halves with the set, and a field
+    without a Jacobian on the hull gives the rate 0 (no split; the step says why) rather than an
+    error."""
+    rhs = lambda z: _pendulum(z, ixp)  # noqa: E731
+    rates = []
+    for r in (0.2, 0.1, 0.05):
+        lo, hi = np.array([[0.8 - r, -0.2 - r]]), np.array([[0.8 + r, -0.2 + r]])
+        s, *_ = taylor_step(rhs, TaylorSet.from_lohner(LohnerSet.from_box(lo, hi)), 0.05, 5)
+        rates.append(spread_rate(rhs, s)[0])
+    assert rates[0] > 0.0
+    assert 1.7 < rates[0] / rates[1] < 2.3 and 1.7 < rates[1] / rates[2] < 2.3, rates
+    s = TaylorSet.from_lohner(LohnerSet.from_box(np.array([[-0.1, 0.5]]), np.array([[0.1, 0.6]])))
+    assert np.array_equal(spread_rate(lambda z: (ixp.sqrt(z[0]), z[1]), s), [0.0])

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from hybridnav.verify._integrate import LohnerSet, _powers, affine_update, apriori_enclosure, matmat, matvec
-from hybridnav.verify._interval import IVal, iadd, imul, sum_axis
+from hybridnav.verify._interval import IVal, NotSmooth, iadd, imul, sum_axis
 from hybridnav.verify._jet import ode_taylor
 from hybridnav.verify._taylor_model import (TaylorModel, _U, _err, _layout, _up, n_monomials, ode_taylor_models,
                                             poly_range)
@@ -230,7 +230,7 @@ def restarted(s: TaylorSet, fraction: float = RESTART_FRACTION) -> TaylorSet:
     size (a mean-value form over the set's hull): restarted, its directions become variables of
     the polynomial, carried without that growth, at the price of wrapping the set once.
     """
-    which, _ = grown(s, fraction)
+    which = grown(s, fraction)
     if not which.any():
         return s
     idx = np.flatnonzero(which)
@@ -303,20 +303,18 @@ def halves(s: TaylorSet, var: np.ndarray) -> tuple[TaylorSet, TaylorSet]:
     return out[0], out[1]
 
 
-def grown(s: TaylorSet, fraction: float) -> tuple[np.ndarray, np.ndarray]:
-    """Which sets' Lohner part has grown past ``fraction`` of their polynomial's range in some
-    coordinate (beyond an absolute :data:`GROWN_SLACK`, so that a coordinate the set does not
-    spread in, such as the time, decides nothing): (N,) bool, and (N,) the largest ratio of the
-    Lohner part's width to that bound."""
+#: The absolute part of :func:`grown`'s criterion, and the floor of the widths in
+#: :func:`spread_rate`.
+GROWN_SLACK = 1e-8
+
+
+def grown(s: TaylorSet, fraction: float) -> np.ndarray:
+    """(N,) bool: the sets whose Lohner part has grown past ``fraction`` of their polynomial's
+    range in some coordinate, beyond an absolute :data:`GROWN_SLACK` (so that a coordinate the
+    set does not spread in, such as the time, decides nothing)."""
     p_lo, p_hi = poly_range(s.poly, s.m)
     l_lo, l_hi = s.lohner.box()
-    bound = fraction * (p_hi - p_lo) + GROWN_SLACK
-    which = np.any((l_hi - l_lo) > bound, axis=1)
-    return which, np.max((l_hi - l_lo) / np.maximum(bound, 1e-300), axis=1)
-
-
-#: The absolute part of :func:`grown`'s criterion.
-GROWN_SLACK = 1e-8
+    return np.any((l_hi - l_lo) > fraction * (p_hi - p_lo) + GROWN_SLACK, axis=1)
 
 
 def widest_variable(s: TaylorSet) -> np.ndarray:
@@ -333,10 +331,14 @@ def widest_variable(s: TaylorSet) -> np.ndarray:
 def spread_rate(rhs: Callable[[Sequence[Any]], Sequence[Any]], s: TaylorSet) -> np.ndarray:
     """(N,) the rate per unit time at which the spread of the field's Jacobian over each set's
     hull widens its Lohner part in the mean-value form: the largest, over the coordinates, of
-    ``sum_j rad(J)_ij w_j / w_i`` (``w`` the Lohner part's widths plus ``GROWN_SLACK``)."""
+    ``sum_j rad(J)_ij w_j / w_i`` (``w`` the Lohner part's widths plus :data:`GROWN_SLACK`);
+    0 for every set where the field has no Jacobian on the hulls (the next step says why)."""
     x_lo, x_hi = s.box()
-    with np.errstate(invalid="ignore", over="ignore"):
-        c_lo, c_hi = ode_taylor(rhs, x_lo, x_hi, 1, duals=True)
+    try:
+        with np.errstate(invalid="ignore", over="ignore"):
+            c_lo, c_hi = ode_taylor(rhs, x_lo, x_hi, 1, duals=True)
+    except (NotSmooth, FloatingPointError):
+        return np.zeros(s.n)
     rad = 0.5 * (c_hi[1, :, :, 1:] - c_lo[1, :, :, 1:])  # (N, d, d): the field's Jacobian over the hull
     l_lo, l_hi = s.lohner.box()
     w = (l_hi - l_lo) + GROWN_SLACK
