@@ -59,7 +59,7 @@ from hybridnav.verify._jet import Jet, ode_taylor
 from hybridnav.verify._namespace import interval_namespace as ixp
 from hybridnav.verify._sampled import sampled_sets
 from hybridnav.verify._taylor_model import TaylorModel
-from hybridnav.verify._taylor_sets import TaylorSet, restarted, taylor_step
+from hybridnav.verify._taylor_sets import TaylorSet, restarted, split_grown, taylor_step
 from hybridnav.verify._system import (
     Box,
     ChartPoint,
@@ -701,6 +701,11 @@ class _Options:
     max_chain: int
     record: bool
     cpu_budget: float | None = None
+    max_taylor_sets: int = 64
+
+    def set_cap(self, model: _Model) -> int:
+        """Sets of ``model``'s mode before neighbours are merged."""
+        return self.max_taylor_sets if model.mode.taylor_model else self.max_boxes
 
 
 def _advance(model: _Model, sets: _Sets, h: float, t: float, opt: _Options) -> _Advance:
@@ -1495,6 +1500,22 @@ def _merge(sets: _Sets, max_boxes: int) -> _Sets:
     return _merge(out, max_boxes)
 
 
+def _split_taylor(model: _Model, sets: _Sets, max_boxes: int) -> _Sets:
+    """A Taylor-model mode's ``sets`` with those whose Lohner part grows fast split in two
+    (:func:`~._taylor_sets.split_grown`), up to ``max_boxes`` sets; each half's box is its own
+    hull within its parent's."""
+    if not model.mode.taylor_model or sets.taylor is None or sets.n >= max_boxes:
+        return sets
+    taylor, parent = split_grown(sets.taylor, max_boxes - sets.n, model.rhs)
+    if taylor.n == sets.n:
+        return sets
+    p_lo, p_hi = sets.lohner.box()
+    h_lo, h_hi = taylor.box()
+    lo, hi = np.maximum(h_lo, p_lo[parent]), np.minimum(h_hi, p_hi[parent])
+    return _Sets(LohnerSet.from_box(lo, hi), sets.bounding[parent], sets.take_lower[parent], sets.fresh[parent],
+                 taylor=taylor, ceiling=None if sets.ceiling is None else sets.ceiling[parent])
+
+
 def _bisect(sets: _Sets) -> _Sets:
     """Split every set in two along the coordinate of ``r`` carrying the largest extent."""
     L = sets.lohner
@@ -1517,7 +1538,7 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
           params: Mapping[str, tuple[float, float]] | None = None, order: int = 5,
           n_split: int = 1, strategy: str = "hybrid_bounding", h_max: float = 0.2,
           h_min: float = 1e-5, tol: float = 1e-5, crossing_step: float | None = None,
-          guard_depth: int = 4, max_boxes: int = 32, max_chain: int = 4,
+          guard_depth: int = 4, max_boxes: int = 32, max_taylor_sets: int = 64, max_chain: int = 4,
           record: bool = False, cpu_budget: float | None = None) -> Envelope:
     """Enclose every trajectory of ``system`` from ``box`` over ``[0, horizon]``.
 
@@ -1549,6 +1570,9 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
         Bisections when paving out the part of an enclosure that may jump.
     max_boxes : int
         Sets per mode before neighbours are merged.
+    max_taylor_sets : int
+        The same in a mode of second-order sets (:attr:`~._system.Mode.taylor_model`), whose sets
+        are split in two while there is room (:func:`~._taylor_sets.split_grown`).
     max_chain : int
         Jumps allowed within one step before the analysis gives up (Zeno protection).
     record : bool
@@ -1577,7 +1601,7 @@ def reach(system: VerifiableSystem, box: Box, horizon: float, *,
     if not crossing_step > 0:
         raise ValueError(f"reach: crossing_step must be > 0, got {crossing_step}")
     opt = _Options(order, strategy, h_max, h_min, tol, crossing_step, guard_depth, max_boxes,
-                   max_chain, record, cpu_budget)
+                   max_chain, record, cpu_budget, max_taylor_sets=max_taylor_sets)
     eng = _Engine(system, params or {}, opt)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # unbounded sets are flagged, not warned
         return _run(eng, box, float(horizon), int(n_split))
@@ -1657,7 +1681,7 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
                 h = max(opt.h_min, 0.5 * h)
                 continue
             total = sum(s.n for s in branches.values())
-            if 2 * total <= opt.max_boxes * max(1, len(branches)):
+            if 2 * total <= sum(opt.set_cap(eng.models[k]) for k in branches):
                 branches = {k: _bisect(s) for k, s in branches.items()}
                 stats["bisections"] += 1
                 h = opt.crossing_step
@@ -1710,8 +1734,10 @@ def _run(eng: _Engine, box: Box, horizon: float, n_split: int) -> Envelope:
             if system.period is not None:
                 reason += _growth(system, t1s, elos, ehis, step_modes)
             break
-        stats["merges"] += sum(max(0, s.n - opt.max_boxes) for s in new_branches.values())
-        branches = {k: _merge(s, opt.max_boxes) for k, s in new_branches.items() if s.n}
+        caps = {k: opt.set_cap(eng.models[k]) for k in new_branches}
+        stats["merges"] += sum(max(0, s.n - caps[k]) for k, s in new_branches.items())
+        branches = {k: _split_taylor(eng.models[k], _merge(s, caps[k]), caps[k])
+                    for k, s in new_branches.items() if s.n}
         if system.period is not None and t >= samples * system.period - 1e-12 * max(1.0, t):
             t = samples * system.period
             branches, samples = eng.sample(branches), samples + 1

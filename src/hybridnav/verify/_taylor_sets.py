@@ -18,10 +18,16 @@ form of ``sum_(i<K) h^i z^[i]`` between ``c + p(s)`` and ``c + p(s) + A e + rho`
 (:func:`~._integrate.affine_update`). What the polynomial carries (the set's first- and
 second-order shape, which a parallelepiped wraps and a first-order form grows with) is never
 wrapped; only the remainders are, and they are of third order in the set's size.
+
+The Lohner part grows with the spread of the Jacobians over the hull ``X`` (of first order in
+the set's size): a set whose Lohner part has grown past a fraction of its polynomial's range
+restarts (:func:`restarted`), and a set where that spread widens it fast is split in two
+(:func:`split_grown`: the halves of its parameter domain, :func:`halves`).
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -29,11 +35,12 @@ from typing import Any
 import numpy as np
 
 from hybridnav.verify._integrate import LohnerSet, _powers, affine_update, apriori_enclosure, matmat, matvec
-from hybridnav.verify._interval import IVal, iadd, imul, sum_axis
+from hybridnav.verify._interval import IVal, NotSmooth, iadd, imul, sum_axis
 from hybridnav.verify._jet import ode_taylor
-from hybridnav.verify._taylor_model import TaylorModel, _err, n_monomials, ode_taylor_models, poly_range
+from hybridnav.verify._taylor_model import (TaylorModel, _U, _err, _layout, _up, n_monomials, ode_taylor_models,
+                                            poly_range)
 
-__all__ = ["TaylorSet", "taylor_step"]
+__all__ = ["TaylorSet", "halves", "restarted", "split_grown", "spread_rate", "taylor_step"]
 
 Pair = tuple[np.ndarray, np.ndarray]
 
@@ -223,12 +230,10 @@ def restarted(s: TaylorSet, fraction: float = RESTART_FRACTION) -> TaylorSet:
     size (a mean-value form over the set's hull): restarted, its directions become variables of
     the polynomial, carried without that growth, at the price of wrapping the set once.
     """
-    p_lo, p_hi = poly_range(s.poly, s.m)
-    l_lo, l_hi = s.lohner.box()
-    grown = np.any((l_hi - l_lo) > fraction * (p_hi - p_lo) + 1e-8, axis=1)  # (not the exact coordinates)
-    if not grown.any():
+    which = grown(s, fraction)
+    if not which.any():
         return s
-    idx = np.flatnonzero(grown)
+    idx = np.flatnonzero(which)
     g = s.take(idx)
     N, d, M = g.poly.shape
     lin_idx = np.array([1 + j * (j + 3) // 2 for j in range(g.m)], dtype=int)
@@ -255,3 +260,123 @@ def restarted(s: TaylorSet, fraction: float = RESTART_FRACTION) -> TaylorSet:
     out.lohner.r_lo[idx], out.lohner.r_hi[idx] = fresh.lohner.r_lo, fresh.lohner.r_hi
     out.rho_lo[idx], out.rho_hi[idx] = fresh.rho_lo, fresh.rho_hi
     return out
+
+
+@functools.lru_cache(maxsize=None)
+def _half_map(m: int, j: int, sigma: float) -> np.ndarray:
+    """(M, M) matrix taking the coefficients of ``p(s)`` to those of ``p`` with ``s_j = sigma / 2
+    + s_j' / 2`` (``s_j^2 = 1/4 + sigma s_j' / 2 + s_j'^2 / 4``); its entries are powers of two."""
+    E = _layout(m)[0]
+    index = {tuple(e): k for k, e in enumerate(E)}
+    expand = {0: {0: 1.0}, 1: {0: 0.5 * sigma, 1: 0.5}, 2: {0: 0.25, 1: 0.5 * sigma, 2: 0.25}}
+    T = np.zeros((E.shape[0], E.shape[0]))
+    for a, e in enumerate(E):
+        for k, w in expand[int(e[j])].items():
+            f = e.copy()
+            f[j] = k
+            T[index[tuple(f)], a] += w
+    return T
+
+
+def halves(s: TaylorSet, var: np.ndarray) -> tuple[TaylorSet, TaylorSet]:
+    """The two halves of each set's parameter domain along its variable ``var`` (N,) ints:
+    ``p`` re-parametrised by ``s_j = -1/2 + s_j' / 2`` and by ``s_j = 1/2 + s_j' / 2`` (each
+    new coefficient a sum of at most three old ones times powers of two, its rounding added to
+    ``[rho]``); the Lohner part and ``[rho]`` stay as they are. Every point of the set lies in
+    one of the halves.
+
+    Returns
+    -------
+    (TaylorSet, TaylorSet)
+        The lower and the upper halves, batch (N,) each.
+    """
+    N, d, M = s.poly.shape
+    out = []
+    for sigma in (-1.0, 1.0):
+        T = np.stack([_half_map(s.m, j, sigma) for j in range(s.m)])[np.asarray(var, int)]  # (N, M, M)
+        poly = np.einsum("nab,ndb->nda", T, s.poly)
+        err = _err(np.einsum("nab,ndb->nda", np.abs(T), np.abs(s.poly)), 3)
+        e = _up(np.sum(err, axis=2) * (1.0 + 4.0 * M * _U) + M * 1e-300)
+        rho = iadd((s.rho_lo, s.rho_hi), (-e, e))
+        L = s.lohner
+        out.append(TaylorSet(poly, s.m, LohnerSet(L.center.copy(), L.A.copy(), L.r_lo.copy(), L.r_hi.copy()), *rho))
+    return out[0], out[1]
+
+
+#: The absolute part of :func:`grown`'s criterion, and the floor of the widths in
+#: :func:`spread_rate`.
+GROWN_SLACK = 1e-8
+
+
+def grown(s: TaylorSet, fraction: float) -> np.ndarray:
+    """(N,) bool: the sets whose Lohner part has grown past ``fraction`` of their polynomial's
+    range in some coordinate, beyond an absolute :data:`GROWN_SLACK` (so that a coordinate the
+    set does not spread in, such as the time, decides nothing)."""
+    p_lo, p_hi = poly_range(s.poly, s.m)
+    l_lo, l_hi = s.lohner.box()
+    return np.any((l_hi - l_lo) > fraction * (p_hi - p_lo) + GROWN_SLACK, axis=1)
+
+
+def widest_variable(s: TaylorSet) -> np.ndarray:
+    """(N,) per set, the variable of ``p`` that spans the largest part of its polynomial's range
+    in some coordinate (the sum of the magnitudes of the monomials it appears in, relative to
+    the coordinate's range)."""
+    E = _layout(s.m)[0]  # (M, m)
+    p_lo, p_hi = poly_range(s.poly, s.m)
+    scale = np.maximum(p_hi - p_lo, 1e-300)  # (N, d)
+    share = np.abs(s.poly) @ (E > 0).astype(float)  # (N, d, m)
+    return np.argmax(np.max(share / scale[:, :, None], axis=1), axis=1)
+
+
+def spread_rate(rhs: Callable[[Sequence[Any]], Sequence[Any]], s: TaylorSet) -> np.ndarray:
+    """(N,) the rate per unit time at which the spread of the field's Jacobian over each set's
+    hull widens its Lohner part in the mean-value form: the largest, over the coordinates, of
+    ``sum_j rad(J)_ij w_j / w_i`` (``w`` the Lohner part's widths plus :data:`GROWN_SLACK`);
+    0 for every set where the field has no Jacobian on the hulls (the next step says why)."""
+    x_lo, x_hi = s.box()
+    try:
+        with np.errstate(invalid="ignore", over="ignore"):
+            c_lo, c_hi = ode_taylor(rhs, x_lo, x_hi, 1, duals=True)
+    except (NotSmooth, FloatingPointError):
+        return np.zeros(s.n)
+    rad = 0.5 * (c_hi[1, :, :, 1:] - c_lo[1, :, :, 1:])  # (N, d, d): the field's Jacobian over the hull
+    l_lo, l_hi = s.lohner.box()
+    w = (l_hi - l_lo) + GROWN_SLACK
+    rate = np.max(np.einsum("nij,nj->ni", rad, w) / w, axis=1)
+    return np.where(np.isfinite(rate), rate, np.inf)
+
+
+#: Sets whose Lohner part widens faster than this (per second) through the Jacobian's spread
+#: over them (:func:`spread_rate`) are split while there is room (:func:`split_grown`).
+SPLIT_RATE = 0.1
+
+
+def split_grown(s: TaylorSet, room: int, rhs: Callable[[Sequence[Any]], Sequence[Any]],
+                rate: float | None = None) -> tuple[TaylorSet, np.ndarray]:
+    """``s`` with up to ``room`` of its sets whose Lohner part widens faster than ``rate``
+    (default :data:`SPLIT_RATE`) through the Jacobian's spread over them (:func:`spread_rate`)
+    split in two (:func:`halves`, along :func:`widest_variable`), the fastest first.
+
+    The halves' hulls are smaller, so the Jacobian's spread over them, and with it the growth of
+    their Lohner parts, is smaller (the spread is of first order in the set's size).
+
+    Returns
+    -------
+    sets : TaylorSet
+        The sets not split, then the lower halves, then the upper ones.
+    parent : ndarray of int of shape (N',)
+        The set of ``s`` each comes from.
+    """
+    rate = SPLIT_RATE if rate is None else rate
+    keep = np.arange(s.n)
+    if room <= 0:
+        return s, keep
+    g = spread_rate(rhs, s)
+    cand = np.flatnonzero(g > rate)
+    if cand.size == 0:
+        return s, keep
+    cand = cand[np.argsort(-g[cand], kind="stable")][:room]
+    rest = np.setdiff1d(keep, cand)
+    part = s.take(cand)
+    lo, hi = halves(part, widest_variable(part))
+    return TaylorSet.concat([s.take(rest), lo, hi]), np.concatenate([rest, cand, cand])
