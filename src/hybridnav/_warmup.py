@@ -140,20 +140,17 @@ def _verify() -> None:
     from hybridnav.scenario import scenario_from_dict
     from hybridnav.verify import verify_scenario
 
-    text = resources.files("hybridnav.data").joinpath("scenarios/000-reactive-limit-cycle.yaml").read_text()
-    data = yaml.safe_load(text)
-    data["verify"]["horizon"] = 0.05
-    verify_scenario(scenario_from_dict(data), n_split=1)
+    # seed 000's interval kernels; follow_circle's Taylor-model sets (the products' kernel)
+    for name in ("000-reactive-limit-cycle", "002-follow-circle"):
+        data = yaml.safe_load(resources.files("hybridnav.data").joinpath(f"scenarios/{name}.yaml").read_text())
+        data["verify"] = {**data.get("verify", {}), "horizon": 0.05}
+        verify_scenario(scenario_from_dict(data), n_split=1)
     from hybridnav.verify import Jet
 
     for batch in (1, 2000):  # the serial and the parallel twin of each Taylor-jet kernel
         lo = np.full((3, batch, 3), 0.5)
         a, b = Jet(lo, lo + 0.1), Jet(lo + 1.0, lo + 1.2)
         a * b, a**2, a / b, a.exp(), a.sincos(), b.sqrt(), a.tanh()  # noqa: B018 - run for effect
-    from hybridnav.verify._taylor_model import TaylorModel
-
-    u, w = TaylorModel.affine(np.zeros((1, 2)), np.ones((1, 2, 2)))
-    u * w  # noqa: B018 - the product of Taylor models (follow_circle's sets)
 
 
 def warm_up(echo: Callable[[str], None] = print, jobs: int | None = None) -> dict[str, Any]:
