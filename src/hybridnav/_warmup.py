@@ -32,6 +32,7 @@ KERNEL_MODULES = (
     "hybridnav.controllers.dvz",
     "hybridnav.verify._kernels",
     "hybridnav.verify._tape_kernels",
+    "hybridnav.verify._series_kernels",
 )
 
 

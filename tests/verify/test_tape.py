@@ -152,3 +152,80 @@ def test_reach_envelope_is_the_same_without_tapes(n_split: int, monkeypatch: pyt
     for name in ("lo", "hi", "end_lo", "end_hi"):
         assert np.array_equal(getattr(with_tapes, name), getattr(plain, name)), name
     assert math.isfinite(float(np.max(with_tapes.hi)))
+
+
+class _Field:
+    """A field whose interval evaluation is taped (a bound method, as a chart model's ``rhs``):
+    every operation the series program follows, a constant component, kinks that the Taylor
+    series refuse at orders >= 2."""
+
+    def rhs(self, z):
+        x, y, t = z
+        c = IVal.raw(np.asarray(0.25), np.asarray(0.5))
+        v = ixp.minimum(x * y, 2.0 - t) - c * ixp.sqrt(t * t + 1.0) + ixp.maximum(y, 0.5) / (x + 4.0)
+        w = ixp.where(t > -2.5, ixp.sin(y) * x**2 - 1.0 / (y + 3.0), y) + ixp.exp(x / 4.0) * ixp.cos(t)
+        return v, w - ixp.wrap_angle(t) / 3.0, 0.5
+
+
+def _field_boxes(rng: np.random.Generator, n: int, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    c = rng.uniform(-1.0, 1.0, (n, 3))
+    r = rng.uniform(0.0, scale, (n, 3)) * (rng.random((n, 3)) < 0.8)
+    return c - r, c + r
+
+
+def _jet_series(rhs, lo, hi, order, duals):
+    from hybridnav.verify._jet import _ode_taylor_jets
+
+    try:
+        return _ode_taylor_jets(rhs, lo, hi, order, duals)
+    except NotSmooth:
+        return None
+
+
+@pytest.mark.parametrize("order, duals", [(5, False), (4, True), (1, True), (1, False)])
+def test_ode_taylor_from_the_tape_equals_the_jet_evaluation(order: int, duals: bool) -> None:
+    """The series program's coefficients of the flow (all orders, with or without the Jacobian
+    parts) are the Jet evaluation's bit for bit; where the Jets raise ``NotSmooth`` (a kink of
+    ``minimum``/``maximum`` inside a box) the program refuses too."""
+    field = _Field()
+    rng = np.random.default_rng(7)
+    tape, _, why = _tape.record(field.rhs, *_field_boxes(rng, 6, 0.01))
+    assert tape is not None, why
+    compared = refused = 0
+    for k in range(30):
+        lo, hi = _field_boxes(rng, 7, 0.4 if k % 3 == 0 else 0.01)
+        ref = _jet_series(field.rhs, lo, hi, order, duals)
+        out = _tape.series_ode_taylor(tape, lo, hi, order, duals)
+        if out is None:
+            refused += 1  # (an order-1 series without duals has the Clarke hull at a kink: refused)
+            assert ref is None or (order == 1 and not duals)
+            continue
+        assert ref is not None
+        assert ref[0].shape == out[0].shape == (order + 1, 7, 3, 4 if duals else 1)
+        assert np.array_equal(ref[0], out[0], equal_nan=True) and np.array_equal(ref[1], out[1], equal_nan=True)
+        compared += 1
+    assert compared > 10 and refused > 0
+
+
+def test_ode_taylor_of_a_bounding_system_from_the_tape() -> None:
+    """The bounding system's series (the field on each entry's distinct vertices) from the
+    field's tape equal the Jet evaluation of :func:`bounding_rhs`, through ``ode_taylor``."""
+    from hybridnav.verify._bounding import bounding_rhs
+    from hybridnav.verify._jet import _ode_taylor_jets, ode_taylor
+
+    field = _Field()
+    rng = np.random.default_rng(8)
+    lo, hi = _field_boxes(rng, 5, 0.01)
+    assert isinstance(_tape.evaluate_method(field.rhs, lo, hi), list)  # (records the tape)
+    cache = _tape._BOUND[field]
+    assert isinstance(cache.tapes[_Field.rhs], _tape.Tape)
+    for k in range(6):
+        lo, hi = _field_boxes(rng, 5, 0.01)
+        take_lower = rng.random((5, 2, 3, 3)) < 0.5
+        rhs_b = bounding_rhs(field.rhs, take_lower)
+        corners = np.concatenate([lo, hi], axis=1)
+        states = np.concatenate([corners, corners + 0.01])  # (two copies of the batch, as direct_step's)
+        ref = _ode_taylor_jets(rhs_b, states, states, 5, False)
+        out = ode_taylor(rhs_b, states, states, 5, duals=False)
+        assert np.array_equal(ref[0], out[0], equal_nan=True) and np.array_equal(ref[1], out[1], equal_nan=True)
+    assert cache.stats["ode"] == 6 - cache.VALIDATE and not cache.stats.get("ode_differs")

@@ -672,6 +672,18 @@ def ode_taylor(rhs: Rhs, lo: np.ndarray, hi: np.ndarray, order: int, *,
         ``[n, b, i, 0]`` encloses ``z_i^(n)(0) / n!`` over the box; ``[n, b, i, 1 + k]`` its
         derivative with respect to ``z_k(0)`` (``D = 1 + d`` with duals, else 1).
     """
+    if kernels_enabled():  # by the tape of the field's interval evaluation, where it has one
+        from hybridnav.verify._tape import ode_taylor_replay
+
+        out = ode_taylor_replay(rhs, lo, hi, order, duals, lambda: _ode_taylor_jets(rhs, lo, hi, order, duals))
+        if out is not None:
+            return out
+    return _ode_taylor_jets(rhs, lo, hi, order, duals)
+
+
+def _ode_taylor_jets(rhs: Rhs, lo: np.ndarray, hi: np.ndarray, order: int,
+                     duals: bool) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`ode_taylor` by evaluating ``rhs`` on Jets of orders ``0..order - 1``."""
     B, d = lo.shape
     z = list(Jet.variables(lo, hi, duals=duals))
     D = z[0].lo.shape[2]
