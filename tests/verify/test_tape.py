@@ -229,3 +229,38 @@ def test_ode_taylor_of_a_bounding_system_from_the_tape() -> None:
         out = ode_taylor(rhs_b, states, states, 5, duals=False)
         assert np.array_equal(ref[0], out[0], equal_nan=True) and np.array_equal(ref[1], out[1], equal_nan=True)
     assert cache.stats["ode"] == 6 - cache.VALIDATE and not cache.stats.get("ode_differs")
+
+
+def test_gradients_and_lie_derivatives_by_the_series_program() -> None:
+    """``Tape.dual`` and ``Tape.series1`` of a field the series program follows equal the Jets
+    (order 0 with duals, order 1 without) bit for bit; where the program refuses (a kink) the
+    dual kernel answers as before: ``None`` with duals, the Clarke hull at order 1."""
+    field = _Field()
+    rng = np.random.default_rng(9)
+    tape, _, why = _tape.record(field.rhs, *_field_boxes(rng, 6, 0.01))
+    assert tape is not None, why
+    program = tape.program()
+    assert program
+    by_program = refused = 0
+    for k in range(30):
+        lo, hi = _field_boxes(rng, 7, 0.4 if k % 3 == 0 else 0.01)
+        try:
+            ref = field.rhs(Jet.variables(lo, hi, duals=True))[:2]
+        except NotSmooth:
+            ref = None
+        out = tape.dual(lo, hi)
+        assert (ref is None) == (out is None)
+        if ref is not None:
+            assert all(np.array_equal(r.lo[0], o[0].T, equal_nan=True) and np.array_equal(r.hi[0], o[1].T, equal_nan=True)
+                       for r, o in zip(ref, out))
+        rate = rng.uniform(-2.0, 2.0, (7, 3))
+        c_lo, c_hi = np.stack([lo, rate - 0.1]), np.stack([hi, rate + 0.1])
+        ref1 = field.rhs(tuple(Jet(c_lo[:, :, j, None].copy(), c_hi[:, :, j, None].copy()) for j in range(3)))[:2]
+        out1 = tape.series1(c_lo, c_hi)
+        assert all(np.array_equal(r.lo[:, :, 0], o[0], equal_nan=True) and np.array_equal(r.hi[:, :, 0], o[1], equal_nan=True)
+                   for r, o in zip(ref1, out1))
+        if program.series(tape, c_lo, c_hi, 2, None) is None:
+            refused += 1
+        else:
+            by_program += 1
+    assert by_program > 10 and refused > 0

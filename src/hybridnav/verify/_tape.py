@@ -606,12 +606,29 @@ class Tape:
         n_inputs), as the order-0 Taylor series of ``Jet.variables(lo, hi, duals=True)`` give
         them: ``[(lo, hi) (1 + n_inputs, N), ...]`` (part 0 the value); ``None`` where the series
         would have no derivative somewhere (the plain evaluation raises ``NotSmooth`` there)."""
+        program = self.program()
+        if program:  # (refused: the dual kernel, which gives the series' NaN where undecided)
+            unit = np.broadcast_to(np.eye(self.n_inputs)[:, None, :], (self.n_inputs, lo.shape[0], self.n_inputs))
+            out = program.series(self, lo[None], hi[None], 1, (unit, unit))
+            if out is not None:
+                return [(o_lo[0], o_hi[0]) for o_lo, o_hi in out]
         return self._series(*self._registers(lo, hi, 1 + self.n_inputs), False)
+
+    def program(self) -> SeriesProgram | bool:
+        """The tape's series program (False: it has operations the program does not follow)."""
+        if self.series_program is None:
+            self.series_program = SeriesProgram(self) if SeriesProgram.supports(self) else False
+        return self.series_program
 
     def series1(self, c_lo: np.ndarray, c_hi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]] | None:
         """The outputs on Taylor series of order 1 without duals, coefficients ``c_lo, c_hi`` (2,
         N, n_inputs) (the ``ode_taylor`` coefficients of a flow: a Lie derivative), as the series
         give them: ``[(lo, hi) (2, N), ...]``; ``None`` where the series raises ``NotSmooth``."""
+        program = self.program()
+        if program:  # (refused: the dual kernel, which gives the series' Clarke hulls and NaN)
+            out = program.series(self, c_lo, c_hi, 2, None)
+            if out is not None:
+                return [(o_lo[:, 0], o_hi[:, 0]) for o_lo, o_hi in out]
         return self._series(*self._registers(c_lo[0], c_hi[0], 2, (c_lo[1:], c_hi[1:])), True)
 
     def _series(self, rl: np.ndarray, rh: np.ndarray, order1: bool) -> list[tuple[np.ndarray, np.ndarray]] | None:
@@ -968,29 +985,66 @@ class SeriesProgram:
         ``tanh`` have none: their fields are evaluated on Jets)."""
         return all(len(seg) == 2 or seg[0] in _SERIES_HOST for seg in tape.segments)
 
-    def run(self, tape: Tape, slo: np.ndarray, shi: np.ndarray, in_comp: np.ndarray, in_col: np.ndarray,
-            out_reg: np.ndarray, out_col: np.ndarray, c_lo: np.ndarray, c_hi: np.ndarray, order: int) -> bool:
-        """Coefficients ``1..order`` of the state series ``slo, shi`` (S, order + 1, D, B), whose
-        coefficient 0 is set (see :func:`~hybridnav.verify._series_kernels.run_orders` for the
-        maps); False where refused (the state is then partly written)."""
-        D, U = slo.shape[2], in_col.shape[0]
-        rl = np.empty((self.n_regs, order + 1, D, U))
-        rh = np.empty((self.n_regs, order + 1, D, U))
+    def registers(self, tape: Tape, orders: int, D: int, N: int) -> tuple[np.ndarray, np.ndarray]:
+        """Registers (R, orders, D, N) holding the tape's constants (their other coefficients and
+        parts 0); the rest uninitialised."""
+        rl = np.empty((self.n_regs, orders, D, N))
+        rh = np.empty((self.n_regs, orders, D, N))
         if tape.const_rows.size:
             rl[tape.const_rows] = 0.0
             rh[tape.const_rows] = 0.0
             rl[tape.const_rows, 0, 0] = tape.const_lo[:, None]
             rh[tape.const_rows, 0, 0] = tape.const_hi[:, None]
-        vlo = np.empty((self.n_regs, U))
-        vhi = np.empty((self.n_regs, U))
-        gather_inputs(rl, rh, slo, shi, in_comp, in_col, 0)
+        return rl, rh
+
+    def order0(self, rl: np.ndarray, rh: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Coefficient 0 of every register from the inputs' (set in ``rl, rh``): the stretches
+        with crival's values of their host rows computed in between; returns those values
+        ``(vlo, vhi)`` (R, N), or ``None`` where refused."""
+        vlo = np.empty((self.n_regs, rl.shape[3]))
+        vhi = np.empty((self.n_regs, rl.shape[3]))
         for start, stop, fills in self.stretches:
             for fn, out, a in fills:
                 vlo[out], vhi[out] = ival_op(fn, (rl[a, 0, 0], rh[a, 0, 0]))
             if not run_coefficient(self.code, rl, rh, vlo, vhi, start, stop, 0):
-                return False
+                return None
+        return vlo, vhi
+
+    def series(self, tape: Tape, lo: np.ndarray, hi: np.ndarray, orders: int,
+               parts: tuple[np.ndarray, np.ndarray] | None) -> list[tuple[np.ndarray, np.ndarray]] | None:
+        """The outputs on Taylor series whose coefficients ``0..orders - 1`` are ``lo, hi``
+        (orders, N, n_inputs), without dual parts or (``orders = 1``) with the dual parts
+        ``parts`` (D - 1, N, n_inputs): ``[(lo, hi) (orders, D, N), ...]``, ``None`` where
+        refused."""
+        N = lo.shape[1]
+        D = 1 if parts is None else 1 + parts[0].shape[0]
+        rl, rh = self.registers(tape, orders, D, N)
+        n = tape.n_inputs
+        rl[:n, :, 0] = lo.transpose(2, 0, 1)
+        rh[:n, :, 0] = hi.transpose(2, 0, 1)
+        if parts is not None:
+            rl[:n, 0, 1:] = parts[0].transpose(2, 0, 1)
+            rh[:n, 0, 1:] = parts[1].transpose(2, 0, 1)
+        v = self.order0(rl, rh)
+        if v is None:
+            return None
+        for k in range(1, orders):
+            if not run_coefficient(self.code, rl, rh, v[0], v[1], 0, self.code.shape[0], k):
+                return None
+        return [(rl[o, :, :].copy(), rh[o, :, :].copy()) for o in tape.outputs]
+
+    def run(self, tape: Tape, slo: np.ndarray, shi: np.ndarray, in_comp: np.ndarray, in_col: np.ndarray,
+            out_reg: np.ndarray, out_col: np.ndarray, c_lo: np.ndarray, c_hi: np.ndarray, order: int) -> bool:
+        """Coefficients ``1..order`` of the state series ``slo, shi`` (S, order + 1, D, B), whose
+        coefficient 0 is set (see :func:`~hybridnav.verify._series_kernels.run_orders` for the
+        maps); False where refused (the state is then partly written)."""
+        rl, rh = self.registers(tape, order + 1, slo.shape[2], in_col.shape[0])
+        gather_inputs(rl, rh, slo, shi, in_comp, in_col, 0)
+        v = self.order0(rl, rh)
+        if v is None:
+            return False
         update_state(rl, rh, slo, shi, out_reg, out_col, c_lo, c_hi, 0)
-        return run_orders(self.code, rl, rh, vlo, vhi, slo, shi, in_comp, in_col, out_reg, out_col, c_lo, c_hi, 1,
+        return run_orders(self.code, rl, rh, v[0], v[1], slo, shi, in_comp, in_col, out_reg, out_col, c_lo, c_hi, 1,
                           order)
 
 
@@ -1043,9 +1097,7 @@ def series_ode_taylor(tape: Tape, lo: np.ndarray, hi: np.ndarray, order: int, du
     series program refuses (or the tape has operations it does not follow). ``vertices``:
     ``(layout, d)`` of a bounding system (:func:`~hybridnav.verify._bounding.bounding_rhs`) of
     the field, whose state (B, 2 d) holds lower and upper bounds."""
-    program = tape.series_program
-    if program is None:
-        program = tape.series_program = SeriesProgram(tape) if SeriesProgram.supports(tape) else False
+    program = tape.program()
     if program is False:
         return None
     B, d_state = lo.shape
