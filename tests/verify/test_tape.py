@@ -240,7 +240,7 @@ def test_gradients_and_lie_derivatives_by_the_series_program() -> None:
     tape, _, why = _tape.record(field.rhs, *_field_boxes(rng, 6, 0.01))
     assert tape is not None, why
     program = tape.program()
-    assert program
+    assert program.all_orders
     by_program = refused = 0
     for k in range(30):
         lo, hi = _field_boxes(rng, 7, 0.4 if k % 3 == 0 else 0.01)

@@ -573,7 +573,7 @@ class Tape:
         self.const_hi = np.array([hi for _, _, hi in items], dtype=float)
         self.outputs = tuple(outputs)
         self.constants: dict[int, Any] = {}  # results that are constants, by position
-        self.series_program: SeriesProgram | bool | None = None  # (built at the first series replay; False: none)
+        self.series_program: SeriesProgram | None = None  # (built at the first series replay)
 
     def _registers(self, lo: np.ndarray, hi: np.ndarray, D: int,
                    parts: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -606,29 +606,25 @@ class Tape:
         n_inputs), as the order-0 Taylor series of ``Jet.variables(lo, hi, duals=True)`` give
         them: ``[(lo, hi) (1 + n_inputs, N), ...]`` (part 0 the value); ``None`` where the series
         would have no derivative somewhere (the plain evaluation raises ``NotSmooth`` there)."""
-        program = self.program()
-        if program:  # (refused: the dual kernel, which gives the series' NaN where undecided)
-            unit = np.broadcast_to(np.eye(self.n_inputs)[:, None, :], (self.n_inputs, lo.shape[0], self.n_inputs))
-            out = program.series(self, lo[None], hi[None], 1, (unit, unit))
-            if out is not None:
-                return [(o_lo[0], o_hi[0]) for o_lo, o_hi in out]
+        unit = np.broadcast_to(np.eye(self.n_inputs)[:, None, :], (self.n_inputs, lo.shape[0], self.n_inputs))
+        out = self.program().series(self, lo[None], hi[None], 1, (unit, unit))
+        if out is not None:  # (refused: the dual kernel, which gives the series' NaN where undecided)
+            return [(o_lo[0], o_hi[0]) for o_lo, o_hi in out]
         return self._series(*self._registers(lo, hi, 1 + self.n_inputs), False)
 
-    def program(self) -> SeriesProgram | bool:
-        """The tape's series program (False: it has operations the program does not follow)."""
+    def program(self) -> SeriesProgram:
+        """The tape's series program (built at the first use)."""
         if self.series_program is None:
-            self.series_program = SeriesProgram(self) if SeriesProgram.supports(self) else False
+            self.series_program = SeriesProgram(self)
         return self.series_program
 
     def series1(self, c_lo: np.ndarray, c_hi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]] | None:
         """The outputs on Taylor series of order 1 without duals, coefficients ``c_lo, c_hi`` (2,
         N, n_inputs) (the ``ode_taylor`` coefficients of a flow: a Lie derivative), as the series
         give them: ``[(lo, hi) (2, N), ...]``; ``None`` where the series raises ``NotSmooth``."""
-        program = self.program()
-        if program:  # (refused: the dual kernel, which gives the series' Clarke hulls and NaN)
-            out = program.series(self, c_lo, c_hi, 2, None)
-            if out is not None:
-                return [(o_lo[:, 0], o_hi[:, 0]) for o_lo, o_hi in out]
+        out = self.program().series(self, c_lo, c_hi, 2, None)
+        if out is not None:  # (refused: the dual kernel, which gives the series' Clarke hulls and NaN)
+            return [(o_lo[:, 0], o_hi[:, 0]) for o_lo, o_hi in out]
         return self._series(*self._registers(c_lo[0], c_hi[0], 2, (c_lo[1:], c_hi[1:])), True)
 
     def _series(self, rl: np.ndarray, rh: np.ndarray, order1: bool) -> list[tuple[np.ndarray, np.ndarray]] | None:
@@ -934,12 +930,13 @@ class SeriesProgram:
                 if pair[k] < 0:
                     pair[k], n_regs = n_regs, n_regs + 1
         rows: list[tuple[int, ...]] = []
-        self.stretches: list[tuple[int, int, list[tuple[Any, int, int]]]] = []
-        start, fills, written = 0, [], set()  # the current stretch
+        self.stretches: list[tuple[int, int, list[tuple[Any, int, int]], list[tuple[Any, int, Any]]]] = []
+        start, fills, host, written = 0, [], [], set()  # the current stretch
+        emitted: set[int] = set()  # arguments of the SINCOS rows
 
         def close() -> None:
-            if len(rows) > start or fills:
-                self.stretches.append((start, len(rows), fills))
+            if len(rows) > start or fills or host:
+                self.stretches.append((start, len(rows), fills, host))
 
         for seg in tape.segments:
             if len(seg) == 2:
@@ -953,13 +950,17 @@ class SeriesProgram:
                 continue
             fn, out, args = seg
             a = args[0]
-            if fn in (ival.sin, ival.cos) and sincos[a][0] in written:
+            if fn in (ival.sin, ival.cos) and a in emitted:
                 continue  # (sin and cos of one argument: one row)
-            if len(rows) > start or a in written:  # its value is computed before the stretch runs
+            if len(rows) > start or any(r in written for r in args):  # (computed before the stretch runs)
                 close()
-                start, fills, written = len(rows), [], set()
-            if fn in (ival.sin, ival.cos):
+                start, fills, host, written = len(rows), [], [], set()
+            if fn not in _SERIES_HOST:  # no series row: by the chain rule on the host (_dual_host)
+                host.append((fn, out, args))
+                written.add(out)
+            elif fn in (ival.sin, ival.cos):
                 s, c = sincos[a]
+                emitted.add(a)
                 rows.append((SINCOS, s, a, c, 0))
                 fills += [(ival.sin, s, a), (ival.cos, c, a)]
                 written |= {s, c}
@@ -970,6 +971,7 @@ class SeriesProgram:
         close()
         self.code = np.array(rows, dtype=np.int64).reshape(-1, 5)
         self.n_regs = n_regs
+        self.all_orders = not any(st[3] for st in self.stretches)  # (host rows: orders 0 and 1 only)
         n_out = len(tape.outputs) + len(tape.constants)
         regs = iter(tape.outputs)
         self.out_of = [-1 if k in tape.constants else next(regs) for k in range(n_out)]  # result k's register
@@ -978,12 +980,6 @@ class SeriesProgram:
             iv = c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float))
             self.c_lo[k], self.c_hi[k] = float(np.asarray(iv.lo)), float(np.asarray(iv.hi))
         self.maps: dict[int, tuple[np.ndarray, ...]] = {}  # per batch size: run()'s maps of a field's own series
-
-    @staticmethod
-    def supports(tape: Tape) -> bool:
-        """Whether every host operation of ``tape`` has a series row (``abs``, ``atan2``,
-        ``tanh`` have none: their fields are evaluated on Jets)."""
-        return all(len(seg) == 2 or seg[0] in _SERIES_HOST for seg in tape.segments)
 
     def registers(self, tape: Tape, orders: int, D: int, N: int) -> tuple[np.ndarray, np.ndarray]:
         """Registers (R, orders, D, N) holding the tape's constants (their other coefficients and
@@ -997,17 +993,23 @@ class SeriesProgram:
             rh[tape.const_rows, 0, 0] = tape.const_hi[:, None]
         return rl, rh
 
-    def order0(self, rl: np.ndarray, rh: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """Coefficient 0 of every register from the inputs' (set in ``rl, rh``): the stretches
-        with crival's values of their host rows computed in between; returns those values
-        ``(vlo, vhi)`` (R, N), or ``None`` where refused."""
+    def by_stretches(self, rl: np.ndarray, rh: np.ndarray, orders: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """Coefficients ``0..orders - 1`` of every register from the inputs' (set in ``rl, rh``),
+        stretch by stretch, with crival's values of the series rows on coefficient 0 and the host
+        rows (of orders 0 with duals, or 1 without: :func:`_dual_host`) computed in between;
+        returns those values ``(vlo, vhi)`` (R, N), or ``None`` where refused."""
         vlo = np.empty((self.n_regs, rl.shape[3]))
         vhi = np.empty((self.n_regs, rl.shape[3]))
-        for start, stop, fills in self.stretches:
+        for start, stop, fills, host in self.stretches:
             for fn, out, a in fills:
                 vlo[out], vhi[out] = ival_op(fn, (rl[a, 0, 0], rh[a, 0, 0]))
-            if not run_coefficient(self.code, rl, rh, vlo, vhi, start, stop, 0):
-                return None
+            for fn, out, args in host:
+                parts = (rl[:, 0], rh[:, 0]) if orders == 1 else (rl[:, :, 0], rh[:, :, 0])
+                if not _dual_host(fn, *parts, out, args, orders == 2, {}):
+                    return None
+            for n in range(orders):
+                if not run_coefficient(self.code, rl, rh, vlo, vhi, start, stop, n):
+                    return None
         return vlo, vhi
 
     def series(self, tape: Tape, lo: np.ndarray, hi: np.ndarray, orders: int,
@@ -1025,10 +1027,13 @@ class SeriesProgram:
         if parts is not None:
             rl[:n, 0, 1:] = parts[0].transpose(2, 0, 1)
             rh[:n, 0, 1:] = parts[1].transpose(2, 0, 1)
-        v = self.order0(rl, rh)
+        if not self.all_orders and (orders > 2 or (orders == 2 and D > 1)):
+            return None
+        first = 1 if self.all_orders else orders
+        v = self.by_stretches(rl, rh, first)
         if v is None:
             return None
-        for k in range(1, orders):
+        for k in range(first, orders):
             if not run_coefficient(self.code, rl, rh, v[0], v[1], 0, self.code.shape[0], k):
                 return None
         return [(rl[o, :, :].copy(), rh[o, :, :].copy()) for o in tape.outputs]
@@ -1040,7 +1045,7 @@ class SeriesProgram:
         maps); False where refused (the state is then partly written)."""
         rl, rh = self.registers(tape, order + 1, slo.shape[2], in_col.shape[0])
         gather_inputs(rl, rh, slo, shi, in_comp, in_col, 0)
-        v = self.order0(rl, rh)
+        v = self.by_stretches(rl, rh, 1)
         if v is None:
             return False
         update_state(rl, rh, slo, shi, out_reg, out_col, c_lo, c_hi, 0)
@@ -1098,7 +1103,7 @@ def series_ode_taylor(tape: Tape, lo: np.ndarray, hi: np.ndarray, order: int, du
     ``(layout, d)`` of a bounding system (:func:`~hybridnav.verify._bounding.bounding_rhs`) of
     the field, whose state (B, 2 d) holds lower and upper bounds."""
     program = tape.program()
-    if program is False:
+    if not program.all_orders:
         return None
     B, d_state = lo.shape
     d = d_state if vertices is None else vertices[1]
