@@ -652,7 +652,9 @@ def ode_taylor(rhs: Rhs, lo: np.ndarray, hi: np.ndarray, order: int, *,
 
     ``z_0 = [lo, hi]`` and ``z_(n+1) = f_n / (n + 1)``, where ``f_n`` is coefficient ``n`` of
     ``rhs`` evaluated on the series known so far: the classical recursion ``f^[n+1] =
-    (1/(n+1)) (df^[n]/dz) f``, done by Taylor-mode arithmetic on the field code itself.
+    (1/(n+1)) (df^[n]/dz) f``, done by Taylor-mode arithmetic on the field code itself (by the
+    series program of the field's interval tape where ``rhs`` is a model's method or a bounding
+    system of one, :func:`~hybridnav.verify._tape.ode_taylor_replay`: the same bits).
 
     Parameters
     ----------

@@ -30,6 +30,11 @@ of order 0 with duals (a margin's gradient, :meth:`TapeCache.gradient`) and of o
 (a Lie derivative, :meth:`TapeCache.series1`), each part formed as the ``Jet`` kernels form it.
 A function whose series evaluation could take another path than its interval one (a branch on
 the type) is caught by checking its first replays against the series bit for bit.
+
+A tape's :class:`SeriesProgram` (:mod:`~hybridnav.verify._series_kernels`) runs it on Taylor
+series of any order, one coefficient at a time with the Jet kernels' recurrences: the Taylor
+series of an ODE's solutions from its field's tape (:func:`ode_taylor_replay`, which
+``ode_taylor`` asks first), and the dual and order-1 replays above where it follows the tape.
 """
 
 from __future__ import annotations
