@@ -207,11 +207,9 @@ def test_ode_taylor_from_the_tape_equals_the_jet_evaluation(order: int, duals: b
     assert compared > 10 and refused > 0
 
 
-def test_ode_taylor_of_a_bounding_system_from_the_tape(monkeypatch) -> None:
+def test_ode_taylor_of_a_bounding_system_from_the_tape() -> None:
     """The bounding system's series (the field on each entry's distinct vertices) from the
-    field's tape equal the Jet evaluation of :func:`bounding_rhs`, through ``ode_taylor`` (with
-    the replay switched on: off by default)."""
-    monkeypatch.setattr(_tape, "ODE_REPLAY", True)
+    field's tape equal the Jet evaluation of :func:`bounding_rhs`, through ``ode_taylor``."""
     from hybridnav.verify._bounding import bounding_rhs
     from hybridnav.verify._jet import _ode_taylor_jets, ode_taylor
 

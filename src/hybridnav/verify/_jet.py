@@ -675,12 +675,11 @@ def ode_taylor(rhs: Rhs, lo: np.ndarray, hi: np.ndarray, order: int, *,
         derivative with respect to ``z_k(0)`` (``D = 1 + d`` with duals, else 1).
     """
     if kernels_enabled():  # by the tape of the field's interval evaluation, where it has one
-        from hybridnav.verify import _tape
+        from hybridnav.verify._tape import ode_taylor_replay
 
-        if _tape.ODE_REPLAY:
-            out = _tape.ode_taylor_replay(rhs, lo, hi, order, duals, lambda: _ode_taylor_jets(rhs, lo, hi, order, duals))
-            if out is not None:
-                return out
+        out = ode_taylor_replay(rhs, lo, hi, order, duals, lambda: _ode_taylor_jets(rhs, lo, hi, order, duals))
+        if out is not None:
+            return out
     return _ode_taylor_jets(rhs, lo, hi, order, duals)
 
 

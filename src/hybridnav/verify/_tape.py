@@ -1058,14 +1058,6 @@ class SeriesProgram:
                           order)
 
 
-#: Whether :func:`~hybridnav.verify._jet.ode_taylor` tries :func:`ode_taylor_replay` first. Off:
-#: with it on, the reactive scene of ``test_simulated_poses_lie_in_the_envelope`` (nine scenes in
-#: one process) ended with every set out of every mode in about one run in three, although every
-#: replay compared with the Jet evaluation there was equal to it (cause not found; the series
-#: programs of gradients and Lie derivatives stay on).
-ODE_REPLAY = False
-
-
 def ode_taylor_replay(rhs: Callable[[Sequence[Any]], Sequence[Any]], lo: np.ndarray, hi: np.ndarray, order: int,
                       duals: bool, plain: Callable[[], tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray] | None:
     """``ode_taylor(rhs, lo, hi, order, duals=duals)`` (boxes (B, d); coefficients (order + 1, B,
