@@ -22,7 +22,7 @@ numba's cache checks this file's own stamp only: after changing the inlined oper
 from __future__ import annotations
 
 from hybridnav._numba import jit
-from hybridnav.verify import _kernels
+from hybridnav.verify._kernels import _add, _div, _mul, _sqr, _sub
 from hybridnav.verify._tape_kernels import (
     ADD,
     DIV,
@@ -48,42 +48,12 @@ __all__ = ["EXP", "SINCOS", "SQRT", "gather_inputs", "run_coefficient", "run_ord
 SINCOS, SQRT, EXP = 17, 18, 19
 
 
-# The interval operations as functions of their own (called, not inlined into each kernel as
-# numba IR: inlining them everywhere made the kernels' cold compilation take minutes each; LLVM
-# still inlines the calls, the operations and their rounding are the same).
-
-
-@jit(nogil=True)
-def _add(a0, a1, b0, b1):
-    return _kernels._add(a0, a1, b0, b1)
-
-
-@jit(nogil=True)
-def _sub(a0, a1, b0, b1):
-    return _kernels._sub(a0, a1, b0, b1)
-
-
-@jit(nogil=True)
-def _mul(a0, a1, b0, b1):
-    return _kernels._mul(a0, a1, b0, b1)
-
-
-@jit(nogil=True)
-def _div(a0, a1, b0, b1):
-    return _kernels._div(a0, a1, b0, b1)
-
-
-@jit(nogil=True)
-def _sqr(a0, a1):
-    return _kernels._sqr(a0, a1)
-
-
 # Each operation is a kernel of its own, over the whole batch (called, not inlined into the
 # interpreter: numba compiles the inlined interval operations of one function at a cost that grows
 # fast with its size; one call per operation keeps the calls' reference counting off the loops).
 
 
-@jit(nogil=True)
+@jit(inline="always")
 def _term(lo, hi, x, y, k, j, q, i):
     """Part ``q`` of the dual product of coefficient ``k`` of register ``x`` and coefficient ``j``
     of register ``y`` at column ``i`` (``_dual_term`` of the Jet kernels)."""
@@ -94,7 +64,7 @@ def _term(lo, hi, x, y, k, j, q, i):
     return _add(p0, p1, r0, r1)
 
 
-@jit(nogil=True)
+@jit(inline="always")
 def _recurrence(lo, hi, a, y, n, q, i):
     """``sum_(k=1..n) (k a_k) y_(n-k)`` (part q; ``_recurrence_sum`` on ``_scaled_derivative``)."""
     s0 = 0.0
