@@ -14,10 +14,7 @@ Targets (from the issue): tightness <= 1.2 in every coordinate at the default sp
 (``hybridnav verify``'s ``verify.max_splits``, 32) and time <= 3 s on a 2-core machine (before:
 <= 1.3, <= 5 s). Measured (docs/verification.md "Measured", "Interval tapes"; alternating with the
 tree before, load 5-7): 0.67-0.72 of its CPU at N_split = 32 (3.5-4.5 s under that load), the
-ratios unchanged (1.09 / 1.10 / 1.17 at 32); then the series programs (the flow's Taylor series,
-gradients and Lie derivatives from the tapes; "Series programs" there), alternating with the
-tree before at load 1.3-5: 0.76-0.79 of its CPU (medians 2.29 s against 2.91 s, every run
-2.04-2.64 s against 2.67-3.32 s), envelopes bit-identical. ``reach`` runs with its defaults (``guard_depth=4, max_boxes=32``, the seed-000
+ratios unchanged (1.09 / 1.10 / 1.17 at 32). ``reach`` runs with its defaults (``guard_depth=4, max_boxes=32``, the seed-000
 system's own crossing step of 3.5 ms; the attraction mode in polar coordinates about the target),
 see docs/verification.md "Measured". For scale: a
 pure-Python Lohner reached 1.3/2.1/1.4 on the attraction mode alone after 121 s with splitting;

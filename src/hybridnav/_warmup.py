@@ -32,7 +32,6 @@ KERNEL_MODULES = (
     "hybridnav.controllers.dvz",
     "hybridnav.verify._kernels",
     "hybridnav.verify._tape_kernels",
-    "hybridnav.verify._series_kernels",
     "hybridnav.verify._tm_kernels",
 )
 

@@ -183,5 +183,4 @@ def bounding_rhs(rhs: Rhs, take_lower: np.ndarray) -> Rhs:
         return tuple(_gather(F[i], rows[i]) for i in range(d)) + tuple(
             _gather(F[i], rows[d + i]) for i in range(d))
 
-    field.vertices = (rhs, layout, d)  # (for the Taylor series from the tape of rhs: _tape.ode_taylor_replay)
     return field

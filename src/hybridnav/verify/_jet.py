@@ -652,9 +652,7 @@ def ode_taylor(rhs: Rhs, lo: np.ndarray, hi: np.ndarray, order: int, *,
 
     ``z_0 = [lo, hi]`` and ``z_(n+1) = f_n / (n + 1)``, where ``f_n`` is coefficient ``n`` of
     ``rhs`` evaluated on the series known so far: the classical recursion ``f^[n+1] =
-    (1/(n+1)) (df^[n]/dz) f``, done by Taylor-mode arithmetic on the field code itself (by the
-    series program of the field's interval tape where ``rhs`` is a model's method or a bounding
-    system of one, :func:`~hybridnav.verify._tape.ode_taylor_replay`: the same bits).
+    (1/(n+1)) (df^[n]/dz) f``, done by Taylor-mode arithmetic on the field code itself.
 
     Parameters
     ----------
@@ -674,18 +672,6 @@ def ode_taylor(rhs: Rhs, lo: np.ndarray, hi: np.ndarray, order: int, *,
         ``[n, b, i, 0]`` encloses ``z_i^(n)(0) / n!`` over the box; ``[n, b, i, 1 + k]`` its
         derivative with respect to ``z_k(0)`` (``D = 1 + d`` with duals, else 1).
     """
-    if kernels_enabled():  # by the tape of the field's interval evaluation, where it has one
-        from hybridnav.verify._tape import ode_taylor_replay
-
-        out = ode_taylor_replay(rhs, lo, hi, order, duals, lambda: _ode_taylor_jets(rhs, lo, hi, order, duals))
-        if out is not None:
-            return out
-    return _ode_taylor_jets(rhs, lo, hi, order, duals)
-
-
-def _ode_taylor_jets(rhs: Rhs, lo: np.ndarray, hi: np.ndarray, order: int,
-                     duals: bool) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`ode_taylor` by evaluating ``rhs`` on Jets of orders ``0..order - 1``."""
     B, d = lo.shape
     z = list(Jet.variables(lo, hi, duals=duals))
     D = z[0].lo.shape[2]

@@ -30,11 +30,6 @@ of order 0 with duals (a margin's gradient, :meth:`TapeCache.gradient`) and of o
 (a Lie derivative, :meth:`TapeCache.series1`), each part formed as the ``Jet`` kernels form it.
 A function whose series evaluation could take another path than its interval one (a branch on
 the type) is caught by checking its first replays against the series bit for bit.
-
-A tape's :class:`SeriesProgram` (:mod:`~hybridnav.verify._series_kernels`) runs it on Taylor
-series of any order, one coefficient at a time with the Jet kernels' recurrences: the Taylor
-series of an ODE's solutions from its field's tape (:func:`ode_taylor_replay`, which
-``ode_taylor`` asks first), and the dual and order-1 replays above where it follows the tape.
 """
 
 from __future__ import annotations
@@ -72,9 +67,8 @@ from hybridnav.verify._tape_kernels import (
     run_dual,
     run_tape,
 )
-from hybridnav.verify._series_kernels import EXP, SINCOS, SQRT, gather_inputs, run_coefficient, run_orders, update_state
 
-__all__ = ["Tape", "TapeCache", "TracedBool", "Tracer", "evaluate_method", "ode_taylor_replay", "record", "recording"]
+__all__ = ["Tape", "TapeCache", "TracedBool", "Tracer", "evaluate_method", "record", "recording"]
 
 # ----------------------------------------------------------------------------------------------
 # recording
@@ -578,7 +572,6 @@ class Tape:
         self.const_hi = np.array([hi for _, _, hi in items], dtype=float)
         self.outputs = tuple(outputs)
         self.constants: dict[int, Any] = {}  # results that are constants, by position
-        self.series_program: SeriesProgram | None = None  # (built at the first series replay)
 
     def _registers(self, lo: np.ndarray, hi: np.ndarray, D: int,
                    parts: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -611,25 +604,12 @@ class Tape:
         n_inputs), as the order-0 Taylor series of ``Jet.variables(lo, hi, duals=True)`` give
         them: ``[(lo, hi) (1 + n_inputs, N), ...]`` (part 0 the value); ``None`` where the series
         would have no derivative somewhere (the plain evaluation raises ``NotSmooth`` there)."""
-        unit = np.broadcast_to(np.eye(self.n_inputs)[:, None, :], (self.n_inputs, lo.shape[0], self.n_inputs))
-        out = self.program().series(self, lo[None], hi[None], 1, (unit, unit))
-        if out is not None:  # (refused: the dual kernel, which gives the series' NaN where undecided)
-            return [(o_lo[0], o_hi[0]) for o_lo, o_hi in out]
         return self._series(*self._registers(lo, hi, 1 + self.n_inputs), False)
-
-    def program(self) -> SeriesProgram:
-        """The tape's series program (built at the first use)."""
-        if self.series_program is None:
-            self.series_program = SeriesProgram(self)
-        return self.series_program
 
     def series1(self, c_lo: np.ndarray, c_hi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]] | None:
         """The outputs on Taylor series of order 1 without duals, coefficients ``c_lo, c_hi`` (2,
         N, n_inputs) (the ``ode_taylor`` coefficients of a flow: a Lie derivative), as the series
         give them: ``[(lo, hi) (2, N), ...]``; ``None`` where the series raises ``NotSmooth``."""
-        out = self.program().series(self, c_lo, c_hi, 2, None)
-        if out is not None:  # (refused: the dual kernel, which gives the series' Clarke hulls and NaN)
-            return [(o_lo[:, 0], o_hi[:, 0]) for o_lo, o_hi in out]
         return self._series(*self._registers(c_lo[0], c_hi[0], 2, (c_lo[1:], c_hi[1:])), True)
 
     def _series(self, rl: np.ndarray, rh: np.ndarray, order1: bool) -> list[tuple[np.ndarray, np.ndarray]] | None:
@@ -876,265 +856,16 @@ class TapeCache:
 _BOUND: weakref.WeakKeyDictionary[Any, TapeCache] = weakref.WeakKeyDictionary()
 
 
-def _method_cache(fn: Any) -> TapeCache | None:
-    """The tapes kept with a bound method's object (``None``: not a bound method, or an owner
-    without a hash or weak references)."""
+def evaluate_method(fn: Callable[[Sequence[Any]], Sequence[Any]], lo: np.ndarray, hi: np.ndarray) -> list[Any]:
+    """``fn`` on the boxes ``lo, hi`` (N, d) as components, by a tape where ``fn`` is a bound
+    method (its tapes kept with the object, per method); other callables are evaluated plainly."""
     owner, func = getattr(fn, "__self__", None), getattr(fn, "__func__", None)
     if owner is None or func is None:
-        return None
+        return list(fn(list(components(lo, hi))))
     try:
         cache = _BOUND.get(owner)
         if cache is None:
             cache = _BOUND[owner] = TapeCache()
-    except TypeError:
-        return None
-    return cache
-
-
-def evaluate_method(fn: Callable[[Sequence[Any]], Sequence[Any]], lo: np.ndarray, hi: np.ndarray) -> list[Any]:
-    """``fn`` on the boxes ``lo, hi`` (N, d) as components, by a tape where ``fn`` is a bound
-    method (its tapes kept with the object, per method); other callables are evaluated plainly."""
-    cache = _method_cache(fn)
-    if cache is None:
+    except TypeError:  # an owner without a hash or weak references
         return list(fn(list(components(lo, hi))))
-    return cache.evaluate(fn.__func__, fn, lo, hi)
-
-
-# ----------------------------------------------------------------------------------------------
-# the Taylor series of an ODE's solutions from the tape of its field
-
-
-_SERIES_HOST = {ival.sin: SINCOS, ival.cos: SINCOS, ival.sqrt: SQRT, ival.exp: EXP}
-
-
-class SeriesProgram:
-    """A tape's program for :mod:`~hybridnav.verify._series_kernels` (Taylor series of all orders).
-
-    Attributes
-    ----------
-    code : ndarray of int64 of shape (P, 5)
-        Rows ``op, out, a, b, c``: the tape's kernel operations (``c`` = 1 / 2 where ``b`` / ``a``
-        of ``ADD``, ``SUB``, ``MUL`` is a constant, 1 where ``b`` of ``DIV`` is) and its host
-        operations as ``SINCOS`` (one row per argument: ``sin`` to ``out``, ``cos`` to ``b``, a
-        register of its own for the one not recorded), ``SQRT``, ``EXP``.
-    stretches : list of (start, stop, fills)
-        Rows run in one kernel call at coefficient 0, after crival's values ``fills`` ``(fn, out,
-        a)`` of their host rows are computed from coefficient 0 of ``a``.
-    n_regs : int
-    """
-
-    def __init__(self, tape: Tape):
-        consts = set(tape.const_rows.tolist())
-        sincos: dict[int, list[int]] = {}
-        n_regs = tape.n_regs
-        for seg in tape.segments:
-            if len(seg) == 3 and seg[0] in (ival.sin, ival.cos):
-                sincos.setdefault(seg[2][0], [-1, -1])[seg[0] is ival.cos] = seg[1]
-        for pair in sincos.values():
-            for k in range(2):
-                if pair[k] < 0:
-                    pair[k], n_regs = n_regs, n_regs + 1
-        rows: list[tuple[int, ...]] = []
-        self.stretches: list[tuple[int, int, list[tuple[Any, int, int]], list[tuple[Any, int, Any]]]] = []
-        start, fills, host, written = 0, [], [], set()  # the current stretch
-        emitted: set[int] = set()  # arguments of the SINCOS rows
-
-        def close() -> None:
-            if len(rows) > start or fills or host:
-                self.stretches.append((start, len(rows), fills, host))
-
-        for seg in tape.segments:
-            if len(seg) == 2:
-                for op, o, a, b, c in tape.code[seg[0]:seg[1]].tolist():
-                    if op in (ADD, SUB, MUL):
-                        c = 1 if b in consts else 2 if a in consts else 0
-                    elif op == DIV:
-                        c = 1 if b in consts else 0
-                    rows.append((op, o, a, b, c))
-                    written.add(o)
-                continue
-            fn, out, args = seg
-            a = args[0]
-            if fn in (ival.sin, ival.cos) and a in emitted:
-                continue  # (sin and cos of one argument: one row)
-            if len(rows) > start or any(r in written for r in args):  # (computed before the stretch runs)
-                close()
-                start, fills, host, written = len(rows), [], [], set()
-            if fn not in _SERIES_HOST:  # no series row: by the chain rule on the host (_dual_host)
-                host.append((fn, out, args))
-                written.add(out)
-            elif fn in (ival.sin, ival.cos):
-                s, c = sincos[a]
-                emitted.add(a)
-                rows.append((SINCOS, s, a, c, 0))
-                fills += [(ival.sin, s, a), (ival.cos, c, a)]
-                written |= {s, c}
-            else:
-                rows.append((_SERIES_HOST[fn], out, a, 0, 0))
-                fills.append((fn, out, a))
-                written.add(out)
-        close()
-        self.code = np.array(rows, dtype=np.int64).reshape(-1, 5)
-        self.n_regs = n_regs
-        self.all_orders = not any(st[3] for st in self.stretches)  # (host rows: orders 0 and 1 only)
-        n_out = len(tape.outputs) + len(tape.constants)
-        regs = iter(tape.outputs)
-        self.out_of = [-1 if k in tape.constants else next(regs) for k in range(n_out)]  # result k's register
-        self.c_lo, self.c_hi = np.zeros(n_out), np.zeros(n_out)  # the constant results
-        for k, c in tape.constants.items():
-            iv = c if isinstance(c, IVal) else IVal.raw(np.asarray(c, float), np.asarray(c, float))
-            self.c_lo[k], self.c_hi[k] = float(np.asarray(iv.lo)), float(np.asarray(iv.hi))
-        self.maps: dict[int, tuple[np.ndarray, ...]] = {}  # per batch size: run()'s maps of a field's own series
-
-    def registers(self, tape: Tape, orders: int, D: int, N: int) -> tuple[np.ndarray, np.ndarray]:
-        """Registers (R, orders, D, N) holding the tape's constants (their other coefficients and
-        parts 0); the rest uninitialised."""
-        rl = np.empty((self.n_regs, orders, D, N))
-        rh = np.empty((self.n_regs, orders, D, N))
-        if tape.const_rows.size:
-            rl[tape.const_rows] = 0.0
-            rh[tape.const_rows] = 0.0
-            rl[tape.const_rows, 0, 0] = tape.const_lo[:, None]
-            rh[tape.const_rows, 0, 0] = tape.const_hi[:, None]
-        return rl, rh
-
-    def by_stretches(self, rl: np.ndarray, rh: np.ndarray, orders: int) -> tuple[np.ndarray, np.ndarray] | None:
-        """Coefficients ``0..orders - 1`` of every register from the inputs' (set in ``rl, rh``),
-        stretch by stretch, with crival's values of the series rows on coefficient 0 and the host
-        rows (of orders 0 with duals, or 1 without: :func:`_dual_host`) computed in between;
-        returns those values ``(vlo, vhi)`` (R, N), or ``None`` where refused."""
-        vlo = np.empty((self.n_regs, rl.shape[3]))
-        vhi = np.empty((self.n_regs, rl.shape[3]))
-        for start, stop, fills, host in self.stretches:
-            for fn, out, a in fills:
-                vlo[out], vhi[out] = ival_op(fn, (rl[a, 0, 0], rh[a, 0, 0]))
-            for fn, out, args in host:
-                parts = (rl[:, 0], rh[:, 0]) if orders == 1 else (rl[:, :, 0], rh[:, :, 0])
-                if not _dual_host(fn, *parts, out, args, orders == 2, {}):
-                    return None
-            for n in range(orders):
-                if not run_coefficient(self.code, rl, rh, vlo, vhi, start, stop, n):
-                    return None
-        return vlo, vhi
-
-    def series(self, tape: Tape, lo: np.ndarray, hi: np.ndarray, orders: int,
-               parts: tuple[np.ndarray, np.ndarray] | None) -> list[tuple[np.ndarray, np.ndarray]] | None:
-        """The outputs on Taylor series whose coefficients ``0..orders - 1`` are ``lo, hi``
-        (orders, N, n_inputs), without dual parts or (``orders = 1``) with the dual parts
-        ``parts`` (D - 1, N, n_inputs): ``[(lo, hi) (orders, D, N), ...]``, ``None`` where
-        refused."""
-        N = lo.shape[1]
-        D = 1 if parts is None else 1 + parts[0].shape[0]
-        rl, rh = self.registers(tape, orders, D, N)
-        n = tape.n_inputs
-        rl[:n, :, 0] = lo.transpose(2, 0, 1)
-        rh[:n, :, 0] = hi.transpose(2, 0, 1)
-        if parts is not None:
-            rl[:n, 0, 1:] = parts[0].transpose(2, 0, 1)
-            rh[:n, 0, 1:] = parts[1].transpose(2, 0, 1)
-        if not self.all_orders and (orders > 2 or (orders == 2 and D > 1)):
-            return None
-        first = 1 if self.all_orders else orders
-        v = self.by_stretches(rl, rh, first)
-        if v is None:
-            return None
-        for k in range(first, orders):
-            if not run_coefficient(self.code, rl, rh, v[0], v[1], 0, self.code.shape[0], k):
-                return None
-        return [(rl[o, :, :].copy(), rh[o, :, :].copy()) for o in tape.outputs]
-
-    def run(self, tape: Tape, slo: np.ndarray, shi: np.ndarray, in_comp: np.ndarray, in_col: np.ndarray,
-            out_reg: np.ndarray, out_col: np.ndarray, c_lo: np.ndarray, c_hi: np.ndarray, order: int) -> bool:
-        """Coefficients ``1..order`` of the state series ``slo, shi`` (S, order + 1, D, B), whose
-        coefficient 0 is set (see :func:`~hybridnav.verify._series_kernels.run_orders` for the
-        maps); False where refused (the state is then partly written)."""
-        rl, rh = self.registers(tape, order + 1, slo.shape[2], in_col.shape[0])
-        gather_inputs(rl, rh, slo, shi, in_comp, in_col, 0)
-        v = self.by_stretches(rl, rh, 1)
-        if v is None:
-            return False
-        update_state(rl, rh, slo, shi, out_reg, out_col, c_lo, c_hi, 0)
-        return run_orders(self.code, rl, rh, v[0], v[1], slo, shi, in_comp, in_col, out_reg, out_col, c_lo, c_hi, 1,
-                          order)
-
-
-def ode_taylor_replay(rhs: Callable[[Sequence[Any]], Sequence[Any]], lo: np.ndarray, hi: np.ndarray, order: int,
-                      duals: bool, plain: Callable[[], tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray] | None:
-    """``ode_taylor(rhs, lo, hi, order, duals=duals)`` (boxes (B, d); coefficients (order + 1, B,
-    d, D)) by the series program of the tape of ``rhs``'s field: ``rhs`` a model's bound method,
-    or a bounding system of one (:func:`~hybridnav.verify._bounding.bounding_rhs`, whose field is
-    evaluated on its distinct vertices). ``None`` where there is no such tape (evaluate on Jets).
-    The first replays of each kind per field are checked bit for bit against ``plain()`` (the Jet
-    evaluation) and returned as its result; a kind that differs keeps ``plain()``."""
-    vertices = getattr(rhs, "vertices", None)
-    field = rhs if vertices is None else vertices[0]
-    cache = _method_cache(field)
-    if cache is None or recording() or order < 1:
-        return None
-    key = field.__func__
-    d = lo.shape[1] if vertices is None else vertices[2]
-    entry = cache.tapes.get(key, 0)
-    if isinstance(entry, int) and entry < cache.RETRIES and lo.shape[0] > 1:
-        cache.evaluate(key, field, lo[:, :d], hi[:, :d])  # (records the field's tape, if it can)
-    tape = cache.tapes.get(key)
-    kind = (key, "ode_taylor", order, duals, vertices is not None)
-    if not isinstance(tape, Tape) or cache.checked.get(kind, 0) < 0:
-        return None
-    out = series_ode_taylor(tape, lo, hi, order, duals, vertices and vertices[1:])
-    if out is None:
-        cache.stats["ode_plain"] = cache.stats.get("ode_plain", 0) + 1
-        return None
-    if cache.checked.get(kind, 0) < cache.VALIDATE:
-        try:
-            ref = plain()
-        except Exception:
-            cache.checked[kind] = -1
-            raise
-        same = ref[0].shape == out[0].shape and np.array_equal(ref[0], out[0], equal_nan=True) and \
-            np.array_equal(ref[1], out[1], equal_nan=True)
-        cache.checked[kind] = cache.checked.get(kind, 0) + 1 if same else -1
-        if not same:
-            cache.stats["ode_differs"] = cache.stats.get("ode_differs", 0) + 1
-        return ref
-    cache.stats["ode"] = cache.stats.get("ode", 0) + 1
-    return out
-
-
-def series_ode_taylor(tape: Tape, lo: np.ndarray, hi: np.ndarray, order: int, duals: bool,
-                      vertices: tuple[Any, int] | None = None) -> tuple[np.ndarray, np.ndarray] | None:
-    """``ode_taylor`` of the field recorded in ``tape`` from the boxes ``lo, hi`` (B, d):
-    coefficients (order + 1, B, d, D) as the Jet evaluation gives them, or ``None`` where the
-    series program refuses (or the tape has operations it does not follow). ``vertices``:
-    ``(layout, d)`` of a bounding system (:func:`~hybridnav.verify._bounding.bounding_rhs`) of
-    the field, whose state (B, 2 d) holds lower and upper bounds."""
-    program = tape.program()
-    if not program.all_orders:
-        return None
-    B, d_state = lo.shape
-    d = d_state if vertices is None else vertices[1]
-    if len(program.out_of) != d or tape.n_inputs != d:
-        return None
-    if vertices is None:
-        maps = program.maps.get(B)
-        if maps is None:
-            in_col = np.arange(B, dtype=np.int64)
-            maps = program.maps[B] = (np.repeat(np.arange(d, dtype=np.int64)[:, None], B, axis=1), in_col,
-                                      np.asarray(program.out_of, dtype=np.int64), np.repeat(in_col[None], d, axis=0),
-                                      program.c_lo, program.c_hi)
-    else:
-        b_idx, lower, rows = vertices[0](B)
-        comp_of = np.arange(d_state) % d
-        maps = (np.ascontiguousarray(np.where(np.stack(lower), 0, d) + np.arange(d, dtype=np.int64)[:, None]),
-                np.asarray(b_idx, dtype=np.int64), np.asarray(program.out_of, dtype=np.int64)[comp_of],
-                np.ascontiguousarray(np.stack(rows), dtype=np.int64), program.c_lo[comp_of], program.c_hi[comp_of])
-    D = 1 + d_state if duals else 1
-    slo = np.zeros((d_state, order + 1, D, B))
-    shi = np.zeros((d_state, order + 1, D, B))
-    slo[:, 0, 0] = lo.T
-    shi[:, 0, 0] = hi.T
-    if duals:
-        slo[np.arange(d_state), 0, 1 + np.arange(d_state)] = 1.0
-        shi[np.arange(d_state), 0, 1 + np.arange(d_state)] = 1.0
-    if not program.run(tape, slo, shi, *maps, order):
-        return None
-    return np.ascontiguousarray(slo.transpose(1, 3, 0, 2)), np.ascontiguousarray(shi.transpose(1, 3, 0, 2))
+    return cache.evaluate(func, fn, lo, hi)
