@@ -68,9 +68,10 @@ def _assert_clean_interruption(proc: subprocess.Popen[str], err: str, signum: in
 
 
 def _long_navigation(tmp_path: Path) -> Path:
-    """The bundled GTG/AO/FW navigation (compiled range-ring kernels) made long."""
+    """The bundled GTG/AO/FW navigation (compiled range-ring kernels) made long (20 000 s: about
+    6 s of simulation once compiled; 5 000 s had ended within the test's wait on a quiet machine)."""
     data = yaml.safe_load((REPO / "scenarios" / "002-navigation.yaml").read_text())
-    data["sim"].update(duration=5000.0, stop="duration")
+    data["sim"].update(duration=20000.0, stop="duration")
     path = tmp_path / "long.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
@@ -84,7 +85,7 @@ def test_run_interrupted(signum, group, tmp_path):
     (out / "notes.txt").write_text("mine")
     proc = _start(["run", _long_navigation(tmp_path), "--out", out], tmp_path)
     _wait_for(lambda: _handles_signals(proc), proc)
-    time.sleep(2.0)  # importing, compiling or simulating: each must stop cleanly
+    time.sleep(1.0)  # importing, compiling or simulating: each must stop cleanly
     _, err = _signal(proc, signum, group=group)
     _assert_clean_interruption(proc, err, signum)
     assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]  # nothing half-landed, no staging left
