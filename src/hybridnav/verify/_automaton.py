@@ -1255,9 +1255,12 @@ def definition_system(definition: Definition, params: Any, box_lo: Sequence[floa
                 chart_hint = None  # its field is the unsaturated, undisturbed flow's
             lowered = hints.flow_namespace.get(mode)
             # (a saturated wheel's speed has a kink at omega = 0: first-order steps across it)
-            steps = dict(first_order=True, bounding=False) \
-                if mode in hints.first_order or dict(sat).get(WHEELS) else \
-                dict(bounding=False) if mode in hints.lohner_only else {}
+            if mode in hints.first_order or dict(sat).get(WHEELS):
+                steps = dict(first_order=True, bounding=False)
+            elif mode in hints.lohner_only:
+                steps = dict(bounding=False)
+            else:
+                steps = {}
             if lowered is not None and chart_hint is None:
                 field_in = substituted(mode, sat, loop.field(md.flow, sat, memory, lowered))
                 _check_namespace(field_in, output_field, layout.n, parameters.nominal, region, mode)
