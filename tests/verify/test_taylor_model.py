@@ -10,6 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from hybridnav.laws import numpy_xp
+from hybridnav.verify import Box, Mode, VerifiableSystem, reach
 from hybridnav.verify._integrate import LohnerSet
 from hybridnav.verify._interval import IVal, NotSmooth
 from hybridnav.verify._jet import ode_taylor
@@ -239,3 +240,19 @@ def test_spread_rate_is_of_first_order_in_the_set_size() -> None:
     assert 1.7 < rates[0] / rates[1] < 2.3 and 1.7 < rates[1] / rates[2] < 2.3, rates
     s = TaylorSet.from_lohner(LohnerSet.from_box(np.array([[-0.1, 0.5]]), np.array([[0.1, 0.6]])))
     assert np.array_equal(spread_rate(lambda z: (ixp.sqrt(z[0]), z[1]), s), [0.0])
+
+
+def test_reach_splits_taylor_sets_up_to_max_taylor_sets() -> None:
+    """``reach`` on a mode of Taylor sets splits them up to ``max_taylor_sets`` per mode, no
+    further; more room gives a tighter end box, and every sampled solution lies in both."""
+    mode = Mode("m", lambda z, p, xp: _pendulum(z, xp), bounding=False, taylor_model=True)
+    system = VerifiableSystem(("x", "v"), (mode,), (), "m", {})
+    box = Box.around((1.0, 0.0), (0.3, 0.3))
+    ends = [_flow(z0, 3.0) for z0 in np.random.default_rng(5).uniform(box.lo, box.hi, (40, 2))]
+    widths = []
+    for cap in (2, 8):
+        env = reach(system, box, 3.0, max_taylor_sets=cap)
+        assert env.complete and env.diagnostics["largest_batch"] == cap
+        assert np.all(env.end_lo[-1] <= np.min(ends, axis=0)) and np.all(np.max(ends, axis=0) <= env.end_hi[-1])
+        widths.append(env.end_hi[-1] - env.end_lo[-1])
+    assert np.all(widths[1] < widths[0])
